@@ -1,0 +1,24 @@
+# The two commands the README starts with:
+#   make run    set up .venv and run the daemon on its embedded default configuration
+#   make test   set up everything the tests need and run the whole suite
+.PHONY: run test setup setup-test bench lint clean
+
+ARGS ?=
+
+run: setup
+	.venv/bin/faced run $(ARGS)
+
+test: setup-test
+	.venv/bin/python -m pytest $(ARGS)
+
+setup:
+	@tools/setup.sh run
+
+setup-test:
+	@tools/setup.sh test
+
+bench: setup-test
+	.venv/bin/python -m bench
+
+clean:
+	rm -rf .venv build *.egg-info

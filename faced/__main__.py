@@ -1,0 +1,5 @@
+import sys
+
+from faced.cli import main
+
+sys.exit(main())

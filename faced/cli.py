@@ -1,0 +1,55 @@
+"""The ``faced`` command line: the only place that wires objects together.
+
+Subcommands live in ``faced/commands/<name>.py``; each module defines
+``register(subparsers)`` which adds its parser and sets ``func``.  Modules are found
+automatically, and import their heavy libraries only when run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import pkgutil
+import sys
+
+import faced.commands
+from faced._version import PROTOCOL_VERSION, __version__
+from faced.errors import FacedError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="faced",
+        description="faced: a headless facial-animation daemon (webcam retargeting, a "
+                    "valence-arousal face rig, lip-sync) publishing blendshape frames over "
+                    "ZeroMQ and OSC/VMC.",
+    )
+    parser.add_argument("--version", action="version",
+                        version=f"faced {__version__} (protocol {PROTOCOL_VERSION})")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for mod in sorted(pkgutil.iter_modules(faced.commands.__path__), key=lambda m: m.name):
+        if mod.name.startswith("_"):
+            continue
+        module = importlib.import_module(f"faced.commands.{mod.name}")
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0
+    try:
+        rc = args.func(args)
+    except FacedError as err:
+        print(f"faced {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    return int(rc or 0)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

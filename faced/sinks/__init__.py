@@ -1,0 +1,22 @@
+"""Sink adapters, loaded by kind name: ``faced.sinks.K`` exposing ``SINK``."""
+
+from __future__ import annotations
+
+import importlib
+import pkgutil
+
+from faced.errors import ConfigError
+from faced.sinks.base import Sink
+
+__all__ = ["Sink", "kinds", "load"]
+
+
+def kinds() -> list[str]:
+    return sorted(m.name for m in pkgutil.iter_modules(__path__)
+                  if not m.name.startswith("_") and m.name != "base")
+
+
+def load(kind: str, path: str = "kind") -> type[Sink]:
+    if kind not in kinds():
+        raise ConfigError(path, kind, "one of " + ", ".join(kinds()))
+    return importlib.import_module(f"faced.sinks.{kind}").SINK

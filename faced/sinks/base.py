@@ -1,0 +1,92 @@
+"""The sink interface: every output (ZeroMQ, OSC/VMC, Live Link...) is an adapter
+behind these few methods.
+
+A sink consumes :class:`FusedFrame` objects from the tick loop and emits bytes on a
+socket.  ``send`` runs on the tick loop and must never block: use non-blocking sockets
+and count what is dropped.  ``send_status`` gets the status map about once a second.
+Subclasses set ``kind`` and ``Options`` and override ``_open``, ``_close``, ``_send``
+and optionally ``_send_status``.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from typing import Any, ClassVar
+
+from faced.core.frame import FusedFrame
+from faced.sources.base import NoOptions
+
+log = logging.getLogger("faced.sink")
+
+
+class Sink:
+    kind: ClassVar[str] = "?"
+    Options: ClassVar[type] = NoOptions
+
+    def __init__(self, name: str, options: Any = None) -> None:
+        self.name = name
+        self.options = options if options is not None else self.Options()
+        self._counters: dict[str, int] = {"frames": 0, "dropped": 0, "errors": 0}
+        self._lock = threading.Lock()
+        self._open_ = False
+        self._last_error = ""
+
+    def open(self) -> None:
+        """Bind or connect.  Raises DeviceError/FacedError with a clear message on failure
+        (for example a port already in use)."""
+        if not self._open_:
+            self._open()
+            self._open_ = True
+
+    def close(self) -> None:
+        if self._open_:
+            self._open_ = False
+            self._close()
+
+    def send(self, frame: FusedFrame) -> None:
+        """Publish one frame; never blocks, never raises (errors are counted)."""
+        if not self._open_:
+            return
+        try:
+            sent = self._send(frame)
+        except Exception as err:  # noqa: BLE001 - a sink error never stops the loop
+            self.count("errors")
+            msg = f"{type(err).__name__}: {err}"
+            if msg != self._last_error:
+                self._last_error = msg
+                log.warning("sink %s (%s): %s", self.name, self.kind, msg)
+            return
+        self.count("frames" if sent is not False else "dropped")
+
+    def send_status(self, status: dict[str, Any]) -> None:
+        if not self._open_:
+            return
+        try:
+            self._send_status(status)
+        except Exception as err:  # noqa: BLE001
+            self.count("errors")
+            log.warning("sink %s status: %s: %s", self.name, type(err).__name__, err)
+
+    def health(self) -> dict[str, Any]:
+        with self._lock:
+            out = {"kind": self.kind, "open": self._open_, "counters": dict(self._counters)}
+        if self._last_error:
+            out["last_error"] = self._last_error
+        out.update(self._health())
+        return out
+
+    def count(self, counter: str, n: int = 1) -> None:
+        with self._lock:
+            self._counters[counter] = self._counters.get(counter, 0) + n
+
+    # hooks
+    def _open(self) -> None: ...
+    def _close(self) -> None: ...
+    def _send(self, frame: FusedFrame) -> bool | None:
+        """Send; return False if the frame was dropped (full queue, would block)."""
+        raise NotImplementedError
+
+    def _send_status(self, status: dict[str, Any]) -> None: ...
+    def _health(self) -> dict[str, Any]:
+        return {}

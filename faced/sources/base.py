@@ -1,0 +1,169 @@
+"""The source interface: every input (idle, constant, external, webcam, rig, lip-sync)
+is an adapter behind these few methods.
+
+A source consumes whatever its device or peer gives it and emits :class:`Sample`
+objects (partial frames with a timestamp and a confidence).  Device work runs on the
+source's own threads, started in ``_open``; those threads call ``_push(sample)``, which
+keeps only the newest sample.  The tick loop calls ``sample(now)``, which must return
+at once (it never blocks on a device).  Time-driven sources (idle) override
+``_sample_at(now)`` instead of pushing.
+
+Subclasses set ``kind``, ``Options`` (a frozen dataclass: the source's own config keys)
+and optionally ``LAYER_DEFAULTS`` (default priority, mode, mask... for the fusion layer),
+and override the private hooks ``_open``, ``_close``, ``_sample_at``, ``_command``.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, ClassVar, Literal
+
+from faced.core.frame import Sample
+from faced.errors import ControlError
+from faced.schema import opt
+
+log = logging.getLogger("faced.source")
+
+State = Literal["starting", "ok", "waiting", "error", "stopped"]
+
+
+@dataclass(frozen=True)
+class NoOptions:
+    """A source without options of its own."""
+
+
+@dataclass(frozen=True)
+class SourceContext:
+    """What the runtime offers a source.
+
+    ``request(command, args)`` runs a control command exactly as the control endpoint
+    would (``{"cmd": "source.enable", "name": "webcam"}`` ...), returning the reply
+    map; a gamepad button uses it to switch rigs or calibrate.  ``clock`` is the
+    monotonic clock the tick loop uses.
+    """
+
+    request: Callable[[str, dict], dict] = lambda cmd, args: {"ok": False, "error": "no runtime"}
+    clock: Callable[[], float] = time.monotonic
+
+
+class Source:
+    kind: ClassVar[str] = "?"
+    Options: ClassVar[type] = NoOptions
+    #: Defaults for this kind's fusion layer (priority, mode, weight, mask, fade_ms, stale_ms).
+    LAYER_DEFAULTS: ClassVar[dict[str, Any]] = {}
+
+    def __init__(self, name: str, options: Any = None, context: SourceContext | None = None) -> None:
+        self.name = name
+        self.options = options if options is not None else self.Options()
+        self.context = context or SourceContext()
+        self._lock = threading.Lock()
+        self._latest: Sample | None = None
+        self._state: State = "stopped"
+        self._message = ""
+        self._counters: dict[str, int] = {}
+        self._started = False
+
+    # ---- public API (checks state, then calls the hooks) -------------------------------
+    def start(self) -> None:
+        """Open the device or peer and start any threads.  Never raises for a missing
+        device: the source reports ``waiting`` and attaches when the device appears."""
+        if self._started:
+            return
+        self._started = True
+        self._set_state("starting")
+        try:
+            self._open()
+        except Exception as err:  # noqa: BLE001 - reported through health, daemon keeps running
+            self._set_state("error", f"{type(err).__name__}: {err}")
+            self.count("errors")
+            return
+        if self._state == "starting":
+            self._set_state("ok")
+
+    def stop(self) -> None:
+        """Stop threads and release the device.  Idempotent."""
+        if not self._started:
+            return
+        self._started = False
+        try:
+            self._close()
+        finally:
+            self._set_state("stopped")
+
+    def sample(self, now: float) -> Sample | None:
+        """The newest sample at tick time ``now`` (monotonic seconds), or None.  Never blocks."""
+        try:
+            return self._sample_at(now)
+        except Exception as err:  # noqa: BLE001 - counted and reported, the tick goes on
+            self.count("errors")
+            self._set_state("error", f"{type(err).__name__}: {err}")
+            return None
+
+    def health(self) -> dict[str, Any]:
+        """``{"state", "message", "counters", ...}`` for status; adapters may add keys via ``_health``."""
+        with self._lock:
+            out = {"kind": self.kind, "state": self._state, "message": self._message,
+                   "counters": dict(self._counters)}
+        out.update(self._health())
+        return out
+
+    def command(self, name: str, args: dict[str, Any]) -> Any:
+        """Run a source-specific control command (``rig.point``, ``calibrate``...)."""
+        return self._command(name, args)
+
+    # ---- for adapters -------------------------------------------------------------------
+    def _push(self, sample: Sample) -> None:
+        """Publish a new sample (thread-safe); the newest replaces any unread one."""
+        with self._lock:
+            self._latest = sample
+            self._counters["samples"] = self._counters.get("samples", 0) + 1
+
+    def count(self, counter: str, n: int = 1) -> None:
+        """Increment a health counter (thread-safe)."""
+        with self._lock:
+            self._counters[counter] = self._counters.get(counter, 0) + n
+
+    def _set_state(self, state: State, message: str = "") -> None:
+        """Change the reported state; logs once per change, not per occurrence."""
+        with self._lock:
+            changed = (state, message) != (self._state, self._message)
+            self._state, self._message = state, message
+        if changed and state not in ("starting",):
+            level = logging.WARNING if state in ("error", "waiting") else logging.INFO
+            log.log(level, "source %s (%s): %s%s", self.name, self.kind, state,
+                    f": {message}" if message else "")
+
+    # ---- hooks --------------------------------------------------------------------------
+    def _open(self) -> None:
+        """Start device threads.  Call ``self._set_state("waiting", why)`` if the device is absent."""
+
+    def _close(self) -> None:
+        """Stop device threads."""
+
+    def _sample_at(self, now: float) -> Sample | None:
+        with self._lock:
+            return self._latest
+
+    def _command(self, name: str, args: dict[str, Any]) -> Any:
+        raise ControlError(f"source {self.name!r} ({self.kind}) has no command {name!r}")
+
+    def _health(self) -> dict[str, Any]:
+        return {}
+
+
+@dataclass(frozen=True)
+class LayerConfig:
+    """The keys every ``[sources.NAME]`` table has, besides the kind's own options."""
+
+    kind: str = opt("", "which adapter: idle, constant, external, webcam, rig, lipsync (defaults to the table name)")
+    enabled: bool = opt(True, "start this source")
+    priority: int = opt(0, "higher wins per channel", min=-1000, max=1000)
+    mode: Literal["override", "additive"] = opt("override", "override replaces lower layers; additive adds, clamped to [0, 1]")
+    weight: float = opt(1.0, "layer strength", min=0.0, max=1.0)
+    mask: list[str] = opt(["all"], "regions or channels this layer may drive; '!name' removes")
+    fade_ms: float = opt(250.0, "fade-in/out time when the source becomes active or inactive", min=0.0, max=60000.0)
+    stale_ms: float = opt(500.0, "a sample older than this counts as inactive", min=1.0, max=3.6e6)
