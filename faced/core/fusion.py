@@ -1,0 +1,171 @@
+"""Priority fusion of partial frames, modelled on engine animation layers.
+
+Pure code: no I/O, no clock of its own (``step`` takes ``now``), numpy only.
+
+Consumes, per tick, the newest :class:`Sample` of each source (or None) and emits the
+fused channel vector, the mask of channels some layer drove, which source drove each
+region and every layer's current strength.
+
+Rules:
+
+* Every layer has a priority, a mode (``override`` or ``additive``), a weight in [0, 1],
+  a channel mask, ``fade_s`` and ``stale_s``.
+* A layer is *active* when it is enabled and its newest sample is at most ``stale_s``
+  old.  Its target strength is ``weight * confidence`` when active, else 0.  The
+  strength moves linearly toward the target at ``1 / fade_s`` per second, so a source
+  that appears fades in and one that goes quiet or stale fades out (holding its last
+  values meanwhile) - switching sources never pops.  ``fade_s == 0`` switches at once.
+* Layers are composited from the lowest priority to the highest (ties keep config
+  order).  On the channels a layer covers (its mask AND its sample's mask):
+  ``override``: ``out = out + (v - out) * a`` (at full strength the highest-priority
+  active layer wins the channel); ``additive``: ``out = out + v * a``, then clamped to the
+  channel's range (weights [0, 1]).
+* The driver of a region is the highest-priority override layer with non-zero strength
+  that covers any channel of the region (an additive layer drives a region only when no
+  override layer does).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from faced import channels
+from faced.core.frame import Sample
+
+_N = channels.N_CHANNELS
+_REGION_ONEHOT = np.zeros((_N, len(channels.REGION_NAMES)), dtype=np.int8)
+_REGION_ONEHOT[np.arange(_N), channels.REGION_OF] = 1
+
+
+@dataclass(frozen=True)
+class Layer:
+    """One fusion layer (a source's place in the stack)."""
+
+    name: str
+    priority: int = 0
+    mode: str = "override"
+    weight: float = 1.0
+    mask: np.ndarray = field(default_factory=lambda: np.ones(_N, dtype=bool))
+    fade_s: float = 0.25
+    stale_s: float = 0.5
+    enabled: bool = True
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("override", "additive"):
+            raise ValueError(f"layer {self.name}: mode must be 'override' or 'additive', got {self.mode!r}")
+        if not 0.0 <= self.weight <= 1.0:
+            raise ValueError(f"layer {self.name}: weight must be in [0, 1], got {self.weight!r}")
+
+
+class _LayerState:
+    __slots__ = ("alpha", "values", "mask", "active", "last_t")
+
+    def __init__(self) -> None:
+        self.alpha = 0.0
+        self.values = np.zeros(_N)
+        self.mask = np.zeros(_N, dtype=bool)
+        self.active = False
+        self.last_t: float | None = None
+
+
+@dataclass(frozen=True)
+class FusionResult:
+    values: np.ndarray
+    covered: np.ndarray
+    drivers: dict[str, str | None]
+    alphas: dict[str, float]
+    active: dict[str, bool]
+
+
+class Fusion:
+    """Stateful compositor; see the module docstring for the rules."""
+
+    def __init__(self, layers: list[Layer] | tuple[Layer, ...] = ()) -> None:
+        self._layers: list[Layer] = []
+        self._order: list[int] = []
+        self._state: dict[str, _LayerState] = {}
+        self._last_now: float | None = None
+        self.set_layers(list(layers))
+
+    @property
+    def layers(self) -> tuple[Layer, ...]:
+        return tuple(self._layers)
+
+    def set_layers(self, layers: list[Layer]) -> None:
+        """Replace the layer stack; layers that keep their name keep their fade state."""
+        names = [layer.name for layer in layers]
+        if len(set(names)) != len(names):
+            raise ValueError(f"duplicate layer names: {names}")
+        self._layers = list(layers)
+        self._order = sorted(range(len(layers)), key=lambda i: (layers[i].priority, i))
+        self._state = {n: self._state.get(n) or _LayerState() for n in names}
+
+    def update_layer(self, name: str, **changes: object) -> Layer:
+        """Change one layer's settings (priority, weight, mask, enabled...)."""
+        for i, layer in enumerate(self._layers):
+            if layer.name == name:
+                new = Layer(**{**layer.__dict__, **changes})
+                layers = list(self._layers)
+                layers[i] = new
+                self.set_layers(layers)
+                return new
+        raise KeyError(name)
+
+    def step(self, now: float, samples: dict[str, Sample | None]) -> FusionResult:
+        dt = 0.0 if self._last_now is None else max(0.0, now - self._last_now)
+        self._last_now = now
+        out = np.zeros(_N)
+        covered = np.zeros(_N, dtype=bool)
+        drivers: dict[str, str | None] = dict.fromkeys(channels.REGION_NAMES)
+        override_driven = np.zeros(len(channels.REGION_NAMES), dtype=bool)
+        alphas: dict[str, float] = {}
+        active: dict[str, bool] = {}
+        region_names = channels.REGION_NAMES
+        for i in self._order:
+            layer = self._layers[i]
+            st = self._state[layer.name]
+            sample = samples.get(layer.name)
+            is_active = (layer.enabled and sample is not None
+                         and (now - sample.t) <= layer.stale_s)
+            if is_active:
+                assert sample is not None
+                if sample.t != st.last_t:
+                    st.values = sample.values
+                    st.mask = sample.mask
+                    st.last_t = sample.t
+                conf = min(1.0, max(0.0, float(sample.confidence)))
+                target = layer.weight * conf
+            else:
+                target = 0.0
+            st.active = is_active
+            if layer.fade_s <= 0.0:
+                st.alpha = target
+            elif st.alpha < target:
+                st.alpha = min(target, st.alpha + dt / layer.fade_s)
+            elif st.alpha > target:
+                st.alpha = max(target, st.alpha - dt / layer.fade_s)
+            a = st.alpha
+            alphas[layer.name] = a
+            active[layer.name] = is_active
+            if a <= 0.0:
+                continue
+            m = layer.mask & st.mask
+            if not m.any():
+                continue
+            v = st.values
+            if layer.mode == "override":
+                out[m] += (v[m] - out[m]) * a
+            else:
+                out[m] = np.clip(out[m] + v[m] * a, channels.LOWER[m], channels.UPPER[m])
+            covered |= m
+            touched = (m @ _REGION_ONEHOT) > 0
+            for r in np.flatnonzero(touched):
+                if layer.mode == "override":
+                    override_driven[r] = True
+                    drivers[region_names[r]] = layer.name
+                elif not override_driven[r]:
+                    drivers[region_names[r]] = layer.name
+        np.clip(out, channels.LOWER, channels.UPPER, out=out)
+        return FusionResult(out, covered, drivers, alphas, active)

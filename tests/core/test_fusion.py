@@ -1,0 +1,142 @@
+"""Fusion as pure code with a fake clock: priorities, masks, additive mode, fades, staleness."""
+
+import numpy as np
+import pytest
+
+from faced import channels
+from faced.channels import INDEX, mask_for
+from faced.core.frame import Sample
+from faced.core.fusion import Fusion, Layer
+
+J = INDEX["jawOpen"]
+B = INDEX["eyeBlinkLeft"]
+Y = INDEX["headYaw"]
+
+
+def s(t, conf=1.0, **w):
+    return Sample.from_weights(w, t, conf)
+
+
+def run(fusion, t0, t1, dt, samples_fn):
+    out = []
+    t = t0
+    while t <= t1 + 1e-9:
+        out.append((t, fusion.step(t, samples_fn(t))))
+        t += dt
+    return out
+
+
+def test_highest_priority_wins_per_channel():
+    f = Fusion([Layer("low", priority=0, fade_s=0), Layer("high", priority=10, fade_s=0)])
+    r = f.step(0.0, {"low": s(0.0, jawOpen=0.2, eyeBlinkLeft=0.7), "high": s(0.0, jawOpen=0.9)})
+    assert r.values[J] == pytest.approx(0.9)
+    assert r.values[B] == pytest.approx(0.7)  # high does not cover blink: low shows through
+    assert r.drivers["jaw"] == "high"
+    assert r.drivers["eyes"] == "low"
+    assert r.drivers["brows"] is None
+
+
+def test_config_order_does_not_matter_priority_does():
+    a = Fusion([Layer("high", priority=10, fade_s=0), Layer("low", priority=0, fade_s=0)])
+    r = a.step(0.0, {"low": s(0.0, jawOpen=0.2), "high": s(0.0, jawOpen=0.9)})
+    assert r.values[J] == pytest.approx(0.9)
+
+
+def test_mask_restricts_layer():
+    f = Fusion([Layer("base", priority=0, fade_s=0),
+                Layer("lips", priority=5, fade_s=0, mask=mask_for(["mouth"]))])
+    r = f.step(0.0, {"base": s(0.0, jawOpen=0.3, mouthClose=0.1),
+                     "lips": s(0.0, jawOpen=1.0, mouthClose=0.8)})
+    assert r.values[J] == pytest.approx(0.3)  # jaw is not in the mouth region
+    assert r.values[INDEX["mouthClose"]] == pytest.approx(0.8)
+    assert r.drivers["mouth"] == "lips" and r.drivers["jaw"] == "base"
+
+
+def test_additive_adds_and_clamps():
+    f = Fusion([Layer("base", priority=0, fade_s=0),
+                Layer("add", priority=5, mode="additive", fade_s=0)])
+    r = f.step(0.0, {"base": s(0.0, jawOpen=0.7, eyeBlinkLeft=0.1), "add": s(0.0, jawOpen=0.6, eyeBlinkLeft=0.2)})
+    assert r.values[J] == pytest.approx(1.0)  # clamped
+    assert r.values[B] == pytest.approx(0.3)
+    assert r.drivers["jaw"] == "base"  # additive never takes a region an override drives
+
+
+def test_additive_weight_scales():
+    f = Fusion([Layer("add", mode="additive", weight=0.5, fade_s=0)])
+    r = f.step(0.0, {"add": s(0.0, jawOpen=0.6)})
+    assert r.values[J] == pytest.approx(0.3)
+    assert r.drivers["jaw"] == "add"
+
+
+def test_fade_in_is_linear_and_never_pops():
+    f = Fusion([Layer("base", priority=0, fade_s=0), Layer("top", priority=5, fade_s=0.2)])
+    seq = run(f, 0.0, 0.3, 0.01, lambda t: {"base": s(t, jawOpen=0.0), "top": s(t, jawOpen=1.0)})
+    vals = np.array([r.values[J] for _, r in seq])
+    assert vals[0] == pytest.approx(0.0)
+    assert np.all(np.diff(vals) >= -1e-12)
+    assert np.max(np.diff(vals)) <= 0.01 / 0.2 + 1e-9  # bounded step per tick
+    idx = int(round(0.1 / 0.01))
+    assert vals[idx] == pytest.approx(0.5, abs=1e-6)
+    assert vals[-1] == pytest.approx(1.0)
+
+
+def test_stale_source_fades_out_holding_last_values():
+    f = Fusion([Layer("base", priority=0, fade_s=0),
+                Layer("cam", priority=5, fade_s=0.1, stale_s=0.05)])
+    # cam delivers until t=0.2, then stops; base keeps delivering
+    def samples(t):
+        d = {"base": s(t, jawOpen=0.2)}
+        if t <= 0.2 + 1e-9:
+            d["cam"] = s(t, jawOpen=0.8)
+        else:
+            d["cam"] = s(0.2, jawOpen=0.8)  # the newest sample stays 0.2 old
+        return d
+    seq = dict((round(t, 3), r) for t, r in run(f, 0.0, 0.5, 0.01, samples))
+    assert seq[0.2].values[J] == pytest.approx(0.8)
+    assert seq[0.24].values[J] == pytest.approx(0.8)  # not stale yet (<= 50 ms)
+    mid = seq[0.31].values[J]
+    assert 0.2 < mid < 0.8  # fading, not snapping
+    assert seq[0.4].values[J] == pytest.approx(0.2)
+    assert seq[0.4].active["cam"] is False
+    assert seq[0.4].drivers["jaw"] == "base"
+
+
+def test_disabled_layer_fades_out_and_confidence_scales():
+    f = Fusion([Layer("cam", fade_s=0)])
+    r = f.step(0.0, {"cam": s(0.0, conf=0.25, jawOpen=0.8)})
+    assert r.values[J] == pytest.approx(0.2)
+    assert r.alphas["cam"] == pytest.approx(0.25)
+    f.update_layer("cam", enabled=False)
+    r = f.step(0.01, {"cam": s(0.01, jawOpen=0.8)})
+    assert r.values[J] == 0.0 and r.alphas["cam"] == 0.0
+
+
+def test_update_keeps_fade_state_and_reorders():
+    f = Fusion([Layer("a", priority=0, fade_s=0), Layer("b", priority=5, fade_s=0)])
+    f.step(0.0, {"a": s(0.0, jawOpen=0.1), "b": s(0.0, jawOpen=0.9)})
+    f.update_layer("a", priority=10)
+    r = f.step(0.01, {"a": s(0.01, jawOpen=0.1), "b": s(0.01, jawOpen=0.9)})
+    assert r.values[J] == pytest.approx(0.1)
+
+
+def test_head_angles_are_not_clamped_to_unit_range():
+    f = Fusion([Layer("h", fade_s=0)])
+    r = f.step(0.0, {"h": s(0.0, headYaw=-25.0)})
+    assert r.values[Y] == pytest.approx(-25.0)
+    assert r.covered[Y] and not r.covered[J]
+
+
+def test_missing_sample_is_inactive():
+    f = Fusion([Layer("x", fade_s=0)])
+    r = f.step(0.0, {})
+    assert not r.covered.any() and r.alphas["x"] == 0.0
+    assert all(v is None for v in r.drivers.values())
+
+
+def test_bad_layers_are_rejected():
+    with pytest.raises(ValueError, match="mode"):
+        Layer("x", mode="blend")
+    with pytest.raises(ValueError, match="weight"):
+        Layer("x", weight=1.5)
+    with pytest.raises(ValueError, match="duplicate"):
+        Fusion([Layer("x"), Layer("x")])
