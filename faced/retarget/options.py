@@ -1,0 +1,115 @@
+"""Frozen option dataclasses for the retargeting pipeline (one per stage).
+
+Each stage's options are its constructor's arguments; :class:`RetargetOptions` groups
+them and is what ``[sources.webcam]`` (and ``faced process``) pass to
+:class:`faced.retarget.pipeline.Retargeter`.  Pure module.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from faced.schema import opt
+
+
+@dataclass(frozen=True)
+class NeutralOptions:
+    """How the neutral (rest) face is obtained."""
+
+    mode: Literal["first", "auto"] = opt(
+        "first", "first: mean of the first `frames` face frames (re-captured on calibrate); "
+                 "auto: running median over `auto_window_s`, for users who never calibrate",
+        choices=("first", "auto"))
+    frames: int = opt(20, "face frames averaged for a neutral capture", min=1, max=1000)
+    auto_window_s: float = opt(8.0, "auto mode: running-median window (seconds)", min=0.5, max=600.0)
+    auto_every: int = opt(5, "auto mode: keep one frame in this many for the median", min=1, max=100)
+    path: str = opt("", "neutral file; empty: $XDG_STATE_HOME/faced/neutral-<user>.npz")
+    user: str = opt("", "user name for the per-user neutral file; empty: the login name")
+    load_at_start: bool = opt(True, "load the saved neutral when the pipeline starts")
+    save_on_capture: bool = opt(True, "save the neutral when a capture completes")
+
+
+@dataclass(frozen=True)
+class RegionFilter:
+    """One Euro filter parameters (Casiez et al. 2012) for one group of channels."""
+
+    min_cutoff: float = opt(1.5, "cutoff (Hz) at rest: lower is smoother", min=0.01, max=100.0)
+    beta: float = opt(0.5, "speed coefficient: higher follows fast moves with less lag", min=0.0, max=1000.0)
+    d_cutoff: float = opt(1.0, "cutoff (Hz) for the speed estimate", min=0.01, max=100.0)
+
+def _region_filter(name: str, min_cutoff: float, beta: float) -> type:
+    """A RegionFilter subclass whose defaults are this region's (so a partial table in
+    a config keeps the region's other defaults)."""
+    ns = {
+        "__annotations__": {"min_cutoff": "float", "beta": "float"},
+        "__module__": __name__,
+        "__doc__": f"One Euro parameters for {name}.",
+        "min_cutoff": opt(min_cutoff, "cutoff (Hz) at rest: lower is smoother", min=0.01, max=100.0),
+        "beta": opt(beta, "speed coefficient: higher follows fast moves with less lag", min=0.0, max=1000.0),
+    }
+    return dataclass(frozen=True)(type(name, (RegionFilter,), ns))
+
+
+BrowsFilter = _region_filter("BrowsFilter", 1.0, 0.3)
+EyesFilter = _region_filter("EyesFilter", 3.0, 1.0)
+MouthFilter = _region_filter("MouthFilter", 2.0, 0.8)
+HeadFilter = _region_filter("HeadFilter", 1.0, 0.05)
+GazeFilter = _region_filter("GazeFilter", 2.0, 0.05)
+
+
+@dataclass(frozen=True)
+class FilterOptions:
+    """Smoothing of AUs, weights, head pose and gaze, and the face presence fade."""
+
+    enabled: bool = opt(True, "apply One Euro filters")
+    brows: BrowsFilter = opt(BrowsFilter(), "AU2/AU4/AU1 (brows)")
+    eyes: EyesFilter = opt(EyesFilter(), "AU5/AU43 (eyelids: blinks are fast)")
+    mouth: MouthFilter = opt(MouthFilter(), "mouth and jaw AUs")
+    head: HeadFilter = opt(HeadFilter(), "head yaw/pitch/roll (degrees)")
+    gaze: GazeFilter = opt(GazeFilter(), "gaze angles (degrees)")
+    min_confidence: float = opt(0.3, "tracker confidence below this counts as no face", min=0.0, max=1.0)
+    fade_in_ms: float = opt(150.0, "presence fade-in when a face appears", min=0.0, max=10000.0)
+    fade_out_ms: float = opt(300.0, "presence fade-out when the face is lost", min=0.0, max=10000.0)
+
+
+@dataclass(frozen=True)
+class PoseOptions:
+    """Head pose estimation and its per-character offsets and limits."""
+
+    enabled: bool = opt(True, "estimate head pose with cv2.solvePnP")
+    prefer_tracker: bool = opt(False, "use the tracker's own pose when it gives one (SolvePnP still "
+                                      "runs for rotation compensation)")
+    focal: float = opt(0.0, "camera focal length in pixels; 0: the frame width", min=0.0, max=1e5)
+    offset: tuple[float, float, float] = opt((0.0, 0.0, 0.0), "yaw, pitch, roll added (degrees, per character)")
+    limits: tuple[float, float, float] = opt((60.0, 40.0, 45.0), "|yaw|, |pitch|, |roll| clamp (degrees)")
+    scale: tuple[float, float, float] = opt((1.0, 1.0, 1.0), "yaw, pitch, roll gains (negative mirrors)")
+    relative_to_neutral: bool = opt(False, "report angles relative to the neutral capture's pose")
+
+
+@dataclass(frozen=True)
+class GazeOptions:
+    """Eye direction: from tracker irises, else from pupils found in the frame."""
+
+    enabled: bool = opt(True, "estimate gaze and publish eyeLook* and eye angles")
+    method: Literal["auto", "iris", "pupil"] = opt(
+        "auto", "auto: irises when the tracker gives them, else pupils from the frame",
+        choices=("auto", "iris", "pupil"))
+    yaw_range: float = opt(30.0, "eye yaw (degrees) at an iris at the eye corner", min=1.0, max=90.0)
+    pitch_range: float = opt(20.0, "eye pitch (degrees) at an iris at the lid", min=1.0, max=90.0)
+    look_max: float = opt(25.0, "angle (degrees) mapped to eyeLook* weight 1", min=1.0, max=90.0)
+    blink_hold: float = opt(0.6, "AU43 above this: keep the last gaze (pupil hidden)", min=0.0, max=1.0)
+
+
+@dataclass(frozen=True)
+class RetargetOptions:
+    """The whole landmarks -> weights pipeline."""
+
+    neutral: NeutralOptions = opt(NeutralOptions(), "neutral face calibration")
+    filters: FilterOptions = opt(FilterOptions(), "smoothing and presence fade")
+    pose: PoseOptions = opt(PoseOptions(), "head pose")
+    gaze: GazeOptions = opt(GazeOptions(), "gaze")
+    mapping: str = opt("default", "AU -> ARKit mapping: a name in configs/mappings/ or a TOML path")
+    compensate_rotation: bool = opt(True, "undo head rotation before measuring AUs (beyond the paper)")
+    mirrored: bool = opt(False, "frames are mirrored (selfie view): swap the subject's sides")
+    d_max: dict[str, float] = opt({}, "override D_max per AU key (AU27 = 1.0 ...)")
