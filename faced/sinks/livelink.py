@@ -1,0 +1,144 @@
+"""The ``livelink`` sink: faced frames as Unreal Live Link Face UDP packets.
+
+Consumes :class:`FusedFrame` objects from the tick loop and emits one datagram per frame
+(layout: protocol/livelink.md, encoder: :mod:`faced.wire.livelink`) to every target.  It
+never blocks: the sockets are non-blocking; a full socket buffer counts ``dropped``, a
+failed send (unreachable host, no route) counts ``errors`` and is logged once per
+distinct message.
+"""
+
+from __future__ import annotations
+
+import logging
+import socket
+import time
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from faced.core.frame import FusedFrame
+from faced.errors import ConfigError, DeviceError
+from faced.schema import opt
+from faced.sinks.base import Sink
+from faced.wire import livelink
+
+log = logging.getLogger("faced.sink.livelink")
+
+
+def parse_target(text: str, path: str = "targets") -> tuple[str, int]:
+    """``"host:port"`` or ``"[v6addr]:port"`` -> (host, port); ConfigError when malformed."""
+    allowed = 'a "host:port" string with port 1..65535 (IPv6 as "[::1]:11111")'
+    if not isinstance(text, str):
+        raise ConfigError(path, text, allowed)
+    if text.startswith("["):
+        host, sep, rest = text[1:].partition("]")
+        if not sep or not rest.startswith(":"):
+            raise ConfigError(path, text, allowed)
+        port_text = rest[1:]
+    else:
+        host, sep, port_text = text.rpartition(":")
+        if not sep or ":" in host:
+            raise ConfigError(path, text, allowed)
+    if not host or not port_text.isdigit() or not 1 <= int(port_text) <= 65535:
+        raise ConfigError(path, text, allowed)
+    return host, int(port_text)
+
+
+@dataclass(frozen=True)
+class LiveLinkOptions:
+    targets: list[str] = opt([f"127.0.0.1:{livelink.DEFAULT_PORT}"],
+                             "where to send packets: a list of host:port (Unreal listens on 11111)")
+    subject_name: str = opt("faced", "the Live Link subject name Unreal shows")
+    device_id: str = opt("faced", "the device id string in every packet")
+    fps: int = opt(60, "frame rate numerator written in the frame time", min=1, max=240000)
+    fps_denominator: int = opt(1, "frame rate denominator written in the frame time", min=1, max=1001)
+    angle_unit: Literal["radians", "degrees", "normalized"] = opt(
+        "radians", "unit of the head and eye rotation curves", choices=("radians", "degrees", "normalized"))
+
+    def __post_init__(self) -> None:
+        if not self.targets:
+            raise ConfigError("targets", self.targets, "at least one host:port")
+        for i, t in enumerate(self.targets):
+            parse_target(t, f"targets[{i}]")
+        for field in ("subject_name", "device_id"):
+            value = getattr(self, field)
+            size = len(value.encode("utf-8"))
+            if not 1 <= size <= livelink.MAX_STRING_BYTES:
+                raise ConfigError(field, value, f"a string of 1..{livelink.MAX_STRING_BYTES} UTF-8 bytes")
+
+
+def seconds_of_day(unix_t: float) -> float:
+    """Seconds since local midnight for Unix time ``unix_t`` (the timecode clock)."""
+    lt = time.localtime(unix_t)
+    return lt.tm_hour * 3600 + lt.tm_min * 60 + lt.tm_sec + (unix_t % 1.0)
+
+
+class LiveLinkSink(Sink):
+    """Sends Live Link Face packets to each target; see the module docstring."""
+
+    kind = "livelink"
+    Options = LiveLinkOptions
+
+    def __init__(self, name: str, options: LiveLinkOptions | None = None) -> None:
+        super().__init__(name, options)
+        opts: LiveLinkOptions = self.options
+        self._encoder = livelink.LiveLinkEncoder(opts.device_id, opts.subject_name, opts.angle_unit)
+        self._sockets: dict[int, socket.socket] = {}
+        self._addresses: list[tuple[socket.socket, Any, str]] = []
+        self._last_send_error = ""
+
+    def _open(self) -> None:
+        opts: LiveLinkOptions = self.options
+        resolved: list[tuple[int, Any, str]] = []
+        for i, text in enumerate(opts.targets):
+            host, port = parse_target(text, f"targets[{i}]")
+            try:
+                infos = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)
+            except socket.gaierror as err:
+                raise DeviceError(f"livelink sink {self.name}: cannot resolve target {text!r}: {err}") from err
+            family, _, _, _, sockaddr = infos[0]
+            resolved.append((family, sockaddr, text))
+        try:
+            for family, sockaddr, text in resolved:
+                sock = self._sockets.get(family)
+                if sock is None:
+                    sock = socket.socket(family, socket.SOCK_DGRAM)
+                    sock.setblocking(False)
+                    self._sockets[family] = sock
+                self._addresses.append((sock, sockaddr, text))
+        except OSError as err:
+            self._close()
+            raise DeviceError(f"livelink sink {self.name}: cannot open a UDP socket: {err}") from err
+
+    def _close(self) -> None:
+        for sock in self._sockets.values():
+            sock.close()
+        self._sockets.clear()
+        self._addresses.clear()
+
+    def _send(self, frame: FusedFrame) -> bool:
+        opts: LiveLinkOptions = self.options
+        ft = livelink.frame_time(seconds_of_day(frame.t), opts.fps, opts.fps_denominator)
+        packet = self._encoder.encode(frame.values, ft, frame.gaze_known)
+        delivered = True
+        for sock, sockaddr, text in self._addresses:
+            try:
+                sock.sendto(packet, sockaddr)
+                self.count("packets")
+            except BlockingIOError:
+                delivered = False
+            except OSError as err:
+                self.count("errors")
+                msg = f"send to {text} failed: {err}"
+                if msg != self._last_send_error:
+                    self._last_send_error = msg
+                    self._last_error = msg
+                    log.warning("sink %s (livelink): %s", self.name, msg)
+        return delivered
+
+    def _health(self) -> dict[str, Any]:
+        opts: LiveLinkOptions = self.options
+        return {"targets": list(opts.targets), "subject_name": opts.subject_name,
+                "packet_bytes": self._encoder.size}
+
+
+SINK = LiveLinkSink
