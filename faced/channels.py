@@ -18,6 +18,7 @@ jaw, tongue, head, gaze.  Pure module: standard library and numpy only.
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Iterable
 
@@ -169,3 +170,31 @@ def euler_to_quat(yaw: float, pitch: float, roll: float) -> tuple[float, float, 
     z = z1 * cr + w1 * sr
     w = w1 * cr - z1 * sr
     return (float(x), float(y), float(z), float(w))
+
+
+def quat_to_euler(q: tuple[float, float, float, float] | np.ndarray) -> tuple[float, float, float]:
+    """(yaw, pitch, roll) in degrees from a glTF-frame quaternion (x, y, z, w); inverse of
+    :func:`euler_to_quat` (for |pitch| < 90)."""
+    x, y, z, w = (float(v) for v in q)
+    n = math.sqrt(x * x + y * y + z * z + w * w) or 1.0
+    x, y, z, w = x / n, y / n, z / n, w / n
+    r02 = 2 * (x * z + w * y)
+    r22 = 1 - 2 * (x * x + y * y)
+    r12 = 2 * (y * z - w * x)
+    r10 = 2 * (x * y + w * z)
+    r11 = 1 - 2 * (x * x + z * z)
+    b = math.asin(max(-1.0, min(1.0, -r12)))
+    yaw = math.degrees(math.atan2(r02, r22))
+    roll = math.degrees(math.atan2(r10, r11))
+    return (yaw, -math.degrees(b), roll)
+
+
+def gltf_to_unity_quat(q: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
+    """glTF (right-handed) rotation to Unity's left-handed frame (X mirrored): (x, -y, -z, w)."""
+    x, y, z, w = q
+    return (x, -y, -z, w)
+
+
+def unity_to_gltf_quat(q: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
+    x, y, z, w = q
+    return (x, -y, -z, w)

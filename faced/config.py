@@ -1,0 +1,238 @@
+"""Configuration: TOML (stdlib tomllib) -> validated, frozen config objects.
+
+The embedded default (faced/defaults.toml) gives every key a value; a user file is merged
+over it table by table.  Every problem is reported with its key path, the value and what
+is allowed; unknown keys are errors.
+
+Layout::
+
+    [daemon]      rate_hz, status_interval_s, log_level, log_format, stats_window_s
+    [control]     enabled, endpoint
+    [osc_input]   enabled, host, port, max_datagram, external_source
+    [sinks.NAME]  kind (default: NAME) + the sink kind's options
+    [sources.NAME] kind (default: NAME) + layer keys (enabled, priority, mode, weight,
+                   mask, fade_ms, stale_ms) + the source kind's options
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Literal
+
+from faced import channels, schema, sinks, sources
+from faced.errors import ConfigError, ConfigErrors
+from faced.schema import opt
+from faced.sources.base import LayerConfig
+
+
+@dataclass(frozen=True)
+class DaemonConfig:
+    rate_hz: float = opt(60.0, "frames published per second", min=1.0, max=1000.0)
+    status_interval_s: float = opt(1.0, "seconds between 'status' messages", min=0.05, max=3600.0)
+    log_level: Literal["debug", "info", "warning", "error"] = opt("info", "log level")
+    log_format: Literal["journal", "plain"] = opt("journal", "journal: '<N>level: msg' lines for journald; plain: with timestamps")
+    stats_window_s: float = opt(60.0, "window for the tick-timing statistics in status", min=1.0, max=3600.0)
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    enabled: bool = opt(True, "serve the control endpoint")
+    endpoint: str = opt("tcp://127.0.0.1:5571", "ZeroMQ REP endpoint for control requests")
+
+
+@dataclass(frozen=True)
+class OscInputConfig:
+    enabled: bool = opt(True, "listen for OSC (VMC from other tools, /faced/... control)")
+    host: str = opt("127.0.0.1", "address to listen on")
+    port: int = opt(39540, "UDP port (39540 is the VMC Assistant port)", min=0, max=65535)
+    max_datagram: int = opt(16384, "larger datagrams are rejected and counted", min=64, max=65507)
+    external_source: str = opt("external", "the source that receives /VMC/Ext/Blend/* and Bone/Pos")
+
+
+@dataclass(frozen=True)
+class SourceSpec:
+    name: str
+    layer: LayerConfig
+    options: Any
+    cls: type = field(repr=False, compare=False, default=object)
+
+
+@dataclass(frozen=True)
+class SinkSpec:
+    name: str
+    kind: str
+    options: Any
+    cls: type = field(repr=False, compare=False, default=object)
+
+
+@dataclass(frozen=True)
+class Config:
+    daemon: DaemonConfig
+    control: ControlConfig
+    osc_input: OscInputConfig
+    sources: dict[str, SourceSpec]
+    sinks: dict[str, SinkSpec]
+    source_file: str | None = None
+    raw: dict = field(default_factory=dict, repr=False, compare=False)
+
+
+_LAYER_KEYS = {f.name for f in dataclasses.fields(LayerConfig)}
+_TOP_KEYS = {"daemon": DaemonConfig, "control": ControlConfig, "osc_input": OscInputConfig}
+
+
+def default_data() -> dict:
+    """The embedded default as plain data."""
+    text = resources.files("faced").joinpath("defaults.toml").read_text()
+    return tomllib.loads(text)
+
+
+def merge(base: dict, over: dict) -> dict:
+    """Deep-merge ``over`` into a copy of ``base`` (tables merge, other values replace)."""
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def parse_text(text: str, source: str = "<config>") -> dict:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigErrors([ConfigError("<toml>", source, f"valid TOML ({err})", source)]) from err
+
+
+def read_file(path: str | Path) -> dict:
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as err:
+        raise ConfigErrors([ConfigError("<file>", str(p), f"a readable file ({err.strerror})")]) from err
+    return parse_text(text, str(p))
+
+
+def load(path: str | Path | None = None, overrides: dict | None = None,
+         user: dict | None = None) -> Config:
+    """Build the config: embedded defaults, then the file at ``path`` (or the data
+    ``user``), then ``overrides`` (from command-line flags)."""
+    data = default_data()
+    src = None
+    if path is not None:
+        data = merge(data, read_file(path))
+        src = str(path)
+    if user is not None:
+        data = merge(data, user)
+    if overrides:
+        data = merge(data, overrides)
+    return build(data, src)
+
+
+def _split_table(kind_cls: type, table: dict, path: str, errors: list[ConfigError],
+                 layer_defaults: dict | None = None) -> tuple[LayerConfig | None, Any]:
+    opt_fields = {f.name for f in dataclasses.fields(kind_cls.Options)}
+    layer_data = {**(layer_defaults or {})}
+    opt_data = {}
+    for k, v in table.items():
+        if layer_defaults is not None and k in _LAYER_KEYS:
+            layer_data[k] = v
+        elif k in opt_fields:
+            opt_data[k] = v
+        elif layer_defaults is None and k == "kind":
+            continue
+        else:
+            allowed = sorted(opt_fields | (_LAYER_KEYS if layer_defaults is not None else {"kind"}))
+            errors.append(ConfigError(f"{path}.{k}", v, "known keys: " + ", ".join(allowed) + " (unknown key)"))
+    layer = None
+    if layer_defaults is not None:
+        try:
+            layer = schema.build(LayerConfig, layer_data, path)
+            channels.mask_for(layer.mask, f"{path}.mask")
+        except ConfigErrors as err:
+            errors.extend(err.errors)
+        except ConfigError as err:
+            errors.append(err)
+    try:
+        options = schema.build(kind_cls.Options, opt_data, path)
+    except ConfigErrors as err:
+        errors.extend(err.errors)
+        options = None
+    except ConfigError as err:
+        errors.append(ConfigError(f"{path}.{err.path}", err.value, err.allowed))
+        options = None
+    return layer, options
+
+
+def build(data: dict, source_file: str | None = None) -> Config:
+    """Validate plain data (defaults already merged) into a Config; ConfigErrors otherwise."""
+    errors: list[ConfigError] = []
+    for k in data:
+        if k not in _TOP_KEYS and k not in ("sources", "sinks"):
+            errors.append(ConfigError(k, data[k], "known tables: daemon, control, osc_input, sources, sinks (unknown key)"))
+    top = {}
+    for k, cls in _TOP_KEYS.items():
+        try:
+            v = data.get(k, {})
+            if not isinstance(v, dict):
+                raise ConfigErrors([ConfigError(k, v, "a table")])
+            top[k] = schema.build(cls, v, k)
+        except ConfigErrors as err:
+            errors.extend(err.errors)
+    srcs: dict[str, SourceSpec] = {}
+    for name, table in (data.get("sources") or {}).items():
+        path = f"sources.{name}"
+        if not isinstance(table, dict):
+            errors.append(ConfigError(path, table, "a table"))
+            continue
+        kind = table.get("kind", name) or name
+        try:
+            cls = sources.load(kind, f"{path}.kind")
+        except ConfigError as err:
+            errors.append(err)
+            continue
+        except ImportError as err:
+            errors.append(ConfigError(f"{path}.kind", kind, f"an installed source kind ({err})"))
+            continue
+        defaults = {"kind": kind, **cls.LAYER_DEFAULTS}
+        layer, options = _split_table(cls, table, path, errors, defaults)
+        if layer is not None and options is not None:
+            srcs[name] = SourceSpec(name, layer, options, cls)
+    snks: dict[str, SinkSpec] = {}
+    for name, table in (data.get("sinks") or {}).items():
+        path = f"sinks.{name}"
+        if not isinstance(table, dict):
+            errors.append(ConfigError(path, table, "a table"))
+            continue
+        kind = table.get("kind", name) or name
+        try:
+            cls = sinks.load(kind, f"{path}.kind")
+        except ConfigError as err:
+            errors.append(err)
+            continue
+        _, options = _split_table(cls, table, path, errors, None)
+        if options is not None:
+            snks[name] = SinkSpec(name, kind, options, cls)
+    osc = top.get("osc_input")
+    if osc is not None and osc.enabled and osc.external_source not in (data.get("sources") or {}):
+        errors.append(ConfigError("osc_input.external_source", osc.external_source,
+                                  "the name of a configured source (" + ", ".join(data.get("sources") or {}) + ")"))
+    if errors:
+        for e in errors:
+            e.source = e.source or source_file
+        raise ConfigErrors(errors)
+    return Config(top["daemon"], top["control"], top["osc_input"], srcs, snks, source_file, data)
+
+
+def check_file(path: str | Path) -> list[ConfigError]:
+    """Every problem in a config file (empty when it is valid)."""
+    try:
+        load(path)
+    except ConfigErrors as err:
+        return err.errors
+    return []

@@ -1,0 +1,178 @@
+"""Character profiles: canonical ARKit channels -> a character's own blendshape names.
+
+A profile is a list of output names and a sparse non-negative matrix ``M`` (outputs x 52)
+so that ``out = clip(M @ arkit_weights, 0, 1)``: one channel may drive several shapes and
+one shape may mix several channels (as the paper combines Brows Up and Eyes Wide).
+
+Built in: ``arkit`` (identity, the default), ``vrm`` (VRM 0.x presets), ``fuse`` (Adobe
+Fuse / Mixamo "Face Plus" names of the paper's characters).  User profiles are TOML::
+
+    name = "mychar"
+    prefix = ""                 # prepended to every output name (e.g. "Facial_Blends.")
+    [shapes]
+    Jaw_Open = { jawOpen = 1.0 }
+    Smile = { mouthSmileLeft = 0.5, mouthSmileRight = 0.5 }
+
+Pure module.
+"""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from faced import channels
+from faced.errors import ConfigError
+
+_A = channels.ARKIT_NAMES
+
+
+@dataclass(frozen=True)
+class Profile:
+    name: str
+    outputs: tuple[str, ...]
+    matrix: np.ndarray  # (len(outputs), 52)
+    identity: bool = False
+
+    def apply(self, arkit: np.ndarray) -> np.ndarray:
+        """Character weights from the 52 ARKit weights."""
+        if self.identity:
+            return arkit
+        return np.clip(self.matrix @ arkit, 0.0, 1.0)
+
+    def as_dict(self) -> dict[str, dict[str, float]]:
+        """``{output name: {ARKit name: coefficient}}``."""
+        out = {}
+        for i, name in enumerate(self.outputs):
+            row = self.matrix[i]
+            out[name] = {_A[j]: float(row[j]) for j in np.flatnonzero(row)}
+        return out
+
+
+def from_table(name: str, shapes: dict[str, dict[str, float]], prefix: str = "",
+               source: str | None = None) -> Profile:
+    outputs = []
+    m = np.zeros((len(shapes), channels.N_ARKIT))
+    for i, (out_name, mix) in enumerate(shapes.items()):
+        outputs.append(prefix + out_name)
+        if not isinstance(mix, dict):
+            raise ConfigError(f"shapes.{out_name}", mix, "a table {ARKit name = coefficient}", source)
+        for ch, coef in mix.items():
+            canon = channels.canonical(ch)
+            if canon is None or channels.INDEX[canon] >= channels.N_ARKIT:
+                raise ConfigError(f"shapes.{out_name}.{ch}", coef, "an ARKit blendshape name", source)
+            if not isinstance(coef, (int, float)) or isinstance(coef, bool) or not 0 <= coef <= 4:
+                raise ConfigError(f"shapes.{out_name}.{ch}", coef, "a number in 0 .. 4", source)
+            m[i, channels.INDEX[canon]] = float(coef)
+    return Profile(name, tuple(outputs), m)
+
+
+def _lr(base: str, coef: float = 1.0, left: str = "Left", right: str = "Right") -> dict[str, float]:
+    return {base + left: coef, base + right: coef}
+
+
+ARKIT = Profile("arkit", _A, np.eye(channels.N_ARKIT), identity=True)
+
+VRM = from_table("vrm", {
+    "A": {"jawOpen": 1.0},
+    "I": _lr("mouthStretch", 0.5),
+    "U": {"mouthPucker": 1.0},
+    "E": _lr("mouthLowerDown", 0.5),
+    "O": {"mouthFunnel": 1.0},
+    "Blink_L": {"eyeBlinkLeft": 1.0},
+    "Blink_R": {"eyeBlinkRight": 1.0},
+    "Joy": _lr("mouthSmile", 0.5),
+    "Angry": _lr("browDown", 0.5),
+    "Sorrow": {**_lr("mouthFrown", 0.35), "browInnerUp": 0.3},
+    "Fun": _lr("cheekSquint", 0.5),
+    "LookUp": _lr("eyeLookUp", 0.5),
+    "LookDown": _lr("eyeLookDown", 0.5),
+    "LookLeft": {"eyeLookOutLeft": 0.5, "eyeLookInRight": 0.5},
+    "LookRight": {"eyeLookInLeft": 0.5, "eyeLookOutRight": 0.5},
+})
+
+
+def _fuse_shapes() -> dict[str, dict[str, float]]:
+    t: dict[str, dict[str, float]] = {}
+    for side in ("Left", "Right"):
+        t[f"Blink_{side}"] = {f"eyeBlink{side}": 1.0}
+        t[f"BrowsDown_{side}"] = {f"browDown{side}": 1.0}
+        t[f"BrowsIn_{side}"] = {f"browDown{side}": 0.5}
+        t[f"BrowsOuterLower_{side}"] = {f"browDown{side}": 0.3}
+        t[f"BrowsUp_{side}"] = {f"browOuterUp{side}": 0.7, "browInnerUp": 0.3}
+        t[f"CheekPuff_{side}"] = {"cheekPuff": 1.0}
+        t[f"EyesWide_{side}"] = {f"eyeWide{side}": 1.0}
+        t[f"Frown_{side}"] = {f"mouthFrown{side}": 1.0}
+        t[f"JawRotateY_{side}"] = {f"jaw{side}": 0.3}
+        t[f"JawRotateZ_{side}"] = {f"jaw{side}": 0.2}
+        t[f"LowerLipDown_{side}"] = {f"mouthLowerDown{side}": 1.0}
+        t[f"Midmouth_{side}"] = {f"mouth{side}": 1.0}
+        t[f"MouthNarrow_{side}"] = {"mouthPucker": 1.0}
+        t[f"MouthWhistle_NarrowAdjust_{side}"] = {"mouthFunnel": 1.0}
+        t[f"NoseScrunch_{side}"] = {f"noseSneer{side}": 1.0}
+        t[f"Smile_{side}"] = {f"mouthSmile{side}": 1.0}
+        t[f"Squint_{side}"] = {f"eyeSquint{side}": 1.0}
+        t[f"UpperLipUp_{side}"] = {f"mouthUpperUp{side}": 1.0}
+    t.update({
+        "JawBackward": {"mouthClose": 0.2},
+        "JawForeward": {"jawForward": 1.0},
+        "Jaw_Down": {"jawOpen": 1.0},
+        "Jaw_Left": {"jawLeft": 1.0},
+        "Jaw_Right": {"jawRight": 1.0},
+        "Jaw_Up": {"mouthClose": 1.0},
+        "LowerLipIn": {"mouthRollLower": 1.0},
+        "LowerLipOut": {"mouthShrugLower": 1.0},
+        "MouthDown": _lr("mouthFrown", 0.5),
+        "MouthOpen": {"jawOpen": 0.5},
+        "MouthUp": {"mouthShrugUpper": 1.0},
+        "TongueUp": {"tongueOut": 1.0},
+        "UpperLipIn": {"mouthRollUpper": 1.0},
+        "UpperLipOut": {"mouthShrugUpper": 0.5},
+    })
+    return t
+
+
+FUSE = from_table("fuse", _fuse_shapes())
+BUILTIN = {"arkit": ARKIT, "vrm": VRM, "fuse": FUSE}
+
+
+def search_dirs() -> list[Path]:
+    """Where user profiles named without a path are looked up, in order."""
+    dirs = []
+    xdg = os.environ.get("XDG_CONFIG_HOME") or str(Path.home() / ".config")
+    dirs.append(Path(xdg) / "faced" / "characters")
+    dirs.append(Path("/etc/faced/characters"))
+    dirs.append(Path(__file__).resolve().parent.parent / "configs" / "characters")
+    return dirs
+
+
+def load(spec: str, path: str = "profile") -> Profile:
+    """A profile by built-in name, by name in the search dirs, or by TOML file path."""
+    if spec in BUILTIN:
+        return BUILTIN[spec]
+    candidates = [Path(spec)] if spec.endswith(".toml") or "/" in spec else \
+        [d / f"{spec}.toml" for d in search_dirs()]
+    for c in candidates:
+        if c.is_file():
+            return load_file(c)
+    raise ConfigError(path, spec, "arkit, vrm, fuse, or a profile TOML file (looked in "
+                      + ", ".join(str(c) for c in candidates) + ")")
+
+
+def load_file(file: Path) -> Profile:
+    try:
+        data = tomllib.loads(Path(file).read_text())
+    except (OSError, tomllib.TOMLDecodeError) as err:
+        raise ConfigError("profile", str(file), f"a readable TOML file ({err})") from err
+    unknown = set(data) - {"name", "prefix", "shapes"}
+    if unknown:
+        k = sorted(unknown)[0]
+        raise ConfigError(k, data[k], "known keys: name, prefix, shapes", str(file))
+    shapes = data.get("shapes")
+    if not isinstance(shapes, dict) or not shapes:
+        raise ConfigError("shapes", shapes, "a non-empty table of output shapes", str(file))
+    return from_table(str(data.get("name", Path(file).stem)), shapes, str(data.get("prefix", "")), str(file))

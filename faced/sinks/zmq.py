@@ -1,0 +1,66 @@
+"""The ``zmq`` sink: ZeroMQ PUB of ``[b"frame", msgpack map]`` and ``[b"status", map]``.
+
+Consumes fused frames and status maps; emits multipart messages on every bound endpoint.
+A send high-water mark makes a slow subscriber lose frames instead of blocking the
+publisher (PUB drops by design); sends are non-blocking and a full queue is counted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import zmq
+
+from faced.core.frame import FusedFrame
+from faced.errors import DeviceError
+from faced.schema import opt
+from faced.sinks.base import Sink
+from faced.wire import frames
+
+
+@dataclass(frozen=True)
+class ZmqOptions:
+    endpoints: list[str] = opt(["tcp://127.0.0.1:5570"], "ZeroMQ endpoints to bind (tcp://host:port, ipc://path)")
+    hwm: int = opt(100, "send high-water mark per subscriber, in messages", min=1, max=1_000_000)
+    include_extra: bool = opt(True, "publish per-source details (rig point, lip-sync energies) in 'extra'")
+
+
+class ZmqSink(Sink):
+    kind = "zmq"
+    Options = ZmqOptions
+
+    def _open(self) -> None:
+        ctx = zmq.Context.instance()
+        self._sock = ctx.socket(zmq.PUB)
+        self._sock.setsockopt(zmq.SNDHWM, self.options.hwm)
+        self._sock.setsockopt(zmq.LINGER, 0)
+        for ep in self.options.endpoints:
+            try:
+                self._sock.bind(ep)
+            except zmq.ZMQError as err:
+                self._sock.close(0)
+                hint = " (is another faced running? change sinks.%s.endpoints)" % self.name \
+                    if err.errno == zmq.EADDRINUSE else ""
+                raise DeviceError(f"sinks.{self.name}.endpoints: cannot bind {ep!r}: {err}{hint}") from err
+        self.bound = [self._sock.getsockopt_string(zmq.LAST_ENDPOINT)] if len(self.options.endpoints) == 1 \
+            else list(self.options.endpoints)
+
+    def _close(self) -> None:
+        self._sock.close(0)
+
+    def _send(self, frame: FusedFrame) -> bool:
+        return self._send_parts(frames.encode_frame(frame, self.options.include_extra))
+
+    def _send_parts(self, parts: list[bytes]) -> bool:
+        try:
+            self._sock.send_multipart(parts, flags=zmq.NOBLOCK, copy=False)
+        except zmq.Again:
+            return False
+        return True
+
+    def _send_status(self, status: dict) -> None:
+        if not self._send_parts(frames.encode_status(status)):
+            self.count("dropped")
+
+
+SINK = ZmqSink

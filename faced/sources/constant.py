@@ -1,0 +1,97 @@
+"""The ``constant`` source: a fixed expression from the config, changeable at run time.
+
+Consumes its ``weights`` option and ``constant.set`` control requests; emits those
+channels (and nothing else) on every tick.  With no weights it covers no channel.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+
+from faced import channels
+from faced.core.frame import Sample
+from faced.errors import ControlError
+from faced.schema import opt
+from faced.sources.base import Source
+
+
+@dataclass(frozen=True)
+class ConstantOptions:
+    weights: dict[str, float] = opt({}, "channel name -> value (weights in [0, 1], angles in degrees)")
+
+    def __post_init__(self) -> None:
+        check_weights(self.weights, "weights")
+
+
+def check_weights(weights: dict, path: str) -> dict[str, float]:
+    """Canonical ``{name: value}``; ControlError/ConfigError naming the bad entry."""
+    from faced.errors import ConfigError
+
+    out = {}
+    for name, value in weights.items():
+        canon = channels.canonical(str(name))
+        if canon is None:
+            raise ConfigError(f"{path}.{name}", value, "a channel name (ARKit camelCase, _L/_R spellings, "
+                              "headYaw/headPitch/headRoll, eyeYaw*/eyePitch*)")
+        if not isinstance(value, (int, float)) or isinstance(value, bool):
+            raise ConfigError(f"{path}.{name}", value, "a number")
+        i = channels.INDEX[canon]
+        lo, hi = channels.LOWER[i], channels.UPPER[i]
+        if not lo <= value <= hi:
+            raise ConfigError(f"{path}.{name}", value, f"a number in {lo:g} .. {hi:g}")
+        out[canon] = float(value)
+    return out
+
+
+class ConstantSource(Source):
+    kind = "constant"
+    Options = ConstantOptions
+    LAYER_DEFAULTS = {"priority": 40, "fade_ms": 150.0}
+
+    def _open(self) -> None:
+        self._weights_lock = threading.Lock()
+        self._weights = check_weights(self.options.weights, "weights")
+        self._rebuild()
+
+    def _rebuild(self) -> None:
+        base = Sample.from_weights(self._weights, 0.0)
+        self._values, self._mask = base.values, base.mask
+
+    def _sample_at(self, now: float) -> Sample | None:
+        if not self._weights:
+            return None
+        return Sample(self._values, self._mask, now, 1.0)
+
+    def set_weights(self, weights: dict, replace: bool = False) -> dict[str, float]:
+        from faced.errors import ConfigError
+
+        try:
+            new = check_weights(weights, "weights")
+        except ConfigError as err:
+            raise ControlError(str(err)) from err
+        with self._weights_lock:
+            self._weights = new if replace else {**self._weights, **new}
+            self._rebuild()
+            return dict(self._weights)
+
+    def _command(self, name: str, args: dict) -> object:
+        if name in ("set", "constant.set"):
+            w = args.get("weights")
+            if w is None and "args" in args:  # OSC: /faced/constant/set s f [s f ...]
+                a = args["args"]
+                if len(a) % 2 or not all(isinstance(a[i], str) for i in range(0, len(a), 2)):
+                    raise ControlError(f"set takes name/value pairs, got {a!r}")
+                w = {a[i]: a[i + 1] for i in range(0, len(a), 2)}
+            if not isinstance(w, dict):
+                raise ControlError(f"constant.set needs 'weights': a map of channel -> value, got {w!r}")
+            return {"weights": self.set_weights(w, bool(args.get("replace", False)))}
+        if name in ("clear", "constant.clear"):
+            return {"weights": self.set_weights({}, replace=True)}
+        return super()._command(name, args)
+
+    def _health(self) -> dict:
+        return {"weights": dict(getattr(self, "_weights", {}))}
+
+
+SOURCE = ConstantSource

@@ -1,0 +1,89 @@
+"""The ``external`` source: weights received from other programs over OSC (VMC).
+
+Consumes ``/VMC/Ext/Blend/Val (s, f)`` messages, which it collects, and
+``/VMC/Ext/Blend/Apply``, which commits the collected values as one sample (the VMC
+rule); ``/VMC/Ext/Bone/Pos "Head"`` sets the head rotation.  The OSC input adapter
+(faced/runtime/osc_input.py) parses packets and calls :meth:`blend`, :meth:`apply` and
+:meth:`bone`.  Names are canonicalised (ARKit camelCase or ``_L``/``_R``); an unknown
+name is counted and reported in status, never published.
+
+Default layer: priority 45 (above the webcam and rig, below faced's own lip-sync), all
+channels, so a lip-sync tool or a TTS engine sending the mouth over VMC drives the mouth
+and leaves the rest of the face to the layers below.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+
+from faced import channels
+from faced.core.frame import Sample
+from faced.schema import opt
+from faced.sources.base import Source
+
+
+@dataclass(frozen=True)
+class ExternalOptions:
+    accept_head: bool = opt(True, "take the Head bone rotation from /VMC/Ext/Bone/Pos")
+    apply_required: bool = opt(True, "values take effect on /VMC/Ext/Blend/Apply (VMC rule); false: at once")
+
+
+class ExternalSource(Source):
+    kind = "external"
+    Options = ExternalOptions
+    LAYER_DEFAULTS = {"priority": 45, "fade_ms": 200.0, "stale_ms": 500.0}
+
+    def _open(self) -> None:
+        self._pending_lock = threading.Lock()
+        self._pending: dict[int, float] = {}
+        self._current: dict[int, float] = {}
+        self._unknown: dict[str, int] = {}
+
+    def blend(self, name: str, value: float, t: float) -> bool:
+        """One Blend/Val; returns False (and counts) for an unknown name."""
+        canon = channels.canonical(name)
+        if canon is None or channels.INDEX[canon] >= channels.N_ARKIT:
+            self.count("unknown_names")
+            with self._pending_lock:
+                if len(self._unknown) < 64 or name in self._unknown:
+                    self._unknown[name] = self._unknown.get(name, 0) + 1
+            return False
+        with self._pending_lock:
+            self._pending[channels.INDEX[canon]] = min(1.0, max(0.0, float(value)))
+        if not self.options.apply_required:
+            self.apply(t)
+        return True
+
+    def bone(self, bone: str, quat_unity: tuple[float, float, float, float], t: float) -> None:
+        if bone != "Head" or not self.options.accept_head:
+            return
+        yaw, pitch, roll = channels.quat_to_euler(channels.unity_to_gltf_quat(quat_unity))
+        with self._pending_lock:
+            for name, v in zip(channels.HEAD_NAMES, (yaw, pitch, roll)):
+                self._pending[channels.INDEX[name]] = v
+
+    def apply(self, t: float) -> None:
+        """Commit the collected values as one sample."""
+        with self._pending_lock:
+            self._current.update(self._pending)
+            self._pending.clear()
+            if not self._current:
+                return
+            idx = np.fromiter(self._current.keys(), dtype=np.intp)
+            vals = np.fromiter(self._current.values(), dtype=float)
+        values = np.zeros(channels.N_CHANNELS)
+        mask = np.zeros(channels.N_CHANNELS, dtype=bool)
+        values[idx] = vals
+        mask[idx] = True
+        self._push(Sample(values, mask, t, 1.0))
+        self.count("applied")
+
+    def _health(self) -> dict:
+        with self._pending_lock:
+            return {"unknown_names": dict(getattr(self, "_unknown", {}))}
+
+
+SOURCE = ExternalSource

@@ -1,0 +1,95 @@
+"""msgpack codec of faced's ZeroMQ messages (see protocol/README.md).
+
+Pure code (msgpack, numpy).  A message is the multipart ``[topic, msgpack map]``.
+Topic ``frame``::
+
+    {"v": 1, "seq": int, "t": float,            # Unix seconds at publish
+     "weights": {ARKit name: float},            # all 52, in [0, 1]
+     "head": {"yaw": f, "pitch": f, "roll": f,  # degrees, faced's convention
+              "quat": [x, y, z, w]},            # glTF frame
+     "gaze": {"left": {"yaw": f, "pitch": f}, "right": {...}},   # only when known
+     "sources": {"regions": {region: name | None}, "alpha": {name: float}},
+     "extra": {source name: map}}               # optional per-source details
+
+Topic ``status``: ``{"v": 1, "t": float, ...}`` (see the spec).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import msgpack
+
+from faced import channels
+from faced._version import PROTOCOL_VERSION
+from faced.core.frame import FusedFrame
+from faced.errors import ProtocolError
+
+TOPIC_FRAME = b"frame"
+TOPIC_STATUS = b"status"
+
+_ARKIT = channels.ARKIT_NAMES
+_N_ARKIT = channels.N_ARKIT
+_H = channels.N_ARKIT
+_G = channels.N_ARKIT + 3
+
+
+def frame_map(frame: FusedFrame, include_extra: bool = True) -> dict[str, Any]:
+    """The protocol map of a fused frame."""
+    v = frame.values.tolist()
+    yaw, pitch, roll = v[_H], v[_H + 1], v[_H + 2]
+    out: dict[str, Any] = {
+        "v": PROTOCOL_VERSION,
+        "seq": frame.seq,
+        "t": frame.t,
+        "weights": dict(zip(_ARKIT, v[:_N_ARKIT])),
+        "head": {"yaw": yaw, "pitch": pitch, "roll": roll,
+                 "quat": list(channels.euler_to_quat(yaw, pitch, roll))},
+        "sources": {"regions": frame.drivers, "alpha": frame.alphas},
+    }
+    if frame.gaze_known:
+        out["gaze"] = {"left": {"yaw": v[_G], "pitch": v[_G + 1]},
+                       "right": {"yaw": v[_G + 2], "pitch": v[_G + 3]}}
+    if include_extra and frame.extra:
+        out["extra"] = frame.extra
+    return out
+
+
+def _default(obj: Any) -> Any:
+    # numpy scalars and arrays in extras
+    if hasattr(obj, "tolist"):
+        return obj.tolist()
+    raise TypeError(f"cannot encode {type(obj).__name__} in a faced message")
+
+
+def pack(obj: dict[str, Any]) -> bytes:
+    return msgpack.packb(obj, use_bin_type=True, default=_default)
+
+
+def encode_frame(frame: FusedFrame, include_extra: bool = True) -> list[bytes]:
+    """The multipart message ``[b"frame", msgpack map]``."""
+    return [TOPIC_FRAME, pack(frame_map(frame, include_extra))]
+
+
+def encode_status(status: dict[str, Any]) -> list[bytes]:
+    return [TOPIC_STATUS, pack({"v": PROTOCOL_VERSION, **status})]
+
+
+def decode(parts: list[bytes]) -> tuple[str, dict[str, Any]]:
+    """Decode a multipart message into (topic, map); ProtocolError if it is not one."""
+    if len(parts) < 2:
+        raise ProtocolError(f"expected a multipart message [topic, msgpack map], got {len(parts)} part(s)")
+    topic = parts[0].decode("utf-8", "replace")
+    try:
+        body = msgpack.unpackb(parts[1], raw=False, strict_map_key=False)
+    except (msgpack.exceptions.ExtraData, msgpack.exceptions.UnpackException, ValueError) as err:
+        raise ProtocolError(f"topic {topic!r}: body is not msgpack: {err}") from err
+    if not isinstance(body, dict):
+        raise ProtocolError(f"topic {topic!r}: body must be a map, got {type(body).__name__}")
+    v = body.get("v")
+    if not isinstance(v, int):
+        raise ProtocolError(f"topic {topic!r}: missing integer 'v' (protocol version)")
+    if v > PROTOCOL_VERSION:
+        raise ProtocolError(f"topic {topic!r}: protocol version {v} is newer than this client's "
+                            f"{PROTOCOL_VERSION}; upgrade faced")
+    return topic, body

@@ -1,0 +1,168 @@
+"""OSC 1.0 codec and the VMC (Virtual Motion Capture) Performer encoder.
+
+Pure code (standard library and numpy).  Encoding is our own because the hot path needs
+it: :class:`VmcEncoder` prepares the whole bundle layout once per set of names and
+writes only the float32 values per frame.  Decoding of input packets uses python-osc's
+parser (a well-kept library) through :func:`decode`, which turns its errors into
+:class:`ProtocolError` with what was wrong.
+
+Wire rules (OSC 1.0): strings are NUL-terminated and padded to a multiple of 4 bytes,
+int32/float32 big-endian, a bundle is ``#bundle\\0`` + 8-byte timetag + elements each
+prefixed by their int32 size.  VMC: protocol.vmc.info; values are float32 only.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from faced.errors import ProtocolError
+
+IMMEDIATE = 1  # the OSC timetag meaning "now"
+BUNDLE_TAG = b"#bundle\x00"
+
+
+def osc_string(s: str | bytes) -> bytes:
+    raw = s.encode("utf-8") if isinstance(s, str) else s
+    if b"\x00" in raw:
+        raise ProtocolError(f"OSC string may not contain NUL: {raw!r}")
+    return raw + b"\x00" * (4 - len(raw) % 4)
+
+
+def message(address: str, *args: Any) -> bytes:
+    """Encode one OSC message; args typed by Python type: str s, int i, float f, bytes b, bool T/F."""
+    tags = ","
+    body = []
+    for a in args:
+        if isinstance(a, bool):
+            tags += "T" if a else "F"
+        elif isinstance(a, int):
+            tags += "i"
+            body.append(struct.pack(">i", a))
+        elif isinstance(a, float):
+            tags += "f"
+            body.append(struct.pack(">f", a))
+        elif isinstance(a, str):
+            tags += "s"
+            body.append(osc_string(a))
+        elif isinstance(a, (bytes, bytearray)):
+            tags += "b"
+            blob = bytes(a)
+            body.append(struct.pack(">i", len(blob)) + blob + b"\x00" * (-len(blob) % 4))
+        else:
+            raise ProtocolError(f"cannot encode OSC argument {a!r} of type {type(a).__name__}")
+    return osc_string(address) + osc_string(tags) + b"".join(body)
+
+
+def bundle(elements: Sequence[bytes], timetag: int = IMMEDIATE) -> bytes:
+    out = [BUNDLE_TAG, struct.pack(">Q", timetag)]
+    for e in elements:
+        out.append(struct.pack(">i", len(e)))
+        out.append(e)
+    return b"".join(out)
+
+
+@dataclass(frozen=True)
+class OscMessage:
+    address: str
+    typetags: str
+    args: tuple
+
+
+def decode(dgram: bytes) -> list[OscMessage]:
+    """Decode a datagram (message or bundle, nested bundles flattened) into messages.
+
+    Raises ProtocolError saying what is wrong (not OSC, truncated, bad type tags...).
+    """
+    from pythonosc.osc_bundle import OscBundle
+    from pythonosc.osc_message import OscMessage as _PyMsg
+    from pythonosc.osc_packet import OscPacket, ParseError
+
+    if not dgram:
+        raise ProtocolError("empty datagram; expected an OSC message ('/...') or bundle ('#bundle')")
+    if dgram[:1] != b"/" and not dgram.startswith(BUNDLE_TAG):
+        raise ProtocolError(f"not OSC: datagram starts with {dgram[:8]!r}; expected '/' or '#bundle'")
+    try:
+        packet = OscPacket(dgram)
+    except ParseError as err:
+        raise ProtocolError(f"malformed OSC packet ({len(dgram)} bytes): {err}") from err
+    except (IndexError, struct.error, UnicodeDecodeError, ValueError) as err:
+        raise ProtocolError(f"truncated or malformed OSC packet ({len(dgram)} bytes): {err}") from err
+    out: list[OscMessage] = []
+    for timed in packet.messages:
+        m = timed.message
+        if isinstance(m, _PyMsg):
+            tags = _typetags(m)
+            out.append(OscMessage(m.address, tags, tuple(m.params)))
+        elif isinstance(m, OscBundle):  # pragma: no cover - python-osc flattens bundles
+            out.extend(decode(m.dgram))
+    return out
+
+
+def _typetags(m: Any) -> str:
+    dgram = m.dgram
+    start = dgram.index(b"\x00")
+    start = (start + 4) & ~3
+    end = dgram.index(b"\x00", start)
+    return dgram[start + 1:end].decode("ascii", "replace")
+
+
+class VmcEncoder:
+    """Encodes one VMC Performer bundle per frame.
+
+    Layout, in this order: ``/VMC/Ext/OK (i 1)``, ``/VMC/Ext/T (f time)``, one
+    ``/VMC/Ext/Blend/Val (s name, f value)`` per name, ``/VMC/Ext/Blend/Apply``,
+    ``/VMC/Ext/Bone/Pos (s "Head", 7 f)`` and, with ``eyes=True``, the same for
+    ``LeftEye`` and ``RightEye``.  Bone values are Unity's frame (px py pz qx qy qz qw).
+
+    The layout is prepared at construction; ``encode`` writes floats into a copy of the
+    template with one numpy scatter.
+    """
+
+    def __init__(self, names: Sequence[str], eyes: bool = False) -> None:
+        self.names = tuple(names)
+        self.eyes = eyes
+        parts: list[bytes] = [BUNDLE_TAG, struct.pack(">Q", IMMEDIATE)]
+        offsets: list[int] = []
+        pos = len(parts[0]) + len(parts[1])
+
+        def add(msg: bytes, float_offsets: Sequence[int]) -> None:
+            nonlocal pos
+            parts.append(struct.pack(">i", len(msg)))
+            pos += 4
+            for off in float_offsets:
+                offsets.append(pos + off)
+            parts.append(msg)
+            pos += len(msg)
+
+        add(message("/VMC/Ext/OK", 1), [])
+        t_msg = message("/VMC/Ext/T", 0.0)
+        add(t_msg, [len(t_msg) - 4])
+        for name in self.names:
+            m = message("/VMC/Ext/Blend/Val", name, 0.0)
+            add(m, [len(m) - 4])
+        add(message("/VMC/Ext/Blend/Apply"), [])
+        bones = ["Head"] + (["LeftEye", "RightEye"] if eyes else [])
+        for bone in bones:
+            m = message("/VMC/Ext/Bone/Pos", bone, *([0.0] * 7))
+            add(m, [len(m) - 28 + 4 * k for k in range(7)])
+        self._template = np.frombuffer(b"".join(parts), dtype=np.uint8).copy()
+        offs = np.asarray(offsets, dtype=np.intp)
+        self._byte_index = (offs[:, None] + np.arange(4)[None, :]).ravel()
+        self.n_floats = len(offsets)
+        self.size = len(self._template)
+
+    def encode(self, t: float, values: np.ndarray, bones: np.ndarray) -> bytes:
+        """``values``: one per name; ``bones``: (n_bones, 7) px py pz qx qy qz qw (Unity)."""
+        floats = np.empty(self.n_floats, dtype=">f4")
+        floats[0] = t
+        n = len(self.names)
+        floats[1:1 + n] = values
+        floats[1 + n:] = np.asarray(bones, dtype=np.float64).ravel()
+        buf = self._template.copy()
+        buf[self._byte_index] = floats.view(np.uint8)
+        return buf.tobytes()
