@@ -1,0 +1,147 @@
+"""A small Python client for faced: subscribe to frames and status, send control requests.
+
+Example::
+
+    from faced.client import Subscriber, Control
+
+    with Subscriber("tcp://127.0.0.1:5570") as sub:
+        frame = sub.next_frame(timeout=1.0)      # dict as in protocol/README.md
+        print(frame["seq"], frame["weights"]["jawOpen"])
+
+    with Control("tcp://127.0.0.1:5571") as ctl:
+        ctl.request("constant.set", weights={"jawOpen": 0.8})
+
+Subscribers reconnect by themselves (ZeroMQ does), so a daemon restart is survived.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from typing import Any
+
+import zmq
+
+from faced.errors import FacedError, ProtocolError
+from faced.wire import frames
+
+__all__ = ["Subscriber", "Control", "ControlTimeout"]
+
+
+class ControlTimeout(FacedError):
+    """The daemon did not answer a control request in time (is it running?)."""
+
+
+class Subscriber:
+    """SUB socket on the daemon's PUB endpoint; topics 'frame' and/or 'status'."""
+
+    def __init__(self, endpoint: str = "tcp://127.0.0.1:5570", topics: tuple[str, ...] = ("frame", "status"),
+                 hwm: int = 1000) -> None:
+        self.endpoint = endpoint
+        self._sock = zmq.Context.instance().socket(zmq.SUB)
+        self._sock.setsockopt(zmq.RCVHWM, hwm)
+        self._sock.setsockopt(zmq.LINGER, 0)
+        for t in topics:
+            self._sock.setsockopt(zmq.SUBSCRIBE, t.encode())
+        self._sock.connect(endpoint)
+        self.errors = 0
+
+    def recv(self, timeout: float | None = None) -> tuple[str, dict[str, Any]] | None:
+        """The next (topic, map), or None after ``timeout`` seconds.  Undecodable messages
+        are counted in ``errors`` and skipped."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            wait = None if deadline is None else max(0.0, deadline - time.monotonic())
+            if not self._sock.poll(None if wait is None else int(wait * 1000)):
+                return None
+            parts = self._sock.recv_multipart()
+            try:
+                return frames.decode(parts)
+            except ProtocolError:
+                self.errors += 1
+                if deadline is not None and time.monotonic() >= deadline:
+                    return None
+
+    def next(self, topic: str, timeout: float | None = None) -> dict[str, Any] | None:
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            wait = None if deadline is None else max(0.0, deadline - time.monotonic())
+            got = self.recv(wait)
+            if got is None:
+                return None
+            if got[0] == topic:
+                return got[1]
+
+    def next_frame(self, timeout: float | None = None) -> dict[str, Any] | None:
+        return self.next("frame", timeout)
+
+    def next_status(self, timeout: float | None = None) -> dict[str, Any] | None:
+        return self.next("status", timeout)
+
+    def wait_for(self, predicate, timeout: float = 5.0) -> dict[str, Any] | None:
+        """The first frame for which ``predicate(frame)`` is true, or None on timeout."""
+        deadline = time.monotonic() + timeout
+        while (left := deadline - time.monotonic()) > 0:
+            f = self.next_frame(left)
+            if f is not None and predicate(f):
+                return f
+        return None
+
+    def drain(self) -> int:
+        """Drop everything queued; returns how many messages."""
+        n = 0
+        while self._sock.poll(0):
+            self._sock.recv_multipart()
+            n += 1
+        return n
+
+    def close(self) -> None:
+        self._sock.close(0)
+
+    def __enter__(self) -> "Subscriber":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class Control:
+    """REQ client of the control endpoint (JSON requests, one reply each)."""
+
+    def __init__(self, endpoint: str = "tcp://127.0.0.1:5571", timeout: float = 3.0) -> None:
+        self.endpoint = endpoint
+        self.timeout = timeout
+        self._sock: zmq.Socket | None = None
+
+    def _socket(self) -> zmq.Socket:
+        if self._sock is None:
+            s = zmq.Context.instance().socket(zmq.REQ)
+            s.setsockopt(zmq.LINGER, 0)
+            s.connect(self.endpoint)
+            self._sock = s
+        return self._sock
+
+    def send_raw(self, payload: bytes) -> bytes:
+        s = self._socket()
+        s.send(payload)
+        if not s.poll(int(self.timeout * 1000)):
+            # a REQ socket that lost its reply is stuck: start over next time
+            s.close(0)
+            self._sock = None
+            raise ControlTimeout(f"no reply from {self.endpoint} within {self.timeout:g} s (is faced running?)")
+        return s.recv()
+
+    def request(self, cmd: str, **args: Any) -> dict[str, Any]:
+        raw = self.send_raw(json.dumps({"cmd": cmd, **args}).encode())
+        return json.loads(raw)
+
+    def close(self) -> None:
+        if self._sock is not None:
+            self._sock.close(0)
+            self._sock = None
+
+    def __enter__(self) -> "Control":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

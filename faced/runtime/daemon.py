@@ -1,0 +1,140 @@
+"""The daemon: engine + tick loop + control endpoint + OSC input + service glue.
+
+``Daemon(config).run()`` blocks until SIGTERM/SIGINT; SIGHUP reloads the config file
+(an invalid reload keeps the running config and logs why).  Endpoints that cannot be
+bound (a port already in use) are reported and retried; the tick loop keeps publishing.
+"""
+
+from __future__ import annotations
+
+import logging
+import signal
+import threading
+import time
+
+from faced.config import Config
+from faced.errors import ConfigErrors, DeviceError
+from faced.runtime.control import ControlServer
+from faced.runtime.engine import Engine
+from faced.runtime.loop import TickLoop
+from faced.runtime.osc_input import OscInput
+from faced.runtime.service import Notifier
+
+log = logging.getLogger("faced.daemon")
+
+
+class Daemon:
+    def __init__(self, cfg: Config, overrides: dict | None = None) -> None:
+        self.config = cfg
+        self.engine = Engine(cfg)
+        self.engine.config_overrides = overrides or {}
+        self.engine.reload_hook = self._on_reload
+        self.notifier = Notifier()
+        self.loop = TickLoop(self.engine, cfg.daemon.rate_hz, on_tick=self.notifier.watchdog_due)
+        self.control: ControlServer | None = None
+        self.osc_in: OscInput | None = None
+        self._stop = threading.Event()
+        self._reload = threading.Event()
+        self._retry: dict[str, float] = {}
+
+    # endpoints that may fail to bind are retried from the main thread
+    def _start_control(self) -> None:
+        c = self.config.control
+        if not c.enabled:
+            return
+        srv = ControlServer(self.engine, c.endpoint)
+        try:
+            srv.start()
+            self.control = srv
+            self._retry.pop("control", None)
+            log.info("control endpoint on %s", srv.bound)
+        except DeviceError as err:
+            self.engine.count("engine", "control_bind_errors")
+            if "control" not in self._retry:
+                log.error("%s; retrying every 2 s", err)
+            self._retry["control"] = time.monotonic() + 2.0
+
+    def _start_osc(self) -> None:
+        o = self.config.osc_input
+        if not o.enabled:
+            return
+        srv = OscInput(self.engine, o.host, o.port, o.max_datagram, o.external_source)
+        try:
+            srv.start()
+            self.osc_in = srv
+            self._retry.pop("osc", None)
+            log.info("OSC input on %s:%d", o.host, srv.bound_port)
+        except DeviceError as err:
+            self.engine.count("engine", "osc_bind_errors")
+            if "osc" not in self._retry:
+                log.error("%s; retrying every 2 s", err)
+            self._retry["osc"] = time.monotonic() + 2.0
+
+    def _on_reload(self, new: Config) -> None:
+        old = self.config
+        self.config = new
+        if new.daemon.rate_hz != old.daemon.rate_hz:
+            self.loop.set_rate(new.daemon.rate_hz)
+        if new.control != old.control:
+            if self.control:
+                self.control.stop()
+                self.control = None
+            self._start_control()
+        if new.osc_input != old.osc_input:
+            if self.osc_in:
+                self.osc_in.stop()
+                self.osc_in = None
+            self._start_osc()
+
+    def start(self) -> None:
+        self.engine.start()
+        self._start_control()
+        self._start_osc()
+        self.loop.start()
+        n_src = len(self.engine.sources)
+        self.notifier.ready(f"publishing at {self.config.daemon.rate_hz:g} Hz, {n_src} sources")
+        log.info("faced running: %g Hz, sources %s, sinks %s", self.config.daemon.rate_hz,
+                 ", ".join(self.engine.sources), ", ".join(self.engine.sinks))
+
+    def stop(self) -> None:
+        self.notifier.stopping()
+        self.loop.stop()
+        if self.control:
+            self.control.stop()
+        if self.osc_in:
+            self.osc_in.stop()
+        self.engine.stop()
+        self.notifier.close()
+
+    def request_stop(self, *_: object) -> None:
+        self._stop.set()
+
+    def request_reload(self, *_: object) -> None:
+        self._reload.set()
+
+    def run(self) -> int:
+        signal.signal(signal.SIGTERM, self.request_stop)
+        signal.signal(signal.SIGINT, self.request_stop)
+        signal.signal(signal.SIGHUP, self.request_reload)
+        self.start()
+        try:
+            while not self._stop.wait(0.2):
+                if self._reload.is_set():
+                    self._reload.clear()
+                    self.notifier.reloading()
+                    try:
+                        self.engine.reload()
+                    except ConfigErrors:
+                        pass  # logged by the engine; the running config stays
+                    self.notifier.ready("reloaded")
+                now = time.monotonic()
+                if "control" in self._retry and now >= self._retry["control"]:
+                    self._start_control()
+                if "osc" in self._retry and now >= self._retry["osc"]:
+                    self._start_osc()
+                if int(now) % 5 == 0:
+                    self.notifier.status(f"seq {self.engine.seq}, missed {self.engine.missed_ticks}")
+        finally:
+            log.info("stopping")
+            self.stop()
+        return 0

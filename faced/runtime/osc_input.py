@@ -1,0 +1,157 @@
+"""The OSC input: VMC from other tools and faced's own ``/faced/...`` control addresses.
+
+Consumes UDP datagrams (OSC messages or bundles) on ``osc_input.host:port`` (39540 by
+default, the VMC Assistant port); emits calls on the engine:
+
+* ``/VMC/Ext/Blend/Val (s, f)`` and ``/VMC/Ext/Blend/Apply`` -> the external source;
+* ``/VMC/Ext/Bone/Pos (s, 7 f)`` for ``Head`` -> the external source's head rotation;
+* ``/VMC/Ext/OK``, ``/VMC/Ext/T``, ``/VMC/Ext/Root/Pos``, other ``/VMC/...`` -> accepted, ignored;
+* ``/faced/source/enable s``, ``/faced/source/disable s``, ``/faced/calibrate``,
+  ``/faced/reload`` -> the same control commands as the control endpoint;
+* ``/faced/<source>/<command> args...`` -> that source's command with ``{"args": [...]}``
+  (e.g. ``/faced/rig/point f f``, ``/faced/constant/set s f``).
+
+Malformed or truncated packets, wrong argument types, unknown addresses and oversized
+datagrams are counted (``status.counters.osc_input``) and logged at a limited rate with
+what was wrong; nothing here can stop the tick loop.  Runs on its own thread.
+"""
+
+from __future__ import annotations
+
+import logging
+import socket
+import threading
+
+from faced.errors import DeviceError, ProtocolError
+from faced.runtime.stats import RateLimitedLog
+from faced.wire import osc
+
+log = logging.getLogger("faced.osc_input")
+
+_IGNORED_VMC = ("/VMC/Ext/OK", "/VMC/Ext/T", "/VMC/Ext/Root/Pos")
+
+
+class OscInput:
+    def __init__(self, engine, host: str, port: int, max_datagram: int, external_source: str) -> None:
+        self.engine = engine
+        self.host, self.port = host, port
+        self.max_datagram = max_datagram
+        self.external_name = external_source
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._rlog = RateLimitedLog(log)
+        self.bound_port: int | None = None
+
+    def start(self) -> None:
+        fam = socket.AF_INET6 if ":" in self.host else socket.AF_INET
+        self._sock = socket.socket(fam, socket.SOCK_DGRAM)
+        try:
+            self._sock.bind((self.host, self.port))
+        except OSError as err:
+            self._sock.close()
+            raise DeviceError(f"osc_input: cannot listen on {self.host}:{self.port}: {err.strerror}"
+                              " (another VMC tool or faced running? change osc_input.port)") from err
+        self._sock.settimeout(0.1)
+        self.bound_port = self._sock.getsockname()[1]
+        self._thread = threading.Thread(target=self._run, name="faced-osc-in", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(2.0)
+        self._sock.close()
+
+    def _bad(self, kind: str, msg: str) -> None:
+        self.engine.count("osc_input", kind)
+        self.engine.count("osc_input", "errors")
+        self._rlog.warn(kind, f"osc_input: {msg}", self.engine.clock())
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                data, addr = self._sock.recvfrom(self.max_datagram + 1)
+            except TimeoutError:
+                continue
+            except OSError as err:
+                if self._stop.is_set():
+                    return
+                self._bad("socket_errors", f"receive failed: {err}")
+                continue
+            self.engine.count("osc_input", "datagrams")
+            if len(data) > self.max_datagram:
+                self._bad("oversized", f"datagram from {addr[0]}:{addr[1]} is larger than "
+                          f"osc_input.max_datagram = {self.max_datagram} bytes; dropped")
+                continue
+            self.handle_datagram(data, addr)
+
+    def handle_datagram(self, data: bytes, addr=("?", 0)) -> None:
+        try:
+            messages = osc.decode(data)
+        except ProtocolError as err:
+            self._bad("malformed", f"from {addr[0]}:{addr[1]}: {err}")
+            return
+        now = self.engine.clock()
+        for m in messages:
+            self.engine.count("osc_input", "messages")
+            try:
+                self._route(m, now)
+            except ProtocolError as err:
+                self._bad("bad_arguments", str(err))
+
+    def _external(self):
+        return self.engine.sources.get(self.external_name)
+
+    def _route(self, m: osc.OscMessage, now: float) -> None:
+        a = m.address
+        if a == "/VMC/Ext/Blend/Val":
+            if m.typetags != "sf" and not (len(m.args) == 2 and isinstance(m.args[0], str)
+                                          and m.typetags[1:] in ("d", "i")):
+                raise ProtocolError(f"{a}: expected arguments (s name, f value), got type tags "
+                                    f"',{m.typetags}' {list(m.args)!r}")
+            ext = self._external()
+            if ext is None or not hasattr(ext, "blend"):
+                self._bad("no_external_source", f"{a}: no external source named {self.external_name!r}")
+                return
+            if not ext.blend(m.args[0], float(m.args[1]), now):
+                self._rlog.warn("unknown_name", f"osc_input: {a}: unknown blendshape name {m.args[0]!r} "
+                                "(allowed: ARKit names, _L/_R spellings)", now)
+                self.engine.count("osc_input", "unknown_names")
+        elif a == "/VMC/Ext/Blend/Apply":
+            ext = self._external()
+            if ext is not None and hasattr(ext, "apply"):
+                ext.apply(now)
+        elif a == "/VMC/Ext/Bone/Pos":
+            if m.typetags != "sfffffff":
+                raise ProtocolError(f"{a}: expected (s bone, 7 f px py pz qx qy qz qw), got ',{m.typetags}'")
+            ext = self._external()
+            if ext is not None and hasattr(ext, "bone"):
+                ext.bone(m.args[0], tuple(m.args[4:8]), now)
+        elif a in _IGNORED_VMC or a.startswith("/VMC/"):
+            return
+        elif a.startswith("/faced/"):
+            self._control(m)
+        else:
+            self.engine.count("osc_input", "unknown_address")
+            self._rlog.warn("unknown_address", f"osc_input: unknown address {a!r} (allowed: /VMC/Ext/..., /faced/...)",
+                            self.engine.clock())
+
+    def _control(self, m: osc.OscMessage) -> None:
+        parts = m.address.strip("/").split("/")[1:]
+        args = list(m.args)
+        if parts in (["source", "enable"], ["source", "disable"]):
+            if m.typetags != "s":
+                raise ProtocolError(f"{m.address}: expected (s source name), got ',{m.typetags}'")
+            req = {"cmd": f"source.{parts[1]}", "name": args[0]}
+        elif parts in (["calibrate"], ["reload"]):
+            req = {"cmd": parts[0]}
+        elif len(parts) == 2:
+            req = {"cmd": "source.command", "name": parts[0], "command": parts[1], "args": {"args": args}}
+        else:
+            self.engine.count("osc_input", "unknown_address")
+            self._rlog.warn("unknown_address", f"osc_input: unknown address {m.address!r} "
+                            "(allowed: /faced/<source>/<command>, /faced/source/enable, ...)", self.engine.clock())
+            return
+        reply = self.engine.handle(req)
+        if not reply.get("ok"):
+            self._bad("control_errors", f"{m.address} {args!r}: {reply.get('error')}")
