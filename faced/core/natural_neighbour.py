@@ -1,0 +1,369 @@
+"""Natural-neighbour (Sibson) coordinates of a point among 2D sites, in a bounded domain.
+
+Consumes: sites (an ``(n, 2)`` array of positions inside a rectangular domain) and query
+points.  Emits: one weight per site (a numpy array), the share of the query's Voronoi
+cell that it takes from each site's cell (Sibson 1981; the paper's section II.B).
+
+Definition used everywhere in the domain ``B = [x0, x1] x [y0, y1]``::
+
+    V_i   = { p in B : |p - s_i| <= |p - s_j| for all j }          (old cells, clipped)
+    A_i(q) = area( V_i  intersected with  { p : |p - q| < |p - s_i| } )
+    w_i(q) = A_i(q) / sum_j A_j(q)
+
+Inside ``V_i`` the nearest old site is ``s_i``, so the part of the query's new cell
+taken from ``V_i`` is ``V_i`` cut by one half-plane (the bisector of ``q`` and ``s_i``).
+The cells are built once per site set; a query is ``n`` half-plane cuts, vectorised.
+
+Behaviour at the edges (documented in docs/rig.md, tested in tests/rig/):
+
+* Weights are non-negative, sum to 1 and are continuous in ``q`` over the whole domain,
+  inside and outside the sites' convex hull (the cells are clipped to ``B``, as the
+  paper's 64x64 texture is; MetPy and CGAL return nothing outside the hull).
+* A query on a site (closer than ``1e-9`` of the domain size) gets exactly 1 for that
+  site (the exact method); the limit is the same, so this is continuous.
+* Linear precision (``sum w_i s_i == q``) holds wherever the query's unbounded Voronoi
+  cell lies inside ``B``: inside the hull away from its edges.  Close to the hull
+  boundary and outside it the cell is cut by the domain and the weights are the clipped
+  shares instead (still continuous, still summing to 1).
+* One site: weight 1 everywhere.  Two sites, or collinear sites: the clipped cells are
+  half-planes or strips of ``B`` and the same formula applies (no Delaunay is needed).
+* Zero sites: ``weights`` raises :class:`SiteError`.  Coincident sites (closer than
+  ``1e-9`` of the domain size) and sites outside the domain raise :class:`SiteError`
+  when they are given.  Query points outside the domain are clamped to it.
+
+Two methods (the paper's two strategies):
+
+* ``"exact"``: the formula above, per query.
+* ``"grid"``: an ``N x N`` table of every site's weight at the nodes of a regular grid
+  spanning ``B`` (nodes on the domain's edges included), rebuilt only when the sites
+  change; a query is a bilinear blend of the four surrounding nodes.  Blends of weight
+  vectors stay non-negative and sum to 1; the error against ``"exact"`` shrinks with
+  ``N`` (bench/rig.py measures it).
+
+Pure module: numpy only, no threads or clocks.  Instances are safe to query from one
+thread while another changes the sites (each change swaps in a new immutable table).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from faced.errors import FacedError
+
+__all__ = ["NaturalNeighbours", "SiteError", "clipped_cells", "clip_halfplane", "polygon_area"]
+
+Method = Literal["exact", "grid"]
+
+#: Relative tolerance (of the domain's larger side) for coincident sites and on-site queries.
+REL_TOL = 1e-9
+#: Queries per chunk when the grid table is built (bounds the temporary memory).
+_CHUNK = 4096
+
+
+class SiteError(FacedError, ValueError):
+    """The sites cannot define natural-neighbour coordinates (none, coincident, outside)."""
+
+
+# ---- polygon helpers (pure python, used at build time and by callers) ------------------
+
+def clip_halfplane(poly: list[tuple[float, float]], a: float, b: float, c: float) -> list[tuple[float, float]]:
+    """The part of convex polygon ``poly`` where ``a*x + b*y <= c`` (vertices in order)."""
+    out: list[tuple[float, float]] = []
+    n = len(poly)
+    if n == 0:
+        return out
+    for k in range(n):
+        px, py = poly[k]
+        qx, qy = poly[(k + 1) % n]
+        dp = a * px + b * py - c
+        dq = a * qx + b * qy - c
+        if dp <= 0.0:
+            out.append((px, py))
+        if (dp <= 0.0) != (dq <= 0.0):
+            t = dp / (dp - dq)
+            out.append((px + t * (qx - px), py + t * (qy - py)))
+    return out
+
+
+def polygon_area(poly: Sequence[tuple[float, float]]) -> float:
+    """Signed area (counter-clockwise positive) of a simple polygon."""
+    s = 0.0
+    n = len(poly)
+    for k in range(n):
+        x0, y0 = poly[k]
+        x1, y1 = poly[(k + 1) % n]
+        s += x0 * y1 - x1 * y0
+    return 0.5 * s
+
+
+def clipped_cells(sites: np.ndarray, bounds: tuple[float, float, float, float]) -> list[list[tuple[float, float]]]:
+    """Each site's Voronoi cell clipped to the rectangle ``bounds`` (counter-clockwise)."""
+    x0, y0, x1, y1 = bounds
+    box = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+    cells = []
+    pts = [(float(x), float(y)) for x, y in sites]
+    for i, (sx, sy) in enumerate(pts):
+        poly = box
+        si2 = sx * sx + sy * sy
+        for j, (tx, ty) in enumerate(pts):
+            if j == i:
+                continue
+            # |p - s_i|^2 <= |p - s_j|^2  <=>  2 p.(s_j - s_i) <= |s_j|^2 - |s_i|^2
+            poly = clip_halfplane(poly, 2.0 * (tx - sx), 2.0 * (ty - sy), tx * tx + ty * ty - si2)
+            if not poly:
+                break
+        cells.append(poly)
+    return cells
+
+
+# ---- the prepared tables ---------------------------------------------------------------
+
+@dataclass(frozen=True)
+class _Tables:
+    """Everything a query needs, built once per site set (immutable, swapped atomically)."""
+
+    sites: np.ndarray          # (n, 2)
+    sx: np.ndarray             # (n, 1) site x
+    sy: np.ndarray             # (n, 1) site y
+    ax: np.ndarray             # (n, K) cell vertex x; padded by repeating the last vertex
+    ay: np.ndarray
+    bx: np.ndarray             # (n, K) next vertex (edge a -> b)
+    by: np.ndarray
+    grid: np.ndarray | None    # ((N-1)*(N-1), n, 4) corner weights per grid cell, or None
+
+
+def _pad_cells(cells: list[list[tuple[float, float]]]) -> np.ndarray:
+    k = max(3, max((len(c) for c in cells), default=3))
+    out = np.zeros((len(cells), k, 2))
+    for i, c in enumerate(cells):
+        if not c:  # cannot happen for distinct sites inside the box; keep a degenerate cell
+            continue
+        arr = np.asarray(c, dtype=float)
+        out[i, : len(c)] = arr
+        out[i, len(c):] = arr[-1]
+    return out
+
+
+def _sibson_areas(t: _Tables, qx, qy):
+    """Twice the areas A_i(q) and the squared site distances, for one query (floats:
+    returns (n,) arrays) or many (``qx``, ``qy`` of shape (M, 1, 1): returns (M, n))."""
+    # Everything relative to q: p' = p - q, s' = s_i - q.  Inside the new cell where
+    # d(p) = |p'|^2 - |p' - s'|^2 = 2 p'.s' - |s'|^2 <= 0.
+    sx = t.sx - qx                      # (..., n, 1)
+    sy = t.sy - qy
+    s2 = sx * sx + sy * sy
+    ax = t.ax - qx                      # (..., n, K)
+    ay = t.ay - qy
+    bx = t.bx - qx
+    by = t.by - qy
+    da = 2.0 * (ax * sx + ay * sy) - s2
+    db = 2.0 * (bx * sx + by * sy) - s2
+    ma = np.maximum(-da, 0.0)
+    mb = np.maximum(-db, 0.0)
+    pa = np.abs(da)
+    pb = np.abs(db)
+    den = pa + pb
+    flat = den == 0.0                   # edge on the cutting line: counts as inside
+    den = den + flat
+    # Fraction of each edge inside the half-plane (1, 0, or the crossing share).
+    frac = (ma + mb + flat) / den
+    cab = ax * by - ay * bx
+    area2 = np.sum(frac * cab, axis=-1)
+    # The closing edge runs along the cutting line from the exit point to the entry point.
+    xx = (pb * ax + pa * bx) / den
+    xy = (pb * ay + pa * by) / den
+    ina = da <= 0.0
+    inb = db <= 0.0
+    ex = ina > inb                      # leaves the half-plane on this edge
+    en = ina < inb                      # enters it
+    area2 = area2 + (np.sum(xx * ex, axis=-1) * np.sum(xy * en, axis=-1)
+                     - np.sum(xy * ex, axis=-1) * np.sum(xx * en, axis=-1))
+    return np.maximum(area2, 0.0), s2[..., 0]
+
+
+class NaturalNeighbours:
+    """Sibson coordinates of query points among ``sites`` in the rectangle ``bounds``.
+
+    ``bounds = (x0, y0, x1, y1)``; ``method`` ``"exact"`` or ``"grid"`` (``resolution``
+    nodes per side, at least 2).  See the module docstring for the behaviour at the edges.
+    """
+
+    def __init__(self, sites: Sequence[Sequence[float]] | np.ndarray = (),
+                 bounds: tuple[float, float, float, float] = (-1.0, -1.0, 1.0, 1.0),
+                 method: Method = "exact", resolution: int = 64) -> None:
+        x0, y0, x1, y1 = (float(v) for v in bounds)
+        if not (np.isfinite([x0, y0, x1, y1]).all() and x1 > x0 and y1 > y0):
+            raise SiteError(f"bounds must be (x0, y0, x1, y1) with x1 > x0 and y1 > y0; got {tuple(bounds)!r}")
+        if method not in ("exact", "grid"):
+            raise SiteError(f"method must be 'exact' or 'grid'; got {method!r}")
+        if int(resolution) != resolution or resolution < 2:
+            raise SiteError(f"resolution must be an integer >= 2; got {resolution!r}")
+        self.bounds = (x0, y0, x1, y1)
+        self.method: Method = method
+        self.resolution = int(resolution)
+        self._tol = REL_TOL * max(x1 - x0, y1 - y0)
+        last = self.resolution - 1
+        self._grid_scale = (last / (x1 - x0), last / (y1 - y0), last)
+        self._tables = self._build(self._check(np.asarray(sites, dtype=float).reshape(-1, 2)))
+
+    # ---- sites ---------------------------------------------------------------------------
+    @property
+    def sites(self) -> np.ndarray:
+        """A copy of the sites, shape (n, 2)."""
+        return self._tables.sites.copy()
+
+    def __len__(self) -> int:
+        return len(self._tables.sites)
+
+    def set_sites(self, sites: Sequence[Sequence[float]] | np.ndarray) -> None:
+        """Replace every site (the tables are rebuilt)."""
+        self._tables = self._build(self._check(np.asarray(sites, dtype=float).reshape(-1, 2)))
+
+    def add_site(self, x: float, y: float) -> int:
+        """Add a site; returns its index (the last)."""
+        self.set_sites(np.vstack([self._tables.sites, [[float(x), float(y)]]]))
+        return len(self) - 1
+
+    def move_site(self, index: int, x: float, y: float) -> None:
+        """Move site ``index`` to ``(x, y)``."""
+        self._index(index)
+        s = self._tables.sites.copy()
+        s[index] = (float(x), float(y))
+        self.set_sites(s)
+
+    def remove_site(self, index: int) -> None:
+        """Remove site ``index``; later sites shift down by one."""
+        self._index(index)
+        self.set_sites(np.delete(self._tables.sites, index, axis=0))
+
+    def cells(self) -> list[list[tuple[float, float]]]:
+        """Each site's Voronoi cell clipped to the domain (for user interfaces and tests)."""
+        return clipped_cells(self._tables.sites, self.bounds)
+
+    # ---- queries -------------------------------------------------------------------------
+    def weights(self, x: float, y: float) -> np.ndarray:
+        """One weight per site for the point ``(x, y)`` (clamped into the domain)."""
+        t = self._tables
+        x0, y0, x1, y1 = self.bounds
+        x = x0 if x < x0 else x1 if x > x1 else float(x)
+        y = y0 if y < y0 else y1 if y > y1 else float(y)
+        if t.grid is not None:
+            return self._grid_query(t.grid, x, y)
+        n = len(t.sites)
+        if n == 0:
+            raise SiteError("no sites: add at least one site before asking for weights")
+        if n == 1:
+            return np.ones(1)
+        return self._exact_one(t, x, y)
+
+    def weights_many(self, points: np.ndarray) -> np.ndarray:
+        """Weights for many points at once: ``(M, 2)`` -> ``(M, n)``."""
+        t = self._tables
+        if len(t.sites) == 0:
+            raise SiteError("no sites: add at least one site before asking for weights")
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        x0, y0, x1, y1 = self.bounds
+        qx = np.clip(pts[:, 0], x0, x1)
+        qy = np.clip(pts[:, 1], y0, y1)
+        if t.grid is not None:
+            return np.array([self._grid_query(t.grid, a, b) for a, b in zip(qx, qy)]).reshape(len(pts), -1)
+        return self._exact_chunked(t, qx, qy)
+
+    # ---- internals -----------------------------------------------------------------------
+    def _index(self, index: int) -> None:
+        n = len(self._tables.sites)
+        if not (isinstance(index, (int, np.integer)) and 0 <= index < n):
+            raise SiteError(f"site index must be an integer in 0..{n - 1}; got {index!r}")
+
+    def _check(self, sites: np.ndarray) -> np.ndarray:
+        x0, y0, x1, y1 = self.bounds
+        if not np.isfinite(sites).all():
+            raise SiteError(f"sites must be finite numbers; got {sites.tolist()!r}")
+        for i, (x, y) in enumerate(sites):
+            if not (x0 <= x <= x1 and y0 <= y <= y1):
+                raise SiteError(f"site {i} at ({x:g}, {y:g}) is outside the domain "
+                                f"x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}]")
+        if len(sites) > 1:
+            d = np.hypot(*(sites[:, None, :] - sites[None, :, :]).transpose(2, 0, 1))
+            d[np.diag_indices(len(sites))] = np.inf
+            i, j = np.unravel_index(np.argmin(d), d.shape)
+            if d[i, j] <= self._tol:
+                a, b = sorted((int(i), int(j)))
+                raise SiteError(f"sites {a} and {b} coincide at ({sites[a, 0]:g}, {sites[a, 1]:g}); "
+                                f"sites must be at least {self._tol:g} apart")
+        return sites.copy()
+
+    def _build(self, sites: np.ndarray) -> _Tables:
+        cells = _pad_cells(clipped_cells(sites, self.bounds)) if len(sites) else np.zeros((0, 3, 2))
+        ax, ay = cells[..., 0], cells[..., 1]
+        bx, by = np.roll(ax, -1, axis=1), np.roll(ay, -1, axis=1)
+        sx, sy = sites[:, 0:1].copy(), sites[:, 1:2].copy()
+        t = _Tables(sites, sx, sy, ax, ay, bx, by, None)
+        if self.method == "grid" and len(sites):
+            t = _Tables(sites, sx, sy, ax, ay, bx, by, self._build_grid(t))
+        return t
+
+    def _build_grid(self, t: _Tables) -> np.ndarray:
+        n_nodes = self.resolution
+        x0, y0, x1, y1 = self.bounds
+        gx, gy = np.meshgrid(np.linspace(x0, x1, n_nodes), np.linspace(y0, y1, n_nodes))
+        if len(t.sites) == 1:
+            w = np.ones((n_nodes * n_nodes, 1))
+        else:
+            w = self._exact_chunked(t, gx.ravel(), gy.ravel())
+        w = w.reshape(n_nodes, n_nodes, -1)          # [row = y index, col = x index, site]
+        corners = np.stack([w[:-1, :-1], w[:-1, 1:], w[1:, :-1], w[1:, 1:]], axis=3)
+        return np.ascontiguousarray(corners.reshape((n_nodes - 1) * (n_nodes - 1), -1, 4))
+
+    def _grid_query(self, grid: np.ndarray, x: float, y: float) -> np.ndarray:
+        x0, y0, _, _ = self.bounds
+        sx, sy, last = self._grid_scale
+        u = (x - x0) * sx
+        v = (y - y0) * sy
+        c = int(u)
+        r = int(v)
+        if c >= last:
+            c = last - 1
+        if r >= last:
+            r = last - 1
+        fx = u - c
+        fy = v - r
+        gx = 1.0 - fx
+        gy = 1.0 - fy
+        return grid[r * last + c].dot((gx * gy, fx * gy, gx * fy, fx * fy))
+
+    def _exact_chunked(self, t: _Tables, qx: np.ndarray, qy: np.ndarray) -> np.ndarray:
+        if len(t.sites) == 1:
+            return np.ones((len(qx), 1))
+        out = np.empty((len(qx), len(t.sites)))
+        for k in range(0, len(qx), _CHUNK):
+            out[k:k + _CHUNK] = self._exact(t, qx[k:k + _CHUNK], qy[k:k + _CHUNK])
+        return out
+
+    def _exact(self, t: _Tables, qx: np.ndarray, qy: np.ndarray) -> np.ndarray:
+        area2, d2 = _sibson_areas(t, qx[:, None, None], qy[:, None, None])
+        return self._normalise(area2, d2)
+
+    def _exact_one(self, t: _Tables, x: float, y: float) -> np.ndarray:
+        area2, d2 = _sibson_areas(t, x, y)
+        total = area2.sum()
+        k = int(np.argmin(d2))
+        if d2[k] <= self._tol * self._tol or total <= 0.0:
+            w = np.zeros(len(area2))
+            w[k] = 1.0              # on a site: the new cell has no area
+            return w
+        return area2 / total
+
+    def _normalise(self, area2: np.ndarray, d2: np.ndarray) -> np.ndarray:
+        total = area2.sum(axis=1, keepdims=True)
+        hit = (d2.min(axis=1) <= self._tol * self._tol) | (total[:, 0] <= 0.0)
+        w = area2 / np.where(total > 0.0, total, 1.0)
+        if hit.any():
+            rows = np.flatnonzero(hit)
+            w[rows] = 0.0
+            w[rows, np.argmin(d2[rows], axis=1)] = 1.0
+        return w
