@@ -1,0 +1,538 @@
+"""Speech-driven lip-sync: Llorach et al. 2016 ("Web-based live speech-driven lip-sync").
+
+Pure module (numpy only): no threads, devices or clock.  It consumes mono audio blocks
+(any float dtype, any length, values nominally in [-1, 1]) at a fixed sample rate and
+emits, once per analysis hop, a :class:`LipsyncFrame`: the four band energies, the
+paper's three mouth shapes (``kiss``, ``lipsClosed``, ``jaw``), the signal level and the
+voice-activity gate's state.  Helpers map those shapes to ARKit channels
+(:class:`LipsyncMapping`), to VRM A I U E O (:func:`vrm_visemes`), and Oculus
+OVRLipSync's 15 visemes to ARKit weights (:data:`OVR_SHAPES`, :func:`viseme_weights`).
+
+The analysis follows the Web Audio ``AnalyserNode`` the paper ran in the browser:
+
+1. the newest ``N`` samples (``N = 1024`` at the reference rate) times a Blackman window
+   ``w[n] = 0.42 - 0.5 cos(2 pi n / N) + 0.08 cos(4 pi n / N)``;
+2. ``X[k] = |FFT(x w)[k]| / N``;
+3. exponential smoothing over successive analyses,
+   ``S[k] = tau S_prev[k] + (1 - tau) X[k]`` with ``tau`` the smoothness
+   (``smoothingTimeConstant``);
+4. ``dB[k] = 20 log10 S[k]``;
+5. per bin ``v = max(0, threshold + (dB + 20) / 140)`` and band energy ``e[b]`` = mean of
+   ``v`` over bins ``round(f_b N / fs) .. round(f_(b+1) N / fs) - 1`` for the edges
+   ``[0, 500, 700, 3000, 6000] Hz`` times the vocal-tract factor;
+6. ``kiss = clamp((0.5 - e[2]) * 2)``, times ``e[1] * 5`` when ``e[1] < 0.2``;
+   ``lipsClosed = clamp(e[3] * 3)``; ``jaw = clamp(0.8 e[1] - 0.8 e[3])``.
+
+Any sample rate: the FFT length is ``N = round(1024 * fs / reference_rate)`` so that the
+window lasts as long (21.3 ms) and the bins are as wide (46.9 Hz) as the paper's
+1024-point FFT at 48 kHz; the same sound then gives the same energies at 16, 22.05,
+44.1 or 48 kHz (a sinusoid's magnitude is independent of ``N`` with the 1/N scaling,
+and a noise's per-bin level depends only on the bin width).  ``reference_rate = 0``
+keeps a literal 1024-point FFT at the input rate instead (what a browser does at
+44.1 kHz).  Bands above the Nyquist frequency are cut there (empty bands count 0).
+
+Any block size: samples go into a history buffer and one analysis runs every
+``1 / analysis_rate`` seconds of audio (the browser analysed once per rendered frame,
+60 per second), at exact sample positions, so results do not depend on how the audio
+was cut into blocks.  ``smoothness`` keeps its meaning at 60 analyses per second; at
+another rate ``tau = smoothness ** (60 / analysis_rate)`` (the same decay per second).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from faced import channels
+from faced.errors import ConfigError
+from faced.schema import opt
+
+#: The paper's band edges in Hz (before the vocal-tract factor).
+BAND_EDGES_HZ: tuple[float, ...] = (0.0, 500.0, 700.0, 3000.0, 6000.0)
+#: The paper's FFT length at the reference rate (Web Audio ``fftSize``).
+FFT_SIZE = 1024
+#: Analyses per second for which ``smoothness`` is defined (the browser's frame rate).
+SMOOTHNESS_RATE = 60.0
+#: The three shapes, in the paper's order.
+SHAPES: tuple[str, ...] = ("kiss", "lipsClosed", "jaw")
+_TINY = 1e-300
+
+
+# ---------------------------------------------------------------------------------------
+# Parameters
+# ---------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class LipsyncParams:
+    """The analysis parameters (the paper's three per-speaker ones plus rates)."""
+
+    threshold: float = opt(0.5, "sensitivity: added to every bin before the band means (paper default 0.5)",
+                           min=-1.0, max=2.0)
+    smoothness: float = opt(0.6, "Web Audio smoothingTimeConstant at 60 analyses/s (paper default 0.6)",
+                            min=0.0, max=0.99)
+    vocal_tract: float = opt(1.0, "vocal-tract factor: band edges are multiplied by it (the paper's "
+                             "'pitch'; >1 for shorter vocal tracts such as children's)", min=0.25, max=4.0)
+    analysis_rate: float = opt(60.0, "analyses per second of audio (one output frame each)",
+                               min=5.0, max=1000.0)
+    reference_rate: int = opt(48000, "sample rate at which the FFT is exactly 1024 points; other rates "
+                              "scale the FFT length to keep the window and bins; 0 = always 1024",
+                              min=0, max=384000)
+    remove_dc: bool = opt(True, "subtract each window's mean before the FFT (a deviation from the "
+                          "paper; protects against microphones with a DC offset)")
+
+
+@dataclass(frozen=True)
+class GateParams:
+    """Voice-activity gate: level (RMS of the DC-free window, dBFS) with hysteresis.
+
+    The gate opens when the level has stayed above ``open_db`` (and ``margin_db`` above
+    the tracked noise floor) for ``attack_ms``; it closes when the level has stayed
+    below ``close_db`` (or within ``margin_db - 3`` of the floor) for ``hold_ms``.  The
+    noise floor starts at ``open_db - margin_db``, follows the level down at once (not
+    below -120 dBFS) and up by at most ``floor_rise_db_s``.
+    """
+
+    open_db: float = opt(-45.0, "level that opens the gate (dBFS)", min=-120.0, max=0.0)
+    close_db: float = opt(-52.0, "level below which the gate closes after hold_ms (dBFS)",
+                          min=-120.0, max=0.0)
+    attack_ms: float = opt(20.0, "time above the open level before the gate opens", min=0.0, max=2000.0)
+    hold_ms: float = opt(300.0, "time below the close level before the gate closes", min=0.0, max=10000.0)
+    margin_db: float = opt(12.0, "how far above the tracked noise floor speech must be; 0 = no floor "
+                           "tracking", min=0.0, max=60.0)
+    floor_rise_db_s: float = opt(1.5, "how fast the noise floor estimate may rise (dB per second)",
+                                 min=0.0, max=100.0)
+
+    def __post_init__(self) -> None:
+        if self.close_db > self.open_db:
+            raise ConfigError("close_db", self.close_db, f"a level <= open_db ({self.open_db})")
+
+
+# ---------------------------------------------------------------------------------------
+# The paper's formulas, as plain functions
+# ---------------------------------------------------------------------------------------
+def webaudio_blackman(n: int) -> np.ndarray:
+    """The Web Audio AnalyserNode's Blackman window (alpha 0.16, periodic form)."""
+    k = np.arange(n) * (2.0 * math.pi / n)
+    return 0.42 - 0.5 * np.cos(k) + 0.08 * np.cos(2.0 * k)
+
+
+def _round_half_up(x: float) -> int:
+    return int(math.floor(x + 0.5))  # JavaScript Math.round
+
+
+def band_bins(n_fft: int, rate: float, vocal_tract: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """(first, end) bin indices of the four bands: ``round(f * N / fs)``, cut at N/2."""
+    half = n_fft // 2
+    idx = [min(half, max(0, _round_half_up(f * vocal_tract * n_fft / rate))) for f in BAND_EDGES_HZ]
+    return np.array(idx[:-1], dtype=np.intp), np.array(idx[1:], dtype=np.intp)
+
+
+def band_energies(db: np.ndarray, first: np.ndarray, end: np.ndarray, threshold: float) -> np.ndarray:
+    """Mean of ``max(0, threshold + (dB + 20) / 140)`` over each band (0 for an empty band)."""
+    v = np.maximum(0.0, threshold + (db + 20.0) / 140.0)
+    csum = np.concatenate(([0.0], np.cumsum(v)))
+    count = end - first
+    total = csum[end] - csum[first]
+    return np.divide(total, count, out=np.zeros(len(first)), where=count > 0)
+
+
+def lip_shapes(e: np.ndarray | list[float] | tuple[float, ...]) -> tuple[float, float, float]:
+    """(kiss, lipsClosed, jaw) from the four band energies ``e[0..3]`` (e[0] is unused)."""
+    e1, e2, e3 = float(e[1]), float(e[2]), float(e[3])
+    kiss = (0.5 - e2) * 2.0
+    if e1 < 0.2:
+        kiss *= e1 * 5.0
+    kiss = min(1.0, max(0.0, kiss))
+    lips_closed = min(1.0, max(0.0, e3 * 3.0))
+    jaw = min(1.0, max(0.0, e1 * 0.8 - e3 * 0.8))
+    return kiss, lips_closed, jaw
+
+
+def level_db(x: np.ndarray) -> float:
+    """RMS level of ``x`` after removing its mean, in dBFS (-inf dB floors at -200)."""
+    if x.size == 0:
+        return -200.0
+    d = x - x.mean()
+    ms = float(np.dot(d, d)) / x.size
+    return 10.0 * math.log10(ms) if ms > 1e-20 else -200.0
+
+
+# ---------------------------------------------------------------------------------------
+# Voice gate
+# ---------------------------------------------------------------------------------------
+class VoiceGate:
+    """Energy gate with hysteresis, attack, hold and a tracked noise floor.
+
+    Consumes one level (dBFS) per analysis with the time step ``dt`` (s); emits
+    whether voice is present.  Pure and deterministic.
+    """
+
+    def __init__(self, params: GateParams | None = None) -> None:
+        self.params = params or GateParams()
+        self.reset()
+
+    def reset(self) -> None:
+        self.open = False
+        self.floor_db: float | None = None
+        self._above = 0.0
+        self._below = 0.0
+
+    def update(self, level: float, dt: float) -> bool:
+        p = self.params
+        if p.margin_db > 0.0:
+            if self.floor_db is None:
+                self.floor_db = p.open_db - p.margin_db
+            if level < self.floor_db:
+                self.floor_db = max(level, -120.0)
+            else:
+                self.floor_db = min(level, self.floor_db + p.floor_rise_db_s * dt)
+            floor = self.floor_db
+            loud = level >= p.open_db and level >= floor + p.margin_db
+            quiet = level < p.close_db or level < floor + max(0.0, p.margin_db - 3.0)
+        else:
+            loud = level >= p.open_db
+            quiet = level < p.close_db
+        if self.open:
+            self._below = self._below + dt if quiet else 0.0
+            if self._below * 1000.0 >= p.hold_ms and quiet:
+                self.open = False
+                self._above = 0.0
+        else:
+            self._above = self._above + dt if loud else 0.0
+            if loud and self._above * 1000.0 >= p.attack_ms:
+                self.open = True
+                self._below = 0.0
+        return self.open
+
+
+# ---------------------------------------------------------------------------------------
+# Streaming analyser
+# ---------------------------------------------------------------------------------------
+@dataclass(frozen=True, slots=True)
+class LipsyncFrame:
+    """One analysis: ``t`` = audio time (s) at the end of the window, counted from the
+    first sample fed; ``energies`` the four band energies; the three shapes; ``level_db``
+    the window's DC-free RMS (dBFS); ``voice`` the gate; ``clipped`` and ``dc`` flag the
+    window (samples at full scale, mean beyond 0.05)."""
+
+    t: float
+    energies: tuple[float, float, float, float]
+    kiss: float
+    lips_closed: float
+    jaw: float
+    level_db: float
+    voice: bool
+    clipped: bool = False
+    dc: bool = False
+
+    def shapes(self) -> dict[str, float]:
+        """``{"kiss", "lipsClosed", "jaw"}``."""
+        return {"kiss": self.kiss, "lipsClosed": self.lips_closed, "jaw": self.jaw}
+
+
+@dataclass
+class InputStats:
+    """What the analyser noticed about its input (counts of samples or windows)."""
+
+    samples: int = 0
+    bad_samples: int = 0       # NaN or infinite values (replaced by 0)
+    clipped_samples: int = 0   # |x| >= 0.999
+    dc_windows: int = 0        # windows whose mean exceeded 0.05 in magnitude
+    analyses: int = 0
+    extra: dict = field(default_factory=dict)
+
+
+class LipsyncAnalyser:
+    """Streaming analysis: ``feed(block)`` -> the frames whose hop ended in that block.
+
+    Consumes mono blocks at ``rate`` Hz (any length; multi-channel input must be mixed
+    down by the caller, see :func:`to_mono`).  Emits :class:`LipsyncFrame` objects, one
+    per ``1 / analysis_rate`` s of audio.  ``latest`` is the newest frame (or None).
+    """
+
+    def __init__(self, rate: float, params: LipsyncParams | None = None,
+                 gate: GateParams | None = None) -> None:
+        if not (isinstance(rate, (int, float)) and 1000 <= rate <= 384000):
+            raise ConfigError("rate", rate, "a sample rate in 1000 .. 384000 Hz")
+        self.rate = float(rate)
+        self.params = params or LipsyncParams()
+        self.gate = VoiceGate(gate)
+        p = self.params
+        ref = p.reference_rate
+        self.n_fft = FFT_SIZE if ref == 0 else max(16, _round_half_up(FFT_SIZE * self.rate / ref))
+        self.window = webaudio_blackman(self.n_fft)
+        self.first, self.end = band_bins(self.n_fft, self.rate, p.vocal_tract)
+        self._prepare_bands()
+        self.hop = self.rate / p.analysis_rate               # samples, may be fractional
+        self.tau = p.smoothness ** (SMOOTHNESS_RATE / p.analysis_rate) if p.smoothness > 0 else 0.0
+        self.stats = InputStats()
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget all history (as if no audio had been fed)."""
+        self._history = np.zeros(self.n_fft)
+        self._smoothed = np.zeros(self.n_fft // 2)
+        self._fed = 0                      # samples fed so far
+        self._next = self.hop              # sample position of the next analysis
+        self._frames = 0
+        self.latest: LipsyncFrame | None = None
+        self.gate.reset()
+
+    def set_params(self, threshold: float | None = None, smoothness: float | None = None,
+                   vocal_tract: float | None = None) -> None:
+        """Change the per-speaker parameters live (keeps the smoothing state)."""
+        changes = {k: v for k, v in (("threshold", threshold), ("smoothness", smoothness),
+                                     ("vocal_tract", vocal_tract)) if v is not None}
+        for k, v in changes.items():
+            meta = {f.name: f.metadata for f in LipsyncParams.__dataclass_fields__.values()}[k]
+            if not (isinstance(v, (int, float)) and meta["min"] <= v <= meta["max"]):
+                raise ConfigError(k, v, f"a number in {meta['min']} .. {meta['max']}")
+        self.params = LipsyncParams(**{**{f: getattr(self.params, f) for f in
+                                          LipsyncParams.__dataclass_fields__}, **changes})
+        p = self.params
+        self.first, self.end = band_bins(self.n_fft, self.rate, p.vocal_tract)
+        self._prepare_bands()
+        self.tau = p.smoothness ** (SMOOTHNESS_RATE / p.analysis_rate) if p.smoothness > 0 else 0.0
+
+    def analyse_window(self, x: np.ndarray, dt: float | None = None, t: float = 0.0) -> LipsyncFrame:
+        """Analyse one window of exactly ``n_fft`` samples (advances smoothing and gate)."""
+        p = self.params
+        n = self.n_fft
+        mean = float(x.mean())
+        dc = abs(mean) > 0.05
+        if dc:
+            self.stats.dc_windows += 1
+        xw = (x - mean) * self.window if p.remove_dc else x * self.window
+        mag = np.abs(np.fft.rfft(xw)[: n // 2])
+        mag *= 1.0 / n
+        s = self._smoothed
+        s *= self.tau
+        s += (1.0 - self.tau) * mag
+        # Only the bins inside the bands are needed from here on.
+        lo, hi = self._span
+        if hi > lo:
+            db = 20.0 * np.log10(np.maximum(s[lo:hi], _TINY))
+            v = np.maximum(0.0, p.threshold + (db + 20.0) / 140.0)
+            sums = np.add.reduceat(v, self._starts) if self._starts.size else np.zeros(0)
+            e = np.zeros(4)
+            e[self._nonempty] = sums / self._counts
+        else:
+            e = np.zeros(4)
+        kiss, lips_closed, jaw = lip_shapes(e)
+        ms = float(np.dot(x, x)) / n - mean * mean
+        lvl = 10.0 * math.log10(ms) if ms > 1e-20 else -200.0
+        voice = self.gate.update(lvl, dt if dt is not None else 1.0 / p.analysis_rate)
+        clipped = bool(max(x.max(), -x.min()) >= 0.999)
+        self.stats.analyses += 1
+        frame = LipsyncFrame(t, (float(e[0]), float(e[1]), float(e[2]), float(e[3])),
+                             kiss, lips_closed, jaw, lvl, voice, clipped, dc)
+        self.latest = frame
+        return frame
+
+    def _prepare_bands(self) -> None:
+        first, end = self.first, self.end
+        nonempty = end > first
+        self._nonempty = nonempty
+        self._counts = (end - first)[nonempty].astype(float)
+        if nonempty.any():
+            lo, hi = int(first[nonempty].min()), int(end[nonempty].max())
+        else:
+            lo = hi = 0
+        self._span = (lo, hi)
+        # Bands are contiguous, so reduceat over their starts sums each band.
+        self._starts = (first[nonempty] - lo).astype(np.intp)
+
+    def feed(self, block: np.ndarray) -> list[LipsyncFrame]:
+        """Append a mono block; return the frames of every hop that ended inside it."""
+        x = np.asarray(block, dtype=np.float64).reshape(-1)
+        if x.size == 0:
+            return []
+        finite = np.isfinite(x)
+        if not finite.all():
+            self.stats.bad_samples += int(x.size - finite.sum())
+            x = np.where(finite, x, 0.0)
+        self.stats.samples += x.size
+        self.stats.clipped_samples += int(np.count_nonzero(np.abs(x) >= 0.999))
+        n = self.n_fft
+        buf = np.concatenate((self._history, x))
+        start = self._fed                          # sample position of x[0]
+        self._fed += x.size
+        out: list[LipsyncFrame] = []
+        dt = 1.0 / self.params.analysis_rate
+        while self._next <= self._fed:
+            pos = int(math.floor(self._next + 1e-9))   # analysis window ends before sample `pos`
+            local = pos - start + n                    # index in buf one past the window's end
+            self._frames += 1
+            out.append(self.analyse_window(buf[local - n: local], dt, pos / self.rate))
+            self._next = (self._frames + 1) * self.rate / self.params.analysis_rate
+        self._history = buf[-n:].copy() if buf.size >= n else buf
+        return out
+
+
+def to_mono(block: np.ndarray) -> np.ndarray:
+    """Mix a (frames,) or (frames, channels) block down to one channel (mean)."""
+    a = np.asarray(block)
+    if a.ndim == 1:
+        return a
+    if a.ndim == 2:
+        return a.mean(axis=1) if a.shape[1] > 1 else a[:, 0]
+    raise ConfigError("audio block", a.shape, "an array of shape (frames,) or (frames, channels)")
+
+
+# ---------------------------------------------------------------------------------------
+# Mappings: shapes -> ARKit, shapes -> VRM, OVR visemes -> ARKit
+# ---------------------------------------------------------------------------------------
+#: Default mapping of the three shapes to ARKit channels (coefficients).  The paper's
+#: jaw rarely exceeds 0.3 on speech (a loud sustained "aa" gives about 0.25), so it is
+#: amplified to open the jaw about halfway; kiss is high through most voiced speech
+#: with the paper's threshold, so it is damped.
+DEFAULT_MAPPING: dict[str, dict[str, float]] = {
+    "jaw": {"jawOpen": 2.0, "mouthLowerDownLeft": 0.5, "mouthLowerDownRight": 0.5},
+    "kiss": {"mouthPucker": 0.5, "mouthFunnel": 0.3},
+    "lipsClosed": {"mouthClose": 0.5, "mouthPressLeft": 0.3, "mouthPressRight": 0.3},
+}
+
+
+class LipsyncMapping:
+    """Linear map of (kiss, lipsClosed, jaw) onto ARKit channels, clamped to [0, 1].
+
+    ``table`` is ``{shape: {ARKit name: coefficient}}`` with shapes ``kiss``,
+    ``lipsClosed``, ``jaw``.  With ``close_within_jaw`` (default) ``mouthClose`` never
+    exceeds ``jawOpen`` (ARKit's mouthClose is a corrective over an open jaw: past it
+    the lips would pass through each other).  Consumes three floats, emits channel
+    values for :attr:`names` (the channels the table touches).
+    """
+
+    def __init__(self, table: dict[str, dict[str, float]] | None = None,
+                 close_within_jaw: bool = True, path: str = "mapping") -> None:
+        table = DEFAULT_MAPPING if table is None else table
+        names: list[str] = []
+        rows: list[tuple[int, str, float]] = []
+        for shape, mix in table.items():
+            if shape not in SHAPES:
+                raise ConfigError(f"{path}.{shape}", mix, "one of " + ", ".join(SHAPES))
+            if not isinstance(mix, dict):
+                raise ConfigError(f"{path}.{shape}", mix, "a table {ARKit name = coefficient}")
+            for ch, coef in mix.items():
+                canon = channels.canonical(ch)
+                if canon is None or channels.INDEX[canon] >= channels.N_ARKIT:
+                    raise ConfigError(f"{path}.{shape}.{ch}", coef, "an ARKit blendshape name")
+                if isinstance(coef, bool) or not isinstance(coef, (int, float)) or not -4 <= coef <= 4:
+                    raise ConfigError(f"{path}.{shape}.{ch}", coef, "a number in -4 .. 4")
+                if canon not in names:
+                    names.append(canon)
+                rows.append((SHAPES.index(shape), canon, float(coef)))
+        self.names: tuple[str, ...] = tuple(names)
+        self.matrix = np.zeros((len(names), 3))
+        for col, canon, coef in rows:
+            self.matrix[names.index(canon), col] += coef
+        self.index = np.array([channels.INDEX[n] for n in names], dtype=np.intp)
+        self._close = names.index("mouthClose") if close_within_jaw and "mouthClose" in names else None
+        self._jaw = names.index("jawOpen") if "jawOpen" in names else None
+        self.mask = np.zeros(channels.N_CHANNELS, dtype=bool)
+        self.mask[self.index] = True
+
+    def values(self, kiss: float, lips_closed: float, jaw: float) -> np.ndarray:
+        """Channel values (aligned with :attr:`names`)."""
+        v = np.clip(self.matrix @ np.array([kiss, lips_closed, jaw]), 0.0, 1.0)
+        if self._close is not None:
+            v[self._close] = min(v[self._close], v[self._jaw]) if self._jaw is not None else 0.0
+        return v
+
+    def weights(self, kiss: float, lips_closed: float, jaw: float) -> dict[str, float]:
+        """``{ARKit name: value}``."""
+        return dict(zip(self.names, map(float, self.values(kiss, lips_closed, jaw))))
+
+    def vector(self, kiss: float, lips_closed: float, jaw: float) -> tuple[np.ndarray, np.ndarray]:
+        """Full channel vector and mask for a :class:`~faced.core.frame.Sample`."""
+        out = np.zeros(channels.N_CHANNELS)
+        out[self.index] = self.values(kiss, lips_closed, jaw)
+        return out, self.mask.copy()
+
+
+VRM_VISEMES: tuple[str, ...] = ("A", "I", "U", "E", "O")
+
+
+def vrm_visemes(kiss: float, lips_closed: float, jaw: float) -> dict[str, float]:
+    """VRM 0.x A I U E O weights straight from the three shapes (for VRM characters
+    driven without the ARKit detour).  A heuristic, documented in docs/lipsync.md:
+    an open jaw without rounding is A, with rounding O; rounding without jaw is U;
+    high-frequency energy (lipsClosed: fricatives, front vowels) with little jaw is I,
+    with some jaw E.  The five weights sum to at most 1."""
+    k, c, j = (min(1.0, max(0.0, float(v))) for v in (kiss, lips_closed, jaw))
+    out = {
+        "A": j * (1.0 - k) * (1.0 - c),
+        "O": j * k,
+        "U": (1.0 - j) * k,
+        "E": j * (1.0 - k) * c,
+        "I": (1.0 - j) * (1.0 - k) * c,
+    }
+    total = sum(out.values())
+    if total > 1.0:
+        out = {n: v / total for n, v in out.items()}
+    return {n: out[n] for n in VRM_VISEMES}
+
+
+#: Oculus OVRLipSync's 15 visemes, in its order.
+OVR_VISEMES: tuple[str, ...] = ("sil", "PP", "FF", "TH", "DD", "kk", "CH", "SS", "nn", "RR",
+                                "aa", "E", "ih", "oh", "ou")
+
+
+def _lr(base: str, v: float) -> dict[str, float]:
+    return {base + "Left": v, base + "Right": v}
+
+
+#: Each OVR viseme as ARKit weights (faced's own table; see docs/lipsync.md).
+OVR_SHAPES: dict[str, dict[str, float]] = {
+    "sil": {},
+    "PP": {"mouthClose": 0.0, **_lr("mouthPress", 0.6), "mouthRollLower": 0.3, "mouthRollUpper": 0.2},
+    "FF": {"jawOpen": 0.08, "mouthRollLower": 0.6, **_lr("mouthUpperUp", 0.3), "mouthShrugUpper": 0.1},
+    "TH": {"jawOpen": 0.15, "tongueOut": 0.4, **_lr("mouthStretch", 0.1)},
+    "DD": {"jawOpen": 0.2, **_lr("mouthStretch", 0.2), **_lr("mouthLowerDown", 0.1)},
+    "kk": {"jawOpen": 0.25, **_lr("mouthStretch", 0.15), **_lr("mouthLowerDown", 0.1)},
+    "CH": {"jawOpen": 0.12, "mouthFunnel": 0.5, "mouthPucker": 0.2, **_lr("mouthUpperUp", 0.2),
+           **_lr("mouthLowerDown", 0.2)},
+    "SS": {"jawOpen": 0.05, **_lr("mouthStretch", 0.4), **_lr("mouthUpperUp", 0.15),
+           **_lr("mouthLowerDown", 0.15)},
+    "nn": {"jawOpen": 0.15, "mouthClose": 0.05, **_lr("mouthStretch", 0.1)},
+    "RR": {"jawOpen": 0.15, "mouthFunnel": 0.35, "mouthPucker": 0.3},
+    "aa": {"jawOpen": 0.7, **_lr("mouthLowerDown", 0.3)},
+    "E": {"jawOpen": 0.4, **_lr("mouthStretch", 0.35), **_lr("mouthSmile", 0.1), **_lr("mouthLowerDown", 0.2)},
+    "ih": {"jawOpen": 0.25, **_lr("mouthStretch", 0.5), **_lr("mouthSmile", 0.2)},
+    "oh": {"jawOpen": 0.5, "mouthFunnel": 0.6, "mouthPucker": 0.2},
+    "ou": {"jawOpen": 0.2, "mouthPucker": 0.8, "mouthFunnel": 0.4},
+}
+assert tuple(OVR_SHAPES) == OVR_VISEMES
+_OVR_LOWER = {v.lower(): v for v in OVR_VISEMES}
+
+
+def ovr_viseme(name: str, path: str = "viseme") -> str:
+    """The canonical OVR viseme name for ``name`` (case-insensitive), or ConfigError."""
+    hit = _OVR_LOWER.get(str(name).lower()) if isinstance(name, str) else None
+    if hit is None:
+        raise ConfigError(path, name, "an OVRLipSync viseme: " + " ".join(OVR_VISEMES))
+    return hit
+
+
+def viseme_weights(mix: dict[str, float]) -> dict[str, float]:
+    """ARKit weights for a blend of OVR visemes ``{viseme: weight}`` (weights in [0, 1]):
+    the weighted sum of their shapes, clamped to [0, 1], mouthClose kept <= jawOpen.
+    Every channel any viseme uses is present (0 when unused), so switching visemes
+    releases the previous shape."""
+    out = dict.fromkeys(_OVR_CHANNELS, 0.0)
+    for name, w in mix.items():
+        shape = OVR_SHAPES[ovr_viseme(name)]
+        wf = float(w)
+        if not math.isfinite(wf) or not 0.0 <= wf <= 1.0:
+            raise ConfigError(f"viseme {name} weight", w, "a number in 0 .. 1")
+        for ch, v in shape.items():
+            out[ch] += v * wf
+    for ch in out:
+        out[ch] = min(1.0, max(0.0, out[ch]))
+    out["mouthClose"] = min(out["mouthClose"], out["jawOpen"])
+    return out
+
+
+_OVR_CHANNELS: tuple[str, ...] = tuple(sorted({ch for s in OVR_SHAPES.values() for ch in s},
+                                              key=channels.INDEX.__getitem__))
