@@ -1,0 +1,220 @@
+"""Fixtures for the engine clients' tests: tool lookup, free ports, child processes that
+are always ended by PID, a python-osc VMC sender, and golden vectors."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import queue
+import shutil
+import signal
+import socket
+import subprocess
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+GOLDEN = ROOT / "protocol" / "golden"
+
+
+def need(tool: str, package: str) -> str:
+    """The path of ``tool``; the test fails (not skips) when the set-up did not install it."""
+    path = shutil.which(tool)
+    if path is None:
+        pytest.fail(f"{tool} not found on PATH: install the Debian package {package} "
+                    "(requirements/apt/engines.txt; `make test` does it)")
+    return path
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Child:
+    """A child process whose stdout lines are read on a thread into a queue."""
+
+    def __init__(self, argv: list[str], env: dict | None = None, cwd: Path | None = None) -> None:
+        self.argv = argv
+        self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                     env=env, cwd=cwd, start_new_session=True)
+        self.lines: queue.Queue[str | None] = queue.Queue()
+        self.all_lines: list[str] = []
+        self._stderr: list[str] = []
+        threading.Thread(target=self._pump, args=(self.proc.stdout, True), daemon=True).start()
+        threading.Thread(target=self._pump, args=(self.proc.stderr, False), daemon=True).start()
+
+    def _pump(self, stream, is_out: bool) -> None:
+        for line in stream:
+            if is_out:
+                self.all_lines.append(line.rstrip("\n"))
+                self.lines.put(line.rstrip("\n"))
+            else:
+                self._stderr.append(line)
+        if is_out:
+            self.lines.put(None)
+
+    @property
+    def stderr(self) -> str:
+        return "".join(self._stderr[-200:])
+
+    def json_lines(self, timeout: float, until=lambda obj: False) -> Iterator[dict]:
+        """Yield stdout lines that parse as JSON objects until ``until(obj)`` or EOF/timeout."""
+        deadline = time.monotonic() + timeout
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise AssertionError(f"timeout after {timeout} s waiting for {self.argv[0]} output; "
+                                     f"stdout so far: {self.all_lines[-5:]}; stderr: {self.stderr}")
+            try:
+                line = self.lines.get(timeout=left)
+            except queue.Empty:
+                continue
+            if line is None:
+                return
+            line = line.strip()
+            if not line.startswith("{"):
+                continue
+            obj = json.loads(line)
+            yield obj
+            if until(obj):
+                return
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(self.proc.pid, signal.SIGTERM)
+            try:
+                self.proc.wait(5)
+            except subprocess.TimeoutExpired:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(self.proc.pid, signal.SIGKILL)
+                self.proc.wait(5)
+
+
+@contextlib.contextmanager
+def child(argv: list[str], **kw) -> Iterator[Child]:
+    c = Child(argv, **kw)
+    try:
+        yield c
+    finally:
+        c.stop()
+
+
+def vmc_bundle(weights: dict[str, float], t: float, head: tuple[float, ...] | None = None,
+               eyes: tuple[tuple[float, ...], tuple[float, ...]] | None = None) -> bytes:
+    """One VMC Performer bundle built with python-osc (a library we did not write)."""
+    from pythonosc.osc_bundle_builder import IMMEDIATELY, OscBundleBuilder
+    from pythonosc.osc_message_builder import OscMessageBuilder
+
+    b = OscBundleBuilder(IMMEDIATELY)
+
+    def add(address: str, *args, types: str | None = None) -> None:
+        m = OscMessageBuilder(address)
+        for i, a in enumerate(args):
+            m.add_arg(a, types[i] if types else None)
+        b.add_content(m.build())
+
+    add("/VMC/Ext/OK", 1, types="i")
+    add("/VMC/Ext/T", float(t), types="f")
+    for name, value in weights.items():
+        add("/VMC/Ext/Blend/Val", name, float(value), types="sf")
+    add("/VMC/Ext/Blend/Apply")
+    if head is not None:
+        add("/VMC/Ext/Bone/Pos", "Head", *map(float, head), types="sfffffff")
+    if eyes is not None:
+        add("/VMC/Ext/Bone/Pos", "LeftEye", *map(float, eyes[0]), types="sfffffff")
+        add("/VMC/Ext/Bone/Pos", "RightEye", *map(float, eyes[1]), types="sfffffff")
+    return b.build().dgram
+
+
+class Sender:
+    """Sends VMC bundles to a port on a thread until stopped (a stand-in Performer)."""
+
+    def __init__(self, port: int, packet: bytes, rate_hz: float = 100.0) -> None:
+        self.port, self.packet, self.period = port, packet, 1.0 / rate_hz
+        self.sent = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            while not self._stop.is_set():
+                s.sendto(self.packet, ("127.0.0.1", self.port))
+                self.sent += 1
+                self._stop.wait(self.period)
+
+    def __enter__(self) -> "Sender":
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join(2)
+
+
+def golden_osc_vectors() -> list[tuple[Path, dict]]:
+    """Golden OSC/VMC vectors in protocol/golden: (bin path, its JSON description)."""
+    out = []
+    if not GOLDEN.is_dir():
+        return out
+    for bin_path in sorted(GOLDEN.glob("*.bin")):
+        desc_path = bin_path.with_suffix(".json")
+        if not desc_path.is_file():
+            continue
+        desc = json.loads(desc_path.read_text())
+        data = bin_path.read_bytes()
+        if data.startswith(b"#bundle\x00") or data.startswith(b"/"):
+            out.append((bin_path, desc))
+    return out
+
+
+def float32(x: float) -> float:
+    import struct
+    return struct.unpack(">f", struct.pack(">f", x))[0]
+
+
+@pytest.fixture(scope="session")
+def eng():
+    """This module's helpers (test modules cannot import conftest under importlib mode)."""
+    import sys
+    return sys.modules[__name__]
+
+
+def check_golden_osc(path: Path, desc: dict, got: dict) -> None:
+    """Compare a client's decoding of a golden OSC vector with its JSON description.
+
+    ``got``: ``{"messages": [{"address", "tags", "args"}], "frame": {...}}`` as the C# and
+    GDScript test drivers print it.  Floats compare after rounding to float32 (the wire
+    type), so printing precision does not matter.
+    """
+    assert "error" not in got, f"{path.name}: {got.get('error')}"
+    want = desc["messages"]
+    assert len(got["messages"]) == len(want), f"{path.name}: {len(got['messages'])} messages, want {len(want)}"
+    for i, (g, w) in enumerate(zip(got["messages"], want)):
+        where = f"{path.name} message {i} ({w['address']})"
+        assert g["address"] == w["address"], where
+        assert g["tags"] == w["types"], where
+        assert len(g["args"]) == len(w["args"]), where
+        for tag, ga, wa in zip(w["types"], g["args"], w["args"]):
+            if tag == "f":
+                assert float32(ga) == float32(wa), f"{where}: {ga} != {wa}"
+            else:
+                assert ga == wa, f"{where}: {ga!r} != {wa!r}"
+    # The VMC meaning: the weights applied and the bone poses.
+    weights = {m["args"][0]: m["args"][1] for m in want if m["address"] == "/VMC/Ext/Blend/Val"}
+    frame = got["frame"]
+    assert frame is not None, f"{path.name}: no frame assembled"
+    assert {k: float32(v) for k, v in frame["weights"].items()} == {k: float32(v) for k, v in weights.items()}
+    bones = {m["args"][0]: m["args"][1:] for m in want if m["address"] == "/VMC/Ext/Bone/Pos"}
+    for bone, key in (("Head", "head"), ("LeftEye", "left_eye"), ("RightEye", "right_eye")):
+        if bone in bones:
+            assert [float32(x) for x in frame[key]] == [float32(x) for x in bones[bone]], f"{path.name} {bone}"
+        else:
+            assert frame[key] is None, f"{path.name}: {bone} decoded but not sent"

@@ -1,0 +1,251 @@
+"""The Unity package: its plain-C# core compiled with mcs and run with mono.
+
+VMC packets are built with python-osc (a library we did not write) and sent over real UDP
+on loopback; the C# receiver prints what it decoded, which is compared with what was sent.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from faced._version import __version__
+
+ROOT = Path(__file__).resolve().parents[2]
+PACKAGE = ROOT / "clients" / "unity" / "com.faced.receiver"
+CORE = sorted((PACKAGE / "Runtime" / "Core").glob("*.cs"))
+CLI_SOURCE = ROOT / "clients" / "unity" / "tests" / "FacedCoreCli.cs"
+
+
+@pytest.fixture(scope="session")
+def cli(tmp_path_factory, eng) -> list[str]:
+    mcs = eng.need("mcs", "mono-mcs")
+    mono = eng.need("mono", "mono-mcs")
+    out = tmp_path_factory.mktemp("unity") / "FacedCoreCli.exe"
+    res = subprocess.run([mcs, "-warnaserror+", "-langversion:7.2", f"-out:{out}", str(CLI_SOURCE),
+                          *map(str, CORE)], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stdout + res.stderr
+    return [mono, "--debug", str(out)]
+
+
+def run_cli(cli: list[str], *args: str) -> list[dict]:
+    res = subprocess.run([*cli, *args], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stdout + res.stderr
+    return [json.loads(line) for line in res.stdout.splitlines() if line.startswith("{")]
+
+
+def test_core_has_no_unityengine_reference(cli):
+    # The cli fixture compiled Runtime/Core with mcs and no UnityEngine assembly at all.
+    assert CORE, "Runtime/Core has no C# files"
+    for path in CORE:
+        text = re.sub(r"//.*", "", path.read_text())  # comments may say "no UnityEngine"
+        assert not re.search(r"\busing\s+UnityEngine|UnityEngine\.", text), f"{path.name} uses UnityEngine"
+    asmdef = json.loads((PACKAGE / "Runtime" / "Core" / "Faced.Receiver.Core.asmdef").read_text())
+    assert asmdef["noEngineReferences"] is True
+    runtime = json.loads((PACKAGE / "Runtime" / "Faced.Receiver.asmdef").read_text())
+    assert runtime["references"] == [asmdef["name"]]
+
+
+def test_unity_scripts_parse(eng):
+    mcs = eng.need("mcs", "mono-mcs")
+    scripts = [PACKAGE / "Runtime" / "FacedReceiver.cs", *sorted((PACKAGE / "Samples~").rglob("*.cs"))]
+    for path in scripts:
+        res = subprocess.run([mcs, "--parse", str(path)], capture_output=True, text=True, timeout=60)
+        assert res.returncode == 0, f"{path.name}: {res.stdout}{res.stderr}"
+
+
+def test_package_manifest():
+    manifest = json.loads((PACKAGE / "package.json").read_text())
+    assert re.fullmatch(r"[a-z0-9-]+(\.[a-z0-9-]+){2,}", manifest["name"]), manifest["name"]
+    assert manifest["version"] == __version__, "package.json version must follow faced/_version.py"
+    assert re.fullmatch(r"\d{4}\.\d", manifest["unity"])
+    for sample in manifest["samples"]:
+        assert (PACKAGE / sample["path"]).is_dir(), sample
+
+
+def test_every_asset_has_a_unique_meta():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_meta", ROOT / "clients" / "unity" / "make_meta.py")
+    make_meta = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(make_meta)
+    guids = {}
+    for asset in make_meta.assets(PACKAGE):
+        meta = asset.with_name(asset.name + ".meta")
+        assert meta.is_file(), f"{asset.relative_to(PACKAGE)} has no .meta (run clients/unity/make_meta.py)"
+        m = re.search(r"^guid: ([0-9a-f]{32})$", meta.read_text(), re.MULTILINE)
+        assert m, meta
+        assert m.group(1) not in guids, f"{asset} and {guids.get(m.group(1))} share a GUID"
+        guids[m.group(1)] = asset
+    stray = [m for m in PACKAGE.rglob("*.meta") if not m.with_name(m.name[:-5]).exists()]
+    assert not stray, stray
+
+
+NAME_KEYS = {
+    "eyeBlinkLeft": "eyeblinkleft",
+    "EyeBlinkLeft": "eyeblinkleft",
+    "eyeBlink_L": "eyeblinkleft",
+    "eyeBlink_R": "eyeblinkright",
+    "EYEBLINK_LEFT": "eyeblinkleft",
+    "eyeBlink.L": "eyeblinkleft",
+    "blendShape1.jawOpen": "jawopen",
+    "Facial_Blends.Blink_Left": "blinkleft",
+    "mouthRollLower": "mouthrolllower",  # ends in "r" but has no separator: not a side
+    "Jaw_Open": "jawopen",
+    "A": "a",
+}
+
+
+def test_name_keys(cli):
+    (got,) = run_cli(cli, "keys", *NAME_KEYS)
+    assert got == NAME_KEYS
+
+
+def test_decodes_python_osc_bundles(cli, eng, tmp_path):
+    from pythonosc.osc_bundle_builder import IMMEDIATELY, OscBundleBuilder
+    from pythonosc.osc_message_builder import OscMessageBuilder
+
+    weights = {"jawOpen": 0.1, "eyeBlink_L": 0.7, "mouthSmileLeft": 1.0}
+    vmc = tmp_path / "vmc.bin"
+    vmc.write_bytes(eng.vmc_bundle(weights, 12.5, head=(0, 1.5, 0, 0.1, 0.2, 0.3, 0.927),
+                                   eyes=((0, 0, 0, 0, 0.1, 0, 0.995), (0, 0, 0, 0, -0.1, 0, 0.995))))
+    # Every OSC type python-osc writes, inside a nested bundle.
+    inner = OscBundleBuilder(IMMEDIATELY)
+    m = OscMessageBuilder("/types")
+    for value, tag in [(7, "i"), (2.5, "f"), ("héllo", "s"), (b"\x01\x02\x03", "b"), (2**40, "h"),
+                       (1.25, "d"), (True, "T"), (False, "F"), (None, "N")]:
+        m.add_arg(value, tag)
+    inner.add_content(m.build())
+    outer = OscBundleBuilder(IMMEDIATELY)
+    outer.add_content(OscMessageBuilder("/first").build())
+    outer.add_content(inner.build())
+    nested = tmp_path / "nested.bin"
+    nested.write_bytes(outer.build().dgram)
+
+    got_vmc, got_nested = run_cli(cli, "decode", str(vmc), str(nested))
+    frame = got_vmc["frame"]
+    f32 = eng.float32
+    assert {k: f32(v) for k, v in frame["weights"].items()} == {k: f32(v) for k, v in weights.items()}
+    assert frame["t"] == 12.5 and frame["loaded"] == 1
+    assert [f32(x) for x in frame["head"]] == [f32(x) for x in (0, 1.5, 0, 0.1, 0.2, 0.3, 0.927)]
+    assert f32(frame["left_eye"][4]) == f32(0.1) and f32(frame["right_eye"][4]) == f32(-0.1)
+    assert [m["address"] for m in got_vmc["messages"]] == (
+        ["/VMC/Ext/OK", "/VMC/Ext/T"] + ["/VMC/Ext/Blend/Val"] * 3
+        + ["/VMC/Ext/Blend/Apply"] + ["/VMC/Ext/Bone/Pos"] * 3)
+
+    first, types = got_nested["messages"]
+    assert first == {"address": "/first", "tags": "", "args": []}
+    assert types["tags"] == "ifsbhdTFN"
+    assert types["args"] == [7, 2.5, "héllo", "AQID", 2**40, 1.25, True, False, None]
+
+
+BAD_PACKETS = {
+    "empty": (b"", "too short"),
+    "not_osc": (b"GET / HTTP/1.1\r\n", "neither a message"),
+    "no_nul": (b"/abc", "no NUL"),
+    "bad_tag": (b"/a\x00\x00,q\x00\x00", "unsupported type tag 'q'"),
+    "short_float": (b"/a\x00\x00,f\x00\x00\x00\x00", "needs 4 bytes"),
+    "bad_size": (b"#bundle\x00" + b"\x00" * 7 + b"\x01" + b"\x00\x00\x01\x00/a\x00\x00", "bundle element size 256"),
+    "fake_bundle": (b"#bundlX\x00" + b"\x00" * 8, "not '#bundle'"),
+}
+
+
+def test_bad_packets_get_clear_errors(cli, tmp_path):
+    files = []
+    for name, (data, _) in BAD_PACKETS.items():
+        p = tmp_path / f"{name}.bin"
+        p.write_bytes(data)
+        files.append(str(p))
+    results = run_cli(cli, "decode", *files)
+    for (name, (_, expected)), got in zip(BAD_PACKETS.items(), results):
+        assert "error" in got, f"{name}: decoded {got}"
+        assert expected in got["error"], f"{name}: {got['error']}"
+
+
+def test_wrong_vmc_types_are_rejected_not_applied(cli, tmp_path):
+    from pythonosc.osc_bundle_builder import IMMEDIATELY, OscBundleBuilder
+    from pythonosc.osc_message_builder import OscMessageBuilder
+
+    b = OscBundleBuilder(IMMEDIATELY)
+    for name, value, tags in [("jawOpen", 0.5, "sf"), ("mouthClose", 1.0, "sd"), ("cheekPuff", 1, "si")]:
+        m = OscMessageBuilder("/VMC/Ext/Blend/Val")
+        m.add_arg(name, "s")
+        m.add_arg(value, tags[1])
+        b.add_content(m.build())
+    b.add_content(OscMessageBuilder("/VMC/Ext/Blend/Apply").build())
+    p = tmp_path / "typed.bin"
+    p.write_bytes(b.build().dgram)
+    (got,) = run_cli(cli, "decode", str(p))
+    assert got["frame"]["weights"] == {"jawOpen": 0.5}
+
+
+def test_receives_live_udp_stream(cli, eng):
+    weights = {"jawOpen": 0.625, "eyeBlinkLeft": 0.25, "browInnerUp": 0.875, "mouthSmile_R": 0.5}
+    head = (0.0, 0.0, 0.0, 0.0, 0.258819, 0.0, 0.9659258)  # 30 degrees about Unity's +Y
+    packet = eng.vmc_bundle(weights, 3.25, head=head)
+    with eng.child([*cli, "receive", "0", "5", "30"]) as proc:
+        lines = proc.json_lines(30, until=lambda o: "done" in o)
+        port = next(lines)["listening"]
+        with eng.Sender(port, packet, rate_hz=200):
+            frames = [o for o in lines if "weights" in o]
+        assert proc.proc.wait(10) == 0, proc.stderr
+    done = json.loads(proc.all_lines[-1])["done"]
+    assert len(frames) == 5 and done["errors"] == 0 and done["rejected"] == 0
+    f32 = eng.float32
+    for f in frames:
+        assert {k: f32(v) for k, v in f["weights"].items()} == {k: f32(v) for k, v in weights.items()}
+        assert [f32(x) for x in f["head"]] == [f32(x) for x in head]
+        assert f["t"] == 3.25
+    assert [f["seq"] for f in frames] == sorted(f["seq"] for f in frames)
+
+
+def test_golden_vectors(cli, eng):
+    vectors = eng.golden_osc_vectors()
+    if not vectors:
+        pytest.skip("protocol/golden has no OSC vectors yet")
+    results = run_cli(cli, "decode", *(str(p) for p, _ in vectors))
+    for (path, desc), got in zip(vectors, results):
+        eng.check_golden_osc(path, desc, got)
+
+
+def test_receives_the_live_daemon(cli, eng):
+    """faced's own vmc sink -> the C# receiver: weights set through the control endpoint
+    arrive exactly (float32), all 52 names are present, the head is the converted yaw."""
+    import math
+
+    from faced.channels import ARKIT_NAMES
+    from faced.testing import DaemonProcess
+
+    f32 = eng.float32
+    with eng.child([*cli, "receive", "0", "1000000", "90"]) as proc:
+        lines = proc.json_lines(90)
+        port = next(lines)["listening"]
+        extra = "[sources.constant]\nweights = { jawOpen = 0.625, eyeBlink_L = 0.25, headYaw = 20.0 }\n"
+        with DaemonProcess(extra=extra, disable=("idle",), vmc_ports=[port]) as daemon:
+            def wait_for(expected: dict[str, float]) -> dict:
+                for frame in lines:
+                    if "weights" not in frame:
+                        continue
+                    w = frame["weights"]
+                    if all(f32(w.get(k, -1)) == f32(v) for k, v in expected.items()):
+                        return frame
+                raise AssertionError(f"receiver ended before {expected}: {proc.stderr}")
+
+            first = wait_for({"jawOpen": 0.625, "eyeBlinkLeft": 0.25})
+            reply = daemon.ctl("constant.set", weights={"jawOpen": 0.125, "mouthSmileRight": 0.75,
+                                                        "browInnerUp": 1.0}, replace=True)
+            assert reply["ok"], reply
+            second = wait_for({"jawOpen": 0.125, "mouthSmileRight": 0.75, "browInnerUp": 1.0,
+                               "eyeBlinkLeft": 0.0})
+    assert set(first["weights"]) == set(ARKIT_NAMES)
+    others = [k for k in ARKIT_NAMES if k not in ("jawOpen", "eyeBlinkLeft")]
+    assert all(first["weights"][k] == 0.0 for k in others)
+    assert first["loaded"] == 1 and second["t"] > first["t"] > 0
+    # yaw 20 about glTF +Y is (0, sin 10, 0, cos 10); Unity's frame flips y and z.
+    half = math.radians(10)
+    assert first["head"][3:] == pytest.approx([0.0, -math.sin(half), 0.0, math.cos(half)], abs=1e-6)
+    assert second["head"][3:] == pytest.approx([0.0, 0.0, 0.0, 1.0], abs=1e-6)  # headYaw no longer set
