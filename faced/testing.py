@@ -73,20 +73,24 @@ class DaemonProcess:
         self.config_path = self.dir / "faced.toml"
         self.config_path.write_text(self.config_text())
 
+    def config_data(self) -> dict:
+        """The generated config (free ports, plain logs) merged with ``extra``."""
+        from faced.config import merge
+
+        base: dict = {
+            "daemon": {"rate_hz": self.rate_hz, "log_format": "plain"},
+            "control": {"endpoint": self.control_endpoint},
+            "osc_input": {"host": "127.0.0.1", "port": self.osc_in_port},
+            "sinks": {"zmq": {"endpoints": [self.zmq_endpoint]},
+                      "vmc": {"targets": [f"127.0.0.1:{p}" for p in self.vmc_ports]}},
+            "sources": {name: {"enabled": False} for name in self.disable},
+        }
+        return merge(base, tomllib.loads(self.extra) if self.extra else {})
+
     def config_text(self) -> str:
-        extra_tables = tomllib.loads(self.extra) if self.extra else {}
-        lines = []
-        daemon = extra_tables.get("daemon", {})
-        if "rate_hz" not in daemon:
-            lines += ["[daemon]", f"rate_hz = {self.rate_hz}", 'log_format = "plain"', ""]
-        lines += ["[control]", f'endpoint = "{self.control_endpoint}"', "",
-                  "[osc_input]", 'host = "127.0.0.1"', f"port = {self.osc_in_port}", "",
-                  "[sinks.zmq]", f'endpoints = ["{self.zmq_endpoint}"]', "",
-                  "[sinks.vmc]", "targets = [" + ", ".join(f'"127.0.0.1:{p}"' for p in self.vmc_ports) + "]", ""]
-        for name in self.disable:
-            if name not in extra_tables.get("sources", {}):
-                lines += [f"[sources.{name}]", "enabled = false", ""]
-        return "\n".join(lines) + "\n" + self.extra + "\n"
+        from faced.tomlwrite import dumps
+
+        return dumps(self.config_data()) + "\n"
 
     # ---- lifecycle ---------------------------------------------------------------------
     def start(self) -> "DaemonProcess":
