@@ -1,0 +1,276 @@
+"""The default tracker: dlib's HOG face detector and 68-point shape predictor.
+
+Consumes BGR frames in capture order; emits :class:`Landmarks` (68 iBUG points in
+pixels, a confidence, ``extra`` with the tracker name, the number of faces seen at the
+last detection and whether this frame ran a detection).
+
+Tracking strategy (detection costs ~10x a fit):
+
+* **Detect only when the face is lost.**  Detection runs on a copy of the frame resized
+  to ``detect_widths[k]`` pixels wide: downscaled for large frames, *upscaled* for small
+  ones (HOG finds faces of ~80 px and more, so a 176x144 video needs the upscale).
+  Consecutive misses cycle through ``detect_widths`` so a small far face is found too.
+* **Otherwise fit inside a box from the previous landmarks**, placed relative to the
+  landmarks the way the detector placed its box at the last detection (learned at
+  each detection, so the predictor sees the boxes it was trained on).
+* **Verify** every ``verify_every`` frames: a detection on a small crop around the face
+  re-centres the box and refreshes the detector score; ``max_misses`` failed
+  verifications in a row drop the face (the next frame detects again).
+* Several faces: the largest is followed; ``stats.several_faces`` counts the detections
+  that saw more than one, and ``extra["faces"]`` says how many.
+
+Confidence (there is no score from the predictor itself): the logistic of the detector
+score of the latest detection/verification of this face, times a fit-stability term
+``exp(-(d / stability_scale)^2)`` where ``d`` is the mean non-rigid change of the 68
+points since the previous frame, in units of the outer eye-corner distance (a fit that
+jumps away from the face loses confidence), halved after a failed verification.
+
+The model is ``shape_predictor_68_face_landmarks.dat`` from the PyPI package
+face-recognition-models, located with importlib without importing that package (it
+imports pkg_resources), or ``model`` when given.  The model is trained on iBUG 300-W,
+whose licence excludes commercial use (docs/capture.md).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from faced.devices.trackers.base import Tracker, TrackerError, eye_distance, nonrigid_change
+from faced.retarget.types import Landmarks
+from faced.schema import opt
+
+MODEL_FILE = "shape_predictor_68_face_landmarks.dat"
+
+
+@dataclass(frozen=True)
+class DlibOptions:
+    """Options of the dlib tracker."""
+
+    model: str = opt("", "shape predictor .dat path; empty: the one in face-recognition-models")
+    detect_widths: tuple[int, ...] = opt((320, 640), "frame widths (px) detection runs at; "
+                                         "consecutive misses cycle through them", min=64, max=4096)
+    fit_min_width: int = opt(320, "frames narrower than this are upscaled to it before fitting", min=0, max=4096)
+    verify_every: int = opt(15, "re-check the face with a local detection every N frames (0: never)",
+                            min=0, max=10000)
+    max_misses: int = opt(2, "failed verifications in a row before the face counts as lost", min=1, max=100)
+    upsample: int = opt(0, "extra dlib pyramid upsampling at detection (slow; 0 or 1)", min=0, max=2)
+    detect_threshold: float = opt(0.0, "detector score threshold (higher: fewer false faces)", min=-2.0, max=3.0)
+    stability_scale: float = opt(0.08, "frame-to-frame non-rigid change (eye-distance units) that "
+                                        "costs ~63% confidence", min=0.001, max=10.0)
+
+
+def find_model(path: str = "") -> Path:
+    """The shape predictor file: ``path`` if given, else the data file shipped in the
+    face-recognition-models package (found with importlib.util.find_spec, which does
+    not run the package's ``__init__``).  TrackerError naming what is missing."""
+    if path:
+        p = Path(path).expanduser()
+        if not p.is_file():
+            raise TrackerError(f"dlib tracker: model file {p} does not exist (tracker_options.model)")
+        return p
+    spec = importlib.util.find_spec("face_recognition_models")
+    if spec is None or not spec.submodule_search_locations:
+        raise TrackerError(
+            "dlib tracker: the 68-point model is missing: install face-recognition-models "
+            "(pip install -r requirements/capture.txt) or set the model path")
+    for base in spec.submodule_search_locations:
+        p = Path(base) / "models" / MODEL_FILE
+        if p.is_file():
+            return p
+    raise TrackerError(f"dlib tracker: face-recognition-models is installed but has no "
+                       f"models/{MODEL_FILE}")
+
+
+class DlibTracker(Tracker):
+    """dlib HOG detection + 68-point shape predictor, with box tracking (module doc)."""
+
+    name = "dlib"
+    Options = DlibOptions
+
+    def __init__(self, options: DlibOptions | None = None) -> None:
+        super().__init__(options)
+        try:
+            import cv2
+            import dlib
+        except ImportError as err:
+            raise TrackerError(
+                f"dlib tracker: {err.name} is not installed (pip install -r "
+                "requirements/capture.txt -r requirements/retarget.txt)") from err
+        self._cv2, self._dlib = cv2, dlib
+        model = find_model(self.options.model)
+        try:
+            self._predictor = dlib.shape_predictor(os.fspath(model))
+        except RuntimeError as err:
+            raise TrackerError(f"dlib tracker: cannot load model {model}: {err}") from err
+        self._detector = dlib.get_frontal_face_detector()
+        self.model_path = model
+        self._reset()
+
+    # ---- state -----------------------------------------------------------------------------
+    def _reset(self) -> None:
+        self._prev: np.ndarray | None = None     # previous landmarks (frame pixels)
+        self._box_rel = (0.0, 0.1, 1.05, 1.05)   # detector box vs landmark bbox (dx, dy, sw, sh)
+        self._score = 0.0
+        self._since_verify = 0
+        self._misses = 0
+        self._lost_run = 0
+        self._faces = 0
+
+    # ---- per frame -------------------------------------------------------------------------
+    def _track(self, frame_bgr: np.ndarray | None, t: float) -> Landmarks | None:
+        if frame_bgr is None:
+            raise TrackerError("dlib tracker needs a frame")
+        cv2 = self._cv2
+        h, w = frame_bgr.shape[:2]
+        gray = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY)
+        fit_scale = 1.0
+        if self.options.fit_min_width and w < self.options.fit_min_width:
+            fit_scale = self.options.fit_min_width / w
+            fit_img = cv2.resize(gray, (round(w * fit_scale), round(h * fit_scale)),
+                                 interpolation=cv2.INTER_LINEAR)
+        else:
+            fit_img = gray
+        detected = relearn = False
+        if self._prev is None:
+            box = self._detect(gray)
+            if box is None:
+                return None
+            detected = True
+        else:
+            box = self._box_from(self._prev)
+            self._since_verify += 1
+            if self.options.verify_every and self._since_verify >= self.options.verify_every:
+                self._since_verify = 0
+                found = self._verify(gray, box)
+                if found is None:
+                    found = self._detect(gray)   # moved away from the box: look everywhere
+                    detected = found is not None
+                if found is None:
+                    self._misses += 1
+                    if self._misses >= self.options.max_misses:
+                        self._prev = None
+                        return None
+                else:
+                    self._misses = 0
+                    box = found
+                    relearn = True
+        points = self._fit(fit_img, box, fit_scale)
+        if not self._plausible(points, w, h):
+            self._prev = None
+            return None
+        stability = 1.0
+        if self._prev is not None and not detected:
+            d = nonrigid_change(self._prev, points)
+            stability = float(np.exp(-(d / self.options.stability_scale) ** 2))
+            if stability < 0.3 and self.options.verify_every:
+                self._since_verify = self.options.verify_every   # the fit jumped: verify next frame
+        if detected or relearn:
+            self._learn_box(box, points)
+        self._prev = points
+        conf = (1.0 / (1.0 + np.exp(-3.0 * (self._score + 0.3)))) * stability
+        if self._misses:
+            conf *= 0.5
+        return Landmarks(points=points, confidence=float(np.clip(conf, 0.0, 1.0)),
+                         frame_size=(w, h), t=t,
+                         extra={"tracker": self.name, "faces": self._faces, "detected": detected})
+
+    # ---- pieces ----------------------------------------------------------------------------
+    def _detect(self, gray: np.ndarray) -> tuple[float, float, float, float] | None:
+        """Full-frame detection at one of ``detect_widths``; the largest face's box in
+        frame pixels (l, t, r, b), or None."""
+        cv2 = self._cv2
+        h, w = gray.shape
+        widths = self.options.detect_widths
+        target = widths[self._lost_run % len(widths)]
+        scale = target / w
+        img = gray if abs(scale - 1.0) < 1e-3 else cv2.resize(
+            gray, (max(1, round(w * scale)), max(1, round(h * scale))),
+            interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
+        self.stats.detections += 1
+        rects, scores, _ = self._detector.run(img, self.options.upsample, self.options.detect_threshold)
+        if not rects:
+            self._lost_run += 1
+            self._faces = 0
+            return None
+        self._lost_run = 0
+        self._faces = len(rects)
+        if len(rects) > 1:
+            self.stats.several_faces += 1
+        best = max(range(len(rects)), key=lambda i: rects[i].width() * rects[i].height())
+        r = rects[best]
+        self._score = float(scores[best])
+        self._since_verify = 0
+        self._misses = 0
+        return (r.left() / scale, r.top() / scale, (r.right() + 1) / scale, (r.bottom() + 1) / scale)
+
+    def _verify(self, gray: np.ndarray, box: tuple[float, float, float, float]
+                ) -> tuple[float, float, float, float] | None:
+        """Detection in a crop around ``box`` scaled so the face is ~100 px: the box of
+        the face found there (frame pixels), or None."""
+        cv2 = self._cv2
+        h, w = gray.shape
+        l, t, r, b = box
+        bw, bh = r - l, b - t
+        x0, y0 = int(max(0, l - 0.5 * bw)), int(max(0, t - 0.5 * bh))
+        x1, y1 = int(min(w, r + 0.5 * bw)), int(min(h, b + 0.5 * bh))
+        if x1 - x0 < 16 or y1 - y0 < 16:
+            return None
+        crop = gray[y0:y1, x0:x1]
+        scale = 100.0 / max(bw, 1.0)
+        crop = cv2.resize(crop, (max(1, round((x1 - x0) * scale)), max(1, round((y1 - y0) * scale))),
+                          interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
+        self.stats.detections += 1
+        rects, scores, _ = self._detector.run(crop, 0, self.options.detect_threshold - 0.3)
+        if not rects:
+            return None
+        best = max(range(len(rects)), key=lambda i: rects[i].width() * rects[i].height())
+        rr = rects[best]
+        self._score = float(scores[best])
+        return (x0 + rr.left() / scale, y0 + rr.top() / scale,
+                x0 + (rr.right() + 1) / scale, y0 + (rr.bottom() + 1) / scale)
+
+    def _fit(self, img: np.ndarray, box: tuple[float, float, float, float], scale: float) -> np.ndarray:
+        l, t, r, b = (v * scale for v in box)
+        rect = self._dlib.rectangle(int(round(l)), int(round(t)), int(round(r)) - 1, int(round(b)) - 1)
+        shape = self._predictor(img, rect)
+        pts = np.array([(p.x, p.y) for p in shape.parts()], dtype=np.float64)
+        if scale != 1.0:
+            pts = (pts + 0.5) / scale - 0.5
+        return pts
+
+    def _learn_box(self, box: tuple[float, float, float, float], points: np.ndarray) -> None:
+        lo, hi = points.min(0), points.max(0)
+        size = np.maximum(hi - lo, 1.0)
+        centre = (lo + hi) / 2
+        l, t, r, b = box
+        self._box_rel = (((l + r) / 2 - centre[0]) / size[0], ((t + b) / 2 - centre[1]) / size[1],
+                         (r - l) / size[0], (b - t) / size[1])
+
+    def _box_from(self, points: np.ndarray) -> tuple[float, float, float, float]:
+        lo, hi = points.min(0), points.max(0)
+        size = np.maximum(hi - lo, 1.0)
+        centre = (lo + hi) / 2
+        dx, dy, sw, sh = self._box_rel
+        cx, cy = centre[0] + dx * size[0], centre[1] + dy * size[1]
+        bw, bh = sw * size[0], sh * size[1]
+        return (cx - bw / 2, cy - bh / 2, cx + bw / 2, cy + bh / 2)
+
+    @staticmethod
+    def _plausible(points: np.ndarray, w: int, h: int) -> bool:
+        """The fit is a face inside the frame: finite, eyes apart, centre in the frame."""
+        if not np.isfinite(points).all():
+            return False
+        iod = eye_distance(points)
+        if iod < 4.0:
+            return False
+        cx, cy = points.mean(0)
+        return -0.1 * w <= cx <= 1.1 * w and -0.1 * h <= cy <= 1.1 * h
+
+    def info(self) -> dict[str, Any]:
+        return {"tracker": self.name, "model": str(self.model_path)}
