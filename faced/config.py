@@ -153,11 +153,15 @@ def _split_table(kind_cls: type, table: dict, path: str, errors: list[ConfigErro
     if layer_defaults is not None:
         try:
             layer = schema.build(LayerConfig, layer_data, path)
-            channels.mask_for(layer.mask, f"{path}.mask")
         except ConfigErrors as err:
             errors.extend(err.errors)
-        except ConfigError as err:
-            errors.append(err)
+        mask = layer_data.get("mask", [])
+        if isinstance(mask, list) and all(isinstance(m, str) for m in mask):
+            try:
+                channels.mask_for(mask, f"{path}.mask")
+            except ConfigError as err:
+                errors.append(err)
+                layer = None
     try:
         options = schema.build(kind_cls.Options, opt_data, path)
     except ConfigErrors as err:

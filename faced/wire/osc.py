@@ -86,6 +86,7 @@ def decode(dgram: bytes) -> list[OscMessage]:
         raise ProtocolError("empty datagram; expected an OSC message ('/...') or bundle ('#bundle')")
     if dgram[:1] != b"/" and not dgram.startswith(BUNDLE_TAG):
         raise ProtocolError(f"not OSC: datagram starts with {dgram[:8]!r}; expected '/' or '#bundle'")
+    _check_structure(dgram, 0)
     try:
         packet = OscPacket(dgram)
     except ParseError as err:
@@ -101,6 +102,73 @@ def decode(dgram: bytes) -> list[OscMessage]:
         elif isinstance(m, OscBundle):  # pragma: no cover - python-osc flattens bundles
             out.extend(decode(m.dgram))
     return out
+
+
+_FIXED = {"i": 4, "f": 4, "c": 4, "r": 4, "m": 4, "d": 8, "h": 8, "t": 8, "T": 0, "F": 0, "N": 0, "I": 0,
+          "[": 0, "]": 0}
+
+
+def _string_end(dgram: bytes, start: int, what: str) -> int:
+    end = dgram.find(b"\x00", start)
+    if end < 0:
+        raise ProtocolError(f"{what} is not NUL-terminated (truncated packet?)")
+    padded = (end + 4) & ~3
+    if padded > len(dgram):
+        raise ProtocolError(f"{what} padding runs past the end of the packet (truncated?)")
+    return padded
+
+
+def _check_structure(dgram: bytes, depth: int) -> None:
+    """Strict OSC 1.0 structure: sizes multiple of 4, every argument inside the packet,
+    no trailing bytes, bundle elements within bounds.  (python-osc, which decodes the
+    values, is lenient about truncated arguments; faced rejects them.)"""
+    if depth > 8:
+        raise ProtocolError("bundles nested more than 8 deep")
+    n = len(dgram)
+    if n % 4:
+        raise ProtocolError(f"packet size {n} is not a multiple of 4 (truncated or padded wrongly)")
+    if dgram.startswith(BUNDLE_TAG):
+        if n < 16:
+            raise ProtocolError(f"bundle of {n} bytes has no room for its timetag (needs 16)")
+        i = 16
+        while i < n:
+            if i + 4 > n:
+                raise ProtocolError(f"bundle element size at byte {i} is cut off")
+            size = struct.unpack(">i", dgram[i:i + 4])[0]
+            if size <= 0 or i + 4 + size > n:
+                raise ProtocolError(f"bundle element at byte {i} claims {size} bytes, "
+                                    f"{n - i - 4} are left")
+            _check_structure(dgram[i + 4:i + 4 + size], depth + 1)
+            i += 4 + size
+        return
+    if dgram[:1] != b"/":
+        raise ProtocolError(f"bundle element is not an OSC message: starts with {dgram[:8]!r}")
+    i = _string_end(dgram, 0, "address")
+    if i >= n:
+        return  # no type tag string: OSC 1.0 allows it (no arguments)
+    if dgram[i:i + 1] != b",":
+        raise ProtocolError(f"type tag string must start with ',', got {dgram[i:i + 1]!r}")
+    tag_start = i + 1
+    i = _string_end(dgram, i, "type tag string")
+    tags = dgram[tag_start:dgram.index(b"\x00", tag_start)].decode("ascii", "replace")
+    for tag in tags:
+        if tag in _FIXED:
+            i += _FIXED[tag]
+        elif tag in "sS":
+            i = _string_end(dgram, i, f"string argument '{tag}'")
+        elif tag == "b":
+            if i + 4 > n:
+                raise ProtocolError("blob size is cut off (truncated packet?)")
+            size = struct.unpack(">i", dgram[i:i + 4])[0]
+            if size < 0:
+                raise ProtocolError(f"negative blob size {size}")
+            i += 4 + ((size + 3) & ~3)
+        else:
+            raise ProtocolError(f"unknown OSC type tag {tag!r} in ',{tags}' (allowed: i f s b d h t T F N I c r m S)")
+        if i > n:
+            raise ProtocolError(f"arguments ',{tags}' need more bytes than the packet's {n} (truncated?)")
+    if i != n:
+        raise ProtocolError(f"{n - i} trailing bytes after the arguments ',{tags}'")
 
 
 def _typetags(m: Any) -> str:
