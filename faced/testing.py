@@ -175,3 +175,90 @@ class DaemonProcess:
         """Send one datagram to the daemon's OSC input."""
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
             s.sendto(data, ("127.0.0.1", self.osc_in_port))
+
+
+# ---- conformance suites ------------------------------------------------------------------
+def check_source(cls: type, options: Any = None, ticks: int = 30) -> None:
+    """The contract every Source adapter keeps (raises AssertionError with what broke).
+
+    start and stop are idempotent; ``sample`` returns at once with None or a well-formed
+    Sample (length-59 vectors, finite values in the channel bounds, confidence in [0, 1]);
+    ``health`` has state/message/counters; an unknown command raises ControlError; a
+    source whose device is absent reports ``waiting`` or ``error`` instead of raising.
+    """
+    import numpy as np
+
+    from faced import channels
+    from faced.core.frame import Sample
+    from faced.errors import ControlError
+    from faced.sources.base import Source, SourceContext
+
+    assert issubclass(cls, Source), f"{cls} is not a Source"
+    assert isinstance(cls.kind, str) and cls.kind != "?", f"{cls.__name__}.kind is not set"
+    opts = options if options is not None else cls.Options()
+    clock = [100.0]
+    src = cls("conformance", opts, SourceContext(clock=lambda: clock[0]))
+    h = src.health()
+    assert h["state"] == "stopped", h
+    src.start()
+    src.start()
+    h = src.health()
+    for key in ("kind", "state", "message", "counters"):
+        assert key in h, f"health lacks {key!r}: {h}"
+    assert h["state"] in ("ok", "waiting", "error", "starting"), h
+    if h["state"] in ("waiting", "error"):
+        assert h["message"], f"state {h['state']} must say why: {h}"
+    for i in range(ticks):
+        clock[0] = 100.0 + i / 60.0
+        t0 = time.perf_counter()
+        s = src.sample(clock[0])
+        assert time.perf_counter() - t0 < 0.5, "sample() must not block"
+        if s is None:
+            continue
+        assert isinstance(s, Sample)
+        assert s.values.shape == (channels.N_CHANNELS,) and s.mask.shape == (channels.N_CHANNELS,)
+        assert s.mask.dtype == bool
+        v = s.values[s.mask]
+        assert np.all(np.isfinite(v)), "non-finite values"
+        assert np.all(v >= channels.LOWER[s.mask] - 1e-9) and np.all(v <= channels.UPPER[s.mask] + 1e-9), \
+            "values out of channel bounds"
+        assert 0.0 <= s.confidence <= 1.0
+        assert isinstance(s.extra, dict)
+    try:
+        src.command("no.such.command.at.all", {})
+    except ControlError:
+        pass
+    else:
+        raise AssertionError("an unknown command must raise ControlError")
+    src.stop()
+    src.stop()
+    assert src.health()["state"] == "stopped"
+
+
+def check_sink(cls: type, options: Any = None) -> None:
+    """The contract every Sink adapter keeps: open/close idempotent, ``send`` never raises
+    and is counted, ``send_status`` never raises, health has counters."""
+    import numpy as np
+
+    from faced import channels
+    from faced.core.frame import FusedFrame
+    from faced.sinks.base import Sink
+
+    assert issubclass(cls, Sink), f"{cls} is not a Sink"
+    sink = cls("conformance", options if options is not None else cls.Options())
+    frame = FusedFrame(1, time.time(), 10.0, np.zeros(channels.N_CHANNELS), np.zeros(channels.N_CHANNELS, bool),
+                       dict.fromkeys(channels.REGION_NAMES), {})
+    sink.send(frame)  # not open: ignored
+    sink.open()
+    sink.open()
+    for i in range(5):
+        sink.send(FusedFrame(i + 2, time.time(), 10.0 + i, np.full(channels.N_CHANNELS, 0.5),
+                             np.ones(channels.N_CHANNELS, bool), dict.fromkeys(channels.REGION_NAMES), {"x": 1.0}))
+    sink.send_status({"t": time.time()})
+    h = sink.health()
+    assert h["open"] is True
+    c = h["counters"]
+    assert c["frames"] + c["dropped"] + c["errors"] == 5, c
+    sink.close()
+    sink.close()
+    assert sink.health()["open"] is False

@@ -36,8 +36,14 @@ class ExternalSource(Source):
     Options = ExternalOptions
     LAYER_DEFAULTS = {"priority": 45, "fade_ms": 200.0, "stale_ms": 500.0}
 
-    def _open(self) -> None:
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
         self._pending_lock = threading.Lock()
+        self._pending: dict[int, float] = {}
+        self._current: dict[int, float] = {}
+        self._unknown: dict[str, int] = {}
+
+    def _open(self) -> None:
         self._pending: dict[int, float] = {}
         self._current: dict[int, float] = {}
         self._unknown: dict[str, int] = {}
@@ -83,7 +89,7 @@ class ExternalSource(Source):
 
     def _health(self) -> dict:
         with self._pending_lock:
-            return {"unknown_names": dict(getattr(self, "_unknown", {}))}
+            return {"unknown_names": dict(self._unknown)}
 
 
 SOURCE = ExternalSource
