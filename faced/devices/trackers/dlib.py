@@ -121,6 +121,7 @@ class DlibTracker(Tracker):
         self._misses = 0
         self._lost_run = 0
         self._faces = 0
+        self._coarse = False
 
     # ---- per frame -------------------------------------------------------------------------
     def _track(self, frame_bgr: np.ndarray | None, t: float) -> Landmarks | None:
@@ -142,6 +143,8 @@ class DlibTracker(Tracker):
             if box is None:
                 return None
             detected = True
+            if self._coarse:           # found small at the detection scale: refine locally
+                box = self._verify(gray, box) or box
         else:
             box = self._box_from(self._prev)
             self._since_verify += 1
@@ -207,6 +210,7 @@ class DlibTracker(Tracker):
         self._score = float(scores[best])
         self._since_verify = 0
         self._misses = 0
+        self._coarse = r.width() < 90
         return (r.left() / scale, r.top() / scale, (r.right() + 1) / scale, (r.bottom() + 1) / scale)
 
     def _verify(self, gray: np.ndarray, box: tuple[float, float, float, float]

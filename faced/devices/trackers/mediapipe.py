@@ -2,8 +2,8 @@
 
 Consumes BGR frames in capture order (their times must increase); emits
 :class:`Landmarks` with the 68 iBUG points taken from MediaPipe's 478-point mesh through
-:data:`MESH_TO_IBUG68`, both iris centres, MediaPipe's 52 learned blendshape scores (ARKit
-names), the head pose from its facial transformation matrix, and in ``extra`` the full
+:data:`MESH_TO_IBUG68`, both iris centres, MediaPipe's learned blendshape scores (its 52 categories
+less ``_neutral``: 51 ARKit names, all but tongueOut), the head pose from its facial transformation matrix, and in ``extra`` the full
 mesh (``extra["mesh"]``, (478, 3), x/y in pixels, z in MediaPipe's relative depth units).
 
 The model is not in the mediapipe wheel.  ``model`` (config) names the
@@ -75,7 +75,7 @@ class MediaPipeOptions:
     min_presence_confidence: float = opt(0.5, "face presence threshold", min=0.0, max=1.0)
     min_tracking_confidence: float = opt(0.5, "tracking threshold (below it MediaPipe re-detects)",
                                          min=0.0, max=1.0)
-    blendshapes: bool = opt(True, "output MediaPipe's 52 learned blendshape scores")
+    blendshapes: bool = opt(True, "output MediaPipe's learned blendshape scores (51 ARKit names)")
     transform: bool = opt(True, "output the head pose from the facial transformation matrix")
     keep_mesh: bool = opt(False, "keep the 478-point mesh in Landmarks.extra['mesh']")
     stability_scale: float = opt(0.08, "frame-to-frame non-rigid change (eye-distance units) "
@@ -163,11 +163,17 @@ class MediaPipeTracker(Tracker):
         super().__init__(options)
         mp, base_options, vision = _import_mediapipe()
         self._mp = mp
-        model = find_model(self.options.model)
-        o = self.options
+        self.model_path = find_model(self.options.model)
+        self._vision, self._base_options = vision, base_options
+        self._landmarker = self._create()
+        self._last_ms = -1
+        self._prev: np.ndarray | None = None
+
+    def _create(self) -> Any:
+        o, vision = self.options, self._vision
         try:
-            self._landmarker = vision.FaceLandmarker.create_from_options(vision.FaceLandmarkerOptions(
-                base_options=base_options(model_asset_path=os.fspath(model)),
+            return vision.FaceLandmarker.create_from_options(vision.FaceLandmarkerOptions(
+                base_options=self._base_options(model_asset_path=os.fspath(self.model_path)),
                 running_mode=vision.RunningMode.VIDEO,
                 num_faces=o.num_faces,
                 min_face_detection_confidence=o.min_detection_confidence,
@@ -176,12 +182,13 @@ class MediaPipeTracker(Tracker):
                 output_face_blendshapes=o.blendshapes,
                 output_facial_transformation_matrixes=o.transform))
         except (RuntimeError, ValueError) as err:
-            raise TrackerError(f"mediapipe tracker: cannot load model {model}: {err}") from err
-        self.model_path = model
-        self._last_ms = -1
-        self._prev: np.ndarray | None = None
+            raise TrackerError(f"mediapipe tracker: cannot load model {self.model_path}: {err}") from err
 
     def _reset(self) -> None:
+        """MediaPipe keeps its own tracking state: start a fresh landmarker."""
+        self._landmarker.close()
+        self._landmarker = self._create()
+        self._last_ms = -1
         self._prev = None
 
     def _close(self) -> None:
