@@ -69,6 +69,7 @@ class FilterOptions:
     head: HeadFilter = opt(HeadFilter(), "head yaw/pitch/roll (degrees)")
     gaze: GazeFilter = opt(GazeFilter(), "gaze angles (degrees)")
     min_confidence: float = opt(0.3, "tracker confidence below this counts as no face", min=0.0, max=1.0)
+    full_confidence: float = opt(0.6, "tracker confidence at which the source is at full strength", min=0.0, max=1.0)
     fade_in_ms: float = opt(150.0, "presence fade-in when a face appears", min=0.0, max=10000.0)
     fade_out_ms: float = opt(300.0, "presence fade-out when the face is lost", min=0.0, max=10000.0)
 

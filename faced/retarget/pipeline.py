@@ -1,10 +1,10 @@
 """The retargeting pipeline: one :class:`Landmarks` per frame in, one
 :class:`RetargetResult` out.
 
-Stages (all prepared at construction): validate -> head pose (solvePnP) -> rotation
-compensation and similarity alignment to the neutral -> AU states and weights (the
-paper's Tables I and II plus extra AUs) -> neutral capture -> One Euro smoothing ->
-AU-to-ARKit mapping -> gaze -> presence fade.
+Stages (all prepared at construction): validate -> (mirror) -> head pose (solvePnP) ->
+rotation compensation (frontalise) -> neutral capture -> similarity alignment to the
+neutral -> AU weights (the paper's Tables I and II plus extra AUs) -> gaze -> One Euro
+smoothing of AUs, head and gaze -> AU-to-ARKit mapping -> presence fade.
 
 Usage::
 
@@ -13,42 +13,316 @@ Usage::
     rt.calibrate()                     # re-capture the neutral from the next 20 face frames
     rt.save_neutral(path); rt.load_neutral(path)
 
-Not thread-safe: one thread (the capture thread of the webcam source, or the offline
-command) owns a Retargeter.  ``calibrate()`` only sets a flag and may be called from
-another thread.
+Bad input (no face, wrong shape, NaN points, low confidence) never raises: the frame
+counts as "no face", a counter goes up and ``result.note`` says why; the output holds
+the last values and fades them out.  Not thread-safe: one thread owns a Retargeter;
+``calibrate()`` only sets a flag and may be called from another thread.
 """
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
+
+from faced import channels
+from faced.errors import DeviceError, SourceError
+from faced.retarget import action_units as au
+from faced.retarget.filters import OneEuro, Presence
+from faced.retarget.gaze import GazeEstimator, look_weights
+from faced.retarget.mapping import Mapping, load_mapping
+from faced.retarget.neutral import NeutralTracker
+from faced.retarget.pose import PoseSolver, euler_to_quat, frontalise
 from faced.retarget.options import RetargetOptions
-from faced.retarget.types import Landmarks, RetargetResult
+from faced.retarget.types import N_LANDMARKS, Landmarks, RetargetResult
+
+_BROW_AUS = {"AU1", "AU2L", "AU2R", "AU4L", "AU4R"}
+_EYE_AUS = {"AU5L", "AU5R", "AU43L", "AU43R"}
+_N = au.N_AUS
+_HEAD = slice(_N, _N + 3)
+_NV = _N + 3            # the main filtered vector: AUs, then head angles
+_BLINK = (au.AU_INDEX["AU43L"], au.AU_INDEX["AU43R"])
+
+
+def mirror_landmarks(points: np.ndarray, width: int) -> np.ndarray:
+    """Landmarks of a mirrored (selfie-view) frame as an unmirrored camera would see them."""
+    out = points[au.MIRROR].copy()
+    out[:, 0] = (width - 1) - out[:, 0]
+    return out
 
 
 class Retargeter:
-    """Landmarks -> action units -> weights, pose and gaze."""
+    """Landmarks -> action units -> ARKit weights, head pose and gaze.
 
-    def __init__(self, options: RetargetOptions | None = None) -> None:
-        self.options = options or RetargetOptions()
-        raise NotImplementedError("being written (interface committed first)")
+    ``options``: :class:`RetargetOptions`; ``mapping``: a :class:`Mapping` to use instead
+    of loading ``options.mapping``.  Raises ConfigError for an unknown mapping and
+    DeviceError when OpenCV (needed for head pose) is missing.
+    """
 
-    def update(self, lm: Landmarks | None, t: float, frame=None) -> RetargetResult:  # noqa: ANN001
-        """Process one frame.  ``lm`` None means no face; ``frame`` (BGR uint8 image) is
-        used only for pupil localisation when ``lm.iris`` is None."""
-        raise NotImplementedError
+    def __init__(self, options: RetargetOptions | None = None, mapping: Mapping | None = None) -> None:
+        o = self.options = options or RetargetOptions()
+        self.mapping = mapping or load_mapping(o.mapping)
+        self._map = self.mapping.compile()
+        self._d_max = dict(o.d_max)
+        unknown = sorted(set(self._d_max) - set(au.AU_KEYS))
+        if unknown:
+            raise SourceError(f"d_max: unknown AU keys {unknown}; known: {', '.join(au.AU_KEYS)}")
+        self._pose = None
+        if o.pose.enabled or o.compensate_rotation:
+            try:
+                self._pose = PoseSolver(o.pose.focal)
+            except ImportError as err:
+                raise DeviceError(
+                    "head pose needs OpenCV (pip install opencv-python-headless); or set "
+                    "pose.enabled = false and compensate_rotation = false") from err
+        self._gaze = GazeEstimator(o.gaze) if o.gaze.enabled else None
+        self._neutral = NeutralTracker(o.neutral, frontal=o.compensate_rotation and self._pose is not None)
+        self._aus: au.AUComputer | None = None
+        self._filter = self._make_filter()
+        f = o.filters
+        self._presence = Presence(f.min_confidence, f.full_confidence, f.fade_in_ms / 1000.0, f.fade_out_ms / 1000.0)
+        self._head_scale = tuple(float(v) for v in o.pose.scale)
+        self._head_offset = tuple(float(v) for v in o.pose.offset)
+        self._head_limit = tuple(float(v) for v in o.pose.limits)
+        self._last = np.zeros(_NV)
+        g = o.filters.gaze
+        self._gaze_filter = OneEuro(4, g.min_cutoff, g.beta, g.d_cutoff)
+        self._last_gaze = np.full(4, np.nan)
+        self._gaze_in: np.ndarray | None = None
+        self._calibrate_requested = False
+        self._counters: dict[str, int] = {}
+        self._note_load = ""
+        if o.neutral.load_at_start:
+            try:
+                if self._neutral.load():
+                    self._set_neutral_computer()
+            except SourceError as err:
+                self._count("neutral_load_errors")
+                self._note_load = str(err)
+
+    # ---- construction helpers -----------------------------------------------------------
+    def _make_filter(self) -> OneEuro:
+        f = self.options.filters
+        mc, beta, dc = np.empty(_NV), np.empty(_NV), np.empty(_NV)
+        for i, key in enumerate(au.AU_KEYS):
+            region = f.brows if key in _BROW_AUS else f.eyes if key in _EYE_AUS else f.mouth
+            mc[i], beta[i], dc[i] = region.min_cutoff, region.beta, region.d_cutoff
+        mc[_HEAD], beta[_HEAD], dc[_HEAD] = f.head.min_cutoff, f.head.beta, f.head.d_cutoff
+        return OneEuro(_NV, mc, beta, dc)
+
+    def _set_neutral_computer(self) -> None:
+        assert self._neutral.face is not None
+        self._aus = au.AUComputer(self._neutral.face, self._d_max)
+
+    def _count(self, name: str) -> None:
+        self._counters[name] = self._counters.get(name, 0) + 1
+
+    # ---- public API ---------------------------------------------------------------------
+    @property
+    def counters(self) -> dict[str, int]:
+        """frames, faces, no_face, bad_shape, nonfinite, low_confidence, pose_failed,
+        neutral_rejected, neutral_save_errors ..."""
+        return dict(self._counters)
+
+    @property
+    def calibrated(self) -> bool:
+        return self._aus is not None
+
+    @property
+    def neutral(self) -> NeutralTracker:
+        return self._neutral
+
+    @property
+    def outputs(self) -> tuple[str, ...]:
+        """ARKit channels this pipeline drives (the mapping's, plus eyeLook* with gaze)."""
+        names = set(self._map.names)
+        if self._gaze is not None:
+            names |= {n for n in channels.ARKIT_NAMES if n.startswith("eyeLook")}
+        return tuple(n for n in channels.ARKIT_NAMES if n in names)
 
     def calibrate(self) -> None:
         """Re-capture the neutral face from the next ``neutral.frames`` face frames."""
-        raise NotImplementedError
+        self._calibrate_requested = True
 
     def save_neutral(self, path: str | None = None) -> str:
-        """Write the neutral face; returns the path written."""
-        raise NotImplementedError
+        """Write the neutral face (default: the per-user file); returns the path."""
+        return str(self._neutral.save(path))
 
     def load_neutral(self, path: str | None = None) -> bool:
-        """Load a neutral face; False if the file does not exist."""
-        raise NotImplementedError
+        """Load a neutral face; False if the file does not exist (SourceError if bad)."""
+        if not self._neutral.load(path):
+            return False
+        self._set_neutral_computer()
+        return True
 
-    @property
-    def counters(self) -> dict[str, int]:
-        """Counts of frames, faces, bad inputs ("nonfinite", "degenerate"...)."""
-        raise NotImplementedError
+    def set_neutral(self, points: np.ndarray, frame_size: tuple[int, int] = (640, 480)) -> None:
+        """Use the given pixel landmarks as the neutral face (tests, tools)."""
+        shape, angles, _ = self._normalised(np.asarray(points, dtype=float), frame_size, None)
+        self._neutral.set_shape(shape, angles)
+        self._set_neutral_computer()
+
+    def update(self, lm: Landmarks | None, t: float, frame: np.ndarray | None = None) -> RetargetResult:
+        """Process one frame.  ``lm`` None means no face; ``frame`` (BGR uint8 image) is
+        used only for pupil localisation when ``lm.iris`` is None."""
+        self._count("frames")
+        if self._calibrate_requested:
+            self._calibrate_requested = False
+            self._neutral.recapture()
+        note, measured = self._validate(lm)
+        if measured:
+            assert lm is not None
+            try:
+                note, vec = self._measure(lm, frame, t)
+            except SourceError as err:         # degenerate geometry in this frame
+                self._count("degenerate")
+                note, vec = str(err), None
+        else:
+            vec = None
+        conf = float(lm.confidence) if (vec is not None and lm is not None) else None
+        strength = self._presence.update(conf, t)
+        smooth = self.options.filters.enabled
+        if vec is not None:
+            self._count("faces")
+            self._last = self._filter(vec, t) if smooth else vec
+            g = self._gaze_in
+            if g is not None:
+                self._last_gaze = self._gaze_filter(g, t) if smooth else g
+        else:
+            if self._pose is not None:
+                self._pose.reset()
+        if vec is None and strength <= 0.0:
+            self._filter.reset()
+            self._gaze_filter.reset()
+            self._last_gaze = np.full(4, np.nan)
+        return self._result(strength, t, vec is not None, note)
+
+    # ---- stages -------------------------------------------------------------------------
+    def _validate(self, lm: Landmarks | None) -> tuple[str, bool]:
+        if lm is None:
+            self._count("no_face")
+            return "no face", False
+        pts = lm.points
+        if not isinstance(pts, np.ndarray) or pts.shape != (N_LANDMARKS, 2):
+            self._count("bad_shape")
+            return (f"landmarks must be a (68, 2) array; got {getattr(pts, 'shape', type(pts).__name__)}",
+                    False)
+        if not np.isfinite(pts).all():
+            self._count("nonfinite")
+            return "non-finite landmarks (NaN or inf)", False
+        try:
+            w, h = lm.frame_size
+            ok = w > 0 and h > 0
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            self._count("bad_frame_size")
+            return f"frame_size must be (width, height) > 0; got {lm.frame_size!r}", False
+        c = lm.confidence
+        if not (isinstance(c, (int, float)) and math.isfinite(c)) or c < self.options.filters.min_confidence:
+            self._count("low_confidence")
+            return f"tracker confidence {c!r} below {self.options.filters.min_confidence}", False
+        return "", True
+
+    def _normalised(self, pts: np.ndarray, frame_size: tuple[int, int],
+                    tracker_pose: tuple[float, float, float] | None) -> tuple[np.ndarray, np.ndarray, bool]:
+        """(shape for AU measurement, head angles, pose solved?)."""
+        o = self.options
+        est = self._pose.solve(pts, frame_size) if self._pose is not None else None
+        if est is None and self._pose is not None:
+            self._count("pose_failed")
+        if o.pose.prefer_tracker and tracker_pose is not None:
+            angles = np.asarray(tracker_pose, dtype=float)
+        elif est is not None:
+            angles = np.asarray(est.angles)
+        elif tracker_pose is not None:
+            angles = np.asarray(tracker_pose, dtype=float)
+        else:
+            angles = np.zeros(3)
+        if o.compensate_rotation and est is not None:
+            shape = frontalise(pts, est)
+        else:
+            shape = pts
+        return shape, angles, est is not None
+
+    def _measure(self, lm: Landmarks, frame: np.ndarray | None, t: float) -> tuple[str, np.ndarray]:
+        o = self.options
+        pts = lm.points.astype(float, copy=False)
+        iris = lm.iris
+        if o.mirrored:
+            pts = mirror_landmarks(pts, int(lm.frame_size[0]))
+            if iris is not None:
+                iris = np.asarray(iris, dtype=float)[::-1].copy()
+                iris[:, 0] = (lm.frame_size[0] - 1) - iris[:, 0]
+            if frame is not None:
+                frame = frame[:, ::-1]
+        shape, angles, _ = self._normalised(pts, lm.frame_size, lm.pose)
+        offsets = self._gaze.offsets(pts, iris, frame) if self._gaze is not None else None
+        note = ""
+        if self._neutral.capturing:
+            if self._neutral.add(shape, angles, offsets, t):
+                self._set_neutral_computer()
+                if o.neutral.save_on_capture and o.neutral.mode == "first":
+                    try:
+                        self._neutral.save()
+                    except SourceError as err:
+                        self._count("neutral_save_errors")
+                        note = str(err)
+            elif self._neutral.last_error:
+                self._count("neutral_rejected")
+                note = self._neutral.last_error
+                self._neutral.last_error = ""
+        vec = np.empty(_NV)
+        if self._aus is not None:
+            vec[:_N] = self._aus(shape)
+        else:
+            vec[:_N] = 0.0
+            done, need = self._neutral.progress
+            note = note or f"calibrating {done}/{need}"
+        if o.pose.relative_to_neutral and self._aus is not None:
+            angles = angles - self._neutral.pose
+        vec[_HEAD] = angles
+        self._gaze_in = None
+        if offsets is not None and self._gaze is not None:
+            ref = self._neutral.gaze if self._aus is not None else np.zeros((2, 2))
+            g = self._gaze.angles(offsets, ref).reshape(4)
+            for e, idx in enumerate(_BLINK):        # pupil hidden by the lid: keep the last
+                if vec[idx] > o.gaze.blink_hold:
+                    g[2 * e:2 * e + 2] = np.nan
+            self._gaze_in = g
+        return note, vec
+
+    def _result(self, strength: float, t: float, face: bool, note: str) -> RetargetResult:
+        o = self.options
+        last = self._last
+        aus = np.minimum(np.maximum(last[:_N], 0.0), 1.0)
+        if strength != 1.0:
+            aus *= strength
+        weights = dict(zip(self._map.names, self._map.apply(aus).tolist()))
+        yaw, pitch, roll = last[_HEAD].tolist()
+        sy, sp, sr = self._head_scale
+        oy, op, orr = self._head_offset
+        ly, lp, lr = self._head_limit
+        yaw = min(max(yaw * sy + oy, -ly), ly) * strength
+        pitch = min(max(pitch * sp + op, -lp), lp) * strength
+        roll = min(max(roll * sr + orr, -lr), lr) * strength
+        gaze = None
+        if self._gaze is not None and (face or strength > 0):
+            g = self._last_gaze.tolist()
+            if all(math.isfinite(v) for v in g):
+                g = [v * strength for v in g]
+                gaze = {"left": (g[0], g[1]), "right": (g[2], g[3])}
+                weights.update(look_weights(np.array(g).reshape(2, 2), o.gaze.look_max))
+        if not note and self._note_load and not face:
+            note = self._note_load
+        return RetargetResult(
+            weights=weights,
+            aus=dict(zip(au.AU_KEYS, aus.tolist())),
+            head=(yaw, pitch, roll),
+            quat=euler_to_quat(yaw, pitch, roll),
+            gaze=gaze,
+            face=face,
+            confidence=float(strength),
+            calibrated=self._aus is not None,
+            t=float(t),
+            note=note,
+        )

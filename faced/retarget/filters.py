@@ -1,0 +1,119 @@
+"""Smoothing: a vectorised One Euro filter and the face presence fade.
+
+:class:`OneEuro` (Casiez, Roussel, Vogel, CHI 2012) consumes a vector of channel values
+and its timestamp per call and emits the filtered vector.  Every channel has its own
+``min_cutoff``, ``beta`` and ``d_cutoff`` (arrays prepared at construction), so one call
+filters AUs, head angles and gaze with per-region parameters:
+
+    alpha(fc, dt) = 1 / (1 + tau / dt),  tau = 1 / (2 pi fc)
+    dx   = (x - x_prev) / dt;      dx_hat = dx_hat_prev + alpha(d_cutoff) (dx - dx_hat_prev)
+    fc   = min_cutoff + beta |dx_hat|
+    x_hat = x_hat_prev + alpha(fc) (x - x_hat_prev)
+
+:class:`Presence` turns per-frame tracker confidence into a source strength in [0, 1]
+that rises and falls at bounded rates (the lost-face fade).  Pure module: numpy only.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+class OneEuro:
+    """Vectorised One Euro filter over ``n`` channels.
+
+    ``min_cutoff``, ``beta``, ``d_cutoff``: scalars or (n,) arrays.  ``__call__(x, t)``
+    with ``x`` (n,) and ``t`` seconds returns the filtered (n,) array (a new array).
+    Non-finite inputs keep that channel's previous estimate (NaN until a first value).  A call with a time not
+    after the previous one returns the previous estimate unchanged.  ``reset()`` forgets
+    the state (the next sample passes through unfiltered).
+    """
+
+    def __init__(self, n: int, min_cutoff: float | np.ndarray = 1.0, beta: float | np.ndarray = 0.0,
+                 d_cutoff: float | np.ndarray = 1.0) -> None:
+        self.n = n
+        self.min_cutoff = np.broadcast_to(np.asarray(min_cutoff, dtype=float), (n,)).copy()
+        self.beta = np.broadcast_to(np.asarray(beta, dtype=float), (n,)).copy()
+        d_cutoff = np.broadcast_to(np.asarray(d_cutoff, dtype=float), (n,))
+        if (self.min_cutoff <= 0).any() or (d_cutoff <= 0).any() or (self.beta < 0).any():
+            raise ValueError("OneEuro: min_cutoff and d_cutoff must be > 0 and beta >= 0")
+        tau_d = 1.0 / (2.0 * math.pi * d_cutoff)
+        # one d_cutoff for all channels (the usual case): the speed smoothing is a scalar
+        self._tau_d: float | np.ndarray = float(tau_d[0]) if (tau_d == tau_d[0]).all() else tau_d
+        self._tau_min = 1.0 / (2.0 * math.pi)
+        self._x: np.ndarray | None = None
+        self._finite = False
+        self._dx = np.zeros(n)
+        self._t = 0.0
+
+    def reset(self) -> None:
+        self._x = None
+        self._dx[:] = 0.0
+
+    def __call__(self, x: np.ndarray, t: float) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        if self._x is None:
+            self._x = x.copy()
+            self._t = t
+            self._finite = bool(np.isfinite(x).all())
+            return x.copy()
+        dt = t - self._t
+        if not dt > 0:
+            return self._x.copy()
+        self._t = t
+        prev = self._x
+        good = np.isfinite(x)
+        if not (good.all() and self._finite):
+            fresh = good & ~np.isfinite(prev)      # a channel that had no value yet
+            x = np.where(good, x, prev)            # a missing value keeps the estimate
+            prev = np.where(fresh, x, prev)
+            dx = np.nan_to_num((x - prev) / dt)
+        else:
+            dx = (x - prev) / dt
+        a_d = 1.0 / (1.0 + self._tau_d / dt)
+        self._dx += a_d * (dx - self._dx)
+        cutoff = self.min_cutoff + self.beta * np.abs(self._dx)
+        cutoff *= dt
+        a = cutoff / (cutoff + self._tau_min)     # = 1 / (1 + tau / dt), tau = 1 / (2 pi fc)
+        self._x = prev + a * (x - prev)
+        if not self._finite or not good.all():
+            self._finite = bool(np.isfinite(self._x).all())
+        return self._x.copy()
+
+
+class Presence:
+    """Tracker confidence -> source strength in [0, 1] with bounded fade rates.
+
+    The target strength is 0 without a face or below ``min_confidence``, 1 at or above
+    ``full_confidence`` and linear in between; the strength moves toward it by at most
+    ``dt / fade_in`` per update when rising and ``dt / fade_out`` when falling (seconds;
+    0 means instant).
+    """
+
+    def __init__(self, min_confidence: float = 0.3, full_confidence: float = 0.6,
+                 fade_in: float = 0.15, fade_out: float = 0.3) -> None:
+        self.min_confidence = min_confidence
+        self.full_confidence = max(full_confidence, min_confidence + 1e-6)
+        self.fade_in = fade_in
+        self.fade_out = fade_out
+        self.value = 0.0
+        self._t: float | None = None
+
+    def target(self, confidence: float | None) -> float:
+        if confidence is None or not math.isfinite(confidence) or confidence < self.min_confidence:
+            return 0.0
+        return min(1.0, (confidence - self.min_confidence) / (self.full_confidence - self.min_confidence))
+
+    def update(self, confidence: float | None, t: float) -> float:
+        goal = self.target(confidence)
+        dt = 0.0 if self._t is None else max(0.0, t - self._t)
+        self._t = t
+        if goal >= self.value:
+            step = math.inf if self.fade_in <= 0 else dt / self.fade_in
+            self.value = min(goal, self.value + step)
+        else:
+            step = math.inf if self.fade_out <= 0 else dt / self.fade_out
+            self.value = max(goal, self.value - step)
+        return self.value

@@ -1,0 +1,153 @@
+"""Gaze: eye direction from iris centres, found by the tracker or in the frame.
+
+Consumes the 68 pixel landmarks and either the tracker's iris centres ((2, 2) pixels,
+rows [subject's left, subject's right]) or the video frame (BGR or grey uint8), in which
+:class:`PupilFinder` locates each pupil as the darkness-weighted centroid of the darkest
+part of the eye region.  Emits per-eye (yaw, pitch) degrees relative to the head, in
+faced's convention (yaw > 0 looks toward the subject's left, pitch > 0 up), and the
+ARKit eyeLook* weights.
+
+Eye-local coordinates (per eye): origin at the midpoint of the eye corners, u the unit
+vector from the subject's-right corner to the subject's-left corner, v = u turned 90
+degrees toward the image's down; the iris offset (h, v) is measured along u and v in
+units of half the corner distance.  The offsets of the neutral capture (the user
+looking at the camera) are subtracted, then yaw = h * yaw_range and pitch = -v *
+pitch_range (clamped to +-90).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from faced.retarget.options import GazeOptions
+
+#: Per eye (rows [left, right]): the corner on the subject's right side, the corner on the
+#: subject's left side, and the six contour points.
+_CORNERS = np.array([[42, 45], [36, 39]])
+_CONTOURS = np.array([np.arange(42, 48), np.arange(36, 42)])
+
+LOOK_NAMES = ("eyeLookInLeft", "eyeLookOutLeft", "eyeLookUpLeft", "eyeLookDownLeft",
+              "eyeLookInRight", "eyeLookOutRight", "eyeLookUpRight", "eyeLookDownRight")
+
+
+def eye_axes(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per eye: centres (2, 2), unit u (2, 2) toward the subject's left, half widths (2,)."""
+    a = points[_CORNERS[:, 0]]
+    b = points[_CORNERS[:, 1]]
+    centre = (a + b) / 2.0
+    d = b - a
+    half = np.hypot(d[:, 0], d[:, 1]) / 2.0
+    u = d / np.maximum(half * 2.0, 1e-9)[:, None]
+    return centre, u, half
+
+
+def iris_offsets(points: np.ndarray, iris: np.ndarray) -> np.ndarray:
+    """(2, 2) iris offsets [[h, v] left eye, [h, v] right eye] in half eye widths."""
+    centre, u, half = eye_axes(points)
+    rel = iris - centre
+    h = (rel * u).sum(axis=1) / half
+    v = (rel[:, 0] * -u[:, 1] + rel[:, 1] * u[:, 0]) / half     # v = (-u_y, u_x): image down
+    return np.stack([h, v], axis=1)
+
+
+def look_weights(angles: np.ndarray, look_max: float) -> dict[str, float]:
+    """eyeLook* weights from (2, 2) angles [[yaw, pitch] left, [yaw, pitch] right].
+
+    In/out follow the eye's side: the left eye looks out when yaw > 0 (toward the
+    subject's left), the right eye looks in when yaw > 0.
+    """
+    k = 1.0 / look_max
+    (yl, pl), (yr, pr) = angles
+    w = np.clip(np.array([-yl, yl, pl, -pl, yr, -yr, pr, -pr]) * k, 0.0, 1.0)
+    return dict(zip(LOOK_NAMES, w.tolist()))
+
+
+class PupilFinder:
+    """Locate both pupils in a frame: (68, 2) landmarks + image -> (2, 2) pixels (NaN
+    rows where no pupil was found).  Uses cv2 (imported on construction).
+
+    Per eye: crop the landmarks' box (with a margin), scale it to ``width`` pixels,
+    blur, keep the eye polygon, and take the centroid of the darkest ``dark_fraction`` of
+    the polygon's pixels, each weighted by how much darker than that threshold it is.
+    """
+
+    def __init__(self, width: int = 48, dark_fraction: float = 0.2) -> None:
+        import cv2
+
+        self._cv2 = cv2
+        self.width = width
+        self.dark_fraction = dark_fraction
+
+    def find(self, frame: np.ndarray, points: np.ndarray) -> np.ndarray:
+        cv2 = self._cv2
+        gray = frame if frame.ndim == 2 else cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+        out = np.full((2, 2), np.nan)
+        hgt, wid = gray.shape[:2]
+        for e in range(2):
+            pts = points[_CONTOURS[e]]
+            x0, y0 = pts.min(axis=0)
+            x1, y1 = pts.max(axis=0)
+            ew = x1 - x0
+            if not ew > 2:
+                continue
+            mx, my = 0.1 * ew, 0.1 * ew
+            xa, ya = int(max(0, np.floor(x0 - mx))), int(max(0, np.floor(y0 - my)))
+            xb, yb = int(min(wid, np.ceil(x1 + mx) + 1)), int(min(hgt, np.ceil(y1 + my) + 1))
+            if xb - xa < 3 or yb - ya < 2:
+                continue
+            crop = gray[ya:yb, xa:xb]
+            s = self.width / crop.shape[1]
+            size = (self.width, max(2, int(round(crop.shape[0] * s))))
+            roi = cv2.resize(crop, size, interpolation=cv2.INTER_LINEAR).astype(np.float32)
+            roi = cv2.GaussianBlur(roi, (5, 5), 0)
+            sy = size[1] / crop.shape[0]
+            poly = np.round((pts - [xa, ya]) * [s, sy]).astype(np.int32)
+            mask = np.zeros(roi.shape, np.uint8)
+            cv2.fillPoly(mask, [poly], 1)
+            vals = roi[mask > 0]
+            if vals.size < 6:
+                continue
+            thr = np.quantile(vals, self.dark_fraction)
+            w = np.where(mask > 0, np.maximum(thr - roi, 0.0), 0.0) + np.where(
+                (mask > 0) & (roi <= thr), 1e-3, 0.0)
+            total = w.sum()
+            if not total > 0:
+                continue
+            ys, xs = np.mgrid[0:roi.shape[0], 0:roi.shape[1]]
+            cx = (w * xs).sum() / total
+            cy = (w * ys).sum() / total
+            out[e] = (xa + (cx + 0.5) / s - 0.5, ya + (cy + 0.5) / sy - 0.5)
+        return out
+
+
+class GazeEstimator:
+    """Iris offsets -> per-eye angles, with the neutral's offsets removed.
+
+    ``offsets(points, iris, frame)`` returns the (2, 2) offsets or None (no irises and
+    no frame, or no pupil found); ``angles(offsets, neutral_offsets)`` the (2, 2)
+    [[yaw, pitch] left, [yaw, pitch] right] degrees.
+    """
+
+    def __init__(self, options: GazeOptions) -> None:
+        self.options = options
+        self._finder: PupilFinder | None = None
+
+    def offsets(self, points: np.ndarray, iris: np.ndarray | None, frame: np.ndarray | None) -> np.ndarray | None:
+        method = self.options.method
+        if iris is not None and method in ("auto", "iris"):
+            iris = np.asarray(iris, dtype=float).reshape(2, 2)
+        elif frame is not None and method in ("auto", "pupil"):
+            if self._finder is None:
+                self._finder = PupilFinder()
+            iris = self._finder.find(frame, points)
+        else:
+            return None
+        off = iris_offsets(points, iris)
+        return off if np.isfinite(off).all() else None
+
+    def angles(self, offsets: np.ndarray, neutral: np.ndarray) -> np.ndarray:
+        rel = offsets - neutral
+        ang = np.empty((2, 2))
+        ang[:, 0] = rel[:, 0] * self.options.yaw_range
+        ang[:, 1] = -rel[:, 1] * self.options.pitch_range
+        return np.clip(ang, -90.0, 90.0)

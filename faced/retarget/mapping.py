@@ -1,0 +1,231 @@
+"""AU weights -> ARKit blendshape weights: a sparse linear map with a bias, clamped.
+
+Consumes an AU vector (order :data:`faced.retarget.action_units.AU_KEYS`); emits the
+weights of the ARKit channels the mapping names:
+
+    w[out] = clip(bias[out] + sum_k M[out, k] * au[k], 0, 1)
+
+A mapping is a TOML file (``configs/mappings/<name>.toml``, one per character)::
+
+    name = "default"
+    description = "..."
+    [weights]
+    jawOpen = { AU27 = 1.0 }
+    browInnerUp = { AU2L = 0.5, AU2R = 0.5, AU1 = 0.5 }
+    mouthLeft = { AU14L = 1.0, AU14R = -1.0 }      # negative terms are allowed
+    [bias]                                          # optional
+    eyeSquintLeft = 0.1
+
+Channel names are canonicalised (``eyeBlink_L`` is accepted).  :func:`load_mapping`
+finds a name in ``$XDG_CONFIG_HOME/faced/mappings`` then the repository's
+``configs/mappings``; ``default`` is also built in (:data:`DEFAULT_TABLE`).  The compiled
+form keeps the non-zero entries as index arrays (a COO sparse matrix) and applies
+them with one ``np.bincount``.  Pure module.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from faced import channels
+from faced.errors import ConfigError
+from faced.retarget.action_units import AU_INDEX, AU_KEYS
+
+#: The built-in default: each AU drives the ARKit shape of the same movement; sided AUs
+#: drive the same side (the subject's).  Mirrors configs/mappings/default.toml.
+DEFAULT_TABLE: dict[str, dict[str, float]] = {
+    "jawOpen": {"AU27": 1.0},
+    "mouthSmileLeft": {"AU12L": 1.0},
+    "mouthSmileRight": {"AU12R": 1.0},
+    "mouthLeft": {"AU14L": 1.0, "AU14R": -1.0},
+    "mouthRight": {"AU14R": 1.0, "AU14L": -1.0},
+    "browOuterUpLeft": {"AU2L": 1.0},
+    "browOuterUpRight": {"AU2R": 1.0},
+    "browInnerUp": {"AU2L": 0.5, "AU2R": 0.5, "AU1": 0.5},
+    "browDownLeft": {"AU4L": 1.0},
+    "browDownRight": {"AU4R": 1.0},
+    "eyeBlinkLeft": {"AU43L": 1.0},
+    "eyeBlinkRight": {"AU43R": 1.0},
+    "eyeWideLeft": {"AU5L": 1.0},
+    "eyeWideRight": {"AU5R": 1.0},
+    "mouthFrownLeft": {"AU15L": 1.0},
+    "mouthFrownRight": {"AU15R": 1.0},
+    "mouthPucker": {"AU18": 1.0},
+    "mouthFunnel": {"AU22": 1.0},
+    "mouthStretchLeft": {"AU20": 1.0},
+    "mouthStretchRight": {"AU20": 1.0},
+    "mouthClose": {"AU26": 1.0, "AU27": -1.0},
+    "jawLeft": {"AU30L": 1.0},
+    "jawRight": {"AU30R": 1.0},
+    "cheekSquintLeft": {"AU12L": 0.3},
+    "cheekSquintRight": {"AU12R": 0.3},
+}
+DEFAULT_DESCRIPTION = ("faced's hand-made default: each action unit drives the ARKit shape of "
+                       "the same movement on the subject's same side")
+
+
+@dataclass(frozen=True)
+class Mapping:
+    """A named AU -> ARKit table: ``table[arkit][au] = coefficient``, ``bias[arkit]``."""
+
+    name: str
+    table: dict[str, dict[str, float]]
+    bias: dict[str, float] = field(default_factory=dict)
+    description: str = ""
+
+    @classmethod
+    def from_data(cls, data: dict, source: str = "mapping") -> "Mapping":
+        """Validate parsed TOML; raises ConfigError naming the key, value and what is allowed."""
+        known = {"name", "description", "weights", "bias"}
+        for key in data:
+            if key not in known:
+                raise ConfigError(key, data[key], "known keys: " + ", ".join(sorted(known)), source)
+        weights = data.get("weights", {})
+        if not isinstance(weights, dict) or not weights:
+            raise ConfigError("weights", weights, "a table {ARKit name = {AU key = coefficient}}", source)
+        table: dict[str, dict[str, float]] = {}
+        for out, terms in weights.items():
+            name = _arkit(out, f"weights.{out}", source)
+            if not isinstance(terms, dict):
+                raise ConfigError(f"weights.{out}", terms, "a table {AU key = coefficient}", source)
+            row = table.setdefault(name, {})
+            for au, coef in terms.items():
+                if au not in AU_INDEX:
+                    raise ConfigError(f"weights.{out}.{au}", coef, "an AU key: " + ", ".join(AU_KEYS), source)
+                row[au] = row.get(au, 0.0) + _number(coef, f"weights.{out}.{au}", source)
+        bias: dict[str, float] = {}
+        raw_bias = data.get("bias", {})
+        if not isinstance(raw_bias, dict):
+            raise ConfigError("bias", raw_bias, "a table {ARKit name = number}", source)
+        for out, value in raw_bias.items():
+            bias[_arkit(out, f"bias.{out}", source)] = _number(value, f"bias.{out}", source)
+        name = data.get("name", "")
+        desc = data.get("description", "")
+        if not isinstance(name, str) or not isinstance(desc, str):
+            raise ConfigError("name", name, "strings for name and description", source)
+        return cls(name, table, bias, desc)
+
+    def outputs(self) -> tuple[str, ...]:
+        """The ARKit channels this mapping drives, in canonical channel order."""
+        names = set(self.table) | set(self.bias)
+        return tuple(n for n in channels.ARKIT_NAMES if n in names)
+
+    def compile(self) -> "CompiledMapping":
+        return CompiledMapping(self)
+
+    def to_toml(self) -> str:
+        """The TOML text of this mapping (what ``faced fit`` writes)."""
+        lines = []
+        lines.append(f"name = {_toml_str(self.name)}")
+        if self.description:
+            lines.append(f"description = {_toml_str(self.description)}")
+        lines += ["", "[weights]"]
+        for out in self.outputs():
+            terms = self.table.get(out, {})
+            if terms:
+                body = ", ".join(f"{au} = {_fmt(v)}" for au, v in terms.items())
+                lines.append(f"{out} = {{ {body} }}")
+        if any(v != 0 for v in self.bias.values()):
+            lines += ["", "[bias]"]
+            lines += [f"{out} = {_fmt(self.bias[out])}" for out in self.outputs()
+                      if self.bias.get(out, 0.0) != 0]
+        return "\n".join(lines) + "\n"
+
+
+class CompiledMapping:
+    """The mapping as arrays: ``apply(au_vector) -> (n_outputs,) weights in [0, 1]``."""
+
+    def __init__(self, mapping: Mapping) -> None:
+        self.mapping = mapping
+        self.names: tuple[str, ...] = mapping.outputs()
+        pos = {n: i for i, n in enumerate(self.names)}
+        rows, cols, vals = [], [], []
+        for out, terms in mapping.table.items():
+            for au, coef in terms.items():
+                if coef != 0:
+                    rows.append(pos[out])
+                    cols.append(AU_INDEX[au])
+                    vals.append(coef)
+        self.rows = np.array(rows, dtype=np.intp)
+        self.cols = np.array(cols, dtype=np.intp)
+        self.vals = np.array(vals, dtype=float)
+        self.bias = np.array([mapping.bias.get(n, 0.0) for n in self.names])
+        self.n = len(self.names)
+
+    def apply(self, aus: np.ndarray) -> np.ndarray:
+        out = np.bincount(self.rows, weights=self.vals * aus[self.cols], minlength=self.n)
+        out += self.bias
+        return np.clip(out, 0.0, 1.0, out=out)
+
+    def dense(self) -> np.ndarray:
+        """The (n_outputs, n_aus) matrix (for inspection and tests)."""
+        m = np.zeros((self.n, len(AU_KEYS)))
+        np.add.at(m, (self.rows, self.cols), self.vals)
+        return m
+
+
+def default_mapping() -> Mapping:
+    return Mapping("default", {k: dict(v) for k, v in DEFAULT_TABLE.items()}, {}, DEFAULT_DESCRIPTION)
+
+
+def search_dirs() -> list[Path]:
+    """Where mapping names are looked up, in order."""
+    dirs = []
+    xdg = os.environ.get("XDG_CONFIG_HOME") or os.path.join(os.path.expanduser("~"), ".config")
+    dirs.append(Path(xdg) / "faced" / "mappings")
+    dirs.append(Path(__file__).resolve().parents[2] / "configs" / "mappings")
+    return dirs
+
+
+def read_mapping(path: str | os.PathLike) -> Mapping:
+    """Load a mapping TOML file (ConfigError when missing or invalid)."""
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError as err:
+        raise ConfigError("mapping", str(p), "an existing mapping TOML file") from err
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as err:
+        raise ConfigError("mapping", str(p), f"a readable TOML file ({err})") from err
+    m = Mapping.from_data(data, source=str(p))
+    return m if m.name else Mapping(p.stem, m.table, m.bias, m.description)
+
+
+def load_mapping(name: str) -> Mapping:
+    """A mapping by name (searched in :func:`search_dirs`) or by path (``*.toml``)."""
+    if name.endswith(".toml") or os.sep in name:
+        return read_mapping(name)
+    for d in search_dirs():
+        candidate = d / f"{name}.toml"
+        if candidate.is_file():
+            return read_mapping(candidate)
+    if name == "default":
+        return default_mapping()
+    where = ", ".join(str(d) for d in search_dirs())
+    raise ConfigError("mapping", name, f"'default', a path to a .toml file, or a name found in {where}")
+
+
+def _arkit(name: str, path: str, source: str) -> str:
+    canon = channels.canonical(name)
+    if canon is None or canon not in channels.ARKIT_NAMES:
+        raise ConfigError(path, name, "an ARKit blendshape name (eyeBlinkLeft, jawOpen, ...)", source)
+    return canon
+
+
+def _number(value: object, path: str, source: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(path, value, "a finite number", source)
+    return float(value)
+
+
+def _fmt(v: float) -> str:
+    return repr(round(float(v), 6))
+
+
+def _toml_str(s: str) -> str:
+    return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'

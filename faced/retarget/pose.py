@@ -1,0 +1,254 @@
+"""Head pose from 68 landmarks, and head-rotation compensation (frontalisation).
+
+Consumes (68, 2) pixel landmarks and the frame size; emits the head rotation as
+(yaw, pitch, roll) degrees in faced's frame (:mod:`faced.channels`), the rotation
+matrix and translation of the generic 3D face in camera coordinates, and frontalised
+2D landmarks (the face seen from the front) for the AU measurement.
+
+The pose comes from ``cv2.solvePnP`` with ``SOLVEPNP_SQPNP`` (a global solver, no initial
+guess, so roll never flips by 180 degrees) refined by ``cv2.solvePnPRefineLM``, on the
+rigid landmarks of :data:`FACE_MODEL`, a generic adult face written from anthropometric
+averages (see :data:`FACE_MODEL`).  The camera is a pinhole with focal length ``focal``
+pixels (default: the frame width, a ~53 degree horizontal field of view) and its
+principal point at the frame centre.
+
+Frames.  Model (head) frame: millimetres, +X the subject's left, +Y up, +Z out of the
+face (glTF character frame).  OpenCV camera frame: +x right, +y down, +z into the scene.
+A subject facing an unmirrored camera has R_cam = diag(1, -1, -1) =: R0, and the head
+rotation is R_head = R0 R_cam, decomposed as Ry(yaw) Rx(-pitch) Rz(roll), the order of
+:func:`faced.channels.euler_to_quat`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from faced.retarget.action_units import RIGID
+
+# ---- the generic face (mm) --------------------------------------------------------------
+# Sources of the numbers (adult averages, Farkas "Anthropometry of the head and face"):
+# outer eye corners (ex-ex) ~90 mm apart, inner (en-en) ~32 mm, eye fissure ~29 mm long
+# and ~10 mm high with a small upward canthal tilt; eyebrows ~12-22 mm above the eye
+# corners; nose from the nasion ~45 mm long, tip (pronasale) ~30 mm in front of the inner
+# eye corners, nostril base width ~26 mm, subnasale ~40 mm below the eye line; upper lip
+# (sn-sto) ~20 mm, mouth width (ch-ch) ~50 mm, lower face (sn-gn) ~65 mm so the chin
+# (menton) is ~105 mm below the eye line; face width at the eyes ~140 mm with the cheek
+# silhouette ~60 mm behind the inner eye corners.  Origin: between the inner eye corners.
+_RIGHT_HALF = {
+    # jaw contour, subject's right (0-7) and chin (8)
+    0: (-70, -2, -62), 1: (-69, -17, -60), 2: (-67, -33, -57), 3: (-64, -49, -52),
+    4: (-59, -64, -45), 5: (-51, -78, -35), 6: (-40, -90, -23), 7: (-23, -100, -8),
+    8: (0, -105, 0),
+    # right brow, outer (17) to inner (21)
+    17: (-52, 12, -16), 18: (-44, 19, -7), 19: (-34, 22, -1), 20: (-24, 21, 3), 21: (-13, 18, 5),
+    # nose bridge (27-30), nostril base (31-33)
+    27: (0, 4, 10), 28: (0, -8, 16), 29: (0, -20, 22), 30: (0, -32, 30),
+    31: (-13, -36, 11), 32: (-7, -39, 16), 33: (0, -40, 18),
+    # right eye: outer corner 36, upper lid 37-38, inner corner 39, lower lid 40-41
+    36: (-45, 2, -12), 37: (-36, 6, -6), 38: (-25, 6, -3), 39: (-16, 0, -3),
+    40: (-25, -4, -3), 41: (-36, -4, -6),
+    # outer lips: right corner 48, upper 49-51, lower 57-59
+    48: (-25, -60, 0), 49: (-16, -54, 8), 50: (-7, -51, 13), 51: (0, -52, 14),
+    57: (0, -71, 12), 58: (-8, -70, 11), 59: (-16, -66, 7),
+    # inner lips: right corner 60, upper 61-62, lower 66-67 (mouth closed)
+    60: (-21, -60, 2), 61: (-8, -59.5, 10), 62: (0, -59.5, 11), 66: (0, -60.5, 11), 67: (-8, -60.5, 10),
+}
+
+
+def _build_model() -> np.ndarray:
+    from faced.retarget.action_units import MIRROR
+    model = np.full((68, 3), np.nan)
+    for i, xyz in _RIGHT_HALF.items():
+        model[i] = xyz
+    for i in range(68):
+        j = MIRROR[i]
+        if np.isnan(model[i, 0]) and not np.isnan(model[j, 0]):
+            x, y, z = model[j]
+            model[i] = (-x, y, z)
+    assert np.isfinite(model).all()
+    return model
+
+
+#: (68, 3) generic face in the head frame (mm): +X subject's left, +Y up, +Z forward.
+FACE_MODEL: np.ndarray = _build_model()
+
+R0 = np.diag([1.0, -1.0, -1.0])   # head frame -> OpenCV camera frame for a frontal face
+
+
+def head_rotation(yaw: float, pitch: float, roll: float) -> np.ndarray:
+    """R_head = Ry(yaw) Rx(-pitch) Rz(roll), angles in degrees (faced's convention)."""
+    a, b, c = np.radians([yaw, -pitch, roll])
+    ca, sa, cb, sb, cc, sc = np.cos(a), np.sin(a), np.cos(b), np.sin(b), np.cos(c), np.sin(c)
+    ry = np.array([[ca, 0, sa], [0, 1, 0], [-sa, 0, ca]])
+    rx = np.array([[1, 0, 0], [0, cb, -sb], [0, sb, cb]])
+    rz = np.array([[cc, -sc, 0], [sc, cc, 0], [0, 0, 1]])
+    return ry @ rx @ rz
+
+
+def euler_from_head(r: np.ndarray) -> tuple[float, float, float]:
+    """(yaw, pitch, roll) degrees of a head rotation matrix (inverse of head_rotation)."""
+    r02, r22, r12, r10, r11 = (float(v) for v in (r[0, 2], r[2, 2], r[1, 2], r[1, 0], r[1, 1]))
+    b = math.asin(min(1.0, max(-1.0, -r12)))
+    a = math.atan2(r02, r22)
+    c = math.atan2(r10, r11)
+    return math.degrees(a), -math.degrees(b), math.degrees(c)
+
+
+def euler_to_quat(yaw: float, pitch: float, roll: float) -> tuple[float, float, float, float]:
+    """Same as :func:`faced.channels.euler_to_quat` (x, y, z, w), with scalar math (faster
+    per call; tests check the two agree)."""
+    hy, hp, hr = math.radians(yaw) / 2, math.radians(-pitch) / 2, math.radians(roll) / 2
+    cy, sy, cp, sp = math.cos(hy), math.sin(hy), math.cos(hp), math.sin(hp)
+    cr, sr = math.cos(hr), math.sin(hr)
+    x1, y1, z1, w1 = cy * sp, sy * cp, -sy * sp, cy * cp
+    return (x1 * cr + y1 * sr, y1 * cr - x1 * sr, z1 * cr + w1 * sr, w1 * cr - z1 * sr)
+
+
+def camera_matrix(frame_size: tuple[int, int], focal: float = 0.0) -> np.ndarray:
+    """Pinhole intrinsics: focal length ``focal`` px (0: frame width), centre at the middle."""
+    w, h = frame_size
+    f = float(focal) if focal > 0 else float(w)
+    return np.array([[f, 0, w / 2.0], [0, f, h / 2.0], [0, 0, 1.0]])
+
+
+def project(model: np.ndarray, r_cam: np.ndarray, t: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """Project (n, 3) head-frame points with camera rotation/translation and intrinsics."""
+    pc = model @ r_cam.T + t
+    uv = pc @ k.T
+    return uv[:, :2] / uv[:, 2:3]
+
+
+class PoseEstimate(NamedTuple):
+    """One solved pose: ``r_cam`` (3, 3) and ``t`` (3,) take head-frame mm to camera
+    mm; ``angles`` (yaw, pitch, roll) degrees; ``k`` the intrinsics used."""
+
+    r_cam: np.ndarray
+    t: np.ndarray
+    angles: tuple[float, float, float]
+    k: np.ndarray
+
+
+class PoseSolver:
+    """Landmarks (68, 2) px -> :class:`PoseEstimate` (or None when the solve fails).
+
+    Uses cv2 (imported on construction).  ``index`` are the landmarks used (rigid ones).
+
+    (Re)initialisation: ``SOLVEPNP_SQPNP`` then ``solvePnPRefineLM``; a solution that
+    does not face the camera (the head's forward axis more than ~78 degrees away from
+    the camera, which SQPNP returns on some noisy frames at large yaw and pitch) is
+    replaced by an iterative solve from a frontal guess.  Tracking: while the face
+    stays found, each frame refines the previous frame's pose with ``solvePnPRefineLM``
+    alone (cheaper, and it never flips).  ``reset()`` forgets the previous pose (call it
+    when the face is lost).
+    """
+
+    def __init__(self, focal: float = 0.0, index: np.ndarray = RIGID, lm_iterations: int = 1,
+                 track: bool = True) -> None:
+        import cv2  # optional library: only this adapter-like module needs it
+
+        self._cv2 = cv2
+        self._focal = focal
+        self._index = np.asarray(index)
+        self._obj = np.ascontiguousarray(FACE_MODEL[self._index], dtype=np.float64)
+        self._k_cache: tuple[tuple[int, int], np.ndarray] | None = None
+        self._dist = np.zeros(4)
+        # One LM iteration: from the SQPNP solution (or the previous frame's pose) more
+        # iterations change the angles by < 0.05 degrees (docs/retarget.md) and cost more.
+        self._crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, lm_iterations, 1e-9)
+        self._track = track
+        self._prev: tuple[np.ndarray, np.ndarray] | None = None
+        self.initialisations = 0
+
+    def reset(self) -> None:
+        self._prev = None
+
+    def intrinsics(self, frame_size: tuple[int, int]) -> np.ndarray:
+        if self._k_cache is None or self._k_cache[0] != tuple(frame_size):
+            self._k_cache = (tuple(frame_size), camera_matrix(frame_size, self._focal))
+            self._prev = None
+        return self._k_cache[1]
+
+    def _initial(self, img: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        cv2 = self._cv2
+        self.initialisations += 1
+        ok, rvec, tvec = cv2.solvePnP(self._obj, img, k, self._dist, flags=cv2.SOLVEPNP_SQPNP)
+        if ok:
+            rvec, tvec = cv2.solvePnPRefineLM(self._obj, img, k, self._dist, rvec, tvec, self._crit)
+            r, _ = cv2.Rodrigues(rvec)
+            if r[2, 2] < -0.2 and tvec[2, 0] > 0:
+                return rvec, tvec
+        # frontal guess: R0, distance from the apparent size of the rigid points
+        spread = float(np.sqrt(((img - img.mean(axis=0)) ** 2).sum(axis=1).mean()))
+        size = float(np.sqrt(((self._obj[:, :2] - self._obj[:, :2].mean(axis=0)) ** 2).sum(axis=1).mean()))
+        z = k[0, 0] * size / max(spread, 1e-6)
+        c = img.mean(axis=0)
+        rvec = np.array([[np.pi], [0.0], [0.0]])               # Rodrigues of diag(1, -1, -1)
+        tvec = np.array([[(c[0] - k[0, 2]) * z / k[0, 0]], [(c[1] - k[1, 2]) * z / k[1, 1]], [z]])
+        ok, rvec, tvec = cv2.solvePnP(self._obj, img, k, self._dist, rvec, tvec, True, cv2.SOLVEPNP_ITERATIVE)
+        return (rvec, tvec) if ok else None
+
+    def solve(self, points: np.ndarray, frame_size: tuple[int, int]) -> PoseEstimate | None:
+        cv2 = self._cv2
+        k = self.intrinsics(frame_size)
+        img = np.ascontiguousarray(points[self._index], dtype=np.float64)
+        try:
+            if self._prev is not None:
+                rvec, tvec = cv2.solvePnPRefineLM(self._obj, img, k, self._dist, self._prev[0], self._prev[1],
+                                                  self._crit)
+            else:
+                got = self._initial(img, k)
+                if got is None:
+                    return None
+                rvec, tvec = got
+        except cv2.error:
+            self._prev = None
+            return None
+        r_cam, _ = cv2.Rodrigues(rvec)
+        t = tvec.reshape(3)
+        (_, _, r02), (r10, r11, r12), (_, _, r22) = r_cam.tolist()
+        if not (r22 < 0 and t[2] > 0 and math.isfinite(r10 + r11 + r12 + r02)):
+            self._prev = None
+            return None
+        if self._track:
+            self._prev = (rvec, tvec)
+        # R_head = R0 R_cam negates rows 1 and 2; angles as in euler_from_head
+        pitch = math.degrees(math.asin(min(1.0, max(-1.0, r12))))
+        angles = (math.degrees(math.atan2(r02, -r22)), -pitch, math.degrees(math.atan2(-r10, -r11)))
+        return PoseEstimate(r_cam, t, angles, k)
+
+    def reprojection_error(self, points: np.ndarray, pose: PoseEstimate) -> float:
+        """RMS pixel error of the rigid landmarks under ``pose``."""
+        err = project(self._obj, pose.r_cam, pose.t, pose.k) - points[self._index]
+        return float(np.sqrt((err * err).sum(axis=1).mean()))
+
+
+def frontalise(points: np.ndarray, pose: PoseEstimate, depth: np.ndarray = FACE_MODEL[:, 2]) -> np.ndarray:
+    """The landmarks as seen from the front: (68, 2) head-frame (X, -Y) in mm.
+
+    Each pixel's viewing ray is intersected with the plane Z = depth[i] of the head frame
+    (the generic face's depth of that landmark), then expressed in head coordinates.
+    Expressions move points within those planes, so distances measured on the result do
+    not depend on the head rotation (up to the generic depth's error).  The y axis is
+    flipped so the result is oriented like an image (y down).  Meaningful while the face
+    is turned less than ~80 degrees from the camera (the pipeline's limit is lower).
+    """
+    (fx, _, cx), (_, fy, cy), _ = pose.k.tolist()
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = pose.r_cam.tolist()
+    t0, t1, t2 = pose.t.tolist()
+    # ray in head axes: R^T [(u - cx)/fx, (v - cy)/fy, 1] = [u, v] @ m + o; Y negated
+    ax, ay = 1.0 / fx, 1.0 / fy
+    m = np.array([[r00 * ax, -r01 * ax, r02 * ax], [r10 * ay, -r11 * ay, r12 * ay]])
+    o = np.array([r20 - cx * ax * r00 - cy * ay * r10,
+                  -(r21 - cx * ax * r01 - cy * ay * r11),
+                  r22 - cx * ax * r02 - cy * ay * r12])
+    bx = t0 * r00 + t1 * r10 + t2 * r20           # R^T t
+    by = -(t0 * r01 + t1 * r11 + t2 * r21)
+    bz = t0 * r02 + t1 * r12 + t2 * r22
+    a = points @ m
+    a += o
+    out = a[:, :2] * ((depth + bz) / a[:, 2])[:, None]
+    out -= (bx, by)
+    return out
