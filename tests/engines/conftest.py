@@ -159,6 +159,34 @@ class Sender:
         self._thread.join(2)
 
 
+#: Blendshape name -> matching key, shared by every client's table test.
+NAME_KEYS = {
+    "eyeBlinkLeft": "eyeblinkleft",
+    "EyeBlinkLeft": "eyeblinkleft",
+    "eyeBlink_L": "eyeblinkleft",
+    "eyeBlink_R": "eyeblinkright",
+    "EYEBLINK_LEFT": "eyeblinkleft",
+    "eyeBlink.L": "eyeblinkleft",
+    "blendShape1.jawOpen": "jawopen",
+    "Facial_Blends.Blink_Left": "blinkleft",
+    "mouthRollLower": "mouthrolllower",  # ends in "r" but has no separator: not a side
+    "Jaw_Open": "jawopen",
+    "A": "a",
+}
+
+
+#: Malformed datagrams -> a phrase the decoder's error must contain (C# and GDScript alike).
+BAD_PACKETS = {
+    "empty": (b"", "too short"),
+    "not_osc": (b"GET / HTTP/1.1\r\n", "neither a message"),
+    "no_nul": (b"/abc", "no NUL"),
+    "bad_tag": (b"/a\x00\x00,q\x00\x00", "unsupported type tag 'q'"),
+    "short_float": (b"/a\x00\x00,f\x00\x00\x00\x00", "needs 4 bytes"),
+    "bad_size": (b"#bundle\x00" + b"\x00" * 7 + b"\x01" + b"\x00\x00\x01\x00/a\x00\x00", "bundle element size 256"),
+    "fake_bundle": (b"#bundlX\x00" + b"\x00" * 8, "not '#bundle'"),
+}
+
+
 def golden_osc_vectors() -> list[tuple[Path, dict]]:
     """Golden OSC/VMC vectors in protocol/golden: (bin path, its JSON description)."""
     out = []

@@ -85,24 +85,9 @@ def test_every_asset_has_a_unique_meta():
     assert not stray, stray
 
 
-NAME_KEYS = {
-    "eyeBlinkLeft": "eyeblinkleft",
-    "EyeBlinkLeft": "eyeblinkleft",
-    "eyeBlink_L": "eyeblinkleft",
-    "eyeBlink_R": "eyeblinkright",
-    "EYEBLINK_LEFT": "eyeblinkleft",
-    "eyeBlink.L": "eyeblinkleft",
-    "blendShape1.jawOpen": "jawopen",
-    "Facial_Blends.Blink_Left": "blinkleft",
-    "mouthRollLower": "mouthrolllower",  # ends in "r" but has no separator: not a side
-    "Jaw_Open": "jawopen",
-    "A": "a",
-}
-
-
-def test_name_keys(cli):
-    (got,) = run_cli(cli, "keys", *NAME_KEYS)
-    assert got == NAME_KEYS
+def test_name_keys(cli, eng):
+    (got,) = run_cli(cli, "keys", *eng.NAME_KEYS)
+    assert got == eng.NAME_KEYS
 
 
 def test_decodes_python_osc_bundles(cli, eng, tmp_path):
@@ -143,25 +128,14 @@ def test_decodes_python_osc_bundles(cli, eng, tmp_path):
     assert types["args"] == [7, 2.5, "héllo", "AQID", 2**40, 1.25, True, False, None]
 
 
-BAD_PACKETS = {
-    "empty": (b"", "too short"),
-    "not_osc": (b"GET / HTTP/1.1\r\n", "neither a message"),
-    "no_nul": (b"/abc", "no NUL"),
-    "bad_tag": (b"/a\x00\x00,q\x00\x00", "unsupported type tag 'q'"),
-    "short_float": (b"/a\x00\x00,f\x00\x00\x00\x00", "needs 4 bytes"),
-    "bad_size": (b"#bundle\x00" + b"\x00" * 7 + b"\x01" + b"\x00\x00\x01\x00/a\x00\x00", "bundle element size 256"),
-    "fake_bundle": (b"#bundlX\x00" + b"\x00" * 8, "not '#bundle'"),
-}
-
-
-def test_bad_packets_get_clear_errors(cli, tmp_path):
+def test_bad_packets_get_clear_errors(cli, eng, tmp_path):
     files = []
-    for name, (data, _) in BAD_PACKETS.items():
+    for name, (data, _) in eng.BAD_PACKETS.items():
         p = tmp_path / f"{name}.bin"
         p.write_bytes(data)
         files.append(str(p))
     results = run_cli(cli, "decode", *files)
-    for (name, (_, expected)), got in zip(BAD_PACKETS.items(), results):
+    for (name, (_, expected)), got in zip(eng.BAD_PACKETS.items(), results):
         assert "error" in got, f"{name}: decoded {got}"
         assert expected in got["error"], f"{name}: {got['error']}"
 
