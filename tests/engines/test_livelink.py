@@ -232,3 +232,37 @@ def test_non_finite_values_become_zero(receiver):
     finally:
         sink.close()
     assert c["HeadYaw"] == 0.0 and c["JawOpen"] == 0.5
+
+
+def test_live_daemon_streams_live_link(receiver):
+    """A real daemon with a livelink sink: control-set weights and head angles arrive as
+    the documented curves, one packet per frame, frame numbers increasing."""
+    from faced.testing import DaemonProcess
+
+    port = receiver.getsockname()[1]
+    extra = (f'[sinks.unreal]\nkind = "livelink"\ntargets = ["127.0.0.1:{port}"]\nsubject_name = "Face01"\n'
+             "[sources.constant]\nweights = { jawOpen = 0.5, mouthPucker = 0.25, headYaw = 20.0, headPitch = 10.0 }\n")
+    with DaemonProcess(extra=extra, disable=("idle",)) as daemon:
+        deadline = time.monotonic() + 10
+        packets = []
+        while time.monotonic() < deadline:
+            p = decode_doc(receiver.recv(2048))
+            packets.append(p)
+            c = p["curves"]
+            if c["JawOpen"] == 0.5 and c["MouthPucker"] == 0.25:
+                break
+        daemon.ctl("constant.set", weights={"jawOpen": 0.0, "cheekPuff": 1.0}, replace=True)
+        while time.monotonic() < deadline:
+            p = decode_doc(receiver.recv(2048))
+            packets.append(p)
+            if p["curves"]["CheekPuff"] == 1.0 and p["curves"]["JawOpen"] == 0.0:
+                break
+        health = daemon.ctl("status")["status"]["sinks"]["unreal"]
+    first = next(p for p in packets if p["curves"]["JawOpen"] == 0.5 and p["curves"]["MouthPucker"] == 0.25)
+    assert first["subject"] == "Face01" and first["device"] == "faced" and first["count"] == 61
+    assert first["curves"]["HeadYaw"] == pytest.approx(math.radians(20), abs=1e-6)
+    assert first["curves"]["HeadPitch"] == pytest.approx(math.radians(10), abs=1e-6)
+    assert packets[-1]["curves"]["CheekPuff"] == 1.0
+    frames = [p["frame"] for p in packets]
+    assert sum(b < a for a, b in zip(frames, frames[1:])) <= 1  # increasing (one wrap at midnight)
+    assert health["counters"]["errors"] == 0 and health["counters"]["frames"] > 0
