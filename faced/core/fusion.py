@@ -35,8 +35,10 @@ from faced import channels
 from faced.core.frame import Sample
 
 _N = channels.N_CHANNELS
-_REGION_ONEHOT = np.zeros((_N, len(channels.REGION_NAMES)), dtype=np.int8)
-_REGION_ONEHOT[np.arange(_N), channels.REGION_OF] = 1
+_N_REGIONS = len(channels.REGION_NAMES)
+_REGION_ONEHOT = np.zeros((_N_REGIONS, _N))
+_REGION_ONEHOT[channels.REGION_OF, np.arange(_N)] = 1.0
+_LOWER, _UPPER = channels.LOWER, channels.UPPER
 
 
 @dataclass(frozen=True)
@@ -60,7 +62,7 @@ class Layer:
 
 
 class _LayerState:
-    __slots__ = ("alpha", "values", "mask", "active", "last_t")
+    __slots__ = ("alpha", "values", "mask", "active", "last_t", "_key", "m", "mf", "touched", "full")
 
     def __init__(self) -> None:
         self.alpha = 0.0
@@ -68,6 +70,20 @@ class _LayerState:
         self.mask = np.zeros(_N, dtype=bool)
         self.active = False
         self.last_t: float | None = None
+        self._key: tuple[int, int] | None = None
+
+    def effective(self, layer_mask: np.ndarray) -> None:
+        """Cache the layer's effective mask (layer mask AND sample mask), as bools, as
+        floats, the regions it touches and whether it covers everything; recomputed only
+        when either mask array changes (sources usually reuse theirs)."""
+        key = (id(layer_mask), id(self.mask))
+        if key == self._key:
+            return
+        self._key = key
+        self.m = layer_mask & self.mask
+        self.mf = self.m.astype(float)
+        self.touched = np.flatnonzero(_REGION_ONEHOT @ self.mf).tolist()
+        self.full = bool(self.m.all())
 
 
 @dataclass(frozen=True)
@@ -99,6 +115,7 @@ class Fusion:
         if len(set(names)) != len(names):
             raise ValueError(f"duplicate layer names: {names}")
         self._layers = list(layers)
+        self._names = names
         self._order = sorted(range(len(layers)), key=lambda i: (layers[i].priority, i))
         self._state = {n: self._state.get(n) or _LayerState() for n in names}
 
@@ -118,11 +135,11 @@ class Fusion:
         self._last_now = now
         out = np.zeros(_N)
         covered = np.zeros(_N, dtype=bool)
-        drivers: dict[str, str | None] = dict.fromkeys(channels.REGION_NAMES)
-        override_driven = np.zeros(len(channels.REGION_NAMES), dtype=bool)
+        # per region: index into self._layers of the override / additive driver, -1 = none
+        drv_over = [-1] * _N_REGIONS
+        drv_add = [-1] * _N_REGIONS
         alphas: dict[str, float] = {}
         active: dict[str, bool] = {}
-        region_names = channels.REGION_NAMES
         for i in self._order:
             layer = self._layers[i]
             st = self._state[layer.name]
@@ -131,7 +148,7 @@ class Fusion:
                          and (now - sample.t) <= layer.stale_s)
             if is_active:
                 assert sample is not None
-                if sample.t != st.last_t:
+                if sample.t != st.last_t or sample.values is not st.values:
                     st.values = sample.values
                     st.mask = sample.mask
                     st.last_t = sample.t
@@ -151,21 +168,29 @@ class Fusion:
             active[layer.name] = is_active
             if a <= 0.0:
                 continue
-            m = layer.mask & st.mask
-            if not m.any():
+            st.effective(layer.mask)
+            if not st.touched:
                 continue
             v = st.values
             if layer.mode == "override":
-                out[m] += (v[m] - out[m]) * a
+                if a >= 1.0 and st.full:
+                    out = v.copy()
+                else:
+                    d = v - out
+                    d *= st.mf * a
+                    out += d
+                for r in st.touched:
+                    drv_over[r] = i
             else:
-                out[m] = np.clip(out[m] + v[m] * a, channels.LOWER[m], channels.UPPER[m])
-            covered |= m
-            touched = (m @ _REGION_ONEHOT) > 0
-            for r in np.flatnonzero(touched):
-                if layer.mode == "override":
-                    override_driven[r] = True
-                    drivers[region_names[r]] = layer.name
-                elif not override_driven[r]:
-                    drivers[region_names[r]] = layer.name
-        np.clip(out, channels.LOWER, channels.UPPER, out=out)
+                out += v * (st.mf * a)
+                np.maximum(out, _LOWER, out=out)
+                np.minimum(out, _UPPER, out=out)
+                for r in st.touched:
+                    drv_add[r] = i
+            covered |= st.m
+        np.maximum(out, _LOWER, out=out)
+        np.minimum(out, _UPPER, out=out)
+        names = self._names
+        drivers = {r: (names[o] if o >= 0 else (names[d] if d >= 0 else None))
+                   for r, o, d in zip(channels.REGION_NAMES, drv_over, drv_add)}
         return FusionResult(out, covered, drivers, alphas, active)

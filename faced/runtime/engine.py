@@ -136,7 +136,7 @@ class Engine:
         t_start = time.perf_counter()
         now = self.clock() if now is None else now
         with self.lock:
-            samples = {name: src.sample(now) for name, src in self.sources.items()}
+            samples = {name: src.sample(now) for name, src in self.sources.items() if src.started}
             result = self.fusion.step(now, samples)
             extra = {n: s.extra for n, s in samples.items() if s is not None and s.extra
                      and result.alphas.get(n, 0.0) > 0.0}

@@ -67,6 +67,10 @@ class Source:
         self._counters: dict[str, int] = {}
         self._started = False
 
+    @property
+    def started(self) -> bool:
+        return self._started
+
     # ---- public API (checks state, then calls the hooks) -------------------------------
     def start(self) -> None:
         """Open the device or peer and start any threads.  Never raises for a missing

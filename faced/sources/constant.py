@@ -49,7 +49,8 @@ class ConstantSource(Source):
     Options = ConstantOptions
     LAYER_DEFAULTS = {"priority": 40, "fade_ms": 150.0}
 
-    def _open(self) -> None:
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
         self._weights_lock = threading.Lock()
         self._weights = check_weights(self.options.weights, "weights")
         self._rebuild()
@@ -91,7 +92,7 @@ class ConstantSource(Source):
         return super()._command(name, args)
 
     def _health(self) -> dict:
-        return {"weights": dict(getattr(self, "_weights", {}))}
+        return {"weights": dict(self._weights)}
 
 
 SOURCE = ConstantSource

@@ -1,0 +1,1 @@
+"""Benchmarks: `python -m bench` runs every area; `python -m bench.<area>` one."""

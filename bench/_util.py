@@ -1,0 +1,44 @@
+"""Shared helpers for benchmarks: timing summaries and the machine description."""
+
+from __future__ import annotations
+
+import datetime
+import os
+import platform
+import subprocess
+
+import numpy as np
+
+
+def summary(samples_s, unit: float = 1e6, name: str = "") -> dict:
+    a = np.asarray(samples_s, dtype=float) * unit
+    return {"name": name, "n": int(a.size), "median": float(np.median(a)), "p99": float(np.percentile(a, 99)),
+            "mean": float(a.mean()), "max": float(a.max())}
+
+
+def fmt(s: dict, unit: str = "us") -> str:
+    return f"{s['name']:<44s} median {s['median']:9.2f} {unit}  p99 {s['p99']:9.2f} {unit}  (n={s['n']})"
+
+
+def machine() -> str:
+    try:
+        cpu = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name"))
+    except (OSError, StopIteration):
+        cpu = platform.processor()
+    up = subprocess.run(["uname", "-srm"], capture_output=True, text=True).stdout.strip()
+    return f"{up}, {os.cpu_count()} cores ({cpu}), Python {platform.python_version()}, {datetime.date.today()}"
+
+
+def proc_cpu_seconds(pid: int) -> float:
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    ticks = os.sysconf("SC_CLK_TCK")
+    return (int(fields[11]) + int(fields[12])) / ticks
+
+
+def proc_rss_mb(pid: int) -> float:
+    with open(f"/proc/{pid}/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    return float("nan")

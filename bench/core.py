@@ -1,0 +1,233 @@
+"""Core benchmarks: per-tick fusion + encoding + publishing, tick timing, fan-out, idle cost.
+
+    .venv/bin/python -m bench.core [--quick]
+
+1. One tick (6 sources x 52 channels fused, msgpack + VMC encoded, sent on ZeroMQ PUB and
+   UDP on loopback), measured in-process with engine.tick(); components measured apart.
+2. Tick lateness of the real loop at 60 and 240 Hz (60 s each; 10 s with --quick).
+3. A daemon process at 120 Hz with 50 ZeroMQ subscribers and 5 OSC targets: its CPU
+   share of one core.
+4. The daemon on its embedded default at 60 Hz: CPU share and resident memory.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+
+from bench._util import fmt, machine, proc_cpu_seconds, proc_rss_mb, summary
+
+
+def _six_source_config(zmq_ep: str, udp_port: int):
+    from faced import channels, config
+
+    names = channels.ARKIT_NAMES
+    rng = np.random.default_rng(0)
+    sources = {"idle": {"enabled": True}}
+    masks = [["all"], ["mouth", "jaw"], ["eyes", "brows"], ["all", "!head"], ["all"]]
+    for i in range(5):
+        sources[f"c{i}"] = {"kind": "constant", "priority": 10 * i, "mask": masks[i],
+                            "mode": "additive" if i == 3 else "override", "weight": 0.9,
+                            "weights": {n: float(v) for n, v in zip(names, rng.uniform(0, 1, 52))}}
+    sources["constant"] = {"enabled": False}
+    sources["external"] = {"enabled": False}
+    data = {"sinks": {"zmq": {"endpoints": [zmq_ep]}, "vmc": {"targets": [f"127.0.0.1:{udp_port}"]}},
+            "sources": sources}
+    return config.load(user=data)
+
+
+def bench_tick(n: int) -> list[dict]:
+    import zmq
+
+    from faced.runtime.engine import Engine
+    from faced.testing import free_port
+    from faced.wire import frames
+
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
+    ep = f"tcp://127.0.0.1:{free_port()}"
+    cfg = _six_source_config(ep, rx.getsockname()[1])
+    eng = Engine(cfg)
+    eng.start()
+    sub = zmq.Context.instance().socket(zmq.SUB)
+    sub.setsockopt(zmq.SUBSCRIBE, b"frame")
+    sub.connect(ep)
+    time.sleep(0.3)
+    stop = threading.Event()
+
+    def drain():
+        rx.settimeout(0.1)
+        while not stop.is_set():
+            try:
+                rx.recv(65536)
+            except TimeoutError:
+                pass
+            while sub.poll(0):
+                sub.recv_multipart()
+
+    th = threading.Thread(target=drain, daemon=True)
+    th.start()
+    t = time.monotonic()
+    ticks = []
+    for i in range(n):
+        t += 1 / 60
+        t0 = time.perf_counter()
+        eng.tick(t)
+        ticks.append(time.perf_counter() - t0)
+    assert len(eng.fusion.layers) == 8 and sum(1 for l in eng.fusion.layers if l.enabled) == 6
+    # components
+    samples = {name: src.sample(t) for name, src in eng.sources.items()}
+    fus, enc_m, enc_v = [], [], []
+    vmc = eng.sinks["vmc"]
+    frame = eng.last_frame
+    for i in range(n):
+        t += 1 / 60
+        samples = {name: src.sample(t) for name, src in eng.sources.items()}
+        t0 = time.perf_counter()
+        eng.fusion.step(t, samples)
+        t1 = time.perf_counter()
+        frames.encode_frame(frame)
+        t2 = time.perf_counter()
+        vmc.encode(frame)
+        t3 = time.perf_counter()
+        fus.append(t1 - t0)
+        enc_m.append(t2 - t1)
+        enc_v.append(t3 - t2)
+    stop.set()
+    th.join()
+    eng.stop()
+    sub.close(0)
+    rx.close()
+    return [summary(ticks, name="tick: 6 sources fused + zmq + vmc published"),
+            summary(fus, name="  fusion.step (8 layers, 6 active)"),
+            summary(enc_m, name="  msgpack frame encode"),
+            summary(enc_v, name="  VMC bundle encode (52 Blend/Val)")]
+
+
+def bench_loop(rate: float, seconds: float) -> dict:
+    from faced import config
+    from faced.runtime.engine import Engine
+    from faced.runtime.loop import TickLoop
+    from faced.testing import free_port, free_udp_port
+
+    cfg = config.load(user={"daemon": {"rate_hz": rate, "stats_window_s": seconds + 5},
+                            "sinks": {"zmq": {"endpoints": [f"tcp://127.0.0.1:{free_port()}"]},
+                                      "vmc": {"targets": [f"127.0.0.1:{free_udp_port()}"]}}})
+    eng = Engine(cfg)
+    eng.start()
+    loop = TickLoop(eng, rate)
+    loop.start()
+    time.sleep(seconds)
+    loop.stop()
+    eng.stop()
+    s = eng.lateness.summary(1000.0)
+    return {"rate": rate, "ticks": s["n"], "median_ms": s["median"], "p99_ms": s["p99"], "max_ms": s["max"],
+            "missed": eng.missed_ticks, "expected": int(rate * seconds)}
+
+
+def _start_daemon(extra: str, rate: float, vmc_ports):
+    from faced.testing import DaemonProcess
+
+    return DaemonProcess(extra=extra, rate_hz=rate, vmc_ports=vmc_ports).start()
+
+
+def bench_fanout(seconds: float) -> dict:
+    """120 Hz, 50 SUB sockets (in another process), 5 UDP targets (read here)."""
+    rxs = []
+    for _ in range(5):
+        r = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        r.bind(("127.0.0.1", 0))
+        r.settimeout(0.05)
+        rxs.append(r)
+    d = _start_daemon("", 120.0, [r.getsockname()[1] for r in rxs])
+    stop = threading.Event()
+    got = [0] * 5
+
+    def drain(i, r):
+        while not stop.is_set():
+            try:
+                r.recv(65536)
+                got[i] += 1
+            except TimeoutError:
+                pass
+
+    ths = [threading.Thread(target=drain, args=(i, r), daemon=True) for i, r in enumerate(rxs)]
+    for th in ths:
+        th.start()
+    code = (
+        "import sys,time,zmq\n"
+        "ctx=zmq.Context()\n"
+        "socks=[ctx.socket(zmq.SUB) for _ in range(50)]\n"
+        "[s.setsockopt(zmq.SUBSCRIBE,b'frame') or s.connect(sys.argv[1]) for s in socks]\n"
+        "p=zmq.Poller(); [p.register(s,zmq.POLLIN) for s in socks]\n"
+        "n=0; end=time.time()+float(sys.argv[2])\n"
+        "while time.time()<end:\n"
+        "    for s,_ in p.poll(100):\n"
+        "        while s.poll(0): s.recv_multipart(); n+=1\n"
+        "print(n)\n")
+    subs = subprocess.Popen([sys.executable, "-c", code, d.zmq_endpoint, str(seconds + 2)],
+                            stdout=subprocess.PIPE, text=True)
+    time.sleep(1.0)
+    c0, w0 = proc_cpu_seconds(d.proc.pid), time.monotonic()
+    g0 = list(got)
+    time.sleep(seconds)
+    c1, w1 = proc_cpu_seconds(d.proc.pid), time.monotonic()
+    g1 = list(got)
+    received = int(subs.communicate(timeout=30)[0].strip() or 0)
+    st = d.ctl("status")["status"]
+    d.stop()
+    stop.set()
+    for th in ths:
+        th.join()
+    for r in rxs:
+        r.close()
+    return {"cpu_share": (c1 - c0) / (w1 - w0), "rss_mb": None,
+            "udp_per_target_hz": [(b - a) / (w1 - w0) for a, b in zip(g0, g1)],
+            "zmq_msgs_received": received, "missed": st["tick"]["missed"],
+            "lateness_p99_ms": st["tick"]["lateness_ms"].get("p99")}
+
+
+def bench_idle(seconds: float) -> dict:
+    d = _start_daemon("", 60.0, None)
+    time.sleep(1.0)
+    c0, w0 = proc_cpu_seconds(d.proc.pid), time.monotonic()
+    time.sleep(seconds)
+    c1, w1 = proc_cpu_seconds(d.proc.pid), time.monotonic()
+    rss = proc_rss_mb(d.proc.pid)
+    srcs = list(d.ctl("status")["status"]["sources"])
+    d.stop()
+    return {"cpu_share": (c1 - c0) / (w1 - w0), "rss_mb": rss, "sources": srcs}
+
+
+def main(argv: list[str] | None = None) -> None:
+    argv = sys.argv[1:] if argv is None else argv
+    quick = "--quick" in argv
+    print("machine:", machine())
+    print("command: .venv/bin/python -m bench.core" + (" --quick" if quick else ""))
+    for s in bench_tick(2000 if quick else 20000):
+        print(fmt(s))
+    secs = 10.0 if quick else 60.0
+    for rate in (60.0, 240.0):
+        r = bench_loop(rate, secs)
+        print(f"tick loop {rate:5.0f} Hz over {secs:.0f} s: lateness median {r['median_ms']:.3f} ms, "
+              f"p99 {r['p99_ms']:.3f} ms, max {r['max_ms']:.3f} ms; ticks {r['ticks']}/{r['expected']}, missed {r['missed']}")
+    f = bench_fanout(10.0 if quick else 30.0)
+    print(f"fan-out 120 Hz, 50 ZeroMQ subscribers + 5 OSC targets: daemon CPU {100 * f['cpu_share']:.1f}% of one core; "
+          f"UDP per target {', '.join(f'{x:.0f}' for x in f['udp_per_target_hz'])} Hz; "
+          f"ZeroMQ messages received {f['zmq_msgs_received']}; missed ticks {f['missed']}; "
+          f"lateness p99 {f['lateness_p99_ms']:.3f} ms")
+    i = bench_idle(10.0 if quick else 30.0)
+    print(f"idle daemon (embedded default, 60 Hz, sources {', '.join(i['sources'])}): "
+          f"CPU {100 * i['cpu_share']:.1f}% of one core, RSS {i['rss_mb']:.1f} MB")
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("PYTHONUNBUFFERED", "1")
+    main()
