@@ -1,0 +1,337 @@
+"""The ``webcam`` source: a face in front of a camera (or in a video) drives the character.
+
+Consumes frames from one input (:mod:`faced.devices.camera`: a V4L2 camera, or a video
+file, image folder or network stream given as ``video``), tracks the face
+(:mod:`faced.devices.trackers`: ``dlib`` by default, ``mediapipe``, ``replay``) and runs
+the retargeting pipeline (:class:`faced.retarget.pipeline.Retargeter`: action units,
+ARKit weights, head pose, gaze).  Emits one sample per processed frame over the
+pipeline's ARKit channels, the head angles and (when known) the gaze angles, with the
+pipeline's confidence: a lost face fades to 0 so the fusion hands the face back to the
+layers below (rig, idle).  ``extra`` carries the AU values, ``face``, ``calibrated``,
+the frame index and ``capture_mono`` (the frame's ``time.monotonic()`` at capture, for
+latency measurements).
+
+Threads: the capture thread (:class:`LatestFrameGrabber`, newest frame only) and one
+processing thread (track -> retarget -> push).  A missing camera is not an error: the
+source reports ``waiting`` ("no camera found ...; retrying") and attaches when one
+appears; the daemon keeps publishing meanwhile.
+
+Commands: ``calibrate`` (re-capture the neutral face from the next frames), ``state``
+(the health map), ``reset`` (forget the tracked face).
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from faced import channels
+from faced.core.frame import Sample
+from faced.devices.camera import FrameInput, FrameInputError, LatestFrameGrabber, first_camera, open_input
+from faced.devices.trackers.base import Tracker, TrackerError, tracker_class
+from faced.devices.trackers.dlib import DlibOptions
+from faced.devices.trackers.mediapipe import MediaPipeOptions
+from faced.devices.trackers.replay import JsonlWriter, ReplayOptions
+from faced.errors import ConfigError, ControlError, FacedError
+from faced.retarget.options import RetargetOptions
+from faced.schema import opt
+from faced.sources.base import Source
+
+log = logging.getLogger("faced.webcam")
+
+_HEAD_IDX = [channels.INDEX[n] for n in channels.HEAD_NAMES]
+_GAZE_IDX = [channels.INDEX[n] for n in channels.GAZE_NAMES]
+
+
+@dataclass(frozen=True)
+class WebcamOptions:
+    """Options of the webcam source (``[sources.webcam]``)."""
+
+    device: str = opt("auto", "camera: 'auto' (the first V4L2 capture device), an index ('0') or a "
+                              "path ('/dev/video2'); ignored when video is set")
+    video: str = opt("", "instead of a camera: a video file, an image folder or a stream URL "
+                         "(rtsp://, http://...); faced run --video FILE sets it")
+    loop: bool = opt(False, "video: start again at the end (faced run --loop)")
+    realtime: bool = opt(True, "video/folder: deliver frames at their own frame rate, like a camera")
+    speed: float = opt(1.0, "video/folder with realtime: playback speed factor", min=0.01, max=100.0)
+    folder_fps: float = opt(30.0, "image folder: frames per second", min=0.1, max=1000.0)
+    width: int = opt(640, "camera: requested frame width (0: the camera's default)", min=0, max=8192)
+    height: int = opt(480, "camera: requested frame height (0: the camera's default)", min=0, max=8192)
+    fps: float = opt(30.0, "camera: requested frame rate (0: the camera's default)", min=0.0, max=1000.0)
+    mjpg: bool = opt(True, "camera: ask for MJPG (needed by most USB cameras above 640x480 or 15 fps)")
+    stream_timeout_s: float = opt(5.0, "stream: open/read timeout", min=0.1, max=120.0)
+    retry_min_s: float = opt(1.0, "first retry delay when the camera is missing or vanished", min=0.05, max=600.0)
+    retry_max_s: float = opt(8.0, "longest retry delay (the delay doubles up to it)", min=0.05, max=3600.0)
+    tracker: Literal["dlib", "mediapipe", "replay"] = opt(
+        "dlib", "face tracker: dlib (default), mediapipe (optional extra), replay (landmark file)")
+    dlib: DlibOptions = opt(DlibOptions(), "dlib tracker options (model path, detection scales ...)")
+    mediapipe: MediaPipeOptions = opt(MediaPipeOptions(), "mediapipe tracker options (model path ...)")
+    replay: ReplayOptions = opt(ReplayOptions(), "replay tracker options (landmark file path)")
+    retarget: RetargetOptions = opt(RetargetOptions(), "landmarks -> weights pipeline (neutral file, "
+                                                      "filters, pose, gaze, mapping)")
+    record: str = opt("", "write the tracked landmarks to this faced JSONL file (replayable)")
+
+    def __post_init__(self) -> None:
+        if self.retry_max_s < self.retry_min_s:
+            raise ConfigError("retry_max_s", self.retry_max_s, f"a number >= retry_min_s ({self.retry_min_s})")
+        d = self.device.strip()
+        if self.video == "" and not (d == "auto" or d.isdigit() or d.startswith("/")):
+            raise ConfigError("device", self.device, "'auto', a camera index ('0') or a device path ('/dev/video0')")
+
+    def tracker_options(self) -> Any:
+        return {"dlib": self.dlib, "mediapipe": self.mediapipe, "replay": self.replay}[self.tracker]
+
+
+class WebcamSource(Source):
+    """Camera/video -> tracker -> Retargeter -> samples (see the module docstring)."""
+
+    kind = "webcam"
+    Options = WebcamOptions
+    LAYER_DEFAULTS = {"priority": 20, "mask": ["all"], "fade_ms": 300.0, "stale_ms": 500.0}
+
+    def __init__(self, name: str, options: WebcamOptions | None = None, context: Any = None) -> None:
+        super().__init__(name, options, context)
+        self._grabber: LatestFrameGrabber | None = None
+        self._worker: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._tracker: Tracker | None = None
+        self._retargeter: Any = None
+        self._camera_state = ("stopped", "")
+        self._faces = collections.deque(maxlen=300)
+        self._proc_ms = collections.deque(maxlen=300)
+        self._latency_ms = collections.deque(maxlen=300)
+        self._proc_fps = 0.0
+        self._last_note = ""
+        self._writer: JsonlWriter | None = None
+        self._ready = threading.Event()
+
+    # ---- lifecycle ----------------------------------------------------------------------
+    def _open(self) -> None:
+        o: WebcamOptions = self.options
+        self._stop.clear()
+        self._replay_only = o.tracker == "replay" and not o.video
+        if not self._replay_only:
+            self._grabber = LatestFrameGrabber(
+                self._make_input, loop=o.loop, realtime=o.realtime, speed=o.speed,
+                retry_min_s=o.retry_min_s, retry_max_s=o.retry_max_s,
+                on_state=self._on_camera_state, name=f"{self.name}-capture")
+        self._set_state("waiting", "loading the face tracker")
+        self._worker = threading.Thread(target=self._run, name=f"{self.name}-track", daemon=True)
+        self._worker.start()
+
+    def _close(self) -> None:
+        self._stop.set()
+        if self._grabber is not None:
+            self._grabber.stop()
+        if self._worker is not None:
+            self._worker.join(10.0)
+            self._worker = None
+        self._grabber = None
+        if self._tracker is not None:
+            self._tracker.close()
+            self._tracker = None
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+
+    def _make_input(self) -> FrameInput:
+        o: WebcamOptions = self.options
+        if o.video:
+            return open_input(o.video, fps=o.folder_fps, timeout_s=o.stream_timeout_s)
+        device: int | str = o.device.strip()
+        if device == "auto":
+            found = first_camera()
+            if found is None:
+                raise FrameInputError("no camera found (no V4L2 capture device under /dev/video*)")
+            device = found
+        return open_input(device, width=o.width, height=o.height, fps=o.fps, mjpg=o.mjpg)
+
+    def _on_camera_state(self, state: str, message: str) -> None:
+        self._camera_state = (state, message)
+        if not self._ready.is_set():
+            return
+        if state == "ok":
+            self._set_state("ok", message)
+        elif state == "waiting":
+            self.count("camera_retries")
+            self._set_state("waiting", message)
+        elif state == "ended":
+            self._set_state("waiting", f"{message}; nothing more to play (loop = false)")
+
+    # ---- the processing thread ---------------------------------------------------------------
+    def _build(self) -> bool:
+        from faced.retarget.pipeline import Retargeter
+
+        o: WebcamOptions = self.options
+        try:
+            self._tracker = tracker_class(o.tracker, "tracker")(o.tracker_options())
+            self._retargeter = Retargeter(o.retarget)
+            if o.record:
+                self._writer = JsonlWriter(o.record, tracker=o.tracker, source=self.name)
+        except (FacedError, OSError) as err:
+            self.count("errors")
+            self._set_state("error", f"{type(err).__name__}: {err}")
+            return False
+        return True
+
+    def _run(self) -> None:
+        if not self._build():
+            return
+        self._ready.set()
+        if self._replay_only:
+            self._run_replay()
+            return
+        assert self._grabber is not None
+        self._grabber.start()
+        state, message = self._camera_state
+        if state == "ok":
+            self._set_state("ok", message)
+        elif state == "waiting":
+            self._set_state("waiting", message)
+        else:
+            self._set_state("waiting", "opening the camera")
+        seq = 0
+        last_done = None
+        while not self._stop.is_set():
+            seq, frame = self._grabber.wait(seq, 0.25)
+            if frame is None:
+                if self._grabber.state == "ended" and not self._stop.is_set():
+                    self._stop.wait(0.1)
+                continue
+            self._process(frame.image, frame.t, frame.index)
+            now = time.monotonic()
+            if last_done is not None and now > last_done:
+                inst = 1.0 / (now - last_done)
+                self._proc_fps = inst if self._proc_fps == 0 else 0.9 * self._proc_fps + 0.1 * inst
+            last_done = now
+
+    def _run_replay(self) -> None:
+        """tracker = replay without a video: play the landmark file at its own pace."""
+        tracker = self._tracker
+        records = tracker.records  # type: ignore[attr-defined]
+        fps = tracker.track_data.fps or 30.0  # type: ignore[attr-defined]
+        period = 1.0 / (fps * self.options.speed)
+        self._set_state("ok", f"replaying {self.options.replay.path} ({len(records)} frames)")
+        next_due = time.monotonic()
+        played = 0
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if next_due > now and self._stop.wait(next_due - now):
+                break
+            next_due += period
+            t = time.monotonic()
+            if getattr(tracker, "ended", False):
+                self._set_state("waiting", f"{self.options.replay.path} ended; nothing more to play")
+                if self._stop.wait(0.25):
+                    break
+                continue
+            self._process(None, t, played % len(records))
+            played += 1
+
+    def _process(self, image: np.ndarray | None, t: float, index: int) -> None:
+        t0 = time.perf_counter()
+        tracker = self._tracker
+        assert tracker is not None
+        try:
+            lm = tracker.track(image, t)
+        except TrackerError as err:
+            self.count("bad_frames")
+            self._note(f"tracker: {err}")
+            lm = None
+        if self._writer is not None:
+            self._writer.write(t, lm, index)
+        try:
+            res = self._retargeter.update(lm, t, frame=image)
+        except FacedError as err:
+            self.count("errors")
+            self._note(f"retarget: {err}")
+            return
+        self._faces.append(res.face)
+        if lm is None:
+            self.count("no_face")
+        faces_seen = lm.extra.get("faces", 1) if lm is not None else 0
+        if faces_seen and faces_seen > 1:
+            self.count("several_faces_frames")
+        self._push(self._sample(res, t, index))
+        done = time.perf_counter()
+        self._proc_ms.append((done - t0) * 1000.0)
+        self._latency_ms.append((time.monotonic() - t) * 1000.0)
+
+    def _sample(self, res: Any, t: float, index: int) -> Sample:
+        values = np.zeros(channels.N_CHANNELS)
+        mask = np.zeros(channels.N_CHANNELS, dtype=bool)
+        for name, v in res.weights.items():
+            i = channels.INDEX.get(name)
+            if i is not None:
+                values[i] = min(max(float(v), 0.0), 1.0)
+                mask[i] = True
+        values[_HEAD_IDX] = np.clip(res.head, -180.0, 180.0)
+        mask[_HEAD_IDX] = True
+        if res.gaze is not None:
+            g = [*res.gaze["left"], *res.gaze["right"]]
+            values[_GAZE_IDX] = np.clip(g, -90.0, 90.0)
+            mask[_GAZE_IDX] = True
+        extra = {"face": bool(res.face), "calibrated": bool(res.calibrated), "frame": int(index),
+                 "capture_mono": float(t), "aus": {k: round(float(v), 4) for k, v in res.aus.items()}}
+        if res.note:
+            extra["note"] = res.note
+        return Sample(values, mask, t, float(min(max(res.confidence, 0.0), 1.0)), extra)
+
+    def _note(self, message: str) -> None:
+        if message != self._last_note:
+            self._last_note = message
+            log.warning("source %s: %s", self.name, message)
+
+    # ---- control and status ---------------------------------------------------------------------
+    def _command(self, name: str, args: dict[str, Any]) -> Any:
+        if name == "calibrate":
+            if self._retargeter is None:
+                raise ControlError(f"source {self.name!r}: the face pipeline is not running "
+                                   f"({self.health()['message']})")
+            self._retargeter.calibrate()
+            return {"calibrating": True, "frames": self.options.retarget.neutral.frames}
+        if name == "state":
+            return self.health()
+        if name == "reset":
+            if self._tracker is not None:
+                self._tracker.reset()
+            return {"reset": True}
+        raise ControlError(f"source {self.name!r} (webcam) has no command {name!r}; "
+                           "known: calibrate, state, reset")
+
+    def _health(self) -> dict[str, Any]:
+        faces = list(self._faces)
+        out: dict[str, Any] = {
+            "camera": {"state": self._camera_state[0], "message": self._camera_state[1]},
+            "tracker": self.options.tracker,
+            "face_ratio": (sum(faces) / len(faces)) if faces else 0.0,
+            "fps": round(self._proc_fps, 2),
+        }
+        g = self._grabber
+        if g is not None:
+            s = g.stats
+            out["camera"].update(fps=round(s.fps, 2), frames=s.frames, dropped=s.dropped,
+                                 errors=s.errors, reconnects=s.reconnects, loops=s.loops,
+                                 input=g.input_info.get("input", ""), **s.extra)
+        if self._tracker is not None:
+            out["tracking"] = self._tracker.stats.summary()
+        if self._proc_ms:
+            p = np.asarray(self._proc_ms)
+            out["process_ms"] = {"median": round(float(np.median(p)), 3),
+                                 "p99": round(float(np.percentile(p, 99)), 3)}
+            lat = np.asarray(self._latency_ms)
+            out["capture_to_sample_ms"] = {"median": round(float(np.median(lat)), 3),
+                                           "p99": round(float(np.percentile(lat, 99)), 3)}
+        if self._retargeter is not None:
+            out["calibrated"] = bool(self._retargeter.calibrated)
+            out["retarget"] = self._retargeter.counters
+        return out
+
+
+SOURCE = WebcamSource
