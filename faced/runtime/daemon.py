@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import signal
+import sys
 import threading
 import time
 
@@ -87,6 +88,9 @@ class Daemon:
             self._start_osc()
 
     def start(self) -> None:
+        # Device threads (trackers, audio) hold the GIL in bursts; a short switch interval
+        # lets the tick thread take it back within half a millisecond instead of 5 ms.
+        sys.setswitchinterval(0.0005)
         self.engine.start()
         self._start_control()
         self._start_osc()
