@@ -1,0 +1,87 @@
+"""faced ctl and faced monitor against a real daemon; the embedded default on its real ports."""
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+
+from faced.client import Subscriber
+from faced.testing import DaemonProcess
+
+
+def cli(*args, timeout=30):
+    return subprocess.run([sys.executable, "-m", "faced", *args], capture_output=True, text=True, timeout=timeout)
+
+
+def test_ctl_cli_round_trip():
+    with DaemonProcess(disable=("idle",), extra="[sources.constant]\nfade_ms = 0\n") as d, \
+            d.subscriber(("frame",)) as sub:
+        ep = ["--endpoint", d.control_endpoint]
+        r = cli("ctl", *ep, "constant", "jawOpen=0.5", "mouthSmile_L=0.25")
+        assert r.returncode == 0, r.stderr
+        assert json.loads(r.stdout)["weights"] == {"jawOpen": 0.5, "mouthSmileLeft": 0.25}
+        assert sub.wait_for(lambda f: f["weights"]["jawOpen"] == 0.5 and f["weights"]["mouthSmileLeft"] == 0.25, 3)
+        r = cli("ctl", *ep, "set", "constant", "--weight", "0.5", "--mask", "mouth,jaw")
+        assert r.returncode == 0 and json.loads(r.stdout)["layer"]["weight"] == 0.5
+        assert sub.wait_for(lambda f: f["weights"]["jawOpen"] == 0.25, 3)
+        r = cli("ctl", *ep, "status")
+        st = json.loads(r.stdout)["status"]
+        assert st["sources"]["constant"]["weight"] == 0.5 and st["rate_hz"] == 60.0
+        r = cli("ctl", *ep, "disable", "nosuch")
+        assert r.returncode == 1 and "unknown source 'nosuch'" in json.loads(r.stdout)["error"]
+        r = cli("ctl", *ep, "raw", '{"cmd": "help"}')
+        assert "source.set" in json.loads(r.stdout)["commands"]
+        r = cli("ctl", *ep, "send", "source.command", "name=constant", "command=clear")
+        assert r.returncode == 0, r.stdout
+        assert sub.wait_for(lambda f: f["weights"]["jawOpen"] == 0.0, 3)
+
+
+def test_ctl_without_daemon_says_so():
+    from faced.testing import free_port
+
+    r = cli("ctl", "--endpoint", f"tcp://127.0.0.1:{free_port()}", "--timeout", "0.5", "status")
+    assert r.returncode == 2 and "no reply" in r.stderr and "is faced running?" in r.stderr
+
+
+def test_monitor_once_shows_bars_drivers_and_rate():
+    with DaemonProcess(disable=("idle",), extra="[sources.constant]\nfade_ms = 0\nweights = { jawOpen = 0.5 }\n") as d:
+        r = cli("monitor", "--endpoint", d.zmq_endpoint, "--once")
+        assert r.returncode == 0, r.stderr
+        out = r.stdout
+        assert "fps" in out and "jaw:constant" in out
+        line = next(l for l in out.splitlines() if l.startswith("jawOpen"))
+        assert "#" * 15 + "." * 15 in line and "0.50" in line
+
+
+def _port_free(port):
+    with socket.socket() as s:
+        try:
+            s.bind(("127.0.0.1", port))
+            return True
+        except OSError:
+            return False
+
+
+def test_embedded_default_needs_no_config_file(tmp_path):
+    """`faced run` with no file: the README's first command, on the documented ports."""
+    if not all(_port_free(p) for p in (5570, 5571)):
+        pytest.skip("the default ports are taken on this machine")
+    env = {**os.environ, "XDG_STATE_HOME": str(tmp_path), "XDG_CONFIG_HOME": str(tmp_path)}
+    proc = subprocess.Popen([sys.executable, "-m", "faced", "run"], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, env=env, start_new_session=True)
+    try:
+        with Subscriber("tcp://127.0.0.1:5570") as sub:
+            f = sub.next_frame(timeout=30)
+            assert f is not None and len(f["weights"]) == 52
+            st = sub.next_status(timeout=5)
+            assert {"idle", "constant", "external"} <= set(st["sources"])
+    finally:
+        os.kill(proc.pid, signal.SIGTERM)
+        out = proc.communicate(timeout=15)[0].decode()
+    assert proc.returncode == 0, out
+    assert "faced running: 60 Hz" in out
