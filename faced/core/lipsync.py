@@ -195,12 +195,12 @@ class VoiceGate:
             quiet = level < p.close_db
         if self.open:
             self._below = self._below + dt if quiet else 0.0
-            if self._below * 1000.0 >= p.hold_ms and quiet:
+            if quiet and self._below * 1000.0 >= p.hold_ms - 1e-6:
                 self.open = False
                 self._above = 0.0
         else:
             self._above = self._above + dt if loud else 0.0
-            if loud and self._above * 1000.0 >= p.attack_ms:
+            if loud and self._above * 1000.0 >= p.attack_ms - 1e-6:
                 self.open = True
                 self._below = 0.0
         return self.open

@@ -187,7 +187,8 @@ def decode_pcm(raw: bytes, sample_format: str, channels: int = 1) -> np.ndarray:
     else:
         a = np.frombuffer(buf, dtype=dtype)
         if a.dtype.kind == "f":
-            x = a.astype(np.float64)
+            with np.errstate(invalid="ignore", over="ignore"):   # NaN/inf are counted downstream
+                x = a.astype(np.float64)
         elif a.dtype.kind == "u":
             x = (a.astype(np.float64) - 128.0) / 128.0
         else:
