@@ -246,3 +246,13 @@ def check_golden_osc(path: Path, desc: dict, got: dict) -> None:
             assert [float32(x) for x in frame[key]] == [float32(x) for x in bones[bone]], f"{path.name} {bone}"
         else:
             assert frame[key] is None, f"{path.name}: {bone} decoded but not sent"
+
+
+def golden_frame_vectors() -> list[tuple[Path, dict]]:
+    """Golden ZeroMQ frame bodies (msgpack) in protocol/golden: (bin path, {topic, body})."""
+    out = []
+    for desc_path in sorted(GOLDEN.glob("zmq_*.json")):
+        desc = json.loads(desc_path.read_text())
+        if desc.get("topic") == "frame":
+            out.append((desc_path.with_suffix(".bin"), desc))
+    return out

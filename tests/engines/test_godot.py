@@ -267,3 +267,20 @@ def test_godot3_negative_z_models_take_vmcs_plain_conversion(godot3, eng):
     want = [head[3], head[4], -head[5], -head[6]]  # (x, y, -z, -w)
     sign = 1 if (q[3] > 0) == (want[3] > 0) else -1
     assert [sign * x for x in q] == pytest.approx(want, abs=1e-5)
+
+
+def test_godot3_receiver_survives_a_daemon_restart(godot3, eng):
+    from faced.testing import DaemonProcess
+
+    port = eng.free_udp_port()
+    with receive(eng, godot3, port, 100000, ["jawOpen"]) as proc:
+        lines = proc.json_lines(90)
+        assert next(lines) == {"listening": port}
+        for value in (0.25, 0.75):
+            extra = f"[sources.constant]\nweights = {{ jawOpen = {value} }}\n"
+            with DaemonProcess(extra=extra, disable=("idle",), vmc_ports=[port]):
+                for f in lines:
+                    if "applied" in f and from_bits(f["applied"]["jawOpen"]) == eng.float32(value):
+                        break
+                else:
+                    raise AssertionError(proc.stderr)

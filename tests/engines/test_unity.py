@@ -223,3 +223,71 @@ def test_receives_the_live_daemon(cli, eng):
     half = math.radians(10)
     assert first["head"][3:] == pytest.approx([0.0, -math.sin(half), 0.0, math.cos(half)], abs=1e-6)
     assert second["head"][3:] == pytest.approx([0.0, 0.0, 0.0, 1.0], abs=1e-6)  # headYaw no longer set
+
+
+def test_golden_frame_bodies(cli, eng):
+    vectors = eng.golden_frame_vectors()
+    assert vectors, "protocol/golden has no zmq frame vectors"
+    results = run_cli(cli, "frame", *(str(p) for p, _ in vectors))
+    for (path, desc), got in zip(vectors, results):
+        body = desc["body"]
+        assert "error" not in got, f"{path.name}: {got['error']}"
+        assert (got["v"], got["seq"], got["t"]) == (body["v"], body["seq"], body["t"])
+        assert got["weights"] == body["weights"]  # float64 on the wire, printed exactly
+        assert list(got["weights"]) == list(body["weights"])  # order kept
+        assert got["head"] == body["head"]
+        if "gaze" in body:
+            assert got["gaze"] == body["gaze"]
+        else:
+            assert got["gaze"] is None
+        assert got["regions"] == body["sources"]["regions"]
+
+
+def test_bad_frame_bodies_get_clear_errors(cli, eng, tmp_path):
+    import msgpack
+
+    (path, desc), *_ = eng.golden_frame_vectors()
+    body = desc["body"]
+    cases = {
+        "newer": (msgpack.packb({**body, "v": 2}), "version 2 is newer than this decoder's 1"),
+        "truncated": (path.read_bytes()[:-7], "truncated msgpack"),
+        "no_head": (msgpack.packb({k: v for k, v in body.items() if k != "head"}), "head is missing"),
+        "bad_weight": (msgpack.packb({**body, "weights": {"jawOpen": "wide"}}),
+                       'weights.jawOpen is the string "wide", expected a number'),
+        "not_map": (msgpack.packb([1, 2]), "expected a map"),
+        "extension": (msgpack.packb(msgpack.ExtType(5, b"x")), "not supported"),
+    }
+    files = []
+    for name, (data, _) in cases.items():
+        p = tmp_path / f"{name}.bin"
+        p.write_bytes(data)
+        files.append(str(p))
+    for (name, (_, expected)), got in zip(cases.items(), run_cli(cli, "frame", *files)):
+        assert expected in got.get("error", ""), f"{name}: {got}"
+    # Unknown keys are ignored (protocol/README.md, Versioning).
+    extra = tmp_path / "extra.bin"
+    extra.write_bytes(msgpack.packb({**body, "future_key": {"a": [1, 2.5, None, True]}}))
+    (got,) = run_cli(cli, "frame", str(extra))
+    assert got["seq"] == body["seq"]
+
+
+def test_receiver_survives_a_daemon_restart(cli, eng):
+    """UDP has no connection: the same receiver takes the stream of a new daemon."""
+    from faced.testing import DaemonProcess
+
+    f32 = eng.float32
+    with eng.child([*cli, "receive", "0", "1000000", "90"]) as proc:
+        lines = proc.json_lines(90)
+        port = next(lines)["listening"]
+
+        def wait_jaw(value: float) -> dict:
+            for frame in lines:
+                if f32(frame.get("weights", {}).get("jawOpen", -1)) == f32(value):
+                    return frame
+            raise AssertionError(proc.stderr)
+
+        for value in (0.25, 0.75):
+            extra = f"[sources.constant]\nweights = {{ jawOpen = {value} }}\n"
+            with DaemonProcess(extra=extra, disable=("idle",), vmc_ports=[port]):
+                got = wait_jaw(value)
+            assert got["loaded"] == 1

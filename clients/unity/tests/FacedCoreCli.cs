@@ -4,6 +4,7 @@
 //   mono FacedCoreCli.exe receive PORT FRAMES TIMEOUT_S   listen, print frames as JSON lines
 //   mono FacedCoreCli.exe decode FILE...                  decode OSC datagrams from files
 //   mono FacedCoreCli.exe keys NAME...                    print blendshape name keys
+//   mono FacedCoreCli.exe frame FILE...                   decode msgpack frame bodies
 //
 // Output is one JSON object per line.
 
@@ -14,6 +15,7 @@ using System.Globalization;
 using System.IO;
 using System.Text;
 using System.Threading;
+using Faced.Frames;
 using Faced.Osc;
 using Faced.Vmc;
 
@@ -33,6 +35,8 @@ static class FacedCoreCli
                     return Decode(args);
                 case "keys":
                     return Keys(args);
+                case "frame":
+                    return Frames(args);
                 default:
                     return Usage();
             }
@@ -127,6 +131,51 @@ static class FacedCoreCli
         return 0;
     }
 
+    static int Frames(string[] args)
+    {
+        for (int i = 1; i < args.Length; i++)
+        {
+            var sb = new StringBuilder("{\"file\":").Append(Str(args[i]));
+            try
+            {
+                var f = FrameDecoder.Decode(File.ReadAllBytes(args[i]));
+                sb.Append(",\"v\":").Append(f.Version).Append(",\"seq\":").Append(f.Sequence);
+                sb.Append(",\"t\":").Append(Num(f.Time)).Append(",\"weights\":{");
+                bool first = true;
+                foreach (var kv in f.Weights)
+                {
+                    if (!first) sb.Append(',');
+                    first = false;
+                    sb.Append(Str(kv.Key)).Append(':').Append(Num(kv.Value));
+                }
+                sb.Append("},\"head\":{\"yaw\":").Append(Num(f.HeadYaw)).Append(",\"pitch\":").Append(Num(f.HeadPitch));
+                sb.Append(",\"roll\":").Append(Num(f.HeadRoll)).Append(",\"quat\":[");
+                for (int k = 0; k < 4; k++) sb.Append(k > 0 ? "," : "").Append(Num(f.HeadQuat[k]));
+                sb.Append("]},\"gaze\":");
+                if (f.HasGaze)
+                    sb.Append("{\"left\":{\"yaw\":").Append(Num(f.LeftYaw)).Append(",\"pitch\":").Append(Num(f.LeftPitch))
+                      .Append("},\"right\":{\"yaw\":").Append(Num(f.RightYaw)).Append(",\"pitch\":").Append(Num(f.RightPitch)).Append("}}");
+                else
+                    sb.Append("null");
+                sb.Append(",\"regions\":{");
+                first = true;
+                foreach (var kv in f.Drivers)
+                {
+                    if (!first) sb.Append(',');
+                    first = false;
+                    sb.Append(Str(kv.Key)).Append(':').Append(kv.Value == null ? "null" : Str(kv.Value));
+                }
+                sb.Append('}');
+            }
+            catch (FrameFormatException err)
+            {
+                sb.Append(",\"error\":").Append(Str(err.Message));
+            }
+            Console.WriteLine(sb.Append('}').ToString());
+        }
+        return 0;
+    }
+
     static string FrameJson(VmcFrame f)
     {
         var sb = new StringBuilder("{\"seq\":").Append(f.Sequence);
@@ -175,7 +224,7 @@ static class FacedCoreCli
     static string Num(double x)
     {
         if (double.IsNaN(x) || double.IsInfinity(x)) return "null";
-        return x.ToString("R", CultureInfo.InvariantCulture);
+        return x.ToString("G17", CultureInfo.InvariantCulture); // "R" does not always round-trip doubles
     }
 
     static string Str(string s)
