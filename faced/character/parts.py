@@ -214,7 +214,11 @@ def mouth_cavity() -> Part:
     tris = orient_outward(pos, tris, centre)[:, ::-1]       # seen from inside
     jaw = sk.smoothstep(0.004, -0.008, pos[:, 1] - f[1])
     color = np.repeat(WHITE[None], len(pos), 0)
-    return Part("mouth", pos, tris, "mouth", color, {"jaw": jaw})
+    # face angles so the cavity follows the lips' own displacement fields
+    th = np.degrees(np.arctan2(pos[:, 0], pos[:, 2]))
+    ph = np.degrees(np.arcsin(pos[:, 1] / np.linalg.norm(pos, axis=1)))
+    side = np.where(pos[:, 1] >= f[1], 1.0, -1.0)
+    return Part("mouth", pos, tris, "mouth", color, {"jaw": jaw, "theta": th, "phi": ph, "side": side})
 
 
 # ---------------------------------------------------------------- neck

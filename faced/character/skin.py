@@ -132,7 +132,11 @@ def jaw_weight(theta, phi, side):
     lens = np.sqrt(np.clip(1 - (at / THETA_CORNER) ** 2, 0, 1))
     depth = 5.0 + 5.0 * smoothstep(0, THETA_CORNER + 10, at)
     below = (v < -1e-6) | (side < 0)
-    w = np.where(below, lens + (1 - lens) * smoothstep(0, depth, -v), 0.0)
+    sharp = np.where(below, lens + (1 - lens) * smoothstep(0, depth, -v), 0.0)
+    # past the corners the jaw's edge is a smooth blend across the mouth line (no crease)
+    outside = smoothstep(THETA_CORNER - 1, THETA_CORNER + 7, at) * (side == 0)
+    smooth = smoothstep(5.0, -depth, v)
+    w = (1 - outside) * sharp + outside * smooth
     lateral = smoothstep(95, 45, at)
     return w * lateral
 

@@ -95,9 +95,9 @@ def face_targets(pos: np.ndarray, attrs: dict[str, np.ndarray],
         t[f"mouthStretch{word}"] = vec(wide, (s * 0.0075, -0.003, -0.002))
         thin = np.exp(-((np.abs(v) - 3.0) / 2.2) ** 2) * (1 - np.exp(-(v / 1.2) ** 2))
         press = half * mouth_span * mask
-        t[f"mouthPress{word}"] = (vec(press * up * thin, (0, -0.0022, -0.001))
-                                  + vec(press * lo * thin, (0, 0.0022, -0.001))
-                                  + vec(press * np.exp(-(v / 2.5) ** 2), (0, 0, -0.0018)))
+        t[f"mouthPress{word}"] = (vec(press * up * thin, (0, -0.003, -0.0012))
+                                  + vec(press * lo * thin, (0, 0.003, -0.0012))
+                                  + vec(press * np.exp(-(v / 2.5) ** 2), (0, 0, -0.0024)))
         t[f"mouthLowerDown{word}"] = vec(band_lo * half, (0, -0.0065, 0.001))
         t[f"mouthUpperUp{word}"] = vec(band_up * half, (0, 0.0058, 0.001))
 
@@ -106,8 +106,8 @@ def face_targets(pos: np.ndarray, attrs: dict[str, np.ndarray],
             + vec(gauss(th, ph, s * 6, 14, 5, 6) * mask, (-s * 0.001, -0.002, 0))
         t[f"browOuterUp{word}"] = vec(gauss(th, ph, s * 33, 18, 9, 8) * mask, (0, 0.0065, 0))
         sq = gauss(th, ph, s * 29, -6, 10, 6) * mask
-        t[f"cheekSquint{word}"] = vec(sq, (0, 0.0042, 0.0018))
-        t[f"noseSneer{word}"] = vec(gauss(th, ph, s * 7, -11, 4.5, 6) * mask, (0, 0.0035, 0.0008)) \
+        t[f"cheekSquint{word}"] = vec(sq, (0, 0.0065, 0.0025))
+        t[f"noseSneer{word}"] = vec(gauss(th, ph, s * 7, -12, 5, 6) * mask, (s * 0.001, 0.0055, 0.0012)) \
             + vec(gauss(th, ph, s * 5, -4, 4, 4) * mask, (0, 0.0012, -0.0004)) \
             + vec(band_up * gauss(th, v, s * 8, 0, 8, 30) * mask, (0, 0.0018, 0))
 
@@ -130,8 +130,8 @@ def face_targets(pos: np.ndarray, attrs: dict[str, np.ndarray],
     lid_poses = {
         "eyeBlink": pt.LidPose(upper=-25.0, lower=-21.0),
         "eyeSquint": pt.LidPose(upper=15.0, lower=-11.0),
-        "eyeWide": pt.LidPose(upper=37.0, lower=-31.0),
-        "eyeLookUp": pt.LidPose(upper=33.0, lower=-19.0),
+        "eyeWide": pt.LidPose(upper=42.0, lower=-33.0),
+        "eyeLookUp": pt.LidPose(upper=40.0, lower=-17.0),
         "eyeLookDown": pt.LidPose(upper=5.0, lower=-31.0),
     }
     for word, (s, _) in sides.items():
@@ -140,8 +140,8 @@ def face_targets(pos: np.ndarray, attrs: dict[str, np.ndarray],
         base = pt.lid_positions(centre, pt.OPEN)
         names = dict(lid_poses)
         # looking "in" turns toward the nose: -X for the left eye, +X for the right
-        names["eyeLookIn"] = pt.LidPose(shift=-s * 7.0)
-        names["eyeLookOut"] = pt.LidPose(shift=s * 7.0)
+        names["eyeLookIn"] = pt.LidPose(shift=-s * 12.0)
+        names["eyeLookOut"] = pt.LidPose(shift=s * 12.0)
         for stem, pose in names.items():
             d = np.zeros((n, 3))
             d[lid_range] = pt.lid_positions(centre, pose) - base

@@ -61,6 +61,8 @@ function frameCamera(ch) {
 function setConn(text, ok) { connEl.textContent = text; connEl.className = ok ? "ok" : "bad"; }
 
 let pending = null;
+let mixer = null, lastLive = -1e9;
+const clock = new THREE.Clock();
 function onMessage(msg) {
   if (msg.type === "frame") {
     state.frames++;
@@ -68,6 +70,7 @@ function onMessage(msg) {
     if (state.frameTimes.length > 120) state.frameTimes.shift();
     msg.received = Date.now() / 1000;
     pending = msg;
+    lastLive = performance.now();
   } else if (msg.type === "status") {
     state.daemon = msg;
     const rigs = msg.rigs || (msg.status && msg.status.rigs);
@@ -108,11 +111,18 @@ function render(now) {
       if (state.latencies.length > 200) state.latencies.shift();
     }
   }
+  const dt = clock.getDelta();
+  if (mixer) {  // a glb's own animation plays while no live frames arrive
+    const live = now - lastLive < 1000;
+    state.animationPlaying = !live;
+    if (!live) mixer.update(dt);
+  }
   controls.update();
   renderer.render(scene, camera);
+  state.renderedSeq = state.lastSeq;
+  state.rendered = (state.rendered || 0) + 1;
   state.renderTimes.push(now);
   if (state.renderTimes.length > 120) state.renderTimes.shift();
-  if (state.lastRenderSeq !== state.lastSeq) state.lastRenderSeq = state.lastSeq;
   requestAnimationFrame(render);
 }
 
@@ -146,7 +156,22 @@ state.setView = (yawDeg) => {  // orbit the camera about the target (tests, scre
   off.applyAxisAngle(new THREE.Vector3(0, 1, 0), yawDeg * Math.PI / 180);
   camera.position.copy(controls.target).add(off); controls.update();
 };
-state.applyLocal = (frame) => { pending = { ...frame, t: undefined }; };
+state.applyLocal = (frame) => { pending = { ...frame, t: undefined }; lastLive = performance.now(); };
+/** Statistics of a rectangle of the rendered canvas (CSS pixels, page coordinates). */
+state.sample = (x, y, w, h) => {
+  const r = canvas.getBoundingClientRect();
+  const sx = canvas.width / r.width, sy = canvas.height / r.height;
+  const c = document.createElement("canvas"); c.width = Math.round(w * sx); c.height = Math.round(h * sy);
+  const ctx = c.getContext("2d");
+  ctx.drawImage(canvas, (x - r.left) * sx, (y - r.top) * sy, w * sx, h * sy, 0, 0, c.width, c.height);
+  const d = ctx.getImageData(0, 0, c.width, c.height).data;
+  let n = 0, dark = 0; const sum = [0, 0, 0];
+  for (let i = 0; i < d.length; i += 4) {
+    sum[0] += d[i]; sum[1] += d[i + 1]; sum[2] += d[i + 2]; n++;
+    if (0.299 * d[i] + 0.587 * d[i + 1] + 0.114 * d[i + 2] < 70) dark++;
+  }
+  return { mean: sum.map((v) => v / n), dark: dark / n, pixels: Array.from(d) };
+};
 
 async function main() {
   const config = await (await fetch("config.json", { cache: "no-store" })).json();
@@ -159,6 +184,15 @@ async function main() {
     frameCamera(ch);
     panels.showCharacter(ch, config.glb_name || config.glb);
     state.unmatched = ch.unmatched; state.missing = ch.missing; state.morphNames = ch.morphNames;
+    const clips = ch.gltf.animations || [];
+    if (clips.length) {
+      mixer = new THREE.AnimationMixer(ch.root);
+      mixer.clipAction(clips[0]).play();
+      state.animation = { name: clips[0].name, duration: clips[0].duration };
+      const note = document.createElement("div");
+      note.textContent = `animation "${clips[0].name}" (${clips[0].duration.toFixed(1)} s) plays while no live frames arrive`;
+      document.getElementById("character").appendChild(note);
+    }
   } catch (err) {
     state.error = `cannot load ${config.glb_name || config.glb}: ${err.message || err}`;
     document.getElementById("character").textContent = state.error;

@@ -1,0 +1,57 @@
+"""``faced record --out take.jsonl [--seconds N]``: record a running daemon's frames."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("record", help="record published frames to a take file (JSON lines)",
+                       description="Record the frames a running daemon publishes, with their "
+                                   "timestamps, to a JSON-lines take for `faced export`.")
+    p.add_argument("--out", required=True, help="take file to write (.jsonl)")
+    p.add_argument("--seconds", type=float, default=None,
+                   help="stop after this many seconds from the first frame (default: until Ctrl-C)")
+    p.add_argument("--frames", type=int, default=None, help="stop after this many frames")
+    p.add_argument("--zmq", default="tcp://127.0.0.1:5570", help="daemon PUB endpoint (default %(default)s)")
+    p.add_argument("--wait", type=float, default=None,
+                   help="give up if no frame arrives within this many seconds (default: wait)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from faced.errors import ConfigError, FacedError
+    from faced.export.recorder import record
+
+    if args.seconds is not None and not args.seconds > 0:
+        raise ConfigError("--seconds", args.seconds, "a number of seconds > 0")
+    if args.frames is not None and args.frames < 1:
+        raise ConfigError("--frames", args.frames, "an integer >= 1")
+    stop = {"now": False}
+
+    def on_signal(signum, _frame):
+        stop["now"] = True
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+
+    def waiting(elapsed: float) -> None:
+        print(f"faced record: waiting for frames from {args.zmq} ({elapsed:.0f} s; is faced running?)",
+              file=sys.stderr, flush=True)
+
+    try:
+        out = open(args.out, "w", encoding="utf-8")
+    except OSError as err:
+        raise ConfigError("--out", args.out, f"a writable file path ({err.strerror})") from err
+    with out:
+        res = record(out, args.zmq, seconds=args.seconds, max_frames=args.frames,
+                     wait_first=args.wait, should_stop=lambda: stop["now"], on_wait=waiting)
+    if res.frames == 0:
+        raise FacedError(f"no frame received from {args.zmq}"
+                         + (f" within {args.wait:g} s" if args.wait else "")
+                         + "; is `faced run` publishing there?")
+    print(f"faced record: {res.frames} frames, {res.seconds:.2f} s, {res.gaps} missed, "
+          f"{res.bad} undecodable -> {args.out}", file=sys.stderr)
+    return 0
