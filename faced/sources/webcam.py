@@ -23,6 +23,7 @@ Commands: ``calibrate`` (re-capture the neutral face from the next frames), ``st
 from __future__ import annotations
 
 import collections
+import importlib
 import logging
 import threading
 import time
@@ -166,12 +167,18 @@ class WebcamSource(Source):
 
     # ---- the processing thread ---------------------------------------------------------------
     def _build(self) -> bool:
+        """Build the pipeline and check the tracker can start.  With a camera the tracker
+        itself (the dlib model takes ~1 s and ~100 MB to load) is built when the first
+        frame arrives, so a daemon without a camera stays light; with a video it is built
+        now, so no frame of the file is skipped."""
         from faced.retarget.pipeline import Retargeter
 
         o: WebcamOptions = self.options
         try:
-            self._tracker = tracker_class(o.tracker, "tracker")(o.tracker_options())
             self._retargeter = Retargeter(o.retarget)
+            self._preflight()
+            if self._replay_only or o.video:     # a file: ready before its first frame
+                self._tracker = self._make_tracker()
             if o.record:
                 self._writer = JsonlWriter(o.record, tracker=o.tracker, source=self.name)
         except (FacedError, OSError) as err:
@@ -179,6 +186,26 @@ class WebcamSource(Source):
             self._set_state("error", f"{type(err).__name__}: {err}")
             return False
         return True
+
+    def _preflight(self) -> None:
+        """Raise TrackerError now if the tracker's library or model is missing."""
+        import importlib.util  # noqa: F401 - find_spec below
+
+        o: WebcamOptions = self.options
+        cls = tracker_class(o.tracker, "tracker")
+        module = importlib.import_module(cls.__module__)
+        lib = {"dlib": "dlib", "mediapipe": "mediapipe"}.get(o.tracker)
+        if lib and importlib.util.find_spec(lib) is None:
+            raise TrackerError(f"{o.tracker} tracker: the {lib} package is not installed "
+                               + ("(requirements/capture.txt)" if lib == "dlib" else
+                                  "(requirements/nodeps-capture.txt, an optional extra)"))
+        find = getattr(module, "find_model", None)
+        if find is not None:
+            find(o.tracker_options().model)
+
+    def _make_tracker(self) -> Tracker:
+        o: WebcamOptions = self.options
+        return tracker_class(o.tracker, "tracker")(o.tracker_options())
 
     def _run(self) -> None:
         if not self._build():
@@ -237,7 +264,14 @@ class WebcamSource(Source):
     def _process(self, image: np.ndarray | None, t: float, index: int) -> None:
         t0 = time.perf_counter()
         tracker = self._tracker
-        assert tracker is not None
+        if tracker is None:
+            try:
+                tracker = self._tracker = self._make_tracker()
+            except FacedError as err:
+                self.count("errors")
+                self._set_state("error", f"{type(err).__name__}: {err}")
+                self._stop.set()
+                return
         try:
             lm = tracker.track(image, t)
         except TrackerError as err:

@@ -1,0 +1,61 @@
+"""A video file drives the live daemon (a real ``faced run`` process): a ZeroMQ
+subscriber sees the face channels move; a missing camera never stops the daemon."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from faced.testing import DaemonProcess
+
+pytestmark = pytest.mark.slow
+
+
+def webcam_toml(tmp_path: Path, **keys: object) -> str:
+    lines = ["[sources.webcam]"] + [f"{k} = {json.dumps(v)}" for k, v in keys.items()]
+    lines += ["[sources.webcam.retarget.neutral]", f"path = {json.dumps(str(tmp_path / 'neutral.npz'))}",
+              "load_at_start = false", "save_on_capture = false"]
+    return "\n".join(lines) + "\n"
+
+
+def test_video_drives_the_live_daemon(tmp_path: Path, carphone: Path) -> None:
+    extra = webcam_toml(tmp_path, video=str(carphone), loop=True)
+    with DaemonProcess(extra=extra, disable=("idle",)) as d:
+        frames = []
+        with d.subscriber(topics=("frame",)) as sub:
+            deadline = time.monotonic() + 12
+            while time.monotonic() < deadline:
+                f = sub.next_frame(timeout=1.0)
+                if f is not None:
+                    frames.append(f)
+        reply = d.ctl("calibrate")
+        status = d.ctl("status")
+    driven = [f for f in frames if (f.get("sources", {}).get("regions", {}).get("jaw") == "webcam")]
+    assert len(driven) > 100, f"webcam drove {len(driven)} of {len(frames)} frames"
+    jaw = np.array([f["weights"]["jawOpen"] for f in driven])
+    assert jaw.max() - jaw.min() > 0.1                        # the man talks
+    yaw = np.array([f["head"]["yaw"] for f in driven])
+    assert np.ptp(yaw) > 0.5                                  # and moves his head
+    ex = driven[-1]["extra"]["webcam"]
+    assert ex["face"] and ex["calibrated"] and "AU27" in ex["aus"]
+    assert reply.get("ok"), reply
+    assert reply["calibrated"]["webcam"] == {"calibrating": True, "frames": 20}
+    src = status["status"]["sources"]["webcam"]
+    assert src["state"] == "ok" and src["face_ratio"] > 0.8
+
+
+def test_missing_camera_keeps_the_daemon_publishing(tmp_path: Path) -> None:
+    extra = webcam_toml(tmp_path, device="/dev/video-faced-none", retry_min_s=0.2, retry_max_s=0.5)
+    with DaemonProcess(extra=extra) as d:
+        with d.subscriber(topics=("frame",)) as sub:
+            got = [sub.next_frame(timeout=1.0) for _ in range(30)]
+        status = d.ctl("status")
+        assert d.proc.poll() is None
+    assert sum(f is not None for f in got) == 30
+    src = status["status"]["sources"]["webcam"]
+    assert src["state"] == "waiting"
+    assert "no camera at /dev/video-faced-none" in src["message"]
