@@ -36,9 +36,11 @@ Two methods (the paper's two strategies):
 * ``"exact"``: the formula above, per query.
 * ``"grid"``: an ``N x N`` table of every site's weight at the nodes of a regular grid
   spanning ``B`` (nodes on the domain's edges included), rebuilt only when the sites
-  change; a query is a bilinear blend of the four surrounding nodes.  Blends of weight
-  vectors stay non-negative and sum to 1; the error against ``"exact"`` shrinks with
-  ``N`` (bench/rig.py measures it).
+  change; a query is a bilinear blend of the four surrounding nodes.  Within 1.5 grid
+  cells of a site the result is blended smoothly (smoothstep of the distance) into the
+  exact weights, so a point resting on an expression gives exactly that expression and
+  the result stays continuous.  Blends of weight vectors stay non-negative and sum to
+  1; the error against ``"exact"`` shrinks with ``N`` (bench/rig.py measures it).
 
 Pure module: numpy only, no threads or clocks.  Instances are safe to query from one
 thread while another changes the sites (each change swaps in a new immutable table).
@@ -60,6 +62,8 @@ Method = Literal["exact", "grid"]
 
 #: Relative tolerance (of the domain's larger side) for coincident sites and on-site queries.
 REL_TOL = 1e-9
+#: Radius, in grid cells, of the exact refinement around each site (grid method).
+REFINE_CELLS = 1.5
 #: Queries per chunk when the grid table is built (bounds the temporary memory).
 _CHUNK = 4096
 
@@ -133,7 +137,11 @@ class _Tables:
     ay: np.ndarray
     bx: np.ndarray             # (n, K) next vertex (edge a -> b)
     by: np.ndarray
+    p4: np.ndarray             # (4, n, K) ax, ay, bx, by stacked (single queries)
+    s2d: np.ndarray            # (2, n) sites, coordinate first
+    nxt: np.ndarray            # (K,) index of the next vertex
     grid: np.ndarray | None    # ((N-1)*(N-1), n, 4) corner weights per grid cell, or None
+    near: dict | None = None   # grid cell index -> sites within the refinement radius
 
 
 def _pad_cells(cells: list[list[tuple[float, float]]]) -> np.ndarray:
@@ -156,33 +164,54 @@ def _sibson_areas(t: _Tables, qx, qy):
     sx = t.sx - qx                      # (..., n, 1)
     sy = t.sy - qy
     s2 = sx * sx + sy * sy
-    ax = t.ax - qx                      # (..., n, K)
+    ax = t.ax - qx                      # (..., n, K): vertex a; the edge runs a -> b (next)
     ay = t.ay - qy
     bx = t.bx - qx
     by = t.by - qy
     da = 2.0 * (ax * sx + ay * sy) - s2
-    db = 2.0 * (bx * sx + by * sy) - s2
-    ma = np.maximum(-da, 0.0)
-    mb = np.maximum(-db, 0.0)
     pa = np.abs(da)
-    pb = np.abs(db)
+    pb = np.roll(pa, -1, axis=-1)
     den = pa + pb
     flat = den == 0.0                   # edge on the cutting line: counts as inside
-    den = den + flat
-    # Fraction of each edge inside the half-plane (1, 0, or the crossing share).
-    frac = (ma + mb + flat) / den
+    den += flat
+    ina = da <= 0.0
+    inb = np.roll(ina, -1, axis=-1)
+    # Fraction of each edge inside the half-plane: 1, 0, or the crossing share
+    # (|d_a| of the edge when leaving, |d_b| when entering) - one formula for all cases.
+    frac = (pa * ina + pb * inb + flat) / den
     cab = ax * by - ay * bx
-    area2 = np.sum(frac * cab, axis=-1)
+    area2 = np.einsum("...k,...k->...", frac, cab)
     # The closing edge runs along the cutting line from the exit point to the entry point.
     xx = (pb * ax + pa * bx) / den
     xy = (pb * ay + pa * by) / den
-    ina = da <= 0.0
-    inb = db <= 0.0
     ex = ina > inb                      # leaves the half-plane on this edge
     en = ina < inb                      # enters it
-    area2 = area2 + (np.sum(xx * ex, axis=-1) * np.sum(xy * en, axis=-1)
-                     - np.sum(xy * ex, axis=-1) * np.sum(xx * en, axis=-1))
+    area2 += (np.einsum("...k,...k->...", xx, ex) * np.einsum("...k,...k->...", xy, en)
+              - np.einsum("...k,...k->...", xy, ex) * np.einsum("...k,...k->...", xx, en))
     return np.maximum(area2, 0.0), s2[..., 0]
+
+
+def _sibson_areas_one(t: _Tables, x: float, y: float):
+    """:func:`_sibson_areas` for one query with fewer, stacked array operations."""
+    pq = t.p4 - np.array((x, y, x, y))[:, None, None]     # (4, n, K): a', b'
+    sq = t.s2d - np.array((x, y))[:, None]                # (2, n): s'
+    s2 = np.einsum("dn,dn->n", sq, sq)
+    da = 2.0 * np.einsum("dnk,dn->nk", pq[:2], sq) - s2[:, None]
+    pa = np.abs(da)
+    pb = pa[:, t.nxt]
+    ina = da <= 0.0
+    inb = ina[:, t.nxt]
+    den = pa + pb
+    flat = den == 0.0
+    den += flat
+    frac = (pa * ina + pb * inb + flat) / den
+    cab = pq[0] * pq[3] - pq[1] * pq[2]
+    area2 = np.einsum("nk,nk->n", frac, cab)
+    cut = (pb * pq[0:2] + pa * pq[2:4]) / den             # where each edge meets the line
+    e = np.einsum("dnk,nk->dn", cut, ina > inb)
+    n = np.einsum("dnk,nk->dn", cut, ina < inb)
+    area2 += e[0] * n[1] - e[1] * n[0]
+    return np.maximum(area2, 0.0), s2
 
 
 class NaturalNeighbours:
@@ -208,6 +237,8 @@ class NaturalNeighbours:
         self._tol = REL_TOL * max(x1 - x0, y1 - y0)
         last = self.resolution - 1
         self._grid_scale = (last / (x1 - x0), last / (y1 - y0), last)
+        #: Around each site the grid blends into the exact weights within this radius.
+        self._refine_radius = REFINE_CELLS * max(x1 - x0, y1 - y0) / last
         self._tables = self._build(self._check(np.asarray(sites, dtype=float).reshape(-1, 2)))
 
     # ---- sites ---------------------------------------------------------------------------
@@ -252,7 +283,7 @@ class NaturalNeighbours:
         x = x0 if x < x0 else x1 if x > x1 else float(x)
         y = y0 if y < y0 else y1 if y > y1 else float(y)
         if t.grid is not None:
-            return self._grid_query(t.grid, x, y)
+            return self._grid_query(t, x, y)
         n = len(t.sites)
         if n == 0:
             raise SiteError("no sites: add at least one site before asking for weights")
@@ -270,7 +301,7 @@ class NaturalNeighbours:
         qx = np.clip(pts[:, 0], x0, x1)
         qy = np.clip(pts[:, 1], y0, y1)
         if t.grid is not None:
-            return np.array([self._grid_query(t.grid, a, b) for a, b in zip(qx, qy)]).reshape(len(pts), -1)
+            return np.array([self._grid_query(t, a, b) for a, b in zip(qx, qy)]).reshape(len(pts), -1)
         return self._exact_chunked(t, qx, qy)
 
     # ---- internals -----------------------------------------------------------------------
@@ -302,10 +333,32 @@ class NaturalNeighbours:
         ax, ay = cells[..., 0], cells[..., 1]
         bx, by = np.roll(ax, -1, axis=1), np.roll(ay, -1, axis=1)
         sx, sy = sites[:, 0:1].copy(), sites[:, 1:2].copy()
-        t = _Tables(sites, sx, sy, ax, ay, bx, by, None)
+        k = ax.shape[1]
+        common = (sites, sx, sy, ax, ay, bx, by, np.stack([ax, ay, bx, by]), sites.T.copy(),
+                  np.r_[1:k, 0])
+        t = _Tables(*common, None)
         if self.method == "grid" and len(sites):
-            t = _Tables(sites, sx, sy, ax, ay, bx, by, self._build_grid(t))
+            t = _Tables(*common, self._build_grid(t), self._near_cells(sites))
         return t
+
+    def _near_cells(self, sites: np.ndarray) -> dict[int, tuple[int, ...]]:
+        """Grid cells within the refinement radius of a site, with those sites."""
+        x0, y0, x1, y1 = self.bounds
+        last = self.resolution - 1
+        dx, dy = (x1 - x0) / last, (y1 - y0) / last
+        rad = self._refine_radius
+        near: dict[int, list[int]] = {}
+        for i, (sx, sy) in enumerate(sites):
+            c0, c1 = max(int((sx - rad - x0) / dx), 0), min(int((sx + rad - x0) / dx), last - 1)
+            r0, r1 = max(int((sy - rad - y0) / dy), 0), min(int((sy + rad - y0) / dy), last - 1)
+            for r in range(r0, r1 + 1):
+                for c in range(c0, c1 + 1):
+                    # distance from the site to the cell's rectangle
+                    ex = max(x0 + c * dx - sx, 0.0, sx - (x0 + (c + 1) * dx))
+                    ey = max(y0 + r * dy - sy, 0.0, sy - (y0 + (r + 1) * dy))
+                    if ex * ex + ey * ey < rad * rad:
+                        near.setdefault(r * last + c, []).append(i)
+        return {k: tuple(v) for k, v in near.items()}
 
     def _build_grid(self, t: _Tables) -> np.ndarray:
         n_nodes = self.resolution
@@ -319,7 +372,7 @@ class NaturalNeighbours:
         corners = np.stack([w[:-1, :-1], w[:-1, 1:], w[1:, :-1], w[1:, 1:]], axis=3)
         return np.ascontiguousarray(corners.reshape((n_nodes - 1) * (n_nodes - 1), -1, 4))
 
-    def _grid_query(self, grid: np.ndarray, x: float, y: float) -> np.ndarray:
+    def _grid_query(self, t: _Tables, x: float, y: float) -> np.ndarray:
         x0, y0, _, _ = self.bounds
         sx, sy, last = self._grid_scale
         u = (x - x0) * sx
@@ -334,7 +387,20 @@ class NaturalNeighbours:
         fy = v - r
         gx = 1.0 - fx
         gy = 1.0 - fy
-        return grid[r * last + c].dot((gx * gy, fx * gy, gx * fy, fx * fy))
+        cell = r * last + c
+        w = t.grid[cell].dot((gx * gy, fx * gy, gx * fy, fx * fy))
+        near = t.near.get(cell) if t.near else None
+        if near:
+            # Close to a site the weights have a kink the bilinear blend rounds off: blend
+            # smoothly into the exact weights, so a point on a site gives exactly 1 there.
+            rad = self._refine_radius
+            d = min(((x - t.sites[i, 0]) ** 2 + (y - t.sites[i, 1]) ** 2) ** 0.5 for i in near)
+            if d < rad:
+                a = 1.0 - d / rad
+                a = a * a * (3.0 - 2.0 * a)
+                exact = self._exact_one(t, x, y) if len(t.sites) > 1 else np.ones(1)
+                w = a * exact + (1.0 - a) * w
+        return w
 
     def _exact_chunked(self, t: _Tables, qx: np.ndarray, qy: np.ndarray) -> np.ndarray:
         if len(t.sites) == 1:
@@ -349,7 +415,7 @@ class NaturalNeighbours:
         return self._normalise(area2, d2)
 
     def _exact_one(self, t: _Tables, x: float, y: float) -> np.ndarray:
-        area2, d2 = _sibson_areas(t, x, y)
+        area2, d2 = _sibson_areas_one(t, x, y)
         total = area2.sum()
         k = int(np.argmin(d2))
         if d2[k] <= self._tol * self._tol or total <= 0.0:
