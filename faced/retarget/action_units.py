@@ -18,7 +18,7 @@ are the subject's own: ``L`` uses the subject's left eye (42-47), brow (22-26) a
 corner (54).
 
 Beyond the paper (docs/retarget.md lists every formula): AU1 inner brow raiser, AU15
-lip corner depressor (the negative side of the smile state), AU18 pucker and AU22
+lip corner depressor (a corner dropping below the middle of the lips), AU18 pucker and AU22
 funnel (mouth narrowing, closed or open), AU20 lip stretcher, AU26 jaw drop, AU30 jaw
 sideways.  Pure module: numpy only.
 """
@@ -112,17 +112,16 @@ AU_TABLE: tuple[AUSpec, ...] = (
     AUSpec("AU14R", "sideR", -1, "MW", 0.2, True),
     # beyond the paper
     AUSpec("AU1", "innerBrow", +1, "ENS", 0.15, False),
-    AUSpec("AU15L", "smileL", -1, "MSN", 0.2, False),
-    AUSpec("AU15R", "smileR", -1, "MSN", 0.2, False),
     AUSpec("AU26", "jaw", +1, "ENS", 0.5, False),
 )
 assert tuple(s.key for s in AU_TABLE[:13]) == PAPER_AU_KEYS
 
 #: Extra AUs computed by formulas that are not one signed state (see ``_extras``).
-EXTRA_KEYS: tuple[str, ...] = ("AU18", "AU22", "AU20", "AU30L", "AU30R")
+EXTRA_KEYS: tuple[str, ...] = ("AU15L", "AU15R", "AU18", "AU22", "AU20", "AU30L", "AU30R")
 #: D_max of the extra AUs: narrowing / widening as a fraction of MW, mouth opening at
 #: which a narrow mouth counts as a funnel (fraction of MSN), chin shift (MW).
-EXTRA_D_MAX: dict[str, float] = {"AU18": 0.25, "AU22": 0.25, "AU20": 0.2, "AU30L": 0.2, "AU30R": 0.2}
+EXTRA_D_MAX: dict[str, float] = {"AU15L": 0.2, "AU15R": 0.2, "AU18": 0.25, "AU22": 0.25, "AU20": 0.2,
+                                 "AU30L": 0.2, "AU30R": 0.2}
 FUNNEL_OPEN = 0.3
 
 AU_KEYS: tuple[str, ...] = tuple(s.key for s in AU_TABLE) + EXTRA_KEYS
@@ -268,11 +267,15 @@ class AUComputer:
         self._rows = rows
         self._offset = np.concatenate([neutral.states[_SPEC_STATE] * coef,
                                        [sn["width"], sn["mouth"]]])
-        # differences as one (n_pairs + 1, 68) matrix: the pairs, then chin minus nose tip
-        diff = np.zeros((len(_SA) + 1, N_LANDMARKS))
+        # differences as one (n_pairs + 3, 68) matrix: the pairs, then chin minus nose tip,
+        # then each mouth corner minus the middle of the lips (mean of 51 and 57)
+        diff = np.zeros((len(_SA) + 3, N_LANDMARKS))
         diff[np.arange(len(_SA)), _SA] += 1.0
         diff[np.arange(len(_SB)), _SB] -= 1.0
-        diff[-1, 8], diff[-1, 33] = 1.0, -1.0
+        diff[-3, 8], diff[-3, 33] = 1.0, -1.0
+        for row, corner in ((-2, 54), (-1, 48)):
+            diff[row, corner], diff[row, 51], diff[row, 57] = 1.0, -0.5, -0.5
+        self._npairs = len(_SA)
         self._diff = diff.astype(complex)
         # centring of the rigid points: zc = C z
         cen = np.zeros((len(RIGID), N_LANDMARKS))
@@ -286,6 +289,11 @@ class AUComputer:
         u = u / float(np.hypot(*u))
         self._left_conj = complex(u[0], -u[1])
         self._chin0 = float((sh[8] - sh[33]) @ u)
+        dn = np.array([-u[1], u[0]])                     # toward the chin (image y down)
+        self._down_conj = complex(dn[0], -dn[1])
+        mid = (sh[51] + sh[57]) / 2.0
+        self._corner0 = np.array([(sh[54] - mid) @ dn, (sh[48] - mid) @ dn])
+        self._frown_k = np.array([1.0 / (msn * ex["AU15L"]), 1.0 / (msn * ex["AU15R"])])
         self._narrow_k = 1.0 / (mw * ex["AU18"])
         self._funnel_k = 1.0 / (mw * ex["AU22"])
         self._wide_k = 1.0 / (mw * ex["AU20"])
@@ -302,11 +310,11 @@ class AUComputer:
             z = shape @ self._cplx
         zc = self._centre @ z
         den = np.vdot(zc, zc).real
-        if not den > 0:
+        if not den > 1e-9:
             raise SourceError("degenerate face: all rigid landmarks coincide")
         a = complex(np.vdot(zc, self._ref)) / den             # similarity z -> a z + b
         dz = self._diff @ z
-        v = self._rows @ np.abs(dz[:-1])
+        v = self._rows @ np.abs(dz[:self._npairs])
         v *= abs(a)
         v -= self._offset
         n = self._n
@@ -319,8 +327,11 @@ class AUComputer:
         # AU20 stretcher: widening not explained by a smile
         smile = max(out[self._i12[0]], out[self._i12[1]])
         # AU30 jaw sideways: chin offset from the nose tip along the subject's left
-        shift = (a * complex(dz[-1]) * self._left_conj).real - self._chin0
-        out[n:] = (narrow * (1.0 - openness),
+        shift = (a * complex(dz[-3]) * self._left_conj).real - self._chin0
+        # AU15 lip corner depressor: a corner lower than the middle of the lips than in the neutral
+        drop = ((a * self._down_conj) * dz[-2:]).real - self._corner0
+        fl, fr = np.minimum(np.maximum(drop * self._frown_k, 0.0), 1.0).tolist()
+        out[n:] = (fl, fr, narrow * (1.0 - openness),
                    min(max(-dw * self._funnel_k, 0.0), 1.0) * openness,
                    min(max(dw * self._wide_k - smile, 0.0), 1.0),
                    min(max(shift * self._jaw_l, 0.0), 1.0),

@@ -86,6 +86,8 @@ class PoseOptions:
     limits: tuple[float, float, float] = opt((60.0, 40.0, 45.0), "|yaw|, |pitch|, |roll| clamp (degrees)")
     scale: tuple[float, float, float] = opt((1.0, 1.0, 1.0), "yaw, pitch, roll gains (negative mirrors)")
     relative_to_neutral: bool = opt(False, "report angles relative to the neutral capture's pose")
+    personalise: bool = opt(True, "after calibration, solve pose against the person's own frontal shape "
+                                  "(generic depth) instead of the generic face")
 
 
 @dataclass(frozen=True)

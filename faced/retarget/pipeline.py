@@ -32,7 +32,7 @@ from faced.retarget.filters import OneEuro, Presence
 from faced.retarget.gaze import GazeEstimator, look_weights
 from faced.retarget.mapping import Mapping, load_mapping
 from faced.retarget.neutral import NeutralTracker
-from faced.retarget.pose import PoseSolver, euler_to_quat, frontalise
+from faced.retarget.pose import PoseSolver, euler_to_quat, frontalise, personal_model
 from faced.retarget.options import RetargetOptions
 from faced.retarget.types import N_LANDMARKS, Landmarks, RetargetResult
 
@@ -111,8 +111,11 @@ class Retargeter:
         return OneEuro(_NV, mc, beta, dc)
 
     def _set_neutral_computer(self) -> None:
-        assert self._neutral.face is not None
-        self._aus = au.AUComputer(self._neutral.face, self._d_max)
+        face = self._neutral.face
+        assert face is not None
+        self._aus = au.AUComputer(face, self._d_max)
+        if self._pose is not None and self.options.pose.personalise and self._neutral.frontal:
+            self._pose.set_model(personal_model(face.shape))
 
     def _count(self, name: str) -> None:
         self._counters[name] = self._counters.get(name, 0) + 1

@@ -141,7 +141,8 @@ class PoseSolver:
     the camera, which SQPNP returns on some noisy frames at large yaw and pitch) is
     replaced by an iterative solve from a frontal guess.  Tracking: while the face
     stays found, each frame refines the previous frame's pose with ``solvePnPRefineLM``
-    alone (cheaper, and it never flips).  ``reset()`` forgets the previous pose (call it
+    alone (cheaper, and it never flips); a refined pose that moved more than
+    ``jump_deg`` is solved again from scratch.  ``reset()`` forgets the previous pose (call it
     when the face is lost).
     """
 
@@ -152,6 +153,7 @@ class PoseSolver:
         self._cv2 = cv2
         self._focal = focal
         self._index = np.asarray(index)
+        self.model = FACE_MODEL
         self._obj = np.ascontiguousarray(FACE_MODEL[self._index], dtype=np.float64)
         self._k_cache: tuple[tuple[int, int], np.ndarray] | None = None
         self._dist = np.zeros(4)
@@ -160,9 +162,22 @@ class PoseSolver:
         self._crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, lm_iterations, 1e-9)
         self._track = track
         self._prev: tuple[np.ndarray, np.ndarray] | None = None
+        self._prev_angles = (0.0, 0.0, 0.0)
+        #: a tracked pose that moves more than this (degrees) in one frame is re-solved
+        self.jump_deg = 10.0
         self.initialisations = 0
 
     def reset(self) -> None:
+        self._prev = None
+
+    def set_model(self, model: np.ndarray) -> None:
+        """Use another (68, 3) head-frame face (e.g. the person's own, see
+        :func:`personal_model`); forgets the tracked pose."""
+        model = np.asarray(model, dtype=np.float64)
+        if model.shape != (68, 3) or not np.isfinite(model).all():
+            raise ValueError(f"a face model must be 68 finite 3D points; got {model.shape}")
+        self.model = model
+        self._obj = np.ascontiguousarray(model[self._index])
         self._prev = None
 
     def intrinsics(self, frame_size: tuple[int, int]) -> np.ndarray:
@@ -191,29 +206,42 @@ class PoseSolver:
         return (rvec, tvec) if ok else None
 
     def solve(self, points: np.ndarray, frame_size: tuple[int, int]) -> PoseEstimate | None:
-        cv2 = self._cv2
         k = self.intrinsics(frame_size)
         img = np.ascontiguousarray(points[self._index], dtype=np.float64)
+        tracked = self._prev is not None
+        est = self._solve(img, k, self._prev)
+        if tracked and (est is None or max(abs(a - b) for a, b in zip(est.angles, self._prev_angles))
+                        > self.jump_deg):
+            # a jump (or a failed refinement): one LM step from far away is not enough
+            est = self._solve(img, k, None)
+        if est is None:
+            self._prev = None
+            return None
+        if self._track:
+            self._prev_angles = est.angles
+        else:
+            self._prev = None
+        return est
+
+    def _solve(self, img: np.ndarray, k: np.ndarray,
+               prev: tuple[np.ndarray, np.ndarray] | None) -> PoseEstimate | None:
+        cv2 = self._cv2
         try:
-            if self._prev is not None:
-                rvec, tvec = cv2.solvePnPRefineLM(self._obj, img, k, self._dist, self._prev[0], self._prev[1],
-                                                  self._crit)
+            if prev is not None:
+                rvec, tvec = cv2.solvePnPRefineLM(self._obj, img, k, self._dist, prev[0], prev[1], self._crit)
             else:
                 got = self._initial(img, k)
                 if got is None:
                     return None
                 rvec, tvec = got
         except cv2.error:
-            self._prev = None
             return None
         r_cam, _ = cv2.Rodrigues(rvec)
         t = tvec.reshape(3)
         (_, _, r02), (r10, r11, r12), (_, _, r22) = r_cam.tolist()
         if not (r22 < 0 and t[2] > 0 and math.isfinite(r10 + r11 + r12 + r02)):
-            self._prev = None
             return None
-        if self._track:
-            self._prev = (rvec, tvec)
+        self._prev = (rvec, tvec)
         # R_head = R0 R_cam negates rows 1 and 2; angles as in euler_from_head
         pitch = math.degrees(math.asin(min(1.0, max(-1.0, r12))))
         angles = (math.degrees(math.atan2(r02, -r22)), -pitch, math.degrees(math.atan2(-r10, -r11)))
@@ -223,6 +251,25 @@ class PoseSolver:
         """RMS pixel error of the rigid landmarks under ``pose``."""
         err = project(self._obj, pose.r_cam, pose.t, pose.k) - points[self._index]
         return float(np.sqrt((err * err).sum(axis=1).mean()))
+
+
+def personal_model(neutral_shape: np.ndarray) -> np.ndarray:
+    """A (68, 3) face with the person's frontal proportions and the generic depth.
+
+    ``neutral_shape``: the neutral face's frontalised 2D shape (any similarity frame,
+    y down).  It is moved onto the generic face's rigid points by the least-squares
+    similarity (so it is in millimetres, head frame), and each point keeps the generic
+    face's depth.  Pose and frontalisation against this model are consistent with the
+    person's own face shape, which the generic face is not.
+    """
+    from faced.retarget.action_units import align_to
+
+    target = FACE_MODEL[:, :2] * [1.0, -1.0]
+    xy = align_to(np.asarray(neutral_shape, dtype=float), target)
+    out = FACE_MODEL.copy()
+    out[:, 0] = xy[:, 0]
+    out[:, 1] = -xy[:, 1]
+    return out
 
 
 def frontalise(points: np.ndarray, pose: PoseEstimate, depth: np.ndarray = FACE_MODEL[:, 2]) -> np.ndarray:
