@@ -4,6 +4,7 @@ extends SceneTree
 #
 #   godot3-server --script tests/decode.gd -- FILE...     (decode datagrams)
 #   godot3-server --script tests/decode.gd -- --keys NAME... (blend shape name keys)
+#   godot3-server --script tests/decode.gd -- --bench N FILE (time parse + VMC assembly)
 #
 # Output per file: {"file", "messages": [{"address", "tags", "args"}], "frame": {...}} or
 # {"file", "error"}.  float32 values ('f' arguments, weights, bone values, time) are
@@ -25,6 +26,10 @@ func _init() -> void:
 		for j in range(1, args.size()):
 			keys[args[j]] = BlendShapeNames.key(args[j])
 		print(to_json(keys))
+		quit(0)
+		return
+	if args.size() == 3 and args[0] == "--bench":
+		_bench(int(args[1]), args[2])
 		quit(0)
 		return
 	var reader = OscReader.new()
@@ -51,6 +56,26 @@ func _init() -> void:
 			frame = _frame(state)
 		print(to_json({"file": path, "messages": printed, "frame": frame}))
 	quit(0)
+
+
+func _bench(n: int, path: String) -> void:
+	var f := File.new()
+	f.open(path, File.READ)
+	var data: PoolByteArray = f.get_buffer(f.get_len())
+	f.close()
+	var reader = OscReader.new()
+	var state = VmcState.new()
+	var samples: Array = []
+	for i in range(n):
+		var t0: int = OS.get_ticks_usec()
+		var ok: bool = state.feed(reader.parse(data))
+		samples.append(OS.get_ticks_usec() - t0)
+		if not ok:
+			printerr("no frame from ", path)
+			return
+	samples.sort()
+	var p99: int = samples[min(n - 1, int(n * 0.99))]
+	print(to_json({"bytes": data.size(), "n": n, "median_us": samples[n / 2], "p99_us": p99}))
 
 
 func _frame(state) -> Dictionary:

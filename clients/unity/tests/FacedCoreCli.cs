@@ -5,6 +5,7 @@
 //   mono FacedCoreCli.exe decode FILE...                  decode OSC datagrams from files
 //   mono FacedCoreCli.exe keys NAME...                    print blendshape name keys
 //   mono FacedCoreCli.exe frame FILE...                   decode msgpack frame bodies
+//   mono FacedCoreCli.exe bench FILE N                    time OSC parse + VMC assembly of a datagram
 //
 // Output is one JSON object per line.
 
@@ -37,6 +38,9 @@ static class FacedCoreCli
                     return Keys(args);
                 case "frame":
                     return Frames(args);
+                case "bench":
+                    if (args.Length != 3) return Usage();
+                    return Bench(args[1], int.Parse(args[2]));
                 default:
                     return Usage();
             }
@@ -116,6 +120,27 @@ static class FacedCoreCli
             sb.Append('}');
             Console.WriteLine(sb.ToString());
         }
+        return 0;
+    }
+
+    static int Bench(string path, int n)
+    {
+        byte[] data = File.ReadAllBytes(path);
+        var assembler = new VmcFrameAssembler();
+        for (int i = 0; i < 2000; i++) assembler.Feed(OscParser.Parse(data, data.Length)); // JIT warm-up
+        var samples = new double[n];
+        var watch = new Stopwatch();
+        for (int i = 0; i < n; i++)
+        {
+            watch.Restart();
+            var frame = assembler.Feed(OscParser.Parse(data, data.Length));
+            watch.Stop();
+            if (frame == null) throw new InvalidOperationException("no frame from " + path);
+            samples[i] = watch.Elapsed.TotalMilliseconds * 1000.0;
+        }
+        Array.Sort(samples);
+        Console.WriteLine("{\"bytes\":" + data.Length + ",\"n\":" + n + ",\"median_us\":" + Num(samples[n / 2])
+                          + ",\"p99_us\":" + Num(samples[Math.Min(n - 1, (int)(n * 0.99))]) + "}");
         return 0;
     }
 

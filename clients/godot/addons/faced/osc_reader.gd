@@ -149,7 +149,15 @@ func _message(buf: StreamPeerBuffer, start: int, end: int, out: Array) -> void:
 	for tag in tags:
 		if _error != "":
 			break
-		args.append(_argument(buf, tag, cursor, start, end, address))
+		# The VMC hot path ('f' and 's') inline; every other type in _argument.
+		if tag == "f" and end - cursor[0] >= 4:
+			buf.seek(cursor[0])
+			args.append(buf.get_float())
+			cursor[0] += 4
+		elif tag == "s":
+			args.append(_string(cursor, start, end, "string argument"))
+		else:
+			args.append(_argument(buf, tag, cursor, start, end, address))
 	if _error == "" and cursor[0] > end:
 		_fail("message %s: arguments run past the end of the element" % address)
 	if _error == "":

@@ -126,7 +126,15 @@ func _message(buf: StreamPeerBuffer, start: int, end: int, out: Array) -> void:
 	for tag in tags:
 		if _error != "":
 			break
-		args.append(_argument(buf, tag, cursor, start, end, address))
+		# The VMC hot path ('f' and 's') inline; every other type in _argument.
+		if tag == "f" and end - cursor[0] >= 4:
+			buf.seek(cursor[0])
+			args.append(buf.get_float())
+			cursor[0] += 4
+		elif tag == "s":
+			args.append(_string(cursor, start, end, "string argument"))
+		else:
+			args.append(_argument(buf, tag, cursor, start, end, address))
 	if _error == "" and cursor[0] > end:
 		_fail("message %s: arguments run past the end of the element" % address)
 	if _error == "":
@@ -180,11 +188,17 @@ func _argument(buf: StreamPeerBuffer, tag: String, cursor: Array, start: int, en
 
 func _string(cursor: Array, start: int, end: int, what: String) -> String:
 	var pos: int = cursor[0]
+	# OSC pads strings with 1-4 NULs to a 4-byte boundary (relative to the element
+	# start), so only the last byte of each 4-byte block needs looking at first.
 	var zero: int = -1
-	for i in range(pos, end):
-		if _data[i] == 0:
-			zero = i
+	var block_end: int = start + ((pos - start) | 3)
+	while block_end < end:
+		if _data[block_end] == 0:
+			zero = block_end
+			while zero > pos and _data[zero - 1] == 0:
+				zero -= 1
 			break
+		block_end += 4
 	if zero < 0:
 		_fail("%s at offset %d has no NUL terminator inside the element" % [what, pos])
 		return ""
