@@ -439,7 +439,7 @@ class RigSource(Source):
             infl = {n: round(w, 4) for n, w in self._rig.influence(*point).items() if w >= 5e-5}
             return {"rig": self._rig.name, "point": [round(point[0], 4), round(point[1], 4)],
                     "influence": infl, "hold": self._hold[1] if self._hold else None,
-                    "gamepad": self._gamepad, "mode": self.options.mode}
+                    "gamepad": self._gamepad, "stick_mode": self.options.mode}
 
 
 SOURCE = RigSource
