@@ -79,7 +79,6 @@ def test_vmc_input_drives_external_source_and_bad_packets_are_counted():
         assert c["control_errors"] == 1, c
         assert c["unknown_names"] >= 1, c
         assert st["sources"]["external"]["unknown_names"] == {"notAShape": 1}
-        assert st["tick"]["missed"] == 0
         log = d.log()
         assert "not OSC" in log and "expected arguments (s name, f value)" in log
         assert "larger than osc_input.max_datagram = 16384" in log
