@@ -64,7 +64,7 @@ class RigOptions:
     dead_zone: float = opt(0.12, "radial dead zone (stick magnitude 0..1)", min=0.0, max=0.9)
     outer: float = opt(0.95, "stick magnitude that counts as full deflection", min=0.1, max=1.5)
     curve: float = opt(1.5, "response curve exponent (1 linear, 2 finer near the centre)", min=0.2, max=5.0)
-    mode: Literal["absolute", "latched"] = opt("absolute", "absolute: the point follows the stick and springs back; latched: the stick moves the point, which stays")
+    stick_mode: Literal["absolute", "latched"] = opt("absolute", "absolute: the point follows the stick and springs back; latched: the stick moves the point, which stays")
     speed: float = opt(1.5, "latched mode: rig units per second at full deflection", min=0.01, max=100.0)
     on_disconnect: Literal["hold", "neutral"] = opt("hold", "when the pad is unplugged: hold the last point or return to the rest expression")
     poll_s: float = opt(1.0, "seconds between looks for a gamepad (hot-plug)", min=0.05, max=60.0)
@@ -151,7 +151,7 @@ class RigSource(Source):
         o = self.options
         shaper = StickShaper(o.dead_zone, o.outer, o.curve)
         self._rig = rig
-        self._mapper = StickMapper(rig.bounds, rig.rest_point(), shaper, o.mode, o.speed)
+        self._mapper = StickMapper(rig.bounds, rig.rest_point(), shaper, o.stick_mode, o.speed)
         if point is not None:
             self._mapper.reset(rig.clamp(*point))
         self._hold = None
@@ -222,7 +222,7 @@ class RigSource(Source):
         with self._state_lock:
             self._stick = state.stick(self.options.stick)
             m = self._mapper
-            if m is not None and self.options.mode == "absolute":
+            if m is not None and self.options.stick_mode == "absolute":
                 moved = m.shaper(*self._stick) != (0.0, 0.0)
                 if moved or self._driver == "stick":
                     m.update(*self._stick, 0.0)
@@ -268,7 +268,7 @@ class RigSource(Source):
                 return None
             dt = 0.0 if self._last_tick is None else min(max(now - self._last_tick, 0.0), 0.1)
             self._last_tick = now
-            if self.options.mode == "latched" and m.shaper(*self._stick) != (0.0, 0.0):
+            if self.options.stick_mode == "latched" and m.shaper(*self._stick) != (0.0, 0.0):
                 m.update(*self._stick, dt)
                 self._driver = "stick"
             point = rig.expression(self._hold[1]).position if self._hold else m.point
@@ -427,7 +427,7 @@ class RigSource(Source):
             point = rig.expression(self._hold[1]).position if self._hold else m.point
             return {"rig": rig.name, "point": [point[0], point[1]], "influence": rig.influence(*point),
                     "hold": self._hold[1] if self._hold else None, "driver": self._driver,
-                    "mode": self.options.mode, "gamepad": self._gamepad, "rest": rig.rest,
+                    "stick_mode": self.options.stick_mode, "gamepad": self._gamepad, "rest": rig.rest,
                     "bounds": list(rig.bounds), "labels": list(rig.labels),
                     "expressions": {e.name: list(e.position) for e in rig.expressions}}
 
@@ -439,7 +439,7 @@ class RigSource(Source):
             infl = {n: round(w, 4) for n, w in self._rig.influence(*point).items() if w >= 5e-5}
             return {"rig": self._rig.name, "point": [round(point[0], 4), round(point[1], 4)],
                     "influence": infl, "hold": self._hold[1] if self._hold else None,
-                    "gamepad": self._gamepad, "stick_mode": self.options.mode}
+                    "gamepad": self._gamepad, "stick_mode": self.options.stick_mode}
 
 
 SOURCE = RigSource

@@ -81,7 +81,7 @@ def test_a_centred_stick_does_not_undo_a_commanded_point(reports):
 
 
 def test_latched_mode_integrates_over_ticks_and_stays(reports):
-    src = make(mode="latched", speed=1.0, dead_zone=0.1, curve=1.0, outer=1.0)
+    src = make(stick_mode="latched", speed=1.0, dead_zone=0.1, curve=1.0, outer=1.0)
     src.sample(10.0)
     src.command("rig.hid_report", {"hex": hexr(reports.ds4_usb(lx=255)), "profile": "dualshock4"})
     for k in range(1, 11):
