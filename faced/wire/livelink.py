@@ -44,7 +44,8 @@ AngleUnit = Literal["radians", "degrees", "normalized"]
 _ANGLE_SCALE: dict[str, float] = {"radians": math.pi / 180.0, "degrees": 1.0, "normalized": 1.0 / 180.0}
 MAX_STRING_BYTES = 1024
 
-_TAIL = struct.Struct(f">ifiiB{N_CURVES}f")
+_TIME_AND_COUNT = struct.Struct(">ifiiB")
+_TAIL_SIZE = _TIME_AND_COUNT.size + 4 * N_CURVES
 
 
 @dataclass(frozen=True, slots=True)
@@ -96,7 +97,7 @@ class LiveLinkEncoder:
         self._scale = scale
         self._gaze_curves = np.asarray([CURVE_NAMES.index(n) for n in
                                         ("LeftEyeYaw", "LeftEyePitch", "RightEyeYaw", "RightEyePitch")])
-        self.size = len(self.header) + _TAIL.size
+        self.size = len(self.header) + _TAIL_SIZE
 
     def curves(self, values: np.ndarray, gaze_known: bool = True) -> np.ndarray:
         """The 61 curve values (float64) for a 59-channel vector."""
@@ -114,5 +115,6 @@ class LiveLinkEncoder:
     def encode(self, values: np.ndarray, ft: FrameTime, gaze_known: bool = True) -> bytes:
         """One datagram for a 59-channel vector at frame time ``ft``."""
         curves = self.curves(values, gaze_known)
-        return self.header + _TAIL.pack(ft.frame, ft.subframe, ft.rate_num, ft.rate_den,
-                                        N_CURVES, *curves.tolist())
+        return b"".join((self.header,
+                         _TIME_AND_COUNT.pack(ft.frame, ft.subframe, ft.rate_num, ft.rate_den, N_CURVES),
+                         curves.astype(">f4").tobytes()))

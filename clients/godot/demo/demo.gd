@@ -24,8 +24,8 @@ const SHAPES := {
 
 
 func _ready() -> void:
-	var head: int = _skeleton.add_bone("Head")
-	_skeleton.set_bone_rest(head, Transform3D.IDENTITY)
+	_skeleton.add_bone("Head")  # returns void before Godot 4.3: look the index up
+	_skeleton.set_bone_rest(_skeleton.find_bone("Head"), Transform3D.IDENTITY)
 	_attachment.bone_name = "Head"
 	_face.mesh = build_head()
 	_receiver.rebuild_shapes()

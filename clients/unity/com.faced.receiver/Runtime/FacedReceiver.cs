@@ -93,6 +93,7 @@ namespace Faced
             targetsByKey.Clear();
             keyByName.Clear();
             unmatched.Clear();
+            current.Clear();
             foreach (var mesh in faceMeshes)
             {
                 if (mesh == null || mesh.sharedMesh == null) continue;
