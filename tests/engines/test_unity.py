@@ -58,6 +58,18 @@ def test_unity_scripts_parse(eng):
         assert res.returncode == 0, f"{path.name}: {res.stdout}{res.stderr}"
 
 
+def test_unity_scripts_type_check_against_the_engine_surface(eng, tmp_path):
+    """FacedReceiver.cs and the sample compile with the core and a declaration-only
+    stand-in for the UnityEngine members they use (clients/unity/tests/UnityEngineSurface.cs),
+    so their use of the core's API and of C# is checked; nothing is run."""
+    mcs = eng.need("mcs", "mono-mcs")
+    scripts = [PACKAGE / "Runtime" / "FacedReceiver.cs", *sorted((PACKAGE / "Samples~").rglob("*.cs"))]
+    res = subprocess.run([mcs, "-warnaserror+", "-langversion:7.2", "-target:library",
+                          f"-out:{tmp_path / 'check.dll'}", str(ROOT / "clients/unity/tests/UnityEngineSurface.cs"),
+                          *map(str, CORE), *map(str, scripts)], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stdout + res.stderr
+
+
 def test_package_manifest():
     manifest = json.loads((PACKAGE / "package.json").read_text())
     assert re.fullmatch(r"[a-z0-9-]+(\.[a-z0-9-]+){2,}", manifest["name"]), manifest["name"]
