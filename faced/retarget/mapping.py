@@ -79,6 +79,20 @@ class Mapping:
     bias: dict[str, float] = field(default_factory=dict)
     description: str = ""
 
+    def __post_init__(self) -> None:
+        # canonical channel names and checked AU keys, however the mapping was built
+        table: dict[str, dict[str, float]] = {}
+        for out, terms in self.table.items():
+            row = table.setdefault(_arkit(out, f"weights.{out}", self.name or "mapping"), {})
+            for au, coef in terms.items():
+                if au not in AU_INDEX:
+                    raise ConfigError(f"weights.{out}.{au}", coef, "an AU key: " + ", ".join(AU_KEYS),
+                                      self.name or "mapping")
+                row[au] = row.get(au, 0.0) + float(coef)
+        bias = {_arkit(k, f"bias.{k}", self.name or "mapping"): float(v) for k, v in self.bias.items()}
+        object.__setattr__(self, "table", table)
+        object.__setattr__(self, "bias", bias)
+
     @classmethod
     def from_data(cls, data: dict, source: str = "mapping") -> "Mapping":
         """Validate parsed TOML; raises ConfigError naming the key, value and what is allowed."""

@@ -113,6 +113,7 @@ class Retargeter:
     def _set_neutral_computer(self) -> None:
         face = self._neutral.face
         assert face is not None
+        self._note_load = ""
         self._aus = au.AUComputer(face, self._d_max)
         if self._pose is not None and self.options.pose.personalise and self._neutral.frontal:
             self._pose.set_model(personal_model(face.shape))
@@ -126,6 +127,11 @@ class Retargeter:
         """frames, faces, no_face, bad_shape, nonfinite, low_confidence, pose_failed,
         neutral_rejected, neutral_save_errors ..."""
         return dict(self._counters)
+
+    @property
+    def load_error(self) -> str:
+        """Why the saved neutral could not be loaded at start ("" when it was, or none existed)."""
+        return self._note_load
 
     @property
     def calibrated(self) -> bool:
@@ -281,6 +287,8 @@ class Retargeter:
             vec[:_N] = 0.0
             done, need = self._neutral.progress
             note = note or f"calibrating {done}/{need}"
+            if self._note_load:
+                note += f" (saved neutral not used: {self._note_load})"
         if o.pose.relative_to_neutral and self._aus is not None:
             angles = angles - self._neutral.pose
         vec[_HEAD] = angles
@@ -315,8 +323,6 @@ class Retargeter:
                 g = [v * strength for v in g]
                 gaze = {"left": (g[0], g[1]), "right": (g[2], g[3])}
                 weights.update(look_weights(np.array(g).reshape(2, 2), o.gaze.look_max))
-        if not note and self._note_load and not face:
-            note = self._note_load
         return RetargetResult(
             weights=weights,
             aus=dict(zip(au.AU_KEYS, aus.tolist())),

@@ -1,0 +1,110 @@
+"""One Euro filter properties and the presence fade."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from faced.retarget.filters import OneEuro, Presence
+
+RATE = 60.0
+
+
+def run(f: OneEuro, xs: np.ndarray, rate: float = RATE) -> np.ndarray:
+    return np.array([f(x, i / rate) for i, x in enumerate(xs)])
+
+
+def test_first_sample_passes_and_constant_input_stays_constant() -> None:
+    f = OneEuro(3, 1.0, 0.5)
+    out = run(f, np.tile([0.2, 0.5, -3.0], (100, 1)))
+    assert np.allclose(out, [0.2, 0.5, -3.0])
+
+
+def test_matches_the_published_recurrence_for_one_channel() -> None:
+    """Against the recurrence written out step by step (Casiez et al. 2012)."""
+    rng = np.random.default_rng(0)
+    xs = np.cumsum(rng.normal(0, 0.05, 200))
+    mc, beta, dc = 1.2, 0.7, 1.0
+    f = OneEuro(1, mc, beta, dc)
+    got = run(f, xs[:, None])[:, 0]
+
+    def alpha(cut, dt):
+        tau = 1 / (2 * math.pi * cut)
+        return 1 / (1 + tau / dt)
+    x_hat, dx_hat = xs[0], 0.0
+    want = [x_hat]
+    for i in range(1, len(xs)):
+        dt = 1 / RATE
+        dx = (xs[i] - x_hat) / dt
+        dx_hat = dx_hat + alpha(dc, dt) * (dx - dx_hat)
+        x_hat = x_hat + alpha(mc + beta * abs(dx_hat), dt) * (xs[i] - x_hat)
+        want.append(x_hat)
+    assert np.allclose(got, want, rtol=1e-12, atol=1e-12)
+
+
+def test_step_response_is_monotonic_and_converges() -> None:
+    f = OneEuro(1, 1.0, 0.0)
+    xs = np.r_[np.zeros(10), np.ones(300)][:, None]
+    out = run(f, xs)[:, 0]
+    assert np.all(np.diff(out) >= -1e-15) and out.max() <= 1.0
+    assert out[-1] == pytest.approx(1.0, abs=1e-3)
+
+
+def test_lower_min_cutoff_smooths_more_and_beta_cuts_lag() -> None:
+    rng = np.random.default_rng(1)
+    noise = rng.normal(0, 0.05, (600, 1))
+    jitter = {mc: run(OneEuro(1, mc, 0.0), noise).std() for mc in (0.3, 1.0, 5.0)}
+    assert jitter[0.3] < jitter[1.0] < jitter[5.0] < noise.std()
+    ramp = np.linspace(0, 10, 120)[:, None]            # a fast move
+    lag = {b: float(ramp[-1, 0] - run(OneEuro(1, 0.5, b), ramp)[-1, 0]) for b in (0.0, 0.1, 1.0)}
+    assert lag[1.0] < lag[0.1] < lag[0.0]
+
+
+def test_channels_are_independent_with_their_own_parameters() -> None:
+    rng = np.random.default_rng(2)
+    x = rng.normal(0, 1, (300, 2))
+    both = run(OneEuro(2, [0.5, 3.0], [0.0, 0.2]), x)
+    a = run(OneEuro(1, 0.5, 0.0), x[:, :1])
+    b = run(OneEuro(1, 3.0, 0.2), x[:, 1:])
+    assert np.allclose(both, np.hstack([a, b]))
+
+
+def test_missing_values_hold_and_unknown_channels_start_fresh() -> None:
+    f = OneEuro(2, 1.0, 0.0)
+    f(np.array([1.0, np.nan]), 0.0)
+    out = f(np.array([np.nan, np.nan]), 1 / RATE)
+    assert out[0] == 1.0 and math.isnan(out[1])
+    out = f(np.array([2.0, 5.0]), 2 / RATE)
+    assert 1.0 < out[0] < 2.0 and out[1] == 5.0       # the new channel starts at its value
+
+
+def test_time_not_advancing_returns_the_last_estimate_and_reset_forgets() -> None:
+    f = OneEuro(1, 1.0, 0.0)
+    f(np.array([0.0]), 1.0)
+    a = f(np.array([1.0]), 1.1)
+    assert f(np.array([9.0]), 1.1)[0] == a[0]
+    assert f(np.array([9.0]), 1.0)[0] == a[0]
+    f.reset()
+    assert f(np.array([9.0]), 2.0)[0] == 9.0
+
+
+def test_bad_parameters_are_refused() -> None:
+    with pytest.raises(ValueError, match="min_cutoff"):
+        OneEuro(2, 0.0, 0.0)
+    with pytest.raises(ValueError, match="beta"):
+        OneEuro(2, 1.0, -1.0)
+
+
+def test_presence_fades_in_and_out_at_the_configured_rates() -> None:
+    p = Presence(min_confidence=0.3, full_confidence=0.6, fade_in=0.2, fade_out=0.5)
+    vals = [p.update(0.9, i / 100) for i in range(30)]
+    assert vals[0] == 0.0 and vals[10] == pytest.approx(0.5) and vals[20] == 1.0
+    vals = [p.update(None, 0.3 + i / 100) for i in range(1, 60)]
+    assert vals[23] == pytest.approx(0.5) and vals[48] == pytest.approx(0.0, abs=1e-9)   # from t=0.29
+    # partial confidence gives a partial target; low confidence is no face
+    p = Presence(0.3, 0.6, 0.0, 0.0)
+    assert p.update(0.45, 0.0) == pytest.approx(0.5)
+    assert p.update(0.2, 0.1) == 0.0
+    assert p.update(float("nan"), 0.2) == 0.0
