@@ -137,8 +137,9 @@ def vmc_bundle(weights: dict[str, float], t: float, head: tuple[float, ...] | No
 class Sender:
     """Sends VMC bundles to a port on a thread until stopped (a stand-in Performer)."""
 
-    def __init__(self, port: int, packet: bytes, rate_hz: float = 100.0) -> None:
-        self.port, self.packet, self.period = port, packet, 1.0 / rate_hz
+    def __init__(self, port: int, packet: bytes | list[bytes], rate_hz: float = 100.0) -> None:
+        self.port, self.period = port, 1.0 / rate_hz
+        self.packets = packet if isinstance(packet, list) else [packet]
         self.sent = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
@@ -146,7 +147,7 @@ class Sender:
     def _run(self) -> None:
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
             while not self._stop.is_set():
-                s.sendto(self.packet, ("127.0.0.1", self.port))
+                s.sendto(self.packets[self.sent % len(self.packets)], ("127.0.0.1", self.port))
                 self.sent += 1
                 self._stop.wait(self.period)
 

@@ -284,3 +284,18 @@ def test_godot3_receiver_survives_a_daemon_restart(godot3, eng):
                         break
                 else:
                     raise AssertionError(proc.stderr)
+
+
+def test_godot3_bad_datagrams_are_counted_and_the_stream_goes_on(godot3, eng):
+    good = eng.vmc_bundle({"jawOpen": 0.5}, 1.0)
+    garbage = [b"\x00\x01garbage", good[:-9], b"/VMC/Ext/Blend/Val\x00\x00,sf\x00"]
+    port = eng.free_udp_port()
+    with receive(eng, godot3, port, 5, ["jawOpen"]) as proc:
+        lines = proc.json_lines(60, until=lambda o: "done" in o)
+        next(lines)
+        with eng.Sender(port, [garbage[0], good, garbage[1], garbage[2]], rate_hz=200):
+            out = list(lines)
+    frames = [o for o in out if "applied" in o]
+    done = out[-1]["done"]
+    assert len(frames) == 5 and all(from_bits(f["applied"]["jawOpen"]) == 0.5 for f in frames)
+    assert done["errors"] >= 3 and done["last_error"]

@@ -303,3 +303,16 @@ def test_receiver_survives_a_daemon_restart(cli, eng):
             with DaemonProcess(extra=extra, disable=("idle",), vmc_ports=[port]):
                 got = wait_jaw(value)
             assert got["loaded"] == 1
+
+
+def test_bad_datagrams_are_counted_and_the_stream_goes_on(cli, eng):
+    good = eng.vmc_bundle({"jawOpen": 0.5}, 1.0)
+    garbage = [b"\x00\x01garbage", good[:-9], b"/VMC/Ext/Blend/Val\x00\x00,sf\x00"]
+    with eng.child([*cli, "receive", "0", "5", "30"]) as proc:
+        lines = proc.json_lines(30, until=lambda o: "done" in o)
+        port = next(lines)["listening"]
+        with eng.Sender(port, [garbage[0], good, garbage[1], garbage[2]], rate_hz=200):
+            frames = [o for o in lines if "weights" in o]
+    done = json.loads(proc.all_lines[-1])["done"]
+    assert len(frames) == 5 and all(f["weights"] == {"jawOpen": 0.5} for f in frames)
+    assert done["errors"] >= 3 and done["last_error"].startswith("bad datagram")
