@@ -14,6 +14,7 @@ import os
 import re
 import struct
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -33,17 +34,23 @@ def from_bits(b: int) -> float:
 
 # ---- Godot 4: static checks ---------------------------------------------------------------
 
+def gdtool(tool: str) -> Path:
+    """A gdtoolkit command installed beside this interpreter (requirements/test-engines.txt)."""
+    exe = Path(sys.executable).parent / tool
+    if not exe.exists():
+        pytest.fail(f"{tool} not found next to {sys.executable}: pip install -r requirements/test-engines.txt")
+    return exe
+
+
 @pytest.mark.parametrize("tool", ["gdparse", "gdlint"])
 def test_godot4_scripts_parse_and_lint(tool):
-    exe = Path(os.environ.get("VIRTUAL_ENV", ROOT / ".venv")) / "bin" / tool
-    if not exe.exists():
-        exe = ROOT / ".venv" / "bin" / tool
+    exe = gdtool(tool)
     res = subprocess.run([str(exe), *map(str, GD4_SCRIPTS)], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stdout + res.stderr
 
 
 def test_godot4_scripts_are_formatted():
-    exe = ROOT / ".venv" / "bin" / "gdformat"
+    exe = gdtool("gdformat")
     res = subprocess.run([str(exe), "--check", *map(str, GD4_SCRIPTS)], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stdout + res.stderr
 
@@ -299,3 +306,20 @@ def test_godot3_bad_datagrams_are_counted_and_the_stream_goes_on(godot3, eng):
     done = out[-1]["done"]
     assert len(frames) == 5 and all(from_bits(f["applied"]["jawOpen"]) == 0.5 for f in frames)
     assert done["errors"] >= 3 and done["last_error"]
+
+
+GODOT3_ONLY = [r"\bPoolByteArray\b", r"\bPoolStringArray\b", r"\bQuat\(", r"\bQuat\b(?!ernion)", r"\bReference\b",
+               r"^export\b", r"\bMeshInstance\b(?!3D)", r"\bSkeleton\b(?!3D)", r"\bTransform\(",
+               r"\bemit_signal\(", r"\bsubarray\(", r"\bget_rotation_quat\(\)"]
+GODOT4_ONLY = [r"\bPackedByteArray\b", r"\bQuaternion\b", r"\bRefCounted\b", r"^@export", r"\bMeshInstance3D\b",
+               r"\bSkeleton3D\b", r"\bTransform3D\b", r"\.emit\(", r"\bclampf\(", r"\bis_bound\(\)"]
+
+
+@pytest.mark.parametrize("name", ["osc_reader.gd", "vmc_state.gd", "blend_shape_names.gd", "faced_receiver.gd"])
+def test_each_port_uses_its_own_godot_api(name):
+    g4 = re.sub(r"#.*", "", (ADDON / name).read_text())
+    g3 = re.sub(r"#.*", "", (GODOT3 / "addons" / "faced" / name).read_text())
+    for pattern in GODOT3_ONLY:
+        assert not re.search(pattern, g4, re.M), f"Godot 4 {name} uses Godot 3 API {pattern}"
+    for pattern in GODOT4_ONLY:
+        assert not re.search(pattern, g3, re.M), f"Godot 3 {name} uses Godot 4 API {pattern}"
