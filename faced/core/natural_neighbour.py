@@ -36,7 +36,7 @@ Two methods (the paper's two strategies):
 * ``"exact"``: the formula above, per query.
 * ``"grid"``: an ``N x N`` table of every site's weight at the nodes of a regular grid
   spanning ``B`` (nodes on the domain's edges included), rebuilt only when the sites
-  change; a query is a bilinear blend of the four surrounding nodes.  Within 1.5 grid
+  change; a query is a bilinear blend of the four surrounding nodes.  Within 2.5 grid
   cells of a site the result is blended smoothly (smoothstep of the distance) into the
   exact weights, so a point resting on an expression gives exactly that expression and
   the result stays continuous.  Blends of weight vectors stay non-negative and sum to
@@ -63,7 +63,7 @@ Method = Literal["exact", "grid"]
 #: Relative tolerance (of the domain's larger side) for coincident sites and on-site queries.
 REL_TOL = 1e-9
 #: Radius, in grid cells, of the exact refinement around each site (grid method).
-REFINE_CELLS = 1.5
+REFINE_CELLS = 2.5
 #: Queries per chunk when the grid table is built (bounds the temporary memory).
 _CHUNK = 4096
 

@@ -190,7 +190,7 @@ def test_grid_agrees_with_exact_and_improves_with_resolution():
         grid = NaturalNeighbours(EMOTION_SITES, BOX, method="grid", resolution=res)
         err = np.abs(grid.weights_many(pts) - ref)
         errors[res] = (err.max(), err.mean())
-    assert errors[64][0] < 0.05          # stated in docs/rig.md: max error below 0.05 at 64
+    assert errors[64][0] < 0.03          # stated in docs/rig.md: max error below 0.03 at 64
     assert errors[64][1] < 0.002
     assert errors[128][1] < errors[64][1] < errors[32][1]
     assert errors[128][0] < errors[32][0]
