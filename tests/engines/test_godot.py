@@ -323,3 +323,39 @@ def test_each_port_uses_its_own_godot_api(name):
         assert not re.search(pattern, g4, re.M), f"Godot 4 {name} uses Godot 3 API {pattern}"
     for pattern in GODOT4_ONLY:
         assert not re.search(pattern, g3, re.M), f"Godot 3 {name} uses Godot 4 API {pattern}"
+
+
+def _qmul(a, b):
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz)
+
+
+def test_godot3_head_turns_about_the_character_axes_whatever_the_bone_rests(godot3, eng):
+    """With rotated Hips and Head rests, the head's skeleton-space rotation change
+    (global pose * inverse(global rest)) is exactly faced's glTF head quaternion."""
+    from faced.channels import euler_to_quat
+    from faced.testing import DaemonProcess
+
+    port = eng.free_udp_port()
+    extra = "[sources.constant]\nweights = { headYaw = 25.0, headPitch = 12.0, headRoll = -8.0 }\n"
+    with receive(eng, godot3, port, 100000, ["jawOpen"], "twisted") as proc:
+        lines = proc.json_lines(60)
+        next(lines)
+        want = euler_to_quat(25.0, 12.0, -8.0)
+        with DaemonProcess(extra=extra, disable=("idle",), vmc_ports=[port]):
+            for f in lines:
+                if "head_global" not in f:
+                    continue
+                g = [from_bits(v) for v in f["head_global"]]
+                r = [from_bits(v) for v in f["head_global_rest"]]
+                r_inv = (-r[0], -r[1], -r[2], r[3])
+                delta = _qmul(g, r_inv)
+                delta = delta if delta[3] >= 0 else tuple(-x for x in delta)
+                if max(abs(a - b) for a, b in zip(delta, want)) < 1e-4:
+                    break
+            else:
+                raise AssertionError(proc.stderr)
+    assert r != pytest.approx([0, 0, 0, 1], abs=1e-3)  # the rests really are twisted
+    assert list(delta) == pytest.approx(list(want), abs=1e-4)

@@ -1,12 +1,13 @@
 extends SceneTree
 # Test driver: runs the Godot 3 FacedReceiver headless and prints what it applied.
 #
-#   godot3-server --script tests/receive.gd -- PORT FRAMES TIMEOUT_S SHAPES [neg_z]
+#   godot3-server --script tests/receive.gd -- PORT FRAMES TIMEOUT_S SHAPES [neg_z] [twisted]
 #
 # Builds a MeshInstance whose blend shapes are named SHAPES (comma-separated, any
 # spelling) and a Skeleton with Hips and Head bones, attaches a FacedReceiver listening
 # on 127.0.0.1:PORT, and prints one JSON line per applied frame: the weights received,
-# the values read back from the mesh's blend shapes and the Head bone's pose.  Floats
+# the values read back from the mesh's blend shapes and the Head bone's pose (and its
+# global pose and global rest; "twisted" gives Hips and Head non-identity rests).  Floats
 # are printed as their float32 bit patterns (Godot 3's JSON keeps only 6 digits).
 # Ends after FRAMES frames or TIMEOUT_S seconds with a {"done": ...} line.
 
@@ -43,6 +44,10 @@ func _init() -> void:
 	skeleton.add_bone("Hips")
 	skeleton.add_bone("Head")
 	skeleton.set_bone_parent(1, 0)
+	var flags: Array = args.slice(4, args.size() - 1) if args.size() > 4 else []
+	if "twisted" in flags:
+		skeleton.set_bone_rest(0, Transform(Basis(Vector3(1, 0, 0), 0.7), Vector3(0, 1, 0)))
+		skeleton.set_bone_rest(1, Transform(Basis(Vector3(0.3, 0.9, 0.3).normalized(), -0.5), Vector3(0, 0.5, 0)))
 	world.add_child(skeleton)
 
 	receiver = FacedReceiver.new()
@@ -50,7 +55,7 @@ func _init() -> void:
 	receiver.port = port
 	receiver.mesh_path = NodePath("../Face")
 	receiver.skeleton_path = NodePath("../Skeleton")
-	receiver.model_faces_positive_z = not (args.size() > 4 and args[4] == "neg_z")
+	receiver.model_faces_positive_z = not "neg_z" in flags
 	world.add_child(receiver)
 	root.add_child(world)
 	receiver.connect("frame_received", self, "_on_frame")
@@ -78,6 +83,8 @@ func _on_frame(weights: Dictionary) -> void:
 	for shape in shapes:
 		applied[shape] = _bits(face.get("blend_shapes/" + shape))
 	var q: Quat = skeleton.get_bone_pose(1).basis.get_rotation_quat()
+	var g: Quat = skeleton.get_bone_global_pose(1).basis.get_rotation_quat()
+	var r: Quat = (skeleton.get_bone_rest(0) * skeleton.get_bone_rest(1)).basis.get_rotation_quat()
 	var sent := {}
 	for bone in receiver.state.bones:
 		var values: Array = []
@@ -91,6 +98,8 @@ func _on_frame(weights: Dictionary) -> void:
 		"received": received,
 		"applied": applied,
 		"head_pose": [_bits(q.x), _bits(q.y), _bits(q.z), _bits(q.w)],
+		"head_global": [_bits(g.x), _bits(g.y), _bits(g.z), _bits(g.w)],
+		"head_global_rest": [_bits(r.x), _bits(r.y), _bits(r.z), _bits(r.w)],
 		"bones": sent,
 		"unmatched": receiver.unmatched.keys(),
 	}))

@@ -31,6 +31,9 @@ namespace UnityEngine
     public class Transform : Component
     {
         public Quaternion localRotation;
+        public Quaternion rotation;
+        public Transform parent { get { throw new NotSupportedException(); } }
+        public Transform root { get { throw new NotSupportedException(); } }
     }
 
     public class Renderer : Component { }
@@ -60,6 +63,7 @@ namespace UnityEngine
         public static Quaternion identity { get { throw new NotSupportedException(); } }
         public Vector3 eulerAngles { get { throw new NotSupportedException(); } }
         public static Quaternion Slerp(Quaternion a, Quaternion b, float t) { throw new NotSupportedException(); }
+        public static Quaternion Inverse(Quaternion rotation) { throw new NotSupportedException(); }
         public static Quaternion operator *(Quaternion lhs, Quaternion rhs) { throw new NotSupportedException(); }
     }
 

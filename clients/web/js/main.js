@@ -7,14 +7,26 @@ import { Panels } from "./panels.js";
 
 const state = {
   ready: false, error: null, connected: false, daemon: null, frames: 0, applied: 0,
-  lastSeq: null, lastFrame: null, latencies: [], renderTimes: [], frameTimes: [],
+  lastSeq: null, lastFrame: null, latencies: [], appliedLatencies: [], renderTimes: [], frameTimes: [],
   character: null, config: null,
 };
 window.faced = state;
 
 const canvas = document.getElementById("view");
-const renderer = new THREE.WebGLRenderer({ canvas, antialias: true, preserveDrawingBuffer: true });
-renderer.setPixelRatio(Math.min(window.devicePixelRatio || 1, 2));
+function softwareGL() {  // SwiftShader / llvmpipe: skip MSAA, it halves the frame rate there
+  try {
+    const gl = document.createElement("canvas").getContext("webgl2");
+    const ext = gl && gl.getExtension("WEBGL_debug_renderer_info");
+    const name = ext ? gl.getParameter(ext.UNMASKED_RENDERER_WEBGL) : "";
+    gl && gl.getExtension("WEBGL_lose_context")?.loseContext();
+    return /swiftshader|llvmpipe|software/i.test(name) ? name : null;
+  } catch (err) { return null; }
+}
+state.softwareRenderer = softwareGL();
+const renderer = new THREE.WebGLRenderer({ canvas, antialias: !state.softwareRenderer, preserveDrawingBuffer: true });
+// a software rasteriser renders at half resolution (4x fewer pixels to shade); ?scale=N overrides
+const scaleParam = Number(new URLSearchParams(location.search).get("scale"));
+renderer.setPixelRatio(scaleParam > 0 ? scaleParam : state.softwareRenderer ? 0.5 : Math.min(window.devicePixelRatio || 1, 2));
 const scene = new THREE.Scene();
 scene.background = new THREE.Color(0x2a2f38);
 const camera = new THREE.PerspectiveCamera(28, 1, 0.01, 100);
@@ -69,6 +81,11 @@ function onMessage(msg) {
     state.frameTimes.push(performance.now());
     if (state.frameTimes.length > 120) state.frameTimes.shift();
     msg.received = Date.now() / 1000;
+    if (state.character) {   // morphs are applied as the frame arrives; panels follow at render
+      state.character.applyFrame(msg);
+      if (typeof msg.t === "number") pushLatency(state.appliedLatencies, Date.now() / 1000 - msg.t);
+      msg.applied = true;
+    }
     pending = msg;
     lastLive = performance.now();
   } else if (msg.type === "status") {
@@ -97,19 +114,17 @@ function connect() {
   };
 }
 
+function pushLatency(list, v) { list.push(v); if (list.length > 600) list.shift(); }
 function median(a) { if (!a.length) return NaN; const s = [...a].sort((x, y) => x - y); return s[Math.floor(s.length / 2)]; }
 
 function render(now) {
   resize();
   if (pending && state.character) {
     const f = pending; pending = null;
-    state.character.applyFrame(f);
+    if (!f.applied) state.character.applyFrame(f);
     panels.showFrame(f);
     state.lastFrame = f; state.lastSeq = f.seq; state.applied++;
-    if (typeof f.t === "number") {
-      state.latencies.push(Date.now() / 1000 - f.t);
-      if (state.latencies.length > 200) state.latencies.shift();
-    }
+    if (typeof f.t === "number") pushLatency(state.latencies, Date.now() / 1000 - f.t);
   }
   const dt = clock.getDelta();
   if (mixer) {  // a glb's own animation plays while no live frames arrive
@@ -132,9 +147,12 @@ function updateStats() {
   const recent = ft.filter((t) => t > performance.now() - 2000);
   const fr = recent.length > 1 ? (recent.length - 1) * 1000 / (recent[recent.length - 1] - recent[0]) : 0;
   state.fps = fps; state.frameRate = fr;
-  const lat = median(state.latencies.slice(-60));
+  const lat = median(state.appliedLatencies.slice(-60));
+  const shown = median(state.latencies.slice(-60));
   state.latencyMs = lat * 1000;
-  ratesEl.textContent = `${fps.toFixed(0)} fps · ${fr.toFixed(0)} frames/s · latency ${isFinite(lat) ? (lat * 1000).toFixed(1) + " ms" : "–"}`;
+  state.displayLatencyMs = shown * 1000;
+  const ms = (v) => (isFinite(v) ? (v * 1000).toFixed(1) + " ms" : "–");
+  ratesEl.textContent = `${fps.toFixed(0)} fps · ${fr.toFixed(0)} frames/s · latency ${ms(lat)} applied, ${ms(shown)} on screen`;
   if (state.connected) {
     const b = state.bridge || {};
     const silent = b.daemon === false || (ft.length === 0 || performance.now() - ft[ft.length - 1] > 2500);
@@ -156,7 +174,7 @@ state.setView = (yawDeg) => {  // orbit the camera about the target (tests, scre
   off.applyAxisAngle(new THREE.Vector3(0, 1, 0), yawDeg * Math.PI / 180);
   camera.position.copy(controls.target).add(off); controls.update();
 };
-state.applyLocal = (frame) => { pending = { ...frame, t: undefined }; lastLive = performance.now(); };
+state.applyLocal = (frame) => { pending = { ...frame, t: undefined, applied: false }; lastLive = performance.now(); };
 /** Statistics of a rectangle of the rendered canvas (CSS pixels, page coordinates). */
 state.sample = (x, y, w, h) => {
   const r = canvas.getBoundingClientRect();
@@ -165,12 +183,13 @@ state.sample = (x, y, w, h) => {
   const ctx = c.getContext("2d");
   ctx.drawImage(canvas, (x - r.left) * sx, (y - r.top) * sy, w * sx, h * sy, 0, 0, c.width, c.height);
   const d = ctx.getImageData(0, 0, c.width, c.height).data;
-  let n = 0, dark = 0; const sum = [0, 0, 0];
+  let n = 0, dark = 0, white = 0; const sum = [0, 0, 0];
   for (let i = 0; i < d.length; i += 4) {
     sum[0] += d[i]; sum[1] += d[i + 1]; sum[2] += d[i + 2]; n++;
-    if (0.299 * d[i] + 0.587 * d[i + 1] + 0.114 * d[i + 2] < 70) dark++;
+    if (0.299 * d[i] + 0.587 * d[i + 1] + 0.114 * d[i + 2] < 60) dark++;
+    if (Math.min(d[i], d[i + 1], d[i + 2]) > 170) white++;
   }
-  return { mean: sum.map((v) => v / n), dark: dark / n, pixels: Array.from(d) };
+  return { mean: sum.map((v) => v / n), dark: dark / n, white: white / n, pixels: Array.from(d) };
 };
 
 async function main() {

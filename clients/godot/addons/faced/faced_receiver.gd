@@ -6,7 +6,8 @@ extends Node
 ## the weights (0..1) onto every blend shape of [member mesh] whose name matches
 ## (case-insensitive, [code]_L[/code]/[code]_R[/code] tolerant, see
 ## blend_shape_names.gd), and the Head rotation onto [member head_bone] of
-## [member skeleton] relative to its rest pose.  Signals [signal frame_received].
+## [member skeleton]: the bone turns from its rest pose about the skeleton's axes.
+## Signals [signal frame_received].
 
 ## Emitted after a frame was applied, with the weights by the sender's names.
 signal frame_received(weights: Dictionary)
@@ -117,12 +118,25 @@ func _apply_bone(bone_name: String, vmc_bone: String, keep: float) -> void:
 	var idx: int = skeleton.find_bone(bone_name)
 	if idx < 0:
 		return
+	# faced's rotation is about the character's (skeleton's) axes: conjugate it into the
+	# bone's parent space so any bone orientation turns the right way.
 	var q: Quaternion = model_rotation(state.bone_rotation(vmc_bone))
 	var rest: Quaternion = skeleton.get_bone_rest(idx).basis.get_rotation_quaternion()
-	var target: Quaternion = rest * q
+	var parent: Quaternion = _parent_model_rest(idx)
+	var target: Quaternion = parent.inverse() * q * parent * rest
 	if keep > 0.0:
 		target = target.slerp(skeleton.get_bone_pose_rotation(idx), keep)
 	skeleton.set_bone_pose_rotation(idx, target)
+
+
+# The rest rotation of a bone's parent in skeleton space (identity for a root bone).
+func _parent_model_rest(idx: int) -> Quaternion:
+	var q := Quaternion.IDENTITY
+	var p: int = skeleton.get_bone_parent(idx)
+	while p >= 0:
+		q = skeleton.get_bone_rest(p).basis.get_rotation_quaternion() * q
+		p = skeleton.get_bone_parent(p)
+	return q
 
 
 ## The rotation to apply in the model's frame, from VMC's Godot conversion

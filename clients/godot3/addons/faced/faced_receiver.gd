@@ -6,8 +6,8 @@ extends Node
 # _process without threads.  Emits, each frame that arrives, the weights (0..1) onto
 # every blend shape of the MeshInstance at `mesh_path` whose name matches (case-
 # insensitive, _L/_R tolerant), and the Head rotation onto `head_bone` of the Skeleton
-# at `skeleton_path` (a Godot 3 bone pose is relative to its rest).  Signals
-# frame_received(weights).
+# at `skeleton_path`: the bone turns from its rest pose about the skeleton's axes.
+# Signals frame_received(weights).
 
 signal frame_received(weights)
 
@@ -112,10 +112,25 @@ func _apply_bone(bone_name: String, vmc_bone: String, keep: float) -> void:
 	var idx: int = _skeleton.find_bone(bone_name)
 	if idx < 0:
 		return
+	# faced's rotation is about the character's (skeleton's) axes; a Godot 3 pose is
+	# relative to the rest: global = parent * rest * pose must become q * parent * rest.
 	var q: Quat = model_rotation(state.bone_rotation(vmc_bone))
+	var rest: Quat = _skeleton.get_bone_rest(idx).basis.get_rotation_quat()
+	var parent: Quat = _parent_model_rest(idx)
+	var pose: Quat = rest.inverse() * parent.inverse() * q * parent * rest
 	if keep > 0.0:
-		q = q.slerp(_skeleton.get_bone_pose(idx).basis.get_rotation_quat(), keep)
-	_skeleton.set_bone_pose(idx, Transform(Basis(q), Vector3()))
+		pose = pose.slerp(_skeleton.get_bone_pose(idx).basis.get_rotation_quat(), keep)
+	_skeleton.set_bone_pose(idx, Transform(Basis(pose), Vector3()))
+
+
+# The rest rotation of a bone's parent in skeleton space (identity for a root bone).
+func _parent_model_rest(idx: int) -> Quat:
+	var q := Quat()
+	var p: int = _skeleton.get_bone_parent(idx)
+	while p >= 0:
+		q = _skeleton.get_bone_rest(p).basis.get_rotation_quat() * q
+		p = _skeleton.get_bone_parent(p)
+	return q
 
 
 # The rotation to apply in the model's frame, from VMC's Godot conversion (x, y, -z, -w):

@@ -5,8 +5,8 @@
 // the main thread, Update() takes the newest frame and emits it onto the scene: each
 // weight (0..1) goes to every SkinnedMeshRenderer blend shape with a matching name
 // (Faced.Vmc.BlendShapeNames.Key: case-insensitive, _L/_R tolerant) scaled to Unity's
-// 0..100, and the Head / LeftEye / RightEye rotations (already in Unity's frame) go to
-// the assigned transforms relative to their rest rotation.
+// 0..100, and the Head / LeftEye / RightEye rotations (already in Unity's frame) turn
+// the assigned transforms from their rest rotation about the character root's axes.
 
 using System.Collections.Generic;
 using Faced.Vmc;
@@ -32,6 +32,9 @@ namespace Faced
 
         public Transform leftEye;
         public Transform rightEye;
+
+        [Tooltip("The character's root: faced's rotations are about its axes (character facing +Z). Empty: the head's topmost parent.")]
+        public Transform characterRoot;
 
         [Tooltip("Unity blend shape weight for a faced weight of 1 (Unity's usual range is 0..100).")]
         public float weightScale = 100f;
@@ -140,9 +143,9 @@ namespace Faced
                 foreach (var t in list)
                     t.Mesh.SetBlendShapeWeight(t.Index, value * weightScale);
             }
-            if (frame.HasHead && head) head.localRotation = Blend(head.localRotation, headRest * Rotation(frame.Head), keep);
-            if (frame.HasLeftEye && leftEye) leftEye.localRotation = Blend(leftEye.localRotation, leftEyeRest * Rotation(frame.LeftEye), keep);
-            if (frame.HasRightEye && rightEye) rightEye.localRotation = Blend(rightEye.localRotation, rightEyeRest * Rotation(frame.RightEye), keep);
+            if (frame.HasHead && head) ApplyBone(head, headRest, frame.Head, keep);
+            if (frame.HasLeftEye && leftEye) ApplyBone(leftEye, leftEyeRest, frame.LeftEye, keep);
+            if (frame.HasRightEye && rightEye) ApplyBone(rightEye, rightEyeRest, frame.RightEye, keep);
         }
 
         void EaseToNeutral()
@@ -156,6 +159,18 @@ namespace Faced
                     t.Mesh.SetBlendShapeWeight(t.Index, value * weightScale);
             }
             if (head) head.localRotation = Quaternion.Slerp(head.localRotation, headRest, 0.1f);
+        }
+
+        // Turn a bone from its rest by faced's rotation about the character's axes, whatever
+        // the bone's own orientation: world = (R q R^-1) * parent * rest, R the root's rotation.
+        void ApplyBone(Transform bone, Quaternion rest, BonePose pose, float keep)
+        {
+            Transform rootTransform = characterRoot ? characterRoot : bone.root;
+            Quaternion root = rootTransform ? rootTransform.rotation : Quaternion.identity;
+            Quaternion parent = bone.parent ? bone.parent.rotation : Quaternion.identity;
+            Quaternion turn = root * Rotation(pose) * Quaternion.Inverse(root);
+            Quaternion target = Quaternion.Inverse(parent) * turn * parent * rest;
+            bone.localRotation = Blend(bone.localRotation, target, keep);
         }
 
         static Quaternion Rotation(BonePose p)
