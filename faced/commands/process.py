@@ -1,0 +1,197 @@
+"""``faced process INPUT --out OUT.jsonl``: retarget a recording offline.
+
+INPUT is a video file, an image folder or a landmark file (OpenFace 2.x ``.csv`` or a
+faced ``.jsonl`` recording).  One JSON object per input frame is written::
+
+    {"i": 0, "t": 0.0, "face": true, "aus": {"AU27": ..}, "weights": {..}, "head": {..}}
+
+``--audio FILE`` runs the offline lip-sync (``faced.offline.audio``) alone (no INPUT:
+its own frames at ``--rate``) or beside a video (each video frame gets the audio frame
+at its time under ``"audio"``).  ``--plot FILE.png`` draws the curves.  A progress bar
+goes to stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from typing import Any, TextIO
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("process", help="retarget a video, image folder or landmark file offline",
+                       description="Run the webcam retargeting pipeline over a recording and write "
+                                   "one JSON object per input frame (AUs, ARKit weights, head pose).")
+    p.add_argument("input", nargs="?", default=None,
+                   help="video file, image folder, or landmark file (.csv OpenFace 2.x, .jsonl faced)")
+    p.add_argument("--out", required=True, help="output JSON-lines file ('-' for stdout)")
+    p.add_argument("--plot", default=None, help="also draw AU, weight and head curves into this PNG")
+    p.add_argument("--audio", default=None, help="audio file for offline lip-sync (alone or with a video)")
+    p.add_argument("--rate", type=float, default=60.0, help="audio analysis frames per second (default 60)")
+    p.add_argument("--tracker", default="dlib", choices=("dlib", "mediapipe", "replay"),
+                   help="face tracker for videos and folders (default dlib; landmark files are replayed)")
+    p.add_argument("--model", default="", help="tracker model file (dlib .dat or MediaPipe .task)")
+    p.add_argument("--mapping", default="default", help="AU -> ARKit mapping name or .toml path")
+    p.add_argument("--neutral", default=None,
+                   help="neutral face file to use (default: the first 20 face frames of INPUT)")
+    p.add_argument("--no-smooth", action="store_true", help="disable the One Euro smoothing")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+class Progress:
+    """A one-line progress bar on a stream: redrawn at most 10 times a second on a
+    terminal, a few lines in total otherwise."""
+
+    def __init__(self, total: int, stream: TextIO = sys.stderr, label: str = "frames",
+                 enabled: bool = True) -> None:
+        self.total, self.stream, self.label, self.enabled = total, stream, label, enabled
+        self.tty = bool(getattr(stream, "isatty", lambda: False)())
+        self.n = 0
+        self._t0 = time.perf_counter()
+        self._last = 0.0
+        self._next_pct = 25
+
+    def update(self, n: int = 1) -> None:
+        self.n += n
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if self.tty:
+            if now - self._last >= 0.1:
+                self._last = now
+                self._draw(now, "\r")
+        elif self.total and self.n * 100 >= self._next_pct * self.total:
+            self._next_pct += 25
+            self._draw(now, "")
+            self.stream.write("\n")
+
+    def _draw(self, now: float, prefix: str) -> None:
+        rate = self.n / max(now - self._t0, 1e-9)
+        if self.total:
+            frac = min(1.0, self.n / self.total)
+            bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
+            text = f"[{bar}] {self.n}/{self.total} {self.label} {100 * frac:3.0f}% {rate:6.1f}/s"
+        else:
+            text = f"{self.n} {self.label} {rate:6.1f}/s"
+        self.stream.write(prefix + text)
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.enabled and self.tty:
+            self._draw(time.perf_counter(), "\r")
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _options(args: argparse.Namespace):
+    from faced.retarget.options import FilterOptions, NeutralOptions, RetargetOptions
+    return RetargetOptions(
+        neutral=NeutralOptions(load_at_start=False, save_on_capture=False),
+        filters=FilterOptions(enabled=not args.no_smooth),
+        mapping=args.mapping,
+    )
+
+
+def _open_out(path: str):
+    from faced.errors import ConfigError
+    if path == "-":
+        return sys.stdout, False
+    try:
+        return open(path, "w", encoding="utf-8"), True
+    except OSError as err:
+        raise ConfigError("--out", path, f"a writable file path ({err.strerror})") from err
+
+
+def run(args: argparse.Namespace) -> int:
+    from faced.errors import ConfigError
+
+    if args.input is None and args.audio is None:
+        raise ConfigError("INPUT", None, "a video, image folder or landmark file, and/or --audio FILE")
+    if not 1.0 <= args.rate <= 1000.0:
+        raise ConfigError("--rate", args.rate, "frames per second in 1 .. 1000")
+    audio = _audio_frames(args) if args.audio else None
+    if args.input is None:
+        records = audio or []
+        _write(args, records)
+        print(f"faced process: {len(records)} audio frames at {args.rate:g}/s -> {args.out}", file=sys.stderr)
+        if args.plot:
+            _plot_audio(records, args.plot)
+        return 0
+    return _run_video(args, audio)
+
+
+def _audio_frames(args: argparse.Namespace) -> list[dict]:
+    from faced.offline.audio import process_audio
+    return list(process_audio(args.audio, rate=args.rate))
+
+
+def _run_video(args: argparse.Namespace, audio: list[dict] | None) -> int:
+    from faced.retarget.offline import LandmarkSource, record, retarget
+    from faced.retarget.pipeline import Retargeter
+
+    t_start = time.perf_counter()
+    tracker_options = {"model": args.model} if args.model else None
+    source = LandmarkSource(args.input, args.tracker, tracker_options)
+    try:
+        rt = Retargeter(_options(args))
+        if args.neutral and not rt.load_neutral(args.neutral):
+            raise ConfigError("--neutral", args.neutral, "an existing neutral face file")
+    except Exception:
+        source.close()
+        raise
+    out, close = _open_out(args.out)
+    progress = Progress(len(source), enabled=not args.no_progress)
+    records: list[dict] = []
+    try:
+        for fr in retarget(source, rt):
+            rec = record(fr)
+            if audio is not None:
+                j = int(round(fr.t * args.rate))
+                if 0 <= j < len(audio):
+                    a = audio[j]
+                    rec["audio"] = {"t": a["t"], "lipsync": a["lipsync"], "voice": a["voice"],
+                                    "weights": a["weights"]}
+            out.write(json.dumps(rec, separators=(",", ":")) + "\n")
+            if args.plot:
+                records.append(rec)
+            progress.update()
+    finally:
+        progress.close()
+        if close:
+            out.close()
+    elapsed = time.perf_counter() - t_start
+    c = rt.counters
+    n = c.get("frames", 0)
+    msg = (f"faced process: {n} frames, {c.get('faces', 0)} with a face, "
+           f"{1000 * elapsed / max(n, 1):.2f} ms/frame (all included) -> {args.out}")
+    bad = {k: v for k, v in c.items() if k not in ("frames", "faces") and v}
+    if bad:
+        msg += "; " + ", ".join(f"{k}={v}" for k, v in sorted(bad.items()))
+    if source.tracker_stats and source.tracker_stats.get("several_faces"):
+        msg += f"; several faces in {source.tracker_stats['several_faces']} frames (the largest was used)"
+    print(msg, file=sys.stderr)
+    for e in source.errors[:5]:
+        print(f"faced process: warning: {e}", file=sys.stderr)
+    if args.plot:
+        from faced.retarget.plot import plot_records
+        plot_records(records, args.plot, title=str(args.input))
+    return 0
+
+
+def _write(args: argparse.Namespace, records: list[dict[str, Any]]) -> None:
+    out, close = _open_out(args.out)
+    try:
+        for r in records:
+            out.write(json.dumps(r, separators=(",", ":")) + "\n")
+    finally:
+        if close:
+            out.close()
+
+
+def _plot_audio(records: list[dict], path: str) -> None:
+    from faced.retarget.plot import plot_records
+    plot_records([{"t": r["t"], "face": r.get("voice", False), "aus": r.get("lipsync", {}),
+                   "weights": r.get("weights", {})} for r in records], path, title="lip-sync")
