@@ -468,14 +468,17 @@ class LatestFrameGrabber:
     ``realtime``: for files and folders, deliver frames at the input's own frame rate
     (as a camera would) instead of as fast as they decode; ``speed`` scales that rate.
     Consumers call :meth:`latest` (never blocks) or :meth:`wait` (blocks up to a timeout
-    for a frame newer than the one they had).
+    for a frame newer than the one they had).  ``drop=False`` (for files: process every
+    frame) makes the capture thread wait until the consumer took the previous frame
+    instead of replacing it; never use it with a live camera.
     """
 
     def __init__(self, factory: Callable[[], FrameInput], *, loop: bool = False,
                  realtime: bool = True, speed: float = 1.0, retry_min_s: float = 0.5,
                  retry_max_s: float = 8.0, on_state: StateCallback | None = None,
-                 name: str = "capture") -> None:
+                 name: str = "capture", drop: bool = True) -> None:
         self._factory = factory
+        self.drop = drop
         self.loop = loop
         self.realtime = realtime
         self.speed = speed
@@ -495,19 +498,21 @@ class LatestFrameGrabber:
 
     # ---- control --------------------------------------------------------------------------
     def start(self) -> None:
-        if self._thread is not None:
-            return
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name=self._name, daemon=True)
-        self._thread.start()
+        """Start the capture thread (once; a stopped grabber stays stopped)."""
+        with self._cond:
+            if self._thread is not None or self._stop.is_set():
+                return
+            self._thread = threading.Thread(target=self._run, name=self._name, daemon=True)
+            self._thread.start()
 
     def stop(self, timeout: float = 5.0) -> None:
-        self._stop.set()
+        """Stop and join the capture thread (the input is closed by it).  Idempotent."""
         with self._cond:
+            self._stop.set()
             self._cond.notify_all()
-        if self._thread is not None:
-            self._thread.join(timeout)
-            self._thread = None
+            thread, self._thread = self._thread, None
+        if thread is not None:
+            thread.join(timeout)
 
     @property
     def running(self) -> bool:
@@ -550,6 +555,9 @@ class LatestFrameGrabber:
 
     def _publish(self, frame: Frame) -> None:
         with self._cond:
+            if not self.drop:       # lossless: wait until the consumer took the last frame
+                while not self._taken and not self._stop.is_set():
+                    self._cond.wait(0.1)
             if not self._taken:
                 self.stats.dropped += 1
             self._frame, self._taken = frame, False

@@ -61,6 +61,8 @@ class WebcamOptions:
     loop: bool = opt(False, "video: start again at the end (faced run --loop)")
     realtime: bool = opt(True, "video/folder: deliver frames at their own frame rate, like a camera")
     speed: float = opt(1.0, "video/folder with realtime: playback speed factor", min=0.01, max=100.0)
+    every_frame: bool = opt(False, "video/folder: process every frame, even when tracking is slower "
+                                   "than the frame rate (playback slows down instead of skipping)")
     folder_fps: float = opt(30.0, "image folder: frames per second", min=0.1, max=1000.0)
     width: int = opt(640, "camera: requested frame width (0: the camera's default)", min=0, max=8192)
     height: int = opt(480, "camera: requested frame height (0: the camera's default)", min=0, max=8192)
@@ -110,21 +112,31 @@ class WebcamSource(Source):
         self._proc_fps = 0.0
         self._last_note = ""
         self._writer: JsonlWriter | None = None
-        self._ready = threading.Event()
 
     # ---- lifecycle ----------------------------------------------------------------------
     def _open(self) -> None:
+        """Build the pipeline here, before the tick loop runs: the imports (OpenCV) and
+        the dlib model load hold the GIL (~0.5 s and ~1.6 s) and would stall the ticks
+        if done on a thread later.  The tracker is loaded now when there is something to
+        track (a video, or a camera present at start); a camera plugged in later loads
+        it on its first frame (one stall of the daemon at that moment)."""
         o: WebcamOptions = self.options
         self._stop.clear()
         self._replay_only = o.tracker == "replay" and not o.video
+        self._build_ok = self._build()
+        if not self._build_ok:
+            return
         if not self._replay_only:
             self._grabber = LatestFrameGrabber(
                 self._make_input, loop=o.loop, realtime=o.realtime, speed=o.speed,
                 retry_min_s=o.retry_min_s, retry_max_s=o.retry_max_s,
-                on_state=self._on_camera_state, name=f"{self.name}-capture")
-        self._set_state("waiting", "loading the face tracker")
+                on_state=self._on_camera_state, name=f"{self.name}-capture",
+                drop=not (o.every_frame and o.video and not o.video.startswith(("rtsp:", "http:", "https:"))))
+        self._set_state("waiting", "opening the camera" if not o.video else f"opening {o.video}")
         self._worker = threading.Thread(target=self._run, name=f"{self.name}-track", daemon=True)
         self._worker.start()
+        if self._grabber is not None:
+            self._grabber.start()
 
     def _close(self) -> None:
         self._stop.set()
@@ -155,8 +167,6 @@ class WebcamSource(Source):
 
     def _on_camera_state(self, state: str, message: str) -> None:
         self._camera_state = (state, message)
-        if not self._ready.is_set():
-            return
         if state == "ok":
             self._set_state("ok", message)
         elif state == "waiting":
@@ -167,17 +177,14 @@ class WebcamSource(Source):
 
     # ---- the processing thread ---------------------------------------------------------------
     def _build(self) -> bool:
-        """Build the pipeline and check the tracker can start.  With a camera the tracker
-        itself (the dlib model takes ~1 s and ~100 MB to load) is built when the first
-        frame arrives, so a daemon without a camera stays light; with a video it is built
-        now, so no frame of the file is skipped."""
+        """Build the pipeline and check the tracker can start (False: state "error")."""
         from faced.retarget.pipeline import Retargeter
 
         o: WebcamOptions = self.options
         try:
             self._retargeter = Retargeter(o.retarget)
             self._preflight()
-            if self._replay_only or o.video:     # a file: ready before its first frame
+            if self._replay_only or o.video or self._camera_present():
                 self._tracker = self._make_tracker()
             if o.record:
                 self._writer = JsonlWriter(o.record, tracker=o.tracker, source=self.name)
@@ -186,6 +193,13 @@ class WebcamSource(Source):
             self._set_state("error", f"{type(err).__name__}: {err}")
             return False
         return True
+
+    def _camera_present(self) -> bool:
+        d = self.options.device.strip()
+        if d == "auto":
+            return first_camera() is not None
+        import os
+        return os.path.exists(f"/dev/video{d}" if d.isdigit() else d)
 
     def _preflight(self) -> None:
         """Raise TrackerError now if the tracker's library or model is missing."""
@@ -208,21 +222,10 @@ class WebcamSource(Source):
         return tracker_class(o.tracker, "tracker")(o.tracker_options())
 
     def _run(self) -> None:
-        if not self._build():
-            return
-        self._ready.set()
         if self._replay_only:
             self._run_replay()
             return
         assert self._grabber is not None
-        self._grabber.start()
-        state, message = self._camera_state
-        if state == "ok":
-            self._set_state("ok", message)
-        elif state == "waiting":
-            self._set_state("waiting", message)
-        else:
-            self._set_state("waiting", "opening the camera")
         seq = 0
         last_done = None
         while not self._stop.is_set():

@@ -31,7 +31,7 @@ def collect(src: WebcamSource, seconds: float, until=None) -> list:
             last = s
         if until is not None and until(src):
             break
-        time.sleep(0.005)
+        time.sleep(0.002)
     return out
 
 
@@ -51,15 +51,16 @@ def test_conformance_without_a_camera() -> None:
 
 
 def test_video_drives_face_channels(tmp_path: Path, carphone: Path) -> None:
-    src = WebcamSource("webcam", WebcamOptions(video=str(carphone), speed=2.0,
+    src = WebcamSource("webcam", WebcamOptions(video=str(carphone), speed=2.0, every_frame=True,
                                                retarget=no_saved_neutral(tmp_path)))
     src.start()
     try:
         samples = collect(src, 30.0, until=lambda s: s.health()["camera"]["state"] == "ended")
-        h = src.health()
+        h = wait_state(src, lambda h: h["counters"]["samples"] == 120, timeout=10.0)
     finally:
         src.stop()
-    assert len(samples) >= 100                      # 120 frames, a few may be dropped
+    assert h["counters"]["samples"] == 120 and h["camera"]["dropped"] == 0   # every frame processed
+    assert len(samples) >= 30                       # (this poller may miss some under load)
     frames = [s.extra["frame"] for s in samples]
     assert frames == sorted(frames)
     jaw = np.array([s.values[channels.INDEX["jawOpen"]] for s in samples])
@@ -96,7 +97,7 @@ def test_lost_face_fades_the_source_out(tmp_path: Path, carphone_frames) -> None
     for _ in range(30):
         w.write(np.full((144, 176, 3), 100, np.uint8))
     w.release()
-    src = WebcamSource("webcam", WebcamOptions(video=str(path), speed=1.5, retarget=no_saved_neutral(tmp_path)))
+    src = WebcamSource("webcam", WebcamOptions(video=str(path), speed=1.5, every_frame=True, retarget=no_saved_neutral(tmp_path)))
     src.start()
     try:
         samples = collect(src, 30.0, until=lambda s: s.health()["camera"]["state"] == "ended")
@@ -107,7 +108,7 @@ def test_lost_face_fades_the_source_out(tmp_path: Path, carphone_frames) -> None
     assert face and blank
     assert max(s.confidence for s in face) > 0.8
     assert blank[-1].confidence == 0.0 and not blank[-1].extra["face"]
-    assert src.health()["counters"]["no_face"] >= 20
+    assert src.health()["counters"]["no_face"] >= 28      # every frame is processed
 
 
 def test_commands(tmp_path: Path, carphone: Path) -> None:
@@ -159,18 +160,17 @@ def test_broken_inputs_never_crash(tmp_path: Path, carphone: Path) -> None:
 def test_record_then_replay_without_video(tmp_path: Path, carphone: Path) -> None:
     rec = tmp_path / "session.jsonl"
     opts = dict(retarget=no_saved_neutral(tmp_path))
-    src = WebcamSource("webcam", WebcamOptions(video=str(carphone), speed=3.0, record=str(rec), **opts))
+    src = WebcamSource("webcam", WebcamOptions(video=str(carphone), record=str(rec), every_frame=True, **opts))
     src.start()
     try:
         live = collect(src, 30.0, until=lambda s: s.health()["camera"]["state"] == "ended")
-        dropped = src.health()["camera"]["dropped"]
+        assert src.health()["camera"]["dropped"] == 0
     finally:
         src.stop()
     lines = rec.read_text().splitlines()
-    assert len(lines) == 1 + 120 - dropped   # header + one per processed frame
+    assert len(lines) == 1 + 120   # header + one per processed frame
     from faced.devices.trackers.replay import ReplayOptions
-    src = WebcamSource("webcam", WebcamOptions(tracker="replay", replay=ReplayOptions(path=str(rec)),
-                                               speed=3.0, **opts))
+    src = WebcamSource("webcam", WebcamOptions(tracker="replay", replay=ReplayOptions(path=str(rec)), **opts))
     src.start()
     try:
         replayed = collect(src, 30.0, until=lambda s: "ended" in s.health()["message"])
@@ -180,7 +180,7 @@ def test_record_then_replay_without_video(tmp_path: Path, carphone: Path) -> Non
     by_live = {s.extra["frame"]: s.values[jaw] for s in live}
     by_rep = {s.extra["frame"]: s.values[jaw] for s in replayed}
     common = sorted(set(by_live) & set(by_rep))
-    assert len(common) > 60
+    assert len(common) > 40          # frames both runs published and the poller saw
     a = np.array([by_live[i] for i in common])
     b = np.array([by_rep[i] for i in common])
     assert b.max() - b.min() > 0.1

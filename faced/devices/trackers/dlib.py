@@ -61,6 +61,9 @@ class DlibOptions:
     max_misses: int = opt(2, "failed verifications in a row before the face counts as lost", min=1, max=100)
     upsample: int = opt(0, "extra dlib pyramid upsampling at detection (slow; 0 or 1)", min=0, max=2)
     detect_threshold: float = opt(0.0, "detector score threshold (higher: fewer false faces)", min=-2.0, max=3.0)
+    cut_correlation: float = opt(0.5, "box thumbnails correlating less than this between frames "
+                                      "(a cut, the face left) force a check at once", min=-1.0, max=1.0)
+    min_contrast: float = opt(4.0, "a box flatter than this grey-level deviation has no face", min=0.0, max=128.0)
     stability_scale: float = opt(0.08, "frame-to-frame non-rigid change (eye-distance units) that "
                                         "costs ~63% confidence", min=0.001, max=10.0)
 
@@ -122,6 +125,7 @@ class DlibTracker(Tracker):
         self._lost_run = 0
         self._faces = 0
         self._coarse = False
+        self._thumb: np.ndarray | None = None
 
     # ---- per frame -------------------------------------------------------------------------
     def _track(self, frame_bgr: np.ndarray | None, t: float) -> Landmarks | None:
@@ -148,7 +152,13 @@ class DlibTracker(Tracker):
         else:
             box = self._box_from(self._prev)
             self._since_verify += 1
-            if self.options.verify_every and self._since_verify >= self.options.verify_every:
+            look = self._appearance(gray, box)
+            if look is None:                 # a flat image where the face was: it is gone
+                self._prev = None
+                return None
+            cut = self._thumb is not None and float(np.dot(look, self._thumb)) < self.options.cut_correlation
+            self._thumb = look
+            if cut or (self.options.verify_every and self._since_verify >= self.options.verify_every):
                 self._since_verify = 0
                 found = self._verify(gray, box)
                 if found is None:
@@ -156,7 +166,7 @@ class DlibTracker(Tracker):
                     detected = found is not None
                 if found is None:
                     self._misses += 1
-                    if self._misses >= self.options.max_misses:
+                    if cut or self._misses >= self.options.max_misses:
                         self._prev = None
                         return None
                 else:
@@ -175,6 +185,8 @@ class DlibTracker(Tracker):
                 self._since_verify = self.options.verify_every   # the fit jumped: verify next frame
         if detected or relearn:
             self._learn_box(box, points)
+        if detected:
+            self._thumb = self._appearance(gray, self._box_from(points))
         self._prev = points
         conf = (1.0 / (1.0 + np.exp(-3.0 * (self._score + 0.3)))) * stability
         if self._misses:
@@ -264,6 +276,23 @@ class DlibTracker(Tracker):
         cx, cy = centre[0] + dx * size[0], centre[1] + dy * size[1]
         bw, bh = sw * size[0], sh * size[1]
         return (cx - bw / 2, cy - bh / 2, cx + bw / 2, cy + bh / 2)
+
+    def _appearance(self, gray: np.ndarray, box: tuple[float, float, float, float]) -> np.ndarray | None:
+        """A 16x16 zero-mean unit-norm thumbnail of the box (None when the box is flat
+        or outside the frame): consecutive thumbnails of a followed face correlate
+        highly; a scene cut or a face that left does not."""
+        h, w = gray.shape
+        l, t, r, b = box
+        x0, y0, x1, y1 = int(max(0, l)), int(max(0, t)), int(min(w, r)), int(min(h, b))
+        if x1 - x0 < 8 or y1 - y0 < 8:
+            return None
+        thumb = self._cv2.resize(gray[y0:y1, x0:x1], (16, 16), interpolation=self._cv2.INTER_AREA)
+        v = thumb.astype(np.float32).ravel()
+        v -= v.mean()
+        norm = float(np.linalg.norm(v))
+        if norm / 16.0 < self.options.min_contrast:
+            return None
+        return v / norm
 
     @staticmethod
     def _plausible(points: np.ndarray, w: int, h: int) -> bool:
