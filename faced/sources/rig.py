@@ -126,6 +126,7 @@ class RigSource(Source):
         self._last_tick: float | None = None
         self._cache: tuple[Any, ...] | None = None
         self._errors_logged: set[str] = set()
+        self._detach_note = ""
 
     # ---- lifecycle -----------------------------------------------------------------------
     def _open(self) -> None:
@@ -159,6 +160,7 @@ class RigSource(Source):
 
     # ---- hidapi callbacks ------------------------------------------------------------------
     def _on_attach(self, info: dict) -> None:
+        self._detach_note = ""
         with self._state_lock:
             self._gamepad = info
             self._stick = (0.0, 0.0)
@@ -178,10 +180,12 @@ class RigSource(Source):
                 self._driver = "disconnect"
         self.count("detached")
         what = "back to neutral" if self.options.on_disconnect == "neutral" else "holding the last point"
-        self._set_state("waiting", f"{reason}; {what}; polling for a gamepad")
+        self._detach_note = f"{reason}; {what}"
+        self._set_state("waiting", f"{self._detach_note}; polling for a gamepad")
 
     def _on_waiting(self, message: str) -> None:
-        self._set_state("waiting", message)
+        note = self._detach_note
+        self._set_state("waiting", f"{message} (last: {note})" if note else message)
 
     def _on_report(self, report: bytes, decoder: Decoder) -> None:
         self._decoder = decoder
