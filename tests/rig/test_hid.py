@@ -317,3 +317,26 @@ def test_udev_rule_file_is_well_formed():
         assert 'GROUP="faced"' in parts and 'MODE="0660"' in parts
     for vid_pid in ("054C:05C4", "054C:09CC", "054C:0CE6", "057E:2009", "045E:0B13"):
         assert vid_pid in text
+
+
+def test_pure_parts_import_without_hidapi_or_scipy():
+    """The pure core and the HID decoders need neither hidapi nor scipy (nor pyzmq)."""
+    import subprocess
+    import sys
+
+    code = ("import sys\n"
+            "for m in ('hid', 'hidraw', 'scipy', 'zmq'):\n"
+            "    sys.modules[m] = None\n"
+            "import faced.core.natural_neighbour, faced.core.rig, faced.core.stick, faced.devices.hid\n"
+            "import faced.sources.rig\n"
+            "from faced.devices.hid import make_decoder\n"
+            "assert make_decoder('dualshock4').decode(bytes([1, 128, 128, 128, 128, 8, 0, 0, 0, 0])).hat == -1\n"
+            "from faced.devices.hid.hidapi_adapter import backend\n"
+            "try:\n"
+            "    backend()\n"
+            "except Exception as e:\n"
+            "    print(type(e).__name__, e)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                         cwd=os.path.join(os.path.dirname(__file__), "..", ".."))
+    assert out.returncode == 0, out.stderr
+    assert "DeviceError" in out.stdout and "requirements/gamepad.txt" in out.stdout
