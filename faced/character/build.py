@@ -33,7 +33,7 @@ MATERIALS = {
     "brow": ((0.055, 0.030, 0.018), 0.9, True),
     "teeth": ((0.86, 0.83, 0.76), 0.35, True),
     "tongue": ((0.62, 0.20, 0.20), 0.55, False),
-    "mouth": ((0.16, 0.035, 0.035), 0.9, True),
+    "mouth": ((0.07, 0.012, 0.012), 0.9, True),
     "sclera": ((0.88, 0.87, 0.84), 0.25, False),
     "iris": ((0.09, 0.24, 0.36), 0.3, False),
     "pupil": ((0.01, 0.01, 0.012), 0.2, False),
@@ -68,20 +68,21 @@ def build_head() -> bytes:
             m["doubleSided"] = True
         mat_index[name] = b.add("materials", m)
 
-    p_acc = b.add_accessor(pos, target=ARRAY_BUFFER, minmax=True)
-    n_acc = b.add_accessor(normals, target=ARRAY_BUFFER)
-    c_acc = b.add_accessor(color, target=ARRAY_BUFFER)
-    targets = []
-    for name in ARKIT_NAMES:
-        d = deltas[name]
-        moved_n = vertex_normals(pos + d, all_tris) - normals
-        targets.append({"POSITION": b.add_sparse_vec3(d, minmax=True, eps=1e-6),
-                        "NORMAL": b.add_sparse_vec3(moved_n, minmax=False, eps=2e-3)})
+    # one primitive per material, each with only its own vertices (small morph textures)
     prims = []
+    moved_normals = {name: vertex_normals(pos + deltas[name], all_tris) - normals for name in ARKIT_NAMES}
     for mat, tri in tris.items():
-        prims.append({"attributes": {"POSITION": p_acc, "NORMAL": n_acc, "COLOR_0": c_acc},
-                      "indices": b.add_indices(tri), "material": mat_index[mat],
-                      "targets": targets})
+        used = np.unique(tri)
+        remap = np.full(len(pos), -1)
+        remap[used] = np.arange(used.size)
+        targets = [{"POSITION": b.add_sparse_vec3(deltas[name][used], minmax=True, eps=1e-6),
+                    "NORMAL": b.add_sparse_vec3(moved_normals[name][used], minmax=False, eps=2e-3)}
+                   for name in ARKIT_NAMES]
+        prims.append({"attributes": {
+            "POSITION": b.add_accessor(pos[used], target=ARRAY_BUFFER, minmax=True),
+            "NORMAL": b.add_accessor(normals[used], target=ARRAY_BUFFER),
+            "COLOR_0": b.add_accessor(color[used], target=ARRAY_BUFFER)},
+            "indices": b.add_indices(remap[tri]), "material": mat_index[mat], "targets": targets})
     face_mesh = b.add("meshes", {"name": "Face", "primitives": prims,
                                  "weights": [0.0] * len(ARKIT_NAMES),
                                  "extras": {"targetNames": list(ARKIT_NAMES)}})

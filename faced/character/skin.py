@@ -50,9 +50,11 @@ def _knots(spans: list[tuple[float, float, float]]) -> np.ndarray:
     return np.unique(np.round(out, 6))
 
 
-THETAS = _knots([(-180, -45, 4.5), (-45, -THETA_CORNER, 1.0), (-THETA_CORNER, THETA_CORNER, 1.0),
-                 (THETA_CORNER, 45, 1.0), (45, 180, 4.5)])[:-1]   # 180 == -180
-PHIS = _knots([(-86, -55, 3.1), (-55, PHI_MOUTH, 1.0), (PHI_MOUTH, 30, 1.0), (30, 86, 3.5)])
+THETAS = _knots([(-180, -100, 6.0), (-100, -50, 3.0), (-50, -30, 1.5), (-30, -THETA_CORNER, 1.0),
+                 (-THETA_CORNER, THETA_CORNER, 1.0), (THETA_CORNER, 30, 1.0), (30, 50, 1.5),
+                 (50, 100, 3.0), (100, 180, 6.0)])[:-1]   # 180 == -180
+PHIS = _knots([(-86, -60, 4.0), (-60, -45, 2.0), (-45, PHI_MOUTH, 1.0), (PHI_MOUTH, -15, 1.0),
+               (-15, 28, 1.5), (28, 50, 3.0), (50, 86, 4.5)])
 
 
 def lip_profile(theta):

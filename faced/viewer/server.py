@@ -125,6 +125,9 @@ class ViewerServer:
         self.counters["http"] += 1
         if path == "/config.json":
             return self._response(HTTPStatus.OK, messages.dumps(self.config()).encode(), "application/json")
+        if path == "/stats.json":
+            body = {"counters": self.counters, "daemon": self.daemon_live, "pages": len(self.pages)}
+            return self._response(HTTPStatus.OK, messages.dumps(body).encode(), "application/json")
         if path == "/character.glb":
             return self._response(HTTPStatus.OK, self.glb_path.read_bytes(), "model/gltf-binary")
         if path == "/ws":

@@ -58,14 +58,16 @@ def test_generation_is_deterministic(head_bytes):
 
 
 def test_sparse_targets_decode_to_the_generated_deltas(head_bytes, geometry):
-    pos, _c, _t, _a, _r, deltas = geometry
+    pos, _c, tris, _a, _r, deltas = geometry
     doc, blob = read_glb(head_bytes)
     face = next(m for m in doc["meshes"] if m["name"] == "Face")
-    base = read_accessor(doc, blob, face["primitives"][0]["attributes"]["POSITION"])
-    np.testing.assert_allclose(base, pos, atol=1e-6)
-    for k in (ARKIT_NAMES.index("jawOpen"), ARKIT_NAMES.index("browInnerUp")):
-        d = read_accessor(doc, blob, face["primitives"][0]["targets"][k]["POSITION"])
-        np.testing.assert_allclose(d, deltas[ARKIT_NAMES[k]], atol=2e-6)
+    for prim in face["primitives"]:
+        used = np.unique(tris[doc["materials"][prim["material"]]["name"]])   # its own vertices
+        base = read_accessor(doc, blob, prim["attributes"]["POSITION"])
+        np.testing.assert_allclose(base, pos[used], atol=1e-6)
+        for k in (ARKIT_NAMES.index("jawOpen"), ARKIT_NAMES.index("browInnerUp")):
+            d = read_accessor(doc, blob, prim["targets"][k]["POSITION"])
+            np.testing.assert_allclose(d, deltas[ARKIT_NAMES[k]][used], atol=2e-6)
 
 
 def _moved(delta: np.ndarray, mm: float = 1.0) -> np.ndarray:
