@@ -292,8 +292,10 @@ class AUComputer:
         dn = np.array([-u[1], u[0]])                     # toward the chin (image y down)
         self._down_conj = complex(dn[0], -dn[1])
         mid = (sh[51] + sh[57]) / 2.0
-        self._corner0 = np.array([(sh[54] - mid) @ dn, (sh[48] - mid) @ dn])
-        self._frown_k = np.array([1.0 / (msn * ex["AU15L"]), 1.0 / (msn * ex["AU15R"])])
+        self._corner0_l = float((sh[54] - mid) @ dn)
+        self._corner0_r = float((sh[48] - mid) @ dn)
+        self._frown_l = 1.0 / (msn * ex["AU15L"])
+        self._frown_r = 1.0 / (msn * ex["AU15R"])
         self._narrow_k = 1.0 / (mw * ex["AU18"])
         self._funnel_k = 1.0 / (mw * ex["AU22"])
         self._wide_k = 1.0 / (mw * ex["AU20"])
@@ -304,6 +306,10 @@ class AUComputer:
         self._cplx = np.array([1.0, 1.0j])
 
     def __call__(self, shape: np.ndarray) -> np.ndarray:
+        return np.array(self.values(shape))
+
+    def values(self, shape: np.ndarray) -> list[float]:
+        """The AU weights as a list (order :data:`AU_KEYS`)."""
         if shape.dtype == np.float64 and shape.flags.c_contiguous:
             z = shape.view(np.complex128)[:, 0]
         else:
@@ -318,25 +324,27 @@ class AUComputer:
         v *= abs(a)
         v -= self._offset
         n = self._n
-        out = np.empty(N_AUS)
-        np.minimum(np.maximum(v[:n], 0.0), 1.0, out=out[:n])
         dw, dm = v[n:].tolist()
+        w = np.minimum(np.maximum(v[:n], 0.0), 1.0).tolist()
+        chin, corner_l, corner_r = dz[-3:].tolist()
+        # AU15 lip corner depressor: a corner further below the middle of the lips than in
+        # the neutral (along the neutral's down direction, after the alignment's rotation)
+        ad = a * self._down_conj
+        fl = min(max(((ad * corner_l).real - self._corner0_l) * self._frown_l, 0.0), 1.0)
+        fr = min(max(((ad * corner_r).real - self._corner0_r) * self._frown_r, 0.0), 1.0)
         # AU18 pucker / AU22 funnel: mouth narrower than neutral, split by openness
         narrow = min(max(-dw * self._narrow_k, 0.0), 1.0)
         openness = min(max(dm * self._open_k, 0.0), 1.0)
         # AU20 stretcher: widening not explained by a smile
-        smile = max(out[self._i12[0]], out[self._i12[1]])
+        smile = max(w[self._i12[0]], w[self._i12[1]])
         # AU30 jaw sideways: chin offset from the nose tip along the subject's left
-        shift = (a * complex(dz[-3]) * self._left_conj).real - self._chin0
-        # AU15 lip corner depressor: a corner lower than the middle of the lips than in the neutral
-        drop = ((a * self._down_conj) * dz[-2:]).real - self._corner0
-        fl, fr = np.minimum(np.maximum(drop * self._frown_k, 0.0), 1.0).tolist()
-        out[n:] = (fl, fr, narrow * (1.0 - openness),
-                   min(max(-dw * self._funnel_k, 0.0), 1.0) * openness,
-                   min(max(dw * self._wide_k - smile, 0.0), 1.0),
-                   min(max(shift * self._jaw_l, 0.0), 1.0),
-                   min(max(-shift * self._jaw_r, 0.0), 1.0))
-        return out
+        shift = (a * chin * self._left_conj).real - self._chin0
+        w += (fl, fr, narrow * (1.0 - openness),
+              min(max(-dw * self._funnel_k, 0.0), 1.0) * openness,
+              min(max(dw * self._wide_k - smile, 0.0), 1.0),
+              min(max(shift * self._jaw_l, 0.0), 1.0),
+              min(max(-shift * self._jaw_r, 0.0), 1.0))
+        return w
 
     def as_dict(self, values: np.ndarray) -> dict[str, float]:
         return dict(zip(AU_KEYS, values.tolist()))

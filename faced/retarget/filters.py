@@ -52,7 +52,9 @@ class OneEuro:
         self._x = None
         self._dx[:] = 0.0
 
-    def __call__(self, x: np.ndarray, t: float) -> np.ndarray:
+    def __call__(self, x: np.ndarray, t: float, finite: bool = False) -> np.ndarray:
+        """Filter ``x`` at time ``t``; ``finite=True`` promises ``x`` has no NaN/inf
+        (skips that check)."""
         x = np.asarray(x, dtype=float)
         if self._x is None:
             self._x = x.copy()
@@ -64,23 +66,30 @@ class OneEuro:
             return self._x.copy()
         self._t = t
         prev = self._x
-        good = np.isfinite(x)
-        if not (good.all() and self._finite):
-            fresh = good & ~np.isfinite(prev)      # a channel that had no value yet
-            x = np.where(good, x, prev)            # a missing value keeps the estimate
+        good = finite or bool(np.isfinite(x).all())
+        if not (good and self._finite):
+            ok = np.isfinite(x)
+            fresh = ok & ~np.isfinite(prev)        # a channel that had no value yet
+            x = np.where(ok, x, prev)              # a missing value keeps the estimate
             prev = np.where(fresh, x, prev)
-            dx = np.nan_to_num((x - prev) / dt)
+            diff = np.nan_to_num(x - prev)
         else:
-            dx = (x - prev) / dt
-        a_d = 1.0 / (1.0 + self._tau_d / dt)
-        self._dx += a_d * (dx - self._dx)
-        cutoff = self.min_cutoff + self.beta * np.abs(self._dx)
+            diff = x - prev
+        tau_d = self._tau_d
+        a_d = 1.0 / (1.0 + tau_d / dt)        # a float when all d_cutoff are equal
+        dx_hat = self._dx
+        dx_hat += a_d * (diff * (1.0 / dt) - dx_hat)
+        cutoff = np.abs(dx_hat)
+        cutoff *= self.beta
+        cutoff += self.min_cutoff
         cutoff *= dt
         a = cutoff / (cutoff + self._tau_min)     # = 1 / (1 + tau / dt), tau = 1 / (2 pi fc)
-        self._x = prev + a * (x - prev)
-        if not self._finite or not good.all():
-            self._finite = bool(np.isfinite(self._x).all())
-        return self._x.copy()
+        a *= diff
+        a += prev
+        self._x = a
+        if not (good and self._finite):
+            self._finite = bool(np.isfinite(a).all())
+        return a.copy()
 
 
 class Presence:

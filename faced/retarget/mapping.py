@@ -175,7 +175,8 @@ class CompiledMapping:
     def apply(self, aus: np.ndarray) -> np.ndarray:
         out = np.bincount(self.rows, weights=self.vals * aus[self.cols], minlength=self.n)
         out += self.bias
-        return np.clip(out, 0.0, 1.0, out=out)
+        np.maximum(out, 0.0, out=out)
+        return np.minimum(out, 1.0, out=out)
 
     def dense(self) -> np.ndarray:
         """The (n_outputs, n_aus) matrix (for inspection and tests)."""

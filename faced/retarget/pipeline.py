@@ -192,7 +192,7 @@ class Retargeter:
         smooth = self.options.filters.enabled
         if vec is not None:
             self._count("faces")
-            self._last = self._filter(vec, t) if smooth else vec
+            self._last = self._filter(vec, t, finite=True) if smooth else vec
             g = self._gaze_in
             if g is not None:
                 self._last_gaze = self._gaze_filter(g, t) if smooth else g
@@ -233,20 +233,20 @@ class Retargeter:
         return "", True
 
     def _normalised(self, pts: np.ndarray, frame_size: tuple[int, int],
-                    tracker_pose: tuple[float, float, float] | None) -> tuple[np.ndarray, np.ndarray, bool]:
+                    tracker_pose: tuple[float, float, float] | None) -> tuple[np.ndarray, tuple, bool]:
         """(shape for AU measurement, head angles, pose solved?)."""
         o = self.options
         est = self._pose.solve(pts, frame_size) if self._pose is not None else None
         if est is None and self._pose is not None:
             self._count("pose_failed")
         if o.pose.prefer_tracker and tracker_pose is not None:
-            angles = np.asarray(tracker_pose, dtype=float)
+            angles = tuple(float(v) for v in tracker_pose)
         elif est is not None:
-            angles = np.asarray(est.angles)
+            angles = est.angles
         elif tracker_pose is not None:
-            angles = np.asarray(tracker_pose, dtype=float)
+            angles = tuple(float(v) for v in tracker_pose)
         else:
-            angles = np.zeros(3)
+            angles = (0.0, 0.0, 0.0)
         if o.compensate_rotation and est is not None:
             shape = frontalise(pts, est)
         else:
@@ -280,18 +280,17 @@ class Retargeter:
                 self._count("neutral_rejected")
                 note = self._neutral.last_error
                 self._neutral.last_error = ""
-        vec = np.empty(_NV)
         if self._aus is not None:
-            vec[:_N] = self._aus(shape)
+            values = self._aus.values(shape)
         else:
-            vec[:_N] = 0.0
+            values = [0.0] * _N
             done, need = self._neutral.progress
             note = note or f"calibrating {done}/{need}"
             if self._note_load:
                 note += f" (saved neutral not used: {self._note_load})"
         if o.pose.relative_to_neutral and self._aus is not None:
-            angles = angles - self._neutral.pose
-        vec[_HEAD] = angles
+            angles = tuple(a - b for a, b in zip(angles, self._neutral.pose.tolist()))
+        vec = np.array(values + list(angles))
         self._gaze_in = None
         if offsets is not None and self._gaze is not None:
             ref = self._neutral.gaze if self._aus is not None else np.zeros((2, 2))
