@@ -296,39 +296,83 @@ class LipsyncAnalyser:
         self.tau = p.smoothness ** (SMOOTHNESS_RATE / p.analysis_rate) if p.smoothness > 0 else 0.0
 
     def analyse_window(self, x: np.ndarray, dt: float | None = None, t: float = 0.0) -> LipsyncFrame:
-        """Analyse one window of exactly ``n_fft`` samples (advances smoothing and gate)."""
+        """Analyse one window of exactly ``n_fft`` samples (advances smoothing and gate).
+
+        The same arithmetic as :meth:`analyse_windows` on one row, without the batch
+        overheads (the real-time path analyses one window per block)."""
         p = self.params
         n = self.n_fft
+        x = np.asarray(x, dtype=np.float64)
         mean = float(x.mean())
-        dc = abs(mean) > 0.05
-        if dc:
-            self.stats.dc_windows += 1
         xw = (x - mean) * self.window if p.remove_dc else x * self.window
         mag = np.abs(np.fft.rfft(xw)[: n // 2])
         mag *= 1.0 / n
         s = self._smoothed
         s *= self.tau
         s += (1.0 - self.tau) * mag
-        # Only the bins inside the bands are needed from here on.
         lo, hi = self._span
-        if hi > lo:
+        e = np.zeros(4)
+        if hi > lo and self._starts.size:
             db = 20.0 * np.log10(np.maximum(s[lo:hi], _TINY))
             v = np.maximum(0.0, p.threshold + (db + 20.0) / 140.0)
-            sums = np.add.reduceat(v, self._starts) if self._starts.size else np.zeros(0)
-            e = np.zeros(4)
-            e[self._nonempty] = sums / self._counts
-        else:
-            e = np.zeros(4)
+            e[self._nonempty] = np.add.reduceat(v, self._starts) / self._counts
         kiss, lips_closed, jaw = lip_shapes(e)
         ms = float(np.dot(x, x)) / n - mean * mean
         lvl = 10.0 * math.log10(ms) if ms > 1e-20 else -200.0
+        dc = abs(mean) > 0.05
         voice = self.gate.update(lvl, dt if dt is not None else 1.0 / p.analysis_rate)
-        clipped = bool(max(x.max(), -x.min()) >= 0.999)
+        frame = LipsyncFrame(t, (float(e[0]), float(e[1]), float(e[2]), float(e[3])), kiss, lips_closed,
+                             jaw, lvl, voice, bool(max(x.max(), -x.min()) >= 0.999), dc)
+        self.stats.dc_windows += int(dc)
         self.stats.analyses += 1
-        frame = LipsyncFrame(t, (float(e[0]), float(e[1]), float(e[2]), float(e[3])),
-                             kiss, lips_closed, jaw, lvl, voice, clipped, dc)
         self.latest = frame
         return frame
+
+    def analyse_windows(self, windows: np.ndarray, dt: float | None = None,
+                        times: list[float] | None = None) -> list[LipsyncFrame]:
+        """Analyse successive windows (shape ``(m, n_fft)``) in order: the FFTs, dB and band
+        sums run on all of them at once, the smoothing and the gate frame by frame."""
+        p = self.params
+        n = self.n_fft
+        m = windows.shape[0]
+        times = times if times is not None else [0.0] * m
+        step = dt if dt is not None else 1.0 / p.analysis_rate
+        means = windows.mean(axis=1)
+        xw = (windows - means[:, None]) * self.window if p.remove_dc else windows * self.window
+        mags = np.abs(np.fft.rfft(xw, axis=1)[:, : n // 2])
+        mags *= 1.0 / n
+        # Exponential smoothing is a recurrence over frames; keep only the band bins.
+        lo, hi = self._span
+        s = self._smoothed
+        tau = self.tau
+        band_s = np.empty((m, hi - lo))
+        for i in range(m):
+            s *= tau
+            s += (1.0 - tau) * mags[i]
+            band_s[i] = s[lo:hi]
+        e = np.zeros((m, 4))
+        if hi > lo and self._starts.size:
+            db = 20.0 * np.log10(np.maximum(band_s, _TINY))
+            v = np.maximum(0.0, p.threshold + (db + 20.0) / 140.0)
+            e[:, self._nonempty] = np.add.reduceat(v, self._starts, axis=1) / self._counts
+        ms = np.array([float(np.dot(w, w)) for w in windows]) / n - means * means
+        peaks = np.maximum(windows.max(axis=1), -windows.min(axis=1))
+        out = []
+        gate = self.gate
+        for i in range(m):
+            ei = e[i]
+            kiss, lips_closed, jaw = lip_shapes(ei)
+            msi = float(ms[i])
+            lvl = 10.0 * math.log10(msi) if msi > 1e-20 else -200.0
+            dc = abs(float(means[i])) > 0.05
+            out.append(LipsyncFrame(times[i], (float(ei[0]), float(ei[1]), float(ei[2]), float(ei[3])),
+                                    kiss, lips_closed, jaw, lvl, gate.update(lvl, step),
+                                    bool(peaks[i] >= 0.999), dc))
+        self.stats.dc_windows += int(np.count_nonzero(np.abs(means) > 0.05))
+        self.stats.analyses += m
+        if out:
+            self.latest = out[-1]
+        return out
 
     def _prepare_bands(self) -> None:
         first, end = self.first, self.end
@@ -358,14 +402,23 @@ class LipsyncAnalyser:
         buf = np.concatenate((self._history, x))
         start = self._fed                          # sample position of x[0]
         self._fed += x.size
-        out: list[LipsyncFrame] = []
-        dt = 1.0 / self.params.analysis_rate
+        ends: list[int] = []
         while self._next <= self._fed:
             pos = int(math.floor(self._next + 1e-9))   # analysis window ends before sample `pos`
-            local = pos - start + n                    # index in buf one past the window's end
+            ends.append(pos)
             self._frames += 1
-            out.append(self.analyse_window(buf[local - n: local], dt, pos / self.rate))
             self._next = (self._frames + 1) * self.rate / self.params.analysis_rate
+        out: list[LipsyncFrame] = []
+        if ends:
+            dt = 1.0 / self.params.analysis_rate
+            # buf[pos - start : pos - start + n] is the window that ends before sample pos
+            if len(ends) < 8:    # batching pays off only for many windows (offline)
+                out = [self.analyse_window(buf[pos - start: pos - start + n], dt, pos / self.rate)
+                       for pos in ends]
+            else:
+                local = np.array(ends) - start
+                windows = np.lib.stride_tricks.sliding_window_view(buf, n)[local]
+                out = self.analyse_windows(windows, dt, [pos / self.rate for pos in ends])
         self._history = buf[-n:].copy() if buf.size >= n else buf
         return out
 
