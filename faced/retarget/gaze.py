@@ -80,42 +80,45 @@ class PupilFinder:
 
     def find(self, frame: np.ndarray, points: np.ndarray) -> np.ndarray:
         cv2 = self._cv2
-        gray = frame if frame.ndim == 2 else cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
         out = np.full((2, 2), np.nan)
-        hgt, wid = gray.shape[:2]
+        hgt, wid = frame.shape[:2]
+        lo = points[42:48].min(axis=0), points[36:42].min(axis=0)
+        hi = points[42:48].max(axis=0), points[36:42].max(axis=0)
         for e in range(2):
-            pts = points[_CONTOURS[e]]
-            x0, y0 = pts.min(axis=0)
-            x1, y1 = pts.max(axis=0)
+            (x0, y0), (x1, y1) = lo[e].tolist(), hi[e].tolist()
             ew = x1 - x0
             if not ew > 2:
                 continue
-            mx, my = 0.1 * ew, 0.1 * ew
-            xa, ya = int(max(0, np.floor(x0 - mx))), int(max(0, np.floor(y0 - my)))
-            xb, yb = int(min(wid, np.ceil(x1 + mx) + 1)), int(min(hgt, np.ceil(y1 + my) + 1))
+            m = 0.1 * ew
+            xa, ya = max(0, int(x0 - m)), max(0, int(y0 - m))
+            xb, yb = min(wid, int(x1 + m) + 2), min(hgt, int(y1 + m) + 2)
             if xb - xa < 3 or yb - ya < 2:
                 continue
-            crop = gray[ya:yb, xa:xb]
+            crop = frame[ya:yb, xa:xb]
+            if crop.ndim == 3:
+                crop = cv2.cvtColor(crop, cv2.COLOR_BGR2GRAY)
             s = self.width / crop.shape[1]
             size = (self.width, max(2, int(round(crop.shape[0] * s))))
-            roi = cv2.resize(crop, size, interpolation=cv2.INTER_LINEAR).astype(np.float32)
-            roi = cv2.GaussianBlur(roi, (5, 5), 0)
+            roi = cv2.resize(crop, size, interpolation=cv2.INTER_LINEAR)
+            roi = cv2.GaussianBlur(roi, (5, 5), 0).astype(np.float32)
             sy = size[1] / crop.shape[0]
-            poly = np.round((pts - [xa, ya]) * [s, sy]).astype(np.int32)
+            poly = ((points[_CONTOURS[e]] - (xa, ya)) * (s, sy)).round().astype(np.int32)
             mask = np.zeros(roi.shape, np.uint8)
             cv2.fillPoly(mask, [poly], 1)
-            vals = roi[mask > 0]
+            inside = mask.astype(bool)
+            vals = roi[inside]
             if vals.size < 6:
                 continue
-            thr = np.quantile(vals, self.dark_fraction)
-            w = np.where(mask > 0, np.maximum(thr - roi, 0.0), 0.0) + np.where(
-                (mask > 0) & (roi <= thr), 1e-3, 0.0)
-            total = w.sum()
-            if not total > 0:
+            k = int(self.dark_fraction * (vals.size - 1))
+            thr = float(np.partition(vals, k)[k])
+            # weight: how much darker than the threshold, inside the eye; a small floor so a
+            # flat dark patch still has a centre
+            w = np.maximum(thr - roi, 0.0) + 1e-3 * (roi <= thr)
+            w *= inside
+            mom = cv2.moments(w)
+            if not mom["m00"] > 0:
                 continue
-            ys, xs = np.mgrid[0:roi.shape[0], 0:roi.shape[1]]
-            cx = (w * xs).sum() / total
-            cy = (w * ys).sum() / total
+            cx, cy = mom["m10"] / mom["m00"], mom["m01"] / mom["m00"]
             out[e] = (xa + (cx + 0.5) / s - 0.5, ya + (cy + 0.5) / sy - 0.5)
         return out
 

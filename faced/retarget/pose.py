@@ -158,7 +158,7 @@ class PoseSolver:
         self._k_cache: tuple[tuple[int, int], np.ndarray] | None = None
         self._dist = np.zeros(4)
         # One LM iteration: from the SQPNP solution (or the previous frame's pose) more
-        # iterations change the angles by < 0.05 degrees (docs/retarget.md) and cost more.
+        # iterations did not change the angle errors measurably (docs/retarget.md) and cost more.
         self._crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, lm_iterations, 1e-9)
         self._track = track
         self._prev: tuple[np.ndarray, np.ndarray] | None = None
