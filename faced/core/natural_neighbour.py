@@ -65,7 +65,7 @@ REL_TOL = 1e-9
 #: Radius, in grid cells, of the exact refinement around each site (grid method).
 REFINE_CELLS = 2.5
 #: Queries per chunk when the grid table is built (bounds the temporary memory).
-_CHUNK = 4096
+_CHUNK = 256
 
 
 class SiteError(FacedError, ValueError):
@@ -128,90 +128,71 @@ def clipped_cells(sites: np.ndarray, bounds: tuple[float, float, float, float]) 
 
 @dataclass(frozen=True)
 class _Tables:
-    """Everything a query needs, built once per site set (immutable, swapped atomically)."""
+    """Everything a query needs, built once per site set (immutable, swapped atomically).
+
+    The clipped cells are kept as one flat list of directed edges ``a -> b`` (all cells,
+    counter-clockwise, cell after cell), each with the site of its cell; per-cell sums
+    are ``np.add.reduceat`` over ``start``.
+    """
 
     sites: np.ndarray          # (n, 2)
-    sx: np.ndarray             # (n, 1) site x
-    sy: np.ndarray             # (n, 1) site y
-    ax: np.ndarray             # (n, K) cell vertex x; padded by repeating the last vertex
-    ay: np.ndarray
-    bx: np.ndarray             # (n, K) next vertex (edge a -> b)
-    by: np.ndarray
-    p4: np.ndarray             # (4, n, K) ax, ay, bx, by stacked (single queries)
-    s2d: np.ndarray            # (2, n) sites, coordinate first
-    nxt: np.ndarray            # (K,) index of the next vertex
+    edges: np.ndarray          # (4, E): ax, ay, bx, by
+    owner: np.ndarray          # (2, E): sx, sy of the edge's cell
+    start: np.ndarray          # (n,) index of each cell's first edge
     grid: np.ndarray | None    # ((N-1)*(N-1), n, 4) corner weights per grid cell, or None
     near: dict | None = None   # grid cell index -> sites within the refinement radius
 
 
-def _pad_cells(cells: list[list[tuple[float, float]]]) -> np.ndarray:
-    k = max(3, max((len(c) for c in cells), default=3))
-    out = np.zeros((len(cells), k, 2))
-    for i, c in enumerate(cells):
-        if not c:  # cannot happen for distinct sites inside the box; keep a degenerate cell
-            continue
-        arr = np.asarray(c, dtype=float)
-        out[i, : len(c)] = arr
-        out[i, len(c):] = arr[-1]
-    return out
+def _edge_list(polys: list, sites: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``edges``, ``owner`` and ``start`` of :class:`_Tables` from the clipped cells."""
+    a = [p for poly in polys for p in poly]
+    b = [poly[(k + 1) % len(poly)] for poly in polys for k in range(len(poly))]
+    owner = [i for i, poly in enumerate(polys) for _ in poly]
+    a_arr = np.asarray(a, dtype=float).reshape(-1, 2)
+    b_arr = np.asarray(b, dtype=float).reshape(-1, 2)
+    edges = np.ascontiguousarray(np.hstack([a_arr, b_arr]).T)
+    own = np.ascontiguousarray(sites[owner].reshape(-1, 2).T)
+    start = np.cumsum([0] + [len(poly) for poly in polys[:-1]]).astype(np.intp) if polys else np.zeros(0, np.intp)
+    return edges, own, start
 
 
-def _sibson_areas(t: _Tables, qx, qy):
-    """Twice the areas A_i(q) and the squared site distances, for one query (floats:
-    returns (n,) arrays) or many (``qx``, ``qy`` of shape (M, 1, 1): returns (M, n))."""
-    # Everything relative to q: p' = p - q, s' = s_i - q.  Inside the new cell where
-    # d(p) = |p'|^2 - |p' - s'|^2 = 2 p'.s' - |s'|^2 <= 0.
-    sx = t.sx - qx                      # (..., n, 1)
-    sy = t.sy - qy
+def _sibson_areas(t: _Tables, qx, qy, dtype: type = np.float64) -> tuple[np.ndarray, np.ndarray]:
+    """Twice the areas A_i(q), and the squared distances |q - s_i|^2.
+
+    ``qx``, ``qy``: floats (one query: returns two (n,) arrays) or (M, 1) arrays (M
+    queries: returns (M, n)).  The grid is built in float32 (rounding near 1e-7, far
+    below the grid's own error); single queries and ``weights_many`` use float64.
+    """
+    # Everything relative to q: p' = p - q, s' = s_i - q.  The new cell's side of the
+    # bisector is d(p) = |p'|^2 - |p' - s'|^2 = 2 p'.s' - |s'|^2 <= 0.
+    e = t.edges if dtype is np.float64 else t.edges.astype(dtype)
+    o = t.owner if dtype is np.float64 else t.owner.astype(dtype)
+    ax, ay, bx, by = e[0] - qx, e[1] - qy, e[2] - qx, e[3] - qy
+    sx, sy = o[0] - qx, o[1] - qy
     s2 = sx * sx + sy * sy
-    ax = t.ax - qx                      # (..., n, K): vertex a; the edge runs a -> b (next)
-    ay = t.ay - qy
-    bx = t.bx - qx
-    by = t.by - qy
     da = 2.0 * (ax * sx + ay * sy) - s2
+    db = 2.0 * (bx * sx + by * sy) - s2
     pa = np.abs(da)
-    pb = np.roll(pa, -1, axis=-1)
+    pb = np.abs(db)
     den = pa + pb
-    flat = den == 0.0                   # edge on the cutting line: counts as inside
+    flat = den == 0.0                   # an edge on the cutting line counts as inside
     den += flat
     ina = da <= 0.0
-    inb = np.roll(ina, -1, axis=-1)
-    # Fraction of each edge inside the half-plane: 1, 0, or the crossing share
-    # (|d_a| of the edge when leaving, |d_b| when entering) - one formula for all cases.
+    inb = db <= 0.0
+    # The fraction of each edge inside: 1, 0, or the crossing share (|d_a| of the edge
+    # when it leaves the half-plane, |d_b| when it enters) - one formula for all cases.
     frac = (pa * ina + pb * inb + flat) / den
-    cab = ax * by - ay * bx
-    area2 = np.einsum("...k,...k->...", frac, cab)
-    # The closing edge runs along the cutting line from the exit point to the entry point.
-    xx = (pb * ax + pa * bx) / den
-    xy = (pb * ay + pa * by) / den
-    ex = ina > inb                      # leaves the half-plane on this edge
-    en = ina < inb                      # enters it
-    area2 += (np.einsum("...k,...k->...", xx, ex) * np.einsum("...k,...k->...", xy, en)
-              - np.einsum("...k,...k->...", xy, ex) * np.einsum("...k,...k->...", xx, en))
-    return np.maximum(area2, 0.0), s2[..., 0]
-
-
-def _sibson_areas_one(t: _Tables, x: float, y: float):
-    """:func:`_sibson_areas` for one query with fewer, stacked array operations."""
-    pq = t.p4 - np.array((x, y, x, y))[:, None, None]     # (4, n, K): a', b'
-    sq = t.s2d - np.array((x, y))[:, None]                # (2, n): s'
-    s2 = np.einsum("dn,dn->n", sq, sq)
-    da = 2.0 * np.einsum("dnk,dn->nk", pq[:2], sq) - s2[:, None]
-    pa = np.abs(da)
-    pb = pa[:, t.nxt]
-    ina = da <= 0.0
-    inb = ina[:, t.nxt]
-    den = pa + pb
-    flat = den == 0.0
-    den += flat
-    frac = (pa * ina + pb * inb + flat) / den
-    cab = pq[0] * pq[3] - pq[1] * pq[2]
-    area2 = np.einsum("nk,nk->n", frac, cab)
-    cut = (pb * pq[0:2] + pa * pq[2:4]) / den             # where each edge meets the line
-    e = np.einsum("dnk,nk->dn", cut, ina > inb)
-    n = np.einsum("dnk,nk->dn", cut, ina < inb)
-    area2 += e[0] * n[1] - e[1] * n[0]
-    return np.maximum(area2, 0.0), s2
+    # Where each edge meets the cutting line (used for the crossing edges only).
+    cx = (pb * ax + pa * bx) / den
+    cy = (pb * ay + pa * by) / den
+    ex = ina > inb                      # the edge leaves the half-plane
+    en = ina < inb                      # the edge enters it
+    rows = np.stack([frac * (ax * by - ay * bx), cx * ex, cy * ex, cx * en, cy * en])
+    r = np.add.reduceat(rows, t.start, axis=-1)
+    # Shoelace over the kept parts of the edges, plus the closing edge along the cutting
+    # line from the exit point to the entry point.
+    area2 = r[0] + r[1] * r[4] - r[2] * r[3]
+    return np.maximum(area2, 0.0).astype(float, copy=False), s2[..., t.start].astype(float, copy=False)
 
 
 class NaturalNeighbours:
@@ -329,13 +310,8 @@ class NaturalNeighbours:
         return sites.copy()
 
     def _build(self, sites: np.ndarray) -> _Tables:
-        cells = _pad_cells(clipped_cells(sites, self.bounds)) if len(sites) else np.zeros((0, 3, 2))
-        ax, ay = cells[..., 0], cells[..., 1]
-        bx, by = np.roll(ax, -1, axis=1), np.roll(ay, -1, axis=1)
-        sx, sy = sites[:, 0:1].copy(), sites[:, 1:2].copy()
-        k = ax.shape[1]
-        common = (sites, sx, sy, ax, ay, bx, by, np.stack([ax, ay, bx, by]), sites.T.copy(),
-                  np.r_[1:k, 0])
+        polys = clipped_cells(sites, self.bounds) if len(sites) else []
+        common = (sites, *_edge_list(polys, sites))
         t = _Tables(*common, None)
         if self.method == "grid" and len(sites):
             t = _Tables(*common, self._build_grid(t), self._near_cells(sites))
@@ -367,7 +343,7 @@ class NaturalNeighbours:
         if len(t.sites) == 1:
             w = np.ones((n_nodes * n_nodes, 1))
         else:
-            w = self._exact_chunked(t, gx.ravel(), gy.ravel())
+            w = self._exact_chunked(t, gx.ravel(), gy.ravel(), np.float32)
         w = w.reshape(n_nodes, n_nodes, -1)          # [row = y index, col = x index, site]
         corners = np.stack([w[:-1, :-1], w[:-1, 1:], w[1:, :-1], w[1:, 1:]], axis=3)
         return np.ascontiguousarray(corners.reshape((n_nodes - 1) * (n_nodes - 1), -1, 4))
@@ -402,20 +378,21 @@ class NaturalNeighbours:
                 w = a * exact + (1.0 - a) * w
         return w
 
-    def _exact_chunked(self, t: _Tables, qx: np.ndarray, qy: np.ndarray) -> np.ndarray:
+    def _exact_chunked(self, t: _Tables, qx: np.ndarray, qy: np.ndarray,
+                       dtype: type = np.float64) -> np.ndarray:
         if len(t.sites) == 1:
             return np.ones((len(qx), 1))
         out = np.empty((len(qx), len(t.sites)))
         for k in range(0, len(qx), _CHUNK):
-            out[k:k + _CHUNK] = self._exact(t, qx[k:k + _CHUNK], qy[k:k + _CHUNK])
+            out[k:k + _CHUNK] = self._exact(t, qx[k:k + _CHUNK], qy[k:k + _CHUNK], dtype)
         return out
 
-    def _exact(self, t: _Tables, qx: np.ndarray, qy: np.ndarray) -> np.ndarray:
-        area2, d2 = _sibson_areas(t, qx[:, None, None], qy[:, None, None])
+    def _exact(self, t: _Tables, qx: np.ndarray, qy: np.ndarray, dtype: type = np.float64) -> np.ndarray:
+        area2, d2 = _sibson_areas(t, qx[:, None].astype(dtype), qy[:, None].astype(dtype), dtype)
         return self._normalise(area2, d2)
 
     def _exact_one(self, t: _Tables, x: float, y: float) -> np.ndarray:
-        area2, d2 = _sibson_areas_one(t, x, y)
+        area2, d2 = _sibson_areas(t, x, y)
         total = area2.sum()
         k = int(np.argmin(d2))
         if d2[k] <= self._tol * self._tol or total <= 0.0:
