@@ -114,3 +114,25 @@ def test_status_shows_point_and_influence_and_state_command():
         assert d.ctl("rig.point", x=0.3, y=0.3)["result"]["influence"]["smirk"] > 0.95
         bad = d.ctl("rig.expression.add", name="oops", position=[0.2, 0.2], weights={"mouthSmil": 1.0})
         assert not bad["ok"] and "mouthSmil" in bad["error"]
+
+
+def test_faced_ctl_rig_point_and_switch():
+    import json
+    import subprocess
+    import sys
+
+    with DaemonProcess(extra=RIG, disable=("idle",)) as d:
+        def ctl(*args: str) -> dict:
+            out = subprocess.run([sys.executable, "-m", "faced", "ctl", "--endpoint", d.control_endpoint, *args],
+                                 capture_output=True, text=True, timeout=30)
+            assert out.returncode == 0, out.stderr
+            return json.loads(out.stdout)
+
+        r = ctl("rig", "point", "0.95", "0.23")
+        assert r["ok"] and r["result"]["influence"]["happy"] == 1.0
+        r = ctl("rig", "switch", "chewing")
+        assert r["ok"] and r["result"]["rig"] == "chewing" and r["result"]["point"] == [0.0, 0.0]
+        with d.subscriber(topics=("frame",)) as sub:
+            r = ctl("rig", "point", "0", "-1")
+            assert r["result"]["influence"]["open"] == 1.0
+            assert sub.wait_for(lambda f: abs(f["weights"]["jawOpen"] - 0.8) < 1e-6, timeout=5) is not None
