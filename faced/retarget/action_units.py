@@ -309,8 +309,11 @@ class AUComputer:
         return np.array(self.values(shape))
 
     def values(self, shape: np.ndarray) -> list[float]:
-        """The AU weights as a list (order :data:`AU_KEYS`)."""
-        if shape.dtype == np.float64 and shape.flags.c_contiguous:
+        """The AU weights as a list (order :data:`AU_KEYS`).  ``shape``: (68, 2) real, or
+        (68,) complex x + iy."""
+        if shape.ndim == 1:
+            z = shape
+        elif shape.dtype == np.float64 and shape.flags.c_contiguous:
             z = shape.view(np.complex128)[:, 0]
         else:
             z = shape @ self._cplx

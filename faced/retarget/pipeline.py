@@ -32,7 +32,7 @@ from faced.retarget.filters import OneEuro, Presence
 from faced.retarget.gaze import GazeEstimator, look_weights
 from faced.retarget.mapping import Mapping, load_mapping
 from faced.retarget.neutral import NeutralTracker
-from faced.retarget.pose import PoseSolver, euler_to_quat, frontalise, personal_model
+from faced.retarget.pose import PoseSolver, euler_to_quat, frontalise_complex, personal_model
 from faced.retarget.options import RetargetOptions
 from faced.retarget.types import N_LANDMARKS, Landmarks, RetargetResult
 
@@ -167,6 +167,8 @@ class Retargeter:
     def set_neutral(self, points: np.ndarray, frame_size: tuple[int, int] = (640, 480)) -> None:
         """Use the given pixel landmarks as the neutral face (tests, tools)."""
         shape, angles, _ = self._normalised(np.asarray(points, dtype=float), frame_size, None)
+        if shape.ndim == 1:
+            shape = shape.view(np.float64).reshape(-1, 2)
         self._neutral.set_shape(shape, angles)
         self._set_neutral_computer()
 
@@ -215,7 +217,7 @@ class Retargeter:
             self._count("bad_shape")
             return (f"landmarks must be a (68, 2) array; got {getattr(pts, 'shape', type(pts).__name__)}",
                     False)
-        if not np.isfinite(pts).all():
+        if not math.isfinite(pts.sum()):
             self._count("nonfinite")
             return "non-finite landmarks (NaN or inf)", False
         try:
@@ -247,8 +249,8 @@ class Retargeter:
             angles = tuple(float(v) for v in tracker_pose)
         else:
             angles = (0.0, 0.0, 0.0)
-        if o.compensate_rotation and est is not None:
-            shape = frontalise(pts, est)
+        if o.compensate_rotation and est is not None and abs(est.angles[0]) < 75 and abs(est.angles[1]) < 75:
+            shape = frontalise_complex(pts, est)       # (68,) complex; AUComputer takes it as is
         else:
             shape = pts
         return shape, angles, est is not None
@@ -268,7 +270,8 @@ class Retargeter:
         offsets = self._gaze.offsets(pts, iris, frame) if self._gaze is not None else None
         note = ""
         if self._neutral.capturing:
-            if self._neutral.add(shape, angles, offsets, t):
+            shape2 = shape.view(np.float64).reshape(-1, 2) if shape.ndim == 1 else shape
+            if self._neutral.add(shape2, angles, offsets, t):
                 self._set_neutral_computer()
                 if o.neutral.save_on_capture and o.neutral.mode == "first":
                     try:
@@ -304,9 +307,9 @@ class Retargeter:
     def _result(self, strength: float, t: float, face: bool, note: str) -> RetargetResult:
         o = self.options
         last = self._last
-        aus = np.minimum(np.maximum(last[:_N], 0.0), 1.0)
+        aus = last[:_N]                 # in [0, 1]: AUs are clamped and One Euro is a convex blend
         if strength != 1.0:
-            aus *= strength
+            aus = aus * strength
         weights = dict(zip(self._map.names, self._map.apply(aus).tolist()))
         yaw, pitch, roll = last[_HEAD].tolist()
         sy, sp, sr = self._head_scale

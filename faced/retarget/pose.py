@@ -207,7 +207,9 @@ class PoseSolver:
 
     def solve(self, points: np.ndarray, frame_size: tuple[int, int]) -> PoseEstimate | None:
         k = self.intrinsics(frame_size)
-        img = np.ascontiguousarray(points[self._index], dtype=np.float64)
+        img = points[self._index]                      # fancy indexing: a new contiguous array
+        if img.dtype != np.float64:
+            img = img.astype(np.float64)
         tracked = self._prev is not None
         est = self._solve(img, k, self._prev)
         if tracked and (est is None or max(abs(a - b) for a, b in zip(est.angles, self._prev_angles))
@@ -282,20 +284,30 @@ def frontalise(points: np.ndarray, pose: PoseEstimate, depth: np.ndarray = FACE_
     flipped so the result is oriented like an image (y down).  Meaningful while the face
     is turned less than ~80 degrees from the camera (the pipeline's limit is lower).
     """
+    z = frontalise_complex(points, pose, depth)
+    return np.ascontiguousarray(z).view(np.float64).reshape(-1, 2)
+
+
+def frontalise_complex(points: np.ndarray, pose: PoseEstimate, depth: np.ndarray = FACE_MODEL[:, 2]) -> np.ndarray:
+    """:func:`frontalise` as complex numbers X - iY (68,), in fewer array operations."""
     (fx, _, cx), (_, fy, cy), _ = pose.k.tolist()
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = pose.r_cam.tolist()
     t0, t1, t2 = pose.t.tolist()
-    # ray in head axes: R^T [(u - cx)/fx, (v - cy)/fy, 1] = [u, v] @ m + o; Y negated
+    # ray in head axes: R^T [(u - cx)/fx, (v - cy)/fy, 1] = u * m0 + v * m1 + o;
+    # its X and -Y parts as one complex number, its Z part separately
     ax, ay = 1.0 / fx, 1.0 / fy
-    m = np.array([[r00 * ax, -r01 * ax, r02 * ax], [r10 * ay, -r11 * ay, r12 * ay]])
-    o = np.array([r20 - cx * ax * r00 - cy * ay * r10,
-                  -(r21 - cx * ax * r01 - cy * ay * r11),
-                  r22 - cx * ax * r02 - cy * ay * r12])
-    bx = t0 * r00 + t1 * r10 + t2 * r20           # R^T t
-    by = -(t0 * r01 + t1 * r11 + t2 * r21)
+    mxy = np.array([complex(r00 * ax, -r01 * ax), complex(r10 * ay, -r11 * ay)])
+    oxy = complex(r20 - cx * ax * r00 - cy * ay * r10, -(r21 - cx * ax * r01 - cy * ay * r11))
+    mz = np.array([r02 * ax, r12 * ay])
+    oz = r22 - cx * ax * r02 - cy * ay * r12
+    b = complex(t0 * r00 + t1 * r10 + t2 * r20, -(t0 * r01 + t1 * r11 + t2 * r21))   # R^T t
     bz = t0 * r02 + t1 * r12 + t2 * r22
-    a = points @ m
-    a += o
-    out = a[:, :2] * ((depth + bz) / a[:, 2])[:, None]
-    out -= (bx, by)
-    return out
+    az = points @ mz
+    az += oz
+    lam = depth + bz
+    lam /= az
+    z = points @ mxy
+    z += oxy
+    z *= lam
+    z -= b
+    return z
