@@ -68,8 +68,13 @@ def _describe(kind: str, d: dict) -> str:
         name = d.get("name") or d.get("card") or ""
         cap = "" if d.get("capture", True) else " (no capture)"
         return f"{d.get('path', '?')}  {name}{cap}"
-    keys = ("path", "product", "name", "vendor_id", "product_id")
-    parts = [f"{d[k]}" for k in keys if d.get(k) not in (None, "")]
+    parts = [str(d[k]) for k in ("path", "product", "name") if d.get(k) not in (None, "")]
+    vid, pid = d.get("vendor_id"), d.get("product_id")
+    if isinstance(vid, int) and isinstance(pid, int):
+        parts.append(f"{vid:04x}:{pid:04x}")
+    for k in ("profile", "access", "note"):
+        if d.get(k) not in (None, ""):
+            parts.append(f"{k}: {d[k]}")
     return "  ".join(parts) or json.dumps(d)
 
 

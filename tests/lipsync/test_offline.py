@@ -103,3 +103,20 @@ def test_faced_devices_shows_the_sound_server(pulse):
     names = [d["name"] for d in out["audio"]["devices"]]
     assert "pulse" in names and set(out) == {"audio"}
     assert "pulse  [ALSA" in _devices(pulse.env, "--kind", "audio")
+
+
+def test_devices_table_formats_each_kind():
+    from faced.commands.devices import format_table
+
+    text = format_table({
+        "cameras": {"devices": [{"path": "/dev/video0", "name": "UVC Camera", "capture": True},
+                                {"path": "/dev/video1", "name": "UVC Camera", "capture": False}]},
+        "gamepads": {"devices": [{"path": "/dev/hidraw3", "product": "Wireless Controller",
+                                  "vendor_id": 0x054C, "product_id": 0x09CC, "profile": "dualshock4"}]},
+        "audio": {"devices": [], "error": "DeviceError: no PortAudio"},
+    })
+    assert text.splitlines() == [
+        "cameras:", "  /dev/video0  UVC Camera", "  /dev/video1  UVC Camera (no capture)",
+        "gamepads:", "  /dev/hidraw3  Wireless Controller  054c:09cc  profile: dualshock4",
+        "audio:", "  (cannot list: DeviceError: no PortAudio)",
+    ]
