@@ -81,6 +81,11 @@ class RigOptions:
             raise ConfigError("point", self.point, "[] or a list of 2 numbers [x, y]")
         if self.outer <= self.dead_zone:
             raise ConfigError("outer", self.outer, f"a number above dead_zone ({self.dead_zone})")
+        for key, name in [("rig", self.rig)] + [(f"rigs[{i}]", n) for i, n in enumerate(self.rigs)]:
+            try:
+                load_rig(name, self.rig_dirs, "exact")   # a cheap check: no grid is built
+            except ConfigError as err:
+                raise ConfigError(key, name, str(err)) from err
         for name, action in self.buttons.items():
             if not _check_button(name):
                 raise ConfigError(f"buttons.{name}", action, "a button name: " + ", ".join(sorted(_BUTTON_NAMES))

@@ -193,9 +193,29 @@ def test_options_are_checked():
     with pytest.raises(Exception, match="cmd"):
         build(RigOptions, {"buttons": {"r1": {"name": "x"}}})
     assert build(RigOptions, {"buttons": {"b7": {"cmd": "rig.neutral"}, "triangle": {"cmd": "calibrate"}}})
-    src = RigSource("rig", build(RigOptions, {"gamepad": "none", "rig": "nosuch"}))
+    with pytest.raises(Exception, match="rigs\\[1\\].*a rig name"):
+        build(RigOptions, {"rigs": ["emotions", "nosuch"]})
+
+
+def test_config_errors_name_the_rig_file_and_key(tmp_path):
+    from faced import config
+    from faced.errors import ConfigErrors
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[expressions.a]\nposition=[0,0]\nweights={jawOpen=2}\n")
+    with pytest.raises(ConfigErrors) as info:
+        config.load(user={"sources": {"rig": {"rig": str(bad)}}})
+    text = str(info.value)
+    assert "sources.rig.rig" in text and str(bad) in text and "expressions.a.weights.jawOpen" in text
+    with pytest.raises(ConfigErrors, match="sources.rig.gamepad: got 'blue'"):
+        config.load(user={"sources": {"rig": {"gamepad": "blue"}}})
+    # a rig file broken after start: the source reports it and the daemon goes on
+    good = tmp_path / "good.toml"
+    good.write_text("[expressions.a]\nposition=[0,0]\nweights={jawOpen=0.5}\n")
+    src = RigSource("rig", build(RigOptions, {"gamepad": "none", "rig": str(good)}))
+    good.write_text("[expressions.a]\nposition=[0,0]\nweights={jawOpen=2}\n")
     src.start()
-    assert src.health()["state"] == "error" and "nosuch" in src.health()["message"]
+    assert src.health()["state"] == "error" and "expressions.a.weights.jawOpen" in src.health()["message"]
     assert isinstance(ConfigError("a", 1, "b"), Exception)
 
 
