@@ -230,10 +230,16 @@ def test_generic_decoder_rejects_unknown_ids_and_short_reports():
 # ---- hidapi, selectors, Linux facts -------------------------------------------------------
 
 def test_hidapi_enumerates_no_gamepad_here():
+    import glob
+
     mod = backend()                       # the real hidapi (hidraw backend on Linux)
     assert mod.__name__ in ("hidraw", "hid")
-    assert enumerate_gamepads(mod) == []
-    assert list_gamepads(sys_root="/nonexistent") == []
+    pads = enumerate_gamepads(mod)
+    if not glob.glob("/dev/hidraw*"):     # CI and this machine kind: no HID device at all
+        assert pads == []
+        assert list_gamepads(sys_root="/nonexistent") == []
+    for p in pads:                        # a developer's machine: only game controllers listed
+        assert (p["usage_page"], p["usage"]) in ((1, 4), (1, 5)) or p["profile"] != "generic"
 
 
 def test_reader_waits_and_says_why_with_the_real_hidapi():
