@@ -58,11 +58,15 @@ def sample(page, rect) -> dict:
     return s
 
 
-def test_reference_head_loads_and_jaw_open_changes_the_mouth_pixels(page):
+@pytest.mark.parametrize("morph", ["cpu", "gpu"])
+def test_reference_head_loads_and_jaw_open_changes_the_mouth_pixels(page, morph):
+    """Both ways of blending morph targets: sparse on the CPU (the page's choice on a
+    software rasteriser) and three.js's own shader path (its choice on a GPU)."""
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     with DaemonProcess(disable=("idle",)) as d:
         with viewer_process(d.zmq_endpoint) as (url, _proc):
-            open_page(page, url)
+            open_page(page, url + f"?morph={morph}")
+            assert page.evaluate("faced.morphMode") == morph
             state = page.evaluate("({err: faced.error, unmatched: faced.unmatched, missing: faced.missing,"
                                   " names: faced.morphNames.length})")
             assert state == {"err": None, "unmatched": [], "missing": [], "names": 52}
@@ -75,12 +79,12 @@ def test_reference_head_loads_and_jaw_open_changes_the_mouth_pixels(page):
             mouth = region(page, [[-0.022, f[1] + 0.004, f[2]], [0.022, f[1] - 0.03, f[2]]])
             brow = region(page, [[-0.045, 0.03, 0.09], [0.045, 0.045, 0.09]])
             closed, brow0 = sample(page, mouth), sample(page, brow)
-            page.screenshot(path=str(ARTIFACTS / "mouth_closed.png"))
+            page.screenshot(path=str(ARTIFACTS / f"mouth_closed_{morph}.png"))
 
             assert d.ctl("constant.set", weights={"jawOpen": 1.0})["ok"]
             frame = wait_weight(page, "jawOpen", 1.0)
             opened, brow1 = sample(page, mouth), sample(page, brow)
-            page.screenshot(path=str(ARTIFACTS / "mouth_open.png"))
+            page.screenshot(path=str(ARTIFACTS / f"mouth_open_{morph}.png"))
 
             assert frame["sources"]["regions"]["jaw"] == "constant"
             changed = np.abs(opened["pixels"] - closed["pixels"]).max(axis=1) > 40

@@ -2,6 +2,7 @@
 import * as THREE from "three";
 import { GLTFLoader } from "three/addons/loaders/GLTFLoader.js";
 import { ARKIT_NAMES } from "./channels.js";
+import { toCpuMorph } from "./cpumorph.js";
 
 const HEAD_RE = /(^|[:_.|])head$/i;
 const EYE_RE = {
@@ -38,7 +39,7 @@ class Rotator {
   }
 }
 
-export async function loadCharacter(url, matcher) {
+export async function loadCharacter(url, matcher, { cpuMorph = false } = {}) {
   const gltf = await new GLTFLoader().loadAsync(url);
   const root = gltf.scene;
   const meshes = [];
@@ -72,6 +73,9 @@ export async function loadCharacter(url, matcher) {
   const eyeRot = { left: eyes.left ? new Rotator(eyes.left, root) : null,
                    right: eyes.right ? new Rotator(eyes.right, root) : null };
   const touched = new Set();
+  const cpu = cpuMorph ? meshes.map(toCpuMorph).filter(Boolean) : [];
+  /** Before each render: rebuild CPU-morphed vertices whose weights changed. */
+  function beforeRender() { for (const c of cpu) c.update(); }
 
   function applyWeights(weights) {
     for (const mesh of touched) mesh.morphTargetInfluences.fill(0);
@@ -115,6 +119,6 @@ export async function loadCharacter(url, matcher) {
   return {
     root, gltf, meshes, head, eyes, bindings, missing,
     unmatched: [...unmatched].sort(), morphNames: [...allNames],
-    applyFrame, applyWeights,
+    applyFrame, applyWeights, beforeRender, morphMode: cpu.length ? "cpu" : "gpu",
   };
 }

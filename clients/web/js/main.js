@@ -133,6 +133,7 @@ function render(now) {
     if (!live) mixer.update(dt);
   }
   controls.update();
+  if (state.character) state.character.beforeRender();
   renderer.render(scene, camera);
   state.renderedSeq = state.lastSeq;
   state.rendered = (state.rendered || 0) + 1;
@@ -197,7 +198,10 @@ async function main() {
   state.config = config;
   const matcher = makeMatcher(config.profile);
   try {
-    const ch = await loadCharacter(config.glb, matcher);
+    const morphParam = new URLSearchParams(location.search).get("morph");   // cpu | gpu
+    const cpuMorph = morphParam ? morphParam === "cpu" : !!state.softwareRenderer;
+    const ch = await loadCharacter(config.glb, matcher, { cpuMorph });
+    state.morphMode = ch.morphMode;
     scene.add(ch.root);
     state.character = ch;
     frameCamera(ch);
