@@ -108,6 +108,23 @@ class GateParams:
             raise ConfigError("close_db", self.close_db, f"a level <= open_db ({self.open_db})")
 
 
+def with_params(params: LipsyncParams, **changes: float | None) -> LipsyncParams:
+    """``params`` with the given fields changed (None = keep), each checked against its
+    documented range; ConfigError names the field, the value and the range."""
+    fields = LipsyncParams.__dataclass_fields__
+    out = {name: getattr(params, name) for name in fields}
+    for name, v in changes.items():
+        if v is None:
+            continue
+        meta = fields[name].metadata if name in fields else None
+        if meta is None or "min" not in meta:
+            raise ConfigError(name, v, "one of threshold, smoothness, vocal_tract, analysis_rate")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not meta["min"] <= v <= meta["max"]:
+            raise ConfigError(name, v, f"a number in {meta['min']} .. {meta['max']}")
+        out[name] = float(v)
+    return LipsyncParams(**out)
+
+
 # ---------------------------------------------------------------------------------------
 # The paper's formulas, as plain functions
 # ---------------------------------------------------------------------------------------
@@ -282,15 +299,8 @@ class LipsyncAnalyser:
     def set_params(self, threshold: float | None = None, smoothness: float | None = None,
                    vocal_tract: float | None = None) -> None:
         """Change the per-speaker parameters live (keeps the smoothing state)."""
-        changes = {k: v for k, v in (("threshold", threshold), ("smoothness", smoothness),
-                                     ("vocal_tract", vocal_tract)) if v is not None}
-        for k, v in changes.items():
-            meta = {f.name: f.metadata for f in LipsyncParams.__dataclass_fields__.values()}[k]
-            if not (isinstance(v, (int, float)) and meta["min"] <= v <= meta["max"]):
-                raise ConfigError(k, v, f"a number in {meta['min']} .. {meta['max']}")
-        self.params = LipsyncParams(**{**{f: getattr(self.params, f) for f in
-                                          LipsyncParams.__dataclass_fields__}, **changes})
-        p = self.params
+        self.params = p = with_params(self.params, threshold=threshold, smoothness=smoothness,
+                                      vocal_tract=vocal_tract)
         self.first, self.end = band_bins(self.n_fft, self.rate, p.vocal_tract)
         self._prepare_bands()
         self.tau = p.smoothness ** (SMOOTHNESS_RATE / p.analysis_rate) if p.smoothness > 0 else 0.0

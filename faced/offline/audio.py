@@ -42,19 +42,14 @@ def process_audio(path: str | os.PathLike, rate: float = 60.0, *, threshold: flo
     """
     from faced.devices.audio import FileInput
 
-    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not 1.0 <= rate <= 1000.0:
-        raise ConfigError("rate", rate, "output frames per second in 1 .. 1000")
+    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not 5.0 <= rate <= 1000.0:
+        raise ConfigError("rate", rate, "output frames per second in 5 .. 1000")
     if isinstance(gate, dict):
         from faced import schema
         gate = schema.build(ls.GateParams, gate, "gate")
-    params = ls.LipsyncParams(threshold=threshold, smoothness=smoothness, vocal_tract=vocal_tract,
-                              analysis_rate=float(rate), reference_rate=reference_rate,
-                              remove_dc=remove_dc)
-    for name in ("threshold", "smoothness", "vocal_tract"):
-        meta = ls.LipsyncParams.__dataclass_fields__[name].metadata
-        v = getattr(params, name)
-        if not meta["min"] <= v <= meta["max"]:
-            raise ConfigError(name, v, f"a number in {meta['min']} .. {meta['max']}")
+    params = ls.with_params(ls.LipsyncParams(reference_rate=reference_rate, remove_dc=remove_dc),
+                            threshold=threshold, smoothness=smoothness, vocal_tract=vocal_tract,
+                            analysis_rate=float(rate))
     table = ls.LipsyncMapping(mapping, close_within_jaw)
     zeros = {n: 0.0 for n in table.names}
     src = FileInput(path, block=block, realtime=False).open()

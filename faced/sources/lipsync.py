@@ -361,11 +361,7 @@ class LipsyncSource(Source):
                 raise ControlError(f"unknown parameter(s) {unknown}; allowed: {', '.join(keys)}")
             vals = {k: named[k] for k in keys if k in named}
         vals = {k: _finite(v, k) for k, v in vals.items()}
-        p = ls.LipsyncParams(**{**{k: getattr(self._params, k) for k in ("threshold", "smoothness",
-                                                                           "vocal_tract", "analysis_rate")}})
-        probe = ls.LipsyncAnalyser(48000, p)
-        probe.set_params(**vals)  # validates ranges
-        self._params = probe.params
+        self._params = ls.with_params(self._params, **vals)
         an = self._analyser
         if an is not None:
             an.set_params(**vals)
