@@ -23,8 +23,9 @@ def webcam_toml(tmp_path: Path, **keys: object) -> str:
 
 
 def test_video_drives_the_live_daemon(tmp_path: Path, carphone: Path) -> None:
-    extra = webcam_toml(tmp_path, video=str(carphone), loop=True)
-    with DaemonProcess(extra=extra, disable=("idle",)) as d:
+    """``faced run --video FILE --loop`` (the flags set sources.webcam.video and loop)."""
+    extra = webcam_toml(tmp_path)
+    with DaemonProcess(extra=extra, disable=("idle",), args=("--video", str(carphone), "--loop")) as d:
         frames = []
         with d.subscriber(topics=("frame",)) as sub:
             deadline = time.monotonic() + 12
@@ -46,6 +47,7 @@ def test_video_drives_the_live_daemon(tmp_path: Path, carphone: Path) -> None:
     assert reply["calibrated"]["webcam"] == {"calibrating": True, "frames": 20}
     src = status["status"]["sources"]["webcam"]
     assert src["state"] == "ok" and src["face_ratio"] > 0.8
+    assert src["camera"]["loops"] >= 2                        # 12 s of a 4 s clip: --loop works
 
 
 def test_missing_camera_keeps_the_daemon_publishing(tmp_path: Path) -> None:
