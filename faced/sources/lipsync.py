@@ -253,6 +253,20 @@ class LipsyncSource(Source):
                    "command": cmd.via if cmd is not None and self.context.clock() <= cmd.until else None}
         p = self._params
         out["params"] = {"threshold": p.threshold, "smoothness": p.smoothness, "vocal_tract": p.vocal_tract}
+        with self._lock:
+            c = dict(self._counters)
+        warnings = []
+        if c.get("clipped_samples"):
+            warnings.append(f"{c['clipped_samples']} samples at full scale (clipping): lower the input gain")
+        if c.get("dc_windows"):
+            warnings.append(f"DC offset (window mean beyond 0.05) in {c['dc_windows']} analysis windows: "
+                            "removed before the analysis; check the microphone")
+        if c.get("bad_samples"):
+            warnings.append(f"{c['bad_samples']} NaN or infinite samples replaced by 0: "
+                            "check pcm_format / the input's sample format")
+        if c.get("partial_frame"):
+            warnings.append("the PCM stream ended inside a frame: check pcm_format and pcm_channels")
+        out["warnings"] = warnings
         return out
 
     # ---- commands (TTS engines, other lip-sync tools) -----------------------------------

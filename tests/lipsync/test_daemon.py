@@ -160,3 +160,28 @@ retry_s = 0.2
             frames = collect(sub, 0.5)
         assert len(frames) > 10 and all(f["sources"]["regions"]["jaw"] == "constant" for f in frames)
         assert d.stop() == 0
+
+
+@pytest.mark.slow
+def test_clipped_file_with_dc_offset_is_counted_and_explained(vowel48, tmp_path):
+    import numpy as np
+    import soundfile as sf
+
+    x, rate = sf.read(vowel48, dtype="float32")
+    bad = tmp_path / "hot.wav"
+    sf.write(bad, np.clip(x * 6 + 0.2, -1, 1), rate, subtype="FLOAT")
+    extra = BELOW + f"""
+[sources.lipsync]
+input = "file"
+file = "{bad}"
+"""
+    with DaemonProcess(extra=extra, disable=("idle",)) as d:
+        with d.subscriber(topics=("frame",)) as sub:
+            frames = collect(sub, 2.5)
+        assert max(f["weights"]["jawOpen"] for f in frames) > 0.2   # still analysed
+        h = wait_health(d, lambda h: "end of input" in h["message"])
+        assert h["counters"]["clipped_samples"] > 100 and h["counters"]["dc_windows"] > 10
+        assert any("clipping" in w for w in h["warnings"]) and any("DC offset" in w for w in h["warnings"])
+        with d.subscriber(topics=("frame",)) as sub:
+            assert len(collect(sub, 0.3)) > 5
+        assert d.stop() == 0

@@ -161,14 +161,17 @@ def test_wrong_sample_format_is_counted_not_fatal(monkeypatch, tmp_path, speech4
     c = src.health()["counters"]
     assert c["blocks"] > 100 and c.get("clipped_samples", 0) + c.get("bad_samples", 0) > 1000
     assert "input_errors" not in c
+    assert any("pcm_format" in w or "clipping" in w for w in src.health()["warnings"])
 
 
 def test_dc_offset_and_clipping_are_counted(vowel48):
     src = make()
     for x, rate, t in blocks_of(vowel48):
         src.feed(np.clip(x * 6 + 0.2, -1, 1), rate, t)
-    c = src.health()["counters"]
+    h = src.health()
+    c = h["counters"]
     assert c["dc_windows"] > 10 and c["clipped_samples"] > 100
+    assert len(h["warnings"]) == 2 and "lower the input gain" in h["warnings"][0]
 
 
 def test_sample_rate_change_restarts_the_analysis(speech_wavs):
