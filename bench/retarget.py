@@ -67,14 +67,14 @@ def time_stages(lms, reps: int) -> list[dict]:
     from faced.retarget import action_units as au
     from faced.retarget.filters import OneEuro
     from faced.retarget.mapping import default_mapping
-    from faced.retarget.pose import PoseSolver, frontalise
+    from faced.retarget.pose import PoseSolver, frontalise_complex
 
     solver = PoseSolver()
     pts = [np.ascontiguousarray(lm.points, dtype=float) for lm in lms]
     size = lms[0].frame_size
     est = [solver.solve(p, size) for p in pts]
-    shapes = [frontalise(p, e) for p, e in zip(pts, est)]
-    comp = au.AUComputer(au.NeutralFace.from_shape(np.mean(shapes[:20], axis=0)))
+    shapes = [frontalise_complex(p, e) for p, e in zip(pts, est)]
+    comp = au.AUComputer(au.NeutralFace.from_shape(np.mean(shapes[:20], axis=0).view(float).reshape(-1, 2)))
     filt = OneEuro(au.N_AUS + 3, 2.0, 0.5)
     mapping = default_mapping().compile()
     vecs = [np.r_[comp(s), e.angles] for s, e in zip(shapes, est)]
@@ -97,7 +97,7 @@ def time_stages(lms, reps: int) -> list[dict]:
         solver.reset()
         solver.solve(p, size)
     run("pose: fresh SQPNP + LM (re-detection)", fresh, pts)
-    run("frontalise (rotation compensation)", lambda pe: frontalise(*pe), list(zip(pts, est)))
+    run("frontalise (rotation compensation)", lambda pe: frontalise_complex(*pe), list(zip(pts, est)))
     run("action units (align + Tables I/II + extras)", comp, shapes)
     clock = iter(np.arange(10 ** 7) / 30)
     run("One Euro filter (25 channels)", lambda v: filt(v, next(clock)), vecs)

@@ -92,6 +92,50 @@ class OneEuro:
         return a.copy()
 
 
+class SmallOneEuro:
+    """:class:`OneEuro` for a handful of channels (gaze: 4) in plain Python floats: the
+    same results (tests compare them) without numpy's per-call cost on tiny arrays."""
+
+    def __init__(self, n: int, min_cutoff: float = 1.0, beta: float = 0.0, d_cutoff: float = 1.0) -> None:
+        if min_cutoff <= 0 or d_cutoff <= 0 or beta < 0:
+            raise ValueError("OneEuro: min_cutoff and d_cutoff must be > 0 and beta >= 0")
+        self.n = n
+        self.min_cutoff, self.beta = float(min_cutoff), float(beta)
+        self._tau_d = 1.0 / (2.0 * math.pi * d_cutoff)
+        self._tau_min = 1.0 / (2.0 * math.pi)
+        self._x: list[float] | None = None
+        self._dx = [0.0] * n
+        self._t = 0.0
+
+    def reset(self) -> None:
+        self._x = None
+        self._dx = [0.0] * self.n
+
+    def __call__(self, x, t: float) -> np.ndarray:  # noqa: ANN001 - any sequence of n floats
+        xs = [float(v) for v in x]
+        if self._x is None:
+            self._x, self._t = xs, t
+            return np.array(xs)
+        dt = t - self._t
+        if not dt > 0:
+            return np.array(self._x)
+        self._t = t
+        a_d = 1.0 / (1.0 + self._tau_d / dt)
+        out = []
+        for i, (v, prev) in enumerate(zip(xs, self._x)):
+            if not math.isfinite(v):
+                v = prev                            # a missing value keeps the estimate
+            elif not math.isfinite(prev):
+                prev = v                            # a channel that had no value yet
+            diff = v - prev if math.isfinite(v) else 0.0
+            dxh = self._dx[i] + a_d * (diff / dt - self._dx[i])
+            self._dx[i] = dxh
+            c = (self.min_cutoff + self.beta * abs(dxh)) * dt
+            out.append(prev + c / (c + self._tau_min) * diff)
+        self._x = out
+        return np.array(out)
+
+
 class Presence:
     """Tracker confidence -> source strength in [0, 1] with bounded fade rates.
 

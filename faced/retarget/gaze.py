@@ -17,6 +17,8 @@ pitch_range (clamped to +-90).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from faced.retarget.options import GazeOptions
@@ -50,16 +52,31 @@ def iris_offsets(points: np.ndarray, iris: np.ndarray) -> np.ndarray:
     return np.stack([h, v], axis=1)
 
 
-def look_weights(angles: np.ndarray, look_max: float) -> dict[str, float]:
+def look_weights(angles, look_max: float) -> dict[str, float]:  # noqa: ANN001
     """eyeLook* weights from (2, 2) angles [[yaw, pitch] left, [yaw, pitch] right].
 
     In/out follow the eye's side: the left eye looks out when yaw > 0 (toward the
     subject's left), the right eye looks in when yaw > 0.
     """
     k = 1.0 / look_max
-    (yl, pl), (yr, pr) = angles
-    w = np.clip(np.array([-yl, yl, pl, -pl, yr, -yr, pr, -pr]) * k, 0.0, 1.0)
-    return dict(zip(LOOK_NAMES, w.tolist()))
+    (yl, pl), (yr, pr) = (tuple(float(v) for v in row) for row in angles)
+    return {name: min(max(v * k, 0.0), 1.0)
+            for name, v in zip(LOOK_NAMES, (-yl, yl, pl, -pl, yr, -yr, pr, -pr))}
+
+
+def _offsets_fast(points: np.ndarray, iris: np.ndarray) -> np.ndarray:
+    """:func:`iris_offsets` in scalar arithmetic (4 corners and 2 irises)."""
+    corners = points[[42, 45, 36, 39]].tolist()
+    out = []
+    for (ax, ay), (bx, by), (ix, iy) in ((corners[0], corners[1], iris[0]), (corners[2], corners[3], iris[1])):
+        dx, dy = bx - ax, by - ay
+        length = math.hypot(dx, dy)
+        if not length > 0:
+            return np.full((2, 2), np.nan)
+        ux, uy, half = dx / length, dy / length, length / 2.0
+        rx, ry = float(ix) - (ax + bx) / 2.0, float(iy) - (ay + by) / 2.0
+        out.append(((rx * ux + ry * uy) / half, (ry * ux - rx * uy) / half))
+    return np.array(out)
 
 
 class PupilFinder:
@@ -127,8 +144,8 @@ class GazeEstimator:
     """Iris offsets -> per-eye angles, with the neutral's offsets removed.
 
     ``offsets(points, iris, frame)`` returns the (2, 2) offsets or None (no irises and
-    no frame, or no pupil found); ``angles(offsets, neutral_offsets)`` the (2, 2)
-    [[yaw, pitch] left, [yaw, pitch] right] degrees.
+    no frame, or no pupil found); ``angles(offsets, neutral_offsets)`` the list
+    [yaw_L, pitch_L, yaw_R, pitch_R] in degrees.
     """
 
     def __init__(self, options: GazeOptions) -> None:
@@ -145,12 +162,13 @@ class GazeEstimator:
             iris = self._finder.find(frame, points)
         else:
             return None
-        off = iris_offsets(points, iris)
-        return off if np.isfinite(off).all() else None
+        off = _offsets_fast(points, iris)
+        return off if math.isfinite(off.sum()) else None
 
-    def angles(self, offsets: np.ndarray, neutral: np.ndarray) -> np.ndarray:
-        rel = offsets - neutral
-        ang = np.empty((2, 2))
-        ang[:, 0] = rel[:, 0] * self.options.yaw_range
-        ang[:, 1] = -rel[:, 1] * self.options.pitch_range
-        return np.clip(ang, -90.0, 90.0)
+    def angles(self, offsets: np.ndarray, neutral: np.ndarray) -> list[float]:
+        """[yaw_L, pitch_L, yaw_R, pitch_R] degrees, clamped to +-90."""
+        (hl, vl), (hr, vr) = offsets.tolist()
+        (nhl, nvl), (nhr, nvr) = neutral.tolist()
+        ky, kp = self.options.yaw_range, self.options.pitch_range
+        return [min(max(v, -90.0), 90.0) for v in
+                ((hl - nhl) * ky, -(vl - nvl) * kp, (hr - nhr) * ky, -(vr - nvr) * kp)]

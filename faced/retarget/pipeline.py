@@ -28,7 +28,7 @@ import numpy as np
 from faced import channels
 from faced.errors import DeviceError, SourceError
 from faced.retarget import action_units as au
-from faced.retarget.filters import OneEuro, Presence
+from faced.retarget.filters import OneEuro, Presence, SmallOneEuro
 from faced.retarget.gaze import GazeEstimator, look_weights
 from faced.retarget.mapping import Mapping, load_mapping
 from faced.retarget.neutral import NeutralTracker
@@ -86,9 +86,9 @@ class Retargeter:
         self._head_limit = tuple(float(v) for v in o.pose.limits)
         self._last = np.zeros(_NV)
         g = o.filters.gaze
-        self._gaze_filter = OneEuro(4, g.min_cutoff, g.beta, g.d_cutoff)
+        self._gaze_filter = SmallOneEuro(4, g.min_cutoff, g.beta, g.d_cutoff)
         self._last_gaze = np.full(4, np.nan)
-        self._gaze_in: np.ndarray | None = None
+        self._gaze_in: list[float] | None = None
         self._calibrate_requested = False
         self._counters: dict[str, int] = {}
         self._note_load = ""
@@ -197,7 +197,7 @@ class Retargeter:
             self._last = self._filter(vec, t, finite=True) if smooth else vec
             g = self._gaze_in
             if g is not None:
-                self._last_gaze = self._gaze_filter(g, t) if smooth else g
+                self._last_gaze = self._gaze_filter(g, t) if smooth else np.array(g)
         else:
             if self._pose is not None:
                 self._pose.reset()
@@ -297,10 +297,10 @@ class Retargeter:
         self._gaze_in = None
         if offsets is not None and self._gaze is not None:
             ref = self._neutral.gaze if self._aus is not None else np.zeros((2, 2))
-            g = self._gaze.angles(offsets, ref).reshape(4)
+            g = self._gaze.angles(offsets, ref)
             for e, idx in enumerate(_BLINK):        # pupil hidden by the lid: keep the last
-                if vec[idx] > o.gaze.blink_hold:
-                    g[2 * e:2 * e + 2] = np.nan
+                if values[idx] > o.gaze.blink_hold:
+                    g[2 * e] = g[2 * e + 1] = math.nan
             self._gaze_in = g
         return note, vec
 
@@ -324,7 +324,7 @@ class Retargeter:
             if all(math.isfinite(v) for v in g):
                 g = [v * strength for v in g]
                 gaze = {"left": (g[0], g[1]), "right": (g[2], g[3])}
-                weights.update(look_weights(np.array(g).reshape(2, 2), o.gaze.look_max))
+                weights.update(look_weights((g[:2], g[2:]), o.gaze.look_max))
         return RetargetResult(
             weights=weights,
             aus=dict(zip(au.AU_KEYS, aus.tolist())),

@@ -61,7 +61,7 @@ class Landmarks:
     extra: dict = field(default_factory=dict)
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class RetargetResult:
     """What :meth:`Retargeter.update` emits for one frame.
 

@@ -108,3 +108,20 @@ def test_presence_fades_in_and_out_at_the_configured_rates() -> None:
     assert p.update(0.45, 0.0) == pytest.approx(0.5)
     assert p.update(0.2, 0.1) == 0.0
     assert p.update(float("nan"), 0.2) == 0.0
+
+
+def test_small_filter_equals_the_vectorised_one() -> None:
+    """SmallOneEuro (plain floats, for the 4 gaze angles) against OneEuro, gaps included."""
+    from faced.retarget.filters import SmallOneEuro
+    rng = np.random.default_rng(4)
+    xs = np.cumsum(rng.normal(0, 1.0, (300, 4)), axis=0)
+    xs[50:60, 1] = np.nan
+    xs[:5, 3] = np.nan                                     # a channel without a first value
+    a, b = OneEuro(4, 2.0, 0.05, 1.0), SmallOneEuro(4, 2.0, 0.05, 1.0)
+    for i, x in enumerate(xs):
+        ra, rb = a(x, i / RATE), b(x, i / RATE)
+        assert np.allclose(ra, rb, equal_nan=True, rtol=1e-12, atol=1e-12), i
+    b.reset()
+    assert b([1.0, 2.0, 3.0, 4.0], 100.0).tolist() == [1.0, 2.0, 3.0, 4.0]
+    with pytest.raises(ValueError):
+        SmallOneEuro(4, 0.0)
