@@ -165,6 +165,32 @@ def test_switch_pro_full_report_and_init_sequence(reports):
     assert all(len(r) == 49 and r[0] == 0x01 for r in btseq) and btseq[-1][10:12] == b"\x03\x30"
 
 
+def test_switch_pro_factory_calibration():
+    from faced.devices.hid.profiles import parse_switch_stick_calibration
+
+    def pack(a, b):
+        return bytes([a & 0xFF, ((a >> 8) & 0x0F) | ((b & 0x0F) << 4), b >> 4])
+
+    # left: max above (x, y), centre, min below; right: centre, min below, max above
+    data = pack(1500, 1400) + pack(2000, 2100) + pack(1300, 1200) + pack(1950, 2050) + pack(1100, 1000) \
+        + pack(0xFFF, 1350)
+    cal = parse_switch_stick_calibration(data)
+    assert cal[0] == (2000, 1300, 1500) and cal[1] == (2100, 1200, 1400)
+    assert cal[2] == (2048.0, 1600.0, 1600.0)          # 0xFFF: unprogrammed, nominal values
+    assert cal[3] == (2050, 1000, 1350)
+    dec = make_decoder("switch-pro")
+    reply = bytearray(64)
+    reply[0], reply[13], reply[14], reply[15:19], reply[19] = 0x21, 0x90, 0x10, (0x603D).to_bytes(4, "little"), 18
+    reply[20:38] = data
+    assert dec.take_reply(bytes(reply)) and dec.calibration == cal
+    report = bytearray(64)
+    report[0], report[6:9], report[9:12] = 0x30, pack(2000 - 650, 2100 + 700), pack(2048, 2050 - 500)
+    s = dec.decode(bytes(report))
+    assert (s.lx, s.ly, s.ry) == pytest.approx((-0.5, 0.5, -0.5))
+    with pytest.raises(ReportError):
+        parse_switch_stick_calibration(data[:10])
+
+
 def test_xbox_wireless_bluetooth(reports):
     dec = make_decoder("xbox-bt")
     s = dec.decode(reports.xbox_bt(lx=0xFFFF, ly=0, rt=1023, hat=3, b14=0x01 | 0x40, b15=0x08))

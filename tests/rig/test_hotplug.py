@@ -27,6 +27,7 @@ class StandInHidapi:
         self.lock = threading.Lock()
         self.writes: list[bytes] = []
         self.features: list[int] = []
+        self.spi: bytes | None = None   # what a Switch Pro's SPI flash answers
 
     def plug(self, path: bytes, vid: int, pid: int, product: str, bus: int = 1, descriptor: bytes = b"",
              usage=(0x01, 0x05)) -> None:
@@ -70,7 +71,16 @@ class StandInDevice:
         return [report_id] + [0] * (length - 1)
 
     def write(self, data: bytes) -> int:
-        self.lib.writes.append(bytes(data))
+        data = bytes(data)
+        self.lib.writes.append(data)
+        if data[0] == 0x01 and data[10] == 0x10 and self.lib.spi is not None:   # Switch: SPI flash read
+            addr, length = int.from_bytes(data[11:15], "little"), data[15]
+            reply = bytearray(64)
+            reply[0], reply[13], reply[14] = 0x21, 0x90, 0x10
+            reply[15:19], reply[19] = addr.to_bytes(4, "little"), length
+            reply[20:20 + length] = self.lib.spi[:length]
+            with self.lib.lock:
+                self.lib.pads[self.path]["queue"].append(bytes(reply))
         return len(data)
 
     def read(self, n: int, timeout_ms: int = 0) -> list[int]:
@@ -159,20 +169,37 @@ def test_generic_pad_uses_its_descriptor_and_bad_ones_are_named(descriptors):
         reader.stop()
 
 
+def _pack12(a: int, b: int) -> bytes:
+    return bytes([a & 0xFF, ((a >> 8) & 0x0F) | ((b & 0x0F) << 4), b >> 4])
+
+
 def test_init_sequences_are_sent_at_open():
     lib = StandInHidapi()
+    # factory calibration: left (max above, centre, min below) x/y, right (centre, min, max)
+    lib.spi = (_pack12(1500, 1400) + _pack12(2000, 2100) + _pack12(1300, 1200)
+               + _pack12(1950, 2050) + _pack12(1100, 1000) + _pack12(1250, 1350))
+    decoders: list = []
     attached: list[dict] = []
     lib.plug(b"/dev/hidraw1", 0x057E, 0x2009, "Pro Controller", bus=2, usage=(0x01, 0x04))
     lib.plug(b"/dev/hidraw2", 0x054C, 0x05C4, "Wireless Controller", bus=2)
     for sel in ("057e:2009", "path:/dev/hidraw2"):
-        reader = HidGamepadReader(sel, lambda r, d: None, attached.append, lambda r: None, lambda m: None,
-                                  poll_s=0.02, sys_root="/nonexistent", mod=lib)
+        reader = HidGamepadReader(sel, lambda r, d: decoders.append(d), attached.append, lambda r: None,
+                                  lambda m: None, poll_s=0.02, sys_root="/nonexistent", mod=lib)
         reader.start()
         try:
             assert _until(lambda: len(attached) == (1 if sel.startswith("057e") else 2))
+            if sel.startswith("057e"):
+                lib.send(b"/dev/hidraw1", bytes([0x30]) + bytes(63))
+                assert _until(lambda: bool(decoders))
         finally:
             reader.stop()
-    # Switch Pro over Bluetooth: the two subcommands (49-byte reports), no USB handshake
-    assert [w[10:12] for w in lib.writes] == [b"\x48\x01", b"\x03\x30"] and all(len(w) == 49 for w in lib.writes)
+    # Switch Pro over Bluetooth: the subcommands (49-byte reports), no USB handshake
+    assert [w[10] for w in lib.writes] == [0x10, 0x48, 0x03] and all(len(w) == 49 for w in lib.writes)
+    assert lib.writes[0][11:16] == bytes([0x3D, 0x60, 0, 0, 18]) and lib.writes[2][11] == 0x30
+    # ... and the factory calibration it answered scales the sticks
+    sw = next(d for d in decoders if d.profile == "switch-pro")
+    s = sw.decode(bytes([0x30, 0, 0x8E, 0, 0, 0]) + _pack12(2000 + 1500, 2100 - 1200)
+                  + _pack12(1950 - 1100, 2050 + 1350) + bytes(52))
+    assert (s.lx, s.ly, s.rx, s.ry) == pytest.approx((1.0, -1.0, -1.0, 1.0))
     # DualShock 4 over Bluetooth: feature report 0x02 switches it to full reports
     assert lib.features == [0x02]

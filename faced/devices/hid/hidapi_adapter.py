@@ -214,13 +214,13 @@ class HidGamepadReader:
                     raise DeviceError(f"{name}: could not read its report descriptor ({err}); "
                                       f"hidapi 0.14 or newer is needed") from err
             decoder = make_decoder(info["profile"], descriptor, name)
-            self._init_device(dev, info)
+            self._init_device(dev, info, decoder)
         except Exception:
             dev.close()
             raise
         return dev, decoder, info
 
-    def _init_device(self, dev: Any, info: dict) -> None:
+    def _init_device(self, dev: Any, info: dict, decoder: Decoder) -> None:
         """What a pad needs before it sends full reports."""
         profile, bt = info["profile"], info["bus"] == "bluetooth"
         try:
@@ -231,25 +231,28 @@ class HidGamepadReader:
             elif profile == "switch-pro":
                 if info["bus"] == "unknown":
                     dev.write(switch_init_reports(False)[0])
-                    bt = not self._await(dev, 0x81, 0.1)
+                    bt = self._await(dev, 0x81, 0.1) is None
                 for report in switch_init_reports(bt):
                     dev.write(report)
-                    self._await(dev, 0x81 if report[0] == 0x80 else 0x21, 0.1)
+                    reply = self._await(dev, 0x81 if report[0] == 0x80 else 0x21, 0.1)
+                    if reply is not None and hasattr(decoder, "take_reply"):
+                        decoder.take_reply(reply)
         except (OSError, IOError, ValueError) as err:
             log.warning("gamepad %s: init step failed (%s); reading what it sends", info["product"], err)
 
-    def _await(self, dev: Any, report_id: int, timeout_s: float) -> bool:
+    def _await(self, dev: Any, report_id: int, timeout_s: float) -> bytes | None:
+        """The first report with ``report_id`` within ``timeout_s``, or None."""
         end = time.monotonic() + timeout_s
         while time.monotonic() < end:
             data = dev.read(64, 10)
             if data and data[0] == report_id:
-                return True
-        return False
+                return bytes(data)
+        return None
 
     def _read_loop(self, dev: Any, decoder: Decoder, info: dict) -> str | None:
         while not self._stop.is_set():
             try:
-                data = dev.read(128, self.read_timeout_ms)
+                data = dev.read(1024, self.read_timeout_ms)   # DS4 Bluetooth reports reach 547 bytes
             except (OSError, IOError, ValueError) as err:
                 return f"{info['product']} ({info['path']}) unplugged or unreadable: {err}"
             if data:
