@@ -112,3 +112,26 @@ def test_transform_decomposition() -> None:
     scaled = turn_left.copy()
     scaled[:3, :3] *= 3.0
     assert transform_to_pose(scaled) == pytest.approx((20.0, 0.0, 0.0), abs=1e-6)
+
+
+def test_pose_agrees_with_solvepnp_on_its_own_landmarks(mp_tracker, carphone_frames) -> None:
+    """MediaPipe's transform matrix (its own model) and faced's solvePnP on the 68 mapped
+    points (faced.retarget.pose, an independent method) give the same head motion: same
+    signs and ranges of yaw, pitch and roll over carphone."""
+    from faced.retarget.pose import PoseSolver
+
+    solver = PoseSolver()
+    mp_tracker.reset()
+    a, b = [], []
+    for i, im in enumerate(carphone_frames):
+        lm = mp_tracker.track(im, 200 + i / 29.97)
+        est = solver.solve(lm.points, lm.frame_size) if lm is not None else None
+        if est is not None:
+            a.append(lm.pose)
+            b.append(est.angles)
+    a, b = np.array(a), np.array(b)
+    assert len(a) >= 110
+    for k, name in enumerate(("yaw", "pitch", "roll")):
+        assert np.corrcoef(a[:, k], b[:, k])[0, 1] > 0.8, name
+    assert np.abs(a[:, 0] - b[:, 0]).mean() < 4.0           # yaw, degrees
+    assert np.abs(a[:, 2] - b[:, 2]).mean() < 4.0           # roll, degrees
