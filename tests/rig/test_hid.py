@@ -118,6 +118,9 @@ def test_descriptor_errors_name_the_device():
         parse_descriptor(bytes.fromhex("c0"), "pad Z")
     with pytest.raises(DescriptorError, match="empty"):
         parse_descriptor(b"", "pad E")
+    huge = bytes.fromhex("05 01 09 05 a1 01 75 08 97 ff ff ff 00 81 02 c0")   # Report Count 16M
+    with pytest.raises(DescriptorError, match="pad H: report 0x00 grows to more than 16384 bytes"):
+        parse_descriptor(huge, "pad H")
     no_axes = bytes.fromhex("05 01 09 05 a1 01 05 09 19 01 29 04 15 00 25 01 75 01 95 04 81 02 95 04 81 03 c0")
     with pytest.raises(DescriptorError, match="buttons only: .* no X and Y axes"):
         make_decoder("generic", no_axes, "buttons only")
@@ -372,3 +375,32 @@ def test_pure_parts_import_without_hidapi_or_scipy():
                          cwd=os.path.join(os.path.dirname(__file__), "..", ".."))
     assert out.returncode == 0, out.stderr
     assert "DeviceError" in out.stdout and "requirements/gamepad.txt" in out.stdout
+
+
+def test_garbage_and_mutated_descriptors_only_raise_descriptor_errors(descriptors):
+    """A descriptor the parser does not understand is a clear DescriptorError naming the
+    device, never another exception."""
+    rnd = random.Random(11)
+    samples = [bytes(rnd.randrange(256) for _ in range(rnd.randrange(1, 200))) for _ in range(300)]
+    for raw in list(descriptors.values()) + [SPEC_PAD]:
+        for _ in range(60):
+            b = bytearray(raw)
+            for _ in range(rnd.randrange(1, 4)):
+                b[rnd.randrange(len(b))] = rnd.randrange(256)
+            samples.append(bytes(b if rnd.random() < 0.5 else b[: rnd.randrange(1, len(b) + 1)]))
+    outcomes = {"ok": 0, "error": 0}
+    for raw in samples:
+        try:
+            dec = make_decoder("generic", raw, "fuzzed pad")
+        except DescriptorError as err:
+            assert str(err).startswith("fuzzed pad: ")
+            outcomes["error"] += 1
+            continue
+        outcomes["ok"] += 1
+        for _ in range(5):   # whatever it parsed, reports never raise anything but ReportError
+            rep = bytes(rnd.randrange(256) for _ in range(rnd.randrange(1, 80)))
+            try:
+                dec.decode(rep)
+            except ReportError:
+                pass
+    assert outcomes["ok"] > 0 and outcomes["error"] > 0

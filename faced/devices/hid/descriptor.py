@@ -29,6 +29,9 @@ Kind = Literal["input", "output", "feature"]
 _INPUT, _OUTPUT, _FEATURE, _COLLECTION, _END_COLLECTION = 0x8, 0x9, 0xB, 0xA, 0xC
 _MAIN_KIND = {_INPUT: "input", _OUTPUT: "output", _FEATURE: "feature"}
 
+#: The largest report accepted (hidraw reports are at most 16 KiB; real pads use < 1 KiB).
+_MAX_REPORT_BITS = 8 * 16384
+
 # Input/Output/Feature flag bits
 CONSTANT, VARIABLE, RELATIVE, NULL_STATE = 0x01, 0x02, 0x04, 0x40
 
@@ -163,6 +166,10 @@ def parse_descriptor(data: bytes | bytearray | list[int], device: str = "device"
                     usages = [loc.usage_min]
                 key = (kind, g.report_id)
                 off = offsets.get(key, 0)
+                if g.report_size * g.report_count + off > _MAX_REPORT_BITS:
+                    raise DescriptorError(f"{device}: report 0x{g.report_id:02x} grows to more than "
+                                          f"{_MAX_REPORT_BITS // 8} bytes at byte {i - 1 - size} "
+                                          f"({g.report_count} x {g.report_size} bits)")
                 app = next(((p, u) for t, p, u in reversed(collections) if t == 1), None)
                 if g.report_size > 0 and g.report_count > 0:
                     fields.append(Field(kind, g.report_id, off, g.report_size, g.report_count, lmin, lmax,
