@@ -193,7 +193,7 @@ class LipsyncSource(Source):
             held = a.held
         if was and held is not None:
             self._push(Sample(held, self.mapping.mask.copy(), self.context.clock(), 0.0,
-                              {"lipsync": dict(a.shapes), "voice": False, "via": "audio"}))
+                              {"shapes": dict(a.shapes), "voice": False, "via": "audio"}))
 
     # ---- the audio path (the seam: blocks in, samples out) ------------------------------
     def feed(self, samples: np.ndarray, rate: int, t: float) -> None:
@@ -220,7 +220,8 @@ class LipsyncSource(Source):
             if f.voice:
                 a.held = values
             held = a.held
-        extra = {"lipsync": shapes, "voice": f.voice, "level_db": round(f.level_db, 1), "via": "audio"}
+        extra = {"shapes": shapes, "energies": [round(e, 4) for e in f.energies], "voice": f.voice,
+                 "level_db": round(f.level_db, 1), "via": "audio"}
         if f.voice:
             self._push(Sample(values, mask, t, 1.0, extra))
         elif held is not None:
@@ -290,7 +291,7 @@ class LipsyncSource(Source):
         now = self.context.clock()
         extra = {"via": via, "voice": True}
         if shapes is not None:
-            extra["lipsync"] = shapes
+            extra["shapes"] = shapes
         sample = Sample.from_weights(weights, now, 1.0, extra)
         with self._state_lock:
             self._cmd = _Command(sample, via, now + self.options.command_hold_ms / 1000.0)

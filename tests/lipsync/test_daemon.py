@@ -76,8 +76,10 @@ block = 480
         jaws = [f["weights"]["jawOpen"] for f in talking]
         assert max(jaws) > 0.3 and len({round(j, 3) for j in jaws}) > 20
         assert all(abs(f["weights"]["mouthSmileLeft"] - 0.3) < 1e-6 for f in talking)  # not masked by lipsync
-        voiced = [f["extra"]["lipsync"] for f in talking if "extra" in f and "lipsync" in f["extra"]]
+        voiced = [f["extra"]["lipsync"] for f in talking if "lipsync" in f.get("extra", {})]
         assert voiced and any(v["voice"] for v in voiced)
+        assert all(set(v["shapes"]) == {"kiss", "lipsClosed", "jaw"} for v in voiced)
+        assert any(len(v.get("energies", [])) == 4 for v in voiced)
         # after the sentence the mouth goes back to the layer below
         assert frames[-1]["sources"]["regions"]["jaw"] == "constant"
         assert abs(frames[-1]["weights"]["jawOpen"] - 0.05) < 1e-6

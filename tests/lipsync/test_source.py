@@ -83,7 +83,8 @@ def test_speech_drives_the_mouth_and_silence_hands_it_back(two_sentences):
     if f is not None:
         v, _ = mapping.vector(f.kiss, f.lips_closed, f.jaw)
         assert np.allclose(s.values[mapping.mask], v[mapping.mask])
-    assert s.extra["voice"] is True and set(s.extra["lipsync"]) == {"kiss", "lipsClosed", "jaw"}
+    assert s.extra["voice"] is True and set(s.extra["shapes"]) == {"kiss", "lipsClosed", "jaw"}
+    assert len(s.extra["energies"]) == 4 and s.extra["via"] == "audio"
     # while talking the lipsync layer drives the jaw; the smile from below passes through
     talking = [r for _, s, r, _ in trace if r.alphas["lipsync"] == 1.0]
     assert talking and all(r.drivers["jaw"] == "lipsync" for r in talking)
@@ -215,10 +216,10 @@ def test_weights_energies_shapes_commands():
     assert src.sample(clock.now).as_dict() == {"jawOpen": 0.6}
     out = src.command("energies", {"args": [0.5, 0.1, 0.1]})
     kiss, closed, jaw = ls.lip_shapes([0, 0.5, 0.1, 0.1])
-    assert src.sample(clock.now).extra["lipsync"] == pytest.approx({"kiss": kiss, "lipsClosed": closed, "jaw": jaw})
+    assert src.sample(clock.now).extra["shapes"] == pytest.approx({"kiss": kiss, "lipsClosed": closed, "jaw": jaw})
     assert out["weights"]["jawOpen"] == pytest.approx(min(1, 2 * jaw), abs=1e-4)
     src.command("energies", {"args": [0.0, 0.5, 0.1, 0.1]})    # four energies, e0 first
-    assert src.sample(clock.now).extra["lipsync"]["jaw"] == pytest.approx(jaw)
+    assert src.sample(clock.now).extra["shapes"]["jaw"] == pytest.approx(jaw)
     src.command("shapes", {"args": [0.0, 0.0, 0.5]})
     assert src.sample(clock.now).values[J] == pytest.approx(1.0)
 
