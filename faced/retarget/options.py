@@ -113,6 +113,8 @@ class RetargetOptions:
     pose: PoseOptions = opt(PoseOptions(), "head pose")
     gaze: GazeOptions = opt(GazeOptions(), "gaze")
     mapping: str = opt("default", "AU -> ARKit mapping: a name in configs/mappings/ or a TOML path")
+    mapping_table: dict[str, dict[str, float]] = opt(
+        {}, "inline AU -> ARKit table {ARKit name = {AU key = coefficient}}; replaces `mapping` when set")
     compensate_rotation: bool = opt(True, "undo head rotation before measuring AUs (beyond the paper)")
     mirrored: bool = opt(False, "frames are mirrored (selfie view): swap the subject's sides")
     d_max: dict[str, float] = opt({}, "override D_max per AU key (AU27 = 1.0 ...)")

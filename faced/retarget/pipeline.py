@@ -61,6 +61,8 @@ class Retargeter:
 
     def __init__(self, options: RetargetOptions | None = None, mapping: Mapping | None = None) -> None:
         o = self.options = options or RetargetOptions()
+        if mapping is None and o.mapping_table:
+            mapping = Mapping("inline", {k: dict(v) for k, v in o.mapping_table.items()})
         self.mapping = mapping or load_mapping(o.mapping)
         self._map = self.mapping.compile()
         self._d_max = dict(o.d_max)
@@ -78,6 +80,7 @@ class Retargeter:
         self._gaze = GazeEstimator(o.gaze) if o.gaze.enabled else None
         self._neutral = NeutralTracker(o.neutral, frontal=o.compensate_rotation and self._pose is not None)
         self._aus: au.AUComputer | None = None
+        self._personalised = False
         self._filter = self._make_filter()
         f = o.filters
         self._presence = Presence(f.min_confidence, f.full_confidence, f.fade_in_ms / 1000.0, f.fade_out_ms / 1000.0)
@@ -115,8 +118,11 @@ class Retargeter:
         assert face is not None
         self._note_load = ""
         self._aus = au.AUComputer(face, self._d_max)
-        if self._pose is not None and self.options.pose.personalise and self._neutral.frontal:
+        if (self._pose is not None and self.options.pose.personalise and self._neutral.frontal
+                and (self.options.neutral.mode != "auto" or not self._personalised)):
+            # auto mode refreshes the neutral every few frames: personalise once
             self._pose.set_model(personal_model(face.shape))
+            self._personalised = True
 
     def _count(self, name: str) -> None:
         self._counters[name] = self._counters.get(name, 0) + 1

@@ -208,3 +208,21 @@ def test_pose_can_be_switched_off_entirely(face, geo) -> None:
     res = rt.update(Landmarks(opened(face, geo, 0.4), 1.0, size_of(face), 1.0), 1.0)
     assert res.aus["AU27"] == pytest.approx(0.4, abs=0.04)
     assert all(math.isfinite(v) for v in res.weights.values())
+
+
+def test_inline_mapping_table_and_auto_neutral(face, geo) -> None:
+    from faced import schema
+    from faced.retarget.options import RetargetOptions
+    opts = schema.build(RetargetOptions, {
+        "mapping_table": {"jawOpen": {"AU27": 0.5}, "eyeBlink_L": {"AU43L": 1.0}},
+        "neutral": {"mode": "auto", "frames": 10, "load_at_start": False, "save_on_capture": False},
+        "filters": {"enabled": False, "fade_in_ms": 0.0},
+        "compensate_rotation": False,
+    })
+    rt = Retargeter(opts)
+    assert rt.mapping.name == "inline" and set(rt.outputs) >= {"jawOpen", "eyeBlinkLeft"}
+    res = calibrate(rt, face, 10)
+    assert res.calibrated
+    res = rt.update(Landmarks(opened(face, geo, 0.6), 1.0, size_of(face), 1.0), 1.0)
+    assert res.weights["jawOpen"] == pytest.approx(0.3, abs=0.03)
+    assert set(res.weights) == {"jawOpen", "eyeBlinkLeft"}
