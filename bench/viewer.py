@@ -51,6 +51,27 @@ def bench_page(seconds: float, scale: str | None, glb: str | None = None, label:
     return r
 
 
+def bench_bridge(seconds: float) -> list[float]:
+    """Publish -> WebSocket message received by a Python client (the bridge alone)."""
+    from websockets.sync.client import connect
+
+    from faced.testing import DaemonProcess
+    from helpers import viewer_process
+
+    out = []
+    with DaemonProcess() as d, viewer_process(d.zmq_endpoint) as (url, _proc):
+        with connect(url.replace("http", "ws") + "ws") as ws:
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                try:
+                    msg = json.loads(ws.recv(timeout=1))
+                except TimeoutError:
+                    continue
+                if msg.get("type") == "frame":
+                    out.append(time.time() - msg["t"])
+    return out[30:]
+
+
 def synth_take_lines(n: int, rate: float = 60.0):
     from faced.channels import ARKIT_NAMES, euler_to_quat
     from faced.export.take import header
@@ -106,13 +127,14 @@ def main(args: list[str]) -> None:
     seconds = 5 if quick else 15
     runs = [bench_page(seconds, None, label="reference head, software GL default (half-res canvas)"),
             bench_page(seconds, "1", label="reference head, full-res canvas (?scale=1)")]
-    for r in runs:
+    for r in runs:  # noqa: B007
         print(f"viewer: {r['label']}: renderer {r['renderer']!r}, canvas {r['canvas'][0]}x{r['canvas'][1]}")
         print(f"  render {r['fps']:.1f} fps, frames received {r['frames_per_s']:.1f}/s")
         if r["applied"]:
             print("  " + fmt(summary(r["applied"], 1e3, "publish -> morph applied in page"), "ms"))
         if r["shown"]:
             print("  " + fmt(summary(r["shown"], 1e3, "publish -> first render showing it"), "ms"))
+    print("  " + fmt(summary(bench_bridge(seconds), 1e3, "bridge alone: publish -> WebSocket client"), "ms"))
     e = bench_export(1 if quick else 10)
     print(f"export: {e['frames']} frames ({e['frames'] / 3600:.1f} min at 60 Hz), take {e['take_mb']:.1f} MiB")
     print(f"  read take {e['read_s']:.2f} s, build glTF animation {e['export_s']:.2f} s, CSV {e['csv_s']:.2f} s")
