@@ -24,7 +24,9 @@ from __future__ import annotations
 
 import collections
 import importlib
+import importlib.util
 import logging
+import os
 import threading
 import time
 from dataclasses import dataclass
@@ -198,13 +200,10 @@ class WebcamSource(Source):
         d = self.options.device.strip()
         if d == "auto":
             return first_camera() is not None
-        import os
         return os.path.exists(f"/dev/video{d}" if d.isdigit() else d)
 
     def _preflight(self) -> None:
         """Raise TrackerError now if the tracker's library or model is missing."""
-        import importlib.util  # noqa: F401 - find_spec below
-
         o: WebcamOptions = self.options
         cls = tracker_class(o.tracker, "tracker")
         module = importlib.import_module(cls.__module__)
@@ -344,6 +343,7 @@ class WebcamSource(Source):
 
     def _health(self) -> dict[str, Any]:
         faces = list(self._faces)
+        proc_ms, latency_ms = list(self._proc_ms), list(self._latency_ms)
         out: dict[str, Any] = {
             "camera": {"state": self._camera_state[0], "message": self._camera_state[1]},
             "tracker": self.options.tracker,
@@ -358,11 +358,11 @@ class WebcamSource(Source):
                                  input=g.input_info.get("input", ""), **s.extra)
         if self._tracker is not None:
             out["tracking"] = self._tracker.stats.summary()
-        if self._proc_ms:
-            p = np.asarray(self._proc_ms)
+        if proc_ms and latency_ms:
+            p = np.asarray(proc_ms)
             out["process_ms"] = {"median": round(float(np.median(p)), 3),
                                  "p99": round(float(np.percentile(p, 99)), 3)}
-            lat = np.asarray(self._latency_ms)
+            lat = np.asarray(latency_ms)
             out["capture_to_sample_ms"] = {"median": round(float(np.median(lat)), 3),
                                            "p99": round(float(np.percentile(lat, 99)), 3)}
         if self._retargeter is not None:
