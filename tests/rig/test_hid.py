@@ -201,6 +201,13 @@ def test_xbox_wireless_bluetooth(reports):
     assert s.hat == 2 and {"south", "a", "l1", "lb", "start", "menu", "r2", "dpad_right"} <= s.buttons
     g = dec.decode(bytes([0x02, 0x01]))
     assert "guide" in g.buttons and g.lx == pytest.approx(1.0)
+    # byte 16 bit 0: Share on a Series pad, View on an older One S firmware
+    assert "share" in make_decoder("xbox-bt", product_id=0x0B13).decode(reports.xbox_bt(b16=0x01)).buttons
+    assert "view" in make_decoder("xbox-bt", product_id=0x02FD).decode(reports.xbox_bt(b16=0x01)).buttons
+    # the 16-byte report of One S firmware 3.1: X 0x04, Y 0x08, LB 0x10, view 0x40; LS in byte 15
+    old = reports.xbox_bt(b14=0x04 | 0x10 | 0x40, b15=0x01)[:16]
+    s16 = make_decoder("xbox-bt", product_id=0x02E0).decode(old)
+    assert {"west", "x", "l1", "lb", "select", "view", "l3"} <= s16.buttons and "north" not in s16.buttons
 
 
 def test_profiles_are_matched_by_vendor_and_product():

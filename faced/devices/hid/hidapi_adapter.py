@@ -213,7 +213,7 @@ class HidGamepadReader:
                 except (OSError, IOError, AttributeError) as err:
                     raise DeviceError(f"{name}: could not read its report descriptor ({err}); "
                                       f"hidapi 0.14 or newer is needed") from err
-            decoder = make_decoder(info["profile"], descriptor, name)
+            decoder = make_decoder(info["profile"], descriptor, name, info["product_id"])
             self._init_device(dev, info, decoder)
         except Exception:
             dev.close()

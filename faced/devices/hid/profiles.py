@@ -31,8 +31,9 @@ drivers/hid/hid-playstation.c):
   report; 0x81 an acknowledgement.
 * Xbox Wireless over Bluetooth (045e:02e0, 02fd, 0b05, 0b13, 0b20, 0b22).  Report 0x01:
   four u16 LE sticks (0x8000 centre, +y down), two 10-bit triggers, hat 1..8 (0 centred),
-  buttons (A B - X Y - LB RB), (- - view menu guide LS RS), (share).  Report 0x02 is the
-  guide button alone.  Xbox pads on USB are not HID on Linux (xpad driver): see
+  then buttons.  16 bytes (One S firmware 3.1): (A B X Y LB RB view menu), (LS RS).
+  17 bytes or more: (A B - X Y - LB RB), (- - view menu guide LS RS), then byte 16 bit 0:
+  Share on Series X|S pads, View on older firmware.  Report 0x02 is the guide button.  Xbox pads on USB are not HID on Linux (xpad driver): see
   faced.devices.hid.xbox_usb_notice.
 
 Pure module: standard library only.
@@ -317,10 +318,13 @@ class XboxWireless(Decoder):
     label = "Xbox Wireless Controller (Bluetooth)"
     aliases = {"south": "a", "east": "b", "west": "x", "north": "y", "l1": "lb", "r1": "rb",
                "l2": "lt", "r2": "rt", "select": "view", "start": "menu", "home": "guide", "capture": "share"}
+    #: Pads whose byte 16 bit 0 is a Share button (Xbox Series X|S); on others it is View.
+    SHARE_PIDS = {0x0B13}
 
-    def __init__(self) -> None:
+    def __init__(self, product_id: int | None = None) -> None:
         self._guide = False
         self._last: GamepadState | None = None
+        self._share = product_id is None or product_id in self.SHARE_PIDS
 
     def _decode(self, r: bytes) -> GamepadState | None:
         rid = r[0]
@@ -332,12 +336,19 @@ class XboxWireless(Decoder):
             rt = min(int.from_bytes(r[11:13], "little"), 1023) / 1023.0
             h = r[13]
             hat = h - 1 if 1 <= h <= 8 else -1
-            pressed = {name for bit, name in ((0x01, "south"), (0x02, "east"), (0x08, "west"), (0x10, "north"),
-                                              (0x40, "l1"), (0x80, "r1")) if r[14] & bit}
-            pressed |= {name for bit, name in ((0x04, "select"), (0x08, "start"), (0x10, "home"),
-                                               (0x20, "l3"), (0x40, "r3")) if r[15] & bit}
-            if len(r) > 16 and r[16] & 0x01:
-                pressed.add("capture")
+            if len(r) == 16:
+                # Xbox One S, firmware 3.1: a 16-byte report; guide comes in report 0x02
+                pressed = {name for bit, name in ((0x01, "south"), (0x02, "east"), (0x04, "west"), (0x08, "north"),
+                                                  (0x10, "l1"), (0x20, "r1"), (0x40, "select"), (0x80, "start"))
+                           if r[14] & bit}
+                pressed |= {name for bit, name in ((0x01, "l3"), (0x02, "r3")) if r[15] & bit}
+            else:
+                pressed = {name for bit, name in ((0x01, "south"), (0x02, "east"), (0x08, "west"), (0x10, "north"),
+                                                  (0x40, "l1"), (0x80, "r1")) if r[14] & bit}
+                pressed |= {name for bit, name in ((0x04, "select"), (0x08, "start"), (0x10, "home"),
+                                                   (0x20, "l3"), (0x40, "r3")) if r[15] & bit}
+                if r[16] & 0x01:
+                    pressed.add("capture" if self._share else "select")
             if lt > 0.5:
                 pressed.add("l2")
             if rt > 0.5:
@@ -501,8 +512,11 @@ def match_profile(vendor_id: int, product_id: int) -> str | None:
     return _IDS.get((vendor_id, product_id))
 
 
-def make_decoder(profile: str | None, descriptor: bytes | None = None, device: str = "device") -> Decoder:
+def make_decoder(profile: str | None, descriptor: bytes | None = None, device: str = "device",
+                 product_id: int | None = None) -> Decoder:
     """A decoder for ``profile``; ``None`` or ``"generic"`` parses ``descriptor``."""
+    if profile == "xbox-bt":
+        return XboxWireless(product_id)
     if profile in PROFILES:
         return PROFILES[profile]()
     if profile not in (None, "generic"):
