@@ -69,6 +69,9 @@ class Retargeter:
         unknown = sorted(set(self._d_max) - set(au.AU_KEYS))
         if unknown:
             raise SourceError(f"d_max: unknown AU keys {unknown}; known: {', '.join(au.AU_KEYS)}")
+        bad = {k: v for k, v in self._d_max.items() if not v > 0}
+        if bad:
+            raise SourceError(f"d_max: values must be > 0; got {bad}")
         self._pose = None
         if o.pose.enabled or o.compensate_rotation:
             try:

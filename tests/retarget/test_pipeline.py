@@ -226,3 +226,15 @@ def test_inline_mapping_table_and_auto_neutral(face, geo) -> None:
     res = rt.update(Landmarks(opened(face, geo, 0.6), 1.0, size_of(face), 1.0), 1.0)
     assert res.weights["jawOpen"] == pytest.approx(0.3, abs=0.03)
     assert set(res.weights) == {"jawOpen", "eyeBlinkLeft"}
+
+
+def test_bad_options_fail_at_construction(geo) -> None:
+    from faced.errors import ConfigError, SourceError
+    with pytest.raises(SourceError, match="unknown AU keys"):
+        Retargeter(geo.options(d_max={"AU99": 1.0}))
+    with pytest.raises(SourceError, match="must be > 0"):
+        Retargeter(geo.options(d_max={"AU27": 0.0}))
+    with pytest.raises(ConfigError, match="mapping"):
+        Retargeter(geo.options(mapping="no-such-character"))
+    with pytest.raises(ConfigError, match="an AU key"):
+        Retargeter(geo.options(mapping_table={"jawOpen": {"AU0": 1.0}}))
