@@ -135,3 +135,28 @@ def test_pose_agrees_with_solvepnp_on_its_own_landmarks(mp_tracker, carphone_fra
         assert np.corrcoef(a[:, k], b[:, k])[0, 1] > 0.8, name
     assert np.abs(a[:, 0] - b[:, 0]).mean() < 4.0           # yaw, degrees
     assert np.abs(a[:, 2] - b[:, 2]).mean() < 4.0           # roll, degrees
+
+
+def test_blendshape_sides_are_the_subjects(mp_tracker, carphone_frames) -> None:
+    """MediaPipe's sided names follow ARKit (the subject's own sides) on an unmirrored
+    image: when the irises move towards the image's right (the man looks to his own
+    left), eyeLookOutLeft and eyeLookInRight rise and eyeLookInLeft/eyeLookOutRight fall."""
+    import cv2
+
+    mp_tracker.reset()
+    rows = []
+    for i, im in enumerate(carphone_frames):
+        big = cv2.resize(im, (528, 432), interpolation=cv2.INTER_CUBIC)
+        lm = mp_tracker.track(big, 300 + i / 29.97)
+        if lm is None:
+            continue
+        p = lm.points
+        axis = (p[45] - p[36]) / np.linalg.norm(p[45] - p[36]) ** 2
+        shift = float(((lm.iris[0] - p[42:48].mean(0)) + (lm.iris[1] - p[36:42].mean(0))) @ axis) / 2
+        b = lm.blendshapes
+        rows.append((shift, b["eyeLookOutLeft"], b["eyeLookInRight"], b["eyeLookInLeft"], b["eyeLookOutRight"]))
+    r = np.array(rows)
+    assert len(r) >= 110 and r[:, 0].std() > 0.005          # the gaze does move in this clip
+    corr = [np.corrcoef(r[:, 0], r[:, k])[0, 1] for k in range(1, 5)]
+    assert corr[0] > 0.5 and corr[1] > 0.5, corr
+    assert corr[2] < -0.3 and corr[3] < -0.3, corr
