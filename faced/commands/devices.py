@@ -62,7 +62,10 @@ def _plain(d: Any) -> Any:
 def _describe(kind: str, d: dict) -> str:
     if kind == "audio":
         mark = " (default)" if d.get("default") else ""
-        return (f"{d.get('index'):>3}  {d.get('name')!s}  [{d.get('hostapi')}, {d.get('channels')} ch, "
+        if d.get("pulse_source"):
+            mark += f'  -> device = "{d.get("device")}", pulse_source = "{d["pulse_source"]}"'
+        index = "-" if d.get("index") is None else d.get("index")
+        return (f"{index:>3}  {d.get('name')!s}  [{d.get('hostapi')}, {d.get('channels')} ch, "
                 f"{d.get('default_rate', 0):g} Hz]{mark}")
     if kind == "cameras":
         name = d.get("name") or d.get("card") or ""

@@ -320,7 +320,8 @@ class MicrophoneInput:
     """
 
     def __init__(self, device: str | int | None = None, rate: int | None = None, block: int = 512,
-                 channels: int = 1, pulse_source: str | None = None, stall_s: float = 2.0,
+                 channels: int = 1, pulse_source: str | None = None, latency: str = "low",
+                 stall_s: float = 2.0,
                  backoff: tuple[float, float] = (0.5, 10.0), queue_blocks: int = 32,
                  on_state: StateCallback = _noop_state, on_count: CountCallback = _noop_count,
                  clock: Callable[[], float] = time.monotonic) -> None:
@@ -329,7 +330,12 @@ class MicrophoneInput:
         if rate is not None and (not isinstance(rate, int) or not 1000 <= rate <= 384000):
             raise DeviceError(f"microphone sample rate {rate!r} is out of range; allowed: 1000 .. 384000 Hz")
         self.device, self.rate, self.block, self.channels = device, rate, block, channels
+        if latency not in ("low", "high"):
+            raise DeviceError(f"microphone latency {latency!r} is unknown; allowed: 'low', 'high'")
+        if not isinstance(channels, int) or not 1 <= channels <= 64:
+            raise DeviceError(f"microphone channel count {channels!r} is out of range; allowed: 1 .. 64")
         self.pulse_source = pulse_source
+        self.latency = latency
         self.stall_s = stall_s
         self.backoff = backoff
         self.on_state, self.on_count, self.clock = on_state, on_count, clock
@@ -356,7 +362,7 @@ class MicrophoneInput:
         info = sd.query_devices(idx)
         rate = self.rate or int(info["default_samplerate"])
         self.opened_rate, self.opened_name = rate, str(info["name"])
-        stream = sd.InputStream(device=idx, samplerate=rate, blocksize=self.block,
+        stream = sd.InputStream(device=idx, samplerate=rate, blocksize=self.block, latency=self.latency,
                                 channels=self.channels, dtype="float32", callback=self._callback)
         try:
             stream.start()
@@ -426,10 +432,41 @@ class MicrophoneInput:
 # ---------------------------------------------------------------------------------------
 # Listing
 # ---------------------------------------------------------------------------------------
+def list_pulse_sources(env: dict | None = None) -> list[dict]:
+    """PulseAudio/PipeWire sources (``pactl list short sources``), for ``pulse_source``:
+    ``{"name", "hostapi": "PulseAudio", "channels", "default_rate", "device": "pulse",
+    "pulse_source"}``.  Empty when pactl or the server is not there."""
+    import shutil
+    import subprocess
+
+    pactl = shutil.which("pactl")
+    if pactl is None:
+        return []
+    try:
+        r = subprocess.run([pactl, "list", "short", "sources"], capture_output=True, text=True,
+                           timeout=5, env=env)
+    except (OSError, subprocess.SubprocessError):
+        return []
+    if r.returncode != 0:
+        return []
+    out = []
+    for line in r.stdout.splitlines():
+        cols = line.split("\t")
+        if len(cols) < 4:
+            continue
+        spec = cols[3].split()
+        ch = next((int(x[:-2]) for x in spec if x.endswith("ch") and x[:-2].isdigit()), 0)
+        hz = next((float(x[:-2]) for x in spec if x.endswith("Hz") and x[:-2].isdigit()), 0.0)
+        out.append({"index": None, "name": cols[1], "hostapi": "PulseAudio", "channels": ch,
+                    "default_rate": hz, "default": False, "device": "pulse", "pulse_source": cols[1]})
+    return out
+
+
 def list_audio_devices() -> list[dict]:
     """Input devices PortAudio can see: ``{"index", "name", "hostapi", "channels",
-    "default_rate", "default"}``.  Raises DeviceError when sounddevice/PortAudio is
-    missing."""
+    "default_rate", "default"}``; when PortAudio reaches a sound server (its ``pulse`` or
+    ``pipewire`` device), also the server's sources (see :func:`list_pulse_sources`).
+    Raises DeviceError when sounddevice/PortAudio is missing."""
     sd = _sd()
     apis = sd.query_hostapis()
     default = sd.default.device[0] if sd.default.device else -1
@@ -442,4 +479,6 @@ def list_audio_devices() -> list[dict]:
             "default_rate": float(d["default_samplerate"]),
             "default": d["index"] == default,
         })
+    if any(d["name"] in ("pulse", "pipewire") for d in out):
+        out += list_pulse_sources()
     return out

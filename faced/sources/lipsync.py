@@ -44,6 +44,8 @@ class LipsyncOptions:
                             "(sets PULSE_SOURCE), e.g. 'alsa_input.usb-...' or 'vsink.monitor'")
     rate: int = opt(0, "microphone sample rate in Hz; 0 = the device's default", min=0, max=384000)
     block: int = opt(512, "frames per audio block (microphone and file)", min=16, max=65536)
+    channels: int = opt(1, "microphone channels to open (mixed down to mono)", min=1, max=64)
+    latency: Literal["low", "high"] = opt("low", "microphone: PortAudio's suggested input latency")
     file: str = opt("", "audio file for input = 'file' (WAV, FLAC, OGG)")
     loop: bool = opt(False, "file: start again at the end")
     realtime: bool = opt(True, "file/stdin: pace blocks in real time (false: as fast as they are read)")
@@ -144,8 +146,8 @@ class LipsyncSource(Source):
         if o.input == "mic":
             self._input_desc = f"mic {o.device or 'default'}"
             return audio.MicrophoneInput(
-                device=o.device or None, rate=o.rate or None, block=o.block,
-                pulse_source=o.pulse_source or None,
+                device=o.device or None, rate=o.rate or None, block=o.block, channels=o.channels,
+                pulse_source=o.pulse_source or None, latency=o.latency,
                 on_state=self._mic_state, on_count=self.count, clock=self.context.clock)
         if o.input == "file":
             self._input_desc = f"file {o.file}"

@@ -184,3 +184,7 @@ def test_microphone_options_are_checked():
         audio.MicrophoneInput(block=1)
     with pytest.raises(DeviceError, match="sample rate"):
         audio.MicrophoneInput(rate=5)
+    with pytest.raises(DeviceError, match="latency"):
+        audio.MicrophoneInput(latency="fast")
+    with pytest.raises(DeviceError, match="channel count"):
+        audio.MicrophoneInput(channels=0)

@@ -56,15 +56,21 @@ class Recorder:
 
 def test_device_listing_sees_the_sound_server(pulse_env):
     devices = audio.list_audio_devices()
-    assert "pulse" in [d["name"] for d in devices]
-    assert all(d["channels"] > 0 and d["hostapi"] == "ALSA" for d in devices)
+    portaudio = [d for d in devices if d["index"] is not None]
+    assert "pulse" in [d["name"] for d in portaudio]
+    assert all(d["channels"] > 0 and d["hostapi"] == "ALSA" for d in portaudio)
     idx = audio.resolve_device("pulse")
-    assert [d["name"] for d in devices if d["index"] == idx] == ["pulse"]
+    assert [d["name"] for d in portaudio if d["index"] == idx] == ["pulse"]
+    # the sound server's own sources, with the settings that select them
+    server = [d for d in devices if d["hostapi"] == "PulseAudio"]
+    assert {"name": "vsink.monitor", "device": "pulse", "pulse_source": "vsink.monitor",
+            "channels": 1, "default_rate": 48000.0}.items() <= next(
+        d for d in server if d["name"] == "vsink.monitor").items()
     assert audio.resolve_device(str(idx)) == idx and audio.resolve_device("PULS") == idx
 
 
 def test_microphone_records_speech_played_into_the_null_sink(pulse_env, speech48):
-    with Recorder(device="pulse", rate=48000, block=480) as rec:
+    with Recorder(device="pulse", rate=48000, block=480, pulse_source="vsink.monitor") as rec:
         assert rec.wait_for(lambda: len(rec.blocks) > 20), (rec.states, rec.error)
         assert rec.states[0][0] == "ok" and "pulse" in rec.states[0][1]
         player = pulse_env.play(speech48)

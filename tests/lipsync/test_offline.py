@@ -102,7 +102,9 @@ def test_faced_devices_shows_the_sound_server(pulse):
     out = json.loads(_devices(pulse.env, "--json", "--kind", "audio"))
     names = [d["name"] for d in out["audio"]["devices"]]
     assert "pulse" in names and set(out) == {"audio"}
-    assert "pulse  [ALSA" in _devices(pulse.env, "--kind", "audio")
+    table = _devices(pulse.env, "--kind", "audio")
+    assert "pulse  [ALSA" in table
+    assert 'vsink.monitor  [PulseAudio, 1 ch, 48000 Hz]  -> device = "pulse", pulse_source = "vsink.monitor"' in table
 
 
 def test_devices_table_formats_each_kind():

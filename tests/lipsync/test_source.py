@@ -269,6 +269,8 @@ def test_unknown_command_uses_the_base_message():
     ({"gate": {"loudness": 1}}, "sources.lipsync.gate.loudness"),
     ({"mapping": {"jaw": {"notAChannel": 1.0}}}, "sources.lipsync"),
     ({"pcm_format": "mp3"}, "sources.lipsync.pcm_format"),
+    ({"latency": "medium"}, "sources.lipsync.latency"),
+    ({"channels": 0}, "sources.lipsync.channels"),
 ])
 def test_bad_options_name_the_key(opts, path):
     with pytest.raises(ConfigErrors) as err:
