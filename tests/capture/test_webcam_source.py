@@ -197,3 +197,23 @@ def test_options_validation() -> None:
     o = build(WebcamOptions, {"device": "0", "dlib": {"verify_every": 10},
                               "retarget": {"neutral": {"frames": 30}}})
     assert o.dlib.verify_every == 10 and o.retarget.neutral.frames == 30
+
+
+def test_mediapipe_tracker_in_the_source_publishes_gaze(tmp_path: Path, carphone: Path,
+                                                        face_landmarker_task: Path) -> None:
+    pytest.importorskip("mediapipe.tasks.python.vision")
+    from faced.devices.trackers.mediapipe import MediaPipeOptions
+    src = WebcamSource("webcam", WebcamOptions(
+        video=str(carphone), every_frame=True, speed=2.0, tracker="mediapipe",
+        mediapipe=MediaPipeOptions(model=str(face_landmarker_task)), retarget=no_saved_neutral(tmp_path)))
+    src.start()
+    try:
+        samples = collect(src, 40.0, until=lambda s: s.health()["camera"]["state"] == "ended")
+        h = wait_state(src, lambda h: h["counters"]["samples"] == 120, timeout=20.0)
+    finally:
+        src.stop()
+    assert h["tracker"] == "mediapipe" and h["tracking"]["face_ratio"] > 0.95
+    late = [s for s in samples if s.extra["frame"] > 30]
+    assert late and all(s.mask[channels.INDEX["eyeYawLeft"]] for s in late)   # irises -> gaze
+    jaw = np.array([s.values[channels.INDEX["jawOpen"]] for s in samples])
+    assert jaw.max() - jaw.min() > 0.1
