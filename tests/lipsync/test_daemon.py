@@ -69,8 +69,9 @@ block = 480
             assert quiet and all(f["sources"]["regions"]["jaw"] == "constant" for f in quiet)
             assert all(abs(f["weights"]["jawOpen"] - 0.05) < 1e-6 for f in quiet)
             player = pulse.play(speech48)
-            frames = collect(sub, 5.5)
+            frames = collect(sub, 5.0)
             assert player.wait(20) == 0
+            tail = collect(sub, 1.0)          # the file ends with 1 s of silence
         talking = [f for f in frames if f["sources"]["regions"]["jaw"] == "lipsync"]
         assert len(talking) > 60, d.log()
         jaws = [f["weights"]["jawOpen"] for f in talking]
@@ -81,8 +82,8 @@ block = 480
         assert all(set(v["shapes"]) == {"kiss", "lipsClosed", "jaw"} for v in voiced)
         assert any(len(v.get("energies", [])) == 4 for v in voiced)
         # after the sentence the mouth goes back to the layer below
-        assert frames[-1]["sources"]["regions"]["jaw"] == "constant"
-        assert abs(frames[-1]["weights"]["jawOpen"] - 0.05) < 1e-6
+        assert tail[-1]["sources"]["regions"]["jaw"] == "constant"
+        assert abs(tail[-1]["weights"]["jawOpen"] - 0.05) < 1e-6
         # the sound server goes away: reported, the daemon keeps publishing
         pulse.stop()
         wait_health(d, lambda h: h["state"] == "waiting" and "microphone" in h["message"])
