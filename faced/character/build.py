@@ -25,7 +25,7 @@ from faced.character.skin import build_skin
 from faced.character.targets import face_targets
 
 #: The rotation pivot of the Head node (top of the neck) in the head's frame.
-HEAD_PIVOT = np.array([0.0, -0.062, -0.016])
+HEAD_PIVOT = np.array([0.0, -0.064, -0.024])
 
 MATERIALS = {
     # name: (linear base colour, roughness, double sided)

@@ -228,10 +228,10 @@ def neck() -> tuple[np.ndarray, np.ndarray]:
     rows = []
     for y in ys:
         flare = 1.0 + 0.6 * max(0.0, (-0.16 - y) / 0.05) ** 2
-        rows.append(np.stack([0.046 * flare * np.sin(ang), np.full(ang.shape, y),
-                              -0.018 + 0.05 * flare * np.cos(ang)], -1))
+        rows.append(np.stack([0.045 * flare * np.sin(ang), np.full(ang.shape, y),
+                              -0.026 + 0.048 * flare * np.cos(ang)], -1))
     pos = np.concatenate(rows[::-1])
     idx = np.arange(len(pos)).reshape(len(ys), len(ang))
     tris = grid_tris(idx, wrap=True)
-    tris = orient_outward(pos, tris, np.array([0.0, pos[:, 1].mean(), -0.018]))
+    tris = orient_outward(pos, tris, np.array([0.0, pos[:, 1].mean(), -0.026]))
     return pos, tris

@@ -108,6 +108,8 @@ def surface(theta, phi):
     off -= 0.0016 * np.exp(-(v / 0.9) ** 2) * smoothstep(THETA_CORNER + 3, THETA_CORNER - 4, at)
     off -= 0.0015 * gauss(t, phi, 0, PHI_MOUTH - 8, 14, 2.2)              # mentolabial sulcus
     off += 0.012 * gauss(t, phi, 0, -45, 11, 7)
+    # occiput: the skull reaches further back and up than the face
+    off += 0.014 * gauss(180 - at, phi, 0, 22, 75, 32)
     # ears: a bump on each side
     off += 0.010 * (gauss(t, phi, 93, 1, 4.5, 10) + gauss(t, phi, -93, 1, 4.5, 10))
     return p + n * off[..., None], n
