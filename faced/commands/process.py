@@ -36,7 +36,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--mapping", default="default", help="AU -> ARKit mapping name or .toml path")
     p.add_argument("--neutral", default=None,
                    help="neutral face file to use (default: the first 20 face frames of INPUT)")
-    p.add_argument("--no-smooth", action="store_true", help="disable the One Euro smoothing")
+    p.add_argument("--no-smooth", action="store_true",
+                   help="raw per-frame values: no One Euro smoothing and no presence fades")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -90,7 +91,8 @@ def _options(args: argparse.Namespace):
     from faced.retarget.options import FilterOptions, NeutralOptions, RetargetOptions
     return RetargetOptions(
         neutral=NeutralOptions(load_at_start=False, save_on_capture=False),
-        filters=FilterOptions(enabled=not args.no_smooth),
+        filters=(FilterOptions(enabled=False, fade_in_ms=0.0, fade_out_ms=0.0) if args.no_smooth
+                 else FilterOptions()),
         mapping=args.mapping,
     )
 
@@ -129,6 +131,7 @@ def _audio_frames(args: argparse.Namespace) -> list[dict]:
 
 
 def _run_video(args: argparse.Namespace, audio: list[dict] | None) -> int:
+    from faced.errors import ConfigError
     from faced.retarget.offline import LandmarkSource, record, retarget
     from faced.retarget.pipeline import Retargeter
 

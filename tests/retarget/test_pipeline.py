@@ -238,3 +238,16 @@ def test_bad_options_fail_at_construction(geo) -> None:
         Retargeter(geo.options(mapping="no-such-character"))
     with pytest.raises(ConfigError, match="an AU key"):
         Retargeter(geo.options(mapping_table={"jawOpen": {"AU0": 1.0}}))
+
+
+def test_eyes_closed_during_calibration_is_rejected_then_recaptured(face, geo) -> None:
+    closed = face.copy()
+    closed[[37, 38, 43, 44]] = face[[41, 40, 47, 46]]
+    rt = Retargeter(geo.options())
+    size = size_of(face)
+    notes = [rt.update(Landmarks(closed, 1.0, size, i / RATE), i / RATE).note for i in range(20)]
+    assert "degenerate neutral face" in notes[-1] and not rt.calibrated
+    assert rt.counters["neutral_rejected"] == 1
+    res = calibrate(rt, face, 20, 1.0)
+    assert res.calibrated
+    assert rt.update(Landmarks(closed, 1.0, size, 3.0), 3.0).aus["AU43L"] == 1.0
