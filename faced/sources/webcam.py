@@ -56,7 +56,7 @@ _GAZE_IDX = [channels.INDEX[n] for n in channels.GAZE_NAMES]
 class WebcamOptions:
     """Options of the webcam source (``[sources.webcam]``)."""
 
-    device: str = opt("auto", "camera: 'auto' (the first V4L2 capture device), an index ('0') or a "
+    device: int | str = opt("auto", "camera: 'auto' (the first V4L2 capture device), an index ('0') or a "
                               "path ('/dev/video2'); ignored when video is set")
     video: str = opt("", "instead of a camera: a video file, an image folder or a stream URL "
                          "(rtsp://, http://...); faced run --video FILE sets it")
@@ -85,7 +85,9 @@ class WebcamOptions:
     def __post_init__(self) -> None:
         if self.retry_max_s < self.retry_min_s:
             raise ConfigError("retry_max_s", self.retry_max_s, f"a number >= retry_min_s ({self.retry_min_s})")
-        d = self.device.strip()
+        d = str(self.device).strip()
+        if isinstance(self.device, int) and self.device < 0:
+            raise ConfigError("device", self.device, "a camera index >= 0, 'auto' or a device path")
         if self.video == "" and not (d == "auto" or d.isdigit() or d.startswith("/")):
             raise ConfigError("device", self.device, "'auto', a camera index ('0') or a device path ('/dev/video0')")
 
@@ -159,7 +161,7 @@ class WebcamSource(Source):
         o: WebcamOptions = self.options
         if o.video:
             return open_input(o.video, fps=o.folder_fps, timeout_s=o.stream_timeout_s)
-        device: int | str = o.device.strip()
+        device: int | str = str(o.device).strip()
         if device == "auto":
             found = first_camera()
             if found is None:
@@ -197,7 +199,7 @@ class WebcamSource(Source):
         return True
 
     def _camera_present(self) -> bool:
-        d = self.options.device.strip()
+        d = str(self.options.device).strip()
         if d == "auto":
             return first_camera() is not None
         return os.path.exists(f"/dev/video{d}" if d.isdigit() else d)

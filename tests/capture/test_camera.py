@@ -136,6 +136,11 @@ def test_grabber_paces_files_like_a_camera_and_loops(carphone: Path) -> None:
     assert sum(1 for a, b in zip(idx, idx[1:]) if b not in (a + 1, 0)) <= 5
 
 
+def test_a_node_that_is_not_a_camera_is_refused() -> None:
+    with pytest.raises(FrameInputError, match="/dev/null could not be opened"):
+        CameraInput("/dev/null").open()
+
+
 def test_missing_camera_waits_and_retries_with_backoff() -> None:
     states = []
     g = LatestFrameGrabber(lambda: open_input("/dev/video-faced-missing"), retry_min_s=0.05,

@@ -197,6 +197,9 @@ def test_options_validation() -> None:
     o = build(WebcamOptions, {"device": "0", "dlib": {"verify_every": 10},
                               "retarget": {"neutral": {"frames": 30}}})
     assert o.dlib.verify_every == 10 and o.retarget.neutral.frames == 30
+    assert build(WebcamOptions, {"device": 2}).device == 2          # TOML integers work too
+    with pytest.raises(ConfigErrors, match="device"):
+        build(WebcamOptions, {"device": -1})
 
 
 def test_mediapipe_tracker_in_the_source_publishes_gaze(tmp_path: Path, carphone: Path,
