@@ -15,7 +15,11 @@ Tracking strategy (detection costs ~10x a fit):
   each detection, so the predictor sees the boxes it was trained on).
 * **Verify** every ``verify_every`` frames: a detection on a small crop around the face
   re-centres the box and refreshes the detector score; ``max_misses`` failed
-  verifications in a row drop the face (the next frame detects again).
+  verifications in a row drop the face (the next frame detects again).  A failed
+  check first tries a full detection (the face moved away from the box).
+* **Loss detection** between checks: a 16x16 thumbnail of the box is compared with the
+  previous frame's; a correlation below ``cut_correlation`` (a scene cut, the face
+  left) forces a check at once, and a failed one drops the face; a flat box drops it.
 * Several faces: the largest is followed; ``stats.several_faces`` counts the detections
   that saw more than one, and ``extra["faces"]`` says how many.
 
