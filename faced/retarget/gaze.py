@@ -28,6 +28,8 @@ from faced.retarget.options import GazeOptions
 _CORNERS = np.array([[42, 45], [36, 39]])
 _CONTOURS = np.array([np.arange(42, 48), np.arange(36, 42)])
 
+_FAST_CORNERS = np.array([42, 45, 36, 39])
+
 LOOK_NAMES = ("eyeLookInLeft", "eyeLookOutLeft", "eyeLookUpLeft", "eyeLookDownLeft",
               "eyeLookInRight", "eyeLookOutRight", "eyeLookUpRight", "eyeLookDownRight")
 
@@ -59,24 +61,31 @@ def look_weights(angles, look_max: float) -> dict[str, float]:  # noqa: ANN001
     subject's left), the right eye looks in when yaw > 0.
     """
     k = 1.0 / look_max
-    (yl, pl), (yr, pr) = (tuple(float(v) for v in row) for row in angles)
-    return {name: min(max(v * k, 0.0), 1.0)
-            for name, v in zip(LOOK_NAMES, (-yl, yl, pl, -pl, yr, -yr, pr, -pr))}
+    left, right = angles
+    yl, pl = float(left[0]) * k, float(left[1]) * k
+    yr, pr = float(right[0]) * k, float(right[1]) * k
+    vals = (-yl, yl, pl, -pl, yr, -yr, pr, -pr)
+    return dict(zip(LOOK_NAMES, [0.0 if v < 0.0 else 1.0 if v > 1.0 else v for v in vals]))
 
 
-def _offsets_fast(points: np.ndarray, iris: np.ndarray) -> np.ndarray:
-    """:func:`iris_offsets` in scalar arithmetic (4 corners and 2 irises)."""
-    corners = points[[42, 45, 36, 39]].tolist()
+def _offsets_fast(points: np.ndarray, iris: np.ndarray) -> list[tuple[float, float]] | None:
+    """:func:`iris_offsets` in scalar arithmetic (4 corners and 2 irises), as
+    [(h, v) left, (h, v) right]; None when not finite."""
+    corners = points[_FAST_CORNERS].tolist()
+    irises = iris.tolist()
     out = []
-    for (ax, ay), (bx, by), (ix, iy) in ((corners[0], corners[1], iris[0]), (corners[2], corners[3], iris[1])):
+    for (ax, ay), (bx, by), (ix, iy) in ((corners[0], corners[1], irises[0]), (corners[2], corners[3], irises[1])):
         dx, dy = bx - ax, by - ay
         length = math.hypot(dx, dy)
         if not length > 0:
-            return np.full((2, 2), np.nan)
+            return None
         ux, uy, half = dx / length, dy / length, length / 2.0
-        rx, ry = float(ix) - (ax + bx) / 2.0, float(iy) - (ay + by) / 2.0
-        out.append(((rx * ux + ry * uy) / half, (ry * ux - rx * uy) / half))
-    return np.array(out)
+        rx, ry = ix - (ax + bx) / 2.0, iy - (ay + by) / 2.0
+        h, v = (rx * ux + ry * uy) / half, (ry * ux - rx * uy) / half
+        if not math.isfinite(h + v):
+            return None
+        out.append((h, v))
+    return out
 
 
 class PupilFinder:
@@ -143,8 +152,8 @@ class PupilFinder:
 class GazeEstimator:
     """Iris offsets -> per-eye angles, with the neutral's offsets removed.
 
-    ``offsets(points, iris, frame)`` returns the (2, 2) offsets or None (no irises and
-    no frame, or no pupil found); ``angles(offsets, neutral_offsets)`` the list
+    ``offsets(points, iris, frame)`` returns the offsets [(h, v) left, (h, v) right] or
+    None (no irises and no frame, or no pupil found); ``angles(offsets, neutral_offsets)`` the list
     [yaw_L, pitch_L, yaw_R, pitch_R] in degrees.
     """
 
@@ -152,22 +161,23 @@ class GazeEstimator:
         self.options = options
         self._finder: PupilFinder | None = None
 
-    def offsets(self, points: np.ndarray, iris: np.ndarray | None, frame: np.ndarray | None) -> np.ndarray | None:
+    def offsets(self, points: np.ndarray, iris: np.ndarray | None,
+                frame: np.ndarray | None) -> list[tuple[float, float]] | None:
         method = self.options.method
         if iris is not None and method in ("auto", "iris"):
-            iris = np.asarray(iris, dtype=float).reshape(2, 2)
+            if not (isinstance(iris, np.ndarray) and iris.shape == (2, 2)):
+                iris = np.asarray(iris, dtype=float).reshape(2, 2)
         elif frame is not None and method in ("auto", "pupil"):
             if self._finder is None:
                 self._finder = PupilFinder()
             iris = self._finder.find(frame, points)
         else:
             return None
-        off = _offsets_fast(points, iris)
-        return off if math.isfinite(off.sum()) else None
+        return _offsets_fast(points, iris)
 
     def angles(self, offsets: np.ndarray, neutral: np.ndarray) -> list[float]:
         """[yaw_L, pitch_L, yaw_R, pitch_R] degrees, clamped to +-90."""
-        (hl, vl), (hr, vr) = offsets.tolist()
+        (hl, vl), (hr, vr) = offsets if isinstance(offsets, list) else offsets.tolist()
         (nhl, nvl), (nhr, nvr) = neutral.tolist()
         ky, kp = self.options.yaw_range, self.options.pitch_range
         return [min(max(v, -90.0), 90.0) for v in
