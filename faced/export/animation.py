@@ -222,6 +222,11 @@ def export_animation(take: Take, character: bytes, profile: Any | None = None,
         pitch = np.where(known, take.gaze[:, 2 * k + 1], pitch)
         rotations.append((eye, euler_quats(yaw, pitch)))
         report.eye_nodes.append(doc["nodes"][eye].get("name"))
+    ext = doc.get("extensions") or {}
+    if "VRM" in ext and "VRMC_vrm" not in ext:
+        # VRM 0.x avatars look down -Z: faced's frame is the model's turned 180 degrees about Y
+        rotations = [(i, q * np.array([-1.0, 1.0, -1.0, 1.0])) for i, q in rotations]
+        report.warnings.append("VRM 0.x avatar (faces -Z): rotations turned into its frame")
     for index, q in rotations:
         local = _drive_rotation(doc, parents, index, q)
         samplers.append({"input": times, "output": add(local, "VEC4"), "interpolation": "LINEAR"})

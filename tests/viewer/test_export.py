@@ -188,3 +188,19 @@ def test_export_command_errors(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "faced", "export", str(tmp_path / "missing.jsonl"),
                            "--out", str(tmp_path / "x.glb")], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "missing.jsonl" in proc.stderr
+
+
+def test_vrm0_avatar_rotations_are_turned_into_its_frame():
+    from faced.character.glb import write_glb
+    doc, blob = read_glb(tiny_glb(["jawOpen"], node_name="Head"))
+    doc["extensions"] = {"VRM": {"exporterVersion": "test"}}
+    take, _ = read_take(make_take_lines(10))
+    data, report = export_animation(take, write_glb(doc, blob))
+    assert any("VRM 0.x" in w for w in report.warnings)
+    d2, b2 = read_glb(data)
+    anim = d2["animations"][0]
+    rot = next(s for s, c in zip(anim["samplers"], anim["channels"]) if c["target"]["path"] == "rotation")
+    local = read_accessor(d2, b2, rot["output"])
+    q = take.head_quat
+    want = np.stack([-q[:, 0], q[:, 1], -q[:, 2], q[:, 3]], 1)   # pitch and roll axes flip, yaw stays
+    assert np.abs(np.einsum("ij,ij->i", local, want)).min() > 1 - 1e-6

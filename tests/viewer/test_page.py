@@ -98,6 +98,10 @@ def test_reference_head_loads_and_jaw_open_changes_the_mouth_pixels(page, morph)
             assert page.inner_text("#regions").find("constant") >= 0
             bar = page.eval_on_selector(".bar:nth-child(18) .val", "e => e.textContent")
             assert bar == "1.00"                                  # jawOpen is the 18th channel
+            page.wait_for_function("document.getElementById('sources').textContent.includes('constant')",
+                                   timeout=10_000)
+            daemon = page.inner_text("#daemon")
+            assert "faced " in daemon and "60 Hz" in daemon
             lat = page.evaluate("faced.latencyMs")
             assert lat is not None and lat > 0
             assert not page.errors, page.errors
@@ -179,3 +183,23 @@ def test_exported_take_plays_in_the_page(page, tmp_path):
             page.wait_for_timeout(250)
         assert len(seen) >= 3, f"jawOpen did not move while playing: {seen}"
         assert page.evaluate("faced.animationPlaying") is True
+
+
+def test_vrm0_avatar_is_turned_to_face_the_camera(page, tmp_path):
+    from faced.character.glb import read_glb, write_glb
+    doc, blob = read_glb(tiny_glb(["jawOpen"], node_name="Head"))
+    doc["extensions"] = {"VRM": {"exporterVersion": "test"}}
+    doc["extensionsUsed"] = ["VRM"]
+    glb = tmp_path / "avatar.vrm"
+    glb.write_bytes(write_glb(doc, blob))
+    with viewer_process(f"tcp://127.0.0.1:{free_port()}", glb=glb) as (url, _p):
+        open_page(page, url)
+        assert page.evaluate("faced.character.facesBack") is True
+        assert abs(page.evaluate("faced.character.root.rotation.y") - 3.14159265) < 1e-6
+        page.evaluate("faced.applyLocal({weights: {jawOpen: 0.5}, head: {yaw: 0, pitch: 10, roll: 0}})")
+        page.wait_for_function("window.faced.applied > 0 && window.faced.renderedSeq === window.faced.lastSeq")
+        q = page.evaluate("(() => { const h = faced.character.head.quaternion; return [h.x, h.y, h.z, h.w]; })()")
+    import math
+    # pitch up 10 degrees is -10 about +X in faced's frame; turned 180 about Y it is +10 about +X
+    want = [math.sin(math.radians(5)), 0.0, 0.0, math.cos(math.radians(5))]
+    assert abs(sum(a * b for a, b in zip(q, want))) > 1 - 1e-6

@@ -22,8 +22,9 @@ export function eulerQuat(yaw, pitch, roll = 0) {
 
 /** Drives one node by a rotation given in the model's frame, keeping its rest pose. */
 class Rotator {
-  constructor(node, root) {
+  constructor(node, root, facesBack = false) {
     this.node = node;
+    this.facesBack = facesBack;   // VRM 0.x models face -Z: faced's frame is turned 180 deg about Y
     this.rest = node.quaternion.clone();
     root.updateMatrixWorld(true);
     const rootInv = new THREE.Quaternion();
@@ -35,13 +36,17 @@ class Rotator {
     this.restInModel = this.parentInModel.clone().multiply(this.rest);
   }
   apply(q) {  // node local = parent^-1 * q * restInModel
-    this.node.quaternion.copy(this.parentInv).multiply(q).multiply(this.restInModel);
+    const qm = this.facesBack ? new THREE.Quaternion(-q.x, q.y, -q.z, q.w) : q;
+    this.node.quaternion.copy(this.parentInv).multiply(qm).multiply(this.restInModel);
   }
 }
 
 export async function loadCharacter(url, matcher, { cpuMorph = false } = {}) {
   const gltf = await new GLTFLoader().loadAsync(url);
   const root = gltf.scene;
+  const ext = (gltf.parser && gltf.parser.json && gltf.parser.json.extensions) || {};
+  const facesBack = !!ext.VRM && !ext.VRMC_vrm;     // VRM 0.x: the avatar looks down -Z
+  if (facesBack) root.rotation.y = Math.PI;          // turn it to face the camera
   const meshes = [];
   const allNames = new Set();
   root.traverse((obj) => {
@@ -69,9 +74,9 @@ export async function loadCharacter(url, matcher, { cpuMorph = false } = {}) {
     for (const s of ["left", "right"]) if (!eyes[s] && EYE_RE[s].test(obj.name)) eyes[s] = obj;
   });
   if (!head) root.traverse((obj) => { if (!head && obj !== root && HEAD_RE.test(obj.name)) head = obj; });
-  const headRot = head ? new Rotator(head, root) : null;
-  const eyeRot = { left: eyes.left ? new Rotator(eyes.left, root) : null,
-                   right: eyes.right ? new Rotator(eyes.right, root) : null };
+  const headRot = head ? new Rotator(head, root, facesBack) : null;
+  const eyeRot = { left: eyes.left ? new Rotator(eyes.left, root, facesBack) : null,
+                   right: eyes.right ? new Rotator(eyes.right, root, facesBack) : null };
   const touched = new Set();
   const cpu = cpuMorph ? meshes.map(toCpuMorph).filter(Boolean) : [];
   /** Before each render: rebuild CPU-morphed vertices whose weights changed. */
@@ -117,7 +122,7 @@ export async function loadCharacter(url, matcher, { cpuMorph = false } = {}) {
   }
 
   return {
-    root, gltf, meshes, head, eyes, bindings, missing,
+    root, gltf, meshes, head, eyes, bindings, missing, facesBack,
     unmatched: [...unmatched].sort(), morphNames: [...allNames],
     applyFrame, applyWeights, beforeRender, morphMode: cpu.length ? "cpu" : "gpu",
   };

@@ -90,6 +90,7 @@ function onMessage(msg) {
     lastLive = performance.now();
   } else if (msg.type === "status") {
     state.daemon = msg;
+    panels.showStatus(msg);
     const rigs = msg.rigs || (msg.status && msg.status.rigs);
     if (rigs && typeof rigs === "object") for (const [n, r] of Object.entries(rigs)) panels.setRigSites(n, r.sites || r);
   } else if (msg.type === "rig") {

@@ -94,6 +94,36 @@ export class Panels {
     }
   }
 
+  /** The daemon's status message: version, rate, uptime, each source's state. */
+  showStatus(st) {
+    const d = this.doc;
+    const up = Number(st.uptime_s || 0);
+    const tick = (st.tick && st.tick.lateness_ms) || {};
+    d.getElementById("daemon").textContent = `faced ${st.version || "?"} (protocol ${st.protocol ?? st.v}) · ` +
+      `${Number(st.rate_hz || 0).toFixed(0)} Hz · up ${up < 120 ? up.toFixed(0) + " s" : (up / 60).toFixed(1) + " min"}` +
+      (tick.n ? ` · tick lateness p99 ${Number(tick.p99).toFixed(1)} ms` : "");
+    const tbody = d.querySelector("#sources tbody");
+    const rows = [];
+    for (const [name, src] of Object.entries(st.sources || {})) {
+      if (!src || typeof src !== "object") continue;
+      const state = src.enabled === false ? "stopped" : String(src.state || "?");
+      const alpha = typeof src.alpha === "number" ? src.alpha.toFixed(2) : "";
+      rows.push([name, state, alpha, String(src.message || "")]);
+    }
+    const key = JSON.stringify(rows);
+    if (key === this.lastSources) return;
+    this.lastSources = key;
+    tbody.innerHTML = "";
+    for (const [name, state, alpha, msg] of rows) {
+      const tr = d.createElement("tr");
+      const cells = [[name, ""], [state, `state-${state}`], [alpha, ""], [msg, "msg"]];
+      for (const [text, cls] of cells) {
+        const td = d.createElement("td"); td.textContent = text; if (cls) td.className = cls; tr.appendChild(td);
+      }
+      tbody.appendChild(tr);
+    }
+  }
+
   setRigSites(name, sites) { if (sites && typeof sites === "object") this.rigSites.set(name, { sites }); }
 
   /** A rig layout from the bridge: {source, name, sites: {expr: [x, y]}, bounds, labels}. */
