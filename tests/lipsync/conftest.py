@@ -28,6 +28,12 @@ def need(tool: str, package: str) -> str:
     return path
 
 
+@pytest.fixture(name="need")
+def need_fixture():
+    """``need(tool, package)`` for tests (modules do not import conftest)."""
+    return need
+
+
 def run(cmd: list[str], **kw) -> subprocess.CompletedProcess:
     return subprocess.run(cmd, check=True, capture_output=True, timeout=60, **kw)
 

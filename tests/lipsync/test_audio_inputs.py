@@ -15,8 +15,6 @@ import soundfile as sf
 from faced.devices import audio
 from faced.errors import DeviceError
 
-from .conftest import need
-
 
 def collect(inp, stop=None, limit=None):
     out = []
@@ -138,7 +136,7 @@ def test_decode_pcm_mixes_channels_and_ignores_a_partial_frame():
         audio.decode_pcm(raw, "mp3")
 
 
-def test_pcm_from_a_real_pipe_matches_the_file(speech48, tmp_path):
+def test_pcm_from_a_real_pipe_matches_the_file(speech48, tmp_path, need):
     sox = need("sox", "sox")
     ref16 = tmp_path / "ref16.wav"
     subprocess.run([sox, str(speech48), "-r", "16000", "-b", "16", str(ref16)], check=True)

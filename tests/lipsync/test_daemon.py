@@ -12,8 +12,6 @@ import pytest
 
 from faced.testing import DaemonProcess
 
-from .conftest import need
-
 BELOW = """
 [sources.constant]
 weights = { jawOpen = 0.05, mouthSmileLeft = 0.3 }
@@ -115,7 +113,7 @@ loop = true
 
 
 @pytest.mark.slow
-def test_osc_visemes_weights_and_energies_from_a_real_peer():
+def test_osc_visemes_weights_and_energies_from_a_real_peer(need):
     oscsend = need("oscsend", "liblo-tools")
     with DaemonProcess(extra=BELOW, disable=("idle",)) as d:
         port = str(d.osc_in_port)
