@@ -282,13 +282,18 @@ class WebcamSource(Source):
             self.count("bad_frames")
             self._note(f"tracker: {err}")
             lm = None
+        except Exception as err:  # noqa: BLE001 - a library failure on one frame must not end the thread
+            self.count("tracker_errors")
+            self._note(f"tracker {self.options.tracker} failed on frame {index}: {type(err).__name__}: {err}")
+            tracker.reset()
+            lm = None
         if self._writer is not None:
             self._writer.write(t, lm, index)
         try:
             res = self._retargeter.update(lm, t, frame=image)
-        except FacedError as err:
+        except Exception as err:  # noqa: BLE001 - counted and logged once per message; the thread goes on
             self.count("errors")
-            self._note(f"retarget: {err}")
+            self._note(f"retarget: {type(err).__name__}: {err}")
             return
         self._faces.append(res.face)
         if lm is None:
