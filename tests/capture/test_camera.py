@@ -118,22 +118,25 @@ def test_grabber_keeps_only_the_newest_frame(carphone: Path) -> None:
 
 
 def test_grabber_paces_files_like_a_camera_and_loops(carphone: Path) -> None:
-    g = LatestFrameGrabber(lambda: open_input(carphone), realtime=True, speed=4.0, loop=True)
+    """At speed 4 (~120 fps) 150 frames take at least 1.25 s (never faster than the
+    file's rate); lossless mode hands over every frame, in order, across the loop."""
+    g = LatestFrameGrabber(lambda: open_input(carphone), realtime=True, speed=4.0, loop=True, drop=False)
+    t0 = time.monotonic()
     g.start()
     seen = []
     try:
         seq = 0
         while len(seen) < 150:
-            seq, f = g.wait(seq, 5.0)
-            assert f is not None, "no frame within 5 s"
+            seq, f = g.wait(seq, 10.0)
+            assert f is not None, "no frame within 10 s"
             seen.append((f.index, f.loop))
     finally:
         g.stop()
-    assert g.stats.loops >= 1
-    assert any(loop == 1 for _, loop in seen)
-    idx = [i for i, _ in seen]
-    # paced at ~120 fps: a waiting consumer misses (almost) nothing
-    assert sum(1 for a, b in zip(idx, idx[1:]) if b not in (a + 1, 0)) <= 5
+    elapsed = time.monotonic() - t0
+    assert elapsed >= 149 / (29.97 * 4.0) * 0.95
+    assert seen[:120] == [(i, 0) for i in range(120)]
+    assert seen[120:] == [(i, 1) for i in range(30)]
+    assert g.stats.dropped == 0 and g.stats.loops >= 1
 
 
 def test_a_node_that_is_not_a_camera_is_refused() -> None:
