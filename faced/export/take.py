@@ -13,6 +13,7 @@ it is kept.  Pure module (standard library, numpy).
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from collections.abc import Iterable
@@ -71,6 +72,14 @@ def header(zmq: str, started: float, version: str, protocol: int) -> dict:
             "protocol": protocol}
 
 
+@functools.lru_cache(maxsize=1024)
+def _arkit_index(name: str) -> int | None:
+    canon = channels.canonical(name)
+    if canon is None or channels.INDEX[canon] >= channels.N_ARKIT:
+        return None
+    return channels.INDEX[canon]
+
+
 def _num(x: object) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
@@ -87,13 +96,23 @@ def parse_frame(obj: object) -> tuple[float, int, np.ndarray, np.ndarray, np.nda
     if not _num(t):
         raise ValueError(f"frame time 't' = {t!r}; allowed: Unix seconds")
     w = np.zeros(channels.N_ARKIT)
+    idx, vals, names = [], [], []
     for name, value in frame["weights"].items():
-        canon = channels.canonical(str(name))
-        if canon is None or channels.INDEX[canon] >= channels.N_ARKIT:
-            continue
-        if not _num(value):
-            raise ValueError(f"weight {name} = {value!r}; allowed: a number in [0, 1]")
-        w[channels.INDEX[canon]] = min(1.0, max(0.0, float(value)))
+        i = _arkit_index(str(name))
+        if i is not None:
+            idx.append(i)
+            vals.append(value)
+            names.append(name)
+    try:
+        arr = np.array(vals, dtype=float)
+        ok = bool(np.isfinite(arr).all()) and not any(type(v) is bool for v in vals)
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        bad = next(k for k, v in enumerate(vals) if not _num(v))
+        raise ValueError(f"weight {names[bad]} = {vals[bad]!r}; allowed: a number in [0, 1]")
+    w[idx] = arr
+    np.clip(w, 0.0, 1.0, out=w)
     head = frame.get("head") or {}
     angles = np.array([float(head.get(k, 0.0)) if _num(head.get(k, 0.0)) else math.nan
                        for k in ("yaw", "pitch", "roll")])

@@ -203,3 +203,22 @@ def test_vrm0_avatar_is_turned_to_face_the_camera(page, tmp_path):
     # pitch up 10 degrees is -10 about +X in faced's frame; turned 180 about Y it is +10 about +X
     want = [math.sin(math.radians(5)), 0.0, 0.0, math.cos(math.radians(5))]
     assert abs(sum(a * b for a, b in zip(q, want))) > 1 - 1e-6
+
+
+def test_rig_space_shows_the_point_and_the_influences(page):
+    with DaemonProcess(disable=("idle",), extra='[sources.rig]\nrig = "emotions"\n') as d:
+        with viewer_process(d.zmq_endpoint) as (url, _p):
+            open_page(page, url)
+            reply = d.ctl("rig.point", x=0.95, y=0.23)           # the emotions rig's "happy" site
+            assert reply["ok"], reply
+            page.wait_for_function("document.getElementById('rig-label').textContent.includes('(0.95, 0.23)')",
+                                   timeout=20_000)
+            label = page.inner_text("#rig-label")
+            assert "rig emotions" in label
+            frame = page.evaluate("faced.lastFrame")
+            infl = next(e["influence"] for e in frame["extra"].values() if isinstance(e, dict) and "influence" in e)
+            top = max(infl, key=infl.get)
+            assert top == "happy"
+            # the pie's legend (drawn on the canvas) is not DOM; the layout the page drew from:
+            layout = page.evaluate("Object.fromEntries(Object.entries(window.faced.rigLayouts || {}))")
+            assert "happy" in layout[next(iter(layout))]["sites"]

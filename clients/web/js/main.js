@@ -95,6 +95,7 @@ function onMessage(msg) {
     if (rigs && typeof rigs === "object") for (const [n, r] of Object.entries(rigs)) panels.setRigSites(n, r.sites || r);
   } else if (msg.type === "rig") {
     panels.setRigLayout(msg);
+    (state.rigLayouts = state.rigLayouts || {})[msg.source] = msg;
   } else if (msg.type === "bridge") {
     state.bridge = msg;
   }
