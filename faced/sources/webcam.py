@@ -210,7 +210,11 @@ class WebcamSource(Source):
         cls = tracker_class(o.tracker, "tracker")
         module = importlib.import_module(cls.__module__)
         lib = {"dlib": "dlib", "mediapipe": "mediapipe"}.get(o.tracker)
-        if lib and importlib.util.find_spec(lib) is None:
+        try:
+            found = importlib.util.find_spec(lib) is not None if lib else True
+        except (ImportError, ValueError):    # a broken or blocked installation
+            found = False
+        if not found:
             raise TrackerError(f"{o.tracker} tracker: the {lib} package is not installed "
                                + ("(requirements/capture.txt)" if lib == "dlib" else
                                   "(requirements/nodeps-capture.txt, an optional extra)"))

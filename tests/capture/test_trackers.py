@@ -140,3 +140,27 @@ def test_options_from_a_config_table() -> None:
         tr.close()
     with pytest.raises(Exception, match="verify_every"):
         create("dlib", {"verify_every": -1})
+
+
+def test_missing_libraries_are_named(monkeypatch, tmp_path: Path, carphone: Path) -> None:
+    """With the library absent (blocked in sys.modules, as an installation without the
+    extra behaves), the tracker and the webcam source say what to install."""
+    import sys
+    from faced.devices.trackers.mediapipe import MediaPipeTracker
+    from faced.sources.webcam import WebcamOptions, WebcamSource
+    monkeypatch.setitem(sys.modules, "mediapipe", None)
+    with pytest.raises(TrackerError, match=r"cannot import mediapipe .*pip install --no-deps -r "
+                                           r"requirements/nodeps-capture.txt"):
+        MediaPipeTracker()
+    monkeypatch.setitem(sys.modules, "dlib", None)
+    with pytest.raises(TrackerError, match="dlib is not installed"):
+        DlibTracker()
+    for tracker, expect in (("dlib", "the dlib package is not installed"),
+                            ("mediapipe", "the mediapipe package is not installed")):
+        src = WebcamSource("webcam", WebcamOptions(video=str(carphone), tracker=tracker))
+        src.start()
+        try:
+            h = src.health()
+            assert h["state"] == "error" and expect in h["message"], h
+        finally:
+            src.stop()
