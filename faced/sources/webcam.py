@@ -135,7 +135,7 @@ class WebcamSource(Source):
                 self._make_input, loop=o.loop, realtime=o.realtime, speed=o.speed,
                 retry_min_s=o.retry_min_s, retry_max_s=o.retry_max_s,
                 on_state=self._on_camera_state, name=f"{self.name}-capture",
-                drop=not (o.every_frame and o.video and not o.video.startswith(("rtsp:", "http:", "https:"))))
+                drop=not (o.every_frame and o.video and "://" not in o.video))   # never for streams
         self._set_state("waiting", "opening the camera" if not o.video else f"opening {o.video}")
         self._worker = threading.Thread(target=self._run, name=f"{self.name}-track", daemon=True)
         self._worker.start()
