@@ -170,7 +170,8 @@ def test_weights_are_continuous_along_a_path_through_sites_and_outside_the_hull(
     # A path from a corner, through neutral and the happy site, to the opposite corner.
     s = np.linspace(0.0, 1.0, 20001)
     path = np.stack([-1 + 2 * s, -1 + 2 * s ** 1.3], axis=1)
-    path = np.vstack([path, np.linspace([1.0, 1.0], [1.0, 0.0], 5001)])
+    path = np.vstack([path, np.linspace([1.0, 1.0], [1.0, 0.0], 5001),
+                      np.linspace([1.0, 0.0], [-1.0, 0.0], 10001)])   # through three sites
     prev = nn.weights(*path[0])
     worst = 0.0
     for x, y in path[1:]:
