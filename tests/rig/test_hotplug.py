@@ -203,3 +203,25 @@ def test_init_sequences_are_sent_at_open():
     assert (s.lx, s.ly, s.rx, s.ry) == pytest.approx((1.0, -1.0, -1.0, 1.0))
     # DualShock 4 over Bluetooth: feature report 0x02 switches it to full reports
     assert lib.features == [0x02]
+
+
+def test_a_failing_hidapi_enumerate_is_reported_and_polling_goes_on():
+    class Broken(StandInHidapi):
+        calls = 0
+
+        def enumerate(self, vid=0, pid=0):
+            Broken.calls += 1
+            if Broken.calls < 3:
+                raise OSError("udev is not running")
+            return super().enumerate(vid, pid)
+
+    lib = Broken()
+    msgs: list[str] = []
+    reader = HidGamepadReader("auto", lambda r, d: None, lambda i: None, lambda r: None, msgs.append,
+                              poll_s=0.02, sys_root="/nonexistent", mod=lib)
+    reader.start()
+    try:
+        assert _until(lambda: any("no gamepad found" in m for m in msgs))
+    finally:
+        reader.stop()
+    assert "looking for a gamepad failed: OSError: udev is not running" in msgs[0]

@@ -172,6 +172,10 @@ class HidGamepadReader:
                 self.on_waiting(str(err))
                 self._stop.wait(self.poll_s)
                 continue
+            except Exception as err:  # noqa: BLE001 - hidapi/udev trouble: report it and keep polling
+                self.on_waiting(f"looking for a gamepad failed: {type(err).__name__}: {err}")
+                self._stop.wait(self.poll_s)
+                continue
             self.device = info
             self.on_attach({k: v for k, v in info.items() if not k.startswith("_")})
             reason = self._read_loop(dev, decoder, info)
@@ -256,5 +260,8 @@ class HidGamepadReader:
             except (OSError, IOError, ValueError) as err:
                 return f"{info['product']} ({info['path']}) unplugged or unreadable: {err}"
             if data:
-                self.on_report(bytes(data), decoder)
+                try:
+                    self.on_report(bytes(data), decoder)
+                except Exception:  # noqa: BLE001 - a consumer bug must not end the read thread
+                    log.exception("gamepad %s: report handler failed", info["product"])
         return None
