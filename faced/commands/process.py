@@ -33,7 +33,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--tracker", default="dlib", choices=("dlib", "mediapipe", "replay"),
                    help="face tracker for videos and folders (default dlib; landmark files are replayed)")
     p.add_argument("--model", default="", help="tracker model file (dlib .dat or MediaPipe .task)")
-    p.add_argument("--mapping", default="default", help="AU -> ARKit mapping name or .toml path")
+    p.add_argument("--mapping", default=None, help="AU -> ARKit mapping name or .toml path (default: default)")
+    p.add_argument("--retarget", default=None, metavar="FILE.toml",
+                   help="retarget options: a TOML file with the keys of [sources.webcam.retarget] "
+                        "(filters, pose, gaze, d_max, compensate_rotation ...)")
     p.add_argument("--neutral", default=None,
                    help="neutral face file to use (default: the first 20 face frames of INPUT)")
     p.add_argument("--no-smooth", action="store_true",
@@ -88,13 +91,33 @@ class Progress:
 
 
 def _options(args: argparse.Namespace):
-    from faced.retarget.options import FilterOptions, NeutralOptions, RetargetOptions
-    return RetargetOptions(
-        neutral=NeutralOptions(load_at_start=False, save_on_capture=False),
-        filters=(FilterOptions(enabled=False, fade_in_ms=0.0, fade_out_ms=0.0) if args.no_smooth
-                 else FilterOptions()),
-        mapping=args.mapping,
-    )
+    """RetargetOptions from --retarget FILE (if any) and the flags; offline runs never
+    load or save the user's neutral."""
+    import dataclasses
+    import tomllib
+
+    from faced import schema
+    from faced.errors import ConfigError
+    from faced.retarget.options import FilterOptions, RetargetOptions
+
+    opts = RetargetOptions()
+    if args.retarget:
+        try:
+            with open(args.retarget, "rb") as fh:
+                data = tomllib.load(fh)
+        except OSError as err:
+            raise ConfigError("--retarget", args.retarget, f"a readable TOML file ({err.strerror})") from err
+        except tomllib.TOMLDecodeError as err:
+            raise ConfigError("--retarget", args.retarget, f"valid TOML ({err})") from err
+        opts = schema.build(RetargetOptions, data, "retarget")
+    neutral = dataclasses.replace(opts.neutral, load_at_start=False, save_on_capture=False)
+    changes: dict = {"neutral": neutral}
+    if args.no_smooth:
+        changes["filters"] = FilterOptions(enabled=False, fade_in_ms=0.0, fade_out_ms=0.0)
+    if args.mapping is not None:
+        changes["mapping"] = args.mapping
+        changes["mapping_table"] = {}
+    return dataclasses.replace(opts, **changes)
 
 
 def _open_out(path: str):

@@ -258,3 +258,28 @@ def test_neutral_file_and_mapping_path(tmp_path, menpo_points, geo) -> None:
     assert recs[1]["weights"]["mouthFunnel"] == pytest.approx(0.5 * recs[1]["aus"]["AU27"], abs=1e-4)
     proc = faced("process", str(csv), "--out", str(out), "--neutral", str(tmp_path / "none.json"))
     assert proc.returncode == 2 and "--neutral" in proc.stderr
+
+
+def test_retarget_options_file(tmp_path, menpo_points, geo) -> None:
+    face = menpo_points["takeo"]
+    msn = geo.fapu(face)["MSN"]
+    frames = [face] * 20
+    for f in (0.2, 0.4):
+        p = face.copy()
+        p[[65, 66, 67]] += f * msn * geo.down(face)
+        frames.append(p)
+    csv = tmp_path / "t.csv"
+    write_openface(csv, frames)
+    opts = tmp_path / "retarget.toml"
+    opts.write_text('compensate_rotation = false\nd_max = { AU27 = 0.5 }\n'
+                    '[mapping_table]\njawOpen = { AU27 = 1.0 }\n[filters]\nenabled = false\nfade_in_ms = 0.0\n')
+    out = tmp_path / "o.jsonl"
+    proc = faced("process", str(csv), "--out", str(out), "--retarget", str(opts))
+    assert proc.returncode == 0, proc.stderr
+    recs = lines(out)
+    assert set(recs[-1]["weights"]) == {"jawOpen"}
+    assert recs[-2]["aus"]["AU27"] == pytest.approx(0.4, abs=0.03)     # 0.2 MSN / D_max 0.5
+    assert recs[-1]["aus"]["AU27"] == pytest.approx(0.8, abs=0.03)
+    opts.write_text("pose = { limits = [1, 2] }\ncolour = 3\n")
+    proc = faced("process", str(csv), "--out", str(out), "--retarget", str(opts))
+    assert proc.returncode == 2 and "retarget.colour" in proc.stderr and "retarget.pose.limits" in proc.stderr
