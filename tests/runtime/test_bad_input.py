@@ -1,5 +1,5 @@
 """Bad input reaches a running daemon: each gets a clear message, is counted in status,
-and publishing goes on without a missed tick."""
+and publishing goes on with no gap in the sequence."""
 
 import json
 import socket
