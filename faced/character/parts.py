@@ -213,6 +213,8 @@ def mouth_cavity() -> Part:
     pos, tris = pos[used], remap[tris]
     tris = orient_outward(pos, tris, centre)[:, ::-1]       # seen from inside
     jaw = sk.smoothstep(0.004, -0.008, pos[:, 1] - f[1])
+    # the back wall (the throat) follows the jaw less, so it never swings behind the neck
+    jaw = jaw * (0.3 + 0.7 * sk.smoothstep(centre[2] - radii[2], centre[2], pos[:, 2]))
     color = np.repeat(WHITE[None], len(pos), 0)
     # face angles so the cavity follows the lips' own displacement fields
     th = np.degrees(np.arctan2(pos[:, 0], pos[:, 2]))

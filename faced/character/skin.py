@@ -142,7 +142,8 @@ def jaw_weight(theta, phi, side):
     smooth = smoothstep(5.0, -depth, v)
     w = (1 - outside) * sharp + outside * smooth
     lateral = smoothstep(95, 45, at)
-    return w * lateral
+    throat = smoothstep(-88, -56, phi)      # the skin under the chin stretches, it does not swing in
+    return w * lateral * throat
 
 
 def build_skin() -> Part:

@@ -151,6 +151,19 @@ def face_targets(pos: np.ndarray, attrs: dict[str, np.ndarray],
         t[f"eyeBlink{word}"] = t[f"eyeBlink{word}"] + vec(
             gauss(th, ph, s * sk.THETA_EYE, sk.PHI_EYE + 11, 9, 4) * mask, (0, -0.0012, 0))
 
+    # the mouth cavity follows the lips it sits behind: each of its vertices takes the
+    # displacement of the nearest skin vertex, fading with depth (the jaw targets keep the
+    # cavity's own jaw weight)
+    bag = ranges["mouth"]
+    skin = np.arange(ranges["skin"].start, ranges["skin"].stop)
+    near_mouth = skin[(np.abs(th[skin]) < 45) & (np.abs(v[skin]) < 25)]
+    d2 = ((pos[bag][:, None, :] - pos[near_mouth][None, :, :]) ** 2).sum(-1)
+    nearest = near_mouth[np.argmin(d2, axis=1)]
+    fade = np.exp(-(np.sqrt(d2.min(axis=1)) / 0.012) ** 2)[:, None]
+    for name in ARKIT_NAMES:
+        if not name.startswith("jaw"):
+            t[name][bag] = t[name][nearest] * fade
+
     missing = [name for name in ARKIT_NAMES if name not in t]
     if missing:
         raise AssertionError(f"targets not defined: {missing}")
