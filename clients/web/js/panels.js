@@ -147,12 +147,12 @@ export class Panels {
   drawRig(state, layout) {
     const c = this.rigCanvas;
     const ctx = c.getContext("2d");
-    const W = c.width, H = c.height, pad = 16;
+    const H = c.height, W = Math.min(c.width - 78, H), pad = 14;   // plot; pie and legend to its right
     const [x0, y0, x1, y1] = (layout && layout.bounds) || [-1, -1, 1, 1];
     const labels = (layout && layout.labels) || ["valence", "arousal"];
     const sites = layout && layout.sites;
     const toPx = ([x, y]) => [pad + (x - x0) / (x1 - x0) * (W - 2 * pad), H - pad - (y - y0) / (y1 - y0) * (H - 2 * pad)];
-    ctx.clearRect(0, 0, W, H);
+    ctx.clearRect(0, 0, c.width, H);
     ctx.strokeStyle = "#2c3038";
     ctx.beginPath(); ctx.moveTo(W / 2, pad); ctx.lineTo(W / 2, H - pad); ctx.moveTo(pad, H / 2); ctx.lineTo(W - pad, H / 2); ctx.stroke();
     ctx.fillStyle = "#556"; ctx.font = "10px sans-serif";
@@ -174,7 +174,7 @@ export class Panels {
     }
     ctx.fillStyle = "#fff"; ctx.beginPath(); ctx.arc(px, py, 4.5, 0, 2 * Math.PI); ctx.fill();
     // influence pie (top right), as in the paper's Fig. 5
-    const cx = W - 30, cy = 30, r = 22;
+    const cx = W + (c.width - W) / 2, cy = 30, r = 24;
     let a0 = -Math.PI / 2;
     const total = names.reduce((s, n) => s + Math.max(0, state.infl[n] || 0), 0) || 1;
     for (const n of names) {
@@ -184,11 +184,12 @@ export class Panels {
       ctx.beginPath(); ctx.moveTo(cx, cy); ctx.arc(cx, cy, r, a0, a0 + frac * 2 * Math.PI); ctx.closePath(); ctx.fill();
       a0 += frac * 2 * Math.PI;
     }
-    let y = H - pad - 2 - 11 * Math.min(names.length, 8);
-    for (const n of names.filter((n) => (state.infl[n] || 0) > 0.005).slice(0, 8)) {
-      ctx.fillStyle = color.get(n); ctx.fillRect(pad, y - 7, 7, 7);
-      ctx.fillStyle = "#bbc"; ctx.fillText(`${n} ${(100 * state.infl[n] / total).toFixed(0)}%`, pad + 10, y);
-      y += 11;
+    let y = cy + r + 16;
+    const shown = names.filter((n) => (state.infl[n] || 0) > 0.005).sort((a, b) => state.infl[b] - state.infl[a]);
+    for (const n of shown.slice(0, 10)) {
+      ctx.fillStyle = color.get(n); ctx.fillRect(W + 2, y - 7, 7, 7);
+      ctx.fillStyle = "#bbc"; ctx.fillText(`${n} ${(100 * state.infl[n] / total).toFixed(0)}%`, W + 12, y);
+      y += 12;
     }
   }
 }
