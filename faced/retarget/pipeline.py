@@ -250,8 +250,10 @@ class Retargeter:
         est = self._pose.solve(pts, frame_size) if self._pose is not None else None
         if est is None and self._pose is not None:
             self._count("pose_failed")
-        if o.pose.prefer_tracker and tracker_pose is not None:
+        if (o.pose.prefer_tracker or not o.pose.enabled) and tracker_pose is not None:
             angles = tuple(float(v) for v in tracker_pose)
+        elif not o.pose.enabled:
+            angles = (0.0, 0.0, 0.0)          # solvePnP ran only for rotation compensation
         elif est is not None:
             angles = est.angles
         elif tracker_pose is not None:

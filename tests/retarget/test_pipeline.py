@@ -251,3 +251,11 @@ def test_eyes_closed_during_calibration_is_rejected_then_recaptured(face, geo) -
     res = calibrate(rt, face, 20, 1.0)
     assert res.calibrated
     assert rt.update(Landmarks(closed, 1.0, size, 3.0), 3.0).aus["AU43L"] == 1.0
+
+
+def test_pose_output_off_but_compensation_on(face, geo) -> None:
+    rt = Retargeter(geo.options(pose=PoseOptions(enabled=False), compensate_rotation=True))
+    res = calibrate(rt, face)
+    assert res.head == (0.0, 0.0, 0.0) and res.calibrated
+    res = rt.update(Landmarks(face, 1.0, size_of(face), 1.0, pose=(5.0, 1.0, 2.0)), 1.0)
+    assert res.head == pytest.approx((5.0, 1.0, 2.0))           # the tracker's, when it has one
