@@ -15,7 +15,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from faced.character import write_head
+    from faced.errors import ConfigError
 
-    size = write_head(args.out)
+    try:
+        size = write_head(args.out)
+    except OSError as err:
+        raise ConfigError("--out", args.out, f"a writable file path ({err.strerror})") from err
     print(f"wrote {args.out} ({size} bytes, 52 morph targets)")
     return 0

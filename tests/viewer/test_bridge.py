@@ -76,8 +76,11 @@ def recv_type(ws, kind: str, timeout: float = 10.0, pub=None, seq0: int = 0, pre
     raise AssertionError(f"no {kind!r} message within {timeout} s")
 
 
-def test_http_files(pub):
-    with viewer_process(f"tcp://127.0.0.1:{pub.port}") as (url, _proc):
+def test_http_files(pub, tmp_path):
+    cache = tmp_path / "cache"
+    with viewer_process(f"tcp://127.0.0.1:{pub.port}", env={"XDG_CACHE_HOME": str(cache)}) as (url, _proc):
+        made = list((cache / "faced").glob("head-*.glb"))       # generated on the fly, cached
+        assert len(made) == 1 and made[0].read_bytes() == build_head()
         status, body, ctype = get(url)
         assert status == 200 and b"faced viewer" in body and ctype.startswith("text/html")
         status, body, ctype = get(url + "vendor/three/build/three.module.js")

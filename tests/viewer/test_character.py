@@ -157,3 +157,17 @@ def test_mouth_insides_are_hidden_at_rest(geometry):
     for part in ("teethUpper", "teethLower", "tongue", "mouth"):
         gap = _skin_gap(pos[ranges[part]])
         assert gap.max() < 0, f"{part} pokes {gap.max() * 1000:.2f} mm out of the skin"
+
+
+def test_character_command_writes_a_valid_head(tmp_path):
+    import subprocess
+    import sys
+    out = tmp_path / "head.glb"
+    proc = subprocess.run([sys.executable, "-m", "faced", "character", "--out", str(out)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "52 morph targets" in proc.stdout
+    assert out.read_bytes() == build_head()
+    proc = subprocess.run([sys.executable, "-m", "faced", "character", "--out", str(tmp_path / "no" / "h.glb")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "--out" in proc.stderr
