@@ -78,7 +78,8 @@ class FilterOptions:
 class PoseOptions:
     """Head pose estimation and its per-character offsets and limits."""
 
-    enabled: bool = opt(True, "estimate head pose with cv2.solvePnP")
+    enabled: bool = opt(True, "publish the head pose solved with cv2.solvePnP (rotation compensation "
+                                  "solves it in any case; off: the tracker's pose or none)")
     prefer_tracker: bool = opt(False, "use the tracker's own pose when it gives one (SolvePnP still "
                                       "runs for rotation compensation)")
     focal: float = opt(0.0, "camera focal length in pixels; 0: the frame width", min=0.0, max=1e5)
