@@ -73,8 +73,11 @@ class _Page:
             if self.latest is not None:
                 batch.append(self.latest)
                 self.latest = None
-            for text in batch:
-                await self.ws.send(text)
+            try:
+                for text in batch:
+                    await self.ws.send(text)
+            except ConnectionClosed:
+                return
 
 
 @dataclass
