@@ -97,6 +97,10 @@ class ViewerServer:
                                  "(binary glTF 2.0) or nothing for the reference head")
             self.glb_path = glb
             self.glb_name = glb.name
+            with open(glb, "rb") as f:
+                if f.read(4) != b"glTF":
+                    log.warning("--glb %s does not start like a binary glTF file (b'glTF'); "
+                                "the page will say it cannot load it", glb)
         else:
             self.glb_path = assets.reference_head()
             self.glb_name = "faced reference head"

@@ -8,7 +8,6 @@ the bridge or the daemon restarts; an exported take plays.
 
 from __future__ import annotations
 
-import json
 
 import numpy as np
 import pytest
