@@ -23,13 +23,13 @@ import numpy as np
 
 from bench._util import fmt, machine, summary
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "viewer"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "viewer"))  # viewer_testlib
 
 
 def bench_page(seconds: float, scale: str | None, glb: str | None = None, label: str = "") -> dict:
     from faced.testing import DaemonProcess
     from faced.viewer.headless import browser_page
-    from helpers import viewer_process
+    from viewer_testlib import viewer_process
 
     with DaemonProcess() as d:           # default sources: idle motion keeps every frame different
         with viewer_process(d.zmq_endpoint, glb=glb) as (url, _proc):
@@ -55,7 +55,7 @@ def bench_bridge(seconds: float) -> list[float]:
     from websockets.sync.client import connect
 
     from faced.testing import DaemonProcess
-    from helpers import viewer_process
+    from viewer_testlib import viewer_process
 
     out = []
     with DaemonProcess() as d, viewer_process(d.zmq_endpoint) as (url, _proc):
@@ -109,7 +109,7 @@ def bench_export(minutes: float) -> dict:
         t3 = time.perf_counter()
         out = Path(tmp) / "take.glb"
         out.write_bytes(data)
-        from helpers import validate
+        from viewer_testlib import validate
         v0 = time.perf_counter()
         rep = validate(out)
         v1 = time.perf_counter()

@@ -14,7 +14,7 @@ import zmq
 from websockets.sync.client import connect
 
 from faced.character import build_head
-from helpers import free_port, viewer_process
+from viewer_testlib import free_port, viewer_process
 
 
 def frame(seq: int, jaw: float = 0.25) -> list[bytes]:

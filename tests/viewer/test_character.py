@@ -11,7 +11,7 @@ from faced.character import parts as pt
 from faced.character import skin as sk
 from faced.character.build import face_geometry
 from faced.character.glb import read_accessor, read_glb
-from helpers import validate
+from viewer_testlib import validate
 
 
 @pytest.fixture(scope="module")

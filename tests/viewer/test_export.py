@@ -17,24 +17,7 @@ from faced.character.glb import read_accessor, read_glb
 from faced.export import TakeError, export_animation, read_take, write_csv
 from faced.export.animation import qmul
 from faced.export.take import header
-from helpers import tiny_glb, validate
-
-
-def make_take_lines(n: int = 120, rate: float = 60.0, gaze: bool = False) -> list[str]:
-    lines = [json.dumps(header("tcp://127.0.0.1:5570", 1000.0, "test", 1))]
-    for i in range(n):
-        t = 1000.0 + i / rate
-        w = {name: 0.0 for name in ARKIT_NAMES}
-        w["jawOpen"] = 0.5 + 0.5 * math.sin(i / 10)
-        w["eyeBlinkLeft"] = i / (n - 1)
-        yaw, pitch, roll = 20 * math.sin(i / 15), 5.0, -3.0
-        frame = {"v": 1, "seq": i, "t": t, "weights": w,
-                 "head": {"yaw": yaw, "pitch": pitch, "roll": roll, "quat": list(euler_to_quat(yaw, pitch, roll))},
-                 "sources": {"regions": {}, "alpha": {}}}
-        if gaze:
-            frame["gaze"] = {"left": {"yaw": 10.0, "pitch": -5.0}, "right": {"yaw": 12.0, "pitch": -5.0}}
-        lines.append(json.dumps({"recv": t + 0.001, "frame": frame}))
-    return lines
+from viewer_testlib import make_take_lines, tiny_glb, validate
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,7 @@ from websockets.sync.client import connect
 
 from faced.channels import euler_to_quat
 from faced.viewer.headless import chromium_path
-from helpers import ROOT, free_port, viewer_process
+from viewer_testlib import ROOT, free_port, viewer_process
 
 GOLDEN = ROOT / "protocol" / "golden"
 NAMES = ["zmq_frame", "zmq_frame_gaze"]

@@ -15,7 +15,7 @@ import pytest
 from faced.character import parts as pt
 from faced.testing import DaemonProcess
 from faced.viewer.headless import browser_page, chromium_path
-from helpers import ARTIFACTS, free_port, tiny_glb, viewer_process
+from viewer_testlib import ARTIFACTS, free_port, tiny_glb, viewer_process
 
 pytestmark = pytest.mark.skipif(chromium_path() is None, reason="Debian chromium is not installed")
 
@@ -164,7 +164,7 @@ def test_page_reconnects_when_the_bridge_and_the_daemon_restart(page):
 def test_exported_take_plays_in_the_page(page, tmp_path):
     from faced.character import build_head
     from faced.export import export_animation, read_take
-    from test_export import make_take_lines
+    from viewer_testlib import make_take_lines
 
     take, _ = read_take(make_take_lines(240))
     data, _report = export_animation(take, build_head())

@@ -9,7 +9,7 @@ import sys
 import time
 
 from faced.testing import DaemonProcess
-from helpers import free_port, validate
+from viewer_testlib import free_port, validate
 
 
 def run(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:

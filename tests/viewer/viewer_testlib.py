@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -14,7 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
+from faced.channels import ARKIT_NAMES, euler_to_quat
 from faced.character.glb import ARRAY_BUFFER, GltfBuilder
+from faced.export.take import header
 
 ROOT = Path(__file__).resolve().parents[2]
 WEB = ROOT / "clients" / "web"
@@ -87,3 +90,20 @@ def tiny_glb(target_names: list[str] | None, node_name: str = "Thing") -> bytes:
     b.add("scenes", {"nodes": [n]})
     b.doc["scene"] = 0
     return b.to_glb()
+
+
+def make_take_lines(n: int = 120, rate: float = 60.0, gaze: bool = False) -> list[str]:
+    lines = [json.dumps(header("tcp://127.0.0.1:5570", 1000.0, "test", 1))]
+    for i in range(n):
+        t = 1000.0 + i / rate
+        w = {name: 0.0 for name in ARKIT_NAMES}
+        w["jawOpen"] = 0.5 + 0.5 * math.sin(i / 10)
+        w["eyeBlinkLeft"] = i / (n - 1)
+        yaw, pitch, roll = 20 * math.sin(i / 15), 5.0, -3.0
+        frame = {"v": 1, "seq": i, "t": t, "weights": w,
+                 "head": {"yaw": yaw, "pitch": pitch, "roll": roll, "quat": list(euler_to_quat(yaw, pitch, roll))},
+                 "sources": {"regions": {}, "alpha": {}}}
+        if gaze:
+            frame["gaze"] = {"left": {"yaw": 10.0, "pitch": -5.0}, "right": {"yaw": 12.0, "pitch": -5.0}}
+        lines.append(json.dumps({"recv": t + 0.001, "frame": frame}))
+    return lines
