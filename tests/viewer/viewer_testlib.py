@@ -41,12 +41,15 @@ def free_port() -> int:
 
 
 @contextmanager
-def viewer_process(zmq: str, glb: str | None = None, port: int | None = None, env: dict | None = None):
+def viewer_process(zmq: str, glb: str | None = None, port: int | None = None, env: dict | None = None,
+                   args: tuple[str, ...] = ()):
     """``faced view`` as a real child process on a free port; ended by PID on exit."""
     port = port or free_port()
+    extra = args
     args = [sys.executable, "-m", "faced", "view", "--port", str(port), "--zmq", zmq]
     if glb:
         args += ["--glb", str(glb)]
+    args += list(extra)
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             env={**os.environ, **(env or {})}, start_new_session=True)
     try:
