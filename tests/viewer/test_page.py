@@ -221,3 +221,17 @@ def test_rig_space_shows_the_point_and_the_influences(page):
             # the pie's legend (drawn on the canvas) is not DOM; the layout the page drew from:
             layout = page.evaluate("Object.fromEntries(Object.entries(window.faced.rigLayouts || {}))")
             assert "happy" in layout[next(iter(layout))]["sites"]
+
+
+def test_another_glb_can_be_loaded_from_the_page(page, tmp_path):
+    odd = tmp_path / "mine.glb"
+    odd.write_bytes(tiny_glb(["eyeBlink_L", "Sparkle"], node_name="Head"))
+    with viewer_process(f"tcp://127.0.0.1:{free_port()}") as (url, _p):
+        open_page(page, url)
+        assert page.evaluate("faced.morphNames.length") == 52
+        page.set_input_files("#load", str(odd))
+        page.wait_for_function("window.faced.loads === 2", timeout=30_000)
+        assert page.evaluate("faced.unmatched") == ["Sparkle"]
+        assert len(page.evaluate("faced.missing")) == 51
+        assert "mine.glb" in page.inner_text("#character")
+        assert page.eval_on_selector_all(".bar .name.absent", "els => els.length") == 51

@@ -41,8 +41,10 @@ class Rotator {
   }
 }
 
-export async function loadCharacter(url, matcher, { cpuMorph = false } = {}) {
-  const gltf = await new GLTFLoader().loadAsync(url);
+/** Load a character from a URL or from the bytes of a glb (an ArrayBuffer). */
+export async function loadCharacter(source, matcher, { cpuMorph = false } = {}) {
+  const loader = new GLTFLoader();
+  const gltf = source instanceof ArrayBuffer ? await loader.parseAsync(source, "") : await loader.loadAsync(source);
   const root = gltf.scene;
   const ext = (gltf.parser && gltf.parser.json && gltf.parser.json.extensions) || {};
   const facesBack = !!ext.VRM && !ext.VRMC_vrm;     // VRM 0.x: the avatar looks down -Z

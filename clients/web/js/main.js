@@ -195,19 +195,21 @@ state.sample = (x, y, w, h) => {
   return { mean: sum.map((v) => v / n), dark: dark / n, white: white / n, pixels: Array.from(d) };
 };
 
-async function main() {
-  const config = await (await fetch("config.json", { cache: "no-store" })).json();
-  state.config = config;
-  const matcher = makeMatcher(config.profile);
+async function showCharacter(source, label) {
+  const matcher = makeMatcher(state.config.profile);
+  const morphParam = new URLSearchParams(location.search).get("morph");   // cpu | gpu
+  const cpuMorph = morphParam ? morphParam === "cpu" : !!state.softwareRenderer;
+  const old = state.character;
+  state.error = null;
   try {
-    const morphParam = new URLSearchParams(location.search).get("morph");   // cpu | gpu
-    const cpuMorph = morphParam ? morphParam === "cpu" : !!state.softwareRenderer;
-    const ch = await loadCharacter(config.glb, matcher, { cpuMorph });
-    state.morphMode = ch.morphMode;
+    const ch = await loadCharacter(source, matcher, { cpuMorph });
+    if (old) scene.remove(old.root);
+    mixer = null; state.animation = null;
     scene.add(ch.root);
     state.character = ch;
+    state.morphMode = ch.morphMode;
     frameCamera(ch);
-    panels.showCharacter(ch, config.glb_name || config.glb);
+    panels.showCharacter(ch, `${label} (profile ${state.config.profile ? state.config.profile.name : "arkit"})`);
     state.unmatched = ch.unmatched; state.missing = ch.missing; state.morphNames = ch.morphNames;
     const clips = ch.gltf.animations || [];
     if (clips.length) {
@@ -219,9 +221,20 @@ async function main() {
       document.getElementById("character").appendChild(note);
     }
   } catch (err) {
-    state.error = `cannot load ${config.glb_name || config.glb}: ${err.message || err}`;
+    state.error = `cannot load ${label}: ${err.message || err}`;
     document.getElementById("character").textContent = state.error;
   }
+  state.loads = (state.loads || 0) + 1;
+}
+
+async function main() {
+  const config = await (await fetch("config.json", { cache: "no-store" })).json();
+  state.config = config;
+  await showCharacter(config.glb, config.glb_name || config.glb);
+  document.getElementById("load").addEventListener("change", async (ev) => {
+    const file = ev.target.files && ev.target.files[0];
+    if (file) await showCharacter(await file.arrayBuffer(), file.name);
+  });
   connect();
   setInterval(updateStats, 500);
   requestAnimationFrame(render);

@@ -55,6 +55,7 @@ export class Panels {
     ul.innerHTML = "";
     for (const n of ch.unmatched) { const li = d.createElement("li"); li.textContent = n; ul.appendChild(li); }
     if (ch.unmatched.length) d.getElementById("unmatched-box").open = true;
+    for (const bar of this.bars.values()) bar.name.classList.remove("absent");
     for (const n of ch.missing) this.bars.get(n).name.classList.add("absent");
   }
 
