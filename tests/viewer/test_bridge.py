@@ -143,3 +143,16 @@ def test_bad_arguments_fail_clearly(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "faced", "view", "--profile", "klingon", "--port", "0"],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and "klingon" in proc.stderr
+
+
+def test_busy_port_is_reported(tmp_path):
+    import socket
+    import subprocess
+    import sys
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        proc = subprocess.run([sys.executable, "-m", "faced", "view", "--port", str(port)],
+                              capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and f"--port: got {port}" in proc.stderr and "free port" in proc.stderr
