@@ -214,7 +214,7 @@ def mouth_cavity() -> Part:
     tris = orient_outward(pos, tris, centre)[:, ::-1]       # seen from inside
     jaw = sk.smoothstep(0.004, -0.008, pos[:, 1] - f[1])
     # the back wall (the throat) follows the jaw less, so it never swings behind the neck
-    jaw = jaw * (0.3 + 0.7 * sk.smoothstep(centre[2] - radii[2], centre[2], pos[:, 2]))
+    jaw = jaw * (0.15 + 0.85 * sk.smoothstep(centre[2] - radii[2], centre[2], pos[:, 2]))
     color = np.repeat(WHITE[None], len(pos), 0)
     # face angles so the cavity follows the lips' own displacement fields
     th = np.degrees(np.arctan2(pos[:, 0], pos[:, 2]))
@@ -226,7 +226,7 @@ def mouth_cavity() -> Part:
 # ---------------------------------------------------------------- neck
 def neck() -> tuple[np.ndarray, np.ndarray]:
     ang = np.radians(np.linspace(0, 360, 40, endpoint=False))
-    ys = np.linspace(-0.055, -0.21, 8)
+    ys = np.linspace(-0.064, -0.21, 8)
     rows = []
     for y in ys:
         flare = 1.0 + 0.6 * max(0.0, (-0.16 - y) / 0.05) ** 2
