@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import tempfile
 from pathlib import Path
 
 from faced.errors import ConfigError, FacedError
@@ -77,14 +78,21 @@ def cache_dir() -> Path:
 
 def reference_head() -> Path:
     """The generated reference head, made on first use and cached."""
-    path = cache_dir() / f"head-{_generator_hash()}.glb"
-    if not path.is_file():
-        from faced.character import build_head
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".tmp{os.getpid()}")
-        tmp.write_bytes(build_head())
-        tmp.replace(path)
-    return path
+    name = f"head-{_generator_hash()}.glb"
+    for folder in (cache_dir(), Path(tempfile.gettempdir()) / f"faced-{os.getuid()}"):
+        path = folder / name
+        if path.is_file():
+            return path
+        try:
+            from faced.character import build_head
+            folder.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(f".tmp{os.getpid()}")
+            tmp.write_bytes(build_head())
+            tmp.replace(path)
+            return path
+        except OSError:
+            continue          # an unwritable cache: try the next place
+    raise FacedError(f"cannot write the reference head to {cache_dir()} or the temp folder")
 
 
 def page_profile(spec: str) -> dict:
