@@ -35,45 +35,45 @@ def _six_source_config(zmq_ep: str, udp_port: int):
         sources[f"c{i}"] = {"kind": "constant", "priority": 10 * i, "mask": masks[i],
                             "mode": "additive" if i == 3 else "override", "weight": 0.9,
                             "weights": {n: float(v) for n, v in zip(names, rng.uniform(0, 1, 52))}}
-    sources["constant"] = {"enabled": False}
-    sources["external"] = {"enabled": False}
+    for name in ("constant", "external", "rig", "webcam", "lipsync"):
+        sources[name] = {"enabled": False}
     data = {"sinks": {"zmq": {"endpoints": [zmq_ep]}, "vmc": {"targets": [f"127.0.0.1:{udp_port}"]}},
             "sources": sources}
     return config.load(user=data)
 
 
-def bench_tick(n: int) -> list[dict]:
-    import zmq
+_DRAIN = (
+    "import socket, sys, time, zmq\n"
+    "sub = zmq.Context().socket(zmq.SUB); sub.setsockopt(zmq.SUBSCRIBE, b''); sub.connect(sys.argv[1])\n"
+    "rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); rx.bind(('127.0.0.1', 0)); rx.setblocking(False)\n"
+    "print(rx.getsockname()[1], flush=True)\n"
+    "p = zmq.Poller(); p.register(sub, zmq.POLLIN); p.register(rx.fileno(), zmq.POLLIN)\n"
+    "end = time.time() + float(sys.argv[2]); n = [0, 0]\n"
+    "while time.time() < end:\n"
+    "    for s, _ in p.poll(100):\n"
+    "        if s is sub:\n"
+    "            while sub.poll(0): sub.recv_multipart(); n[0] += 1\n"
+    "        else:\n"
+    "            try:\n"
+    "                while True: rx.recv(65536); n[1] += 1\n"
+    "            except BlockingIOError: pass\n"
+    "print(n[0], n[1], flush=True)\n")
 
+
+def bench_tick(n: int) -> list[dict]:
+    """engine.tick() in this process; a separate process subscribes and reads the UDP
+    datagrams, so publishing costs what it costs with a real peer and no GIL is shared."""
     from faced.runtime.engine import Engine
     from faced.testing import free_port
     from faced.wire import frames
 
-    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    rx.bind(("127.0.0.1", 0))
-    rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
     ep = f"tcp://127.0.0.1:{free_port()}"
-    cfg = _six_source_config(ep, rx.getsockname()[1])
+    peer = subprocess.Popen([sys.executable, "-c", _DRAIN, ep, "600"], stdout=subprocess.PIPE, text=True)
+    udp_port = int(peer.stdout.readline())
+    cfg = _six_source_config(ep, udp_port)
     eng = Engine(cfg)
     eng.start()
-    sub = zmq.Context.instance().socket(zmq.SUB)
-    sub.setsockopt(zmq.SUBSCRIBE, b"frame")
-    sub.connect(ep)
-    time.sleep(0.3)
-    stop = threading.Event()
-
-    def drain():
-        rx.settimeout(0.1)
-        while not stop.is_set():
-            try:
-                rx.recv(65536)
-            except TimeoutError:
-                pass
-            while sub.poll(0):
-                sub.recv_multipart()
-
-    th = threading.Thread(target=drain, daemon=True)
-    th.start()
+    time.sleep(0.5)
     t = time.monotonic()
     ticks = []
     for i in range(n):
@@ -81,15 +81,13 @@ def bench_tick(n: int) -> list[dict]:
         t0 = time.perf_counter()
         eng.tick(t)
         ticks.append(time.perf_counter() - t0)
-    assert len(eng.fusion.layers) == 8 and sum(1 for l in eng.fusion.layers if l.enabled) == 6
-    # components
-    samples = {name: src.sample(t) for name, src in eng.sources.items()}
+    assert sum(1 for lay in eng.fusion.layers if lay.enabled) == 6
     fus, enc_m, enc_v = [], [], []
     vmc = eng.sinks["vmc"]
     frame = eng.last_frame
     for i in range(n):
         t += 1 / 60
-        samples = {name: src.sample(t) for name, src in eng.sources.items()}
+        samples = {name: src.sample(t) for name, src in eng.sources.items() if src.started}
         t0 = time.perf_counter()
         eng.fusion.step(t, samples)
         t1 = time.perf_counter()
@@ -100,13 +98,11 @@ def bench_tick(n: int) -> list[dict]:
         fus.append(t1 - t0)
         enc_m.append(t2 - t1)
         enc_v.append(t3 - t2)
-    stop.set()
-    th.join()
     eng.stop()
-    sub.close(0)
-    rx.close()
+    peer.kill()
+    peer.wait()
     return [summary(ticks, name="tick: 6 sources fused + zmq + vmc published"),
-            summary(fus, name="  fusion.step (8 layers, 6 active)"),
+            summary(fus, name="  fusion.step (6 active layers)"),
             summary(enc_m, name="  msgpack frame encode"),
             summary(enc_v, name="  VMC bundle encode (52 Blend/Val)")]
 

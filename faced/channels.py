@@ -157,10 +157,10 @@ def euler_to_quat(yaw: float, pitch: float, roll: float) -> tuple[float, float, 
     Rotation order: yaw about +Y, then pitch about the yawed -X (pitch > 0 looks up), then
     roll about the resulting +Z; i.e. q = q_yaw * q_pitch * q_roll.
     """
-    hy, hp, hr = np.radians([yaw, -pitch, roll]) / 2.0
-    cy, sy = np.cos(hy), np.sin(hy)
-    cp, sp = np.cos(hp), np.sin(hp)
-    cr, sr = np.cos(hr), np.sin(hr)
+    hy, hp, hr = math.radians(yaw) / 2.0, math.radians(-pitch) / 2.0, math.radians(roll) / 2.0
+    cy, sy = math.cos(hy), math.sin(hy)
+    cp, sp = math.cos(hp), math.sin(hp)
+    cr, sr = math.cos(hr), math.sin(hr)
     # q_yaw = (0, sy, 0, cy); q_pitch = (sp, 0, 0, cp); q_roll = (0, 0, sr, cr)
     # q_yaw * q_pitch
     x1, y1, z1, w1 = cy * sp, sy * cp, -sy * sp, cy * cp
@@ -169,7 +169,7 @@ def euler_to_quat(yaw: float, pitch: float, roll: float) -> tuple[float, float, 
     y = y1 * cr - x1 * sr
     z = z1 * cr + w1 * sr
     w = w1 * cr - z1 * sr
-    return (float(x), float(y), float(z), float(w))
+    return (x, y, z, w)
 
 
 def quat_to_euler(q: tuple[float, float, float, float] | np.ndarray) -> tuple[float, float, float]:

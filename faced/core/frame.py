@@ -12,7 +12,7 @@ import numpy as np
 from faced import channels
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class Sample:
     """A partial frame from one source.
 
@@ -44,7 +44,7 @@ class Sample:
         return {channels.CHANNEL_NAMES[i]: float(self.values[i]) for i in idx}
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class FusedFrame:
     """One published frame: the fusion's output plus sequence and timestamps.
 
@@ -78,4 +78,6 @@ class FusedFrame:
 
     @property
     def gaze_known(self) -> bool:
-        return bool(self.covered[channels.GAZE_SLICE].any())
+        c = self.covered
+        g = channels.GAZE_SLICE.start
+        return bool(c[g] or c[g + 1] or c[g + 2] or c[g + 3])

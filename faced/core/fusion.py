@@ -62,7 +62,8 @@ class Layer:
 
 
 class _LayerState:
-    __slots__ = ("alpha", "values", "mask", "active", "last_t", "_key", "m", "mf", "touched", "full")
+    __slots__ = ("alpha", "values", "mask", "active", "last_t", "_key", "m", "mf", "touched", "full",
+                 "_w_alpha", "_w")
 
     def __init__(self) -> None:
         self.alpha = 0.0
@@ -71,6 +72,15 @@ class _LayerState:
         self.active = False
         self.last_t: float | None = None
         self._key: tuple[int, int] | None = None
+        self._w_alpha = -1.0
+        self._w = np.zeros(_N)
+
+    def weights(self, a: float) -> np.ndarray:
+        """Per-channel blend weights ``a * mask`` (cached while ``a`` and the masks hold)."""
+        if a != self._w_alpha:
+            self._w = self.mf * a
+            self._w_alpha = a
+        return self._w
 
     def effective(self, layer_mask: np.ndarray) -> None:
         """Cache the layer's effective mask (layer mask AND sample mask), as bools, as
@@ -84,9 +94,10 @@ class _LayerState:
         self.mf = self.m.astype(float)
         self.touched = np.flatnonzero(_REGION_ONEHOT @ self.mf).tolist()
         self.full = bool(self.m.all())
+        self._w_alpha = -1.0
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class FusionResult:
     values: np.ndarray
     covered: np.ndarray
@@ -134,7 +145,7 @@ class Fusion:
         dt = 0.0 if self._last_now is None else max(0.0, now - self._last_now)
         self._last_now = now
         out = np.zeros(_N)
-        covered = np.zeros(_N, dtype=bool)
+        masks: list[np.ndarray] = []
         # per region: index into self._layers of the override / additive driver, -1 = none
         drv_over = [-1] * _N_REGIONS
         drv_add = [-1] * _N_REGIONS
@@ -173,21 +184,26 @@ class Fusion:
                 continue
             v = st.values
             if layer.mode == "override":
-                if a >= 1.0 and st.full:
-                    out = v.copy()
+                if a >= 1.0:
+                    if st.full:
+                        out = v.copy()
+                    else:
+                        np.copyto(out, v, where=st.m)
                 else:
                     d = v - out
-                    d *= st.mf * a
+                    d *= st.weights(a)
                     out += d
                 for r in st.touched:
                     drv_over[r] = i
             else:
-                out += v * (st.mf * a)
+                out += v * st.weights(a)
                 np.maximum(out, _LOWER, out=out)
                 np.minimum(out, _UPPER, out=out)
                 for r in st.touched:
                     drv_add[r] = i
-            covered |= st.m
+            masks.append(st.m)
+        covered = np.logical_or.reduce(masks) if len(masks) > 1 else (
+            masks[0].copy() if masks else np.zeros(_N, dtype=bool))
         np.maximum(out, _LOWER, out=out)
         np.minimum(out, _UPPER, out=out)
         names = self._names

@@ -50,8 +50,10 @@ class IdleAnimator:
         self._rng = np.random.default_rng(params.seed)
         self._next_blink = t0 + self._interval()
         self._blink_start: float | None = None
-        self._phases = self._rng.uniform(0, 2 * math.pi, size=(3, 3))
-        self._freqs = np.array([[0.071, 0.113, 0.191], [0.053, 0.089, 0.157], [0.061, 0.103, 0.173]])
+        phases = self._rng.uniform(0, 2 * math.pi, size=(3, 3)).tolist()
+        freqs = [[0.071, 0.113, 0.191], [0.053, 0.089, 0.157], [0.061, 0.103, 0.173]]
+        # (angular frequency, phase) per axis, three incommensurate sines each
+        self._waves = [[(2 * math.pi * f, p) for f, p in zip(fs, ps)] for fs, ps in zip(freqs, phases)]
         self.blinks = 0
 
     def _interval(self) -> float:
@@ -84,8 +86,11 @@ class IdleAnimator:
         blink = self._blink_weight(t) if p.blink else 0.0
         yaw = pitch = roll = 0.0
         if p.sway:
-            s = np.sin(2 * math.pi * self._freqs * t + self._phases).sum(axis=1) / 3.0 * p.sway_deg
-            yaw, pitch, roll = float(s[0]), float(s[1]) * 0.5, float(s[2]) * 0.5
+            sin = math.sin
+            k = p.sway_deg / 3.0
+            yaw, pitch, roll = (k * sum(sin(w * t + ph) for w, ph in axis) for axis in self._waves)
+            pitch *= 0.5
+            roll *= 0.5
         if p.breathing:
             pitch += p.breathing_deg * math.sin(2 * math.pi * p.breathing_hz * t)
         return blink, yaw, pitch, roll

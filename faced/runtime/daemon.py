@@ -30,6 +30,7 @@ class Daemon:
         self.engine = Engine(cfg)
         self.engine.config_overrides = overrides or {}
         self.engine.reload_hook = self._on_reload
+        self.engine.status_in_tick = False
         self.notifier = Notifier()
         self.loop = TickLoop(self.engine, cfg.daemon.rate_hz, on_tick=self.notifier.watchdog_due)
         self.control: ControlServer | None = None
@@ -122,7 +123,8 @@ class Daemon:
         signal.signal(signal.SIGHUP, self.request_reload)
         self.start()
         try:
-            while not self._stop.wait(0.2):
+            while not self._stop.wait(min(0.2, self.config.daemon.status_interval_s / 4)):
+                self.engine.prepare_status(time.monotonic())
                 if self._reload.is_set():
                     self._reload.clear()
                     self.notifier.reloading()

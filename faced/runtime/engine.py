@@ -66,6 +66,10 @@ class Engine:
         self.seq = 0
         self.started_at = clock()
         self._next_status = 0.0
+        #: True: tick() builds the status map itself when due.  The daemon sets False and
+        #: calls prepare_status() from its main thread, so the tick only sends it.
+        self.status_in_tick = True
+        self._status_out: dict[str, Any] | None = None
         self.counters: dict[str, dict[str, int]] = {"control": {}, "osc_input": {}, "engine": {}}
         self._counter_lock = threading.Lock()
         self.lateness = Rolling(int(cfg.daemon.rate_hz * cfg.daemon.stats_window_s))
@@ -148,9 +152,13 @@ class Engine:
                 sink.send(frame)
             if self._sink_retry:
                 self._retry_sinks(now)
-            if now >= self._next_status:
+            status = self._status_out
+            if status is not None:
+                self._status_out = None
+            elif self.status_in_tick and now >= self._next_status:
                 self._next_status = now + self.config.daemon.status_interval_s
                 status = self.status()
+            if status is not None:
                 for sink in self.sinks.values():
                     sink.send_status(status)
         self.durations.add(time.perf_counter() - t_start)
@@ -162,40 +170,51 @@ class Engine:
             g = self.counters.setdefault(group, {})
             g[name] = g.get(name, 0) + n
 
+    def prepare_status(self, now: float) -> None:
+        """Build the status map off the tick thread when due; the next tick publishes it."""
+        if now >= self._next_status:
+            self._next_status = now + self.config.daemon.status_interval_s
+            self._status_out = self.status()
+
     def status(self) -> dict[str, Any]:
+        """The status map.  Only the snapshot of layers, sources and sinks is taken under
+        the engine lock; health reports are gathered outside it, so a tick never waits."""
         with self.lock:
             layers = {layer.name: layer for layer in self.fusion.layers}
             frame = self.last_frame
-            srcs = {}
-            for name, src in self.sources.items():
-                layer = layers.get(name)
-                srcs[name] = {
-                    **src.health(),
-                    "enabled": bool(layer.enabled) if layer else False,
-                    "priority": layer.priority if layer else None,
-                    "mode": layer.mode if layer else None,
-                    "weight": layer.weight if layer else None,
-                    "alpha": float(frame.alphas.get(name, 0.0)) if frame else 0.0,
-                }
-            with self._counter_lock:
-                counters = {g: dict(c) for g, c in self.counters.items()}
-            return {
-                "t": self.wallclock(),
-                "version": __version__,
-                "protocol": PROTOCOL_VERSION,
-                "uptime_s": self.clock() - self.started_at,
-                "seq": self.seq,
-                "rate_hz": self.config.daemon.rate_hz,
-                "tick": {"lateness_ms": self.lateness.summary(1000.0),
-                         "duration_ms": self.durations.summary(1000.0),
-                         "missed": self.missed_ticks},
-                "sources": srcs,
-                "sinks": {n: s.health() for n, s in self.sinks.items()},
-                "drivers": dict(frame.drivers) if frame else {},
-                "counters": counters,
-                "config": self.config_path,
-                "last_reload_error": self.last_reload_error,
+            sources = list(self.sources.items())
+            sinks = list(self.sinks.items())
+            seq, missed = self.seq, self.missed_ticks
+        srcs = {}
+        for name, src in sources:
+            layer = layers.get(name)
+            srcs[name] = {
+                **src.health(),
+                "enabled": bool(layer.enabled) if layer else False,
+                "priority": layer.priority if layer else None,
+                "mode": layer.mode if layer else None,
+                "weight": layer.weight if layer else None,
+                "alpha": float(frame.alphas.get(name, 0.0)) if frame else 0.0,
             }
+        with self._counter_lock:
+            counters = {g: dict(c) for g, c in self.counters.items()}
+        return {
+            "t": self.wallclock(),
+            "version": __version__,
+            "protocol": PROTOCOL_VERSION,
+            "uptime_s": self.clock() - self.started_at,
+            "seq": seq,
+            "rate_hz": self.config.daemon.rate_hz,
+            "tick": {"lateness_ms": self.lateness.summary(1000.0),
+                     "duration_ms": self.durations.summary(1000.0),
+                     "missed": missed},
+            "sources": srcs,
+            "sinks": {n: s.health() for n, s in sinks},
+            "drivers": dict(frame.drivers) if frame else {},
+            "counters": counters,
+            "config": self.config_path,
+            "last_reload_error": self.last_reload_error,
+        }
 
     # ---- control -----------------------------------------------------------------------------
     def handle(self, req: Any) -> dict[str, Any]:

@@ -13,7 +13,6 @@ from __future__ import annotations
 import socket
 from dataclasses import dataclass
 
-import numpy as np
 
 from faced import channels, profiles
 from faced.core.frame import FusedFrame
@@ -21,6 +20,9 @@ from faced.errors import ConfigError, DeviceError
 from faced.schema import opt
 from faced.sinks.base import Sink
 from faced.wire.osc import VmcEncoder
+
+_NA = channels.N_ARKIT
+_G = channels.GAZE_SLICE.start
 
 
 @dataclass(frozen=True)
@@ -67,9 +69,7 @@ class VmcSink(Sink):
                 s.setblocking(False)
                 self._socks[fam] = s
         self._t0: float | None = None  # /VMC/Ext/T counts seconds from the first frame (float32-safe)
-        self._bones = np.zeros((3, 7))
-        self._bones[:, :3] = o.head_position
-        self._bones[1:, :3] = 0.0
+        self._head_pos = tuple(float(c) for c in o.head_position)
 
     def _close(self) -> None:
         for s in self._socks.values():
@@ -80,15 +80,16 @@ class VmcSink(Sink):
             self._t0 = frame.mono
         t = frame.mono - self._t0
         v = frame.values
-        weights = self.profile.apply(v[:channels.N_ARKIT])
-        yaw, pitch, roll = v[channels.HEAD_SLICE]
-        self._bones[0, 3:] = channels.gltf_to_unity_quat(channels.euler_to_quat(yaw, pitch, roll))
+        weights = self.profile.apply(v[:_NA])
+        px, py, pz = self._head_pos
+        x, y, z, w = channels.euler_to_quat(v.item(_NA), v.item(_NA + 1), v.item(_NA + 2))
+        bones = [px, py, pz, x, -y, -z, w]  # glTF -> Unity: (x, -y, -z, w)
         if self.options.eyes and frame.gaze_known:
-            g = v[channels.GAZE_SLICE]
-            self._bones[1, 3:] = channels.gltf_to_unity_quat(channels.euler_to_quat(g[0], g[1], 0.0))
-            self._bones[2, 3:] = channels.gltf_to_unity_quat(channels.euler_to_quat(g[2], g[3], 0.0))
-            return self._enc_eyes.encode(t, weights, self._bones)
-        return self._enc.encode(t, weights, self._bones[:1])
+            for yaw_i, pitch_i in ((_G, _G + 1), (_G + 2, _G + 3)):
+                x, y, z, w = channels.euler_to_quat(v.item(yaw_i), v.item(pitch_i), 0.0)
+                bones += [0.0, 0.0, 0.0, x, -y, -z, w]
+            return self._enc_eyes.encode(t, weights, bones)
+        return self._enc.encode(t, weights, bones)
 
     def _send(self, frame: FusedFrame) -> bool:
         data = self.encode(frame)

@@ -53,7 +53,7 @@ class ZmqSink(Sink):
 
     def _send_parts(self, parts: list[bytes]) -> bool:
         try:
-            self._sock.send_multipart(parts, flags=zmq.NOBLOCK, copy=False)
+            self._sock.send_multipart(parts, flags=zmq.NOBLOCK)
         except zmq.Again:
             return False
         return True

@@ -35,6 +35,8 @@ class IdleOptions:
 
 _BLINK = [channels.INDEX["eyeBlinkLeft"], channels.INDEX["eyeBlinkRight"]]
 _HEAD = [channels.INDEX[n] for n in channels.HEAD_NAMES]
+_BL, _BR = _BLINK
+_HY = _HEAD[0]
 
 
 class IdleSource(Source):
@@ -61,8 +63,11 @@ class IdleSource(Source):
     def _sample_at(self, now: float) -> Sample | None:
         blink, yaw, pitch, roll = self._anim.at(now)
         values = np.zeros(channels.N_CHANNELS)
-        values[_BLINK] = blink
-        values[_HEAD] = (yaw, pitch, roll)
+        values[_BL] = blink
+        values[_BR] = blink
+        values[_HY] = yaw
+        values[_HY + 1] = pitch
+        values[_HY + 2] = roll
         return Sample(values, self._mask, now, 1.0)
 
     def _health(self) -> dict:

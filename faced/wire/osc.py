@@ -222,15 +222,17 @@ class VmcEncoder:
         offs = np.asarray(offsets, dtype=np.intp)
         self._byte_index = (offs[:, None] + np.arange(4)[None, :]).ravel()
         self.n_floats = len(offsets)
+        self._n = len(self.names)
         self.size = len(self._template)
 
     def encode(self, t: float, values: np.ndarray, bones: np.ndarray) -> bytes:
-        """``values``: one per name; ``bones``: (n_bones, 7) px py pz qx qy qz qw (Unity)."""
+        """``values``: one per name; ``bones``: px py pz qx qy qz qw (Unity frame) per bone,
+        as a (n_bones, 7) array or a flat sequence."""
         floats = np.empty(self.n_floats, dtype=">f4")
         floats[0] = t
-        n = len(self.names)
+        n = self._n
         floats[1:1 + n] = values
-        floats[1 + n:] = np.asarray(bones, dtype=np.float64).ravel()
+        floats[1 + n:] = np.ravel(bones)
         buf = self._template.copy()
         buf[self._byte_index] = floats.view(np.uint8)
         return buf.tobytes()
