@@ -72,12 +72,14 @@ def bench_tick(n: int) -> list[dict]:
     udp_port = int(peer.stdout.readline())
     cfg = _six_source_config(ep, udp_port)
     eng = Engine(cfg)
+    eng.status_in_tick = False  # as in the daemon: status is built off the tick thread
     eng.start()
     time.sleep(0.5)
     t = time.monotonic()
     ticks = []
     for i in range(n):
         t += 1 / 60
+        eng.prepare_status(t)  # (untimed) once a second; the tick below then sends it
         t0 = time.perf_counter()
         eng.tick(t)
         ticks.append(time.perf_counter() - t0)
@@ -101,7 +103,14 @@ def bench_tick(n: int) -> list[dict]:
     eng.stop()
     peer.kill()
     peer.wait()
+    a, b = np.zeros(59), np.ones(59)
+    calib = []
+    for i in range(n):
+        t0 = time.perf_counter()
+        a + b
+        calib.append(time.perf_counter() - t0)
     return [summary(ticks, name="tick: 6 sources fused + zmq + vmc published"),
+            summary(calib, name="  calibration: one numpy add of 59 floats"),
             summary(fus, name="  fusion.step (6 active layers)"),
             summary(enc_m, name="  msgpack frame encode"),
             summary(enc_v, name="  VMC bundle encode (52 Blend/Val)")]
