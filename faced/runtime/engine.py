@@ -104,7 +104,12 @@ class Engine:
         return SourceContext(request=lambda cmd, args: self.handle({"cmd": cmd, **args}), clock=self.clock)
 
     def _start_source(self, spec: SourceSpec) -> None:
-        src = spec.cls(spec.name, spec.options, self._context())
+        if spec.layer.isolate:
+            from faced.runtime.isolated import IsolatedSource
+
+            src: Source = IsolatedSource(spec.cls, spec.name, spec.options, self._context())
+        else:
+            src = spec.cls(spec.name, spec.options, self._context())
         self.sources[spec.name] = src
         if spec.layer.enabled:
             src.start()
@@ -387,7 +392,8 @@ class Engine:
             old = self.config
             for name, spec in old.sources.items():
                 if name not in new.sources or new.sources[name].options != spec.options \
-                        or new.sources[name].cls is not spec.cls:
+                        or new.sources[name].cls is not spec.cls \
+                        or new.sources[name].layer.isolate != spec.layer.isolate:
                     self.sources.pop(name).stop()
             for name, spec in new.sources.items():
                 if name not in self.sources:

@@ -171,3 +171,5 @@ class LayerConfig:
     mask: list[str] = opt(["all"], "regions or channels this layer may drive; '!name' removes")
     fade_ms: float = opt(250.0, "fade-in/out time when the source becomes active or inactive", min=0.0, max=60000.0)
     stale_ms: float = opt(500.0, "a sample older than this counts as inactive", min=1.0, max=3.6e6)
+    isolate: bool = opt(False, "run the source in its own process (trackers: no GIL contention with the "
+                               "tick, a crash restarts only the source)")

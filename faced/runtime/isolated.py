@@ -1,0 +1,271 @@
+"""Run a source in its own process (layer key ``isolate = true``).
+
+Consumes a Source class and its options; emits, in the daemon, the samples the source
+pushes in a child process.  Why: a face tracker's C code (dlib, MediaPipe) holds the GIL
+for milliseconds per frame and for seconds while its model loads, which would delay
+ticks; in its own process it also gets the second core, and a crash in native code
+(a segfault in a camera driver or a model) takes down only the child, which is restarted
+with backoff while the daemon keeps publishing (the layer fades out meanwhile).
+
+The child builds the real source with the same options, starts it, and sends every
+sample it pushes, and its health every 0.25 s, over a pipe.  Control commands go the
+other way and get one reply each; the child's ``context.request`` (a gamepad button
+asking for ``calibrate``) is answered by the daemon.  Timestamps are CLOCK_MONOTONIC,
+which is system-wide, so the child's sample times compare with the tick's.
+
+Only sources that push samples from their own threads (the webcam) make sense here; a
+source that computes samples in ``_sample_at`` (idle) runs in the daemon.
+"""
+
+from __future__ import annotations
+
+import importlib
+import itertools
+import logging
+import multiprocessing
+import os
+import signal
+import threading
+import time
+from typing import Any
+
+from faced.core.frame import Sample
+from faced.errors import ControlError
+from faced.sources.base import Source, SourceContext
+
+log = logging.getLogger("faced.isolated")
+
+_HEALTH_INTERVAL_S = 0.25
+_REPLY_TIMEOUT_S = 10.0
+
+
+def _child_main(module: str, qualname: str, name: str, options: Any, conn, log_level: int,
+                journal: bool) -> None:  # pragma: no cover - runs in the child process
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the daemon, which stops us
+    from faced.runtime.service import setup_logging
+
+    setup_logging(logging.getLevelName(log_level).lower(), "journal" if journal else "plain")
+    cls = getattr(importlib.import_module(module), qualname)
+    send_lock = threading.Lock()
+    waiting: dict[int, list] = {}
+    ids = itertools.count(1)
+
+    def send(msg: tuple) -> None:
+        with send_lock:
+            conn.send(msg)
+
+    def request(cmd: str, args: dict) -> dict:
+        rid = next(ids)
+        slot = [threading.Event(), None]
+        waiting[rid] = slot
+        send(("request", rid, cmd, args))
+        if not slot[0].wait(_REPLY_TIMEOUT_S):
+            waiting.pop(rid, None)
+            return {"ok": False, "error": f"no reply from the daemon to {cmd!r}"}
+        return slot[1]
+
+    src = cls(name, options, SourceContext(request=request))
+    base_push = src._push
+
+    def push(sample: Sample) -> None:
+        base_push(sample)
+        send(("sample", sample.values, sample.mask, sample.t, sample.confidence, sample.extra))
+
+    src._push = push  # type: ignore[method-assign]
+    src.start()
+    next_health = 0.0
+    try:
+        while True:
+            now = time.monotonic()
+            if now >= next_health:
+                next_health = now + _HEALTH_INTERVAL_S
+                send(("health", src.health()))
+            if not conn.poll(_HEALTH_INTERVAL_S):
+                continue
+            msg = conn.recv()
+            if msg[0] == "stop":
+                break
+            if msg[0] == "cmd":
+                _, rid, cmd, args = msg
+                try:
+                    send(("reply", rid, True, src.command(cmd, args)))
+                except Exception as err:  # noqa: BLE001 - the reply says why
+                    send(("reply", rid, False, f"{type(err).__name__}: {err}" if not isinstance(err, ControlError)
+                          else str(err)))
+            elif msg[0] == "reply":
+                slot = waiting.pop(msg[1], None)
+                if slot is not None:
+                    slot[1] = msg[2]
+                    slot[0].set()
+    except (EOFError, OSError, KeyboardInterrupt):
+        pass  # the daemon went away
+    finally:
+        src.stop()
+        try:
+            send(("health", src.health()))
+        except (OSError, EOFError):
+            pass
+
+
+class IsolatedSource(Source):
+    """A Source whose real implementation runs in a child process (see the module doc)."""
+
+    def __init__(self, cls: type[Source], name: str, options: Any = None,
+                 context: SourceContext | None = None, restart_max_s: float = 30.0) -> None:
+        super().__init__(name, options if options is not None else cls.Options(), context)
+        self.kind = cls.kind  # type: ignore[misc]  # the engine finds webcams by kind
+        self._cls = cls
+        self._restart_max_s = restart_max_s
+        self._proc: multiprocessing.process.BaseProcess | None = None
+        self._conn = None
+        self._reader: threading.Thread | None = None
+        self._stopping = threading.Event()
+        self._send_lock = threading.Lock()
+        self._replies: dict[int, list] = {}
+        self._ids = itertools.count(1)
+        self._child_health: dict[str, Any] | None = None
+        self._restarts = 0
+        self._exit_codes: list[int | None] = []
+
+    # ---- lifecycle --------------------------------------------------------------------
+    def _spawn(self) -> None:
+        ctx = multiprocessing.get_context("spawn")
+        parent, child = ctx.Pipe(duplex=True)
+        root = logging.getLogger("faced")
+        journal = any(type(h.formatter).__name__ == "JournalFormatter" for h in root.handlers)
+        proc = ctx.Process(target=_child_main, name=f"faced-{self.name}",
+                           args=(self._cls.__module__, self._cls.__qualname__, self.name, self.options,
+                                 child, root.getEffectiveLevel(), journal), daemon=True)
+        proc.start()
+        child.close()
+        self._proc, self._conn = proc, parent
+
+    def _open(self) -> None:
+        self._stopping.clear()
+        self._set_state("waiting", "starting its process")
+        self._spawn()
+        self._reader = threading.Thread(target=self._read, name=f"{self.name}-isolated", daemon=True)
+        self._reader.start()
+
+    def _close(self) -> None:
+        self._stopping.set()
+        proc, conn = self._proc, self._conn
+        if conn is not None:
+            try:
+                self._send(("stop",))
+            except (OSError, ValueError):
+                pass
+        if proc is not None:
+            proc.join(10.0)
+            if proc.is_alive():
+                proc.terminate()
+                proc.join(3.0)
+            if proc.is_alive():
+                proc.kill()
+                proc.join(3.0)
+        if self._reader is not None:
+            self._reader.join(5.0)
+            self._reader = None
+        if conn is not None:
+            conn.close()
+        self._proc = self._conn = None
+
+    def _send(self, msg: tuple) -> None:
+        with self._send_lock:
+            assert self._conn is not None
+            self._conn.send(msg)
+
+    # ---- the reader thread: samples, health, replies, restarts ---------------------------
+    def _read(self) -> None:
+        backoff = 1.0
+        while not self._stopping.is_set():
+            conn = self._conn
+            try:
+                msg = conn.recv()
+            except (EOFError, OSError):
+                if self._stopping.is_set():
+                    return
+                proc = self._proc
+                if proc is not None:
+                    proc.join(2.0)
+                code = proc.exitcode if proc is not None else None
+                self._exit_codes.append(code)
+                self.count("process_exits")
+                why = f"its process exited with code {code}" + (
+                    f" (signal {-code})" if isinstance(code, int) and code < 0 else "")
+                self._fail_pending(why)
+                self._set_state("error", f"{why}; restarting in {backoff:g} s")
+                if self._stopping.wait(backoff):
+                    return
+                backoff = min(self._restart_max_s, backoff * 2)
+                self._restarts += 1
+                try:
+                    conn.close()
+                    self._spawn()
+                except OSError as err:
+                    self._set_state("error", f"cannot start its process: {err}")
+                continue
+            kind = msg[0]
+            if kind == "sample":
+                _, values, mask, t, conf, extra = msg
+                self._push(Sample(values, mask, t, conf, extra))
+                backoff = 1.0
+            elif kind == "health":
+                self._child_health = msg[1]
+                st = msg[1].get("state", "ok")
+                if st != "stopped":
+                    self._set_state(st, msg[1].get("message", ""))
+            elif kind == "reply":
+                slot = self._replies.pop(msg[1], None)
+                if slot is not None:
+                    slot[1], slot[2] = msg[2], msg[3]
+                    slot[0].set()
+            elif kind == "request":
+                _, rid, cmd, args = msg
+                threading.Thread(target=self._answer, args=(rid, cmd, args), daemon=True).start()
+
+    def _answer(self, rid: int, cmd: str, args: dict) -> None:
+        reply = self.context.request(cmd, args)
+        try:
+            self._send(("reply", rid, reply))
+        except (OSError, ValueError, AssertionError):
+            pass
+
+    def _fail_pending(self, why: str) -> None:
+        for rid, slot in list(self._replies.items()):
+            slot[1], slot[2] = False, why
+            slot[0].set()
+            self._replies.pop(rid, None)
+
+    # ---- public overrides -----------------------------------------------------------------
+    def _command(self, name: str, args: dict[str, Any]) -> Any:
+        if self._conn is None:
+            raise ControlError(f"source {self.name!r} is not running")
+        rid = next(self._ids)
+        slot: list = [threading.Event(), False, None]
+        self._replies[rid] = slot
+        try:
+            self._send(("cmd", rid, name, args))
+        except (OSError, ValueError) as err:
+            self._replies.pop(rid, None)
+            raise ControlError(f"source {self.name!r}: its process is not reachable: {err}") from err
+        if not slot[0].wait(_REPLY_TIMEOUT_S):
+            self._replies.pop(rid, None)
+            raise ControlError(f"source {self.name!r}: no reply from its process within {_REPLY_TIMEOUT_S:g} s")
+        if not slot[1]:
+            raise ControlError(str(slot[2]))
+        return slot[2]
+
+    def health(self) -> dict[str, Any]:
+        own = super().health()
+        child = dict(self._child_health or {})
+        child.pop("state", None)
+        child.pop("message", None)
+        counters = {**child.pop("counters", {}), **own["counters"]}
+        proc = self._proc
+        return {**child, "kind": self.kind, "state": own["state"], "message": own["message"],
+                "counters": counters,
+                "process": {"pid": proc.pid if proc is not None else None,
+                            "alive": bool(proc is not None and proc.is_alive()),
+                            "restarts": self._restarts, "exit_codes": self._exit_codes[-5:],
+                            "daemon_pid": os.getpid()}}
