@@ -205,6 +205,11 @@ def build(data: dict, source_file: str | None = None) -> Config:
             continue
         defaults = {"kind": kind, **cls.LAYER_DEFAULTS}
         layer, options = _split_table(cls, table, path, errors, defaults)
+        if layer is not None and layer.isolate and not cls.ISOLATABLE:
+            errors.append(ConfigError(f"{path}.isolate", True, f"false: the {kind} source computes its samples in "
+                                      "the daemon; only sources that push from their own threads (webcam) can "
+                                      "run in their own process"))
+            layer = None
         if layer is not None and options is not None:
             srcs[name] = SourceSpec(name, layer, options, cls)
     snks: dict[str, SinkSpec] = {}

@@ -55,6 +55,9 @@ class Source:
     Options: ClassVar[type] = NoOptions
     #: Defaults for this kind's fusion layer (priority, mode, weight, mask, fade_ms, stale_ms).
     LAYER_DEFAULTS: ClassVar[dict[str, Any]] = {}
+    #: True for sources that push samples from their own threads and so can run in a
+    #: child process (layer key ``isolate``; see faced/runtime/isolated.py).
+    ISOLATABLE: ClassVar[bool] = False
 
     def __init__(self, name: str, options: Any = None, context: SourceContext | None = None) -> None:
         self.name = name

@@ -101,6 +101,7 @@ class WebcamSource(Source):
     kind = "webcam"
     Options = WebcamOptions
     LAYER_DEFAULTS = {"priority": 20, "mask": ["all"], "fade_ms": 300.0, "stale_ms": 500.0, "isolate": True}
+    ISOLATABLE = True
 
     def __init__(self, name: str, options: WebcamOptions | None = None, context: Any = None) -> None:
         super().__init__(name, options, context)

@@ -33,6 +33,7 @@ def test_every_problem_is_reported_with_path_value_and_allowed():
     errs = errors_of({
         "daemon": {"rate_hz": 5000, "colour": "red"},
         "sources": {"idle": {"priority": "high", "blink_duration_s": -1, "mask": ["eyes", "elbows"]},
+                    "constant": {"isolate": True},
                     "cam": {"kind": "telepathy"}},
         "sinks": {"vmc": {"targets": ["nohost"], "profile": "nobody"}},
         "extra_table": {},
@@ -46,6 +47,7 @@ def test_every_problem_is_reported_with_path_value_and_allowed():
     assert "sources.cam.kind: got 'telepathy'; allowed: one of" in text
     assert "targets[0]: got 'nohost'; allowed: host:port" in text
     assert "extra_table: got {}; allowed: known tables" in text
+    assert "sources.constant.isolate: got True; allowed: false: the constant source computes" in text
 
 
 def test_user_file_merges_over_defaults(tmp_path):
