@@ -56,3 +56,18 @@ def test_vrm_profile_drives_vrm_shapes(tmp_path):
     assert infl["Blink_L"] == pytest.approx(1.0)
     assert infl["Joy"] == pytest.approx(0.5 * 0.6 + 0.5 * 0.2)      # faced.profiles.VRM: Joy = smiles / 2
     assert infl["Sparkle"] == 0
+
+
+def test_page_channel_tables_mirror_faced_channels():
+    """clients/web/js/channels.js mirrors faced/channels.py (the page cannot import Python):
+    the same 52 names in the same order, the same regions, the same region of every channel."""
+    script = ("import { ARKIT_NAMES, REGION_NAMES, regionOf } from './js/channels.js';"
+              f"console.log(JSON.stringify({{names: ARKIT_NAMES, regions: REGION_NAMES,"
+              f" of: {json.dumps(list(channels.CHANNEL_NAMES))}.map(regionOf)}}));")
+    proc = subprocess.run(["node", "--input-type=module", "-e", script], cwd=WEB, capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    got = json.loads(proc.stdout)
+    assert got["names"] == list(channels.ARKIT_NAMES)
+    assert got["regions"] == list(channels.REGION_NAMES)
+    assert got["of"] == [channels.REGION_NAMES[r] for r in channels.REGION_OF]
