@@ -70,6 +70,7 @@ class Engine:
         #: calls prepare_status() from its main thread, so the tick only sends it.
         self.status_in_tick = True
         self._status_out: dict[str, Any] | None = None
+        self._rate_snapshot: tuple[float, int, dict[str, int]] | None = None
         self.counters: dict[str, dict[str, int]] = {"control": {}, "osc_input": {}, "engine": {}}
         self._counter_lock = threading.Lock()
         self.lateness = Rolling(int(cfg.daemon.rate_hz * cfg.daemon.stats_window_s))
@@ -175,6 +176,19 @@ class Engine:
             g = self.counters.setdefault(group, {})
             g[name] = g.get(name, 0) + n
 
+    def _rates(self, seq: int, srcs: dict[str, dict[str, Any]]) -> dict[str, Any]:
+        """Measured rates since the previous status: frames published per second and
+        samples per second of each source."""
+        now = self.clock()
+        samples = {n: h.get("counters", {}).get("samples", 0) for n, h in srcs.items()}
+        prev = self._rate_snapshot
+        self._rate_snapshot = (now, seq, samples)
+        if prev is None or now <= prev[0]:
+            return {"frames_hz": None, "sources_hz": {}}
+        dt = now - prev[0]
+        return {"frames_hz": (seq - prev[1]) / dt,
+                "sources_hz": {n: (c - prev[2].get(n, 0)) / dt for n, c in samples.items()}}
+
     def prepare_status(self, now: float) -> None:
         """Build the status map off the tick thread when due; the next tick publishes it."""
         if now >= self._next_status:
@@ -203,6 +217,7 @@ class Engine:
             }
         with self._counter_lock:
             counters = {g: dict(c) for g, c in self.counters.items()}
+        rates = self._rates(seq, srcs)
         return {
             "t": self.wallclock(),
             "version": __version__,
@@ -210,6 +225,7 @@ class Engine:
             "uptime_s": self.clock() - self.started_at,
             "seq": seq,
             "rate_hz": self.config.daemon.rate_hz,
+            "rates": rates,
             "tick": {"lateness_ms": self.lateness.summary(1000.0),
                      "duration_ms": self.durations.summary(1000.0),
                      "missed": missed},
