@@ -171,14 +171,6 @@ def to_data(obj: Any) -> Any:
     return obj
 
 
-def doc(cls: type, name: str) -> str:
-    """A field's one-line documentation."""
-    for f in dataclasses.fields(cls):
-        if f.name == name:
-            return str(f.metadata.get("doc", ""))
-    raise KeyError(name)
-
-
 def opt(default: Any, doc: str = "", **meta: Any) -> Any:
     """A dataclass field with a default and documentation metadata (``min``, ``max``, ``choices``)."""
     if isinstance(default, (list, dict)):

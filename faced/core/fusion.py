@@ -62,14 +62,13 @@ class Layer:
 
 
 class _LayerState:
-    __slots__ = ("alpha", "values", "mask", "active", "last_t", "_key", "m", "mf", "touched", "full",
+    __slots__ = ("alpha", "values", "mask", "last_t", "_key", "m", "mf", "touched", "full",
                  "_w_alpha", "_w")
 
     def __init__(self) -> None:
         self.alpha = 0.0
         self.values = np.zeros(_N)
         self.mask = np.zeros(_N, dtype=bool)
-        self.active = False
         self.last_t: float | None = None
         self._key: tuple[int, int] | None = None
         self._w_alpha = -1.0
@@ -167,7 +166,6 @@ class Fusion:
                 target = layer.weight * conf
             else:
                 target = 0.0
-            st.active = is_active
             if layer.fade_s <= 0.0:
                 st.alpha = target
             elif st.alpha < target:

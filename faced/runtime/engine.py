@@ -8,14 +8,11 @@ threads (a lock keeps both consistent; ticks never wait on a device).
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import threading
 import time
 from collections.abc import Callable
 from typing import Any
-
-import numpy as np
 
 from faced import channels, config as config_mod
 from faced._version import PROTOCOL_VERSION, __version__
@@ -430,8 +427,4 @@ class Engine:
             self.reload_hook(new)
 
 
-def replace_options(spec: SourceSpec, **changes: Any) -> SourceSpec:
-    return dataclasses.replace(spec, options=dataclasses.replace(spec.options, **changes))
-
-
-__all__ = ["Engine", "COMMANDS", "layer_from", "np"]
+__all__ = ["Engine", "COMMANDS", "layer_from"]

@@ -82,12 +82,11 @@ class VmcSink(Sink):
         v = frame.values
         weights = self.profile.apply(v[:_NA])
         px, py, pz = self._head_pos
-        x, y, z, w = channels.euler_to_quat(v.item(_NA), v.item(_NA + 1), v.item(_NA + 2))
-        bones = [px, py, pz, x, -y, -z, w]  # glTF -> Unity: (x, -y, -z, w)
+        to_unity, quat = channels.gltf_to_unity_quat, channels.euler_to_quat
+        bones = [px, py, pz, *to_unity(quat(v.item(_NA), v.item(_NA + 1), v.item(_NA + 2)))]
         if self.options.eyes and frame.gaze_known:
             for yaw_i, pitch_i in ((_G, _G + 1), (_G + 2, _G + 3)):
-                x, y, z, w = channels.euler_to_quat(v.item(yaw_i), v.item(pitch_i), 0.0)
-                bones += [0.0, 0.0, 0.0, x, -y, -z, w]
+                bones += [0.0, 0.0, 0.0, *to_unity(quat(v.item(yaw_i), v.item(pitch_i), 0.0))]
             return self._enc_eyes.encode(t, weights, bones)
         return self._enc.encode(t, weights, bones)
 

@@ -42,8 +42,6 @@ class ZmqSink(Sink):
                 hint = " (is another faced running? change sinks.%s.endpoints)" % self.name \
                     if err.errno == zmq.EADDRINUSE else ""
                 raise DeviceError(f"sinks.{self.name}.endpoints: cannot bind {ep!r}: {err}{hint}") from err
-        self.bound = [self._sock.getsockopt_string(zmq.LAST_ENDPOINT)] if len(self.options.endpoints) == 1 \
-            else list(self.options.endpoints)
 
     def _close(self) -> None:
         self._sock.close(0)

@@ -78,8 +78,6 @@ def decode(dgram: bytes) -> list[OscMessage]:
 
     Raises ProtocolError saying what is wrong (not OSC, truncated, bad type tags...).
     """
-    from pythonosc.osc_bundle import OscBundle
-    from pythonosc.osc_message import OscMessage as _PyMsg
     from pythonosc.osc_packet import OscPacket, ParseError
 
     if not dgram:
@@ -93,15 +91,9 @@ def decode(dgram: bytes) -> list[OscMessage]:
         raise ProtocolError(f"malformed OSC packet ({len(dgram)} bytes): {err}") from err
     except (IndexError, struct.error, UnicodeDecodeError, ValueError) as err:
         raise ProtocolError(f"truncated or malformed OSC packet ({len(dgram)} bytes): {err}") from err
-    out: list[OscMessage] = []
-    for timed in packet.messages:
-        m = timed.message
-        if isinstance(m, _PyMsg):
-            tags = _typetags(m)
-            out.append(OscMessage(m.address, tags, tuple(m.params)))
-        elif isinstance(m, OscBundle):  # pragma: no cover - python-osc flattens bundles
-            out.extend(decode(m.dgram))
-    return out
+    # python-osc flattens nested bundles into timed messages
+    return [OscMessage(t.message.address, _typetags(t.message), tuple(t.message.params))
+            for t in packet.messages]
 
 
 _FIXED = {"i": 4, "f": 4, "c": 4, "r": 4, "m": 4, "d": 8, "h": 8, "t": 8, "T": 0, "F": 0, "N": 0, "I": 0,
