@@ -45,9 +45,25 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from faced import channels
+from faced.core.lipsync_gate import GateParams, VoiceGate
+from faced.core.lipsync_map import (
+    DEFAULT_MAPPING,
+    SHAPES,
+    VRM_VISEMES,
+    LipsyncMapping,
+    vrm_visemes,
+)
+from faced.core.visemes import OVR_SHAPES, OVR_VISEMES, ovr_viseme, viseme_weights
 from faced.errors import ConfigError
 from faced.schema import opt
+
+__all__ = [
+    "BAND_EDGES_HZ", "DEFAULT_MAPPING", "FFT_SIZE", "OVR_SHAPES", "OVR_VISEMES", "SHAPES",
+    "SMOOTHNESS_RATE", "VRM_VISEMES", "GateParams", "InputStats", "LipsyncAnalyser", "LipsyncFrame",
+    "LipsyncMapping", "LipsyncParams", "VoiceGate", "band_bins", "band_energies", "level_db",
+    "lip_shapes", "ovr_viseme", "to_mono", "viseme_weights", "vrm_visemes", "webaudio_blackman",
+    "with_params",
+]
 
 #: The paper's band edges in Hz (before the vocal-tract factor).
 BAND_EDGES_HZ: tuple[float, ...] = (0.0, 500.0, 700.0, 3000.0, 6000.0)
@@ -55,8 +71,6 @@ BAND_EDGES_HZ: tuple[float, ...] = (0.0, 500.0, 700.0, 3000.0, 6000.0)
 FFT_SIZE = 1024
 #: Analyses per second for which ``smoothness`` is defined (the browser's frame rate).
 SMOOTHNESS_RATE = 60.0
-#: The three shapes, in the paper's order.
-SHAPES: tuple[str, ...] = ("kiss", "lipsClosed", "jaw")
 _TINY = 1e-300
 
 
@@ -80,32 +94,6 @@ class LipsyncParams:
                               min=0, max=384000)
     remove_dc: bool = opt(True, "subtract each window's mean before the FFT (a deviation from the "
                           "paper; protects against microphones with a DC offset)")
-
-
-@dataclass(frozen=True)
-class GateParams:
-    """Voice-activity gate: level (RMS of the DC-free window, dBFS) with hysteresis.
-
-    The gate opens when the level has stayed above ``open_db`` (and ``margin_db`` above
-    the tracked noise floor) for ``attack_ms``; it closes when the level has stayed
-    below ``close_db`` (or within ``margin_db - 3`` of the floor) for ``hold_ms``.  The
-    noise floor starts at ``open_db - margin_db``, follows the level down at once (not
-    below -120 dBFS) and up by at most ``floor_rise_db_s``.
-    """
-
-    open_db: float = opt(-45.0, "level that opens the gate (dBFS)", min=-120.0, max=0.0)
-    close_db: float = opt(-52.0, "level below which the gate closes after hold_ms (dBFS)",
-                          min=-120.0, max=0.0)
-    attack_ms: float = opt(20.0, "time above the open level before the gate opens", min=0.0, max=2000.0)
-    hold_ms: float = opt(300.0, "time below the close level before the gate closes", min=0.0, max=10000.0)
-    margin_db: float = opt(12.0, "how far above the tracked noise floor speech must be; 0 = no floor "
-                           "tracking", min=0.0, max=60.0)
-    floor_rise_db_s: float = opt(1.5, "how fast the noise floor estimate may rise (dB per second)",
-                                 min=0.0, max=100.0)
-
-    def __post_init__(self) -> None:
-        if self.close_db > self.open_db:
-            raise ConfigError("close_db", self.close_db, f"a level <= open_db ({self.open_db})")
 
 
 def with_params(params: LipsyncParams, **changes: float | None) -> LipsyncParams:
@@ -173,54 +161,6 @@ def level_db(x: np.ndarray) -> float:
     d = x - x.mean()
     ms = float(np.dot(d, d)) / x.size
     return 10.0 * math.log10(ms) if ms > 1e-20 else -200.0
-
-
-# ---------------------------------------------------------------------------------------
-# Voice gate
-# ---------------------------------------------------------------------------------------
-class VoiceGate:
-    """Energy gate with hysteresis, attack, hold and a tracked noise floor.
-
-    Consumes one level (dBFS) per analysis with the time step ``dt`` (s); emits
-    whether voice is present.  Pure and deterministic.
-    """
-
-    def __init__(self, params: GateParams | None = None) -> None:
-        self.params = params or GateParams()
-        self.reset()
-
-    def reset(self) -> None:
-        self.open = False
-        self.floor_db: float | None = None
-        self._above = 0.0
-        self._below = 0.0
-
-    def update(self, level: float, dt: float) -> bool:
-        p = self.params
-        if p.margin_db > 0.0:
-            if self.floor_db is None:
-                self.floor_db = p.open_db - p.margin_db
-            if level < self.floor_db:
-                self.floor_db = max(level, -120.0)
-            else:
-                self.floor_db = min(level, self.floor_db + p.floor_rise_db_s * dt)
-            floor = self.floor_db
-            loud = level >= p.open_db and level >= floor + p.margin_db
-            quiet = level < p.close_db or level < floor + max(0.0, p.margin_db - 3.0)
-        else:
-            loud = level >= p.open_db
-            quiet = level < p.close_db
-        if self.open:
-            self._below = self._below + dt if quiet else 0.0
-            if quiet and self._below * 1000.0 >= p.hold_ms - 1e-6:
-                self.open = False
-                self._above = 0.0
-        else:
-            self._above = self._above + dt if loud else 0.0
-            if loud and self._above * 1000.0 >= p.attack_ms - 1e-6:
-                self.open = True
-                self._below = 0.0
-        return self.open
 
 
 # ---------------------------------------------------------------------------------------
@@ -441,161 +381,3 @@ def to_mono(block: np.ndarray) -> np.ndarray:
     if a.ndim == 2:
         return a.mean(axis=1) if a.shape[1] > 1 else a[:, 0]
     raise ConfigError("audio block", a.shape, "an array of shape (frames,) or (frames, channels)")
-
-
-# ---------------------------------------------------------------------------------------
-# Mappings: shapes -> ARKit, shapes -> VRM, OVR visemes -> ARKit
-# ---------------------------------------------------------------------------------------
-#: Default mapping of the three shapes to ARKit channels (coefficients).  The paper's
-#: jaw rarely exceeds 0.3 on speech (a loud sustained "aa" gives about 0.25), so it is
-#: amplified to open the jaw about halfway; kiss is high through most voiced speech
-#: with the paper's threshold, so it is damped.
-DEFAULT_MAPPING: dict[str, dict[str, float]] = {
-    "jaw": {"jawOpen": 2.0, "mouthLowerDownLeft": 0.5, "mouthLowerDownRight": 0.5},
-    "kiss": {"mouthPucker": 0.5, "mouthFunnel": 0.3},
-    "lipsClosed": {"mouthClose": 0.5, "mouthPressLeft": 0.3, "mouthPressRight": 0.3},
-}
-
-
-class LipsyncMapping:
-    """Linear map of (kiss, lipsClosed, jaw) onto ARKit channels, clamped to [0, 1].
-
-    ``table`` is ``{shape: {ARKit name: coefficient}}`` with shapes ``kiss``,
-    ``lipsClosed``, ``jaw``.  With ``close_within_jaw`` (default) ``mouthClose`` never
-    exceeds ``jawOpen`` (ARKit's mouthClose is a corrective over an open jaw: past it
-    the lips would pass through each other).  Consumes three floats, emits channel
-    values for :attr:`names` (the channels the table touches).
-    """
-
-    def __init__(self, table: dict[str, dict[str, float]] | None = None,
-                 close_within_jaw: bool = True, path: str = "mapping") -> None:
-        table = DEFAULT_MAPPING if table is None else table
-        names: list[str] = []
-        rows: list[tuple[int, str, float]] = []
-        for shape, mix in table.items():
-            if shape not in SHAPES:
-                raise ConfigError(f"{path}.{shape}", mix, "one of " + ", ".join(SHAPES))
-            if not isinstance(mix, dict):
-                raise ConfigError(f"{path}.{shape}", mix, "a table {ARKit name = coefficient}")
-            for ch, coef in mix.items():
-                canon = channels.canonical(ch)
-                if canon is None or channels.INDEX[canon] >= channels.N_ARKIT:
-                    raise ConfigError(f"{path}.{shape}.{ch}", coef, "an ARKit blendshape name")
-                if isinstance(coef, bool) or not isinstance(coef, (int, float)) or not -4 <= coef <= 4:
-                    raise ConfigError(f"{path}.{shape}.{ch}", coef, "a number in -4 .. 4")
-                if canon not in names:
-                    names.append(canon)
-                rows.append((SHAPES.index(shape), canon, float(coef)))
-        self.names: tuple[str, ...] = tuple(names)
-        self.matrix = np.zeros((len(names), 3))
-        for col, canon, coef in rows:
-            self.matrix[names.index(canon), col] += coef
-        self.index = np.array([channels.INDEX[n] for n in names], dtype=np.intp)
-        self._close = names.index("mouthClose") if close_within_jaw and "mouthClose" in names else None
-        self._jaw = names.index("jawOpen") if "jawOpen" in names else None
-        self.mask = np.zeros(channels.N_CHANNELS, dtype=bool)
-        self.mask[self.index] = True
-
-    def values(self, kiss: float, lips_closed: float, jaw: float) -> np.ndarray:
-        """Channel values (aligned with :attr:`names`)."""
-        v = np.clip(self.matrix @ np.array([kiss, lips_closed, jaw]), 0.0, 1.0)
-        if self._close is not None:
-            v[self._close] = min(v[self._close], v[self._jaw]) if self._jaw is not None else 0.0
-        return v
-
-    def weights(self, kiss: float, lips_closed: float, jaw: float) -> dict[str, float]:
-        """``{ARKit name: value}``."""
-        return dict(zip(self.names, map(float, self.values(kiss, lips_closed, jaw))))
-
-    def vector(self, kiss: float, lips_closed: float, jaw: float) -> tuple[np.ndarray, np.ndarray]:
-        """Full channel vector and mask for a :class:`~faced.core.frame.Sample`."""
-        out = np.zeros(channels.N_CHANNELS)
-        out[self.index] = self.values(kiss, lips_closed, jaw)
-        return out, self.mask.copy()
-
-
-VRM_VISEMES: tuple[str, ...] = ("A", "I", "U", "E", "O")
-
-
-def vrm_visemes(kiss: float, lips_closed: float, jaw: float) -> dict[str, float]:
-    """VRM 0.x A I U E O weights straight from the three shapes (for VRM characters
-    driven without the ARKit detour).  A heuristic, documented in docs/lipsync.md:
-    an open jaw without rounding is A, with rounding O; rounding without jaw is U;
-    high-frequency energy (lipsClosed: fricatives, front vowels) with little jaw is I,
-    with some jaw E.  The five weights sum to at most 1."""
-    k, c, j = (min(1.0, max(0.0, float(v))) for v in (kiss, lips_closed, jaw))
-    out = {
-        "A": j * (1.0 - k) * (1.0 - c),
-        "O": j * k,
-        "U": (1.0 - j) * k,
-        "E": j * (1.0 - k) * c,
-        "I": (1.0 - j) * (1.0 - k) * c,
-    }
-    total = sum(out.values())
-    if total > 1.0:
-        out = {n: v / total for n, v in out.items()}
-    return {n: out[n] for n in VRM_VISEMES}
-
-
-#: Oculus OVRLipSync's 15 visemes, in its order.
-OVR_VISEMES: tuple[str, ...] = ("sil", "PP", "FF", "TH", "DD", "kk", "CH", "SS", "nn", "RR",
-                                "aa", "E", "ih", "oh", "ou")
-
-
-def _lr(base: str, v: float) -> dict[str, float]:
-    return {base + "Left": v, base + "Right": v}
-
-
-#: Each OVR viseme as ARKit weights (faced's own table; see docs/lipsync.md).
-OVR_SHAPES: dict[str, dict[str, float]] = {
-    "sil": {},
-    "PP": {"mouthClose": 0.0, **_lr("mouthPress", 0.6), "mouthRollLower": 0.3, "mouthRollUpper": 0.2},
-    "FF": {"jawOpen": 0.08, "mouthRollLower": 0.6, **_lr("mouthUpperUp", 0.3), "mouthShrugUpper": 0.1},
-    "TH": {"jawOpen": 0.15, "tongueOut": 0.4, **_lr("mouthStretch", 0.1)},
-    "DD": {"jawOpen": 0.2, **_lr("mouthStretch", 0.2), **_lr("mouthLowerDown", 0.1)},
-    "kk": {"jawOpen": 0.25, **_lr("mouthStretch", 0.15), **_lr("mouthLowerDown", 0.1)},
-    "CH": {"jawOpen": 0.12, "mouthFunnel": 0.5, "mouthPucker": 0.2, **_lr("mouthUpperUp", 0.2),
-           **_lr("mouthLowerDown", 0.2)},
-    "SS": {"jawOpen": 0.05, **_lr("mouthStretch", 0.4), **_lr("mouthUpperUp", 0.15),
-           **_lr("mouthLowerDown", 0.15)},
-    "nn": {"jawOpen": 0.15, "mouthClose": 0.05, **_lr("mouthStretch", 0.1)},
-    "RR": {"jawOpen": 0.15, "mouthFunnel": 0.35, "mouthPucker": 0.3},
-    "aa": {"jawOpen": 0.7, **_lr("mouthLowerDown", 0.3)},
-    "E": {"jawOpen": 0.4, **_lr("mouthStretch", 0.35), **_lr("mouthSmile", 0.1), **_lr("mouthLowerDown", 0.2)},
-    "ih": {"jawOpen": 0.25, **_lr("mouthStretch", 0.5), **_lr("mouthSmile", 0.2)},
-    "oh": {"jawOpen": 0.5, "mouthFunnel": 0.6, "mouthPucker": 0.2},
-    "ou": {"jawOpen": 0.2, "mouthPucker": 0.8, "mouthFunnel": 0.4},
-}
-assert tuple(OVR_SHAPES) == OVR_VISEMES
-_OVR_LOWER = {v.lower(): v for v in OVR_VISEMES}
-
-
-def ovr_viseme(name: str, path: str = "viseme") -> str:
-    """The canonical OVR viseme name for ``name`` (case-insensitive), or ConfigError."""
-    hit = _OVR_LOWER.get(str(name).lower()) if isinstance(name, str) else None
-    if hit is None:
-        raise ConfigError(path, name, "an OVRLipSync viseme: " + " ".join(OVR_VISEMES))
-    return hit
-
-
-def viseme_weights(mix: dict[str, float]) -> dict[str, float]:
-    """ARKit weights for a blend of OVR visemes ``{viseme: weight}`` (weights in [0, 1]):
-    the weighted sum of their shapes, clamped to [0, 1], mouthClose kept <= jawOpen.
-    Every channel any viseme uses is present (0 when unused), so switching visemes
-    releases the previous shape."""
-    out = dict.fromkeys(_OVR_CHANNELS, 0.0)
-    for name, w in mix.items():
-        shape = OVR_SHAPES[ovr_viseme(name)]
-        wf = float(w)
-        if not math.isfinite(wf) or not 0.0 <= wf <= 1.0:
-            raise ConfigError(f"viseme {name} weight", w, "a number in 0 .. 1")
-        for ch, v in shape.items():
-            out[ch] += v * wf
-    for ch in out:
-        out[ch] = min(1.0, max(0.0, out[ch]))
-    out["mouthClose"] = min(out["mouthClose"], out["jawOpen"])
-    return out
-
-
-_OVR_CHANNELS: tuple[str, ...] = tuple(sorted({ch for s in OVR_SHAPES.values() for ch in s},
-                                              key=channels.INDEX.__getitem__))

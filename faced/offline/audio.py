@@ -7,8 +7,16 @@ seconds, the analysis of the window that ends at ``t``::
     {"i": 0, "t": 0.0, "lipsync": {"kiss": .., "lipsClosed": .., "jaw": ..},
      "voice": false, "weights": {ARKit name: value}}
 
-``weights`` are the ``mapping`` of the three shapes while the voice gate is open and 0
-(for the same channels) while it is closed; ``lipsync`` is the paper's raw output.  The
+With ``method = "energy"``, ``weights`` are the ``mapping`` of the three shapes while the
+voice gate is open and 0 (for the same channels) while it is closed; ``lipsync`` is the
+paper's raw output.  With ``"phonemes"`` the weights come from the visemes of the phones
+PocketSphinx recognises in the whole file (or, given ``transcript``, of that text
+aligned to the audio), through the coarticulation rules of
+:mod:`faced.core.lipsync_track`; with ``"both"`` those visemes are shown while the
+energy analysis hears voice (its gate, faded over ``fade_ms``), so noise and music the
+recogniser mistakes for phones leave the mouth calm.  Those frames add ``"viseme"`` (the
+strongest OVR viseme, or ``"sil"``), ``"rhubarb"`` and ``"vrm"`` (the same in those
+sets).  The
 analysis runs once per output frame (``analysis_rate = rate``), with ``smoothness``
 converted so that it means the same at any ``rate``.  Frame 0 (t = 0, an empty window)
 is all zero; the last frame is the last whole ``1 / rate`` step inside the file.
@@ -23,7 +31,14 @@ from typing import Any
 import numpy as np
 
 from faced.core import lipsync as ls
+from faced.core import visemes as vz
+from faced.core.lipsync_track import CoartParams, Phone, VisemeTrack
 from faced.errors import ConfigError
+
+__all__ = ["METHODS", "process_audio", "viseme_track"]
+
+#: The lip-sync methods; ``"both"`` measured best (docs/lipsync.md).
+METHODS = ("energy", "phonemes", "both")
 
 
 def process_audio(path: str | os.PathLike, rate: float = 60.0, *, threshold: float = 0.5,
@@ -32,7 +47,10 @@ def process_audio(path: str | os.PathLike, rate: float = 60.0, *, threshold: flo
                   mapping: dict[str, dict[str, float]] | None = None,
                   close_within_jaw: bool = True, reference_rate: int = 48000,
                   remove_dc: bool = True, block: int = 1 << 16, digits: int | None = 5,
-                  stats: dict[str, Any] | None = None) -> Iterator[dict]:
+                  stats: dict[str, Any] | None = None, method: str = "energy",
+                  transcript: str | None = None, coart: CoartParams | None = None,
+                  visemes: dict[str, dict[str, float]] | None = None,
+                  fade_ms: float = 60.0) -> Iterator[dict]:
     """Yield one frame dict per ``1 / rate`` s of the file (see the module docstring).
 
     Raises :class:`~faced.errors.DeviceError` for an unreadable or unsupported file and
@@ -50,10 +68,16 @@ def process_audio(path: str | os.PathLike, rate: float = 60.0, *, threshold: flo
     params = ls.with_params(ls.LipsyncParams(reference_rate=reference_rate, remove_dc=remove_dc),
                             threshold=threshold, smoothness=smoothness, vocal_tract=vocal_tract,
                             analysis_rate=float(rate))
+    if method not in METHODS:
+        raise ConfigError("method", method, "one of " + ", ".join(METHODS))
     table = ls.LipsyncMapping(mapping, close_within_jaw)
     zeros = {n: 0.0 for n in table.names}
     src = FileInput(path, block=block, realtime=False).open()
     analyser = ls.LipsyncAnalyser(src.rate, params, gate)
+    if method != "energy":
+        yield from _with_visemes(path, rate, src, analyser, table, method, transcript, coart, visemes,
+                                 fade_ms, digits, stats)
+        return
 
     def r(v: float) -> float:
         return round(v, digits) if digits is not None else v
@@ -76,3 +100,76 @@ def process_audio(path: str | os.PathLike, rate: float = 60.0, *, threshold: flo
                       "format": src.format, "clipped_samples": s.clipped_samples,
                       "bad_samples": s.bad_samples, "dc_windows": s.dc_windows,
                       "output_frames": i + 1})
+
+
+def viseme_track(samples: np.ndarray, rate: int, transcript: str | None = None,
+                 coart: CoartParams | None = None) -> tuple[VisemeTrack, list[Phone]]:
+    """The coarticulated viseme track of a whole recording: PocketSphinx's phones, or
+    ``transcript`` aligned to the audio.  DeviceError when PocketSphinx is missing."""
+    from faced.devices.phonemes import PhoneRecogniser
+
+    rec = PhoneRecogniser()
+    phones = rec.align(samples, rate, transcript) if transcript else rec.recognise(samples, rate)
+    return VisemeTrack(phones, coart), phones
+
+
+def _with_visemes(path: Any, rate: float, src: Any, analyser: ls.LipsyncAnalyser,
+                  table: ls.LipsyncMapping, method: str, transcript: str | None,
+                  coart: CoartParams | None, visemes: dict | None, fade_ms: float,
+                  digits: int | None, stats: dict[str, Any] | None) -> Iterator[dict]:
+    from faced import channels
+    from faced.devices.audio import read_file
+
+    x, fs = read_file(path)
+    track, phones = viseme_track(x, fs, transcript, coart)
+    shapes = vz.VisemeShapes(visemes)
+    frames = [analyser.analyse_window(np.zeros(analyser.n_fft), t=0.0)]
+    for i in range(0, x.size, 1 << 16):
+        frames += analyser.feed(x[i: i + (1 << 16)])
+    times = np.arange(len(frames)) / rate
+    mix = track.mix(times)
+    if method == "both":
+        gain = _gate_gain(np.array([f.voice for f in frames]), rate, fade_ms)
+        mix = mix * gain[:, None]
+    vec = shapes.vectors(mix)
+    names = [channels.CHANNEL_NAMES[i] for i in np.flatnonzero(shapes.mask)]
+    cols = np.flatnonzero(shapes.mask)
+    strongest = mix.argmax(axis=1)
+    rest = mix.max(axis=1) < 0.25
+
+    def r(v: float) -> float:
+        return round(v, digits) if digits is not None else v
+
+    for i, f in enumerate(frames):
+        vis = "sil" if rest[i] else vz.OVR_VISEMES[int(strongest[i])]
+        phone = _phone_at(phones, times[i]) if not rest[i] else "SIL"
+        yield {"i": i, "t": r(i / rate),
+               "lipsync": {"kiss": r(f.kiss), "lipsClosed": r(f.lips_closed), "jaw": r(f.jaw)},
+               "voice": bool(f.voice), "viseme": vis, "rhubarb": vz.PHONE_RHUBARB.get(phone, "X"),
+               "vrm": vz.PHONE_VRM.get(phone, ""),
+               "weights": {n: r(float(vec[i, c])) for n, c in zip(names, cols)}}
+    if stats is not None:
+        s = analyser.stats
+        stats.update({"rate": src.rate, "frames": src.frames, "channels": src.channels,
+                      "format": src.format, "clipped_samples": s.clipped_samples,
+                      "bad_samples": s.bad_samples, "dc_windows": s.dc_windows,
+                      "output_frames": len(frames), "phones": len(phones), "method": method})
+
+
+def _gate_gain(voice: np.ndarray, rate: float, fade_ms: float) -> np.ndarray:
+    """The voice gate as a gain in [0, 1] that moves by at most one frame's share of
+    ``fade_ms`` per frame (in both directions: no snap)."""
+    step = 1.0 if fade_ms <= 0 else min(1.0, 1000.0 / (rate * fade_ms))
+    out = np.empty(voice.size)
+    g = 0.0
+    for i, v in enumerate(voice):
+        g = min(1.0, g + step) if v else max(0.0, g - step)
+        out[i] = g
+    return out
+
+
+def _phone_at(phones: list[Phone], t: float) -> str:
+    for p in phones:
+        if p.start <= t < p.end:
+            return p.phone.rstrip("012").upper()
+    return "SIL"
