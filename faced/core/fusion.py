@@ -19,7 +19,9 @@ Rules:
   order).  On the channels a layer covers (its mask AND its sample's mask):
   ``override``: ``out = out + (v - out) * a`` (at full strength the highest-priority
   active layer wins the channel); ``additive``: ``out = out + v * a``, then clamped to the
-  channel's range (weights [0, 1]).
+  channel's range (weights [0, 1]).  ``audiovisual`` (lip-sync over the webcam's mouth):
+  :func:`faced.core.avfusion.fuse_layer` combines the layer with what is below by their
+  confidences, also while the layer's strength is 0 (silence damps the camera).
 * The driver of a region is the highest-priority override layer with non-zero strength
   that covers any channel of the region (an additive layer drives a region only when no
   override layer does).
@@ -32,6 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from faced import channels
+from faced.core import avfusion
 from faced.core.frame import Sample
 
 _N = channels.N_CHANNELS
@@ -55,15 +58,27 @@ class Layer:
     enabled: bool = True
 
     def __post_init__(self) -> None:
-        if self.mode not in ("override", "additive"):
-            raise ValueError(f"layer {self.name}: mode must be 'override' or 'additive', got {self.mode!r}")
+        if self.mode not in ("override", "additive", "audiovisual"):
+            raise ValueError(f"layer {self.name}: mode must be 'override', 'additive' or 'audiovisual', "
+                             f"got {self.mode!r}")
         if not 0.0 <= self.weight <= 1.0:
             raise ValueError(f"layer {self.name}: weight must be in [0, 1], got {self.weight!r}")
 
 
 class _LayerState:
-    __slots__ = ("alpha", "values", "mask", "last_t", "_key", "m", "mf", "touched", "full",
-                 "_w_alpha", "_w")
+    __slots__ = (
+        "_key",
+        "_w",
+        "_w_alpha",
+        "alpha",
+        "full",
+        "last_t",
+        "m",
+        "mask",
+        "mf",
+        "touched",
+        "values",
+    )
 
     def __init__(self) -> None:
         self.alpha = 0.0
@@ -175,6 +190,11 @@ class Fusion:
             a = st.alpha
             alphas[layer.name] = a
             active[layer.name] = is_active
+            if layer.mode == "audiovisual" and is_active:     # lip-sync x webcam (core/avfusion.py)
+                st.effective(layer.mask)
+                out = avfusion.fuse_layer(out, sample, st.m, a, samples)  # type: ignore[arg-type]
+                masks.append(st.m)
+                continue
             if a <= 0.0:
                 continue
             st.effective(layer.mask)

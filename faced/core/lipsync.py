@@ -337,17 +337,43 @@ class LipsyncAnalyser:
         # Bands are contiguous, so reduceat over their starts sums each band.
         self._starts = (first[nonempty] - lo).astype(np.intp)
 
-    def feed(self, block: np.ndarray) -> list[LipsyncFrame]:
-        """Append a mono block; return the frames of every hop that ended inside it."""
-        x = np.asarray(block, dtype=np.float64).reshape(-1)
+    def feed_block(self, block: np.ndarray) -> LipsyncFrame | None:
+        """Append a mono block and analyse the window that ends with its last sample, at
+        once (low latency: one analysis per block, whatever its length, instead of one
+        per hop).  The same formulas; the smoothing and the gate advance by the block's
+        duration (``tau = smoothness ** (60 dt)``), so blocks of 256 at 48 kHz and of
+        1024 give the same time behaviour.  None for an empty block."""
+        x = self._clean(block)
         if x.size == 0:
-            return []
+            return None
+        n = self.n_fft
+        buf = np.concatenate((self._history, x))
+        self._history = buf[-n:].copy() if buf.size >= n else buf
+        self._fed += x.size
+        window = buf[-n:] if buf.size >= n else np.concatenate((np.zeros(n - buf.size), buf))
+        dt = x.size / self.rate
+        tau = self.params.smoothness ** (SMOOTHNESS_RATE * dt) if self.params.smoothness > 0 else 0.0
+        keep, self.tau = self.tau, tau
+        try:
+            return self.analyse_window(window, dt, self._fed / self.rate)
+        finally:
+            self.tau = keep
+
+    def _clean(self, block: np.ndarray) -> np.ndarray:
+        x = np.asarray(block, dtype=np.float64).reshape(-1)
         finite = np.isfinite(x)
         if not finite.all():
             self.stats.bad_samples += int(x.size - finite.sum())
             x = np.where(finite, x, 0.0)
         self.stats.samples += x.size
         self.stats.clipped_samples += int(np.count_nonzero(np.abs(x) >= 0.999))
+        return x
+
+    def feed(self, block: np.ndarray) -> list[LipsyncFrame]:
+        """Append a mono block; return the frames of every hop that ended inside it."""
+        x = self._clean(block)
+        if x.size == 0:
+            return []
         n = self.n_fft
         buf = np.concatenate((self._history, x))
         start = self._fed                          # sample position of x[0]

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from faced.errors import ConfigError
 from faced.schema import opt
 
-__all__ = ["GateParams", "VoiceGate"]
+__all__ = ["GateParams", "SpeechLikeness", "VoiceGate"]
 
 
 @dataclass(frozen=True)
@@ -85,3 +85,26 @@ class VoiceGate:
                 self._below = 0.0
         return self.open
 
+
+
+class SpeechLikeness:
+    """Speech rises and falls with its syllables; a tone, music held at one level or a
+    steady noise does not.  Consumes one level (dBFS) per analysis with its time (s);
+    emits True while the level's range over the last ``window_s`` is at least
+    ``range_db`` (or was within ``hold_s``).  Used to keep the viseme path calm on music
+    and noise that open the level gate."""
+
+    def __init__(self, range_db: float = 9.0, window_s: float = 0.6, hold_s: float = 0.6) -> None:
+        self.range_db, self.window_s, self.hold_s = range_db, window_s, hold_s
+        self._levels: list[tuple[float, float]] = []
+        self._last = -1e9
+
+    def update(self, t: float, level_db: float) -> bool:
+        lv = self._levels
+        lv.append((t, max(level_db, -90.0)))
+        while lv and lv[0][0] < t - self.window_s:
+            lv.pop(0)
+        vals = [v for _, v in lv]
+        if max(vals) - min(vals) >= self.range_db:
+            self._last = t
+        return t - self._last <= self.hold_s

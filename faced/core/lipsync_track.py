@@ -194,6 +194,8 @@ class VisemeTrack:
                 lo = (full[k - 1].start + full[k - 1].end) / 2 if k > 0 else -np.inf
                 t0[k] = max(t0[k], lo)
                 t1[k] = max(t1[k], t0[k])
+            elif k > 0 and full[k - 1].vis in BILABIAL:       # released at its end
+                t0[k], t1[k] = b, b + min(2.0 * half, right / 2.0)
             else:
                 t0[k] = b - min(half, left / 2.0)
                 t1[k] = b + min(half, right / 2.0)

@@ -56,7 +56,7 @@ import numpy as np
 
 from faced.errors import FacedError
 
-__all__ = ["NaturalNeighbours", "SiteError", "clipped_cells", "clip_halfplane", "polygon_area"]
+__all__ = ["NaturalNeighbours", "SiteError", "clip_halfplane", "clipped_cells", "polygon_area"]
 
 Method = Literal["exact", "grid"]
 

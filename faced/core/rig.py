@@ -37,7 +37,7 @@ from faced import channels
 from faced.core.natural_neighbour import Method, NaturalNeighbours, SiteError
 from faced.errors import ConfigError
 
-__all__ = ["Expression", "Rig", "load_rig", "parse_rig", "rig_dirs", "rig_names", "PACKAGE_RIGS"]
+__all__ = ["PACKAGE_RIGS", "Expression", "Rig", "load_rig", "parse_rig", "rig_dirs", "rig_names"]
 
 #: Rigs shipped inside the package (copies of configs/rigs/*.toml, kept identical by a test).
 PACKAGE_RIGS = Path(__file__).resolve().parent.parent / "data" / "rigs"

@@ -21,7 +21,7 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
-__all__ = ["StickShaper", "StickMapper", "radial_dead_zone"]
+__all__ = ["StickMapper", "StickShaper", "radial_dead_zone"]
 
 Mode = Literal["absolute", "latched"]
 

@@ -60,7 +60,7 @@ def load_decoder(mode: str = "allphone", lw: float = 2.0, beam: float = 1e-10,
     if mode == "allphone":
         kw.update(allphone=os.path.join(base, "en-us-phone.lm.bin"), lw=lw, beam=beam, pbeam=pbeam)
     elif mode == "align":
-        kw.update(lm=None, dict=os.path.join(base, "cmudict-en-us.dict"))
+        kw.update(lm=None, dict=os.path.join(base, "cmudict-en-us.dict"), beam=beam, wbeam=beam)
     else:
         raise DeviceError(f"decoder mode {mode!r} is unknown; allowed: 'allphone', 'align'")
     try:
@@ -139,7 +139,6 @@ class PhoneRecogniser:
     def __init__(self, lw: float = 2.0, model_dir: str | None = None) -> None:
         self._allphone = load_decoder("allphone", lw=lw, model_dir=model_dir)
         self._model_dir = model_dir
-        self._aligner: Any = None
 
     def recognise(self, samples: np.ndarray, rate: int) -> list[Phone]:
         """Phones of the whole audio (times in s from its first sample)."""
@@ -153,31 +152,33 @@ class PhoneRecogniser:
     def align(self, samples: np.ndarray, rate: int, text: str) -> list[Phone]:
         """Phones of ``text`` aligned to the audio.  Words outside the CMU dictionary get
         espeak-ng's pronunciation; DeviceError when the text cannot be aligned."""
-        if self._aligner is None:
-            self._aligner = load_decoder("align", model_dir=self._model_dir)
-        d = self._aligner
         words = _WORD.findall(text.lower())
         if not words:
             raise DeviceError(f"transcript {text[:60]!r} has no words; allowed: English text")
-        for w in words:
-            if d.lookup_word(w) is None:
-                pron = espeak_phones(w)
-                if not pron:
-                    raise DeviceError(f"transcript word {w!r} is not in the dictionary and espeak-ng "
-                                      "gave no pronunciation for it")
-                d.add_word(w, " ".join(pron), True)
         pcm = _to16k(samples, rate).tobytes()
-        try:
-            d.set_align_text(" ".join(words))
-            for _ in range(2):                    # word pass, then the phone pass
-                d.start_utt()
-                d.process_raw(pcm, full_utt=True)
-                d.end_utt()
-                if _ == 0:
-                    d.set_alignment()
-            alignment = d.get_alignment()
-        except RuntimeError as err:
-            raise DeviceError(f"cannot align the transcript to the audio: {err}") from err
+        alignment = None
+        for attempt in range(2):          # a fresh decoder per try: its search state is one-shot
+            d = load_decoder("align", beam=1e-48 if attempt == 0 else 1e-80, model_dir=self._model_dir)
+            for w in words:
+                if d.lookup_word(w) is None:
+                    pron = espeak_phones(w)
+                    if not pron:
+                        raise DeviceError(f"transcript word {w!r} is not in the dictionary and espeak-ng "
+                                          "gave no pronunciation for it")
+                    d.add_word(w, " ".join(pron), True)
+            try:
+                d.set_align_text(" ".join(words))
+                for second in (False, True):      # the word pass, then the phone pass
+                    if second:
+                        d.set_alignment()
+                    d.start_utt()
+                    d.process_raw(pcm, full_utt=True)
+                    d.end_utt()
+                alignment = d.get_alignment()
+                break
+            except RuntimeError as err:
+                if attempt == 1:
+                    raise DeviceError(f"cannot align the transcript to the audio: {err}") from err
         out = []
         for word in alignment or []:
             for ph in word:
@@ -205,6 +206,7 @@ class StreamingPhones:
         self._fed16 = 0                       # 16 kHz samples given to the decoder
         self._quiet = 0.0
         self._since_refresh = 0.0
+        self.version = 0                      # changes whenever phones() does
 
     @property
     def position(self) -> float:
@@ -233,13 +235,17 @@ class StreamingPhones:
             self._partial = []
             horizon = self.position - self.keep_s
             self._done = [p for p in self._done if p.end >= horizon]
+            self.version += 1
         elif self._since_refresh >= self.refresh_s:
             self._since_refresh = 0.0
             self._partial = _phones_of(self.decoder.seg(), self._utt_start)
+            self.version += 1
 
-    def phones(self) -> list[Phone]:
-        """Finished phones plus the current utterance's partial ones."""
-        return self._done + self._partial
+    def phones(self, since: float | None = None) -> list[Phone]:
+        """Finished phones plus the current utterance's partial ones (those ending at or
+        after ``since`` s, when given)."""
+        out = self._done + self._partial
+        return out if since is None else [p for p in out if p.end >= since]
 
 
 # ---------------------------------------------------------------------------------------

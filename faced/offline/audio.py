@@ -129,7 +129,10 @@ def _with_visemes(path: Any, rate: float, src: Any, analyser: ls.LipsyncAnalyser
     times = np.arange(len(frames)) / rate
     mix = track.mix(times)
     if method == "both":
-        gain = _gate_gain(np.array([f.voice for f in frames]), rate, fade_ms)
+        from faced.core.lipsync_gate import SpeechLikeness
+        like = SpeechLikeness()
+        voiced = np.array([f.voice and like.update(i / rate, f.level_db) for i, f in enumerate(frames)])
+        gain = _gate_gain(voiced, rate, fade_ms)
         mix = mix * gain[:, None]
     vec = shapes.vectors(mix)
     names = [channels.CHANNEL_NAMES[i] for i in np.flatnonzero(shapes.mask)]

@@ -169,7 +169,9 @@ class LayerConfig:
     kind: str = opt("", "which adapter: idle, constant, external, webcam, rig, lipsync (defaults to the table name)")
     enabled: bool = opt(True, "start this source")
     priority: int = opt(0, "higher wins per channel", min=-1000, max=1000)
-    mode: Literal["override", "additive"] = opt("override", "override replaces lower layers; additive adds, clamped to [0, 1]")
+    mode: Literal["override", "additive", "audiovisual"] = opt(
+        "override", "override replaces lower layers; additive adds, clamped to [0, 1]; audiovisual "
+        "(lipsync: mouth and jaw) fuses with the webcam's mouth by their confidences")
     weight: float = opt(1.0, "layer strength", min=0.0, max=1.0)
     mask: list[str] = opt(["all"], "regions or channels this layer may drive; '!name' removes")
     fade_ms: float = opt(250.0, "fade-in/out time when the source becomes active or inactive", min=0.0, max=60000.0)

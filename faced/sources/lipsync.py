@@ -1,11 +1,14 @@
 """The ``lipsync`` source: the mouth from speech audio, or from a TTS engine's visemes.
 
 Consumes audio blocks from one input (``input``: ``mic`` through PortAudio, ``file``
-through libsndfile, ``stdin`` raw PCM, or ``none``) and runs the Llorach et al. 2016
-analysis (:mod:`faced.core.lipsync`) on them; emits samples over the mouth and jaw
-channels the ``mapping`` names.  While the voice gate is open the samples carry
-confidence 1; when it closes the last shape is held with confidence 0, so the fusion
-fades the mouth back to the layers below (webcam, rig) instead of snapping.
+through libsndfile, ``stdin`` raw PCM, or ``none``) and analyses each block as it
+arrives (:mod:`faced.sources.lipsync_live`: Llorach et al. 2016's energy analysis at
+once, and with ``method = "phonemes"`` or ``"both"`` the visemes of the phones
+PocketSphinx recognises on a worker thread, shown ``lookahead_ms`` behind the audio);
+emits one sample per block over the mouth and jaw channels, with ``capture_mono`` (the
+capture time of the block) in its extra.  While the voice gate is open the samples
+carry confidence 1; when it closes the last shape is held with confidence 0, so the
+fusion fades the mouth back to the layers below (webcam, rig) instead of snapping.
 
 Also consumes commands (control endpoint, or OSC ``/faced/<name>/<command>``; see
 protocol/osc-lipsync.md): ``viseme`` (an OVRLipSync viseme and weight), ``visemes``
@@ -18,19 +21,22 @@ The microphone is opt-in: the embedded default is ``input = "none"``.
 
 from __future__ import annotations
 
-import math
 import threading
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 
-from faced import channels
 from faced.core import lipsync as ls
 from faced.core.frame import Sample
-from faced.errors import ConfigError, ControlError, DeviceError
+from faced.core.lipsync_track import CoartParams
+from faced.errors import ConfigError, DeviceError
 from faced.schema import opt
 from faced.sources.base import Source
+from faced.sources.lipsync_commands import LipsyncCommands, _Command
+from faced.sources.lipsync_live import LiveLipsync, LiveOptions
+
+__all__ = ["SOURCE", "LipsyncOptions", "LipsyncSource"]
 
 
 @dataclass(frozen=True)
@@ -68,22 +74,35 @@ class LipsyncOptions:
                                  min=10.0, max=60000.0)
     retry_s: float = opt(5.0, "file/stdin: seconds before trying an input again after an error",
                          min=0.1, max=3600.0)
+    method: Literal["energy", "phonemes", "both"] = opt(
+        "both", "energy (Llorach's bands, no delay), phonemes (visemes of PocketSphinx's phones) or both "
+        "(visemes, jaw shared with the energy layer, gated by its voice detector; the best measured)")
+    analysis: Literal["block", "hop"] = opt(
+        "block", "block: analyse the newest window on the arrival of each audio block (lowest latency); "
+        "hop: once per 1/analysis_rate of audio (energy method only)")
+    lookahead_ms: float = opt(120.0, "phonemes/both: the mouth shows the audio this long ago, so the "
+                              "recogniser has heard what follows (status: audio_delay_ms)", min=0.0, max=150.0)
+    fade_ms: float = opt(60.0, "both: fade of the voice gate's gain", min=0.0, max=1000.0)
+    coart: CoartParams = opt(CoartParams(), "coarticulation rules (see docs/lipsync.md)")
+    visemes: dict[str, dict[str, float]] = opt(
+        {}, "OVR viseme -> {ARKit channel = weight}, replacing faced's shapes for those visemes")
 
     def __post_init__(self) -> None:
         if self.input == "file" and not self.file:
             raise ConfigError("file", self.file, "a path to a WAV, FLAC or OGG file (input = 'file')")
         ls.LipsyncMapping(self.mapping, self.close_within_jaw)   # validates the names
+        from faced.core.visemes import VisemeShapes
+        VisemeShapes(self.visemes)
+        if self.analysis == "hop" and self.method != "energy":
+            raise ConfigError("analysis", self.analysis, "'block' with method 'phonemes' or 'both'")
+
+    def live(self) -> LiveOptions:
+        return LiveOptions(method=self.method, lookahead_ms=self.lookahead_ms, fade_ms=self.fade_ms,
+                           coart=self.coart, visemes=self.visemes)
 
     def params(self) -> ls.LipsyncParams:
         return ls.LipsyncParams(threshold=self.threshold, smoothness=self.smoothness,
                                 vocal_tract=self.vocal_tract, analysis_rate=self.analysis_rate)
-
-
-@dataclass
-class _Command:
-    sample: Sample
-    via: str
-    until: float
 
 
 @dataclass
@@ -93,9 +112,11 @@ class _Audio:
     level_db: float = -200.0
     shapes: dict = field(default_factory=lambda: {"kiss": 0.0, "lipsClosed": 0.0, "jaw": 0.0})
     held: np.ndarray | None = None
+    viseme: str = ""
+    fallback: str = ""
 
 
-class LipsyncSource(Source):
+class LipsyncSource(LipsyncCommands, Source):
     kind = "lipsync"
     Options = LipsyncOptions
     LAYER_DEFAULTS = {"priority": 50, "mode": "override", "mask": ["mouth", "jaw"],
@@ -114,11 +135,18 @@ class LipsyncSource(Source):
         self._thread: threading.Thread | None = None
         self._input_desc = o.input
         self._last_stats = ls.InputStats()
+        self._live: LiveLipsync | None = None
+        self._wake = threading.Event()
+        self._worker: threading.Thread | None = None
 
     # ---- lifecycle ----------------------------------------------------------------------
     def _open(self) -> None:
         o: LipsyncOptions = self.options
         self._stop.clear()
+        if o.method != "energy":
+            self._worker = threading.Thread(target=self._recognise, name=f"faced-phones-{self.name}",
+                                            daemon=True)
+            self._worker.start()
         if o.input == "none":
             self._set_state("ok", "no audio input (input = 'none'); listening for commands only")
             return
@@ -135,9 +163,25 @@ class LipsyncSource(Source):
 
     def _close(self) -> None:
         self._stop.set()
-        if self._thread is not None:
-            self._thread.join(3.0)
-            self._thread = None
+        self._wake.set()
+        for th in (self._thread, self._worker):
+            if th is not None:
+                th.join(3.0)
+        self._thread = self._worker = None
+
+    def _recognise(self) -> None:
+        """The phone recogniser's thread: off the audio and tick threads."""
+        while not self._stop.is_set():
+            self._wake.wait(0.5)
+            self._wake.clear()
+            live = self._live
+            if live is None:
+                continue
+            try:
+                live.recognise()
+            except Exception as err:  # noqa: BLE001 - reported; the energy layer carries on
+                self.count("recogniser_errors")
+                live.fallback = f"phone recogniser failed: {type(err).__name__}: {err}"
 
     def _make_input(self) -> Any:
         from faced.devices import audio
@@ -193,8 +237,10 @@ class LipsyncSource(Source):
             was = a.voice
             a.voice = False
             held = a.held
+        live = self._live
+        mask = live.mask.copy() if live is not None else self.mapping.mask.copy()
         if was and held is not None:
-            self._push(Sample(held, self.mapping.mask.copy(), self.context.clock(), 0.0,
+            self._push(Sample(held, mask, self.context.clock(), 0.0,
                               {"shapes": dict(a.shapes), "voice": False, "via": "audio"}))
 
     # ---- the audio path (the seam: blocks in, samples out) ------------------------------
@@ -203,8 +249,14 @@ class LipsyncSource(Source):
         if samples.size == 0:
             return
         self.count("blocks")
+        o: LipsyncOptions = self.options
+        if o.analysis == "block":
+            self._feed_block(samples, int(rate), t)
+            return
         an = self._analyser
         if an is None or an.rate != float(rate):
+            if an is not None:
+                self.count("rate_changes")
             an = self._analyser = ls.LipsyncAnalyser(rate, self._params, self.options.gate)
             self._last_stats = ls.InputStats()
             with self._state_lock:
@@ -223,11 +275,50 @@ class LipsyncSource(Source):
                 a.held = values
             held = a.held
         extra = {"shapes": shapes, "energies": [round(e, 4) for e in f.energies], "voice": f.voice,
-                 "level_db": round(f.level_db, 1), "via": "audio"}
+                 "level_db": round(f.level_db, 1), "via": "audio", "capture_mono": t}
         if f.voice:
             self._push(Sample(values, mask, t, 1.0, extra))
         elif held is not None:
             self._push(Sample(held, mask, t, 0.0, extra))
+
+    def _feed_block(self, samples: np.ndarray, rate: int, t: float) -> None:
+        """Analyse the block at once (issue 11: one sample per block, any block size)."""
+        o: LipsyncOptions = self.options
+        live = self._live
+        if live is None or live.rate != rate:
+            if live is not None:
+                self.count("rate_changes")
+            rec = False if o.method == "energy" else None
+            live = self._live = LiveLipsync(rate, o.live(), self._params, o.gate, self.mapping, rec)
+            self._analyser = live.analyser
+            self._last_stats = ls.InputStats()
+            with self._state_lock:
+                self._audio.rate = rate
+        dropped = live.dropped_blocks
+        f = live.feed(samples)
+        if live.dropped_blocks != dropped:
+            self.count("recogniser_dropped_blocks", live.dropped_blocks - dropped)
+        self._wake.set()
+        self._count_stats(live.analyser.stats)
+        out = live.output()
+        if f is None or out is None:
+            return
+        shapes = f.shapes()
+        with self._state_lock:
+            a = self._audio
+            a.voice, a.level_db, a.shapes = out.voice, f.level_db, shapes
+            a.viseme, a.fallback = out.viseme, live.fallback
+            if out.voice:
+                a.held = out.values
+            held = a.held
+        extra = {"shapes": shapes, "energies": [round(e, 4) for e in f.energies], "voice": out.voice,
+                 "level_db": round(f.level_db, 1), "via": "audio", "capture_mono": t,
+                 "audio_delay_ms": round(live.delay_s * 1000.0, 1), "viseme": out.viseme,
+                 "viseme_confidence": round(out.confidence, 3)}
+        if out.voice:
+            self._push(Sample(out.values, out.mask, t, 1.0, extra))
+        elif held is not None:
+            self._push(Sample(held, out.mask, t, 0.0, extra))
 
     def _count_stats(self, s: ls.InputStats) -> None:
         last = self._last_stats
@@ -254,6 +345,13 @@ class LipsyncSource(Source):
             out = {"input": self._input_desc, "rate": a.rate, "voice": a.voice,
                    "level_db": round(a.level_db, 1), "lipsync": dict(a.shapes),
                    "command": cmd.via if cmd is not None and self.context.clock() <= cmd.until else None}
+            live = self._live
+            if live is not None and live.uses_phones:
+                out["viseme"] = a.viseme
+                out["phonemes"] = "ok" if not a.fallback else f"unavailable ({a.fallback}); energy layer only"
+        o: LipsyncOptions = self.options
+        out["method"] = o.method
+        out["audio_delay_ms"] = o.lookahead_ms if o.method != "energy" else 0.0
         p = self._params
         out["params"] = {"threshold": p.threshold, "smoothness": p.smoothness, "vocal_tract": p.vocal_tract}
         with self._lock:
@@ -271,131 +369,6 @@ class LipsyncSource(Source):
             warnings.append("the PCM stream ended inside a frame: check pcm_format and pcm_channels")
         out["warnings"] = warnings
         return out
-
-    # ---- commands (TTS engines, other lip-sync tools) -----------------------------------
-    def _command(self, name: str, args: dict[str, Any]) -> Any:
-        handlers = {"viseme": self._cmd_viseme, "visemes": self._cmd_visemes, "weights": self._cmd_weights,
-                    "energies": self._cmd_energies, "shapes": self._cmd_shapes,
-                    "release": self._cmd_release, "params": self._cmd_params}
-        short = name.split(".", 1)[1] if name.startswith(f"{self.kind}.") or name.startswith(f"{self.name}.") \
-            else name
-        handler = handlers.get(short)
-        if handler is None:
-            return super()._command(name, args)
-        self.count("commands")
-        try:
-            return handler(args.get("args", []) if isinstance(args, dict) else [], args)
-        except (ControlError, ConfigError) as err:
-            self.count("bad_commands")
-            raise ControlError(f"{self.name}.{short}: {err}") from err
-
-    def _drive(self, weights: dict[str, float], via: str, shapes: dict | None = None) -> dict:
-        now = self.context.clock()
-        extra = {"via": via, "voice": True}
-        if shapes is not None:
-            extra["shapes"] = shapes
-        sample = Sample.from_weights(weights, now, 1.0, extra)
-        with self._state_lock:
-            self._cmd = _Command(sample, via, now + self.options.command_hold_ms / 1000.0)
-        return {"weights": {k: round(v, 4) for k, v in weights.items()}}
-
-    def _cmd_viseme(self, pos: list, named: dict) -> dict:
-        if pos:
-            if not 1 <= len(pos) <= 2:
-                raise ControlError(f"expected (s viseme, f weight), got {pos!r}")
-            vis, w = pos[0], (pos[1] if len(pos) == 2 else 1.0)
-        else:
-            vis, w = named.get("viseme"), named.get("weight", 1.0)
-        return self._drive(ls.viseme_weights({ls.ovr_viseme(vis): _unit(w, "weight")}), "viseme")
-
-    def _cmd_visemes(self, pos: list, named: dict) -> dict:
-        if pos:
-            if len(pos) % 2 or not pos:
-                raise ControlError(f"expected pairs (s viseme, f weight)..., got {pos!r}")
-            mix = {ls.ovr_viseme(pos[i]): _unit(pos[i + 1], f"weight of {pos[i]}") for i in range(0, len(pos), 2)}
-        else:
-            raw = named.get("visemes")
-            if not isinstance(raw, dict) or not raw:
-                raise ControlError(f"expected visemes = {{name: weight}}, got {raw!r}")
-            mix = {ls.ovr_viseme(k): _unit(v, f"weight of {k}") for k, v in raw.items()}
-        return self._drive(ls.viseme_weights(mix), "visemes")
-
-    def _cmd_weights(self, pos: list, named: dict) -> dict:
-        if pos:
-            if len(pos) % 2 or not pos:
-                raise ControlError(f"expected pairs (s ARKit name, f value)..., got {pos!r}")
-            items = [(pos[i], pos[i + 1]) for i in range(0, len(pos), 2)]
-        else:
-            raw = named.get("weights")
-            if not isinstance(raw, dict) or not raw:
-                raise ControlError(f"expected weights = {{ARKit name: value}}, got {raw!r}")
-            items = list(raw.items())
-        out = {}
-        for n, v in items:
-            canon = channels.canonical(n) if isinstance(n, str) else None
-            if canon is None or channels.INDEX[canon] >= channels.N_ARKIT:
-                raise ControlError(f"{n!r} is not an ARKit blendshape name (camelCase or _L/_R)")
-            out[canon] = _unit(v, n)
-        return self._drive(out, "weights")
-
-    def _cmd_energies(self, pos: list, named: dict) -> dict:
-        e = pos if pos else named.get("energies")
-        if not isinstance(e, (list, tuple)) or len(e) not in (3, 4):
-            raise ControlError(f"expected 3 band energies (500-700, 700-3000, 3000-6000 Hz) or 4 "
-                               f"(with 0-500 Hz first), got {e!r}")
-        vals = [_finite(v, f"energy {i}") for i, v in enumerate(e)]
-        if len(vals) == 3:
-            vals = [0.0] + vals
-        kiss, lc, jaw = ls.lip_shapes(vals)
-        return self._drive(self.mapping.weights(kiss, lc, jaw), "energies",
-                           {"kiss": kiss, "lipsClosed": lc, "jaw": jaw})
-
-    def _cmd_shapes(self, pos: list, named: dict) -> dict:
-        if pos:
-            if len(pos) != 3:
-                raise ControlError(f"expected (f kiss, f lipsClosed, f jaw), got {pos!r}")
-            k, c, j = pos
-        else:
-            k, c, j = named.get("kiss", 0.0), named.get("lipsClosed", 0.0), named.get("jaw", 0.0)
-        k, c, j = _unit(k, "kiss"), _unit(c, "lipsClosed"), _unit(j, "jaw")
-        return self._drive(self.mapping.weights(k, c, j), "shapes", {"kiss": k, "lipsClosed": c, "jaw": j})
-
-    def _cmd_release(self, pos: list, named: dict) -> dict:
-        with self._state_lock:
-            had = self._cmd is not None
-            self._cmd = None
-        return {"released": had}
-
-    def _cmd_params(self, pos: list, named: dict) -> dict:
-        keys = ("threshold", "smoothness", "vocal_tract")
-        if pos:
-            if len(pos) > 3:
-                raise ControlError(f"expected up to (f threshold, f smoothness, f vocal_tract), got {pos!r}")
-            vals = dict(zip(keys, pos))
-        else:
-            unknown = [k for k in named if k not in keys]
-            if unknown:
-                raise ControlError(f"unknown parameter(s) {unknown}; allowed: {', '.join(keys)}")
-            vals = {k: named[k] for k in keys if k in named}
-        vals = {k: _finite(v, k) for k, v in vals.items()}
-        self._params = ls.with_params(self._params, **vals)
-        an = self._analyser
-        if an is not None:
-            an.set_params(**vals)
-        return {k: getattr(self._params, k) for k in keys}
-
-
-def _finite(v: Any, what: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
-        raise ControlError(f"{what} must be a finite number, got {v!r}")
-    return float(v)
-
-
-def _unit(v: Any, what: str) -> float:
-    f = _finite(v, what)
-    if not 0.0 <= f <= 1.0:
-        raise ControlError(f"{what} must be in 0 .. 1, got {v!r}")
-    return f
 
 
 SOURCE = LipsyncSource

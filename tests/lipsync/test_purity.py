@@ -15,7 +15,9 @@ class Block:
         return None
 sys.meta_path.insert(0, Block())
 import faced.core.lipsync as ls
+import faced.core.visemes, faced.core.lipsync_track, faced.core.avfusion
 import faced.sources.lipsync
+import faced.sources.lipsync_live
 import faced.offline
 import numpy as np
 an = ls.LipsyncAnalyser(16000)
@@ -26,7 +28,7 @@ print('ok', loaded)
 
 
 def test_core_and_source_import_without_audio_libraries():
-    blocked = {"sounddevice", "soundfile", "cffi", "zmq", "socket"}
+    blocked = {"sounddevice", "soundfile", "cffi", "zmq", "socket", "pocketsphinx", "scipy"}
     code = CHECK.replace("{BLOCKED}", repr(blocked))
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr

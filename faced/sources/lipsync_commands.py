@@ -1,0 +1,172 @@
+"""The lipsync source's commands (control endpoint, or OSC ``/faced/<name>/<command>``;
+protocol/osc-lipsync.md): TTS engines and other lip-sync tools drive the mouth.
+
+``viseme`` (an OVRLipSync viseme and weight), ``visemes`` (pairs), ``weights`` (ARKit
+name/value pairs), ``energies`` (band energies through the paper's formulas), ``shapes``
+(kiss, lipsClosed, jaw), ``release`` and ``params``.  A command drives the mouth for
+``command_hold_ms`` after it arrives, over the audio.  :class:`LipsyncCommands` is a mixin
+of :class:`faced.sources.lipsync.LipsyncSource`.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass
+from typing import Any
+
+from faced import channels
+from faced.core import lipsync as ls
+from faced.core.frame import Sample
+from faced.errors import ConfigError, ControlError
+
+__all__ = ["LipsyncCommands"]
+
+
+@dataclass
+class _Command:
+    sample: Sample
+    via: str
+    until: float
+
+
+class LipsyncCommands:
+    """Command handlers; the source provides ``options``, ``context``, ``mapping``,
+    ``_params``, ``_analyser``, ``_state_lock``, ``_cmd``, ``count`` and ``name``."""
+
+    kind: str
+    options: Any
+    context: Any
+    mapping: ls.LipsyncMapping
+    name: str
+    _params: ls.LipsyncParams
+    _analyser: ls.LipsyncAnalyser | None
+    _state_lock: threading.Lock
+    _cmd: _Command | None
+
+    count: Any                      # Source.count
+
+    def _command(self, name: str, args: dict[str, Any]) -> Any:
+        handlers = {"viseme": self._cmd_viseme, "visemes": self._cmd_visemes, "weights": self._cmd_weights,
+                    "energies": self._cmd_energies, "shapes": self._cmd_shapes,
+                    "release": self._cmd_release, "params": self._cmd_params}
+        short = name.split(".", 1)[1] if name.startswith(f"{self.kind}.") or name.startswith(f"{self.name}.") \
+            else name
+        handler = handlers.get(short)
+        if handler is None:
+            return super()._command(name, args)  # type: ignore[misc]
+        self.count("commands")
+        try:
+            return handler(args.get("args", []) if isinstance(args, dict) else [], args)
+        except (ControlError, ConfigError) as err:
+            self.count("bad_commands")
+            raise ControlError(f"{self.name}.{short}: {err}") from err
+
+
+    def _drive(self, weights: dict[str, float], via: str, shapes: dict | None = None) -> dict:
+        now = self.context.clock()
+        extra = {"via": via, "voice": True}
+        if shapes is not None:
+            extra["shapes"] = shapes
+        sample = Sample.from_weights(weights, now, 1.0, extra)
+        with self._state_lock:
+            self._cmd = _Command(sample, via, now + self.options.command_hold_ms / 1000.0)
+        return {"weights": {k: round(v, 4) for k, v in weights.items()}}
+
+    def _cmd_viseme(self, pos: list, named: dict) -> dict:
+        if pos:
+            if not 1 <= len(pos) <= 2:
+                raise ControlError(f"expected (s viseme, f weight), got {pos!r}")
+            vis, w = pos[0], (pos[1] if len(pos) == 2 else 1.0)
+        else:
+            vis, w = named.get("viseme"), named.get("weight", 1.0)
+        return self._drive(ls.viseme_weights({ls.ovr_viseme(vis): _unit(w, "weight")}), "viseme")
+
+    def _cmd_visemes(self, pos: list, named: dict) -> dict:
+        if pos:
+            if len(pos) % 2 or not pos:
+                raise ControlError(f"expected pairs (s viseme, f weight)..., got {pos!r}")
+            mix = {ls.ovr_viseme(pos[i]): _unit(pos[i + 1], f"weight of {pos[i]}") for i in range(0, len(pos), 2)}
+        else:
+            raw = named.get("visemes")
+            if not isinstance(raw, dict) or not raw:
+                raise ControlError(f"expected visemes = {{name: weight}}, got {raw!r}")
+            mix = {ls.ovr_viseme(k): _unit(v, f"weight of {k}") for k, v in raw.items()}
+        return self._drive(ls.viseme_weights(mix), "visemes")
+
+    def _cmd_weights(self, pos: list, named: dict) -> dict:
+        if pos:
+            if len(pos) % 2 or not pos:
+                raise ControlError(f"expected pairs (s ARKit name, f value)..., got {pos!r}")
+            items = [(pos[i], pos[i + 1]) for i in range(0, len(pos), 2)]
+        else:
+            raw = named.get("weights")
+            if not isinstance(raw, dict) or not raw:
+                raise ControlError(f"expected weights = {{ARKit name: value}}, got {raw!r}")
+            items = list(raw.items())
+        out = {}
+        for n, v in items:
+            canon = channels.canonical(n) if isinstance(n, str) else None
+            if canon is None or channels.INDEX[canon] >= channels.N_ARKIT:
+                raise ControlError(f"{n!r} is not an ARKit blendshape name (camelCase or _L/_R)")
+            out[canon] = _unit(v, n)
+        return self._drive(out, "weights")
+
+    def _cmd_energies(self, pos: list, named: dict) -> dict:
+        e = pos if pos else named.get("energies")
+        if not isinstance(e, (list, tuple)) or len(e) not in (3, 4):
+            raise ControlError(f"expected 3 band energies (500-700, 700-3000, 3000-6000 Hz) or 4 "
+                               f"(with 0-500 Hz first), got {e!r}")
+        vals = [_finite(v, f"energy {i}") for i, v in enumerate(e)]
+        if len(vals) == 3:
+            vals = [0.0] + vals
+        kiss, lc, jaw = ls.lip_shapes(vals)
+        return self._drive(self.mapping.weights(kiss, lc, jaw), "energies",
+                           {"kiss": kiss, "lipsClosed": lc, "jaw": jaw})
+
+    def _cmd_shapes(self, pos: list, named: dict) -> dict:
+        if pos:
+            if len(pos) != 3:
+                raise ControlError(f"expected (f kiss, f lipsClosed, f jaw), got {pos!r}")
+            k, c, j = pos
+        else:
+            k, c, j = named.get("kiss", 0.0), named.get("lipsClosed", 0.0), named.get("jaw", 0.0)
+        k, c, j = _unit(k, "kiss"), _unit(c, "lipsClosed"), _unit(j, "jaw")
+        return self._drive(self.mapping.weights(k, c, j), "shapes", {"kiss": k, "lipsClosed": c, "jaw": j})
+
+    def _cmd_release(self, pos: list, named: dict) -> dict:
+        with self._state_lock:
+            had = self._cmd is not None
+            self._cmd = None
+        return {"released": had}
+
+    def _cmd_params(self, pos: list, named: dict) -> dict:
+        keys = ("threshold", "smoothness", "vocal_tract")
+        if pos:
+            if len(pos) > 3:
+                raise ControlError(f"expected up to (f threshold, f smoothness, f vocal_tract), got {pos!r}")
+            vals = dict(zip(keys, pos))
+        else:
+            unknown = [k for k in named if k not in keys]
+            if unknown:
+                raise ControlError(f"unknown parameter(s) {unknown}; allowed: {', '.join(keys)}")
+            vals = {k: named[k] for k in keys if k in named}
+        vals = {k: _finite(v, k) for k, v in vals.items()}
+        self._params = ls.with_params(self._params, **vals)
+        an = self._analyser
+        if an is not None:
+            an.set_params(**vals)
+        return {k: getattr(self._params, k) for k in keys}
+
+
+def _finite(v: Any, what: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
+        raise ControlError(f"{what} must be a finite number, got {v!r}")
+    return float(v)
+
+
+def _unit(v: Any, what: str) -> float:
+    f = _finite(v, what)
+    if not 0.0 <= f <= 1.0:
+        raise ControlError(f"{what} must be in 0 .. 1, got {v!r}")
+    return f

@@ -1,0 +1,194 @@
+"""Live lip-sync: the energy layer at once, visemes from phones with a bounded look-ahead.
+
+:class:`LiveLipsync` consumes mono audio blocks (``feed``, on the audio thread) and emits
+the mouth (``output``).  It has no threads of its own: the lipsync source calls
+:meth:`LiveLipsync.recognise` on a worker thread (PocketSphinx stays off the audio and
+tick threads); the benchmark calls it in line.
+
+* ``method = "energy"``: Llorach's analysis of the window ending with each block, no
+  delay (the mapping of kiss, lipsClosed and jaw, as before).
+* ``"phonemes"``: the coarticulated visemes of the phones recognised so far, shown for the
+  audio ``lookahead_ms`` ago, so that the recogniser has heard what follows (the
+  ``audio_delay_ms`` hint in status says how much to delay the audio to match).
+* ``"both"``: the visemes, their jawOpen averaged with the energy layer's (taken at the
+  same delayed time), both shown while the energy gate hears voice that rises and
+  falls like speech (:class:`faced.core.lipsync_gate.SpeechLikeness`; faded over
+  ``fade_ms``): music or noise the recogniser mistakes for phones leaves the mouth calm.
+  When the recogniser is missing or failed, ``phonemes`` and ``both`` fall back to the
+  energy layer (``fallback`` says why) so the mouth keeps moving.
+"""
+
+from __future__ import annotations
+
+import collections
+import threading
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from faced import channels
+from faced.core import lipsync as ls
+from faced.core.lipsync_gate import SpeechLikeness
+from faced.core.lipsync_track import CoartParams, VisemeTrack
+from faced.core.visemes import OVR_VISEMES, VisemeShapes
+from faced.errors import DeviceError
+from faced.schema import opt
+
+__all__ = ["LiveLipsync", "LiveOptions", "LiveOutput"]
+
+_JAW = channels.INDEX["jawOpen"]
+
+
+@dataclass(frozen=True)
+class LiveOptions:
+    method: Literal["energy", "phonemes", "both"] = opt(
+        "both", "energy (Llorach's bands, no delay), phonemes (visemes from PocketSphinx's phones) or "
+        "both (visemes, jaw shared with the energy layer, gated by its voice detector): the best measured")
+    lookahead_ms: float = opt(120.0, "phonemes/both: how far behind the audio the mouth is shown, so the "
+                              "recogniser has heard the next phone (the audio_delay_ms hint)",
+                              min=0.0, max=150.0)
+    fade_ms: float = opt(60.0, "both: fade of the voice gate's gain", min=0.0, max=1000.0)
+    coart: CoartParams = opt(CoartParams(), "coarticulation rules (blend_ms, min_ms, bilabial_lead_ms, "
+                             "bilabial_min_ms, pause_ms, gap_closure, edge_closure_ms, anticipation)")
+    visemes: dict[str, dict[str, float]] = opt(
+        {}, "OVR viseme -> {ARKit channel = weight}, replacing faced's shapes for those visemes")
+    queue_blocks: int = opt(256, "audio blocks waiting for the recogniser before the oldest is dropped",
+                            min=4, max=100000)
+
+
+@dataclass(frozen=True, slots=True)
+class LiveOutput:
+    """One output: channel ``values`` (full vector) over ``mask``; ``voice`` the gate at the
+    shown time; ``confidence``; ``audio_t`` the audio time shown (s since the first
+    block); ``viseme`` the strongest OVR viseme or "sil"; ``frame`` the energy analysis of
+    the newest block."""
+
+    values: np.ndarray
+    mask: np.ndarray
+    voice: bool
+    confidence: float
+    audio_t: float
+    viseme: str
+    frame: ls.LipsyncFrame
+
+
+class LiveLipsync:
+    """See the module docstring.  ``rate`` is the input's; ``recogniser`` a ready
+    :class:`faced.devices.phonemes.StreamingPhones` (None: made on first use; pass
+    ``False`` to run without one)."""
+
+    def __init__(self, rate: int, options: LiveOptions | None = None,
+                 params: ls.LipsyncParams | None = None, gate: ls.GateParams | None = None,
+                 mapping: ls.LipsyncMapping | None = None, recogniser: Any = None) -> None:
+        self.rate = int(rate)
+        self.options = o = options or LiveOptions()
+        self.analyser = ls.LipsyncAnalyser(rate, params, gate)
+        self.mapping = mapping or ls.LipsyncMapping()
+        self.shapes = VisemeShapes(o.visemes)
+        self.uses_phones = o.method != "energy"
+        self.mask = self.mapping.mask | self.shapes.mask if self.uses_phones else self.mapping.mask.copy()
+        self.delay_s = o.lookahead_ms / 1000.0 if self.uses_phones else 0.0
+        self.fallback = ""                       # why the phones are not used ("" = they are)
+        self._rec = recogniser
+        self._queue: collections.deque[tuple[np.ndarray, bool]] = collections.deque(maxlen=o.queue_blocks)
+        self.dropped_blocks = 0
+        self._track = VisemeTrack([], o.coart)
+        self._track_lock = threading.Lock()
+        self._history: collections.deque[tuple[float, float, bool]] = collections.deque(maxlen=2048)
+        self._gain = 0.0
+        self._speechlike = SpeechLikeness()
+        self._audio_t = 0.0
+        self._prev_t = 0.0
+        self._last: LiveOutput | None = None
+        self._last_frame: ls.LipsyncFrame | None = None
+        if self.uses_phones and recogniser is False:
+            self.fallback = "no phone recogniser"
+
+    # ---- audio thread -------------------------------------------------------------------
+    def feed(self, samples: np.ndarray) -> ls.LipsyncFrame | None:
+        """Analyse a block at once (energy layer) and queue it for the recogniser."""
+        f = self.analyser.feed_block(samples)
+        if f is None:
+            return None
+        self._audio_t = f.t
+        values = self.mapping.values(f.kiss, f.lips_closed, f.jaw)
+        jaw = float(values[list(self.mapping.names).index("jawOpen")]) if "jawOpen" in self.mapping.names \
+            else 0.0
+        self._history.append((f.t, jaw, f.voice and self._speechlike.update(f.t, f.level_db)))
+        if self.uses_phones and not self.fallback:
+            if len(self._queue) == self._queue.maxlen:
+                self.dropped_blocks += 1
+            self._queue.append((np.asarray(samples, dtype=np.float64).reshape(-1), f.voice))
+        self._last_frame = f
+        return f
+
+    # ---- worker thread ------------------------------------------------------------------
+    def recognise(self) -> int:
+        """Give the queued blocks to the recogniser and rebuild the viseme track; returns
+        the number of blocks consumed.  A recogniser that cannot load sets ``fallback``."""
+        if not self.uses_phones or self.fallback:
+            return 0
+        if self._rec is None:
+            try:
+                from faced.devices.phonemes import StreamingPhones
+                self._rec = StreamingPhones(self.rate)
+            except DeviceError as err:
+                self.fallback = str(err)
+                self._queue.clear()
+                return 0
+        n = 0
+        before = self._rec.version
+        while self._queue:
+            x, voice = self._queue.popleft()
+            self._rec.feed(x, voice)
+            n += 1
+        if self._rec.version != before:
+            since = self._audio_t - self.delay_s - 1.0
+            track = VisemeTrack(self._rec.phones(since), self.options.coart)
+            with self._track_lock:
+                self._track = track
+        return n
+
+    # ---- output (audio or tick thread) --------------------------------------------------
+    def output(self) -> LiveOutput | None:
+        """The mouth for the newest block: now (energy) or ``delay_s`` ago (phonemes)."""
+        f = self._last_frame
+        if f is None:
+            return None
+        o = self.options
+        if not self.uses_phones or self.fallback:
+            values, mask = self.mapping.vector(f.kiss, f.lips_closed, f.jaw)
+            out = LiveOutput(values, mask, f.voice, 1.0 if f.voice else 0.0, f.t, "", f)
+            self._last = out
+            return out
+        t = f.t - self.delay_s
+        e_jaw, voice = self._energy_at(t)
+        with self._track_lock:
+            track = self._track
+        mix = track.mix(np.array([t]))[0]
+        if o.method == "both":
+            dt = max(0.0, f.t - self._prev_t)
+            step = 1.0 if o.fade_ms <= 0 else min(1.0, dt * 1000.0 / o.fade_ms)
+            self._gain = min(1.0, self._gain + step) if voice else max(0.0, self._gain - step)
+            mix = mix * self._gain
+        vec = self.shapes.vectors(mix)
+        if o.method == "both":
+            vec[_JAW] = 0.5 * (vec[_JAW] + e_jaw * self._gain)
+        self._prev_t = f.t
+        full = np.zeros(channels.N_CHANNELS)
+        full[self.mask] = vec[self.mask]
+        strongest = int(mix.argmax())
+        vis = OVR_VISEMES[strongest] if mix[strongest] >= 0.25 else "sil"
+        conf = float(track.confidence(np.array([t]))[0]) if voice else 0.0
+        out = LiveOutput(full, self.mask.copy(), voice, conf, t, vis, f)
+        self._last = out
+        return out
+
+    def _energy_at(self, t: float) -> tuple[float, bool]:
+        """The energy layer's jawOpen and gate at audio time ``t`` (the newest frame at or
+        before it; closed before the first)."""
+        for ft, jaw, voice in reversed(self._history):
+            if ft <= t + 1e-9:
+                return jaw, voice
+        return 0.0, False

@@ -1,0 +1,170 @@
+"""Lip-sync from phones with the real PocketSphinx on real espeak-ng speech (its phoneme
+events are the ground truth), the per-block analysis, the live path and its fallbacks."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import soundfile as sf
+from scipy.signal import resample_poly
+
+from bench._espeak import synthesise
+from bench.lipsync_accuracy import measures
+from faced import channels, schema
+from faced.core import lipsync as ls
+from faced.sources.base import SourceContext
+from faced.sources.lipsync import LipsyncOptions, LipsyncSource
+from faced.sources.lipsync_live import LiveLipsync, LiveOptions
+
+TEXT = "Bob bought a map. We need these green trees. Who knew you would move the blue moon too?"
+J = channels.INDEX["jawOpen"]
+
+
+@pytest.fixture(scope="module")
+def speech():
+    x, rate, truth = synthesise(TEXT, "en-us", 175)
+    pad = np.zeros(rate // 4, np.float32)
+    x = np.concatenate((pad, x, pad))
+    return x, rate, [(n, a + 0.25, b + 0.25) for n, a, b in truth]
+
+
+@pytest.fixture(scope="module")
+def speech48(speech):
+    x, rate, truth = speech
+    return resample_poly(x, 48000 // 50, rate // 50).astype(np.float32), truth
+
+
+def run_live(x, rate, method, block=256):
+    ll = LiveLipsync(rate, LiveOptions(method=method))
+    cols = np.flatnonzero(ll.mask)
+    names = [channels.CHANNEL_NAMES[i] for i in cols]
+    times, frames = [], []
+    for i in range(0, x.size - block + 1, block):
+        ll.feed(x[i:i + block])
+        ll.recognise()
+        out = ll.output()
+        times.append((i + block) / rate)
+        frames.append(dict(zip(names, map(float, out.values[cols]))))
+    return ll, np.array(times), frames
+
+
+def test_one_analysis_per_block_whatever_its_size(speech48):
+    x, _ = speech48
+    curves = {}
+    for block in (256, 1024):
+        an = ls.LipsyncAnalyser(48000)
+        frames = [an.feed_block(x[i:i + block]) for i in range(0, x.size - block + 1, block)]
+        assert all(f is not None for f in frames) and len(frames) == x.size // block
+        assert frames[-1].t == pytest.approx((x.size // block) * block / 48000)
+        curves[block] = np.array([f.jaw for f in frames])
+    fine = curves[256][3::4][: curves[1024].size]          # the 256-block frame at each 1024 end
+    assert np.corrcoef(fine, curves[1024][: fine.size])[0, 1] > 0.95
+
+
+def test_live_visemes_close_the_lips_and_round_them(speech48):
+    x, truth = speech48
+    ll, t, frames = run_live(x, 48000, "both")
+    assert ll.fallback == "" and ll.delay_s == pytest.approx(0.12)
+    m = measures(t, frames, truth, ll.delay_s)
+    energy = measures(*run_live(x, 48000, "energy")[1:], truth, 0.0)
+    assert m["close"] > 0.7 and m["close"] > energy["close"] + 0.4, (m, energy)   # energy inverts it
+    assert m["round"] > energy["round"] and m["jaw"] > 0.8, (m, energy)
+
+
+def test_offline_methods_and_transcript(speech, tmp_path):
+    from faced.offline.audio import process_audio
+
+    x, rate, truth = speech
+    path = tmp_path / "speech.wav"
+    sf.write(path, x, rate, subtype="FLOAT")
+    rec = list(process_audio(path, method="phonemes", digits=None))
+    text = list(process_audio(path, method="both", transcript=TEXT, digits=None))
+    assert len(rec) == len(text) == len(list(process_audio(path)))
+    for f in text:
+        assert {"viseme", "rhubarb", "vrm", "weights", "voice", "lipsync"} <= set(f)
+    assert {f["rhubarb"] for f in text} >= {"A", "X", "F"} and "PP" in {f["viseme"] for f in text}
+    t = np.array([f["t"] for f in text])
+    m = measures(t, [f["weights"] for f in text], truth)
+    assert min(m.values()) > 0.85                      # the text aligned to the audio
+    assert text[0]["weights"]["jawOpen"] == 0.0 and text[-1]["viseme"] == "sil"
+
+
+def test_words_outside_the_dictionary_get_espeak_pronunciations():
+    from faced.devices.phonemes import PhoneRecogniser, espeak_phones
+
+    assert espeak_phones("zorblax")[:3] == ["Z", "AO", "R"]
+    text = "Bob bought a zorblax for Mom."
+    x, rate, truth = synthesise(text, "en-us", 175)
+    phones = PhoneRecogniser().align(x, rate, text)
+    names = [p.phone for p in phones if p.phone != "SIL"]
+    assert names[:3] == ["B", "AA", "B"] and "Z" in names and names[-2:] == ["AA", "M"]
+    z = next(p for p in phones if p.phone == "Z")
+    z_true = next(a for n, a, b in truth if n == "z")
+    assert abs(z.start - z_true) < 0.06
+
+
+def test_noise_and_music_leave_the_mouth_calm():
+    rng = np.random.default_rng(3)
+    rate = 48000
+    t = np.arange(rate * 3) / rate
+    notes = np.repeat(220.0 * 2 ** (rng.integers(0, 12, 12) / 12.0), t.size // 12 + 1)[: t.size]
+    music = (0.3 * np.sin(2 * np.pi * np.cumsum(notes) / rate)).astype(np.float32)
+    noise = (0.1 * rng.standard_normal(t.size)).astype(np.float32)
+    for sig in (music, noise):
+        _, _, frames = run_live(sig, rate, "both")
+        assert np.mean([f["jawOpen"] > 0.1 for f in frames]) <= 0.05
+
+
+def test_a_recogniser_that_cannot_load_leaves_the_energy_layer():
+    code = (
+        "import sys\n"
+        "class B:\n"
+        "    def find_spec(self, n, p=None, t=None):\n"
+        "        if n == 'pocketsphinx': raise ImportError('pocketsphinx is broken here')\n"
+        "sys.meta_path.insert(0, B())\n"
+        "import numpy as np\n"
+        "from faced.sources.lipsync_live import LiveLipsync, LiveOptions\n"
+        "ll = LiveLipsync(16000, LiveOptions(method='both'))\n"
+        "x = np.sin(np.arange(16000) * 2 * np.pi * 300 / 16000) * 0.3\n"
+        "for i in range(0, 16000, 512):\n"
+        "    ll.feed(x[i:i + 512]); ll.recognise()\n"
+        "o = ll.output()\n"
+        "print(repr(ll.fallback), o.voice, round(float(o.values[%d]), 3), ll.delay_s)\n" % J)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    fallback, voice, jaw, _ = r.stdout.rsplit(" ", 3)
+    assert "pocketsphinx is broken here" in fallback and voice == "True" and float(jaw) > 0.0
+
+
+def test_the_source_runs_phones_off_the_audio_thread_and_survives_a_rate_change(speech48):
+    x, _ = speech48
+    o = schema.build(LipsyncOptions, {"method": "both"}, "sources.lipsync")
+    src = LipsyncSource("lipsync", o, SourceContext(clock=time.monotonic))
+    src.start()
+    try:
+        n = 0
+        for i in range(0, 48000 * 2, 256):
+            now = time.monotonic()
+            src.feed(x[i:i + 256], 48000, now)
+            s = src.sample(now)
+            if s is not None:
+                n += 1
+                assert s.extra["capture_mono"] == now and s.extra["audio_delay_ms"] == 120.0
+        assert n > 250                                   # one sample per block once voiced
+        y = resample_poly(x[: 48000], 1, 3).astype(np.float32)
+        for i in range(0, y.size, 256):
+            src.feed(y[i:i + 256], 16000, time.monotonic())
+        h = src.health()
+        assert h["counters"]["rate_changes"] == 1 and h["rate"] == 16000
+        deadline = time.monotonic() + 20
+        while "viseme" not in h and time.monotonic() < deadline:
+            time.sleep(0.05)
+            h = src.health()
+        d = h
+        assert d["method"] == "both" and d["phonemes"] == "ok" and d["audio_delay_ms"] == 120.0
+    finally:
+        src.stop()

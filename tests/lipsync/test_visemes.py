@@ -1,0 +1,107 @@
+"""Phones -> visemes tables and the coarticulation rules (pure code, hand-made phones)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from faced import channels
+from faced.core import visemes as vz
+from faced.core.lipsync_track import CoartParams, Phone, VisemeTrack, viseme_segments
+from faced.errors import ConfigError
+
+V = {v: i for i, v in enumerate(vz.OVR_VISEMES)}
+
+
+def test_every_phone_has_a_viseme_in_each_set():
+    for p in vz.PHONES:
+        parts = vz.PHONE_VISEMES[p]
+        assert parts and abs(sum(share for _, share in parts) - 1.0) < 1e-9
+        assert all(v in vz.OVR_VISEMES for v, _ in parts)
+        assert vz.PHONE_RHUBARB[p] in vz.RHUBARB_SHAPES
+        assert vz.PHONE_VRM[p] in ("", "A", "I", "U", "E", "O")
+    assert [vz.PHONE_RHUBARB[p] for p in ("P", "B", "M", "AA", "UW", "F", "L", "SIL")] == \
+        ["A", "A", "A", "D", "F", "G", "H", "X"]
+    assert vz.phone_visemes("ow1") == (("oh", 0.5), ("ou", 0.5))      # stress ignored, glide
+    assert vz.phone_visemes("+NSN+") == (("sil", 1.0),)                 # noise is silence
+
+
+def test_viseme_shapes_map_to_arkit_and_can_be_replaced():
+    s = vz.VisemeShapes()
+    pp = s.weights(np.eye(15)[V["PP"]])
+    aa = s.weights(np.eye(15)[V["aa"]])
+    ou = s.weights(np.eye(15)[V["ou"]])
+    assert pp["mouthPressLeft"] > 0.5 and pp["jawOpen"] == 0.0
+    assert aa["jawOpen"] > 0.5 and aa["mouthPressLeft"] == 0.0
+    assert ou["mouthPucker"] > 0.5
+    assert s.vectors(np.zeros(15)).max() == 0.0
+    custom = vz.VisemeShapes({"aa": {"jawOpen": 0.3}})
+    assert custom.weights(np.eye(15)[V["aa"]])["jawOpen"] == pytest.approx(0.3)
+    with pytest.raises(ConfigError, match="visemes.zz"):
+        vz.VisemeShapes({"zz": {"jawOpen": 1.0}})
+    with pytest.raises(ConfigError, match="nope"):
+        vz.VisemeShapes({"aa": {"nope": 1.0}})
+
+
+def _track(phones, **kw):
+    return VisemeTrack([Phone(p, a, b) for p, a, b in phones], CoartParams(**kw))
+
+
+def test_neighbours_blend_and_rest_outside_speech():
+    tr = _track([("SIL", 0, 0.2), ("AA", 0.2, 0.4), ("UW", 0.4, 0.6), ("SIL", 0.6, 1.0)], blend_ms=80,
+                edge_closure_ms=0)
+    m = tr.mix([0.1, 0.3, 0.4, 0.5, 0.9])
+    assert m[0].max() == 0.0 and m[4].max() == 0.0             # rest before and after
+    assert m[1, V["aa"]] == 1.0 and m[3, V["ou"]] == 1.0        # held in the middle
+    assert m[2, V["aa"]] == pytest.approx(0.5) and m[2, V["ou"]] == pytest.approx(0.5)  # cross-fade
+    t = np.linspace(0, 1, 501)
+    w = tr.mix(t)
+    assert np.all(np.abs(np.diff(w, axis=0)) < 0.05)             # smooth: no jumps at 2 ms steps
+    assert np.all(w.sum(axis=1) <= 1.0 + 1e-9)
+
+
+def test_lips_are_closed_through_a_bilabial_and_before_it():
+    tr = _track([("AA", 0.0, 0.3), ("M", 0.3, 0.38), ("AA", 0.38, 0.7)], bilabial_lead_ms=20)
+    m = tr.mix([0.28, 0.30, 0.34, 0.37])
+    assert m[:, V["PP"]].min() == 1.0                             # closed 20 ms ahead and all through
+    assert tr.mix([0.2])[0, V["aa"]] == 1.0
+
+
+def test_no_one_frame_shapes():
+    # a 20 ms "T" between vowels is absorbed; a 20 ms "P" is widened to bilabial_min_ms
+    segs = viseme_segments([Phone("AA", 0, 0.2), Phone("T", 0.2, 0.22), Phone("IY", 0.22, 0.4)],
+                           CoartParams(min_ms=45))
+    assert [s.vis for s in segs] == ["aa", "ih"]
+    segs = viseme_segments([Phone("AA", 0, 0.2), Phone("P", 0.2, 0.22), Phone("IY", 0.22, 0.4)],
+                           CoartParams(bilabial_min_ms=60))
+    pp = next(s for s in segs if s.vis == "PP")
+    assert pp.end - pp.start == pytest.approx(0.06)
+    assert all(s.end > s.start for s in segs)
+    assert all(a.end <= b.start + 1e-9 for a, b in zip(segs, segs[1:]))
+
+
+def test_a_short_silence_inside_speech_is_a_closure():
+    phones = [("AA", 0, 0.2), ("SIL", 0.2, 0.28), ("AA", 0.28, 0.5)]
+    closed = _track(phones, gap_closure=True).mix([0.24])[0]
+    assert closed[V["PP"]] == 1.0
+    open_ = _track(phones, gap_closure=False).mix([0.24])[0]
+    assert open_[V["aa"]] == 1.0
+
+
+def test_light_consonants_anticipate_the_next_vowel():
+    tr = _track([("T", 0.0, 0.1), ("UW", 0.1, 0.3)], anticipation=0.4, blend_ms=0)
+    m = tr.mix([0.05])[0]
+    assert m[V["DD"]] == pytest.approx(0.6) and m[V["ou"]] == pytest.approx(0.4)
+
+
+def test_empty_track_rests():
+    tr = VisemeTrack([])
+    assert tr.mix([0.0, 1.0]).max() == 0.0 and tr.end == 0.0
+    assert set(tr.confidence([0.5])) == {0.0}
+
+
+def test_track_feeds_arkit():
+    tr = _track([("B", 0.0, 0.1), ("AA", 0.1, 0.3)])
+    v = vz.VisemeShapes().vectors(tr.mix([0.05, 0.25]))
+    j, p = channels.INDEX["jawOpen"], channels.INDEX["mouthPressLeft"]
+    assert v[0, p] > 0.5 and v[0, j] == 0.0 and v[1, j] > 0.5 and v[1, p] == 0.0
