@@ -128,12 +128,14 @@ def live(x: np.ndarray, rate: int, method: str) -> tuple[np.ndarray, list[dict],
     return np.array(times), frames, ll.delay_s, cpu
 
 
-def conditions(quick: bool) -> list[tuple[str, int, bool]]:
+def conditions(quick: bool) -> list[tuple[str, int, str]]:
+    """(voice, words per minute, "clean" | "10dB" (white noise at 10 dB SNR) | "quiet" (-20 dB))."""
     if quick:
-        return [("en-us", 175, False), ("en-us+f3", 175, False), ("en-us", 175, True)]
-    out = [(v, 175, False) for v in VOICES]
-    out += [(v, s, False) for v in ("en-us", "en-us+f3") for s in SPEEDS[1:]]
-    out += [(v, 175, True) for v in VOICES]
+        return [("en-us", 175, "clean"), ("en-us+f3", 175, "clean"), ("en-us", 175, "10dB")]
+    out = [(v, 175, "clean") for v in VOICES]
+    out += [("en-us", s, "clean") for s in SPEEDS[1:]]
+    out += [("en-us+f3", 175, "quiet")]
+    out += [(v, 175, "10dB") for v in ("en-us", "en-us+f3")]
     return out
 
 
@@ -144,15 +146,17 @@ def main(argv: list[str] | None = None) -> dict:
     rows = []
     tmp = Path(tempfile.mkdtemp(prefix="faced-lsacc-"))
     print(f"machine: {machine()}")
-    print(f"{'voice':<10s} {'wpm':>4s} {'noise':>5s} {'method':<9s} {'mode':<7s} "
+    print(f"{'voice':<10s} {'wpm':>4s} {'input':>5s} {'method':<9s} {'mode':<7s} "
           f"{'jaw':>5s} {'close':>5s} {'round':>5s} {'delay':>6s}")
     for voice, wpm, noisy in conditions(quick):
         x, rate, truth = synthesise(TEXT, voice, wpm)
-        if noisy:
+        if noisy == "10dB":
             x = add_noise(x, 10.0)
+        elif noisy == "quiet":
+            x = (x * 0.1).astype(np.float32)
         x = np.concatenate((np.zeros(rate // 4, np.float32), x, np.zeros(rate // 4, np.float32)))
         truth = [(n, a + 0.25, b + 0.25) for n, a, b in truth]
-        path = tmp / f"{voice}-{wpm}-{int(noisy)}.wav"
+        path = tmp / f"{voice}-{wpm}-{noisy}.wav"
         sf.write(path, x, rate, subtype="FLOAT")
         runs = [(m, "offline") for m in methods] + [("text", "offline")] + [(m, "live") for m in methods]
         for method, mode in runs:
@@ -167,7 +171,7 @@ def main(argv: list[str] | None = None) -> dict:
             m = measures(t, fr, truth, delay)
             rows.append({"voice": voice, "wpm": wpm, "noise": noisy, "method": method, "mode": mode,
                          **m, "delay_ms": delay * 1000.0})
-            print(f"{voice:<10s} {wpm:>4d} {'10dB' if noisy else '-':>5s} {method:<9s} {mode:<7s} "
+            print(f"{voice:<10s} {wpm:>4d} {noisy:>5s} {method:<9s} {mode:<7s} "
                   f"{m['jaw']:5.2f} {m['close']:5.2f} {m['round']:5.2f} {delay * 1000:5.0f}ms", flush=True)
     for method, mode in [(m, "offline") for m in methods] + [("text", "offline")] + \
             [(m, "live") for m in methods]:

@@ -45,6 +45,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from faced.core.lipsync_adapt import AdaptParams, VoiceAdapter
 from faced.core.lipsync_gate import GateParams, VoiceGate
 from faced.core.lipsync_map import (
     DEFAULT_MAPPING,
@@ -209,7 +210,7 @@ class LipsyncAnalyser:
     """
 
     def __init__(self, rate: float, params: LipsyncParams | None = None,
-                 gate: GateParams | None = None) -> None:
+                 gate: GateParams | None = None, adapt: AdaptParams | None = None) -> None:
         if not (isinstance(rate, (int, float)) and 1000 <= rate <= 384000):
             raise ConfigError("rate", rate, "a sample rate in 1000 .. 384000 Hz")
         self.rate = float(rate)
@@ -224,6 +225,7 @@ class LipsyncAnalyser:
         self.hop = self.rate / p.analysis_rate               # samples, may be fractional
         self.tau = p.smoothness ** (SMOOTHNESS_RATE / p.analysis_rate) if p.smoothness > 0 else 0.0
         self.stats = InputStats()
+        self._adapt_params = adapt
         self.reset()
 
     def reset(self) -> None:
@@ -235,12 +237,16 @@ class LipsyncAnalyser:
         self._frames = 0
         self.latest: LipsyncFrame | None = None
         self.gate.reset()
+        a = self._adapt_params
+        self.adapter = VoiceAdapter(self.rate, self.params.threshold, a) if a is not None else None
 
     def set_params(self, threshold: float | None = None, smoothness: float | None = None,
                    vocal_tract: float | None = None) -> None:
         """Change the per-speaker parameters live (keeps the smoothing state)."""
         self.params = p = with_params(self.params, threshold=threshold, smoothness=smoothness,
                                       vocal_tract=vocal_tract)
+        if self.adapter is not None and threshold is not None:
+            self.adapter.base = float(threshold)
         self.first, self.end = band_bins(self.n_fft, self.rate, p.vocal_tract)
         self._prepare_bands()
         self.tau = p.smoothness ** (SMOOTHNESS_RATE / p.analysis_rate) if p.smoothness > 0 else 0.0
@@ -271,6 +277,8 @@ class LipsyncAnalyser:
         lvl = 10.0 * math.log10(ms) if ms > 1e-20 else -200.0
         dc = abs(mean) > 0.05
         voice = self.gate.update(lvl, dt if dt is not None else 1.0 / p.analysis_rate)
+        if voice and self.adapter is not None:
+            self._adapt(x, lvl)
         frame = LipsyncFrame(t, (float(e[0]), float(e[1]), float(e[2]), float(e[3])), kiss, lips_closed,
                              jaw, lvl, voice, bool(max(x.max(), -x.min()) >= 0.999), dc)
         self.stats.dc_windows += int(dc)
@@ -315,14 +323,25 @@ class LipsyncAnalyser:
             msi = float(ms[i])
             lvl = 10.0 * math.log10(msi) if msi > 1e-20 else -200.0
             dc = abs(float(means[i])) > 0.05
+            voice = gate.update(lvl, step)
             out.append(LipsyncFrame(times[i], (float(ei[0]), float(ei[1]), float(ei[2]), float(ei[3])),
-                                    kiss, lips_closed, jaw, lvl, gate.update(lvl, step),
-                                    bool(peaks[i] >= 0.999), dc))
+                                    kiss, lips_closed, jaw, lvl, voice, bool(peaks[i] >= 0.999), dc))
+            if voice and self.adapter is not None:      # applies from the next batch on
+                self._adapt(windows[i], lvl)
         self.stats.dc_windows += int(np.count_nonzero(np.abs(means) > 0.05))
         self.stats.analyses += m
         if out:
             self.latest = out[-1]
         return out
+
+    def _adapt(self, x: np.ndarray, lvl: float) -> None:
+        assert self.adapter is not None
+        moved = self.adapter.observe(x, lvl)
+        if moved is not None:
+            vt, th = moved
+            self.params = p = with_params(self.params, threshold=th, vocal_tract=vt)
+            self.first, self.end = band_bins(self.n_fft, self.rate, p.vocal_tract)
+            self._prepare_bands()
 
     def _prepare_bands(self) -> None:
         first, end = self.first, self.end

@@ -9,7 +9,8 @@ seconds, the analysis of the window that ends at ``t``::
 
 With ``method = "energy"``, ``weights`` are the ``mapping`` of the three shapes while the
 voice gate is open and 0 (for the same channels) while it is closed; ``lipsync`` is the
-paper's raw output.  With ``"phonemes"`` the weights come from the visemes of the phones
+paper's raw output.  With ``adapt`` (default) the bands follow the speaker's pitch and
+the threshold the speaker's level (:mod:`faced.core.lipsync_adapt`).  With ``"phonemes"`` the weights come from the visemes of the phones
 PocketSphinx recognises in the whole file (or, given ``transcript``, of that text
 aligned to the audio), through the coarticulation rules of
 :mod:`faced.core.lipsync_track`; with ``"both"`` those visemes are shown while the
@@ -50,7 +51,7 @@ def process_audio(path: str | os.PathLike, rate: float = 60.0, *, threshold: flo
                   stats: dict[str, Any] | None = None, method: str = "energy",
                   transcript: str | None = None, coart: CoartParams | None = None,
                   visemes: dict[str, dict[str, float]] | None = None,
-                  fade_ms: float = 60.0) -> Iterator[dict]:
+                  fade_ms: float = 60.0, adapt: bool = True) -> Iterator[dict]:
     """Yield one frame dict per ``1 / rate`` s of the file (see the module docstring).
 
     Raises :class:`~faced.errors.DeviceError` for an unreadable or unsupported file and
@@ -73,7 +74,8 @@ def process_audio(path: str | os.PathLike, rate: float = 60.0, *, threshold: flo
     table = ls.LipsyncMapping(mapping, close_within_jaw)
     zeros = {n: 0.0 for n in table.names}
     src = FileInput(path, block=block, realtime=False).open()
-    analyser = ls.LipsyncAnalyser(src.rate, params, gate)
+    from faced.core.lipsync_adapt import AdaptParams
+    analyser = ls.LipsyncAnalyser(src.rate, params, gate, AdaptParams() if adapt else None)
     if method != "energy":
         yield from _with_visemes(path, rate, src, analyser, table, method, transcript, coart, visemes,
                                  fade_ms, digits, stats)

@@ -29,6 +29,7 @@ import numpy as np
 
 from faced.core import lipsync as ls
 from faced.core.frame import Sample
+from faced.core.lipsync_adapt import AdaptParams
 from faced.core.lipsync_track import CoartParams
 from faced.errors import ConfigError, DeviceError
 from faced.schema import opt
@@ -86,6 +87,8 @@ class LipsyncOptions:
     coart: CoartParams = opt(CoartParams(), "coarticulation rules (see docs/lipsync.md)")
     visemes: dict[str, dict[str, float]] = opt(
         {}, "OVR viseme -> {ARKit channel = weight}, replacing faced's shapes for those visemes")
+    adapt: bool = opt(True, "block analysis: the bands follow the speaker's pitch and the threshold "
+                      "the speaker's level (any voice; docs/lipsync.md)")
 
     def __post_init__(self) -> None:
         if self.input == "file" and not self.file:
@@ -289,7 +292,8 @@ class LipsyncSource(LipsyncCommands, Source):
             if live is not None:
                 self.count("rate_changes")
             rec = False if o.method == "energy" else None
-            live = self._live = LiveLipsync(rate, o.live(), self._params, o.gate, self.mapping, rec)
+            live = self._live = LiveLipsync(rate, o.live(), self._params, o.gate, self.mapping, rec,
+                                            AdaptParams() if o.adapt else None)
             self._analyser = live.analyser
             self._last_stats = ls.InputStats()
             with self._state_lock:

@@ -29,6 +29,7 @@ import numpy as np
 
 from faced import channels
 from faced.core import lipsync as ls
+from faced.core.lipsync_adapt import AdaptParams
 from faced.core.lipsync_gate import SpeechLikeness
 from faced.core.lipsync_track import CoartParams, VisemeTrack
 from faced.core.visemes import OVR_VISEMES, VisemeShapes
@@ -80,10 +81,11 @@ class LiveLipsync:
 
     def __init__(self, rate: int, options: LiveOptions | None = None,
                  params: ls.LipsyncParams | None = None, gate: ls.GateParams | None = None,
-                 mapping: ls.LipsyncMapping | None = None, recogniser: Any = None) -> None:
+                 mapping: ls.LipsyncMapping | None = None, recogniser: Any = None,
+                 adapt: AdaptParams | None = AdaptParams()) -> None:
         self.rate = int(rate)
         self.options = o = options or LiveOptions()
-        self.analyser = ls.LipsyncAnalyser(rate, params, gate)
+        self.analyser = ls.LipsyncAnalyser(rate, params, gate, adapt)
         self.mapping = mapping or ls.LipsyncMapping()
         self.shapes = VisemeShapes(o.visemes)
         self.uses_phones = o.method != "energy"

@@ -38,7 +38,7 @@ def test_frames_have_the_documented_layout(speech48):
 def test_offline_equals_the_streaming_analysis(speech48):
     x, rate = sf.read(speech48, dtype="float32")
     stream = ls.LipsyncAnalyser(rate).feed(x)
-    frames = list(process_audio(speech48, digits=None))[1:]
+    frames = list(process_audio(speech48, digits=None, adapt=False))[1:]
     assert len(frames) == len(stream)
     for f, s in zip(frames, stream):
         assert f["lipsync"] == s.shapes() and f["voice"] == s.voice
