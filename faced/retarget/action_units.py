@@ -30,12 +30,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from faced.errors import SourceError
+from faced.retarget.measures import DISTANCES, MEASURE_INDEX, N_MEASURES, RIGID, Measurer, as_complex, measure_shape
 from faced.retarget.types import N_LANDMARKS, PAPER_AU_KEYS
 
+__all__ = ["AU_TABLE", "AU_KEYS", "AU_INDEX", "N_AUS", "EXTRA_KEYS", "RIGID", "MIRROR", "AUSpec",
+           "NeutralFace", "AUComputer", "states", "fapus", "similarity", "align_to", "canonical",
+           "apply_similarity"]
+
 # ---- landmark groups (iBUG 300-W, 0-based) ---------------------------------------------
-#: Points that barely move with expressions: upper jaw contour, nose, eye corners.  Used
-#: for the similarity alignment to the neutral face and for head pose.
-RIGID = np.array([0, 1, 2, 14, 15, 16, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 39, 42, 45])
 RIGHT_EYE = np.arange(36, 42)
 LEFT_EYE = np.arange(42, 48)
 
@@ -49,40 +51,20 @@ MIRROR = np.array(
     + [64, 63, 62, 61, 60, 67, 66, 65]           # inner lips
 )
 
-# ---- Table I: states as linear combinations of landmark distances ---------------------
-# Each state is sum(coef * dist(a, b)).
-_STATES: dict[str, list[tuple[float, int, int]]] = {
-    "mouth": [(1 / 3, 61, 67), (1 / 3, 62, 66), (1 / 3, 63, 65)],
-    "smileL": [(1.0, 54, 33), (-1.0, 42, 54)],
-    "smileR": [(1.0, 48, 33), (-1.0, 39, 48)],
-    "sideL": [(1.0, 54, 45), (-1.0, 54, 33)],
-    "sideR": [(1.0, 48, 36), (-1.0, 48, 33)],
-    "browL": [(1 / 3, 22, 42), (1 / 3, 23, 47), (1 / 3, 24, 46)],
-    "browR": [(1 / 3, 21, 39), (1 / 3, 20, 40), (1 / 3, 19, 41)],
-    "lidL": [(0.5, 44, 46), (0.5, 43, 47)],
-    "lidR": [(0.5, 38, 40), (0.5, 37, 41)],
-    # beyond the paper
-    "innerBrow": [(0.5, 21, 39), (0.5, 22, 42)],
-    "width": [(1.0, 48, 54)],
-    "jaw": [(1.0, 8, 33)],
-}
-STATE_NAMES: tuple[str, ...] = tuple(_STATES)
-
-# ---- Table II: FAPUs (measured on the neutral face) ------------------------------------
-_FAPUS: dict[str, list[tuple[float, int, int]]] = {
-    "MSN": [(1.0, 33, 62)],
-    "MW": [(1.0, 48, 54)],
-    "ES": [(0.5, 36, 39), (0.5, 42, 45), (1.0, 39, 42)],
-    "ENS": [(1.0, 27, 33)],
-    "IRIS_L": [(1.0, 44, 46)],
-    "IRIS_R": [(1.0, 37, 41)],
-}
-FAPU_NAMES: tuple[str, ...] = tuple(_FAPUS)
+# ---- the AU table ------------------------------------------------------------------------
+STATE_NAMES: tuple[str, ...] = tuple(DISTANCES)[:12]
+FAPU_NAMES: tuple[str, ...] = ("MSN", "MW", "ES", "ENS", "IRIS_L", "IRIS_R")
 
 
 @dataclass(frozen=True)
 class AUSpec:
-    """One AU: ``w = clip(sign * (S - S_neutral) / FAPU / d_max, 0, 1)``."""
+    """One AU: ``w = clip(sign * (m - m_rest) / FAPU / d_max, 0, 1)`` on measure ``state``.
+
+    ``rest_q``: the quantile of the measure over a long window that the adaptive neutral
+    takes as this AU's rest value (docs/retarget.md); ``gate``: "closed" multiplies the
+    weight by (1 - mouth openness) (lip thickness means little with the lips apart);
+    ``minus``: an AU whose weight is subtracted (a dimple is a lateral pull that is not a smile).
+    """
 
     key: str
     state: str
@@ -90,6 +72,9 @@ class AUSpec:
     fapu: str
     d_max: float
     paper: bool
+    rest_q: float = 0.5
+    gate: str = ""
+    minus: str = ""
 
 
 #: Signs: brow state grows when the brow rises (AU2) and shrinks when it lowers (AU4);
@@ -97,72 +82,69 @@ class AUSpec:
 #: mouth-sideways state of a corner shrinks when the mouth moves toward that side (the
 #: corner nears the outer eye corner and leaves the nose tip).
 AU_TABLE: tuple[AUSpec, ...] = (
-    AUSpec("AU27", "mouth", +1, "MSN", 1.0, True),
-    AUSpec("AU2L", "browL", +1, "ENS", 0.2, True),
-    AUSpec("AU2R", "browR", +1, "ENS", 0.2, True),
-    AUSpec("AU4L", "browL", -1, "ES", 0.1, True),
-    AUSpec("AU4R", "browR", -1, "ES", 0.1, True),
-    AUSpec("AU5L", "lidL", +1, "IRIS_L", 0.6, True),
-    AUSpec("AU5R", "lidR", +1, "IRIS_R", 0.6, True),
-    AUSpec("AU43L", "lidL", -1, "IRIS_L", 0.4, True),
-    AUSpec("AU43R", "lidR", -1, "IRIS_R", 0.4, True),
-    AUSpec("AU12L", "smileL", +1, "MSN", 0.4, True),
-    AUSpec("AU12R", "smileR", +1, "MSN", 0.4, True),
-    AUSpec("AU14L", "sideL", -1, "MW", 0.2, True),
-    AUSpec("AU14R", "sideR", -1, "MW", 0.2, True),
+    AUSpec("AU27", "mouth", +1, "MSN", 1.0, True, 0.1),
+    AUSpec("AU2L", "browL", +1, "ENS", 0.2, True, 0.5),
+    AUSpec("AU2R", "browR", +1, "ENS", 0.2, True, 0.5),
+    AUSpec("AU4L", "browL", -1, "ES", 0.1, True, 0.5),
+    AUSpec("AU4R", "browR", -1, "ES", 0.1, True, 0.5),
+    AUSpec("AU5L", "lidL", +1, "IRIS_L", 0.6, True, 0.7),
+    AUSpec("AU5R", "lidR", +1, "IRIS_R", 0.6, True, 0.7),
+    AUSpec("AU43L", "lidL", -1, "IRIS_L", 0.4, True, 0.6),
+    AUSpec("AU43R", "lidR", -1, "IRIS_R", 0.4, True, 0.6),
+    AUSpec("AU12L", "smileL", +1, "MSN", 0.4, True, 0.35),
+    AUSpec("AU12R", "smileR", +1, "MSN", 0.4, True, 0.35),
+    AUSpec("AU14L", "sideL", -1, "MW", 0.2, True, 0.5),
+    AUSpec("AU14R", "sideR", -1, "MW", 0.2, True, 0.5),
     # beyond the paper
-    AUSpec("AU1", "innerBrow", +1, "ENS", 0.15, False),
-    AUSpec("AU26", "jaw", +1, "ENS", 0.5, False),
+    AUSpec("AU1", "innerBrow", +1, "ENS", 0.15, False, 0.5),
+    AUSpec("AU26", "jaw", +1, "ENS", 0.5, False, 0.15),
+    AUSpec("AU15L", "cornerL", +1, "MSN", 0.2, False, 0.5),
+    AUSpec("AU15R", "cornerR", +1, "MSN", 0.2, False, 0.5),
+    AUSpec("AU30L", "chin", +1, "MW", 0.2, False, 0.5),
+    AUSpec("AU30R", "chin", -1, "MW", 0.2, False, 0.5),
+    AUSpec("AU7L", "lowLidL", -1, "IRIS_L", 0.5, False, 0.5),
+    AUSpec("AU7R", "lowLidR", -1, "IRIS_R", 0.5, False, 0.5),
+    AUSpec("AU9L", "nostrilL", -1, "ENS", 0.12, False, 0.5),
+    AUSpec("AU9R", "nostrilR", -1, "ENS", 0.12, False, 0.5),
+    AUSpec("AU10L", "upperLipL", -1, "MSN", 0.35, False, 0.5),
+    AUSpec("AU10R", "upperLipR", -1, "MSN", 0.35, False, 0.5),
+    AUSpec("AU16L", "lowerLipL", -1, "MSN", 0.4, False, 0.5),
+    AUSpec("AU16R", "lowerLipR", -1, "MSN", 0.4, False, 0.5),
+    AUSpec("AU24L", "lipsL", -1, "MSN", 0.6, False, 0.5, "closed"),
+    AUSpec("AU24R", "lipsR", -1, "MSN", 0.6, False, 0.5, "closed"),
+    AUSpec("AU28T", "lipUpper", -1, "MSN", 0.35, False, 0.5, "closed"),
+    AUSpec("AU28B", "lipLower", -1, "MSN", 0.35, False, 0.5, "closed"),
+    AUSpec("AU17", "chinLip", -1, "MSN", 0.3, False, 0.5, "closed"),
+    AUSpec("AU14DL", "lateralL", +1, "MW", 0.1, False, 0.5, "", "AU12L"),
+    AUSpec("AU14DR", "lateralR", +1, "MW", 0.1, False, 0.5, "", "AU12R"),
 )
 assert tuple(s.key for s in AU_TABLE[:13]) == PAPER_AU_KEYS
 
-#: Extra AUs computed by formulas that are not one signed state (see ``_extras``).
-EXTRA_KEYS: tuple[str, ...] = ("AU15L", "AU15R", "AU18", "AU22", "AU20", "AU30L", "AU30R")
-#: D_max of the extra AUs: narrowing / widening as a fraction of MW, mouth opening at
-#: which a narrow mouth counts as a funnel (fraction of MSN), chin shift (MW).
-EXTRA_D_MAX: dict[str, float] = {"AU15L": 0.2, "AU15R": 0.2, "AU18": 0.25, "AU22": 0.25, "AU20": 0.2,
-                                 "AU30L": 0.2, "AU30R": 0.2}
+#: Extra AUs computed from the mouth width and openness (see ``AUComputer.values``).
+EXTRA_KEYS: tuple[str, ...] = ("AU18", "AU22", "AU20")
+#: D_max of the width AUs: narrowing / widening as a fraction of MW.
+EXTRA_D_MAX: dict[str, float] = {"AU18": 0.25, "AU22": 0.25, "AU20": 0.2}
 FUNNEL_OPEN = 0.3
 
 AU_KEYS: tuple[str, ...] = tuple(s.key for s in AU_TABLE) + EXTRA_KEYS
 AU_INDEX: dict[str, int] = {k: i for i, k in enumerate(AU_KEYS)}
 N_AUS = len(AU_KEYS)
-
-
-def _pairs(table: dict[str, list[tuple[float, int, int]]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Index arrays (a, b) of all distances and a (n_rows, n_pairs) coefficient matrix."""
-    pairs: list[tuple[int, int]] = []
-    for terms in table.values():
-        for _, a, b in terms:
-            if (a, b) not in pairs:
-                pairs.append((a, b))
-    coef = np.zeros((len(table), len(pairs)))
-    for r, terms in enumerate(table.values()):
-        for c, a, b in terms:
-            coef[r, pairs.index((a, b))] += c
-    arr = np.array(pairs)
-    return arr[:, 0], arr[:, 1], coef
-
-
-_SA, _SB, _SCOEF = _pairs(_STATES)
-_FA, _FB, _FCOEF = _pairs(_FAPUS)
-_STATE_ROW = {n: i for i, n in enumerate(STATE_NAMES)}
-_FAPU_ROW = {n: i for i, n in enumerate(FAPU_NAMES)}
-_SPEC_STATE = np.array([_STATE_ROW[s.state] for s in AU_TABLE])
-_SPEC_SIGN = np.array([s.sign for s in AU_TABLE])
-_SPEC_FAPU = np.array([_FAPU_ROW[s.fapu] for s in AU_TABLE])
+#: measure index of each table AU, its sign, its FAPU's measure index
+SPEC_MEASURE = np.array([MEASURE_INDEX[s.state] for s in AU_TABLE])
+SPEC_SIGN = np.array([s.sign for s in AU_TABLE])
+SPEC_FAPU = np.array([MEASURE_INDEX[s.fapu] for s in AU_TABLE])
+SPEC_REST_Q = np.array([s.rest_q for s in AU_TABLE])
+_FAPU_IDX = np.array([MEASURE_INDEX[n] for n in FAPU_NAMES])
 
 
 def states(points: np.ndarray) -> np.ndarray:
-    """The AU states (Table I plus the extra ones) of one shape, ordered as STATE_NAMES."""
-    d = points[_SA] - points[_SB]
-    return _SCOEF @ np.sqrt((d * d).sum(axis=1))
+    """The Table I states (plus innerBrow, width, jaw) of one shape, ordered as STATE_NAMES."""
+    return measure_shape(points)[:len(STATE_NAMES)]
 
 
 def fapus(points: np.ndarray) -> np.ndarray:
     """The FAPU normalisers (Table II) of a (neutral) shape, ordered as FAPU_NAMES."""
-    d = points[_FA] - points[_FB]
-    return _FCOEF @ np.sqrt((d * d).sum(axis=1))
+    return measure_shape(points)[_FAPU_IDX]
 
 
 # ---- normalisation: similarity alignment ------------------------------------------------
@@ -213,7 +195,7 @@ class NeutralFace:
     """The neutral shape (canonical frame) with its states and FAPUs, prepared once."""
 
     shape: np.ndarray       # (68, 2)
-    states: np.ndarray      # (n_states,)
+    states: np.ndarray      # (N_MEASURES,) every measure of the neutral (measures.py)
     fapus: np.ndarray       # (n_fapus,)
 
     @classmethod
@@ -230,18 +212,21 @@ class NeutralFace:
             raise SourceError(
                 "degenerate neutral face: FAPU " + ", ".join(small)
                 + " (eye centres = 100; each FAPU must exceed 1: eyes open, face frontal)")
-        return cls(shape, states(shape), f)
+        return cls(shape, measure_shape(shape), f)
 
 
 class AUComputer:
-    """Shape -> AU weights vector (order :data:`AU_KEYS`), measured against a neutral.
+    """Shape -> AU weights vector (order :data:`AU_KEYS`), measured against a rest face.
 
     Consumes: a NeutralFace and optional D_max overrides ``{AU key: value}``; per frame a
     (68, 2) shape in any position, scale and in-plane rotation (pixels, or frontalised
-    millimetres).  The shape is aligned to the neutral by the least-squares similarity
-    of the rigid points (:func:`similarity`); since states are distances, only the
-    alignment's scale and rotation are needed, so the shape itself is never moved.
-    Emits: (N_AUS,) float array in [0, 1] (a new array).
+    millimetres).  The shape is aligned to the rest face by the least-squares similarity
+    of the rigid points (:class:`faced.retarget.measures.Measurer`).
+
+    The rest values can be replaced per AU (:meth:`set_rest`, the adaptive neutral does),
+    and a dead zone per table AU (in D units, the noise floor) is subtracted before the
+    D_max scaling.  Emits: a list of N_AUS floats in [0, 1]; ``last_measures`` keeps the
+    frame's measure vector (the adaptive neutral consumes it).
     """
 
     def __init__(self, neutral: NeutralFace, d_max: dict[str, float] | None = None) -> None:
@@ -253,57 +238,40 @@ class AUComputer:
         if bad:
             raise SourceError(f"d_max: values must be > 0; got {bad}")
         self.neutral = neutral
-        n = self._n = len(AU_TABLE)
-        dm = np.array([d_max.get(s.key, s.d_max) for s in AU_TABLE])
-        ex = {k: d_max.get(k, v) for k, v in EXTRA_D_MAX.items()}
-        f = dict(zip(FAPU_NAMES, neutral.fapus))
-        sn = dict(zip(STATE_NAMES, neutral.states))
-        mw, msn = float(f["MW"]), float(f["MSN"])
-        # One matrix turns the landmark differences |z_a - z_b| into [the n signed-AU
-        # states, mouth width, lip gap]; rows are pre-scaled by sign / (FAPU * D_max).
-        coef = _SPEC_SIGN / (neutral.fapus[_SPEC_FAPU] * dm)
-        rows = np.vstack([_SCOEF[_SPEC_STATE] * coef[:, None],
-                          _SCOEF[_STATE_ROW["width"]], _SCOEF[_STATE_ROW["mouth"]]])
-        self._rows = rows
-        self._offset = np.concatenate([neutral.states[_SPEC_STATE] * coef,
-                                       [sn["width"], sn["mouth"]]])
-        # differences as one (n_pairs + 3, 68) matrix: the pairs, then chin minus nose tip,
-        # then each mouth corner minus the middle of the lips (mean of 51 and 57)
-        diff = np.zeros((len(_SA) + 3, N_LANDMARKS))
-        diff[np.arange(len(_SA)), _SA] += 1.0
-        diff[np.arange(len(_SB)), _SB] -= 1.0
-        diff[-3, 8], diff[-3, 33] = 1.0, -1.0
-        for row, corner in ((-2, 54), (-1, 48)):
-            diff[row, corner], diff[row, 51], diff[row, 57] = 1.0, -0.5, -0.5
-        self._npairs = len(_SA)
-        self._diff = diff.astype(complex)
-        # centring of the rigid points: zc = C z
-        cen = np.zeros((len(RIGID), N_LANDMARKS))
-        cen[np.arange(len(RIGID)), RIGID] = 1.0
-        cen[:, RIGID] -= 1.0 / len(RIGID)
-        self._centre = cen.astype(complex)
-        sh = neutral.shape
-        zr = sh[RIGID, 0] + 1j * sh[RIGID, 1]
-        self._ref = zr - zr.mean()
-        u = sh[LEFT_EYE].mean(axis=0) - sh[RIGHT_EYE].mean(axis=0)
-        u = u / float(np.hypot(*u))
-        self._left_conj = complex(u[0], -u[1])
-        self._chin0 = float((sh[8] - sh[33]) @ u)
-        dn = np.array([-u[1], u[0]])                     # toward the chin (image y down)
-        self._down_conj = complex(dn[0], -dn[1])
-        mid = (sh[51] + sh[57]) / 2.0
-        self._corner0_l = float((sh[54] - mid) @ dn)
-        self._corner0_r = float((sh[48] - mid) @ dn)
-        self._frown_l = 1.0 / (msn * ex["AU15L"])
-        self._frown_r = 1.0 / (msn * ex["AU15R"])
-        self._narrow_k = 1.0 / (mw * ex["AU18"])
-        self._funnel_k = 1.0 / (mw * ex["AU22"])
-        self._wide_k = 1.0 / (mw * ex["AU20"])
-        self._jaw_l = 1.0 / (mw * ex["AU30L"])
-        self._jaw_r = 1.0 / (mw * ex["AU30R"])
-        self._open_k = 1.0 / (msn * FUNNEL_OPEN)
+        self._dm = np.array([d_max.get(s.key, s.d_max) for s in AU_TABLE])
+        self._ex = {k: d_max.get(k, v) for k, v in EXTRA_D_MAX.items()}
+        self._n = len(AU_TABLE)
+        self._closed = np.array([s.gate == "closed" for s in AU_TABLE])
+        self._minus = [(i, AU_INDEX[s.minus]) for i, s in enumerate(AU_TABLE) if s.minus]
         self._i12 = (AU_INDEX["AU12L"], AU_INDEX["AU12R"])
-        self._cplx = np.array([1.0, 1.0j])
+        self._iw, self._im = MEASURE_INDEX["width"], MEASURE_INDEX["mouth"]
+        self.last_measures = np.zeros(N_MEASURES)
+        self.last_raw = np.zeros(len(AU_TABLE))
+        self.dead_zone = np.zeros(self._n)
+        self.set_template(neutral.shape)
+        self.set_rest(neutral.states)
+
+    def set_template(self, shape: np.ndarray) -> None:
+        """The face whose rigid points every frame is aligned to (canonical frame)."""
+        self._measurer = Measurer(shape)
+
+    def set_rest(self, rest: np.ndarray, per_au: np.ndarray | None = None,
+                 dead_zone: np.ndarray | None = None) -> None:
+        """Rest values: ``rest`` (N_MEASURES,) for the FAPUs and the width AUs, ``per_au``
+        (len(AU_TABLE),) the rest value of each table AU's measure (default: from
+        ``rest``), ``dead_zone`` (len(AU_TABLE),) in D units (default: unchanged)."""
+        rest = np.asarray(rest, dtype=float)
+        self._rest = rest
+        self._base = rest[SPEC_MEASURE] if per_au is None else np.asarray(per_au, dtype=float)
+        if dead_zone is not None:
+            self.dead_zone = np.asarray(dead_zone, dtype=float)
+        self._coef = SPEC_SIGN / (rest[SPEC_FAPU] * self._dm)
+        self._dz_w = self.dead_zone / self._dm
+        mw, msn = float(rest[MEASURE_INDEX["MW"]]), float(rest[MEASURE_INDEX["MSN"]])
+        self._narrow_k = 1.0 / (mw * self._ex["AU18"])
+        self._funnel_k = 1.0 / (mw * self._ex["AU22"])
+        self._wide_k = 1.0 / (mw * self._ex["AU20"])
+        self._open_k = 1.0 / (msn * FUNNEL_OPEN)
 
     def __call__(self, shape: np.ndarray) -> np.ndarray:
         return np.array(self.values(shape))
@@ -311,42 +279,26 @@ class AUComputer:
     def values(self, shape: np.ndarray) -> list[float]:
         """The AU weights as a list (order :data:`AU_KEYS`).  ``shape``: (68, 2) real, or
         (68,) complex x + iy."""
-        if shape.ndim == 1:
-            z = shape
-        elif shape.dtype == np.float64 and shape.flags.c_contiguous:
-            z = shape.view(np.complex128)[:, 0]
-        else:
-            z = shape @ self._cplx
-        zc = self._centre @ z
-        den = np.vdot(zc, zc).real
-        if not den > 1e-9:
-            raise SourceError("degenerate face: all rigid landmarks coincide")
-        a = complex(np.vdot(zc, self._ref)) / den             # similarity z -> a z + b
-        dz = self._diff @ z
-        v = self._rows @ np.abs(dz[:self._npairs])
-        v *= abs(a)
-        v -= self._offset
-        n = self._n
-        dw, dm = v[n:].tolist()
-        w = np.minimum(np.maximum(v[:n], 0.0), 1.0).tolist()
-        chin, corner_l, corner_r = dz[-3:].tolist()
-        # AU15 lip corner depressor: a corner further below the middle of the lips than in
-        # the neutral (along the neutral's down direction, after the alignment's rotation)
-        ad = a * self._down_conj
-        fl = min(max(((ad * corner_l).real - self._corner0_l) * self._frown_l, 0.0), 1.0)
-        fr = min(max(((ad * corner_r).real - self._corner0_r) * self._frown_r, 0.0), 1.0)
-        # AU18 pucker / AU22 funnel: mouth narrower than neutral, split by openness
-        narrow = min(max(-dw * self._narrow_k, 0.0), 1.0)
-        openness = min(max(dm * self._open_k, 0.0), 1.0)
-        # AU20 stretcher: widening not explained by a smile
+        m = self._measurer.measure(as_complex(shape))
+        self.last_measures = m
+        d = m[SPEC_MEASURE]
+        d -= self._base
+        d *= self._coef
+        self.last_raw = d.copy()
+        d -= self._dz_w
+        np.clip(d, 0.0, 1.0, out=d)
+        dw = float(m[self._iw] - self._rest[self._iw])
+        openness = min(max(float(m[self._im] - self._rest[self._im]) * self._open_k, 0.0), 1.0)
+        if openness > 0.0:
+            d[self._closed] *= 1.0 - openness
+        w = d.tolist()
+        for i, j in self._minus:
+            w[i] = max(w[i] - w[j], 0.0)
         smile = max(w[self._i12[0]], w[self._i12[1]])
-        # AU30 jaw sideways: chin offset from the nose tip along the subject's left
-        shift = (a * chin * self._left_conj).real - self._chin0
-        w += (fl, fr, narrow * (1.0 - openness),
+        narrow = min(max(-dw * self._narrow_k, 0.0), 1.0)
+        w += (narrow * (1.0 - openness),
               min(max(-dw * self._funnel_k, 0.0), 1.0) * openness,
-              min(max(dw * self._wide_k - smile, 0.0), 1.0),
-              min(max(shift * self._jaw_l, 0.0), 1.0),
-              min(max(-shift * self._jaw_r, 0.0), 1.0))
+              min(max(dw * self._wide_k - smile, 0.0), 1.0))
         return w
 
     def as_dict(self, values: np.ndarray) -> dict[str, float]:

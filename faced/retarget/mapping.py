@@ -65,7 +65,26 @@ DEFAULT_TABLE: dict[str, dict[str, float]] = {
     "jawRight": {"AU30R": 1.0},
     "cheekSquintLeft": {"AU12L": 0.3},
     "cheekSquintRight": {"AU12R": 0.3},
+    # beyond the paper's set (issue 9): more of the 52 from 68 points
+    "eyeSquintLeft": {"AU7L": 1.0},
+    "eyeSquintRight": {"AU7R": 1.0},
+    "noseSneerLeft": {"AU9L": 1.0},
+    "noseSneerRight": {"AU9R": 1.0},
+    "mouthUpperUpLeft": {"AU10L": 1.0},
+    "mouthUpperUpRight": {"AU10R": 1.0},
+    "mouthLowerDownLeft": {"AU16L": 1.0},
+    "mouthLowerDownRight": {"AU16R": 1.0},
+    "mouthPressLeft": {"AU24L": 1.0},
+    "mouthPressRight": {"AU24R": 1.0},
+    "mouthRollUpper": {"AU28T": 1.0},
+    "mouthRollLower": {"AU28B": 1.0},
+    "mouthShrugLower": {"AU17": 1.0},
+    "mouthShrugUpper": {"AU17": 0.5},
+    "mouthDimpleLeft": {"AU14DL": 1.0},
+    "mouthDimpleRight": {"AU14DR": 1.0},
 }
+#: The 25 channels the mapping drove before issue 9 (benchmarks compare against them).
+LEGACY_CHANNELS: tuple[str, ...] = tuple(list(DEFAULT_TABLE)[:25])
 DEFAULT_DESCRIPTION = ("faced's hand-made default: each action unit drives the ARKit shape of "
                        "the same movement on the subject's same side")
 

@@ -8,6 +8,9 @@ once one is known.
 
 * ``first`` mode (the Intel/paper method): the mean of the first ``frames`` face frames;
   :meth:`NeutralTracker.recapture` starts a new capture.
+* ``adaptive`` mode: nothing is captured until :meth:`NeutralTracker.recapture` (the
+  pipeline estimates the rest face itself, see :mod:`faced.retarget.baseline`); a
+  requested capture then works as in ``first`` mode and wins.
 * ``auto`` mode: the per-coordinate median of the shapes kept over the last
   ``auto_window_s`` seconds (one in ``auto_every`` frames), refreshed every
   ``auto_every`` frames; usable from the first ``frames`` kept shapes on.
@@ -73,7 +76,7 @@ class NeutralTracker:
         self._shapes: list[np.ndarray] = []
         self._poses: list[np.ndarray] = []
         self._gazes: list[np.ndarray] = []
-        self._capturing = True
+        self._capturing = options.mode != "adaptive"     # adaptive: only on calibrate()
         self._auto: deque[tuple[float, np.ndarray, np.ndarray, np.ndarray]] = deque()
         self._seen = 0
 

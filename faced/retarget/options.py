@@ -17,10 +17,12 @@ from faced.schema import opt
 class NeutralOptions:
     """How the neutral (rest) face is obtained."""
 
-    mode: Literal["first", "auto"] = opt(
-        "first", "first: mean of the first `frames` face frames (re-captured on calibrate); "
-                 "auto: running median over `auto_window_s`, for users who never calibrate",
-        choices=("first", "auto"))
+    mode: Literal["adaptive", "first", "auto"] = opt(
+        "adaptive", "adaptive: no neutral start needed (a population prior in the person's proportions, "
+                    "then robust per-AU quantiles over a long window; `calibrate` or a saved neutral win); "
+                    "first: mean of the first `frames` face frames (the paper's); "
+                    "auto: running median of the shape over `auto_window_s`",
+        choices=("adaptive", "first", "auto"))
     frames: int = opt(20, "face frames averaged for a neutral capture", min=1, max=1000)
     auto_window_s: float = opt(8.0, "auto mode: running-median window (seconds)", min=0.5, max=600.0)
     auto_every: int = opt(5, "auto mode: keep one frame in this many for the median", min=1, max=100)
@@ -28,6 +30,10 @@ class NeutralOptions:
     user: str = opt("", "user name for the per-user neutral file; empty: the login name")
     load_at_start: bool = opt(True, "load the saved neutral when the pipeline starts")
     save_on_capture: bool = opt(True, "save the neutral when a capture completes")
+    adaptive_window: int = opt(600, "adaptive: samples in the rest window (every frame for the first "
+                                    "quarter, then one in 3 frames: ~50 s at 30 fps)", min=30, max=100000)
+    adaptive_tolerance: float = opt(2.0, "adaptive: how far (x D_max) a rest value may move from the "
+                                          "population prior", min=0.0, max=100.0)
 
 
 @dataclass(frozen=True)
@@ -106,6 +112,21 @@ class GazeOptions:
 
 
 @dataclass(frozen=True)
+class RobustOptions:
+    """Noise floors and implausible shapes (docs/retarget.md)."""
+
+    noise_floor: float = opt(2.5, "dead zone per AU in standard deviations of its measured jitter "
+                                  "(0: off)", min=0.0, max=20.0)
+    noise_prior_px: float = opt(0.5, "landmark jitter (pixels) assumed until it is measured", min=0.0, max=20.0)
+    plausibility: bool = opt(True, "a region whose shape is implausible (occluded, crossed lids or lips) "
+                                   "holds its last good values and fades to rest")
+    hold_ms: float = opt(600.0, "implausible region: fade from the last good values to rest over this",
+                         min=0.0, max=10000.0)
+    limit: float = opt(1.2, "a signed AU displacement beyond this many FAPUs is implausible (2.5 times "
+                            "that for the lip gap and the jaw drop)", min=0.1, max=100.0)
+
+
+@dataclass(frozen=True)
 class RetargetOptions:
     """The whole landmarks -> weights pipeline."""
 
@@ -119,3 +140,23 @@ class RetargetOptions:
     compensate_rotation: bool = opt(True, "undo head rotation before measuring AUs (beyond the paper)")
     mirrored: bool = opt(False, "frames are mirrored (selfie view): swap the subject's sides")
     d_max: dict[str, float] = opt({}, "override D_max per AU key (AU27 = 1.0 ...)")
+    robust: RobustOptions = opt(RobustOptions(), "noise floors and implausible shapes")
+    method: Literal["aus", "learned", "hybrid"] = opt(
+        "aus", "aus: weights from action units; learned: the tracker's own blendshapes (MediaPipe) "
+               "through the same filters; hybrid: learned for `learned_channels`, AUs for the rest",
+        choices=("aus", "learned", "hybrid"))
+    learned_channels: tuple[str, ...] = opt(
+        ("cheekPuff", "jawForward", "mouthShrugUpper", "mouthRollLower", "mouthRollUpper", "mouthPressLeft",
+         "mouthPressRight", "mouthDimpleLeft", "mouthDimpleRight", "noseSneerLeft", "noseSneerRight",
+         "cheekSquintLeft", "cheekSquintRight", "eyeSquintLeft", "eyeSquintRight"),
+        "hybrid: channels taken from the tracker's learned blendshapes")
+
+
+def legacy_options() -> RetargetOptions:
+    """The pipeline as it was before issue 9 (benchmarks compare against it): the paper's
+    neutral from the first 20 face frames, no noise floors, no plausibility checks."""
+    from faced.retarget.mapping import DEFAULT_TABLE, LEGACY_CHANNELS
+
+    return RetargetOptions(neutral=NeutralOptions(mode="first", load_at_start=False, save_on_capture=False),
+                           robust=RobustOptions(noise_floor=0.0, plausibility=False),
+                           mapping_table={k: dict(DEFAULT_TABLE[k]) for k in LEGACY_CHANNELS})

@@ -30,7 +30,11 @@ from faced.errors import DeviceError, SourceError
 from faced.retarget import action_units as au
 from faced.retarget.filters import OneEuro, Presence, SmallOneEuro
 from faced.retarget.gaze import GazeEstimator, look_weights
+from faced.retarget.baseline import AdaptiveRest, NoiseFloor
+from faced.retarget.learned import LearnedChannels
 from faced.retarget.mapping import Mapping, load_mapping
+from faced.retarget.measures import MEASURE_INDEX as _MI
+from faced.retarget.regions import RegionGuard
 from faced.retarget.neutral import NeutralTracker
 from faced.retarget.pose import PoseSolver, euler_to_quat, frontalise_complex, personal_model
 from faced.retarget.options import RetargetOptions
@@ -42,6 +46,10 @@ _N = au.N_AUS
 _HEAD = slice(_N, _N + 3)
 _NV = _N + 3            # the main filtered vector: AUs, then head angles
 _BLINK = (au.AU_INDEX["AU43L"], au.AU_INDEX["AU43R"])
+WARM_UP = 10            # adaptive neutral: face frames before the first weights
+_GAPS = np.array([_MI["lidGapL"], _MI["lidGapR"], _MI["lipGap"]])
+_GAP_REF = np.array([_MI["IRIS_L"], _MI["IRIS_R"], _MI["MSN"]])
+_GAP_LIMIT = np.array([-0.3, -0.3, -0.15])
 
 
 def mirror_landmarks(points: np.ndarray, width: int) -> np.ndarray:
@@ -96,6 +104,16 @@ class Retargeter:
         self._last_gaze = np.full(4, np.nan)
         self._gaze_in: list[float] | None = None
         self._calibrate_requested = False
+        self._adaptive: AdaptiveRest | None = None
+        self._adaptive_mode = o.neutral.mode == "adaptive"
+        self._warm: list[np.ndarray] = []
+        self._warm_extra: list[tuple[np.ndarray, np.ndarray]] = []
+        r = o.robust
+        self._noise = NoiseFloor(r.noise_floor, r.noise_prior_px) if r.noise_floor > 0 else None
+        self._guard = RegionGuard(r.limit, r.hold_ms / 1000.0) if r.plausibility else None
+        self._learned = LearnedChannels(o.method, o.learned_channels, o.filters) if o.method != "aus" else None
+        self._prev_pts: np.ndarray | None = None
+        self._frames_since_rest = 0
         self._counters: dict[str, int] = {}
         self._note_load = ""
         if o.neutral.load_at_start:
@@ -120,7 +138,9 @@ class Retargeter:
         face = self._neutral.face
         assert face is not None
         self._note_load = ""
+        self._adaptive = None
         self._aus = au.AUComputer(face, self._d_max)
+        self._frames_since_rest = 10            # dead zones from the first measured frame on
         if (self._pose is not None and self.options.pose.personalise and self._neutral.frontal
                 and (self.options.neutral.mode != "auto" or not self._personalised)):
             # auto mode refreshes the neutral every few frames: personalise once
@@ -154,6 +174,8 @@ class Retargeter:
     def outputs(self) -> tuple[str, ...]:
         """ARKit channels this pipeline drives (the mapping's, plus eyeLook* with gaze)."""
         names = set(self._map.names)
+        if self._learned is not None:
+            names = set(self._learned.names) | (set() if self._learned.method == "learned" else names)
         if self._gaze is not None:
             names |= {n for n in channels.ARKIT_NAMES if n.startswith("eyeLook")}
         return tuple(n for n in channels.ARKIT_NAMES if n in names)
@@ -185,11 +207,14 @@ class Retargeter:
         """Process one frame.  ``lm`` None means no face; ``frame`` (BGR uint8 image) is
         used only for pupil localisation when ``lm.iris`` is None."""
         self._count("frames")
+        o = self.options
         if self._calibrate_requested:
             self._calibrate_requested = False
             self._neutral.recapture()
         note, measured = self._validate(lm)
         if measured:
+            assert lm is not None
+            self._check_input(lm, frame)
             assert lm is not None
             try:
                 note, vec = self._measure(lm, frame, t)
@@ -207,10 +232,21 @@ class Retargeter:
             g = self._gaze_in
             if g is not None:
                 self._last_gaze = self._gaze_filter(g, t) if smooth else np.array(g)
+            if self._learned is not None and lm is not None and not self._learned.update(lm.blendshapes, t):
+                self._count("no_learned_blendshapes")
+                note = note or (f"method {o.method!r} needs a tracker with learned blendshapes "
+                                "(tracker = \"mediapipe\"); using action units")
         else:
             if self._pose is not None:
                 self._pose.reset()
+            if self._noise is not None:
+                self._noise.reset_pairs()
+            self._prev_pts = None
         if vec is None and strength <= 0.0:
+            if self._guard is not None:
+                self._guard.reset()
+            if self._learned is not None:
+                self._learned.reset()
             self._filter.reset()
             self._gaze_filter.reset()
             self._last_gaze = np.full(4, np.nan)
@@ -242,6 +278,22 @@ class Retargeter:
             self._count("low_confidence")
             return f"tracker confidence {c!r} below {self.options.filters.min_confidence}", False
         return "", True
+
+    def _check_input(self, lm: Landmarks, frame: np.ndarray | None) -> None:
+        """Count what the input looks like (faced process and the status report causes)."""
+        pts = lm.points
+        if self._prev_pts is not None and np.array_equal(pts, self._prev_pts):
+            self._count("frozen_frames")
+        self._prev_pts = pts
+        w, h = lm.frame_size
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        if lo[0] < 2 or lo[1] < 2 or hi[0] > w - 3 or hi[1] > h - 3:
+            self._count("face_at_edge")
+        faces = lm.extra.get("faces", 1) if lm.extra else 1
+        if isinstance(faces, int) and faces > 1:
+            self._count("several_faces")
+        if frame is not None and frame.size and float(frame[::16, ::16].mean()) < 12.0:
+            self._count("dark_frames")
 
     def _normalised(self, pts: np.ndarray, frame_size: tuple[int, int],
                     tracker_pose: tuple[float, float, float] | None) -> tuple[np.ndarray, tuple, bool]:
@@ -284,7 +336,7 @@ class Retargeter:
             shape2 = shape.view(np.float64).reshape(-1, 2) if shape.ndim == 1 else shape
             if self._neutral.add(shape2, angles, offsets, t):
                 self._set_neutral_computer()
-                if o.neutral.save_on_capture and o.neutral.mode == "first":
+                if o.neutral.save_on_capture and o.neutral.mode in ("first", "adaptive"):
                     try:
                         self._neutral.save()
                     except SourceError as err:
@@ -294,11 +346,17 @@ class Retargeter:
                 self._count("neutral_rejected")
                 note = self._neutral.last_error
                 self._neutral.last_error = ""
+        if self._aus is None and self._adaptive_mode and self._neutral.face is None:
+            self._warm_up(shape, angles, offsets)
         if self._aus is not None:
             values = self._aus.values(shape)
+            self._robust(t)
+            if self._guard is not None:
+                values, bad = self._plausible(values, t)
+                note = note or bad
         else:
             values = [0.0] * _N
-            done, need = self._neutral.progress
+            done, need = (len(self._warm), WARM_UP) if self._adaptive_mode else self._neutral.progress
             note = note or f"calibrating {done}/{need}"
             if self._note_load:
                 note += f" (saved neutral not used: {self._note_load})"
@@ -315,13 +373,87 @@ class Retargeter:
             self._gaze_in = g
         return note, vec
 
+    def _warm_up(self, shape: np.ndarray, angles: tuple, offsets: np.ndarray | None) -> None:
+        """Adaptive neutral: the first WARM_UP face frames give the person's rigid template
+        (their median), the personalised pose model and the first rest window."""
+        z = shape if shape.ndim == 1 else au.as_complex(shape)
+        self._warm.append(np.array(z))
+        self._warm_extra.append((np.asarray(angles, dtype=float),
+                                 np.zeros((2, 2)) if offsets is None else np.asarray(offsets, dtype=float)))
+        if len(self._warm) < WARM_UP:
+            return
+        warm, self._warm = self._warm, []
+        extra, self._warm_extra = self._warm_extra, []
+        try:
+            shapes = [au.canonical(np.stack([w.real, w.imag], axis=1)) for w in warm]
+            shapes = [au.align_to(s, shapes[0]) for s in shapes]
+            face = au.NeutralFace.from_shape(np.median(shapes, axis=0))
+        except SourceError as err:
+            self._count("neutral_rejected")
+            self._neutral.last_error = str(err)
+            return
+        o = self.options
+        # people look at their screen and hold their head as usual most of the time
+        self._neutral.pose = np.median([e[0] for e in extra], axis=0)
+        self._neutral.gaze = np.median([e[1] for e in extra], axis=0)
+        if self._pose is not None and o.pose.personalise and self._neutral.frontal:
+            self._pose.set_model(personal_model(face.shape))
+            self._personalised = True
+        self._aus = comp = au.AUComputer(face, self._d_max)
+        n = o.neutral
+        self._adaptive = AdaptiveRest(face.shape, comp._dm, window=n.adaptive_window,
+                                      tolerance=n.adaptive_tolerance)
+        for w in warm:
+            comp.values(w)
+            self._adaptive.add(comp.last_measures)
+        comp.set_rest(self._adaptive.rest, self._adaptive.per_au)
+        self._frames_since_rest = 10
+
+    def _robust(self, t: float) -> None:
+        """Feed the frame's measures to the adaptive rest and the noise floor; refresh both."""
+        comp = self._aus
+        assert comp is not None
+        m = comp.last_measures
+        changed = self._adaptive.add(m) if self._adaptive is not None else False
+        if self._noise is not None:
+            self._noise.add(m, comp._measurer.scale)
+        self._frames_since_rest += 1
+        if changed or self._frames_since_rest >= 10:
+            self._frames_since_rest = 0
+            if self._adaptive is not None:
+                rest, per_au = self._adaptive.rest, self._adaptive.per_au
+            else:
+                rest, per_au = comp.neutral.states, None
+            dz = self._noise.dead_zone(rest) if self._noise is not None else None
+            comp.set_rest(rest, per_au, dz)
+
+    def _plausible(self, values: list[float], t: float) -> tuple[list[float], str]:
+        comp = self._aus
+        assert comp is not None and self._guard is not None
+        m = comp.last_measures
+        crossed = m[_GAPS] < _GAP_LIMIT * comp._rest[_GAP_REF]
+        bad = self._guard.check(comp.last_raw, comp._dm, (bool(crossed[0]), bool(crossed[1]), bool(crossed[2])))
+        if not any(bad):
+            self._guard.apply(np.asarray(values), bad, t)
+            return values, ""
+        arr = np.array(values)
+        names = self._guard.apply(arr, bad, t)
+        for n in names:
+            self._count(f"implausible_{n}")
+        return arr.tolist(), "implausible shape (held, fading to rest): " + ", ".join(names)
+
     def _result(self, strength: float, t: float, face: bool, note: str) -> RetargetResult:
         o = self.options
         last = self._last
         aus = last[:_N]                 # in [0, 1]: AUs are clamped and One Euro is a convex blend
         if strength != 1.0:
             aus = aus * strength
-        weights = dict(zip(self._map.names, self._map.apply(aus).tolist()))
+        lrn = self._learned
+        if lrn is not None and lrn.last is not None:
+            weights = {} if lrn.method == "learned" else dict(zip(self._map.names, self._map.apply(aus).tolist()))
+            weights.update(zip(lrn.names, (lrn.last * strength).tolist()))
+        else:
+            weights = dict(zip(self._map.names, self._map.apply(aus).tolist()))
         yaw, pitch, roll = last[_HEAD].tolist()
         sy, sp, sr = self._head_scale
         oy, op, orr = self._head_offset

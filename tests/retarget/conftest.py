@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from faced.retarget.options import FilterOptions, NeutralOptions, PoseOptions, RetargetOptions
+from faced.retarget.options import FilterOptions, NeutralOptions, PoseOptions, RetargetOptions, RobustOptions
 
 FACES = ("einstein", "breakingbad", "takeo")
 _IMAGES = {"einstein": "einstein.jpg", "breakingbad": "breakingbad.jpg", "takeo": "takeo.ppm"}
@@ -102,10 +102,13 @@ def similarity(p: np.ndarray, scale: float = 1.0, angle_deg: float = 0.0,
 
 
 def options(**kw) -> RetargetOptions:
-    """Pipeline options that never touch the user's files; filters off unless given."""
-    kw.setdefault("neutral", NeutralOptions(load_at_start=False, save_on_capture=False))
+    """Pipeline options that never touch the user's files; filters, noise floors and
+    plausibility checks off and the paper's neutral capture unless given (each test
+    isolates the stage it checks)."""
+    kw.setdefault("neutral", NeutralOptions(mode="first", load_at_start=False, save_on_capture=False))
     kw.setdefault("filters", FilterOptions(enabled=False, fade_in_ms=0.0, fade_out_ms=0.0))
     kw.setdefault("pose", PoseOptions())
+    kw.setdefault("robust", RobustOptions(noise_floor=0.0, plausibility=False))
     return RetargetOptions(**kw)
 
 

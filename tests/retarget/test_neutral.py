@@ -24,7 +24,7 @@ def test_first_mode_is_the_mean_of_the_first_20_frames(face, geo) -> None:
     rng = np.random.default_rng(0)
     shapes = [geo.similarity(face + rng.normal(0, 0.5, face.shape), rng.uniform(0.8, 1.2), rng.uniform(-10, 10),
                              rng.uniform(-20, 20, 2)) for _ in range(25)]
-    tr = NeutralTracker(NeutralOptions(), frontal=False)
+    tr = NeutralTracker(NeutralOptions(mode="first", ), frontal=False)
     changed = feed(tr, shapes)
     assert changed.index(True) == 19 and sum(changed) == 1 and not tr.capturing
     # same shape as the aligned mean of the first 20 (up to the canonical similarity)
@@ -35,7 +35,7 @@ def test_first_mode_is_the_mean_of_the_first_20_frames(face, geo) -> None:
 
 
 def test_recapture_replaces_the_neutral_after_n_new_frames(face, geo) -> None:
-    tr = NeutralTracker(NeutralOptions(frames=5), frontal=False)
+    tr = NeutralTracker(NeutralOptions(mode="first", frames=5), frontal=False)
     feed(tr, [face] * 5)
     first = tr.face
     other = face.copy()
@@ -51,7 +51,7 @@ def test_recapture_replaces_the_neutral_after_n_new_frames(face, geo) -> None:
 def test_degenerate_capture_is_rejected_and_retried(face) -> None:
     closed = face.copy()
     closed[[37, 38, 43, 44]] = face[[41, 40, 47, 46]]
-    tr = NeutralTracker(NeutralOptions(frames=3), frontal=False)
+    tr = NeutralTracker(NeutralOptions(mode="first", frames=3), frontal=False)
     assert feed(tr, [closed] * 3) == [False] * 3
     assert tr.face is None and tr.rejected == 1 and "degenerate neutral" in tr.last_error and tr.capturing
     assert feed(tr, [face] * 3)[-1] is True
@@ -78,7 +78,7 @@ def test_save_and_load_per_user(face, tmp_path, monkeypatch) -> None:
     monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path))
     assert default_path("ana") == tmp_path / "faced" / "neutral-ana.json"
     assert default_path("../x y") == tmp_path / "faced" / "neutral-.._x_y.json"
-    tr = NeutralTracker(NeutralOptions(user="ana", frames=2), frontal=True)
+    tr = NeutralTracker(NeutralOptions(mode="first", user="ana", frames=2), frontal=True)
     with pytest.raises(SourceError, match="no neutral face to save"):
         tr.save()
     feed(tr, [face] * 2)
@@ -86,25 +86,25 @@ def test_save_and_load_per_user(face, tmp_path, monkeypatch) -> None:
     assert p == tmp_path / "faced" / "neutral-ana.json"
     data = json.loads(p.read_text())
     assert data["version"] == 1 and data["frontal"] is True and len(data["shape"]) == 68
-    other = NeutralTracker(NeutralOptions(user="ana"), frontal=True)
+    other = NeutralTracker(NeutralOptions(mode="first", user="ana"), frontal=True)
     assert other.load() is True and not other.capturing
     assert np.allclose(other.face.shape, tr.face.shape, atol=1e-3)
-    assert NeutralTracker(NeutralOptions(user="bob"), frontal=True).load() is False
+    assert NeutralTracker(NeutralOptions(mode="first", user="bob"), frontal=True).load() is False
 
 
 def test_bad_neutral_files_are_clear_errors(face, tmp_path) -> None:
     p = tmp_path / "n.json"
-    tr = NeutralTracker(NeutralOptions(path=str(p), frames=1), frontal=False)
+    tr = NeutralTracker(NeutralOptions(mode="first", path=str(p), frames=1), frontal=False)
     feed(tr, [face])
     tr.save()
     with pytest.raises(SourceError, match="compensate_rotation=False.*calibrate again"):
-        NeutralTracker(NeutralOptions(path=str(p)), frontal=True).load()
+        NeutralTracker(NeutralOptions(mode="first", path=str(p)), frontal=True).load()
     p.write_text("{not json")
     with pytest.raises(SourceError, match="not a faced neutral face"):
-        NeutralTracker(NeutralOptions(path=str(p)), frontal=False).load()
+        NeutralTracker(NeutralOptions(mode="first", path=str(p)), frontal=False).load()
     p.write_text(json.dumps({"version": 7, "shape": face.tolist()}))
     with pytest.raises(SourceError, match="version 7"):
-        NeutralTracker(NeutralOptions(path=str(p)), frontal=False).load()
+        NeutralTracker(NeutralOptions(mode="first", path=str(p)), frontal=False).load()
     p.write_text(json.dumps({"version": 1, "shape": np.zeros((68, 2)).tolist()}))
     with pytest.raises(SourceError, match="degenerate|coincide"):
-        NeutralTracker(NeutralOptions(path=str(p)), frontal=False).load()
+        NeutralTracker(NeutralOptions(mode="first", path=str(p)), frontal=False).load()

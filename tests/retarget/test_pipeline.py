@@ -142,7 +142,7 @@ def test_calibrate_recaptures_the_neutral(face, geo) -> None:
 
 def test_neutral_is_saved_per_user_and_loaded_at_start(face, geo, tmp_path, monkeypatch) -> None:
     monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path))
-    opts = geo.options(neutral=NeutralOptions(user="tester"))
+    opts = geo.options(neutral=NeutralOptions(mode="first", user="tester"))
     rt = Retargeter(opts)
     assert not rt.calibrated
     calibrate(rt, face)
@@ -218,6 +218,7 @@ def test_inline_mapping_table_and_auto_neutral(face, geo) -> None:
         "neutral": {"mode": "auto", "frames": 10, "load_at_start": False, "save_on_capture": False},
         "filters": {"enabled": False, "fade_in_ms": 0.0},
         "compensate_rotation": False,
+        "robust": {"noise_floor": 0.0, "plausibility": False},
     })
     rt = Retargeter(opts)
     assert rt.mapping.name == "inline" and set(rt.outputs) >= {"jawOpen", "eyeBlinkLeft"}

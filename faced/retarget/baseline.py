@@ -1,0 +1,168 @@
+"""The rest face without a neutral start, and the noise floor of every measure.
+
+:class:`AdaptiveRest` consumes the measure vector of every face frame (measures.py, taken
+against a rigid template of this person) and emits rest values per AU and per measure:
+
+* a **population prior** in the person's proportions: the generic face (pose.FACE_MODEL,
+  seen from the front) moved onto the person's rigid points by the least-squares affine
+  map, measured like any frame;
+* **robust quantiles over a long window** per AU (``AUSpec.rest_q``: the lip gap rests at
+  its low end, the lids' "wide" side at a high quantile, most measures at the median),
+  kept within ``tolerance`` x D_max of the prior, so a laugh, a sad face or a downward
+  gaze at start-up is not taken as rest, and blended in from the prior over the first
+  ``prior_frames`` frames.
+
+:class:`NoiseFloor` consumes the same vectors and emits a dead zone per AU: ``k`` times
+the landmark jitter of each measure (robust standard deviation of frame-to-frame
+changes, 1.4826 MAD / sqrt 2), in D units, so still faces at any size stay at rest.
+
+Pure module: numpy only.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from faced.retarget import action_units as au
+from faced.retarget.measures import MEASURE_INDEX, N_MEASURES, Measurer
+
+__all__ = ["AdaptiveRest", "NoiseFloor", "prior_shape"]
+
+#: measures with their own rest quantile (the FAPUs and the width AUs' inputs)
+_MEASURE_Q = {"mouth": 0.1, "MSN": 0.1, "width": 0.5, "MW": 0.5}
+_FAPU_BOUND = 0.4      # a FAPU stays within +-40 % of the prior's
+
+
+def prior_shape(template: np.ndarray) -> np.ndarray:
+    """The generic face seen from the front, moved onto ``template``'s rigid points by the
+    least-squares affine map (the person's proportions); (68, 2)."""
+    from faced.retarget.pose import FACE_MODEL
+
+    gen = FACE_MODEL[:, :2] * np.array([1.0, -1.0])
+    t = np.asarray(template, dtype=float)
+    if t.ndim == 1:
+        t = np.stack([t.real, t.imag], axis=1)
+    idx = au.RIGID
+    a = np.hstack([gen[idx], np.ones((len(idx), 1))])
+    m, *_ = np.linalg.lstsq(a, t[idx], rcond=None)
+    return np.hstack([gen, np.ones((68, 1))]) @ m
+
+
+class AdaptiveRest:
+    """Rest values that follow what the face does most of the time (module doc).
+
+    ``template``: the person's shape whose rigid points frames are aligned to; ``d_max``:
+    the (len(AU_TABLE),) D_max used; ``window``: samples kept; ``every``: keep one frame in
+    this many once ``window // 4`` samples are in; ``refresh``: frames between updates.
+    """
+
+    def __init__(self, template: np.ndarray, d_max: np.ndarray, *, window: int = 600, every: int = 3,
+                 refresh: int = 10, prior_frames: int = 0, tolerance: float = 2.0) -> None:
+        self.prior = Measurer(template).measure(au.as_complex(prior_shape(template)))
+        self._d_max = np.asarray(d_max, dtype=float)
+        self._tol = tolerance
+        self._win = np.empty((window, N_MEASURES))
+        self._n = 0          # samples kept
+        self._next = 0       # ring position
+        self._every = every
+        self._refresh = refresh
+        self._prior_frames = prior_frames
+        self._seen = 0
+        self.rest = self.prior.copy()
+        self.per_au = self.prior[au.SPEC_MEASURE].copy()
+        self._mq = [(MEASURE_INDEX[k], q) for k, q in _MEASURE_Q.items()]
+
+    @property
+    def samples(self) -> int:
+        return self._n
+
+    def clear(self) -> None:
+        self._n = self._next = self._seen = 0
+
+    def add(self, m: np.ndarray) -> bool:
+        """Feed one frame's measures; True when the rest values were refreshed."""
+        self._seen += 1
+        cap = len(self._win)
+        if self._n >= cap // 4 and self._seen % self._every:
+            return False
+        self._win[self._next] = m
+        self._next = (self._next + 1) % cap
+        self._n = min(self._n + 1, cap)
+        if self._n > self._refresh and self._n % self._refresh:
+            return False
+        self._update()
+        return True
+
+    def _update(self) -> None:
+        n = self._n
+        srt = np.sort(self._win[:n], axis=0)
+        prior = self.prior
+        blend = n / (n + self._prior_frames)
+        # FAPUs and width inputs: own quantiles, within +-30 % of the prior
+        rest = np.median(srt, axis=0) if n > 1 else srt[0].copy()
+        for j, q in self._mq:
+            rest[j] = srt[min(int(q * (n - 1) + 0.5), n - 1), j]
+        lo, hi = prior * (1 - _FAPU_BOUND), prior * (1 + _FAPU_BOUND)
+        fixed = np.array([MEASURE_INDEX[k] for k in au.FAPU_NAMES + ("width", "mouth")])
+        rest[fixed] = np.clip(rest[fixed], np.minimum(lo, hi)[fixed], np.maximum(lo, hi)[fixed])
+        rest = prior + (rest - prior) * blend
+        # per AU: its quantile, kept within tolerance * D_max (in the FAPU's units) of the prior
+        rows = np.minimum((au.SPEC_REST_Q * (n - 1) + 0.5).astype(int), n - 1)
+        q = srt[rows, au.SPEC_MEASURE]
+        p = prior[au.SPEC_MEASURE]
+        tol = self._tol * self._d_max * rest[au.SPEC_FAPU]
+        self.per_au = p + np.clip(q - p, -tol, tol) * blend
+        self.rest = rest
+
+
+class NoiseFloor:
+    """Dead zone per table AU from the measured jitter of its measure (module doc).
+
+    ``k``: dead zone in jitter standard deviations; ``prior_px``: the jitter assumed (in
+    pixels) until ``min_samples`` frame pairs are measured; ``window``: pairs kept.
+    """
+
+    def __init__(self, k: float = 2.5, prior_px: float = 0.5, window: int = 300, min_samples: int = 15,
+                 refresh: int = 10) -> None:
+        self.k = k
+        self.prior_px = prior_px
+        self._diff = np.empty((window, N_MEASURES))
+        self._n = 0
+        self._next = 0
+        self._prev: np.ndarray | None = None
+        self._min = min_samples
+        self._refresh = refresh
+        self._count = 0
+        self.sigma = np.full(N_MEASURES, np.nan)
+        self._scale = 0.0
+
+    def reset_pairs(self) -> None:
+        """The next frame does not follow the previous one (face lost)."""
+        self._prev = None
+
+    def add(self, m: np.ndarray, scale: float) -> None:
+        """One frame's measures and the template units per pixel of that frame."""
+        if self._prev is not None:
+            d = np.abs(m - self._prev)
+            if not d.any():             # a frozen frame (the same points again) measures no jitter
+                return
+            if self._n >= self._min:    # a change far beyond the jitter is motion: it counts as typical
+                typical = self.sigma * (math.sqrt(2.0) / 1.4826)
+                d = np.where(d > 6.0 * typical, typical, d)
+            self._diff[self._next] = d
+            self._next = (self._next + 1) % len(self._diff)
+            self._n = min(self._n + 1, len(self._diff))
+        self._prev = m
+        self._count += 1
+        self._scale = scale
+        if self._n >= self._min and (self._count % self._refresh == 0 or not np.isfinite(self.sigma[0])):
+            self.sigma = np.median(self._diff[:self._n], axis=0) * (1.4826 / math.sqrt(2.0))
+        elif self._n < self._min:
+            self.sigma = np.full(N_MEASURES, self.prior_px * scale)
+
+    def dead_zone(self, rest: np.ndarray) -> np.ndarray:
+        """(len(AU_TABLE),) dead zones in D units for the given rest values."""
+        sigma = self.sigma if np.isfinite(self.sigma[0]) else np.full(N_MEASURES, self.prior_px * self._scale)
+        return self.k * sigma[au.SPEC_MEASURE] / rest[au.SPEC_FAPU]

@@ -1,0 +1,87 @@
+"""Implausible shapes: a face region that the tracker cannot have fitted well (a hand over
+the mouth, crossed lids or lips, a displacement beyond anatomy) holds its last good AU
+values and fades towards rest instead of publishing the shape.
+
+Consumes per face frame the AU vector, the signed displacements of the table AUs in D_max
+units (before clamping) and the frame's measures; emits the AU vector with implausible
+regions replaced, and the names of the regions that were implausible.
+
+Rules per region (``brows``, ``eyeL``, ``eyeR``, ``mouth``):
+
+* any table AU of the region displaced by more than ``limit`` FAPUs (either sign; 2.5
+  times that for the lip gap AU27 and the jaw drop AU26, which have a long range);
+* eyes: the upper lid below the lower lid by more than 0.3 of the rest lid gap;
+* mouth: the inner upper lip below the inner lower lip by more than 0.15 MSN.
+
+A region that turns implausible at time t0 outputs ``last_good * max(0, 1 - (t - t0) /
+hold)`` until it is plausible again.  Pure module.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from faced.retarget import action_units as au
+
+__all__ = ["REGIONS", "RegionGuard", "region_of"]
+
+REGIONS: tuple[str, ...] = ("brows", "eyeL", "eyeR", "mouth")
+
+
+def region_of(key: str) -> str:
+    """The region an AU key belongs to."""
+    if key in ("AU1", "AU2L", "AU2R", "AU4L", "AU4R", "AU9L", "AU9R"):
+        return "brows"
+    if key in ("AU5L", "AU43L", "AU7L"):
+        return "eyeL"
+    if key in ("AU5R", "AU43R", "AU7R"):
+        return "eyeR"
+    return "mouth"
+
+
+_AU_REGION = np.array([REGIONS.index(region_of(k)) for k in au.AU_KEYS])
+_SPEC_REGION = _AU_REGION[:len(au.AU_TABLE)]
+
+
+class RegionGuard:
+    """Hold-and-fade of implausible regions (module doc)."""
+
+    def __init__(self, limit: float = 3.0, hold_s: float = 0.6) -> None:
+        self.limit = limit
+        self.hold_s = hold_s
+        self._masks = [(_AU_REGION == r) for r in range(len(REGIONS))]
+        self._spec_masks = [(_SPEC_REGION == r) for r in range(len(REGIONS))]
+        self._good = np.zeros(au.N_AUS)
+        self._since = [None] * len(REGIONS)
+        long_range = np.array([k in ("AU27", "AU26") for k in au.AU_KEYS[:len(au.AU_TABLE)]])
+        self._limit_scale = np.where(long_range, 2.5, 1.0)
+
+    def reset(self) -> None:
+        self._good[:] = 0.0
+        self._since = [None] * len(REGIONS)
+
+    def check(self, raw: np.ndarray, d_max: np.ndarray, crossed: tuple[bool, bool, bool]) -> list[bool]:
+        """Per region: implausible?  ``raw``: signed table-AU displacements in D_max units
+        (``d_max`` their D_max, in FAPUs); ``crossed``: (left lids, right lids, lips) crossed."""
+        over = np.abs(raw * d_max) > self.limit * self._limit_scale
+        bad = [bool(over[m].any()) for m in self._spec_masks]
+        bad[1] = bad[1] or crossed[0]
+        bad[2] = bad[2] or crossed[1]
+        bad[3] = bad[3] or crossed[2]
+        return bad
+
+    def apply(self, values: np.ndarray, bad: list[bool], t: float) -> list[str]:
+        """Replace implausible regions of ``values`` in place; returns their names."""
+        out = []
+        for r, is_bad in enumerate(bad):
+            m = self._masks[r]
+            if not is_bad:
+                self._since[r] = None
+                self._good[m] = values[m]
+                continue
+            if self._since[r] is None:
+                self._since[r] = t
+            k = 1.0 - (t - self._since[r]) / self.hold_s if self.hold_s > 0 else 0.0
+            values[m] = self._good[m] * min(max(k, 0.0), 1.0)
+            out.append(REGIONS[r])
+        return out
