@@ -12,6 +12,7 @@ publishes, and ends it by PID on exit - also when the test fails::
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import socket
@@ -20,25 +21,16 @@ import sys
 import tempfile
 import time
 import tomllib
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from faced.client import Control, Subscriber
+from faced.testing_peers import (OscdumpReceiver, Receiver, UdpReceiver, ZmqReceiver, decode_livelink,
+                                 decode_vmc, free_port, free_udp_port)
 
-__all__ = ["DaemonProcess", "free_port", "free_udp_port"]
-
-
-def free_port() -> int:
-    """A TCP port that was free on 127.0.0.1 a moment ago."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+__all__ = ["DaemonProcess", "free_port", "free_udp_port", "check_source", "check_source_absent", "check_sink",
+           "Receiver", "ZmqReceiver", "UdpReceiver", "OscdumpReceiver", "decode_vmc", "decode_livelink"]
 
 
 class DaemonProcess:
@@ -178,28 +170,33 @@ class DaemonProcess:
 
 
 # ---- conformance suites ------------------------------------------------------------------
-def check_source(cls: type, options: Any = None, ticks: int = 30) -> None:
-    """The contract every Source adapter keeps (raises AssertionError with what broke).
-
-    start and stop are idempotent; ``sample`` returns at once with None or a well-formed
-    Sample (length-59 vectors, finite values in the channel bounds, confidence in [0, 1]);
-    ``health`` has state/message/counters; an unknown command raises ControlError; a
-    source whose device is absent reports ``waiting`` or ``error`` instead of raising.
-    """
+def _check_sample(s: Any) -> None:
     import numpy as np
 
     from faced import channels
     from faced.core.frame import Sample
-    from faced.errors import ControlError
+
+    assert isinstance(s, Sample), f"sample() returned {type(s).__name__}, not a Sample or None"
+    assert s.values.shape == (channels.N_CHANNELS,) and s.mask.shape == (channels.N_CHANNELS,)
+    assert s.mask.dtype == bool
+    assert s.mask.any(), "a sample that covers no channel"
+    v = s.values[s.mask]
+    assert np.all(np.isfinite(v)), "non-finite values"
+    assert np.all(v >= channels.LOWER[s.mask] - 1e-9) and np.all(v <= channels.UPPER[s.mask] + 1e-9), \
+        "values out of channel bounds"
+    assert 0.0 <= s.confidence <= 1.0, f"confidence {s.confidence}"
+    assert math.isfinite(s.t), f"sample time {s.t}"
+    assert isinstance(s.extra, dict)
+
+
+def _started(cls: type, options: Any) -> Any:
     from faced.sources.base import Source, SourceContext
 
     assert issubclass(cls, Source), f"{cls} is not a Source"
     assert isinstance(cls.kind, str) and cls.kind != "?", f"{cls.__name__}.kind is not set"
-    opts = options if options is not None else cls.Options()
-    clock = [100.0]
-    src = cls("conformance", opts, SourceContext(clock=lambda: clock[0]))
-    h = src.health()
-    assert h["state"] == "stopped", h
+    src = cls("conformance", options if options is not None else cls.Options(),
+              SourceContext(clock=time.monotonic))
+    assert src.health()["state"] == "stopped", src.health()
     src.start()
     src.start()
     h = src.health()
@@ -208,22 +205,12 @@ def check_source(cls: type, options: Any = None, ticks: int = 30) -> None:
     assert h["state"] in ("ok", "waiting", "error", "starting"), h
     if h["state"] in ("waiting", "error"):
         assert h["message"], f"state {h['state']} must say why: {h}"
-    for i in range(ticks):
-        clock[0] = 100.0 + i / 60.0
-        t0 = time.perf_counter()
-        s = src.sample(clock[0])
-        assert time.perf_counter() - t0 < 0.5, "sample() must not block"
-        if s is None:
-            continue
-        assert isinstance(s, Sample)
-        assert s.values.shape == (channels.N_CHANNELS,) and s.mask.shape == (channels.N_CHANNELS,)
-        assert s.mask.dtype == bool
-        v = s.values[s.mask]
-        assert np.all(np.isfinite(v)), "non-finite values"
-        assert np.all(v >= channels.LOWER[s.mask] - 1e-9) and np.all(v <= channels.UPPER[s.mask] + 1e-9), \
-            "values out of channel bounds"
-        assert 0.0 <= s.confidence <= 1.0
-        assert isinstance(s.extra, dict)
+    return src
+
+
+def _stopped(src: Any) -> None:
+    from faced.errors import ControlError
+
     try:
         src.command("no.such.command.at.all", {})
     except ControlError:
@@ -235,30 +222,121 @@ def check_source(cls: type, options: Any = None, ticks: int = 30) -> None:
     assert src.health()["state"] == "stopped"
 
 
-def check_sink(cls: type, options: Any = None) -> None:
-    """The contract every Sink adapter keeps: open/close idempotent, ``send`` never raises
-    and is counted, ``send_status`` never raises, health has counters."""
+def check_source(cls: type, options: Any = None, *, feed: Callable[[Any, float], None] | None = None,
+                 samples: int = 3, timeout: float = 30.0) -> list[Any]:
+    """The contract every Source adapter keeps (AssertionError saying what broke); returns
+    the samples it produced.
+
+    start and stop are idempotent; ``sample`` returns at once with None or a well-formed
+    Sample (length-59 vectors covering some channel, finite values in the channel bounds,
+    confidence in [0, 1]); health has state/message/counters; an unknown command raises
+    ControlError.  ``options`` must make the source produce data (a video, a speech file,
+    weights): the suite FAILS unless ``samples`` samples arrive within ``timeout``.
+    ``feed(source, now)``, called before each ``sample``, plays the peer of a source that
+    is driven from outside (the OSC input's calls on the external source).
+    """
+    src = _started(cls, options)
+    got: list[Any] = []
+    try:
+        deadline = time.monotonic() + timeout
+        while len(got) < samples and time.monotonic() < deadline:
+            now = time.monotonic()
+            if feed is not None:
+                feed(src, now)
+            t0 = time.perf_counter()
+            s = src.sample(now)
+            assert time.perf_counter() - t0 < 0.5, "sample() must not block"
+            if s is not None:
+                _check_sample(s)
+                got.append(s)
+            time.sleep(1 / 60)
+        assert len(got) >= samples, (f"{cls.__name__} gave {len(got)} of {samples} samples in {timeout} s "
+                                     f"with {options!r}; health {src.health()}")
+        _stopped(src)
+    finally:
+        src.stop()
+    return got
+
+
+def check_source_absent(cls: type, options: Any, ticks: int = 20) -> None:
+    """The contract of a source whose device is absent: start does not raise, health
+    says ``waiting`` or ``error`` and why, and ``sample`` returns None at once."""
+    src = _started(cls, options)
+    try:
+        for _ in range(ticks):
+            t0 = time.perf_counter()
+            assert src.sample(time.monotonic()) is None, "a source without its device gave a sample"
+            assert time.perf_counter() - t0 < 0.5, "sample() must not block"
+            time.sleep(0.01)
+        h = src.health()
+        assert h["state"] in ("waiting", "error") and h["message"], f"absent device not reported: {h}"
+        _stopped(src)
+    finally:
+        src.stop()
+
+
+def _frame(seq: int, k: int) -> Any:
+    """Frame ``k`` of the sink suite: distinct float32-exact weights per channel and frame."""
     import numpy as np
 
     from faced import channels
     from faced.core.frame import FusedFrame
+
+    v = np.zeros(channels.N_CHANNELS)
+    v[:channels.N_ARKIT] = [((i * 7 + k * 13) % 64) / 64 for i in range(channels.N_ARKIT)]
+    return FusedFrame(seq, time.time(), time.monotonic(), v, np.ones(channels.N_CHANNELS, bool),
+                      dict.fromkeys(channels.REGION_NAMES), {"conformance": 1.0})
+
+
+def check_sink(cls: type, options: Any, receiver: Receiver, frames: int = 5, timeout: float = 10.0) -> None:
+    """The contract every Sink adapter keeps, checked at a real receiver.
+
+    ``options`` must point the sink at ``receiver``.  open/close are idempotent; a send
+    before open is ignored; after a first frame has arrived (a SUB needs a moment to
+    join), ``frames`` frames with distinct weights are sent and must ALL arrive and
+    decode to the weights sent (float32), and be counted as ``frames`` with no drops or
+    errors; ``send_status`` never raises.  A sink that raises, drops, or sends nothing
+    or something else fails.
+    """
+    from faced import channels
     from faced.sinks.base import Sink
 
     assert issubclass(cls, Sink), f"{cls} is not a Sink"
-    sink = cls("conformance", options if options is not None else cls.Options())
-    frame = FusedFrame(1, time.time(), 10.0, np.zeros(channels.N_CHANNELS), np.zeros(channels.N_CHANNELS, bool),
-                       dict.fromkeys(channels.REGION_NAMES), {})
-    sink.send(frame)  # not open: ignored
+    sink = cls("conformance", options)
+    sink.send(_frame(0, 0))  # not open: ignored
+    assert sink.health()["counters"].get("frames", 0) == 0, "a send before open was counted"
     sink.open()
     sink.open()
-    for i in range(5):
-        sink.send(FusedFrame(i + 2, time.time(), 10.0 + i, np.full(channels.N_CHANNELS, 0.5),
-                             np.ones(channels.N_CHANNELS, bool), dict.fromkeys(channels.REGION_NAMES), {"x": 1.0}))
-    sink.send_status({"t": time.time()})
-    h = sink.health()
-    assert h["open"] is True
-    c = h["counters"]
-    assert c["frames"] + c["dropped"] + c["errors"] == 5, c
-    sink.close()
+    try:
+        sent, deadline = 0, time.monotonic() + timeout
+        while True:  # until the receiver has joined
+            sent += 1
+            sink.send(_frame(sent, 0))
+            if receiver.frames(0.1) or time.monotonic() > deadline:
+                break
+        c = sink.health()["counters"]
+        assert sent and c["frames"] == sent, f"{sent} sent, counters {c}; health {sink.health()}"
+        want = {}  # what each frame must decode to, taken before the sink sees the frame
+        for k in range(1, frames + 1):
+            fr = _frame(sent + k, k)
+            want[k] = dict(zip(channels.ARKIT_NAMES, fr.values[:channels.N_ARKIT].tolist()))
+            sink.send(fr)
+        got: list[dict[str, float]] = []
+        while len(got) < frames:
+            more = receiver.frames(timeout)
+            if not more:
+                break
+            got += more
+        assert len(got) == frames, f"{len(got)} of {frames} frames arrived; health {sink.health()}"
+        for (k, expect), received in zip(want.items(), got):
+            wrong = {n: (expect.get(n), received.get(n)) for n in set(expect) | set(received)
+                     if expect.get(n) != received.get(n)}
+            assert not wrong, f"frame {k} did not decode to what was sent: {{name: (sent, got)}} {wrong}"
+        c = sink.health()["counters"]
+        assert c["frames"] == sent + frames and c["dropped"] == 0 and c["errors"] == 0, c
+        sink.send_status({"t": time.time()})
+        assert sink.health()["open"] is True
+    finally:
+        sink.close()
     sink.close()
     assert sink.health()["open"] is False

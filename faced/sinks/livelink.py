@@ -84,7 +84,6 @@ class LiveLinkSink(Sink):
         self._encoder = livelink.LiveLinkEncoder(opts.device_id, opts.subject_name, opts.angle_unit)
         self._sockets: dict[int, socket.socket] = {}
         self._addresses: list[tuple[socket.socket, Any, str]] = []
-        self._last_send_error = ""
 
     def _open(self) -> None:
         opts: LiveLinkOptions = self.options
@@ -119,7 +118,7 @@ class LiveLinkSink(Sink):
         opts: LiveLinkOptions = self.options
         ft = livelink.frame_time(seconds_of_day(frame.t), opts.fps, opts.fps_denominator)
         packet = self._encoder.encode(frame.values, ft, frame.gaze_known)
-        delivered = True
+        delivered, failed = True, ""
         for sock, sockaddr, text in self._addresses:
             try:
                 sock.sendto(packet, sockaddr)
@@ -127,12 +126,9 @@ class LiveLinkSink(Sink):
             except BlockingIOError:
                 delivered = False
             except OSError as err:
-                self.count("errors")
-                msg = f"send to {text} failed: {err}"
-                if msg != self._last_send_error:
-                    self._last_send_error = msg
-                    self._last_error = msg
-                    log.warning("sink %s (livelink): %s", self.name, msg)
+                failed = f"send to {text} failed: {err}"
+        if failed:  # Sink.send counts it once as an error (not as a delivered frame) and logs it
+            raise DeviceError(failed)
         return delivered
 
     def _health(self) -> dict[str, Any]:

@@ -14,7 +14,7 @@ from faced.devices.trackers import TrackerError
 from faced.devices.trackers.mediapipe import (MESH_TO_IBUG68, MediaPipeOptions, MediaPipeTracker,
                                               find_model, mesh_to_ibug68, transform_to_pose)
 
-pytest.importorskip("mediapipe.tasks.python.vision", reason="optional extra: requirements/nodeps-capture.txt")
+pytestmark = pytest.mark.requires("mediapipe")   # fails when missing (tests/conftest.py)
 
 # Measured: lenna 0.055, takeo 0.058, breakingbad (half profile) 0.099.
 MP_NME_MAX = 0.12

@@ -13,7 +13,7 @@ from faced import channels
 from faced.errors import ControlError
 from faced.retarget.options import NeutralOptions, RetargetOptions
 from faced.sources.webcam import WebcamOptions, WebcamSource
-from faced.testing import check_source
+from faced.testing import check_source_absent
 
 
 def no_saved_neutral(tmp_path: Path) -> RetargetOptions:
@@ -47,7 +47,7 @@ def wait_state(src: WebcamSource, pred, timeout: float = 20.0) -> dict:
 
 def test_conformance_without_a_camera() -> None:
     """The embedded default (first camera found) on a machine without cameras."""
-    check_source(WebcamSource, WebcamOptions(device="auto", retry_min_s=0.1))
+    check_source_absent(WebcamSource, WebcamOptions(device="auto", retry_min_s=0.1))
 
 
 def test_video_drives_face_channels(tmp_path: Path, carphone: Path) -> None:
@@ -203,8 +203,8 @@ def test_options_validation() -> None:
 
 
 def test_mediapipe_tracker_in_the_source_publishes_gaze(tmp_path: Path, carphone: Path,
-                                                        face_landmarker_task: Path) -> None:
-    pytest.importorskip("mediapipe.tasks.python.vision")
+                                                        face_landmarker_task: Path, require_tool) -> None:
+    require_tool("mediapipe")
     from faced.devices.trackers.mediapipe import MediaPipeOptions
     src = WebcamSource("webcam", WebcamOptions(
         video=str(carphone), every_frame=True, speed=2.0, tracker="mediapipe",

@@ -196,6 +196,8 @@ def test_failed_send_is_counted_and_never_raises():
     finally:
         sink.close()
     assert health["counters"]["errors"] == 3
+    assert health["counters"]["frames"] == 0 and health["counters"]["dropped"] == 0   # not delivered
+    assert health["counters"].get("packets", 0) == 0
     assert "255.255.255.255:11111" in health["last_error"]
 
 

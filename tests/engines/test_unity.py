@@ -191,8 +191,7 @@ def test_receives_live_udp_stream(cli, eng):
 
 def test_golden_vectors(cli, eng):
     vectors = eng.golden_osc_vectors()
-    if not vectors:
-        pytest.skip("protocol/golden has no OSC vectors yet")
+    assert vectors, "protocol/golden has no OSC vectors"
     results = run_cli(cli, "decode", *(str(p) for p, _ in vectors))
     for (path, desc), got in zip(vectors, results):
         eng.check_golden_osc(path, desc, got)

@@ -78,11 +78,14 @@ def test_speech_drives_the_mouth_and_silence_hands_it_back(two_sentences):
     voiced = [(s, r, f) for t, s, r, f in trace if s is not None and s.confidence == 1.0]
     assert len(voiced) > 100
     # a voiced sample is exactly the mapping of the analysis, over the mapped channels only
-    s, r, f = voiced[len(voiced) // 2]
-    assert np.array_equal(s.mask, mapping.mask)
-    if f is not None:
+    # (a 512-sample block ends an 800-sample hop only on some blocks: check those, all of them)
+    analysed = [(s, f) for s, _, f in voiced if f is not None]
+    assert len(analysed) > 50
+    for s, f in analysed:
         v, _ = mapping.vector(f.kiss, f.lips_closed, f.jaw)
+        assert np.array_equal(s.mask, mapping.mask)
         assert np.allclose(s.values[mapping.mask], v[mapping.mask])
+    s, r, f = voiced[len(voiced) // 2]
     assert s.extra["voice"] is True and set(s.extra["shapes"]) == {"kiss", "lipsClosed", "jaw"}
     assert len(s.extra["energies"]) == 4 and s.extra["via"] == "audio"
     # while talking the lipsync layer drives the jaw; the smile from below passes through

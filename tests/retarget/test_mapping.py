@@ -49,8 +49,9 @@ def test_sparse_apply_equals_the_dense_matrix_and_clamps() -> None:
     m = mapping.Mapping("t", {"jawOpen": {"AU27": 0.8, "AU26": 0.5}, "mouthSmile_L": {"AU12L": 2.0},
                               "browInnerUp": {"AU1": 1.0, "AU4L": -0.5}}, {"eyeSquintLeft": 0.1})
     c = m.compile()
-    assert c.names == ("eyeSquintLeft", "jawOpen", "mouthSmileLeft", "browInnerUp") or set(c.names) == {
-        "eyeSquintLeft", "jawOpen", "mouthSmileLeft", "browInnerUp"}
+    # outputs come in canonical ARKit channel order (mouthSmile_L canonicalised)
+    assert c.names == ("eyeSquintLeft", "jawOpen", "mouthSmileLeft", "browInnerUp")
+    assert [channels.INDEX[n] for n in c.names] == sorted(channels.INDEX[n] for n in c.names)
     dense = c.dense()
     for _ in range(50):
         a = rng.uniform(0, 1, len(AU_KEYS))

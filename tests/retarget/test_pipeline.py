@@ -91,8 +91,10 @@ def test_lost_face_fades_out_and_comes_back(face, geo) -> None:
         t += 1 / RATE
     conf = [s[0] for s in seen]
     assert all(not s[2] and s[3] == "no face" for s in seen)
-    assert np.all(np.diff(conf) < 0) or conf[-1] == 0.0
-    assert conf[0] == pytest.approx(1 - (1 / RATE) / 0.3, abs=1e-6) and conf[-1] == 0.0
+    # a linear fade-out over fade_out_ms = 300: one frame period less each frame, then 0
+    expect = np.maximum(0.0, 1 - (np.arange(1, 13) / RATE) / 0.3)
+    assert np.allclose(conf, expect, atol=1e-6), (conf, expect.tolist())
+    assert conf[0] < 1.0 and conf[-1] == 0.0
     assert seen[3][1] == pytest.approx(0.5 * seen[3][0], abs=0.03)   # weights fade with it
     assert rt.counters["no_face"] == 12
     res = rt.update(Landmarks(face, 1.0, size, t), t)

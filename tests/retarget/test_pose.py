@@ -104,8 +104,13 @@ def test_frontalise_inverts_the_projection_of_the_model() -> None:
 
 def test_bad_input_gives_none_not_an_exception() -> None:
     solver = pose.PoseSolver()
-    assert solver.solve(np.zeros((68, 2)), SIZE) is None or True     # must not raise
+    assert solver.solve(np.zeros((68, 2)), SIZE) is None             # degenerate: no pose, no raise
     assert solver.solve(np.full((68, 2), 5.0), SIZE) is None
+    good = shot(pose.FACE_MODEL, (20, 10, 5), (0, 0, 650))
+    assert solver.solve(good, SIZE) is not None                      # tracking a face ...
+    assert solver.solve(np.zeros((68, 2)), SIZE) is None             # ... then garbage: None again
+    est = solver.solve(good, SIZE)                                   # and it recovers
+    assert est is not None and np.allclose(est.angles, pose.PoseSolver().solve(good, SIZE).angles, atol=0.5)
 
 
 # ---- rotation compensation on a real face ---------------------------------------------

@@ -84,8 +84,7 @@ def sony_descriptors() -> dict[str, bytes]:
     """The report descriptors in hid-tools' hidtools/device/sony_gamepad.py (GPL, test-only:
     the file is parsed as data with ast; nothing of it is imported or copied)."""
     spec = importlib.util.find_spec("hidtools")
-    if spec is None or not spec.submodule_search_locations:
-        pytest.skip("hid-tools (requirements/nodeps-rig.txt) is not installed")
+    assert spec is not None and spec.submodule_search_locations, "hid-tools is not installed (require_tool)"
     path = Path(list(spec.submodule_search_locations)[0]) / "device" / "sony_gamepad.py"
     tree = ast.parse(path.read_text())
     out = {}
@@ -106,5 +105,6 @@ def reports() -> SimpleNamespace:
 
 
 @pytest.fixture(scope="session")
-def descriptors() -> dict[str, bytes]:
+def descriptors(require_tool) -> dict[str, bytes]:
+    require_tool("hidtools")     # fails unless FACED_TEST_ALLOW_MISSING names it
     return sony_descriptors()

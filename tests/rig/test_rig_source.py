@@ -7,7 +7,7 @@ import pytest
 
 from faced import channels
 from faced.core.rig import load_rig
-from faced.errors import ConfigError, ControlError
+from faced.errors import ControlError
 from faced.schema import build
 from faced.sources.rig import RigOptions, RigSource
 from faced.testing import check_source
@@ -215,8 +215,13 @@ def test_config_errors_name_the_rig_file_and_key(tmp_path):
     src = RigSource("rig", build(RigOptions, {"gamepad": "none", "rig": str(good)}))
     good.write_text("[expressions.a]\nposition=[0,0]\nweights={jawOpen=2}\n")
     src.start()
-    assert src.health()["state"] == "error" and "expressions.a.weights.jawOpen" in src.health()["message"]
-    assert isinstance(ConfigError("a", 1, "b"), Exception)
+    try:
+        assert src.health()["state"] == "error" and "expressions.a.weights.jawOpen" in src.health()["message"]
+        assert src.sample(100.0) is None                  # a broken rig drives nothing
+        assert src.health()["counters"]["errors"] == 1
+    finally:
+        src.stop()
+    assert src.health()["state"] == "stopped"
 
 
 def test_waiting_without_a_gamepad_with_the_real_hidapi():

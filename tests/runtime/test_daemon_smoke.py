@@ -15,11 +15,23 @@ def test_daemon_publishes_and_obeys_control():
             f = sub.wait_for(lambda fr: abs(fr["weights"]["jawOpen"] - 0.75) < 1e-6, timeout=3.0)
             assert f is not None, d.log()
             assert f["sources"]["regions"]["jaw"] == "constant"
-            with d.subscriber(("status",)) as ssub:
-                st1 = ssub.next_status(timeout=3.0)
-                st2 = ssub.next_status(timeout=3.0)
-            # the measured rate is the frames published between two status maps over the time between them
-            expect = (st2["seq"] - st1["seq"]) / (st2["uptime_s"] - st1["uptime_s"])
-            assert st2["rates"]["frames_hz"] == pytest.approx(expect, rel=0.05)
-            assert st2["rates"]["sources_hz"]["external"] == 0
+        with d.subscriber(("frame", "status")) as both:
+            # the frames that arrive between two status maps, timed by their own publish times
+            statuses, between = [], []
+            while len(statuses) < 3:
+                got = both.recv(timeout=3.0)
+                assert got is not None, d.log()
+                topic, body = got
+                if topic == "status":
+                    statuses.append(body)
+                elif len(statuses) >= 1:
+                    between.append(body)
+            seqs = [f["seq"] for f in between]
+            assert seqs == list(range(seqs[0], seqs[0] + len(seqs))), "frames were lost"
+            measured = (len(between) - 1) / (between[-1]["t"] - between[0]["t"])
+            for st in statuses[1:]:
+                assert st["rates"]["frames_hz"] is not None
+            reported = sum(st["rates"]["frames_hz"] for st in statuses[1:]) / 2
+            assert reported == pytest.approx(measured, rel=0.1), (reported, measured)
+            assert statuses[-1]["rates"]["sources_hz"]["external"] == 0
         assert d.stop() == 0

@@ -1,7 +1,6 @@
 """The unit file passes systemd-analyze verify and scores well on its security check."""
 
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -11,7 +10,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 UNIT = ROOT / "systemd" / "faced.service"
 
-pytestmark = pytest.mark.skipif(shutil.which("systemd-analyze") is None, reason="systemd-analyze missing")
+pytestmark = pytest.mark.requires("systemd-analyze")   # fails when missing (tests/conftest.py)
 
 
 def _unit_with_real_binary(tmp_path: Path) -> Path:

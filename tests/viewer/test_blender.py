@@ -18,7 +18,7 @@ from faced.export import export_animation, read_take
 from viewer_testlib import make_take_lines
 
 BLENDER = shutil.which("blender")
-pytestmark = pytest.mark.skipif(BLENDER is None, reason="Debian blender is not installed")
+pytestmark = pytest.mark.requires("blender")   # fails when missing (tests/conftest.py)
 
 
 def test_blender_imports_the_take(tmp_path):

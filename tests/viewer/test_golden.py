@@ -13,7 +13,6 @@ import zmq
 from websockets.sync.client import connect
 
 from faced.channels import euler_to_quat
-from faced.viewer.headless import chromium_path
 from viewer_testlib import ROOT, free_port, viewer_process
 
 GOLDEN = ROOT / "protocol" / "golden"
@@ -58,7 +57,7 @@ def test_bridge_forwards_golden_frames_unchanged(publisher, name):
     assert msg == spec["body"]
 
 
-@pytest.mark.skipif(chromium_path() is None, reason="Debian chromium is not installed")
+@pytest.mark.requires("chromium")
 @pytest.mark.parametrize("name", NAMES)
 def test_page_applies_golden_frames(publisher, name):
     from faced.viewer.headless import browser_page

@@ -9,7 +9,6 @@ import subprocess
 import pytest
 
 from faced import channels
-from faced.viewer.headless import chromium_path
 from viewer_testlib import WEB, free_port, tiny_glb, viewer_process
 
 NAMES = [*channels.ARKIT_NAMES, "eyeBlink_L", "eyeBlink_R", "EYEBLINKLEFT", "mouthSmile.L", "browDown_Right",
@@ -36,7 +35,7 @@ def test_page_matching_agrees_with_faced_channels():
     assert got[:52] == list(channels.ARKIT_NAMES)
 
 
-@pytest.mark.skipif(chromium_path() is None, reason="Debian chromium is not installed")
+@pytest.mark.requires("chromium")
 def test_vrm_profile_drives_vrm_shapes(tmp_path):
     from faced.viewer.headless import browser_page
 

@@ -8,16 +8,17 @@ the bridge or the daemon restarts; an exported take plays.
 
 from __future__ import annotations
 
+import re
 
 import numpy as np
 import pytest
 
 from faced.character import parts as pt
 from faced.testing import DaemonProcess
-from faced.viewer.headless import browser_page, chromium_path
+from faced.viewer.headless import browser_page
 from viewer_testlib import ARTIFACTS, free_port, tiny_glb, viewer_process
 
-pytestmark = pytest.mark.skipif(chromium_path() is None, reason="Debian chromium is not installed")
+pytestmark = pytest.mark.requires("chromium")   # fails when missing (tests/conftest.py)
 
 READY = "window.faced && window.faced.ready && (window.faced.character || window.faced.error)"
 
@@ -101,8 +102,11 @@ def test_reference_head_loads_and_jaw_open_changes_the_mouth_pixels(page, morph)
                                    timeout=10_000)
             daemon = page.inner_text("#daemon")
             assert "faced " in daemon and "60 Hz" in daemon
-            lat = page.evaluate("faced.latencyMs")
-            assert lat is not None and lat > 0
+            lat, text = page.evaluate("[faced.latencyMs, document.getElementById('rates').textContent]")
+            # publish -> applied on loopback: milliseconds (a seconds/ms mix-up gives 0.0x or 10^4)
+            assert lat is not None and 0.1 < lat < 1000, lat
+            shown = re.search(r"latency ([0-9.]+) ms applied", text)
+            assert shown and float(shown.group(1)) == pytest.approx(lat, abs=0.051), (text, lat)
             assert not page.errors, page.errors
 
 

@@ -1,0 +1,169 @@
+"""The real peers faced.testing's sink suite sends to (re-exported by faced.testing).
+
+Each receiver listens on a free loopback port and decodes what arrives with a library or
+tool faced did not write (msgpack, python-osc, liblo's ``oscdump``, ``struct`` following
+protocol/livelink.md) into one ``{ARKit name: value}`` map per frame.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import struct
+import subprocess
+import tempfile
+import time
+from collections.abc import Callable
+
+__all__ = ["Receiver", "ZmqReceiver", "UdpReceiver", "OscdumpReceiver", "decode_vmc", "decode_livelink",
+           "free_port", "free_udp_port"]
+
+
+def free_port() -> int:
+    """A TCP port that was free on 127.0.0.1 a moment ago."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def free_udp_port() -> int:
+    """A UDP port that was free on 127.0.0.1 a moment ago."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Receiver:
+    """Where a sink under test sends; ``frames`` returns what arrived, decoded."""
+
+    def __enter__(self) -> "Receiver":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None: ...
+
+    def frames(self, timeout: float) -> list[dict[str, float]]:
+        """Every frame decoded since the last call; waits up to ``timeout`` for the first."""
+        raise NotImplementedError
+
+
+class ZmqReceiver(Receiver):
+    """A ZeroMQ SUB socket on ``endpoint`` (a free loopback port), topic ``frame``."""
+
+    def __init__(self, endpoint: str | None = None) -> None:
+        import zmq
+
+        self.endpoint = endpoint or f"tcp://127.0.0.1:{free_port()}"
+        self._sock = zmq.Context.instance().socket(zmq.SUB)
+        self._sock.setsockopt(zmq.LINGER, 0)
+        self._sock.setsockopt(zmq.SUBSCRIBE, b"frame")
+        self._sock.connect(self.endpoint)
+
+    def frames(self, timeout: float) -> list[dict[str, float]]:
+        import msgpack
+
+        out: list[dict[str, float]] = []
+        wait_ms = int(timeout * 1000)
+        while self._sock.poll(wait_ms):
+            topic, body, *_ = self._sock.recv_multipart()
+            out.append({str(k): float(v) for k, v in msgpack.unpackb(body, raw=False)["weights"].items()})
+            wait_ms = 0
+        return out
+
+    def close(self) -> None:
+        self._sock.close(0)
+
+
+def decode_vmc(data: bytes) -> dict[str, float]:
+    """One VMC bundle -> its /VMC/Ext/Blend/Val weights, read by python-osc."""
+    from pythonosc.osc_bundle import OscBundle
+    from pythonosc.osc_message import OscMessage
+
+    msgs = list(OscBundle(data)) if OscBundle.dgram_is_bundle(data) else [OscMessage(data)]
+    return {m.params[0]: float(m.params[1]) for m in msgs if m.address == "/VMC/Ext/Blend/Val"}
+
+
+def decode_livelink(data: bytes) -> dict[str, float]:
+    """One Live Link Face packet (protocol/livelink.md, big-endian) -> the 52 ARKit curves."""
+    from faced.channels import ARKIT_NAMES
+
+    assert data[0] == 6, f"packet version {data[0]}, expected 6"
+    i = 1
+    for _ in range(2):  # device id, subject name: int32 length + UTF-8
+        i += 4 + struct.unpack_from(">i", data, i)[0]
+    i += 16  # frame number, sub-frame, rate numerator, rate denominator
+    assert data[i] == 61, f"curve count {data[i]}, expected 61"
+    curves = struct.unpack_from(">61f", data, i + 1)
+    assert len(data) == i + 1 + 61 * 4, f"{len(data)} bytes, expected {i + 1 + 61 * 4}"
+    return dict(zip(ARKIT_NAMES, curves[:52]))
+
+
+class UdpReceiver(Receiver):
+    """A UDP socket bound to a free loopback port (``target`` = "127.0.0.1:PORT");
+    ``decode`` turns one datagram into {name: value} (decode_vmc, decode_livelink)."""
+
+    def __init__(self, decode: Callable[[bytes], dict[str, float]]) -> None:
+        self._decode = decode
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._sock.bind(("127.0.0.1", 0))
+        self.port = self._sock.getsockname()[1]
+        self.target = f"127.0.0.1:{self.port}"
+
+    def frames(self, timeout: float) -> list[dict[str, float]]:
+        out: list[dict[str, float]] = []
+        self._sock.settimeout(timeout)
+        while True:
+            try:
+                data = self._sock.recv(65536)
+            except (TimeoutError, BlockingIOError):
+                return out
+            out.append(self._decode(data))
+            self._sock.settimeout(0.05)
+
+    def close(self) -> None:
+        self._sock.close()
+
+
+class OscdumpReceiver(Receiver):
+    """liblo's ``oscdump`` on a free UDP port: one frame per /VMC/Ext/Blend/Apply."""
+
+    def __init__(self) -> None:
+        self.port = free_udp_port()
+        self.target = f"127.0.0.1:{self.port}"
+        self._out = tempfile.TemporaryFile()
+        self.proc = subprocess.Popen(["oscdump", "-L", str(self.port)], stdout=self._out,
+                                     stderr=subprocess.STDOUT, start_new_session=True)
+        self._read = 0
+        self._pending: dict[str, float] = {}
+        time.sleep(0.2)  # let it bind before the first datagram
+
+    def frames(self, timeout: float) -> list[dict[str, float]]:
+        out: list[dict[str, float]] = []
+        deadline = time.monotonic() + timeout
+        while not out and time.monotonic() < deadline:
+            time.sleep(0.05)
+            self._out.seek(self._read)
+            data = self._out.read()
+            end = data.rfind(b"\n") + 1
+            self._read += end
+            for line in data[:end].decode(errors="replace").splitlines():
+                parts = line.split()
+                if len(parts) >= 5 and parts[1] == "/VMC/Ext/Blend/Val" and parts[2] == "sf":
+                    self._pending[parts[3].strip('"')] = float(parts[4])
+                elif len(parts) >= 2 and parts[1] == "/VMC/Ext/Blend/Apply":
+                    out.append(self._pending)
+                    self._pending = {}
+        return out
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            os.kill(self.proc.pid, signal.SIGTERM)
+            try:
+                self.proc.wait(5)
+            except subprocess.TimeoutExpired:
+                os.kill(self.proc.pid, signal.SIGKILL)
+                self.proc.wait(5)
+        self._out.close()
