@@ -12,6 +12,12 @@ Example::
         ctl.request("constant.set", weights={"jawOpen": 0.8})
 
 Subscribers reconnect by themselves (ZeroMQ does), so a daemon restart is survived.
+
+A daemon whose endpoints require CURVE (``curve_secret_key`` / ``curve_clients``) takes
+only clients with a listed key: pass ``curve=client_keys("me.key_secret", "daemon.key")``
+(both files made by ``faced keys``; the daemon's ``curve_clients`` directory holds
+``me.key``).  With a wrong or missing key the daemon sends nothing: a subscriber gets no
+frames and a control request times out.
 """
 
 from __future__ import annotations
@@ -23,9 +29,11 @@ from typing import Any
 import zmq
 
 from faced.errors import FacedError, ProtocolError
+from faced.runtime.curve import ClientKeys, client_keys
+from faced.runtime.curve import connect as _curve_connect
 from faced.wire import frames
 
-__all__ = ["Subscriber", "Control", "ControlTimeout"]
+__all__ = ["Subscriber", "Control", "ControlTimeout", "ClientKeys", "client_keys"]
 
 
 class ControlTimeout(FacedError):
@@ -36,11 +44,12 @@ class Subscriber:
     """SUB socket on the daemon's PUB endpoint; topics 'frame' and/or 'status'."""
 
     def __init__(self, endpoint: str = "tcp://127.0.0.1:5570", topics: tuple[str, ...] = ("frame", "status"),
-                 hwm: int = 1000) -> None:
+                 hwm: int = 1000, curve: ClientKeys | None = None) -> None:
         self.endpoint = endpoint
         self._sock = zmq.Context.instance().socket(zmq.SUB)
         self._sock.setsockopt(zmq.RCVHWM, hwm)
         self._sock.setsockopt(zmq.LINGER, 0)
+        _curve_connect(self._sock, curve)
         for t in topics:
             self._sock.setsockopt(zmq.SUBSCRIBE, t.encode())
         self._sock.connect(endpoint)
@@ -108,15 +117,18 @@ class Subscriber:
 class Control:
     """REQ client of the control endpoint (JSON requests, one reply each)."""
 
-    def __init__(self, endpoint: str = "tcp://127.0.0.1:5571", timeout: float = 3.0) -> None:
+    def __init__(self, endpoint: str = "tcp://127.0.0.1:5571", timeout: float = 3.0,
+                 curve: ClientKeys | None = None) -> None:
         self.endpoint = endpoint
         self.timeout = timeout
+        self.curve = curve
         self._sock: zmq.Socket | None = None
 
     def _socket(self) -> zmq.Socket:
         if self._sock is None:
             s = zmq.Context.instance().socket(zmq.REQ)
             s.setsockopt(zmq.LINGER, 0)
+            _curve_connect(s, self.curve)
             s.connect(self.endpoint)
             self._sock = s
         return self._sock
@@ -128,7 +140,10 @@ class Control:
             # a REQ socket that lost its reply is stuck: start over next time
             s.close(0)
             self._sock = None
-            raise ControlTimeout(f"no reply from {self.endpoint} within {self.timeout:g} s (is faced running?)")
+            raise ControlTimeout(f"no reply from {self.endpoint} within {self.timeout:g} s (is faced running?"
+                                 + (" is this client's public key in the daemon's control.curve_clients?)"
+                                    if self.curve is not None else
+                                    " if it requires CURVE, give --curve-key and --server-key)"))
         return s.recv()
 
     def request(self, cmd: str, **args: Any) -> dict[str, Any]:

@@ -43,6 +43,9 @@ class DaemonConfig:
 class ControlConfig:
     enabled: bool = opt(True, "serve the control endpoint")
     endpoint: str = opt("tcp://127.0.0.1:5571", "ZeroMQ REP endpoint for control requests")
+    curve_secret_key: str = opt("", "the daemon's secret key file (faced keys); with curve_clients, clients "
+                                "must authenticate with CURVE (needed for a non-loopback endpoint)")
+    curve_clients: str = opt("", "directory of the public key files (NAME.key) of the clients allowed in")
 
 
 @dataclass(frozen=True)
@@ -52,6 +55,8 @@ class OscInputConfig:
     port: int = opt(39540, "UDP port (39540 is the VMC Assistant port)", min=0, max=65535)
     max_datagram: int = opt(16384, "larger datagrams are rejected and counted", min=64, max=65507)
     external_source: str = opt("external", "the source that receives /VMC/Ext/Blend/* and Bone/Pos")
+    control_from: list[str] = opt(["127.0.0.1", "::1"], "sender addresses or networks (CIDR) whose "
+                                  "/faced/... control messages are taken; VMC data is taken from anyone")
 
 
 @dataclass(frozen=True)
@@ -231,11 +236,51 @@ def build(data: dict, source_file: str | None = None) -> Config:
     if osc is not None and osc.enabled and osc.external_source not in (data.get("sources") or {}):
         errors.append(ConfigError("osc_input.external_source", osc.external_source,
                                   "the name of a configured source (" + ", ".join(data.get("sources") or {}) + ")"))
+    _check_remote_access(top.get("control"), top.get("osc_input"), snks, errors)
     if errors:
         for e in errors:
             e.source = e.source or source_file
         raise ConfigErrors(errors)
     return Config(top["daemon"], top["control"], top["osc_input"], srcs, snks, source_file, data)
+
+
+def _check_remote_access(control: ControlConfig | None, osc: OscInputConfig | None,
+                         snks: dict[str, SinkSpec], errors: list[ConfigError]) -> None:
+    """Control and frame endpoints reachable from other machines need CURVE (a key file
+    and an allow-list directory, both given and usable); control_from must parse."""
+    import ipaddress
+
+    from faced.runtime import curve
+
+    servers = [("control", [control.endpoint], control)] if control is not None and control.enabled else []
+    servers += [(f"sinks.{n}", list(s.options.endpoints), s.options) for n, s in snks.items()
+                if s.kind == "zmq" and s.options is not None]
+    for path, endpoints, o in servers:
+        if o.curve_secret_key or o.curve_clients:
+            if not (o.curve_secret_key and o.curve_clients):
+                missing = "curve_clients" if o.curve_secret_key else "curve_secret_key"
+                errors.append(ConfigError(f"{path}.{missing}", "", "set with the other curve_ key: the daemon's "
+                                          "secret key file and the directory of allowed clients' public keys"))
+                continue
+            problem = curve.check_server_files(o.curve_secret_key, o.curve_clients, path)
+            if problem:
+                key = "curve_clients" if ".curve_clients:" in problem else "curve_secret_key"
+                errors.append(ConfigError(f"{path}.{key}", getattr(o, key), "a key file and a directory made with "
+                                          f"`faced keys` ({problem.split(': ', 1)[1]})"))
+            continue
+        for ep in endpoints:
+            if not curve.is_local_endpoint(ep):
+                setting = f"{path}.endpoint" if path == "control" else f"{path}.endpoints"
+                errors.append(ConfigError(setting, ep, f"a loopback address (127.0.0.1, [::1], localhost, ipc://), "
+                                          f"or set {path}.curve_secret_key and {path}.curve_clients "
+                                          "(faced keys) so that only listed clients get in"))
+    if osc is not None:
+        for i, net in enumerate(osc.control_from):
+            try:
+                ipaddress.ip_network(net, strict=False)
+            except ValueError:
+                errors.append(ConfigError(f"osc_input.control_from[{i}]", net,
+                                          "an IP address or network (192.168.1.20, 192.168.1.0/24, ::1)"))
 
 
 def check_file(path: str | Path) -> list[ConfigError]:

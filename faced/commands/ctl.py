@@ -17,12 +17,17 @@ import argparse
 import json
 import sys
 
+from faced.commands.keys import add_client_options, client_keys_from
+
+__all__ = ["register", "build_request", "run"]
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("ctl", help="send a control request to a running daemon (prints JSON)",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--endpoint", default="tcp://127.0.0.1:5571", help="control endpoint (default %(default)s)")
     p.add_argument("--timeout", type=float, default=3.0, help="seconds to wait for the reply")
+    add_client_options(p)
     p.add_argument("action", help="status, sources, help, reload, calibrate, enable, disable, set, constant, rig, send, raw")
     p.add_argument("rest", nargs=argparse.REMAINDER, help="arguments of the action")
     p.set_defaults(func=run)
@@ -100,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
     from faced.client import Control
 
     req = build_request(args.action, args.rest)
-    with Control(args.endpoint, timeout=args.timeout) as c:
+    with Control(args.endpoint, timeout=args.timeout, curve=client_keys_from(args)) as c:
         raw = c.send_raw(json.dumps(req).encode())
     reply = json.loads(raw)
     json.dump(reply, sys.stdout, indent=2)

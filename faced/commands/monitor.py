@@ -11,6 +11,10 @@ import argparse
 import sys
 import time
 
+from faced.commands.keys import add_client_options, client_keys_from
+
+__all__ = ["register", "render", "bar", "run"]
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("monitor", help="live terminal view of the frames a daemon publishes")
@@ -19,6 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--once", action="store_true", help="print one screen and exit")
     p.add_argument("--fps", type=float, default=10.0, help="screen refreshes per second")
     p.add_argument("--timeout", type=float, default=5.0, help="with --once: seconds to wait for a frame")
+    add_client_options(p)
     p.set_defaults(func=run)
 
 
@@ -60,7 +65,7 @@ def render(frame: dict, status: dict | None, rate: float, drops: int, show_all: 
 def run(args: argparse.Namespace) -> int:
     from faced.client import Subscriber
 
-    with Subscriber(args.endpoint) as sub:
+    with Subscriber(args.endpoint, curve=client_keys_from(args)) as sub:
         status = None
         last_seq = None
         drops = 0

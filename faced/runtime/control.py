@@ -3,6 +3,11 @@
 Consumes requests as JSON text (a map with ``cmd``) or msgpack maps; emits the engine's
 reply in the same encoding.  A request that is not valid JSON/msgpack gets an error reply
 (never silence: a REQ client would hang).  Runs on its own thread.
+
+With ``control.curve_secret_key`` and ``control.curve_clients`` the endpoint is a CURVE
+server (faced.runtime.curve): only clients whose public key is in that directory get a
+handshake, so others get no reply at all.  A bind to a non-loopback address needs this
+(check-config refuses it otherwise).
 """
 
 from __future__ import annotations
@@ -10,11 +15,16 @@ from __future__ import annotations
 import json
 import logging
 import threading
+import time
 
 import msgpack
 import zmq
 
 from faced.errors import DeviceError
+from faced.runtime import curve
+from faced.runtime.stats import RateLimitedLog
+
+__all__ = ["ControlServer", "decode_request", "encode_reply"]
 
 log = logging.getLogger("faced.control")
 
@@ -42,21 +52,36 @@ def _jsonable(obj):
 
 
 class ControlServer:
-    def __init__(self, engine, endpoint: str) -> None:
+    def __init__(self, engine, endpoint: str, curve_secret_key: str = "", curve_clients: str = "") -> None:
         self.engine = engine
         self.endpoint = endpoint
+        self.curve_secret_key = curve_secret_key
+        self.curve_clients = curve_clients
+        self._domain = f"faced-control-{id(self)}"
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.bound: str | None = None
+        self._rlog = RateLimitedLog(log)
 
     def start(self) -> None:
         ctx = zmq.Context.instance()
         self._sock = ctx.socket(zmq.REP)
         self._sock.setsockopt(zmq.LINGER, 0)
         try:
+            if self.curve_secret_key or self.curve_clients:
+                curve.serve(self._sock, self.curve_secret_key, self.curve_clients, self._domain, "control")
+            elif not curve.is_local_endpoint(self.endpoint):
+                raise DeviceError(f"control.endpoint: {self.endpoint!r} is reachable from other machines; "
+                                  "set control.curve_secret_key and control.curve_clients (faced keys)")
+        except DeviceError:
+            self._sock.close(0)
+            curve.release(self._domain)
+            raise
+        try:
             self._sock.bind(self.endpoint)
         except zmq.ZMQError as err:
             self._sock.close(0)
+            curve.release(self._domain)
             raise DeviceError(f"control.endpoint: cannot bind {self.endpoint!r}: {err}"
                               + (" (is another faced running?)" if err.errno == zmq.EADDRINUSE else "")) from err
         self.bound = self._sock.getsockopt_string(zmq.LAST_ENDPOINT)
@@ -71,24 +96,53 @@ class ControlServer:
     def _run(self) -> None:
         poller = zmq.Poller()
         poller.register(self._sock, zmq.POLLIN)
+        next_refresh = time.monotonic() + 2.0
         try:
             while not self._stop.is_set():
+                if time.monotonic() >= next_refresh:
+                    next_refresh = time.monotonic() + 2.0
+                    curve.refresh()
                 if not poller.poll(100):
                     continue
-                raw = self._sock.recv()
                 try:
-                    req, enc = decode_request(raw)
-                except (ValueError, UnicodeDecodeError, msgpack.exceptions.ExtraData,
-                        msgpack.exceptions.UnpackException) as err:
-                    self.engine.count("control", "errors")
-                    self.engine.count("control", "undecodable")
-                    reply = {"ok": False, "error": f"request is neither JSON nor msgpack ({len(raw)} bytes): {err}"}
-                    self._sock.send(encode_reply(reply, "json"))
-                    continue
-                reply = self.engine.handle(req)
-                try:
-                    self._sock.send(encode_reply(reply, enc))
-                except (TypeError, ValueError) as err:
-                    self._sock.send(encode_reply({"ok": False, "error": f"reply not encodable: {err}"}, enc))
+                    parts = self._sock.recv_multipart()
+                    self._sock.send(self.answer(parts))
+                except zmq.ZMQError as err:  # a peer that went away mid-request
+                    self.engine.count("control", "socket_errors")
+                    self._rlog.warn("socket", f"control: socket error: {err}", time.monotonic())
         finally:
             self._sock.close(0)
+            curve.release(self._domain)
+
+    def _bad(self, kind: str, msg: str) -> None:
+        self.engine.count("control", "errors")
+        self.engine.count("control", kind)
+        self._rlog.warn(kind, f"control: {msg}", time.monotonic())
+
+    def answer(self, parts: list[bytes]) -> bytes:
+        """The encoded reply to one request (always exactly one, whatever came in)."""
+        if len(parts) != 1:
+            self._bad("undecodable", f"a request is one message part, got {len(parts)}")
+            return encode_reply({"ok": False, "error": f"a request is one message part, got {len(parts)}"}, "json")
+        raw = parts[0]
+        try:
+            req, enc = decode_request(raw)
+        except (ValueError, UnicodeDecodeError, msgpack.exceptions.ExtraData,
+                msgpack.exceptions.UnpackException) as err:
+            self._bad("undecodable", f"request is neither JSON nor msgpack ({len(raw)} bytes): {err}")
+            return encode_reply({"ok": False, "error": f"request is neither JSON nor msgpack "
+                                 f"({len(raw)} bytes): {err}"}, "json")
+        try:
+            reply = self.engine.handle(req)
+        except Exception as err:  # noqa: BLE001 - the endpoint keeps answering
+            log.exception("control request failed")
+            reply = {"ok": False, "error": f"internal error: {type(err).__name__}: {err}"}
+        if not reply.get("ok"):
+            cmd = req.get("cmd") if isinstance(req, dict) else None
+            self._rlog.warn("rejected", f"control: request {str(cmd)[:40]!r} rejected: "
+                            f"{str(reply.get('error'))[:300]}", time.monotonic())
+        try:
+            return encode_reply(reply, enc)
+        except (TypeError, ValueError, OverflowError) as err:
+            self.engine.count("control", "unencodable_replies")
+            return encode_reply({"ok": False, "error": f"reply not encodable: {err}"}, enc)

@@ -44,7 +44,7 @@ class Daemon:
         c = self.config.control
         if not c.enabled:
             return
-        srv = ControlServer(self.engine, c.endpoint)
+        srv = ControlServer(self.engine, c.endpoint, c.curve_secret_key, c.curve_clients)
         try:
             srv.start()
             self.control = srv
@@ -60,7 +60,7 @@ class Daemon:
         o = self.config.osc_input
         if not o.enabled:
             return
-        srv = OscInput(self.engine, o.host, o.port, o.max_datagram, o.external_source)
+        srv = OscInput(self.engine, o.host, o.port, o.max_datagram, o.external_source, o.control_from)
         try:
             srv.start()
             self.osc_in = srv

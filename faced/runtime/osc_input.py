@@ -11,6 +11,12 @@ default, the VMC Assistant port); emits calls on the engine:
 * ``/faced/<source>/<command> args...`` -> that source's command with ``{"args": [...]}``
   (e.g. ``/faced/rig/point f f``, ``/faced/constant/set s f``).
 
+``/faced/...`` control is taken only from the senders in ``osc_input.control_from``
+(loopback by default; addresses or CIDR networks); from anyone else it is refused and
+counted (``control_refused``).  VMC data is taken from any sender that reaches the port,
+so ``host = "0.0.0.0"`` lets tools on the LAN drive the external source without letting
+them reconfigure the daemon.
+
 Malformed or truncated packets, wrong argument types, unknown addresses and oversized
 datagrams are counted (``status.counters.osc_input``) and logged at a limited rate with
 what was wrong; nothing here can stop the tick loop.  Runs on its own thread.
@@ -18,6 +24,7 @@ what was wrong; nothing here can stop the tick loop.  Runs on its own thread.
 
 from __future__ import annotations
 
+import ipaddress
 import logging
 import socket
 import threading
@@ -30,10 +37,28 @@ log = logging.getLogger("faced.osc_input")
 
 _IGNORED_VMC = ("/VMC/Ext/OK", "/VMC/Ext/T", "/VMC/Ext/Root/Pos")
 
+__all__ = ["OscInput", "sender_allowed"]
+
+_Network = ipaddress.IPv4Network | ipaddress.IPv6Network
+
+
+def sender_allowed(host: str, networks: list[_Network]) -> bool:
+    """Whether a datagram's sender address is in one of ``networks`` (IPv4-mapped IPv6
+    senders, as a socket bound to ``::`` reports them, are compared as IPv4)."""
+    try:
+        ip = ipaddress.ip_address(host.split("%", 1)[0])
+    except ValueError:
+        return False
+    if isinstance(ip, ipaddress.IPv6Address) and ip.ipv4_mapped is not None:
+        ip = ip.ipv4_mapped
+    return any(ip.version == n.version and ip in n for n in networks)
+
 
 class OscInput:
-    def __init__(self, engine, host: str, port: int, max_datagram: int, external_source: str) -> None:
+    def __init__(self, engine, host: str, port: int, max_datagram: int, external_source: str,
+                 control_from: tuple[str, ...] | list[str] = ("127.0.0.1", "::1")) -> None:
         self.engine = engine
+        self.control_from = [ipaddress.ip_network(n, strict=False) for n in control_from]
         self.host, self.port = host, port
         self.max_datagram = max_datagram
         self.external_name = external_source
@@ -95,6 +120,10 @@ class OscInput:
         for m in messages:
             self.engine.count("osc_input", "messages")
             try:
+                if m.address.startswith("/faced/") and not sender_allowed(str(addr[0]), self.control_from):
+                    self._bad("control_refused", f"{m.address} from {addr[0]}:{addr[1]} refused: that sender is "
+                              "not in osc_input.control_from (" + ", ".join(map(str, self.control_from)) + ")")
+                    continue
                 self._route(m, now)
             except ProtocolError as err:
                 self._bad("bad_arguments", str(err))

@@ -3,6 +3,10 @@
 Consumes fused frames and status maps; emits multipart messages on every bound endpoint.
 A send high-water mark makes a slow subscriber lose frames instead of blocking the
 publisher (PUB drops by design); sends are non-blocking and a full queue is counted.
+
+With ``curve_secret_key`` and ``curve_clients`` the publisher is a CURVE server
+(faced.runtime.curve): only subscribers whose public key is in that directory get frames.
+Binding to a non-loopback address needs this (check-config refuses it otherwise).
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ import zmq
 
 from faced.core.frame import FusedFrame
 from faced.errors import DeviceError
+from faced.runtime import curve
 from faced.schema import opt
 from faced.sinks.base import Sink
 from faced.wire import frames
@@ -23,6 +28,9 @@ class ZmqOptions:
     endpoints: list[str] = opt(["tcp://127.0.0.1:5570"], "ZeroMQ endpoints to bind (tcp://host:port, ipc://path)")
     hwm: int = opt(100, "send high-water mark per subscriber, in messages", min=1, max=1_000_000)
     include_extra: bool = opt(True, "publish per-source details (rig point, lip-sync energies) in 'extra'")
+    curve_secret_key: str = opt("", "the daemon's secret key file (faced keys); with curve_clients, "
+                                "subscribers must authenticate with CURVE (needed for a non-loopback bind)")
+    curve_clients: str = opt("", "directory of the public key files (NAME.key) of the subscribers allowed in")
 
 
 class ZmqSink(Sink):
@@ -34,17 +42,34 @@ class ZmqSink(Sink):
         self._sock = ctx.socket(zmq.PUB)
         self._sock.setsockopt(zmq.SNDHWM, self.options.hwm)
         self._sock.setsockopt(zmq.LINGER, 0)
-        for ep in self.options.endpoints:
+        self._domain = f"faced-sink-{self.name}-{id(self)}"
+        o = self.options
+        setting = f"sinks.{self.name}"
+        try:
+            if o.curve_secret_key or o.curve_clients:
+                curve.serve(self._sock, o.curve_secret_key, o.curve_clients, self._domain, setting)
+            else:
+                remote = [ep for ep in o.endpoints if not curve.is_local_endpoint(ep)]
+                if remote:
+                    raise DeviceError(f"{setting}.endpoints: {remote[0]!r} is reachable from other machines; "
+                                      f"set {setting}.curve_secret_key and {setting}.curve_clients (faced keys)")
+        except DeviceError:
+            self._sock.close(0)
+            curve.release(self._domain)
+            raise
+        for ep in o.endpoints:
             try:
                 self._sock.bind(ep)
             except zmq.ZMQError as err:
                 self._sock.close(0)
+                curve.release(self._domain)
                 hint = " (is another faced running? change sinks.%s.endpoints)" % self.name \
                     if err.errno == zmq.EADDRINUSE else ""
                 raise DeviceError(f"sinks.{self.name}.endpoints: cannot bind {ep!r}: {err}{hint}") from err
 
     def _close(self) -> None:
         self._sock.close(0)
+        curve.release(self._domain)
 
     def _send(self, frame: FusedFrame) -> bool:
         return self._send_parts(frames.encode_frame(frame, self.options.include_extra))
@@ -62,3 +87,5 @@ class ZmqSink(Sink):
 
 
 SINK = ZmqSink
+
+__all__ = ["ZmqSink", "ZmqOptions", "SINK"]
