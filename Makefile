@@ -17,6 +17,10 @@ setup:
 setup-test:
 	@tools/setup.sh test
 
+lint: setup-test
+	.venv/bin/ruff check faced tests bench tools
+	.venv/bin/mypy
+
 bench: setup-test
 	.venv/bin/python -m bench
 

@@ -77,7 +77,7 @@ def bench_tick(n: int) -> list[dict]:
     time.sleep(0.5)
     t = time.monotonic()
     ticks = []
-    for i in range(n):
+    for _ in range(n):
         t += 1 / 60
         eng.prepare_status(t)  # (untimed) once a second; the tick below then sends it
         t0 = time.perf_counter()
@@ -87,7 +87,7 @@ def bench_tick(n: int) -> list[dict]:
     fus, enc_m, enc_v = [], [], []
     vmc = eng.sinks["vmc"]
     frame = eng.last_frame
-    for i in range(n):
+    for _ in range(n):
         t += 1 / 60
         samples = {name: src.sample(t) for name, src in eng.sources.items() if src.started}
         t0 = time.perf_counter()
@@ -105,7 +105,7 @@ def bench_tick(n: int) -> list[dict]:
     peer.wait()
     a, b = np.zeros(59), np.ones(59)
     calib = []
-    for i in range(n):
+    for _ in range(n):
         t0 = time.perf_counter()
         a + b
         calib.append(time.perf_counter() - t0)

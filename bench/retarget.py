@@ -13,7 +13,6 @@ as a real process over the whole video (decoding, tracking, start-up included).
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 import tempfile

@@ -98,7 +98,7 @@ class Subscriber:
     def close(self) -> None:
         self._sock.close(0)
 
-    def __enter__(self) -> "Subscriber":
+    def __enter__(self) -> Subscriber:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -140,7 +140,7 @@ class Control:
             self._sock.close(0)
             self._sock = None
 
-    def __enter__(self) -> "Control":
+    def __enter__(self) -> Control:
         return self
 
     def __exit__(self, *exc: object) -> None:

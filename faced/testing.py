@@ -93,7 +93,7 @@ class DaemonProcess:
         return dumps(self.config_data()) + "\n"
 
     # ---- lifecycle ---------------------------------------------------------------------
-    def start(self) -> "DaemonProcess":
+    def start(self) -> DaemonProcess:
         env = {**os.environ, **(self.env or {})}
         env.setdefault("PYTHONUNBUFFERED", "1")
         self._log = open(self.log_path, "wb")
@@ -152,7 +152,7 @@ class DaemonProcess:
         except OSError:
             return ""
 
-    def __enter__(self) -> "DaemonProcess":
+    def __enter__(self) -> DaemonProcess:
         return self.start()
 
     def __exit__(self, *exc: object) -> None:

@@ -33,7 +33,7 @@ class Sample:
 
     @classmethod
     def from_weights(cls, weights: dict[str, float], t: float, confidence: float = 1.0,
-                     extra: dict | None = None) -> "Sample":
+                     extra: dict | None = None) -> Sample:
         """Build a sample from ``{channel name: value}`` (names canonicalised)."""
         values, mask = channels.vector(weights)
         return cls(values, mask, t, confidence, extra or {})

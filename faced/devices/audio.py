@@ -96,7 +96,7 @@ class FileInput:
         self.frames = 0
         self.format = ""
 
-    def open(self) -> "FileInput":
+    def open(self) -> FileInput:
         """Read the header (rate, channels, length); DeviceError if unreadable."""
         info = _file_info(self.path)
         self.rate, self.channels, self.frames, self.format = (
@@ -412,8 +412,7 @@ class MicrophoneInput:
                         self._ready.wait(0.25)
                     items = list(self._queue)
                     self._queue.clear()
-                for item in items:
-                    yield item
+                yield from items
                 now = self.clock()
                 if items:
                     last = now

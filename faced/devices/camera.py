@@ -106,7 +106,7 @@ class FrameInput:
         finally:
             self.close()
 
-    def __enter__(self) -> "FrameInput":
+    def __enter__(self) -> FrameInput:
         self.open()
         return self
 

@@ -217,7 +217,7 @@ class NeutralFace:
     fapus: np.ndarray       # (n_fapus,)
 
     @classmethod
-    def from_shape(cls, shape: np.ndarray) -> "NeutralFace":
+    def from_shape(cls, shape: np.ndarray) -> NeutralFace:
         """Check and prepare a neutral shape.  Raises SourceError for a degenerate one
         (eyes closed, collapsed mouth...: a FAPU below 1 % of the eye distance)."""
         shape = np.asarray(shape, dtype=float)
@@ -253,7 +253,7 @@ class AUComputer:
         if bad:
             raise SourceError(f"d_max: values must be > 0; got {bad}")
         self.neutral = neutral
-        n = self._n = len(AU_TABLE)
+        self._n = len(AU_TABLE)
         dm = np.array([d_max.get(s.key, s.d_max) for s in AU_TABLE])
         ex = {k: d_max.get(k, v) for k, v in EXTRA_D_MAX.items()}
         f = dict(zip(FAPU_NAMES, neutral.fapus))

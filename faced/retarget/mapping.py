@@ -94,7 +94,7 @@ class Mapping:
         object.__setattr__(self, "bias", bias)
 
     @classmethod
-    def from_data(cls, data: dict, source: str = "mapping") -> "Mapping":
+    def from_data(cls, data: dict, source: str = "mapping") -> Mapping:
         """Validate parsed TOML; raises ConfigError naming the key, value and what is allowed."""
         known = {"name", "description", "weights", "bias"}
         for key in data:
@@ -130,7 +130,7 @@ class Mapping:
         names = set(self.table) | set(self.bias)
         return tuple(n for n in channels.ARKIT_NAMES if n in names)
 
-    def compile(self) -> "CompiledMapping":
+    def compile(self) -> CompiledMapping:
         return CompiledMapping(self)
 
     def to_toml(self) -> str:

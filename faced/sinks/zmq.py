@@ -39,7 +39,7 @@ class ZmqSink(Sink):
                 self._sock.bind(ep)
             except zmq.ZMQError as err:
                 self._sock.close(0)
-                hint = " (is another faced running? change sinks.%s.endpoints)" % self.name \
+                hint = f" (is another faced running? change sinks.{self.name}.endpoints)" \
                     if err.errno == zmq.EADDRINUSE else ""
                 raise DeviceError(f"sinks.{self.name}.endpoints: cannot bind {ep!r}: {err}{hint}") from err
 

@@ -244,7 +244,7 @@ class ViewerServer:
                 self._broadcast(self._bridge_text(), control=True)
 
     # ---- lifecycle ----------------------------------------------------------------------
-    async def __aenter__(self) -> "ViewerServer":
+    async def __aenter__(self) -> ViewerServer:
         self._server = await serve(self._handle, self.options.host, self.options.port,
                                    process_request=self.process_request, max_size=2 ** 16,
                                    ping_interval=20, compression=None)

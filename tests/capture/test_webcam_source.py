@@ -141,7 +141,7 @@ def test_broken_inputs_never_crash(tmp_path: Path, carphone: Path) -> None:
         src = WebcamSource("webcam", WebcamOptions(video=str(video), retry_min_s=0.05, retry_max_s=0.1))
         src.start()
         try:
-            h = wait_state(src, lambda h: expect in h["message"])
+            h = wait_state(src, lambda h, expect=expect: expect in h["message"])
             assert h["state"] == "waiting"
             assert src.sample(time.monotonic()) is None
         finally:

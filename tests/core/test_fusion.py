@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from faced import channels
 from faced.channels import INDEX, mask_for
 from faced.core.frame import Sample
 from faced.core.fusion import Fusion, Layer

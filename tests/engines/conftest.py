@@ -151,7 +151,7 @@ class Sender:
                 self.sent += 1
                 self._stop.wait(self.period)
 
-    def __enter__(self) -> "Sender":
+    def __enter__(self) -> Sender:
         self._thread.start()
         return self
 

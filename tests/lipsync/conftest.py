@@ -127,7 +127,7 @@ class PulseServer:
                     "PULSE_SERVER": f"unix:{self.socket}", "PULSE_SOURCE": "vsink.monitor"}
         self.proc: subprocess.Popen | None = None
 
-    def start(self) -> "PulseServer":
+    def start(self) -> PulseServer:
         need("pulseaudio", "pulseaudio")
         need("pactl", "pulseaudio-utils")
         if self.socket.exists():

@@ -140,7 +140,7 @@ def test_matches_the_reference_on_speech(speech48):
 def test_threshold_and_vocal_tract_parameters_match_the_reference():
     x = tone(650.0, 48000) + tone(3200.0, 48000, amp=0.05)
     for kw in ({"threshold": 0.7}, {"threshold": 0.3}, {"vocal_tract": 1.2}, {"smoothness": 0.9}):
-        for frame, (energy, shapes) in run_both(x, 48000, **kw):
+        for frame, (energy, _shapes) in run_both(x, 48000, **kw):
             assert frame.energies == pytest.approx(energy, abs=1e-9), kw
     # a higher threshold raises the energies
     lo = ls.LipsyncAnalyser(48000, ls.LipsyncParams(threshold=0.4)).feed(x)[-1]

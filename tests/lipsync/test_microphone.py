@@ -36,7 +36,7 @@ class Recorder:
         except BaseException as err:  # noqa: BLE001 - reported by the test
             self.error = err
 
-    def __enter__(self) -> "Recorder":
+    def __enter__(self) -> Recorder:
         self.thread.start()
         return self
 

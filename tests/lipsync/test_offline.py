@@ -91,7 +91,7 @@ def _devices(env=None, *args):
 def test_faced_devices_lists_every_kind_without_crashing():
     out = json.loads(_devices(None, "--json"))
     assert set(out) == {"cameras", "gamepads", "audio"}
-    for kind, info in out.items():
+    for info in out.values():
         assert isinstance(info["devices"], list)
         assert "error" not in info or isinstance(info["error"], str)
     table = _devices(None)

@@ -50,7 +50,7 @@ class StandInHidapi:
         with self.lock:
             return [dict(p["info"]) for p in self.pads.values()]
 
-    def device(self) -> "StandInDevice":
+    def device(self) -> StandInDevice:
         return StandInDevice(self)
 
 
@@ -187,7 +187,7 @@ def test_init_sequences_are_sent_at_open():
                                   lambda m: None, poll_s=0.02, sys_root="/nonexistent", mod=lib)
         reader.start()
         try:
-            assert _until(lambda: len(attached) == (1 if sel.startswith("057e") else 2))
+            assert _until(lambda sel=sel: len(attached) == (1 if sel.startswith("057e") else 2))
             if sel.startswith("057e"):
                 lib.send(b"/dev/hidraw1", bytes([0x30]) + bytes(63))
                 assert _until(lambda: bool(decoders))

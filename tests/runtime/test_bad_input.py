@@ -3,7 +3,6 @@ and publishing goes on with no gap in the sequence."""
 
 import json
 import socket
-import struct
 
 import msgpack
 import zmq

@@ -6,7 +6,6 @@ import signal
 import socket
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -54,7 +53,7 @@ def test_monitor_once_shows_bars_drivers_and_rate():
         assert r.returncode == 0, r.stderr
         out = r.stdout
         assert "fps" in out and "jaw:constant" in out
-        line = next(l for l in out.splitlines() if l.startswith("jawOpen"))
+        line = next(ln for ln in out.splitlines() if ln.startswith("jawOpen"))
         assert "#" * 15 + "." * 15 in line and "0.50" in line
 
 

@@ -30,7 +30,7 @@ class Pub:
         self.port = port
         self.sock = None
 
-    def bind(self) -> "Pub":
+    def bind(self) -> Pub:
         self.sock = zmq.Context.instance().socket(zmq.PUB)
         self.sock.setsockopt(zmq.LINGER, 0)
         self.sock.bind(f"tcp://127.0.0.1:{self.port}")

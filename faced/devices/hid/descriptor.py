@@ -213,7 +213,7 @@ def parse_descriptor(data: bytes | bytearray | list[int], device: str = "device"
                 g = stack.pop()
             # physical range, unit and unit exponent are not needed here
         elif typ == 2:  # local
-            page_of = (lambda v, s: (v >> 16, v & 0xFFFF) if s == 4 else (g.usage_page, v))
+            page_of = (lambda v, s, g=g: (v >> 16, v & 0xFFFF) if s == 4 else (g.usage_page, v))
             if tag == 0x0:
                 loc.usages.append(page_of(value, size))
             elif tag == 0x1:

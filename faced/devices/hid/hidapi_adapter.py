@@ -205,7 +205,7 @@ class HidGamepadReader:
         dev = mod.device()
         try:
             dev.open_path(info["_raw_path"])
-        except (OSError, IOError) as err:
+        except OSError as err:
             if hidraw_access(info["path"]) == "denied":
                 raise DeviceError(permission_message(info["path"], name)) from err
             raise DeviceError(f"could not open {name}: {err}") from err
@@ -214,7 +214,7 @@ class HidGamepadReader:
             if info["profile"] == "generic":
                 try:
                     descriptor = bytes(dev.get_report_descriptor())
-                except (OSError, IOError, AttributeError) as err:
+                except (OSError, AttributeError) as err:
                     raise DeviceError(f"{name}: could not read its report descriptor ({err}); "
                                       f"hidapi 0.14 or newer is needed") from err
             decoder = make_decoder(info["profile"], descriptor, name, info["product_id"])
@@ -241,7 +241,7 @@ class HidGamepadReader:
                     reply = self._await(dev, 0x81 if report[0] == 0x80 else 0x21, 0.1)
                     if reply is not None and hasattr(decoder, "take_reply"):
                         decoder.take_reply(reply)
-        except (OSError, IOError, ValueError) as err:
+        except (OSError, ValueError) as err:
             log.warning("gamepad %s: init step failed (%s); reading what it sends", info["product"], err)
 
     def _await(self, dev: Any, report_id: int, timeout_s: float) -> bytes | None:
@@ -257,7 +257,7 @@ class HidGamepadReader:
         while not self._stop.is_set():
             try:
                 data = dev.read(1024, self.read_timeout_ms)   # DS4 Bluetooth reports reach 547 bytes
-            except (OSError, IOError, ValueError) as err:
+            except (OSError, ValueError) as err:
                 return f"{info['product']} ({info['path']}) unplugged or unreadable: {err}"
             if data:
                 try:

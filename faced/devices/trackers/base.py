@@ -102,7 +102,7 @@ class Tracker:
             self._closed = True
             self._close()
 
-    def __enter__(self) -> "Tracker":
+    def __enter__(self) -> Tracker:
         return self
 
     def __exit__(self, *exc: object) -> None:

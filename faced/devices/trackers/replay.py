@@ -271,7 +271,7 @@ class JsonlWriter:
         else:
             self._fh.flush()
 
-    def __enter__(self) -> "JsonlWriter":
+    def __enter__(self) -> JsonlWriter:
         return self
 
     def __exit__(self, *exc: object) -> None:
