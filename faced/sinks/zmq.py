@@ -63,7 +63,7 @@ class ZmqSink(Sink):
             except zmq.ZMQError as err:
                 self._sock.close(0)
                 curve.release(self._domain)
-                hint = " (is another faced running? change sinks.%s.endpoints)" % self.name \
+                hint = f" (is another faced running? change sinks.{self.name}.endpoints)" \
                     if err.errno == zmq.EADDRINUSE else ""
                 raise DeviceError(f"sinks.{self.name}.endpoints: cannot bind {ep!r}: {err}{hint}") from err
 
