@@ -45,7 +45,7 @@ class DaemonProcess:
     """
 
     def __init__(self, extra: str = "", rate_hz: float = 60.0, vmc_ports: list[int] | None = None,
-                 disable: tuple[str, ...] = (), args: tuple[str, ...] = (), env: dict | None = None,
+                 disable: tuple[str, ...] = (), args: tuple[str, ...] = (), env: dict[str, str] | None = None,
                  ready_timeout: float = 30.0, replace_defaults: bool = False) -> None:
         self.extra = extra
         self.rate_hz = rate_hz
@@ -54,7 +54,7 @@ class DaemonProcess:
         self.args = args
         self.env = env
         self.ready_timeout = ready_timeout
-        self.proc: subprocess.Popen | None = None
+        self.proc: subprocess.Popen[bytes] | None = None
         self._tmp = tempfile.TemporaryDirectory(prefix="faced-test-")
         self.dir = Path(self._tmp.name)
         self.log_path = self.dir / "daemon.log"
@@ -65,11 +65,11 @@ class DaemonProcess:
         self.config_path = self.dir / "faced.toml"
         self.config_path.write_text(self.config_text())
 
-    def config_data(self) -> dict:
+    def config_data(self) -> dict[str, Any]:
         """The generated config (free ports, plain logs) merged with ``extra``."""
         from faced.config import merge
 
-        base: dict = {
+        base: dict[str, Any] = {
             "daemon": {"rate_hz": self.rate_hz, "log_format": "plain"},
             "control": {"endpoint": self.control_endpoint},
             "osc_input": {"host": "127.0.0.1", "port": self.osc_in_port},
@@ -100,6 +100,7 @@ class DaemonProcess:
         return self
 
     def wait_ready(self, timeout: float) -> None:
+        assert self.proc is not None, "start() first"
         deadline = time.monotonic() + timeout
         with self.subscriber(topics=("frame",)) as sub:
             while time.monotonic() < deadline:
