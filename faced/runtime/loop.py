@@ -4,16 +4,24 @@ Tick ``k`` is due at ``t0 + k / rate``; the loop sleeps until the next due time,
 errors never accumulate.  If the loop falls more than one period behind (a stalled
 machine), the missed ticks are counted and the schedule jumps ahead instead of bursting.
 Lateness (start time minus due time) and tick durations feed the status statistics.
+
+Test seam: when the environment variable ``FACED_DEBUG_STALL_FILE`` names a path, the
+tick thread stalls (runs no tick, sends no watchdog ping) for as long as that file
+exists, as a tick that hangs would; the other threads go on.  Read when the loop is built; unset,
+it costs nothing.  tests/runtime/test_claims_watchdog.py uses it.
 """
 
 from __future__ import annotations
 
 import logging
+import os
 import threading
 import time
 from collections.abc import Callable
 
 log = logging.getLogger("faced.loop")
+
+STALL_ENV = "FACED_DEBUG_STALL_FILE"
 
 
 class TickLoop:
@@ -26,6 +34,7 @@ class TickLoop:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._rate_change: float | None = None
+        self._stall_file = os.environ.get(STALL_ENV) or None
 
     def set_rate(self, rate_hz: float) -> None:
         self._rate_change = rate_hz
@@ -44,6 +53,9 @@ class TickLoop:
         t0 = clock()
         k = 0
         while not self._stop.is_set():
+            if self._stall_file is not None:
+                while os.path.exists(self._stall_file) and not self._stop.wait(0.01):
+                    pass
             if self._rate_change is not None:
                 self.period = 1.0 / self._rate_change
                 self._rate_change = None
