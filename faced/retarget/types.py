@@ -1,7 +1,7 @@
 """The data that flows through face retargeting: tracker output in, weights out.
 
 Consumed: :class:`Landmarks`, one per tracked video frame (or None when the tracker
-found no face), produced by the trackers in ``faced.devices.trackers`` or read from a
+found no face; defined in :mod:`faced.core.landmarks` and re-exported here), produced by the trackers in ``faced.devices.trackers`` or read from a
 landmark file.  Emitted: :class:`RetargetResult`, the action units, ARKit weights, head
 pose and gaze for that frame, produced by :class:`faced.retarget.pipeline.Retargeter`.
 
@@ -21,44 +21,18 @@ Pure module: standard library and numpy only.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
-import numpy as np
+from faced.core.landmarks import N_LANDMARKS, Landmarks
 
-N_LANDMARKS = 68
+__all__ = ["N_LANDMARKS", "PAPER_AU_KEYS", "Landmarks", "RetargetResult"]
+
 
 #: Sided action-unit keys use the subject's side: ``AU12L`` is the subject's left corner.
 PAPER_AU_KEYS: tuple[str, ...] = (
     "AU27", "AU2L", "AU2R", "AU4L", "AU4R", "AU5L", "AU5R", "AU43L", "AU43R",
     "AU12L", "AU12R", "AU14L", "AU14R",
 )
-
-
-@dataclass(frozen=True)
-class Landmarks:
-    """One frame of tracker output.
-
-    ``points``: (68, 2) float pixels, iBUG order, 0-based.  ``confidence`` in [0, 1].
-    ``frame_size``: (width, height) of the image the points refer to.  ``t``: capture
-    time (``time.monotonic()`` live, video time offline), seconds.
-
-    Optional, when the tracker knows them:
-    ``iris``: (2, 2) pixel centres, rows [subject's left, subject's right];
-    ``eye_openness``: (left, right) in [0, 1], 0 closed;
-    ``blendshapes``: learned ARKit scores ``{"jawOpen": 0.3, ...}`` (e.g. MediaPipe);
-    ``pose``: (yaw, pitch, roll) degrees in faced's convention;
-    ``extra``: anything else (tracker name, dense mesh, number of faces seen ...).
-    """
-
-    points: np.ndarray
-    confidence: float
-    frame_size: tuple[int, int]
-    t: float
-    iris: np.ndarray | None = None
-    eye_openness: tuple[float, float] | None = None
-    blendshapes: dict[str, float] | None = None
-    pose: tuple[float, float, float] | None = None
-    extra: dict = field(default_factory=dict)
 
 
 @dataclass(slots=True)

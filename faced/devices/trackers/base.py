@@ -1,7 +1,7 @@
 """The tracker interface: a BGR frame in, 68 iBUG landmarks (or None) out.
 
 A tracker consumes one frame at a time (``track(frame_bgr, t)``, frames in capture
-order) and emits :class:`faced.retarget.types.Landmarks`: the 68 points in image pixels,
+order) and emits :class:`faced.core.landmarks.Landmarks`: the 68 points in image pixels,
 a confidence in [0, 1], and what else it knows (irises, learned blendshape scores, head
 pose, a dense mesh in ``extra``).  It returns None when it sees no face.  Trackers may
 keep state between frames (a box from the previous landmarks); ``reset()`` forgets it.
@@ -22,7 +22,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from faced.errors import ConfigError, DeviceError
-from faced.retarget.types import Landmarks
+from faced.core.landmarks import Landmarks
 
 #: name -> "module:Class" of each tracker (imported only when chosen).
 TRACKERS: dict[str, str] = {

@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 
 from faced.devices.trackers.base import Tracker, TrackerError, eye_distance, nonrigid_change
-from faced.retarget.types import Landmarks
+from faced.core.landmarks import Landmarks
 from faced.schema import opt
 
 MODEL_FILE = "shape_predictor_68_face_landmarks.dat"

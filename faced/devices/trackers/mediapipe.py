@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from faced.devices.trackers.base import Tracker, TrackerError, nonrigid_change
-from faced.retarget.types import Landmarks
+from faced.core.landmarks import Landmarks
 from faced.schema import opt
 
 MODEL_FILE = "face_landmarker.task"

@@ -38,7 +38,7 @@ from typing import IO, Any
 import numpy as np
 
 from faced.devices.trackers.base import Tracker, TrackerError
-from faced.retarget.types import N_LANDMARKS, Landmarks
+from faced.core.landmarks import N_LANDMARKS, Landmarks
 from faced.schema import opt
 
 FORMAT_NAME = "faced-landmarks"

@@ -1,0 +1,48 @@
+"""Tracker output: the 68 iBUG landmarks of one video frame (what every tracker in
+``faced.devices.trackers`` emits and the retargeting pipeline consumes).
+
+Conventions: ``points`` are the 68 iBUG 300-W landmarks, 0-based (jaw 0-16, right brow
+17-21, left brow 22-26, nose 27-35, right eye 36-41, left eye 42-47, outer lips 48-59,
+inner lips 60-67), in image pixels, x to the right, y down.  "Left"/"right" are always
+the subject's own sides (the subject's left eye, 42-47, is on the image's right for an
+unmirrored camera).
+
+Pure module: standard library and numpy only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["N_LANDMARKS", "Landmarks"]
+
+N_LANDMARKS = 68
+
+
+@dataclass(frozen=True)
+class Landmarks:
+    """One frame of tracker output.
+
+    ``points``: (68, 2) float pixels, iBUG order, 0-based.  ``confidence`` in [0, 1].
+    ``frame_size``: (width, height) of the image the points refer to.  ``t``: capture
+    time (``time.monotonic()`` live, video time offline), seconds.
+
+    Optional, when the tracker knows them:
+    ``iris``: (2, 2) pixel centres, rows [subject's left, subject's right];
+    ``eye_openness``: (left, right) in [0, 1], 0 closed;
+    ``blendshapes``: learned ARKit scores ``{"jawOpen": 0.3, ...}`` (e.g. MediaPipe);
+    ``pose``: (yaw, pitch, roll) degrees in faced's convention;
+    ``extra``: anything else (tracker name, dense mesh, number of faces seen ...).
+    """
+
+    points: np.ndarray
+    confidence: float
+    frame_size: tuple[int, int]
+    t: float
+    iris: np.ndarray | None = None
+    eye_openness: tuple[float, float] | None = None
+    blendshapes: dict[str, float] | None = None
+    pose: tuple[float, float, float] | None = None
+    extra: dict = field(default_factory=dict)
