@@ -32,7 +32,7 @@ def carphone() -> Path:
 
 
 def tracked_landmarks(video: Path):
-    from faced.retarget.offline import LandmarkSource
+    from faced.offline.video import LandmarkSource
     out = []
     for _i, _t, lm, _img in LandmarkSource(video, "dlib"):
         if lm is not None:

@@ -77,7 +77,8 @@ def run(args: argparse.Namespace) -> int:
     from faced.errors import ConfigError
     from faced.retarget.action_units import AU_KEYS
     from faced.retarget.fit import fit_mapping
-    from faced.retarget.offline import LandmarkSource, retarget
+    from faced.offline.video import LandmarkSource
+    from faced.retarget.offline import retarget
     from faced.retarget.options import FilterOptions, NeutralOptions, RetargetOptions
     from faced.retarget.pipeline import Retargeter
 

@@ -155,7 +155,8 @@ def _audio_frames(args: argparse.Namespace) -> list[dict]:
 
 def _run_video(args: argparse.Namespace, audio: list[dict] | None) -> int:
     from faced.errors import ConfigError
-    from faced.retarget.offline import LandmarkSource, record, retarget
+    from faced.offline.video import LandmarkSource
+    from faced.retarget.offline import record, retarget
     from faced.retarget.pipeline import Retargeter
 
     t_start = time.perf_counter()

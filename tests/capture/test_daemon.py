@@ -28,11 +28,19 @@ def test_video_drives_the_live_daemon(tmp_path: Path, carphone: Path) -> None:
     with DaemonProcess(extra=extra, disable=("idle",), args=("--video", str(carphone), "--loop")) as d:
         frames = []
         with d.subscriber(topics=("frame",)) as sub:
-            deadline = time.monotonic() + 12
+            # Until the 4 s clip has looped twice (the state, not a fixed time: start-up is
+            # slow under load); the deadline only bounds a broken run.
+            deadline = time.monotonic() + 60
+            next_check = 0.0
             while time.monotonic() < deadline:
                 f = sub.next_frame(timeout=1.0)
                 if f is not None:
                     frames.append(f)
+                if time.monotonic() >= next_check:
+                    next_check = time.monotonic() + 1.0
+                    cam = d.ctl("status")["status"]["sources"]["webcam"].get("camera", {})
+                    if cam.get("loops", 0) >= 2 and len(frames) > 150:
+                        break
         reply = d.ctl("calibrate")
         status = d.ctl("status")
     driven = [f for f in frames if (f.get("sources", {}).get("regions", {}).get("jaw") == "webcam")]
@@ -47,7 +55,7 @@ def test_video_drives_the_live_daemon(tmp_path: Path, carphone: Path) -> None:
     assert reply["calibrated"]["webcam"] == {"calibrating": True, "frames": 20}
     src = status["status"]["sources"]["webcam"]
     assert src["state"] == "ok" and src["face_ratio"] > 0.8
-    assert src["camera"]["loops"] >= 2                        # 12 s of a 4 s clip: --loop works
+    assert src["camera"]["loops"] >= 2                        # --loop works
 
 
 def test_missing_camera_keeps_the_daemon_publishing(tmp_path: Path) -> None:
@@ -55,9 +63,16 @@ def test_missing_camera_keeps_the_daemon_publishing(tmp_path: Path) -> None:
     with DaemonProcess(extra=extra) as d:
         with d.subscriber(topics=("frame",)) as sub:
             got = [sub.next_frame(timeout=1.0) for _ in range(30)]
-        status = d.ctl("status")
+        # The source reports "opening the camera" until its capture thread has tried once
+        # (slow under load): wait for that state rather than sleeping a fixed time.
+        deadline = time.monotonic() + 30.0
+        while True:
+            src = d.ctl("status")["status"]["sources"]["webcam"]
+            if "no camera at" in src["message"] or time.monotonic() > deadline:
+                break
+            time.sleep(0.1)
         assert d.proc.poll() is None
     assert sum(f is not None for f in got) == 30
-    src = status["status"]["sources"]["webcam"]
     assert src["state"] == "waiting"
     assert "no camera at /dev/video-faced-none" in src["message"]
+    assert "retrying" in src["message"]

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from faced.retarget.offline import LandmarkSource
+from faced.offline.video import LandmarkSource
 from faced.retarget.pose import PoseSolver
 
 

@@ -59,7 +59,7 @@ def test_carphone_through_dlib_writes_one_line_per_frame(carphone_run) -> None:
 def test_carphone_jaw_follows_the_talking(carphone_run, carphone) -> None:
     """Our jawOpen (dlib landmarks -> AU27) against MediaPipe's learned jawOpen on the same
     frames: a different tracker and method, trained on other data."""
-    from faced.retarget.offline import LandmarkSource
+    from faced.offline.video import LandmarkSource
     recs = carphone_run[0]
     ours = np.array([r["weights"]["jawOpen"] for r in recs])
     mp = np.full(len(recs), np.nan)
