@@ -67,7 +67,7 @@ def test_repeated_crashes_back_off_doubling_and_publishing_goes_on():
             assert pid not in pids
             pids.append(pid)
             os.kill(pid, signal.SIGKILL)
-            wait(lambda: webcam(d)["process"]["restarts"] == crash + 1, 30.0, f"restart {crash + 1}")
+            wait(lambda n=crash + 1: webcam(d)["process"]["restarts"] == n, 30.0, f"restart {crash + 1}")
         pid = child_pid(d)
         assert pid not in pids
         w = webcam(d)
