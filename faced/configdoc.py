@@ -37,6 +37,9 @@ def _fields(cls: type, defaults: dict | None = None, indent: str = "") -> list[s
         if "min" in f.metadata or "max" in f.metadata:
             rng = f" [{f.metadata.get('min', '-inf')} .. {f.metadata.get('max', 'inf')}]"
         lines.append(f"{indent}# {doc}{rng}" if doc or rng else f"{indent}#")
+        if d is None and f.default is None:   # an optional key, unset by default
+            lines.append(f"{indent}# {f.name} = (unset)")
+            continue
         shown = _fmt(d) if d is not None else '""'
         lines.append(f"{indent}{f.name} = {shown}")
     return lines

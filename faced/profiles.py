@@ -4,8 +4,10 @@ A profile is a list of output names and a sparse non-negative matrix ``M`` (outp
 so that ``out = clip(M @ arkit_weights, 0, 1)``: one channel may drive several shapes and
 one shape may mix several channels (as the paper combines Brows Up and Eyes Wide).
 
-Built in: ``arkit`` (identity, the default), ``vrm`` (VRM 0.x presets), ``fuse`` (Adobe
-Fuse / Mixamo "Face Plus" names of the paper's characters).  User profiles are TOML::
+Built in: ``arkit`` (identity, the default), ``vrm`` (VRM 0.x presets), ``vrm1`` (VRM 1.0
+expression presets), ``fuse`` (Adobe Fuse / Mixamo "Face Plus" names of the paper's
+characters).  Named profiles are TOML files found by :mod:`faced.resources` (package data
+``faced/data/characters``: ``arkit-pascal``, ``example``; user folders first)::
 
     name = "mychar"
     prefix = ""                 # prepended to every output name (e.g. "Facial_Blends.")
@@ -13,20 +15,21 @@ Fuse / Mixamo "Face Plus" names of the paper's characters).  User profiles are T
     Jaw_Open = { jawOpen = 1.0 }
     Smile = { mouthSmileLeft = 0.5, mouthSmileRight = 0.5 }
 
-Pure module.
+Pure module (reads a file only in ``load``).
 """
 
 from __future__ import annotations
 
-import os
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from faced import channels
+from faced import channels, resources
 from faced.errors import ConfigError
+
+__all__ = ["Profile", "from_table", "load", "load_file", "search_dirs", "BUILTIN", "ARKIT", "VRM", "VRM1", "FUSE"]
 
 _A = channels.ARKIT_NAMES
 
@@ -137,30 +140,26 @@ def _fuse_shapes() -> dict[str, dict[str, float]]:
 
 
 FUSE = from_table("fuse", _fuse_shapes())
-BUILTIN = {"arkit": ARKIT, "vrm": VRM, "fuse": FUSE}
+
+#: VRM 1.0 expression presets (VRMC_vrm expressions.preset), from the same mixes as VRM 0.x.
+_VRM1_NAMES = {"A": "aa", "I": "ih", "U": "ou", "E": "ee", "O": "oh", "Blink_L": "blinkLeft",
+               "Blink_R": "blinkRight", "Joy": "happy", "Angry": "angry", "Sorrow": "sad", "Fun": "relaxed",
+               "LookUp": "lookUp", "LookDown": "lookDown", "LookLeft": "lookLeft", "LookRight": "lookRight"}
+VRM1 = from_table("vrm1", {**{_VRM1_NAMES[k]: v for k, v in VRM.as_dict().items()},
+                           "surprised": {**_lr("eyeWide", 0.5), "browInnerUp": 0.5}})
+BUILTIN = {"arkit": ARKIT, "vrm": VRM, "vrm1": VRM1, "fuse": FUSE}
 
 
 def search_dirs() -> list[Path]:
     """Where user profiles named without a path are looked up, in order."""
-    dirs = []
-    xdg = os.environ.get("XDG_CONFIG_HOME") or str(Path.home() / ".config")
-    dirs.append(Path(xdg) / "faced" / "characters")
-    dirs.append(Path("/etc/faced/characters"))
-    dirs.append(Path(__file__).resolve().parent.parent / "configs" / "characters")
-    return dirs
+    return resources.search_dirs("characters")
 
 
 def load(spec: str, path: str = "profile") -> Profile:
     """A profile by built-in name, by name in the search dirs, or by TOML file path."""
     if spec in BUILTIN:
         return BUILTIN[spec]
-    candidates = [Path(spec)] if spec.endswith(".toml") or "/" in spec else \
-        [d / f"{spec}.toml" for d in search_dirs()]
-    for c in candidates:
-        if c.is_file():
-            return load_file(c)
-    raise ConfigError(path, spec, "arkit, vrm, fuse, or a profile TOML file (looked in "
-                      + ", ".join(str(c) for c in candidates) + ")")
+    return load_file(resources.resolve("characters", spec, path, builtin=BUILTIN))
 
 
 def load_file(file: Path) -> Profile:

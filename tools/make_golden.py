@@ -20,10 +20,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from faced import channels  # noqa: E402
+from faced import channels, profiles  # noqa: E402
 from faced.core.frame import FusedFrame  # noqa: E402
-from faced.sinks.vmc import VmcOptions, VmcSink  # noqa: E402
 from faced.wire import frames  # noqa: E402
+from faced.wire.vmc import VmcMapper  # noqa: E402
 
 OUT = ROOT / "protocol" / "golden"
 
@@ -69,13 +69,10 @@ def osc_json(data: bytes) -> dict:
 
 
 def vmc_bytes(frame: FusedFrame, profile: str) -> bytes:
-    sink = VmcSink("golden", VmcOptions(profile=profile))
-    sink.open()
-    sink._t0 = 99.0  # /VMC/Ext/T = mono - t0: 1.0 s and 1.25 s
-    try:
-        return sink.encode(frame)
-    finally:
-        sink.close()
+    """The vmc sink's bundle for ``frame`` with its defaults (template rest pose, eyes on)."""
+    prof = profiles.load(profile)
+    mapper = VmcMapper(prof.outputs, prof.apply, t0=99.0)  # /VMC/Ext/T = mono - t0: 1.0 s and 1.25 s
+    return mapper.encode(frame)
 
 
 def main() -> None:

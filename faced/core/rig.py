@@ -5,7 +5,7 @@ map of ARKit channel weights in [0, 1]) and a point in the domain.  Emits: a cha
 vector (``faced.channels``, length 59) that is the Sibson-weighted sum of the
 expressions, plus each expression's influence (the pie of the paper's Fig. 5).
 
-A rig file is TOML (configs/rigs/*.toml)::
+A rig file is TOML (faced/data/rigs/*.toml)::
 
     [rig]
     name = "emotions"               # optional, defaults to the file's stem
@@ -33,14 +33,14 @@ from typing import Any
 
 import numpy as np
 
-from faced import channels
+from faced import channels, resources
 from faced.core.natural_neighbour import Method, NaturalNeighbours, SiteError
 from faced.errors import ConfigError
 
 __all__ = ["Expression", "Rig", "load_rig", "parse_rig", "rig_dirs", "rig_names", "PACKAGE_RIGS"]
 
-#: Rigs shipped inside the package (copies of configs/rigs/*.toml, kept identical by a test).
-PACKAGE_RIGS = Path(__file__).resolve().parent.parent / "data" / "rigs"
+#: Rigs shipped inside the package (package data, found by :mod:`faced.resources`).
+PACKAGE_RIGS = resources.PACKAGE_DATA / "rigs"
 
 _RIG_KEYS = {"name", "bounds", "rest", "x_label", "y_label", "description"}
 _EXPR_KEYS = {"position", "weights", "description"}
@@ -254,17 +254,14 @@ def parse_rig(data: dict, source: str | None = None, default_name: str = "rig",
 # ---- finding rigs ----------------------------------------------------------------------
 
 def rig_dirs(extra: Iterable[str | Path] = ()) -> list[Path]:
-    """Where rigs are looked up by name: ``extra`` first, then the package's own rigs."""
-    return [Path(p).expanduser() for p in extra] + [PACKAGE_RIGS]
+    """Where rigs are looked up by name: ``extra`` first, then :mod:`faced.resources`'
+    folders (user config, /etc, the package's own rigs)."""
+    return resources.search_dirs("rigs", extra)
 
 
 def rig_names(extra: Iterable[str | Path] = ()) -> list[str]:
     """Every rig name found in the search directories."""
-    names: list[str] = []
-    for d in rig_dirs(extra):
-        if d.is_dir():
-            names += [p.stem for p in sorted(d.glob("*.toml")) if p.stem not in names]
-    return names
+    return resources.names("rigs", extra)
 
 
 def load_rig(name_or_path: str, extra_dirs: Iterable[str | Path] = (), method: Method = "grid",

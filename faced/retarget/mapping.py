@@ -5,7 +5,7 @@ weights of the ARKit channels the mapping names:
 
     w[out] = clip(bias[out] + sum_k M[out, k] * au[k], 0, 1)
 
-A mapping is a TOML file (``configs/mappings/<name>.toml``, one per character)::
+A mapping is a TOML file (``faced/data/mappings/<name>.toml``, one per character)::
 
     name = "default"
     description = "..."
@@ -18,7 +18,7 @@ A mapping is a TOML file (``configs/mappings/<name>.toml``, one per character)::
 
 Channel names are canonicalised (``eyeBlink_L`` is accepted).  :func:`load_mapping`
 finds a name in ``$XDG_CONFIG_HOME/faced/mappings`` then the repository's
-``configs/mappings``; ``default`` is also built in (:data:`DEFAULT_TABLE`).  The compiled
+``faced/data/mappings``; ``default`` is also built in (:data:`DEFAULT_TABLE`).  The compiled
 form keeps the non-zero entries as index arrays (a COO sparse matrix) and applies
 them with one ``np.bincount``.  Pure module.
 """
@@ -33,12 +33,12 @@ from pathlib import Path
 
 import numpy as np
 
-from faced import channels
+from faced import channels, resources
 from faced.errors import ConfigError
 from faced.retarget.action_units import AU_INDEX, AU_KEYS
 
 #: The built-in default: each AU drives the ARKit shape of the same movement; sided AUs
-#: drive the same side (the subject's).  Mirrors configs/mappings/default.toml.
+#: drive the same side (the subject's).  Mirrors faced/data/mappings/default.toml.
 DEFAULT_TABLE: dict[str, dict[str, float]] = {
     "jawOpen": {"AU27": 1.0},
     "mouthSmileLeft": {"AU12L": 1.0},
@@ -190,12 +190,8 @@ def default_mapping() -> Mapping:
 
 
 def search_dirs() -> list[Path]:
-    """Where mapping names are looked up, in order."""
-    dirs = []
-    xdg = os.environ.get("XDG_CONFIG_HOME") or os.path.join(os.path.expanduser("~"), ".config")
-    dirs.append(Path(xdg) / "faced" / "mappings")
-    dirs.append(Path(__file__).resolve().parents[2] / "configs" / "mappings")
-    return dirs
+    """Where mapping names are looked up, in order (:mod:`faced.resources`)."""
+    return resources.search_dirs("mappings")
 
 
 def read_mapping(path: str | os.PathLike) -> Mapping:
@@ -213,16 +209,9 @@ def read_mapping(path: str | os.PathLike) -> Mapping:
 
 def load_mapping(name: str) -> Mapping:
     """A mapping by name (searched in :func:`search_dirs`) or by path (``*.toml``)."""
-    if name.endswith(".toml") or os.sep in name:
-        return read_mapping(name)
-    for d in search_dirs():
-        candidate = d / f"{name}.toml"
-        if candidate.is_file():
-            return read_mapping(candidate)
-    if name == "default":
+    if name == "default" and resources.find("mappings", name) is None:
         return default_mapping()
-    where = ", ".join(str(d) for d in search_dirs())
-    raise ConfigError("mapping", name, f"'default', a path to a .toml file, or a name found in {where}")
+    return read_mapping(resources.resolve("mappings", name, "mapping", builtin=("default",)))
 
 
 def _arkit(name: str, path: str, source: str) -> str:

@@ -1,41 +1,73 @@
 """The ``vmc`` sink: OSC over UDP speaking the VMC protocol as a Performer.
 
-Consumes fused frames; emits per frame one bundle with ``/VMC/Ext/OK``, exactly one
-``/VMC/Ext/T``, every ``/VMC/Ext/Blend/Val`` in the character profile's spelling,
-``/VMC/Ext/Blend/Apply`` and ``/VMC/Ext/Bone/Pos`` for ``Head`` (and ``LeftEye`` /
-``RightEye`` when gaze is known), all values float32, to every target.  Receivers
-(EVMC4U, GodotXRVmcTracker, VSeeFace...) listen on 39539 by default.  Non-blocking UDP:
-a send that would block is dropped and counted.
+Consumes fused frames; emits per frame one bundle (made by :class:`faced.wire.vmc.VmcMapper`)
+with ``/VMC/Ext/OK``, exactly one ``/VMC/Ext/T``, every ``/VMC/Ext/Blend/Val`` in the
+character profile's spelling, ``/VMC/Ext/Blend/Apply`` and ``/VMC/Ext/Bone/Pos`` for
+``Head``, ``LeftEye`` and ``RightEye`` (every bundle while ``eyes``; at rest while gaze is
+unknown), each at its rest local position (the user's ``avatar`` or a template humanoid),
+plus, for receivers that need a whole body, every humanoid bone at rest.  All values
+float32, to every target.  Receivers (EVMC4U, GodotXRVmcTracker, VSeeFace...) listen on
+39539 by default; ``preset`` picks the spelling and bones each expects
+(docs/engines.md).  Non-blocking UDP: a send that would block is dropped and counted.
 """
 
 from __future__ import annotations
 
+import logging
 import socket
 from dataclasses import dataclass
 
-
-from faced import channels, profiles
+from faced import profiles
 from faced.core.frame import FusedFrame
 from faced.errors import ConfigError, DeviceError
 from faced.schema import opt
 from faced.sinks.base import Sink
-from faced.wire.osc import VmcEncoder
+from faced.wire.vmc import DEFAULT_REST, BoneRest, RestPose, VmcMapper
 
-_NA = channels.N_ARKIT
-_G = channels.GAZE_SLICE.start
+__all__ = ["VmcOptions", "VmcSink", "PRESETS", "parse_target", "SINK"]
+
+log = logging.getLogger("faced.sink.vmc")
+
+#: preset -> (profile, send the whole body at rest).  "" is faced's plain default.
+PRESETS: dict[str, tuple[str, bool]] = {
+    "": ("arkit", False),
+    "evmc4u": ("vrm", False),          # EVMC4U with a VRM 0.x model: BlendShapePreset names
+    "vseeface": ("arkit-pascal", False),   # VSeeFace perfect sync: clips named like ARKit's shapes
+    "godot": ("arkit-pascal", True),   # GodotXRVmcTracker: exact PascalCase, a body at rest
+    "vrm": ("vrm1", False),            # a VRM 1.0 model: expression presets aa ih ou ee oh ...
+}
 
 
 @dataclass(frozen=True)
 class VmcOptions:
     targets: list[str] = opt(["127.0.0.1:39539"], "host:port receivers (VMC Marionettes)")
-    profile: str = opt("arkit", "character profile: arkit, vrm, fuse, a name in configs/characters or a TOML path")
-    head_position: tuple[float, float, float] = opt((0.0, 0.0, 0.0), "Head bone local position sent with its rotation (Unity metres)")
-    eyes: bool = opt(True, "send LeftEye/RightEye bones when gaze is known")
+    preset: str = opt("", "receiver preset: evmc4u, vseeface, godot, vrm (empty: ARKit names, face bones)",
+                      choices=tuple(PRESETS))
+    profile: str = opt("", "character profile: arkit, vrm, vrm1, fuse, a name in faced/data/characters "
+                       "(arkit-pascal) or a TOML path; empty: the preset's")
+    avatar: str = opt("", "the receiver's avatar (.vrm, .glb, .gltf): bone rest positions are read from it; "
+                      "empty: a template humanoid")
+    head_position: tuple[float, float, float] | None = opt(
+        None, "Head bone local position (Unity metres); unset: from the avatar or the template")
+    eyes: bool = opt(True, "send LeftEye/RightEye in every bundle (at rest while gaze is unknown)")
+    eye_ease_ms: float = opt(150.0, "time constant of the eyes' ease back to rest when gaze is lost",
+                             min=0.0, max=10000.0)
+    body: bool | None = opt(None, "send every humanoid bone at rest (unset: the preset decides)")
 
     def __post_init__(self) -> None:
         for i, t in enumerate(self.targets):
             parse_target(t, f"targets[{i}]")
-        profiles.load(self.profile, "profile")
+        profiles.load(self.resolved_profile, "profile")
+        if self.avatar and not self.avatar.lower().endswith((".vrm", ".glb", ".gltf")):
+            raise ConfigError("avatar", self.avatar, "a .vrm, .glb or .gltf file")
+
+    @property
+    def resolved_profile(self) -> str:
+        return self.profile or PRESETS[self.preset][0]
+
+    @property
+    def resolved_body(self) -> bool:
+        return PRESETS[self.preset][1] if self.body is None else self.body
 
 
 def parse_target(t: str, path: str) -> tuple[str, int]:
@@ -49,11 +81,36 @@ class VmcSink(Sink):
     kind = "vmc"
     Options = VmcOptions
 
+    def rest_pose(self) -> RestPose:
+        """The avatar's rest pose, or the template's when there is no usable avatar (the
+        error is logged, counted as ``avatar_errors`` and shown as ``last_error``)."""
+        o: VmcOptions = self.options
+        rest = DEFAULT_REST
+        if o.avatar:
+            from faced.character.avatar import AvatarError, load_avatar
+
+            try:
+                rest = load_avatar(o.avatar)
+            except AvatarError as err:
+                self.count("avatar_errors")
+                self._last_error = f"{err}; using the template humanoid"
+                log.warning("sink %s (vmc): %s", self.name, self._last_error)
+        if o.head_position is not None:
+            head = rest.bones.get("Head", DEFAULT_REST.bones["Head"])
+            pos = (float(o.head_position[0]), float(o.head_position[1]), float(o.head_position[2]))
+            rest = RestPose({**rest.bones, "Head": BoneRest(pos, head.rotation)}, rest.source)
+        return rest
+
+    def make_mapper(self, t0: float | None = None) -> VmcMapper:
+        o: VmcOptions = self.options
+        self.profile = profiles.load(o.resolved_profile)
+        self.rest = self.rest_pose()
+        return VmcMapper(self.profile.outputs, self.profile.apply, self.rest, eyes=o.eyes,
+                         body=o.resolved_body, ease_s=o.eye_ease_ms / 1000.0, t0=t0)
+
     def _open(self) -> None:
         o: VmcOptions = self.options
-        self.profile = profiles.load(o.profile)
-        self._enc = VmcEncoder(self.profile.outputs, eyes=False)
-        self._enc_eyes = VmcEncoder(self.profile.outputs, eyes=True)
+        self._mapper = self.make_mapper()
         self._targets = []
         for i, t in enumerate(o.targets):
             host, port = parse_target(t, f"sinks.{self.name}.targets[{i}]")
@@ -68,27 +125,17 @@ class VmcSink(Sink):
                 s = socket.socket(fam, socket.SOCK_DGRAM)
                 s.setblocking(False)
                 self._socks[fam] = s
-        self._t0: float | None = None  # /VMC/Ext/T counts seconds from the first frame (float32-safe)
-        self._head_pos = tuple(float(c) for c in o.head_position)
 
     def _close(self) -> None:
         for s in self._socks.values():
             s.close()
 
     def encode(self, frame: FusedFrame) -> bytes:
-        if self._t0 is None:
-            self._t0 = frame.mono
-        t = frame.mono - self._t0
-        v = frame.values
-        weights = self.profile.apply(v[:_NA])
-        px, py, pz = self._head_pos
-        to_unity, quat = channels.gltf_to_unity_quat, channels.euler_to_quat
-        bones = [px, py, pz, *to_unity(quat(v.item(_NA), v.item(_NA + 1), v.item(_NA + 2)))]
-        if self.options.eyes and frame.gaze_known:
-            for yaw_i, pitch_i in ((_G, _G + 1), (_G + 2, _G + 3)):
-                bones += [0.0, 0.0, 0.0, *to_unity(quat(v.item(yaw_i), v.item(pitch_i), 0.0))]
-            return self._enc_eyes.encode(t, weights, bones)
-        return self._enc.encode(t, weights, bones)
+        return self._mapper.encode(frame)
+
+    def _health(self) -> dict:
+        rest = getattr(self, "rest", None)
+        return {"rest_pose": rest.source} if rest is not None else {}
 
     def _send(self, frame: FusedFrame) -> bool:
         data = self.encode(frame)

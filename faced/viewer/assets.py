@@ -1,8 +1,8 @@
 """Files the viewer serves: the page, three.js, the character glb, the page's config.
 
-``web_root()`` finds clients/web (``FACED_WEB_ROOT`` overrides); ``resolve(root, path)``
-maps a URL path to a file (the page's own files and ``/vendor/three/...`` from
-node_modules/three, nothing else); ``reference_head()`` returns the generated head, cached
+``web_root()`` finds the page and three.js (:mod:`faced.resources`); ``resolve(root, path)``
+maps a URL path to a file (the page's own files and ``/vendor/three/...`` from the
+three.js package, nothing else); ``reference_head()`` returns the generated head, cached
 under ``$XDG_CACHE_HOME/faced`` by a hash of the generator's source; ``page_profile``
 turns a character profile into the map the page matches morph target names with.
 """
@@ -14,7 +14,12 @@ import os
 import tempfile
 from pathlib import Path
 
+from faced import resources
 from faced.errors import ConfigError, FacedError
+from faced.resources import WebRoot
+
+__all__ = ["CONTENT_TYPES", "PAGE_FILES", "web_root", "resolve", "content_type", "cache_dir", "reference_head",
+           "page_profile"]
 
 CONTENT_TYPES = {
     ".html": "text/html; charset=utf-8", ".js": "text/javascript; charset=utf-8",
@@ -25,31 +30,25 @@ CONTENT_TYPES = {
 PAGE_FILES = ("index.html", "style.css")
 
 
-def web_root() -> Path:
-    env = os.environ.get("FACED_WEB_ROOT")
-    root = Path(env) if env else Path(__file__).resolve().parents[2] / "clients" / "web"
-    if not (root / "index.html").is_file():
-        raise FacedError(f"web viewer files not found: {root}/index.html; set FACED_WEB_ROOT to "
-                         "the clients/web folder of a faced checkout")
-    if not (root / "node_modules" / "three" / "build" / "three.module.js").is_file():
-        raise FacedError(f"three.js is not installed in {root}/node_modules; run `tools/setup.sh run` "
-                         f"(or `npm ci` in {root})")
-    return root
+def web_root() -> WebRoot:
+    """The page and three.js (:func:`faced.resources.web_root`: package data, a checkout's
+    clients/web, or ``FACED_WEB_ROOT``)."""
+    return resources.web_root()
 
 
-def resolve(root: Path, url_path: str) -> Path | None:
+def resolve(root: WebRoot, url_path: str) -> Path | None:
     """The file for ``url_path`` (query stripped), or None if it is not served."""
     path = url_path.split("?", 1)[0].split("#", 1)[0]
     if path in ("", "/"):
         path = "/index.html"
     rel = path.lstrip("/")
     if rel.startswith("vendor/three/"):
-        base = root / "node_modules" / "three"
+        base = root.three
         rel = rel[len("vendor/three/"):]
-        if not (rel.startswith("build/") or rel.startswith("examples/jsm/")):
+        if not (rel.startswith("build/") or rel.startswith("examples/jsm/") or rel == "LICENSE"):
             return None
     elif rel in PAGE_FILES or (rel.startswith("js/") and rel.endswith(".js")):
-        base = root
+        base = root.page
     else:
         return None
     target = (base / rel).resolve()

@@ -176,16 +176,21 @@ class VmcEncoder:
 
     Layout, in this order: ``/VMC/Ext/OK (i 1)``, ``/VMC/Ext/T (f time)``, one
     ``/VMC/Ext/Blend/Val (s name, f value)`` per name, ``/VMC/Ext/Blend/Apply``,
-    ``/VMC/Ext/Bone/Pos (s "Head", 7 f)`` and, with ``eyes=True``, the same for
-    ``LeftEye`` and ``RightEye``.  Bone values are Unity's frame (px py pz qx qy qz qw).
+    ``/VMC/Ext/Bone/Pos (s bone, 7 f)`` for each of ``bones`` (default ``Head`` and, with
+    ``eyes=True``, ``LeftEye`` and ``RightEye``).  Bone values are Unity's frame
+    (px py pz qx qy qz qw).
 
     The layout is prepared at construction; ``encode`` writes floats into a copy of the
     template with one numpy scatter.
     """
 
-    def __init__(self, names: Sequence[str], eyes: bool = False) -> None:
+    def __init__(self, names: Sequence[str], eyes: bool = False,
+                 bones: Sequence[str] | None = None) -> None:
         self.names = tuple(names)
-        self.eyes = eyes
+        if bones is None:
+            bones = ["Head"] + (["LeftEye", "RightEye"] if eyes else [])
+        self.bones = tuple(bones)
+        self.eyes = "LeftEye" in self.bones
         parts: list[bytes] = [BUNDLE_TAG, struct.pack(">Q", IMMEDIATE)]
         offsets: list[int] = []
         pos = len(parts[0]) + len(parts[1])
@@ -206,8 +211,7 @@ class VmcEncoder:
             m = message("/VMC/Ext/Blend/Val", name, 0.0)
             add(m, [len(m) - 4])
         add(message("/VMC/Ext/Blend/Apply"), [])
-        bones = ["Head"] + (["LeftEye", "RightEye"] if eyes else [])
-        for bone in bones:
+        for bone in self.bones:
             m = message("/VMC/Ext/Bone/Pos", bone, *([0.0] * 7))
             add(m, [len(m) - 28 + 4 * k for k in range(7)])
         self._template = np.frombuffer(b"".join(parts), dtype=np.uint8).copy()

@@ -49,5 +49,5 @@ def test_user_profile_file_and_errors(tmp_path):
     bad.write_text("colour = 1\n[shapes]\nX = { jawOpen = 1.0 }\n")
     with pytest.raises(ConfigError, match="colour"):
         profiles.load(str(bad))
-    with pytest.raises(ConfigError, match="arkit, vrm, fuse"):
+    with pytest.raises(ConfigError, match="arkit, arkit-pascal, example, fuse, vrm, vrm1"):
         profiles.load("nobody-has-this-profile")

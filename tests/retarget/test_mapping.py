@@ -23,8 +23,8 @@ def vec(**aus: float) -> np.ndarray:
     return v
 
 
-def test_default_toml_in_configs_is_the_built_in_table() -> None:
-    data = tomllib.loads((REPO / "configs" / "mappings" / "default.toml").read_text())
+def test_default_toml_in_package_data_is_the_built_in_table() -> None:
+    data = tomllib.loads((REPO / "faced" / "data" / "mappings" / "default.toml").read_text())
     m = mapping.Mapping.from_data(data)
     assert m.table == mapping.default_mapping().table and not any(m.bias.values())
 

@@ -13,12 +13,10 @@ from faced.core.natural_neighbour import NaturalNeighbours
 from faced.core.rig import PACKAGE_RIGS, Expression, load_rig, parse_rig, rig_names
 from faced.errors import ConfigError
 
-REPO = Path(__file__).resolve().parents[2]
 
 
-def test_shipped_rigs_are_the_configs_copies():
-    for src in sorted((REPO / "configs" / "rigs").glob("*.toml")):
-        assert (PACKAGE_RIGS / src.name).read_bytes() == src.read_bytes(), f"faced/data/rigs/{src.name} differs"
+def test_shipped_rigs_are_package_data():
+    assert {p.stem for p in PACKAGE_RIGS.glob("*.toml")} >= {"emotions", "chewing"}
     assert {"emotions", "chewing"} <= set(rig_names())
 
 
@@ -153,5 +151,5 @@ def test_rig_dirs_are_searched_first(tmp_path):
     (tmp_path / "mine.toml").write_text("[expressions.a]\nposition=[0,0]\nweights={jawOpen=0.5}\n")
     rig = load_rig("mine", extra_dirs=[tmp_path])
     assert rig.name == "mine" and rig.evaluate(0.3, 0.3)[0][channels.INDEX["jawOpen"]] == pytest.approx(0.5)
-    data = tomllib.loads((REPO / "configs/rigs/emotions.toml").read_text())
+    data = tomllib.loads((PACKAGE_RIGS / "emotions.toml").read_text())
     assert parse_rig(data).name == "emotions"
