@@ -105,8 +105,8 @@ class OscInput:
     def _route(self, m: osc.OscMessage, now: float) -> None:
         a = m.address
         if a == "/VMC/Ext/Blend/Val":
-            if m.typetags != "sf" and not (len(m.args) == 2 and isinstance(m.args[0], str)
-                                          and m.typetags[1:] in ("d", "i")):
+            # the spec: receivers ignore surplus arguments; the first two must be (s, f)
+            if m.typetags[:1] != "s" or m.typetags[1:2] not in ("f", "d", "i"):
                 raise ProtocolError(f"{a}: expected arguments (s name, f value), got type tags "
                                     f"',{m.typetags}' {list(m.args)!r}")
             ext = self._external()
@@ -122,7 +122,7 @@ class OscInput:
             if ext is not None and hasattr(ext, "apply"):
                 ext.apply(now)
         elif a == "/VMC/Ext/Bone/Pos":
-            if m.typetags != "sfffffff":
+            if m.typetags[:8] != "sfffffff":   # surplus arguments after the 7 floats are ignored
                 raise ProtocolError(f"{a}: expected (s bone, 7 f px py pz qx qy qz qw), got ',{m.typetags}'")
             ext = self._external()
             if ext is not None and hasattr(ext, "bone"):

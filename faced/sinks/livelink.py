@@ -10,16 +10,21 @@ distinct message.
 from __future__ import annotations
 
 import logging
+import os
 import socket
 import time
+import uuid
 from dataclasses import dataclass
 from typing import Any, Literal
 
+from faced import resources
 from faced.core.frame import FusedFrame
 from faced.errors import ConfigError, DeviceError
 from faced.schema import opt
 from faced.sinks.base import Sink
 from faced.wire import livelink
+
+__all__ = ["LiveLinkOptions", "LiveLinkSink", "installation_device_id", "parse_target", "seconds_of_day", "SINK"]
 
 log = logging.getLogger("faced.sink.livelink")
 
@@ -48,7 +53,8 @@ class LiveLinkOptions:
     targets: list[str] = opt([f"127.0.0.1:{livelink.DEFAULT_PORT}"],
                              "where to send packets: a list of host:port (Unreal listens on 11111)")
     subject_name: str = opt("faced", "the Live Link subject name Unreal shows")
-    device_id: str = opt("faced", "the device id string in every packet")
+    device_id: str = opt("", "the device id in every packet; empty: a UUID kept for this installation "
+                         "and sink (Unreal keeps one subject per device id)")
     fps: int = opt(60, "frame rate numerator written in the frame time", min=1, max=240000)
     fps_denominator: int = opt(1, "frame rate denominator written in the frame time", min=1, max=1001)
     angle_unit: Literal["radians", "degrees", "normalized"] = opt(
@@ -62,8 +68,42 @@ class LiveLinkOptions:
         for field in ("subject_name", "device_id"):
             value = getattr(self, field)
             size = len(value.encode("utf-8"))
-            if not 1 <= size <= livelink.MAX_STRING_BYTES:
+            if not (0 if field == "device_id" else 1) <= size <= livelink.MAX_STRING_BYTES:
                 raise ConfigError(field, value, f"a string of 1..{livelink.MAX_STRING_BYTES} UTF-8 bytes")
+        names = len(self.subject_name.encode("utf-8")) + (len(self.device_id.encode("utf-8")) or UUID_CHARS)
+        if names > livelink.MAX_NAMES_BYTES:
+            field = "subject_name" if len(self.subject_name.encode("utf-8")) >= len(self.device_id.encode("utf-8")) \
+                else "device_id"
+            raise ConfigError(field, getattr(self, field), (
+                f"device id and subject name together at most {livelink.MAX_NAMES_BYTES} UTF-8 bytes "
+                f"(they have {names}): Unreal reads a packet into a {livelink.UNREAL_MAX_PACKET}-byte buffer "
+                "and silently drops longer ones"))
+
+
+UUID_CHARS = 36
+_ID_FILE = "livelink-device-id"
+
+
+def installation_device_id(sink_name: str) -> str:
+    """A 36-character UUID for this installation and sink, as the Live Link Face app sends
+    one per phone: ``uuid5(installation UUID, sink name)``.  The installation UUID is made
+    once and kept in the state folder (:func:`faced.resources.state_dir`); when that folder
+    is not writable the id is derived from the host and user (still stable, logged)."""
+    path = resources.state_dir() / _ID_FILE
+    try:
+        base = uuid.UUID(path.read_text(encoding="ascii").strip())
+    except (OSError, ValueError):
+        base = uuid.uuid4()
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_name(f".{_ID_FILE}.{os.getpid()}")
+            tmp.write_text(str(base) + "\n", encoding="ascii")
+            os.replace(tmp, path)
+        except OSError as err:
+            base = uuid.uuid5(uuid.NAMESPACE_DNS, f"{socket.gethostname()}.{os.getuid()}.faced")
+            log.warning("livelink: cannot keep the installation id in %s (%s); using %s from the host name",
+                        path, err.strerror, base)
+    return str(uuid.uuid5(base, sink_name)).upper()
 
 
 def seconds_of_day(unix_t: float) -> float:
@@ -81,7 +121,8 @@ class LiveLinkSink(Sink):
     def __init__(self, name: str, options: LiveLinkOptions | None = None) -> None:
         super().__init__(name, options)
         opts: LiveLinkOptions = self.options
-        self._encoder = livelink.LiveLinkEncoder(opts.device_id, opts.subject_name, opts.angle_unit)
+        self.device_id = opts.device_id or installation_device_id(name)
+        self._encoder = livelink.LiveLinkEncoder(self.device_id, opts.subject_name, opts.angle_unit)
         self._sockets: dict[int, socket.socket] = {}
         self._addresses: list[tuple[socket.socket, Any, str]] = []
         self._last_send_error = ""
@@ -138,7 +179,7 @@ class LiveLinkSink(Sink):
     def _health(self) -> dict[str, Any]:
         opts: LiveLinkOptions = self.options
         return {"targets": list(opts.targets), "subject_name": opts.subject_name,
-                "packet_bytes": self._encoder.size}
+                "device_id": self.device_id, "packet_bytes": self._encoder.size}
 
 
 SINK = LiveLinkSink

@@ -20,6 +20,10 @@ import numpy as np
 from faced import channels
 from faced.errors import ProtocolError
 
+__all__ = ["PACKET_VERSION", "DEFAULT_PORT", "ARKIT_CURVES", "ROTATION_CURVES", "CURVE_NAMES", "N_CURVES",
+           "CURVE_CHANNELS", "MAX_STRING_BYTES", "UNREAL_MAX_PACKET", "MAX_NAMES_BYTES", "FrameTime", "frame_time",
+           "LiveLinkEncoder"]
+
 PACKET_VERSION = 6
 DEFAULT_PORT = 11111
 
@@ -43,6 +47,14 @@ CURVE_CHANNELS: tuple[str | None, ...] = channels.ARKIT_NAMES + (
 AngleUnit = Literal["radians", "degrees", "normalized"]
 _ANGLE_SCALE: dict[str, float] = {"radians": math.pi / 180.0, "degrees": 1.0, "normalized": 1.0 / 180.0}
 MAX_STRING_BYTES = 1024
+#: Unreal's receive buffer for one packet (AppleARKitLiveLinkSource.cpp, version 6:
+#: MAX_BLEND_SHAPE_PACKET_SIZE = 1 version byte + 16 (FQualifiedFrameTime) + 1 count +
+#: 61 x 4 curves + 2 x 256 TCHARs (2 bytes each) for subject name and device id).  A
+#: longer datagram is cut to this size and the packet fails to parse: Unreal drops it
+#: without a word.
+UNREAL_MAX_PACKET = 1 + 16 + 1 + 4 * 61 + 2 * 256 * 2
+#: The bytes left for device id + subject name: a packet is 270 bytes plus both.
+MAX_NAMES_BYTES = UNREAL_MAX_PACKET - 270
 
 _TIME_AND_COUNT = struct.Struct(">ifiiB")
 _TAIL_SIZE = _TIME_AND_COUNT.size + 4 * N_CURVES

@@ -7,6 +7,7 @@ table); it does not call faced.wire.livelink.  Packets travel over real UDP on l
 from __future__ import annotations
 
 import math
+import re
 import socket
 import struct
 import time
@@ -234,7 +235,7 @@ def test_non_finite_values_become_zero(receiver):
     assert c["HeadYaw"] == 0.0 and c["JawOpen"] == 0.5
 
 
-def test_live_daemon_streams_live_link(receiver):
+def test_live_daemon_streams_live_link(receiver, tmp_path):
     """A real daemon with a livelink sink: control-set weights and head angles arrive as
     the documented curves, one packet per frame, frame numbers increasing."""
     from faced.testing import DaemonProcess
@@ -242,7 +243,7 @@ def test_live_daemon_streams_live_link(receiver):
     port = receiver.getsockname()[1]
     extra = (f'[sinks.unreal]\nkind = "livelink"\ntargets = ["127.0.0.1:{port}"]\nsubject_name = "Face01"\n'
              "[sources.constant]\nweights = { jawOpen = 0.5, mouthPucker = 0.25, headYaw = 20.0, headPitch = 10.0 }\n")
-    with DaemonProcess(extra=extra, disable=("idle",)) as daemon:
+    with DaemonProcess(extra=extra, disable=("idle",), env={"XDG_STATE_HOME": str(tmp_path)}) as daemon:
         deadline = time.monotonic() + 10
         packets = []
         while time.monotonic() < deadline:
@@ -259,10 +260,104 @@ def test_live_daemon_streams_live_link(receiver):
                 break
         health = daemon.ctl("status")["status"]["sinks"]["unreal"]
     first = next(p for p in packets if p["curves"]["JawOpen"] == 0.5 and p["curves"]["MouthPucker"] == 0.25)
-    assert first["subject"] == "Face01" and first["device"] == "faced" and first["count"] == 61
+    assert first["subject"] == "Face01" and first["count"] == 61
+    assert re.fullmatch(r"[0-9A-F]{8}-[0-9A-F]{4}-5[0-9A-F]{3}-[89AB][0-9A-F]{3}-[0-9A-F]{12}", first["device"])
+    assert health["device_id"] == first["device"]
     assert first["curves"]["HeadYaw"] == pytest.approx(math.radians(20), abs=1e-6)
     assert first["curves"]["HeadPitch"] == pytest.approx(math.radians(10), abs=1e-6)
     assert packets[-1]["curves"]["CheekPuff"] == 1.0
     frames = [p["frame"] for p in packets]
     assert sum(b < a for a, b in zip(frames, frames[1:])) <= 1  # increasing (one wrap at midnight)
     assert health["counters"]["errors"] == 0 and health["counters"]["frames"] > 0
+
+
+# --- The app's layout, as readers in the wild slice it -----------------------------------
+# The iPhone app sends a 36-character UUID as the device id, and readers written against
+# its traffic (JimWest/PyLiveLinkFace and its descendants) read fixed offsets: bytes 0-3
+# as a little-endian int (6, because the device id's 4-byte big-endian length follows the
+# version byte), bytes 4-40 as '$' + the 36-character UUID ('$' is 0x24 = 36, the low
+# byte of that length), the subject name's big-endian length at 41, the name, then
+# frame, sub-frame, rate and denominator (big-endian int, float, int, int), the curve
+# count byte and 61 big-endian floats.  This reader is written from that description.
+
+def decode_app(packet: bytes) -> dict:
+    version = struct.unpack("<i", packet[0:4])[0]
+    device = packet[4:41].decode("utf-8")
+    (name_len,) = struct.unpack("!i", packet[41:45])
+    end = 45 + name_len
+    name = packet[45:end].decode("utf-8")
+    frame, sub, fps, den, count = struct.unpack("!if2ib", packet[end:end + 17])
+    curves = struct.unpack(f"!{count}f", packet[end + 17:])
+    return {"version": version, "device": device, "name": name, "frame": frame, "fps": (fps, den),
+            "count": count, "curves": curves}
+
+
+def test_app_layout_reader_reads_the_default_packets(receiver, tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path))
+    monkeypatch.delenv("STATE_DIRECTORY", raising=False)
+    port = receiver.getsockname()[1]
+    sink = open_sink(targets=[f"127.0.0.1:{port}"], subject_name="iPhone")
+    try:
+        sink.send(make_frame({"jawOpen": 0.5, "headPitch": 20.0, "headYaw": -15.0, "eyeYawLeft": 8.0}))
+        got = decode_app(receiver.recv(2048))
+    finally:
+        sink.close()
+    assert got["version"] == 6 and got["device"][0] == "$" and got["count"] == 61
+    assert re.fullmatch(r"[0-9A-F]{8}(-[0-9A-F]{4}){3}-[0-9A-F]{12}", got["device"][1:])
+    assert got["name"] == "iPhone" and got["fps"] == (60, 1)
+    assert got["curves"][17] == 0.5                                  # JawOpen
+    # radians, as the app sends (its recorded head pitch runs 0.2 .. 0.5 for a nod)
+    assert got["curves"][53] == pytest.approx(math.radians(20.0), abs=1e-6)
+    assert got["curves"][52] == pytest.approx(math.radians(-15.0), abs=1e-6)
+    assert got["curves"][55] == pytest.approx(math.radians(8.0), abs=1e-6)
+
+
+def test_device_id_is_stable_per_installation_and_unique_per_sink(tmp_path, monkeypatch):
+    from faced.sinks.livelink import installation_device_id
+
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "a"))
+    monkeypatch.delenv("STATE_DIRECTORY", raising=False)
+    first = installation_device_id("unreal")
+    assert (tmp_path / "a" / "faced" / "livelink-device-id").is_file()
+    assert installation_device_id("unreal") == first                 # kept across restarts
+    assert installation_device_id("unreal2") != first                # one subject per sink in Unreal
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "b"))
+    assert installation_device_id("unreal") != first                 # another installation
+    monkeypatch.setenv("STATE_DIRECTORY", str(tmp_path / "a" / "faced"))   # systemd's StateDirectory=
+    assert installation_device_id("unreal") == first
+    assert len(first) == 36
+
+
+def test_two_sinks_in_one_daemon_get_two_device_ids(tmp_path):
+    from faced.testing import DaemonProcess
+
+    socks = []
+    for _ in range(2):
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.bind(("127.0.0.1", 0))
+        s.settimeout(5.0)
+        socks.append(s)
+    try:
+        extra = "".join(f'[sinks.ue{i}]\nkind = "livelink"\ntargets = ["127.0.0.1:{s.getsockname()[1]}"]\n'
+                        for i, s in enumerate(socks))
+        with DaemonProcess(extra=extra, env={"XDG_STATE_HOME": str(tmp_path)}):
+            ids = [decode_app(s.recv(2048))["device"] for s in socks]
+    finally:
+        for s in socks:
+            s.close()
+    assert ids[0] != ids[1] and all(len(i) == 37 for i in ids)
+
+
+def test_names_longer_than_unreals_buffer_are_a_config_error():
+    from faced.wire.livelink import MAX_NAMES_BYTES, UNREAL_MAX_PACKET
+
+    assert UNREAL_MAX_PACKET == 1286 and MAX_NAMES_BYTES == 1016
+    ok = build(LiveLinkOptions, {"subject_name": "s" * (MAX_NAMES_BYTES - 36)})   # + the 36-char UUID
+    assert len(ok.subject_name) == 980
+    with pytest.raises(ConfigErrors) as info:
+        build(LiveLinkOptions, {"subject_name": "s" * (MAX_NAMES_BYTES - 35)})
+    err = info.value.errors[0]
+    assert err.path == "subject_name" and "1016" in err.allowed and "1286" in err.allowed
+    with pytest.raises(ConfigErrors) as info:
+        build(LiveLinkOptions, {"subject_name": "face", "device_id": "d" * 1013})
+    assert info.value.errors[0].path == "device_id"
