@@ -45,7 +45,8 @@ class Profile:
         """Character weights from the 52 ARKit weights."""
         if self.identity:
             return arkit
-        return np.clip(self.matrix @ arkit, 0.0, 1.0)
+        out: np.ndarray = np.clip(self.matrix @ arkit, 0.0, 1.0)
+        return out
 
     def as_dict(self) -> dict[str, dict[str, float]]:
         """``{output name: {ARKit name: coefficient}}``."""

@@ -101,11 +101,13 @@ def rest_pose_from_gltf(doc: dict[str, Any], source: str) -> RestPose:
     nodes = doc.get("nodes")
     if not isinstance(nodes, list) or not nodes:
         raise AvatarError(f"avatar {source}: the glTF has no nodes, so no Head bone")
-    ext = doc.get("extensions") if isinstance(doc.get("extensions"), dict) else {}
+    ext: dict[str, Any] = doc["extensions"] if isinstance(doc.get("extensions"), dict) else {}
     bone_nodes: dict[str, int] = {}
     if isinstance(ext.get("VRMC_vrm"), dict):
         kind, flip = "VRM 1.0 (extensions.VRMC_vrm.humanoid.humanBones)", "x"
-        human = (ext["VRMC_vrm"].get("humanoid") or {}).get("humanBones")
+        vrm1: dict[str, Any] = ext["VRMC_vrm"]
+        humanoid = vrm1.get("humanoid")
+        human = humanoid.get("humanBones") if isinstance(humanoid, dict) else None
         if not isinstance(human, dict):
             raise AvatarError(f"avatar {source}: VRM 1.0 file without extensions.VRMC_vrm.humanoid.humanBones")
         for bone, ref in human.items():
@@ -114,7 +116,9 @@ def rest_pose_from_gltf(doc: dict[str, Any], source: str) -> RestPose:
                 bone_nodes[name] = ref["node"]
     elif isinstance(ext.get("VRM"), dict):
         kind, flip = "VRM 0.x (extensions.VRM.humanoid.humanBones)", "z"
-        human = (ext["VRM"].get("humanoid") or {}).get("humanBones")
+        vrm0: dict[str, Any] = ext["VRM"]
+        humanoid = vrm0.get("humanoid")
+        human = humanoid.get("humanBones") if isinstance(humanoid, dict) else None
         if not isinstance(human, list):
             raise AvatarError(f"avatar {source}: VRM 0.x file without extensions.VRM.humanoid.humanBones")
         for item in human:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import logging
 import socket
 from dataclasses import dataclass
+from typing import Any
 
 from faced import profiles
 from faced.core.frame import FusedFrame
@@ -133,7 +134,7 @@ class VmcSink(Sink):
     def encode(self, frame: FusedFrame) -> bytes:
         return self._mapper.encode(frame)
 
-    def _health(self) -> dict:
+    def _health(self) -> dict[str, Any]:
         rest = getattr(self, "rest", None)
         return {"rest_pose": rest.source} if rest is not None else {}
 

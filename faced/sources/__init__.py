@@ -14,7 +14,7 @@ from faced.sources.base import LayerConfig, NoOptions, Source, SourceContext
 
 __all__ = ["Source", "SourceContext", "LayerConfig", "NoOptions", "kinds", "load"]
 
-_NOT_KINDS = {"base"}
+_NOT_KINDS = {"base", "rig_options"}   # helper modules, not kinds
 
 
 def kinds() -> list[str]:

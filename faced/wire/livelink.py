@@ -103,7 +103,7 @@ class LiveLinkEncoder:
         self.header = bytes([PACKET_VERSION]) + _string(device_id, "device id") + _string(subject_name, "subject name")
         present = [i for i, ch in enumerate(CURVE_CHANNELS) if ch is not None]
         self._curve_index = np.asarray(present, dtype=np.intp)
-        self._channel_index = np.asarray([channels.INDEX[CURVE_CHANNELS[i]] for i in present], dtype=np.intp)
+        self._channel_index = np.asarray([channels.INDEX[str(CURVE_CHANNELS[i])] for i in present], dtype=np.intp)
         scale = np.ones(N_CURVES)
         scale[channels.N_ARKIT:] = _ANGLE_SCALE[angle_unit]
         self._scale = scale

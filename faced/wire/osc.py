@@ -70,7 +70,7 @@ def bundle(elements: Sequence[bytes], timetag: int = IMMEDIATE) -> bytes:
 class OscMessage:
     address: str
     typetags: str
-    args: tuple
+    args: tuple[Any, ...]
 
 
 def decode(dgram: bytes) -> list[OscMessage]:
@@ -168,7 +168,7 @@ def _typetags(m: Any) -> str:
     start = dgram.index(b"\x00")
     start = (start + 4) & ~3
     end = dgram.index(b"\x00", start)
-    return dgram[start + 1:end].decode("ascii", "replace")
+    return str(dgram[start + 1:end].decode("ascii", "replace"))
 
 
 class VmcEncoder:

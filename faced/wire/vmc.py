@@ -119,10 +119,10 @@ class RestPose:
     source: str = "template humanoid (VRM Add-on for Blender defaults)"
 
     @classmethod
-    def template(cls) -> "RestPose":
+    def template(cls) -> RestPose:
         return cls({name: BoneRest(pos) for name, pos in TEMPLATE_HUMANOID})
 
-    def merged_over(self, base: "RestPose") -> "RestPose":
+    def merged_over(self, base: RestPose) -> RestPose:
         """These bones, with ``base``'s for the bones this pose lacks."""
         return RestPose({**base.bones, **self.bones}, self.source)
 
