@@ -2,7 +2,7 @@
 
 tests/wire/test_golden.py checks that faced's encoders still make the golden bytes; this
 file checks that those bytes are RIGHT: each vector is rebuilt from the frame described
-in protocol/README.md ("Golden vectors") with python-osc's builder (OSC) and read with
+in protocol/README.md ("Golden vectors") with python-osc's builder (OSC; bones at the template rest pose) and read with
 msgpack (ZeroMQ), head and eye quaternions from scipy's rotations in the documented
 convention (q = q_yaw(+Y) * q_pitch(-X) * q_roll(+Z), glTF; Unity = (x, -y, -z, w)), and
 the VRM weights computed by hand from the vrm preset table."""
@@ -35,6 +35,9 @@ ARKIT = ("eyeBlinkLeft eyeLookDownLeft eyeLookInLeft eyeLookOutLeft eyeLookUpLef
 SET = {"jawOpen": 0.5, "mouthSmileLeft": 0.25, "mouthSmileRight": 0.75, "eyeBlinkLeft": 1.0, "browInnerUp": 0.125}
 WEIGHTS = {n: SET.get(n, 0.0) for n in ARKIT}
 HEAD = (10.0, -5.0, 2.5)                       # yaw, pitch, roll in degrees
+# every bundle carries Head and both eyes at the template humanoid's local rest positions
+# (Unity metres; the VRM Add-on for Blender's default armature, faced/wire/vmc.py)
+REST_POSITION = {"Head": (0.0, 0.1417, 0.0), "LeftEye": (-0.0283, 0.0354, 0.0), "RightEye": (0.0283, 0.0354, 0.0)}
 EYES = {"left": (5.0, -2.0), "right": (4.0, -2.0)}
 # vrm preset = sum of coefficient x ARKit weight, by hand: A = jawOpen; Blink_L = eyeBlinkLeft;
 # Joy = 0.5 (smileL + smileR) = 0.5; Sorrow = 0.35 (frownL + frownR) + 0.3 browInnerUp = 0.0375
@@ -67,12 +70,12 @@ def vmc_bundle(weights: dict[str, float], t: float, gaze: bool) -> bytes:
     for name, value in weights.items():
         bb.add_content(message("/VMC/Ext/Blend/Val", (name, "s"), (value, "f")))
     bb.add_content(message("/VMC/Ext/Blend/Apply"))
-    bones = [("Head", unity(gltf_quat(*HEAD)))]
-    if gaze:
-        bones += [("LeftEye", unity(gltf_quat(*EYES["left"], 0.0))),
-                  ("RightEye", unity(gltf_quat(*EYES["right"], 0.0)))]
+    rest = [0.0, 0.0, 0.0, 1.0]                     # eyes at rest while no gaze is known
+    bones = [("Head", unity(gltf_quat(*HEAD))),
+             ("LeftEye", unity(gltf_quat(*EYES["left"], 0.0)) if gaze else rest),
+             ("RightEye", unity(gltf_quat(*EYES["right"], 0.0)) if gaze else rest)]
     for bone, q in bones:
-        bb.add_content(message("/VMC/Ext/Bone/Pos", (bone, "s"), *((c, "f") for c in (0.0, 0.0, 0.0, *q))))
+        bb.add_content(message("/VMC/Ext/Bone/Pos", (bone, "s"), *((c, "f") for c in (*REST_POSITION[bone], *q))))
     return bb.build().dgram
 
 
