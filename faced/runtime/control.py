@@ -106,7 +106,13 @@ class ControlServer:
                     continue
                 try:
                     parts = self._sock.recv_multipart()
-                    self._sock.send(self.answer(parts))
+                    try:
+                        out = self.answer(parts)
+                    except Exception as err:  # noqa: BLE001 - one reply per request, always
+                        log.exception("control: answering a request failed")
+                        self.engine.count("control", "internal_errors")
+                        out = encode_reply({"ok": False, "error": f"internal error: {type(err).__name__}"}, "json")
+                    self._sock.send(out)
                 except zmq.ZMQError as err:  # a peer that went away mid-request
                     self.engine.count("control", "socket_errors")
                     self._rlog.warn("socket", f"control: socket error: {err}", time.monotonic())
@@ -127,7 +133,7 @@ class ControlServer:
         raw = parts[0]
         try:
             req, enc = decode_request(raw)
-        except (ValueError, UnicodeDecodeError, msgpack.exceptions.ExtraData,
+        except (ValueError, UnicodeDecodeError, RecursionError, msgpack.exceptions.ExtraData,
                 msgpack.exceptions.UnpackException) as err:
             self._bad("undecodable", f"request is neither JSON nor msgpack ({len(raw)} bytes): {err}")
             return encode_reply({"ok": False, "error": f"request is neither JSON nor msgpack "

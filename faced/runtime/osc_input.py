@@ -19,7 +19,11 @@ them reconfigure the daemon.
 
 Malformed or truncated packets, wrong argument types, unknown addresses and oversized
 datagrams are counted (``status.counters.osc_input``) and logged at a limited rate with
-what was wrong; nothing here can stop the tick loop.  Runs on its own thread.
+what was wrong; nothing here can stop the tick loop.  Runs on its own thread; /faced/
+control requests go through a bounded queue (the oldest is dropped and counted when it is
+full) to a second thread, so a slow command never stops VMC data from being read.
+Datagrams the kernel dropped because the socket buffer was full are counted too
+(``kernel_drops``, from SO_RXQ_OVFL).
 """
 
 from __future__ import annotations
@@ -27,7 +31,9 @@ from __future__ import annotations
 import ipaddress
 import logging
 import socket
+import struct
 import threading
+from collections import deque
 
 from faced.errors import DeviceError, ProtocolError
 from faced.runtime.stats import RateLimitedLog
@@ -36,6 +42,8 @@ from faced.wire import osc
 log = logging.getLogger("faced.osc_input")
 
 _IGNORED_VMC = ("/VMC/Ext/OK", "/VMC/Ext/T", "/VMC/Ext/Root/Pos")
+_SO_RXQ_OVFL = getattr(socket, "SO_RXQ_OVFL", 40)   # Linux: cmsg with the socket's drop count
+_CONTROL_QUEUE = 64
 
 __all__ = ["OscInput", "sender_allowed"]
 
@@ -66,6 +74,10 @@ class OscInput:
         self._thread: threading.Thread | None = None
         self._rlog = RateLimitedLog(log)
         self.bound_port: int | None = None
+        self._requests: deque[tuple[str, list, dict]] = deque(maxlen=_CONTROL_QUEUE)
+        self._wake = threading.Event()
+        self._worker: threading.Thread | None = None
+        self._drops_seen = 0
 
     def start(self) -> None:
         fam = socket.AF_INET6 if ":" in self.host else socket.AF_INET
@@ -77,14 +89,23 @@ class OscInput:
             raise DeviceError(f"osc_input: cannot listen on {self.host}:{self.port}: {err.strerror}"
                               " (another VMC tool or faced running? change osc_input.port)") from err
         self._sock.settimeout(0.1)
+        try:
+            self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+            self._sock.setsockopt(socket.SOL_SOCKET, _SO_RXQ_OVFL, 1)
+        except OSError:
+            pass  # not Linux: no drop count
         self.bound_port = self._sock.getsockname()[1]
         self._thread = threading.Thread(target=self._run, name="faced-osc-in", daemon=True)
         self._thread.start()
+        self._worker = threading.Thread(target=self._work, name="faced-osc-control", daemon=True)
+        self._worker.start()
 
     def stop(self) -> None:
         self._stop.set()
-        if self._thread is not None:
-            self._thread.join(2.0)
+        self._wake.set()
+        for t in (self._thread, self._worker):
+            if t is not None:
+                t.join(2.0)
         self._sock.close()
 
     def _bad(self, kind: str, msg: str) -> None:
@@ -95,7 +116,7 @@ class OscInput:
     def _run(self) -> None:
         while not self._stop.is_set():
             try:
-                data, addr = self._sock.recvfrom(self.max_datagram + 1)
+                data, anc, _flags, addr = self._sock.recvmsg(self.max_datagram + 1, 64)
             except TimeoutError:
                 continue
             except OSError as err:
@@ -104,11 +125,42 @@ class OscInput:
                 self._bad("socket_errors", f"receive failed: {err}")
                 continue
             self.engine.count("osc_input", "datagrams")
+            self._count_kernel_drops(anc)
             if len(data) > self.max_datagram:
                 self._bad("oversized", f"datagram from {addr[0]}:{addr[1]} is larger than "
                           f"osc_input.max_datagram = {self.max_datagram} bytes; dropped")
                 continue
-            self.handle_datagram(data, addr)
+            try:
+                self.handle_datagram(data, addr)
+            except Exception as err:  # noqa: BLE001 - the input keeps reading
+                log.exception("osc_input: datagram from %s failed", addr[0])
+                self._bad("internal_errors", f"datagram from {addr[0]}:{addr[1]}: {type(err).__name__}: {err}")
+
+    def _count_kernel_drops(self, anc: list) -> None:
+        for level, kind, data in anc:
+            if level == socket.SOL_SOCKET and kind == _SO_RXQ_OVFL and len(data) >= 4:
+                total = struct.unpack("=I", data[:4])[0]
+                if total > self._drops_seen:
+                    n, self._drops_seen = total - self._drops_seen, total
+                    self._bad("kernel_drops", f"{n} datagram(s) dropped by the kernel: the socket buffer was "
+                              "full (a sender faster than faced reads)")
+                    if n > 1:
+                        self.engine.count("osc_input", "kernel_drops", n - 1)
+                        self.engine.count("osc_input", "errors", n - 1)
+
+    def _work(self) -> None:
+        """Runs queued /faced/ control requests, one at a time."""
+        while not self._stop.is_set():
+            self._wake.wait(0.2)
+            self._wake.clear()
+            while self._requests and not self._stop.is_set():
+                address, args, req = self._requests.popleft()
+                try:
+                    reply = self.engine.handle(req)
+                except Exception as err:  # noqa: BLE001 - the worker keeps going
+                    reply = {"ok": False, "error": f"internal error: {type(err).__name__}: {err}"}
+                if not reply.get("ok"):
+                    self._bad("control_errors", f"{address} {args!r}: {reply.get('error')}")
 
     def handle_datagram(self, data: bytes, addr=("?", 0)) -> None:
         try:
@@ -181,6 +233,8 @@ class OscInput:
             self._rlog.warn("unknown_address", f"osc_input: unknown address {m.address!r} "
                             "(allowed: /faced/<source>/<command>, /faced/source/enable, ...)", self.engine.clock())
             return
-        reply = self.engine.handle(req)
-        if not reply.get("ok"):
-            self._bad("control_errors", f"{m.address} {args!r}: {reply.get('error')}")
+        if len(self._requests) == _CONTROL_QUEUE:
+            self._bad("control_dropped", f"{m.address}: more than {_CONTROL_QUEUE} control requests waiting; "
+                      "the oldest was dropped")
+        self._requests.append((m.address, args, req))
+        self._wake.set()

@@ -96,8 +96,8 @@ def decode(dgram: bytes) -> list[OscMessage]:
             for t in packet.messages]
 
 
-_FIXED = {"i": 4, "f": 4, "c": 4, "r": 4, "m": 4, "d": 8, "h": 8, "t": 8, "T": 0, "F": 0, "N": 0, "I": 0,
-          "[": 0, "]": 0}
+# the type tags python-osc decodes (it logs and misreads c, I and S, so those are refused)
+_FIXED = {"i": 4, "f": 4, "r": 4, "m": 4, "d": 8, "h": 8, "t": 8, "T": 0, "F": 0, "N": 0, "[": 0, "]": 0}
 
 
 def _string_end(dgram: bytes, start: int, what: str) -> int:
@@ -146,8 +146,8 @@ def _check_structure(dgram: bytes, depth: int) -> None:
     for tag in tags:
         if tag in _FIXED:
             i += _FIXED[tag]
-        elif tag in "sS":
-            i = _string_end(dgram, i, f"string argument '{tag}'")
+        elif tag == "s":
+            i = _string_end(dgram, i, "string argument 's'")
         elif tag == "b":
             if i + 4 > n:
                 raise ProtocolError("blob size is cut off (truncated packet?)")
@@ -156,7 +156,7 @@ def _check_structure(dgram: bytes, depth: int) -> None:
                 raise ProtocolError(f"negative blob size {size}")
             i += 4 + ((size + 3) & ~3)
         else:
-            raise ProtocolError(f"unknown OSC type tag {tag!r} in ',{tags}' (allowed: i f s b d h t T F N I c r m S)")
+            raise ProtocolError(f"unknown OSC type tag {tag!r} in ',{tags}' (allowed: i f s b d h t T F N r m [ ])")
         if i > n:
             raise ProtocolError(f"arguments ',{tags}' need more bytes than the packet's {n} (truncated?)")
     if i != n:
@@ -165,8 +165,9 @@ def _check_structure(dgram: bytes, depth: int) -> None:
 
 def _typetags(m: Any) -> str:
     dgram = m.dgram
-    start = dgram.index(b"\x00")
-    start = (start + 4) & ~3
+    start = (dgram.index(b"\x00") + 4) & ~3
+    if start >= len(dgram):
+        return ""  # no type tag string: no arguments
     end = dgram.index(b"\x00", start)
     return dgram[start + 1:end].decode("ascii", "replace")
 
