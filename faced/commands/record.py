@@ -6,6 +6,10 @@ import argparse
 import signal
 import sys
 
+from faced.commands.keys import add_client_options, client_keys_from
+
+__all__ = ["register", "run"]
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("record", help="record published frames to a take file (JSON lines)",
@@ -18,11 +22,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--zmq", default="tcp://127.0.0.1:5570", help="daemon PUB endpoint (default %(default)s)")
     p.add_argument("--wait", type=float, default=None,
                    help="give up if no frame arrives within this many seconds (default: wait)")
+    add_client_options(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from faced.errors import ConfigError, FacedError
+    from faced.errors import ConfigError, DeviceError, FacedError
     from faced.export.recorder import record
 
     if args.seconds is not None and not args.seconds > 0:
@@ -36,6 +41,9 @@ def run(args: argparse.Namespace) -> int:
 
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
+    if hasattr(signal, "SIGXFSZ"):
+        # past a file size limit (ulimit -f) a write fails with EFBIG instead of killing us
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
 
     def waiting(elapsed: float) -> None:
         print(f"faced record: waiting for frames from {args.zmq} ({elapsed:.0f} s; is faced running?)",
@@ -45,9 +53,16 @@ def run(args: argparse.Namespace) -> int:
         out = open(args.out, "w", encoding="utf-8")
     except OSError as err:
         raise ConfigError("--out", args.out, f"a writable file path ({err.strerror})") from err
+    keys = client_keys_from(args)
     with out:
-        res = record(out, args.zmq, seconds=args.seconds, max_frames=args.frames,
-                     wait_first=args.wait, should_stop=lambda: stop["now"], on_wait=waiting)
+        try:
+            res = record(out, args.zmq, seconds=args.seconds, max_frames=args.frames,
+                         wait_first=args.wait, should_stop=lambda: stop["now"], on_wait=waiting, curve=keys)
+        except OSError as err:  # the header itself could not be written
+            raise DeviceError(f"cannot write the take {args.out!r}: {err.strerror or err}") from err
+    if res.error is not None:
+        raise DeviceError(f"recording stopped: {res.error}; the take so far ({res.frames} frames, "
+                          f"{res.seconds:.2f} s, {res.kept_bytes} bytes of whole lines) is kept in {args.out}")
     if res.frames == 0:
         raise FacedError(f"no frame received from {args.zmq}"
                          + (f" within {args.wait:g} s" if args.wait else "")

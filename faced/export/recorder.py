@@ -2,13 +2,17 @@
 
 Consumes ``frame`` messages from the daemon's PUB endpoint; emits JSON lines (see
 :mod:`faced.export.take`): a header, then ``{"recv": unix s, "frame": {...}}`` per frame.
-Undecodable messages are counted and skipped.  Lines are flushed at least every 0.5 s, so
-a recording cut short (killed, disk full) loses at most its last partial line.
+Undecodable messages are counted and skipped.  Whole lines are written at least every
+0.5 s straight to the file descriptor (no library buffer that could hold half a line).
+A write that fails (disk full, file size limit, I/O error) ends the recording: the file
+is cut back to its last complete line, so the take so far stays readable, and
+``RecordResult.error`` says what happened.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import time
 from dataclasses import dataclass
 from typing import TextIO
@@ -18,7 +22,11 @@ import zmq
 from faced._version import PROTOCOL_VERSION, __version__
 from faced.errors import ProtocolError
 from faced.export.take import header
+from faced.runtime.curve import ClientKeys
+from faced.runtime.curve import connect as curve_connect
 from faced.wire import frames as wire
+
+__all__ = ["record", "RecordResult"]
 
 
 @dataclass
@@ -29,6 +37,8 @@ class RecordResult:
     first_t: float | None = None
     first_recv: float = 0.0
     last_t: float | None = None
+    error: str | None = None   # why the recording stopped early (a write failed)
+    kept_bytes: int = 0        # the file's length: whole lines only
 
     @property
     def seconds(self) -> float:
@@ -36,7 +46,8 @@ class RecordResult:
 
 
 def record(out: TextIO, endpoint: str, seconds: float | None = None, max_frames: int | None = None,
-           wait_first: float | None = None, should_stop=lambda: False, on_wait=None) -> RecordResult:
+           wait_first: float | None = None, should_stop=lambda: False, on_wait=None,
+           curve: ClientKeys | None = None) -> RecordResult:
     """Record until ``seconds`` after the first frame, ``max_frames``, or ``should_stop()``.
 
     ``wait_first``: give up (return with 0 frames) if no frame came within this many
@@ -47,9 +58,12 @@ def record(out: TextIO, endpoint: str, seconds: float | None = None, max_frames:
     sock.setsockopt(zmq.RCVHWM, 10000)
     sock.setsockopt(zmq.LINGER, 0)
     sock.setsockopt(zmq.SUBSCRIBE, wire.TOPIC_FRAME)
+    curve_connect(sock, curve)
     sock.connect(endpoint)
     started = time.time()
     out.write(json.dumps(header(endpoint, started, __version__, PROTOCOL_VERSION)) + "\n")
+    out.flush()
+    writer = _LineWriter(out, res)
     last_flush = time.monotonic()
     waited_since = time.monotonic()
     last_seq = None
@@ -86,11 +100,53 @@ def record(out: TextIO, endpoint: str, seconds: float | None = None, max_frames:
                 res.first_t = float(body.get("t", recv))
             res.last_t = float(body.get("t", recv))
             res.frames += 1
-            out.write(json.dumps({"recv": recv, "frame": body}, separators=(",", ":"), default=float) + "\n")
+            writer.add(json.dumps({"recv": recv, "frame": body}, separators=(",", ":"), default=float) + "\n")
             if time.monotonic() - last_flush > 0.5:
-                out.flush()
                 last_flush = time.monotonic()
+                if not writer.flush():
+                    break
     finally:
-        out.flush()
+        writer.flush()
         sock.close(0)
     return res
+
+
+class _LineWriter:
+    """Whole lines to the file descriptor behind ``out``; on a failed write the file is
+    cut back to the end of its last complete line and the error is kept in ``res``."""
+
+    def __init__(self, out: TextIO, res: RecordResult) -> None:
+        self.fd = out.fileno()
+        self.res = res
+        self.pending: list[str] = []
+        self.good = os.lseek(self.fd, 0, os.SEEK_CUR)
+        res.kept_bytes = self.good
+
+    def add(self, line: str) -> None:
+        self.pending.append(line)
+
+    def flush(self) -> bool:
+        if self.res.error is not None or not self.pending:
+            return self.res.error is None
+        data = "".join(self.pending).encode("utf-8")
+        self.pending.clear()
+        done = 0
+        try:
+            while done < len(data):
+                done += os.write(self.fd, data[done:])
+        except OSError as err:
+            whole = data[:done].rfind(b"\n") + 1
+            lost = data[whole:].count(b"\n")
+            self.res.frames -= lost
+            self.good += whole
+            try:
+                os.ftruncate(self.fd, self.good)
+            except OSError:
+                pass
+            self.res.error = (f"writing the take failed after {self.good} bytes: {err.strerror or err}"
+                              f" (errno {err.errno}); the last {lost} frame(s) are not in the file")
+            self.res.kept_bytes = self.good
+            return False
+        self.good += done
+        self.res.kept_bytes = self.good
+        return True

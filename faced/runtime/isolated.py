@@ -37,6 +37,9 @@ log = logging.getLogger("faced.isolated")
 
 _HEALTH_INTERVAL_S = 0.25
 _REPLY_TIMEOUT_S = 10.0
+#: a child that lived this long before it died is restarted after the first delay again;
+#: one that keeps dying sooner waits twice as long each time (up to restart_max_s)
+_STABLE_S = 10.0
 
 
 def _child_main(module: str, qualname: str, name: str, options: Any, conn, log_level: int,
@@ -126,6 +129,9 @@ class IsolatedSource(Source):
         self._child_health: dict[str, Any] | None = None
         self._restarts = 0
         self._exit_codes: list[int | None] = []
+        self._spawned_at = 0.0
+        self._backoff_s = 0.0
+        self._restart_at: float | None = None
 
     # ---- lifecycle --------------------------------------------------------------------
     def _spawn(self) -> None:
@@ -139,6 +145,7 @@ class IsolatedSource(Source):
         proc.start()
         child.close()
         self._proc, self._conn = proc, parent
+        self._spawned_at = time.monotonic()
 
     def _open(self) -> None:
         self._stopping.clear()
@@ -194,10 +201,16 @@ class IsolatedSource(Source):
                 why = f"its process exited with code {code}" + (
                     f" (signal {-code})" if isinstance(code, int) and code < 0 else "")
                 self._fail_pending(why)
-                self._set_state("error", f"{why}; restarting in {backoff:g} s")
+                if time.monotonic() - self._spawned_at >= _STABLE_S:
+                    backoff = 1.0
+                self._backoff_s = backoff
+                self._restart_at = time.monotonic() + backoff
+                self._set_state("error", f"{why}; restart {self._restarts + 1} in {backoff:g} s (the delay "
+                                f"doubles, up to {self._restart_max_s:g} s, while it dies within {_STABLE_S:g} s)")
                 if self._stopping.wait(backoff):
                     return
                 backoff = min(self._restart_max_s, backoff * 2)
+                self._restart_at = None
                 self._restarts += 1
                 try:
                     conn.close()
@@ -209,7 +222,6 @@ class IsolatedSource(Source):
             if kind == "sample":
                 _, values, mask, t, conf, extra = msg
                 self._push(Sample(values, mask, t, conf, extra))
-                backoff = 1.0
             elif kind == "health":
                 self._child_health = msg[1]
                 st = msg[1].get("state", "ok")
@@ -268,4 +280,7 @@ class IsolatedSource(Source):
                 "process": {"pid": proc.pid if proc is not None else None,
                             "alive": bool(proc is not None and proc.is_alive()),
                             "restarts": self._restarts, "exit_codes": self._exit_codes[-5:],
+                            "backoff_s": self._backoff_s,
+                            "restart_in_s": None if self._restart_at is None
+                            else max(0.0, self._restart_at - time.monotonic()),
                             "daemon_pid": os.getpid()}}
