@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import json
-import math
 import os
 import random
 import shutil
@@ -32,7 +31,6 @@ import threading
 import time
 from pathlib import Path
 
-import msgpack
 import numpy as np
 import zmq
 
@@ -41,7 +39,6 @@ from faced.errors import FacedError
 from faced.fuzz import control_requests, osc_datagrams
 from faced.testing import DaemonProcess
 from faced.wire import frames as wire
-from faced.wire import osc
 
 SEED = 1217
 
@@ -142,31 +139,6 @@ class Subscribers:
             s.close(0)
 
 
-def _all_finite(v) -> bool:
-    if isinstance(v, float):
-        return math.isfinite(v)
-    if isinstance(v, dict):
-        return all(_all_finite(x) for x in v.values())
-    if isinstance(v, (list, tuple)):
-        return all(_all_finite(x) for x in v)
-    return True
-
-
-def _finite_request(payload: bytes) -> bool:
-    try:
-        req = json.loads(payload) if payload.lstrip()[:1] in (b"{", b"[") else msgpack.unpackb(payload)
-    except Exception:  # noqa: BLE001 - undecodable junk carries no number
-        return True
-    return _all_finite(req)
-
-
-def _finite_osc(dgram: bytes) -> bool:
-    try:
-        return all(_all_finite(list(m.args)) for m in osc.decode(dgram))
-    except Exception:  # noqa: BLE001
-        return True
-
-
 class Fuzzer:
     def __init__(self, d: DaemonProcess, finite: bool) -> None:
         self.d = d
@@ -181,11 +153,9 @@ class Fuzzer:
         ctx = zmq.Context.instance()
         rng = random.Random(SEED)
         while not self._stop.is_set():
-            for payload in control_requests(rng, 10):
+            for payload in control_requests(rng, 10, finite=self.finite):
                 if b"reload" in payload:
                     continue  # reload storms are the engine's own benchmark
-                if self.finite and not _finite_request(payload):
-                    continue
                 s = ctx.socket(zmq.REQ)
                 s.setsockopt(zmq.LINGER, 0)
                 s.connect(self.d.control_endpoint)
@@ -203,8 +173,8 @@ class Fuzzer:
         rng = random.Random(SEED + 1)
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
             while not self._stop.is_set():
-                for dgram in osc_datagrams(rng, 10):
-                    if self.finite and not _finite_osc(dgram):
+                for dgram in osc_datagrams(rng, 10, finite=self.finite):
+                    if b"/faced/reload" in dgram:
                         continue
                     s.sendto(dgram, ("127.0.0.1", self.d.osc_in_port))
                     self.datagrams += 1

@@ -52,13 +52,14 @@ OSC_ADDRESSES = (
 _NAMES = ("idle", "rig", "constant", "external", "webcam", "lipsync", "nosuch", "", "../../etc/passwd")
 
 
-def hostile_value(rng: random.Random, depth: int = 0) -> Any:
-    """A value of a random wrong or extreme kind (NaN, inf, 2**63, huge strings, nesting)."""
+def hostile_value(rng: random.Random, depth: int = 0, finite: bool = False) -> Any:
+    """A value of a random wrong or extreme kind (NaN, inf, 2**63, huge strings, nesting);
+    ``finite``: never NaN or an infinity (huge finite numbers still)."""
     pick = rng.randrange(16)
     if pick == 0:
-        return math.nan
+        return 1e300 if finite else math.nan
     if pick == 1:
-        return rng.choice((math.inf, -math.inf))
+        return rng.choice((1e38, -1e38) if finite else (math.inf, -math.inf))
     if pick == 2:
         return rng.choice((2**63 - 1, -(2**63), 2**64 - 1, 10**30))
     if pick == 3:
@@ -76,29 +77,29 @@ def hostile_value(rng: random.Random, depth: int = 0) -> Any:
     if pick == 9:
         return rng.randint(-2000, 2000)
     if pick == 10 and depth < 3:
-        return [hostile_value(rng, depth + 1) for _ in range(rng.randrange(4))]
+        return [hostile_value(rng, depth + 1, finite) for _ in range(rng.randrange(4))]
     if pick == 11 and depth < 3:
-        return {rng.choice(("jawOpen", "x", "", "mouthSmileLeft", "nope")): hostile_value(rng, depth + 1)
+        return {rng.choice(("jawOpen", "x", "", "mouthSmileLeft", "nope")): hostile_value(rng, depth + 1, finite)
                 for _ in range(rng.randrange(4))}
     if pick == 12:
         return [[[[[[[[[[[]]]]]]]]]]]
     if pick == 13:
         return rng.choice(("override", "additive", "all", "mouth", "!head", "nan", "NaN"))
     if pick == 14:
-        return {"args": [hostile_value(rng, depth + 1) for _ in range(rng.randrange(4))]} if depth < 3 else 0
+        return {"args": [hostile_value(rng, depth + 1, finite) for _ in range(rng.randrange(4))]} if depth < 3 else 0
     return rng.uniform(-1e6, 1e6)
 
 
-def _request(rng: random.Random) -> dict[str, Any]:
+def _request(rng: random.Random, finite: bool) -> dict[str, Any]:
     cmd = rng.choice(list(COMMANDS))
     req: dict[str, Any] = {"cmd": cmd}
     for f in COMMANDS[cmd]:
         if rng.random() < 0.7:
-            req[f] = hostile_value(rng)
+            req[f] = hostile_value(rng, 0, finite)
     if rng.random() < 0.2:
-        req[rng.choice(("args", "extra", "path", "", "cmd2"))] = hostile_value(rng)
+        req[rng.choice(("args", "extra", "path", "", "cmd2"))] = hostile_value(rng, 0, finite)
     if rng.random() < 0.05:
-        req["cmd"] = hostile_value(rng)
+        req["cmd"] = hostile_value(rng, 0, finite)
     return req
 
 
@@ -113,18 +114,19 @@ def _msgpack(obj: Any) -> bytes:
         return msgpack.packb({"cmd": "status", "big": str(obj)[:50]})
 
 
-def control_requests(rng: random.Random, n: int) -> Iterator[bytes]:
-    """``n`` control payloads, each one ZeroMQ message."""
+def control_requests(rng: random.Random, n: int, finite: bool = False) -> Iterator[bytes]:
+    """``n`` control payloads, each one ZeroMQ message; ``finite``: no NaN or infinity
+    in them (see :func:`non_finite_requests` for those, one field at a time)."""
     for _ in range(n):
         kind = rng.randrange(10)
         if kind < 5:
-            yield _json(_request(rng))
+            yield _json(_request(rng, finite))
         elif kind < 7:
-            yield _msgpack(_request(rng))
+            yield _msgpack(_request(rng, finite))
         elif kind == 7:
             yield rng.randbytes(rng.randrange(0, 600))
         elif kind == 8:
-            text = _json(_request(rng))
+            text = _json(_request(rng, finite))
             yield text[:rng.randrange(len(text) + 1)]
         else:
             yield rng.choice((b"[" * 100_000 + b"]" * 100_000, b"\x91" * 100_000 + b"\xc0", b"[]", b"3",
@@ -138,13 +140,14 @@ def _s(b: bytes) -> bytes:
     return b + b"\x00" * (-len(b) % 4)
 
 
-def _arg(rng: random.Random, tag: str) -> bytes:
+def _arg(rng: random.Random, tag: str, finite: bool) -> bytes:
     if tag == "i":
         return struct.pack(">i", rng.randint(-(2**31), 2**31 - 1))
     if tag == "f":
-        return struct.pack(">f", rng.choice((math.nan, math.inf, -math.inf, 3.4e38, 0.5, -1.0, 1e-45)))
+        return struct.pack(">f", rng.choice((3.4e38, -3.4e38, 0.5, -1.0, 1e-45) if finite else
+                                            (math.nan, math.inf, -math.inf, 3.4e38, 0.5, -1.0, 1e-45)))
     if tag == "d":
-        return struct.pack(">d", rng.choice((math.nan, math.inf, 1e308, 0.25)))
+        return struct.pack(">d", rng.choice((1e308, 0.25) if finite else (math.nan, math.inf, 1e308, 0.25)))
     if tag == "h":
         return struct.pack(">q", rng.randint(-(2**63), 2**63 - 1))
     if tag in "tm":
@@ -159,22 +162,22 @@ def _arg(rng: random.Random, tag: str) -> bytes:
     return b""  # T F N I [ ]: no data
 
 
-def _message(rng: random.Random) -> bytes:
+def _message(rng: random.Random, finite: bool) -> bytes:
     addr = rng.choice(OSC_ADDRESSES).encode()
     n = rng.randrange(0, 9)
     tags = "".join(rng.choice("ifsdhbtTFNI[]Scrm") for _ in range(n))
     if rng.random() < 0.3:
         tags = rng.choice(("sf", "s", "ff", "sfffffff", "f", "", "si", "sd", "ss", "fff"))
-    body = b"".join(_arg(rng, t) for t in tags)
+    body = b"".join(_arg(rng, t, finite) for t in tags)
     if rng.random() < 0.15:   # lie: tags claim more data than there is
         body = body[:rng.randrange(len(body) + 1)]
     return _s(addr) + _s(b"," + tags.encode()) + body
 
 
-def _bundle(rng: random.Random, depth: int) -> bytes:
+def _bundle(rng: random.Random, depth: int, finite: bool) -> bytes:
     out = b"#bundle\x00" + rng.randbytes(8)
     for _ in range(rng.randrange(0, 5)):
-        el = _bundle(rng, depth + 1) if depth < 12 and rng.random() < 0.4 else _message(rng)
+        el = _bundle(rng, depth + 1, finite) if depth < 12 and rng.random() < 0.4 else _message(rng, finite)
         size = len(el)
         if rng.random() < 0.1:
             size = rng.choice((size + 4, size - 1, -4, 2**31 - 1, 0))
@@ -182,16 +185,17 @@ def _bundle(rng: random.Random, depth: int) -> bytes:
     return out
 
 
-def osc_datagrams(rng: random.Random, n: int) -> Iterator[bytes]:
-    """``n`` datagrams (each at most 16 KB: the daemon's default limit is tested apart)."""
+def osc_datagrams(rng: random.Random, n: int, finite: bool = False) -> Iterator[bytes]:
+    """``n`` datagrams (each at most 16 KB: the daemon's default limit is tested apart);
+    ``finite``: no NaN or infinite float arguments."""
     for _ in range(n):
         kind = rng.randrange(10)
         if kind < 5:
-            d = _message(rng)
+            d = _message(rng, finite)
         elif kind < 8:
-            d = _bundle(rng, 0)
+            d = _bundle(rng, 0, finite)
         elif kind == 8:
-            d = _message(rng) if rng.random() < 0.5 else _bundle(rng, 0)
+            d = _message(rng, finite) if rng.random() < 0.5 else _bundle(rng, 0, finite)
             d = d[:rng.randrange(len(d) + 1)]
         else:
             d = rng.randbytes(rng.randrange(0, 200))

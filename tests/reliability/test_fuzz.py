@@ -2,7 +2,8 @@
 seeded RNG: control requests (JSON, msgpack, random bytes, every command with wrong
 types, non-finite and huge numbers) and OSC datagrams (every address, wrong type tags,
 truncated and nested bundles).  It stays up, answers every request, and a subscriber
-sees every frame (no gap in seq)."""
+sees every frame (no gap in seq).  NaN and infinities are sent one field at a time by
+their own test."""
 
 import random
 import socket
@@ -44,7 +45,7 @@ def _fuzz_control(d, rec, seed, n):
     ctx = zmq.Context.instance()
     rng = random.Random(seed)
     unanswered = []
-    for i, payload in enumerate(control_requests(rng, n)):
+    for i, payload in enumerate(control_requests(rng, n, finite=True)):
         if _ask(ctx, d.control_endpoint, payload) is None:
             unanswered.append((i, payload[:200]))
             if len(unanswered) > 3:
@@ -58,7 +59,7 @@ def test_control_fuzz_daemon_stays_up_and_answers(seq_recorder):
         assert rec.wait_frames(5)
         first = rec.seqs[0]
         unanswered = _fuzz_control(d, rec, SEED, 300)
-        assert unanswered == [], f"no reply (seed {SEED}) to {unanswered}"
+        assert unanswered == [], f"no reply (seed {SEED}) to {unanswered}; alive: {d.proc.poll() is None}\n{d.log()[-4000:]}"
         st = _check_alive(d, rec, first)
         c = st["counters"]["control"]
         assert c["errors"] >= 100 and c.get("undecodable", 0) >= 10, c
@@ -71,7 +72,7 @@ def test_osc_fuzz_daemon_stays_up(seq_recorder):
         first = rec.seqs[0]
         rng = random.Random(SEED)
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            for i, dgram in enumerate(osc_datagrams(rng, 3000)):
+            for i, dgram in enumerate(osc_datagrams(rng, 3000, finite=True)):
                 s.sendto(dgram, ("127.0.0.1", d.osc_in_port))
                 if i % 100 == 0:
                     time.sleep(0.05)   # UDP has no back-pressure: give the receiver a chance
