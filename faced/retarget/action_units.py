@@ -199,7 +199,7 @@ class NeutralFace:
     fapus: np.ndarray       # (n_fapus,)
 
     @classmethod
-    def from_shape(cls, shape: np.ndarray) -> "NeutralFace":
+    def from_shape(cls, shape: np.ndarray) -> NeutralFace:
         """Check and prepare a neutral shape.  Raises SourceError for a degenerate one
         (eyes closed, collapsed mouth...: a FAPU below 1 % of the eye distance)."""
         shape = np.asarray(shape, dtype=float)

@@ -70,7 +70,7 @@ def bundle(elements: Sequence[bytes], timetag: int = IMMEDIATE) -> bytes:
 class OscMessage:
     address: str
     typetags: str
-    args: tuple
+    args: tuple[Any, ...]
 
 
 def decode(dgram: bytes) -> list[OscMessage]:
@@ -96,8 +96,8 @@ def decode(dgram: bytes) -> list[OscMessage]:
             for t in packet.messages]
 
 
-_FIXED = {"i": 4, "f": 4, "c": 4, "r": 4, "m": 4, "d": 8, "h": 8, "t": 8, "T": 0, "F": 0, "N": 0, "I": 0,
-          "[": 0, "]": 0}
+# the type tags python-osc decodes (it logs and misreads c, I and S, so those are refused)
+_FIXED = {"i": 4, "f": 4, "r": 4, "m": 4, "d": 8, "h": 8, "t": 8, "T": 0, "F": 0, "N": 0, "[": 0, "]": 0}
 
 
 def _string_end(dgram: bytes, start: int, what: str) -> int:
@@ -146,8 +146,8 @@ def _check_structure(dgram: bytes, depth: int) -> None:
     for tag in tags:
         if tag in _FIXED:
             i += _FIXED[tag]
-        elif tag in "sS":
-            i = _string_end(dgram, i, f"string argument '{tag}'")
+        elif tag == "s":
+            i = _string_end(dgram, i, "string argument 's'")
         elif tag == "b":
             if i + 4 > n:
                 raise ProtocolError("blob size is cut off (truncated packet?)")
@@ -156,7 +156,7 @@ def _check_structure(dgram: bytes, depth: int) -> None:
                 raise ProtocolError(f"negative blob size {size}")
             i += 4 + ((size + 3) & ~3)
         else:
-            raise ProtocolError(f"unknown OSC type tag {tag!r} in ',{tags}' (allowed: i f s b d h t T F N I c r m S)")
+            raise ProtocolError(f"unknown OSC type tag {tag!r} in ',{tags}' (allowed: i f s b d h t T F N r m [ ])")
         if i > n:
             raise ProtocolError(f"arguments ',{tags}' need more bytes than the packet's {n} (truncated?)")
     if i != n:
@@ -165,10 +165,11 @@ def _check_structure(dgram: bytes, depth: int) -> None:
 
 def _typetags(m: Any) -> str:
     dgram = m.dgram
-    start = dgram.index(b"\x00")
-    start = (start + 4) & ~3
+    start = (dgram.index(b"\x00") + 4) & ~3
+    if start >= len(dgram):
+        return ""  # no type tag string: no arguments
     end = dgram.index(b"\x00", start)
-    return dgram[start + 1:end].decode("ascii", "replace")
+    return str(dgram[start + 1:end].decode("ascii", "replace"))
 
 
 class VmcEncoder:
@@ -176,16 +177,21 @@ class VmcEncoder:
 
     Layout, in this order: ``/VMC/Ext/OK (i 1)``, ``/VMC/Ext/T (f time)``, one
     ``/VMC/Ext/Blend/Val (s name, f value)`` per name, ``/VMC/Ext/Blend/Apply``,
-    ``/VMC/Ext/Bone/Pos (s "Head", 7 f)`` and, with ``eyes=True``, the same for
-    ``LeftEye`` and ``RightEye``.  Bone values are Unity's frame (px py pz qx qy qz qw).
+    ``/VMC/Ext/Bone/Pos (s bone, 7 f)`` for each of ``bones`` (default ``Head`` and, with
+    ``eyes=True``, ``LeftEye`` and ``RightEye``).  Bone values are Unity's frame
+    (px py pz qx qy qz qw).
 
     The layout is prepared at construction; ``encode`` writes floats into a copy of the
     template with one numpy scatter.
     """
 
-    def __init__(self, names: Sequence[str], eyes: bool = False) -> None:
+    def __init__(self, names: Sequence[str], eyes: bool = False,
+                 bones: Sequence[str] | None = None) -> None:
         self.names = tuple(names)
-        self.eyes = eyes
+        if bones is None:
+            bones = ["Head"] + (["LeftEye", "RightEye"] if eyes else [])
+        self.bones = tuple(bones)
+        self.eyes = "LeftEye" in self.bones
         parts: list[bytes] = [BUNDLE_TAG, struct.pack(">Q", IMMEDIATE)]
         offsets: list[int] = []
         pos = len(parts[0]) + len(parts[1])
@@ -206,8 +212,7 @@ class VmcEncoder:
             m = message("/VMC/Ext/Blend/Val", name, 0.0)
             add(m, [len(m) - 4])
         add(message("/VMC/Ext/Blend/Apply"), [])
-        bones = ["Head"] + (["LeftEye", "RightEye"] if eyes else [])
-        for bone in bones:
+        for bone in self.bones:
             m = message("/VMC/Ext/Bone/Pos", bone, *([0.0] * 7))
             add(m, [len(m) - 28 + 4 * k for k in range(7)])
         self._template = np.frombuffer(b"".join(parts), dtype=np.uint8).copy()
