@@ -144,7 +144,8 @@ def states(points: np.ndarray) -> np.ndarray:
 
 def fapus(points: np.ndarray) -> np.ndarray:
     """The FAPU normalisers (Table II) of a (neutral) shape, ordered as FAPU_NAMES."""
-    return measure_shape(points)[_FAPU_IDX]
+    out: np.ndarray = measure_shape(points)[_FAPU_IDX]
+    return out
 
 
 # ---- normalisation: similarity alignment ------------------------------------------------
@@ -291,7 +292,7 @@ class AUComputer:
         openness = min(max(float(m[self._im] - self._rest[self._im]) * self._open_k, 0.0), 1.0)
         if openness > 0.0:
             d[self._closed] *= 1.0 - openness
-        w = d.tolist()
+        w: list[float] = d.tolist()
         for i, j in self._minus:
             w[i] = max(w[i] - w[j], 0.0)
         smile = max(w[self._i12[0]], w[self._i12[1]])

@@ -26,9 +26,9 @@ import math
 import numpy as np
 
 from faced.retarget import action_units as au
-from faced.retarget.measures import MEASURE_INDEX, N_MEASURES, Measurer
+from faced.retarget.measures import MEASURE_INDEX, N_MEASURES, Measurer, as_complex
 
-__all__ = ["AdaptiveRest", "NoiseFloor", "prior_shape"]
+__all__ = ["AdaptiveRest", "NoiseFloor", "prior_shape", "template_from"]
 
 #: measures with their own rest quantile (the FAPUs and the width AUs' inputs)
 _MEASURE_Q = {"mouth": 0.1, "MSN": 0.1, "width": 0.5, "MW": 0.5}
@@ -47,7 +47,16 @@ def prior_shape(template: np.ndarray) -> np.ndarray:
     idx = au.RIGID
     a = np.hstack([gen[idx], np.ones((len(idx), 1))])
     m, *_ = np.linalg.lstsq(a, t[idx], rcond=None)
-    return np.hstack([gen, np.ones((68, 1))]) @ m
+    out: np.ndarray = np.hstack([gen, np.ones((68, 1))]) @ m
+    return out
+
+
+def template_from(shapes: list[np.ndarray]) -> au.NeutralFace:
+    """The person's rigid template: the per-coordinate median of ``shapes`` ((68,) complex),
+    each put in the canonical frame and aligned to the first.  SourceError if degenerate."""
+    canon = [au.canonical(np.stack([z.real, z.imag], axis=1)) for z in shapes]
+    canon = [au.align_to(c, canon[0]) for c in canon]
+    return au.NeutralFace.from_shape(np.median(canon, axis=0))
 
 
 class AdaptiveRest:
@@ -60,7 +69,7 @@ class AdaptiveRest:
 
     def __init__(self, template: np.ndarray, d_max: np.ndarray, *, window: int = 600, every: int = 3,
                  refresh: int = 10, prior_frames: int = 0, tolerance: float = 2.0) -> None:
-        self.prior = Measurer(template).measure(au.as_complex(prior_shape(template)))
+        self.prior = Measurer(template).measure(as_complex(prior_shape(template)))
         self._d_max = np.asarray(d_max, dtype=float)
         self._tol = tolerance
         self._win = np.empty((window, N_MEASURES))
@@ -165,4 +174,5 @@ class NoiseFloor:
     def dead_zone(self, rest: np.ndarray) -> np.ndarray:
         """(len(AU_TABLE),) dead zones in D units for the given rest values."""
         sigma = self.sigma if np.isfinite(self.sigma[0]) else np.full(N_MEASURES, self.prior_px * self._scale)
-        return self.k * sigma[au.SPEC_MEASURE] / rest[au.SPEC_FAPU]
+        out: np.ndarray = self.k * sigma[au.SPEC_MEASURE] / rest[au.SPEC_FAPU]
+        return out

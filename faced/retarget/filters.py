@@ -20,6 +20,8 @@ import math
 
 import numpy as np
 
+__all__ = ["OneEuro", "SmallOneEuro", "Presence"]
+
 
 class OneEuro:
     """Vectorised One Euro filter over ``n`` channels.

@@ -9,7 +9,8 @@ blendshapes on the same video; frames where either is missing are dropped.  Emit
 
 with ``scipy.optimize.nnls`` (the bias column is optional), and the fit quality per
 channel (R^2 and RMSE on the training frames).  Coefficients below ``min_coef`` are
-dropped so the table stays sparse.  Pure numpy/scipy.
+dropped so the table stays sparse; AUs whose range over the frames is below ``min_range``
+are left out (NNLS could give a near-constant column any coefficient).  Pure numpy/scipy.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ from faced import channels
 from faced.errors import ConfigError
 from faced.retarget.action_units import AU_KEYS
 from faced.retarget.mapping import Mapping
+
+__all__ = ["FitResult", "fit_mapping"]
 
 
 @dataclass(frozen=True)
@@ -36,7 +39,8 @@ class FitResult:
 
 def fit_mapping(aus: np.ndarray, targets: np.ndarray, target_names: list[str] | tuple[str, ...],
                 *, au_keys: tuple[str, ...] = AU_KEYS, bias: bool = True, min_coef: float = 1e-3,
-                name: str = "fitted", description: str = "", min_frames: int = 10) -> FitResult:
+                name: str = "fitted", description: str = "", min_frames: int = 10,
+                min_range: float = 0.02) -> FitResult:
     """Fit the non-negative mapping (see the module docstring).
 
     Raises ConfigError for mismatched shapes, unknown channel names, or fewer than
@@ -60,6 +64,10 @@ def fit_mapping(aus: np.ndarray, targets: np.ndarray, target_names: list[str] | 
     a, y = a[good], y[good]
     if a.shape[0] < min_frames:
         raise ConfigError("frames", int(a.shape[0]), f"at least {min_frames} frames with both AUs and targets")
+    # AUs that barely move in this recording carry no information: leaving them in lets
+    # NNLS give a near-zero column any coefficient
+    live = np.ptp(a, axis=0) > min_range
+    a = np.where(live, a, 0.0)
     design = np.hstack([a, np.ones((a.shape[0], 1))]) if bias else a
     table: dict[str, dict[str, float]] = {}
     offsets: dict[str, float] = {}

@@ -23,6 +23,8 @@ import numpy as np
 
 from faced.retarget.options import GazeOptions
 
+__all__ = ["LOOK_NAMES", "eye_axes", "iris_offsets", "look_weights", "PupilFinder", "GazeEstimator"]
+
 #: Per eye (rows [left, right]): the corner on the subject's right side, the corner on the
 #: subject's left side, and the six contour points.
 _CORNERS = np.array([[42, 45], [36, 39]])

@@ -17,7 +17,7 @@ import numpy as np
 from faced import channels
 from faced.errors import ConfigError
 from faced.retarget.filters import OneEuro
-from faced.retarget.options import FilterOptions
+from faced.retarget.options import FilterOptions, RegionFilter
 
 __all__ = ["LearnedChannels"]
 
@@ -38,7 +38,8 @@ class LearnedChannels:
         self.method = method
         mc, beta, dc = np.empty(len(names)), np.empty(len(names)), np.empty(len(names))
         for i, n in enumerate(names):
-            r = filters.brows if n.startswith("brow") else filters.eyes if n.startswith("eye") else filters.mouth
+            r: RegionFilter = (filters.brows if n.startswith("brow") else filters.eyes if n.startswith("eye")
+                               else filters.mouth)
             mc[i], beta[i], dc[i] = r.min_cutoff, r.beta, r.d_cutoff
         self._filter = OneEuro(len(names), mc, beta, dc)
         self._smooth = filters.enabled

@@ -37,6 +37,9 @@ from faced import channels, resources
 from faced.errors import ConfigError
 from faced.retarget.action_units import AU_INDEX, AU_KEYS
 
+__all__ = ["DEFAULT_TABLE", "LEGACY_CHANNELS", "DEFAULT_DESCRIPTION", "Mapping", "CompiledMapping",
+           "default_mapping", "search_dirs", "read_mapping", "load_mapping"]
+
 #: The built-in default: each AU drives the ARKit shape of the same movement; sided AUs
 #: drive the same side (the subject's).  Mirrors faced/data/mappings/default.toml.
 DEFAULT_TABLE: dict[str, dict[str, float]] = {

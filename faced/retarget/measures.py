@@ -103,8 +103,8 @@ def _prepare() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         diff[r, a] += 1.0
         diff[r, b] -= 1.0
     axis = np.zeros(len(PROJECTIONS), dtype=complex)
-    for k, (ax, terms) in enumerate(PROJECTIONS.values()):
-        for c, p in terms:
+    for k, (ax, pterms) in enumerate(PROJECTIONS.values()):
+        for c, p in pterms:
             diff[len(pairs) + k, p] += c
         axis[k] = 1.0 if ax == "left" else -1.0j     # Re(w * axis): x (left) or y (down)
     return diff.astype(complex), coef, axis, np.array(pairs)

@@ -41,6 +41,8 @@ from faced.errors import SourceError
 from faced.retarget.action_units import NeutralFace, align_to, canonical
 from faced.retarget.options import NeutralOptions
 
+__all__ = ["FILE_VERSION", "default_path", "NeutralTracker"]
+
 FILE_VERSION = 1
 
 

@@ -12,6 +12,10 @@ from typing import Literal
 
 from faced.schema import opt
 
+__all__ = ["NeutralOptions", "RegionFilter", "BrowsFilter", "EyesFilter", "MouthFilter", "HeadFilter",
+           "GazeFilter", "FilterOptions", "PoseOptions", "GazeOptions", "RobustOptions",
+           "RetargetOptions", "legacy_options"]
+
 
 @dataclass(frozen=True)
 class NeutralOptions:

@@ -2,15 +2,17 @@
 :class:`RetargetResult` out.
 
 Stages (all prepared at construction): validate -> (mirror) -> head pose (solvePnP) ->
-rotation compensation (frontalise) -> neutral capture -> similarity alignment to the
-neutral -> AU weights (the paper's Tables I and II plus extra AUs) -> gaze -> One Euro
-smoothing of AUs, head and gaze -> AU-to-ARKit mapping -> presence fade.
+rotation compensation (frontalise) -> rest face (adaptive, or a captured neutral) ->
+measures aligned to the rest face -> AU weights (the paper's Tables I and II plus extra
+AUs) less the noise floors -> implausible regions held -> gaze -> One Euro smoothing of
+AUs, head and gaze -> AU-to-ARKit mapping (or the tracker's learned blendshapes) ->
+presence fade.
 
 Usage::
 
     rt = Retargeter(RetargetOptions())
     res = rt.update(landmarks_or_None, t, frame=bgr_image_or_None)
-    rt.calibrate()                     # re-capture the neutral from the next 20 face frames
+    rt.calibrate()                     # capture the neutral from the next 20 face frames
     rt.save_neutral(path); rt.load_neutral(path)
 
 Bad input (no face, wrong shape, NaN points, low confidence) never raises: the frame
@@ -30,15 +32,17 @@ from faced.errors import DeviceError, SourceError
 from faced.retarget import action_units as au
 from faced.retarget.filters import OneEuro, Presence, SmallOneEuro
 from faced.retarget.gaze import GazeEstimator, look_weights
-from faced.retarget.baseline import AdaptiveRest, NoiseFloor
+from faced.retarget.baseline import AdaptiveRest, NoiseFloor, template_from
+from faced.retarget.checks import input_causes, validate
 from faced.retarget.learned import LearnedChannels
 from faced.retarget.mapping import Mapping, load_mapping
-from faced.retarget.measures import MEASURE_INDEX as _MI
 from faced.retarget.regions import RegionGuard
 from faced.retarget.neutral import NeutralTracker
 from faced.retarget.pose import PoseSolver, euler_to_quat, frontalise_complex, personal_model
 from faced.retarget.options import RetargetOptions
-from faced.retarget.types import N_LANDMARKS, Landmarks, RetargetResult
+from faced.retarget.types import Landmarks, RetargetResult
+
+__all__ = ["Retargeter", "mirror_landmarks", "WARM_UP"]
 
 _BROW_AUS = {"AU1", "AU2L", "AU2R", "AU4L", "AU4R"}
 _EYE_AUS = {"AU5L", "AU5R", "AU43L", "AU43R"}
@@ -47,9 +51,6 @@ _HEAD = slice(_N, _N + 3)
 _NV = _N + 3            # the main filtered vector: AUs, then head angles
 _BLINK = (au.AU_INDEX["AU43L"], au.AU_INDEX["AU43R"])
 WARM_UP = 10            # adaptive neutral: face frames before the first weights
-_GAPS = np.array([_MI["lidGapL"], _MI["lidGapR"], _MI["lipGap"]])
-_GAP_REF = np.array([_MI["IRIS_L"], _MI["IRIS_R"], _MI["MSN"]])
-_GAP_LIMIT = np.array([-0.3, -0.3, -0.15])
 
 
 def mirror_landmarks(points: np.ndarray, width: int) -> np.ndarray:
@@ -254,46 +255,16 @@ class Retargeter:
 
     # ---- stages -------------------------------------------------------------------------
     def _validate(self, lm: Landmarks | None) -> tuple[str, bool]:
-        if lm is None:
-            self._count("no_face")
-            return "no face", False
-        pts = lm.points
-        if not isinstance(pts, np.ndarray) or pts.shape != (N_LANDMARKS, 2):
-            self._count("bad_shape")
-            return (f"landmarks must be a (68, 2) array; got {getattr(pts, 'shape', type(pts).__name__)}",
-                    False)
-        if not math.isfinite(pts.sum()):
-            self._count("nonfinite")
-            return "non-finite landmarks (NaN or inf)", False
-        try:
-            w, h = lm.frame_size
-            ok = w > 0 and h > 0
-        except (TypeError, ValueError):
-            ok = False
-        if not ok:
-            self._count("bad_frame_size")
-            return f"frame_size must be (width, height) > 0; got {lm.frame_size!r}", False
-        c = lm.confidence
-        if not (isinstance(c, (int, float)) and math.isfinite(c)) or c < self.options.filters.min_confidence:
-            self._count("low_confidence")
-            return f"tracker confidence {c!r} below {self.options.filters.min_confidence}", False
-        return "", True
+        counter, note = validate(lm, self.options.filters.min_confidence)
+        if counter:
+            self._count(counter)
+        return note, not counter
 
     def _check_input(self, lm: Landmarks, frame: np.ndarray | None) -> None:
         """Count what the input looks like (faced process and the status report causes)."""
-        pts = lm.points
-        if self._prev_pts is not None and np.array_equal(pts, self._prev_pts):
-            self._count("frozen_frames")
-        self._prev_pts = pts
-        w, h = lm.frame_size
-        lo, hi = pts.min(axis=0), pts.max(axis=0)
-        if lo[0] < 2 or lo[1] < 2 or hi[0] > w - 3 or hi[1] > h - 3:
-            self._count("face_at_edge")
-        faces = lm.extra.get("faces", 1) if lm.extra else 1
-        if isinstance(faces, int) and faces > 1:
-            self._count("several_faces")
-        if frame is not None and frame.size and float(frame[::16, ::16].mean()) < 12.0:
-            self._count("dark_frames")
+        for cause in input_causes(lm, frame, self._prev_pts):
+            self._count(cause)
+        self._prev_pts = lm.points
 
     def _normalised(self, pts: np.ndarray, frame_size: tuple[int, int],
                     tracker_pose: tuple[float, float, float] | None) -> tuple[np.ndarray, tuple, bool]:
@@ -385,9 +356,7 @@ class Retargeter:
         warm, self._warm = self._warm, []
         extra, self._warm_extra = self._warm_extra, []
         try:
-            shapes = [au.canonical(np.stack([w.real, w.imag], axis=1)) for w in warm]
-            shapes = [au.align_to(s, shapes[0]) for s in shapes]
-            face = au.NeutralFace.from_shape(np.median(shapes, axis=0))
+            face = template_from(warm)
         except SourceError as err:
             self._count("neutral_rejected")
             self._neutral.last_error = str(err)
@@ -430,17 +399,10 @@ class Retargeter:
     def _plausible(self, values: list[float], t: float) -> tuple[list[float], str]:
         comp = self._aus
         assert comp is not None and self._guard is not None
-        m = comp.last_measures
-        crossed = m[_GAPS] < _GAP_LIMIT * comp._rest[_GAP_REF]
-        bad = self._guard.check(comp.last_raw, comp._dm, (bool(crossed[0]), bool(crossed[1]), bool(crossed[2])))
-        if not any(bad):
-            self._guard.apply(np.asarray(values), bad, t)
-            return values, ""
-        arr = np.array(values)
-        names = self._guard.apply(arr, bad, t)
+        values, names = self._guard.frame(values, comp.last_raw, comp._dm, comp.last_measures, comp._rest, t)
         for n in names:
             self._count(f"implausible_{n}")
-        return arr.tolist(), "implausible shape (held, fading to rest): " + ", ".join(names)
+        return values, ("implausible shape (held, fading to rest): " + ", ".join(names)) if names else ""
 
     def _result(self, strength: float, t: float, face: bool, note: str) -> RetargetResult:
         o = self.options

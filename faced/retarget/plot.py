@@ -13,6 +13,8 @@ import numpy as np
 
 from faced.errors import ConfigError
 
+__all__ = ["plot_records"]
+
 
 def plot_records(records: list[dict], path: str | os.PathLike, title: str = "", max_weights: int = 12) -> None:
     """Write the figure to ``path`` (PNG).  ConfigError if matplotlib is missing."""

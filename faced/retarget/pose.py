@@ -28,6 +28,10 @@ import numpy as np
 
 from faced.retarget.action_units import RIGID
 
+__all__ = ["FACE_MODEL", "R0", "head_rotation", "euler_from_head", "euler_to_quat", "camera_matrix",
+           "project", "PoseEstimate", "PoseSolver", "personal_model", "frontalise",
+           "frontalise_complex"]
+
 # ---- the generic face (mm) --------------------------------------------------------------
 # Sources of the numbers (adult averages, Farkas "Anthropometry of the head and face"):
 # outer eye corners (ex-ex) ~90 mm apart, inner (en-en) ~32 mm, eye fissure ~29 mm long

@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from faced.retarget import action_units as au
+from faced.retarget.measures import MEASURE_INDEX as _MI
 
 __all__ = ["REGIONS", "RegionGuard", "region_of"]
 
@@ -39,6 +40,9 @@ def region_of(key: str) -> str:
     return "mouth"
 
 
+_GAPS = np.array([_MI["lidGapL"], _MI["lidGapR"], _MI["lipGap"]])
+_GAP_REF = np.array([_MI["IRIS_L"], _MI["IRIS_R"], _MI["MSN"]])
+_GAP_LIMIT = np.array([-0.3, -0.3, -0.15])
 _AU_REGION = np.array([REGIONS.index(region_of(k)) for k in au.AU_KEYS])
 _SPEC_REGION = _AU_REGION[:len(au.AU_TABLE)]
 
@@ -52,13 +56,23 @@ class RegionGuard:
         self._masks = [(_AU_REGION == r) for r in range(len(REGIONS))]
         self._spec_masks = [(_SPEC_REGION == r) for r in range(len(REGIONS))]
         self._good = np.zeros(au.N_AUS)
-        self._since = [None] * len(REGIONS)
+        self._since: list[float | None] = [None] * len(REGIONS)
         long_range = np.array([k in ("AU27", "AU26") for k in au.AU_KEYS[:len(au.AU_TABLE)]])
         self._limit_scale = np.where(long_range, 2.5, 1.0)
 
     def reset(self) -> None:
         self._good[:] = 0.0
         self._since = [None] * len(REGIONS)
+
+    def frame(self, values: list[float], raw: np.ndarray, d_max: np.ndarray, measures: np.ndarray,
+              rest: np.ndarray, t: float) -> tuple[list[float], list[str]]:
+        """One frame: ``values`` (N_AUS) with implausible regions replaced, and their names.
+        ``measures``/``rest``: the frame's measures and the rest values (measures.py)."""
+        crossed = measures[_GAPS] < _GAP_LIMIT * rest[_GAP_REF]
+        bad = self.check(raw, d_max, (bool(crossed[0]), bool(crossed[1]), bool(crossed[2])))
+        arr = np.array(values)
+        names = self.apply(arr, bad, t)
+        return (arr.tolist() if names else values), names
 
     def check(self, raw: np.ndarray, d_max: np.ndarray, crossed: tuple[bool, bool, bool]) -> list[bool]:
         """Per region: implausible?  ``raw``: signed table-AU displacements in D_max units
@@ -79,9 +93,10 @@ class RegionGuard:
                 self._since[r] = None
                 self._good[m] = values[m]
                 continue
-            if self._since[r] is None:
-                self._since[r] = t
-            k = 1.0 - (t - self._since[r]) / self.hold_s if self.hold_s > 0 else 0.0
+            since = self._since[r]
+            if since is None:
+                since = self._since[r] = t
+            k = 1.0 - (t - since) / self.hold_s if self.hold_s > 0 else 0.0
             values[m] = self._good[m] * min(max(k, 0.0), 1.0)
             out.append(REGIONS[r])
         return out

@@ -1,0 +1,59 @@
+"""Input checks of the retargeting pipeline: is a frame's tracker output usable, and what
+does the input look like (the causes ``faced process`` and the daemon's status count).
+
+Consumes :class:`Landmarks` (or None) and optionally the frame image; emits a counter name
+and a message for unusable input, and the names of the conditions seen in usable input.
+Pure module.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from faced.retarget.types import N_LANDMARKS, Landmarks
+
+__all__ = ["validate", "input_causes"]
+
+
+def validate(lm: Landmarks | None, min_confidence: float) -> tuple[str, str]:
+    """("", "") for usable landmarks, else (counter name, message)."""
+    if lm is None:
+        return "no_face", "no face"
+    pts = lm.points
+    if not isinstance(pts, np.ndarray) or pts.shape != (N_LANDMARKS, 2):
+        return "bad_shape", f"landmarks must be a (68, 2) array; got {getattr(pts, 'shape', type(pts).__name__)}"
+    if not math.isfinite(pts.sum()):
+        return "nonfinite", "non-finite landmarks (NaN or inf)"
+    try:
+        w, h = lm.frame_size
+        ok = w > 0 and h > 0
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        return "bad_frame_size", f"frame_size must be (width, height) > 0; got {lm.frame_size!r}"
+    c = lm.confidence
+    if not (isinstance(c, (int, float)) and math.isfinite(c)) or c < min_confidence:
+        return "low_confidence", f"tracker confidence {c!r} below {min_confidence}"
+    return "", ""
+
+
+def input_causes(lm: Landmarks, frame: np.ndarray | None, previous: np.ndarray | None) -> list[str]:
+    """Counters for usable input: ``frozen_frames`` (the same points as the previous frame),
+    ``face_at_edge`` (a point within 2 px of the border or outside), ``several_faces`` (the
+    tracker saw more than one), ``dark_frames`` (mean intensity below 12 of 255)."""
+    out = []
+    pts = lm.points
+    if previous is not None and np.array_equal(pts, previous):
+        out.append("frozen_frames")
+    w, h = lm.frame_size
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    if lo[0] < 2 or lo[1] < 2 or hi[0] > w - 3 or hi[1] > h - 3:
+        out.append("face_at_edge")
+    faces = lm.extra.get("faces", 1) if lm.extra else 1
+    if isinstance(faces, int) and faces > 1:
+        out.append("several_faces")
+    if frame is not None and frame.size and float(frame[::16, ::16].mean()) < 12.0:
+        out.append("dark_frames")
+    return out
