@@ -16,6 +16,8 @@ import faced.commands
 from faced._version import PROTOCOL_VERSION, __version__
 from faced.errors import FacedError
 
+__all__ = ["build_parser", "main", "missing_extra", "EXTRAS"]
+
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
@@ -35,6 +37,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Top-level module -> the pyproject extra that installs it.
+EXTRAS = {"websockets": "viewer", "cv2": "webcam", "dlib": "webcam", "face_recognition_models": "webcam",
+          "hid": "gamepad", "soundfile": "audio", "sounddevice": "audio", "matplotlib": "plot",
+          "mediapipe": "mediapipe"}
+
+
+def missing_extra(err: ModuleNotFoundError) -> str | None:
+    """The one-line hint for a missing optional library, or None when it is not one."""
+    top = (err.name or "").split(".")[0]
+    extra = EXTRAS.get(top)
+    if extra is None:
+        return None
+    return f"the Python package {top!r} is not installed: install the {extra} extra (pip install 'faced[{extra}]')"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -45,6 +62,12 @@ def main(argv: list[str] | None = None) -> int:
         rc = args.func(args)
     except FacedError as err:
         print(f"faced {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    except ModuleNotFoundError as err:
+        hint = missing_extra(err)
+        if hint is None:
+            raise
+        print(f"faced {args.command}: error: {hint}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

@@ -106,7 +106,7 @@ def _cv2() -> Any:
         import cv2
     except ImportError as err:  # pragma: no cover - depends on the installation
         raise FrameInputError(
-            "OpenCV is not installed: frame inputs need opencv-python-headless "
+            "OpenCV is not installed: frame inputs need opencv-contrib-python-headless "
             "(pip install -r requirements/retarget.txt)") from err
     return cv2
 

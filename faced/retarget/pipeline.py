@@ -78,7 +78,7 @@ class Retargeter:
                 self._pose = PoseSolver(o.pose.focal)
             except ImportError as err:
                 raise DeviceError(
-                    "head pose needs OpenCV (pip install opencv-python-headless); or set "
+                    "head pose needs OpenCV (pip install opencv-contrib-python-headless); or set "
                     "pose.enabled = false and compensate_rotation = false") from err
         self._gaze = GazeEstimator(o.gaze) if o.gaze.enabled else None
         self._neutral = NeutralTracker(o.neutral, frontal=o.compensate_rotation and self._pose is not None)

@@ -57,4 +57,4 @@ def test_head_pose_without_opencv_is_a_clear_error() -> None:
             print(err)
     """)
     assert proc.returncode == 0, proc.stderr
-    assert "opencv-python-headless" in proc.stdout and "pose.enabled = false" in proc.stdout
+    assert "opencv-contrib-python-headless" in proc.stdout and "pose.enabled = false" in proc.stdout
