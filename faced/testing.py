@@ -8,6 +8,14 @@ publishes, and ends it by PID on exit - also when the test fails::
         with d.subscriber() as sub:
             frame = sub.next_frame(timeout=2)
         d.ctl("source.disable", name="idle")
+
+The conformance suites every adapter must pass (like trio's ``check_two_way_stream``):
+``check_source`` needs real samples from the source under options that make it produce
+them, ``check_source_absent`` the behaviour without its device, and ``check_sink`` needs
+the frames to arrive at a real receiver (``ZmqReceiver``, ``UdpReceiver`` with
+``decode_vmc`` / ``decode_livelink``, ``OscdumpReceiver``; faced/testing_peers.py) and
+decode to what was sent.  They raise AssertionError saying what broke (and refuse to run
+under ``python -O``, which would strip their checks).
 """
 
 from __future__ import annotations
@@ -190,9 +198,15 @@ def _check_sample(s: Any) -> None:
     assert isinstance(s.extra, dict)
 
 
+def _need_asserts() -> None:
+    if not __debug__:
+        raise RuntimeError("the conformance suites check with assert: run them without python -O")
+
+
 def _started(cls: type, options: Any) -> Any:
     from faced.sources.base import Source, SourceContext
 
+    _need_asserts()
     assert issubclass(cls, Source), f"{cls} is not a Source"
     assert isinstance(cls.kind, str) and cls.kind != "?", f"{cls.__name__}.kind is not set"
     src = cls("conformance", options if options is not None else cls.Options(),
@@ -302,6 +316,7 @@ def check_sink(cls: type, options: Any, receiver: Receiver, frames: int = 5, tim
     from faced import channels
     from faced.sinks.base import Sink
 
+    _need_asserts()
     assert issubclass(cls, Sink), f"{cls} is not a Sink"
     sink = cls("conformance", options)
     sink.send(_frame(0, 0))  # not open: ignored
