@@ -128,3 +128,24 @@ def test_osc_control_only_from_allowed_senders_vmc_from_anyone():
         while d.ctl("status")["status"]["sources"]["rig"]["enabled"] and time.monotonic() < deadline:
             time.sleep(0.05)
         assert d.ctl("status")["status"]["sources"]["rig"]["enabled"] is False
+
+
+def test_faced_keys_makes_a_pair_and_never_replaces_one(tmp_path):
+    import stat
+
+    import zmq.auth
+
+    base = [sys.executable, "-m", "faced", "keys", str(tmp_path / "k"), "--name", "studio"]
+    out = subprocess.run(base, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    pub, sec = tmp_path / "k" / "studio.key", tmp_path / "k" / "studio.key_secret"
+    assert stat.S_IMODE(sec.stat().st_mode) == 0o600
+    p1, s1 = zmq.auth.load_certificate(str(sec))
+    p2, s2 = zmq.auth.load_certificate(str(pub))
+    assert p1 == p2 and len(s1) == 40 and s2 is None
+    before = sec.read_bytes()
+    out = subprocess.run(base, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "never replaces a key" in out.stderr, out.stderr
+    assert sec.read_bytes() == before
+    out = subprocess.run(base[:-1] + ["../evil"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "--name" in out.stderr, out.stderr
