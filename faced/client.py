@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from typing import Any
 
 import zmq
@@ -46,7 +47,7 @@ class Subscriber:
     def __init__(self, endpoint: str = "tcp://127.0.0.1:5570", topics: tuple[str, ...] = ("frame", "status"),
                  hwm: int = 1000, curve: ClientKeys | None = None) -> None:
         self.endpoint = endpoint
-        self._sock = zmq.Context.instance().socket(zmq.SUB)
+        self._sock: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.SUB)
         self._sock.setsockopt(zmq.RCVHWM, hwm)
         self._sock.setsockopt(zmq.LINGER, 0)
         _curve_connect(self._sock, curve)
@@ -87,7 +88,7 @@ class Subscriber:
     def next_status(self, timeout: float | None = None) -> dict[str, Any] | None:
         return self.next("status", timeout)
 
-    def wait_for(self, predicate, timeout: float = 5.0) -> dict[str, Any] | None:
+    def wait_for(self, predicate: Callable[[dict[str, Any]], bool], timeout: float = 5.0) -> dict[str, Any] | None:
         """The first frame for which ``predicate(frame)`` is true, or None on timeout."""
         deadline = time.monotonic() + timeout
         while (left := deadline - time.monotonic()) > 0:
@@ -122,11 +123,11 @@ class Control:
         self.endpoint = endpoint
         self.timeout = timeout
         self.curve = curve
-        self._sock: zmq.Socket | None = None
+        self._sock: zmq.Socket[bytes] | None = None
 
-    def _socket(self) -> zmq.Socket:
+    def _socket(self) -> zmq.Socket[bytes]:
         if self._sock is None:
-            s = zmq.Context.instance().socket(zmq.REQ)
+            s: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.REQ)
             s.setsockopt(zmq.LINGER, 0)
             _curve_connect(s, self.curve)
             s.connect(self.endpoint)
@@ -148,7 +149,8 @@ class Control:
 
     def request(self, cmd: str, **args: Any) -> dict[str, Any]:
         raw = self.send_raw(json.dumps({"cmd": cmd, **args}).encode())
-        return json.loads(raw)
+        reply: dict[str, Any] = json.loads(raw)
+        return reply
 
     def close(self) -> None:
         if self._sock is not None:

@@ -109,9 +109,10 @@ def _json(obj: Any) -> bytes:
 
 def _msgpack(obj: Any) -> bytes:
     try:
-        return msgpack.packb(obj, use_bin_type=True)
+        out: bytes = msgpack.packb(obj, use_bin_type=True)
     except (OverflowError, TypeError, ValueError):
-        return msgpack.packb({"cmd": "status", "big": str(obj)[:50]})
+        out = msgpack.packb({"cmd": "status", "big": str(obj)[:50]})
+    return out
 
 
 def control_requests(rng: random.Random, n: int, finite: bool = False) -> Iterator[bytes]:

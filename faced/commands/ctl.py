@@ -16,13 +16,14 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from typing import Any
 
 from faced.commands.keys import add_client_options, client_keys_from
 
 __all__ = ["register", "build_request", "run"]
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("ctl", help="send a control request to a running daemon (prints JSON)",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--endpoint", default="tcp://127.0.0.1:5571", help="control endpoint (default %(default)s)")
@@ -33,14 +34,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _value(text: str):
+def _value(text: str) -> Any:
     try:
         return json.loads(text)
     except json.JSONDecodeError:
         return text
 
 
-def _kv(items: list[str]) -> dict:
+def _kv(items: list[str]) -> dict[str, Any]:
     out = {}
     for it in items:
         if "=" not in it:
@@ -50,7 +51,7 @@ def _kv(items: list[str]) -> dict:
     return out
 
 
-def build_request(action: str, rest: list[str]) -> dict:
+def build_request(action: str, rest: list[str]) -> dict[str, Any]:
     if action in ("status", "sources", "help", "calibrate"):
         return {"cmd": action}
     if action == "reload":
@@ -97,7 +98,8 @@ def build_request(action: str, rest: list[str]) -> dict:
     if action == "raw":
         if len(rest) != 1:
             raise SystemExit("faced ctl raw: give one JSON request")
-        return json.loads(rest[0])
+        raw: dict[str, Any] = json.loads(rest[0])
+        return raw
     raise SystemExit(f"faced ctl: unknown action {action!r}; see faced ctl --help")
 
 

@@ -14,13 +14,17 @@ import argparse
 import os
 import re
 import sys
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from faced.runtime.curve import ClientKeys
 
 __all__ = ["register", "make_keys", "add_client_options", "client_keys_from"]
 
 _NAME = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("keys", help="make a CURVE key pair for authenticated remote control and frames",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("dir", help="directory to write NAME.key and NAME.key_secret into (made if missing)")
@@ -68,7 +72,7 @@ def add_client_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--server-key", metavar="FILE", help="the daemon's public key file (NAME.key) for CURVE")
 
 
-def client_keys_from(args: argparse.Namespace):
+def client_keys_from(args: argparse.Namespace) -> ClientKeys | None:
     """ClientKeys from --curve-key/--server-key, None when neither is given."""
     from faced.errors import ConfigError
     from faced.runtime.curve import client_keys

@@ -10,13 +10,14 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from typing import Any
 
 from faced.commands.keys import add_client_options, client_keys_from
 
 __all__ = ["register", "render", "bar", "run"]
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("monitor", help="live terminal view of the frames a daemon publishes")
     p.add_argument("--endpoint", default="tcp://127.0.0.1:5570", help="ZeroMQ endpoint (default %(default)s)")
     p.add_argument("--all", action="store_true", help="show all 52 channels, not only the moving ones")
@@ -33,7 +34,7 @@ def bar(v: float, width: int = 30) -> str:
     return "#" * full + "." * (width - full)
 
 
-def render(frame: dict, status: dict | None, rate: float, drops: int, show_all: bool) -> str:
+def render(frame: dict[str, Any], status: dict[str, Any] | None, rate: float, drops: int, show_all: bool) -> str:
     lines = [f"faced monitor  seq {frame['seq']}  {rate:6.1f} fps  drops {drops}"]
     h = frame.get("head", {})
     lines.append(f"head  yaw {h.get('yaw', 0):+6.1f}  pitch {h.get('pitch', 0):+6.1f}  roll {h.get('roll', 0):+6.1f}")

@@ -11,7 +11,7 @@ from faced.commands.keys import add_client_options, client_keys_from
 __all__ = ["register", "run"]
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("record", help="record published frames to a take file (JSON lines)",
                        description="Record the frames a running daemon publishes, with their "
                                    "timestamps, to a JSON-lines take for `faced export`.")
@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--frames", args.frames, "an integer >= 1")
     stop = {"now": False}
 
-    def on_signal(signum, _frame):
+    def on_signal(signum: int, _frame: object) -> None:
         stop["now"] = True
 
     signal.signal(signal.SIGTERM, on_signal)

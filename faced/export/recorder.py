@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TextIO
 
@@ -42,11 +43,12 @@ class RecordResult:
 
     @property
     def seconds(self) -> float:
-        return 0.0 if self.first_t is None else float(self.last_t - self.first_t)
+        return 0.0 if self.first_t is None or self.last_t is None else float(self.last_t - self.first_t)
 
 
 def record(out: TextIO, endpoint: str, seconds: float | None = None, max_frames: int | None = None,
-           wait_first: float | None = None, should_stop=lambda: False, on_wait=None,
+           wait_first: float | None = None, should_stop: Callable[[], bool] = lambda: False,
+           on_wait: Callable[[float], None] | None = None,
            curve: ClientKeys | None = None) -> RecordResult:
     """Record until ``seconds`` after the first frame, ``max_frames``, or ``should_stop()``.
 
@@ -54,7 +56,7 @@ def record(out: TextIO, endpoint: str, seconds: float | None = None, max_frames:
     seconds; ``on_wait(elapsed)`` is called about every 2 s while waiting for the first.
     """
     res = RecordResult()
-    sock = zmq.Context.instance().socket(zmq.SUB)
+    sock: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.SUB)
     sock.setsockopt(zmq.RCVHWM, 10000)
     sock.setsockopt(zmq.LINGER, 0)
     sock.setsockopt(zmq.SUBSCRIBE, wire.TOPIC_FRAME)

@@ -16,6 +16,7 @@ import json
 import logging
 import threading
 import time
+from typing import Any
 
 import msgpack
 import zmq
@@ -37,13 +38,14 @@ def decode_request(raw: bytes) -> tuple[object, str]:
     return msgpack.unpackb(raw, raw=False), "msgpack"
 
 
-def encode_reply(reply: dict, encoding: str) -> bytes:
+def encode_reply(reply: dict[str, Any], encoding: str) -> bytes:
     if encoding == "json":
         return json.dumps(reply, default=_jsonable).encode("utf-8")
-    return msgpack.packb(reply, use_bin_type=True, default=_jsonable)
+    out: bytes = msgpack.packb(reply, use_bin_type=True, default=_jsonable)
+    return out
 
 
-def _jsonable(obj):
+def _jsonable(obj: Any) -> Any:
     if hasattr(obj, "tolist"):
         return obj.tolist()
     if isinstance(obj, (set, frozenset, tuple)):
@@ -52,7 +54,7 @@ def _jsonable(obj):
 
 
 class ControlServer:
-    def __init__(self, engine, endpoint: str, curve_secret_key: str = "", curve_clients: str = "") -> None:
+    def __init__(self, engine: Any, endpoint: str, curve_secret_key: str = "", curve_clients: str = "") -> None:
         self.engine = engine
         self.endpoint = endpoint
         self.curve_secret_key = curve_secret_key
@@ -64,8 +66,8 @@ class ControlServer:
         self._rlog = RateLimitedLog(log)
 
     def start(self) -> None:
-        ctx = zmq.Context.instance()
-        self._sock = ctx.socket(zmq.REP)
+        ctx: zmq.Context[zmq.Socket[bytes]] = zmq.Context.instance()
+        self._sock: zmq.Socket[bytes] = ctx.socket(zmq.REP)
         self._sock.setsockopt(zmq.LINGER, 0)
         try:
             if self.curve_secret_key or self.curve_clients:

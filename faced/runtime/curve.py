@@ -25,6 +25,7 @@ import os
 import threading
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from faced.errors import DeviceError
 
@@ -101,7 +102,7 @@ def client_keys(key_file: str, server_key_file: str) -> ClientKeys:
     return ClientKeys(public, secret, server_public)
 
 
-def connect(sock, keys: ClientKeys | None) -> None:
+def connect(sock: Any, keys: ClientKeys | None) -> None:
     """Make ``sock`` a CURVE client (call before ``connect``); nothing when keys is None."""
     if keys is None:
         return
@@ -116,10 +117,10 @@ class _Authenticator:
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
-        self._auth = None
+        self._auth: Any = None
         self._domains: dict[str, tuple[str, float | None]] = {}
 
-    def add(self, ctx, domain: str, allow_dir: str) -> None:
+    def add(self, ctx: Any, domain: str, allow_dir: str) -> None:
         with self._lock:
             if self._auth is None:
                 from zmq.auth.thread import ThreadAuthenticator
@@ -163,7 +164,7 @@ class _Authenticator:
 _AUTH = _Authenticator()
 
 
-def serve(sock, secret_key: str, allow_dir: str, domain: str, setting: str) -> None:
+def serve(sock: Any, secret_key: str, allow_dir: str, domain: str, setting: str) -> None:
     """Make ``sock`` a CURVE server (call before ``bind``) that takes only the clients
     whose public keys are in ``allow_dir``.  DeviceError naming ``setting`` if the key
     file or the directory is unusable."""

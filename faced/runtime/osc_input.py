@@ -34,6 +34,7 @@ import socket
 import struct
 import threading
 from collections import deque
+from typing import Any
 
 from faced.errors import DeviceError, ProtocolError
 from faced.runtime.stats import RateLimitedLog
@@ -63,7 +64,7 @@ def sender_allowed(host: str, networks: list[_Network]) -> bool:
 
 
 class OscInput:
-    def __init__(self, engine, host: str, port: int, max_datagram: int, external_source: str,
+    def __init__(self, engine: Any, host: str, port: int, max_datagram: int, external_source: str,
                  control_from: tuple[str, ...] | list[str] = ("127.0.0.1", "::1")) -> None:
         self.engine = engine
         self.control_from = [ipaddress.ip_network(n, strict=False) for n in control_from]
@@ -74,7 +75,7 @@ class OscInput:
         self._thread: threading.Thread | None = None
         self._rlog = RateLimitedLog(log)
         self.bound_port: int | None = None
-        self._requests: deque[tuple[str, list, dict]] = deque(maxlen=_CONTROL_QUEUE)
+        self._requests: deque[tuple[str, list[Any], dict[str, Any]]] = deque(maxlen=_CONTROL_QUEUE)
         self._wake = threading.Event()
         self._worker: threading.Thread | None = None
         self._drops_seen = 0
@@ -136,7 +137,7 @@ class OscInput:
                 log.exception("osc_input: datagram from %s failed", addr[0])
                 self._bad("internal_errors", f"datagram from {addr[0]}:{addr[1]}: {type(err).__name__}: {err}")
 
-    def _count_kernel_drops(self, anc: list) -> None:
+    def _count_kernel_drops(self, anc: list[tuple[int, int, bytes]]) -> None:
         for level, kind, data in anc:
             if level == socket.SOL_SOCKET and kind == _SO_RXQ_OVFL and len(data) >= 4:
                 total = struct.unpack("=I", data[:4])[0]
@@ -162,7 +163,7 @@ class OscInput:
                 if not reply.get("ok"):
                     self._bad("control_errors", f"{address} {args!r}: {reply.get('error')}")
 
-    def handle_datagram(self, data: bytes, addr=("?", 0)) -> None:
+    def handle_datagram(self, data: bytes, addr: tuple[Any, ...] = ("?", 0)) -> None:
         try:
             messages = osc.decode(data)
         except ProtocolError as err:
@@ -180,7 +181,7 @@ class OscInput:
             except ProtocolError as err:
                 self._bad("bad_arguments", str(err))
 
-    def _external(self):
+    def _external(self) -> Any:
         return self.engine.sources.get(self.external_name)
 
     def _route(self, m: osc.OscMessage, now: float) -> None:

@@ -12,6 +12,7 @@ Binding to a non-loopback address needs this (check-config refuses it otherwise)
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import zmq
 
@@ -38,8 +39,8 @@ class ZmqSink(Sink):
     Options = ZmqOptions
 
     def _open(self) -> None:
-        ctx = zmq.Context.instance()
-        self._sock = ctx.socket(zmq.PUB)
+        ctx: zmq.Context[zmq.Socket[bytes]] = zmq.Context.instance()
+        self._sock: zmq.Socket[bytes] = ctx.socket(zmq.PUB)
         self._sock.setsockopt(zmq.SNDHWM, self.options.hwm)
         self._sock.setsockopt(zmq.LINGER, 0)
         self._domain = f"faced-sink-{self.name}-{id(self)}"
@@ -81,7 +82,7 @@ class ZmqSink(Sink):
             return False
         return True
 
-    def _send_status(self, status: dict) -> None:
+    def _send_status(self, status: dict[str, Any]) -> None:
         if not self._send_parts(frames.encode_status(status)):
             self.count("dropped")
 
