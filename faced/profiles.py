@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from faced import channels, resources
+from faced.core.linear import LinearMap
 from faced.errors import ConfigError
 
 __all__ = ["Profile", "from_table", "load", "load_file", "search_dirs", "BUILTIN", "ARKIT", "VRM", "VRM1", "FUSE"]
@@ -37,32 +38,34 @@ _A = channels.ARKIT_NAMES
 @dataclass(frozen=True)
 class Profile:
     name: str
-    outputs: tuple[str, ...]
-    matrix: np.ndarray  # (len(outputs), 52)
+    map: LinearMap  # outputs x the 52 ARKit weights, clipped to [0, 1]
     identity: bool = False
+
+    @property
+    def outputs(self) -> tuple[str, ...]:
+        return self.map.outputs
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """(len(outputs), 52) coefficients."""
+        return self.map.matrix
 
     def apply(self, arkit: np.ndarray) -> np.ndarray:
         """Character weights from the 52 ARKit weights."""
         if self.identity:
             return arkit
-        out: np.ndarray = np.clip(self.matrix @ arkit, 0.0, 1.0)
-        return out
+        return self.map.apply(arkit)
 
     def as_dict(self) -> dict[str, dict[str, float]]:
         """``{output name: {ARKit name: coefficient}}``."""
-        out = {}
-        for i, name in enumerate(self.outputs):
-            row = self.matrix[i]
-            out[name] = {_A[j]: float(row[j]) for j in np.flatnonzero(row)}
-        return out
+        return self.map.as_table()
 
 
 def from_table(name: str, shapes: dict[str, dict[str, float]], prefix: str = "",
                source: str | None = None) -> Profile:
-    outputs = []
-    m = np.zeros((len(shapes), channels.N_ARKIT))
-    for i, (out_name, mix) in enumerate(shapes.items()):
-        outputs.append(prefix + out_name)
+    table: dict[str, dict[str, float]] = {}
+    for out_name, mix in shapes.items():
+        row = table.setdefault(prefix + out_name, {})
         if not isinstance(mix, dict):
             raise ConfigError(f"shapes.{out_name}", mix, "a table {ARKit name = coefficient}", source)
         for ch, coef in mix.items():
@@ -71,15 +74,15 @@ def from_table(name: str, shapes: dict[str, dict[str, float]], prefix: str = "",
                 raise ConfigError(f"shapes.{out_name}.{ch}", coef, "an ARKit blendshape name", source)
             if not isinstance(coef, (int, float)) or isinstance(coef, bool) or not 0 <= coef <= 4:
                 raise ConfigError(f"shapes.{out_name}.{ch}", coef, "a number in 0 .. 4", source)
-            m[i, channels.INDEX[canon]] = float(coef)
-    return Profile(name, tuple(outputs), m)
+            row[canon] = float(coef)
+    return Profile(name, LinearMap.from_table(table, _A))
 
 
 def _lr(base: str, coef: float = 1.0, left: str = "Left", right: str = "Right") -> dict[str, float]:
     return {base + left: coef, base + right: coef}
 
 
-ARKIT = Profile("arkit", _A, np.eye(channels.N_ARKIT), identity=True)
+ARKIT = Profile("arkit", LinearMap(_A, _A, np.eye(channels.N_ARKIT)), identity=True)
 
 VRM = from_table("vrm", {
     "A": {"jawOpen": 1.0},

@@ -176,3 +176,8 @@ def opt(default: Any, doc: str = "", **meta: Any) -> Any:
     if isinstance(default, (list, dict)):
         return dataclasses.field(default_factory=lambda d=default: type(d)(d), metadata={"doc": doc, **meta})
     return dataclasses.field(default=default, metadata={"doc": doc, **meta})
+
+
+@dataclasses.dataclass(frozen=True)
+class NoOptions:
+    """The options of a source or sink that has none of its own."""

@@ -11,7 +11,6 @@ order), or the word ``mediapipe``: MediaPipe's learned blendshapes on the same v
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 
@@ -36,6 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def read_targets(path: str) -> dict[int, dict[str, float]]:
     """Per-frame target weights from a JSON-lines file: ``{frame index: {name: value}}``."""
+    from faced import jsonlines
     from faced.errors import ConfigError
     out: dict[int, dict[str, float]] = {}
     try:
@@ -44,14 +44,9 @@ def read_targets(path: str) -> dict[int, dict[str, float]]:
         raise ConfigError("TARGETS", path, f"a readable JSON-lines file or 'mediapipe' ({err.strerror})") from err
     with fh:
         n = 0
-        for line_no, line in enumerate(fh, start=1):
-            line = line.strip()
-            if not line:
-                continue
-            try:
-                obj = json.loads(line)
-            except json.JSONDecodeError as err:
-                raise ConfigError(f"{path}:{line_no}", line[:60], f"a JSON object ({err.msg})") from err
+        for line_no, obj in jsonlines.records(fh):
+            if isinstance(obj, jsonlines.BadLine):
+                raise ConfigError(f"{path}:{line_no}", obj.text[:60], f"a JSON object ({obj.msg})")
             if not isinstance(obj, dict) or "format" in obj:
                 continue                                   # a header line
             w = obj.get("weights", obj.get("blendshapes"))

@@ -14,14 +14,13 @@ it is kept.  Pure module (standard library, numpy).
 from __future__ import annotations
 
 import functools
-import json
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
 
-from faced import channels
+from faced import channels, jsonlines
 from faced.errors import FacedError
 
 TAKE_FORMAT = 1
@@ -141,14 +140,9 @@ def read_take(lines: Iterable[str]) -> tuple[Take, Stop | None]:
     stop: Stop | None = None
     dropped = 0
     last_line = 0
-    for number, line in enumerate(lines, start=1):
-        text = line.strip()
-        if not text:
-            continue
-        try:
-            obj = json.loads(text)
-        except json.JSONDecodeError as err:
-            stop = Stop(number, f"not valid JSON ({err.msg} at column {err.colno}); "
+    for number, obj in jsonlines.records(lines):
+        if isinstance(obj, jsonlines.BadLine):
+            stop = Stop(number, f"not valid JSON ({obj.msg} at column {obj.colno}); "
                                 "the recording looks truncated or corrupt here")
             break
         if isinstance(obj, dict) and "faced_take" in obj:

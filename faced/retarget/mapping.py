@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from faced import channels, resources
+from faced.core.linear import LinearMap
 from faced.errors import ConfigError
 from faced.retarget.action_units import AU_INDEX, AU_KEYS
 
@@ -158,31 +159,14 @@ class CompiledMapping:
     def __init__(self, mapping: Mapping) -> None:
         self.mapping = mapping
         self.names: tuple[str, ...] = mapping.outputs()
-        pos = {n: i for i, n in enumerate(self.names)}
-        rows, cols, vals = [], [], []
-        for out, terms in mapping.table.items():
-            for au, coef in terms.items():
-                if coef != 0:
-                    rows.append(pos[out])
-                    cols.append(AU_INDEX[au])
-                    vals.append(coef)
-        self.rows = np.array(rows, dtype=np.intp)
-        self.cols = np.array(cols, dtype=np.intp)
-        self.vals = np.array(vals, dtype=float)
-        self.bias = np.array([mapping.bias.get(n, 0.0) for n in self.names])
+        self.linear = LinearMap.from_table(mapping.table, AU_KEYS, self.names, mapping.bias)
+        self.bias = self.linear.bias
         self.n = len(self.names)
-
-    def apply(self, aus: np.ndarray) -> np.ndarray:
-        out = np.bincount(self.rows, weights=self.vals * aus[self.cols], minlength=self.n)
-        out += self.bias
-        np.maximum(out, 0.0, out=out)
-        return np.minimum(out, 1.0, out=out)
+        self.apply = self.linear.apply   # (n_aus,) AU vector -> (n_outputs,) weights in [0, 1]
 
     def dense(self) -> np.ndarray:
         """The (n_outputs, n_aus) matrix (for inspection and tests)."""
-        m = np.zeros((self.n, len(AU_KEYS)))
-        np.add.at(m, (self.rows, self.cols), self.vals)
-        return m
+        return self.linear.matrix.copy()
 
 
 def default_mapping() -> Mapping:

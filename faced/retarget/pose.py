@@ -26,6 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from faced.channels import euler_to_quat  # noqa: F401 - the one definition, re-exported for retarget
 from faced.retarget.action_units import RIGID
 
 # ---- the generic face (mm) --------------------------------------------------------------
@@ -95,16 +96,6 @@ def euler_from_head(r: np.ndarray) -> tuple[float, float, float]:
     a = math.atan2(r02, r22)
     c = math.atan2(r10, r11)
     return math.degrees(a), -math.degrees(b), math.degrees(c)
-
-
-def euler_to_quat(yaw: float, pitch: float, roll: float) -> tuple[float, float, float, float]:
-    """Same as :func:`faced.channels.euler_to_quat` (x, y, z, w), with scalar math (faster
-    per call; tests check the two agree)."""
-    hy, hp, hr = math.radians(yaw) / 2, math.radians(-pitch) / 2, math.radians(roll) / 2
-    cy, sy, cp, sp = math.cos(hy), math.sin(hy), math.cos(hp), math.sin(hp)
-    cr, sr = math.cos(hr), math.sin(hr)
-    x1, y1, z1, w1 = cy * sp, sy * cp, -sy * sp, cy * cp
-    return (x1 * cr + y1 * sr, y1 * cr - x1 * sr, z1 * cr + w1 * sr, w1 * cr - z1 * sr)
 
 
 def camera_matrix(frame_size: tuple[int, int], focal: float = 0.0) -> np.ndarray:

@@ -15,7 +15,7 @@ import threading
 from typing import Any, ClassVar
 
 from faced.core.frame import FusedFrame
-from faced.sources.base import NoOptions
+from faced.schema import NoOptions
 
 log = logging.getLogger("faced.sink")
 

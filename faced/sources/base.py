@@ -24,16 +24,11 @@ from typing import Any, ClassVar, Literal
 
 from faced.core.frame import Sample
 from faced.errors import ControlError
-from faced.schema import opt
+from faced.schema import NoOptions, opt
 
 log = logging.getLogger("faced.source")
 
 State = Literal["starting", "ok", "waiting", "error", "stopped"]
-
-
-@dataclass(frozen=True)
-class NoOptions:
-    """A source without options of its own."""
 
 
 @dataclass(frozen=True)

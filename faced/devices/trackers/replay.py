@@ -37,6 +37,7 @@ from typing import IO, Any
 
 import numpy as np
 
+from faced import jsonlines
 from faced.devices.trackers.base import Tracker, TrackerError
 from faced.core.landmarks import N_LANDMARKS, Landmarks
 from faced.schema import opt
@@ -175,14 +176,9 @@ def _read_openface(fh: IO[str], name: str, frame_size: tuple[int, int]) -> Landm
 def _read_jsonl(fh: IO[str], name: str, frame_size: tuple[int, int]) -> LandmarkTrack:
     track = LandmarkTrack(name, "faced", [])
     pending: list[tuple[int, float, dict, np.ndarray | None]] = []
-    for line_no, line in enumerate(fh, start=1):
-        text = line.strip()
-        if not text:
-            continue
-        try:
-            obj = json.loads(text)
-        except json.JSONDecodeError as err:
-            track._bad(str(line_no), f"not JSON ({err.msg})")
+    for line_no, obj in jsonlines.records(fh):
+        if isinstance(obj, jsonlines.BadLine):
+            track._bad(str(line_no), f"not JSON ({obj.msg})")
             continue
         if not isinstance(obj, dict):
             track._bad(str(line_no), f"a record must be a JSON object, got {type(obj).__name__}")
