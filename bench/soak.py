@@ -211,6 +211,7 @@ def run(argv: list[str] | None = None) -> dict:
         end = t0 + a.minutes * 60
         try:
             status_failures = 0
+            reenabled: dict[str, int] = {}
             while time.monotonic() < end and d.proc.poll() is None:
                 try:
                     st = d.ctl("status")["status"]
@@ -232,6 +233,12 @@ def run(argv: list[str] | None = None) -> dict:
                       f"fds {s['fds']:3d}  threads {s['threads']:3d}  missed {s['missed']:5d}  "
                       f"late p99 {s['late_p99_ms'] or 0:6.2f} ms  webcam {s['webcam']} "
                       f"{s['webcam_hz'] or 0:.1f} Hz  lipsync {s['lipsync']}", flush=True)
+                # the fuzz may disable sources (source.disable is one of its commands): the soak
+                # wants the load of all of them, so they are switched back on at every sample
+                for name in ("webcam", "lipsync", "idle"):
+                    if not st["sources"].get(name, {}).get("enabled", True):
+                        reenabled[name] = reenabled.get(name, 0) + 1
+                        d.ctl("source.enable", name=name)
                 time.sleep(max(0.0, min(a.sample_s, end - time.monotonic())))
         finally:
             fuzz.stop()
@@ -261,7 +268,7 @@ def run(argv: list[str] | None = None) -> dict:
                             "max_window": float(max(p99s)) if p99s else None},
         "subscriber_frames": [min(subs.frames), max(subs.frames)],
         "subscriber_gaps": subs.gaps, "control_sent": fuzz.sent, "control_unanswered": fuzz.unanswered,
-        "osc_datagrams": fuzz.datagrams, "counters": final.get("counters", {}),
+        "osc_datagrams": fuzz.datagrams, "counters": final.get("counters", {}), "reenabled": reenabled,
         "webcam_hz_median": float(np.median([s["webcam_hz"] for s in after if s["webcam_hz"]] or [0.0])),
     }
     print(json.dumps(res, indent=2))
