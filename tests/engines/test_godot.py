@@ -359,3 +359,74 @@ def test_godot3_head_turns_about_the_character_axes_whatever_the_bone_rests(godo
                 raise AssertionError(proc.stderr)
     assert r != pytest.approx([0, 0, 0, 1], abs=1e-3)  # the rests really are twisted
     assert list(delta) == pytest.approx(list(want), abs=1e-4)
+
+
+def test_godot3_vrm_like_rest_pose_keeps_its_shape_and_eyes_return_to_rest(godot3, eng):
+    """A VRM-like humanoid skeleton in Godot 3 fed by the live daemon: head and eyes turn
+    by faced's own glTF quaternions about the character's axes while every bone stays at
+    its rest position (nothing collapses onto a parent), the stream carries both eyes in
+    every bundle at the template's rest offsets, and when gaze stops being driven the eyes
+    ease back to their rest rotation."""
+    from faced.channels import euler_to_quat
+    from faced.testing import DaemonProcess
+
+    def quat(v):
+        q = [from_bits(x) for x in v]
+        return q if q[3] >= 0 else [-x for x in q]
+
+    def delta(entry):
+        g, r = quat(entry["rotation"]), quat(entry["rest_rotation"])
+        d = _qmul(g, (-r[0], -r[1], -r[2], r[3]))
+        return list(d) if d[3] >= 0 else [-x for x in d]
+
+    def eye(f, side="LeftEye"):
+        """The eye's turn relative to the head (VMC eye rotations are local to the head)."""
+        h = delta(f["globals"]["Head"])
+        d = _qmul((-h[0], -h[1], -h[2], h[3]), delta(f["globals"][side]))
+        return list(d) if d[3] >= 0 else [-x for x in d]
+
+    port = eng.free_udp_port()
+    extra = ("[sources.constant]\nfade_ms = 0\n"
+             "weights = { headYaw = 20.0, headPitch = 5.0, eyeYawLeft = 15.0, eyePitchLeft = 10.0, "
+             "eyeYawRight = 15.0, eyePitchRight = 10.0 }\n")
+    want_head = list(euler_to_quat(20.0, 5.0, 0.0))
+    want_eye = list(euler_to_quat(15.0, 10.0, 0.0))
+    with receive(eng, godot3, port, 100000, ["jawOpen"], "vrm") as proc:
+        lines = proc.json_lines(90)
+        assert next(lines) == {"listening": port}
+        with DaemonProcess(extra=extra, disable=("idle",), vmc_ports=[port]) as daemon:
+            looking = None
+            for f in lines:
+                if "globals" in f and max(abs(a - b) for a, b in zip(eye(f), want_eye)) < 1e-4:
+                    looking = f
+                    break
+            assert looking is not None, proc.stderr
+            reply = daemon.ctl("constant.set", replace=True, weights={"headYaw": 20.0, "headPitch": 5.0})
+            assert reply["ok"], reply
+            frames_after = []
+            for f in lines:
+                if "globals" not in f:
+                    continue
+                frames_after.append(f)
+                if max(abs(a - b) for a, b in zip(eye(f), [0, 0, 0, 1])) < 1e-4:
+                    break
+            else:
+                raise AssertionError(proc.stderr)
+    g = looking["globals"]
+    assert delta(g["Head"]) == pytest.approx(want_head, abs=1e-4)
+    assert eye(looking, "RightEye") == pytest.approx(want_eye, abs=1e-4)
+    head = [from_bits(x) for x in g["Head"]["origin"]]
+    assert head == pytest.approx([from_bits(x) for x in g["Head"]["rest_origin"]], abs=1e-5)
+    assert head[1] == pytest.approx(0.85 + 0.1594 + 0.1198 + 0.2875 + 0.1417, abs=1e-4)
+    # the eyes turned with the head but kept their rest offset from it (nothing collapsed)
+    for side in ("LeftEye", "RightEye"):
+        o = [from_bits(x) for x in g[side]["origin"]]
+        assert math.dist(o, head) == pytest.approx(math.hypot(0.0283, 0.0354), abs=1e-5), side
+        assert o[1] > head[1] + 0.03
+    # what faced sent: both eyes in every bundle, at the template's rest offsets (Unity frame)
+    for f in [looking, *frames_after]:
+        assert set(f["bones"]) == {"Head", "LeftEye", "RightEye"}
+        assert [from_bits(x) for x in f["bones"]["LeftEye"][:3]] == pytest.approx([-0.0283, 0.0354, 0.0], abs=1e-6)
+    # easing, not snapping: the first frames after gaze was dropped are between look and rest
+    mid = [eye(f)[3] for f in frames_after[:-1]]
+    assert mid and any(want_eye[3] + 1e-4 < w < 1 - 1e-4 for w in mid)
