@@ -61,20 +61,22 @@ def test_sigterm_ends_the_isolated_child():
 
 def test_repeated_crashes_back_off_doubling_and_publishing_goes_on():
     with DaemonProcess(extra=WEBCAM, disable=("idle",)) as d, d.subscriber(("frame",)) as sub:
-        pids = []
+        pids, delays = [], []
         for crash in range(3):
             pid = child_pid(d)
             assert pid not in pids
             pids.append(pid)
             os.kill(pid, signal.SIGKILL)
-            wait(lambda n=crash + 1: webcam(d)["process"]["restarts"] == n, 30.0, f"restart {crash + 1}")
+            p = wait(lambda n=crash + 1: (p := webcam(d)["process"])["restarts"] == n and p, 30.0,
+                     f"restart {crash + 1}")
+            delays.append(p["backoff_s"])
         pid = child_pid(d)
         assert pid not in pids
         w = webcam(d)
         assert w["process"]["exit_codes"] == [-signal.SIGKILL] * 3 and w["counters"]["process_exits"] == 3
-        delays = [float(x) for x in re.findall(r"its process exited with code -9 \(signal 9\); restarting in "
-                                               r"([0-9.]+) s", d.log())]
-        assert delays == [1.0, 2.0, 4.0], d.log()          # no sample in between: the delay doubles
+        assert delays == [1.0, 2.0, 4.0], d.log()          # it dies young, no sample: the delay doubles
+        logged = [float(x) for x in re.findall(r"exited with code -9 \(signal 9\); restart \d+ in ([0-9.]+) s", d.log())]
+        assert logged == delays, d.log()
         seqs = [sub.next_frame(timeout=2.0)["seq"] for _ in range(30)]
         assert seqs == list(range(seqs[0], seqs[0] + 30))  # publishing never stopped
         assert d.stop() == 0

@@ -5,7 +5,7 @@ change keep their subscribers."""
 from __future__ import annotations
 
 import signal
-import statistics
+import time
 
 import pytest
 
@@ -14,12 +14,17 @@ from faced.testing import DaemonProcess, UdpReceiver, ZmqReceiver, decode_liveli
 CONSTANT = "[sources.constant]\nfade_ms = 0\nweights = { jawOpen = 0.625 }\n"
 
 
-def intervals(sub, n: int) -> float:
-    """The median interval between the publish times of ``n`` consecutive frames."""
-    frames = [sub.next_frame(timeout=3.0) for _ in range(n)]
-    assert all(f is not None for f in frames)
-    ts = [f["t"] for f in frames]
-    return statistics.median(b - a for a, b in zip(ts, ts[1:]))
+def scheduled_rate(d, seconds: float = 2.0) -> float:
+    """Tick slots per second between two status maps: every slot of the drift-free
+    schedule is either a published frame (seq) or a counted missed tick, so this is the
+    rate the loop runs at even when a loaded machine makes it skip ticks."""
+    def snap():
+        st = d.ctl("status")["status"]
+        return st["uptime_s"], st["seq"] + st["tick"]["missed"]
+    t1, k1 = snap()
+    time.sleep(seconds)
+    t2, k2 = snap()
+    return (k2 - k1) / (t2 - t1)
 
 
 def test_sighup_adds_and_removes_sinks_and_changes_the_rate():
@@ -29,7 +34,7 @@ def test_sighup_adds_and_removes_sinks_and_changes_the_rate():
                 d.subscriber(("frame",)) as sub:
             got = unreal.frames(5.0)
             assert got and got[-1]["jawOpen"] == 0.625, got[-1:]
-            assert intervals(sub, 16) == pytest.approx(1 / 30, rel=0.25)
+            assert scheduled_rate(d) == pytest.approx(30.0, rel=0.1)
             assert set(d.ctl("status")["status"]["sinks"]) == {"zmq", "vmc", "unreal"}
 
             # the file now has no 'unreal' sink, a second ZeroMQ sink, and 60 Hz
@@ -43,8 +48,7 @@ def test_sighup_adds_and_removes_sinks_and_changes_the_rate():
             assert st["counters"]["engine"]["reloads"] == 1
             unreal.frames(0.5)                             # what was sent before the reload
             assert unreal.frames(1.0) == []                # the removed sink is silent
-            sub.drain()
-            assert intervals(sub, 31) == pytest.approx(1 / 60, rel=0.25)
+            assert scheduled_rate(d) == pytest.approx(60.0, rel=0.1)
             f = second.frames(1.0)
             assert f and f[-1]["jawOpen"] == 0.625
             # the unchanged zmq sink kept this subscriber across the reload (no new connect)
