@@ -13,7 +13,6 @@ as a real process over the whole video (decoding, tracking, start-up included).
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 import tempfile
@@ -33,7 +32,7 @@ def carphone() -> Path:
 
 
 def tracked_landmarks(video: Path):
-    from faced.retarget.offline import LandmarkSource
+    from faced.offline.video import LandmarkSource
     out = []
     for _i, _t, lm, _img in LandmarkSource(video, "dlib"):
         if lm is not None:

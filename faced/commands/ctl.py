@@ -16,26 +16,32 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from typing import Any
+
+from faced.commands.keys import add_client_options, client_keys_from
+
+__all__ = ["register", "build_request", "run"]
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("ctl", help="send a control request to a running daemon (prints JSON)",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--endpoint", default="tcp://127.0.0.1:5571", help="control endpoint (default %(default)s)")
     p.add_argument("--timeout", type=float, default=3.0, help="seconds to wait for the reply")
+    add_client_options(p)
     p.add_argument("action", help="status, sources, help, reload, calibrate, enable, disable, set, constant, rig, send, raw")
     p.add_argument("rest", nargs=argparse.REMAINDER, help="arguments of the action")
     p.set_defaults(func=run)
 
 
-def _value(text: str):
+def _value(text: str) -> Any:
     try:
         return json.loads(text)
     except json.JSONDecodeError:
         return text
 
 
-def _kv(items: list[str]) -> dict:
+def _kv(items: list[str]) -> dict[str, Any]:
     out = {}
     for it in items:
         if "=" not in it:
@@ -45,7 +51,7 @@ def _kv(items: list[str]) -> dict:
     return out
 
 
-def build_request(action: str, rest: list[str]) -> dict:
+def build_request(action: str, rest: list[str]) -> dict[str, Any]:
     if action in ("status", "sources", "help", "calibrate"):
         return {"cmd": action}
     if action == "reload":
@@ -92,7 +98,8 @@ def build_request(action: str, rest: list[str]) -> dict:
     if action == "raw":
         if len(rest) != 1:
             raise SystemExit("faced ctl raw: give one JSON request")
-        return json.loads(rest[0])
+        raw: dict[str, Any] = json.loads(rest[0])
+        return raw
     raise SystemExit(f"faced ctl: unknown action {action!r}; see faced ctl --help")
 
 
@@ -100,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
     from faced.client import Control
 
     req = build_request(args.action, args.rest)
-    with Control(args.endpoint, timeout=args.timeout) as c:
+    with Control(args.endpoint, timeout=args.timeout, curve=client_keys_from(args)) as c:
         raw = c.send_raw(json.dumps(req).encode())
     reply = json.loads(raw)
     json.dump(reply, sys.stdout, indent=2)

@@ -192,8 +192,7 @@ class MicrophoneInput:
                         self._ready.wait(0.25)
                     items = list(self._queue)
                     self._queue.clear()
-                for item in items:
-                    yield item
+                yield from items
                 now = self.clock()
                 if items:
                     last = now

@@ -23,8 +23,8 @@ def vec(**aus: float) -> np.ndarray:
     return v
 
 
-def test_default_toml_in_configs_is_the_built_in_table() -> None:
-    data = tomllib.loads((REPO / "configs" / "mappings" / "default.toml").read_text())
+def test_default_toml_in_package_data_is_the_built_in_table() -> None:
+    data = tomllib.loads((REPO / "faced" / "data" / "mappings" / "default.toml").read_text())
     m = mapping.Mapping.from_data(data)
     assert m.table == mapping.default_mapping().table and not any(m.bias.values())
 
@@ -49,8 +49,9 @@ def test_sparse_apply_equals_the_dense_matrix_and_clamps() -> None:
     m = mapping.Mapping("t", {"jawOpen": {"AU27": 0.8, "AU26": 0.5}, "mouthSmile_L": {"AU12L": 2.0},
                               "browInnerUp": {"AU1": 1.0, "AU4L": -0.5}}, {"eyeSquintLeft": 0.1})
     c = m.compile()
-    assert c.names == ("eyeSquintLeft", "jawOpen", "mouthSmileLeft", "browInnerUp") or set(c.names) == {
-        "eyeSquintLeft", "jawOpen", "mouthSmileLeft", "browInnerUp"}
+    # outputs come in canonical ARKit channel order (mouthSmile_L canonicalised)
+    assert c.names == ("eyeSquintLeft", "jawOpen", "mouthSmileLeft", "browInnerUp")
+    assert [channels.INDEX[n] for n in c.names] == sorted(channels.INDEX[n] for n in c.names)
     dense = c.dense()
     for _ in range(50):
         a = rng.uniform(0, 1, len(AU_KEYS))
