@@ -32,9 +32,14 @@ from pathlib import Path
 import numpy as np
 import soundfile as sf
 
+from scipy.signal import resample_poly
+
 from bench._espeak import phoneme_class, synthesise
 from bench._util import machine
 from faced import channels
+from faced.devices.phonemes import PhoneRecogniser
+from faced.offline.audio import process_audio
+from faced.sources.lipsync_live import LiveLipsync, LiveOptions
 
 TEXT = (
     "Bob bought a map and a big bottle of milk. Mom put the box by the pump. "
@@ -98,8 +103,6 @@ def add_noise(x: np.ndarray, snr_db: float, seed: int = 0) -> np.ndarray:
 
 
 def offline(path: Path, method: str, transcript: str | None = None) -> tuple[np.ndarray, list[dict]]:
-    from faced.offline.audio import process_audio
-
     frames = list(process_audio(path, rate=FPS, method=method, transcript=transcript, digits=None))
     return np.array([f["t"] for f in frames]), [f["weights"] for f in frames]
 
@@ -107,9 +110,6 @@ def offline(path: Path, method: str, transcript: str | None = None) -> tuple[np.
 def live(x: np.ndarray, rate: int, method: str) -> tuple[np.ndarray, list[dict], float, float]:
     """Blocks of LIVE_BLOCK at LIVE_RATE through LiveLipsync -> (output times, weights,
     delay s, seconds of CPU per second of audio)."""
-    from faced.sources.lipsync_live import LiveLipsync, LiveOptions
-    from scipy.signal import resample_poly
-
     y = resample_poly(x, LIVE_RATE // 50, rate // 50) if rate != LIVE_RATE else x
     ll = LiveLipsync(LIVE_RATE, LiveOptions(method=method))
     times, frames = [], []
@@ -189,8 +189,6 @@ def main(argv: list[str] | None = None) -> dict:
 
 def bench_speed(tmp: Path) -> dict:
     """Real-time factor of offline phone recognition and of the live path, one core."""
-    from faced.devices.phonemes import PhoneRecogniser
-
     x, rate, _ = synthesise(TEXT, "en-us", 175)
     dur = x.size / rate
     rec = PhoneRecogniser()

@@ -30,6 +30,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plot", default=None, help="also draw AU, weight and head curves into this PNG")
     p.add_argument("--audio", default=None, help="audio file for offline lip-sync (alone or with a video)")
     p.add_argument("--rate", type=float, default=60.0, help="audio analysis frames per second (default 60)")
+    p.add_argument("--lipsync", default="both", choices=("energy", "phonemes", "both"),
+                   help="lip-sync method for --audio (default both; docs/lipsync.md)")
+    p.add_argument("--transcript", default=None, metavar="FILE",
+                   help="text spoken in --audio: its phonemes are aligned to the audio instead of recognised")
     p.add_argument("--tracker", default="dlib", choices=("dlib", "mediapipe", "replay"),
                    help="face tracker for videos and folders (default dlib; landmark files are replayed)")
     p.add_argument("--model", default="", help="tracker model file (dlib .dat or MediaPipe .task)")
@@ -149,8 +153,18 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _audio_frames(args: argparse.Namespace) -> list[dict]:
+    from faced.errors import ConfigError
     from faced.offline.audio import process_audio
-    return list(process_audio(args.audio, rate=args.rate))
+    text = None
+    if args.transcript:
+        try:
+            with open(args.transcript, encoding="utf-8") as fh:
+                text = fh.read()
+        except (OSError, UnicodeDecodeError) as err:
+            raise ConfigError("--transcript", args.transcript, f"a readable UTF-8 text file ({err})") from err
+    if text and args.lipsync == "energy":
+        raise ConfigError("--transcript", args.transcript, "--lipsync phonemes or both (energy uses no text)")
+    return list(process_audio(args.audio, rate=args.rate, method=args.lipsync, transcript=text))
 
 
 def _run_video(args: argparse.Namespace, audio: list[dict] | None) -> int:

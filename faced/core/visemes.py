@@ -22,7 +22,7 @@ from faced.errors import ConfigError
 
 __all__ = [
     "BILABIAL", "OVR_SHAPES", "OVR_VISEMES", "PHONES", "PHONE_RHUBARB", "PHONE_VISEMES", "PHONE_VRM",
-    "RHUBARB_SHAPES", "VisemeShapes", "ovr_viseme", "phone_visemes", "viseme_weights",
+    "RHUBARB_SHAPES", "VisemeShapes", "ovr_viseme", "phone_visemes", "share_jaw", "viseme_weights",
 ]
 
 OVR_VISEMES: tuple[str, ...] = ("sil", "PP", "FF", "TH", "DD", "kk", "CH", "SS", "nn", "RR",
@@ -198,3 +198,16 @@ class VisemeShapes:
         """``{ARKit name: value}`` over :attr:`mask` for one mix (shape ``(15,)``)."""
         v = self.vectors(mix)
         return {channels.CHANNEL_NAMES[i]: float(v[i]) for i in np.flatnonzero(self.mask)}
+
+
+def share_jaw(vectors: np.ndarray, energy_jaw: np.ndarray | float, mix: np.ndarray) -> np.ndarray:
+    """``method = "both"``: jawOpen becomes the mean of the visemes' and the energy
+    layer's, except while the lips close (the PP share of ``mix``), where the visemes'
+    jaw holds so the closed lips do not part.  ``vectors`` ``(..., N_CHANNELS)``, ``mix``
+    ``(..., 15)``; returns a new array."""
+    out = np.array(vectors, dtype=float, copy=True)
+    j = channels.INDEX["jawOpen"]
+    closure = np.asarray(mix)[..., OVR_VISEMES.index("PP")]
+    vj = out[..., j]
+    out[..., j] = vj + (1.0 - closure) * 0.5 * (np.asarray(energy_jaw, dtype=float) - vj)
+    return out

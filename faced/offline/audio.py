@@ -14,8 +14,10 @@ the threshold the speaker's level (:mod:`faced.core.lipsync_adapt`).  With ``"ph
 PocketSphinx recognises in the whole file (or, given ``transcript``, of that text
 aligned to the audio), through the coarticulation rules of
 :mod:`faced.core.lipsync_track`; with ``"both"`` those visemes are shown while the
-energy analysis hears voice (its gate, faded over ``fade_ms``), so noise and music the
-recogniser mistakes for phones leave the mouth calm.  Those frames add ``"viseme"`` (the
+energy analysis hears voice that rises and falls like speech (its gate and
+:class:`~faced.core.lipsync_gate.SpeechLikeness`, faded over ``fade_ms``), so noise
+and music the recogniser mistakes for phones leave the mouth calm, and jawOpen is
+shared with the energy layer (:func:`faced.core.visemes.share_jaw`).  Those frames add ``"viseme"`` (the
 strongest OVR viseme, or ``"sil"``), ``"rhubarb"`` and ``"vrm"`` (the same in those
 sets).  The
 analysis runs once per output frame (``analysis_rate = rate``), with ``smoothness``
@@ -137,6 +139,11 @@ def _with_visemes(path: Any, rate: float, src: Any, analyser: ls.LipsyncAnalyser
         gain = _gate_gain(voiced, rate, fade_ms)
         mix = mix * gain[:, None]
     vec = shapes.vectors(mix)
+    if method == "both":
+        jaw = list(table.names).index("jawOpen") if "jawOpen" in table.names else None
+        e_jaw = np.array([float(table.values(f.kiss, f.lips_closed, f.jaw)[jaw]) if jaw is not None else 0.0
+                          for f in frames])
+        vec = vz.share_jaw(vec, e_jaw * gain, mix)
     names = [channels.CHANNEL_NAMES[i] for i in np.flatnonzero(shapes.mask)]
     cols = np.flatnonzero(shapes.mask)
     strongest = mix.argmax(axis=1)

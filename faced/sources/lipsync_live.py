@@ -32,13 +32,14 @@ from faced.core import lipsync as ls
 from faced.core.lipsync_adapt import AdaptParams
 from faced.core.lipsync_gate import SpeechLikeness
 from faced.core.lipsync_track import CoartParams, VisemeTrack
-from faced.core.visemes import OVR_VISEMES, VisemeShapes
+from faced.core.visemes import OVR_VISEMES, VisemeShapes, share_jaw
 from faced.errors import DeviceError
 from faced.schema import opt
 
 __all__ = ["LiveLipsync", "LiveOptions", "LiveOutput"]
 
 _JAW = channels.INDEX["jawOpen"]
+_ADAPT = AdaptParams()
 
 
 @dataclass(frozen=True)
@@ -82,7 +83,7 @@ class LiveLipsync:
     def __init__(self, rate: int, options: LiveOptions | None = None,
                  params: ls.LipsyncParams | None = None, gate: ls.GateParams | None = None,
                  mapping: ls.LipsyncMapping | None = None, recogniser: Any = None,
-                 adapt: AdaptParams | None = AdaptParams()) -> None:
+                 adapt: AdaptParams | None = _ADAPT) -> None:
         self.rate = int(rate)
         self.options = o = options or LiveOptions()
         self.analyser = ls.LipsyncAnalyser(rate, params, gate, adapt)
@@ -176,7 +177,7 @@ class LiveLipsync:
             mix = mix * self._gain
         vec = self.shapes.vectors(mix)
         if o.method == "both":
-            vec[_JAW] = 0.5 * (vec[_JAW] + e_jaw * self._gain)
+            vec = share_jaw(vec, e_jaw * self._gain, mix)
         self._prev_t = f.t
         full = np.zeros(channels.N_CHANNELS)
         full[self.mask] = vec[self.mask]

@@ -129,11 +129,12 @@ def test_a_recogniser_that_cannot_load_leaves_the_energy_layer():
         "import numpy as np\n"
         "from faced.sources.lipsync_live import LiveLipsync, LiveOptions\n"
         "ll = LiveLipsync(16000, LiveOptions(method='both'))\n"
-        "x = np.sin(np.arange(16000) * 2 * np.pi * 300 / 16000) * 0.3\n"
+        "t = np.arange(16000) / 16000\n"
+        "x = 0.1 * sum(np.sin(2 * np.pi * 120 * k * t) / k for k in range(1, 30))\n"
         "for i in range(0, 16000, 512):\n"
         "    ll.feed(x[i:i + 512]); ll.recognise()\n"
         "o = ll.output()\n"
-        "print(repr(ll.fallback), o.voice, round(float(o.values[%d]), 3), ll.delay_s)\n" % J)
+        f"print(repr(ll.fallback), o.voice, round(float(o.values[{J}]), 3), ll.delay_s)\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     fallback, voice, jaw, _ = r.stdout.rsplit(" ", 3)

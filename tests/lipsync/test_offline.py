@@ -122,3 +122,24 @@ def test_devices_table_formats_each_kind():
         "gamepads:", "  /dev/hidraw3  Wireless Controller  054c:09cc  profile: dualshock4",
         "audio:", "  (cannot list: DeviceError: no PortAudio)",
     ]
+
+
+def test_faced_process_with_a_transcript(tmp_path):
+    from bench._espeak import synthesise
+
+    text = "Bob bought a map for Mom."
+    x, rate, _ = synthesise(text, "en-us+f3", 175)
+    wav = tmp_path / "tts.wav"
+    sf.write(wav, x, rate)
+    (tmp_path / "tts.txt").write_text(text + "\n")
+    out = tmp_path / "out.jsonl"
+    r = subprocess.run([sys.executable, "-m", "faced", "process", "--audio", str(wav), "--out", str(out),
+                        "--transcript", str(tmp_path / "tts.txt")], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    frames = [json.loads(line) for line in out.read_text().splitlines()]
+    assert {f["rhubarb"] for f in frames} >= {"A", "X"}             # p/b/m closed, rest at the ends
+    closed = [f for f in frames if f["weights"]["mouthPressLeft"] >= 0.58]      # the lips fully closed
+    assert len(closed) >= 10 and all(f["viseme"] == "PP" and f["weights"]["jawOpen"] < 0.05 for f in closed)
+    r = subprocess.run([sys.executable, "-m", "faced", "process", "--audio", str(wav), "--out", str(out),
+                        "--transcript", str(tmp_path / "nope.txt")], capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0 and "nope.txt" in r.stderr
