@@ -139,16 +139,26 @@ def conditions(quick: bool) -> list[tuple[str, int, str]]:
     return out
 
 
+def parse_conditions(argv: list[str]) -> list[tuple[str, int, str]] | None:
+    """``--only voice:wpm:input,...`` (e.g. ``en-us+f3:175:10dB``), or None."""
+    for i, a in enumerate(argv):
+        if a == "--only" and i + 1 < len(argv):
+            return [(v, int(w), k) for v, w, k in (c.split(":") for c in argv[i + 1].split(","))]
+    return None
+
+
 def main(argv: list[str] | None = None) -> dict:
     argv = sys.argv[1:] if argv is None else argv
     quick = "--quick" in argv
+    only = parse_conditions(argv)
+    live_methods = ("energy", "both") if "--no-live-phonemes" in argv else ("energy", "phonemes", "both")
     methods = ("energy", "phonemes", "both")
     rows = []
     tmp = Path(tempfile.mkdtemp(prefix="faced-lsacc-"))
     print(f"machine: {machine()}")
     print(f"{'voice':<10s} {'wpm':>4s} {'input':>5s} {'method':<9s} {'mode':<7s} "
           f"{'jaw':>5s} {'close':>5s} {'round':>5s} {'delay':>6s}")
-    for voice, wpm, noisy in conditions(quick):
+    for voice, wpm, noisy in only or conditions(quick):
         x, rate, truth = synthesise(TEXT, voice, wpm)
         if noisy == "10dB":
             x = add_noise(x, 10.0)
@@ -158,7 +168,7 @@ def main(argv: list[str] | None = None) -> dict:
         truth = [(n, a + 0.25, b + 0.25) for n, a, b in truth]
         path = tmp / f"{voice}-{wpm}-{noisy}.wav"
         sf.write(path, x, rate, subtype="FLOAT")
-        runs = [(m, "offline") for m in methods] + [("text", "offline")] + [(m, "live") for m in methods]
+        runs = [(m, "offline") for m in methods] + [("text", "offline")] + [(m, "live") for m in live_methods]
         for method, mode in runs:
             if mode == "offline":
                 if method == "text":
@@ -174,13 +184,15 @@ def main(argv: list[str] | None = None) -> dict:
             print(f"{voice:<10s} {wpm:>4d} {noisy:>5s} {method:<9s} {mode:<7s} "
                   f"{m['jaw']:5.2f} {m['close']:5.2f} {m['round']:5.2f} {delay * 1000:5.0f}ms", flush=True)
     for method, mode in [(m, "offline") for m in methods] + [("text", "offline")] + \
-            [(m, "live") for m in methods]:
+            [(m, "live") for m in live_methods]:
         sel = [r for r in rows if r["method"] == method and r["mode"] == mode]
+        if not sel:
+            continue
         worst = {k: min(r[k] for r in sel) for k in ("jaw", "close", "round")}
         print(f"worst over conditions  {method:<9s} {mode:<7s} jaw {worst['jaw']:.2f} "
               f"close {worst['close']:.2f} round {worst['round']:.2f}")
-    speed = bench_speed(tmp)
-    calm = bench_calm(tmp)
+    speed = bench_speed(tmp) if "--no-extras" not in argv else {}
+    calm = bench_calm(tmp) if "--no-extras" not in argv else {}
     for p in tmp.iterdir():
         os.unlink(p)
     tmp.rmdir()

@@ -164,7 +164,11 @@ def _audio_frames(args: argparse.Namespace) -> list[dict]:
             raise ConfigError("--transcript", args.transcript, f"a readable UTF-8 text file ({err})") from err
     if text and args.lipsync == "energy":
         raise ConfigError("--transcript", args.transcript, "--lipsync phonemes or both (energy uses no text)")
-    return list(process_audio(args.audio, rate=args.rate, method=args.lipsync, transcript=text))
+    stats: dict = {}
+    frames = list(process_audio(args.audio, rate=args.rate, method=args.lipsync, transcript=text, stats=stats))
+    for note in stats.get("notes", []):
+        print(f"faced process: {note}", file=sys.stderr)
+    return frames
 
 
 def _run_video(args: argparse.Namespace, audio: list[dict] | None) -> int:

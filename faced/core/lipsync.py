@@ -120,7 +120,8 @@ def with_params(params: LipsyncParams, **changes: float | None) -> LipsyncParams
 def webaudio_blackman(n: int) -> np.ndarray:
     """The Web Audio AnalyserNode's Blackman window (alpha 0.16, periodic form)."""
     k = np.arange(n) * (2.0 * math.pi / n)
-    return 0.42 - 0.5 * np.cos(k) + 0.08 * np.cos(2.0 * k)
+    w: np.ndarray = 0.42 - 0.5 * np.cos(k) + 0.08 * np.cos(2.0 * k)
+    return w
 
 
 def _round_half_up(x: float) -> int:
@@ -140,7 +141,8 @@ def band_energies(db: np.ndarray, first: np.ndarray, end: np.ndarray, threshold:
     csum = np.concatenate(([0.0], np.cumsum(v)))
     count = end - first
     total = csum[end] - csum[first]
-    return np.divide(total, count, out=np.zeros(len(first)), where=count > 0)
+    e: np.ndarray = np.divide(total, count, out=np.zeros(len(first)), where=count > 0)
+    return e
 
 
 def lip_shapes(e: np.ndarray | list[float] | tuple[float, ...]) -> tuple[float, float, float]:
@@ -198,7 +200,7 @@ class InputStats:
     clipped_samples: int = 0   # |x| >= 0.999
     dc_windows: int = 0        # windows whose mean exceeded 0.05 in magnitude
     analyses: int = 0
-    extra: dict = field(default_factory=dict)
+    extra: dict[str, object] = field(default_factory=dict)
 
 
 class LipsyncAnalyser:

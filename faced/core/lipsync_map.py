@@ -72,7 +72,8 @@ class LipsyncMapping:
         v = np.clip(self.matrix @ np.array([kiss, lips_closed, jaw]), 0.0, 1.0)
         if self._close is not None:
             v[self._close] = min(v[self._close], v[self._jaw]) if self._jaw is not None else 0.0
-        return v
+        out: np.ndarray = v
+        return out
 
     def weights(self, kiss: float, lips_closed: float, jaw: float) -> dict[str, float]:
         """``{ARKit name: value}``."""

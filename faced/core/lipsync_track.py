@@ -227,10 +227,12 @@ class VisemeTrack:
         k, w = self._where(np.asarray(times, dtype=float))
         k0 = np.maximum(k, 0)
         a, b = self._shapes[k0], self._shapes[k0 + 1]
-        return (1.0 - w)[:, None] * a + w[:, None] * b
+        out: np.ndarray = (1.0 - w)[:, None] * a + w[:, None] * b
+        return out
 
     def confidence(self, times: np.ndarray | list[float]) -> np.ndarray:
         """The confidence of the segment nearest in the track at each time."""
         k, w = self._where(np.asarray(times, dtype=float))
         i = np.where(w >= 0.5, k + 1, k).clip(0, len(self._conf) - 1)
-        return self._conf[i]
+        out: np.ndarray = self._conf[i]
+        return out

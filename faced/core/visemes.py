@@ -182,7 +182,7 @@ class VisemeShapes:
         for i, vis in enumerate(OVR_VISEMES):
             for ch, w in shapes[vis].items():
                 self.matrix[i, channels.INDEX[ch]] = w
-        self.mask = self.matrix.any(axis=0)
+        self.mask: np.ndarray = np.asarray(self.matrix.any(axis=0), dtype=bool)
         self.mask[channels.INDEX["jawOpen"]] = True
         self.mask[channels.INDEX["mouthClose"]] = True
         self._close = channels.INDEX["mouthClose"]
@@ -201,13 +201,14 @@ class VisemeShapes:
 
 
 def share_jaw(vectors: np.ndarray, energy_jaw: np.ndarray | float, mix: np.ndarray) -> np.ndarray:
-    """``method = "both"``: jawOpen becomes the mean of the visemes' and the energy
-    layer's, except while the lips close (the PP share of ``mix``), where the visemes'
-    jaw holds so the closed lips do not part.  ``vectors`` ``(..., N_CHANNELS)``, ``mix``
-    ``(..., 15)``; returns a new array."""
+    """``method = "both"``: jawOpen comes from the energy layer (which follows loudness
+    at once and, adapted to the voice, ranks open vowels best), except while the lips
+    close (the PP share of ``mix``), where the visemes' jaw (closed) holds so the lips
+    do not part.  ``vectors`` ``(..., N_CHANNELS)``, ``mix`` ``(..., 15)``; returns a
+    new array."""
     out = np.array(vectors, dtype=float, copy=True)
     j = channels.INDEX["jawOpen"]
     closure = np.asarray(mix)[..., OVR_VISEMES.index("PP")]
     vj = out[..., j]
-    out[..., j] = vj + (1.0 - closure) * 0.5 * (np.asarray(energy_jaw, dtype=float) - vj)
+    out[..., j] = vj + (1.0 - closure) * (np.asarray(energy_jaw, dtype=float) - vj)
     return out

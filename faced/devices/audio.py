@@ -80,7 +80,7 @@ class FileInput:
     ``open()`` checks the file at once and raises DeviceError if it cannot be read.
     """
 
-    def __init__(self, path: str | os.PathLike, block: int = 1024, realtime: bool = True,
+    def __init__(self, path: str | os.PathLike[str], block: int = 1024, realtime: bool = True,
                  loop: bool = False, clock: Callable[[], float] = time.monotonic) -> None:
         if not isinstance(block, int) or not 16 <= block <= 1 << 20:
             raise DeviceError(f"audio block size {block!r} is out of range; allowed: 16 .. 1048576 frames")
@@ -149,7 +149,7 @@ def _file_info(path: str) -> Any:
                           f"{', '.join(FILE_FORMATS)} (any format libsndfile reads)") from err
 
 
-def read_file(path: str | os.PathLike) -> tuple[np.ndarray, int]:
+def read_file(path: str | os.PathLike[str]) -> tuple[np.ndarray, int]:
     """The whole file as mono float32 and its rate (DeviceError if unreadable)."""
     import soundfile as sf
 

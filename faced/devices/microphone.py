@@ -52,7 +52,7 @@ def _rescan(sd: Any) -> None:
         pass
 
 
-def _input_devices(sd: Any) -> list[dict]:
+def _input_devices(sd: Any) -> list[dict[str, Any]]:
     out = []
     for i, d in enumerate(sd.query_devices()):
         if d.get("max_input_channels", 0) > 0:
@@ -71,7 +71,7 @@ def resolve_device(device: str | int | None, sd: Any = None) -> int | None:
         if default is None or default < 0:
             if not inputs:
                 raise DeviceError("no audio input device is available (input devices: none)")
-            return inputs[0]["index"]
+            return int(inputs[0]["index"])
         return int(default)
     if isinstance(device, int) or (isinstance(device, str) and device.strip().isdigit()):
         idx = int(device)
@@ -81,10 +81,10 @@ def resolve_device(device: str | int | None, sd: Any = None) -> int | None:
                           f"allowed: {listing}")
     exact = [d for d in inputs if d["name"] == device]
     if exact:
-        return exact[0]["index"]
+        return int(exact[0]["index"])
     sub = [d for d in inputs if str(device).lower() in d["name"].lower()]
     if len(sub) >= 1:
-        return sub[0]["index"]
+        return int(sub[0]["index"])
     raise DeviceError(f"audio input device {device!r} not found; allowed: {listing}")
 
 
@@ -211,7 +211,7 @@ class MicrophoneInput:
 # ---------------------------------------------------------------------------------------
 # Listing
 # ---------------------------------------------------------------------------------------
-def list_pulse_sources(env: dict | None = None) -> list[dict]:
+def list_pulse_sources(env: dict[str, str] | None = None) -> list[dict[str, Any]]:
     """PulseAudio/PipeWire sources (``pactl list short sources``), for ``pulse_source``:
     ``{"name", "hostapi": "PulseAudio", "channels", "default_rate", "device": "pulse",
     "pulse_source"}``.  Empty when pactl or the server is not there."""
@@ -241,7 +241,7 @@ def list_pulse_sources(env: dict | None = None) -> list[dict]:
     return out
 
 
-def list_audio_devices() -> list[dict]:
+def list_audio_devices() -> list[dict[str, Any]]:
     """Input devices PortAudio can see: ``{"index", "name", "hostapi", "channels",
     "default_rate", "default"}``; when PortAudio reaches a sound server (its ``pulse`` or
     ``pipewire`` device), also the server's sources (see :func:`list_pulse_sources`).

@@ -70,36 +70,44 @@ def load_decoder(mode: str = "allphone", lw: float = 2.0, beam: float = 1e-10,
 
 
 class Resampler:
-    """Streaming polyphase resampling to 16 kHz (scipy's resample_poly on overlapping
-    chunks, so block boundaries leave no seams).  ``feed(x)`` -> the int16 samples ready."""
+    """Streaming resampling to 16 kHz by windowed-sinc interpolation (numpy only: no
+    import of scipy.signal on the recogniser's thread), low-passed at 0.9 of the lower
+    Nyquist frequency; the same arithmetic whatever the block sizes.
+    ``feed(x)`` -> the int16 samples ready (it waits ``half`` input samples of look-ahead)."""
 
-    def __init__(self, rate: int, chunk_ms: float = 20.0) -> None:
+    def __init__(self, rate: int, taps: int = 16) -> None:
         if not isinstance(rate, int) or not 1000 <= rate <= 384000:
             raise DeviceError(f"audio rate {rate!r} is out of range; allowed: 1000 .. 384000 Hz")
-        g = math.gcd(rate, MODEL_RATE)
-        self.up, self.down = MODEL_RATE // g, rate // g
         self.rate = rate
-        step = max(1, int(rate * chunk_ms / 1000.0) // self.down)
-        self.chunk = step * self.down                 # input samples per chunk
-        self.pad = max(1, (rate // 200) // self.down + 1) * self.down   # >= 5 ms each side
-        self._buf = np.zeros(self.pad)                # history (starts with silence)
+        self.step = rate / MODEL_RATE                     # input samples per output sample
+        self.cut = 0.9 * min(1.0, 1.0 / self.step)        # cutoff in cycles per input sample x2
+        self.half = int(np.ceil(taps * max(1.0, self.step)))
+        self._buf = np.zeros(self.half)                   # input history, starts with silence
+        self._base = -self.half                           # input index of _buf[0]
+        self._next = 0.0                                  # input position of the next output
         self._rng = np.random.default_rng(0)
 
     def feed(self, x: np.ndarray) -> np.ndarray:
-        from scipy.signal import resample_poly
-
-        self._buf = np.concatenate((self._buf, np.asarray(x, dtype=np.float64)))
-        n = (len(self._buf) - 2 * self.pad) // self.chunk * self.chunk
-        if n <= 0:
+        self._buf = np.concatenate((self._buf, np.asarray(x, dtype=np.float64).reshape(-1)))
+        last = self._base + self._buf.size - 1 - self.half   # newest position with full look-ahead
+        if last < self._next:
             return np.zeros(0, dtype=np.int16)
-        if self.up == 1 and self.down == 1:
-            y = self._buf[self.pad: self.pad + n]
+        n = int(np.floor((last - self._next) / self.step)) + 1
+        pos = self._next + np.arange(n) * self.step
+        if self.rate == MODEL_RATE:
+            y = self._buf[(pos - self._base).astype(np.intp)]
         else:
-            seg = self._buf[: n + 2 * self.pad]
-            y = resample_poly(seg, self.up, self.down)
-            a = self.pad * self.up // self.down
-            y = y[a: a + n * self.up // self.down]
-        self._buf = self._buf[n:]
+            k = np.arange(-self.half + 1, self.half + 1)
+            base = np.floor(pos).astype(np.intp)
+            idx = base[:, None] + k[None, :]
+            d = pos[:, None] - idx
+            w = self.cut * np.sinc(self.cut * d) * (0.5 + 0.5 * np.cos(np.pi * d / self.half))
+            y = (self._buf[idx - self._base] * w).sum(axis=1)
+        self._next += n * self.step
+        drop = max(0, int(np.floor(self._next)) - self.half - self._base)
+        if drop:
+            self._buf = self._buf[drop:]
+            self._base += drop
         return _pcm16(y, self._rng)
 
 

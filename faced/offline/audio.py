@@ -44,16 +44,16 @@ __all__ = ["METHODS", "process_audio", "viseme_track"]
 METHODS = ("energy", "phonemes", "both")
 
 
-def process_audio(path: str | os.PathLike, rate: float = 60.0, *, threshold: float = 0.5,
+def process_audio(path: str | os.PathLike[str], rate: float = 60.0, *, threshold: float = 0.5,
                   smoothness: float = 0.6, vocal_tract: float = 1.0,
-                  gate: ls.GateParams | dict | None = None,
+                  gate: ls.GateParams | dict[str, Any] | None = None,
                   mapping: dict[str, dict[str, float]] | None = None,
                   close_within_jaw: bool = True, reference_rate: int = 48000,
                   remove_dc: bool = True, block: int = 1 << 16, digits: int | None = 5,
                   stats: dict[str, Any] | None = None, method: str = "energy",
                   transcript: str | None = None, coart: CoartParams | None = None,
                   visemes: dict[str, dict[str, float]] | None = None,
-                  fade_ms: float = 60.0, adapt: bool = True) -> Iterator[dict]:
+                  fade_ms: float = 60.0, adapt: bool = True) -> Iterator[dict[str, Any]]:
     """Yield one frame dict per ``1 / rate`` s of the file (see the module docstring).
 
     Raises :class:`~faced.errors.DeviceError` for an unreadable or unsupported file and
@@ -68,6 +68,7 @@ def process_audio(path: str | os.PathLike, rate: float = 60.0, *, threshold: flo
     if isinstance(gate, dict):
         from faced import schema
         gate = schema.build(ls.GateParams, gate, "gate")
+    assert gate is None or isinstance(gate, ls.GateParams)
     params = ls.with_params(ls.LipsyncParams(reference_rate=reference_rate, remove_dc=remove_dc),
                             threshold=threshold, smoothness=smoothness, vocal_tract=vocal_tract,
                             analysis_rate=float(rate))
@@ -86,7 +87,7 @@ def process_audio(path: str | os.PathLike, rate: float = 60.0, *, threshold: flo
     def r(v: float) -> float:
         return round(v, digits) if digits is not None else v
 
-    def out(i: int, f: ls.LipsyncFrame) -> dict:
+    def out(i: int, f: ls.LipsyncFrame) -> dict[str, Any]:
         weights = table.weights(f.kiss, f.lips_closed, f.jaw) if f.voice else zeros
         return {"i": i, "t": r(i / rate),
                 "lipsync": {"kiss": r(f.kiss), "lipsClosed": r(f.lips_closed), "jaw": r(f.jaw)},
@@ -107,25 +108,36 @@ def process_audio(path: str | os.PathLike, rate: float = 60.0, *, threshold: flo
 
 
 def viseme_track(samples: np.ndarray, rate: int, transcript: str | None = None,
-                 coart: CoartParams | None = None) -> tuple[VisemeTrack, list[Phone]]:
+                 coart: CoartParams | None = None, notes: list[str] | None = None
+                 ) -> tuple[VisemeTrack, list[Phone]]:
     """The coarticulated viseme track of a whole recording: PocketSphinx's phones, or
-    ``transcript`` aligned to the audio.  DeviceError when PocketSphinx is missing."""
+    ``transcript`` aligned to the audio (when the alignment fails, the phones are
+    recognised and ``notes`` gets why).  DeviceError when PocketSphinx is missing."""
     from faced.devices.phonemes import PhoneRecogniser
+    from faced.errors import DeviceError
 
     rec = PhoneRecogniser()
-    phones = rec.align(samples, rate, transcript) if transcript else rec.recognise(samples, rate)
+    if transcript:
+        try:
+            phones = rec.align(samples, rate, transcript)
+            return VisemeTrack(phones, coart), phones
+        except DeviceError as err:
+            if notes is not None:
+                notes.append(f"{err}; the phones were recognised instead")
+    phones = rec.recognise(samples, rate)
     return VisemeTrack(phones, coart), phones
 
 
 def _with_visemes(path: Any, rate: float, src: Any, analyser: ls.LipsyncAnalyser,
                   table: ls.LipsyncMapping, method: str, transcript: str | None,
-                  coart: CoartParams | None, visemes: dict | None, fade_ms: float,
-                  digits: int | None, stats: dict[str, Any] | None) -> Iterator[dict]:
+                  coart: CoartParams | None, visemes: dict[str, dict[str, float]] | None, fade_ms: float,
+                  digits: int | None, stats: dict[str, Any] | None) -> Iterator[dict[str, Any]]:
     from faced import channels
     from faced.devices.audio import read_file
 
     x, fs = read_file(path)
-    track, phones = viseme_track(x, fs, transcript, coart)
+    notes: list[str] = []
+    track, phones = viseme_track(x, fs, transcript, coart, notes)
     shapes = vz.VisemeShapes(visemes)
     frames = [analyser.analyse_window(np.zeros(analyser.n_fft), t=0.0)]
     for i in range(0, x.size, 1 << 16):
@@ -165,7 +177,8 @@ def _with_visemes(path: Any, rate: float, src: Any, analyser: ls.LipsyncAnalyser
         stats.update({"rate": src.rate, "frames": src.frames, "channels": src.channels,
                       "format": src.format, "clipped_samples": s.clipped_samples,
                       "bad_samples": s.bad_samples, "dc_windows": s.dc_windows,
-                      "output_frames": len(frames), "phones": len(phones), "method": method})
+                      "output_frames": len(frames), "phones": len(phones), "method": method,
+                      "notes": notes})
 
 
 def _gate_gain(voice: np.ndarray, rate: float, fade_ms: float) -> np.ndarray:

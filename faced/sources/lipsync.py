@@ -113,7 +113,7 @@ class _Audio:
     rate: int = 0
     voice: bool = False
     level_db: float = -200.0
-    shapes: dict = field(default_factory=lambda: {"kiss": 0.0, "lipsClosed": 0.0, "jaw": 0.0})
+    shapes: dict[str, float] = field(default_factory=lambda: {"kiss": 0.0, "lipsClosed": 0.0, "jaw": 0.0})
     held: np.ndarray | None = None
     viseme: str = ""
     fallback: str = ""
@@ -136,7 +136,7 @@ class LipsyncSource(LipsyncCommands, Source):
         self._cmd: _Command | None = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._input_desc = o.input
+        self._input_desc: str = o.input
         self._last_stats = ls.InputStats()
         self._live: LiveLipsync | None = None
         self._wake = threading.Event()
@@ -206,7 +206,7 @@ class LipsyncSource(LipsyncCommands, Source):
                                     on_count=self.count, clock=self.context.clock)
 
     def _mic_state(self, state: str, message: str) -> None:
-        self._set_state("ok" if state == "ok" else "waiting", message)  # type: ignore[arg-type]
+        self._set_state("ok" if state == "ok" else "waiting", message)
 
     def _run(self) -> None:
         o: LipsyncOptions = self.options
@@ -346,7 +346,7 @@ class LipsyncSource(LipsyncCommands, Source):
         with self._state_lock:
             a = self._audio
             cmd = self._cmd
-            out = {"input": self._input_desc, "rate": a.rate, "voice": a.voice,
+            out: dict[str, Any] = {"input": self._input_desc, "rate": a.rate, "voice": a.voice,
                    "level_db": round(a.level_db, 1), "lipsync": dict(a.shapes),
                    "command": cmd.via if cmd is not None and self.context.clock() <= cmd.until else None}
             live = self._live

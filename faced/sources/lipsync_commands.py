@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 import threading
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 from faced import channels
 from faced.core import lipsync as ls
@@ -34,7 +34,7 @@ class LipsyncCommands:
     """Command handlers; the source provides ``options``, ``context``, ``mapping``,
     ``_params``, ``_analyser``, ``_state_lock``, ``_cmd``, ``count`` and ``name``."""
 
-    kind: str
+    kind: ClassVar[str]
     options: Any
     context: Any
     mapping: ls.LipsyncMapping
@@ -63,7 +63,7 @@ class LipsyncCommands:
             raise ControlError(f"{self.name}.{short}: {err}") from err
 
 
-    def _drive(self, weights: dict[str, float], via: str, shapes: dict | None = None) -> dict:
+    def _drive(self, weights: dict[str, float], via: str, shapes: dict[str, float] | None = None) -> dict[str, Any]:
         now = self.context.clock()
         extra = {"via": via, "voice": True}
         if shapes is not None:
@@ -73,7 +73,7 @@ class LipsyncCommands:
             self._cmd = _Command(sample, via, now + self.options.command_hold_ms / 1000.0)
         return {"weights": {k: round(v, 4) for k, v in weights.items()}}
 
-    def _cmd_viseme(self, pos: list, named: dict) -> dict:
+    def _cmd_viseme(self, pos: list[Any], named: dict[str, Any]) -> dict[str, Any]:
         if pos:
             if not 1 <= len(pos) <= 2:
                 raise ControlError(f"expected (s viseme, f weight), got {pos!r}")
@@ -82,7 +82,7 @@ class LipsyncCommands:
             vis, w = named.get("viseme"), named.get("weight", 1.0)
         return self._drive(ls.viseme_weights({ls.ovr_viseme(vis): _unit(w, "weight")}), "viseme")
 
-    def _cmd_visemes(self, pos: list, named: dict) -> dict:
+    def _cmd_visemes(self, pos: list[Any], named: dict[str, Any]) -> dict[str, Any]:
         if pos:
             if len(pos) % 2 or not pos:
                 raise ControlError(f"expected pairs (s viseme, f weight)..., got {pos!r}")
@@ -94,7 +94,7 @@ class LipsyncCommands:
             mix = {ls.ovr_viseme(k): _unit(v, f"weight of {k}") for k, v in raw.items()}
         return self._drive(ls.viseme_weights(mix), "visemes")
 
-    def _cmd_weights(self, pos: list, named: dict) -> dict:
+    def _cmd_weights(self, pos: list[Any], named: dict[str, Any]) -> dict[str, Any]:
         if pos:
             if len(pos) % 2 or not pos:
                 raise ControlError(f"expected pairs (s ARKit name, f value)..., got {pos!r}")
@@ -112,7 +112,7 @@ class LipsyncCommands:
             out[canon] = _unit(v, n)
         return self._drive(out, "weights")
 
-    def _cmd_energies(self, pos: list, named: dict) -> dict:
+    def _cmd_energies(self, pos: list[Any], named: dict[str, Any]) -> dict[str, Any]:
         e = pos if pos else named.get("energies")
         if not isinstance(e, (list, tuple)) or len(e) not in (3, 4):
             raise ControlError(f"expected 3 band energies (500-700, 700-3000, 3000-6000 Hz) or 4 "
@@ -124,7 +124,7 @@ class LipsyncCommands:
         return self._drive(self.mapping.weights(kiss, lc, jaw), "energies",
                            {"kiss": kiss, "lipsClosed": lc, "jaw": jaw})
 
-    def _cmd_shapes(self, pos: list, named: dict) -> dict:
+    def _cmd_shapes(self, pos: list[Any], named: dict[str, Any]) -> dict[str, Any]:
         if pos:
             if len(pos) != 3:
                 raise ControlError(f"expected (f kiss, f lipsClosed, f jaw), got {pos!r}")
@@ -134,13 +134,13 @@ class LipsyncCommands:
         k, c, j = _unit(k, "kiss"), _unit(c, "lipsClosed"), _unit(j, "jaw")
         return self._drive(self.mapping.weights(k, c, j), "shapes", {"kiss": k, "lipsClosed": c, "jaw": j})
 
-    def _cmd_release(self, pos: list, named: dict) -> dict:
+    def _cmd_release(self, pos: list[Any], named: dict[str, Any]) -> dict[str, Any]:
         with self._state_lock:
             had = self._cmd is not None
             self._cmd = None
         return {"released": had}
 
-    def _cmd_params(self, pos: list, named: dict) -> dict:
+    def _cmd_params(self, pos: list[Any], named: dict[str, Any]) -> dict[str, Any]:
         keys = ("threshold", "smoothness", "vocal_tract")
         if pos:
             if len(pos) > 3:
