@@ -72,39 +72,42 @@ def load_decoder(mode: str = "allphone", lw: float = 2.0, beam: float = 1e-10,
 class Resampler:
     """Streaming resampling to 16 kHz by windowed-sinc interpolation (numpy only: no
     import of scipy.signal on the recogniser's thread), low-passed at 0.9 of the lower
-    Nyquist frequency; the same arithmetic whatever the block sizes.
-    ``feed(x)`` -> the int16 samples ready (it waits ``half`` input samples of look-ahead)."""
+    Nyquist frequency; the same arithmetic whatever the block sizes.  The rate ratio is
+    exact (``up / down`` in lowest terms), so the interpolation weights of the ``up``
+    phases are computed once.  ``feed(x)`` -> the int16 samples ready (it waits
+    ``half`` input samples of look-ahead)."""
 
     def __init__(self, rate: int, taps: int = 16) -> None:
         if not isinstance(rate, int) or not 1000 <= rate <= 384000:
             raise DeviceError(f"audio rate {rate!r} is out of range; allowed: 1000 .. 384000 Hz")
         self.rate = rate
-        self.step = rate / MODEL_RATE                     # input samples per output sample
-        self.cut = 0.9 * min(1.0, 1.0 / self.step)        # cutoff in cycles per input sample x2
-        self.half = int(np.ceil(taps * max(1.0, self.step)))
+        g = math.gcd(rate, MODEL_RATE)
+        self.up, self.down = MODEL_RATE // g, rate // g      # output m is at input m * down / up
+        step = rate / MODEL_RATE
+        cut = 0.9 * min(1.0, 1.0 / step)
+        self.half = int(np.ceil(taps * max(1.0, step)))
+        self._k = np.arange(-self.half + 1, self.half + 1)
+        d = (np.arange(self.up) / self.up)[:, None] - self._k[None, :]
+        self._w = cut * np.sinc(cut * d) * (0.5 + 0.5 * np.cos(np.pi * d / self.half))   # (up, 2 half)
         self._buf = np.zeros(self.half)                   # input history, starts with silence
         self._base = -self.half                           # input index of _buf[0]
-        self._next = 0.0                                  # input position of the next output
+        self._m = 0                                       # index of the next output sample
         self._rng = np.random.default_rng(0)
 
     def feed(self, x: np.ndarray) -> np.ndarray:
         self._buf = np.concatenate((self._buf, np.asarray(x, dtype=np.float64).reshape(-1)))
-        last = self._base + self._buf.size - 1 - self.half   # newest position with full look-ahead
-        if last < self._next:
+        last = self._base + self._buf.size - self.half    # outputs need base index < last
+        m_end = (last * self.up + self.down - 1) // self.down if last > 0 else 0
+        n = m_end - self._m
+        if n <= 0:
             return np.zeros(0, dtype=np.int16)
-        n = int(np.floor((last - self._next) / self.step)) + 1
-        pos = self._next + np.arange(n) * self.step
-        if self.rate == MODEL_RATE:
-            y = self._buf[(pos - self._base).astype(np.intp)]
-        else:
-            k = np.arange(-self.half + 1, self.half + 1)
-            base = np.floor(pos).astype(np.intp)
-            idx = base[:, None] + k[None, :]
-            d = pos[:, None] - idx
-            w = self.cut * np.sinc(self.cut * d) * (0.5 + 0.5 * np.cos(np.pi * d / self.half))
-            y = (self._buf[idx - self._base] * w).sum(axis=1)
-        self._next += n * self.step
-        drop = max(0, int(np.floor(self._next)) - self.half - self._base)
+        m = self._m + np.arange(n)
+        base = (m * self.down) // self.up
+        phase = (m * self.down) % self.up
+        idx = base[:, None] + self._k[None, :] - self._base
+        y = (self._buf[idx] * self._w[phase]).sum(axis=1)
+        self._m = int(m_end)
+        drop = max(0, int((self._m * self.down) // self.up) - self.half - self._base)
         if drop:
             self._buf = self._buf[drop:]
             self._base += drop

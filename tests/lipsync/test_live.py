@@ -169,3 +169,20 @@ def test_the_source_runs_phones_off_the_audio_thread_and_survives_a_rate_change(
         assert d["method"] == "both" and d["phonemes"] == "ok" and d["audio_delay_ms"] == 120.0
     finally:
         src.stop()
+
+
+@pytest.mark.parametrize("rate", [8000, 22050, 44100, 48000])
+def test_the_streaming_resampler_matches_scipy_whatever_the_blocks(rate):
+    from faced.devices.phonemes import Resampler
+
+    t = np.arange(rate) / rate
+    x = 0.5 * np.sin(2 * np.pi * 1000 * t) + 0.3 * np.sin(2 * np.pi * 3000 * t)
+    outs = []
+    for block in (256, 1000):
+        r = Resampler(rate)
+        outs.append(np.concatenate([r.feed(x[i:i + block]) for i in range(0, x.size, block)]))
+    n = min(map(len, outs))
+    assert n > 15900 and np.array_equal(outs[0][:n], outs[1][:n])
+    ref = resample_poly(x, 16000 // np.gcd(rate, 16000), rate // np.gcd(rate, 16000))
+    err = outs[0][100:n - 100] / 32767 - ref[100:n - 100]
+    assert np.sqrt(np.mean(err ** 2)) < 2e-3
