@@ -160,10 +160,12 @@ class VisemeShapes:
     ``table`` is ``{viseme: {ARKit name: weight}}`` over the 15 OVR visemes (missing
     visemes keep faced's :data:`OVR_SHAPES`).  Consumes a ``(..., 15)`` array of viseme
     weights; emits a ``(..., N_CHANNELS)`` array, clamped to [0, 1], with mouthClose kept
-    <= jawOpen.  :attr:`mask` marks every channel any viseme uses (so a new viseme
+    <= jawOpen.  The ``leave`` channels (the smile) are not driven: the webcam's or the
+    rig's smile passes through speech.  :attr:`mask` marks every channel any viseme uses (so a new viseme
     releases the previous one's channels)."""
 
-    def __init__(self, table: dict[str, dict[str, float]] | None = None, path: str = "visemes") -> None:
+    def __init__(self, table: dict[str, dict[str, float]] | None = None, path: str = "visemes",
+                 leave: tuple[str, ...] = ("mouthSmileLeft", "mouthSmileRight")) -> None:
         shapes = {**OVR_SHAPES}
         for name, mix in (table or {}).items():
             vis = ovr_viseme(name, f"{path}.{name}")
@@ -182,6 +184,8 @@ class VisemeShapes:
         for i, vis in enumerate(OVR_VISEMES):
             for ch, w in shapes[vis].items():
                 self.matrix[i, channels.INDEX[ch]] = w
+        for ch in leave:                  # channels speech leaves to the layers below (a smile)
+            self.matrix[:, channels.INDEX[ch]] = 0.0
         self.mask: np.ndarray = np.asarray(self.matrix.any(axis=0), dtype=bool)
         self.mask[channels.INDEX["jawOpen"]] = True
         self.mask[channels.INDEX["mouthClose"]] = True

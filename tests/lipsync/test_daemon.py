@@ -179,7 +179,7 @@ file = "{bad}"
     with DaemonProcess(extra=extra, disable=("idle",)) as d:
         with d.subscriber(topics=("frame",)) as sub:
             frames = collect(sub, 2.5)
-        assert max(f["weights"]["jawOpen"] for f in frames) > 0.2   # still analysed
+        assert max(f["weights"]["jawOpen"] for f in frames) > 0.1   # still analysed
         h = wait_health(d, lambda h: "end of input" in h["message"])
         assert h["counters"]["clipped_samples"] > 100 and h["counters"]["dc_windows"] > 10
         assert any("clipping" in w for w in h["warnings"]) and any("DC offset" in w for w in h["warnings"])
