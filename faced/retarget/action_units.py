@@ -61,7 +61,8 @@ class AUSpec:
     """One AU: ``w = clip(sign * (m - m_rest) / FAPU / d_max, 0, 1)`` on measure ``state``.
 
     ``rest_q``: the quantile of the measure over a long window that the adaptive neutral
-    takes as this AU's rest value (docs/retarget.md); ``gate``: "closed" multiplies the
+    takes as this AU's rest value and ``rest_tol`` how far (x D_max) that rest may be from
+    the population prior (docs/retarget.md); ``gate``: "closed" multiplies the
     weight by (1 - mouth openness) (lip thickness means little with the lips apart);
     ``minus``: an AU whose weight is subtracted (a dimple is a lateral pull that is not a smile).
     """
@@ -75,6 +76,7 @@ class AUSpec:
     rest_q: float = 0.5
     gate: str = ""
     minus: str = ""
+    rest_tol: float = 1.0
 
 
 #: Signs: brow state grows when the brow rises (AU2) and shrinks when it lowers (AU4);
@@ -83,40 +85,40 @@ class AUSpec:
 #: corner nears the outer eye corner and leaves the nose tip).
 AU_TABLE: tuple[AUSpec, ...] = (
     AUSpec("AU27", "mouth", +1, "MSN", 1.0, True, 0.1),
-    AUSpec("AU2L", "browL", +1, "ENS", 0.2, True, 0.5),
-    AUSpec("AU2R", "browR", +1, "ENS", 0.2, True, 0.5),
-    AUSpec("AU4L", "browL", -1, "ES", 0.1, True, 0.5),
-    AUSpec("AU4R", "browR", -1, "ES", 0.1, True, 0.5),
-    AUSpec("AU5L", "lidL", +1, "IRIS_L", 0.6, True, 0.7),
-    AUSpec("AU5R", "lidR", +1, "IRIS_R", 0.6, True, 0.7),
-    AUSpec("AU43L", "lidL", -1, "IRIS_L", 0.4, True, 0.6),
-    AUSpec("AU43R", "lidR", -1, "IRIS_R", 0.4, True, 0.6),
-    AUSpec("AU12L", "smileL", +1, "MSN", 0.4, True, 0.35),
-    AUSpec("AU12R", "smileR", +1, "MSN", 0.4, True, 0.35),
-    AUSpec("AU14L", "sideL", -1, "MW", 0.2, True, 0.5),
-    AUSpec("AU14R", "sideR", -1, "MW", 0.2, True, 0.5),
+    AUSpec("AU2L", "browL", +1, "ENS", 0.2, True, 0.5, "", "", 1.5),
+    AUSpec("AU2R", "browR", +1, "ENS", 0.2, True, 0.5, "", "", 1.5),
+    AUSpec("AU4L", "browL", -1, "ES", 0.1, True, 0.2, "", "", 1.5),
+    AUSpec("AU4R", "browR", -1, "ES", 0.1, True, 0.2, "", "", 1.5),
+    AUSpec("AU5L", "lidL", +1, "IRIS_L", 0.6, True, 0.9, "", "", 3.0),
+    AUSpec("AU5R", "lidR", +1, "IRIS_R", 0.6, True, 0.9, "", "", 3.0),
+    AUSpec("AU43L", "lidL", -1, "IRIS_L", 0.4, True, 0.6, "", "", 3.0),
+    AUSpec("AU43R", "lidR", -1, "IRIS_R", 0.4, True, 0.6, "", "", 3.0),
+    AUSpec("AU12L", "smileL", +1, "MSN", 0.4, True, 0.35, "", "", 0.6),
+    AUSpec("AU12R", "smileR", +1, "MSN", 0.4, True, 0.35, "", "", 0.6),
+    AUSpec("AU14L", "sideL", -1, "MW", 0.2, True, 0.3, "", "", 0.6),
+    AUSpec("AU14R", "sideR", -1, "MW", 0.2, True, 0.3, "", "", 0.6),
     # beyond the paper
-    AUSpec("AU1", "innerBrow", +1, "ENS", 0.15, False, 0.5),
-    AUSpec("AU26", "jaw", +1, "ENS", 0.5, False, 0.15),
-    AUSpec("AU15L", "cornerL", +1, "MSN", 0.2, False, 0.5),
-    AUSpec("AU15R", "cornerR", +1, "MSN", 0.2, False, 0.5),
-    AUSpec("AU30L", "chin", +1, "MW", 0.2, False, 0.5),
-    AUSpec("AU30R", "chin", -1, "MW", 0.2, False, 0.5),
-    AUSpec("AU7L", "lowLidL", -1, "IRIS_L", 0.5, False, 0.5),
-    AUSpec("AU7R", "lowLidR", -1, "IRIS_R", 0.5, False, 0.5),
-    AUSpec("AU9L", "nostrilL", -1, "ENS", 0.12, False, 0.5),
-    AUSpec("AU9R", "nostrilR", -1, "ENS", 0.12, False, 0.5),
-    AUSpec("AU10L", "upperLipL", -1, "MSN", 0.35, False, 0.5),
-    AUSpec("AU10R", "upperLipR", -1, "MSN", 0.35, False, 0.5),
-    AUSpec("AU16L", "lowerLipL", -1, "MSN", 0.4, False, 0.5),
-    AUSpec("AU16R", "lowerLipR", -1, "MSN", 0.4, False, 0.5),
-    AUSpec("AU24L", "lipsL", -1, "MSN", 0.6, False, 0.5, "closed"),
-    AUSpec("AU24R", "lipsR", -1, "MSN", 0.6, False, 0.5, "closed"),
-    AUSpec("AU28T", "lipUpper", -1, "MSN", 0.35, False, 0.5, "closed"),
-    AUSpec("AU28B", "lipLower", -1, "MSN", 0.35, False, 0.5, "closed"),
-    AUSpec("AU17", "chinLip", -1, "MSN", 0.3, False, 0.5, "closed"),
-    AUSpec("AU14DL", "lateralL", +1, "MW", 0.1, False, 0.5, "", "AU12L"),
-    AUSpec("AU14DR", "lateralR", +1, "MW", 0.1, False, 0.5, "", "AU12R"),
+    AUSpec("AU1", "innerBrow", +1, "ENS", 0.15, False, 0.5, "", "", 1.5),
+    AUSpec("AU26", "jaw", +1, "ENS", 0.5, False, 0.15, "", "", 3.0),
+    AUSpec("AU15L", "cornerL", +1, "MSN", 0.35, False, 0.8, "", "", 0.6),
+    AUSpec("AU15R", "cornerR", +1, "MSN", 0.35, False, 0.8, "", "", 0.6),
+    AUSpec("AU30L", "chin", +1, "MW", 0.3, False, 0.8, "", "", 0.6),
+    AUSpec("AU30R", "chin", -1, "MW", 0.3, False, 0.2, "", "", 0.6),
+    AUSpec("AU7L", "lowLidL", -1, "IRIS_L", 0.5, False, 0.3, "", "", 3.0),
+    AUSpec("AU7R", "lowLidR", -1, "IRIS_R", 0.5, False, 0.3, "", "", 3.0),
+    AUSpec("AU9L", "nostrilL", -1, "ENS", 0.12, False, 0.2, "", "", 3.0),
+    AUSpec("AU9R", "nostrilR", -1, "ENS", 0.12, False, 0.2, "", "", 3.0),
+    AUSpec("AU10L", "upperLipL", -1, "MSN", 0.35, False, 0.3, "", "", 3.0),
+    AUSpec("AU10R", "upperLipR", -1, "MSN", 0.35, False, 0.3, "", "", 3.0),
+    AUSpec("AU16L", "lowerLipL", -1, "MSN", 0.6, False, 0.3, "", "", 3.0),
+    AUSpec("AU16R", "lowerLipR", -1, "MSN", 0.6, False, 0.3, "", "", 3.0),
+    AUSpec("AU24L", "lipsL", -1, "MSN", 0.6, False, 0.2, "closed", "", 3.0),
+    AUSpec("AU24R", "lipsR", -1, "MSN", 0.6, False, 0.2, "closed", "", 3.0),
+    AUSpec("AU28T", "lipUpper", -1, "MSN", 0.35, False, 0.2, "closed", "", 3.0),
+    AUSpec("AU28B", "lipLower", -1, "MSN", 0.35, False, 0.2, "closed", "", 3.0),
+    AUSpec("AU17", "chinLip", -1, "MSN", 0.3, False, 0.2, "closed", "", 3.0),
+    AUSpec("AU14DL", "lateralL", +1, "MW", 0.15, False, 0.8, "", "AU12L", 3.0),
+    AUSpec("AU14DR", "lateralR", +1, "MW", 0.15, False, 0.8, "", "AU12R", 3.0),
 )
 assert tuple(s.key for s in AU_TABLE[:13]) == PAPER_AU_KEYS
 
@@ -134,6 +136,7 @@ SPEC_MEASURE = np.array([MEASURE_INDEX[s.state] for s in AU_TABLE])
 SPEC_SIGN = np.array([s.sign for s in AU_TABLE])
 SPEC_FAPU = np.array([MEASURE_INDEX[s.fapu] for s in AU_TABLE])
 SPEC_REST_Q = np.array([s.rest_q for s in AU_TABLE])
+SPEC_REST_TOL = np.array([s.rest_tol for s in AU_TABLE])
 _FAPU_IDX = np.array([MEASURE_INDEX[n] for n in FAPU_NAMES])
 
 
@@ -249,6 +252,7 @@ class AUComputer:
         self.last_measures = np.zeros(N_MEASURES)
         self.last_raw = np.zeros(len(AU_TABLE))
         self.dead_zone = np.zeros(self._n)
+        self._dz_mw = 0.0
         self.set_template(neutral.shape)
         self.set_rest(neutral.states)
 
@@ -257,18 +261,27 @@ class AUComputer:
         self._measurer = Measurer(shape)
 
     def set_rest(self, rest: np.ndarray, per_au: np.ndarray | None = None,
-                 dead_zone: np.ndarray | None = None) -> None:
+                 dead_zone: np.ndarray | None = None, width: tuple[float, float] | None = None) -> None:
         """Rest values: ``rest`` (N_MEASURES,) for the FAPUs and the width AUs, ``per_au``
         (len(AU_TABLE),) the rest value of each table AU's measure (default: from
-        ``rest``), ``dead_zone`` (len(AU_TABLE),) in D units (default: unchanged)."""
+        ``rest``), ``dead_zone`` (len(AU_TABLE),) in D units, optionally followed by the
+        mouth width's in MW units (default: unchanged),
+        ``width`` the rest mouth width for narrowing (AU18/AU22) and for widening (AU20)
+        (default: ``rest``'s)."""
         rest = np.asarray(rest, dtype=float)
         self._rest = rest
+        w0 = float(rest[MEASURE_INDEX["width"]])
+        self._width = width if width is not None else (w0, w0)
         self._base = rest[SPEC_MEASURE] if per_au is None else np.asarray(per_au, dtype=float)
         if dead_zone is not None:
-            self.dead_zone = np.asarray(dead_zone, dtype=float)
+            dz = np.asarray(dead_zone, dtype=float)
+            if len(dz) > len(AU_TABLE):
+                self._dz_mw = float(dz[-1])             # the mouth width's, in MW units
+            self.dead_zone = dz[:len(AU_TABLE)]
         self._coef = SPEC_SIGN / (rest[SPEC_FAPU] * self._dm)
         self._dz_w = self.dead_zone / self._dm
         mw, msn = float(rest[MEASURE_INDEX["MW"]]), float(rest[MEASURE_INDEX["MSN"]])
+        self._mw = mw
         self._narrow_k = 1.0 / (mw * self._ex["AU18"])
         self._funnel_k = 1.0 / (mw * self._ex["AU22"])
         self._wide_k = 1.0 / (mw * self._ex["AU20"])
@@ -277,18 +290,23 @@ class AUComputer:
     def __call__(self, shape: np.ndarray) -> np.ndarray:
         return np.array(self.values(shape))
 
-    def values(self, shape: np.ndarray) -> list[float]:
+    def values(self, shape: np.ndarray, correction: np.ndarray | None = None) -> list[float]:
         """The AU weights as a list (order :data:`AU_KEYS`).  ``shape``: (68, 2) real, or
-        (68,) complex x + iy."""
+        (68,) complex x + iy; ``correction`` (N_MEASURES,) is subtracted from the measures
+        (the head pose's share, :class:`faced.retarget.baseline.AdaptiveRest`)."""
         m = self._measurer.measure(as_complex(shape))
         self.last_measures = m
+        if correction is not None:
+            m = m - correction
         d = m[SPEC_MEASURE]
         d -= self._base
         d *= self._coef
         self.last_raw = d.copy()
         d -= self._dz_w
         np.clip(d, 0.0, 1.0, out=d)
-        dw = float(m[self._iw] - self._rest[self._iw])
+        mw_dz = self._dz_mw * self._mw
+        dw = min(float(m[self._iw] - self._width[0]) + mw_dz, 0.0)      # narrowing: below the usual narrowest
+        dw_wide = max(float(m[self._iw] - self._width[1]) - mw_dz, 0.0)  # widening: beyond the usual widest
         openness = min(max(float(m[self._im] - self._rest[self._im]) * self._open_k, 0.0), 1.0)
         if openness > 0.0:
             d[self._closed] *= 1.0 - openness
@@ -299,7 +317,7 @@ class AUComputer:
         narrow = min(max(-dw * self._narrow_k, 0.0), 1.0)
         w += (narrow * (1.0 - openness),
               min(max(-dw * self._funnel_k, 0.0), 1.0) * openness,
-              min(max(dw * self._wide_k - smile, 0.0), 1.0))
+              min(max(dw_wide * self._wide_k - smile, 0.0), 1.0))
         return w
 
     def as_dict(self, values: np.ndarray) -> dict[str, float]:

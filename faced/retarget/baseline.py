@@ -33,6 +33,7 @@ __all__ = ["AdaptiveRest", "NoiseFloor", "prior_shape", "template_from"]
 #: measures with their own rest quantile (the FAPUs and the width AUs' inputs)
 _MEASURE_Q = {"mouth": 0.1, "MSN": 0.1, "width": 0.5, "MW": 0.5}
 _FAPU_BOUND = 0.4      # a FAPU stays within +-40 % of the prior's
+_WIDTH_BOUND = 0.15    # the rest mouth width within +-15 % (a laughing start widens it)
 
 
 def prior_shape(template: np.ndarray) -> np.ndarray:
@@ -59,6 +60,21 @@ def template_from(shapes: list[np.ndarray]) -> au.NeutralFace:
     return au.NeutralFace.from_shape(np.median(canon, axis=0))
 
 
+_FEATURES = ("yaw", "pitch", "roll", "yaw^2", "pitch^2")
+_ANGLE_UNIT = 30.0
+
+
+def pose_features(angles: tuple[float, float, float]) -> np.ndarray:
+    """(yaw, pitch, roll, yaw^2, pitch^2) in units of 30 degrees."""
+    y, p, r = (a / _ANGLE_UNIT for a in angles)
+    return np.array([y, p, r, y * y, p * p])
+
+
+def pose_features_many(angles: np.ndarray) -> np.ndarray:
+    a = np.asarray(angles, dtype=float) / _ANGLE_UNIT
+    return np.column_stack([a, a[:, 0] ** 2, a[:, 1] ** 2])
+
+
 class AdaptiveRest:
     """Rest values that follow what the face does most of the time (module doc).
 
@@ -68,11 +84,13 @@ class AdaptiveRest:
     """
 
     def __init__(self, template: np.ndarray, d_max: np.ndarray, *, window: int = 600, every: int = 3,
-                 refresh: int = 10, prior_frames: int = 0, tolerance: float = 2.0) -> None:
+                 refresh: int = 10, prior_frames: int = 0, tolerance: float = 1.0,
+                 ridge: float = 60.0) -> None:
         self.prior = Measurer(template).measure(as_complex(prior_shape(template)))
         self._d_max = np.asarray(d_max, dtype=float)
         self._tol = tolerance
         self._win = np.empty((window, N_MEASURES))
+        self._pose = np.zeros((window, 3))
         self._n = 0          # samples kept
         self._next = 0       # ring position
         self._every = every
@@ -81,7 +99,14 @@ class AdaptiveRest:
         self._seen = 0
         self.rest = self.prior.copy()
         self.per_au = self.prior[au.SPEC_MEASURE].copy()
+        w = float(self.prior[MEASURE_INDEX["width"]])
+        self.width = (w, w)
         self._mq = [(MEASURE_INDEX[k], q) for k, q in _MEASURE_Q.items()]
+        self._bound = np.full(N_MEASURES, _FAPU_BOUND)
+        self._bound[MEASURE_INDEX["width"]] = _WIDTH_BOUND
+        #: per-measure pose leakage: m ~ rest + features(angles) @ coef (see pose_features)
+        self.coef = np.zeros((len(_FEATURES), N_MEASURES))
+        self._ridge = ridge
 
     @property
     def samples(self) -> int:
@@ -90,13 +115,20 @@ class AdaptiveRest:
     def clear(self) -> None:
         self._n = self._next = self._seen = 0
 
-    def add(self, m: np.ndarray) -> bool:
-        """Feed one frame's measures; True when the rest values were refreshed."""
+    def correction(self, angles: tuple[float, float, float]) -> np.ndarray:
+        """What the head pose adds to each measure (subtract it before the weights)."""
+        out: np.ndarray = pose_features(angles) @ self.coef
+        return out
+
+    def add(self, m: np.ndarray, angles: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> bool:
+        """Feed one frame's measures (uncorrected) and head angles; True when the rest
+        values were refreshed."""
         self._seen += 1
         cap = len(self._win)
         if self._n >= cap // 4 and self._seen % self._every:
             return False
         self._win[self._next] = m
+        self._pose[self._next] = angles
         self._next = (self._next + 1) % cap
         self._n = min(self._n + 1, cap)
         if self._n > self._refresh and self._n % self._refresh:
@@ -106,24 +138,40 @@ class AdaptiveRest:
 
     def _update(self) -> None:
         n = self._n
-        srt = np.sort(self._win[:n], axis=0)
+        win = self._win[:n]
+        if n >= 30:
+            # pose leakage per measure: ridge regression of the measures on the head angles
+            # over the window (expressions do not follow the head; the ridge keeps the
+            # correction at 0 while the head has not moved much)
+            x = pose_features_many(self._pose[:n])
+            xc = x - x.mean(axis=0)
+            yc = win - win.mean(axis=0)
+            self.coef = np.linalg.solve(xc.T @ xc + self._ridge * np.eye(x.shape[1]), xc.T @ yc)
+            win = win - (x @ self.coef)
+        srt = np.sort(win, axis=0)
         prior = self.prior
         blend = n / (n + self._prior_frames)
         # FAPUs and width inputs: own quantiles, within +-30 % of the prior
         rest = np.median(srt, axis=0) if n > 1 else srt[0].copy()
         for j, q in self._mq:
             rest[j] = srt[min(int(q * (n - 1) + 0.5), n - 1), j]
-        lo, hi = prior * (1 - _FAPU_BOUND), prior * (1 + _FAPU_BOUND)
-        fixed = np.array([MEASURE_INDEX[k] for k in au.FAPU_NAMES + ("width", "mouth")])
+        lo, hi = prior * (1 - self._bound), prior * (1 + self._bound)
+        fixed = np.array([MEASURE_INDEX[k] for k in au.FAPU_NAMES + ("width",)])
         rest[fixed] = np.clip(rest[fixed], np.minimum(lo, hi)[fixed], np.maximum(lo, hi)[fixed])
         rest = prior + (rest - prior) * blend
         # per AU: its quantile, kept within tolerance * D_max (in the FAPU's units) of the prior
         rows = np.minimum((au.SPEC_REST_Q * (n - 1) + 0.5).astype(int), n - 1)
         q = srt[rows, au.SPEC_MEASURE]
         p = prior[au.SPEC_MEASURE]
-        tol = self._tol * self._d_max * rest[au.SPEC_FAPU]
+        tol = self._tol * au.SPEC_REST_TOL * self._d_max * rest[au.SPEC_FAPU]
         self.per_au = p + np.clip(q - p, -tol, tol) * blend
         self.rest = rest
+        # the mouth width rests at its usual narrowest for pucker/funnel and at its usual
+        # widest for stretch, each within +-15 % of the prior
+        j = MEASURE_INDEX["width"]
+        pw, b = prior[j], _WIDTH_BOUND * abs(prior[j])
+        lo, hi = (float(np.clip(srt[min(int(q * (n - 1) + 0.5), n - 1), j], pw - b, pw + b)) for q in (0.2, 0.8))
+        self.width = (lo, hi)
 
 
 class NoiseFloor:
@@ -133,7 +181,7 @@ class NoiseFloor:
     pixels) until ``min_samples`` frame pairs are measured; ``window``: pairs kept.
     """
 
-    def __init__(self, k: float = 2.5, prior_px: float = 0.5, window: int = 300, min_samples: int = 15,
+    def __init__(self, k: float = 4.0, prior_px: float = 0.5, window: int = 300, min_samples: int = 15,
                  refresh: int = 10) -> None:
         self.k = k
         self.prior_px = prior_px
@@ -172,7 +220,9 @@ class NoiseFloor:
             self.sigma = np.full(N_MEASURES, self.prior_px * scale)
 
     def dead_zone(self, rest: np.ndarray) -> np.ndarray:
-        """(len(AU_TABLE),) dead zones in D units for the given rest values."""
+        """(len(AU_TABLE) + 1,) dead zones in D units for the given rest values: one per
+        table AU, then the mouth width's (in MW) for the width AUs."""
         sigma = self.sigma if np.isfinite(self.sigma[0]) else np.full(N_MEASURES, self.prior_px * self._scale)
-        out: np.ndarray = self.k * sigma[au.SPEC_MEASURE] / rest[au.SPEC_FAPU]
+        j, mw = MEASURE_INDEX["width"], MEASURE_INDEX["MW"]
+        out: np.ndarray = self.k * np.append(sigma[au.SPEC_MEASURE] / rest[au.SPEC_FAPU], sigma[j] / rest[mw])
         return out

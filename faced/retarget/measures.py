@@ -59,10 +59,11 @@ DISTANCES: dict[str, list[tuple[float, int, int]]] = {
 }
 
 _MID = [(-0.5, 51), (-0.5, 57)]          # the middle of the lips
+_INNER_MID = [(-0.5, 62), (-0.5, 66)]    # the middle of the lip line
 #: name -> (axis, [(coefficient, point)]): the combination projected on "left" or "down"
 PROJECTIONS: dict[str, tuple[str, list[tuple[float, int]]]] = {
-    "cornerL": ("down", [(1.0, 54)] + _MID),           # mouth corner below the lips' middle
-    "cornerR": ("down", [(1.0, 48)] + _MID),
+    "cornerL": ("down", [(1.0, 54)] + _INNER_MID),     # mouth corner below the lip line's middle
+    "cornerR": ("down", [(1.0, 48)] + _INNER_MID),
     "chin": ("left", [(1.0, 8), (-1.0, 33)]),          # chin offset from the nose tip
     "lowLidL": ("down", [(0.5, 46), (0.5, 47), (-0.5, 42), (-0.5, 45)]),   # lower lid below the corners
     "lowLidR": ("down", [(0.5, 40), (0.5, 41), (-0.5, 36), (-0.5, 39)]),

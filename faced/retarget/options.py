@@ -36,8 +36,8 @@ class NeutralOptions:
     save_on_capture: bool = opt(True, "save the neutral when a capture completes")
     adaptive_window: int = opt(600, "adaptive: samples in the rest window (every frame for the first "
                                     "quarter, then one in 3 frames: ~50 s at 30 fps)", min=30, max=100000)
-    adaptive_tolerance: float = opt(2.0, "adaptive: how far (x D_max) a rest value may move from the "
-                                          "population prior", min=0.0, max=100.0)
+    adaptive_tolerance: float = opt(1.0, "adaptive: scales how far (x each AU's rest_tol x D_max) a rest "
+                                          "value may move from the population prior", min=0.0, max=100.0)
 
 
 @dataclass(frozen=True)
@@ -99,6 +99,8 @@ class PoseOptions:
     relative_to_neutral: bool = opt(False, "report angles relative to the neutral capture's pose")
     personalise: bool = opt(True, "after calibration, solve pose against the person's own frontal shape "
                                   "(generic depth) instead of the generic face")
+    learn_depth: bool = opt(True, "refine the personalised face's depths from turned views (pose and "
+                                  "frontalisation then fit this head, not the generic one)")
 
 
 @dataclass(frozen=True)
@@ -119,7 +121,7 @@ class GazeOptions:
 class RobustOptions:
     """Noise floors and implausible shapes (docs/retarget.md)."""
 
-    noise_floor: float = opt(2.5, "dead zone per AU in standard deviations of its measured jitter "
+    noise_floor: float = opt(4.0, "dead zone per AU in standard deviations of its measured jitter "
                                   "(0: off)", min=0.0, max=20.0)
     noise_prior_px: float = opt(0.5, "landmark jitter (pixels) assumed until it is measured", min=0.0, max=20.0)
     plausibility: bool = opt(True, "a region whose shape is implausible (occluded, crossed lids or lips) "

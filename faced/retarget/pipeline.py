@@ -34,9 +34,10 @@ from faced.retarget.filters import OneEuro, Presence, SmallOneEuro
 from faced.retarget.gaze import GazeEstimator, look_weights
 from faced.retarget.baseline import AdaptiveRest, NoiseFloor, template_from
 from faced.retarget.checks import input_causes, validate
+from faced.retarget.depth import DepthLearner
 from faced.retarget.learned import LearnedChannels
 from faced.retarget.mapping import Mapping, load_mapping
-from faced.retarget.regions import RegionGuard
+from faced.retarget.regions import RegionGuard, region_of
 from faced.retarget.neutral import NeutralTracker
 from faced.retarget.pose import PoseSolver, euler_to_quat, frontalise_complex, personal_model
 from faced.retarget.options import RetargetOptions
@@ -50,6 +51,7 @@ _N = au.N_AUS
 _HEAD = slice(_N, _N + 3)
 _NV = _N + 3            # the main filtered vector: AUs, then head angles
 _BLINK = (au.AU_INDEX["AU43L"], au.AU_INDEX["AU43R"])
+_MOUTH = np.array([i for i, k in enumerate(au.AU_KEYS) if region_of(k) == "mouth"])
 WARM_UP = 10            # adaptive neutral: face frames before the first weights
 
 
@@ -114,6 +116,7 @@ class Retargeter:
         self._guard = RegionGuard(r.limit, r.hold_ms / 1000.0) if r.plausibility else None
         self._learned = LearnedChannels(o.method, o.learned_channels, o.filters) if o.method != "aus" else None
         self._prev_pts: np.ndarray | None = None
+        self._depth: DepthLearner | None = None
         self._frames_since_rest = 0
         self._counters: dict[str, int] = {}
         self._note_load = ""
@@ -145,8 +148,14 @@ class Retargeter:
         if (self._pose is not None and self.options.pose.personalise and self._neutral.frontal
                 and (self.options.neutral.mode != "auto" or not self._personalised)):
             # auto mode refreshes the neutral every few frames: personalise once
-            self._pose.set_model(personal_model(face.shape))
-            self._personalised = True
+            self._personalise(face.shape)
+
+    def _personalise(self, shape: np.ndarray) -> None:
+        assert self._pose is not None
+        model = personal_model(shape)
+        self._pose.set_model(model)
+        self._personalised = True
+        self._depth = DepthLearner(model) if self.options.pose.learn_depth else None
 
     def _count(self, name: str) -> None:
         self._counters[name] = self._counters.get(name, 0) + 1
@@ -283,8 +292,13 @@ class Retargeter:
             angles = tuple(float(v) for v in tracker_pose)
         else:
             angles = (0.0, 0.0, 0.0)
+        rest = bool((self._last[_MOUTH] < 0.05).all())          # last frame's mouth AUs
+        if est is not None and self._depth is not None and self._depth.add(pts, est.r_cam, est.t, est.k, rest):
+            assert self._pose is not None
+            self._pose.set_model(self._depth.model)
         if o.compensate_rotation and est is not None and abs(est.angles[0]) < 75 and abs(est.angles[1]) < 75:
-            shape = frontalise_complex(pts, est)       # (68,) complex; AUComputer takes it as is
+            assert self._pose is not None                # (68,) complex; AUComputer takes it as is
+            shape = frontalise_complex(pts, est, self._pose.model[:, 2])
         else:
             shape = pts
         return shape, angles, est is not None
@@ -320,8 +334,9 @@ class Retargeter:
         if self._aus is None and self._adaptive_mode and self._neutral.face is None:
             self._warm_up(shape, angles, offsets)
         if self._aus is not None:
-            values = self._aus.values(shape)
-            self._robust(t)
+            ad = self._adaptive
+            values = self._aus.values(shape, ad.correction(angles) if ad is not None else None)
+            self._robust(t, angles)
             if self._guard is not None:
                 values, bad = self._plausible(values, t)
                 note = note or bad
@@ -366,35 +381,32 @@ class Retargeter:
         self._neutral.pose = np.median([e[0] for e in extra], axis=0)
         self._neutral.gaze = np.median([e[1] for e in extra], axis=0)
         if self._pose is not None and o.pose.personalise and self._neutral.frontal:
-            self._pose.set_model(personal_model(face.shape))
-            self._personalised = True
+            self._personalise(face.shape)
         self._aus = comp = au.AUComputer(face, self._d_max)
         n = o.neutral
         self._adaptive = AdaptiveRest(face.shape, comp._dm, window=n.adaptive_window,
                                       tolerance=n.adaptive_tolerance)
-        for w in warm:
+        for w, (a, _) in zip(warm, extra):
             comp.values(w)
-            self._adaptive.add(comp.last_measures)
-        comp.set_rest(self._adaptive.rest, self._adaptive.per_au)
+            self._adaptive.add(comp.last_measures, tuple(a))
+        comp.set_rest(self._adaptive.rest, self._adaptive.per_au, width=self._adaptive.width)
         self._frames_since_rest = 10
 
-    def _robust(self, t: float) -> None:
+    def _robust(self, t: float, angles: tuple) -> None:
         """Feed the frame's measures to the adaptive rest and the noise floor; refresh both."""
         comp = self._aus
         assert comp is not None
         m = comp.last_measures
-        changed = self._adaptive.add(m) if self._adaptive is not None else False
+        changed = self._adaptive.add(m, angles) if self._adaptive is not None else False
         if self._noise is not None:
             self._noise.add(m, comp._measurer.scale)
         self._frames_since_rest += 1
         if changed or self._frames_since_rest >= 10:
             self._frames_since_rest = 0
-            if self._adaptive is not None:
-                rest, per_au = self._adaptive.rest, self._adaptive.per_au
-            else:
-                rest, per_au = comp.neutral.states, None
+            ad = self._adaptive
+            rest, per_au = (ad.rest, ad.per_au) if ad is not None else (comp.neutral.states, None)
             dz = self._noise.dead_zone(rest) if self._noise is not None else None
-            comp.set_rest(rest, per_au, dz)
+            comp.set_rest(rest, per_au, dz, ad.width if ad is not None else None)
 
     def _plausible(self, values: list[float], t: float) -> tuple[list[float], str]:
         comp = self._aus

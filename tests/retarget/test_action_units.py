@@ -134,7 +134,7 @@ def test_au5_eyelid_raise_and_side(face, geo) -> None:
 def test_au12_smile_and_au15_frown(face, geo) -> None:
     """Move the subject's left mouth corner (54) up toward the left eye by 0.1 MSN:
     the smile state grows (AU12L), the other side stays; moving it down below the middle
-    of the lips is AU15L (corner drop in MSN, D_max 0.2)."""
+    of the lip line is AU15L (corner drop in MSN, D_max 0.35)."""
     msn = geo.fapu(face)["MSN"]
 
     def state(p):
@@ -148,9 +148,9 @@ def test_au12_smile_and_au15_frown(face, geo) -> None:
     assert w["AU12L"] == pytest.approx(min(expect, 1.0), abs=1e-6)
     assert zero(w["AU12R"]) and zero(w["AU15L"])
     dn = face.copy()
-    dn[54] += 0.15 * msn * geo.down(face)       # the corner drops: 0.15 MSN / D_max 0.2
+    dn[54] += 0.15 * msn * geo.down(face)       # the corner drops: 0.15 MSN / D_max 0.35
     w = measure(face, dn)
-    assert w["AU15L"] == pytest.approx(0.75, abs=1e-6)
+    assert w["AU15L"] == pytest.approx(0.15 / 0.35, abs=1e-6)
     assert zero(w["AU12L"]) and zero(w["AU15R"])
 
 
@@ -193,10 +193,11 @@ def test_pucker_and_funnel_from_mouth_width(face, geo) -> None:
 
 
 def test_jaw_sideways(face, geo) -> None:
-    """Shift the chin and jaw (4-12) toward the subject's right by 0.1 MW: AU30R ~ 0.5."""
+    """Shift the chin and jaw (4-12) toward the subject's right by 0.15 MW: AU30R ~ 0.5
+    (D_max 0.3 MW)."""
     mw = geo.fapu(face)["MW"]
     cur = face.copy()
-    cur[4:13] -= 0.1 * mw * geo.left(face)
+    cur[4:13] -= 0.15 * mw * geo.left(face)
     w = measure(face, cur)
     assert w["AU30R"] == pytest.approx(0.5, abs=0.05) and zero(w["AU30L"])
 
@@ -287,3 +288,55 @@ def test_d_max_overrides_and_their_errors(face, geo) -> None:
         measure(face, cur, {"AU99": 1.0})
     with pytest.raises(SourceError, match="must be > 0"):
         measure(face, cur, {"AU27": 0})
+
+
+# ---- the AUs beyond the paper's set (issue 9), each on a known deformation ----------------------
+def _deform(face, geo, key):
+    """(deformed face, expected weight, AUs allowed to move too) for one new AU."""
+    f = geo.fapu(face)
+    dn, lf = geo.down(face), geo.left(face)
+    p = face.copy()
+    if key == "AU7L":                       # lower lid up by 0.25 IRIS_L (D_max 0.5)
+        p[[46, 47]] -= 0.25 * f["IRIS_L"] * dn
+        return p, 0.5, {"AU43L", "AU5L", "AU4L"}    # the paper's brow state ends at 46, 47
+    if key == "AU9L":                       # left nostril wing up by 0.06 ENS (D_max 0.12)
+        p[35] -= 0.06 * f["ENS"] * dn
+        return p, None, {"AU9R", "AU10L"}   # 35 is a rigid point: the alignment absorbs some
+    if key == "AU10L":                      # upper lip (52) up toward the nostril by 0.175 MSN
+        p[52] -= 0.175 * f["MSN"] * dn
+        return p, 0.5, {"AU24L", "AU28T", "AU12L", "AU14L"}
+    if key == "AU16L":                      # lower lip (56) down toward the chin by 0.3 MSN
+        p[56] += 0.3 * f["MSN"] * dn
+        return p, 0.5, {"AU15L"}
+    if key == "AU24L":                      # left lips thinner by 0.3 MSN in all (press)
+        p[52] += 0.15 * f["MSN"] * dn
+        p[56] -= 0.15 * f["MSN"] * dn
+        return p, 0.5, {"AU10L", "AU16L", "AU28T", "AU28B", "AU12L", "AU15L", "AU17"}
+    if key == "AU28T":                      # upper lip rolled in: 50-52 halfway to the lip line 61-63
+        p[[50, 51, 52]] += 0.5 * (face[[61, 62, 63]] - face[[50, 51, 52]])
+        drop = 0.5 * np.mean([geo.dist(face, a, b) for a, b in ((50, 61), (51, 62), (52, 63))])
+        return p, min(drop / f["MSN"] / 0.35, 1.0), {"AU10L", "AU10R", "AU24L", "AU24R", "AU15L", "AU15R",
+                                                      "AU12L", "AU12R"}
+    if key == "AU17":                       # chin boss pushes the lower lip up by 0.15 MSN
+        p[[56, 57, 58]] -= 0.15 * f["MSN"] * dn
+        return p, 0.5, {"AU28B", "AU24L", "AU24R", "AU16L", "AU16R", "AU15L", "AU15R"}
+    if key == "AU14DL":                     # left corner pulled straight back (outward) by 0.075 MW
+        p[[54, 64]] += 0.075 * f["MW"] * lf
+        return p, None, {"AU20", "AU14L", "AU12L", "AU15L"}   # less the smile it also gives
+    raise KeyError(key)
+
+
+@pytest.mark.parametrize("key", ["AU7L", "AU9L", "AU10L", "AU16L", "AU24L", "AU28T", "AU17", "AU14DL"])
+def test_new_aus_follow_their_deformation(face, geo, key) -> None:
+    """Each AU beyond the paper reads its own movement on a real face (docs/retarget.md,
+    formula and D_max), and the mirrored movement reads on the other side."""
+    cur, expect, allowed = _deform(face, geo, key)
+    w = measure(face, cur)
+    if expect is None:
+        assert w[key] > (0.05 if key == "AU14DL" else 0.2), w[key]
+    else:
+        assert w[key] == pytest.approx(expect, abs=0.08), w[key]
+    others_small(w, allowed | {key}, 0.05)
+    if key.endswith("L") and not key.startswith("AU14D"):
+        other = key[:-1] + "R"
+        assert w[other] < 0.5 * w[key] + 0.02

@@ -1,0 +1,84 @@
+"""The person's own landmark depths, learned while the head turns.
+
+The head pose and the frontalisation (pose.py) need each landmark's depth; the generic face
+gives one, but a real head differs by centimetres at the jaw and the nose, and that error
+leaks head rotation into the action units.  :class:`DepthLearner` consumes, per face frame,
+the pixel landmarks and the pose solved for them; it emits an updated (68, 3) face model whose
+x, y stay the person's frontal shape and whose z are refined by Gauss-Newton on the
+reprojection error, one depth per landmark of :data:`LEARNED` with the pose held fixed (alternating with the pose
+solve, frame after frame):
+
+    r_i = p_i - proj(R X_i + t),   J_i = d proj / d z_i = K' (R e_z Pz - P R_zz) / Pz^2
+    z_i <- z_i + step * sum(J_i . r_i) / (sum |J_i|^2 + lambda)
+
+Frames of a frontal head carry no depth information (J ~ 0) and change nothing; each update
+is clamped to ``max_step_mm``.  Pure module: numpy only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["DepthLearner", "LEARNED", "LIPS"]
+
+
+#: Points whose depth is learned: the chin, brows, nose, eyes and lips (points on the face).
+#: The rest of the jaw contour is a silhouette that slides over the cheek as the head turns:
+#: it keeps the generic depth.  The lips move with expressions: they learn only from frames
+#: the caller marks as a resting mouth.
+LEARNED = np.r_[8, np.arange(17, 68)]
+LIPS = np.arange(48, 68)
+
+
+class DepthLearner:
+    """Refines the depths of ``model`` ((68, 3) mm, head frame) from turned views."""
+
+    def __init__(self, model: np.ndarray, every: int = 6, damping: float = 1.0, step: float = 0.8,
+                 max_step_mm: float = 4.0, max_offset_mm: float = 40.0) -> None:
+        self.model = np.array(model, dtype=float)
+        self._z0 = self.model[:, 2].copy()
+        self._a = np.zeros(68)
+        self._b = np.zeros(68)
+        self._frames = 0
+        self._every = every
+        self._damping = damping
+        self._step = step
+        self._max_step = max_step_mm
+        self._max_offset = max_offset_mm
+        self.updates = 0
+
+    def add(self, points: np.ndarray, r_cam: np.ndarray, t: np.ndarray, k: np.ndarray,
+            mouth_at_rest: bool = True) -> bool:
+        """One frame: pixel landmarks (68, 2) and the pose solved against :attr:`model`.
+        True when the model changed (set it on the pose solver)."""
+        p = self.model @ r_cam.T + t                        # camera coordinates (68, 3)
+        pz = p[:, 2]
+        if not (pz > 1e-6).all():
+            return False
+        fx, fy = k[0, 0], k[1, 1]
+        proj = np.column_stack([fx * p[:, 0] / pz + k[0, 2], fy * p[:, 1] / pz + k[1, 2]])
+        res = points - proj
+        ez = r_cam[:, 2]                                     # d P / d z
+        ju = fx * (ez[0] * pz - p[:, 0] * ez[2]) / (pz * pz)
+        jv = fy * (ez[1] * pz - p[:, 1] * ez[2]) / (pz * pz)
+        a = ju * ju + jv * jv
+        b = ju * res[:, 0] + jv * res[:, 1]
+        if not mouth_at_rest:
+            a[LIPS] = 0.0
+            b[LIPS] = 0.0
+        self._a += a
+        self._b += b
+        self._frames += 1
+        if self._frames % self._every:
+            return False
+        dz = np.zeros(68)
+        dz[LEARNED] = self._step * self._b[LEARNED] / (self._a[LEARNED] + self._damping)
+        np.clip(dz, -self._max_step, self._max_step, out=dz)
+        z = np.clip(self.model[:, 2] + dz, self._z0 - self._max_offset, self._z0 + self._max_offset)
+        self._a[:] = 0.0
+        self._b[:] = 0.0
+        if np.abs(z - self.model[:, 2]).max() < 0.05:
+            return False
+        self.model[:, 2] = z
+        self.updates += 1
+        return True
