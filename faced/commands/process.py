@@ -155,11 +155,14 @@ def _audio_frames(args: argparse.Namespace) -> list[dict]:
 
 def _run_video(args: argparse.Namespace, audio: list[dict] | None) -> int:
     from faced.errors import ConfigError
-    from faced.offline.video import LandmarkSource
+    from faced.offline.video import LandmarkSource, is_landmark_file
     from faced.retarget.offline import record, retarget
     from faced.retarget.pipeline import Retargeter
 
     t_start = time.perf_counter()
+    if args.tracker == "dlib" and not is_landmark_file(args.input):
+        from faced.devices.trackers.dlib import preload
+        preload(args.model)            # the model loads while the pipeline is built
     tracker_options = {"model": args.model} if args.model else None
     source = LandmarkSource(args.input, args.tracker, tracker_options)
     try:

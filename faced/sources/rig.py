@@ -33,7 +33,7 @@ from faced.devices.hid.profiles import Decoder, ReportError, make_decoder
 from faced.devices.hid.state import GamepadState
 from faced.errors import ConfigError, ControlError, DeviceError, FacedError
 from faced.sources.base import Source
-from faced.sources.rig_options import DEFAULT_BUTTONS, RigOptions
+from faced.sources._rig_options import DEFAULT_BUTTONS, RigOptions
 
 __all__ = ["DEFAULT_BUTTONS", "SOURCE", "RigOptions", "RigSource"]
 

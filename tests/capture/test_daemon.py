@@ -73,6 +73,6 @@ def test_missing_camera_keeps_the_daemon_publishing(tmp_path: Path) -> None:
             time.sleep(0.1)
         assert d.proc.poll() is None
     assert sum(f is not None for f in got) == 30
-    assert src["state"] == "waiting"
+    assert src["state"] == "waiting", src
     assert "no camera at /dev/video-faced-none" in src["message"]
     assert "retrying" in src["message"]

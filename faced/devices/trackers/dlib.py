@@ -13,23 +13,32 @@ Tracking strategy (detection costs ~10x a fit):
 * **Otherwise fit inside a box from the previous landmarks**, placed relative to the
   landmarks the way the detector placed its box at the last detection (learned at
   each detection, so the predictor sees the boxes it was trained on).
-* **Verify** every ``verify_every`` frames: a detection on a small crop around the face
-  re-centres the box and refreshes the detector score; ``max_misses`` failed
-  verifications in a row drop the face (the next frame detects again).  A failed
-  check first tries a full detection (the face moved away from the box).
-* **Loss detection** between checks: a 16x16 thumbnail of the box is compared with the
-  previous frame's; a correlation below ``cut_correlation`` (a scene cut, the face
-  left) forces a check at once, and a failed one drops the face; a flat box drops it.
+* **Verify only when the fit is doubtful**, never on a timer.  Every fit is scored by
+  :func:`fit_doubt` from what the fit itself shows: how far the 68 points moved
+  non-rigidly since the previous frame, how far the fitted face left the box it was
+  fitted in, and how well a 16x16 thumbnail of the face box correlates with the
+  previous frame's (a scene cut, the face left) and with the one taken when the face
+  was last confirmed by the detector (a slow drift off the face).  A score >= 1 runs a
+  detection on a small crop around the face (then, if that fails, on the whole frame);
+  a found face re-boxes the fit and refreshes the confirmation.  A doubtful frame whose
+  check fails keeps its landmarks at half confidence; ``max_misses`` failed checks in a
+  row drop the face.  So a face whose previous fit was good is never dropped on one
+  frame (only a flat box, a fit outside the frame, or repeated failed checks drop it).
+  ``verify_every`` (0, off) adds a timer on top for those who want one.
 * Several faces: the largest is followed; ``stats.several_faces`` counts the detections
   that saw more than one, and ``extra["faces"]`` says how many.
 
 Confidence (there is no score from the predictor itself): the logistic of the detector
-score of the latest detection/verification of this face, times a fit-stability term
+score of the latest detection or check of this face, ``1 / (1 + exp(-3 (score + 0.6)))``
+(0.71 for a face the check barely accepts, at score -0.3), times a fit-stability term
 ``exp(-(d / stability_scale)^2)`` where ``d`` is the mean non-rigid change of the 68
 points since the previous frame, in units of the outer eye-corner distance (a fit that
-jumps away from the face loses confidence), halved after a failed verification.
+jumps away from the face loses confidence; a fit re-boxed by a check starts afresh),
+halved after a failed check.
 
-The model is ``shape_predictor_68_face_landmarks.dat`` from the PyPI package
+The model is loaded once per process (:func:`load_models`, shared by every tracker of
+the process; :func:`preload` starts the load on a thread, dlib's loader lets other
+threads run) and is ``shape_predictor_68_face_landmarks.dat`` from the PyPI package
 face-recognition-models, located with importlib without importing that package (it
 imports pkg_resources), or ``model`` when given.  The model is trained on iBUG 300-W,
 whose licence excludes commercial use (docs/capture.md).
@@ -39,6 +48,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -48,6 +58,8 @@ import numpy as np
 from faced.devices.trackers.base import Tracker, TrackerError, eye_distance, nonrigid_change
 from faced.core.landmarks import Landmarks
 from faced.schema import opt
+
+__all__ = ["DlibOptions", "DlibTracker", "find_model", "fit_doubt", "load_models", "preload"]
 
 MODEL_FILE = "shape_predictor_68_face_landmarks.dat"
 
@@ -60,13 +72,19 @@ class DlibOptions:
     detect_widths: tuple[int, ...] = opt((320, 640), "frame widths (px) detection runs at; "
                                          "consecutive misses cycle through them", min=64, max=4096)
     fit_min_width: int = opt(320, "frames narrower than this are upscaled to it before fitting", min=0, max=4096)
-    verify_every: int = opt(15, "re-check the face with a local detection every N frames (0: never)",
+    verify_every: int = opt(0, "also re-check the face every N frames (0: only when the fit is doubtful)",
                             min=0, max=10000)
-    max_misses: int = opt(2, "failed verifications in a row before the face counts as lost", min=1, max=100)
+    max_misses: int = opt(2, "failed checks in a row before the face counts as lost", min=1, max=100)
     upsample: int = opt(0, "extra dlib pyramid upsampling at detection (slow; 0 or 1)", min=0, max=2)
     detect_threshold: float = opt(0.0, "detector score threshold (higher: fewer false faces)", min=-2.0, max=3.0)
     cut_correlation: float = opt(0.5, "box thumbnails correlating less than this between frames "
-                                      "(a cut, the face left) force a check at once", min=-1.0, max=1.0)
+                                      "(a cut, the face left) make the fit doubtful", min=-1.0, max=1.0)
+    drift_correlation: float = opt(0.3, "a box thumbnail correlating less than this with the one of the "
+                                        "last confirmed fit makes the fit doubtful", min=-1.0, max=1.0)
+    jump_scale: float = opt(0.07, "frame-to-frame non-rigid change (eye-distance units) that makes "
+                                 "the fit doubtful", min=0.001, max=10.0)
+    shift_scale: float = opt(0.25, "shift of the fitted face from the box it was fitted in (box "
+                                   "sizes) that makes the fit doubtful", min=0.01, max=10.0)
     min_contrast: float = opt(4.0, "a box flatter than this grey-level deviation has no face", min=0.0, max=128.0)
     stability_scale: float = opt(0.08, "frame-to-frame non-rigid change (eye-distance units) that "
                                         "costs ~63% confidence", min=0.001, max=10.0)
@@ -94,6 +112,73 @@ def find_model(path: str = "") -> Path:
                        f"models/{MODEL_FILE}")
 
 
+_models: dict[str, tuple[Any, Any, threading.Lock]] = {}
+_models_lock = threading.Lock()
+
+
+def load_models(model: Path) -> tuple[Any, Any, threading.Lock]:
+    """(shape predictor, HOG face detector, the lock detections on that detector take)
+    for ``model``, loaded once per process and shared by every tracker of the process.
+    TrackerError when dlib is missing or the file is not a shape predictor."""
+    try:
+        import dlib
+    except ImportError as err:
+        raise TrackerError(
+            f"dlib tracker: {err.name} is not installed (pip install -r "
+            "requirements/capture.txt -r requirements/retarget.txt)") from err
+    key = os.fspath(model)
+    with _models_lock:
+        if key not in _models:
+            try:
+                predictor = dlib.shape_predictor(key)
+            except RuntimeError as err:
+                raise TrackerError(f"dlib tracker: cannot load model {model}: {err}") from err
+            _models[key] = (predictor, dlib.get_frontal_face_detector(), threading.Lock())
+        return _models[key]
+
+
+def preload(path: str = "") -> threading.Thread:
+    """Start loading the model on a thread (it takes about a second; dlib's loader lets
+    the other threads run meanwhile); a tracker built later takes the loaded model.  A
+    failure is left for the tracker's constructor to report."""
+    def run() -> None:
+        try:
+            load_models(find_model(path))
+        except TrackerError:
+            pass
+    thread = threading.Thread(target=run, name="dlib-model-load", daemon=True)
+    thread.start()
+    return thread
+
+
+Box = tuple[float, float, float, float]
+
+
+def fit_doubt(prev: np.ndarray | None, points: np.ndarray, box: Box, fitted: Box,
+              look: np.ndarray | None, last_look: np.ndarray | None, confirmed_look: np.ndarray | None,
+              options: DlibOptions) -> float:
+    """How doubtful a fit is, from the fit itself: the largest of the non-rigid change of
+    the points since the previous frame over ``jump_scale``, the shift of the box the
+    fitted points imply (``fitted``) from the ``box`` they were fitted in (box sizes) over
+    ``shift_scale``, and how far the box thumbnail ``look`` fell below ``cut_correlation``
+    against the previous frame's and below ``drift_correlation`` against the last
+    confirmed one (1 at the threshold).  >= 1: check the face with the detector."""
+    score = 0.0
+    if prev is not None:
+        score = nonrigid_change(prev, points) / options.jump_scale
+    size = max(box[2] - box[0], box[3] - box[1], 1.0)
+    shift = float(np.hypot(fitted[0] + fitted[2] - box[0] - box[2], fitted[1] + fitted[3] - box[1] - box[3]))
+    shift /= 2 * size
+    score = max(score, shift / options.shift_scale)
+    if look is None:
+        return float("inf")
+    for ref, threshold in ((last_look, options.cut_correlation), (confirmed_look, options.drift_correlation)):
+        if ref is not None:
+            corr = float(np.dot(look, ref))
+            score = max(score, (1.0 - corr) / max(1.0 - threshold, 1e-6))
+    return score
+
+
 class DlibTracker(Tracker):
     """dlib HOG detection + 68-point shape predictor, with box tracking (module doc)."""
 
@@ -111,11 +196,7 @@ class DlibTracker(Tracker):
                 "requirements/capture.txt -r requirements/retarget.txt)") from err
         self._cv2, self._dlib = cv2, dlib
         model = find_model(self.options.model)
-        try:
-            self._predictor = dlib.shape_predictor(os.fspath(model))
-        except RuntimeError as err:
-            raise TrackerError(f"dlib tracker: cannot load model {model}: {err}") from err
-        self._detector = dlib.get_frontal_face_detector()
+        self._predictor, self._detector, self._detector_lock = load_models(model)
         self.model_path = model
         self._reset()
 
@@ -129,70 +210,75 @@ class DlibTracker(Tracker):
         self._lost_run = 0
         self._faces = 0
         self._coarse = False
-        self._thumb: np.ndarray | None = None
+        self._thumb: np.ndarray | None = None      # previous frame's box thumbnail
+        self._confirmed: np.ndarray | None = None  # the thumbnail when the detector last saw the face
+        self.last_doubt = 0.0
 
     # ---- per frame -------------------------------------------------------------------------
     def _track(self, frame_bgr: np.ndarray | None, t: float) -> Landmarks | None:
         if frame_bgr is None:
             raise TrackerError("dlib tracker needs a frame")
         cv2 = self._cv2
+        o = self.options
         h, w = frame_bgr.shape[:2]
         gray = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY)
         fit_scale = 1.0
-        if self.options.fit_min_width and w < self.options.fit_min_width:
-            fit_scale = self.options.fit_min_width / w
+        if o.fit_min_width and w < o.fit_min_width:
+            fit_scale = o.fit_min_width / w
             fit_img = cv2.resize(gray, (round(w * fit_scale), round(h * fit_scale)),
                                  interpolation=cv2.INTER_LINEAR)
         else:
             fit_img = gray
-        detected = relearn = False
+        detected = fresh = False
         if self._prev is None:
-            box = self._detect(gray)
-            if box is None:
+            found = self._detect(gray)
+            if found is None:
                 return None
-            detected = True
+            detected = fresh = True
             if self._coarse:           # found small at the detection scale: refine locally
-                box = self._verify(gray, box) or box
+                found = self._verify(gray, found) or found
+            points = self._fit(fit_img, found, fit_scale)
+            box = found
         else:
             box = self._box_from(self._prev)
             self._since_verify += 1
-            look = self._appearance(gray, box)
+            points = self._fit(fit_img, box, fit_scale)
+            fitted = self._box_from(points)
+            look = self._appearance(gray, fitted)
             if look is None:                 # a flat image where the face was: it is gone
                 self._prev = None
                 return None
-            cut = self._thumb is not None and float(np.dot(look, self._thumb)) < self.options.cut_correlation
+            doubt = fit_doubt(self._prev, points, box, fitted, look, self._thumb, self._confirmed, o)
+            self.last_doubt = doubt
             self._thumb = look
-            if cut or (self.options.verify_every and self._since_verify >= self.options.verify_every):
+            timer = bool(o.verify_every) and self._since_verify >= o.verify_every
+            if doubt >= 1.0 or timer:
                 self._since_verify = 0
-                found = self._verify(gray, box)
+                found = self._verify(gray, fitted)
                 if found is None:
                     found = self._detect(gray)   # moved away from the box: look everywhere
                     detected = found is not None
                 if found is None:
                     self._misses += 1
-                    if cut or self._misses >= self.options.max_misses:
+                    if self._misses >= o.max_misses:
                         self._prev = None
                         return None
                 else:
                     self._misses = 0
-                    box = found
-                    relearn = True
-        points = self._fit(fit_img, box, fit_scale)
+                    box, fresh = found, True
+                    points = self._fit(fit_img, box, fit_scale)
         if not self._plausible(points, w, h):
             self._prev = None
             return None
         stability = 1.0
-        if self._prev is not None and not detected:
+        if self._prev is not None and not fresh:
             d = nonrigid_change(self._prev, points)
-            stability = float(np.exp(-(d / self.options.stability_scale) ** 2))
-            if stability < 0.3 and self.options.verify_every:
-                self._since_verify = self.options.verify_every   # the fit jumped: verify next frame
-        if detected or relearn:
+            stability = float(np.exp(-(d / o.stability_scale) ** 2))
+        if fresh:
             self._learn_box(box, points)
-        if detected:
-            self._thumb = self._appearance(gray, self._box_from(points))
+            self._thumb = self._confirmed = self._appearance(gray, self._box_from(points))
         self._prev = points
-        conf = (1.0 / (1.0 + np.exp(-3.0 * (self._score + 0.3)))) * stability
+        conf = (1.0 / (1.0 + np.exp(-3.0 * (self._score + 0.6)))) * stability
         if self._misses:
             conf *= 0.5
         return Landmarks(points=points, confidence=float(np.clip(conf, 0.0, 1.0)),
@@ -212,7 +298,8 @@ class DlibTracker(Tracker):
             gray, (max(1, round(w * scale)), max(1, round(h * scale))),
             interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
         self.stats.detections += 1
-        rects, scores, _ = self._detector.run(img, self.options.upsample, self.options.detect_threshold)
+        with self._detector_lock:
+            rects, scores, _ = self._detector.run(img, self.options.upsample, self.options.detect_threshold)
         if not rects:
             self._lost_run += 1
             self._faces = 0
@@ -246,7 +333,8 @@ class DlibTracker(Tracker):
         crop = cv2.resize(crop, (max(1, round((x1 - x0) * scale)), max(1, round((y1 - y0) * scale))),
                           interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
         self.stats.detections += 1
-        rects, scores, _ = self._detector.run(crop, 0, self.options.detect_threshold - 0.3)
+        with self._detector_lock:
+            rects, scores, _ = self._detector.run(crop, 0, self.options.detect_threshold - 0.3)
         if not rects:
             return None
         best = max(range(len(rects)), key=lambda i: rects[i].width() * rects[i].height())
