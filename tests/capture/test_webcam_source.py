@@ -163,7 +163,9 @@ def test_record_then_replay_without_video(tmp_path: Path, carphone: Path) -> Non
     src = WebcamSource("webcam", WebcamOptions(video=str(carphone), record=str(rec), every_frame=True, **opts))
     src.start()
     try:
-        live = collect(src, 30.0, until=lambda s: s.health()["camera"]["state"] == "ended")
+        # until the file ended and its last frame was tracked (it can end first under load)
+        live = collect(src, 30.0, until=lambda s: s.health()["camera"]["state"] == "ended"
+                       and s.health().get("tracking", {}).get("frames", 0) >= 120)
         assert src.health()["camera"]["dropped"] == 0
     finally:
         src.stop()
