@@ -4,8 +4,10 @@ A profile is a list of output names and a sparse non-negative matrix ``M`` (outp
 so that ``out = clip(M @ arkit_weights, 0, 1)``: one channel may drive several shapes and
 one shape may mix several channels (as the paper combines Brows Up and Eyes Wide).
 
-Built in: ``arkit`` (identity, the default), ``vrm`` (VRM 0.x presets), ``fuse`` (Adobe
-Fuse / Mixamo "Face Plus" names of the paper's characters).  User profiles are TOML::
+Built in: ``arkit`` (identity, the default), ``vrm`` (VRM 0.x presets), ``vrm1`` (VRM 1.0
+expression presets), ``fuse`` (Adobe Fuse / Mixamo "Face Plus" names of the paper's
+characters).  Named profiles are TOML files found by :mod:`faced.resources` (package data
+``faced/data/characters``: ``arkit-pascal``, ``example``; user folders first)::
 
     name = "mychar"
     prefix = ""                 # prepended to every output name (e.g. "Facial_Blends.")
@@ -13,20 +15,22 @@ Fuse / Mixamo "Face Plus" names of the paper's characters).  User profiles are T
     Jaw_Open = { jawOpen = 1.0 }
     Smile = { mouthSmileLeft = 0.5, mouthSmileRight = 0.5 }
 
-Pure module.
+Pure module (reads a file only in ``load``).
 """
 
 from __future__ import annotations
 
-import os
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from faced import channels
+from faced import channels, resources
+from faced.core.linear import LinearMap
 from faced.errors import ConfigError
+
+__all__ = ["Profile", "from_table", "load", "load_file", "search_dirs", "BUILTIN", "ARKIT", "VRM", "VRM1", "FUSE"]
 
 _A = channels.ARKIT_NAMES
 
@@ -34,31 +38,34 @@ _A = channels.ARKIT_NAMES
 @dataclass(frozen=True)
 class Profile:
     name: str
-    outputs: tuple[str, ...]
-    matrix: np.ndarray  # (len(outputs), 52)
+    map: LinearMap  # outputs x the 52 ARKit weights, clipped to [0, 1]
     identity: bool = False
+
+    @property
+    def outputs(self) -> tuple[str, ...]:
+        return self.map.outputs
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """(len(outputs), 52) coefficients."""
+        return self.map.matrix
 
     def apply(self, arkit: np.ndarray) -> np.ndarray:
         """Character weights from the 52 ARKit weights."""
         if self.identity:
             return arkit
-        return np.clip(self.matrix @ arkit, 0.0, 1.0)
+        return self.map.apply(arkit)
 
     def as_dict(self) -> dict[str, dict[str, float]]:
         """``{output name: {ARKit name: coefficient}}``."""
-        out = {}
-        for i, name in enumerate(self.outputs):
-            row = self.matrix[i]
-            out[name] = {_A[j]: float(row[j]) for j in np.flatnonzero(row)}
-        return out
+        return self.map.as_table()
 
 
 def from_table(name: str, shapes: dict[str, dict[str, float]], prefix: str = "",
                source: str | None = None) -> Profile:
-    outputs = []
-    m = np.zeros((len(shapes), channels.N_ARKIT))
-    for i, (out_name, mix) in enumerate(shapes.items()):
-        outputs.append(prefix + out_name)
+    table: dict[str, dict[str, float]] = {}
+    for out_name, mix in shapes.items():
+        row = table.setdefault(prefix + out_name, {})
         if not isinstance(mix, dict):
             raise ConfigError(f"shapes.{out_name}", mix, "a table {ARKit name = coefficient}", source)
         for ch, coef in mix.items():
@@ -67,15 +74,15 @@ def from_table(name: str, shapes: dict[str, dict[str, float]], prefix: str = "",
                 raise ConfigError(f"shapes.{out_name}.{ch}", coef, "an ARKit blendshape name", source)
             if not isinstance(coef, (int, float)) or isinstance(coef, bool) or not 0 <= coef <= 4:
                 raise ConfigError(f"shapes.{out_name}.{ch}", coef, "a number in 0 .. 4", source)
-            m[i, channels.INDEX[canon]] = float(coef)
-    return Profile(name, tuple(outputs), m)
+            row[canon] = float(coef)
+    return Profile(name, LinearMap.from_table(table, _A))
 
 
 def _lr(base: str, coef: float = 1.0, left: str = "Left", right: str = "Right") -> dict[str, float]:
     return {base + left: coef, base + right: coef}
 
 
-ARKIT = Profile("arkit", _A, np.eye(channels.N_ARKIT), identity=True)
+ARKIT = Profile("arkit", LinearMap(_A, _A, np.eye(channels.N_ARKIT)), identity=True)
 
 VRM = from_table("vrm", {
     "A": {"jawOpen": 1.0},
@@ -137,30 +144,26 @@ def _fuse_shapes() -> dict[str, dict[str, float]]:
 
 
 FUSE = from_table("fuse", _fuse_shapes())
-BUILTIN = {"arkit": ARKIT, "vrm": VRM, "fuse": FUSE}
+
+#: VRM 1.0 expression presets (VRMC_vrm expressions.preset), from the same mixes as VRM 0.x.
+_VRM1_NAMES = {"A": "aa", "I": "ih", "U": "ou", "E": "ee", "O": "oh", "Blink_L": "blinkLeft",
+               "Blink_R": "blinkRight", "Joy": "happy", "Angry": "angry", "Sorrow": "sad", "Fun": "relaxed",
+               "LookUp": "lookUp", "LookDown": "lookDown", "LookLeft": "lookLeft", "LookRight": "lookRight"}
+VRM1 = from_table("vrm1", {**{_VRM1_NAMES[k]: v for k, v in VRM.as_dict().items()},
+                           "surprised": {**_lr("eyeWide", 0.5), "browInnerUp": 0.5}})
+BUILTIN = {"arkit": ARKIT, "vrm": VRM, "vrm1": VRM1, "fuse": FUSE}
 
 
 def search_dirs() -> list[Path]:
     """Where user profiles named without a path are looked up, in order."""
-    dirs = []
-    xdg = os.environ.get("XDG_CONFIG_HOME") or str(Path.home() / ".config")
-    dirs.append(Path(xdg) / "faced" / "characters")
-    dirs.append(Path("/etc/faced/characters"))
-    dirs.append(Path(__file__).resolve().parent.parent / "configs" / "characters")
-    return dirs
+    return resources.search_dirs("characters")
 
 
 def load(spec: str, path: str = "profile") -> Profile:
     """A profile by built-in name, by name in the search dirs, or by TOML file path."""
     if spec in BUILTIN:
         return BUILTIN[spec]
-    candidates = [Path(spec)] if spec.endswith(".toml") or "/" in spec else \
-        [d / f"{spec}.toml" for d in search_dirs()]
-    for c in candidates:
-        if c.is_file():
-            return load_file(c)
-    raise ConfigError(path, spec, "arkit, vrm, fuse, or a profile TOML file (looked in "
-                      + ", ".join(str(c) for c in candidates) + ")")
+    return load_file(resources.resolve("characters", spec, path, builtin=BUILTIN))
 
 
 def load_file(file: Path) -> Profile:
