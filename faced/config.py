@@ -24,10 +24,10 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
-from faced import channels, schema, sinks, sources
+from faced import schema, sinks, sources
+from faced.core.fusion import LAYER_KEYS, Layer
 from faced.errors import ConfigError, ConfigErrors
 from faced.schema import opt
-from faced.sources.base import LayerConfig
 
 
 @dataclass(frozen=True)
@@ -37,6 +37,12 @@ class DaemonConfig:
     log_level: Literal["debug", "info", "warning", "error"] = opt("info", "log level")
     log_format: Literal["journal", "plain"] = opt("journal", "journal: '<N>level: msg' lines for journald; plain: with timestamps")
     stats_window_s: float = opt(60.0, "window for the tick-timing statistics in status", min=1.0, max=3600.0)
+    publish: Literal["on_data", "fixed"] = opt(
+        "on_data", "on_data: a fresh sample (webcam, lip-sync, external, rig) is fused and published at once, "
+        "the fixed tick fills in at rate_hz; fixed: only the fixed tick publishes")
+    max_rate_hz: float = opt(240.0, "with publish = on_data, frames per second at most", min=1.0, max=2000.0)
+    reload_min_interval_s: float = opt(0.05, "reloads closer together than this are refused (rate limit)",
+                                       min=0.0, max=60.0)
 
 
 @dataclass(frozen=True)
@@ -55,11 +61,22 @@ class OscInputConfig:
 
 
 @dataclass(frozen=True)
+class SourceKeys:
+    """The keys of a ``[sources.NAME]`` table besides its layer keys and the kind's options."""
+
+    kind: str = opt("", "which adapter: idle, constant, external, webcam, rig, lipsync (defaults to the table name)")
+    isolate: bool = opt(False, "run the source in its own process (trackers: no GIL contention with the "
+                               "tick, a crash restarts only the source)")
+
+
+@dataclass(frozen=True)
 class SourceSpec:
     name: str
-    layer: LayerConfig
+    kind: str
+    layer: Layer
     options: Any
     cls: type = field(repr=False, compare=False, default=object)
+    isolate: bool = False
 
 
 @dataclass(frozen=True)
@@ -81,7 +98,8 @@ class Config:
     raw: dict = field(default_factory=dict, repr=False, compare=False)
 
 
-_LAYER_KEYS = {f.name for f in dataclasses.fields(LayerConfig)}
+_LAYER_KEYS = set(LAYER_KEYS)
+_SOURCE_KEYS = {f.name for f in dataclasses.fields(SourceKeys)}
 _TOP_KEYS = {"daemon": DaemonConfig, "control": ControlConfig, "osc_input": OscInputConfig}
 
 
@@ -135,33 +153,32 @@ def load(path: str | Path | None = None, overrides: dict | None = None,
 
 
 def _split_table(kind_cls: type, table: dict, path: str, errors: list[ConfigError],
-                 layer_defaults: dict | None = None) -> tuple[LayerConfig | None, Any]:
+                 layer_defaults: dict | None = None) -> tuple[Layer | None, Any]:
+    """Split a ``[sources.NAME]`` / ``[sinks.NAME]`` table into its layer (sources only)
+    and the kind's options, each validated; ``kind`` and ``isolate`` are read by the caller."""
     opt_fields = {f.name for f in dataclasses.fields(kind_cls.Options)}
     layer_data = {**(layer_defaults or {})}
     opt_data = {}
+    spec_keys = _SOURCE_KEYS if layer_defaults is not None else {"kind"}
     for k, v in table.items():
         if layer_defaults is not None and k in _LAYER_KEYS:
             layer_data[k] = v
         elif k in opt_fields:
             opt_data[k] = v
-        elif layer_defaults is None and k == "kind":
+        elif k in spec_keys:
             continue
         else:
-            allowed = sorted(opt_fields | (_LAYER_KEYS if layer_defaults is not None else {"kind"}))
+            allowed = sorted(opt_fields | spec_keys | (_LAYER_KEYS if layer_defaults is not None else set()))
             errors.append(ConfigError(f"{path}.{k}", v, "known keys: " + ", ".join(allowed) + " (unknown key)"))
     layer = None
     if layer_defaults is not None:
+        name = path.split(".", 1)[1]
         try:
-            layer = schema.build(LayerConfig, layer_data, path)
+            layer = schema.build(Layer, {"name": name, **layer_data}, path)
         except ConfigErrors as err:
             errors.extend(err.errors)
-        mask = layer_data.get("mask", [])
-        if isinstance(mask, list) and all(isinstance(m, str) for m in mask):
-            try:
-                channels.mask_for(mask, f"{path}.mask")
-            except ConfigError as err:
-                errors.append(err)
-                layer = None
+        except ConfigError as err:  # the mask names an unknown region or channel
+            errors.append(err)
     try:
         options = schema.build(kind_cls.Options, opt_data, path)
     except ConfigErrors as err:
@@ -203,15 +220,22 @@ def build(data: dict, source_file: str | None = None) -> Config:
         except ImportError as err:
             errors.append(ConfigError(f"{path}.kind", kind, f"an installed source kind ({err})"))
             continue
-        defaults = {"kind": kind, **cls.LAYER_DEFAULTS}
-        layer, options = _split_table(cls, table, path, errors, defaults)
-        if layer is not None and layer.isolate and not cls.ISOLATABLE:
+        defaults = cls.LAYER_DEFAULTS
+        layer, options = _split_table(cls, table, path, errors,
+                                      {k: v for k, v in defaults.items() if k in _LAYER_KEYS})
+        try:
+            keys = schema.build(SourceKeys, {**{k: v for k, v in defaults.items() if k in _SOURCE_KEYS},
+                                             **{k: v for k, v in table.items() if k in _SOURCE_KEYS}}, path)
+        except ConfigErrors as err:
+            errors.extend(err.errors)
+            continue
+        if keys.isolate and not cls.ISOLATABLE:
             errors.append(ConfigError(f"{path}.isolate", True, f"false: the {kind} source computes its samples in "
                                       "the daemon; only sources that push from their own threads (webcam) can "
                                       "run in their own process"))
-            layer = None
+            continue
         if layer is not None and options is not None:
-            srcs[name] = SourceSpec(name, layer, options, cls)
+            srcs[name] = SourceSpec(name, kind, layer, options, cls, keys.isolate)
     snks: dict[str, SinkSpec] = {}
     for name, table in (data.get("sinks") or {}).items():
         path = f"sinks.{name}"

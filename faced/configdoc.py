@@ -9,14 +9,25 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+import tomli_w
+
 from faced import config, schema, sinks, sources
-from faced.sources.base import LayerConfig
-from faced.tomlwrite import value
+from faced.core.fusion import Layer
+
+
+def _toml(v: Any) -> str:
+    if isinstance(v, dict):  # inline, so the reference keeps one line per key
+        return "{ " + ", ".join(f"{tomli_w.dumps({k: 0}).split('=', 1)[0].strip()} = {_toml(x)}"
+                                for k, x in v.items()) + " }" if v else "{}"
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml(x) for x in v) + "]"
+    return tomli_w.dumps({"k": v}).split("=", 1)[1].strip()
 
 
 def _fmt(v: Any) -> str:
+    """One TOML value as it stands after ``key = ``."""
     try:
-        return value(schema.to_data(v))
+        return _toml(schema.to_data(v))
     except TypeError:
         return '""'
 
@@ -24,6 +35,8 @@ def _fmt(v: Any) -> str:
 def _fields(cls: type, defaults: dict | None = None, indent: str = "") -> list[str]:
     lines = []
     for f in dataclasses.fields(cls):
+        if not f.init or (cls is Layer and f.name == "name"):
+            continue
         if f.default is not dataclasses.MISSING:
             d = f.default
         elif f.default_factory is not dataclasses.MISSING:  # type: ignore[misc]
@@ -75,9 +88,9 @@ def reference() -> str:
         out.append(f"# {_summary(cls)}")
         out.append(f"# ({'in the embedded default' if in_default else 'not in the embedded default: add the table to use it'})")
         out.append(f"[sources.{kind}]")
-        layer_defaults = {"kind": kind, **cls.LAYER_DEFAULTS, **{k: v for k, v in default_sources.get(kind, {}).items()
-                                                                  if k in {f.name for f in dataclasses.fields(LayerConfig)}}}
-        out += _fields(LayerConfig, layer_defaults)
+        layer_defaults = {"kind": kind, **cls.LAYER_DEFAULTS, **default_sources.get(kind, {})}
+        out += _fields(config.SourceKeys, layer_defaults)
+        out += _fields(Layer, layer_defaults)
         opt_defaults = {k: v for k, v in default_sources.get(kind, {}).items()}
         out += _fields(cls.Options, opt_defaults)
         out.append("")

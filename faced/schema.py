@@ -7,12 +7,23 @@ for numbers) and ``choices`` (allowed strings).  Supported field types: ``bool``
 fixed ``tuple[T, T]``, ``dict[str, T]``, nested dataclasses, and ``X | None``.
 
 ``build(cls, data, path)`` returns an instance or raises :class:`ConfigErrors` with every
-problem found (key path, value, allowed values).  Unknown keys are errors.
+problem found (key path, value, allowed values).  Unknown keys are errors.  Numbers must be
+finite (NaN and infinities are refused everywhere, with the key) unless a field says
+``finite=False``.  ``build_fields`` validates a partial update of some fields: the control
+endpoint and the OSC input go through it, so config, control and OSC share one schema and
+one set of bounds.
+
+This is kept instead of msgspec or cattrs: those validate types, but faced also needs
+every problem of a file at once, each with its key path, the value and the allowed range
+in words, and the same bounds metadata feeds the config reference (faced/configdoc.py);
+a library would need this layer on top of it anyway.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
+import math
 import types
 import typing
 from typing import Any, Literal, Union, get_args, get_origin, get_type_hints
@@ -50,8 +61,18 @@ def describe(tp: Any) -> str:
     return str(tp)
 
 
+def _range(meta: typing.Mapping) -> str:
+    lo, hi = meta.get("min"), meta.get("max")
+    if lo is None and hi is None:
+        return "a finite number"
+    return f"a number in {lo if lo is not None else '-inf'} .. {hi if hi is not None else 'inf'}"
+
+
 def _check_bounds(value: Any, meta: typing.Mapping, path: str, errors: list[ConfigError]) -> None:
     lo, hi = meta.get("min"), meta.get("max")
+    if isinstance(value, float) and not math.isfinite(value) and meta.get("finite", True):
+        errors.append(ConfigError(path, value, _range(meta) + " (NaN and infinities are not allowed)"))
+        return
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         if (lo is not None and value < lo) or (hi is not None and value > hi):
             rng = f"{lo if lo is not None else '-inf'} .. {hi if hi is not None else 'inf'}"
@@ -84,7 +105,13 @@ def _convert(tp: Any, value: Any, path: str, meta: typing.Mapping, errors: list[
     elif tp is int:
         result = value if isinstance(value, int) and not isinstance(value, bool) else bad
     elif tp is float:
-        result = float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else bad
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            try:
+                result = float(value)
+            except OverflowError:  # an integer too large for a float
+                result = float("inf")
+        else:
+            result = bad
     elif tp is str:
         result = value if isinstance(value, str) else bad
     elif origin is Literal:
@@ -120,9 +147,39 @@ def _convert(tp: Any, value: Any, path: str, meta: typing.Mapping, errors: list[
     return result
 
 
+@functools.cache
+def _hints(cls: type) -> dict[str, Any]:
+    return get_type_hints(cls)
+
+
+@functools.cache
+def _fields(cls: type) -> dict[str, dataclasses.Field]:
+    return {f.name: f for f in dataclasses.fields(cls) if f.init}
+
+
+def build_fields(cls: type, data: dict, path: str = "", allowed: typing.Collection[str] | None = None) -> dict[str, Any]:
+    """Validate a partial update: some of ``cls``'s fields (``allowed``: which may be given,
+    default all), each against its type and bounds.  Returns ``{field: value}`` or raises
+    ConfigErrors naming every bad or unknown key."""
+    hints, fields = _hints(cls), _fields(cls)
+    names = set(fields) if allowed is None else set(allowed)
+    prefix = f"{path}." if path else ""
+    errors: list[ConfigError] = []
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        if key not in names:
+            errors.append(ConfigError(f"{prefix}{key}", value,
+                                      "known keys: " + ", ".join(sorted(names)) + " (unknown key)"))
+            continue
+        out[key] = _convert(hints[key], value, f"{prefix}{key}", fields[key].metadata, errors)
+    if errors:
+        raise ConfigErrors(errors)
+    return out
+
+
 def _build(cls: type, data: dict, path: str, errors: list[ConfigError]) -> Any:
-    hints = get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    hints = _hints(cls)
+    fields = _fields(cls)
     kwargs: dict[str, Any] = {}
     prefix = f"{path}." if path else ""
     for key, value in data.items():
@@ -139,6 +196,9 @@ def _build(cls: type, data: dict, path: str, errors: list[ConfigError]) -> Any:
         # Fill the gaps with defaults so the caller can keep collecting problems.
         try:
             return cls(**{k: v for k, v in kwargs.items() if v is not None})
+        except ConfigError as err:  # a check of the class itself (a layer's mask names)
+            errors.append(err)
+            return None
         except Exception:  # noqa: BLE001 - the errors list already says what is wrong
             return None
     try:

@@ -88,7 +88,7 @@ class DaemonProcess:
         return merge(base, tomllib.loads(self.extra) if self.extra else {})
 
     def config_text(self) -> str:
-        from faced.tomlwrite import dumps
+        from tomli_w import dumps
 
         return dumps(self.config_data()) + "\n"
 

@@ -52,7 +52,7 @@ class FusedFrame:
     source drove (gaze is only published when covered).  ``drivers`` maps each region to
     the name of the source that drove it (None when nothing did), ``alphas`` each
     source's current layer strength in [0, 1].  ``t`` is Unix seconds at publish,
-    ``mono`` the monotonic tick time.  ``extra`` holds per-source details (rig point,
+    ``mono`` the monotonic tick time (publish time).  ``extra`` holds per-source details (rig point,
     lip-sync energies) that sinks may publish.
     """
 
@@ -64,6 +64,14 @@ class FusedFrame:
     drivers: dict
     alphas: dict
     extra: dict = field(default_factory=dict)
+    #: monotonic capture time of the newest captured sample first published in this
+    #: frame (a webcam frame, an audio block, a VMC packet), None when it carries none
+    capture_mono: float | None = None
+
+    @property
+    def delay_ms(self) -> float | None:
+        """Capture -> publish delay of ``capture_mono``, in milliseconds."""
+        return None if self.capture_mono is None else (self.mono - self.capture_mono) * 1000.0
 
     def weights(self) -> dict[str, float]:
         """``{ARKit name: weight}`` for all 52 blendshapes."""

@@ -9,12 +9,12 @@ region and every layer's current strength.
 Rules:
 
 * Every layer has a priority, a mode (``override`` or ``additive``), a weight in [0, 1],
-  a channel mask, ``fade_s`` and ``stale_s``.
-* A layer is *active* when it is enabled and its newest sample is at most ``stale_s``
+  a channel mask, ``fade_ms`` and ``stale_ms``.
+* A layer is *active* when it is enabled and its newest sample is at most ``stale_ms``
   old.  Its target strength is ``weight * confidence`` when active, else 0.  The
-  strength moves linearly toward the target at ``1 / fade_s`` per second, so a source
+  strength moves linearly toward the target at ``1000 / fade_ms`` per second, so a source
   that appears fades in and one that goes quiet or stale fades out (holding its last
-  values meanwhile) - switching sources never pops.  ``fade_s == 0`` switches at once.
+  values meanwhile) - switching sources never pops.  ``fade_ms == 0`` switches at once.
 * Layers are composited from the lowest priority to the highest (ties keep config
   order).  On the channels a layer covers (its mask AND its sample's mask):
   ``override``: ``out = out + (v - out) * a`` (at full strength the highest-priority
@@ -27,12 +27,15 @@ Rules:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, replace
+from typing import Literal
 
 import numpy as np
 
 from faced import channels
 from faced.core.frame import Sample
+from faced.schema import opt
 
 _N = channels.N_CHANNELS
 _N_REGIONS = len(channels.REGION_NAMES)
@@ -43,22 +46,48 @@ _LOWER, _UPPER = channels.LOWER, channels.UPPER
 
 @dataclass(frozen=True)
 class Layer:
-    """One fusion layer (a source's place in the stack)."""
+    """One fusion layer: a source's place in the stack.  The one layer type: the config's
+    ``[sources.NAME]`` layer keys, ``source.set`` and status all use it, times in ms."""
 
     name: str
-    priority: int = 0
-    mode: str = "override"
-    weight: float = 1.0
-    mask: np.ndarray = field(default_factory=lambda: np.ones(_N, dtype=bool))
-    fade_s: float = 0.25
-    stale_s: float = 0.5
-    enabled: bool = True
+    enabled: bool = opt(True, "start this source")
+    priority: int = opt(0, "higher wins per channel", min=-1000, max=1000)
+    mode: Literal["override", "additive"] = opt(
+        "override", "override replaces lower layers; additive adds, clamped to [0, 1]")
+    weight: float = opt(1.0, "layer strength", min=0.0, max=1.0)
+    mask: tuple[str, ...] = opt(("all",), "regions or channels this layer may drive; '!name' removes")
+    fade_ms: float = opt(250.0, "fade-in/out time when the source becomes active or inactive",
+                         min=0.0, max=60000.0)
+    stale_ms: float = opt(500.0, "a sample older than this counts as inactive", min=1.0, max=3.6e6)
+    #: the resolved mask (a bool per channel); derived from ``mask``
+    channel_mask: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.mode not in ("override", "additive"):
             raise ValueError(f"layer {self.name}: mode must be 'override' or 'additive', got {self.mode!r}")
-        if not 0.0 <= self.weight <= 1.0:
-            raise ValueError(f"layer {self.name}: weight must be in [0, 1], got {self.weight!r}")
+        for key, lo, hi in (("weight", 0.0, 1.0), ("fade_ms", 0.0, 60000.0), ("stale_ms", 1.0, 3.6e6)):
+            v = getattr(self, key)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi):
+                raise ValueError(f"layer {self.name}: {key} must be in [{lo:g}, {hi:g}], got {v!r}")
+        object.__setattr__(self, "mask", tuple(self.mask))
+        object.__setattr__(self, "channel_mask", channels.mask_for(list(self.mask), f"sources.{self.name}.mask"))
+
+    @property
+    def fade_s(self) -> float:
+        return self.fade_ms / 1000.0
+
+    @property
+    def stale_s(self) -> float:
+        return self.stale_ms / 1000.0
+
+    def settings(self) -> dict[str, object]:
+        """The layer's settings as plain data (status, control replies)."""
+        return {"priority": self.priority, "mode": self.mode, "weight": self.weight, "mask": list(self.mask),
+                "fade_ms": self.fade_ms, "stale_ms": self.stale_ms, "enabled": self.enabled}
+
+
+#: the layer keys a config table or ``source.set`` may give
+LAYER_KEYS = ("enabled", "priority", "mode", "weight", "mask", "fade_ms", "stale_ms")
 
 
 class _LayerState:
@@ -133,7 +162,7 @@ class Fusion:
         """Change one layer's settings (priority, weight, mask, enabled...)."""
         for i, layer in enumerate(self._layers):
             if layer.name == name:
-                new = Layer(**{**layer.__dict__, **changes})
+                new = replace(layer, **changes)
                 layers = list(self._layers)
                 layers[i] = new
                 self.set_layers(layers)
@@ -177,7 +206,7 @@ class Fusion:
             active[layer.name] = is_active
             if a <= 0.0:
                 continue
-            st.effective(layer.mask)
+            st.effective(layer.channel_mask)
             if not st.touched:
                 continue
             v = st.values
@@ -208,3 +237,6 @@ class Fusion:
         drivers = {r: (names[o] if o >= 0 else (names[d] if d >= 0 else None))
                    for r, o, d in zip(channels.REGION_NAMES, drv_over, drv_add)}
         return FusionResult(out, covered, drivers, alphas, active)
+
+
+__all__ = ["Fusion", "FusionResult", "Layer", "LAYER_KEYS"]

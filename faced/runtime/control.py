@@ -10,11 +10,14 @@ from __future__ import annotations
 import json
 import logging
 import threading
+from collections.abc import Callable
+from typing import Any
 
 import msgpack
 import zmq
 
 from faced.errors import DeviceError
+from faced.runtime.stats import Counters
 
 log = logging.getLogger("faced.control")
 
@@ -42,8 +45,9 @@ def _jsonable(obj):
 
 
 class ControlServer:
-    def __init__(self, engine, endpoint: str) -> None:
-        self.engine = engine
+    def __init__(self, handle: Callable[[Any], dict], counters: Counters, endpoint: str) -> None:
+        self.handle = handle
+        self.counters = counters
         self.endpoint = endpoint
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -80,12 +84,12 @@ class ControlServer:
                     req, enc = decode_request(raw)
                 except (ValueError, UnicodeDecodeError, msgpack.exceptions.ExtraData,
                         msgpack.exceptions.UnpackException) as err:
-                    self.engine.count("control", "errors")
-                    self.engine.count("control", "undecodable")
+                    self.counters.count("control", "errors")
+                    self.counters.count("control", "undecodable")
                     reply = {"ok": False, "error": f"request is neither JSON nor msgpack ({len(raw)} bytes): {err}"}
                     self._sock.send(encode_reply(reply, "json"))
                     continue
-                reply = self.engine.handle(req)
+                reply = self.handle(req)
                 try:
                     self._sock.send(encode_reply(reply, enc))
                 except (TypeError, ValueError) as err:

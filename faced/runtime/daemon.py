@@ -14,12 +14,13 @@ import threading
 import time
 
 from faced.config import Config
-from faced.errors import ConfigErrors, DeviceError
+from faced.errors import DeviceError, FacedError
 from faced.runtime.control import ControlServer
 from faced.runtime.engine import Engine
 from faced.runtime.loop import TickLoop
 from faced.runtime.osc_input import OscInput
 from faced.runtime.service import Notifier
+from faced.runtime.stats import LoopStats
 
 log = logging.getLogger("faced.daemon")
 
@@ -27,12 +28,13 @@ log = logging.getLogger("faced.daemon")
 class Daemon:
     def __init__(self, cfg: Config, overrides: dict | None = None) -> None:
         self.config = cfg
-        self.engine = Engine(cfg)
-        self.engine.config_overrides = overrides or {}
-        self.engine.reload_hook = self._on_reload
-        self.engine.status_in_tick = False
+        d = cfg.daemon
+        stats = LoopStats(int(d.rate_hz * d.stats_window_s))
+        self.engine = Engine(cfg, overrides=overrides, on_reload=self._on_reload, stats=stats)
         self.notifier = Notifier()
-        self.loop = TickLoop(self.engine, cfg.daemon.rate_hz, on_tick=self.notifier.watchdog_due)
+        self.loop = TickLoop(self.engine.tick, d.rate_hz, on_tick=self.notifier.watchdog_due, stats=stats,
+                             fresh=self.engine.fresh, publish=d.publish, max_rate_hz=d.max_rate_hz,
+                             on_error=lambda: self.engine.count("engine", "tick_errors"))
         self.control: ControlServer | None = None
         self.osc_in: OscInput | None = None
         self._stop = threading.Event()
@@ -44,7 +46,7 @@ class Daemon:
         c = self.config.control
         if not c.enabled:
             return
-        srv = ControlServer(self.engine, c.endpoint)
+        srv = ControlServer(self.engine.handle, self.engine.counters, c.endpoint)
         try:
             srv.start()
             self.control = srv
@@ -60,7 +62,7 @@ class Daemon:
         o = self.config.osc_input
         if not o.enabled:
             return
-        srv = OscInput(self.engine, o.host, o.port, o.max_datagram, o.external_source)
+        srv = OscInput(self.engine.handle, self.engine.counters, o.host, o.port, o.max_datagram, o.external_source)
         try:
             srv.start()
             self.osc_in = srv
@@ -75,8 +77,9 @@ class Daemon:
     def _on_reload(self, new: Config) -> None:
         old = self.config
         self.config = new
-        if new.daemon.rate_hz != old.daemon.rate_hz:
-            self.loop.set_rate(new.daemon.rate_hz)
+        nd, od = new.daemon, old.daemon
+        if (nd.rate_hz, nd.publish, nd.max_rate_hz) != (od.rate_hz, od.publish, od.max_rate_hz):
+            self.loop.set_rate(nd.rate_hz, nd.publish, nd.max_rate_hz)
         if new.control != old.control:
             if self.control:
                 self.control.stop()
@@ -130,8 +133,8 @@ class Daemon:
                     self.notifier.reloading()
                     try:
                         self.engine.reload()
-                    except ConfigErrors:
-                        pass  # logged by the engine; the running config stays
+                    except FacedError as err:  # logged by the engine; the running config stays
+                        log.warning("SIGHUP reload: %s", err)
                     self.notifier.ready("reloaded")
                 now = time.monotonic()
                 if "control" in self._retry and now >= self._retry["control"]:
@@ -139,7 +142,7 @@ class Daemon:
                 if "osc" in self._retry and now >= self._retry["osc"]:
                     self._start_osc()
                 if int(now) % 5 == 0:
-                    self.notifier.status(f"seq {self.engine.seq}, missed {self.engine.missed_ticks}")
+                    self.notifier.status(f"seq {self.engine.seq}, missed {self.loop.stats.missed}")
         finally:
             log.info("stopping")
             self.stop()

@@ -1,9 +1,15 @@
-"""The engine: sources, fusion and sinks, driven one tick at a time.
+"""The engine: the running stack of sources and sinks, and what may be done to it.
 
-Consumes a :class:`faced.config.Config` and tick times; emits :class:`FusedFrame`s to its
-sinks and a status map about once a second.  It owns no thread: the tick loop calls
-:meth:`tick`, the control endpoint and the OSC input call :meth:`handle` from their own
-threads (a lock keeps both consistent; ticks never wait on a device).
+Consumes a :class:`faced.config.Config`; offers three things and nothing else:
+
+* ``tick(now)`` (the tick loop's thread): sources -> fusion -> sinks (faced/runtime/tick.py);
+* ``handle(request)`` (control endpoint, OSC input, sources): one reply map per request,
+  through one registry and one validation path (faced/runtime/commands.py);
+* ``status()`` (read-only, built off the tick thread).
+
+A reload is prepared off the tick thread (new sources built and started, new sinks
+opened) and swapped in under the lock in one step (faced/runtime/reconcile.py says what
+changes), so ticks never wait on a device.  The engine owns no thread.
 """
 
 from __future__ import annotations
@@ -12,117 +18,146 @@ import logging
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
-from faced import channels, config as config_mod
+from faced import config as config_mod
 from faced._version import PROTOCOL_VERSION, __version__
 from faced.config import Config, SinkSpec, SourceSpec
 from faced.core.frame import FusedFrame
-from faced.core.fusion import Fusion, Layer
-from faced.errors import ConfigError, ConfigErrors, ControlError, FacedError
-from faced.runtime.stats import Rolling
+from faced.core.fusion import LAYER_KEYS, Fusion, Layer
+from faced.errors import ConfigErrors, ControlError, FacedError
+from faced.runtime.commands import CommandRegistry, source_reply
+from faced.runtime.reconcile import ReloadPlan, reconcile
+from faced.runtime.stats import Counters, LoopStats
+from faced.runtime.tick import Ticker
 from faced.sinks.base import Sink
 from faced.sources.base import Source, SourceContext
 
 log = logging.getLogger("faced.engine")
 
-COMMANDS = {
-    "help": "list commands",
-    "status": "daemon status: sources, sinks, counters, tick timing",
-    "sources": "every source with its layer settings and health",
-    "source.enable": "{name}: enable a source (fades in)",
-    "source.disable": "{name}: disable a source (fades out)",
-    "source.set": "{name, priority?, weight?, mode?, mask?, fade_ms?, stale_ms?}: change a layer",
-    "source.command": "{name, command, args?}: a source-specific command",
-    "constant.set": "{weights: {channel: value}, replace?: bool, name?: 'constant'}: set constant weights",
-    "constant.clear": "{name?}: clear the constant source",
-    "calibrate": "re-capture the neutral face of every webcam source",
-    "reload": "{path?}: reload the config file (keeps subscribers); an invalid config keeps the running one",
-    "<source>.<command>": "route a command to the source (or kind) named before the dot, e.g. rig.point {x, y}",
-}
+_SINK_RETRY_S = 2.0
 
 
-def layer_from(spec: SourceSpec) -> Layer:
-    lc = spec.layer
-    return Layer(spec.name, priority=lc.priority, mode=lc.mode, weight=lc.weight,
-                 mask=channels.mask_for(lc.mask, f"sources.{spec.name}.mask"),
-                 fade_s=lc.fade_ms / 1000.0, stale_s=lc.stale_ms / 1000.0, enabled=lc.enabled)
+@dataclass(frozen=True)
+class _Name:
+    name: str
+
+
+@dataclass(frozen=True)
+class _SourceCommand:
+    name: str
+    command: str
+    args: dict[str, Any] | None = None
+
+
+@dataclass(frozen=True)
+class _Reload:
+    path: str | None = None
 
 
 class Engine:
     def __init__(self, cfg: Config, clock: Callable[[], float] = time.monotonic,
-                 wallclock: Callable[[], float] = time.time) -> None:
+                 wallclock: Callable[[], float] = time.time, overrides: dict | None = None,
+                 on_reload: Callable[[Config], None] | None = None, stats: LoopStats | None = None,
+                 fresh: threading.Event | None = None) -> None:
         self.config = cfg
         self.clock = clock
-        self.wallclock = wallclock
+        self.overrides = overrides or {}
+        self.on_reload = on_reload
+        #: set when a source has a fresh sample (the loop publishes at once)
+        self.fresh = fresh or threading.Event()
+        self.loop_stats = stats or LoopStats(int(cfg.daemon.rate_hz * cfg.daemon.stats_window_s))
+        self.counters = Counters()
         self.lock = threading.RLock()
         self.sources: dict[str, Source] = {}
         self.sinks: dict[str, Sink] = {}
         self._sink_retry: dict[str, float] = {}
         self.fusion = Fusion()
-        self.seq = 0
+        self.ticker = Ticker(self.fusion, self.counters, wallclock,
+                             int(cfg.daemon.rate_hz * cfg.daemon.stats_window_s))
         self.started_at = clock()
+        self.wallclock = wallclock
+        self.config_path: str | None = cfg.source_file
+        self.last_reload_error: str | None = None
+        self._last_reload = -1e9
+        self._reload_lock = threading.Lock()
         self._next_status = 0.0
-        #: True: tick() builds the status map itself when due.  The daemon sets False and
-        #: calls prepare_status() from its main thread, so the tick only sends it.
-        self.status_in_tick = True
         self._status_out: dict[str, Any] | None = None
         self._rate_snapshot: tuple[float, int, dict[str, int]] | None = None
-        self.counters: dict[str, dict[str, int]] = {"control": {}, "osc_input": {}, "engine": {}}
-        self._counter_lock = threading.Lock()
-        self.lateness = Rolling(int(cfg.daemon.rate_hz * cfg.daemon.stats_window_s))
-        self.durations = Rolling(int(cfg.daemon.rate_hz * cfg.daemon.stats_window_s))
-        self.missed_ticks = 0
-        self.last_frame: FusedFrame | None = None
-        self.reload_hook: Callable[[Config], None] | None = None
-        self.config_path: str | None = cfg.source_file
-        self.config_overrides: dict = {}
-        self.last_reload_error: str | None = None
+        self.commands = CommandRegistry(lambda: self.sources, self.counters)
+        self._register_commands()
 
     # ---- lifecycle ---------------------------------------------------------------------
     def start(self) -> None:
+        built = {spec.name: self._build_source(spec) for spec in self.config.sources.values()}
         with self.lock:
-            for spec in self.config.sources.values():
-                self._start_source(spec)
-            self.fusion.set_layers([layer_from(s) for s in self.config.sources.values()])
-            for spec in self.config.sinks.values():
-                self._open_sink(spec)
+            self.sources.update(built)
+            self.fusion.set_layers([s.layer for s in self.config.sources.values()])
+        for spec in self.config.sinks.values():
+            self._add_sink(spec)
 
     def stop(self) -> None:
         with self.lock:
-            for src in self.sources.values():
-                try:
-                    src.stop()
-                except Exception as err:  # noqa: BLE001 - stopping goes on for the others
-                    log.warning("stopping source %s: %s", src.name, err)
-            for sink in self.sinks.values():
-                sink.close()
+            sources, sinks = list(self.sources.values()), list(self.sinks.values())
+        for src in sources:
+            try:
+                src.stop()
+            except Exception as err:  # noqa: BLE001 - stopping goes on for the others
+                log.warning("stopping source %s: %s", src.name, err)
+        for sink in sinks:
+            sink.close()
+
+    @property
+    def seq(self) -> int:
+        return self.ticker.seq
+
+    @property
+    def last_frame(self) -> FusedFrame | None:
+        return self.ticker.last_frame
+
+    def count(self, group: str, name: str, n: int = 1) -> None:
+        self.counters.count(group, name, n)
+
+    def _notify(self, name: str) -> None:
+        self.fresh.set()
 
     def _context(self) -> SourceContext:
-        return SourceContext(request=lambda cmd, args: self.handle({"cmd": cmd, **args}), clock=self.clock)
+        return SourceContext(request=lambda cmd, args: self.handle({"cmd": cmd, **args}), clock=self.clock,
+                             notify=self._notify)
 
-    def _start_source(self, spec: SourceSpec) -> None:
-        if spec.layer.isolate:
+    def _build_source(self, spec: SourceSpec) -> Source:
+        """Construct (and start, when enabled) a source; never under the lock."""
+        if spec.isolate:
             from faced.runtime.isolated import IsolatedSource
 
             src: Source = IsolatedSource(spec.cls, spec.name, spec.options, self._context())
         else:
             src = spec.cls(spec.name, spec.options, self._context())
-        self.sources[spec.name] = src
         if spec.layer.enabled:
             src.start()
+        return src
 
-    def _open_sink(self, spec: SinkSpec) -> None:
+    def _add_sink(self, spec: SinkSpec) -> None:
+        """Open a sink (off the lock) and add it to the stack; a sink that cannot open is
+        added all the same and retried every 2 s from the tick."""
         sink = spec.cls(spec.name, spec.options)
-        self.sinks[spec.name] = sink
+        ok = self._try_open(sink)
+        with self.lock:
+            self.sinks[spec.name] = sink
+            if not ok:
+                self._sink_retry[spec.name] = self.clock() + _SINK_RETRY_S
+
+    def _try_open(self, sink: Sink) -> bool:
         try:
             sink.open()
-            self._sink_retry.pop(spec.name, None)
+            return True
         except FacedError as err:
             sink.count("open_errors")
-            sink._last_error = str(err)  # noqa: SLF001 - shown in status
-            log.error("sink %s: %s; retrying every 2 s", spec.name, err)
-            self._sink_retry[spec.name] = self.clock() + 2.0
+            sink.note_error(str(err))
+            log.error("sink %s: %s; retrying every %g s", sink.name, err, _SINK_RETRY_S)
+            return False
 
     def _retry_sinks(self, now: float) -> None:
         for name, due in list(self._sink_retry.items()):
@@ -134,48 +169,34 @@ class Engine:
                     del self._sink_retry[name]
                 except FacedError as err:
                     sink.count("open_errors")
-                    sink._last_error = str(err)  # noqa: SLF001
-                    self._sink_retry[name] = now + 2.0
+                    sink.note_error(str(err))
+                    self._sink_retry[name] = now + _SINK_RETRY_S
 
     # ---- the tick ------------------------------------------------------------------------
     def tick(self, now: float | None = None) -> FusedFrame:
         """Fuse the newest samples and publish one frame.  Never blocks on a device."""
-        t_start = time.perf_counter()
         now = self.clock() if now is None else now
         with self.lock:
-            samples = {name: src.sample(now) for name, src in self.sources.items() if src.started}
-            result = self.fusion.step(now, samples)
-            extra = {n: s.extra for n, s in samples.items() if s is not None and s.extra
-                     and result.alphas.get(n, 0.0) > 0.0}
-            self.seq += 1
-            frame = FusedFrame(self.seq, self.wallclock(), now, result.values, result.covered,
-                               result.drivers, result.alphas, extra)
-            self.last_frame = frame
-            for sink in self.sinks.values():
-                sink.send(frame)
+            frame = self.ticker.step(now, self.sources, self.sinks)
             if self._sink_retry:
                 self._retry_sinks(now)
             status = self._status_out
-            if status is not None:
-                self._status_out = None
-            elif self.status_in_tick and now >= self._next_status:
-                self._next_status = now + self.config.daemon.status_interval_s
-                status = self.status()
+            self._status_out = None
             if status is not None:
                 for sink in self.sinks.values():
                     sink.send_status(status)
-        self.durations.add(time.perf_counter() - t_start)
         return frame
 
-    # ---- counters and status ----------------------------------------------------------------
-    def count(self, group: str, name: str, n: int = 1) -> None:
-        with self._counter_lock:
-            g = self.counters.setdefault(group, {})
-            g[name] = g.get(name, 0) + n
+    # ---- status --------------------------------------------------------------------------------
+    def prepare_status(self, now: float) -> None:
+        """Build the status map off the tick thread when due; the next tick publishes it."""
+        if now >= self._next_status:
+            self._next_status = now + self.config.daemon.status_interval_s
+            self._status_out = self.status()
 
     def _rates(self, seq: int, srcs: dict[str, dict[str, Any]]) -> dict[str, Any]:
-        """Measured rates since the previous status: frames published per second and
-        samples per second of each source."""
+        """Frames published per second and samples per second of each source, since the
+        previous status."""
         now = self.clock()
         samples = {n: h.get("counters", {}).get("samples", 0) for n, h in srcs.items()}
         prev = self._rate_snapshot
@@ -186,34 +207,28 @@ class Engine:
         return {"frames_hz": (seq - prev[1]) / dt,
                 "sources_hz": {n: (c - prev[2].get(n, 0)) / dt for n, c in samples.items()}}
 
-    def prepare_status(self, now: float) -> None:
-        """Build the status map off the tick thread when due; the next tick publishes it."""
-        if now >= self._next_status:
-            self._next_status = now + self.config.daemon.status_interval_s
-            self._status_out = self.status()
-
     def status(self) -> dict[str, Any]:
-        """The status map.  Only the snapshot of layers, sources and sinks is taken under
-        the engine lock; health reports are gathered outside it, so a tick never waits."""
+        """The status map.  Only a snapshot is taken under the lock; health reports are
+        gathered outside it (each source contains its own failures), so a tick never waits."""
         with self.lock:
             layers = {layer.name: layer for layer in self.fusion.layers}
-            frame = self.last_frame
+            frame = self.ticker.last_frame
             sources = list(self.sources.items())
             sinks = list(self.sinks.items())
-            seq, missed = self.seq, self.missed_ticks
+            seq = self.ticker.seq
+            delays = dict(self.ticker.delays)
         srcs = {}
         for name, src in sources:
             layer = layers.get(name)
             srcs[name] = {
                 **src.health(),
-                "enabled": bool(layer.enabled) if layer else False,
-                "priority": layer.priority if layer else None,
-                "mode": layer.mode if layer else None,
-                "weight": layer.weight if layer else None,
+                **({"enabled": layer.enabled, "priority": layer.priority, "mode": layer.mode,
+                    "weight": layer.weight} if layer else
+                   {"enabled": False, "priority": None, "mode": None, "weight": None}),
                 "alpha": float(frame.alphas.get(name, 0.0)) if frame else 0.0,
             }
-        with self._counter_lock:
-            counters = {g: dict(c) for g, c in self.counters.items()}
+            if name in delays:
+                srcs[name]["delay_ms"] = delays[name].summary(1000.0)
         rates = self._rates(seq, srcs)
         return {
             "t": self.wallclock(),
@@ -222,209 +237,191 @@ class Engine:
             "uptime_s": self.clock() - self.started_at,
             "seq": seq,
             "rate_hz": self.config.daemon.rate_hz,
+            "publish": self.config.daemon.publish,
             "rates": rates,
-            "tick": {"lateness_ms": self.lateness.summary(1000.0),
-                     "duration_ms": self.durations.summary(1000.0),
-                     "missed": missed},
+            "tick": self.loop_stats.summary(),
             "sources": srcs,
             "sinks": {n: s.health() for n, s in sinks},
             "drivers": dict(frame.drivers) if frame else {},
-            "counters": counters,
+            "counters": self.counters.snapshot(),
             "config": self.config_path,
             "last_reload_error": self.last_reload_error,
         }
 
     # ---- control -----------------------------------------------------------------------------
     def handle(self, req: Any) -> dict[str, Any]:
-        """Run one control request; always returns exactly one reply map.
+        """Run one control request; always returns exactly one reply map."""
+        return self.commands.handle(req)
 
-        ``{"ok": true, ...}`` on success, ``{"ok": false, "error": why}`` otherwise.
-        """
-        try:
-            if not isinstance(req, dict):
-                raise ControlError(f"a request is a map with 'cmd', got {type(req).__name__}")
-            cmd = req.get("cmd")
-            if not isinstance(cmd, str) or not cmd:
-                raise ControlError(f"'cmd' must be a command name, got {cmd!r}; try 'help'")
-            out = self._dispatch(cmd, req)
-            self.count("control", "ok")
-            return {"ok": True, **(out if isinstance(out, dict) else {"result": out})}
-        except (ControlError, ConfigError, ConfigErrors) as err:
-            self.count("control", "errors")
-            return {"ok": False, "error": str(err)}
-        except FacedError as err:
-            self.count("control", "errors")
-            return {"ok": False, "error": f"{type(err).__name__}: {err}"}
-        except Exception as err:  # noqa: BLE001 - the daemon keeps running; the reply says why
-            self.count("control", "errors")
-            log.exception("control request %r failed", req)
-            return {"ok": False, "error": f"internal error: {type(err).__name__}: {err}"}
+    def _register_commands(self) -> None:
+        add = self.commands.add
+        add("help", "list commands", lambda a: {"commands": self.commands.docs()})
+        add("status", "daemon status: sources, sinks, counters, tick timing", lambda a: {"status": self.status()})
+        add("sources", "every source with its layer settings and health", self._cmd_sources)
+        add("source.enable", "{name}: enable a source (fades in; clears an error)",
+            lambda a: self._cmd_enable(a["name"], True), _Name)
+        add("source.disable", "{name}: disable a source (fades out)", lambda a: self._cmd_enable(a["name"], False),
+            _Name)
+        add("source.set", "{name, priority?, weight?, mode?, mask?, fade_ms?, stale_ms?, enabled?}: change a layer "
+            "(the same keys and bounds as the config file)", self._cmd_set, Layer, ("name", *LAYER_KEYS))
+        add("source.command", "{name, command, args?}: one of a source's own commands", self._cmd_source_command,
+            _SourceCommand)
+        add("calibrate", "re-capture the neutral face of every source that has a 'calibrate' command",
+            self._cmd_calibrate)
+        add("reload", "{path?}: reload the daemon's config file (or a .toml in its folder); keeps subscribers; "
+            "an invalid config keeps the running one", lambda a: self.reload(a.get("path"), remote=True), _Reload)
 
-    def _source(self, req: dict) -> Source:
-        name = req.get("name")
-        if name not in self.sources:
+    def _source(self, name: str) -> Source:
+        src = self.sources.get(name)
+        if src is None:
             raise ControlError(f"unknown source {name!r}; sources: " + ", ".join(self.sources))
-        return self.sources[name]
-
-    def _dispatch(self, cmd: str, req: dict) -> Any:
-        if cmd == "help":
-            return {"commands": COMMANDS}
-        if cmd == "status":
-            return {"status": self.status()}
-        if cmd == "sources":
-            st = self.status()["sources"]
-            with self.lock:
-                return {"sources": [{"name": n, "layer": {
-                    "priority": layer.priority, "mode": layer.mode, "weight": layer.weight,
-                    "mask": self.config.sources[n].layer.mask if n in self.config.sources else [],
-                    "fade_ms": layer.fade_s * 1000, "stale_ms": layer.stale_s * 1000,
-                    "enabled": layer.enabled}, **st[n]} for n, layer in
-                    ((lay.name, lay) for lay in self.fusion.layers)]}
-        if cmd in ("source.enable", "source.disable"):
-            src = self._source(req)
-            enable = cmd == "source.enable"
-            with self.lock:
-                self.fusion.update_layer(src.name, enabled=enable)
-                if enable:
-                    src.start()
-            if not enable:
-                # stop the device after the fade-out; the layer already holds its last values
-                threading.Timer(self._layer(src.name).fade_s + 0.05, self._stop_if_disabled, (src.name,)).start()
-            return {"name": src.name, "enabled": enable}
-        if cmd == "source.set":
-            src = self._source(req)
-            changes = self._layer_changes(src.name, req)
-            with self.lock:
-                layer = self.fusion.update_layer(src.name, **changes)
-            return {"name": src.name, "layer": {"priority": layer.priority, "mode": layer.mode,
-                                                "weight": layer.weight, "enabled": layer.enabled,
-                                                "fade_ms": layer.fade_s * 1000, "stale_ms": layer.stale_s * 1000}}
-        if cmd == "source.command":
-            src = self._source(req)
-            c = req.get("command")
-            if not isinstance(c, str):
-                raise ControlError(f"'command' must be a string, got {c!r}")
-            args = req.get("args", {})
-            if not isinstance(args, dict):
-                raise ControlError(f"'args' must be a map, got {args!r}")
-            return {"name": src.name, "result": src.command(c, args)}
-        if cmd in ("constant.set", "constant.clear"):
-            name = req.get("name", "constant")
-            src = self.sources.get(name)
-            if src is None or src.kind != "constant":
-                raise ControlError(f"{cmd}: no constant source named {name!r}")
-            args = {k: v for k, v in req.items() if k not in ("cmd", "name")}
-            return {"name": name, **src.command(cmd.split(".")[1], args)}
-        if cmd == "calibrate":
-            hits = [s for s in self.sources.values() if s.kind == "webcam"]
-            if not hits:
-                raise ControlError("calibrate: no webcam source is configured")
-            return {"calibrated": {s.name: s.command("calibrate", {k: v for k, v in req.items() if k != "cmd"})
-                                   for s in hits}}
-        if cmd == "reload":
-            return self.reload(req.get("path"))
-        if "." in cmd:
-            prefix, rest = cmd.split(".", 1)
-            target = self.sources.get(prefix) or next(
-                (s for s in self.sources.values() if s.kind == prefix), None)
-            if target is not None:
-                args = {k: v for k, v in req.items() if k != "cmd"}
-                try:
-                    return {"name": target.name, "result": target.command(cmd, args)}
-                except ControlError as first:
-                    if "has no command" not in str(first):
-                        raise
-                    return {"name": target.name, "result": target.command(rest, args)}
-        raise ControlError(f"unknown command {cmd!r}; commands: " + ", ".join(COMMANDS))
+        return src
 
     def _layer(self, name: str) -> Layer:
         return next(lay for lay in self.fusion.layers if lay.name == name)
 
+    def _cmd_sources(self, _: dict) -> dict:
+        st = self.status()["sources"]
+        with self.lock:
+            layers = list(self.fusion.layers)
+        return {"sources": [{"name": lay.name, "layer": lay.settings(), **st.get(lay.name, {})} for lay in layers]}
+
+    def _cmd_enable(self, name: str, enable: bool) -> dict:
+        src = self._source(name)
+        with self.lock:
+            self.fusion.update_layer(name, enabled=enable)
+        if enable:
+            if src.faulted:
+                src.stop()
+            src.start()
+        else:
+            # stop the device after the fade-out; the layer holds its last values meanwhile
+            timer = threading.Timer(self._layer(name).fade_s + 0.05, self._stop_if_disabled, (name,))
+            timer.daemon = True
+            timer.start()
+        return {"name": name, "enabled": enable}
+
     def _stop_if_disabled(self, name: str) -> None:
         with self.lock:
-            if not self._layer(name).enabled and name in self.sources:
-                self.sources[name].stop()
+            src = self.sources.get(name)
+            disabled = src is not None and not self._layer(name).enabled
+        if disabled and src is not None:
+            src.stop()
 
-    def _layer_changes(self, name: str, req: dict) -> dict[str, Any]:
-        changes: dict[str, Any] = {}
-        known = {"priority", "weight", "mode", "mask", "fade_ms", "stale_ms", "enabled"}
-        for k, v in req.items():
-            if k in ("cmd", "name"):
-                continue
-            if k not in known:
-                raise ControlError(f"source.set: unknown key {k!r}; allowed: " + ", ".join(sorted(known)))
-            path = f"source.set.{k}"
-            if k == "priority":
-                if not isinstance(v, int) or isinstance(v, bool) or not -1000 <= v <= 1000:
-                    raise ControlError(f"{path}: got {v!r}; allowed: an integer in -1000 .. 1000")
-                changes["priority"] = v
-            elif k == "weight":
-                if not isinstance(v, (int, float)) or isinstance(v, bool) or not 0 <= v <= 1:
-                    raise ControlError(f"{path}: got {v!r}; allowed: a number in 0 .. 1")
-                changes["weight"] = float(v)
-            elif k == "mode":
-                if v not in ("override", "additive"):
-                    raise ControlError(f"{path}: got {v!r}; allowed: 'override' or 'additive'")
-                changes["mode"] = v
-            elif k == "mask":
-                if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
-                    raise ControlError(f"{path}: got {v!r}; allowed: a list of region or channel names")
-                changes["mask"] = channels.mask_for(v, path)
-            elif k in ("fade_ms", "stale_ms"):
-                if not isinstance(v, (int, float)) or isinstance(v, bool) or v < 0 or v > 3.6e6:
-                    raise ControlError(f"{path}: got {v!r}; allowed: milliseconds in 0 .. 3600000")
-                changes[k.replace("_ms", "_s")] = float(v) / 1000.0
-            elif k == "enabled":
-                if not isinstance(v, bool):
-                    raise ControlError(f"{path}: got {v!r}; allowed: true or false")
-                changes["enabled"] = v
+    def _cmd_set(self, fields: dict) -> dict:
+        name = fields.get("name")
+        if name is None:
+            raise ControlError("source.set: 'name' (a source name) is required")
+        self._source(name)
+        changes = {k: v for k, v in fields.items() if k != "name"}
         if not changes:
-            raise ControlError("source.set: nothing to change; give priority, weight, mode, mask, fade_ms or stale_ms")
-        return changes
+            raise ControlError("source.set: nothing to change; give " + ", ".join(LAYER_KEYS))
+        with self.lock:
+            try:
+                layer = self.fusion.update_layer(name, **changes)
+            except ValueError as err:
+                raise ControlError(f"source.set: {err}") from err
+        return {"name": name, "layer": layer.settings()}
+
+    def _cmd_source_command(self, a: dict) -> dict:
+        src = self._source(a["name"])
+        return source_reply(src.name, src.command(a["command"], a.get("args") or {}))
+
+    def _cmd_calibrate(self, _: dict) -> dict:
+        hits = [s for s in self.sources.values() if "calibrate" in s.COMMANDS and s.started]
+        if not hits:
+            raise ControlError("calibrate: no running source can calibrate (a webcam source does)")
+        return {"calibrated": {s.name: s.command("calibrate", {}) for s in hits}}
 
     # ---- reload --------------------------------------------------------------------------------
-    def reload(self, path: str | None = None) -> dict[str, Any]:
-        """Reload the config file; keeps unchanged sinks (and their subscribers) and sources."""
-        path = path or self.config_path
+    def _confine(self, path: str | None) -> str | None:
+        """The file a reload may read: the daemon's own config file, or a ``.toml`` file in
+        its folder.  Anything else is refused before it is opened."""
+        if path is None:
+            return self.config_path
+        if self.config_path is None:
+            raise ControlError("reload.path: refused; this daemon runs on the embedded default, so reload "
+                               "takes no path (start it with --config FILE to reload files from that folder)")
+        folder = Path(self.config_path).resolve().parent
+        want = Path(path) if Path(path).is_absolute() else folder / path
+        resolved = want.resolve()
+        if resolved.parent != folder or resolved.suffix != ".toml":
+            raise ControlError(f"reload.path: refused; allowed: the daemon's config file or a .toml file in "
+                               f"its folder {str(folder)!r}")
+        return str(resolved)
+
+    def reload(self, path: str | None = None, remote: bool = False) -> dict[str, Any]:
+        """Reload the config file; keeps unchanged sinks (and their subscribers) and sources.
+
+        ``remote``: the request came over the network; errors then name the keys and what
+        is allowed but never echo the file's values (they are in the daemon's log)."""
+        if not self._reload_lock.acquire(blocking=False):
+            self.count("engine", "reloads_refused")
+            raise ControlError("reload: another reload is in progress; try again")
         try:
-            new = config_mod.load(path, overrides=self.config_overrides)
-        except ConfigErrors as err:
-            self.last_reload_error = str(err)
-            log.error("reload rejected, keeping the running config: %s", err)
-            self.count("engine", "reload_errors")
-            raise
-        self.apply_config(new)
-        self.config_path = path
-        self.last_reload_error = None
-        self.count("engine", "reloads")
-        log.info("config reloaded from %s", path or "the embedded default")
-        return {"reloaded": path or "<embedded default>", "sources": list(new.sources), "sinks": list(new.sinks)}
+            now = self.clock()
+            gap = self.config.daemon.reload_min_interval_s
+            if now - self._last_reload < gap:
+                self.count("engine", "reloads_refused")
+                raise ControlError(f"reload: rate-limited (daemon.reload_min_interval_s = {gap:g} s); "
+                                   f"try again in {(gap - (now - self._last_reload)) * 1000:.0f} ms")
+            self._last_reload = now
+            path = self._confine(path) if remote else (path or self.config_path)
+            try:
+                new = config_mod.load(path, overrides=self.overrides)
+            except ConfigErrors as err:
+                self.last_reload_error = str(err)
+                self.count("engine", "reload_errors")
+                log.error("reload rejected, keeping the running config: %s", err)
+                if remote:
+                    raise ControlError("reload rejected, the running config stays: " + "; ".join(
+                        f"{e.path}: allowed: {e.allowed}" for e in err.errors) + " (values in the daemon's log)"
+                    ) from None
+                raise
+            self.apply_config(new)
+            self.config_path = path
+            self.last_reload_error = None
+            self.count("engine", "reloads")
+            log.info("config reloaded from %s", path or "the embedded default")
+            return {"reloaded": path or "<embedded default>", "sources": list(new.sources), "sinks": list(new.sinks)}
+        finally:
+            self._reload_lock.release()
 
-    def apply_config(self, new: Config) -> None:
+    def apply_config(self, new: Config) -> ReloadPlan:
+        """Prepare what ``new`` changes off the lock, swap it in at once, then stop and
+        close what went away."""
+        plan = reconcile(self.config, new)
+        # 1. replaced or removed sinks close first (a replacement may bind the same port)
         with self.lock:
-            old = self.config
-            for name, spec in old.sources.items():
-                if name not in new.sources or new.sources[name].options != spec.options \
-                        or new.sources[name].cls is not spec.cls \
-                        or new.sources[name].layer.isolate != spec.layer.isolate:
-                    self.sources.pop(name).stop()
-            for name, spec in new.sources.items():
-                if name not in self.sources:
-                    self._start_source(spec)
-                elif spec.layer.enabled:
-                    self.sources[name].start()
-            self.fusion.set_layers([layer_from(s) for s in new.sources.values()])
-            for name, spec in old.sinks.items():
-                if name not in new.sinks or new.sinks[name].options != spec.options \
-                        or new.sinks[name].kind != spec.kind:
-                    self.sinks.pop(name).close()
-                    self._sink_retry.pop(name, None)
-            for name, spec in new.sinks.items():
-                if name not in self.sinks:
-                    self._open_sink(spec)
+            closing = [self.sinks.pop(n) for n in plan.close_sinks if n in self.sinks]
+            for n in plan.close_sinks:
+                self._sink_retry.pop(n, None)
+        for sink in closing:
+            sink.close()
+        # 2. new sources are built and started, new sinks opened: slow work, off the lock
+        built = {spec.name: self._build_source(spec) for spec in plan.start_sources}
+        for spec in plan.open_sinks:
+            self._add_sink(spec)
+        # 3. one swap
+        with self.lock:
+            stopping = [self.sources.pop(n) for n in plan.stop_sources if n in self.sources]
+            for n in plan.stop_sources:
+                self.ticker.forget(n)
+            self.sources.update(built)
+            self.fusion.set_layers([s.layer for s in new.sources.values()])
+            kept = [self.sources[n] for n in plan.keep_sources if n in self.sources]
             self.config = new
-        if self.reload_hook is not None:
-            self.reload_hook(new)
+        # 4. what went away stops outside the lock; kept sources enabled anew start
+        for src in stopping:
+            try:
+                src.stop()
+            except Exception as err:  # noqa: BLE001 - stopping goes on for the others
+                log.warning("stopping source %s: %s", src.name, err)
+        for src in kept:
+            src.start()
+        if self.on_reload is not None:
+            self.on_reload(new)
+        return plan
 
 
-__all__ = ["Engine", "COMMANDS", "layer_from"]
+__all__ = ["Engine"]

@@ -113,7 +113,8 @@ class IsolatedSource(Source):
     def __init__(self, cls: type[Source], name: str, options: Any = None,
                  context: SourceContext | None = None, restart_max_s: float = 30.0) -> None:
         super().__init__(name, options if options is not None else cls.Options(), context)
-        self.kind = cls.kind  # type: ignore[misc]  # the engine finds webcams by kind
+        self.kind = cls.kind  # type: ignore[misc]  # requests are routed by kind
+        self.COMMANDS = cls.COMMANDS  # type: ignore[misc]  # and the child's commands
         self._cls = cls
         self._restart_max_s = restart_max_s
         self._proc: multiprocessing.process.BaseProcess | None = None

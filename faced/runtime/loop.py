@@ -1,9 +1,21 @@
-"""The tick loop: calls ``engine.tick`` at a fixed rate on a drift-free schedule.
+"""The tick loop: publishes frames on fresh data and on a drift-free fixed schedule.
 
-Tick ``k`` is due at ``t0 + k / rate``; the loop sleeps until the next due time, so
-errors never accumulate.  If the loop falls more than one period behind (a stalled
-machine), the missed ticks are counted and the schedule jumps ahead instead of bursting.
-Lateness (start time minus due time) and tick durations feed the status statistics.
+Fixed tick ``k`` is due at ``t0 + k / rate``; the loop sleeps until then, so errors never
+accumulate.  If it falls more than one period behind (a stalled machine), the missed
+ticks are counted and the schedule jumps ahead instead of bursting.
+
+With ``publish = "on_data"`` (the default) the loop also wakes when a source signals a
+fresh sample (``fresh`` event: a webcam frame, an audio block, a VMC packet, a gamepad
+report) and publishes at once, so a capture does not wait for the next tick.  Frames are
+at least ``1 / max_rate_hz`` apart: data that comes sooner is coalesced into one frame
+at the earliest allowed time, so a flooding source cannot raise the output rate above
+the cap or starve anything.  A fixed tick that falls within that gap after a data frame
+is merged into it (counted, not published twice).  The fixed tick remains the floor
+rate and carries what has no fresh data (idle motion, fades): with only such sources the
+output is exactly ``rate_hz``.
+
+The loop owns its :class:`LoopStats` (lateness of fixed ticks, durations, missed,
+merged); status reads them.  Consumes a ``tick(now)`` callable; emits nothing else.
 """
 
 from __future__ import annotations
@@ -12,23 +24,38 @@ import logging
 import threading
 import time
 from collections.abc import Callable
+from typing import Any
+
+from faced.runtime.stats import LoopStats
 
 log = logging.getLogger("faced.loop")
 
 
 class TickLoop:
-    def __init__(self, engine, rate_hz: float, clock: Callable[[], float] = time.monotonic,
-                 on_tick: Callable[[float], None] | None = None) -> None:
-        self.engine = engine
+    def __init__(self, tick: Callable[[float], Any], rate_hz: float, clock: Callable[[], float] = time.monotonic,
+                 on_tick: Callable[[float], None] | None = None, stats: LoopStats | None = None,
+                 fresh: threading.Event | None = None, publish: str = "fixed", max_rate_hz: float = 240.0,
+                 on_error: Callable[[], None] | None = None) -> None:
+        self.tick = tick
         self.clock = clock
         self.period = 1.0 / rate_hz
         self.on_tick = on_tick
+        self.on_error = on_error
+        self.stats = stats or LoopStats(int(rate_hz * 60))
+        self.fresh = fresh or threading.Event()
+        self.on_data = publish == "on_data"
+        self.min_gap = 1.0 / max_rate_hz
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._rate_change: float | None = None
+        self._change: tuple[float, str, float] | None = None
+        self._last_pub = float("-inf")
+        self._last_data_pub = float("-inf")
 
-    def set_rate(self, rate_hz: float) -> None:
-        self._rate_change = rate_hz
+    def set_rate(self, rate_hz: float, publish: str | None = None, max_rate_hz: float | None = None) -> None:
+        """Change the schedule from the next tick on (a reload)."""
+        self._change = (rate_hz, publish or ("on_data" if self.on_data else "fixed"),
+                        max_rate_hz or 1.0 / self.min_gap)
+        self.fresh.set()
 
     def start(self) -> None:
         self._thread = threading.Thread(target=self._run, name="faced-tick", daemon=True)
@@ -36,38 +63,73 @@ class TickLoop:
 
     def stop(self, timeout: float = 2.0) -> None:
         self._stop.set()
+        self.fresh.set()
         if self._thread is not None:
             self._thread.join(timeout)
 
+    def _publish(self, now: float) -> None:
+        self.fresh.clear()  # this frame takes every sample that is there now
+        t = time.perf_counter()
+        try:
+            self.tick(now)
+        except Exception:  # noqa: BLE001 - a bug in one tick must not stop publishing
+            if self.on_error is not None:
+                self.on_error()
+            log.exception("tick failed")
+        self.stats.durations.add(time.perf_counter() - t)
+        self._last_pub = now
+        if self.on_tick is not None:
+            self.on_tick(now)
+
     def _run(self) -> None:
-        clock = self.clock
+        clock, stats = self.clock, self.stats
         t0 = clock()
         k = 0
         while not self._stop.is_set():
-            if self._rate_change is not None:
-                self.period = 1.0 / self._rate_change
-                self._rate_change = None
+            if self._change is not None:
+                rate, publish, cap = self._change
+                self._change = None
+                self.period, self.on_data, self.min_gap = 1.0 / rate, publish == "on_data", 1.0 / cap
                 t0, k = clock(), 0
             due = t0 + k * self.period
             now = clock()
-            wait = due - now
-            if wait > 0:
-                if self._stop.wait(wait):
+            if due > now:
+                if self.on_data:
+                    data = self.fresh.wait(due - now)
+                else:
+                    data = False
+                    self._stop.wait(due - now)
+                if self._stop.is_set():
                     break
                 now = clock()
+                if data:
+                    self.fresh.clear()
+                    if self._change is not None:
+                        continue
+                    earliest = self._last_pub + self.min_gap
+                    if earliest >= due:
+                        continue  # the fixed tick comes first and carries it
+                    if earliest > now:
+                        if self._stop.wait(earliest - now):
+                            break
+                        now = clock()
+                    self._publish(now)
+                    self._last_data_pub = now
+                    stats.on_data += 1
+                    continue
             late = now - due
             if late > self.period:
                 skipped = int(late / self.period)
-                self.engine.missed_ticks += skipped
+                stats.missed += skipped
                 k += skipped
-                due = t0 + k * self.period
-                late = now - due
-            self.engine.lateness.add(max(0.0, late))
-            try:
-                self.engine.tick(now)
-            except Exception:  # noqa: BLE001 - a bug in one tick must not stop publishing
-                self.engine.count("engine", "tick_errors")
-                log.exception("tick %d failed", k)
-            if self.on_tick is not None:
-                self.on_tick(now)
+                late = now - (t0 + k * self.period)
+            stats.lateness.add(max(0.0, late))
             k += 1
+            if self.on_data and now - self._last_data_pub < self.min_gap:
+                stats.merged += 1
+                continue
+            self._publish(now)
+            stats.fixed += 1
+
+
+__all__ = ["TickLoop"]

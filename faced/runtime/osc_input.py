@@ -1,10 +1,12 @@
 """The OSC input: VMC from other tools and faced's own ``/faced/...`` control addresses.
 
 Consumes UDP datagrams (OSC messages or bundles) on ``osc_input.host:port`` (39540 by
-default, the VMC Assistant port); emits calls on the engine:
+default, the VMC Assistant port); emits requests through one ``handle(request)`` callable (the engine's), nothing else:
 
-* ``/VMC/Ext/Blend/Val (s, f)`` and ``/VMC/Ext/Blend/Apply`` -> the external source;
-* ``/VMC/Ext/Bone/Pos (s, 7 f)`` for ``Head`` -> the external source's head rotation;
+* ``/VMC/Ext/Blend/Val (s, f)``, ``/VMC/Ext/Blend/Apply`` and ``/VMC/Ext/Bone/Pos (s, 7 f)``
+  for ``Head``: the VMC data of one datagram, in order, as one ``<external>.vmc`` request
+  to the external source (surplus arguments are ignored, as the VMC spec asks; wrong
+  types are refused);
 * ``/VMC/Ext/OK``, ``/VMC/Ext/T``, ``/VMC/Ext/Root/Pos``, other ``/VMC/...`` -> accepted, ignored;
 * ``/faced/source/enable s``, ``/faced/source/disable s``, ``/faced/calibrate``,
   ``/faced/reload`` -> the same control commands as the control endpoint;
@@ -21,9 +23,12 @@ from __future__ import annotations
 import logging
 import socket
 import threading
+import time
+from collections.abc import Callable
+from typing import Any
 
 from faced.errors import DeviceError, ProtocolError
-from faced.runtime.stats import RateLimitedLog
+from faced.runtime.stats import Counters, RateLimitedLog
 from faced.wire import osc
 
 log = logging.getLogger("faced.osc_input")
@@ -32,8 +37,10 @@ _IGNORED_VMC = ("/VMC/Ext/OK", "/VMC/Ext/T", "/VMC/Ext/Root/Pos")
 
 
 class OscInput:
-    def __init__(self, engine, host: str, port: int, max_datagram: int, external_source: str) -> None:
-        self.engine = engine
+    def __init__(self, handle: Callable[[Any], dict], counters: Counters, host: str, port: int,
+                 max_datagram: int, external_source: str) -> None:
+        self.handle = handle
+        self.counters = counters
         self.host, self.port = host, port
         self.max_datagram = max_datagram
         self.external_name = external_source
@@ -63,9 +70,9 @@ class OscInput:
         self._sock.close()
 
     def _bad(self, kind: str, msg: str) -> None:
-        self.engine.count("osc_input", kind)
-        self.engine.count("osc_input", "errors")
-        self._rlog.warn(kind, f"osc_input: {msg}", self.engine.clock())
+        self.counters.count("osc_input", kind)
+        self.counters.count("osc_input", "errors")
+        self._rlog.warn(kind, f"osc_input: {msg}", time.monotonic())
 
     def _run(self) -> None:
         while not self._stop.is_set():
@@ -78,63 +85,65 @@ class OscInput:
                     return
                 self._bad("socket_errors", f"receive failed: {err}")
                 continue
-            self.engine.count("osc_input", "datagrams")
+            self.counters.count("osc_input", "datagrams")
             if len(data) > self.max_datagram:
                 self._bad("oversized", f"datagram from {addr[0]}:{addr[1]} is larger than "
                           f"osc_input.max_datagram = {self.max_datagram} bytes; dropped")
                 continue
             self.handle_datagram(data, addr)
 
-    def handle_datagram(self, data: bytes, addr=("?", 0)) -> None:
+    def handle_datagram(self, data: bytes, addr: tuple = ("?", 0)) -> None:
         try:
             messages = osc.decode(data)
         except ProtocolError as err:
             self._bad("malformed", f"from {addr[0]}:{addr[1]}: {err}")
             return
-        now = self.engine.clock()
+        ops: list[list] = []
         for m in messages:
-            self.engine.count("osc_input", "messages")
+            self.counters.count("osc_input", "messages")
             try:
-                self._route(m, now)
+                self._route(m, ops)
             except ProtocolError as err:
                 self._bad("bad_arguments", str(err))
+        if ops:
+            self._send_vmc(ops)
 
-    def _external(self):
-        return self.engine.sources.get(self.external_name)
+    def _send_vmc(self, ops: list[list]) -> None:
+        """One request per datagram for the VMC data it held, in order (the VMC rule:
+        Blend/Val values take effect on Apply)."""
+        reply = self.handle({"cmd": f"{self.external_name}.vmc", "ops": ops})
+        if not reply.get("ok"):
+            self._bad("bad_arguments", f"VMC data refused: {reply.get('error')}")
+            return
+        unknown = (reply.get("result") or {}).get("unknown") or []
+        if unknown:
+            self.counters.count("osc_input", "unknown_names", len(unknown))
+            self._rlog.warn("unknown_name", f"osc_input: /VMC/Ext/Blend/Val: unknown blendshape names "
+                            f"{sorted(set(unknown))!r} (allowed: ARKit names, _L/_R spellings)", time.monotonic())
 
-    def _route(self, m: osc.OscMessage, now: float) -> None:
+    def _route(self, m: osc.OscMessage, ops: list[list]) -> None:
         a = m.address
         if a == "/VMC/Ext/Blend/Val":
-            if m.typetags != "sf" and not (len(m.args) == 2 and isinstance(m.args[0], str)
-                                          and m.typetags[1:] in ("d", "i")):
+            # the VMC spec: receivers ignore arguments beyond those they know
+            if len(m.args) < 2 or not isinstance(m.args[0], str) or m.typetags[1:2] not in ("f", "d", "i"):
                 raise ProtocolError(f"{a}: expected arguments (s name, f value), got type tags "
                                     f"',{m.typetags}' {list(m.args)!r}")
-            ext = self._external()
-            if ext is None or not hasattr(ext, "blend"):
-                self._bad("no_external_source", f"{a}: no external source named {self.external_name!r}")
-                return
-            if not ext.blend(m.args[0], float(m.args[1]), now):
-                self._rlog.warn("unknown_name", f"osc_input: {a}: unknown blendshape name {m.args[0]!r} "
-                                "(allowed: ARKit names, _L/_R spellings)", now)
-                self.engine.count("osc_input", "unknown_names")
+            ops.append(["blend", m.args[0], float(m.args[1])])
         elif a == "/VMC/Ext/Blend/Apply":
-            ext = self._external()
-            if ext is not None and hasattr(ext, "apply"):
-                ext.apply(now)
+            ops.append(["apply"])
         elif a == "/VMC/Ext/Bone/Pos":
-            if m.typetags != "sfffffff":
+            if len(m.typetags) < 8 or m.typetags[:8] != "sfffffff":
                 raise ProtocolError(f"{a}: expected (s bone, 7 f px py pz qx qy qz qw), got ',{m.typetags}'")
-            ext = self._external()
-            if ext is not None and hasattr(ext, "bone"):
-                ext.bone(m.args[0], tuple(m.args[4:8]), now)
+            if m.args[0] == "Head":
+                ops.append(["bone", m.args[0], *(float(x) for x in m.args[4:8])])
         elif a in _IGNORED_VMC or a.startswith("/VMC/"):
             return
         elif a.startswith("/faced/"):
             self._control(m)
         else:
-            self.engine.count("osc_input", "unknown_address")
+            self.counters.count("osc_input", "unknown_address")
             self._rlog.warn("unknown_address", f"osc_input: unknown address {a!r} (allowed: /VMC/Ext/..., /faced/...)",
-                            self.engine.clock())
+                            time.monotonic())
 
     def _control(self, m: osc.OscMessage) -> None:
         parts = m.address.strip("/").split("/")[1:]
@@ -144,14 +153,19 @@ class OscInput:
                 raise ProtocolError(f"{m.address}: expected (s source name), got ',{m.typetags}'")
             req = {"cmd": f"source.{parts[1]}", "name": args[0]}
         elif parts in (["calibrate"], ["reload"]):
+            if args:
+                raise ProtocolError(f"{m.address}: takes no arguments, got ',{m.typetags}'")
             req = {"cmd": parts[0]}
         elif len(parts) == 2:
             req = {"cmd": "source.command", "name": parts[0], "command": parts[1], "args": {"args": args}}
         else:
-            self.engine.count("osc_input", "unknown_address")
+            self.counters.count("osc_input", "unknown_address")
             self._rlog.warn("unknown_address", f"osc_input: unknown address {m.address!r} "
-                            "(allowed: /faced/<source>/<command>, /faced/source/enable, ...)", self.engine.clock())
+                            "(allowed: /faced/<source>/<command>, /faced/source/enable, ...)", time.monotonic())
             return
-        reply = self.engine.handle(req)
+        reply = self.handle(req)
         if not reply.get("ok"):
             self._bad("control_errors", f"{m.address} {args!r}: {reply.get('error')}")
+
+
+__all__ = ["OscInput"]

@@ -49,3 +49,43 @@ class RateLimitedLog:
             more = self._suppressed.pop(kind, 0)
             self._last[kind] = now
         self.log.warning("%s%s", msg, f" (and {more} more like it in the last {self.interval:g} s)" if more else "")
+
+
+class Counters:
+    """Named counter groups (``control``, ``osc_input``, ``engine``...), thread-safe."""
+
+    def __init__(self, groups: tuple[str, ...] = ("control", "osc_input", "engine")) -> None:
+        self._groups: dict[str, dict[str, int]] = {g: {} for g in groups}
+        self._lock = threading.Lock()
+
+    def count(self, group: str, name: str, n: int = 1) -> None:
+        with self._lock:
+            g = self._groups.setdefault(group, {})
+            g[name] = g.get(name, 0) + n
+
+    def snapshot(self) -> dict[str, dict[str, int]]:
+        with self._lock:
+            return {g: dict(c) for g, c in self._groups.items()}
+
+
+class LoopStats:
+    """What the tick loop measures (it alone writes; status reads): lateness of fixed
+    ticks against their schedule, tick durations, missed ticks, and the frames published
+    on fresh data versus on the fixed tick."""
+
+    def __init__(self, n: int) -> None:
+        self.lateness = Rolling(n)
+        self.durations = Rolling(n)
+        self.missed = 0
+        self.fixed = 0
+        self.on_data = 0
+        #: fixed ticks not published because a fresh-data frame had just gone out
+        self.merged = 0
+
+    def summary(self) -> dict[str, object]:
+        return {"lateness_ms": self.lateness.summary(1000.0), "duration_ms": self.durations.summary(1000.0),
+                "missed": self.missed, "published": {"fixed": self.fixed, "on_data": self.on_data,
+                                                     "merged": self.merged}}
+
+
+__all__ = ["Counters", "LoopStats", "RateLimitedLog", "Rolling"]

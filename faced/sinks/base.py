@@ -76,6 +76,10 @@ class Sink:
         out.update(self._health())
         return out
 
+    def note_error(self, message: str) -> None:
+        """Remember the newest error for status (``last_error``)."""
+        self._last_error = message
+
     def count(self, counter: str, n: int = 1) -> None:
         with self._lock:
             self._counters[counter] = self._counters.get(counter, 0) + n

@@ -10,9 +10,9 @@ import importlib
 import pkgutil
 
 from faced.errors import ConfigError
-from faced.sources.base import LayerConfig, NoOptions, Source, SourceContext
+from faced.sources.base import NoOptions, Source, SourceContext
 
-__all__ = ["Source", "SourceContext", "LayerConfig", "NoOptions", "kinds", "load"]
+__all__ = ["Source", "SourceContext", "NoOptions", "kinds", "load"]
 
 _NOT_KINDS = {"base"}
 

@@ -23,8 +23,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
 from faced.core.frame import Sample
-from faced.errors import ControlError
-from faced.schema import opt
+from faced.errors import ConfigError, ControlError
 
 log = logging.getLogger("faced.source")
 
@@ -43,11 +42,14 @@ class SourceContext:
     ``request(command, args)`` runs a control command exactly as the control endpoint
     would (``{"cmd": "source.enable", "name": "webcam"}`` ...), returning the reply
     map; a gamepad button uses it to switch rigs or calibrate.  ``clock`` is the
-    monotonic clock the tick loop uses.
+    monotonic clock the tick loop uses.  ``notify(name)`` tells the engine a fresh
+    sample is there (``_push`` calls it), so it is published without waiting for a tick.
     """
 
     request: Callable[[str, dict], dict] = lambda cmd, args: {"ok": False, "error": "no runtime"}
     clock: Callable[[], float] = time.monotonic
+    #: called with the source's name when it has a fresh sample (the engine publishes at once)
+    notify: Callable[[str], None] = lambda name: None
 
 
 class Source:
@@ -58,6 +60,9 @@ class Source:
     #: True for sources that push samples from their own threads and so can run in a
     #: child process (layer key ``isolate``; see faced/runtime/isolated.py).
     ISOLATABLE: ClassVar[bool] = False
+    #: The control commands this source handles, ``{name: what it does}``; the engine
+    #: routes ``<source name or kind>.<name>`` here (``rig.point``, ``webcam.calibrate``).
+    COMMANDS: ClassVar[dict[str, str]] = {}
 
     def __init__(self, name: str, options: Any = None, context: SourceContext | None = None) -> None:
         self.name = name
@@ -69,6 +74,7 @@ class Source:
         self._message = ""
         self._counters: dict[str, int] = {}
         self._started = False
+        self._faulted = False
 
     @property
     def started(self) -> bool:
@@ -81,6 +87,7 @@ class Source:
         if self._started:
             return
         self._started = True
+        self._faulted = False
         self._set_state("starting")
         try:
             self._open()
@@ -103,24 +110,59 @@ class Source:
 
     def sample(self, now: float) -> Sample | None:
         """The newest sample at tick time ``now`` (monotonic seconds), or None.  Never blocks."""
+        if self._faulted:
+            return None
         try:
             return self._sample_at(now)
-        except Exception as err:  # noqa: BLE001 - counted and reported, the tick goes on
+        except Exception as err:  # noqa: BLE001 - contained to this source, the tick goes on
             self.count("errors")
-            self._set_state("error", f"{type(err).__name__}: {err}")
+            self.fault("sample", err)
             return None
 
     def health(self) -> dict[str, Any]:
-        """``{"state", "message", "counters", ...}`` for status; adapters may add keys via ``_health``."""
+        """``{"state", "message", "counters", ...}`` for status; adapters may add keys via
+        ``_health``.  Never raises: a failing ``_health`` puts the source in ``error``."""
+        try:
+            extra = self._health()
+        except Exception as err:  # noqa: BLE001 - contained to this source, reported in status
+            self.fault("health", err)
+            extra = {}
         with self._lock:
             out = {"kind": self.kind, "state": self._state, "message": self._message,
                    "counters": dict(self._counters)}
-        out.update(self._health())
+        out.update(extra)
         return out
 
     def command(self, name: str, args: dict[str, Any]) -> Any:
-        """Run a source-specific control command (``rig.point``, ``calibrate``...)."""
-        return self._command(name, args)
+        """Run one of this source's control commands (a key of ``COMMANDS``).  A bad request
+        raises ControlError; any other failure is contained: the source goes to ``error``
+        (and so fades out) and the caller gets a ControlError saying why."""
+        for prefix in (f"{self.name}.", f"{self.kind}."):
+            if name.startswith(prefix) and name not in self.COMMANDS:
+                name = name[len(prefix):]
+        if name not in self.COMMANDS:
+            known = ", ".join(sorted(self.COMMANDS)) or "none"
+            raise ControlError(f"source {self.name!r} ({self.kind}) has no command {name!r}; its commands: {known}")
+        try:
+            return self._command(name, args)
+        except (ControlError, ConfigError):
+            raise
+        except Exception as err:  # noqa: BLE001 - contained to this source
+            self.fault(f"command {name!r}", err)
+            raise ControlError(f"source {self.name!r}: command {name!r} failed: {type(err).__name__}: {err}; "
+                               "the source is in error until it is enabled again") from err
+
+    def fault(self, where: str, err: BaseException) -> None:
+        """Contain a failure of this source: state ``error`` with the reason; the engine
+        takes no more samples from it (its layer fades out) until it is restarted."""
+        self.count("faults")
+        self._set_state("error", f"{where} failed: {type(err).__name__}: {err}")
+        with self._lock:
+            self._faulted = True
+
+    @property
+    def faulted(self) -> bool:
+        return self._faulted
 
     # ---- for adapters -------------------------------------------------------------------
     def _push(self, sample: Sample) -> None:
@@ -128,6 +170,7 @@ class Source:
         with self._lock:
             self._latest = sample
             self._counters["samples"] = self._counters.get("samples", 0) + 1
+        self.context.notify(self.name)
 
     def count(self, counter: str, n: int = 1) -> None:
         """Increment a health counter (thread-safe)."""
@@ -162,17 +205,4 @@ class Source:
         return {}
 
 
-@dataclass(frozen=True)
-class LayerConfig:
-    """The keys every ``[sources.NAME]`` table has, besides the kind's own options."""
-
-    kind: str = opt("", "which adapter: idle, constant, external, webcam, rig, lipsync (defaults to the table name)")
-    enabled: bool = opt(True, "start this source")
-    priority: int = opt(0, "higher wins per channel", min=-1000, max=1000)
-    mode: Literal["override", "additive"] = opt("override", "override replaces lower layers; additive adds, clamped to [0, 1]")
-    weight: float = opt(1.0, "layer strength", min=0.0, max=1.0)
-    mask: list[str] = opt(["all"], "regions or channels this layer may drive; '!name' removes")
-    fade_ms: float = opt(250.0, "fade-in/out time when the source becomes active or inactive", min=0.0, max=60000.0)
-    stale_ms: float = opt(500.0, "a sample older than this counts as inactive", min=1.0, max=3.6e6)
-    isolate: bool = opt(False, "run the source in its own process (trackers: no GIL contention with the "
-                               "tick, a crash restarts only the source)")
+__all__ = ["NoOptions", "Source", "SourceContext", "State"]

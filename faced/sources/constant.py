@@ -76,6 +76,9 @@ class ConstantSource(Source):
             self._rebuild()
             return dict(self._weights)
 
+    COMMANDS = {"set": "{weights: {channel: value}, replace?}: set constant weights",
+                "clear": "clear every constant weight"}
+
     def _command(self, name: str, args: dict) -> object:
         if name in ("set", "constant.set"):
             w = args.get("weights")

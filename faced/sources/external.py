@@ -3,8 +3,8 @@
 Consumes ``/VMC/Ext/Blend/Val (s, f)`` messages, which it collects, and
 ``/VMC/Ext/Blend/Apply``, which commits the collected values as one sample (the VMC
 rule); ``/VMC/Ext/Bone/Pos "Head"`` sets the head rotation.  The OSC input adapter
-(faced/runtime/osc_input.py) parses packets and calls :meth:`blend`, :meth:`apply` and
-:meth:`bone`.  Names are canonicalised (ARKit camelCase or ``_L``/``_R``); an unknown
+(faced/runtime/osc_input.py) parses packets and sends each datagram's VMC data as one
+``vmc`` command (blend, apply and bone operations in order).  Names are canonicalised (ARKit camelCase or ``_L``/``_R``); an unknown
 name is counted and reported in status, never published.
 
 Default layer: priority 45 (above the webcam and rig, below faced's own lip-sync), all
@@ -21,6 +21,7 @@ import numpy as np
 
 from faced import channels
 from faced.core.frame import Sample
+from faced.errors import ControlError
 from faced.schema import opt
 from faced.sources.base import Source
 
@@ -29,6 +30,10 @@ from faced.sources.base import Source
 class ExternalOptions:
     accept_head: bool = opt(True, "take the Head bone rotation from /VMC/Ext/Bone/Pos")
     apply_required: bool = opt(True, "values take effect on /VMC/Ext/Blend/Apply (VMC rule); false: at once")
+
+
+def _number(x: object) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
 
 
 class ExternalSource(Source):
@@ -86,6 +91,33 @@ class ExternalSource(Source):
         mask[idx] = True
         self._push(Sample(values, mask, t, 1.0))
         self.count("applied")
+
+    COMMANDS = {"vmc": "{ops: [[\"blend\", name, value] | [\"apply\"] | [\"bone\", name, qx, qy, qz, qw]]}: "
+                       "VMC data in order (the OSC input sends one per datagram)"}
+
+    def _command(self, name: str, args: dict) -> object:
+        ops = args.get("ops")
+        if not isinstance(ops, list) or set(args) - {"ops"}:
+            raise ControlError(f"{self.name}.vmc: takes {{ops: [...]}}, got keys {sorted(args)!r}")
+        t = self.context.clock()
+        unknown: list[str] = []
+        for i, op in enumerate(ops):
+            ok = isinstance(op, list) and op and isinstance(op[0], str)
+            kind = op[0] if ok else None
+            if kind == "blend" and len(op) == 3 and isinstance(op[1], str) and _number(op[2]):
+                if not self.blend(op[1], float(op[2]), t):
+                    unknown.append(op[1])
+            elif kind == "apply" and len(op) == 1:
+                self.apply(t)
+            elif kind == "bone" and len(op) == 6 and isinstance(op[1], str) and all(_number(x) for x in op[2:]):
+                if sum(float(x) * float(x) for x in op[2:]) < 1e-12:
+                    raise ControlError(f"{self.name}.vmc: ops[{i}]: bone {op[1]!r}: the quaternion (0, 0, 0, 0) is "
+                                       "not a rotation; allowed: a non-zero quaternion (qx, qy, qz, qw)")
+                self.bone(op[1], (float(op[2]), float(op[3]), float(op[4]), float(op[5])), t)
+            else:
+                raise ControlError(f"{self.name}.vmc: ops[{i}]: got {op!r}; allowed: [\"blend\", name, value], "
+                                   "[\"apply\"] or [\"bone\", name, qx, qy, qz, qw]")
+        return {"unknown": unknown}
 
     def _health(self) -> dict:
         with self._pending_lock:

@@ -273,6 +273,10 @@ class LipsyncSource(Source):
         return out
 
     # ---- commands (TTS engines, other lip-sync tools) -----------------------------------
+    COMMANDS = {"viseme": "one viseme (name, strength)", "visemes": "several visemes",
+                "weights": "mouth weights", "energies": "band energies", "shapes": "the lip-sync shapes",
+                "release": "give the mouth back to the analysis", "params": "change the analysis parameters"}
+
     def _command(self, name: str, args: dict[str, Any]) -> Any:
         handlers = {"viseme": self._cmd_viseme, "visemes": self._cmd_visemes, "weights": self._cmd_weights,
                     "energies": self._cmd_energies, "shapes": self._cmd_shapes,

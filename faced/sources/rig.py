@@ -113,6 +113,14 @@ def _floats(args: dict, *keys: str) -> tuple[float, float]:
 class RigSource(Source):
     kind = "rig"
     Options = RigOptions
+    COMMANDS = {
+        "point": "{x, y} or [x, y]: steer to a point (valence, arousal)",
+        "switch": "{rig}: switch to another rig", "neutral": "back to the neutral point",
+        "hold": "{on?}: hold the current point", "state": "the rig's state", "rigs": "the rigs available",
+        "expression.add": "{name, x, y, weights}: add an expression",
+        "expression.move": "{name, x, y}: move an expression", "expression.remove": "{name}: remove one",
+        "hid_report": "{report (hex or bytes)}: feed one HID report as if from the gamepad",
+    }
     LAYER_DEFAULTS = {"priority": -100, "mask": ["all", "!head", "!gaze"], "fade_ms": 250.0, "stale_ms": 1000.0}
 
     def __init__(self, *a: Any, **kw: Any) -> None:

@@ -337,6 +337,9 @@ class WebcamSource(Source):
             log.warning("source %s: %s", self.name, message)
 
     # ---- control and status ---------------------------------------------------------------------
+    COMMANDS = {"calibrate": "re-capture the neutral face", "state": "the webcam source's health",
+                "reset": "restart face detection"}
+
     def _command(self, name: str, args: dict[str, Any]) -> Any:
         if name == "calibrate":
             if self._retargeter is None:

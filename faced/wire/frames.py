@@ -9,6 +9,7 @@ Topic ``frame``::
               "quat": [x, y, z, w]},            # glTF frame
      "gaze": {"left": {"yaw": f, "pitch": f}, "right": {...}},   # only when known
      "sources": {"regions": {region: name | None}, "alpha": {name: float}},
+     "capture_mono": float, "delay_ms": float,  # when the frame carries a fresh capture
      "extra": {source name: map}}               # optional per-source details
 
 Topic ``status``: ``{"v": 1, "t": float, ...}`` (see the spec).
@@ -50,6 +51,9 @@ def frame_map(frame: FusedFrame, include_extra: bool = True) -> dict[str, Any]:
     if frame.gaze_known:
         out["gaze"] = {"left": {"yaw": v[_G], "pitch": v[_G + 1]},
                        "right": {"yaw": v[_G + 2], "pitch": v[_G + 3]}}
+    if frame.capture_mono is not None:
+        out["capture_mono"] = frame.capture_mono
+        out["delay_ms"] = (frame.mono - frame.capture_mono) * 1000.0
     if include_extra and frame.extra:
         out["extra"] = frame.extra
     return out

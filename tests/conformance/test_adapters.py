@@ -10,7 +10,7 @@ DEFAULTS = config.load()
 
 def _source_options(kind):
     for spec in DEFAULTS.sources.values():
-        if spec.layer.kind == kind:
+        if spec.kind == kind:
             return spec.options
     return None
 

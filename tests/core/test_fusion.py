@@ -26,7 +26,7 @@ def run(fusion, t0, t1, dt, samples_fn):
 
 
 def test_highest_priority_wins_per_channel():
-    f = Fusion([Layer("low", priority=0, fade_s=0), Layer("high", priority=10, fade_s=0)])
+    f = Fusion([Layer("low", priority=0, fade_ms=0), Layer("high", priority=10, fade_ms=0)])
     r = f.step(0.0, {"low": s(0.0, jawOpen=0.2, eyeBlinkLeft=0.7), "high": s(0.0, jawOpen=0.9)})
     assert r.values[J] == pytest.approx(0.9)
     assert r.values[B] == pytest.approx(0.7)  # high does not cover blink: low shows through
@@ -36,14 +36,14 @@ def test_highest_priority_wins_per_channel():
 
 
 def test_config_order_does_not_matter_priority_does():
-    a = Fusion([Layer("high", priority=10, fade_s=0), Layer("low", priority=0, fade_s=0)])
+    a = Fusion([Layer("high", priority=10, fade_ms=0), Layer("low", priority=0, fade_ms=0)])
     r = a.step(0.0, {"low": s(0.0, jawOpen=0.2), "high": s(0.0, jawOpen=0.9)})
     assert r.values[J] == pytest.approx(0.9)
 
 
 def test_mask_restricts_layer():
-    f = Fusion([Layer("base", priority=0, fade_s=0),
-                Layer("lips", priority=5, fade_s=0, mask=mask_for(["mouth"]))])
+    f = Fusion([Layer("base", priority=0, fade_ms=0),
+                Layer("lips", priority=5, fade_ms=0, mask=("mouth",))])
     r = f.step(0.0, {"base": s(0.0, jawOpen=0.3, mouthClose=0.1),
                      "lips": s(0.0, jawOpen=1.0, mouthClose=0.8)})
     assert r.values[J] == pytest.approx(0.3)  # jaw is not in the mouth region
@@ -52,8 +52,8 @@ def test_mask_restricts_layer():
 
 
 def test_additive_adds_and_clamps():
-    f = Fusion([Layer("base", priority=0, fade_s=0),
-                Layer("add", priority=5, mode="additive", fade_s=0)])
+    f = Fusion([Layer("base", priority=0, fade_ms=0),
+                Layer("add", priority=5, mode="additive", fade_ms=0)])
     r = f.step(0.0, {"base": s(0.0, jawOpen=0.7, eyeBlinkLeft=0.1), "add": s(0.0, jawOpen=0.6, eyeBlinkLeft=0.2)})
     assert r.values[J] == pytest.approx(1.0)  # clamped
     assert r.values[B] == pytest.approx(0.3)
@@ -61,14 +61,14 @@ def test_additive_adds_and_clamps():
 
 
 def test_additive_weight_scales():
-    f = Fusion([Layer("add", mode="additive", weight=0.5, fade_s=0)])
+    f = Fusion([Layer("add", mode="additive", weight=0.5, fade_ms=0)])
     r = f.step(0.0, {"add": s(0.0, jawOpen=0.6)})
     assert r.values[J] == pytest.approx(0.3)
     assert r.drivers["jaw"] == "add"
 
 
 def test_fade_in_is_linear_and_never_pops():
-    f = Fusion([Layer("base", priority=0, fade_s=0), Layer("top", priority=5, fade_s=0.2)])
+    f = Fusion([Layer("base", priority=0, fade_ms=0), Layer("top", priority=5, fade_ms=200)])
     seq = run(f, 0.0, 0.3, 0.01, lambda t: {"base": s(t, jawOpen=0.0), "top": s(t, jawOpen=1.0)})
     vals = np.array([r.values[J] for _, r in seq])
     assert vals[0] == pytest.approx(0.0)
@@ -80,8 +80,8 @@ def test_fade_in_is_linear_and_never_pops():
 
 
 def test_stale_source_fades_out_holding_last_values():
-    f = Fusion([Layer("base", priority=0, fade_s=0),
-                Layer("cam", priority=5, fade_s=0.1, stale_s=0.05)])
+    f = Fusion([Layer("base", priority=0, fade_ms=0),
+                Layer("cam", priority=5, fade_ms=100, stale_ms=50)])
     # cam delivers until t=0.2, then stops; base keeps delivering
     def samples(t):
         d = {"base": s(t, jawOpen=0.2)}
@@ -101,7 +101,7 @@ def test_stale_source_fades_out_holding_last_values():
 
 
 def test_disabled_layer_fades_out_and_confidence_scales():
-    f = Fusion([Layer("cam", fade_s=0)])
+    f = Fusion([Layer("cam", fade_ms=0)])
     r = f.step(0.0, {"cam": s(0.0, conf=0.25, jawOpen=0.8)})
     assert r.values[J] == pytest.approx(0.2)
     assert r.alphas["cam"] == pytest.approx(0.25)
@@ -111,7 +111,7 @@ def test_disabled_layer_fades_out_and_confidence_scales():
 
 
 def test_update_keeps_fade_state_and_reorders():
-    f = Fusion([Layer("a", priority=0, fade_s=0), Layer("b", priority=5, fade_s=0)])
+    f = Fusion([Layer("a", priority=0, fade_ms=0), Layer("b", priority=5, fade_ms=0)])
     f.step(0.0, {"a": s(0.0, jawOpen=0.1), "b": s(0.0, jawOpen=0.9)})
     f.update_layer("a", priority=10)
     r = f.step(0.01, {"a": s(0.01, jawOpen=0.1), "b": s(0.01, jawOpen=0.9)})
@@ -119,14 +119,14 @@ def test_update_keeps_fade_state_and_reorders():
 
 
 def test_head_angles_are_not_clamped_to_unit_range():
-    f = Fusion([Layer("h", fade_s=0)])
+    f = Fusion([Layer("h", fade_ms=0)])
     r = f.step(0.0, {"h": s(0.0, headYaw=-25.0)})
     assert r.values[Y] == pytest.approx(-25.0)
     assert r.covered[Y] and not r.covered[J]
 
 
 def test_missing_sample_is_inactive():
-    f = Fusion([Layer("x", fade_s=0)])
+    f = Fusion([Layer("x", fade_ms=0)])
     r = f.step(0.0, {})
     assert not r.covered.any() and r.alphas["x"] == 0.0
     assert all(v is None for v in r.drivers.values())

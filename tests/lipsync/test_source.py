@@ -63,8 +63,8 @@ def test_speech_drives_the_mouth_and_silence_hands_it_back(two_sentences):
     below = Sample.from_weights({"jawOpen": 0.1, "mouthSmileLeft": 0.4}, 0.0)
     d = LipsyncSource.LAYER_DEFAULTS
     fusion = Fusion([Layer("webcam", priority=20),
-                     Layer("lipsync", priority=d["priority"], mask=channels.mask_for(d["mask"]),
-                           fade_s=d["fade_ms"] / 1000, stale_s=d["stale_ms"] / 1000)])
+                     Layer("lipsync", priority=d["priority"], mask=tuple(d["mask"]),
+                           fade_ms=d["fade_ms"], stale_ms=d["stale_ms"])])
     trace = []
     an = ls.LipsyncAnalyser(48000)
     for x, rate, t in blocks_of(two_sentences):
