@@ -72,7 +72,6 @@ def bench_tick(n: int) -> list[dict]:
     udp_port = int(peer.stdout.readline())
     cfg = _six_source_config(ep, udp_port)
     eng = Engine(cfg)
-    eng.status_in_tick = False  # as in the daemon: status is built off the tick thread
     eng.start()
     time.sleep(0.5)
     t = time.monotonic()
@@ -127,14 +126,15 @@ def bench_loop(rate: float, seconds: float) -> dict:
                                       "vmc": {"targets": [f"127.0.0.1:{free_udp_port()}"]}}})
     eng = Engine(cfg)
     eng.start()
-    loop = TickLoop(eng, rate)
+    loop = TickLoop(eng.tick, rate, stats=eng.loop_stats, fresh=eng.fresh, publish=cfg.daemon.publish,
+                    max_rate_hz=cfg.daemon.max_rate_hz)
     loop.start()
     time.sleep(seconds)
     loop.stop()
     eng.stop()
-    s = eng.lateness.summary(1000.0)
+    s = loop.stats.lateness.summary(1000.0)
     return {"rate": rate, "ticks": s["n"], "median_ms": s["median"], "p99_ms": s["p99"], "max_ms": s["max"],
-            "missed": eng.missed_ticks, "expected": int(rate * seconds)}
+            "missed": loop.stats.missed, "expected": int(rate * seconds)}
 
 
 def _start_daemon(extra: str, rate: float, vmc_ports):

@@ -94,7 +94,8 @@ def bench_latency(block: int, bursts: int, tmp: Path) -> tuple[dict, dict, dict]
         s = src._latest  # noqa: SLF001 - the benchmark reads which block was published
         published.append((time.monotonic(), float(f.values[17]), s.t if s is not None else None))
 
-    loop = TickLoop(engine, 60.0, on_tick=on_tick)
+    loop = TickLoop(engine.tick, 60.0, on_tick=on_tick, stats=engine.loop_stats, fresh=engine.fresh,
+                    publish=cfg.daemon.publish, max_rate_hz=cfg.daemon.max_rate_hz)
     loop.start()
     blocks_t: list[float] = []
     try:

@@ -120,7 +120,8 @@ def bench_latency(n: int, rate_hz: float = 60.0) -> dict:
                     "idle": off, "webcam": off, "lipsync": off, "external": off, "constant": off}})
     eng = Engine(cfg)
     eng.start()
-    loop = TickLoop(eng, rate_hz)
+    loop = TickLoop(eng.tick, rate_hz, stats=eng.loop_stats, fresh=eng.fresh, publish=cfg.daemon.publish,
+                    max_rate_hz=cfg.daemon.max_rate_hz)
     loop.start()
     src = eng.sources["rig"]
     dec = make_decoder("dualshock4")

@@ -74,7 +74,9 @@ class ConstantSource(Source):
         with self._weights_lock:
             self._weights = new if replace else {**self._weights, **new}
             self._rebuild()
-            return dict(self._weights)
+            out = dict(self._weights)
+        self.context.notify(self.name)  # published at once, not at the next tick
+        return out
 
     COMMANDS = {"set": "{weights: {channel: value}, replace?}: set constant weights",
                 "clear": "clear every constant weight"}

@@ -227,6 +227,7 @@ class RigSource(Source):
             return None
         self.count("reports")
         self._apply(state)
+        self.context.notify(self.name)  # a stick move is published at once
         return state
 
     def _log_once(self, key: str, message: str) -> None:
@@ -316,7 +317,9 @@ class RigSource(Source):
                                "rig.expression.move, rig.expression.remove, rig.hid_report")
         if self._rig is None:
             raise ControlError(f"source {self.name!r} is not running (state {self._state})")
-        return handler(args)
+        out = handler(args)
+        self.context.notify(self.name)
+        return out
 
     def _cmd_point(self, args: dict) -> dict:
         x, y = _floats(args, "x", "y")

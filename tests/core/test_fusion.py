@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from faced.channels import INDEX, mask_for
+from faced.channels import INDEX
 from faced.core.frame import Sample
 from faced.core.fusion import Fusion, Layer
 

@@ -1,0 +1,96 @@
+"""Against a running daemon (a real ``faced run`` process): the datagram and the control
+request that used to stop it are refused and it keeps publishing; fresh data is
+published at once (the frame says when it was captured) and never above the cap."""
+
+from __future__ import annotations
+
+import time
+
+from pythonosc.osc_bundle_builder import IMMEDIATELY, OscBundleBuilder
+from pythonosc.osc_message_builder import OscMessageBuilder
+
+from faced.testing import DaemonProcess
+
+
+def _message(address: str, *args: object):
+    b = OscMessageBuilder(address=address)
+    for a in args:
+        b.add_arg(a)
+    return b.build()
+
+
+def _osc(address: str, *args: object) -> bytes:
+    return _message(address, *args).dgram
+
+
+def _vmc_bundle(value: float) -> bytes:
+    """What a VMC performer sends: Blend/Val then Apply in one bundle (python-osc builds it)."""
+    bb = OscBundleBuilder(IMMEDIATELY)
+    bb.add_content(_message("/VMC/Ext/Blend/Val", "jawOpen", value))
+    bb.add_content(_message("/VMC/Ext/Blend/Apply"))
+    return bb.build().dgram
+
+
+def test_nan_over_osc_and_control_is_refused_and_the_daemon_keeps_publishing():
+    with DaemonProcess() as d, d.subscriber(("frame",)) as sub:
+        d.send_osc(_osc("/faced/rig/point", float("nan"), 0.5))
+        reply = d.ctl("rig.point", x=float("nan"), y=0.5)
+        assert not reply["ok"] and "x: got nan" in reply["error"]
+        seqs = []
+        deadline = time.monotonic() + 3.0  # the old daemon died within ~2 s
+        while time.monotonic() < deadline:
+            f = sub.next_frame(timeout=1.0)
+            assert f is not None, d.log()
+            seqs.append(f["seq"])
+        st = d.ctl("status")
+        assert st["ok"], st
+        assert st["status"]["counters"]["osc_input"].get("control_errors", 0) >= 1
+        assert d.proc.poll() is None
+        assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))  # no gap
+
+
+def test_vmc_data_is_published_at_once_with_its_capture_time():
+    with DaemonProcess(rate_hz=5.0, disable=("idle",)) as d, d.subscriber(("frame",)) as sub:
+        sub.next_frame(timeout=2.0)
+        got = None
+        for i in range(40):
+            d.send_osc(_vmc_bundle(0.25 + i * 0.01))
+            f = sub.next_frame(timeout=0.5)
+            while f is not None and "capture_mono" not in f:
+                f = sub.next_frame(timeout=0.5)
+            if f is not None:
+                got = f
+                break
+        assert got is not None, "no frame carried a capture time"
+        # the frame was published because of the packet, not by the 5 Hz tick: it carries
+        # the packet's capture time, and its delay is what it measured
+        assert got["delay_ms"] >= 0.0
+        assert got["weights"]["jawOpen"] > 0.0
+        st = d.ctl("status")["status"]
+        assert st["tick"]["published"]["on_data"] >= 1
+        assert st["sources"]["external"]["delay_ms"]["n"] >= 1
+
+
+def test_a_flooding_source_cannot_raise_the_output_above_the_cap():
+    extra = "[daemon]\nmax_rate_hz = 50\n"
+    with DaemonProcess(rate_hz=10.0, extra=extra, disable=("idle",)) as d, d.subscriber(("frame",)) as sub:
+        sub.next_frame(timeout=2.0)
+        t0 = time.monotonic()
+        n_sent = 0
+        frames = []
+        while time.monotonic() - t0 < 2.0:
+            d.send_osc(_vmc_bundle(0.3 + (n_sent % 10) * 0.01))
+            n_sent += 1
+            while (f := sub.next_frame(timeout=0)) is not None:
+                frames.append(f)
+            time.sleep(0.0005)
+        st = d.ctl("status")["status"]
+        assert d.proc.poll() is None
+    ts = [f["t"] for f in frames]
+    assert n_sent > 500  # the flood was real
+    # frames are never closer together than the cap allows (1/50 s), beyond clock jitter
+    gaps = [b - a for a, b in zip(ts, ts[1:])]
+    on_data = st["tick"]["published"]["on_data"]
+    assert on_data >= 20
+    assert sorted(gaps)[len(gaps) // 20] >= 0.5 / 50  # the 5th percentile gap
+    assert len(frames) <= 2.5 * (50 + 10)
