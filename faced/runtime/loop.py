@@ -16,11 +16,17 @@ output is exactly ``rate_hz``.
 
 The loop owns its :class:`LoopStats` (lateness of fixed ticks, durations, missed,
 merged); status reads them.  Consumes a ``tick(now)`` callable; emits nothing else.
+
+Test seam: when the environment variable ``FACED_DEBUG_STALL_FILE`` names a path, the
+tick thread stalls (runs no tick, sends no watchdog ping) for as long as that file
+exists, as a tick that hangs would; the other threads go on.  Read when the loop is
+built; unset, it costs nothing.  tests/runtime/test_claims_watchdog.py uses it.
 """
 
 from __future__ import annotations
 
 import logging
+import os
 import threading
 import time
 from collections.abc import Callable
@@ -29,6 +35,8 @@ from typing import Any
 from faced.runtime.stats import LoopStats
 
 log = logging.getLogger("faced.loop")
+
+STALL_ENV = "FACED_DEBUG_STALL_FILE"
 
 
 class TickLoop:
@@ -50,6 +58,7 @@ class TickLoop:
         self._change: tuple[float, str, float] | None = None
         self._last_pub = float("-inf")
         self._last_data_pub = float("-inf")
+        self._stall_file = os.environ.get(STALL_ENV) or None
 
     def set_rate(self, rate_hz: float, publish: str | None = None, max_rate_hz: float | None = None) -> None:
         """Change the schedule from the next tick on (a reload)."""
@@ -86,6 +95,9 @@ class TickLoop:
         t0 = clock()
         k = 0
         while not self._stop.is_set():
+            if self._stall_file is not None:
+                while os.path.exists(self._stall_file) and not self._stop.wait(0.01):
+                    pass
             if self._change is not None:
                 rate, publish, cap = self._change
                 self._change = None
@@ -132,4 +144,4 @@ class TickLoop:
             stats.fixed += 1
 
 
-__all__ = ["TickLoop"]
+__all__ = ["STALL_ENV", "TickLoop"]
