@@ -39,13 +39,14 @@ def decode_request(raw: bytes) -> tuple[object, str]:
     return msgpack.unpackb(raw, raw=False), "msgpack"
 
 
-def encode_reply(reply: dict, encoding: str) -> bytes:
+def encode_reply(reply: dict[str, Any], encoding: str) -> bytes:
     if encoding == "json":
         return json.dumps(reply, default=_jsonable).encode("utf-8")
-    return msgpack.packb(reply, use_bin_type=True, default=_jsonable)
+    out: bytes = msgpack.packb(reply, use_bin_type=True, default=_jsonable)
+    return out
 
 
-def _jsonable(obj):
+def _jsonable(obj: Any) -> Any:
     if hasattr(obj, "tolist"):
         return obj.tolist()
     if isinstance(obj, (set, frozenset, tuple)):
@@ -68,8 +69,8 @@ class ControlServer:
         self._rlog = RateLimitedLog(log)
 
     def start(self) -> None:
-        ctx = zmq.Context.instance()
-        self._sock = ctx.socket(zmq.REP)
+        ctx: zmq.Context[zmq.Socket[bytes]] = zmq.Context.instance()
+        self._sock: zmq.Socket[bytes] = ctx.socket(zmq.REP)
         self._sock.setsockopt(zmq.LINGER, 0)
         try:
             if self.curve_secret_key or self.curve_clients:

@@ -81,7 +81,7 @@ class OscInput:
         self._thread: threading.Thread | None = None
         self._rlog = RateLimitedLog(log)
         self.bound_port: int | None = None
-        self._requests: deque[tuple[str, list, dict]] = deque(maxlen=_CONTROL_QUEUE)
+        self._requests: deque[tuple[str, list[Any], dict[str, Any]]] = deque(maxlen=_CONTROL_QUEUE)
         self._wake = threading.Event()
         self._worker: threading.Thread | None = None
         self._drops_seen = 0
@@ -143,7 +143,7 @@ class OscInput:
                 log.exception("osc_input: datagram from %s failed", addr[0])
                 self._bad("internal_errors", f"datagram from {addr[0]}:{addr[1]}: {type(err).__name__}: {err}")
 
-    def _count_kernel_drops(self, anc: list) -> None:
+    def _count_kernel_drops(self, anc: list[tuple[int, int, bytes]]) -> None:
         for level, kind, data in anc:
             if level == socket.SOL_SOCKET and kind == _SO_RXQ_OVFL and len(data) >= 4:
                 total = struct.unpack("=I", data[:4])[0]
