@@ -157,7 +157,7 @@ def load(path: str | Path | None = None, overrides: dict | None = None,
     return build(data, src)
 
 
-def _split_table(kind_cls: type, table: dict, path: str, errors: list[ConfigError],
+def _split_table(kind_cls: Any, table: dict, path: str, errors: list[ConfigError],
                  layer_defaults: dict | None = None) -> tuple[Layer | None, Any]:
     """Split a ``[sources.NAME]`` / ``[sinks.NAME]`` table into its layer (sources only)
     and the kind's options, each validated; ``kind`` and ``isolate`` are read by the caller."""

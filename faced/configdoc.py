@@ -39,8 +39,8 @@ def _fields(cls: type, defaults: dict | None = None, indent: str = "") -> list[s
             continue
         if f.default is not dataclasses.MISSING:
             d = f.default
-        elif f.default_factory is not dataclasses.MISSING:  # type: ignore[misc]
-            d = f.default_factory()  # type: ignore[misc]
+        elif f.default_factory is not dataclasses.MISSING:
+            d = f.default_factory()
         else:
             d = None
         if defaults and f.name in defaults:
@@ -83,28 +83,28 @@ def reference() -> str:
     default_sources = data.get("sources", {})
     for kind in sources.kinds():
         try:
-            cls = sources.load(kind)
+            src_cls = sources.load(kind)
         except Exception as err:  # noqa: BLE001 - an adapter whose library is missing
             out.append(f"# [sources.{kind}]: not available here ({type(err).__name__}: {err})\n")
             continue
         in_default = kind in default_sources
-        out.append(f"# {_summary(cls)}")
+        out.append(f"# {_summary(src_cls)}")
         out.append(f"# ({'in the embedded default' if in_default else 'not in the embedded default: add the table to use it'})")
         out.append(f"[sources.{kind}]")
-        layer_defaults = {"kind": kind, **cls.LAYER_DEFAULTS, **default_sources.get(kind, {})}
+        layer_defaults = {"kind": kind, **src_cls.LAYER_DEFAULTS, **default_sources.get(kind, {})}
         out += _fields(config.SourceKeys, layer_defaults)
         out += _fields(Layer, layer_defaults)
         opt_defaults = {k: v for k, v in default_sources.get(kind, {}).items()}
-        out += _fields(cls.Options, opt_defaults)
+        out += _fields(src_cls.Options, opt_defaults)
         out.append("")
     out += ["# ---- sinks -------------------------------------------------------------------", ""]
     default_sinks = data.get("sinks", {})
     for kind in sinks.kinds():
-        cls = sinks.load(kind)
+        sink_cls = sinks.load(kind)
         in_default = kind in default_sinks
-        out.append(f"# {_summary(cls)}")
+        out.append(f"# {_summary(sink_cls)}")
         out.append(f"# ({'in the embedded default' if in_default else 'not in the embedded default: add the table to use it'})")
         out.append(f"[sinks.{kind}]")
-        out += _fields(cls.Options, default_sinks.get(kind, {}))
+        out += _fields(sink_cls.Options, default_sinks.get(kind, {}))
         out.append("")
     return "\n".join(out).rstrip() + "\n"

@@ -135,7 +135,7 @@ def _convert(tp: Any, value: Any, path: str, meta: typing.Mapping, errors: list[
         if isinstance(value, dict):
             val_tp = get_args(tp)[1]
             return {str(k): _convert(val_tp, v, f"{path}.{k}", meta, errors) for k, v in value.items()}
-    elif dataclasses.is_dataclass(tp):
+    elif isinstance(tp, type) and dataclasses.is_dataclass(tp):
         if isinstance(value, dict):
             return _build(tp, value, path, errors)
     elif tp is Any:
@@ -234,7 +234,10 @@ def to_data(obj: Any) -> Any:
 def opt(default: Any, doc: str = "", **meta: Any) -> Any:
     """A dataclass field with a default and documentation metadata (``min``, ``max``, ``choices``)."""
     if isinstance(default, (list, dict)):
-        return dataclasses.field(default_factory=lambda d=default: type(d)(d), metadata={"doc": doc, **meta})
+        def factory(d: Any = default) -> Any:
+            return type(d)(d)
+
+        return dataclasses.field(default_factory=factory, metadata={"doc": doc, **meta})
     return dataclasses.field(default=default, metadata={"doc": doc, **meta})
 
 

@@ -6,6 +6,7 @@ Pure module (numpy only).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -29,11 +30,11 @@ class Sample:
     mask: np.ndarray
     t: float
     confidence: float = 1.0
-    extra: dict = field(default_factory=dict)
+    extra: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
     def from_weights(cls, weights: dict[str, float], t: float, confidence: float = 1.0,
-                     extra: dict | None = None) -> Sample:
+                     extra: dict[str, Any] | None = None) -> Sample:
         """Build a sample from ``{channel name: value}`` (names canonicalised)."""
         values, mask = channels.vector(weights)
         return cls(values, mask, t, confidence, extra or {})
@@ -61,9 +62,9 @@ class FusedFrame:
     mono: float
     values: np.ndarray
     covered: np.ndarray
-    drivers: dict
-    alphas: dict
-    extra: dict = field(default_factory=dict)
+    drivers: dict[str, str | None]
+    alphas: dict[str, float]
+    extra: dict[str, Any] = field(default_factory=dict)
     #: monotonic capture time of the newest captured sample first published in this
     #: frame (a webcam frame, an audio block, a VMC packet), None when it carries none
     capture_mono: float | None = None

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -158,7 +158,7 @@ class Fusion:
         self._order = sorted(range(len(layers)), key=lambda i: (layers[i].priority, i))
         self._state = {n: self._state.get(n) or _LayerState() for n in names}
 
-    def update_layer(self, name: str, **changes: object) -> Layer:
+    def update_layer(self, name: str, **changes: Any) -> Layer:
         """Change one layer's settings (priority, weight, mask, enabled...)."""
         for i, layer in enumerate(self._layers):
             if layer.name == name:

@@ -140,10 +140,10 @@ class _Tables:
     owner: np.ndarray          # (2, E): sx, sy of the edge's cell
     start: np.ndarray          # (n,) index of each cell's first edge
     grid: np.ndarray | None    # ((N-1)*(N-1), n, 4) corner weights per grid cell, or None
-    near: dict | None = None   # grid cell index -> sites within the refinement radius
+    near: dict[int, tuple[int, ...]] | None = None   # grid cell -> sites within the refinement radius
 
 
-def _edge_list(polys: list, sites: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _edge_list(polys: list[list[tuple[float, float]]], sites: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``edges``, ``owner`` and ``start`` of :class:`_Tables` from the clipped cells."""
     a = [p for poly in polys for p in poly]
     b = [poly[(k + 1) % len(poly)] for poly in polys for k in range(len(poly))]
@@ -156,7 +156,7 @@ def _edge_list(polys: list, sites: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
     return edges, own, start
 
 
-def _sibson_areas(t: _Tables, qx, qy, dtype: type = np.float64) -> tuple[np.ndarray, np.ndarray]:
+def _sibson_areas(t: _Tables, qx: float | np.ndarray, qy: float | np.ndarray, dtype: type = np.float64) -> tuple[np.ndarray, np.ndarray]:
     """Twice the areas A_i(q), and the squared distances |q - s_i|^2.
 
     ``qx``, ``qy``: floats (one query: returns two (n,) arrays) or (M, 1) arrays (M
@@ -261,6 +261,8 @@ class NaturalNeighbours:
         """One weight per site for the point ``(x, y)`` (clamped into the domain)."""
         t = self._tables
         x0, y0, x1, y1 = self.bounds
+        if not (x == x and y == y):  # NaN: no point of the domain
+            raise SiteError(f"the query point must be finite numbers; got ({x!r}, {y!r})")
         x = x0 if x < x0 else x1 if x > x1 else float(x)
         y = y0 if y < y0 else y1 if y > y1 else float(y)
         if t.grid is not None:
@@ -302,7 +304,7 @@ class NaturalNeighbours:
         if len(sites) > 1:
             d = np.hypot(*(sites[:, None, :] - sites[None, :, :]).transpose(2, 0, 1))
             d[np.diag_indices(len(sites))] = np.inf
-            i, j = np.unravel_index(np.argmin(d), d.shape)
+            i, j = (int(k) for k in np.unravel_index(np.argmin(d), d.shape))
             if d[i, j] <= self._tol:
                 a, b = sorted((int(i), int(j)))
                 raise SiteError(f"sites {a} and {b} coincide at ({sites[a, 0]:g}, {sites[a, 1]:g}); "
@@ -341,10 +343,10 @@ class NaturalNeighbours:
         x0, y0, x1, y1 = self.bounds
         gx, gy = np.meshgrid(np.linspace(x0, x1, n_nodes), np.linspace(y0, y1, n_nodes))
         if len(t.sites) == 1:
-            w = np.ones((n_nodes * n_nodes, 1))
+            flat = np.ones((n_nodes * n_nodes, 1))
         else:
-            w = self._exact_chunked(t, gx.ravel(), gy.ravel(), np.float32)
-        w = w.reshape(n_nodes, n_nodes, -1)          # [row = y index, col = x index, site]
+            flat = self._exact_chunked(t, gx.ravel(), gy.ravel(), np.float32)
+        w = flat.reshape(n_nodes, n_nodes, -1)          # [row = y index, col = x index, site]
         corners = np.stack([w[:-1, :-1], w[:-1, 1:], w[1:, :-1], w[1:, 1:]], axis=3)
         return np.ascontiguousarray(corners.reshape((n_nodes - 1) * (n_nodes - 1), -1, 4))
 
@@ -364,7 +366,9 @@ class NaturalNeighbours:
         gx = 1.0 - fx
         gy = 1.0 - fy
         cell = r * last + c
-        w = t.grid[cell].dot((gx * gy, fx * gy, gx * fy, fx * fy))
+        grid = t.grid
+        assert grid is not None  # only called for the grid method
+        w: np.ndarray = grid[cell].dot((gx * gy, fx * gy, gx * fy, fx * fy))
         near = t.near.get(cell) if t.near else None
         if near:
             # Close to a site the weights have a kink the bilinear blend rounds off: blend
@@ -399,7 +403,8 @@ class NaturalNeighbours:
             w = np.zeros(len(area2))
             w[k] = 1.0              # on a site: the new cell has no area
             return w
-        return area2 / total
+        out: np.ndarray = area2 / total
+        return out
 
     def _normalise(self, area2: np.ndarray, d2: np.ndarray) -> np.ndarray:
         total = area2.sum(axis=1, keepdims=True)

@@ -68,7 +68,8 @@ class Rig:
                  rest: str | None = None, method: Method = "grid", resolution: int = 64,
                  labels: tuple[str, str] = ("x", "y"), source: str | None = None) -> None:
         self.name = name
-        self.bounds = tuple(float(b) for b in bounds)
+        x0, y0, x1, y1 = (float(b) for b in bounds)
+        self.bounds = (x0, y0, x1, y1)
         self.labels = labels
         self.source = source
         self._expressions = list(expressions)
@@ -210,7 +211,7 @@ def parse_expression(name: str, table: Any, source: str | None = None,
     return Expression(name, (float(pos[0]), float(pos[1])), out)
 
 
-def parse_rig(data: dict, source: str | None = None, default_name: str = "rig",
+def parse_rig(data: dict[str, Any], source: str | None = None, default_name: str = "rig",
               method: Method = "grid", resolution: int = 64) -> Rig:
     """A :class:`Rig` from parsed TOML; ``source`` (the file) is named in every error."""
     for key in data:
@@ -274,11 +275,12 @@ def load_rig(name_or_path: str, extra_dirs: Iterable[str | Path] = (), method: M
             raise ConfigError("rig", name_or_path, "an existing rig file (.toml) or a rig name: "
                               + ", ".join(rig_names(extra_dirs)))
     else:
-        path = next((d / f"{name_or_path}.toml" for d in rig_dirs(extra_dirs)
-                     if (d / f"{name_or_path}.toml").is_file()), None)
-        if path is None:
+        found = next((d / f"{name_or_path}.toml" for d in rig_dirs(extra_dirs)
+                      if (d / f"{name_or_path}.toml").is_file()), None)
+        if found is None:
             raise ConfigError("rig", name_or_path, "a rig name (" + ", ".join(rig_names(extra_dirs)) +
                               ") or a path to a rig file; searched " + ", ".join(str(d) for d in rig_dirs(extra_dirs)))
+        path = found
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as err:

@@ -59,13 +59,15 @@ def _child_main(module: str, qualname: str, name: str, options: Any, conn, log_l
 
     def request(cmd: str, args: dict) -> dict:
         rid = next(ids)
-        slot = [threading.Event(), None]
+        done = threading.Event()
+        slot: list[Any] = [done, None]
         waiting[rid] = slot
         send(("request", rid, cmd, args))
-        if not slot[0].wait(_REPLY_TIMEOUT_S):
+        if not done.wait(_REPLY_TIMEOUT_S):
             waiting.pop(rid, None)
             return {"ok": False, "error": f"no reply from the daemon to {cmd!r}"}
-        return slot[1]
+        reply: dict[str, Any] = slot[1]
+        return reply
 
     src = cls(name, options, SourceContext(request=request))
     base_push = src._push
@@ -74,7 +76,7 @@ def _child_main(module: str, qualname: str, name: str, options: Any, conn, log_l
         base_push(sample)
         send(("sample", sample.values, sample.mask, sample.t, sample.confidence, sample.extra))
 
-    src._push = push  # type: ignore[method-assign]
+    src._push = push  # type: ignore[method-assign,unused-ignore]
     src.start()
     next_health = 0.0
     try:
@@ -121,7 +123,7 @@ class IsolatedSource(Source):
         self._cls = cls
         self._restart_max_s = restart_max_s
         self._proc: multiprocessing.process.BaseProcess | None = None
-        self._conn = None
+        self._conn: Any = None
         self._reader: threading.Thread | None = None
         self._stopping = threading.Event()
         self._send_lock = threading.Lock()

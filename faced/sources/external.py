@@ -49,9 +49,9 @@ class ExternalSource(Source):
         self._unknown: dict[str, int] = {}
 
     def _open(self) -> None:
-        self._pending: dict[int, float] = {}
-        self._current: dict[int, float] = {}
-        self._unknown: dict[str, int] = {}
+        self._pending = {}
+        self._current = {}
+        self._unknown = {}
 
     def blend(self, name: str, value: float, t: float) -> bool:
         """One Blend/Val; returns False (and counts) for an unknown name."""

@@ -67,7 +67,8 @@ def _default(obj: Any) -> Any:
 
 
 def pack(obj: dict[str, Any]) -> bytes:
-    return msgpack.packb(obj, use_bin_type=True, default=_default)
+    out: bytes = msgpack.packb(obj, use_bin_type=True, default=_default)
+    return out
 
 
 def encode_frame(frame: FusedFrame, include_extra: bool = True) -> list[bytes]:
