@@ -16,6 +16,7 @@ import json
 import logging
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 import msgpack
@@ -23,7 +24,7 @@ import zmq
 
 from faced.errors import DeviceError
 from faced.runtime import curve
-from faced.runtime.stats import RateLimitedLog
+from faced.runtime.stats import Counters, RateLimitedLog
 
 __all__ = ["ControlServer", "decode_request", "encode_reply"]
 
@@ -54,8 +55,10 @@ def _jsonable(obj: Any) -> Any:
 
 
 class ControlServer:
-    def __init__(self, engine: Any, endpoint: str, curve_secret_key: str = "", curve_clients: str = "") -> None:
-        self.engine = engine
+    def __init__(self, handle: Callable[[Any], dict], counters: Counters, endpoint: str,
+                 curve_secret_key: str = "", curve_clients: str = "") -> None:
+        self.handle = handle
+        self.counters = counters
         self.endpoint = endpoint
         self.curve_secret_key = curve_secret_key
         self.curve_clients = curve_clients
@@ -112,19 +115,19 @@ class ControlServer:
                         out = self.answer(parts)
                     except Exception as err:  # noqa: BLE001 - one reply per request, always
                         log.exception("control: answering a request failed")
-                        self.engine.count("control", "internal_errors")
+                        self.counters.count("control", "internal_errors")
                         out = encode_reply({"ok": False, "error": f"internal error: {type(err).__name__}"}, "json")
                     self._sock.send(out)
                 except zmq.ZMQError as err:  # a peer that went away mid-request
-                    self.engine.count("control", "socket_errors")
+                    self.counters.count("control", "socket_errors")
                     self._rlog.warn("socket", f"control: socket error: {err}", time.monotonic())
         finally:
             self._sock.close(0)
             curve.release(self._domain)
 
     def _bad(self, kind: str, msg: str) -> None:
-        self.engine.count("control", "errors")
-        self.engine.count("control", kind)
+        self.counters.count("control", "errors")
+        self.counters.count("control", kind)
         self._rlog.warn(kind, f"control: {msg}", time.monotonic())
 
     def answer(self, parts: list[bytes]) -> bytes:
@@ -141,7 +144,7 @@ class ControlServer:
             return encode_reply({"ok": False, "error": f"request is neither JSON nor msgpack "
                                  f"({len(raw)} bytes): {err}"}, "json")
         try:
-            reply = self.engine.handle(req)
+            reply = self.handle(req)
         except Exception as err:  # noqa: BLE001 - the endpoint keeps answering
             log.exception("control request failed")
             reply = {"ok": False, "error": f"internal error: {type(err).__name__}: {err}"}
@@ -152,5 +155,5 @@ class ControlServer:
         try:
             return encode_reply(reply, enc)
         except (TypeError, ValueError, OverflowError) as err:
-            self.engine.count("control", "unencodable_replies")
+            self.counters.count("control", "unencodable_replies")
             return encode_reply({"ok": False, "error": f"reply not encodable: {err}"}, enc)

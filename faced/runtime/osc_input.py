@@ -1,10 +1,12 @@
 """The OSC input: VMC from other tools and faced's own ``/faced/...`` control addresses.
 
 Consumes UDP datagrams (OSC messages or bundles) on ``osc_input.host:port`` (39540 by
-default, the VMC Assistant port); emits calls on the engine:
+default, the VMC Assistant port); emits requests through one ``handle(request)``
+callable (the engine's) and counts into one counters object, nothing else:
 
-* ``/VMC/Ext/Blend/Val (s, f)`` and ``/VMC/Ext/Blend/Apply`` -> the external source;
-* ``/VMC/Ext/Bone/Pos (s, 7 f)`` for ``Head`` -> the external source's head rotation;
+* ``/VMC/Ext/Blend/Val (s, f)``, ``/VMC/Ext/Blend/Apply`` and ``/VMC/Ext/Bone/Pos (s, 7 f)``
+  for ``Head``: the VMC data of one datagram, in order, as one ``<external>.vmc`` request
+  to the external source;
 * ``/VMC/Ext/OK``, ``/VMC/Ext/T``, ``/VMC/Ext/Root/Pos``, other ``/VMC/...`` -> accepted, ignored;
 * ``/faced/source/enable s``, ``/faced/source/disable s``, ``/faced/calibrate``,
   ``/faced/reload`` -> the same control commands as the control endpoint;
@@ -33,11 +35,13 @@ import logging
 import socket
 import struct
 import threading
+import time
 from collections import deque
+from collections.abc import Callable
 from typing import Any
 
 from faced.errors import DeviceError, ProtocolError
-from faced.runtime.stats import RateLimitedLog
+from faced.runtime.stats import Counters, RateLimitedLog
 from faced.wire import osc
 
 log = logging.getLogger("faced.osc_input")
@@ -64,9 +68,11 @@ def sender_allowed(host: str, networks: list[_Network]) -> bool:
 
 
 class OscInput:
-    def __init__(self, engine: Any, host: str, port: int, max_datagram: int, external_source: str,
+    def __init__(self, handle: Callable[[Any], dict], counters: Counters, host: str, port: int,
+                 max_datagram: int, external_source: str,
                  control_from: tuple[str, ...] | list[str] = ("127.0.0.1", "::1")) -> None:
-        self.engine = engine
+        self.handle = handle
+        self.counters = counters
         self.control_from = [ipaddress.ip_network(n, strict=False) for n in control_from]
         self.host, self.port = host, port
         self.max_datagram = max_datagram
@@ -110,9 +116,9 @@ class OscInput:
         self._sock.close()
 
     def _bad(self, kind: str, msg: str) -> None:
-        self.engine.count("osc_input", kind)
-        self.engine.count("osc_input", "errors")
-        self._rlog.warn(kind, f"osc_input: {msg}", self.engine.clock())
+        self.counters.count("osc_input", kind)
+        self.counters.count("osc_input", "errors")
+        self._rlog.warn(kind, f"osc_input: {msg}", time.monotonic())
 
     def _run(self) -> None:
         while not self._stop.is_set():
@@ -125,7 +131,7 @@ class OscInput:
                     return
                 self._bad("socket_errors", f"receive failed: {err}")
                 continue
-            self.engine.count("osc_input", "datagrams")
+            self.counters.count("osc_input", "datagrams")
             self._count_kernel_drops(anc)
             if len(data) > self.max_datagram:
                 self._bad("oversized", f"datagram from {addr[0]}:{addr[1]} is larger than "
@@ -146,8 +152,8 @@ class OscInput:
                     self._bad("kernel_drops", f"{n} datagram(s) dropped by the kernel: the socket buffer was "
                               "full (a sender faster than faced reads)")
                     if n > 1:
-                        self.engine.count("osc_input", "kernel_drops", n - 1)
-                        self.engine.count("osc_input", "errors", n - 1)
+                        self.counters.count("osc_input", "kernel_drops", n - 1)
+                        self.counters.count("osc_input", "errors", n - 1)
 
     def _work(self) -> None:
         """Runs queued /faced/ control requests, one at a time."""
@@ -157,66 +163,68 @@ class OscInput:
             while self._requests and not self._stop.is_set():
                 address, args, req = self._requests.popleft()
                 try:
-                    reply = self.engine.handle(req)
+                    reply = self.handle(req)
                 except Exception as err:  # noqa: BLE001 - the worker keeps going
                     reply = {"ok": False, "error": f"internal error: {type(err).__name__}: {err}"}
                 if not reply.get("ok"):
                     self._bad("control_errors", f"{address} {args!r}: {reply.get('error')}")
 
-    def handle_datagram(self, data: bytes, addr: tuple[Any, ...] = ("?", 0)) -> None:
+    def handle_datagram(self, data: bytes, addr: tuple = ("?", 0)) -> None:
         try:
             messages = osc.decode(data)
         except ProtocolError as err:
             self._bad("malformed", f"from {addr[0]}:{addr[1]}: {err}")
             return
-        now = self.engine.clock()
+        ops: list[list] = []
         for m in messages:
-            self.engine.count("osc_input", "messages")
+            self.counters.count("osc_input", "messages")
             try:
                 if m.address.startswith("/faced/") and not sender_allowed(str(addr[0]), self.control_from):
                     self._bad("control_refused", f"{m.address} from {addr[0]}:{addr[1]} refused: that sender is "
                               "not in osc_input.control_from (" + ", ".join(map(str, self.control_from)) + ")")
                     continue
-                self._route(m, now)
+                self._route(m, ops)
             except ProtocolError as err:
                 self._bad("bad_arguments", str(err))
+        if ops:
+            self._send_vmc(ops)
 
-    def _external(self) -> Any:
-        return self.engine.sources.get(self.external_name)
+    def _send_vmc(self, ops: list[list]) -> None:
+        """One request per datagram for the VMC data it held, in order (the VMC rule:
+        Blend/Val values take effect on Apply)."""
+        reply = self.handle({"cmd": f"{self.external_name}.vmc", "ops": ops})
+        if not reply.get("ok"):
+            self._bad("bad_arguments", f"VMC data refused: {reply.get('error')}")
+            return
+        unknown = (reply.get("result") or {}).get("unknown") or []
+        if unknown:
+            self.counters.count("osc_input", "unknown_names", len(unknown))
+            self._rlog.warn("unknown_name", f"osc_input: /VMC/Ext/Blend/Val: unknown blendshape names "
+                            f"{sorted(set(unknown))!r} (allowed: ARKit names, _L/_R spellings)", time.monotonic())
 
-    def _route(self, m: osc.OscMessage, now: float) -> None:
+    def _route(self, m: osc.OscMessage, ops: list[list]) -> None:
         a = m.address
         if a == "/VMC/Ext/Blend/Val":
             # the spec: receivers ignore surplus arguments; the first two must be (s, f)
             if m.typetags[:1] != "s" or m.typetags[1:2] not in ("f", "d", "i"):
                 raise ProtocolError(f"{a}: expected arguments (s name, f value), got type tags "
                                     f"',{m.typetags}' {list(m.args)!r}")
-            ext = self._external()
-            if ext is None or not hasattr(ext, "blend"):
-                self._bad("no_external_source", f"{a}: no external source named {self.external_name!r}")
-                return
-            if not ext.blend(m.args[0], float(m.args[1]), now):
-                self._rlog.warn("unknown_name", f"osc_input: {a}: unknown blendshape name {m.args[0]!r} "
-                                "(allowed: ARKit names, _L/_R spellings)", now)
-                self.engine.count("osc_input", "unknown_names")
+            ops.append(["blend", m.args[0], float(m.args[1])])
         elif a == "/VMC/Ext/Blend/Apply":
-            ext = self._external()
-            if ext is not None and hasattr(ext, "apply"):
-                ext.apply(now)
+            ops.append(["apply"])
         elif a == "/VMC/Ext/Bone/Pos":
             if m.typetags[:8] != "sfffffff":   # surplus arguments after the 7 floats are ignored
                 raise ProtocolError(f"{a}: expected (s bone, 7 f px py pz qx qy qz qw), got ',{m.typetags}'")
-            ext = self._external()
-            if ext is not None and hasattr(ext, "bone"):
-                ext.bone(m.args[0], tuple(m.args[4:8]), now)
+            if m.args[0] == "Head":
+                ops.append(["bone", m.args[0], *(float(x) for x in m.args[4:8])])
         elif a in _IGNORED_VMC or a.startswith("/VMC/"):
             return
         elif a.startswith("/faced/"):
             self._control(m)
         else:
-            self.engine.count("osc_input", "unknown_address")
+            self.counters.count("osc_input", "unknown_address")
             self._rlog.warn("unknown_address", f"osc_input: unknown address {a!r} (allowed: /VMC/Ext/..., /faced/...)",
-                            self.engine.clock())
+                            time.monotonic())
 
     def _control(self, m: osc.OscMessage) -> None:
         parts = m.address.strip("/").split("/")[1:]
@@ -230,9 +238,9 @@ class OscInput:
         elif len(parts) == 2:
             req = {"cmd": "source.command", "name": parts[0], "command": parts[1], "args": {"args": args}}
         else:
-            self.engine.count("osc_input", "unknown_address")
+            self.counters.count("osc_input", "unknown_address")
             self._rlog.warn("unknown_address", f"osc_input: unknown address {m.address!r} "
-                            "(allowed: /faced/<source>/<command>, /faced/source/enable, ...)", self.engine.clock())
+                            "(allowed: /faced/<source>/<command>, /faced/source/enable, ...)", time.monotonic())
             return
         if len(self._requests) == _CONTROL_QUEUE:
             self._bad("control_dropped", f"{m.address}: more than {_CONTROL_QUEUE} control requests waiting; "

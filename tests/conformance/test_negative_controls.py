@@ -11,6 +11,7 @@ import pytest
 
 from faced import channels
 from faced.core.frame import Sample
+from faced.errors import ControlError
 from faced.sinks.livelink import LiveLinkSink
 from faced.sinks.vmc import VmcSink
 from faced.sinks.zmq import ZmqSink
@@ -125,7 +126,9 @@ class LaxCommands(Source):
         return None   # an unknown command must raise ControlError
 
 
-@pytest.mark.parametrize("cls", [NeverSource, OutOfBounds, Empty, NonFinite, LaxCommands])
+# LaxCommands is not among them: Source.command itself refuses a command the source does
+# not declare in COMMANDS, so no adapter can answer an unknown one (see the next test).
+@pytest.mark.parametrize("cls", [NeverSource, OutOfBounds, Empty, NonFinite])
 def test_source_suite_rejects_a_broken_source(cls):
     with pytest.raises(AssertionError):
         check_source(cls, timeout=0.5)
@@ -135,3 +138,9 @@ def test_source_suite_rejects_constant_without_weights():
     """The embedded default constant source has no weights and so yields nothing."""
     with pytest.raises(AssertionError, match="0 of 3 samples"):
         check_source(ConstantSource, ConstantOptions(), timeout=0.5)
+
+
+def test_an_undeclared_command_is_refused_by_the_interface_itself():
+    src = LaxCommands("lax")
+    with pytest.raises(ControlError, match="has no command 'no.such'; its commands: none"):
+        src.command("no.such", {})
