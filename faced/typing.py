@@ -6,19 +6,30 @@
 :class:`faced.devices.trackers.base.Tracker`; any other object with these methods can be
 handed to the webcam source or ``faced process`` as well.
 
-(The Source and Sink protocols join this module with the engine split.)
+:class:`SourceLike` and :class:`SinkLike`: what the engine needs of a source and a sink.
+:class:`faced.sources.base.Source` and :class:`faced.sinks.base.Sink` are the base
+classes that implement them (public methods check state, adapters override private
+hooks); the engine and the conformance suites (faced.testing) are written against these.
+
+:data:`Handler`: the one callable the tick loop, the control endpoint, the OSC input and
+the sources are given to act on the daemon: a request map in, one reply map out.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
 if TYPE_CHECKING:
     import numpy as np
 
+    from faced.core.frame import FusedFrame, Sample
     from faced.core.landmarks import Landmarks
 
-__all__ = ["Tracker"]
+__all__ = ["Handler", "SinkLike", "SourceLike", "Tracker"]
+
+#: ``handle(request) -> reply``: ``{"cmd": ..., ...}`` in, ``{"ok": bool, ...}`` out
+Handler = Callable[[Any], dict[str, Any]]
 
 
 @runtime_checkable
@@ -35,3 +46,50 @@ class Tracker(Protocol):
     def reset(self) -> None: ...
 
     def close(self) -> None: ...
+
+
+@runtime_checkable
+class SourceLike(Protocol):
+    """A source: started and stopped by the engine, sampled on the tick thread (never
+    blocking), asked for its health off the tick and for its declared commands."""
+
+    name: str
+    kind: str
+    COMMANDS: ClassVar[dict[str, str]]
+
+    @property
+    def started(self) -> bool: ...
+
+    @property
+    def faulted(self) -> bool: ...
+
+    def start(self) -> None: ...
+
+    def stop(self) -> None: ...
+
+    def sample(self, now: float) -> Sample | None: ...
+
+    def health(self) -> dict[str, Any]: ...
+
+    def command(self, name: str, args: dict[str, Any]) -> Any: ...
+
+    def fault(self, where: str, err: BaseException) -> None: ...
+
+
+@runtime_checkable
+class SinkLike(Protocol):
+    """A sink: opened and closed by the engine, handed every frame and status map on the
+    tick thread; it never blocks (it drops and counts)."""
+
+    name: str
+    kind: str
+
+    def open(self) -> None: ...
+
+    def close(self) -> None: ...
+
+    def send(self, frame: FusedFrame) -> None: ...
+
+    def send_status(self, status: dict[str, Any]) -> None: ...
+
+    def health(self) -> dict[str, Any]: ...

@@ -1,0 +1,33 @@
+"""The public API: everything in faced.__all__ resolves, importing faced loads no adapter
+library, and the base classes satisfy the protocols in faced.typing."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import faced
+from faced.sinks.base import Sink
+from faced.sources.base import Source
+from faced.typing import SinkLike, SourceLike
+
+
+def test_every_public_name_resolves():
+    for name in faced.__all__:
+        assert getattr(faced, name) is not None, name
+
+
+def test_import_faced_loads_no_adapter_library():
+    code = ("import sys, faced; faced.Fusion; faced.load_config; "
+            "bad = [m for m in ('zmq', 'cv2', 'dlib', 'hid', 'sounddevice', 'mediapipe') if m in sys.modules]; "
+            "print(','.join(bad))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == ""
+
+
+def test_the_base_classes_satisfy_the_protocols():
+    src = Source("s")
+    assert isinstance(src, SourceLike)
+    assert isinstance(Sink("k"), SinkLike)
+    # and an object missing a method does not
+    assert not isinstance(object(), SourceLike)
