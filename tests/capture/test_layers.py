@@ -12,7 +12,7 @@ import faced
 
 PKG = Path(faced.__file__).parent
 ALLOWED_FROM_DEVICES = ("faced.core", "faced.wire", "faced.devices", "faced.errors", "faced.schema",
-                        "faced.channels")
+                        "faced.channels", "faced.jsonlines")
 
 
 def faced_imports(path: Path) -> set[str]:
@@ -20,7 +20,10 @@ def faced_imports(path: Path) -> set[str]:
     out = set()
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
         if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            out.add(node.module)
+            if node.module == "faced":          # from faced import x: the module faced.x
+                out.update(f"faced.{a.name}" for a in node.names)
+            else:
+                out.add(node.module)
         elif isinstance(node, ast.Import):
             out.update(a.name for a in node.names)
     return {m for m in out if m == "faced" or m.startswith("faced.")}
