@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -108,10 +109,14 @@ _SOURCE_KEYS = {f.name for f in dataclasses.fields(SourceKeys)}
 _TOP_KEYS = {"daemon": DaemonConfig, "control": ControlConfig, "osc_input": OscInputConfig}
 
 
+@functools.cache
+def _default_data() -> dict:
+    return tomllib.loads(resources.files("faced").joinpath("defaults.toml").read_text())
+
+
 def default_data() -> dict:
-    """The embedded default as plain data."""
-    text = resources.files("faced").joinpath("defaults.toml").read_text()
-    return tomllib.loads(text)
+    """The embedded default as plain data (parsed once; each caller gets its own copy)."""
+    return copy.deepcopy(_default_data())
 
 
 def merge(base: dict, over: dict) -> dict:

@@ -25,6 +25,7 @@ threads, no clock); finding a rig by name reads files only in ``load_rig``.
 
 from __future__ import annotations
 
+import functools
 import tomllib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -265,9 +266,10 @@ def rig_names(extra: Iterable[str | Path] = ()) -> list[str]:
     return resources.names("rigs", extra)
 
 
-def load_rig(name_or_path: str, extra_dirs: Iterable[str | Path] = (), method: Method = "grid",
-             resolution: int = 64) -> Rig:
-    """Load a rig by name (searched in ``extra_dirs``, then the package) or by file path."""
+def rig_file(name_or_path: str, extra_dirs: Iterable[str | Path] = ()) -> Path:
+    """The file of a rig given by name (searched in ``extra_dirs``, then the package) or
+    by path; ConfigError naming the rigs there are when there is none."""
+    extra_dirs = tuple(extra_dirs)
     candidate = Path(name_or_path).expanduser()
     if name_or_path.endswith(".toml") or candidate.is_file() or "/" in name_or_path:
         path = candidate
@@ -281,6 +283,29 @@ def load_rig(name_or_path: str, extra_dirs: Iterable[str | Path] = (), method: M
             raise ConfigError("rig", name_or_path, "a rig name (" + ", ".join(rig_names(extra_dirs)) +
                               ") or a path to a rig file; searched " + ", ".join(str(d) for d in rig_dirs(extra_dirs)))
         path = found
+    return path
+
+
+def check_rig(name_or_path: str, extra_dirs: Iterable[str | Path] = ()) -> None:
+    """Raise ConfigError unless the rig loads; a file checked before and unchanged since
+    (same size and modification time) is not parsed again, so a reload stays cheap."""
+    path = rig_file(name_or_path, extra_dirs)
+    try:
+        st = path.stat()
+    except OSError as err:
+        raise ConfigError("rig", str(path), f"a readable file ({err.strerror})") from err
+    _check_rig_file(str(path), st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=64)
+def _check_rig_file(path: str, mtime_ns: int, size: int) -> None:
+    load_rig(path, method="exact")
+
+
+def load_rig(name_or_path: str, extra_dirs: Iterable[str | Path] = (), method: Method = "grid",
+             resolution: int = 64) -> Rig:
+    """Load a rig by name (searched in ``extra_dirs``, then the package) or by file path."""
+    path = rig_file(name_or_path, extra_dirs)
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as err:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import importlib
 import pkgutil
 
@@ -12,8 +13,14 @@ __all__ = ["Sink", "kinds", "load"]
 
 
 def kinds() -> list[str]:
-    return sorted(m.name for m in pkgutil.iter_modules(__path__)
-                  if not m.name.startswith("_") and m.name != "base")
+    """Every sink kind this installation has (listed once per process)."""
+    return list(_kinds())
+
+
+@functools.cache
+def _kinds() -> tuple[str, ...]:
+    return tuple(sorted(m.name for m in pkgutil.iter_modules(__path__)
+                        if not m.name.startswith("_") and m.name != "base"))
 
 
 def load(kind: str, path: str = "kind") -> type[Sink]:

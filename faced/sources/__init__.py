@@ -6,6 +6,7 @@ Optional libraries are imported only inside their adapter module.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import pkgutil
 
@@ -18,9 +19,14 @@ _NOT_KINDS = {"base", "rig_options"}   # helper modules, not kinds
 
 
 def kinds() -> list[str]:
-    """Every source kind this installation has."""
-    return sorted(m.name for m in pkgutil.iter_modules(__path__)
-                  if not m.name.startswith("_") and m.name not in _NOT_KINDS)
+    """Every source kind this installation has (listed once per process)."""
+    return list(_kinds())
+
+
+@functools.cache
+def _kinds() -> tuple[str, ...]:
+    return tuple(sorted(m.name for m in pkgutil.iter_modules(__path__)
+                        if not m.name.startswith("_") and m.name not in _NOT_KINDS))
 
 
 def load(kind: str, path: str = "kind") -> type[Source]:

@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-from faced.core.rig import load_rig
+from faced.core.rig import check_rig
 from faced.devices.hid.profiles import PROFILES
 from faced.devices.hid.state import POSITIONAL
 from faced.errors import ConfigError
@@ -61,7 +61,7 @@ class RigOptions:
             raise ConfigError("outer", self.outer, f"a number above dead_zone ({self.dead_zone})")
         for key, name in [("rig", self.rig)] + [(f"rigs[{i}]", n) for i, n in enumerate(self.rigs)]:
             try:
-                load_rig(name, self.rig_dirs, "exact")   # a cheap check: no grid is built
+                check_rig(name, self.rig_dirs)   # parsed once per file version: no grid is built
             except ConfigError as err:
                 raise ConfigError(key, name, str(err)) from err
         for name, action in self.buttons.items():
