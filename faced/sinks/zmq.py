@@ -12,9 +12,7 @@ Binding to a non-loopback address needs this (check-config refuses it otherwise)
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
-
-import zmq
+from typing import TYPE_CHECKING, Any
 
 from faced.core.frame import FusedFrame
 from faced.errors import DeviceError
@@ -22,6 +20,9 @@ from faced.runtime import curve
 from faced.schema import opt
 from faced.sinks.base import Sink
 from faced.wire import frames
+
+if TYPE_CHECKING:
+    import zmq
 
 
 @dataclass(frozen=True)
@@ -39,6 +40,9 @@ class ZmqSink(Sink):
     Options = ZmqOptions
 
     def _open(self) -> None:
+        import zmq  # here, so that validating a config does not load ZeroMQ
+
+        self._zmq = zmq
         ctx: zmq.Context[zmq.Socket[bytes]] = zmq.Context.instance()
         self._sock: zmq.Socket[bytes] = ctx.socket(zmq.PUB)
         self._sock.setsockopt(zmq.SNDHWM, self.options.hwm)
@@ -77,8 +81,8 @@ class ZmqSink(Sink):
 
     def _send_parts(self, parts: list[bytes]) -> bool:
         try:
-            self._sock.send_multipart(parts, flags=zmq.NOBLOCK)
-        except zmq.Again:
+            self._sock.send_multipart(parts, flags=self._zmq.NOBLOCK)
+        except self._zmq.Again:
             return False
         return True
 

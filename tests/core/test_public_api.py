@@ -31,3 +31,13 @@ def test_the_base_classes_satisfy_the_protocols():
     assert isinstance(Sink("k"), SinkLike)
     # and an object missing a method does not
     assert not isinstance(object(), SourceLike)
+
+
+def test_validating_the_default_config_loads_no_adapter_library():
+    # config validation imports the adapter modules of the kinds a config names, but their
+    # device and transport libraries only load when a source or sink opens
+    code = ("import sys; from faced import config; config.load(); "
+            "print(','.join(m for m in ('zmq', 'cv2', 'dlib', 'hid', 'sounddevice', 'mediapipe', 'pocketsphinx') "
+            "if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == ""
