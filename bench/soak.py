@@ -277,7 +277,8 @@ def run(argv: list[str] | None = None) -> dict:
                 final = d.ctl("status")["status"] if alive else {}
             except FacedError:
                 final, alive = {}, False
-            log_tail = d.log()[-4000:]
+            daemon_log = d.log()
+            log_tail = daemon_log[-4000:]
             try:
                 ref.wait(30)
             except subprocess.TimeoutExpired:
@@ -304,6 +305,7 @@ def run(argv: list[str] | None = None) -> dict:
         "subscriber_frames": [min(subs.frames), max(subs.frames)],
         "subscriber_gaps": subs.gaps, "control_sent": fuzz.sent, "control_unanswered": fuzz.unanswered,
         "osc_datagrams": fuzz.datagrams, "counters": final.get("counters", {}), "reenabled": reenabled,
+        "log_tracebacks": daemon_log.count("Traceback"), "log_lines": daemon_log.count("\n"),
         "webcam_hz_median": float(np.median([s["webcam_hz"] for s in after if s["webcam_hz"]] or [0.0])),
     }
     print(json.dumps(res, indent=2))
@@ -311,6 +313,7 @@ def run(argv: list[str] | None = None) -> dict:
         print("daemon log tail:\n" + log_tail)
     if a.json:
         Path(a.json).write_text(json.dumps({"result": res, "samples": samples}, indent=1))
+        Path(a.json).with_suffix(".daemon.log").write_text(daemon_log)
     return res
 
 

@@ -1,6 +1,6 @@
 """Control is confined (issue 13 item 2) and every request gets a clear answer (item 1):
-checked against a running daemon.  These are the engine's (the lead's room); they are
-marked xfail(strict) while its fix has not landed, so they turn red the day it does."""
+checked against a running daemon.  Both are the engine's (the lead's room); what has not
+landed yet is marked xfail(strict), so it turns red the day it does."""
 
 import json
 import random
@@ -11,25 +11,34 @@ import zmq
 from faced.fuzz import control_requests
 from faced.testing import DaemonProcess
 
-CONFINE = ("lead's room (engine reload, issue 13 item 2): reload reads any path it is given, echoes the "
-           "file's values in its error and ignores unknown request fields")
-INTERNAL = ("lead's room (engine dispatch) and the sources' commands: some wrong types end in "
-            "'internal error: TypeError ...' with a logged traceback instead of a clear error, e.g. "
-            "{'cmd': 'constant.clear', 'name': {}} and {'cmd': 'lipsync.weights', 'args': 1.5}")
+INTERNAL = ("lead's room (engine dispatch): a request without a required field ends in an internal error "
+            "with a logged traceback instead of a clear error: {\"cmd\": \"source.disable\"} and "
+            "{\"cmd\": \"source.enable\"} -> 'internal error: KeyError: 'name''")
 
 
-@pytest.mark.xfail(strict=True, reason=CONFINE)
+def _reload(d, **kw):
+    """A reload request, repeated while the daemon says reloads are rate-limited."""
+    import time
+
+    for _ in range(50):
+        r = d.ctl("reload", **kw)
+        if r["ok"] or "again in" not in r.get("error", ""):
+            return r
+        time.sleep(0.1)
+    raise AssertionError(f"reload stayed rate-limited: {r}")
+
+
 def test_reload_is_confined_to_the_config_and_never_echoes_values(tmp_path):
     secret = tmp_path / "other.toml"
     secret.write_text('[daemon]\napi_token = "s3cr3t"\n')
     with DaemonProcess() as d:
-        r = d.ctl("reload", path=str(secret))
+        r = _reload(d, path=str(secret))
         assert not r["ok"] and "s3cr3t" not in json.dumps(r), r
-        missing = d.ctl("reload", path=str(tmp_path / "nope.toml"))
+        missing = _reload(d, path=str(tmp_path / "nope.toml"))
         assert not missing["ok"] and missing["error"] == r["error"].replace(str(secret), str(tmp_path / "nope.toml"))
-        r = d.ctl("reload", args={"path": str(secret)})
+        r = _reload(d, args={"path": str(secret)})
         assert not r["ok"] and "args" in r["error"], r
-        assert d.ctl("reload")["ok"]           # its own file still reloads
+        assert _reload(d)["ok"]                # its own file still reloads
 
 
 @pytest.mark.xfail(strict=True, reason=INTERNAL)

@@ -192,7 +192,9 @@ def test_sighup_during_reload(seq_recorder):
             stop.set()
             t.join(30)
         assert d.proc.poll() is None, d.log()[-3000:]
-        assert replies and all(r["ok"] or "rate" in r.get("error", "") for r in replies), replies[:3]
+        # each reload either ran or was told to try again (one at a time, rate-limited)
+        assert replies and all(r["ok"] or "again" in r.get("error", "") for r in replies), replies[:3]
+        assert any(r["ok"] for r in replies)
         st = _status(d)
         assert st["counters"]["engine"]["reloads"] >= 2 and st["last_reload_error"] is None
         assert rec.wait_frames(30)

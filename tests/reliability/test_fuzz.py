@@ -9,7 +9,6 @@ import random
 import socket
 import time
 
-import pytest
 import zmq
 
 from faced.fuzz import control_requests, osc_datagrams
@@ -104,13 +103,6 @@ def _nonfinite_osc():
         yield osc.message("/faced/lipsync/energies", bad, bad, bad, bad)
 
 
-NONFINITE_REASON = ("lead's room (engine/sources validation, issue 13 item 1): a NaN in rig.point and other "
-                    "numeric fields is accepted and later breaks status/ticks; e.g. "
-                    "{\"cmd\": \"rig.point\", \"x\": NaN, \"y\": 0.5} -> 'cannot convert float NaN to integer', "
-                    "then status stops answering")
-
-
-@pytest.mark.xfail(strict=True, reason=NONFINITE_REASON)
 def test_non_finite_numbers_in_every_field_are_refused(seq_recorder):
     import json
 
