@@ -12,6 +12,12 @@ file descriptors and threads (/proc), and its status (missed ticks, tick latenes
 Reported: growth after a warm-up (the first 2 minutes or 20 %, whichever is shorter),
 missed ticks, lateness p99, seq gaps per subscriber, unanswered control requests.
 
+Left out of the fuzz: reloads (a reload storm is the engine's own benchmark) and the
+lip-sync source's commands: today a command with a wrong argument type makes that source
+fault (state ``error`` until re-enabled), so fuzzing it would switch lip-sync off for the
+whole soak (tests/reliability/test_confinement.py has the case).  Sources the fuzz
+disabled or faulted are switched back on at every sample (``reenabled`` in the result).
+
 Not part of ``python -m bench`` (it has no ``main``): run it on its own.
 """
 
@@ -179,8 +185,8 @@ class Fuzzer:
         rng = random.Random(SEED)
         while not self._stop.is_set():
             for payload in control_requests(rng, 10, finite=self.finite):
-                if b"reload" in payload:
-                    continue  # reload storms are the engine's own benchmark
+                if b"reload" in payload or b"lipsync." in payload:
+                    continue  # reload storms are the engine's own benchmark; lipsync: see --help
                 s = ctx.socket(zmq.REQ)
                 s.setsockopt(zmq.LINGER, 0)
                 s.connect(self.d.control_endpoint)
@@ -199,7 +205,7 @@ class Fuzzer:
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
             while not self._stop.is_set():
                 for dgram in osc_datagrams(rng, 10, finite=self.finite):
-                    if b"/faced/reload" in dgram:
+                    if b"/faced/reload" in dgram or b"/faced/lipsync/" in dgram:
                         continue
                     s.sendto(dgram, ("127.0.0.1", self.d.osc_in_port))
                     self.datagrams += 1
@@ -264,7 +270,8 @@ def run(argv: list[str] | None = None) -> dict:
                 # the fuzz may disable sources (source.disable is one of its commands): the soak
                 # wants the load of all of them, so they are switched back on at every sample
                 for name in ("webcam", "lipsync", "idle"):
-                    if not st["sources"].get(name, {}).get("enabled", True):
+                    src = st["sources"].get(name, {})
+                    if not src.get("enabled", True) or src.get("state") == "error":
                         reenabled[name] = reenabled.get(name, 0) + 1
                         d.ctl("source.enable", name=name)
                 time.sleep(max(0.0, min(a.sample_s, end - time.monotonic())))
@@ -279,6 +286,8 @@ def run(argv: list[str] | None = None) -> dict:
                 final, alive = {}, False
             daemon_log = d.log()
             log_tail = daemon_log[-4000:]
+            if time.monotonic() < end - 5:
+                ref.terminate()      # ended early: the reference has nothing to compare with
             try:
                 ref.wait(30)
             except subprocess.TimeoutExpired:
