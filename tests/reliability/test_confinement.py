@@ -61,3 +61,20 @@ def test_no_request_ends_in_an_internal_error():
         assert d.proc.poll() is None
         assert internal == [], internal[:5]
         assert "Traceback" not in d.log()
+
+
+LIPSYNC = ("the lip-sync source's commands (faced/sources/lipsync.py): a wrong argument type raises TypeError, "
+           "which the engine contains by faulting the whole source (state 'error' until re-enabled), so one bad "
+           "request switches lip-sync off: {\"cmd\": \"lipsync.viseme\", \"args\": 5} -> \"command 'viseme' "
+           "failed: TypeError: object of type 'int' has no len()\"")
+
+
+@pytest.mark.xfail(strict=True, reason=LIPSYNC)
+def test_a_bad_command_does_not_take_its_source_offline():
+    with DaemonProcess() as d:
+        for req in ({"cmd": "lipsync.viseme", "args": 5}, {"cmd": "lipsync.shapes", "args": 3},
+                    {"cmd": "lipsync.weights", "args": 1.5}):
+            r = d.ctl(**req)
+            assert not r["ok"], r
+        h = d.ctl("status")["status"]["sources"]["lipsync"]
+        assert h["state"] != "error", h["message"]
