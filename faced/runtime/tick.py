@@ -5,14 +5,16 @@ kept as ``last_frame``) with its ``capture_mono``: the capture time of the newes
 sample it carries, so a subscriber can tell capture -> publish delay.  ``seq`` rises by
 one per frame; ``t`` (wall clock) never goes backwards.
 
-A source whose sample is malformed (non-finite values, wrong length) is faulted (it goes
-to ``error`` and its layer fades out); every other source and every sink goes on.  Sinks
+A malformed sample (non-finite values on its channels, the wrong length) is dropped and
+counted, and its source shows ``error`` with the reason until a good sample comes (its
+layer fades out meanwhile); every other source and every sink goes on.  Sinks
 drop and count on their own; a sink that raises is counted and kept.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -25,7 +27,7 @@ from faced.runtime.stats import Counters, Rolling
 
 log = logging.getLogger("faced.tick")
 
-_N = channels.N_CHANNELS
+_SHAPE = (channels.N_CHANNELS,)
 
 
 class Ticker:
@@ -38,6 +40,7 @@ class Ticker:
         self.last_frame: FusedFrame | None = None
         self._last_t = 0.0
         self._seen: dict[str, float] = {}
+        self._bad: set[str] = set()
         self._stats_n = stats_n
         #: per source: capture -> publish delay of each fresh sample, seconds
         self.delays: dict[str, Rolling] = {}
@@ -45,13 +48,27 @@ class Ticker:
     def _checked(self, src: Any, sample: Sample | None) -> Sample | None:
         if sample is None:
             return None
-        v = sample.values
-        if (not isinstance(v, np.ndarray) or v.shape != (_N,) or sample.mask.shape != (_N,)
-                or not np.isfinite(v[sample.mask]).all() or not np.isfinite(sample.t)
-                or not np.isfinite(sample.confidence)):
-            src.fault("sample", ValueError("a sample with non-finite values or the wrong shape"))
+        v, m = sample.values, sample.mask
+        ok = (isinstance(v, np.ndarray) and v.shape == _SHAPE and isinstance(m, np.ndarray) and m.shape == _SHAPE
+              and math.isfinite(sample.t) and math.isfinite(sample.confidence))
+        # one sum is finite exactly when every value is (weights and angles are far from
+        # overflow); only otherwise is the slower check made
+        if ok and not math.isfinite(v.sum()):
+            if np.isfinite(v[m]).all():
+                # garbage outside the sample's own channels: cleared, so it cannot leak
+                sample = Sample(np.where(m, v, 0.0), m, sample.t, sample.confidence, sample.extra)
+            else:
+                ok = False
+        name = src.name
+        if not ok:
             self.counters.count("engine", "bad_samples")
+            if name not in self._bad:
+                self._bad.add(name)
+                src.bad_sample("a sample with non-finite values (NaN or infinity) or the wrong shape; dropped")
             return None
+        if name in self._bad:
+            self._bad.discard(name)
+            src.good_sample()
         return sample
 
     def step(self, now: float, sources: Mapping[str, Any], sinks: Mapping[str, Any]) -> FusedFrame:

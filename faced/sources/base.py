@@ -71,6 +71,7 @@ class Source:
         self._counters: dict[str, int] = {}
         self._started = False
         self._faulted = False
+        self._before_bad: tuple[State, str] | None = None
 
     @property
     def started(self) -> bool:
@@ -155,6 +156,21 @@ class Source:
         self._set_state("error", f"{where} failed: {type(err).__name__}: {err}")
         with self._lock:
             self._faulted = True
+
+    def bad_sample(self, why: str) -> None:
+        """The engine dropped this source's sample (``why``); shown as ``error`` until
+        :meth:`good_sample`.  Unlike :meth:`fault`, the source keeps running."""
+        self.count("bad_samples")
+        with self._lock:
+            self._before_bad = (self._state, self._message)
+        self._set_state("error", why)
+
+    def good_sample(self) -> None:
+        """Samples are valid again after :meth:`bad_sample`: the state before it comes back."""
+        with self._lock:
+            before, self._before_bad = self._before_bad, None
+        if before is not None and self._state == "error" and not self._faulted:
+            self._set_state(*before)
 
     @property
     def faulted(self) -> bool:

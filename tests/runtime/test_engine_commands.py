@@ -14,6 +14,7 @@ import pytest
 
 from faced import config
 from faced.core.frame import Sample
+from faced.core.fusion import Layer
 from faced.runtime.engine import Engine
 from faced.sources.base import Source
 
@@ -158,18 +159,30 @@ def test_a_failing_source_is_contained(engine):
 
 
 class _NaNSource(Source):
+    """A negative control: NaN on its own channel until ``fixed``, garbage outside its mask."""
+
     kind = "nan"
+    fixed = False
 
     def _sample_at(self, now: float) -> Sample | None:
-        return Sample.from_weights({"jawOpen": float("nan")}, now)
+        s = Sample.from_weights({"jawOpen": 0.7 if self.fixed else float("nan")}, now)
+        s.values[0] = float("nan")  # eyeBlinkLeft: not in the mask
+        return s
 
 
-def test_a_source_publishing_nan_is_faulted_and_the_frame_stays_finite(engine):
+def test_nan_samples_are_dropped_and_the_source_recovers(engine):
     src = _NaNSource("nan")
     src.start()
     with engine.lock:
         engine.sources["nan"] = src
+        engine.fusion.set_layers([*engine.fusion.layers, Layer("nan", priority=900, fade_ms=0)])
     frame = engine.tick(4.0)
     assert np.isfinite(frame.values).all()
-    assert src.health()["state"] == "error"
+    h = src.health()
+    assert h["state"] == "error" and "non-finite" in h["message"]
     assert engine.status()["counters"]["engine"]["bad_samples"] == 1
+    src.fixed = True  # good values on its channel; the NaN outside its mask is cleared
+    frame = engine.tick(4.1)
+    assert np.isfinite(frame.values).all()
+    assert frame.weights()["jawOpen"] == pytest.approx(0.7)
+    assert src.health()["state"] == "ok"
