@@ -15,9 +15,31 @@ import threading
 from typing import Any, ClassVar
 
 from faced.core.frame import FusedFrame
+from faced.errors import ConfigError
 from faced.schema import NoOptions
 
+__all__ = ["Sink", "parse_target"]
+
 log = logging.getLogger("faced.sink")
+
+
+def parse_target(text: str, path: str = "targets") -> tuple[str, int]:
+    """``"host:port"`` or ``"[v6addr]:port"`` -> (host, port); ConfigError when malformed."""
+    allowed = 'a "host:port" string with port 1..65535 (IPv6 as "[::1]:PORT")'
+    if not isinstance(text, str):
+        raise ConfigError(path, text, allowed)
+    if text.startswith("["):
+        host, sep, rest = text[1:].partition("]")
+        if not sep or not rest.startswith(":"):
+            raise ConfigError(path, text, allowed)
+        port_text = rest[1:]
+    else:
+        host, sep, port_text = text.rpartition(":")
+        if not sep or ":" in host:
+            raise ConfigError(path, text, allowed)
+    if not host or not port_text.isdigit() or not 1 <= int(port_text) <= 65535:
+        raise ConfigError(path, text, allowed)
+    return host, int(port_text)
 
 
 class Sink:

@@ -21,31 +21,12 @@ from faced import resources
 from faced.core.frame import FusedFrame
 from faced.errors import ConfigError, DeviceError
 from faced.schema import opt
-from faced.sinks.base import Sink
+from faced.sinks.base import Sink, parse_target
 from faced.wire import livelink
 
 __all__ = ["LiveLinkOptions", "LiveLinkSink", "installation_device_id", "parse_target", "seconds_of_day", "SINK"]
 
 log = logging.getLogger("faced.sink.livelink")
-
-
-def parse_target(text: str, path: str = "targets") -> tuple[str, int]:
-    """``"host:port"`` or ``"[v6addr]:port"`` -> (host, port); ConfigError when malformed."""
-    allowed = 'a "host:port" string with port 1..65535 (IPv6 as "[::1]:11111")'
-    if not isinstance(text, str):
-        raise ConfigError(path, text, allowed)
-    if text.startswith("["):
-        host, sep, rest = text[1:].partition("]")
-        if not sep or not rest.startswith(":"):
-            raise ConfigError(path, text, allowed)
-        port_text = rest[1:]
-    else:
-        host, sep, port_text = text.rpartition(":")
-        if not sep or ":" in host:
-            raise ConfigError(path, text, allowed)
-    if not host or not port_text.isdigit() or not 1 <= int(port_text) <= 65535:
-        raise ConfigError(path, text, allowed)
-    return host, int(port_text)
 
 
 @dataclass(frozen=True)

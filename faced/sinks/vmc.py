@@ -22,7 +22,7 @@ from faced import profiles
 from faced.core.frame import FusedFrame
 from faced.errors import ConfigError, DeviceError
 from faced.schema import opt
-from faced.sinks.base import Sink
+from faced.sinks.base import Sink, parse_target
 from faced.wire.vmc import DEFAULT_REST, BoneRest, RestPose, VmcMapper
 
 __all__ = ["VmcOptions", "VmcSink", "PRESETS", "parse_target", "SINK"]
@@ -69,13 +69,6 @@ class VmcOptions:
     @property
     def resolved_body(self) -> bool:
         return PRESETS[self.preset][1] if self.body is None else self.body
-
-
-def parse_target(t: str, path: str) -> tuple[str, int]:
-    host, sep, port = t.rpartition(":")
-    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise ConfigError(path, t, "host:port with a port in 1..65535")
-    return host.strip("[]"), int(port)
 
 
 class VmcSink(Sink):
