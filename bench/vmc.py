@@ -18,6 +18,8 @@ import numpy as np
 
 from bench._util import fmt, machine, summary
 
+__all__ = ["bench_vmc", "main"]
+
 
 def _frame(i: int):
     from faced import channels

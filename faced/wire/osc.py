@@ -22,6 +22,8 @@ import numpy as np
 
 from faced.errors import ProtocolError
 
+__all__ = ["IMMEDIATE", "BUNDLE_TAG", "osc_string", "message", "bundle", "OscMessage", "decode", "VmcEncoder"]
+
 IMMEDIATE = 1  # the OSC timetag meaning "now"
 BUNDLE_TAG = b"#bundle\x00"
 
