@@ -41,7 +41,7 @@ def test_user_profile_file_and_errors(tmp_path):
     p = profiles.load(str(f))
     assert p.outputs == ("Facial_Blends.Open", "Facial_Blends.Smile")
     assert p.apply(arkit(mouthSmileLeft=1.0)).tolist() == [0.0, 0.5]
-    assert profiles.load("example").name == "example"  # configs/characters/example.toml
+    assert profiles.load("example").name == "example"  # faced/data/characters/example.toml
     bad = tmp_path / "bad.toml"
     bad.write_text("[shapes]\nX = { elbow = 1.0 }\n")
     with pytest.raises(ConfigError, match=r"shapes.X.elbow: got 1.0; allowed: an ARKit blendshape name"):
