@@ -15,7 +15,7 @@ from faced.sources.base import NoOptions, Source, SourceContext
 
 __all__ = ["Source", "SourceContext", "NoOptions", "kinds", "load"]
 
-_NOT_KINDS = {"base", "rig_options"}   # helper modules, not kinds
+_NOT_KINDS = {"base"}
 
 
 def kinds() -> list[str]:
