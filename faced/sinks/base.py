@@ -25,7 +25,7 @@ log = logging.getLogger("faced.sink")
 
 def parse_target(text: str, path: str = "targets") -> tuple[str, int]:
     """``"host:port"`` or ``"[v6addr]:port"`` -> (host, port); ConfigError when malformed."""
-    allowed = 'a "host:port" string with port 1..65535 (IPv6 as "[::1]:PORT")'
+    allowed = 'host:port with a port in 1..65535 (IPv6 as "[::1]:PORT")'
     if not isinstance(text, str):
         raise ConfigError(path, text, allowed)
     if text.startswith("["):
