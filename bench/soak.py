@@ -12,6 +12,12 @@ file descriptors and threads (/proc), and its status (missed ticks, tick latenes
 Reported: growth after a warm-up (the first 2 minutes or 20 %, whichever is shorter),
 missed ticks, lateness p99, seq gaps per subscriber, unanswered control requests.
 
+Left out of the fuzz: reloads (a reload storm is the engine's own benchmark) and the
+lip-sync source's commands: today a command with a wrong argument type makes that source
+fault (state ``error`` until re-enabled), so fuzzing it would switch lip-sync off for the
+whole soak (tests/reliability/test_confinement.py has the case).  Sources the fuzz
+disabled or faulted are switched back on at every sample (``reenabled`` in the result).
+
 Not part of ``python -m bench`` (it has no ``main``): run it on its own.
 """
 
@@ -41,6 +47,31 @@ from faced.testing import DaemonProcess
 from faced.wire import frames as wire
 
 SEED = 1217
+
+# The peer in the same run: an empty Python loop on the daemon's schedule (drift-free,
+# skipping when more than a period late), so its missed ticks are the machine's share.
+_REFERENCE_LOOP = """
+import json, sys, time
+rate, seconds, out = float(sys.argv[1]), float(sys.argv[2]), sys.argv[3]
+period = 1.0 / rate
+t0 = time.monotonic(); k = 0; missed = 0; late = []
+while True:
+    due = t0 + k * period
+    now = time.monotonic()
+    if now - t0 > seconds:
+        break
+    if due > now:
+        time.sleep(due - now)
+        now = time.monotonic()
+    lag = now - due
+    if lag > period:
+        skip = int(lag / period); missed += skip; k += skip; lag = now - (t0 + k * period)
+    late.append(max(0.0, lag))
+    k += 1
+late.sort()
+json.dump({"ticks": k, "missed": missed, "late_p99_ms": 1000 * late[int(0.99 * (len(late) - 1))],
+           "late_median_ms": 1000 * late[len(late) // 2]}, open(out, "w"))
+"""
 
 
 def _video() -> Path:
@@ -154,8 +185,8 @@ class Fuzzer:
         rng = random.Random(SEED)
         while not self._stop.is_set():
             for payload in control_requests(rng, 10, finite=self.finite):
-                if b"reload" in payload:
-                    continue  # reload storms are the engine's own benchmark
+                if b"reload" in payload or b"lipsync." in payload:
+                    continue  # reload storms are the engine's own benchmark; lipsync: see --help
                 s = ctx.socket(zmq.REQ)
                 s.setsockopt(zmq.LINGER, 0)
                 s.connect(self.d.control_endpoint)
@@ -174,7 +205,7 @@ class Fuzzer:
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
             while not self._stop.is_set():
                 for dgram in osc_datagrams(rng, 10, finite=self.finite):
-                    if b"/faced/reload" in dgram:
+                    if b"/faced/reload" in dgram or b"/faced/lipsync/" in dgram:
                         continue
                     s.sendto(dgram, ("127.0.0.1", self.d.osc_in_port))
                     self.datagrams += 1
@@ -209,6 +240,9 @@ def run(argv: list[str] | None = None) -> dict:
         fuzz = Fuzzer(d, a.finite_fuzz)
         t0 = time.monotonic()
         end = t0 + a.minutes * 60
+        ref_out = tmp / "reference.json"
+        ref = subprocess.Popen([sys.executable, "-c", _REFERENCE_LOOP, str(a.rate), str(a.minutes * 60),
+                                str(ref_out)])
         try:
             status_failures = 0
             reenabled: dict[str, int] = {}
@@ -236,7 +270,8 @@ def run(argv: list[str] | None = None) -> dict:
                 # the fuzz may disable sources (source.disable is one of its commands): the soak
                 # wants the load of all of them, so they are switched back on at every sample
                 for name in ("webcam", "lipsync", "idle"):
-                    if not st["sources"].get(name, {}).get("enabled", True):
+                    src = st["sources"].get(name, {})
+                    if not src.get("enabled", True) or src.get("state") == "error":
                         reenabled[name] = reenabled.get(name, 0) + 1
                         d.ctl("source.enable", name=name)
                 time.sleep(max(0.0, min(a.sample_s, end - time.monotonic())))
@@ -249,7 +284,16 @@ def run(argv: list[str] | None = None) -> dict:
                 final = d.ctl("status")["status"] if alive else {}
             except FacedError:
                 final, alive = {}, False
-            log_tail = d.log()[-4000:]
+            daemon_log = d.log()
+            log_tail = daemon_log[-4000:]
+            if time.monotonic() < end - 5:
+                ref.terminate()      # ended early: the reference has nothing to compare with
+            try:
+                ref.wait(30)
+            except subprocess.TimeoutExpired:
+                ref.kill()
+                ref.wait(5)
+            reference = json.loads(ref_out.read_text()) if ref_out.exists() else None
     shutil.rmtree(tmp, ignore_errors=True)
     warm = min(120.0, 0.2 * a.minutes * 60)
     after = [s for s in samples if s["t_s"] >= warm] or samples
@@ -263,12 +307,14 @@ def run(argv: list[str] | None = None) -> dict:
         "rss_mb_after_warmup": [float(rss[0]), float(rss[-1])], "rss_slope_mb_per_min": slope,
         "fds_range": [min(s["fds"] for s in after), max(s["fds"] for s in after)],
         "threads_range": [min(s["threads"] for s in after), max(s["threads"] for s in after)],
+        "reference_loop": reference, "seq_start": samples[0]["seq"] if samples else None,
         "missed_ticks": after[-1]["missed"], "missed_ticks_after_warmup": after[-1]["missed"] - after[0]["missed"],
         "lateness_p99_ms": {"median_of_windows": float(np.median(p99s)) if p99s else None,
                             "max_window": float(max(p99s)) if p99s else None},
         "subscriber_frames": [min(subs.frames), max(subs.frames)],
         "subscriber_gaps": subs.gaps, "control_sent": fuzz.sent, "control_unanswered": fuzz.unanswered,
         "osc_datagrams": fuzz.datagrams, "counters": final.get("counters", {}), "reenabled": reenabled,
+        "log_tracebacks": daemon_log.count("Traceback"), "log_lines": daemon_log.count("\n"),
         "webcam_hz_median": float(np.median([s["webcam_hz"] for s in after if s["webcam_hz"]] or [0.0])),
     }
     print(json.dumps(res, indent=2))
@@ -276,6 +322,7 @@ def run(argv: list[str] | None = None) -> dict:
         print("daemon log tail:\n" + log_tail)
     if a.json:
         Path(a.json).write_text(json.dumps({"result": res, "samples": samples}, indent=1))
+        Path(a.json).with_suffix(".daemon.log").write_text(daemon_log)
     return res
 
 
