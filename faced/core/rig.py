@@ -25,6 +25,7 @@ threads, no clock); finding a rig by name reads files only in ``load_rig``.
 
 from __future__ import annotations
 
+import functools
 import tomllib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -68,7 +69,8 @@ class Rig:
                  rest: str | None = None, method: Method = "grid", resolution: int = 64,
                  labels: tuple[str, str] = ("x", "y"), source: str | None = None) -> None:
         self.name = name
-        self.bounds = tuple(float(b) for b in bounds)
+        x0, y0, x1, y1 = (float(b) for b in bounds)
+        self.bounds = (x0, y0, x1, y1)
         self.labels = labels
         self.source = source
         self._expressions = list(expressions)
@@ -210,7 +212,7 @@ def parse_expression(name: str, table: Any, source: str | None = None,
     return Expression(name, (float(pos[0]), float(pos[1])), out)
 
 
-def parse_rig(data: dict, source: str | None = None, default_name: str = "rig",
+def parse_rig(data: dict[str, Any], source: str | None = None, default_name: str = "rig",
               method: Method = "grid", resolution: int = 64) -> Rig:
     """A :class:`Rig` from parsed TOML; ``source`` (the file) is named in every error."""
     for key in data:
@@ -264,9 +266,10 @@ def rig_names(extra: Iterable[str | Path] = ()) -> list[str]:
     return resources.names("rigs", extra)
 
 
-def load_rig(name_or_path: str, extra_dirs: Iterable[str | Path] = (), method: Method = "grid",
-             resolution: int = 64) -> Rig:
-    """Load a rig by name (searched in ``extra_dirs``, then the package) or by file path."""
+def rig_file(name_or_path: str, extra_dirs: Iterable[str | Path] = ()) -> Path:
+    """The file of a rig given by name (searched in ``extra_dirs``, then the package) or
+    by path; ConfigError naming the rigs there are when there is none."""
+    extra_dirs = tuple(extra_dirs)
     candidate = Path(name_or_path).expanduser()
     if name_or_path.endswith(".toml") or candidate.is_file() or "/" in name_or_path:
         path = candidate
@@ -274,11 +277,35 @@ def load_rig(name_or_path: str, extra_dirs: Iterable[str | Path] = (), method: M
             raise ConfigError("rig", name_or_path, "an existing rig file (.toml) or a rig name: "
                               + ", ".join(rig_names(extra_dirs)))
     else:
-        path = next((d / f"{name_or_path}.toml" for d in rig_dirs(extra_dirs)
-                     if (d / f"{name_or_path}.toml").is_file()), None)
-        if path is None:
+        found = next((d / f"{name_or_path}.toml" for d in rig_dirs(extra_dirs)
+                      if (d / f"{name_or_path}.toml").is_file()), None)
+        if found is None:
             raise ConfigError("rig", name_or_path, "a rig name (" + ", ".join(rig_names(extra_dirs)) +
                               ") or a path to a rig file; searched " + ", ".join(str(d) for d in rig_dirs(extra_dirs)))
+        path = found
+    return path
+
+
+def check_rig(name_or_path: str, extra_dirs: Iterable[str | Path] = ()) -> None:
+    """Raise ConfigError unless the rig loads; a file checked before and unchanged since
+    (same size and modification time) is not parsed again, so a reload stays cheap."""
+    path = rig_file(name_or_path, extra_dirs)
+    try:
+        st = path.stat()
+    except OSError as err:
+        raise ConfigError("rig", str(path), f"a readable file ({err.strerror})") from err
+    _check_rig_file(str(path), st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=64)
+def _check_rig_file(path: str, mtime_ns: int, size: int) -> None:
+    load_rig(path, method="exact")
+
+
+def load_rig(name_or_path: str, extra_dirs: Iterable[str | Path] = (), method: Method = "grid",
+             resolution: int = 64) -> Rig:
+    """Load a rig by name (searched in ``extra_dirs``, then the package) or by file path."""
+    path = rig_file(name_or_path, extra_dirs)
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as err:
