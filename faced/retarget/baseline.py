@@ -174,6 +174,10 @@ class AdaptiveRest:
         self.width = (lo, hi)
 
 
+_MAD = 1.4826 / math.sqrt(2.0)          # sigma of the jitter per median |frame difference|
+_TYPICAL = 1.0 / _MAD                    # the median |frame difference| per sigma
+
+
 class NoiseFloor:
     """Dead zone per table AU from the measured jitter of its measure (module doc).
 
@@ -206,7 +210,7 @@ class NoiseFloor:
             if not d.any():             # a frozen frame (the same points again) measures no jitter
                 return
             if self._n >= self._min:    # a change far beyond the jitter is motion: it counts as typical
-                typical = self.sigma * (math.sqrt(2.0) / 1.4826)
+                typical = self.sigma * _TYPICAL
                 d = np.where(d > 6.0 * typical, typical, d)
             self._diff[self._next] = d
             self._next = (self._next + 1) % len(self._diff)
@@ -215,7 +219,7 @@ class NoiseFloor:
         self._count += 1
         self._scale = scale
         if self._n >= self._min and (self._count % self._refresh == 0 or not np.isfinite(self.sigma[0])):
-            self.sigma = np.median(self._diff[:self._n], axis=0) * (1.4826 / math.sqrt(2.0))
+            self.sigma = np.median(self._diff[:self._n], axis=0) * _MAD
         elif self._n < self._min:
             self.sigma = np.full(N_MEASURES, self.prior_px * scale)
 

@@ -52,6 +52,7 @@ _HEAD = slice(_N, _N + 3)
 _NV = _N + 3            # the main filtered vector: AUs, then head angles
 _BLINK = (au.AU_INDEX["AU43L"], au.AU_INDEX["AU43R"])
 _MOUTH = np.array([i for i, k in enumerate(au.AU_KEYS) if region_of(k) == "mouth"])
+_DEPTH_FROM_DEG = 8.0   # only turned views (|yaw| or |pitch| above this) teach the depths
 WARM_UP = 10            # adaptive neutral: face frames before the first weights
 
 
@@ -292,8 +293,9 @@ class Retargeter:
             angles = tuple(float(v) for v in tracker_pose)
         else:
             angles = (0.0, 0.0, 0.0)
+        turned = est is not None and max(abs(est.angles[0]), abs(est.angles[1])) > _DEPTH_FROM_DEG
         rest = bool((self._last[_MOUTH] < 0.05).all())          # last frame's mouth AUs
-        if est is not None and self._depth is not None and self._depth.add(pts, est.r_cam, est.t, est.k, rest):
+        if turned and self._depth is not None and self._depth.add(pts, est.r_cam, est.t, est.k, rest):
             assert self._pose is not None
             self._pose.set_model(self._depth.model)
         if o.compensate_rotation and est is not None and abs(est.angles[0]) < 75 and abs(est.angles[1]) < 75:

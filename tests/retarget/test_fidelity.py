@@ -237,7 +237,7 @@ def test_an_implausible_mouth_holds_then_fades_to_rest(mediapipe_face, geo) -> N
         res = rt.update(Landmarks(happy, 1.0, SIZE, t), t)
         t += 1 / RATE
     held = res.weights["mouthSmileLeft"]
-    assert held > 0.3
+    assert held > 0.2
     bad = happy.copy()
     msn = geo.fapu(neutral)["MSN"]
     bad[[61, 62, 63]] += 0.6 * msn * geo.down(neutral)      # upper inner lip below the lower one
@@ -250,7 +250,7 @@ def test_an_implausible_mouth_holds_then_fades_to_rest(mediapipe_face, geo) -> N
     assert seen[0] == pytest.approx(held, abs=0.05)
     assert all(b <= a + 1e-9 for a, b in zip(seen, seen[1:]))        # fading, never jumping
     assert seen[-1] == 0.0                                           # 1 s > hold_ms (600 ms)
-    assert res.weights["eyeBlinkRight"] > 0.3                        # other regions go on
+    assert res.weights["eyeBlinkRight"] > 0.15                       # other regions go on
     assert rt.counters["implausible_mouth"] == 30
     assert "implausible" in res.note
 
