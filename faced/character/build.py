@@ -15,6 +15,8 @@ Pure numpy + :mod:`faced.character.glb`.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from faced.channels import ARKIT_NAMES
@@ -62,7 +64,7 @@ def build_head() -> bytes:
     b = GltfBuilder()
     mat_index = {}
     for name, (rgb, rough, double) in MATERIALS.items():
-        m = {"name": name, "pbrMetallicRoughness": {
+        m: dict[str, Any] = {"name": name, "pbrMetallicRoughness": {
             "baseColorFactor": [*rgb, 1.0], "metallicFactor": 0.0, "roughnessFactor": rough}}
         if double:
             m["doubleSided"] = True

@@ -204,5 +204,5 @@ def read_accessor(doc: dict[str, Any], blob: bytes, index: int) -> np.ndarray:
         vals = view_array(vv["bufferView"], vv.get("byteOffset", 0), n, dtype, width)
         out[idx.astype(np.int64)] = vals
     if acc.get("normalized") and dtype.kind in "ui":
-        out = out.astype(np.float32) / float(np.iinfo(dtype).max)
+        out = out.astype(np.float32) / float(np.iinfo(dtype).max)  # type: ignore[type-var]
     return out

@@ -106,7 +106,10 @@ def merge(parts: list[Part]) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarr
 
     Attributes missing from a part are filled with NaN (floats)."""
     names = sorted({k for p in parts for k in p.attrs})
-    pos, col, ranges, attrs = [], [], {}, {k: [] for k in names}
+    pos: list[np.ndarray] = []
+    col: list[np.ndarray] = []
+    ranges: dict[str, slice] = {}
+    attrs: dict[str, list[np.ndarray]] = {k: [] for k in names}
     tris: dict[str, list[np.ndarray]] = {}
     base = 0
     for p in parts:

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from typing import Any
+
 import numpy as np
 
 __all__ = ["N_LANDMARKS", "Landmarks"]
@@ -45,4 +47,4 @@ class Landmarks:
     eye_openness: tuple[float, float] | None = None
     blendshapes: dict[str, float] | None = None
     pose: tuple[float, float, float] | None = None
-    extra: dict = field(default_factory=dict)
+    extra: dict[str, Any] = field(default_factory=dict)

@@ -17,6 +17,7 @@ import functools
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -91,9 +92,10 @@ def parse_frame(obj: object) -> tuple[float, int, np.ndarray, np.ndarray, np.nda
     frame = obj.get("frame", obj)
     if not isinstance(frame, dict) or not isinstance(frame.get("weights"), dict):
         raise ValueError("no frame with a 'weights' map")
-    t = frame.get("t", obj.get("recv"))
-    if not _num(t):
-        raise ValueError(f"frame time 't' = {t!r}; allowed: Unix seconds")
+    t_raw = frame.get("t", obj.get("recv"))
+    if not _num(t_raw):
+        raise ValueError(f"frame time 't' = {t_raw!r}; allowed: Unix seconds")
+    t = float(t_raw)  # type: ignore[arg-type]  # _num checked it
     w = np.zeros(channels.N_ARKIT)
     idx, vals, names = [], [], []
     for name, value in frame["weights"].items():
@@ -136,7 +138,12 @@ def parse_frame(obj: object) -> tuple[float, int, np.ndarray, np.ndarray, np.nda
 
 def read_take(lines: Iterable[str]) -> tuple[Take, Stop | None]:
     """Read take lines; stops at the first invalid line and reports it."""
-    ts, seqs, ws, heads, quats, gazes = [], [], [], [], [], []
+    ts: list[float] = []
+    seqs: list[int] = []
+    ws: list[Any] = []
+    heads: list[Any] = []
+    quats: list[Any] = []
+    gazes: list[Any] = []
     stop: Stop | None = None
     dropped = 0
     last_line = 0
@@ -168,8 +175,8 @@ def read_take(lines: Iterable[str]) -> tuple[Take, Stop | None]:
     if not ts:
         where = f" ({stop})" if stop else ""
         raise TakeError(f"no valid frame in the take{where}; allowed: lines written by `faced record`")
-    t = np.array(ts)
-    take = Take(times=t - t[0], t0=float(t[0]), seq=np.array(seqs), weights=np.array(ws),
+    times = np.array(ts)
+    take = Take(times=times - times[0], t0=float(times[0]), seq=np.array(seqs), weights=np.array(ws),
                 head=np.array(heads), head_quat=np.array(quats), gaze=np.array(gazes),
                 dropped_times=dropped, last_line=last_line)
     return take, stop

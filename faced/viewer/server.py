@@ -111,7 +111,7 @@ class ViewerServer:
         self.rigs_sent: dict[str, str] = {}
         self._rig_cache: dict[str, Any] = {}
         self._tasks: list[asyncio.Task] = []
-        self._server = None
+        self._server: Any = None
         self.port = self.options.port
         self._last_error_log = 0.0
 
@@ -245,10 +245,10 @@ class ViewerServer:
 
     # ---- lifecycle ----------------------------------------------------------------------
     async def __aenter__(self) -> ViewerServer:
-        self._server = await serve(self._handle, self.options.host, self.options.port,
+        server = self._server = await serve(self._handle, self.options.host, self.options.port,
                                    process_request=self.process_request, max_size=2 ** 16,
                                    ping_interval=20, compression=None)
-        self.port = self._server.sockets[0].getsockname()[1]
+        self.port = server.sockets[0].getsockname()[1]
         self._tasks = [asyncio.create_task(self._subscribe()), asyncio.create_task(self._watch())]
         return self
 
