@@ -154,18 +154,17 @@ def preload(path: str = "") -> threading.Thread:
 Box = tuple[float, float, float, float]
 
 
-def fit_doubt(prev: np.ndarray | None, points: np.ndarray, box: Box, fitted: Box,
+def fit_doubt(jump: float, box: Box, fitted: Box,
               look: np.ndarray | None, last_look: np.ndarray | None, confirmed_look: np.ndarray | None,
               options: DlibOptions) -> float:
-    """How doubtful a fit is, from the fit itself: the largest of the non-rigid change of
-    the points since the previous frame over ``jump_scale``, the shift of the box the
+    """How doubtful a fit is, from the fit itself: the largest of ``jump``, the non-rigid
+    change of the points since the previous frame (:func:`nonrigid_change`), over
+    ``jump_scale``, the shift of the box the
     fitted points imply (``fitted``) from the ``box`` they were fitted in (box sizes) over
     ``shift_scale``, and how far the box thumbnail ``look`` fell below ``cut_correlation``
     against the previous frame's and below ``drift_correlation`` against the last
     confirmed one (1 at the threshold).  >= 1: check the face with the detector."""
-    score = 0.0
-    if prev is not None:
-        score = nonrigid_change(prev, points) / options.jump_scale
+    score = jump / options.jump_scale
     size = max(box[2] - box[0], box[3] - box[1], 1.0)
     shift = float(np.hypot(fitted[0] + fitted[2] - box[0] - box[2], fitted[1] + fitted[3] - box[1] - box[3]))
     shift /= 2 * size
@@ -230,6 +229,7 @@ class DlibTracker(Tracker):
         else:
             fit_img = gray
         detected = fresh = False
+        jump = 0.0
         if self._prev is None:
             found = self._detect(gray)
             if found is None:
@@ -248,7 +248,8 @@ class DlibTracker(Tracker):
             if look is None:                 # a flat image where the face was: it is gone
                 self._prev = None
                 return None
-            doubt = fit_doubt(self._prev, points, box, fitted, look, self._thumb, self._confirmed, o)
+            jump = nonrigid_change(self._prev, points)
+            doubt = fit_doubt(jump, box, fitted, look, self._thumb, self._confirmed, o)
             self.last_doubt = doubt
             self._thumb = look
             timer = bool(o.verify_every) and self._since_verify >= o.verify_every
@@ -271,9 +272,8 @@ class DlibTracker(Tracker):
             self._prev = None
             return None
         stability = 1.0
-        if self._prev is not None and not fresh:
-            d = nonrigid_change(self._prev, points)
-            stability = float(np.exp(-(d / o.stability_scale) ** 2))
+        if not fresh:        # tracked: jump was measured on these very points
+            stability = float(np.exp(-(jump / o.stability_scale) ** 2))
         if fresh:
             self._learn_box(box, points)
             self._thumb = self._confirmed = self._appearance(gray, self._box_from(points))
