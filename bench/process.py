@@ -11,7 +11,9 @@ blendshapes and the transformation matrix, decoding with OpenCV) one after the o
 under ``taskset -c CORE``; the order alternates between rounds so the machine's load
 lands on both alike.  Per run: wall time, CPU time of the process (user + system, from
 ``wait4``; it includes every thread), and how many frames have a face.  A 1-frame video
-measures each one's start-up (interpreter, imports, model load).
+measures each one's start-up (interpreter, imports, model load); one untimed 1-frame
+run of each comes first (the model files in the page cache, faced's detector cache
+written, as on any machine after the first run).
 """
 
 from __future__ import annotations
@@ -96,6 +98,8 @@ def main(argv: list[str] | None = None) -> None:
         n = make_video(video)
         make_video(one, frames=1)
         print(f"video: {n} frames, 640x480 MJPG (carphone upscaled, looped {LOOPS}x); {rounds} rounds")
+        for name in ("faced", "mediapipe"):     # warm-up: page cache, faced's detector cache
+            run_pinned(commands(one, tmp / "warm.jsonl", model)[name], core, env)
         res: dict[str, dict[str, list]] = {k: {"wall": [], "cpu": [], "found": [], "start_wall": [],
                                                "start_cpu": []} for k in ("faced", "mediapipe")}
         for r in range(rounds):

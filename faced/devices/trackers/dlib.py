@@ -37,9 +37,10 @@ jumps away from the face loses confidence; a fit re-boxed by a check starts afre
 halved after a failed check.
 
 The model is loaded once per process (:func:`load_models`, shared by every tracker of
-the process; :func:`preload` starts the load on a thread, dlib's loader lets other
-threads run) and is ``shape_predictor_68_face_landmarks.dat`` from the PyPI package
-face-recognition-models, located with importlib without importing that package (it
+the process; :func:`preload` starts the load on a thread), and the HOG detector built
+into dlib is saved once to the user's cache and loaded from there
+(:func:`frontal_face_detector`: about 2 ms instead of about 0.5 s).  The model is
+``shape_predictor_68_face_landmarks.dat`` from the PyPI package face-recognition-models, located with importlib without importing that package (it
 imports pkg_resources), or ``model`` when given.  The model is trained on iBUG 300-W,
 whose licence excludes commercial use (docs/capture.md).
 """
@@ -59,7 +60,7 @@ from faced.devices.trackers.base import Tracker, TrackerError, eye_distance, non
 from faced.core.landmarks import Landmarks
 from faced.schema import opt
 
-__all__ = ["DlibOptions", "DlibTracker", "find_model", "fit_doubt", "load_models", "preload"]
+__all__ = ["DlibOptions", "DlibTracker", "find_model", "fit_doubt", "frontal_face_detector", "load_models", "preload"]
 
 MODEL_FILE = "shape_predictor_68_face_landmarks.dat"
 
@@ -133,8 +134,36 @@ def load_models(model: Path) -> tuple[Any, Any, threading.Lock]:
                 predictor = dlib.shape_predictor(key)
             except RuntimeError as err:
                 raise TrackerError(f"dlib tracker: cannot load model {model}: {err}") from err
-            _models[key] = (predictor, dlib.get_frontal_face_detector(), threading.Lock())
+            _models[key] = (predictor, frontal_face_detector(dlib), threading.Lock())
         return _models[key]
+
+
+def detector_cache_path(dlib: Any) -> Path:
+    """Where the HOG detector built into dlib is kept once built: building it from the
+    text embedded in dlib takes about 0.5 s, loading the saved detector about 2 ms."""
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return base / "faced" / f"dlib-{getattr(dlib, '__version__', 'unknown')}-frontal-face.svm"
+
+
+def frontal_face_detector(dlib: Any) -> Any:
+    """dlib's frontal face detector (the same object ``get_frontal_face_detector``
+    builds), loaded from the cache file when present, else built and saved there (a
+    cache that cannot be read or written is rebuilt or skipped, never an error)."""
+    path = detector_cache_path(dlib)
+    if path.is_file():
+        try:
+            return dlib.fhog_object_detector(os.fspath(path))
+        except (RuntimeError, OSError):
+            pass
+    detector = dlib.get_frontal_face_detector()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        detector.save(os.fspath(tmp))
+        os.replace(tmp, path)
+    except (RuntimeError, OSError):
+        pass
+    return detector
 
 
 def preload(path: str = "") -> threading.Thread:
