@@ -13,6 +13,7 @@ Pure module: standard library and numpy only.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -45,4 +46,4 @@ class Landmarks:
     eye_openness: tuple[float, float] | None = None
     blendshapes: dict[str, float] | None = None
     pose: tuple[float, float, float] | None = None
-    extra: dict = field(default_factory=dict)
+    extra: dict[str, Any] = field(default_factory=dict)

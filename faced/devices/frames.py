@@ -188,6 +188,7 @@ class VideoFileInput(_CaptureInput):
         if self._cap is None:
             raise FrameInputError(f"video file {self.path} is not open")
         cv2 = _cv2()
+        image: np.ndarray | None
         if self._pending is not None:
             image, self._pending = self._pending, None
         else:

@@ -61,7 +61,7 @@ def query_device(path: str) -> dict[str, Any]:
     try:
         fd = os.open(path, os.O_RDWR | os.O_NONBLOCK)
     except OSError as err:
-        info["error"] = f"{err.strerror} ({errno.errorcode.get(err.errno, err.errno)})"
+        info["error"] = f"{err.strerror} ({errno.errorcode.get(err.errno or 0, err.errno)})"
         return info
     try:
         buf = bytearray(_QUERYCAP.size)

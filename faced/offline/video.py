@@ -61,7 +61,9 @@ class LandmarkSource:
     def __len__(self) -> int:
         if self._records is not None:
             return len(self._records)
-        info = {}
+        if self._input is None:
+            return 0
+        info: dict[str, Any] = {}
         try:
             info = self._input.info()
         except Exception:  # noqa: BLE001 - only a progress-bar hint
@@ -79,6 +81,8 @@ class LandmarkSource:
             return
         from faced.devices import trackers
         src = self._input
+        if src is None:
+            return
         try:
             tracker = trackers.create(self.tracker_name, self.tracker_options)
         except Exception:

@@ -82,7 +82,7 @@ class SwitchPro(Decoder):
         if rid in (0x30, 0x21):
             _check_len(r, 12, self.label)
             right, shared, left = r[3], r[4], r[5]
-            pressed = set()
+            pressed: set[str] = set()
             for byte, table in ((right, ((0x01, "west"), (0x02, "north"), (0x04, "south"), (0x08, "east"),
                                          (0x40, "r1"), (0x80, "r2"))),
                                 (shared, ((0x01, "select"), (0x02, "start"), (0x04, "r3"), (0x08, "l3"),
