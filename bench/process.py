@@ -53,12 +53,12 @@ def make_video(path: Path, loops: int = LOOPS, frames: int = 0) -> int:
     return len(seq)
 
 
-def run_pinned(cmd: list[str], core: int, env: dict[str, str] | None = None) -> dict:
+def run_pinned(cmd: list[str], core: int, env: dict[str, str] | None = None, cwd: str | None = None) -> dict:
     """Run ``cmd`` under taskset on ``core``: wall s, CPU s (user + sys of the whole
     process tree's waited child), return code and stderr tail."""
     t0 = time.perf_counter()
     proc = subprocess.Popen(["taskset", "-c", str(core), *cmd], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, env=env)
+                            stderr=subprocess.PIPE, env=env, cwd=cwd)
     try:
         assert proc.stderr is not None
         err = proc.stderr.read().decode(errors="replace")
@@ -95,10 +95,12 @@ def main(argv: list[str] | None = None) -> None:
     root = str(Path(__file__).resolve().parents[1])
     env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     envs = {"faced": env, "mediapipe": env}
+    cwds = {"faced": root, "mediapipe": root}     # python -m puts the working directory first
     names = ["faced", "mediapipe"]
     if "--against" in argv:
         old = str(Path(argv[argv.index("--against") + 1]).resolve())
-        envs["faced@old"] = {**env, "PYTHONPATH": old}
+        envs["faced@old"] = {**env, "PYTHONPATH": old + os.pathsep + root}
+        cwds["faced@old"] = old
         names.append("faced@old")
     print(f"machine: {machine()}; load average {os.getloadavg()[0]:.1f}; each process pinned to core {core}")
     with tempfile.TemporaryDirectory() as td:
@@ -108,15 +110,15 @@ def main(argv: list[str] | None = None) -> None:
         make_video(one, frames=1)
         print(f"video: {n} frames, 640x480 MJPG (carphone upscaled, looped {LOOPS}x); {rounds} rounds")
         for name in names:     # warm-up: page cache, faced's detector cache
-            run_pinned(commands(one, tmp / "warm.jsonl", model)[name], core, envs[name])
+            run_pinned(commands(one, tmp / "warm.jsonl", model)[name], core, envs[name], cwds[name])
         res: dict[str, dict[str, list]] = {k: {"wall": [], "cpu": [], "found": [], "start_wall": [],
                                                "start_cpu": []} for k in names}
         for r in range(rounds):
             order = names if r % 2 == 0 else names[::-1]
             for name in order:
                 out = tmp / f"{name}.jsonl"
-                first = run_pinned(commands(one, out, model)[name], core, envs[name])
-                run = run_pinned(commands(video, out, model)[name], core, envs[name])
+                first = run_pinned(commands(one, out, model)[name], core, envs[name], cwds[name])
+                run = run_pinned(commands(video, out, model)[name], core, envs[name], cwds[name])
                 if run["rc"] != 0 or first["rc"] != 0:
                     print(f"{name}: failed (rc {run['rc']}/{first['rc']}): {run['stderr'] or first['stderr']}")
                     continue
