@@ -15,8 +15,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from typing import Any
-
 import numpy as np
 
 __all__ = ["N_LANDMARKS", "Landmarks"]
