@@ -13,7 +13,6 @@ Pure module: standard library and numpy only.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-
 from typing import Any
 
 import numpy as np
