@@ -19,6 +19,7 @@ input and sources (gamepad buttons); emits exactly one reply map per request:
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from collections.abc import Callable, Mapping
@@ -132,7 +133,15 @@ class CommandRegistry:
                 if fields:
                     raise ControlError(f"{cmd}: takes no fields; got " + ", ".join(map(repr, fields)))
                 return command.handler({})
-            return command.handler(schema.build_fields(command.fields, fields, cmd, command.allowed))
+            args = schema.build_fields(command.fields, fields, cmd, command.allowed)
+            missing = [f.name for f in dataclasses.fields(command.fields)
+                       if f.init and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+                       and f.name not in args and (command.allowed is None or f.name in command.allowed)]
+            if missing:
+                raise ControlError(f"{cmd}: " + ", ".join(repr(m) for m in missing) + " is required; "
+                                   "fields: " + ", ".join(command.allowed or [f.name for f in
+                                                                                 dataclasses.fields(command.fields)]))
+            return command.handler(args)
         if "." in cmd:
             prefix, rest = cmd.split(".", 1)
             target, fields = self._target(prefix, fields)

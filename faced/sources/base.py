@@ -132,8 +132,10 @@ class Source:
 
     def command(self, name: str, args: dict[str, Any]) -> Any:
         """Run one of this source's control commands (a key of ``COMMANDS``).  A bad request
-        raises ControlError; any other failure is contained: the source goes to ``error``
-        (and so fades out) and the caller gets a ControlError saying why."""
+        raises ControlError.  Any other failure of the command is contained: the caller gets
+        a ControlError saying what failed, it is counted (``command_errors``) and logged, and
+        the source keeps running (a bad request must not switch it off; failures of its
+        sampling or health do fault it, see :meth:`fault`)."""
         for prefix in (f"{self.name}.", f"{self.kind}."):
             if name.startswith(prefix) and name not in self.COMMANDS:
                 name = name[len(prefix):]
@@ -144,10 +146,13 @@ class Source:
             return self._command(name, args)
         except (ControlError, ConfigError):
             raise
-        except Exception as err:  # noqa: BLE001 - contained to this source
-            self.fault(f"command {name!r}", err)
+        except Exception as err:  # noqa: BLE001 - contained to this command
+            self.count("command_errors")
+            log.warning("source %s (%s): command %r failed: %s: %s", self.name, self.kind, name,
+                        type(err).__name__, err)
+            log.debug("command %r of source %s", name, self.name, exc_info=True)
             raise ControlError(f"source {self.name!r}: command {name!r} failed: {type(err).__name__}: {err}; "
-                               "the source is in error until it is enabled again") from err
+                               "check its arguments (help lists them)") from err
 
     def fault(self, where: str, err: BaseException) -> None:
         """Contain a failure of this source: state ``error`` with the reason; the engine

@@ -5,7 +5,6 @@ landed yet is marked xfail(strict), so it turns red the day it does."""
 import json
 import random
 
-import pytest
 import zmq
 
 from faced.fuzz import control_requests
@@ -41,7 +40,6 @@ def test_reload_is_confined_to_the_config_and_never_echoes_values(tmp_path):
         assert _reload(d)["ok"]                # its own file still reloads
 
 
-@pytest.mark.xfail(strict=True, reason=INTERNAL)
 def test_no_request_ends_in_an_internal_error():
     ctx = zmq.Context.instance()
     internal = []
@@ -69,7 +67,6 @@ LIPSYNC = ("the lip-sync source's commands (faced/sources/lipsync.py): a wrong a
            "failed: TypeError: object of type 'int' has no len()\"")
 
 
-@pytest.mark.xfail(strict=True, reason=LIPSYNC)
 def test_a_bad_command_does_not_take_its_source_offline():
     with DaemonProcess() as d:
         for req in ({"cmd": "lipsync.viseme", "args": 5}, {"cmd": "lipsync.shapes", "args": 3},

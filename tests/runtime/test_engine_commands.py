@@ -71,6 +71,13 @@ def test_source_set_has_the_config_bounds(engine):
     assert ok["ok"] and ok["layer"]["fade_ms"] == 100.0 and ok["layer"]["mask"] == ["eyes"]
 
 
+def test_required_fields_are_named(engine):
+    for cmd, field in (("source.enable", "name"), ("source.disable", "name"), ("source.command", "command")):
+        reply = engine.handle({"cmd": cmd, "name": "rig"} if field == "command" else {"cmd": cmd})
+        assert not reply["ok"] and f"{cmd}: '{field}' is required" in reply["error"], reply
+        assert "internal error" not in reply["error"]
+
+
 def test_unknown_fields_are_errors(engine):
     reply = engine.handle({"cmd": "reload", "args": {"path": "/etc/passwd"}})
     assert not reply["ok"] and "reload.args" in reply["error"] and "unknown key" in reply["error"]
@@ -151,7 +158,10 @@ def test_a_failing_source_is_contained(engine):
         engine.sources["broken"] = src
     reply = engine.handle({"cmd": "broken.boom"})
     assert not reply["ok"] and "ZeroDivisionError" in reply["error"]
-    st = engine.status()["sources"]["broken"]
+    # a failing command is answered and counted; it does not switch the source off
+    assert src.sample(2.5) is not None
+    st = engine.status()["sources"]["broken"]    # the failing health report does fault it
+    assert st["counters"]["command_errors"] == 1
     assert st["state"] == "error" and "exploded" in st["message"]
     # a faulted source yields nothing more: its layer (if it had one) fades out
     assert src.sample(3.0) is None

@@ -87,7 +87,7 @@ def test_a_flooding_source_cannot_raise_the_output_above_the_cap():
         st = d.ctl("status")["status"]
         assert d.proc.poll() is None
     ts = [f["t"] for f in frames]
-    assert n_sent > 500  # the flood was real
+    assert n_sent > 4 * 50 * 2  # the flood was real: far more packets than the cap lets out
     # frames are never closer together than the cap allows (1/50 s), beyond clock jitter
     gaps = [b - a for a, b in zip(ts, ts[1:])]
     on_data = st["tick"]["published"]["on_data"]
