@@ -124,7 +124,7 @@ def test_commands(tmp_path: Path, carphone: Path) -> None:
         state = src.command("state", {})
         assert state["kind"] == "webcam" and state["camera"]["state"] == "ok"
         assert src.command("reset", {}) == {"reset": True}
-        with pytest.raises(ControlError, match="known: calibrate, state, reset"):
+        with pytest.raises(ControlError, match="no command .explode.; its commands: calibrate, reset, state"):
             src.command("explode", {})
     finally:
         src.stop()
