@@ -33,7 +33,7 @@ from faced.devices.hid.profiles import Decoder, ReportError, make_decoder
 from faced.devices.hid.state import GamepadState
 from faced.errors import ConfigError, ControlError, DeviceError, FacedError
 from faced.sources.base import Source
-from faced.sources.rig_options import DEFAULT_BUTTONS, RigOptions
+from faced.sources._rig_options import DEFAULT_BUTTONS, RigOptions
 
 __all__ = ["DEFAULT_BUTTONS", "SOURCE", "RigOptions", "RigSource"]
 
@@ -58,6 +58,14 @@ def _floats(args: dict, *keys: str) -> tuple[float, float]:
 class RigSource(Source):
     kind = "rig"
     Options = RigOptions
+    COMMANDS = {
+        "point": "{x, y} or [x, y]: steer to a point (valence, arousal)",
+        "switch": "{rig}: switch to another rig", "neutral": "back to the neutral point",
+        "hold": "{on?}: hold the current point", "state": "the rig's state", "rigs": "the rigs available",
+        "expression.add": "{name, x, y, weights}: add an expression",
+        "expression.move": "{name, x, y}: move an expression", "expression.remove": "{name}: remove one",
+        "hid_report": "{report (hex or bytes)}: feed one HID report as if from the gamepad",
+    }
     LAYER_DEFAULTS = {"priority": -100, "mask": ["all", "!head", "!gaze"], "fade_ms": 250.0, "stale_ms": 1000.0}
 
     def __init__(self, *a: Any, **kw: Any) -> None:
@@ -164,6 +172,7 @@ class RigSource(Source):
             return None
         self.count("reports")
         self._apply(state)
+        self.context.notify(self.name)  # a stick move is published at once
         return state
 
     def _log_once(self, key: str, message: str) -> None:
@@ -253,7 +262,9 @@ class RigSource(Source):
                                "rig.expression.move, rig.expression.remove, rig.hid_report")
         if self._rig is None:
             raise ControlError(f"source {self.name!r} is not running (state {self._state})")
-        return handler(args)
+        out = handler(args)
+        self.context.notify(self.name)
+        return out
 
     def _cmd_point(self, args: dict) -> dict:
         x, y = _floats(args, "x", "y")
