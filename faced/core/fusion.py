@@ -221,7 +221,7 @@ class Fusion:
             alphas[layer.name] = a
             active[layer.name] = is_active
             if layer.mode == "audiovisual" and is_active:     # lip-sync x webcam (core/avfusion.py)
-                st.effective(layer.mask)
+                st.effective(layer.channel_mask)
                 out = avfusion.fuse_layer(out, sample, st.m, a, samples)  # type: ignore[arg-type]
                 masks.append(st.m)
                 continue

@@ -48,8 +48,8 @@ def test_a_clear_camera_mouth_shows_in_silence_and_small_openings_are_damped():
 
 
 def _fuse(cam_conf, voice, cam_jaw=0.1, lip_jaw=0.6, yaw=0.0):
-    f = Fusion([Layer("webcam", priority=20, fade_s=0.0),
-                Layer("lipsync", priority=50, mode="audiovisual", mask=MOUTH, fade_s=0.0)])
+    f = Fusion([Layer("webcam", priority=20, fade_ms=0.0),
+                Layer("lipsync", priority=50, mode="audiovisual", mask=("mouth", "jaw"), fade_ms=0.0)])
     cam = Sample(*channels.vector({"jawOpen": cam_jaw, "headYaw": yaw}), 1.0, cam_conf,
                  {"face": True, "capture_mono": 1.0})
     lip = Sample(*channels.vector({"jawOpen": lip_jaw}), 1.0, 1.0 if voice else 0.0,
