@@ -28,6 +28,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="video file, image folder, or landmark file (.csv OpenFace 2.x, .jsonl faced)")
     p.add_argument("--out", required=True, help="output JSON-lines file ('-' for stdout)")
     p.add_argument("--plot", default=None, help="also draw AU, weight and head curves into this PNG")
+    p.add_argument("--reference", default=None, metavar="FILE.jsonl|mediapipe",
+                   help="with --plot: draw a reference series beside ours (JSON lines {\"i\", \"weights\"}, "
+                        "or 'mediapipe': its learned blendshapes on the same video)")
     p.add_argument("--audio", default=None, help="audio file for offline lip-sync (alone or with a video)")
     p.add_argument("--rate", type=float, default=60.0, help="audio analysis frames per second (default 60)")
     p.add_argument("--tracker", default="dlib", choices=("dlib", "mediapipe", "replay"),
@@ -207,8 +210,23 @@ def _run_video(args: argparse.Namespace, audio: list[dict] | None) -> int:
         print(f"faced process: warning: {e}", file=sys.stderr)
     if args.plot:
         from faced.retarget.plot import plot_records
-        plot_records(records, args.plot, title=str(args.input))
+        plot_records(records, args.plot, title=str(args.input), reference=_reference(args))
     return 0
+
+
+def _reference(args: argparse.Namespace) -> dict[int, dict[str, float]] | None:
+    """Per-frame reference weights for the plot (``--reference``), or None."""
+    if not args.reference:
+        return None
+    if args.reference != "mediapipe":
+        from faced.commands.fit import read_targets
+        return read_targets(args.reference)
+    from faced.offline.video import LandmarkSource
+    out: dict[int, dict[str, float]] = {}
+    for i, _t, lm, _img in LandmarkSource(args.input, "mediapipe"):
+        if lm is not None and lm.blendshapes:
+            out[i] = dict(lm.blendshapes)
+    return out
 
 
 def _write(args: argparse.Namespace, records: list[dict[str, Any]]) -> None:

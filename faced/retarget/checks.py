@@ -12,9 +12,10 @@ import math
 
 import numpy as np
 
+from faced.retarget.action_units import MIRROR
 from faced.retarget.types import N_LANDMARKS, Landmarks
 
-__all__ = ["validate", "input_causes"]
+__all__ = ["validate", "input_causes", "mirror_landmarks"]
 
 
 def validate(lm: Landmarks | None, min_confidence: float) -> tuple[str, str]:
@@ -56,4 +57,11 @@ def input_causes(lm: Landmarks, frame: np.ndarray | None, previous: np.ndarray |
         out.append("several_faces")
     if frame is not None and frame.size and float(frame[::16, ::16].mean()) < 12.0:
         out.append("dark_frames")
+    return out
+
+
+def mirror_landmarks(points: np.ndarray, width: int) -> np.ndarray:
+    """Landmarks of a mirrored (selfie-view) frame as an unmirrored camera would see them."""
+    out = points[MIRROR].copy()
+    out[:, 0] = (width - 1) - out[:, 0]
     return out

@@ -33,7 +33,7 @@ LIPS = np.arange(48, 68)
 class DepthLearner:
     """Refines the depths of ``model`` ((68, 3) mm, head frame) from turned views."""
 
-    def __init__(self, model: np.ndarray, every: int = 6, damping: float = 1.0, step: float = 0.8,
+    def __init__(self, model: np.ndarray, every: int = 3, damping: float = 1.0, step: float = 0.8,
                  max_step_mm: float = 4.0, max_offset_mm: float = 40.0) -> None:
         self.model = np.array(model, dtype=float)
         self._z0 = self.model[:, 2].copy()

@@ -33,11 +33,11 @@ from faced.retarget import action_units as au
 from faced.retarget.filters import OneEuro, Presence, SmallOneEuro
 from faced.retarget.gaze import GazeEstimator, look_weights
 from faced.retarget.baseline import AdaptiveRest, NoiseFloor, template_from
-from faced.retarget.checks import input_causes, validate
+from faced.retarget.checks import input_causes, mirror_landmarks, validate
 from faced.retarget.depth import DepthLearner
 from faced.retarget.learned import LearnedChannels
 from faced.retarget.mapping import Mapping, load_mapping
-from faced.retarget.regions import RegionGuard, region_of
+from faced.retarget.regions import RegionGuard, au_head_filter, region_of
 from faced.retarget.neutral import NeutralTracker
 from faced.retarget.pose import PoseSolver, euler_to_quat, frontalise_complex, personal_model
 from faced.retarget.options import RetargetOptions
@@ -45,8 +45,6 @@ from faced.retarget.types import Landmarks, RetargetResult
 
 __all__ = ["Retargeter", "mirror_landmarks", "WARM_UP"]
 
-_BROW_AUS = {"AU1", "AU2L", "AU2R", "AU4L", "AU4R"}
-_EYE_AUS = {"AU5L", "AU5R", "AU43L", "AU43R"}
 _N = au.N_AUS
 _HEAD = slice(_N, _N + 3)
 _NV = _N + 3            # the main filtered vector: AUs, then head angles
@@ -54,13 +52,6 @@ _BLINK = (au.AU_INDEX["AU43L"], au.AU_INDEX["AU43R"])
 _MOUTH = np.array([i for i, k in enumerate(au.AU_KEYS) if region_of(k) == "mouth"])
 _DEPTH_FROM_DEG = 8.0   # only turned views (|yaw| or |pitch| above this) teach the depths
 WARM_UP = 10            # adaptive neutral: face frames before the first weights
-
-
-def mirror_landmarks(points: np.ndarray, width: int) -> np.ndarray:
-    """Landmarks of a mirrored (selfie-view) frame as an unmirrored camera would see them."""
-    out = points[au.MIRROR].copy()
-    out[:, 0] = (width - 1) - out[:, 0]
-    return out
 
 
 class Retargeter:
@@ -118,6 +109,7 @@ class Retargeter:
         self._learned = LearnedChannels(o.method, o.learned_channels, o.filters) if o.method != "aus" else None
         self._prev_pts: np.ndarray | None = None
         self._depth: DepthLearner | None = None
+        self._turned = 0
         self._frames_since_rest = 0
         self._counters: dict[str, int] = {}
         self._note_load = ""
@@ -131,13 +123,7 @@ class Retargeter:
 
     # ---- construction helpers -----------------------------------------------------------
     def _make_filter(self) -> OneEuro:
-        f = self.options.filters
-        mc, beta, dc = np.empty(_NV), np.empty(_NV), np.empty(_NV)
-        for i, key in enumerate(au.AU_KEYS):
-            region = f.brows if key in _BROW_AUS else f.eyes if key in _EYE_AUS else f.mouth
-            mc[i], beta[i], dc[i] = region.min_cutoff, region.beta, region.d_cutoff
-        mc[_HEAD], beta[_HEAD], dc[_HEAD] = f.head.min_cutoff, f.head.beta, f.head.d_cutoff
-        return OneEuro(_NV, mc, beta, dc)
+        return au_head_filter(self.options.filters)
 
     def _set_neutral_computer(self) -> None:
         face = self._neutral.face
@@ -294,6 +280,9 @@ class Retargeter:
         else:
             angles = (0.0, 0.0, 0.0)
         turned = est is not None and max(abs(est.angles[0]), abs(est.angles[1])) > _DEPTH_FROM_DEG
+        if turned:                                                # one turned frame in 3 is plenty
+            self._turned += 1
+            turned = self._turned % 3 == 0
         rest = bool((self._last[_MOUTH] < 0.05).all())          # last frame's mouth AUs
         if turned and self._depth is not None and self._depth.add(pts, est.r_cam, est.t, est.k, rest):
             assert self._pose is not None

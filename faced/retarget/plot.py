@@ -16,8 +16,11 @@ from faced.errors import ConfigError
 __all__ = ["plot_records"]
 
 
-def plot_records(records: list[dict], path: str | os.PathLike, title: str = "", max_weights: int = 12) -> None:
-    """Write the figure to ``path`` (PNG).  ConfigError if matplotlib is missing."""
+def plot_records(records: list[dict], path: str | os.PathLike, title: str = "", max_weights: int = 12,
+                 reference: dict[int, dict[str, float]] | None = None) -> None:
+    """Write the figure to ``path`` (PNG).  ConfigError if matplotlib is missing.
+    ``reference``: per frame index ``{channel: value}`` (e.g. MediaPipe's learned
+    blendshapes), drawn dashed in the colour of the same channel of ours."""
     try:
         import matplotlib
         matplotlib.use("Agg")
@@ -40,8 +43,13 @@ def plot_records(records: list[dict], path: str | os.PathLike, title: str = "", 
     ax.set_ylim(-0.02, 1.02)
     ax.legend(ncol=6, fontsize=7, loc="upper right")
     ax = axes[1]
+    index = [r.get("i", n) for n, r in enumerate(records)]
     for k in busiest:
-        ax.plot(t, w[:, w_keys.index(k)], label=k, lw=1)
+        (line,) = ax.plot(t, w[:, w_keys.index(k)], label=k, lw=1)
+        if reference:
+            ref = np.array([reference.get(i, {}).get(k, np.nan) for i in index], dtype=float)
+            if np.isfinite(ref).any():
+                ax.plot(t, ref, "--", color=line.get_color(), lw=0.8, label=f"{k} (reference)")
     ax.set_ylabel("ARKit weight")
     ax.set_ylim(-0.02, 1.02)
     if busiest:

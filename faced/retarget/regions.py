@@ -22,9 +22,11 @@ from __future__ import annotations
 import numpy as np
 
 from faced.retarget import action_units as au
+from faced.retarget.filters import OneEuro
+from faced.retarget.options import FilterOptions
 from faced.retarget.measures import MEASURE_INDEX as _MI
 
-__all__ = ["REGIONS", "RegionGuard", "region_of"]
+__all__ = ["REGIONS", "RegionGuard", "region_of", "au_head_filter"]
 
 REGIONS: tuple[str, ...] = ("brows", "eyeL", "eyeR", "mouth")
 
@@ -100,3 +102,16 @@ class RegionGuard:
             values[m] = self._good[m] * min(max(k, 0.0), 1.0)
             out.append(REGIONS[r])
         return out
+
+
+def au_head_filter(f: FilterOptions) -> OneEuro:
+    """One Euro over the AU vector then (yaw, pitch, roll), with each AU's region's
+    parameters (brows; eyes for both eye regions; mouth) and the head's."""
+    n = au.N_AUS + 3
+    mc, beta, dc = np.empty(n), np.empty(n), np.empty(n)
+    for i, key in enumerate(au.AU_KEYS):
+        r = region_of(key)
+        p = f.brows if r == "brows" else f.eyes if r in ("eyeL", "eyeR") else f.mouth
+        mc[i], beta[i], dc[i] = p.min_cutoff, p.beta, p.d_cutoff
+    mc[-3:], beta[-3:], dc[-3:] = f.head.min_cutoff, f.head.beta, f.head.d_cutoff
+    return OneEuro(n, mc, beta, dc)
