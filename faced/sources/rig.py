@@ -41,6 +41,7 @@ log = logging.getLogger("faced.source.rig")
 
 def _floats(args: dict, *keys: str) -> tuple[float, float]:
     """(x, y) from ``{"x", "y"}``, ``{"point": [x, y]}`` or OSC's ``{"args": [x, y]}``."""
+    v: Any
     if "args" in args and isinstance(args["args"], list):
         v = args["args"]
     elif "point" in args or "position" in args:
@@ -80,7 +81,7 @@ class RigSource(Source):
         self._gamepad: dict | None = None
         self._decoder: Decoder | None = None
         self._replay_decoders: dict[tuple[str, str], Decoder] = {}
-        self._reader = None
+        self._reader: Any = None
         self._last_tick: float | None = None
         self._cache: tuple[Any, ...] | None = None
         self._errors_logged: set[str] = set()

@@ -27,7 +27,7 @@ Kind = Literal["input", "output", "feature"]
 
 # Main item tags
 _INPUT, _OUTPUT, _FEATURE, _COLLECTION, _END_COLLECTION = 0x8, 0x9, 0xB, 0xA, 0xC
-_MAIN_KIND = {_INPUT: "input", _OUTPUT: "output", _FEATURE: "feature"}
+_MAIN_KIND: dict[int, Kind] = {_INPUT: "input", _OUTPUT: "output", _FEATURE: "feature"}
 
 #: The largest report accepted (hidraw reports are at most 16 KiB; real pads use < 1 KiB).
 _MAX_REPORT_BITS = 8 * 16384

@@ -7,6 +7,7 @@ dicts and messages.  Standard library only; no hidapi.
 from __future__ import annotations
 
 import os
+from typing import Any
 from pathlib import Path
 
 __all__ = ["UDEV_RULE", "SERVICE_GROUP", "permission_message", "hidraw_access", "xbox_usb_devices",
@@ -47,7 +48,7 @@ def xbox_usb_devices(sys_root: str | Path = "/sys") -> list[dict]:
     subclass 0x47 (Xbox One / Series, GIP) or 0x5d (Xbox 360).  They are driven by the
     kernel's xpad driver and are not HID devices, so hidapi never lists them."""
     base = Path(sys_root) / "bus" / "usb" / "devices"
-    found = []
+    found: list[dict[str, Any]] = []
     if not base.is_dir():
         return found
     for dev in sorted(base.iterdir()):
