@@ -53,6 +53,23 @@ def bench_analysis(n: int) -> list[dict]:
             an.feed(block)
             ts.append(time.perf_counter() - t0)
         out.append(summary(ts, 1e3, f"feed one 1024-sample block @{rate // 1000}k"))
+    # per-block analysis (the live path), on a voiced harmonic signal so the voice
+    # adaptation (F0 every other voiced window) runs
+    from faced.core.lipsync_adapt import AdaptParams
+    t = np.arange(48000 * 4) / 48000
+    voiced = (0.05 * sum(np.sin(2 * np.pi * 130 * k * t) / k for k in range(1, 30))).astype(np.float32)
+    for size in (1024, 256):
+        for adapt in (None, AdaptParams()):
+            an = ls.LipsyncAnalyser(48000, None, None, adapt)
+            ts = []
+            for i in range(n):
+                j = (i * size) % (voiced.size - size)
+                blk = voiced[j: j + size]
+                t0 = time.perf_counter()
+                an.feed_block(blk)
+                ts.append(time.perf_counter() - t0)
+            name = f"feed_block {size} @48k, voiced, adapt {'on' if adapt else 'off'}"
+            out.append(summary(ts, 1e3, name))
     return out
 
 
