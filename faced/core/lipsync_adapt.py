@@ -97,6 +97,8 @@ class VoiceAdapter:
             f0 = estimate_f0(window, self.rate)
             if f0 is not None:
                 self._f0.append(f0)
+        if self._n % 8:                           # the medians move slowly: every 8th window
+            return None
         vt, th = self.vocal_tract, self.threshold
         if p.pitch and len(self._f0) >= 5:
             vt = min(p.hi, max(p.lo, 1.0 + p.slope * (float(np.median(self._f0)) - p.ref_f0) / 100.0))

@@ -32,7 +32,7 @@ def test_noise_has_no_pitch():
 def test_a_higher_voice_moves_the_bands_and_a_quieter_one_the_threshold():
     p = AdaptParams(ref_f0=100.0, slope=0.2, ref_db=-35.0, max_shift=0.1)
     low, high = VoiceAdapter(RATE, 0.5, p), VoiceAdapter(RATE, 0.5, p)
-    for _ in range(30):
+    for _ in range(32):
         low.observe(harmonic(100.0), -35.0)
         high.observe(harmonic(200.0), -55.0)
     assert low.vocal_tract == pytest.approx(1.0, abs=0.02) and low.threshold == pytest.approx(0.5)
