@@ -6,7 +6,7 @@ Speech: English sentences spoken by libespeak-ng through ctypes (bench/_espeak.p
 ground truth is espeak-ng's own phoneme events (each phoneme's audio position).  For
 several voices and speeds, clean and with white noise at 10 dB SNR, every method runs
 offline (the whole file, ``faced.offline.audio.process_audio``) and live (blocks of 256
-samples at 48 kHz through :class:`faced.sources.lipsync_live.LiveLipsync`, the code the
+samples at 48 kHz through :class:`faced.sources._lipsync_live.LiveLipsync`, the code the
 lipsync source runs, its output compared with the audio ``delay`` earlier).
 
 For every ground-truth phoneme of a class the measure is the mean output over the
@@ -39,7 +39,7 @@ from bench._util import machine
 from faced import channels
 from faced.devices.phonemes import PhoneRecogniser
 from faced.offline.audio import process_audio
-from faced.sources.lipsync_live import LiveLipsync, LiveOptions
+from faced.sources._lipsync_live import LiveLipsync, LiveOptions
 
 TEXT = (
     "Bob bought a map and a big bottle of milk. Mom put the box by the pump. "

@@ -2,7 +2,7 @@
 
 Consumes audio blocks from one input (``input``: ``mic`` through PortAudio, ``file``
 through libsndfile, ``stdin`` raw PCM, or ``none``) and analyses each block as it
-arrives (:mod:`faced.sources.lipsync_live`: Llorach et al. 2016's energy analysis at
+arrives (:mod:`faced.sources._lipsync_live`: Llorach et al. 2016's energy analysis at
 once, and with ``method = "phonemes"`` or ``"both"`` the visemes of the phones
 PocketSphinx recognises on a worker thread, shown ``lookahead_ms`` behind the audio);
 emits one sample per block over the mouth and jaw channels, with ``capture_mono`` (the
@@ -34,8 +34,8 @@ from faced.core.lipsync_track import CoartParams
 from faced.errors import ConfigError, DeviceError
 from faced.schema import opt
 from faced.sources.base import Source
-from faced.sources.lipsync_commands import LipsyncCommands, _Command
-from faced.sources.lipsync_live import LiveLipsync, LiveOptions
+from faced.sources._lipsync_commands import LipsyncCommands, _Command
+from faced.sources._lipsync_live import LiveLipsync, LiveOptions
 
 __all__ = ["SOURCE", "LipsyncOptions", "LipsyncSource"]
 

@@ -18,7 +18,7 @@ from faced import channels, schema
 from faced.core import lipsync as ls
 from faced.sources.base import SourceContext
 from faced.sources.lipsync import LipsyncOptions, LipsyncSource
-from faced.sources.lipsync_live import LiveLipsync, LiveOptions
+from faced.sources._lipsync_live import LiveLipsync, LiveOptions
 
 TEXT = "Bob bought a map. We need these green trees. Who knew you would move the blue moon too?"
 J = channels.INDEX["jawOpen"]
@@ -127,7 +127,7 @@ def test_a_recogniser_that_cannot_load_leaves_the_energy_layer():
         "        if n == 'pocketsphinx': raise ImportError('pocketsphinx is broken here')\n"
         "sys.meta_path.insert(0, B())\n"
         "import numpy as np\n"
-        "from faced.sources.lipsync_live import LiveLipsync, LiveOptions\n"
+        "from faced.sources._lipsync_live import LiveLipsync, LiveOptions\n"
         "ll = LiveLipsync(16000, LiveOptions(method='both'))\n"
         "t = np.arange(16000) / 16000\n"
         "x = 0.1 * sum(np.sin(2 * np.pi * 120 * k * t) / k for k in range(1, 30))\n"

@@ -17,7 +17,7 @@ sys.meta_path.insert(0, Block())
 import faced.core.lipsync as ls
 import faced.core.visemes, faced.core.lipsync_track, faced.core.avfusion
 import faced.sources.lipsync
-import faced.sources.lipsync_live
+import faced.sources._lipsync_live
 import faced.offline
 import numpy as np
 an = ls.LipsyncAnalyser(16000)
