@@ -71,8 +71,13 @@ class RegionGuard:
         """One frame: ``values`` (N_AUS) with implausible regions replaced, and their names.
         ``measures``/``rest``: the frame's measures and the rest values (measures.py)."""
         crossed = measures[_GAPS] < _GAP_LIMIT * rest[_GAP_REF]
-        bad = self.check(raw, d_max, (bool(crossed[0]), bool(crossed[1]), bool(crossed[2])))
         arr = np.array(values)
+        if not crossed.any() and not (np.abs(raw * d_max) > self.limit * self._limit_scale).any():
+            if any(x is not None for x in self._since):        # the usual frame: all plausible
+                self._since = [None] * len(REGIONS)
+            self._good[:] = arr
+            return values, []
+        bad = self.check(raw, d_max, (bool(crossed[0]), bool(crossed[1]), bool(crossed[2])))
         names = self.apply(arr, bad, t)
         return (arr.tolist() if names else values), names
 
