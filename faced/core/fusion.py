@@ -19,7 +19,9 @@ Rules:
   order).  On the channels a layer covers (its mask AND its sample's mask):
   ``override``: ``out = out + (v - out) * a`` (at full strength the highest-priority
   active layer wins the channel); ``additive``: ``out = out + v * a``, then clamped to the
-  channel's range (weights [0, 1]).
+  channel's range (weights [0, 1]).  ``audiovisual`` (lip-sync over the webcam's mouth):
+  :func:`faced.core.avfusion.fuse_layer` combines the layer with what is below by their
+  confidences, also while the layer's strength is 0 (silence damps the camera).
 * The driver of a region is the highest-priority override layer with non-zero strength
   that covers any channel of the region (an additive layer drives a region only when no
   override layer does).
@@ -34,6 +36,7 @@ from typing import Any, Literal
 import numpy as np
 
 from faced import channels
+from faced.core import avfusion
 from faced.core.frame import Sample
 from faced.schema import opt
 
@@ -52,8 +55,9 @@ class Layer:
     name: str
     enabled: bool = opt(True, "start this source")
     priority: int = opt(0, "higher wins per channel", min=-1000, max=1000)
-    mode: Literal["override", "additive"] = opt(
-        "override", "override replaces lower layers; additive adds, clamped to [0, 1]")
+    mode: Literal["override", "additive", "audiovisual"] = opt(
+        "override", "override replaces lower layers; additive adds, clamped to [0, 1]; audiovisual "
+        "(lipsync: mouth and jaw) fuses with the webcam's mouth by their confidences")
     weight: float = opt(1.0, "layer strength", min=0.0, max=1.0)
     mask: tuple[str, ...] = opt(("all",), "regions or channels this layer may drive; '!name' removes")
     fade_ms: float = opt(250.0, "fade-in/out time when the source becomes active or inactive",
@@ -63,8 +67,9 @@ class Layer:
     channel_mask: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        if self.mode not in ("override", "additive"):
-            raise ValueError(f"layer {self.name}: mode must be 'override' or 'additive', got {self.mode!r}")
+        if self.mode not in ("override", "additive", "audiovisual"):
+            raise ValueError(f"layer {self.name}: mode must be 'override', 'additive' or 'audiovisual', "
+                             f"got {self.mode!r}")
         for key, lo, hi in (("weight", 0.0, 1.0), ("fade_ms", 0.0, 60000.0), ("stale_ms", 1.0, 3.6e6)):
             v = getattr(self, key)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi):
@@ -91,8 +96,19 @@ LAYER_KEYS = ("enabled", "priority", "mode", "weight", "mask", "fade_ms", "stale
 
 
 class _LayerState:
-    __slots__ = ("alpha", "values", "mask", "last_t", "_key", "m", "mf", "touched", "full",
-                 "_w_alpha", "_w")
+    __slots__ = (
+        "_key",
+        "_w",
+        "_w_alpha",
+        "alpha",
+        "full",
+        "last_t",
+        "m",
+        "mask",
+        "mf",
+        "touched",
+        "values",
+    )
 
     def __init__(self) -> None:
         self.alpha = 0.0
@@ -204,6 +220,11 @@ class Fusion:
             a = st.alpha
             alphas[layer.name] = a
             active[layer.name] = is_active
+            if layer.mode == "audiovisual" and is_active:     # lip-sync x webcam (core/avfusion.py)
+                st.effective(layer.channel_mask)
+                out = avfusion.fuse_layer(out, sample, st.m, a, samples)  # type: ignore[arg-type]
+                masks.append(st.m)
+                continue
             if a <= 0.0:
                 continue
             st.effective(layer.channel_mask)

@@ -38,7 +38,7 @@ from faced import channels, resources
 from faced.core.natural_neighbour import Method, NaturalNeighbours, SiteError
 from faced.errors import ConfigError
 
-__all__ = ["Expression", "Rig", "load_rig", "parse_rig", "rig_dirs", "rig_names", "PACKAGE_RIGS"]
+__all__ = ["PACKAGE_RIGS", "Expression", "Rig", "load_rig", "parse_rig", "rig_dirs", "rig_names"]
 
 #: Rigs shipped inside the package (package data, found by :mod:`faced.resources`).
 PACKAGE_RIGS = resources.PACKAGE_DATA / "rigs"
