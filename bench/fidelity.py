@@ -204,7 +204,7 @@ def tune_filters(clips: list[Clip]) -> None:
     setting, the MAE against MediaPipe over that region's channels, averaged over the clips
     with a face (forwards), the other regions at their defaults."""
     from faced import channels
-    from faced.retarget.options import FilterOptions
+    from faced.retarget.pipeline import Retargeter
     names = list(channels.ARKIT_NAMES)
     clips = [c for c in clips if np.isfinite(c.blend[:, 0]).sum() >= 10]
     grid = [(mc, b) for mc in (0.5, 1.0, 2.0, 3.0, 5.0) for b in (0.0, 0.3, 1.0, 3.0)]
@@ -217,7 +217,6 @@ def tune_filters(clips: list[Clip]) -> None:
             opts = dataclasses.replace(base, filters=f)
             err = []
             for clip in clips:
-                from faced.retarget.pipeline import Retargeter
                 frames, ref = _variant(clip, False, "dlib")
                 rt = Retargeter(opts)
                 out = np.zeros((len(frames), len(names)))
