@@ -83,7 +83,7 @@ class LipsyncOptions:
         "hop: once per 1/analysis_rate of audio (energy method only)")
     lookahead_ms: float = opt(120.0, "phonemes/both: the mouth shows the audio this long ago, so the "
                               "recogniser has heard what follows (status: audio_delay_ms)", min=0.0, max=150.0)
-    fade_ms: float = opt(60.0, "both: fade of the voice gate's gain", min=0.0, max=1000.0)
+    voice_fade_ms: float = opt(60.0, "both: fade of the voice gate's gain on the visemes", min=0.0, max=1000.0)
     coart: CoartParams = opt(CoartParams(), "coarticulation rules (see docs/lipsync.md)")
     visemes: dict[str, dict[str, float]] = opt(
         {}, "OVR viseme -> {ARKit channel = weight}, replacing faced's shapes for those visemes")
@@ -100,7 +100,7 @@ class LipsyncOptions:
             raise ConfigError("analysis", self.analysis, "'block' with method 'phonemes' or 'both'")
 
     def live(self) -> LiveOptions:
-        return LiveOptions(method=self.method, lookahead_ms=self.lookahead_ms, fade_ms=self.fade_ms,
+        return LiveOptions(method=self.method, lookahead_ms=self.lookahead_ms, fade_ms=self.voice_fade_ms,
                            coart=self.coart, visemes=self.visemes)
 
     def params(self) -> ls.LipsyncParams:

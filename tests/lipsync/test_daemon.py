@@ -175,11 +175,13 @@ def test_clipped_file_with_dc_offset_is_counted_and_explained(vowel48, tmp_path)
 [sources.lipsync]
 input = "file"
 file = "{bad}"
+method = "energy"
 """
+    # the energy method: a sustained vowel is not speech-like for 'both' after its onset
     with DaemonProcess(extra=extra, disable=("idle",)) as d:
         with d.subscriber(topics=("frame",)) as sub:
             frames = collect(sub, 2.5)
-        assert max(f["weights"]["jawOpen"] for f in frames) > 0.1   # still analysed
+        assert max(f["weights"]["jawOpen"] for f in frames) > 0.2   # still analysed
         h = wait_health(d, lambda h: "end of input" in h["message"])
         assert h["counters"]["clipped_samples"] > 100 and h["counters"]["dc_windows"] > 10
         assert any("clipping" in w for w in h["warnings"]) and any("DC offset" in w for w in h["warnings"])
