@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from faced import channels
+from faced.core.linear import LinearMap
 from faced.errors import ConfigError
 
 __all__ = ["DEFAULT_MAPPING", "SHAPES", "VRM_VISEMES", "LipsyncMapping", "vrm_visemes"]
@@ -42,7 +43,7 @@ class LipsyncMapping:
                  close_within_jaw: bool = True, path: str = "mapping") -> None:
         table = DEFAULT_MAPPING if table is None else table
         names: list[str] = []
-        rows: list[tuple[int, str, float]] = []
+        rows: dict[str, dict[str, float]] = {}
         for shape, mix in table.items():
             if shape not in SHAPES:
                 raise ConfigError(f"{path}.{shape}", mix, "one of " + ", ".join(SHAPES))
@@ -56,11 +57,11 @@ class LipsyncMapping:
                     raise ConfigError(f"{path}.{shape}.{ch}", coef, "a number in -4 .. 4")
                 if canon not in names:
                     names.append(canon)
-                rows.append((SHAPES.index(shape), canon, float(coef)))
-        self.names: tuple[str, ...] = tuple(names)
-        self.matrix = np.zeros((len(names), 3))
-        for col, canon, coef in rows:
-            self.matrix[names.index(canon), col] += coef
+                row = rows.setdefault(canon, {})
+                row[shape] = row.get(shape, 0.0) + float(coef)
+        self.linear = LinearMap.from_table(rows, SHAPES, names)   # (kiss, lipsClosed, jaw) -> names
+        self.names: tuple[str, ...] = self.linear.outputs
+        self.matrix = self.linear.matrix
         self.index = np.array([channels.INDEX[n] for n in names], dtype=np.intp)
         self._close = names.index("mouthClose") if close_within_jaw and "mouthClose" in names else None
         self._jaw = names.index("jawOpen") if "jawOpen" in names else None
@@ -69,7 +70,7 @@ class LipsyncMapping:
 
     def values(self, kiss: float, lips_closed: float, jaw: float) -> np.ndarray:
         """Channel values (aligned with :attr:`names`)."""
-        v = np.clip(self.matrix @ np.array([kiss, lips_closed, jaw]), 0.0, 1.0)
+        v = self.linear.apply(np.array([kiss, lips_closed, jaw]))
         if self._close is not None:
             v[self._close] = min(v[self._close], v[self._jaw]) if self._jaw is not None else 0.0
         out: np.ndarray = v
