@@ -284,7 +284,8 @@ class Retargeter:
             self._turned += 1
             turned = self._turned % 3 == 0
         rest = bool((self._last[_MOUTH] < 0.05).all())          # last frame's mouth AUs
-        if turned and self._depth is not None and self._depth.add(pts, est.r_cam, est.t, est.k, rest):
+        if est is not None and turned and self._depth is not None and self._depth.add(
+                pts, est.r_cam, est.t, est.k, rest):
             assert self._pose is not None
             self._pose.set_model(self._depth.model)
         if o.compensate_rotation and est is not None and abs(est.angles[0]) < 75 and abs(est.angles[1]) < 75:

@@ -23,7 +23,7 @@ import numpy as np
 
 from faced.retarget import action_units as au
 from faced.retarget.filters import OneEuro
-from faced.retarget.options import FilterOptions
+from faced.retarget.options import FilterOptions, RegionFilter
 from faced.retarget.measures import MEASURE_INDEX as _MI
 
 __all__ = ["REGIONS", "RegionGuard", "region_of", "au_head_filter"]
@@ -116,7 +116,8 @@ def au_head_filter(f: FilterOptions) -> OneEuro:
     mc, beta, dc = np.empty(n), np.empty(n), np.empty(n)
     for i, key in enumerate(au.AU_KEYS):
         r = region_of(key)
-        p = f.brows if r == "brows" else f.eyes if r in ("eyeL", "eyeR") else f.mouth
+        p: RegionFilter = f.brows if r == "brows" else f.eyes if r in ("eyeL", "eyeR") else f.mouth
         mc[i], beta[i], dc[i] = p.min_cutoff, p.beta, p.d_cutoff
-    mc[-3:], beta[-3:], dc[-3:] = f.head.min_cutoff, f.head.beta, f.head.d_cutoff
+    head: RegionFilter = f.head
+    mc[-3:], beta[-3:], dc[-3:] = head.min_cutoff, head.beta, head.d_cutoff
     return OneEuro(n, mc, beta, dc)
