@@ -116,15 +116,14 @@ class LiveLinkSink(Sink):
                 infos = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)
             except socket.gaierror as err:
                 raise DeviceError(f"livelink sink {self.name}: cannot resolve target {text!r}: {err}") from err
-            family, _, _, _, sockaddr = infos[0]
-            resolved.append((family, sockaddr, text))
+            resolved.append((int(infos[0][0]), infos[0][4], text))
         try:
-            for family, sockaddr, text in resolved:
-                sock = self._sockets.get(family)
+            for fam, sockaddr, text in resolved:
+                sock = self._sockets.get(fam)
                 if sock is None:
-                    sock = socket.socket(family, socket.SOCK_DGRAM)
+                    sock = socket.socket(fam, socket.SOCK_DGRAM)
                     sock.setblocking(False)
-                    self._sockets[family] = sock
+                    self._sockets[fam] = sock
                 self._addresses.append((sock, sockaddr, text))
         except OSError as err:
             self._close()
