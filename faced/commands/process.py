@@ -175,15 +175,28 @@ def _audio_frames(args: argparse.Namespace) -> list[dict]:
 
 
 def _run_video(args: argparse.Namespace, audio: list[dict] | None) -> int:
+    loader = None
+    if args.tracker == "dlib":
+        from faced.offline.video import is_landmark_file
+
+        if not is_landmark_file(args.input):
+            from faced.devices.trackers.dlib import preload
+            loader = preload(args.model)  # the model loads while the pipeline is built
+    try:
+        return _process_video(args, audio)
+    finally:
+        # never leave while dlib's loader is inside native code (the process would abort)
+        if loader is not None:
+            loader.join()
+
+
+def _process_video(args: argparse.Namespace, audio: list[dict] | None) -> int:
     from faced.errors import ConfigError
-    from faced.offline.video import LandmarkSource, is_landmark_file
+    from faced.offline.video import LandmarkSource
     from faced.retarget.offline import record, retarget
     from faced.retarget.pipeline import Retargeter
 
     t_start = time.perf_counter()
-    if args.tracker == "dlib" and not is_landmark_file(args.input):
-        from faced.devices.trackers.dlib import preload
-        preload(args.model)            # the model loads while the pipeline is built
     tracker_options = {"model": args.model} if args.model else None
     source = LandmarkSource(args.input, args.tracker, tracker_options)
     try:

@@ -177,7 +177,7 @@ class GazeEstimator:
             return None
         return _offsets_fast(points, iris)
 
-    def angles(self, offsets: np.ndarray, neutral: np.ndarray) -> list[float]:
+    def angles(self, offsets: np.ndarray | list[tuple[float, float]], neutral: np.ndarray) -> list[float]:
         """[yaw_L, pitch_L, yaw_R, pitch_R] degrees, clamped to +-90."""
         (hl, vl), (hr, vr) = offsets if isinstance(offsets, list) else offsets.tolist()
         (nhl, nvl), (nhr, nvr) = neutral.tolist()

@@ -35,6 +35,8 @@ import time
 from collections import deque
 from pathlib import Path
 
+from typing import Any
+
 import numpy as np
 
 from faced.errors import SourceError
@@ -112,7 +114,8 @@ class NeutralTracker:
             return c
         return align_to(c, self._ref)
 
-    def add(self, shape: np.ndarray, pose: np.ndarray, gaze: np.ndarray | None, t: float) -> bool:
+    def add(self, shape: np.ndarray, pose: Any, gaze: Any, t: float) -> bool:
+        """One frame: its shape, head pose (yaw, pitch, roll) and gaze offsets (or None)."""
         if self.options.mode == "auto":
             return self._add_auto(shape, pose, gaze, t)
         if not self._capturing:

@@ -8,7 +8,7 @@ them and is what ``[sources.webcam]`` (and ``faced process``) pass to
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from faced.schema import opt
 
@@ -61,11 +61,18 @@ def _region_filter(name: str, min_cutoff: float, beta: float) -> type:
     return dataclass(frozen=True)(type(name, (RegionFilter,), ns))
 
 
-BrowsFilter = _region_filter("BrowsFilter", 1.0, 0.3)
-EyesFilter = _region_filter("EyesFilter", 3.0, 1.0)
-MouthFilter = _region_filter("MouthFilter", 2.0, 0.8)
-HeadFilter = _region_filter("HeadFilter", 1.0, 0.05)
-GazeFilter = _region_filter("GazeFilter", 2.0, 0.05)
+if TYPE_CHECKING:  # for the type checker, each region's filter is a RegionFilter
+    BrowsFilter = RegionFilter
+    EyesFilter = RegionFilter
+    MouthFilter = RegionFilter
+    HeadFilter = RegionFilter
+    GazeFilter = RegionFilter
+else:  # at run time each has its own defaults, which the config schema reads
+    BrowsFilter = _region_filter("BrowsFilter", 1.0, 0.3)
+    EyesFilter = _region_filter("EyesFilter", 3.0, 1.0)
+    MouthFilter = _region_filter("MouthFilter", 2.0, 0.8)
+    HeadFilter = _region_filter("HeadFilter", 1.0, 0.05)
+    GazeFilter = _region_filter("GazeFilter", 2.0, 0.05)
 
 
 @dataclass(frozen=True)

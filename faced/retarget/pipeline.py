@@ -351,7 +351,8 @@ class Retargeter:
             self._gaze_in = g
         return note, vec
 
-    def _warm_up(self, shape: np.ndarray, angles: tuple, offsets: np.ndarray | None) -> None:
+    def _warm_up(self, shape: np.ndarray, angles: tuple[float, ...],
+                 offsets: np.ndarray | list[tuple[float, float]] | None) -> None:
         """Adaptive neutral: the first WARM_UP face frames give the person's rigid template
         (their median), the personalised pose model and the first rest window."""
         z = shape if shape.ndim == 1 else au.as_complex(shape)

@@ -150,7 +150,7 @@ class PoseSolver:
         self._index = np.asarray(index)
         self.model = FACE_MODEL
         self._obj = np.ascontiguousarray(FACE_MODEL[self._index], dtype=np.float64)
-        self._k_cache: tuple[tuple[int, int], np.ndarray] | None = None
+        self._k_cache: tuple[tuple[int, ...], np.ndarray] | None = None
         self._dist = np.zeros(4)
         # One LM iteration: from the SQPNP solution (or the previous frame's pose) more
         # iterations did not change the angle errors measurably (docs/retarget.md) and cost more.
@@ -176,10 +176,11 @@ class PoseSolver:
         self._prev = None
 
     def intrinsics(self, frame_size: tuple[int, int]) -> np.ndarray:
-        if self._k_cache is None or self._k_cache[0] != tuple(frame_size):
-            self._k_cache = (tuple(frame_size), camera_matrix(frame_size, self._focal))
+        cache = self._k_cache
+        if cache is None or cache[0] != tuple(frame_size):
+            cache = self._k_cache = (tuple(frame_size), camera_matrix(frame_size, self._focal))
             self._prev = None
-        return self._k_cache[1]
+        return cache[1]
 
     def _initial(self, img: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         cv2 = self._cv2

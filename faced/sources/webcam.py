@@ -111,9 +111,9 @@ class WebcamSource(Source):
         self._tracker: Tracker | None = None
         self._retargeter: Any = None
         self._camera_state = ("stopped", "")
-        self._faces = collections.deque(maxlen=300)
-        self._proc_ms = collections.deque(maxlen=300)
-        self._latency_ms = collections.deque(maxlen=300)
+        self._faces: collections.deque[bool] = collections.deque(maxlen=300)
+        self._proc_ms: collections.deque[float] = collections.deque(maxlen=300)
+        self._latency_ms: collections.deque[float] = collections.deque(maxlen=300)
         self._proc_fps = 0.0
         self._last_note = ""
         self._writer: JsonlWriter | None = None
@@ -249,9 +249,9 @@ class WebcamSource(Source):
 
     def _run_replay(self) -> None:
         """tracker = replay without a video: play the landmark file at its own pace."""
-        tracker = self._tracker
-        records = tracker.records  # type: ignore[attr-defined]
-        fps = tracker.track_data.fps or 30.0  # type: ignore[attr-defined]
+        tracker: Any = self._tracker  # a ReplayTracker here
+        records = tracker.records
+        fps = tracker.track_data.fps or 30.0
         period = 1.0 / (fps * self.options.speed)
         self._set_state("ok", f"replaying {self.options.replay.path} ({len(records)} frames)")
         next_due = time.monotonic()
