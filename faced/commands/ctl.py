@@ -65,7 +65,7 @@ def build_request(action: str, rest: list[str]) -> dict[str, Any]:
         sp.add_argument("name")
         sp.add_argument("--priority", type=int)
         sp.add_argument("--weight", type=float)
-        sp.add_argument("--mode", choices=["override", "additive"])
+        sp.add_argument("--mode", choices=["override", "additive", "audiovisual"])
         sp.add_argument("--mask", help="comma-separated regions/channels, e.g. mouth,jaw or all,!head")
         sp.add_argument("--fade-ms", type=float)
         sp.add_argument("--stale-ms", type=float)

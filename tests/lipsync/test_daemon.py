@@ -188,3 +188,26 @@ method = "energy"
         with d.subscriber(topics=("frame",)) as sub:
             assert len(collect(sub, 0.3)) > 5
         assert d.stop() == 0
+
+
+@pytest.mark.slow
+def test_audiovisual_mode_in_a_running_daemon(two_sentences):
+    """No camera here: the camera's trust is 0, so speech drives the mouth over the layer
+    below; between the sentences the constant layer's small opening is damped."""
+    extra = BELOW + f"""
+[sources.lipsync]
+input = "file"
+file = "{two_sentences}"
+loop = true
+mode = "audiovisual"
+"""
+    with DaemonProcess(extra=extra, disable=("idle",)) as d:
+        h = wait_health(d, lambda h: h.get("mode") == "audiovisual" and h["counters"].get("blocks", 0) > 50)
+        assert h["state"] == "ok"
+        with d.subscriber(topics=("frame",)) as sub:
+            frames = collect(sub, 6.0)
+        jaw = [f["weights"]["jawOpen"] for f in frames]
+        assert max(jaw) > 0.3                                   # speech opens the mouth
+        assert min(jaw) < 0.05 - 1e-3                           # the constant's 0.05 damped in silence
+        assert all(abs(f["weights"]["mouthSmileLeft"] - 0.3) < 1e-6 for f in frames)  # smile passes
+        assert d.stop() == 0
