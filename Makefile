@@ -1,7 +1,7 @@
 # The two commands the README starts with:
 #   make run    set up .venv and run the daemon on its embedded default configuration
 #   make test   set up everything the tests need and run the whole suite
-.PHONY: run test setup setup-test bench lint clean
+.PHONY: run test setup setup-test bench lint lint-only clean
 
 ARGS ?=
 
@@ -9,6 +9,7 @@ run: setup
 	.venv/bin/faced run $(ARGS)
 
 test: setup-test
+	@$(MAKE) --no-print-directory lint-only
 	.venv/bin/python -m pytest $(ARGS)
 
 setup:
@@ -17,7 +18,10 @@ setup:
 setup-test:
 	@tools/setup.sh test
 
-lint: setup-test
+lint: setup-test lint-only
+
+# the checkers alone (make test runs them first; configured in pyproject.toml)
+lint-only:
 	.venv/bin/ruff check faced tests bench tools
 	.venv/bin/mypy
 

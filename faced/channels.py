@@ -198,3 +198,27 @@ def gltf_to_unity_quat(q: tuple[float, float, float, float]) -> tuple[float, flo
 def unity_to_gltf_quat(q: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
     x, y, z, w = q
     return (x, -y, -z, w)
+
+
+__all__ = ["ARKIT_NAMES",
+           "HEAD_NAMES",
+           "GAZE_NAMES",
+           "CHANNEL_NAMES",
+           "N_ARKIT",
+           "N_CHANNELS",
+           "INDEX",
+           "HEAD_SLICE",
+           "GAZE_SLICE",
+           "LOWER",
+           "UPPER",
+           "IS_WEIGHT",
+           "REGIONS",
+           "REGION_NAMES",
+           "REGION_OF",
+           "canonical",
+           "mask_for",
+           "vector",
+           "euler_to_quat",
+           "quat_to_euler",
+           "gltf_to_unity_quat",
+           "unity_to_gltf_quat"]

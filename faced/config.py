@@ -319,3 +319,19 @@ def check_file(path: str | Path) -> list[ConfigError]:
     except ConfigErrors as err:
         return err.errors
     return []
+
+
+__all__ = ["DaemonConfig",
+           "ControlConfig",
+           "OscInputConfig",
+           "SourceKeys",
+           "SourceSpec",
+           "SinkSpec",
+           "Config",
+           "default_data",
+           "merge",
+           "parse_text",
+           "read_file",
+           "load",
+           "build",
+           "check_file"]

@@ -108,3 +108,6 @@ def reference() -> str:
         out += _fields(sink_cls.Options, default_sinks.get(kind, {}))
         out.append("")
     return "\n".join(out).rstrip() + "\n"
+
+
+__all__ = ["reference"]

@@ -51,3 +51,6 @@ class DeviceError(FacedError):
 
 class SourceError(FacedError):
     """A source failed in a way its health report should show."""
+
+
+__all__ = ["FacedError", "ConfigError", "ConfigErrors", "ProtocolError", "ControlError", "DeviceError", "SourceError"]

@@ -244,3 +244,6 @@ def opt(default: Any, doc: str = "", **meta: Any) -> Any:
 @dataclasses.dataclass(frozen=True)
 class NoOptions:
     """The options of a source or sink that has none of its own."""
+
+
+__all__ = ["describe", "build_fields", "build", "to_data", "opt", "NoOptions"]

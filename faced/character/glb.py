@@ -206,3 +206,19 @@ def read_accessor(doc: dict[str, Any], blob: bytes, index: int) -> np.ndarray:
     if acc.get("normalized") and dtype.kind in "ui":
         out = out.astype(np.float32) / float(np.iinfo(dtype).max)  # type: ignore[type-var]
     return out
+
+
+__all__ = ["GLB_MAGIC",
+           "CHUNK_JSON",
+           "CHUNK_BIN",
+           "FLOAT",
+           "UNSIGNED_INT",
+           "UNSIGNED_SHORT",
+           "UNSIGNED_BYTE",
+           "ARRAY_BUFFER",
+           "ELEMENT_ARRAY_BUFFER",
+           "GltfError",
+           "GltfBuilder",
+           "write_glb",
+           "read_glb",
+           "read_accessor"]

@@ -124,3 +124,6 @@ def merge(parts: list[Part]) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarr
     return (np.concatenate(pos), np.concatenate(col),
             {m: np.concatenate(t) for m, t in tris.items()},
             {k: np.concatenate(v) for k, v in attrs.items()}, ranges)
+
+
+__all__ = ["Part", "quad_tris", "grid_tris", "vertex_normals", "orient_outward", "sphere", "merge"]

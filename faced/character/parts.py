@@ -237,3 +237,19 @@ def neck() -> tuple[np.ndarray, np.ndarray]:
     tris = grid_tris(idx, wrap=True)
     tris = orient_outward(pos, tris, np.array([0.0, pos[:, 1].mean(), -0.026]))
     return pos, tris
+
+
+__all__ = ["EYE_RADIUS",
+           "WHITE",
+           "eye_centre",
+           "mouth_front",
+           "eyeball",
+           "LidPose",
+           "OPEN",
+           "lid_positions",
+           "lids",
+           "brow",
+           "teeth",
+           "tongue",
+           "mouth_cavity",
+           "neck"]

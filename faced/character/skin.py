@@ -227,3 +227,23 @@ def build_skin() -> Part:
     tri = np.concatenate(tris)
     return Part("skin", pos, tri, "skin", color,
                 {"theta": theta_a, "phi": phi_a, "side": side_a, "flap": flap_a, "jaw": jaw})
+
+
+__all__ = ["PHI_MOUTH",
+           "THETA_CORNER",
+           "THETA_EYE",
+           "PHI_EYE",
+           "RADII",
+           "SKIN",
+           "LIP",
+           "BLUSH",
+           "NOSTRIL",
+           "gauss",
+           "smoothstep",
+           "THETAS",
+           "PHIS",
+           "lip_profile",
+           "surface",
+           "skin_color",
+           "jaw_weight",
+           "build_skin"]

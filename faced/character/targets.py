@@ -168,3 +168,6 @@ def face_targets(pos: np.ndarray, attrs: dict[str, np.ndarray],
     if missing:
         raise AssertionError(f"targets not defined: {missing}")
     return {name: np.asarray(t[name], dtype=np.float64) for name in ARKIT_NAMES}
+
+
+__all__ = ["JAW_OPEN_DEG", "JAW_PIVOT", "face_targets"]

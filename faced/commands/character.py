@@ -23,3 +23,6 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--out", args.out, f"a writable file path ({err.strerror})") from err
     print(f"wrote {args.out} ({size} bytes, 52 morph targets)")
     return 0
+
+
+__all__ = ["register", "run"]

@@ -29,3 +29,6 @@ def run(args: argparse.Namespace) -> int:
     if args.dump:
         print(json.dumps(config.load(args.file).raw, indent=2))
     return 0
+
+
+__all__ = ["register", "run"]

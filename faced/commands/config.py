@@ -21,3 +21,6 @@ def run(args: argparse.Namespace) -> int:
 
         print(resources.files("faced").joinpath("defaults.toml").read_text(), end="")
     return 0
+
+
+__all__ = ["register", "run"]

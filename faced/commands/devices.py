@@ -102,3 +102,6 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(format_table(result))
     return 0
+
+
+__all__ = ["KINDS", "register", "collect", "format_table", "run"]

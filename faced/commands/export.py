@@ -61,3 +61,6 @@ def run(args: argparse.Namespace) -> int:
           f"(morph nodes: {', '.join(report.morph_nodes) or 'none'}; head: {report.head_node or 'none'}; "
           f"eyes: {', '.join(report.eye_nodes) or 'none'})" + (f"; table -> {args.csv}" if args.csv else ""))
     return 0
+
+
+__all__ = ["register", "run"]

@@ -133,3 +133,6 @@ def run(args: argparse.Namespace) -> int:
     print(f"faced fit: {res.frames} frames, {len(names)} channels ({good} with R2 > 0.5) -> {args.out}",
           file=sys.stderr)
     return 0
+
+
+__all__ = ["register", "read_targets", "run"]

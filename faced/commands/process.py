@@ -274,3 +274,6 @@ def _plot_audio(records: list[dict], path: str) -> None:
     from faced.retarget.plot import plot_records
     plot_records([{"t": r["t"], "face": r.get("voice", False), "aus": r.get("lipsync", {}),
                    "weights": r.get("weights", {})} for r in records], path, title="lip-sync")
+
+
+__all__ = ["register", "Progress", "run"]

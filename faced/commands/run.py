@@ -51,3 +51,6 @@ def run(args: argparse.Namespace) -> int:
         return 2
     setup_logging(cfg.daemon.log_level, cfg.daemon.log_format)
     return Daemon(cfg, overrides).run()
+
+
+__all__ = ["register", "overrides_from", "run"]

@@ -40,3 +40,6 @@ def run(args: argparse.Namespace) -> int:
     except OSError as err:
         raise ConfigError("--port", args.port, f"a free port on {args.host} ({err.strerror})") from err
     return 0
+
+
+__all__ = ["register", "run"]

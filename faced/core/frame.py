@@ -90,3 +90,6 @@ class FusedFrame:
         c = self.covered
         g = channels.GAZE_SLICE.start
         return bool(c[g] or c[g + 1] or c[g + 2] or c[g + 3])
+
+
+__all__ = ["Sample", "FusedFrame"]

@@ -94,3 +94,6 @@ class IdleAnimator:
         if p.breathing:
             pitch += p.breathing_deg * math.sin(2 * math.pi * p.breathing_hz * t)
         return blink, yaw, pitch, roll
+
+
+__all__ = ["IdleParams", "IdleAnimator"]

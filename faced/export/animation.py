@@ -242,3 +242,15 @@ def export_animation(take: Take, character: bytes, profile: Any | None = None,
         doc["buffers"] = [{"byteLength": len(data)}]
     doc.setdefault("asset", {"version": "2.0"})
     return write_glb(doc, bytes(data)), report
+
+
+__all__ = ["HEAD_EXACT",
+           "HEAD_LOOSE",
+           "EYE",
+           "ExportReport",
+           "qmul",
+           "qinv",
+           "euler_quats",
+           "canonical_target",
+           "target_matrix",
+           "export_animation"]

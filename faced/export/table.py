@@ -35,3 +35,6 @@ def csv_text(take: Take) -> str:
     buf = io.StringIO()
     write_csv(take, buf)
     return buf.getvalue()
+
+
+__all__ = ["COLUMNS", "write_csv", "csv_text"]

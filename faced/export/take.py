@@ -180,3 +180,6 @@ def read_take(lines: Iterable[str]) -> tuple[Take, Stop | None]:
                 head=np.array(heads), head_quat=np.array(quats), gaze=np.array(gazes),
                 dropped_times=dropped, last_line=last_line)
     return take, stop
+
+
+__all__ = ["TAKE_FORMAT", "TakeError", "Stop", "Take", "header", "parse_frame", "read_take"]

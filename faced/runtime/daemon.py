@@ -148,3 +148,6 @@ class Daemon:
             log.info("stopping")
             self.stop()
         return 0
+
+
+__all__ = ["Daemon"]

@@ -287,3 +287,6 @@ class IsolatedSource(Source):
                             "restart_in_s": None if self._restart_at is None
                             else max(0.0, self._restart_at - time.monotonic()),
                             "daemon_pid": os.getpid()}}
+
+
+__all__ = ["IsolatedSource"]

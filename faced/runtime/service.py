@@ -95,3 +95,6 @@ def setup_logging(level: str = "info", fmt: str = "journal") -> None:
     root.handlers[:] = [handler]
     root.setLevel(level.upper())
     root.propagate = False
+
+
+__all__ = ["Notifier", "JournalFormatter", "setup_logging"]

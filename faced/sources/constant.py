@@ -101,3 +101,6 @@ class ConstantSource(Source):
 
 
 SOURCE = ConstantSource
+
+
+__all__ = ["ConstantOptions", "check_weights", "ConstantSource", "SOURCE"]

@@ -125,3 +125,6 @@ class ExternalSource(Source):
 
 
 SOURCE = ExternalSource
+
+
+__all__ = ["ExternalOptions", "ExternalSource", "SOURCE"]

@@ -76,3 +76,6 @@ class IdleSource(Source):
 
 
 SOURCE = IdleSource
+
+
+__all__ = ["IdleOptions", "IdleSource", "SOURCE"]

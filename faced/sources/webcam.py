@@ -387,3 +387,6 @@ class WebcamSource(Source):
 
 
 SOURCE = WebcamSource
+
+
+__all__ = ["WebcamOptions", "WebcamSource", "SOURCE"]

@@ -48,3 +48,6 @@ def browser_page(width: int = 1100, height: int = 700) -> Iterator[Any]:
                 context.close()
     finally:
         shutil.rmtree(profile, ignore_errors=True)
+
+
+__all__ = ["CHROMIUM_FLAGS", "chromium_path", "browser_page"]

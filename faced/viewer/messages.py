@@ -74,3 +74,6 @@ def rig_message(source: str, rig: Any) -> str:
     return dumps({"type": "rig", "source": source, "name": rig.name,
                   "sites": {e.name: list(e.position) for e in rig.expressions},
                   "bounds": list(rig.bounds), "labels": list(rig.labels)})
+
+
+__all__ = ["dumps", "check_frame", "frame_message", "status_message", "bridge_message", "rig_names_in", "rig_message"]

@@ -270,3 +270,6 @@ class ViewerServer:
 
     async def serve_forever(self) -> None:
         await asyncio.Future()
+
+
+__all__ = ["ViewerOptions", "ViewerServer"]

@@ -98,3 +98,6 @@ def decode(parts: list[bytes]) -> tuple[str, dict[str, Any]]:
         raise ProtocolError(f"topic {topic!r}: protocol version {v} is newer than this client's "
                             f"{PROTOCOL_VERSION}; upgrade faced")
     return topic, body
+
+
+__all__ = ["TOPIC_FRAME", "TOPIC_STATUS", "frame_map", "pack", "encode_frame", "encode_status", "decode"]

@@ -121,3 +121,18 @@ def test_sighup_reload_keeps_subscribers_and_rejects_invalid():
         assert "reload rejected, keeping the running config" in d.log()
         r = d.ctl("reload")
         assert r["ok"] is False and "daemon.rate_hz" in r["error"]
+
+
+def test_no_source_option_shadows_a_layer_or_spec_key():
+    """A source table holds layer keys, spec keys and the kind's options side by side, so a
+    kind's option with a layer key's name (fade_ms, mask...) could never be set."""
+    import dataclasses
+
+    from faced import sources
+    from faced.config import SourceKeys
+    from faced.core.fusion import LAYER_KEYS
+
+    reserved = set(LAYER_KEYS) | {f.name for f in dataclasses.fields(SourceKeys)}
+    clashes = {kind: sorted(reserved & {f.name for f in dataclasses.fields(sources.load(kind).Options)})
+               for kind in sources.kinds()}
+    assert {k: v for k, v in clashes.items() if v} == {}

@@ -169,3 +169,12 @@ def create(name: str, options: Any = None, path: str = "tracker") -> Tracker:
     return cls(options)
 
 
+__all__ = ["TRACKERS",
+           "TrackerError",
+           "TrackerStats",
+           "Tracker",
+           "check_frame",
+           "eye_distance",
+           "nonrigid_change",
+           "tracker_class",
+           "create"]

@@ -242,3 +242,14 @@ class MediaPipeTracker(Tracker):
 
     def info(self) -> dict[str, Any]:
         return {"tracker": self.name, "model": str(self.model_path)}
+
+
+__all__ = ["MODEL_FILE",
+           "OFFICIAL_MODEL_URL",
+           "MESH_TO_IBUG68",
+           "IRIS_CENTRES",
+           "MediaPipeOptions",
+           "find_model",
+           "transform_to_pose",
+           "mesh_to_ibug68",
+           "MediaPipeTracker"]

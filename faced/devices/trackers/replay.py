@@ -342,3 +342,16 @@ def write_openface_csv(fh: IO[str], records: list[tuple[int, float, Landmarks | 
                 [f"{v:.1f}" for v in lm.points[:, 0]] + [f"{v:.1f}" for v in lm.points[:, 1]]
         out.write(", ".join(str(v) for v in vals) + "\n")
     fh.write(out.getvalue())
+
+
+__all__ = ["FORMAT_NAME",
+           "FORMAT_VERSION",
+           "OPENFACE_REQUIRED",
+           "TrackRecord",
+           "LandmarkTrack",
+           "guess_frame_size",
+           "read_track",
+           "JsonlWriter",
+           "ReplayOptions",
+           "ReplayTracker",
+           "write_openface_csv"]
