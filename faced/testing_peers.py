@@ -113,15 +113,18 @@ class UdpReceiver(Receiver):
         self.target = f"127.0.0.1:{self.port}"
 
     def frames(self, timeout: float) -> list[dict[str, float]]:
+        """Waits up to ``timeout`` for a first datagram, then takes what follows until 50 ms
+        pass with nothing or ``timeout`` is up (a steady stream never keeps it longer)."""
         out: list[dict[str, float]] = []
-        self._sock.settimeout(timeout)
-        while True:
+        deadline = time.monotonic() + timeout
+        while (left := deadline - time.monotonic()) > 0:
+            self._sock.settimeout(min(left, 0.05) if out else left)
             try:
                 data = self._sock.recv(65536)
             except (TimeoutError, BlockingIOError):
-                return out
+                break
             out.append(self._decode(data))
-            self._sock.settimeout(0.05)
+        return out
 
     def close(self) -> None:
         self._sock.close()
