@@ -32,6 +32,19 @@ if [ ${#missing[@]} -gt 0 ]; then
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 fi
 
+# --- npm (before pip: building faced vendors three.js from clients/web) ----------------
+if [ "$what" = test ] || [ "$what" = run ]; then
+  for pj in clients/*/package.json; do
+    [ -f "$pj" ] || continue
+    d=$(dirname "$pj")
+    if [ ! -d "$d/node_modules" ] || [ "$pj" -nt "$d/node_modules" ]; then
+      echo "setup: npm install in $d"
+      if [ -f "$d/package-lock.json" ]; then (cd "$d" && npm ci --silent --no-audit --no-fund);
+      else (cd "$d" && npm install --silent --no-audit --no-fund); fi
+      touch "$d/node_modules"
+    fi
+  done
+fi
 # --- pip ---------------------------------------------------------------------------------
 req=()
 nodeps=()
@@ -55,16 +68,3 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$sum" ]; then
   echo "$sum" > "$stamp"
 fi
 
-# --- npm (clients with a package.json) ---------------------------------------------------
-if [ "$what" = test ] || [ "$what" = run ]; then
-  for pj in clients/*/package.json; do
-    [ -f "$pj" ] || continue
-    d=$(dirname "$pj")
-    if [ ! -d "$d/node_modules" ] || [ "$pj" -nt "$d/node_modules" ]; then
-      echo "setup: npm install in $d"
-      if [ -f "$d/package-lock.json" ]; then (cd "$d" && npm ci --silent --no-audit --no-fund);
-      else (cd "$d" && npm install --silent --no-audit --no-fund); fi
-      touch "$d/node_modules"
-    fi
-  done
-fi
