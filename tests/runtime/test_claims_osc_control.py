@@ -149,7 +149,7 @@ def test_calibrate_recaptures_the_webcam_neutral(tmp_path):
     video = Path(list(spec.submodule_search_locations)[0]) / "datasets" / "data" / "carphone_pristine.mp4"
     neutral = tmp_path / "neutral.npz"
     extra = (f"[sources.webcam]\nvideo = {json.dumps(str(video))}\nloop = true\n"
-             "[sources.webcam.retarget.neutral]\n"
+             "[sources.webcam.retarget.neutral]\nmode = \"first\"\n"   # a capture at start, saved
              f"path = {json.dumps(str(neutral))}\nload_at_start = false\nsave_on_capture = true\n")
     cal = lambda f: f.get("extra", {}).get("webcam", {}).get("calibrated")  # noqa: E731
     with DaemonProcess(extra=extra, disable=("idle",)) as d, d.subscriber(("frame",)) as sub:
