@@ -57,6 +57,15 @@ class _Reload:
     path: str | None = None
 
 
+def _stop_all(sources: list[Source]) -> None:
+    """Stop each source; one that fails to stop is logged and the others still stop."""
+    for src in sources:
+        try:
+            src.stop()
+        except Exception as err:  # noqa: BLE001 - stopping goes on for the others
+            log.warning("stopping source %s: %s", src.name, err)
+
+
 class Engine:
     def __init__(self, cfg: Config, clock: Callable[[], float] = time.monotonic,
                  wallclock: Callable[[], float] = time.time, overrides: dict | None = None,
@@ -101,11 +110,7 @@ class Engine:
     def stop(self) -> None:
         with self.lock:
             sources, sinks = list(self.sources.values()), list(self.sinks.values())
-        for src in sources:
-            try:
-                src.stop()
-            except Exception as err:  # noqa: BLE001 - stopping goes on for the others
-                log.warning("stopping source %s: %s", src.name, err)
+        _stop_all(sources)
         for sink in sinks:
             sink.close()
 
@@ -412,11 +417,7 @@ class Engine:
             kept = [self.sources[n] for n in plan.keep_sources if n in self.sources]
             self.config = new
         # 4. what went away stops outside the lock; kept sources enabled anew start
-        for src in stopping:
-            try:
-                src.stop()
-            except Exception as err:  # noqa: BLE001 - stopping goes on for the others
-                log.warning("stopping source %s: %s", src.name, err)
+        _stop_all(stopping)
         for src in kept:
             src.start()
         if self.on_reload is not None:
