@@ -72,6 +72,7 @@ def test_camera_file_vanishing_mid_run(carphone, tmp_path, seq_recorder):
     with DaemonProcess(extra=extra, disable=("idle",), ready_timeout=60) as d:
         rec = seq_recorder(d.zmq_endpoint)
         assert _wait(lambda: _status(d)["sources"]["webcam"]["state"] == "ok", 60), d.log()[-3000:]
+        assert rec.wait_frames(10)   # the recorder has joined before the fault
         first = rec.seqs[-1]
         video.unlink()
         w = _wait(lambda: (s := _status(d)["sources"]["webcam"])["state"] in ("waiting", "error") and s, 30)
@@ -208,6 +209,7 @@ def test_audio_device_disappearing(pulse, seq_recorder):
     with DaemonProcess(extra=extra, env=pulse.env) as d:
         rec = seq_recorder(d.zmq_endpoint)
         assert _wait(lambda: _status(d)["sources"]["lipsync"]["state"] == "ok", 30), d.log()[-3000:]
+        assert rec.wait_frames(10)   # the recorder has joined before the fault
         first = rec.seqs[-1]
         pulse.stop()                          # the sound server and its "microphone" are gone
         h = _wait(lambda: (s := _status(d)["sources"]["lipsync"])["state"] in ("waiting", "error") and s, 30)
