@@ -52,7 +52,9 @@ def test_tracker_process_killed_repeatedly_backs_off(carphone, seq_recorder):
             assert proc, d.log()[-3000:]
             os.kill(proc["pid"], signal.SIGKILL)
             # while it waits, status shows the delay before the next restart
-            w = _wait(lambda: (s := _status(d)["sources"]["webcam"])["process"]["restart_in_s"] is not None and s, 10)
+            # (the previous restart's state can still show for a moment after the kill: wait for this one)
+            w = _wait(lambda n=n: (s := _status(d)["sources"]["webcam"])["process"]["restart_in_s"] is not None
+                      and f"restart {n + 1} in" in s["message"] and s, 10)
             assert w, d.log()[-3000:]
             assert w["state"] == "error" and f"restart {n + 1} in" in w["message"], w["message"]
             delays.append(w["process"]["backoff_s"])
