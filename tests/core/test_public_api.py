@@ -17,12 +17,19 @@ def test_every_public_name_resolves():
         assert getattr(faced, name) is not None, name
 
 
-def test_import_faced_loads_no_adapter_library():
-    code = ("import sys, faced; faced.Fusion; faced.load_config; "
-            "bad = [m for m in ('zmq', 'cv2', 'dlib', 'hid', 'sounddevice', 'mediapipe') if m in sys.modules]; "
-            "print(','.join(bad))")
+ADAPTER_LIBRARIES = ("zmq", "cv2", "dlib", "hid", "sounddevice", "mediapipe", "pocketsphinx")
+
+
+def _adapter_libraries_loaded_by(statements: str) -> list[str]:
+    """The adapter libraries a fresh interpreter has loaded after ``statements``."""
+    code = (f"import sys; {statements}; "
+            f"print(','.join(m for m in {ADAPTER_LIBRARIES!r} if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
-    assert out == ""
+    return [m for m in out.split(",") if m]
+
+
+def test_import_faced_loads_no_adapter_library():
+    assert _adapter_libraries_loaded_by("import faced; faced.Fusion; faced.load_config") == []
 
 
 def test_the_base_classes_satisfy_the_protocols():
@@ -36,8 +43,4 @@ def test_the_base_classes_satisfy_the_protocols():
 def test_validating_the_default_config_loads_no_adapter_library():
     # config validation imports the adapter modules of the kinds a config names, but their
     # device and transport libraries only load when a source or sink opens
-    code = ("import sys; from faced import config; config.load(); "
-            "print(','.join(m for m in ('zmq', 'cv2', 'dlib', 'hid', 'sounddevice', 'mediapipe', 'pocketsphinx') "
-            "if m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
-    assert out == ""
+    assert _adapter_libraries_loaded_by("from faced import config; config.load()") == []
