@@ -69,7 +69,7 @@ def _child_main(module: str, qualname: str, name: str, options: Any, conn, log_l
         reply: dict[str, Any] = slot[1]
         return reply
 
-    src = cls(name, options, SourceContext(request=request))
+    src = cls(name, options, SourceContext(request=request, isolated=True))
     base_push = src._push
 
     def push(sample: Sample) -> None:

@@ -46,6 +46,9 @@ class SourceContext:
     clock: Callable[[], float] = time.monotonic
     #: called with the source's name when it has a fresh sample (the engine publishes at once)
     notify: Callable[[str], None] = lambda name: None
+    #: True in the child process of an isolated source (``isolate = true``): a slow start
+    #: (a model load holding the GIL) there stalls nothing but that source
+    isolated: bool = False
 
 
 class Source:

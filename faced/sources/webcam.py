@@ -16,6 +16,13 @@ processing thread (track -> retarget -> push).  A missing camera is not an error
 source reports ``waiting`` ("no camera found ...; retrying") and attaches when one
 appears; the daemon keeps publishing meanwhile.
 
+Start-up: in its own process (``isolate = true``, the default) the source starts at
+once, reports ``waiting`` / ``loading the face model`` while the processing thread
+loads the tracker's model (dlib: ~1-1.6 s, holding that process's GIL), then opens the
+camera; the daemon publishes its other layers meanwhile.  In the daemon's process
+(``isolate = false``) the model loads in ``start``, before the tick loop runs, since a
+load on a thread would hold the daemon's GIL and stall its ticks.
+
 Commands: ``calibrate`` (re-capture the neutral face from the next frames), ``state``
 (the health map), ``reset`` (forget the tracked face).
 """
@@ -50,6 +57,9 @@ log = logging.getLogger("faced.webcam")
 
 _HEAD_IDX = [channels.INDEX[n] for n in channels.HEAD_NAMES]
 _GAZE_IDX = [channels.INDEX[n] for n in channels.GAZE_NAMES]
+
+#: the status message while an isolated source loads its tracker's model
+LOADING = "loading the face model"
 
 
 @dataclass(frozen=True)
@@ -108,6 +118,8 @@ class WebcamSource(Source):
         self._grabber: LatestFrameGrabber | None = None
         self._worker: threading.Thread | None = None
         self._stop = threading.Event()
+        self._reported = threading.Event()    # health() was called (the state went out)
+        self._load_later = False
         self._tracker: Tracker | None = None
         self._retargeter: Any = None
         self._camera_state = ("stopped", "")
@@ -120,14 +132,19 @@ class WebcamSource(Source):
 
     # ---- lifecycle ----------------------------------------------------------------------
     def _open(self) -> None:
-        """Build the pipeline here, before the tick loop runs: the imports (OpenCV) and
-        the dlib model load hold the GIL (~0.5 s and ~1.6 s) and would stall the ticks
-        if done on a thread later.  The tracker is loaded now when there is something to
-        track (a video, or a camera present at start); a camera plugged in later loads
-        it on its first frame (one stall of the daemon at that moment)."""
+        """Build the pipeline.  The tracker is loaded when there is something to track (a
+        video, or a camera present at start); a camera plugged in later loads it on its
+        first frame.  In the daemon's process the load happens here, before the tick loop
+        runs (the imports and the dlib model load hold the GIL, ~0.5 s and ~1-1.6 s, and
+        would stall the ticks if done on a thread); in an isolated source's own process
+        the processing thread loads it while the source reports ``loading the face
+        model`` (module docstring).  The processing thread starts the capture thread
+        once the model is there."""
         o: WebcamOptions = self.options
         self._stop.clear()
+        self._reported.clear()
         self._replay_only = o.tracker == "replay" and not o.video
+        self._load_later = False
         self._build_ok = self._build()
         if not self._build_ok:
             return
@@ -137,16 +154,17 @@ class WebcamSource(Source):
                 retry_min_s=o.retry_min_s, retry_max_s=o.retry_max_s,
                 on_state=self._on_camera_state, name=f"{self.name}-capture",
                 drop=not (o.every_frame and o.video and "://" not in o.video))   # never for streams
-        self._set_state("waiting", "opening the camera" if not o.video else f"opening {o.video}")
+        if self._load_later:
+            self._set_state("waiting", LOADING)
+        else:
+            self._set_state("waiting", "opening the camera" if not o.video else f"opening {o.video}")
         self._worker = threading.Thread(target=self._run, name=f"{self.name}-track", daemon=True)
         self._worker.start()
-        if self._grabber is not None:
-            self._grabber.start()
 
     def _close(self) -> None:
         self._stop.set()
         if self._grabber is not None:
-            self._grabber.stop()
+            self._grabber.stop()         # a grabber stopped before it started never starts
         if self._worker is not None:
             self._worker.join(10.0)
             self._worker = None
@@ -190,7 +208,10 @@ class WebcamSource(Source):
             self._retargeter = Retargeter(o.retarget)
             self._preflight()
             if self._replay_only or o.video or self._camera_present():
-                self._tracker = self._make_tracker()
+                if self.context.isolated and not self._replay_only:
+                    self._load_later = True      # the processing thread loads it (_load)
+                else:
+                    self._tracker = self._make_tracker()
             if o.record:
                 self._writer = JsonlWriter(o.record, tracker=o.tracker, source=self.name)
         except (FacedError, OSError) as err:
@@ -227,11 +248,33 @@ class WebcamSource(Source):
         o: WebcamOptions = self.options
         return tracker_class(o.tracker, "tracker")(o.tracker_options())
 
+    def _load(self) -> bool:
+        """On the processing thread of an isolated source: load the tracker (False: the
+        source is in ``error`` or stopping).  The load holds this process's GIL for about
+        a second, so it starts once the ``loading`` state has been reported (the child
+        process sends its health right after ``start``; at most 2 s are waited)."""
+        self._reported.wait(2.0)
+        if self._stop.wait(0.05):      # lets the report leave before the GIL is held
+            return False
+        try:
+            self._tracker = self._make_tracker()
+        except FacedError as err:
+            self.count("errors")
+            self._set_state("error", f"{type(err).__name__}: {err}")
+            return False
+        o: WebcamOptions = self.options
+        if not self._stop.is_set():
+            self._set_state("waiting", "opening the camera" if not o.video else f"opening {o.video}")
+        return not self._stop.is_set()
+
     def _run(self) -> None:
         if self._replay_only:
             self._run_replay()
             return
         assert self._grabber is not None
+        if self._load_later and not self._load():
+            return
+        self._grabber.start()
         seq = 0
         last_done = None
         while not self._stop.is_set():
@@ -357,6 +400,7 @@ class WebcamSource(Source):
                            "known: calibrate, state, reset")
 
     def _health(self) -> dict[str, Any]:
+        self._reported.set()
         faces = list(self._faces)
         proc_ms, latency_ms = list(self._proc_ms), list(self._latency_ms)
         out: dict[str, Any] = {

@@ -1,10 +1,15 @@
 """The webcam source runs in its own process by default (layer key isolate): its samples,
 health and commands cross the process boundary, and a crash of that process is survived."""
 
+import errno
 import os
+import shutil
 import signal
+import threading
 import time
 
+from faced.devices.trackers.dlib import find_model
+from faced.sources.webcam import LOADING
 from faced.testing import DaemonProcess
 
 
@@ -50,3 +55,57 @@ def test_isolation_can_be_turned_off(carphone):
     with DaemonProcess(extra=extra, disable=("idle",)) as d, d.subscriber(("frame",)) as sub:
         assert sub.wait_for(lambda f: f["sources"]["regions"]["mouth"] == "webcam", 60), d.log()
         assert "process" not in webcam_status(d)
+
+
+def _feed(fifo, model) -> threading.Thread | None:
+    """Write the real model into the pipe the webcam process reads it from (None when
+    nobody has the pipe open: nothing is waiting for it)."""
+    try:
+        fd = os.open(fifo, os.O_WRONLY | os.O_NONBLOCK)
+    except OSError as err:
+        if err.errno == errno.ENXIO:
+            return None
+        raise
+    os.set_blocking(fd, True)
+
+    def run() -> None:
+        with os.fdopen(fd, "wb") as out, open(model, "rb") as src:
+            shutil.copyfileobj(src, out)
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    return thread
+
+
+def test_the_face_model_loads_while_the_daemon_publishes(carphone, tmp_path):
+    """The model path is a pipe the test fills only once it has seen the daemon publish
+    its other layers while the webcam source says it is loading the model: no timing."""
+    fifo = tmp_path / "model.dat"
+    os.mkfifo(fifo)
+    extra = (f'[sources.webcam]\nvideo = "{carphone}"\nloop = true\n'
+             f'[sources.webcam.dlib]\nmodel = "{fifo}"\n')
+    feeder = None
+    with DaemonProcess(extra=extra) as d, d.subscriber(("frame",)) as sub:
+        try:
+            deadline = time.monotonic() + 60
+            w = webcam_status(d)
+            while w["message"] != LOADING and time.monotonic() < deadline:
+                time.sleep(0.05)
+                w = webcam_status(d)
+            assert w["state"] == "waiting" and w["message"] == LOADING, w
+            frames = [sub.next_frame(timeout=5.0) for _ in range(30)]
+            assert all(f is not None for f in frames)
+            seqs = [f["seq"] for f in frames]
+            assert seqs == list(range(seqs[0], seqs[0] + 30))       # the daemon publishes
+            assert all(f["sources"]["regions"]["mouth"] != "webcam" for f in frames)
+            assert webcam_status(d)["message"] == LOADING           # the pipe is still empty
+        finally:       # the webcam process opens the pipe once its imports are done
+            deadline = time.monotonic() + 60
+            while (feeder := _feed(fifo, find_model())) is None and time.monotonic() < deadline:
+                time.sleep(0.05)
+        assert feeder is not None, "the webcam process never opened the model"
+        assert sub.wait_for(lambda f: f["sources"]["regions"]["mouth"] == "webcam", 60), d.log()
+        deadline = time.monotonic() + 10      # its health follows every 0.25 s
+        while (w := webcam_status(d))["state"] != "ok" and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert w["state"] == "ok" and w["tracking"]["faces"] > 0, w
+        feeder.join(10)

@@ -97,7 +97,7 @@ def find_model(path: str = "") -> Path:
     not run the package's ``__init__``).  TrackerError naming what is missing."""
     if path:
         p = Path(path).expanduser()
-        if not p.is_file():
+        if not p.exists() or p.is_dir():   # any readable file: a regular file, a pipe
             raise TrackerError(f"dlib tracker: model file {p} does not exist (tracker_options.model)")
         return p
     spec = importlib.util.find_spec("face_recognition_models")
