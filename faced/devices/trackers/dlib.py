@@ -28,21 +28,20 @@ Tracking strategy (detection costs ~10x a fit):
 * Several faces: the largest is followed; ``stats.several_faces`` counts the detections
   that saw more than one, and ``extra["faces"]`` says how many.
 
-Confidence (there is no score from the predictor itself): the logistic of the detector
-score of the latest detection or check of this face, ``1 / (1 + exp(-3 (score + 0.6)))``
-(0.71 for a face the check barely accepts, at score -0.3), times a fit-stability term
-``exp(-(d / stability_scale)^2)`` where ``d`` is the mean non-rigid change of the 68
-points since the previous frame, in units of the outer eye-corner distance (a fit that
-jumps away from the face loses confidence; a fit re-boxed by a check starts afresh),
-halved after a failed check.
+Confidence (the predictor has no score): the logistic of the detector score of the
+latest detection or check, ``1 / (1 + exp(-3 (score + 0.6)))`` (0.71 at score -0.3),
+times ``exp(-(d / stability_scale)^2)``, ``d`` the mean non-rigid change of the points
+since the previous frame in eye-corner distances (1 for a fresh box), halved after a
+failed check.
 
-The model is loaded once per process (:func:`load_models`, shared by every tracker of
-the process; :func:`preload` starts the load on a thread), and the HOG detector built
-into dlib is saved once to the user's cache and loaded from there
-(:func:`frontal_face_detector`: about 2 ms instead of about 0.5 s).  The model is
-``shape_predictor_68_face_landmarks.dat`` from the PyPI package face-recognition-models, located with importlib without importing that package (it
-imports pkg_resources), or ``model`` when given.  The model is trained on iBUG 300-W,
-whose licence excludes commercial use (docs/capture.md).
+The fit runs in faced's compiled evaluation of the same model (:mod:`.ert`, numba:
+identical landmarks, ~2.4x faster here, loaded from a cache in ~0.06 s instead of
+dlib's ~1.1-1.6 s) when numba is installed (``fit = "auto"``), else in dlib's code.
+The model loads once per process (:func:`load_models`; :func:`preload` starts it on a
+thread); dlib's HOG detector is cached on disk (:func:`frontal_face_detector`: ~2 ms
+instead of ~0.5 s).  The model is ``shape_predictor_68_face_landmarks.dat`` from
+face-recognition-models (found with importlib, never imported: it imports
+pkg_resources), or ``model``; trained on iBUG 300-W, non-commercial (docs/capture.md).
 """
 
 from __future__ import annotations
@@ -52,7 +51,7 @@ import os
 import threading
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -70,6 +69,9 @@ class DlibOptions:
     """Options of the dlib tracker."""
 
     model: str = opt("", "shape predictor .dat path; empty: the one in face-recognition-models")
+    fit: Literal["auto", "compiled", "dlib"] = opt(
+        "auto", "68-point fit: compiled (faced's numba evaluation of the model: same landmarks, "
+                "faster), dlib (dlib's own), auto (compiled when numba is installed)")
     detect_widths: tuple[int, ...] = opt((320, 640), "frame widths (px) detection runs at; "
                                          "consecutive misses cycle through them", min=64, max=4096)
     fit_min_width: int = opt(320, "frames narrower than this are upscaled to it before fitting", min=0, max=4096)
@@ -117,30 +119,41 @@ _models: dict[str, tuple[Any, Any, threading.Lock]] = {}
 _models_lock = threading.Lock()
 
 
-def load_models(model: Path) -> tuple[Any, Any, threading.Lock]:
-    """(shape predictor, HOG face detector, the lock detections on that detector take)
-    for ``model``, loaded once per process and shared by every tracker of the process.
-    TrackerError when dlib is missing or the file is not a shape predictor."""
+def compiled_fit(fit: str) -> bool:
+    """Whether the ``fit`` option means faced's compiled fit here."""
+    from faced.devices.trackers import ert
+    return fit == "compiled" or (fit == "auto" and ert.available())
+
+
+def load_models(model: Path, fit: str = "auto") -> tuple[Any, Any, threading.Lock]:
+    """(shape predictor: an :class:`~faced.devices.trackers.ert.ShapeModel` for the
+    compiled fit, else dlib's; HOG face detector; the lock detections on that detector
+    take) for ``model``, loaded once per process and shared by every tracker of the
+    process.  TrackerError when dlib is missing or the file is not a shape predictor."""
     try:
         import dlib
     except ImportError as err:
         raise TrackerError(
             f"dlib tracker: {err.name} is not installed (pip install -r "
             "requirements/capture.txt -r requirements/retarget.txt)") from err
-    key = os.fspath(model)
+    compiled = compiled_fit(fit)
+    key = f"{'compiled' if compiled else 'dlib'}:{os.fspath(model)}"
     with _models_lock:
         if key not in _models:
-            try:
-                predictor = dlib.shape_predictor(key)
-            except RuntimeError as err:
-                raise TrackerError(f"dlib tracker: cannot load model {model}: {err}") from err
+            if compiled:
+                from faced.devices.trackers.ert import load_shape_model
+                predictor: Any = load_shape_model(model)
+            else:
+                try:
+                    predictor = dlib.shape_predictor(os.fspath(model))
+                except RuntimeError as err:
+                    raise TrackerError(f"dlib tracker: cannot load model {model}: {err}") from err
             _models[key] = (predictor, frontal_face_detector(dlib), threading.Lock())
         return _models[key]
 
 
 def detector_cache_path(dlib: Any) -> Path:
-    """Where the HOG detector built into dlib is kept once built: building it from the
-    text embedded in dlib takes about 0.5 s, loading the saved detector about 2 ms."""
+    """Where dlib's HOG detector is kept once built (~0.5 s to build, ~2 ms to load)."""
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     return base / "faced" / f"dlib-{getattr(dlib, '__version__', 'unknown')}-frontal-face.svm"
 
@@ -166,13 +179,11 @@ def frontal_face_detector(dlib: Any) -> Any:
     return detector
 
 
-def preload(path: str = "") -> threading.Thread:
-    """Start loading the model on a thread (it takes about a second; dlib's loader lets
-    the other threads run meanwhile); a tracker built later takes the loaded model.  A
-    failure is left for the tracker's constructor to report."""
+def preload(path: str = "", fit: str = "auto") -> threading.Thread:
+    """Load the model on a thread for a later tracker (failures: its constructor's)."""
     def run() -> None:
         try:
-            load_models(find_model(path))
+            load_models(find_model(path), fit)
         except TrackerError:
             pass
     thread = threading.Thread(target=run, name="dlib-model-load", daemon=True)
@@ -224,13 +235,15 @@ class DlibTracker(Tracker):
                 "requirements/capture.txt -r requirements/retarget.txt)") from err
         self._cv2, self._dlib = cv2, dlib
         model = find_model(self.options.model)
-        self._predictor, self._detector, self._detector_lock = load_models(model)
+        self._predictor, self._detector, self._detector_lock = load_models(model, self.options.fit)
+        self._compiled = not isinstance(self._predictor, dlib.shape_predictor)
         self.model_path = model
         self._reset()
 
     # ---- state -----------------------------------------------------------------------------
     def _reset(self) -> None:
         self._prev: np.ndarray | None = None     # previous landmarks (frame pixels)
+        self._prev_box: Box | None = None         # _box_from(self._prev), when already computed
         self._box_rel = (0.0, 0.1, 1.05, 1.05)   # detector box vs landmark bbox (dx, dy, sw, sh)
         self._score = 0.0
         self._since_verify = 0
@@ -269,10 +282,11 @@ class DlibTracker(Tracker):
             points = self._fit(fit_img, found, fit_scale)
             box = found
         else:
-            box = self._box_from(self._prev)
+            box = self._prev_box or self._box_from(self._prev)
             self._since_verify += 1
             points = self._fit(fit_img, box, fit_scale)
             fitted = self._box_from(points)
+            self._prev_box = fitted            # next frame's box, unless re-boxed below
             look = self._appearance(gray, fitted)
             if look is None:                 # a flat image where the face was: it is gone
                 self._prev = None
@@ -305,7 +319,8 @@ class DlibTracker(Tracker):
             stability = float(np.exp(-(jump / o.stability_scale) ** 2))
         if fresh:
             self._learn_box(box, points)
-            self._thumb = self._confirmed = self._appearance(gray, self._box_from(points))
+            self._prev_box = self._box_from(points)
+            self._thumb = self._confirmed = self._appearance(gray, self._prev_box)
         self._prev = points
         conf = (1.0 / (1.0 + np.exp(-3.0 * (self._score + 0.6)))) * stability
         if self._misses:
@@ -373,10 +388,12 @@ class DlibTracker(Tracker):
                 x0 + (rr.right() + 1) / scale, y0 + (rr.bottom() + 1) / scale)
 
     def _fit(self, img: np.ndarray, box: tuple[float, float, float, float], scale: float) -> np.ndarray:
-        l, t, r, b = (v * scale for v in box)
-        rect = self._dlib.rectangle(int(round(l)), int(round(t)), int(round(r)) - 1, int(round(b)) - 1)
-        shape = self._predictor(img, rect)
-        pts = np.array([(p.x, p.y) for p in shape.parts()], dtype=np.float64)
+        l, t, r, b = (int(round(v * scale)) for v in box)
+        if self._compiled:
+            pts = self._predictor.fit(img, (l, t, r - 1, b - 1))
+        else:
+            shape = self._predictor(img, self._dlib.rectangle(l, t, r - 1, b - 1))
+            pts = np.array([(p.x, p.y) for p in shape.parts()], dtype=np.float64)
         if scale != 1.0:
             pts = (pts + 0.5) / scale - 0.5
         return pts
@@ -390,12 +407,11 @@ class DlibTracker(Tracker):
                          (r - l) / size[0], (b - t) / size[1])
 
     def _box_from(self, points: np.ndarray) -> tuple[float, float, float, float]:
-        lo, hi = points.min(0), points.max(0)
-        size = np.maximum(hi - lo, 1.0)
-        centre = (lo + hi) / 2
+        (x0, y0), (x1, y1) = points.min(0).tolist(), points.max(0).tolist()
+        w, h = max(x1 - x0, 1.0), max(y1 - y0, 1.0)
         dx, dy, sw, sh = self._box_rel
-        cx, cy = centre[0] + dx * size[0], centre[1] + dy * size[1]
-        bw, bh = sw * size[0], sh * size[1]
+        cx, cy = (x0 + x1) / 2 + dx * w, (y0 + y1) / 2 + dy * h
+        bw, bh = sw * w, sh * h
         return (cx - bw / 2, cy - bh / 2, cx + bw / 2, cy + bh / 2)
 
     def _appearance(self, gray: np.ndarray, box: tuple[float, float, float, float]) -> np.ndarray | None:
@@ -407,13 +423,16 @@ class DlibTracker(Tracker):
         x0, y0, x1, y1 = int(max(0, l)), int(max(0, t)), int(min(w, r)), int(min(h, b))
         if x1 - x0 < 8 or y1 - y0 < 8:
             return None
-        thumb = self._cv2.resize(gray[y0:y1, x0:x1], (16, 16), interpolation=self._cv2.INTER_AREA)
-        v = thumb.astype(np.float32).ravel()
-        v -= v.mean()
-        norm = float(np.linalg.norm(v))
-        if norm / 16.0 < self.options.min_contrast:
+        cv2 = self._cv2
+        thumb = cv2.resize(gray[y0:y1, x0:x1], (16, 16), interpolation=cv2.INTER_AREA)
+        mean, dev = cv2.meanStdDev(thumb)          # dev * 16: the norm of the 256 deviations
+        sd = float(dev[0, 0])
+        if sd < self.options.min_contrast or sd <= 0.0:
             return None
-        return v / norm
+        v = thumb.reshape(-1).astype(np.float32)
+        v -= float(mean[0, 0])
+        v *= 1.0 / (16.0 * sd)
+        return v
 
     @staticmethod
     def _plausible(points: np.ndarray, w: int, h: int) -> bool:
@@ -427,4 +446,5 @@ class DlibTracker(Tracker):
         return -0.1 * w <= cx <= 1.1 * w and -0.1 * h <= cy <= 1.1 * h
 
     def info(self) -> dict[str, Any]:
-        return {"tracker": self.name, "model": str(self.model_path)}
+        return {"tracker": self.name, "model": str(self.model_path),
+                "fit": "compiled" if self._compiled else "dlib"}

@@ -1,0 +1,324 @@
+"""dlib's 68-point shape predictor evaluated by faced's own compiled loop (numba): the
+same model file, the same landmarks, about twice as fast per fit as dlib's own code here
+and loaded without dlib's deserialiser (~1.1-1.6 s of CPU holding the GIL).
+
+The model is an ensemble of regression trees (Kazemi and Sullivan, CVPR 2014): an
+initial shape (68 points in a unit box) and a cascade of forests.  Each forest reads the
+grey levels of a few hundred pixels placed relative to the current shape (a similarity
+transform of the reference shape onto the current one, then the face box) and adds the
+leaf vectors of its trees to the shape.  :func:`fit_kernel` does exactly what dlib's
+``shape_predictor::operator()`` does, in the same float32 arithmetic and order (the
+leaf vectors are added one tree after the other), and rounds the points to whole pixels
+as dlib does; tests/capture/test_trackers.py checks every point against dlib's on real
+frames.
+
+:func:`read_dat` reads dlib's ``.dat`` serialisation (integers as a control byte whose
+low nibble is the byte count and bit 7 the sign, then little-endian bytes; a float as an
+integer mantissa and exponent, value = mantissa * 2**exponent) into arrays; the arrays
+are cached once per model file as an uncompressed ``.npz`` under
+``$XDG_CACHE_HOME/faced`` (default ``~/.cache``) and loaded from there (tens of ms; a
+missing or damaged cache is rebuilt, an unwritable one skipped).  numba compiles the two
+loops once per machine into its own cache beside this module (or its user cache).
+
+Adapter module: numpy, numba, the standard library.  :func:`available` says whether
+numba can be imported; the dlib tracker falls back to dlib's own fit without it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import threading
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from faced.devices.trackers.base import TrackerError
+
+__all__ = ["ShapeModel", "available", "cache_path", "load_shape_model", "read_dat"]
+
+_FORMAT = 1
+_kernels: tuple[Any, Any] | None = None
+_kernels_lock = threading.Lock()
+
+
+def available() -> bool:
+    """Whether numba is installed (without importing it)."""
+    import importlib.util
+    try:
+        return importlib.util.find_spec("numba") is not None
+    except (ImportError, ValueError):
+        return False
+
+
+def _compile() -> tuple[Any, Any]:
+    """(tokens, fit_kernel), compiled by numba on first use (cached on disk by numba)."""
+    global _kernels
+    with _kernels_lock:
+        if _kernels is None:
+            try:
+                import numba
+            except ImportError as err:
+                raise TrackerError(f"the compiled shape fit needs numba ({err}); "
+                                   "pip install -r requirements/capture.txt") from err
+            jit = numba.njit(cache=True, nogil=True)
+            _kernels = (jit(_tokens_py), jit(_fit_py))
+        return _kernels
+
+
+def _tokens_py(b: np.ndarray) -> tuple[np.ndarray, int]:
+    """Every integer of a dlib serialisation stream in order, and the bytes consumed (the
+    stream's length when it ends on an integer)."""
+    n = b.size
+    count = 0
+    i = 0
+    while i < n:                    # first pass: how many integers (each is 1-9 bytes)
+        k = b[i] & 15
+        if k > 8 or i + 1 + k > n:
+            return np.empty(0, np.int64), -1 - i
+        count += 1
+        i += 1 + k
+    out = np.empty(count, np.int64)
+    i = 0
+    j = 0
+    while i < n:
+        c = b[i]
+        k = c & 15
+        v = np.int64(0)
+        for q in range(k):
+            v |= np.int64(b[i + 1 + q]) << (8 * q)
+        out[j] = -v if c & 0x80 else v
+        j += 1
+        i += 1 + k
+    return out[:j], i
+
+
+def _fit_py(gray: np.ndarray, left: float, top: float, right: float, bottom: float,
+            initial: np.ndarray, anchor: np.ndarray, deltas: np.ndarray, idx1: np.ndarray,
+            idx2: np.ndarray, thresh: np.ndarray, leaves: np.ndarray, out: np.ndarray) -> None:
+    """dlib's shape_predictor on ``gray`` in the box (left, top, right, bottom), dlib's
+    inclusive rectangle; the (P, 2) whole-pixel landmarks go to ``out``."""
+    n_casc, n_trees, n_split = idx1.shape
+    n_coord = initial.size
+    n_pts = n_coord // 2
+    n_feat = anchor.shape[1]
+    h, w = gray.shape
+    shape = initial.copy()
+    feats = np.empty(n_feat, np.float32)
+    sx = right - left
+    sy = bottom - top
+    mx = 0.0
+    my = 0.0
+    for p in range(n_pts):
+        mx += initial[2 * p]
+        my += initial[2 * p + 1]
+    mx /= n_pts
+    my /= n_pts
+    ref_norm = 0.0
+    for p in range(n_pts):
+        ref_norm += (initial[2 * p] - mx) ** 2 + (initial[2 * p + 1] - my) ** 2
+    for c in range(n_casc):
+        # the similarity (scale and rotation) taking the reference shape onto the current one
+        cx = 0.0
+        cy = 0.0
+        for p in range(n_pts):
+            cx += shape[2 * p]
+            cy += shape[2 * p + 1]
+        cx /= n_pts
+        cy /= n_pts
+        sa = 0.0
+        sb = 0.0
+        for p in range(n_pts):
+            rx = initial[2 * p] - mx
+            ry = initial[2 * p + 1] - my
+            ux = shape[2 * p] - cx
+            uy = shape[2 * p + 1] - cy
+            sa += rx * ux + ry * uy
+            sb += rx * uy - ry * ux
+        a = np.float32(sa / ref_norm)
+        b = np.float32(sb / ref_norm)
+        for f in range(n_feat):
+            dx = deltas[c, f, 0]
+            dy = deltas[c, f, 1]
+            k = 2 * anchor[c, f]
+            px = a * dx - b * dy + shape[k]
+            py = b * dx + a * dy + shape[k + 1]
+            x = np.floor(left + np.float64(px) * sx + 0.5)
+            y = np.floor(top + np.float64(py) * sy + 0.5)
+            if 0 <= x < w and 0 <= y < h:
+                feats[f] = gray[int(y), int(x)]
+            else:
+                feats[f] = 0.0
+        for t in range(n_trees):
+            node = 0
+            while node < n_split:
+                if feats[idx1[c, t, node]] - feats[idx2[c, t, node]] > thresh[c, t, node]:
+                    node = 2 * node + 1
+                else:
+                    node = 2 * node + 2
+            leaf = leaves[c, t, node - n_split]
+            for k in range(n_coord):
+                shape[k] += leaf[k]
+    for p in range(n_pts):
+        out[p, 0] = np.floor(left + np.float64(shape[2 * p]) * sx + 0.5)
+        out[p, 1] = np.floor(top + np.float64(shape[2 * p + 1]) * sy + 0.5)
+
+
+def read_dat(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
+    """The arrays of a dlib shape predictor file (format version 1): ``initial`` (2P,),
+    ``idx1``/``idx2`` (C, T, S) feature indices, ``thresh`` (C, T, S), ``leaves``
+    (C, T, S+1, 2P), ``anchor`` (C, F) point indices, ``deltas`` (C, F, 2).  TrackerError naming the
+    file when it is not one."""
+    def bad(why: str) -> TrackerError:
+        return TrackerError(f"dlib tracker: cannot load model {path}: not a dlib shape predictor ({why})")
+
+    try:
+        data = np.fromfile(os.fspath(path), np.uint8)
+    except OSError as err:
+        raise TrackerError(f"dlib tracker: cannot read model {path}: {err.strerror}") from err
+    tokens, end = _compile()[0](data)
+    if end != data.size:
+        raise bad(f"a malformed integer at byte {-1 - end}" if end < 0 else "it does not end on an integer")
+    t = tokens
+    i = 0
+
+    def take(k: int) -> np.ndarray:
+        nonlocal i
+        out = t[i:i + k]
+        if out.size != k:
+            raise bad("it ends early")
+        i += k
+        return out
+
+    def floats(a: np.ndarray) -> np.ndarray:
+        return np.ldexp(a[..., 0].astype(np.float64), a[..., 1].astype(np.int32)).astype(np.float32)
+
+    version, nr, nc = (int(v) for v in take(3))
+    if version != 1 or nc not in (1, -1) or not 0 < abs(nr) <= 4096:
+        raise bad(f"version {version}, initial shape {nr}x{nc}")
+    dims = abs(nr)
+    initial = floats(take(2 * dims).reshape(dims, 2))
+    n_casc = int(take(1)[0])
+    if not 0 < n_casc <= 100 or i + 2 > t.size:
+        raise bad(f"{n_casc} cascades")
+    n_trees, n_split = int(t[i]), int(t[i + 1])
+    depth = int(round(np.log2(n_split + 1))) if n_split > 0 else 0
+    if not 0 < n_trees <= 100000 or depth < 1 or 2 ** depth - 1 != n_split or depth > 10:
+        raise bad(f"{n_trees} trees of {n_split} splits")
+    n_leaf = n_split + 1
+    per_tree = 1 + 4 * n_split + 1 + n_leaf * (2 + 2 * dims)
+    per_casc = 1 + n_trees * per_tree
+    casc = take(n_casc * per_casc).reshape(n_casc, per_casc)
+    if np.any(casc[:, 0] != n_trees):
+        raise bad("forests of different sizes")
+    trees = casc[:, 1:].reshape(n_casc, n_trees, per_tree)
+    if np.any(trees[:, :, 0] != n_split) or np.any(trees[:, :, 1 + 4 * n_split] != n_leaf):
+        raise bad("trees of different depths")
+    splits = trees[:, :, 1:1 + 4 * n_split].reshape(n_casc, n_trees, n_split, 4)
+    leaf_rows = trees[:, :, 2 + 4 * n_split:].reshape(n_casc, n_trees, n_leaf, 2 + 2 * dims)
+    if np.any(np.abs(leaf_rows[..., 0]) != dims) or np.any(np.abs(leaf_rows[..., 1]) != 1):
+        raise bad("leaf vectors of another size")
+    if int(take(1)[0]) != n_casc:
+        raise bad("the anchor table does not match the cascades")
+    n_feat = int(t[i]) if i < t.size else 0
+    if n_feat <= 0:
+        raise bad("no feature pixels")
+    anchors = take(n_casc * (1 + n_feat)).reshape(n_casc, 1 + n_feat)[:, 1:]
+    rest = t[i:]
+    comps = (rest.size - 1 - n_casc) // (n_casc * n_feat * 2)
+    if comps not in (2, 3) or rest.size != 1 + n_casc * (1 + n_feat * comps * 2):
+        raise bad(f"an unexpected pixel-delta table ({rest.size} integers)")
+    deltas = rest[1:].reshape(n_casc, 1 + n_feat * comps * 2)[:, 1:].reshape(n_casc, n_feat, comps, 2)
+    idx = splits[..., :2]
+    if idx.min() < 0 or idx.max() >= n_feat or anchors.min() < 0 or anchors.max() >= dims // 2:
+        raise bad("an index out of range")
+    return {
+        "initial": initial.reshape(-1),
+        "idx1": idx[..., 0].astype(np.int32), "idx2": idx[..., 1].astype(np.int32),
+        "thresh": floats(splits[..., 2:]),
+        "leaves": floats(leaf_rows[..., 2:].reshape(n_casc, n_trees, n_leaf, dims, 2)),
+        "anchor": anchors.astype(np.int32),
+        "deltas": floats(deltas[:, :, :2, :]),
+    }
+
+
+class ShapeModel:
+    """The arrays of a shape predictor and the compiled fit (module docstring)."""
+
+    KEYS = ("initial", "idx1", "idx2", "thresh", "leaves", "anchor", "deltas")
+
+    def __init__(self, arrays: dict[str, np.ndarray]) -> None:
+        c = np.ascontiguousarray
+        self.initial = c(arrays["initial"], np.float32)
+        self.idx1, self.idx2 = c(arrays["idx1"], np.int32), c(arrays["idx2"], np.int32)
+        self.thresh = c(arrays["thresh"], np.float32)
+        self.leaves = c(arrays["leaves"], np.float32)
+        self.anchor = c(arrays["anchor"], np.int32)
+        self.deltas = c(arrays["deltas"], np.float32)
+        self.n_points = self.initial.size // 2
+        self._check()
+        self._fit = _compile()[1]
+
+    def _check(self) -> None:
+        """Shapes and indices consistent (the compiled loop does not check bounds): a
+        ValueError otherwise (a damaged cache is then rebuilt)."""
+        n_casc, n_trees, n_split = self.idx1.shape
+        n_feat = self.anchor.shape[1] if self.anchor.ndim == 2 else 0
+        ok = (self.initial.ndim == 1 and self.initial.size % 2 == 0 and n_feat > 0
+              and self.idx2.shape == self.thresh.shape == self.idx1.shape
+              and self.leaves.shape == (n_casc, n_trees, n_split + 1, self.initial.size)
+              and self.anchor.shape[0] == n_casc and self.deltas.shape == (n_casc, n_feat, 2)
+              and min(self.idx1.min(), self.idx2.min(), self.anchor.min()) >= 0
+              and max(self.idx1.max(), self.idx2.max()) < n_feat and self.anchor.max() < self.n_points)
+        if not ok:
+            raise ValueError("inconsistent shape model arrays")
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {k: getattr(self, k) for k in self.KEYS}
+
+    def fit(self, gray: np.ndarray, rect: tuple[int, int, int, int]) -> np.ndarray:
+        """The (P, 2) landmarks (whole pixels, float64) of the face in ``rect`` = (left,
+        top, right, bottom), dlib's inclusive rectangle, of the grey uint8 image ``gray``
+        (C-contiguous).  Releases the GIL while it runs."""
+        out = np.empty((self.n_points, 2), np.float64)
+        left, top, right, bottom = (float(v) for v in rect)
+        self._fit(gray, left, top, right, bottom, self.initial, self.anchor, self.deltas,
+                  self.idx1, self.idx2, self.thresh, self.leaves, out)
+        return out
+
+
+def cache_path(model: Path) -> Path:
+    """Where the arrays of ``model`` are cached: keyed by its path, size and mtime."""
+    st = model.stat()
+    key = hashlib.sha1(f"{_FORMAT}:{model.resolve()}:{st.st_size}:{st.st_mtime_ns}".encode()).hexdigest()[:16]
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return base / "faced" / f"{model.stem}-{key}.npz"
+
+
+def load_shape_model(model: Path, cache: bool = True) -> ShapeModel:
+    """The :class:`ShapeModel` of the dlib file ``model``: from the cache when there (a
+    regular model file only), else read from the file (about as long as dlib's own load)
+    and cached.  TrackerError when the file is not a shape predictor."""
+    use_cache = cache and model.is_file()
+    path = cache_path(model) if use_cache else None
+    if path is not None and path.is_file():
+        try:
+            with np.load(path) as z:
+                return ShapeModel({k: z[k] for k in ShapeModel.KEYS})
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+            pass                      # a damaged cache is rebuilt
+    try:
+        sm = ShapeModel(read_dat(model))
+    except ValueError as err:
+        raise TrackerError(f"dlib tracker: cannot load model {model}: not a dlib shape predictor ({err})") from err
+    if path is not None:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
+            np.savez(tmp, **sm.arrays())  # type: ignore[arg-type]  # numpy stubs: allow_pickle
+            os.replace(tmp, path)
+        except OSError:
+            pass
+    return sm
