@@ -30,6 +30,7 @@ Rules:
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
@@ -45,6 +46,8 @@ _N_REGIONS = len(channels.REGION_NAMES)
 _REGION_ONEHOT = np.zeros((_N_REGIONS, _N))
 _REGION_ONEHOT[channels.REGION_OF, np.arange(_N)] = 1.0
 _LOWER, _UPPER = channels.LOWER, channels.UPPER
+_OVERRIDE, _ADDITIVE, _AUDIOVISUAL = 0, 1, 2
+_MODES = {"override": _OVERRIDE, "additive": _ADDITIVE, "audiovisual": _AUDIOVISUAL}
 
 
 @dataclass(frozen=True)
@@ -97,7 +100,11 @@ LAYER_KEYS = ("enabled", "priority", "mode", "weight", "mask", "fade_ms", "stale
 
 class _LayerState:
     __slots__ = (
+        "_b_alpha",
+        "_b_values",
+        "_keep",
         "_key",
+        "_vw",
         "_w",
         "_w_alpha",
         "alpha",
@@ -118,13 +125,28 @@ class _LayerState:
         self._key: tuple[int, int] | None = None
         self._w_alpha = -1.0
         self._w = np.zeros(_N)
+        self._b_alpha = -1.0
+        self._b_values: np.ndarray | None = None
+        self._keep = self._vw = self._w
 
     def weights(self, a: float) -> np.ndarray:
-        """Per-channel blend weights ``a * mask`` (cached while ``a`` and the masks hold)."""
+        """Per-channel blend weights ``w = a * mask`` (cached while ``a`` and the masks hold)."""
         if a != self._w_alpha:
             self._w = self.mf * a
             self._w_alpha = a
         return self._w
+
+    def blend(self, a: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(1 - w, values * w)``: a blend is then ``out * (1 - w) + values * w``.  Cached
+        while ``a``, the masks and the values array hold (a sample's arrays are not changed
+        once pushed; a constant source reuses its arrays tick after tick)."""
+        if a != self._b_alpha or self.values is not self._b_values:
+            w = self.weights(a)
+            self._keep = 1.0 - w
+            self._vw = self.values * w
+            self._b_alpha = a
+            self._b_values = self.values
+        return self._keep, self._vw
 
     def effective(self, layer_mask: np.ndarray) -> None:
         """Cache the layer's effective mask (layer mask AND sample mask), as bools, as
@@ -138,7 +160,7 @@ class _LayerState:
         self.mf = self.m.astype(float)
         self.touched = np.flatnonzero(_REGION_ONEHOT @ self.mf).tolist()
         self.full = bool(self.m.all())
-        self._w_alpha = -1.0
+        self._w_alpha = self._b_alpha = -1.0
 
 
 @dataclass(slots=True)
@@ -158,6 +180,9 @@ class Fusion:
         self._order: list[int] = []
         self._state: dict[str, _LayerState] = {}
         self._last_now: float | None = None
+        self._cov_masks: list[np.ndarray] = []
+        self._cov = np.zeros(_N, dtype=bool)
+        self._cov.flags.writeable = False
         self.set_layers(list(layers))
 
     @property
@@ -173,6 +198,9 @@ class Fusion:
         self._names = names
         self._order = sorted(range(len(layers)), key=lambda i: (layers[i].priority, i))
         self._state = {n: self._state.get(n) or _LayerState() for n in names}
+        # what step needs of each layer, in compositing order, read once here
+        self._plan = [(i, lay.name, self._state[lay.name], lay.enabled, lay.stale_s, lay.fade_s, lay.weight,
+                       _MODES[lay.mode], lay.channel_mask) for i, lay in ((i, layers[i]) for i in self._order)]
 
     def update_layer(self, name: str, **changes: Any) -> Layer:
         """Change one layer's settings (priority, weight, mask, enabled...)."""
@@ -185,6 +213,18 @@ class Fusion:
                 return new
         raise KeyError(name)
 
+    def _covered(self, masks: list[np.ndarray]) -> np.ndarray:
+        """The union of the layers' effective masks, read-only; the same array while the
+        same mask arrays take part (they change when a source changes its mask)."""
+        prev = self._cov_masks
+        if len(masks) != len(prev) or not all(map(operator.is_, masks, prev)):
+            cov = np.zeros(_N, dtype=bool)
+            for m in masks:
+                np.logical_or(cov, m, out=cov)
+            cov.flags.writeable = False
+            self._cov, self._cov_masks = cov, masks
+        return self._cov
+
     def step(self, now: float, samples: dict[str, Sample | None]) -> FusionResult:
         dt = 0.0 if self._last_now is None else max(0.0, now - self._last_now)
         self._last_now = now
@@ -195,63 +235,61 @@ class Fusion:
         drv_add = [-1] * _N_REGIONS
         alphas: dict[str, float] = {}
         active: dict[str, bool] = {}
-        for i in self._order:
-            layer = self._layers[i]
-            st = self._state[layer.name]
-            sample = samples.get(layer.name)
-            is_active = (layer.enabled and sample is not None
-                         and (now - sample.t) <= layer.stale_s)
+        get = samples.get
+        for i, name, st, enabled, stale_s, fade_s, weight, mode, channel_mask in self._plan:
+            sample = get(name)
+            is_active = enabled and sample is not None and (now - sample.t) <= stale_s
             if is_active:
                 assert sample is not None
                 if sample.t != st.last_t or sample.values is not st.values:
                     st.values = sample.values
                     st.mask = sample.mask
                     st.last_t = sample.t
-                conf = min(1.0, max(0.0, float(sample.confidence)))
-                target = layer.weight * conf
+                target = weight * min(1.0, max(0.0, float(sample.confidence)))
             else:
                 target = 0.0
-            if layer.fade_s <= 0.0:
-                st.alpha = target
-            elif st.alpha < target:
-                st.alpha = min(target, st.alpha + dt / layer.fade_s)
-            elif st.alpha > target:
-                st.alpha = max(target, st.alpha - dt / layer.fade_s)
             a = st.alpha
-            alphas[layer.name] = a
-            active[layer.name] = is_active
-            if layer.mode == "audiovisual" and is_active:     # lip-sync x webcam (core/avfusion.py)
-                st.effective(layer.channel_mask)
+            if fade_s <= 0.0:
+                a = target
+            elif a < target:
+                a = min(target, a + dt / fade_s)
+            elif a > target:
+                a = max(target, a - dt / fade_s)
+            st.alpha = a
+            alphas[name] = a
+            active[name] = is_active
+            if mode == _AUDIOVISUAL and is_active:     # lip-sync x webcam (core/avfusion.py)
+                st.effective(channel_mask)
                 out = avfusion.fuse_layer(out, sample, st.m, a, samples)  # type: ignore[arg-type]
                 masks.append(st.m)
                 continue
             if a <= 0.0:
                 continue
-            st.effective(layer.channel_mask)
-            if not st.touched:
+            st.effective(channel_mask)
+            touched = st.touched
+            if not touched:
                 continue
             v = st.values
-            if layer.mode == "override":
+            if mode == _OVERRIDE:
                 if a >= 1.0:
                     if st.full:
                         out = v.copy()
                     else:
                         np.copyto(out, v, where=st.m)
                 else:
-                    d = v - out
-                    d *= st.weights(a)
-                    out += d
-                for r in st.touched:
+                    keep, vw = st.blend(a)
+                    np.multiply(out, keep, out=out)
+                    np.add(out, vw, out=out)
+                for r in touched:
                     drv_over[r] = i
             else:
-                out += v * st.weights(a)
+                np.add(out, st.blend(a)[1], out=out)
                 np.maximum(out, _LOWER, out=out)
                 np.minimum(out, _UPPER, out=out)
-                for r in st.touched:
+                for r in touched:
                     drv_add[r] = i
             masks.append(st.m)
-        covered = np.logical_or.reduce(masks) if len(masks) > 1 else (
-            masks[0].copy() if masks else np.zeros(_N, dtype=bool))
+        covered = self._covered(masks)
         np.maximum(out, _LOWER, out=out)
         np.minimum(out, _UPPER, out=out)
         names = self._names

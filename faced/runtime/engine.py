@@ -197,7 +197,12 @@ class Engine:
         """Build the status map off the tick thread when due; the next tick publishes it."""
         if now >= self._next_status:
             self._next_status = now + self.config.daemon.status_interval_s
-            self._status_out = self.status()
+            status = self.status()
+            with self.lock:
+                sinks = list(self.sinks.values())
+            for sink in sinks:          # encoded here, so the tick only sends it
+                sink.prepare_status(status)
+            self._status_out = status
 
     def _rates(self, seq: int, srcs: dict[str, dict[str, Any]]) -> dict[str, Any]:
         """Frames published per second and samples per second of each source, since the

@@ -6,13 +6,17 @@ ticks are counted and the schedule jumps ahead instead of bursting.
 
 With ``publish = "on_data"`` (the default) the loop also wakes when a source signals a
 fresh sample (``fresh`` event: a webcam frame, an audio block, a VMC packet, a gamepad
-report) and publishes at once, so a capture does not wait for the next tick.  Frames are
-at least ``1 / max_rate_hz`` apart: data that comes sooner is coalesced into one frame
-at the earliest allowed time, so a flooding source cannot raise the output rate above
-the cap or starve anything.  A fixed tick that falls within that gap after a data frame
-is merged into it (counted, not published twice).  The fixed tick remains the floor
-rate and carries what has no fresh data (idle motion, fades): with only such sources the
-output is exactly ``rate_hz``.
+report) and publishes at once, so a capture does not wait for the next tick.  Frames
+published on data are at least ``1 / max_rate_hz`` apart: data that comes sooner is
+coalesced into one frame at the earliest allowed time, so a flooding source cannot raise
+the output rate above the cap or starve anything.  A fixed tick that falls within that
+gap after a data frame is merged into it (counted, not published twice); a fixed tick
+never delays a data frame (a webcam frame that lands just after a fixed tick goes out at
+once instead of waiting up to ``1 / max_rate_hz``).  So the output is at most
+``max_rate_hz`` frames per second on data plus the fixed ticks that no data frame
+preceded within that gap; under a flood every fixed tick is merged.  The fixed tick
+remains the floor rate and carries what has no fresh data (idle motion, fades): with
+only such sources the output is exactly ``rate_hz``.
 
 The loop owns its :class:`LoopStats` (lateness of fixed ticks, durations, missed,
 merged); status reads them.  Consumes a ``tick(now)`` callable; emits nothing else.
@@ -56,7 +60,6 @@ class TickLoop:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._change: tuple[float, str, float] | None = None
-        self._last_pub = float("-inf")
         self._last_data_pub = float("-inf")
         self._stall_file = os.environ.get(STALL_ENV) or None
 
@@ -86,7 +89,6 @@ class TickLoop:
                 self.on_error()
             log.exception("tick failed")
         self.stats.durations.add(time.perf_counter() - t)
-        self._last_pub = now
         if self.on_tick is not None:
             self.on_tick(now)
 
@@ -118,7 +120,7 @@ class TickLoop:
                     self.fresh.clear()
                     if self._change is not None:
                         continue
-                    earliest = self._last_pub + self.min_gap
+                    earliest = self._last_data_pub + self.min_gap
                     if earliest >= due:
                         continue  # the fixed tick comes first and carries it
                     if earliest > now:

@@ -53,6 +53,7 @@ class Sink:
         self._lock = threading.Lock()
         self._open_ = False
         self._last_error = ""
+        self._prepared: tuple[dict[str, Any], Any] | None = None
 
     def open(self) -> None:
         """Bind or connect.  Raises DeviceError/FacedError with a clear message on failure
@@ -81,11 +82,21 @@ class Sink:
             return
         self.count("frames" if sent is not False else "dropped")
 
+    def prepare_status(self, status: dict[str, Any]) -> None:
+        """Encode ``status`` now, off the tick thread (the engine calls it where it builds
+        the map); the next ``send_status(status)`` of that same map only sends."""
+        try:
+            self._prepared = (status, self._prepare_status(status))
+        except Exception as err:  # noqa: BLE001 - send_status encodes it again and counts the error
+            self._prepared = None
+            log.warning("sink %s status: %s: %s", self.name, type(err).__name__, err)
+
     def send_status(self, status: dict[str, Any]) -> None:
         if not self._open_:
             return
+        prepared = self._prepared
         try:
-            self._send_status(status)
+            self._send_status(status, prepared[1] if prepared is not None and prepared[0] is status else None)
         except Exception as err:  # noqa: BLE001
             self.count("errors")
             log.warning("sink %s status: %s: %s", self.name, type(err).__name__, err)
@@ -113,6 +124,10 @@ class Sink:
         """Send; return False if the frame was dropped (full queue, would block)."""
         raise NotImplementedError
 
-    def _send_status(self, status: dict[str, Any]) -> None: ...
+    def _prepare_status(self, status: dict[str, Any]) -> Any:
+        """What ``_send_status`` gets as ``prepared`` (the encoded map); None: nothing."""
+        return None
+
+    def _send_status(self, status: dict[str, Any], prepared: Any = None) -> None: ...
     def _health(self) -> dict[str, Any]:
         return {}

@@ -80,14 +80,21 @@ class ZmqSink(Sink):
         return self._send_parts(frames.encode_frame(frame, self.options.include_extra))
 
     def _send_parts(self, parts: list[bytes]) -> bool:
+        # two plain sends (pyzmq's send_multipart adds checks per part); a PUB socket
+        # drops a whole message at the high-water mark, so the second part never blocks
+        sock, zmq = self._sock, self._zmq
         try:
-            self._sock.send_multipart(parts, flags=self._zmq.NOBLOCK)
-        except self._zmq.Again:
+            sock.send(parts[0], zmq.NOBLOCK | zmq.SNDMORE)
+        except zmq.Again:
             return False
+        sock.send(parts[1], zmq.NOBLOCK)
         return True
 
-    def _send_status(self, status: dict[str, Any]) -> None:
-        if not self._send_parts(frames.encode_status(status)):
+    def _prepare_status(self, status: dict[str, Any]) -> Any:
+        return frames.encode_status(status)
+
+    def _send_status(self, status: dict[str, Any], prepared: Any = None) -> None:
+        if not self._send_parts(prepared if prepared is not None else frames.encode_status(status)):
             self.count("dropped")
 
 

@@ -17,6 +17,8 @@ Topic ``status``: ``{"v": 1, "t": float, ...}`` (see the spec).
 
 from __future__ import annotations
 
+import struct
+import threading
 from typing import Any
 
 import msgpack
@@ -71,9 +73,76 @@ def pack(obj: dict[str, Any]) -> bytes:
     return out
 
 
+class _FrameLayout:
+    """The bytes msgpack makes of the ``weights`` and ``head`` maps of :func:`frame_map`,
+    prepared once as one ``struct`` format: the keys and map headers are fixed strings,
+    the 52 weights, yaw, pitch, roll and the quaternion are its 59 float64 slots.  What
+    varies in size (seq, t, the source maps, extras) is packed by msgpack around it, so
+    the body is byte for byte ``pack(frame_map(frame))`` (tests/wire/test_frames_fast.py
+    checks it on random frames)."""
+
+    def __init__(self) -> None:
+        fixed: list[bytes] = []
+        fmt = ">"
+        pending = pack("weights") + b"\xde" + struct.pack(">H", _N_ARKIT)
+        keys = [pack(name) for name in _ARKIT] + [pack("head") + b"\x84" + pack("yaw"), pack("pitch"), pack("roll"),
+                                                    pack("quat") + b"\x94", b"", b"", b""]
+        for key in keys:
+            pending += key + b"\xcb"
+            fixed.append(pending)
+            fmt += f"{len(pending)}sd"
+            pending = b""
+        self.struct = struct.Struct(fmt)
+        #: the struct's arguments: fixed strings at even places, the floats go between
+        self.args: list[Any] = [None] * (2 * len(fixed))
+        self.args[0::2] = fixed
+        self.n_floats = len(fixed)
+
+
+_LAYOUT = _FrameLayout()
+_local = threading.local()
+
+
+def _packer() -> msgpack.Packer:
+    """This thread's msgpack packer (a packer is not thread-safe; making one per call
+    costs more than packing a frame)."""
+    p = getattr(_local, "packer", None)
+    if p is None:
+        p = _local.packer = msgpack.Packer(use_bin_type=True, default=_default, autoreset=True)
+    return p
+
+
+def _fast_body(frame: FusedFrame, include_extra: bool) -> bytes | None:
+    """``pack(frame_map(frame))`` from the prepared layout; None when the values are not
+    floats (msgpack would pack them otherwise), so the caller packs the map."""
+    v = frame.values
+    if v.dtype.kind != "f" or v.shape != (channels.N_CHANNELS,):
+        return None
+    lay, p = _LAYOUT, _packer()
+    floats = v[:_N_ARKIT + 3].tolist()
+    floats += channels.euler_to_quat(floats[_H], floats[_H + 1], floats[_H + 2])
+    args = list(lay.args)
+    args[1::2] = floats
+    head = [("v", PROTOCOL_VERSION), ("seq", frame.seq), ("t", frame.t)]
+    tail: list[tuple[str, Any]] = [("sources", {"regions": frame.drivers, "alpha": frame.alphas})]
+    if frame.gaze_known:
+        tail.append(("gaze", {"left": {"yaw": v.item(_G), "pitch": v.item(_G + 1)},
+                              "right": {"yaw": v.item(_G + 2), "pitch": v.item(_G + 3)}}))
+    cap = frame.capture_mono
+    if cap is not None:
+        tail += (("capture_mono", cap), ("delay_ms", (frame.mono - cap) * 1000.0))
+    if include_extra and frame.extra:
+        tail.append(("extra", frame.extra))
+    # both lists are fixmaps (one header byte); the body's own header counts every key
+    return b"".join((bytes((0x80 | (len(head) + 2 + len(tail)),)), p.pack_map_pairs(head)[1:],
+                     lay.struct.pack(*args), p.pack_map_pairs(tail)[1:]))
+
+
 def encode_frame(frame: FusedFrame, include_extra: bool = True) -> list[bytes]:
-    """The multipart message ``[b"frame", msgpack map]``."""
-    return [TOPIC_FRAME, pack(frame_map(frame, include_extra))]
+    """The multipart message ``[b"frame", msgpack map]`` (the bytes of
+    ``pack(frame_map(frame))``, built from a prepared layout)."""
+    body = _fast_body(frame, include_extra)
+    return [TOPIC_FRAME, body if body is not None else pack(frame_map(frame, include_extra))]
 
 
 def encode_status(status: dict[str, Any]) -> list[bytes]:

@@ -183,8 +183,9 @@ class VmcEncoder:
     ``eyes=True``, ``LeftEye`` and ``RightEye``).  Bone values are Unity's frame
     (px py pz qx qy qz qw).
 
-    The layout is prepared at construction; ``encode`` writes floats into a copy of the
-    template with one numpy scatter.
+    The layout is prepared at construction; ``encode`` writes the floats into a copy of
+    the template.  Every OSC field is 4-byte aligned, so the template is held as
+    big-endian float32 words and the float slots are word indices.
     """
 
     def __init__(self, names: Sequence[str], eyes: bool = False,
@@ -217,21 +218,22 @@ class VmcEncoder:
         for bone in self.bones:
             m = message("/VMC/Ext/Bone/Pos", bone, *([0.0] * 7))
             add(m, [len(m) - 28 + 4 * k for k in range(7)])
-        self._template = np.frombuffer(b"".join(parts), dtype=np.uint8).copy()
-        offs = np.asarray(offsets, dtype=np.intp)
-        self._byte_index = (offs[:, None] + np.arange(4)[None, :]).ravel()
+        raw = b"".join(parts)   # OSC pads every field to 4 bytes: the floats are whole words
+        self._template = np.frombuffer(raw, dtype=">f4").copy()
+        words = np.asarray(offsets, dtype=np.intp) // 4
+        n = len(self.names)
+        self._t_word = int(words[0])
+        self._value_words = words[1:1 + n]
+        self._bone_words = words[1 + n:]
         self.n_floats = len(offsets)
-        self._n = len(self.names)
-        self.size = len(self._template)
+        self._n = n
+        self.size = len(raw)
 
     def encode(self, t: float, values: np.ndarray, bones: np.ndarray) -> bytes:
         """``values``: one per name; ``bones``: px py pz qx qy qz qw (Unity frame) per bone,
         as a (n_bones, 7) array or a flat sequence."""
-        floats = np.empty(self.n_floats, dtype=">f4")
-        floats[0] = t
-        n = self._n
-        floats[1:1 + n] = values
-        floats[1 + n:] = np.ravel(bones)
         buf = self._template.copy()
-        buf[self._byte_index] = floats.view(np.uint8)
+        buf[self._t_word] = t
+        buf[self._value_words] = values
+        buf[self._bone_words] = np.ravel(bones)
         return buf.tobytes()

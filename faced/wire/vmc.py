@@ -200,13 +200,14 @@ class VmcMapper:
             self.t0 = frame.mono
         v = frame.values
         quat, to_unity = channels.euler_to_quat, channels.gltf_to_unity_quat
-        fl = self._floats
-        head = to_unity(quat(v.item(_NA), v.item(_NA + 1), v.item(_NA + 2)))
-        fl[0, 3:] = quat_mul(self._rest_rot[0], head)
+        rest = self._rest_rot
+        rots = [quat_mul(rest[0], to_unity(quat(v.item(_NA), v.item(_NA + 1), v.item(_NA + 2))))]
         if self.eyes:
             self._update_eyes(frame)
             a = self._eye_angles
-            fl[1, 3:] = quat_mul(self._rest_rot[1], to_unity(quat(a[0], a[1], 0.0)))
-            fl[2, 3:] = quat_mul(self._rest_rot[2], to_unity(quat(a[2], a[3], 0.0)))
+            rots += (quat_mul(rest[1], to_unity(quat(a[0], a[1], 0.0))),
+                     quat_mul(rest[2], to_unity(quat(a[2], a[3], 0.0))))
+        fl = self._floats
+        fl[:len(rots), 3:] = rots
         self._last_mono = frame.mono
         return self._encoder.encode(frame.mono - self.t0, self._weights(v[:_NA]), fl)
