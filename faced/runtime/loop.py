@@ -96,6 +96,7 @@ class TickLoop:
         clock, stats = self.clock, self.stats
         t0 = clock()
         k = 0
+        pending = False  # fresh data not published yet: it waits for the cap (coalescing)
         while not self._stop.is_set():
             if self._stall_file is not None:
                 while os.path.exists(self._stall_file) and not self._stop.wait(0.01):
@@ -107,30 +108,32 @@ class TickLoop:
                 t0, k = clock(), 0
             due = t0 + k * self.period
             now = clock()
+            if pending and self.on_data:
+                earliest = self._last_data_pub + self.min_gap
+                if now >= earliest:
+                    pending = False
+                    self._publish(now)
+                    self._last_data_pub = now
+                    stats.on_data += 1
+                    continue
+                if earliest < due:
+                    # the cap's gap ends before the fixed tick: wait for it; data that comes
+                    # meanwhile joins this frame
+                    if self._stop.wait(earliest - now):
+                        break
+                    continue
             if due > now:
-                if self.on_data:
+                if self.on_data and not pending:
                     data = self.fresh.wait(due - now)
                 else:
                     data = False
                     self._stop.wait(due - now)
                 if self._stop.is_set():
                     break
-                now = clock()
                 if data:
                     self.fresh.clear()
-                    if self._change is not None:
-                        continue
-                    earliest = self._last_data_pub + self.min_gap
-                    if earliest >= due:
-                        continue  # the fixed tick comes first and carries it
-                    if earliest > now:
-                        if self._stop.wait(earliest - now):
-                            break
-                        now = clock()
-                    self._publish(now)
-                    self._last_data_pub = now
-                    stats.on_data += 1
-                    continue
+                    pending = self._change is None
+                continue
             late = now - due
             if late > self.period:
                 skipped = int(late / self.period)
@@ -140,8 +143,9 @@ class TickLoop:
             stats.lateness.add(max(0.0, late))
             k += 1
             if self.on_data and now - self._last_data_pub < self.min_gap:
-                stats.merged += 1
+                stats.merged += 1   # a pending sample goes out when the gap ends
                 continue
+            pending = False  # this frame carries it
             self._publish(now)
             stats.fixed += 1
 

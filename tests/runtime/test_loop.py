@@ -1,0 +1,74 @@
+"""The tick loop's schedule on fresh data: which frame goes out as what, in which order.
+
+A real TickLoop on its real clock, with a tick callable that records the loop's counters
+when it is called (so the kind of every earlier frame is known).  Rates are slow (2 Hz
+fixed, a cap of 1 Hz) so that the order, not the timing, is what is checked.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+from faced.runtime.loop import TickLoop
+
+
+class _Recorder:
+    def __init__(self) -> None:
+        self.loop: TickLoop | None = None
+        self.calls: list[tuple[int, int]] = []   # (fixed, on_data) published before each call
+        self.changed = threading.Condition()
+
+    def tick(self, now: float) -> None:
+        assert self.loop is not None
+        st = self.loop.stats
+        with self.changed:
+            self.calls.append((st.fixed, st.on_data))
+            self.changed.notify_all()
+
+    def wait(self, pred, timeout: float = 5.0) -> bool:
+        with self.changed:
+            return self.changed.wait_for(lambda: pred(self.loop.stats), timeout)
+
+
+def _kinds(calls: list[tuple[int, int]], final: tuple[int, int]) -> list[str]:
+    after = [*calls[1:], final]
+    return ["fixed" if b[0] > a[0] else "data" for a, b in zip(calls, after)]
+
+
+def test_data_after_a_fixed_tick_goes_out_at_once_and_data_within_the_cap_is_not_lost():
+    rec = _Recorder()
+    loop = TickLoop(rec.tick, rate_hz=2.0, publish="on_data", max_rate_hz=1.0)
+    rec.loop = loop
+    loop.start()
+    try:
+        assert rec.wait(lambda st: st.fixed >= 1)            # the first fixed tick
+        loop.fresh.set()                                       # data just after it
+        assert rec.wait(lambda st: st.on_data >= 1 or st.fixed >= 2)
+        assert loop.stats.on_data == 1, "the fixed tick delayed the data frame"
+        loop.fresh.set()                                       # data within the cap's 1 s
+        # it waits for the cap; the fixed ticks in the gap are merged, and the data still
+        # goes out on its own when the gap ends (not dropped until some later tick)
+        assert rec.wait(lambda st: st.on_data >= 2 or st.fixed >= 2, timeout=5.0)
+        st = loop.stats
+        assert (st.fixed, st.on_data) == (1, 2)
+        assert st.merged >= 1
+        final = (st.fixed, st.on_data)
+    finally:
+        loop.stop()
+    assert _kinds(rec.calls[:3], final) == ["fixed", "data", "data"]
+
+
+def test_fixed_publishing_ignores_fresh_data():
+    rec = _Recorder()
+    loop = TickLoop(rec.tick, rate_hz=20.0, publish="fixed")
+    rec.loop = loop
+    loop.start()
+    try:
+        for _ in range(5):
+            loop.fresh.set()
+            time.sleep(0.01)
+        assert rec.wait(lambda st: st.fixed >= 5)
+    finally:
+        loop.stop()
+    assert loop.stats.on_data == 0
