@@ -6,6 +6,7 @@ import datetime
 import os
 import platform
 import subprocess
+import time
 
 import numpy as np
 
@@ -14,6 +15,19 @@ def summary(samples_s, unit: float = 1e6, name: str = "") -> dict:
     a = np.asarray(samples_s, dtype=float) * unit
     return {"name": name, "n": int(a.size), "median": float(np.median(a)), "p99": float(np.percentile(a, 99)),
             "mean": float(a.mean()), "max": float(a.max())}
+
+
+def calibration(n: int) -> dict:
+    """The calibration op beside a timing: one numpy add of 59 floats, timed like the
+    measured call (a perf_counter pair each), ``n`` times; it says how fast this machine
+    was in the same run (about 0.3-0.4 us on a typical idle desktop core)."""
+    a, b = np.zeros(59), np.ones(59)
+    ts = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        a + b
+        ts.append(time.perf_counter() - t0)
+    return summary(ts, name="  calibration: one numpy add of 59 floats")
 
 
 def fmt(s: dict, unit: str = "us") -> str:

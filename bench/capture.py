@@ -129,34 +129,11 @@ def bench_process(tmp: Path, video: Path, label: str) -> dict:
 
 
 def bench_latency(video: Path, seconds: float) -> dict:
-    """Capture -> weights at the subscriber, across processes (CLOCK_MONOTONIC is
-    system-wide on Linux, so the frame's capture time in the daemon and the receive
-    time here are on the same clock)."""
-    from faced.testing import DaemonProcess
+    """Capture -> weights at the subscriber: bench.latency's webcam run (one implementation)."""
+    from bench.latency import bench_webcam
 
-    with tempfile.TemporaryDirectory() as td:
-        extra = (f'[sources.webcam]\nvideo = {json.dumps(str(video))}\nloop = true\n'
-                 f'[sources.webcam.retarget.neutral]\npath = {json.dumps(str(Path(td) / "n.npz"))}\n'
-                 'load_at_start = false\nsave_on_capture = false\n')
-        lat, seen = [], set()
-        with DaemonProcess(extra=extra, disable=("idle",)) as d, d.subscriber(topics=("frame",)) as sub:
-            deadline = time.monotonic() + seconds
-            while time.monotonic() < deadline:
-                f = sub.next_frame(timeout=1.0)
-                if f is None:
-                    continue
-                now = time.monotonic()
-                ex = f.get("extra", {}).get("webcam")
-                if not ex or "capture_mono" not in ex:
-                    continue
-                key = (ex["frame"], round(ex["capture_mono"], 6))
-                if key in seen:         # the same sample published again on the next tick
-                    continue
-                seen.add(key)
-                lat.append(now - ex["capture_mono"])
-            status = d.ctl("status")["status"]
-        rate = status.get("rate_hz")
-    return {"latency": lat, "rate_hz": rate}
+    r = bench_webcam(video, "on_data", seconds)
+    return {"latency": [x / 1e3 for x in r["samples_ms"]], "rate_hz": r["rate_hz"]}
 
 
 def tree_cpu_seconds(pid: int) -> float:

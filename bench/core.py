@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from bench._util import fmt, machine, proc_cpu_seconds, proc_rss_mb, summary
+from bench._util import calibration, fmt, machine, proc_cpu_seconds, proc_rss_mb, summary
 
 
 def _six_source_config(zmq_ep: str, udp_port: int):
@@ -102,14 +102,8 @@ def bench_tick(n: int) -> list[dict]:
     eng.stop()
     peer.kill()
     peer.wait()
-    a, b = np.zeros(59), np.ones(59)
-    calib = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        a + b
-        calib.append(time.perf_counter() - t0)
     return [summary(ticks, name="tick: 6 sources fused + zmq + vmc published"),
-            summary(calib, name="  calibration: one numpy add of 59 floats"),
+            calibration(n),
             summary(fus, name="  fusion.step (6 active layers)"),
             summary(enc_m, name="  msgpack frame encode"),
             summary(enc_v, name="  VMC bundle encode (52 Blend/Val)")]

@@ -22,7 +22,6 @@ from __future__ import annotations
 import json
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
@@ -91,22 +90,28 @@ def bench_webcam(video: Path, publish: str, seconds: float) -> dict:
             st = d.ctl("status")["status"]
     w = st["sources"]["webcam"]
     return {"publish": publish, "latency": summary(lat, 1e3, f"webcam {publish}: capture -> subscriber"),
+            "samples_ms": [x * 1e3 for x in lat], "rate_hz": st.get("rate_hz"),
             "p95_ms": float(np.percentile(np.asarray(lat) * 1e3, 95)) if lat else float("nan"),
             "capture_to_sample_ms": w.get("capture_to_sample_ms"), "camera_fps": w.get("camera", {}).get("fps"),
             "cpu_cores": cpu, "published": st["tick"]["published"], "frames_hz": st["rates"]["frames_hz"],
             "delay_ms": w.get("delay_ms")}
 
 
-def bench_audio(block: int, publish: str, bursts: int, tmp: Path) -> dict:
+def run_audio(block: int, publish: str, bursts: int, tmp: Path) -> dict:
+    """Tone bursts (bench.lipsync._tone_bursts) played in real time, block by block, into
+    the lip-sync source of an in-process engine and tick loop.  Returns the raw record:
+    ``blocks_t`` (each block's capture time: its last sample), ``published`` (per frame:
+    monotonic publish time, jawOpen, the frame's ``capture_mono``), ``onsets`` (sample
+    indices of the bursts), ``start`` (the capture time of the first sample)."""
     from bench.lipsync import _tone_bursts
-    from faced import config
+    from faced import channels, config
     from faced.devices.audio import FileInput
     from faced.runtime.engine import Engine
     from faced.runtime.loop import TickLoop
     from faced.testing import free_port, free_udp_port
 
     path = tmp / f"bursts-{block}.wav"
-    _tone_bursts(path, bursts)
+    onsets = _tone_bursts(path, bursts)
     others = {name: {"enabled": False} for name in config.default_data().get("sources", {})
               if name not in ("constant", "lipsync")}
     cfg = config.load(user={
@@ -119,14 +124,13 @@ def bench_audio(block: int, publish: str, bursts: int, tmp: Path) -> dict:
     engine = Engine(cfg)
     engine.start()
     src = engine.sources["lipsync"]
-    first_pub: dict[float, float] = {}
-    lock = threading.Lock()
+    jaw = channels.INDEX["jawOpen"]
+    published: list[tuple[float, float, float | None]] = []
 
     def on_tick(now: float) -> None:
         f = engine.last_frame
-        if f is not None and f.capture_mono is not None:
-            with lock:
-                first_pub.setdefault(f.capture_mono, time.monotonic())
+        if f is not None:
+            published.append((time.monotonic(), float(f.values[jaw]), f.capture_mono))
 
     loop = TickLoop(engine.tick, 60.0, on_tick=on_tick, stats=engine.loop_stats, fresh=engine.fresh,
                     publish=publish, max_rate_hz=cfg.daemon.max_rate_hz)
@@ -134,16 +138,31 @@ def bench_audio(block: int, publish: str, bursts: int, tmp: Path) -> dict:
     blocks_t: list[float] = []
     try:
         for b in FileInput(path, block=block, realtime=True).blocks():
-            src.feed(b.samples, b.rate, b.t)
+            src.feed(b.samples, b.rate, b.t)      # what LipsyncSource._run does per block
             blocks_t.append(b.t)
         time.sleep(0.2)
     finally:
         loop.stop()
         engine.stop()
+    return {"blocks_t": blocks_t, "published": published, "onsets": onsets,
+            "start": blocks_t[0] - block / 48000 if blocks_t else 0.0}
+
+
+def first_publish_ms(run: dict, block: int) -> list[float]:
+    """Per block: its first sample's capture -> the first frame that carries the block."""
+    first_pub: dict[float, float] = {}
+    for pub, _, cap in run["published"]:
+        if cap is not None:
+            first_pub.setdefault(cap, pub)
     dur = block / 48000
-    data = [first_pub[t] - (t - dur) for t in blocks_t if t in first_pub]
-    return {"publish": publish, "block": block, "block_ms": dur * 1e3,
-            "latency": summary(data, 1e3, f"audio block {block} {publish}: first sample -> publish")}
+    return [(first_pub[t] - (t - dur)) * 1e3 for t in run["blocks_t"] if t in first_pub]
+
+
+def bench_audio(block: int, publish: str, bursts: int, tmp: Path) -> dict:
+    r = run_audio(block, publish, bursts, tmp)
+    return {"publish": publish, "block": block, "block_ms": block / 48000 * 1e3,
+            "latency": summary(first_publish_ms(r, block), 1.0,
+                               f"audio block {block} {publish}: first sample -> publish")}
 
 
 def bench_idle(seconds: float) -> dict:

@@ -84,65 +84,21 @@ def _tone_bursts(path: Path, bursts: int, rate: int = 48000) -> list[int]:
 
 
 def bench_latency(block: int, bursts: int, tmp: Path) -> tuple[dict, dict, dict]:
-    from faced import config
-    from faced.devices.audio import FileInput
-    from faced.runtime.engine import Engine
-    from faced.runtime.loop import TickLoop
-    from faced.testing import free_port, free_udp_port
+    """The audio -> publish run of bench.latency (one implementation), read two ways."""
+    from bench.latency import first_publish_ms, run_audio
 
-    path = tmp / f"bursts-{block}.wav"
-    onsets = _tone_bursts(path, bursts)
-    others = {name: {"enabled": False} for name in config.default_data().get("sources", {})
-              if name not in ("constant", "lipsync")}
-    cfg = config.load(user={
-        "daemon": {"rate_hz": 60},
-        "sinks": {"zmq": {"endpoints": [f"tcp://127.0.0.1:{free_port()}"]},
-                  "vmc": {"targets": [f"127.0.0.1:{free_udp_port()}"]}},
-        "sources": {**others, "constant": {"weights": {"jawOpen": 0.05}},
-                    "lipsync": {"input": "none", "block": block}},
-    })
-    engine = Engine(cfg)
-    engine.start()
-    src = engine.sources["lipsync"]
-    published: list[tuple[float, float, float | None]] = []   # (publish time, jawOpen, sample t)
-
-    def on_tick(now: float) -> None:
-        f = engine.last_frame
-        s = src._latest  # noqa: SLF001 - the benchmark reads which block was published
-        published.append((time.monotonic(), float(f.values[17]), s.t if s is not None else None))
-
-    loop = TickLoop(engine.tick, 60.0, on_tick=on_tick, stats=engine.loop_stats, fresh=engine.fresh,
-                    publish=cfg.daemon.publish, max_rate_hz=cfg.daemon.max_rate_hz)
-    loop.start()
-    blocks_t: list[float] = []
-    try:
-        inp = FileInput(path, block=block, realtime=True)
-        for b in inp.blocks():
-            src.feed(b.samples, b.rate, b.t)      # what LipsyncSource._run does per block
-            blocks_t.append(b.t)
-        time.sleep(0.2)
-    finally:
-        loop.stop()
-        engine.stop()
+    r = run_audio(block, "on_data", bursts, tmp)
     rate = 48000
-    start = blocks_t[0] - block / rate
-    # (a) data path: a block whose last sample was captured at t was published at the
-    # first tick whose newest lipsync sample has that t; its first sample waited one block more.
-    first_pub: dict[float, float] = {}
-    for pub, _, st in published:
-        if st is not None and st not in first_pub:
-            first_pub[st] = pub
-    data = [first_pub[t] - (t - block / rate) for t in blocks_t if t in first_pub]
     # (b) onset to the first published jawOpen above the layer below
     vis = []
-    for n0 in onsets:
-        t_on = start + n0 / rate
-        hit = next((pub for pub, jaw, _ in published if pub >= t_on and jaw > 0.05 + 0.01), None)
+    for n0 in r["onsets"]:
+        t_on = r["start"] + n0 / rate
+        hit = next((pub for pub, jaw, _ in r["published"] if pub >= t_on and jaw > 0.05 + 0.01), None)
         if hit is not None and hit - t_on < 0.6:
             vis.append(hit - t_on)
-    return (summary(data, 1e3, f"block {block}: first sample -> publish"),
+    return (summary(first_publish_ms(r, block), 1.0, f"block {block}: first sample -> publish"),
             summary(vis, 1e3, f"block {block}: onset -> visible jawOpen"),
-            {"block_ms": block / rate * 1e3, "tick_ms": 1e3 / 60, "blocks": len(blocks_t)})
+            {"block_ms": block / rate * 1e3, "tick_ms": 1e3 / 60, "blocks": len(r["blocks_t"])})
 
 
 def _minute_wav(tmp: Path) -> Path:

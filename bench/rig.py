@@ -4,7 +4,8 @@ HID report decoding and HID report -> published frame latency.
     .venv/bin/python -m bench.rig [--quick]
 
 1. Query time with the 11 sites of the emotions rig: grid (64 x 64) and exact, random
-   points over the whole domain (median, p99 in microseconds).
+   points over the whole domain (median, p99 in microseconds), with the calibration op
+   (one numpy add of 59 floats, timed the same way) of the same run.
 2. Grid rebuild time at 32, 64, 128 (what rig.expression.add/move/remove costs).
 3. Grid-versus-exact weight error at 32, 64, 128, 256 over 20000 random points: max and
    mean absolute error per weight.
@@ -21,7 +22,7 @@ import time
 
 import numpy as np
 
-from bench._util import fmt, machine, summary
+from bench._util import calibration, fmt, machine, summary
 
 
 def _rig_sites() -> np.ndarray:
@@ -46,6 +47,8 @@ def bench_queries(n: int) -> list[dict]:
             nn.weights(x, y)
             ts.append(time.perf_counter() - t0)
         out.append(summary(ts, 1e6, f"{method} query, {len(sites)} sites" + (" (64x64)" if method == "grid" else "")))
+        if method == "grid":
+            out.append(calibration(n))
     return out
 
 

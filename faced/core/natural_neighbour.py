@@ -259,14 +259,34 @@ class NaturalNeighbours:
     # ---- queries -------------------------------------------------------------------------
     def weights(self, x: float, y: float) -> np.ndarray:
         """One weight per site for the point ``(x, y)`` (clamped into the domain)."""
-        t = self._tables
-        x0, y0, x1, y1 = self.bounds
         if not (x == x and y == y):  # NaN: no point of the domain
             raise SiteError(f"the query point must be finite numbers; got ({x!r}, {y!r})")
+        t = self._tables
+        x0, y0, x1, y1 = self.bounds
         x = x0 if x < x0 else x1 if x > x1 else float(x)
         y = y0 if y < y0 else y1 if y > y1 else float(y)
-        if t.grid is not None:
-            return self._grid_query(t, x, y)
+        grid = t.grid
+        if grid is not None:
+            # the grid query inline (a table lookup and a bilinear blend; see _grid_query)
+            sx, sy, last = self._grid_scale
+            u = (x - x0) * sx
+            v = (y - y0) * sy
+            c = int(u)
+            r = int(v)
+            if c >= last:
+                c = last - 1
+            if r >= last:
+                r = last - 1
+            fx = u - c
+            fy = v - r
+            cell = r * last + c
+            near = t.near
+            if near and cell in near:
+                return self._grid_query(t, x, y)
+            gx = 1.0 - fx
+            gy = 1.0 - fy
+            w: np.ndarray = grid[cell].dot((gx * gy, fx * gy, gx * fy, fx * fy))
+            return w
         n = len(t.sites)
         if n == 0:
             raise SiteError("no sites: add at least one site before asking for weights")
