@@ -15,7 +15,7 @@ missed ticks, lateness p99, seq gaps per subscriber, unanswered control requests
 Left out of the fuzz: reloads (a reload storm is the engine's own benchmark) and the
 lip-sync source's commands: today a command with a wrong argument type makes that source
 fault (state ``error`` until re-enabled), so fuzzing it would switch lip-sync off for the
-whole soak (tests/reliability/test_confinement.py has the case).  Sources the fuzz
+whole soak (tests/runtime/test_confinement.py has the case).  Sources the fuzz
 disabled or faulted are switched back on at every sample (``reenabled`` in the result).
 
 Not part of ``python -m bench`` (it has no ``main``): run it on its own.

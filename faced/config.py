@@ -36,7 +36,8 @@ class DaemonConfig:
     rate_hz: float = opt(60.0, "frames published per second", min=1.0, max=1000.0)
     status_interval_s: float = opt(1.0, "seconds between 'status' messages", min=0.05, max=3600.0)
     log_level: Literal["debug", "info", "warning", "error"] = opt("info", "log level")
-    log_format: Literal["journal", "plain"] = opt("journal", "journal: '<N>level: msg' lines for journald; plain: with timestamps")
+    log_format: Literal["journal", "plain"] = opt(
+        "journal", "journal: '<N>level: msg' lines for journald; plain: with timestamps")
     stats_window_s: float = opt(60.0, "window for the tick-timing statistics in status", min=1.0, max=3600.0)
     publish: Literal["on_data", "fixed"] = opt(
         "on_data", "on_data: a fresh sample (webcam, lip-sync, external, rig) is fused and published at once, "
@@ -205,7 +206,8 @@ def build(data: dict, source_file: str | None = None) -> Config:
     errors: list[ConfigError] = []
     for k in data:
         if k not in _TOP_KEYS and k not in ("sources", "sinks"):
-            errors.append(ConfigError(k, data[k], "known tables: daemon, control, osc_input, sources, sinks (unknown key)"))
+            errors.append(ConfigError(k, data[k],
+                                      "known tables: daemon, control, osc_input, sources, sinks (unknown key)"))
     top = {}
     for k, cls in _TOP_KEYS.items():
         try:

@@ -15,6 +15,10 @@ from faced import config, schema, sinks, sources
 from faced.core.fusion import Layer
 
 
+_DEFAULT_NOTE = {True: "# (in the embedded default)",
+                 False: "# (not in the embedded default: add the table to use it)"}
+
+
 def _toml(v: Any) -> str:
     if isinstance(v, dict):  # inline, so the reference keeps one line per key
         return "{ " + ", ".join(f"{tomli_w.dumps({k: 0}).split('=', 1)[0].strip()} = {_toml(x)}"
@@ -89,7 +93,7 @@ def reference() -> str:
             continue
         in_default = kind in default_sources
         out.append(f"# {_summary(src_cls)}")
-        out.append(f"# ({'in the embedded default' if in_default else 'not in the embedded default: add the table to use it'})")
+        out.append(_DEFAULT_NOTE[in_default])
         out.append(f"[sources.{kind}]")
         layer_defaults = {"kind": kind, **src_cls.LAYER_DEFAULTS, **default_sources.get(kind, {})}
         out += _fields(config.SourceKeys, layer_defaults)
@@ -103,7 +107,7 @@ def reference() -> str:
         sink_cls = sinks.load(kind)
         in_default = kind in default_sinks
         out.append(f"# {_summary(sink_cls)}")
-        out.append(f"# ({'in the embedded default' if in_default else 'not in the embedded default: add the table to use it'})")
+        out.append(_DEFAULT_NOTE[in_default])
         out.append(f"[sinks.{kind}]")
         out += _fields(sink_cls.Options, default_sinks.get(kind, {}))
         out.append("")

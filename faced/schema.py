@@ -157,7 +157,8 @@ def _fields(cls: type) -> dict[str, dataclasses.Field]:
     return {f.name: f for f in dataclasses.fields(cls) if f.init}
 
 
-def build_fields(cls: type, data: dict, path: str = "", allowed: typing.Collection[str] | None = None) -> dict[str, Any]:
+def build_fields(cls: type, data: dict, path: str = "",
+                 allowed: typing.Collection[str] | None = None) -> dict[str, Any]:
     """Validate a partial update: some of ``cls``'s fields (``allowed``: which may be given,
     default all), each against its type and bounds.  Returns ``{field: value}`` or raises
     ConfigErrors naming every bad or unknown key."""

@@ -35,10 +35,11 @@ from typing import Any
 
 from faced.client import Control, Subscriber
 from faced.testing_peers import (OscdumpReceiver, Receiver, UdpReceiver, ZmqReceiver, decode_livelink,
-                                 decode_vmc, free_port, free_udp_port)
+                                 decode_vmc, end_process, free_port, free_udp_port)
 
 __all__ = ["DaemonProcess", "free_port", "free_udp_port", "check_source", "check_source_absent", "check_sink",
-           "Receiver", "ZmqReceiver", "UdpReceiver", "OscdumpReceiver", "decode_vmc", "decode_livelink"]
+           "Receiver", "ZmqReceiver", "UdpReceiver", "OscdumpReceiver", "decode_vmc", "decode_livelink",
+           "end_process"]
 
 
 class DaemonProcess:
@@ -131,15 +132,7 @@ class DaemonProcess:
         """End the daemon by PID (SIGTERM, then SIGKILL); returns its exit code."""
         if self.proc is None:
             return None
-        if self.proc.poll() is None:
-            try:
-                os.kill(self.proc.pid, sig)
-                self.proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                os.kill(self.proc.pid, signal.SIGKILL)
-                self.proc.wait(5)
-            except ProcessLookupError:
-                pass
+        end_process(self.proc, sig, timeout)
         self._log.close()
         return self.proc.returncode
 

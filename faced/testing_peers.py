@@ -17,7 +17,27 @@ import time
 from collections.abc import Callable
 
 __all__ = ["Receiver", "ZmqReceiver", "UdpReceiver", "OscdumpReceiver", "decode_vmc", "decode_livelink",
-           "free_port", "free_udp_port"]
+           "free_port", "free_udp_port", "end_process"]
+
+
+def end_process(proc: subprocess.Popen, sig: int = signal.SIGTERM, timeout: float = 5.0,
+                group: bool = False) -> int | None:
+    """End a child by its PID (or its process group with ``group``): ``sig``, then SIGKILL
+    after ``timeout`` seconds.  Returns its exit code; a child that already ended is fine."""
+    kill = os.killpg if group else os.kill
+    if proc.poll() is None:
+        try:
+            kill(proc.pid, sig)
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            try:
+                kill(proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            proc.wait(5)
+        except ProcessLookupError:
+            pass
+    return proc.returncode
 
 
 def free_port() -> int:
@@ -131,12 +151,17 @@ class UdpReceiver(Receiver):
 
 
 class OscdumpReceiver(Receiver):
-    """liblo's ``oscdump`` on a free UDP port: one frame per /VMC/Ext/Blend/Apply."""
+    """liblo's ``oscdump`` on a UDP port (a free one unless given): one frame per
+    /VMC/Ext/Blend/Apply.  Its output goes to a file of its own (``path``, in a fresh
+    temporary directory unless given) that is read through a separate descriptor, so
+    reading never moves the position oscdump writes at."""
 
-    def __init__(self) -> None:
-        self.port = free_udp_port()
+    def __init__(self, port: int | None = None, path: str | os.PathLike[str] | None = None) -> None:
+        self.port = port or free_udp_port()
         self.target = f"127.0.0.1:{self.port}"
-        self._out = tempfile.TemporaryFile()
+        self._tmp = None if path is not None else tempfile.TemporaryDirectory(prefix="faced-oscdump-")
+        self.path = os.fspath(path) if path is not None else os.path.join(self._tmp.name, "oscdump.txt")
+        self._out = open(self.path, "wb")
         self.proc = subprocess.Popen(["oscdump", "-L", str(self.port)], stdout=self._out,
                                      stderr=subprocess.STDOUT, start_new_session=True)
         self._read = 0
@@ -148,8 +173,9 @@ class OscdumpReceiver(Receiver):
         deadline = time.monotonic() + timeout
         while not out and time.monotonic() < deadline:
             time.sleep(0.05)
-            self._out.seek(self._read)
-            data = self._out.read()
+            with open(self.path, "rb") as f:
+                f.seek(self._read)
+                data = f.read()
             end = data.rfind(b"\n") + 1
             self._read += end
             for line in data[:end].decode(errors="replace").splitlines():
@@ -161,12 +187,24 @@ class OscdumpReceiver(Receiver):
                     self._pending = {}
         return out
 
+    def lines(self) -> list[str]:
+        """Everything oscdump printed so far, one line per OSC message."""
+        with open(self.path, "rb") as f:
+            return f.read().decode(errors="replace").splitlines()
+
+    def wait_lines(self, pred: Callable[[list[str]], bool], timeout: float = 5.0) -> list[str]:
+        """:meth:`lines` once ``pred(lines)`` holds, or as they are after ``timeout`` s."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            lines = self.lines()
+            if pred(lines):
+                return lines
+            time.sleep(0.05)
+        return self.lines()
+
     def close(self) -> None:
-        if self.proc.poll() is None:
-            os.kill(self.proc.pid, signal.SIGTERM)
-            try:
-                self.proc.wait(5)
-            except subprocess.TimeoutExpired:
-                os.kill(self.proc.pid, signal.SIGKILL)
-                self.proc.wait(5)
+        end_process(self.proc)
         self._out.close()
+        if self._tmp is not None:
+            self._tmp.cleanup()
+            self._tmp = None

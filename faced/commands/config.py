@@ -7,7 +7,8 @@ import argparse
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("config", help="print the documented reference config or the embedded default")
-    p.add_argument("what", choices=["reference", "defaults"], help="reference: every key with docs; defaults: the embedded default")
+    p.add_argument("what", choices=["reference", "defaults"],
+                   help="reference: every key with docs; defaults: the embedded default")
     p.set_defaults(func=run)
 
 

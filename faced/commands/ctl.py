@@ -29,7 +29,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--endpoint", default="tcp://127.0.0.1:5571", help="control endpoint (default %(default)s)")
     p.add_argument("--timeout", type=float, default=3.0, help="seconds to wait for the reply")
     add_client_options(p)
-    p.add_argument("action", help="status, sources, help, reload, calibrate, enable, disable, set, constant, rig, send, raw")
+    p.add_argument("action", help="status, sources, help, reload, calibrate, enable, disable, set, constant, "
+                                  "rig, send, raw")
     p.add_argument("rest", nargs=argparse.REMAINDER, help="arguments of the action")
     p.set_defaults(func=run)
 

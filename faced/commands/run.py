@@ -11,7 +11,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "SIGHUP reloads the config file.")
     p.add_argument("--config", "-c", metavar="FILE", help="TOML config merged over the embedded default")
     p.add_argument("--rate", type=float, metavar="HZ", help="frames per second (daemon.rate_hz)")
-    p.add_argument("--mic", action="store_true", help="listen to the microphone for lip-sync (sources.lipsync.input = 'mic')")
+    p.add_argument("--mic", action="store_true",
+                   help="listen to the microphone for lip-sync (sources.lipsync.input = 'mic')")
     p.add_argument("--video", metavar="FILE", help="feed a video file to the webcam source instead of a camera")
     p.add_argument("--loop", action="store_true", help="with --video: loop the file")
     p.add_argument("--log-level", choices=["debug", "info", "warning", "error"])

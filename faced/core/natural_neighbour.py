@@ -14,7 +14,7 @@ Inside ``V_i`` the nearest old site is ``s_i``, so the part of the query's new c
 taken from ``V_i`` is ``V_i`` cut by one half-plane (the bisector of ``q`` and ``s_i``).
 The cells are built once per site set; a query is ``n`` half-plane cuts, vectorised.
 
-Behaviour at the edges (documented in docs/rig.md, tested in tests/rig/):
+Behaviour at the edges (documented in docs/rig.md, tested in tests/core/test_natural_neighbour.py):
 
 * Weights are non-negative, sum to 1 and are continuous in ``q`` over the whole domain,
   inside and outside the sites' convex hull (the cells are clipped to ``B``, as the

@@ -187,7 +187,8 @@ def parse_expression(name: str, table: Any, source: str | None = None,
         raise ConfigError(path, table, "a table with 'position' and 'weights'", source)
     for key in table:
         if key not in _EXPR_KEYS:
-            raise ConfigError(f"{path}.{key}", table[key], "known keys: " + ", ".join(sorted(_EXPR_KEYS)) + " (unknown key)", source)
+            raise ConfigError(f"{path}.{key}", table[key],
+                              "known keys: " + ", ".join(sorted(_EXPR_KEYS)) + " (unknown key)", source)
     pos = table.get("position")
     if pos is None:
         raise ConfigError(f"{path}.position", None, "a list of 2 numbers [x, y] (required)", source)
@@ -195,7 +196,8 @@ def parse_expression(name: str, table: Any, source: str | None = None,
         raise ConfigError(f"{path}.position", pos, "a list of 2 numbers [x, y]", source)
     weights = table.get("weights")
     if weights is None:
-        raise ConfigError(f"{path}.weights", None, "a table of ARKit channel = weight in [0, 1] (required; {} for none)", source)
+        raise ConfigError(f"{path}.weights", None,
+                          "a table of ARKit channel = weight in [0, 1] (required; {} for none)", source)
     if not isinstance(weights, dict):
         raise ConfigError(f"{path}.weights", weights, "a table of ARKit channel = weight in [0, 1]", source)
     out: dict[str, float] = {}
@@ -203,7 +205,8 @@ def parse_expression(name: str, table: Any, source: str | None = None,
         canon = channels.canonical(ch)
         if canon is None or canon not in channels.ARKIT_NAMES:
             raise ConfigError(f"{path}.weights.{ch}", value,
-                              "an ARKit blendshape name (camelCase, or _L/_R spelling), e.g. jawOpen, mouthSmileLeft", source)
+                              "an ARKit blendshape name (camelCase, or _L/_R spelling), "
+                              "e.g. jawOpen, mouthSmileLeft", source)
         if not _number(value) or not 0.0 <= value <= 1.0:
             raise ConfigError(f"{path}.weights.{ch}", value, "a number in 0 .. 1", source)
         if canon in out:
@@ -223,7 +226,8 @@ def parse_rig(data: dict[str, Any], source: str | None = None, default_name: str
         raise ConfigError("rig", head, "a table", source)
     for key in head:
         if key not in _RIG_KEYS:
-            raise ConfigError(f"rig.{key}", head[key], "known keys: " + ", ".join(sorted(_RIG_KEYS)) + " (unknown key)", source)
+            raise ConfigError(f"rig.{key}", head[key],
+                              "known keys: " + ", ".join(sorted(_RIG_KEYS)) + " (unknown key)", source)
     bounds = head.get("bounds", [-1.0, -1.0, 1.0, 1.0])
     if not (isinstance(bounds, list) and len(bounds) == 4 and all(_number(b) for b in bounds)
             and bounds[2] > bounds[0] and bounds[3] > bounds[1]):

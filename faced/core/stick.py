@@ -45,7 +45,8 @@ class StickShaper:
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.inner < self.outer <= 1.5:
-            raise ValueError(f"dead zone must satisfy 0 <= inner < outer <= 1.5; got inner={self.inner}, outer={self.outer}")
+            raise ValueError("dead zone must satisfy 0 <= inner < outer <= 1.5; "
+                             f"got inner={self.inner}, outer={self.outer}")
         if not self.curve > 0.0:
             raise ValueError(f"curve must be > 0; got {self.curve}")
 

@@ -37,16 +37,21 @@ class RigOptions:
     method: Literal["grid", "exact"] = opt("grid", "natural-neighbour method: a precomputed grid (fast) or exact")
     resolution: int = opt(64, "grid nodes per side (the paper: 64)", min=8, max=512)
     point: list[float] = opt([], "start point [x, y]; empty: the rig's rest expression")
-    gamepad: str = opt("auto", "auto (the first gamepad found), none, VID:PID (054c:09cc), path:/dev/hidrawN or serial:TEXT")
+    gamepad: str = opt("auto", "auto (the first gamepad found), none, VID:PID (054c:09cc), "
+                               "path:/dev/hidrawN or serial:TEXT")
     stick: Literal["left", "right"] = opt("left", "the stick that moves the point")
     dead_zone: float = opt(0.12, "radial dead zone (stick magnitude 0..1)", min=0.0, max=0.9)
     outer: float = opt(0.95, "stick magnitude that counts as full deflection", min=0.1, max=1.5)
     curve: float = opt(1.5, "response curve exponent (1 linear, 2 finer near the centre)", min=0.2, max=5.0)
-    stick_mode: Literal["absolute", "latched"] = opt("absolute", "absolute: the point follows the stick and springs back; latched: the stick moves the point, which stays")
+    stick_mode: Literal["absolute", "latched"] = opt(
+        "absolute", "absolute: the point follows the stick and springs back; "
+                    "latched: the stick moves the point, which stays")
     speed: float = opt(1.5, "latched mode: rig units per second at full deflection", min=0.01, max=100.0)
-    on_disconnect: Literal["hold", "neutral"] = opt("hold", "when the pad is unplugged: hold the last point or return to the rest expression")
+    on_disconnect: Literal["hold", "neutral"] = opt(
+        "hold", "when the pad is unplugged: hold the last point or return to the rest expression")
     poll_s: float = opt(1.0, "seconds between looks for a gamepad (hot-plug)", min=0.05, max=60.0)
-    buttons: dict[str, dict[str, str]] = opt(DEFAULT_BUTTONS, "button -> action, e.g. r1 = { cmd = \"rig.switch\", name = \"next\" }")
+    buttons: dict[str, dict[str, str]] = opt(
+        DEFAULT_BUTTONS, "button -> action, e.g. r1 = { cmd = \"rig.switch\", name = \"next\" }")
 
     def __post_init__(self) -> None:
         from faced.devices.hid.hidapi_adapter import parse_selector
@@ -69,4 +74,5 @@ class RigOptions:
                 raise ConfigError(f"buttons.{name}", action, "a button name: " + ", ".join(sorted(_BUTTON_NAMES))
                                   + ", or b1, b2, ... (generic pads)")
             if "cmd" not in action:
-                raise ConfigError(f"buttons.{name}", action, "a table with 'cmd' (e.g. { cmd = \"rig.switch\", name = \"next\" })")
+                raise ConfigError(f"buttons.{name}", action,
+                                  "a table with 'cmd' (e.g. { cmd = \"rig.switch\", name = \"next\" })")

@@ -4,8 +4,9 @@ Consumes ``/VMC/Ext/Blend/Val (s, f)`` messages, which it collects, and
 ``/VMC/Ext/Blend/Apply``, which commits the collected values as one sample (the VMC
 rule); ``/VMC/Ext/Bone/Pos "Head"`` sets the head rotation.  The OSC input adapter
 (faced/runtime/osc_input.py) parses packets and sends each datagram's VMC data as one
-``vmc`` command (blend, apply and bone operations in order).  Names are canonicalised (ARKit camelCase or ``_L``/``_R``); an unknown
-name is counted and reported in status, never published.
+``vmc`` command (blend, apply and bone operations in order).  Names are canonicalised
+(ARKit camelCase or ``_L``/``_R``); an unknown name is counted and reported in status,
+never published.
 
 Default layer: priority 45 (above the webcam and rig, below faced's own lip-sync), all
 channels, so a lip-sync tool or a TTS engine sending the mouth over VMC drives the mouth

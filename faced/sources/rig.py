@@ -53,7 +53,8 @@ def _floats(args: dict, *keys: str) -> tuple[float, float]:
             raise TypeError
         return float(v[0]), float(v[1])
     except (TypeError, ValueError):
-        raise ControlError(f"expected two numbers x, y (as x=, y=, point=[x, y] or args [x, y]); got {args!r}") from None
+        raise ControlError("expected two numbers x, y (as x=, y=, point=[x, y] or args [x, y]); "
+                           f"got {args!r}") from None
 
 
 class RigSource(Source):

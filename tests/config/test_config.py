@@ -101,7 +101,8 @@ def test_version_and_help():
 
 
 def test_sighup_reload_keeps_subscribers_and_rejects_invalid():
-    with DaemonProcess(disable=("idle",), extra="[sources.constant]\nfade_ms = 0\nweights = { jawOpen = 0.25 }\n") as d, \
+    with DaemonProcess(disable=("idle",),
+                       extra="[sources.constant]\nfade_ms = 0\nweights = { jawOpen = 0.25 }\n") as d, \
             d.subscriber(("frame",)) as sub:
         assert sub.wait_for(lambda f: f["weights"]["jawOpen"] == 0.25, 3.0)
         d.extra = "[sources.constant]\nfade_ms = 0\nweights = { jawOpen = 0.75 }\n"

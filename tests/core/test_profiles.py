@@ -37,7 +37,8 @@ def test_fuse_has_the_50_face_plus_shapes_and_combines():
 
 def test_user_profile_file_and_errors(tmp_path):
     f = tmp_path / "c.toml"
-    f.write_text('name = "c"\nprefix = "Facial_Blends."\n[shapes]\nOpen = { jawOpen = 1.0 }\nSmile = { mouthSmile_L = 0.5, mouthSmile_R = 0.5 }\n')
+    f.write_text('name = "c"\nprefix = "Facial_Blends."\n[shapes]\nOpen = { jawOpen = 1.0 }\n'
+                 'Smile = { mouthSmile_L = 0.5, mouthSmile_R = 0.5 }\n')
     p = profiles.load(str(f))
     assert p.outputs == ("Facial_Blends.Open", "Facial_Blends.Smile")
     assert p.apply(arkit(mouthSmileLeft=1.0)).tolist() == [0.0, 0.5]

@@ -187,7 +187,8 @@ def test_a_missing_extra_is_named_in_one_line(installed, tmp_path):
     shim = tmp_path / "shim" / "websockets"
     shim.mkdir(parents=True)
     # what Python raises when the package is absent
-    (shim / "__init__.py").write_text("raise ModuleNotFoundError(\"No module named 'websockets'\", name='websockets')\n")
+    (shim / "__init__.py").write_text(
+        "raise ModuleNotFoundError(\"No module named 'websockets'\", name='websockets')\n")
     out = run(installed, "view", "--port", "0", env={"PYTHONPATH": str(shim.parent)})
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()

@@ -121,7 +121,8 @@ def test_invalid_control_requests_get_one_error_reply_each():
 
 
 def test_source_control_changes_layers():
-    with DaemonProcess(disable=("idle", "rig"), extra="[sources.constant]\nfade_ms = 0\nweights = { jawOpen = 0.5 }\n") as d, \
+    with DaemonProcess(disable=("idle", "rig"),
+                       extra="[sources.constant]\nfade_ms = 0\nweights = { jawOpen = 0.5 }\n") as d, \
             d.subscriber(("frame",)) as sub:
         assert sub.wait_for(lambda f: f["weights"]["jawOpen"] == 0.5, 3.0)
         r = d.ctl("source.set", name="constant", weight=0.5)

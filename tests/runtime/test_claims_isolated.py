@@ -75,7 +75,8 @@ def test_repeated_crashes_back_off_doubling_and_publishing_goes_on():
         w = webcam(d)
         assert w["process"]["exit_codes"] == [-signal.SIGKILL] * 3 and w["counters"]["process_exits"] == 3
         assert delays == [1.0, 2.0, 4.0], d.log()          # it dies young, no sample: the delay doubles
-        logged = [float(x) for x in re.findall(r"exited with code -9 \(signal 9\); restart \d+ in ([0-9.]+) s", d.log())]
+        restart = r"exited with code -9 \(signal 9\); restart \d+ in ([0-9.]+) s"
+        logged = [float(x) for x in re.findall(restart, d.log())]
         assert logged == delays, d.log()
         seqs = [sub.next_frame(timeout=2.0)["seq"] for _ in range(30)]
         assert seqs == list(range(seqs[0], seqs[0] + 30))  # publishing never stopped

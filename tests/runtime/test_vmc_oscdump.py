@@ -27,7 +27,8 @@ def bundles(lines):
 def test_oscdump_sees_one_complete_bundle_per_frame(oscdump):
     d1, d2 = oscdump(), oscdump()
     with DaemonProcess(vmc_ports=[d1.port, d2.port], disable=("idle",),
-                       extra="[sources.constant]\nfade_ms = 0\nweights = { jawOpen = 0.625, mouthSmile_L = 0.25, headYaw = 12.0 }\n") as d:
+                       extra="[sources.constant]\nfade_ms = 0\n"
+                             "weights = { jawOpen = 0.625, mouthSmile_L = 0.25, headYaw = 12.0 }\n") as d:
         for dump in (d1, d2):
             lines = dump.wait_lines(lambda ls: len(bundles(ls)) >= 5)
             bs = bundles(lines)
@@ -38,7 +39,8 @@ def test_oscdump_sees_one_complete_bundle_per_frame(oscdump):
                 vals = [(args[0], float(args[1]), types) for a, types, args in b if a == "/VMC/Ext/Blend/Val"]
                 assert len(vals) == 52
                 assert all(t == "sf" for _, _, t in vals)  # float32 only
-                assert addrs.index("/VMC/Ext/Blend/Apply") == max(i for i, a in enumerate(addrs) if a == "/VMC/Ext/Blend/Val") + 1
+                last_val = max(i for i, a in enumerate(addrs) if a == "/VMC/Ext/Blend/Val")
+                assert addrs.index("/VMC/Ext/Blend/Apply") == last_val + 1
                 w = {n: v for n, v, _ in vals}
                 assert w["jawOpen"] == 0.625 and w["mouthSmileLeft"] == 0.25 and w["eyeBlinkLeft"] == 0.0
                 head = [args for a, types, args in b if a == "/VMC/Ext/Bone/Pos" and args[0] == "Head"]
@@ -52,7 +54,8 @@ def test_oscdump_sees_one_complete_bundle_per_frame(oscdump):
 def test_vrm_profile_names_reach_the_receiver(oscdump):
     dump = oscdump()
     with DaemonProcess(vmc_ports=[dump.port], disable=("idle",),
-                       extra="[sinks.vmc]\nprofile = \"vrm\"\n[sources.constant]\nfade_ms = 0\nweights = { jawOpen = 0.5, eyeBlinkLeft = 1.0 }\n"):
+                       extra="[sinks.vmc]\nprofile = \"vrm\"\n[sources.constant]\nfade_ms = 0\n"
+                             "weights = { jawOpen = 0.5, eyeBlinkLeft = 1.0 }\n"):
         bs = bundles(dump.wait_lines(lambda ls: len(bundles(ls)) >= 2))
         assert bs
         vals = {args[0]: float(args[1]) for a, _, args in bs[0] if a == "/VMC/Ext/Blend/Val"}

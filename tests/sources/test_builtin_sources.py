@@ -56,7 +56,8 @@ def test_idle_is_reproducible_with_a_seed_and_can_be_turned_off():
     still.start()
     s = still.sample(5.0)
     assert not s.mask.any()
-    sway = IdleSource("w", IdleOptions(blink=False, breathing=False, sway_deg=2.0, seed=1), SourceContext(clock=FakeClock()))
+    sway = IdleSource("w", IdleOptions(blink=False, breathing=False, sway_deg=2.0, seed=1),
+                      SourceContext(clock=FakeClock()))
     sway.start()
     yaw = [sway.sample(t).values[channels.INDEX["headYaw"]] for t in np.arange(0, 60, 0.1)]
     assert 0.2 < np.ptp(yaw) <= 4.0

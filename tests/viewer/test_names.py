@@ -50,7 +50,8 @@ def test_vrm_profile_drives_vrm_shapes(tmp_path):
                       " mouthSmileRight: 0.2}, head: {yaw: 0, pitch: 0, roll: 0}})")
         page.wait_for_function("window.faced.applied > 0")
         infl = page.evaluate("""() => { const m = faced.character.meshes[0], d = m.morphTargetDictionary;
-                                return Object.fromEntries(Object.keys(d).map(k => [k, m.morphTargetInfluences[d[k]]])); }""")
+                                return Object.fromEntries(Object.keys(d).map(
+                                    k => [k, m.morphTargetInfluences[d[k]]])); }""")
     assert infl["A"] == pytest.approx(0.8)
     assert infl["Blink_L"] == pytest.approx(1.0)
     assert infl["Joy"] == pytest.approx(0.5 * 0.6 + 0.5 * 0.2)      # faced.profiles.VRM: Joy = smiles / 2

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -18,6 +17,7 @@ import numpy as np
 from faced.channels import ARKIT_NAMES, euler_to_quat
 from faced.character.glb import ARRAY_BUFFER, GltfBuilder
 from faced.export.take import header
+from faced.testing import end_process
 
 ROOT = Path(__file__).resolve().parents[2]
 WEB = ROOT / "clients" / "web"
@@ -67,13 +67,7 @@ def viewer_process(zmq: str, glb: str | None = None, port: int | None = None, en
                 time.sleep(0.2)
         yield url, proc
     finally:
-        if proc.poll() is None:
-            os.kill(proc.pid, signal.SIGTERM)
-            try:
-                proc.wait(10)
-            except subprocess.TimeoutExpired:
-                os.kill(proc.pid, signal.SIGKILL)
-                proc.wait(5)
+        end_process(proc, timeout=10)
         if proc.stdout:
             proc.stdout.close()
 

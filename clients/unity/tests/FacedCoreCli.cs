@@ -1,5 +1,5 @@
 // Test driver for the Unity package's plain-C# core (Runtime/Core), run under mono by
-// tests/engines.  Not part of the package.
+// tests/clients.  Not part of the package.
 //
 //   mono FacedCoreCli.exe receive PORT FRAMES TIMEOUT_S   listen, print frames as JSON lines
 //   mono FacedCoreCli.exe decode FILE...                  decode OSC datagrams from files

@@ -34,8 +34,8 @@ drivers/hid/hid-playstation.c):
   four u16 LE sticks (0x8000 centre, +y down), two 10-bit triggers, hat 1..8 (0 centred),
   then buttons.  16 bytes (One S firmware 3.1): (A B X Y LB RB view menu), (LS RS).
   17 bytes or more: (A B - X Y - LB RB), (- - view menu guide LS RS), then byte 16 bit 0:
-  Share on Series X|S pads, View on older firmware.  Report 0x02 is the guide button.  Xbox pads on USB are not HID on Linux (xpad driver): see
-  faced.devices.hid.xbox_usb_notice.
+  Share on Series X|S pads, View on older firmware.  Report 0x02 is the guide button.
+  Xbox pads on USB are not HID on Linux (xpad driver): see faced.devices.hid.xbox_usb_notice.
 
 Pure module: standard library only.
 """

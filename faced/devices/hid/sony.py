@@ -45,6 +45,13 @@ def _sony_common(p: bytes, b0: int, b1: int, b2: int, l2: int, r2: int, aliases:
                         with_aliases(pressed, al, hat))
 
 
+def _check_bt(r: bytes, label: str) -> None:
+    """A 78-byte Sony Bluetooth input report whose last four bytes are its CRC-32."""
+    _check_len(r, 78, label)
+    if ps_bt_crc(r[:74]) != int.from_bytes(r[74:78], "little"):
+        raise ReportError("bad_crc", f"{label}: Bluetooth report 0x{r[0]:02x} fails its CRC-32")
+
+
 class DualShock4(Decoder):
     profile = "dualshock4"
     label = "DualShock 4"
@@ -59,9 +66,7 @@ class DualShock4(Decoder):
             p = r[1:]
             return _sony_common(p, p[4], p[5], p[6], p[7], p[8], self.aliases, "share")
         if 0x11 <= rid <= 0x19:
-            _check_len(r, 78, self.label)
-            if ps_bt_crc(r[:74]) != int.from_bytes(r[74:78], "little"):
-                raise ReportError("bad_crc", f"{self.label}: Bluetooth report 0x{rid:02x} fails its CRC-32")
+            _check_bt(r, self.label)
             if not r[1] & 0x80:
                 return None  # no input data in this report
             p = r[3:]
@@ -83,9 +88,7 @@ class DualSense(Decoder):
                 return _sony_common(p, p[4], p[5], p[6], p[7], p[8], self.aliases, "create")
             p = r[1:]
         elif rid == 0x31:
-            _check_len(r, 78, self.label)
-            if ps_bt_crc(r[:74]) != int.from_bytes(r[74:78], "little"):
-                raise ReportError("bad_crc", f"{self.label}: Bluetooth report 0x31 fails its CRC-32")
+            _check_bt(r, self.label)
             p = r[2:]
         else:
             raise self._unknown(r)

@@ -33,7 +33,7 @@ class FakeClock:
 
 def make(clock=None, **opts) -> LipsyncSource:
     """The source; by default the energy method analysed once per hop (the paper's
-    arithmetic these tests check exactly; tests/lipsync/test_live.py covers the rest)."""
+    arithmetic these tests check exactly; tests/sources/test_lipsync_live.py covers the rest)."""
     opts.setdefault("method", "energy")
     opts.setdefault("analysis", "hop")
     o = schema.build(LipsyncOptions, opts, "sources.lipsync")

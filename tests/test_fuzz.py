@@ -58,7 +58,8 @@ def test_control_fuzz_daemon_stays_up_and_answers(seq_recorder):
         assert rec.wait_frames(5)
         first = rec.seqs[0]
         unanswered = _fuzz_control(d, rec, SEED, 300)
-        assert unanswered == [], f"no reply (seed {SEED}) to {unanswered}; alive: {d.proc.poll() is None}\n{d.log()[-4000:]}"
+        assert unanswered == [], (f"no reply (seed {SEED}) to {unanswered}; alive: {d.proc.poll() is None}\n"
+                                  f"{d.log()[-4000:]}")
         st = _check_alive(d, rec, first)
         c = st["counters"]["control"]
         assert c["errors"] >= 100 and c.get("undecodable", 0) >= 10, c

@@ -1,12 +1,12 @@
-"""Fixtures for the lip-sync tests: real speech made by espeak-ng and sox at set-up time
-(never committed), and a PulseAudio server with a null sink, started as a child process
-with its own runtime directory and ended by PID."""
+"""Audio for the tests: real speech made by espeak-ng and sox at set-up time (never
+committed), and a PulseAudio server with a null sink (the "microphone"), started as a
+child process with its own runtime directory and ended by PID.  Loaded for the whole
+suite by tests/conftest.py."""
 
 from __future__ import annotations
 
 import os
 import shutil
-import signal
 import subprocess
 import tempfile
 import time
@@ -15,23 +15,11 @@ from pathlib import Path
 
 import pytest
 
+from faced.testing import end_process
+from support.tools import require_tool
+
 RATES = (16000, 22050, 44100, 48000)
 SENTENCE = "The quick brown fox jumps over the lazy dog. Papa moved to Boston."
-
-
-def need(tool: str, package: str) -> str:
-    """The path of ``tool``; fails (does not skip) when the set-up did not install it."""
-    path = shutil.which(tool)
-    if path is None:
-        pytest.fail(f"{tool} not found on PATH: install the Debian package {package} "
-                    "(requirements/apt/lipsync.txt; `make test` does it)")
-    return path
-
-
-@pytest.fixture(name="need")
-def need_fixture():
-    """``need(tool, package)`` for tests (modules do not import conftest)."""
-    return need
 
 
 def run(cmd: list[str], **kw) -> subprocess.CompletedProcess:
@@ -39,12 +27,12 @@ def run(cmd: list[str], **kw) -> subprocess.CompletedProcess:
 
 
 def espeak(text: str, out: Path, amplitude: int = 100) -> Path:
-    run([need("espeak-ng", "espeak-ng"), "-a", str(amplitude), "-w", str(out), text])
+    run([require_tool("espeak-ng"), "-a", str(amplitude), "-w", str(out), text])
     return out
 
 
 def sox(*args: str | Path) -> None:
-    run([need("sox", "sox"), *map(str, args)])
+    run([require_tool("sox"), *map(str, args)])
 
 
 @pytest.fixture(scope="session")
@@ -128,8 +116,8 @@ class PulseServer:
         self.proc: subprocess.Popen | None = None
 
     def start(self) -> PulseServer:
-        need("pulseaudio", "pulseaudio")
-        need("pactl", "pulseaudio-utils")
+        require_tool("pulseaudio")
+        require_tool("pactl")
         if self.socket.exists():
             self.socket.unlink()
         self._log = open(self.root / "pulseaudio.log", "ab")
@@ -152,20 +140,14 @@ class PulseServer:
         raise TimeoutError("pulseaudio did not come up")
 
     def stop(self) -> None:
-        if self.proc is not None and self.proc.poll() is None:
-            os.kill(self.proc.pid, signal.SIGTERM)
-            try:
-                self.proc.wait(10)
-            except subprocess.TimeoutExpired:
-                os.kill(self.proc.pid, signal.SIGKILL)
-                self.proc.wait(5)
         if self.proc is not None:
+            end_process(self.proc, timeout=10)
             self._log.close()
         self.proc = None
 
     def play(self, wav: Path) -> subprocess.Popen:
         """``paplay -d vsink wav`` as a child process (the caller waits or ends it)."""
-        return subprocess.Popen([need("paplay", "pulseaudio-utils"), "-d", "vsink", str(wav)], env=self.env,
+        return subprocess.Popen([require_tool("paplay"), "-d", "vsink", str(wav)], env=self.env,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
 
 

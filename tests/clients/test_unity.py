@@ -23,8 +23,8 @@ CLI_SOURCE = ROOT / "clients" / "unity" / "tests" / "FacedCoreCli.cs"
 
 @pytest.fixture(scope="session")
 def cli(tmp_path_factory, eng) -> list[str]:
-    mcs = eng.need("mcs", "mono-mcs")
-    mono = eng.need("mono", "mono-mcs")
+    mcs = eng.require_tool("mcs")
+    mono = eng.require_tool("mono")
     out = tmp_path_factory.mktemp("unity") / "FacedCoreCli.exe"
     res = subprocess.run([mcs, "-warnaserror+", "-langversion:7.2", f"-out:{out}", str(CLI_SOURCE),
                           *map(str, CORE)], capture_output=True, text=True, timeout=120)
@@ -51,7 +51,7 @@ def test_core_has_no_unityengine_reference(cli):
 
 
 def test_unity_scripts_parse(eng):
-    mcs = eng.need("mcs", "mono-mcs")
+    mcs = eng.require_tool("mcs")
     scripts = [PACKAGE / "Runtime" / "FacedReceiver.cs", *sorted((PACKAGE / "Samples~").rglob("*.cs"))]
     for path in scripts:
         res = subprocess.run([mcs, "--parse", str(path)], capture_output=True, text=True, timeout=60)
@@ -62,7 +62,7 @@ def test_unity_scripts_type_check_against_the_engine_surface(eng, tmp_path):
     """FacedReceiver.cs and the sample compile with the core and a declaration-only
     stand-in for the UnityEngine members they use (clients/unity/tests/UnityEngineSurface.cs),
     so their use of the core's API and of C# is checked; nothing is run."""
-    mcs = eng.need("mcs", "mono-mcs")
+    mcs = eng.require_tool("mcs")
     scripts = [PACKAGE / "Runtime" / "FacedReceiver.cs", *sorted((PACKAGE / "Samples~").rglob("*.cs"))]
     res = subprocess.run([mcs, "-warnaserror+", "-langversion:7.2", "-target:library",
                           f"-out:{tmp_path / 'check.dll'}", str(ROOT / "clients/unity/tests/UnityEngineSurface.cs"),

@@ -3,8 +3,8 @@ report bytes built from the public layouts, bad reports, and hidapi itself."""
 
 from __future__ import annotations
 
-import os
 import random
+from pathlib import Path
 
 import pytest
 
@@ -18,6 +18,8 @@ from faced.devices.hid.linux import permission_message
 # A class-compliant gamepad written item by item from the HID 1.11 spec: report ID 3,
 # ten buttons, a hat with a null state, four signed 16-bit axes, Simulation brake and
 # accelerator (10-bit).
+ROOT = Path(__file__).resolve().parents[3]
+
 SPEC_PAD = bytes.fromhex(
     "05 01 09 05 a1 01"          # Usage Page (Generic Desktop), Usage (Game Pad), Collection (Application)
     " 85 03"                     # Report ID (3)
@@ -348,8 +350,7 @@ def test_permission_message_names_the_rule_and_group():
 
 
 def test_udev_rule_file_is_well_formed():
-    here = os.path.dirname(__file__)
-    text = open(os.path.join(here, "..", "..", "systemd", "70-faced-hidraw.rules")).read()
+    text = (ROOT / "systemd" / "70-faced-hidraw.rules").read_text()
     rules = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
     assert len(rules) >= 12
     for ln in rules:
@@ -379,7 +380,7 @@ def test_pure_parts_import_without_hidapi_or_scipy():
             "except Exception as e:\n"
             "    print(type(e).__name__, e)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
-                         cwd=os.path.join(os.path.dirname(__file__), "..", ".."))
+                         cwd=ROOT)
     assert out.returncode == 0, out.stderr
     assert "DeviceError" in out.stdout and "requirements/gamepad.txt" in out.stdout
 

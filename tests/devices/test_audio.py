@@ -136,8 +136,8 @@ def test_decode_pcm_mixes_channels_and_ignores_a_partial_frame():
         audio.decode_pcm(raw, "mp3")
 
 
-def test_pcm_from_a_real_pipe_matches_the_file(speech48, tmp_path, need):
-    sox = need("sox", "sox")
+def test_pcm_from_a_real_pipe_matches_the_file(speech48, tmp_path, require_tool):
+    sox = require_tool("sox")
     ref16 = tmp_path / "ref16.wav"
     subprocess.run([sox, str(speech48), "-r", "16000", "-b", "16", str(ref16)], check=True)
     ref, _ = sf.read(ref16, dtype="float32")

@@ -101,7 +101,7 @@ def test_both_ports_convert_unity_to_godot_the_same_way():
 
 @pytest.fixture(scope="session")
 def godot3(eng) -> list[str]:
-    exe = eng.need("godot3-server", "godot3-server")
+    exe = eng.require_tool("godot3-server")
     return [exe]
 
 

@@ -5,10 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
 import queue
-import shutil
-import signal
 import socket
 import subprocess
 import threading
@@ -18,23 +15,11 @@ from pathlib import Path
 
 import pytest
 
+from faced.testing import end_process, free_udp_port  # noqa: F401 - tests reach them as eng.*
+from support.tools import require_tool  # noqa: F401 - eng.require_tool
+
 ROOT = Path(__file__).resolve().parents[2]
 GOLDEN = ROOT / "protocol" / "golden"
-
-
-def need(tool: str, package: str) -> str:
-    """The path of ``tool``; the test fails (not skips) when the set-up did not install it."""
-    path = shutil.which(tool)
-    if path is None:
-        pytest.fail(f"{tool} not found on PATH: install the Debian package {package} "
-                    "(requirements/apt/engines.txt; `make test` does it)")
-    return path
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class Child:
@@ -87,15 +72,7 @@ class Child:
                 return
 
     def stop(self) -> None:
-        if self.proc.poll() is None:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(self.proc.pid, signal.SIGTERM)
-            try:
-                self.proc.wait(5)
-            except subprocess.TimeoutExpired:
-                with contextlib.suppress(ProcessLookupError):
-                    os.killpg(self.proc.pid, signal.SIGKILL)
-                self.proc.wait(5)
+        end_process(self.proc, group=True)
 
 
 @contextlib.contextmanager

@@ -113,8 +113,8 @@ loop = true
 
 
 @pytest.mark.slow
-def test_osc_visemes_weights_and_energies_from_a_real_peer(need):
-    oscsend = need("oscsend", "liblo-tools")
+def test_osc_visemes_weights_and_energies_from_a_real_peer(require_tool):
+    oscsend = require_tool("oscsend")
     with DaemonProcess(extra=BELOW, disable=("idle",)) as d:
         port = str(d.osc_in_port)
 

@@ -97,7 +97,8 @@ def test_lost_face_fades_the_source_out(tmp_path: Path, carphone_frames) -> None
     for _ in range(30):
         w.write(np.full((144, 176, 3), 100, np.uint8))
     w.release()
-    src = WebcamSource("webcam", WebcamOptions(video=str(path), speed=1.5, every_frame=True, retarget=no_saved_neutral(tmp_path)))
+    src = WebcamSource("webcam", WebcamOptions(video=str(path), speed=1.5, every_frame=True,
+                                               retarget=no_saved_neutral(tmp_path)))
     src.start()
     try:
         samples = collect(src, 30.0, until=lambda s: s.health()["camera"]["state"] == "ended")
