@@ -31,7 +31,8 @@ def run_suite(tmp_path: Path, allow: str | None) -> subprocess.CompletedProcess:
     (tmp_path / "bin").mkdir(exist_ok=True)                      # a PATH without the tools
     env = {k: v for k, v in os.environ.items() if k != "FACED_TEST_ALLOW_MISSING"}
     env["PATH"] = str(tmp_path / "bin")
-    env["PYTHONPATH"] = str(CONFTEST.parent)                     # tests/support, as pyproject puts it
+    # tests/ on the path (tests/support), as pyproject's pytest `pythonpath` puts it
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(CONFTEST.parent), env.get("PYTHONPATH")) if p)
     if allow is not None:
         env["FACED_TEST_ALLOW_MISSING"] = allow
     return subprocess.run([sys.executable, "-m", "pytest", "-q", "-rA", "-p", "no:cacheprovider", str(tmp_path)],
