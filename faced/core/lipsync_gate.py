@@ -89,17 +89,27 @@ class VoiceGate:
 
 class SpeechLikeness:
     """Speech rises and falls with its syllables; a tone, music held at one level or a
-    steady noise does not.  Consumes one level (dBFS) per analysis with its time (s);
-    emits True while the level's range over the last ``window_s`` is at least
-    ``range_db`` (or was within ``hold_s``).  Used to keep the viseme path calm on music
-    and noise that open the level gate."""
+    steady noise does not.  Consumes one level (dBFS) per analysis with its time (s) and
+    the voice gate; emits True while the level's range over the last ``window_s`` (of
+    voiced analyses) is at least ``range_db`` or was within ``hold_s``.  Used to keep the
+    viseme path calm on music and noise that open the level gate.
 
-    def __init__(self, range_db: float = 9.0, window_s: float = 0.6, hold_s: float = 0.6) -> None:
-        self.range_db, self.window_s, self.hold_s = range_db, window_s, hold_s
+    Once the voice has been speech-like, it stays so while the gate stays open (for at
+    most ``sustain_s`` after the last rise and fall): a sustained vowel or a sung note at
+    the end of a phrase holds the mouth open instead of fading after ``hold_s``.  A closed
+    gate ends it; a steady tone or noise never starts it."""
+
+    def __init__(self, range_db: float = 9.0, window_s: float = 0.6, hold_s: float = 0.6,
+                 sustain_s: float = 8.0) -> None:
+        self.range_db, self.window_s, self.hold_s, self.sustain_s = range_db, window_s, hold_s, sustain_s
         self._levels: list[tuple[float, float]] = []
         self._last = -1e9
+        self._latched = False
 
-    def update(self, t: float, level_db: float) -> bool:
+    def update(self, t: float, level_db: float, voice: bool = True) -> bool:
+        if not voice:
+            self._latched = False
+            return False
         lv = self._levels
         lv.append((t, max(level_db, -90.0)))
         while lv and lv[0][0] < t - self.window_s:
@@ -107,4 +117,8 @@ class SpeechLikeness:
         vals = [v for _, v in lv]
         if max(vals) - min(vals) >= self.range_db:
             self._last = t
+            self._latched = True
+        if self._latched and t - self._last <= self.sustain_s:
+            return True
+        self._latched = False
         return t - self._last <= self.hold_s

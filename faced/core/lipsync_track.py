@@ -11,6 +11,8 @@ The rules (:class:`CoartParams`):
 2. a silence shorter than ``pause_ms`` inside speech is a stop's closure (a recogniser
    often hears the closure of p/b as silence): with ``gap_closure`` the lips close
    there, otherwise the neighbours share its time; neighbours with the same viseme merge;
+   a noise symbol (``+SPN+``: a held vowel or a sung note the recogniser cannot name) is
+   a rest without closures (``both`` shows the energy layer's jaw there);
 3. no shape shorter than ``min_ms``: a shorter segment that is not a bilabial gives its
    time to its neighbours; a bilabial is widened to ``bilabial_min_ms``;
 4. light consonants (DD kk nn SS TH) are articulated inside the mouth, so the lips take
@@ -26,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from faced.core.visemes import BILABIAL, OVR_VISEMES, phone_visemes
+from faced.core.visemes import BILABIAL, OVR_VISEMES, PHONE_VISEMES, phone_visemes
 from faced.schema import opt
 
 __all__ = ["CoartParams", "Phone", "VisemeTrack", "viseme_segments"]
@@ -73,6 +75,12 @@ class _Seg:
     start: float
     end: float
     confidence: float
+    filler: bool = False          # a recogniser's noise symbol (+SPN+ ...): rest, but no closure
+
+
+def _is_filler(phone: str) -> bool:
+    p = phone.strip().upper().rstrip("012")
+    return p not in PHONE_VISEMES or p.startswith("+")
 
 
 def viseme_segments(phones: list[Phone], params: CoartParams | None = None) -> list[_Seg]:
@@ -82,6 +90,9 @@ def viseme_segments(phones: list[Phone], params: CoartParams | None = None) -> l
     for ph in sorted(phones, key=lambda x: x.start):
         if ph.end <= ph.start:
             continue
+        if _is_filler(ph.phone) and ph.phone.strip().upper() != "SIL":
+            segs.append(_Seg("sil", ph.start, ph.end, ph.confidence, True))
+            continue
         t = ph.start
         for vis, share in phone_visemes(ph.phone):
             e = t + share * (ph.end - ph.start)
@@ -90,6 +101,8 @@ def viseme_segments(phones: list[Phone], params: CoartParams | None = None) -> l
     # 2. short pauses between speech: the neighbours meet in the middle
     out: list[_Seg] = []
     for i, s in enumerate(segs):
+        if s.filler:              # noise or held voice the recogniser could not name: no closure
+            continue
         if s.vis == "sil":
             inside = 0 < i < len(segs) - 1
             short = (s.end - s.start) * 1000.0 < p.pause_ms

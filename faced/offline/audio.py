@@ -147,7 +147,7 @@ def _with_visemes(path: Any, rate: float, src: Any, analyser: ls.LipsyncAnalyser
     if method == "both":
         from faced.core.lipsync_gate import SpeechLikeness
         like = SpeechLikeness()
-        voiced = np.array([f.voice and like.update(i / rate, f.level_db) for i, f in enumerate(frames)])
+        voiced = np.array([like.update(i / rate, f.level_db, f.voice) for i, f in enumerate(frames)])
         gain = _gate_gain(voiced, rate, fade_ms)
         mix = mix * gain[:, None]
     vec = shapes.vectors(mix)

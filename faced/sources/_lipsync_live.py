@@ -118,7 +118,7 @@ class LiveLipsync:
         values = self.mapping.values(f.kiss, f.lips_closed, f.jaw)
         jaw = float(values[list(self.mapping.names).index("jawOpen")]) if "jawOpen" in self.mapping.names \
             else 0.0
-        self._history.append((f.t, jaw, f.voice and self._speechlike.update(f.t, f.level_db)))
+        self._history.append((f.t, jaw, self._speechlike.update(f.t, f.level_db, f.voice)))
         if self.uses_phones and not self.fallback:
             if len(self._queue) == self._queue.maxlen:
                 self.dropped_blocks += 1

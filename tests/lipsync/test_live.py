@@ -119,6 +119,39 @@ def test_noise_and_music_leave_the_mouth_calm():
         assert np.mean([f["jawOpen"] > 0.1 for f in frames]) <= 0.05
 
 
+def test_a_sustained_vowel_after_speech_holds_the_mouth_open(need, tmp_path):
+    """A phrase that ends on a held (sung) vowel: `both` keeps the mouth open through the
+    vowel, live and offline, instead of fading once the level stops rising and falling."""
+    espeak, sox = need("espeak-ng", "espeak-ng"), need("sox", "sox")
+    for name, text in (("phrase", "Hey, look at me"), ("vowel", "aaaaaaah")):
+        subprocess.run([espeak, "-a", "150", "-w", str(tmp_path / f"{name}.wav"), text], check=True, timeout=60)
+    subprocess.run([sox, str(tmp_path / "vowel.wav"), str(tmp_path / "held.wav"), "tempo", "-s", "0.2"],
+                   check=True, timeout=60)
+    p, rate = sf.read(tmp_path / "phrase.wav", dtype="float32")
+    v, _ = sf.read(tmp_path / "held.wav", dtype="float32")
+    v = v[: np.flatnonzero(np.abs(v) > 0.01)[-1]]         # espeak-ng's trailing silence off
+    assert v.size / rate > 1.8
+    pad = np.zeros(rate // 2, np.float32)
+    x = np.concatenate((pad, p, v, pad, pad, pad))
+    path = tmp_path / "held-phrase.wav"
+    sf.write(path, x, rate, subtype="FLOAT")
+    lo, hi = (pad.size + p.size) / rate + 0.3, (pad.size + p.size + v.size) / rate - 0.3
+    from faced.offline.audio import process_audio
+
+    off = list(process_audio(path, method="both", digits=None))
+    t = np.array([f["t"] for f in off])
+    jaw = np.array([f["weights"]["jawOpen"] for f in off])
+    held = (t >= lo) & (t <= hi)
+    assert np.mean(jaw[held] > 0.1) >= 0.9, t[held][jaw[held] <= 0.1]
+    x48 = resample_poly(x, 48000 // 50, rate // 50).astype(np.float32)
+    ll, t, frames = run_live(x48, 48000, "both")
+    shown = t - ll.delay_s
+    jaw = np.array([f["jawOpen"] for f in frames])
+    held = (shown >= lo) & (shown <= hi)
+    assert np.mean(jaw[held] > 0.1) >= 0.9, jaw[held][::20]
+    assert jaw[shown > hi + 0.8].max() == 0.0                # and it closes after the vowel
+
+
 def test_a_recogniser_that_cannot_load_leaves_the_energy_layer():
     code = (
         "import sys\n"
