@@ -22,6 +22,9 @@ CLASSES: dict[str, frozenset[str]] = {
     "open": frozenset({"A:", "a", "aI", "aU", "V"}),
     "rounded": frozenset({"u:", "U", "o@", "oU", "O:", "w"}),
     "spread": frozenset({"i:", "I", "eI", "E"}),
+    # consonants whose lips stay apart (the closure measure's specificity)
+    "consonant": frozenset({"t", "d", "k", "g", "n", "N", "l", "s", "z", "S", "Z", "T", "D", "f", "v", "tS",
+                            "dZ", "r", "h"}),
 }
 
 _SYNCHRONOUS = 2

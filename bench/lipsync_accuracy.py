@@ -15,7 +15,9 @@ middle half of the phoneme (at least the nearest frame); three AUCs (Mann-Whitne
 
 * jaw   - jawOpen on open vowels (A: a aI aU V) > on p/b/m;
 * close - mouthClose + press + roll on p/b/m > on open vowels;
-* round - mouthPucker + funnel on rounded (u: U o@ oU O: w) > on spread (i: I eI E).
+* round - mouthPucker + funnel on rounded (u: U o@ oU O: w) > on spread (i: I eI E);
+* spec  - (not a target) the closure's specificity: mouthClose + press + roll on p/b/m >
+  on the other consonants (t d k g n l s z f v ...), whose lips stay apart.
 
 Also the false opening on music and noise (frames with jawOpen > 0.1) and the speed of
 the phoneme path (real-time factor on one core).
@@ -77,7 +79,8 @@ def measures(times: np.ndarray, frames: list[dict], truth: list[tuple[str, float
 
     jaw, close, rnd = col(("jawOpen",)), col(CLOSE), col(ROUND)
     audio_t = times - delay
-    by: dict[str, list[tuple[float, float, float]]] = {"bilabial": [], "open": [], "rounded": [], "spread": []}
+    by: dict[str, list[tuple[float, float, float]]] = {"bilabial": [], "open": [], "rounded": [], "spread": [],
+                                                       "consonant": []}
     for name, a, b in truth:
         c = phoneme_class(name)
         if c is None:
@@ -91,6 +94,7 @@ def measures(times: np.ndarray, frames: list[dict], truth: list[tuple[str, float
         "jaw": auc([v[0] for v in by["open"]], [v[0] for v in by["bilabial"]]),
         "close": auc([v[1] for v in by["bilabial"]], [v[1] for v in by["open"]]),
         "round": auc([v[2] for v in by["rounded"]], [v[2] for v in by["spread"]]),
+        "spec": auc([v[1] for v in by["bilabial"]], [v[1] for v in by["consonant"]]),
     }
 
 
@@ -157,7 +161,7 @@ def main(argv: list[str] | None = None) -> dict:
     tmp = Path(tempfile.mkdtemp(prefix="faced-lsacc-"))
     print(f"machine: {machine()}")
     print(f"{'voice':<10s} {'wpm':>4s} {'input':>5s} {'method':<9s} {'mode':<7s} "
-          f"{'jaw':>5s} {'close':>5s} {'round':>5s} {'delay':>6s}")
+          f"{'jaw':>5s} {'close':>5s} {'round':>5s} {'delay':>6s} {'spec':>5s}")
     for voice, wpm, noisy in only or conditions(quick):
         x, rate, truth = synthesise(TEXT, voice, wpm)
         if noisy == "10dB":
@@ -182,15 +186,15 @@ def main(argv: list[str] | None = None) -> dict:
             rows.append({"voice": voice, "wpm": wpm, "noise": noisy, "method": method, "mode": mode,
                          **m, "delay_ms": delay * 1000.0})
             print(f"{voice:<10s} {wpm:>4d} {noisy:>5s} {method:<9s} {mode:<7s} "
-                  f"{m['jaw']:5.2f} {m['close']:5.2f} {m['round']:5.2f} {delay * 1000:5.0f}ms", flush=True)
+                  f"{m['jaw']:5.2f} {m['close']:5.2f} {m['round']:5.2f} {delay * 1000:5.0f}ms {m['spec']:5.2f}", flush=True)
     for method, mode in [(m, "offline") for m in methods] + [("text", "offline")] + \
             [(m, "live") for m in live_methods]:
         sel = [r for r in rows if r["method"] == method and r["mode"] == mode]
         if not sel:
             continue
-        worst = {k: min(r[k] for r in sel) for k in ("jaw", "close", "round")}
+        worst = {k: min(r[k] for r in sel) for k in ("jaw", "close", "round", "spec")}
         print(f"worst over conditions  {method:<9s} {mode:<7s} jaw {worst['jaw']:.2f} "
-              f"close {worst['close']:.2f} round {worst['round']:.2f}")
+              f"close {worst['close']:.2f} round {worst['round']:.2f} (spec {worst['spec']:.2f})")
     speed = bench_speed(tmp) if "--no-extras" not in argv else {}
     calm = bench_calm(tmp) if "--no-extras" not in argv else {}
     for p in tmp.iterdir():

@@ -53,7 +53,8 @@ def process_audio(path: str | os.PathLike[str], rate: float = 60.0, *, threshold
                   stats: dict[str, Any] | None = None, method: str = "energy",
                   transcript: str | None = None, coart: CoartParams | None = None,
                   visemes: dict[str, dict[str, float]] | None = None,
-                  fade_ms: float = 60.0, adapt: bool = True) -> Iterator[dict[str, Any]]:
+                  fade_ms: float = 60.0, adapt: bool = True,
+                  closure: Any = None) -> Iterator[dict[str, Any]]:
     """Yield one frame dict per ``1 / rate`` s of the file (see the module docstring).
 
     Raises :class:`~faced.errors.DeviceError` for an unreadable or unsupported file and
@@ -81,7 +82,7 @@ def process_audio(path: str | os.PathLike[str], rate: float = 60.0, *, threshold
     analyser = ls.LipsyncAnalyser(src.rate, params, gate, AdaptParams() if adapt else None)
     if method != "energy":
         yield from _with_visemes(path, rate, src, analyser, table, method, transcript, coart, visemes,
-                                 fade_ms, digits, stats)
+                                 fade_ms, digits, stats, closure)
         return
 
     def r(v: float) -> float:
@@ -131,19 +132,28 @@ def viseme_track(samples: np.ndarray, rate: int, transcript: str | None = None,
 def _with_visemes(path: Any, rate: float, src: Any, analyser: ls.LipsyncAnalyser,
                   table: ls.LipsyncMapping, method: str, transcript: str | None,
                   coart: CoartParams | None, visemes: dict[str, dict[str, float]] | None, fade_ms: float,
-                  digits: int | None, stats: dict[str, Any] | None) -> Iterator[dict[str, Any]]:
+                  digits: int | None, stats: dict[str, Any] | None, closure: Any = None
+                  ) -> Iterator[dict[str, Any]]:
     from faced import channels
+    from faced.core.lipsync_closure import apply_closure, closure_cue, coart_for
     from faced.devices.audio import read_file
 
     x, fs = read_file(path)
     notes: list[str] = []
     track, phones = viseme_track(x, fs, transcript, coart, notes)
+    recognised = not transcript or bool(notes)            # no transcript, or its alignment failed
+    if recognised:            # the acoustic closure cue replaces the closures guessed from silences
+        track = VisemeTrack(phones, coart_for(coart, closure))
     shapes = vz.VisemeShapes(visemes)
     frames = [analyser.analyse_window(np.zeros(analyser.n_fft), t=0.0)]
     for i in range(0, x.size, 1 << 16):
         frames += analyser.feed(x[i: i + (1 << 16)])
     times = np.arange(len(frames)) / rate
     mix = track.mix(times)
+    if recognised and (closure is None or closure.enabled):
+        cue = closure_cue(times, np.array([f.level_db for f in frames]), np.array([f.voice for f in frames]),
+                          closure)
+        mix = apply_closure(mix, cue, closure)
     if method == "both":
         from faced.core.lipsync_gate import SpeechLikeness
         like = SpeechLikeness()

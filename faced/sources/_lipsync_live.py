@@ -30,6 +30,7 @@ import numpy as np
 from faced import channels
 from faced.core import lipsync as ls
 from faced.core.lipsync_adapt import AdaptParams
+from faced.core.lipsync_closure import ClosureParams, apply_closure, coart_for, dip_at, peak_of
 from faced.core.lipsync_gate import SpeechLikeness
 from faced.core.lipsync_track import CoartParams, VisemeTrack
 from faced.core.visemes import OVR_VISEMES, VisemeShapes, share_jaw
@@ -53,6 +54,8 @@ class LiveOptions:
     fade_ms: float = opt(60.0, "both: fade of the voice gate's gain", min=0.0, max=1000.0)
     coart: CoartParams = opt(CoartParams(), "coarticulation rules (blend_ms, min_ms, bilabial_lead_ms, "
                              "bilabial_min_ms, pause_ms, gap_closure, edge_closure_ms, anticipation)")
+    closure: ClosureParams = opt(ClosureParams(), "the acoustic lip-closure cue (level dips inside speech: "
+                                 "enabled, window_ms, start_db, full_db, open_consonant_weight)")
     visemes: dict[str, dict[str, float]] = opt(
         {}, "OVR viseme -> {ARKit channel = weight}, replacing faced's shapes for those visemes")
     queue_blocks: int = opt(256, "audio blocks waiting for the recogniser before the oldest is dropped",
@@ -96,9 +99,11 @@ class LiveLipsync:
         self._rec = recogniser
         self._queue: collections.deque[tuple[np.ndarray, bool]] = collections.deque(maxlen=o.queue_blocks)
         self.dropped_blocks = 0
-        self._track = VisemeTrack([], o.coart)
+        self._coart = coart_for(o.coart, o.closure)
+        self._track = VisemeTrack([], self._coart)
         self._track_lock = threading.Lock()
-        self._history: collections.deque[tuple[float, float, bool]] = collections.deque(maxlen=2048)
+        # (t, energy jawOpen, speech-like voice, level dB, gate) per analysed block
+        self._history: collections.deque[tuple[float, float, bool, float, bool]] = collections.deque(maxlen=2048)
         self._gain = 0.0
         self._speechlike = SpeechLikeness()
         self._audio_t = 0.0
@@ -118,7 +123,7 @@ class LiveLipsync:
         values = self.mapping.values(f.kiss, f.lips_closed, f.jaw)
         jaw = float(values[list(self.mapping.names).index("jawOpen")]) if "jawOpen" in self.mapping.names \
             else 0.0
-        self._history.append((f.t, jaw, self._speechlike.update(f.t, f.level_db, f.voice)))
+        self._history.append((f.t, jaw, self._speechlike.update(f.t, f.level_db, f.voice), f.level_db, f.voice))
         if self.uses_phones and not self.fallback:
             if len(self._queue) == self._queue.maxlen:
                 self.dropped_blocks += 1
@@ -148,7 +153,7 @@ class LiveLipsync:
             n += 1
         if self._rec.version != before:
             since = self._audio_t - self.delay_s - 1.0
-            track = VisemeTrack(self._rec.phones(since), self.options.coart)
+            track = VisemeTrack(self._rec.phones(since), self._coart)
             with self._track_lock:
                 self._track = track
         return n
@@ -170,6 +175,8 @@ class LiveLipsync:
         with self._track_lock:
             track = self._track
         mix = track.mix(np.array([t]))[0]
+        if o.closure.enabled:
+            mix = apply_closure(mix[None, :], np.array([self._closure_at(t)]), o.closure)[0]
         if o.method == "both":
             dt = max(0.0, f.t - self._prev_t)
             step = 1.0 if o.fade_ms <= 0 else min(1.0, dt * 1000.0 / o.fade_ms)
@@ -191,7 +198,23 @@ class LiveLipsync:
     def _energy_at(self, t: float) -> tuple[float, bool]:
         """The energy layer's jawOpen and gate at audio time ``t`` (the newest frame at or
         before it; closed before the first)."""
-        for ft, jaw, voice in reversed(self._history):
+        for ft, jaw, voice, _, _ in reversed(self._history):
             if ft <= t + 1e-9:
                 return jaw, voice
         return 0.0, False
+
+    def _closure_at(self, t: float) -> float:
+        """The acoustic closure cue at audio time ``t``: its level against the voiced peak
+        within ``window_ms`` either side (the look-ahead has heard up to ``t + delay``)."""
+        w = self.options.closure.window_ms / 1000.0
+        level, gate, peaks = None, False, []
+        for ft, _, _, lv, on in reversed(self._history):
+            if ft < t - w:
+                break
+            if ft <= t + w and on:
+                peaks.append(lv)
+            if level is None and ft <= t + 1e-9:
+                level, gate = lv, on
+        if level is None or not gate:
+            return 0.0
+        return dip_at(level, peak_of(peaks), self.options.closure)

@@ -30,6 +30,7 @@ import numpy as np
 from faced.core import lipsync as ls
 from faced.core.frame import Sample
 from faced.core.lipsync_adapt import AdaptParams
+from faced.core.lipsync_closure import ClosureParams
 from faced.core.lipsync_track import CoartParams
 from faced.errors import ConfigError, DeviceError
 from faced.schema import opt
@@ -85,6 +86,8 @@ class LipsyncOptions:
                               "recogniser has heard what follows (status: audio_delay_ms)", min=0.0, max=150.0)
     voice_fade_ms: float = opt(60.0, "both: fade of the voice gate's gain on the visemes", min=0.0, max=1000.0)
     coart: CoartParams = opt(CoartParams(), "coarticulation rules (see docs/lipsync.md)")
+    closure: ClosureParams = opt(ClosureParams(), "phonemes/both: the acoustic lip-closure cue (level dips "
+                                 "inside speech), fused with the recognised visemes (docs/lipsync.md)")
     visemes: dict[str, dict[str, float]] = opt(
         {}, "OVR viseme -> {ARKit channel = weight}, replacing faced's shapes for those visemes")
     adapt: bool = opt(True, "block analysis: the bands follow the speaker's pitch and the threshold "
@@ -101,7 +104,7 @@ class LipsyncOptions:
 
     def live(self) -> LiveOptions:
         return LiveOptions(method=self.method, lookahead_ms=self.lookahead_ms, fade_ms=self.voice_fade_ms,
-                           coart=self.coart, visemes=self.visemes)
+                           coart=self.coart, closure=self.closure, visemes=self.visemes)
 
     def params(self) -> ls.LipsyncParams:
         return ls.LipsyncParams(threshold=self.threshold, smoothness=self.smoothness,

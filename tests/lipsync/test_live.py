@@ -71,7 +71,7 @@ def test_live_visemes_close_the_lips_and_round_them(speech48):
     assert ll.fallback == "" and ll.delay_s == pytest.approx(0.12)
     m = measures(t, frames, truth, ll.delay_s)
     energy = measures(*run_live(x, 48000, "energy")[1:], truth, 0.0)
-    assert m["close"] > 0.7 and m["close"] > energy["close"] + 0.4, (m, energy)   # energy inverts it
+    assert m["close"] > 0.85 and m["close"] > energy["close"] + 0.4, (m, energy)   # energy inverts it
     assert m["round"] > energy["round"] and m["jaw"] > 0.8, (m, energy)
 
 
@@ -89,7 +89,7 @@ def test_offline_methods_and_transcript(speech, tmp_path):
     assert {f["rhubarb"] for f in text} >= {"A", "X", "F"} and "PP" in {f["viseme"] for f in text}
     t = np.array([f["t"] for f in text])
     m = measures(t, [f["weights"] for f in text], truth)
-    assert min(m.values()) > 0.85                      # the text aligned to the audio
+    assert min(m["jaw"], m["close"], m["round"]) > 0.85     # the text aligned to the audio
     assert text[0]["weights"]["jawOpen"] == 0.0 and text[-1]["viseme"] == "sil"
 
 

@@ -105,3 +105,46 @@ def test_track_feeds_arkit():
     v = vz.VisemeShapes().vectors(tr.mix([0.05, 0.25]))
     j, p = channels.INDEX["jawOpen"], channels.INDEX["mouthPressLeft"]
     assert v[0, p] > 0.5 and v[0, j] == 0.0 and v[1, j] > 0.5 and v[1, p] == 0.0
+
+
+def test_a_noise_symbol_rests_without_closures():
+    """+SPN+ (a held vowel the recogniser cannot name) is a rest: no edge closures."""
+    phones = [Phone("HH", 0.0, 0.1), Phone("EH", 0.1, 0.3), Phone("+SPN+", 0.3, 1.5), Phone("EH", 1.5, 1.7)]
+    segs = viseme_segments(phones)
+    assert [s.vis for s in segs] == ["kk", "E", "E"]
+    track = VisemeTrack(phones)
+    assert track.mix(np.linspace(0.35, 1.45, 30))[:, V["PP"]].max() == 0.0
+    sil = [Phone("EH", 0.1, 0.3), Phone("SIL", 0.3, 1.5), Phone("EH", 1.5, 1.7)]
+    assert VisemeTrack(sil).mix([0.34])[0, V["PP"]] > 0.5            # a real silence starts closed
+
+
+def test_the_acoustic_closure_cue_follows_level_dips_inside_speech():
+    from faced.core.lipsync_closure import ClosureParams, apply_closure, closure_cue, coart_for
+
+    t = np.arange(0, 1.0, 0.01)
+    level = np.full(t.size, -20.0)
+    level[(t >= 0.40) & (t < 0.47)] = -45.0                  # a 70 ms stop closure
+    level[(t >= 0.70) & (t < 0.80)] = -29.0                  # a weaker dip (a nasal)
+    voice = t < 0.9
+    cue = closure_cue(t, level, voice)
+    assert cue[(t >= 0.41) & (t < 0.46)].min() == 1.0
+    assert cue[(t >= 0.71) & (t < 0.79)] == pytest.approx(0.3)          # (9 - 6) / (16 - 6)
+    assert cue[(t < 0.39) | ((t > 0.48) & (t < 0.69))].max() == 0.0     # vowels stay open
+    assert cue[~voice].max() == 0.0                                      # no closure outside the gate
+    assert closure_cue(t, level, voice, ClosureParams(enabled=False)).max() == 0.0
+    mix = np.zeros((4, 15))
+    mix[0, V["aa"]] = 1.0
+    mix[1, V["ou"]] = 1.0
+    mix[2, V["DD"]] = 1.0
+    mix[3, V["PP"]] = 0.9
+    out = apply_closure(mix, np.ones(4))
+    assert out[0, V["PP"]] == pytest.approx(1.0) and out[0, V["aa"]] == pytest.approx(0.0)
+    assert out[1, V["PP"]] == pytest.approx(1.0) and out[1, V["ou"]] == pytest.approx(1.0)  # rounding kept
+    assert out[2, V["PP"]] == pytest.approx(0.5)                         # another consonant heard
+    assert out[3, V["PP"]] == pytest.approx(1.0) and out[3].sum() == pytest.approx(1.0)
+    assert np.array_equal(apply_closure(mix, np.zeros(4)), mix)
+    c = coart_for(CoartParams(blend_ms=60.0), ClosureParams())
+    assert not c.gap_closure and c.edge_closure_ms == 0.0 and c.blend_ms == 60.0
+    assert coart_for(None, ClosureParams(enabled=False)).gap_closure
+    with pytest.raises(ConfigError, match="full_db"):
+        ClosureParams(start_db=10.0, full_db=8.0)

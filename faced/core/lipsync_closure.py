@@ -1,0 +1,125 @@
+"""An acoustic lip-closure cue that does not depend on the phone recogniser.
+
+Pure module (numpy and stdlib only).  A stop's closure (p, b) is a short drop of the
+level inside speech before its burst; a nasal (m) is a murmur well below the vowels
+around it.  Both are dips of the analysis window's level (dBFS) below the local peak of
+the speech around them (the vowels), which PocketSphinx's phone recogniser does not need
+to name: it hears about a third of espeak-ng's p/b/m as silence, a vowel (m as UW) or
+another consonant.
+
+:func:`closure_cue` consumes the energy layer's per-analysis times, levels and voice
+gate and emits a cue in [0, 1] per analysis: ``clamp((peak - level - start_db) /
+(full_db - start_db))`` inside open-gate speech, where ``peak`` is the highest level
+within ``window_ms`` either side (live: up to the newest analysis, which the look-ahead
+puts ``lookahead_ms`` after the time shown).  :func:`apply_closure` fuses it with the
+recogniser's viseme mix: the lips close by ``cue x g``, where ``g`` is 1 except where the
+recogniser hears a consonant whose lips are visibly apart (FF, TH, SS, CH, RR), there
+``open_consonant_weight``.  The cue is not specific to p/b/m: t, d, k, g and n are dips
+too, so the lips also close (partly) on those; docs/lipsync.md gives the measured
+specificity.  With the cue on, :func:`coart_for` turns off the coarticulation rules that
+guessed closures from the recogniser's silences.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dataclasses import replace
+
+from faced.core.lipsync_track import CoartParams
+from faced.core.visemes import OVR_VISEMES
+from faced.schema import opt
+
+__all__ = ["ClosureParams", "apply_closure", "closure_cue", "coart_for", "dip_at", "peak_of"]
+
+_PP = OVR_VISEMES.index("PP")
+_CONS = np.zeros(len(OVR_VISEMES))
+_CONS[[OVR_VISEMES.index(v) for v in ("FF", "TH", "DD", "kk", "CH", "SS", "nn", "RR")]] = 1.0
+_ROUND = [OVR_VISEMES.index(v) for v in ("ou", "oh")]
+_FLOOR_DB = -90.0
+
+
+@dataclass(frozen=True)
+class ClosureParams:
+    """The acoustic closure cue (module docstring)."""
+
+    enabled: bool = opt(True, "close the lips on level dips inside speech (stops, nasals), fused with "
+                        "the recogniser's visemes")
+    window_ms: float = opt(150.0, "the local speech peak is the highest level this far either side",
+                           min=20.0, max=1000.0)
+    start_db: float = opt(6.0, "dip below the local peak where the lips start to close", min=0.0, max=60.0)
+    full_db: float = opt(16.0, "dip below the local peak where the lips are closed", min=1.0, max=80.0)
+    consonant_weight: float = opt(0.5, "share of the cue where the recogniser hears a consonant other "
+                                  "than p/b/m (t d k g n s f ...: it often mistakes p/b/m for one)",
+                                  min=0.0, max=1.0)
+
+    def __post_init__(self) -> None:
+        if self.full_db <= self.start_db:
+            from faced.errors import ConfigError
+            raise ConfigError("closure.full_db", self.full_db, f"a dip > start_db ({self.start_db})")
+
+
+def coart_for(coart: CoartParams | None, params: ClosureParams | None) -> CoartParams:
+    """The coarticulation rules to use with the cue: when it is enabled it replaces the
+    rules that guess closures from the recogniser's silences (``gap_closure``,
+    ``edge_closure_ms``), which also closed the lips inside vowels the recogniser broke
+    with a short SIL."""
+    c = coart or CoartParams()
+    if params is not None and not params.enabled:
+        return c
+    return replace(c, gap_closure=False, edge_closure_ms=0.0)
+
+
+def peak_of(levels: list[float]) -> float:
+    """The local speech peak of some voiced levels (the floor when there are none)."""
+    return max((max(v, _FLOOR_DB) for v in levels), default=_FLOOR_DB)
+
+
+def dip_at(level: float, peak: float, params: ClosureParams) -> float:
+    """The cue for one analysis: its level ``level`` against the local ``peak`` (dB)."""
+    d = (max(peak, _FLOOR_DB) - max(level, _FLOOR_DB) - params.start_db) / (params.full_db - params.start_db)
+    return min(1.0, max(0.0, d))
+
+
+def closure_cue(times: np.ndarray, level_db: np.ndarray, voice: np.ndarray,
+                params: ClosureParams | None = None) -> np.ndarray:
+    """The cue at each analysis (``times`` ascending, s) of a whole recording: 0 where
+    the gate is closed."""
+    p = params or ClosureParams()
+    t = np.asarray(times, dtype=float)
+    lv = np.maximum(np.asarray(level_db, dtype=float), _FLOOR_DB)
+    on = np.asarray(voice, dtype=bool)
+    out = np.zeros(t.size)
+    if not p.enabled or t.size == 0:
+        return out
+    w = p.window_ms / 1000.0
+    lo = np.searchsorted(t, t - w, side="left")
+    hi = np.searchsorted(t, t + w, side="right")
+    speech = np.where(on, lv, _FLOOR_DB)        # the peak is taken over speech only
+    for i in np.flatnonzero(on):
+        peak = float(speech[lo[i]: hi[i]].max())
+        out[i] = dip_at(float(lv[i]), peak, p)
+    return out
+
+
+def apply_closure(mix: np.ndarray, cue: np.ndarray, params: ClosureParams | None = None) -> np.ndarray:
+    """The viseme ``mix`` ``(T, 15)`` with the lips closed (PP) to at least ``cue``
+    ``(T,)``, scaled where the recogniser hears another consonant; the other visemes
+    shrink to make room, except the rounding (ou, oh), which carries through a closure
+    (the "m" of "moon")."""
+    p = params or ClosureParams()
+    m = np.array(mix, dtype=float, copy=True)
+    if not p.enabled:
+        return m
+    cons_share = m @ _CONS
+    target = np.asarray(cue, dtype=float) * (1.0 - (1.0 - p.consonant_weight) * cons_share)
+    pp = m[:, _PP]
+    # m (1 - c) + c PP-only reaches PP = max(pp, target)
+    c = np.where(target > pp, (target - pp) / np.maximum(1e-9, 1.0 - pp), 0.0)
+    keep = m[:, _ROUND].copy()                     # rounding carries through a closure ("m" in "moon")
+    m *= (1.0 - c)[:, None]
+    m[:, _PP] += c
+    m[:, _ROUND] = keep
+    return m
