@@ -159,8 +159,11 @@ class OscdumpReceiver(Receiver):
     def __init__(self, port: int | None = None, path: str | os.PathLike[str] | None = None) -> None:
         self.port = port or free_udp_port()
         self.target = f"127.0.0.1:{self.port}"
-        self._tmp = None if path is not None else tempfile.TemporaryDirectory(prefix="faced-oscdump-")
-        self.path = os.fspath(path) if path is not None else os.path.join(self._tmp.name, "oscdump.txt")
+        self._tmp: tempfile.TemporaryDirectory[str] | None = None
+        if path is None:
+            self._tmp = tempfile.TemporaryDirectory(prefix="faced-oscdump-")
+            path = os.path.join(self._tmp.name, "oscdump.txt")
+        self.path = os.fspath(path)
         self._out = open(self.path, "wb")
         self.proc = subprocess.Popen(["oscdump", "-L", str(self.port)], stdout=self._out,
                                      stderr=subprocess.STDOUT, start_new_session=True)

@@ -209,7 +209,7 @@ class RigSource(Source):
             if cmd == "rig.hold":
                 with self._state_lock:
                     if down:
-                        self._rig.expression(args.get("expression", ""))  # check it exists
+                        self._live_rig.expression(args.get("expression", ""))  # check it exists
                         self._hold = (button, args.get("expression", ""))
                     elif self._hold is not None and self._hold[0] == button:
                         self._hold = None
@@ -268,17 +268,30 @@ class RigSource(Source):
         self.context.notify(self.name)
         return out
 
+    @property
+    def _live_rig(self) -> Rig:
+        """The running rig (commands are refused before the source runs, so it is there)."""
+        if self._rig is None:
+            raise ControlError(f"source {self.name!r} is not running (state {self._state})")
+        return self._rig
+
+    @property
+    def _live_mapper(self) -> StickMapper:
+        if self._mapper is None:
+            raise ControlError(f"source {self.name!r} is not running (state {self._state})")
+        return self._mapper
+
     def _cmd_point(self, args: dict) -> dict:
         x, y = _floats(args, "x", "y")
         with self._state_lock:
-            self._mapper.reset(self._rig.clamp(x, y))
+            self._live_mapper.reset(self._live_rig.clamp(x, y))
             self._driver = "command"
             self._cache = None
         return self._cmd_state({})
 
     def _cmd_neutral(self, args: dict) -> dict:
         with self._state_lock:
-            self._mapper.reset()
+            self._live_mapper.reset()
             self._driver = "command"
             self._cache = None
         return self._cmd_state({})
@@ -290,7 +303,7 @@ class RigSource(Source):
                 self._hold = None
             else:
                 try:
-                    self._rig.expression(str(expr))
+                    self._live_rig.expression(str(expr))
                 except ConfigError as err:
                     raise ControlError(f"rig.hold: {err}") from err
                 self._hold = ("command", str(expr))
@@ -299,15 +312,15 @@ class RigSource(Source):
 
     def _cmd_rigs(self, args: dict) -> dict:
         return {"rigs": rig_names(self.options.rig_dirs), "cycle": list(self.options.rigs),
-                "current": self._rig.name}
+                "current": self._live_rig.name}
 
     def _cmd_switch(self, args: dict) -> dict:
         target = args.get("name") or (args.get("args") or [None])[0]
         if not isinstance(target, str) or not target:
             raise ControlError(f"rig.switch: give name = a rig name, a rig file, 'next' or 'prev'; got {args!r}")
-        cycle = list(self.options.rigs) or [self._rig.name]
+        cycle = list(self.options.rigs) or [self._live_rig.name]
         if target in ("next", "prev"):
-            i = cycle.index(self._rig.name) if self._rig.name in cycle else -1
+            i = cycle.index(self._live_rig.name) if self._live_rig.name in cycle else -1
             target = cycle[(i + (1 if target == "next" else -1)) % len(cycle)]
         try:
             rig = load_rig(target, self.options.rig_dirs, self.options.method, self.options.resolution)
@@ -330,7 +343,7 @@ class RigSource(Source):
         try:
             expr = parse_expression(name, table, prefix="rig.expression.add")
             with self._state_lock:
-                self._rig.add(expr)
+                self._live_rig.add(expr)
                 self._cache = None
         except ConfigError as err:
             raise ControlError(str(err)) from err
@@ -341,7 +354,7 @@ class RigSource(Source):
         x, y = _floats({k: v for k, v in args.items() if k != "name"}, "x", "y")
         try:
             with self._state_lock:
-                self._rig.move(str(name), x, y)
+                self._live_rig.move(str(name), x, y)
                 self._cache = None
         except ConfigError as err:
             raise ControlError(f"rig.expression.move: {err}") from err
@@ -351,7 +364,7 @@ class RigSource(Source):
         name = args.get("name") or (args.get("args") or [None])[0]
         try:
             with self._state_lock:
-                self._rig.remove(str(name))
+                self._live_rig.remove(str(name))
                 if self._hold and self._hold[1] == name:
                     self._hold = None
                 self._cache = None
@@ -390,7 +403,7 @@ class RigSource(Source):
 
     def _cmd_state(self, args: dict) -> dict:
         with self._state_lock:
-            rig, m = self._rig, self._mapper
+            rig, m = self._live_rig, self._live_mapper
             point = rig.expression(self._hold[1]).position if self._hold else m.point
             return {"rig": rig.name, "point": [point[0], point[1]], "influence": rig.influence(*point),
                     "hold": self._hold[1] if self._hold else None, "driver": self._driver,
@@ -400,7 +413,7 @@ class RigSource(Source):
 
     def _health(self) -> dict[str, Any]:
         with self._state_lock:
-            if self._rig is None:
+            if self._rig is None or self._mapper is None:
                 return {"rig": None}
             point = self._rig.expression(self._hold[1]).position if self._hold else self._mapper.point
             infl = {n: round(w, 4) for n, w in self._rig.influence(*point).items() if w >= 5e-5}
