@@ -73,6 +73,11 @@ def pack(obj: dict[str, Any]) -> bytes:
     return out
 
 
+def _packed(obj: Any) -> bytes:
+    out: bytes = msgpack.packb(obj, use_bin_type=True)
+    return out
+
+
 class _FrameLayout:
     """The bytes msgpack makes of the ``weights`` and ``head`` maps of :func:`frame_map`,
     prepared once as one ``struct`` format: the keys and map headers are fixed strings,
@@ -84,9 +89,10 @@ class _FrameLayout:
     def __init__(self) -> None:
         fixed: list[bytes] = []
         fmt = ">"
-        pending = pack("weights") + b"\xde" + struct.pack(">H", _N_ARKIT)
-        keys = [pack(name) for name in _ARKIT] + [pack("head") + b"\x84" + pack("yaw"), pack("pitch"), pack("roll"),
-                                                    pack("quat") + b"\x94", b"", b"", b""]
+        pending = _packed("weights") + b"\xde" + struct.pack(">H", _N_ARKIT)
+        keys = [_packed(name) for name in _ARKIT] + [
+            _packed("head") + b"\x84" + _packed("yaw"), _packed("pitch"), _packed("roll"), _packed("quat") + b"\x94",
+            b"", b"", b""]
         for key in keys:
             pending += key + b"\xcb"
             fixed.append(pending)
