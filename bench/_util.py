@@ -40,7 +40,9 @@ def machine() -> str:
     except (OSError, StopIteration):
         cpu = platform.processor()
     up = subprocess.run(["uname", "-srm"], capture_output=True, text=True).stdout.strip()
-    return f"{up}, {os.cpu_count()} cores ({cpu}), Python {platform.python_version()}, {datetime.date.today()}"
+    load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    now = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
+    return f"{up}, {os.cpu_count()} cores ({cpu}), Python {platform.python_version()}, {now}, load average {load}"
 
 
 def proc_cpu_seconds(pid: int) -> float:

@@ -13,8 +13,9 @@ the same run (issue 11).
 2. Audio: a burst file played in real time block by block into the lip-sync source of an
    in-process engine and tick loop; the time from a block's first sample to the first
    frame that carries that block (``frame.capture_mono``), blocks of 256 and 512 at 48 kHz.
-3. Idle only: no source with fresh data; frames per second and tick lateness p99 from the
-   daemon's status (on_data must not change the fixed rate).
+3. Idle only: no source with fresh data; a subscriber takes every frame: the rate from the
+   frames' seq and publish times, how far their gaps are from the period, and the tick
+   lateness from the daemon's status (on_data must not change the fixed rate).
 """
 
 from __future__ import annotations
@@ -166,14 +167,29 @@ def bench_audio(block: int, publish: str, bursts: int, tmp: Path) -> dict:
 
 
 def bench_idle(seconds: float) -> dict:
+    """Idle motion only: every frame a subscriber gets over ``seconds``; the rate from the
+    frames' own seq and publish times, the gaps' deviation from the period, and the
+    daemon's tick lateness."""
     from faced.testing import DaemonProcess
 
-    with DaemonProcess(disable=("webcam", "lipsync", "rig", "external", "constant")) as d:
-        time.sleep(2.0)
-        d.ctl("status")
-        time.sleep(seconds)
+    got: list[tuple[int, float]] = []
+    with DaemonProcess(disable=("webcam", "lipsync", "rig", "external", "constant")) as d, \
+            d.subscriber(topics=("frame",)) as sub:
+        sub.next_frame(timeout=10.0)
+        time.sleep(1.0)
+        sub.drain()
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            f = sub.next_frame(timeout=1.0)
+            if f is not None:
+                got.append((f["seq"], f["t"]))
         st = d.ctl("status")["status"]
-    return {"frames_hz": st["rates"]["frames_hz"], "rate_hz": st["rate_hz"], "tick": st["tick"]}
+    rate = st["rate_hz"]
+    seqs, ts = np.array([g[0] for g in got]), np.array([g[1] for g in got])
+    dev = np.abs(np.diff(ts) - 1.0 / rate) * 1e3
+    return {"frames_hz": (seqs[-1] - seqs[0]) / (ts[-1] - ts[0]), "rate_hz": rate, "tick": st["tick"],
+            "frames": len(got), "lost": int(seqs[-1] - seqs[0] + 1 - len(got)),
+            "gap_dev_p99_ms": float(np.percentile(dev, 99)), "gap_dev_median_ms": float(np.median(dev))}
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -181,6 +197,7 @@ def main(argv: list[str] | None = None) -> None:
     quick = "--quick" in argv
     seconds = 6.0 if quick else 20.0
     print(f"machine: {machine()}")
+    print("command: .venv/bin/python -m bench.latency" + (" --quick" if quick else ""))
     t = time.perf_counter()
     sum(range(100000))
     print(f"calibration op sum(range(100000)): {(time.perf_counter() - t) * 1e3:.2f} ms")
@@ -199,8 +216,10 @@ def main(argv: list[str] | None = None) -> None:
                 print(fmt(r["latency"], "ms"), f"(block {r['block_ms']:.2f} ms)")
     r = bench_idle(5.0 if quick else 20.0)
     lat = r["tick"]["lateness_ms"]
-    print(f"idle only, on_data: {r['frames_hz']:.2f} frames/s at rate_hz {r['rate_hz']:g}; tick lateness median "
-          f"{lat.get('median', 0):.3f} ms p99 {lat.get('p99', 0):.3f} ms; published {r['tick']['published']}")
+    print(f"idle only, on_data: {r['frames_hz']:.3f} frames/s at rate_hz {r['rate_hz']:g} ({r['frames']} frames "
+          f"received, {r['lost']} lost); frame gaps off the period: median {r['gap_dev_median_ms']:.3f} ms, "
+          f"p99 {r['gap_dev_p99_ms']:.3f} ms; tick lateness median {lat.get('median', 0):.3f} ms p99 "
+          f"{lat.get('p99', 0):.3f} ms; missed {r['tick']['missed']}; published {r['tick']['published']}")
 
 
 if __name__ == "__main__":
