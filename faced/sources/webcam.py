@@ -105,6 +105,19 @@ class WebcamOptions:
         return {"dlib": self.dlib, "mediapipe": self.mediapipe, "replay": self.replay}[self.tracker]
 
 
+def mouth_visible(face: bool, note: str) -> float:
+    """1 when the tracker measured the face and the retargeter found its mouth plausible;
+    0 without a face or while the mouth region is implausible (a hand over it, crossed
+    lips: the retargeter's region check holds the mouth and says so in the note).  The
+    audio-visual fusion (:mod:`faced.core.avfusion`) lets speech take the mouth then."""
+    if not face:
+        return 0.0
+    head, _, regions = note.partition(":")
+    if head.startswith("implausible shape") and "mouth" in (r.strip() for r in regions.split(",")):
+        return 0.0
+    return 1.0
+
+
 class WebcamSource(Source):
     """Camera/video -> tracker -> Retargeter -> samples (see the module docstring)."""
 
@@ -369,7 +382,8 @@ class WebcamSource(Source):
             values[_GAZE_IDX] = np.clip(g, -90.0, 90.0)
             mask[_GAZE_IDX] = True
         extra = {"face": bool(res.face), "calibrated": bool(res.calibrated), "frame": int(index),
-                 "capture_mono": float(t), "aus": {k: round(float(v), 4) for k, v in res.aus.items()}}
+                 "capture_mono": float(t), "aus": {k: round(float(v), 4) for k, v in res.aus.items()},
+                 "mouth_visible": mouth_visible(res.face, res.note)}
         if res.note:
             extra["note"] = res.note
         return Sample(values, mask, t, float(min(max(res.confidence, 0.0), 1.0)), extra)
@@ -433,4 +447,4 @@ class WebcamSource(Source):
 SOURCE = WebcamSource
 
 
-__all__ = ["WebcamOptions", "WebcamSource", "SOURCE"]
+__all__ = ["WebcamOptions", "WebcamSource", "SOURCE", "mouth_visible"]
