@@ -71,7 +71,7 @@ def test_live_visemes_close_the_lips_and_round_them(speech48):
     assert ll.fallback == "" and ll.delay_s == pytest.approx(0.12)
     m = measures(t, frames, truth, ll.delay_s)
     energy = measures(*run_live(x, 48000, "energy")[1:], truth, 0.0)
-    assert m["close"] > 0.7 and m["close"] > energy["close"] + 0.4, (m, energy)   # energy inverts it
+    assert m["close"] > 0.85 and m["close"] > energy["close"] + 0.4, (m, energy)   # energy inverts it
     assert m["round"] > energy["round"] and m["jaw"] > 0.8, (m, energy)
 
 
@@ -89,7 +89,7 @@ def test_offline_methods_and_transcript(speech, tmp_path):
     assert {f["rhubarb"] for f in text} >= {"A", "X", "F"} and "PP" in {f["viseme"] for f in text}
     t = np.array([f["t"] for f in text])
     m = measures(t, [f["weights"] for f in text], truth)
-    assert min(m.values()) > 0.85                      # the text aligned to the audio
+    assert min(m["jaw"], m["close"], m["round"]) > 0.85     # the text aligned to the audio
     assert text[0]["weights"]["jawOpen"] == 0.0 and text[-1]["viseme"] == "sil"
 
 
@@ -117,6 +117,39 @@ def test_noise_and_music_leave_the_mouth_calm():
     for sig in (music, noise):
         _, _, frames = run_live(sig, rate, "both")
         assert np.mean([f["jawOpen"] > 0.1 for f in frames]) <= 0.05
+
+
+def test_a_sustained_vowel_after_speech_holds_the_mouth_open(need, tmp_path):
+    """A phrase that ends on a held (sung) vowel: `both` keeps the mouth open through the
+    vowel, live and offline, instead of fading once the level stops rising and falling."""
+    espeak, sox = need("espeak-ng", "espeak-ng"), need("sox", "sox")
+    for name, text in (("phrase", "Hey, look at me"), ("vowel", "aaaaaaah")):
+        subprocess.run([espeak, "-a", "150", "-w", str(tmp_path / f"{name}.wav"), text], check=True, timeout=60)
+    subprocess.run([sox, str(tmp_path / "vowel.wav"), str(tmp_path / "held.wav"), "tempo", "-s", "0.2"],
+                   check=True, timeout=60)
+    p, rate = sf.read(tmp_path / "phrase.wav", dtype="float32")
+    v, _ = sf.read(tmp_path / "held.wav", dtype="float32")
+    v = v[: np.flatnonzero(np.abs(v) > 0.01)[-1]]         # espeak-ng's trailing silence off
+    assert v.size / rate > 1.8
+    pad = np.zeros(rate // 2, np.float32)
+    x = np.concatenate((pad, p, v, pad, pad, pad))
+    path = tmp_path / "held-phrase.wav"
+    sf.write(path, x, rate, subtype="FLOAT")
+    lo, hi = (pad.size + p.size) / rate + 0.3, (pad.size + p.size + v.size) / rate - 0.3
+    from faced.offline.audio import process_audio
+
+    off = list(process_audio(path, method="both", digits=None))
+    t = np.array([f["t"] for f in off])
+    jaw = np.array([f["weights"]["jawOpen"] for f in off])
+    held = (t >= lo) & (t <= hi)
+    assert np.mean(jaw[held] > 0.1) >= 0.9, t[held][jaw[held] <= 0.1]
+    x48 = resample_poly(x, 48000 // 50, rate // 50).astype(np.float32)
+    ll, t, frames = run_live(x48, 48000, "both")
+    shown = t - ll.delay_s
+    jaw = np.array([f["jawOpen"] for f in frames])
+    held = (shown >= lo) & (shown <= hi)
+    assert np.mean(jaw[held] > 0.1) >= 0.9, jaw[held][::20]
+    assert jaw[shown > hi + 0.8].max() == 0.0                # and it closes after the vowel
 
 
 def test_a_recogniser_that_cannot_load_leaves_the_energy_layer():
