@@ -175,9 +175,9 @@ def read_dat(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
         return TrackerError(f"dlib tracker: cannot load model {path}: not a dlib shape predictor ({why})")
 
     try:
-        data = np.fromfile(os.fspath(path), np.uint8)
+        data = np.frombuffer(Path(path).read_bytes(), np.uint8)   # a pipe too
     except OSError as err:
-        raise TrackerError(f"dlib tracker: cannot read model {path}: {err.strerror}") from err
+        raise TrackerError(f"dlib tracker: cannot read model {path}: {err.strerror or err}") from err
     tokens, end = _compile()[0](data)
     if end != data.size:
         raise bad(f"a malformed integer at byte {-1 - end}" if end < 0 else "it does not end on an integer")
