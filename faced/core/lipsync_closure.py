@@ -22,17 +22,16 @@ guessed closures from the recogniser's silences.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import collections
+from dataclasses import dataclass, replace
 
 import numpy as np
-
-from dataclasses import replace
 
 from faced.core.lipsync_track import CoartParams
 from faced.core.visemes import OVR_VISEMES
 from faced.schema import opt
 
-__all__ = ["ClosureParams", "apply_closure", "closure_cue", "coart_for", "dip_at", "peak_of"]
+__all__ = ["ClosureParams", "PeakTracker", "apply_closure", "closure_cue", "closure_row", "coart_for", "dip_at"]
 
 _PP = OVR_VISEMES.index("PP")
 _CONS = np.zeros(len(OVR_VISEMES))
@@ -72,9 +71,29 @@ def coart_for(coart: CoartParams | None, params: ClosureParams | None) -> CoartP
     return replace(c, gap_closure=False, edge_closure_ms=0.0)
 
 
-def peak_of(levels: list[float]) -> float:
-    """The local speech peak of some voiced levels (the floor when there are none)."""
-    return max((max(v, _FLOOR_DB) for v in levels), default=_FLOOR_DB)
+class PeakTracker:
+    """The live form of the local peak: the highest voiced level from ``window_s``
+    before a time up to the newest analysis (a monotonic queue: O(1) per analysis).
+    ``add`` in time order; ``peak(t)`` for non-decreasing ``t``."""
+
+    def __init__(self, window_s: float) -> None:
+        self.window_s = window_s
+        self._q: collections.deque[tuple[float, float]] = collections.deque()
+
+    def add(self, t: float, level_db: float, voice: bool) -> None:
+        if not voice:
+            return
+        v = max(level_db, _FLOOR_DB)
+        q = self._q
+        while q and q[-1][1] <= v:
+            q.pop()
+        q.append((t, v))
+
+    def peak(self, t: float) -> float:
+        q = self._q
+        while q and q[0][0] < t - self.window_s:
+            q.popleft()
+        return q[0][1] if q else _FLOOR_DB
 
 
 def dip_at(level: float, peak: float, params: ClosureParams) -> float:
@@ -123,3 +142,20 @@ def apply_closure(mix: np.ndarray, cue: np.ndarray, params: ClosureParams | None
     m[:, _PP] += c
     m[:, _ROUND] = keep
     return m
+
+
+def closure_row(row: np.ndarray, cue: float, params: ClosureParams | None = None) -> np.ndarray:
+    """:func:`apply_closure` for one mix ``(15,)`` (the live path, once per block)."""
+    p = params or ClosureParams()
+    if not p.enabled or cue <= 0.0:
+        return row
+    target = cue * (1.0 - (1.0 - p.consonant_weight) * float(row @ _CONS))
+    pp = float(row[_PP])
+    if target <= pp:
+        return row
+    c = (target - pp) / max(1e-9, 1.0 - pp)
+    keep = row[_ROUND].copy()
+    out = row * (1.0 - c)
+    out[_PP] += c
+    out[_ROUND] = keep
+    return out

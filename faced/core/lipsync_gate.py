@@ -6,6 +6,7 @@ is present.  Used by :class:`faced.core.lipsync.LipsyncAnalyser`.
 
 from __future__ import annotations
 
+import collections
 from dataclasses import dataclass
 
 from faced.errors import ConfigError
@@ -102,7 +103,9 @@ class SpeechLikeness:
     def __init__(self, range_db: float = 9.0, window_s: float = 0.6, hold_s: float = 0.6,
                  sustain_s: float = 8.0) -> None:
         self.range_db, self.window_s, self.hold_s, self.sustain_s = range_db, window_s, hold_s, sustain_s
-        self._levels: list[tuple[float, float]] = []
+        # the window's levels as monotonic queues: highest first / lowest first
+        self._hi: collections.deque[tuple[float, float]] = collections.deque()
+        self._lo: collections.deque[tuple[float, float]] = collections.deque()
         self._last = -1e9
         self._latched = False
 
@@ -110,12 +113,20 @@ class SpeechLikeness:
         if not voice:
             self._latched = False
             return False
-        lv = self._levels
-        lv.append((t, max(level_db, -90.0)))
-        while lv and lv[0][0] < t - self.window_s:
-            lv.pop(0)
-        vals = [v for _, v in lv]
-        if max(vals) - min(vals) >= self.range_db:
+        v = max(level_db, -90.0)
+        hi, lo = self._hi, self._lo
+        while hi and hi[-1][1] <= v:
+            hi.pop()
+        hi.append((t, v))
+        while lo and lo[-1][1] >= v:
+            lo.pop()
+        lo.append((t, v))
+        start = t - self.window_s
+        while hi[0][0] < start:
+            hi.popleft()
+        while lo[0][0] < start:
+            lo.popleft()
+        if hi[0][1] - lo[0][1] >= self.range_db:
             self._last = t
             self._latched = True
         if self._latched and t - self._last <= self.sustain_s:

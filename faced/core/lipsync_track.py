@@ -24,6 +24,7 @@ The rules (:class:`CoartParams`):
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 
 import numpy as np
@@ -218,6 +219,7 @@ class VisemeTrack:
                 t0[k] = t1[k - 1]
                 t1[k] = max(t1[k], t0[k])
         self._t0, self._t1 = t0, t1
+        self._t0l, self._t1l = t0.tolist(), t1.tolist()
 
     @property
     def end(self) -> float:
@@ -242,6 +244,24 @@ class VisemeTrack:
         a, b = self._shapes[k0], self._shapes[k0 + 1]
         out: np.ndarray = (1.0 - w)[:, None] * a + w[:, None] * b
         return out
+
+    def at(self, t: float) -> tuple[np.ndarray, float]:
+        """``mix([t])[0]`` and ``confidence([t])[0]`` for one time, without the array
+        overhead (the live path asks for one time per audio block)."""
+        t0, t1 = self._t0l, self._t1l
+        k = bisect.bisect_right(t0, t) - 1
+        if k < 0:
+            k, w = -1, 0.0
+        else:
+            k = min(k, len(t0) - 1)
+            span = t1[k] - t0[k]
+            u = min(1.0, max(0.0, (t - t0[k]) / span)) if span > 0 else 1.0
+            w = u * u * (3.0 - 2.0 * u)
+        k0 = max(k, 0)
+        row = self._shapes[k0] if w == 0.0 else self._shapes[k0 + 1] if w == 1.0 else \
+            (1.0 - w) * self._shapes[k0] + w * self._shapes[k0 + 1]
+        i = min(max(k + 1 if w >= 0.5 else k, 0), len(self._conf) - 1)
+        return row.copy(), float(self._conf[i])
 
     def confidence(self, times: np.ndarray | list[float]) -> np.ndarray:
         """The confidence of the segment nearest in the track at each time."""

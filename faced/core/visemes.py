@@ -194,7 +194,7 @@ class VisemeShapes:
 
     def vectors(self, mix: np.ndarray) -> np.ndarray:
         """ARKit vectors for viseme weights ``mix`` (shape ``(..., 15)``)."""
-        out = np.clip(np.asarray(mix, dtype=float) @ self.matrix, 0.0, 1.0)
+        out = np.minimum(np.maximum(np.asarray(mix, dtype=float) @ self.matrix, 0.0), 1.0)   # (np.clip is slow)
         out[..., self._close] = np.minimum(out[..., self._close], out[..., self._jaw])
         return out
 

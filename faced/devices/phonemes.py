@@ -92,7 +92,8 @@ class Resampler:
         self._buf = np.zeros(self.half)                   # input history, starts with silence
         self._base = -self.half                           # input index of _buf[0]
         self._m = 0                                       # index of the next output sample
-        self._rng = np.random.default_rng(0)
+        self._w0r = self._w[0][::-1].copy()
+        self._dither = _Dither()
 
     def feed(self, x: np.ndarray) -> np.ndarray:
         self._buf = np.concatenate((self._buf, np.asarray(x, dtype=np.float64).reshape(-1)))
@@ -101,17 +102,22 @@ class Resampler:
         n = m_end - self._m
         if n <= 0:
             return np.zeros(0, dtype=np.int16)
-        m = self._m + np.arange(n)
-        base = (m * self.down) // self.up
-        phase = (m * self.down) % self.up
-        idx = base[:, None] + self._k[None, :] - self._base
-        y = (self._buf[idx] * self._w[phase]).sum(axis=1)
+        if self.up == 1:        # an integer ratio (48 kHz -> 16 kHz): one phase, a convolution
+            first = self._m * self.down + int(self._k[0]) - self._base
+            seg = self._buf[first: first + (n - 1) * self.down + self._k.size]
+            y = np.convolve(seg, self._w0r, "valid")[:: self.down]
+        else:
+            m = self._m + np.arange(n)
+            base = (m * self.down) // self.up
+            phase = (m * self.down) % self.up
+            idx = base[:, None] + self._k[None, :] - self._base
+            y = (self._buf[idx] * self._w[phase]).sum(axis=1)
         self._m = int(m_end)
         drop = max(0, int((self._m * self.down) // self.up) - self.half - self._base)
         if drop:
             self._buf = self._buf[drop:]
             self._base += drop
-        return _pcm16(y, self._rng)
+        return _pcm16(y, self._dither)
 
 
 def _to16k(samples: np.ndarray, rate: int) -> np.ndarray:
@@ -121,23 +127,41 @@ def _to16k(samples: np.ndarray, rate: int) -> np.ndarray:
     if rate != MODEL_RATE:
         g = math.gcd(int(rate), MODEL_RATE)
         x = resample_poly(x, MODEL_RATE // g, int(rate) // g)
-    return _pcm16(x, np.random.default_rng(0))
+    return _pcm16(x, _Dither())
 
 
-def _pcm16(x: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+class _Dither:
+    """+-1 LSB of seeded dither, drawn from a table in turn (drawing per block is slow)."""
+
+    def __init__(self, size: int = 1 << 16) -> None:
+        self._table = np.random.default_rng(0).integers(-1, 2, size).astype(np.float64)
+        self._i = 0
+
+    def take(self, n: int) -> np.ndarray:
+        t, i = self._table, self._i
+        if n > t.size - i:
+            out = np.resize(np.roll(t, -i), n)
+            self._i = (i + n) % t.size
+            return out
+        self._i = i + n
+        return t[i: i + n]
+
+
+def _pcm16(x: np.ndarray, dither: _Dither) -> np.ndarray:
     """int16 with +-1 LSB of (seeded) dither: PocketSphinx's features go wrong on exact
     digital silence (log of zero energy), which synthetic and gated audio contain."""
-    d = rng.integers(-1, 2, x.size)
-    return np.clip(np.round(x * 32767.0) + d, -32768, 32767).astype(np.int16)
+    d = dither.take(x.size)
+    return np.minimum(np.maximum(np.round(x * 32767.0) + d, -32768), 32767).astype(np.int16)
 
 
-def _phones_of(segs: Any, offset: float = 0.0) -> list[Phone]:
+def _phones_of(segs: Any, offset: float = 0.0, min_end: float = -math.inf) -> list[Phone]:
+    """Phones of a decoder's segments (those ending at or after ``min_end`` s)."""
     out = []
+    first = (min_end - offset) / FRAME_S - 1.0
     for s in segs or []:
-        name = str(s.word)
-        start = offset + s.start_frame * FRAME_S
-        end = offset + (s.end_frame + 1) * FRAME_S
-        out.append(Phone(name, start, end, 1.0))
+        if s.end_frame < first:
+            continue
+        out.append(Phone(str(s.word), offset + s.start_frame * FRAME_S, offset + (s.end_frame + 1) * FRAME_S, 1.0))
     return out
 
 
@@ -249,7 +273,7 @@ class StreamingPhones:
             self.version += 1
         elif self._since_refresh >= self.refresh_s:
             self._since_refresh = 0.0
-            self._partial = _phones_of(self.decoder.seg(), self._utt_start)
+            self._partial = _phones_of(self.decoder.seg(), self._utt_start, self.position - self.keep_s)
             self.version += 1
 
     def phones(self, since: float | None = None) -> list[Phone]:

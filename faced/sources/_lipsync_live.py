@@ -30,7 +30,7 @@ import numpy as np
 from faced import channels
 from faced.core import lipsync as ls
 from faced.core.lipsync_adapt import AdaptParams
-from faced.core.lipsync_closure import ClosureParams, apply_closure, coart_for, dip_at, peak_of
+from faced.core.lipsync_closure import ClosureParams, PeakTracker, closure_row, coart_for, dip_at
 from faced.core.lipsync_gate import SpeechLikeness
 from faced.core.lipsync_track import CoartParams, VisemeTrack
 from faced.core.visemes import OVR_VISEMES, VisemeShapes, share_jaw
@@ -104,6 +104,7 @@ class LiveLipsync:
         self._track_lock = threading.Lock()
         # (t, energy jawOpen, speech-like voice, level dB, gate) per analysed block
         self._history: collections.deque[tuple[float, float, bool, float, bool]] = collections.deque(maxlen=2048)
+        self._peaks = PeakTracker(o.closure.window_ms / 1000.0)
         self._gain = 0.0
         self._speechlike = SpeechLikeness()
         self._audio_t = 0.0
@@ -124,6 +125,7 @@ class LiveLipsync:
         jaw = float(values[list(self.mapping.names).index("jawOpen")]) if "jawOpen" in self.mapping.names \
             else 0.0
         self._history.append((f.t, jaw, self._speechlike.update(f.t, f.level_db, f.voice), f.level_db, f.voice))
+        self._peaks.add(f.t, f.level_db, f.voice)
         if self.uses_phones and not self.fallback:
             if len(self._queue) == self._queue.maxlen:
                 self.dropped_blocks += 1
@@ -171,12 +173,12 @@ class LiveLipsync:
             self._last = out
             return out
         t = f.t - self.delay_s
-        e_jaw, voice = self._energy_at(t)
+        e_jaw, voice, level, gate = self._energy_at(t)
         with self._track_lock:
             track = self._track
-        mix = track.mix(np.array([t]))[0]
-        if o.closure.enabled:
-            mix = apply_closure(mix[None, :], np.array([self._closure_at(t)]), o.closure)[0]
+        mix, conf = track.at(t)
+        if o.closure.enabled and gate:
+            mix = closure_row(mix, dip_at(level, self._peaks.peak(t), o.closure), o.closure)
         if o.method == "both":
             dt = max(0.0, f.t - self._prev_t)
             step = 1.0 if o.fade_ms <= 0 else min(1.0, dt * 1000.0 / o.fade_ms)
@@ -190,31 +192,15 @@ class LiveLipsync:
         full[self.mask] = vec[self.mask]
         strongest = int(mix.argmax())
         vis = OVR_VISEMES[strongest] if mix[strongest] >= 0.25 else "sil"
-        conf = float(track.confidence(np.array([t]))[0]) if voice else 0.0
+        conf = conf if voice else 0.0
         out = LiveOutput(full, self.mask.copy(), voice, conf, t, vis, f)
         self._last = out
         return out
 
-    def _energy_at(self, t: float) -> tuple[float, bool]:
-        """The energy layer's jawOpen and gate at audio time ``t`` (the newest frame at or
-        before it; closed before the first)."""
-        for ft, jaw, voice, _, _ in reversed(self._history):
+    def _energy_at(self, t: float) -> tuple[float, bool, float, bool]:
+        """The energy layer at audio time ``t`` (the newest frame at or before it; closed
+        before the first): its jawOpen, speech-like voice, level (dB) and gate."""
+        for ft, jaw, voice, level, gate in reversed(self._history):
             if ft <= t + 1e-9:
-                return jaw, voice
-        return 0.0, False
-
-    def _closure_at(self, t: float) -> float:
-        """The acoustic closure cue at audio time ``t``: its level against the voiced peak
-        within ``window_ms`` either side (the look-ahead has heard up to ``t + delay``)."""
-        w = self.options.closure.window_ms / 1000.0
-        level, gate, peaks = None, False, []
-        for ft, _, _, lv, on in reversed(self._history):
-            if ft < t - w:
-                break
-            if ft <= t + w and on:
-                peaks.append(lv)
-            if level is None and ft <= t + 1e-9:
-                level, gate = lv, on
-        if level is None or not gate:
-            return 0.0
-        return dip_at(level, peak_of(peaks), self.options.closure)
+                return jaw, voice, level, gate
+        return 0.0, False, -200.0, False
