@@ -66,4 +66,3 @@ def test_the_fusion_layer_mode():
     assert _fuse(1.0, True, yaw=80.0)[J] == pytest.approx(0.6)      # head turned away: speech
     with pytest.raises(ValueError, match="audiovisual"):
         Layer("x", mode="mix")
-
