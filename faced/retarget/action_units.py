@@ -229,7 +229,7 @@ class AUComputer:
 
     The rest values can be replaced per AU (:meth:`set_rest`, the adaptive neutral does),
     and a dead zone per table AU (in D units, the noise floor) is subtracted before the
-    D_max scaling.  Emits: a list of N_AUS floats in [0, 1]; ``last_measures`` keeps the
+    D_max scaling.  Emits: an (N_AUS,) array in [0, 1]; ``last_measures`` keeps the
     frame's measure vector (the adaptive neutral consumes it).
     """
 
@@ -279,6 +279,7 @@ class AUComputer:
                 self._dz_mw = float(dz[-1])             # the mouth width's, in MW units
             self.dead_zone = dz[:len(AU_TABLE)]
         self._coef = SPEC_SIGN / (rest[SPEC_FAPU] * self._dm)
+        self._off = -self._base * self._coef
         self._dz_w = self.dead_zone / self._dm
         mw, msn = float(rest[MEASURE_INDEX["MW"]]), float(rest[MEASURE_INDEX["MSN"]])
         self._mw = mw
@@ -288,37 +289,41 @@ class AUComputer:
         self._open_k = 1.0 / (msn * FUNNEL_OPEN)
 
     def __call__(self, shape: np.ndarray) -> np.ndarray:
-        return np.array(self.values(shape))
+        return self.values(shape)
 
-    def values(self, shape: np.ndarray, correction: np.ndarray | None = None) -> list[float]:
-        """The AU weights as a list (order :data:`AU_KEYS`).  ``shape``: (68, 2) real, or
-        (68,) complex x + iy; ``correction`` (N_MEASURES,) is subtracted from the measures
-        (the head pose's share, :class:`faced.retarget.baseline.AdaptiveRest`)."""
+    def values(self, shape: np.ndarray, correction: np.ndarray | None = None) -> np.ndarray:
+        """The AU weights (N_AUS,) in the order of :data:`AU_KEYS`.  ``shape``: (68, 2)
+        real, or (68,) complex x + iy; ``correction`` (N_MEASURES,) is subtracted from the
+        measures (the head pose's share, :class:`faced.retarget.baseline.AdaptiveRest`)."""
         m = self._measurer.measure(as_complex(shape))
         self.last_measures = m
         if correction is not None:
             m = m - correction
-        d = m[SPEC_MEASURE]
-        d -= self._base
-        d *= self._coef
-        self.last_raw = d.copy()
-        d -= self._dz_w
-        np.clip(d, 0.0, 1.0, out=d)
+        raw = m[SPEC_MEASURE]
+        raw *= self._coef
+        raw += self._off                       # = (m - rest) * sign / (FAPU * D_max)
+        self.last_raw = raw
+        out = np.empty(N_AUS)
+        d = out[:self._n]
+        np.subtract(raw, self._dz_w, out=d)
+        np.maximum(d, 0.0, out=d)
+        np.minimum(d, 1.0, out=d)
         mw_dz = self._dz_mw * self._mw
-        dw = min(float(m[self._iw] - self._width[0]) + mw_dz, 0.0)      # narrowing: below the usual narrowest
-        dw_wide = max(float(m[self._iw] - self._width[1]) - mw_dz, 0.0)  # widening: beyond the usual widest
+        width = float(m[self._iw])
+        dw = min(width - self._width[0] + mw_dz, 0.0)          # narrowing: below the usual narrowest
+        dw_wide = max(width - self._width[1] - mw_dz, 0.0)     # widening: beyond the usual widest
         openness = min(max(float(m[self._im] - self._rest[self._im]) * self._open_k, 0.0), 1.0)
         if openness > 0.0:
             d[self._closed] *= 1.0 - openness
-        w: list[float] = d.tolist()
         for i, j in self._minus:
-            w[i] = max(w[i] - w[j], 0.0)
-        smile = max(w[self._i12[0]], w[self._i12[1]])
+            d[i] = max(d[i] - d[j], 0.0)
+        smile = max(float(d[self._i12[0]]), float(d[self._i12[1]]))
         narrow = min(max(-dw * self._narrow_k, 0.0), 1.0)
-        w += (narrow * (1.0 - openness),
-              min(max(-dw * self._funnel_k, 0.0), 1.0) * openness,
-              min(max(dw_wide * self._wide_k - smile, 0.0), 1.0))
-        return w
+        n = self._n
+        out[n] = narrow * (1.0 - openness)
+        out[n + 1] = min(max(-dw * self._funnel_k, 0.0), 1.0) * openness
+        out[n + 2] = min(max(dw_wide * self._wide_k - smile, 0.0), 1.0)
+        return out
 
     def as_dict(self, values: np.ndarray) -> dict[str, float]:
         return dict(zip(AU_KEYS, values.tolist()))

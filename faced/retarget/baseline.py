@@ -197,6 +197,8 @@ class NoiseFloor:
         self._refresh = refresh
         self._count = 0
         self.sigma = np.full(N_MEASURES, np.nan)
+        self._typical = self.sigma
+        self._unset = True          # sigma still NaN (nothing added yet)
         self._scale = 0.0
 
     def reset_pairs(self) -> None:
@@ -210,7 +212,7 @@ class NoiseFloor:
             if not d.any():             # a frozen frame (the same points again) measures no jitter
                 return
             if self._n >= self._min:    # a change far beyond the jitter is motion: it counts as typical
-                typical = self.sigma * _TYPICAL
+                typical = self._typical
                 d = np.where(d > 6.0 * typical, typical, d)
             self._diff[self._next] = d
             self._next = (self._next + 1) % len(self._diff)
@@ -218,10 +220,14 @@ class NoiseFloor:
         self._prev = m
         self._count += 1
         self._scale = scale
-        if self._n >= self._min and (self._count % self._refresh == 0 or not np.isfinite(self.sigma[0])):
+        if self._n >= self._min and (self._count % self._refresh == 0 or self._unset):
             self.sigma = np.median(self._diff[:self._n], axis=0) * _MAD
+            self._typical = self.sigma * _TYPICAL
+            self._unset = False
         elif self._n < self._min:
             self.sigma = np.full(N_MEASURES, self.prior_px * scale)
+            self._typical = self.sigma * _TYPICAL
+            self._unset = False
 
     def dead_zone(self, rest: np.ndarray) -> np.ndarray:
         """(len(AU_TABLE) + 1,) dead zones in D units for the given rest values: one per

@@ -46,7 +46,7 @@ def input_causes(lm: Landmarks, frame: np.ndarray | None, previous: np.ndarray |
     tracker saw more than one), ``dark_frames`` (mean intensity below 12 of 255)."""
     out = []
     pts = lm.points
-    if previous is not None and np.array_equal(pts, previous):
+    if previous is not None and previous.shape == pts.shape and bool((pts == previous).all()):
         out.append("frozen_frames")
     w, h = lm.frame_size
     lo, hi = pts.min(axis=0), pts.max(axis=0)

@@ -283,11 +283,10 @@ class Retargeter:
         if turned:                                                # one turned frame in 3 is plenty
             self._turned += 1
             turned = self._turned % 3 == 0
-        rest = bool((self._last[_MOUTH] < 0.05).all())          # last frame's mouth AUs
         if est is not None and turned and self._depth is not None and self._depth.add(
-                pts, est.r_cam, est.t, est.k, rest):
+                pts, est.r_cam, est.t, est.k, bool((self._last[_MOUTH] < 0.05).all())):  # mouth at rest
             assert self._pose is not None
-            self._pose.set_model(self._depth.model)
+            self._pose.set_model(self._depth.model, keep_track=True)
         if o.compensate_rotation and est is not None and abs(est.angles[0]) < 75 and abs(est.angles[1]) < 75:
             assert self._pose is not None                # (68,) complex; AUComputer takes it as is
             shape = frontalise_complex(pts, est, self._pose.model[:, 2])
@@ -333,14 +332,16 @@ class Retargeter:
                 values, bad = self._plausible(values, t)
                 note = note or bad
         else:
-            values = [0.0] * _N
+            values = np.zeros(_N)
             done, need = (len(self._warm), WARM_UP) if self._adaptive_mode else self._neutral.progress
             note = note or f"calibrating {done}/{need}"
             if self._note_load:
                 note += f" (saved neutral not used: {self._note_load})"
         if o.pose.relative_to_neutral and self._aus is not None:
             angles = tuple(a - b for a, b in zip(angles, self._neutral.pose.tolist()))
-        vec = np.array(values + list(angles))
+        vec = np.empty(_NV)
+        vec[:_N] = values
+        vec[_N:] = angles
         self._gaze_in = None
         if offsets is not None and self._gaze is not None:
             ref = self._neutral.gaze if self._aus is not None else np.zeros((2, 2))
@@ -401,7 +402,7 @@ class Retargeter:
             dz = self._noise.dead_zone(rest) if self._noise is not None else None
             comp.set_rest(rest, per_au, dz, ad.width if ad is not None else None)
 
-    def _plausible(self, values: list[float], t: float) -> tuple[list[float], str]:
+    def _plausible(self, values: np.ndarray, t: float) -> tuple[np.ndarray, str]:
         comp = self._aus
         assert comp is not None and self._guard is not None
         values, names = self._guard.frame(values, comp.last_raw, comp._dm, comp.last_measures, comp._rest, t)

@@ -165,15 +165,18 @@ class PoseSolver:
     def reset(self) -> None:
         self._prev = None
 
-    def set_model(self, model: np.ndarray) -> None:
+    def set_model(self, model: np.ndarray, keep_track: bool = False) -> None:
         """Use another (68, 3) head-frame face (e.g. the person's own, see
-        :func:`personal_model`); forgets the tracked pose."""
+        :func:`personal_model`); forgets the tracked pose unless ``keep_track`` (a small
+        refinement of the same face, e.g. learned depths: the next frame refines the
+        last pose instead of solving from scratch)."""
         model = np.asarray(model, dtype=np.float64)
         if model.shape != (68, 3) or not np.isfinite(model).all():
             raise ValueError(f"a face model must be 68 finite 3D points; got {model.shape}")
         self.model = model
         self._obj = np.ascontiguousarray(model[self._index])
-        self._prev = None
+        if not keep_track:
+            self._prev = None
 
     def intrinsics(self, frame_size: tuple[int, int]) -> np.ndarray:
         cache = self._k_cache

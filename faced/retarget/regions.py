@@ -61,25 +61,40 @@ class RegionGuard:
         self._since: list[float | None] = [None] * len(REGIONS)
         long_range = np.array([k in ("AU27", "AU26") for k in au.AU_KEYS[:len(au.AU_TABLE)]])
         self._limit_scale = np.where(long_range, 2.5, 1.0)
+        self._any_since = False
+        self._rest_seen: np.ndarray | None = None
+        self._dm_seen: np.ndarray | None = None
+        self._gap_lim = np.zeros(len(_GAPS))
+        self._raw_lim = np.zeros(len(au.AU_TABLE))
 
     def reset(self) -> None:
         self._good[:] = 0.0
         self._since = [None] * len(REGIONS)
+        self._any_since = False
 
-    def frame(self, values: list[float], raw: np.ndarray, d_max: np.ndarray, measures: np.ndarray,
-              rest: np.ndarray, t: float) -> tuple[list[float], list[str]]:
-        """One frame: ``values`` (N_AUS) with implausible regions replaced, and their names.
-        ``measures``/``rest``: the frame's measures and the rest values (measures.py)."""
-        crossed = measures[_GAPS] < _GAP_LIMIT * rest[_GAP_REF]
-        arr = np.array(values)
-        if not crossed.any() and not (np.abs(raw * d_max) > self.limit * self._limit_scale).any():
-            if any(x is not None for x in self._since):        # the usual frame: all plausible
+    def frame(self, values: np.ndarray, raw: np.ndarray, d_max: np.ndarray, measures: np.ndarray,
+              rest: np.ndarray, t: float) -> tuple[np.ndarray, list[str]]:
+        """One frame: ``values`` (N_AUS,) with implausible regions replaced (in place), and
+        their names.  ``measures``/``rest``: the frame's measures and the rest values
+        (measures.py); the limits derived from ``d_max`` and ``rest`` are prepared once per
+        array given."""
+        if rest is not self._rest_seen:
+            self._rest_seen = rest
+            self._gap_lim = _GAP_LIMIT * rest[_GAP_REF]
+        if d_max is not self._dm_seen:
+            self._dm_seen = d_max
+            self._raw_lim = self.limit * self._limit_scale / d_max
+        crossed = measures[_GAPS] < self._gap_lim
+        if not crossed.any() and not (np.abs(raw) > self._raw_lim).any():
+            if self._any_since:                                 # the usual frame: all plausible
                 self._since = [None] * len(REGIONS)
-            self._good[:] = arr
+                self._any_since = False
+            self._good[:] = values
             return values, []
         bad = self.check(raw, d_max, (bool(crossed[0]), bool(crossed[1]), bool(crossed[2])))
-        names = self.apply(arr, bad, t)
-        return (arr.tolist() if names else values), names
+        names = self.apply(values, bad, t)
+        self._any_since = any(x is not None for x in self._since)
+        return values, names
 
     def check(self, raw: np.ndarray, d_max: np.ndarray, crossed: tuple[bool, bool, bool]) -> list[bool]:
         """Per region: implausible?  ``raw``: signed table-AU displacements in D_max units
