@@ -31,7 +31,7 @@ from faced import channels
 from faced.errors import DeviceError, SourceError
 from faced.retarget import action_units as au
 from faced.retarget.filters import OneEuro, Presence, SmallOneEuro
-from faced.retarget.gaze import GazeEstimator, look_weights
+from faced.retarget.gaze import LOOK_NAMES, GazeEstimator, look_weights
 from faced.retarget.baseline import AdaptiveRest, NoiseFloor, template_from
 from faced.retarget.checks import input_causes, mirror_landmarks, validate
 from faced.retarget.depth import DepthLearner
@@ -52,6 +52,7 @@ _BLINK = (au.AU_INDEX["AU43L"], au.AU_INDEX["AU43R"])
 _MOUTH = np.array([i for i, k in enumerate(au.AU_KEYS) if region_of(k) == "mouth"])
 _DEPTH_FROM_DEG = 8.0   # only turned views (|yaw| or |pitch| above this) teach the depths
 WARM_UP = 10            # adaptive neutral: face frames before the first weights
+_LOOK_IDX = np.array([channels.ARKIT_NAMES.index(n) for n in LOOK_NAMES], dtype=int)
 
 
 class Retargeter:
@@ -68,6 +69,7 @@ class Retargeter:
             mapping = Mapping("inline", {k: dict(v) for k, v in o.mapping_table.items()})
         self.mapping = mapping or load_mapping(o.mapping)
         self._map = self.mapping.compile()
+        self._map_idx = np.array([channels.ARKIT_NAMES.index(n) for n in self._map.names], dtype=int)
         self._d_max = dict(o.d_max)
         unknown = sorted(set(self._d_max) - set(au.AU_KEYS))
         if unknown:
@@ -107,6 +109,8 @@ class Retargeter:
         self._noise = NoiseFloor(r.noise_floor, r.noise_prior_px) if r.noise_floor > 0 else None
         self._guard = RegionGuard(r.limit, r.hold_ms / 1000.0) if r.plausibility else None
         self._learned = LearnedChannels(o.method, o.learned_channels, o.filters) if o.method != "aus" else None
+        self._learned_idx = np.array([channels.ARKIT_NAMES.index(n) for n in self._learned.names]
+                                     if self._learned is not None else [], dtype=int)
         self._prev_pts: np.ndarray | None = None
         self._depth: DepthLearner | None = None
         self._turned = 0
@@ -417,11 +421,21 @@ class Retargeter:
         if strength != 1.0:
             aus = aus * strength
         lrn = self._learned
+        arkit = np.full(channels.N_ARKIT, np.nan)
         if lrn is not None and lrn.last is not None:
-            weights = {} if lrn.method == "learned" else dict(zip(self._map.names, self._map.apply(aus).tolist()))
-            weights.update(zip(lrn.names, (lrn.last * strength).tolist()))
+            if lrn.method == "learned":
+                weights = {}
+            else:
+                mapped = self._map.apply(aus)
+                arkit[self._map_idx] = mapped
+                weights = dict(zip(self._map.names, mapped.tolist()))
+            scores = lrn.last * strength
+            arkit[self._learned_idx] = scores
+            weights.update(zip(lrn.names, scores.tolist()))
         else:
-            weights = dict(zip(self._map.names, self._map.apply(aus).tolist()))
+            mapped = self._map.apply(aus)
+            arkit[self._map_idx] = mapped
+            weights = dict(zip(self._map.names, mapped.tolist()))
         yaw, pitch, roll = last[_HEAD].tolist()
         sy, sp, sr = self._head_scale
         oy, op, orr = self._head_offset
@@ -435,7 +449,9 @@ class Retargeter:
             if all(math.isfinite(v) for v in g):
                 g = [v * strength for v in g]
                 gaze = {"left": (g[0], g[1]), "right": (g[2], g[3])}
-                weights.update(look_weights((g[:2], g[2:]), o.gaze.look_max))
+                look = look_weights((g[:2], g[2:]), o.gaze.look_max)
+                weights.update(look)
+                arkit[_LOOK_IDX] = list(look.values())
         return RetargetResult(
             weights=weights,
             aus=dict(zip(au.AU_KEYS, aus.tolist())),
@@ -447,4 +463,5 @@ class Retargeter:
             calibrated=self._aus is not None,
             t=float(t),
             note=note,
+            arkit=arkit,
         )

@@ -22,6 +22,7 @@ Pure module: standard library and numpy only.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from faced.core.landmarks import N_LANDMARKS, Landmarks
 
@@ -49,6 +50,9 @@ class RetargetResult:
     confidence, faded in and out when the face comes and goes).  ``calibrated``: a
     neutral face is set.  ``t``: the frame time.  ``note``: why a frame was not
     measured ("no face", "non-finite landmarks", "calibrating 5/20"...), or "".
+    ``arkit``: the same weights as an (N_ARKIT,) array in the order of
+    ``faced.channels.ARKIT_NAMES``, NaN for channels not driven (for consumers that
+    work on arrays: no per-frame dictionary walk), or None.
     """
 
     weights: dict[str, float]
@@ -61,3 +65,4 @@ class RetargetResult:
     calibrated: bool
     t: float = 0.0
     note: str = ""
+    arkit: Any = None

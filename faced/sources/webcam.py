@@ -314,11 +314,19 @@ class WebcamSource(Source):
     def _sample(self, res: Any, t: float, index: int) -> Sample:
         values = np.zeros(channels.N_CHANNELS)
         mask = np.zeros(channels.N_CHANNELS, dtype=bool)
-        for name, v in res.weights.items():
-            i = channels.INDEX.get(name)
-            if i is not None:
-                values[i] = min(max(float(v), 0.0), 1.0)
-                mask[i] = True
+        arkit = getattr(res, "arkit", None)
+        if arkit is not None:                   # the weights as an ARKit-ordered array, NaN = not driven
+            driven = mask[:channels.N_ARKIT]
+            np.isfinite(arkit, out=driven)
+            w = values[:channels.N_ARKIT]
+            np.copyto(w, arkit, where=driven)
+            np.clip(w, 0.0, 1.0, out=w)
+        else:
+            for name, v in res.weights.items():
+                i = channels.INDEX.get(name)
+                if i is not None:
+                    values[i] = min(max(float(v), 0.0), 1.0)
+                    mask[i] = True
         values[_HEAD_IDX] = np.clip(res.head, -180.0, 180.0)
         mask[_HEAD_IDX] = True
         if res.gaze is not None:
