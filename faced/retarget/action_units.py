@@ -64,7 +64,11 @@ class AUSpec:
     takes as this AU's rest value and ``rest_tol`` how far (x D_max) that rest may be from
     the population prior (docs/retarget.md); ``gate``: "closed" multiplies the
     weight by (1 - mouth openness) (lip thickness means little with the lips apart);
-    ``minus``: an AU whose weight is subtracted (a dimple is a lateral pull that is not a smile).
+    ``minus``: an AU whose weight is subtracted (a dimple is a lateral pull that is not a smile);
+    ``rest_back``: the share of that tolerance the rest may move *against* the AU's
+    direction (0 for the lip corners: smile and frown are each other's opposite, and a
+    smiling start would otherwise read every later neutral frame as a frown, a sad start
+    every later one as a smile).
     """
 
     key: str
@@ -77,6 +81,7 @@ class AUSpec:
     gate: str = ""
     minus: str = ""
     rest_tol: float = 1.0
+    rest_back: float = 1.0
 
 
 #: Signs: brow state grows when the brow rises (AU2) and shrinks when it lowers (AU4);
@@ -93,15 +98,15 @@ AU_TABLE: tuple[AUSpec, ...] = (
     AUSpec("AU5R", "lidR", +1, "IRIS_R", 0.6, True, 0.9, "", "", 3.0),
     AUSpec("AU43L", "lidL", -1, "IRIS_L", 0.4, True, 0.6, "", "", 3.0),
     AUSpec("AU43R", "lidR", -1, "IRIS_R", 0.4, True, 0.6, "", "", 3.0),
-    AUSpec("AU12L", "smileL", +1, "MSN", 0.4, True, 0.35, "", "", 0.6),
-    AUSpec("AU12R", "smileR", +1, "MSN", 0.4, True, 0.35, "", "", 0.6),
+    AUSpec("AU12L", "smileL", +1, "MSN", 0.4, True, 0.35, "", "", 0.6, 0.0),
+    AUSpec("AU12R", "smileR", +1, "MSN", 0.4, True, 0.35, "", "", 0.6, 0.0),
     AUSpec("AU14L", "sideL", -1, "MW", 0.2, True, 0.3, "", "", 0.6),
     AUSpec("AU14R", "sideR", -1, "MW", 0.2, True, 0.3, "", "", 0.6),
     # beyond the paper
     AUSpec("AU1", "innerBrow", +1, "ENS", 0.15, False, 0.5, "", "", 1.5),
     AUSpec("AU26", "jaw", +1, "ENS", 0.5, False, 0.15, "", "", 3.0),
-    AUSpec("AU15L", "cornerL", +1, "MSN", 0.35, False, 0.8, "", "", 0.6),
-    AUSpec("AU15R", "cornerR", +1, "MSN", 0.35, False, 0.8, "", "", 0.6),
+    AUSpec("AU15L", "cornerL", +1, "MSN", 0.35, False, 0.8, "", "", 0.6, 0.0),
+    AUSpec("AU15R", "cornerR", +1, "MSN", 0.35, False, 0.8, "", "", 0.6, 0.0),
     AUSpec("AU30L", "chin", +1, "MW", 0.3, False, 0.8, "", "", 0.6),
     AUSpec("AU30R", "chin", -1, "MW", 0.3, False, 0.2, "", "", 0.6),
     AUSpec("AU7L", "lowLidL", -1, "IRIS_L", 0.5, False, 0.3, "", "", 3.0),
@@ -119,6 +124,8 @@ AU_TABLE: tuple[AUSpec, ...] = (
     AUSpec("AU17", "chinLip", -1, "MSN", 0.3, False, 0.2, "closed", "", 3.0),
     AUSpec("AU14DL", "lateralL", +1, "MW", 0.15, False, 0.8, "", "AU12L", 3.0),
     AUSpec("AU14DR", "lateralR", +1, "MW", 0.15, False, 0.8, "", "AU12R", 3.0),
+    AUSpec("MSL", "mouthSide", +1, "MW", 0.25, False, 0.5, "", "", 0.6),
+    AUSpec("MSR", "mouthSide", -1, "MW", 0.25, False, 0.5, "", "", 0.6),
 )
 assert tuple(s.key for s in AU_TABLE[:13]) == PAPER_AU_KEYS
 
@@ -137,6 +144,7 @@ SPEC_SIGN = np.array([s.sign for s in AU_TABLE])
 SPEC_FAPU = np.array([MEASURE_INDEX[s.fapu] for s in AU_TABLE])
 SPEC_REST_Q = np.array([s.rest_q for s in AU_TABLE])
 SPEC_REST_TOL = np.array([s.rest_tol for s in AU_TABLE])
+SPEC_REST_BACK = np.array([s.rest_back for s in AU_TABLE])
 _FAPU_IDX = np.array([MEASURE_INDEX[n] for n in FAPU_NAMES])
 
 
@@ -251,6 +259,9 @@ class AUComputer:
         self._iw, self._im = MEASURE_INDEX["width"], MEASURE_INDEX["mouth"]
         self.last_measures = np.zeros(N_MEASURES)
         self.last_raw = np.zeros(len(AU_TABLE))
+        #: the displacements from each measure's typical value (the rest's, not the AU's
+        #: clamped rest), in D_max units: what the plausibility checks look at
+        self.last_dev = np.zeros(len(AU_TABLE))
         self.dead_zone = np.zeros(self._n)
         self._dz_mw = 0.0
         self.set_template(neutral.shape)
@@ -280,6 +291,7 @@ class AUComputer:
             self.dead_zone = dz[:len(AU_TABLE)]
         self._coef = SPEC_SIGN / (rest[SPEC_FAPU] * self._dm)
         self._off = -self._base * self._coef
+        self._dev_off = -rest[SPEC_MEASURE] * self._coef
         self._dz_w = self.dead_zone / self._dm
         mw, msn = float(rest[MEASURE_INDEX["MW"]]), float(rest[MEASURE_INDEX["MSN"]])
         self._mw = mw
@@ -299,10 +311,12 @@ class AUComputer:
         self.last_measures = m
         if correction is not None:
             m = m - correction
-        raw = m[SPEC_MEASURE]
-        raw *= self._coef
-        raw += self._off                       # = (m - rest) * sign / (FAPU * D_max)
+        scaled = m[SPEC_MEASURE]
+        scaled *= self._coef
+        raw = scaled + self._off                # = (m - rest) * sign / (FAPU * D_max)
         self.last_raw = raw
+        scaled += self._dev_off                 # the same from the measure's typical value
+        self.last_dev = scaled
         out = np.empty(N_AUS)
         d = out[:self._n]
         np.subtract(raw, self._dz_w, out=d)

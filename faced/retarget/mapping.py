@@ -38,7 +38,7 @@ from faced.core.linear import LinearMap
 from faced.errors import ConfigError
 from faced.retarget.action_units import AU_INDEX, AU_KEYS
 
-__all__ = ["DEFAULT_TABLE", "LEGACY_CHANNELS", "DEFAULT_DESCRIPTION", "Mapping", "CompiledMapping",
+__all__ = ["DEFAULT_TABLE", "LEGACY_CHANNELS", "LEGACY_ROWS", "DEFAULT_DESCRIPTION", "Mapping", "CompiledMapping",
            "default_mapping", "search_dirs", "read_mapping", "load_mapping"]
 
 #: The built-in default: each AU drives the ARKit shape of the same movement; sided AUs
@@ -47,8 +47,8 @@ DEFAULT_TABLE: dict[str, dict[str, float]] = {
     "jawOpen": {"AU27": 1.0},
     "mouthSmileLeft": {"AU12L": 1.0},
     "mouthSmileRight": {"AU12R": 1.0},
-    "mouthLeft": {"AU14L": 1.0, "AU14R": -1.0},
-    "mouthRight": {"AU14R": 1.0, "AU14L": -1.0},
+    "mouthLeft": {"MSL": 1.0},
+    "mouthRight": {"MSR": 1.0},
     "browOuterUpLeft": {"AU2L": 1.0},
     "browOuterUpRight": {"AU2R": 1.0},
     "browInnerUp": {"AU2L": 0.5, "AU2R": 0.5, "AU1": 0.5},
@@ -89,6 +89,12 @@ DEFAULT_TABLE: dict[str, dict[str, float]] = {
 }
 #: The 25 channels the mapping drove before issue 9 (benchmarks compare against them).
 LEGACY_CHANNELS: tuple[str, ...] = tuple(list(DEFAULT_TABLE)[:25])
+#: Rows of the mapping before issue 9 that changed since: mouth sideways from the paper's
+#: AU14 states (which mix smile and sideways motion; a symmetric smile cancels).
+LEGACY_ROWS: dict[str, dict[str, float]] = {
+    "mouthLeft": {"AU14L": 1.0, "AU14R": -1.0},
+    "mouthRight": {"AU14R": 1.0, "AU14L": -1.0},
+}
 DEFAULT_DESCRIPTION = ("faced's hand-made default: each action unit drives the ARKit shape of "
                        "the same movement on the subject's same side")
 

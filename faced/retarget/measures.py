@@ -76,6 +76,9 @@ PROJECTIONS: dict[str, tuple[str, list[tuple[float, int]]]] = {
     "chinLip": ("down", [(1.0, 57), (-1.0, 33)]),      # lower lip below the nose tip
     "lateralL": ("left", [(1.0, 54)] + _MID),          # mouth corner beside the lips' middle
     "lateralR": ("left", [(-1.0, 48)] + [(-c, p) for c, p in _MID]),
+    # the lips' midline beside the nose tip: the whole mouth moving sideways (a symmetric
+    # smile, which moves the corners apart, leaves it in place)
+    "mouthSide": ("left", [(0.25, 51), (0.25, 57), (0.25, 62), (0.25, 66), (-1.0, 33)]),
     # signed gaps (negative: crossed), for the plausibility checks (regions.py)
     "lidGapL": ("down", [(0.5, 46), (0.5, 47), (-0.5, 43), (-0.5, 44)]),
     "lidGapR": ("down", [(0.5, 40), (0.5, 41), (-0.5, 37), (-0.5, 38)]),

@@ -38,6 +38,9 @@ class NeutralOptions:
                                     "quarter, then one in 3 frames: ~50 s at 30 fps)", min=30, max=100000)
     adaptive_tolerance: float = opt(1.0, "adaptive: scales how far (x each AU's rest_tol x D_max) a rest "
                                           "value may move from the population prior", min=0.0, max=100.0)
+    adaptive_back: float = opt(1.0, "adaptive: scales how far a rest value may move against its AU's "
+                                    "direction (x its rest_back; the lip corners' is 0: a smiling start "
+                                    "must not make the neutral a frown)", min=0.0, max=1.0)
 
 
 @dataclass(frozen=True)
@@ -168,8 +171,8 @@ class RetargetOptions:
 def legacy_options() -> RetargetOptions:
     """The pipeline as it was before issue 9 (benchmarks compare against it): the paper's
     neutral from the first 20 face frames, no noise floors, no plausibility checks."""
-    from faced.retarget.mapping import DEFAULT_TABLE, LEGACY_CHANNELS
+    from faced.retarget.mapping import DEFAULT_TABLE, LEGACY_CHANNELS, LEGACY_ROWS
 
     return RetargetOptions(neutral=NeutralOptions(mode="first", load_at_start=False, save_on_capture=False),
                            robust=RobustOptions(noise_floor=0.0, plausibility=False),
-                           mapping_table={k: dict(DEFAULT_TABLE[k]) for k in LEGACY_CHANNELS})
+                           mapping_table={k: dict(LEGACY_ROWS.get(k, DEFAULT_TABLE[k])) for k in LEGACY_CHANNELS})

@@ -383,7 +383,7 @@ class Retargeter:
         self._aus = comp = au.AUComputer(face, self._d_max)
         n = o.neutral
         self._adaptive = AdaptiveRest(face.shape, comp._dm, window=n.adaptive_window,
-                                      tolerance=n.adaptive_tolerance)
+                                      tolerance=n.adaptive_tolerance, back=n.adaptive_back)
         for w, (a, _) in zip(warm, extra):
             comp.values(w)
             self._adaptive.add(comp.last_measures, tuple(a))
@@ -409,7 +409,7 @@ class Retargeter:
     def _plausible(self, values: np.ndarray, t: float) -> tuple[np.ndarray, str]:
         comp = self._aus
         assert comp is not None and self._guard is not None
-        values, names = self._guard.frame(values, comp.last_raw, comp._dm, comp.last_measures, comp._rest, t)
+        values, names = self._guard.frame(values, comp.last_dev, comp._dm, comp.last_measures, comp._rest, t)
         for n in names:
             self._count(f"implausible_{n}")
         return values, ("implausible shape (held, fading to rest): " + ", ".join(names)) if names else ""

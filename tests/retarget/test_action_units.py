@@ -171,6 +171,30 @@ def test_au14_mouth_sideways(face, geo) -> None:
     assert zero(w["AU14R"])
 
 
+def test_mouth_sideways_from_the_lips_midline(face, geo) -> None:
+    """MSL/MSR (ARKit mouthLeft/Right): the lips' midline (51, 57, 62, 66) beside the nose
+    tip, in MW.  Shift the mouth 0.1 MW to the subject's left: MSL = 0.1 / 0.25; the same
+    shift to the right reads MSR.  A symmetric smile (both corners up and out) moves the
+    midline nowhere: MSL = MSR = 0, where the paper's AU14 reads both corners."""
+    mw = geo.fapu(face)["MW"]
+    mid = [51, 57, 62, 66]
+    for side, key, other in ((1.0, "MSL", "MSR"), (-1.0, "MSR", "MSL")):
+        cur = face.copy()
+        cur[48:68] += side * 0.1 * mw * geo.left(face)
+        w = measure(face, cur)
+        shift = (cur[mid].mean(axis=0) - face[mid].mean(axis=0)) @ geo.left(face) * side
+        assert shift == pytest.approx(0.1 * mw, rel=1e-9)
+        assert w[key] == pytest.approx(0.1 / 0.25, abs=0.02), w[key]
+        assert zero(w[other])
+    smile = face.copy()
+    msn = geo.fapu(face)["MSN"]
+    smile[54] += 0.15 * msn * (-geo.down(face) + 0.5 * geo.left(face))
+    smile[48] += 0.15 * msn * (-geo.down(face) - 0.5 * geo.left(face))
+    w = measure(face, smile)
+    assert w["AU12L"] > 0.2 and w["AU14L"] > 0.05
+    assert zero(w["MSL"]) and zero(w["MSR"])
+
+
 def test_pucker_and_funnel_from_mouth_width(face, geo) -> None:
     """Narrow the mouth by 0.15 MW about its centre: closed -> AU18 (pucker) ~ 0.6;
     the same with the lips apart by 0.3 MSN -> AU22 (funnel)."""

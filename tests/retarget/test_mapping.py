@@ -31,15 +31,19 @@ def test_default_toml_in_package_data_is_the_built_in_table() -> None:
 
 def test_default_covers_the_briefs_pairs() -> None:
     c = mapping.default_mapping().compile()
-    out = dict(zip(c.names, c.apply(vec(AU27=0.6, AU12L=0.3, AU2R=0.5, AU4L=0.7, AU43R=1.0, AU5L=0.4, AU14L=0.5))))
+    out = dict(zip(c.names, c.apply(vec(AU27=0.6, AU12L=0.3, AU2R=0.5, AU4L=0.7, AU43R=1.0, AU5L=0.4, MSL=0.5))))
     assert out["jawOpen"] == pytest.approx(0.6)
     assert out["mouthSmileLeft"] == pytest.approx(0.3) and out["mouthSmileRight"] == 0.0
     assert out["browOuterUpRight"] == pytest.approx(0.5) and out["browInnerUp"] == pytest.approx(0.25)
     assert out["browDownLeft"] == pytest.approx(0.7) and out["eyeBlinkRight"] == 1.0
     assert out["eyeWideLeft"] == pytest.approx(0.4)
     assert out["mouthLeft"] == pytest.approx(0.5) and out["mouthRight"] == 0.0
-    # a symmetric smile reads sideways on both corners; the inhibition cancels it
-    out = dict(zip(c.names, c.apply(vec(AU14L=0.4, AU14R=0.4))))
+    # the paper's AU14 states read a symmetric smile as sideways on both corners: mouth
+    # sideways comes from the lips' midline (MSL/MSR) instead; the legacy rows cancel AU14
+    out = dict(zip(c.names, c.apply(vec(AU14L=0.4, AU14R=0.4, AU12L=0.5, AU12R=0.5))))
+    assert out["mouthLeft"] == 0.0 and out["mouthRight"] == 0.0
+    legacy = mapping.Mapping("legacy", {k: dict(v) for k, v in mapping.LEGACY_ROWS.items()}).compile()
+    out = dict(zip(legacy.names, legacy.apply(vec(AU14L=0.4, AU14R=0.4))))
     assert out["mouthLeft"] == 0.0 and out["mouthRight"] == 0.0
     assert set(c.names) <= set(channels.ARKIT_NAMES)
 
