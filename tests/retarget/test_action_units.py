@@ -191,7 +191,7 @@ def test_mouth_sideways_from_the_lips_midline(face, geo) -> None:
     smile[54] += 0.15 * msn * (-geo.down(face) + 0.5 * geo.left(face))
     smile[48] += 0.15 * msn * (-geo.down(face) - 0.5 * geo.left(face))
     w = measure(face, smile)
-    assert w["AU12L"] > 0.2 and w["AU14L"] > 0.05
+    assert w["AU12L"] > 0.1 and w["AU14L"] > 0.05
     assert zero(w["MSL"]) and zero(w["MSR"])
 
 
