@@ -146,6 +146,7 @@ SPEC_REST_Q = np.array([s.rest_q for s in AU_TABLE])
 SPEC_REST_TOL = np.array([s.rest_tol for s in AU_TABLE])
 SPEC_REST_BACK = np.array([s.rest_back for s in AU_TABLE])
 _FAPU_IDX = np.array([MEASURE_INDEX[n] for n in FAPU_NAMES])
+_JAW, _CHIN = MEASURE_INDEX["jaw"], MEASURE_INDEX["chin"]
 
 
 def states(points: np.ndarray) -> np.ndarray:
@@ -262,6 +263,9 @@ class AUComputer:
         #: the displacements from each measure's typical value (the rest's, not the AU's
         #: clamped rest), in D_max units: what the plausibility checks look at
         self.last_dev = np.zeros(len(AU_TABLE))
+        #: (k, jaw reference): the chin measure is read less k x (jaw - reference)
+        #: (:attr:`faced.retarget.baseline.AdaptiveRest.crosstalk`)
+        self.crosstalk = (0.0, 0.0)
         self.dead_zone = np.zeros(self._n)
         self._dz_mw = 0.0
         self.set_template(neutral.shape)
@@ -311,6 +315,11 @@ class AUComputer:
         self.last_measures = m
         if correction is not None:
             m = m - correction
+        k, ref = self.crosstalk
+        if k:
+            if correction is None:
+                m = m.copy()
+            m[_CHIN] -= k * (m[_JAW] - ref)
         scaled = m[SPEC_MEASURE]
         scaled *= self._coef
         raw = scaled + self._off                # = (m - rest) * sign / (FAPU * D_max)

@@ -61,6 +61,7 @@ def template_from(shapes: list[np.ndarray]) -> au.NeutralFace:
 
 
 _FEATURES = ("yaw", "pitch", "roll", "yaw^2", "pitch^2")
+_JAW, _CHIN = MEASURE_INDEX["jaw"], MEASURE_INDEX["chin"]
 _ANGLE_UNIT = 30.0
 
 
@@ -108,6 +109,8 @@ class AdaptiveRest:
         #: per-measure pose leakage: m ~ rest + features(angles) @ coef (see pose_features)
         self.coef = np.zeros((len(_FEATURES), N_MEASURES))
         self._ridge = ridge
+        #: (k, jaw mean): the chin measure less k x (jaw measure - jaw mean), see _update
+        self.crosstalk = (0.0, 0.0)
 
     @property
     def samples(self) -> int:
@@ -149,6 +152,16 @@ class AdaptiveRest:
             yc = win - win.mean(axis=0)
             self.coef = np.linalg.solve(xc.T @ xc + self._ridge * np.eye(x.shape[1]), xc.T @ yc)
             win = win - (x @ self.coef)
+        if n >= 30:
+            # the chin's sideways offset less what the jaw drop itself moves it (the chin's
+            # depth changes as the jaw opens; on a turned head that reads as sideways)
+            win = win.copy() if win.base is self._win else win
+            jv = win[:, _JAW] - win[:, _JAW].mean()
+            cv = win[:, _CHIN]
+            eps = n * (0.02 * self.prior[MEASURE_INDEX["ENS"]]) ** 2
+            k = float(jv @ (cv - cv.mean())) / (float(jv @ jv) + eps)
+            self.crosstalk = (k, float(win[:, _JAW].mean()))
+            cv -= k * jv
         srt = np.sort(win, axis=0)
         prior = self.prior
         blend = n / (n + self._prior_frames)

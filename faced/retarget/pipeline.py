@@ -405,6 +405,8 @@ class Retargeter:
             rest, per_au = (ad.rest, ad.per_au) if ad is not None else (comp.neutral.states, None)
             dz = self._noise.dead_zone(rest) if self._noise is not None else None
             comp.set_rest(rest, per_au, dz, ad.width if ad is not None else None)
+            if ad is not None:
+                comp.crosstalk = ad.crosstalk
 
     def _plausible(self, values: np.ndarray, t: float) -> tuple[np.ndarray, str]:
         comp = self._aus
