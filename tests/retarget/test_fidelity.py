@@ -105,17 +105,17 @@ POSES = [(35, 0, 0), (-35, 0, 0), (0, 20, 0), (0, -20, 0), (0, 0, 30), (0, 0, -3
 def test_a_turned_neutral_face_stays_neutral(mediapipe_face) -> None:
     """The MediaPipe canonical face, neutral, 0.3 px tracker jitter: 3 s frontal (the
     adaptive neutral, no calibration), then each pose reached over 1 s and held for 1 s,
-    twice.  The first sweep (nothing learned about this head's depth yet) stays <= 0.4 on
-    every channel, the second (depths and pose leakage learned) <= 0.25.  Issue 9's target
-    is 0.1: looking down by 20 degrees still reads as browDown ~0.35, then ~0.2
-    (docs/fidelity.md); the other poses stay within about 0.15."""
+    twice.  The second sweep (depths and pose leakage learned) meets issue 9's target:
+    every channel <= 0.1 (measured: <= 0.08).  The first sweep (nothing learned about this
+    head yet) stays <= 0.2 (measured: looking down 20 degrees reads browDown 0.15, a 35
+    degree turn mouthClose 0.13; docs/fidelity.md)."""
     rng = np.random.default_rng(5)
     rt = Retargeter(default_options())
     t = 0.0
     for _ in range(90):
         rt.update(Landmarks(shot(mediapipe_face, (0, 0, 0), rng, 0.3), 1.0, SIZE, t), t)
         t += 1 / RATE
-    for sweep, limit in enumerate((0.4, 0.25)):
+    for sweep, limit in enumerate((0.2, 0.1)):
         worst: dict[tuple, tuple[str, float]] = {}
         for target in POSES:
             for k in range(60):
@@ -186,7 +186,9 @@ def smile(face: np.ndarray, geo, amount: float) -> np.ndarray:
 
 def test_a_laughing_start_is_not_taken_as_rest(mediapipe_face, geo) -> None:
     """No calibration: the user starts laughing for 2 s, then rests, then smiles again.
-    From 3 s on the rest face reads <= 0.15 everywhere and the smile still reads."""
+    From 3 s on the rest face reads <= 0.05 everywhere (the lip corners' rest never moves
+    against their AU, so the laugh cannot make the neutral a frown) and the smile still
+    reads."""
     rng = np.random.default_rng(2)
     neutral = shot(mediapipe_face, (5, -5, 0))
     laugh = smile(neutral, geo, 0.35)
@@ -204,7 +206,7 @@ def test_a_laughing_start_is_not_taken_as_rest(mediapipe_face, geo) -> None:
             smile_seen = max(smile_seen, min(res.weights["mouthSmileLeft"], res.weights["mouthSmileRight"]))
         if i == 20:
             assert res.calibrated                        # usable long before 3 s
-    assert rest_max[1] <= 0.15, rest_max
+    assert rest_max[1] <= 0.05, rest_max
     assert smile_seen >= 0.3, smile_seen
 
 
