@@ -1,0 +1,111 @@
+"""The webcam source runs in its own process by default (layer key isolate): its samples,
+health and commands cross the process boundary, and a crash of that process is survived."""
+
+import errno
+import os
+import shutil
+import signal
+import threading
+import time
+
+from faced.devices.trackers.dlib import find_model
+from faced.sources.webcam import LOADING
+from faced.testing import DaemonProcess
+
+
+def webcam_status(d):
+    return d.ctl("status")["status"]["sources"]["webcam"]
+
+
+def test_webcam_process_crash_is_restarted_and_publishing_goes_on(carphone):
+    extra = f'[sources.webcam]\nvideo = "{carphone}"\nloop = true\n'
+    with DaemonProcess(extra=extra, disable=("idle",)) as d, d.subscriber(("frame",)) as sub:
+        assert sub.wait_for(lambda f: f["sources"]["regions"]["mouth"] == "webcam", 60), d.log()
+        w = webcam_status(d)
+        pid = w["process"]["pid"]
+        assert w["process"]["alive"] and pid != d.proc.pid and w["process"]["daemon_pid"] == d.proc.pid
+        assert w["kind"] == "webcam" and "camera" in w  # the child's own health crosses over
+        # commands reach the child and come back with its answer
+        r = d.ctl("calibrate")
+        assert r["ok"] and r["calibrated"]["webcam"]["calibrating"] is True, r
+        r = d.ctl("source.command", name="webcam", command="nonsense")
+        assert r["ok"] is False and "no command 'nonsense'" in r["error"]
+        # kill the tracker process: the layer fades out, the stream goes on, it comes back
+        os.kill(pid, signal.SIGKILL)
+        f = sub.wait_for(lambda f: f["sources"]["regions"]["mouth"] != "webcam", 10)
+        assert f is not None
+        seqs = [sub.next_frame(timeout=1.0)["seq"] for _ in range(20)]
+        assert seqs == list(range(seqs[0], seqs[0] + 20))
+        assert sub.wait_for(lambda f: f["sources"]["regions"]["mouth"] == "webcam", 60), d.log()
+        w = webcam_status(d)
+        assert w["process"]["restarts"] == 1 and w["process"]["exit_codes"] == [-signal.SIGKILL]
+        assert w["process"]["pid"] != pid
+        assert w["counters"]["process_exits"] == 1
+        assert "its process exited with code -9" in d.log()
+        # disabling the source ends its process
+        assert d.ctl("source.disable", name="webcam")["ok"]
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and webcam_status(d)["process"]["alive"]:
+            time.sleep(0.1)
+        assert not webcam_status(d)["process"]["alive"]
+
+
+def test_isolation_can_be_turned_off(carphone):
+    extra = f'[sources.webcam]\nisolate = false\nvideo = "{carphone}"\nloop = true\n'
+    with DaemonProcess(extra=extra, disable=("idle",)) as d, d.subscriber(("frame",)) as sub:
+        assert sub.wait_for(lambda f: f["sources"]["regions"]["mouth"] == "webcam", 60), d.log()
+        assert "process" not in webcam_status(d)
+
+
+def _feed(fifo, model) -> threading.Thread | None:
+    """Write the real model into the pipe the webcam process reads it from (None when
+    nobody has the pipe open: nothing is waiting for it)."""
+    try:
+        fd = os.open(fifo, os.O_WRONLY | os.O_NONBLOCK)
+    except OSError as err:
+        if err.errno == errno.ENXIO:
+            return None
+        raise
+    os.set_blocking(fd, True)
+
+    def run() -> None:
+        with os.fdopen(fd, "wb") as out, open(model, "rb") as src:
+            shutil.copyfileobj(src, out)
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    return thread
+
+
+def test_the_face_model_loads_while_the_daemon_publishes(carphone, tmp_path):
+    """The model path is a pipe the test fills only once it has seen the daemon publish
+    its other layers while the webcam source says it is loading the model: no timing."""
+    fifo = tmp_path / "model.dat"
+    os.mkfifo(fifo)
+    extra = (f'[sources.webcam]\nvideo = "{carphone}"\nloop = true\n'
+             f'[sources.webcam.dlib]\nmodel = "{fifo}"\n')
+    feeder = None
+    with DaemonProcess(extra=extra) as d, d.subscriber(("frame",)) as sub:
+        try:
+            deadline = time.monotonic() + 60
+            w = webcam_status(d)
+            while w["message"] != LOADING and time.monotonic() < deadline:
+                time.sleep(0.05)
+                w = webcam_status(d)
+            assert w["state"] == "waiting" and w["message"] == LOADING, w
+            frames = [sub.next_frame(timeout=5.0) for _ in range(30)]
+            assert all(f is not None for f in frames)
+            seqs = [f["seq"] for f in frames]
+            assert seqs == list(range(seqs[0], seqs[0] + 30))       # the daemon publishes
+            assert all(f["sources"]["regions"]["mouth"] != "webcam" for f in frames)
+            assert webcam_status(d)["message"] == LOADING           # the pipe is still empty
+        finally:       # the webcam process opens the pipe once its imports are done
+            deadline = time.monotonic() + 60
+            while (feeder := _feed(fifo, find_model())) is None and time.monotonic() < deadline:
+                time.sleep(0.05)
+        assert feeder is not None, "the webcam process never opened the model"
+        assert sub.wait_for(lambda f: f["sources"]["regions"]["mouth"] == "webcam", 60), d.log()
+        deadline = time.monotonic() + 10      # its health follows every 0.25 s
+        while (w := webcam_status(d))["state"] != "ok" and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert w["state"] == "ok" and w["tracking"]["faces"] > 0, w
+        feeder.join(10)
