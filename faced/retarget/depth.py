@@ -19,15 +19,16 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["DepthLearner", "LEARNED", "LIPS"]
+__all__ = ["DepthLearner", "LEARNED", "LIPS", "CHIN"]
 
 
 #: Points whose depth is learned: the chin, brows, nose, eyes and lips (points on the face).
 #: The rest of the jaw contour is a silhouette that slides over the cheek as the head turns:
-#: it keeps the generic depth.  The lips move with expressions: they learn only from frames
-#: the caller marks as a resting mouth.
+#: it keeps the generic depth.  The lips and the chin move with expressions (the chin with
+#: the jaw): they learn only from frames the caller marks as a resting mouth.
 LEARNED = np.r_[8, np.arange(17, 68)]
 LIPS = np.arange(48, 68)
+CHIN = np.array([8])
 
 
 class DepthLearner:
@@ -48,7 +49,7 @@ class DepthLearner:
         self.updates = 0
 
     def add(self, points: np.ndarray, r_cam: np.ndarray, t: np.ndarray, k: np.ndarray,
-            mouth_at_rest: bool = True) -> bool:
+            mouth_at_rest: bool = True, jaw_at_rest: bool = True) -> bool:
         """One frame: pixel landmarks (68, 2) and the pose solved against :attr:`model`.
         True when the model changed (set it on the pose solver)."""
         p = self.model @ r_cam.T + t                        # camera coordinates (68, 3)
@@ -66,6 +67,9 @@ class DepthLearner:
         if not mouth_at_rest:
             a[LIPS] = 0.0
             b[LIPS] = 0.0
+        if not jaw_at_rest:
+            a[CHIN] = 0.0
+            b[CHIN] = 0.0
         self._a += a
         self._b += b
         self._frames += 1

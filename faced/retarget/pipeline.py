@@ -50,6 +50,7 @@ _HEAD = slice(_N, _N + 3)
 _NV = _N + 3            # the main filtered vector: AUs, then head angles
 _BLINK = (au.AU_INDEX["AU43L"], au.AU_INDEX["AU43R"])
 _MOUTH = np.array([i for i, k in enumerate(au.AU_KEYS) if region_of(k) == "mouth"])
+_JAW = np.array([au.AU_INDEX["AU27"]])     # lips apart: the jaw is open (AU26 alone reads the chin's depth error)
 _DEPTH_FROM_DEG = 8.0   # only turned views (|yaw| or |pitch| above this) teach the depths
 WARM_UP = 10            # adaptive neutral: face frames before the first weights
 _LOOK_IDX = np.array([channels.ARKIT_NAMES.index(n) for n in LOOK_NAMES], dtype=int)
@@ -288,7 +289,8 @@ class Retargeter:
             self._turned += 1
             turned = self._turned % 3 == 0
         if est is not None and turned and self._depth is not None and self._depth.add(
-                pts, est.r_cam, est.t, est.k, bool((self._last[_MOUTH] < 0.05).all())):  # mouth at rest
+                pts, est.r_cam, est.t, est.k, bool((self._last[_MOUTH] < 0.05).all()),   # mouth at rest
+                bool((self._last[_JAW] < 0.05).all())):                                  # jaw closed
             assert self._pose is not None
             self._pose.set_model(self._depth.model, keep_track=True)
         if o.compensate_rotation and est is not None and abs(est.angles[0]) < 75 and abs(est.angles[1]) < 75:

@@ -133,6 +133,43 @@ def test_a_turned_neutral_face_stays_neutral(mediapipe_face) -> None:
         assert not bad, (sweep, bad)
 
 
+_LOWER_FACE = list(range(3, 14)) + [55, 56, 57, 58, 59, 65, 66, 67]
+
+
+def open_jaw(face: np.ndarray, deg: float) -> np.ndarray:
+    """The 3D face with the jaw opened by ``deg``: the lower jaw contour, chin and lower lip
+    rotated about the hinge axis (through the jaw contour's ends, 0 and 16), so the chin
+    moves down and back as a real jaw does."""
+    p = face.copy()
+    pivot = np.array([0.0, face[[0, 16], 1].mean(), face[[0, 16], 2].mean()])
+    a = -np.radians(deg)
+    c, s = np.cos(a), np.sin(a)
+    q = p[_LOWER_FACE] - pivot
+    p[_LOWER_FACE] = np.column_stack([q[:, 0], q[:, 1] * c + q[:, 2] * s, q[:, 2] * c - q[:, 1] * s]) + pivot
+    return p
+
+
+@pytest.mark.parametrize("yaw", [30.0, -25.0])
+def test_talking_with_the_head_turned_is_not_jaw_sideways(mediapipe_face, yaw) -> None:
+    """The MediaPipe face turned and held, 3 s still, then talking (the jaw opening 0-12
+    degrees at 3 Hz, 0.3 px jitter).  The chin's depth changes as the jaw opens, which on a
+    turned head reads as the chin moving sideways: from 5 s on jawLeft/Right stay <= 0.1
+    while jawOpen reads (measured <= 0.03; before the chin's depth was kept from learning
+    on an open jaw and the jaw drop's share taken out of the chin's offset: 0.14-0.22)."""
+    rng = np.random.default_rng(7)
+    rt = Retargeter(default_options())
+    t, sideways, opened = 0.0, 0.0, 0.0
+    for i in range(300):
+        deg = 0.0 if i < 90 else 6.0 * (1.0 - np.cos(2 * np.pi * 3 * (i - 90) / RATE))
+        res = rt.update(Landmarks(shot(open_jaw(mediapipe_face, deg), (yaw, 0, 0), rng, 0.3), 1.0, SIZE, t), t)
+        t += 1 / RATE
+        if i >= 150:
+            sideways = max(sideways, res.weights["jawLeft"], res.weights["jawRight"])
+            opened = max(opened, res.weights["jawOpen"])
+    assert opened >= 0.4, opened
+    assert sideways <= 0.1, sideways
+
+
 # ---- noise floor on a real still face at 176x144 ----------------------------------------------
 def test_a_still_real_face_at_176x144_stays_at_rest(carphone) -> None:
     """carphone's first frame (a real face, 176x144) repeated with fresh sensor noise
@@ -208,6 +245,53 @@ def test_a_laughing_start_is_not_taken_as_rest(mediapipe_face, geo) -> None:
             assert res.calibrated                        # usable long before 3 s
     assert rest_max[1] <= 0.05, rest_max
     assert smile_seen >= 0.3, smile_seen
+
+
+def test_a_real_smiling_start_does_not_make_the_neutral_a_frown() -> None:
+    """py-feat's single_face.mp4 (a real woman, 640x360, neutral then smiling) played
+    backwards and mirrored, tracked by dlib: the daemon starts on her smile with the head
+    turned the other way and ends on her neutral face.  No calibration.  From 2 s in the
+    lip corners never read as a frown (<= 0.2, measured 0.11; before the corners' rest was
+    bounded against their direction this read 0.7, docs/fidelity.md) and mouth sideways
+    stays <= 0.1."""
+    import cv2
+
+    from faced.devices import trackers
+    from faced.retarget.checks import mirror_landmarks
+    spec = importlib.util.find_spec("feat")
+    if spec is None or not spec.submodule_search_locations:
+        pytest.fail("py-feat (its test videos) is not installed: requirements/nodeps-retarget.txt")
+    video = Path(list(spec.submodule_search_locations)[0]) / "tests" / "data" / "single_face.mp4"
+    cap = cv2.VideoCapture(str(video))
+    images = []
+    while True:
+        ok, img = cap.read()
+        if not ok:
+            break
+        images.append(img)
+    cap.release()
+    assert len(images) > 60, len(images)
+    tracker = trackers.create("dlib")
+    try:
+        tracked = [tracker.track(img, i / RATE) for i, img in enumerate(images)]
+    finally:
+        tracker.close()
+    width = images[0].shape[1]
+    rt = Retargeter(default_options())
+    frown = side = 0.0
+    faces = 0
+    for k, lm in enumerate(reversed(tracked)):
+        t = k / RATE
+        if lm is not None:
+            lm = Landmarks(mirror_landmarks(lm.points, width), lm.confidence, lm.frame_size, t)
+        res = rt.update(lm, t)
+        if t >= 2.0 and res.face:
+            faces += 1
+            frown = max(frown, res.weights["mouthFrownLeft"], res.weights["mouthFrownRight"])
+            side = max(side, res.weights["mouthLeft"], res.weights["mouthRight"])
+    assert faces >= 5, faces
+    assert frown <= 0.2, frown
+    assert side <= 0.1, side
 
 
 def test_calibrate_still_wins_over_the_adaptive_neutral(mediapipe_face, geo) -> None:
