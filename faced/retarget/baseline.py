@@ -86,11 +86,10 @@ class AdaptiveRest:
 
     def __init__(self, template: np.ndarray, d_max: np.ndarray, *, window: int = 600, every: int = 3,
                  refresh: int = 10, prior_frames: int = 0, tolerance: float = 1.0,
-                 ridge: float = 60.0, back: float = 1.0) -> None:
+                 ridge: float = 60.0) -> None:
         self.prior = Measurer(template).measure(as_complex(prior_shape(template)))
         self._d_max = np.asarray(d_max, dtype=float)
         self._tol = tolerance
-        self._back = back
         self._win = np.empty((window, N_MEASURES))
         self._pose = np.zeros((window, 3))
         self._n = 0          # samples kept
@@ -179,9 +178,10 @@ class AdaptiveRest:
         p = prior[au.SPEC_MEASURE]
         tol = self._tol * au.SPEC_REST_TOL * self._d_max * rest[au.SPEC_FAPU]
         # towards the AU's own direction the full tolerance (the person's own face), against
-        # it only ``back`` of it: a rest taken from the opposite expression would read as this AU
+        # it only its rest_back share: a rest taken from the opposite expression would read as
+        # this AU on every neutral frame
         fwd = au.SPEC_SIGN * (q - p)
-        self.per_au = p + au.SPEC_SIGN * np.clip(fwd, -self._back * au.SPEC_REST_BACK * tol, tol) * blend
+        self.per_au = p + au.SPEC_SIGN * np.clip(fwd, -au.SPEC_REST_BACK * tol, tol) * blend
         self.rest = rest
         # the mouth width rests at its usual narrowest for pucker/funnel and at its usual
         # widest for stretch, each within +-15 % of the prior

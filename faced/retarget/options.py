@@ -38,9 +38,6 @@ class NeutralOptions:
                                     "quarter, then one in 3 frames: ~50 s at 30 fps)", min=30, max=100000)
     adaptive_tolerance: float = opt(1.0, "adaptive: scales how far (x each AU's rest_tol x D_max) a rest "
                                           "value may move from the population prior", min=0.0, max=100.0)
-    adaptive_back: float = opt(1.0, "adaptive: scales how far a rest value may move against its AU's "
-                                    "direction (x its rest_back; the lip corners' is 0: a smiling start "
-                                    "must not make the neutral a frown)", min=0.0, max=1.0)
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,7 @@ from faced import channels
 from faced.errors import DeviceError, SourceError
 from faced.retarget import action_units as au
 from faced.retarget.filters import OneEuro, Presence, SmallOneEuro
-from faced.retarget.gaze import LOOK_NAMES, GazeEstimator, look_weights
+from faced.retarget.gaze import GazeEstimator
 from faced.retarget.baseline import AdaptiveRest, NoiseFloor, template_from
 from faced.retarget.checks import input_causes, mirror_landmarks, validate
 from faced.retarget.depth import DepthLearner
@@ -39,7 +39,8 @@ from faced.retarget.learned import LearnedChannels
 from faced.retarget.mapping import Mapping, load_mapping
 from faced.retarget.regions import RegionGuard, au_head_filter, region_of
 from faced.retarget.neutral import NeutralTracker
-from faced.retarget.pose import PoseSolver, euler_to_quat, frontalise_complex, personal_model
+from faced.retarget.output import ResultBuilder
+from faced.retarget.pose import PoseSolver, frontalise_complex, personal_model
 from faced.retarget.options import RetargetOptions
 from faced.retarget.types import Landmarks, RetargetResult
 
@@ -53,7 +54,6 @@ _MOUTH = np.array([i for i, k in enumerate(au.AU_KEYS) if region_of(k) == "mouth
 _JAW = np.array([au.AU_INDEX["AU27"]])     # lips apart: the jaw is open (AU26 alone reads the chin's depth error)
 _DEPTH_FROM_DEG = 8.0   # only turned views (|yaw| or |pitch| above this) teach the depths
 WARM_UP = 10            # adaptive neutral: face frames before the first weights
-_LOOK_IDX = np.array([channels.ARKIT_NAMES.index(n) for n in LOOK_NAMES], dtype=int)
 
 
 class Retargeter:
@@ -70,7 +70,6 @@ class Retargeter:
             mapping = Mapping("inline", {k: dict(v) for k, v in o.mapping_table.items()})
         self.mapping = mapping or load_mapping(o.mapping)
         self._map = self.mapping.compile()
-        self._map_idx = np.array([channels.ARKIT_NAMES.index(n) for n in self._map.names], dtype=int)
         self._d_max = dict(o.d_max)
         unknown = sorted(set(self._d_max) - set(au.AU_KEYS))
         if unknown:
@@ -93,9 +92,6 @@ class Retargeter:
         self._filter = self._make_filter()
         f = o.filters
         self._presence = Presence(f.min_confidence, f.full_confidence, f.fade_in_ms / 1000.0, f.fade_out_ms / 1000.0)
-        self._head_scale = tuple(float(v) for v in o.pose.scale)
-        self._head_offset = tuple(float(v) for v in o.pose.offset)
-        self._head_limit = tuple(float(v) for v in o.pose.limits)
         self._last = np.zeros(_NV)
         g = o.filters.gaze
         self._gaze_filter = SmallOneEuro(4, g.min_cutoff, g.beta, g.d_cutoff)
@@ -110,8 +106,7 @@ class Retargeter:
         self._noise = NoiseFloor(r.noise_floor, r.noise_prior_px) if r.noise_floor > 0 else None
         self._guard = RegionGuard(r.limit, r.hold_ms / 1000.0) if r.plausibility else None
         self._learned = LearnedChannels(o.method, o.learned_channels, o.filters) if o.method != "aus" else None
-        self._learned_idx = np.array([channels.ARKIT_NAMES.index(n) for n in self._learned.names]
-                                     if self._learned is not None else [], dtype=int)
+        self._output = ResultBuilder(o, self._map, self._learned)
         self._prev_pts: np.ndarray | None = None
         self._depth: DepthLearner | None = None
         self._turned = 0
@@ -385,7 +380,7 @@ class Retargeter:
         self._aus = comp = au.AUComputer(face, self._d_max)
         n = o.neutral
         self._adaptive = AdaptiveRest(face.shape, comp._dm, window=n.adaptive_window,
-                                      tolerance=n.adaptive_tolerance, back=n.adaptive_back)
+                                      tolerance=n.adaptive_tolerance)
         for w, (a, _) in zip(warm, extra):
             comp.values(w)
             self._adaptive.add(comp.last_measures, tuple(a))
@@ -419,53 +414,5 @@ class Retargeter:
         return values, ("implausible shape (held, fading to rest): " + ", ".join(names)) if names else ""
 
     def _result(self, strength: float, t: float, face: bool, note: str) -> RetargetResult:
-        o = self.options
-        last = self._last
-        aus = last[:_N]                 # in [0, 1]: AUs are clamped and One Euro is a convex blend
-        if strength != 1.0:
-            aus = aus * strength
-        lrn = self._learned
-        arkit = np.full(channels.N_ARKIT, np.nan)
-        if lrn is not None and lrn.last is not None:
-            if lrn.method == "learned":
-                weights = {}
-            else:
-                mapped = self._map.apply(aus)
-                arkit[self._map_idx] = mapped
-                weights = dict(zip(self._map.names, mapped.tolist()))
-            scores = lrn.last * strength
-            arkit[self._learned_idx] = scores
-            weights.update(zip(lrn.names, scores.tolist()))
-        else:
-            mapped = self._map.apply(aus)
-            arkit[self._map_idx] = mapped
-            weights = dict(zip(self._map.names, mapped.tolist()))
-        yaw, pitch, roll = last[_HEAD].tolist()
-        sy, sp, sr = self._head_scale
-        oy, op, orr = self._head_offset
-        ly, lp, lr = self._head_limit
-        yaw = min(max(yaw * sy + oy, -ly), ly) * strength
-        pitch = min(max(pitch * sp + op, -lp), lp) * strength
-        roll = min(max(roll * sr + orr, -lr), lr) * strength
-        gaze = None
-        if self._gaze is not None and (face or strength > 0):
-            g = self._last_gaze.tolist()
-            if all(math.isfinite(v) for v in g):
-                g = [v * strength for v in g]
-                gaze = {"left": (g[0], g[1]), "right": (g[2], g[3])}
-                look = look_weights((g[:2], g[2:]), o.gaze.look_max)
-                weights.update(look)
-                arkit[_LOOK_IDX] = list(look.values())
-        return RetargetResult(
-            weights=weights,
-            aus=dict(zip(au.AU_KEYS, aus.tolist())),
-            head=(yaw, pitch, roll),
-            quat=euler_to_quat(yaw, pitch, roll),
-            gaze=gaze,
-            face=face,
-            confidence=float(strength),
-            calibrated=self._aus is not None,
-            t=float(t),
-            note=note,
-            arkit=arkit,
-        )
+        gaze = self._last_gaze if self._gaze is not None and (face or strength > 0) else None
+        return self._output(self._last, gaze, strength, t, face, self._aus is not None, note)

@@ -62,6 +62,30 @@ def test_calibrates_on_20_face_frames_then_weights_follow(face, geo) -> None:
     assert res.quat == pytest.approx(channels.euler_to_quat(*res.head), abs=1e-12)
 
 
+@pytest.mark.parametrize("with_iris", [False, True])
+def test_the_arkit_array_is_the_weights_dict(face, geo, with_iris) -> None:
+    """``result.arkit`` (what the webcam source publishes from) holds exactly the weights
+    dict's values at their ARKit indices and NaN for every channel not driven, on every
+    frame: calibrating, expressive, with gaze (eyeLook* from tracker irises) and fading out."""
+    rt = Retargeter(geo.options())
+    size = size_of(face)
+    iris = np.array([face[42:48].mean(axis=0), face[36:42].mean(axis=0)]) if with_iris else None
+    seen_look = False
+    for i in range(60):
+        shape = opened(face, geo, 0.5) if 30 <= i < 40 else face
+        lm = Landmarks(shape, 1.0, size, i / RATE, iris=iris) if i < 50 else None
+        res = rt.update(lm, i / RATE)
+        assert res.arkit.shape == (channels.N_ARKIT,)
+        driven = {channels.ARKIT_NAMES[j] for j in np.flatnonzero(np.isfinite(res.arkit))}
+        assert driven == set(res.weights)
+        for name, v in res.weights.items():
+            assert res.arkit[channels.ARKIT_NAMES.index(name)] == v
+        seen_look = seen_look or "eyeLookInLeft" in driven
+        if 30 <= i < 40:
+            assert res.arkit[channels.ARKIT_NAMES.index("jawOpen")] > 0.1
+    assert seen_look == with_iris
+
+
 def test_smoothing_lags_a_step_and_settles(face, geo) -> None:
     rt = Retargeter(geo.options(filters=FilterOptions()))
     calibrate(rt, face, rng=np.random.default_rng(0))

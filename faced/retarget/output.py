@@ -1,0 +1,86 @@
+"""The pipeline's last stage: smoothed AUs, head angles and gaze -> one RetargetResult.
+
+Consumes per frame the filtered vector (AUs then yaw, pitch, roll), the face presence
+strength, the smoothed learned blendshapes (or None) and the smoothed gaze angles; emits
+the :class:`RetargetResult` with the weights both as a dict and as an ARKit-ordered array
+(``arkit``, NaN for channels not driven).  Everything that does not change per frame (the
+mapping's output indices, the head scale, offsets and limits) is prepared at construction.
+Pure module.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from faced import channels
+from faced.retarget import action_units as au
+from faced.retarget.gaze import LOOK_NAMES, look_weights
+from faced.retarget.learned import LearnedChannels
+from faced.retarget.mapping import CompiledMapping
+from faced.retarget.options import RetargetOptions
+from faced.retarget.pose import euler_to_quat
+from faced.retarget.types import RetargetResult
+
+__all__ = ["ResultBuilder"]
+
+_N = au.N_AUS
+_LOOK_IDX = np.array([channels.ARKIT_NAMES.index(n) for n in LOOK_NAMES], dtype=int)
+
+
+def _arkit_index(names: tuple[str, ...]) -> np.ndarray:
+    return np.array([channels.ARKIT_NAMES.index(n) for n in names], dtype=int)
+
+
+class ResultBuilder:
+    """Builds the frame's :class:`RetargetResult` (module doc)."""
+
+    def __init__(self, options: RetargetOptions, mapping: CompiledMapping, learned: LearnedChannels | None) -> None:
+        self._map = mapping
+        self._map_idx = _arkit_index(mapping.names)
+        self._learned = learned
+        self._learned_idx = _arkit_index(learned.names) if learned is not None else _arkit_index(())
+        p = options.pose
+        self._scale = tuple(float(v) for v in p.scale)
+        self._offset = tuple(float(v) for v in p.offset)
+        self._limit = tuple(float(v) for v in p.limits)
+        self._look_max = options.gaze.look_max
+        self._nan = np.full(channels.N_ARKIT, np.nan)
+
+    def __call__(self, last: np.ndarray, gaze_angles: np.ndarray | None, strength: float, t: float,
+                 face: bool, calibrated: bool, note: str) -> RetargetResult:
+        """``last``: (N_AUS + 3,) filtered AUs and head angles; ``gaze_angles``: (4,) smoothed
+        (yaw, pitch) left then right, or None without gaze."""
+        aus = last[:_N]                 # in [0, 1]: AUs are clamped and One Euro is a convex blend
+        if strength != 1.0:
+            aus = aus * strength
+        lrn = self._learned
+        arkit = self._nan.copy()
+        weights: dict[str, float] = {}
+        if lrn is None or lrn.last is None or lrn.method != "learned":
+            mapped = self._map.apply(aus)
+            arkit[self._map_idx] = mapped
+            weights = dict(zip(self._map.names, mapped.tolist()))
+        if lrn is not None and lrn.last is not None:
+            scores = lrn.last * strength
+            arkit[self._learned_idx] = scores
+            weights.update(zip(lrn.names, scores.tolist()))
+        yaw, pitch, roll = last[_N:_N + 3].tolist()
+        (sy, sp, sr), (oy, op, orr), (ly, lp, lr) = self._scale, self._offset, self._limit
+        yaw = min(max(yaw * sy + oy, -ly), ly) * strength
+        pitch = min(max(pitch * sp + op, -lp), lp) * strength
+        roll = min(max(roll * sr + orr, -lr), lr) * strength
+        gaze = None
+        if gaze_angles is not None:
+            g = gaze_angles.tolist()
+            if all(math.isfinite(v) for v in g):
+                g = [v * strength for v in g]
+                gaze = {"left": (g[0], g[1]), "right": (g[2], g[3])}
+                look = look_weights((g[:2], g[2:]), self._look_max)
+                weights.update(look)
+                arkit[_LOOK_IDX] = list(look.values())
+        return RetargetResult(weights=weights, aus=dict(zip(au.AU_KEYS, aus.tolist())), head=(yaw, pitch, roll),
+                              quat=euler_to_quat(yaw, pitch, roll), gaze=gaze, face=face,
+                              confidence=float(strength), calibrated=calibrated, t=float(t), note=note,
+                              arkit=arkit)
