@@ -64,7 +64,11 @@ class AUSpec:
     takes as this AU's rest value and ``rest_tol`` how far (x D_max) that rest may be from
     the population prior (docs/retarget.md); ``gate``: "closed" multiplies the
     weight by (1 - mouth openness) (lip thickness means little with the lips apart);
-    ``minus``: an AU whose weight is subtracted (a dimple is a lateral pull that is not a smile).
+    ``minus``: an AU whose weight is subtracted (a dimple is a lateral pull that is not a smile);
+    ``rest_back``: the share of that tolerance the rest may move *against* the AU's
+    direction (0 for the lip corners: smile and frown are each other's opposite, and a
+    smiling start would otherwise read every later neutral frame as a frown, a sad start
+    every later one as a smile).
     """
 
     key: str
@@ -77,6 +81,7 @@ class AUSpec:
     gate: str = ""
     minus: str = ""
     rest_tol: float = 1.0
+    rest_back: float = 1.0
 
 
 #: Signs: brow state grows when the brow rises (AU2) and shrinks when it lowers (AU4);
@@ -93,15 +98,15 @@ AU_TABLE: tuple[AUSpec, ...] = (
     AUSpec("AU5R", "lidR", +1, "IRIS_R", 0.6, True, 0.9, "", "", 3.0),
     AUSpec("AU43L", "lidL", -1, "IRIS_L", 0.4, True, 0.6, "", "", 3.0),
     AUSpec("AU43R", "lidR", -1, "IRIS_R", 0.4, True, 0.6, "", "", 3.0),
-    AUSpec("AU12L", "smileL", +1, "MSN", 0.4, True, 0.35, "", "", 0.6),
-    AUSpec("AU12R", "smileR", +1, "MSN", 0.4, True, 0.35, "", "", 0.6),
+    AUSpec("AU12L", "smileL", +1, "MSN", 0.4, True, 0.35, "", "", 0.6, 0.0),
+    AUSpec("AU12R", "smileR", +1, "MSN", 0.4, True, 0.35, "", "", 0.6, 0.0),
     AUSpec("AU14L", "sideL", -1, "MW", 0.2, True, 0.3, "", "", 0.6),
     AUSpec("AU14R", "sideR", -1, "MW", 0.2, True, 0.3, "", "", 0.6),
     # beyond the paper
     AUSpec("AU1", "innerBrow", +1, "ENS", 0.15, False, 0.5, "", "", 1.5),
     AUSpec("AU26", "jaw", +1, "ENS", 0.5, False, 0.15, "", "", 3.0),
-    AUSpec("AU15L", "cornerL", +1, "MSN", 0.35, False, 0.8, "", "", 0.6),
-    AUSpec("AU15R", "cornerR", +1, "MSN", 0.35, False, 0.8, "", "", 0.6),
+    AUSpec("AU15L", "cornerL", +1, "MSN", 0.35, False, 0.8, "", "", 0.6, 0.0),
+    AUSpec("AU15R", "cornerR", +1, "MSN", 0.35, False, 0.8, "", "", 0.6, 0.0),
     AUSpec("AU30L", "chin", +1, "MW", 0.3, False, 0.8, "", "", 0.6),
     AUSpec("AU30R", "chin", -1, "MW", 0.3, False, 0.2, "", "", 0.6),
     AUSpec("AU7L", "lowLidL", -1, "IRIS_L", 0.5, False, 0.3, "", "", 3.0),
@@ -119,6 +124,8 @@ AU_TABLE: tuple[AUSpec, ...] = (
     AUSpec("AU17", "chinLip", -1, "MSN", 0.3, False, 0.2, "closed", "", 3.0),
     AUSpec("AU14DL", "lateralL", +1, "MW", 0.15, False, 0.8, "", "AU12L", 3.0),
     AUSpec("AU14DR", "lateralR", +1, "MW", 0.15, False, 0.8, "", "AU12R", 3.0),
+    AUSpec("MSL", "mouthSide", +1, "MW", 0.25, False, 0.5, "", "", 0.6),
+    AUSpec("MSR", "mouthSide", -1, "MW", 0.25, False, 0.5, "", "", 0.6),
 )
 assert tuple(s.key for s in AU_TABLE[:13]) == PAPER_AU_KEYS
 
@@ -137,7 +144,9 @@ SPEC_SIGN = np.array([s.sign for s in AU_TABLE])
 SPEC_FAPU = np.array([MEASURE_INDEX[s.fapu] for s in AU_TABLE])
 SPEC_REST_Q = np.array([s.rest_q for s in AU_TABLE])
 SPEC_REST_TOL = np.array([s.rest_tol for s in AU_TABLE])
+SPEC_REST_BACK = np.array([s.rest_back for s in AU_TABLE])
 _FAPU_IDX = np.array([MEASURE_INDEX[n] for n in FAPU_NAMES])
+_JAW, _CHIN = MEASURE_INDEX["jaw"], MEASURE_INDEX["chin"]
 
 
 def states(points: np.ndarray) -> np.ndarray:
@@ -229,7 +238,7 @@ class AUComputer:
 
     The rest values can be replaced per AU (:meth:`set_rest`, the adaptive neutral does),
     and a dead zone per table AU (in D units, the noise floor) is subtracted before the
-    D_max scaling.  Emits: a list of N_AUS floats in [0, 1]; ``last_measures`` keeps the
+    D_max scaling.  Emits: an (N_AUS,) array in [0, 1]; ``last_measures`` keeps the
     frame's measure vector (the adaptive neutral consumes it).
     """
 
@@ -251,6 +260,12 @@ class AUComputer:
         self._iw, self._im = MEASURE_INDEX["width"], MEASURE_INDEX["mouth"]
         self.last_measures = np.zeros(N_MEASURES)
         self.last_raw = np.zeros(len(AU_TABLE))
+        #: the displacements from each measure's typical value (the rest's, not the AU's
+        #: clamped rest), in D_max units: what the plausibility checks look at
+        self.last_dev = np.zeros(len(AU_TABLE))
+        #: (k, jaw reference): the chin measure is read less k x (jaw - reference)
+        #: (:attr:`faced.retarget.baseline.AdaptiveRest.crosstalk`)
+        self.crosstalk = (0.0, 0.0)
         self.dead_zone = np.zeros(self._n)
         self._dz_mw = 0.0
         self.set_template(neutral.shape)
@@ -279,6 +294,8 @@ class AUComputer:
                 self._dz_mw = float(dz[-1])             # the mouth width's, in MW units
             self.dead_zone = dz[:len(AU_TABLE)]
         self._coef = SPEC_SIGN / (rest[SPEC_FAPU] * self._dm)
+        self._off = -self._base * self._coef
+        self._dev_off = -rest[SPEC_MEASURE] * self._coef
         self._dz_w = self.dead_zone / self._dm
         mw, msn = float(rest[MEASURE_INDEX["MW"]]), float(rest[MEASURE_INDEX["MSN"]])
         self._mw = mw
@@ -288,37 +305,48 @@ class AUComputer:
         self._open_k = 1.0 / (msn * FUNNEL_OPEN)
 
     def __call__(self, shape: np.ndarray) -> np.ndarray:
-        return np.array(self.values(shape))
+        return self.values(shape)
 
-    def values(self, shape: np.ndarray, correction: np.ndarray | None = None) -> list[float]:
-        """The AU weights as a list (order :data:`AU_KEYS`).  ``shape``: (68, 2) real, or
-        (68,) complex x + iy; ``correction`` (N_MEASURES,) is subtracted from the measures
-        (the head pose's share, :class:`faced.retarget.baseline.AdaptiveRest`)."""
+    def values(self, shape: np.ndarray, correction: np.ndarray | None = None) -> np.ndarray:
+        """The AU weights (N_AUS,) in the order of :data:`AU_KEYS`.  ``shape``: (68, 2)
+        real, or (68,) complex x + iy; ``correction`` (N_MEASURES,) is subtracted from the
+        measures (the head pose's share, :class:`faced.retarget.baseline.AdaptiveRest`)."""
         m = self._measurer.measure(as_complex(shape))
         self.last_measures = m
         if correction is not None:
             m = m - correction
-        d = m[SPEC_MEASURE]
-        d -= self._base
-        d *= self._coef
-        self.last_raw = d.copy()
-        d -= self._dz_w
-        np.clip(d, 0.0, 1.0, out=d)
+        k, ref = self.crosstalk
+        if k:
+            if correction is None:
+                m = m.copy()
+            m[_CHIN] -= k * (m[_JAW] - ref)
+        scaled = m[SPEC_MEASURE]
+        scaled *= self._coef
+        raw = scaled + self._off                # = (m - rest) * sign / (FAPU * D_max)
+        self.last_raw = raw
+        scaled += self._dev_off                 # the same from the measure's typical value
+        self.last_dev = scaled
+        out = np.empty(N_AUS)
+        d = out[:self._n]
+        np.subtract(raw, self._dz_w, out=d)
+        np.maximum(d, 0.0, out=d)
+        np.minimum(d, 1.0, out=d)
         mw_dz = self._dz_mw * self._mw
-        dw = min(float(m[self._iw] - self._width[0]) + mw_dz, 0.0)      # narrowing: below the usual narrowest
-        dw_wide = max(float(m[self._iw] - self._width[1]) - mw_dz, 0.0)  # widening: beyond the usual widest
+        width = float(m[self._iw])
+        dw = min(width - self._width[0] + mw_dz, 0.0)          # narrowing: below the usual narrowest
+        dw_wide = max(width - self._width[1] - mw_dz, 0.0)     # widening: beyond the usual widest
         openness = min(max(float(m[self._im] - self._rest[self._im]) * self._open_k, 0.0), 1.0)
         if openness > 0.0:
             d[self._closed] *= 1.0 - openness
-        w: list[float] = d.tolist()
         for i, j in self._minus:
-            w[i] = max(w[i] - w[j], 0.0)
-        smile = max(w[self._i12[0]], w[self._i12[1]])
+            d[i] = max(d[i] - d[j], 0.0)
+        smile = max(float(d[self._i12[0]]), float(d[self._i12[1]]))
         narrow = min(max(-dw * self._narrow_k, 0.0), 1.0)
-        w += (narrow * (1.0 - openness),
-              min(max(-dw * self._funnel_k, 0.0), 1.0) * openness,
-              min(max(dw_wide * self._wide_k - smile, 0.0), 1.0))
-        return w
+        n = self._n
+        out[n] = narrow * (1.0 - openness)
+        out[n + 1] = min(max(-dw * self._funnel_k, 0.0), 1.0) * openness
+        out[n + 2] = min(max(dw_wide * self._wide_k - smile, 0.0), 1.0)
+        return out
 
     def as_dict(self, values: np.ndarray) -> dict[str, float]:
         return dict(zip(AU_KEYS, values.tolist()))

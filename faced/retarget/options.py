@@ -168,8 +168,8 @@ class RetargetOptions:
 def legacy_options() -> RetargetOptions:
     """The pipeline as it was before issue 9 (benchmarks compare against it): the paper's
     neutral from the first 20 face frames, no noise floors, no plausibility checks."""
-    from faced.retarget.mapping import DEFAULT_TABLE, LEGACY_CHANNELS
+    from faced.retarget.mapping import DEFAULT_TABLE, LEGACY_CHANNELS, LEGACY_ROWS
 
     return RetargetOptions(neutral=NeutralOptions(mode="first", load_at_start=False, save_on_capture=False),
                            robust=RobustOptions(noise_floor=0.0, plausibility=False),
-                           mapping_table={k: dict(DEFAULT_TABLE[k]) for k in LEGACY_CHANNELS})
+                           mapping_table={k: dict(LEGACY_ROWS.get(k, DEFAULT_TABLE[k])) for k in LEGACY_CHANNELS})
