@@ -197,7 +197,9 @@ class IsolatedSource(Source):
                     return
                 proc = self._proc
                 if proc is not None:
-                    proc.join(2.0)
+                    # The pipe closes as the child dies; reaping a killed child that held the
+                    # face model can take seconds on a loaded machine, so wait for its code.
+                    proc.join(10.0)
                 code = proc.exitcode if proc is not None else None
                 self._exit_codes.append(code)
                 self.count("process_exits")
