@@ -234,3 +234,20 @@ def golden_frame_vectors() -> list[tuple[Path, dict]]:
         if desc.get("topic") == "frame":
             out.append((desc_path.with_suffix(".bin"), desc))
     return out
+
+
+def nested_types_bundle(args: list[tuple[object, str]]) -> bytes:
+    """python-osc's bytes for a bundle holding ``/first`` (no arguments) and a nested bundle
+    with one ``/types`` message carrying ``args`` as (value, OSC type tag) pairs."""
+    from pythonosc.osc_bundle_builder import IMMEDIATELY, OscBundleBuilder
+    from pythonosc.osc_message_builder import OscMessageBuilder
+
+    inner = OscBundleBuilder(IMMEDIATELY)
+    m = OscMessageBuilder("/types")
+    for value, tag in args:
+        m.add_arg(value, tag)
+    inner.add_content(m.build())
+    outer = OscBundleBuilder(IMMEDIATELY)
+    outer.add_content(OscMessageBuilder("/first").build())
+    outer.add_content(inner.build())
+    return outer.build().dgram

@@ -150,20 +150,10 @@ def test_godot3_decodes_golden_vectors(godot3, eng):
 
 
 def test_godot3_decodes_python_osc_packets(godot3, eng, tmp_path):
-    from pythonosc.osc_bundle_builder import IMMEDIATELY, OscBundleBuilder
-    from pythonosc.osc_message_builder import OscMessageBuilder
-
-    inner = OscBundleBuilder(IMMEDIATELY)
-    m = OscMessageBuilder("/types")
-    for value, tag in [(7, "i"), (-2.5, "f"), ("héllo", "s"), (b"\x01\x02\x03", "b"), (2**40, "h"),
-                       (1.25, "d"), (True, "T"), (False, "F"), (None, "N"), ("", "s")]:
-        m.add_arg(value, tag)
-    inner.add_content(m.build())
-    outer = OscBundleBuilder(IMMEDIATELY)
-    outer.add_content(OscMessageBuilder("/first").build())
-    outer.add_content(inner.build())
     nested = tmp_path / "nested.bin"
-    nested.write_bytes(outer.build().dgram)
+    nested.write_bytes(eng.nested_types_bundle([
+        (7, "i"), (-2.5, "f"), ("héllo", "s"), (b"\x01\x02\x03", "b"), (2**40, "h"), (1.25, "d"),
+        (True, "T"), (False, "F"), (None, "N"), ("", "s")]))
     (got,) = run_decode(godot3, str(nested))
     first, types = got["messages"]
     assert first == {"address": "/first", "tags": "", "args": []}

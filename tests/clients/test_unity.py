@@ -103,25 +103,16 @@ def test_name_keys(cli, eng):
 
 
 def test_decodes_python_osc_bundles(cli, eng, tmp_path):
-    from pythonosc.osc_bundle_builder import IMMEDIATELY, OscBundleBuilder
-    from pythonosc.osc_message_builder import OscMessageBuilder
 
     weights = {"jawOpen": 0.1, "eyeBlink_L": 0.7, "mouthSmileLeft": 1.0}
     vmc = tmp_path / "vmc.bin"
     vmc.write_bytes(eng.vmc_bundle(weights, 12.5, head=(0, 1.5, 0, 0.1, 0.2, 0.3, 0.927),
                                    eyes=((0, 0, 0, 0, 0.1, 0, 0.995), (0, 0, 0, 0, -0.1, 0, 0.995))))
     # Every OSC type python-osc writes, inside a nested bundle.
-    inner = OscBundleBuilder(IMMEDIATELY)
-    m = OscMessageBuilder("/types")
-    for value, tag in [(7, "i"), (2.5, "f"), ("héllo", "s"), (b"\x01\x02\x03", "b"), (2**40, "h"),
-                       (1.25, "d"), (True, "T"), (False, "F"), (None, "N")]:
-        m.add_arg(value, tag)
-    inner.add_content(m.build())
-    outer = OscBundleBuilder(IMMEDIATELY)
-    outer.add_content(OscMessageBuilder("/first").build())
-    outer.add_content(inner.build())
     nested = tmp_path / "nested.bin"
-    nested.write_bytes(outer.build().dgram)
+    nested.write_bytes(eng.nested_types_bundle([
+        (7, "i"), (2.5, "f"), ("héllo", "s"), (b"\x01\x02\x03", "b"), (2**40, "h"), (1.25, "d"),
+        (True, "T"), (False, "F"), (None, "N")]))
 
     got_vmc, got_nested = run_cli(cli, "decode", str(vmc), str(nested))
     frame = got_vmc["frame"]

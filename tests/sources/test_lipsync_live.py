@@ -119,10 +119,10 @@ def test_noise_and_music_leave_the_mouth_calm():
         assert np.mean([f["jawOpen"] > 0.1 for f in frames]) <= 0.05
 
 
-def test_a_sustained_vowel_after_speech_holds_the_mouth_open(need, tmp_path):
+def test_a_sustained_vowel_after_speech_holds_the_mouth_open(require_tool, tmp_path):
     """A phrase that ends on a held (sung) vowel: `both` keeps the mouth open through the
     vowel, live and offline, instead of fading once the level stops rising and falling."""
-    espeak, sox = need("espeak-ng", "espeak-ng"), need("sox", "sox")
+    espeak, sox = require_tool("espeak-ng"), require_tool("sox")
     for name, text in (("phrase", "Hey, look at me"), ("vowel", "aaaaaaah")):
         subprocess.run([espeak, "-a", "150", "-w", str(tmp_path / f"{name}.wav"), text], check=True, timeout=60)
     subprocess.run([sox, str(tmp_path / "vowel.wav"), str(tmp_path / "held.wav"), "tempo", "-s", "0.2"],
