@@ -61,6 +61,7 @@ def template_from(shapes: list[np.ndarray]) -> au.NeutralFace:
 
 
 _FEATURES = ("yaw", "pitch", "roll", "yaw^2", "pitch^2")
+_JAW, _CHIN = MEASURE_INDEX["jaw"], MEASURE_INDEX["chin"]
 _ANGLE_UNIT = 30.0
 
 
@@ -107,6 +108,8 @@ class AdaptiveRest:
         #: per-measure pose leakage: m ~ rest + features(angles) @ coef (see pose_features)
         self.coef = np.zeros((len(_FEATURES), N_MEASURES))
         self._ridge = ridge
+        #: (k, jaw mean): the chin measure less k x (jaw measure - jaw mean), see _update
+        self.crosstalk = (0.0, 0.0)
 
     @property
     def samples(self) -> int:
@@ -148,6 +151,16 @@ class AdaptiveRest:
             yc = win - win.mean(axis=0)
             self.coef = np.linalg.solve(xc.T @ xc + self._ridge * np.eye(x.shape[1]), xc.T @ yc)
             win = win - (x @ self.coef)
+        if n >= 30:
+            # the chin's sideways offset less what the jaw drop itself moves it (the chin's
+            # depth changes as the jaw opens; on a turned head that reads as sideways)
+            win = win.copy() if win.base is self._win else win
+            jv = win[:, _JAW] - win[:, _JAW].mean()
+            cv = win[:, _CHIN]
+            eps = n * (0.02 * self.prior[MEASURE_INDEX["ENS"]]) ** 2
+            k = float(jv @ (cv - cv.mean())) / (float(jv @ jv) + eps)
+            self.crosstalk = (k, float(win[:, _JAW].mean()))
+            cv -= k * jv
         srt = np.sort(win, axis=0)
         prior = self.prior
         blend = n / (n + self._prior_frames)
@@ -164,7 +177,11 @@ class AdaptiveRest:
         q = srt[rows, au.SPEC_MEASURE]
         p = prior[au.SPEC_MEASURE]
         tol = self._tol * au.SPEC_REST_TOL * self._d_max * rest[au.SPEC_FAPU]
-        self.per_au = p + np.clip(q - p, -tol, tol) * blend
+        # towards the AU's own direction the full tolerance (the person's own face), against
+        # it only its rest_back share: a rest taken from the opposite expression would read as
+        # this AU on every neutral frame
+        fwd = au.SPEC_SIGN * (q - p)
+        self.per_au = p + au.SPEC_SIGN * np.clip(fwd, -au.SPEC_REST_BACK * tol, tol) * blend
         self.rest = rest
         # the mouth width rests at its usual narrowest for pucker/funnel and at its usual
         # widest for stretch, each within +-15 % of the prior
@@ -197,6 +214,8 @@ class NoiseFloor:
         self._refresh = refresh
         self._count = 0
         self.sigma = np.full(N_MEASURES, np.nan)
+        self._typical = self.sigma
+        self._unset = True          # sigma still NaN (nothing added yet)
         self._scale = 0.0
 
     def reset_pairs(self) -> None:
@@ -210,7 +229,7 @@ class NoiseFloor:
             if not d.any():             # a frozen frame (the same points again) measures no jitter
                 return
             if self._n >= self._min:    # a change far beyond the jitter is motion: it counts as typical
-                typical = self.sigma * _TYPICAL
+                typical = self._typical
                 d = np.where(d > 6.0 * typical, typical, d)
             self._diff[self._next] = d
             self._next = (self._next + 1) % len(self._diff)
@@ -218,10 +237,14 @@ class NoiseFloor:
         self._prev = m
         self._count += 1
         self._scale = scale
-        if self._n >= self._min and (self._count % self._refresh == 0 or not np.isfinite(self.sigma[0])):
+        if self._n >= self._min and (self._count % self._refresh == 0 or self._unset):
             self.sigma = np.median(self._diff[:self._n], axis=0) * _MAD
+            self._typical = self.sigma * _TYPICAL
+            self._unset = False
         elif self._n < self._min:
             self.sigma = np.full(N_MEASURES, self.prior_px * scale)
+            self._typical = self.sigma * _TYPICAL
+            self._unset = False
 
     def dead_zone(self, rest: np.ndarray) -> np.ndarray:
         """(len(AU_TABLE) + 1,) dead zones in D units for the given rest values: one per

@@ -31,7 +31,7 @@ from faced import channels
 from faced.errors import DeviceError, SourceError
 from faced.retarget import action_units as au
 from faced.retarget.filters import OneEuro, Presence, SmallOneEuro
-from faced.retarget.gaze import GazeEstimator, look_weights
+from faced.retarget.gaze import GazeEstimator
 from faced.retarget.baseline import AdaptiveRest, NoiseFloor, template_from
 from faced.retarget.checks import input_causes, mirror_landmarks, validate
 from faced.retarget.depth import DepthLearner
@@ -39,7 +39,8 @@ from faced.retarget.learned import LearnedChannels
 from faced.retarget.mapping import Mapping, load_mapping
 from faced.retarget.regions import RegionGuard, au_head_filter, region_of
 from faced.retarget.neutral import NeutralTracker
-from faced.retarget.pose import PoseSolver, euler_to_quat, frontalise_complex, personal_model
+from faced.retarget.output import ResultBuilder
+from faced.retarget.pose import PoseSolver, frontalise_complex, personal_model
 from faced.retarget.options import RetargetOptions
 from faced.retarget.types import Landmarks, RetargetResult
 
@@ -50,6 +51,7 @@ _HEAD = slice(_N, _N + 3)
 _NV = _N + 3            # the main filtered vector: AUs, then head angles
 _BLINK = (au.AU_INDEX["AU43L"], au.AU_INDEX["AU43R"])
 _MOUTH = np.array([i for i, k in enumerate(au.AU_KEYS) if region_of(k) == "mouth"])
+_JAW = np.array([au.AU_INDEX["AU27"]])     # lips apart: the jaw is open (AU26 alone reads the chin's depth error)
 _DEPTH_FROM_DEG = 8.0   # only turned views (|yaw| or |pitch| above this) teach the depths
 WARM_UP = 10            # adaptive neutral: face frames before the first weights
 
@@ -90,9 +92,6 @@ class Retargeter:
         self._filter = self._make_filter()
         f = o.filters
         self._presence = Presence(f.min_confidence, f.full_confidence, f.fade_in_ms / 1000.0, f.fade_out_ms / 1000.0)
-        self._head_scale = tuple(float(v) for v in o.pose.scale)
-        self._head_offset = tuple(float(v) for v in o.pose.offset)
-        self._head_limit = tuple(float(v) for v in o.pose.limits)
         self._last = np.zeros(_NV)
         g = o.filters.gaze
         self._gaze_filter = SmallOneEuro(4, g.min_cutoff, g.beta, g.d_cutoff)
@@ -107,6 +106,7 @@ class Retargeter:
         self._noise = NoiseFloor(r.noise_floor, r.noise_prior_px) if r.noise_floor > 0 else None
         self._guard = RegionGuard(r.limit, r.hold_ms / 1000.0) if r.plausibility else None
         self._learned = LearnedChannels(o.method, o.learned_channels, o.filters) if o.method != "aus" else None
+        self._output = ResultBuilder(o, self._map, self._learned)
         self._prev_pts: np.ndarray | None = None
         self._depth: DepthLearner | None = None
         self._turned = 0
@@ -283,11 +283,11 @@ class Retargeter:
         if turned:                                                # one turned frame in 3 is plenty
             self._turned += 1
             turned = self._turned % 3 == 0
-        rest = bool((self._last[_MOUTH] < 0.05).all())          # last frame's mouth AUs
         if est is not None and turned and self._depth is not None and self._depth.add(
-                pts, est.r_cam, est.t, est.k, rest):
+                pts, est.r_cam, est.t, est.k, bool((self._last[_MOUTH] < 0.05).all()),   # mouth at rest
+                bool((self._last[_JAW] < 0.05).all())):                                  # jaw closed
             assert self._pose is not None
-            self._pose.set_model(self._depth.model)
+            self._pose.set_model(self._depth.model, keep_track=True)
         if o.compensate_rotation and est is not None and abs(est.angles[0]) < 75 and abs(est.angles[1]) < 75:
             assert self._pose is not None                # (68,) complex; AUComputer takes it as is
             shape = frontalise_complex(pts, est, self._pose.model[:, 2])
@@ -333,14 +333,16 @@ class Retargeter:
                 values, bad = self._plausible(values, t)
                 note = note or bad
         else:
-            values = [0.0] * _N
+            values = np.zeros(_N)
             done, need = (len(self._warm), WARM_UP) if self._adaptive_mode else self._neutral.progress
             note = note or f"calibrating {done}/{need}"
             if self._note_load:
                 note += f" (saved neutral not used: {self._note_load})"
         if o.pose.relative_to_neutral and self._aus is not None:
             angles = tuple(a - b for a, b in zip(angles, self._neutral.pose.tolist()))
-        vec = np.array(values + list(angles))
+        vec = np.empty(_NV)
+        vec[:_N] = values
+        vec[_N:] = angles
         self._gaze_in = None
         if offsets is not None and self._gaze is not None:
             ref = self._neutral.gaze if self._aus is not None else np.zeros((2, 2))
@@ -400,50 +402,17 @@ class Retargeter:
             rest, per_au = (ad.rest, ad.per_au) if ad is not None else (comp.neutral.states, None)
             dz = self._noise.dead_zone(rest) if self._noise is not None else None
             comp.set_rest(rest, per_au, dz, ad.width if ad is not None else None)
+            if ad is not None:
+                comp.crosstalk = ad.crosstalk
 
-    def _plausible(self, values: list[float], t: float) -> tuple[list[float], str]:
+    def _plausible(self, values: np.ndarray, t: float) -> tuple[np.ndarray, str]:
         comp = self._aus
         assert comp is not None and self._guard is not None
-        values, names = self._guard.frame(values, comp.last_raw, comp._dm, comp.last_measures, comp._rest, t)
+        values, names = self._guard.frame(values, comp.last_dev, comp._dm, comp.last_measures, comp._rest, t)
         for n in names:
             self._count(f"implausible_{n}")
         return values, ("implausible shape (held, fading to rest): " + ", ".join(names)) if names else ""
 
     def _result(self, strength: float, t: float, face: bool, note: str) -> RetargetResult:
-        o = self.options
-        last = self._last
-        aus = last[:_N]                 # in [0, 1]: AUs are clamped and One Euro is a convex blend
-        if strength != 1.0:
-            aus = aus * strength
-        lrn = self._learned
-        if lrn is not None and lrn.last is not None:
-            weights = {} if lrn.method == "learned" else dict(zip(self._map.names, self._map.apply(aus).tolist()))
-            weights.update(zip(lrn.names, (lrn.last * strength).tolist()))
-        else:
-            weights = dict(zip(self._map.names, self._map.apply(aus).tolist()))
-        yaw, pitch, roll = last[_HEAD].tolist()
-        sy, sp, sr = self._head_scale
-        oy, op, orr = self._head_offset
-        ly, lp, lr = self._head_limit
-        yaw = min(max(yaw * sy + oy, -ly), ly) * strength
-        pitch = min(max(pitch * sp + op, -lp), lp) * strength
-        roll = min(max(roll * sr + orr, -lr), lr) * strength
-        gaze = None
-        if self._gaze is not None and (face or strength > 0):
-            g = self._last_gaze.tolist()
-            if all(math.isfinite(v) for v in g):
-                g = [v * strength for v in g]
-                gaze = {"left": (g[0], g[1]), "right": (g[2], g[3])}
-                weights.update(look_weights((g[:2], g[2:]), o.gaze.look_max))
-        return RetargetResult(
-            weights=weights,
-            aus=dict(zip(au.AU_KEYS, aus.tolist())),
-            head=(yaw, pitch, roll),
-            quat=euler_to_quat(yaw, pitch, roll),
-            gaze=gaze,
-            face=face,
-            confidence=float(strength),
-            calibrated=self._aus is not None,
-            t=float(t),
-            note=note,
-        )
+        gaze = self._last_gaze if self._gaze is not None and (face or strength > 0) else None
+        return self._output(self._last, gaze, strength, t, face, self._aus is not None, note)
