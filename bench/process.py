@@ -3,6 +3,11 @@ same 640x480 real-face video in the same run, pinned to the same core.
 
 ``python -m bench.process [--quick] [--rounds N] [--against DIR]``
 
+``faced`` is the default (the dlib tracker with faced's compiled 68-point fit);
+``faced/dlib-fit`` is the same command with ``--fit dlib`` (dlib's own fit) in the same
+rounds, and its output records are compared with faced's (they must be identical: the
+compiled fit gives dlib's landmarks).
+
 ``--against DIR``: also run ``faced process`` from another checkout (a directory holding
 an earlier ``faced`` package, e.g. ``git archive COMMIT faced | tar -x -C DIR``) in the
 same rounds, as "faced@DIR".
@@ -80,7 +85,7 @@ def faces_in(out: Path) -> tuple[int, int]:
 
 def commands(video: Path, out: Path, model: Path) -> dict[str, list[str]]:
     faced = [sys.executable, "-m", "faced", "process", str(video), "--out", str(out), "--no-progress"]
-    return {"faced": faced, "faced@old": faced,
+    return {"faced": faced, "faced@old": faced, "faced/dlib-fit": [*faced, "--fit", "dlib"],
             "mediapipe": [sys.executable, "-m", "bench._mediapipe_process", str(video), str(model), str(out)]}
 
 
@@ -94,9 +99,9 @@ def main(argv: list[str] | None = None) -> None:
     env = dict(os.environ)
     root = str(Path(__file__).resolve().parents[1])
     env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    envs = {"faced": env, "mediapipe": env}
-    cwds = {"faced": root, "mediapipe": root}     # python -m puts the working directory first
-    names = ["faced", "mediapipe"]
+    envs = {"faced": env, "mediapipe": env, "faced/dlib-fit": env}
+    cwds = {"faced": root, "mediapipe": root, "faced/dlib-fit": root}   # python -m: cwd first
+    names = ["faced", "faced/dlib-fit", "mediapipe"]
     if "--against" in argv:
         old = str(Path(argv[argv.index("--against") + 1]).resolve())
         envs["faced@old"] = {**env, "PYTHONPATH": old + os.pathsep + root}
@@ -113,10 +118,11 @@ def main(argv: list[str] | None = None) -> None:
             run_pinned(commands(one, tmp / "warm.jsonl", model)[name], core, envs[name], cwds[name])
         res: dict[str, dict[str, list]] = {k: {"wall": [], "cpu": [], "found": [], "start_wall": [],
                                                "start_cpu": []} for k in names}
+        same: list[bool] = []
         for r in range(rounds):
             order = names if r % 2 == 0 else names[::-1]
             for name in order:
-                out = tmp / f"{name}.jsonl"
+                out = tmp / f"{name.replace('/', '_')}.jsonl"
                 first = run_pinned(commands(one, out, model)[name], core, envs[name], cwds[name])
                 run = run_pinned(commands(video, out, model)[name], core, envs[name], cwds[name])
                 if run["rc"] != 0 or first["rc"] != 0:
@@ -128,8 +134,11 @@ def main(argv: list[str] | None = None) -> None:
                     res[name][key].append(run[key])
                     res[name]["start_" + key].append(first[key])
                 res[name]["found"].append(found)
-                print(f"  round {r + 1} {name:9s}: {run['wall']:6.2f} s wall, {run['cpu']:6.2f} s CPU, "
+                print(f"  round {r + 1} {name:14s}: {run['wall']:6.2f} s wall, {run['cpu']:6.2f} s CPU, "
                       f"face in {found}/{frames}; 1-frame run {first['wall']:.2f} s wall, {first['cpu']:.2f} s CPU")
+            a, b = tmp / "faced.jsonl", tmp / "faced_dlib-fit.jsonl"
+            if a.is_file() and b.is_file():
+                same.append(a.read_bytes() == b.read_bytes())
     if not (res["faced"]["wall"] and res["mediapipe"]["wall"]):
         return
     others = [k for k in names if k != "mediapipe" and res[k]["wall"]]
@@ -142,9 +151,12 @@ def main(argv: list[str] | None = None) -> None:
     for key, label in (("start_wall", "start-up, 1-frame video (wall)"), ("start_cpu", "start-up, 1-frame video (CPU)")):
         print(f"{label:34s}" + "".join(f"{float(np.median(res[k][key])):11.2f}s" for k in [*others, "mediapipe"]))
     for key in ("wall", "cpu"):
-        ratios = [m / f for f, m in zip(res["faced"][key], res["mediapipe"][key])]
+        ratios = [m / f for f, m in zip(res["faced"][key], res["mediapipe"][key], strict=False)]
         print(f"per-round ratio mediapipe/faced ({key}): " + ", ".join(f"{x:.2f}x" for x in ratios)
               + "  (target >= 3x)")
+    if same:
+        print(f"faced and faced/dlib-fit wrote identical records (landmarks -> weights) in {sum(same)} of "
+              f"{len(same)} rounds")
     print("frames with a face (worst round): " + ", ".join(f"{k} {min(res[k]['found'])}/{n}"
                                                           for k in [*others, "mediapipe"]))
 

@@ -40,6 +40,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--tracker", default="dlib", choices=("dlib", "mediapipe", "replay"),
                    help="face tracker for videos and folders (default dlib; landmark files are replayed)")
     p.add_argument("--model", default="", help="tracker model file (dlib .dat or MediaPipe .task)")
+    p.add_argument("--fit", default="auto", choices=("auto", "compiled", "dlib"),
+                   help="dlib tracker: faced's compiled 68-point fit (same landmarks, faster) or dlib's own "
+                        "(default auto: compiled when numba is installed)")
     p.add_argument("--mapping", default=None, help="AU -> ARKit mapping name or .toml path (default: default)")
     p.add_argument("--retarget", default=None, metavar="FILE.toml",
                    help="retarget options: a TOML file with the keys of [sources.webcam.retarget] "
@@ -181,7 +184,7 @@ def _run_video(args: argparse.Namespace, audio: list[dict] | None) -> int:
 
         if not is_landmark_file(args.input):
             from faced.devices.trackers.dlib import preload
-            loader = preload(args.model)  # the model loads while the pipeline is built
+            loader = preload(args.model, args.fit)  # the model loads while the pipeline is built
     try:
         return _process_video(args, audio)
     finally:
@@ -197,7 +200,11 @@ def _process_video(args: argparse.Namespace, audio: list[dict] | None) -> int:
     from faced.retarget.pipeline import Retargeter
 
     t_start = time.perf_counter()
-    tracker_options = {"model": args.model} if args.model else None
+    tracker_options: dict | None = None
+    if args.tracker == "dlib":
+        tracker_options = {"model": args.model, "fit": args.fit}
+    elif args.model:
+        tracker_options = {"model": args.model}
     source = LandmarkSource(args.input, args.tracker, tracker_options)
     try:
         rt = Retargeter(_options(args))

@@ -300,3 +300,15 @@ def test_plot_draws_a_reference_series(carphone_run, carphone, tmp_path) -> None
     a, b = mpimg.imread(str(png)), mpimg.imread(str(png2))
     assert a.shape == b.shape and np.abs(a - b).sum() > 100          # the reference was drawn
     assert lines(out) == recs                                          # and the records did not change
+
+
+def test_dlibs_own_fit_writes_the_same_records(tmp_path, carphone_run, carphone) -> None:
+    """``--fit dlib`` (dlib's own 68-point fit) against the default compiled fit: the
+    same landmarks, so the same records, byte for byte."""
+    recs, _png, _err = carphone_run
+    out = tmp_path / "dlib-fit.jsonl"
+    proc = faced("process", str(carphone), "--out", str(out), "--fit", "dlib")
+    assert proc.returncode == 0, proc.stderr
+    assert lines(out) == recs
+    proc = faced("process", str(carphone), "--out", str(out), "--fit", "nonsense")
+    assert proc.returncode != 0 and "--fit" in proc.stderr and "compiled" in proc.stderr

@@ -260,6 +260,7 @@ class ShapeModel:
         self.n_points = self.initial.size // 2
         self._check()
         self._fit = _compile()[1]
+        self.fit(np.zeros((8, 8), np.uint8), (0, 0, 7, 7))  # numba loads its compiled code now (~0.5 s)
 
     def _check(self) -> None:
         """Shapes and indices consistent (the compiled loop does not check bounds): a
