@@ -30,6 +30,17 @@ def calibration(n: int) -> dict:
     return summary(ts, name="  calibration: one numpy add of 59 floats")
 
 
+def syscall_calibration(n: int) -> dict:
+    """One system call (``os.getppid``), timed like the measured calls: what the kernel
+    costs per call on this machine in the same run (sends are system calls)."""
+    ts = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        os.getppid()
+        ts.append(time.perf_counter() - t0)
+    return summary(ts, name="  calibration: one system call (getppid)")
+
+
 def fmt(s: dict, unit: str = "us") -> str:
     return f"{s['name']:<44s} median {s['median']:9.2f} {unit}  p99 {s['p99']:9.2f} {unit}  (n={s['n']})"
 

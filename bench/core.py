@@ -1,6 +1,6 @@
 """Core benchmarks: per-tick fusion + encoding + publishing, tick timing, fan-out, idle cost.
 
-    .venv/bin/python -m bench.core [--quick]
+    .venv/bin/python -m bench.core [--quick] [--profile]
 
 1. One tick (6 sources x 52 channels fused, msgpack + VMC encoded, sent on ZeroMQ PUB and
    UDP on loopback), measured in-process with engine.tick(); components measured apart.
@@ -8,6 +8,8 @@
 3. A daemon process at 120 Hz with 50 ZeroMQ subscribers and 5 OSC targets: its CPU
    share of one core.
 4. The daemon on its embedded default at 60 Hz: CPU share and resident memory.
+
+``--profile``: only a cProfile of 3000 ticks of item 1 (where a tick's time goes).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import time
 
 import numpy as np
 
-from bench._util import calibration, fmt, machine, proc_cpu_seconds, proc_rss_mb, summary
+from bench._util import calibration, fmt, machine, proc_cpu_seconds, proc_rss_mb, summary, syscall_calibration
 
 
 def _six_source_config(zmq_ep: str, udp_port: int):
@@ -60,20 +62,53 @@ _DRAIN = (
     "print(n[0], n[1], flush=True)\n")
 
 
-def bench_tick(n: int) -> list[dict]:
-    """engine.tick() in this process; a separate process subscribes and reads the UDP
-    datagrams, so publishing costs what it costs with a real peer and no GIL is shared."""
+def _tick_engine():
+    """The six-source engine of item 1, started, and its peer process (a ZeroMQ
+    subscriber that also reads the UDP datagrams)."""
     from faced.runtime.engine import Engine
     from faced.testing import free_port
-    from faced.wire import frames
 
     ep = f"tcp://127.0.0.1:{free_port()}"
     peer = subprocess.Popen([sys.executable, "-c", _DRAIN, ep, "600"], stdout=subprocess.PIPE, text=True)
     udp_port = int(peer.stdout.readline())
-    cfg = _six_source_config(ep, udp_port)
-    eng = Engine(cfg)
+    eng = Engine(_six_source_config(ep, udp_port))
     eng.start()
     time.sleep(0.5)
+    return eng, peer
+
+
+def profile_tick(n: int, top: int = 18) -> str:
+    """cProfile of ``n`` ticks of item 1 (after 500 untimed ones): the functions with the
+    most time of their own.  ``python -m bench.core --profile``."""
+    import cProfile
+    import io
+    import pstats
+
+    eng, peer = _tick_engine()
+    t = time.monotonic()
+    for _ in range(500):
+        t += 1 / 60
+        eng.tick(t)
+    prof = cProfile.Profile()
+    prof.enable()
+    for _ in range(n):
+        t += 1 / 60
+        eng.tick(t)
+    prof.disable()
+    eng.stop()
+    peer.kill()
+    peer.wait()
+    out = io.StringIO()
+    pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(top)
+    return out.getvalue()
+
+
+def bench_tick(n: int) -> list[dict]:
+    """engine.tick() in this process; a separate process subscribes and reads the UDP
+    datagrams, so publishing costs what it costs with a real peer and no GIL is shared."""
+    from faced.wire import frames
+
+    eng, peer = _tick_engine()
     t = time.monotonic()
     ticks = []
     for _ in range(n):
@@ -83,9 +118,10 @@ def bench_tick(n: int) -> list[dict]:
         eng.tick(t)
         ticks.append(time.perf_counter() - t0)
     assert sum(1 for lay in eng.fusion.layers if lay.enabled) == 6
-    fus, enc_m, enc_v = [], [], []
-    vmc = eng.sinks["vmc"]
+    fus, enc_m, enc_v, send_z, send_v = [], [], [], [], []
+    zmq_sink, vmc = eng.sinks["zmq"], eng.sinks["vmc"]
     frame = eng.last_frame
+    assert frame is not None
     for _ in range(n):
         t += 1 / 60
         samples = {name: src.sample(t) for name, src in eng.sources.items() if src.started}
@@ -96,9 +132,15 @@ def bench_tick(n: int) -> list[dict]:
         t2 = time.perf_counter()
         vmc.encode(frame)
         t3 = time.perf_counter()
+        zmq_sink.send(frame)
+        t4 = time.perf_counter()
+        vmc.send(frame)
+        t5 = time.perf_counter()
         fus.append(t1 - t0)
         enc_m.append(t2 - t1)
         enc_v.append(t3 - t2)
+        send_z.append(t4 - t3)
+        send_v.append(t5 - t4)
     eng.stop()
     peer.kill()
     peer.wait()
@@ -106,7 +148,10 @@ def bench_tick(n: int) -> list[dict]:
             calibration(n),
             summary(fus, name="  fusion.step (6 active layers)"),
             summary(enc_m, name="  msgpack frame encode"),
-            summary(enc_v, name="  VMC bundle encode (52 Blend/Val)")]
+            summary(enc_v, name="  VMC bundle encode (52 Blend/Val)"),
+            summary(send_z, name="  zmq sink send (encode + 2-part send)"),
+            summary(send_v, name="  vmc sink send (encode + UDP sendto)"),
+            syscall_calibration(n)]
 
 
 def bench_loop(rate: float, seconds: float) -> dict:
@@ -233,6 +278,10 @@ def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     quick = "--quick" in argv
     print("machine:", machine())
+    if "--profile" in argv:
+        print("command: .venv/bin/python -m bench.core --profile")
+        print(profile_tick(3000))
+        return
     print("command: .venv/bin/python -m bench.core" + (" --quick" if quick else ""))
     for s in bench_tick(2000 if quick else 20000):
         print(fmt(s))
