@@ -63,9 +63,36 @@ def _compile() -> tuple[Any, Any]:
             except ImportError as err:
                 raise TrackerError(f"the compiled shape fit needs numba ({err}); "
                                    "pip install -r requirements/capture.txt") from err
+            _skip_blas_probe()
             jit = numba.njit(cache=True, nogil=True)
             _kernels = (jit(_tokens_py), jit(_fit_py))
         return _kernels
+
+
+def _skip_blas_probe() -> None:
+    """numba's array support (loaded with the first compiled function) probes scipy's
+    BLAS for ``np.dot`` in compiled code, importing scipy.linalg: ~0.4 s of start-up
+    CPU here.  faced's loops use no BLAS, so that probe is answered "none" (compiled
+    linear algebra is then unavailable to this process).  Best effort: a numba whose
+    modules differ keeps its probe."""
+    import sys
+    if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules:
+        return
+    try:
+        import numba.np.linalg as nla
+        real = nla.ensure_blas
+    except (ImportError, AttributeError):
+        return
+
+    def no_blas() -> None:
+        raise ImportError("no BLAS for compiled code in faced")
+    nla.ensure_blas = no_blas
+    try:
+        import numba.np.arraymath  # noqa: F401 - reads ensure_blas once, at import
+    except ImportError:
+        pass
+    finally:
+        nla.ensure_blas = real
 
 
 def _tokens_py(b: np.ndarray) -> tuple[np.ndarray, int]:
