@@ -119,8 +119,7 @@ _models: dict[str, tuple[Any, Any, threading.Lock]] = {}
 _models_lock = threading.Lock()
 
 
-def compiled_fit(fit: str) -> bool:
-    """Whether the ``fit`` option means faced's compiled fit here."""
+def compiled_fit(fit: str) -> bool:  # whether the fit option means faced's compiled fit here
     from faced.devices.trackers import ert
     return fit == "compiled" or (fit == "auto" and ert.available())
 
@@ -140,10 +139,11 @@ def load_models(model: Path, fit: str = "auto") -> tuple[Any, Any, threading.Loc
     key = f"{'compiled' if compiled else 'dlib'}:{os.fspath(model)}"
     with _models_lock:
         if key not in _models:
-            if compiled:
+            predictor: Any = None
+            if compiled:   # None: numba failed, and auto falls back to dlib's fit
                 from faced.devices.trackers.ert import load_shape_model
-                predictor: Any = load_shape_model(model)
-            else:
+                predictor = load_shape_model(model, strict=fit == "compiled")
+            if predictor is None:
                 try:
                     predictor = dlib.shape_predictor(os.fspath(model))
                 except RuntimeError as err:

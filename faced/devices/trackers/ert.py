@@ -27,6 +27,7 @@ numba can be imported; the dlib tracker falls back to dlib's own fit without it.
 from __future__ import annotations
 
 import hashlib
+import logging
 import os
 import threading
 import zipfile
@@ -39,6 +40,7 @@ from faced.devices.trackers.base import TrackerError
 
 __all__ = ["ShapeModel", "available", "cache_path", "load_shape_model", "read_dat"]
 
+log = logging.getLogger("faced.tracker")
 _FORMAT = 1
 _kernels: tuple[Any, Any] | None = None
 _kernels_lock = threading.Lock()
@@ -54,15 +56,16 @@ def available() -> bool:
 
 
 def _compile() -> tuple[Any, Any]:
-    """(tokens, fit_kernel), compiled by numba on first use (cached on disk by numba)."""
+    """(tokens, fit_kernel), compiled by numba on first use (cached on disk by numba);
+    ImportError without numba."""
     global _kernels
     with _kernels_lock:
         if _kernels is None:
             try:
                 import numba
             except ImportError as err:
-                raise TrackerError(f"the compiled shape fit needs numba ({err}); "
-                                   "pip install -r requirements/capture.txt") from err
+                raise ImportError(f"the compiled fit needs numba ({err}): pip install -r "
+                                  "requirements/capture.txt") from err
             _skip_blas_probe()
             jit = numba.njit(cache=True, nogil=True)
             _kernels = (jit(_tokens_py), jit(_fit_py))
@@ -325,10 +328,26 @@ def cache_path(model: Path) -> Path:
     return base / "faced" / f"{model.stem}-{key}.npz"
 
 
-def load_shape_model(model: Path, cache: bool = True) -> ShapeModel:
+def load_shape_model(model: Path, cache: bool = True, strict: bool = True) -> ShapeModel | None:
     """The :class:`ShapeModel` of the dlib file ``model``: from the cache when there (a
     regular model file only), else read from the file (about as long as dlib's own load)
-    and cached.  TrackerError when the file is not a shape predictor."""
+    and cached.  TrackerError when the file is not a shape predictor.  When numba fails
+    (missing, or cannot compile or load its code): TrackerError if ``strict``, else a
+    warning in the log and None (the caller uses dlib's own fit)."""
+    try:
+        return _load(model, cache)
+    except TrackerError:
+        raise                      # not a model file: dlib's fit would refuse it too
+    except Exception as err:  # noqa: BLE001 - numba missing, or failing to compile or load its code
+        if strict:
+            raise TrackerError(f"dlib tracker: the compiled fit is unavailable: {type(err).__name__}: "
+                               f"{err}") from err
+        log.warning("the compiled 68-point fit is unavailable (%s: %s); using dlib's",
+                    type(err).__name__, err)
+        return None
+
+
+def _load(model: Path, cache: bool) -> ShapeModel:
     use_cache = cache and model.is_file()
     path = cache_path(model) if use_cache else None
     if path is not None and path.is_file():

@@ -325,3 +325,41 @@ def test_a_file_that_is_not_a_model_is_a_clear_error(tmp_path: Path, monkeypatch
         with pytest.raises(TrackerError, match=rf"cannot load model .*{path.name}: not a dlib shape predictor"):
             DlibTracker(DlibOptions(model=str(path), fit="compiled"))
     assert not (tmp_path / "cache" / "faced").exists() or not list((tmp_path / "cache" / "faced").glob("*.npz"))
+
+
+def test_compiled_fit_loads_without_scipy_linalg() -> None:
+    """numba's BLAS probe (an import of scipy.linalg, ~0.35 s of start-up) is skipped, and
+    scipy.linalg still imports afterwards for whoever needs it."""
+    import subprocess
+    import sys
+    code = ("import sys\n"
+            "from faced.devices.trackers import ert\n"
+            "from faced.devices.trackers.dlib import find_model\n"
+            "m = ert.load_shape_model(find_model())\n"
+            "print('scipy.linalg' in sys.modules, m.n_points)\n"
+            "import scipy.linalg\n"
+            "print(scipy.linalg.norm([3.0, 4.0]))\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["False", "68", "5.0"]
+
+
+def test_without_numba_the_tracker_uses_dlibs_fit() -> None:
+    """In an interpreter where numba cannot be imported: ``auto`` fits with dlib's code,
+    ``compiled`` is a clear error."""
+    import subprocess
+    import sys
+    code = ("import sys\n"
+            "sys.modules['numba'] = None\n"
+            "from faced.devices.trackers import TrackerError\n"
+            "from faced.devices.trackers.dlib import DlibOptions, DlibTracker\n"
+            "print(DlibTracker(DlibOptions(fit='auto')).info()['fit'])\n"
+            "try:\n"
+            "    DlibTracker(DlibOptions(fit='compiled'))\n"
+            "except TrackerError as err:\n"
+            "    print(err)\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stderr
+    first, second = proc.stdout.strip().splitlines()
+    assert first == "dlib"
+    assert "the compiled fit is unavailable: ImportError" in second and "requirements/capture.txt" in second
