@@ -9,21 +9,21 @@ import numpy as np
 
 
 class Rolling:
-    """Keeps the last ``n`` values; summary gives median, p99 and max."""
+    """Keeps the last ``n`` values; summary gives median, p99 and max.  ``add`` runs on
+    the tick thread without a lock: a deque's append and copy are each one step under
+    the GIL, so ``summary`` (on another thread) works on a copy."""
 
     def __init__(self, n: int) -> None:
         self._d: deque[float] = deque(maxlen=max(1, n))
-        self._lock = threading.Lock()
 
     def add(self, v: float) -> None:
-        with self._lock:
-            self._d.append(v)
+        self._d.append(v)
 
     def summary(self, scale: float = 1.0) -> dict[str, float]:
-        with self._lock:
-            if not self._d:
-                return {"n": 0}
-            a = np.fromiter(self._d, dtype=float) * scale
+        d = self._d.copy()
+        if not d:
+            return {"n": 0}
+        a = np.fromiter(d, dtype=float) * scale
         return {"n": int(a.size), "median": float(np.median(a)), "p99": float(np.percentile(a, 99)),
                 "max": float(a.max())}
 
