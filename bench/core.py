@@ -167,6 +167,7 @@ def bench_loop(rate: float, seconds: float) -> dict:
     eng.start()
     loop = TickLoop(eng.tick, rate, stats=eng.loop_stats, fresh=eng.fresh, publish=cfg.daemon.publish,
                     max_rate_hz=cfg.daemon.max_rate_hz)
+    eng.on_fresh = loop.notify  # as the daemon wires it
     loop.start()
     time.sleep(seconds)
     loop.stop()

@@ -135,6 +135,7 @@ def run_audio(block: int, publish: str, bursts: int, tmp: Path) -> dict:
 
     loop = TickLoop(engine.tick, 60.0, on_tick=on_tick, stats=engine.loop_stats, fresh=engine.fresh,
                     publish=publish, max_rate_hz=cfg.daemon.max_rate_hz)
+    engine.on_fresh = loop.notify  # as the daemon wires it
     loop.start()
     blocks_t: list[float] = []
     try:

@@ -125,6 +125,7 @@ def bench_latency(n: int, rate_hz: float = 60.0) -> dict:
     eng.start()
     loop = TickLoop(eng.tick, rate_hz, stats=eng.loop_stats, fresh=eng.fresh, publish=cfg.daemon.publish,
                     max_rate_hz=cfg.daemon.max_rate_hz)
+    eng.on_fresh = loop.notify  # as the daemon wires it
     loop.start()
     src = eng.sources["rig"]
     dec = make_decoder("dualshock4")

@@ -35,6 +35,7 @@ class Daemon:
         self.loop = TickLoop(self.engine.tick, d.rate_hz, on_tick=self.notifier.watchdog_due, stats=stats,
                              fresh=self.engine.fresh, publish=d.publish, max_rate_hz=d.max_rate_hz,
                              on_error=lambda: self.engine.count("engine", "tick_errors"))
+        self.engine.on_fresh = self.loop.notify  # fresh data is published on the source's thread
         self.control: ControlServer | None = None
         self.osc_in: OscInput | None = None
         self._stop = threading.Event()

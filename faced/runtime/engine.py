@@ -77,6 +77,9 @@ class Engine:
         self.on_reload = on_reload
         #: set when a source has a fresh sample (the loop publishes at once)
         self.fresh = fresh or threading.Event()
+        #: called instead of ``fresh.set()`` when a source has a fresh sample: the tick
+        #: loop's ``notify``, which publishes on the source's thread when it may
+        self.on_fresh: Callable[[], None] | None = None
         self.loop_stats = stats or LoopStats(int(cfg.daemon.rate_hz * cfg.daemon.stats_window_s))
         self.counters = Counters()
         self.lock = threading.RLock()
@@ -126,7 +129,11 @@ class Engine:
         self.counters.count(group, name, n)
 
     def _notify(self, name: str) -> None:
-        self.fresh.set()
+        hook = self.on_fresh
+        if hook is not None:
+            hook()
+        else:
+            self.fresh.set()
 
     def _context(self) -> SourceContext:
         return SourceContext(request=lambda cmd, args: self.handle({"cmd": cmd, **args}), clock=self.clock,

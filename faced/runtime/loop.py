@@ -18,13 +18,22 @@ preceded within that gap; under a flood every fixed tick is merged.  The fixed t
 remains the floor rate and carries what has no fresh data (idle motion, fades): with
 only such sources the output is exactly ``rate_hz``.
 
+A source signals through :meth:`TickLoop.notify` (the engine's ``on_fresh``).  When the
+cap allows a frame at once and no publish is under way, the frame is published right
+there, on the notifying thread (the webcam's pipe reader, the audio thread, the OSC
+input...): no hand-off to the tick thread and no wake-up in between.  Otherwise
+``fresh`` is set and the tick thread publishes it as soon as the cap allows.  One lock
+keeps to one publish at a time, whichever thread runs it; a sample that is set while
+one runs goes out with it or right after it.
+
 The loop owns its :class:`LoopStats` (lateness of fixed ticks, durations, missed,
 merged); status reads them.  Consumes a ``tick(now)`` callable; emits nothing else.
 
 Test seam: when the environment variable ``FACED_DEBUG_STALL_FILE`` names a path, the
-tick thread stalls (runs no tick, sends no watchdog ping) for as long as that file
-exists, as a tick that hangs would; the other threads go on.  Read when the loop is
-built; unset, it costs nothing.  tests/runtime/test_claims_watchdog.py uses it.
+tick thread stalls while holding the publishing lock (no tick runs on any thread, no
+watchdog ping is sent) for as long as that file exists, as a tick that hangs would; the
+other threads go on.  Read when the loop is built; unset, it costs nothing.
+tests/runtime/test_claims_watchdog.py uses it.
 """
 
 from __future__ import annotations
@@ -62,6 +71,8 @@ class TickLoop:
         self._change: tuple[float, str, float] | None = None
         self._last_data_pub = float("-inf")
         self._stall_file = os.environ.get(STALL_ENV) or None
+        self._pub_lock = threading.Lock()   # one publish at a time, on whichever thread
+        self._running = False
 
     def set_rate(self, rate_hz: float, publish: str | None = None, max_rate_hz: float | None = None) -> None:
         """Change the schedule from the next tick on (a reload)."""
@@ -70,6 +81,7 @@ class TickLoop:
         self.fresh.set()
 
     def start(self) -> None:
+        self._running = True
         self._thread = threading.Thread(target=self._run, name="faced-tick", daemon=True)
         self._thread.start()
 
@@ -78,6 +90,30 @@ class TickLoop:
         self.fresh.set()
         if self._thread is not None:
             self._thread.join(timeout)
+        # a publish under way on another thread ends first; none starts after this
+        if self._pub_lock.acquire(timeout=timeout):
+            self._running = False
+            self._pub_lock.release()
+
+    def notify(self, name: str | None = None) -> None:
+        """A source has a fresh sample (any thread).  Published here, on the caller's
+        thread, when the cap allows it now and no publish is under way; else the tick
+        thread publishes it as soon as the cap allows."""
+        if self.on_data and self._running and self._change is None and self._pub_lock.acquire(blocking=False):
+            try:
+                now = self.clock()
+                if not self._stop.is_set() and now >= self._last_data_pub + self.min_gap:
+                    self._publish_data(now)
+                    return
+            finally:
+                self._pub_lock.release()
+        self.fresh.set()
+
+    def _publish_data(self, now: float) -> None:
+        """A frame for fresh data (under the publishing lock)."""
+        self._publish(now)
+        self._last_data_pub = now
+        self.stats.on_data += 1
 
     def _publish(self, now: float) -> None:
         self.fresh.clear()  # this frame takes every sample that is there now
@@ -96,25 +132,28 @@ class TickLoop:
         clock, stats = self.clock, self.stats
         t0 = clock()
         k = 0
-        pending = False  # fresh data not published yet: it waits for the cap (coalescing)
+        # fresh set = a sample not published yet (a notify that could not publish at once)
         while not self._stop.is_set():
-            if self._stall_file is not None:
-                while os.path.exists(self._stall_file) and not self._stop.wait(0.01):
-                    pass
+            if self._stall_file is not None and os.path.exists(self._stall_file):
+                with self._pub_lock:  # as a tick that hangs while it publishes
+                    while os.path.exists(self._stall_file) and not self._stop.wait(0.01):
+                        pass
             if self._change is not None:
                 rate, publish, cap = self._change
-                self._change = None
                 self.period, self.on_data, self.min_gap = 1.0 / rate, publish == "on_data", 1.0 / cap
                 t0, k = clock(), 0
+                self._change = None
+                self.fresh.clear()  # set_rate's wake-up; a sample meanwhile goes with the next tick
             due = t0 + k * self.period
             now = clock()
-            if pending and self.on_data:
+            if self.on_data and self.fresh.is_set():
                 earliest = self._last_data_pub + self.min_gap
                 if now >= earliest:
-                    pending = False
-                    self._publish(now)
-                    self._last_data_pub = now
-                    stats.on_data += 1
+                    with self._pub_lock:  # a notify may have published it meanwhile
+                        now = clock()
+                        if (self.fresh.is_set() and now >= self._last_data_pub + self.min_gap
+                                and not self._stop.is_set()):
+                            self._publish_data(now)
                     continue
                 if earliest < due:
                     # the cap's gap ends before the fixed tick: wait for it; data that comes
@@ -123,16 +162,10 @@ class TickLoop:
                         break
                     continue
             if due > now:
-                if self.on_data and not pending:
-                    data = self.fresh.wait(due - now)
+                if self.on_data and not self.fresh.is_set():
+                    self.fresh.wait(due - now)
                 else:
-                    data = False
                     self._stop.wait(due - now)
-                if self._stop.is_set():
-                    break
-                if data:
-                    self.fresh.clear()
-                    pending = self._change is None
                 continue
             late = now - due
             if late > self.period:
@@ -142,12 +175,14 @@ class TickLoop:
                 late = now - (t0 + k * self.period)
             stats.lateness.add(max(0.0, late))
             k += 1
-            if self.on_data and now - self._last_data_pub < self.min_gap:
-                stats.merged += 1   # a pending sample goes out when the gap ends
-                continue
-            pending = False  # this frame carries it
-            self._publish(now)
-            stats.fixed += 1
+            with self._pub_lock:
+                if self._stop.is_set():
+                    break
+                if self.on_data and now - self._last_data_pub < self.min_gap:
+                    stats.merged += 1   # a pending sample goes out when the gap ends
+                    continue
+                self._publish(now)  # it carries any pending sample
+                stats.fixed += 1
 
 
 __all__ = ["STALL_ENV", "TickLoop"]

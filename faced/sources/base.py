@@ -39,7 +39,9 @@ class SourceContext:
     would (``{"cmd": "source.enable", "name": "webcam"}`` ...), returning the reply
     map; a gamepad button uses it to switch rigs or calibrate.  ``clock`` is the
     monotonic clock the tick loop uses.  ``notify(name)`` tells the engine a fresh
-    sample is there (``_push`` calls it), so it is published without waiting for a tick.
+    sample is there (``_push`` calls it), so it is published without waiting for a tick;
+    the frame may be published right inside that call, on the calling thread, so call it
+    holding no lock that ``sample`` takes.
     """
 
     request: Callable[[str, dict], dict] = lambda cmd, args: {"ok": False, "error": "no runtime"}

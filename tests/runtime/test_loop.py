@@ -17,6 +17,7 @@ class _Recorder:
     def __init__(self) -> None:
         self.loop: TickLoop | None = None
         self.calls: list[tuple[int, int]] = []   # (fixed, on_data) published before each call
+        self.threads: list[str] = []               # the thread each frame was published on
         self.changed = threading.Condition()
 
     def tick(self, now: float) -> None:
@@ -24,6 +25,7 @@ class _Recorder:
         st = self.loop.stats
         with self.changed:
             self.calls.append((st.fixed, st.on_data))
+            self.threads.append(threading.current_thread().name)
             self.changed.notify_all()
 
     def wait(self, pred, timeout: float = 5.0) -> bool:
@@ -72,3 +74,55 @@ def test_fixed_publishing_ignores_fresh_data():
     finally:
         loop.stop()
     assert loop.stats.on_data == 0
+
+
+def test_notify_publishes_on_the_sources_thread_and_the_cap_still_spaces_data_frames():
+    rec = _Recorder()
+    loop = TickLoop(rec.tick, rate_hz=2.0, publish="on_data", max_rate_hz=1.0)
+    rec.loop = loop
+    loop.start()
+    try:
+        assert rec.wait(lambda st: st.fixed >= 1)
+        source = threading.Thread(target=loop.notify, args=("webcam",), name="webcam-reader")
+        source.start()
+        source.join()
+        # the frame went out inside notify, on the source's thread: no hand-off
+        assert loop.stats.on_data == 1 and rec.threads[-1] == "webcam-reader"
+        second = threading.Thread(target=loop.notify, args=("webcam",), name="webcam-reader-2")
+        second.start()
+        second.join()
+        # within the cap's 1 s: not published there; the tick thread sends it when the gap ends
+        assert loop.stats.on_data == 1
+        assert rec.wait(lambda st: st.on_data >= 2 or st.fixed >= 2)
+        assert loop.stats.on_data == 2 and rec.threads[-1] == "faced-tick"
+    finally:
+        loop.stop()
+    # after stop nothing is published, on any thread
+    n = len(rec.calls)
+    loop.notify("webcam")
+    assert len(rec.calls) == n
+
+
+def test_the_stall_seam_stops_publishing_on_every_thread(tmp_path, monkeypatch):
+    stall = tmp_path / "stall"
+    monkeypatch.setenv("FACED_DEBUG_STALL_FILE", str(stall))
+    rec = _Recorder()
+    loop = TickLoop(rec.tick, rate_hz=20.0, publish="on_data", max_rate_hz=100.0)
+    rec.loop = loop
+    loop.start()
+    try:
+        assert rec.wait(lambda st: st.fixed >= 2)
+        stall.touch()
+        held = 0                    # the loop is in the stall: it holds the lock for good
+        deadline = time.monotonic() + 5.0
+        while held < 5 and time.monotonic() < deadline:
+            held = held + 1 if loop._pub_lock.locked() else 0
+            time.sleep(0.01)
+        assert held == 5
+        n = len(rec.calls)
+        loop.notify("webcam")       # a hung tick holds the publishing: nothing goes out
+        assert len(rec.calls) == n and loop.fresh.is_set()
+        stall.unlink()
+        assert rec.wait(lambda st: st.on_data >= 1)   # the sample goes out after the stall
+    finally:
+        loop.stop()
