@@ -135,10 +135,12 @@ class PoseSolver:
     does not face the camera (the head's forward axis more than ~78 degrees away from
     the camera, which SQPNP returns on some noisy frames at large yaw and pitch) is
     replaced by an iterative solve from a frontal guess.  Tracking: while the face
-    stays found, each frame refines the previous frame's pose with ``solvePnPRefineLM``
-    alone (cheaper, and it never flips); a refined pose that moved more than
-    ``jump_deg`` is solved again from scratch.  ``reset()`` forgets the previous pose (call it
-    when the face is lost).
+    stays found, each frame refines the previous frame's pose by one Gauss-Newton step on
+    the reprojection error (:meth:`_refine`, prepared arrays: within a few hundredths of a
+    degree of one ``solvePnPRefineLM`` iteration, at a lower per-call cost, and it never
+    flips); a refined
+    pose that moved more than ``jump_deg`` is solved again from scratch.  ``reset()``
+    forgets the previous pose (call it when the face is lost).
     """
 
     def __init__(self, focal: float = 0.0, index: np.ndarray = RIGID, lm_iterations: int = 1,
@@ -156,6 +158,7 @@ class PoseSolver:
         # iterations did not change the angle errors measurably (docs/retarget.md) and cost more.
         self._crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, lm_iterations, 1e-9)
         self._track = track
+        self._jac = np.zeros((2 * len(self._index), 6))   # the zero entries stay 0
         self._prev: tuple[np.ndarray, np.ndarray] | None = None
         self._prev_angles = (0.0, 0.0, 0.0)
         #: a tracked pose that moves more than this (degrees) in one frame is re-solved
@@ -227,26 +230,76 @@ class PoseSolver:
     def _solve(self, img: np.ndarray, k: np.ndarray,
                prev: tuple[np.ndarray, np.ndarray] | None) -> PoseEstimate | None:
         cv2 = self._cv2
-        try:
-            if prev is not None:
-                rvec, tvec = cv2.solvePnPRefineLM(self._obj, img, k, self._dist, prev[0], prev[1], self._crit)
-            else:
-                got = self._initial(img, k)
-                if got is None:
-                    return None
-                rvec, tvec = got
-        except cv2.error:
-            return None
-        r_cam, _ = cv2.Rodrigues(rvec)
-        t = tvec.reshape(3)
+        if prev is not None:
+            got = self._refine(img, k, prev[0], prev[1])
+            if got is None:
+                return None
+            r_cam, t = got
+        else:
+            try:
+                init = self._initial(img, k)
+            except cv2.error:
+                return None
+            if init is None:
+                return None
+            r_cam = cv2.Rodrigues(init[0])[0]
+            t = init[1].reshape(3)
         (_, _, r02), (r10, r11, r12), (_, _, r22) = r_cam.tolist()
         if not (r22 < 0 and t[2] > 0 and math.isfinite(r10 + r11 + r12 + r02)):
             return None
-        self._prev = (rvec, tvec)
+        self._prev = (r_cam, t)
         # R_head = R0 R_cam negates rows 1 and 2; angles as in euler_from_head
         pitch = math.degrees(math.asin(min(1.0, max(-1.0, r12))))
         angles = (math.degrees(math.atan2(r02, -r22)), -pitch, math.degrees(math.atan2(-r10, -r11)))
         return PoseEstimate(r_cam, t, angles, k)
+
+    def _refine(self, img: np.ndarray, k: np.ndarray, r: np.ndarray,
+                t: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """One Gauss-Newton step from the pose (r, t) in normalised image coordinates
+        x = (u - cx) / fx, y = (v - cy) / fy.  The step moves the camera-frame points
+        P = R X + t by a small rotation w about the camera centre and a shift d,
+        P <- exp([w]x) P + d, whose Jacobian per point is the pinhole's interaction matrix
+        ``[[-xy, 1 + x^2, -y, 1/z, 0, -x/z], [-(1 + y^2), xy, x, 0, 1/z, -y/z]]``.  None if a
+        point is behind the camera or the normal equations are singular."""
+        cv2 = self._cv2
+        fx, fy, cx, cy = k[0, 0], k[1, 1], k[0, 2], k[1, 2]
+        n = len(self._index)
+        target = np.empty(2 * n)
+        target[:n] = img[:, 0]
+        target[:n] -= cx
+        target[:n] *= 1.0 / fx
+        target[n:] = img[:, 1]
+        target[n:] -= cy
+        target[n:] *= 1.0 / fy
+        jac = self._jac
+        ju, jv = jac[:n], jac[n:]
+        p = self._obj @ r.T
+        p += t
+        z = p[:, 2]
+        if not z.min() > 1e-6:
+            return None
+        iz = 1.0 / z
+        x = p[:, 0] * iz
+        y = p[:, 1] * iz
+        xy = x * y
+        ju[:, 0] = -xy
+        ju[:, 1] = x * x + 1.0
+        ju[:, 2] = -y
+        ju[:, 3] = iz
+        ju[:, 5] = -x * iz
+        jv[:, 0] = -1.0 - y * y
+        jv[:, 1] = xy
+        jv[:, 2] = x
+        jv[:, 4] = iz
+        jv[:, 5] = -y * iz
+        target[:n] -= x
+        target[n:] -= y
+        jt = jac.T
+        ok, d = cv2.solve(jt @ jac, jt @ target[:, None], flags=cv2.DECOMP_CHOLESKY)
+        if not ok:
+            return None
+        rot = cv2.Rodrigues(d[:3])[0]
+        return rot @ r, rot @ t + d[3:, 0]
 
     def reprojection_error(self, points: np.ndarray, pose: PoseEstimate) -> float:
         """RMS pixel error of the rigid landmarks under ``pose``."""

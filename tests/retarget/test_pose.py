@@ -94,6 +94,43 @@ def test_tracking_follows_a_fast_moving_head() -> None:
     assert max(errs) < 8.0 and np.median(errs) < 3.0
 
 
+def test_the_tracking_step_converges_to_opencvs_solution() -> None:
+    """The tracking step (one Gauss-Newton step on the interaction matrix) from a previous
+    pose 3 degrees and 15 mm off, on noisy points of a person-specific face, against the
+    converged solution (OpenCV's solvePnPRefineLM, 50 iterations): one step lands within
+    0.5 degrees and 5 mm (one LM iteration of OpenCV's: ~0.1 degrees), a second step (the
+    next frame of a still head) within 0.01 degrees and 0.1 mm."""
+    import cv2
+    rng = np.random.default_rng(4)
+    model = pose.FACE_MODEL + rng.normal(0, 4, pose.FACE_MODEL.shape)
+    solver = pose.PoseSolver()
+    solver.set_model(model)
+    k = pose.camera_matrix(SIZE)
+
+    def lm(img, r, t, iterations):
+        crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, iterations, 1e-12)
+        rvec, tvec = cv2.solvePnPRefineLM(solver._obj, img, k, np.zeros(4), cv2.Rodrigues(r)[0],
+                                          t.reshape(3, 1).copy(), crit)
+        return cv2.Rodrigues(rvec)[0], tvec.ravel()
+
+    def deg(a, b):
+        return float(np.degrees(np.linalg.norm(cv2.Rodrigues(a @ b.T)[0])))
+
+    for f in range(40):
+        ang = rng.uniform(-35, 35, 3) * [1.0, 0.6, 0.8]
+        uv = shot(model, ang, (rng.uniform(-40, 40), rng.uniform(-20, 20), rng.uniform(450, 800)))
+        img = (uv + rng.normal(0, 1.0, uv.shape))[solver._index]
+        r_best, t_best = lm(img, pose.R0 @ pose.head_rotation(*ang), np.array([0.0, 0.0, 600.0]), 50)
+        start = pose.R0 @ pose.head_rotation(*(ang + rng.normal(0, 3, 3)))       # last frame's pose
+        t0 = t_best + rng.normal(0, 15, 3)
+        one = solver._refine(img, k, start, t0)
+        assert one is not None
+        assert deg(one[0], r_best) < 0.5 and np.linalg.norm(one[1] - t_best) < 5.0, f
+        two = solver._refine(img, k, *one)
+        assert two is not None
+        assert deg(two[0], r_best) < 0.01 and np.linalg.norm(two[1] - t_best) < 0.1, f
+
+
 def test_frontalise_inverts_the_projection_of_the_model() -> None:
     for angles in [(0, 0, 0), (30, 15, -10), (-45, -20, 20)]:
         uv = shot(pose.FACE_MODEL, angles, (20, -10, 700))
