@@ -111,11 +111,15 @@ def offline(path: Path, method: str, transcript: str | None = None) -> tuple[np.
     return np.array([f["t"] for f in frames]), [f["weights"] for f in frames]
 
 
-def live(x: np.ndarray, rate: int, method: str) -> tuple[np.ndarray, list[dict], float, float]:
+def live(x: np.ndarray, rate: int, method: str, text: str | None = None
+         ) -> tuple[np.ndarray, list[dict], float, float]:
     """Blocks of LIVE_BLOCK at LIVE_RATE through LiveLipsync -> (output times, weights,
-    delay s, seconds of CPU per second of audio)."""
+    delay s, seconds of CPU per second of audio).  ``text``: sent first, as a TTS engine
+    sends ``/faced/lipsync/text`` before it speaks."""
     y = resample_poly(x, LIVE_RATE // 50, rate // 50) if rate != LIVE_RATE else x
     ll = LiveLipsync(LIVE_RATE, LiveOptions(method=method))
+    if text:
+        ll.set_text(text)
     times, frames = [], []
     names = [channels.CHANNEL_NAMES[i] for i in np.flatnonzero(ll.mask)]
     cols = np.flatnonzero(ll.mask)

@@ -31,7 +31,7 @@ from faced.core.lipsync_track import Phone
 from faced.errors import DeviceError
 
 __all__ = ["MODEL_RATE", "PhoneRecogniser", "Resampler", "StreamingPhones", "espeak_phones",
-           "load_decoder"]
+           "load_decoder", "text_phones"]
 
 MODEL_RATE = 16000
 FRAME_S = 0.01          # PocketSphinx frames are 10 ms
@@ -321,4 +321,39 @@ def espeak_phones(word: str) -> list[str]:
                 continue
             out.extend(_ESPEAK_ARPA[key].split())
             i += len(key)
+    return out
+
+
+_DICT: dict[str, list[str]] | None = None
+
+
+def _cmudict() -> dict[str, list[str]]:
+    """The CMU dictionary the pocketsphinx wheel ships, read once (word -> phones; the
+    first pronunciation)."""
+    global _DICT
+    if _DICT is None:
+        path = os.path.join(_ps().get_model_path(), "en-us", "cmudict-en-us.dict")
+        out: dict[str, list[str]] = {}
+        try:
+            with open(path, encoding="utf-8", errors="replace") as f:
+                for line in f:
+                    parts = line.split()
+                    if len(parts) >= 2 and "(" not in parts[0]:
+                        out.setdefault(parts[0], parts[1:])
+        except OSError as err:
+            raise DeviceError(f"cannot read the pronunciation dictionary {path!r}: {err}") from err
+        _DICT = out
+    return _DICT
+
+
+def text_phones(text: str, missing: list[str] | None = None) -> list[str]:
+    """ARPAbet phones of ``text`` (the CMU dictionary, espeak-ng for words it lacks; a
+    word neither knows is left out and appended to ``missing``)."""
+    d = _cmudict()
+    out: list[str] = []
+    for w in _WORD.findall(text.lower()):
+        pron = d.get(w) or espeak_phones(w)
+        if not pron and missing is not None:
+            missing.append(w)
+        out.extend(pron)
     return out

@@ -3,7 +3,8 @@ protocol/osc-lipsync.md): TTS engines and other lip-sync tools drive the mouth.
 
 ``viseme`` (an OVRLipSync viseme and weight), ``visemes`` (pairs), ``weights`` (ARKit
 name/value pairs), ``energies`` (band energies through the paper's formulas), ``shapes``
-(kiss, lipsClosed, jaw), ``release`` and ``params``.  A command drives the mouth for
+(kiss, lipsClosed, jaw), ``release``, ``params`` and ``text`` (the text about to be
+spoken: its phones are aligned to the recognised ones live, :mod:`faced.core.lipsync_text`).  A command drives the mouth for
 ``command_hold_ms`` after it arrives, over the audio.  :class:`LipsyncCommands` is a mixin
 of :class:`faced.sources.lipsync.LipsyncSource`.
 """
@@ -43,18 +44,21 @@ class LipsyncCommands:
     _analyser: ls.LipsyncAnalyser | None
     _state_lock: threading.Lock
     _cmd: _Command | None
+    _live: Any
+    _pending_text: str | None
 
     count: Any                      # Source.count
 
     COMMANDS: ClassVar[dict[str, str]] = {
         "viseme": "one viseme (name, strength)", "visemes": "several visemes",
         "weights": "mouth weights", "energies": "band energies", "shapes": "the lip-sync shapes",
-        "release": "give the mouth back to the analysis", "params": "change the analysis parameters"}
+        "release": "give the mouth back to the analysis", "params": "change the analysis parameters",
+        "text": "the text about to be spoken (aligned to the recognised phones)"}
 
     def _command(self, name: str, args: dict[str, Any]) -> Any:
         handlers = {"viseme": self._cmd_viseme, "visemes": self._cmd_visemes, "weights": self._cmd_weights,
                     "energies": self._cmd_energies, "shapes": self._cmd_shapes,
-                    "release": self._cmd_release, "params": self._cmd_params}
+                    "release": self._cmd_release, "params": self._cmd_params, "text": self._cmd_text}
         short = name.split(".", 1)[1] if name.startswith(f"{self.kind}.") or name.startswith(f"{self.name}.") \
             else name
         handler = handlers.get(short)
@@ -144,6 +148,23 @@ class LipsyncCommands:
             had = self._cmd is not None
             self._cmd = None
         return {"released": had}
+
+    def _cmd_text(self, pos: list[Any], named: dict[str, Any]) -> dict[str, Any]:
+        raw: list[Any] = pos if pos else [named.get("text")]
+        if not raw or not all(isinstance(x, str) for x in raw):
+            raise ControlError(f"expected (s text ...), the text about to be spoken, got {raw!r}")
+        text = " ".join(str(x) for x in raw).strip()
+        if not any(ch.isalpha() for ch in text) or len(text) > 10000:
+            raise ControlError(f"text {text[:60]!r} must have words and at most 10000 characters")
+        if self.options.method == "energy":
+            raise ControlError("text needs method 'phonemes' or 'both' (the energy layer has no phones); "
+                               f"method is {self.options.method!r}")
+        live = self._live
+        if live is None or not live.uses_phones:
+            self._pending_text = text
+        else:
+            live.set_text(text)
+        return {"words": len(text.split()), "queued": True}
 
     def _cmd_params(self, pos: list[Any], named: dict[str, Any]) -> dict[str, Any]:
         keys = ("threshold", "smoothness", "vocal_tract")

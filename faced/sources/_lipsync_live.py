@@ -106,6 +106,9 @@ class LiveLipsync:
         self._history: collections.deque[tuple[float, float, bool, float, bool]] = collections.deque(maxlen=2048)
         self._peaks = PeakTracker(o.closure.window_ms / 1000.0)
         self._gain = 0.0
+        self._pending_text: str | None = None
+        self._text: Any = None                   # a TextAligner while a known text is spoken
+        self.text_state: dict[str, Any] = {}     # status: the known text's progress
         self._speechlike = SpeechLikeness()
         self._audio_t = 0.0
         self._prev_t = 0.0
@@ -153,12 +156,43 @@ class LiveLipsync:
             x, voice = self._queue.popleft()
             self._rec.feed(x, voice)
             n += 1
+        if self._pending_text is not None:
+            self._start_text()
         if self._rec.version != before:
             since = self._audio_t - self.delay_s - 1.0
-            track = VisemeTrack(self._rec.phones(since), self._coart)
+            phones = self._rec.phones(since)
+            al = self._text
+            if al is not None:
+                placed = al.update(self._rec.phones(al.start))
+                phones = [q for q in phones if q.end <= al.start] + [q for q in placed if q.end >= since]
+                if al.done and (not placed or placed[-1].end < self._rec.position - 1.0):
+                    self._text = None                   # spoken: back to recognised phones
+                    self.text_state = {**self.text_state, "done": True, "placed": al.matched}
+                else:
+                    self.text_state = {**self.text_state, "placed": al.matched}
+            track = VisemeTrack(phones, self._coart)
             with self._track_lock:
                 self._track = track
         return n
+
+    # ---- known text (any thread) ----------------------------------------------------------
+    def set_text(self, text: str) -> None:
+        """The text about to be spoken (a TTS engine's): its phones are aligned to the
+        recognised ones as they come (:mod:`faced.core.lipsync_text`), from the next
+        :meth:`recognise` on.  A new text replaces one not yet spoken."""
+        self._pending_text = str(text)
+
+    def _start_text(self) -> None:
+        from faced.core.lipsync_text import TextAligner
+        from faced.devices.phonemes import text_phones
+
+        text, self._pending_text = self._pending_text or "", None
+        missing: list[str] = []
+        phones = text_phones(text, missing)
+        assert self._rec is not None
+        self._text = TextAligner(phones, start=self._rec.position) if phones else None
+        self.text_state = {"words": len(text.split()), "phones": len(phones), "placed": 0, "done": not phones,
+                           "unknown_words": missing[:10]}
 
     # ---- output (audio or tick thread) --------------------------------------------------
     def output(self) -> LiveOutput | None:

@@ -142,6 +142,7 @@ class LipsyncSource(LipsyncCommands, Source):
         self._input_desc: str = o.input
         self._last_stats = ls.InputStats()
         self._live: LiveLipsync | None = None
+        self._pending_text: str | None = None      # a `text` command before the first audio block
         self._wake = threading.Event()
         self._worker: threading.Thread | None = None
 
@@ -299,6 +300,9 @@ class LipsyncSource(LipsyncCommands, Source):
                                             AdaptParams() if o.adapt else None)
             self._analyser = live.analyser
             self._last_stats = ls.InputStats()
+            if self._pending_text is not None and live.uses_phones:
+                live.set_text(self._pending_text)
+                self._pending_text = None
             with self._state_lock:
                 self._audio.rate = rate
         dropped = live.dropped_blocks
@@ -356,6 +360,8 @@ class LipsyncSource(LipsyncCommands, Source):
             if live is not None and live.uses_phones:
                 out["viseme"] = a.viseme
                 out["phonemes"] = "ok" if not a.fallback else f"unavailable ({a.fallback}); energy layer only"
+                if live.text_state:
+                    out["text"] = dict(live.text_state)
         o: LipsyncOptions = self.options
         out["method"] = o.method
         out["audio_delay_ms"] = o.lookahead_ms if o.method != "energy" else 0.0

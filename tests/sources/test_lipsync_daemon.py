@@ -211,3 +211,33 @@ mode = "audiovisual"
         assert min(jaw) < 0.05 - 1e-3                           # the constant's 0.05 damped in silence
         assert all(abs(f["weights"]["mouthSmileLeft"] - 0.3) < 1e-6 for f in frames)  # smile passes
         assert d.stop() == 0
+
+
+@pytest.mark.slow
+def test_a_tts_engine_sends_its_text_over_osc(two_sentences, require_tool):
+    """A running daemon plays espeak-ng speech (looping); `/faced/lipsync/text` from
+    liblo's oscsend gives the text: its phones are aligned to what the recogniser hears
+    (status `text`), bad text is refused and counted, frames keep coming."""
+    oscsend = require_tool("oscsend")
+    text = "Hello there, how are you today? I am fine, thank you very much."
+    extra = BELOW + f"""
+[sources.lipsync]
+input = "file"
+file = "{two_sentences}"
+loop = true
+"""
+    with DaemonProcess(extra=extra, disable=("idle",)) as d:
+        port = str(d.osc_in_port)
+        wait_health(d, lambda h: h.get("phonemes") == "ok" and h["counters"].get("blocks", 0) > 50)
+        subprocess.run([oscsend, "127.0.0.1", port, "/faced/lipsync/text", "s", text], check=True, timeout=10)
+        h = wait_health(d, lambda h: h.get("text", {}).get("phones", 0) > 0)
+        assert h["text"]["words"] == len(text.split()) and h["text"]["unknown_words"] == []
+        n = h["text"]["phones"]
+        h = wait_health(d, lambda h: h["text"]["done"], timeout=30.0)
+        assert h["text"]["placed"] >= 0.8 * n, h["text"]
+        subprocess.run([oscsend, "127.0.0.1", port, "/faced/lipsync/text", "f", "1.0"], check=True, timeout=10)
+        subprocess.run([oscsend, "127.0.0.1", port, "/faced/lipsync/text", "s", "  ?! "], check=True, timeout=10)
+        with d.subscriber(topics=("frame",)) as sub:
+            assert len(collect(sub, 0.5)) > 10
+        assert wait_health(d, lambda h: h["counters"].get("bad_commands", 0) == 2)["state"] == "ok"
+        assert d.stop() == 0

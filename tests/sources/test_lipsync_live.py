@@ -38,8 +38,10 @@ def speech48(speech):
     return resample_poly(x, 48000 // 50, rate // 50).astype(np.float32), truth
 
 
-def run_live(x, rate, method, block=256):
+def run_live(x, rate, method, block=256, text=None):
     ll = LiveLipsync(rate, LiveOptions(method=method))
+    if text:
+        ll.set_text(text)
     cols = np.flatnonzero(ll.mask)
     names = [channels.CHANNEL_NAMES[i] for i in cols]
     times, frames = [], []
@@ -73,6 +75,21 @@ def test_live_visemes_close_the_lips_and_round_them(speech48):
     energy = measures(*run_live(x, 48000, "energy")[1:], truth, 0.0)
     assert m["close"] > 0.85 and m["close"] > energy["close"] + 0.4, (m, energy)   # energy inverts it
     assert m["round"] > energy["round"] and m["jaw"] > 0.8, (m, energy)
+
+
+def test_a_known_text_live_names_the_phones(speech48):
+    """The text a TTS engine sends before speaking (`text` command): its phones are
+    aligned to the recognised stream as it comes; the lips close more specifically on
+    p/b/m (not on the other consonants) than with recognised phones alone."""
+    x, truth = speech48
+    ll, t, frames = run_live(x, 48000, "both", text=TEXT)
+    st = ll.text_state
+    assert st["phones"] > 40 and st["placed"] >= 0.9 * st["phones"], st
+    assert st["unknown_words"] == []
+    m = measures(t, frames, truth, ll.delay_s)
+    rec = measures(*run_live(x, 48000, "both")[1:], truth, ll.delay_s)
+    assert m["spec"] > rec["spec"] + 0.05, (m, rec)
+    assert m["close"] > 0.8 and m["jaw"] > 0.85 and m["round"] > 0.8, (m, rec)
 
 
 def test_offline_methods_and_transcript(speech, tmp_path):
