@@ -20,7 +20,9 @@ corner (54).
 Beyond the paper (docs/retarget.md lists every formula): AU1 inner brow raiser, AU15
 lip corner depressor (a corner dropping below the middle of the lips), AU18 pucker and AU22
 funnel (mouth narrowing, closed or open), AU20 lip stretcher, AU26 jaw drop, AU30 jaw
-sideways.  Pure module: numpy only.
+sideways, the issue 9 AUs (AU7, AU9, AU10, AU16, AU24, AU28, AU17, AU14D) and MSL/MSR, the
+lips' midline moving sideways (ARKit mouthLeft/Right; the paper's AU14 also moves with a
+smile).  Pure module: numpy only.
 """
 
 from __future__ import annotations

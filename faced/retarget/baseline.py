@@ -8,9 +8,13 @@ against a rigid template of this person) and emits rest values per AU and per me
   map, measured like any frame;
 * **robust quantiles over a long window** per AU (``AUSpec.rest_q``: the lip gap rests at
   its low end, the lids' "wide" side at a high quantile, most measures at the median),
-  kept within ``tolerance`` x D_max of the prior, so a laugh, a sad face or a downward
-  gaze at start-up is not taken as rest, and blended in from the prior over the first
-  ``prior_frames`` frames.
+  kept within ``tolerance`` x D_max of the prior (against the AU's own direction only
+  ``AUSpec.rest_back`` of that: 0 for the lip corners), so a laugh, a sad face or a
+  downward gaze at start-up is not taken as rest, and blended in from the prior over the
+  first ``prior_frames`` frames;
+* per measure, the **pose leakage** (a ridge regression on the head angles) and the
+  chin's **cross-talk** with the jaw drop (:attr:`AdaptiveRest.crosstalk`), both learned
+  over the same window.
 
 :class:`NoiseFloor` consumes the same vectors and emits a dead zone per AU: ``k`` times
 the landmark jitter of each measure (robust standard deviation of frame-to-frame
