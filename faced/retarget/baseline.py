@@ -218,7 +218,7 @@ class NoiseFloor:
         self._refresh = refresh
         self._count = 0
         self.sigma = np.full(N_MEASURES, np.nan)
-        self._typical = self.sigma
+        self._typical = self._typical6 = self.sigma
         self._unset = True          # sigma still NaN (nothing added yet)
         self._scale = 0.0
 
@@ -233,8 +233,7 @@ class NoiseFloor:
             if not d.any():             # a frozen frame (the same points again) measures no jitter
                 return
             if self._n >= self._min:    # a change far beyond the jitter is motion: it counts as typical
-                typical = self._typical
-                d = np.where(d > 6.0 * typical, typical, d)
+                d = np.where(d > self._typical6, self._typical, d)
             self._diff[self._next] = d
             self._next = (self._next + 1) % len(self._diff)
             self._n = min(self._n + 1, len(self._diff))
@@ -244,10 +243,12 @@ class NoiseFloor:
         if self._n >= self._min and (self._count % self._refresh == 0 or self._unset):
             self.sigma = np.median(self._diff[:self._n], axis=0) * _MAD
             self._typical = self.sigma * _TYPICAL
+            self._typical6 = 6.0 * self._typical
             self._unset = False
         elif self._n < self._min:
             self.sigma = np.full(N_MEASURES, self.prior_px * scale)
             self._typical = self.sigma * _TYPICAL
+            self._typical6 = 6.0 * self._typical
             self._unset = False
 
     def dead_zone(self, rest: np.ndarray) -> np.ndarray:
