@@ -54,7 +54,7 @@ def process_audio(path: str | os.PathLike[str], rate: float = 60.0, *, threshold
                   transcript: str | None = None, coart: CoartParams | None = None,
                   visemes: dict[str, dict[str, float]] | None = None,
                   fade_ms: float = 60.0, adapt: bool = True,
-                  closure: Any = None) -> Iterator[dict[str, Any]]:
+                  closure: Any = None, rounding: Any = None) -> Iterator[dict[str, Any]]:
     """Yield one frame dict per ``1 / rate`` s of the file (see the module docstring).
 
     Raises :class:`~faced.errors.DeviceError` for an unreadable or unsupported file and
@@ -82,7 +82,7 @@ def process_audio(path: str | os.PathLike[str], rate: float = 60.0, *, threshold
     analyser = ls.LipsyncAnalyser(src.rate, params, gate, AdaptParams() if adapt else None)
     if method != "energy":
         yield from _with_visemes(path, rate, src, analyser, table, method, transcript, coart, visemes,
-                                 fade_ms, digits, stats, closure)
+                                 fade_ms, digits, stats, closure, rounding)
         return
 
     def r(v: float) -> float:
@@ -132,8 +132,8 @@ def viseme_track(samples: np.ndarray, rate: int, transcript: str | None = None,
 def _with_visemes(path: Any, rate: float, src: Any, analyser: ls.LipsyncAnalyser,
                   table: ls.LipsyncMapping, method: str, transcript: str | None,
                   coart: CoartParams | None, visemes: dict[str, dict[str, float]] | None, fade_ms: float,
-                  digits: int | None, stats: dict[str, Any] | None, closure: Any = None
-                  ) -> Iterator[dict[str, Any]]:
+                  digits: int | None, stats: dict[str, Any] | None, closure: Any = None,
+                  rounding: Any = None) -> Iterator[dict[str, Any]]:
     from faced import channels
     from faced.core.lipsync_closure import apply_closure, closure_cue, coart_for
     from faced.devices.audio import read_file
@@ -154,6 +154,11 @@ def _with_visemes(path: Any, rate: float, src: Any, analyser: ls.LipsyncAnalyser
         cue = closure_cue(times, np.array([f.level_db for f in frames]), np.array([f.voice for f in frames]),
                           closure)
         mix = apply_closure(mix, cue, closure)
+    if recognised and (rounding is None or rounding.enabled):
+        from faced.core.lipsync_round import RoundParams, apply_rounding, rounding_track
+        rp = rounding or RoundParams()
+        db = rounding_track(x, fs, times, analyser.params.vocal_tract)
+        mix = apply_rounding(mix, rp.cue(db), rp)
     if method == "both":
         from faced.core.lipsync_gate import SpeechLikeness
         like = SpeechLikeness()

@@ -32,6 +32,7 @@ from faced.core import lipsync as ls
 from faced.core.lipsync_adapt import AdaptParams
 from faced.core.lipsync_closure import ClosureParams, PeakTracker, closure_row, coart_for, dip_at
 from faced.core.lipsync_gate import SpeechLikeness
+from faced.core.lipsync_round import RoundingCue, RoundParams, rounding_row
 from faced.core.lipsync_track import CoartParams, VisemeTrack
 from faced.core.visemes import OVR_VISEMES, VisemeShapes, share_jaw
 from faced.errors import DeviceError
@@ -56,6 +57,8 @@ class LiveOptions:
                              "bilabial_min_ms, pause_ms, gap_closure, edge_closure_ms, anticipation)")
     closure: ClosureParams = opt(ClosureParams(), "the acoustic lip-closure cue (level dips inside speech: "
                                  "enabled, window_ms, start_db, full_db, open_consonant_weight)")
+    rounding: RoundParams = opt(RoundParams(), "the acoustic lip-rounding cue (the low over the high "
+                                "formant band: enabled, weight, spread_db, round_db)")
     visemes: dict[str, dict[str, float]] = opt(
         {}, "OVR viseme -> {ARKit channel = weight}, replacing faced's shapes for those visemes")
     queue_blocks: int = opt(256, "audio blocks waiting for the recogniser before the oldest is dropped",
@@ -102,8 +105,11 @@ class LiveLipsync:
         self._coart = coart_for(o.coart, o.closure)
         self._track = VisemeTrack([], self._coart)
         self._track_lock = threading.Lock()
-        # (t, energy jawOpen, speech-like voice, level dB, gate) per analysed block
-        self._history: collections.deque[tuple[float, float, bool, float, bool]] = collections.deque(maxlen=2048)
+        # (t, energy jawOpen, speech-like voice, level dB, gate, rounding dB) per analysed block
+        self._history: collections.deque[tuple[float, float, bool, float, bool, float]] = \
+            collections.deque(maxlen=2048)
+        self._rounding = RoundingCue(rate) if self.uses_phones and o.rounding.enabled else None
+        self._rd, self._rd_t = 0.0, -1.0
         self._peaks = PeakTracker(o.closure.window_ms / 1000.0)
         self._gain = 0.0
         self._pending_text: str | None = None
@@ -127,7 +133,15 @@ class LiveLipsync:
         values = self.mapping.values(f.kiss, f.lips_closed, f.jaw)
         jaw = float(values[list(self.mapping.names).index("jawOpen")]) if "jawOpen" in self.mapping.names \
             else 0.0
-        self._history.append((f.t, jaw, self._speechlike.update(f.t, f.level_db, f.voice), f.level_db, f.voice))
+        rd = self.options.rounding.spread_db
+        if self._rounding is not None:
+            self._rounding.feed(samples)
+            if f.voice:                 # at most every 15 ms of audio (a 25 ms window)
+                if f.t - self._rd_t >= 0.015:
+                    self._rd, self._rd_t = self._rounding.db(self.analyser.params.vocal_tract), f.t
+                rd = self._rd
+        self._history.append((f.t, jaw, self._speechlike.update(f.t, f.level_db, f.voice), f.level_db, f.voice,
+                              rd))
         self._peaks.add(f.t, f.level_db, f.voice)
         if self.uses_phones and not self.fallback:
             if len(self._queue) == self._queue.maxlen:
@@ -207,12 +221,15 @@ class LiveLipsync:
             self._last = out
             return out
         t = f.t - self.delay_s
-        e_jaw, voice, level, gate = self._energy_at(t)
+        e_jaw, voice, level, gate, rd = self._energy_at(t)
         with self._track_lock:
             track = self._track
         mix, conf = track.at(t)
         if o.closure.enabled and gate:
             mix = closure_row(mix, dip_at(level, self._peaks.peak(t), o.closure), o.closure)
+        if self._rounding is not None and gate and self._text is None:
+            cue = min(1.0, max(0.0, (rd - o.rounding.spread_db) / (o.rounding.round_db - o.rounding.spread_db)))
+            mix = rounding_row(mix, cue, o.rounding)
         if o.method == "both":
             dt = max(0.0, f.t - self._prev_t)
             step = 1.0 if o.fade_ms <= 0 else min(1.0, dt * 1000.0 / o.fade_ms)
@@ -231,10 +248,11 @@ class LiveLipsync:
         self._last = out
         return out
 
-    def _energy_at(self, t: float) -> tuple[float, bool, float, bool]:
+    def _energy_at(self, t: float) -> tuple[float, bool, float, bool, float]:
         """The energy layer at audio time ``t`` (the newest frame at or before it; closed
-        before the first): its jawOpen, speech-like voice, level (dB) and gate."""
-        for ft, jaw, voice, level, gate in reversed(self._history):
+        before the first): its jawOpen, speech-like voice, level (dB), gate and rounding
+        band ratio (dB)."""
+        for ft, jaw, voice, level, gate, rd in reversed(self._history):
             if ft <= t + 1e-9:
-                return jaw, voice, level, gate
-        return 0.0, False, -200.0, False
+                return jaw, voice, level, gate, rd
+        return 0.0, False, -200.0, False, 0.0

@@ -31,6 +31,7 @@ from faced.core import lipsync as ls
 from faced.core.frame import Sample
 from faced.core.lipsync_adapt import AdaptParams
 from faced.core.lipsync_closure import ClosureParams
+from faced.core.lipsync_round import RoundParams
 from faced.core.lipsync_track import CoartParams
 from faced.errors import ConfigError, DeviceError
 from faced.schema import opt
@@ -88,6 +89,8 @@ class LipsyncOptions:
     coart: CoartParams = opt(CoartParams(), "coarticulation rules (see docs/lipsync.md)")
     closure: ClosureParams = opt(ClosureParams(), "phonemes/both: the acoustic lip-closure cue (level dips "
                                  "inside speech), fused with the recognised visemes (docs/lipsync.md)")
+    rounding: RoundParams = opt(RoundParams(), "phonemes/both: the acoustic lip-rounding cue (the low over "
+                                "the high formant band), fused with the recognised vowels (docs/lipsync.md)")
     visemes: dict[str, dict[str, float]] = opt(
         {}, "OVR viseme -> {ARKit channel = weight}, replacing faced's shapes for those visemes")
     adapt: bool = opt(True, "block analysis: the bands follow the speaker's pitch and the threshold "
@@ -104,7 +107,8 @@ class LipsyncOptions:
 
     def live(self) -> LiveOptions:
         return LiveOptions(method=self.method, lookahead_ms=self.lookahead_ms, fade_ms=self.voice_fade_ms,
-                           coart=self.coart, closure=self.closure, visemes=self.visemes)
+                           coart=self.coart, closure=self.closure, rounding=self.rounding,
+                           visemes=self.visemes)
 
     def params(self) -> ls.LipsyncParams:
         return ls.LipsyncParams(threshold=self.threshold, smoothness=self.smoothness,
