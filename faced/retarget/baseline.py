@@ -8,9 +8,13 @@ against a rigid template of this person) and emits rest values per AU and per me
   map, measured like any frame;
 * **robust quantiles over a long window** per AU (``AUSpec.rest_q``: the lip gap rests at
   its low end, the lids' "wide" side at a high quantile, most measures at the median),
-  kept within ``tolerance`` x D_max of the prior, so a laugh, a sad face or a downward
-  gaze at start-up is not taken as rest, and blended in from the prior over the first
-  ``prior_frames`` frames.
+  kept within ``tolerance`` x D_max of the prior (against the AU's own direction only
+  ``AUSpec.rest_back`` of that: 0 for the lip corners), so a laugh, a sad face or a
+  downward gaze at start-up is not taken as rest, and blended in from the prior over the
+  first ``prior_frames`` frames;
+* per measure, the **pose leakage** (a ridge regression on the head angles) and the
+  chin's **cross-talk** with the jaw drop (:attr:`AdaptiveRest.crosstalk`), both learned
+  over the same window.
 
 :class:`NoiseFloor` consumes the same vectors and emits a dead zone per AU: ``k`` times
 the landmark jitter of each measure (robust standard deviation of frame-to-frame
@@ -214,7 +218,7 @@ class NoiseFloor:
         self._refresh = refresh
         self._count = 0
         self.sigma = np.full(N_MEASURES, np.nan)
-        self._typical = self.sigma
+        self._typical = self._typical6 = self.sigma
         self._unset = True          # sigma still NaN (nothing added yet)
         self._scale = 0.0
 
@@ -229,8 +233,7 @@ class NoiseFloor:
             if not d.any():             # a frozen frame (the same points again) measures no jitter
                 return
             if self._n >= self._min:    # a change far beyond the jitter is motion: it counts as typical
-                typical = self._typical
-                d = np.where(d > 6.0 * typical, typical, d)
+                d = np.where(d > self._typical6, self._typical, d)
             self._diff[self._next] = d
             self._next = (self._next + 1) % len(self._diff)
             self._n = min(self._n + 1, len(self._diff))
@@ -240,10 +243,12 @@ class NoiseFloor:
         if self._n >= self._min and (self._count % self._refresh == 0 or self._unset):
             self.sigma = np.median(self._diff[:self._n], axis=0) * _MAD
             self._typical = self.sigma * _TYPICAL
+            self._typical6 = 6.0 * self._typical
             self._unset = False
         elif self._n < self._min:
             self.sigma = np.full(N_MEASURES, self.prior_px * scale)
             self._typical = self.sigma * _TYPICAL
+            self._typical6 = 6.0 * self._typical
             self._unset = False
 
     def dead_zone(self, rest: np.ndarray) -> np.ndarray:
