@@ -6,11 +6,11 @@ The model is an ensemble of regression trees (Kazemi and Sullivan, CVPR 2014): a
 initial shape (68 points in a unit box) and a cascade of forests.  Each forest reads the
 grey levels of a few hundred pixels placed relative to the current shape (a similarity
 transform of the reference shape onto the current one, then the face box) and adds the
-leaf vectors of its trees to the shape.  :func:`fit_kernel` does exactly what dlib's
-``shape_predictor::operator()`` does, in the same float32 arithmetic and order (the
-leaf vectors are added one tree after the other), and rounds the points to whole pixels
-as dlib does; tests/capture/test_trackers.py checks every point against dlib's on real
-frames.
+leaf vectors of its trees to the shape.  ``_fit_py`` (compiled) does exactly what
+dlib's ``shape_predictor::operator()`` does, in the same float32 arithmetic and order
+(the leaf vectors are added one tree after the other), and rounds the points to whole
+pixels as dlib does; tests/devices/trackers/test_dlib.py checks every point against
+dlib's on real frames.
 
 :func:`read_dat` reads dlib's ``.dat`` serialisation (integers as a control byte whose
 low nibble is the byte count and bit 7 the sign, then little-endian bytes; a float as an
