@@ -265,28 +265,8 @@ class NaturalNeighbours:
         x0, y0, x1, y1 = self.bounds
         x = x0 if x < x0 else x1 if x > x1 else float(x)
         y = y0 if y < y0 else y1 if y > y1 else float(y)
-        grid = t.grid
-        if grid is not None:
-            # the grid query inline (a table lookup and a bilinear blend; see _grid_query)
-            sx, sy, last = self._grid_scale
-            u = (x - x0) * sx
-            v = (y - y0) * sy
-            c = int(u)
-            r = int(v)
-            if c >= last:
-                c = last - 1
-            if r >= last:
-                r = last - 1
-            fx = u - c
-            fy = v - r
-            cell = r * last + c
-            near = t.near
-            if near and cell in near:
-                return self._grid_query(t, x, y)
-            gx = 1.0 - fx
-            gy = 1.0 - fy
-            w: np.ndarray = grid[cell].dot((gx * gy, fx * gy, gx * fy, fx * fy))
-            return w
+        if t.grid is not None:
+            return self._grid_query(t, x, y)
         n = len(t.sites)
         if n == 0:
             raise SiteError("no sites: add at least one site before asking for weights")
@@ -371,6 +351,7 @@ class NaturalNeighbours:
         return np.ascontiguousarray(corners.reshape((n_nodes - 1) * (n_nodes - 1), -1, 4))
 
     def _grid_query(self, t: _Tables, x: float, y: float) -> np.ndarray:
+        """A table lookup and a bilinear blend (``x``, ``y`` inside the domain)."""
         x0, y0, _, _ = self.bounds
         sx, sy, last = self._grid_scale
         u = (x - x0) * sx
@@ -389,12 +370,12 @@ class NaturalNeighbours:
         grid = t.grid
         assert grid is not None  # only called for the grid method
         w: np.ndarray = grid[cell].dot((gx * gy, fx * gy, gx * fy, fx * fy))
-        near = t.near.get(cell) if t.near else None
-        if near:
+        near = t.near
+        if near and cell in near:
             # Close to a site the weights have a kink the bilinear blend rounds off: blend
             # smoothly into the exact weights, so a point on a site gives exactly 1 there.
             rad = self._refine_radius
-            d = min(((x - t.sites[i, 0]) ** 2 + (y - t.sites[i, 1]) ** 2) ** 0.5 for i in near)
+            d = min(((x - t.sites[i, 0]) ** 2 + (y - t.sites[i, 1]) ** 2) ** 0.5 for i in near[cell])
             if d < rad:
                 a = 1.0 - d / rad
                 a = a * a * (3.0 - 2.0 * a)

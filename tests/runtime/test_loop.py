@@ -33,16 +33,21 @@ class _Recorder:
             return self.changed.wait_for(lambda: pred(self.loop.stats), timeout)
 
 
+def _started(rate_hz: float, publish: str = "on_data", max_rate_hz: float = 1.0) -> tuple[_Recorder, TickLoop]:
+    rec = _Recorder()
+    loop = TickLoop(rec.tick, rate_hz=rate_hz, publish=publish, max_rate_hz=max_rate_hz)
+    rec.loop = loop
+    loop.start()
+    return rec, loop
+
+
 def _kinds(calls: list[tuple[int, int]], final: tuple[int, int]) -> list[str]:
     after = [*calls[1:], final]
     return ["fixed" if b[0] > a[0] else "data" for a, b in zip(calls, after)]
 
 
 def test_data_after_a_fixed_tick_goes_out_at_once_and_data_within_the_cap_is_not_lost():
-    rec = _Recorder()
-    loop = TickLoop(rec.tick, rate_hz=2.0, publish="on_data", max_rate_hz=1.0)
-    rec.loop = loop
-    loop.start()
+    rec, loop = _started(2.0)
     try:
         assert rec.wait(lambda st: st.fixed >= 1)            # the first fixed tick
         loop.fresh.set()                                       # data just after it
@@ -62,10 +67,7 @@ def test_data_after_a_fixed_tick_goes_out_at_once_and_data_within_the_cap_is_not
 
 
 def test_fixed_publishing_ignores_fresh_data():
-    rec = _Recorder()
-    loop = TickLoop(rec.tick, rate_hz=20.0, publish="fixed")
-    rec.loop = loop
-    loop.start()
+    rec, loop = _started(20.0, "fixed")
     try:
         for _ in range(5):
             loop.fresh.set()
@@ -77,10 +79,7 @@ def test_fixed_publishing_ignores_fresh_data():
 
 
 def test_notify_publishes_on_the_sources_thread_and_the_cap_still_spaces_data_frames():
-    rec = _Recorder()
-    loop = TickLoop(rec.tick, rate_hz=2.0, publish="on_data", max_rate_hz=1.0)
-    rec.loop = loop
-    loop.start()
+    rec, loop = _started(2.0)
     try:
         assert rec.wait(lambda st: st.fixed >= 1)
         source = threading.Thread(target=loop.notify, args=("webcam",), name="webcam-reader")
@@ -106,10 +105,7 @@ def test_notify_publishes_on_the_sources_thread_and_the_cap_still_spaces_data_fr
 def test_the_stall_seam_stops_publishing_on_every_thread(tmp_path, monkeypatch):
     stall = tmp_path / "stall"
     monkeypatch.setenv("FACED_DEBUG_STALL_FILE", str(stall))
-    rec = _Recorder()
-    loop = TickLoop(rec.tick, rate_hz=20.0, publish="on_data", max_rate_hz=100.0)
-    rec.loop = loop
-    loop.start()
+    rec, loop = _started(20.0, max_rate_hz=100.0)
     try:
         assert rec.wait(lambda st: st.fixed >= 2)
         stall.touch()
