@@ -110,10 +110,10 @@ class PupilFinder:
         cv2 = self._cv2
         out = np.full((2, 2), np.nan)
         hgt, wid = frame.shape[:2]
-        lo = points[42:48].min(axis=0), points[36:42].min(axis=0)
-        hi = points[42:48].max(axis=0), points[36:42].max(axis=0)
-        for e in range(2):
-            (x0, y0), (x1, y1) = lo[e].tolist(), hi[e].tolist()
+        eyes = points[36:48].tolist()          # rows 0-5 the right eye (36-41), 6-11 the left
+        for e, contour in enumerate((eyes[6:], eyes[:6])):
+            xs, ys = [p[0] for p in contour], [p[1] for p in contour]
+            x0, x1, y0, y1 = min(xs), max(xs), min(ys), max(ys)
             ew = x1 - x0
             if not ew > 2:
                 continue
@@ -127,26 +127,30 @@ class PupilFinder:
                 crop = cv2.cvtColor(crop, cv2.COLOR_BGR2GRAY)
             s = self.width / crop.shape[1]
             size = (self.width, max(2, int(round(crop.shape[0] * s))))
-            roi = cv2.resize(crop, size, interpolation=cv2.INTER_LINEAR)
-            roi = cv2.GaussianBlur(roi, (5, 5), 0).astype(np.float32)
+            roi = cv2.GaussianBlur(cv2.resize(crop, size, interpolation=cv2.INTER_LINEAR), (5, 5), 0)
             sy = size[1] / crop.shape[0]
-            poly = ((points[_CONTOURS[e]] - (xa, ya)) * (s, sy)).round().astype(np.int32)
+            # Python's round() and numpy's agree (half to even): the same polygon as rounding arrays
+            poly = np.array([[round((x - xa) * s), round((y - ya) * sy)] for x, y in contour], np.int32)
             mask = np.zeros(roi.shape, np.uint8)
             cv2.fillPoly(mask, [poly], 1)
-            inside = mask.astype(bool)
-            vals = roi[inside]
-            if vals.size < 6:
+            py, px = np.nonzero(mask)          # row-major, as boolean indexing orders them
+            if py.size < 6:
                 continue
+            vals = roi[py, px]                  # uint8: the blur's integer grey levels
             k = int(self.dark_fraction * (vals.size - 1))
-            thr = float(np.partition(vals, k)[k])
+            thr = int(np.partition(vals, k)[k])
             # weight: how much darker than the threshold, inside the eye; a small floor so a
-            # flat dark patch still has a centre
-            w = np.maximum(thr - roi, 0.0) + 1e-3 * (roi <= thr)
-            w *= inside
-            mom = cv2.moments(w)
-            if not mom["m00"] > 0:
+            # flat dark patch still has a centre (integer sums, then the floor's share)
+            sel = vals <= thr
+            dark = thr - vals[sel].astype(np.int64)
+            n, m00 = int(sel.sum()), float(dark.sum())
+            if not m00 + 1e-3 * n > 0:
                 continue
-            cx, cy = mom["m10"] / mom["m00"], mom["m01"] / mom["m00"]
+            sx, sy_ = px[sel], py[sel]
+            m10 = float(dark @ sx) + 1e-3 * float(sx.sum())
+            m01 = float(dark @ sy_) + 1e-3 * float(sy_.sum())
+            m00 += 1e-3 * n
+            cx, cy = m10 / m00, m01 / m00
             out[e] = (xa + (cx + 0.5) / s - 0.5, ya + (cy + 0.5) / sy - 0.5)
         return out
 
