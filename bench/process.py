@@ -22,7 +22,12 @@ lands on both alike.  Per run: wall time, CPU time of the process (user + system
 ``wait4``; it includes every thread), and how many frames have a face.  A 1-frame video
 measures each one's start-up (interpreter, imports, model load); one untimed 1-frame
 run of each comes first (the model files in the page cache, faced's detector cache
-written, as on any machine after the first run).
+written, as on any machine after the first run).  Bytecode: every run gets
+``PYTHONPYCACHEPREFIX`` (a fresh directory) and no ``PYTHONDONTWRITEBYTECODE``, so the
+warm-up writes the .pyc files of both programs' modules and the timed runs load them, as
+an installed package (pip compiles them) does; without that, faced from a source tree
+compiles its ~70 modules in every run (~0.1-0.2 s) while MediaPipe's site-packages
+already hold theirs.
 """
 
 from __future__ import annotations
@@ -110,6 +115,9 @@ def main(argv: list[str] | None = None) -> None:
     print(f"machine: {machine()}; load average {os.getloadavg()[0]:.1f}; each process pinned to core {core}")
     with tempfile.TemporaryDirectory() as td:
         tmp = Path(td)
+        for e in envs.values():    # bytecode caches, as an installed package has them (module doc)
+            e.pop("PYTHONDONTWRITEBYTECODE", None)
+            e["PYTHONPYCACHEPREFIX"] = str(tmp / "pycache")
         video, one = tmp / "carphone_640_x10.avi", tmp / "one_frame.avi"
         n = make_video(video)
         make_video(one, frames=1)

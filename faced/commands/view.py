@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import asyncio
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -21,6 +20,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import asyncio    # here, not at the top: every faced command imports this module
+
     from faced.errors import ConfigError
     from faced.viewer.server import ViewerOptions, ViewerServer
 
