@@ -13,7 +13,9 @@ paper's raw output.  With ``adapt`` (default) the bands follow the speaker's pit
 the threshold the speaker's level (:mod:`faced.core.lipsync_adapt`).  With ``"phonemes"`` the weights come from the visemes of the phones
 PocketSphinx recognises in the whole file (or, given ``transcript``, of that text
 aligned to the audio), through the coarticulation rules of
-:mod:`faced.core.lipsync_track`; with ``"both"`` those visemes are shown while the
+:mod:`faced.core.lipsync_track`; recognised phones are corrected by the acoustic
+lip-closure and rounding cues (``closure``, ``rounding``: :mod:`faced.core.lipsync_closure`,
+:mod:`faced.core.lipsync_round`; None = their defaults); with ``"both"`` those visemes are shown while the
 energy analysis hears voice that rises and falls like speech (its gate and
 :class:`~faced.core.lipsync_gate.SpeechLikeness`, faded over ``fade_ms``), so noise
 and music the recogniser mistakes for phones leave the mouth calm, and jawOpen is
