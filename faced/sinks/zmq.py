@@ -43,6 +43,8 @@ class ZmqSink(Sink):
         import zmq  # here, so that validating a config does not load ZeroMQ
 
         self._zmq = zmq
+        # send flags as plain ints: or-ing pyzmq's flag enums per frame runs enum code
+        self._flags_more, self._flags_last = int(zmq.NOBLOCK | zmq.SNDMORE), int(zmq.NOBLOCK)
         ctx: zmq.Context[zmq.Socket[bytes]] = zmq.Context.instance()
         self._sock: zmq.Socket[bytes] = ctx.socket(zmq.PUB)
         self._sock.setsockopt(zmq.SNDHWM, self.options.hwm)
@@ -82,12 +84,12 @@ class ZmqSink(Sink):
     def _send_parts(self, parts: list[bytes]) -> bool:
         # two plain sends (pyzmq's send_multipart adds checks per part); a PUB socket
         # drops a whole message at the high-water mark, so the second part never blocks
-        sock, zmq = self._sock, self._zmq
+        sock = self._sock
         try:
-            sock.send(parts[0], zmq.NOBLOCK | zmq.SNDMORE)
-        except zmq.Again:
+            sock.send(parts[0], self._flags_more)
+        except self._zmq.Again:
             return False
-        sock.send(parts[1], zmq.NOBLOCK)
+        sock.send(parts[1], self._flags_last)
         return True
 
     def _prepare_status(self, status: dict[str, Any]) -> Any:
