@@ -65,7 +65,7 @@ def _cache_dir() -> Path:
     return Path(base) / "faced" / "bench-fidelity"
 
 
-def load_clip(name: str, package: str, rel: str, log=print) -> Clip:  # noqa: ANN001
+def load_clip(name: str, package: str, rel: str, log=print) -> Clip:
     path = clip_path(package, rel)
     key = f"{name}-{path.stat().st_size}-v{CACHE_VERSION}.npz"
     cache = _cache_dir() / key
@@ -122,7 +122,7 @@ def _track(name: str, path: Path) -> Clip:
                 np.array(rows["faces"]), np.array(rows["blend"], dtype=float))
 
 
-def load_all(log=print) -> list[Clip]:  # noqa: ANN001
+def load_all(log=print) -> list[Clip]:
     return [load_clip(n, p, r, log) for n, p, r in CLIPS]
 
 

@@ -126,7 +126,7 @@ def main(args: list[str]) -> None:
     seconds = 5 if quick else 15
     runs = [bench_page(seconds, None, label="reference head, software GL default (half-res canvas)"),
             bench_page(seconds, "1", label="reference head, full-res canvas (?scale=1)")]
-    for r in runs:  # noqa: B007
+    for r in runs:
         print(f"viewer: {r['label']}: renderer {r['renderer']!r}, canvas {r['canvas'][0]}x{r['canvas'][1]}")
         print(f"  render {r['fps']:.1f} fps, frames received {r['frames_per_s']:.1f}/s")
         if r["applied"]:

@@ -113,7 +113,7 @@ class SmallOneEuro:
         self._x = None
         self._dx = [0.0] * self.n
 
-    def __call__(self, x, t: float) -> np.ndarray:  # noqa: ANN001 - any sequence of n floats
+    def __call__(self, x, t: float) -> np.ndarray:  # any sequence of n floats
         xs = [float(v) for v in x]
         if self._x is None:
             self._x, self._t = xs, t

@@ -56,7 +56,7 @@ def iris_offsets(points: np.ndarray, iris: np.ndarray) -> np.ndarray:
     return np.stack([h, v], axis=1)
 
 
-def look_weights(angles, look_max: float) -> dict[str, float]:  # noqa: ANN001
+def look_weights(angles, look_max: float) -> dict[str, float]:
     """eyeLook* weights from (2, 2) angles [[yaw, pitch] left, [yaw, pitch] right].
 
     In/out follow the eye's side: the left eye looks out when yaw > 0 (toward the

@@ -168,7 +168,7 @@ class NeutralTracker:
         self.last_error = ""
         return True
 
-    def set_shape(self, shape: np.ndarray, pose=(0.0, 0.0, 0.0), gaze=None) -> None:  # noqa: ANN001
+    def set_shape(self, shape: np.ndarray, pose=(0.0, 0.0, 0.0), gaze=None) -> None:
         """Use a given neutral shape (raises SourceError when degenerate)."""
         face = NeutralFace.from_shape(shape)
         self.face = face

@@ -26,7 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from faced.channels import euler_to_quat  # noqa: F401 - the one definition, re-exported for retarget
+from faced.channels import euler_to_quat  # the one definition, re-exported for retarget
 from faced.retarget.action_units import RIGID
 
 __all__ = ["FACE_MODEL", "R0", "head_rotation", "euler_from_head", "euler_to_quat", "camera_matrix",

@@ -120,7 +120,7 @@ class CommandRegistry:
         except FacedError as err:
             self._counters.count("control", "errors")
             return {"ok": False, "error": f"{type(err).__name__}: {err}"}
-        except Exception as err:  # noqa: BLE001 - the daemon keeps running; the reply says why
+        except Exception as err:  # the daemon keeps running; the reply says why
             self._counters.count("control", "errors")
             self._counters.count("control", "internal_errors")
             log.exception("control request %r failed", req)

@@ -113,7 +113,7 @@ class ControlServer:
                     parts = self._sock.recv_multipart()
                     try:
                         out = self.answer(parts)
-                    except Exception as err:  # noqa: BLE001 - one reply per request, always
+                    except Exception as err:  # one reply per request, always
                         log.exception("control: answering a request failed")
                         self.counters.count("control", "internal_errors")
                         out = encode_reply({"ok": False, "error": f"internal error: {type(err).__name__}"}, "json")
@@ -145,7 +145,7 @@ class ControlServer:
                                  f"({len(raw)} bytes): {err}"}, "json")
         try:
             reply = self.handle(req)
-        except Exception as err:  # noqa: BLE001 - the endpoint keeps answering
+        except Exception as err:  # the endpoint keeps answering
             log.exception("control request failed")
             reply = {"ok": False, "error": f"internal error: {type(err).__name__}: {err}"}
         if not reply.get("ok"):

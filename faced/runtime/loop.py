@@ -120,7 +120,7 @@ class TickLoop:
         t = time.perf_counter()
         try:
             self.tick(now)
-        except Exception:  # noqa: BLE001 - a bug in one tick must not stop publishing
+        except Exception:  # a bug in one tick must not stop publishing
             if self.on_error is not None:
                 self.on_error()
             log.exception("tick failed")

@@ -139,7 +139,7 @@ class OscInput:
                 continue
             try:
                 self.handle_datagram(data, addr)
-            except Exception as err:  # noqa: BLE001 - the input keeps reading
+            except Exception as err:  # the input keeps reading
                 log.exception("osc_input: datagram from %s failed", addr[0])
                 self._bad("internal_errors", f"datagram from {addr[0]}:{addr[1]}: {type(err).__name__}: {err}")
 

@@ -151,7 +151,7 @@ class Source:
             return self._command(name, args)
         except (ControlError, ConfigError):
             raise
-        except Exception as err:  # noqa: BLE001 - contained to this command
+        except Exception as err:  # contained to this command
             self.count("command_errors")
             log.warning("source %s (%s): command %r failed: %s: %s", self.name, self.kind, name,
                         type(err).__name__, err)

@@ -72,7 +72,7 @@ def counters(d) -> dict:
 
 
 def test_constant_set_and_clear(daemon, sub):
-    w = lambda f: f["weights"]  # noqa: E731
+    w = lambda f: f["weights"]
     send_until(daemon, sub, osc("/faced/constant/set", "jawOpen", 0.25, "mouthSmile_L", 0.5),
                lambda f: near(w(f)["jawOpen"], 0.25) and near(w(f)["mouthSmileLeft"], 0.5)
                and f["sources"]["regions"]["jaw"] == "constant", "/faced/constant/set")
@@ -101,8 +101,8 @@ def test_source_disable_and_enable(daemon, sub):
 
 
 def test_lipsync_addresses(daemon, sub):
-    w = lambda f: f["weights"]  # noqa: E731
-    lip = lambda f: f["sources"]["regions"]["jaw"] == "lipsync"  # noqa: E731
+    w = lambda f: f["weights"]
+    lip = lambda f: f["sources"]["regions"]["jaw"] == "lipsync"
     # the OVRLipSync table (protocol/osc-lipsync.md): aa = jawOpen 0.7, mouthLowerDown 0.3; oh = jawOpen 0.5 ...
     send_until(daemon, sub, osc("/faced/lipsync/viseme", "aa", 1.0),
                lambda f: lip(f) and near(w(f)["jawOpen"], 0.7) and near(w(f)["mouthLowerDownLeft"], 0.3),
@@ -151,7 +151,7 @@ def test_calibrate_recaptures_the_webcam_neutral(tmp_path):
     extra = (f"[sources.webcam]\nvideo = {json.dumps(str(video))}\nloop = true\n"
              "[sources.webcam.retarget.neutral]\nmode = \"first\"\n"   # a capture at start, saved
              f"path = {json.dumps(str(neutral))}\nload_at_start = false\nsave_on_capture = true\n")
-    cal = lambda f: f.get("extra", {}).get("webcam", {}).get("calibrated")  # noqa: E731
+    cal = lambda f: f.get("extra", {}).get("webcam", {}).get("calibrated")
     with DaemonProcess(extra=extra, disable=("idle",)) as d, d.subscriber(("frame",)) as sub:
         assert sub.wait_for(lambda f: cal(f) is True, timeout=90.0), d.log()[-3000:]
         deadline = time.monotonic() + 10

@@ -141,7 +141,7 @@ def _stdin_source(monkeypatch, tmp_path, raw: bytes, **opts) -> LipsyncSource:
     """Standard input redirected from a raw file (``faced run < speech.raw``)."""
     path = tmp_path / "stdin.raw"
     path.write_bytes(raw)
-    stream = open(path, "rb")  # noqa: SIM115 - closed by monkeypatch's teardown below
+    stream = open(path, "rb")  # closed by monkeypatch's teardown below
     monkeypatch.setattr(sys, "stdin", io.TextIOWrapper(stream))
     return make(input="stdin", realtime=False, **opts)
 

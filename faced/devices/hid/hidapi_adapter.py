@@ -262,6 +262,6 @@ class HidGamepadReader:
             if data:
                 try:
                     self.on_report(bytes(data), decoder)
-                except Exception:  # noqa: BLE001 - a consumer bug must not end the read thread
+                except Exception:  # a consumer bug must not end the read thread
                     log.exception("gamepad %s: report handler failed", info["product"])
         return None

@@ -338,7 +338,7 @@ def load_shape_model(model: Path, cache: bool = True, strict: bool = True) -> Sh
         return _load(model, cache)
     except TrackerError:
         raise                      # not a model file: dlib's fit would refuse it too
-    except Exception as err:  # noqa: BLE001 - numba missing, or failing to compile or load its code
+    except Exception as err:  # numba missing, or failing to compile or load its code
         if strict:
             raise TrackerError(f"dlib tracker: the compiled fit is unavailable: {type(err).__name__}: "
                                f"{err}") from err
