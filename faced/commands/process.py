@@ -216,6 +216,7 @@ def _process_video(args: argparse.Namespace, audio: list[dict] | None) -> int:
     out, close = _open_out(args.out)
     progress = Progress(len(source), enabled=not args.no_progress)
     records: list[dict] = []
+    encode = json.JSONEncoder(separators=(",", ":")).encode   # json.dumps' bytes, one encoder
     try:
         for fr in retarget(source, rt):
             rec = record(fr)
@@ -225,7 +226,7 @@ def _process_video(args: argparse.Namespace, audio: list[dict] | None) -> int:
                     a = audio[j]
                     rec["audio"] = {"t": a["t"], "lipsync": a["lipsync"], "voice": a["voice"],
                                     "weights": a["weights"]}
-            out.write(json.dumps(rec, separators=(",", ":")) + "\n")
+            out.write(encode(rec) + "\n")
             if args.plot:
                 records.append(rec)
             progress.update()
