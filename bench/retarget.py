@@ -152,7 +152,7 @@ def time_against(lms, tree: str, passes: int, rounds: int = 5) -> dict[str, list
                  size=np.array(lms[0].frame_size))
         for _ in range(rounds):
             for t in (tree, here):
-                env = dict(os.environ, PYTHONPATH=t)
+                env = dict(os.environ, PYTHONPATH=t + os.pathsep + here)   # faced from t, bench from here
                 proc = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--worker", npz, str(passes)],
                                       capture_output=True, text=True, env=env, cwd=d)
                 assert proc.returncode == 0, proc.stderr
