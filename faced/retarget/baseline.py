@@ -67,6 +67,12 @@ def template_from(shapes: list[np.ndarray]) -> au.NeutralFace:
 _FEATURES = ("yaw", "pitch", "roll", "yaw^2", "pitch^2")
 _JAW, _CHIN = MEASURE_INDEX["jaw"], MEASURE_INDEX["chin"]
 _ANGLE_UNIT = 30.0
+#: a head pose is familiar once the window holds _FAMILIAR samples within _NEAR_DEG of its
+#: yaw and pitch (roll is in the image plane: the similarity alignment removes it)
+_NEAR_DEG = 3.0
+_FAMILIAR = 10.0
+_POSE_LEFT = np.array([au.AU_INDEX[k] for k in ("AU12L", "AU14L", "AU15L", "AU30L", "MSL")])
+_POSE_RIGHT = np.array([au.AU_INDEX[k] for k in ("AU12R", "AU14R", "AU15R", "AU30R", "MSR")])
 
 
 def pose_features(angles: tuple[float, float, float]) -> np.ndarray:
@@ -126,6 +132,31 @@ class AdaptiveRest:
         """What the head pose adds to each measure (subtract it before the weights)."""
         out: np.ndarray = pose_features(angles) @ self.coef
         return out
+
+    def familiarity(self, angles: tuple[float, float, float]) -> float:
+        """How well the window knows this head pose, in [0, 1]: the samples within
+        ``_NEAR_DEG`` of its yaw and pitch, over ``_FAMILIAR`` (capped at 1).  Until the
+        pose leakage near a new head pose is learned, what a head turn adds to the one-sided
+        AUs is held down by this factor (:meth:`hold`)."""
+        n = self._n
+        if n == 0:
+            return 0.0
+        p = self._pose[:n]
+        near = (np.abs(p[:, 0] - angles[0]) < _NEAR_DEG) & (np.abs(p[:, 1] - angles[1]) < _NEAR_DEG)
+        return min(float(np.count_nonzero(near)) / _FAMILIAR, 1.0)
+
+    def hold(self, values: np.ndarray, angles: tuple[float, float, float]) -> np.ndarray:
+        """``values`` (N_AUS,), in place: for each left/right pair a head turn contaminates
+        (smile AU12, AU14, frown AU15, jaw sideways AU30, mouth sideways MSL/MSR) the part
+        one side has beyond the other, scaled by :meth:`familiarity`.  A two-sided smile
+        stays; a one-sided one at a head pose not seen before waits for the leakage."""
+        f = self.familiarity(angles)
+        if f < 1.0:
+            left, right = values[_POSE_LEFT], values[_POSE_RIGHT]
+            both = np.minimum(left, right)
+            values[_POSE_LEFT] = both + (left - both) * f
+            values[_POSE_RIGHT] = both + (right - both) * f
+        return values
 
     def add(self, m: np.ndarray, angles: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> bool:
         """Feed one frame's measures (uncorrected) and head angles; True when the rest

@@ -328,6 +328,8 @@ class Retargeter:
         if self._aus is not None:
             ad = self._adaptive
             values = self._aus.values(shape, ad.correction(angles) if ad is not None else None)
+            if ad is not None:
+                ad.hold(values, angles)
             self._robust(t, angles)
             if self._guard is not None:
                 values, bad = self._plausible(values, t)

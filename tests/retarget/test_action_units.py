@@ -365,3 +365,33 @@ def test_new_aus_follow_their_deformation(face, geo, key) -> None:
     if key.endswith("L") and not key.startswith("AU14D"):
         other = key[:-1] + "R"
         assert w[other] < 0.5 * w[key] + 0.02
+
+
+def test_an_unfamiliar_head_pose_holds_only_the_one_sided_part(face) -> None:
+    """AdaptiveRest.hold: after 40 frames at yaw 0 and none at yaw 20, at yaw 20 the part of
+    each left/right pair beyond the other side (smile, frown, jaw and mouth sideways) is
+    held (familiarity 0), the both-sided part and the other AUs are kept; at yaw 0 nothing
+    changes; the hold lifts as frames at the new pose come in."""
+    from faced.retarget.baseline import AdaptiveRest
+    from faced.retarget.measures import Measurer, as_complex
+
+    neutral = au.NeutralFace.from_shape(face)
+    comp = au.AUComputer(neutral)
+    rest = AdaptiveRest(neutral.shape, comp._dm)
+    m = Measurer(neutral.shape).measure(as_complex(neutral.shape))
+    for _ in range(40):
+        rest.add(m, (0.0, 0.0, 0.0))
+    v = np.zeros(au.N_AUS)
+    v[au.AU_INDEX["AU12L"]], v[au.AU_INDEX["AU12R"]] = 0.6, 0.2
+    v[au.AU_INDEX["MSL"]], v[au.AU_INDEX["AU2L"]], v[au.AU_INDEX["AU26"]] = 0.5, 0.4, 0.7
+    assert rest.familiarity((0.0, 0.0, 25.0)) == 1.0          # roll: removed by the alignment
+    same = rest.hold(v.copy(), (1.0, -1.0, 0.0))
+    assert np.array_equal(same, v)
+    held = rest.hold(v.copy(), (20.0, 0.0, 0.0))
+    assert held[au.AU_INDEX["AU12L"]] == pytest.approx(0.2) and held[au.AU_INDEX["AU12R"]] == pytest.approx(0.2)
+    assert held[au.AU_INDEX["MSL"]] == 0.0
+    assert held[au.AU_INDEX["AU2L"]] == 0.4 and held[au.AU_INDEX["AU26"]] == 0.7
+    for _ in range(5):
+        rest.add(m, (20.0, 0.0, 0.0))
+    half = rest.hold(v.copy(), (20.0, 0.0, 0.0))
+    assert half[au.AU_INDEX["AU12L"]] == pytest.approx(0.2 + 0.4 * 0.5)

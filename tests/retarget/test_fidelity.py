@@ -391,3 +391,46 @@ def test_bad_input_is_counted_by_cause_and_fades(mediapipe_face) -> None:
     assert c["face_at_edge"] == 1 and c["dark_frames"] == 1 and c["no_face"] == 15
     steps = np.diff([1.0] + strengths)
     assert (steps <= 0).all() and steps.min() > -0.2 and strengths[-1] == 0.0       # a fade, not a jump
+
+
+# ---- the first head turn: pose leakage not learned yet ------------------------------------------
+def test_a_first_head_turn_is_not_a_one_sided_smile(carphone_frames) -> None:
+    """carphone (a real man, 176x144, never smiling; MediaPipe's smile <= 0.11), tracked by
+    dlib, no calibration.  His first turn to his left (yaw 12-16 degrees, 3 s in) comes
+    before the pose leakage has data for that pose; the right corner's smile state follows
+    the turn.  Held while the pose is unfamiliar, mouthSmileRight stays <= 0.4 from 2 s in
+    (measured 0.30; 0.59 before, docs/fidelity.md)."""
+    from faced.devices import trackers
+    tracker = trackers.create("dlib")
+    rt = Retargeter(default_options())
+    worst = 0.0
+    try:
+        for i, img in enumerate(carphone_frames):
+            t = i / RATE
+            res = rt.update(tracker.track(img, t), t)
+            if t >= 2.0 and res.face:
+                worst = max(worst, res.weights["mouthSmileRight"], res.weights["mouthSmileLeft"])
+    finally:
+        tracker.close()
+    assert worst <= 0.4, worst
+
+
+def test_a_smile_at_a_new_head_pose_still_reads(mediapipe_face, geo) -> None:
+    """The hold at an unfamiliar pose takes only what one side has beyond the other: the
+    canonical face 3 s frontal and neutral, then turned 25 degrees while smiling with both
+    corners.  Over the first 0.33 s of the turn the smile reads on both sides (the mean of
+    the smaller side >= 0.15, measured 0.17, as without the hold; holding both sides would
+    read ~0) and the larger side is not held below the smaller one."""
+    rng = np.random.default_rng(3)
+    rt = Retargeter(default_options(filters=FilterOptions(enabled=False, fade_in_ms=0, fade_out_ms=0)))
+    t = 0.0
+    for _ in range(90):
+        rt.update(Landmarks(shot(mediapipe_face, (0, 0, 0), rng, 0.3), 1.0, SIZE, t), t)
+        t += 1 / RATE
+    happy = smile(shot(mediapipe_face, (25, 0, 0)), geo, 0.3)
+    both = []
+    for _ in range(10):
+        res = rt.update(Landmarks(happy + rng.normal(0, 0.3, happy.shape), 1.0, SIZE, t), t)
+        t += 1 / RATE
+        both.append((res.weights["mouthSmileLeft"], res.weights["mouthSmileRight"]))
+    assert np.mean([min(b) for b in both]) >= 0.15, both
