@@ -67,12 +67,22 @@ def template_from(shapes: list[np.ndarray]) -> au.NeutralFace:
 _FEATURES = ("yaw", "pitch", "roll", "yaw^2", "pitch^2")
 _JAW, _CHIN = MEASURE_INDEX["jaw"], MEASURE_INDEX["chin"]
 _ANGLE_UNIT = 30.0
-#: a head pose is familiar once the window holds _FAMILIAR samples within _NEAR_DEG of its
-#: yaw and pitch (roll is in the image plane: the similarity alignment removes it)
-_NEAR_DEG = 3.0
+#: a head pose is familiar once the window holds _FAMILIAR samples within _NEAR_BINS whole
+#: degrees of its yaw and pitch (roll is in the image plane: the similarity alignment removes it)
+_NEAR_BINS = 3
 _FAMILIAR = 10.0
-_POSE_LEFT = np.array([au.AU_INDEX[k] for k in ("AU12L", "AU14L", "AU15L", "AU30L", "MSL")])
-_POSE_RIGHT = np.array([au.AU_INDEX[k] for k in ("AU12R", "AU14R", "AU15R", "AU30R", "MSR")])
+_HIST_DEG = 90
+
+
+def _bin(angle: float) -> int:
+    """The histogram row/column of an angle in degrees (whole degrees, clipped to +-90)."""
+    a = float(angle)
+    return int(min(max(round(a), -_HIST_DEG), _HIST_DEG)) + _HIST_DEG if a == a else _HIST_DEG
+#: the left/right AU pairs a head turn contaminates (AdaptiveRest.hold)
+_POSE_PAIRS = (("AU12L", "AU12R"), ("AU14L", "AU14R"), ("AU15L", "AU15R"), ("AU30L", "AU30R"), ("MSL", "MSR"),
+               ("AU43L", "AU43R"), ("AU5L", "AU5R"), ("AU4L", "AU4R"), ("AU2L", "AU2R"))
+_POSE_LEFT = np.array([au.AU_INDEX[a] for a, _ in _POSE_PAIRS])
+_POSE_RIGHT = np.array([au.AU_INDEX[b] for _, b in _POSE_PAIRS])
 
 
 def pose_features(angles: tuple[float, float, float]) -> np.ndarray:
@@ -102,6 +112,8 @@ class AdaptiveRest:
         self._tol = tolerance
         self._win = np.empty((window, N_MEASURES))
         self._pose = np.zeros((window, 3))
+        #: the window's (yaw, pitch) as counts per whole degree (familiarity)
+        self._hist = np.zeros((2 * _HIST_DEG + 1, 2 * _HIST_DEG + 1), dtype=np.int32)
         self._n = 0          # samples kept
         self._next = 0       # ring position
         self._every = every
@@ -127,6 +139,7 @@ class AdaptiveRest:
 
     def clear(self) -> None:
         self._n = self._next = self._seen = 0
+        self._hist[:] = 0
 
     def correction(self, angles: tuple[float, float, float]) -> np.ndarray:
         """What the head pose adds to each measure (subtract it before the weights)."""
@@ -134,22 +147,21 @@ class AdaptiveRest:
         return out
 
     def familiarity(self, angles: tuple[float, float, float]) -> float:
-        """How well the window knows this head pose, in [0, 1]: the samples within
-        ``_NEAR_DEG`` of its yaw and pitch, over ``_FAMILIAR`` (capped at 1).  Until the
-        pose leakage near a new head pose is learned, what a head turn adds to the one-sided
-        AUs is held down by this factor (:meth:`hold`)."""
-        n = self._n
-        if n == 0:
-            return 0.0
-        p = self._pose[:n]
-        near = (np.abs(p[:, 0] - angles[0]) < _NEAR_DEG) & (np.abs(p[:, 1] - angles[1]) < _NEAR_DEG)
-        return min(float(np.count_nonzero(near)) / _FAMILIAR, 1.0)
+        """How well the window knows this head pose, in [0, 1]: the samples whose yaw and
+        pitch (whole degrees) are within ``_NEAR_BINS`` of its own, over ``_FAMILIAR``
+        (capped at 1).  Until the pose leakage near a new head pose is learned, what a head
+        turn adds to the one-sided AUs is held down by this factor (:meth:`hold`)."""
+        y, p = _bin(angles[0]), _bin(angles[1])
+        k = _NEAR_BINS
+        near = int(self._hist[max(y - k, 0):y + k + 1, max(p - k, 0):p + k + 1].sum())
+        return min(near / _FAMILIAR, 1.0)
 
     def hold(self, values: np.ndarray, angles: tuple[float, float, float]) -> np.ndarray:
         """``values`` (N_AUS,), in place: for each left/right pair a head turn contaminates
-        (smile AU12, AU14, frown AU15, jaw sideways AU30, mouth sideways MSL/MSR) the part
-        one side has beyond the other, scaled by :meth:`familiarity`.  A two-sided smile
-        stays; a one-sided one at a head pose not seen before waits for the leakage."""
+        (smile AU12, AU14, frown AU15, jaw sideways AU30, mouth sideways MSL/MSR, lids
+        AU43/AU5, brows AU4/AU2) the part one side has beyond the other, scaled by
+        :meth:`familiarity`.  A two-sided smile or blink stays; a one-sided one at a head
+        pose not seen before waits for the leakage to be learned."""
         f = self.familiarity(angles)
         if f < 1.0:
             left, right = values[_POSE_LEFT], values[_POSE_RIGHT]
@@ -166,7 +178,10 @@ class AdaptiveRest:
         if self._n >= cap // 4 and self._seen % self._every:
             return False
         self._win[self._next] = m
+        if self._n == cap:                                      # the sample overwritten leaves
+            self._hist[_bin(self._pose[self._next, 0]), _bin(self._pose[self._next, 1])] -= 1
         self._pose[self._next] = angles
+        self._hist[_bin(angles[0]), _bin(angles[1])] += 1
         self._next = (self._next + 1) % cap
         self._n = min(self._n + 1, cap)
         if self._n > self._refresh and self._n % self._refresh:
