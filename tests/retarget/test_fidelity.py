@@ -399,7 +399,7 @@ def test_a_first_head_turn_is_not_a_one_sided_smile(carphone_frames) -> None:
     dlib, no calibration.  His first turn to his left (yaw 12-16 degrees, 3 s in) comes
     before the pose leakage has data for that pose; the right corner's smile state follows
     the turn.  Held while the pose is unfamiliar, mouthSmileRight stays <= 0.4 from 2 s in
-    (measured 0.30; 0.59 before, docs/fidelity.md)."""
+    (measured 0.31; 0.59 before, docs/fidelity.md)."""
     from faced.devices import trackers
     tracker = trackers.create("dlib")
     rt = Retargeter(default_options())
