@@ -13,7 +13,10 @@ newest block (live); :func:`rounding_track` every output frame of a recording.
 (ih, E) and the rounded ones (ou, oh): the rounded share becomes ``(1 - weight) x the
 recogniser's + weight x cue``, where ``cue = clamp((dB - spread_db) / (round_db -
 spread_db))``.  Open vowels (aa), consonants and rests are left alone, so the cue never
-puckers a closed or an open mouth.
+puckers a closed or an open mouth.  It is used only for voices whose adapted vocal-tract
+factor is at most ``max_vocal_tract`` (1.12): for espeak-ng's female voices (factor
+~1.2) the recogniser alone rounded better (AUC 0.89-0.94 against the band ratio's
+0.86-0.90; the fusion lowered them by 0.01-0.04).
 """
 
 from __future__ import annotations
@@ -45,11 +48,18 @@ class RoundParams:
                            min=-40.0, max=60.0)
     round_db: float = opt(20.0, "band ratio (dB) at and above which the cue says rounded (1)",
                           min=-40.0, max=60.0)
+    max_vocal_tract: float = opt(1.12, "used only for voices whose adapted vocal-tract factor is at most "
+                                 "this (higher voices: the recogniser rounds better than the band ratio)",
+                                 min=0.5, max=3.0)
 
     def __post_init__(self) -> None:
         if self.round_db <= self.spread_db:
             from faced.errors import ConfigError
             raise ConfigError("rounding.round_db", self.round_db, f"a ratio > spread_db ({self.spread_db})")
+
+    def applies(self, vocal_tract: float) -> bool:
+        """Whether the cue is used for a voice with this vocal-tract factor."""
+        return self.enabled and self.weight > 0.0 and vocal_tract <= self.max_vocal_tract
 
     def cue(self, db: np.ndarray | float) -> np.ndarray:
         out: np.ndarray = np.clip((np.asarray(db, dtype=float) - self.spread_db)

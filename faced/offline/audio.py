@@ -156,9 +156,9 @@ def _with_visemes(path: Any, rate: float, src: Any, analyser: ls.LipsyncAnalyser
         cue = closure_cue(times, np.array([f.level_db for f in frames]), np.array([f.voice for f in frames]),
                           closure)
         mix = apply_closure(mix, cue, closure)
-    if recognised and (rounding is None or rounding.enabled):
-        from faced.core.lipsync_round import RoundParams, apply_rounding, rounding_track
-        rp = rounding or RoundParams()
+    from faced.core.lipsync_round import RoundParams, apply_rounding, rounding_track
+    rp = rounding or RoundParams()
+    if recognised and rp.applies(analyser.params.vocal_tract):
         db = rounding_track(x, fs, times, analyser.params.vocal_tract)
         mix = apply_rounding(mix, rp.cue(db), rp)
     if method == "both":

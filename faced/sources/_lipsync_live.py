@@ -227,7 +227,8 @@ class LiveLipsync:
         mix, conf = track.at(t)
         if o.closure.enabled and gate:
             mix = closure_row(mix, dip_at(level, self._peaks.peak(t), o.closure), o.closure)
-        if self._rounding is not None and gate and self._text is None:
+        if self._rounding is not None and gate and self._text is None and \
+                o.rounding.applies(self.analyser.params.vocal_tract):
             cue = min(1.0, max(0.0, (rd - o.rounding.spread_db) / (o.rounding.round_db - o.rounding.spread_db)))
             mix = rounding_row(mix, cue, o.rounding)
         if o.method == "both":

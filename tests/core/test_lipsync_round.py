@@ -48,6 +48,7 @@ def test_the_cue_moves_vowel_weight_between_spread_and_rounded_only():
         assert np.allclose(rounding_row(mix[i], [1.0, 0.0, 1.0, 1.0][i], p), out[i])
     assert np.array_equal(apply_rounding(mix, 1.0, RoundParams(enabled=False)), mix)
     assert p.cue([0.0, 14.0, 30.0]) == pytest.approx([0.0, 0.5, 1.0])
+    assert p.applies(1.0) and not p.applies(1.2) and not RoundParams(enabled=False).applies(1.0)
     assert rounding_db(np.zeros(600), 24000)[0] == pytest.approx(0.0)           # silence: no evidence
     with pytest.raises(ConfigError, match="round_db"):
         RoundParams(spread_db=10.0, round_db=5.0)
