@@ -99,14 +99,16 @@ def test_offline_methods_and_transcript(speech, tmp_path):
     path = tmp_path / "speech.wav"
     sf.write(path, x, rate, subtype="FLOAT")
     rec = list(process_audio(path, method="phonemes", digits=None))
-    text = list(process_audio(path, method="both", transcript=TEXT, digits=None))
+    stats: dict = {}
+    text = list(process_audio(path, method="both", transcript=TEXT, digits=None, stats=stats))
+    assert stats["notes"] == [], stats["notes"]       # the transcript was aligned, not recognised
     assert len(rec) == len(text) == len(list(process_audio(path)))
     for f in text:
         assert {"viseme", "rhubarb", "vrm", "weights", "voice", "lipsync"} <= set(f)
     assert {f["rhubarb"] for f in text} >= {"A", "X", "F"} and "PP" in {f["viseme"] for f in text}
     t = np.array([f["t"] for f in text])
     m = measures(t, [f["weights"] for f in text], truth)
-    assert min(m["jaw"], m["close"], m["round"]) > 0.85     # the text aligned to the audio
+    assert min(m["jaw"], m["close"], m["round"]) > 0.85, (m, stats)     # the text aligned to the audio
     assert text[0]["weights"]["jawOpen"] == 0.0 and text[-1]["viseme"] == "sil"
 
 
