@@ -1,4 +1,4 @@
-"""Every module of the package names its public API in ``__all__``."""
+"""Every module of the package names its public API in ``__all__`` and stays within 450 lines."""
 
 from __future__ import annotations
 
@@ -21,3 +21,13 @@ def test_every_module_has_all():
                 for t in (n.targets if isinstance(n, ast.Assign) else [n.target])) for n in tree.body):
             missing.append(str(path.relative_to(ROOT)))
     assert missing == [], missing
+
+
+MAX_LINES = 450
+
+
+def test_every_module_stays_within_the_line_budget():
+    """Modules stay at most 450 lines (issue 12): a longer one is split along its concerns."""
+    long = {str(p.relative_to(ROOT)): n for p in sorted(ROOT.rglob("*.py"))
+            if (n := len(p.read_text().splitlines())) > MAX_LINES}
+    assert long == {}, long
