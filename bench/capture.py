@@ -266,7 +266,8 @@ def main(argv: list[str] | None = None) -> None:
         if "error" not in first:
             print(f"faced process on a 1-frame video: {first['wall_s']:.2f} s (start-up: interpreter, "
                   "OpenCV, dlib model, pipeline)")
-        for v, label in ((video, "faced process carphone 176x144 mp4"), (big, "faced process carphone 640x480 MJPG avi")):
+        for v, label in ((video, "faced process carphone 176x144 mp4"),
+                         (big, "faced process carphone 640x480 MJPG avi")):
             p = bench_process(tmp, v, label)
             if "error" in p:
                 print(f"{label}: failed: {p['error']}")

@@ -290,7 +290,8 @@ def main(argv: list[str] | None = None) -> None:
     for rate in (60.0, 240.0):
         r = bench_loop(rate, secs)
         print(f"tick loop {rate:5.0f} Hz over {secs:.0f} s: lateness median {r['median_ms']:.3f} ms, "
-              f"p99 {r['p99_ms']:.3f} ms, max {r['max_ms']:.3f} ms; ticks {r['ticks']}/{r['expected']}, missed {r['missed']}")
+              f"p99 {r['p99_ms']:.3f} ms, max {r['max_ms']:.3f} ms; ticks {r['ticks']}/{r['expected']}, "
+              f"missed {r['missed']}")
     f = bench_fanout(10.0 if quick else 30.0)
     print(f"fan-out 120 Hz, 50 ZeroMQ subscribers + 5 OSC targets: daemon CPU {100 * f['cpu_share']:.1f}% of one core; "
           f"UDP per target {', '.join(f'{x:.0f}' for x in f['udp_per_target_hz'])} Hz; "

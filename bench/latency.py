@@ -210,7 +210,8 @@ def main(argv: list[str] | None = None) -> None:
             print(fmt(r["latency"], "ms"), f"p95 {r['p95_ms']:.2f} ms")
             print(f"  tracking (capture -> sample, in the daemon): {r['capture_to_sample_ms']}; camera fps "
                   f"{r['camera_fps']}; frames/s {r['frames_hz']:.1f}; published {r['published']}; "
-                  f"daemon + tracker CPU {r['cpu_cores'] * 100:.0f} % of one core; capture -> publish in the daemon {r['delay_ms']}")
+                  f"daemon + tracker CPU {r['cpu_cores'] * 100:.0f} % of one core; "
+                  f"capture -> publish in the daemon {r['delay_ms']}")
         for block in (256, 512):
             for publish in ("on_data", "fixed"):
                 r = bench_audio(block, publish, 6 if quick else 15, tmp)

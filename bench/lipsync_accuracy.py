@@ -190,7 +190,8 @@ def main(argv: list[str] | None = None) -> dict:
             rows.append({"voice": voice, "wpm": wpm, "noise": noisy, "method": method, "mode": mode,
                          **m, "delay_ms": delay * 1000.0})
             print(f"{voice:<10s} {wpm:>4d} {noisy:>5s} {method:<9s} {mode:<7s} "
-                  f"{m['jaw']:5.2f} {m['close']:5.2f} {m['round']:5.2f} {delay * 1000:5.0f}ms {m['spec']:5.2f}", flush=True)
+                  f"{m['jaw']:5.2f} {m['close']:5.2f} {m['round']:5.2f} {delay * 1000:5.0f}ms {m['spec']:5.2f}",
+                  flush=True)
     for method, mode in [(m, "offline") for m in methods] + [("text", "offline")] + \
             [(m, "live") for m in live_methods]:
         sel = [r for r in rows if r["method"] == method and r["mode"] == mode]

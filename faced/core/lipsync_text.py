@@ -12,11 +12,11 @@ starts, heard phones are free) and the part of the text not yet spoken costs not
 Scores (maximised): the same phone +1, the same viseme ``same_viseme`` (+0.5), the same
 manner (stop, nasal, fricative, liquid or vowel: what the recogniser confuses)
 ``same_manner`` (+0.2), a stop on a heard silence shorter than ``closure_s`` (its
-closure) ``closure`` (+0.3), another phone ``other`` (-0.5), a text phone the recogniser missed ``skip_text`` (-0.6), a heard
-phone the text lacks ``skip_heard`` (-0.4); the recogniser's silences are free (pauses
-between words).  Only
-the tail after the committed part is re-aligned (at most ``window`` text phones): a
-match whose heard phone ended ``commit_s`` before the newest heard phone is final.
+closure) ``closure`` (+0.3), another phone ``other`` (-0.5), a text phone the
+recogniser missed ``skip_text`` (-0.6), a heard phone the text lacks ``skip_heard``
+(-0.4); the recogniser's silences are free (pauses between words).  Only the tail after
+the committed part is re-aligned (at most ``window`` text phones): a match whose heard
+phone ended ``commit_s`` before the newest heard phone is final.
 """
 
 from __future__ import annotations

@@ -156,7 +156,8 @@ def _edge_list(polys: list[list[tuple[float, float]]], sites: np.ndarray) -> tup
     return edges, own, start
 
 
-def _sibson_areas(t: _Tables, qx: float | np.ndarray, qy: float | np.ndarray, dtype: type = np.float64) -> tuple[np.ndarray, np.ndarray]:
+def _sibson_areas(t: _Tables, qx: float | np.ndarray, qy: float | np.ndarray,
+                  dtype: type = np.float64) -> tuple[np.ndarray, np.ndarray]:
     """Twice the areas A_i(q), and the squared distances |q - s_i|^2.
 
     ``qx``, ``qy``: floats (one query: returns two (n,) arrays) or (M, 1) arrays (M

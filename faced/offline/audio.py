@@ -10,9 +10,10 @@ seconds, the analysis of the window that ends at ``t``::
 With ``method = "energy"``, ``weights`` are the ``mapping`` of the three shapes while the
 voice gate is open and 0 (for the same channels) while it is closed; ``lipsync`` is the
 paper's raw output.  With ``adapt`` (default) the bands follow the speaker's pitch and
-the threshold the speaker's level (:mod:`faced.core.lipsync_adapt`).  With ``"phonemes"`` the weights come from the visemes of the phones
-PocketSphinx recognises in the whole file (or, given ``transcript``, of that text
-aligned to the audio), through the coarticulation rules of
+the threshold the speaker's level (:mod:`faced.core.lipsync_adapt`).  With
+``"phonemes"`` the weights come from the visemes of the phones PocketSphinx recognises
+in the whole file (or, given ``transcript``, of that text aligned to the audio), through
+the coarticulation rules of
 :mod:`faced.core.lipsync_track`; recognised phones are corrected by the acoustic
 lip-closure and rounding cues (``closure``, ``rounding``: :mod:`faced.core.lipsync_closure`,
 :mod:`faced.core.lipsync_round`; None = their defaults); with ``"both"`` those visemes are shown while the

@@ -4,8 +4,9 @@ protocol/osc-lipsync.md): TTS engines and other lip-sync tools drive the mouth.
 ``viseme`` (an OVRLipSync viseme and weight), ``visemes`` (pairs), ``weights`` (ARKit
 name/value pairs), ``energies`` (band energies through the paper's formulas), ``shapes``
 (kiss, lipsClosed, jaw), ``release``, ``params`` and ``text`` (the text about to be
-spoken: its phones are aligned to the recognised ones live, :mod:`faced.core.lipsync_text`).  A command drives the mouth for
-``command_hold_ms`` after it arrives, over the audio.  :class:`LipsyncCommands` is a mixin
+spoken: its phones are aligned to the recognised ones live,
+:mod:`faced.core.lipsync_text`).  A command drives the mouth for ``command_hold_ms``
+after it arrives, over the audio.  :class:`LipsyncCommands` is a mixin
 of :class:`faced.sources.lipsync.LipsyncSource`.
 """
 

@@ -2,9 +2,10 @@
 
 Consumes BGR frames in capture order (their times must increase); emits
 :class:`Landmarks` with the 68 iBUG points taken from MediaPipe's 478-point mesh through
-:data:`MESH_TO_IBUG68`, both iris centres, MediaPipe's learned blendshape scores (its 52 categories
-less ``_neutral``: 51 ARKit names, all but tongueOut), the head pose from its facial transformation matrix, and in ``extra`` the full
-mesh (``extra["mesh"]``, (478, 3), x/y in pixels, z in MediaPipe's relative depth units).
+:data:`MESH_TO_IBUG68`, both iris centres, MediaPipe's learned blendshape scores (its
+52 categories less ``_neutral``: 51 ARKit names, all but tongueOut), the head pose from
+its facial transformation matrix, and in ``extra`` the full mesh (``extra["mesh"]``,
+(478, 3), x/y in pixels, z in MediaPipe's relative depth units).
 
 The model is not in the mediapipe wheel.  ``model`` (config) names the
 ``face_landmarker.task`` file; when empty, faced looks in ``$FACED_MEDIAPIPE_MODEL``,
