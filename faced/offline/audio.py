@@ -10,9 +10,10 @@ seconds, the analysis of the window that ends at ``t``::
 With ``method = "energy"``, ``weights`` are the ``mapping`` of the three shapes while the
 voice gate is open and 0 (for the same channels) while it is closed; ``lipsync`` is the
 paper's raw output.  With ``adapt`` (default) the bands follow the speaker's pitch and
-the threshold the speaker's level (:mod:`faced.core.lipsync_adapt`).  With ``"phonemes"`` the weights come from the visemes of the phones
-PocketSphinx recognises in the whole file (or, given ``transcript``, of that text
-aligned to the audio), through the coarticulation rules of
+the threshold the speaker's level (:mod:`faced.core.lipsync_adapt`).  With
+``"phonemes"`` the weights come from the visemes of the phones PocketSphinx recognises
+in the whole file (or, given ``transcript``, of that text aligned to the audio), through
+the coarticulation rules of
 :mod:`faced.core.lipsync_track`; recognised phones are corrected by the acoustic
 lip-closure and rounding cues (``closure``, ``rounding``: :mod:`faced.core.lipsync_closure`,
 :mod:`faced.core.lipsync_round`; None = their defaults); with ``"both"`` those visemes are shown while the
@@ -156,9 +157,9 @@ def _with_visemes(path: Any, rate: float, src: Any, analyser: ls.LipsyncAnalyser
         cue = closure_cue(times, np.array([f.level_db for f in frames]), np.array([f.voice for f in frames]),
                           closure)
         mix = apply_closure(mix, cue, closure)
-    if recognised and (rounding is None or rounding.enabled):
-        from faced.core.lipsync_round import RoundParams, apply_rounding, rounding_track
-        rp = rounding or RoundParams()
+    from faced.core.lipsync_round import RoundParams, apply_rounding, rounding_track
+    rp = rounding or RoundParams()
+    if recognised and rp.applies(analyser.params.vocal_tract):
         db = rounding_track(x, fs, times, analyser.params.vocal_tract)
         mix = apply_rounding(mix, rp.cue(db), rp)
     if method == "both":
