@@ -215,7 +215,10 @@ class AdaptiveRest:
         prior = self.prior
         blend = n / (n + self._prior_frames)
         # FAPUs and width inputs: own quantiles, within +-30 % of the prior
-        rest = np.median(srt, axis=0) if n > 1 else srt[0].copy()
+        if n > 1 and np.isfinite(srt[-1]).all():      # sorted: the median is the middle (NaN sorts last)
+            rest = (srt[(n - 1) // 2] + srt[n // 2]) / 2 if n % 2 == 0 else srt[n // 2].copy()
+        else:
+            rest = np.median(srt, axis=0) if n > 1 else srt[0].copy()
         for j, q in self._mq:
             rest[j] = srt[min(int(q * (n - 1) + 0.5), n - 1), j]
         lo, hi = prior * (1 - self._bound), prior * (1 + self._bound)
