@@ -262,30 +262,38 @@ class PoseSolver:
         ``[[-xy, 1 + x^2, -y, 1/z, 0, -x/z], [-(1 + y^2), xy, x, 0, 1/z, -y/z]]``.  None if a
         point is behind the camera or the normal equations are singular."""
         cv2 = self._cv2
+        fx, fy, cx, cy = k[0, 0], k[1, 1], k[0, 2], k[1, 2]
         n = len(self._index)
+        target = np.empty(2 * n)
+        target[:n] = img[:, 0]
+        target[:n] -= cx
+        target[:n] *= 1.0 / fx
+        target[n:] = img[:, 1]
+        target[n:] -= cy
+        target[n:] *= 1.0 / fy
+        jac = self._jac
+        ju, jv = jac[:n], jac[n:]
         p = self._obj @ r.T
         p += t
         z = p[:, 2]
         if not z.min() > 1e-6:
             return None
         iz = 1.0 / z
-        q = p[:, :2] * iz[:, None]                      # (n, 2): normalised x, y
-        x, y = q.T
-        # residual [x residuals, y residuals]: the landmarks (u - cx) / fx less the projection
-        target = ((img - k[:2, 2]) * (1.0 / k.diagonal()[:2]) - q).T.ravel()
-        jac = self._jac
-        ju, jv = jac[:n], jac[n:]
+        x = p[:, 0] * iz
+        y = p[:, 1] * iz
         xy = x * y
-        sq = q * q
-        np.negative(xy, out=ju[:, 0])
-        np.add(sq[:, 0], 1.0, out=ju[:, 1])
-        np.negative(y, out=ju[:, 2])
+        ju[:, 0] = -xy
+        ju[:, 1] = x * x + 1.0
+        ju[:, 2] = -y
         ju[:, 3] = iz
-        np.subtract(-1.0, sq[:, 1], out=jv[:, 0])
+        ju[:, 5] = -x * iz
+        jv[:, 0] = -1.0 - y * y
         jv[:, 1] = xy
         jv[:, 2] = x
         jv[:, 4] = iz
-        np.negative(q.T * iz, out=jac[:, 5].reshape(2, n))   # -x/z, then -y/z (a view of the column)
+        jv[:, 5] = -y * iz
+        target[:n] -= x
+        target[n:] -= y
         jt = jac.T
         ok, d = cv2.solve(jt @ jac, jt @ target[:, None], flags=cv2.DECOMP_CHOLESKY)
         if not ok:
