@@ -156,7 +156,8 @@ def main(argv: list[str] | None = None) -> None:
         med = {k: float(np.median(res[k][key])) / n * 1e3 for k in [*others, "mediapipe"]}
         print(f"{label:34s}" + "".join(f"{med[k]:10.2f}ms" for k in [*others, "mediapipe"])
               + f"   {med['mediapipe'] / med['faced']:.2f}x")
-    for key, label in (("start_wall", "start-up, 1-frame video (wall)"), ("start_cpu", "start-up, 1-frame video (CPU)")):
+    for key, label in (("start_wall", "start-up, 1-frame video (wall)"),
+                       ("start_cpu", "start-up, 1-frame video (CPU)")):
         print(f"{label:34s}" + "".join(f"{float(np.median(res[k][key])):11.2f}s" for k in [*others, "mediapipe"]))
     for key in ("wall", "cpu"):
         ratios = [m / f for f, m in zip(res["faced"][key], res["mediapipe"][key], strict=False)]

@@ -176,7 +176,8 @@ def main(argv: list[str] | None = None) -> None:
     print("\nlandmarks -> published weights (one Retargeter.update, default options)")
     s = time_update(lms, passes)
     print(fmt(s))
-    print(fmt(time_update(lms, passes, compensate_rotation=False), "us").replace("update()", "update(), no rotation compensation"))
+    print(fmt(time_update(lms, passes, compensate_rotation=False), "us")
+          .replace("update()", "update(), no rotation compensation"))
     iris_lms = []
     from faced.retarget.types import Landmarks
     for lm in lms:

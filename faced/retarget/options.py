@@ -147,7 +147,8 @@ class RetargetOptions:
     filters: FilterOptions = opt(FilterOptions(), "smoothing and presence fade")
     pose: PoseOptions = opt(PoseOptions(), "head pose")
     gaze: GazeOptions = opt(GazeOptions(), "gaze")
-    mapping: str = opt("default", "AU -> ARKit mapping: a name in faced/data/mappings/ (or ~/.config/faced/mappings/) or a TOML path")
+    mapping: str = opt("default", "AU -> ARKit mapping: a name in faced/data/mappings/ "
+                                  "(or ~/.config/faced/mappings/) or a TOML path")
     mapping_table: dict[str, dict[str, float]] = opt(
         {}, "inline AU -> ARKit table {ARKit name = {AU key = coefficient}}; replaces `mapping` when set")
     compensate_rotation: bool = opt(True, "undo head rotation before measuring AUs (beyond the paper)")

@@ -31,7 +31,8 @@ def plot_records(records: list[dict], path: str | os.PathLike, title: str = "", 
     face = np.array([r.get("face", False) for r in records], dtype=bool)
     au_keys = list(records[0].get("aus", {})) if records else []
     w_keys = sorted({k for r in records for k in r.get("weights", {})})
-    w = np.array([[r.get("weights", {}).get(k, 0.0) for k in w_keys] for r in records]) if w_keys else np.zeros((len(records), 0))
+    w = (np.array([[r.get("weights", {}).get(k, 0.0) for k in w_keys] for r in records]) if w_keys
+         else np.zeros((len(records), 0)))
     busiest = [w_keys[j] for j in np.argsort(-w.std(axis=0))[:max_weights]] if w_keys else []
     fig, axes = plt.subplots(3, 1, figsize=(12, 9), sharex=True)
     ax = axes[0]

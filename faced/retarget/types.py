@@ -1,9 +1,10 @@
 """The data that flows through face retargeting: tracker output in, weights out.
 
 Consumed: :class:`Landmarks`, one per tracked video frame (or None when the tracker
-found no face; defined in :mod:`faced.core.landmarks` and re-exported here), produced by the trackers in ``faced.devices.trackers`` or read from a
-landmark file.  Emitted: :class:`RetargetResult`, the action units, ARKit weights, head
-pose and gaze for that frame, produced by :class:`faced.retarget.pipeline.Retargeter`.
+found no face; defined in :mod:`faced.core.landmarks` and re-exported here), produced by
+the trackers in ``faced.devices.trackers`` or read from a landmark file.  Emitted:
+:class:`RetargetResult`, the action units, ARKit weights, head pose and gaze for that
+frame, produced by :class:`faced.retarget.pipeline.Retargeter`.
 
 Conventions:
 
