@@ -11,6 +11,7 @@ import numpy as np
 
 from faced.core import lipsync as ls
 from faced.devices import audio
+from support.wait import until
 
 
 class Recorder:
@@ -46,12 +47,7 @@ class Recorder:
         assert not self.thread.is_alive()
 
     def wait_for(self, pred, timeout=15.0) -> bool:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if pred():
-                return True
-            time.sleep(0.05)
-        return False
+        return until(pred, timeout, 0.05)
 
 
 def test_device_listing_sees_the_sound_server(pulse_env):

@@ -19,6 +19,7 @@ from faced.core.fusion import Fusion, Layer
 from faced.errors import ConfigErrors, ControlError
 from faced.sources.base import SourceContext
 from faced.sources.lipsync import LipsyncOptions, LipsyncSource
+from support.wait import until
 
 J = channels.INDEX["jawOpen"]
 
@@ -41,12 +42,7 @@ def make(clock=None, **opts) -> LipsyncSource:
 
 
 def wait_for(pred, timeout=20.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        time.sleep(0.02)
-    return False
+    return until(pred, timeout)
 
 
 def blocks_of(path, block=512):

@@ -17,6 +17,7 @@ import pytest
 from faced.devices.hid.hidapi_adapter import HidGamepadReader
 from faced.schema import build
 from faced.sources.rig import RigOptions, RigSource
+from support.wait import until
 
 
 class StandInHidapi:
@@ -98,12 +99,7 @@ class StandInDevice:
 
 
 def _until(pred, timeout=5.0) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.01)
-    return False
+    return until(pred, timeout, 0.01)
 
 
 def _ds4(lx=128) -> bytes:
