@@ -5,6 +5,7 @@ input is reported while the daemon keeps publishing."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import time
 
@@ -16,6 +17,12 @@ BELOW = """
 [sources.constant]
 weights = { jawOpen = 0.05, mouthSmileLeft = 0.3 }
 """
+
+
+def file_input(path, **keys) -> str:
+    """BELOW plus a lip-sync source reading ``path``, with more ``[sources.lipsync]`` keys."""
+    more = "".join(f"{k} = {json.dumps(v)}\n" for k, v in keys.items())
+    return BELOW + f'[sources.lipsync]\ninput = "file"\nfile = "{path}"\n' + more
 
 
 def status(d) -> dict:
@@ -93,12 +100,7 @@ block = 480
 
 @pytest.mark.slow
 def test_looping_file_drives_the_mouth_and_hands_it_back_between_sentences(two_sentences):
-    extra = BELOW + f"""
-[sources.lipsync]
-input = "file"
-file = "{two_sentences}"
-loop = true
-"""
+    extra = file_input(two_sentences, loop=True)
     with DaemonProcess(extra=extra, disable=("idle",)) as d:
         with d.subscriber(topics=("frame",)) as sub:
             frames = collect(sub, 6.0)
@@ -148,12 +150,7 @@ def test_osc_visemes_weights_and_energies_from_a_real_peer(require_tool):
 def test_unreadable_file_is_reported_while_the_daemon_publishes(tmp_path):
     bad = tmp_path / "speech.wav"
     bad.write_text("not audio at all\n" * 50)
-    extra = BELOW + f"""
-[sources.lipsync]
-input = "file"
-file = "{bad}"
-retry_s = 0.2
-"""
+    extra = file_input(bad, retry_s=0.2)
     with DaemonProcess(extra=extra, disable=("idle",)) as d:
         h = wait_health(d, lambda h: h["counters"].get("input_errors", 0) >= 2)
         assert h["state"] == "error" and "cannot read audio file" in h["message"] and str(bad) in h["message"]
@@ -171,12 +168,7 @@ def test_clipped_file_with_dc_offset_is_counted_and_explained(vowel48, tmp_path)
     x, rate = sf.read(vowel48, dtype="float32")
     bad = tmp_path / "hot.wav"
     sf.write(bad, np.clip(x * 6 + 0.2, -1, 1), rate, subtype="FLOAT")
-    extra = BELOW + f"""
-[sources.lipsync]
-input = "file"
-file = "{bad}"
-method = "energy"
-"""
+    extra = file_input(bad, method="energy")
     # the energy method: a sustained vowel is not speech-like for 'both' after its onset
     with DaemonProcess(extra=extra, disable=("idle",)) as d:
         with d.subscriber(topics=("frame",)) as sub:
@@ -194,13 +186,7 @@ method = "energy"
 def test_audiovisual_mode_in_a_running_daemon(two_sentences):
     """No camera here: the camera's trust is 0, so speech drives the mouth over the layer
     below; between the sentences the constant layer's small opening is damped."""
-    extra = BELOW + f"""
-[sources.lipsync]
-input = "file"
-file = "{two_sentences}"
-loop = true
-mode = "audiovisual"
-"""
+    extra = file_input(two_sentences, loop=True, mode="audiovisual")
     with DaemonProcess(extra=extra, disable=("idle",)) as d:
         h = wait_health(d, lambda h: h.get("mode") == "audiovisual" and h["counters"].get("blocks", 0) > 50)
         assert h["state"] == "ok"
@@ -220,12 +206,7 @@ def test_a_tts_engine_sends_its_text_over_osc(two_sentences, require_tool):
     (status `text`), bad text is refused and counted, frames keep coming."""
     oscsend = require_tool("oscsend")
     text = "Hello there, how are you today? I am fine, thank you very much."
-    extra = BELOW + f"""
-[sources.lipsync]
-input = "file"
-file = "{two_sentences}"
-loop = true
-"""
+    extra = file_input(two_sentences, loop=True)
     with DaemonProcess(extra=extra, disable=("idle",)) as d:
         port = str(d.osc_in_port)
         wait_health(d, lambda h: h.get("phonemes") == "ok" and h["counters"].get("blocks", 0) > 50)
