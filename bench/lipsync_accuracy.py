@@ -1,6 +1,6 @@
 """Lip-sync accuracy against speech whose phoneme timing is known.
 
-    .venv/bin/python -m bench.lipsync_accuracy [--quick]
+    .venv/bin/python -m bench.lipsync_accuracy [--quick] [--text 2] [--only voice:wpm:input,...]
 
 Speech: English sentences spoken by libespeak-ng through ctypes (bench/_espeak.py); the
 ground truth is espeak-ng's own phoneme events (each phoneme's audio position).  For
@@ -17,7 +17,13 @@ middle half of the phoneme (at least the nearest frame); three AUCs (Mann-Whitne
 * close - mouthClose + press + roll on p/b/m > on open vowels;
 * round - mouthPucker + funnel on rounded (u: U o@ oU O: w) > on spread (i: I eI E);
 * spec  - (not a target) the closure's specificity: mouthClose + press + roll on p/b/m >
-  on the other consonants (t d k g n l s z f v ...), whose lips stay apart.
+  on the other consonants (t d k g n l s z f v ...), whose lips stay apart;
+* rcons - (not a target) rounding on those other consonants: the mean mouthPucker +
+  funnel there over the mean on the rounded vowels (how much the lips round where no
+  rounded vowel is; rounding does spread into neighbouring consonants in speech).
+
+``--text 2`` speaks a second text (TEXT2), on which no threshold was chosen: the
+out-of-sample check of the cues' thresholds.
 
 Also the false opening on music and noise (frames with jawOpen > 0.1) and the speed of
 the phoneme path (real-time factor on one core).
@@ -51,6 +57,13 @@ TEXT = (
     "Do you want a cup of hot coffee or some warm soup? I saw five wide eyes in the night. "
     "We need to see the three green trees. Put the pen by the paper bag. "
     "Robert wore a wool coat to the pool. My pal Mike might buy a bike."
+)
+TEXT2 = (
+    "Look at the blue shoes on the floor near the window. Ruth took a few good books to school. "
+    "We will meet at three, so keep your feet dry. Bring the old rope home before the snow. "
+    "Pete and Eve eat green beans each week. Who wants more of the cool juice? "
+    "The way to the lake goes west past the gate. Throw the ball to Paul, not to me. "
+    "Would you push the wet broom into the room? His baby sleeps in a tiny cradle."
 )
 VOICES = ("en-us", "en-us+f3", "en-us+m3", "en-us+f5")
 SPEEDS = (175, 130, 230)
@@ -90,7 +103,9 @@ def measures(times: np.ndarray, frames: list[dict], truth: list[tuple[str, float
         if sel.size == 0:
             sel = np.array([int(np.argmin(np.abs(audio_t - 0.5 * (a + b))))])
         by[c].append((float(jaw[sel].mean()), float(close[sel].mean()), float(rnd[sel].mean())))
+    rounded = np.mean([v[2] for v in by["rounded"]]) if by["rounded"] else float("nan")
     return {
+        "rcons": float(np.mean([v[2] for v in by["consonant"]]) / rounded) if rounded > 0 else float("nan"),
         "jaw": auc([v[0] for v in by["open"]], [v[0] for v in by["bilabial"]]),
         "close": auc([v[1] for v in by["bilabial"]], [v[1] for v in by["open"]]),
         "round": auc([v[2] for v in by["rounded"]], [v[2] for v in by["spread"]]),
@@ -159,15 +174,17 @@ def main(argv: list[str] | None = None) -> dict:
     argv = sys.argv[1:] if argv is None else argv
     quick = "--quick" in argv
     only = parse_conditions(argv)
+    text = TEXT2 if any(a == "--text" and argv[i + 1: i + 2] == ["2"] for i, a in enumerate(argv)) else TEXT
     live_methods = ("energy", "both") if "--no-live-phonemes" in argv else ("energy", "phonemes", "both")
     methods = ("energy", "phonemes", "both")
     rows = []
     tmp = Path(tempfile.mkdtemp(prefix="faced-lsacc-"))
     print(f"machine: {machine()}")
+    print(f"text: {'TEXT2 (out of sample)' if text is TEXT2 else 'TEXT'}")
     print(f"{'voice':<10s} {'wpm':>4s} {'input':>5s} {'method':<9s} {'mode':<7s} "
-          f"{'jaw':>5s} {'close':>5s} {'round':>5s} {'delay':>6s} {'spec':>5s}")
+          f"{'jaw':>5s} {'close':>5s} {'round':>5s} {'delay':>6s} {'spec':>5s} {'rcons':>5s}")
     for voice, wpm, noisy in only or conditions(quick):
-        x, rate, truth = synthesise(TEXT, voice, wpm)
+        x, rate, truth = synthesise(text, voice, wpm)
         if noisy == "10dB":
             x = add_noise(x, 10.0)
         elif noisy == "quiet":
@@ -180,7 +197,7 @@ def main(argv: list[str] | None = None) -> dict:
         for method, mode in runs:
             if mode == "offline":
                 if method == "text":
-                    t, fr = offline(path, "both", transcript=TEXT)
+                    t, fr = offline(path, "both", transcript=text)
                 else:
                     t, fr = offline(path, method)
                 delay = 0.0
@@ -190,7 +207,8 @@ def main(argv: list[str] | None = None) -> dict:
             rows.append({"voice": voice, "wpm": wpm, "noise": noisy, "method": method, "mode": mode,
                          **m, "delay_ms": delay * 1000.0})
             print(f"{voice:<10s} {wpm:>4d} {noisy:>5s} {method:<9s} {mode:<7s} "
-                  f"{m['jaw']:5.2f} {m['close']:5.2f} {m['round']:5.2f} {delay * 1000:5.0f}ms {m['spec']:5.2f}",
+                  f"{m['jaw']:5.2f} {m['close']:5.2f} {m['round']:5.2f} {delay * 1000:5.0f}ms {m['spec']:5.2f} "
+                  f"{m['rcons']:5.2f}",
                   flush=True)
     for method, mode in [(m, "offline") for m in methods] + [("text", "offline")] + \
             [(m, "live") for m in live_methods]:
@@ -199,7 +217,8 @@ def main(argv: list[str] | None = None) -> dict:
             continue
         worst = {k: min(r[k] for r in sel) for k in ("jaw", "close", "round", "spec")}
         print(f"worst over conditions  {method:<9s} {mode:<7s} jaw {worst['jaw']:.2f} "
-              f"close {worst['close']:.2f} round {worst['round']:.2f} (spec {worst['spec']:.2f})")
+              f"close {worst['close']:.2f} round {worst['round']:.2f} (spec {worst['spec']:.2f}, "
+              f"rcons at most {max(r['rcons'] for r in sel):.2f})")
     speed = bench_speed(tmp) if "--no-extras" not in argv else {}
     calm = bench_calm(tmp) if "--no-extras" not in argv else {}
     for p in tmp.iterdir():
@@ -208,18 +227,24 @@ def main(argv: list[str] | None = None) -> dict:
     return {"rows": rows, "speed": speed, "calm": calm}
 
 
-def bench_speed(tmp: Path) -> dict:
-    """Real-time factor of offline phone recognition and of the live path, one core."""
+def bench_speed(tmp: Path, runs: int = 3) -> dict:
+    """Real-time factor of offline phone recognition and of the live path (``runs`` runs
+    of it: each, the slowest and the median), one core, CPU time."""
     x, rate, _ = synthesise(TEXT, "en-us", 175)
     dur = x.size / rate
     rec = PhoneRecogniser()
     t0 = time.process_time()
     rec.recognise(x, rate)
     off = dur / (time.process_time() - t0)
-    _, _, _, cpu = live(x, rate, "both")
-    out = {"offline_rtf": off, "live_rtf": 1.0 / cpu if cpu > 0 else float("inf"), "audio_s": dur}
-    print(f"speed: offline recognition {off:.1f}x real time, live path (energy + phones + track) "
-          f"{out['live_rtf']:.1f}x real time (CPU time, {dur:.1f} s of speech)")
+    rtfs = []
+    for _ in range(runs):
+        _, _, _, cpu = live(x, rate, "both")
+        rtfs.append(1.0 / cpu if cpu > 0 else float("inf"))
+    out = {"offline_rtf": off, "live_rtf": float(np.median(rtfs)), "live_rtf_min": min(rtfs),
+           "live_rtfs": rtfs, "audio_s": dur}
+    print(f"speed: offline recognition {off:.1f}x real time, live path (energy + phones + track + cues) "
+          f"{', '.join(f'{r:.1f}' for r in rtfs)}x real time in {runs} runs (slowest {min(rtfs):.1f}x, "
+          f"median {out['live_rtf']:.1f}x; CPU time, {dur:.1f} s of speech)")
     return out
 
 

@@ -280,7 +280,7 @@ class LipsyncAnalyser:
         dc = abs(mean) > 0.05
         voice = self.gate.update(lvl, dt if dt is not None else 1.0 / p.analysis_rate)
         if voice and self.adapter is not None:
-            self._adapt(x, lvl)
+            self._adapt(x, lvl, dt if dt is not None else 1.0 / p.analysis_rate)
         frame = LipsyncFrame(t, (float(e[0]), float(e[1]), float(e[2]), float(e[3])), kiss, lips_closed,
                              jaw, lvl, voice, bool(max(x.max(), -x.min()) >= 0.999), dc)
         self.stats.dc_windows += int(dc)
@@ -329,16 +329,16 @@ class LipsyncAnalyser:
             out.append(LipsyncFrame(times[i], (float(ei[0]), float(ei[1]), float(ei[2]), float(ei[3])),
                                     kiss, lips_closed, jaw, lvl, voice, bool(peaks[i] >= 0.999), dc))
             if voice and self.adapter is not None:      # applies from the next batch on
-                self._adapt(windows[i], lvl)
+                self._adapt(windows[i], lvl, step)
         self.stats.dc_windows += int(np.count_nonzero(np.abs(means) > 0.05))
         self.stats.analyses += m
         if out:
             self.latest = out[-1]
         return out
 
-    def _adapt(self, x: np.ndarray, lvl: float) -> None:
+    def _adapt(self, x: np.ndarray, lvl: float, dt: float) -> None:
         assert self.adapter is not None
-        moved = self.adapter.observe(x, lvl)
+        moved = self.adapter.observe(x, lvl, dt)
         if moved is not None:
             vt, th = moved
             self.params = p = with_params(self.params, threshold=th, vocal_tract=vt)

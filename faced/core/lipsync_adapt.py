@@ -72,8 +72,17 @@ def estimate_f0(x: np.ndarray, rate: float, fmin: float = 75.0, fmax: float = 40
 
 
 class VoiceAdapter:
-    """See the module docstring.  ``observe(window, level_db)`` for each voiced window;
-    returns ``(vocal_tract, threshold)`` when either moved by more than 0.01, else None."""
+    """See the module docstring.  ``observe(window, level_db, dt)`` for each voiced
+    window (``dt``: the audio since the previous analysis, s); returns ``(vocal_tract,
+    threshold)`` when either moved by more than 0.01, else None.
+
+    The adapter samples on the audio's clock, not per analysis: a level every
+    ``1/SAMPLE_HZ`` s of voiced audio, an F0 every other one and the medians every 8th
+    (at the offline 60 analyses per second that is every analysis, as before), so an
+    analysis per 256-sample block (188 a second at 48 kHz) adapts over the same seconds
+    of speech as the offline hop and spends a third of the F0 estimates."""
+
+    SAMPLE_HZ = 60.0
 
     def __init__(self, rate: float, base_threshold: float, params: AdaptParams | None = None) -> None:
         self.rate = float(rate)
@@ -83,21 +92,28 @@ class VoiceAdapter:
         self._level: collections.deque[float] = collections.deque(maxlen=p.window)
         self.vocal_tract = 1.0
         self.threshold = self.base
-        self._n = 0
+        self.samples = 0                      # voiced samples taken (level; F0 every other)
+        self._due = 0.0                       # voiced audio (s) until the next sample
 
     @property
     def f0(self) -> float | None:
         return float(np.median(self._f0)) if self._f0 else None
 
-    def observe(self, window: np.ndarray, level_db: float) -> tuple[float, float] | None:
+    def observe(self, window: np.ndarray, level_db: float, dt: float | None = None
+                ) -> tuple[float, float] | None:
         p = self.params
-        self._n += 1
+        step = 1.0 / self.SAMPLE_HZ
+        self._due -= step if dt is None else dt
+        if self._due > 1e-9:
+            return None
+        self._due = max(self._due + step, 0.0)
+        self.samples += 1
         self._level.append(level_db)
-        if p.pitch and self._n % 2 == 0:          # every other voiced window is enough
+        if p.pitch and self.samples % 2 == 0:          # every other voiced sample is enough
             f0 = estimate_f0(window, self.rate)
             if f0 is not None:
                 self._f0.append(f0)
-        if self._n % 8:                           # the medians move slowly: every 8th window
+        if self.samples % 8:                           # the medians move slowly: every 8th sample
             return None
         vt, th = self.vocal_tract, self.threshold
         if p.pitch and len(self._f0) >= 5:

@@ -31,7 +31,8 @@ from faced.core.lipsync_track import CoartParams
 from faced.core.visemes import OVR_VISEMES
 from faced.schema import opt
 
-__all__ = ["ClosureParams", "PeakTracker", "apply_closure", "closure_cue", "closure_row", "coart_for", "dip_at"]
+__all__ = ["ClosureParams", "PeakTracker", "apply_closure", "closure_cue", "closure_row", "coart_for", "dip_at",
+           "dips_db"]
 
 _PP = OVR_VISEMES.index("PP")
 _CONS = np.zeros(len(OVR_VISEMES))
@@ -102,24 +103,35 @@ def dip_at(level: float, peak: float, params: ClosureParams) -> float:
     return min(1.0, max(0.0, d))
 
 
-def closure_cue(times: np.ndarray, level_db: np.ndarray, voice: np.ndarray,
-                params: ClosureParams | None = None) -> np.ndarray:
-    """The cue at each analysis (``times`` ascending, s) of a whole recording: 0 where
-    the gate is closed."""
-    p = params or ClosureParams()
+def dips_db(times: np.ndarray, level_db: np.ndarray, voice: np.ndarray, window_ms: float = 150.0
+            ) -> np.ndarray:
+    """How far (dB) each analysis (``times`` ascending, s) of a whole recording lies
+    below the highest voiced level within ``window_ms`` either side: inf where the gate
+    is closed."""
     t = np.asarray(times, dtype=float)
     lv = np.maximum(np.asarray(level_db, dtype=float), _FLOOR_DB)
     on = np.asarray(voice, dtype=bool)
-    out = np.zeros(t.size)
-    if not p.enabled or t.size == 0:
-        return out
-    w = p.window_ms / 1000.0
+    out = np.full(t.size, np.inf)
+    w = window_ms / 1000.0
     lo = np.searchsorted(t, t - w, side="left")
     hi = np.searchsorted(t, t + w, side="right")
     speech = np.where(on, lv, _FLOOR_DB)        # the peak is taken over speech only
     for i in np.flatnonzero(on):
-        peak = float(speech[lo[i]: hi[i]].max())
-        out[i] = dip_at(float(lv[i]), peak, p)
+        out[i] = float(speech[lo[i]: hi[i]].max()) - float(lv[i])
+    return out
+
+
+def closure_cue(times: np.ndarray, level_db: np.ndarray, voice: np.ndarray,
+                params: ClosureParams | None = None, dips: np.ndarray | None = None) -> np.ndarray:
+    """The cue at each analysis (``times`` ascending, s) of a whole recording: 0 where
+    the gate is closed.  ``dips``: :func:`dips_db` of the same analyses, when known."""
+    p = params or ClosureParams()
+    t = np.asarray(times, dtype=float)
+    if not p.enabled or t.size == 0:
+        return np.zeros(t.size)
+    d = dips_db(t, level_db, voice, p.window_ms) if dips is None else np.asarray(dips, dtype=float)
+    out: np.ndarray = np.where(np.isfinite(d), np.clip((d - p.start_db) / (p.full_db - p.start_db), 0.0, 1.0),
+                               0.0)
     return out
 
 

@@ -1,27 +1,28 @@
 """An acoustic lip-rounding cue, fused with the recognised visemes.
 
 Pure module (numpy only).  Rounded vowels (oo, oh, w) lower the second formant; spread
-ones (ee, ay, eh) raise it.  So the energy of 250-1500 Hz over that of 1500-3500 Hz (both
-times the voice's vocal-tract factor, :mod:`faced.core.lipsync_adapt`), in dB, is high on
-rounded vowels and low on spread ones (espeak-ng's voices: medians about 14 dB and
-3.5 dB).  PocketSphinx often mistakes one for the other (the rounding AUC of recognised
-phones alone is 0.78-0.82 for the male voices).
+ones (ee, ay, eh) raise it.  :func:`rounding_hz` measures where a window's spectrum sits:
+the centroid of its level spectrum (dB above the window's weakest bin) over 250-3500 Hz,
+both limits and the result scaled by the speaker's vocal-tract factor
+(:mod:`faced.core.lipsync_adapt`), so every voice lands on one scale (espeak-ng's en-us,
+m3 and f3 on two texts: medians about 1750-1780 Hz on rounded vowels, 1920-2140 Hz on
+spread ones).  On the benchmark's phonemes this separates rounded from spread better
+than the old band ratio (energy 250-1500 Hz over 1500-3500 Hz, in dB; AUC 0.89-0.96
+against 0.86-0.96, and it no longer fails for the female voices), and better than
+PocketSphinx's phones alone (0.85 for en-us), which often take one for the other.
 
-:func:`rounding_db` measures one window; :class:`RoundingCue` the window ending with the
+:func:`rounding_hz` measures windows; :class:`RoundingCue` the window ending with the
 newest block (live); :func:`rounding_track` every output frame of a recording.
-:func:`apply_rounding` moves the recogniser's vowel weight between the spread visemes
-(ih, E) and the rounded ones (ou, oh): the rounded share becomes ``(1 - weight) x the
-recogniser's + weight x cue``, where ``cue = clamp((dB - spread_db) / (round_db -
-spread_db))``.  Open vowels (aa), consonants and rests are left alone, so the cue never
-puckers a closed or an open mouth.  It is used only for voices whose adapted vocal-tract
-factor is at most ``max_vocal_tract`` (1.12): for espeak-ng's female voices (factor
-~1.2) the recogniser alone rounded better (AUC 0.89-0.94 against the band ratio's
-0.86-0.90; the fusion lowered them by 0.01-0.04).
+``cue = clamp((spread_hz - hz) / (spread_hz - round_hz))``.  :func:`apply_rounding`
+moves the recogniser's vowel weight between the spread visemes (ih, E) and the rounded
+ones (ou, oh): the rounded share becomes ``(1 - w) x the recogniser's + w x cue``, with
+``w = weight x (1 - certainty x (1 - |2 cue - 1|))``: a cue near its middle (a vowel
+between the two) trusts the recogniser more.  Open vowels (aa), consonants and rests are
+left alone, so the cue never puckers a closed or an open mouth.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,12 +30,16 @@ import numpy as np
 from faced.core.visemes import OVR_VISEMES
 from faced.schema import opt
 
-__all__ = ["RoundParams", "RoundingCue", "apply_rounding", "rounding_db", "rounding_row", "rounding_track"]
+__all__ = ["RoundParams", "RoundingCue", "apply_rounding", "nucleus_rounding", "nucleus_row", "rounding_hz",
+           "rounding_row", "rounding_track"]
 
 _ROUND = np.array([OVR_VISEMES.index(v) for v in ("ou", "oh")])
 _SPREAD = np.array([OVR_VISEMES.index(v) for v in ("ih", "E")])
 _OU, _IH = OVR_VISEMES.index("ou"), OVR_VISEMES.index("ih")
+_KEEP = np.zeros(len(OVR_VISEMES), dtype=bool)             # vowels and the lip closure: never taken
+_KEEP[[OVR_VISEMES.index(v) for v in ("ou", "oh", "ih", "E", "aa", "PP")]] = True
 WINDOW_S = 0.025
+LOW_HZ, HIGH_HZ = 250.0, 3500.0
 
 
 @dataclass(frozen=True)
@@ -42,87 +47,128 @@ class RoundParams:
     """The acoustic rounding cue (module docstring)."""
 
     enabled: bool = opt(True, "shift the recognised vowels between spread and rounded by the spectrum "
-                        "(low over high formant-band energy)")
+                        "(its centroid over 250-3500 Hz: low on rounded vowels)")
     weight: float = opt(0.6, "share of the acoustic cue in the rounded share of a vowel", min=0.0, max=1.0)
-    spread_db: float = opt(8.0, "band ratio (dB) at and below which the cue says spread (0)",
-                           min=-40.0, max=60.0)
-    round_db: float = opt(20.0, "band ratio (dB) at and above which the cue says rounded (1)",
-                          min=-40.0, max=60.0)
-    max_vocal_tract: float = opt(1.12, "used only for voices whose adapted vocal-tract factor is at most "
-                                 "this (higher voices: the recogniser rounds better than the band ratio)",
-                                 min=0.5, max=3.0)
+    certainty: float = opt(0.5, "how much a cue near its middle defers to the recogniser (0: the weight "
+                           "always; 1: no weight at the middle)", min=0.0, max=1.0)
+    spread_hz: float = opt(1950.0, "spectral centroid (Hz, scaled to the voice) at and above which the "
+                           "cue says spread (0)", min=500.0, max=4000.0)
+    round_hz: float = opt(1750.0, "spectral centroid (Hz, scaled to the voice) at and below which the "
+                          "cue says rounded (1)", min=500.0, max=4000.0)
+    nucleus_weight: float = opt(1.0, "where the recogniser hears no vowel (a rest, l, n, t ...) but the voice "
+                                "is as loud as the speech around it (a vowel it missed), the clearly rounded "
+                                "part of the cue puckers the lips by this much", min=0.0, max=1.0)
+    nucleus_db: float = opt(6.0, "a frame this far (dB) below the loudest speech within 150 ms is no "
+                            "vowel nucleus (linear in between)", min=0.5, max=40.0)
+    max_vocal_tract: float = opt(3.0, "used only for voices whose adapted vocal-tract factor is at most "
+                                 "this (3: every voice)", min=0.5, max=3.0)
 
     def __post_init__(self) -> None:
-        if self.round_db <= self.spread_db:
+        if self.round_hz >= self.spread_hz:
             from faced.errors import ConfigError
-            raise ConfigError("rounding.round_db", self.round_db, f"a ratio > spread_db ({self.spread_db})")
+            raise ConfigError("rounding.round_hz", self.round_hz, f"a centroid < spread_hz ({self.spread_hz})")
 
     def applies(self, vocal_tract: float) -> bool:
         """Whether the cue is used for a voice with this vocal-tract factor."""
         return self.enabled and self.weight > 0.0 and vocal_tract <= self.max_vocal_tract
 
-    def cue(self, db: np.ndarray | float) -> np.ndarray:
-        out: np.ndarray = np.clip((np.asarray(db, dtype=float) - self.spread_db)
-                                  / (self.round_db - self.spread_db), 0.0, 1.0)
+    def cue(self, hz: np.ndarray | float) -> np.ndarray:
+        out: np.ndarray = np.clip((self.spread_hz - np.asarray(hz, dtype=float))
+                                  / (self.spread_hz - self.round_hz), 0.0, 1.0)
         return out
 
+    def cue1(self, hz: float) -> float:
+        """:meth:`cue` of one value, without numpy (the live path)."""
+        return min(1.0, max(0.0, (self.spread_hz - hz) / (self.spread_hz - self.round_hz)))
 
-def _bands(n: int, rate: float, vocal_tract: float) -> tuple[np.ndarray, np.ndarray]:
+    def share(self, cue: np.ndarray | float) -> np.ndarray:
+        """The cue's share ``w`` in the rounded share (module docstring)."""
+        c = np.asarray(cue, dtype=float)
+        out: np.ndarray = self.weight * (1.0 - self.certainty * (1.0 - np.abs(2.0 * c - 1.0)))
+        return out
+
+    def share1(self, cue: float) -> float:
+        """:meth:`share` of one cue, without numpy (the live path)."""
+        return self.weight * (1.0 - self.certainty * (1.0 - abs(2.0 * cue - 1.0)))
+
+
+def _band(n: int, rate: float, vocal_tract: float) -> tuple[np.ndarray, np.ndarray]:
     f = np.fft.rfftfreq(n, 1.0 / rate)
-    return ((f >= 250.0 * vocal_tract) & (f < 1500.0 * vocal_tract),
-            (f >= 1500.0 * vocal_tract) & (f < 3500.0 * vocal_tract))
+    sel = np.flatnonzero((f >= LOW_HZ * vocal_tract) & (f < HIGH_HZ * vocal_tract))
+    return sel, f[sel] / vocal_tract
 
 
-def rounding_db(windows: np.ndarray, rate: float, vocal_tract: float = 1.0) -> np.ndarray:
-    """The band ratio (dB) of each window (rows of ``windows``, Hann-weighted, DC removed)."""
+def rounding_hz(windows: np.ndarray, rate: float, vocal_tract: float = 1.0) -> np.ndarray:
+    """The spectral centroid (Hz / vocal-tract factor) of each window (rows of
+    ``windows``, Hann-weighted, DC removed): the mean of the frequencies weighted by the
+    level spectrum in dB above the window's weakest bin.  A silent window gives the
+    middle of the band (no evidence either way)."""
     w = np.atleast_2d(np.asarray(windows, dtype=float))
     n = w.shape[1]
-    lo, hi = _bands(n, rate, vocal_tract)
+    sel, f = _band(n, rate, vocal_tract)
     x = (w - w.mean(axis=1, keepdims=True)) * np.hanning(n)
-    p = np.abs(np.fft.rfft(x, axis=1)) ** 2
-    out: np.ndarray = 10.0 * np.log10((p[:, lo].sum(axis=1) + 1e-12) / (p[:, hi].sum(axis=1) + 1e-12))
+    spec = np.fft.rfft(x, axis=1)[:, sel]
+    lv = np.log10(spec.real ** 2 + spec.imag ** 2 + 1e-20)
+    lv -= lv.min(axis=1, keepdims=True)
+    tot = lv.sum(axis=1)
+    out: np.ndarray = np.where(tot > 1e-9, (lv @ f) / np.where(tot > 1e-9, tot, 1.0), 0.5 * (f[0] + f[-1]))
     return out
 
 
 def rounding_track(samples: np.ndarray, rate: float, times: np.ndarray, vocal_tract: float = 1.0
                    ) -> np.ndarray:
-    """The band ratio (dB) of the window ending at each of ``times`` (s) of a recording."""
+    """:func:`rounding_hz` of the window ending at each of ``times`` (s) of a recording."""
     x = np.asarray(samples, dtype=float).reshape(-1)
     n = max(8, int(round(WINDOW_S * rate)))
     ends = np.clip(np.round(np.asarray(times) * rate).astype(int), 0, x.size)
     padded = np.concatenate((np.zeros(n), x))
     idx = ends[:, None] + np.arange(n)[None, :]            # window [end - n, end) in padded indices
-    return rounding_db(padded[idx], rate, vocal_tract)
+    return rounding_hz(padded[idx], rate, vocal_tract)
 
 
 class RoundingCue:
-    """The band ratio of the window ending with the newest block fed (live); the same
-    arithmetic as :func:`rounding_db`, with the window and the bands kept."""
+    """:func:`rounding_hz` of the window ending with the newest block fed (live), with
+    the window (a ring) and the band kept."""
 
     def __init__(self, rate: float) -> None:
         self.rate = float(rate)
         n = max(8, int(round(WINDOW_S * rate)))
-        self._buf = np.zeros(n)
+        self._buf = np.zeros(2 * n)                 # two copies: the window is one slice
+        self._n, self._pos = n, 0
         self._hann = np.hanning(n)
         self._vt = -1.0
-        self._lo = self._hi = np.zeros(0, dtype=np.intp)
+        self._sel = np.zeros(0, dtype=np.intp)
+        self._f = np.zeros(0)
 
     def feed(self, block: np.ndarray) -> None:
         b = np.asarray(block, dtype=float).reshape(-1)
-        n = self._buf.size
+        n = self._n
         if b.size >= n:
-            self._buf = b[-n:].copy()
-        else:
-            self._buf = np.concatenate((self._buf[b.size:], b))
+            b = b[-n:]
+        k = b.size
+        first = min(k, n - self._pos)
+        p = self._pos
+        self._buf[p: p + first] = b[:first]
+        self._buf[p + n: p + n + first] = b[:first]
+        if k > first:
+            self._buf[: k - first] = b[first:]
+            self._buf[n: n + k - first] = b[first:]
+        self._pos = (p + k) % n
 
-    def db(self, vocal_tract: float = 1.0) -> float:
+    def window(self) -> np.ndarray:
+        """The newest ``WINDOW_S`` of audio fed (zeros before the first)."""
+        return self._buf[self._pos: self._pos + self._n]
+
+    def hz(self, vocal_tract: float = 1.0) -> float:
         if vocal_tract != self._vt:
-            lo, hi = _bands(self._buf.size, self.rate, vocal_tract)
-            self._lo, self._hi, self._vt = np.flatnonzero(lo), np.flatnonzero(hi), vocal_tract
-        b = self._buf
-        spec = np.fft.rfft((b - b.mean()) * self._hann)
-        p = spec.real * spec.real + spec.imag * spec.imag
-        return 10.0 * math.log10((float(p[self._lo].sum()) + 1e-12) / (float(p[self._hi].sum()) + 1e-12))
+            self._sel, self._f = _band(self._n, self.rate, vocal_tract)
+            self._vt = vocal_tract
+        b = self.window()
+        spec = np.fft.rfft((b - b.mean()) * self._hann)[self._sel]
+        lv = np.log10(spec.real * spec.real + spec.imag * spec.imag + 1e-20)
+        lv -= lv.min()
+        tot = float(lv.sum())
+        return float(lv @ self._f) / tot if tot > 1e-9 else 0.5 * float(self._f[0] + self._f[-1])
 
 
 def apply_rounding(mix: np.ndarray, cue: np.ndarray | float, params: RoundParams | None = None) -> np.ndarray:
@@ -134,11 +180,12 @@ def apply_rounding(mix: np.ndarray, cue: np.ndarray | float, params: RoundParams
         return m
     two = m.reshape(-1, m.shape[-1])
     c = np.broadcast_to(np.asarray(cue, dtype=float).reshape(-1), (two.shape[0],))
+    w = np.asarray(p.share(c), dtype=float)
     r = two[:, _ROUND].sum(axis=1)
     s = two[:, _SPREAD].sum(axis=1)
     total = r + s
     on = total > 1e-9
-    target = np.where(on, (1.0 - p.weight) * np.where(on, r / np.where(on, total, 1.0), 0.0) + p.weight * c, 0.0)
+    target = np.where(on, (1.0 - w) * np.where(on, r / np.where(on, total, 1.0), 0.0) + w * c, 0.0)
     k_r = np.where(r > 1e-9, target * total / np.where(r > 1e-9, r, 1.0), 0.0)
     k_s = np.where(s > 1e-9, (1.0 - target) * total / np.where(s > 1e-9, s, 1.0), 0.0)
     gain_r = np.where(on, k_r, 1.0)
@@ -162,7 +209,9 @@ def rounding_row(row: np.ndarray, cue: float, params: RoundParams | None = None)
     total = r + s
     if total <= 1e-9:
         return row
-    target = (1.0 - p.weight) * r / total + p.weight * min(1.0, max(0.0, cue))
+    c = min(1.0, max(0.0, cue))
+    w = p.share1(c)
+    target = (1.0 - w) * r / total + w * c
     out = row.copy()
     if r > 1e-9:
         out[_ROUND] *= target * total / r
@@ -172,4 +221,43 @@ def rounding_row(row: np.ndarray, cue: float, params: RoundParams | None = None)
         out[_SPREAD] *= (1.0 - target) * total / s
     else:
         out[_IH] += (1.0 - target) * total
+    return out
+
+
+def _nucleus_amount(cue: np.ndarray | float, dip_db: np.ndarray | float, p: RoundParams) -> np.ndarray:
+    strong = np.clip(2.0 * np.asarray(cue, dtype=float) - 1.0, 0.0, 1.0)
+    nucleus = np.clip(1.0 - np.asarray(dip_db, dtype=float) / p.nucleus_db, 0.0, 1.0)
+    out: np.ndarray = p.nucleus_weight * strong * nucleus
+    return out
+
+
+def nucleus_rounding(mix: np.ndarray, cue: np.ndarray | float, dip_db: np.ndarray | float,
+                     params: RoundParams | None = None) -> np.ndarray:
+    """A vowel the recogniser missed: where ``dip_db`` (the frame's level below the local
+    speech peak, :func:`faced.core.lipsync_closure.dips_db`; inf outside speech) is
+    small and ``cue`` clearly rounded (above 0.5), the share of ``mix`` ``(T, 15)`` that
+    is neither a vowel nor the lip closure (a rest, l, n, t ...) moves to ``ou`` by
+    ``nucleus_weight x (2 cue - 1) x (1 - dip / nucleus_db)``.  Vowels and PP are kept."""
+    p = params or RoundParams()
+    m = np.array(mix, dtype=float, copy=True)
+    if not p.enabled or p.nucleus_weight <= 0.0:
+        return m
+    two = m.reshape(-1, m.shape[-1])
+    k = np.broadcast_to(_nucleus_amount(cue, dip_db, p).reshape(-1), (two.shape[0],))
+    avail = np.maximum(0.0, 1.0 - two[:, _KEEP].sum(axis=1))     # consonants and the rest
+    two[:, ~_KEEP] *= (1.0 - k)[:, None]
+    two[:, _OU] += k * avail
+    return two.reshape(m.shape)
+
+
+def nucleus_row(row: np.ndarray, cue: float, dip_db: float, params: RoundParams | None = None) -> np.ndarray:
+    """:func:`nucleus_rounding` for one mix ``(15,)`` (the live path)."""
+    p = params or RoundParams()
+    if not p.enabled or p.nucleus_weight <= 0.0 or cue <= 0.5 or dip_db >= p.nucleus_db:
+        return row
+    k = p.nucleus_weight * min(1.0, 2.0 * cue - 1.0) * (1.0 - max(0.0, dip_db) / p.nucleus_db)
+    avail = max(0.0, 1.0 - float(row[_KEEP].sum()))
+    out = row.copy()
+    out[~_KEEP] *= 1.0 - k
+    out[_OU] += k * avail
     return out

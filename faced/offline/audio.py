@@ -138,7 +138,7 @@ def _with_visemes(path: Any, rate: float, src: Any, analyser: ls.LipsyncAnalyser
                   digits: int | None, stats: dict[str, Any] | None, closure: Any = None,
                   rounding: Any = None) -> Iterator[dict[str, Any]]:
     from faced import channels
-    from faced.core.lipsync_closure import apply_closure, closure_cue, coart_for
+    from faced.core.lipsync_closure import ClosureParams, apply_closure, closure_cue, coart_for, dips_db
     from faced.devices.audio import read_file
 
     x, fs = read_file(path)
@@ -153,15 +153,16 @@ def _with_visemes(path: Any, rate: float, src: Any, analyser: ls.LipsyncAnalyser
         frames += analyser.feed(x[i: i + (1 << 16)])
     times = np.arange(len(frames)) / rate
     mix = track.mix(times)
-    if recognised and (closure is None or closure.enabled):
-        cue = closure_cue(times, np.array([f.level_db for f in frames]), np.array([f.voice for f in frames]),
-                          closure)
-        mix = apply_closure(mix, cue, closure)
-    from faced.core.lipsync_round import RoundParams, apply_rounding, rounding_track
+    cp = closure or ClosureParams()
+    level, voice = np.array([f.level_db for f in frames]), np.array([f.voice for f in frames])
+    dips = dips_db(times, level, voice, cp.window_ms)
+    if recognised and cp.enabled:
+        mix = apply_closure(mix, closure_cue(times, level, voice, cp, dips), cp)
+    from faced.core.lipsync_round import RoundParams, apply_rounding, nucleus_rounding, rounding_track
     rp = rounding or RoundParams()
     if recognised and rp.applies(analyser.params.vocal_tract):
-        db = rounding_track(x, fs, times, analyser.params.vocal_tract)
-        mix = apply_rounding(mix, rp.cue(db), rp)
+        cue = rp.cue(rounding_track(x, fs, times, analyser.params.vocal_tract))
+        mix = nucleus_rounding(apply_rounding(mix, cue, rp), cue, dips, rp)
     if method == "both":
         from faced.core.lipsync_gate import SpeechLikeness
         like = SpeechLikeness()

@@ -32,7 +32,7 @@ from faced.core import lipsync as ls
 from faced.core.lipsync_adapt import AdaptParams
 from faced.core.lipsync_closure import ClosureParams, PeakTracker, closure_row, coart_for, dip_at
 from faced.core.lipsync_gate import SpeechLikeness
-from faced.core.lipsync_round import RoundingCue, RoundParams, rounding_row
+from faced.core.lipsync_round import RoundingCue, RoundParams, nucleus_row, rounding_row
 from faced.core.lipsync_track import CoartParams, VisemeTrack
 from faced.core.visemes import OVR_VISEMES, VisemeShapes, share_jaw
 from faced.errors import DeviceError
@@ -58,11 +58,14 @@ class LiveOptions:
     closure: ClosureParams = opt(ClosureParams(), "the acoustic lip-closure cue (level dips inside speech: "
                                  "enabled, window_ms, start_db, full_db, open_consonant_weight)")
     rounding: RoundParams = opt(RoundParams(), "the acoustic lip-rounding cue (the low over the high "
-                                "formant band: enabled, weight, spread_db, round_db)")
+                                "spectral centroid: enabled, weight, certainty, spread_hz, round_hz)")
     visemes: dict[str, dict[str, float]] = opt(
         {}, "OVR viseme -> {ARKit channel = weight}, replacing faced's shapes for those visemes")
     queue_blocks: int = opt(256, "audio blocks waiting for the recogniser before the oldest is dropped",
                             min=4, max=100000)
+    batch_ms: float = opt(20.0, "the recogniser takes the queued audio in batches of at least this much "
+                          "(fewer, longer calls: less CPU and fewer thread hand-offs on the audio path)",
+                          min=0.0, max=100.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -101,11 +104,14 @@ class LiveLipsync:
         self.fallback = ""                       # why the phones are not used ("" = they are)
         self._rec = recogniser
         self._queue: collections.deque[tuple[np.ndarray, bool]] = collections.deque(maxlen=o.queue_blocks)
+        # samples queued = put - taken - dropped; each counter has one writer (no lock)
+        self._put = self._taken = self._dropped = 0
+        self._batch = int(round(o.batch_ms / 1000.0 * self.rate))
         self.dropped_blocks = 0
         self._coart = coart_for(o.coart, o.closure)
         self._track = VisemeTrack([], self._coart)
         self._track_lock = threading.Lock()
-        # (t, energy jawOpen, speech-like voice, level dB, gate, rounding dB) per analysed block
+        # (t, energy jawOpen, speech-like voice, level dB, gate, rounding cue) per analysed block
         self._history: collections.deque[tuple[float, float, bool, float, bool, float]] = \
             collections.deque(maxlen=2048)
         self._rounding = RoundingCue(rate) if self.uses_phones and o.rounding.enabled else None
@@ -133,12 +139,13 @@ class LiveLipsync:
         values = self.mapping.values(f.kiss, f.lips_closed, f.jaw)
         jaw = float(values[list(self.mapping.names).index("jawOpen")]) if "jawOpen" in self.mapping.names \
             else 0.0
-        rd = self.options.rounding.spread_db
+        rd = 0.0
         if self._rounding is not None:
             self._rounding.feed(samples)
             if f.voice:                 # at most every 15 ms of audio (a 25 ms window)
                 if f.t - self._rd_t >= 0.015:
-                    self._rd, self._rd_t = self._rounding.db(self.analyser.params.vocal_tract), f.t
+                    self._rd = self.options.rounding.cue1(self._rounding.hz(self.analyser.params.vocal_tract))
+                    self._rd_t = f.t
                 rd = self._rd
         self._history.append((f.t, jaw, self._speechlike.update(f.t, f.level_db, f.voice), f.level_db, f.voice,
                               rd))
@@ -146,15 +153,28 @@ class LiveLipsync:
         if self.uses_phones and not self.fallback:
             if len(self._queue) == self._queue.maxlen:
                 self.dropped_blocks += 1
-            self._queue.append((np.asarray(samples, dtype=np.float64).reshape(-1), f.voice))
+                try:
+                    self._dropped += self._queue[0][0].size      # the block the append drops
+                except IndexError:                               # the worker took it meanwhile
+                    pass
+            x = np.asarray(samples, dtype=np.float64).reshape(-1)
+            self._queue.append((x, f.voice))
+            self._put += x.size
         self._last_frame = f
         return f
 
     # ---- worker thread ------------------------------------------------------------------
-    def recognise(self) -> int:
-        """Give the queued blocks to the recogniser and rebuild the viseme track; returns
-        the number of blocks consumed.  A recogniser that cannot load sets ``fallback``."""
-        if not self.uses_phones or self.fallback:
+    @property
+    def ready(self) -> bool:
+        """Whether a batch (``batch_ms``) of audio waits for :meth:`recognise`."""
+        return self.uses_phones and not self.fallback and self._put - self._taken - self._dropped >= self._batch
+
+    def recognise(self, force: bool = False) -> int:
+        """Give the queued blocks to the recogniser, in one call per run of blocks with the
+        same voice flag, and rebuild the viseme track; returns the number of blocks
+        consumed (0 while less than a batch waits, unless ``force``).  A recogniser that
+        cannot load sets ``fallback``."""
+        if not self.uses_phones or self.fallback or not (force or self.ready):
             return 0
         if self._rec is None:
             try:
@@ -166,10 +186,19 @@ class LiveLipsync:
                 return 0
         n = 0
         before = self._rec.version
+        run: list[np.ndarray] = []
+        run_voice = False
         while self._queue:
             x, voice = self._queue.popleft()
-            self._rec.feed(x, voice)
+            self._taken += x.size
             n += 1
+            if run and voice != run_voice:
+                self._rec.feed(run[0] if len(run) == 1 else np.concatenate(run), run_voice)
+                run = []
+            run.append(x)
+            run_voice = voice
+        if run:
+            self._rec.feed(run[0] if len(run) == 1 else np.concatenate(run), run_voice)
         if self._pending_text is not None:
             self._start_text()
         if self._rec.version != before:
@@ -225,12 +254,13 @@ class LiveLipsync:
         with self._track_lock:
             track = self._track
         mix, conf = track.at(t)
+        peak = self._peaks.peak(t) if gate else 0.0
+        dip = peak - max(level, -90.0) if gate else float("inf")
         if o.closure.enabled and gate:
-            mix = closure_row(mix, dip_at(level, self._peaks.peak(t), o.closure), o.closure)
+            mix = closure_row(mix, dip_at(level, peak, o.closure), o.closure)
         if self._rounding is not None and gate and self._text is None and \
                 o.rounding.applies(self.analyser.params.vocal_tract):
-            cue = min(1.0, max(0.0, (rd - o.rounding.spread_db) / (o.rounding.round_db - o.rounding.spread_db)))
-            mix = rounding_row(mix, cue, o.rounding)
+            mix = nucleus_row(rounding_row(mix, rd, o.rounding), rd, dip, o.rounding)
         if o.method == "both":
             dt = max(0.0, f.t - self._prev_t)
             step = 1.0 if o.fade_ms <= 0 else min(1.0, dt * 1000.0 / o.fade_ms)
@@ -252,7 +282,7 @@ class LiveLipsync:
     def _energy_at(self, t: float) -> tuple[float, bool, float, bool, float]:
         """The energy layer at audio time ``t`` (the newest frame at or before it; closed
         before the first): its jawOpen, speech-like voice, level (dB), gate and rounding
-        band ratio (dB)."""
+        cue (0 spread .. 1 rounded)."""
         for ft, jaw, voice, level, gate, rd in reversed(self._history):
             if ft <= t + 1e-9:
                 return jaw, voice, level, gate, rd

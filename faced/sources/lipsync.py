@@ -89,8 +89,8 @@ class LipsyncOptions:
     coart: CoartParams = opt(CoartParams(), "coarticulation rules (see docs/lipsync.md)")
     closure: ClosureParams = opt(ClosureParams(), "phonemes/both: the acoustic lip-closure cue (level dips "
                                  "inside speech), fused with the recognised visemes (docs/lipsync.md)")
-    rounding: RoundParams = opt(RoundParams(), "phonemes/both: the acoustic lip-rounding cue (the low over "
-                                "the high formant band), fused with the recognised vowels (docs/lipsync.md)")
+    rounding: RoundParams = opt(RoundParams(), "phonemes/both: the acoustic lip-rounding cue ("
+                                "the spectrum's centroid), fused with the recognised vowels (docs/lipsync.md)")
     visemes: dict[str, dict[str, float]] = opt(
         {}, "OVR viseme -> {ARKit channel = weight}, replacing faced's shapes for those visemes")
     adapt: bool = opt(True, "block analysis: the bands follow the speaker's pitch and the threshold "
@@ -183,13 +183,13 @@ class LipsyncSource(LipsyncCommands, Source):
     def _recognise(self) -> None:
         """The phone recogniser's thread: off the audio and tick threads."""
         while not self._stop.is_set():
-            self._wake.wait(0.5)
+            woke = self._wake.wait(0.5)
             self._wake.clear()
             live = self._live
             if live is None:
                 continue
             try:
-                live.recognise()
+                live.recognise(force=not woke)        # a quiet input: what is left, after 0.5 s
             except Exception as err:  # noqa: BLE001 - reported; the energy layer carries on
                 self.count("recogniser_errors")
                 live.fallback = f"phone recogniser failed: {type(err).__name__}: {err}"
@@ -313,7 +313,13 @@ class LipsyncSource(LipsyncCommands, Source):
         f = live.feed(samples)
         if live.dropped_blocks != dropped:
             self.count("recogniser_dropped_blocks", live.dropped_blocks - dropped)
-        self._wake.set()
+        try:
+            self._publish_block(live, f, t)
+        finally:
+            if live.ready:              # after the push: the worker runs between blocks, once per batch
+                self._wake.set()
+
+    def _publish_block(self, live: LiveLipsync, f: ls.LipsyncFrame | None, t: float) -> None:
         self._count_stats(live.analyser.stats)
         out = live.output()
         if f is None or out is None:

@@ -55,3 +55,27 @@ def test_espeak_voices_open_the_jaw_alike():
         assert out[True] > 0.85, (voice, out)
         if voice == "en-us+f3":
             assert out[True] > out[False] + 0.1, out
+
+
+def test_the_adapter_samples_on_the_audio_clock_whatever_the_block_size():
+    """One analysis per block: 256-sample blocks at 48 kHz analyse 188 times a second,
+    512-sample blocks 94 times; the adapter takes the same voiced samples (60 a second,
+    as the offline hop) from both, so it adapts over the same seconds of speech and
+    spends no more F0 estimates on small blocks."""
+    from scipy.signal import resample_poly
+
+    x, rate, _ = synthesise("We need to see the three green trees. Who knew you would do it?", "en-us+f3", 175)
+    y = resample_poly(x, RATE // 50, rate // 50)
+    got = {}
+    for block in (256, 512):
+        an = ls.LipsyncAnalyser(RATE, None, None, AdaptParams())
+        voiced = 0.0
+        for i in range(0, y.size - block + 1, block):
+            f = an.feed_block(y[i:i + block])
+            voiced += block / RATE if f is not None and f.voice else 0.0
+        assert an.adapter is not None
+        got[block] = (an.adapter.samples, voiced, an.params.vocal_tract)
+    (n256, v256, vt256), (n512, v512, vt512) = got[256], got[512]
+    assert n256 == pytest.approx(60.0 * v256, rel=0.05) and n512 == pytest.approx(60.0 * v512, rel=0.05)
+    assert n256 == pytest.approx(n512, rel=0.1)
+    assert vt256 == pytest.approx(vt512, abs=0.04) and vt256 > 1.1          # a female voice
