@@ -23,6 +23,7 @@ from __future__ import annotations
 import collections
 import threading
 from dataclasses import dataclass
+from collections.abc import Callable
 from typing import Any, Literal
 
 import numpy as np
@@ -66,6 +67,9 @@ class LiveOptions:
     batch_ms: float = opt(20.0, "the recogniser takes the queued audio in batches of at least this much "
                           "(fewer, longer calls: less CPU and fewer thread hand-offs on the audio path)",
                           min=0.0, max=100.0)
+    refresh_ms: float = opt(20.0, "the recogniser's partial phones (and the viseme track) are refreshed after "
+                            "this much audio (40 ms saves ~4 % CPU but loosens a known text's alignment)",
+                            min=10.0, max=100.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -87,12 +91,15 @@ class LiveOutput:
 class LiveLipsync:
     """See the module docstring.  ``rate`` is the input's; ``recogniser`` a ready
     :class:`faced.devices.phonemes.StreamingPhones` (None: made on first use; pass
-    ``False`` to run without one)."""
+    ``False`` to run without one); ``decoder`` gives a loaded PocketSphinx allphone
+    decoder for it when it is made, or None (then it is loaded there, which holds the GIL
+    for about 0.3 s)."""
 
     def __init__(self, rate: int, options: LiveOptions | None = None,
                  params: ls.LipsyncParams | None = None, gate: ls.GateParams | None = None,
                  mapping: ls.LipsyncMapping | None = None, recogniser: Any = None,
-                 adapt: AdaptParams | None = _ADAPT) -> None:
+                 adapt: AdaptParams | None = _ADAPT,
+                 decoder: Callable[[], Any] | None = None) -> None:
         self.rate = int(rate)
         self.options = o = options or LiveOptions()
         self.analyser = ls.LipsyncAnalyser(rate, params, gate, adapt)
@@ -103,6 +110,7 @@ class LiveLipsync:
         self.delay_s = o.lookahead_ms / 1000.0 if self.uses_phones else 0.0
         self.fallback = ""                       # why the phones are not used ("" = they are)
         self._rec = recogniser
+        self._decoder = decoder
         self._queue: collections.deque[tuple[np.ndarray, bool]] = collections.deque(maxlen=o.queue_blocks)
         # samples queued = put - taken - dropped; each counter has one writer (no lock)
         self._put = self._taken = self._dropped = 0
@@ -179,7 +187,8 @@ class LiveLipsync:
         if self._rec is None:
             try:
                 from faced.devices.phonemes import StreamingPhones
-                self._rec = StreamingPhones(self.rate)
+                dec = self._decoder() if self._decoder is not None else None
+                self._rec = StreamingPhones(self.rate, dec, refresh_s=self.options.refresh_ms / 1000.0)
             except DeviceError as err:
                 self.fallback = str(err)
                 self._queue.clear()

@@ -149,6 +149,8 @@ class LipsyncSource(LipsyncCommands, Source):
         self._pending_text: str | None = None      # a `text` command before the first audio block
         self._wake = threading.Event()
         self._worker: threading.Thread | None = None
+        self._decoder: Any = None                  # loaded by the worker at start, before audio flows
+        self._decoder_error = ""
 
     # ---- lifecycle ----------------------------------------------------------------------
     def _open(self) -> None:
@@ -181,7 +183,15 @@ class LipsyncSource(LipsyncCommands, Source):
         self._thread = self._worker = None
 
     def _recognise(self) -> None:
-        """The phone recogniser's thread: off the audio and tick threads."""
+        """The phone recogniser's thread: off the audio and tick threads.  It loads the
+        decoder first (PocketSphinx holds the GIL for the ~0.3 s of the load: at start,
+        not at the first words)."""
+        if self._decoder is None and not self._decoder_error:
+            try:
+                from faced.devices.phonemes import load_decoder
+                self._decoder = load_decoder("allphone")
+            except DeviceError as err:
+                self._decoder_error = str(err)          # LiveLipsync tries again and reports it
         while not self._stop.is_set():
             woke = self._wake.wait(0.5)
             self._wake.clear()
@@ -189,10 +199,18 @@ class LipsyncSource(LipsyncCommands, Source):
             if live is None:
                 continue
             try:
-                live.recognise(force=not woke)        # a quiet input: what is left, after 0.5 s
+                n = live.recognise(force=not woke)    # a quiet input: what is left, after 0.5 s
+                if n:
+                    self.count("recogniser_batches")
+                    self.count("recogniser_blocks", n)
             except Exception as err:  # noqa: BLE001 - reported; the energy layer carries on
                 self.count("recogniser_errors")
                 live.fallback = f"phone recogniser failed: {type(err).__name__}: {err}"
+
+    def _take_decoder(self) -> Any:
+        """The decoder the worker loaded at start, once (on the worker thread)."""
+        dec, self._decoder = self._decoder, None
+        return dec
 
     def _make_input(self) -> Any:
         from faced.devices import audio
@@ -301,7 +319,7 @@ class LipsyncSource(LipsyncCommands, Source):
                 self.count("rate_changes")
             rec = False if o.method == "energy" else None
             live = self._live = LiveLipsync(rate, o.live(), self._params, o.gate, self.mapping, rec,
-                                            AdaptParams() if o.adapt else None)
+                                            AdaptParams() if o.adapt else None, self._take_decoder)
             self._analyser = live.analyser
             self._last_stats = ls.InputStats()
             if self._pending_text is not None and live.uses_phones:

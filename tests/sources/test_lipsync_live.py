@@ -223,6 +223,31 @@ def test_the_source_runs_phones_off_the_audio_thread_and_survives_a_rate_change(
         src.stop()
 
 
+def test_the_recogniser_takes_the_audio_in_batches_woken_after_the_push(speech48):
+    """The worker wakes once per batch (batch_ms, 20 ms: four 256-sample blocks at 48 kHz),
+    not once per block, so the audio thread hands the GIL over a quarter as often; every
+    block still reaches the recogniser (the tail after 0.5 s without a batch)."""
+    from support.wait import until
+
+    x, _ = speech48
+    o = schema.build(LipsyncOptions, {"method": "both"}, "sources.lipsync")
+    src = LipsyncSource("lipsync", o, SourceContext(clock=time.monotonic))
+    src.start()
+    try:
+        fed = 0
+        for i in range(0, 48000, 256):
+            src.feed(x[i:i + 256], 48000, time.monotonic())
+            fed += 1
+            time.sleep(256 / 48000)                      # about the pace of a microphone
+        assert until(lambda: src.health()["counters"].get("recogniser_blocks", 0) == fed, 10.0), \
+            src.health()["counters"]
+        c = src.health()["counters"]
+        assert 1 <= c["recogniser_batches"] <= fed // 3, c
+        assert c.get("recogniser_dropped_blocks", 0) == 0
+    finally:
+        src.stop()
+
+
 @pytest.mark.parametrize("rate", [8000, 22050, 44100, 48000])
 def test_the_streaming_resampler_matches_scipy_whatever_the_blocks(rate):
     from faced.devices.phonemes import Resampler
