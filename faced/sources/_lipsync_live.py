@@ -110,6 +110,8 @@ class LiveLipsync:
         self.delay_s = o.lookahead_ms / 1000.0 if self.uses_phones else 0.0
         self.fallback = ""                       # why the phones are not used ("" = they are)
         self._rec = recogniser
+        names = list(self.mapping.names)
+        self._jaw_i = names.index("jawOpen") if "jawOpen" in names else -1
         self._decoder = decoder
         self._queue: collections.deque[tuple[np.ndarray, bool]] = collections.deque(maxlen=o.queue_blocks)
         # samples queued = put - taken - dropped; each counter has one writer (no lock)
@@ -144,9 +146,7 @@ class LiveLipsync:
         if f is None:
             return None
         self._audio_t = f.t
-        values = self.mapping.values(f.kiss, f.lips_closed, f.jaw)
-        jaw = float(values[list(self.mapping.names).index("jawOpen")]) if "jawOpen" in self.mapping.names \
-            else 0.0
+        jaw = float(self.mapping.values(f.kiss, f.lips_closed, f.jaw)[self._jaw_i]) if self._jaw_i >= 0 else 0.0
         rd = 0.0
         if self._rounding is not None:
             self._rounding.feed(samples)
@@ -279,8 +279,7 @@ class LiveLipsync:
         if o.method == "both":
             vec = share_jaw(vec, e_jaw * self._gain, mix)
         self._prev_t = f.t
-        full = np.zeros(channels.N_CHANNELS)
-        full[self.mask] = vec[self.mask]
+        full = np.where(self.mask, vec, 0.0)
         strongest = int(mix.argmax())
         vis = OVR_VISEMES[strongest] if mix[strongest] >= 0.25 else "sil"
         conf = conf if voice else 0.0
