@@ -158,15 +158,16 @@ def _with_visemes(path: Any, rate: float, src: Any, analyser: ls.LipsyncAnalyser
     dips = dips_db(times, level, voice, cp.window_ms)
     if recognised and cp.enabled:
         mix = apply_closure(mix, closure_cue(times, level, voice, cp, dips), cp)
+    from faced.core.lipsync_gate import SpeechLikeness
     from faced.core.lipsync_round import RoundParams, apply_rounding, nucleus_rounding, rounding_track
+    like = SpeechLikeness()
+    voiced = np.array([like.update(i / rate, f.level_db, f.voice) for i, f in enumerate(frames)], dtype=bool)
     rp = rounding or RoundParams()
     if recognised and rp.applies(analyser.params.vocal_tract):
         cue = rp.cue(rounding_track(x, fs, times, analyser.params.vocal_tract))
-        mix = nucleus_rounding(apply_rounding(mix, cue, rp), cue, dips, rp)
+        # missed vowels only where the voice sounds like speech (loud steady music is a "nucleus" too)
+        mix = nucleus_rounding(apply_rounding(mix, cue, rp), cue, np.where(voiced, dips, np.inf), rp)
     if method == "both":
-        from faced.core.lipsync_gate import SpeechLikeness
-        like = SpeechLikeness()
-        voiced = np.array([like.update(i / rate, f.level_db, f.voice) for i, f in enumerate(frames)])
         gain = _gate_gain(voiced, rate, fade_ms)
         mix = mix * gain[:, None]
     vec = shapes.vectors(mix)

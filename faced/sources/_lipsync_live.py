@@ -269,7 +269,9 @@ class LiveLipsync:
             mix = closure_row(mix, dip_at(level, peak, o.closure), o.closure)
         if self._rounding is not None and gate and self._text is None and \
                 o.rounding.applies(self.analyser.params.vocal_tract):
-            mix = nucleus_row(rounding_row(mix, rd, o.rounding), rd, dip, o.rounding)
+            mix = rounding_row(mix, rd, o.rounding)
+            if voice:               # missed vowels only in speech-like voice (steady music is loud too)
+                mix = nucleus_row(mix, rd, dip, o.rounding)
         if o.method == "both":
             dt = max(0.0, f.t - self._prev_t)
             step = 1.0 if o.fade_ms <= 0 else min(1.0, dt * 1000.0 / o.fade_ms)

@@ -110,3 +110,22 @@ def test_a_loud_rounded_frame_without_a_recognised_vowel_puckers():
         assert np.allclose(nucleus_row(mix[i], float(cue[i]), float(dip[i]), p), out[i])
     assert np.array_equal(nucleus_rounding(mix, cue, np.full(6, np.inf), p), mix)   # outside speech
     assert np.array_equal(nucleus_rounding(mix, cue, dip, RoundParams(nucleus_weight=0.0)), mix)
+
+
+def test_music_gets_no_missed_vowels(tmp_path):
+    """Loud steady tones are as loud as the "speech" around them and sound low: the
+    missed-vowel rule would pucker them (98 % of frames opened with `phonemes` on the
+    benchmark's music when it ignored speech-likeness); it acts only where the voice rises
+    and falls like speech, so on music the output is the same with and without it."""
+    from faced.offline.audio import process_audio
+
+    rate = 22050
+    t = np.arange(rate * 3) / rate
+    notes = 220.0 * 2 ** (np.random.default_rng(1).integers(0, 12, 12) / 12.0)
+    f = np.repeat(notes, t.size // notes.size + 1)[: t.size]
+    music = 0.3 * np.sin(2 * np.pi * np.cumsum(f) / rate) + 0.1 * np.sin(4 * np.pi * np.cumsum(f) / rate)
+    path = tmp_path / "music.wav"
+    sf.write(path, music.astype(np.float32), rate, subtype="FLOAT")
+    runs = [list(process_audio(path, rate=60.0, method="phonemes", digits=None, rounding=RoundParams(nucleus_weight=w)))
+            for w in (1.0, 0.0)]
+    assert [fr["weights"] for fr in runs[0]] == [fr["weights"] for fr in runs[1]]
