@@ -42,7 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--model", default="", help="tracker model file (dlib .dat or MediaPipe .task)")
     p.add_argument("--fit", default="auto", choices=("auto", "compiled", "dlib"),
                    help="dlib tracker: faced's compiled 68-point fit (same landmarks, faster) or dlib's own "
-                        "(default auto: compiled when numba is installed)")
+                        "(default auto: compiled when a C compiler or numba is there)")
     p.add_argument("--mapping", default=None, help="AU -> ARKit mapping name or .toml path (default: default)")
     p.add_argument("--retarget", default=None, metavar="FILE.toml",
                    help="retarget options: a TOML file with the keys of [sources.webcam.retarget] "

@@ -34,9 +34,10 @@ times ``exp(-(d / stability_scale)^2)``, ``d`` the mean non-rigid change of the 
 since the previous frame in eye-corner distances (1 for a fresh box), halved after a
 failed check.
 
-The fit runs in faced's compiled evaluation of the same model (:mod:`.ert`, numba:
-identical landmarks, ~2.4x faster here, loaded from a cache in ~0.06 s instead of
-dlib's ~1.1-1.6 s) when numba is installed (``fit = "auto"``), else in dlib's code.
+The fit runs in faced's compiled evaluation of the same model (:mod:`.ert`: a C
+library built once by the system's compiler, else numba; identical landmarks, ~4x
+faster here, loaded from a cache in ~0.05 s instead of dlib's ~1.1-1.6 s) when either
+can be had (``fit = "auto"``), else in dlib's code.
 The model loads once per process (:func:`load_models`; :func:`preload` starts it on a
 thread); dlib's HOG detector is cached on disk (:func:`frontal_face_detector`: ~2 ms
 instead of ~0.5 s).  The model is ``shape_predictor_68_face_landmarks.dat`` from
@@ -70,8 +71,8 @@ class DlibOptions:
 
     model: str = opt("", "shape predictor .dat path; empty: the one in face-recognition-models")
     fit: Literal["auto", "compiled", "dlib"] = opt(
-        "auto", "68-point fit: compiled (faced's numba evaluation of the model: same landmarks, "
-                "faster), dlib (dlib's own), auto (compiled when numba is installed)")
+        "auto", "68-point fit: compiled (faced's own evaluation of the model, a C library or numba: "
+                "same landmarks, faster), dlib (dlib's own), auto (compiled when a C compiler or numba is there)")
     detect_widths: tuple[int, ...] = opt((320, 640), "frame widths (px) detection runs at; "
                                          "consecutive misses cycle through them", min=64, max=4096)
     fit_min_width: int = opt(320, "frames narrower than this are upscaled to it before fitting", min=0, max=4096)

@@ -1,6 +1,9 @@
-"""dlib's 68-point shape predictor evaluated by faced's own compiled loop (numba): the
-same model file, the same landmarks, about twice as fast per fit as dlib's own code here
-and loaded without dlib's deserialiser (~1.1-1.6 s of CPU holding the GIL).
+"""dlib's 68-point shape predictor evaluated by faced's own compiled loop: the same model
+file, the same landmarks, several times faster per fit than dlib's own code here and
+loaded without dlib's deserialiser (~1.1-1.6 s of CPU holding the GIL).  Two kernels do
+the same arithmetic: the C library of :mod:`.ert_c` (built once per machine by the
+system's C compiler; no numba at start-up, ~1.8x the numba loop's speed) and, where no
+compiler is found, the numba loop below (``_fit_py``).
 
 The model is an ensemble of regression trees (Kazemi and Sullivan, CVPR 2014): an
 initial shape (68 points in a unit box) and a cascade of forests.  Each forest reads the
@@ -18,10 +21,12 @@ integer mantissa and exponent, value = mantissa * 2**exponent) into arrays; the 
 are cached once per model file as an uncompressed ``.npz`` under
 ``$XDG_CACHE_HOME/faced`` (default ``~/.cache``) and loaded from there (tens of ms; a
 missing or damaged cache is rebuilt, an unwritable one skipped).  numba compiles the two
-loops once per machine into its own cache beside this module (or its user cache).
+loops once per machine into its own cache beside this module (or its user cache) when
+it is the kernel.
 
-Adapter module: numpy, numba, the standard library.  :func:`available` says whether
-numba can be imported; the dlib tracker falls back to dlib's own fit without it.
+Adapter module: numpy, numba (imported only for its kernel), the standard library.
+:func:`available` says whether either kernel can be had; the dlib tracker falls back
+to dlib's own fit without both.
 """
 
 from __future__ import annotations
@@ -47,12 +52,36 @@ _kernels_lock = threading.Lock()
 
 
 def available() -> bool:
-    """Whether numba is installed (without importing it)."""
+    """Whether a compiled fit can be had without importing anything heavy: the C library
+    is built or a C compiler is there (:mod:`.ert_c`), or numba is installed."""
     import importlib.util
+
+    from faced.devices.trackers import ert_c
+    if ert_c.library_path().is_file() or ert_c.compiler() is not None:
+        return True
     try:
         return importlib.util.find_spec("numba") is not None
     except (ImportError, ValueError):
         return False
+
+
+def _c_kernels(kernel: str) -> Any:
+    """The C kernels for ``kernel`` "auto" or "c" (None: use numba); ImportError when "c"
+    is asked for and cannot be built."""
+    if kernel not in ("auto", "c", "numba"):
+        raise ValueError(f"kernel {kernel!r}: allowed auto, c, numba")
+    if kernel == "numba":
+        return None
+    from faced.devices.trackers import ert_c
+    k = ert_c.kernels()
+    if k is None and kernel == "c":
+        raise ImportError(f"the C fit could not be built ({ert_c.last_error})")
+    return k
+
+
+def _tokens(data: np.ndarray) -> tuple[np.ndarray, int]:
+    k = _c_kernels("auto")
+    return k.tokens(data) if k is not None else _compile()[0](data)
 
 
 def _compile() -> tuple[Any, Any]:
@@ -64,7 +93,9 @@ def _compile() -> tuple[Any, Any]:
             try:
                 import numba
             except ImportError as err:
-                raise ImportError(f"the compiled fit needs numba ({err}): pip install -r "
+                from faced.devices.trackers import ert_c
+                why = f"; the C library: {ert_c.last_error}" if ert_c.last_error else ""
+                raise ImportError(f"the compiled fit needs a C compiler or numba ({err}{why}): pip install -r "
                                   "requirements/capture.txt") from err
             _skip_blas_probe()
             jit = numba.njit(cache=True, nogil=True)
@@ -208,7 +239,7 @@ def read_dat(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
         data = np.frombuffer(Path(path).read_bytes(), np.uint8)   # a pipe too
     except OSError as err:
         raise TrackerError(f"dlib tracker: cannot read model {path}: {err.strerror or err}") from err
-    tokens, end = _compile()[0](data)
+    tokens, end = _tokens(data)
     if end != data.size:
         raise bad(f"a malformed integer at byte {-1 - end}" if end < 0 else "it does not end on an integer")
     t = tokens
@@ -279,7 +310,7 @@ class ShapeModel:
 
     KEYS = ("initial", "idx1", "idx2", "thresh", "leaves", "anchor", "deltas")
 
-    def __init__(self, arrays: dict[str, np.ndarray]) -> None:
+    def __init__(self, arrays: dict[str, np.ndarray], kernel: str = "auto") -> None:
         c = np.ascontiguousarray
         self.initial = c(arrays["initial"], np.float32)
         self.idx1, self.idx2 = c(arrays["idx1"], np.int32), c(arrays["idx2"], np.int32)
@@ -289,8 +320,18 @@ class ShapeModel:
         self.deltas = c(arrays["deltas"], np.float32)
         self.n_points = self.initial.size // 2
         self._check()
-        self._fit = _compile()[1]
+        c = _c_kernels(kernel)
+        self.kernel = "c" if c is not None else "numba"
+        self._fit = c.bind(self) if c is not None else self._numba_fit()
         self.fit(np.zeros((8, 8), np.uint8), (0, 0, 7, 7))  # numba loads its compiled code now (~0.5 s)
+
+    def _numba_fit(self) -> Any:
+        kernel = _compile()[1]
+        consts = (self.initial, self.anchor, self.deltas, self.idx1, self.idx2, self.thresh, self.leaves)
+
+        def fit(gray: np.ndarray, left: float, top: float, right: float, bottom: float, out: np.ndarray) -> None:
+            kernel(gray, left, top, right, bottom, *consts, out)
+        return fit
 
     def _check(self) -> None:
         """Shapes and indices consistent (the compiled loop does not check bounds): a
@@ -315,8 +356,7 @@ class ShapeModel:
         (C-contiguous).  Releases the GIL while it runs."""
         out = np.empty((self.n_points, 2), np.float64)
         left, top, right, bottom = (float(v) for v in rect)
-        self._fit(gray, left, top, right, bottom, self.initial, self.anchor, self.deltas,
-                  self.idx1, self.idx2, self.thresh, self.leaves, out)
+        self._fit(gray, left, top, right, bottom, out)
         return out
 
 
@@ -328,14 +368,18 @@ def cache_path(model: Path) -> Path:
     return base / "faced" / f"{model.stem}-{key}.npz"
 
 
-def load_shape_model(model: Path, cache: bool = True, strict: bool = True) -> ShapeModel | None:
+def load_shape_model(model: Path, cache: bool = True, strict: bool = True,
+                     kernel: str = "auto") -> ShapeModel | None:
     """The :class:`ShapeModel` of the dlib file ``model``: from the cache when there (a
     regular model file only), else read from the file (about as long as dlib's own load)
     and cached.  TrackerError when the file is not a shape predictor.  When numba fails
     (missing, or cannot compile or load its code): TrackerError if ``strict``, else a
-    warning in the log and None (the caller uses dlib's own fit)."""
+    warning in the log and None (the caller uses dlib's own fit).  ``kernel``: "auto" (the
+    C library of :mod:`.ert_c` when it can be built, else numba), "c" or "numba"."""
+    if kernel not in ("auto", "c", "numba"):
+        raise ValueError(f"kernel {kernel!r}: allowed auto, c, numba")
     try:
-        return _load(model, cache)
+        return _load(model, cache, kernel)
     except TrackerError:
         raise                      # not a model file: dlib's fit would refuse it too
     except Exception as err:  # numba missing, or failing to compile or load its code
@@ -347,17 +391,22 @@ def load_shape_model(model: Path, cache: bool = True, strict: bool = True) -> Sh
         return None
 
 
-def _load(model: Path, cache: bool) -> ShapeModel:
+def _load(model: Path, cache: bool, kernel: str) -> ShapeModel:
     use_cache = cache and model.is_file()
     path = cache_path(model) if use_cache else None
     if path is not None and path.is_file():
         try:
             with np.load(path) as z:
-                return ShapeModel({k: z[k] for k in ShapeModel.KEYS})
+                arrays = {k: z[k] for k in ShapeModel.KEYS}
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
-            pass                      # a damaged cache is rebuilt
+            arrays = None             # a damaged cache is rebuilt
+        if arrays is not None:
+            try:
+                return ShapeModel(arrays, kernel)
+            except ValueError:
+                pass
     try:
-        sm = ShapeModel(read_dat(model))
+        sm = ShapeModel(read_dat(model), kernel)
     except ValueError as err:
         raise TrackerError(f"dlib tracker: cannot load model {model}: not a dlib shape predictor ({err})") from err
     if path is not None:
