@@ -43,6 +43,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fit", default="auto", choices=("auto", "compiled", "dlib"),
                    help="dlib tracker: faced's compiled 68-point fit (same landmarks, faster) or dlib's own "
                         "(default auto: compiled when a C compiler or numba is there)")
+    p.add_argument("--decode", default="auto", choices=("auto", "luma", "bgr"),
+                   help="video decoding for the dlib tracker: its grey only (an MJPG file's luma, decoded "
+                        "alone: faster), or bgr (OpenCV's colour, then grey as before); default auto: luma "
+                        "when the tracker works on grey")
     p.add_argument("--mapping", default=None, help="AU -> ARKit mapping name or .toml path (default: default)")
     p.add_argument("--retarget", default=None, metavar="FILE.toml",
                    help="retarget options: a TOML file with the keys of [sources.webcam.retarget] "
@@ -205,7 +209,7 @@ def _process_video(args: argparse.Namespace, audio: list[dict] | None) -> int:
         tracker_options = {"model": args.model, "fit": args.fit}
     elif args.model:
         tracker_options = {"model": args.model}
-    source = LandmarkSource(args.input, args.tracker, tracker_options)
+    source = LandmarkSource(args.input, args.tracker, tracker_options, getattr(args, "decode", "auto"))
     try:
         rt = Retargeter(_options(args))
         if args.neutral and not rt.load_neutral(args.neutral):

@@ -70,6 +70,8 @@ class Tracker:
 
     name: ClassVar[str] = "?"
     Options: ClassVar[type] = object
+    #: whether ``track`` also takes grey (H, W) uint8 frames (what it works on anyway)
+    accepts_grey: ClassVar[bool] = False
 
     def __init__(self, options: Any = None) -> None:
         self.options = options if options is not None else self.Options()
@@ -81,7 +83,7 @@ class Tracker:
         if self._closed:
             raise TrackerError(f"tracker {self.name} is closed")
         if frame_bgr is not None:
-            check_frame(frame_bgr)
+            check_frame(frame_bgr, self.accepts_grey)
         t0 = time.perf_counter()
         try:
             lm = self._track(frame_bgr, t)
@@ -119,13 +121,14 @@ class Tracker:
         pass
 
 
-def check_frame(frame: np.ndarray) -> None:
-    """Raise :class:`TrackerError` unless ``frame`` is a BGR uint8 image (H, W, 3)."""
+def check_frame(frame: np.ndarray, grey: bool = False) -> None:
+    """Raise :class:`TrackerError` unless ``frame`` is a BGR uint8 image (H, W, 3), or with
+    ``grey`` also a grey one (H, W)."""
     if not isinstance(frame, np.ndarray):
         raise TrackerError(f"a frame must be a numpy array, got {type(frame).__name__}")
-    if frame.dtype != np.uint8 or frame.ndim != 3 or frame.shape[2] != 3:
-        raise TrackerError(f"a frame must be a BGR uint8 image of shape (H, W, 3), got "
-                           f"{frame.dtype} {frame.shape}")
+    if frame.dtype != np.uint8 or not ((frame.ndim == 3 and frame.shape[2] == 3) or (grey and frame.ndim == 2)):
+        raise TrackerError(f"a frame must be a BGR uint8 image of shape (H, W, 3){' or grey (H, W)' * grey}, "
+                           f"got {frame.dtype} {frame.shape}")
     if frame.shape[0] < 16 or frame.shape[1] < 16:
         raise TrackerError(f"frame too small: {frame.shape[1]}x{frame.shape[0]} (at least 16x16)")
 

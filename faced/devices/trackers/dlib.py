@@ -1,6 +1,6 @@
 """The default tracker: dlib's HOG face detector and 68-point shape predictor.
 
-Consumes BGR frames in capture order; emits :class:`Landmarks` (68 iBUG points in
+Consumes BGR (or grey) frames in capture order; emits :class:`Landmarks` (68 iBUG points in
 pixels, a confidence, ``extra`` with the tracker name, the number of faces seen at the
 last detection and whether this frame ran a detection).
 
@@ -224,6 +224,7 @@ class DlibTracker(Tracker):
 
     name = "dlib"
     Options = DlibOptions
+    accepts_grey = True
 
     def __init__(self, options: DlibOptions | None = None) -> None:
         super().__init__(options)
@@ -263,7 +264,7 @@ class DlibTracker(Tracker):
         cv2 = self._cv2
         o = self.options
         h, w = frame_bgr.shape[:2]
-        gray = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY)
+        gray = frame_bgr if frame_bgr.ndim == 2 else cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY)
         fit_scale = 1.0
         if o.fit_min_width and w < o.fit_min_width:
             fit_scale = o.fit_min_width / w

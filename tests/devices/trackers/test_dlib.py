@@ -125,8 +125,8 @@ def test_missing_model_and_bad_frames_are_clear(tmp_path: Path, dlib_tracker) ->
     bad.write_bytes(b"\0" * 100)
     with pytest.raises(TrackerError, match="cannot load model"):
         DlibTracker(DlibOptions(model=str(bad)))
-    with pytest.raises(TrackerError, match=r"BGR uint8 image of shape \(H, W, 3\)"):
-        dlib_tracker.track(np.zeros((100, 100), np.uint8), 0.0)
+    with pytest.raises(TrackerError, match=r"BGR uint8 image of shape \(H, W, 3\) or grey \(H, W\), got uint8"):
+        dlib_tracker.track(np.zeros((100, 100, 4), np.uint8), 0.0)
     with pytest.raises(TrackerError, match="BGR uint8"):
         check_frame(np.zeros((100, 100, 3), np.float32))
     with pytest.raises(Exception, match="one of dlib, mediapipe, replay"):
