@@ -72,6 +72,9 @@ _ANGLE_UNIT = 30.0
 _NEAR_BINS = 3
 _FAMILIAR = 10.0
 _HIST_DEG = 90
+#: the lids also wait for a familiar roll: dlib's lid points at an in-plane tilt it has not
+#: seen on this person read a one-sided blink (carphone, roll 24-28 deg for the first time)
+_ROLL_BINS = 6
 
 
 def _bin(angle: float) -> int:
@@ -83,6 +86,7 @@ _POSE_PAIRS = (("AU12L", "AU12R"), ("AU14L", "AU14R"), ("AU15L", "AU15R"), ("AU3
                ("AU43L", "AU43R"), ("AU5L", "AU5R"), ("AU4L", "AU4R"), ("AU2L", "AU2R"))
 _POSE_LEFT = np.array([au.AU_INDEX[a] for a, _ in _POSE_PAIRS])
 _POSE_RIGHT = np.array([au.AU_INDEX[b] for _, b in _POSE_PAIRS])
+_LIDS = np.array([au.AU_INDEX[k] for k in ("AU43L", "AU43R", "AU5L", "AU5R")])
 
 
 def pose_features(angles: tuple[float, float, float]) -> np.ndarray:
@@ -114,6 +118,7 @@ class AdaptiveRest:
         self._pose = np.zeros((window, 3))
         #: the window's (yaw, pitch) as counts per whole degree (familiarity)
         self._hist = np.zeros((2 * _HIST_DEG + 1, 2 * _HIST_DEG + 1), dtype=np.int32)
+        self._roll_hist = np.zeros(2 * _HIST_DEG + 1, dtype=np.int32)
         self._n = 0          # samples kept
         self._next = 0       # ring position
         self._every = every
@@ -140,6 +145,7 @@ class AdaptiveRest:
     def clear(self) -> None:
         self._n = self._next = self._seen = 0
         self._hist[:] = 0
+        self._roll_hist[:] = 0
 
     def correction(self, angles: tuple[float, float, float]) -> np.ndarray:
         """What the head pose adds to each measure (subtract it before the weights)."""
@@ -156,18 +162,28 @@ class AdaptiveRest:
         near = int(self._hist[max(y - k, 0):y + k + 1, max(p - k, 0):p + k + 1].sum())
         return min(near / _FAMILIAR, 1.0)
 
+    def roll_familiarity(self, roll: float) -> float:
+        """The same for the roll alone, within ``_ROLL_BINS`` degrees (the lid pairs)."""
+        r, k = _bin(roll), _ROLL_BINS
+        return min(int(self._roll_hist[max(r - k, 0):r + k + 1].sum()) / _FAMILIAR, 1.0)
+
     def hold(self, values: np.ndarray, angles: tuple[float, float, float]) -> np.ndarray:
         """``values`` (N_AUS,), in place: for each left/right pair a head turn contaminates
         (smile AU12, AU14, frown AU15, jaw sideways AU30, mouth sideways MSL/MSR, lids
         AU43/AU5, brows AU4/AU2) the part one side has beyond the other, scaled by
         :meth:`familiarity`.  A two-sided smile or blink stays; a one-sided one at a head
-        pose not seen before waits for the leakage to be learned."""
+        pose not seen before waits for the leakage to be learned.  The lids (AU43, AU5, both
+        sides) are also scaled by :meth:`roll_familiarity`: dlib's lid points at a head
+        tilt not seen yet read a two-sided blink (docs/fidelity.md, round 3)."""
         f = self.familiarity(angles)
-        if f < 1.0:
+        fr = self.roll_familiarity(angles[2])
+        if f < 1.0 or fr < 1.0:
             left, right = values[_POSE_LEFT], values[_POSE_RIGHT]
             both = np.minimum(left, right)
             values[_POSE_LEFT] = both + (left - both) * f
             values[_POSE_RIGHT] = both + (right - both) * f
+            if fr < 1.0:
+                values[_LIDS] *= fr
         return values
 
     def add(self, m: np.ndarray, angles: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> bool:
@@ -180,8 +196,10 @@ class AdaptiveRest:
         self._win[self._next] = m
         if self._n == cap:                                      # the sample overwritten leaves
             self._hist[_bin(self._pose[self._next, 0]), _bin(self._pose[self._next, 1])] -= 1
+            self._roll_hist[_bin(self._pose[self._next, 2])] -= 1
         self._pose[self._next] = angles
         self._hist[_bin(angles[0]), _bin(angles[1])] += 1
+        self._roll_hist[_bin(angles[2])] += 1
         self._next = (self._next + 1) % cap
         self._n = min(self._n + 1, cap)
         if self._n > self._refresh and self._n % self._refresh:

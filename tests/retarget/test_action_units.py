@@ -388,6 +388,11 @@ def test_an_unfamiliar_head_pose_holds_only_the_one_sided_part(face) -> None:
     assert rest.familiarity((0.0, 0.0, 25.0)) == 1.0          # roll: removed by the alignment
     same = rest.hold(v.copy(), (1.0, -1.0, 0.0))
     assert np.array_equal(same, v)
+    rolled = rest.hold(v.copy(), (0.0, 0.0, 25.0))      # a roll not seen yet: the lids wait
+    assert rest.roll_familiarity(25.0) == 0.0 and rest.roll_familiarity(5.0) == 1.0
+    assert rolled[au.AU_INDEX["AU43L"]] == 0.0 and rolled[au.AU_INDEX["AU43R"]] == 0.0
+    lids = [au.AU_INDEX[k] for k in ("AU43L", "AU43R")]
+    assert np.array_equal(np.delete(rolled, lids), np.delete(v, lids))
     held = rest.hold(v.copy(), (20.0, 0.0, 0.0))
     assert held[au.AU_INDEX["AU12L"]] == pytest.approx(0.2) and held[au.AU_INDEX["AU12R"]] == pytest.approx(0.2)
     assert held[au.AU_INDEX["MSL"]] == 0.0

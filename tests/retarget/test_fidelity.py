@@ -394,25 +394,46 @@ def test_bad_input_is_counted_by_cause_and_fades(mediapipe_face) -> None:
 
 
 # ---- the first head turn: pose leakage not learned yet ------------------------------------------
-def test_a_first_head_turn_is_not_a_one_sided_smile(carphone_frames) -> None:
+@pytest.fixture(scope="module")
+def carphone_dlib(carphone_frames) -> list:
+    """carphone tracked once by dlib: one Landmarks (or None) per frame."""
+    from faced.devices import trackers
+    tracker = trackers.create("dlib")
+    try:
+        return [tracker.track(img, i / RATE) for i, img in enumerate(carphone_frames)]
+    finally:
+        tracker.close()
+
+
+def test_a_first_head_turn_is_not_a_one_sided_smile(carphone_dlib) -> None:
     """carphone (a real man, 176x144, never smiling; MediaPipe's smile <= 0.11), tracked by
     dlib, no calibration.  His first turn to his left (yaw 12-16 degrees, 3 s in) comes
     before the pose leakage has data for that pose; the right corner's smile state follows
     the turn.  Held while the pose is unfamiliar, mouthSmileRight stays <= 0.4 from 2 s in
     (measured 0.31; 0.59 before, docs/fidelity.md)."""
-    from faced.devices import trackers
-    tracker = trackers.create("dlib")
     rt = Retargeter(default_options())
     worst = 0.0
-    try:
-        for i, img in enumerate(carphone_frames):
-            t = i / RATE
-            res = rt.update(tracker.track(img, t), t)
-            if t >= 2.0 and res.face:
-                worst = max(worst, res.weights["mouthSmileRight"], res.weights["mouthSmileLeft"])
-    finally:
-        tracker.close()
+    for i, lm in enumerate(carphone_dlib):
+        t = i / RATE
+        res = rt.update(lm, t)
+        if t >= 2.0 and res.face:
+            worst = max(worst, res.weights["mouthSmileRight"], res.weights["mouthSmileLeft"])
     assert worst <= 0.4, worst
+
+
+def test_a_first_head_roll_is_not_a_blink(carphone_dlib) -> None:
+    """carphone: his head rolls past 24 degrees for the first time at frames 76-86 (eyes open:
+    MediaPipe's blink <= 0.02) and dlib's lids at that tilt read a blink (0.46, both eyes).
+    The lids wait for a familiar roll: eyeBlink stays <= 0.25 there (measured 0.16), and his
+    real blink at frame 93 (MediaPipe 0.37-0.47), at a roll seen by then, still reads >= 0.25
+    (measured 0.36)."""
+    rt = Retargeter(default_options())
+    blink = []
+    for i, lm in enumerate(carphone_dlib):
+        res = rt.update(lm, i / RATE)
+        blink.append(max(res.weights["eyeBlinkLeft"], res.weights["eyeBlinkRight"]))
+    assert max(blink[76:87]) <= 0.25, blink[76:87]
+    assert max(blink[91:96]) >= 0.25, blink[91:96]
 
 
 def test_a_smile_at_a_new_head_pose_still_reads(mediapipe_face, geo) -> None:
