@@ -204,6 +204,7 @@ class Retargeter:
         """Process one frame.  ``lm`` None means no face; ``frame`` (BGR uint8 image) is
         used only for pupil localisation when ``lm.iris`` is None."""
         self._count("frames")
+        self._implausible: tuple[str, ...] = ()
         o = self.options
         if self._calibrate_requested:
             self._calibrate_requested = False
@@ -413,8 +414,11 @@ class Retargeter:
         values, names = self._guard.frame(values, comp.last_dev, comp._dm, comp.last_measures, comp._rest, t)
         for n in names:
             self._count(f"implausible_{n}")
+        self._implausible = tuple(names)
         return values, ("implausible shape (held, fading to rest): " + ", ".join(names)) if names else ""
 
     def _result(self, strength: float, t: float, face: bool, note: str) -> RetargetResult:
         gaze = self._last_gaze if self._gaze is not None and (face or strength > 0) else None
-        return self._output(self._last, gaze, strength, t, face, self._aus is not None, note)
+        res = self._output(self._last, gaze, strength, t, face, self._aus is not None, note)
+        res.implausible = self._implausible
+        return res

@@ -53,7 +53,10 @@ class RetargetResult:
     measured ("no face", "non-finite landmarks", "calibrating 5/20"...), or "".
     ``arkit``: the same weights as an (N_ARKIT,) array in the order of
     ``faced.channels.ARKIT_NAMES``, NaN for channels not driven (for consumers that
-    work on arrays: no per-frame dictionary walk), or None.
+    work on arrays: no per-frame dictionary walk), or None.  ``implausible``: the face
+    regions (``faced.retarget.regions.REGIONS``: "brows", "eyeL", "eyeR", "mouth") whose
+    shape was implausible this frame (a hand over the mouth, crossed lids or lips), held
+    at their last good values and fading to rest; () when every region was measured.
     """
 
     weights: dict[str, float]
@@ -67,3 +70,4 @@ class RetargetResult:
     t: float = 0.0
     note: str = ""
     arkit: Any = None
+    implausible: tuple[str, ...] = ()

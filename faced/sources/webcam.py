@@ -58,17 +58,12 @@ _GAZE_IDX = [channels.INDEX[n] for n in channels.GAZE_NAMES]
 LOADING = "loading the face model"
 
 
-def mouth_visible(face: bool, note: str) -> float:
+def mouth_visible(face: bool, implausible: tuple[str, ...] = ()) -> float:
     """1 when the tracker measured the face and the retargeter found its mouth plausible;
     0 without a face or while the mouth region is implausible (a hand over it, crossed
-    lips: the retargeter's region check holds the mouth and says so in the note).  The
+    lips: ``RetargetResult.implausible`` names the regions the retargeter holds).  The
     audio-visual fusion (:mod:`faced.core.avfusion`) lets speech take the mouth then."""
-    if not face:
-        return 0.0
-    head, _, regions = note.partition(":")
-    if head.startswith("implausible shape") and "mouth" in (r.strip() for r in regions.split(",")):
-        return 0.0
-    return 1.0
+    return 1.0 if face and "mouth" not in implausible else 0.0
 
 
 class WebcamSource(Source):
@@ -344,7 +339,7 @@ class WebcamSource(Source):
             mask[_GAZE_IDX] = True
         extra = {"face": bool(res.face), "calibrated": bool(res.calibrated), "frame": int(index),
                  "capture_mono": float(t), "aus": {k: round(float(v), 4) for k, v in res.aus.items()},
-                 "mouth_visible": mouth_visible(res.face, res.note)}
+                 "mouth_visible": mouth_visible(res.face, res.implausible)}
         if res.note:
             extra["note"] = res.note
         return Sample(values, mask, t, float(min(max(res.confidence, 0.0), 1.0)), extra)

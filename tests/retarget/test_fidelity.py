@@ -311,7 +311,8 @@ def test_calibrate_still_wins_over_the_adaptive_neutral(mediapipe_face, geo) -> 
 # ---- implausible shapes ----------------------------------------------------------------------
 def test_an_implausible_mouth_holds_then_fades_to_rest(mediapipe_face, geo) -> None:
     """A smile, then the inner lips cross (a hand over the mouth, a bad fit): the mouth
-    keeps the smile, fades to rest over hold_ms, the eyes and brows go on; counted."""
+    keeps the smile, fades to rest over hold_ms, the eyes and brows go on; counted, and
+    ``result.implausible`` names the mouth while it is held."""
     neutral = shot(mediapipe_face, (0, 0, 0))
     happy = smile(neutral, geo, 0.35)
     rt = Retargeter(default_options(filters=FilterOptions(enabled=False, fade_in_ms=0, fade_out_ms=0)))
@@ -338,7 +339,9 @@ def test_an_implausible_mouth_holds_then_fades_to_rest(mediapipe_face, geo) -> N
     assert seen[-1] == 0.0                                           # 1 s > hold_ms (600 ms)
     assert res.weights["eyeBlinkRight"] > 0.15                       # other regions go on
     assert rt.counters["implausible_mouth"] == 30
-    assert "implausible" in res.note
+    assert "implausible" in res.note and res.implausible == ("mouth",)   # structured, for the sources
+    res = rt.update(Landmarks(happy, 1.0, SIZE, t), t)
+    assert res.implausible == () and res.face
 
 
 # ---- channels, methods, bad input --------------------------------------------------------------

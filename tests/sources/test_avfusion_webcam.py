@@ -53,9 +53,9 @@ def test_the_webcam_sample_says_when_its_mouth_is_occluded(tmp_path):
     from faced.retarget.options import NeutralOptions, RetargetOptions
     from faced.sources.webcam import WebcamOptions, WebcamSource, mouth_visible
 
-    assert mouth_visible(True, "") == 1.0 and mouth_visible(False, "no face") == 0.0
-    assert mouth_visible(True, "implausible shape (held, fading to rest): eyeL, mouth") == 0.0
-    assert mouth_visible(True, "implausible shape (held, fading to rest): brows") == 1.0
+    assert mouth_visible(True, ()) == 1.0 and mouth_visible(False, ()) == 0.0
+    assert mouth_visible(True, ("eyeL", "mouth")) == 0.0
+    assert mouth_visible(True, ("brows",)) == 1.0
     rec = occluded_replay(tmp_path / "occluded.jsonl")
     ro = RetargetOptions(neutral=NeutralOptions(path=str(tmp_path / "n.npz"), load_at_start=False,
                                                 save_on_capture=False))
