@@ -3,10 +3,11 @@ same 640x480 real-face video in the same run, pinned to the same core.
 
 ``python -m bench.process [--quick] [--rounds N] [--against DIR]``
 
-``faced`` is the default (the dlib tracker with faced's compiled 68-point fit);
-``faced/dlib-fit`` is the same command with ``--fit dlib`` (dlib's own fit) in the same
-rounds, and its output records are compared with faced's (they must be identical: the
-compiled fit gives dlib's landmarks).
+``faced`` is the default (the dlib tracker with faced's compiled 68-point fit, the MJPG
+decoded to its luma alone); ``faced/dlib-fit`` is the same command with ``--fit dlib``
+(dlib's own fit) in the same rounds, and its output records are compared with faced's
+(they must be identical: the compiled fit gives dlib's landmarks); ``faced/bgr`` is
+``--decode bgr`` (OpenCV's colour decode, then grey: other landmarks, docs/capture.md).
 
 ``--against DIR``: also run ``faced process`` from another checkout (a directory holding
 an earlier ``faced`` package, e.g. ``git archive COMMIT faced | tar -x -C DIR``) in the
@@ -91,6 +92,7 @@ def faces_in(out: Path) -> tuple[int, int]:
 def commands(video: Path, out: Path, model: Path) -> dict[str, list[str]]:
     faced = [sys.executable, "-m", "faced", "process", str(video), "--out", str(out), "--no-progress"]
     return {"faced": faced, "faced@old": faced, "faced/dlib-fit": [*faced, "--fit", "dlib"],
+            "faced/bgr": [*faced, "--decode", "bgr"],
             "mediapipe": [sys.executable, "-m", "bench._mediapipe_process", str(video), str(model), str(out)]}
 
 
@@ -104,9 +106,9 @@ def main(argv: list[str] | None = None) -> None:
     env = dict(os.environ)
     root = str(Path(__file__).resolve().parents[1])
     env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    envs = {"faced": env, "mediapipe": env, "faced/dlib-fit": env}
-    cwds = {"faced": root, "mediapipe": root, "faced/dlib-fit": root}   # python -m: cwd first
-    names = ["faced", "faced/dlib-fit", "mediapipe"]
+    envs = {"faced": env, "mediapipe": env, "faced/dlib-fit": env, "faced/bgr": env}
+    cwds = {"faced": root, "mediapipe": root, "faced/dlib-fit": root, "faced/bgr": root}   # python -m: cwd first
+    names = ["faced", "faced/dlib-fit", "faced/bgr", "mediapipe"]
     if "--against" in argv:
         old = str(Path(argv[argv.index("--against") + 1]).resolve())
         envs["faced@old"] = {**env, "PYTHONPATH": old + os.pathsep + root}

@@ -18,9 +18,10 @@ dlib's on real frames.
 :func:`read_dat` reads dlib's ``.dat`` serialisation (integers as a control byte whose
 low nibble is the byte count and bit 7 the sign, then little-endian bytes; a float as an
 integer mantissa and exponent, value = mantissa * 2**exponent) into arrays; the arrays
-are cached once per model file as an uncompressed ``.npz`` under
-``$XDG_CACHE_HOME/faced`` (default ``~/.cache``) and loaded from there (tens of ms; a
-missing or damaged cache is rebuilt, an unwritable one skipped).  numba compiles the two
+are cached once per model file as ``.npy`` files in a directory under
+``$XDG_CACHE_HOME/faced`` (default ``~/.cache``) and memory-mapped from there (under a
+millisecond; the pages are read as the fit touches them; a missing or damaged cache is
+rebuilt, an unwritable one skipped).  numba compiles the two
 loops once per machine into its own cache beside this module (or its user cache) when
 it is the kernel.
 
@@ -34,8 +35,8 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
+import shutil
 import threading
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -46,7 +47,7 @@ from faced.devices.trackers.base import TrackerError
 __all__ = ["ShapeModel", "available", "cache_path", "load_shape_model", "read_dat"]
 
 log = logging.getLogger("faced.tracker")
-_FORMAT = 1
+_FORMAT = 2                 # 1: one .npz (read and checksummed at each start); 2: .npy files, mapped
 _kernels: tuple[Any, Any] | None = None
 _kernels_lock = threading.Lock()
 
@@ -361,11 +362,40 @@ class ShapeModel:
 
 
 def cache_path(model: Path) -> Path:
-    """Where the arrays of ``model`` are cached: keyed by its path, size and mtime."""
+    """Where the arrays of ``model`` are cached (a directory of ``.npy`` files): keyed by
+    its path, size and mtime."""
     st = model.stat()
     key = hashlib.sha1(f"{_FORMAT}:{model.resolve()}:{st.st_size}:{st.st_mtime_ns}".encode()).hexdigest()[:16]
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return base / "faced" / f"{model.stem}-{key}.npz"
+    return base / "faced" / f"{model.stem}-{key}"
+
+
+def _read_cache(path: Path) -> dict[str, np.ndarray]:
+    """The cached arrays, memory-mapped copy-on-write (the pages come from the page cache
+    as the fit reads them: no 65 MB read and checksum at start-up).  OSError/ValueError
+    when missing or damaged."""
+    return {k: np.load(path / f"{k}.npy", mmap_mode="c", allow_pickle=False) for k in ShapeModel.KEYS}
+
+
+def _write_cache(path: Path, sm: ShapeModel) -> None:
+    """Write the cache directory atomically (a temporary directory renamed into place);
+    a damaged one is replaced, and the earlier ``.npz`` caches of the same model name
+    (the format before this one) are removed."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
+    try:
+        tmp.mkdir(parents=True)
+        for k, v in sm.arrays().items():
+            np.save(tmp / f"{k}.npy", np.asarray(v), allow_pickle=False)
+        if path.exists():
+            shutil.rmtree(path, ignore_errors=True)
+        os.replace(tmp, path)
+        for old in path.parent.glob(f"{path.name.rsplit('-', 1)[0]}-*.npz"):
+            old.unlink(missing_ok=True)
+    except OSError:
+        pass                          # unwritable (or another process won the race): no cache
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
 
 
 def load_shape_model(model: Path, cache: bool = True, strict: bool = True,
@@ -394,27 +424,15 @@ def load_shape_model(model: Path, cache: bool = True, strict: bool = True,
 def _load(model: Path, cache: bool, kernel: str) -> ShapeModel:
     use_cache = cache and model.is_file()
     path = cache_path(model) if use_cache else None
-    if path is not None and path.is_file():
+    if path is not None and path.is_dir():
         try:
-            with np.load(path) as z:
-                arrays = {k: z[k] for k in ShapeModel.KEYS}
-        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
-            arrays = None             # a damaged cache is rebuilt
-        if arrays is not None:
-            try:
-                return ShapeModel(arrays, kernel)
-            except ValueError:
-                pass
+            return ShapeModel(_read_cache(path), kernel)
+        except (OSError, ValueError, EOFError):
+            pass                      # a damaged cache is rebuilt
     try:
         sm = ShapeModel(read_dat(model), kernel)
     except ValueError as err:
         raise TrackerError(f"dlib tracker: cannot load model {model}: not a dlib shape predictor ({err})") from err
     if path is not None:
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
-            np.savez(tmp, **sm.arrays())  # type: ignore[arg-type]  # numpy stubs: allow_pickle
-            os.replace(tmp, path)
-        except OSError:
-            pass
+        _write_cache(path, sm)
     return sm

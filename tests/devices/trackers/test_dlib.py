@@ -301,20 +301,25 @@ def test_model_arrays_are_cached_reused_and_rebuilt(tmp_path: Path, monkeypatch)
     model = find_model()
     path = ert.cache_path(model)
     assert path.parent == tmp_path / "faced" and not path.exists()
+    stale = path.parent / f"{model.stem}-0123456789abcdef.npz"     # the format before: removed
+    stale.parent.mkdir(parents=True)
+    stale.write_bytes(b"PK old cache")
     first = ert.load_shape_model(model)
-    assert path.is_file()
-    # the cache is what the next load reads: a marked copy comes back marked
+    def models() -> list[str]:          # (the C library of the fit is cached beside it)
+        return sorted(p.name for p in path.parent.iterdir() if not p.name.startswith("ert-"))
+    assert path.is_dir() and models() == [path.name]
+    # the cache is what the next load reads (memory-mapped): a marked copy comes back marked
     arrays = first.arrays()
-    marked = dict(arrays, initial=arrays["initial"] + 1.0)
-    np.savez(path, **marked)
+    np.save(path / "initial.npy", arrays["initial"] + 1.0)
     np.testing.assert_array_equal(ert.load_shape_model(model).initial, arrays["initial"] + 1.0)
-    # a damaged cache is rebuilt from the model file
-    path.write_bytes(b"PK\x03\x04 not a zip")
+    # a damaged cache (a truncated file) is rebuilt from the model file
+    leaves = path / "leaves.npy"
+    leaves.write_bytes(leaves.read_bytes()[:1000])
     again = ert.load_shape_model(model)
     for key, value in arrays.items():
         np.testing.assert_array_equal(getattr(again, key), value)
-    with np.load(path) as z:
-        np.testing.assert_array_equal(z["leaves"], arrays["leaves"])
+    np.testing.assert_array_equal(np.load(leaves), arrays["leaves"])
+    assert models() == [path.name]         # no temporary left
 
 
 def test_a_file_that_is_not_a_model_is_a_clear_error(tmp_path: Path, monkeypatch) -> None:
@@ -327,7 +332,8 @@ def test_a_file_that_is_not_a_model_is_a_clear_error(tmp_path: Path, monkeypatch
     for path in (noise, short):
         with pytest.raises(TrackerError, match=rf"cannot load model .*{path.name}: not a dlib shape predictor"):
             DlibTracker(DlibOptions(model=str(path), fit="compiled"))
-    assert not (tmp_path / "cache" / "faced").exists() or not list((tmp_path / "cache" / "faced").glob("*.npz"))
+    cache = tmp_path / "cache" / "faced"
+    assert not cache.exists() or not [p for p in cache.iterdir() if p.name.startswith(("noise", "short", "."))]
 
 
 def test_compiled_fit_loads_without_scipy_linalg() -> None:
