@@ -86,6 +86,12 @@ _POSE_PAIRS = (("AU12L", "AU12R"), ("AU14L", "AU14R"), ("AU15L", "AU15R"), ("AU3
                ("AU43L", "AU43R"), ("AU5L", "AU5R"), ("AU4L", "AU4R"), ("AU2L", "AU2R"))
 _POSE_LEFT = np.array([au.AU_INDEX[a] for a, _ in _POSE_PAIRS])
 _POSE_RIGHT = np.array([au.AU_INDEX[b] for _, b in _POSE_PAIRS])
+#: the two-sided reads a head turn or pitch leaks into (the brows' distance to the eyes, the
+#: nose-chin distance with the chin's depth) are held whole, by a familiarity that needs
+#: this many samples: browDown 0.13 looking down 20 degrees, mouthClose 0.13 at a 35 degree
+#: turn, the first time, on a neutral face (tests/retarget/test_fidelity.py)
+_WHOLE = np.array([au.AU_INDEX[k] for k in ("AU4L", "AU4R", "AU26")])
+_FAMILIAR_WHOLE = 20.0
 _LIDS = np.array([au.AU_INDEX[k] for k in ("AU43L", "AU43R", "AU5L", "AU5R")])
 
 
@@ -152,15 +158,17 @@ class AdaptiveRest:
         out: np.ndarray = pose_features(angles) @ self.coef
         return out
 
-    def familiarity(self, angles: tuple[float, float, float]) -> float:
+    def familiarity(self, angles: tuple[float, float, float], enough: float = _FAMILIAR) -> float:
         """How well the window knows this head pose, in [0, 1]: the samples whose yaw and
-        pitch (whole degrees) are within ``_NEAR_BINS`` of its own, over ``_FAMILIAR``
+        pitch (whole degrees) are within ``_NEAR_BINS`` of its own, over ``enough``
         (capped at 1).  Until the pose leakage near a new head pose is learned, what a head
         turn adds to the one-sided AUs is held down by this factor (:meth:`hold`)."""
+        return min(self._near(angles) / enough, 1.0)
+
+    def _near(self, angles: tuple[float, float, float]) -> int:
         y, p = _bin(angles[0]), _bin(angles[1])
         k = _NEAR_BINS
-        near = int(self._hist[max(y - k, 0):y + k + 1, max(p - k, 0):p + k + 1].sum())
-        return min(near / _FAMILIAR, 1.0)
+        return int(self._hist[max(y - k, 0):y + k + 1, max(p - k, 0):p + k + 1].sum())
 
     def roll_familiarity(self, roll: float) -> float:
         """The same for the roll alone, within ``_ROLL_BINS`` degrees (the lid pairs)."""
@@ -174,8 +182,12 @@ class AdaptiveRest:
         :meth:`familiarity`.  A two-sided smile or blink stays; a one-sided one at a head
         pose not seen before waits for the leakage to be learned.  The lids (AU43, AU5, both
         sides) are also scaled by :meth:`roll_familiarity`: dlib's lid points at a head
-        tilt not seen yet read a two-sided blink (docs/fidelity.md, round 3)."""
-        f = self.familiarity(angles)
+        tilt not seen yet read a two-sided blink (docs/fidelity.md, round 3).  The brow
+        lowerer AU4 and the jaw drop AU26 are scaled whole by the familiarity at
+        ``_FAMILIAR_WHOLE`` samples: a real frown at a new head pose waits for about 20
+        window samples (~0.7 s while the window fills, ~2 s later)."""
+        near = self._near(angles)
+        f = min(near / _FAMILIAR, 1.0)
         fr = self.roll_familiarity(angles[2])
         if f < 1.0 or fr < 1.0:
             left, right = values[_POSE_LEFT], values[_POSE_RIGHT]
@@ -184,6 +196,8 @@ class AdaptiveRest:
             values[_POSE_RIGHT] = both + (right - both) * f
             if fr < 1.0:
                 values[_LIDS] *= fr
+        if near < _FAMILIAR_WHOLE:
+            values[_WHOLE] *= near / _FAMILIAR_WHOLE
         return values
 
     def add(self, m: np.ndarray, angles: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> bool:

@@ -370,8 +370,9 @@ def test_new_aus_follow_their_deformation(face, geo, key) -> None:
 def test_an_unfamiliar_head_pose_holds_only_the_one_sided_part(face) -> None:
     """AdaptiveRest.hold: after 40 frames at yaw 0 and none at yaw 20, at yaw 20 the part of
     each left/right pair beyond the other side (smile, frown, jaw and mouth sideways, lids,
-    brows) is held (familiarity 0), the both-sided part and the other AUs are kept; at yaw 0 nothing
-    changes; the hold lifts as frames at the new pose come in."""
+    brows) is held (familiarity 0), the both-sided part and the other AUs are kept, except the
+    brow lowerer and the jaw drop, held whole (until 20 samples); a roll not seen yet holds
+    the lids; at yaw 0 nothing changes; the hold lifts as frames at the new pose come in."""
     from faced.retarget.baseline import AdaptiveRest
     from faced.retarget.measures import Measurer, as_complex
 
@@ -384,7 +385,7 @@ def test_an_unfamiliar_head_pose_holds_only_the_one_sided_part(face) -> None:
     v = np.zeros(au.N_AUS)
     v[au.AU_INDEX["AU12L"]], v[au.AU_INDEX["AU12R"]] = 0.6, 0.2
     v[au.AU_INDEX["MSL"]], v[au.AU_INDEX["AU43R"]], v[au.AU_INDEX["AU26"]] = 0.5, 0.8, 0.7
-    v[au.AU_INDEX["AU43L"]], v[au.AU_INDEX["AU1"]] = 0.3, 0.4
+    v[au.AU_INDEX["AU43L"]], v[au.AU_INDEX["AU1"]], v[au.AU_INDEX["AU4L"]] = 0.3, 0.4, 0.5
     assert rest.familiarity((0.0, 0.0, 25.0)) == 1.0          # roll: removed by the alignment
     same = rest.hold(v.copy(), (1.0, -1.0, 0.0))
     assert np.array_equal(same, v)
@@ -397,8 +398,10 @@ def test_an_unfamiliar_head_pose_holds_only_the_one_sided_part(face) -> None:
     assert held[au.AU_INDEX["AU12L"]] == pytest.approx(0.2) and held[au.AU_INDEX["AU12R"]] == pytest.approx(0.2)
     assert held[au.AU_INDEX["MSL"]] == 0.0
     assert held[au.AU_INDEX["AU43R"]] == pytest.approx(0.3) and held[au.AU_INDEX["AU43L"]] == pytest.approx(0.3)
-    assert held[au.AU_INDEX["AU1"]] == 0.4 and held[au.AU_INDEX["AU26"]] == 0.7
+    assert held[au.AU_INDEX["AU1"]] == 0.4
+    assert held[au.AU_INDEX["AU26"]] == 0.0 and held[au.AU_INDEX["AU4L"]] == 0.0   # two-sided, held whole
     for _ in range(5):
         rest.add(m, (20.0, 0.0, 0.0))
     half = rest.hold(v.copy(), (20.0, 0.0, 0.0))
     assert half[au.AU_INDEX["AU12L"]] == pytest.approx(0.2 + 0.4 * 0.5)
+    assert half[au.AU_INDEX["AU26"]] == pytest.approx(0.7 * 5 / 20)                 # 20 samples for the whole

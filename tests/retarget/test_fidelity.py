@@ -105,17 +105,18 @@ POSES = [(35, 0, 0), (-35, 0, 0), (0, 20, 0), (0, -20, 0), (0, 0, 30), (0, 0, -3
 def test_a_turned_neutral_face_stays_neutral(mediapipe_face) -> None:
     """The MediaPipe canonical face, neutral, 0.3 px tracker jitter: 3 s frontal (the
     adaptive neutral, no calibration), then each pose reached over 1 s and held for 1 s,
-    twice.  The second sweep (depths and pose leakage learned) meets issue 9's target:
-    every channel <= 0.1 (measured: <= 0.08).  The first sweep (nothing learned about this
-    head yet) stays <= 0.2 (measured: looking down 20 degrees reads browDown 0.15, a 35
-    degree turn mouthClose 0.13; docs/fidelity.md)."""
+    twice.  Both sweeps meet issue 9's target, every channel <= 0.1 while a pose is held
+    (measured: first sweep <= 0.08, mouthClose at a 35 degree turn; second <= 0.07).  On the
+    first sweep nothing is learned about this head yet: browDown and the jaw drop are held
+    at a head pose the rest window has not seen (looking down 20 degrees read browDown
+    0.13, a 35 degree turn mouthClose 0.13 before; docs/fidelity.md)."""
     rng = np.random.default_rng(5)
     rt = Retargeter(default_options())
     t = 0.0
     for _ in range(90):
         rt.update(Landmarks(shot(mediapipe_face, (0, 0, 0), rng, 0.3), 1.0, SIZE, t), t)
         t += 1 / RATE
-    for sweep, limit in enumerate((0.2, 0.1)):
+    for sweep, limit in enumerate((0.1, 0.1)):
         worst: dict[tuple, tuple[str, float]] = {}
         for target in POSES:
             for k in range(60):
