@@ -48,8 +48,10 @@ thread while another changes the sites (each change swaps in a new immutable tab
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from array import array
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from threading import get_ident
 from typing import Literal
 
 import numpy as np
@@ -139,7 +141,7 @@ class _Tables:
     edges: np.ndarray          # (4, E): ax, ay, bx, by
     owner: np.ndarray          # (2, E): sx, sy of the edge's cell
     start: np.ndarray          # (n,) index of each cell's first edge
-    grid: np.ndarray | None    # ((N-1)*(N-1), n, 4) corner weights per grid cell, or None
+    grid: np.ndarray | None    # ((N-1)*(N-1), 4, n) bilinear coefficients per grid cell, or None
     near: dict[int, tuple[int, ...]] | None = None   # grid cell -> sites within the refinement radius
 
 
@@ -260,20 +262,22 @@ class NaturalNeighbours:
     # ---- queries -------------------------------------------------------------------------
     def weights(self, x: float, y: float) -> np.ndarray:
         """One weight per site for the point ``(x, y)`` (clamped into the domain)."""
+        return self._query(x, y)
+
+    def _clamped(self, x: float, y: float) -> tuple[float, float]:
         if not (x == x and y == y):  # NaN: no point of the domain
             raise SiteError(f"the query point must be finite numbers; got ({x!r}, {y!r})")
-        t = self._tables
         x0, y0, x1, y1 = self.bounds
-        x = x0 if x < x0 else x1 if x > x1 else float(x)
-        y = y0 if y < y0 else y1 if y > y1 else float(y)
-        if t.grid is not None:
-            return self._grid_query(t, x, y)
-        n = len(t.sites)
-        if n == 0:
-            raise SiteError("no sites: add at least one site before asking for weights")
-        if n == 1:
-            return np.ones(1)
-        return self._exact_one(t, x, y)
+        return (x0 if x < x0 else x1 if x > x1 else float(x)), (y0 if y < y0 else y1 if y > y1 else float(y))
+
+    def _exact_query(self, t: _Tables) -> Callable[[float, float], np.ndarray]:
+        def query(x: float, y: float) -> np.ndarray:
+            x, y = self._clamped(x, y)
+            n = len(t.sites)
+            if n == 0:
+                raise SiteError("no sites: add at least one site before asking for weights")
+            return np.ones(1) if n == 1 else self._exact_one(t, x, y)
+        return query
 
     def weights_many(self, points: np.ndarray) -> np.ndarray:
         """Weights for many points at once: ``(M, 2)`` -> ``(M, n)``."""
@@ -285,7 +289,8 @@ class NaturalNeighbours:
         qx = np.clip(pts[:, 0], x0, x1)
         qy = np.clip(pts[:, 1], y0, y1)
         if t.grid is not None:
-            return np.array([self._grid_query(t, a, b) for a, b in zip(qx, qy)]).reshape(len(pts), -1)
+            query = self._query
+            return np.array([query(a, b) for a, b in zip(qx.tolist(), qy.tolist())]).reshape(len(pts), -1)
         return self._exact_chunked(t, qx, qy)
 
     # ---- internals -----------------------------------------------------------------------
@@ -313,11 +318,15 @@ class NaturalNeighbours:
         return sites.copy()
 
     def _build(self, sites: np.ndarray) -> _Tables:
+        """The tables of ``sites``, with the query that reads them (set together: a query
+        running while the sites change uses one table throughout)."""
         polys = clipped_cells(sites, self.bounds) if len(sites) else []
         common = (sites, *_edge_list(polys, sites))
         t = _Tables(*common, None)
         if self.method == "grid" and len(sites):
             t = _Tables(*common, self._build_grid(t), self._near_cells(sites))
+        self._query = self._grid_query(t) if t.grid is not None else self._exact_query(t)
+        self.weights = self._query  # type: ignore[method-assign,assignment]  # the method's work without its call
         return t
 
     def _near_cells(self, sites: np.ndarray) -> dict[int, tuple[int, ...]]:
@@ -348,40 +357,61 @@ class NaturalNeighbours:
         else:
             flat = self._exact_chunked(t, gx.ravel(), gy.ravel(), np.float32)
         w = flat.reshape(n_nodes, n_nodes, -1)          # [row = y index, col = x index, site]
-        corners = np.stack([w[:-1, :-1], w[:-1, 1:], w[1:, :-1], w[1:, 1:]], axis=3)
-        return np.ascontiguousarray(corners.reshape((n_nodes - 1) * (n_nodes - 1), -1, 4))
+        # per cell the bilinear blend a + b fx + c fy + d fx fy of its corner nodes
+        w00, w01, w10, w11 = w[:-1, :-1], w[:-1, 1:], w[1:, :-1], w[1:, 1:]
+        coef = np.stack([w00, w01 - w00, w10 - w00, (w11 - w10) - (w01 - w00)], axis=2)
+        return np.ascontiguousarray(coef.reshape((n_nodes - 1) * (n_nodes - 1), 4, -1))
 
-    def _grid_query(self, t: _Tables, x: float, y: float) -> np.ndarray:
-        """A table lookup and a bilinear blend (``x``, ``y`` inside the domain)."""
-        x0, y0, _, _ = self.bounds
-        sx, sy, last = self._grid_scale
-        u = (x - x0) * sx
-        v = (y - y0) * sy
-        c = int(u)
-        r = int(v)
-        if c >= last:
-            c = last - 1
-        if r >= last:
-            r = last - 1
-        fx = u - c
-        fy = v - r
-        gx = 1.0 - fx
-        gy = 1.0 - fy
-        cell = r * last + c
-        grid = t.grid
-        assert grid is not None  # only called for the grid method
-        w: np.ndarray = grid[cell].dot((gx * gy, fx * gy, gx * fy, fx * fy))
-        near = t.near
-        if near and cell in near:
-            # Close to a site the weights have a kink the bilinear blend rounds off: blend
-            # smoothly into the exact weights, so a point on a site gives exactly 1 there.
-            rad = self._refine_radius
-            d = min(((x - t.sites[i, 0]) ** 2 + (y - t.sites[i, 1]) ** 2) ** 0.5 for i in near[cell])
-            if d < rad:
-                a = 1.0 - d / rad
-                a = a * a * (3.0 - 2.0 * a)
-                exact = self._exact_one(t, x, y) if len(t.sites) > 1 else np.ones(1)
-                w = a * exact + (1.0 - a) * w
+    def _grid_query(self, t: _Tables) -> Callable[[float, float], np.ndarray]:
+        """A table lookup and a bilinear blend: plain floats for the cell arithmetic and
+        one small dot with the cell's (4, n) coefficients (a per-thread buffer holds the
+        four factors, so concurrent queries do not share it)."""
+        (x0, y0, x1, y1), (sx, sy, last) = self.bounds, self._grid_scale
+        top = last - 1
+        cells = list(t.grid if t.grid is not None else ())   # views, one per cell
+        near = t.near or {}
+        refine = [c in near for c in range(len(cells))]
+        clamped, refined = self._clamped, self._refined
+        buffers: dict[int, tuple[array[float], np.ndarray]] = {}
+
+        def buffer() -> tuple[array[float], np.ndarray]:
+            buf = array("d", (1.0, 0.0, 0.0, 0.0))
+            out = buffers[get_ident()] = (buf, np.frombuffer(buf))
+            return out
+
+        def query(x: float, y: float) -> np.ndarray:
+            x = float(x)
+            y = float(y)
+            if not (x0 <= x <= x1 and y0 <= y <= y1):
+                x, y = clamped(x, y)
+            u = (x - x0) * sx
+            v = (y - y0) * sy
+            c = int(u)
+            r = int(v)
+            if c > top:
+                c = top
+            if r > top:
+                r = top
+            fx = u - c
+            fy = v - r
+            cell = r * last + c
+            buf, factors = buffers.get(get_ident()) or buffer()
+            buf[1] = fx
+            buf[2] = fy
+            buf[3] = fx * fy
+            w: np.ndarray = factors.dot(cells[cell])
+            return refined(t, near[cell], x, y, w) if refine[cell] else w
+        return query
+
+    def _refined(self, t: _Tables, near: tuple[int, ...], x: float, y: float, w: np.ndarray) -> np.ndarray:
+        """Near a site, blended smoothly into the exact weights (1 on the site itself)."""
+        rad = self._refine_radius
+        d = min(((x - t.sites[i, 0]) ** 2 + (y - t.sites[i, 1]) ** 2) ** 0.5 for i in near)
+        if d < rad:
+            a = 1.0 - d / rad
+            a = a * a * (3.0 - 2.0 * a)
+            exact = self._exact_one(t, x, y) if len(t.sites) > 1 else np.ones(1)
+            w = a * exact + (1.0 - a) * w
         return w
 
     def _exact_chunked(self, t: _Tables, qx: np.ndarray, qy: np.ndarray,

@@ -271,3 +271,68 @@ def test_cells_tile_the_domain():
     nn = NaturalNeighbours(RANDOM_SITES, BOX)
     areas = [_area(c) for c in nn.cells()]
     assert sum(areas) == pytest.approx(4.0, abs=1e-12)
+
+
+# ---- the grid query against its definition ---------------------------------------------
+
+def _grid_reference(sites, res, pts):
+    """The grid method as defined: the table's node weights (built as the table is, in
+    float32), a bilinear blend of the four corners with factors (1-fx)(1-fy), fx(1-fy),
+    (1-fx)fy, fx fy, then the smoothstep blend into the exact weights near a site."""
+    grid = NaturalNeighbours(sites, BOX, method="grid", resolution=res)
+    exact = NaturalNeighbours(sites, BOX)
+    lin = np.linspace(-1.0, 1.0, res)
+    gx, gy = np.meshgrid(lin, lin)
+    nodes = grid._exact_chunked(grid._tables, gx.ravel(), gy.ravel(), np.float32).reshape(res, res, -1)
+    last = res - 1
+    rad = 2.5 * 2.0 / last
+    out = []
+    for x, y in pts:
+        u, v = (x + 1.0) * (last / 2.0), (y + 1.0) * (last / 2.0)
+        c, r = min(int(u), last - 1), min(int(v), last - 1)
+        fx, fy = u - c, v - r
+        corners = np.stack([nodes[r, c], nodes[r, c + 1], nodes[r + 1, c], nodes[r + 1, c + 1]], axis=1)
+        w = corners.dot(((1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy))
+        d = np.hypot(sites[:, 0] - x, sites[:, 1] - y).min()
+        if d < rad:
+            a = 1.0 - d / rad
+            a = a * a * (3.0 - 2.0 * a)
+            w = a * exact.weights(x, y) + (1.0 - a) * w
+        out.append(w)
+    return grid, np.array(out)
+
+
+@pytest.mark.parametrize("res", [16, 64])
+def test_grid_query_is_the_bilinear_blend_of_its_node_table(res):
+    pts = np.vstack([_query_points(400), [[-1.0, -1.0], [1.0, 1.0], [1.0, -0.3], [0.2, 1.0], [0.0, 0.0]]])
+    grid, ref = _grid_reference(EMOTION_SITES, res, pts)
+    got = np.array([grid.weights(x, y) for x, y in pts])
+    assert np.abs(got - ref).max() < 1e-12
+    np.testing.assert_allclose(grid.weights_many(pts), got, atol=0, rtol=0)
+    np.testing.assert_array_equal(grid.weights(5.0, -7.0), grid.weights(1.0, -1.0))   # clamped first
+
+
+def test_grid_queries_from_several_threads_at_once_give_the_single_thread_results():
+    import sys
+    import threading
+
+    grid = NaturalNeighbours(EMOTION_SITES, BOX, method="grid", resolution=64)
+    pts = _query_points(300)
+    want = np.array([grid.weights(x, y) for x, y in pts])
+    got: dict[int, np.ndarray] = {}
+
+    def run(k):
+        got[k] = np.array([grid.weights(x, y) for _ in range(5) for x, y in pts])
+
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)      # switch threads as often as the interpreter can
+    try:
+        ths = [threading.Thread(target=run, args=(k,)) for k in range(4)]
+        for th in ths:
+            th.start()
+        for th in ths:
+            th.join()
+    finally:
+        sys.setswitchinterval(old)
+    for k in range(4):
+        np.testing.assert_array_equal(got[k], np.tile(want, (5, 1)))
