@@ -41,6 +41,9 @@ class Ticker:
         self._last_t = 0.0
         self._seen: dict[str, float] = {}
         self._bad: set[str] = set()
+        #: per source: the (values, mask) arrays of its last sample that passed the check
+        #: (a sample's arrays are not changed once made, so the same arrays pass again)
+        self._good: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self._stats_n = stats_n
         #: per source: capture -> publish delay of each fresh sample, seconds
         self.delays: dict[str, Rolling] = {}
@@ -49,6 +52,11 @@ class Ticker:
         if sample is None:
             return None
         v, m = sample.values, sample.mask
+        name = src.name
+        good = self._good.get(name)
+        if good is not None and good[0] is v and good[1] is m and math.isfinite(sample.t) \
+                and math.isfinite(sample.confidence):
+            return sample
         ok = (isinstance(v, np.ndarray) and v.shape == _SHAPE and isinstance(m, np.ndarray) and m.shape == _SHAPE
               and math.isfinite(sample.t) and math.isfinite(sample.confidence))
         # one sum is finite exactly when every value is (weights and angles are far from
@@ -59,8 +67,8 @@ class Ticker:
                 sample = Sample(np.where(m, v, 0.0), m, sample.t, sample.confidence, sample.extra)
             else:
                 ok = False
-        name = src.name
         if not ok:
+            self._good.pop(name, None)
             self.counters.count("engine", "bad_samples")
             if name not in self._bad:
                 self._bad.add(name)
@@ -69,6 +77,8 @@ class Ticker:
         if name in self._bad:
             self._bad.discard(name)
             src.good_sample()
+        if sample.values is v:      # (not a cleared copy)
+            self._good[name] = (v, m)
         return sample
 
     def step(self, now: float, sources: Mapping[str, Any], sinks: Mapping[str, Any]) -> FusedFrame:
@@ -110,6 +120,7 @@ class Ticker:
 
     def forget(self, name: str) -> None:
         self._seen.pop(name, None)
+        self._good.pop(name, None)
         self.delays.pop(name, None)
 
 

@@ -105,23 +105,28 @@ class VmcSink(Sink):
     def _open(self) -> None:
         o: VmcOptions = self.options
         self._mapper = self.make_mapper()
-        self._targets = []
+        targets = []
         for i, t in enumerate(o.targets):
             host, port = parse_target(t, f"sinks.{self.name}.targets[{i}]")
             try:
-                info = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)[0]
+                targets.append(socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)[0])
             except socket.gaierror as err:
                 raise DeviceError(f"sinks.{self.name}.targets[{i}]: cannot resolve {t!r}: {err}") from err
-            self._targets.append(info)
-        self._socks: dict[int, socket.socket] = {}
-        for fam, *_ in self._targets:
-            if fam not in self._socks:
+        # one socket per target, connected once: a send then skips the address parsing and
+        # the kernel's route lookup of sendto
+        self._socks: list[socket.socket] = []
+        try:
+            for fam, _type, _proto, _canon, addr in targets:
                 s = socket.socket(fam, socket.SOCK_DGRAM)
+                self._socks.append(s)
                 s.setblocking(False)
-                self._socks[fam] = s
+                s.connect(addr)
+        except OSError as err:
+            self._close()
+            raise DeviceError(f"sinks.{self.name}.targets: cannot open a UDP socket to {addr!r}: {err}") from err
 
     def _close(self) -> None:
-        for s in self._socks.values():
+        for s in self._socks:
             s.close()
 
     def encode(self, frame: FusedFrame) -> bytes:
@@ -134,13 +139,15 @@ class VmcSink(Sink):
     def _send(self, frame: FusedFrame) -> bool:
         data = self.encode(frame)
         ok = True
-        for fam, _type, _proto, _canon, addr in self._targets:
+        for s in self._socks:
             try:
-                self._socks[fam].sendto(data, addr)
+                s.send(data)
             except (BlockingIOError, InterruptedError):
                 ok = False
             except ConnectionRefusedError:
-                # ICMP port unreachable from an earlier datagram: nobody listens yet; normal for UDP
+                # ICMP port unreachable from an earlier datagram (a connected UDP socket
+                # reports it on the next send, which is then not sent): nobody listened;
+                # normal for UDP, counted, and the error is cleared for the next frame
                 self.count("refused")
         return ok
 

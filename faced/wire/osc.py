@@ -220,11 +220,9 @@ class VmcEncoder:
             add(m, [len(m) - 28 + 4 * k for k in range(7)])
         raw = b"".join(parts)   # OSC pads every field to 4 bytes: the floats are whole words
         self._template = np.frombuffer(raw, dtype=">f4").copy()
-        words = np.asarray(offsets, dtype=np.intp) // 4
+        #: every float slot's word, in order: the time, one per name, 7 per bone
+        self.words = np.asarray(offsets, dtype=np.intp) // 4
         n = len(self.names)
-        self._t_word = int(words[0])
-        self._value_words = words[1:1 + n]
-        self._bone_words = words[1 + n:]
         self.n_floats = len(offsets)
         self._n = n
         self.size = len(raw)
@@ -232,8 +230,15 @@ class VmcEncoder:
     def encode(self, t: float, values: np.ndarray, bones: np.ndarray) -> bytes:
         """``values``: one per name; ``bones``: px py pz qx qy qz qw (Unity frame) per bone,
         as a (n_bones, 7) array or a flat sequence."""
+        slots = np.empty(self.n_floats)
+        slots[0] = t
+        slots[1:1 + self._n] = values
+        slots[1 + self._n:] = np.ravel(bones)
+        return self.encode_slots(slots)
+
+    def encode_slots(self, slots: np.ndarray) -> bytes:
+        """The bundle from every float slot at once, in :attr:`words` order (the time,
+        the values, the bones' 7 floats each): one copy of the template, one store."""
         buf = self._template.copy()
-        buf[self._t_word] = t
-        buf[self._value_words] = values
-        buf[self._bone_words] = np.ravel(bones)
+        buf[self.words] = slots
         return buf.tobytes()

@@ -171,13 +171,21 @@ class VmcMapper:
         self.bones = tuple(bones)
         self._encoder = VmcEncoder(names, bones=self.bones)
         self.size = self._encoder.size
-        self._floats = np.zeros((len(self.bones), 7))
+        n = len(names)
+        #: every float of the bundle in the encoder's slot order: t, the values, 7 per bone
+        self._slots = np.zeros(self._encoder.n_floats)
+        fl = self._slots[1 + n:].reshape(len(self.bones), 7)
         for i, name in enumerate(self.bones):
             r = base.bones[name]
-            self._floats[i, :3] = r.position
-            self._floats[i, 3:] = r.rotation
-        self._rest_rot = [base.bones[n].rotation for n in self.bones[:3]]
+            fl[i, :3] = r.position
+            fl[i, 3:] = r.rotation
+        self._n = n
+        k = 3 if eyes else 1
+        #: the slots of the animated bones' rotations (Head, then the eyes), 4 each
+        self._rot_slots = (1 + n + 7 * np.arange(k)[:, None] + np.arange(3, 7)).ravel()
+        self._rest_rot = [base.bones[b].rotation for b in self.bones[:k]]
         self._eye_angles = [0.0, 0.0, 0.0, 0.0]   # yaw/pitch left, yaw/pitch right (degrees)
+        self._eye_rots: tuple[list[float], list[float]] | None = None  # (angles, their rotations)
         self._last_mono: float | None = None
 
     @property
@@ -186,28 +194,39 @@ class VmcMapper:
         a = self._eye_angles
         return (a[0], a[1], a[2], a[3])
 
-    def _update_eyes(self, frame: FusedFrame) -> None:
-        v = frame.values
+    def _update_eyes(self, frame: FusedFrame, gaze: list[float]) -> None:
         if frame.gaze_known:
-            self._eye_angles = [v.item(_G), v.item(_G + 1), v.item(_G + 2), v.item(_G + 3)]
+            self._eye_angles = gaze
         elif self._last_mono is not None:
             dt = max(0.0, frame.mono - self._last_mono)
             k = math.exp(-dt / self.ease_s) if self.ease_s > 0 else 0.0
             self._eye_angles = [a * k for a in self._eye_angles]
 
+    def _rotations(self, head: Quat, eyes: bool) -> list[float]:
+        """The animated bones' rotations in Unity's frame, flat, each rest rotation
+        composed before the animation."""
+        to_unity, rest = channels.gltf_to_unity_quat, self._rest_rot
+        rots = list(quat_mul(rest[0], to_unity(head)))
+        if eyes:
+            a = self._eye_angles
+            cached = self._eye_rots
+            if cached is None or cached[0] != a:      # at rest the eyes do not change
+                quat = channels.euler_to_quat
+                cached = self._eye_rots = (a, [*quat_mul(rest[1], to_unity(quat(a[0], a[1], 0.0))),
+                                               *quat_mul(rest[2], to_unity(quat(a[2], a[3], 0.0)))])
+            rots += cached[1]
+        return rots
+
     def encode(self, frame: FusedFrame) -> bytes:
         if self.t0 is None:
             self.t0 = frame.mono
         v = frame.values
-        quat, to_unity = channels.euler_to_quat, channels.gltf_to_unity_quat
-        rest = self._rest_rot
-        rots = [quat_mul(rest[0], to_unity(quat(v.item(_NA), v.item(_NA + 1), v.item(_NA + 2))))]
+        pose = v[_NA:_G + 4].tolist()      # yaw, pitch, roll, then the gaze angles
         if self.eyes:
-            self._update_eyes(frame)
-            a = self._eye_angles
-            rots += (quat_mul(rest[1], to_unity(quat(a[0], a[1], 0.0))),
-                     quat_mul(rest[2], to_unity(quat(a[2], a[3], 0.0))))
-        fl = self._floats
-        fl[:len(rots), 3:] = rots
+            self._update_eyes(frame, pose[3:])
+        slots = self._slots
+        slots[0] = frame.mono - self.t0
+        slots[1:1 + self._n] = self._weights(v[:_NA])
+        slots[self._rot_slots] = self._rotations(channels.euler_to_quat(pose[0], pose[1], pose[2]), self.eyes)
         self._last_mono = frame.mono
-        return self._encoder.encode(frame.mono - self.t0, self._weights(v[:_NA]), fl)
+        return self._encoder.encode_slots(slots)

@@ -196,3 +196,37 @@ def test_nan_samples_are_dropped_and_the_source_recovers(engine):
     assert np.isfinite(frame.values).all()
     assert frame.weights()["jawOpen"] == pytest.approx(0.7)
     assert src.health()["state"] == "ok"
+
+
+class _ReusingSource(Source):
+    """Hands out the same arrays tick after tick (as a constant source does): good ones,
+    bad ones, or the good ones again with a bad time."""
+
+    kind = "reuse"
+    GOOD = Sample.from_weights({"jawOpen": 0.4}, 0.0)
+    BAD = Sample.from_weights({"jawOpen": float("nan")}, 0.0)
+    which = "good"
+
+    def _sample_at(self, now: float) -> Sample | None:
+        base = self.BAD if self.which == "bad" else self.GOOD
+        return Sample(base.values, base.mask, float("nan") if self.which == "bad_t" else now)
+
+
+def test_a_sample_reusing_checked_arrays_is_still_checked_after_a_bad_one(engine):
+    src = _ReusingSource("reuse")
+    src.start()
+    with engine.lock:
+        engine.sources["reuse"] = src
+        engine.fusion.set_layers([*engine.fusion.layers, Layer("reuse", priority=900, fade_ms=0)])
+    bad = engine.counters.snapshot().get("engine", {}).get("bad_samples", 0)
+    for k, (which, state, jaw) in enumerate([("good", "ok", 0.4), ("good", "ok", 0.4), ("bad", "error", None),
+                                            ("good", "ok", 0.4), ("bad_t", "error", None), ("good", "ok", 0.4)]):
+        src.which = which
+        frame = engine.tick(5.0 + 0.1 * k)
+        assert np.isfinite(frame.values).all()
+        assert src.health()["state"] == state, which
+        if jaw is not None:
+            assert frame.weights()["jawOpen"] == pytest.approx(jaw)
+        else:
+            assert frame.alphas["reuse"] == 0.0       # dropped: the layer is off (fade 0)
+    assert engine.counters.snapshot()["engine"]["bad_samples"] == bad + 2

@@ -111,3 +111,41 @@ def test_time_counts_from_the_first_frame():
     second = OscBundle(m.encode(frame(50.5)))
     t = [next(x.params[0] for x in b if x.address == "/VMC/Ext/T") for b in (first, second)]
     assert t == [0.0, 0.5]
+
+
+def _reference_bundle(m: VmcMapper, fr: FusedFrame, eyes: tuple[float, ...]) -> bytes:
+    """The bundle spelled message by message with the generic OSC encoder (faced.wire.osc
+    message/bundle): what the prepared layout must equal byte for byte."""
+    from faced.wire import osc
+
+    v = fr.values
+    rest = m.rest.bones
+    head = channels.gltf_to_unity_quat(channels.euler_to_quat(*v[channels.HEAD_SLICE].tolist()))
+    rots = {"Head": quat_mul(rest["Head"].rotation, head)}
+    if m.eyes:
+        for bone, (yaw, pitch) in (("LeftEye", eyes[:2]), ("RightEye", eyes[2:])):
+            q = channels.gltf_to_unity_quat(channels.euler_to_quat(yaw, pitch, 0.0))
+            rots[bone] = quat_mul(rest[bone].rotation, q)
+    msgs = [osc.message("/VMC/Ext/OK", 1), osc.message("/VMC/Ext/T", fr.mono - m.t0)]
+    msgs += [osc.message("/VMC/Ext/Blend/Val", n, float(x))
+             for n, x in zip(profiles.load("arkit").outputs, v[:channels.N_ARKIT])]
+    msgs.append(osc.message("/VMC/Ext/Blend/Apply"))
+    for bone in m.bones:
+        r = rest[bone]
+        msgs.append(osc.message("/VMC/Ext/Bone/Pos", bone, *map(float, r.position), *rots.get(bone, r.rotation)))
+    return osc.bundle(msgs)
+
+
+@pytest.mark.parametrize("kw", [{}, {"body": True}, {"eyes": False},
+                                {"rest": RestPose({"Head": BoneRest((0.0, 0.1, 0.0), (0.0, 0.38268343, 0.0, 0.92387953)),
+                                                   "LeftEye": BoneRest((-0.03, 0.04, 0.0), (0.1, 0.0, 0.0, 0.99498744))})}])
+def test_bundles_equal_the_generic_encoding_byte_for_byte(kw):
+    rng = np.random.default_rng(5)
+    m = mapper(t0=0.0, ease_s=0.0, **kw)   # no easing: gaze lost means eyes at rest at once
+    for k in range(40):
+        known = k % 3 != 2
+        gaze = tuple(rng.uniform(-30, 30, 4)) if known else None
+        fr = frame(0.1 * k, gaze, **dict(zip(channels.ARKIT_NAMES, rng.uniform(0, 1, 52))),
+                   headYaw=rng.uniform(-40, 40), headPitch=rng.uniform(-30, 30), headRoll=float(k % 2) * 10.0)
+        eyes = gaze if gaze is not None else (0.0, 0.0, 0.0, 0.0)
+        assert m.encode(fr) == _reference_bundle(m, fr, eyes), k
