@@ -136,9 +136,11 @@ def _reference_bundle(m: VmcMapper, fr: FusedFrame, eyes: tuple[float, ...]) -> 
     return osc.bundle(msgs)
 
 
-@pytest.mark.parametrize("kw", [{}, {"body": True}, {"eyes": False},
-                                {"rest": RestPose({"Head": BoneRest((0.0, 0.1, 0.0), (0.0, 0.38268343, 0.0, 0.92387953)),
-                                                   "LeftEye": BoneRest((-0.03, 0.04, 0.0), (0.1, 0.0, 0.0, 0.99498744))})}])
+_TURNED = RestPose({"Head": BoneRest((0.0, 0.1, 0.0), (0.0, 0.38268343, 0.0, 0.92387953)),
+                    "LeftEye": BoneRest((-0.03, 0.04, 0.0), (0.1, 0.0, 0.0, 0.99498744))})
+
+
+@pytest.mark.parametrize("kw", [{}, {"body": True}, {"eyes": False}, {"rest": _TURNED}])
 def test_bundles_equal_the_generic_encoding_byte_for_byte(kw):
     rng = np.random.default_rng(5)
     m = mapper(t0=0.0, ease_s=0.0, **kw)   # no easing: gaze lost means eyes at rest at once
