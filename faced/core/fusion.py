@@ -48,6 +48,9 @@ _REGION_ONEHOT[channels.REGION_OF, np.arange(_N)] = 1.0
 _LOWER, _UPPER = channels.LOWER, channels.UPPER
 _OVERRIDE, _ADDITIVE, _AUDIOVISUAL = 0, 1, 2
 _MODES = {"override": _OVERRIDE, "additive": _ADDITIVE, "audiovisual": _AUDIOVISUAL}
+#: numpy's clip ufunc: one call where np.maximum + np.minimum make two (np.clip itself
+#: adds Python-level checks per call); the same values, NaN passed through as they do
+_clip: Any = getattr(np, "_core", np).umath.clip
 
 
 @dataclass(frozen=True)
@@ -99,68 +102,42 @@ LAYER_KEYS = ("enabled", "priority", "mode", "weight", "mask", "fade_ms", "stale
 
 
 class _LayerState:
-    __slots__ = (
-        "_b_alpha",
-        "_b_values",
-        "_keep",
-        "_key",
-        "_vw",
-        "_w",
-        "_w_alpha",
-        "alpha",
-        "full",
-        "last_t",
-        "m",
-        "mask",
-        "mf",
-        "touched",
-        "values",
-    )
+    """A layer's fade state and what its blend needs, prepared: the effective mask (the
+    layer's AND the sample's, as bools and floats, with the regions it touches) while
+    both mask arrays hold, and ``(1 - w, values * w)`` with ``w = alpha * mask`` while
+    alpha and the values array hold (a sample's arrays are not changed once made; a
+    constant source reuses its arrays tick after tick)."""
+
+    __slots__ = ("alpha", "b_alpha", "b_values", "full", "keep", "key_layer", "key_sample", "last_t", "m",
+                 "mask", "mf", "touched", "values", "vw")
 
     def __init__(self) -> None:
         self.alpha = 0.0
         self.values = np.zeros(_N)
         self.mask = np.zeros(_N, dtype=bool)
         self.last_t: float | None = None
-        self._key: tuple[int, int] | None = None
-        self._w_alpha = -1.0
-        self._w = np.zeros(_N)
-        self._b_alpha = -1.0
-        self._b_values: np.ndarray | None = None
-        self._keep = self._vw = self._w
-
-    def weights(self, a: float) -> np.ndarray:
-        """Per-channel blend weights ``w = a * mask`` (cached while ``a`` and the masks hold)."""
-        if a != self._w_alpha:
-            self._w = self.mf * a
-            self._w_alpha = a
-        return self._w
-
-    def blend(self, a: float) -> tuple[np.ndarray, np.ndarray]:
-        """``(1 - w, values * w)``: a blend is then ``out * (1 - w) + values * w``.  Cached
-        while ``a``, the masks and the values array hold (a sample's arrays are not changed
-        once pushed; a constant source reuses its arrays tick after tick)."""
-        if a != self._b_alpha or self.values is not self._b_values:
-            w = self.weights(a)
-            self._keep = 1.0 - w
-            self._vw = self.values * w
-            self._b_alpha = a
-            self._b_values = self.values
-        return self._keep, self._vw
+        self.key_layer: np.ndarray | None = None
+        self.key_sample: np.ndarray | None = None
+        self.b_alpha = -1.0
+        self.b_values: np.ndarray | None = None
+        self.keep = self.vw = self.values
 
     def effective(self, layer_mask: np.ndarray) -> None:
-        """Cache the layer's effective mask (layer mask AND sample mask), as bools, as
-        floats, the regions it touches and whether it covers everything; recomputed only
-        when either mask array changes (sources usually reuse theirs)."""
-        key = (id(layer_mask), id(self.mask))
-        if key == self._key:
-            return
-        self._key = key
+        """Recompute the effective mask (called when either mask array changed)."""
+        self.key_layer, self.key_sample = layer_mask, self.mask
         self.m = layer_mask & self.mask
         self.mf = self.m.astype(float)
         self.touched = np.flatnonzero(_REGION_ONEHOT @ self.mf).tolist()
         self.full = bool(self.m.all())
-        self._w_alpha = self._b_alpha = -1.0
+        self.b_alpha = -1.0
+
+    def blend(self, a: float) -> None:
+        """Recompute ``keep = 1 - w`` and ``vw = values * w`` for strength ``a``."""
+        w = self.mf * a
+        self.keep = 1.0 - w
+        self.vw = self.values * w
+        self.b_alpha = a
+        self.b_values = self.values
 
 
 @dataclass(slots=True)
@@ -236,16 +213,18 @@ class Fusion:
         alphas: dict[str, float] = {}
         active: dict[str, bool] = {}
         get = samples.get
+        multiply, add, clip = np.multiply, np.add, _clip
         for i, name, st, enabled, stale_s, fade_s, weight, mode, channel_mask in self._plan:
             sample = get(name)
             is_active = enabled and sample is not None and (now - sample.t) <= stale_s
             if is_active:
                 assert sample is not None
-                if sample.t != st.last_t or sample.values is not st.values:
+                if sample.values is not st.values or sample.t != st.last_t:
                     st.values = sample.values
                     st.mask = sample.mask
                     st.last_t = sample.t
-                target = weight * min(1.0, max(0.0, float(sample.confidence)))
+                conf = float(sample.confidence)
+                target = weight if conf >= 1.0 else weight * conf if conf > 0.0 else 0.0
             else:
                 target = 0.0
             a = st.alpha
@@ -259,39 +238,41 @@ class Fusion:
             alphas[name] = a
             active[name] = is_active
             if mode == _AUDIOVISUAL and is_active:     # lip-sync x webcam (core/avfusion.py)
-                st.effective(channel_mask)
+                if st.key_layer is not channel_mask or st.key_sample is not st.mask:
+                    st.effective(channel_mask)
                 out = avfusion.fuse_layer(out, sample, st.m, a, samples)  # type: ignore[arg-type]
                 masks.append(st.m)
                 continue
             if a <= 0.0:
                 continue
-            st.effective(channel_mask)
+            if st.key_layer is not channel_mask or st.key_sample is not st.mask:
+                st.effective(channel_mask)
             touched = st.touched
             if not touched:
                 continue
-            v = st.values
             if mode == _OVERRIDE:
                 if a >= 1.0:
                     if st.full:
-                        out = v.copy()
+                        out = st.values.copy()
                     else:
-                        np.copyto(out, v, where=st.m)
+                        np.copyto(out, st.values, where=st.m)
                 else:
-                    keep, vw = st.blend(a)
-                    np.multiply(out, keep, out=out)
-                    np.add(out, vw, out=out)
+                    if a != st.b_alpha or st.values is not st.b_values:
+                        st.blend(a)
+                    multiply(out, st.keep, out=out)
+                    add(out, st.vw, out=out)
                 for r in touched:
                     drv_over[r] = i
             else:
-                np.add(out, st.blend(a)[1], out=out)
-                np.maximum(out, _LOWER, out=out)
-                np.minimum(out, _UPPER, out=out)
+                if a != st.b_alpha or st.values is not st.b_values:
+                    st.blend(a)
+                add(out, st.vw, out=out)
+                clip(out, _LOWER, _UPPER, out=out)
                 for r in touched:
                     drv_add[r] = i
             masks.append(st.m)
         covered = self._covered(masks)
-        np.maximum(out, _LOWER, out=out)
-        np.minimum(out, _UPPER, out=out)
+        clip(out, _LOWER, _UPPER, out=out)
         names = self._names
         drivers = {r: (names[o] if o >= 0 else (names[d] if d >= 0 else None))
                    for r, o, d in zip(channels.REGION_NAMES, drv_over, drv_add)}

@@ -84,24 +84,31 @@ class Ticker:
     def step(self, now: float, sources: Mapping[str, Any], sinks: Mapping[str, Any]) -> FusedFrame:
         samples: dict[str, Sample | None] = {}
         capture: float | None = None
+        seen, checked = self._seen, self._checked
+        extra: dict[str, Any] = {}
         for name, src in sources.items():
             if not src.started:
                 continue
-            s = self._checked(src, src.sample(now))
-            samples[name] = s
-            if s is not None and self._seen.get(name) != s.t:
+            s = samples[name] = checked(src, src.sample(now))
+            if s is None:
+                continue
+            if s.extra:
+                extra[name] = s.extra
+            t = s.t
+            if seen.get(name) != t:
                 # a sample this engine has not published yet: its capture -> publish delay
-                self._seen[name] = s.t
-                if s.t < now:  # pushed from a capture (computed samples carry t == now)
+                seen[name] = t
+                if t < now:  # pushed from a capture (computed samples carry t == now)
                     d = self.delays.get(name)
                     if d is None:
                         d = self.delays[name] = Rolling(self._stats_n)
-                    d.add(now - s.t)
-                    if capture is None or s.t > capture:
-                        capture = s.t
+                    d.add(now - t)
+                    if capture is None or t > capture:
+                        capture = t
         result = self.fusion.step(now, samples)
-        extra = {n: s.extra for n, s in samples.items() if s is not None and s.extra
-                 and result.alphas.get(n, 0.0) > 0.0}
+        if extra:   # only the layers that show
+            alphas = result.alphas
+            extra = {n: e for n, e in extra.items() if alphas.get(n, 0.0) > 0.0}
         self.seq += 1
         t = self.wallclock()
         if t < self._last_t:  # the wall clock was set back: keep t monotonic for receivers

@@ -80,7 +80,9 @@ class Sink:
                 self._last_error = msg
                 log.warning("sink %s (%s): %s", self.name, self.kind, msg)
             return
-        self.count("frames" if sent is not False else "dropped")
+        # only the publishing thread (under the engine's lock) writes these two counters,
+        # and health() copies the map under the lock: no lock per frame
+        self._counters["frames" if sent is not False else "dropped"] += 1
 
     def prepare_status(self, status: dict[str, Any]) -> None:
         """Encode ``status`` now, off the tick thread (the engine calls it where it builds

@@ -107,6 +107,20 @@ class _FrameLayout:
 
 _LAYOUT = _FrameLayout()
 _local = threading.local()
+_MEMO: list[tuple[Any, list[float], tuple[float, float, float, float]]] = [(None, [], (0.0, 0.0, 0.0, 1.0))]
+
+
+def frame_floats(frame: FusedFrame) -> tuple[list[float], tuple[float, float, float, float]]:
+    """The frame's channel values as Python floats and its head quaternion (glTF frame),
+    made once per frame for every encoder that asks (msgpack, VMC): the newest frame's
+    are kept (a published frame's arrays are not changed)."""
+    memo = _MEMO[0]
+    if memo[0] is frame:
+        return memo[1], memo[2]
+    v = frame.values.tolist()
+    q = channels.euler_to_quat(v[_H], v[_H + 1], v[_H + 2])
+    _MEMO[0] = (frame, v, q)
+    return v, q
 
 
 def _packer() -> msgpack.Packer:
@@ -125,15 +139,15 @@ def _fast_body(frame: FusedFrame, include_extra: bool) -> bytes | None:
     if v.dtype.kind != "f" or v.shape != (channels.N_CHANNELS,):
         return None
     lay, p = _LAYOUT, _packer()
-    floats = v[:_N_ARKIT + 3].tolist()
-    floats += channels.euler_to_quat(floats[_H], floats[_H + 1], floats[_H + 2])
+    vals, quat = frame_floats(frame)
     args = list(lay.args)
-    args[1::2] = floats
+    args[1:2 * _G:2] = vals[:_G]
+    args[2 * _G + 1::2] = quat
     head = [("v", PROTOCOL_VERSION), ("seq", frame.seq), ("t", frame.t)]
     tail: list[tuple[str, Any]] = [("sources", {"regions": frame.drivers, "alpha": frame.alphas})]
     if frame.gaze_known:
-        tail.append(("gaze", {"left": {"yaw": v.item(_G), "pitch": v.item(_G + 1)},
-                              "right": {"yaw": v.item(_G + 2), "pitch": v.item(_G + 3)}}))
+        tail.append(("gaze", {"left": {"yaw": vals[_G], "pitch": vals[_G + 1]},
+                              "right": {"yaw": vals[_G + 2], "pitch": vals[_G + 3]}}))
     cap = frame.capture_mono
     if cap is not None:
         tail += (("capture_mono", cap), ("delay_ms", (frame.mono - cap) * 1000.0))
@@ -175,4 +189,4 @@ def decode(parts: list[bytes]) -> tuple[str, dict[str, Any]]:
     return topic, body
 
 
-__all__ = ["TOPIC_FRAME", "TOPIC_STATUS", "frame_map", "pack", "encode_frame", "encode_status", "decode"]
+__all__ = ["TOPIC_FRAME", "TOPIC_STATUS", "frame_floats", "frame_map", "pack", "encode_frame", "encode_status", "decode"]

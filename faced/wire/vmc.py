@@ -31,6 +31,7 @@ import numpy as np
 
 from faced import channels
 from faced.core.frame import FusedFrame
+from faced.wire.frames import frame_floats
 from faced.wire.osc import VmcEncoder
 
 __all__ = ["BoneRest", "RestPose", "TEMPLATE_HUMANOID", "DEFAULT_REST", "FACE_BONES", "BODY_BONES",
@@ -220,13 +221,12 @@ class VmcMapper:
     def encode(self, frame: FusedFrame) -> bytes:
         if self.t0 is None:
             self.t0 = frame.mono
-        v = frame.values
-        pose = v[_NA:_G + 4].tolist()      # yaw, pitch, roll, then the gaze angles
+        vals, head = frame_floats(frame)   # shared with the msgpack encoder of this frame
         if self.eyes:
-            self._update_eyes(frame, pose[3:])
+            self._update_eyes(frame, vals[_G:_G + 4])
         slots = self._slots
         slots[0] = frame.mono - self.t0
-        slots[1:1 + self._n] = self._weights(v[:_NA])
-        slots[self._rot_slots] = self._rotations(channels.euler_to_quat(pose[0], pose[1], pose[2]), self.eyes)
+        slots[1:1 + self._n] = self._weights(frame.values[:_NA])
+        slots[self._rot_slots] = self._rotations(head, self.eyes)
         self._last_mono = frame.mono
         return self._encoder.encode_slots(slots)
