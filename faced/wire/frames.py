@@ -189,4 +189,5 @@ def decode(parts: list[bytes]) -> tuple[str, dict[str, Any]]:
     return topic, body
 
 
-__all__ = ["TOPIC_FRAME", "TOPIC_STATUS", "frame_floats", "frame_map", "pack", "encode_frame", "encode_status", "decode"]
+__all__ = ["TOPIC_FRAME", "TOPIC_STATUS", "frame_floats", "frame_map", "pack", "encode_frame", "encode_status",
+           "decode"]
