@@ -110,13 +110,15 @@ def bench_tick(n: int) -> list[dict]:
 
     eng, peer = _tick_engine()
     t = time.monotonic()
-    ticks = []
+    ticks, cpu = [], []
     for _ in range(n):
         t += 1 / 60
         eng.prepare_status(t)  # (untimed) once a second; the tick below then sends it
+        c0 = time.thread_time()
         t0 = time.perf_counter()
         eng.tick(t)
         ticks.append(time.perf_counter() - t0)
+        cpu.append(time.thread_time() - c0)
     assert sum(1 for lay in eng.fusion.layers if lay.enabled) == 6
     fus, enc_m, enc_v, send_z, send_v = [], [], [], [], []
     zmq_sink, vmc = eng.sinks["zmq"], eng.sinks["vmc"]
@@ -146,6 +148,9 @@ def bench_tick(n: int) -> list[dict]:
     peer.wait()
     return [summary(ticks, name="tick: 6 sources fused + zmq + vmc published"),
             calibration(n),
+            # the same ticks' CPU time on this thread: without the time other threads and
+            # processes (the peer woken by the sends, other load) take this core meanwhile
+            summary(cpu, name="  the same ticks, this thread's CPU time"),
             summary(fus, name="  fusion.step (6 active layers)"),
             summary(enc_m, name="  msgpack frame encode"),
             summary(enc_v, name="  VMC bundle encode (52 Blend/Val)"),
