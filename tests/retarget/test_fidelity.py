@@ -459,3 +459,29 @@ def test_a_smile_at_a_new_head_pose_still_reads(mediapipe_face, geo) -> None:
         t += 1 / RATE
         both.append((res.weights["mouthSmileLeft"], res.weights["mouthSmileRight"]))
     assert np.mean([min(b) for b in both]) >= 0.15, both
+
+
+def test_a_frown_at_a_new_head_pose_reads_once_the_pose_is_familiar(mediapipe_face, geo) -> None:
+    """browDown is held whole at a head pose the rest window has not seen (the first pose
+    sweep read it on a neutral face looking down).  The cost, measured: the canonical face
+    3 s frontal and neutral, then turned 25 degrees and frowning (brows 0.12 ES lower).
+    Its first frames at the new pose read browDown <= 0.2 (measured 0.07; 0.68-0.72 without
+    the hold), and within 0.8 s the frown reads >= 0.4 on both brows (0.5-0.6).  (Held on
+    for a whole second at a pose never seen before, the frown is then learned as that pose's
+    leakage and fades, with or without the hold: docs/fidelity.md, round 3.)"""
+    rng = np.random.default_rng(4)
+    rt = Retargeter(default_options(filters=FilterOptions(enabled=False, fade_in_ms=0, fade_out_ms=0)))
+    t = 0.0
+    for _ in range(90):
+        rt.update(Landmarks(shot(mediapipe_face, (0, 0, 0), rng, 0.3), 1.0, SIZE, t), t)
+        t += 1 / RATE
+    turned = shot(mediapipe_face, (25, 0, 0))
+    frown = turned.copy()
+    frown[17:27] += 0.12 * geo.fapu(turned)["ES"] * geo.down(turned)
+    seen = []
+    for _ in range(25):
+        res = rt.update(Landmarks(frown + rng.normal(0, 0.3, frown.shape), 1.0, SIZE, t), t)
+        t += 1 / RATE
+        seen.append(min(res.weights["browDownLeft"], res.weights["browDownRight"]))
+    assert max(seen[:3]) <= 0.2, seen
+    assert max(seen[-5:]) >= 0.4, seen
