@@ -20,8 +20,10 @@ Start-up: in its own process (``isolate = true``, the default) the source starts
 once, reports ``waiting`` / ``loading the face model`` while the processing thread
 loads the tracker's model (dlib: ~1-1.6 s, holding that process's GIL), then opens the
 camera; the daemon publishes its other layers meanwhile.  In the daemon's process
-(``isolate = false``) the model loads in ``start``, before the tick loop runs, since a
-load on a thread would hold the daemon's GIL and stall its ticks.
+(``isolate = false``) the same happens when the tracker's load holds the GIL only briefly
+(``Tracker.prepare_background_load``: dlib with the compiled fit's C library); otherwise
+the model loads in ``start``, before the tick loop runs, since a load on a thread would
+hold the daemon's GIL and stall its ticks.
 
 Commands: ``calibrate`` (re-capture the neutral face from the next frames), ``state``
 (the health map), ``reset`` (forget the tracked face).
@@ -169,7 +171,8 @@ class WebcamSource(Source):
             self._retargeter = Retargeter(o.retarget)
             self._preflight()
             if self._replay_only or o.video or self._camera_present():
-                if self.context.isolated and not self._replay_only:
+                if not self._replay_only and (self.context.isolated or tracker_class(
+                        o.tracker, "tracker").prepare_background_load(o.tracker_options())):
                     self._load_later = True      # the processing thread loads it (_load)
                 else:
                     self._tracker = self._make_tracker()

@@ -94,6 +94,13 @@ class Tracker:
             self.stats.faces += 1
         return lm
 
+    @classmethod
+    def prepare_background_load(cls, options: Any = None) -> bool:
+        """Import what building a tracker needs (on the calling thread) and say whether
+        the rest of the build can run on a thread beside the daemon's ticks without
+        holding the GIL for long.  False here: build it before the ticks."""
+        return False
+
     def reset(self) -> None:
         """Forget any face followed so far (the next frame runs a full detection)."""
         self._reset()
