@@ -107,20 +107,21 @@ class _FrameLayout:
 
 _LAYOUT = _FrameLayout()
 _local = threading.local()
-_MEMO: list[tuple[Any, list[float], tuple[float, float, float, float]]] = [(None, [], (0.0, 0.0, 0.0, 1.0))]
+_MEMO: list[tuple[Any, Any, list[float], tuple[float, float, float, float]]] = [(None, None, [], (0, 0, 0, 1.0))]
 
 
 def frame_floats(frame: FusedFrame) -> tuple[list[float], tuple[float, float, float, float]]:
     """The frame's channel values as Python floats and its head quaternion (glTF frame),
-    made once per frame for every encoder that asks (msgpack, VMC): the newest frame's
-    are kept (a published frame's arrays are not changed)."""
+    made once per frame for every encoder that asks (msgpack, VMC): kept for the newest
+    frame and its values array (a published frame's arrays are not changed in place)."""
     memo = _MEMO[0]
-    if memo[0] is frame:
-        return memo[1], memo[2]
-    v = frame.values.tolist()
-    q = channels.euler_to_quat(v[_H], v[_H + 1], v[_H + 2])
-    _MEMO[0] = (frame, v, q)
-    return v, q
+    v = frame.values
+    if memo[0] is frame and memo[1] is v:
+        return memo[2], memo[3]
+    floats = v.tolist()
+    q = channels.euler_to_quat(floats[_H], floats[_H + 1], floats[_H + 2])
+    _MEMO[0] = (frame, v, floats, q)
+    return floats, q
 
 
 def _packer() -> msgpack.Packer:
