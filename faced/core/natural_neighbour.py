@@ -48,10 +48,10 @@ thread while another changes the sites (each change swaps in a new immutable tab
 
 from __future__ import annotations
 
+import threading
 from array import array
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from threading import get_ident
 from typing import Literal
 
 import numpy as np
@@ -372,12 +372,7 @@ class NaturalNeighbours:
         near = t.near or {}
         refine = [c in near for c in range(len(cells))]
         clamped, refined = self._clamped, self._refined
-        buffers: dict[int, tuple[array[float], np.ndarray]] = {}
-
-        def buffer() -> tuple[array[float], np.ndarray]:
-            buf = array("d", (1.0, 0.0, 0.0, 0.0))
-            out = buffers[get_ident()] = (buf, np.frombuffer(buf))
-            return out
+        local = threading.local()                       # per thread: the four factors
 
         def query(x: float, y: float) -> np.ndarray:
             x = float(x)
@@ -395,7 +390,12 @@ class NaturalNeighbours:
             fx = u - c
             fy = v - r
             cell = r * last + c
-            buf, factors = buffers.get(get_ident()) or buffer()
+            try:
+                buf, factors = local.factors
+            except AttributeError:
+                buf = array("d", (1.0, 0.0, 0.0, 0.0))
+                factors = np.frombuffer(buf)
+                local.factors = buf, factors
             buf[1] = fx
             buf[2] = fy
             buf[3] = fx * fy
