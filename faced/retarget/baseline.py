@@ -72,8 +72,9 @@ _ANGLE_UNIT = 30.0
 _NEAR_BINS = 3
 _FAMILIAR = 10.0
 _HIST_DEG = 90
-#: the lids also wait for a familiar roll: dlib's lid points at an in-plane tilt it has not
-#: seen on this person read a one-sided blink (carphone, roll 24-28 deg for the first time)
+#: the lids also wait for a familiar roll (within this many degrees): dlib's lid points at an
+#: in-plane tilt not seen yet on this person read a blink on both eyes (carphone, his roll
+#: past 24 degrees for the first time: 0.46, MediaPipe <= 0.02)
 _ROLL_BINS = 6
 
 

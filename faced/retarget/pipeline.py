@@ -112,6 +112,7 @@ class Retargeter:
         self._turned = 0
         self._frames_since_rest = 0
         self._counters: dict[str, int] = {}
+        self._implausible: tuple[str, ...] = ()        # the frame's held regions (RetargetResult)
         self._note_load = ""
         if o.neutral.load_at_start:
             try:
@@ -204,7 +205,7 @@ class Retargeter:
         """Process one frame.  ``lm`` None means no face; ``frame`` (BGR uint8 image) is
         used only for pupil localisation when ``lm.iris`` is None."""
         self._count("frames")
-        self._implausible: tuple[str, ...] = ()
+        self._implausible = ()
         o = self.options
         if self._calibrate_requested:
             self._calibrate_requested = False
