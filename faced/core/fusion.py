@@ -176,6 +176,8 @@ class Fusion:
         self._order = sorted(range(len(layers)), key=lambda i: (layers[i].priority, i))
         self._state = {n: self._state.get(n) or _LayerState() for n in names}
         # what step needs of each layer, in compositing order, read once here
+        self._drew: list[tuple[int, int, list[int]]] | None = None   # the driver map's inputs
+        self._drivers: dict[str, str | None] = {}
         self._plan = [(i, lay.name, self._state[lay.name], lay.enabled, lay.stale_s, lay.fade_s, lay.weight,
                        _MODES[lay.mode], lay.channel_mask) for i, lay in ((i, layers[i]) for i in self._order)]
 
@@ -207,9 +209,7 @@ class Fusion:
         self._last_now = now
         out = np.zeros(_N)
         masks: list[np.ndarray] = []
-        # per region: index into self._layers of the override / additive driver, -1 = none
-        drv_over = [-1] * _N_REGIONS
-        drv_add = [-1] * _N_REGIONS
+        drew: list[tuple[int, int, list[int]]] = []   # (layer index, mode, regions) of each layer that drew
         alphas: dict[str, float] = {}
         active: dict[str, bool] = {}
         get = samples.get
@@ -261,22 +261,31 @@ class Fusion:
                         st.blend(a)
                     multiply(out, st.keep, out=out)
                     add(out, st.vw, out=out)
-                for r in touched:
-                    drv_over[r] = i
+                drew.append((i, _OVERRIDE, touched))
             else:
                 if a != st.b_alpha or st.values is not st.b_values:
                     st.blend(a)
                 add(out, st.vw, out=out)
                 clip(out, _LOWER, _UPPER, out=out)
-                for r in touched:
-                    drv_add[r] = i
+                drew.append((i, _ADDITIVE, touched))
             masks.append(st.m)
-        covered = self._covered(masks)
         clip(out, _LOWER, _UPPER, out=out)
+        if drew != self._drew:
+            self._drew = drew
+            self._drivers = self._driver_map(drew)
+        return FusionResult(out, self._covered(masks), dict(self._drivers), alphas, active)
+
+    def _driver_map(self, drew: list[tuple[int, int, list[int]]]) -> dict[str, str | None]:
+        """Per region, the highest override layer that drew on it, else the highest additive one."""
+        drv_over = [-1] * _N_REGIONS
+        drv_add = [-1] * _N_REGIONS
+        for i, mode, touched in drew:
+            d = drv_over if mode == _OVERRIDE else drv_add
+            for r in touched:
+                d[r] = i
         names = self._names
-        drivers = {r: (names[o] if o >= 0 else (names[d] if d >= 0 else None))
-                   for r, o, d in zip(channels.REGION_NAMES, drv_over, drv_add)}
-        return FusionResult(out, covered, drivers, alphas, active)
+        return {r: (names[o] if o >= 0 else (names[d] if d >= 0 else None))
+                for r, o, d in zip(channels.REGION_NAMES, drv_over, drv_add)}
 
 
 __all__ = ["Fusion", "FusionResult", "Layer", "LAYER_KEYS"]
