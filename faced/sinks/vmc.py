@@ -145,10 +145,15 @@ class VmcSink(Sink):
             except (BlockingIOError, InterruptedError):
                 ok = False
             except ConnectionRefusedError:
-                # ICMP port unreachable from an earlier datagram (a connected UDP socket
-                # reports it on the next send, which is then not sent): nobody listened;
-                # normal for UDP, counted, and the error is cleared for the next frame
+                # ICMP port unreachable from an earlier datagram: a connected UDP socket
+                # reports it on the next send, which is then not sent.  Nobody listened
+                # (normal for UDP): counted, and this frame sent again now that the error
+                # is cleared, so a receiver that has just started loses nothing
                 self.count("refused")
+                try:
+                    s.send(data)
+                except OSError:
+                    ok = False
         return ok
 
 
