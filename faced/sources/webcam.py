@@ -20,8 +20,10 @@ Start-up: in its own process (``isolate = true``, the default) the source starts
 once, reports ``waiting`` / ``loading the face model`` while the processing thread
 loads the tracker's model (dlib: ~1-1.6 s, holding that process's GIL), then opens the
 camera; the daemon publishes its other layers meanwhile.  In the daemon's process
-(``isolate = false``) the model loads in ``start``, before the tick loop runs, since a
-load on a thread would hold the daemon's GIL and stall its ticks.
+(``isolate = false``) the same happens when the tracker's load holds the GIL only briefly
+(``Tracker.prepare_background_load``: dlib with the compiled fit's C library); otherwise
+the model loads in ``start``, before the tick loop runs, since a load on a thread would
+hold the daemon's GIL and stall its ticks.
 
 Commands: ``calibrate`` (re-capture the neutral face from the next frames), ``state``
 (the health map), ``reset`` (forget the tracked face).
@@ -58,17 +60,12 @@ _GAZE_IDX = [channels.INDEX[n] for n in channels.GAZE_NAMES]
 LOADING = "loading the face model"
 
 
-def mouth_visible(face: bool, note: str) -> float:
+def mouth_visible(face: bool, implausible: tuple[str, ...] = ()) -> float:
     """1 when the tracker measured the face and the retargeter found its mouth plausible;
     0 without a face or while the mouth region is implausible (a hand over it, crossed
-    lips: the retargeter's region check holds the mouth and says so in the note).  The
+    lips: ``RetargetResult.implausible`` names the regions the retargeter holds).  The
     audio-visual fusion (:mod:`faced.core.avfusion`) lets speech take the mouth then."""
-    if not face:
-        return 0.0
-    head, _, regions = note.partition(":")
-    if head.startswith("implausible shape") and "mouth" in (r.strip() for r in regions.split(",")):
-        return 0.0
-    return 1.0
+    return 1.0 if face and "mouth" not in implausible else 0.0
 
 
 class WebcamSource(Source):
@@ -174,7 +171,8 @@ class WebcamSource(Source):
             self._retargeter = Retargeter(o.retarget)
             self._preflight()
             if self._replay_only or o.video or self._camera_present():
-                if self.context.isolated and not self._replay_only:
+                if not self._replay_only and (self.context.isolated or tracker_class(
+                        o.tracker, "tracker").prepare_background_load(o.tracker_options())):
                     self._load_later = True      # the processing thread loads it (_load)
                 else:
                     self._tracker = self._make_tracker()
@@ -344,7 +342,7 @@ class WebcamSource(Source):
             mask[_GAZE_IDX] = True
         extra = {"face": bool(res.face), "calibrated": bool(res.calibrated), "frame": int(index),
                  "capture_mono": float(t), "aus": {k: round(float(v), 4) for k, v in res.aus.items()},
-                 "mouth_visible": mouth_visible(res.face, res.note)}
+                 "mouth_visible": mouth_visible(res.face, res.implausible)}
         if res.note:
             extra["note"] = res.note
         return Sample(values, mask, t, float(min(max(res.confidence, 0.0), 1.0)), extra)

@@ -105,17 +105,18 @@ POSES = [(35, 0, 0), (-35, 0, 0), (0, 20, 0), (0, -20, 0), (0, 0, 30), (0, 0, -3
 def test_a_turned_neutral_face_stays_neutral(mediapipe_face) -> None:
     """The MediaPipe canonical face, neutral, 0.3 px tracker jitter: 3 s frontal (the
     adaptive neutral, no calibration), then each pose reached over 1 s and held for 1 s,
-    twice.  The second sweep (depths and pose leakage learned) meets issue 9's target:
-    every channel <= 0.1 (measured: <= 0.08).  The first sweep (nothing learned about this
-    head yet) stays <= 0.2 (measured: looking down 20 degrees reads browDown 0.15, a 35
-    degree turn mouthClose 0.13; docs/fidelity.md)."""
+    twice.  Both sweeps meet issue 9's target, every channel <= 0.1 while a pose is held
+    (measured: first sweep <= 0.08, mouthClose at a 35 degree turn; second <= 0.07).  On the
+    first sweep nothing is learned about this head yet: browDown and the jaw drop are held
+    at a head pose the rest window has not seen (looking down 20 degrees read browDown
+    0.13, a 35 degree turn mouthClose 0.13 before; docs/fidelity.md)."""
     rng = np.random.default_rng(5)
     rt = Retargeter(default_options())
     t = 0.0
     for _ in range(90):
         rt.update(Landmarks(shot(mediapipe_face, (0, 0, 0), rng, 0.3), 1.0, SIZE, t), t)
         t += 1 / RATE
-    for sweep, limit in enumerate((0.2, 0.1)):
+    for sweep, limit in enumerate((0.1, 0.1)):
         worst: dict[tuple, tuple[str, float]] = {}
         for target in POSES:
             for k in range(60):
@@ -311,7 +312,8 @@ def test_calibrate_still_wins_over_the_adaptive_neutral(mediapipe_face, geo) -> 
 # ---- implausible shapes ----------------------------------------------------------------------
 def test_an_implausible_mouth_holds_then_fades_to_rest(mediapipe_face, geo) -> None:
     """A smile, then the inner lips cross (a hand over the mouth, a bad fit): the mouth
-    keeps the smile, fades to rest over hold_ms, the eyes and brows go on; counted."""
+    keeps the smile, fades to rest over hold_ms, the eyes and brows go on; counted, and
+    ``result.implausible`` names the mouth while it is held."""
     neutral = shot(mediapipe_face, (0, 0, 0))
     happy = smile(neutral, geo, 0.35)
     rt = Retargeter(default_options(filters=FilterOptions(enabled=False, fade_in_ms=0, fade_out_ms=0)))
@@ -338,7 +340,9 @@ def test_an_implausible_mouth_holds_then_fades_to_rest(mediapipe_face, geo) -> N
     assert seen[-1] == 0.0                                           # 1 s > hold_ms (600 ms)
     assert res.weights["eyeBlinkRight"] > 0.15                       # other regions go on
     assert rt.counters["implausible_mouth"] == 30
-    assert "implausible" in res.note
+    assert "implausible" in res.note and res.implausible == ("mouth",)   # structured, for the sources
+    res = rt.update(Landmarks(happy, 1.0, SIZE, t), t)
+    assert res.implausible == () and res.face
 
 
 # ---- channels, methods, bad input --------------------------------------------------------------
@@ -394,25 +398,46 @@ def test_bad_input_is_counted_by_cause_and_fades(mediapipe_face) -> None:
 
 
 # ---- the first head turn: pose leakage not learned yet ------------------------------------------
-def test_a_first_head_turn_is_not_a_one_sided_smile(carphone_frames) -> None:
+@pytest.fixture(scope="module")
+def carphone_dlib(carphone_frames) -> list:
+    """carphone tracked once by dlib: one Landmarks (or None) per frame."""
+    from faced.devices import trackers
+    tracker = trackers.create("dlib")
+    try:
+        return [tracker.track(img, i / RATE) for i, img in enumerate(carphone_frames)]
+    finally:
+        tracker.close()
+
+
+def test_a_first_head_turn_is_not_a_one_sided_smile(carphone_dlib) -> None:
     """carphone (a real man, 176x144, never smiling; MediaPipe's smile <= 0.11), tracked by
     dlib, no calibration.  His first turn to his left (yaw 12-16 degrees, 3 s in) comes
     before the pose leakage has data for that pose; the right corner's smile state follows
     the turn.  Held while the pose is unfamiliar, mouthSmileRight stays <= 0.4 from 2 s in
     (measured 0.31; 0.59 before, docs/fidelity.md)."""
-    from faced.devices import trackers
-    tracker = trackers.create("dlib")
     rt = Retargeter(default_options())
     worst = 0.0
-    try:
-        for i, img in enumerate(carphone_frames):
-            t = i / RATE
-            res = rt.update(tracker.track(img, t), t)
-            if t >= 2.0 and res.face:
-                worst = max(worst, res.weights["mouthSmileRight"], res.weights["mouthSmileLeft"])
-    finally:
-        tracker.close()
+    for i, lm in enumerate(carphone_dlib):
+        t = i / RATE
+        res = rt.update(lm, t)
+        if t >= 2.0 and res.face:
+            worst = max(worst, res.weights["mouthSmileRight"], res.weights["mouthSmileLeft"])
     assert worst <= 0.4, worst
+
+
+def test_a_first_head_roll_is_not_a_blink(carphone_dlib) -> None:
+    """carphone: his head rolls past 24 degrees for the first time at frames 76-86 (eyes open:
+    MediaPipe's blink <= 0.02) and dlib's lids at that tilt read a blink (0.46, both eyes).
+    The lids wait for a familiar roll: eyeBlink stays <= 0.25 there (measured 0.16), and his
+    real blink at frame 93 (MediaPipe 0.37-0.47), at a roll seen by then, still reads >= 0.25
+    (measured 0.36)."""
+    rt = Retargeter(default_options())
+    blink = []
+    for i, lm in enumerate(carphone_dlib):
+        res = rt.update(lm, i / RATE)
+        blink.append(max(res.weights["eyeBlinkLeft"], res.weights["eyeBlinkRight"]))
+    assert max(blink[76:87]) <= 0.25, blink[76:87]
+    assert max(blink[91:96]) >= 0.25, blink[91:96]
 
 
 def test_a_smile_at_a_new_head_pose_still_reads(mediapipe_face, geo) -> None:
@@ -434,3 +459,29 @@ def test_a_smile_at_a_new_head_pose_still_reads(mediapipe_face, geo) -> None:
         t += 1 / RATE
         both.append((res.weights["mouthSmileLeft"], res.weights["mouthSmileRight"]))
     assert np.mean([min(b) for b in both]) >= 0.15, both
+
+
+def test_a_frown_at_a_new_head_pose_reads_once_the_pose_is_familiar(mediapipe_face, geo) -> None:
+    """browDown is held whole at a head pose the rest window has not seen (the first pose
+    sweep read it on a neutral face looking down).  The cost, measured: the canonical face
+    3 s frontal and neutral, then turned 25 degrees and frowning (brows 0.12 ES lower).
+    Its first frames at the new pose read browDown <= 0.2 (measured 0.07; 0.68-0.72 without
+    the hold), and within 0.8 s the frown reads >= 0.4 on both brows (0.5-0.6).  (Held on
+    for a whole second at a pose never seen before, the frown is then learned as that pose's
+    leakage and fades, with or without the hold: docs/fidelity.md, round 3.)"""
+    rng = np.random.default_rng(4)
+    rt = Retargeter(default_options(filters=FilterOptions(enabled=False, fade_in_ms=0, fade_out_ms=0)))
+    t = 0.0
+    for _ in range(90):
+        rt.update(Landmarks(shot(mediapipe_face, (0, 0, 0), rng, 0.3), 1.0, SIZE, t), t)
+        t += 1 / RATE
+    turned = shot(mediapipe_face, (25, 0, 0))
+    frown = turned.copy()
+    frown[17:27] += 0.12 * geo.fapu(turned)["ES"] * geo.down(turned)
+    seen = []
+    for _ in range(25):
+        res = rt.update(Landmarks(frown + rng.normal(0, 0.3, frown.shape), 1.0, SIZE, t), t)
+        t += 1 / RATE
+        seen.append(min(res.weights["browDownLeft"], res.weights["browDownRight"]))
+    assert max(seen[:3]) <= 0.2, seen
+    assert max(seen[-5:]) >= 0.4, seen
