@@ -19,15 +19,20 @@ source that computes samples in ``_sample_at`` (idle) runs in the daemon.
 
 from __future__ import annotations
 
+import array
 import importlib
 import itertools
 import logging
 import multiprocessing
 import os
+import pickle
 import signal
+import struct
 import threading
 import time
 from typing import Any
+
+import numpy as np
 
 from faced.core.frame import Sample
 from faced.errors import ControlError
@@ -40,6 +45,100 @@ _REPLY_TIMEOUT_S = 10.0
 #: a child that lived this long before it died is restarted after the first delay again;
 #: one that keeps dying sooner waits twice as long each time (up to restart_max_s)
 _STABLE_S = 10.0
+
+#: first byte of a packed sample message; a pickled message starts with pickle's 0x80
+_TAG = b"S"
+_HEAD = struct.Struct("<cIdd")     # tag, layout number, t, confidence
+
+
+class SamplePacker:
+    """A sample as one bytes message: a 24-byte header, the values and the mask as raw
+    arrays, and ``extra``'s numbers as one float64 array in a layout sent once.
+
+    ``extra`` must be flat bools, ints and floats plus dicts of floats (the webcam's:
+    face, calibrated, frame, capture_mono, aus, mouth_visible); the layout (the keys,
+    each value's kind, the array length) goes over once as a pickled ``("layout", n,
+    layout)`` message whenever it changes.  A sample that does not fit (a ``note``
+    string, other dtypes) returns None from :meth:`pack` and is sent pickled as before.
+    float64 holds bools, ints below 2**53 and floats exactly, so the daemon gets the
+    very values the child pushed (:class:`SampleUnpacker`)."""
+
+    def __init__(self) -> None:
+        self._keys: tuple = ()
+        self._sub: tuple = ()
+        self._kinds: tuple = ()
+        self._n = 0
+        self._size = -1
+        self.layout: tuple | None = None     # set when a new layout must be sent first
+
+    def pack(self, s: Sample) -> bytes | None:
+        v, m, extra = s.values, s.mask, s.extra
+        if v.dtype != np.float64 or m.dtype != np.bool_ or v.ndim != 1 or m.shape != v.shape:
+            return None
+        kinds: list = []
+        nums: list = []
+        for x in extra.values():
+            kind = type(x)
+            if kind is float or kind is bool:
+                kinds.append(kind)
+                nums.append(x)
+            elif kind is dict:
+                vals = list(x.values())
+                for y in vals:
+                    if type(y) is not float:
+                        return None
+                kinds.append(tuple(x))
+                nums.extend(vals)
+            elif kind is int and -2**53 < x < 2**53:
+                kinds.append(int)
+                nums.append(x)
+            else:
+                return None
+        keys = tuple(extra)
+        kinds_t = tuple(kinds)
+        if keys != self._keys or kinds_t != self._kinds or v.shape[0] != self._size:
+            self._keys, self._kinds, self._size = keys, kinds_t, v.shape[0]
+            self._n += 1
+            self.layout = (self._n, v.shape[0], tuple(
+                (k, kd if isinstance(kd, tuple) else kd.__name__) for k, kd in zip(keys, kinds_t)))
+        return b"".join((_HEAD.pack(_TAG, self._n, s.t, s.confidence), v.tobytes(), m.tobytes(),
+                         array.array("d", nums).tobytes()))
+
+
+class SampleUnpacker:
+    """The daemon's side of :class:`SamplePacker`."""
+
+    def __init__(self) -> None:
+        self._n = -1
+        self._size = 0
+        self._fields: tuple = ()
+        self._width = 0
+
+    def set_layout(self, n: int, size: int, fields: tuple) -> None:
+        self._n, self._size, self._fields = n, size, fields
+        self._width = sum(len(k) if isinstance(k, tuple) else 1 for _, k in fields)
+
+    def unpack(self, data: bytes) -> Sample:
+        _, n, t, conf = _HEAD.unpack_from(data)
+        if n != self._n:
+            raise ValueError(f"packed sample with layout {n}, but layout {self._n} was announced")
+        off, size = _HEAD.size, self._size
+        values = np.frombuffer(data, np.float64, size, off).copy()
+        mask = np.frombuffer(data, np.bool_, size, off + 8 * size).copy()
+        nums = array.array("d", data[off + 9 * size:])
+        if len(nums) != self._width:
+            raise ValueError(f"packed sample with {len(nums)} extra numbers, the layout has {self._width}")
+        extra: dict[str, Any] = {}
+        i = 0
+        for k, kind in self._fields:
+            if isinstance(kind, tuple):
+                extra[k] = dict(zip(kind, nums[i:i + len(kind)]))
+                i += len(kind)
+            else:
+                x = nums[i]
+                extra[k] = x if kind == "float" else bool(x) if kind == "bool" else int(x)
+                i += 1
+        return Sample(values, mask, t, conf, extra)
 
 
 def _child_main(module: str, qualname: str, name: str, options: Any, conn, log_level: int,
@@ -71,10 +170,19 @@ def _child_main(module: str, qualname: str, name: str, options: Any, conn, log_l
 
     src = cls(name, options, SourceContext(request=request, isolated=True))
     base_push = src._push
+    packer = SamplePacker()
 
     def push(sample: Sample) -> None:
         base_push(sample)
-        send(("sample", sample.values, sample.mask, sample.t, sample.confidence, sample.extra))
+        data = packer.pack(sample)
+        if data is None:
+            send(("sample", sample.values, sample.mask, sample.t, sample.confidence, sample.extra))
+            return
+        with send_lock:
+            if packer.layout is not None:
+                conn.send(("layout", *packer.layout))
+                packer.layout = None
+            conn.send_bytes(data)
 
     src._push = push  # type: ignore[method-assign,unused-ignore]
     src.start()
@@ -188,10 +296,11 @@ class IsolatedSource(Source):
     # ---- the reader thread: samples, health, replies, restarts ---------------------------
     def _read(self) -> None:
         backoff = 1.0
+        unpacker = SampleUnpacker()
         while not self._stopping.is_set():
             conn = self._conn
             try:
-                msg = conn.recv()
+                data = conn.recv_bytes()
             except (EOFError, OSError):
                 if self._stopping.is_set():
                     return
@@ -222,9 +331,20 @@ class IsolatedSource(Source):
                     self._spawn()
                 except OSError as err:
                     self._set_state("error", f"cannot start its process: {err}")
+                unpacker = SampleUnpacker()
                 continue
+            if data[:1] == _TAG:
+                try:
+                    self._push(unpacker.unpack(data))
+                except (ValueError, struct.error) as err:
+                    self.count("bad_messages")
+                    log.warning("source %s: a bad sample message from its process: %s", self.name, err)
+                continue
+            msg = pickle.loads(data)
             kind = msg[0]
-            if kind == "sample":
+            if kind == "layout":
+                unpacker.set_layout(*msg[1:])
+            elif kind == "sample":
                 _, values, mask, t, conf, extra = msg
                 self._push(Sample(values, mask, t, conf, extra))
             elif kind == "health":
@@ -291,4 +411,4 @@ class IsolatedSource(Source):
                             "daemon_pid": os.getpid()}}
 
 
-__all__ = ["IsolatedSource"]
+__all__ = ["IsolatedSource", "SamplePacker", "SampleUnpacker"]

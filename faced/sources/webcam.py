@@ -68,6 +68,22 @@ def mouth_visible(face: bool, implausible: tuple[str, ...] = ()) -> float:
     return 1.0 if face and "mouth" not in implausible else 0.0
 
 
+def median_p99(xs: list[float]) -> dict[str, float]:
+    """``{"median", "p99"}`` of ``xs`` (non-empty), rounded to 3 decimals: numpy's
+    median and linear-interpolation percentile from one sort.  Health is computed every
+    0.25 s on the tracking process's GIL; np.median + np.percentile on two windows took
+    ~0.35 ms of it, this ~0.03 ms."""
+    a = sorted(xs)
+    n = len(a)
+    med = (a[(n - 1) // 2] + a[n // 2]) / 2.0
+    pos = 0.99 * (n - 1)
+    lo = int(pos)
+    hi = min(lo + 1, n - 1)
+    frac = pos - lo
+    p99 = a[lo] + (a[hi] - a[lo]) * frac
+    return {"median": round(med, 3), "p99": round(p99, 3)}
+
+
 class WebcamSource(Source):
     """Camera/video -> tracker -> Retargeter -> samples (see the module docstring)."""
 
@@ -391,12 +407,8 @@ class WebcamSource(Source):
         if self._tracker is not None:
             out["tracking"] = self._tracker.stats.summary()
         if proc_ms and latency_ms:
-            p = np.asarray(proc_ms)
-            out["process_ms"] = {"median": round(float(np.median(p)), 3),
-                                 "p99": round(float(np.percentile(p, 99)), 3)}
-            lat = np.asarray(latency_ms)
-            out["capture_to_sample_ms"] = {"median": round(float(np.median(lat)), 3),
-                                           "p99": round(float(np.percentile(lat, 99)), 3)}
+            out["process_ms"] = median_p99(proc_ms)
+            out["capture_to_sample_ms"] = median_p99(latency_ms)
         if self._retargeter is not None:
             out["calibrated"] = bool(self._retargeter.calibrated)
             out["retarget"] = self._retargeter.counters
@@ -406,4 +418,4 @@ class WebcamSource(Source):
 SOURCE = WebcamSource
 
 
-__all__ = ["WebcamOptions", "WebcamSource", "SOURCE", "mouth_visible"]
+__all__ = ["WebcamOptions", "WebcamSource", "SOURCE", "median_p99", "mouth_visible"]

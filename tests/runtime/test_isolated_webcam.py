@@ -109,3 +109,68 @@ def test_the_face_model_loads_while_the_daemon_publishes(carphone, tmp_path):
             time.sleep(0.05)
         assert w["state"] == "ok" and w["tracking"]["faces"] > 0, w
         feeder.join(10)
+
+
+def _webcam_samples(carphone, n=60):
+    """The samples a real webcam source pushes on the carphone clip (in this process)."""
+    from faced.sources.base import SourceContext
+    from faced.sources.webcam import WebcamOptions, WebcamSource
+
+    got = []
+    box = {}
+    ctx = SourceContext(notify=lambda name: got.append(box["src"]._latest))
+    src = box["src"] = WebcamSource("webcam", WebcamOptions(video=str(carphone), realtime=False,
+                                                            every_frame=True), ctx)
+    src.start()
+    try:
+        deadline = time.monotonic() + 60
+        while len(got) < n and time.monotonic() < deadline:
+            time.sleep(0.05)
+    finally:
+        src.stop()
+    assert len(got) >= n, src.health()
+    return got
+
+
+def test_a_packed_sample_carries_exactly_what_the_child_pushed(carphone):
+    import pickle
+
+    import numpy as np
+    import pytest
+
+    from faced.core.frame import Sample
+    from faced.runtime.isolated import SamplePacker, SampleUnpacker
+
+    packer, unpacker = SamplePacker(), SampleUnpacker()
+    samples = _webcam_samples(carphone)
+    assert any(s.extra["face"] for s in samples) and all(s.extra["aus"] for s in samples)
+    packed = 0
+    for s in samples:
+        data = packer.pack(s)
+        if data is None:            # a frame with a note string goes pickled
+            assert "note" in s.extra
+            continue
+        packed += 1
+        if packer.layout is not None:
+            unpacker.set_layout(*pickle.loads(pickle.dumps(packer.layout)))
+            packer.layout = None
+        got = unpacker.unpack(data)
+        assert np.array_equal(got.values, s.values) and got.values.dtype == np.float64
+        assert np.array_equal(got.mask, s.mask) and got.mask.dtype == np.bool_
+        assert (got.t, got.confidence) == (s.t, s.confidence)
+        assert got.extra == s.extra
+        assert {k: type(v) for k, v in got.extra.items()} == {k: type(v) for k, v in s.extra.items()}
+        assert len(data) < len(pickle.dumps(("sample", s.values, s.mask, s.t, s.confidence, s.extra), -1))
+    assert packed >= len(samples) // 2
+    # what does not fit the packed form goes pickled; a message of an unannounced layout is refused
+    v, m = np.zeros(4), np.ones(4, bool)
+    assert packer.pack(Sample(v, m, 1.0, 1.0, {"note": "x"})) is None
+    assert packer.pack(Sample(v, m, 1.0, 1.0, {"aus": {"AU01": None}})) is None
+    assert packer.pack(Sample(v.astype(np.float32), m, 1.0, 1.0, {})) is None
+    data = packer.pack(Sample(v, m, 1.0, 0.5, {"frame": 3}))
+    assert data is not None and packer.layout is not None
+    with pytest.raises(ValueError, match="layout"):
+        unpacker.unpack(data)
+    unpacker.set_layout(*packer.layout)
+    got = unpacker.unpack(data)
+    assert got.extra == {"frame": 3} and type(got.extra["frame"]) is int and got.confidence == 0.5

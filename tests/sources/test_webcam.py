@@ -223,3 +223,19 @@ def test_mediapipe_tracker_in_the_source_publishes_gaze(tmp_path: Path, carphone
     assert late and all(s.mask[channels.INDEX["eyeYawLeft"]] for s in late)   # irises -> gaze
     jaw = np.array([s.values[channels.INDEX["jawOpen"]] for s in samples])
     assert jaw.max() - jaw.min() > 0.1
+
+
+def test_the_status_median_and_p99_are_numpys():
+    import random
+
+    import numpy as np
+
+    from faced.sources.webcam import median_p99
+
+    rng = random.Random(11)
+    for n in (1, 2, 3, 7, 100, 299, 300):
+        for _ in range(50):
+            xs = [round(rng.lognormvariate(1.5, 0.6), rng.choice((2, 6))) for _ in range(n)]   # ties too
+            a = np.asarray(xs)
+            assert median_p99(xs) == {"median": round(float(np.median(a)), 3),
+                                      "p99": round(float(np.percentile(a, 99)), 3)}, xs
