@@ -2,7 +2,7 @@
 same run on one core, the whole ``faced process`` per frame, and the latency from a
 frame's capture to its weights leaving the daemon's ZeroMQ socket.
 
-``python -m bench.capture [--quick] [--no-daemon] [--cpu | --cpu-only]``
+``python -m bench.capture [--quick] [--no-daemon] [--cpu | --cpu-only [--default-fit-only]]``
 
 ``--cpu``: the CPU of a whole daemon whose webcam is the 640x480 clip looping as a 30
 fps camera (the daemon and its isolated webcam process together, from /proc, and the
@@ -199,7 +199,7 @@ def bench_daemon_cpu(video: Path, seconds: float, label: str, dlib: str = "") ->
             "detections": tracking.get("detections"), "tracked": tracking.get("frames")}
 
 
-def daemon_cpu(frames: list[np.ndarray], quick: bool) -> None:
+def daemon_cpu(frames: list[np.ndarray], quick: bool, default_only: bool = False) -> None:
     os.sched_setaffinity(0, os.sched_getaffinity(0) | set(range(os.cpu_count() or 1)))
     with tempfile.TemporaryDirectory() as td:
         import cv2
@@ -209,8 +209,8 @@ def daemon_cpu(frames: list[np.ndarray], quick: bool) -> None:
             w.write(im)
         w.release()
         secs = 10.0 if quick else 30.0
-        for dlib, label in (("", "compiled 68-point fit (default)"),
-                            ('fit = "dlib"', "dlib's own fit (before)")):
+        runs = (("", "compiled 68-point fit (default)"), ('fit = "dlib"', "dlib's own fit (before)"))
+        for dlib, label in runs[:1] if default_only else runs:
             r = bench_daemon_cpu(big, secs, label, dlib)
             print(f"whole daemon, 640x480 video as a 30 fps webcam, {label}: {r['cpu_pct']:.1f} % of one "
                   f"core (webcam process {r['webcam_pct']:.1f} %, the rest the daemon's); tracking "
@@ -231,7 +231,7 @@ def main(argv: list[str] | None = None) -> None:
     video = carphone_path()
     frames = frames_640(video)
     if "--cpu-only" in argv:
-        daemon_cpu(frames, quick)
+        daemon_cpu(frames, quick, "--default-fit-only" in argv)
         return
     print(f"frames: {len(frames)} x 640x480 (carphone upscaled), {passes} passes per tracker")
     res = bench_trackers(frames, passes)
