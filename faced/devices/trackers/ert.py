@@ -321,9 +321,9 @@ class ShapeModel:
         self.deltas = c(arrays["deltas"], np.float32)
         self.n_points = self.initial.size // 2
         self._check()
-        c = _c_kernels(kernel)
-        self.kernel = "c" if c is not None else "numba"
-        self._fit = c.bind(self) if c is not None else self._numba_fit()
+        ck = _c_kernels(kernel)
+        self.kernel = "c" if ck is not None else "numba"
+        self._fit = ck.bind(self) if ck is not None else self._numba_fit()
         self.fit(np.zeros((8, 8), np.uint8), (0, 0, 7, 7))  # numba loads its compiled code now (~0.5 s)
 
     def _numba_fit(self) -> Any:
