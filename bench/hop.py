@@ -112,9 +112,10 @@ class TimedWebcam(WebcamSource):
         c0 = time.perf_counter()
         pickle.dumps(("sample", s.values, s.mask, s.t, s.confidence, s.extra), pickle.HIGHEST_PROTOCOL)
         stages["pickle"] = (time.perf_counter() - c0) * 1e3
-        t2 = time.perf_counter()
-        self.health()
-        stages["health_call"] = (time.perf_counter() - t2) * 1e3
+        if index % 8 == 0:        # the child sends its health every 0.25 s: time about as often
+            t2 = time.perf_counter()
+            self.health()
+            stages["health_call"] = (time.perf_counter() - t2) * 1e3
         gcs, self._gc[:] = list(self._gc), []
         for g in (0, 1, 2):
             stages[f"gc{g}"] = sum(d for gg, d in gcs if gg == g)

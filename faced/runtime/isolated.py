@@ -8,7 +8,9 @@ ticks; in its own process it also gets the second core, and a crash in native co
 with backoff while the daemon keeps publishing (the layer fades out meanwhile).
 
 The child builds the real source with the same options, starts it, and sends every
-sample it pushes, and its health every 0.25 s, over a pipe.  Control commands go the
+sample it pushes, and its health every 0.25 s, over a pipe: a sample as one packed bytes
+message (:class:`SamplePacker`: raw arrays and ``extra``'s numbers in a layout sent once;
+a sample that does not fit goes pickled), everything else pickled.  Control commands go the
 other way and get one reply each; the child's ``context.request`` (a gamepad button
 asking for ``calibrate``) is answered by the daemon.  Timestamps are CLOCK_MONOTONIC,
 which is system-wide, so the child's sample times compare with the tick's.
