@@ -46,11 +46,13 @@ def input_causes(lm: Landmarks, frame: np.ndarray | None, previous: np.ndarray |
     tracker saw more than one), ``dark_frames`` (mean intensity below 12 of 255)."""
     out = []
     pts = lm.points
-    if previous is not None and previous.shape == pts.shape and bool((pts == previous).all()):
-        out.append("frozen_frames")
+    if previous is not None and previous.shape == pts.shape and (
+            pts.tobytes() == previous.tobytes() if previous.dtype == pts.dtype else bool((pts == previous).all())):
+        out.append("frozen_frames")         # (equal bytes: equal points; validate() let no NaN through)
     w, h = lm.frame_size
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    if lo[0] < 2 or lo[1] < 2 or hi[0] > w - 3 or hi[1] > h - 3:
+    # x or y below 2, x beyond w - 3 or y beyond h - 3 (whole-array reductions: numpy's
+    # per-column ones cost several times more)
+    if pts.min() < 2 or (pts - np.array((w - 3.0, h - 3.0))).max() > 0:
         out.append("face_at_edge")
     faces = lm.extra.get("faces", 1) if lm.extra else 1
     if isinstance(faces, int) and faces > 1:

@@ -53,17 +53,24 @@ class DepthLearner:
         """One frame: pixel landmarks (68, 2) and the pose solved against :attr:`model`.
         True when the model changed (set it on the pose solver)."""
         p = self.model @ r_cam.T + t                        # camera coordinates (68, 3)
-        pz = p[:, 2]
+        pz = p[:, 2:]
         if not (pz > 1e-6).all():
             return False
-        fx, fy = k[0, 0], k[1, 1]
-        proj = np.column_stack([fx * p[:, 0] / pz + k[0, 2], fy * p[:, 1] / pz + k[1, 2]])
-        res = points - proj
+        # u and v as the two columns of one array (the same arithmetic per element)
+        f = k.diagonal()[:2]
+        res = f * p[:, :2]
+        res /= pz
+        res += k[:2, 2]
+        np.subtract(points, res, out=res)                    # observed less projected
         ez = r_cam[:, 2]                                     # d P / d z
-        ju = fx * (ez[0] * pz - p[:, 0] * ez[2]) / (pz * pz)
-        jv = fy * (ez[1] * pz - p[:, 1] * ez[2]) / (pz * pz)
-        a = ju * ju + jv * jv
-        b = ju * res[:, 0] + jv * res[:, 1]
+        jac = ez[:2] * pz
+        jac -= p[:, :2] * ez[2]
+        jac *= f
+        jac /= pz * pz                                       # (d u / d z, d v / d z) per point
+        res *= jac
+        jac *= jac
+        a = jac[:, 0] + jac[:, 1]
+        b = res[:, 0] + res[:, 1]
         if not mouth_at_rest:
             a[LIPS] = 0.0
             b[LIPS] = 0.0

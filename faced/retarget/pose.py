@@ -116,6 +116,24 @@ def project(model: np.ndarray, r_cam: np.ndarray, t: np.ndarray, k: np.ndarray) 
     return uv[:, :2] / uv[:, 2:3]
 
 
+def _jacobian_of_products() -> tuple[np.ndarray, np.ndarray]:
+    """(16, 6) each: one point's derivatives of its u (then v) residual by the step's six
+    parameters (rotation w, shift d: :meth:`PoseSolver._refine`) as combinations of the
+    16 products e_i e_j (row 4i + j) of e = (1, x, y, 1/z)."""
+    row = {"1": 0, "x": 1, "y": 2, "w": 3, "xx": 5, "xy": 6, "yy": 10, "xw": 7, "yw": 11}
+    ju = [{"xy": -1}, {"1": 1, "xx": 1}, {"y": -1}, {"w": 1}, {}, {"xw": -1}]
+    jv = [{"1": -1, "yy": -1}, {"xy": 1}, {"x": 1}, {}, {"w": 1}, {"yw": -1}]
+    out = np.zeros((2, 16, 6))
+    for half, terms in enumerate((ju, jv)):
+        for a, combination in enumerate(terms):
+            for name, c in combination.items():
+                out[half, row[name], a] = c
+    return out[0], out[1]
+
+
+_JAC_U, _JAC_V = _jacobian_of_products()
+
+
 class PoseEstimate(NamedTuple):
     """One solved pose: ``r_cam`` (3, 3) and ``t`` (3,) take head-frame mm to camera
     mm; ``angles`` (yaw, pitch, roll) degrees; ``k`` the intrinsics used."""
@@ -158,7 +176,11 @@ class PoseSolver:
         # iterations did not change the angle errors measurably (docs/retarget.md) and cost more.
         self._crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, lm_iterations, 1e-9)
         self._track = track
-        self._jac = np.zeros((2 * len(self._index), 6))   # the zero entries stay 0
+        self._jac = np.zeros((2 * len(self._index), 6))
+        self._obj_t = np.ascontiguousarray(self._obj.T)    # the rigid points as columns
+        self._v = np.ones((4, len(self._index)))           # _refine's rows 1, x, y, 1/z
+        self._k_seen: np.ndarray | None = None
+        self._inv_f = np.ones((2, 1))
         self._prev: tuple[np.ndarray, np.ndarray] | None = None
         self._prev_angles = (0.0, 0.0, 0.0)
         #: a tracked pose that moves more than this (degrees) in one frame is re-solved
@@ -178,6 +200,7 @@ class PoseSolver:
             raise ValueError(f"a face model must be 68 finite 3D points; got {model.shape}")
         self.model = model
         self._obj = np.ascontiguousarray(model[self._index])
+        self._obj_t = np.ascontiguousarray(self._obj.T)
         if not keep_track:
             self._prev = None
 
@@ -214,8 +237,7 @@ class PoseSolver:
             img = img.astype(np.float64)
         tracked = self._prev is not None
         est = self._solve(img, k, self._prev)
-        if tracked and (est is None or max(abs(a - b) for a, b in zip(est.angles, self._prev_angles))
-                        > self.jump_deg):
+        if tracked and (est is None or _moved(est.angles, self._prev_angles) > self.jump_deg):
             # a jump (or a failed refinement): one LM step from far away is not enough
             est = self._solve(img, k, None)
         if est is None:
@@ -259,43 +281,32 @@ class PoseSolver:
         x = (u - cx) / fx, y = (v - cy) / fy.  The step moves the camera-frame points
         P = R X + t by a small rotation w about the camera centre and a shift d,
         P <- exp([w]x) P + d, whose Jacobian per point is the pinhole's interaction matrix
-        ``[[-xy, 1 + x^2, -y, 1/z, 0, -x/z], [-(1 + y^2), xy, x, 0, 1/z, -y/z]]``.  None if a
-        point is behind the camera or the normal equations are singular."""
+        ``[[-xy, 1 + x^2, -y, 1/z, 0, -x/z], [-(1 + y^2), xy, x, 0, 1/z, -y/z]]``: each
+        entry a fixed combination of the products of (1, x, y, 1/z), so the Jacobian's u
+        and v halves are one matrix product each (:data:`_JAC_U`, :data:`_JAC_V`).  None if
+        a point is behind the camera or the normal equations are singular."""
         cv2 = self._cv2
-        fx, fy, cx, cy = k[0, 0], k[1, 1], k[0, 2], k[1, 2]
-        n = len(self._index)
-        target = np.empty(2 * n)
-        target[:n] = img[:, 0]
-        target[:n] -= cx
-        target[:n] *= 1.0 / fx
-        target[n:] = img[:, 1]
-        target[n:] -= cy
-        target[n:] *= 1.0 / fy
-        jac = self._jac
-        ju, jv = jac[:n], jac[n:]
-        p = self._obj @ r.T
-        p += t
-        z = p[:, 2]
+        if k is not self._k_seen:
+            self._k_seen, self._inv_f = k, 1.0 / k.diagonal()[:2, None]
+        p = r @ self._obj_t                    # (3, n) camera-frame points
+        p += t[:, None]
+        z = p[2]
         if not z.min() > 1e-6:
             return None
-        iz = 1.0 / z
-        x = p[:, 0] * iz
-        y = p[:, 1] * iz
-        xy = x * y
-        ju[:, 0] = -xy
-        ju[:, 1] = x * x + 1.0
-        ju[:, 2] = -y
-        ju[:, 3] = iz
-        ju[:, 5] = -x * iz
-        jv[:, 0] = -1.0 - y * y
-        jv[:, 1] = xy
-        jv[:, 2] = x
-        jv[:, 4] = iz
-        jv[:, 5] = -y * iz
-        target[:n] -= x
-        target[n:] -= y
+        v = self._v                            # rows 1, x, y, 1/z (row 0 stays 1)
+        iz = v[3]
+        np.divide(1.0, z, out=iz)
+        np.multiply(p[:2], iz, out=v[1:3])
+        e = img.T - k[:2, 2:]                  # the observed points, normalised, less the model's
+        e *= self._inv_f
+        e -= v[1:3]
+        products = (v[:, None] * v).reshape(16, -1).T      # (n, 16)
+        jac = self._jac                        # (2n, 6): the u rows, then the v rows
+        n = len(products)
+        np.matmul(products, _JAC_U, out=jac[:n])
+        np.matmul(products, _JAC_V, out=jac[n:])
         jt = jac.T
-        ok, d = cv2.solve(jt @ jac, jt @ target[:, None], flags=cv2.DECOMP_CHOLESKY)
+        ok, d = cv2.solve(jt @ jac, jt @ e.reshape(-1, 1), flags=cv2.DECOMP_CHOLESKY)
         if not ok:
             return None
         rot = cv2.Rodrigues(d[:3])[0]
@@ -305,6 +316,11 @@ class PoseSolver:
         """RMS pixel error of the rigid landmarks under ``pose``."""
         err = project(self._obj, pose.r_cam, pose.t, pose.k) - points[self._index]
         return float(np.sqrt((err * err).sum(axis=1).mean()))
+
+
+def _moved(a: tuple[float, float, float], b: tuple[float, float, float]) -> float:
+    """The largest change of one angle."""
+    return max(abs(a[0] - b[0]), abs(a[1] - b[1]), abs(a[2] - b[2]))
 
 
 def personal_model(neutral_shape: np.ndarray) -> np.ndarray:
