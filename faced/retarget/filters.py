@@ -27,7 +27,8 @@ class OneEuro:
     """Vectorised One Euro filter over ``n`` channels.
 
     ``min_cutoff``, ``beta``, ``d_cutoff``: scalars or (n,) arrays.  ``__call__(x, t)``
-    with ``x`` (n,) and ``t`` seconds returns the filtered (n,) array (a new array).
+    with ``x`` (n,) and ``t`` seconds returns the filtered (n,) array: a new array each
+    call, which is also the filter's state (read it, do not modify it).
     Non-finite inputs keep that channel's previous estimate (NaN until a first value).  A call with a time not
     after the previous one returns the previous estimate unchanged.  ``reset()`` forgets
     the state (the next sample passes through unfiltered).
@@ -79,19 +80,19 @@ class OneEuro:
             diff = x - prev
         tau_d = self._tau_d
         a_d = 1.0 / (1.0 + tau_d / dt)        # a float when all d_cutoff are equal
-        dx_hat = self._dx
-        dx_hat += a_d * (diff * (1.0 / dt) - dx_hat)
-        cutoff = np.abs(dx_hat)
-        cutoff *= self.beta
-        cutoff += self.min_cutoff
-        cutoff *= dt
-        a = cutoff / (cutoff + self._tau_min)     # = 1 / (1 + tau / dt), tau = 1 / (2 pi fc)
+        dx_hat = self._dx                     # dx_hat + a_d (diff / dt - dx_hat)
+        dx_hat *= 1.0 - a_d
+        dx_hat += diff * (a_d / dt)
+        c = np.abs(dx_hat)                    # fc = min_cutoff + beta |dx_hat|
+        c *= self.beta
+        c += self.min_cutoff
+        a = c / (c + self._tau_min / dt)      # = 1 / (1 + tau / dt), tau = 1 / (2 pi fc)
         a *= diff
         a += prev
         self._x = a
         if not (good and self._finite):
             self._finite = bool(np.isfinite(a).all())
-        return a.copy()
+        return a
 
 
 class SmallOneEuro:

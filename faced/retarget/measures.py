@@ -116,6 +116,19 @@ def _prepare() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
 
 _DIFF, _COEF, _AXIS, _PAIRS = _prepare()
 _NPAIRS = len(_PAIRS)
+_NDIFF = len(_DIFF)
+
+
+def _centring() -> np.ndarray:
+    """(len(RIGID), 68): the rigid points less their mean."""
+    cen = np.zeros((len(RIGID), 68))
+    cen[np.arange(len(RIGID)), RIGID] = 1.0
+    cen[:, RIGID] -= 1.0 / len(RIGID)
+    return cen
+
+
+#: one matrix for every frame: the differences, then the centred rigid points
+_DIFF_CENTRE = np.vstack([_DIFF, _centring()]).astype(complex)
 
 
 class Measurer:
@@ -131,25 +144,23 @@ class Measurer:
         z = t if t.ndim == 1 else t[:, 0] + 1j * t[:, 1]
         zr = z[RIGID]
         self._ref = zr - zr.mean()
-        cen = np.zeros((len(RIGID), 68))
-        cen[np.arange(len(RIGID)), RIGID] = 1.0
-        cen[:, RIGID] -= 1.0 / len(RIGID)
-        self._centre = cen.astype(complex)
         self.scale = 1.0           # |a| of the last frame (template units per input unit)
+        self._proj = np.empty(len(PROJECTIONS), dtype=complex)      # measure()'s work buffer
 
     def measure(self, z: np.ndarray) -> np.ndarray:
-        zc = self._centre @ z
+        dz = _DIFF_CENTRE @ z
+        zc = dz[_NDIFF:]
         den = np.vdot(zc, zc).real
         if not den > 1e-9:
             raise SourceError("degenerate face: all rigid landmarks coincide")
         a = complex(np.vdot(zc, self._ref)) / den          # similarity z -> a z + b
-        dz = _DIFF @ z
         out = np.empty(N_MEASURES)
         s = abs(a)
         self.scale = s
-        out[:N_DIST] = _COEF @ np.abs(dz[:_NPAIRS])
+        np.matmul(_COEF, np.abs(dz[:_NPAIRS]), out=out[:N_DIST])
         out[:N_DIST] *= s
-        proj = dz[_NPAIRS:] * (a * _AXIS)
+        proj = self._proj
+        np.multiply(dz[_NPAIRS:_NDIFF], a * _AXIS, out=proj)
         out[N_DIST:] = proj.real
         return out
 

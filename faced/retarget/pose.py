@@ -356,14 +356,20 @@ def frontalise(points: np.ndarray, pose: PoseEstimate, depth: np.ndarray = FACE_
     return np.ascontiguousarray(z).view(np.float64).reshape(-1, 2)
 
 
+_K_SEEN: list = [None, ()]     # frontalise_complex: the last intrinsics and (cx, cy, 1/fx, 1/fy)
+
+
 def frontalise_complex(points: np.ndarray, pose: PoseEstimate, depth: np.ndarray = FACE_MODEL[:, 2]) -> np.ndarray:
     """:func:`frontalise` as complex numbers X - iY (68,), in fewer array operations."""
-    (fx, _, cx), (_, fy, cy), _ = pose.k.tolist()
+    k = pose.k
+    if k is not _K_SEEN[0]:             # the same intrinsics frame after frame
+        (fx, _, cx), (_, fy, cy), _ = k.tolist()
+        _K_SEEN[:] = k, (cx, cy, 1.0 / fx, 1.0 / fy)
+    cx, cy, ax, ay = _K_SEEN[1]
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = pose.r_cam.tolist()
     t0, t1, t2 = pose.t.tolist()
     # ray in head axes: R^T [(u - cx)/fx, (v - cy)/fy, 1] = u * m0 + v * m1 + o;
     # its X and -Y parts as one complex number, its Z part separately
-    ax, ay = 1.0 / fx, 1.0 / fy
     mxy = np.array([complex(r00 * ax, -r01 * ax), complex(r10 * ay, -r11 * ay)])
     oxy = complex(r20 - cx * ax * r00 - cy * ay * r10, -(r21 - cx * ax * r01 - cy * ay * r11))
     mz = np.array([r02 * ax, r12 * ay])
