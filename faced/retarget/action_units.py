@@ -305,6 +305,7 @@ class AUComputer:
         self._funnel_k = 1.0 / (mw * self._ex["AU22"])
         self._wide_k = 1.0 / (mw * self._ex["AU20"])
         self._open_k = 1.0 / (msn * FUNNEL_OPEN)
+        self._rest_open = rest.item(self._im)
 
     def __call__(self, shape: np.ndarray) -> np.ndarray:
         return self.values(shape)
@@ -321,7 +322,7 @@ class AUComputer:
         if k:
             if correction is None:
                 m = m.copy()
-            m[_CHIN] -= k * (m[_JAW] - ref)
+            m[_CHIN] = m.item(_CHIN) - k * (m.item(_JAW) - ref)
         scaled = m[SPEC_MEASURE]
         scaled *= self._coef
         raw = scaled + self._off                # = (m - rest) * sign / (FAPU * D_max)
@@ -334,15 +335,15 @@ class AUComputer:
         np.maximum(d, 0.0, out=d)
         np.minimum(d, 1.0, out=d)
         mw_dz = self._dz_mw * self._mw
-        width = float(m[self._iw])
+        width = m.item(self._iw)
         dw = min(width - self._width[0] + mw_dz, 0.0)          # narrowing: below the usual narrowest
         dw_wide = max(width - self._width[1] - mw_dz, 0.0)     # widening: beyond the usual widest
-        openness = min(max(float(m[self._im] - self._rest[self._im]) * self._open_k, 0.0), 1.0)
+        openness = min(max((m.item(self._im) - self._rest_open) * self._open_k, 0.0), 1.0)
         if openness > 0.0:
             d[self._closed] *= 1.0 - openness
         for i, j in self._minus:
-            d[i] = max(d[i] - d[j], 0.0)
-        smile = max(float(d[self._i12[0]]), float(d[self._i12[1]]))
+            d[i] = max(d.item(i) - d.item(j), 0.0)
+        smile = max(d.item(self._i12[0]), d.item(self._i12[1]))
         narrow = min(max(-dw * self._narrow_k, 0.0), 1.0)
         n = self._n
         out[n] = narrow * (1.0 - openness)

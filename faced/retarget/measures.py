@@ -116,19 +116,12 @@ def _prepare() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
 
 _DIFF, _COEF, _AXIS, _PAIRS = _prepare()
 _NPAIRS = len(_PAIRS)
-_NDIFF = len(_DIFF)
-
-
-def _centring() -> np.ndarray:
-    """(len(RIGID), 68): the rigid points less their mean."""
-    cen = np.zeros((len(RIGID), 68))
-    cen[np.arange(len(RIGID)), RIGID] = 1.0
-    cen[:, RIGID] -= 1.0 / len(RIGID)
-    return cen
-
-
-#: one matrix for every frame: the differences, then the centred rigid points
-_DIFF_CENTRE = np.vstack([_DIFF, _centring()]).astype(complex)
+#: the centred rigid points as one product (a separate matrix: OpenBLAS multi-threads a
+#: complex matrix-vector product of 4096 entries or more, and on a loaded machine its
+#: threads cost milliseconds; _DIFF is 50 x 68)
+_CENTRE = np.zeros((len(RIGID), 68), dtype=complex)
+_CENTRE[np.arange(len(RIGID)), RIGID] = 1.0
+_CENTRE[:, RIGID] -= 1.0 / len(RIGID)
 
 
 class Measurer:
@@ -148,19 +141,19 @@ class Measurer:
         self._proj = np.empty(len(PROJECTIONS), dtype=complex)      # measure()'s work buffer
 
     def measure(self, z: np.ndarray) -> np.ndarray:
-        dz = _DIFF_CENTRE @ z
-        zc = dz[_NDIFF:]
+        zc = _CENTRE @ z
         den = np.vdot(zc, zc).real
         if not den > 1e-9:
             raise SourceError("degenerate face: all rigid landmarks coincide")
         a = complex(np.vdot(zc, self._ref)) / den          # similarity z -> a z + b
+        dz = _DIFF @ z
         out = np.empty(N_MEASURES)
         s = abs(a)
         self.scale = s
         np.matmul(_COEF, np.abs(dz[:_NPAIRS]), out=out[:N_DIST])
         out[:N_DIST] *= s
         proj = self._proj
-        np.multiply(dz[_NPAIRS:_NDIFF], a * _AXIS, out=proj)
+        np.multiply(dz[_NPAIRS:], a * _AXIS, out=proj)
         out[N_DIST:] = proj.real
         return out
 

@@ -55,6 +55,11 @@ class ResultBuilder:
         aus = last[:_N]                 # in [0, 1]: AUs are clamped and One Euro is a convex blend
         if strength != 1.0:
             aus = aus * strength
+            yaw, pitch, roll = last[_N:_N + 3].tolist()
+            aus_list = aus.tolist()
+        else:
+            aus_list = last.tolist()    # one conversion for the AUs and the head angles (zip
+            yaw, pitch, roll = aus_list[_N:_N + 3]      # with AU_KEYS stops at the AUs)
         lrn = self._learned
         arkit = self._nan.copy()
         weights: dict[str, float] = {}
@@ -66,7 +71,6 @@ class ResultBuilder:
             scores = lrn.last * strength
             arkit[self._learned_idx] = scores
             weights.update(zip(lrn.names, scores.tolist()))
-        yaw, pitch, roll = last[_N:_N + 3].tolist()
         (sy, sp, sr), (oy, op, orr), (ly, lp, lr) = self._scale, self._offset, self._limit
         yaw = min(max(yaw * sy + oy, -ly), ly) * strength
         pitch = min(max(pitch * sp + op, -lp), lp) * strength
@@ -80,7 +84,7 @@ class ResultBuilder:
                 look = look_weights((g[:2], g[2:]), self._look_max)
                 weights.update(look)
                 arkit[_LOOK_IDX] = list(look.values())
-        return RetargetResult(weights=weights, aus=dict(zip(au.AU_KEYS, aus.tolist())), head=(yaw, pitch, roll),
+        return RetargetResult(weights=weights, aus=dict(zip(au.AU_KEYS, aus_list)), head=(yaw, pitch, roll),
                               quat=euler_to_quat(yaw, pitch, roll), gaze=gaze, face=face,
                               confidence=float(strength), calibrated=calibrated, t=float(t), note=note,
                               arkit=arkit)

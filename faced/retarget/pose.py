@@ -131,7 +131,8 @@ def _jacobian_of_products() -> tuple[np.ndarray, np.ndarray]:
     return out[0], out[1]
 
 
-_JAC_U, _JAC_V = _jacobian_of_products()
+_JAC_UV = np.stack(_jacobian_of_products())      # (2, 16, 6): u, then v
+_MIN = np.minimum.reduce
 
 
 class PoseEstimate(NamedTuple):
@@ -176,7 +177,7 @@ class PoseSolver:
         # iterations did not change the angle errors measurably (docs/retarget.md) and cost more.
         self._crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, lm_iterations, 1e-9)
         self._track = track
-        self._jac = np.zeros((2 * len(self._index), 6))
+        self._jac = np.zeros((2, len(self._index), 6))
         self._obj_t = np.ascontiguousarray(self._obj.T)    # the rigid points as columns
         self._v = np.ones((4, len(self._index)))           # _refine's rows 1, x, y, 1/z
         self._k_seen: np.ndarray | None = None
@@ -283,7 +284,7 @@ class PoseSolver:
         P <- exp([w]x) P + d, whose Jacobian per point is the pinhole's interaction matrix
         ``[[-xy, 1 + x^2, -y, 1/z, 0, -x/z], [-(1 + y^2), xy, x, 0, 1/z, -y/z]]``: each
         entry a fixed combination of the products of (1, x, y, 1/z), so the Jacobian's u
-        and v halves are one matrix product each (:data:`_JAC_U`, :data:`_JAC_V`).  None if
+        and v halves are one (batched) matrix product with :data:`_JAC_UV`.  None if
         a point is behind the camera or the normal equations are singular."""
         cv2 = self._cv2
         if k is not self._k_seen:
@@ -291,7 +292,7 @@ class PoseSolver:
         p = r @ self._obj_t                    # (3, n) camera-frame points
         p += t[:, None]
         z = p[2]
-        if not z.min() > 1e-6:
+        if not _MIN(z) > 1e-6:
             return None
         v = self._v                            # rows 1, x, y, 1/z (row 0 stays 1)
         iz = v[3]
@@ -301,10 +302,9 @@ class PoseSolver:
         e *= self._inv_f
         e -= v[1:3]
         products = (v[:, None] * v).reshape(16, -1).T      # (n, 16)
-        jac = self._jac                        # (2n, 6): the u rows, then the v rows
-        n = len(products)
-        np.matmul(products, _JAC_U, out=jac[:n])
-        np.matmul(products, _JAC_V, out=jac[n:])
+        jac = self._jac                        # (2, n, 6): the u rows, then the v rows
+        np.matmul(products, _JAC_UV, out=jac)
+        jac = jac.reshape(-1, 6)
         jt = jac.T
         ok, d = cv2.solve(jt @ jac, jt @ e.reshape(-1, 1), flags=cv2.DECOMP_CHOLESKY)
         if not ok:
