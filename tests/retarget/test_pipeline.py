@@ -286,3 +286,12 @@ def test_pose_output_off_but_compensation_on(face, geo) -> None:
     assert res.head == (0.0, 0.0, 0.0) and res.calibrated
     res = rt.update(Landmarks(face, 1.0, size_of(face), 1.0, pose=(5.0, 1.0, 2.0)), 1.0)
     assert res.head == pytest.approx((5.0, 1.0, 2.0))           # the tracker's, when it has one
+
+
+def test_per_frame_complex_products_stay_single_threaded() -> None:
+    """OpenBLAS runs a complex matrix-vector product of 4096 entries or more on its worker
+    threads; on a loaded machine waking them cost milliseconds per frame (a 69 x 68 product
+    measured 7 ms median).  The measures' per-frame products stay below that size."""
+    from faced.retarget import measures
+    for m in (measures._DIFF, measures._CENTRE):
+        assert m.dtype == complex and m.shape[1] == 68 and m.size < 4096, m.shape

@@ -206,3 +206,16 @@ def test_expression_on_a_turned_head_is_measured_as_frontal(face, geo, angles) -
     assert frontal["AU27"] == pytest.approx(0.5, abs=0.05)
     for k in ("AU27", "AU2L", "AU2R"):
         assert turned[k] == pytest.approx(frontal[k], abs=0.15), k
+
+
+def test_the_jacobian_product_table_is_the_pinhole_interaction_matrix() -> None:
+    """PoseSolver._refine builds its Jacobian from the products of (1, x, y, 1/z) through a
+    fixed table; that table must give the interaction matrix of each point exactly."""
+    rng = np.random.default_rng(8)
+    x, y, w = rng.normal(0, 0.3, 19), rng.normal(0, 0.3, 19), 1.0 / rng.uniform(300, 900, 19)
+    e = np.array([np.ones(19), x, y, w])
+    got = (e[:, None] * e).reshape(16, -1).T @ pose._JAC_UV           # (2, 19, 6)
+    zero = np.zeros(19)
+    ju = np.stack([-x * y, 1 + x * x, -y, w, zero, -x * w], axis=1)
+    jv = np.stack([-(1 + y * y), x * y, x, zero, w, -y * w], axis=1)
+    assert np.array_equal(got[0], ju) and np.array_equal(got[1], jv)
