@@ -41,6 +41,9 @@ class Ticker:
         self._last_t = 0.0
         self._seen: dict[str, float] = {}
         self._bad: set[str] = set()
+        #: per source: the (values, mask) arrays of its last sample that passed the check
+        #: (a sample's arrays are not changed once made, so the same arrays pass again)
+        self._good: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self._stats_n = stats_n
         #: per source: capture -> publish delay of each fresh sample, seconds
         self.delays: dict[str, Rolling] = {}
@@ -49,6 +52,11 @@ class Ticker:
         if sample is None:
             return None
         v, m = sample.values, sample.mask
+        name = src.name
+        good = self._good.get(name)
+        if good is not None and good[0] is v and good[1] is m and math.isfinite(sample.t) \
+                and math.isfinite(sample.confidence):
+            return sample
         ok = (isinstance(v, np.ndarray) and v.shape == _SHAPE and isinstance(m, np.ndarray) and m.shape == _SHAPE
               and math.isfinite(sample.t) and math.isfinite(sample.confidence))
         # one sum is finite exactly when every value is (weights and angles are far from
@@ -59,8 +67,8 @@ class Ticker:
                 sample = Sample(np.where(m, v, 0.0), m, sample.t, sample.confidence, sample.extra)
             else:
                 ok = False
-        name = src.name
         if not ok:
+            self._good.pop(name, None)
             self.counters.count("engine", "bad_samples")
             if name not in self._bad:
                 self._bad.add(name)
@@ -69,29 +77,38 @@ class Ticker:
         if name in self._bad:
             self._bad.discard(name)
             src.good_sample()
+        if sample.values is v:      # (not a cleared copy)
+            self._good[name] = (v, m)
         return sample
 
     def step(self, now: float, sources: Mapping[str, Any], sinks: Mapping[str, Any]) -> FusedFrame:
         samples: dict[str, Sample | None] = {}
         capture: float | None = None
+        seen, checked = self._seen, self._checked
+        extra: dict[str, Any] = {}
         for name, src in sources.items():
             if not src.started:
                 continue
-            s = self._checked(src, src.sample(now))
-            samples[name] = s
-            if s is not None and self._seen.get(name) != s.t:
+            s = samples[name] = checked(src, src.sample(now))
+            if s is None:
+                continue
+            if s.extra:
+                extra[name] = s.extra
+            t = s.t
+            if seen.get(name) != t:
                 # a sample this engine has not published yet: its capture -> publish delay
-                self._seen[name] = s.t
-                if s.t < now:  # pushed from a capture (computed samples carry t == now)
+                seen[name] = t
+                if t < now:  # pushed from a capture (computed samples carry t == now)
                     d = self.delays.get(name)
                     if d is None:
                         d = self.delays[name] = Rolling(self._stats_n)
-                    d.add(now - s.t)
-                    if capture is None or s.t > capture:
-                        capture = s.t
+                    d.add(now - t)
+                    if capture is None or t > capture:
+                        capture = t
         result = self.fusion.step(now, samples)
-        extra = {n: s.extra for n, s in samples.items() if s is not None and s.extra
-                 and result.alphas.get(n, 0.0) > 0.0}
+        if extra:   # only the layers that show
+            alphas = result.alphas
+            extra = {n: e for n, e in extra.items() if alphas.get(n, 0.0) > 0.0}
         self.seq += 1
         t = self.wallclock()
         if t < self._last_t:  # the wall clock was set back: keep t monotonic for receivers
@@ -110,6 +127,7 @@ class Ticker:
 
     def forget(self, name: str) -> None:
         self._seen.pop(name, None)
+        self._good.pop(name, None)
         self.delays.pop(name, None)
 
 

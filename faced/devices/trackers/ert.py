@@ -1,6 +1,9 @@
-"""dlib's 68-point shape predictor evaluated by faced's own compiled loop (numba): the
-same model file, the same landmarks, about twice as fast per fit as dlib's own code here
-and loaded without dlib's deserialiser (~1.1-1.6 s of CPU holding the GIL).
+"""dlib's 68-point shape predictor evaluated by faced's own compiled loop: the same model
+file, the same landmarks, several times faster per fit than dlib's own code here and
+loaded without dlib's deserialiser (~1.1-1.6 s of CPU holding the GIL).  Two kernels do
+the same arithmetic: the C library of :mod:`.ert_c` (built once per machine by the
+system's C compiler; no numba at start-up, ~1.8x the numba loop's speed) and, where no
+compiler is found, the numba loop below (``_fit_py``).
 
 The model is an ensemble of regression trees (Kazemi and Sullivan, CVPR 2014): an
 initial shape (68 points in a unit box) and a cascade of forests.  Each forest reads the
@@ -15,13 +18,16 @@ dlib's on real frames.
 :func:`read_dat` reads dlib's ``.dat`` serialisation (integers as a control byte whose
 low nibble is the byte count and bit 7 the sign, then little-endian bytes; a float as an
 integer mantissa and exponent, value = mantissa * 2**exponent) into arrays; the arrays
-are cached once per model file as an uncompressed ``.npz`` under
-``$XDG_CACHE_HOME/faced`` (default ``~/.cache``) and loaded from there (tens of ms; a
-missing or damaged cache is rebuilt, an unwritable one skipped).  numba compiles the two
-loops once per machine into its own cache beside this module (or its user cache).
+are cached once per model file as ``.npy`` files in a directory under
+``$XDG_CACHE_HOME/faced`` (default ``~/.cache``) and memory-mapped from there (under a
+millisecond; the pages are read as the fit touches them; a missing or damaged cache is
+rebuilt, an unwritable one skipped).  numba compiles the two
+loops once per machine into its own cache beside this module (or its user cache) when
+it is the kernel.
 
-Adapter module: numpy, numba, the standard library.  :func:`available` says whether
-numba can be imported; the dlib tracker falls back to dlib's own fit without it.
+Adapter module: numpy, numba (imported only for its kernel), the standard library.
+:func:`available` says whether either kernel can be had; the dlib tracker falls back
+to dlib's own fit without both.
 """
 
 from __future__ import annotations
@@ -29,8 +35,8 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
+import shutil
 import threading
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -41,18 +47,42 @@ from faced.devices.trackers.base import TrackerError
 __all__ = ["ShapeModel", "available", "cache_path", "load_shape_model", "read_dat"]
 
 log = logging.getLogger("faced.tracker")
-_FORMAT = 1
+_FORMAT = 2                 # 1: one .npz (read and checksummed at each start); 2: .npy files, mapped
 _kernels: tuple[Any, Any] | None = None
 _kernels_lock = threading.Lock()
 
 
 def available() -> bool:
-    """Whether numba is installed (without importing it)."""
+    """Whether a compiled fit can be had without importing anything heavy: the C library
+    is built or a C compiler is there (:mod:`.ert_c`), or numba is installed."""
     import importlib.util
+
+    from faced.devices.trackers import ert_c
+    if ert_c.library_path().is_file() or ert_c.compiler() is not None:
+        return True
     try:
         return importlib.util.find_spec("numba") is not None
     except (ImportError, ValueError):
         return False
+
+
+def _c_kernels(kernel: str) -> Any:
+    """The C kernels for ``kernel`` "auto" or "c" (None: use numba); ImportError when "c"
+    is asked for and cannot be built."""
+    if kernel not in ("auto", "c", "numba"):
+        raise ValueError(f"kernel {kernel!r}: allowed auto, c, numba")
+    if kernel == "numba":
+        return None
+    from faced.devices.trackers import ert_c
+    k = ert_c.kernels()
+    if k is None and kernel == "c":
+        raise ImportError(f"the C fit could not be built ({ert_c.last_error})")
+    return k
+
+
+def _tokens(data: np.ndarray) -> tuple[np.ndarray, int]:
+    k = _c_kernels("auto")
+    return k.tokens(data) if k is not None else _compile()[0](data)
 
 
 def _compile() -> tuple[Any, Any]:
@@ -64,7 +94,9 @@ def _compile() -> tuple[Any, Any]:
             try:
                 import numba
             except ImportError as err:
-                raise ImportError(f"the compiled fit needs numba ({err}): pip install -r "
+                from faced.devices.trackers import ert_c
+                why = f"; the C library: {ert_c.last_error}" if ert_c.last_error else ""
+                raise ImportError(f"the compiled fit needs a C compiler or numba ({err}{why}): pip install -r "
                                   "requirements/capture.txt") from err
             _skip_blas_probe()
             jit = numba.njit(cache=True, nogil=True)
@@ -208,7 +240,7 @@ def read_dat(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
         data = np.frombuffer(Path(path).read_bytes(), np.uint8)   # a pipe too
     except OSError as err:
         raise TrackerError(f"dlib tracker: cannot read model {path}: {err.strerror or err}") from err
-    tokens, end = _compile()[0](data)
+    tokens, end = _tokens(data)
     if end != data.size:
         raise bad(f"a malformed integer at byte {-1 - end}" if end < 0 else "it does not end on an integer")
     t = tokens
@@ -279,7 +311,7 @@ class ShapeModel:
 
     KEYS = ("initial", "idx1", "idx2", "thresh", "leaves", "anchor", "deltas")
 
-    def __init__(self, arrays: dict[str, np.ndarray]) -> None:
+    def __init__(self, arrays: dict[str, np.ndarray], kernel: str = "auto") -> None:
         c = np.ascontiguousarray
         self.initial = c(arrays["initial"], np.float32)
         self.idx1, self.idx2 = c(arrays["idx1"], np.int32), c(arrays["idx2"], np.int32)
@@ -289,8 +321,18 @@ class ShapeModel:
         self.deltas = c(arrays["deltas"], np.float32)
         self.n_points = self.initial.size // 2
         self._check()
-        self._fit = _compile()[1]
+        c = _c_kernels(kernel)
+        self.kernel = "c" if c is not None else "numba"
+        self._fit = c.bind(self) if c is not None else self._numba_fit()
         self.fit(np.zeros((8, 8), np.uint8), (0, 0, 7, 7))  # numba loads its compiled code now (~0.5 s)
+
+    def _numba_fit(self) -> Any:
+        kernel = _compile()[1]
+        consts = (self.initial, self.anchor, self.deltas, self.idx1, self.idx2, self.thresh, self.leaves)
+
+        def fit(gray: np.ndarray, left: float, top: float, right: float, bottom: float, out: np.ndarray) -> None:
+            kernel(gray, left, top, right, bottom, *consts, out)
+        return fit
 
     def _check(self) -> None:
         """Shapes and indices consistent (the compiled loop does not check bounds): a
@@ -315,27 +357,59 @@ class ShapeModel:
         (C-contiguous).  Releases the GIL while it runs."""
         out = np.empty((self.n_points, 2), np.float64)
         left, top, right, bottom = (float(v) for v in rect)
-        self._fit(gray, left, top, right, bottom, self.initial, self.anchor, self.deltas,
-                  self.idx1, self.idx2, self.thresh, self.leaves, out)
+        self._fit(gray, left, top, right, bottom, out)
         return out
 
 
 def cache_path(model: Path) -> Path:
-    """Where the arrays of ``model`` are cached: keyed by its path, size and mtime."""
+    """Where the arrays of ``model`` are cached (a directory of ``.npy`` files): keyed by
+    its path, size and mtime."""
     st = model.stat()
     key = hashlib.sha1(f"{_FORMAT}:{model.resolve()}:{st.st_size}:{st.st_mtime_ns}".encode()).hexdigest()[:16]
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return base / "faced" / f"{model.stem}-{key}.npz"
+    return base / "faced" / f"{model.stem}-{key}"
 
 
-def load_shape_model(model: Path, cache: bool = True, strict: bool = True) -> ShapeModel | None:
+def _read_cache(path: Path) -> dict[str, np.ndarray]:
+    """The cached arrays, memory-mapped copy-on-write (the pages come from the page cache
+    as the fit reads them: no 65 MB read and checksum at start-up).  OSError/ValueError
+    when missing or damaged."""
+    return {k: np.load(path / f"{k}.npy", mmap_mode="c", allow_pickle=False) for k in ShapeModel.KEYS}
+
+
+def _write_cache(path: Path, sm: ShapeModel) -> None:
+    """Write the cache directory atomically (a temporary directory renamed into place);
+    a damaged one is replaced, and the earlier ``.npz`` caches of the same model name
+    (the format before this one) are removed."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
+    try:
+        tmp.mkdir(parents=True)
+        for k, v in sm.arrays().items():
+            np.save(tmp / f"{k}.npy", np.asarray(v), allow_pickle=False)
+        if path.exists():
+            shutil.rmtree(path, ignore_errors=True)
+        os.replace(tmp, path)
+        for old in path.parent.glob(f"{path.name.rsplit('-', 1)[0]}-*.npz"):
+            old.unlink(missing_ok=True)
+    except OSError:
+        pass                          # unwritable (or another process won the race): no cache
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def load_shape_model(model: Path, cache: bool = True, strict: bool = True,
+                     kernel: str = "auto") -> ShapeModel | None:
     """The :class:`ShapeModel` of the dlib file ``model``: from the cache when there (a
     regular model file only), else read from the file (about as long as dlib's own load)
     and cached.  TrackerError when the file is not a shape predictor.  When numba fails
     (missing, or cannot compile or load its code): TrackerError if ``strict``, else a
-    warning in the log and None (the caller uses dlib's own fit)."""
+    warning in the log and None (the caller uses dlib's own fit).  ``kernel``: "auto" (the
+    C library of :mod:`.ert_c` when it can be built, else numba), "c" or "numba"."""
+    if kernel not in ("auto", "c", "numba"):
+        raise ValueError(f"kernel {kernel!r}: allowed auto, c, numba")
     try:
-        return _load(model, cache)
+        return _load(model, cache, kernel)
     except TrackerError:
         raise                      # not a model file: dlib's fit would refuse it too
     except Exception as err:  # numba missing, or failing to compile or load its code
@@ -347,25 +421,18 @@ def load_shape_model(model: Path, cache: bool = True, strict: bool = True) -> Sh
         return None
 
 
-def _load(model: Path, cache: bool) -> ShapeModel:
+def _load(model: Path, cache: bool, kernel: str) -> ShapeModel:
     use_cache = cache and model.is_file()
     path = cache_path(model) if use_cache else None
-    if path is not None and path.is_file():
+    if path is not None and path.is_dir():
         try:
-            with np.load(path) as z:
-                return ShapeModel({k: z[k] for k in ShapeModel.KEYS})
-        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+            return ShapeModel(_read_cache(path), kernel)
+        except (OSError, ValueError, EOFError):
             pass                      # a damaged cache is rebuilt
     try:
-        sm = ShapeModel(read_dat(model))
+        sm = ShapeModel(read_dat(model), kernel)
     except ValueError as err:
         raise TrackerError(f"dlib tracker: cannot load model {model}: not a dlib shape predictor ({err})") from err
     if path is not None:
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
-            np.savez(tmp, **sm.arrays())  # type: ignore[arg-type]  # numpy stubs: allow_pickle
-            os.replace(tmp, path)
-        except OSError:
-            pass
+        _write_cache(path, sm)
     return sm
