@@ -302,9 +302,8 @@ class PoseSolver:
         e *= self._inv_f
         e -= v[1:3]
         products = (v[:, None] * v).reshape(16, -1).T      # (n, 16)
-        jac = self._jac                        # (2, n, 6): the u rows, then the v rows
-        np.matmul(products, _JAC_UV, out=jac)
-        jac = jac.reshape(-1, 6)
+        np.matmul(products, _JAC_UV, out=self._jac)    # (2, n, 6): the u rows, then the v rows
+        jac = self._jac.reshape(-1, 6)
         jt = jac.T
         ok, d = cv2.solve(jt @ jac, jt @ e.reshape(-1, 1), flags=cv2.DECOMP_CHOLESKY)
         if not ok:
@@ -356,16 +355,18 @@ def frontalise(points: np.ndarray, pose: PoseEstimate, depth: np.ndarray = FACE_
     return np.ascontiguousarray(z).view(np.float64).reshape(-1, 2)
 
 
-_K_SEEN: list = [None, ()]     # frontalise_complex: the last intrinsics and (cx, cy, 1/fx, 1/fy)
+#: frontalise_complex: the last intrinsics and their (cx, cy, 1/fx, 1/fy)
+_K_SEEN: tuple[np.ndarray | None, tuple[float, ...]] = (None, ())
 
 
 def frontalise_complex(points: np.ndarray, pose: PoseEstimate, depth: np.ndarray = FACE_MODEL[:, 2]) -> np.ndarray:
     """:func:`frontalise` as complex numbers X - iY (68,), in fewer array operations."""
-    k = pose.k
-    if k is not _K_SEEN[0]:             # the same intrinsics frame after frame
+    global _K_SEEN
+    k, seen = pose.k, _K_SEEN           # one read of the pair: safe with solvers in other threads
+    if k is not seen[0]:                # the same intrinsics frame after frame
         (fx, _, cx), (_, fy, cy), _ = k.tolist()
-        _K_SEEN[:] = k, (cx, cy, 1.0 / fx, 1.0 / fy)
-    cx, cy, ax, ay = _K_SEEN[1]
+        seen = _K_SEEN = (k, (cx, cy, 1.0 / fx, 1.0 / fy))
+    cx, cy, ax, ay = seen[1]
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = pose.r_cam.tolist()
     t0, t1, t2 = pose.t.tolist()
     # ray in head axes: R^T [(u - cx)/fx, (v - cy)/fy, 1] = u * m0 + v * m1 + o;
