@@ -52,8 +52,8 @@ def input_causes(lm: Landmarks, frame: np.ndarray | None, previous: np.ndarray |
     w, h = lm.frame_size
     # x or y below 2, x beyond w - 3 or y beyond h - 3 (whole-array reductions: numpy's
     # per-column ones cost several times more)
-    if pts.min() < 2 or (pts - np.array((w - 3.0, h - 3.0))).max() > 0:
-        out.append("face_at_edge")
+    if pts.min() < 2 or (pts.max() > min(w, h) - 3 and (pts - np.array((w - 3.0, h - 3.0))).max() > 0):
+        out.append("face_at_edge")          # (no coordinate beyond min(w, h) - 3: none beyond its own)
     faces = lm.extra.get("faces", 1) if lm.extra else 1
     if isinstance(faces, int) and faces > 1:
         out.append("several_faces")

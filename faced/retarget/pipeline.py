@@ -292,7 +292,7 @@ class Retargeter:
             self._pose.set_model(self._depth.model, keep_track=True)
         if o.compensate_rotation and est is not None and abs(est.angles[0]) < 75 and abs(est.angles[1]) < 75:
             assert self._pose is not None                # (68,) complex; AUComputer takes it as is
-            shape = frontalise_complex(pts, est, self._pose.model[:, 2])
+            shape = frontalise_complex(pts, est, self._pose.depth)
         else:
             shape = pts
         return shape, angles, est is not None

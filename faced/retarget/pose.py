@@ -170,6 +170,7 @@ class PoseSolver:
         self._focal = focal
         self._index = np.asarray(index)
         self.model = FACE_MODEL
+        self.depth = FACE_MODEL[:, 2]                   # the model's z column (frontalisation)
         self._obj = np.ascontiguousarray(FACE_MODEL[self._index], dtype=np.float64)
         self._k_cache: tuple[tuple[int, ...], np.ndarray] | None = None
         self._dist = np.zeros(4)
@@ -182,6 +183,7 @@ class PoseSolver:
         self._v = np.ones((4, len(self._index)))           # _refine's rows 1, x, y, 1/z
         self._k_seen: np.ndarray | None = None
         self._inv_f = np.ones((2, 1))
+        self._centre = np.zeros((2, 1))
         self._prev: tuple[np.ndarray, np.ndarray] | None = None
         self._prev_angles = (0.0, 0.0, 0.0)
         #: a tracked pose that moves more than this (degrees) in one frame is re-solved
@@ -200,6 +202,7 @@ class PoseSolver:
         if model.shape != (68, 3) or not np.isfinite(model).all():
             raise ValueError(f"a face model must be 68 finite 3D points; got {model.shape}")
         self.model = model
+        self.depth = model[:, 2]
         self._obj = np.ascontiguousarray(model[self._index])
         self._obj_t = np.ascontiguousarray(self._obj.T)
         if not keep_track:
@@ -288,7 +291,7 @@ class PoseSolver:
         a point is behind the camera or the normal equations are singular."""
         cv2 = self._cv2
         if k is not self._k_seen:
-            self._k_seen, self._inv_f = k, 1.0 / k.diagonal()[:2, None]
+            self._k_seen, self._inv_f, self._centre = k, 1.0 / k.diagonal()[:2, None], k[:2, 2:]
         p = r @ self._obj_t                    # (3, n) camera-frame points
         p += t[:, None]
         z = p[2]
@@ -298,7 +301,7 @@ class PoseSolver:
         iz = v[3]
         np.divide(1.0, z, out=iz)
         np.multiply(p[:2], iz, out=v[1:3])
-        e = img.T - k[:2, 2:]                  # the observed points, normalised, less the model's
+        e = img.T - self._centre               # the observed points, normalised, less the model's
         e *= self._inv_f
         e -= v[1:3]
         products = (v[:, None] * v).reshape(16, -1).T      # (n, 16)
