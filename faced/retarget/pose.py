@@ -170,7 +170,7 @@ class PoseSolver:
         self._focal = focal
         self._index = np.asarray(index)
         self.model = FACE_MODEL
-        self.depth = FACE_MODEL[:, 2]                   # the model's z column (frontalisation)
+        self.depth = np.ascontiguousarray(FACE_MODEL[:, 2])   # the model's z (frontalisation)
         self._obj = np.ascontiguousarray(FACE_MODEL[self._index], dtype=np.float64)
         self._k_cache: tuple[tuple[int, ...], np.ndarray] | None = None
         self._dist = np.zeros(4)
@@ -197,12 +197,13 @@ class PoseSolver:
         """Use another (68, 3) head-frame face (e.g. the person's own, see
         :func:`personal_model`); forgets the tracked pose unless ``keep_track`` (a small
         refinement of the same face, e.g. learned depths: the next frame refines the
-        last pose instead of solving from scratch)."""
+        last pose instead of solving from scratch).  The solver keeps copies of the rigid
+        points and the depths: after changing a model in place, set it again."""
         model = np.asarray(model, dtype=np.float64)
         if model.shape != (68, 3) or not np.isfinite(model).all():
             raise ValueError(f"a face model must be 68 finite 3D points; got {model.shape}")
         self.model = model
-        self.depth = model[:, 2]
+        self.depth = np.ascontiguousarray(model[:, 2])         # a copy: set_model again after a change
         self._obj = np.ascontiguousarray(model[self._index])
         self._obj_t = np.ascontiguousarray(self._obj.T)
         if not keep_track:
