@@ -9,10 +9,17 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import pkgutil
 import sys
 
-import faced.commands
+# One BLAS thread, set before anything imports numpy (a child process inherits it): faced's
+# matrices are small and per frame, and OpenBLAS's worker threads, once a product crosses
+# its size for threading, spin through every later stage (measured: update() 7 ms instead of
+# 0.5 ms on two cores).  The user's own setting wins.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import faced.commands  # after the environment above
 from faced._version import PROTOCOL_VERSION, __version__
 from faced.errors import FacedError
 
