@@ -116,6 +116,25 @@ def project(model: np.ndarray, r_cam: np.ndarray, t: np.ndarray, k: np.ndarray) 
     return uv[:, :2] / uv[:, 2:3]
 
 
+def _jacobian_of_products() -> tuple[np.ndarray, np.ndarray]:
+    """(16, 6) each: one point's derivatives of its u (then v) residual by the step's six
+    parameters (rotation w, shift d: :meth:`PoseSolver._refine`) as combinations of the
+    16 products e_i e_j (row 4i + j) of e = (1, x, y, 1/z)."""
+    row = {"1": 0, "x": 1, "y": 2, "w": 3, "xx": 5, "xy": 6, "yy": 10, "xw": 7, "yw": 11}
+    ju = [{"xy": -1}, {"1": 1, "xx": 1}, {"y": -1}, {"w": 1}, {}, {"xw": -1}]
+    jv = [{"1": -1, "yy": -1}, {"xy": 1}, {"x": 1}, {}, {"w": 1}, {"yw": -1}]
+    out = np.zeros((2, 16, 6))
+    for half, terms in enumerate((ju, jv)):
+        for a, combination in enumerate(terms):
+            for name, c in combination.items():
+                out[half, row[name], a] = c
+    return out[0], out[1]
+
+
+_JAC_UV = np.stack(_jacobian_of_products())      # (2, 16, 6): u, then v
+_MIN = np.minimum.reduce
+
+
 class PoseEstimate(NamedTuple):
     """One solved pose: ``r_cam`` (3, 3) and ``t`` (3,) take head-frame mm to camera
     mm; ``angles`` (yaw, pitch, roll) degrees; ``k`` the intrinsics used."""
@@ -151,6 +170,7 @@ class PoseSolver:
         self._focal = focal
         self._index = np.asarray(index)
         self.model = FACE_MODEL
+        self.depth = np.ascontiguousarray(FACE_MODEL[:, 2])   # the model's z (frontalisation)
         self._obj = np.ascontiguousarray(FACE_MODEL[self._index], dtype=np.float64)
         self._k_cache: tuple[tuple[int, ...], np.ndarray] | None = None
         self._dist = np.zeros(4)
@@ -158,7 +178,12 @@ class PoseSolver:
         # iterations did not change the angle errors measurably (docs/retarget.md) and cost more.
         self._crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, lm_iterations, 1e-9)
         self._track = track
-        self._jac = np.zeros((2 * len(self._index), 6))   # the zero entries stay 0
+        self._jac = np.zeros((2, len(self._index), 6))
+        self._obj_t = np.ascontiguousarray(self._obj.T)    # the rigid points as columns
+        self._v = np.ones((4, len(self._index)))           # _refine's rows 1, x, y, 1/z
+        self._k_seen: np.ndarray | None = None
+        self._inv_f = np.ones((2, 1))
+        self._centre = np.zeros((2, 1))
         self._prev: tuple[np.ndarray, np.ndarray] | None = None
         self._prev_angles = (0.0, 0.0, 0.0)
         #: a tracked pose that moves more than this (degrees) in one frame is re-solved
@@ -172,12 +197,15 @@ class PoseSolver:
         """Use another (68, 3) head-frame face (e.g. the person's own, see
         :func:`personal_model`); forgets the tracked pose unless ``keep_track`` (a small
         refinement of the same face, e.g. learned depths: the next frame refines the
-        last pose instead of solving from scratch)."""
+        last pose instead of solving from scratch).  The solver keeps copies of the rigid
+        points and the depths: after changing a model in place, set it again."""
         model = np.asarray(model, dtype=np.float64)
         if model.shape != (68, 3) or not np.isfinite(model).all():
             raise ValueError(f"a face model must be 68 finite 3D points; got {model.shape}")
         self.model = model
+        self.depth = np.ascontiguousarray(model[:, 2])         # a copy: set_model again after a change
         self._obj = np.ascontiguousarray(model[self._index])
+        self._obj_t = np.ascontiguousarray(self._obj.T)
         if not keep_track:
             self._prev = None
 
@@ -214,8 +242,7 @@ class PoseSolver:
             img = img.astype(np.float64)
         tracked = self._prev is not None
         est = self._solve(img, k, self._prev)
-        if tracked and (est is None or max(abs(a - b) for a, b in zip(est.angles, self._prev_angles))
-                        > self.jump_deg):
+        if tracked and (est is None or _moved(est.angles, self._prev_angles) > self.jump_deg):
             # a jump (or a failed refinement): one LM step from far away is not enough
             est = self._solve(img, k, None)
         if est is None:
@@ -259,43 +286,30 @@ class PoseSolver:
         x = (u - cx) / fx, y = (v - cy) / fy.  The step moves the camera-frame points
         P = R X + t by a small rotation w about the camera centre and a shift d,
         P <- exp([w]x) P + d, whose Jacobian per point is the pinhole's interaction matrix
-        ``[[-xy, 1 + x^2, -y, 1/z, 0, -x/z], [-(1 + y^2), xy, x, 0, 1/z, -y/z]]``.  None if a
-        point is behind the camera or the normal equations are singular."""
+        ``[[-xy, 1 + x^2, -y, 1/z, 0, -x/z], [-(1 + y^2), xy, x, 0, 1/z, -y/z]]``: each
+        entry a fixed combination of the products of (1, x, y, 1/z), so the Jacobian's u
+        and v halves are one (batched) matrix product with :data:`_JAC_UV`.  None if
+        a point is behind the camera or the normal equations are singular."""
         cv2 = self._cv2
-        fx, fy, cx, cy = k[0, 0], k[1, 1], k[0, 2], k[1, 2]
-        n = len(self._index)
-        target = np.empty(2 * n)
-        target[:n] = img[:, 0]
-        target[:n] -= cx
-        target[:n] *= 1.0 / fx
-        target[n:] = img[:, 1]
-        target[n:] -= cy
-        target[n:] *= 1.0 / fy
-        jac = self._jac
-        ju, jv = jac[:n], jac[n:]
-        p = self._obj @ r.T
-        p += t
-        z = p[:, 2]
-        if not z.min() > 1e-6:
+        if k is not self._k_seen:
+            self._k_seen, self._inv_f, self._centre = k, 1.0 / k.diagonal()[:2, None], k[:2, 2:]
+        p = r @ self._obj_t                    # (3, n) camera-frame points
+        p += t[:, None]
+        z = p[2]
+        if not _MIN(z) > 1e-6:
             return None
-        iz = 1.0 / z
-        x = p[:, 0] * iz
-        y = p[:, 1] * iz
-        xy = x * y
-        ju[:, 0] = -xy
-        ju[:, 1] = x * x + 1.0
-        ju[:, 2] = -y
-        ju[:, 3] = iz
-        ju[:, 5] = -x * iz
-        jv[:, 0] = -1.0 - y * y
-        jv[:, 1] = xy
-        jv[:, 2] = x
-        jv[:, 4] = iz
-        jv[:, 5] = -y * iz
-        target[:n] -= x
-        target[n:] -= y
+        v = self._v                            # rows 1, x, y, 1/z (row 0 stays 1)
+        iz = v[3]
+        np.divide(1.0, z, out=iz)
+        np.multiply(p[:2], iz, out=v[1:3])
+        e = img.T - self._centre               # the observed points, normalised, less the model's
+        e *= self._inv_f
+        e -= v[1:3]
+        products = (v[:, None] * v).reshape(16, -1).T      # (n, 16)
+        np.matmul(products, _JAC_UV, out=self._jac)    # (2, n, 6): the u rows, then the v rows
+        jac = self._jac.reshape(-1, 6)
         jt = jac.T
-        ok, d = cv2.solve(jt @ jac, jt @ target[:, None], flags=cv2.DECOMP_CHOLESKY)
+        ok, d = cv2.solve(jt @ jac, jt @ e.reshape(-1, 1), flags=cv2.DECOMP_CHOLESKY)
         if not ok:
             return None
         rot = cv2.Rodrigues(d[:3])[0]
@@ -305,6 +319,11 @@ class PoseSolver:
         """RMS pixel error of the rigid landmarks under ``pose``."""
         err = project(self._obj, pose.r_cam, pose.t, pose.k) - points[self._index]
         return float(np.sqrt((err * err).sum(axis=1).mean()))
+
+
+def _moved(a: tuple[float, float, float], b: tuple[float, float, float]) -> float:
+    """The largest change of one angle."""
+    return max(abs(a[0] - b[0]), abs(a[1] - b[1]), abs(a[2] - b[2]))
 
 
 def personal_model(neutral_shape: np.ndarray) -> np.ndarray:
@@ -340,14 +359,22 @@ def frontalise(points: np.ndarray, pose: PoseEstimate, depth: np.ndarray = FACE_
     return np.ascontiguousarray(z).view(np.float64).reshape(-1, 2)
 
 
+#: frontalise_complex: the last intrinsics and their (cx, cy, 1/fx, 1/fy)
+_K_SEEN: tuple[np.ndarray | None, tuple[float, ...]] = (None, ())
+
+
 def frontalise_complex(points: np.ndarray, pose: PoseEstimate, depth: np.ndarray = FACE_MODEL[:, 2]) -> np.ndarray:
     """:func:`frontalise` as complex numbers X - iY (68,), in fewer array operations."""
-    (fx, _, cx), (_, fy, cy), _ = pose.k.tolist()
+    global _K_SEEN
+    k, seen = pose.k, _K_SEEN           # one read of the pair: safe with solvers in other threads
+    if k is not seen[0]:                # the same intrinsics frame after frame
+        (fx, _, cx), (_, fy, cy), _ = k.tolist()
+        seen = _K_SEEN = (k, (cx, cy, 1.0 / fx, 1.0 / fy))
+    cx, cy, ax, ay = seen[1]
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = pose.r_cam.tolist()
     t0, t1, t2 = pose.t.tolist()
     # ray in head axes: R^T [(u - cx)/fx, (v - cy)/fy, 1] = u * m0 + v * m1 + o;
     # its X and -Y parts as one complex number, its Z part separately
-    ax, ay = 1.0 / fx, 1.0 / fy
     mxy = np.array([complex(r00 * ax, -r01 * ax), complex(r10 * ay, -r11 * ay)])
     oxy = complex(r20 - cx * ax * r00 - cy * ay * r10, -(r21 - cx * ax * r01 - cy * ay * r11))
     mz = np.array([r02 * ax, r12 * ay])
