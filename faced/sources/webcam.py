@@ -46,6 +46,7 @@ from faced import channels
 from faced.core.frame import Sample
 from faced.devices.camera import FrameInput, FrameInputError, LatestFrameGrabber, first_camera, open_input
 from faced.devices.trackers.base import Tracker, TrackerError, tracker_class
+from faced.devices.trackers.base import median_p99 as exact_median_p99
 from faced.devices.trackers.replay import JsonlWriter
 from faced.errors import ControlError, FacedError
 from faced.sources._webcam_options import WebcamOptions
@@ -69,18 +70,11 @@ def mouth_visible(face: bool, implausible: tuple[str, ...] = ()) -> float:
 
 
 def median_p99(xs: list[float]) -> dict[str, float]:
-    """``{"median", "p99"}`` of ``xs`` (non-empty), rounded to 3 decimals: numpy's
-    median and linear-interpolation percentile from one sort.  Health is computed every
-    0.25 s on the tracking process's GIL; np.median + np.percentile on two windows took
-    ~0.35 ms of it, this ~0.03 ms."""
-    a = sorted(xs)
-    n = len(a)
-    med = (a[(n - 1) // 2] + a[n // 2]) / 2.0
-    pos = 0.99 * (n - 1)
-    lo = int(pos)
-    hi = min(lo + 1, n - 1)
-    frac = pos - lo
-    p99 = a[lo] + (a[hi] - a[lo]) * frac
+    """``{"median", "p99"}`` of ``xs`` (non-empty), numpy's values rounded to 3 decimals,
+    from one sort (:func:`faced.devices.trackers.base.median_p99`): health is computed
+    every 0.25 s on the tracking process's GIL, and numpy's median + percentile on two
+    windows took ~0.35 ms of it."""
+    med, p99 = exact_median_p99(xs)
     return {"median": round(med, 3), "p99": round(p99, 3)}
 
 

@@ -230,12 +230,14 @@ def test_the_status_median_and_p99_are_numpys():
 
     import numpy as np
 
+    from faced.devices.trackers.base import median_p99 as exact
     from faced.sources.webcam import median_p99
 
     rng = random.Random(11)
-    for n in (1, 2, 3, 7, 100, 299, 300):
+    for n in (1, 2, 3, 7, 100, 128, 255, 256, 299, 300):
         for _ in range(50):
             xs = [round(rng.lognormvariate(1.5, 0.6), rng.choice((2, 6))) for _ in range(n)]   # ties too
             a = np.asarray(xs)
+            assert exact(xs) == (float(np.median(a)), float(np.percentile(a, 99))), xs   # the same floats
             assert median_p99(xs) == {"median": round(float(np.median(a)), 3),
                                       "p99": round(float(np.percentile(a, 99)), 3)}, xs

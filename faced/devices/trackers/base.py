@@ -54,14 +54,27 @@ class TrackerStats:
             del self.times_ms[:128]
 
     def summary(self) -> dict[str, Any]:
-        t = np.asarray(self.times_ms) if self.times_ms else None
+        med, p99 = median_p99(self.times_ms) if self.times_ms else (0.0, 0.0)
         return {
             "frames": self.frames, "faces": self.faces, "detections": self.detections,
             "several_faces": self.several_faces, "bad_frames": self.bad_frames,
             "face_ratio": (self.faces / self.frames) if self.frames else 0.0,
-            "ms_median": float(np.median(t)) if t is not None else 0.0,
-            "ms_p99": float(np.percentile(t, 99)) if t is not None else 0.0,
+            "ms_median": med, "ms_p99": p99,
         }
+
+
+def median_p99(xs: list[float]) -> tuple[float, float]:
+    """``np.median(xs)`` and ``np.percentile(xs, 99)`` (linear), the same floats, from one
+    sort: ~10 us instead of ~0.3 ms on a 300-value window (health runs on the tracking
+    thread's GIL every 0.25 s)."""
+    a = sorted(xs)
+    n = len(a)
+    med = (a[(n - 1) // 2] + a[n // 2]) / 2.0
+    pos = (n - 1) * 0.99
+    lo = int(pos)
+    hi = min(lo + 1, n - 1)
+    g, d = pos - lo, a[hi] - a[lo]
+    return float(med), float(a[lo] + d * g if g < 0.5 else a[hi] - d * (1.0 - g))
 
 
 class Tracker:
@@ -179,7 +192,7 @@ def create(name: str, options: Any = None, path: str = "tracker") -> Tracker:
     return cls(options)
 
 
-__all__ = ["TRACKERS",
+__all__ = ["TRACKERS", "median_p99",
            "TrackerError",
            "TrackerStats",
            "Tracker",
