@@ -116,6 +116,12 @@ def _prepare() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
 
 _DIFF, _COEF, _AXIS, _PAIRS = _prepare()
 _NPAIRS = len(_PAIRS)
+#: the centred rigid points as one product (a separate matrix: OpenBLAS multi-threads a
+#: complex matrix-vector product of 4096 entries or more, and on a loaded machine its
+#: threads cost milliseconds; _DIFF is 50 x 68)
+_CENTRE = np.zeros((len(RIGID), 68), dtype=complex)
+_CENTRE[np.arange(len(RIGID)), RIGID] = 1.0
+_CENTRE[:, RIGID] -= 1.0 / len(RIGID)
 
 
 class Measurer:
@@ -131,14 +137,11 @@ class Measurer:
         z = t if t.ndim == 1 else t[:, 0] + 1j * t[:, 1]
         zr = z[RIGID]
         self._ref = zr - zr.mean()
-        cen = np.zeros((len(RIGID), 68))
-        cen[np.arange(len(RIGID)), RIGID] = 1.0
-        cen[:, RIGID] -= 1.0 / len(RIGID)
-        self._centre = cen.astype(complex)
         self.scale = 1.0           # |a| of the last frame (template units per input unit)
+        self._proj = np.empty(len(PROJECTIONS), dtype=complex)      # measure()'s work buffer
 
     def measure(self, z: np.ndarray) -> np.ndarray:
-        zc = self._centre @ z
+        zc = _CENTRE @ z
         den = np.vdot(zc, zc).real
         if not den > 1e-9:
             raise SourceError("degenerate face: all rigid landmarks coincide")
@@ -147,9 +150,10 @@ class Measurer:
         out = np.empty(N_MEASURES)
         s = abs(a)
         self.scale = s
-        out[:N_DIST] = _COEF @ np.abs(dz[:_NPAIRS])
+        np.matmul(_COEF, np.abs(dz[:_NPAIRS]), out=out[:N_DIST])
         out[:N_DIST] *= s
-        proj = dz[_NPAIRS:] * (a * _AXIS)
+        proj = self._proj
+        np.multiply(dz[_NPAIRS:], a * _AXIS, out=proj)
         out[N_DIST:] = proj.real
         return out
 

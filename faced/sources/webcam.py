@@ -46,6 +46,7 @@ from faced import channels
 from faced.core.frame import Sample
 from faced.devices.camera import FrameInput, FrameInputError, LatestFrameGrabber, first_camera, open_input
 from faced.devices.trackers.base import Tracker, TrackerError, tracker_class
+from faced.devices.trackers.base import median_p99 as exact_median_p99
 from faced.devices.trackers.replay import JsonlWriter
 from faced.errors import ControlError, FacedError
 from faced.sources._webcam_options import WebcamOptions
@@ -66,6 +67,15 @@ def mouth_visible(face: bool, implausible: tuple[str, ...] = ()) -> float:
     lips: ``RetargetResult.implausible`` names the regions the retargeter holds).  The
     audio-visual fusion (:mod:`faced.core.avfusion`) lets speech take the mouth then."""
     return 1.0 if face and "mouth" not in implausible else 0.0
+
+
+def median_p99(xs: list[float]) -> dict[str, float]:
+    """``{"median", "p99"}`` of ``xs`` (non-empty), numpy's values rounded to 3 decimals,
+    from one sort (:func:`faced.devices.trackers.base.median_p99`): health is computed
+    every 0.25 s on the tracking process's GIL, and numpy's median + percentile on two
+    windows took ~0.35 ms of it."""
+    med, p99 = exact_median_p99(xs)
+    return {"median": round(med, 3), "p99": round(p99, 3)}
 
 
 class WebcamSource(Source):
@@ -391,12 +401,8 @@ class WebcamSource(Source):
         if self._tracker is not None:
             out["tracking"] = self._tracker.stats.summary()
         if proc_ms and latency_ms:
-            p = np.asarray(proc_ms)
-            out["process_ms"] = {"median": round(float(np.median(p)), 3),
-                                 "p99": round(float(np.percentile(p, 99)), 3)}
-            lat = np.asarray(latency_ms)
-            out["capture_to_sample_ms"] = {"median": round(float(np.median(lat)), 3),
-                                           "p99": round(float(np.percentile(lat, 99)), 3)}
+            out["process_ms"] = median_p99(proc_ms)
+            out["capture_to_sample_ms"] = median_p99(latency_ms)
         if self._retargeter is not None:
             out["calibrated"] = bool(self._retargeter.calibrated)
             out["retarget"] = self._retargeter.counters
@@ -406,4 +412,4 @@ class WebcamSource(Source):
 SOURCE = WebcamSource
 
 
-__all__ = ["WebcamOptions", "WebcamSource", "SOURCE", "mouth_visible"]
+__all__ = ["WebcamOptions", "WebcamSource", "SOURCE", "median_p99", "mouth_visible"]
