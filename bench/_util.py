@@ -45,6 +45,16 @@ def fmt(s: dict, unit: str = "us") -> str:
     return f"{s['name']:<44s} median {s['median']:9.2f} {unit}  p99 {s['p99']:9.2f} {unit}  (n={s['n']})"
 
 
+def header(command: str) -> None:
+    """The lines every latency bench starts with: machine, command, and the pure-Python
+    calibration op (its time says how fast the VM runs right now)."""
+    print(f"machine: {machine()}")
+    print("command: .venv/bin/python -m " + command)
+    t = time.perf_counter()
+    sum(range(100000))
+    print(f"calibration op sum(range(100000)): {(time.perf_counter() - t) * 1e3:.2f} ms")
+
+
 def machine() -> str:
     try:
         cpu = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name"))

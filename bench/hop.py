@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from bench._util import machine
+from bench._util import header
 from faced.sources.webcam import WebcamSource
 
 __all__ = ["TimedWebcam", "main", "run"]
@@ -251,11 +251,7 @@ def main(argv: list[str] | None = None) -> None:
         seconds = float(argv[argv.index("--seconds") + 1])
     from bench.latency import make_video
 
-    print(f"machine: {machine()}")
-    print("command: .venv/bin/python -m bench.hop " + " ".join(argv))
-    t = time.perf_counter()
-    sum(range(100000))
-    print(f"calibration op sum(range(100000)): {(time.perf_counter() - t) * 1e3:.2f} ms")
+    header("bench.hop " + " ".join(argv))
     with tempfile.TemporaryDirectory() as td:
         tmp = Path(td)
         video = make_video(tmp)

@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench._util import fmt, machine, proc_cpu_seconds, summary
+from bench._util import fmt, header, machine, proc_cpu_seconds, summary
 
 
 def make_video(tmp: Path, seconds: float = 8.0) -> Path:
@@ -232,11 +232,7 @@ def main(argv: list[str] | None = None) -> None:
         return
     quick = "--quick" in argv
     seconds = 6.0 if quick else 20.0
-    print(f"machine: {machine()}")
-    print("command: .venv/bin/python -m bench.latency" + (" --quick" if quick else ""))
-    t = time.perf_counter()
-    sum(range(100000))
-    print(f"calibration op sum(range(100000)): {(time.perf_counter() - t) * 1e3:.2f} ms")
+    header("bench.latency" + (" --quick" if quick else ""))
     with tempfile.TemporaryDirectory() as td:
         tmp = Path(td)
         video = make_video(tmp)

@@ -440,6 +440,17 @@ def test_a_first_head_roll_is_not_a_blink(carphone_dlib) -> None:
     assert max(blink[91:96]) >= 0.25, blink[91:96]
 
 
+def frontal_for_3s(face, rng) -> tuple[Retargeter, float]:
+    """A retargeter (filters off) that has seen the canonical face 3 s frontal and neutral,
+    with landmark noise of 0.3 px; and the time after those frames."""
+    rt = Retargeter(default_options(filters=FilterOptions(enabled=False, fade_in_ms=0, fade_out_ms=0)))
+    t = 0.0
+    for _ in range(90):
+        rt.update(Landmarks(shot(face, (0, 0, 0), rng, 0.3), 1.0, SIZE, t), t)
+        t += 1 / RATE
+    return rt, t
+
+
 def test_a_smile_at_a_new_head_pose_still_reads(mediapipe_face, geo) -> None:
     """The hold at an unfamiliar pose takes only what one side has beyond the other: the
     canonical face 3 s frontal and neutral, then turned 25 degrees while smiling with both
@@ -447,11 +458,7 @@ def test_a_smile_at_a_new_head_pose_still_reads(mediapipe_face, geo) -> None:
     the smaller side >= 0.15, measured 0.17, as without the hold; holding both sides would
     read ~0) and the larger side is not held below the smaller one."""
     rng = np.random.default_rng(3)
-    rt = Retargeter(default_options(filters=FilterOptions(enabled=False, fade_in_ms=0, fade_out_ms=0)))
-    t = 0.0
-    for _ in range(90):
-        rt.update(Landmarks(shot(mediapipe_face, (0, 0, 0), rng, 0.3), 1.0, SIZE, t), t)
-        t += 1 / RATE
+    rt, t = frontal_for_3s(mediapipe_face, rng)
     happy = smile(shot(mediapipe_face, (25, 0, 0)), geo, 0.3)
     both = []
     for _ in range(10):
@@ -470,11 +477,7 @@ def test_a_frown_at_a_new_head_pose_reads_once_the_pose_is_familiar(mediapipe_fa
     for a whole second at a pose never seen before, the frown is then learned as that pose's
     leakage and fades, with or without the hold: docs/fidelity.md, round 3.)"""
     rng = np.random.default_rng(4)
-    rt = Retargeter(default_options(filters=FilterOptions(enabled=False, fade_in_ms=0, fade_out_ms=0)))
-    t = 0.0
-    for _ in range(90):
-        rt.update(Landmarks(shot(mediapipe_face, (0, 0, 0), rng, 0.3), 1.0, SIZE, t), t)
-        t += 1 / RATE
+    rt, t = frontal_for_3s(mediapipe_face, rng)
     turned = shot(mediapipe_face, (25, 0, 0))
     frown = turned.copy()
     frown[17:27] += 0.12 * geo.fapu(turned)["ES"] * geo.down(turned)

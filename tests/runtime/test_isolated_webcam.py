@@ -8,6 +8,8 @@ import signal
 import threading
 import time
 
+import pytest
+
 from faced.devices.trackers.dlib import find_model
 from faced.sources.webcam import LOADING
 from faced.testing import DaemonProcess
@@ -76,12 +78,16 @@ def _feed(fifo, model) -> threading.Thread | None:
     return thread
 
 
-def test_the_face_model_loads_while_the_daemon_publishes(carphone, tmp_path):
+@pytest.mark.parametrize("isolate", [True, False], ids=["own-process", "daemon-process"])
+def test_the_face_model_loads_while_the_daemon_publishes(carphone, tmp_path, isolate):
     """The model path is a pipe the test fills only once it has seen the daemon publish
-    its other layers while the webcam source says it is loading the model: no timing."""
+    its other layers while the webcam source says it is loading the model: no timing.
+    In its own process (the default) and, with dlib's compiled fit whose C library holds
+    the GIL only briefly, in the daemon's process (``isolate = false``) on the source's
+    processing thread."""
     fifo = tmp_path / "model.dat"
     os.mkfifo(fifo)
-    extra = (f'[sources.webcam]\nvideo = "{carphone}"\nloop = true\n'
+    extra = (f'[sources.webcam]\nisolate = {str(isolate).lower()}\nvideo = "{carphone}"\nloop = true\n'
              f'[sources.webcam.dlib]\nmodel = "{fifo}"\n')
     feeder = None
     with DaemonProcess(extra=extra) as d, d.subscriber(("frame",)) as sub:
@@ -92,6 +98,8 @@ def test_the_face_model_loads_while_the_daemon_publishes(carphone, tmp_path):
                 time.sleep(0.05)
                 w = webcam_status(d)
             assert w["state"] == "waiting" and w["message"] == LOADING, w
+            if not isolate:
+                assert "process" not in w                               # in the daemon's process
             frames = [sub.next_frame(timeout=5.0) for _ in range(30)]
             assert all(f is not None for f in frames)
             seqs = [f["seq"] for f in frames]
@@ -102,7 +110,7 @@ def test_the_face_model_loads_while_the_daemon_publishes(carphone, tmp_path):
             deadline = time.monotonic() + 60
             while (feeder := _feed(fifo, find_model())) is None and time.monotonic() < deadline:
                 time.sleep(0.05)
-        assert feeder is not None, "the webcam process never opened the model"
+        assert feeder is not None, "the webcam source never opened the model"
         assert sub.wait_for(lambda f: f["sources"]["regions"]["mouth"] == "webcam", 60), d.log()
         deadline = time.monotonic() + 10      # its health follows every 0.25 s
         while (w := webcam_status(d))["state"] != "ok" and time.monotonic() < deadline:
