@@ -237,16 +237,15 @@ class Fusion:
             st.alpha = a
             alphas[name] = a
             active[name] = is_active
-            if mode == _AUDIOVISUAL and is_active:     # lip-sync x webcam (core/avfusion.py)
-                if st.key_layer is not channel_mask or st.key_sample is not st.mask:
-                    st.effective(channel_mask)
-                out = avfusion.fuse_layer(out, sample, st.m, a, samples)  # type: ignore[arg-type]
-                masks.append(st.m)
-                continue
-            if a <= 0.0:
+            audiovisual = mode == _AUDIOVISUAL and is_active
+            if a <= 0.0 and not audiovisual:
                 continue
             if st.key_layer is not channel_mask or st.key_sample is not st.mask:
                 st.effective(channel_mask)
+            if audiovisual:                             # lip-sync x webcam (core/avfusion.py)
+                out = avfusion.fuse_layer(out, sample, st.m, a, samples)  # type: ignore[arg-type]
+                masks.append(st.m)
+                continue
             touched = st.touched
             if not touched:
                 continue
