@@ -359,18 +359,10 @@ def frontalise(points: np.ndarray, pose: PoseEstimate, depth: np.ndarray = FACE_
     return np.ascontiguousarray(z).view(np.float64).reshape(-1, 2)
 
 
-#: frontalise_complex: the last intrinsics and their (cx, cy, 1/fx, 1/fy)
-_K_SEEN: tuple[np.ndarray | None, tuple[float, ...]] = (None, ())
-
-
 def frontalise_complex(points: np.ndarray, pose: PoseEstimate, depth: np.ndarray = FACE_MODEL[:, 2]) -> np.ndarray:
     """:func:`frontalise` as complex numbers X - iY (68,), in fewer array operations."""
-    global _K_SEEN
-    k, seen = pose.k, _K_SEEN           # one read of the pair: safe with solvers in other threads
-    if k is not seen[0]:                # the same intrinsics frame after frame
-        (fx, _, cx), (_, fy, cy), _ = k.tolist()
-        seen = _K_SEEN = (k, (cx, cy, 1.0 / fx, 1.0 / fy))
-    cx, cy, ax, ay = seen[1]
+    (fx, _, cx), (_, fy, cy), _ = pose.k.tolist()
+    ax, ay = 1.0 / fx, 1.0 / fy
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = pose.r_cam.tolist()
     t0, t1, t2 = pose.t.tolist()
     # ray in head axes: R^T [(u - cx)/fx, (v - cy)/fy, 1] = u * m0 + v * m1 + o;
