@@ -82,6 +82,8 @@ def _bin(angle: float) -> int:
     """The histogram row/column of an angle in degrees (whole degrees, clipped to +-90)."""
     a = float(angle)
     return int(min(max(round(a), -_HIST_DEG), _HIST_DEG)) + _HIST_DEG if a == a else _HIST_DEG
+
+
 #: the left/right AU pairs a head turn contaminates (AdaptiveRest.hold)
 _POSE_PAIRS = (("AU12L", "AU12R"), ("AU14L", "AU14R"), ("AU15L", "AU15R"), ("AU30L", "AU30R"), ("MSL", "MSR"),
                ("AU43L", "AU43R"), ("AU5L", "AU5R"), ("AU4L", "AU4R"), ("AU2L", "AU2R"))
@@ -248,10 +250,10 @@ class AdaptiveRest:
         prior = self.prior
         blend = n / (n + self._prior_frames)
         # FAPUs and width inputs: own quantiles, within +-30 % of the prior
-        if n > 1 and np.isfinite(srt[-1]).all():      # sorted: the median is the middle (NaN sorts last)
-            rest = (srt[(n - 1) // 2] + srt[n // 2]) / 2 if n % 2 == 0 else srt[n // 2].copy()
+        if np.isfinite(srt[-1]).all():      # sorted: the median is the middle (NaN sorts last)
+            rest = (srt[(n - 1) // 2] + srt[n // 2]) / 2      # one row twice when n is odd: (x + x) / 2 == x
         else:
-            rest = np.median(srt, axis=0) if n > 1 else srt[0].copy()
+            rest = np.median(srt, axis=0)
         for j, q in self._mq:
             rest[j] = srt[min(int(q * (n - 1) + 0.5), n - 1), j]
         lo, hi = prior * (1 - self._bound), prior * (1 + self._bound)
