@@ -58,8 +58,8 @@ class LiveOptions:
                              "bilabial_min_ms, pause_ms, gap_closure, edge_closure_ms, anticipation)")
     closure: ClosureParams = opt(ClosureParams(), "the acoustic lip-closure cue (level dips inside speech: "
                                  "enabled, window_ms, start_db, full_db, open_consonant_weight)")
-    rounding: RoundParams = opt(RoundParams(), "the acoustic lip-rounding cue (the low over the high "
-                                "spectral centroid: enabled, weight, certainty, spread_hz, round_hz)")
+    rounding: RoundParams = opt(RoundParams(), "the acoustic lip-rounding cue (the spectrum's centroid, "
+                                "low on rounded vowels: enabled, weight, certainty, spread_hz, round_hz)")
     visemes: dict[str, dict[str, float]] = opt(
         {}, "OVR viseme -> {ARKit channel = weight}, replacing faced's shapes for those visemes")
     queue_blocks: int = opt(256, "audio blocks waiting for the recogniser before the oldest is dropped",

@@ -61,6 +61,7 @@ from faced.schema import opt
 __all__ = ["MODEL_FILE", "DlibOptions", "DlibTracker", "compiled_fit", "detector_cache_path", "find_model", "fit_doubt",
            "frontal_face_detector", "load_models", "preload"]
 
+
 @dataclass(frozen=True)
 class DlibOptions:
     """Options of the dlib tracker."""
