@@ -7,12 +7,13 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from bench._espeak import phoneme_class, synthesise
+from bench._espeak import phoneme_class
 from bench.lipsync_accuracy import measures
 from faced.core.lipsync_round import RoundingCue, RoundParams, apply_rounding, nucleus_rounding, nucleus_row, \
     rounding_hz, rounding_row, rounding_track
 from faced.core.visemes import OVR_VISEMES
 from faced.errors import ConfigError
+from support.audio import synthesise_fresh
 
 V = {v: i for i, v in enumerate(OVR_VISEMES)}
 TEXT = "Who knew you would do it too? We need to see the three green trees. Go home, Robert, to the pool."
@@ -21,7 +22,7 @@ TEXT2 = "Ruth took a few good books to school. Pete and Eve eat green beans each
 
 @pytest.mark.parametrize("voice, vt", [("en-us", 1.0), ("en-us+f3", 1.2)])
 def test_rounded_vowels_have_a_lower_spectral_centroid_than_spread_ones(voice, vt):
-    x, rate, truth = synthesise(TEXT, voice, 175)
+    x, rate, truth = synthesise_fresh(TEXT, voice, 175)
     mids = [(phoneme_class(n), 0.5 * (a + b)) for n, a, b in truth if phoneme_class(n) in ("rounded", "spread")]
     hz = rounding_track(x, rate, np.array([t + 0.0125 for _, t in mids]), vt)   # windows centred on the middles
     rounded = [h for (c, _), h in zip(mids, hz) if c == "rounded"]
@@ -45,7 +46,7 @@ def test_offline_rounding_of_the_female_voice(tmp_path, text):
     give >= 0.93 (1.0 in most runs)."""
     from faced.offline.audio import process_audio
 
-    x, rate, truth = synthesise(text, "en-us+f3", 175)
+    x, rate, truth = synthesise_fresh(text, "en-us+f3", 175)
     pad = np.zeros(rate // 4, np.float32)
     path = tmp_path / "f3.wav"
     sf.write(path, np.concatenate((pad, x, pad)), rate, subtype="FLOAT")

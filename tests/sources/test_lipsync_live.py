@@ -3,11 +3,9 @@ events are the ground truth), the per-block analysis, the live path and its fall
 
 from __future__ import annotations
 
-import json
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,6 +19,7 @@ from faced.core import lipsync as ls
 from faced.sources.base import SourceContext
 from faced.sources.lipsync import LipsyncOptions, LipsyncSource
 from faced.sources._lipsync_live import LiveLipsync, LiveOptions
+from support.audio import synthesise_fresh
 
 TEXT = "Bob bought a map. We need these green trees. Who knew you would move the blue moon too?"
 J = channels.INDEX["jawOpen"]
@@ -28,19 +27,9 @@ J = channels.INDEX["jawOpen"]
 
 @pytest.fixture(scope="module")
 def speech(tmp_path_factory):
-    """espeak-ng's output depends on what the process synthesised before (its bytes differ
-    from call to call), so the speech is made in a fresh process: the same audio whatever
+    """Made in a fresh process (support.audio.synthesise_fresh): the same audio whatever
     tests ran earlier (the transcript test failed after other modules' synthesis)."""
-    out = tmp_path_factory.mktemp("speech") / "speech.npz"
-    code = ("import json, sys, numpy as np\n"
-            "from bench._espeak import synthesise\n"
-            f"x, rate, truth = synthesise({TEXT!r}, 'en-us', 175)\n"
-            "np.savez(sys.argv[1], x=x, rate=rate, truth=json.dumps(truth))\n")
-    root = Path(__file__).resolve().parents[2]            # bench/ is importable from the repository root
-    subprocess.run([sys.executable, "-c", code, str(out)], check=True, timeout=60, cwd=root)
-    d = np.load(out)
-    x, rate = d["x"], int(d["rate"])
-    truth = [(n, a, b) for n, a, b in json.loads(str(d["truth"]))]
+    x, rate, truth = synthesise_fresh(TEXT, "en-us", 175)
     pad = np.zeros(rate // 4, np.float32)
     x = np.concatenate((pad, x, pad))
     return x, rate, [(n, a + 0.25, b + 0.25) for n, a, b in truth]

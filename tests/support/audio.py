@@ -31,6 +31,35 @@ def espeak(text: str, out: Path, amplitude: int = 100) -> Path:
     return out
 
 
+_SPOKEN: dict[tuple[str, str, int], tuple] = {}
+
+
+def synthesise_fresh(text: str, voice: str = "en-us", wpm: int = 175) -> tuple:
+    """bench._espeak.synthesise(text, voice, wpm) run in a fresh interpreter: espeak-ng's
+    output depends on what its process synthesised before (its bytes differ from call to
+    call), so speech made in the test process would change with the tests that ran
+    earlier.  The same audio whatever the order (kept per process once made)."""
+    import json
+    import sys
+
+    import numpy as np
+
+    key = (text, voice, int(wpm))
+    if key not in _SPOKEN:
+        with tempfile.TemporaryDirectory() as d:
+            out = Path(d) / "speech.npz"
+            code = ("import json, sys, numpy as np\n"
+                    "from bench._espeak import synthesise\n"
+                    f"x, rate, truth = synthesise({text!r}, {voice!r}, {int(wpm)})\n"
+                    "np.savez(sys.argv[1], x=x, rate=rate, truth=json.dumps(truth))\n")
+            root = Path(__file__).resolve().parents[2]       # bench/ is importable from the repository root
+            subprocess.run([sys.executable, "-c", code, str(out)], check=True, timeout=60, cwd=root)
+            z = np.load(out)
+            _SPOKEN[key] = (z["x"], int(z["rate"]), [(n, a, b) for n, a, b in json.loads(str(z["truth"]))])
+    x, rate, truth = _SPOKEN[key]
+    return x.copy(), rate, list(truth)
+
+
 def sox(*args: str | Path) -> None:
     run([require_tool("sox"), *map(str, args)])
 
