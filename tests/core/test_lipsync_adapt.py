@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bench._espeak import synthesise
+from support.audio import synthesise_fresh
 from bench.lipsync_accuracy import measures
 from faced.core import lipsync as ls
 from faced.core.lipsync_adapt import AdaptParams, VoiceAdapter, estimate_f0
@@ -45,7 +45,7 @@ def test_espeak_voices_open_the_jaw_alike():
     text = "Father saw a hot dark car. Bob put a map by my bump. Papa paid. A tall man sang."
     mapping = ls.LipsyncMapping()
     for voice in ("en-us", "en-us+f3"):
-        x, rate, truth = synthesise(text, voice, 175)
+        x, rate, truth = synthesise_fresh(text, voice, 175)
         out = {}
         for adapt in (None, AdaptParams()):
             an = ls.LipsyncAnalyser(rate, None, None, adapt)
@@ -64,7 +64,7 @@ def test_the_adapter_samples_on_the_audio_clock_whatever_the_block_size():
     spends no more F0 estimates on small blocks."""
     from scipy.signal import resample_poly
 
-    x, rate, _ = synthesise("We need to see the three green trees. Who knew you would do it?", "en-us+f3", 175)
+    x, rate, _ = synthesise_fresh("We need to see the three green trees. Who knew you would do it?", "en-us+f3", 175)
     y = resample_poly(x, RATE // 50, rate // 50)
     got = {}
     for block in (256, 512):

@@ -125,10 +125,10 @@ def test_devices_table_formats_each_kind():
 
 
 def test_faced_process_with_a_transcript(tmp_path):
-    from bench._espeak import synthesise
+    from support.audio import synthesise_fresh
 
     text = "Bob bought a map for Mom."
-    x, rate, _ = synthesise(text, "en-us+f3", 175)
+    x, rate, _ = synthesise_fresh(text, "en-us+f3", 175)
     wav = tmp_path / "tts.wav"
     sf.write(wav, x, rate)
     (tmp_path / "tts.txt").write_text(text + "\n")

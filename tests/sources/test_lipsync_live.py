@@ -12,7 +12,6 @@ import pytest
 import soundfile as sf
 from scipy.signal import resample_poly
 
-from bench._espeak import synthesise
 from bench.lipsync_accuracy import measures
 from faced import channels, schema
 from faced.core import lipsync as ls
@@ -120,7 +119,7 @@ def test_words_outside_the_dictionary_get_espeak_pronunciations():
 
     assert espeak_phones("zorblax")[:3] == ["Z", "AO", "R"]
     text = "Bob bought a zorblax for Mom."
-    x, rate, truth = synthesise(text, "en-us", 175)
+    x, rate, truth = synthesise_fresh(text, "en-us", 175)
     phones = PhoneRecogniser().align(x, rate, text)
     names = [p.phone for p in phones if p.phone != "SIL"]
     assert names[:3] == ["B", "AA", "B"] and "Z" in names and names[-2:] == ["AA", "M"]
