@@ -142,7 +142,8 @@ def summarise(m: dict[str, dict[str, float]]) -> dict[str, float]:
     smiles = any(m[c]["ref_max"] > 0.5 for c in ("mouthSmileLeft", "mouthSmileRight") if c in m)
     return {"mae": float(np.mean(mae)) if mae else float("nan"), "fp_max": fp.get(worst, 0.0), "fp_worst": worst,
             "smile_r": float(np.nanmean(smile)) if smile and smiles else float("nan"),
-            "jaw_r": m.get("jawOpen", {}).get("r", float("nan"))}
+            "jaw_r": m.get("jawOpen", {}).get("r", float("nan")),
+            "jaw_mae": m.get("jawOpen", {}).get("mae", float("nan")), "jaw_fp": m.get("jawOpen", {}).get("fp", 0.0)}
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -160,7 +161,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"\nfrom {SKIP_S:g} s in; MAE over {len(CHANNELS) - len(FP_ONLY)} channels (eyeWide: FP only); "
           "FP = ours > 0.3 while MediaPipe < 0.1")
     print(f"{'clip':<22s} {'config':<10s} {'frames':>6s} {'MAE':>6s} {'FPmax':>6s} {'worst FP':<16s} "
-          f"{'smile r':>7s} {'jaw r':>6s}  counters")
+          f"{'smile r':>7s} {'jaw r':>6s} {'jawMAE':>6s} {'jawFP':>6s}  counters")
     all_times: dict[str, list[float]] = {}
     for clip in clips:
         faces = int(np.isfinite(clip.blend[:, 0]).sum())
@@ -179,7 +180,7 @@ def main(argv: list[str] | None = None) -> None:
                 s = summarise(m)
                 bad = {k: v for k, v in counters.items() if k not in ("frames", "faces") and v}
                 print(f"{label:<22s} {config:<10s} {clip.n:6d} {s['mae']:6.3f} {s['fp_max']:6.1%} "
-                      f"{s['fp_worst']:<16s} {s['smile_r']:7.2f} {s['jaw_r']:6.2f}  {bad}")
+                      f"{s['fp_worst']:<16s} {s['smile_r']:7.2f} {s['jaw_r']:6.2f} {s['jaw_mae']:6.3f} {s['jaw_fp']:6.1%}  {bad}")
                 if verbose:
                     for ch, v in m.items():
                         print(f"      {ch:<18s} r {v['r']:6.2f}  MAE {v['mae']:.3f}  FP {v['fp']:6.1%}  "

@@ -132,8 +132,9 @@ AU_TABLE: tuple[AUSpec, ...] = (
 assert tuple(s.key for s in AU_TABLE[:13]) == PAPER_AU_KEYS
 
 #: Extra AUs computed from the mouth width and openness (see ``AUComputer.values``).
-EXTRA_KEYS: tuple[str, ...] = ("AU18", "AU22", "AU20")
-#: D_max of the width AUs: narrowing / widening as a fraction of MW.
+EXTRA_KEYS: tuple[str, ...] = ("AU18", "AU22", "AU20", "JAW")
+#: D_max of the width AUs: narrowing / widening as a fraction of MW (JAW has none: it is
+#: min(AU27, AU26), each by its own D_max, the jaw drop's before its clamp at 1).
 EXTRA_D_MAX: dict[str, float] = {"AU18": 0.25, "AU22": 0.25, "AU20": 0.2}
 FUNNEL_OPEN = 0.3
 
@@ -259,6 +260,7 @@ class AUComputer:
         self._closed = np.array([s.gate == "closed" for s in AU_TABLE])
         self._minus = [(i, AU_INDEX[s.minus]) for i, s in enumerate(AU_TABLE) if s.minus]
         self._i12 = (AU_INDEX["AU12L"], AU_INDEX["AU12R"])
+        self._i26, self._i27 = AU_INDEX["AU26"], AU_INDEX["AU27"]
         self._iw, self._im = MEASURE_INDEX["width"], MEASURE_INDEX["mouth"]
         self.last_measures = np.zeros(N_MEASURES)
         self.last_raw = np.zeros(len(AU_TABLE))
@@ -349,6 +351,10 @@ class AUComputer:
         out[n] = narrow * (1.0 - openness)
         out[n + 1] = min(max(-dw * self._funnel_k, 0.0), 1.0) * openness
         out[n + 2] = min(max(dw_wide * self._wide_k - smile, 0.0), 1.0)
+        # the jaw opening: the lips apart *and* the chin dropped (a smile parts the lips over
+        # closed teeth; the chin-nose distance alone moves with the chin's depth)
+        i26 = self._i26
+        out[n + 3] = min(d.item(self._i27), max(raw.item(i26) - self._dz_w.item(i26), 0.0))
         return out
 
     def as_dict(self, values: np.ndarray) -> dict[str, float]:

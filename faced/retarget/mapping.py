@@ -44,7 +44,7 @@ __all__ = ["DEFAULT_TABLE", "LEGACY_CHANNELS", "LEGACY_ROWS", "DEFAULT_DESCRIPTI
 #: The built-in default: each AU drives the ARKit shape of the same movement; sided AUs
 #: drive the same side (the subject's).  Mirrors faced/data/mappings/default.toml.
 DEFAULT_TABLE: dict[str, dict[str, float]] = {
-    "jawOpen": {"AU27": 1.0},
+    "jawOpen": {"JAW": 1.0},
     "mouthSmileLeft": {"AU12L": 1.0},
     "mouthSmileRight": {"AU12R": 1.0},
     "mouthLeft": {"MSL": 1.0},
@@ -92,6 +92,7 @@ LEGACY_CHANNELS: tuple[str, ...] = tuple(list(DEFAULT_TABLE)[:25])
 #: Rows of the mapping before issue 9 that changed since: mouth sideways from the paper's
 #: AU14 states (which mix smile and sideways motion; a symmetric smile cancels).
 LEGACY_ROWS: dict[str, dict[str, float]] = {
+    "jawOpen": {"AU27": 1.0},
     "mouthLeft": {"AU14L": 1.0, "AU14R": -1.0},
     "mouthRight": {"AU14R": 1.0, "AU14L": -1.0},
 }

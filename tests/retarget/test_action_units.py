@@ -56,7 +56,8 @@ def test_au27_follows_the_lip_opening_in_msn(face, geo, frac) -> None:
     # the chin drop is AU26 (ENS-normalised, D_max 0.5)
     ens = geo.fapu(face)["ENS"]
     assert w["AU26"] == pytest.approx(min(frac * msn / ens / 0.5, 1.0), abs=0.05)
-    others_small(w, {"AU27", "AU26", "AU22", "AU18", "AU12L", "AU12R", "AU15L", "AU15R", "AU14L", "AU14R"}, 0.05)
+    assert w["JAW"] == pytest.approx(min(w["AU27"], frac * msn / ens / 0.5), abs=0.05)    # min(AU27, AU26 unclamped)
+    others_small(w, {"AU27", "AU26", "JAW", "AU22", "AU18", "AU12L", "AU12R", "AU15L", "AU15R", "AU14L", "AU14R"}, 0.05)
 
 
 def test_au27_grows_monotonically(face, geo) -> None:

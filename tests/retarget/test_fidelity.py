@@ -156,10 +156,14 @@ def test_talking_with_the_head_turned_is_not_jaw_sideways(mediapipe_face, yaw) -
     degrees at 3 Hz, 0.3 px jitter).  The chin's depth changes as the jaw opens, which on a
     turned head reads as the chin moving sideways: from 5 s on jawLeft/Right stay <= 0.1
     while jawOpen reads (measured <= 0.03; before the chin's depth was kept from learning
-    on an open jaw and the jaw drop's share taken out of the chin's offset: 0.14-0.22)."""
+    on an open jaw and the jaw drop's share taken out of the chin's offset: 0.14-0.22).
+    The hinge through the mesh's points 0 and 16 (temple height) swings the chin mostly
+    back: its chin-nose distance grows 0.1 ENS at 12 degrees (carphone's real jaw: 0.43 ENS
+    per MSN of lip gap, here 0.15), so jawOpen, min(AU27, AU26), reads 0.11-0.14 while the
+    lips part by AU27 0.55-0.61."""
     rng = np.random.default_rng(7)
     rt = Retargeter(default_options())
-    t, sideways, opened = 0.0, 0.0, 0.0
+    t, sideways, opened, lips = 0.0, 0.0, 0.0, 0.0
     for i in range(300):
         deg = 0.0 if i < 90 else 6.0 * (1.0 - np.cos(2 * np.pi * 3 * (i - 90) / RATE))
         res = rt.update(Landmarks(shot(open_jaw(mediapipe_face, deg), (yaw, 0, 0), rng, 0.3), 1.0, SIZE, t), t)
@@ -167,7 +171,8 @@ def test_talking_with_the_head_turned_is_not_jaw_sideways(mediapipe_face, yaw) -
         if i >= 150:
             sideways = max(sideways, res.weights["jawLeft"], res.weights["jawRight"])
             opened = max(opened, res.weights["jawOpen"])
-    assert opened >= 0.4, opened
+            lips = max(lips, res.aus["AU27"])
+    assert lips >= 0.4 and opened >= 0.08, (lips, opened)
     assert sideways <= 0.1, sideways
 
 
@@ -248,17 +253,13 @@ def test_a_laughing_start_is_not_taken_as_rest(mediapipe_face, geo) -> None:
     assert smile_seen >= 0.3, smile_seen
 
 
-def test_a_real_smiling_start_does_not_make_the_neutral_a_frown() -> None:
-    """py-feat's single_face.mp4 (a real woman, 640x360, neutral then smiling) played
-    backwards and mirrored, tracked by dlib: the daemon starts on her smile with the head
-    turned the other way and ends on her neutral face.  No calibration.  From 2 s in the
-    lip corners never read as a frown (<= 0.2, measured 0.11; before the corners' rest was
-    bounded against their direction this read 0.7, docs/fidelity.md) and mouth sideways
-    stays <= 0.1."""
+@pytest.fixture(scope="module")
+def single_face_dlib() -> tuple[list, int]:
+    """py-feat's single_face.mp4 (640x360: neutral, then a broad smile over closed teeth)
+    tracked once by dlib: (one Landmarks or None per frame, the frame width)."""
     import cv2
 
     from faced.devices import trackers
-    from faced.retarget.checks import mirror_landmarks
     spec = importlib.util.find_spec("feat")
     if spec is None or not spec.submodule_search_locations:
         pytest.fail("py-feat (its test videos) is not installed: requirements/nodeps-retarget.txt")
@@ -274,10 +275,20 @@ def test_a_real_smiling_start_does_not_make_the_neutral_a_frown() -> None:
     assert len(images) > 60, len(images)
     tracker = trackers.create("dlib")
     try:
-        tracked = [tracker.track(img, i / RATE) for i, img in enumerate(images)]
+        return [tracker.track(img, i / RATE) for i, img in enumerate(images)], images[0].shape[1]
     finally:
         tracker.close()
-    width = images[0].shape[1]
+
+
+def test_a_real_smiling_start_does_not_make_the_neutral_a_frown(single_face_dlib) -> None:
+    """py-feat's single_face.mp4 (a real woman, 640x360, neutral then smiling) played
+    backwards and mirrored, tracked by dlib: the daemon starts on her smile with the head
+    turned the other way and ends on her neutral face.  No calibration.  From 2 s in the
+    lip corners never read as a frown (<= 0.2, measured 0.11; before the corners' rest was
+    bounded against their direction this read 0.7, docs/fidelity.md) and mouth sideways
+    stays <= 0.1."""
+    from faced.retarget.checks import mirror_landmarks
+    tracked, width = single_face_dlib
     rt = Retargeter(default_options())
     frown = side = 0.0
     faces = 0
@@ -293,6 +304,25 @@ def test_a_real_smiling_start_does_not_make_the_neutral_a_frown() -> None:
     assert faces >= 5, faces
     assert frown <= 0.2, frown
     assert side <= 0.1, side
+
+
+def test_a_smile_over_closed_teeth_is_not_an_open_jaw(single_face_dlib) -> None:
+    """single_face forwards (dlib, no calibration): from frame 20 on a broad smile parts the
+    lips over closed teeth (the lip gap 0.8-1.0 MSN; MediaPipe's jawOpen 0.05-0.07; the
+    chin-nose distance grows 0.1 ENS).  jawOpen is min(AU27, AU26), the lips apart *and* the
+    chin dropped: it stays <= 0.2 (measured 0.0002) while the smile reads >= 0.5 (median; before:
+    jawOpen = AU27 read 0.7-0.77, docs/fidelity.md round 4)."""
+    tracked, _ = single_face_dlib
+    rt = Retargeter(default_options())
+    jaw, smile = [], []
+    for k, lm in enumerate(tracked):
+        res = rt.update(lm, k / RATE)
+        if k / RATE >= 2.0 and res.face:
+            jaw.append(res.weights["jawOpen"])
+            smile.append(min(res.weights["mouthSmileLeft"], res.weights["mouthSmileRight"]))
+    assert len(jaw) >= 5, len(jaw)
+    assert np.median(smile) >= 0.5, np.median(smile)
+    assert max(jaw) <= 0.2, max(jaw)
 
 
 def test_calibrate_still_wins_over_the_adaptive_neutral(mediapipe_face, geo) -> None:

@@ -37,6 +37,13 @@ def opened(face, geo, frac):
     return cur
 
 
+def jaw_of(face, geo, frac):
+    """jawOpen for ``opened(face, geo, frac)``: min(AU27, AU26), the lips apart by frac MSN
+    and the chin dropped by frac MSN in ENS (AU26's D_max 0.5)."""
+    f = geo.fapu(face)
+    return min(frac, frac * f["MSN"] / f["ENS"] / 0.5, 1.0)
+
+
 def calibrate(rt, face, n=20, t0=0.0, rng=None):
     size = size_of(face)
     res = None
@@ -57,7 +64,8 @@ def test_calibrates_on_20_face_frames_then_weights_follow(face, geo) -> None:
     for frac in (0.2, 0.5, 0.9):
         res = rt.update(Landmarks(opened(face, geo, frac), 1.0, size, 2.0), 2.0)
         assert res.aus["AU27"] == pytest.approx(frac, abs=0.04)
-        assert res.weights["jawOpen"] == pytest.approx(res.aus["AU27"])
+        assert res.weights["jawOpen"] == pytest.approx(res.aus["JAW"])     # the lips apart and the chin dropped
+        assert res.aus["JAW"] == pytest.approx(jaw_of(face, geo, frac), abs=0.04)
     assert set(res.weights) <= set(channels.ARKIT_NAMES)
     assert res.quat == pytest.approx(channels.euler_to_quat(*res.head), abs=1e-12)
 
@@ -96,7 +104,7 @@ def test_smoothing_lags_a_step_and_settles(face, geo) -> None:
         jaw.append(rt.update(Landmarks(opened(face, geo, 0.6), 1.0, size, t), t).weights["jawOpen"])
     assert 0.05 < jaw[0] < 0.55                           # a filtered step: not all at once
     assert np.all(np.diff(jaw) > -0.01)
-    assert jaw[-1] == pytest.approx(0.6, abs=0.04)
+    assert jaw[-1] == pytest.approx(jaw_of(face, geo, 0.6), abs=0.04)
 
 
 def test_lost_face_fades_out_and_comes_back(face, geo) -> None:
@@ -107,7 +115,8 @@ def test_lost_face_fades_out_and_comes_back(face, geo) -> None:
     for _ in range(6):
         res = rt.update(Landmarks(opened(face, geo, 0.5), 1.0, size, t), t)
         t += 1 / RATE
-    assert res.confidence == 1.0 and res.weights["jawOpen"] == pytest.approx(0.5, abs=0.04)
+    jaw = jaw_of(face, geo, 0.5)
+    assert res.confidence == 1.0 and res.weights["jawOpen"] == pytest.approx(jaw, abs=0.04)
     seen = []
     for _ in range(12):
         res = rt.update(None, t)
@@ -119,7 +128,7 @@ def test_lost_face_fades_out_and_comes_back(face, geo) -> None:
     expect = np.maximum(0.0, 1 - (np.arange(1, 13) / RATE) / 0.3)
     assert np.allclose(conf, expect, atol=1e-6), (conf, expect.tolist())
     assert conf[0] < 1.0 and conf[-1] == 0.0
-    assert seen[3][1] == pytest.approx(0.5 * seen[3][0], abs=0.03)   # weights fade with it
+    assert seen[3][1] == pytest.approx(jaw * seen[3][0], abs=0.03)   # weights fade with it
     assert rt.counters["no_face"] == 12
     res = rt.update(Landmarks(face, 1.0, size, t), t)
     assert res.face and res.calibrated and 0 < res.confidence < 1   # fading back in
