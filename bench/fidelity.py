@@ -180,7 +180,8 @@ def main(argv: list[str] | None = None) -> None:
                 s = summarise(m)
                 bad = {k: v for k, v in counters.items() if k not in ("frames", "faces") and v}
                 print(f"{label:<22s} {config:<10s} {clip.n:6d} {s['mae']:6.3f} {s['fp_max']:6.1%} "
-                      f"{s['fp_worst']:<16s} {s['smile_r']:7.2f} {s['jaw_r']:6.2f} {s['jaw_mae']:6.3f} {s['jaw_fp']:6.1%}  {bad}")
+                      f"{s['fp_worst']:<16s} {s['smile_r']:7.2f} {s['jaw_r']:6.2f} {s['jaw_mae']:6.3f} "
+                      f"{s['jaw_fp']:6.1%}  {bad}")
                 if verbose:
                     for ch, v in m.items():
                         print(f"      {ch:<18s} r {v['r']:6.2f}  MAE {v['mae']:.3f}  FP {v['fp']:6.1%}  "

@@ -31,7 +31,8 @@ def test_default_toml_in_package_data_is_the_built_in_table() -> None:
 
 def test_default_covers_the_briefs_pairs() -> None:
     c = mapping.default_mapping().compile()
-    out = dict(zip(c.names, c.apply(vec(AU27=0.9, JAW=0.6, AU12L=0.3, AU2R=0.5, AU4L=0.7, AU43R=1.0, AU5L=0.4, MSL=0.5))))
+    out = dict(zip(c.names, c.apply(vec(AU27=0.9, JAW=0.6, AU12L=0.3, AU2R=0.5, AU4L=0.7, AU43R=1.0, AU5L=0.4,
+                                        MSL=0.5))))
     assert out["jawOpen"] == pytest.approx(0.6)
     assert out["mouthSmileLeft"] == pytest.approx(0.3) and out["mouthSmileRight"] == 0.0
     assert out["browOuterUpRight"] == pytest.approx(0.5) and out["browInnerUp"] == pytest.approx(0.25)
