@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["DepthLearner", "LEARNED", "LIPS", "CHIN"]
+__all__ = ["DepthLearner", "LEARNED", "LIPS", "CHIN", "LIDS"]
 
 
 #: Points whose depth is learned: the chin, brows, nose, eyes and lips (points on the face).
@@ -27,6 +27,13 @@ __all__ = ["DepthLearner", "LEARNED", "LIPS", "CHIN"]
 #: it keeps the generic depth.  The lips and the chin move with expressions (the chin with
 #: the jaw): they learn only from frames the caller marks as a resting mouth.
 LEARNED = np.r_[8, np.arange(17, 68)]
+#: The eyelid points learn only from the residual along the head's own horizontal axis: a lid
+#: opens and closes along the head's vertical, and the model's x, y are the person's template,
+#: which may hold a closed or narrowed lid (a crying start).  At a pitched head the whole
+#: residual made the fit move the lid points in depth to explain the open lid it saw, and the
+#: frontalised aperture shrank by up to half (py-feat's wolfgang, frames 180-460: 0.10-0.24 of
+#: the eye width against 0.24-0.37 in the image; docs/fidelity.md round 4).
+LIDS = np.array([37, 38, 40, 41, 43, 44, 46, 47])
 LIPS = np.arange(48, 68)
 CHIN = np.array([8])
 
@@ -67,10 +74,14 @@ class DepthLearner:
         jac -= p[:, :2] * ez[2]
         jac *= f
         jac /= pz * pz                                       # (d u / d z, d v / d z) per point
+        e = r_cam[:2, 0] / max(float(np.hypot(r_cam[0, 0], r_cam[1, 0])), 1e-9)   # the head's x in the image
+        lid_j, lid_r = jac[LIDS] @ e, res[LIDS] @ e
         res *= jac
         jac *= jac
         a = jac[:, 0] + jac[:, 1]
         b = res[:, 0] + res[:, 1]
+        a[LIDS] = lid_j * lid_j
+        b[LIDS] = lid_r * lid_j
         if not mouth_at_rest:
             a[LIPS] = 0.0
             b[LIPS] = 0.0

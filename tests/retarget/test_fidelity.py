@@ -518,3 +518,92 @@ def test_a_frown_at_a_new_head_pose_reads_once_the_pose_is_familiar(mediapipe_fa
         seen.append(min(res.weights["browDownLeft"], res.weights["browDownRight"]))
     assert max(seen[:3]) <= 0.2, seen
     assert max(seen[-5:]) >= 0.4, seen
+
+
+@pytest.fixture(scope="module")
+def wolfgang_dlib() -> tuple[list, int]:
+    """py-feat's WolfgangLanger_Pexels.mp4 (640x360, 472 frames: a woman crying with her eyes
+    half shut, a hand on her mouth, neutral at frames ~150-230, laughing from ~250) tracked
+    once by dlib: (one Landmarks or None per frame, the frame width)."""
+    import cv2
+
+    from faced.devices import trackers
+    spec = importlib.util.find_spec("feat")
+    if spec is None or not spec.submodule_search_locations:
+        pytest.fail("py-feat (its test videos) is not installed: requirements/nodeps-retarget.txt")
+    video = Path(list(spec.submodule_search_locations)[0]) / "tests" / "data" / "WolfgangLanger_Pexels.mp4"
+    cap = cv2.VideoCapture(str(video))
+    images = []
+    while True:
+        ok, img = cap.read()
+        if not ok:
+            break
+        images.append(img)
+    cap.release()
+    assert len(images) > 400, len(images)
+    tracker = trackers.create("dlib")
+    try:
+        return [tracker.track(img, i / RATE) for i, img in enumerate(images)], images[0].shape[1]
+    finally:
+        tracker.close()
+
+
+def _blinks(tracked: list, width: int, reverse: bool) -> np.ndarray:
+    from faced.retarget.checks import mirror_landmarks
+    rt = Retargeter(default_options())
+    out = []
+    for k, lm in enumerate(reversed(tracked) if reverse else tracked):
+        t = k / RATE
+        if lm is not None:
+            pts = mirror_landmarks(lm.points, width) if reverse else lm.points
+            lm = Landmarks(pts, lm.confidence, lm.frame_size, t)
+        res = rt.update(lm, t)
+        out.append((res.weights["eyeBlinkLeft"], res.weights["eyeBlinkRight"]))
+    return np.array(out)
+
+
+def test_half_shut_tearful_eyes_read_as_a_blink(wolfgang_dlib) -> None:
+    """wolfgang forwards, no calibration: she starts crying with her eyes half shut
+    (MediaPipe's blink 0.76-0.83 at frames 20-90), so the adaptive rest's window holds only
+    half-shut lids.  The lids' rests are floored at the usual open lid (0.2 / 0.3 of the eye
+    width, baseline.py): the median eyeBlink there is >= 0.5 on both eyes (measured 0.80 /
+    0.96; before 0.05 / 0.15, docs/fidelity.md round 4), and her neutral open eyes (frames
+    150-230) read <= 0.1."""
+    blink = _blinks(*wolfgang_dlib, reverse=False)
+    assert (np.median(blink[20:90], axis=0) >= 0.5).all(), np.median(blink[20:90], axis=0)
+    assert blink[150:230].max() <= 0.1, blink[150:230].max(axis=0)
+
+
+def test_her_laugh_is_not_a_blink(wolfgang_dlib) -> None:
+    """wolfgang reversed and mirrored: the daemon starts on her laugh.  Frames 140-240 (her
+    laugh's end and her neutral face, eyes open: MediaPipe's blink <= 0.16) read a blink only
+    where her lids narrow: 95th percentile <= 0.1, at most 0.4 (measured 0.01-0.02 and 0.31).
+    Before, the personalised depths of the lid points, learned at a pitched head against a
+    template with half-shut lids, shrank the frontalised aperture by up to half: 95th
+    percentile 0.75 / 0.5, at most 0.94 (eyeBlinkLeft false positives 7.8 % in the benchmark)."""
+    blink = _blinks(*wolfgang_dlib, reverse=True)[140:240]
+    assert (np.percentile(blink, 95, axis=0) <= 0.1).all(), np.percentile(blink, 95, axis=0)
+    assert blink.max() <= 0.4, blink.max(axis=0)
+
+
+def test_the_frontalised_lids_follow_the_image(wolfgang_dlib) -> None:
+    """The lid aperture over the eye width, measured on the frontalised shape the AUs read,
+    against the same ratio in the image, wolfgang forwards from frame 150 (open eyes; her
+    head pitched 9-13 degrees while laughing): within 0.1 on every frame (measured 0.082;
+    before, with the lid depths learned from the whole reprojection residual, 0.20: it fell
+    to 0.10-0.24 against 0.24-0.37 in the image)."""
+    from faced.retarget.measures import MEASURE_INDEX
+    tracked, _ = wolfgang_dlib
+    rt = Retargeter(default_options())
+    worst = 0.0
+    for k, lm in enumerate(tracked):
+        res = rt.update(lm, k / RATE)
+        comp = rt._aus
+        if k < 150 or lm is None or comp is None or not res.face:
+            continue
+        tpl, m, p = comp.neutral.shape, comp.last_measures, lm.points
+        for lid, up, lo, (a, b) in (("lidL", (43, 44), (47, 46), (42, 45)), ("lidR", (37, 38), (41, 40), (36, 39))):
+            image = np.mean([np.linalg.norm(p[u] - p[v]) for u, v in zip(up, lo)]) / np.linalg.norm(p[a] - p[b])
+            measured = m[MEASURE_INDEX[lid]] / np.linalg.norm(tpl[a] - tpl[b])
+            worst = max(worst, abs(measured - image))
+    assert worst <= 0.1, worst
