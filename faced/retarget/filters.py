@@ -20,6 +20,8 @@ import math
 
 import numpy as np
 
+from faced.retarget import _kernel
+
 __all__ = ["OneEuro", "SmallOneEuro", "Presence"]
 
 
@@ -35,7 +37,7 @@ class OneEuro:
     """
 
     def __init__(self, n: int, min_cutoff: float | np.ndarray = 1.0, beta: float | np.ndarray = 0.0,
-                 d_cutoff: float | np.ndarray = 1.0) -> None:
+                 d_cutoff: float | np.ndarray = 1.0, kernel: bool = True) -> None:
         self.n = n
         self.min_cutoff = np.broadcast_to(np.asarray(min_cutoff, dtype=float), (n,)).copy()
         self.beta = np.broadcast_to(np.asarray(beta, dtype=float), (n,)).copy()
@@ -50,6 +52,23 @@ class OneEuro:
         self._finite = False
         self._dx = np.zeros(n)
         self._t = 0.0
+        # the C kernel (faced.retarget._kernel) for finite input: the same arithmetic per
+        # element, on the state in _kx (the last returned array is a copy of it)
+        self._kern = _kernel.kernels() if kernel else None
+        if self._kern is not None:
+            self._kin = np.zeros(n)
+            self._kx = np.zeros(n)
+            self._kowner: np.ndarray | None = None     # the returned array _kx holds
+            tau = np.ascontiguousarray(np.broadcast_to(np.asarray(self._tau_d, dtype=float), (n,)))
+            self._ktau = tau
+            a = _kernel.address
+            self._kargs = (a(self._kin), a(self._kx), a(self._dx), a(self.beta), a(self.min_cutoff), a(tau),
+                           n if isinstance(self._tau_d, np.ndarray) else 1)
+
+    @property
+    def kernel(self) -> bool:
+        """True when finite input is filtered in the C kernel."""
+        return self._kern is not None
 
     def reset(self) -> None:
         self._x = None
@@ -70,6 +89,13 @@ class OneEuro:
         self._t = t
         prev = self._x
         good = finite or bool(np.isfinite(x).all())
+        if self._kern is not None and good and self._finite:
+            if prev is not self._kowner:
+                np.copyto(self._kx, prev)
+            np.copyto(self._kin, x)
+            self._kern.one_euro(self.n, *self._kargs, self._tau_min, dt)
+            out = self._x = self._kowner = self._kx.copy()
+            return out
         if not (good and self._finite):
             ok = np.isfinite(x)
             fresh = ok & ~np.isfinite(prev)        # a channel that had no value yet

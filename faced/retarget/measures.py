@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from faced.errors import SourceError
+from faced.retarget import _kernel
 
 __all__ = ["DISTANCES", "PROJECTIONS", "MEASURE_NAMES", "MEASURE_INDEX", "N_MEASURES", "RIGID",
            "Measurer", "as_complex", "measure_shape"]
@@ -124,6 +125,25 @@ _CENTRE[np.arange(len(RIGID)), RIGID] = 1.0
 _CENTRE[:, RIGID] -= 1.0 / len(RIGID)
 
 
+def _kernel_tables() -> tuple[np.ndarray, ...]:
+    """The measures as the C kernel reads them: rigid points, pairs, distance
+    coefficients, and each projection's points and coefficients (sparse) and axis."""
+    start, pts, coef = [0], [], []
+    for row in _DIFF[_NPAIRS:].real:
+        nz = np.flatnonzero(row)
+        pts += nz.tolist()
+        coef += row[nz].tolist()
+        start.append(len(pts))
+    down = [1 if ax == "down" else 0 for ax, _ in PROJECTIONS.values()]
+    i64 = np.int64
+    return (np.ascontiguousarray(RIGID, dtype=i64), np.ascontiguousarray(_PAIRS, dtype=i64),
+            np.ascontiguousarray(_COEF), np.array(start, dtype=i64), np.array(pts, dtype=i64),
+            np.array(coef), np.array(down, dtype=i64))
+
+
+_KTABLES = _kernel_tables()
+
+
 class Measurer:
     """Shape -> (N_MEASURES,) measures in the template's frame and units.
 
@@ -132,15 +152,41 @@ class Measurer:
     coincide (a degenerate frame).
     """
 
-    def __init__(self, template: np.ndarray) -> None:
+    def __init__(self, template: np.ndarray, kernel: bool = True) -> None:
         t = np.asarray(template)
         z = t if t.ndim == 1 else t[:, 0] + 1j * t[:, 1]
         zr = z[RIGID]
         self._ref = zr - zr.mean()
         self.scale = 1.0           # |a| of the last frame (template units per input unit)
         self._proj = np.empty(len(PROJECTIONS), dtype=complex)      # measure()'s work buffer
+        self._kern = _kernel.kernels() if kernel else None
+        if self._kern is not None:          # the C kernel's buffers and their addresses
+            self._kz = np.zeros(68, dtype=complex)
+            self._kref = np.ascontiguousarray(self._ref, dtype=complex)
+            self._kout = np.zeros(N_MEASURES)
+            self._kscale = np.zeros(1)
+            a = _kernel.address
+            rigid, pairs, coef, start, pts, pc, down = _KTABLES
+            self._kargs = (a(self._kref), a(rigid), len(rigid), a(pairs), len(pairs), a(coef), N_DIST,
+                           a(start), a(pts), a(pc), a(down), len(start) - 1, a(self._kout), a(self._kscale))
+            self._kzaddr = a(self._kz)
+
+    @property
+    def kernel(self) -> bool:
+        """True when :meth:`measure` runs in the C kernel."""
+        return self._kern is not None
+
+    def _measure_c(self, z: np.ndarray) -> np.ndarray:
+        np.copyto(self._kz, z)
+        assert self._kern is not None
+        if self._kern.measure(self._kzaddr, *self._kargs):
+            raise SourceError("degenerate face: all rigid landmarks coincide")
+        self.scale = self._kscale.item(0)
+        return self._kout.copy()
 
     def measure(self, z: np.ndarray) -> np.ndarray:
+        if self._kern is not None:
+            return self._measure_c(z)
         zc = _CENTRE @ z
         den = np.vdot(zc, zc).real
         if not den > 1e-9:

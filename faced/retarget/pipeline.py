@@ -40,7 +40,7 @@ from faced.retarget.mapping import Mapping, load_mapping
 from faced.retarget.regions import RegionGuard, au_head_filter, region_of
 from faced.retarget.neutral import NeutralTracker
 from faced.retarget.output import ResultBuilder
-from faced.retarget.pose import PoseSolver, frontalise_complex, personal_model
+from faced.retarget.pose import PoseSolver, personal_model
 from faced.retarget.options import RetargetOptions
 from faced.retarget.types import Landmarks, RetargetResult
 
@@ -292,7 +292,7 @@ class Retargeter:
             self._pose.set_model(self._depth.model, keep_track=True)
         if o.compensate_rotation and est is not None and abs(est.angles[0]) < 75 and abs(est.angles[1]) < 75:
             assert self._pose is not None                # (68,) complex; AUComputer takes it as is
-            shape = frontalise_complex(pts, est, self._pose.depth)
+            shape = self._pose.frontalise(pts, est)
         else:
             shape = pts
         return shape, angles, est is not None

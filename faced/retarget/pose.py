@@ -27,6 +27,7 @@ from typing import NamedTuple
 import numpy as np
 
 from faced.channels import euler_to_quat  # the one definition, re-exported for retarget
+from faced.retarget import _kernel
 from faced.retarget.action_units import RIGID
 
 __all__ = ["FACE_MODEL", "R0", "head_rotation", "euler_from_head", "euler_to_quat", "camera_matrix",
@@ -163,7 +164,7 @@ class PoseSolver:
     """
 
     def __init__(self, focal: float = 0.0, index: np.ndarray = RIGID, lm_iterations: int = 1,
-                 track: bool = True) -> None:
+                 track: bool = True, kernel: bool = True) -> None:
         import cv2  # optional library: only this adapter-like module needs it
 
         self._cv2 = cv2
@@ -189,6 +190,30 @@ class PoseSolver:
         #: a tracked pose that moves more than this (degrees) in one frame is re-solved
         self.jump_deg = 10.0
         self.initialisations = 0
+        # the C kernel (faced.retarget._kernel) for the tracking step and frontalisation:
+        # buffers it reads and writes, their addresses read once; None: numpy (_refine)
+        self._kern = _kernel.kernels() if kernel else None
+        if self._kern is not None:
+            self._kb_pts = np.zeros((68, 2))
+            self._kb_io = np.zeros(15)            # r (9), t (3): the tracked pose; its angles (3)
+            self._kb_rt = np.zeros(12)            # another estimate's r, t (frontalise)
+            self._kb_obj = np.zeros((3, len(self._index)))
+            self._kb_index = np.ascontiguousarray(self._index, dtype=np.int64)
+            self._kb_kp = np.zeros(4)             # fx, fy, cx, cy
+            self._kb_depth = np.zeros(68)
+            self._kb_out = np.zeros(68, dtype=complex)
+            self._kb_k: np.ndarray | None = None  # the intrinsics in _kb_kp
+            self._kb_last: PoseEstimate | None = None    # the estimate whose r, t are in _kb_io
+            a = _kernel.address
+            self._ka = (a(self._kb_pts), a(self._kb_io), a(self._kb_rt), a(self._kb_obj), a(self._kb_index),
+                        a(self._kb_kp), a(self._kb_depth), a(self._kb_out))
+            self._kb_obj[:] = self._obj_t
+            self._kb_depth[:] = self.depth
+
+    @property
+    def kernel(self) -> bool:
+        """True when the tracking step and frontalisation run in the C kernel."""
+        return self._kern is not None
 
     def reset(self) -> None:
         self._prev = None
@@ -206,6 +231,9 @@ class PoseSolver:
         self.depth = np.ascontiguousarray(model[:, 2])         # a copy: set_model again after a change
         self._obj = np.ascontiguousarray(model[self._index])
         self._obj_t = np.ascontiguousarray(self._obj.T)
+        if self._kern is not None:
+            self._kb_obj[:] = self._obj_t
+            self._kb_depth[:] = self.depth
         if not keep_track:
             self._prev = None
 
@@ -235,16 +263,27 @@ class PoseSolver:
         ok, rvec, tvec = cv2.solvePnP(self._obj, img, k, self._dist, rvec, tvec, True, cv2.SOLVEPNP_ITERATIVE)
         return (rvec, tvec) if ok else None
 
+    def _image_points(self, points: np.ndarray) -> np.ndarray:
+        img = points[self._index]                      # fancy indexing: a new contiguous array
+        return img if img.dtype == np.float64 else img.astype(np.float64)
+
     def solve(self, points: np.ndarray, frame_size: tuple[int, int]) -> PoseEstimate | None:
         k = self.intrinsics(frame_size)
-        img = points[self._index]                      # fancy indexing: a new contiguous array
-        if img.dtype != np.float64:
-            img = img.astype(np.float64)
         tracked = self._prev is not None
-        est = self._solve(img, k, self._prev)
+        img = None
+        if self._kern is not None and k is not self._kb_k:
+            self._kb_kp[:] = (k[0, 0], k[1, 1], k[0, 2], k[1, 2])
+            self._kb_k = k
+        if tracked and self._kern is not None:
+            est = self._step_c(points, k)
+        else:
+            img = self._image_points(points)
+            est = self._solve(img, k, self._prev)
         if tracked and (est is None or _moved(est.angles, self._prev_angles) > self.jump_deg):
             # a jump (or a failed refinement): one LM step from far away is not enough
-            est = self._solve(img, k, None)
+            est = self._solve(self._image_points(points) if img is None else img, k, None)
+        if self._kern is not None:
+            self._kb_last = est
         if est is None:
             self._prev = None
             return None
@@ -275,6 +314,9 @@ class PoseSolver:
         if not (r22 < 0 and t[2] > 0 and math.isfinite(r10 + r11 + r12 + r02)):
             return None
         self._prev = (r_cam, t)
+        if self._kern is not None:                     # the C step goes on from here
+            self._kb_io[:9] = r_cam.reshape(9)
+            self._kb_io[9:12] = t
         # R_head = R0 R_cam negates rows 1 and 2; angles as in euler_from_head
         pitch = math.degrees(math.asin(min(1.0, max(-1.0, r12))))
         angles = (math.degrees(math.atan2(r02, -r22)), -pitch, math.degrees(math.atan2(-r10, -r11)))
@@ -314,6 +356,35 @@ class PoseSolver:
             return None
         rot = cv2.Rodrigues(d[:3])[0]
         return rot @ r, rot @ t + d[3:, 0]
+
+    def _step_c(self, points: np.ndarray, k: np.ndarray) -> PoseEstimate | None:
+        """:meth:`_refine` and the angles of :meth:`_solve` in the C kernel, from the pose
+        in ``_kb_io`` (the last one solved), which it replaces."""
+        kern = self._kern
+        assert kern is not None
+        np.copyto(self._kb_pts, points)
+        pts, io, _, obj, index, kp, _, _ = self._ka
+        if kern.pose_step(obj, len(self._kb_index), pts, index, kp, io):
+            return None
+        o = self._kb_io.copy()
+        r_cam, t = o[:9].reshape(3, 3), o[9:12]
+        self._prev = (r_cam, t)
+        return PoseEstimate(r_cam, t, tuple(o[12:].tolist()), k)   # type: ignore[arg-type]
+
+    def frontalise(self, points: np.ndarray, est: PoseEstimate) -> np.ndarray:
+        """:func:`frontalise_complex` of (68, 2) ``points`` against this solver's model
+        depths (:attr:`depth`), in the C kernel when it is there."""
+        kern = self._kern
+        if kern is None or est.k is not self._kb_k or points.shape != (68, 2):
+            return frontalise_complex(points, est, self.depth)
+        pts, io, rt, _, _, kp, depth, out = self._ka
+        if est is not self._kb_last:                 # not the pose in _kb_io
+            self._kb_rt[:9] = est.r_cam.reshape(9)
+            self._kb_rt[9:] = est.t
+            io = rt
+        np.copyto(self._kb_pts, points)
+        kern.frontalise(pts, 68, kp, io, depth, out)
+        return self._kb_out.copy()
 
     def reprojection_error(self, points: np.ndarray, pose: PoseEstimate) -> float:
         """RMS pixel error of the rigid landmarks under ``pose``."""
