@@ -1,6 +1,6 @@
 """The retargeting's per-frame geometry as a small C library: the tracked pose's
-Gauss-Newton step and its angles, frontalisation, the face measures and the One Euro
-filter, each one foreign call on prepared buffers instead of 10-30 numpy calls.
+Gauss-Newton step and its angles, frontalisation, the face measures, the depth
+learning's sums and the One Euro filter, each one foreign call on prepared buffers instead of 10-30 numpy calls.
 
 Built once per machine by the system's C compiler into faced's cache and loaded with
 :mod:`ctypes`, like :mod:`faced.devices.trackers.ert_c`: the library is
@@ -9,7 +9,7 @@ and the flags; the compiler is ``$CC`` when set, else ``cc``, ``gcc`` or ``clang
 ``PATH``.  :func:`kernels` returns None (and says why in :data:`last_error`) when there is
 neither a built library nor a compiler, when the build fails, or when
 ``FACED_RETARGET_KERNEL=numpy`` is set; the callers (:mod:`.pose`, :mod:`.measures`,
-:mod:`.filters`) then run their numpy code, which stays the reference (tests compare the
+:mod:`.depth`, :mod:`.filters`) then run their numpy code, which stays the reference (tests compare the
 two).  The arithmetic is the numpy code's, per element in the same order where numpy's
 is fixed; sums of products (matrix products, which OpenBLAS orders its own way) differ
 in the last bits.  ``-ffp-contract=off`` keeps the compiler from fusing a multiply and
@@ -202,6 +202,37 @@ int faced_measure(const double *z, const double *ref, const int64_t *rigid, int6
     return 0;
 }
 
+/* DepthLearner.add's sums: model (n, 3) head-frame mm; rt: r (9), t (3); kp fx, fy, cx,
+   cy; pts (n, 2) pixels; group (n): 1 lips, 2 chin, else 0; skip: the groups left out
+   (bit 1 lips, bit 2 chin).  acc_a, acc_b (n): |J|^2 and J . r added in place.  Returns
+   1 (nothing added) when a point is behind the camera. */
+int faced_depth_add(const double *model, int64_t n, const double *rt, const double *kp,
+                    const double *pts, const int64_t *group, int64_t skip, double *acc_a, double *acc_b)
+{
+    const double *r = rt, *t = rt + 9;
+    double fx = kp[0], fy = kp[1], cx = kp[2], cy = kp[3];
+    for (int64_t i = 0; i < n; i++) {
+        const double *m = model + 3 * i;
+        double pz = m[0] * r[6] + m[1] * r[7] + m[2] * r[8] + t[2];
+        if (!(pz > 1e-6))
+            return 1;
+    }
+    for (int64_t i = 0; i < n; i++) {
+        if (group[i] & skip)
+            continue;
+        const double *m = model + 3 * i;
+        double px = m[0] * r[0] + m[1] * r[1] + m[2] * r[2] + t[0];
+        double py = m[0] * r[3] + m[1] * r[4] + m[2] * r[5] + t[1];
+        double pz = m[0] * r[6] + m[1] * r[7] + m[2] * r[8] + t[2];
+        double ru = pts[2 * i] - (fx * px / pz + cx), rv = pts[2 * i + 1] - (fy * py / pz + cy);
+        double pz2 = pz * pz;
+        double ju = (r[2] * pz - px * r[8]) * fx / pz2, jv = (r[5] * pz - py * r[8]) * fy / pz2;
+        acc_a[i] += ju * ju + jv * jv;
+        acc_b[i] += ru * ju + rv * jv;
+    }
+    return 0;
+}
+
 /* OneEuro.__call__ for finite input: x (n) in; state x_hat (n) and dx_hat (n) updated
    in place; tau_d: n values, or one (n_tau 1). */
 void faced_one_euro(int64_t n, const double *x, double *x_hat, double *dx_hat,
@@ -280,6 +311,9 @@ class RetargetKernels:
         self.measure = lib.faced_measure
         self.measure.argtypes = [P, P, P, I, P, I, P, I, P, P, P, P, I, P, P]
         self.measure.restype = ctypes.c_int
+        self.depth_add = lib.faced_depth_add
+        self.depth_add.argtypes = [P, I, P, P, P, P, I, P, P]
+        self.depth_add.restype = ctypes.c_int
         self.one_euro = lib.faced_one_euro
         self.one_euro.argtypes = [I, P, P, P, P, P, P, I, D, D]
         self.one_euro.restype = None

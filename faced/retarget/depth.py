@@ -12,12 +12,15 @@ solve, frame after frame):
     z_i <- z_i + step * sum(J_i . r_i) / (sum |J_i|^2 + lambda)
 
 Frames of a frontal head carry no depth information (J ~ 0) and change nothing; each update
-is clamped to ``max_step_mm``.  Pure module: numpy only.
+is clamped to ``max_step_mm``.  Pure module: numpy, and the per-frame sums in the C kernel
+of :mod:`._kernel` when it is built (``kernel=False``: numpy only).
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from faced.retarget import _kernel
 
 __all__ = ["DepthLearner", "LEARNED", "LIPS", "CHIN"]
 
@@ -35,7 +38,7 @@ class DepthLearner:
     """Refines the depths of ``model`` ((68, 3) mm, head frame) from turned views."""
 
     def __init__(self, model: np.ndarray, every: int = 3, damping: float = 1.0, step: float = 0.8,
-                 max_step_mm: float = 4.0, max_offset_mm: float = 40.0) -> None:
+                 max_step_mm: float = 4.0, max_offset_mm: float = 40.0, kernel: bool = True) -> None:
         self.model = np.array(model, dtype=float)
         self._z0 = self.model[:, 2].copy()
         self._a = np.zeros(68)
@@ -47,11 +50,60 @@ class DepthLearner:
         self._max_step = max_step_mm
         self._max_offset = max_offset_mm
         self.updates = 0
+        self._kern = _kernel.kernels() if kernel else None
+        if self._kern is not None:      # the C kernel's buffers, their addresses read once
+            self._kpts = np.zeros((68, 2))
+            self._krt = np.zeros(12)
+            self._kkp = np.zeros(4)
+            self._kk: np.ndarray | None = None
+            group = np.zeros(68, dtype=np.int64)
+            group[LIPS] |= 1
+            group[CHIN] |= 2
+            self._kgroup = group
+            a = _kernel.address
+            self._kargs = (a(self.model), a(self._krt), a(self._kkp), a(self._kpts), a(group))
+            self._kacc = (a(self._a), a(self._b))
+
+    @property
+    def kernel(self) -> bool:
+        return self._kern is not None
 
     def add(self, points: np.ndarray, r_cam: np.ndarray, t: np.ndarray, k: np.ndarray,
             mouth_at_rest: bool = True, jaw_at_rest: bool = True) -> bool:
         """One frame: pixel landmarks (68, 2) and the pose solved against :attr:`model`.
         True when the model changed (set it on the pose solver)."""
+        if self._kern is not None:
+            if k is not self._kk:
+                self._kkp[:] = (k[0, 0], k[1, 1], k[0, 2], k[1, 2])
+                self._kk = k
+            self._krt[:9] = r_cam.reshape(9)
+            self._krt[9:] = t
+            np.copyto(self._kpts, points)
+            model, rt, kp, pts, group = self._kargs
+            skip = (0 if mouth_at_rest else 1) | (0 if jaw_at_rest else 2)
+            if self._kern.depth_add(model, 68, rt, kp, pts, group, skip, *self._kacc):
+                return False
+        elif not self._sums(points, r_cam, t, k, mouth_at_rest, jaw_at_rest):
+            return False
+        self._frames += 1
+        if self._frames % self._every:
+            return False
+        dz = np.zeros(68)
+        dz[LEARNED] = self._step * self._b[LEARNED] / (self._a[LEARNED] + self._damping)
+        np.clip(dz, -self._max_step, self._max_step, out=dz)
+        z = np.clip(self.model[:, 2] + dz, self._z0 - self._max_offset, self._z0 + self._max_offset)
+        self._a[:] = 0.0
+        self._b[:] = 0.0
+        if np.abs(z - self.model[:, 2]).max() < 0.05:
+            return False
+        self.model[:, 2] = z
+        self.updates += 1
+        return True
+
+    def _sums(self, points: np.ndarray, r_cam: np.ndarray, t: np.ndarray, k: np.ndarray,
+              mouth_at_rest: bool, jaw_at_rest: bool) -> bool:
+        """The frame's |J|^2 and J . r added to the sums (numpy); False when a point is
+        behind the camera (nothing added)."""
         p = self.model @ r_cam.T + t                        # camera coordinates (68, 3)
         pz = p[:, 2:]
         if not (pz > 1e-6).all():
@@ -79,17 +131,4 @@ class DepthLearner:
             b[CHIN] = 0.0
         self._a += a
         self._b += b
-        self._frames += 1
-        if self._frames % self._every:
-            return False
-        dz = np.zeros(68)
-        dz[LEARNED] = self._step * self._b[LEARNED] / (self._a[LEARNED] + self._damping)
-        np.clip(dz, -self._max_step, self._max_step, out=dz)
-        z = np.clip(self.model[:, 2] + dz, self._z0 - self._max_offset, self._z0 + self._max_offset)
-        self._a[:] = 0.0
-        self._b[:] = 0.0
-        if np.abs(z - self.model[:, 2]).max() < 0.05:
-            return False
-        self.model[:, 2] = z
-        self.updates += 1
         return True
