@@ -60,15 +60,19 @@ def time_update(lms, passes: int, **opts) -> dict:
     samples = []
     t = len(frames) / 30
     perf = time.perf_counter
+    full_from = None            # the first sample with the adaptive rest's window full (~50 s in)
     for _ in range(passes):
         for lm in frames:
             t0 = perf()
             rt.update(lm, t)
             samples.append(perf() - t0)
             t += 1 / 30
+            if full_from is None and rt._adaptive is not None and rt._adaptive.samples == len(rt._adaptive._win):
+                full_from = len(samples)
     assert rt.calibrated
     out = summary(samples, name="update()")
     out["samples"] = [v * 1e6 for v in samples]
+    out["full_from"] = full_from
     return out
 
 
@@ -106,7 +110,7 @@ def time_stages(lms, reps: int) -> list[dict]:
         solver.reset()
         solver.solve(p, size)
     run("pose: fresh SQPNP + LM (re-detection)", fresh, pts)
-    run("frontalise (rotation compensation)", lambda pe: frontalise_complex(*pe), list(zip(pts, est)))
+    run("frontalise (rotation compensation)", lambda pe: solver.frontalise(*pe), list(zip(pts, est)))
     run("action units (align + Tables I/II + extras)", comp, shapes)
     clock = iter(np.arange(10 ** 7) / 30)
     run("One Euro filter (25 channels)", lambda v: filt(v, next(clock)), vecs)
@@ -140,15 +144,19 @@ def _worker(npz: str, passes: int) -> None:
     lms = [Landmarks(p, float(c), size, 0.0) for p, c in zip(data["points"], data["conf"])]
     s = time_update(lms, passes)
     print(f"tree {Path(pipeline.__file__).parents[2]}", file=sys.stderr)
+    print(f"full {s['full_from'] if s['full_from'] is not None else len(s['samples'])}", file=sys.stderr)
     for v in s["samples"]:
         print(f"{v:.3f}")
 
 
-def time_against(lms, tree: str, passes: int, rounds: int = 5) -> dict[str, list[float]]:
-    """update() samples (us) for ``tree`` and for this checkout, alternating processes."""
+def time_against(lms, tree: str, passes: int, rounds: int = 5) -> tuple[dict[str, list[float]], dict[str, list[float]]]:
+    """update() samples (us) for ``tree`` and for this checkout, alternating processes:
+    (before the adaptive rest's window is full, once it is full)."""
     import os
+    import re
     here = str(Path(__file__).resolve().parents[1])
     out: dict[str, list[float]] = {tree: [], here: []}
+    full: dict[str, list[float]] = {tree: [], here: []}
     with tempfile.TemporaryDirectory() as d:
         npz = str(Path(d) / "lm.npz")
         np.savez(npz, points=np.array([lm.points for lm in lms]), conf=np.array([lm.confidence for lm in lms]),
@@ -160,8 +168,11 @@ def time_against(lms, tree: str, passes: int, rounds: int = 5) -> dict[str, list
                                       capture_output=True, text=True, env=env, cwd=d)
                 assert proc.returncode == 0, proc.stderr
                 assert f"tree {Path(t).resolve()}" in proc.stderr, (t, proc.stderr)   # that tree's code ran
-                out[t] += [float(v) for v in proc.stdout.split()]
-    return out
+                got = [float(v) for v in proc.stdout.split()]
+                k = int(re.search(r"full (\d+)", proc.stderr).group(1))     # type: ignore[union-attr]
+                out[t] += got[:k]
+                full[t] += got[k:]
+    return out, full
 
 
 def count_instructions(lms, trees: list[str]) -> dict[str, float]:
@@ -253,9 +264,16 @@ def main(argv: list[str] | None = None) -> None:
     lms = tracked_landmarks(video)
     print(f"landmarks: {len(lms)} dlib-tracked frames of {video.name} ({time.perf_counter() - t0:.1f} s)")
     passes = 5 if quick else 40
+    from faced.retarget import _kernel
+    k = _kernel.kernels()
+    print(f"retarget C kernel: {k.path if k is not None else 'not used (' + _kernel.last_error + '), numpy'}")
     print("\nlandmarks -> published weights (one Retargeter.update, default options)")
     s = time_update(lms, passes)
     print(fmt(s))
+    if s["full_from"] is not None:
+        late = s["samples"][s["full_from"]:]
+        print(f"  of which once the rest window is full (~50 s in, {len(late)} frames): "
+              f"median {np.median(late):7.1f} us  p99 {np.percentile(late, 99):7.1f} us")
     print(fmt(time_update(lms, passes, compensate_rotation=False), "us")
           .replace("update()", "update(), no rotation compensation"))
     iris_lms = []
@@ -276,15 +294,18 @@ def main(argv: list[str] | None = None) -> None:
         print(f"  its own summary: {err.splitlines()[-1] if err else ''}")
     if "--against" in (argv or []):
         tree = argv[argv.index("--against") + 1]
-        res = time_against(lms, tree, 3 if quick else 10)
-        print("\nupdate(), default options, the same replay in alternating processes (same run):")
-        med = {}
-        for t, v in res.items():
-            a = np.asarray(v)
-            med[t] = float(np.median(a))
-            print(f"  {t:<40s} median {med[t]:7.1f} us  p99 {np.percentile(a, 99):7.1f} us  (n={a.size})")
-        a, b = list(med.values())
-        print(f"  this tree / {tree}: {b / a:.2f}")
+        res, res_full = time_against(lms, tree, 3 if quick else 15)
+        for title, part in (("", res), (", once the rest window is full (~50 s in)", res_full)):
+            if not all(part.values()):
+                continue
+            print(f"\nupdate(), default options{title}, the same replay in alternating processes (same run):")
+            med = {}
+            for t, v in part.items():
+                a = np.asarray(v)
+                med[t] = float(np.median(a))
+                print(f"  {t:<40s} median {med[t]:7.1f} us  p99 {np.percentile(a, 99):7.1f} us  (n={a.size})")
+            a, b = list(med.values())
+            print(f"  this tree / {tree}: {b / a:.2f}")
     if "--instructions" in (argv or []) and "--against" in (argv or []):
         tree = argv[argv.index("--against") + 1]
         here = str(Path(__file__).resolve().parents[1])

@@ -129,6 +129,7 @@ class AdaptiveRest:
         self._hist = np.zeros((2 * _HIST_DEG + 1, 2 * _HIST_DEG + 1), dtype=np.int32)
         self._roll_hist = np.zeros(2 * _HIST_DEG + 1, dtype=np.int32)
         self._n = 0          # samples kept
+        self._kept = 0       # samples added in all (the refresh counts these: _n stops at the window)
         self._next = 0       # ring position
         self._every = every
         self._refresh = refresh
@@ -152,7 +153,7 @@ class AdaptiveRest:
         return self._n
 
     def clear(self) -> None:
-        self._n = self._next = self._seen = 0
+        self._n = self._next = self._seen = self._kept = 0
         self._hist[:] = 0
         self._roll_hist[:] = 0
 
@@ -219,7 +220,8 @@ class AdaptiveRest:
         self._roll_hist[_bin(angles[2])] += 1
         self._next = (self._next + 1) % cap
         self._n = min(self._n + 1, cap)
-        if self._n > self._refresh and self._n % self._refresh:
+        self._kept += 1
+        if self._n > self._refresh and self._kept % self._refresh:
             return False
         self._update()
         return True
