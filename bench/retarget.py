@@ -215,16 +215,17 @@ def compare_outputs(configs: tuple[str, ...] = ("default", "legacy", "mp-hybrid"
     from faced.retarget.pipeline import Retargeter
 
     def run(frames, config, mode):
-        os.environ["FACED_RETARGET_KERNEL"] = mode
+        os.environ["FACED_RETARGET_KERNEL"] = mode      # read by every part as it is built
         try:
             rt = Retargeter(_options(config))
+            out = []
+            for t, lm in frames:
+                r = rt.update(lm, t)
+                out.append((r.weights, list(r.aus.values()), r.head))
         finally:
             os.environ.pop("FACED_RETARGET_KERNEL")
-        assert rt._pose is None or rt._pose.kernel == (mode != "numpy")
-        out = []
-        for t, lm in frames:
-            r = rt.update(lm, t)
-            out.append((r.weights, list(r.aus.values()), r.head))
+        for part in (rt._pose, rt._filter, rt._depth, rt._aus._measurer if rt._aus is not None else None):
+            assert part is None or part.kernel == (mode != "numpy"), (part, mode)
         return out
 
     rows = []
@@ -253,7 +254,8 @@ def main(argv: list[str] | None = None) -> None:
         worst = 0.0
         for name, config, n, dw, da, dh, keys in compare_outputs():
             worst = max(worst, dw)
-            print(f"{name:<26s} {config:<10s} {n:6d} {dw:9.1e} {da:9.1e} {dh:9.1e}{'' if keys else '  CHANNELS DIFFER'}")
+            flag = "" if keys else "  CHANNELS DIFFER"
+            print(f"{name:<26s} {config:<10s} {n:6d} {dw:9.1e} {da:9.1e} {dh:9.1e}{flag}")
         print(f"largest weight difference: {worst:.1e} (limit 1e-6: {'OK' if worst < 1e-6 else 'OVER'})")
         return
     quick = "--quick" in (argv or [])

@@ -26,6 +26,7 @@ import shutil
 import subprocess
 import threading
 from pathlib import Path
+from typing import Any
 
 __all__ = ["SOURCE", "FLAGS", "RetargetKernels", "kernels", "library_path", "compiler", "last_error", "address"]
 
@@ -257,7 +258,7 @@ _lock = threading.Lock()
 _loaded: dict[Path, RetargetKernels | None] = {}
 
 
-def address(array) -> int:      # noqa: ANN001 - a numpy array
+def address(array: Any) -> int:
     """The data address of a C-contiguous array (read once; keep the array alive)."""
     assert array.flags.c_contiguous
     return int(array.ctypes.data)
@@ -301,21 +302,21 @@ class RetargetKernels:
 
     def __init__(self, path: Path) -> None:
         lib = ctypes.CDLL(os.fspath(path))
-        P, I, D = ctypes.c_void_p, ctypes.c_int64, ctypes.c_double
+        P, N, D = ctypes.c_void_p, ctypes.c_int64, ctypes.c_double
         self.pose_step = lib.faced_pose_step
-        self.pose_step.argtypes = [P, I, P, P, P, P]
+        self.pose_step.argtypes = [P, N, P, P, P, P]
         self.pose_step.restype = ctypes.c_int
         self.frontalise = lib.faced_frontalise
-        self.frontalise.argtypes = [P, I, P, P, P, P]
+        self.frontalise.argtypes = [P, N, P, P, P, P]
         self.frontalise.restype = None
         self.measure = lib.faced_measure
-        self.measure.argtypes = [P, P, P, I, P, I, P, I, P, P, P, P, I, P, P]
+        self.measure.argtypes = [P, P, P, N, P, N, P, N, P, P, P, P, N, P, P]
         self.measure.restype = ctypes.c_int
         self.depth_add = lib.faced_depth_add
-        self.depth_add.argtypes = [P, I, P, P, P, P, I, P, P]
+        self.depth_add.argtypes = [P, N, P, P, P, P, N, P, P]
         self.depth_add.restype = ctypes.c_int
         self.one_euro = lib.faced_one_euro
-        self.one_euro.argtypes = [I, P, P, P, P, P, P, I, D, D]
+        self.one_euro.argtypes = [N, P, P, P, P, P, P, N, D, D]
         self.one_euro.restype = None
         self.path = path
 

@@ -369,7 +369,7 @@ class PoseSolver:
         o = self._kb_io.copy()
         r_cam, t = o[:9].reshape(3, 3), o[9:12]
         self._prev = (r_cam, t)
-        return PoseEstimate(r_cam, t, tuple(o[12:].tolist()), k)   # type: ignore[arg-type]
+        return PoseEstimate(r_cam, t, tuple(o[12:].tolist()), k)
 
     def frontalise(self, points: np.ndarray, est: PoseEstimate) -> np.ndarray:
         """:func:`frontalise_complex` of (68, 2) ``points`` against this solver's model
