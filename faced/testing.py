@@ -2,7 +2,8 @@
 
 ``DaemonProcess`` starts ``faced run`` as a child process with a TOML config of its own
 (endpoints on free loopback ports, plus whatever the test adds), waits until it
-publishes, and ends it by PID on exit - also when the test fails::
+publishes, and ends it by PID on exit - also when the test fails, and (Linux's parent-death
+signal, ``die_with_parent``) when the test process itself is killed::
 
     with DaemonProcess(extra='[sources.constant]\\nweights = { jawOpen = 0.5 }') as d:
         with d.subscriber() as sub:
@@ -35,11 +36,11 @@ from typing import Any
 
 from faced.client import Control, Subscriber
 from faced.testing_peers import (OscdumpReceiver, Receiver, UdpReceiver, ZmqReceiver, decode_livelink,
-                                 decode_vmc, end_process, free_port, free_udp_port)
+                                 decode_vmc, die_with_parent, end_process, free_port, free_udp_port)
 
 __all__ = ["DaemonProcess", "free_port", "free_udp_port", "check_source", "check_source_absent", "check_sink",
            "Receiver", "ZmqReceiver", "UdpReceiver", "OscdumpReceiver", "decode_vmc", "decode_livelink",
-           "end_process"]
+           "end_process", "die_with_parent"]
 
 
 class DaemonProcess:
@@ -100,7 +101,8 @@ class DaemonProcess:
         self._log = open(self.log_path, "wb")
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "faced", "run", "--config", str(self.config_path), *self.args],
-            stdout=self._log, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+            stdout=self._log, stderr=subprocess.STDOUT, env=env, start_new_session=True,
+            preexec_fn=die_with_parent())
         try:
             self.wait_ready(self.ready_timeout)
         except BaseException:

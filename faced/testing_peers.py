@@ -12,12 +12,42 @@ import signal
 import socket
 import struct
 import subprocess
+import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 
 __all__ = ["Receiver", "ZmqReceiver", "UdpReceiver", "OscdumpReceiver", "decode_vmc", "decode_livelink",
-           "free_port", "free_udp_port", "end_process"]
+           "free_port", "free_udp_port", "end_process", "die_with_parent"]
+
+_PR_SET_PDEATHSIG = 1
+
+
+def die_with_parent(sig: int = signal.SIGTERM) -> Callable[[], None] | None:
+    """A ``preexec_fn`` that makes the child receive ``sig`` when this process dies.
+
+    ``end_process`` ends a child when a test finishes or fails; this covers the test
+    process itself being killed (SIGKILL from outside, an OOM kill), which runs no
+    cleanup at all and used to leave daemons running with parent pid 1.  Linux's
+    parent-death signal fires when the *thread* that started the child ends, so it is
+    only set from the main thread (None elsewhere, and off Linux): a child started from
+    a worker thread is still ended by PID, just not guarded.
+    """
+    if not sys.platform.startswith("linux") or threading.current_thread() is not threading.main_thread():
+        return None
+    import ctypes
+
+    prctl = ctypes.CDLL(None, use_errno=True).prctl  # resolved before the fork
+    prctl.argtypes = [ctypes.c_int, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong]
+    parent = os.getpid()
+
+    def preexec() -> None:
+        prctl(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0)
+        if os.getppid() != parent:  # the parent died before the signal was armed
+            os._exit(1)
+
+    return preexec
 
 
 def end_process(proc: subprocess.Popen, sig: int = signal.SIGTERM, timeout: float = 5.0,
@@ -166,7 +196,8 @@ class OscdumpReceiver(Receiver):
         self.path = os.fspath(path)
         self._out = open(self.path, "wb")
         self.proc = subprocess.Popen(["oscdump", "-L", str(self.port)], stdout=self._out,
-                                     stderr=subprocess.STDOUT, start_new_session=True)
+                                     stderr=subprocess.STDOUT, start_new_session=True,
+                                     preexec_fn=die_with_parent())
         self._read = 0
         self._pending: dict[str, float] = {}
         time.sleep(0.2)  # let it bind before the first datagram

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from faced.testing import end_process, free_udp_port  # noqa: F401 - tests reach them as eng.*
+from faced.testing import die_with_parent, end_process, free_udp_port  # noqa: F401 - tests reach them as eng.*
 from support.tools import require_tool  # noqa: F401 - eng.require_tool
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -28,7 +28,8 @@ class Child:
     def __init__(self, argv: list[str], env: dict | None = None, cwd: Path | None = None) -> None:
         self.argv = argv
         self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                     env=env, cwd=cwd, start_new_session=True)
+                                     env=env, cwd=cwd, start_new_session=True,
+                                     preexec_fn=die_with_parent())
         self.lines: queue.Queue[str | None] = queue.Queue()
         self.all_lines: list[str] = []
         self._stderr: list[str] = []

@@ -26,6 +26,8 @@ from pathlib import Path
 
 import pytest
 
+from faced.testing import die_with_parent
+
 ROOT = Path(__file__).resolve().parents[2]
 THREE = ROOT / "clients" / "web" / "node_modules" / "three"
 
@@ -142,7 +144,8 @@ def test_run_streams_vmc_with_a_package_profile(installed):
                    '[sources.constant]\nweights = { jawOpen = 0.5 }\n')
     proc = subprocess.Popen([str(installed["faced"]), "run", "--config", str(cfg)], cwd=installed["cwd"],
                             env={**_env(), "XDG_STATE_HOME": str(installed["cwd"] / "state")},
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True,
+                            preexec_fn=die_with_parent())
     try:
         from pythonosc.osc_bundle import OscBundle
 
@@ -162,7 +165,8 @@ def test_view_serves_the_page_and_threejs(installed):
     proc = subprocess.Popen([str(installed["faced"]), "view", "--port", str(port),
                              "--zmq", f"tcp://127.0.0.1:{_free(socket.SOCK_STREAM)}"], cwd=installed["cwd"],
                             env={**_env(), "XDG_CACHE_HOME": str(installed["cwd"] / "cache")},
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True,
+                            preexec_fn=die_with_parent())
     try:
         base = f"http://127.0.0.1:{port}"
         deadline = time.monotonic() + 60

@@ -10,7 +10,7 @@ import sys
 import pytest
 
 from faced.client import Subscriber
-from faced.testing import DaemonProcess
+from faced.testing import DaemonProcess, die_with_parent
 
 
 def cli(*args, timeout=30):
@@ -72,7 +72,8 @@ def test_embedded_default_needs_no_config_file(tmp_path):
         pytest.skip("the default ports are taken on this machine")
     env = {**os.environ, "XDG_STATE_HOME": str(tmp_path), "XDG_CONFIG_HOME": str(tmp_path)}
     proc = subprocess.Popen([sys.executable, "-m", "faced", "run"], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, env=env, start_new_session=True)
+                            stderr=subprocess.STDOUT, env=env, start_new_session=True,
+                            preexec_fn=die_with_parent())
     try:
         with Subscriber("tcp://127.0.0.1:5570") as sub:
             f = sub.next_frame(timeout=30)

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from faced.export.take import read_take
-from faced.testing import DaemonProcess
+from faced.testing import DaemonProcess, die_with_parent
 
 
 def _status(d):
@@ -153,7 +153,8 @@ def test_sigterm_during_startup(delay, carphone):
     d = DaemonProcess(extra=_video_extra(carphone))
     log = open(d.log_path, "wb")
     proc = subprocess.Popen([sys.executable, "-m", "faced", "run", "--config", str(d.config_path)],
-                            stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+                            stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+                            preexec_fn=die_with_parent())
     try:
         time.sleep(delay)
         os.kill(proc.pid, signal.SIGTERM)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from faced.testing import end_process
+from faced.testing import die_with_parent, end_process
 from support.tools import require_tool
 
 RATES = (16000, 22050, 44100, 48000)
@@ -155,7 +155,8 @@ class PulseServer:
              "--disallow-exit=true", "--log-target=stderr",
              f"--load=module-native-protocol-unix socket={self.socket} auth-anonymous=1",
              "--load=module-null-sink sink_name=vsink rate=48000 channels=1"],
-            stdout=self._log, stderr=self._log, env=self.env, start_new_session=True)
+            stdout=self._log, stderr=self._log, env=self.env, start_new_session=True,
+            preexec_fn=die_with_parent())
         deadline = time.monotonic() + 20
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:

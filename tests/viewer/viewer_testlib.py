@@ -17,7 +17,7 @@ import numpy as np
 from faced.channels import ARKIT_NAMES, euler_to_quat
 from faced.character.glb import ARRAY_BUFFER, GltfBuilder
 from faced.export.take import header
-from faced.testing import end_process
+from faced.testing import die_with_parent, end_process
 
 ROOT = Path(__file__).resolve().parents[2]
 WEB = ROOT / "clients" / "web"
@@ -51,7 +51,8 @@ def viewer_process(zmq: str, glb: str | None = None, port: int | None = None, en
         args += ["--glb", str(glb)]
     args += list(extra)
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            env={**os.environ, **(env or {})}, start_new_session=True)
+                            env={**os.environ, **(env or {})}, start_new_session=True,
+                            preexec_fn=die_with_parent())
     try:
         url = f"http://127.0.0.1:{port}/"
         deadline = time.monotonic() + 120
