@@ -11,9 +11,10 @@ versions, so a second run only replays landmarks.
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -54,6 +55,7 @@ class Clip:
     mp_pose: np.ndarray      # (n, 3)
     mp_faces: np.ndarray     # (n,) faces MediaPipe saw
     blend: np.ndarray        # (n, 52) learned blendshapes (ARKIT_NAMES order), NaN without a face
+    dlib_spread: np.ndarray = field(default_factory=lambda: np.empty((0, 4)))  # (n, 4) or empty
 
     @property
     def n(self) -> int:
@@ -65,7 +67,37 @@ def _cache_dir() -> Path:
     return Path(base) / "faced" / "bench-fidelity"
 
 
+def dlib_fingerprint() -> str:
+    """A hash of faced's dlib tracker: its modules' source and its default options."""
+    from faced.devices.trackers import dlib as tracker_module
+    from faced.devices.camera import open_input
+    h = hashlib.sha1(repr(tracker_module.DlibOptions()).encode())
+    folder = Path(tracker_module.__file__).parent
+    for f in sorted(folder.glob("*.py")) + [Path(open_input.__code__.co_filename)]:
+        h.update(f.read_bytes())
+    return h.hexdigest()[:12]
+
+
 def load_clip(name: str, package: str, rel: str, log=print) -> Clip:
+    clip = _load_clip(name, package, rel, log)
+    path = clip_path(package, rel)
+    dcache = _cache_dir() / f"{name}-{path.stat().st_size}-dlib-{dlib_fingerprint()}.npz"
+    if dcache.is_file():
+        d = np.load(dcache)
+    else:
+        log(f"  tracking {path.name} with faced's dlib tracker (cached afterwards in {dcache.parent}) ...")
+        fresh = _track(name, path, mediapipe=False)
+        tmp = dcache.with_suffix(".tmp.npz")
+        np.savez_compressed(tmp, dlib=fresh.dlib, dlib_conf=fresh.dlib_conf, dlib_spread=fresh.dlib_spread)
+        os.replace(tmp, dcache)
+        d = np.load(dcache)
+    if len(d["dlib"]) != clip.n:
+        raise SystemExit(f"bench: {dcache} has {len(d['dlib'])} frames, the clip {clip.n}: delete it")
+    clip.dlib, clip.dlib_conf, clip.dlib_spread = d["dlib"], d["dlib_conf"], d["dlib_spread"]
+    return clip
+
+
+def _load_clip(name: str, package: str, rel: str, log=print) -> Clip:
     path = clip_path(package, rel)
     key = f"{name}-{path.stat().st_size}-v{CACHE_VERSION}.npz"
     cache = _cache_dir() / key
@@ -84,15 +116,15 @@ def load_clip(name: str, package: str, rel: str, log=print) -> Clip:
     return clip
 
 
-def _track(name: str, path: Path) -> Clip:
+def _track(name: str, path: Path, mediapipe: bool = True) -> Clip:
     from faced.devices import trackers
     from faced.devices.camera import open_input
 
     src = open_input(str(path))
     src.open()
     dl = trackers.create("dlib")
-    mp = trackers.create("mediapipe")
-    rows: dict[str, list] = {k: [] for k in ("t", "dlib", "conf", "mp", "iris", "pose", "faces", "blend")}
+    mp = trackers.create("mediapipe") if mediapipe else None
+    rows: dict[str, list] = {k: [] for k in ("t", "dlib", "conf", "spread", "mp", "iris", "pose", "faces", "blend")}
     size = (0, 0)
     nan68 = np.full((68, 2), np.nan)
     try:
@@ -101,10 +133,15 @@ def _track(name: str, path: Path) -> Clip:
             size = (img.shape[1], img.shape[0])
             t = float(frame.pts)
             a = dl.track(img, t)
-            b = mp.track(img, t)
             rows["t"].append(t)
             rows["dlib"].append(a.points if a is not None else nan68)
             rows["conf"].append(a.confidence if a is not None else 0.0)
+            spread = a.extra.get("fit_spread") if a is not None else None
+            rows["spread"].append(spread if spread is not None else (np.nan,) * 4)
+            if mp is None:
+                rows["faces"].append(0)
+                continue
+            b = mp.track(img, t)
             rows["mp"].append(b.points if b is not None else nan68)
             rows["iris"].append(b.iris if b is not None and b.iris is not None else np.full((2, 2), np.nan))
             rows["pose"].append(b.pose if b is not None and b.pose is not None else (np.nan,) * 3)
@@ -115,11 +152,13 @@ def _track(name: str, path: Path) -> Clip:
                 rows["blend"].append([np.nan] * len(channels.ARKIT_NAMES))
     finally:
         dl.close()
-        mp.close()
+        if mp is not None:
+            mp.close()
         src.close()
     return Clip(name, size, np.array(rows["t"]), np.array(rows["dlib"]), np.array(rows["conf"]),
                 np.array(rows["mp"]), np.array(rows["iris"]), np.array(rows["pose"], dtype=float),
-                np.array(rows["faces"]), np.array(rows["blend"], dtype=float))
+                np.array(rows["faces"]), np.array(rows["blend"], dtype=float),
+                np.array(rows["spread"], dtype=float).reshape(-1, 4))
 
 
 def load_all(log=print) -> list[Clip]:

@@ -104,7 +104,8 @@ class Retargeter:
         self._warm_extra: list[tuple[np.ndarray, np.ndarray]] = []
         r = o.robust
         self._noise = NoiseFloor(r.noise_floor, r.noise_prior_px) if r.noise_floor > 0 else None
-        self._guard = RegionGuard(r.limit, r.hold_ms / 1000.0) if r.plausibility else None
+        self._guard = RegionGuard(r.limit, r.hold_ms / 1000.0, r.fit_spread_limit, r.fit_spread_frames,
+                                  r.fit_spread_release) if r.plausibility else None
         self._learned = LearnedChannels(o.method, o.learned_channels, o.filters) if o.method != "aus" else None
         self._output = ResultBuilder(o, self._map, self._learned)
         self._prev_pts: np.ndarray | None = None
@@ -334,7 +335,7 @@ class Retargeter:
                 ad.hold(values, angles)
             self._robust(t, angles)
             if self._guard is not None:
-                values, bad = self._plausible(values, t)
+                values, bad = self._plausible(values, t, lm.extra.get("fit_spread") if lm.extra else None)
                 note = note or bad
         else:
             values = np.zeros(_N)
@@ -409,10 +410,10 @@ class Retargeter:
             if ad is not None:
                 comp.crosstalk = ad.crosstalk
 
-    def _plausible(self, values: np.ndarray, t: float) -> tuple[np.ndarray, str]:
+    def _plausible(self, values: np.ndarray, t: float, spread: tuple[float, ...] | None) -> tuple[np.ndarray, str]:
         comp = self._aus
         assert comp is not None and self._guard is not None
-        values, names = self._guard.frame(values, comp.last_dev, comp._dm, comp.last_measures, comp._rest, t)
+        values, names = self._guard.frame(values, comp.last_dev, comp._dm, comp.last_measures, comp._rest, t, spread)
         for n in names:
             self._count(f"implausible_{n}")
         self._implausible = tuple(names)

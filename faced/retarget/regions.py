@@ -11,7 +11,13 @@ Rules per region (``brows``, ``eyeL``, ``eyeR``, ``mouth``):
 * any table AU of the region displaced by more than ``limit`` FAPUs (either sign; 2.5
   times that for the lip gap AU27 and the jaw drop AU26, which have a long range);
 * eyes: the upper lid below the lower lid by more than 0.3 of the rest lid gap;
-* mouth: the inner upper lip below the inner lower lip by more than 0.15 MSN.
+* mouth: the inner upper lip below the inner lower lip by more than 0.15 MSN;
+* mouth: the tracker's own fit-quality cue, when it gives one (the dlib tracker's
+  ``extra["fit_spread"]``: how far its fit of the mirrored crop, mirrored back, disagrees
+  with its fit about the lips and chin, in eye-corner distances): the median of the last
+  ``spread_frames`` face frames above ``spread_limit``, and held until it falls below
+  ``spread_release`` times that (a hand over the mouth; measured in docs/fidelity.md,
+  "Round 4, mouth").
 
 A region that turns implausible at time t0 outputs ``last_good * max(0, 1 - (t - t0) /
 hold)`` until it is plausible again.  Pure module.
@@ -52,9 +58,15 @@ _SPEC_REGION = _AU_REGION[:len(au.AU_TABLE)]
 class RegionGuard:
     """Hold-and-fade of implausible regions (module doc)."""
 
-    def __init__(self, limit: float = 3.0, hold_s: float = 0.6) -> None:
+    def __init__(self, limit: float = 3.0, hold_s: float = 0.6, spread_limit: float = 0.0,
+                 spread_frames: int = 5, spread_release: float = 0.7) -> None:
         self.limit = limit
         self.hold_s = hold_s
+        self.spread_limit = spread_limit
+        self._spreads = np.full(max(1, spread_frames), np.nan)   # the last mouth spreads (a ring)
+        self._spread_at = 0
+        self.release = spread_release   # held until the median falls below release * spread_limit
+        self._spread_held = False
         self._masks = [(_AU_REGION == r) for r in range(len(REGIONS))]
         self._spec_masks = [(_SPEC_REGION == r) for r in range(len(REGIONS))]
         self._good = np.zeros(au.N_AUS)
@@ -71,13 +83,31 @@ class RegionGuard:
         self._good[:] = 0.0
         self._since = [None] * len(REGIONS)
         self._any_since = False
+        self._spreads[:] = np.nan
+        self._spread_held = False
+
+    def spread_held(self, spread: tuple[float, ...] | None) -> bool:
+        """Feed the frame's fit spread (brows, eyeL, eyeR, mouth; None: the tracker gives
+        none) and say whether the mouth is held by it: the median of the last
+        ``spread_frames`` mouth spreads given is above ``spread_limit``, or above
+        ``spread_release * spread_limit`` while held (never when the limit is 0)."""
+        if self.spread_limit <= 0 or spread is None or len(spread) < 4:
+            return False
+        self._spreads[self._spread_at] = spread[3]
+        self._spread_at = (self._spread_at + 1) % self._spreads.size
+        seen = self._spreads[np.isfinite(self._spreads)]
+        med = float(np.median(seen)) if seen.size else 0.0
+        limit = self.spread_limit * (self.release if self._spread_held else 1.0)
+        self._spread_held = med > limit
+        return self._spread_held
 
     def frame(self, values: np.ndarray, raw: np.ndarray, d_max: np.ndarray, measures: np.ndarray,
-              rest: np.ndarray, t: float) -> tuple[np.ndarray, list[str]]:
+              rest: np.ndarray, t: float, spread: tuple[float, ...] | None = None) -> tuple[np.ndarray, list[str]]:
         """One frame: ``values`` (N_AUS,) with implausible regions replaced (in place), and
         their names.  ``measures``/``rest``: the frame's measures and the rest values
         (measures.py); the limits derived from ``d_max`` and ``rest`` are prepared once per
-        array given."""
+        array given; ``spread``: the tracker's per-region fit spread (:meth:`spread_held`)."""
+        held = self.spread_held(spread)
         if rest is not self._rest_seen:
             self._rest_seen = rest
             self._gap_lim = _GAP_LIMIT * rest[_GAP_REF]
@@ -85,13 +115,13 @@ class RegionGuard:
             self._dm_seen = d_max
             self._raw_lim = self.limit * self._limit_scale / d_max
         crossed = measures[_GAPS] < self._gap_lim
-        if not crossed.any() and not (np.abs(raw) > self._raw_lim).any():
+        if not held and not crossed.any() and not (np.abs(raw) > self._raw_lim).any():
             if self._any_since:                                 # the usual frame: all plausible
                 self._since = [None] * len(REGIONS)
                 self._any_since = False
             self._good[:] = values
             return values, []
-        bad = self.check(raw, d_max, (bool(crossed[0]), bool(crossed[1]), bool(crossed[2])))
+        bad = self.check(raw, d_max, (bool(crossed[0]), bool(crossed[1]), bool(crossed[2]) or held))
         names = self.apply(values, bad, t)
         self._any_since = any(x is not None for x in self._since)
         return values, names

@@ -55,6 +55,7 @@ import numpy as np
 from faced.devices.trackers.base import Tracker, TrackerError, eye_distance, nonrigid_change
 from faced.devices.trackers.dlib_models import (MODEL_FILE, compiled_fit, detector_cache_path, find_model,
                                                 frontal_face_detector, load_models, preload)
+from faced.devices.trackers.mirror_fit import mirrored_fit, region_spread
 from faced.core.landmarks import Landmarks
 from faced.schema import opt
 
@@ -89,6 +90,13 @@ class DlibOptions:
     min_contrast: float = opt(4.0, "a box flatter than this grey-level deviation has no face", min=0.0, max=128.0)
     stability_scale: float = opt(0.08, "frame-to-frame non-rigid change (eye-distance units) that "
                                         "costs ~63% confidence", min=0.001, max=10.0)
+    mirror_fit: Literal["off", "check", "average"] = opt(
+        "check", "also fit the mirrored crop: check (the two fits' per-region disagreement goes to "
+                 "extra['fit_spread'], the retargeting holds a mouth the model cannot explain; the "
+                 "landmarks stay the single fit's), average (the landmarks are the two fits' mean), off")
+    spread_floor_px: float = opt(0.8, "the mirrored fits' disagreement (fit-image pixels) that whole-pixel "
+                                      "points show on a face the model explains; subtracted from fit_spread",
+                                 min=0.0, max=10.0)
 
 
 Box = tuple[float, float, float, float]
@@ -172,6 +180,7 @@ class DlibTracker(Tracker):
         self._thumb: np.ndarray | None = None      # previous frame's box thumbnail
         self._confirmed: np.ndarray | None = None  # the thumbnail when the detector last saw the face
         self.last_doubt = 0.0
+        self._spread: tuple[float, ...] | None = None  # the last fit's per-region mirrored disagreement
 
     # ---- per frame -------------------------------------------------------------------------
     def _track(self, frame_bgr: np.ndarray | None, t: float) -> Landmarks | None:
@@ -243,9 +252,11 @@ class DlibTracker(Tracker):
         conf = (1.0 / (1.0 + np.exp(-3.0 * (self._score + 0.6)))) * stability
         if self._misses:
             conf *= 0.5
+        extra = {"tracker": self.name, "faces": self._faces, "detected": detected}
+        if self._spread is not None:
+            extra["fit_spread"] = self._spread
         return Landmarks(points=points, confidence=float(np.clip(conf, 0.0, 1.0)),
-                         frame_size=(w, h), t=t,
-                         extra={"tracker": self.name, "faces": self._faces, "detected": detected})
+                         frame_size=(w, h), t=t, extra=extra)
 
     # ---- pieces ----------------------------------------------------------------------------
     def _detect(self, gray: np.ndarray) -> tuple[float, float, float, float] | None:
@@ -307,14 +318,26 @@ class DlibTracker(Tracker):
 
     def _fit(self, img: np.ndarray, box: tuple[float, float, float, float], scale: float) -> np.ndarray:
         l, t, r, b = (int(round(v * scale)) for v in box)
-        if self._compiled:
-            pts = self._predictor.fit(img, (l, t, r - 1, b - 1))
-        else:
-            shape = self._predictor(img, self._dlib.rectangle(l, t, r - 1, b - 1))
-            pts = np.array([(p.x, p.y) for p in shape.parts()], dtype=np.float64)
+        rect = (l, t, r - 1, b - 1)
+        pts = self._fit_rect(img, rect)
+        mode = self.options.mirror_fit
+        if mode != "off":
+            other = mirrored_fit(self._fit_rect, img, rect, self._cv2.flip(img, 1))
+            iod = float(np.hypot(*(pts[45] - pts[36])))
+            floor = self.options.spread_floor_px / iod if iod > 0 else 0.0
+            self._spread = tuple(max(0.0, v - floor) for v in region_spread(pts, other))
+            if mode == "average":
+                pts = (pts + other) * 0.5
         if scale != 1.0:
             pts = (pts + 0.5) / scale - 0.5
         return pts
+
+    def _fit_rect(self, img: np.ndarray, rect: tuple[int, int, int, int]) -> np.ndarray:
+        """The 68 points (fit-image pixels) of the model in dlib's inclusive ``rect``."""
+        if self._compiled:
+            return self._predictor.fit(img, rect)
+        shape = self._predictor(img, self._dlib.rectangle(*rect))
+        return np.array([(p.x, p.y) for p in shape.parts()], dtype=np.float64)
 
     def _learn_box(self, box: tuple[float, float, float, float], points: np.ndarray) -> None:
         lo, hi = points.min(0), points.max(0)

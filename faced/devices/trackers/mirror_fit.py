@@ -1,0 +1,81 @@
+"""The 68-point fit run a second time on the mirrored crop: a per-region fit-quality cue
+and, optionally, the two fits' average as the landmarks.
+
+An ensemble of regression trees (dlib's shape predictor) fits a mirrored face with other
+trees' pixel comparisons than the face itself: on a face the model explains, the
+mirrored fit mirrored back lands on the same points (a pixel or two apart: the model's
+own left-right asymmetry); where it cannot explain the pixels (a hand across the mouth,
+a shape outside its training) the two fits drift apart independently.  Per frame:
+
+* :func:`mirrored_fit` fits the horizontally flipped image in the flipped box and maps
+  the 68 points back (x -> W - 1 - x, the iBUG left-right index permutation
+  :data:`MIRROR68`); whole pixels stay whole pixels;
+* :func:`region_spread` is, per region (:data:`REGION_POINTS`: the brows, each eye, the
+  mouth with the chin), the mean distance between the two fits' points after removing
+  their mean offset, in eye-corner distances of the first fit: what the tracker itself
+  disagrees about there.
+
+Measured on the fidelity clips in docs/fidelity.md ("Round 4, mouth").  Adapter helper:
+numpy only (the flip is numpy's; the fit is the caller's).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+__all__ = ["MIRROR68", "REGION_POINTS", "SPREAD_REGIONS", "mirrored_fit", "region_spread"]
+
+#: Left-right mirror permutation of the 68 iBUG indices (point i of a mirrored face is
+#: point MIRROR68[i] of the face).
+MIRROR68 = np.array(
+    list(range(16, -1, -1))                              # jaw
+    + list(range(26, 16, -1))                            # brows
+    + [27, 28, 29, 30, 35, 34, 33, 32, 31]               # nose
+    + [45, 44, 43, 42, 47, 46, 39, 38, 37, 36, 41, 40]   # eyes
+    + [54, 53, 52, 51, 50, 49, 48, 59, 58, 57, 56, 55]   # outer lips
+    + [64, 63, 62, 61, 60, 67, 66, 65]                   # inner lips
+)
+
+#: The regions of faced.retarget.regions and their points (subject's own sides).
+SPREAD_REGIONS: tuple[str, ...] = ("brows", "eyeL", "eyeR", "mouth")
+REGION_POINTS: tuple[np.ndarray, ...] = (
+    np.arange(17, 27),                                   # both brows
+    np.arange(42, 48),                                   # the subject's left eye
+    np.arange(36, 42),                                   # the subject's right eye
+    np.r_[48:68, 6:11],                                  # lips and the chin below them
+)
+
+Fit = Callable[[np.ndarray, tuple[int, int, int, int]], np.ndarray]
+
+
+def mirrored_fit(fit: Fit, img: np.ndarray, rect: tuple[int, int, int, int],
+                 flipped: np.ndarray | None = None) -> np.ndarray:
+    """The (68, 2) points of ``fit`` run on ``img`` flipped left-right in the flipped
+    ``rect`` (left, top, right, bottom, inclusive), mapped back to ``img``'s frame and
+    index order.  ``flipped``: the flipped image when the caller has it (OpenCV's flip
+    is ~8x numpy's copy)."""
+    w = img.shape[1]
+    left, top, right, bottom = rect
+    if flipped is None:
+        flipped = np.ascontiguousarray(img[:, ::-1])
+    pts = fit(flipped, (w - 1 - right, top, w - 1 - left, bottom))
+    out = pts[MIRROR68]
+    out[:, 0] = (w - 1) - out[:, 0]
+    return out
+
+
+def region_spread(a: np.ndarray, b: np.ndarray) -> tuple[float, ...]:
+    """Per region of :data:`SPREAD_REGIONS`: the mean distance between the points of
+    ``a`` and ``b`` after removing the region's mean offset, over ``a``'s eye-corner
+    distance (36-45).  inf when that distance is 0."""
+    iod = float(np.hypot(*(a[45] - a[36])))
+    if iod <= 0:
+        return (float("inf"),) * len(REGION_POINTS)
+    out = []
+    for idx in REGION_POINTS:
+        d = a[idx] - b[idx]
+        d = d - d.mean(0)
+        out.append(float(np.hypot(d[:, 0], d[:, 1]).mean() / iod))
+    return tuple(out)
