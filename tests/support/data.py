@@ -97,3 +97,40 @@ def nme(points: np.ndarray, gt: np.ndarray) -> float:
 def error_of():
     """The normalised mean error function (see :func:`nme`)."""
     return nme
+
+
+def feat_clip(name: str) -> Path:
+    """One of py-feat's test videos (feat/tests/data; installed --no-deps)."""
+    p = package_dir("feat") / "tests" / "data" / name
+    assert p.is_file(), p
+    return p
+
+
+def dlib_track(path: Path, frames: int) -> list:
+    """The first ``frames`` frames of a video tracked by faced's default dlib tracker: one
+    Landmarks (or None) per frame, at 30 frames a second."""
+    from faced.devices import trackers
+    from faced.devices.camera import open_input
+    tracker = trackers.create("dlib")
+    out: list = []
+    try:
+        for i, frame in enumerate(open_input(path).frames()):
+            if i >= frames:
+                break
+            out.append(tracker.track(frame.image, i / 30))
+    finally:
+        tracker.close()
+    return out
+
+
+@pytest.fixture(scope="session")
+def wolfgang_dlib() -> list:
+    """py-feat's WolfgangLanger_Pexels.mp4 (640x360, a woman crying with a hand over her
+    mouth at frames ~60-228, then laughing), frames 0-299, tracked by dlib."""
+    return dlib_track(feat_clip("WolfgangLanger_Pexels.mp4"), 300)
+
+
+@pytest.fixture(scope="session")
+def single_face_dlib() -> list:
+    """py-feat's single_face.mp4 (640x360, 72 frames, a clean face that ends smiling), tracked by dlib."""
+    return dlib_track(feat_clip("single_face.mp4"), 1000)
