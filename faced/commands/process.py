@@ -43,6 +43,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fit", default="auto", choices=("auto", "compiled", "dlib"),
                    help="dlib tracker: faced's compiled 68-point fit (same landmarks, faster) or dlib's own "
                         "(default auto: compiled when a C compiler or numba is there)")
+    p.add_argument("--mirror-fit", default="check", choices=("off", "check", "average"),
+                   help="dlib tracker: also fit the mirrored crop; check (default: a mouth the two fits "
+                        "disagree about is held, the landmarks stay the single fit's), average (the two "
+                        "fits' mean as the landmarks), off (one fit; docs/capture.md)")
     p.add_argument("--decode", default="auto", choices=("auto", "luma", "bgr"),
                    help="video decoding for the dlib tracker: its grey only (an MJPG file's luma, decoded "
                         "alone: faster), or bgr (OpenCV's colour, then grey as before); default auto: luma "
@@ -206,7 +210,8 @@ def _process_video(args: argparse.Namespace, audio: list[dict] | None) -> int:
     t_start = time.perf_counter()
     tracker_options: dict | None = None
     if args.tracker == "dlib":
-        tracker_options = {"model": args.model, "fit": args.fit}
+        tracker_options = {"model": args.model, "fit": args.fit,
+                           "mirror_fit": getattr(args, "mirror_fit", "check")}
     elif args.model:
         tracker_options = {"model": args.model}
     source = LandmarkSource(args.input, args.tracker, tracker_options, getattr(args, "decode", "auto"))

@@ -17,7 +17,8 @@ object per line.  An optional first line ``{"format": "faced-landmarks", "versio
 ...}`` is a header.  Every other line is a frame ``{"t": seconds, "points": [[x, y] x 68]
 or null, "confidence": 0..1}`` with optional ``"i"`` (frame index, default: the line's
 order), ``"frame_size": [w, h]``, ``"iris": [[x, y], [x, y]]`` (subject's left, right),
-``"blendshapes": {name: score}``, ``"pose": [yaw, pitch, roll]``.
+``"blendshapes": {name: score}``, ``"pose": [yaw, pitch, roll]``, ``"fit_spread": [brows,
+eyeL, eyeR, mouth]`` (the dlib tracker's mirrored-fit disagreement, replayed into ``extra``).
 
 Malformed rows are skipped and counted (``LandmarkTrack.bad_rows``, with the first
 messages in ``errors``); a file that is missing, of an unknown type or without the
@@ -222,13 +223,17 @@ def _read_jsonl(fh: IO[str], name: str, frame_size: tuple[int, int]) -> Landmark
             size = tuple(obj.get("frame_size") or fallback) if frame_size[0] <= 0 else frame_size
             iris = obj.get("iris")
             pose = obj.get("pose")
+            extra: dict[str, Any] = {"tracker": "replay", "format": "faced"}
+            spread = obj.get("fit_spread")
+            if isinstance(spread, list) and len(spread) == 4:
+                extra["fit_spread"] = tuple(float(v) for v in spread)
             lm = Landmarks(
                 points=pts, confidence=float(np.clip(float(obj.get("confidence", 1.0)), 0.0, 1.0)),
                 frame_size=(int(size[0]), int(size[1])), t=t,
                 iris=np.asarray(iris, dtype=np.float64) if iris is not None else None,
                 blendshapes=dict(obj["blendshapes"]) if obj.get("blendshapes") else None,
                 pose=tuple(float(v) for v in pose) if pose is not None else None,  # type: ignore[arg-type]
-                extra={"tracker": "replay", "format": "faced"})
+                extra=extra)
         track.records.append(TrackRecord(index, t, lm))
     return track
 
@@ -258,6 +263,9 @@ class JsonlWriter:
                 rec["blendshapes"] = {k: round(v, 4) for k, v in lm.blendshapes.items()}
             if lm.pose is not None:
                 rec["pose"] = [round(v, 3) for v in lm.pose]
+            spread = lm.extra.get("fit_spread") if lm.extra else None
+            if spread is not None:
+                rec["fit_spread"] = [round(float(v), 6) for v in spread]
         self._fh.write(json.dumps(rec, separators=(",", ":")) + "\n")
         self.count += 1
 

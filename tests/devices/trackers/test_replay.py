@@ -38,6 +38,8 @@ def test_jsonl_round_trip(tmp_path: Path, real_track) -> None:
             assert np.abs(rec.landmarks.points - lm.points).max() < 1e-3 + 1e-9
             assert rec.landmarks.frame_size == (176, 144)
             assert rec.landmarks.confidence == pytest.approx(lm.confidence, abs=1e-4)
+            assert len(lm.extra["fit_spread"]) == 4          # the mirrored fit's cue comes back too
+            assert rec.landmarks.extra["fit_spread"] == pytest.approx(lm.extra["fit_spread"], abs=1e-6)
     assert track.fps == pytest.approx(29.97, rel=1e-3)
 
 
