@@ -14,8 +14,9 @@ Rules per region (``brows``, ``eyeL``, ``eyeR``, ``mouth``):
 * mouth: the inner upper lip below the inner lower lip by more than 0.15 MSN;
 * mouth: the tracker's own fit-quality cue, when it gives one (the dlib tracker's
   ``extra["fit_spread"]``: how far its fit of the mirrored crop, mirrored back, disagrees
-  with its fit about the lips and chin, in eye-corner distances): the median of the last
-  ``spread_frames`` face frames above ``spread_limit``, and held until it falls below
+  with its fit about the lips and chin, in eye-corner distances; it may come every few
+  frames, and a frame without it keeps the last decision): the median of the last
+  ``spread_frames`` samples above ``spread_limit``, and held until it falls below
   ``spread_release`` times that (a hand over the mouth; measured in docs/fidelity.md,
   "Round 4, mouth").
 
@@ -87,12 +88,14 @@ class RegionGuard:
         self._spread_held = False
 
     def spread_held(self, spread: tuple[float, ...] | None) -> bool:
-        """Feed the frame's fit spread (brows, eyeL, eyeR, mouth; None: the tracker gives
-        none) and say whether the mouth is held by it: the median of the last
+        """Feed the frame's fit spread (brows, eyeL, eyeR, mouth; None: none this frame, the
+        last decision stands) and say whether the mouth is held by it: the median of the last
         ``spread_frames`` mouth spreads given is above ``spread_limit``, or above
         ``spread_release * spread_limit`` while held (never when the limit is 0)."""
-        if self.spread_limit <= 0 or spread is None or len(spread) < 4:
+        if self.spread_limit <= 0:
             return False
+        if spread is None or len(spread) < 4:      # no sample this frame (a tracker that samples
+            return self._spread_held               # every few frames): the last decision stands
         self._spreads[self._spread_at] = spread[3]
         self._spread_at = (self._spread_at + 1) % self._spreads.size
         seen = self._spreads[np.isfinite(self._spreads)]

@@ -26,6 +26,7 @@ def test_the_mouth_is_held_by_the_median_spread_with_a_release_below_the_limit()
     assert held == [False, True, True]
     # held: released only below 0.7 of the limit
     assert [g.spread_held(spread(v)) for v in (0.008,) * 5] == [True] * 5
+    assert g.spread_held(None) is True            # a frame without a sample keeps the decision
     assert [g.spread_held(spread(v)) for v in (0.006,) * 3] == [True, True, False]
     # a tracker without the cue, or the cue off, holds nothing
     assert g.spread_held(None) is False

@@ -94,6 +94,8 @@ class DlibOptions:
         "check", "also fit the mirrored crop: check (the two fits' per-region disagreement goes to "
                  "extra['fit_spread'], the retargeting holds a mouth the model cannot explain; the "
                  "landmarks stay the single fit's), average (the landmarks are the two fits' mean), off")
+    mirror_every: int = opt(2, "the mirrored fit runs on one tracked frame in this many (its cue is a "
+                                "median over several samples; each costs a fit)", min=1, max=100)
     spread_floor_px: float = opt(0.8, "the mirrored fits' disagreement (fit-image pixels) that whole-pixel "
                                       "points show on a face the model explains; subtracted from fit_spread",
                                  min=0.0, max=10.0)
@@ -181,11 +183,14 @@ class DlibTracker(Tracker):
         self._confirmed: np.ndarray | None = None  # the thumbnail when the detector last saw the face
         self.last_doubt = 0.0
         self._spread: tuple[float, ...] | None = None  # the last fit's per-region mirrored disagreement
+        self._mirror_count = 0
 
     # ---- per frame -------------------------------------------------------------------------
     def _track(self, frame_bgr: np.ndarray | None, t: float) -> Landmarks | None:
         if frame_bgr is None:
             raise TrackerError("dlib tracker needs a frame")
+        self._spread = None               # this frame's mirrored-fit cue, when _fit runs it
+        self._mirror_count = (self._mirror_count + 1) % self.options.mirror_every
         cv2 = self._cv2
         o = self.options
         h, w = frame_bgr.shape[:2]
@@ -321,7 +326,7 @@ class DlibTracker(Tracker):
         rect = (l, t, r - 1, b - 1)
         pts = self._fit_rect(img, rect)
         mode = self.options.mirror_fit
-        if mode != "off":
+        if mode == "average" or (mode == "check" and self._mirror_count == 0):
             other = mirrored_fit(self._fit_rect, img, rect, self._cv2.flip(img, 1))
             iod = float(np.hypot(*(pts[45] - pts[36])))
             floor = self.options.spread_floor_px / iod if iod > 0 else 0.0

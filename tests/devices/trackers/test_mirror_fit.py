@@ -51,21 +51,25 @@ def test_the_fit_spread_is_large_under_a_hand_and_small_on_a_clean_face(wolfgang
     mouth = SPREAD_REGIONS.index("mouth")
 
     def spreads(track) -> np.ndarray:
-        assert all(lm is not None and len(lm.extra["fit_spread"]) == 4 for lm in track)
-        return np.array([lm.extra["fit_spread"][mouth] for lm in track])
+        assert all(lm is not None for lm in track)
+        # the default runs the mirrored fit on every second frame (dlib.mirror_every = 2)
+        have = [("fit_spread" in lm.extra) for lm in track]
+        assert have[1::2] == [True] * len(have[1::2]) and not any(have[0::2])
+        return np.array([lm.extra["fit_spread"][mouth] if "fit_spread" in lm.extra else np.nan for lm in track])
     w, s = spreads(wolfgang_dlib), spreads(single_face_dlib)
-    assert np.median(w[100:229]) > 0.015
-    assert w[:56].max() < 0.008 and s.max() < 0.008
-    assert (w >= 0).all() and (s >= 0).all()
+    assert np.nanmedian(w[100:229]) > 0.015
+    assert np.nanmax(w[:56]) < 0.008 and np.nanmax(s) < 0.008
+    assert (w[1::2] >= 0).all() and (s[1::2] >= 0).all()
 
 
 def test_the_check_keeps_the_single_fit_and_average_is_the_mean(carphone_frames) -> None:
     """mirror_fit = check does not change the landmarks (the single fit's, dlib's point for
-    point); average gives half-pixel points between the two fits; off gives no spread."""
+    point; here on every frame, mirror_every = 1); average gives half-pixel points between
+    the two fits; off gives no spread."""
     frames = carphone_frames[:20]
     runs = {}
     for mode in ("off", "check", "average"):
-        with DlibTracker(DlibOptions(mirror_fit=mode)) as tr:
+        with DlibTracker(DlibOptions(mirror_fit=mode, mirror_every=1)) as tr:
             runs[mode] = [tr.track(img, i / 30) for i, img in enumerate(frames)]
     for a, b in zip(runs["off"], runs["check"]):
         assert a is not None and b is not None

@@ -32,14 +32,19 @@ def test_jsonl_round_trip(tmp_path: Path, real_track) -> None:
     track = read_track(path)
     assert track.format == "faced" and track.bad_rows == 0 and len(track.records) == 40
     assert track.records[5].landmarks is None
+    spreads = 0
     for (i, t, lm), rec in zip(real_track, track.records):
         assert rec.index == i and rec.t == pytest.approx(t, abs=1e-6)
         if lm is not None:
             assert np.abs(rec.landmarks.points - lm.points).max() < 1e-3 + 1e-9
             assert rec.landmarks.frame_size == (176, 144)
             assert rec.landmarks.confidence == pytest.approx(lm.confidence, abs=1e-4)
-            assert len(lm.extra["fit_spread"]) == 4          # the mirrored fit's cue comes back too
-            assert rec.landmarks.extra["fit_spread"] == pytest.approx(lm.extra["fit_spread"], abs=1e-6)
+            if "fit_spread" in lm.extra:                       # the mirrored fit's cue comes back too
+                assert rec.landmarks.extra["fit_spread"] == pytest.approx(lm.extra["fit_spread"], abs=1e-6)
+                spreads += 1
+            else:
+                assert "fit_spread" not in rec.landmarks.extra
+    assert spreads >= 15
     assert track.fps == pytest.approx(29.97, rel=1e-3)
 
 
