@@ -70,8 +70,10 @@ DEFAULT_TABLE: dict[str, dict[str, float]] = {
     "cheekSquintLeft": {"AU12L": 0.3},
     "cheekSquintRight": {"AU12R": 0.3},
     # beyond the paper's set (issue 9): more of the 52 from 68 points
-    "eyeSquintLeft": {"AU7L": 1.0},
-    "eyeSquintRight": {"AU7R": 1.0},
+    # the lower lid rising, and the cheek raiser (AU6) a smile brings: 68 points do not see the
+    # cheek, the lip corner's rise stands in for it (docs/retarget.md)
+    "eyeSquintLeft": {"AU7L": 1.0, "AU12L": 0.5},
+    "eyeSquintRight": {"AU7R": 1.0, "AU12R": 0.5},
     "noseSneerLeft": {"AU9L": 1.0},
     "noseSneerRight": {"AU9R": 1.0},
     "mouthUpperUpLeft": {"AU10L": 1.0},

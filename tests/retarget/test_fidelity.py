@@ -306,6 +306,27 @@ def test_a_real_smiling_start_does_not_make_the_neutral_a_frown(single_face_dlib
     assert side <= 0.1, side
 
 
+def test_a_felt_smile_narrows_the_eyes(single_face_dlib) -> None:
+    """single_face forwards: a broad two-sided smile from frame 20 (MediaPipe's eyeSquint
+    0.4-0.57 there).  dlib's lower lids barely rise (AU7 stays under its dead zone); the
+    cheek raiser AU6 a smile brings is read from the lip corner's rise, eyeSquint = AU7 +
+    0.5 AU12 per side: the median squint while smiling is >= 0.25 (measured 0.34; before 0.0),
+    and <= 0.1 on the neutral face before it (frames 0-15)."""
+    tracked, _ = single_face_dlib
+    rt = Retargeter(default_options())
+    rest, smiling = [], []
+    for k, lm in enumerate(tracked):
+        res = rt.update(lm, k / RATE)
+        squint = min(res.weights["eyeSquintLeft"], res.weights["eyeSquintRight"])
+        if res.face and res.calibrated and k <= 15:
+            rest.append(squint)
+        if k / RATE >= 2.0 and res.face:
+            smiling.append(squint)
+    assert len(smiling) >= 5 and len(rest) >= 1, (len(smiling), len(rest))
+    assert np.median(smiling) >= 0.25, np.median(smiling)
+    assert max(rest) <= 0.1, max(rest)
+
+
 def test_a_smile_over_closed_teeth_is_not_an_open_jaw(single_face_dlib) -> None:
     """single_face forwards (dlib, no calibration): from frame 20 on a broad smile parts the
     lips over closed teeth (the lip gap 0.8-1.0 MSN; MediaPipe's jawOpen 0.05-0.07; the
