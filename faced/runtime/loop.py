@@ -9,14 +9,17 @@ fresh sample (``fresh`` event: a webcam frame, an audio block, a VMC packet, a g
 report) and publishes at once, so a capture does not wait for the next tick.  Frames
 published on data are at least ``1 / max_rate_hz`` apart: data that comes sooner is
 coalesced into one frame at the earliest allowed time, so a flooding source cannot raise
-the output rate above the cap or starve anything.  A fixed tick that falls within that
-gap after a data frame is merged into it (counted, not published twice); a fixed tick
-never delays a data frame (a webcam frame that lands just after a fixed tick goes out at
-once instead of waiting up to ``1 / max_rate_hz``).  So the output is at most
-``max_rate_hz`` frames per second on data plus the fixed ticks that no data frame
-preceded within that gap; under a flood every fixed tick is merged.  The fixed tick
-remains the floor rate and carries what has no fresh data (idle motion, fades): with
-only such sources the output is exactly ``rate_hz``.
+the output rate above the cap or starve anything.  A fixed tick that a data frame has
+just covered (published less than one period ``1 / rate_hz`` before it, or less than
+``1 / max_rate_hz`` when that is longer) is skipped (counted as ``merged``): that frame
+already carried everything the tick would, so the fixed tick is a floor, not extra
+frames on top of the data (a 30 fps webcam at 60 Hz gives about 60 frames/s, not 90).
+A fixed tick never delays a data frame (a webcam frame that lands just after a fixed
+tick goes out at once instead of waiting up to ``1 / max_rate_hz``).  So no two frames
+are further apart than about two periods, the output is at most ``max_rate_hz`` frames
+per second, and under a flood every fixed tick is merged.  The fixed tick carries what
+has no fresh data (idle motion, fades): with only such sources the output is exactly
+``rate_hz``.
 
 A source signals through :meth:`TickLoop.notify` (the engine's ``on_fresh``).  When the
 cap allows a frame at once and no publish is under way, the frame is published right
@@ -178,8 +181,10 @@ class TickLoop:
             with self._pub_lock:
                 if self._stop.is_set():
                     break
-                if self.on_data and now - self._last_data_pub < self.min_gap:
-                    stats.merged += 1   # a pending sample goes out when the gap ends
+                if self.on_data and now - self._last_data_pub < max(self.min_gap, self.period):
+                    # a data frame has just covered this tick (a pending sample goes out
+                    # when the cap's gap ends)
+                    stats.merged += 1
                     continue
                 self._publish(now)  # it carries any pending sample
                 stats.fixed += 1

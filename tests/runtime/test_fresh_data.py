@@ -94,3 +94,47 @@ def test_a_flooding_source_cannot_raise_the_output_above_the_cap():
     assert on_data >= 20
     assert sorted(gaps)[len(gaps) // 20] >= 0.5 / 50  # the 5th percentile gap
     assert len(frames) <= 2.5 * (50 + 10)
+
+
+def _frames_for(sub, seconds: float, send=None) -> list[dict]:
+    """Every frame received for ``seconds``; ``send(k)`` is called at 30 Hz meanwhile."""
+    frames: list[dict] = []
+    t0 = time.monotonic()
+    k = 0
+    while (now := time.monotonic()) - t0 < seconds:
+        if send is not None and now >= t0 + k / 30.0:
+            send(k)
+            k += 1
+        f = sub.next_frame(timeout=0.002)
+        if f is not None:
+            frames.append(f)
+    return frames
+
+
+def _rate(frames: list[dict]) -> float:
+    return (len(frames) - 1) / (frames[-1]["t"] - frames[0]["t"])
+
+
+def test_a_30_hz_source_at_60_hz_gives_60_frames_a_second_and_idle_alone_gives_the_rate():
+    """The fixed tick is a floor: a tick that a data frame has just covered (within one
+    period) is skipped, so a 30 Hz source at 60 Hz gives about 60 frames/s (before, the
+    fixed ticks went out on top of the data frames: about 80-98 frames/s)."""
+    with DaemonProcess(rate_hz=60.0) as d, d.subscriber(("frame",)) as sub:
+        sub.next_frame(timeout=2.0)
+        idle = _frames_for(sub, 2.0)
+        data = _frames_for(sub, 3.0, lambda k: d.send_osc(_vmc_bundle(0.2 + (k % 10) * 0.02)))
+        st = d.ctl("status")["status"]
+        assert d.proc.poll() is None
+    assert all("capture_mono" not in f for f in idle)
+    assert 57.0 <= _rate(idle) <= 63.0
+    with_data = [f for f in data if "capture_mono" in f]
+    assert len(with_data) >= 0.7 * 30 * 3.0            # the packets went out as data frames
+    assert 52.0 <= _rate(data) <= 68.0, _rate(data)
+    assert st["tick"]["published"]["merged"] >= 0.5 * 30 * 3.0
+    for frames in (idle, data):
+        seqs, ts = [f["seq"] for f in frames], [f["t"] for f in frames]
+        assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))   # every frame, in order
+        assert all(b >= a for a, b in zip(ts, ts[1:]))
+    # the floor still holds: no gap much over two periods
+    gaps = [b["t"] - a["t"] for a, b in zip(data, data[1:])]
+    assert sorted(gaps)[int(0.99 * len(gaps))] < 2.5 / 60.0
