@@ -142,6 +142,10 @@ class _LayerState:
 
 @dataclass(slots=True)
 class FusionResult:
+    """One step's output.  ``drivers``, ``alphas`` and ``active`` are shared with the
+    following steps' results for as long as they stay the same: read them, never change
+    them."""
+
     values: np.ndarray
     covered: np.ndarray
     drivers: dict[str, str | None]
@@ -178,7 +182,9 @@ class Fusion:
         # what step needs of each layer, in compositing order, read once here
         self._drew: list[tuple[int, int, list[int]]] | None = None   # the driver map's inputs
         self._drivers: dict[str, str | None] = {}
-        self._plan = [(i, lay.name, self._state[lay.name], lay.enabled, lay.stale_s, lay.fade_s, lay.weight,
+        self._alphas: dict[str, float] = {}
+        self._active: dict[str, bool] = {}
+        self._plan = [(i, lay.name, self._state[lay.name], lay.enabled, lay.stale_s, lay.fade_s, float(lay.weight),
                        _MODES[lay.mode], lay.channel_mask) for i, lay in ((i, layers[i]) for i in self._order)]
 
     def update_layer(self, name: str, **changes: Any) -> Layer:
@@ -258,21 +264,27 @@ class Fusion:
                 else:
                     if a != st.b_alpha or st.values is not st.b_values:
                         st.blend(a)
-                    multiply(out, st.keep, out=out)
-                    add(out, st.vw, out=out)
+                    multiply(out, st.keep, out)
+                    add(out, st.vw, out)
                 drew.append((i, _OVERRIDE, touched))
             else:
                 if a != st.b_alpha or st.values is not st.b_values:
                     st.blend(a)
-                add(out, st.vw, out=out)
-                clip(out, _LOWER, _UPPER, out=out)
+                add(out, st.vw, out)
+                clip(out, _LOWER, _UPPER, out)
                 drew.append((i, _ADDITIVE, touched))
             masks.append(st.m)
-        clip(out, _LOWER, _UPPER, out=out)
+        clip(out, _LOWER, _UPPER, out)
         if drew != self._drew:
             self._drew = drew
-            self._drivers = self._driver_map(drew)
-        return FusionResult(out, self._covered(masks), dict(self._drivers), alphas, active)
+            self._drivers = self._driver_map(drew)   # a new map: the old one stays as it was
+        # the same map objects while nothing changes (consumers such as the frame encoder
+        # then reuse what they made of them); a result's maps are never changed afterwards
+        if alphas != self._alphas:
+            self._alphas = alphas
+        if active != self._active:
+            self._active = active
+        return FusionResult(out, self._covered(masks), self._drivers, self._alphas, self._active)
 
     def _driver_map(self, drew: list[tuple[int, int, list[int]]]) -> dict[str, str | None]:
         """Per region, the highest override layer that drew on it, else the highest additive one."""

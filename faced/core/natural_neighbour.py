@@ -48,8 +48,7 @@ thread while another changes the sites (each change swaps in a new immutable tab
 
 from __future__ import annotations
 
-import threading
-from array import array
+import struct
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -364,15 +363,16 @@ class NaturalNeighbours:
 
     def _grid_query(self, t: _Tables) -> Callable[[float, float], np.ndarray]:
         """A table lookup and a bilinear blend: plain floats for the cell arithmetic and
-        one small dot with the cell's (4, n) coefficients (a per-thread buffer holds the
-        four factors, so concurrent queries do not share it)."""
+        one small dot of the four factors (packed into their own bytes per call, so
+        concurrent queries share nothing) with the cell's (4, n) coefficients."""
         (x0, y0, x1, y1), (sx, sy, last) = self.bounds, self._grid_scale
         top = last - 1
-        cells = list(t.grid if t.grid is not None else ())   # views, one per cell
         near = t.near or {}
-        refine = [c in near for c in range(len(cells))]
+        cells = list(t.grid if t.grid is not None else ())   # views, one per cell
+        # per cell: its coefficients, or None where the query is refined near a site
+        plain = [None if c in near else cell for c, cell in enumerate(cells)]
         clamped, refined = self._clamped, self._refined
-        local = threading.local()                       # per thread: the four factors
+        pack, frombuffer = struct.Struct("4d").pack, np.frombuffer
 
         def query(x: float, y: float) -> np.ndarray:
             x = float(x)
@@ -390,17 +390,12 @@ class NaturalNeighbours:
             fx = u - c
             fy = v - r
             cell = r * last + c
-            try:
-                buf, factors = local.factors
-            except AttributeError:
-                buf = array("d", (1.0, 0.0, 0.0, 0.0))
-                factors = np.frombuffer(buf)
-                local.factors = buf, factors
-            buf[1] = fx
-            buf[2] = fy
-            buf[3] = fx * fy
-            w: np.ndarray = factors.dot(cells[cell])
-            return refined(t, near[cell], x, y, w) if refine[cell] else w
+            coef = plain[cell]
+            if coef is not None:
+                out: np.ndarray = frombuffer(pack(1.0, fx, fy, fx * fy)).dot(coef)
+                return out
+            w = frombuffer(pack(1.0, fx, fy, fx * fy)).dot(cells[cell])
+            return refined(t, near[cell], x, y, w)
         return query
 
     def _refined(self, t: _Tables, near: tuple[int, ...], x: float, y: float, w: np.ndarray) -> np.ndarray:

@@ -106,6 +106,10 @@ class _FrameLayout:
 
 
 _LAYOUT = _FrameLayout()
+_MAP_HEADERS = [bytes((0x80 | n,)) for n in range(16)]
+#: the maps of drivers and strengths last packed and the msgpack bytes of their
+#: ``"sources"`` key and value (one tuple, replaced whole: safe across threads)
+_SOURCES: list[tuple[Any, Any, bytes]] = [(None, None, b"")]
 _local = threading.local()
 _MEMO: list[tuple[Any, Any, list[float], tuple[float, float, float, float]]] = [(None, None, [], (0, 0, 0, 1.0))]
 
@@ -145,7 +149,15 @@ def _fast_body(frame: FusedFrame, include_extra: bool) -> bytes | None:
     args[1:2 * _G:2] = vals[:_G]
     args[2 * _G + 1::2] = quat
     head = [("v", PROTOCOL_VERSION), ("seq", frame.seq), ("t", frame.t)]
-    tail: list[tuple[str, Any]] = [("sources", {"regions": frame.drivers, "alpha": frame.alphas})]
+    # the "sources" entry: packed again only for other maps than the last frame's (fusion
+    # hands out the same map objects while the drivers and strengths stay the same, and
+    # a frame's maps are not changed once made)
+    drivers, alphas = frame.drivers, frame.alphas
+    memo = _SOURCES[0]
+    if memo[0] is not drivers or memo[1] is not alphas:
+        memo = _SOURCES[0] = (drivers, alphas,
+                              p.pack_map_pairs([("sources", {"regions": drivers, "alpha": alphas})])[1:])
+    tail: list[tuple[str, Any]] = []
     if frame.gaze_known:
         tail.append(("gaze", {"left": {"yaw": vals[_G], "pitch": vals[_G + 1]},
                               "right": {"yaw": vals[_G + 2], "pitch": vals[_G + 3]}}))
@@ -155,8 +167,11 @@ def _fast_body(frame: FusedFrame, include_extra: bool) -> bytes | None:
     if include_extra and frame.extra:
         tail.append(("extra", frame.extra))
     # both lists are fixmaps (one header byte); the body's own header counts every key
-    return b"".join((bytes((0x80 | (len(head) + 2 + len(tail)),)), p.pack_map_pairs(head)[1:],
-                     lay.struct.pack(*args), p.pack_map_pairs(tail)[1:]))
+    parts = [_MAP_HEADERS[len(head) + 3 + len(tail)], p.pack_map_pairs(head)[1:], lay.struct.pack(*args),
+             memo[2]]
+    if tail:
+        parts.append(p.pack_map_pairs(tail)[1:])
+    return b"".join(parts)
 
 
 def encode_frame(frame: FusedFrame, include_extra: bool = True) -> list[bytes]:

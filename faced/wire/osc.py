@@ -236,6 +236,12 @@ class VmcEncoder:
         slots[1 + self._n:] = np.ravel(bones)
         return self.encode_slots(slots)
 
+    def with_slots(self, slots: np.ndarray) -> np.ndarray:
+        """A copy of the template (big-endian float32 words) with every float slot written."""
+        buf = self._template.copy()
+        buf[self.words] = slots
+        return buf
+
     def encode_slots(self, slots: np.ndarray) -> bytes:
         """The bundle from every float slot at once, in :attr:`words` order (the time,
         the values, the bones' 7 floats each): one copy of the template, one store."""

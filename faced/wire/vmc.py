@@ -173,21 +173,29 @@ class VmcMapper:
         self._encoder = VmcEncoder(names, bones=self.bones)
         self.size = self._encoder.size
         n = len(names)
-        #: every float of the bundle in the encoder's slot order: t, the values, 7 per bone
-        self._slots = np.zeros(self._encoder.n_floats)
-        fl = self._slots[1 + n:].reshape(len(self.bones), 7)
+        # every float of the bundle in the encoder's slot order: t, the values, 7 per bone
+        slots = np.zeros(self._encoder.n_floats)
+        fl = slots[1 + n:].reshape(len(self.bones), 7)
         for i, name in enumerate(self.bones):
             r = base.bones[name]
             fl[i, :3] = r.position
             fl[i, 3:] = r.rotation
         self._n = n
         k = 3 if eyes else 1
-        #: the slots of the animated bones' rotations (Head, then the eyes), 4 each
-        self._rot_slots = (1 + n + 7 * np.arange(k)[:, None] + np.arange(3, 7)).ravel()
         self._rest_rot = [base.bones[b].rotation for b in self.bones[:k]]
         self._eye_angles = [0.0, 0.0, 0.0, 0.0]   # yaw/pitch left, yaw/pitch right (degrees)
         self._eye_rots: tuple[list[float], list[float]] | None = None  # (angles, their rotations)
         self._last_mono: float | None = None
+        # the bundle being written: the encoder's template with every slot above in it;
+        # a frame writes only what moves (the time, the values, the head's rotation, the
+        # eyes' when they change) and the bundle is its bytes (big-endian float32 words)
+        self._buf = self._encoder.with_slots(slots)
+        words = self._encoder.words.tolist()
+        self._t_word = words[0]
+        self._w_words = self._encoder.words[1:1 + n]
+        self._head_words = words[1 + n + 3:1 + n + 7]
+        self._eye_words = np.asarray(words[1 + n + 10:1 + n + 14] + words[1 + n + 17:1 + n + 21], dtype=np.intp)
+        self._eyes_written: list[float] | None = None   # the eye rotations now in the buffer
 
     @property
     def eye_angles(self) -> tuple[float, float, float, float]:
@@ -203,30 +211,37 @@ class VmcMapper:
             k = math.exp(-dt / self.ease_s) if self.ease_s > 0 else 0.0
             self._eye_angles = [a * k for a in self._eye_angles]
 
-    def _rotations(self, head: Quat, eyes: bool) -> list[float]:
-        """The animated bones' rotations in Unity's frame, flat, each rest rotation
-        composed before the animation."""
-        to_unity, rest = channels.gltf_to_unity_quat, self._rest_rot
-        rots = list(quat_mul(rest[0], to_unity(head)))
-        if eyes:
-            a = self._eye_angles
-            cached = self._eye_rots
-            if cached is None or cached[0] != a:      # at rest the eyes do not change
-                quat = channels.euler_to_quat
-                cached = self._eye_rots = (a, [*quat_mul(rest[1], to_unity(quat(a[0], a[1], 0.0))),
-                                               *quat_mul(rest[2], to_unity(quat(a[2], a[3], 0.0)))])
-            rots += cached[1]
-        return rots
+    def _eye_rotations(self) -> list[float]:
+        """Both eyes' rotations in Unity's frame, flat, each rest rotation composed before
+        the animation (made again only when the angles change)."""
+        a = self._eye_angles
+        cached = self._eye_rots
+        if cached is None or cached[0] != a:      # at rest the eyes do not change
+            to_unity, rest, quat = channels.gltf_to_unity_quat, self._rest_rot, channels.euler_to_quat
+            cached = self._eye_rots = (a, [*quat_mul(rest[1], to_unity(quat(a[0], a[1], 0.0))),
+                                           *quat_mul(rest[2], to_unity(quat(a[2], a[3], 0.0)))])
+        return cached[1]
 
     def encode(self, frame: FusedFrame) -> bytes:
+        """The bundle of ``frame``, written in place into the prepared bundle: byte for
+        byte what the generic OSC encoder spells (tests/wire/test_vmc_mapper.py)."""
         if self.t0 is None:
             self.t0 = frame.mono
         vals, head = frame_floats(frame)   # shared with the msgpack encoder of this frame
+        buf = self._buf
+        buf[self._t_word] = frame.mono - self.t0
+        buf[self._w_words] = self._weights(frame.values[:_NA])
+        hx, hy, hz, hw = quat_mul(self._rest_rot[0], channels.gltf_to_unity_quat(head))
+        w = self._head_words
+        buf[w[0]] = hx
+        buf[w[1]] = hy
+        buf[w[2]] = hz
+        buf[w[3]] = hw
         if self.eyes:
             self._update_eyes(frame, vals[_G:_G + 4])
-        slots = self._slots
-        slots[0] = frame.mono - self.t0
-        slots[1:1 + self._n] = self._weights(frame.values[:_NA])
-        slots[self._rot_slots] = self._rotations(head, self.eyes)
+            rots = self._eye_rotations()
+            if rots is not self._eyes_written:    # at rest the eyes do not change
+                buf[self._eye_words] = rots
+                self._eyes_written = rots
         self._last_mono = frame.mono
-        return self._encoder.encode_slots(slots)
+        return buf.tobytes()

@@ -139,3 +139,97 @@ def test_bad_layers_are_rejected():
         Layer("x", weight=1.5)
     with pytest.raises(ValueError, match="duplicate"):
         Fusion([Layer("x"), Layer("x")])
+
+
+def _reference_step(state, layers, now, samples):
+    """The rules of faced/core/fusion.py spelled plainly, in the same float operations
+    (override: ``out * (1 - w) + v * w`` with ``w = mask * a``, full strength copies;
+    additive: ``clip(out + v * w)``), with no caching of any kind."""
+    from faced import channels
+
+    dt = 0.0 if state.get("now") is None else max(0.0, now - state["now"])
+    state["now"] = now
+    out = np.zeros(channels.N_CHANNELS)
+    alphas, drivers_over, drivers_add = {}, {}, {}
+    covered = np.zeros(channels.N_CHANNELS, dtype=bool)
+    for _i, lay in sorted(enumerate(layers), key=lambda p: (p[1].priority, p[0])):
+        held = state.setdefault(lay.name, {"a": 0.0, "v": np.zeros(channels.N_CHANNELS),
+                                            "m": np.zeros(channels.N_CHANNELS, dtype=bool)})
+        smp = samples.get(lay.name)
+        active = lay.enabled and smp is not None and now - smp.t <= lay.stale_s
+        target = 0.0
+        if active:
+            held["v"], held["m"] = smp.values, smp.mask
+            conf = float(smp.confidence)
+            target = lay.weight if conf >= 1.0 else lay.weight * conf if conf > 0.0 else 0.0
+        a = held["a"]
+        if lay.fade_s <= 0.0:
+            a = target
+        elif a < target:
+            a = min(target, a + dt / lay.fade_s)
+        elif a > target:
+            a = max(target, a - dt / lay.fade_s)
+        held["a"] = alphas[lay.name] = a
+        m = lay.channel_mask & held["m"]
+        if a <= 0.0 or not m.any():
+            continue
+        v = held["v"]
+        if lay.mode == "override":
+            if a >= 1.0:
+                out = np.where(m, v, out)
+            else:
+                w = m.astype(float) * a
+                out = out * (1.0 - w) + v * w
+        else:
+            out = np.clip(out + v * (m.astype(float) * a), channels.LOWER, channels.UPPER)
+        covered |= m
+        for r in {channels.REGION_NAMES[channels.REGION_OF[k]] for k in np.flatnonzero(m)}:
+            (drivers_over if lay.mode == "override" else drivers_add)[r] = lay.name
+    out = np.clip(out, channels.LOWER, channels.UPPER)
+    drivers = {r: drivers_over.get(r, drivers_add.get(r)) for r in channels.REGION_NAMES}
+    return out, covered, drivers, alphas
+
+
+def test_fusion_is_bit_identical_to_the_plain_rules_over_random_steps():
+    """Random stacks, samples (new arrays and reused ones, partial masks, confidences,
+    stale and missing samples), fades and layer changes: the prepared fusion gives the
+    same bits as the rules computed plainly, and its shared maps stay right."""
+    from faced import channels
+
+    rng = np.random.default_rng(11)
+    regions = list(channels.REGION_NAMES)
+    for stack in range(12):
+        layers = [Layer(f"l{k}", priority=int(rng.integers(0, 4)), mode=str(rng.choice(["override", "additive"])),
+                        weight=float(rng.choice([1.0, 0.9, 0.4])), fade_ms=float(rng.choice([0.0, 50.0, 250.0])),
+                        stale_ms=200.0, mask=tuple(rng.choice(regions, int(rng.integers(1, 4)), replace=False)))
+                  for k in range(5)]
+        fusion, state = Fusion(layers), {}
+        kept = {lay.name: None for lay in layers}
+        now = 10.0
+        for step in range(250):
+            now += float(rng.choice([0.0, 1 / 60, 0.05, 0.3]))
+            samples = {}
+            for lay in layers:
+                roll = rng.uniform()
+                if roll < 0.15:
+                    continue                                   # no sample
+                if roll < 0.55 and kept[lay.name] is not None:
+                    old = kept[lay.name]                       # the same arrays again
+                    samples[lay.name] = Sample(old.values, old.mask, now if roll < 0.5 else old.t, old.confidence)
+                    continue
+                v = rng.uniform(0, 1, channels.N_CHANNELS)
+                v[channels.HEAD_SLICE] = rng.uniform(-40, 40, 3)
+                mask = rng.uniform(size=channels.N_CHANNELS) < 0.7
+                t = now - float(rng.choice([0.0, 0.0, 0.1, 0.5]))    # some are stale
+                samples[lay.name] = kept[lay.name] = Sample(v, mask, t, float(rng.choice([1.0, 0.6, 0.0, 1.3])))
+            if step % 60 == 59:
+                name = f"l{int(rng.integers(0, 5))}"
+                changes = {"weight": float(rng.uniform(0.2, 1.0)), "priority": int(rng.integers(0, 4))}
+                fusion.update_layer(name, **changes)
+                layers = list(fusion.layers)
+            got = fusion.step(now, samples)
+            ref, covered, drivers, alphas = _reference_step(state, layers, now, samples)
+            assert np.array_equal(got.values, ref), (stack, step)
+            assert got.values.tobytes() == ref.tobytes(), (stack, step)   # -0.0 and all
+            assert np.array_equal(got.covered, covered), (stack, step)
+            assert got.alphas == alphas and got.drivers == drivers, (stack, step)

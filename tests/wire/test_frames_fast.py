@@ -70,3 +70,19 @@ def test_frames_msgpack_would_pack_otherwise_take_the_map_path():
         body = frames.encode_frame(f)[1]
         assert body == frames.pack(frames.frame_map(f))
         assert msgpack.unpackb(body)["t"] == f.t
+
+
+def test_frames_that_share_their_source_maps_still_encode_exactly():
+    """Fusion hands out the same drivers and strengths maps while they do not change; the
+    encoder reuses their packed bytes then, and packs a new map anew."""
+    base = _frames(5)
+    drivers, alphas = base[0].drivers, base[0].alphas
+    for k, f in enumerate(base[:60]):
+        if k % 10 == 9:     # a region changes hands: fusion makes new maps
+            drivers = {**drivers, "mouth": f"src{k}"}
+            alphas = {**alphas, "webcam": k / 100}
+        shared = FusedFrame(f.seq, f.t, f.mono, f.values, f.covered, drivers, alphas, f.extra,
+                            capture_mono=f.capture_mono)
+        assert frames.encode_frame(shared)[1] == frames.pack(frames.frame_map(shared)), k
+        # and a frame with other maps in between does not leave its bytes behind
+        assert frames.encode_frame(f)[1] == frames.pack(frames.frame_map(f)), k
