@@ -27,6 +27,7 @@ smile).  Pure module: numpy only.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -134,7 +135,7 @@ assert tuple(s.key for s in AU_TABLE[:13]) == PAPER_AU_KEYS
 #: Extra AUs computed from the mouth width and openness (see ``AUComputer.values``).
 EXTRA_KEYS: tuple[str, ...] = ("AU18", "AU22", "AU20", "JAW")
 #: D_max of the width AUs: narrowing / widening as a fraction of MW (JAW has none: it is
-#: min(AU27, AU26), each by its own D_max, the jaw drop's before its clamp at 1).
+#: sqrt(AU27 x AU26), each by its own D_max).
 EXTRA_D_MAX: dict[str, float] = {"AU18": 0.25, "AU22": 0.25, "AU20": 0.2}
 FUNNEL_OPEN = 0.3
 
@@ -351,10 +352,11 @@ class AUComputer:
         out[n] = narrow * (1.0 - openness)
         out[n + 1] = min(max(-dw * self._funnel_k, 0.0), 1.0) * openness
         out[n + 2] = min(max(dw_wide * self._wide_k - smile, 0.0), 1.0)
-        # the jaw opening: the lips apart *and* the chin dropped (a smile parts the lips over
-        # closed teeth; the chin-nose distance alone moves with the chin's depth)
+        # the jaw opening: the lips apart *and* the chin dropped, their geometric mean (a smile
+        # parts the lips over closed teeth; the chin-nose distance alone moves with the chin's
+        # depth and the head's pitch)
         i26 = self._i26
-        out[n + 3] = min(d.item(self._i27), max(raw.item(i26) - self._dz_w.item(i26), 0.0))
+        out[n + 3] = math.sqrt(d.item(self._i27) * min(max(raw.item(i26) - self._dz_w.item(i26), 0.0), 1.0))
         return out
 
     def as_dict(self, values: np.ndarray) -> dict[str, float]:

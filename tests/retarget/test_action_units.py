@@ -56,7 +56,7 @@ def test_au27_follows_the_lip_opening_in_msn(face, geo, frac) -> None:
     # the chin drop is AU26 (ENS-normalised, D_max 0.5)
     ens = geo.fapu(face)["ENS"]
     assert w["AU26"] == pytest.approx(min(frac * msn / ens / 0.5, 1.0), abs=0.05)
-    assert w["JAW"] == pytest.approx(min(w["AU27"], frac * msn / ens / 0.5), abs=0.05)    # min(AU27, AU26 unclamped)
+    assert w["JAW"] == pytest.approx(np.sqrt(w["AU27"] * w["AU26"]), abs=0.05)    # their geometric mean
     others_small(w, {"AU27", "AU26", "JAW", "AU22", "AU18", "AU12L", "AU12R", "AU15L", "AU15R", "AU14L", "AU14R"}, 0.05)
 
 
@@ -271,12 +271,14 @@ def test_translation_scale_and_roll_do_not_change_aus(face, geo, scale, angle, s
     expr[[37, 38]] += 0.3 * (face[[41, 40]] - face[[37, 38]])
     ref = measure(face, expr)
     moved = measure(face, geo.similarity(expr, scale, angle, shift))
+    # JAW is a geometric mean: its slope at 0 turns an AU26 of 1e-16 (rounding) into 1e-8
+    tol = {"JAW": 1e-6}
     for k in KEYS:
-        assert moved[k] == pytest.approx(ref[k], abs=1e-9), k
+        assert moved[k] == pytest.approx(ref[k], abs=tol.get(k, 1e-9)), k
     # and the neutral itself may be captured at another scale/roll
     moved_neutral = measure(geo.similarity(face, 1 / scale, -angle), expr)
     for k in KEYS:
-        assert moved_neutral[k] == pytest.approx(ref[k], abs=1e-9), k
+        assert moved_neutral[k] == pytest.approx(ref[k], abs=tol.get(k, 1e-9)), k
 
 
 def test_mirror_permutation_is_an_involution_and_swaps_sides() -> None:

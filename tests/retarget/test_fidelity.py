@@ -159,7 +159,7 @@ def test_talking_with_the_head_turned_is_not_jaw_sideways(mediapipe_face, yaw) -
     on an open jaw and the jaw drop's share taken out of the chin's offset: 0.14-0.22).
     The hinge through the mesh's points 0 and 16 (temple height) swings the chin mostly
     back: its chin-nose distance grows 0.1 ENS at 12 degrees (carphone's real jaw: 0.43 ENS
-    per MSN of lip gap, here 0.15), so jawOpen, min(AU27, AU26), reads 0.11-0.14 while the
+    per MSN of lip gap, here 0.15), so jawOpen, sqrt(AU27 x AU26), reads 0.24-0.28 while the
     lips part by AU27 0.55-0.61."""
     rng = np.random.default_rng(7)
     rt = Retargeter(default_options())
@@ -172,7 +172,7 @@ def test_talking_with_the_head_turned_is_not_jaw_sideways(mediapipe_face, yaw) -
             sideways = max(sideways, res.weights["jawLeft"], res.weights["jawRight"])
             opened = max(opened, res.weights["jawOpen"])
             lips = max(lips, res.aus["AU27"])
-    assert lips >= 0.4 and opened >= 0.08, (lips, opened)
+    assert lips >= 0.4 and opened >= 0.15, (lips, opened)
     assert sideways <= 0.1, sideways
 
 
@@ -330,8 +330,8 @@ def test_a_felt_smile_narrows_the_eyes(single_face_dlib) -> None:
 def test_a_smile_over_closed_teeth_is_not_an_open_jaw(single_face_dlib) -> None:
     """single_face forwards (dlib, no calibration): from frame 20 on a broad smile parts the
     lips over closed teeth (the lip gap 0.8-1.0 MSN; MediaPipe's jawOpen 0.05-0.07; the
-    chin-nose distance grows 0.1 ENS).  jawOpen is min(AU27, AU26), the lips apart *and* the
-    chin dropped: it stays <= 0.2 (measured 0.0002) while the smile reads >= 0.5 (median; before:
+    chin-nose distance grows 0.1 ENS).  jawOpen is sqrt(AU27 x AU26), the lips apart *and* the
+    chin dropped: it stays <= 0.2 (measured 0.0007) while the smile reads >= 0.5 (median; before:
     jawOpen = AU27 read 0.7-0.77, docs/fidelity.md round 4)."""
     tracked, _ = single_face_dlib
     rt = Retargeter(default_options())

@@ -38,10 +38,10 @@ def opened(face, geo, frac):
 
 
 def jaw_of(face, geo, frac):
-    """jawOpen for ``opened(face, geo, frac)``: min(AU27, AU26), the lips apart by frac MSN
+    """jawOpen for ``opened(face, geo, frac)``: sqrt(AU27 x AU26), the lips apart by frac MSN
     and the chin dropped by frac MSN in ENS (AU26's D_max 0.5)."""
     f = geo.fapu(face)
-    return min(frac, frac * f["MSN"] / f["ENS"] / 0.5, 1.0)
+    return float(np.sqrt(min(frac, 1.0) * min(frac * f["MSN"] / f["ENS"] / 0.5, 1.0)))
 
 
 def calibrate(rt, face, n=20, t0=0.0, rng=None):
