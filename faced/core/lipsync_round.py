@@ -30,8 +30,8 @@ import numpy as np
 from faced.core.visemes import OVR_VISEMES
 from faced.schema import opt
 
-__all__ = ["RoundParams", "RoundingCue", "apply_rounding", "nucleus_rounding", "nucleus_row", "rounding_hz",
-           "rounding_row", "rounding_track"]
+__all__ = ["RoundParams", "RoundingCue", "apply_rounding", "formant_f2", "formant_track", "nucleus_rounding",
+           "nucleus_row", "rounding_hz", "rounding_row", "rounding_track"]
 
 _ROUND = np.array([OVR_VISEMES.index(v) for v in ("ou", "oh")])
 _SPREAD = np.array([OVR_VISEMES.index(v) for v in ("ih", "E")])
@@ -40,6 +40,7 @@ _KEEP = np.zeros(len(OVR_VISEMES), dtype=bool)             # vowels and the lip 
 _KEEP[[OVR_VISEMES.index(v) for v in ("ou", "oh", "ih", "E", "aa", "PP")]] = True
 WINDOW_S = 0.025
 LOW_HZ, HIGH_HZ = 250.0, 3500.0
+F2_BAND_HZ, F2_ORDER, F2_MAX_BW_HZ = 4000.0, 10, 600.0
 
 
 @dataclass(frozen=True)
@@ -60,6 +61,12 @@ class RoundParams:
                                 "part of the cue puckers the lips by this much", min=0.0, max=1.0)
     nucleus_db: float = opt(6.0, "a frame this far (dB) below the loudest speech within 150 ms is no "
                             "vowel nucleus (linear in between)", min=0.5, max=40.0)
+    formant_share: float = opt(0.5, "share of the second formant (F2, linear prediction below 4 kHz) in the "
+                               "cue; the rest is the centroid's (0: the centroid alone)", min=0.0, max=1.0)
+    f2_spread_hz: float = opt(1600.0, "F2 (Hz, scaled to the voice) at and above which the formant says spread",
+                              min=300.0, max=4000.0)
+    f2_round_hz: float = opt(1200.0, "F2 (Hz, scaled to the voice) at and below which the formant says rounded",
+                             min=300.0, max=4000.0)
     max_vocal_tract: float = opt(3.0, "used only for voices whose adapted vocal-tract factor is at most "
                                  "this (3: every voice)", min=0.5, max=3.0)
 
@@ -67,19 +74,35 @@ class RoundParams:
         if self.round_hz >= self.spread_hz:
             from faced.errors import ConfigError
             raise ConfigError("rounding.round_hz", self.round_hz, f"a centroid < spread_hz ({self.spread_hz})")
+        if self.f2_round_hz >= self.f2_spread_hz:
+            from faced.errors import ConfigError
+            raise ConfigError("rounding.f2_round_hz", self.f2_round_hz,
+                              f"an F2 < f2_spread_hz ({self.f2_spread_hz})")
 
     def applies(self, vocal_tract: float) -> bool:
         """Whether the cue is used for a voice with this vocal-tract factor."""
         return self.enabled and self.weight > 0.0 and vocal_tract <= self.max_vocal_tract
 
-    def cue(self, hz: np.ndarray | float) -> np.ndarray:
+    def cue(self, hz: np.ndarray | float, f2: np.ndarray | float | None = None) -> np.ndarray:
+        """The cue (0 spread .. 1 rounded) of centroids ``hz`` and, when given, second
+        formants ``f2`` (NaN where none was found: the centroid alone there)."""
         out: np.ndarray = np.clip((self.spread_hz - np.asarray(hz, dtype=float))
                                   / (self.spread_hz - self.round_hz), 0.0, 1.0)
-        return out
+        if f2 is None or self.formant_share <= 0.0:
+            return out
+        f = np.asarray(f2, dtype=float)
+        c2 = np.clip((self.f2_spread_hz - f) / (self.f2_spread_hz - self.f2_round_hz), 0.0, 1.0)
+        s = self.formant_share
+        mixed: np.ndarray = np.where(np.isfinite(f), (1.0 - s) * out + s * np.nan_to_num(c2), out)
+        return mixed
 
-    def cue1(self, hz: float) -> float:
+    def cue1(self, hz: float, f2: float | None = None) -> float:
         """:meth:`cue` of one value, without numpy (the live path)."""
-        return min(1.0, max(0.0, (self.spread_hz - hz) / (self.spread_hz - self.round_hz)))
+        c = min(1.0, max(0.0, (self.spread_hz - hz) / (self.spread_hz - self.round_hz)))
+        if f2 is None or self.formant_share <= 0.0 or f2 != f2:          # f2 != f2: NaN
+            return c
+        c2 = min(1.0, max(0.0, (self.f2_spread_hz - f2) / (self.f2_spread_hz - self.f2_round_hz)))
+        return (1.0 - self.formant_share) * c + self.formant_share * c2
 
     def share(self, cue: np.ndarray | float) -> np.ndarray:
         """The cue's share ``w`` in the rounded share (module docstring)."""
@@ -118,12 +141,79 @@ def rounding_hz(windows: np.ndarray, rate: float, vocal_tract: float = 1.0) -> n
 def rounding_track(samples: np.ndarray, rate: float, times: np.ndarray, vocal_tract: float = 1.0
                    ) -> np.ndarray:
     """:func:`rounding_hz` of the window ending at each of ``times`` (s) of a recording."""
+    return rounding_hz(_windows(samples, rate, times), rate, vocal_tract)
+
+
+def _windows(samples: np.ndarray, rate: float, times: np.ndarray) -> np.ndarray:
+    """The ``WINDOW_S`` windows ending at ``times`` (s), zeros before the start."""
     x = np.asarray(samples, dtype=float).reshape(-1)
     n = max(8, int(round(WINDOW_S * rate)))
     ends = np.clip(np.round(np.asarray(times) * rate).astype(int), 0, x.size)
     padded = np.concatenate((np.zeros(n), x))
     idx = ends[:, None] + np.arange(n)[None, :]            # window [end - n, end) in padded indices
-    return rounding_hz(padded[idx], rate, vocal_tract)
+    out: np.ndarray = padded[idx]
+    return out
+
+
+def _lpc(r: np.ndarray, order: int) -> np.ndarray:
+    """Linear-prediction polynomials ``(T, order + 1)`` (``a[:, 0] = 1``) of the
+    autocorrelations ``r`` ``(T, >= order + 1)`` (Levinson-Durbin, all rows at once)."""
+    t = r.shape[0]
+    a = np.zeros((t, order + 1))
+    a[:, 0] = 1.0
+    e = r[:, 0] * 1.0001 + 1e-30
+    for i in range(1, order + 1):
+        acc = r[:, i] + np.einsum("tj,tj->t", a[:, 1:i], r[:, i - 1: 0: -1]) if i > 1 else r[:, 1].copy()
+        k = -acc / e
+        prev = a[:, 1:i].copy()
+        a[:, 1:i] = prev + k[:, None] * prev[:, ::-1]
+        a[:, i] = k
+        e = np.maximum(e * (1.0 - k * k), 1e-30)
+    return a
+
+
+def formant_f2(windows: np.ndarray, rate: float, vocal_tract: float = 1.0) -> np.ndarray:
+    """The second formant (Hz / vocal-tract factor) of each window (rows of
+    ``windows``): linear prediction (order 10, pre-emphasis 0.97, Hamming) of the band
+    below 4 kHz x the factor (the autocorrelation of the band-limited power spectrum,
+    which keeps white noise above the formants out), F2 the second lowest resonance
+    above 200 Hz x the factor with a bandwidth under 600 Hz.  NaN where there is none
+    (silence, noise)."""
+    w = np.atleast_2d(np.asarray(windows, dtype=float))
+    t, n = w.shape
+    x = np.empty_like(w)
+    x[:, 0] = w[:, 0]
+    x[:, 1:] = w[:, 1:] - 0.97 * w[:, :-1]
+    x *= np.hamming(n)
+    nfft = 1 << max(4, (2 * n - 1).bit_length())          # >= 2n: the autocorrelation is not circular
+    k = min(nfft // 2, max(F2_ORDER + 2, int(F2_BAND_HZ * vocal_tract / rate * nfft)))
+    spec = np.fft.rfft(x, nfft, axis=1)[:, : k + 1]
+    r = np.fft.irfft(spec.real ** 2 + spec.imag ** 2, axis=1)[:, : F2_ORDER + 1]
+    rate2 = 2.0 * k * rate / nfft                          # the band-limited signal's rate
+    ok = r[:, 0] > 1e-12
+    out = np.full(t, np.nan)
+    if not ok.any():
+        return out
+    a = _lpc(r[ok], F2_ORDER)
+    comp = np.zeros((a.shape[0], F2_ORDER, F2_ORDER))
+    comp[:, 0, :] = -a[:, 1:]
+    comp[:, np.arange(1, F2_ORDER), np.arange(F2_ORDER - 1)] = 1.0
+    z = np.linalg.eigvals(comp)
+    mag = np.maximum(np.abs(z), 1e-12)
+    f = np.angle(z) * rate2 / (2.0 * np.pi)
+    bw = -np.log(mag) * rate2 / np.pi
+    valid = (z.imag > 0) & (bw < F2_MAX_BW_HZ) & (f > 200.0 * vocal_tract) & (mag < 1.0)
+    f = np.sort(np.where(valid, f, np.inf), axis=1)
+    f2 = f[:, 1] if f.shape[1] > 1 else np.full(f.shape[0], np.inf)
+    out[ok] = np.where(np.isfinite(f2), f2 / vocal_tract, np.nan)
+    return out
+
+
+def formant_track(samples: np.ndarray, rate: float, times: np.ndarray, vocal_tract: float = 1.0
+                  ) -> np.ndarray:
+    """:func:`formant_f2` of the window ending at each of ``times`` (s) of a recording
+    (the windows of :func:`rounding_track`)."""
+    return formant_f2(_windows(samples, rate, times), rate, vocal_tract)
 
 
 class RoundingCue:
@@ -169,6 +259,10 @@ class RoundingCue:
         lv -= lv.min()
         tot = float(lv.sum())
         return float(lv @ self._f) / tot if tot > 1e-9 else 0.5 * float(self._f[0] + self._f[-1])
+
+    def f2(self, vocal_tract: float = 1.0) -> float:
+        """:func:`formant_f2` of the newest window (NaN: none found)."""
+        return float(formant_f2(self.window()[None, :], self.rate, vocal_tract)[0])
 
 
 def apply_rounding(mix: np.ndarray, cue: np.ndarray | float, params: RoundParams | None = None) -> np.ndarray:

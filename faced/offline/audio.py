@@ -159,12 +159,14 @@ def _with_visemes(path: Any, rate: float, src: Any, analyser: ls.LipsyncAnalyser
     if recognised and cp.enabled:
         mix = apply_closure(mix, closure_cue(times, level, voice, cp, dips), cp)
     from faced.core.lipsync_gate import SpeechLikeness
-    from faced.core.lipsync_round import RoundParams, apply_rounding, nucleus_rounding, rounding_track
+    from faced.core.lipsync_round import RoundParams, apply_rounding, formant_track, nucleus_rounding, \
+        rounding_track
     like = SpeechLikeness()
     voiced = np.array([like.update(i / rate, f.level_db, f.voice) for i, f in enumerate(frames)], dtype=bool)
     rp = rounding or RoundParams()
     if recognised and rp.applies(analyser.params.vocal_tract):
-        cue = rp.cue(rounding_track(x, fs, times, analyser.params.vocal_tract))
+        vt = analyser.params.vocal_tract
+        cue = rp.cue(rounding_track(x, fs, times, vt), formant_track(x, fs, times, vt) if rp.formant_share else None)
         # missed vowels only where the voice sounds like speech (loud steady music is a "nucleus" too)
         mix = nucleus_rounding(apply_rounding(mix, cue, rp), cue, np.where(voiced, dips, np.inf), rp)
     if method == "both":

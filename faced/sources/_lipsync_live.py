@@ -152,7 +152,8 @@ class LiveLipsync:
             self._rounding.feed(samples)
             if f.voice:                 # at most every 15 ms of audio (a 25 ms window)
                 if f.t - self._rd_t >= 0.015:
-                    self._rd = self.options.rounding.cue1(self._rounding.hz(self.analyser.params.vocal_tract))
+                    vt, rp = self.analyser.params.vocal_tract, self.options.rounding
+                    self._rd = rp.cue1(self._rounding.hz(vt), self._rounding.f2(vt) if rp.formant_share else None)
                     self._rd_t = f.t
                 rd = self._rd
         self._history.append((f.t, jaw, self._speechlike.update(f.t, f.level_db, f.voice), f.level_db, f.voice,
