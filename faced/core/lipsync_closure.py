@@ -32,7 +32,7 @@ from faced.core.visemes import OVR_VISEMES
 from faced.schema import opt
 
 __all__ = ["ClosureParams", "PeakTracker", "apply_closure", "closure_cue", "closure_row", "coart_for", "dip_at",
-           "dips_db"]
+           "dips_db", "onset_closure", "onset_row", "veto_factor"]
 
 _PP = OVR_VISEMES.index("PP")
 _CONS = np.zeros(len(OVR_VISEMES))
@@ -54,6 +54,13 @@ class ClosureParams:
     consonant_weight: float = opt(0.5, "share of the cue where the recogniser hears a consonant other "
                                   "than p/b/m (t d k g n s f ...: it often mistakes p/b/m for one)",
                                   min=0.0, max=1.0)
+
+    veto_db: float = opt(4.0, "a p/b/m the recogniser hears this close (dB) to the local speech peak is a "
+                         "vowel nucleus, not a closure: its lip closure is scaled by dip / veto_db (0: off)",
+                         min=0.0, max=40.0)
+    onset_ms: float = opt(80.0, "the lips close over this long before voice starts after a pause (fully in its "
+                          "second half; the closure of a p/b/m that starts a phrase is silent; 0: off; live "
+                          "at most the look-ahead)", min=0.0, max=300.0)
 
     def __post_init__(self) -> None:
         if self.full_db <= self.start_db:
@@ -135,15 +142,64 @@ def closure_cue(times: np.ndarray, level_db: np.ndarray, voice: np.ndarray,
     return out
 
 
-def apply_closure(mix: np.ndarray, cue: np.ndarray, params: ClosureParams | None = None) -> np.ndarray:
+def veto_factor(dip_db: np.ndarray | float, params: ClosureParams | None = None) -> np.ndarray:
+    """How much of a recognised p/b/m to keep at a frame ``dip_db`` below the local
+    speech peak: ``clamp(dip / veto_db)`` (1 outside speech, where ``dip`` is inf).  On
+    espeak-ng's speech 95 % of the p/b/m lie 7 dB or more below the peak at their middle
+    and 95 % of the open vowels within 3.4 dB of it: a closure the recogniser puts on a
+    vowel's nucleus ("AE P" for the "a" of "meet at") is a mistake."""
+    p = params or ClosureParams()
+    d = np.asarray(dip_db, dtype=float)
+    if p.veto_db <= 0.0:
+        return np.ones(d.shape)
+    out: np.ndarray = np.where(np.isfinite(d), np.clip(d / p.veto_db, 0.0, 1.0), 1.0)
+    return out
+
+
+def onset_closure(times: np.ndarray, voice: np.ndarray, params: ClosureParams | None = None) -> np.ndarray:
+    """``(T,)`` in [0, 1]: the lips closing before each start of ``voice`` (a rising
+    edge; ``times`` ascending, s): 1 within ``onset_ms / 2`` before it, falling linearly
+    to 0 at ``onset_ms``; 0 elsewhere (and while the voice is on)."""
+    p = params or ClosureParams()
+    t = np.asarray(times, dtype=float)
+    v = np.asarray(voice, dtype=bool)
+    out = np.zeros(t.size)
+    if not p.enabled or p.onset_ms <= 0.0 or t.size < 2:
+        return out
+    on = np.flatnonzero(v[1:] & ~v[:-1]) + 1
+    w = p.onset_ms / 1000.0
+    for i in on:
+        lo = int(np.searchsorted(t, t[i] - w, side="left"))
+        seg = np.arange(lo, i)
+        seg = seg[~v[seg]]
+        out[seg] = np.maximum(out[seg], np.clip(2.0 * (1.0 - (t[i] - t[seg]) / w), 0.0, 1.0))
+    return out
+
+
+def onset_row(row: np.ndarray, gain: float, onset: float) -> np.ndarray:
+    """The gated mix ``row`` (``(15,)``, already x ``gain``) with the onset closure
+    ``onset`` (:func:`onset_closure`) where the gate's ``gain`` is down: ``PP += (1 -
+    gain) x onset``."""
+    if onset <= 0.0 or gain >= 1.0:
+        return row
+    out = row.copy()
+    out[_PP] = min(1.0, out[_PP] + (1.0 - gain) * onset)
+    return out
+
+
+def apply_closure(mix: np.ndarray, cue: np.ndarray, params: ClosureParams | None = None,
+                  dips: np.ndarray | None = None) -> np.ndarray:
     """The viseme ``mix`` ``(T, 15)`` with the lips closed (PP) to at least ``cue``
     ``(T,)``, scaled where the recogniser hears another consonant; the other visemes
     shrink to make room, except the rounding (ou, oh), which carries through a closure
-    (the "m" of "moon")."""
+    (the "m" of "moon").  With ``dips`` (:func:`dips_db`) the recogniser's own PP is
+    first scaled by :func:`veto_factor` (the share taken goes to rest)."""
     p = params or ClosureParams()
     m = np.array(mix, dtype=float, copy=True)
     if not p.enabled:
         return m
+    if dips is not None and p.veto_db > 0.0:
+        m[:, _PP] *= veto_factor(dips, p)
     cons_share = m @ _CONS
     target = np.asarray(cue, dtype=float) * (1.0 - (1.0 - p.consonant_weight) * cons_share)
     pp = m[:, _PP]
@@ -156,10 +212,16 @@ def apply_closure(mix: np.ndarray, cue: np.ndarray, params: ClosureParams | None
     return m
 
 
-def closure_row(row: np.ndarray, cue: float, params: ClosureParams | None = None) -> np.ndarray:
+def closure_row(row: np.ndarray, cue: float, params: ClosureParams | None = None,
+                dip: float = float("inf")) -> np.ndarray:
     """:func:`apply_closure` for one mix ``(15,)`` (the live path, once per block)."""
     p = params or ClosureParams()
-    if not p.enabled or cue <= 0.0:
+    if not p.enabled:
+        return row
+    if p.veto_db > 0.0 and dip < p.veto_db and row[_PP] > 0.0:
+        row = row.copy()
+        row[_PP] *= max(0.0, dip) / p.veto_db
+    if cue <= 0.0:
         return row
     target = cue * (1.0 - (1.0 - p.consonant_weight) * float(row @ _CONS))
     pp = float(row[_PP])

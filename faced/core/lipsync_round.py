@@ -61,7 +61,7 @@ class RoundParams:
                                 "part of the cue puckers the lips by this much", min=0.0, max=1.0)
     nucleus_db: float = opt(6.0, "a frame this far (dB) below the loudest speech within 150 ms is no "
                             "vowel nucleus (linear in between)", min=0.5, max=40.0)
-    formant_share: float = opt(0.5, "share of the second formant (F2, linear prediction below 4 kHz) in the "
+    formant_share: float = opt(0.7, "share of the second formant (F2, linear prediction below 4 kHz) in the "
                                "cue; the rest is the centroid's (0: the centroid alone)", min=0.0, max=1.0)
     f2_spread_hz: float = opt(1600.0, "F2 (Hz, scaled to the voice) at and above which the formant says spread",
                               min=300.0, max=4000.0)
@@ -185,7 +185,7 @@ def formant_f2(windows: np.ndarray, rate: float, vocal_tract: float = 1.0) -> np
     x[:, 0] = w[:, 0]
     x[:, 1:] = w[:, 1:] - 0.97 * w[:, :-1]
     x *= np.hamming(n)
-    nfft = 1 << max(4, (2 * n - 1).bit_length())          # >= 2n: the autocorrelation is not circular
+    nfft = 1 << max(4, (n - 1).bit_length())     # >= n: the wrap-around lies far beyond the 10 lags used
     k = min(nfft // 2, max(F2_ORDER + 2, int(F2_BAND_HZ * vocal_tract / rate * nfft)))
     spec = np.fft.rfft(x, nfft, axis=1)[:, : k + 1]
     r = np.fft.irfft(spec.real ** 2 + spec.imag ** 2, axis=1)[:, : F2_ORDER + 1]
@@ -198,14 +198,19 @@ def formant_f2(windows: np.ndarray, rate: float, vocal_tract: float = 1.0) -> np
     comp = np.zeros((a.shape[0], F2_ORDER, F2_ORDER))
     comp[:, 0, :] = -a[:, 1:]
     comp[:, np.arange(1, F2_ORDER), np.arange(F2_ORDER - 1)] = 1.0
-    z = np.linalg.eigvals(comp)
+    out[ok] = _pick_f2(np.linalg.eigvals(comp), rate2, vocal_tract)
+    return out
+
+
+def _pick_f2(z: np.ndarray, rate2: float, vocal_tract: float) -> np.ndarray:
+    """F2 (Hz / factor, NaN: none) of each row of LPC roots ``z`` at rate ``rate2``."""
     mag = np.maximum(np.abs(z), 1e-12)
     f = np.angle(z) * rate2 / (2.0 * np.pi)
     bw = -np.log(mag) * rate2 / np.pi
     valid = (z.imag > 0) & (bw < F2_MAX_BW_HZ) & (f > 200.0 * vocal_tract) & (mag < 1.0)
     f = np.sort(np.where(valid, f, np.inf), axis=1)
     f2 = f[:, 1] if f.shape[1] > 1 else np.full(f.shape[0], np.inf)
-    out[ok] = np.where(np.isfinite(f2), f2 / vocal_tract, np.nan)
+    out: np.ndarray = np.where(np.isfinite(f2), f2 / vocal_tract, np.nan)
     return out
 
 
@@ -229,6 +234,10 @@ class RoundingCue:
         self._vt = -1.0
         self._sel = np.zeros(0, dtype=np.intp)
         self._f = np.zeros(0)
+        self._f2_vt, self._nfft, self._k, self._rate2 = -1.0, 0, 0, 0.0
+        self._pre = np.zeros(n)
+        self._hamming = np.hamming(n)
+        self._comp = np.eye(F2_ORDER, k=-1)
 
     def feed(self, block: np.ndarray) -> None:
         b = np.asarray(block, dtype=float).reshape(-1)
@@ -261,8 +270,34 @@ class RoundingCue:
         return float(lv @ self._f) / tot if tot > 1e-9 else 0.5 * float(self._f[0] + self._f[-1])
 
     def f2(self, vocal_tract: float = 1.0) -> float:
-        """:func:`formant_f2` of the newest window (NaN: none found)."""
-        return float(formant_f2(self.window()[None, :], self.rate, vocal_tract)[0])
+        """:func:`formant_f2` of the newest window (NaN: none found), with the window,
+        the FFT size and the recursion for one row kept (0.1 ms, not 1.5)."""
+        n = self._n
+        if vocal_tract != self._f2_vt:
+            self._nfft = nfft = 1 << max(4, (n - 1).bit_length())
+            self._k = min(nfft // 2, max(F2_ORDER + 2, int(F2_BAND_HZ * vocal_tract / self.rate * nfft)))
+            self._rate2 = 2.0 * self._k * self.rate / nfft
+            self._f2_vt = vocal_tract
+        b = self.window()
+        x = self._pre
+        x[0] = b[0]
+        np.subtract(b[1:], 0.97 * b[:-1], out=x[1:])
+        x *= self._hamming
+        spec = np.fft.rfft(x, self._nfft)[: self._k + 1]
+        r = np.fft.irfft(spec.real * spec.real + spec.imag * spec.imag)[: F2_ORDER + 1].tolist()
+        if r[0] <= 1e-12:
+            return float("nan")
+        a = [1.0] + [0.0] * F2_ORDER                         # Levinson-Durbin on floats
+        e = r[0] * 1.0001 + 1e-30
+        for i in range(1, F2_ORDER + 1):
+            k = -(r[i] + sum(a[j] * r[i - j] for j in range(1, i))) / e
+            a[1:i] = [a[j] + k * a[i - j] for j in range(1, i)]
+            a[i] = k
+            e = max(e * (1.0 - k * k), 1e-30)
+        comp = self._comp
+        comp[0, :] = a[1:]
+        np.negative(comp[0], out=comp[0])
+        return float(_pick_f2(np.linalg.eigvals(comp)[None, :], self._rate2, vocal_tract)[0])
 
 
 def apply_rounding(mix: np.ndarray, cue: np.ndarray | float, params: RoundParams | None = None) -> np.ndarray:

@@ -191,6 +191,8 @@ class VisemeShapes:
         self.mask[channels.INDEX["mouthClose"]] = True
         self._close = channels.INDEX["mouthClose"]
         self._jaw = channels.INDEX["jawOpen"]
+        #: the jawOpen of the closed lips (PP), what :func:`share_jaw` closes the jaw to
+        self.closed_jaw = float(self.matrix[OVR_VISEMES.index("PP"), self._jaw])
 
     def vectors(self, mix: np.ndarray) -> np.ndarray:
         """ARKit vectors for viseme weights ``mix`` (shape ``(..., 15)``)."""
@@ -204,15 +206,19 @@ class VisemeShapes:
         return {channels.CHANNEL_NAMES[i]: float(v[i]) for i in np.flatnonzero(self.mask)}
 
 
-def share_jaw(vectors: np.ndarray, energy_jaw: np.ndarray | float, mix: np.ndarray) -> np.ndarray:
+def share_jaw(vectors: np.ndarray, energy_jaw: np.ndarray | float, mix: np.ndarray,
+              closed_jaw: float = 0.0) -> np.ndarray:
     """``method = "both"``: jawOpen comes from the energy layer (which follows loudness
     at once and, adapted to the voice, ranks open vowels best), except while the lips
-    close (the PP share of ``mix``), where the visemes' jaw (closed) holds so the lips
-    do not part.  ``vectors`` ``(..., N_CHANNELS)``, ``mix`` ``(..., 15)``; returns a
-    new array."""
+    close (the PP share ``c`` of ``mix``), where the jaw closes with them:
+    ``(1 - c) x energy + c x closed_jaw`` (PP's own jawOpen, 0 in faced's table).  The
+    rest of the mix does not hold the jaw open through a closure: the rounding that
+    carries through one ("m" of "moon") shapes the lips, not the jaw (until session 11
+    its visemes' jaw was kept there, and a rounded vowel's 0.2-0.5 opened the lips of
+    the p/b/m next to it).  ``vectors`` ``(..., N_CHANNELS)``, ``mix`` ``(..., 15)``;
+    returns a new array."""
     out = np.array(vectors, dtype=float, copy=True)
     j = channels.INDEX["jawOpen"]
-    closure = np.asarray(mix)[..., OVR_VISEMES.index("PP")]
-    vj = out[..., j]
-    out[..., j] = vj + (1.0 - closure) * (np.asarray(energy_jaw, dtype=float) - vj)
+    closure = np.clip(np.asarray(mix)[..., OVR_VISEMES.index("PP")], 0.0, 1.0)
+    out[..., j] = (1.0 - closure) * np.asarray(energy_jaw, dtype=float) + closure * closed_jaw
     return out

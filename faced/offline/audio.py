@@ -138,7 +138,8 @@ def _with_visemes(path: Any, rate: float, src: Any, analyser: ls.LipsyncAnalyser
                   digits: int | None, stats: dict[str, Any] | None, closure: Any = None,
                   rounding: Any = None) -> Iterator[dict[str, Any]]:
     from faced import channels
-    from faced.core.lipsync_closure import ClosureParams, apply_closure, closure_cue, coart_for, dips_db
+    from faced.core.lipsync_closure import ClosureParams, apply_closure, closure_cue, coart_for, dips_db, \
+        onset_closure
     from faced.devices.audio import read_file
 
     x, fs = read_file(path)
@@ -157,7 +158,7 @@ def _with_visemes(path: Any, rate: float, src: Any, analyser: ls.LipsyncAnalyser
     level, voice = np.array([f.level_db for f in frames]), np.array([f.voice for f in frames])
     dips = dips_db(times, level, voice, cp.window_ms)
     if recognised and cp.enabled:
-        mix = apply_closure(mix, closure_cue(times, level, voice, cp, dips), cp)
+        mix = apply_closure(mix, closure_cue(times, level, voice, cp, dips), cp, dips)
     from faced.core.lipsync_gate import SpeechLikeness
     from faced.core.lipsync_round import RoundParams, apply_rounding, formant_track, nucleus_rounding, \
         rounding_track
@@ -172,12 +173,15 @@ def _with_visemes(path: Any, rate: float, src: Any, analyser: ls.LipsyncAnalyser
     if method == "both":
         gain = _gate_gain(voiced, rate, fade_ms)
         mix = mix * gain[:, None]
+        # speech leaves from closed lips: where the gate's gain is down, before voice starts
+        mix[:, vz.OVR_VISEMES.index("PP")] = np.minimum(
+            1.0, mix[:, vz.OVR_VISEMES.index("PP")] + (1.0 - gain) * onset_closure(times, voiced, cp))
     vec = shapes.vectors(mix)
     if method == "both":
         jaw = list(table.names).index("jawOpen") if "jawOpen" in table.names else None
         e_jaw = np.array([float(table.values(f.kiss, f.lips_closed, f.jaw)[jaw]) if jaw is not None else 0.0
                           for f in frames])
-        vec = vz.share_jaw(vec, e_jaw * gain, mix)
+        vec = vz.share_jaw(vec, e_jaw * gain, mix, shapes.closed_jaw)
     names = [channels.CHANNEL_NAMES[i] for i in np.flatnonzero(shapes.mask)]
     cols = np.flatnonzero(shapes.mask)
     strongest = mix.argmax(axis=1)

@@ -31,7 +31,7 @@ import numpy as np
 from faced import channels
 from faced.core import lipsync as ls
 from faced.core.lipsync_adapt import AdaptParams
-from faced.core.lipsync_closure import ClosureParams, PeakTracker, closure_row, coart_for, dip_at
+from faced.core.lipsync_closure import ClosureParams, PeakTracker, closure_row, coart_for, dip_at, onset_row
 from faced.core.lipsync_gate import SpeechLikeness
 from faced.core.lipsync_round import RoundingCue, RoundParams, nucleus_row, rounding_row
 from faced.core.lipsync_track import CoartParams, VisemeTrack
@@ -260,14 +260,14 @@ class LiveLipsync:
             self._last = out
             return out
         t = f.t - self.delay_s
-        e_jaw, voice, level, gate, rd = self._energy_at(t)
+        e_jaw, voice, level, gate, rd, t_on = self._energy_at(t)
         with self._track_lock:
             track = self._track
         mix, conf = track.at(t)
         peak = self._peaks.peak(t) if gate else 0.0
         dip = peak - max(level, -90.0) if gate else float("inf")
         if o.closure.enabled and gate:
-            mix = closure_row(mix, dip_at(level, peak, o.closure), o.closure)
+            mix = closure_row(mix, dip_at(level, peak, o.closure), o.closure, dip)
         if self._rounding is not None and gate and self._text is None and \
                 o.rounding.applies(self.analyser.params.vocal_tract):
             mix = rounding_row(mix, rd, o.rounding)
@@ -278,9 +278,12 @@ class LiveLipsync:
             step = 1.0 if o.fade_ms <= 0 else min(1.0, dt * 1000.0 / o.fade_ms)
             self._gain = min(1.0, self._gain + step) if voice else max(0.0, self._gain - step)
             mix = mix * self._gain
+            w = min(o.closure.onset_ms / 1000.0, self.delay_s)
+            if o.closure.enabled and w > 0.0 and not voice and t_on - t <= w:      # speech starts soon
+                mix = onset_row(mix, self._gain, min(1.0, max(0.0, 2.0 * (1.0 - (t_on - t) / w))))
         vec = self.shapes.vectors(mix)
         if o.method == "both":
-            vec = share_jaw(vec, e_jaw * self._gain, mix)
+            vec = share_jaw(vec, e_jaw * self._gain, mix, self.shapes.closed_jaw)
         self._prev_t = f.t
         full = np.where(self.mask, vec, 0.0)
         strongest = int(mix.argmax())
@@ -290,11 +293,15 @@ class LiveLipsync:
         self._last = out
         return out
 
-    def _energy_at(self, t: float) -> tuple[float, bool, float, bool, float]:
+    def _energy_at(self, t: float) -> tuple[float, bool, float, bool, float, float]:
         """The energy layer at audio time ``t`` (the newest frame at or before it; closed
         before the first): its jawOpen, speech-like voice, level (dB), gate and rounding
-        cue (0 spread .. 1 rounded)."""
+        cue (0 spread .. 1 rounded), and the time of the first speech-like frame after
+        ``t`` (inf: none yet)."""
+        t_on = float("inf")
         for ft, jaw, voice, level, gate, rd in reversed(self._history):
             if ft <= t + 1e-9:
-                return jaw, voice, level, gate, rd
-        return 0.0, False, -200.0, False, 0.0
+                return jaw, voice, level, gate, rd, t_on
+            if voice:
+                t_on = ft
+        return 0.0, False, -200.0, False, 0.0, t_on

@@ -9,8 +9,8 @@ import soundfile as sf
 
 from bench._espeak import phoneme_class
 from bench.lipsync_accuracy import measures
-from faced.core.lipsync_round import RoundingCue, RoundParams, apply_rounding, nucleus_rounding, nucleus_row, \
-    rounding_hz, rounding_row, rounding_track
+from faced.core.lipsync_round import RoundingCue, RoundParams, apply_rounding, formant_f2, formant_track, \
+    nucleus_rounding, nucleus_row, rounding_hz, rounding_row, rounding_track
 from faced.core.visemes import OVR_VISEMES
 from faced.errors import ConfigError
 from support.audio import synthesise_fresh
@@ -18,6 +18,9 @@ from support.audio import synthesise_fresh
 V = {v: i for i, v in enumerate(OVR_VISEMES)}
 TEXT = "Who knew you would do it too? We need to see the three green trees. Go home, Robert, to the pool."
 TEXT2 = "Ruth took a few good books to school. Pete and Eve eat green beans each week. Throw the ball to Paul."
+#: spread vowels after labials, which PocketSphinx hears as UW ("said", "pen", "paper", "May")
+LABIAL = ("Please keep the cheese in the freezer, she said. Put the pen by the paper bag. "
+          "Papa moved to Boston in May. Who knew you would do it too? Go home, or row the boat slowly.")
 
 
 @pytest.mark.parametrize("voice, vt", [("en-us", 1.0), ("en-us+f3", 1.2)])
@@ -37,6 +40,45 @@ def test_rounded_vowels_have_a_lower_spectral_centroid_than_spread_ones(voice, v
     for i in range(0, end, 256):
         live.feed(x[i: min(i + 256, end)])
     assert live.hz(vt) == pytest.approx(float(rounding_track(x, rate, np.array([end / rate]), vt)[0]), abs=1e-6)
+
+
+@pytest.mark.parametrize("voice, vt", [("en-us", 1.0), ("en-us+f3", 1.2)])
+def test_rounded_vowels_have_a_lower_second_formant_than_spread_ones(voice, vt):
+    """F2 by linear prediction below 4 kHz: about 1000 Hz on espeak-ng's rounded vowels,
+    1800-2300 Hz on its spread ones (also for the female voice, scaled by its factor);
+    the live cue's F2 is the offline track's."""
+    x, rate, truth = synthesise_fresh(TEXT + " " + LABIAL, voice, 175)
+    mids = [(phoneme_class(n), 0.5 * (a + b)) for n, a, b in truth if phoneme_class(n) in ("rounded", "spread")]
+    f2 = formant_track(x, rate, np.array([t + 0.0125 for _, t in mids]), vt)
+    rounded = [f for (c, _), f in zip(mids, f2) if c == "rounded"]
+    spread = [f for (c, _), f in zip(mids, f2) if c == "spread"]
+    assert len(rounded) > 10 and len(spread) > 10
+    assert np.nanmedian(rounded) < 1200.0 < 1600.0 < np.nanmedian(spread), (np.nanmedian(rounded),
+                                                                            np.nanmedian(spread))
+    p = RoundParams()
+    assert np.nanmean(p.cue(np.full(len(rounded), 1850.0), np.array(rounded))) > 0.55   # F2 outvotes a
+    assert np.nanmean(p.cue(np.full(len(spread), 1850.0), np.array(spread))) < 0.35     # middling centroid
+    end = int(round((mids[3][1] + 0.0125) * rate))
+    live = RoundingCue(rate)
+    for i in range(0, end, 256):
+        live.feed(x[i: min(i + 256, end)])
+    assert live.f2(vt) == pytest.approx(float(formant_track(x, rate, np.array([end / rate]), vt)[0]), abs=1e-3)
+    assert np.isnan(formant_f2(np.zeros((1, 600)), 24000)[0])                      # silence: none
+
+
+@pytest.mark.parametrize("voice, vt", [("en-us", 1.0), ("en-us+m3", 1.0), ("en-us+f3", 1.2)])
+def test_the_e_of_said_and_pen_sounds_spread_with_the_formant(voice, vt):
+    """The "e" of "said" and "pen" (which PocketSphinx hears as UW): its centroid sounds
+    rounded (the session-10 cue, 0.76-1.0 on these voices), its F2 (~1800 Hz) spread;
+    the cue with F2 says spread (0.23-0.30)."""
+    x, rate, truth = synthesise_fresh(LABIAL, voice, 175)
+    mids = np.array([0.5 * (a + b) + 0.0125 for i, (n, a, b) in enumerate(truth)
+                     if n.strip("',") == "E" and i and truth[i - 1][0].strip("',") in ("s", "p")])
+    assert mids.size == 2
+    p = RoundParams()
+    hz = rounding_track(x, rate, mids, vt)
+    assert p.cue(hz).min() > 0.6                                      # the centroid alone: rounded
+    assert p.cue(hz, formant_track(x, rate, mids, vt)).max() < 0.4   # with the formant: spread
 
 
 @pytest.mark.parametrize("text", [TEXT, TEXT2])

@@ -148,3 +148,61 @@ def test_the_acoustic_closure_cue_follows_level_dips_inside_speech():
     assert coart_for(None, ClosureParams(enabled=False)).gap_closure
     with pytest.raises(ConfigError, match="full_db"):
         ClosureParams(start_db=10.0, full_db=8.0)
+
+
+def test_the_jaw_closes_with_the_lips_even_where_rounding_carries_through():
+    """`both`: while the lips close (PP), jawOpen goes to PP's own (0), not to the jaw of
+    the rounded visemes the closure keeps ("m" of "moon"); the old rule kept the mix's
+    jaw there, and the rounded vowels next to p/b/m opened them (session 10's jaw
+    regression under noise)."""
+    from faced.core.visemes import VisemeShapes, share_jaw
+
+    shapes = VisemeShapes()
+    mix = np.zeros((3, 15))
+    mix[0, [V["PP"], V["oh"]]] = 1.0                     # closed lips, rounding carried through
+    mix[1, V["aa"]] = 1.0                                # open vowel: the energy layer's jaw
+    mix[2, [V["PP"], V["ou"]]] = [0.5, 0.5]
+    vec = shapes.vectors(mix)
+    assert vec[0, channels.INDEX["jawOpen"]] > 0.4      # the visemes alone would open the jaw
+    out = share_jaw(vec, np.array([0.6, 0.6, 0.6]), mix, shapes.closed_jaw)
+    jaw = out[:, channels.INDEX["jawOpen"]]
+    assert shapes.closed_jaw == 0.0
+    assert jaw[0] == pytest.approx(0.0) and jaw[1] == pytest.approx(0.6) and jaw[2] == pytest.approx(0.3)
+    assert out[0, channels.INDEX["mouthPucker"]] == vec[0, channels.INDEX["mouthPucker"]]    # lips keep it
+    assert VisemeShapes({"PP": {"jawOpen": 0.1}}).closed_jaw == pytest.approx(0.1)
+
+
+def test_a_recognised_closure_on_a_vowel_nucleus_is_vetoed():
+    """The recogniser's p/b/m where the level is at the local speech peak (a vowel's
+    nucleus: "AE P" heard for the "a" of "meet at") is scaled by dip / veto_db; a real
+    closure (a dip of 7 dB or more) keeps it, and the cue still closes the lips."""
+    from faced.core.lipsync_closure import ClosureParams, apply_closure, closure_row, veto_factor
+
+    p = ClosureParams()
+    mix = np.zeros((4, 15))
+    mix[:, V["PP"]] = 1.0
+    dips = np.array([0.0, 2.0, 9.0, np.inf])
+    assert veto_factor(dips, p) == pytest.approx([0.0, 0.5, 1.0, 1.0])
+    cue = np.array([0.0, 0.0, 0.3, 0.0])
+    out = apply_closure(mix, cue, p, dips)
+    assert out[:, V["PP"]] == pytest.approx([0.0, 0.5, 1.0, 1.0])
+    for i in range(4):
+        assert closure_row(mix[i], float(cue[i]), p, float(dips[i])) == pytest.approx(out[i])
+    assert apply_closure(mix, cue, ClosureParams(veto_db=0.0), dips)[:, V["PP"]] == pytest.approx(1.0)
+    assert apply_closure(mix, cue, p)[:, V["PP"]] == pytest.approx(1.0)          # no dips given: no veto
+
+
+def test_the_lips_close_before_voice_starts_after_a_pause():
+    """Speech leaves from closed lips: 1 within onset_ms / 2 before each start of voice,
+    0 at onset_ms; nothing while the voice is on or before a pause's end is near."""
+    from faced.core.lipsync_closure import ClosureParams, onset_closure, onset_row
+
+    t = np.arange(0, 1.0, 0.01)
+    voice = (t >= 0.5) & (t < 0.8)
+    on = onset_closure(t, voice, ClosureParams(onset_ms=80.0))
+    assert on[(t >= 0.465) & (t < 0.5)] == pytest.approx(1.0)
+    assert 0.0 < on[np.argmin(np.abs(t - 0.44))] < 1.0
+    assert on[t < 0.415].max() == 0.0 and on[voice].max() == 0.0 and on[t >= 0.8].max() == 0.0
+    assert onset_closure(t, voice, ClosureParams(onset_ms=0.0)).max() == 0.0
+    row = np.zeros(15)
+    assert onset_row(row, 0.0, 1.0)[V["PP"]] == 1.0 and onset_row(row, 1.0, 1.0)[V["PP"]] == 0.0

@@ -265,3 +265,34 @@ def test_the_streaming_resampler_matches_scipy_whatever_the_blocks(rate):
     ref = resample_poly(x, 16000 // np.gcd(rate, 16000), rate // np.gcd(rate, 16000))
     err = outs[0][100:n - 100] / 32767 - ref[100:n - 100]
     assert np.sqrt(np.mean(err ** 2)) < 2e-3
+
+
+@pytest.mark.parametrize("voice", ["en-us", "en-us+f3"])
+def test_a_phrase_that_starts_with_p_b_m_starts_with_closed_lips(tmp_path, voice):
+    """The closure of a phrase-initial p/b is silent (the voice gate is shut, so the
+    level-dip cue cannot see it and `both` rested the mouth there: 0 before session
+    11): the onset closure closes the lips over the 80 ms before the voice starts,
+    offline and live."""
+    from bench.lipsync_accuracy import CLOSE
+    from faced.offline.audio import process_audio
+
+    text = "Bring the old rope home before the snow. Pete and Eve eat green beans each week. Bob bought a map."
+    x, rate, truth = synthesise_fresh(text, voice, 175)
+    pad = np.zeros(rate // 4, np.float32)
+    y = np.concatenate((pad, x, pad))
+    tr = [(n, a + 0.25, b + 0.25) for n, a, b in truth]
+    first = [tr[i] for i in range(len(tr)) if tr[i][0].strip("',") in ("p", "b", "m")
+             and (i == 0 or tr[i - 1][0].strip() in ("_", "_:", "_!"))]
+    assert len(first) == 3                                   # Bring, Pete, Bob
+    sf.write(tmp_path / "s.wav", y, rate, subtype="FLOAT")
+    frames = list(process_audio(tmp_path / "s.wav", rate=60.0, method="both", digits=None))
+    t = np.array([f["t"] for f in frames])
+    c = np.array([sum(f["weights"].get(k, 0.0) for k in CLOSE) for f in frames])
+    y48 = resample_poly(y, 48000 // 50, rate // 50).astype(np.float32)
+    ll, tl, fl = run_live(y48, 48000, "both")
+    tl = tl - ll.delay_s
+    cl = np.array([sum(f.get(k, 0.0) for k in CLOSE) for f in fl])
+    for n, a, b in first:
+        q0, q1 = a + 0.25 * (b - a), b - 0.25 * (b - a)
+        assert c[(t >= q0) & (t <= q1)].mean() > 0.8, (n, a)          # PP: press 1.2 + roll 0.5 = 1.7
+        assert cl[(tl >= q0) & (tl <= q1)].mean() > 0.8, (n, a)
