@@ -44,7 +44,7 @@ __all__ = ["DEFAULT_TABLE", "LEGACY_CHANNELS", "LEGACY_ROWS", "DEFAULT_DESCRIPTI
 #: The built-in default: each AU drives the ARKit shape of the same movement; sided AUs
 #: drive the same side (the subject's).  Mirrors faced/data/mappings/default.toml.
 DEFAULT_TABLE: dict[str, dict[str, float]] = {
-    "jawOpen": {"AU27": 1.0},
+    "jawOpen": {"JAW": 1.0},
     "mouthSmileLeft": {"AU12L": 1.0},
     "mouthSmileRight": {"AU12R": 1.0},
     "mouthLeft": {"MSL": 1.0},
@@ -70,8 +70,10 @@ DEFAULT_TABLE: dict[str, dict[str, float]] = {
     "cheekSquintLeft": {"AU12L": 0.3},
     "cheekSquintRight": {"AU12R": 0.3},
     # beyond the paper's set (issue 9): more of the 52 from 68 points
-    "eyeSquintLeft": {"AU7L": 1.0},
-    "eyeSquintRight": {"AU7R": 1.0},
+    # the lower lid rising, and the cheek raiser (AU6) a smile brings: 68 points do not see the
+    # cheek, the lip corner's rise stands in for it (docs/retarget.md)
+    "eyeSquintLeft": {"AU7L": 1.0, "AU12L": 0.5},
+    "eyeSquintRight": {"AU7R": 1.0, "AU12R": 0.5},
     "noseSneerLeft": {"AU9L": 1.0},
     "noseSneerRight": {"AU9R": 1.0},
     "mouthUpperUpLeft": {"AU10L": 1.0},
@@ -92,6 +94,7 @@ LEGACY_CHANNELS: tuple[str, ...] = tuple(list(DEFAULT_TABLE)[:25])
 #: Rows of the mapping before issue 9 that changed since: mouth sideways from the paper's
 #: AU14 states (which mix smile and sideways motion; a symmetric smile cancels).
 LEGACY_ROWS: dict[str, dict[str, float]] = {
+    "jawOpen": {"AU27": 1.0},
     "mouthLeft": {"AU14L": 1.0, "AU14R": -1.0},
     "mouthRight": {"AU14R": 1.0, "AU14L": -1.0},
 }
