@@ -18,6 +18,8 @@ of :mod:`._kernel` when it is built (``kernel=False``: numpy only).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from faced.retarget import _kernel
@@ -145,14 +147,24 @@ class DepthLearner:
     def _lid_sums(self, points: np.ndarray, r_cam: np.ndarray, t: np.ndarray, k: np.ndarray,
                   lid_a: np.ndarray, lid_b: np.ndarray) -> None:
         """The eyelids' sums as before this frame (``lid_a``, ``lid_b``) plus this frame's
-        along the head's horizontal axis in the image only (:data:`LIDS`)."""
-        p = self.model[LIDS] @ r_cam.T + t
-        pz = p[:, 2:]
-        f = k.diagonal()[:2]
-        res = points[LIDS] - (f * p[:, :2] / pz + k[:2, 2])
-        ez = r_cam[:, 2]
-        jac = (ez[:2] * pz - p[:, :2] * ez[2]) * f / (pz * pz)
-        e = r_cam[:2, 0] / max(float(np.hypot(r_cam[0, 0], r_cam[1, 0])), 1e-9)   # the head's x in the image
-        j, r = jac @ e, res @ e
-        self._a[LIDS] = lid_a + j * j
-        self._b[LIDS] = lid_b + r * j
+        along the head's horizontal axis in the image only (:data:`LIDS`).  Eight points:
+        plain floats, cheaper than a numpy call per step."""
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r_cam.tolist()
+        t0, t1, t2 = t.tolist()
+        (fx, _, cx), (_, fy, cy), _ = k.tolist()
+        n = math.hypot(r00, r10) or 1e-9
+        e0, e1 = r00 / n, r10 / n                            # the head's x axis in the image
+        aa, bb = [], []
+        for (x, y, z), (u, v) in zip(self.model[LIDS].tolist(), points[LIDS].tolist()):
+            px = r00 * x + r01 * y + r02 * z + t0
+            py = r10 * x + r11 * y + r12 * z + t1
+            pz = r20 * x + r21 * y + r22 * z + t2
+            iz = 1.0 / pz
+            ju = (r02 * pz - px * r22) * fx * iz * iz
+            jv = (r12 * pz - py * r22) * fy * iz * iz
+            j = ju * e0 + jv * e1
+            res = (u - (fx * px * iz + cx)) * e0 + (v - (fy * py * iz + cy)) * e1
+            aa.append(j * j)
+            bb.append(res * j)
+        self._a[LIDS] = lid_a + aa
+        self._b[LIDS] = lid_b + bb
