@@ -59,6 +59,10 @@ class DepthLearner:
         self._max_step = max_step_mm
         self._max_offset = max_offset_mm
         self.updates = 0
+        #: the eyelids' sums kept apart (plain floats) and their model points (_lid_sums)
+        self._lid_a = [0.0] * len(LIDS)
+        self._lid_b = [0.0] * len(LIDS)
+        self._lid_model = self.model[LIDS].tolist()
         self._kern = _kernel.kernels() if kernel else None
         if self._kern is not None:      # the C kernel's buffers, their addresses read once
             self._kpts = np.zeros((68, 2))
@@ -81,7 +85,6 @@ class DepthLearner:
             mouth_at_rest: bool = True, jaw_at_rest: bool = True) -> bool:
         """One frame: pixel landmarks (68, 2) and the pose solved against :attr:`model`.
         True when the model changed (set it on the pose solver)."""
-        lid_a, lid_b = self._a[LIDS], self._b[LIDS]          # copies: the lids' sums are redone below
         if self._kern is not None:
             if k is not self._kk:
                 self._kkp[:] = (k[0, 0], k[1, 1], k[0, 2], k[1, 2])
@@ -95,10 +98,14 @@ class DepthLearner:
                 return False
         elif not self._sums(points, r_cam, t, k, mouth_at_rest, jaw_at_rest):
             return False
-        self._lid_sums(points, r_cam, t, k, lid_a, lid_b)
+        self._lid_sums(points, r_cam, t, k)
         self._frames += 1
         if self._frames % self._every:
             return False
+        self._a[LIDS] = self._lid_a                          # the lids' own sums (_lid_sums)
+        self._b[LIDS] = self._lid_b
+        self._lid_a = [0.0] * len(LIDS)
+        self._lid_b = [0.0] * len(LIDS)
         dz = np.zeros(68)
         dz[LEARNED] = self._step * self._b[LEARNED] / (self._a[LEARNED] + self._damping)
         np.clip(dz, -self._max_step, self._max_step, out=dz)
@@ -108,6 +115,7 @@ class DepthLearner:
         if np.abs(z - self.model[:, 2]).max() < 0.05:
             return False
         self.model[:, 2] = z
+        self._lid_model = self.model[LIDS].tolist()
         self.updates += 1
         return True
 
@@ -144,18 +152,18 @@ class DepthLearner:
         self._b += b
         return True
 
-    def _lid_sums(self, points: np.ndarray, r_cam: np.ndarray, t: np.ndarray, k: np.ndarray,
-                  lid_a: np.ndarray, lid_b: np.ndarray) -> None:
-        """The eyelids' sums as before this frame (``lid_a``, ``lid_b``) plus this frame's
-        along the head's horizontal axis in the image only (:data:`LIDS`).  Eight points:
-        plain floats, cheaper than a numpy call per step."""
+    def _lid_sums(self, points: np.ndarray, r_cam: np.ndarray, t: np.ndarray, k: np.ndarray) -> None:
+        """This frame's sums for the eyelids (:data:`LIDS`) along the head's horizontal axis
+        in the image only, added to their own accumulators (the full sums of ``_a``, ``_b``
+        for these points are replaced by them at the update).  Eight points: plain floats,
+        cheaper than a numpy call per step."""
         (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r_cam.tolist()
         t0, t1, t2 = t.tolist()
         (fx, _, cx), (_, fy, cy), _ = k.tolist()
         n = math.hypot(r00, r10) or 1e-9
         e0, e1 = r00 / n, r10 / n                            # the head's x axis in the image
-        aa, bb = [], []
-        for (x, y, z), (u, v) in zip(self.model[LIDS].tolist(), points[LIDS].tolist()):
+        la, lb = self._lid_a, self._lid_b
+        for i, ((x, y, z), (u, v)) in enumerate(zip(self._lid_model, points[LIDS].tolist())):
             px = r00 * x + r01 * y + r02 * z + t0
             py = r10 * x + r11 * y + r12 * z + t1
             pz = r20 * x + r21 * y + r22 * z + t2
@@ -163,8 +171,5 @@ class DepthLearner:
             ju = (r02 * pz - px * r22) * fx * iz * iz
             jv = (r12 * pz - py * r22) * fy * iz * iz
             j = ju * e0 + jv * e1
-            res = (u - (fx * px * iz + cx)) * e0 + (v - (fy * py * iz + cy)) * e1
-            aa.append(j * j)
-            bb.append(res * j)
-        self._a[LIDS] = lid_a + aa
-        self._b[LIDS] = lid_b + bb
+            la[i] += j * j
+            lb[i] += ((u - (fx * px * iz + cx)) * e0 + (v - (fy * py * iz + cy)) * e1) * j
