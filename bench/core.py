@@ -289,8 +289,12 @@ def main(argv: list[str] | None = None) -> None:
         print(profile_tick(3000))
         return
     print("command: .venv/bin/python -m bench.core" + (" --quick" if quick else ""))
-    for s in bench_tick(2000 if quick else 20000):
+    tick = bench_tick(2000 if quick else 20000)
+    for s in tick:
         print(fmt(s))
+    med, cal, cpu = tick[0]["median"], tick[1]["median"], tick[2]["median"]
+    print(f"target (issue 11): tick <= 150 us median: {med:.1f} us (its thread's CPU {cpu:.1f} us) at calibration "
+          f"{cal:.2f} us = {med / cal:.0f} calibration ops: {'met' if med <= 150.0 else 'NOT met'}")
     secs = 10.0 if quick else 60.0
     for rate in (60.0, 240.0):
         r = bench_loop(rate, secs)

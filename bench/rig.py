@@ -167,8 +167,12 @@ def main(argv: list[str]) -> None:
     quick = "--quick" in argv
     print("machine:", machine())
     print("command: .venv/bin/python -m bench.rig" + (" --quick" if quick else ""))
-    for s in bench_queries(3000 if quick else 20000):
+    queries = bench_queries(3000 if quick else 20000)
+    for s in queries:
         print(fmt(s, "us"))
+    med, cal = queries[0]["median"], queries[1]["median"]
+    print(f"target (issue 11): grid query <= 3 us median: {med:.2f} us at calibration {cal:.2f} us = "
+          f"{med / cal:.1f} calibration ops: {'met' if med <= 3.0 else 'NOT met'}")
     for s in bench_rebuild(5 if quick else 15):
         print(fmt(s, "ms"))
     print("grid vs exact (weights):   resolution   max error   mean error   max error on a site")

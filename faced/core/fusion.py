@@ -109,7 +109,7 @@ class _LayerState:
     constant source reuses its arrays tick after tick)."""
 
     __slots__ = ("alpha", "b_alpha", "b_values", "full", "keep", "key_layer", "key_sample", "last_t", "m",
-                 "mask", "mf", "touched", "values", "vw")
+                 "mask", "mf", "touched", "values", "vw", "w")
 
     def __init__(self) -> None:
         self.alpha = 0.0
@@ -132,11 +132,14 @@ class _LayerState:
         self.b_alpha = -1.0
 
     def blend(self, a: float) -> None:
-        """Recompute ``keep = 1 - w`` and ``vw = values * w`` for strength ``a``."""
-        w = self.mf * a
-        self.keep = 1.0 - w
-        self.vw = self.values * w
-        self.b_alpha = a
+        """Recompute ``keep = 1 - w`` and ``vw = values * w`` for strength ``a``; while
+        the strength holds (a source with new values each tick at full weight), only
+        ``vw``."""
+        if a != self.b_alpha:
+            w = self.w = self.mf * a
+            self.keep = 1.0 - w
+            self.b_alpha = a
+        self.vw = self.values * self.w
         self.b_values = self.values
 
 

@@ -84,18 +84,31 @@ class Ticker:
     def step(self, now: float, sources: Mapping[str, Any], sinks: Mapping[str, Any]) -> FusedFrame:
         samples: dict[str, Sample | None] = {}
         capture: float | None = None
-        seen, checked = self._seen, self._checked
+        seen, checked, good_arrays, isfinite = self._seen, self._checked, self._good, math.isfinite
         extra: dict[str, Any] = {}
         for name, src in sources.items():
             if not src.started:
                 continue
-            s = samples[name] = checked(src, src.sample(now))
+            s = src.sample(now)
             if s is None:
+                samples[name] = None
                 continue
+            good = good_arrays.get(name)
+            if good is None or good[0] is not s.values or good[1] is not s.mask or not isfinite(s.t) \
+                    or not isfinite(s.confidence):
+                s = checked(src, s)         # (the arrays that passed last time need no check)
+                samples[name] = s
+                if s is None:
+                    continue
+            else:
+                samples[name] = s
             if s.extra:
                 extra[name] = s.extra
             t = s.t
-            if seen.get(name) != t:
+            if t == now:
+                # computed at the tick (idle, constant): no capture to time
+                seen[name] = t
+            elif seen.get(name) != t:
                 # a sample this engine has not published yet: its capture -> publish delay
                 seen[name] = t
                 if t < now:  # pushed from a capture (computed samples carry t == now)
