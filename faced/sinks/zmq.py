@@ -7,18 +7,10 @@ publisher (PUB drops by design); sends are non-blocking and a full queue is coun
 With ``curve_secret_key`` and ``curve_clients`` the publisher is a CURVE server
 (faced.runtime.curve): only subscribers whose public key is in that directory get frames.
 Binding to a non-loopback address needs this (check-config refuses it otherwise).
-
-ZeroMQ's I/O thread does the socket work of every send.  A send wakes it, and when the
-kernel places it on the publishing thread's core it used to preempt the tick halfway
-(the VMC bundle was still to be made): with ``io_batch`` (the default, Linux) the
-process's ZeroMQ I/O threads run under ``SCHED_BATCH``, so a woken I/O thread does not
-preempt the running tick; it runs on a free core at once, or when the tick ends (the
-loop then sleeps).  The work and its CPU are the same; docs/benchmarks.md measures it.
 """
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -41,30 +33,6 @@ class ZmqOptions:
     curve_secret_key: str = opt("", "the daemon's secret key file (faced keys); with curve_clients, "
                                 "subscribers must authenticate with CURVE (needed for a non-loopback bind)")
     curve_clients: str = opt("", "directory of the public key files (NAME.key) of the subscribers allowed in")
-    io_batch: bool = opt(True, "run ZeroMQ's I/O thread under SCHED_BATCH (Linux; the whole process's ZeroMQ): "
-                         "woken by a send it does not preempt the tick that is publishing; false: normal")
-
-
-def io_threads_policy(batch: bool) -> list[int]:
-    """Set this process's ZeroMQ I/O threads (named ``ZMQbg/IO/N``) to ``SCHED_BATCH``
-    (or back to ``SCHED_OTHER``); returns their thread ids.  Linux only: elsewhere, or
-    where the threads cannot be read, nothing is changed and the list is empty."""
-    if not hasattr(os, "sched_setscheduler") or not os.path.isdir("/proc/self/task"):
-        return []
-    policy = os.SCHED_BATCH if batch else os.SCHED_OTHER
-    tids = []
-    for name in os.listdir("/proc/self/task"):
-        try:
-            with open(f"/proc/self/task/{name}/comm") as f:
-                if not f.read().startswith("ZMQbg/IO"):
-                    continue
-            tid = int(name)
-            if os.sched_getscheduler(tid) != policy:
-                os.sched_setscheduler(tid, policy, os.sched_param(0))
-            tids.append(tid)
-        except (OSError, ValueError):   # the thread ended meanwhile, or not allowed
-            continue
-    return tids
 
 
 class ZmqSink(Sink):
@@ -82,7 +50,6 @@ class ZmqSink(Sink):
         self._sock.setsockopt(zmq.SNDHWM, self.options.hwm)
         self._sock.setsockopt(zmq.LINGER, 0)
         self._raw_send = super(type(self._sock), self._sock).send
-        io_threads_policy(self.options.io_batch)   # the context's I/O thread runs from its first socket on
         self._domain = f"faced-sink-{self.name}-{id(self)}"
         o = self.options
         setting = f"sinks.{self.name}"
@@ -138,4 +105,4 @@ class ZmqSink(Sink):
 
 SINK = ZmqSink
 
-__all__ = ["ZmqSink", "ZmqOptions", "SINK", "io_threads_policy"]
+__all__ = ["ZmqSink", "ZmqOptions", "SINK"]
