@@ -94,8 +94,10 @@ class DlibOptions:
         "check", "also fit the mirrored crop: check (the two fits' per-region disagreement goes to "
                  "extra['fit_spread'], the retargeting holds a mouth the model cannot explain; the "
                  "landmarks stay the single fit's), average (the landmarks are the two fits' mean), off")
-    mirror_every: int = opt(2, "the mirrored fit runs on one tracked frame in this many (its cue is a "
-                                "median over several samples; each costs a fit)", min=1, max=100)
+    mirror_every: int = opt(4, "the mirrored fit runs on one tracked frame in this many (its cue is a "
+                                "median over several samples; each costs a fit) ...", min=1, max=100)
+    spread_alert: float = opt(0.005, "... and on every frame while the last mouth fit_spread is above this "
+                                     "(eye distances)", min=0.0, max=1.0)
     spread_floor_px: float = opt(0.8, "the mirrored fits' disagreement (fit-image pixels) that whole-pixel "
                                       "points show on a face the model explains; subtracted from fit_spread",
                                  min=0.0, max=10.0)
@@ -184,13 +186,14 @@ class DlibTracker(Tracker):
         self.last_doubt = 0.0
         self._spread: tuple[float, ...] | None = None  # the last fit's per-region mirrored disagreement
         self._mirror_count = 0
+        self._alert = False            # the last mouth spread was high: sample every frame
 
     # ---- per frame -------------------------------------------------------------------------
     def _track(self, frame_bgr: np.ndarray | None, t: float) -> Landmarks | None:
         if frame_bgr is None:
             raise TrackerError("dlib tracker needs a frame")
         self._spread = None               # this frame's mirrored-fit cue, when _fit runs it
-        self._mirror_count = (self._mirror_count + 1) % self.options.mirror_every
+        self._mirror_count = 0 if self._alert else (self._mirror_count + 1) % self.options.mirror_every
         cv2 = self._cv2
         o = self.options
         h, w = frame_bgr.shape[:2]
@@ -331,6 +334,7 @@ class DlibTracker(Tracker):
             iod = float(np.hypot(*(pts[45] - pts[36])))
             floor = self.options.spread_floor_px / iod if iod > 0 else 0.0
             self._spread = tuple(max(0.0, v - floor) for v in region_spread(pts, other))
+            self._alert = self._spread[3] > self.options.spread_alert
             if mode == "average":
                 pts = (pts + other) * 0.5
         if scale != 1.0:
