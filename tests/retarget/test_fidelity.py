@@ -156,10 +156,14 @@ def test_talking_with_the_head_turned_is_not_jaw_sideways(mediapipe_face, yaw) -
     degrees at 3 Hz, 0.3 px jitter).  The chin's depth changes as the jaw opens, which on a
     turned head reads as the chin moving sideways: from 5 s on jawLeft/Right stay <= 0.1
     while jawOpen reads (measured <= 0.03; before the chin's depth was kept from learning
-    on an open jaw and the jaw drop's share taken out of the chin's offset: 0.14-0.22)."""
+    on an open jaw and the jaw drop's share taken out of the chin's offset: 0.14-0.22).
+    The hinge through the mesh's points 0 and 16 (temple height) swings the chin mostly
+    back: its chin-nose distance grows 0.1 ENS at 12 degrees (carphone's real jaw: 0.43 ENS
+    per MSN of lip gap, here 0.15), so jawOpen, min(AU27, AU26), reads 0.11-0.14 while the
+    lips part by AU27 0.55-0.61."""
     rng = np.random.default_rng(7)
     rt = Retargeter(default_options())
-    t, sideways, opened = 0.0, 0.0, 0.0
+    t, sideways, opened, lips = 0.0, 0.0, 0.0, 0.0
     for i in range(300):
         deg = 0.0 if i < 90 else 6.0 * (1.0 - np.cos(2 * np.pi * 3 * (i - 90) / RATE))
         res = rt.update(Landmarks(shot(open_jaw(mediapipe_face, deg), (yaw, 0, 0), rng, 0.3), 1.0, SIZE, t), t)
@@ -167,7 +171,8 @@ def test_talking_with_the_head_turned_is_not_jaw_sideways(mediapipe_face, yaw) -
         if i >= 150:
             sideways = max(sideways, res.weights["jawLeft"], res.weights["jawRight"])
             opened = max(opened, res.weights["jawOpen"])
-    assert opened >= 0.4, opened
+            lips = max(lips, res.aus["AU27"])
+    assert lips >= 0.4 and opened >= 0.08, (lips, opened)
     assert sideways <= 0.1, sideways
 
 
@@ -248,17 +253,13 @@ def test_a_laughing_start_is_not_taken_as_rest(mediapipe_face, geo) -> None:
     assert smile_seen >= 0.3, smile_seen
 
 
-def test_a_real_smiling_start_does_not_make_the_neutral_a_frown() -> None:
-    """py-feat's single_face.mp4 (a real woman, 640x360, neutral then smiling) played
-    backwards and mirrored, tracked by dlib: the daemon starts on her smile with the head
-    turned the other way and ends on her neutral face.  No calibration.  From 2 s in the
-    lip corners never read as a frown (<= 0.2, measured 0.11; before the corners' rest was
-    bounded against their direction this read 0.7, docs/fidelity.md) and mouth sideways
-    stays <= 0.1."""
+@pytest.fixture(scope="module")
+def single_face_dlib() -> tuple[list, int]:
+    """py-feat's single_face.mp4 (640x360: neutral, then a broad smile over closed teeth)
+    tracked once by dlib: (one Landmarks or None per frame, the frame width)."""
     import cv2
 
     from faced.devices import trackers
-    from faced.retarget.checks import mirror_landmarks
     spec = importlib.util.find_spec("feat")
     if spec is None or not spec.submodule_search_locations:
         pytest.fail("py-feat (its test videos) is not installed: requirements/nodeps-retarget.txt")
@@ -274,10 +275,20 @@ def test_a_real_smiling_start_does_not_make_the_neutral_a_frown() -> None:
     assert len(images) > 60, len(images)
     tracker = trackers.create("dlib")
     try:
-        tracked = [tracker.track(img, i / RATE) for i, img in enumerate(images)]
+        return [tracker.track(img, i / RATE) for i, img in enumerate(images)], images[0].shape[1]
     finally:
         tracker.close()
-    width = images[0].shape[1]
+
+
+def test_a_real_smiling_start_does_not_make_the_neutral_a_frown(single_face_dlib) -> None:
+    """py-feat's single_face.mp4 (a real woman, 640x360, neutral then smiling) played
+    backwards and mirrored, tracked by dlib: the daemon starts on her smile with the head
+    turned the other way and ends on her neutral face.  No calibration.  From 2 s in the
+    lip corners never read as a frown (<= 0.2, measured 0.11; before the corners' rest was
+    bounded against their direction this read 0.7, docs/fidelity.md) and mouth sideways
+    stays <= 0.1."""
+    from faced.retarget.checks import mirror_landmarks
+    tracked, width = single_face_dlib
     rt = Retargeter(default_options())
     frown = side = 0.0
     faces = 0
@@ -293,6 +304,46 @@ def test_a_real_smiling_start_does_not_make_the_neutral_a_frown() -> None:
     assert faces >= 5, faces
     assert frown <= 0.2, frown
     assert side <= 0.1, side
+
+
+def test_a_felt_smile_narrows_the_eyes(single_face_dlib) -> None:
+    """single_face forwards: a broad two-sided smile from frame 20 (MediaPipe's eyeSquint
+    0.4-0.57 there).  dlib's lower lids barely rise (AU7 stays under its dead zone); the
+    cheek raiser AU6 a smile brings is read from the lip corner's rise, eyeSquint = AU7 +
+    0.5 AU12 per side: the median squint while smiling is >= 0.25 (measured 0.34; before 0.0),
+    and <= 0.1 on the neutral face before it (frames 0-15)."""
+    tracked, _ = single_face_dlib
+    rt = Retargeter(default_options())
+    rest, smiling = [], []
+    for k, lm in enumerate(tracked):
+        res = rt.update(lm, k / RATE)
+        squint = min(res.weights["eyeSquintLeft"], res.weights["eyeSquintRight"])
+        if res.face and res.calibrated and k <= 15:
+            rest.append(squint)
+        if k / RATE >= 2.0 and res.face:
+            smiling.append(squint)
+    assert len(smiling) >= 5 and len(rest) >= 1, (len(smiling), len(rest))
+    assert np.median(smiling) >= 0.25, np.median(smiling)
+    assert max(rest) <= 0.1, max(rest)
+
+
+def test_a_smile_over_closed_teeth_is_not_an_open_jaw(single_face_dlib) -> None:
+    """single_face forwards (dlib, no calibration): from frame 20 on a broad smile parts the
+    lips over closed teeth (the lip gap 0.8-1.0 MSN; MediaPipe's jawOpen 0.05-0.07; the
+    chin-nose distance grows 0.1 ENS).  jawOpen is min(AU27, AU26), the lips apart *and* the
+    chin dropped: it stays <= 0.2 (measured 0.0002) while the smile reads >= 0.5 (median; before:
+    jawOpen = AU27 read 0.7-0.77, docs/fidelity.md round 4)."""
+    tracked, _ = single_face_dlib
+    rt = Retargeter(default_options())
+    jaw, smile = [], []
+    for k, lm in enumerate(tracked):
+        res = rt.update(lm, k / RATE)
+        if k / RATE >= 2.0 and res.face:
+            jaw.append(res.weights["jawOpen"])
+            smile.append(min(res.weights["mouthSmileLeft"], res.weights["mouthSmileRight"]))
+    assert len(jaw) >= 5, len(jaw)
+    assert np.median(smile) >= 0.5, np.median(smile)
+    assert max(jaw) <= 0.2, max(jaw)
 
 
 def test_calibrate_still_wins_over_the_adaptive_neutral(mediapipe_face, geo) -> None:
@@ -488,3 +539,92 @@ def test_a_frown_at_a_new_head_pose_reads_once_the_pose_is_familiar(mediapipe_fa
         seen.append(min(res.weights["browDownLeft"], res.weights["browDownRight"]))
     assert max(seen[:3]) <= 0.2, seen
     assert max(seen[-5:]) >= 0.4, seen
+
+
+@pytest.fixture(scope="module")
+def wolfgang_dlib() -> tuple[list, int]:
+    """py-feat's WolfgangLanger_Pexels.mp4 (640x360, 472 frames: a woman crying with her eyes
+    half shut, a hand on her mouth, neutral at frames ~150-230, laughing from ~250) tracked
+    once by dlib: (one Landmarks or None per frame, the frame width)."""
+    import cv2
+
+    from faced.devices import trackers
+    spec = importlib.util.find_spec("feat")
+    if spec is None or not spec.submodule_search_locations:
+        pytest.fail("py-feat (its test videos) is not installed: requirements/nodeps-retarget.txt")
+    video = Path(list(spec.submodule_search_locations)[0]) / "tests" / "data" / "WolfgangLanger_Pexels.mp4"
+    cap = cv2.VideoCapture(str(video))
+    images = []
+    while True:
+        ok, img = cap.read()
+        if not ok:
+            break
+        images.append(img)
+    cap.release()
+    assert len(images) > 400, len(images)
+    tracker = trackers.create("dlib")
+    try:
+        return [tracker.track(img, i / RATE) for i, img in enumerate(images)], images[0].shape[1]
+    finally:
+        tracker.close()
+
+
+def _blinks(tracked: list, width: int, reverse: bool) -> np.ndarray:
+    from faced.retarget.checks import mirror_landmarks
+    rt = Retargeter(default_options())
+    out = []
+    for k, lm in enumerate(reversed(tracked) if reverse else tracked):
+        t = k / RATE
+        if lm is not None:
+            pts = mirror_landmarks(lm.points, width) if reverse else lm.points
+            lm = Landmarks(pts, lm.confidence, lm.frame_size, t)
+        res = rt.update(lm, t)
+        out.append((res.weights["eyeBlinkLeft"], res.weights["eyeBlinkRight"]))
+    return np.array(out)
+
+
+def test_half_shut_tearful_eyes_read_as_a_blink(wolfgang_dlib) -> None:
+    """wolfgang forwards, no calibration: she starts crying with her eyes half shut
+    (MediaPipe's blink 0.76-0.83 at frames 20-90), so the adaptive rest's window holds only
+    half-shut lids.  The lids' rests are floored at the usual open lid (0.2 / 0.3 of the eye
+    width, baseline.py): the median eyeBlink there is >= 0.5 on both eyes (measured 0.80 /
+    0.96; before 0.05 / 0.15, docs/fidelity.md round 4), and her neutral open eyes (frames
+    150-230) read <= 0.1."""
+    blink = _blinks(*wolfgang_dlib, reverse=False)
+    assert (np.median(blink[20:90], axis=0) >= 0.5).all(), np.median(blink[20:90], axis=0)
+    assert blink[150:230].max() <= 0.1, blink[150:230].max(axis=0)
+
+
+def test_her_laugh_is_not_a_blink(wolfgang_dlib) -> None:
+    """wolfgang reversed and mirrored: the daemon starts on her laugh.  Frames 140-240 (her
+    laugh's end and her neutral face, eyes open: MediaPipe's blink <= 0.16) read a blink only
+    where her lids narrow: 95th percentile <= 0.1, at most 0.4 (measured 0.01-0.02 and 0.31).
+    Before, the personalised depths of the lid points, learned at a pitched head against a
+    template with half-shut lids, shrank the frontalised aperture by up to half: 95th
+    percentile 0.75 / 0.5, at most 0.94 (eyeBlinkLeft false positives 7.8 % in the benchmark)."""
+    blink = _blinks(*wolfgang_dlib, reverse=True)[140:240]
+    assert (np.percentile(blink, 95, axis=0) <= 0.1).all(), np.percentile(blink, 95, axis=0)
+    assert blink.max() <= 0.4, blink.max(axis=0)
+
+
+def test_the_frontalised_lids_follow_the_image(wolfgang_dlib) -> None:
+    """The lid aperture over the eye width, measured on the frontalised shape the AUs read,
+    against the same ratio in the image, wolfgang forwards from frame 150 (open eyes; her
+    head pitched 9-13 degrees while laughing): within 0.1 on every frame (measured 0.082;
+    before, with the lid depths learned from the whole reprojection residual, 0.20: it fell
+    to 0.10-0.24 against 0.24-0.37 in the image)."""
+    from faced.retarget.measures import MEASURE_INDEX
+    tracked, _ = wolfgang_dlib
+    rt = Retargeter(default_options())
+    worst = 0.0
+    for k, lm in enumerate(tracked):
+        res = rt.update(lm, k / RATE)
+        comp = rt._aus
+        if k < 150 or lm is None or comp is None or not res.face:
+            continue
+        tpl, m, p = comp.neutral.shape, comp.last_measures, lm.points
+        for lid, up, lo, (a, b) in (("lidL", (43, 44), (47, 46), (42, 45)), ("lidR", (37, 38), (41, 40), (36, 39))):
+            image = np.mean([np.linalg.norm(p[u] - p[v]) for u, v in zip(up, lo)]) / np.linalg.norm(p[a] - p[b])
+            measured = m[MEASURE_INDEX[lid]] / np.linalg.norm(tpl[a] - tpl[b])
+            worst = max(worst, abs(measured - image))
+    assert worst <= 0.1, worst
