@@ -48,7 +48,8 @@ thread while another changes the sites (each change swaps in a new immutable tab
 
 from __future__ import annotations
 
-import struct
+import threading
+from array import array
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -363,8 +364,8 @@ class NaturalNeighbours:
 
     def _grid_query(self, t: _Tables) -> Callable[[float, float], np.ndarray]:
         """A table lookup and a bilinear blend: plain floats for the cell arithmetic and
-        one small dot of the four factors (packed into their own bytes per call, so
-        concurrent queries share nothing) with the cell's (4, n) coefficients."""
+        one small dot of the four factors with the cell's (4, n) coefficients (a
+        per-thread buffer holds the factors, so concurrent queries do not share it)."""
         (x0, y0, x1, y1), (sx, sy, last) = self.bounds, self._grid_scale
         top = last - 1
         near = t.near or {}
@@ -372,7 +373,7 @@ class NaturalNeighbours:
         # per cell: its coefficients, or None where the query is refined near a site
         plain = [None if c in near else cell for c, cell in enumerate(cells)]
         clamped, refined = self._clamped, self._refined
-        pack, frombuffer = struct.Struct("4d").pack, np.frombuffer
+        local = threading.local()                       # per thread: the four factors
 
         def query(x: float, y: float) -> np.ndarray:
             x = float(x)
@@ -389,13 +390,21 @@ class NaturalNeighbours:
                 r = top
             fx = u - c
             fy = v - r
+            try:
+                buf, factors = local.factors
+            except AttributeError:
+                buf = array("d", (1.0, 0.0, 0.0, 0.0))
+                factors = np.frombuffer(buf)
+                local.factors = buf, factors
+            buf[1] = fx
+            buf[2] = fy
+            buf[3] = fx * fy
             cell = r * last + c
             coef = plain[cell]
             if coef is not None:
-                out: np.ndarray = frombuffer(pack(1.0, fx, fy, fx * fy)).dot(coef)
+                out: np.ndarray = factors.dot(coef)
                 return out
-            w = frombuffer(pack(1.0, fx, fy, fx * fy)).dot(cells[cell])
-            return refined(t, near[cell], x, y, w)
+            return refined(t, near[cell], x, y, factors.dot(cells[cell]))
         return query
 
     def _refined(self, t: _Tables, near: tuple[int, ...], x: float, y: float, w: np.ndarray) -> np.ndarray:
