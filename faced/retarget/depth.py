@@ -59,10 +59,10 @@ class DepthLearner:
         self._max_step = max_step_mm
         self._max_offset = max_offset_mm
         self.updates = 0
-        #: the eyelids' sums kept apart (plain floats) and their model points (_lid_sums)
-        self._lid_a = [0.0] * len(LIDS)
-        self._lid_b = [0.0] * len(LIDS)
-        self._lid_model = self.model[LIDS].tolist()
+        #: the eyelids' sums kept apart and their model points, homogeneous (_lid_sums)
+        self._lid_a = np.zeros(len(LIDS))
+        self._lid_b = np.zeros(len(LIDS))
+        self._lid_h = np.hstack([self.model[LIDS], np.ones((len(LIDS), 1))])
         self._kern = _kernel.kernels() if kernel else None
         if self._kern is not None:      # the C kernel's buffers, their addresses read once
             self._kpts = np.zeros((68, 2))
@@ -104,8 +104,8 @@ class DepthLearner:
             return False
         self._a[LIDS] = self._lid_a                          # the lids' own sums (_lid_sums)
         self._b[LIDS] = self._lid_b
-        self._lid_a = [0.0] * len(LIDS)
-        self._lid_b = [0.0] * len(LIDS)
+        self._lid_a[:] = 0.0
+        self._lid_b[:] = 0.0
         dz = np.zeros(68)
         dz[LEARNED] = self._step * self._b[LEARNED] / (self._a[LEARNED] + self._damping)
         np.clip(dz, -self._max_step, self._max_step, out=dz)
@@ -115,7 +115,7 @@ class DepthLearner:
         if np.abs(z - self.model[:, 2]).max() < 0.05:
             return False
         self.model[:, 2] = z
-        self._lid_model = self.model[LIDS].tolist()
+        self._lid_h[:, 2] = z[LIDS]
         self.updates += 1
         return True
 
@@ -154,22 +154,22 @@ class DepthLearner:
 
     def _lid_sums(self, points: np.ndarray, r_cam: np.ndarray, t: np.ndarray, k: np.ndarray) -> None:
         """This frame's sums for the eyelids (:data:`LIDS`) along the head's horizontal axis
-        in the image only, added to their own accumulators (the full sums of ``_a``, ``_b``
-        for these points are replaced by them at the update).  Eight points: plain floats,
-        cheaper than a numpy call per step."""
+        ``e`` in the image only, added to their own accumulators (the full sums of ``_a``,
+        ``_b`` for these points are replaced by them at the update).  With ``f e`` folded
+        into the projection: q = (fx e0, fy e1) . (px, py), the residual along e is
+        (p_img . e) - q / pz - c . e and the Jacobian (r02 fx e0 + r12 fy e1 - r22 q / pz) / pz."""
         (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r_cam.tolist()
         t0, t1, t2 = t.tolist()
         (fx, _, cx), (_, fy, cy), _ = k.tolist()
         n = math.hypot(r00, r10) or 1e-9
         e0, e1 = r00 / n, r10 / n                            # the head's x axis in the image
-        la, lb = self._lid_a, self._lid_b
-        for i, ((x, y, z), (u, v)) in enumerate(zip(self._lid_model, points[LIDS].tolist())):
-            px = r00 * x + r01 * y + r02 * z + t0
-            py = r10 * x + r11 * y + r12 * z + t1
-            pz = r20 * x + r21 * y + r22 * z + t2
-            iz = 1.0 / pz
-            ju = (r02 * pz - px * r22) * fx * iz * iz
-            jv = (r12 * pz - py * r22) * fy * iz * iz
-            j = ju * e0 + jv * e1
-            la[i] += j * j
-            lb[i] += ((u - (fx * px * iz + cx)) * e0 + (v - (fy * py * iz + cy)) * e1) * j
+        f0, f1 = fx * e0, fy * e1
+        w = np.array([[r00 * f0 + r10 * f1, r20], [r01 * f0 + r11 * f1, r21], [r02 * f0 + r12 * f1, r22],
+                      [t0 * f0 + t1 * f1, t2]])
+        p = self._lid_h @ w                                  # (q, pz) per lid point
+        iz = 1.0 / p[:, 1]
+        qz = p[:, 0] * iz
+        j = (r02 * f0 + r12 * f1 - r22 * qz) * iz
+        res = points[LIDS] @ (e0, e1) - qz - (cx * e0 + cy * e1)
+        self._lid_a += j * j
+        self._lid_b += res * j
