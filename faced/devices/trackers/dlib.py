@@ -96,7 +96,7 @@ class DlibOptions:
                  "landmarks stay the single fit's), average (the landmarks are the two fits' mean), off")
     mirror_every: int = opt(4, "the mirrored fit runs on one tracked frame in this many (its cue is a "
                                 "median over several samples; each costs a fit) ...", min=1, max=100)
-    spread_alert: float = opt(0.005, "... and on every frame while the last mouth fit_spread is above this "
+    spread_alert: float = opt(0.0075, "... and on every frame while the last mouth fit_spread is above this "
                                      "(eye distances)", min=0.0, max=1.0)
     spread_floor_px: float = opt(0.8, "the mirrored fits' disagreement (fit-image pixels) that whole-pixel "
                                       "points show on a face the model explains; subtracted from fit_spread",

@@ -53,12 +53,12 @@ def test_the_fit_spread_is_large_under_a_hand_and_small_on_a_clean_face(wolfgang
     def spreads(track) -> np.ndarray:
         assert all(lm is not None for lm in track)
         # the default runs the mirrored fit on one frame in 4 (dlib.mirror_every), and on every
-        # frame while the last mouth spread is above dlib.spread_alert (0.005)
+        # frame while the last mouth spread is above dlib.spread_alert (0.0075)
         v = np.array([lm.extra["fit_spread"][mouth] if "fit_spread" in lm.extra else np.nan for lm in track])
         have = np.flatnonzero(np.isfinite(v))
         assert have[0] == 3
         for a, b in zip(have[:-1], have[1:]):
-            assert b - a == (1 if v[a] > 0.005 else 4), (a, b, v[a])
+            assert b - a == (1 if v[a] > DlibOptions().spread_alert else 4), (a, b, v[a])
         return v
     w, s = spreads(wolfgang_dlib), spreads(single_face_dlib)
     assert np.nanmedian(w[100:229]) > 0.015
