@@ -94,7 +94,7 @@ class DlibOptions:
         "check", "also fit the mirrored crop: check (the two fits' per-region disagreement goes to "
                  "extra['fit_spread'], the retargeting holds a mouth the model cannot explain; the "
                  "landmarks stay the single fit's), average (the landmarks are the two fits' mean), off")
-    mirror_every: int = opt(4, "the mirrored fit runs on one tracked frame in this many (its cue is a "
+    mirror_every: int = opt(8, "the mirrored fit runs on one tracked frame in this many (its cue is a "
                                 "median over several samples; each costs a fit) ...", min=1, max=100)
     spread_alert: float = opt(0.0075, "... and on every frame while the last mouth fit_spread is above this "
                                      "(eye distances)", min=0.0, max=1.0)

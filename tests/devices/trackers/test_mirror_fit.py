@@ -52,20 +52,21 @@ def test_the_fit_spread_is_large_under_a_hand_and_small_on_a_clean_face(wolfgang
 
     def spreads(track) -> np.ndarray:
         assert all(lm is not None for lm in track)
-        # the default runs the mirrored fit on one frame in 4 (dlib.mirror_every), and on every
+        # the default runs the mirrored fit on one frame in 8 (dlib.mirror_every), and on every
         # frame while the last mouth spread is above dlib.spread_alert (0.0075)
+        o = DlibOptions()
         v = np.array([lm.extra["fit_spread"][mouth] if "fit_spread" in lm.extra else np.nan for lm in track])
         have = np.flatnonzero(np.isfinite(v))
-        assert have[0] == 3
+        assert o.mirror_every == 8 and have[0] == o.mirror_every - 1
         for a, b in zip(have[:-1], have[1:]):
-            assert b - a == (1 if v[a] > DlibOptions().spread_alert else 4), (a, b, v[a])
+            assert b - a == (1 if v[a] > o.spread_alert else o.mirror_every), (a, b, v[a])
         return v
     w, s = spreads(wolfgang_dlib), spreads(single_face_dlib)
     assert np.nanmedian(w[100:229]) > 0.015
     assert np.nanmax(w[:56]) < 0.008 and np.nanmax(s) < 0.008
     assert np.nanmin(w) >= 0 and np.nanmin(s) >= 0
-    assert np.isfinite(w[100:229]).mean() > 0.8             # under the hand: sampled on most frames
-    assert np.isfinite(s).mean() < 0.3                      # a clean face: one frame in 4
+    assert np.isfinite(w[100:229]).mean() > 0.6             # under the hand: sampled on most frames (0.71)
+    assert np.isfinite(s).mean() < 0.2                      # a clean face: one frame in 8
 
 
 def test_the_check_keeps_the_single_fit_and_average_is_the_mean(carphone_frames) -> None:
