@@ -25,6 +25,11 @@ Tracking strategy (detection costs ~10x a fit):
   row drop the face.  So a face whose previous fit was good is never dropped on one
   frame (only a flat box, a fit outside the frame, or repeated failed checks drop it).
   ``verify_every`` (0, off) adds a timer on top for those who want one.
+* **A fit-quality cue** (``mirror_fit = "check"``, :mod:`.mirror_fit`): on one tracked
+  frame in ``mirror_every`` (every frame while the last mouth value is above
+  ``spread_alert``) the model also fits the mirrored crop; the two fits' per-region
+  disagreement goes to ``extra["fit_spread"]`` (the retargeting holds a mouth the model
+  cannot explain: a hand over it).  The landmarks stay the single fit's.
 * Several faces: the largest is followed; ``stats.several_faces`` counts the detections
   that saw more than one, and ``extra["faces"]`` says how many.
 
