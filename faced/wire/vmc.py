@@ -206,7 +206,7 @@ class VmcMapper:
     def _update_eyes(self, frame: FusedFrame, gaze: list[float]) -> None:
         if frame.gaze_known:
             self._eye_angles = gaze
-        elif self._last_mono is not None:
+        elif self._last_mono is not None and any(self._eye_angles):   # (at rest: nothing to ease)
             dt = max(0.0, frame.mono - self._last_mono)
             k = math.exp(-dt / self.ease_s) if self.ease_s > 0 else 0.0
             self._eye_angles = [a * k for a in self._eye_angles]
