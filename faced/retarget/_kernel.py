@@ -1,6 +1,6 @@
 """The retargeting's per-frame geometry as a small C library: the tracked pose's
 Gauss-Newton step and its angles, frontalisation, the face measures, the depth
-learning's sums and the One Euro filter, each one foreign call on prepared buffers instead of 10-30 numpy calls.
+learning's sums, the One Euro filter, the input checks and the mapping to ARKit weights, each one foreign call on prepared buffers instead of 10-30 numpy calls.
 
 Built once per machine by the system's C compiler into faced's cache and loaded with
 :mod:`ctypes`, like :mod:`faced.devices.trackers.ert_c`: the library is
@@ -9,7 +9,7 @@ and the flags; the compiler is ``$CC`` when set, else ``cc``, ``gcc`` or ``clang
 ``PATH``.  :func:`kernels` returns None (and says why in :data:`last_error`) when there is
 neither a built library nor a compiler, when the build fails, or when
 ``FACED_RETARGET_KERNEL=numpy`` is set; the callers (:mod:`.pose`, :mod:`.measures`,
-:mod:`.depth`, :mod:`.filters`) then run their numpy code, which stays the reference (tests compare the
+:mod:`.depth`, :mod:`.filters`, :mod:`.checks`, :mod:`.output`) then run their numpy code, which stays the reference (tests compare the
 two).  The arithmetic is the numpy code's, per element in the same order where numpy's
 is fixed; sums of products (matrix products, which OpenBLAS orders its own way) differ
 in the last bits.  ``-ffp-contract=off`` keeps the compiler from fusing a multiply and
@@ -36,6 +36,7 @@ SOURCE = r"""
 #include <math.h>
 #include <stdint.h>
 #include <float.h>
+#include <string.h>
 
 #define RAD2DEG (180.0 / 3.141592653589793)
 
@@ -234,6 +235,47 @@ int faced_depth_add(const double *model, int64_t n, const double *rt, const doub
     return 0;
 }
 
+/* input_causes' point checks: pts (n, 2) finite pixels, prev the previous frame's (or
+   NULL); frame w x h.  Bit 2: the same bytes as prev (frozen); bit 4: a point within 2 px
+   of the border or outside. */
+int64_t faced_inspect(const double *pts, const double *prev, int64_t n, double w, double h)
+{
+    int64_t flags = 0;
+    if (prev && memcmp(pts, prev, sizeof(double) * 2 * n) == 0)
+        flags |= 2;
+    double xe = w - 3.0, ye = h - 3.0;
+    for (int64_t i = 0; i < n; i++) {
+        double x = pts[2 * i], y = pts[2 * i + 1];
+        if (x < 2 || y < 2 || x - xe > 0 || y - ye > 0) {
+            flags |= 4;
+            break;
+        }
+    }
+    return flags;
+}
+
+/* ResultBuilder's mapping: x (n_in) AUs times strength (when not 1), mapped (n_out) =
+   clip(M x + bias, lo, hi); arkit[idx[o]] = mapped[o]. */
+void faced_output_map(const double *x, double strength, const double *M, int64_t n_out, int64_t n_in,
+                      const double *bias, double lo, double hi, const int64_t *idx, double *mapped,
+                      double *arkit)
+{
+    double xs[n_in > 0 ? n_in : 1];
+    for (int64_t j = 0; j < n_in; j++)
+        xs[j] = strength != 1.0 ? x[j] * strength : x[j];
+    for (int64_t o = 0; o < n_out; o++) {
+        const double *row = M + o * n_in;
+        double v = 0.0;
+        for (int64_t j = 0; j < n_in; j++)
+            v += row[j] * xs[j];
+        v += bias[o];
+        v = v < lo ? lo : v;             /* np.maximum, then np.minimum */
+        v = v > hi ? hi : v;
+        mapped[o] = v;
+        arkit[idx[o]] = v;
+    }
+}
+
 /* OneEuro.__call__ for finite input: x (n) in; state x_hat (n) and dx_hat (n) updated
    in place; tau_d: n values, or one (n_tau 1). */
 void faced_one_euro(int64_t n, const double *x, double *x_hat, double *dx_hat,
@@ -315,6 +357,12 @@ class RetargetKernels:
         self.depth_add = lib.faced_depth_add
         self.depth_add.argtypes = [P, N, P, P, P, P, N, P, P]
         self.depth_add.restype = ctypes.c_int
+        self.inspect = lib.faced_inspect
+        self.inspect.argtypes = [P, P, N, D, D]
+        self.inspect.restype = ctypes.c_int64
+        self.output_map = lib.faced_output_map
+        self.output_map.argtypes = [P, D, P, N, N, P, D, D, P, P, P]
+        self.output_map.restype = None
         self.one_euro = lib.faced_one_euro
         self.one_euro.argtypes = [N, P, P, P, P, P, P, N, D, D]
         self.one_euro.restype = None

@@ -3,7 +3,7 @@ does the input look like (the causes ``faced process`` and the daemon's status c
 
 Consumes :class:`Landmarks` (or None) and optionally the frame image; emits a counter name
 and a message for unusable input, and the names of the conditions seen in usable input.
-Pure module.
+Pure module (numpy; :class:`InputCauses` uses the C kernel of :mod:`._kernel` when built).
 """
 
 from __future__ import annotations
@@ -12,10 +12,11 @@ import math
 
 import numpy as np
 
+from faced.retarget import _kernel
 from faced.retarget.action_units import MIRROR
 from faced.retarget.types import N_LANDMARKS, Landmarks
 
-__all__ = ["validate", "input_causes", "mirror_landmarks"]
+__all__ = ["validate", "input_causes", "InputCauses", "mirror_landmarks"]
 
 
 def validate(lm: Landmarks | None, min_confidence: float) -> tuple[str, str]:
@@ -60,6 +61,54 @@ def input_causes(lm: Landmarks, frame: np.ndarray | None, previous: np.ndarray |
     if frame is not None and frame.size and float(frame[::16, ::16].mean()) < 12.0:
         out.append("dark_frames")
     return out
+
+
+class InputCauses:
+    """:func:`input_causes` for one stream of frames, keeping the previous frame's points
+    (``reset()`` when the face is lost).  The point checks of float64 (68, 2) landmarks
+    run in the C kernel (:mod:`._kernel`) when it is built (``kernel=False``: numpy)."""
+
+    def __init__(self, kernel: bool = True) -> None:
+        self._prev: np.ndarray | None = None
+        self._kern = _kernel.kernels() if kernel else None
+        self._has = False            # the kernel's other buffer holds the previous frame
+        if self._kern is not None:
+            self._buf = (np.zeros((N_LANDMARKS, 2)), np.zeros((N_LANDMARKS, 2)))
+            self._addr = (_kernel.address(self._buf[0]), _kernel.address(self._buf[1]))
+            self._cur = 0
+
+    @property
+    def kernel(self) -> bool:
+        return self._kern is not None
+
+    def reset(self) -> None:
+        self._prev = None
+        self._has = False
+
+    def __call__(self, lm: Landmarks, frame: np.ndarray | None) -> list[str]:
+        pts = lm.points
+        if self._kern is None or pts.dtype != np.float64 or pts.shape != (N_LANDMARKS, 2):
+            self._has = False
+            out = input_causes(lm, frame, self._prev)
+            self._prev = pts
+            return out
+        cur = self._cur
+        np.copyto(self._buf[cur], pts)
+        w, h = lm.frame_size
+        flags = self._kern.inspect(self._addr[cur], self._addr[1 - cur] if self._has else None, N_LANDMARKS,
+                                   float(w), float(h))
+        self._cur, self._has, self._prev = 1 - cur, True, pts
+        out = []
+        if flags & 2:
+            out.append("frozen_frames")
+        if flags & 4:
+            out.append("face_at_edge")
+        faces = lm.extra.get("faces", 1) if lm.extra else 1
+        if isinstance(faces, int) and faces > 1:
+            out.append("several_faces")
+        if frame is not None and frame.size and float(frame[::16, ::16].mean()) < 12.0:
+            out.append("dark_frames")
+        return out
 
 
 def mirror_landmarks(points: np.ndarray, width: int) -> np.ndarray:

@@ -5,7 +5,7 @@ strength, the smoothed learned blendshapes (or None) and the smoothed gaze angle
 the :class:`RetargetResult` with the weights both as a dict and as an ARKit-ordered array
 (``arkit``, NaN for channels not driven).  Everything that does not change per frame (the
 mapping's output indices, the head scale, offsets and limits) is prepared at construction.
-Pure module.
+Pure module (numpy; the mapping runs in the C kernel of :mod:`._kernel` when it is built).
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from faced import channels
+from faced.retarget import _kernel
 from faced.retarget import action_units as au
 from faced.retarget.gaze import LOOK_NAMES, look_weights
 from faced.retarget.learned import LearnedChannels
@@ -36,7 +37,8 @@ def _arkit_index(names: tuple[str, ...]) -> np.ndarray:
 class ResultBuilder:
     """Builds the frame's :class:`RetargetResult` (module doc)."""
 
-    def __init__(self, options: RetargetOptions, mapping: CompiledMapping, learned: LearnedChannels | None) -> None:
+    def __init__(self, options: RetargetOptions, mapping: CompiledMapping, learned: LearnedChannels | None,
+                 kernel: bool = True) -> None:
         self._map = mapping
         self._map_idx = _arkit_index(mapping.names)
         self._learned = learned
@@ -47,6 +49,23 @@ class ResultBuilder:
         self._limit = tuple(float(v) for v in p.limits)
         self._look_max = options.gaze.look_max
         self._nan = np.full(channels.N_ARKIT, np.nan)
+        lin = mapping.linear
+        self._kern = _kernel.kernels() if kernel and lin.matrix.shape[1] == _N else None
+        if self._kern is not None:      # the kernel's buffers (the mapping's arrays kept as they are)
+            self._kx = np.zeros(_N + 3)
+            self._kmapped = np.zeros(mapping.n)
+            self._karkit = self._nan.copy()
+            self._kmat = np.ascontiguousarray(lin.matrix, dtype=float)
+            self._kbias = np.ascontiguousarray(np.broadcast_to(lin.bias, (mapping.n,)), dtype=float)
+            self._kidx = np.ascontiguousarray(self._map_idx, dtype=np.int64)
+            a = _kernel.address
+            self._kargs = (a(self._kmat), mapping.n, self._kmat.shape[1], a(self._kbias), float(lin.lo),
+                           float(lin.hi), a(self._kidx), a(self._kmapped), a(self._karkit))
+            self._kxa = a(self._kx)
+
+    @property
+    def kernel(self) -> bool:
+        return self._kern is not None
 
     def __call__(self, last: np.ndarray, gaze_angles: np.ndarray | None, strength: float, t: float,
                  face: bool, calibrated: bool, note: str) -> RetargetResult:
@@ -64,9 +83,15 @@ class ResultBuilder:
         arkit = self._nan.copy()
         weights: dict[str, float] = {}
         if lrn is None or lrn.last is None or lrn.method != "learned":
-            mapped = self._map.apply(aus)
-            arkit[self._map_idx] = mapped
-            weights = dict(zip(self._map.names, mapped.tolist()))
+            if self._kern is not None:
+                np.copyto(self._kx, last)
+                self._kern.output_map(self._kxa, strength, *self._kargs)
+                arkit = self._karkit.copy()
+                weights = dict(zip(self._map.names, self._kmapped.tolist()))
+            else:
+                mapped = self._map.apply(aus)
+                arkit[self._map_idx] = mapped
+                weights = dict(zip(self._map.names, mapped.tolist()))
         if lrn is not None and lrn.last is not None:
             scores = lrn.last * strength
             arkit[self._learned_idx] = scores

@@ -33,7 +33,7 @@ from faced.retarget import action_units as au
 from faced.retarget.filters import OneEuro, Presence, SmallOneEuro
 from faced.retarget.gaze import GazeEstimator
 from faced.retarget.baseline import AdaptiveRest, NoiseFloor, template_from
-from faced.retarget.checks import input_causes, mirror_landmarks, validate
+from faced.retarget.checks import InputCauses, mirror_landmarks, validate
 from faced.retarget.depth import DepthLearner
 from faced.retarget.learned import LearnedChannels
 from faced.retarget.mapping import Mapping, load_mapping
@@ -107,7 +107,7 @@ class Retargeter:
         self._guard = RegionGuard(r.limit, r.hold_ms / 1000.0) if r.plausibility else None
         self._learned = LearnedChannels(o.method, o.learned_channels, o.filters) if o.method != "aus" else None
         self._output = ResultBuilder(o, self._map, self._learned)
-        self._prev_pts: np.ndarray | None = None
+        self._causes = InputCauses()          # keeps the previous frame's points
         self._depth: DepthLearner | None = None
         self._turned = 0
         self._frames_since_rest = 0
@@ -240,7 +240,7 @@ class Retargeter:
                 self._pose.reset()
             if self._noise is not None:
                 self._noise.reset_pairs()
-            self._prev_pts = None
+            self._causes.reset()
         if vec is None and strength <= 0.0:
             if self._guard is not None:
                 self._guard.reset()
@@ -260,9 +260,8 @@ class Retargeter:
 
     def _check_input(self, lm: Landmarks, frame: np.ndarray | None) -> None:
         """Count what the input looks like (faced process and the status report causes)."""
-        for cause in input_causes(lm, frame, self._prev_pts):
+        for cause in self._causes(lm, frame):
             self._count(cause)
-        self._prev_pts = lm.points
 
     def _normalised(self, pts: np.ndarray, frame_size: tuple[int, int],
                     tracker_pose: tuple[float, float, float] | None) -> tuple[np.ndarray, tuple, bool]:
