@@ -13,8 +13,9 @@ neither a built library nor a compiler, when the build fails, or when
 two).  The arithmetic is the numpy code's, per element in the same order where numpy's
 is fixed; sums of products (matrix products, which OpenBLAS orders its own way) differ
 in the last bits.  ``-ffp-contract=off`` keeps the compiler from fusing a multiply and
-an add.  Callers pass addresses of buffers they own (numpy's ``.ctypes.data`` costs more
-than the call): read the addresses once, keep the arrays alive.
+an add.  Callers prepare each call's arguments once as a :class:`Block` of addresses of buffers
+they own (numpy's ``.ctypes.data`` costs more than the call, and ctypes converts each
+argument: one pointer is the cheapest call) and copy the frame's values into those buffers.
 """
 
 from __future__ import annotations
@@ -28,7 +29,9 @@ import threading
 from pathlib import Path
 from typing import Any
 
-__all__ = ["SOURCE", "FLAGS", "RetargetKernels", "kernels", "library_path", "compiler", "last_error", "address"]
+import numpy as np
+
+__all__ = ["SOURCE", "FLAGS", "Block", "RetargetKernels", "kernels", "library_path", "compiler", "last_error", "address"]
 
 FLAGS = ("-O2", "-shared", "-fPIC", "-std=c99", "-ffp-contract=off", "-fno-fast-math")
 
@@ -45,7 +48,7 @@ SOURCE = r"""
    cx, cy; io: r (9, row-major), t (3) in, replaced by the stepped pose, then its
    (yaw, pitch, roll) degrees at io[12..14].  Returns 0, 1 (a point behind the camera),
    2 (singular normal equations), 3 (the stepped pose does not face the camera). */
-int faced_pose_step(const double *obj_t, int64_t n, const double *pts, const int64_t *index,
+static int faced_pose_step(const double *obj_t, int64_t n, const double *pts, const int64_t *index,
                     const double *kp, double *io)
 {
     const double *r = io, *t = io + 9;
@@ -127,7 +130,7 @@ int faced_pose_step(const double *obj_t, int64_t n, const double *pts, const int
 
 /* frontalise_complex: pts (n, 2) pixels, kp fx, fy, cx, cy; rt: r (9), t (3);
    depth (n); out (n) complex as (re, im) pairs. */
-void faced_frontalise(const double *pts, int64_t n, const double *kp, const double *rt,
+static void faced_frontalise(const double *pts, int64_t n, const double *kp, const double *rt,
                       const double *depth, double *out)
 {
     double fx = kp[0], fy = kp[1], cx = kp[2], cy = kp[3];
@@ -155,7 +158,7 @@ void faced_frontalise(const double *pts, int64_t n, const double *kp, const doub
    proj_start (n_proj + 1) into proj_pt / proj_c, proj_down (1: the "down" axis, else
    "left").  out: n_dist distances then n_proj projections; out_scale: |a|.  Returns 1
    for a degenerate frame (the rigid points coincide), else 0. */
-int faced_measure(const double *z, const double *ref, const int64_t *rigid, int64_t n_rigid,
+static int faced_measure(const double *z, const double *ref, const int64_t *rigid, int64_t n_rigid,
                   const int64_t *pairs, int64_t n_pairs, const double *coef, int64_t n_dist,
                   const int64_t *proj_start, const int64_t *proj_pt, const double *proj_c,
                   const int64_t *proj_down, int64_t n_proj, double *out, double *out_scale)
@@ -208,7 +211,7 @@ int faced_measure(const double *z, const double *ref, const int64_t *rigid, int6
    cy; pts (n, 2) pixels; group (n): 1 lips, 2 chin, else 0; skip: the groups left out
    (bit 1 lips, bit 2 chin).  acc_a, acc_b (n): |J|^2 and J . r added in place.  Returns
    1 (nothing added) when a point is behind the camera. */
-int faced_depth_add(const double *model, int64_t n, const double *rt, const double *kp,
+static int faced_depth_add(const double *model, int64_t n, const double *rt, const double *kp,
                     const double *pts, const int64_t *group, int64_t skip, double *acc_a, double *acc_b)
 {
     const double *r = rt, *t = rt + 9;
@@ -238,7 +241,7 @@ int faced_depth_add(const double *model, int64_t n, const double *rt, const doub
 /* input_causes' point checks: pts (n, 2) finite pixels, prev the previous frame's (or
    NULL); frame w x h.  Bit 2: the same bytes as prev (frozen); bit 4: a point within 2 px
    of the border or outside. */
-int64_t faced_inspect(const double *pts, const double *prev, int64_t n, double w, double h)
+static int64_t faced_inspect(const double *pts, const double *prev, int64_t n, double w, double h)
 {
     int64_t flags = 0;
     if (prev && memcmp(pts, prev, sizeof(double) * 2 * n) == 0)
@@ -256,7 +259,7 @@ int64_t faced_inspect(const double *pts, const double *prev, int64_t n, double w
 
 /* ResultBuilder's mapping: x (n_in) AUs times strength (when not 1), mapped (n_out) =
    clip(M x + bias, lo, hi); arkit[idx[o]] = mapped[o]. */
-void faced_output_map(const double *x, double strength, const double *M, int64_t n_out, int64_t n_in,
+static void faced_output_map(const double *x, double strength, const double *M, int64_t n_out, int64_t n_in,
                       const double *bias, double lo, double hi, const int64_t *idx, double *mapped,
                       double *arkit)
 {
@@ -278,7 +281,7 @@ void faced_output_map(const double *x, double strength, const double *M, int64_t
 
 /* OneEuro.__call__ for finite input: x (n) in; state x_hat (n) and dx_hat (n) updated
    in place; tau_d: n values, or one (n_tau 1). */
-void faced_one_euro(int64_t n, const double *x, double *x_hat, double *dx_hat,
+static void faced_one_euro(int64_t n, const double *x, double *x_hat, double *dx_hat,
                     const double *beta, const double *min_cutoff, const double *tau_d, int64_t n_tau,
                     double tau_min, double dt)
 {
@@ -293,6 +296,48 @@ void faced_one_euro(int64_t n, const double *x, double *x_hat, double *dx_hat,
         x_hat[i] = a * diff + x_hat[i];
     }
 }
+/* The exported calls: one argument, a block of int64 (addresses and counts, doubles
+   through an address), so that a ctypes call converts one pointer. */
+#define P(T, i) ((T)(intptr_t)c[i])
+int faced_pose_step_c(const int64_t *c)
+{
+    return faced_pose_step(P(const double *, 0), c[1], P(const double *, 2), P(const int64_t *, 3),
+                           P(const double *, 4), P(double *, 5));
+}
+void faced_frontalise_c(const int64_t *c)
+{
+    faced_frontalise(P(const double *, 0), c[1], P(const double *, 2), P(const double *, 3),
+                     P(const double *, 4), P(double *, 5));
+}
+int faced_measure_c(const int64_t *c)
+{
+    return faced_measure(P(const double *, 0), P(const double *, 1), P(const int64_t *, 2), c[3],
+                         P(const int64_t *, 4), c[5], P(const double *, 6), c[7], P(const int64_t *, 8),
+                         P(const int64_t *, 9), P(const double *, 10), P(const int64_t *, 11), c[12],
+                         P(double *, 13), P(double *, 14));
+}
+int faced_depth_add_c(const int64_t *c)
+{
+    return faced_depth_add(P(const double *, 0), c[1], P(const double *, 2), P(const double *, 3),
+                           P(const double *, 4), P(const int64_t *, 5), c[6], P(double *, 7), P(double *, 8));
+}
+int64_t faced_inspect_c(const int64_t *c)
+{
+    const double *wh = P(const double *, 3);
+    return faced_inspect(P(const double *, 0), P(const double *, 1), c[2], wh[0], wh[1]);
+}
+void faced_output_map_c(const int64_t *c)
+{
+    const double *sc = P(const double *, 1);       /* strength, lo, hi */
+    faced_output_map(P(const double *, 0), sc[0], P(const double *, 2), c[3], c[4], P(const double *, 5),
+                     sc[1], sc[2], P(const int64_t *, 6), P(double *, 7), P(double *, 8));
+}
+void faced_one_euro_c(const int64_t *c)
+{
+    const double *sc = P(const double *, 8);       /* tau_min, dt */
+    faced_one_euro(c[0], P(const double *, 1), P(double *, 2), P(double *, 3), P(const double *, 4),
+                   P(const double *, 5), P(const double *, 6), c[7], sc[0], sc[1]);
+}
 """
 
 last_error = ""
@@ -302,7 +347,8 @@ _loaded: dict[Path, RetargetKernels | None] = {}
 
 def address(array: Any) -> int:
     """The data address of a C-contiguous array (read once; keep the array alive)."""
-    assert array.flags.c_contiguous
+    if not array.flags.c_contiguous:
+        raise ValueError("the kernel needs C-contiguous arrays")
     return int(array.ctypes.data)
 
 
@@ -339,33 +385,29 @@ def _build(path: Path) -> None:
             p.unlink(missing_ok=True)
 
 
+class Block:
+    """The argument block of one kernel call: ``items`` are ints or C-contiguous arrays
+    (their addresses); ``ints`` the int64 block (write an item to change that argument),
+    ``ptr`` what the call takes.  The arrays are kept alive with the block."""
+
+    def __init__(self, *items: Any) -> None:
+        self.keep = [v for v in items if not isinstance(v, int)]
+        self.ints = np.array([v if isinstance(v, int) else address(v) for v in items], dtype=np.int64)
+        self.ptr = ctypes.c_void_p(address(self.ints))
+
+
 class RetargetKernels:
-    """The library's functions, typed (arguments: addresses and numbers)."""
+    """The library's calls, each taking one :class:`Block`'s ``ptr``."""
 
     def __init__(self, path: Path) -> None:
         lib = ctypes.CDLL(os.fspath(path))
-        P, N, D = ctypes.c_void_p, ctypes.c_int64, ctypes.c_double
-        self.pose_step = lib.faced_pose_step
-        self.pose_step.argtypes = [P, N, P, P, P, P]
-        self.pose_step.restype = ctypes.c_int
-        self.frontalise = lib.faced_frontalise
-        self.frontalise.argtypes = [P, N, P, P, P, P]
-        self.frontalise.restype = None
-        self.measure = lib.faced_measure
-        self.measure.argtypes = [P, P, P, N, P, N, P, N, P, P, P, P, N, P, P]
-        self.measure.restype = ctypes.c_int
-        self.depth_add = lib.faced_depth_add
-        self.depth_add.argtypes = [P, N, P, P, P, P, N, P, P]
-        self.depth_add.restype = ctypes.c_int
-        self.inspect = lib.faced_inspect
-        self.inspect.argtypes = [P, P, N, D, D]
-        self.inspect.restype = ctypes.c_int64
-        self.output_map = lib.faced_output_map
-        self.output_map.argtypes = [P, D, P, N, N, P, D, D, P, P, P]
-        self.output_map.restype = None
-        self.one_euro = lib.faced_one_euro
-        self.one_euro.argtypes = [N, P, P, P, P, P, P, N, D, D]
-        self.one_euro.restype = None
+        for name, restype in (("pose_step", ctypes.c_int), ("frontalise", None), ("measure", ctypes.c_int),
+                              ("depth_add", ctypes.c_int), ("inspect", ctypes.c_int64), ("output_map", None),
+                              ("one_euro", None)):
+            fn = getattr(lib, f"faced_{name}_c")
+            fn.argtypes = [ctypes.c_void_p]
+            fn.restype = restype
+            setattr(self, name, fn)
         self.path = path
 
 

@@ -74,7 +74,12 @@ class InputCauses:
         self._has = False            # the kernel's other buffer holds the previous frame
         if self._kern is not None:
             self._buf = (np.zeros((N_LANDMARKS, 2)), np.zeros((N_LANDMARKS, 2)))
-            self._addr = (_kernel.address(self._buf[0]), _kernel.address(self._buf[1]))
+            self._wh = np.zeros(2)
+            self._size: tuple[float, float] | None = None    # the frame size in _wh
+            # one block per buffer holding this frame; its item 1 the other buffer (or 0: none)
+            self._blocks = (_kernel.Block(self._buf[0], self._buf[1], N_LANDMARKS, self._wh),
+                            _kernel.Block(self._buf[1], self._buf[0], N_LANDMARKS, self._wh))
+            self._other = (int(self._blocks[0].ints[1]), int(self._blocks[1].ints[1]))
             self._cur = 0
 
     @property
@@ -94,9 +99,13 @@ class InputCauses:
             return out
         cur = self._cur
         np.copyto(self._buf[cur], pts)
-        w, h = lm.frame_size
-        flags = self._kern.inspect(self._addr[cur], self._addr[1 - cur] if self._has else None, N_LANDMARKS,
-                                   float(w), float(h))
+        size = lm.frame_size
+        if size != self._size:
+            self._wh[:] = size
+            self._size = size
+        block = self._blocks[cur]
+        block.ints[1] = self._other[cur] if self._has else 0
+        flags = self._kern.inspect(block.ptr)
         self._cur, self._has, self._prev = 1 - cur, True, pts
         out = []
         if flags & 2:

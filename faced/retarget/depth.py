@@ -60,9 +60,7 @@ class DepthLearner:
             group[LIPS] |= 1
             group[CHIN] |= 2
             self._kgroup = group
-            a = _kernel.address
-            self._kargs = (a(self.model), a(self._krt), a(self._kkp), a(self._kpts), a(group))
-            self._kacc = (a(self._a), a(self._b))
+            self._kblock = _kernel.Block(self.model, 68, self._krt, self._kkp, self._kpts, group, 0, self._a, self._b)
 
     @property
     def kernel(self) -> bool:
@@ -79,9 +77,8 @@ class DepthLearner:
             self._krt[:9] = r_cam.reshape(9)
             self._krt[9:] = t
             np.copyto(self._kpts, points)
-            model, rt, kp, pts, group = self._kargs
-            skip = (0 if mouth_at_rest else 1) | (0 if jaw_at_rest else 2)
-            if self._kern.depth_add(model, 68, rt, kp, pts, group, skip, *self._kacc):
+            self._kblock.ints[6] = (0 if mouth_at_rest else 1) | (0 if jaw_at_rest else 2)   # groups left out
+            if self._kern.depth_add(self._kblock.ptr):
                 return False
         elif not self._sums(points, r_cam, t, k, mouth_at_rest, jaw_at_rest):
             return False

@@ -61,9 +61,9 @@ class OneEuro:
             self._kowner: np.ndarray | None = None     # the returned array _kx holds
             tau = np.ascontiguousarray(np.broadcast_to(np.asarray(self._tau_d, dtype=float), (n,)))
             self._ktau = tau
-            a = _kernel.address
-            self._kargs = (a(self._kin), a(self._kx), a(self._dx), a(self.beta), a(self.min_cutoff), a(tau),
-                           n if isinstance(self._tau_d, np.ndarray) else 1)
+            self._ksc = np.array([self._tau_min, 1.0])      # tau_min, dt
+            self._kblock = _kernel.Block(n, self._kin, self._kx, self._dx, self.beta, self.min_cutoff, tau,
+                                         n if isinstance(self._tau_d, np.ndarray) else 1, self._ksc)
 
     @property
     def kernel(self) -> bool:
@@ -93,7 +93,8 @@ class OneEuro:
             if prev is not self._kowner:
                 np.copyto(self._kx, prev)
             np.copyto(self._kin, x)
-            self._kern.one_euro(self.n, *self._kargs, self._tau_min, dt)
+            self._ksc[1] = dt
+            self._kern.one_euro(self._kblock.ptr)
             out = self._x = self._kowner = self._kx.copy()
             return out
         if not (good and self._finite):

@@ -165,11 +165,9 @@ class Measurer:
             self._kref = np.ascontiguousarray(self._ref, dtype=complex)
             self._kout = np.zeros(N_MEASURES)
             self._kscale = np.zeros(1)
-            a = _kernel.address
             rigid, pairs, coef, start, pts, pc, down = _KTABLES
-            self._kargs = (a(self._kref), a(rigid), len(rigid), a(pairs), len(pairs), a(coef), N_DIST,
-                           a(start), a(pts), a(pc), a(down), len(start) - 1, a(self._kout), a(self._kscale))
-            self._kzaddr = a(self._kz)
+            self._kblock = _kernel.Block(self._kz, self._kref, rigid, len(rigid), pairs, len(pairs), coef, N_DIST,
+                                         start, pts, pc, down, len(start) - 1, self._kout, self._kscale)
 
     @property
     def kernel(self) -> bool:
@@ -179,7 +177,7 @@ class Measurer:
     def _measure_c(self, z: np.ndarray) -> np.ndarray:
         np.copyto(self._kz, z)
         assert self._kern is not None
-        if self._kern.measure(self._kzaddr, *self._kargs):
+        if self._kern.measure(self._kblock.ptr):
             raise SourceError("degenerate face: all rigid landmarks coincide")
         self.scale = self._kscale.item(0)
         return self._kout.copy()

@@ -58,10 +58,9 @@ class ResultBuilder:
             self._kmat = np.ascontiguousarray(lin.matrix, dtype=float)
             self._kbias = np.ascontiguousarray(np.broadcast_to(lin.bias, (mapping.n,)), dtype=float)
             self._kidx = np.ascontiguousarray(self._map_idx, dtype=np.int64)
-            a = _kernel.address
-            self._kargs = (a(self._kmat), mapping.n, self._kmat.shape[1], a(self._kbias), float(lin.lo),
-                           float(lin.hi), a(self._kidx), a(self._kmapped), a(self._karkit))
-            self._kxa = a(self._kx)
+            self._ksc = np.array([1.0, float(lin.lo), float(lin.hi)])     # strength, lo, hi
+            self._kblock = _kernel.Block(self._kx, self._ksc, self._kmat, mapping.n, self._kmat.shape[1],
+                                         self._kbias, self._kidx, self._kmapped, self._karkit)
 
     @property
     def kernel(self) -> bool:
@@ -85,7 +84,8 @@ class ResultBuilder:
         if lrn is None or lrn.last is None or lrn.method != "learned":
             if self._kern is not None:
                 np.copyto(self._kx, last)
-                self._kern.output_map(self._kxa, strength, *self._kargs)
+                self._ksc[0] = strength
+                self._kern.output_map(self._kblock.ptr)
                 arkit = self._karkit.copy()
                 weights = dict(zip(self._map.names, self._kmapped.tolist()))
             else:

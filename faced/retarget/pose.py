@@ -204,9 +204,10 @@ class PoseSolver:
             self._kb_out = np.zeros(68, dtype=complex)
             self._kb_k: np.ndarray | None = None  # the intrinsics in _kb_kp
             self._kb_last: PoseEstimate | None = None    # the estimate whose r, t are in _kb_io
-            a = _kernel.address
-            self._ka = (a(self._kb_pts), a(self._kb_io), a(self._kb_rt), a(self._kb_obj), a(self._kb_index),
-                        a(self._kb_kp), a(self._kb_depth), a(self._kb_out))
+            B = _kernel.Block
+            self._kb_step = B(self._kb_obj, len(self._index), self._kb_pts, self._kb_index, self._kb_kp, self._kb_io)
+            self._kb_front = B(self._kb_pts, 68, self._kb_kp, self._kb_io, self._kb_depth, self._kb_out)
+            self._kb_front_rt = B(self._kb_pts, 68, self._kb_kp, self._kb_rt, self._kb_depth, self._kb_out)
             self._kb_obj[:] = self._obj_t
             self._kb_depth[:] = self.depth
 
@@ -363,8 +364,7 @@ class PoseSolver:
         kern = self._kern
         assert kern is not None
         np.copyto(self._kb_pts, points)
-        pts, io, _, obj, index, kp, _, _ = self._ka
-        if kern.pose_step(obj, len(self._kb_index), pts, index, kp, io):
+        if kern.pose_step(self._kb_step.ptr):
             return None
         o = self._kb_io.copy()
         r_cam, t = o[:9].reshape(3, 3), o[9:12]
@@ -377,13 +377,13 @@ class PoseSolver:
         kern = self._kern
         if kern is None or est.k is not self._kb_k or points.shape != (68, 2):
             return frontalise_complex(points, est, self.depth)
-        pts, io, rt, _, _, kp, depth, out = self._ka
+        block = self._kb_front
         if est is not self._kb_last:                 # not the pose in _kb_io
             self._kb_rt[:9] = est.r_cam.reshape(9)
             self._kb_rt[9:] = est.t
-            io = rt
+            block = self._kb_front_rt
         np.copyto(self._kb_pts, points)
-        kern.frontalise(pts, 68, kp, io, depth, out)
+        kern.frontalise(block.ptr)
         return self._kb_out.copy()
 
     def reprojection_error(self, points: np.ndarray, pose: PoseEstimate) -> float:

@@ -89,12 +89,11 @@ def test_the_step_refuses_points_behind_the_camera_and_a_turned_away_pose(kern) 
     kp = np.array([640.0, 640.0, 320.0, 240.0])
     pts = np.ascontiguousarray(pose.project(pose.FACE_MODEL, pose.R0, np.array([0.0, 0.0, 600.0]),
                                             pose.camera_matrix(SIZE)))
-    a = _kernel.address
 
     def step(r, t):
         io = np.zeros(15)
         io[:9], io[9:12] = np.ravel(r), t
-        return kern.pose_step(a(obj), len(index), a(pts), a(index), a(kp), a(io)), io
+        return kern.pose_step(_kernel.Block(obj, len(index), pts, index, kp, io).ptr), io
 
     status, io = step(pose.R0, (0.0, 0.0, 600.0))
     assert status == 0 and np.allclose(io[12:], 0.0, atol=1e-9)
@@ -248,3 +247,11 @@ def test_the_mapping_matches_numpy_with_a_fade(kern) -> None:
         assert max(abs(a.weights[k] - v) for k, v in b.weights.items()) < 1e-14
         assert np.array_equal(np.isnan(a.arkit), np.isnan(b.arkit))
         assert np.nanmax(np.abs(a.arkit - b.arkit)) < 1e-14
+
+
+def test_an_argument_block_takes_only_contiguous_arrays() -> None:
+    a = np.zeros((4, 4))
+    block = _kernel.Block(a, 7, a[1])
+    assert block.ints[1] == 7 and block.ints[0] == a.ctypes.data and block.ints[2] == a.ctypes.data + 32
+    with pytest.raises(ValueError, match="C-contiguous"):
+        _kernel.Block(a[:, 1])
