@@ -1,6 +1,7 @@
-"""The retargeting's per-frame geometry as a small C library: the tracked pose's
-Gauss-Newton step and its angles, frontalisation, the face measures, the depth
-learning's sums, the One Euro filter, the input checks and the mapping to ARKit weights, each one foreign call on prepared buffers instead of 10-30 numpy calls.
+"""The retargeting's per-frame arithmetic as a small C library: the tracked pose's
+Gauss-Newton step and its angles, frontalisation, the face measures, the depth learning's
+sums, the One Euro filter, the input checks and the mapping to ARKit weights, each one
+foreign call on prepared buffers instead of 5-30 numpy calls.
 
 Built once per machine by the system's C compiler into faced's cache and loaded with
 :mod:`ctypes`, like :mod:`faced.devices.trackers.ert_c`: the library is
@@ -9,13 +10,15 @@ and the flags; the compiler is ``$CC`` when set, else ``cc``, ``gcc`` or ``clang
 ``PATH``.  :func:`kernels` returns None (and says why in :data:`last_error`) when there is
 neither a built library nor a compiler, when the build fails, or when
 ``FACED_RETARGET_KERNEL=numpy`` is set; the callers (:mod:`.pose`, :mod:`.measures`,
-:mod:`.depth`, :mod:`.filters`, :mod:`.checks`, :mod:`.output`) then run their numpy code, which stays the reference (tests compare the
-two).  The arithmetic is the numpy code's, per element in the same order where numpy's
-is fixed; sums of products (matrix products, which OpenBLAS orders its own way) differ
-in the last bits.  ``-ffp-contract=off`` keeps the compiler from fusing a multiply and
-an add.  Callers prepare each call's arguments once as a :class:`Block` of addresses of buffers
-they own (numpy's ``.ctypes.data`` costs more than the call, and ctypes converts each
-argument: one pointer is the cheapest call) and copy the frame's values into those buffers.
+:mod:`.depth`, :mod:`.filters`, :mod:`.checks`, :mod:`.output`) then run their numpy
+code, which stays the reference (tests/retarget/test_kernel.py compares the two).  The
+arithmetic is the numpy code's, per element in the same order where numpy's is fixed
+(One Euro is bit-identical); sums of products (matrix products, which OpenBLAS orders
+its own way) differ in the last bits.  ``-ffp-contract=off`` keeps the compiler from
+fusing a multiply and an add.  Callers prepare each call's arguments once as a
+:class:`Block` of addresses of buffers they own (numpy's ``.ctypes.data`` costs more
+than the call, and ctypes converts each argument: one pointer is the cheapest call) and
+copy the frame's values into those buffers.  The calls release the GIL.
 """
 
 from __future__ import annotations
@@ -31,7 +34,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["SOURCE", "FLAGS", "Block", "RetargetKernels", "kernels", "library_path", "compiler", "last_error", "address"]
+__all__ = ["SOURCE", "FLAGS", "Block", "RetargetKernels", "kernels", "library_path", "compiler", "last_error",
+           "address"]
 
 FLAGS = ("-O2", "-shared", "-fPIC", "-std=c99", "-ffp-contract=off", "-fno-fast-math")
 
@@ -401,13 +405,21 @@ class RetargetKernels:
 
     def __init__(self, path: Path) -> None:
         lib = ctypes.CDLL(os.fspath(path))
-        for name, restype in (("pose_step", ctypes.c_int), ("frontalise", None), ("measure", ctypes.c_int),
-                              ("depth_add", ctypes.c_int), ("inspect", ctypes.c_int64), ("output_map", None),
-                              ("one_euro", None)):
+
+        def bind(name: str, restype: Any) -> Any:
             fn = getattr(lib, f"faced_{name}_c")
             fn.argtypes = [ctypes.c_void_p]
             fn.restype = restype
-            setattr(self, name, fn)
+            return fn
+
+        i, i64 = ctypes.c_int, ctypes.c_int64
+        self.pose_step = bind("pose_step", i)
+        self.frontalise = bind("frontalise", None)
+        self.measure = bind("measure", i)
+        self.depth_add = bind("depth_add", i)
+        self.inspect = bind("inspect", i64)
+        self.output_map = bind("output_map", None)
+        self.one_euro = bind("one_euro", None)
         self.path = path
 
 

@@ -79,7 +79,7 @@ class ResultBuilder:
             aus_list = last.tolist()    # one conversion for the AUs and the head angles (zip
             yaw, pitch, roll = aus_list[_N:_N + 3]      # with AU_KEYS stops at the AUs)
         lrn = self._learned
-        arkit = self._nan.copy()
+        arkit: np.ndarray | None = None
         weights: dict[str, float] = {}
         if lrn is None or lrn.last is None or lrn.method != "learned":
             if self._kern is not None:
@@ -90,8 +90,11 @@ class ResultBuilder:
                 weights = dict(zip(self._map.names, self._kmapped.tolist()))
             else:
                 mapped = self._map.apply(aus)
+                arkit = self._nan.copy()
                 arkit[self._map_idx] = mapped
                 weights = dict(zip(self._map.names, mapped.tolist()))
+        if arkit is None:
+            arkit = self._nan.copy()
         if lrn is not None and lrn.last is not None:
             scores = lrn.last * strength
             arkit[self._learned_idx] = scores
