@@ -18,7 +18,8 @@ its own way) differ in the last bits.  ``-ffp-contract=off`` keeps the compiler 
 fusing a multiply and an add.  Callers prepare each call's arguments once as a
 :class:`Block` of addresses of buffers they own (numpy's ``.ctypes.data`` costs more
 than the call, and ctypes converts each argument: one pointer is the cheapest call) and
-copy the frame's values into those buffers.  The calls release the GIL.
+copy the frame's values into those buffers.  The calls keep the GIL (:class:`ctypes.PyDLL`): a
+release and reacquire per microsecond call would let another busy thread take it.
 """
 
 from __future__ import annotations
@@ -404,7 +405,7 @@ class RetargetKernels:
     """The library's calls, each taking one :class:`Block`'s ``ptr``."""
 
     def __init__(self, path: Path) -> None:
-        lib = ctypes.CDLL(os.fspath(path))
+        lib = ctypes.PyDLL(os.fspath(path))       # holds the GIL: microseconds, no thread switch
 
         def bind(name: str, restype: Any) -> Any:
             fn = getattr(lib, f"faced_{name}_c")

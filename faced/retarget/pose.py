@@ -192,7 +192,8 @@ class PoseSolver:
         self.initialisations = 0
         # the C kernel (faced.retarget._kernel) for the tracking step and frontalisation:
         # buffers it reads and writes, their addresses read once; None: numpy (_refine)
-        self._kern = _kernel.kernels() if kernel else None
+        in_range = self._index.ndim == 1 and bool(((self._index >= 0) & (self._index < 68)).all())
+        self._kern = _kernel.kernels() if kernel and in_range else None
         if self._kern is not None:
             self._kb_pts = np.zeros((68, 2))
             self._kb_io = np.zeros(15)            # r (9), t (3): the tracked pose; its angles (3)
@@ -275,7 +276,7 @@ class PoseSolver:
         if self._kern is not None and k is not self._kb_k:
             self._kb_kp[:] = (k[0, 0], k[1, 1], k[0, 2], k[1, 2])
             self._kb_k = k
-        if tracked and self._kern is not None:
+        if tracked and self._kern is not None and points.shape == (68, 2):
             est = self._step_c(points, k)
         else:
             img = self._image_points(points)
