@@ -79,6 +79,9 @@ def _variant(clip: Clip, reverse: bool, tracker: str):
         iris[..., 0] = (w - 1) - iris[..., 0]
         ref = ref[:, [names.index(swap_sides(n)) for n in names]]
     dt = np.median(np.diff(clip.t)) if clip.n > 1 else 1 / 30
+    spread = clip.dlib_spread if tracker == "dlib" and len(clip.dlib_spread) == clip.n else None
+    if spread is not None and reverse:
+        spread = spread[:, [0, 2, 1, 3]]           # (brows, eyeL, eyeR, mouth): the eyes swap sides
     frames = []
     for k, i in enumerate(order):
         t = k * dt
@@ -88,8 +91,10 @@ def _variant(clip: Clip, reverse: bool, tracker: str):
         blend = None
         if tracker == "mediapipe" and np.isfinite(clip.blend[i, 0]):
             blend = dict(zip(names, ref[i].tolist()))
+        extra = {"fit_spread": tuple(spread[i].tolist())} if spread is not None and np.isfinite(spread[i]).all() else {}
         frames.append((t, Landmarks(pts[i].astype(float), float(conf[i]), clip.size, t,
-                                    iris=iris[i] if tracker == "mediapipe" else None, blendshapes=blend)))
+                                    iris=iris[i] if tracker == "mediapipe" else None, blendshapes=blend,
+                                    extra=extra)))
     return frames, ref[order]
 
 
@@ -142,7 +147,8 @@ def summarise(m: dict[str, dict[str, float]]) -> dict[str, float]:
     smiles = any(m[c]["ref_max"] > 0.5 for c in ("mouthSmileLeft", "mouthSmileRight") if c in m)
     return {"mae": float(np.mean(mae)) if mae else float("nan"), "fp_max": fp.get(worst, 0.0), "fp_worst": worst,
             "smile_r": float(np.nanmean(smile)) if smile and smiles else float("nan"),
-            "jaw_r": m.get("jawOpen", {}).get("r", float("nan"))}
+            "jaw_r": m.get("jawOpen", {}).get("r", float("nan")),
+            "jaw_mae": m.get("jawOpen", {}).get("mae", float("nan")), "jaw_fp": m.get("jawOpen", {}).get("fp", 0.0)}
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -160,7 +166,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"\nfrom {SKIP_S:g} s in; MAE over {len(CHANNELS) - len(FP_ONLY)} channels (eyeWide: FP only); "
           "FP = ours > 0.3 while MediaPipe < 0.1")
     print(f"{'clip':<22s} {'config':<10s} {'frames':>6s} {'MAE':>6s} {'FPmax':>6s} {'worst FP':<16s} "
-          f"{'smile r':>7s} {'jaw r':>6s}  counters")
+          f"{'smile r':>7s} {'jaw r':>6s} {'jawMAE':>6s} {'jawFP':>6s}  counters")
     all_times: dict[str, list[float]] = {}
     for clip in clips:
         faces = int(np.isfinite(clip.blend[:, 0]).sum())
@@ -179,7 +185,8 @@ def main(argv: list[str] | None = None) -> None:
                 s = summarise(m)
                 bad = {k: v for k, v in counters.items() if k not in ("frames", "faces") and v}
                 print(f"{label:<22s} {config:<10s} {clip.n:6d} {s['mae']:6.3f} {s['fp_max']:6.1%} "
-                      f"{s['fp_worst']:<16s} {s['smile_r']:7.2f} {s['jaw_r']:6.2f}  {bad}")
+                      f"{s['fp_worst']:<16s} {s['smile_r']:7.2f} {s['jaw_r']:6.2f} {s['jaw_mae']:6.3f} "
+                      f"{s['jaw_fp']:6.1%}  {bad}")
                 if verbose:
                     for ch, v in m.items():
                         print(f"      {ch:<18s} r {v['r']:6.2f}  MAE {v['mae']:.3f}  FP {v['fp']:6.1%}  "

@@ -364,13 +364,14 @@ class NaturalNeighbours:
 
     def _grid_query(self, t: _Tables) -> Callable[[float, float], np.ndarray]:
         """A table lookup and a bilinear blend: plain floats for the cell arithmetic and
-        one small dot with the cell's (4, n) coefficients (a per-thread buffer holds the
-        four factors, so concurrent queries do not share it)."""
+        one small dot of the four factors with the cell's (4, n) coefficients (a
+        per-thread buffer holds the factors, so concurrent queries do not share it)."""
         (x0, y0, x1, y1), (sx, sy, last) = self.bounds, self._grid_scale
         top = last - 1
-        cells = list(t.grid if t.grid is not None else ())   # views, one per cell
         near = t.near or {}
-        refine = [c in near for c in range(len(cells))]
+        cells = list(t.grid if t.grid is not None else ())   # views, one per cell
+        # per cell: its coefficients, or None where the query is refined near a site
+        plain = [None if c in near else cell for c, cell in enumerate(cells)]
         clamped, refined = self._clamped, self._refined
         local = threading.local()                       # per thread: the four factors
 
@@ -389,7 +390,6 @@ class NaturalNeighbours:
                 r = top
             fx = u - c
             fy = v - r
-            cell = r * last + c
             try:
                 buf, factors = local.factors
             except AttributeError:
@@ -399,8 +399,12 @@ class NaturalNeighbours:
             buf[1] = fx
             buf[2] = fy
             buf[3] = fx * fy
-            w: np.ndarray = factors.dot(cells[cell])
-            return refined(t, near[cell], x, y, w) if refine[cell] else w
+            cell = r * last + c
+            coef = plain[cell]
+            if coef is not None:
+                out: np.ndarray = factors.dot(coef)
+                return out
+            return refined(t, near[cell], x, y, factors.dot(cells[cell]))
         return query
 
     def _refined(self, t: _Tables, near: tuple[int, ...], x: float, y: float, w: np.ndarray) -> np.ndarray:

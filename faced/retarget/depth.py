@@ -22,7 +22,7 @@ import numpy as np
 
 from faced.retarget import _kernel
 
-__all__ = ["DepthLearner", "LEARNED", "LIPS", "CHIN"]
+__all__ = ["DepthLearner", "LEARNED", "LIPS", "CHIN", "LIDS"]
 
 
 #: Points whose depth is learned: the chin, brows, nose, eyes and lips (points on the face).
@@ -32,6 +32,13 @@ __all__ = ["DepthLearner", "LEARNED", "LIPS", "CHIN"]
 LEARNED = np.r_[8, np.arange(17, 68)]
 LIPS = np.arange(48, 68)
 CHIN = np.array([8])
+#: The eyelid points learn only from the residual along the head's own horizontal axis: a lid
+#: opens and closes along the head's vertical, and the model's x, y are the person's template,
+#: which may hold a closed or narrowed lid (a crying start).  At a pitched head the whole
+#: residual made the fit move the lid points in depth to explain the open lid it saw, and the
+#: frontalised aperture shrank by up to half (py-feat's wolfgang, frames 180-460: 0.10-0.24 of
+#: the eye width against 0.24-0.37 in the image; docs/fidelity.md round 4).
+LIDS = np.array([37, 38, 40, 41, 43, 44, 46, 47])
 
 
 class DepthLearner:
@@ -70,6 +77,7 @@ class DepthLearner:
             mouth_at_rest: bool = True, jaw_at_rest: bool = True) -> bool:
         """One frame: pixel landmarks (68, 2) and the pose solved against :attr:`model`.
         True when the model changed (set it on the pose solver)."""
+        lid_a, lid_b = self._a[LIDS], self._b[LIDS]          # copies: the lids' sums are redone below
         if self._kern is not None:
             if k is not self._kk:
                 self._kkp[:] = (k[0, 0], k[1, 1], k[0, 2], k[1, 2])
@@ -82,6 +90,7 @@ class DepthLearner:
                 return False
         elif not self._sums(points, r_cam, t, k, mouth_at_rest, jaw_at_rest):
             return False
+        self._lid_sums(points, r_cam, t, k, lid_a, lid_b)
         self._frames += 1
         if self._frames % self._every:
             return False
@@ -129,3 +138,18 @@ class DepthLearner:
         self._a += a
         self._b += b
         return True
+
+    def _lid_sums(self, points: np.ndarray, r_cam: np.ndarray, t: np.ndarray, k: np.ndarray,
+                  lid_a: np.ndarray, lid_b: np.ndarray) -> None:
+        """The eyelids' sums as before this frame (``lid_a``, ``lid_b``) plus this frame's
+        along the head's horizontal axis in the image only (:data:`LIDS`)."""
+        p = self.model[LIDS] @ r_cam.T + t
+        pz = p[:, 2:]
+        f = k.diagonal()[:2]
+        res = points[LIDS] - (f * p[:, :2] / pz + k[:2, 2])
+        ez = r_cam[:, 2]
+        jac = (ez[:2] * pz - p[:, :2] * ez[2]) * f / (pz * pz)
+        e = r_cam[:2, 0] / max(float(np.hypot(r_cam[0, 0], r_cam[1, 0])), 1e-9)   # the head's x in the image
+        j, r = jac @ e, res @ e
+        self._a[LIDS] = lid_a + j * j
+        self._b[LIDS] = lid_b + r * j

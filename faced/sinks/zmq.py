@@ -49,6 +49,7 @@ class ZmqSink(Sink):
         self._sock: zmq.Socket[bytes] = ctx.socket(zmq.PUB)
         self._sock.setsockopt(zmq.SNDHWM, self.options.hwm)
         self._sock.setsockopt(zmq.LINGER, 0)
+        self._raw_send = super(type(self._sock), self._sock).send
         self._domain = f"faced-sink-{self.name}-{id(self)}"
         o = self.options
         setting = f"sinks.{self.name}"
@@ -82,14 +83,16 @@ class ZmqSink(Sink):
         return self._send_parts(frames.encode_frame(frame, self.options.include_extra))
 
     def _send_parts(self, parts: list[bytes]) -> bool:
-        # two plain sends (pyzmq's send_multipart adds checks per part); a PUB socket
-        # drops a whole message at the high-water mark, so the second part never blocks
-        sock = self._sock
+        # two plain sends (pyzmq's send_multipart adds checks per part) through the
+        # compiled socket's own send (pyzmq's Python-level send only adds the DRAFT
+        # routing_id/group arguments); a PUB socket drops a whole message at the
+        # high-water mark, so the second part never blocks
+        send = self._raw_send
         try:
-            sock.send(parts[0], self._flags_more)
+            send(parts[0], self._flags_more)
         except self._zmq.Again:
             return False
-        sock.send(parts[1], self._flags_last)
+        send(parts[1], self._flags_last)
         return True
 
     def _prepare_status(self, status: dict[str, Any]) -> Any:
