@@ -363,9 +363,8 @@ class NaturalNeighbours:
         return np.ascontiguousarray(coef.reshape((n_nodes - 1) * (n_nodes - 1), 4, -1))
 
     def _grid_query(self, t: _Tables) -> Callable[[float, float], np.ndarray]:
-        """A table lookup and a bilinear blend: plain floats for the cell arithmetic and
-        one small dot of the four factors with the cell's (4, n) coefficients (a
-        per-thread buffer holds the factors, so concurrent queries do not share it)."""
+        """A table lookup and a bilinear blend: plain floats for the cell arithmetic, one small
+        dot of the four factors (a per-thread buffer) with the cell's (4, n) coefficients."""
         (x0, y0, x1, y1), (sx, sy, last) = self.bounds, self._grid_scale
         top = last - 1
         near = t.near or {}
@@ -376,8 +375,7 @@ class NaturalNeighbours:
         local = threading.local()                       # per thread: the four factors
 
         def query(x: float, y: float) -> np.ndarray:
-            x = float(x)
-            y = float(y)
+            x, y = float(x), float(y)
             if not (x0 <= x <= x1 and y0 <= y <= y1):
                 x, y = clamped(x, y)
             u = (x - x0) * sx
@@ -388,8 +386,7 @@ class NaturalNeighbours:
                 c = top
             if r > top:
                 r = top
-            fx = u - c
-            fy = v - r
+            fx, fy = u - c, v - r
             try:
                 buf, factors = local.factors
             except AttributeError:
