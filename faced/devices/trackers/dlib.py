@@ -25,6 +25,11 @@ Tracking strategy (detection costs ~10x a fit):
   row drop the face.  So a face whose previous fit was good is never dropped on one
   frame (only a flat box, a fit outside the frame, or repeated failed checks drop it).
   ``verify_every`` (0, off) adds a timer on top for those who want one.
+* **A fit-quality cue** (``mirror_fit = "check"``, :mod:`.mirror_fit`): on one tracked
+  frame in ``mirror_every`` (every frame while the last mouth value is above
+  ``spread_alert``) the model also fits the mirrored crop; the two fits' per-region
+  disagreement goes to ``extra["fit_spread"]`` (the retargeting holds a mouth the model
+  cannot explain: a hand over it).  The landmarks stay the single fit's.
 * Several faces: the largest is followed; ``stats.several_faces`` counts the detections
   that saw more than one, and ``extra["faces"]`` says how many.
 
@@ -94,9 +99,9 @@ class DlibOptions:
         "check", "also fit the mirrored crop: check (the two fits' per-region disagreement goes to "
                  "extra['fit_spread'], the retargeting holds a mouth the model cannot explain; the "
                  "landmarks stay the single fit's), average (the landmarks are the two fits' mean), off")
-    mirror_every: int = opt(4, "the mirrored fit runs on one tracked frame in this many (its cue is a "
+    mirror_every: int = opt(8, "the mirrored fit runs on one tracked frame in this many (its cue is a "
                                 "median over several samples; each costs a fit) ...", min=1, max=100)
-    spread_alert: float = opt(0.005, "... and on every frame while the last mouth fit_spread is above this "
+    spread_alert: float = opt(0.0075, "... and on every frame while the last mouth fit_spread is above this "
                                      "(eye distances)", min=0.0, max=1.0)
     spread_floor_px: float = opt(0.8, "the mirrored fits' disagreement (fit-image pixels) that whole-pixel "
                                       "points show on a face the model explains; subtracted from fit_spread",
