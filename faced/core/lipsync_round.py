@@ -23,6 +23,8 @@ left alone, so the cue never puckers a closed or an open mouth.
 
 from __future__ import annotations
 
+import cmath
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -172,26 +174,34 @@ def _lpc(r: np.ndarray, order: int) -> np.ndarray:
     return a
 
 
+def _f2_band(n: int, rate: float, vocal_tract: float) -> tuple[int, float, np.ndarray]:
+    """For an ``n``-point spectrum: the last bin of the band below 4 kHz x the factor,
+    the band-limited signal's rate and the pre-emphasis (0.97) as a power weighting."""
+    k = min(n // 2, max(F2_ORDER + 2, int(F2_BAND_HZ * vocal_tract / rate * n)))
+    pre = 1.0 + 0.97 ** 2 - 2.0 * 0.97 * np.cos(2.0 * np.pi * np.arange(k + 1) / n)
+    return k, 2.0 * k * rate / n, pre
+
+
 def formant_f2(windows: np.ndarray, rate: float, vocal_tract: float = 1.0) -> np.ndarray:
     """The second formant (Hz / vocal-tract factor) of each window (rows of
-    ``windows``): linear prediction (order 10, pre-emphasis 0.97, Hamming) of the band
-    below 4 kHz x the factor (the autocorrelation of the band-limited power spectrum,
-    which keeps white noise above the formants out), F2 the second lowest resonance
-    above 200 Hz x the factor with a bandwidth under 600 Hz.  NaN where there is none
-    (silence, noise)."""
+    ``windows``): linear prediction (order 10) of the band below 4 kHz x the factor,
+    from the same Hann-windowed spectrum as :func:`rounding_hz` (the autocorrelation of
+    its band-limited power spectrum, pre-emphasised by 0.97, which keeps white noise
+    above the formants out), F2 the second lowest resonance above 200 Hz x the factor
+    with a bandwidth under 600 Hz.  NaN where there is none (silence, noise)."""
     w = np.atleast_2d(np.asarray(windows, dtype=float))
-    t, n = w.shape
-    x = np.empty_like(w)
-    x[:, 0] = w[:, 0]
-    x[:, 1:] = w[:, 1:] - 0.97 * w[:, :-1]
-    x *= np.hamming(n)
-    nfft = 1 << max(4, (n - 1).bit_length())     # >= n: the wrap-around lies far beyond the 10 lags used
-    k = min(nfft // 2, max(F2_ORDER + 2, int(F2_BAND_HZ * vocal_tract / rate * nfft)))
-    spec = np.fft.rfft(x, nfft, axis=1)[:, : k + 1]
-    r = np.fft.irfft(spec.real ** 2 + spec.imag ** 2, axis=1)[:, : F2_ORDER + 1]
-    rate2 = 2.0 * k * rate / nfft                          # the band-limited signal's rate
+    n = w.shape[1]
+    spec = np.fft.rfft((w - w.mean(axis=1, keepdims=True)) * np.hanning(n), axis=1)
+    return _f2_of_spectra(spec, n, rate, vocal_tract)
+
+
+def _f2_of_spectra(spec: np.ndarray, n: int, rate: float, vocal_tract: float) -> np.ndarray:
+    k, rate2, pre = _f2_band(n, rate, vocal_tract)
+    s = spec[:, : k + 1]
+    # the wrap-around of an n-point spectrum's autocorrelation lies far beyond the 10 lags used
+    r = np.fft.irfft((s.real ** 2 + s.imag ** 2) * pre, axis=1)[:, : F2_ORDER + 1]
     ok = r[:, 0] > 1e-12
-    out = np.full(t, np.nan)
+    out = np.full(s.shape[0], np.nan)
     if not ok.any():
         return out
     a = _lpc(r[ok], F2_ORDER)
@@ -234,9 +244,7 @@ class RoundingCue:
         self._vt = -1.0
         self._sel = np.zeros(0, dtype=np.intp)
         self._f = np.zeros(0)
-        self._f2_vt, self._nfft, self._k, self._rate2 = -1.0, 0, 0, 0.0
-        self._pre = np.zeros(n)
-        self._hamming = np.hamming(n)
+        self._k, self._rate2, self._pre = 0, 0.0, np.zeros(0)
         self._comp = np.eye(F2_ORDER, k=-1)
 
     def feed(self, block: np.ndarray) -> None:
@@ -259,34 +267,34 @@ class RoundingCue:
         return self._buf[self._pos: self._pos + self._n]
 
     def hz(self, vocal_tract: float = 1.0) -> float:
+        """:func:`rounding_hz` of the newest window."""
+        return self.measure(vocal_tract, False)[0]
+
+    def f2(self, vocal_tract: float = 1.0) -> float:
+        """:func:`formant_f2` of the newest window (NaN: none found)."""
+        return self.measure(vocal_tract, True)[1]
+
+    def measure(self, vocal_tract: float = 1.0, formant: bool = True) -> tuple[float, float]:
+        """(:meth:`hz`, :meth:`f2`) of the newest window from one FFT (``formant``
+        False: F2 not computed, NaN), with the window, the bands and the recursion for
+        one row kept."""
         if vocal_tract != self._vt:
             self._sel, self._f = _band(self._n, self.rate, vocal_tract)
+            self._k, self._rate2, self._pre = _f2_band(self._n, self.rate, vocal_tract)
             self._vt = vocal_tract
         b = self.window()
-        spec = np.fft.rfft((b - b.mean()) * self._hann)[self._sel]
+        full = np.fft.rfft((b - b.mean()) * self._hann)
+        spec = full[self._sel]
         lv = np.log10(spec.real * spec.real + spec.imag * spec.imag + 1e-20)
         lv -= lv.min()
         tot = float(lv.sum())
-        return float(lv @ self._f) / tot if tot > 1e-9 else 0.5 * float(self._f[0] + self._f[-1])
-
-    def f2(self, vocal_tract: float = 1.0) -> float:
-        """:func:`formant_f2` of the newest window (NaN: none found), with the window,
-        the FFT size and the recursion for one row kept (0.1 ms, not 1.5)."""
-        n = self._n
-        if vocal_tract != self._f2_vt:
-            self._nfft = nfft = 1 << max(4, (n - 1).bit_length())
-            self._k = min(nfft // 2, max(F2_ORDER + 2, int(F2_BAND_HZ * vocal_tract / self.rate * nfft)))
-            self._rate2 = 2.0 * self._k * self.rate / nfft
-            self._f2_vt = vocal_tract
-        b = self.window()
-        x = self._pre
-        x[0] = b[0]
-        np.subtract(b[1:], 0.97 * b[:-1], out=x[1:])
-        x *= self._hamming
-        spec = np.fft.rfft(x, self._nfft)[: self._k + 1]
-        r = np.fft.irfft(spec.real * spec.real + spec.imag * spec.imag)[: F2_ORDER + 1].tolist()
+        hz = float(lv @ self._f) / tot if tot > 1e-9 else 0.5 * float(self._f[0] + self._f[-1])
+        if not formant:
+            return hz, float("nan")
+        s = full[: self._k + 1]
+        r = np.fft.irfft((s.real * s.real + s.imag * s.imag) * self._pre)[: F2_ORDER + 1].tolist()
         if r[0] <= 1e-12:
-            return float("nan")
+            return hz, float("nan")
         a = [1.0] + [0.0] * F2_ORDER                         # Levinson-Durbin on floats
         e = r[0] * 1.0001 + 1e-30
         for i in range(1, F2_ORDER + 1):
@@ -297,7 +305,12 @@ class RoundingCue:
         comp = self._comp
         comp[0, :] = a[1:]
         np.negative(comp[0], out=comp[0])
-        return float(_pick_f2(np.linalg.eigvals(comp)[None, :], self._rate2, vocal_tract)[0])
+        # the roots' resonances (as _pick_f2, on floats: ten roots)
+        r2, lo = self._rate2, 200.0 * vocal_tract
+        found = sorted(f for f, bw in ((cmath.phase(z) * r2 / (2.0 * math.pi), -math.log(max(abs(z), 1e-12)) * r2
+                                       / math.pi) for z in np.linalg.eigvals(comp).tolist()
+                                      if z.imag > 0 and abs(z) < 1.0) if bw < F2_MAX_BW_HZ and f > lo)
+        return hz, found[1] / vocal_tract if len(found) > 1 else float("nan")
 
 
 def apply_rounding(mix: np.ndarray, cue: np.ndarray | float, params: RoundParams | None = None) -> np.ndarray:

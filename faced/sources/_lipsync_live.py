@@ -150,10 +150,11 @@ class LiveLipsync:
         rd = 0.0
         if self._rounding is not None:
             self._rounding.feed(samples)
-            if f.voice:                 # at most every 15 ms of audio (a 25 ms window)
-                if f.t - self._rd_t >= 0.015:
+            if f.voice:                 # at most every 20 ms of audio (a 25 ms window; offline 1/60 s)
+                if f.t - self._rd_t >= 0.02:
                     vt, rp = self.analyser.params.vocal_tract, self.options.rounding
-                    self._rd = rp.cue1(self._rounding.hz(vt), self._rounding.f2(vt) if rp.formant_share else None)
+                    hz, f2 = self._rounding.measure(vt, rp.formant_share > 0.0)
+                    self._rd = rp.cue1(hz, f2 if rp.formant_share > 0.0 else None)
                     self._rd_t = f.t
                 rd = self._rd
         self._history.append((f.t, jaw, self._speechlike.update(f.t, f.level_db, f.voice), f.level_db, f.voice,
