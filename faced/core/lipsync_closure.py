@@ -18,6 +18,11 @@ recogniser hears a consonant whose lips are visibly apart (FF, TH, SS, CH, RR), 
 too, so the lips also close (partly) on those; docs/lipsync.md gives the measured
 specificity.  With the cue on, :func:`coart_for` turns off the coarticulation rules that
 guessed closures from the recogniser's silences.
+
+Two more rules from the same levels: :func:`veto_factor` scales a p/b/m the recogniser
+hears on a vowel's nucleus (within ``veto_db`` of the local peak) down, and
+:func:`onset_closure` closes the lips over the ``onset_ms`` before voice starts after
+a pause (the closure of a phrase-initial p/b is silent, so no dip shows it).
 """
 
 from __future__ import annotations

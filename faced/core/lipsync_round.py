@@ -10,10 +10,16 @@ spread ones).  On the benchmark's phonemes this separates rounded from spread be
 than the old band ratio (energy 250-1500 Hz over 1500-3500 Hz, in dB; AUC 0.89-0.96
 against 0.86-0.96, and it no longer fails for the female voices), and better than
 PocketSphinx's phones alone (0.85 for en-us), which often take one for the other.
+:func:`formant_f2` measures the second formant itself (linear prediction of the same
+spectrum's band below 4 kHz), which separates them better still on clean speech (AUC
+1.00 for espeak-ng's male voices) but worse in white noise; the cue mixes the two.
 
-:func:`rounding_hz` measures windows; :class:`RoundingCue` the window ending with the
-newest block (live); :func:`rounding_track` every output frame of a recording.
-``cue = clamp((spread_hz - hz) / (spread_hz - round_hz))``.  :func:`apply_rounding`
+:func:`rounding_hz` and :func:`formant_f2` measure windows; :class:`RoundingCue` the
+window ending with the newest block (live); :func:`rounding_track` and
+:func:`formant_track` every output frame of a recording.  ``cue = (1 - s) x
+clamp((spread_hz - hz) / (spread_hz - round_hz)) + s x clamp((f2_spread_hz - f2) /
+(f2_spread_hz - f2_round_hz))``, ``s = formant_share`` (the centroid alone where F2 is
+NaN).  :func:`apply_rounding`
 moves the recogniser's vowel weight between the spread visemes (ih, E) and the rounded
 ones (ou, oh): the rounded share becomes ``(1 - w) x the recogniser's + w x cue``, with
 ``w = weight x (1 - certainty x (1 - |2 cue - 1|))``: a cue near its middle (a vowel
