@@ -114,6 +114,12 @@ def test_the_cue_moves_vowel_weight_between_spread_and_rounded_only():
         assert np.allclose(rounding_row(mix[i], [1.0, 0.0, 1.0, 1.0][i], p), out[i])
     assert np.array_equal(apply_rounding(mix, 1.0, RoundParams(enabled=False)), mix)
     assert p.cue([2000.0, 1850.0, 1700.0]) == pytest.approx([0.0, 0.5, 1.0])
+    f = RoundParams(formant_share=0.7)                   # F2 1600 Hz and above: spread, 1200 and below: rounded
+    assert f.cue([1850.0, 1850.0, 1850.0], [1000.0, 2000.0, np.nan]) == pytest.approx([0.85, 0.15, 0.5])
+    assert f.cue1(1850.0, 1000.0) == pytest.approx(0.85) and f.cue1(1850.0, float("nan")) == pytest.approx(0.5)
+    assert RoundParams(formant_share=0.0).cue([1850.0], [1000.0]) == pytest.approx([0.5])
+    with pytest.raises(ConfigError, match="f2_round_hz"):
+        RoundParams(f2_spread_hz=1200.0, f2_round_hz=1600.0)
     assert p.applies(1.2) and not RoundParams(enabled=False).applies(1.0)
     assert not RoundParams(max_vocal_tract=1.1).applies(1.2)
     band = rounding_hz(np.zeros(600), 24000)[0]                # silence: the middle, no evidence
