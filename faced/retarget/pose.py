@@ -192,7 +192,8 @@ class PoseSolver:
         self.initialisations = 0
         # the C kernel (faced.retarget._kernel) for the tracking step and frontalisation:
         # buffers it reads and writes, their addresses read once; None: numpy (_refine)
-        self._kern = _kernel.kernels() if kernel else None
+        in_range = self._index.ndim == 1 and bool(((self._index >= 0) & (self._index < 68)).all())
+        self._kern = _kernel.kernels() if kernel and in_range else None
         if self._kern is not None:
             self._kb_pts = np.zeros((68, 2))
             self._kb_io = np.zeros(15)            # r (9), t (3): the tracked pose; its angles (3)
@@ -204,9 +205,10 @@ class PoseSolver:
             self._kb_out = np.zeros(68, dtype=complex)
             self._kb_k: np.ndarray | None = None  # the intrinsics in _kb_kp
             self._kb_last: PoseEstimate | None = None    # the estimate whose r, t are in _kb_io
-            a = _kernel.address
-            self._ka = (a(self._kb_pts), a(self._kb_io), a(self._kb_rt), a(self._kb_obj), a(self._kb_index),
-                        a(self._kb_kp), a(self._kb_depth), a(self._kb_out))
+            B = _kernel.Block
+            self._kb_step = B(self._kb_obj, len(self._index), self._kb_pts, self._kb_index, self._kb_kp, self._kb_io)
+            self._kb_front = B(self._kb_pts, 68, self._kb_kp, self._kb_io, self._kb_depth, self._kb_out)
+            self._kb_front_rt = B(self._kb_pts, 68, self._kb_kp, self._kb_rt, self._kb_depth, self._kb_out)
             self._kb_obj[:] = self._obj_t
             self._kb_depth[:] = self.depth
 
@@ -274,7 +276,7 @@ class PoseSolver:
         if self._kern is not None and k is not self._kb_k:
             self._kb_kp[:] = (k[0, 0], k[1, 1], k[0, 2], k[1, 2])
             self._kb_k = k
-        if tracked and self._kern is not None:
+        if tracked and self._kern is not None and points.shape == (68, 2):
             est = self._step_c(points, k)
         else:
             img = self._image_points(points)
@@ -363,8 +365,7 @@ class PoseSolver:
         kern = self._kern
         assert kern is not None
         np.copyto(self._kb_pts, points)
-        pts, io, _, obj, index, kp, _, _ = self._ka
-        if kern.pose_step(obj, len(self._kb_index), pts, index, kp, io):
+        if kern.pose_step(self._kb_step.ptr):
             return None
         o = self._kb_io.copy()
         r_cam, t = o[:9].reshape(3, 3), o[9:12]
@@ -377,13 +378,13 @@ class PoseSolver:
         kern = self._kern
         if kern is None or est.k is not self._kb_k or points.shape != (68, 2):
             return frontalise_complex(points, est, self.depth)
-        pts, io, rt, _, _, kp, depth, out = self._ka
+        block = self._kb_front
         if est is not self._kb_last:                 # not the pose in _kb_io
             self._kb_rt[:9] = est.r_cam.reshape(9)
             self._kb_rt[9:] = est.t
-            io = rt
+            block = self._kb_front_rt
         np.copyto(self._kb_pts, points)
-        kern.frontalise(pts, 68, kp, io, depth, out)
+        kern.frontalise(block.ptr)
         return self._kb_out.copy()
 
     def reprojection_error(self, points: np.ndarray, pose: PoseEstimate) -> float:
