@@ -11,7 +11,8 @@ real frames of a man talking), replayed through one :class:`Retargeter` in a loo
 mapping, result), then each stage alone on the same frames.  ``faced process`` is timed
 as a real process over the whole video (decoding, tracking, start-up included).
 
-``--against TREE`` (another checkout of faced, e.g. ``git worktree add /tmp/old <commit>``)
+``--against TREE`` (another checkout of faced, e.g. ``git worktree add /tmp/old <commit>``;
+``numpy``: this checkout with its C kernel off, ``FACED_RETARGET_KERNEL=numpy``)
 times the same ``update()`` replay with that tree's code and this one's in the same run:
 each in its own process (``PYTHONPATH=TREE``), alternating, five rounds each, so both see
 the same load on a shared machine.  ``--instructions`` also counts the machine
@@ -149,10 +150,18 @@ def _worker(npz: str, passes: int) -> None:
         print(f"{v:.3f}")
 
 
+def _tree_env(tree: str, here: str) -> dict[str, str]:
+    """A worker's environment: faced from ``tree`` (bench from here); ``tree`` "numpy" is
+    this checkout with the C kernel off (FACED_RETARGET_KERNEL=numpy)."""
+    import os
+    if tree == "numpy":
+        return dict(os.environ, PYTHONPATH=here, FACED_RETARGET_KERNEL="numpy", PYTHONHASHSEED="0")
+    return dict(os.environ, PYTHONPATH=tree + os.pathsep + here, PYTHONHASHSEED="0")
+
+
 def time_against(lms, tree: str, passes: int, rounds: int = 5) -> tuple[dict[str, list[float]], dict[str, list[float]]]:
     """update() samples (us) for ``tree`` and for this checkout, alternating processes:
     (before the adaptive rest's window is full, once it is full)."""
-    import os
     import re
     here = str(Path(__file__).resolve().parents[1])
     out: dict[str, list[float]] = {tree: [], here: []}
@@ -163,11 +172,11 @@ def time_against(lms, tree: str, passes: int, rounds: int = 5) -> tuple[dict[str
                  size=np.array(lms[0].frame_size))
         for _ in range(rounds):
             for t in (tree, here):
-                env = dict(os.environ, PYTHONPATH=t + os.pathsep + here)   # faced from t, bench from here
+                env = _tree_env(t, here)
                 proc = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--worker", npz, str(passes)],
                                       capture_output=True, text=True, env=env, cwd=d)
                 assert proc.returncode == 0, proc.stderr
-                assert f"tree {Path(t).resolve()}" in proc.stderr, (t, proc.stderr)   # that tree's code ran
+                assert f"tree {Path(here if t == 'numpy' else t).resolve()}" in proc.stderr, (t, proc.stderr)
                 got = [float(v) for v in proc.stdout.split()]
                 k = int(re.search(r"full (\d+)", proc.stderr).group(1))     # type: ignore[union-attr]
                 out[t] += got[:k]
@@ -179,7 +188,6 @@ def count_instructions(lms, trees: list[str]) -> dict[str, float]:
     """Machine instructions per update() for each tree, counted by valgrind's callgrind
     (deterministic: the same on a loaded machine): the worker's replay with 4 passes less
     the one with 1 pass, over 3 x len(lms) updates.  {} when valgrind is not installed."""
-    import os
     import re
     import shutil
     if shutil.which("valgrind") is None:
@@ -191,7 +199,7 @@ def count_instructions(lms, trees: list[str]) -> dict[str, float]:
         np.savez(npz, points=np.array([lm.points for lm in lms]), conf=np.array([lm.confidence for lm in lms]),
                  size=np.array(lms[0].frame_size))
         for t in trees:
-            env = dict(os.environ, PYTHONPATH=t + os.pathsep + here, PYTHONHASHSEED="0")
+            env = _tree_env(t, here)
             counts = []
             for passes in (1, 4):
                 proc = subprocess.run(["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null",
