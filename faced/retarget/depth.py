@@ -18,6 +18,8 @@ of :mod:`._kernel` when it is built (``kernel=False``: numpy only).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from faced.retarget import _kernel
@@ -57,6 +59,10 @@ class DepthLearner:
         self._max_step = max_step_mm
         self._max_offset = max_offset_mm
         self.updates = 0
+        #: the eyelids' sums kept apart and their model points, homogeneous (_lid_sums)
+        self._lid_a = np.zeros(len(LIDS))
+        self._lid_b = np.zeros(len(LIDS))
+        self._lid_h = np.hstack([self.model[LIDS], np.ones((len(LIDS), 1))])
         self._kern = _kernel.kernels() if kernel else None
         if self._kern is not None:      # the C kernel's buffers, their addresses read once
             self._kpts = np.zeros((68, 2))
@@ -77,7 +83,6 @@ class DepthLearner:
             mouth_at_rest: bool = True, jaw_at_rest: bool = True) -> bool:
         """One frame: pixel landmarks (68, 2) and the pose solved against :attr:`model`.
         True when the model changed (set it on the pose solver)."""
-        lid_a, lid_b = self._a[LIDS], self._b[LIDS]          # copies: the lids' sums are redone below
         if self._kern is not None:
             if k is not self._kk:
                 self._kkp[:] = (k[0, 0], k[1, 1], k[0, 2], k[1, 2])
@@ -90,10 +95,14 @@ class DepthLearner:
                 return False
         elif not self._sums(points, r_cam, t, k, mouth_at_rest, jaw_at_rest):
             return False
-        self._lid_sums(points, r_cam, t, k, lid_a, lid_b)
+        self._lid_sums(points, r_cam, t, k)
         self._frames += 1
         if self._frames % self._every:
             return False
+        self._a[LIDS] = self._lid_a                          # the lids' own sums (_lid_sums)
+        self._b[LIDS] = self._lid_b
+        self._lid_a[:] = 0.0
+        self._lid_b[:] = 0.0
         dz = np.zeros(68)
         dz[LEARNED] = self._step * self._b[LEARNED] / (self._a[LEARNED] + self._damping)
         np.clip(dz, -self._max_step, self._max_step, out=dz)
@@ -103,6 +112,7 @@ class DepthLearner:
         if np.abs(z - self.model[:, 2]).max() < 0.05:
             return False
         self.model[:, 2] = z
+        self._lid_h[:, 2] = z[LIDS]
         self.updates += 1
         return True
 
@@ -139,17 +149,24 @@ class DepthLearner:
         self._b += b
         return True
 
-    def _lid_sums(self, points: np.ndarray, r_cam: np.ndarray, t: np.ndarray, k: np.ndarray,
-                  lid_a: np.ndarray, lid_b: np.ndarray) -> None:
-        """The eyelids' sums as before this frame (``lid_a``, ``lid_b``) plus this frame's
-        along the head's horizontal axis in the image only (:data:`LIDS`)."""
-        p = self.model[LIDS] @ r_cam.T + t
-        pz = p[:, 2:]
-        f = k.diagonal()[:2]
-        res = points[LIDS] - (f * p[:, :2] / pz + k[:2, 2])
-        ez = r_cam[:, 2]
-        jac = (ez[:2] * pz - p[:, :2] * ez[2]) * f / (pz * pz)
-        e = r_cam[:2, 0] / max(float(np.hypot(r_cam[0, 0], r_cam[1, 0])), 1e-9)   # the head's x in the image
-        j, r = jac @ e, res @ e
-        self._a[LIDS] = lid_a + j * j
-        self._b[LIDS] = lid_b + r * j
+    def _lid_sums(self, points: np.ndarray, r_cam: np.ndarray, t: np.ndarray, k: np.ndarray) -> None:
+        """This frame's sums for the eyelids (:data:`LIDS`) along the head's horizontal axis
+        ``e`` in the image only, added to their own accumulators (the full sums of ``_a``,
+        ``_b`` for these points are replaced by them at the update).  With ``f e`` folded
+        into the projection: q = (fx e0, fy e1) . (px, py), the residual along e is
+        (p_img . e) - q / pz - c . e and the Jacobian (r02 fx e0 + r12 fy e1 - r22 q / pz) / pz."""
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r_cam.tolist()
+        t0, t1, t2 = t.tolist()
+        (fx, _, cx), (_, fy, cy), _ = k.tolist()
+        n = math.hypot(r00, r10) or 1e-9
+        e0, e1 = r00 / n, r10 / n                            # the head's x axis in the image
+        f0, f1 = fx * e0, fy * e1
+        w = np.array([[r00 * f0 + r10 * f1, r20], [r01 * f0 + r11 * f1, r21], [r02 * f0 + r12 * f1, r22],
+                      [t0 * f0 + t1 * f1, t2]])
+        p = self._lid_h @ w                                  # (q, pz) per lid point
+        iz = 1.0 / p[:, 1]
+        qz = p[:, 0] * iz
+        j = (r02 * f0 + r12 * f1 - r22 * qz) * iz
+        res = points[LIDS] @ (e0, e1) - qz - (cx * e0 + cy * e1)
+        self._lid_a += j * j
+        self._lid_b += res * j
