@@ -194,23 +194,17 @@ class PoseSolver:
         # buffers it reads and writes, their addresses read once; None: numpy (_refine)
         in_range = self._index.ndim == 1 and bool(((self._index >= 0) & (self._index < 68)).all())
         self._kern = _kernel.kernels() if kernel and in_range else None
-        if self._kern is not None:
-            self._kb_pts = np.zeros((68, 2))
-            self._kb_io = np.zeros(15)            # r (9), t (3): the tracked pose; its angles (3)
-            self._kb_rt = np.zeros(12)            # another estimate's r, t (frontalise)
-            self._kb_obj = np.zeros((3, len(self._index)))
+        if self._kern is not None:   # io: r (9), t (3) of the tracked pose, its angles; rt: another's r, t
+            self._kb_pts, self._kb_io, self._kb_rt = np.zeros((68, 2)), np.zeros(15), np.zeros(12)
+            self._kb_kp, self._kb_out = np.zeros(4), np.zeros(68, dtype=complex)    # kp: fx, fy, cx, cy
+            self._kb_obj, self._kb_depth = self._obj_t.copy(), self.depth.copy()
             self._kb_index = np.ascontiguousarray(self._index, dtype=np.int64)
-            self._kb_kp = np.zeros(4)             # fx, fy, cx, cy
-            self._kb_depth = np.zeros(68)
-            self._kb_out = np.zeros(68, dtype=complex)
             self._kb_k: np.ndarray | None = None  # the intrinsics in _kb_kp
             self._kb_last: PoseEstimate | None = None    # the estimate whose r, t are in _kb_io
             B = _kernel.Block
             self._kb_step = B(self._kb_obj, len(self._index), self._kb_pts, self._kb_index, self._kb_kp, self._kb_io)
             self._kb_front = B(self._kb_pts, 68, self._kb_kp, self._kb_io, self._kb_depth, self._kb_out)
             self._kb_front_rt = B(self._kb_pts, 68, self._kb_kp, self._kb_rt, self._kb_depth, self._kb_out)
-            self._kb_obj[:] = self._obj_t
-            self._kb_depth[:] = self.depth
 
     @property
     def kernel(self) -> bool:
