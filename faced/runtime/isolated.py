@@ -309,8 +309,9 @@ class IsolatedSource(Source):
                 proc = self._proc
                 if proc is not None:
                     # The pipe closes as the child dies; reaping a killed child that held the
-                    # face model can take seconds on a loaded machine, so wait for its code.
-                    proc.join(10.0)
+                    # face model can take over 10 s on a loaded machine (a clean-clone run at
+                    # load 7 recorded None), so wait for its code; the restart waits anyway.
+                    proc.join(30.0)
                 code = proc.exitcode if proc is not None else None
                 self._exit_codes.append(code)
                 self.count("process_exits")

@@ -10,14 +10,16 @@ report) and publishes at once, so a capture does not wait for the next tick.  Fr
 published on data are at least ``1 / max_rate_hz`` apart: data that comes sooner is
 coalesced into one frame at the earliest allowed time, so a flooding source cannot raise
 the output rate above the cap or starve anything.  A fixed tick that a data frame has
-just covered (published less than one period ``1 / rate_hz`` before it, or less than
-``1 / max_rate_hz`` when that is longer) is skipped (counted as ``merged``): that frame
-already carried everything the tick would, so the fixed tick is a floor, not extra
-frames on top of the data (a 30 fps webcam at 60 Hz gives about 60 frames/s, not 90).
-A fixed tick never delays a data frame (a webcam frame that lands just after a fixed
-tick goes out at once instead of waiting up to ``1 / max_rate_hz``).  So no two frames
-are further apart than about two periods, the output is at most ``max_rate_hz`` frames
-per second, and under a flood every fixed tick is merged.  The fixed tick carries what
+covered is skipped (counted as ``merged``) and the fixed schedule restarts one period
+(``1 / rate_hz``, or ``1 / max_rate_hz`` when that is longer) after the data frame: the
+fixed tick is a floor that fires when no frame has gone out for a period, not extra
+frames on top of the data.  A 30 fps webcam at 60 Hz gives 60 evenly spread frames/s
+(not 90; and not 30 either, which a skip rule kept on the old phase gave whenever the
+ticks fell just under a period after the data frames).  A fixed tick never delays a data
+frame (a webcam frame that lands just after a fixed tick goes out at once instead of
+waiting up to ``1 / max_rate_hz``).  So no two frames are further apart than about one
+period (plus the tick's lateness), the output is at most ``max_rate_hz`` frames per
+second, and under a flood every fixed tick is merged.  The fixed tick carries what
 has no fresh data (idle motion, fades): with only such sources the output is exactly
 ``rate_hz``.
 
@@ -149,6 +151,12 @@ class TickLoop:
                 self.fresh.clear()  # set_rate's wake-up; a sample meanwhile goes with the next tick
             due = t0 + k * self.period
             now = clock()
+            if self.on_data and (last := self._last_data_pub) + (cover := max(self.min_gap, self.period)) > due:
+                # a data frame went out: the floor's next tick is one period after it
+                if now >= due:
+                    stats.merged += 1  # this tick came due covered
+                t0, k = last + cover, 0
+                due = t0
             if self.on_data and self.fresh.is_set():
                 earliest = self._last_data_pub + self.min_gap
                 if now >= earliest:
@@ -182,10 +190,8 @@ class TickLoop:
                 if self._stop.is_set():
                     break
                 if self.on_data and now - self._last_data_pub < max(self.min_gap, self.period):
-                    # a data frame has just covered this tick (a pending sample goes out
-                    # when the cap's gap ends)
                     stats.merged += 1
-                    continue
+                    continue  # a data frame went out meanwhile (the next pass re-phases)
                 self._publish(now)  # it carries any pending sample
                 stats.fixed += 1
 

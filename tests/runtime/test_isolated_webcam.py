@@ -112,8 +112,10 @@ def test_the_face_model_loads_while_the_daemon_publishes(carphone, tmp_path, iso
                 time.sleep(0.05)
         assert feeder is not None, "the webcam source never opened the model"
         assert sub.wait_for(lambda f: f["sources"]["regions"]["mouth"] == "webcam", 60), d.log()
-        deadline = time.monotonic() + 10      # its health follows every 0.25 s
-        while (w := webcam_status(d))["state"] != "ok" and time.monotonic() < deadline:
+        deadline = time.monotonic() + 10      # its health follows every 0.25 s (the first
+        # one after the load can report "ok" before its window holds a tracked frame)
+        while (not ((w := webcam_status(d))["state"] == "ok" and w["tracking"]["faces"] > 0)
+               and time.monotonic() < deadline):
             time.sleep(0.05)
         assert w["state"] == "ok" and w["tracking"]["faces"] > 0, w
         feeder.join(10)

@@ -122,3 +122,43 @@ def test_the_stall_seam_stops_publishing_on_every_thread(tmp_path, monkeypatch):
         assert rec.wait(lambda st: st.on_data >= 1)   # the sample goes out after the stall
     finally:
         loop.stop()
+
+
+def test_the_fixed_floor_restarts_one_period_after_a_data_frame():
+    """A fixed tick covered by a data frame is merged and the next one comes one period
+    after the data frame, whatever the old phase: data a tenth of a period after a fixed
+    tick used to skip the next tick (0.9 period after the data) and leave a gap of 1.9
+    periods, which with a 30 fps source at 60 Hz gave runs of 30 frames/s."""
+    period = 0.25
+    times: list[tuple[float, str]] = []
+    loop: TickLoop | None = None
+
+    def tick(now: float) -> None:
+        assert loop is not None
+        times.append((time.monotonic(), threading.current_thread().name))
+
+    loop = TickLoop(tick, rate_hz=1 / period, publish="on_data", max_rate_hz=100.0)
+    loop.start()
+    gaps = []
+    try:
+        for _ in range(3):
+            n = len(times)
+            deadline = time.monotonic() + 5
+            while len(times) == n and time.monotonic() < deadline:   # the next fixed tick
+                time.sleep(0.005)
+            time.sleep(0.1 * period)
+            caller = threading.Thread(target=loop.notify, args=("osc",), name="data")
+            caller.start()
+            caller.join()
+            assert times[-1][1] == "data", "the data frame went out at once, on its thread"
+            sent = times[-1][0]
+            while len(times) == n + 2 and time.monotonic() < deadline:  # the floor's next frame
+                time.sleep(0.005)
+            gaps.append((times[n + 2][0] - sent) / period)
+            assert times[n + 2][1] == "faced-tick"
+        merged = loop.stats.merged
+    finally:
+        loop.stop()
+    # one period after the data frame (old rule: 1.9); the margin is scheduling noise
+    assert all(0.9 <= g <= 1.45 for g in gaps), gaps
+    assert merged >= 3
