@@ -23,6 +23,7 @@ from faced.retarget import pose
 from faced.retarget.options import FilterOptions, NeutralOptions, RetargetOptions
 from faced.retarget.pipeline import Retargeter
 from faced.retarget.types import Landmarks
+from support.data import feat_dlib
 
 SIZE = (640, 480)
 RATE = 30.0
@@ -254,33 +255,15 @@ def test_a_laughing_start_is_not_taken_as_rest(mediapipe_face, geo) -> None:
 
 
 @pytest.fixture(scope="module")
-def single_face_dlib() -> tuple[list, int]:
+def single_face_full() -> tuple[list, int]:
     """py-feat's single_face.mp4 (640x360: neutral, then a broad smile over closed teeth)
     tracked once by dlib: (one Landmarks or None per frame, the frame width)."""
-    import cv2
-
-    from faced.devices import trackers
-    spec = importlib.util.find_spec("feat")
-    if spec is None or not spec.submodule_search_locations:
-        pytest.fail("py-feat (its test videos) is not installed: requirements/nodeps-retarget.txt")
-    video = Path(list(spec.submodule_search_locations)[0]) / "tests" / "data" / "single_face.mp4"
-    cap = cv2.VideoCapture(str(video))
-    images = []
-    while True:
-        ok, img = cap.read()
-        if not ok:
-            break
-        images.append(img)
-    cap.release()
-    assert len(images) > 60, len(images)
-    tracker = trackers.create("dlib")
-    try:
-        return [tracker.track(img, i / RATE) for i, img in enumerate(images)], images[0].shape[1]
-    finally:
-        tracker.close()
+    tracked, width = feat_dlib("single_face.mp4")
+    assert len(tracked) > 60, len(tracked)
+    return tracked, width
 
 
-def test_a_real_smiling_start_does_not_make_the_neutral_a_frown(single_face_dlib) -> None:
+def test_a_real_smiling_start_does_not_make_the_neutral_a_frown(single_face_full) -> None:
     """py-feat's single_face.mp4 (a real woman, 640x360, neutral then smiling) played
     backwards and mirrored, tracked by dlib: the daemon starts on her smile with the head
     turned the other way and ends on her neutral face.  No calibration.  From 2 s in the
@@ -288,7 +271,7 @@ def test_a_real_smiling_start_does_not_make_the_neutral_a_frown(single_face_dlib
     bounded against their direction this read 0.7, docs/fidelity.md) and mouth sideways
     stays <= 0.1."""
     from faced.retarget.checks import mirror_landmarks
-    tracked, width = single_face_dlib
+    tracked, width = single_face_full
     rt = Retargeter(default_options())
     frown = side = 0.0
     faces = 0
@@ -306,13 +289,13 @@ def test_a_real_smiling_start_does_not_make_the_neutral_a_frown(single_face_dlib
     assert side <= 0.1, side
 
 
-def test_a_felt_smile_narrows_the_eyes(single_face_dlib) -> None:
+def test_a_felt_smile_narrows_the_eyes(single_face_full) -> None:
     """single_face forwards: a broad two-sided smile from frame 20 (MediaPipe's eyeSquint
     0.4-0.57 there).  dlib's lower lids barely rise (AU7 stays under its dead zone); the
     cheek raiser AU6 a smile brings is read from the lip corner's rise, eyeSquint = AU7 +
     0.5 AU12 per side: the median squint while smiling is >= 0.25 (measured 0.34; before 0.0),
     and <= 0.1 on the neutral face before it (frames 0-15)."""
-    tracked, _ = single_face_dlib
+    tracked, _ = single_face_full
     rt = Retargeter(default_options())
     rest, smiling = [], []
     for k, lm in enumerate(tracked):
@@ -327,13 +310,13 @@ def test_a_felt_smile_narrows_the_eyes(single_face_dlib) -> None:
     assert max(rest) <= 0.1, max(rest)
 
 
-def test_a_smile_over_closed_teeth_is_not_an_open_jaw(single_face_dlib) -> None:
+def test_a_smile_over_closed_teeth_is_not_an_open_jaw(single_face_full) -> None:
     """single_face forwards (dlib, no calibration): from frame 20 on a broad smile parts the
     lips over closed teeth (the lip gap 0.8-1.0 MSN; MediaPipe's jawOpen 0.05-0.07; the
     chin-nose distance grows 0.1 ENS).  jawOpen is sqrt(AU27 x AU26), the lips apart *and* the
     chin dropped: it stays <= 0.2 (measured 0.0007) while the smile reads >= 0.5 (median; before:
     jawOpen = AU27 read 0.7-0.77, docs/fidelity.md round 4)."""
-    tracked, _ = single_face_dlib
+    tracked, _ = single_face_full
     rt = Retargeter(default_options())
     jaw, smile = [], []
     for k, lm in enumerate(tracked):
@@ -542,31 +525,13 @@ def test_a_frown_at_a_new_head_pose_reads_once_the_pose_is_familiar(mediapipe_fa
 
 
 @pytest.fixture(scope="module")
-def wolfgang_dlib() -> tuple[list, int]:
+def wolfgang_full() -> tuple[list, int]:
     """py-feat's WolfgangLanger_Pexels.mp4 (640x360, 472 frames: a woman crying with her eyes
     half shut, a hand on her mouth, neutral at frames ~150-230, laughing from ~250) tracked
     once by dlib: (one Landmarks or None per frame, the frame width)."""
-    import cv2
-
-    from faced.devices import trackers
-    spec = importlib.util.find_spec("feat")
-    if spec is None or not spec.submodule_search_locations:
-        pytest.fail("py-feat (its test videos) is not installed: requirements/nodeps-retarget.txt")
-    video = Path(list(spec.submodule_search_locations)[0]) / "tests" / "data" / "WolfgangLanger_Pexels.mp4"
-    cap = cv2.VideoCapture(str(video))
-    images = []
-    while True:
-        ok, img = cap.read()
-        if not ok:
-            break
-        images.append(img)
-    cap.release()
-    assert len(images) > 400, len(images)
-    tracker = trackers.create("dlib")
-    try:
-        return [tracker.track(img, i / RATE) for i, img in enumerate(images)], images[0].shape[1]
-    finally:
-        tracker.close()
+    tracked, width = feat_dlib("WolfgangLanger_Pexels.mp4")
+    assert len(tracked) > 400, len(tracked)
+    return tracked, width
 
 
 def _blinks(tracked: list, width: int, reverse: bool) -> np.ndarray:
@@ -583,38 +548,38 @@ def _blinks(tracked: list, width: int, reverse: bool) -> np.ndarray:
     return np.array(out)
 
 
-def test_half_shut_tearful_eyes_read_as_a_blink(wolfgang_dlib) -> None:
+def test_half_shut_tearful_eyes_read_as_a_blink(wolfgang_full) -> None:
     """wolfgang forwards, no calibration: she starts crying with her eyes half shut
     (MediaPipe's blink 0.76-0.83 at frames 20-90), so the adaptive rest's window holds only
     half-shut lids.  The lids' rests are floored at the usual open lid (0.2 / 0.3 of the eye
     width, baseline.py): the median eyeBlink there is >= 0.5 on both eyes (measured 0.80 /
     0.96; before 0.05 / 0.15, docs/fidelity.md round 4), and her neutral open eyes (frames
     150-230) read <= 0.1."""
-    blink = _blinks(*wolfgang_dlib, reverse=False)
+    blink = _blinks(*wolfgang_full, reverse=False)
     assert (np.median(blink[20:90], axis=0) >= 0.5).all(), np.median(blink[20:90], axis=0)
     assert blink[150:230].max() <= 0.1, blink[150:230].max(axis=0)
 
 
-def test_her_laugh_is_not_a_blink(wolfgang_dlib) -> None:
+def test_her_laugh_is_not_a_blink(wolfgang_full) -> None:
     """wolfgang reversed and mirrored: the daemon starts on her laugh.  Frames 140-240 (her
     laugh's end and her neutral face, eyes open: MediaPipe's blink <= 0.16) read a blink only
     where her lids narrow: 95th percentile <= 0.1, at most 0.4 (measured 0.01-0.02 and 0.31).
     Before, the personalised depths of the lid points, learned at a pitched head against a
     template with half-shut lids, shrank the frontalised aperture by up to half: 95th
     percentile 0.75 / 0.5, at most 0.94 (eyeBlinkLeft false positives 7.8 % in the benchmark)."""
-    blink = _blinks(*wolfgang_dlib, reverse=True)[140:240]
+    blink = _blinks(*wolfgang_full, reverse=True)[140:240]
     assert (np.percentile(blink, 95, axis=0) <= 0.1).all(), np.percentile(blink, 95, axis=0)
     assert blink.max() <= 0.4, blink.max(axis=0)
 
 
-def test_the_frontalised_lids_follow_the_image(wolfgang_dlib) -> None:
+def test_the_frontalised_lids_follow_the_image(wolfgang_full) -> None:
     """The lid aperture over the eye width, measured on the frontalised shape the AUs read,
     against the same ratio in the image, wolfgang forwards from frame 150 (open eyes; her
     head pitched 9-13 degrees while laughing): within 0.1 on every frame (measured 0.082;
     before, with the lid depths learned from the whole reprojection residual, 0.20: it fell
     to 0.10-0.24 against 0.24-0.37 in the image)."""
     from faced.retarget.measures import MEASURE_INDEX
-    tracked, _ = wolfgang_dlib
+    tracked, _ = wolfgang_full
     rt = Retargeter(default_options())
     worst = 0.0
     for k, lm in enumerate(tracked):

@@ -5,6 +5,7 @@ MediaPipe's face_landmarker.task.  Loaded for the whole suite by tests/conftest.
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 import json
 from pathlib import Path
@@ -106,31 +107,34 @@ def feat_clip(name: str) -> Path:
     return p
 
 
-def dlib_track(path: Path, frames: int) -> list:
-    """The first ``frames`` frames of a video tracked by faced's default dlib tracker: one
-    Landmarks (or None) per frame, at 30 frames a second."""
+@functools.cache
+def feat_dlib(name: str) -> tuple[list, int]:
+    """One of py-feat's test videos, every frame tracked by faced's default dlib tracker at
+    30 frames a second, once per test session: (one Landmarks or None per frame, the
+    frame width).  Tracking runs in frame order, so its first N frames are what tracking
+    only N frames gives."""
     from faced.devices import trackers
     from faced.devices.camera import open_input
     tracker = trackers.create("dlib")
     out: list = []
+    width = 0
     try:
-        for i, frame in enumerate(open_input(path).frames()):
-            if i >= frames:
-                break
+        for i, frame in enumerate(open_input(feat_clip(name)).frames()):
+            width = frame.image.shape[1]
             out.append(tracker.track(frame.image, i / 30))
     finally:
         tracker.close()
-    return out
+    return out, width
 
 
 @pytest.fixture(scope="session")
 def wolfgang_dlib() -> list:
     """py-feat's WolfgangLanger_Pexels.mp4 (640x360, a woman crying with a hand over her
     mouth at frames ~60-228, then laughing), frames 0-299, tracked by dlib."""
-    return dlib_track(feat_clip("WolfgangLanger_Pexels.mp4"), 300)
+    return feat_dlib("WolfgangLanger_Pexels.mp4")[0][:300]
 
 
 @pytest.fixture(scope="session")
 def single_face_dlib() -> list:
     """py-feat's single_face.mp4 (640x360, 72 frames, a clean face that ends smiling), tracked by dlib."""
-    return dlib_track(feat_clip("single_face.mp4"), 1000)
+    return feat_dlib("single_face.mp4")[0]
