@@ -17,9 +17,20 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["N_LANDMARKS", "Landmarks"]
+__all__ = ["MIRROR", "N_LANDMARKS", "Landmarks"]
 
 N_LANDMARKS = 68
+
+#: Left-right mirror permutation of the 68 indices: point i of a mirrored face (a selfie
+#: view, a flipped image) is point MIRROR[i] of the face.
+MIRROR = np.array(
+    list(range(16, -1, -1))                              # jaw
+    + list(range(26, 16, -1))                            # brows
+    + [27, 28, 29, 30, 35, 34, 33, 32, 31]               # nose
+    + [45, 44, 43, 42, 47, 46, 39, 38, 37, 36, 41, 40]   # eyes
+    + [54, 53, 52, 51, 50, 49, 48, 59, 58, 57, 56, 55]   # outer lips
+    + [64, 63, 62, 61, 60, 67, 66, 65]                   # inner lips
+)
 
 
 @dataclass(frozen=True)

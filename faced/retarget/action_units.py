@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from faced.core.landmarks import MIRROR
 from faced.errors import SourceError
 from faced.retarget.measures import DISTANCES, MEASURE_INDEX, N_MEASURES, RIGID, Measurer, as_complex, measure_shape
 from faced.retarget.types import N_LANDMARKS, PAPER_AU_KEYS
@@ -44,15 +45,6 @@ __all__ = ["AU_TABLE", "AU_KEYS", "AU_INDEX", "N_AUS", "EXTRA_KEYS", "RIGID", "M
 RIGHT_EYE = np.arange(36, 42)
 LEFT_EYE = np.arange(42, 48)
 
-#: Left-right mirror permutation of the 68 indices (for mirrored, selfie-view frames).
-MIRROR = np.array(
-    list(range(16, -1, -1))                      # jaw
-    + list(range(26, 16, -1))                    # brows
-    + [27, 28, 29, 30, 35, 34, 33, 32, 31]       # nose
-    + [45, 44, 43, 42, 47, 46, 39, 38, 37, 36, 41, 40]   # eyes
-    + [54, 53, 52, 51, 50, 49, 48, 59, 58, 57, 56, 55]   # outer lips
-    + [64, 63, 62, 61, 60, 67, 66, 65]           # inner lips
-)
 
 # ---- the AU table ------------------------------------------------------------------------
 STATE_NAMES: tuple[str, ...] = tuple(DISTANCES)[:12]

@@ -9,7 +9,7 @@ a shape outside its training) the two fits drift apart independently.  Per frame
 
 * :func:`mirrored_fit` fits the horizontally flipped image in the flipped box and maps
   the 68 points back (x -> W - 1 - x, the iBUG left-right index permutation
-  :data:`MIRROR68`); whole pixels stay whole pixels;
+  :data:`MIRROR`); whole pixels stay whole pixels;
 * :func:`region_spread` is, per region (:data:`REGION_POINTS`: the brows, each eye, the
   mouth with the chin), the mean distance between the two fits' points after removing
   their mean offset, in eye-corner distances of the first fit: what the tracker itself
@@ -25,18 +25,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-__all__ = ["MIRROR68", "REGION_POINTS", "SPREAD_REGIONS", "mirrored_fit", "region_spread"]
+from faced.core.landmarks import MIRROR
 
-#: Left-right mirror permutation of the 68 iBUG indices (point i of a mirrored face is
-#: point MIRROR68[i] of the face).
-MIRROR68 = np.array(
-    list(range(16, -1, -1))                              # jaw
-    + list(range(26, 16, -1))                            # brows
-    + [27, 28, 29, 30, 35, 34, 33, 32, 31]               # nose
-    + [45, 44, 43, 42, 47, 46, 39, 38, 37, 36, 41, 40]   # eyes
-    + [54, 53, 52, 51, 50, 49, 48, 59, 58, 57, 56, 55]   # outer lips
-    + [64, 63, 62, 61, 60, 67, 66, 65]                   # inner lips
-)
+__all__ = ["REGION_POINTS", "SPREAD_REGIONS", "mirrored_fit", "region_spread"]
+
 
 #: The regions of faced.retarget.regions and their points (subject's own sides).
 SPREAD_REGIONS: tuple[str, ...] = ("brows", "eyeL", "eyeR", "mouth")
@@ -61,7 +53,7 @@ def mirrored_fit(fit: Fit, img: np.ndarray, rect: tuple[int, int, int, int],
     if flipped is None:
         flipped = np.ascontiguousarray(img[:, ::-1])
     pts = fit(flipped, (w - 1 - right, top, w - 1 - left, bottom))
-    out = pts[MIRROR68]
+    out = pts[MIRROR]
     out[:, 0] = (w - 1) - out[:, 0]
     return out
 
