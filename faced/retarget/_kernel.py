@@ -25,15 +25,13 @@ release and reacquire per microsecond call would let another busy thread take it
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import os
-import shutil
-import subprocess
-import threading
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from faced.native import NativeLibrary, compiler
 
 __all__ = ["SOURCE", "FLAGS", "Block", "RetargetKernels", "kernels", "library_path", "compiler", "last_error",
            "address"]
@@ -345,49 +343,11 @@ void faced_one_euro_c(const int64_t *c)
 }
 """
 
-last_error = ""
-_lock = threading.Lock()
-_loaded: dict[Path, RetargetKernels | None] = {}
-
-
 def address(array: Any) -> int:
     """The data address of a C-contiguous array (read once; keep the array alive)."""
     if not array.flags.c_contiguous:
         raise ValueError("the kernel needs C-contiguous arrays")
     return int(array.ctypes.data)
-
-
-def library_path() -> Path:
-    key = hashlib.sha1((SOURCE + "\0" + " ".join(FLAGS) + "\0" + os.uname().machine).encode()).hexdigest()[:16]
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return base / "faced" / f"retarget-{key}.so"
-
-
-def compiler() -> str | None:
-    """``$CC`` when set (None if it is not found), else the first of cc, gcc, clang on PATH."""
-    cc = os.environ.get("CC")
-    if cc:
-        return shutil.which(cc)
-    return next((p for p in (shutil.which(n) for n in ("cc", "gcc", "clang")) if p), None)
-
-
-def _build(path: Path) -> None:
-    cc = compiler()
-    if cc is None:
-        raise RuntimeError("no C compiler ($CC, cc, gcc, clang not found)")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tag = f"{os.getpid()}.{threading.get_ident()}"
-    src, tmp = path.with_name(f".{path.stem}.{tag}.c"), path.with_name(f".{path.stem}.{tag}.so")
-    try:
-        src.write_text(SOURCE, encoding="utf-8")
-        proc = subprocess.run([cc, *FLAGS, "-o", str(tmp), str(src), "-lm"], capture_output=True, text=True,
-                              timeout=120)
-        if proc.returncode != 0:
-            raise RuntimeError(f"{cc} failed: {(proc.stderr or proc.stdout).strip()[-300:]}")
-        os.replace(tmp, path)
-    finally:
-        for p in (src, tmp):
-            p.unlink(missing_ok=True)
 
 
 class Block:
@@ -431,19 +391,11 @@ def kernels() -> RetargetKernels | None:
     if os.environ.get("FACED_RETARGET_KERNEL", "").lower() == "numpy":
         last_error = "FACED_RETARGET_KERNEL=numpy"
         return None
-    path = library_path()
-    with _lock:
-        if path in _loaded:
-            return _loaded[path]
-        _loaded[path] = None
-        for attempt in (0, 1):
-            try:
-                if attempt or not path.is_file():
-                    _build(path)
-                _loaded[path] = RetargetKernels(path)
-                break
-            except (OSError, RuntimeError, subprocess.SubprocessError) as err:
-                last_error = f"{type(err).__name__}: {err}"
-                if attempt or not path.is_file():
-                    break
-        return _loaded[path]
+    lib = _LIBRARY.get()
+    last_error = _LIBRARY.last_error
+    return lib
+
+
+_LIBRARY = NativeLibrary("retarget", SOURCE, FLAGS, RetargetKernels)
+last_error = ""
+library_path = _LIBRARY.path

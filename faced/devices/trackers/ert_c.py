@@ -21,15 +21,13 @@ foreign call).  Adapter module: the standard library and numpy.
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import os
-import shutil
-import subprocess
-import threading
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from faced.native import NativeLibrary, compiler
 
 __all__ = ["CKernels", "SOURCE", "compiler", "kernels", "library_path", "last_error"]
 
@@ -139,47 +137,6 @@ int64_t faced_ert_tokens(const uint8_t *b, int64_t n, int64_t *out)
 }
 """
 
-last_error = ""
-_lock = threading.Lock()
-_loaded: dict[Path, CKernels | None] = {}      # per library path (XDG_CACHE_HOME may change)
-
-
-def library_path() -> Path:
-    key = hashlib.sha1((SOURCE + "\0" + " ".join(FLAGS) + "\0" + os.uname().machine).encode()).hexdigest()[:16]
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return base / "faced" / f"ert-{key}.so"
-
-
-def compiler() -> str | None:
-    """The C compiler's path: ``$CC`` when set (None if it is not found), else the first
-    of cc, gcc, clang on PATH."""
-    cc = os.environ.get("CC")
-    if cc:
-        return shutil.which(cc)
-    return next((p for p in (shutil.which(n) for n in ("cc", "gcc", "clang")) if p), None)
-
-
-def _build(path: Path) -> None:
-    """Compile SOURCE into ``path`` (atomically); RuntimeError saying why not."""
-    cc = compiler()
-    if cc is None:
-        raise RuntimeError(f"no C compiler ({'$CC=' + os.environ['CC'] if os.environ.get('CC') else 'cc, gcc, clang'}"
-                           " not found)")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tag = f"{os.getpid()}.{threading.get_ident()}"
-    src, tmp = path.with_name(f".{path.stem}.{tag}.c"), path.with_name(f".{path.stem}.{tag}.so")
-    try:
-        src.write_text(SOURCE, encoding="utf-8")
-        proc = subprocess.run([cc, *FLAGS, "-o", str(tmp), str(src), "-lm"], capture_output=True, text=True,
-                              timeout=120)
-        if proc.returncode != 0:
-            raise RuntimeError(f"{cc} failed: {(proc.stderr or proc.stdout).strip()[-300:]}")
-        os.replace(tmp, path)
-    finally:
-        for p in (src, tmp):
-            p.unlink(missing_ok=True)
-
-
 class CKernels:
     """The two functions of the built library, with numpy-array wrappers."""
 
@@ -225,19 +182,11 @@ def kernels() -> CKernels | None:
     """The C kernels (built on first use, once per machine), or None with
     :data:`last_error` saying why (no compiler, a failed build or load)."""
     global last_error
-    path = library_path()
-    with _lock:
-        if path in _loaded:
-            return _loaded[path]
-        _loaded[path] = None
-        for attempt in (0, 1):
-            try:
-                if attempt or not path.is_file():
-                    _build(path)
-                _loaded[path] = CKernels(path)
-                break
-            except (OSError, RuntimeError, subprocess.SubprocessError) as err:
-                last_error = f"{type(err).__name__}: {err}"
-                if attempt or not path.is_file():
-                    break            # the build failed: no second try (a damaged library is rebuilt once)
-        return _loaded[path]
+    lib = _LIBRARY.get()
+    last_error = _LIBRARY.last_error
+    return lib
+
+
+_LIBRARY = NativeLibrary("ert", SOURCE, FLAGS, CKernels)
+last_error = ""
+library_path = _LIBRARY.path
