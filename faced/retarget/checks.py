@@ -55,6 +55,11 @@ def input_causes(lm: Landmarks, frame: np.ndarray | None, previous: np.ndarray |
     # per-column ones cost several times more)
     if pts.min() < 2 or (pts.max() > min(w, h) - 3 and (pts - np.array((w - 3.0, h - 3.0))).max() > 0):
         out.append("face_at_edge")          # (no coordinate beyond min(w, h) - 3: none beyond its own)
+    return _frame_causes(lm, frame, out)
+
+
+def _frame_causes(lm: Landmarks, frame: np.ndarray | None, out: list[str]) -> list[str]:
+    """``out`` with the causes that are not in the points: several faces, a dark frame."""
     faces = lm.extra.get("faces", 1) if lm.extra else 1
     if isinstance(faces, int) and faces > 1:
         out.append("several_faces")
@@ -112,12 +117,7 @@ class InputCauses:
             out.append("frozen_frames")
         if flags & 4:
             out.append("face_at_edge")
-        faces = lm.extra.get("faces", 1) if lm.extra else 1
-        if isinstance(faces, int) and faces > 1:
-            out.append("several_faces")
-        if frame is not None and frame.size and float(frame[::16, ::16].mean()) < 12.0:
-            out.append("dark_frames")
-        return out
+        return _frame_causes(lm, frame, out)
 
 
 def mirror_landmarks(points: np.ndarray, width: int) -> np.ndarray:
