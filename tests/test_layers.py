@@ -1,4 +1,4 @@
-"""Arrows one way: device adapters import only downwards (core, wire, devices, errors,
+"""Arrows one way: device adapters import only downwards (core, wire, devices, errors, native,
 schema), and the offline retargeting core imports no device code."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import faced
 
 PKG = Path(faced.__file__).parent
 ALLOWED_FROM_DEVICES = ("faced.core", "faced.wire", "faced.devices", "faced.errors", "faced.schema",
-                        "faced.channels", "faced.jsonlines")
+                        "faced.channels", "faced.jsonlines", "faced.native")
 
 
 def faced_imports(path: Path) -> set[str]:
@@ -38,6 +38,12 @@ def test_devices_import_only_downwards() -> None:
         if wrong:
             bad[str(path.relative_to(PKG))] = sorted(wrong)
     assert not bad, bad
+
+
+def test_the_native_builder_is_a_leaf() -> None:
+    # faced.native (the C libraries' builder, shared by the fit and the retarget kernel) is
+    # allowed below devices and retarget only because it imports no faced module at all
+    assert faced_imports(PKG / "native.py") == set()
 
 
 def test_trackers_take_landmarks_from_core() -> None:
