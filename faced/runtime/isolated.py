@@ -26,6 +26,7 @@ import importlib
 import itertools
 import logging
 import multiprocessing
+import multiprocessing.connection
 import os
 import pickle
 import signal
@@ -245,6 +246,11 @@ class IsolatedSource(Source):
         self._spawned_at = 0.0
         self._backoff_s = 0.0
         self._restart_at: float | None = None
+        # multiprocessing's poll calls waitpid on the child: two threads polling one child
+        # race, and the loser gets ECHILD and reads its exit code as None (CI saw this with
+        # the status map asking is_alive() while the reader waited for the code). One
+        # thread at a time asks.
+        self._reap_lock = threading.Lock()
 
     # ---- lifecycle --------------------------------------------------------------------
     def _spawn(self) -> None:
@@ -276,19 +282,33 @@ class IsolatedSource(Source):
             except (OSError, ValueError):
                 pass
         if proc is not None:
-            proc.join(10.0)
-            if proc.is_alive():
+            self._wait_exit(proc, 10.0)
+            if self._alive(proc):
                 proc.terminate()
-                proc.join(3.0)
-            if proc.is_alive():
+                self._wait_exit(proc, 3.0)
+            if self._alive(proc):
                 proc.kill()
-                proc.join(3.0)
+                self._wait_exit(proc, 3.0)
         if self._reader is not None:
             self._reader.join(5.0)
             self._reader = None
         if conn is not None:
             conn.close()
         self._proc = self._conn = None
+
+    def _alive(self, proc: multiprocessing.process.BaseProcess) -> bool:
+        with self._reap_lock:
+            return proc.is_alive()
+
+    def _wait_exit(self, proc: multiprocessing.process.BaseProcess, timeout: float) -> int | None:
+        """Wait up to ``timeout`` s for ``proc`` to end; its exit code, or None if it runs on.
+        The wait for the end is outside the lock (the status map stays answerable); only the
+        reaping is inside it."""
+        ended = bool(multiprocessing.connection.wait([proc.sentinel], timeout))
+        with self._reap_lock:
+            if ended:
+                proc.join()  # its end is signalled: the reaping waitpid returns at once
+            return proc.exitcode
 
     def _send(self, msg: tuple) -> None:
         with self._send_lock:
@@ -307,12 +327,9 @@ class IsolatedSource(Source):
                 if self._stopping.is_set():
                     return
                 proc = self._proc
-                if proc is not None:
-                    # The pipe closes as the child dies; reaping a killed child that held the
-                    # face model can take over 10 s on a loaded machine (a clean-clone run at
-                    # load 7 recorded None), so wait for its code; the restart waits anyway.
-                    proc.join(30.0)
-                code = proc.exitcode if proc is not None else None
+                # The pipe closes as the child dies: wait for its end and read its code
+                # (under the reap lock, so a status request cannot steal it).
+                code = self._wait_exit(proc, 30.0) if proc is not None else None
                 self._exit_codes.append(code)
                 self.count("process_exits")
                 why = f"its process exited with code {code}" + (
@@ -406,7 +423,7 @@ class IsolatedSource(Source):
         return {**child, "kind": self.kind, "state": own["state"], "message": own["message"],
                 "counters": counters,
                 "process": {"pid": proc.pid if proc is not None else None,
-                            "alive": bool(proc is not None and proc.is_alive()),
+                            "alive": bool(proc is not None and self._alive(proc)),
                             "restarts": self._restarts, "exit_codes": self._exit_codes[-5:],
                             "backoff_s": self._backoff_s,
                             "restart_in_s": None if self._restart_at is None
