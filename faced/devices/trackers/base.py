@@ -39,13 +39,16 @@ class TrackerError(DeviceError):
 @dataclass
 class TrackerStats:
     """What a tracker counts: frames, faces found, detections run, several-faces events,
-    bad frames, and the time spent per call (milliseconds, last 256 calls)."""
+    bad frames, the fit-quality checks run on a mirrored crop (dlib) and how many of them
+    stopped early, and the time spent per call (milliseconds, last 256 calls)."""
 
     frames: int = 0
     faces: int = 0
     detections: int = 0
     several_faces: int = 0
     bad_frames: int = 0
+    mirror_fits: int = 0
+    mirror_stops: int = 0
     times_ms: list[float] = field(default_factory=list)
 
     def add_time(self, ms: float) -> None:
@@ -58,6 +61,7 @@ class TrackerStats:
         return {
             "frames": self.frames, "faces": self.faces, "detections": self.detections,
             "several_faces": self.several_faces, "bad_frames": self.bad_frames,
+            "mirror_fits": self.mirror_fits, "mirror_stops": self.mirror_stops,
             "face_ratio": (self.faces / self.frames) if self.frames else 0.0,
             "ms_median": med, "ms_p99": p99,
         }

@@ -29,7 +29,11 @@ Tracking strategy (detection costs ~10x a fit):
   frame in ``mirror_every`` (every frame while the last mouth value is above
   ``spread_alert``) the model also fits the mirrored crop; the two fits' per-region
   disagreement goes to ``extra["fit_spread"]`` (the retargeting holds a mouth the model
-  cannot explain: a hand over it).  The landmarks stay the single fit's.
+  cannot explain: a hand over it).  The landmarks stay the single fit's.  With the
+  compiled fit the mirrored crop is read in place, and the mirrored fit stops after
+  ``mirror_stop_stage`` of the 15 stages when the mouth disagrees by less than
+  ``mirror_stop_below`` with the single fit after as many (a clean face: about half the
+  samples of a clean clip, docs/fidelity.md "Session 12").
 * Several faces: the largest is followed; ``stats.several_faces`` counts the detections
   that saw more than one, and ``extra["faces"]`` says how many.
 
@@ -60,7 +64,7 @@ import numpy as np
 from faced.devices.trackers.base import Tracker, TrackerError, eye_distance, nonrigid_change
 from faced.devices.trackers.dlib_models import (MODEL_FILE, compiled_fit, detector_cache_path, find_model,
                                                 frontal_face_detector, load_models, preload)
-from faced.devices.trackers.mirror_fit import mirrored_fit, region_spread
+from faced.devices.trackers.mirror_fit import mirrored_fit, region_spread, unmirror
 from faced.core.landmarks import Landmarks
 from faced.schema import opt
 
@@ -103,6 +107,13 @@ class DlibOptions:
                                 "median over several samples; each costs a fit) ...", min=1, max=100)
     spread_alert: float = opt(0.0075, "... and on every frame while the last mouth fit_spread is above this "
                                      "(eye distances)", min=0.0, max=1.0)
+    mirror_stop_stage: int = opt(8, "with the compiled fit the check first fits the mirrored crop's first N "
+                                    "stages of the model's cascade (dlib's 68-point model has 15) and compares "
+                                    "the single fit after as many ...", min=1, max=100)
+    mirror_stop_below: float = opt(0.003, "... and stops there when that mouth fit_spread is below this (a "
+                                          "clean face: the whole fits' spread is measured as small then, "
+                                          "docs/fidelity.md); else it fits on to the last stage. 0: always "
+                                          "whole fits", min=0.0, max=1.0)
     spread_floor_px: float = opt(0.8, "the mirrored fits' disagreement (fit-image pixels) that whole-pixel "
                                       "points show on a face the model explains; subtracted from fit_spread",
                                  min=0.0, max=10.0)
@@ -155,6 +166,7 @@ class DlibTracker(Tracker):
         model = find_model(self.options.model)
         self._predictor, self._detector, self._detector_lock = load_models(model, self.options.fit)
         self._compiled = not isinstance(self._predictor, dlib.shape_predictor)
+        self._staged = self._compiled and bool(getattr(self._predictor, "staged", False))
         self.model_path = model
         self._reset()
 
@@ -332,19 +344,56 @@ class DlibTracker(Tracker):
     def _fit(self, img: np.ndarray, box: tuple[float, float, float, float], scale: float) -> np.ndarray:
         l, t, r, b = (int(round(v * scale)) for v in box)
         rect = (l, t, r - 1, b - 1)
-        pts = self._fit_rect(img, rect)
         mode = self.options.mirror_fit
         if mode == "average" or (mode == "check" and self._mirror_count == 0):
-            other = mirrored_fit(self._fit_rect, img, rect, self._cv2.flip(img, 1))
-            iod = float(np.hypot(*(pts[45] - pts[36])))
-            floor = self.options.spread_floor_px / iod if iod > 0 else 0.0
-            self._spread = tuple(max(0.0, v - floor) for v in region_spread(pts, other))
-            self._alert = self._spread[3] > self.options.spread_alert
+            pts, spread, other = self._fit_both(img, rect, mode == "average")
+            self.stats.mirror_fits += 1
+            self._spread = spread
+            self._alert = spread[3] > self.options.spread_alert
             if mode == "average":
                 pts = (pts + other) * 0.5
+        else:
+            pts = self._fit_rect(img, rect)
         if scale != 1.0:
             pts = (pts + 0.5) / scale - 0.5
         return pts
+
+    def _net_spread(self, a: np.ndarray, b: np.ndarray) -> tuple[float, ...]:
+        """:func:`region_spread` of the two fits less ``spread_floor_px`` (in ``a``'s eye
+        distances), at least 0."""
+        iod = float(np.hypot(*(a[45] - a[36])))
+        floor = self.options.spread_floor_px / iod if iod > 0 else 0.0
+        return tuple(max(0.0, v - floor) for v in region_spread(a, b))
+
+    def _fit_both(self, img: np.ndarray, rect: tuple[int, int, int, int], whole: bool
+                  ) -> tuple[np.ndarray, tuple[float, ...], np.ndarray]:
+        """(the single fit, the per-region spread, the mirrored fit mapped back), pixels of
+        ``img``.  With the C kernel the mirrored image is a view read in place, and the
+        mirrored fit stops after ``mirror_stop_stage`` stages when the mouth spread
+        against the single fit after as many is below ``mirror_stop_below`` (never when
+        ``whole``); otherwise both are whole fits and OpenCV flips the image."""
+        if not self._staged:
+            pts = self._fit_rect(img, rect)
+            other = mirrored_fit(self._fit_rect, img, rect, self._cv2.flip(img, 1))
+            return pts, self._net_spread(pts, other), other
+        o = self.options
+        model = self._predictor
+        n = model.n_stages
+        k = n if whole or o.mirror_stop_below <= 0 else min(o.mirror_stop_stage, n)
+        pts, early = model.fit_staged(img, rect, n, k)
+        w = img.shape[1]
+        flipped_img, flipped_rect = img[:, ::-1], (w - 1 - rect[2], rect[1], w - 1 - rect[0], rect[3])
+        state = model.new_state()
+        flipped, _ = model.fit_staged(flipped_img, flipped_rect, k, state=state)
+        other = unmirror(flipped, w)
+        if early is not None:          # stopped after k stages: clean enough to stay there?
+            spread = self._net_spread(early, other)
+            if spread[3] < o.mirror_stop_below:
+                self.stats.mirror_stops += 1
+                return pts, spread, other
+            flipped, _ = model.fit_staged(flipped_img, flipped_rect, n, begin=k, state=state)
+            other = unmirror(flipped, w)
+        return pts, self._net_spread(pts, other), other
 
     def _fit_rect(self, img: np.ndarray, rect: tuple[int, int, int, int]) -> np.ndarray:
         """The 68 points (fit-image pixels) of the model in dlib's inclusive ``rect``."""

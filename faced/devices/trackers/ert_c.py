@@ -39,21 +39,26 @@ SOURCE = r"""
 #include <string.h>
 
 /* dlib's shape_predictor in the box (left, top, right, bottom) (dlib's inclusive
-   rectangle) of the grey image; the whole-pixel points go to out (n_coord doubles). */
-int faced_ert_fit(const uint8_t *gray, int64_t h, int64_t w, int64_t stride,
+   rectangle) of the grey image, its stages begin to end - 1 (from the initial shape
+   when begin is 0, else from state: the shape after the first begin stages); pixel
+   (x, y) is gray[y * stride + x * xstep] (xstep -1 with gray at the last column of row
+   0: the image flipped left-right, read in place).  The whole-pixel points go to out
+   (n_coord doubles); with snap, also the points after the first snap_at stages; with
+   state, the shape after the last stage run. */
+static inline int ert_fit(const uint8_t *gray, int64_t h, int64_t w, int64_t stride, int64_t xstep,
                   double left, double top, double right, double bottom,
                   const float *initial, int64_t n_coord, const int32_t *anchor,
                   const float *deltas, const int32_t *idx1, const int32_t *idx2,
                   const float *thresh, const float *restrict leaves,
-                  int64_t n_casc, int64_t n_trees, int64_t n_split, int64_t n_feat,
-                  double *out)
+                  int64_t begin, int64_t n_casc, int64_t n_trees, int64_t n_split, int64_t n_feat,
+                  float *state, int64_t snap_at, double *snap, double *out)
 {
     const int64_t ahead = 8;            /* trees whose leaf rows are prefetched ahead */
     int64_t n_pts = n_coord / 2, n_leaf = n_split + 1, row_bytes = n_coord * 4;
     float shape[n_coord], feats[n_feat];
     int32_t leaf_of[n_trees];
     double sx = right - left, sy = bottom - top, mx = 0.0, my = 0.0, ref_norm = 0.0;
-    memcpy(shape, initial, sizeof(float) * n_coord);
+    memcpy(shape, begin > 0 && state ? state : initial, sizeof(float) * n_coord);
     for (int64_t p = 0; p < n_pts; p++) { mx += initial[2 * p]; my += initial[2 * p + 1]; }
     mx /= n_pts;
     my /= n_pts;
@@ -61,7 +66,7 @@ int faced_ert_fit(const uint8_t *gray, int64_t h, int64_t w, int64_t stride,
         double dx = initial[2 * p] - mx, dy = initial[2 * p + 1] - my;
         ref_norm += dx * dx + dy * dy;
     }
-    for (int64_t c = 0; c < n_casc; c++) {
+    for (int64_t c = begin; c < n_casc; c++) {
         /* the similarity (scale, rotation) taking the reference shape onto the current one */
         double cx = 0.0, cy = 0.0, sa = 0.0, sb = 0.0;
         for (int64_t p = 0; p < n_pts; p++) { cx += shape[2 * p]; cy += shape[2 * p + 1]; }
@@ -84,7 +89,7 @@ int faced_ert_fit(const uint8_t *gray, int64_t h, int64_t w, int64_t stride,
             double x = floor(left + (double)px * sx + 0.5);
             double y = floor(top + (double)py * sy + 0.5);
             feats[f] = (0 <= x && x < w && 0 <= y && y < h)
-                       ? (float)gray[(int64_t)y * stride + (int64_t)x] : 0.0f;
+                       ? (float)gray[(int64_t)y * stride + (int64_t)x * xstep] : 0.0f;
         }
         const int64_t base = c * n_trees * n_split;
         const float *lv = leaves + c * n_trees * n_leaf * n_coord;
@@ -106,12 +111,48 @@ int faced_ert_fit(const uint8_t *gray, int64_t h, int64_t w, int64_t stride,
             for (int64_t k = 0; k < n_coord; k++)
                 shape[k] += leaf[k];
         }
+        if (snap && c + 1 == snap_at)
+            for (int64_t p = 0; p < n_pts; p++) {
+                snap[2 * p] = floor(left + (double)shape[2 * p] * sx + 0.5);
+                snap[2 * p + 1] = floor(top + (double)shape[2 * p + 1] * sy + 0.5);
+            }
     }
+    if (state)
+        memcpy(state, shape, sizeof(float) * n_coord);
     for (int64_t p = 0; p < n_pts; p++) {
         out[2 * p] = floor(left + (double)shape[2 * p] * sx + 0.5);
         out[2 * p + 1] = floor(top + (double)shape[2 * p + 1] * sy + 0.5);
     }
     return 0;
+}
+
+/* dlib's shape_predictor in the box (left, top, right, bottom) (dlib's inclusive
+   rectangle) of the grey image; the whole-pixel points go to out (n_coord doubles). */
+int faced_ert_fit(const uint8_t *gray, int64_t h, int64_t w, int64_t stride,
+                  double left, double top, double right, double bottom,
+                  const float *initial, int64_t n_coord, const int32_t *anchor,
+                  const float *deltas, const int32_t *idx1, const int32_t *idx2,
+                  const float *thresh, const float *restrict leaves,
+                  int64_t n_casc, int64_t n_trees, int64_t n_split, int64_t n_feat,
+                  double *out)
+{
+    return ert_fit(gray, h, w, stride, 1, left, top, right, bottom, initial, n_coord, anchor, deltas,
+                   idx1, idx2, thresh, leaves, 0, n_casc, n_trees, n_split, n_feat, NULL, -1, NULL, out);
+}
+
+/* The same fit with the column step xstep (1, or -1 for the mirrored image read in
+   place), only the stages begin to end - 1 (state: the shape in and out; NULL with
+   begin 0), and the points after snap_at stages in snap. */
+int faced_ert_fit_ex(const uint8_t *gray, int64_t h, int64_t w, int64_t stride, int64_t xstep,
+                     double left, double top, double right, double bottom,
+                     const float *initial, int64_t n_coord, const int32_t *anchor,
+                     const float *deltas, const int32_t *idx1, const int32_t *idx2,
+                     const float *thresh, const float *restrict leaves,
+                     int64_t begin, int64_t end, int64_t n_trees, int64_t n_split, int64_t n_feat,
+                     float *state, int64_t snap_at, double *snap, double *out)
+{
+    return ert_fit(gray, h, w, stride, xstep, left, top, right, bottom, initial, n_coord, anchor, deltas,
+                   idx1, idx2, thresh, leaves, begin, end, n_trees, n_split, n_feat, state, snap_at, snap, out);
 }
 
 /* The integers of a dlib serialisation stream (a control byte: low nibble the byte
@@ -146,6 +187,9 @@ class CKernels:
         self._fit = lib.faced_ert_fit
         self._fit.argtypes = [P, I, I, I, D, D, D, D, P, I, P, P, P, P, P, P, I, I, I, I, P]
         self._fit.restype = ctypes.c_int
+        self._fit_ex = lib.faced_ert_fit_ex
+        self._fit_ex.argtypes = [P, I, I, I, I, D, D, D, D, P, I, P, P, P, P, P, P, I, I, I, I, I, P, I, P, P]
+        self._fit_ex.restype = ctypes.c_int
         self._tokens = lib.faced_ert_tokens
         self._tokens.argtypes = [P, I, P]
         self._tokens.restype = ctypes.c_int64
@@ -175,6 +219,37 @@ class CKernels:
                 raise ValueError("the fit needs a 2-D uint8 grey image with contiguous rows")
             h, w = gray.shape
             call(gray.ctypes.data, h, w, gray.strides[0], left, top, right, bottom, *consts, out.ctypes.data)
+        return fit
+
+    def bind_ex(self, m: Any) -> Any:
+        """Like :meth:`bind`, a fit that also reads ``gray`` through a negative column
+        step (a left-right flipped view, ``img[:, ::-1]``: no copy), runs only the stages
+        ``begin`` to ``end - 1`` (``state``: the float32 shape after ``begin`` stages in,
+        after ``end`` out), and writes the points after ``snap_at`` stages to ``snap``
+        (when given): ``fit(gray, l, t, r, b, out, begin, end, state, snap_at, snap)``."""
+        nc, nt, ns = m.idx1.shape
+        head = (m.initial.ctypes.data, m.initial.size, m.anchor.ctypes.data, m.deltas.ctypes.data,
+                m.idx1.ctypes.data, m.idx2.ctypes.data, m.thresh.ctypes.data, m.leaves.ctypes.data)
+        tail = (nt, ns, m.anchor.shape[1])
+        n_coord = m.initial.size
+        call = self._fit_ex
+
+        def fit(gray: np.ndarray, left: float, top: float, right: float, bottom: float, out: np.ndarray,
+                begin: int, end: int, state: np.ndarray | None = None, snap_at: int = 0,
+                snap: np.ndarray | None = None) -> None:
+            if gray.dtype != np.uint8 or gray.ndim != 2 or gray.strides[1] not in (1, -1):
+                raise ValueError("the fit needs a 2-D uint8 grey image with contiguous or reversed rows")
+            if not 0 <= begin < end <= nc:
+                raise ValueError(f"stages {begin}-{end}: allowed 0 <= begin < end <= {nc}")
+            if state is not None and (state.dtype != np.float32 or state.size != n_coord
+                                      or not state.flags.c_contiguous):
+                raise ValueError(f"state: a C-contiguous float32 array of {n_coord} values")
+            if begin > 0 and state is None:
+                raise ValueError("a fit from a later stage needs the state of the stages before")
+            h, w = gray.shape
+            call(gray.ctypes.data, h, w, gray.strides[0], gray.strides[1], left, top, right, bottom, *head,
+                 begin, end, *tail, None if state is None else state.ctypes.data, snap_at,
+                 None if snap is None else snap.ctypes.data, out.ctypes.data)
         return fit
 
 

@@ -9,7 +9,9 @@ a shape outside its training) the two fits drift apart independently.  Per frame
 
 * :func:`mirrored_fit` fits the horizontally flipped image in the flipped box and maps
   the 68 points back (x -> W - 1 - x, the iBUG left-right index permutation
-  :data:`MIRROR`); whole pixels stay whole pixels;
+  :data:`MIRROR`); whole pixels stay whole pixels.  With faced's C fit the flipped image
+  is a view read in place (no copy) and the check may stop after the cascade's first
+  stages (``dlib.mirror_stages``: the tracker compares the single fit after as many);
 * :func:`region_spread` is, per region (:data:`REGION_POINTS`: the brows, each eye, the
   mouth with the chin), the mean distance between the two fits' points after removing
   their mean offset, in eye-corner distances of the first fit: what the tracker itself
@@ -27,7 +29,7 @@ import numpy as np
 
 from faced.core.landmarks import MIRROR
 
-__all__ = ["REGION_POINTS", "SPREAD_REGIONS", "mirrored_fit", "region_spread"]
+__all__ = ["REGION_POINTS", "SPREAD_REGIONS", "mirrored_fit", "region_spread", "unmirror"]
 
 
 #: The regions of faced.retarget.regions and their points (subject's own sides).
@@ -47,27 +49,37 @@ def mirrored_fit(fit: Fit, img: np.ndarray, rect: tuple[int, int, int, int],
     """The (68, 2) points of ``fit`` run on ``img`` flipped left-right in the flipped
     ``rect`` (left, top, right, bottom, inclusive), mapped back to ``img``'s frame and
     index order.  ``flipped``: the flipped image when the caller has it (OpenCV's flip
-    is ~8x numpy's copy)."""
+    is ~8x numpy's copy; a view ``img[:, ::-1]`` for a fit that reads reversed rows)."""
     w = img.shape[1]
     left, top, right, bottom = rect
     if flipped is None:
         flipped = np.ascontiguousarray(img[:, ::-1])
-    pts = fit(flipped, (w - 1 - right, top, w - 1 - left, bottom))
+    return unmirror(fit(flipped, (w - 1 - right, top, w - 1 - left, bottom)), w)
+
+
+def unmirror(pts: np.ndarray, w: int) -> np.ndarray:
+    """The (68, 2) points ``pts`` of a fit of an image ``w`` pixels wide flipped
+    left-right, in the image's own frame and index order (a new array)."""
     out = pts[MIRROR]
     out[:, 0] = (w - 1) - out[:, 0]
     return out
 
 
+_ALL = np.concatenate(REGION_POINTS)
+_STARTS = np.cumsum([0] + [len(r) for r in REGION_POINTS[:-1]])
+_SIZES = np.array([len(r) for r in REGION_POINTS], dtype=np.float64)
+_OF = np.repeat(np.arange(len(REGION_POINTS)), [len(r) for r in REGION_POINTS])
+
+
 def region_spread(a: np.ndarray, b: np.ndarray) -> tuple[float, ...]:
     """Per region of :data:`SPREAD_REGIONS`: the mean distance between the points of
     ``a`` and ``b`` after removing the region's mean offset, over ``a``'s eye-corner
-    distance (36-45).  inf when that distance is 0."""
+    distance (36-45).  inf when that distance is 0.  (All regions in one pass of numpy
+    calls: ~10 us against ~75 us region by region.)"""
     iod = float(np.hypot(*(a[45] - a[36])))
     if iod <= 0:
         return (float("inf"),) * len(REGION_POINTS)
-    out = []
-    for idx in REGION_POINTS:
-        d = a[idx] - b[idx]
-        d = d - d.mean(0)
-        out.append(float(np.hypot(d[:, 0], d[:, 1]).mean() / iod))
-    return tuple(out)
+    d = a[_ALL] - b[_ALL]
+    d -= (np.add.reduceat(d, _STARTS, axis=0) / _SIZES[:, None])[_OF]
+    dist = np.hypot(d[:, 0], d[:, 1])
+    return tuple((np.add.reduceat(dist, _STARTS) / (_SIZES * iod)).tolist())
