@@ -88,3 +88,93 @@ def test_the_check_keeps_the_single_fit_and_average_is_the_mean(carphone_frames)
     # carphone is fitted at 320 px wide (1.82x): whole or half fit pixels, mapped back
     fit_px = (avg + 0.5) * (320 / 176) - 0.5
     assert np.allclose(fit_px * 2, np.round(fit_px * 2), atol=1e-6)
+
+
+def _model():
+    """The compiled model of the default tracker, when it is the C kernel's."""
+    import pytest
+
+    from faced.devices.trackers.dlib_models import find_model, load_models
+    model = load_models(find_model(), "auto")[0]
+    if not getattr(model, "staged", False):
+        pytest.skip("no C compiler: the staged fit is the C kernel's")
+    return model
+
+
+def test_a_staged_fit_is_the_fit_stage_by_stage(carphone_frames) -> None:
+    """fit_staged over all stages is fit(), point for point; a flipped view read in place is
+    the flipped copy; a fit stopped after k stages and resumed from its state is the whole
+    fit; the snapshot after k stages is the fit of the first k stages alone."""
+    import pytest
+    model = _model()
+    n = model.n_stages
+    assert n == 15
+    for img in carphone_frames[:60:12]:
+        grey = cv2.resize(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY), (320, 262))
+        h, w = grey.shape
+        rect = (95, 60, 95 + 130, 60 + 130)
+        flip_rect = (w - 1 - rect[2], rect[1], w - 1 - rect[0], rect[3])
+        whole = model.fit(grey, rect)
+        assert np.array_equal(model.fit_staged(grey, rect, n)[0], whole)
+        flipped = np.ascontiguousarray(grey[:, ::-1])
+        view, _ = model.fit_staged(grey[:, ::-1], flip_rect, n)
+        assert np.array_equal(view, model.fit(flipped, flip_rect))
+        for k in (1, 8, 14):
+            first, _ = model.fit_staged(flipped, flip_rect, k)
+            state = model.new_state()
+            part, _ = model.fit_staged(grey[:, ::-1], flip_rect, k, state=state)
+            assert np.array_equal(part, first)
+            rest, _ = model.fit_staged(grey[:, ::-1], flip_rect, n, begin=k, state=state)
+            assert np.array_equal(rest, view)
+            pts, snap = model.fit_staged(grey, rect, n, k)
+            assert np.array_equal(pts, whole) and np.array_equal(snap, model.fit_staged(grey, rect, k)[0])
+        assert not np.array_equal(model.fit_staged(grey, rect, 8)[0], whole)
+    with pytest.raises(ValueError, match="stages"):
+        model.fit_staged(grey, rect, n + 1)
+    with pytest.raises(ValueError, match="needs the state"):
+        model.fit_staged(grey, rect, n, begin=3)
+    with pytest.raises(ValueError, match="float32"):
+        model.fit_staged(grey, rect, n, begin=3, state=np.zeros(136))
+    with pytest.raises(ValueError, match="rows"):
+        model.fit_staged(grey[:, ::2], rect, n)
+
+
+def test_the_check_stops_early_on_a_clean_face_and_never_under_a_hand(carphone_frames) -> None:
+    """The mirrored fit stops after dlib.mirror_stop_stage (8) stages when the mouth spread
+    there is below mirror_stop_below (0.003).  On a clean face (py-feat's single_face, every
+    frame checked) it stops on most checks (measured 63 of 72) and a stopped check's spread
+    stays below the alert; under wolfgang's hand (frames 100-160) it never stops, and there
+    the spread is the whole fits' value (mirror_stop_below = 0) exactly; the landmarks are
+    the same either way."""
+    from faced.devices.camera import open_input
+    from tests.support.data import feat_clip
+    mouth = SPREAD_REGIONS.index("mouth")
+
+    def run(name: str, frames: slice, **kw) -> tuple[list, int, int]:
+        """The landmarks of ``frames`` (every frame before them tracked too), and the
+        checks run and stopped early on them."""
+        with DlibTracker(DlibOptions(mirror_every=1, **kw)) as tr:
+            out = []
+            for i, f in enumerate(open_input(feat_clip(name)).frames()):
+                if i >= frames.stop:
+                    break
+                if i == frames.start:
+                    fits, stops = tr.stats.mirror_fits, tr.stats.mirror_stops
+                lm = tr.track(f.image, i / 30)
+                if i >= frames.start:
+                    out.append(lm)
+        return out, tr.stats.mirror_fits - fits, tr.stats.mirror_stops - stops
+    _model()
+    clean, fits, stops = run("single_face.mp4", slice(0, 72))
+    assert fits == 72 and stops >= 0.75 * 72, stops
+    whole, _, stops0 = run("single_face.mp4", slice(0, 72), mirror_stop_below=0.0)
+    assert stops0 == 0
+    for a, b in zip(clean, whole):
+        assert np.array_equal(a.points, b.points)
+        assert a.extra["fit_spread"][mouth] < 0.0075 and b.extra["fit_spread"][mouth] < 0.0075
+    hand, fits, stops = run("WolfgangLanger_Pexels.mp4", slice(100, 160))
+    assert fits == 60 and stops == 0
+    hand0, _, _ = run("WolfgangLanger_Pexels.mp4", slice(100, 160), mirror_stop_below=0.0)
+    for a, b in zip(hand, hand0):
+        assert a.extra["fit_spread"] == b.extra["fit_spread"] and np.array_equal(a.points, b.points)
+    assert np.median([a.extra["fit_spread"][mouth] for a in hand]) > 0.015
