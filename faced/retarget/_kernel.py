@@ -211,11 +211,16 @@ static int faced_measure(const double *z, const double *ref, const int64_t *rigi
 }
 
 /* DepthLearner.add's sums: model (n, 3) head-frame mm; rt: r (9), t (3); kp fx, fy, cx,
-   cy; pts (n, 2) pixels; group (n): 1 lips, 2 chin, else 0; skip: the groups left out
-   (bit 1 lips, bit 2 chin).  acc_a, acc_b (n): |J|^2 and J . r added in place.  Returns
-   1 (nothing added) when a point is behind the camera. */
+   cy; pts (n, 2) pixels; group (n): 1 lips, 2 chin, 4 eyelid, else 0; skip: the groups
+   left out (bit 1 lips, bit 2 chin).  acc_a, acc_b (n): |J|^2 and J . r added in place;
+   for the eyelids (group 4) instead lid_a, lid_b (n): the same sums along the head's
+   horizontal axis e in the image only (DepthLearner._lid_sums: with f e folded into the
+   projection, q = (fx e0, fy e1) . (px, py); residual (p_img . e) - q / pz - c . e;
+   Jacobian (r02 fx e0 + r12 fy e1 - r22 q / pz) / pz).  Returns 1 (nothing added) when a
+   point is behind the camera. */
 static int faced_depth_add(const double *model, int64_t n, const double *rt, const double *kp,
-                    const double *pts, const int64_t *group, int64_t skip, double *acc_a, double *acc_b)
+                    const double *pts, const int64_t *group, int64_t skip, double *acc_a, double *acc_b,
+                    double *lid_a, double *lid_b)
 {
     const double *r = rt, *t = rt + 9;
     double fx = kp[0], fy = kp[1], cx = kp[2], cy = kp[3];
@@ -225,10 +230,26 @@ static int faced_depth_add(const double *model, int64_t n, const double *rt, con
         if (!(pz > 1e-6))
             return 1;
     }
+    double en = hypot(r[0], r[3]);
+    if (en == 0.0)
+        en = 1e-9;
+    double e0 = r[0] / en, e1 = r[3] / en, f0 = fx * e0, f1 = fy * e1;
+    double w0 = r[0] * f0 + r[3] * f1, w1 = r[1] * f0 + r[4] * f1, w2 = r[2] * f0 + r[5] * f1;
+    double w3 = t[0] * f0 + t[1] * f1, ce = cx * e0 + cy * e1;
     for (int64_t i = 0; i < n; i++) {
+        const double *m = model + 3 * i;
+        if (group[i] & 4) {
+            double q = m[0] * w0 + m[1] * w1 + m[2] * w2 + w3;
+            double iz = 1.0 / (m[0] * r[6] + m[1] * r[7] + m[2] * r[8] + t[2]);
+            double qz = q * iz;
+            double j = (w2 - r[8] * qz) * iz;
+            double res = pts[2 * i] * e0 + pts[2 * i + 1] * e1 - qz - ce;
+            lid_a[i] += j * j;
+            lid_b[i] += res * j;
+            continue;
+        }
         if (group[i] & skip)
             continue;
-        const double *m = model + 3 * i;
         double px = m[0] * r[0] + m[1] * r[1] + m[2] * r[2] + t[0];
         double py = m[0] * r[3] + m[1] * r[4] + m[2] * r[5] + t[1];
         double pz = m[0] * r[6] + m[1] * r[7] + m[2] * r[8] + t[2];
@@ -322,7 +343,8 @@ int faced_measure_c(const int64_t *c)
 int faced_depth_add_c(const int64_t *c)
 {
     return faced_depth_add(P(const double *, 0), c[1], P(const double *, 2), P(const double *, 3),
-                           P(const double *, 4), P(const int64_t *, 5), c[6], P(double *, 7), P(double *, 8));
+                           P(const double *, 4), P(const int64_t *, 5), c[6], P(double *, 7), P(double *, 8),
+                           P(double *, 9), P(double *, 10));
 }
 int64_t faced_inspect_c(const int64_t *c)
 {

@@ -12,8 +12,9 @@ solve, frame after frame):
     z_i <- z_i + step * sum(J_i . r_i) / (sum |J_i|^2 + lambda)
 
 Frames of a frontal head carry no depth information (J ~ 0) and change nothing; each update
-is clamped to ``max_step_mm``.  Pure module: numpy, and the per-frame sums in the C kernel
-of :mod:`._kernel` when it is built (``kernel=False``: numpy only).
+is clamped to ``max_step_mm``.  Pure module: numpy, and the per-frame sums (the eyelids'
+too, in the same call) in the C kernel of :mod:`._kernel` when it is built
+(``kernel=False``: numpy only).
 """
 
 from __future__ import annotations
@@ -59,9 +60,10 @@ class DepthLearner:
         self._max_step = max_step_mm
         self._max_offset = max_offset_mm
         self.updates = 0
-        #: the eyelids' sums kept apart and their model points, homogeneous (_lid_sums)
-        self._lid_a = np.zeros(len(LIDS))
-        self._lid_b = np.zeros(len(LIDS))
+        #: the eyelids' sums kept apart (at their indices; _lid_sums, or the C kernel's) and
+        #: their model points, homogeneous
+        self._lid_a = np.zeros(68)
+        self._lid_b = np.zeros(68)
         self._lid_h = np.hstack([self.model[LIDS], np.ones((len(LIDS), 1))])
         self._kern = _kernel.kernels() if kernel else None
         if self._kern is not None:      # the C kernel's buffers, their addresses read once
@@ -72,8 +74,10 @@ class DepthLearner:
             group = np.zeros(68, dtype=np.int64)
             group[LIPS] |= 1
             group[CHIN] |= 2
+            group[LIDS] |= 4           # the lids' own sums (the kernel computes _lid_sums' too)
             self._kgroup = group
-            self._kblock = _kernel.Block(self.model, 68, self._krt, self._kkp, self._kpts, group, 0, self._a, self._b)
+            self._kblock = _kernel.Block(self.model, 68, self._krt, self._kkp, self._kpts, group, 0, self._a, self._b,
+                                         self._lid_a, self._lid_b)
 
     @property
     def kernel(self) -> bool:
@@ -93,14 +97,15 @@ class DepthLearner:
             self._kblock.ints[6] = (0 if mouth_at_rest else 1) | (0 if jaw_at_rest else 2)   # groups left out
             if self._kern.depth_add(self._kblock.ptr):
                 return False
-        elif not self._sums(points, r_cam, t, k, mouth_at_rest, jaw_at_rest):
+        elif self._sums(points, r_cam, t, k, mouth_at_rest, jaw_at_rest):
+            self._lid_sums(points, r_cam, t, k)
+        else:
             return False
-        self._lid_sums(points, r_cam, t, k)
         self._frames += 1
         if self._frames % self._every:
             return False
-        self._a[LIDS] = self._lid_a                          # the lids' own sums (_lid_sums)
-        self._b[LIDS] = self._lid_b
+        self._a[LIDS] = self._lid_a[LIDS]                    # the lids' own sums (_lid_sums)
+        self._b[LIDS] = self._lid_b[LIDS]
         self._lid_a[:] = 0.0
         self._lid_b[:] = 0.0
         dz = np.zeros(68)
@@ -168,5 +173,5 @@ class DepthLearner:
         qz = p[:, 0] * iz
         j = (r02 * f0 + r12 * f1 - r22 * qz) * iz
         res = points[LIDS] @ (e0, e1) - qz - (cx * e0 + cy * e1)
-        self._lid_a += j * j
-        self._lid_b += res * j
+        self._lid_a[LIDS] += j * j
+        self._lid_b[LIDS] += res * j
