@@ -2,7 +2,9 @@
 same run on one core, the whole ``faced process`` per frame, and the latency from a
 frame's capture to its weights leaving the daemon's ZeroMQ socket.
 
-``python -m bench.capture [--quick] [--no-daemon] [--cpu | --cpu-only [--default-fit-only]]``
+``python -m bench.capture [--quick] [--no-daemon] [--cpu | --cpu-only [--default-fit-only] | --mirror]``
+
+``--mirror``: the mirrored fit's cost per frame and per check (:func:`bench_mirror`).
 
 ``--cpu``: the CPU of a whole daemon whose webcam is the 640x480 clip looping as a 30
 fps camera (the daemon and its isolated webcam process together, from /proc, and the
@@ -112,6 +114,63 @@ def bench_trackers(frames: list[np.ndarray], passes: int) -> dict:
     out["dlib_detect_320"] = {"times": t_det}
     out["dlib_fit"] = {"times": t_fit}
     return out
+
+
+def bench_mirror(frames: list[np.ndarray], passes: int) -> None:
+    """The mirrored fit's cost (``dlib.mirror_fit = "check"``), docs/fidelity.md "Session 12".
+    Per frame, the trackers interleaved on each frame (thread CPU, mean over the passes:
+    the checks are sparse): ``off``, the default check, the check without its early stop
+    (``mirror_stop_below = 0``) and session 11's path (OpenCV's flip of the fit image,
+    whole fits).  Then one check alone on the clip's own fit boxes, in a tight loop,
+    against one fit."""
+    import cv2
+
+    from faced.devices.trackers.dlib import DlibOptions, DlibTracker
+    trackers = {"off": DlibTracker(DlibOptions(mirror_fit="off")), "check": DlibTracker(),
+                "check, whole fits": DlibTracker(DlibOptions(mirror_stop_below=0.0)),
+                "check, session 11": DlibTracker()}
+    trackers["check, session 11"]._staged = False     # the flipped copy and whole fits
+    cpu: dict[str, list[float]] = {k: [] for k in trackers}
+    for _ in range(passes):
+        for tr in trackers.values():
+            tr.reset()
+        for i, im in enumerate(frames):
+            for name, tr in trackers.items():
+                c0 = time.thread_time()
+                tr.track(im, i / 29.97)
+                cpu[name].append(time.thread_time() - c0)
+    base = float(np.mean(cpu["off"])) * 1e3
+    for name, tr in trackers.items():
+        m = float(np.mean(cpu[name])) * 1e3
+        print(f"  {name:18s} {m:6.3f} ms/frame (+{m - base:5.3f} over off)  checks {tr.stats.mirror_fits} "
+              f"({100 * tr.stats.mirror_fits / (len(frames) * passes):.1f} % of frames), stopped early "
+              f"{tr.stats.mirror_stops}")
+    tr = trackers["off"]
+    tr.reset()
+    grey, rects = [], []
+    for i, im in enumerate(frames):
+        lm = tr.track(im, i / 29.97)
+        if lm is not None:
+            left, top, right, bottom = (int(round(v)) for v in tr._box_from(lm.points))
+            grey.append(cv2.cvtColor(im, cv2.COLOR_BGR2GRAY))
+            rects.append((left, top, right - 1, bottom - 1))
+    calls = {"one fit": lambda t, g, r: t._fit_rect(g, r),
+             "check (default)": lambda t, g, r: trackers["check"]._fit_both(g, r, False),
+             "check, whole fits": lambda t, g, r: trackers["check, whole fits"]._fit_both(g, r, False),
+             "check, session 11": lambda t, g, r: trackers["check, session 11"]._fit_both(g, r, False)}
+    per: dict[str, list[float]] = {k: [] for k in calls}
+    for _ in range(max(3, passes * 2)):
+        for name, fn in calls.items():
+            c0 = time.thread_time()
+            for g, r in zip(grey, rects):
+                fn(tr, g, r)
+            per[name].append((time.thread_time() - c0) / len(grey) * 1e6)
+    one = np.array(per["one fit"])
+    for name, v in per.items():
+        print(f"  tight loop, {name:18s} median {np.median(v):7.1f} us per call, "
+              f"{np.median(np.array(v) / one):.2f}x one fit (median of per-round ratios)")
+    for t in trackers.values():
+        t.close()
 
 
 def bench_process(tmp: Path, video: Path, label: str) -> dict:
@@ -232,6 +291,10 @@ def main(argv: list[str] | None = None) -> None:
     frames = frames_640(video)
     if "--cpu-only" in argv:
         daemon_cpu(frames, quick, "--default-fit-only" in argv)
+        return
+    if "--mirror" in argv:
+        print(f"the mirrored fit's cost: {len(frames)} frames x 640x480 (carphone upscaled), {passes} passes")
+        bench_mirror(frames, passes)
         return
     print(f"frames: {len(frames)} x 640x480 (carphone upscaled), {passes} passes per tracker")
     res = bench_trackers(frames, passes)
