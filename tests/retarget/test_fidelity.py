@@ -289,11 +289,38 @@ def test_a_real_smiling_start_does_not_make_the_neutral_a_frown(single_face_full
     assert side <= 0.1, side
 
 
+def _reversed_smiles(tracked: list, width: int) -> np.ndarray:
+    """(left, right) smile per frame of a clip played backwards and mirrored (NaN without a face)."""
+    from faced.retarget.checks import mirror_landmarks
+    rt = Retargeter(default_options())
+    out = []
+    for k, lm in enumerate(reversed(tracked)):
+        t = k / RATE
+        if lm is not None:
+            lm = Landmarks(mirror_landmarks(lm.points, width), lm.confidence, lm.frame_size, t)
+        res = rt.update(lm, t)
+        out.append((res.weights["mouthSmileLeft"], res.weights["mouthSmileRight"]) if res.face else (np.nan, np.nan))
+    return np.array(out)
+
+
+def test_a_real_smiling_start_reads_as_a_smile(single_face_full) -> None:
+    """single_face backwards and mirrored: the daemon starts on her broad smile (MediaPipe's
+    smile 0.87-0.88, median) and ends on her neutral face.  A sample whose mouth is wider
+    than 0.93 of the eye distance with both corners 0.2 MSN above the prior is a smile by
+    that absolute cue and never the smile's rest, so her smile reads at once: median >= 0.6
+    on both sides over frames 10-50 (measured 0.85 / 0.89; before round 5 the rest sat at
+    the prior + its tolerance, 0.25 / 0.31), and her neutral end reads <= 0.1."""
+    smiles = _reversed_smiles(*single_face_full)
+    early = np.nanmedian(smiles[10:50], axis=0)
+    assert (early >= 0.6).all(), early
+    assert np.nanmax(smiles[-8:]) <= 0.1, smiles[-8:]
+
+
 def test_a_felt_smile_narrows_the_eyes(single_face_full) -> None:
     """single_face forwards: a broad two-sided smile from frame 20 (MediaPipe's eyeSquint
     0.4-0.57 there).  dlib's lower lids barely rise (AU7 stays under its dead zone); the
     cheek raiser AU6 a smile brings is read from the lip corner's rise, eyeSquint = AU7 +
-    0.5 AU12 per side: the median squint while smiling is >= 0.25 (measured 0.34; before 0.0),
+    0.4 AU12 per side (0.5 before round 5): the median squint while smiling is >= 0.25 (measured 0.34; before 0.0),
     and <= 0.1 on the neutral face before it (frames 0-15)."""
     tracked, _ = single_face_full
     rt = Retargeter(default_options())
@@ -593,3 +620,13 @@ def test_the_frontalised_lids_follow_the_image(wolfgang_full) -> None:
             measured = m[MEASURE_INDEX[lid]] / np.linalg.norm(tpl[a] - tpl[b])
             worst = max(worst, abs(measured - image))
     assert worst <= 0.1, worst
+
+
+def test_a_real_laughing_start_reads_as_a_laugh(wolfgang_full) -> None:
+    """wolfgang backwards and mirrored: the daemon starts on her laugh (MediaPipe's smile
+    0.87-0.88, median over frames 10-80), which lasts longer than the rest window's first
+    seconds.  Median smile >= 0.6 on both sides there (measured 0.99 / 0.81; before 0.70 /
+    0.24: her right corner's rest had risen to the prior + its tolerance)."""
+    smiles = _reversed_smiles(*wolfgang_full)
+    early = np.nanmedian(smiles[10:80], axis=0)
+    assert (early >= 0.6).all(), early
