@@ -3,7 +3,8 @@ HID report decoding and HID report -> published frame latency.
 
     .venv/bin/python -m bench.rig [--quick]
 
-1. Query time with the 11 sites of the emotions rig: grid (64 x 64) and exact, random
+1. Query time with the 11 sites of the emotions rig: grid (64 x 64; the C query and the
+   Python query it stands in front of, faced/core/_grid_kernel.py) and exact, random
    points over the whole domain (median, p99 in microseconds), with the calibration op
    (one numpy add of 59 floats, timed the same way) of the same run.
 2. Grid rebuild time at 32, 64, 128 (what rig.expression.add/move/remove costs).
@@ -17,6 +18,7 @@ HID report decoding and HID report -> published frame latency.
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 
@@ -37,8 +39,11 @@ def bench_queries(n: int) -> list[dict]:
     sites = _rig_sites()
     pts = np.random.default_rng(1).uniform(-1, 1, size=(n, 2))
     out = []
-    for method in ("grid", "exact"):
-        nn = NaturalNeighbours(sites, method=method, resolution=64)
+    for method in ("grid", "grid-python", "exact"):
+        if method == "grid-python":                  # the Python query the C one stands in front of
+            os.environ["FACED_RIG_KERNEL"] = "python"
+        nn = NaturalNeighbours(sites, method="exact" if method == "exact" else "grid", resolution=64)
+        os.environ.pop("FACED_RIG_KERNEL", None)
         for x, y in pts[:200]:
             nn.weights(x, y)
         ts = []
@@ -46,7 +51,8 @@ def bench_queries(n: int) -> list[dict]:
             t0 = time.perf_counter()
             nn.weights(x, y)
             ts.append(time.perf_counter() - t0)
-        out.append(summary(ts, 1e6, f"{method} query, {len(sites)} sites" + (" (64x64)" if method == "grid" else "")))
+        kind = {"grid": " (64x64, C)", "grid-python": " (64x64, Python)"}.get(method, "")
+        out.append(summary(ts, 1e6, f"{method.split('-')[0]} query, {len(sites)} sites{kind}"))
         if method == "grid":
             out.append(calibration(n))
     return out
@@ -170,9 +176,10 @@ def main(argv: list[str]) -> None:
     queries = bench_queries(3000 if quick else 20000)
     for s in queries:
         print(fmt(s, "us"))
-    med, cal = queries[0]["median"], queries[1]["median"]
+    med, cal, py = queries[0]["median"], queries[1]["median"], queries[2]["median"]
     print(f"target (issue 11): grid query <= 3 us median: {med:.2f} us at calibration {cal:.2f} us = "
-          f"{med / cal:.1f} calibration ops: {'met' if med <= 3.0 else 'NOT met'}")
+          f"{med / cal:.1f} calibration ops: {'met' if med <= 3.0 else 'NOT met'} "
+          f"(the Python query, same run: {py:.2f} us, {py / med:.1f}x)")
     for s in bench_rebuild(5 if quick else 15):
         print(fmt(s, "ms"))
     print("grid vs exact (weights):   resolution   max error   mean error   max error on a site")

@@ -42,7 +42,8 @@ Two methods (the paper's two strategies):
   the result stays continuous.  Blends of weight vectors stay non-negative and sum to
   1; the error against ``"exact"`` shrinks with ``N`` (bench/rig.py measures it).
 
-Pure module: numpy only, no threads or clocks.  Instances are safe to query from one
+Pure module: numpy only, no threads or clocks (the grid's C query, :mod:`._grid_kernel`,
+is the same arithmetic, built where a compiler is).  Instances are safe to query from one
 thread while another changes the sites (each change swaps in a new immutable table).
 """
 
@@ -56,6 +57,7 @@ from typing import Literal
 
 import numpy as np
 
+from faced.core._grid_kernel import accelerate
 from faced.errors import FacedError
 
 __all__ = ["NaturalNeighbours", "SiteError", "clip_halfplane", "clipped_cells", "polygon_area"]
@@ -97,13 +99,8 @@ def clip_halfplane(poly: list[tuple[float, float]], a: float, b: float, c: float
 
 def polygon_area(poly: Sequence[tuple[float, float]]) -> float:
     """Signed area (counter-clockwise positive) of a simple polygon."""
-    s = 0.0
     n = len(poly)
-    for k in range(n):
-        x0, y0 = poly[k]
-        x1, y1 = poly[(k + 1) % n]
-        s += x0 * y1 - x1 * y0
-    return 0.5 * s
+    return 0.5 * sum(poly[k][0] * poly[(k + 1) % n][1] - poly[(k + 1) % n][0] * poly[k][1] for k in range(n))
 
 
 def clipped_cells(sites: np.ndarray, bounds: tuple[float, float, float, float]) -> list[list[tuple[float, float]]]:
@@ -175,13 +172,11 @@ def _sibson_areas(t: _Tables, qx: float | np.ndarray, qy: float | np.ndarray,
     s2 = sx * sx + sy * sy
     da = 2.0 * (ax * sx + ay * sy) - s2
     db = 2.0 * (bx * sx + by * sy) - s2
-    pa = np.abs(da)
-    pb = np.abs(db)
+    pa, pb = np.abs(da), np.abs(db)
     den = pa + pb
     flat = den == 0.0                   # an edge on the cutting line counts as inside
     den += flat
-    ina = da <= 0.0
-    inb = db <= 0.0
+    ina, inb = da <= 0.0, db <= 0.0
     # The fraction of each edge inside: 1, 0, or the crossing share (|d_a| of the edge
     # when it leaves the half-plane, |d_b| when it enters) - one formula for all cases.
     frac = (pa * ina + pb * inb + flat) / den
@@ -364,7 +359,8 @@ class NaturalNeighbours:
 
     def _grid_query(self, t: _Tables) -> Callable[[float, float], np.ndarray]:
         """A table lookup and a bilinear blend: plain floats for the cell arithmetic, one small
-        dot of the four factors (a per-thread buffer) with the cell's (4, n) coefficients."""
+        dot of the four factors (a per-thread buffer) with the cell's (4, n) coefficients; the
+        C query of :mod:`faced.core._grid_kernel` in front of it where it builds."""
         (x0, y0, x1, y1), (sx, sy, last) = self.bounds, self._grid_scale
         top = last - 1
         near = t.near or {}
@@ -402,7 +398,8 @@ class NaturalNeighbours:
                 out: np.ndarray = factors.dot(coef)
                 return out
             return refined(t, near[cell], x, y, factors.dot(cells[cell]))
-        return query
+        mask = np.array([p is not None for p in plain], dtype=bool)   # C where the table alone answers
+        return accelerate(query, t.grid, mask, self.bounds, self._grid_scale) if t.grid is not None else query
 
     def _refined(self, t: _Tables, near: tuple[int, ...], x: float, y: float, w: np.ndarray) -> np.ndarray:
         """Near a site, blended smoothly into the exact weights (1 on the site itself)."""
