@@ -154,6 +154,11 @@ class AdaptiveRest:
         self._es = float(Measurer(template).measure(as_complex(t))[MEASURE_INDEX["ES"]])
         self._smile_cols = np.array([MEASURE_INDEX["smileL"], MEASURE_INDEX["smileR"]])
         self._smile_rows = np.array([au.AU_INDEX["AU12L"], au.AU_INDEX["AU12R"]])
+        self._smile_prior = self.prior[self._smile_cols]
+        self._smile_width = _SMILE_WIDTH * self._es
+        # the two states' sum against the prior's sum + 2 x the rise (their mean's threshold)
+        self._smile_rise = float(self._smile_prior.sum() + 2 * _SMILE_RISE * self.prior[MEASURE_INDEX["MSN"]])
+        self._smile_q = float(au.SPEC_REST_Q[self._smile_rows[0]])
         self._tol = tolerance
         self._win = np.empty((window, N_MEASURES))
         self._pose = np.zeros((window, 3))
@@ -319,17 +324,17 @@ class AdaptiveRest:
         """The smile states' rest quantile over the window samples that are not a smile by
         the absolute cue (wide mouth and raised corners, see _SMILE_WIDTH); the prior's while
         fewer than _SMILE_MIN samples are left."""
-        cols, prior = self._smile_cols, self.prior[self._smile_cols]
-        wide = win[:, MEASURE_INDEX["width"]] > _SMILE_WIDTH * self._es
-        rise = (win[:, cols] - prior).mean(axis=1) > _SMILE_RISE * self.prior[MEASURE_INDEX["MSN"]]
-        rest = win[~(wide & rise)][:, cols]
-        n = len(rest)
+        prior = self._smile_prior
+        sc = win[:, self._smile_cols]
+        rise = sc.sum(axis=1) > self._smile_rise
+        rise &= win[:, MEASURE_INDEX["width"]] > self._smile_width
+        if rise.any():
+            sc = sc[~rise]
+        n = len(sc)
         if n < _SMILE_MIN:
-            out: np.ndarray = prior.copy()
-            return out
-        srt = np.sort(rest, axis=0)
-        row = min(int(au.SPEC_REST_Q[self._smile_rows[0]] * (n - 1) + 0.5), n - 1)
-        out = srt[row]
+            return prior.copy()
+        k = min(int(self._smile_q * (n - 1) + 0.5), n - 1)
+        out: np.ndarray = np.partition(sc, k, axis=0)[k]
         return out
 
 
