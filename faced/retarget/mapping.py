@@ -72,8 +72,8 @@ DEFAULT_TABLE: dict[str, dict[str, float]] = {
     # beyond the paper's set (issue 9): more of the 52 from 68 points
     # the lower lid rising, and the cheek raiser (AU6) a smile brings: 68 points do not see the
     # cheek, the lip corner's rise stands in for it (docs/retarget.md)
-    "eyeSquintLeft": {"AU7L": 1.0, "AU12L": 0.4},
-    "eyeSquintRight": {"AU7R": 1.0, "AU12R": 0.4},
+    "eyeSquintLeft": {"AU7L": 1.0, "AU12L": 0.4, "AU43L": 0.4},
+    "eyeSquintRight": {"AU7R": 1.0, "AU12R": 0.4, "AU43R": 0.4},
     "noseSneerLeft": {"AU9L": 1.0},
     "noseSneerRight": {"AU9R": 1.0},
     "mouthUpperUpLeft": {"AU10L": 1.0},

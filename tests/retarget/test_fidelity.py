@@ -587,6 +587,22 @@ def test_half_shut_tearful_eyes_read_as_a_blink(wolfgang_full) -> None:
     assert blink[150:230].max() <= 0.1, blink[150:230].max(axis=0)
 
 
+def test_half_shut_tearful_eyes_read_as_a_squint_too(wolfgang_full) -> None:
+    """wolfgang forwards, frames 20-90: her eyes are narrowed by crying (MediaPipe's eyeSquint
+    0.57 / 0.54 and blink 0.76-0.83, medians).  68 points see the narrowed aperture as lid
+    closure (AU43) and cannot tell the upper lid closing from the eye's ring muscle
+    narrowing it; eyeSquint takes 0.4 of AU43 besides AU7 and 0.4 AU12: median >= 0.25 on
+    both eyes (measured 0.37 / 0.41; before round 5 0.04 / 0.06)."""
+    tracked, _ = wolfgang_full
+    rt = Retargeter(default_options())
+    squint = []
+    for k, lm in enumerate(tracked[:90]):
+        res = rt.update(lm, k / RATE)
+        if k >= 20:
+            squint.append((res.weights["eyeSquintLeft"], res.weights["eyeSquintRight"]))
+    assert (np.median(squint, axis=0) >= 0.25).all(), np.median(squint, axis=0)
+
+
 def test_her_laugh_is_not_a_blink(wolfgang_full) -> None:
     """wolfgang reversed and mirrored: the daemon starts on her laugh.  Frames 140-240 (her
     laugh's end and her neutral face, eyes open: MediaPipe's blink <= 0.16) read a blink only
