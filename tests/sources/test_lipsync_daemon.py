@@ -167,7 +167,9 @@ def test_clipped_file_with_dc_offset_is_counted_and_explained(vowel48, tmp_path)
 
     x, rate = sf.read(vowel48, dtype="float32")
     bad = tmp_path / "hot.wav"
-    sf.write(bad, np.clip(x * 6 + 0.2, -1, 1), rate, subtype="FLOAT")
+    # six vowels (4.6 s): one (0.76 s) could end before the subscriber below connects to a
+    # daemon started on a loaded machine, and its frames would show no analysis at all
+    sf.write(bad, np.clip(np.tile(x, 6) * 6 + 0.2, -1, 1), rate, subtype="FLOAT")
     extra = file_input(bad, method="energy")
     # the energy method: a sustained vowel is not speech-like for 'both' after its onset
     with DaemonProcess(extra=extra, disable=("idle",)) as d:
