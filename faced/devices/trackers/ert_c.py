@@ -45,7 +45,8 @@ SOURCE = r"""
    0: the image flipped left-right, read in place).  The whole-pixel points go to out
    (n_coord doubles); with snap, also the points after the first snap_at stages; with
    state, the shape after the last stage run. */
-static inline __attribute__((always_inline)) int ert_fit(const uint8_t *gray, int64_t h, int64_t w, int64_t stride, int64_t xstep,
+static inline __attribute__((always_inline))
+int ert_fit(const uint8_t *gray, int64_t h, int64_t w, int64_t stride, int64_t xstep,
                   double left, double top, double right, double bottom,
                   const float *initial, int64_t n_coord, const int32_t *anchor,
                   const float *deltas, const int32_t *idx1, const int32_t *idx2,
