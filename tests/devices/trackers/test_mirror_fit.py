@@ -178,3 +178,18 @@ def test_the_check_stops_early_on_a_clean_face_and_never_under_a_hand(carphone_f
     for a, b in zip(hand, hand0):
         assert a.extra["fit_spread"] == b.extra["fit_spread"] and np.array_equal(a.points, b.points)
     assert np.median([a.extra["fit_spread"][mouth] for a in hand]) > 0.015
+
+
+def test_the_in_place_whole_check_is_the_flipped_copys(carphone_frames) -> None:
+    """Without the early stop (mirror_stop_below = 0) the C fit's check, reading the flipped
+    image in place, gives the spread of the path without the staged fit (dlib's own fit or
+    numba's: OpenCV's flipped copy and two whole fits), bit for bit, on every frame."""
+    _model()
+    runs = []
+    for staged in (True, False):
+        with DlibTracker(DlibOptions(mirror_every=1, mirror_stop_below=0.0)) as tr:
+            tr._staged = staged and tr._staged       # False: the fallback path (the fit stays compiled)
+            runs.append([tr.track(img, i / 30) for i, img in enumerate(carphone_frames[:30])])
+    for a, b in zip(*runs):
+        assert a is not None and b is not None
+        assert np.array_equal(a.points, b.points) and a.extra["fit_spread"] == b.extra["fit_spread"]
