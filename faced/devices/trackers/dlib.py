@@ -64,7 +64,7 @@ import numpy as np
 from faced.devices.trackers.base import Tracker, TrackerError, eye_distance, nonrigid_change
 from faced.devices.trackers.dlib_models import (MODEL_FILE, compiled_fit, detector_cache_path, find_model,
                                                 frontal_face_detector, load_models, preload)
-from faced.devices.trackers.mirror_fit import mirrored_fit, region_spread, unmirror
+from faced.devices.trackers.mirror_fit import mirrored_fit, net_spread, staged_check
 from faced.core.landmarks import Landmarks
 from faced.schema import opt
 
@@ -166,7 +166,7 @@ class DlibTracker(Tracker):
         model = find_model(self.options.model)
         self._predictor, self._detector, self._detector_lock = load_models(model, self.options.fit)
         self._compiled = not isinstance(self._predictor, dlib.shape_predictor)
-        self._staged = self._compiled and bool(getattr(self._predictor, "staged", False))
+        self._staged = self._compiled and getattr(self._predictor, "fit_staged", None) is not None
         self.model_path = model
         self._reset()
 
@@ -358,42 +358,21 @@ class DlibTracker(Tracker):
             pts = (pts + 0.5) / scale - 0.5
         return pts
 
-    def _net_spread(self, a: np.ndarray, b: np.ndarray) -> tuple[float, ...]:
-        """:func:`region_spread` of the two fits less ``spread_floor_px`` (in ``a``'s eye
-        distances), at least 0."""
-        iod = float(np.hypot(*(a[45] - a[36])))
-        floor = self.options.spread_floor_px / iod if iod > 0 else 0.0
-        return tuple(max(0.0, v - floor) for v in region_spread(a, b))
-
     def _fit_both(self, img: np.ndarray, rect: tuple[int, int, int, int], whole: bool
                   ) -> tuple[np.ndarray, tuple[float, ...], np.ndarray]:
         """(the single fit, the per-region spread, the mirrored fit mapped back), pixels of
-        ``img``.  With the C kernel the mirrored image is a view read in place, and the
-        mirrored fit stops after ``mirror_stop_stage`` stages when the mouth spread
-        against the single fit after as many is below ``mirror_stop_below`` (never when
-        ``whole``); otherwise both are whole fits and OpenCV flips the image."""
+        ``img``: :func:`.mirror_fit.staged_check` with the C kernel (the early stop never
+        when ``whole``), else two whole fits on OpenCV's flipped copy."""
+        o = self.options
         if not self._staged:
             pts = self._fit_rect(img, rect)
             other = mirrored_fit(self._fit_rect, img, rect, self._cv2.flip(img, 1))
-            return pts, self._net_spread(pts, other), other
-        o = self.options
-        model = self._predictor
-        n = model.n_stages
-        k = n if whole or o.mirror_stop_below <= 0 else min(o.mirror_stop_stage, n)
-        pts, early = model.fit_staged(img, rect, n, k)
-        w = img.shape[1]
-        flipped_img, flipped_rect = img[:, ::-1], (w - 1 - rect[2], rect[1], w - 1 - rect[0], rect[3])
-        state = model.new_state()
-        flipped, _ = model.fit_staged(flipped_img, flipped_rect, k, state=state)
-        other = unmirror(flipped, w)
-        if early is not None:          # stopped after k stages: clean enough to stay there?
-            spread = self._net_spread(early, other)
-            if spread[3] < o.mirror_stop_below:
-                self.stats.mirror_stops += 1
-                return pts, spread, other
-            flipped, _ = model.fit_staged(flipped_img, flipped_rect, n, begin=k, state=state)
-            other = unmirror(flipped, w)
-        return pts, self._net_spread(pts, other), other
+            return pts, net_spread(pts, other, o.spread_floor_px), other
+        stop = 0 if whole or o.mirror_stop_below <= 0 else o.mirror_stop_stage
+        pts, spread, other, stopped = staged_check(self._predictor.fit_staged, self._predictor.n_stages, img,
+                                                   rect, stop, o.mirror_stop_below, o.spread_floor_px)
+        self.stats.mirror_stops += stopped
+        return pts, spread, other
 
     def _fit_rect(self, img: np.ndarray, rect: tuple[int, int, int, int]) -> np.ndarray:
         """The 68 points (fit-image pixels) of the model in dlib's inclusive ``rect``."""

@@ -324,8 +324,8 @@ class ShapeModel:
         ck = _c_kernels(kernel)
         self.kernel = "c" if ck is not None else "numba"
         self._fit = ck.bind(self) if ck is not None else self._numba_fit()
-        #: the C kernel's fit with a column step, fewer stages and a snapshot (None with numba)
-        self._fit_ex = ck.bind_ex(self) if ck is not None else None
+        #: ert_c's fit of some stages, a flipped view read in place (C only; None with numba)
+        self.fit_staged = ck.bind_staged(self) if ck is not None else None
         self.n_stages = int(self.idx1.shape[0])
         self.fit(np.zeros((8, 8), np.uint8), (0, 0, 7, 7))  # numba loads its compiled code now (~0.5 s)
 
@@ -362,33 +362,6 @@ class ShapeModel:
         left, top, right, bottom = (float(v) for v in rect)
         self._fit(gray, left, top, right, bottom, out)
         return out
-
-
-    @property
-    def staged(self) -> bool:
-        """Whether :meth:`fit_staged` is there (the C kernel; not numba's)."""
-        return self._fit_ex is not None
-
-    def fit_staged(self, gray: np.ndarray, rect: tuple[int, int, int, int], end: int, snap_at: int = 0,
-                   begin: int = 0, state: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
-        """(the points after stages ``begin`` to ``end - 1``, the points after the first
-        ``snap_at`` stages when ``begin`` < ``snap_at`` < ``end``, else None), whole pixels
-        as :meth:`fit` gives them (all stages: :meth:`fit`'s points, point for point).
-        ``state`` (:meth:`new_state`): the shape after ``begin`` stages in (needed when
-        ``begin`` > 0), after ``end`` out, so a fit stopped after some stages can go on.
-        ``gray`` may be a left-right flipped view (``img[:, ::-1]``), read in place.
-        C kernel only (:attr:`staged`); ValueError for stages outside 0..n_stages."""
-        if self._fit_ex is None:
-            raise ValueError("the staged fit needs the C kernel")
-        out = np.empty((self.n_points, 2), np.float64)
-        snap = np.empty((self.n_points, 2), np.float64) if begin < snap_at < end else None
-        left, top, right, bottom = (float(v) for v in rect)
-        self._fit_ex(gray, left, top, right, bottom, out, begin, end, state, snap_at, snap)
-        return out, snap
-
-    def new_state(self) -> np.ndarray:
-        """A shape buffer for :meth:`fit_staged`."""
-        return np.empty(self.initial.size, np.float32)
 
 
 def cache_path(model: Path) -> Path:

@@ -222,22 +222,22 @@ class CKernels:
             call(gray.ctypes.data, h, w, gray.strides[0], left, top, right, bottom, *consts, out.ctypes.data)
         return fit
 
-    def bind_ex(self, m: Any) -> Any:
-        """Like :meth:`bind`, a fit that also reads ``gray`` through a negative column
-        step (a left-right flipped view, ``img[:, ::-1]``: no copy), runs only the stages
-        ``begin`` to ``end - 1`` (``state``: the float32 shape after ``begin`` stages in,
-        after ``end`` out), and writes the points after ``snap_at`` stages to ``snap``
-        (when given): ``fit(gray, l, t, r, b, out, begin, end, state, snap_at, snap)``."""
+    def bind_staged(self, m: Any) -> Any:
+        """The model's ``fit_staged(gray, rect, end, snap_at=0, begin=0, state=None)``:
+        (the points after stages ``begin`` to ``end - 1``, after the first ``snap_at`` when
+        ``begin`` < ``snap_at`` < ``end`` else None), as ``m.fit`` gives them (all stages:
+        its points, bit for bit).  ``state`` (float32, ``m.initial``'s size): the shape
+        after ``begin`` stages in, after ``end`` out (a stopped fit goes on).  ``gray`` may
+        be a left-right flipped view (``img[:, ::-1]``), read in place: no copy."""
         nc, nt, ns = m.idx1.shape
         head = (m.initial.ctypes.data, m.initial.size, m.anchor.ctypes.data, m.deltas.ctypes.data,
                 m.idx1.ctypes.data, m.idx2.ctypes.data, m.thresh.ctypes.data, m.leaves.ctypes.data)
         tail = (nt, ns, m.anchor.shape[1])
-        n_coord = m.initial.size
+        n_coord, n_pts = m.initial.size, m.initial.size // 2
         call = self._fit_ex
 
-        def fit(gray: np.ndarray, left: float, top: float, right: float, bottom: float, out: np.ndarray,
-                begin: int, end: int, state: np.ndarray | None = None, snap_at: int = 0,
-                snap: np.ndarray | None = None) -> None:
+        def fit_staged(gray: np.ndarray, rect: tuple[int, int, int, int], end: int, snap_at: int = 0,
+                       begin: int = 0, state: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
             if gray.dtype != np.uint8 or gray.ndim != 2 or gray.strides[1] not in (1, -1):
                 raise ValueError("the fit needs a 2-D uint8 grey image with contiguous or reversed rows")
             if not 0 <= begin < end <= nc:
@@ -247,11 +247,15 @@ class CKernels:
                 raise ValueError(f"state: a C-contiguous float32 array of {n_coord} values")
             if begin > 0 and state is None:
                 raise ValueError("a fit from a later stage needs the state of the stages before")
+            out = np.empty((n_pts, 2), np.float64)
+            snap = np.empty((n_pts, 2), np.float64) if begin < snap_at < end else None
             h, w = gray.shape
+            left, top, right, bottom = (float(v) for v in rect)
             call(gray.ctypes.data, h, w, gray.strides[0], gray.strides[1], left, top, right, bottom, *head,
                  begin, end, *tail, None if state is None else state.ctypes.data, snap_at,
                  None if snap is None else snap.ctypes.data, out.ctypes.data)
-        return fit
+            return out, snap
+        return fit_staged
 
 
 def kernels() -> CKernels | None:

@@ -15,7 +15,9 @@ a shape outside its training) the two fits drift apart independently.  Per frame
 * :func:`region_spread` is, per region (:data:`REGION_POINTS`: the brows, each eye, the
   mouth with the chin), the mean distance between the two fits' points after removing
   their mean offset, in eye-corner distances of the first fit: what the tracker itself
-  disagrees about there.
+  disagrees about there (:func:`net_spread`: less the whole-pixel floor);
+* :func:`staged_check` is the whole check with faced's C fit: the flipped image read in
+  place, the mirrored fit stopped after its first stages on a clean mouth.
 
 Measured on the fidelity clips in docs/fidelity.md ("Round 4, mouth").  Adapter helper:
 numpy only (the flip is numpy's; the fit is the caller's).
@@ -29,7 +31,8 @@ import numpy as np
 
 from faced.core.landmarks import MIRROR
 
-__all__ = ["REGION_POINTS", "SPREAD_REGIONS", "mirrored_fit", "region_spread", "unmirror"]
+__all__ = ["REGION_POINTS", "SPREAD_REGIONS", "mirrored_fit", "net_spread", "region_spread", "staged_check",
+           "unmirror"]
 
 
 #: The regions of faced.retarget.regions and their points (subject's own sides).
@@ -83,3 +86,35 @@ def region_spread(a: np.ndarray, b: np.ndarray) -> tuple[float, ...]:
     d -= (np.add.reduceat(d, _STARTS, axis=0) / _SIZES[:, None])[_OF]
     dist = np.hypot(d[:, 0], d[:, 1])
     return tuple((np.add.reduceat(dist, _STARTS) / (_SIZES * iod)).tolist())
+
+
+def net_spread(a: np.ndarray, b: np.ndarray, floor_px: float) -> tuple[float, ...]:
+    """:func:`region_spread` of the two fits less ``floor_px`` pixels (in ``a``'s eye
+    distances: what whole-pixel points disagree by on a clean face), at least 0."""
+    iod = float(np.hypot(*(a[45] - a[36])))
+    floor = floor_px / iod if iod > 0 else 0.0
+    return tuple(max(0.0, v - floor) for v in region_spread(a, b))
+
+
+def staged_check(fit_staged: Callable[..., tuple[np.ndarray, np.ndarray | None]], n_stages: int,
+                 img: np.ndarray, rect: tuple[int, int, int, int], stop: int, stop_below: float,
+                 floor_px: float) -> tuple[np.ndarray, tuple[float, ...], np.ndarray, bool]:
+    """The check with a staged fit (``ShapeModel.fit_staged``, ``n_stages`` stages): (the
+    single fit, the per-region :func:`net_spread`, the mirrored fit mapped back, whether it
+    stopped early).  The flipped image is ``img[:, ::-1]`` read in place.  With ``stop``
+    (0: never) the mirrored fit first runs ``stop`` stages; when its mouth spread against
+    the single fit after as many stages is below ``stop_below`` it stops there and that
+    spread is the value; else it goes on from its state to the last stage (the whole fit's
+    points, bit for bit) and the value is the whole fits' spread."""
+    w = img.shape[1]
+    k = min(stop, n_stages) if stop > 0 else n_stages
+    pts, early = fit_staged(img, rect, n_stages, k)
+    flipped, frect = img[:, ::-1], (w - 1 - rect[2], rect[1], w - 1 - rect[0], rect[3])
+    state = np.empty(pts.size, np.float32)
+    other = unmirror(fit_staged(flipped, frect, k, state=state)[0], w)
+    if early is not None:
+        spread = net_spread(early, other, floor_px)
+        if spread[3] < stop_below:
+            return pts, spread, other, True
+        other = unmirror(fit_staged(flipped, frect, n_stages, begin=k, state=state)[0], w)
+    return pts, net_spread(pts, other, floor_px), other, False

@@ -96,7 +96,7 @@ def _model():
 
     from faced.devices.trackers.dlib_models import find_model, load_models
     model = load_models(find_model(), "auto")[0]
-    if not getattr(model, "staged", False):
+    if getattr(model, "fit_staged", None) is None:
         pytest.skip("no C compiler: the staged fit is the C kernel's")
     return model
 
@@ -121,7 +121,7 @@ def test_a_staged_fit_is_the_fit_stage_by_stage(carphone_frames) -> None:
         assert np.array_equal(view, model.fit(flipped, flip_rect))
         for k in (1, 8, 14):
             first, _ = model.fit_staged(flipped, flip_rect, k)
-            state = model.new_state()
+            state = np.empty(model.initial.size, np.float32)
             part, _ = model.fit_staged(grey[:, ::-1], flip_rect, k, state=state)
             assert np.array_equal(part, first)
             rest, _ = model.fit_staged(grey[:, ::-1], flip_rect, n, begin=k, state=state)
