@@ -137,12 +137,13 @@ class RobustOptions:
                          min=0.0, max=10000.0)
     limit: float = opt(1.2, "a signed AU displacement beyond this many FAPUs is implausible (2.5 times "
                             "that for the lip gap and the jaw drop)", min=0.1, max=100.0)
-    fit_spread_limit: float = opt(0.010, "the mouth is implausible while the tracker's mirrored fits disagree "
+    fit_spread_limit: float = opt(0.016, "the mouth is implausible while the tracker's mirrored fits disagree "
                                          "about it by more than this (eye distances, median of "
                                          "fit_spread_frames samples; dlib's extra['fit_spread']; 0: off)",
                                   min=0.0, max=1.0)
-    fit_spread_frames: int = opt(5, "fit spread samples (the tracker's, one every dlib.mirror_every frames) "
-                                    "whose median is compared with fit_spread_limit",
+    fit_spread_frames: int = opt(16, "fit spread samples (the tracker's, one every dlib.mirror_every frames) "
+                                     "whose median, each weighted by the frames it stands for, is compared "
+                                     "with fit_spread_limit",
                                  min=1, max=100)
     fit_spread_release: float = opt(0.7, "a mouth held by its fit spread is released when the median falls "
                                          "below this fraction of fit_spread_limit", min=0.1, max=1.0)

@@ -15,10 +15,11 @@ Rules per region (``brows``, ``eyeL``, ``eyeR``, ``mouth``):
 * mouth: the tracker's own fit-quality cue, when it gives one (the dlib tracker's
   ``extra["fit_spread"]``: how far its fit of the mirrored crop, mirrored back, disagrees
   with its fit about the lips and chin, in eye-corner distances; it may come every few
-  frames, and a frame without it keeps the last decision): the median of the last
-  ``spread_frames`` samples above ``spread_limit``, and held until it falls below
-  ``spread_release`` times that (a hand over the mouth; measured in docs/fidelity.md,
-  "Round 4, mouth").
+  frames, and a frame without it keeps the last decision): the median over the last
+  ``spread_frames`` frames, each sample weighted by the frames it stands for, above
+  ``spread_limit``, and held until it falls below ``spread_release`` times that (a hand
+  over the mouth; measured in docs/fidelity.md, "Round 4, mouth" and "Session 12: holds
+  on clean faces").
 
 A region that turns implausible at time t0 outputs ``last_good * max(0, 1 - (t - t0) /
 hold)`` until it is plausible again.  Pure module.
@@ -65,7 +66,9 @@ class RegionGuard:
         self.hold_s = hold_s
         self.spread_limit = spread_limit
         self._spreads = np.full(max(1, spread_frames), np.nan)   # the last mouth spreads (a ring)
+        self._weights = np.zeros(self._spreads.size)             # the frames each one stands for
         self._spread_at = 0
+        self._unsampled = 0                                      # frames since the last sample
         self.release = spread_release   # held until the median falls below release * spread_limit
         self._spread_held = False
         self._masks = [(_AU_REGION == r) for r in range(len(REGIONS))]
@@ -85,24 +88,46 @@ class RegionGuard:
         self._since = [None] * len(REGIONS)
         self._any_since = False
         self._spreads[:] = np.nan
+        self._weights[:] = 0.0
+        self._unsampled = 0
         self._spread_held = False
 
     def spread_held(self, spread: tuple[float, ...] | None) -> bool:
         """Feed the frame's fit spread (brows, eyeL, eyeR, mouth; None: none this frame, the
-        last decision stands) and say whether the mouth is held by it: the median of the last
-        ``spread_frames`` mouth spreads given is above ``spread_limit``, or above
-        ``spread_release * spread_limit`` while held (never when the limit is 0)."""
+        last decision stands) and say whether the mouth is held by it: the median of the mouth
+        spreads of the last ``spread_frames`` frames, each sample weighted by the frames it
+        stands for (up to the next sample; the newest 1), is above ``spread_limit``, or above
+        ``spread_release * spread_limit`` while held (never when the limit is 0).  The
+        weights matter because a tracker samples unevenly (dlib: one frame in 8, every
+        frame while the spread is high): unweighted, a clean face's short bursts fill the
+        window against samples 8 frames apart (docs/fidelity.md, "Session 12: holds on
+        clean faces")."""
         if self.spread_limit <= 0:
             return False
+        self._unsampled += 1
         if spread is None or len(spread) < 4:      # no sample this frame (a tracker that samples
             return self._spread_held               # every few frames): the last decision stands
+        n = self._spreads.size
+        prev = (self._spread_at - 1) % n
+        if self._weights[prev] > 0:                # the previous sample stood for the frames since
+            self._weights[prev] = self._unsampled
+        self._unsampled = 0
         self._spreads[self._spread_at] = spread[3]
-        self._spread_at = (self._spread_at + 1) % self._spreads.size
-        seen = self._spreads[np.isfinite(self._spreads)]
-        med = float(np.median(seen)) if seen.size else 0.0
+        self._weights[self._spread_at] = 1.0
+        self._spread_at = (self._spread_at + 1) % n
+        med = self._window_median()
         limit = self.spread_limit * (self.release if self._spread_held else 1.0)
         self._spread_held = med > limit
         return self._spread_held
+
+    def _window_median(self) -> float:
+        """The weighted median of the samples standing for the last ``spread_frames`` frames
+        (the oldest one's weight cut to what is left of the window)."""
+        n = self._spreads.size
+        idx = (self._spread_at - 1 - np.arange(n)) % n        # newest first
+        w = self._weights[idx]
+        cum = np.cumsum(w)
+        return _weighted_median(self._spreads[idx], np.clip(n - (cum - w), 0.0, w))
 
     def frame(self, values: np.ndarray, raw: np.ndarray, d_max: np.ndarray, measures: np.ndarray,
               rest: np.ndarray, t: float, spread: tuple[float, ...] | None = None) -> tuple[np.ndarray, list[str]]:
@@ -155,6 +180,18 @@ class RegionGuard:
             values[m] = self._good[m] * min(max(k, 0.0), 1.0)
             out.append(REGIONS[r])
         return out
+
+
+def _weighted_median(values: np.ndarray, weights: np.ndarray) -> float:
+    """The weighted median of the finite ``values`` with positive ``weights`` (0 if none):
+    the smallest value with at least half the total weight at or below it."""
+    ok = np.isfinite(values) & (weights > 0)
+    if not ok.any():
+        return 0.0
+    v, w = values[ok], weights[ok]
+    order = np.argsort(v)
+    cum = np.cumsum(w[order])
+    return float(v[order][np.searchsorted(cum, 0.5 * cum[-1])])
 
 
 def au_head_filter(f: FilterOptions) -> OneEuro:

@@ -36,6 +36,31 @@ def test_the_mouth_is_held_by_the_median_spread_with_a_release_below_the_limit()
     assert [g.spread_held(spread(0.02)) for _ in range(3)] == [True] * 3  # a fresh window: the medians seen
 
 
+def test_each_sample_weighs_the_frames_it_stands_for() -> None:
+    """dlib samples one frame in 8 and every frame while the spread is high; the median is
+    over the last 16 frames, each sample weighing the frames up to the next one.  A clean
+    face's burst of five high samples one frame apart stands for 5 of those 16 frames, so it
+    is not held (the old median of the last samples, 4 low and 5 high, held it: on
+    bench.process's clean video 53 of 1200 frames were held so, 0 now).  A spread that stays
+    high (a hand) is held once it fills more than half the window: on its 9th frame."""
+    def feed(g: RegionGuard, v: float, gap: int) -> bool:
+        for _ in range(gap - 1):
+            g.spread_held(None)
+        return g.spread_held(spread(v))
+
+    def guard() -> RegionGuard:
+        g = RegionGuard(spread_limit=0.016, spread_frames=16, spread_release=0.7)
+        assert not any(feed(g, 0.008, 8) for _ in range(4))
+        return g
+    g = guard()
+    assert [feed(g, 0.03, 1) for _ in range(5)] == [False] * 5
+    assert not feed(g, 0.008, 1) and not feed(g, 0.008, 8)
+    hand = guard()
+    assert [feed(hand, 0.03, 1) for _ in range(12)] == [False] * 8 + [True] * 4
+    # released below 0.7 of the limit, over the same window
+    assert [feed(hand, 0.008, 1) for _ in range(10)].index(False) == 7     # half the window low
+
+
 def test_the_held_mouth_keeps_its_last_good_values_and_fades() -> None:
     from faced.retarget import action_units as au
     from faced.retarget.regions import _AU_REGION

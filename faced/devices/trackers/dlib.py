@@ -26,8 +26,8 @@ Tracking strategy (detection costs ~10x a fit):
   frame (only a flat box, a fit outside the frame, or repeated failed checks drop it).
   ``verify_every`` (0, off) adds a timer on top for those who want one.
 * **A fit-quality cue** (``mirror_fit = "check"``, :mod:`.mirror_fit`): on one tracked
-  frame in ``mirror_every`` (every frame while the last mouth value is above
-  ``spread_alert``) the model also fits the mirrored crop; the two fits' per-region
+  frame in ``mirror_every`` (every frame once a mouth value is above ``spread_alert``,
+  until ``alert_samples`` in a row are not) the model also fits the mirrored crop; the two fits' per-region
   disagreement goes to ``extra["fit_spread"]`` (the retargeting holds a mouth the model
   cannot explain: a hand over it).  The landmarks stay the single fit's.  With the
   compiled fit the mirrored crop is read in place, and the mirrored fit stops after
@@ -105,17 +105,18 @@ class DlibOptions:
                  "landmarks stay the single fit's), average (the landmarks are the two fits' mean), off")
     mirror_every: int = opt(8, "the mirrored fit runs on one tracked frame in this many (its cue is a "
                                 "median over several samples; each costs a fit) ...", min=1, max=100)
-    spread_alert: float = opt(0.0075, "... and on every frame while the last mouth fit_spread is above this "
-                                     "(eye distances)", min=0.0, max=1.0)
+    spread_alert: float = opt(0.012, "... and on every frame once a mouth fit_spread is above this "
+                                     "(eye distances) ...", min=0.0, max=1.0)
+    alert_samples: int = opt(2, "... until this many samples in a row are not above it", min=1, max=100)
     mirror_stop_stage: int = opt(8, "with the compiled fit the check first fits the mirrored crop's first N "
                                     "stages of the model's cascade (dlib's 68-point model has 15) and compares "
                                     "the single fit after as many ...", min=1, max=100)
-    mirror_stop_below: float = opt(0.003, "... and stops there when that mouth fit_spread is below this (a "
+    mirror_stop_below: float = opt(0.009, "... and stops there when that mouth fit_spread is below this (a "
                                           "clean face: the whole fits' spread is measured as small then, "
                                           "docs/fidelity.md); else it fits on to the last stage. 0: always "
                                           "whole fits", min=0.0, max=1.0)
-    spread_floor_px: float = opt(0.8, "the mirrored fits' disagreement (fit-image pixels) that whole-pixel "
-                                      "points show on a face the model explains; subtracted from fit_spread",
+    spread_floor_px: float = opt(0.5, "the mean distance (fit-image pixels) between two whole-pixel roundings "
+                                      "of the same point; taken out of fit_spread in quadrature",
                                  min=0.0, max=10.0)
 
 
@@ -203,7 +204,7 @@ class DlibTracker(Tracker):
         self.last_doubt = 0.0
         self._spread: tuple[float, ...] | None = None  # the last fit's per-region mirrored disagreement
         self._mirror_count = 0
-        self._alert = False            # the last mouth spread was high: sample every frame
+        self._alert = 0                # samples every frame still to go (a mouth spread was high)
 
     # ---- per frame -------------------------------------------------------------------------
     def _track(self, frame_bgr: np.ndarray | None, t: float) -> Landmarks | None:
@@ -349,7 +350,8 @@ class DlibTracker(Tracker):
             pts, spread, other = self._fit_both(img, rect, mode == "average")
             self.stats.mirror_fits += 1
             self._spread = spread
-            self._alert = spread[3] > self.options.spread_alert
+            self._alert = self.options.alert_samples if spread[3] > self.options.spread_alert else \
+                max(0, self._alert - 1)
             if mode == "average":
                 pts = (pts + other) * 0.5
         else:

@@ -15,7 +15,8 @@ a shape outside its training) the two fits drift apart independently.  Per frame
 * :func:`region_spread` is, per region (:data:`REGION_POINTS`: the brows, each eye, the
   mouth with the chin), the mean distance between the two fits' points after removing
   their mean offset, in eye-corner distances of the first fit: what the tracker itself
-  disagrees about there (:func:`net_spread`: less the whole-pixel floor);
+  disagrees about there (:func:`net_spread`: the whole-pixel rounding taken out in
+  quadrature);
 * :func:`staged_check` is the whole check with faced's C fit: the flipped image read in
   place, the mirrored fit stopped after its first stages on a clean mouth.
 
@@ -25,6 +26,7 @@ numpy only (the flip is numpy's; the fit is the caller's).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -89,11 +91,15 @@ def region_spread(a: np.ndarray, b: np.ndarray) -> tuple[float, ...]:
 
 
 def net_spread(a: np.ndarray, b: np.ndarray, floor_px: float) -> tuple[float, ...]:
-    """:func:`region_spread` of the two fits less ``floor_px`` pixels (in ``a``'s eye
-    distances: what whole-pixel points disagree by on a clean face), at least 0."""
+    """:func:`region_spread` of the two fits with the whole-pixel rounding taken out in
+    quadrature: ``sqrt(max(0, s^2 - f^2))``, ``f`` = ``floor_px`` pixels in ``a``'s eye
+    distances (the mean distance between two roundings of the same point, ~0.5 px).  The
+    model's own disagreement scales with the face and the rounding does not; the two add
+    as independent errors do, so the value is the model's part at any face size
+    (docs/fidelity.md, "Session 12: holds on clean faces")."""
     iod = float(np.hypot(*(a[45] - a[36])))
-    floor = floor_px / iod if iod > 0 else 0.0
-    return tuple(max(0.0, v - floor) for v in region_spread(a, b))
+    f2 = (floor_px / iod) ** 2 if iod > 0 else 0.0
+    return tuple(math.sqrt(v * v - f2) if v * v > f2 else 0.0 for v in region_spread(a, b))
 
 
 def staged_check(fit_staged: Callable[..., tuple[np.ndarray, np.ndarray | None]], n_stages: int,
