@@ -27,7 +27,8 @@ and the peer (:mod:`bench._mediapipe_process`: MediaPipe's Tasks API in VIDEO mo
 blendshapes and the transformation matrix, decoding with OpenCV) one after the other
 under ``taskset -c CORE``; the order alternates between rounds so the machine's load
 lands on both alike.  Per run: wall time, CPU time of the process (user + system, from
-``wait4``; it includes every thread), and how many frames have a face.  A 1-frame video
+``wait4``; it includes every thread), how many frames have a face and, for faced, on
+how many the mouth was held (its ``implausible_mouth`` count).  A 1-frame video
 measures each one's start-up (interpreter, imports, model load); one untimed 1-frame
 run of each comes first (the model files in the page cache, faced's detector cache
 written, as on any machine after the first run).  Bytecode: every run gets
@@ -42,6 +43,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -156,8 +158,10 @@ def main(argv: list[str] | None = None) -> None:
                     res[name][key].append(run[key])
                     res[name]["start_" + key].append(first[key])
                 res[name]["found"].append(found)
+                held = re.search(r"implausible_mouth=(\d+)", run["stderr"])
                 print(f"  round {r + 1} {name:14s}: {run['wall']:6.2f} s wall, {run['cpu']:6.2f} s CPU, "
-                      f"face in {found}/{frames}; 1-frame run {first['wall']:.2f} s wall, {first['cpu']:.2f} s CPU")
+                      f"face in {found}/{frames}; 1-frame run {first['wall']:.2f} s wall, {first['cpu']:.2f} s CPU"
+                      + (f"; mouth held {held.group(1)}" if held else ""))
             a, b = tmp / "faced_mirror-off.jsonl", tmp / "faced_dlib-fit.jsonl"
             if a.is_file() and b.is_file():
                 same.append(a.read_bytes() == b.read_bytes())
