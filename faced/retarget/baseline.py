@@ -320,6 +320,11 @@ class AdaptiveRest:
         lo, hi = (float(np.clip(srt[min(int(q * (n - 1) + 0.5), n - 1), j], pw - b, pw + b)) for q in (0.2, 0.8))
         self.width = (lo, hi)
 
+    def smiling(self, m: np.ndarray) -> bool:
+        """The smile's absolute cue (:data:`_SMILE_WIDTH`, :data:`_SMILE_RISE`) on one frame's
+        measures: a wide mouth with raised corners, whatever the rest reads."""
+        return bool(m[self._smile_cols].sum() > self._smile_rise and m[MEASURE_INDEX["width"]] > self._smile_width)
+
     def _smile_rest(self, win: np.ndarray) -> np.ndarray:
         """The smile states' rest quantile over the window samples that are not a smile by
         the absolute cue (wide mouth and raised corners, see _SMILE_WIDTH); the prior's while

@@ -9,11 +9,16 @@ reprojection error, one depth per landmark of :data:`LEARNED` with the pose held
 solve, frame after frame):
 
     r_i = p_i - proj(R X_i + t),   J_i = d proj / d z_i = K' (R e_z Pz - P R_zz) / Pz^2
-    z_i <- z_i + step * sum(J_i . r_i) / (sum |J_i|^2 + lambda)
+    A_i += sum |J_i|^2 / s^2,   B_i += sum J_i . r_i / s^2     (s = f / t_z: pixels per mm)
+    z_i <- z_i + (B_i + w_i (z0_i - z_i)) / (A_i + w_i),   B_i -= A_i dz_i,   w_i = (noise / prior_i)^2
 
-Frames of a frontal head carry no depth information (J ~ 0) and change nothing; each update
-is clamped to ``max_step_mm``.  Pure module: numpy, and the per-frame sums in the C kernel
-of :mod:`._kernel` when it is built (``kernel=False``: numpy only).
+a regularised (maximum a posteriori) estimate: the kept sums A, B of every batch of frames
+(B re-linearised at each new depth) against a prior at the generic depth z0 with a spread
+per point (:data:`PRIOR_MM`: a few mm at the nose, eyes and lips, more at the chin), so a
+depth moves far only when many turned views agree.  Frames of a frontal head carry no depth
+information (J ~ 0) and change nothing; each update is clamped to ``max_step_mm``.  Pure
+module: numpy, and the per-frame sums in the C kernel of :mod:`._kernel` when it is built
+(``kernel=False``: numpy only).
 """
 
 from __future__ import annotations
@@ -24,14 +29,19 @@ import numpy as np
 
 from faced.retarget import _kernel
 
-__all__ = ["DepthLearner", "LEARNED", "LIPS", "CHIN", "LIDS"]
+__all__ = ["DepthLearner", "LEARNED", "LIPS", "CHIN", "LIDS", "PRIOR_MM"]
 
 
-#: Points whose depth is learned: the chin, brows, nose, eyes and lips (points on the face).
-#: The rest of the jaw contour is a silhouette that slides over the cheek as the head turns:
-#: it keeps the generic depth.  The lips and the chin move with expressions (the chin with
-#: the jaw): they learn only from frames the caller marks as a resting mouth.
-LEARNED = np.r_[8, np.arange(17, 68)]
+#: Points whose depth is learned: the chin, brows, nose, eyes and lips (points on the face)
+#: and the upper jaw contour (0-2, 14-16), which the pose is solved on.  The contour is a
+#: silhouette that slides over the cheek as the head turns, so its depth is an effective one
+#: (for the person's usual head poses) and has a wide prior (:data:`PRIOR_MM`); kept at the
+#: generic depth, it biased every pose (MediaPipe's canonical face: its points 1, 2 are at
+#: -41 mm against the generic -60 / -57; the lips and chin then drifted 10-15 mm back to make
+#: up for it, docs/fidelity.md round 6).  The lower contour keeps the generic depth.  The lips
+#: and the chin move with expressions (the chin with the jaw): they learn only from frames the
+#: caller marks as a resting mouth, the eyelids only from frames marked as resting lids.
+LEARNED = np.r_[0:3, 8, 14:68]
 LIPS = np.arange(48, 68)
 CHIN = np.array([8])
 #: The eyelid points learn only from the residual along the head's own horizontal axis: a lid
@@ -43,11 +53,33 @@ CHIN = np.array([8])
 LIDS = np.array([37, 38, 40, 41, 43, 44, 46, 47])
 
 
+def _prior_mm() -> np.ndarray:
+    """Per point, the spread (mm) of a real face's depth about the generic one's: adult
+    variation is a few mm at the nose, the eye corners and the lips, more at the chin, which
+    also moves with the jaw, and at the jaw contour, a silhouette.  Without a prior
+    py-feat's wolfgang's nose base ended at 5 or 23.5 mm (generic 18) and her chin at -40
+    (docs/fidelity.md, round 6)."""
+    s = np.full(68, 5.0)
+    s[27:36] = 4.0                  # nose
+    s[[36, 39, 42, 45]] = 4.0      # eye corners
+    s[LIDS] = 6.0                   # lids: their horizontal residual only (weak data)
+    s[17:27] = 5.0                  # brows
+    s[48:68] = 5.0                  # lips
+    s[8] = 8.0                      # chin
+    s[[0, 1, 2, 14, 15, 16]] = 10.0  # upper jaw contour: a silhouette
+    return s
+
+
+#: the learned depths' prior spread per point (mm), see :func:`_prior_mm`
+PRIOR_MM = _prior_mm()
+
+
 class DepthLearner:
     """Refines the depths of ``model`` ((68, 3) mm, head frame) from turned views."""
 
     def __init__(self, model: np.ndarray, every: int = 3, damping: float = 1.0, step: float = 0.8,
-                 max_step_mm: float = 4.0, max_offset_mm: float = 40.0, kernel: bool = True) -> None:
+                 max_step_mm: float = 4.0, max_offset_mm: float = 40.0, kernel: bool = True,
+                 prior_mm: np.ndarray | float | None = PRIOR_MM, noise_mm: float = 5.0) -> None:
         self.model = np.array(model, dtype=float)
         self._z0 = self.model[:, 2].copy()
         self._a = np.zeros(68)
@@ -59,6 +91,15 @@ class DepthLearner:
         self._max_step = max_step_mm
         self._max_offset = max_offset_mm
         self.updates = 0
+        #: the regularised estimate (_map_step): per point noise^2 / prior spread^2; None
+        #: (``prior_mm=None``): the unregularised step of rounds 1-5 (step, damping)
+        self._prior: np.ndarray | None = None
+        if prior_mm is not None:
+            spread = np.broadcast_to(np.asarray(prior_mm, dtype=float), (68,))
+            self._prior = (noise_mm / np.maximum(spread, 1e-6)) ** 2
+        self._ga = np.zeros(68)
+        self._gb = np.zeros(68)
+        self._fixed = np.setdiff1d(np.arange(68), LEARNED)
         #: the eyelids' sums kept apart and their model points, homogeneous (_lid_sums)
         self._lid_a = np.zeros(len(LIDS))
         self._lid_b = np.zeros(len(LIDS))
@@ -80,7 +121,7 @@ class DepthLearner:
         return self._kern is not None
 
     def add(self, points: np.ndarray, r_cam: np.ndarray, t: np.ndarray, k: np.ndarray,
-            mouth_at_rest: bool = True, jaw_at_rest: bool = True) -> bool:
+            mouth_at_rest: bool = True, jaw_at_rest: bool = True, lids_at_rest: bool = True) -> bool:
         """One frame: pixel landmarks (68, 2) and the pose solved against :attr:`model`.
         True when the model changed (set it on the pose solver)."""
         if self._kern is not None:
@@ -95,7 +136,8 @@ class DepthLearner:
                 return False
         elif not self._sums(points, r_cam, t, k, mouth_at_rest, jaw_at_rest):
             return False
-        self._lid_sums(points, r_cam, t, k)
+        if lids_at_rest:
+            self._lid_sums(points, r_cam, t, k)
         self._frames += 1
         if self._frames % self._every:
             return False
@@ -103,10 +145,15 @@ class DepthLearner:
         self._b[LIDS] = self._lid_b
         self._lid_a[:] = 0.0
         self._lid_b[:] = 0.0
-        dz = np.zeros(68)
-        dz[LEARNED] = self._step * self._b[LEARNED] / (self._a[LEARNED] + self._damping)
+        if self._prior is None:
+            dz = np.zeros(68)
+            dz[LEARNED] = self._step * self._b[LEARNED] / (self._a[LEARNED] + self._damping)
+        else:
+            dz = self._map_step(t, k)
         np.clip(dz, -self._max_step, self._max_step, out=dz)
         z = np.clip(self.model[:, 2] + dz, self._z0 - self._max_offset, self._z0 + self._max_offset)
+        if self._prior is not None:          # the kept gradient, re-linearised at the new depths
+            self._gb -= self._ga * (z - self.model[:, 2])
         self._a[:] = 0.0
         self._b[:] = 0.0
         if np.abs(z - self.model[:, 2]).max() < 0.05:
@@ -115,6 +162,19 @@ class DepthLearner:
         self._lid_h[:, 2] = z[LIDS]
         self.updates += 1
         return True
+
+    def _map_step(self, t: np.ndarray, k: np.ndarray) -> np.ndarray:
+        """The regularised step (module doc): this batch's sums, in the face's millimetres
+        (over the squared pixels per mm at its distance), added to the kept ones; each depth
+        moves to the minimum of the kept squared residuals plus ``(z - z0)^2 w``."""
+        s2 = (k[0, 0] / max(float(t[2]), 1e-6)) ** 2
+        self._ga[LEARNED] += self._a[LEARNED] / s2
+        self._gb[LEARNED] += self._b[LEARNED] / s2
+        z = self.model[:, 2]
+        w = self._prior
+        dz: np.ndarray = (self._gb + w * (self._z0 - z)) / (self._ga + w)
+        dz[self._fixed] = 0.0
+        return dz
 
     def _sums(self, points: np.ndarray, r_cam: np.ndarray, t: np.ndarray, k: np.ndarray,
               mouth_at_rest: bool, jaw_at_rest: bool) -> bool:

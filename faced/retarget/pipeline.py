@@ -51,6 +51,7 @@ _HEAD = slice(_N, _N + 3)
 _NV = _N + 3            # the main filtered vector: AUs, then head angles
 _BLINK = (au.AU_INDEX["AU43L"], au.AU_INDEX["AU43R"])
 _MOUTH = np.array([i for i, k in enumerate(au.AU_KEYS) if region_of(k) == "mouth"])
+_LID_AUS = np.array([au.AU_INDEX[k] for k in ("AU43L", "AU43R", "AU5L", "AU5R")])
 _JAW = np.array([au.AU_INDEX["AU27"]])     # lips apart: the jaw is open (AU26 alone reads the chin's depth error)
 _DEPTH_FROM_DEG = 8.0   # only turned views (|yaw| or |pitch| above this) teach the depths
 WARM_UP = 10            # adaptive neutral: face frames before the first weights
@@ -114,6 +115,9 @@ class Retargeter:
         self._frames_since_rest = 0
         self._counters: dict[str, int] = {}
         self._implausible: tuple[str, ...] = ()        # the frame's held regions (RetargetResult)
+        #: the last face frame's mouth and lids away from rest (held, a smile, moving): they
+        #: teach the depths nothing on the next frame (_normalised)
+        self._mouth_busy = self._lids_busy = False
         self._note_load = ""
         if o.neutral.load_at_start:
             try:
@@ -286,8 +290,10 @@ class Retargeter:
             self._turned += 1
             turned = self._turned % 3 == 0
         if est is not None and turned and self._depth is not None and self._depth.add(
-                pts, est.r_cam, est.t, est.k, bool((self._last[_MOUTH] < 0.05).all()),   # mouth at rest
-                bool((self._last[_JAW] < 0.05).all())):                                  # jaw closed
+                pts, est.r_cam, est.t, est.k,
+                not self._mouth_busy and bool((self._last[_MOUTH] < 0.05).all()),      # mouth at rest
+                not self._mouth_busy and bool((self._last[_JAW] < 0.05).all()),        # jaw closed
+                not self._lids_busy):
             assert self._pose is not None
             self._pose.set_model(self._depth.model, keep_track=True)
         if o.compensate_rotation and est is not None and abs(est.angles[0]) < 75 and abs(est.angles[1]) < 75:
@@ -336,6 +342,9 @@ class Retargeter:
             if self._guard is not None:
                 values, bad = self._plausible(values, t, lm.extra.get("fit_spread") if lm.extra else None)
                 note = note or bad
+            held = self._implausible
+            self._mouth_busy = "mouth" in held or (ad is not None and ad.smiling(self._aus.last_measures))
+            self._lids_busy = "eyeL" in held or "eyeR" in held or bool((values[_LID_AUS] > 0.05).any())
         else:
             values = np.zeros(_N)
             done, need = (len(self._warm), WARM_UP) if self._adaptive_mode else self._neutral.progress
