@@ -172,6 +172,7 @@ class DepthLearner:
         self._gb[LEARNED] += self._b[LEARNED] / s2
         z = self.model[:, 2]
         w = self._prior
+        assert w is not None
         dz: np.ndarray = (self._gb + w * (self._z0 - z)) / (self._ga + w)
         dz[self._fixed] = 0.0
         return dz
