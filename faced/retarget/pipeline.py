@@ -115,9 +115,8 @@ class Retargeter:
         self._frames_since_rest = 0
         self._counters: dict[str, int] = {}
         self._implausible: tuple[str, ...] = ()        # the frame's held regions (RetargetResult)
-        #: the last face frame's mouth and lids away from rest (held, a smile, moving): they
-        #: teach the depths nothing on the next frame (_normalised)
-        self._mouth_busy = self._lids_busy = False
+        #: the last measured frame's held regions, measures and AU values (_at_rest)
+        self._rest_cues: tuple[tuple[str, ...], np.ndarray, np.ndarray] | None = None
         self._note_load = ""
         if o.neutral.load_at_start:
             try:
@@ -290,10 +289,7 @@ class Retargeter:
             self._turned += 1
             turned = self._turned % 3 == 0
         if est is not None and turned and self._depth is not None and self._depth.add(
-                pts, est.r_cam, est.t, est.k,
-                not self._mouth_busy and bool((self._last[_MOUTH] < 0.05).all()),      # mouth at rest
-                not self._mouth_busy and bool((self._last[_JAW] < 0.05).all()),        # jaw closed
-                not self._lids_busy):
+                pts, est.r_cam, est.t, est.k, *self._at_rest()):
             assert self._pose is not None
             self._pose.set_model(self._depth.model, keep_track=True)
         if o.compensate_rotation and est is not None and abs(est.angles[0]) < 75 and abs(est.angles[1]) < 75:
@@ -302,6 +298,24 @@ class Retargeter:
         else:
             shape = pts
         return shape, angles, est is not None
+
+    def _at_rest(self) -> tuple[bool, bool, bool]:
+        """(mouth, jaw, lids) at rest on the last measured frame, for the depth learner: no
+        mouth AU above 0.05, not held and not a smile by the absolute cue (AdaptiveRest.smiling;
+        a held mouth fades to rest while the hand is still there); the lips apart below 0.05
+        for the jaw; the lids not held and no lid AU above 0.05 (docs/fidelity.md, round 6)."""
+        last = self._last
+        mouth = bool((last[_MOUTH] < 0.05).all())
+        jaw = bool((last[_JAW] < 0.05).all())
+        cues, ad = self._rest_cues, self._adaptive
+        if cues is None:
+            return mouth, jaw, True
+        held, m, values = cues
+        if mouth or jaw:
+            busy = "mouth" in held or (ad is not None and ad.smiling(m))
+            mouth, jaw = mouth and not busy, jaw and not busy
+        lids = not ("eyeL" in held or "eyeR" in held or bool((values[_LID_AUS] > 0.05).any()))
+        return mouth, jaw, lids
 
     def _measure(self, lm: Landmarks, frame: np.ndarray | None, t: float) -> tuple[str, np.ndarray]:
         o = self.options
@@ -342,9 +356,7 @@ class Retargeter:
             if self._guard is not None:
                 values, bad = self._plausible(values, t, lm.extra.get("fit_spread") if lm.extra else None)
                 note = note or bad
-            held = self._implausible
-            self._mouth_busy = "mouth" in held or (ad is not None and ad.smiling(self._aus.last_measures))
-            self._lids_busy = "eyeL" in held or "eyeR" in held or bool((values[_LID_AUS] > 0.05).any())
+            self._rest_cues = (self._implausible, self._aus.last_measures, values)    # for _at_rest
         else:
             values = np.zeros(_N)
             done, need = (len(self._warm), WARM_UP) if self._adaptive_mode else self._neutral.progress
