@@ -324,6 +324,9 @@ class ShapeModel:
         ck = _c_kernels(kernel)
         self.kernel = "c" if ck is not None else "numba"
         self._fit = ck.bind(self) if ck is not None else self._numba_fit()
+        #: ert_c's fit of some stages, a flipped view read in place (C only; None with numba)
+        self.fit_staged = ck.bind_staged(self) if ck is not None else None
+        self.n_stages = int(self.idx1.shape[0])
         self.fit(np.zeros((8, 8), np.uint8), (0, 0, 7, 7))  # numba loads its compiled code now (~0.5 s)
 
     def _numba_fit(self) -> Any:
