@@ -70,9 +70,14 @@ block = 480
         h = wait_health(d, lambda h: h["state"] == "ok" and h["rate"] == 48000)
         assert h["input"] == "mic pulse"
         with d.subscriber(topics=("frame",)) as sub:
+            # the constant layer fades in after the start (a loaded machine can still be
+            # inside that fade here): from the first frame that shows it whole, silence
+            # from the microphone leaves it alone
+            assert sub.wait_for(lambda f: abs(f["weights"]["jawOpen"] - 0.05) < 1e-6, 10), d.log()
             quiet = collect(sub, 0.5)
             assert quiet and all(f["sources"]["regions"]["jaw"] == "constant" for f in quiet)
-            assert all(abs(f["weights"]["jawOpen"] - 0.05) < 1e-6 for f in quiet)
+            assert all(abs(f["weights"]["jawOpen"] - 0.05) < 1e-6 for f in quiet), \
+                ([f["weights"]["jawOpen"] for f in quiet], [f.get("extra", {}).get("lipsync") for f in quiet])
             player = pulse.play(speech48)
             frames = collect(sub, 5.0)
             assert player.wait(20) == 0
