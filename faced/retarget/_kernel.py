@@ -212,8 +212,8 @@ static int faced_measure(const double *z, const double *ref, const int64_t *rigi
 
 /* DepthLearner.add's sums: model (n, 3) head-frame mm; rt: r (9), t (3); kp fx, fy, cx,
    cy; pts (n, 2) pixels; group (n): 1 lips, 2 chin, 4 eyelid, else 0; skip: the groups
-   left out (bit 1 lips, bit 2 chin).  acc_a, acc_b (n): |J|^2 and J . r added in place;
-   for the eyelids (group 4) instead lid_a, lid_b (n): the same sums along the head's
+   left out (bit 1 lips, bit 2 chin, bit 4 eyelids).  acc_a, acc_b (n): |J|^2 and J . r
+   added in place; for the eyelids (group 4) instead lid_a, lid_b (n): the same sums along the head's
    horizontal axis e in the image only (DepthLearner._lid_sums: with f e folded into the
    projection, q = (fx e0, fy e1) . (px, py); residual (p_img . e) - q / pz - c . e;
    Jacobian (r02 fx e0 + r12 fy e1 - r22 q / pz) / pz).  Returns 1 (nothing added) when a
@@ -238,6 +238,8 @@ static int faced_depth_add(const double *model, int64_t n, const double *rt, con
     double w3 = t[0] * f0 + t[1] * f1, ce = cx * e0 + cy * e1;
     for (int64_t i = 0; i < n; i++) {
         const double *m = model + 3 * i;
+        if (group[i] & skip)
+            continue;
         if (group[i] & 4) {
             double q = m[0] * w0 + m[1] * w1 + m[2] * w2 + w3;
             double iz = 1.0 / (m[0] * r[6] + m[1] * r[7] + m[2] * r[8] + t[2]);
@@ -248,8 +250,6 @@ static int faced_depth_add(const double *model, int64_t n, const double *rt, con
             lid_b[i] += res * j;
             continue;
         }
-        if (group[i] & skip)
-            continue;
         double px = m[0] * r[0] + m[1] * r[1] + m[2] * r[2] + t[0];
         double py = m[0] * r[3] + m[1] * r[4] + m[2] * r[5] + t[1];
         double pz = m[0] * r[6] + m[1] * r[7] + m[2] * r[8] + t[2];
