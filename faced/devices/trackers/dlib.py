@@ -103,9 +103,9 @@ class DlibOptions:
         "check", "also fit the mirrored crop: check (the two fits' per-region disagreement goes to "
                  "extra['fit_spread'], the retargeting holds a mouth the model cannot explain; the "
                  "landmarks stay the single fit's), average (the landmarks are the two fits' mean), off")
-    mirror_every: int = opt(8, "the mirrored fit runs on one tracked frame in this many (its cue is a "
+    mirror_every: int = opt(12, "the mirrored fit runs on one tracked frame in this many (its cue is a "
                                 "median over several samples; each costs a fit) ...", min=1, max=100)
-    spread_alert: float = opt(0.012, "... and on every frame once a mouth fit_spread is above this "
+    spread_alert: float = opt(0.013, "... and on every frame once a mouth fit_spread is above this "
                                      "(eye distances) ...", min=0.0, max=1.0)
     alert_samples: int = opt(2, "... until this many samples in a row are not above it", min=1, max=100)
     mirror_stop_stage: int = opt(8, "with the compiled fit the check first fits the mirrored crop's first N "

@@ -53,13 +53,13 @@ def test_the_fit_spread_is_large_under_a_hand_and_small_on_a_clean_face(wolfgang
 
     def spreads(track) -> np.ndarray:
         assert all(lm is not None for lm in track)
-        # the default runs the mirrored fit on one frame in 8 (dlib.mirror_every), and on every
-        # frame once a mouth spread is above dlib.spread_alert (0.012) until two samples in a
+        # the default runs the mirrored fit on one frame in 12 (dlib.mirror_every), and on every
+        # frame once a mouth spread is above dlib.spread_alert (0.013) until two samples in a
         # row (dlib.alert_samples) are not
         o = DlibOptions()
         v = np.array([lm.extra["fit_spread"][mouth] if "fit_spread" in lm.extra else np.nan for lm in track])
         have = np.flatnonzero(np.isfinite(v))
-        assert o.mirror_every == 8 and o.alert_samples == 2 and have[0] == o.mirror_every - 1
+        assert o.mirror_every == 12 and o.alert_samples == 2 and have[0] == o.mirror_every - 1
         for k, (a, b) in enumerate(zip(have[:-1], have[1:])):
             alert = any(v[have[j]] > o.spread_alert for j in range(max(0, k - 1), k + 1))
             assert b - a == (1 if alert else o.mirror_every), (a, b, v[a])
@@ -69,7 +69,7 @@ def test_the_fit_spread_is_large_under_a_hand_and_small_on_a_clean_face(wolfgang
     assert np.nanmax(w[:56]) < 0.012 and np.nanmax(s) < 0.012          # never the alert
     assert np.nanmin(w) >= 0 and np.nanmin(s) >= 0
     assert np.isfinite(w[100:229]).mean() > 0.6             # under the hand: sampled on most frames (0.71)
-    assert np.isfinite(s).mean() < 0.2                      # a clean face: one frame in 8
+    assert np.isfinite(s).mean() < 0.2                      # a clean face: one frame in 12
 
 
 def test_the_check_keeps_the_single_fit_and_average_is_the_mean(carphone_frames) -> None:

@@ -44,7 +44,7 @@ def test_jsonl_round_trip(tmp_path: Path, real_track) -> None:
                 spreads += 1
             else:
                 assert "fit_spread" not in rec.landmarks.extra
-    assert spreads >= 4
+    assert spreads >= 3                 # one frame in 12 (dlib.mirror_every) of 40, more while alert
     assert track.fps == pytest.approx(29.97, rel=1e-3)
 
 
