@@ -94,7 +94,8 @@ class RegionGuard:
 
     def spread_held(self, spread: tuple[float, ...] | None) -> bool:
         """Feed the frame's fit spread (brows, eyeL, eyeR, mouth; None: none this frame, the
-        last decision stands) and say whether the mouth is held by it: the median of the mouth
+        last decision stands, except that a held mouth's newest sample then stands for one
+        frame more) and say whether the mouth is held by it: the median of the mouth
         spreads of the last ``spread_frames`` frames, each sample weighted by the frames it
         stands for (up to the next sample; the newest 1), is above ``spread_limit``, or above
         ``spread_release * spread_limit`` while held (never when the limit is 0).  The
@@ -105,9 +106,13 @@ class RegionGuard:
         if self.spread_limit <= 0:
             return False
         self._unsampled += 1
-        if spread is None or len(spread) < 4:      # no sample this frame (a tracker that samples
-            return self._spread_held               # every few frames): the last decision stands
         n = self._spreads.size
+        if spread is None or len(spread) < 4:      # no sample this frame (a tracker that samples
+            newest = (self._spread_at - 1) % n     # every few frames): the newest sample stands
+            if self._spread_held and self._weights[newest] > 0:   # for this frame too, which
+                self._weights[newest] = 1 + self._unsampled       # may release a held mouth
+                self._spread_held = self._window_median() > self.spread_limit * self.release
+            return self._spread_held
         prev = (self._spread_at - 1) % n
         if self._weights[prev] > 0:                # the previous sample stood for the frames since
             self._weights[prev] = self._unsampled

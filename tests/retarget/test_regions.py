@@ -61,6 +61,21 @@ def test_each_sample_weighs_the_frames_it_stands_for() -> None:
     assert [feed(hand, 0.008, 1) for _ in range(10)].index(False) == 7     # half the window low
 
 
+def test_a_held_mouth_is_released_between_samples() -> None:
+    """Held, then two low samples (the tracker's alert ends, the next sample is 12 frames
+    away): the newest low sample stands for each frame without a sample, so the mouth is
+    released once the low ones fill half of the 16-frame window, not at the next sample
+    (bench.process's video, luma decoded: 34 -> 21 frames held at carphone's shout)."""
+    g = RegionGuard(spread_limit=0.016, spread_frames=16, spread_release=0.7)
+    assert [g.spread_held(spread(0.04)) for _ in range(12)][-1]
+    assert g.spread_held(spread(0.008)) and g.spread_held(spread(0.008))
+    gaps = [g.spread_held(None) for _ in range(11)]
+    assert gaps[0] and not gaps[-1] and gaps.index(False) == 5      # 2 + 6 of 16 low frames
+    assert not g.spread_held(None)                                 # and it stays released
+    no_sample = RegionGuard(spread_limit=0.016, spread_frames=16, spread_release=0.7)
+    assert not any(no_sample.spread_held(None) for _ in range(5))   # nothing to stand for
+
+
 def test_the_held_mouth_keeps_its_last_good_values_and_fades() -> None:
     from faced.retarget import action_units as au
     from faced.retarget.regions import _AU_REGION
