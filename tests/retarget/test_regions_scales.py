@@ -54,7 +54,8 @@ def test_a_small_face_under_a_hand_is_held() -> None:
     """wolfgang at half size (320x180, bicubic: eye distance ~70 px): her hand over the
     mouth (frames 100-228): the old rule's cue held the mouth on 70 % of those frames (the
     0.8 px floor took most of a small face's spread away); with the shape checks the mouth
-    is held on 94 % of them now, and never in frames 0-55 (no hand)."""
+    is held on at least 95 % of them now (the cue alone: 95.3 %), and never in frames 0-55
+    (no hand)."""
     frames = []
     for i, f in enumerate(open_input(feat_clip("WolfgangLanger_Pexels.mp4")).frames()):
         if i >= 229:
