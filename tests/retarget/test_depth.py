@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 from faced.retarget import pose
-from faced.retarget.checks import mirror_landmarks
 from faced.retarget.depth import DepthLearner
 from faced.retarget.pipeline import Retargeter
 from faced.retarget.types import Landmarks
@@ -97,14 +96,9 @@ def _reversed(tracked: list, width: int) -> tuple[Retargeter, np.ndarray]:
     """wolfgang backwards and mirrored (the daemon starts on her laugh): the retargeter at
     the end and (eyeSquintLeft, eyeSquintRight) per frame."""
     rt = Retargeter(default_options())
-    out = []
-    for k, lm in enumerate(reversed(tracked)):
-        t = k / RATE
-        if lm is not None:
-            lm = Landmarks(mirror_landmarks(lm.points, width), lm.confidence, lm.frame_size, t)
-        res = rt.update(lm, t)
-        out.append((res.weights["eyeSquintLeft"], res.weights["eyeSquintRight"]))
-    return rt, np.array(out)
+    squint = [(res.weights["eyeSquintLeft"], res.weights["eyeSquintRight"])
+              for _, res in tf.play(tracked, width, reverse=True, rt=rt)]
+    return rt, np.array(squint)
 
 
 def test_a_laughing_start_leaves_her_nose_a_nose_and_her_open_eyes_unsquinted(wolfgang_full) -> None:

@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import importlib.util
 import zipfile
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -96,6 +98,20 @@ def default_options(**kw) -> RetargetOptions:
     """Today's defaults, never touching the user's files."""
     kw.setdefault("neutral", NeutralOptions(load_at_start=False, save_on_capture=False))
     return RetargetOptions(**kw)
+
+
+def play(tracked: list, width: int, reverse: bool = False, rt: Retargeter | None = None) -> Iterator[tuple[float, Any]]:
+    """Each frame of a tracked clip (one Landmarks or None per frame) through ``rt`` (a new
+    retargeter with today's defaults when None) at RATE: (t, result) per frame.  ``reverse``:
+    backwards and mirrored (the daemon starts on the clip's end, the head turned the other way)."""
+    from faced.retarget.checks import mirror_landmarks
+    rt = Retargeter(default_options()) if rt is None else rt
+    for k, lm in enumerate(reversed(tracked) if reverse else tracked):
+        t = k / RATE
+        if lm is not None:
+            pts = mirror_landmarks(lm.points, width) if reverse else lm.points
+            lm = Landmarks(pts, lm.confidence, lm.frame_size, t)
+        yield t, rt.update(lm, t)
 
 
 # ---- pose invariance ------------------------------------------------------------------------
@@ -270,16 +286,9 @@ def test_a_real_smiling_start_does_not_make_the_neutral_a_frown(single_face_full
     lip corners never read as a frown (<= 0.2, measured 0.11; before the corners' rest was
     bounded against their direction this read 0.7, docs/fidelity.md) and mouth sideways
     stays <= 0.1."""
-    from faced.retarget.checks import mirror_landmarks
-    tracked, width = single_face_full
-    rt = Retargeter(default_options())
     frown = side = 0.0
     faces = 0
-    for k, lm in enumerate(reversed(tracked)):
-        t = k / RATE
-        if lm is not None:
-            lm = Landmarks(mirror_landmarks(lm.points, width), lm.confidence, lm.frame_size, t)
-        res = rt.update(lm, t)
+    for t, res in play(*single_face_full, reverse=True):
         if t >= 2.0 and res.face:
             faces += 1
             frown = max(frown, res.weights["mouthFrownLeft"], res.weights["mouthFrownRight"])
@@ -291,16 +300,8 @@ def test_a_real_smiling_start_does_not_make_the_neutral_a_frown(single_face_full
 
 def _reversed_smiles(tracked: list, width: int) -> np.ndarray:
     """(left, right) smile per frame of a clip played backwards and mirrored (NaN without a face)."""
-    from faced.retarget.checks import mirror_landmarks
-    rt = Retargeter(default_options())
-    out = []
-    for k, lm in enumerate(reversed(tracked)):
-        t = k / RATE
-        if lm is not None:
-            lm = Landmarks(mirror_landmarks(lm.points, width), lm.confidence, lm.frame_size, t)
-        res = rt.update(lm, t)
-        out.append((res.weights["mouthSmileLeft"], res.weights["mouthSmileRight"]) if res.face else (np.nan, np.nan))
-    return np.array(out)
+    return np.array([(res.weights["mouthSmileLeft"], res.weights["mouthSmileRight"]) if res.face else (np.nan, np.nan)
+                     for _, res in play(tracked, width, reverse=True)])
 
 
 def test_a_real_smiling_start_reads_as_a_smile(single_face_full) -> None:
@@ -562,17 +563,8 @@ def wolfgang_full() -> tuple[list, int]:
 
 
 def _blinks(tracked: list, width: int, reverse: bool) -> np.ndarray:
-    from faced.retarget.checks import mirror_landmarks
-    rt = Retargeter(default_options())
-    out = []
-    for k, lm in enumerate(reversed(tracked) if reverse else tracked):
-        t = k / RATE
-        if lm is not None:
-            pts = mirror_landmarks(lm.points, width) if reverse else lm.points
-            lm = Landmarks(pts, lm.confidence, lm.frame_size, t)
-        res = rt.update(lm, t)
-        out.append((res.weights["eyeBlinkLeft"], res.weights["eyeBlinkRight"]))
-    return np.array(out)
+    return np.array([(res.weights["eyeBlinkLeft"], res.weights["eyeBlinkRight"])
+                     for _, res in play(tracked, width, reverse)])
 
 
 def test_half_shut_tearful_eyes_read_as_a_blink(wolfgang_full) -> None:
