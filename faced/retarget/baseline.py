@@ -321,18 +321,24 @@ class AdaptiveRest:
         self.width = (lo, hi)
 
     def smiling(self, m: np.ndarray) -> bool:
-        """The smile's absolute cue (:data:`_SMILE_WIDTH`, :data:`_SMILE_RISE`) on one frame's
-        measures: a wide mouth with raised corners, whatever the rest reads."""
-        return bool(m[self._smile_cols].sum() > self._smile_rise and m[MEASURE_INDEX["width"]] > self._smile_width)
+        """The smile's absolute cue on one frame's measures: a wide mouth with raised
+        corners, whatever the rest reads."""
+        return bool(self._smiles(m[None, :])[0])
+
+    def _smiles(self, rows: np.ndarray) -> np.ndarray:
+        """The smile's absolute cue (:data:`_SMILE_WIDTH`, :data:`_SMILE_RISE`) per row of
+        measures: the mouth wider than its share of the eye distance and both corners' smile
+        states together above the prior's by twice the rise."""
+        return (rows[:, self._smile_cols].sum(axis=1) > self._smile_rise) & \
+            (rows[:, MEASURE_INDEX["width"]] > self._smile_width)
 
     def _smile_rest(self, win: np.ndarray) -> np.ndarray:
         """The smile states' rest quantile over the window samples that are not a smile by
-        the absolute cue (wide mouth and raised corners, see _SMILE_WIDTH); the prior's while
-        fewer than _SMILE_MIN samples are left."""
+        the absolute cue (:meth:`_smiles`); the prior's while fewer than _SMILE_MIN samples
+        are left."""
         prior = self._smile_prior
         sc = win[:, self._smile_cols]
-        rise = sc.sum(axis=1) > self._smile_rise
-        rise &= win[:, MEASURE_INDEX["width"]] > self._smile_width
+        rise = self._smiles(win)
         if rise.any():
             sc = sc[~rise]
         n = len(sc)
