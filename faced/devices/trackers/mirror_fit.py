@@ -11,7 +11,7 @@ a shape outside its training) the two fits drift apart independently.  Per frame
   the 68 points back (x -> W - 1 - x, the iBUG left-right index permutation
   :data:`MIRROR`); whole pixels stay whole pixels.  With faced's C fit the flipped image
   is a view read in place (no copy) and the check may stop after the cascade's first
-  stages (``dlib.mirror_stages``: the tracker compares the single fit after as many);
+  stages (``dlib.mirror_stop_stage``: the tracker compares the single fit after as many);
 * :func:`region_spread` is, per region (:data:`REGION_POINTS`: the brows, each eye, the
   mouth with the chin), the mean distance between the two fits' points after removing
   their mean offset, in eye-corner distances of the first fit: what the tracker itself
