@@ -10,6 +10,7 @@ import pytest
 from faced import config
 from faced.errors import ConfigErrors
 from faced.testing import DaemonProcess
+from support.wait import until
 
 
 def test_embedded_default_needs_no_file():
@@ -113,13 +114,15 @@ def test_sighup_reload_keeps_subscribers_and_rejects_invalid():
         seq_before = f["seq"]
         d.config_path.write_text("[daemon]\nrate_hz = -3\n")
         d.signal(signal.SIGHUP)
-        time.sleep(0.5)
+        # the signal is handled on the daemon's own time: wait for the rejection it logs
+        assert until(lambda: "reload rejected, keeping the running config" in d.log(), 30), d.log()
         f = sub.next_frame(timeout=2.0)
         assert f["weights"]["jawOpen"] == 0.75 and f["seq"] > seq_before
         st = d.ctl("status")["status"]
         assert "daemon.rate_hz: got -3.0" in st["last_reload_error"]
         assert st["counters"]["engine"]["reload_errors"] == 1
         assert "reload rejected, keeping the running config" in d.log()
+        time.sleep(0.05)     # daemon.reload_min_interval_s since that reload: not refused as too soon
         r = d.ctl("reload")
         assert r["ok"] is False and "daemon.rate_hz" in r["error"]
 

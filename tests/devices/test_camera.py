@@ -15,6 +15,7 @@ import pytest
 from faced.devices import camera
 from faced.devices.camera import (CameraInput, FrameInputError, ImageFolderInput, LatestFrameGrabber,
                                   StreamInput, VideoFileInput, list_cameras, open_input, parse_querycap)
+from support.wait import until
 
 
 def test_video_file_yields_every_frame_with_timestamps(carphone: Path) -> None:
@@ -148,16 +149,18 @@ def test_missing_camera_waits_and_retries_with_backoff() -> None:
     states = []
     g = LatestFrameGrabber(lambda: open_input("/dev/video-faced-missing"), retry_min_s=0.05,
                            retry_max_s=0.2, on_state=lambda s, m: states.append((s, m)))
+    t0 = time.monotonic()
     g.start()
     try:
-        time.sleep(0.8)
+        assert until(lambda: g.stats.errors >= 4, 30), g.stats
+        waited = time.monotonic() - t0
         assert g.running
         assert g.state == "waiting"
         assert "no camera at /dev/video-faced-missing" in g.message
         assert "retrying" in g.message
-        n = g.stats.errors
-        # 0.05 + 0.1 + 0.2 + 0.2 ...: several attempts, not a busy loop
-        assert 3 <= n <= 12
+        # 0.05 + 0.1 + 0.2 s between the four attempts: several attempts, not a busy loop
+        # (a lower bound: the backoff's waits, however slow the machine)
+        assert waited >= 0.35 - 0.01, waited
         seq, frame = g.wait(0, 0.05)
         assert frame is None
     finally:
@@ -175,8 +178,7 @@ def test_camera_appearing_later_is_picked_up(tmp_path: Path, carphone: Path) -> 
                            realtime=True, speed=8.0)
     g.start()
     try:
-        time.sleep(0.3)
-        assert g.state == "waiting"
+        assert until(lambda: g.state == "waiting" and g.stats.errors >= 2, 30), (g.state, g.stats)
         target.write_bytes(carphone.read_bytes())
         seq, frame = g.wait(0, 5.0)
         assert frame is not None and frame.image.shape == (144, 176, 3)

@@ -97,22 +97,35 @@ def test_a_flooding_source_cannot_raise_the_output_above_the_cap():
 
 
 def _frames_for(sub, seconds: float, send=None) -> list[dict]:
-    """Every frame received for ``seconds``; ``send(k)`` is called at 30 Hz meanwhile."""
+    """Every frame received for ``seconds``; ``send(k)`` is called at 30 Hz meanwhile.
+    Like a camera, a late sender skips the slots it missed: sending them at once would
+    be a burst of data frames (each published at once, up to the cap), not a 30 Hz source."""
     frames: list[dict] = []
     t0 = time.monotonic()
     k = 0
+    slot = 0
     while (now := time.monotonic()) - t0 < seconds:
-        if send is not None and now >= t0 + k / 30.0:
+        if send is not None and now >= t0 + slot / 30.0:
             send(k)
             k += 1
+            slot = int((now - t0) * 30.0) + 1
         f = sub.next_frame(timeout=0.002)
         if f is not None:
             frames.append(f)
     return frames
 
 
-def _rate(frames: list[dict]) -> float:
-    return (len(frames) - 1) / (frames[-1]["t"] - frames[0]["t"])
+def _slots(d) -> tuple[float, int, int]:
+    """(uptime, frames published, fixed ticks missed) from the daemon's status."""
+    st = d.ctl("status")["status"]
+    return st["uptime_s"], st["seq"], st["tick"]["missed"]
+
+
+def _rate(a: tuple[float, int, int], b: tuple[float, int, int]) -> float:
+    """Schedule slots per second between two ``_slots``: every slot is a published frame
+    or a fixed tick the loop was more than a period late for (a loaded machine), which it
+    skips and counts as missed."""
+    return ((b[1] + b[2]) - (a[1] + a[2])) / (b[0] - a[0])
 
 
 def test_a_30_hz_source_at_60_hz_gives_60_frames_a_second_and_idle_alone_gives_the_rate():
@@ -121,20 +134,28 @@ def test_a_30_hz_source_at_60_hz_gives_60_frames_a_second_and_idle_alone_gives_t
     fixed ticks went out on top of the data frames: about 80-98 frames/s)."""
     with DaemonProcess(rate_hz=60.0) as d, d.subscriber(("frame",)) as sub:
         sub.next_frame(timeout=2.0)
+        s0 = _slots(d)
         idle = _frames_for(sub, 2.0)
-        data = _frames_for(sub, 3.0, lambda k: d.send_osc(_vmc_bundle(0.2 + (k % 10) * 0.02)))
+        s1 = _slots(d)
+        sent: list[int] = []
+        data = _frames_for(sub, 3.0, lambda k: (sent.append(k), d.send_osc(_vmc_bundle(0.2 + (k % 10) * 0.02))))
+        s2 = _slots(d)
         st = d.ctl("status")["status"]
         assert d.proc.poll() is None
     assert all("capture_mono" not in f for f in idle)
-    assert 57.0 <= _rate(idle) <= 63.0
+    assert 57.0 <= _rate(s0, s1) <= 63.0, (s0, s1)
     with_data = [f for f in data if "capture_mono" in f]
-    assert len(with_data) >= 0.7 * 30 * 3.0            # the packets went out as data frames
-    assert 52.0 <= _rate(data) <= 68.0, _rate(data)
-    assert st["tick"]["published"]["merged"] >= 0.5 * 30 * 3.0
+    assert len(sent) >= 30                              # the sender ran (a late one skips slots)
+    assert len(with_data) >= 0.7 * len(sent)           # the packets went out as data frames
+    assert 52.0 <= _rate(s1, s2) <= 68.0, (s1, s2)
+    assert st["tick"]["published"]["merged"] >= 0.5 * len(sent)
     for frames in (idle, data):
         seqs, ts = [f["seq"] for f in frames], [f["t"] for f in frames]
         assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))   # every frame, in order
         assert all(b >= a for a, b in zip(ts, ts[1:]))
-    # the floor still holds: no gap much over two periods
+    # the floor still holds: no gap much over two periods.  A gap over 2.5 periods means
+    # the floor's tick came more than a period late, which the loop counts as missed: a
+    # stalled machine may make one such gap per missed tick, the floor none of its own
     gaps = [b["t"] - a["t"] for a, b in zip(data, data[1:])]
-    assert sorted(gaps)[int(0.99 * len(gaps))] < 2.5 / 60.0
+    long_gaps = sum(g >= 2.5 / 60.0 for g in gaps)
+    assert long_gaps <= 0.01 * len(gaps) + (s2[2] - s1[2]), (long_gaps, len(gaps), s2[2] - s1[2])

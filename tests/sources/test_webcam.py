@@ -80,8 +80,8 @@ def test_missing_camera_waits_with_a_clear_message() -> None:
     try:
         h = wait_state(src, lambda h: "no camera at /dev/video-missing-77" in h["message"])
         assert h["state"] == "waiting" and "retrying" in h["message"]
-        time.sleep(0.5)
-        assert src.health()["camera"]["errors"] >= 3
+        h = wait_state(src, lambda h: h["camera"]["errors"] >= 3)     # it retries
+        assert h["state"] == "waiting"
         assert src.sample(time.monotonic()) is None
     finally:
         src.stop()
