@@ -172,13 +172,15 @@ def test_clipped_file_with_dc_offset_is_counted_and_explained(vowel48, tmp_path)
 
     x, rate = sf.read(vowel48, dtype="float32")
     bad = tmp_path / "hot.wav"
-    # six vowels (4.6 s): one (0.76 s) could end before the subscriber below connects to a
-    # daemon started on a loaded machine, and its frames would show no analysis at all
-    sf.write(bad, np.clip(np.tile(x, 6) * 6 + 0.2, -1, 1), rate, subtype="FLOAT")
-    extra = file_input(bad, method="energy")
-    # the energy method: a sustained vowel is not speech-like for 'both' after its onset
+    sf.write(bad, np.clip(x * 6 + 0.2, -1, 1), rate, subtype="FLOAT")
+    # the energy method: a sustained vowel is not speech-like for 'both' after its onset.
+    # The file starts once this subscriber gets frames (source.enable): started with the
+    # daemon, it could end before a subscriber joined on a loaded machine (it did at load 7)
+    extra = file_input(bad, method="energy", enabled=False)
     with DaemonProcess(extra=extra, disable=("idle",)) as d:
         with d.subscriber(topics=("frame",)) as sub:
+            assert sub.next_frame(timeout=10.0) is not None
+            assert d.ctl("source.enable", name="lipsync")["ok"]
             frames = collect(sub, 2.5)
         assert max(f["weights"]["jawOpen"] for f in frames) > 0.2   # still analysed
         h = wait_health(d, lambda h: "end of input" in h["message"])
