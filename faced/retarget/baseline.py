@@ -119,6 +119,16 @@ _LID_FLOORS = (("AU43L", 42, 45, 2 / 3), ("AU43R", 36, 39, 2 / 3), ("AU5L", 42, 
 _SMILE_WIDTH = 0.93
 _SMILE_RISE = 0.2
 _SMILE_MIN = 15
+#: the smile's rest may go below the prior (AUSpec.rest_back is 0 for AU12) on the person's own
+#: clearly neutral samples: a mouth narrower than _NEUTRAL_WIDTH x ES (neutral mouths 0.70-0.93,
+#: smiles 0.96-1.18), once _NEUTRAL_MIN of them are in the window.  Their rest quantile, less a
+#: deadband of _NEUTRAL_DEADBAND MSN (a neutral that close to the prior keeps the prior: carphone's
+#: -0.14..0.17), by at most _NEUTRAL_BACK of the tolerance (docs/fidelity.md, round 7: wolfgang's
+#: neutral corners rest 0.3-0.5 MSN below the prior)
+_NEUTRAL_WIDTH = 0.85
+_NEUTRAL_MIN = 30
+_NEUTRAL_DEADBAND = 0.15
+_NEUTRAL_BACK = 1.0
 
 
 def pose_features(angles: tuple[float, float, float]) -> np.ndarray:
@@ -307,9 +317,15 @@ class AdaptiveRest:
         # towards the AU's own direction the full tolerance (the person's own face), against
         # it only its rest_back share: a rest taken from the opposite expression would read as
         # this AU on every neutral frame
-        q[self._smile_rows] = self._smile_rest(win)
+        rows = self._smile_rows
+        q[rows] = self._smile_rest(win)
         fwd = au.SPEC_SIGN * (q - p)
         self.per_au = p + au.SPEC_SIGN * np.clip(fwd, -au.SPEC_REST_BACK * tol, tol) * blend
+        low = self._neutral_smile(win)
+        if low is not None:             # the person's own neutral corners, below the prior
+            band = _NEUTRAL_DEADBAND * rest[MEASURE_INDEX["MSN"]]
+            below = np.clip(low - p[rows] + band, -_NEUTRAL_BACK * tol[rows], 0.0)
+            self.per_au[rows] = np.where(below < 0.0, p[rows] + below * blend, self.per_au[rows])
         idx, floor = self._lid_floor
         self.per_au[idx] = np.maximum(self.per_au[idx], floor)
         self.rest = rest
@@ -319,6 +335,17 @@ class AdaptiveRest:
         pw, b = prior[j], _WIDTH_BOUND * abs(prior[j])
         lo, hi = (float(np.clip(srt[min(int(q * (n - 1) + 0.5), n - 1), j], pw - b, pw + b)) for q in (0.2, 0.8))
         self.width = (lo, hi)
+
+    def _neutral_smile(self, win: np.ndarray) -> np.ndarray | None:
+        """The smile states' rest quantile over the window samples with a clearly neutral
+        (narrow) mouth, or None while fewer than _NEUTRAL_MIN are in."""
+        sc = win[win[:, MEASURE_INDEX["width"]] < _NEUTRAL_WIDTH * self._es][:, self._smile_cols]
+        n = len(sc)
+        if n < _NEUTRAL_MIN:
+            return None
+        k = min(int(self._smile_q * (n - 1) + 0.5), n - 1)
+        out: np.ndarray = np.partition(sc, k, axis=0)[k]
+        return out
 
     def smiling(self, m: np.ndarray) -> bool:
         """The smile's absolute cue on one frame's measures: a wide mouth with raised

@@ -123,3 +123,32 @@ def test_a_neutral_window_keeps_its_own_smile_rest(face) -> None:
     for k in range(300):
         rest.add(m if k < 60 else g)                    # 60 neutral frames, then a smile
     assert (np.abs(smile_rest(rest) - np.clip(own, 0.0, 0.24)) < 0.01).all(), (smile_rest(rest), own)
+
+
+def test_a_low_cornered_neutral_takes_the_smile_rest_below_the_prior(face) -> None:
+    """A person whose resting corners sit low (both smile states 0.35 MSN below the prior, the
+    mouth 0.75 of the eye distance wide; wolfgang's neutral reads 0.3-0.5 MSN below the prior,
+    docs/fidelity.md round 7) for the whole window: the smile's rest follows her own corners
+    down to the deadband (0.15 MSN) above them, by at most its tolerance (0.24 MSN), so a smile
+    reads from her own neutral.  Before round 7 it stayed at the prior (AU12's rest never moves
+    against its AU).  Corners within the deadband (0.1 MSN below), or a wide mouth (0.95), keep
+    the prior."""
+    tpl = template_from([as_complex(face)] * 3)
+    rest0 = AdaptiveRest(tpl.shape, np.array([s.d_max for s in au.AU_TABLE]))
+    m = Measurer(tpl.shape).measure(as_complex(tpl.shape))
+    j = [MEASURE_INDEX["smileL"], MEASURE_INDEX["smileR"]]
+    msn_p, es = rest0.prior[MEASURE_INDEX["MSN"]], m[MEASURE_INDEX["ES"]]
+    for drop, width, expect in ((0.35, 0.75, -0.2), (0.1, 0.75, 0.0), (0.35, 0.95, 0.0)):
+        rest = AdaptiveRest(tpl.shape, np.array([s.d_max for s in au.AU_TABLE]))
+        low = m.copy()
+        low[j] = rest.prior[j] - drop * msn_p
+        low[MEASURE_INDEX["width"]] = width * es
+        rng = np.random.default_rng(5)
+        for _ in range(300):
+            rest.add(low + rng.normal(0, 0.05, m.shape))
+        msn = rest.rest[MEASURE_INDEX["MSN"]]                      # the FAPU the tolerances use
+        want = np.clip(-drop * msn_p + 0.15 * msn, -0.24 * msn, 0.0) if expect else np.zeros(2)
+        got = smile_rest(rest) * msn_p
+        assert np.abs(got - want).max() < 0.01 * msn, (drop, width, got / msn, want / msn)
+        if expect:
+            assert (got < -0.1 * msn).all(), got / msn

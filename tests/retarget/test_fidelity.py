@@ -638,3 +638,22 @@ def test_a_real_laughing_start_reads_as_a_laugh(wolfgang_full) -> None:
     smiles = _reversed_smiles(*wolfgang_full)
     early = np.nanmedian(smiles[10:80], axis=0)
     assert (early >= 0.6).all(), early
+
+
+def test_her_laugh_reads_from_her_own_low_neutral(wolfgang_full) -> None:
+    """wolfgang forwards, no calibration: she starts crying, is neutral at frames ~150-220 and
+    laughs from ~230.  Her neutral corners rest 0.3-0.5 MSN below the population prior (with a
+    narrow mouth, 0.79-0.91 of her eye distance), so against the prior her laugh reads low.
+    Since round 7 the smile's rest follows her own narrow-mouthed frames below the prior:
+    median smile over frames 300-400 >= 0.45 on her left and >= 0.9 on her right (measured
+    0.52 / 1.00, MediaPipe 0.73 / 0.79; before 0.33 / 0.81).  Her neutral frames 150-220 pay a
+    little: 95th percentile <= 0.15 and at most 0.3, the benchmark's false positive (measured
+    0.00 / 0.10 and 0.27 at frame 212; before 0.00 and 0.00)."""
+    tracked, width = wolfgang_full
+    smiles = np.array([(res.weights["mouthSmileLeft"], res.weights["mouthSmileRight"])
+                       for _, res in play(tracked, width)])
+    laugh = np.median(smiles[300:400], axis=0)
+    assert laugh[0] >= 0.45 and laugh[1] >= 0.9, laugh
+    neutral = smiles[150:220]
+    assert np.percentile(neutral, 95, axis=0).max() <= 0.15, np.percentile(neutral, 95, axis=0)
+    assert neutral.max() <= 0.3, neutral.max(axis=0)
