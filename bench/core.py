@@ -3,7 +3,9 @@
     .venv/bin/python -m bench.core [--quick] [--profile]
 
 1. One tick (6 sources x 52 channels fused, msgpack + VMC encoded, sent on ZeroMQ PUB and
-   UDP on loopback), measured in-process with engine.tick(); components measured apart.
+   UDP on loopback), measured in-process with engine.tick() back to back, in blocks of 200
+   with 200 calibration ops after each (the calibration of the same seconds); components
+   measured apart; then the same tick paced at 60 Hz (asleep in between, as in the daemon).
 2. Tick lateness of the real loop at 60 and 240 Hz (60 s each; 10 s with --quick).
 3. A daemon process at 120 Hz with 50 ZeroMQ subscribers and 5 OSC targets: its CPU
    share of one core.
@@ -23,7 +25,7 @@ import time
 
 import numpy as np
 
-from bench._util import calibration, fmt, machine, proc_cpu_seconds, proc_rss_mb, summary, syscall_calibration
+from bench._util import fmt, machine, proc_cpu_seconds, proc_rss_mb, summary, syscall_calibration
 
 
 def _six_source_config(zmq_ep: str, udp_port: int):
@@ -60,6 +62,10 @@ _DRAIN = (
     "                while True: rx.recv(65536); n[1] += 1\n"
     "            except BlockingIOError: pass\n"
     "print(n[0], n[1], flush=True)\n")
+
+
+#: ticks per block of item 1 (then as many calibration ops)
+_BLOCK = 200
 
 
 def _tick_engine():
@@ -110,15 +116,28 @@ def bench_tick(n: int) -> list[dict]:
 
     eng, peer = _tick_engine()
     t = time.monotonic()
-    ticks, cpu = [], []
-    for _ in range(n):
-        t += 1 / 60
-        eng.prepare_status(t)  # (untimed) once a second; the tick below then sends it
-        c0 = time.thread_time()
-        t0 = time.perf_counter()
-        eng.tick(t)
-        ticks.append(time.perf_counter() - t0)
-        cpu.append(time.thread_time() - c0)
+    ticks, cpu, cal, ratios = [], [], [], []
+    a, b = np.zeros(59), np.ones(59)
+    # in blocks: _BLOCK ticks, then _BLOCK calibration ops, so that the calibration is
+    # taken in the same seconds as the ticks (this shared VM's speed changes by up to 2x
+    # from one second to the next: one block's ratio is then of one machine speed)
+    for _ in range(max(1, n // _BLOCK)):
+        bt, bc = [], []
+        for _ in range(_BLOCK):
+            t += 1 / 60
+            eng.prepare_status(t)  # (untimed) once a second; the tick below then sends it
+            c0 = time.thread_time()
+            t0 = time.perf_counter()
+            eng.tick(t)
+            bt.append(time.perf_counter() - t0)
+            cpu.append(time.thread_time() - c0)
+        for _ in range(_BLOCK):
+            t0 = time.perf_counter()
+            a + b
+            bc.append(time.perf_counter() - t0)
+        ticks += bt
+        cal += bc
+        ratios.append(float(np.median(bt) / np.median(bc)))
     assert sum(1 for lay in eng.fusion.layers if lay.enabled) == 6
     fus, enc_m, enc_v, send_z, send_v = [], [], [], [], []
     zmq_sink, vmc = eng.sinks["zmq"], eng.sinks["vmc"]
@@ -143,11 +162,24 @@ def bench_tick(n: int) -> list[dict]:
         enc_v.append(t3 - t2)
         send_z.append(t4 - t3)
         send_v.append(t5 - t4)
+    # the same ticks at the daemon's own pace (60 Hz, asleep in between): what a tick
+    # costs when the caches and the other CPU have gone cold since the last one
+    paced, paced_cpu = [], []
+    nxt = time.perf_counter()
+    for _ in range(max(60, n // 16)):
+        nxt += 1 / 60
+        time.sleep(max(0.0, nxt - time.perf_counter()))
+        t += 1 / 60
+        c0 = time.thread_time()
+        t0 = time.perf_counter()
+        eng.tick(t)
+        paced.append(time.perf_counter() - t0)
+        paced_cpu.append(time.thread_time() - c0)
     eng.stop()
     peer.kill()
     peer.wait()
     return [summary(ticks, name="tick: 6 sources fused + zmq + vmc published"),
-            calibration(n),
+            summary(cal, name="  calibration: one numpy add of 59 floats"),
             # the same ticks' CPU time on this thread: without the time other threads and
             # processes (the peer woken by the sends, other load) take this core meanwhile
             summary(cpu, name="  the same ticks, this thread's CPU time"),
@@ -156,7 +188,11 @@ def bench_tick(n: int) -> list[dict]:
             summary(enc_v, name="  VMC bundle encode (52 Blend/Val)"),
             summary(send_z, name="  zmq sink send (encode + 2-part send)"),
             summary(send_v, name="  vmc sink send (encode + UDP sendto)"),
-            syscall_calibration(n)]
+            syscall_calibration(n),
+            # per block: its median tick over its median calibration op (one machine speed)
+            summary(ratios, unit=1.0, name="  tick / calibration op, per block of 200"),
+            summary(paced, name="the same tick paced at 60 Hz (asleep between)"),
+            summary(paced_cpu, name="  the paced ticks, this thread's CPU time")]
 
 
 def bench_loop(rate: float, seconds: float) -> dict:
@@ -291,7 +327,7 @@ def main(argv: list[str] | None = None) -> None:
     print("command: .venv/bin/python -m bench.core" + (" --quick" if quick else ""))
     tick = bench_tick(2000 if quick else 20000)
     for s in tick:
-        print(fmt(s))
+        print(fmt(s, "ops" if "/ calibration" in s["name"] else "us"))
     med, cal, cpu = tick[0]["median"], tick[1]["median"], tick[2]["median"]
     print(f"target (issue 11): tick <= 150 us median: {med:.1f} us (its thread's CPU {cpu:.1f} us) at calibration "
           f"{cal:.2f} us = {med / cal:.0f} calibration ops: {'met' if med <= 150.0 else 'NOT met'}")
