@@ -82,6 +82,11 @@ def _variant(clip: Clip, reverse: bool, tracker: str):
     spread = clip.dlib_spread if tracker == "dlib" and len(clip.dlib_spread) == clip.n else None
     if spread is not None and reverse:
         spread = spread[:, [0, 2, 1, 3]]           # (brows, eyeL, eyeR, mouth): the eyes swap sides
+    face_model = None
+    if tracker == "mediapipe":      # what the tracker puts in Landmarks.extra (its canonical face)
+        from faced.devices.trackers.mediapipe import find_model
+        from faced.devices.trackers.mediapipe_face import canonical_face
+        face_model = canonical_face(find_model())
     frames = []
     for k, i in enumerate(order):
         t = k * dt
@@ -92,6 +97,8 @@ def _variant(clip: Clip, reverse: bool, tracker: str):
         if tracker == "mediapipe" and np.isfinite(clip.blend[i, 0]):
             blend = dict(zip(names, ref[i].tolist()))
         extra = {"fit_spread": tuple(spread[i].tolist())} if spread is not None and np.isfinite(spread[i]).all() else {}
+        if face_model is not None:
+            extra = {"tracker": "mediapipe", "face_model": face_model}
         frames.append((t, Landmarks(pts[i].astype(float), float(conf[i]), clip.size, t,
                                     iris=iris[i] if tracker == "mediapipe" else None, blendshapes=blend,
                                     extra=extra)))

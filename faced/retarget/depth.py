@@ -30,7 +30,7 @@ import numpy as np
 
 from faced.retarget import _kernel
 
-__all__ = ["DepthLearner", "LEARNED", "LIPS", "CHIN", "LIDS", "PRIOR_MM"]
+__all__ = ["DepthLearner", "LEARNED", "LIPS", "CHIN", "LIDS", "PRIOR_MM", "with_depth"]
 
 
 #: Points whose depth is learned: the chin, brows, nose, eyes and lips (points on the face)
@@ -73,6 +73,29 @@ def _prior_mm() -> np.ndarray:
 
 #: the learned depths' prior spread per point (mm), see :func:`_prior_mm`
 PRIOR_MM = _prior_mm()
+
+
+def with_depth(model: np.ndarray, face: np.ndarray | None) -> np.ndarray:
+    """``model`` ((68, 3) mm, the personalised face at the generic depth) with the depths of
+    ``face`` ((68, 3) mm, head frame: the tracker's own 3D face, MediaPipe's canonical mesh,
+    ``Landmarks.extra["face_model"]``), scaled by the outer eye corners' distance and shifted
+    to the generic face's mean depth over the rigid points; ``model`` itself when ``face`` is
+    None.  A tracker whose points are projections of that face carries its depths: with the
+    generic ones wolfgang's brows read browDown 0.3-0.4 with her eyes shut (docs/fidelity.md,
+    round 8), and the depth learner's prior (its start) is then this face."""
+    if face is None:
+        return model
+    from faced.retarget.action_units import RIGID
+    from faced.retarget.pose import FACE_MODEL
+
+    f = np.asarray(face, dtype=float)
+    if f.shape != (68, 3) or not np.isfinite(f).all():
+        return model
+    scale = float(np.linalg.norm(FACE_MODEL[36] - FACE_MODEL[45])) / max(float(np.linalg.norm(f[36] - f[45])), 1e-9)
+    z = f[:, 2] * scale
+    out = np.array(model, dtype=float)
+    out[:, 2] = z - z[RIGID].mean() + FACE_MODEL[RIGID, 2].mean()
+    return out
 
 
 class DepthLearner:

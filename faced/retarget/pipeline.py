@@ -34,7 +34,7 @@ from faced.retarget.filters import OneEuro, Presence, SmallOneEuro
 from faced.retarget.gaze import GazeEstimator
 from faced.retarget.baseline import AdaptiveRest, NoiseFloor, template_from
 from faced.retarget.checks import InputCauses, mirror_landmarks, validate
-from faced.retarget.depth import DepthLearner
+from faced.retarget.depth import DepthLearner, with_depth
 from faced.retarget.learned import LearnedChannels
 from faced.retarget.mapping import Mapping, load_mapping
 from faced.retarget.regions import RegionGuard, au_head_filter, region_of
@@ -112,6 +112,7 @@ class Retargeter:
         self._causes = InputCauses()          # keeps the previous frame's points
         self._depth: DepthLearner | None = None
         self._turned = 0
+        self._face_model: np.ndarray | None = None     # the tracker's own 3D face (depth.with_depth)
         self._frames_since_rest = 0
         self._counters: dict[str, int] = {}
         self._implausible: tuple[str, ...] = ()        # the frame's held regions (RetargetResult)
@@ -144,7 +145,7 @@ class Retargeter:
 
     def _personalise(self, shape: np.ndarray) -> None:
         assert self._pose is not None
-        model = personal_model(shape)
+        model = with_depth(personal_model(shape), self._face_model)
         self._pose.set_model(model)
         self._personalised = True
         self._depth = DepthLearner(model) if self.options.pose.learn_depth else None
@@ -321,6 +322,7 @@ class Retargeter:
         o = self.options
         pts = lm.points.astype(float, copy=False)
         iris = lm.iris
+        self._face_model = lm.extra.get("face_model", self._face_model) if lm.extra else self._face_model
         if o.mirrored:
             pts = mirror_landmarks(pts, int(lm.frame_size[0]))
             if iris is not None:

@@ -4,7 +4,9 @@ Consumes BGR frames in capture order (their times must increase); emits
 :class:`Landmarks` with the 68 iBUG points taken from MediaPipe's 478-point mesh through
 :data:`MESH_TO_IBUG68`, both iris centres, MediaPipe's learned blendshape scores (its
 52 categories less ``_neutral``: 51 ARKit names, all but tongueOut), the head pose from
-its facial transformation matrix, and in ``extra`` the full mesh (``extra["mesh"]``,
+its facial transformation matrix, and in ``extra`` the canonical face its mesh deforms
+(``extra["face_model"]``, (68, 3) mm, :mod:`.mediapipe_face`: the depths the points
+carry, which the retargeter's pose model takes) and the full mesh (``extra["mesh"]``,
 (478, 3), x/y in pixels, z in MediaPipe's relative depth units).
 
 The model is not in the mediapipe wheel.  ``model`` (config) names the
@@ -31,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from faced.devices.trackers.base import Tracker, TrackerError, nonrigid_change
+from faced.devices.trackers.mediapipe_face import canonical_face
 from faced.core.landmarks import Landmarks
 from faced.schema import opt
 
@@ -169,6 +172,10 @@ class MediaPipeTracker(Tracker):
         self._landmarker = self._create()
         self._last_ms = -1
         self._prev: np.ndarray | None = None
+        try:
+            self._face_model: np.ndarray | None = canonical_face(self.model_path)
+        except TrackerError:             # a task file without the geometry: generic depths
+            self._face_model = None
 
     def _create(self) -> Any:
         o, vision = self.options, self._vision
@@ -235,6 +242,8 @@ class MediaPipeTracker(Tracker):
             conf *= float(np.exp(-(d / self.options.stability_scale) ** 2))
         self._prev = points
         extra: dict[str, Any] = {"tracker": self.name, "faces": len(faces)}
+        if self._face_model is not None:
+            extra["face_model"] = self._face_model
         if self.options.keep_mesh:
             extra["mesh"] = mesh
         return Landmarks(points=points, confidence=float(np.clip(conf, 0.0, 1.0)),
