@@ -1,6 +1,6 @@
 """Core benchmarks: per-tick fusion + encoding + publishing, tick timing, fan-out, idle cost.
 
-    .venv/bin/python -m bench.core [--quick] [--profile]
+    .venv/bin/python -m bench.core [--quick] [--profile | --sends]
 
 1. One tick (6 sources x 52 channels fused, msgpack + VMC encoded, sent on ZeroMQ PUB and
    UDP on loopback), measured in-process with engine.tick() back to back, in blocks of 200
@@ -12,6 +12,8 @@
 4. The daemon on its embedded default at 60 Hz: CPU share and resident memory.
 
 ``--profile``: only a cProfile of 3000 ticks of item 1 (where a tick's time goes).
+``--sends``: only item 1's tick with its ZeroMQ and UDP sends skipped in turn (what the
+sends cost inside the tick; :func:`attribute_sends`).
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ import time
 
 import numpy as np
 
-from bench._util import fmt, machine, proc_cpu_seconds, proc_rss_mb, summary, syscall_calibration
+from bench._util import calibration, fmt, machine, proc_cpu_seconds, proc_rss_mb, summary, syscall_calibration
 
 
 def _six_source_config(zmq_ep: str, udp_port: int):
@@ -195,6 +197,44 @@ def bench_tick(n: int) -> list[dict]:
             summary(paced_cpu, name="  the paced ticks, this thread's CPU time")]
 
 
+class _NoSend:
+    """A UDP socket stand-in whose send does nothing (for :func:`attribute_sends`)."""
+
+    def send(self, data: bytes) -> int:
+        return len(data)
+
+
+def attribute_sends(rounds: int = 3, n: int = 3000) -> dict[str, list[float]]:
+    """Item 1's tick with each of its two sends skipped in turn (the encodes still run):
+    real, no ZeroMQ send, no UDP send, neither; ``rounds`` rounds alternating, ``n`` ticks
+    each; the median tick (us) of each.  What the sends themselves (the system calls and
+    the threads they wake) cost inside the tick.  ``python -m bench.core --sends``."""
+    eng, peer = _tick_engine()
+    zmq_sink, vmc = eng.sinks["zmq"], eng.sinks["vmc"]
+    raw_send, socks = zmq_sink._raw_send, vmc._socks
+    variants = ("real", "no zmq send", "no udp send", "neither")
+    out: dict[str, list[float]] = {v: [] for v in variants}
+    t = time.monotonic()
+    try:
+        for _ in range(rounds):
+            for v in variants:
+                zmq_sink._raw_send = raw_send if v in ("real", "no udp send") else (lambda data, flags: None)
+                vmc._socks = socks if v in ("real", "no zmq send") else [_NoSend()]
+                ticks = []
+                for _ in range(n):
+                    t += 1 / 60
+                    t0 = time.perf_counter()
+                    eng.tick(t)
+                    ticks.append(time.perf_counter() - t0)
+                out[v].append(float(np.median(ticks)) * 1e6)
+    finally:
+        zmq_sink._raw_send, vmc._socks = raw_send, socks
+        eng.stop()
+        peer.kill()
+        peer.wait()
+    return out
+
+
 def bench_loop(rate: float, seconds: float) -> dict:
     from faced import config
     from faced.runtime.engine import Engine
@@ -323,6 +363,12 @@ def main(argv: list[str] | None = None) -> None:
     if "--profile" in argv:
         print("command: .venv/bin/python -m bench.core --profile")
         print(profile_tick(3000))
+        return
+    if "--sends" in argv:
+        print("command: .venv/bin/python -m bench.core --sends")
+        print(f"calibration: one numpy add of 59 floats {fmt(calibration(2000))[44:]}")
+        for v, meds in attribute_sends().items():
+            print(f"tick, {v:12s}: median per round " + " / ".join(f"{m:.1f}" for m in meds) + " us")
         return
     print("command: .venv/bin/python -m bench.core" + (" --quick" if quick else ""))
     tick = bench_tick(2000 if quick else 20000)
