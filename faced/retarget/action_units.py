@@ -143,6 +143,7 @@ SPEC_REST_TOL = np.array([s.rest_tol for s in AU_TABLE])
 SPEC_REST_BACK = np.array([s.rest_back for s in AU_TABLE])
 _FAPU_IDX = np.array([MEASURE_INDEX[n] for n in FAPU_NAMES])
 _JAW, _CHIN = MEASURE_INDEX["jaw"], MEASURE_INDEX["chin"]
+_SMILES = np.array([MEASURE_INDEX["smileL"], MEASURE_INDEX["smileR"]])
 
 
 def states(points: np.ndarray) -> np.ndarray:
@@ -260,9 +261,13 @@ class AUComputer:
         #: the displacements from each measure's typical value (the rest's, not the AU's
         #: clamped rest), in D_max units: what the plausibility checks look at
         self.last_dev = np.zeros(len(AU_TABLE))
-        #: (k, jaw reference): the chin measure is read less k x (jaw - reference)
-        #: (:attr:`faced.retarget.baseline.AdaptiveRest.crosstalk`)
-        self.crosstalk = (0.0, 0.0)
+        #: (k, jaw reference, s): the chin measure is read less k x (jaw - reference), the
+        #: smile states plus s x coupling x min(jaw - reference, 0), the lip corners' share of
+        #: the jaw's closing (:attr:`faced.retarget.baseline.AdaptiveRest.crosstalk`)
+        self.crosstalk = (0.0, 0.0, 0.0)
+        #: how far the smile's jaw share applies on this frame, in [0, 1]: the head pose's
+        #: familiarity (the jaw measure's pose leakage is unknown at a pose not seen yet)
+        self.coupling = 1.0
         self.dead_zone = np.zeros(self._n)
         self._dz_mw = 0.0
         self.set_template(neutral.shape)
@@ -313,11 +318,14 @@ class AUComputer:
         self.last_measures = m
         if correction is not None:
             m = m - correction
-        k, ref = self.crosstalk
-        if k:
+        k, ref, ks = self.crosstalk
+        if k or ks:
             if correction is None:
                 m = m.copy()
-            m[_CHIN] = m.item(_CHIN) - k * (m.item(_JAW) - ref)
+            jd = m.item(_JAW) - ref
+            m[_CHIN] = m.item(_CHIN) - k * jd
+            if ks:
+                m[_SMILES] += ks * self.coupling * min(jd, 0.0)
         scaled = m[SPEC_MEASURE]
         scaled *= self._coef
         raw = scaled + self._off                # = (m - rest) * sign / (FAPU * D_max)

@@ -12,9 +12,9 @@ against a rigid template of this person) and emits rest values per AU and per me
   ``AUSpec.rest_back`` of that: 0 for the lip corners), so a laugh, a sad face or a
   downward gaze at start-up is not taken as rest, and blended in from the prior over the
   first ``prior_frames`` frames;
-* per measure, the **pose leakage** (a ridge regression on the head angles) and the
-  chin's **cross-talk** with the jaw drop (:attr:`AdaptiveRest.crosstalk`), both learned
-  over the same window.
+* per measure, the **pose leakage** (a ridge regression on the head angles) and the chin's
+  **cross-talk** with the jaw drop, learned over the same window, and the lip corners' fixed
+  share of the jaw's closing (:data:`SMILE_JAW`; :attr:`AdaptiveRest.crosstalk`).
 
 :class:`NoiseFloor` consumes the same vectors and emits a dead zone per AU: ``k`` times
 the landmark jitter of each measure (robust standard deviation of frame-to-frame
@@ -32,7 +32,7 @@ import numpy as np
 from faced.retarget import action_units as au
 from faced.retarget.measures import MEASURE_INDEX, N_MEASURES, Measurer, as_complex
 
-__all__ = ["AdaptiveRest", "NoiseFloor", "prior_shape", "template_from"]
+__all__ = ["AdaptiveRest", "NoiseFloor", "SMILE_JAW", "prior_shape", "template_from"]
 
 #: measures with their own rest quantile (the FAPUs and the width AUs' inputs)
 _MEASURE_Q = {"mouth": 0.1, "MSN": 0.1, "width": 0.5, "MW": 0.5}
@@ -129,6 +129,11 @@ _NEUTRAL_WIDTH = 0.85
 _NEUTRAL_MIN = 30
 _NEUTRAL_DEADBAND = 0.15
 _NEUTRAL_BACK = 1.0
+#: the lip corners ride on the jaw: the smile states rise by this share of the chin-nose distance's
+#: fall below the window's mean (non-smiling frames, carphone and wolfgang, both trackers: 0.23-0.44,
+#: median 0.35), so a rest from a talking, open jaw read every closed mouth as a two-sided smile; the
+#: opening side is not read (that distance also grows with the pitch, a hand on the chin: round 9)
+SMILE_JAW = 0.35
 
 
 def pose_features(angles: tuple[float, float, float]) -> np.ndarray:
@@ -192,8 +197,9 @@ class AdaptiveRest:
         #: per-measure pose leakage: m ~ rest + features(angles) @ coef (see pose_features)
         self.coef = np.zeros((len(_FEATURES), N_MEASURES))
         self._ridge = ridge
-        #: (k, jaw mean): the chin measure less k x (jaw measure - jaw mean), see _update
-        self.crosstalk = (0.0, 0.0)
+        #: (k, jaw mean, s): the chin measure less k x (jaw - jaw mean), both smile states
+        #: plus s x min(jaw - jaw mean, 0) (:data:`SMILE_JAW`), see _update
+        self.crosstalk = (0.0, 0.0, 0.0)
 
     @property
     def samples(self) -> int:
@@ -214,9 +220,10 @@ class AdaptiveRest:
         pitch (whole degrees) are within ``_NEAR_BINS`` of its own, over ``enough``
         (capped at 1).  Until the pose leakage near a new head pose is learned, what a head
         turn adds to the one-sided AUs is held down by this factor (:meth:`hold`)."""
-        return min(self._near(angles) / enough, 1.0)
+        return min(self.near(angles) / enough, 1.0)
 
-    def _near(self, angles: tuple[float, float, float]) -> int:
+    def near(self, angles: tuple[float, float, float]) -> int:
+        """The window samples within ``_NEAR_BINS`` whole degrees of this yaw and pitch."""
         y, p = _bin(angles[0]), _bin(angles[1])
         k = _NEAR_BINS
         return int(self._hist[max(y - k, 0):y + k + 1, max(p - k, 0):p + k + 1].sum())
@@ -226,7 +233,7 @@ class AdaptiveRest:
         r, k = _bin(roll), _ROLL_BINS
         return min(int(self._roll_hist[max(r - k, 0):r + k + 1].sum()) / _FAMILIAR, 1.0)
 
-    def hold(self, values: np.ndarray, angles: tuple[float, float, float]) -> np.ndarray:
+    def hold(self, values: np.ndarray, angles: tuple[float, float, float], near: int | None = None) -> np.ndarray:
         """``values`` (N_AUS,), in place: for each left/right pair a head turn contaminates
         (smile AU12, AU14, frown AU15, jaw sideways AU30, mouth sideways MSL/MSR, lids
         AU43/AU5, brows AU4/AU2) the part one side has beyond the other, scaled by
@@ -236,8 +243,9 @@ class AdaptiveRest:
         tilt not seen yet read a two-sided blink (docs/fidelity.md, round 3).  The brow
         lowerer AU4 and the jaw drop AU26 are scaled whole by the familiarity at
         ``_FAMILIAR_WHOLE`` samples: a real frown at a new head pose waits for about 20
-        window samples (~0.7 s while the window fills, ~2 s later)."""
-        near = self._near(angles)
+        window samples (~0.7 s while the window fills, ~2 s later).  ``near``: :meth:`near`
+        of these angles, when the caller has it already."""
+        near = self.near(angles) if near is None else near
         f = min(near / _FAMILIAR, 1.0)
         fr = self.roll_familiarity(angles[2])
         if f < 1.0 or fr < 1.0:
@@ -293,8 +301,9 @@ class AdaptiveRest:
             cv = win[:, _CHIN]
             eps = n * (0.02 * self.prior[MEASURE_INDEX["ENS"]]) ** 2
             k = float(jv @ (cv - cv.mean())) / (float(jv @ jv) + eps)
-            self.crosstalk = (k, float(win[:, _JAW].mean()))
+            self.crosstalk = (k, float(win[:, _JAW].mean()), SMILE_JAW)
             cv -= k * jv
+            win[:, self._smile_cols] += SMILE_JAW * np.minimum(jv, 0.0)[:, None]   # SMILE_JAW
         srt = np.sort(win, axis=0)
         prior = self.prior
         blend = n / (n + self._prior_frames)

@@ -32,7 +32,7 @@ from faced.errors import DeviceError, SourceError
 from faced.retarget import action_units as au
 from faced.retarget.filters import OneEuro, Presence, SmallOneEuro
 from faced.retarget.gaze import GazeEstimator
-from faced.retarget.baseline import AdaptiveRest, NoiseFloor, template_from
+from faced.retarget.baseline import _FAMILIAR, AdaptiveRest, NoiseFloor, template_from
 from faced.retarget.checks import InputCauses, mirror_landmarks, validate
 from faced.retarget.depth import DepthLearner, with_depth
 from faced.retarget.learned import LearnedChannels
@@ -219,7 +219,6 @@ class Retargeter:
         if measured:
             assert lm is not None
             self._check_input(lm, frame)
-            assert lm is not None
             try:
                 note, vec = self._measure(lm, frame, t)
             except SourceError as err:         # degenerate geometry in this frame
@@ -351,9 +350,12 @@ class Retargeter:
             self._warm_up(shape, angles, offsets)
         if self._aus is not None:
             ad = self._adaptive
+            near = ad.near(angles) if ad is not None else None
+            if near is not None:        # the smile's jaw share waits for a familiar head pose
+                self._aus.coupling = min(near / _FAMILIAR, 1.0)
             values = self._aus.values(shape, ad.correction(angles) if ad is not None else None)
             if ad is not None:
-                ad.hold(values, angles)
+                ad.hold(values, angles, near)
             self._robust(t, angles)
             if self._guard is not None:
                 values, bad = self._plausible(values, t, lm.extra.get("fit_spread") if lm.extra else None)

@@ -11,6 +11,7 @@ MediaPipe tracker's own vertex table; faced's generic FACE_MODEL plays no part i
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import zipfile
 from collections.abc import Iterator
@@ -500,6 +501,24 @@ def test_a_first_head_roll_is_not_a_blink(carphone_dlib) -> None:
         blink.append(max(res.weights["eyeBlinkLeft"], res.weights["eyeBlinkRight"]))
     assert max(blink[76:87]) <= 0.25, blink[76:87]
     assert max(blink[91:96]) >= 0.25, blink[91:96]
+
+
+def test_his_closed_mouth_between_words_is_no_smile(carphone_dlib) -> None:
+    """carphone talks with his jaw apart most of the time, so his rest is an open jaw; at
+    frames 72-75 and 88-98 he closes it ("ee", teeth together: MediaPipe's smile <= 0.11) and
+    his lip corners rise with the lower lip and chin (+0.45-0.67 MSN), which read a two-sided
+    smile as soon as the dead zones are lowered.  The smile states are read less the corners'
+    share of the jaw's closing (baseline.SMILE_JAW): with every dead zone halved (noise_floor
+    2) the smile stays <= 0.35 from 2 s in (measured 0.29; before 0.58 with 18 % of the frames
+    over 0.3, docs/fidelity.md round 9)."""
+    o = default_options()
+    rt = Retargeter(default_options(robust=dataclasses.replace(o.robust, noise_floor=2.0)))
+    worst = 0.0
+    for i, lm in enumerate(carphone_dlib):
+        res = rt.update(lm, i / RATE)
+        if i / RATE >= 2.0 and res.face:
+            worst = max(worst, res.weights["mouthSmileLeft"], res.weights["mouthSmileRight"])
+    assert worst <= 0.35, worst
 
 
 def frontal_for_3s(face, rng) -> tuple[Retargeter, float]:
