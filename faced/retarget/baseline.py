@@ -32,7 +32,7 @@ import numpy as np
 from faced.retarget import action_units as au
 from faced.retarget.measures import MEASURE_INDEX, N_MEASURES, Measurer, as_complex
 
-__all__ = ["AdaptiveRest", "NoiseFloor", "SMILE_JAW", "prior_shape", "template_from"]
+__all__ = ["AdaptiveRest", "FAMILIAR", "NoiseFloor", "SMILE_JAW", "prior_shape", "template_from"]
 
 #: measures with their own rest quantile (the FAPUs and the width AUs' inputs)
 _MEASURE_Q = {"mouth": 0.1, "MSN": 0.1, "width": 0.5, "MW": 0.5}
@@ -67,10 +67,10 @@ def template_from(shapes: list[np.ndarray]) -> au.NeutralFace:
 _FEATURES = ("yaw", "pitch", "roll", "yaw^2", "pitch^2")
 _JAW, _CHIN = MEASURE_INDEX["jaw"], MEASURE_INDEX["chin"]
 _ANGLE_UNIT = 30.0
-#: a head pose is familiar once the window holds _FAMILIAR samples within _NEAR_BINS whole
+#: a head pose is familiar once the window holds FAMILIAR samples within _NEAR_BINS whole
 #: degrees of its yaw and pitch (roll is in the image plane: the similarity alignment removes it)
 _NEAR_BINS = 3
-_FAMILIAR = 10.0
+FAMILIAR = 10.0
 _HIST_DEG = 90
 #: the lids also wait for a familiar roll (within this many degrees): dlib's lid points at an
 #: in-plane tilt not seen yet on this person read a blink on both eyes (carphone, his roll
@@ -215,7 +215,7 @@ class AdaptiveRest:
         out: np.ndarray = pose_features(angles) @ self.coef
         return out
 
-    def familiarity(self, angles: tuple[float, float, float], enough: float = _FAMILIAR) -> float:
+    def familiarity(self, angles: tuple[float, float, float], enough: float = FAMILIAR) -> float:
         """How well the window knows this head pose, in [0, 1]: the samples whose yaw and
         pitch (whole degrees) are within ``_NEAR_BINS`` of its own, over ``enough``
         (capped at 1).  Until the pose leakage near a new head pose is learned, what a head
@@ -231,7 +231,7 @@ class AdaptiveRest:
     def roll_familiarity(self, roll: float) -> float:
         """The same for the roll alone, within ``_ROLL_BINS`` degrees (the lid pairs)."""
         r, k = _bin(roll), _ROLL_BINS
-        return min(int(self._roll_hist[max(r - k, 0):r + k + 1].sum()) / _FAMILIAR, 1.0)
+        return min(int(self._roll_hist[max(r - k, 0):r + k + 1].sum()) / FAMILIAR, 1.0)
 
     def hold(self, values: np.ndarray, angles: tuple[float, float, float], near: int | None = None) -> np.ndarray:
         """``values`` (N_AUS,), in place: for each left/right pair a head turn contaminates
@@ -246,7 +246,7 @@ class AdaptiveRest:
         window samples (~0.7 s while the window fills, ~2 s later).  ``near``: :meth:`near`
         of these angles, when the caller has it already."""
         near = self.near(angles) if near is None else near
-        f = min(near / _FAMILIAR, 1.0)
+        f = min(near / FAMILIAR, 1.0)
         fr = self.roll_familiarity(angles[2])
         if f < 1.0 or fr < 1.0:
             left, right = values[_POSE_LEFT], values[_POSE_RIGHT]

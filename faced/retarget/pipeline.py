@@ -32,7 +32,7 @@ from faced.errors import DeviceError, SourceError
 from faced.retarget import action_units as au
 from faced.retarget.filters import OneEuro, Presence, SmallOneEuro
 from faced.retarget.gaze import GazeEstimator
-from faced.retarget.baseline import _FAMILIAR, AdaptiveRest, NoiseFloor, template_from
+from faced.retarget.baseline import FAMILIAR, AdaptiveRest, NoiseFloor, template_from
 from faced.retarget.checks import InputCauses, mirror_landmarks, validate
 from faced.retarget.depth import DepthLearner, with_depth
 from faced.retarget.learned import LearnedChannels
@@ -352,7 +352,7 @@ class Retargeter:
             ad = self._adaptive
             near = ad.near(angles) if ad is not None else None
             if near is not None:        # the smile's jaw share waits for a familiar head pose
-                self._aus.coupling = min(near / _FAMILIAR, 1.0)
+                self._aus.coupling = min(near / FAMILIAR, 1.0)
             values = self._aus.values(shape, ad.correction(angles) if ad is not None else None)
             if ad is not None:
                 ad.hold(values, angles, near)
