@@ -87,3 +87,24 @@ def test_her_shut_eyes_are_no_frown_with_the_trackers_own_depths() -> None:
     # the same points at the generic depths (what the tracker gave before): the frown reads
     fp0, shut0 = _brow_down_false_positives(tracked, width, tracker_face=False)
     assert fp0 > 0.05 and shut0 > 0.4, (fp0, shut0)         # measured 7.3 %, 0.42
+
+
+def test_a_recording_replays_with_the_trackers_own_depths(tmp_path: Path) -> None:
+    """A faced JSONL recording of MediaPipe's points carries its face model (written once),
+    so the replay frontalises and reads like the live run did."""
+    from faced.devices.trackers.replay import JsonlWriter, read_track
+    tracked, width = _wolfgang_mediapipe()
+    path = tmp_path / "wolfgang.jsonl"
+    with JsonlWriter(path, tracker="mediapipe") as w:
+        for i, lm in enumerate(tracked):
+            w.write(i / RATE, lm, i)
+    assert sum('"face_model"' in line for line in path.read_text().splitlines()) == 1
+    replayed = [rec.landmarks for rec in read_track(path).records]
+    assert [lm is None for lm in replayed] == [lm is None for lm in tracked]
+    live_face = next(lm for lm in tracked if lm is not None).extra["face_model"]
+    for lm in replayed:
+        if lm is not None:
+            assert np.abs(lm.extra["face_model"] - live_face).max() <= 5e-5
+    fp, shut = _brow_down_false_positives(tracked, width, tracker_face=True)
+    fp_r, shut_r = _brow_down_false_positives(replayed, width, tracker_face=True)
+    assert abs(fp_r - fp) <= 0.01 and abs(shut_r - shut) <= 0.02, (fp, fp_r, shut, shut_r)

@@ -18,7 +18,10 @@ object per line.  An optional first line ``{"format": "faced-landmarks", "versio
 or null, "confidence": 0..1}`` with optional ``"i"`` (frame index, default: the line's
 order), ``"frame_size": [w, h]``, ``"iris": [[x, y], [x, y]]`` (subject's left, right),
 ``"blendshapes": {name: score}``, ``"pose": [yaw, pitch, roll]``, ``"fit_spread": [brows,
-eyeL, eyeR, mouth]`` (the dlib tracker's mirrored-fit disagreement, replayed into ``extra``).
+eyeL, eyeR, mouth]`` (the dlib tracker's mirrored-fit disagreement, replayed into ``extra``),
+``"face_model": [[x, y, z] x 68]`` (mm: the tracker's own 3D face, MediaPipe's canonical
+face; written with the first frame that has it and whenever it changes, replayed into the
+``extra`` of that frame and every later one, so a replay frontalises as the live run did).
 
 Malformed rows are skipped and counted (``LandmarkTrack.bad_rows``, with the first
 messages in ``errors``); a file that is missing, of an unknown type or without the
@@ -204,6 +207,10 @@ def _read_jsonl(fh: IO[str], name: str, frame_size: tuple[int, int]) -> Landmark
                     raise ValueError(f"points must be 68 [x, y] pairs, got shape {pts.shape}")
                 if not np.isfinite(pts).all():
                     raise ValueError("non-finite landmark")
+            if obj.get("face_model") is not None:
+                model = np.asarray(obj["face_model"], dtype=np.float64)
+                if model.shape != (N_LANDMARKS, 3) or not np.isfinite(model).all():
+                    raise ValueError(f"face_model must be 68 finite [x, y, z] triples, got shape {model.shape}")
             float(obj.get("confidence", 1.0))
         except KeyError as err:
             track._bad(str(line_no), f"missing key {err.args[0]!r}")
@@ -217,8 +224,11 @@ def _read_jsonl(fh: IO[str], name: str, frame_size: tuple[int, int]) -> Landmark
     fallback = frame_size if frame_size[0] > 0 else (
         header_size if header_size[0] > 0 else
         (guess_frame_size(np.stack(all_pts)) if all_pts else (640, 480)))
+    face_model: np.ndarray | None = None
     for index, t, obj, pts in pending:
         lm = None
+        if obj.get("face_model") is not None:       # (checked with the row above)
+            face_model = np.asarray(obj["face_model"], dtype=np.float64)
         if pts is not None:
             size = tuple(obj.get("frame_size") or fallback) if frame_size[0] <= 0 else frame_size
             iris = obj.get("iris")
@@ -227,6 +237,8 @@ def _read_jsonl(fh: IO[str], name: str, frame_size: tuple[int, int]) -> Landmark
             spread = obj.get("fit_spread")
             if isinstance(spread, list) and len(spread) == 4:
                 extra["fit_spread"] = tuple(float(v) for v in spread)
+            if face_model is not None:
+                extra["face_model"] = face_model
             lm = Landmarks(
                 points=pts, confidence=float(np.clip(float(obj.get("confidence", 1.0)), 0.0, 1.0)),
                 frame_size=(int(size[0]), int(size[1])), t=t,
@@ -249,6 +261,7 @@ class JsonlWriter:
             self._fh, self._own = path_or_file, False
         self._fh.write(json.dumps({"format": FORMAT_NAME, "version": FORMAT_VERSION, **header}) + "\n")
         self.count = 0
+        self._face_model: Any = None      # the face model last written (the tracker's array)
 
     def write(self, t: float, lm: Landmarks | None, index: int | None = None) -> None:
         rec: dict[str, Any] = {"i": self.count if index is None else index, "t": round(float(t), 6)}
@@ -266,6 +279,10 @@ class JsonlWriter:
             spread = lm.extra.get("fit_spread") if lm.extra else None
             if spread is not None:
                 rec["fit_spread"] = [round(float(v), 6) for v in spread]
+            model = lm.extra.get("face_model") if lm.extra else None
+            if model is not None and model is not self._face_model:   # once, and when it changes
+                rec["face_model"] = np.round(np.asarray(model, dtype=np.float64), 4).tolist()
+                self._face_model = model
         self._fh.write(json.dumps(rec, separators=(",", ":")) + "\n")
         self.count += 1
 

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import io
+import json
 from pathlib import Path
 
 import numpy as np
@@ -126,3 +127,22 @@ def test_replay_tracker_plays_then_ends_or_loops(tmp_path: Path, real_track) -> 
     assert all(loop.track(None, k) is not None for k in range(9))
     with pytest.raises(TrackerError, match="no landmark file given"):
         ReplayTracker(ReplayOptions())
+
+
+def test_a_bad_face_model_is_a_bad_row_and_a_good_one_carries_on(tmp_path: Path, real_track) -> None:
+    path = tmp_path / "rec.jsonl"
+    good = [[float(k), 0.5 * k, -k / 3.0] for k in range(68)]
+    lines = ['{"format": "faced-landmarks", "version": 1}']
+    for (i, t, lm), model in zip(real_track[:4], (good, None, [[1.0, 2.0]] * 68, None)):
+        pts = lm.points.round(3).tolist()
+        rec = {"i": i, "t": t, "points": pts, "confidence": 1.0, "frame_size": [176, 144]}
+        if model is not None:
+            rec["face_model"] = model
+        lines.append(json.dumps(rec))
+    path.write_text("\n".join(lines) + "\n")
+    track = read_track(path)
+    assert track.bad_rows == 1
+    assert "face_model must be 68 finite [x, y, z] triples, got shape (68, 2)" in track.errors[0]
+    assert [r.index for r in track.records] == [0, 1, 3]
+    for r in track.records:             # the first row's model, on that frame and every later one
+        assert np.array_equal(r.landmarks.extra["face_model"], np.array(good))
