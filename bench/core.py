@@ -1,15 +1,19 @@
 """Core benchmarks: per-tick fusion + encoding + publishing, tick timing, fan-out, idle cost.
 
-    .venv/bin/python -m bench.core [--quick] [--profile]
+    .venv/bin/python -m bench.core [--quick] [--profile | --sends]
 
 1. One tick (6 sources x 52 channels fused, msgpack + VMC encoded, sent on ZeroMQ PUB and
-   UDP on loopback), measured in-process with engine.tick(); components measured apart.
+   UDP on loopback), measured in-process with engine.tick() back to back, in blocks of 200
+   with 200 calibration ops after each (the calibration of the same seconds); components
+   measured apart; then the same tick paced at 60 Hz (asleep in between, as in the daemon).
 2. Tick lateness of the real loop at 60 and 240 Hz (60 s each; 10 s with --quick).
 3. A daemon process at 120 Hz with 50 ZeroMQ subscribers and 5 OSC targets: its CPU
    share of one core.
 4. The daemon on its embedded default at 60 Hz: CPU share and resident memory.
 
 ``--profile``: only a cProfile of 3000 ticks of item 1 (where a tick's time goes).
+``--sends``: only item 1's tick with its ZeroMQ and UDP sends skipped in turn (what the
+sends cost inside the tick; :func:`attribute_sends`).
 """
 
 from __future__ import annotations
@@ -62,6 +66,10 @@ _DRAIN = (
     "print(n[0], n[1], flush=True)\n")
 
 
+#: ticks per block of item 1 (then as many calibration ops)
+_BLOCK = 200
+
+
 def _tick_engine():
     """The six-source engine of item 1, started, and its peer process (a ZeroMQ
     subscriber that also reads the UDP datagrams)."""
@@ -110,15 +118,28 @@ def bench_tick(n: int) -> list[dict]:
 
     eng, peer = _tick_engine()
     t = time.monotonic()
-    ticks, cpu = [], []
-    for _ in range(n):
-        t += 1 / 60
-        eng.prepare_status(t)  # (untimed) once a second; the tick below then sends it
-        c0 = time.thread_time()
-        t0 = time.perf_counter()
-        eng.tick(t)
-        ticks.append(time.perf_counter() - t0)
-        cpu.append(time.thread_time() - c0)
+    ticks, cpu, cal, ratios = [], [], [], []
+    a, b = np.zeros(59), np.ones(59)
+    # in blocks: _BLOCK ticks, then _BLOCK calibration ops, so that the calibration is
+    # taken in the same seconds as the ticks (this shared VM's speed changes by up to 2x
+    # from one second to the next: one block's ratio is then of one machine speed)
+    for _ in range(max(1, n // _BLOCK)):
+        bt, bc = [], []
+        for _ in range(_BLOCK):
+            t += 1 / 60
+            eng.prepare_status(t)  # (untimed) once a second; the tick below then sends it
+            c0 = time.thread_time()
+            t0 = time.perf_counter()
+            eng.tick(t)
+            bt.append(time.perf_counter() - t0)
+            cpu.append(time.thread_time() - c0)
+        for _ in range(_BLOCK):
+            t0 = time.perf_counter()
+            a + b
+            bc.append(time.perf_counter() - t0)
+        ticks += bt
+        cal += bc
+        ratios.append(float(np.median(bt) / np.median(bc)))
     assert sum(1 for lay in eng.fusion.layers if lay.enabled) == 6
     fus, enc_m, enc_v, send_z, send_v = [], [], [], [], []
     zmq_sink, vmc = eng.sinks["zmq"], eng.sinks["vmc"]
@@ -143,11 +164,24 @@ def bench_tick(n: int) -> list[dict]:
         enc_v.append(t3 - t2)
         send_z.append(t4 - t3)
         send_v.append(t5 - t4)
+    # the same ticks at the daemon's own pace (60 Hz, asleep in between): what a tick
+    # costs when the caches and the other CPU have gone cold since the last one
+    paced, paced_cpu = [], []
+    nxt = time.perf_counter()
+    for _ in range(max(60, n // 16)):
+        nxt += 1 / 60
+        time.sleep(max(0.0, nxt - time.perf_counter()))
+        t += 1 / 60
+        c0 = time.thread_time()
+        t0 = time.perf_counter()
+        eng.tick(t)
+        paced.append(time.perf_counter() - t0)
+        paced_cpu.append(time.thread_time() - c0)
     eng.stop()
     peer.kill()
     peer.wait()
     return [summary(ticks, name="tick: 6 sources fused + zmq + vmc published"),
-            calibration(n),
+            summary(cal, name="  calibration: one numpy add of 59 floats"),
             # the same ticks' CPU time on this thread: without the time other threads and
             # processes (the peer woken by the sends, other load) take this core meanwhile
             summary(cpu, name="  the same ticks, this thread's CPU time"),
@@ -156,7 +190,49 @@ def bench_tick(n: int) -> list[dict]:
             summary(enc_v, name="  VMC bundle encode (52 Blend/Val)"),
             summary(send_z, name="  zmq sink send (encode + 2-part send)"),
             summary(send_v, name="  vmc sink send (encode + UDP sendto)"),
-            syscall_calibration(n)]
+            syscall_calibration(n),
+            # per block: its median tick over its median calibration op (one machine speed)
+            summary(ratios, unit=1.0, name="  tick / calibration op, per block of 200"),
+            summary(paced, name="the same tick paced at 60 Hz (asleep between)"),
+            summary(paced_cpu, name="  the paced ticks, this thread's CPU time")]
+
+
+class _NoSend:
+    """A UDP socket stand-in whose send does nothing (for :func:`attribute_sends`)."""
+
+    def send(self, data: bytes) -> int:
+        return len(data)
+
+
+def attribute_sends(rounds: int = 3, n: int = 3000) -> dict[str, list[float]]:
+    """Item 1's tick with each of its two sends skipped in turn (the encodes still run):
+    real, no ZeroMQ send, no UDP send, neither; ``rounds`` rounds alternating, ``n`` ticks
+    each; the median tick (us) of each.  What the sends themselves (the system calls and
+    the threads they wake) cost inside the tick.  ``python -m bench.core --sends``."""
+    eng, peer = _tick_engine()
+    zmq_sink, vmc = eng.sinks["zmq"], eng.sinks["vmc"]
+    raw_send, socks = zmq_sink._raw_send, vmc._socks
+    variants = ("real", "no zmq send", "no udp send", "neither")
+    out: dict[str, list[float]] = {v: [] for v in variants}
+    t = time.monotonic()
+    try:
+        for _ in range(rounds):
+            for v in variants:
+                zmq_sink._raw_send = raw_send if v in ("real", "no udp send") else (lambda data, flags: None)
+                vmc._socks = socks if v in ("real", "no zmq send") else [_NoSend()]
+                ticks = []
+                for _ in range(n):
+                    t += 1 / 60
+                    t0 = time.perf_counter()
+                    eng.tick(t)
+                    ticks.append(time.perf_counter() - t0)
+                out[v].append(float(np.median(ticks)) * 1e6)
+    finally:
+        zmq_sink._raw_send, vmc._socks = raw_send, socks
+        eng.stop()
+        peer.kill()
+        peer.wait()
+    return out
 
 
 def bench_loop(rate: float, seconds: float) -> dict:
@@ -288,10 +364,16 @@ def main(argv: list[str] | None = None) -> None:
         print("command: .venv/bin/python -m bench.core --profile")
         print(profile_tick(3000))
         return
+    if "--sends" in argv:
+        print("command: .venv/bin/python -m bench.core --sends")
+        print(f"calibration: one numpy add of 59 floats {fmt(calibration(2000))[44:]}")
+        for v, meds in attribute_sends().items():
+            print(f"tick, {v:12s}: median per round " + " / ".join(f"{m:.1f}" for m in meds) + " us")
+        return
     print("command: .venv/bin/python -m bench.core" + (" --quick" if quick else ""))
     tick = bench_tick(2000 if quick else 20000)
     for s in tick:
-        print(fmt(s))
+        print(fmt(s, "ops" if "/ calibration" in s["name"] else "us"))
     med, cal, cpu = tick[0]["median"], tick[1]["median"], tick[2]["median"]
     print(f"target (issue 11): tick <= 150 us median: {med:.1f} us (its thread's CPU {cpu:.1f} us) at calibration "
           f"{cal:.2f} us = {med / cal:.0f} calibration ops: {'met' if med <= 150.0 else 'NOT met'}")

@@ -12,9 +12,9 @@ against a rigid template of this person) and emits rest values per AU and per me
   ``AUSpec.rest_back`` of that: 0 for the lip corners), so a laugh, a sad face or a
   downward gaze at start-up is not taken as rest, and blended in from the prior over the
   first ``prior_frames`` frames;
-* per measure, the **pose leakage** (a ridge regression on the head angles) and the
-  chin's **cross-talk** with the jaw drop (:attr:`AdaptiveRest.crosstalk`), both learned
-  over the same window.
+* per measure, the **pose leakage** (a ridge regression on the head angles) and the chin's
+  **cross-talk** with the jaw drop, learned over the same window, and the lip corners' fixed
+  share of the jaw's closing (:data:`SMILE_JAW`; :attr:`AdaptiveRest.crosstalk`).
 
 :class:`NoiseFloor` consumes the same vectors and emits a dead zone per AU: ``k`` times
 the landmark jitter of each measure (robust standard deviation of frame-to-frame
@@ -32,7 +32,7 @@ import numpy as np
 from faced.retarget import action_units as au
 from faced.retarget.measures import MEASURE_INDEX, N_MEASURES, Measurer, as_complex
 
-__all__ = ["AdaptiveRest", "NoiseFloor", "prior_shape", "template_from"]
+__all__ = ["AdaptiveRest", "FAMILIAR", "NoiseFloor", "SMILE_JAW", "prior_shape", "template_from"]
 
 #: measures with their own rest quantile (the FAPUs and the width AUs' inputs)
 _MEASURE_Q = {"mouth": 0.1, "MSN": 0.1, "width": 0.5, "MW": 0.5}
@@ -67,10 +67,10 @@ def template_from(shapes: list[np.ndarray]) -> au.NeutralFace:
 _FEATURES = ("yaw", "pitch", "roll", "yaw^2", "pitch^2")
 _JAW, _CHIN = MEASURE_INDEX["jaw"], MEASURE_INDEX["chin"]
 _ANGLE_UNIT = 30.0
-#: a head pose is familiar once the window holds _FAMILIAR samples within _NEAR_BINS whole
+#: a head pose is familiar once the window holds FAMILIAR samples within _NEAR_BINS whole
 #: degrees of its yaw and pitch (roll is in the image plane: the similarity alignment removes it)
 _NEAR_BINS = 3
-_FAMILIAR = 10.0
+FAMILIAR = 10.0
 _HIST_DEG = 90
 #: the lids also wait for a familiar roll (within this many degrees): dlib's lid points at an
 #: in-plane tilt not seen yet on this person read a blink on both eyes (carphone, his roll
@@ -119,6 +119,21 @@ _LID_FLOORS = (("AU43L", 42, 45, 2 / 3), ("AU43R", 36, 39, 2 / 3), ("AU5L", 42, 
 _SMILE_WIDTH = 0.93
 _SMILE_RISE = 0.2
 _SMILE_MIN = 15
+#: the smile's rest may go below the prior (AUSpec.rest_back is 0 for AU12) on the person's own
+#: clearly neutral samples: a mouth narrower than _NEUTRAL_WIDTH x ES (neutral mouths 0.70-0.93,
+#: smiles 0.96-1.18), once _NEUTRAL_MIN of them are in the window.  Their rest quantile, less a
+#: deadband of _NEUTRAL_DEADBAND MSN (a neutral that close to the prior keeps the prior: carphone's
+#: -0.14..0.17), by at most _NEUTRAL_BACK of the tolerance (docs/fidelity.md, round 7: wolfgang's
+#: neutral corners rest 0.3-0.5 MSN below the prior)
+_NEUTRAL_WIDTH = 0.85
+_NEUTRAL_MIN = 30
+_NEUTRAL_DEADBAND = 0.15
+_NEUTRAL_BACK = 1.0
+#: the lip corners ride on the jaw: the smile states rise by this share of the chin-nose distance's
+#: fall below the window's mean (non-smiling frames, carphone and wolfgang, both trackers: 0.23-0.44,
+#: median 0.35), so a rest from a talking, open jaw read every closed mouth as a two-sided smile; the
+#: opening side is not read (that distance also grows with the pitch, a hand on the chin: round 9)
+SMILE_JAW = 0.35
 
 
 def pose_features(angles: tuple[float, float, float]) -> np.ndarray:
@@ -182,8 +197,9 @@ class AdaptiveRest:
         #: per-measure pose leakage: m ~ rest + features(angles) @ coef (see pose_features)
         self.coef = np.zeros((len(_FEATURES), N_MEASURES))
         self._ridge = ridge
-        #: (k, jaw mean): the chin measure less k x (jaw measure - jaw mean), see _update
-        self.crosstalk = (0.0, 0.0)
+        #: (k, jaw mean, s): the chin measure less k x (jaw - jaw mean), both smile states
+        #: plus s x min(jaw - jaw mean, 0) (:data:`SMILE_JAW`), see _update
+        self.crosstalk = (0.0, 0.0, 0.0)
 
     @property
     def samples(self) -> int:
@@ -199,14 +215,15 @@ class AdaptiveRest:
         out: np.ndarray = pose_features(angles) @ self.coef
         return out
 
-    def familiarity(self, angles: tuple[float, float, float], enough: float = _FAMILIAR) -> float:
+    def familiarity(self, angles: tuple[float, float, float], enough: float = FAMILIAR) -> float:
         """How well the window knows this head pose, in [0, 1]: the samples whose yaw and
         pitch (whole degrees) are within ``_NEAR_BINS`` of its own, over ``enough``
         (capped at 1).  Until the pose leakage near a new head pose is learned, what a head
         turn adds to the one-sided AUs is held down by this factor (:meth:`hold`)."""
-        return min(self._near(angles) / enough, 1.0)
+        return min(self.near(angles) / enough, 1.0)
 
-    def _near(self, angles: tuple[float, float, float]) -> int:
+    def near(self, angles: tuple[float, float, float]) -> int:
+        """The window samples within ``_NEAR_BINS`` whole degrees of this yaw and pitch."""
         y, p = _bin(angles[0]), _bin(angles[1])
         k = _NEAR_BINS
         return int(self._hist[max(y - k, 0):y + k + 1, max(p - k, 0):p + k + 1].sum())
@@ -214,9 +231,9 @@ class AdaptiveRest:
     def roll_familiarity(self, roll: float) -> float:
         """The same for the roll alone, within ``_ROLL_BINS`` degrees (the lid pairs)."""
         r, k = _bin(roll), _ROLL_BINS
-        return min(int(self._roll_hist[max(r - k, 0):r + k + 1].sum()) / _FAMILIAR, 1.0)
+        return min(int(self._roll_hist[max(r - k, 0):r + k + 1].sum()) / FAMILIAR, 1.0)
 
-    def hold(self, values: np.ndarray, angles: tuple[float, float, float]) -> np.ndarray:
+    def hold(self, values: np.ndarray, angles: tuple[float, float, float], near: int | None = None) -> np.ndarray:
         """``values`` (N_AUS,), in place: for each left/right pair a head turn contaminates
         (smile AU12, AU14, frown AU15, jaw sideways AU30, mouth sideways MSL/MSR, lids
         AU43/AU5, brows AU4/AU2) the part one side has beyond the other, scaled by
@@ -226,9 +243,10 @@ class AdaptiveRest:
         tilt not seen yet read a two-sided blink (docs/fidelity.md, round 3).  The brow
         lowerer AU4 and the jaw drop AU26 are scaled whole by the familiarity at
         ``_FAMILIAR_WHOLE`` samples: a real frown at a new head pose waits for about 20
-        window samples (~0.7 s while the window fills, ~2 s later)."""
-        near = self._near(angles)
-        f = min(near / _FAMILIAR, 1.0)
+        window samples (~0.7 s while the window fills, ~2 s later).  ``near``: :meth:`near`
+        of these angles, when the caller has it already."""
+        near = self.near(angles) if near is None else near
+        f = min(near / FAMILIAR, 1.0)
         fr = self.roll_familiarity(angles[2])
         if f < 1.0 or fr < 1.0:
             left, right = values[_POSE_LEFT], values[_POSE_RIGHT]
@@ -283,8 +301,9 @@ class AdaptiveRest:
             cv = win[:, _CHIN]
             eps = n * (0.02 * self.prior[MEASURE_INDEX["ENS"]]) ** 2
             k = float(jv @ (cv - cv.mean())) / (float(jv @ jv) + eps)
-            self.crosstalk = (k, float(win[:, _JAW].mean()))
+            self.crosstalk = (k, float(win[:, _JAW].mean()), SMILE_JAW)
             cv -= k * jv
+            win[:, self._smile_cols] += SMILE_JAW * np.minimum(jv, 0.0)[:, None]   # SMILE_JAW
         srt = np.sort(win, axis=0)
         prior = self.prior
         blend = n / (n + self._prior_frames)
@@ -307,9 +326,15 @@ class AdaptiveRest:
         # towards the AU's own direction the full tolerance (the person's own face), against
         # it only its rest_back share: a rest taken from the opposite expression would read as
         # this AU on every neutral frame
-        q[self._smile_rows] = self._smile_rest(win)
+        rows = self._smile_rows
+        q[rows] = self._smile_rest(win)
         fwd = au.SPEC_SIGN * (q - p)
         self.per_au = p + au.SPEC_SIGN * np.clip(fwd, -au.SPEC_REST_BACK * tol, tol) * blend
+        low = self._neutral_smile(win)
+        if low is not None:             # the person's own neutral corners, below the prior
+            band = _NEUTRAL_DEADBAND * rest[MEASURE_INDEX["MSN"]]
+            below = np.clip(low - p[rows] + band, -_NEUTRAL_BACK * tol[rows], 0.0)
+            self.per_au[rows] = np.where(below < 0.0, p[rows] + below * blend, self.per_au[rows])
         idx, floor = self._lid_floor
         self.per_au[idx] = np.maximum(self.per_au[idx], floor)
         self.rest = rest
@@ -319,6 +344,17 @@ class AdaptiveRest:
         pw, b = prior[j], _WIDTH_BOUND * abs(prior[j])
         lo, hi = (float(np.clip(srt[min(int(q * (n - 1) + 0.5), n - 1), j], pw - b, pw + b)) for q in (0.2, 0.8))
         self.width = (lo, hi)
+
+    def _neutral_smile(self, win: np.ndarray) -> np.ndarray | None:
+        """The smile states' rest quantile over the window samples with a clearly neutral
+        (narrow) mouth, or None while fewer than _NEUTRAL_MIN are in."""
+        sc = win[win[:, MEASURE_INDEX["width"]] < _NEUTRAL_WIDTH * self._es][:, self._smile_cols]
+        n = len(sc)
+        if n < _NEUTRAL_MIN:
+            return None
+        k = min(int(self._smile_q * (n - 1) + 0.5), n - 1)
+        out: np.ndarray = np.partition(sc, k, axis=0)[k]
+        return out
 
     def smiling(self, m: np.ndarray) -> bool:
         """The smile's absolute cue on one frame's measures: a wide mouth with raised

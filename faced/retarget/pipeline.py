@@ -32,9 +32,9 @@ from faced.errors import DeviceError, SourceError
 from faced.retarget import action_units as au
 from faced.retarget.filters import OneEuro, Presence, SmallOneEuro
 from faced.retarget.gaze import GazeEstimator
-from faced.retarget.baseline import AdaptiveRest, NoiseFloor, template_from
+from faced.retarget.baseline import FAMILIAR, AdaptiveRest, NoiseFloor, template_from
 from faced.retarget.checks import InputCauses, mirror_landmarks, validate
-from faced.retarget.depth import DepthLearner
+from faced.retarget.depth import DepthLearner, with_depth
 from faced.retarget.learned import LearnedChannels
 from faced.retarget.mapping import Mapping, load_mapping
 from faced.retarget.regions import RegionGuard, au_head_filter, region_of
@@ -112,6 +112,7 @@ class Retargeter:
         self._causes = InputCauses()          # keeps the previous frame's points
         self._depth: DepthLearner | None = None
         self._turned = 0
+        self._face_model: np.ndarray | None = None     # the tracker's own 3D face (depth.with_depth)
         self._frames_since_rest = 0
         self._counters: dict[str, int] = {}
         self._implausible: tuple[str, ...] = ()        # the frame's held regions (RetargetResult)
@@ -144,7 +145,7 @@ class Retargeter:
 
     def _personalise(self, shape: np.ndarray) -> None:
         assert self._pose is not None
-        model = personal_model(shape)
+        model = with_depth(personal_model(shape), self._face_model)
         self._pose.set_model(model)
         self._personalised = True
         self._depth = DepthLearner(model) if self.options.pose.learn_depth else None
@@ -218,7 +219,6 @@ class Retargeter:
         if measured:
             assert lm is not None
             self._check_input(lm, frame)
-            assert lm is not None
             try:
                 note, vec = self._measure(lm, frame, t)
             except SourceError as err:         # degenerate geometry in this frame
@@ -321,6 +321,7 @@ class Retargeter:
         o = self.options
         pts = lm.points.astype(float, copy=False)
         iris = lm.iris
+        self._face_model = lm.extra.get("face_model", self._face_model) if lm.extra else self._face_model
         if o.mirrored:
             pts = mirror_landmarks(pts, int(lm.frame_size[0]))
             if iris is not None:
@@ -349,9 +350,12 @@ class Retargeter:
             self._warm_up(shape, angles, offsets)
         if self._aus is not None:
             ad = self._adaptive
+            near = ad.near(angles) if ad is not None else None
+            if near is not None:        # the smile's jaw share waits for a familiar head pose
+                self._aus.coupling = min(near / FAMILIAR, 1.0)
             values = self._aus.values(shape, ad.correction(angles) if ad is not None else None)
             if ad is not None:
-                ad.hold(values, angles)
+                ad.hold(values, angles, near)
             self._robust(t, angles)
             if self._guard is not None:
                 values, bad = self._plausible(values, t, lm.extra.get("fit_spread") if lm.extra else None)

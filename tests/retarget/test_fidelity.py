@@ -11,6 +11,7 @@ MediaPipe tracker's own vertex table; faced's generic FACE_MODEL plays no part i
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import zipfile
 from collections.abc import Iterator
@@ -502,6 +503,24 @@ def test_a_first_head_roll_is_not_a_blink(carphone_dlib) -> None:
     assert max(blink[91:96]) >= 0.25, blink[91:96]
 
 
+def test_his_closed_mouth_between_words_is_no_smile(carphone_dlib) -> None:
+    """carphone talks with his jaw apart most of the time, so his rest is an open jaw; at
+    frames 72-75 and 88-98 he closes it ("ee", teeth together: MediaPipe's smile <= 0.11) and
+    his lip corners rise with the lower lip and chin (+0.45-0.67 MSN), which read a two-sided
+    smile as soon as the dead zones are lowered.  The smile states are read less the corners'
+    share of the jaw's closing (baseline.SMILE_JAW): with every dead zone halved (noise_floor
+    2) the smile stays <= 0.35 from 2 s in (measured 0.29; before 0.58 with 18 % of the frames
+    over 0.3, docs/fidelity.md round 9)."""
+    o = default_options()
+    rt = Retargeter(default_options(robust=dataclasses.replace(o.robust, noise_floor=2.0)))
+    worst = 0.0
+    for i, lm in enumerate(carphone_dlib):
+        res = rt.update(lm, i / RATE)
+        if i / RATE >= 2.0 and res.face:
+            worst = max(worst, res.weights["mouthSmileLeft"], res.weights["mouthSmileRight"])
+    assert worst <= 0.35, worst
+
+
 def frontal_for_3s(face, rng) -> tuple[Retargeter, float]:
     """A retargeter (filters off) that has seen the canonical face 3 s frontal and neutral,
     with landmark noise of 0.3 px; and the time after those frames."""
@@ -638,3 +657,22 @@ def test_a_real_laughing_start_reads_as_a_laugh(wolfgang_full) -> None:
     smiles = _reversed_smiles(*wolfgang_full)
     early = np.nanmedian(smiles[10:80], axis=0)
     assert (early >= 0.6).all(), early
+
+
+def test_her_laugh_reads_from_her_own_low_neutral(wolfgang_full) -> None:
+    """wolfgang forwards, no calibration: she starts crying, is neutral at frames ~150-220 and
+    laughs from ~230.  Her neutral corners rest 0.3-0.5 MSN below the population prior (with a
+    narrow mouth, 0.79-0.91 of her eye distance), so against the prior her laugh reads low.
+    Since round 7 the smile's rest follows her own narrow-mouthed frames below the prior:
+    median smile over frames 300-400 >= 0.45 on her left and >= 0.9 on her right (measured
+    0.52 / 1.00, MediaPipe 0.73 / 0.79; before 0.33 / 0.81).  Her neutral frames 150-220 pay a
+    little: 95th percentile <= 0.15 and at most 0.3, the benchmark's false positive (measured
+    0.00 / 0.10 and 0.27 at frame 212; before 0.00 and 0.00)."""
+    tracked, width = wolfgang_full
+    smiles = np.array([(res.weights["mouthSmileLeft"], res.weights["mouthSmileRight"])
+                       for _, res in play(tracked, width)])
+    laugh = np.median(smiles[300:400], axis=0)
+    assert laugh[0] >= 0.45 and laugh[1] >= 0.9, laugh
+    neutral = smiles[150:220]
+    assert np.percentile(neutral, 95, axis=0).max() <= 0.15, np.percentile(neutral, 95, axis=0)
+    assert neutral.max() <= 0.3, neutral.max(axis=0)
