@@ -130,6 +130,11 @@ EXTRA_KEYS: tuple[str, ...] = ("AU18", "AU22", "AU20", "JAW")
 #: sqrt(AU27 x AU26), each by its own D_max).
 EXTRA_D_MAX: dict[str, float] = {"AU18": 0.25, "AU22": 0.25, "AU20": 0.2}
 FUNNEL_OPEN = 0.3
+#: the lip gap (AU27 units) a full smile (AU12 = 1) parts over closed teeth: a broad smile
+#: raises the upper lip off the teeth (AU10 + AU12 + AU25) with the jaw barely down, and
+#: dlib's chin follows its lower lip (docs/fidelity.md round 10), so that share of the gap
+#: is not the jaw's
+SMILE_GAP = 1.0
 
 AU_KEYS: tuple[str, ...] = tuple(s.key for s in AU_TABLE) + EXTRA_KEYS
 AU_INDEX: dict[str, int] = {k: i for i, k in enumerate(AU_KEYS)}
@@ -256,6 +261,7 @@ class AUComputer:
         self._i12 = (AU_INDEX["AU12L"], AU_INDEX["AU12R"])
         self._i26, self._i27 = AU_INDEX["AU26"], AU_INDEX["AU27"]
         self._iw, self._im = MEASURE_INDEX["width"], MEASURE_INDEX["mouth"]
+        self._smile_gap = SMILE_GAP
         self.last_measures = np.zeros(N_MEASURES)
         self.last_raw = np.zeros(len(AU_TABLE))
         #: the displacements from each measure's typical value (the rest's, not the AU's
@@ -355,8 +361,10 @@ class AUComputer:
         # the jaw opening: the lips apart *and* the chin dropped, their geometric mean (a smile
         # parts the lips over closed teeth; the chin-nose distance alone moves with the chin's
         # depth and the head's pitch)
+        # less the gap the smile parts (SMILE_GAP)
         i26 = self._i26
-        out[n + 3] = math.sqrt(d.item(self._i27) * min(max(raw.item(i26) - self._dz_w.item(i26), 0.0), 1.0))
+        gap = max(d.item(self._i27) - self._smile_gap * min(smile, 1.0), 0.0)
+        out[n + 3] = math.sqrt(gap * min(max(raw.item(i26) - self._dz_w.item(i26), 0.0), 1.0))
         return out
 
     def as_dict(self, values: np.ndarray) -> dict[str, float]:
