@@ -262,6 +262,7 @@ class AUComputer:
         self._i26, self._i27 = AU_INDEX["AU26"], AU_INDEX["AU27"]
         self._iw, self._im = MEASURE_INDEX["width"], MEASURE_INDEX["mouth"]
         self._smile_gap = SMILE_GAP
+        self._i10_12 = ((AU_INDEX["AU10L"], AU_INDEX["AU12L"]), (AU_INDEX["AU10R"], AU_INDEX["AU12R"]))
         self.last_measures = np.zeros(N_MEASURES)
         self.last_raw = np.zeros(len(AU_TABLE))
         #: the displacements from each measure's typical value (the rest's, not the AU's
@@ -363,8 +364,12 @@ class AUComputer:
         # depth and the head's pitch)
         # less the gap the smile parts (SMILE_GAP)
         i26 = self._i26
-        gap = max(d.item(self._i27) - self._smile_gap * min(smile, 1.0), 0.0)
+        g27, k = d.item(self._i27), self._smile_gap
+        gap = max(g27 - k * smile, 0.0)
         out[n + 3] = math.sqrt(gap * min(max(raw.item(i26) - self._dz_w.item(i26), 0.0), 1.0))
+        # that gap is the upper lip raised off the teeth: AU10 on each side reads at least it
+        for i10, i12 in self._i10_12:
+            d[i10] = max(d.item(i10), min(g27, k * d.item(i12)))
         return out
 
     def as_dict(self, values: np.ndarray) -> dict[str, float]:
