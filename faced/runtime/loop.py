@@ -15,10 +15,17 @@ covered is skipped (counted as ``merged``) and the fixed schedule restarts one p
 fixed tick is a floor that fires when no frame has gone out for a period, not extra
 frames on top of the data.  A 30 fps webcam at 60 Hz gives 60 evenly spread frames/s
 (not 90; and not 30 either, which a skip rule kept on the old phase gave whenever the
-ticks fell just under a period after the data frames).  A fixed tick never delays a data
-frame (a webcam frame that lands just after a fixed tick goes out at once instead of
-waiting up to ``1 / max_rate_hz``).  So no two frames are further apart than about one
-period (plus the tick's lateness), the output is at most ``max_rate_hz`` frames per
+ticks fell just under a period after the data frames).  While data streams in (data
+frames less than 4 periods apart), a fixed tick that comes due waits up to a quarter of a
+period for the next data frame, which then takes its place: a 30 Hz source's frames land
+just after the tick's time about as often as just before, and each such frame went out
+a moment after the fixed one (68-75 frames/s, some a few ms apart).  Only the tick due
+when the next data frame is expected (by the data frames' usual spacing, within a quarter
+of a period) waits; the others keep their time, so a 30 Hz source at 60 Hz still gets its
+fixed frames midway.  A fixed tick never
+delays a data frame (a webcam frame that lands just after a fixed tick goes out at once
+instead of waiting up to ``1 / max_rate_hz``).  So no two frames are further apart than
+about 1.25 periods (plus the tick's lateness), the output is at most ``max_rate_hz`` frames per
 second, and under a flood every fixed tick is merged.  The fixed tick carries what
 has no fresh data (idle motion, fades): with only such sources the output is exactly
 ``rate_hz``.
@@ -55,6 +62,10 @@ from faced.runtime.stats import LoopStats
 log = logging.getLogger("faced.loop")
 
 STALL_ENV = "FACED_DEBUG_STALL_FILE"
+#: a fixed tick due when the next data frame is expected waits up to this share of a period
+#: for it; data streams in while data frames come less than _STREAM periods apart
+_GRACE = 0.25
+_STREAM = 4.0
 
 
 class TickLoop:
@@ -75,6 +86,7 @@ class TickLoop:
         self._thread: threading.Thread | None = None
         self._change: tuple[float, str, float] | None = None
         self._last_data_pub = float("-inf")
+        self._data_gap: float | None = None    # the data frames' usual spacing, while they stream
         self._stall_file = os.environ.get(STALL_ENV) or None
         self._pub_lock = threading.Lock()   # one publish at a time, on whichever thread
         self._running = False
@@ -117,6 +129,10 @@ class TickLoop:
     def _publish_data(self, now: float) -> None:
         """A frame for fresh data (under the publishing lock)."""
         self._publish(now)
+        gap, last = now - self._last_data_pub, self._data_gap
+        # the data frames' usual spacing while they stream in (a moving mean), else None
+        self._data_gap = (None if gap >= _STREAM * self.period else gap if last is None
+                          else last + 0.25 * (gap - last))
         self._last_data_pub = now
         self.stats.on_data += 1
 
@@ -172,18 +188,27 @@ class TickLoop:
                     if self._stop.wait(earliest - now):
                         break
                     continue
-            if due > now:
+            # while data streams in, a fixed tick that comes due when the next data frame is
+            # expected (within _GRACE of a period) waits up to _GRACE for it: a source at 30 Hz
+            # (or at the rate) lands just after the tick about as often as just before, and a
+            # data frame then went out a moment after the fixed one (up to 90 frames/s, not 60)
+            wait_to = due
+            gap = self._data_gap
+            if (self.on_data and gap is not None and now - self._last_data_pub < _STREAM * self.period
+                    and abs(due - (self._last_data_pub + gap)) <= _GRACE * self.period):
+                wait_to = due + _GRACE * self.period
+            if wait_to > now:
                 if self.on_data and not self.fresh.is_set():
-                    self.fresh.wait(due - now)
+                    self.fresh.wait(wait_to - now)
                 else:
-                    self._stop.wait(due - now)
+                    self._stop.wait(wait_to - now)
                 continue
-            late = now - due
+            late = now - wait_to
             if late > self.period:
                 skipped = int(late / self.period)
                 stats.missed += skipped
                 k += skipped
-                late = now - (t0 + k * self.period)
+                late = now - (t0 + k * self.period) - (wait_to - due)
             stats.lateness.add(max(0.0, late))
             k += 1
             with self._pub_lock:

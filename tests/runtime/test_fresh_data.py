@@ -157,5 +157,10 @@ def test_a_30_hz_source_at_60_hz_gives_60_frames_a_second_and_idle_alone_gives_t
     # the floor's tick came more than a period late, which the loop counts as missed: a
     # stalled machine may make one such gap per missed tick, the floor none of its own
     gaps = [b["t"] - a["t"] for a, b in zip(data, data[1:])]
+    # and no fixed frame a moment before a data frame: the tick due when the next data frame
+    # is expected waits a quarter period for it (measured: 0 such pairs in 3 s; without the
+    # wait 16-21, at 65.6-66.9 frames/s)
+    close = sum(g < 0.3 / 60.0 for g in gaps)
+    assert close <= 0.03 * len(gaps), (close, len(gaps))
     long_gaps = sum(g >= 2.5 / 60.0 for g in gaps)
     assert long_gaps <= 0.01 * len(gaps) + (s2[2] - s1[2]), (long_gaps, len(gaps), s2[2] - s1[2])
