@@ -13,10 +13,9 @@ import pytest
 from faced.retarget import pose
 from faced.retarget.depth import DepthLearner
 from faced.retarget.pipeline import Retargeter
-from faced.retarget.types import Landmarks
 
 from . import test_fidelity as tf
-from .test_fidelity import POSES, RATE, SIZE, default_options, shot
+from .test_fidelity import SIZE, default_options
 
 mediapipe_face = tf.mediapipe_face        # the fixtures (MediaPipe's canonical face, wolfgang tracked)
 wolfgang_full = tf.wolfgang_full
@@ -26,23 +25,10 @@ ON_FACE = np.r_[8, 17:68]
 
 
 def _sweep(face: np.ndarray) -> Retargeter:
-    """test_fidelity's pose sweep: 3 s frontal, then each pose reached over 1 s and held for
-    1 s, back to the front after each, twice; 0.3 px jitter."""
-    rng = np.random.default_rng(5)
+    """test_fidelity's pose sweep (test_fidelity.pose_sweep) run to its end: the retargeter."""
     rt = Retargeter(default_options())
-    t = 0.0
-    for _ in range(90):
-        rt.update(Landmarks(shot(face, (0, 0, 0), rng, 0.3), 1.0, SIZE, t), t)
-        t += 1 / RATE
-    for _ in range(2):
-        for target in POSES:
-            for k in range(60):
-                a = np.asarray(target, float) * min(1.0, (k + 1) / 30)
-                rt.update(Landmarks(shot(face, a, rng, 0.3), 1.0, SIZE, t), t)
-                t += 1 / RATE
-            for _ in range(30):
-                rt.update(Landmarks(shot(face, (0, 0, 0), rng, 0.3), 1.0, SIZE, t), t)
-                t += 1 / RATE
+    for _ in tf.pose_sweep(face, rt):
+        pass
     return rt
 
 

@@ -159,15 +159,10 @@ def test_depth_sums_match_numpy(kern, menpo_points) -> None:
     assert changed >= 3 and c.updates == ref.updates
 
 
-def test_the_pipeline_with_the_fallback_forced(kern, carphone_frames, monkeypatch) -> None:
+def test_the_pipeline_with_the_fallback_forced(kern, carphone_dlib, monkeypatch) -> None:
     """carphone through dlib: the C kernel and the numpy fallback (forced by
     FACED_RETARGET_KERNEL=numpy) publish the same weights to 1e-6."""
-    from faced.devices import trackers
-    tracker = trackers.create("dlib")
-    try:
-        lms = [tracker.track(img, i / 30) for i, img in enumerate(carphone_frames)]
-    finally:
-        tracker.close()
+    lms = carphone_dlib
     opts = RetargetOptions(neutral=NeutralOptions(load_at_start=False, save_on_capture=False))
 
     def run() -> tuple[Retargeter, list]:

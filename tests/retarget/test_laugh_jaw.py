@@ -26,7 +26,7 @@ def _jaw(tracked: list, channel: str = "jawOpen") -> np.ndarray:
     """``channel`` per frame (NaN without a face), today's defaults, no calibration."""
     rt = Retargeter(RetargetOptions(neutral=NeutralOptions(load_at_start=False, save_on_capture=False)))
     out = np.full(len(tracked), np.nan)
-    for k, lm in enumerate(tracked):
+    for k, lm in enumerate(tracked):     # as tracked (with the mirrored fit's spread in extra)
         res = rt.update(lm, k / RATE)
         if res.face:
             out[k] = res.weights[channel]
@@ -37,16 +37,6 @@ def _jaw(tracked: list, channel: str = "jawOpen") -> np.ndarray:
 def wolfgang_full() -> list:
     from tests.support.data import feat_dlib
     return feat_dlib("WolfgangLanger_Pexels.mp4")[0]
-
-
-@pytest.fixture(scope="module")
-def carphone_tracked(carphone_frames) -> list:
-    from faced.devices import trackers
-    tracker = trackers.create("dlib")
-    try:
-        return [tracker.track(img, i / RATE) for i, img in enumerate(carphone_frames)]
-    finally:
-        tracker.close()
 
 
 def test_her_laugh_is_not_an_open_jaw(wolfgang_full, monkeypatch) -> None:
@@ -73,10 +63,10 @@ def test_her_laugh_raises_the_upper_lip(wolfgang_full) -> None:
         assert len(up) >= 100 and np.median(up) >= 0.4, (ch, len(up), np.median(up))
 
 
-def test_his_talking_still_opens_the_jaw(carphone_tracked) -> None:
+def test_his_talking_still_opens_the_jaw(carphone_dlib) -> None:
     """carphone: his words open the jaw (frames 56-62 and 104-116: max 0.73 and 0.64, MediaPipe's
     0.57 and 0.74), between them it closes (frames 66-100: max 0.09)."""
-    jaw = _jaw(carphone_tracked)
+    jaw = _jaw(carphone_dlib)
     assert np.nanmax(jaw[56:63]) >= 0.5, np.nanmax(jaw[56:63])
     assert np.nanmax(jaw[104:117]) >= 0.5, np.nanmax(jaw[104:117])
     assert np.nanmax(jaw[66:101]) <= 0.2, np.nanmax(jaw[66:101])

@@ -34,6 +34,18 @@ def carphone_frames(carphone: Path) -> list[np.ndarray]:
     return [f.image for f in open_input(carphone).frames()]
 
 
+@pytest.fixture(scope="session")
+def carphone_dlib(carphone_frames: list[np.ndarray]) -> list:
+    """carphone tracked once by faced's default dlib tracker at 30 frames a second: one
+    Landmarks (or None) per frame."""
+    from faced.devices import trackers
+    tracker = trackers.create("dlib")
+    try:
+        return [tracker.track(img, i / 30) for i, img in enumerate(carphone_frames)]
+    finally:
+        tracker.close()
+
+
 def read_pts(path: Path) -> np.ndarray:
     """An iBUG .pts file (x y per line between braces), as written (1-based pixels)."""
     body = path.read_text().split("{", 1)[1].split("}", 1)[0]
