@@ -17,17 +17,22 @@ def summary(samples_s, unit: float = 1e6, name: str = "") -> dict:
             "mean": float(a.mean()), "max": float(a.max())}
 
 
-def calibration(n: int) -> dict:
-    """The calibration op beside a timing: one numpy add of 59 floats, timed like the
-    measured call (a perf_counter pair each), ``n`` times; it says how fast this machine
-    was in the same run (about 0.3-0.4 us on a typical idle desktop core)."""
+def calibration_samples(n: int) -> list[float]:
+    """The calibration op, ``n`` times: one numpy add of 59 floats timed like the measured
+    call (a perf_counter pair each), seconds."""
     a, b = np.zeros(59), np.ones(59)
     ts = []
     for _ in range(n):
         t0 = time.perf_counter()
         a + b
         ts.append(time.perf_counter() - t0)
-    return summary(ts, name="  calibration: one numpy add of 59 floats")
+    return ts
+
+
+def calibration(n: int) -> dict:
+    """The calibration op beside a timing (:func:`calibration_samples`); it says how fast
+    this machine was in the same run (about 0.3-0.4 us on a typical idle desktop core)."""
+    return summary(calibration_samples(n), name="  calibration: one numpy add of 59 floats")
 
 
 def syscall_calibration(n: int) -> dict:

@@ -27,7 +27,8 @@ import time
 
 import numpy as np
 
-from bench._util import calibration, fmt, machine, proc_cpu_seconds, proc_rss_mb, summary, syscall_calibration
+from bench._util import (calibration, calibration_samples, fmt, machine, proc_cpu_seconds, proc_rss_mb, summary,
+                         syscall_calibration)
 
 
 def _six_source_config(zmq_ep: str, udp_port: int):
@@ -68,6 +69,16 @@ _DRAIN = (
 
 #: ticks per block of item 1 (then as many calibration ops)
 _BLOCK = 200
+
+
+def _timed_tick(eng, t: float, walls: list[float], cpus: list[float] | None = None) -> None:
+    """One ``eng.tick(t)``: its wall time onto ``walls``, this thread's CPU time onto ``cpus``."""
+    c0 = time.thread_time()
+    t0 = time.perf_counter()
+    eng.tick(t)
+    walls.append(time.perf_counter() - t0)
+    if cpus is not None:
+        cpus.append(time.thread_time() - c0)
 
 
 def _tick_engine():
@@ -119,24 +130,16 @@ def bench_tick(n: int) -> list[dict]:
     eng, peer = _tick_engine()
     t = time.monotonic()
     ticks, cpu, cal, ratios = [], [], [], []
-    a, b = np.zeros(59), np.ones(59)
     # in blocks: _BLOCK ticks, then _BLOCK calibration ops, so that the calibration is
     # taken in the same seconds as the ticks (this shared VM's speed changes by up to 2x
     # from one second to the next: one block's ratio is then of one machine speed)
     for _ in range(max(1, n // _BLOCK)):
-        bt, bc = [], []
+        bt: list[float] = []
         for _ in range(_BLOCK):
             t += 1 / 60
             eng.prepare_status(t)  # (untimed) once a second; the tick below then sends it
-            c0 = time.thread_time()
-            t0 = time.perf_counter()
-            eng.tick(t)
-            bt.append(time.perf_counter() - t0)
-            cpu.append(time.thread_time() - c0)
-        for _ in range(_BLOCK):
-            t0 = time.perf_counter()
-            a + b
-            bc.append(time.perf_counter() - t0)
+            _timed_tick(eng, t, bt, cpu)
+        bc = calibration_samples(_BLOCK)
         ticks += bt
         cal += bc
         ratios.append(float(np.median(bt) / np.median(bc)))
@@ -172,11 +175,7 @@ def bench_tick(n: int) -> list[dict]:
         nxt += 1 / 60
         time.sleep(max(0.0, nxt - time.perf_counter()))
         t += 1 / 60
-        c0 = time.thread_time()
-        t0 = time.perf_counter()
-        eng.tick(t)
-        paced.append(time.perf_counter() - t0)
-        paced_cpu.append(time.thread_time() - c0)
+        _timed_tick(eng, t, paced, paced_cpu)
     eng.stop()
     peer.kill()
     peer.wait()
@@ -192,7 +191,7 @@ def bench_tick(n: int) -> list[dict]:
             summary(send_v, name="  vmc sink send (encode + UDP sendto)"),
             syscall_calibration(n),
             # per block: its median tick over its median calibration op (one machine speed)
-            summary(ratios, unit=1.0, name="  tick / calibration op, per block of 200"),
+            summary(ratios, unit=1.0, name=f"  tick / calibration op, per block of {_BLOCK}"),
             summary(paced, name="the same tick paced at 60 Hz (asleep between)"),
             summary(paced_cpu, name="  the paced ticks, this thread's CPU time")]
 
@@ -220,12 +219,10 @@ def attribute_sends(rounds: int = 3, n: int = 3000) -> dict[str, list[float]]:
             for v in variants:
                 zmq_sink._raw_send = raw_send if v in ("real", "no udp send") else (lambda data, flags: None)
                 vmc._socks = socks if v in ("real", "no zmq send") else [_NoSend()]
-                ticks = []
+                ticks: list[float] = []
                 for _ in range(n):
                     t += 1 / 60
-                    t0 = time.perf_counter()
-                    eng.tick(t)
-                    ticks.append(time.perf_counter() - t0)
+                    _timed_tick(eng, t, ticks)
                 out[v].append(float(np.median(ticks)) * 1e6)
     finally:
         zmq_sink._raw_send, vmc._socks = raw_send, socks
