@@ -16,17 +16,16 @@ fixed tick is a floor that fires when no frame has gone out for a period, not ex
 frames on top of the data.  A 30 fps webcam at 60 Hz gives 60 evenly spread frames/s
 (not 90; and not 30 either, which a skip rule kept on the old phase gave whenever the
 ticks fell just under a period after the data frames).  While data streams in (data
-frames less than 4 periods apart), a fixed tick that comes due waits up to a quarter of a
-period for the next data frame, which then takes its place: a 30 Hz source's frames land
-just after the tick's time about as often as just before, and each such frame went out
-a moment after the fixed one (68-75 frames/s, some a few ms apart).  Only the tick due
-when the next data frame is expected (by the data frames' usual spacing, within a quarter
-of a period) waits; the others keep their time, so a 30 Hz source at 60 Hz still gets its
-fixed frames midway.  A fixed tick never
-delays a data frame (a webcam frame that lands just after a fixed tick goes out at once
-instead of waiting up to ``1 / max_rate_hz``).  So no two frames are further apart than
-about 1.25 periods (plus the tick's lateness), the output is at most ``max_rate_hz`` frames per
-second, and under a flood every fixed tick is merged.  The fixed tick carries what
+frames less than 4 periods apart), the fixed tick due when the next data frame is expected
+(by the data frames' usual spacing, within a quarter of a period) waits up to a quarter of
+a period for it, and the data frame takes its place: a 30 Hz source's frames land just
+after that tick's time about as often as just before, and each such frame went out a
+moment after the fixed one (66-69 frames/s measured, some under 5 ms apart).  The other
+fixed ticks keep their time, so a 30 Hz source at 60 Hz still gets its fixed frames
+midway.  A fixed tick never delays a data frame (a webcam frame that lands just after a
+fixed tick goes out at once instead of waiting up to ``1 / max_rate_hz``).  So no two
+frames are further apart than about 1.25 periods (plus the tick's lateness), the output is
+at most ``max_rate_hz`` frames per second, and under a flood every fixed tick is merged.  The fixed tick carries what
 has no fresh data (idle motion, fades): with only such sources the output is exactly
 ``rate_hz``.
 

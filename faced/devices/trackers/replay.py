@@ -211,6 +211,7 @@ def _read_jsonl(fh: IO[str], name: str, frame_size: tuple[int, int]) -> Landmark
                 model = np.asarray(obj["face_model"], dtype=np.float64)
                 if model.shape != (N_LANDMARKS, 3) or not np.isfinite(model).all():
                     raise ValueError(f"face_model must be 68 finite [x, y, z] triples, got shape {model.shape}")
+                obj["face_model"] = model           # checked: the array the frames below take
             float(obj.get("confidence", 1.0))
         except KeyError as err:
             track._bad(str(line_no), f"missing key {err.args[0]!r}")
@@ -227,8 +228,8 @@ def _read_jsonl(fh: IO[str], name: str, frame_size: tuple[int, int]) -> Landmark
     face_model: np.ndarray | None = None
     for index, t, obj, pts in pending:
         lm = None
-        if obj.get("face_model") is not None:       # (checked with the row above)
-            face_model = np.asarray(obj["face_model"], dtype=np.float64)
+        if obj.get("face_model") is not None:       # (made an array when the row was checked)
+            face_model = obj["face_model"]
         if pts is not None:
             size = tuple(obj.get("frame_size") or fallback) if frame_size[0] <= 0 else frame_size
             iris = obj.get("iris")
