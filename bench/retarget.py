@@ -68,7 +68,8 @@ def time_update(lms, passes: int, **opts) -> dict:
             rt.update(lm, t)
             samples.append(perf() - t0)
             t += 1 / 30
-            if full_from is None and rt._adaptive is not None and rt._adaptive.samples == len(rt._adaptive._win):
+            ad = rt._rest.adaptive
+            if full_from is None and ad is not None and ad.samples == len(ad._win):
                 full_from = len(samples)
     assert rt.calibrated
     out = summary(samples, name="update()")

@@ -1,4 +1,4 @@
-"""The rest face without a neutral start, and the noise floor of every measure.
+"""The rest face without a neutral start.
 
 :class:`AdaptiveRest` consumes the measure vector of every face frame (measures.py, taken
 against a rigid template of this person) and emits rest values per AU and per measure:
@@ -16,23 +16,21 @@ against a rigid template of this person) and emits rest values per AU and per me
   **cross-talk** with the jaw drop, learned over the same window, and the lip corners' fixed
   share of the jaw's closing (:data:`SMILE_JAW`; :attr:`AdaptiveRest.crosstalk`).
 
-:class:`NoiseFloor` consumes the same vectors and emits a dead zone per AU: ``k`` times
-the landmark jitter of each measure (robust standard deviation of frame-to-frame
-changes, 1.4826 MAD / sqrt 2), in D units, so still faces at any size stay at rest.
+The noise floor of every measure is :class:`faced.retarget.noise.NoiseFloor`; the head-pose
+features and familiarity counts are in :mod:`faced.retarget.pose_window`.
 
 Pure module: numpy only.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from faced.retarget import action_units as au
 from faced.retarget.measures import MEASURE_INDEX, N_MEASURES, Measurer, as_complex
+from faced.retarget.pose_window import FAMILIAR, FEATURES, PoseCounts, pose_features, pose_features_many
 
-__all__ = ["AdaptiveRest", "FAMILIAR", "NoiseFloor", "SMILE_JAW", "prior_shape", "template_from"]
+__all__ = ["AdaptiveRest", "SMILE_JAW", "prior_shape", "template_from"]
 
 #: measures with their own rest quantile (the FAPUs and the width AUs' inputs)
 _MEASURE_Q = {"mouth": 0.1, "MSN": 0.1, "width": 0.5, "MW": 0.5}
@@ -64,26 +62,7 @@ def template_from(shapes: list[np.ndarray]) -> au.NeutralFace:
     return au.NeutralFace.from_shape(np.median(canon, axis=0))
 
 
-_FEATURES = ("yaw", "pitch", "roll", "yaw^2", "pitch^2")
 _JAW, _CHIN = MEASURE_INDEX["jaw"], MEASURE_INDEX["chin"]
-_ANGLE_UNIT = 30.0
-#: a head pose is familiar once the window holds FAMILIAR samples within _NEAR_BINS whole
-#: degrees of its yaw and pitch (roll is in the image plane: the similarity alignment removes it)
-_NEAR_BINS = 3
-FAMILIAR = 10.0
-_HIST_DEG = 90
-#: the lids also wait for a familiar roll (within this many degrees): dlib's lid points at an
-#: in-plane tilt not seen yet on this person read a blink on both eyes (carphone, his roll
-#: past 24 degrees for the first time: 0.46, MediaPipe <= 0.02)
-_ROLL_BINS = 6
-
-
-def _bin(angle: float) -> int:
-    """The histogram row/column of an angle in degrees (whole degrees, clipped to +-90)."""
-    a = float(angle)
-    return int(min(max(round(a), -_HIST_DEG), _HIST_DEG)) + _HIST_DEG if a == a else _HIST_DEG
-
-
 #: the left/right AU pairs a head turn contaminates (AdaptiveRest.hold)
 _POSE_PAIRS = (("AU12L", "AU12R"), ("AU14L", "AU14R"), ("AU15L", "AU15R"), ("AU30L", "AU30R"), ("MSL", "MSR"),
                ("AU43L", "AU43R"), ("AU5L", "AU5R"), ("AU4L", "AU4R"), ("AU2L", "AU2R"))
@@ -136,17 +115,6 @@ _NEUTRAL_BACK = 1.0
 SMILE_JAW = 0.35
 
 
-def pose_features(angles: tuple[float, float, float]) -> np.ndarray:
-    """(yaw, pitch, roll, yaw^2, pitch^2) in units of 30 degrees."""
-    y, p, r = (a / _ANGLE_UNIT for a in angles)
-    return np.array([y, p, r, y * y, p * p])
-
-
-def pose_features_many(angles: np.ndarray) -> np.ndarray:
-    a = np.asarray(angles, dtype=float) / _ANGLE_UNIT
-    return np.column_stack([a, a[:, 0] ** 2, a[:, 1] ** 2])
-
-
 class AdaptiveRest:
     """Rest values that follow what the face does most of the time (module doc).
 
@@ -177,9 +145,8 @@ class AdaptiveRest:
         self._tol = tolerance
         self._win = np.empty((window, N_MEASURES))
         self._pose = np.zeros((window, 3))
-        #: the window's (yaw, pitch) as counts per whole degree (familiarity)
-        self._hist = np.zeros((2 * _HIST_DEG + 1, 2 * _HIST_DEG + 1), dtype=np.int32)
-        self._roll_hist = np.zeros(2 * _HIST_DEG + 1, dtype=np.int32)
+        #: the window's head poses as counts per whole degree (familiarity)
+        self._counts = PoseCounts()
         self._n = 0          # samples kept
         self._kept = 0       # samples added in all (the refresh counts these: _n stops at the window)
         self._next = 0       # ring position
@@ -195,7 +162,7 @@ class AdaptiveRest:
         self._bound = np.full(N_MEASURES, _FAPU_BOUND)
         self._bound[MEASURE_INDEX["width"]] = _WIDTH_BOUND
         #: per-measure pose leakage: m ~ rest + features(angles) @ coef (see pose_features)
-        self.coef = np.zeros((len(_FEATURES), N_MEASURES))
+        self.coef = np.zeros((len(FEATURES), N_MEASURES))
         self._ridge = ridge
         #: (k, jaw mean, s): the chin measure less k x (jaw - jaw mean), both smile states
         #: plus s x min(jaw - jaw mean, 0) (:data:`SMILE_JAW`), see _update
@@ -207,8 +174,7 @@ class AdaptiveRest:
 
     def clear(self) -> None:
         self._n = self._next = self._seen = self._kept = 0
-        self._hist[:] = 0
-        self._roll_hist[:] = 0
+        self._counts.clear()
 
     def correction(self, angles: tuple[float, float, float]) -> np.ndarray:
         """What the head pose adds to each measure (subtract it before the weights)."""
@@ -217,21 +183,18 @@ class AdaptiveRest:
 
     def familiarity(self, angles: tuple[float, float, float], enough: float = FAMILIAR) -> float:
         """How well the window knows this head pose, in [0, 1]: the samples whose yaw and
-        pitch (whole degrees) are within ``_NEAR_BINS`` of its own, over ``enough``
+        pitch (whole degrees) are within 3 of its own, over ``enough``
         (capped at 1).  Until the pose leakage near a new head pose is learned, what a head
         turn adds to the one-sided AUs is held down by this factor (:meth:`hold`)."""
         return min(self.near(angles) / enough, 1.0)
 
     def near(self, angles: tuple[float, float, float]) -> int:
-        """The window samples within ``_NEAR_BINS`` whole degrees of this yaw and pitch."""
-        y, p = _bin(angles[0]), _bin(angles[1])
-        k = _NEAR_BINS
-        return int(self._hist[max(y - k, 0):y + k + 1, max(p - k, 0):p + k + 1].sum())
+        """The window samples within a few whole degrees of this yaw and pitch (PoseCounts.near)."""
+        return self._counts.near(angles)
 
     def roll_familiarity(self, roll: float) -> float:
-        """The same for the roll alone, within ``_ROLL_BINS`` degrees (the lid pairs)."""
-        r, k = _bin(roll), _ROLL_BINS
-        return min(int(self._roll_hist[max(r - k, 0):r + k + 1].sum()) / FAMILIAR, 1.0)
+        """The same for the roll alone, within a few more degrees (the lid pairs)."""
+        return min(self._counts.roll_near(roll) / FAMILIAR, 1.0)
 
     def hold(self, values: np.ndarray, angles: tuple[float, float, float], near: int | None = None) -> np.ndarray:
         """``values`` (N_AUS,), in place: for each left/right pair a head turn contaminates
@@ -268,11 +231,9 @@ class AdaptiveRest:
             return False
         self._win[self._next] = m
         if self._n == cap:                                      # the sample overwritten leaves
-            self._hist[_bin(self._pose[self._next, 0]), _bin(self._pose[self._next, 1])] -= 1
-            self._roll_hist[_bin(self._pose[self._next, 2])] -= 1
+            self._counts.add(self._pose[self._next], -1)
         self._pose[self._next] = angles
-        self._hist[_bin(angles[0]), _bin(angles[1])] += 1
-        self._roll_hist[_bin(angles[2])] += 1
+        self._counts.add(angles)
         self._next = (self._next + 1) % cap
         self._n = min(self._n + 1, cap)
         self._kept += 1
@@ -382,69 +343,4 @@ class AdaptiveRest:
             return prior.copy()
         k = min(int(self._smile_q * (n - 1) + 0.5), n - 1)
         out: np.ndarray = np.partition(sc, k, axis=0)[k]
-        return out
-
-
-_MAD = 1.4826 / math.sqrt(2.0)          # sigma of the jitter per median |frame difference|
-_TYPICAL = 1.0 / _MAD                    # the median |frame difference| per sigma
-
-
-class NoiseFloor:
-    """Dead zone per table AU from the measured jitter of its measure (module doc).
-
-    ``k``: dead zone in jitter standard deviations; ``prior_px``: the jitter assumed (in
-    pixels) until ``min_samples`` frame pairs are measured; ``window``: pairs kept.
-    """
-
-    def __init__(self, k: float = 4.0, prior_px: float = 0.5, window: int = 300, min_samples: int = 15,
-                 refresh: int = 10) -> None:
-        self.k = k
-        self.prior_px = prior_px
-        self._diff = np.empty((window, N_MEASURES))
-        self._n = 0
-        self._next = 0
-        self._prev: np.ndarray | None = None
-        self._min = min_samples
-        self._refresh = refresh
-        self._count = 0
-        self.sigma = np.full(N_MEASURES, np.nan)
-        self._typical = self._typical6 = self.sigma
-        self._unset = True          # sigma still NaN (nothing added yet)
-        self._scale = 0.0
-
-    def reset_pairs(self) -> None:
-        """The next frame does not follow the previous one (face lost)."""
-        self._prev = None
-
-    def add(self, m: np.ndarray, scale: float) -> None:
-        """One frame's measures and the template units per pixel of that frame."""
-        if self._prev is not None:
-            d = np.abs(m - self._prev)
-            if not d.any():             # a frozen frame (the same points again) measures no jitter
-                return
-            if self._n >= self._min:    # a change far beyond the jitter is motion: it counts as typical
-                d = np.where(d > self._typical6, self._typical, d)
-            self._diff[self._next] = d
-            self._next = (self._next + 1) % len(self._diff)
-            self._n = min(self._n + 1, len(self._diff))
-        self._prev = m
-        self._count += 1
-        self._scale = scale
-        if self._n >= self._min and (self._count % self._refresh == 0 or self._unset):
-            self.sigma = np.median(self._diff[:self._n], axis=0) * _MAD
-            self._typical = self.sigma * _TYPICAL
-            self._typical6 = 6.0 * self._typical
-            self._unset = False
-        elif self._n < self._min:
-            self.sigma = np.full(N_MEASURES, self.prior_px * scale)
-            self._typical = self.sigma * _TYPICAL
-            self._typical6 = 6.0 * self._typical
-            self._unset = False
-
-    def dead_zone(self, rest: np.ndarray) -> np.ndarray:
-        """(len(AU_TABLE) + 1,) dead zones in D units for the given rest values: one per
-        table AU, then the mouth width's (in MW) for the width AUs."""
-        sigma = self.sigma if np.isfinite(self.sigma[0]) else np.full(N_MEASURES, self.prior_px * self._scale)
-        j, mw = MEASURE_INDEX["width"], MEASURE_INDEX["MW"]
-        out: np.ndarray = self.k * np.append(sigma[au.SPEC_MEASURE] / rest[au.SPEC_FAPU], sigma[j] / rest[mw])
         return out

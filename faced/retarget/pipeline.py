@@ -32,12 +32,13 @@ from faced.errors import DeviceError, SourceError
 from faced.retarget import action_units as au
 from faced.retarget.filters import OneEuro, Presence, SmallOneEuro
 from faced.retarget.gaze import GazeEstimator
-from faced.retarget.baseline import FAMILIAR, AdaptiveRest, NoiseFloor, template_from
+from faced.retarget.pose_window import FAMILIAR
 from faced.retarget.checks import InputCauses, mirror_landmarks, validate
 from faced.retarget.depth import DepthLearner, with_depth
 from faced.retarget.learned import LearnedChannels
 from faced.retarget.mapping import Mapping, load_mapping
-from faced.retarget.regions import RegionGuard, au_head_filter, region_of
+from faced.retarget.regions import RegionGuard, au_head_filter
+from faced.retarget.rest_stage import WARM_UP, RestStage
 from faced.retarget.neutral import NeutralTracker
 from faced.retarget.output import ResultBuilder
 from faced.retarget.pose import PoseSolver, personal_model
@@ -50,11 +51,7 @@ _N = au.N_AUS
 _HEAD = slice(_N, _N + 3)
 _NV = _N + 3            # the main filtered vector: AUs, then head angles
 _BLINK = (au.AU_INDEX["AU43L"], au.AU_INDEX["AU43R"])
-_MOUTH = np.array([i for i, k in enumerate(au.AU_KEYS) if region_of(k) == "mouth"])
-_LID_AUS = np.array([au.AU_INDEX[k] for k in ("AU43L", "AU43R", "AU5L", "AU5R")])
-_JAW = np.array([au.AU_INDEX["AU27"]])     # lips apart: the jaw is open (AU26 alone reads the chin's depth error)
 _DEPTH_FROM_DEG = 8.0   # only turned views (|yaw| or |pitch| above this) teach the depths
-WARM_UP = 10            # adaptive neutral: face frames before the first weights
 
 
 class Retargeter:
@@ -99,12 +96,8 @@ class Retargeter:
         self._last_gaze = np.full(4, np.nan)
         self._gaze_in: list[float] | None = None
         self._calibrate_requested = False
-        self._adaptive: AdaptiveRest | None = None
-        self._adaptive_mode = o.neutral.mode == "adaptive"
-        self._warm: list[np.ndarray] = []
-        self._warm_extra: list[tuple[np.ndarray, np.ndarray]] = []
+        self._rest = RestStage(o)         # warm-up, adaptive rest, noise floor
         r = o.robust
-        self._noise = NoiseFloor(r.noise_floor, r.noise_prior_px) if r.noise_floor > 0 else None
         self._guard = RegionGuard(r.limit, r.hold_ms / 1000.0, r.fit_spread_limit, r.fit_spread_frames,
                                   r.fit_spread_release) if r.plausibility else None
         self._learned = LearnedChannels(o.method, o.learned_channels, o.filters) if o.method != "aus" else None
@@ -113,11 +106,8 @@ class Retargeter:
         self._depth: DepthLearner | None = None
         self._turned = 0
         self._face_model: np.ndarray | None = None     # the tracker's own 3D face (depth.with_depth)
-        self._frames_since_rest = 0
         self._counters: dict[str, int] = {}
         self._implausible: tuple[str, ...] = ()        # the frame's held regions (RetargetResult)
-        #: the last measured frame's held regions, measures and AU values (_at_rest)
-        self._rest_cues: tuple[tuple[str, ...], np.ndarray, np.ndarray] | None = None
         self._note_load = ""
         if o.neutral.load_at_start:
             try:
@@ -135,9 +125,8 @@ class Retargeter:
         face = self._neutral.face
         assert face is not None
         self._note_load = ""
-        self._adaptive = None
+        self._rest.use_neutral()
         self._aus = au.AUComputer(face, self._d_max)
-        self._frames_since_rest = 10            # dead zones from the first measured frame on
         if (self._pose is not None and self.options.pose.personalise and self._neutral.frontal
                 and (self.options.neutral.mode != "auto" or not self._personalised)):
             # auto mode refreshes the neutral every few frames: personalise once
@@ -242,8 +231,8 @@ class Retargeter:
         else:
             if self._pose is not None:
                 self._pose.reset()
-            if self._noise is not None:
-                self._noise.reset_pairs()
+            if self._rest.noise is not None:
+                self._rest.noise.reset_pairs()
             self._causes.reset()
         if vec is None and strength <= 0.0:
             if self._guard is not None:
@@ -289,7 +278,7 @@ class Retargeter:
             self._turned += 1
             turned = self._turned % 3 == 0
         if est is not None and turned and self._depth is not None and self._depth.add(
-                pts, est.r_cam, est.t, est.k, *self._at_rest()):
+                pts, est.r_cam, est.t, est.k, *self._rest.at_rest(self._last)):
             assert self._pose is not None
             self._pose.set_model(self._depth.model, keep_track=True)
         if o.compensate_rotation and est is not None and abs(est.angles[0]) < 75 and abs(est.angles[1]) < 75:
@@ -298,24 +287,6 @@ class Retargeter:
         else:
             shape = pts
         return shape, angles, est is not None
-
-    def _at_rest(self) -> tuple[bool, bool, bool]:
-        """(mouth, jaw, lids) at rest on the last measured frame, for the depth learner: no
-        mouth AU above 0.05, not held and not a smile by the absolute cue (AdaptiveRest.smiling;
-        a held mouth fades to rest while the hand is still there); the lips apart below 0.05
-        for the jaw; the lids not held and no lid AU above 0.05 (docs/fidelity.md, round 6)."""
-        last = self._last
-        mouth = bool((last[_MOUTH] < 0.05).all())
-        jaw = bool((last[_JAW] < 0.05).all())
-        cues, ad = self._rest_cues, self._adaptive
-        if cues is None:
-            return mouth, jaw, True
-        held, m, values = cues
-        if mouth or jaw:
-            busy = "mouth" in held or (ad is not None and ad.smiling(m))
-            mouth, jaw = mouth and not busy, jaw and not busy
-        lids = not ("eyeL" in held or "eyeR" in held or bool((values[_LID_AUS] > 0.05).any()))
-        return mouth, jaw, lids
 
     def _measure(self, lm: Landmarks, frame: np.ndarray | None, t: float) -> tuple[str, np.ndarray]:
         o = self.options
@@ -346,24 +317,24 @@ class Retargeter:
                 self._count("neutral_rejected")
                 note = self._neutral.last_error
                 self._neutral.last_error = ""
-        if self._aus is None and self._adaptive_mode and self._neutral.face is None:
+        if self._aus is None and self._rest.mode and self._neutral.face is None:
             self._warm_up(shape, angles, offsets)
         if self._aus is not None:
-            ad = self._adaptive
+            ad = self._rest.adaptive
             near = ad.near(angles) if ad is not None else None
             if near is not None:        # the smile's jaw share waits for a familiar head pose
                 self._aus.coupling = min(near / FAMILIAR, 1.0)
             values = self._aus.values(shape, ad.correction(angles) if ad is not None else None)
             if ad is not None:
                 ad.hold(values, angles, near)
-            self._robust(t, angles)
+            self._rest.feed(self._aus, angles)
             if self._guard is not None:
                 values, bad = self._plausible(values, t, lm.extra.get("fit_spread") if lm.extra else None)
                 note = note or bad
-            self._rest_cues = (self._implausible, self._aus.last_measures, values)    # for _at_rest
+            self._rest.cues = (self._implausible, self._aus.last_measures, values)    # for RestStage.at_rest
         else:
             values = np.zeros(_N)
-            done, need = (len(self._warm), WARM_UP) if self._adaptive_mode else self._neutral.progress
+            done, need = (self._rest.warming, WARM_UP) if self._rest.mode else self._neutral.progress
             note = note or f"calibrating {done}/{need}"
             if self._note_load:
                 note += f" (saved neutral not used: {self._note_load})"
@@ -385,54 +356,19 @@ class Retargeter:
     def _warm_up(self, shape: np.ndarray, angles: tuple[float, ...],
                  offsets: np.ndarray | list[tuple[float, float]] | None) -> None:
         """Adaptive neutral: the first WARM_UP face frames give the person's rigid template
-        (their median), the personalised pose model and the first rest window."""
-        z = shape if shape.ndim == 1 else au.as_complex(shape)
-        self._warm.append(np.array(z))
-        self._warm_extra.append((np.asarray(angles, dtype=float),
-                                 np.zeros((2, 2)) if offsets is None else np.asarray(offsets, dtype=float)))
-        if len(self._warm) < WARM_UP:
-            return
-        warm, self._warm = self._warm, []
-        extra, self._warm_extra = self._warm_extra, []
+        (their median), the personalised pose model and the first rest window (RestStage)."""
         try:
-            face = template_from(warm)
+            got = self._rest.collect(shape, angles, offsets)
         except SourceError as err:
             self._count("neutral_rejected")
             self._neutral.last_error = str(err)
             return
-        o = self.options
-        # people look at their screen and hold their head as usual most of the time
-        self._neutral.pose = np.median([e[0] for e in extra], axis=0)
-        self._neutral.gaze = np.median([e[1] for e in extra], axis=0)
-        if self._pose is not None and o.pose.personalise and self._neutral.frontal:
+        if got is None:
+            return
+        face, self._neutral.pose, self._neutral.gaze, warm, warm_angles = got
+        if self._pose is not None and self.options.pose.personalise and self._neutral.frontal:
             self._personalise(face.shape)
-        self._aus = comp = au.AUComputer(face, self._d_max)
-        n = o.neutral
-        self._adaptive = AdaptiveRest(face.shape, comp._dm, window=n.adaptive_window,
-                                      tolerance=n.adaptive_tolerance)
-        for w, (a, _) in zip(warm, extra):
-            comp.values(w)
-            self._adaptive.add(comp.last_measures, tuple(a))
-        comp.set_rest(self._adaptive.rest, self._adaptive.per_au, width=self._adaptive.width)
-        self._frames_since_rest = 10
-
-    def _robust(self, t: float, angles: tuple) -> None:
-        """Feed the frame's measures to the adaptive rest and the noise floor; refresh both."""
-        comp = self._aus
-        assert comp is not None
-        m = comp.last_measures
-        changed = self._adaptive.add(m, angles) if self._adaptive is not None else False
-        if self._noise is not None:
-            self._noise.add(m, comp._measurer.scale)
-        self._frames_since_rest += 1
-        if changed or self._frames_since_rest >= 10:
-            self._frames_since_rest = 0
-            ad = self._adaptive
-            rest, per_au = (ad.rest, ad.per_au) if ad is not None else (comp.neutral.states, None)
-            dz = self._noise.dead_zone(rest) if self._noise is not None else None
-            comp.set_rest(rest, per_au, dz, ad.width if ad is not None else None)
-            if ad is not None:
-                comp.crosstalk = ad.crosstalk
+        self._aus = self._rest.start(face, warm, warm_angles, self._d_max)
 
     def _plausible(self, values: np.ndarray, t: float, spread: tuple[float, ...] | None) -> tuple[np.ndarray, str]:
         comp = self._aus

@@ -1,0 +1,85 @@
+"""The noise floor of every measure.
+
+:class:`NoiseFloor` consumes the measure vector of every face frame (measures.py) and emits a
+dead zone per AU: ``k`` times the landmark jitter of each measure (robust standard deviation
+of frame-to-frame changes, 1.4826 MAD / sqrt 2), in D units, so still faces at any size stay
+at rest.
+
+Pure module: numpy only.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from faced.retarget import action_units as au
+from faced.retarget.measures import MEASURE_INDEX, N_MEASURES
+
+__all__ = ["NoiseFloor"]
+
+
+_MAD = 1.4826 / math.sqrt(2.0)          # sigma of the jitter per median |frame difference|
+_TYPICAL = 1.0 / _MAD                    # the median |frame difference| per sigma
+
+
+class NoiseFloor:
+    """Dead zone per table AU from the measured jitter of its measure (module doc).
+
+    ``k``: dead zone in jitter standard deviations; ``prior_px``: the jitter assumed (in
+    pixels) until ``min_samples`` frame pairs are measured; ``window``: pairs kept.
+    """
+
+    def __init__(self, k: float = 4.0, prior_px: float = 0.5, window: int = 300, min_samples: int = 15,
+                 refresh: int = 10) -> None:
+        self.k = k
+        self.prior_px = prior_px
+        self._diff = np.empty((window, N_MEASURES))
+        self._n = 0
+        self._next = 0
+        self._prev: np.ndarray | None = None
+        self._min = min_samples
+        self._refresh = refresh
+        self._count = 0
+        self.sigma = np.full(N_MEASURES, np.nan)
+        self._typical = self._typical6 = self.sigma
+        self._unset = True          # sigma still NaN (nothing added yet)
+        self._scale = 0.0
+
+    def reset_pairs(self) -> None:
+        """The next frame does not follow the previous one (face lost)."""
+        self._prev = None
+
+    def add(self, m: np.ndarray, scale: float) -> None:
+        """One frame's measures and the template units per pixel of that frame."""
+        if self._prev is not None:
+            d = np.abs(m - self._prev)
+            if not d.any():             # a frozen frame (the same points again) measures no jitter
+                return
+            if self._n >= self._min:    # a change far beyond the jitter is motion: it counts as typical
+                d = np.where(d > self._typical6, self._typical, d)
+            self._diff[self._next] = d
+            self._next = (self._next + 1) % len(self._diff)
+            self._n = min(self._n + 1, len(self._diff))
+        self._prev = m
+        self._count += 1
+        self._scale = scale
+        if self._n >= self._min and (self._count % self._refresh == 0 or self._unset):
+            self.sigma = np.median(self._diff[:self._n], axis=0) * _MAD
+            self._typical = self.sigma * _TYPICAL
+            self._typical6 = 6.0 * self._typical
+            self._unset = False
+        elif self._n < self._min:
+            self.sigma = np.full(N_MEASURES, self.prior_px * scale)
+            self._typical = self.sigma * _TYPICAL
+            self._typical6 = 6.0 * self._typical
+            self._unset = False
+
+    def dead_zone(self, rest: np.ndarray) -> np.ndarray:
+        """(len(AU_TABLE) + 1,) dead zones in D units for the given rest values: one per
+        table AU, then the mouth width's (in MW) for the width AUs."""
+        sigma = self.sigma if np.isfinite(self.sigma[0]) else np.full(N_MEASURES, self.prior_px * self._scale)
+        j, mw = MEASURE_INDEX["width"], MEASURE_INDEX["MW"]
+        out: np.ndarray = self.k * np.append(sigma[au.SPEC_MEASURE] / rest[au.SPEC_FAPU], sigma[j] / rest[mw])
+        return out

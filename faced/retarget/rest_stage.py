@@ -1,0 +1,124 @@
+"""The pipeline's rest stage: the adaptive neutral's warm-up, the rest window and the noise
+floor, fed once per measured frame.
+
+:class:`RestStage` collects the first :data:`WARM_UP` face frames of an adaptive start
+(:meth:`RestStage.collect`: the person's rigid template is their median), starts the
+:class:`~faced.retarget.baseline.AdaptiveRest` on them (:meth:`RestStage.start`), then
+feeds every measured frame to the rest and to the :class:`~faced.retarget.noise.NoiseFloor`
+and hands the refreshed rest values and dead zones to the AU computer
+(:meth:`RestStage.feed`).  It also tells the depth learner whether the last measured frame
+was at rest (:meth:`RestStage.at_rest`).  Used by :class:`faced.retarget.pipeline.Retargeter`.
+
+Pure module: numpy only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from faced.retarget import action_units as au
+from faced.retarget.baseline import AdaptiveRest, template_from
+from faced.retarget.noise import NoiseFloor
+from faced.retarget.options import RetargetOptions
+from faced.retarget.regions import region_of
+
+__all__ = ["RestStage", "WARM_UP"]
+
+WARM_UP = 10            # adaptive neutral: face frames before the first weights
+_MOUTH = np.array([i for i, k in enumerate(au.AU_KEYS) if region_of(k) == "mouth"])
+_LID_AUS = np.array([au.AU_INDEX[k] for k in ("AU43L", "AU43R", "AU5L", "AU5R")])
+_JAW = np.array([au.AU_INDEX["AU27"]])     # lips apart: the jaw is open (AU26 alone reads the chin's depth error)
+
+
+class RestStage:
+    """Warm-up, adaptive rest and noise floor of one :class:`Retargeter` (module doc)."""
+
+    def __init__(self, options: RetargetOptions) -> None:
+        self.adaptive: AdaptiveRest | None = None
+        #: the neutral is estimated while the face is used (``neutral.mode = "adaptive"``)
+        self.mode = options.neutral.mode == "adaptive"
+        self._neutral = options.neutral
+        self._warm: list[np.ndarray] = []
+        self._extra: list[tuple[np.ndarray, np.ndarray]] = []
+        r = options.robust
+        self.noise = NoiseFloor(r.noise_floor, r.noise_prior_px) if r.noise_floor > 0 else None
+        self._since = 0
+        #: the last measured frame's held regions, measures and AU values (:meth:`at_rest`)
+        self.cues: tuple[tuple[str, ...], np.ndarray, np.ndarray] | None = None
+
+    @property
+    def warming(self) -> int:
+        """Warm-up frames collected so far."""
+        return len(self._warm)
+
+    def use_neutral(self) -> None:
+        """A captured or loaded neutral replaces the adaptive rest: dead zones from the first
+        measured frame on."""
+        self.adaptive = None
+        self._since = 10
+
+    def collect(self, shape: np.ndarray, angles: tuple[float, ...],
+                offsets: np.ndarray | list[tuple[float, float]] | None
+                ) -> tuple[au.NeutralFace, np.ndarray, np.ndarray, list[np.ndarray], list[np.ndarray]] | None:
+        """One warm-up frame; after :data:`WARM_UP` of them (the list starts again): the
+        person's rigid template (their median), the median head pose and gaze offsets (people
+        look at their screen and hold their head as usual most of the time), the frames and
+        their angles.  None before; SourceError when the template is degenerate."""
+        z = shape if shape.ndim == 1 else au.as_complex(shape)
+        self._warm.append(np.array(z))
+        self._extra.append((np.asarray(angles, dtype=float),
+                            np.zeros((2, 2)) if offsets is None else np.asarray(offsets, dtype=float)))
+        if len(self._warm) < WARM_UP:
+            return None
+        warm, self._warm = self._warm, []
+        extra, self._extra = self._extra, []
+        face = template_from(warm)
+        return (face, np.median([e[0] for e in extra], axis=0), np.median([e[1] for e in extra], axis=0),
+                warm, [e[0] for e in extra])
+
+    def start(self, face: au.NeutralFace, warm: list[np.ndarray], angles: list[np.ndarray],
+              d_max: dict[str, float]) -> au.AUComputer:
+        """The AU computer on ``face`` with the adaptive rest started on the warm-up frames."""
+        comp = au.AUComputer(face, d_max)
+        n = self._neutral
+        self.adaptive = AdaptiveRest(face.shape, comp._dm, window=n.adaptive_window, tolerance=n.adaptive_tolerance)
+        for w, a in zip(warm, angles):
+            comp.values(w)
+            self.adaptive.add(comp.last_measures, tuple(a))
+        comp.set_rest(self.adaptive.rest, self.adaptive.per_au, width=self.adaptive.width)
+        self._since = 10
+        return comp
+
+    def feed(self, comp: au.AUComputer, angles: tuple) -> None:
+        """Feed the frame's measures to the adaptive rest and the noise floor; refresh both."""
+        m = comp.last_measures
+        changed = self.adaptive.add(m, angles) if self.adaptive is not None else False
+        if self.noise is not None:
+            self.noise.add(m, comp._measurer.scale)
+        self._since += 1
+        if changed or self._since >= 10:
+            self._since = 0
+            ad = self.adaptive
+            rest, per_au = (ad.rest, ad.per_au) if ad is not None else (comp.neutral.states, None)
+            dz = self.noise.dead_zone(rest) if self.noise is not None else None
+            comp.set_rest(rest, per_au, dz, ad.width if ad is not None else None)
+            if ad is not None:
+                comp.crosstalk = ad.crosstalk
+
+    def at_rest(self, last: np.ndarray) -> tuple[bool, bool, bool]:
+        """(mouth, jaw, lids) at rest on the last measured frame, for the depth learner: no
+        mouth AU of ``last`` (the filtered output) above 0.05, not held and not a smile by
+        the absolute cue (AdaptiveRest.smiling; a held mouth fades to rest while the hand is
+        still there); the lips apart below 0.05 for the jaw; the lids not held and no lid AU
+        above 0.05 (docs/fidelity.md, round 6)."""
+        mouth = bool((last[_MOUTH] < 0.05).all())
+        jaw = bool((last[_JAW] < 0.05).all())
+        cues, ad = self.cues, self.adaptive
+        if cues is None:
+            return mouth, jaw, True
+        held, m, values = cues
+        if mouth or jaw:
+            busy = "mouth" in held or (ad is not None and ad.smiling(m))
+            mouth, jaw = mouth and not busy, jaw and not busy
+        lids = not ("eyeL" in held or "eyeR" in held or bool((values[_LID_AUS] > 0.05).any()))
+        return mouth, jaw, lids
