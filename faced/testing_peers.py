@@ -70,18 +70,58 @@ def end_process(proc: subprocess.Popen, sig: int = signal.SIGTERM, timeout: floa
     return proc.returncode
 
 
+# Ports are drawn below the kernel's ephemeral range (net.ipv4.ip_local_port_range, 32768-60999 by
+# default): a port that bind(0) handed out and released is in that range, where any process's next
+# outgoing connection may take it before the daemon under test binds it.  Below the range only an
+# explicit bind can, so a random draw there (checked free for TCP and UDP, never handed out twice
+# by this process) leaves only another test run binding the same port in the same moment.
+_PORT_LOW, _PORT_HIGH = 20000, 32000
+_handed_out: set[int] = set()
+_port_lock = threading.Lock()
+
+
+def _ephemeral_range() -> tuple[int, int]:
+    try:
+        with open("/proc/sys/net/ipv4/ip_local_port_range") as f:
+            low, high = (int(v) for v in f.read().split())
+        return low, high
+    except (OSError, ValueError):
+        return 32768, 60999
+
+
+def _bindable(port: int) -> bool:
+    for kind in (socket.SOCK_STREAM, socket.SOCK_DGRAM):
+        with socket.socket(socket.AF_INET, kind) as s:
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:
+                return False
+    return True
+
+
 def free_port() -> int:
-    """A TCP port that was free on 127.0.0.1 a moment ago."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+    """A loopback port, free for TCP and UDP a moment ago, outside the kernel's ephemeral
+    range (so no outgoing connection can take it before it is bound) and not returned
+    before by this process."""
+    import random
+
+    eph_low, eph_high = _ephemeral_range()
+    candidates = [p for p in range(_PORT_LOW, _PORT_HIGH) if not eph_low <= p <= eph_high]
+    rng = random.SystemRandom()
+    with _port_lock:
+        for _ in range(200):
+            port = rng.choice(candidates) if candidates else 0
+            if port and port not in _handed_out and _bindable(port):
+                _handed_out.add(port)
+                return port
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:  # every draw taken: the kernel's pick
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
 
 
 def free_udp_port() -> int:
-    """A UDP port that was free on 127.0.0.1 a moment ago."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+    """A UDP port, chosen as ``free_port`` chooses (the same pool: free for both kinds)."""
+    return free_port()
 
 
 class Receiver:
