@@ -7,6 +7,7 @@ Example::
     with Subscriber("tcp://127.0.0.1:5570") as sub:
         frame = sub.next_frame(timeout=1.0)      # dict as in protocol/README.md
         print(frame["seq"], frame["weights"]["jawOpen"])
+        frame = sub.latest_frame(timeout=1.0)    # a render loop: the newest, older ones skipped
 
     with Control("tcp://127.0.0.1:5571") as ctl:
         ctl.request("constant.set", weights={"jawOpen": 0.8})
@@ -96,6 +97,25 @@ class Subscriber:
             if f is not None and predicate(f):
                 return f
         return None
+
+    def latest(self, topic: str = "frame", timeout: float | None = None) -> dict[str, Any] | None:
+        """The newest queued message of ``topic``, older ones skipped (what a render loop
+        slower than the daemon wants: ``next`` returns the oldest, which lags further each
+        time); when none is queued, the next to arrive within ``timeout`` seconds."""
+        newest = None
+        while self._sock.poll(0):
+            parts = self._sock.recv_multipart()
+            try:
+                got = frames.decode(parts)
+            except ProtocolError:
+                self.errors += 1
+                continue
+            if got[0] == topic:
+                newest = got[1]
+        return newest if newest is not None else self.next(topic, timeout)
+
+    def latest_frame(self, timeout: float | None = None) -> dict[str, Any] | None:
+        return self.latest("frame", timeout)
 
     def drain(self) -> int:
         """Drop everything queued; returns how many messages."""

@@ -85,3 +85,20 @@ def test_embedded_default_needs_no_config_file(tmp_path):
         out = proc.communicate(timeout=15)[0].decode()
     assert proc.returncode == 0, out
     assert "faced running: 60 Hz" in out
+
+
+def test_latest_frame_skips_what_a_slow_reader_left_queued():
+    # A reader that stopped reading while the daemon published: next_frame hands it the oldest
+    # queued frame, latest_frame the newest (everything older skipped), then the live ones.
+    with DaemonProcess() as d, d.subscriber(("frame",)) as slow, d.subscriber(("frame",)) as fast:
+        first = slow.next_frame(10)
+        assert first is not None
+        seen = fast.wait_for(lambda f: f["seq"] >= first["seq"] + 30, 20)
+        assert seen is not None
+        oldest = slow.next_frame(1)
+        assert oldest is not None and oldest["seq"] < first["seq"] + 5, (first["seq"], oldest["seq"])
+        newest = slow.latest_frame(1)
+        assert newest is not None and newest["seq"] >= seen["seq"] - 2, (seen["seq"], newest["seq"])
+        after = slow.next_frame(2)
+        assert after is not None and after["seq"] > newest["seq"]
+        assert slow.errors == 0
