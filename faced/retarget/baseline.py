@@ -108,6 +108,13 @@ _NEUTRAL_WIDTH = 0.85
 _NEUTRAL_MIN = 30
 _NEUTRAL_DEADBAND = 0.15
 _NEUTRAL_BACK = 1.0
+#: the smile's rest is never below the rest quantile of the last _RECENT_NEUTRAL clearly neutral
+#: (narrow-mouthed) samples, within the upward tolerance: a sad start (corners down and in, a
+#: narrow mouth) leaves the long window's quantile at the sad face for seconds after the face
+#: has come to rest, and the neutral read as a smile of 0.33-0.46 (docs/fidelity.md, round 11)
+_RECENT_NEUTRAL = 15
+#: the AUs that widen the mouth (the smile, the dimple), all of sign +1
+_WIDENING = np.array([au.AU_INDEX[k] for k in ("AU12L", "AU12R", "AU14DL", "AU14DR")])
 #: the lip corners ride on the jaw: the smile states rise by this share of the chin-nose distance's
 #: fall below the window's mean (non-smiling frames, carphone and wolfgang, both trackers: 0.23-0.44,
 #: median 0.35), so a rest from a talking, open jaw read every closed mouth as a two-sided smile; the
@@ -296,6 +303,16 @@ class AdaptiveRest:
             band = _NEUTRAL_DEADBAND * rest[MEASURE_INDEX["MSN"]]
             below = np.clip(low - p[rows] + band, -_NEUTRAL_BACK * tol[rows], 0.0)
             self.per_au[rows] = np.where(below < 0.0, p[rows] + below * blend, self.per_au[rows])
+        calm = self._recent_neutral(win)
+        if calm is not None:            # what the calm face did just now is no smile, dimple or stretch
+            k = _RECENT_NEUTRAL - 1
+            srt_calm = np.sort(calm, axis=0)
+            up = _WIDENING
+            qc = srt_calm[np.minimum((au.SPEC_REST_Q[up] * k + 0.5).astype(int), k), au.SPEC_MEASURE[up]]
+            self.per_au[up] = np.maximum(self.per_au[up], np.minimum(qc, p[up] + tol[up] * blend))
+            calm_w = float(srt_calm[min(int(0.8 * k + 0.5), k), MEASURE_INDEX["width"]])
+        else:
+            calm_w = -np.inf
         idx, floor = self._lid_floor
         self.per_au[idx] = np.maximum(self.per_au[idx], floor)
         self.rest = rest
@@ -304,6 +321,7 @@ class AdaptiveRest:
         j = MEASURE_INDEX["width"]
         pw, b = prior[j], _WIDTH_BOUND * abs(prior[j])
         lo, hi = (float(np.clip(srt[min(int(q * (n - 1) + 0.5), n - 1), j], pw - b, pw + b)) for q in (0.2, 0.8))
+        hi = max(hi, min(calm_w, pw + b))
         self.width = (lo, hi)
 
     def _neutral_smile(self, win: np.ndarray) -> np.ndarray | None:
@@ -315,6 +333,17 @@ class AdaptiveRest:
             return None
         k = min(int(self._smile_q * (n - 1) + 0.5), n - 1)
         out: np.ndarray = np.partition(sc, k, axis=0)[k]
+        return out
+
+    def _recent_neutral(self, win: np.ndarray) -> np.ndarray | None:
+        """The last _RECENT_NEUTRAL window samples with a clearly neutral (narrow) mouth, oldest
+        first, or None while fewer are in."""
+        n = len(win)
+        order = (self._next - n + np.arange(n)) % len(self._win)     # oldest first
+        narrow = order[win[order, MEASURE_INDEX["width"]] < _NEUTRAL_WIDTH * self._es]
+        if len(narrow) < _RECENT_NEUTRAL:
+            return None
+        out: np.ndarray = win[narrow[-_RECENT_NEUTRAL:]]
         return out
 
     def smiling(self, m: np.ndarray) -> bool:

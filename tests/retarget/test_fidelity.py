@@ -238,6 +238,42 @@ def test_a_laughing_start_is_not_taken_as_rest(mediapipe_face, geo) -> None:
     assert smile_seen >= 0.3, smile_seen
 
 
+def sad(face: np.ndarray, geo, amount: float) -> np.ndarray:
+    """Both mouth corners down and in by ``amount`` MSN (the lips' outer points half that)."""
+    f = geo.fapu(face)
+    p = face.copy()
+    dn, lf = geo.down(face), geo.left(face)
+    p[54] += amount * f["MSN"] * (dn - 0.5 * lf)
+    p[48] += amount * f["MSN"] * (dn + 0.5 * lf)
+    p[[53, 64]] += 0.4 * amount * f["MSN"] * (dn - 0.3 * lf)
+    p[[49, 60]] += 0.4 * amount * f["MSN"] * (dn + 0.3 * lf)
+    return p
+
+
+def test_a_sad_start_is_at_rest_within_3_s_of_the_neutral(mediapipe_face, geo) -> None:
+    """No calibration: the user starts sad for 6 s (both corners 0.2-0.5 MSN down and in: a
+    narrow mouth), then rests.  The sad face reads a frown; from 3 s after the face came to
+    rest every weight is <= 0.1 (the smile's rest follows the last clearly neutral samples;
+    before, the long window's quantile stayed on the sad face and the neutral read a smile of
+    0.33-0.46 for seconds: docs/fidelity.md, round 11)."""
+    rng = np.random.default_rng(3)
+    neutral = shot(mediapipe_face, (5, -5, 0))
+    rt = Retargeter(default_options(filters=FilterOptions(enabled=False, fade_in_ms=0, fade_out_ms=0)))
+    frown, rest_max = 0.0, ("", 0.0)
+    for i in range(330):
+        shape = sad(neutral, geo, 0.35 + 0.15 * np.sin(2 * np.pi * i / 50)) if i < 180 else neutral
+        t = i / RATE
+        w = rt.update(Landmarks(shape + rng.normal(0, 0.3, shape.shape), 1.0, SIZE, t), t).weights
+        if 20 <= i < 180:
+            frown = max(frown, min(w["mouthFrownLeft"], w["mouthFrownRight"]))
+        if i >= 180 + 3 * RATE:
+            name = max(w, key=w.get)
+            if w[name] > rest_max[1]:
+                rest_max = (name, w[name])
+    assert frown >= 0.3, frown
+    assert rest_max[1] <= 0.1, rest_max
+
+
 @pytest.fixture(scope="module")
 def single_face_full() -> tuple[list, int]:
     """py-feat's single_face.mp4 (640x360: neutral, then a broad smile over closed teeth)
