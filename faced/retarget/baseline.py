@@ -30,7 +30,7 @@ from faced.retarget import action_units as au
 from faced.retarget.measures import MEASURE_INDEX, N_MEASURES, Measurer, as_complex
 from faced.retarget.pose_window import FAMILIAR, FEATURES, PoseCounts, pose_features, pose_features_many
 
-__all__ = ["AdaptiveRest", "SMILE_JAW", "prior_shape", "template_from"]
+__all__ = ["AdaptiveRest", "SMILE_JAW", "prior_shape", "template_from", "unsmiled"]
 
 #: measures with their own rest quantile (the FAPUs and the width AUs' inputs)
 _MEASURE_Q = {"mouth": 0.1, "MSN": 0.1, "width": 0.5, "MW": 0.5}
@@ -115,6 +115,32 @@ _NEUTRAL_BACK = 1.0
 _RECENT_NEUTRAL = 15
 #: the AUs that widen the mouth (the smile, the dimple), all of sign +1
 _WIDENING = np.array([au.AU_INDEX[k] for k in ("AU12L", "AU12R", "AU14DL", "AU14DR")])
+#: a smile lifts and spreads the nostril wings, rigid points the prior's affine map follows: per
+#: ES of the mouth's widening, the nose base (31-35) moves by these (x, y) template units (eye
+#: centres 100 apart, y down; py-feat's woman through dlib, frontalised: single_face,
+#: face_noface, noface_face, her smiles 1.02 ES wide against her neutral 0.72, made symmetric).
+#: A warm-up template that is a smile by the absolute cue has that share of its width above
+#: _SMILE_FROM taken off its nose base before the prior is built (docs/fidelity.md, round 11)
+_SMILE_NOSE = (np.array([31, 32, 33, 34, 35]),
+               np.array([[-14.2, -13.9], [-8.2, -10.1], [0.0, -4.3], [8.2, -10.1], [14.2, -13.9]]))
+_SMILE_FROM = 0.80
+
+
+def unsmiled(template: np.ndarray) -> tuple[np.ndarray, bool]:
+    """(``template`` (68, 2) with a smile's displacement of the nose base removed, True) when
+    it is a smile by the absolute cue (wider than _SMILE_WIDTH x ES, both smile states on
+    average _SMILE_RISE x MSN above the prior built from it); else (``template``, False)."""
+    meas = Measurer(template)
+    m, prior = meas.measure(as_complex(template)), meas.measure(as_complex(prior_shape(template)))
+    cols = [MEASURE_INDEX["smileL"], MEASURE_INDEX["smileR"]]
+    width = float(m[MEASURE_INDEX["width"]] / m[MEASURE_INDEX["ES"]])
+    rise = float((m[cols] - prior[cols]).mean() / prior[MEASURE_INDEX["MSN"]])
+    if width <= _SMILE_WIDTH or rise < _SMILE_RISE:
+        return template, False
+    out = np.array(template, dtype=float)
+    idx, move = _SMILE_NOSE
+    out[idx] -= (width - _SMILE_FROM) * move
+    return out, True
 #: the lip corners ride on the jaw: the smile states rise by this share of the chin-nose distance's
 #: fall below the window's mean (non-smiling frames, carphone and wolfgang, both trackers: 0.23-0.44,
 #: median 0.35), so a rest from a talking, open jaw read every closed mouth as a two-sided smile; the
@@ -133,9 +159,12 @@ class AdaptiveRest:
     def __init__(self, template: np.ndarray, d_max: np.ndarray, *, window: int = 600, every: int = 3,
                  refresh: int = 10, prior_frames: int = 0, tolerance: float = 1.0,
                  ridge: float = 60.0) -> None:
-        self.prior = Measurer(template).measure(as_complex(prior_shape(template)))
         t = np.asarray(template)
         t = np.stack([t.real, t.imag], axis=1) if t.ndim == 1 else t
+        #: a smiling warm-up: the prior from the template less a smile's nose displacement, and
+        #: the smile's rest not above that prior until clearly neutral samples come (_update)
+        plain, self._smile_start = unsmiled(t)
+        self.prior = Measurer(template).measure(as_complex(prior_shape(plain)))
         #: per lid AU: its index and the lowest rest its measure may take (template units)
         self._lid_floor = (np.array([au.AU_INDEX[k] for k, *_ in _LID_FLOORS]),
                            np.array([f * _LID_OPEN * float(np.hypot(*(t[a] - t[b]))) for _, a, b, f in _LID_FLOORS]))
@@ -297,13 +326,18 @@ class AdaptiveRest:
         rows = self._smile_rows
         q[rows] = self._smile_rest(win)
         fwd = au.SPEC_SIGN * (q - p)
-        self.per_au = p + au.SPEC_SIGN * np.clip(fwd, -au.SPEC_REST_BACK * tol, tol) * blend
+        calm = self._recent_neutral(win)
+        up = tol
+        if self._smile_start and calm is None:      # a smiling start: the rest's samples are the smile's
+            up = tol.copy()
+            up[rows] = 0.0
+        self._smile_start = self._smile_start and calm is None
+        self.per_au = p + au.SPEC_SIGN * np.clip(fwd, -au.SPEC_REST_BACK * tol, up) * blend
         low = self._neutral_smile(win)
         if low is not None:             # the person's own neutral corners, below the prior
             band = _NEUTRAL_DEADBAND * rest[MEASURE_INDEX["MSN"]]
             below = np.clip(low - p[rows] + band, -_NEUTRAL_BACK * tol[rows], 0.0)
             self.per_au[rows] = np.where(below < 0.0, p[rows] + below * blend, self.per_au[rows])
-        calm = self._recent_neutral(win)
         if calm is not None:            # what the calm face did just now is no smile, dimple or stretch
             k = _RECENT_NEUTRAL - 1
             srt_calm = np.sort(calm, axis=0)

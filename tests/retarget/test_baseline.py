@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from faced.retarget import action_units as au
-from faced.retarget.baseline import AdaptiveRest, template_from
+from faced.retarget.baseline import AdaptiveRest, prior_shape, template_from, unsmiled
 from faced.retarget.measures import MEASURE_INDEX, Measurer, as_complex
 
 from .conftest import down, fapu, left
@@ -152,3 +152,25 @@ def test_a_low_cornered_neutral_takes_the_smile_rest_below_the_prior(face) -> No
         assert np.abs(got - want).max() < 0.01 * msn, (drop, width, got / msn, want / msn)
         if expect:
             assert (got < -0.1 * msn).all(), got / msn
+
+
+def test_only_a_smiling_template_has_its_nose_base_taken_down(face) -> None:
+    """A warm-up template that is a broad smile by the absolute cue (wider than 0.93 ES and
+    both corners 0.2 MSN above the prior built from it) has a smile's displacement of the nose
+    base taken off before the prior is built, which lowers the prior's smile states; the
+    neutral photos (einstein's annotated mouth 0.97 ES wide, its corners 0.07 MSN above the
+    prior: the width alone would call it a smile) keep their template (round 11)."""
+    tpl = template_from([as_complex(face)] * 3).shape
+    same, smiling_start = unsmiled(tpl)
+    assert not smiling_start and np.array_equal(same, tpl)
+    grin = template_from([as_complex(smiling(face, 0.45))] * 3).shape
+    plain, smiling_start = unsmiled(grin)
+    assert smiling_start
+    moved = np.flatnonzero(np.abs(plain - grin).max(axis=1) > 1e-9)
+    assert moved.tolist() == [31, 32, 33, 34, 35], moved
+    assert (plain[[31, 32, 34, 35], 1] > grin[[31, 32, 34, 35], 1] + 1.0).all()     # down (y grows)
+    meas = Measurer(grin)
+    j = [MEASURE_INDEX["smileL"], MEASURE_INDEX["smileR"]]
+    before = meas.measure(as_complex(prior_shape(grin)))
+    after = AdaptiveRest(grin, np.array([s.d_max for s in au.AU_TABLE])).prior
+    assert ((before[j] - after[j]) / before[MEASURE_INDEX["MSN"]] > 0.05).all(), (before[j], after[j])

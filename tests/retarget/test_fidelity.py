@@ -651,6 +651,17 @@ def test_a_real_laughing_start_reads_as_a_laugh(wolfgang_full) -> None:
     assert (early >= 0.6).all(), early
 
 
+def test_her_laughs_middle_reads_after_a_laughing_start(wolfgang_full) -> None:
+    """wolfgang backwards and mirrored, frames 90-180 (her laugh's middle, 3-6 s after the
+    start, MediaPipe's smile 0.7-0.8): the warm-up template is her laugh, so the prior is
+    built with a smile's nose displacement taken off and the smile's rest stays at that prior
+    until clearly neutral samples come.  Median smile there >= 0.35 on one side and >= 0.25
+    on the two together (measured 0.50 / 0.16; before 0.00 / 0.00: a prior lifted with her
+    nostril wings and a rest risen on the laugh's own samples, docs/fidelity.md round 11)."""
+    mid = np.nanmedian(_reversed_smiles(*wolfgang_full)[90:180], axis=0)
+    assert mid.max() >= 0.35 and mid.mean() >= 0.25, mid
+
+
 def test_her_laugh_reads_from_her_own_low_neutral(wolfgang_full) -> None:
     """wolfgang forwards, no calibration: she starts crying, is neutral at frames ~150-220 and
     laughs from ~230.  Her neutral corners rest 0.3-0.5 MSN below the population prior (with a
