@@ -68,7 +68,8 @@ def time_update(lms, passes: int, **opts) -> dict:
             rt.update(lm, t)
             samples.append(perf() - t0)
             t += 1 / 30
-            ad = rt._rest.adaptive
+            rest = getattr(rt, "_rest", None)       # trees before round 11 (--against) keep it on rt
+            ad = rest.adaptive if rest is not None else getattr(rt, "_adaptive", None)
             if full_from is None and ad is not None and ad.samples == len(ad._win):
                 full_from = len(samples)
     assert rt.calibrated
