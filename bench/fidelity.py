@@ -79,7 +79,8 @@ def _variant(clip: Clip, reverse: bool, tracker: str):
         iris[..., 0] = (w - 1) - iris[..., 0]
         ref = ref[:, [names.index(swap_sides(n)) for n in names]]
     dt = np.median(np.diff(clip.t)) if clip.n > 1 else 1 / 30
-    spread = clip.dlib_spread if tracker == "dlib" and len(clip.dlib_spread) == clip.n else None
+    spread = clip.dlib_spread if tracker == "dlib" else clip.mp_spread      # the trackers' mirrored checks
+    spread = spread if len(spread) == clip.n else None
     if spread is not None and reverse:
         spread = spread[:, [0, 2, 1, 3]]           # (brows, eyeL, eyeR, mouth): the eyes swap sides
     face_model = None
@@ -98,7 +99,7 @@ def _variant(clip: Clip, reverse: bool, tracker: str):
             blend = dict(zip(names, ref[i].tolist()))
         extra = {"fit_spread": tuple(spread[i].tolist())} if spread is not None and np.isfinite(spread[i]).all() else {}
         if face_model is not None:
-            extra = {"tracker": "mediapipe", "face_model": face_model}
+            extra = {**extra, "tracker": "mediapipe", "face_model": face_model}
         frames.append((t, Landmarks(pts[i].astype(float), float(conf[i]), clip.size, t,
                                     iris=iris[i] if tracker == "mediapipe" else None, blendshapes=blend,
                                     extra=extra)))

@@ -9,7 +9,6 @@ the generic depths (MediaPipe's own browDown there 0.02-0.08)."""
 
 from __future__ import annotations
 
-import functools
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +21,7 @@ from faced.retarget.options import NeutralOptions, RetargetOptions
 from faced.retarget.pipeline import Retargeter
 from faced.retarget.pose import FACE_MODEL
 from faced.retarget.types import Landmarks
-from support.data import feat_clip
+from support.data import feat_mediapipe
 
 pytestmark = pytest.mark.requires("mediapipe")   # fails when missing (tests/conftest.py)
 RATE = 30.0
@@ -40,21 +39,9 @@ def test_the_canonical_face_is_a_face_in_millimetres(face_landmarker_task: Path)
     assert with_depth(FACE_MODEL, None) is FACE_MODEL
 
 
-@functools.cache
 def _wolfgang_mediapipe() -> tuple[list, int]:
     """py-feat's wolfgang (472 frames, 640x360), every frame tracked by the MediaPipe tracker."""
-    from faced.devices import trackers
-    from faced.devices.camera import open_input
-    tracker = trackers.create("mediapipe")
-    out: list = []
-    width = 0
-    try:
-        for i, frame in enumerate(open_input(feat_clip("WolfgangLanger_Pexels.mp4")).frames()):
-            width = frame.image.shape[1]
-            out.append(tracker.track(frame.image, i / RATE))
-    finally:
-        tracker.close()
-    return out, width
+    return feat_mediapipe("WolfgangLanger_Pexels.mp4")
 
 
 def _brow_down_false_positives(tracked: list, width: int, tracker_face: bool) -> tuple[float, float]:

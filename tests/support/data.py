@@ -139,6 +139,24 @@ def feat_dlib(name: str) -> tuple[list, int]:
     return out, width
 
 
+@functools.cache
+def feat_mediapipe(name: str) -> tuple[list, int]:
+    """The same through faced's MediaPipe tracker with its default options (the mirrored
+    check's ``fit_spread`` and the canonical ``face_model`` in each Landmarks' extra)."""
+    from faced.devices import trackers
+    from faced.devices.camera import open_input
+    tracker = trackers.create("mediapipe")
+    out: list = []
+    width = 0
+    try:
+        for i, frame in enumerate(open_input(feat_clip(name)).frames()):
+            width = frame.image.shape[1]
+            out.append(tracker.track(frame.image, i / 30))
+    finally:
+        tracker.close()
+    return out, width
+
+
 @pytest.fixture(scope="session")
 def wolfgang_dlib() -> list:
     """py-feat's WolfgangLanger_Pexels.mp4 (640x360, a woman crying with a hand over her

@@ -20,6 +20,15 @@ reported; ``stats.several_faces`` counts the frames that had more than one.
 Confidence: MediaPipe gives no per-face score in the landmarker result, so it is the
 fraction of the face's bounding box inside the frame times a fit-stability term like
 the dlib tracker's (mesh jumps cost confidence).
+
+A fit-quality cue (``mirror_fit = "check"``, as the dlib tracker's): on one frame in
+``mirror_every`` (every frame once the mouth's value is above ``spread_alert``, until
+``alert_samples`` in a row are not) a second landmarker, which sees the frames mirrored,
+fits the face too; the two fits' per-region disagreement (:func:`.mirror_fit.region_spread`)
+goes to ``extra["fit_spread"]``.  Under a hand MediaPipe's mesh stays a plausible face
+that the two fits place differently (wolfgang's hand at her mouth: a mouth spread of
+0.017-0.020 eye distances against 0.006-0.008 on her clean frames, docs/fidelity.md
+round 12), so the retargeting holds a mouth the tracker cannot see.
 """
 
 from __future__ import annotations
@@ -28,12 +37,13 @@ import importlib.util
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
 from faced.devices.trackers.base import Tracker, TrackerError, nonrigid_change
 from faced.devices.trackers.mediapipe_face import canonical_face
+from faced.devices.trackers.mirror_fit import region_spread, unmirror
 from faced.core.landmarks import Landmarks
 from faced.schema import opt
 
@@ -84,6 +94,16 @@ class MediaPipeOptions:
     keep_mesh: bool = opt(False, "keep the 478-point mesh in Landmarks.extra['mesh']")
     stability_scale: float = opt(0.08, "frame-to-frame non-rigid change (eye-distance units) "
                                         "that costs ~63% confidence", min=0.001, max=10.0)
+    mirror_fit: Literal["off", "check"] = opt(
+        "check", "also fit the mirrored frame with a second landmarker: check (the two fits' "
+                 "per-region disagreement goes to extra['fit_spread'], the retargeting holds a mouth "
+                 "the tracker cannot see, a hand over it; the landmarks stay the direct fit's), off",
+        choices=("off", "check"))
+    mirror_every: int = opt(12, "the mirrored fit runs on one tracked frame in this many (its cue is a "
+                                "median over several samples; each costs a fit) ...", min=1, max=100)
+    spread_alert: float = opt(0.013, "... and on every frame once the mouth's fit_spread is above this "
+                                     "(eye distances) ...", min=0.0, max=1.0)
+    alert_samples: int = opt(2, "... until this many samples in a row are not above it", min=1, max=100)
 
 
 def find_model(path: str = "") -> Path:
@@ -170,6 +190,9 @@ class MediaPipeTracker(Tracker):
         self.model_path = find_model(self.options.model)
         self._vision, self._base_options = vision, base_options
         self._landmarker = self._create()
+        self._mirror = self._create() if self.options.mirror_fit == "check" else None
+        self._mirror_count = 0
+        self._alert = 0                  # samples on every frame still to go (a mouth spread was high)
         self._last_ms = -1
         self._prev: np.ndarray | None = None
         try:
@@ -196,11 +219,38 @@ class MediaPipeTracker(Tracker):
         """MediaPipe keeps its own tracking state: start a fresh landmarker."""
         self._landmarker.close()
         self._landmarker = self._create()
+        if self._mirror is not None:
+            self._mirror.close()
+            self._mirror = self._create()
+        self._mirror_count = self._alert = 0
         self._last_ms = -1
         self._prev = None
 
     def _close(self) -> None:
         self._landmarker.close()
+        if self._mirror is not None:
+            self._mirror.close()
+
+    def _spread(self, rgb: np.ndarray, ms: int, points: np.ndarray) -> tuple[float, ...] | None:
+        """The mirrored check on this frame (module doc), or None when it does not run or
+        the mirrored landmarker sees no face."""
+        if self._mirror is None:
+            return None
+        self._mirror_count = 0 if self._alert else (self._mirror_count + 1) % self.options.mirror_every
+        if self._mirror_count:
+            return None
+        w = rgb.shape[1]
+        image = self._mp.Image(image_format=self._mp.ImageFormat.SRGB, data=np.ascontiguousarray(rgb[:, ::-1]))
+        faces = self._mirror.detect_for_video(image, ms).face_landmarks
+        self.stats.mirror_fits += 1
+        if not faces:
+            return None
+        h = rgb.shape[0]
+        meshes = [np.array([(p.x * w, p.y * h) for p in face]) for face in faces]
+        k = int(np.argmax([float(np.prod(m.max(0) - m.min(0))) for m in meshes]))
+        spread = region_spread(points, unmirror(mesh_to_ibug68(meshes[k]), w))
+        self._alert = self.options.alert_samples if spread[3] > self.options.spread_alert else max(0, self._alert - 1)
+        return spread
 
     def _track(self, frame_bgr: np.ndarray | None, t: float) -> Landmarks | None:
         if frame_bgr is None:
@@ -242,6 +292,9 @@ class MediaPipeTracker(Tracker):
             conf *= float(np.exp(-(d / self.options.stability_scale) ** 2))
         self._prev = points
         extra: dict[str, Any] = {"tracker": self.name, "faces": len(faces)}
+        spread = self._spread(rgb, ms, points)
+        if spread is not None:
+            extra["fit_spread"] = spread
         if self._face_model is not None:
             extra["face_model"] = self._face_model
         if self.options.keep_mesh:

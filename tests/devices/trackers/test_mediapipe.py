@@ -160,3 +160,29 @@ def test_blendshape_sides_are_the_subjects(mp_tracker, carphone_frames) -> None:
     corr = [np.corrcoef(r[:, 0], r[:, k])[0, 1] for k in range(1, 5)]
     assert corr[0] > 0.5 and corr[1] > 0.5, corr
     assert corr[2] < -0.3 and corr[3] < -0.3, corr
+
+
+def test_the_mirrored_check_leaves_the_fit_and_reads_a_clean_face_as_clean(face_landmarker_task: Path,
+                                                                          carphone_frames) -> None:
+    """mirror_fit "check": a second landmarker fits the mirrored frames; on one frame in
+    mirror_every (3 here, 12 by default), and on every frame while the mouth's value is above
+    spread_alert, its disagreement goes to extra["fit_spread"] (brows, eyeL, eyeR, mouth); the
+    landmarks stay the direct fit's.
+    carphone's clean 176x144 face: a mouth spread median <= 0.014 eye distances, under the
+    retargeting's hold limit 0.016 (measured 0.0117 over 58 samples of 120 frames; py-feat's
+    640x360 clips 0.007; her hand at her mouth 0.017, tests/retarget/test_laugh_jaw.py)."""
+    runs = {}
+    for mode in ("off", "check"):
+        with MediaPipeTracker(MediaPipeOptions(model=str(face_landmarker_task), mirror_fit=mode,
+                                               mirror_every=3)) as tr:
+            runs[mode] = [tr.track(im, i / 29.97) for i, im in enumerate(carphone_frames)]
+            fits = tr.stats.mirror_fits
+        assert (fits == 0) == (mode == "off"), (mode, fits)
+    off, check = runs["off"], runs["check"]
+    assert all("fit_spread" not in r.extra for r in off if r is not None)
+    assert [r is None for r in off] == [r is None for r in check]
+    assert all(np.array_equal(a.points, b.points) for a, b in zip(off, check) if a is not None)
+    spreads = np.array([r.extra["fit_spread"] for r in check if r is not None and "fit_spread" in r.extra])
+    assert len(check) // 4 <= len(spreads) <= 2 * len(check) // 3, len(spreads)   # one in 3, or alerted
+    assert spreads.shape[1] == 4 and np.isfinite(spreads).all()
+    assert np.median(spreads[:, 3]) <= 0.014, np.median(spreads[:, 3])
