@@ -124,6 +124,10 @@ _WIDENING = np.array([au.AU_INDEX[k] for k in ("AU12L", "AU12R", "AU14DL", "AU14
 _SMILE_NOSE = (np.array([31, 32, 33, 34, 35]),
                np.array([[-14.2, -13.9], [-8.2, -10.1], [0.0, -4.3], [8.2, -10.1], [14.2, -13.9]]))
 _SMILE_FROM = 0.80
+#: ... and the smile's rest is not lifted above that prior until _RECENT_NEUTRAL clearly neutral
+#: samples are in, or for at most this many window samples (~20 s: a person whose neutral mouth
+#: is never narrower than 0.85 ES and whose corners rest above the prior gets the usual rest then)
+_SMILE_START_MAX = 300
 
 
 def unsmiled(template: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -328,10 +332,10 @@ class AdaptiveRest:
         fwd = au.SPEC_SIGN * (q - p)
         calm = self._recent_neutral(win)
         up = tol
-        if self._smile_start and calm is None:      # a smiling start: the rest's samples are the smile's
+        self._smile_start = self._smile_start and calm is None and n < _SMILE_START_MAX
+        if self._smile_start:           # a smiling start: the rest's samples are the smile's
             up = tol.copy()
             up[rows] = 0.0
-        self._smile_start = self._smile_start and calm is None
         self.per_au = p + au.SPEC_SIGN * np.clip(fwd, -au.SPEC_REST_BACK * tol, up) * blend
         low = self._neutral_smile(win)
         if low is not None:             # the person's own neutral corners, below the prior

@@ -174,3 +174,25 @@ def test_only_a_smiling_template_has_its_nose_base_taken_down(face) -> None:
     before = meas.measure(as_complex(prior_shape(grin)))
     after = AdaptiveRest(grin, np.array([s.d_max for s in au.AU_TABLE])).prior
     assert ((before[j] - after[j]) / before[MEASURE_INDEX["MSN"]] > 0.05).all(), (before[j], after[j])
+
+
+def test_a_smiling_start_holds_the_smile_rest_at_the_prior_for_at_most_20_s(face) -> None:
+    """After a smiling template, a person whose neutral mouth is 0.90 ES wide (never "clearly
+    neutral", < 0.85) and whose corners rest 0.15 MSN above the prior: the smile's rest stays
+    at the prior while the window holds fewer than 300 samples, then follows them as usual
+    (without the bound they would read a smile for as long as they used faced)."""
+    grin = template_from([as_complex(smiling(face, 0.45))] * 3).shape
+    rest = AdaptiveRest(grin, np.array([s.d_max for s in au.AU_TABLE]))
+    m = Measurer(grin).measure(as_complex(grin))
+    j = [MEASURE_INDEX["smileL"], MEASURE_INDEX["smileR"]]
+    calm = m.copy()
+    calm[j] = rest.prior[j] + 0.15 * rest.prior[MEASURE_INDEX["MSN"]]
+    calm[MEASURE_INDEX["width"]] = 0.90 * m[MEASURE_INDEX["ES"]]
+    rng = np.random.default_rng(6)
+    held = []
+    for _ in range(1100):                          # 150 every frame, then one in 3: 466 samples
+        rest.add(calm + rng.normal(0, 0.02, m.shape))
+        if rest.samples < 290:
+            held.append(float(np.abs(smile_rest(rest)).max()))
+    assert max(held) < 0.01, max(held)
+    assert (smile_rest(rest) > 0.1).all(), smile_rest(rest)
