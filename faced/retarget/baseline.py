@@ -328,7 +328,8 @@ class AdaptiveRest:
         # it only its rest_back share: a rest taken from the opposite expression would read as
         # this AU on every neutral frame
         rows = self._smile_rows
-        q[rows] = self._smile_rest(win)
+        smiles = self._smiles(win)
+        q[rows] = self._smile_rest(win, smiles)
         fwd = au.SPEC_SIGN * (q - p)
         calm = self._recent_neutral(win)
         up = tol
@@ -360,6 +361,7 @@ class AdaptiveRest:
         pw, b = prior[j], _WIDTH_BOUND * abs(prior[j])
         lo, hi = (float(np.clip(srt[min(int(q * (n - 1) + 0.5), n - 1), j], pw - b, pw + b)) for q in (0.2, 0.8))
         hi = max(hi, min(calm_w, pw + b))
+        lo = self._narrow_rest(win[:, j], win[:, self._smile_cols].sum(axis=1) > self._smile_rise, lo, pw, b)
         self.width = (lo, hi)
 
     def _neutral_smile(self, win: np.ndarray) -> np.ndarray | None:
@@ -396,13 +398,29 @@ class AdaptiveRest:
         return (rows[:, self._smile_cols].sum(axis=1) > self._smile_rise) & \
             (rows[:, MEASURE_INDEX["width"]] > self._smile_width)
 
-    def _smile_rest(self, win: np.ndarray) -> np.ndarray:
+    @staticmethod
+    def _narrow_rest(widths: np.ndarray, raised: np.ndarray, lo: float, pw: float, b: float) -> float:
+        """The mouth width's narrowing rest (pucker, funnel): the 0.2 quantile of the window
+        samples whose corners are not raised (``raised``: both smile states on average more
+        than _SMILE_RISE x MSN above the prior's, the rise half of the smile's absolute cue),
+        within +-b of the prior's ``pw``; ``lo`` (the whole window's) when none is raised, at
+        most the prior's while fewer than _SMILE_MIN are left (a laugh's wide mouth read every
+        neutral frame after it as a pucker: docs/fidelity.md, round 13)."""
+        if not raised.any():
+            return lo
+        w = widths[~raised]
+        n = len(w)
+        if n < _SMILE_MIN:
+            return min(lo, pw)
+        k = min(int(0.2 * (n - 1) + 0.5), n - 1)
+        return float(np.clip(np.partition(w, k)[k], pw - b, pw + b))
+
+    def _smile_rest(self, win: np.ndarray, rise: np.ndarray) -> np.ndarray:
         """The smile states' rest quantile over the window samples that are not a smile by
-        the absolute cue (:meth:`_smiles`); the prior's while fewer than _SMILE_MIN samples
-        are left."""
+        the absolute cue (``rise``: :meth:`_smiles` of ``win``); the prior's while fewer than
+        _SMILE_MIN samples are left."""
         prior = self._smile_prior
         sc = win[:, self._smile_cols]
-        rise = self._smiles(win)
         if rise.any():
             sc = sc[~rise]
         n = len(sc)

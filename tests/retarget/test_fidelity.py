@@ -274,6 +274,46 @@ def test_a_sad_start_is_at_rest_within_3_s_of_the_neutral(mediapipe_face, geo) -
     assert rest_max[1] <= 0.1, rest_max
 
 
+def pucker(face: np.ndarray, geo, share: float) -> np.ndarray:
+    """The mouth narrowed by ``share`` of its points' distance from its centre, along the mouth line."""
+    c, u = face[[48, 54]].mean(axis=0), geo.left(face)
+    p = face.copy()
+    for i in range(48, 68):
+        p[i] = face[i] - share * ((face[i] - c) @ u) * u
+    return p
+
+
+def test_a_laugh_leaves_no_pucker_on_the_neutral(mediapipe_face, geo) -> None:
+    """No calibration: the user laughs for 6 s (both corners 0.2-0.5 MSN up and out: a wide
+    mouth), then rests, then puckers.  From 3 s after the laugh every weight is <= 0.1 (the
+    narrowing rest, the widths' 0.2 quantile, is read from samples whose corners are not raised;
+    before, it sat on the laugh's widths and the neutral read mouthPucker 0.2-0.26 for 4.5 s,
+    0.22 from 3 s: docs/fidelity.md, round 13; now <= 0.01), and a real pucker (the mouth 15 %
+    narrower) still reads (0.42; 0.46 before)."""
+    rng = np.random.default_rng(3)
+    neutral = shot(mediapipe_face, (5, -5, 0))
+    rt = Retargeter(default_options(filters=FilterOptions(enabled=False, fade_in_ms=0, fade_out_ms=0)))
+    laughing, rest_max, puckered = 0.0, ("", 0.0), 0.0
+    for i in range(390):
+        if i < 180:
+            shape = smile(neutral, geo, 0.35 + 0.15 * np.sin(2 * np.pi * i / 50))
+        else:
+            shape = pucker(neutral, geo, 0.15) if i >= 360 else neutral
+        t = i / RATE
+        w = rt.update(Landmarks(shape + rng.normal(0, 0.3, shape.shape), 1.0, SIZE, t), t).weights
+        if 20 <= i < 180:
+            laughing = max(laughing, min(w["mouthSmileLeft"], w["mouthSmileRight"]))
+        if 180 + 3 * RATE <= i < 360:
+            name = max(w, key=w.get)
+            if w[name] > rest_max[1]:
+                rest_max = (name, w[name])
+        if i >= 370:
+            puckered = max(puckered, w["mouthPucker"])
+    assert laughing >= 0.5, laughing
+    assert rest_max[1] <= 0.1, rest_max
+    assert puckered >= 0.3, puckered
+
+
 @pytest.fixture(scope="module")
 def single_face_full() -> tuple[list, int]:
     """py-feat's single_face.mp4 (640x360: neutral, then a broad smile over closed teeth)
