@@ -361,6 +361,19 @@ def test_a_real_smiling_start_reads_as_a_smile(single_face_full) -> None:
     assert np.nanmax(smiles[-8:]) <= 0.1, smiles[-8:]
 
 
+def test_her_smiling_start_leaves_no_kiss_on_her_neutral(single_face_full) -> None:
+    """single_face backwards and mirrored (dlib): her smile, then her neutral end, the last 16
+    frames.  The mouth's narrowing rest is not read from the smile's wide mouth (its corners are
+    raised), so her neutral reads at most the pucker her narrow mouth has against the prior
+    (MediaPipe's mouthPucker there 0.37-0.41): max <= 0.55, measured 0.44; before round 13 the
+    rest sat on the smile's widths and it read 0.77-0.86."""
+    pucker = np.array([res.weights["mouthPucker"] if res.face else np.nan
+                       for _, res in play(*single_face_full, reverse=True)])
+    assert np.isfinite(pucker[-16:]).all()
+    assert np.nanmax(pucker[-16:]) <= 0.55, pucker[-16:]
+    assert np.nanmax(pucker[:-20]) <= 0.05, pucker[:-20]
+
+
 def test_a_felt_smile_narrows_the_eyes(single_face_full) -> None:
     """single_face forwards: a broad two-sided smile from frame 20 (MediaPipe's eyeSquint
     0.4-0.57 there).  dlib's lower lids barely rise (AU7 stays under its dead zone); the
