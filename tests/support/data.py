@@ -119,15 +119,14 @@ def feat_clip(name: str) -> Path:
     return p
 
 
-@functools.cache
-def feat_dlib(name: str) -> tuple[list, int]:
-    """One of py-feat's test videos, every frame tracked by faced's default dlib tracker at
-    30 frames a second, once per test session: (one Landmarks or None per frame, the
-    frame width).  Tracking runs in frame order, so its first N frames are what tracking
-    only N frames gives."""
+def _feat_tracked(name: str, kind: str) -> tuple[list, int]:
+    """One of py-feat's test videos, every frame tracked by faced's ``kind`` tracker (its
+    default options) at 30 frames a second: (one Landmarks or None per frame, the frame
+    width).  Tracking runs in frame order, so its first N frames are what tracking only N
+    frames gives."""
     from faced.devices import trackers
     from faced.devices.camera import open_input
-    tracker = trackers.create("dlib")
+    tracker = trackers.create(kind)
     out: list = []
     width = 0
     try:
@@ -137,24 +136,19 @@ def feat_dlib(name: str) -> tuple[list, int]:
     finally:
         tracker.close()
     return out, width
+
+
+@functools.cache
+def feat_dlib(name: str) -> tuple[list, int]:
+    """A py-feat clip tracked by faced's default dlib tracker, once per test session."""
+    return _feat_tracked(name, "dlib")
 
 
 @functools.cache
 def feat_mediapipe(name: str) -> tuple[list, int]:
     """The same through faced's MediaPipe tracker with its default options (the mirrored
     check's ``fit_spread`` and the canonical ``face_model`` in each Landmarks' extra)."""
-    from faced.devices import trackers
-    from faced.devices.camera import open_input
-    tracker = trackers.create("mediapipe")
-    out: list = []
-    width = 0
-    try:
-        for i, frame in enumerate(open_input(feat_clip(name)).frames()):
-            width = frame.image.shape[1]
-            out.append(tracker.track(frame.image, i / 30))
-    finally:
-        tracker.close()
-    return out, width
+    return _feat_tracked(name, "mediapipe")
 
 
 @pytest.fixture(scope="session")
