@@ -91,14 +91,16 @@ def mediapipe_fingerprint() -> str:
 
 
 def _mp_spread(path: Path) -> np.ndarray:
-    """(n, 4) MediaPipe's mirrored-fit spread per frame (NaN where it did not run), today's
-    tracker with its default options (its points are the cached ones: same model, same frames)."""
+    """(n, 4) MediaPipe's mirrored-fit spread on every frame (NaN where it saw no face), today's
+    tracker with the check run on each frame (``mirror_every = 1``; its points are the cached
+    ones: same model, same frames).  bench.fidelity replays the tracker's own schedule over
+    it (:class:`faced.devices.trackers.mirror_fit.MirrorSchedule`), in either direction."""
     from faced.devices import trackers
     from faced.devices.camera import open_input
 
     src = open_input(str(path))
     src.open()
-    mp = trackers.create("mediapipe")
+    mp = trackers.create("mediapipe", {"mirror_every": 1})
     rows = []
     try:
         while (frame := src.read()) is not None:
@@ -114,7 +116,7 @@ def _mp_spread(path: Path) -> np.ndarray:
 def load_clip(name: str, package: str, rel: str, log=print) -> Clip:
     clip = _load_clip(name, package, rel, log)
     path = clip_path(package, rel)
-    dcache = _cache_dir() / f"{name}-{path.stat().st_size}-dlib-{dlib_fingerprint()}.npz"
+    dcache = _cache_dir() / f"{name}-{path.stat().st_size}-dlib-every-{dlib_fingerprint()}.npz"
     if dcache.is_file():
         d = np.load(dcache)
     else:
@@ -127,7 +129,7 @@ def load_clip(name: str, package: str, rel: str, log=print) -> Clip:
     if len(d["dlib"]) != clip.n:
         raise SystemExit(f"bench: {dcache} has {len(d['dlib'])} frames, the clip {clip.n}: delete it")
     clip.dlib, clip.dlib_conf, clip.dlib_spread = d["dlib"], d["dlib_conf"], d["dlib_spread"]
-    mcache = _cache_dir() / f"{name}-{path.stat().st_size}-mpspread-{mediapipe_fingerprint()}.npz"
+    mcache = _cache_dir() / f"{name}-{path.stat().st_size}-mpspread-every-{mediapipe_fingerprint()}.npz"
     if not mcache.is_file():
         log(f"  tracking {path.name} with faced's MediaPipe tracker's mirrored check (cached afterwards) ...")
         tmp = mcache.with_suffix(".tmp.npz")
@@ -164,7 +166,7 @@ def _track(name: str, path: Path, mediapipe: bool = True) -> Clip:
 
     src = open_input(str(path))
     src.open()
-    dl = trackers.create("dlib")
+    dl = trackers.create("dlib", {"mirror_every": 1})    # its check on every frame (the points are the same)
     mp = trackers.create("mediapipe") if mediapipe else None
     rows: dict[str, list] = {k: [] for k in ("t", "dlib", "conf", "spread", "mp", "iris", "pose", "faces", "blend")}
     size = (0, 0)

@@ -83,6 +83,7 @@ def _variant(clip: Clip, reverse: bool, tracker: str):
     spread = spread if len(spread) == clip.n else None
     if spread is not None and reverse:
         spread = spread[:, [0, 2, 1, 3]]           # (brows, eyeL, eyeR, mouth): the eyes swap sides
+    checks = _checks(tracker, pts, spread, order)
     face_model = None
     if tracker == "mediapipe":      # what the tracker puts in Landmarks.extra (its canonical face)
         from faced.devices.trackers.mediapipe import find_model
@@ -97,13 +98,38 @@ def _variant(clip: Clip, reverse: bool, tracker: str):
         blend = None
         if tracker == "mediapipe" and np.isfinite(clip.blend[i, 0]):
             blend = dict(zip(names, ref[i].tolist()))
-        extra = {"fit_spread": tuple(spread[i].tolist())} if spread is not None and np.isfinite(spread[i]).all() else {}
+        extra = {"fit_spread": tuple(spread[i].tolist())} if checks[k] else {}
         if face_model is not None:
             extra = {**extra, "tracker": "mediapipe", "face_model": face_model}
         frames.append((t, Landmarks(pts[i].astype(float), float(conf[i]), clip.size, t,
                                     iris=iris[i] if tracker == "mediapipe" else None, blendshapes=blend,
                                     extra=extra)))
     return frames, ref[order]
+
+
+def _checks(tracker: str, pts: np.ndarray, spread: np.ndarray | None, order: np.ndarray) -> np.ndarray:
+    """Per played frame, whether the tracker's mirrored check ran there: its own schedule
+    (MirrorSchedule with its default options) replayed in the played order over the cached
+    every-frame spreads, so that a reversed run samples as a live tracker on that video
+    would (the schedule follows the spreads it saw before, never the ones after).  dlib
+    counts every frame; MediaPipe the frames with a face."""
+    from faced.devices.trackers.dlib import DlibOptions
+    from faced.devices.trackers.mediapipe import MediaPipeOptions
+    from faced.devices.trackers.mirror_fit import MirrorSchedule
+
+    out = np.zeros(len(order), dtype=bool)
+    if spread is None:
+        return out
+    o = DlibOptions() if tracker == "dlib" else MediaPipeOptions()
+    sched = MirrorSchedule(o.mirror_every, o.spread_alert, o.alert_samples)
+    for k, i in enumerate(order):
+        face = bool(np.isfinite(pts[i, 0, 0]))
+        if tracker == "dlib" or face:
+            due = sched.step()
+            if face and due and np.isfinite(spread[i]).all():
+                out[k] = True
+                sched.saw(float(spread[i, 3]))
+    return out
 
 
 def run_config(clip: Clip, reverse: bool, config: str):

@@ -64,7 +64,7 @@ import numpy as np
 from faced.devices.trackers.base import Tracker, TrackerError, eye_distance, nonrigid_change
 from faced.devices.trackers.dlib_models import (MODEL_FILE, compiled_fit, detector_cache_path, find_model,
                                                 frontal_face_detector, load_models, preload)
-from faced.devices.trackers.mirror_fit import mirrored_fit, net_spread, staged_check
+from faced.devices.trackers.mirror_fit import MirrorSchedule, mirrored_fit, net_spread, staged_check
 from faced.core.landmarks import Landmarks
 from faced.schema import opt
 
@@ -203,15 +203,16 @@ class DlibTracker(Tracker):
         self._confirmed: np.ndarray | None = None  # the thumbnail when the detector last saw the face
         self.last_doubt = 0.0
         self._spread: tuple[float, ...] | None = None  # the last fit's per-region mirrored disagreement
-        self._mirror_count = 0
-        self._alert = 0                # samples every frame still to go (a mouth spread was high)
+        self._schedule = MirrorSchedule(self.options.mirror_every, self.options.spread_alert,
+                                        self.options.alert_samples)
+        self._check_due = False
 
     # ---- per frame -------------------------------------------------------------------------
     def _track(self, frame_bgr: np.ndarray | None, t: float) -> Landmarks | None:
         if frame_bgr is None:
             raise TrackerError("dlib tracker needs a frame")
         self._spread = None               # this frame's mirrored-fit cue, when _fit runs it
-        self._mirror_count = 0 if self._alert else (self._mirror_count + 1) % self.options.mirror_every
+        self._check_due = self._schedule.step()
         cv2 = self._cv2
         o = self.options
         h, w = frame_bgr.shape[:2]
@@ -279,7 +280,8 @@ class DlibTracker(Tracker):
         if self._misses:
             conf *= 0.5
         extra = {"tracker": self.name, "faces": self._faces, "detected": detected}
-        if self._spread is not None:
+        if self._spread is not None:     # the frame's check (the last fit's, after a re-detection)
+            self._schedule.saw(self._spread[3])
             extra["fit_spread"] = self._spread
         return Landmarks(points=points, confidence=float(np.clip(conf, 0.0, 1.0)),
                          frame_size=(w, h), t=t, extra=extra)
@@ -346,12 +348,10 @@ class DlibTracker(Tracker):
         l, t, r, b = (int(round(v * scale)) for v in box)
         rect = (l, t, r - 1, b - 1)
         mode = self.options.mirror_fit
-        if mode == "average" or (mode == "check" and self._mirror_count == 0):
+        if mode == "average" or (mode == "check" and self._check_due):
             pts, spread, other = self._fit_both(img, rect, mode == "average")
             self.stats.mirror_fits += 1
             self._spread = spread
-            self._alert = self.options.alert_samples if spread[3] > self.options.spread_alert else \
-                max(0, self._alert - 1)
             if mode == "average":
                 pts = (pts + other) * 0.5
         else:

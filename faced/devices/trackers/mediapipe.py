@@ -43,7 +43,7 @@ import numpy as np
 
 from faced.devices.trackers.base import Tracker, TrackerError, nonrigid_change
 from faced.devices.trackers.mediapipe_face import canonical_face
-from faced.devices.trackers.mirror_fit import region_spread, unmirror
+from faced.devices.trackers.mirror_fit import MirrorSchedule, region_spread, unmirror
 from faced.core.landmarks import Landmarks
 from faced.schema import opt
 
@@ -191,8 +191,8 @@ class MediaPipeTracker(Tracker):
         self._vision, self._base_options = vision, base_options
         self._landmarker = self._create()
         self._mirror = self._create() if self.options.mirror_fit == "check" else None
-        self._mirror_count = 0
-        self._alert = 0                  # samples on every frame still to go (a mouth spread was high)
+        self._schedule = MirrorSchedule(self.options.mirror_every, self.options.spread_alert,
+                                        self.options.alert_samples)
         self._last_ms = -1
         self._prev: np.ndarray | None = None
         try:
@@ -222,7 +222,7 @@ class MediaPipeTracker(Tracker):
         if self._mirror is not None:
             self._mirror.close()
             self._mirror = self._create()
-        self._mirror_count = self._alert = 0
+        self._schedule.reset()
         self._last_ms = -1
         self._prev = None
 
@@ -236,8 +236,7 @@ class MediaPipeTracker(Tracker):
         the mirrored landmarker sees no face."""
         if self._mirror is None:
             return None
-        self._mirror_count = 0 if self._alert else (self._mirror_count + 1) % self.options.mirror_every
-        if self._mirror_count:
+        if not self._schedule.step():
             return None
         w = rgb.shape[1]
         image = self._mp.Image(image_format=self._mp.ImageFormat.SRGB, data=np.ascontiguousarray(rgb[:, ::-1]))
@@ -249,7 +248,7 @@ class MediaPipeTracker(Tracker):
         meshes = [np.array([(p.x * w, p.y * h) for p in face]) for face in faces]
         k = int(np.argmax([float(np.prod(m.max(0) - m.min(0))) for m in meshes]))
         spread = region_spread(points, unmirror(mesh_to_ibug68(meshes[k]), w))
-        self._alert = self.options.alert_samples if spread[3] > self.options.spread_alert else max(0, self._alert - 1)
+        self._schedule.saw(spread[3])
         return spread
 
     def _track(self, frame_bgr: np.ndarray | None, t: float) -> Landmarks | None:

@@ -33,8 +33,8 @@ import numpy as np
 
 from faced.core.landmarks import MIRROR
 
-__all__ = ["REGION_POINTS", "SPREAD_REGIONS", "mirrored_fit", "net_spread", "region_spread", "staged_check",
-           "unmirror"]
+__all__ = ["MirrorSchedule", "REGION_POINTS", "SPREAD_REGIONS", "mirrored_fit", "net_spread", "region_spread",
+           "staged_check", "unmirror"]
 
 
 #: The regions of faced.retarget.regions and their points (subject's own sides).
@@ -47,6 +47,29 @@ REGION_POINTS: tuple[np.ndarray, ...] = (
 )
 
 Fit = Callable[[np.ndarray, tuple[int, int, int, int]], np.ndarray]
+
+
+class MirrorSchedule:
+    """When the mirrored check runs (dlib's and MediaPipe's trackers alike): on one frame in
+    ``every``, and on every frame once a mouth spread was above ``alert`` until ``samples``
+    checks in a row were not.  :meth:`step` once per frame the schedule counts, True when
+    the check is due; :meth:`saw` with each check's mouth spread.  Pure: bench.fidelity
+    replays it over every-frame spreads in either direction of a clip."""
+
+    def __init__(self, every: int, alert: float, samples: int) -> None:
+        self.every, self.alert, self.samples = max(1, int(every)), float(alert), int(samples)
+        self.count = 0
+        self.left = 0                  # checks on every frame still to go (a mouth spread was high)
+
+    def step(self) -> bool:
+        self.count = 0 if self.left else (self.count + 1) % self.every
+        return self.count == 0
+
+    def saw(self, mouth: float) -> None:
+        self.left = self.samples if mouth > self.alert else max(0, self.left - 1)
+
+    def reset(self) -> None:
+        self.count = self.left = 0
 
 
 def mirrored_fit(fit: Fit, img: np.ndarray, rect: tuple[int, int, int, int],

@@ -195,3 +195,48 @@ def test_the_in_place_whole_check_is_the_flipped_copys(carphone_frames) -> None:
     for a, b in zip(*runs):
         assert a is not None and b is not None
         assert np.array_equal(a.points, b.points) and a.extra["fit_spread"] == b.extra["fit_spread"]
+
+
+def test_the_mirrored_check_runs_one_frame_in_n_and_every_frame_after_a_high_mouth():
+    from faced.devices.trackers.mirror_fit import MirrorSchedule
+
+    s = MirrorSchedule(every=4, alert=0.013, samples=2)
+    due = []
+    for k in range(20):
+        d = s.step()
+        due.append(d)
+        if d:
+            s.saw(0.02 if k == 7 else 0.005)      # the check at frame 7 sees a high mouth
+    # one in 4 (frames 3, 7), then every frame until two checks in a row are not high (8, 9),
+    # then one in 4 again from there (13, 17)
+    assert [k for k, d in enumerate(due) if d] == [3, 7, 8, 9, 13, 17]
+    s.reset()
+    assert [s.step() for _ in range(4)] == [False, False, False, True]
+
+
+def test_the_schedule_replayed_over_every_frames_checks_is_the_live_trackers(carphone_frames, carphone_dlib):
+    """bench.fidelity replays the schedule over spreads measured on every frame (in either
+    direction of a clip): forwards that must be exactly what the live tracker sampled."""
+    from faced.devices import trackers
+    from faced.devices.trackers.mirror_fit import MirrorSchedule
+
+    every = trackers.create("dlib", {"mirror_every": 1})
+    try:
+        dense = [every.track(img, i / 30) for i, img in enumerate(carphone_frames)]
+    finally:
+        every.close()
+    o = DlibOptions()
+    s = MirrorSchedule(o.mirror_every, o.spread_alert, o.alert_samples)
+    replayed = []
+    for lm in dense:
+        due = s.step()
+        spread = lm.extra.get("fit_spread") if lm is not None and due else None
+        if spread is not None:
+            s.saw(spread[3])
+        replayed.append(spread)
+    live = [lm.extra.get("fit_spread") if lm is not None else None for lm in carphone_dlib]
+    assert sum(v is not None for v in live) > 10
+    assert sum(v is not None for v in dense) > 100           # dense: a check on every face frame
+    assert replayed == live
+    for a, b in zip(dense, carphone_dlib):                    # the checks never move the points
+        assert (a is None) == (b is None) and (a is None or np.array_equal(a.points, b.points))
