@@ -97,8 +97,8 @@ def test_latest_frame_skips_what_a_slow_reader_left_queued():
         assert seen is not None
         oldest = slow.next_frame(1)
         assert oldest is not None and oldest["seq"] < first["seq"] + 5, (first["seq"], oldest["seq"])
-        newest = slow.latest_frame(1)
-        assert newest is not None and newest["seq"] >= seen["seq"] - 2, (seen["seq"], newest["seq"])
-        after = slow.next_frame(2)
-        assert after is not None and after["seq"] > newest["seq"]
+        newest = slow.latest_frame(1)      # the backlog (~30 frames) skipped, not read one by one
+        assert newest is not None and newest["seq"] > oldest["seq"] + 10, (oldest["seq"], newest["seq"], seen["seq"])
+        after = slow.next_frame(2)         # nothing older was left queued: the very next frame
+        assert after is not None and after["seq"] == newest["seq"] + 1, (newest["seq"], after["seq"])
         assert slow.errors == 0
