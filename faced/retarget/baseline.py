@@ -328,17 +328,18 @@ class AdaptiveRest:
         # it only its rest_back share: a rest taken from the opposite expression would read as
         # this AU on every neutral frame
         rows = self._smile_rows
-        smiles = self._smiles(win)
-        q[rows] = self._smile_rest(win, smiles)
+        raised = self._raised(win)
+        narrow = win[:, MEASURE_INDEX["width"]] < _NEUTRAL_WIDTH * self._es     # clearly neutral mouths
+        q[rows] = self._smile_rest(win, self._smiles(win, raised))
         fwd = au.SPEC_SIGN * (q - p)
-        calm = self._recent_neutral(win)
+        calm = self._recent_neutral(win, narrow)
         up = tol
         self._smile_start = self._smile_start and calm is None and n < _SMILE_START_MAX
         if self._smile_start:           # a smiling start: the rest's samples are the smile's
             up = tol.copy()
             up[rows] = 0.0
         self.per_au = p + au.SPEC_SIGN * np.clip(fwd, -au.SPEC_REST_BACK * tol, up) * blend
-        low = self._neutral_smile(win)
+        low = self._neutral_smile(win, narrow)
         if low is not None:             # the person's own neutral corners, below the prior
             band = _NEUTRAL_DEADBAND * rest[MEASURE_INDEX["MSN"]]
             below = np.clip(low - p[rows] + band, -_NEUTRAL_BACK * tol[rows], 0.0)
@@ -361,13 +362,14 @@ class AdaptiveRest:
         pw, b = prior[j], _WIDTH_BOUND * abs(prior[j])
         lo, hi = (float(np.clip(srt[min(int(q * (n - 1) + 0.5), n - 1), j], pw - b, pw + b)) for q in (0.2, 0.8))
         hi = max(hi, min(calm_w, pw + b))
-        lo = self._narrow_rest(win[:, j], win[:, self._smile_cols].sum(axis=1) > self._smile_rise, lo, pw, b)
+        lo = self._narrow_rest(win[:, j], raised, lo, pw, b)
         self.width = (lo, hi)
 
-    def _neutral_smile(self, win: np.ndarray) -> np.ndarray | None:
+    def _neutral_smile(self, win: np.ndarray, narrow: np.ndarray) -> np.ndarray | None:
         """The smile states' rest quantile over the window samples with a clearly neutral
-        (narrow) mouth, or None while fewer than _NEUTRAL_MIN are in."""
-        sc = win[win[:, MEASURE_INDEX["width"]] < _NEUTRAL_WIDTH * self._es][:, self._smile_cols]
+        (``narrow``: narrower than _NEUTRAL_WIDTH x ES) mouth, or None while fewer than
+        _NEUTRAL_MIN are in."""
+        sc = win[narrow][:, self._smile_cols]
         n = len(sc)
         if n < _NEUTRAL_MIN:
             return None
@@ -375,15 +377,15 @@ class AdaptiveRest:
         out: np.ndarray = np.partition(sc, k, axis=0)[k]
         return out
 
-    def _recent_neutral(self, win: np.ndarray) -> np.ndarray | None:
-        """The last _RECENT_NEUTRAL window samples with a clearly neutral (narrow) mouth, oldest
-        first, or None while fewer are in."""
+    def _recent_neutral(self, win: np.ndarray, narrow: np.ndarray) -> np.ndarray | None:
+        """The last _RECENT_NEUTRAL window samples with a clearly neutral (``narrow``) mouth,
+        oldest first, or None while fewer are in."""
         n = len(win)
         order = (self._next - n + np.arange(n)) % len(self._win)     # oldest first
-        narrow = order[win[order, MEASURE_INDEX["width"]] < _NEUTRAL_WIDTH * self._es]
-        if len(narrow) < _RECENT_NEUTRAL:
+        calm = order[narrow[order]]
+        if len(calm) < _RECENT_NEUTRAL:
             return None
-        out: np.ndarray = win[narrow[-_RECENT_NEUTRAL:]]
+        out: np.ndarray = win[calm[-_RECENT_NEUTRAL:]]
         return out
 
     def smiling(self, m: np.ndarray) -> bool:
@@ -391,12 +393,18 @@ class AdaptiveRest:
         corners, whatever the rest reads."""
         return bool(self._smiles(m[None, :])[0])
 
-    def _smiles(self, rows: np.ndarray) -> np.ndarray:
+    def _raised(self, rows: np.ndarray) -> np.ndarray:
+        """The rise half of the smile's absolute cue per row of measures: both corners' smile
+        states together above the prior's by twice :data:`_SMILE_RISE`."""
+        out: np.ndarray = rows[:, self._smile_cols].sum(axis=1) > self._smile_rise
+        return out
+
+    def _smiles(self, rows: np.ndarray, raised: np.ndarray | None = None) -> np.ndarray:
         """The smile's absolute cue (:data:`_SMILE_WIDTH`, :data:`_SMILE_RISE`) per row of
-        measures: the mouth wider than its share of the eye distance and both corners' smile
-        states together above the prior's by twice the rise."""
-        return (rows[:, self._smile_cols].sum(axis=1) > self._smile_rise) & \
-            (rows[:, MEASURE_INDEX["width"]] > self._smile_width)
+        measures: the mouth wider than its share of the eye distance and the corners raised
+        (:meth:`_raised`, or ``raised`` when the caller has it)."""
+        up = self._raised(rows) if raised is None else raised
+        return up & (rows[:, MEASURE_INDEX["width"]] > self._smile_width)
 
     @staticmethod
     def _narrow_rest(widths: np.ndarray, raised: np.ndarray, lo: float, pw: float, b: float) -> float:

@@ -177,6 +177,14 @@ def mesh_to_ibug68(mesh_xy: np.ndarray) -> np.ndarray:
     return mesh[list(MESH_TO_IBUG68), :2].astype(np.float64)
 
 
+def _largest_face(faces: list, w: int, h: int) -> tuple[int, np.ndarray]:
+    """The index of the largest of a landmarker result's faces (by its box's area) and its
+    mesh, (n, 3): x/y in pixels, z in MediaPipe's relative depth units (times the width)."""
+    meshes = [np.array([(p.x * w, p.y * h, p.z * w) for p in face]) for face in faces]
+    k = int(np.argmax([float(np.prod(m[:, :2].max(0) - m[:, :2].min(0))) for m in meshes]))
+    return k, meshes[k]
+
+
 class MediaPipeTracker(Tracker):
     """MediaPipe FaceLandmarker (VIDEO mode) mapped to the 68 iBUG points (module doc)."""
 
@@ -244,10 +252,8 @@ class MediaPipeTracker(Tracker):
         self.stats.mirror_fits += 1
         if not faces:
             return None
-        h = rgb.shape[0]
-        meshes = [np.array([(p.x * w, p.y * h) for p in face]) for face in faces]
-        k = int(np.argmax([float(np.prod(m.max(0) - m.min(0))) for m in meshes]))
-        spread = region_spread(points, unmirror(mesh_to_ibug68(meshes[k]), w))
+        _, mesh = _largest_face(faces, w, rgb.shape[0])
+        spread = region_spread(points, unmirror(mesh_to_ibug68(mesh), w))
         self._schedule.saw(spread[3])
         return spread
 
@@ -269,10 +275,7 @@ class MediaPipeTracker(Tracker):
             return None
         if len(faces) > 1:
             self.stats.several_faces += 1
-        meshes = [np.array([(p.x * w, p.y * h, p.z * w) for p in face]) for face in faces]
-        areas = [float(np.prod(m[:, :2].max(0) - m[:, :2].min(0))) for m in meshes]
-        k = int(np.argmax(areas))
-        mesh = meshes[k]
+        k, mesh = _largest_face(faces, w, h)
         points = mesh_to_ibug68(mesh)
         iris = mesh[list(IRIS_CENTRES), :2].copy() if mesh.shape[0] >= 478 else None
         blend = None
