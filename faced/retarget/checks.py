@@ -16,11 +16,18 @@ from faced.retarget import _kernel
 from faced.retarget.action_units import MIRROR
 from faced.retarget.types import N_LANDMARKS, Landmarks
 
-__all__ = ["validate", "input_causes", "InputCauses", "mirror_landmarks"]
+__all__ = ["validate", "input_causes", "InputCauses", "mirror_landmarks", "INNER", "is_dark"]
+
+#: the points a cut face loses first that every measure needs: nose, eyes and mouth (iBUG
+#: 27-67; the jaw contour and the brows may leave the frame of a close face)
+INNER = slice(27, N_LANDMARKS)
 
 
 def validate(lm: Landmarks | None, min_confidence: float) -> tuple[str, str]:
-    """("", "") for usable landmarks, else (counter name, message)."""
+    """("", "") for usable landmarks, else (counter name, message).  A face cut by the
+    frame's edge (an eye, nose or mouth point outside the frame: the tracker extrapolated
+    it, the measures would read garbage, e.g. the gaze of an eye that is not in the
+    picture) is unusable: ``face_cut``, so the weights hold and fade to rest."""
     if lm is None:
         return "no_face", "no face"
     pts = lm.points
@@ -35,6 +42,12 @@ def validate(lm: Landmarks | None, min_confidence: float) -> tuple[str, str]:
         ok = False
     if not ok:
         return "bad_frame_size", f"frame_size must be (width, height) > 0; got {lm.frame_size!r}"
+    if pts.min() < 0.0 or (pts.max() > min(w, h) - 1 and (pts[:, 0].max() > w - 1 or pts[:, 1].max() > h - 1)):
+        inner = pts[INNER]
+        out = int(((inner < 0.0) | (inner > np.array((w - 1.0, h - 1.0)))).any(axis=1).sum())
+        if out:
+            return "face_cut", (f"face cut by the frame's edge: {out} of the {len(inner)} eye, nose and mouth "
+                                f"points outside the {w}x{h} frame")
     c = lm.confidence
     if not (isinstance(c, (int, float)) and math.isfinite(c)) or c < min_confidence:
         return "low_confidence", f"tracker confidence {c!r} below {min_confidence}"
@@ -63,9 +76,16 @@ def _frame_causes(lm: Landmarks, frame: np.ndarray | None, out: list[str]) -> li
     faces = lm.extra.get("faces", 1) if lm.extra else 1
     if isinstance(faces, int) and faces > 1:
         out.append("several_faces")
-    if frame is not None and frame.size and float(frame[::16, ::16].mean()) < 12.0:
+    if is_dark(frame):
         out.append("dark_frames")
     return out
+
+
+def is_dark(frame: np.ndarray | None) -> bool:
+    """A black (or nearly black) frame: mean intensity below 12 of 255 (every 16th pixel).
+    Counted as ``dark_frames`` with or without a face found in it (a covered lens, a camera
+    that delivers black frames: the cause of the ``no_face`` the user sees)."""
+    return frame is not None and bool(frame.size) and float(frame[::16, ::16].mean()) < 12.0
 
 
 class InputCauses:

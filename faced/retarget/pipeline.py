@@ -33,7 +33,7 @@ from faced.retarget import action_units as au
 from faced.retarget.filters import OneEuro, Presence, SmallOneEuro
 from faced.retarget.gaze import GazeEstimator
 from faced.retarget.pose_window import FAMILIAR
-from faced.retarget.checks import InputCauses, mirror_landmarks, validate
+from faced.retarget.checks import InputCauses, is_dark, mirror_landmarks, validate
 from faced.retarget.contour import ContourSmile, generic_pitch_per_lift
 from faced.retarget.depth import DepthLearner, with_depth
 from faced.retarget.learned import LearnedChannels
@@ -220,6 +220,8 @@ class Retargeter:
                 note, vec = str(err), None
         else:
             vec = None
+            if is_dark(frame):                 # why there is no face: counted by cause too
+                self._count("dark_frames")
         conf = float(lm.confidence) if (vec is not None and lm is not None) else None
         strength = self._presence.update(conf, t)
         smooth = self.options.filters.enabled
