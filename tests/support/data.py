@@ -46,6 +46,26 @@ def carphone_dlib(carphone_frames: list[np.ndarray]) -> list:
         tracker.close()
 
 
+@pytest.fixture(scope="session")
+def two_faces_side_by_side(carphone_frames: list[np.ndarray]) -> list[np.ndarray]:
+    """Two real faces of the same size side by side (704x288, 120 frames): carphone at
+    twice its size on the left and, on the right, the same clip 40 frames later, mirrored
+    (both heads move and talk, out of step; which face is the larger changes as they do)."""
+    import cv2
+    big = [cv2.resize(f, (352, 288)) for f in carphone_frames]
+    n = len(big)
+    return [np.hstack([big[i], big[(i + 40) % n][:, ::-1]]) for i in range(n)]
+
+
+def followed_sides(tracker, frames: list[np.ndarray]) -> str:
+    """Per frame, which half of the frame the tracker's face is in: "L", "R", "." (none)."""
+    out = []
+    for i, f in enumerate(frames):
+        lm = tracker.track(f, i / 30)
+        out.append("." if lm is None else "LR"[int(lm.points[:, 0].mean() >= f.shape[1] / 2)])
+    return "".join(out)
+
+
 def read_pts(path: Path) -> np.ndarray:
     """An iBUG .pts file (x y per line between braces), as written (1-based pixels)."""
     body = path.read_text().split("{", 1)[1].split("}", 1)[0]
