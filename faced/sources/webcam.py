@@ -50,6 +50,7 @@ from faced.devices.trackers.base import median_p99 as exact_median_p99
 from faced.devices.trackers.replay import JsonlWriter
 from faced.errors import ControlError, FacedError
 from faced.sources._webcam_options import WebcamOptions
+from faced.sources._webcam_sees import Sees
 from faced.sources.base import Source
 
 log = logging.getLogger("faced.webcam")
@@ -103,6 +104,8 @@ class WebcamSource(Source):
         self._proc_fps = 0.0
         self._last_note = ""
         self._writer: JsonlWriter | None = None
+        self._seen: tuple[bool | None, int, str] = (None, 0, "")    # the last frame: face, faces, note
+        self._sees = Sees()
 
     # ---- lifecycle ----------------------------------------------------------------------
     def _open(self) -> None:
@@ -328,6 +331,7 @@ class WebcamSource(Source):
         faces_seen = lm.extra.get("faces", 1) if lm is not None else 0
         if faces_seen and faces_seen > 1:
             self.count("several_faces_frames")
+        self._seen = (bool(res.face), int(faces_seen or 0), res.note)
         self._push(self._sample(res, t, index))
         done = time.perf_counter()
         self._proc_ms.append((done - t0) * 1000.0)
@@ -410,6 +414,7 @@ class WebcamSource(Source):
         if self._retargeter is not None:
             out["calibrated"] = bool(self._retargeter.calibrated)
             out["retarget"] = self._retargeter.counters
+            out["sees"] = self._sees.report(*self._seen, out["retarget"])
         return out
 
 

@@ -76,3 +76,30 @@ def test_missing_camera_keeps_the_daemon_publishing(tmp_path: Path) -> None:
     assert src["state"] == "waiting", src
     assert "no camera at /dev/video-faced-none" in src["message"]
     assert "retrying" in src["message"]
+
+
+def test_the_status_says_what_the_webcam_sees(tmp_path: Path, two_faces_side_by_side) -> None:
+    """A looping video of two real faces side by side (2 s), then black frames (1 s): the
+    daemon's status says, as it plays, "2 faces, following one" and "no face (dark
+    frames)", with the causes counted since the previous report."""
+    import cv2
+    video = tmp_path / "two_then_black.avi"
+    out = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 30, (704, 288))
+    for f in two_faces_side_by_side[:60] + [np.zeros_like(two_faces_side_by_side[0])] * 30:
+        out.write(f)
+    out.release()
+    seen: dict[str, dict] = {}
+    with DaemonProcess(extra=webcam_toml(tmp_path), disable=("idle",), args=("--video", str(video), "--loop")) as d:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and len(seen) < 2:
+            sees = d.ctl("status")["status"]["sources"]["webcam"].get("sees")
+            if sees and sees["text"] in ("2 faces, following one", "no face (dark frames)"):
+                seen.setdefault(sees["text"], sees)
+            time.sleep(0.05)
+        assert d.proc.poll() is None
+    assert set(seen) == {"2 faces, following one", "no face (dark frames)"}, seen
+    dark = seen["no face (dark frames)"]
+    assert not dark["face"] and dark["faces"] == 0 and dark["note"] == "no face"
+    assert dark["recent"]["dark_frames"] >= 1 and dark["recent"]["no_face"] >= 1
+    two = seen["2 faces, following one"]
+    assert two["face"] and two["faces"] == 2 and two["recent"].get("several_faces", 0) >= 1
