@@ -1,0 +1,214 @@
+"""The smile measure's signal per jitter (docs/fidelity.md, round 18).
+
+``python -m bench.fidelity --smile-snr [--quick]`` (``--quick``: dlib's points only)
+
+For each bench run (bench/fidelity.py: every clip forwards and reversed + mirrored, from 2 s
+in where both trackers see a face), the shapes the retargeter measures (``Retargeter`` with
+today's defaults: the frontalised points, aligned to the person's template by the Measurer's
+similarity of the rigid points) are recorded and each candidate smile measure is read on them
+in template units (eye centres 100 apart).  Per run and side: the measure's least-squares
+slope against MediaPipe's mouthSmile of that side, its jitter sigma (1.4826 / sqrt 2 x the
+median |frame difference|, NoiseFloor's estimator) and SNR = slope / sigma: with the same
+dead zone of k sigma, a measure of higher SNR reads more of a weak smile and fires no more on
+a still face.  carphone (no smile) reports its jitter only.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from bench._clips import Clip
+from faced.core.landmarks import MIRROR
+from faced.retarget.measures import RIGID
+
+__all__ = ["CANDIDATES", "candidate", "main", "record", "snr_table", "summary"]
+
+_MAD = 1.4826 / math.sqrt(2.0)
+_SMILING = ("single_face", "wolfgang", "face_noface", "noface_face")
+
+
+def _mean(w: np.ndarray, idx: tuple[int, ...]) -> np.ndarray:
+    return w[:, list(idx)].mean(axis=1)
+
+
+def _dist(w: np.ndarray, c: tuple[int, ...], n: tuple[int, ...], e: tuple[int, ...]) -> np.ndarray:
+    """The paper's form |C - N| - |E - C| with each point a mean of points."""
+    cc = _mean(w, c)
+    return np.abs(cc - _mean(w, n)) - np.abs(_mean(w, e) - cc)
+
+
+#: name -> (kind, corner points, nose points, eye points) for the subject's left side (the
+#: right side by the mirror permutation); kind "dist": |C - N| - |E - C|; "up": the corner's
+#: height above the mean of the reference points (N + E); "upout": up + 0.5 x outwards, both
+#: from the rigid points' centroid
+CANDIDATES: dict[str, tuple[str, tuple[int, ...], tuple[int, ...], tuple[int, ...]]] = {
+    "paper 54|33|42": ("dist", (54,), (33,), (42,)),
+    "corner 54+64": ("dist", (54, 64), (33,), (42,)),
+    "nose 31-35": ("dist", (54,), (31, 32, 33, 34, 35), (42,)),
+    "nose 30-35": ("dist", (54,), (30, 31, 32, 33, 34, 35), (42,)),
+    "nose 33-35": ("dist", (54,), (33, 34, 35), (42,)),
+    "eye 42+45": ("dist", (54,), (33,), (42, 45)),
+    "eye 42-47": ("dist", (54,), (33,), (42, 43, 44, 45, 46, 47)),
+    "eyes 39+42": ("dist", (54,), (33,), (39, 42)),
+    "c54+64 n31-35": ("dist", (54, 64), (31, 32, 33, 34, 35), (42,)),
+    "c54+64 n31-35 e42-47": ("dist", (54, 64), (31, 32, 33, 34, 35), (42, 43, 44, 45, 46, 47)),
+    "n31-35 e42-47": ("dist", (54,), (31, 32, 33, 34, 35), (42, 43, 44, 45, 46, 47)),
+    "c54+64 n31-35 e42+45": ("dist", (54, 64), (31, 32, 33, 34, 35), (42, 45)),
+    "n31-35 e42+45": ("dist", (54,), (31, 32, 33, 34, 35), (42, 45)),
+    "c54+64 n31-35 e39+42+45": ("dist", (54, 64), (31, 32, 33, 34, 35), (39, 42, 45)),
+    "up from eye line": ("up", (54,), (), (36, 39, 42, 45)),
+    "up from nose base": ("up", (54,), (31, 32, 33, 34, 35), ()),
+    "up from eyes+nose": ("up", (54,), (31, 32, 33, 34, 35), (36, 39, 42, 45)),
+    "up+0.5 out (rigid)": ("upout", (54,), (), ()),
+    "c54+64 up+0.5 out": ("upout", (54, 64), (), ()),
+}
+
+
+def candidate(name: str, w: np.ndarray, side: str) -> np.ndarray:
+    """Candidate ``name`` on aligned shapes ``w`` (n, 68) complex (x left, y down), side
+    "L" (the subject's left, 54) or "R" (48, mirrored points)."""
+    kind, c, n, e = CANDIDATES[name]
+    if side == "R":
+        c, n, e = (tuple(int(MIRROR[i]) for i in g) for g in (c, n, e))
+    out = 1.0 if side == "L" else -1.0
+    if kind == "dist":
+        return _dist(w, c, n, e)
+    cc = _mean(w, c)
+    if kind == "up":
+        return -(cc - _mean(w, n + e)).imag
+    rel = cc - w[:, list(RIGID)].mean(axis=1)
+    return -rel.imag + 0.5 * out * rel.real
+
+
+def record(clip: Clip, reverse: bool, config: str = "default"):
+    """(aligned shapes (n, 68) complex or NaN, the reference (n, 52), scored mask (n,),
+    the paper's smile measures (n, 2) as the pipeline read them)."""
+    from bench.fidelity import _options, _variant, first_scored
+    from faced.retarget.measures import MEASURE_INDEX
+    from faced.retarget.pipeline import Retargeter
+
+    tracker = "mediapipe" if config.startswith("mp-") else "dlib"
+    frames, ref = _variant(clip, reverse, tracker)
+    rt = Retargeter(_options(config))
+    n = len(frames)
+    shapes = np.full((n, 68), np.nan, dtype=complex)
+    paper = np.full((n, 2), np.nan)
+    seen: dict[str, np.ndarray] = {}
+    cols = [MEASURE_INDEX["smileL"], MEASURE_INDEX["smileR"]]
+    for k, (t, lm) in enumerate(frames):
+        seen.clear()
+        if rt._aus is not None:
+            _wrap(rt._aus._measurer, seen)
+        res = rt.update(lm, t)
+        comp = rt._aus
+        if comp is not None:
+            _wrap(comp._measurer, seen)          # a template set this frame: from the next one
+            if res.face and "w" in seen:
+                shapes[k] = seen["w"]
+                paper[k] = comp.last_measures[cols]
+    ok = np.isfinite(shapes[:, 0].real) & np.isfinite(ref[:, 0])
+    ok[:first_scored(clip)] = False
+    return shapes, ref, ok, paper
+
+
+def _wrap(measurer, seen: dict[str, np.ndarray]) -> None:
+    """Record the aligned shape of every frame the measurer reads (a measuring tool's hook,
+    set once per Measurer: the retargeter makes a new one when it sets a new template)."""
+    if getattr(measurer, "_snr_hook", False):
+        return
+    measurer._snr_hook = True
+    inner = measurer.measure
+    ref = measurer._ref
+
+    def measure(z: np.ndarray) -> np.ndarray:
+        zr = z[RIGID]
+        zc = zr - zr.mean()
+        a = complex(np.vdot(zc, ref)) / np.vdot(zc, zc).real
+        seen["w"] = a * (z - zr.mean())
+        return inner(z)
+
+    measurer.measure = measure
+
+
+def _jitter(x: np.ndarray, ok: np.ndarray) -> float:
+    pair = ok[1:] & ok[:-1]
+    d = np.abs(np.diff(x))[pair]
+    return float(np.median(d) * _MAD) if d.size else float("nan")
+
+
+def _slope(x: np.ndarray, y: np.ndarray) -> float:
+    yc = y - y.mean()
+    return float((yc * (x - x.mean())).sum() / (yc * yc).sum())
+
+
+def _stats(x: np.ndarray, y: np.ndarray, ok: np.ndarray, smiling: bool) -> tuple[float, float, float]:
+    sig = _jitter(x, ok)
+    sl = _slope(x[ok], y[ok]) if smiling and ok.sum() >= 5 and y[ok].std() > 0.05 else float("nan")
+    return sl, sig, sl / sig
+
+
+def snr_table(clips: list[Clip], configs: tuple[str, ...] = ("default", "mp-aus"), log=print) -> dict:
+    """Per config, run and side: {candidate: ((slope, sigma, snr) from 2 s in, the same over
+    every measured frame)}, per side; printed as it goes, with the ratio to the paper's SNR."""
+    from faced import channels
+    names = list(channels.ARKIT_NAMES)
+    js = {"L": names.index("mouthSmileLeft"), "R": names.index("mouthSmileRight")}
+    out: dict = {}
+    for config in configs:
+        log(f"\n{config}: per side L | R, over every measured frame: slope (template units per unit of "
+            "MediaPipe's smile), jitter sigma, SNR; then SNR / the paper's, over every frame and from 2 s in")
+        rows: dict = {}
+        for clip in clips:
+            if np.isfinite(clip.blend[:, 0]).sum() < 10:
+                continue
+            smiling = clip.name in _SMILING
+            for reverse in (False, True):
+                label = clip.name + (" rev" if reverse else "")
+                shapes, ref, ok, paper = record(clip, reverse, config)
+                every = np.isfinite(shapes[:, 0].real) & np.isfinite(ref[:, 0])
+                check = candidate("paper 54|33|42", shapes[every], "L") - paper[every, 0]
+                assert np.abs(check).max() < 1e-6, f"the paper's measure read differently: {np.abs(check).max()}"
+                res = {}
+                for name in CANDIDATES:
+                    res[name] = [(_stats(x, ref[:, js[side]], ok, smiling), _stats(x, ref[:, js[side]], every, smiling))
+                                 for side in ("L", "R") for x in [candidate(name, shapes, side)]]
+                rows[label] = res
+                log(f"  {label}  ({int(every.sum())} measured frames, {int(ok.sum())} from 2 s in)")
+                base = res["paper 54|33|42"]
+                for name, per in res.items():
+                    txt = " | ".join(f"{a[0]:6.2f} {a[1]:5.2f} {a[2]:6.2f}" for _, a in per)
+                    if smiling:
+                        txt += "   " + "  ".join(f"{p[1][2] / b[1][2]:5.2f}x" for p, b in zip(per, base))
+                        txt += "   2 s: " + "  ".join(f"{p[0][2] / b[0][2]:5.2f}x" for p, b in zip(per, base))
+                    log(f"    {name:<24s} {txt}")
+        out[config] = rows
+    return out
+
+
+def summary(table: dict, log=print) -> None:
+    """Per config and candidate: SNR / the paper's per smiling run (the two sides' mean, every
+    measured frame), their minimum and geometric mean, the pooled slope ratio (the scale that
+    would keep the paper's gain) and carphone's jitter / the paper's (no smile there)."""
+    base = "paper 54|33|42"
+    for config, rows in table.items():
+        runs = [r for r in rows if r.split()[0] in _SMILING]
+        still = [r for r in rows if r.split()[0] == "carphone"]
+        log(f"\n{config}: SNR / the paper's (mean of the two sides, every measured frame)")
+        log(" " * 26 + " ".join(f"{r.replace('_face', '').replace('noface', 'nof'):>11s}" for r in runs)
+            + "    min  g.mean  slope  carphone sigma")
+        for name in CANDIDATES:
+            rat = [float(np.mean([rows[r][name][s][1][2] / rows[r][base][s][1][2] for s in (0, 1)])) for r in runs]
+            sl = [rows[r][name][s][1][0] for r in runs for s in (0, 1)]
+            slb = [rows[r][base][s][1][0] for r in runs for s in (0, 1)]
+            sig = [rows[r][name][s][1][1] / rows[r][base][s][1][1] for r in still for s in (0, 1)]
+            log(f"  {name:<24s}" + " ".join(f"{x:11.2f}" for x in rat)
+                + f"  {min(rat):5.2f}  {math.exp(float(np.mean(np.log(rat)))):6.2f}  {sum(sl) / sum(slb):5.3f}"
+                + f"  {float(np.mean(sig)):5.2f}")
+
+
+def main(clips: list[Clip], quick: bool = False) -> None:
+    """``bench.fidelity --smile-snr``: the per-run lines, then the summary (``quick``: dlib only)."""
+    table = snr_table(clips, ("default",) if quick else ("default", "mp-aus"))
+    summary(table)
