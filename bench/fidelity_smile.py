@@ -10,7 +10,9 @@ in template units (eye centres 100 apart).  Per run and side: the measure's leas
 slope against MediaPipe's mouthSmile of that side, its jitter sigma (1.4826 / sqrt 2 x the
 median |frame difference|, NoiseFloor's estimator) and SNR = slope / sigma: with the same
 dead zone of k sigma, a measure of higher SNR reads more of a weak smile and fires no more on
-a still face.  carphone (no smile) reports its jitter only.
+a still face.  carphone (no smile) reports its jitter only.  The summary adds, per unit of
+gain, the spread of each measure over the frames MediaPipe reads no smile on (talking,
+crying, the head moving): the non-smile motion that a lower dead zone lets through.
 """
 
 from __future__ import annotations
@@ -23,10 +25,12 @@ from bench._clips import Clip
 from faced.core.landmarks import MIRROR
 from faced.retarget.measures import RIGID
 
-__all__ = ["CANDIDATES", "candidate", "main", "record", "snr_table", "summary"]
+__all__ = ["CALM_MIN", "CANDIDATES", "PAPER", "candidate", "main", "record", "snr_table", "summary"]
 
 _MAD = 1.4826 / math.sqrt(2.0)
 _SMILING = ("single_face", "wolfgang", "face_noface", "noface_face")
+#: the paper's Table I smile state (measures.py "smileL" / "smileR"), the candidates' reference
+PAPER = "paper 54|33|42"
 
 
 def _mean(w: np.ndarray, idx: tuple[int, ...]) -> np.ndarray:
@@ -44,7 +48,7 @@ def _dist(w: np.ndarray, c: tuple[int, ...], n: tuple[int, ...], e: tuple[int, .
 #: height above the mean of the reference points (N + E); "upout": up + 0.5 x outwards, both
 #: from the rigid points' centroid
 CANDIDATES: dict[str, tuple[str, tuple[int, ...], tuple[int, ...], tuple[int, ...]]] = {
-    "paper 54|33|42": ("dist", (54,), (33,), (42,)),
+    PAPER: ("dist", (54,), (33,), (42,)),
     "corner 54+64": ("dist", (54, 64), (33,), (42,)),
     "nose 31-35": ("dist", (54,), (31, 32, 33, 34, 35), (42,)),
     "nose 30-35": ("dist", (54,), (30, 31, 32, 33, 34, 35), (42,)),
@@ -149,9 +153,24 @@ def _stats(x: np.ndarray, y: np.ndarray, ok: np.ndarray, smiling: bool) -> tuple
     return sl, sig, sl / sig
 
 
+def _calm_spread(x: np.ndarray, y: np.ndarray, ok: np.ndarray) -> float:
+    """The measure's robust spread (1.4826 MAD) over the frames MediaPipe reads no smile on
+    (< 0.1): what talking, crying and the head's motion move it by, jitter included."""
+    calm = ok & (np.nan_to_num(y, nan=1.0) < 0.1)
+    if calm.sum() < CALM_MIN:
+        return float("nan")
+    v = x[calm]
+    return float(1.4826 * np.median(np.abs(v - np.median(v))))
+
+
+#: the calm frames a run needs for its spread to count (carphone and wolfgang have ~100)
+CALM_MIN = 30
+
+
 def snr_table(clips: list[Clip], configs: tuple[str, ...] = ("default", "mp-aus"), log=print) -> dict:
-    """Per config, run and side: {candidate: ((slope, sigma, snr) from 2 s in, the same over
-    every measured frame)}, per side; printed as it goes, with the ratio to the paper's SNR."""
+    """Per config, run and candidate, per side (L, R): ((slope, sigma, snr) from 2 s in, the
+    same over every measured frame, the calm frames' spread); printed as it goes with the
+    ratio of its SNR to the paper's."""
     from faced import channels
     names = list(channels.ARKIT_NAMES)
     js = {"L": names.index("mouthSmileLeft"), "R": names.index("mouthSmileRight")}
@@ -168,17 +187,17 @@ def snr_table(clips: list[Clip], configs: tuple[str, ...] = ("default", "mp-aus"
                 label = clip.name + (" rev" if reverse else "")
                 shapes, ref, ok, paper = record(clip, reverse, config)
                 every = np.isfinite(shapes[:, 0].real) & np.isfinite(ref[:, 0])
-                check = candidate("paper 54|33|42", shapes[every], "L") - paper[every, 0]
+                check = candidate(PAPER, shapes[every], "L") - paper[every, 0]
                 assert np.abs(check).max() < 1e-6, f"the paper's measure read differently: {np.abs(check).max()}"
                 res = {}
                 for name in CANDIDATES:
-                    res[name] = [(_stats(x, ref[:, js[side]], ok, smiling), _stats(x, ref[:, js[side]], every, smiling))
-                                 for side in ("L", "R") for x in [candidate(name, shapes, side)]]
+                    res[name] = [(_stats(x, y, ok, smiling), _stats(x, y, every, smiling), _calm_spread(x, y, every))
+                                 for side in ("L", "R") for x, y in [(candidate(name, shapes, side), ref[:, js[side]])]]
                 rows[label] = res
                 log(f"  {label}  ({int(every.sum())} measured frames, {int(ok.sum())} from 2 s in)")
-                base = res["paper 54|33|42"]
+                base = res[PAPER]
                 for name, per in res.items():
-                    txt = " | ".join(f"{a[0]:6.2f} {a[1]:5.2f} {a[2]:6.2f}" for _, a in per)
+                    txt = " | ".join(f"{a[0]:6.2f} {a[1]:5.2f} {a[2]:6.2f}" for _, a, _ in per)
                     if smiling:
                         txt += "   " + "  ".join(f"{p[1][2] / b[1][2]:5.2f}x" for p, b in zip(per, base))
                         txt += "   2 s: " + "  ".join(f"{p[0][2] / b[0][2]:5.2f}x" for p, b in zip(per, base))
@@ -190,22 +209,26 @@ def snr_table(clips: list[Clip], configs: tuple[str, ...] = ("default", "mp-aus"
 def summary(table: dict, log=print) -> None:
     """Per config and candidate: SNR / the paper's per smiling run (the two sides' mean, every
     measured frame), their minimum and geometric mean, the pooled slope ratio (the scale that
-    would keep the paper's gain) and carphone's jitter / the paper's (no smile there)."""
-    base = "paper 54|33|42"
+    keeps the paper's gain), and per unit of that gain, / the paper's: carphone's jitter (what
+    the dead zone is made of: no smile there) and the calm frames' spread (runs with CALM_MIN
+    of them: carphone, wolfgang).  A candidate whose jitter falls more than its calm spread
+    lowers the dead zone below the talking and crying it used to hide."""
     for config, rows in table.items():
         runs = [r for r in rows if r.split()[0] in _SMILING]
         still = [r for r in rows if r.split()[0] == "carphone"]
         log(f"\n{config}: SNR / the paper's (mean of the two sides, every measured frame)")
         log(" " * 26 + " ".join(f"{r.replace('_face', '').replace('noface', 'nof'):>11s}" for r in runs)
-            + "    min  g.mean  slope  carphone sigma")
+            + "    min  g.mean  slope  carphone jitter  calm spread")
         for name in CANDIDATES:
-            rat = [float(np.mean([rows[r][name][s][1][2] / rows[r][base][s][1][2] for s in (0, 1)])) for r in runs]
+            rat = [float(np.mean([rows[r][name][s][1][2] / rows[r][PAPER][s][1][2] for s in (0, 1)])) for r in runs]
             sl = [rows[r][name][s][1][0] for r in runs for s in (0, 1)]
-            slb = [rows[r][base][s][1][0] for r in runs for s in (0, 1)]
-            sig = [rows[r][name][s][1][1] / rows[r][base][s][1][1] for r in still for s in (0, 1)]
+            scale = sum(sl) / sum(rows[r][PAPER][s][1][0] for r in runs for s in (0, 1))
+            sig = [rows[r][name][s][1][1] / scale / rows[r][PAPER][s][1][1] for r in still for s in (0, 1)]
+            calm = [rows[r][name][s][2] / scale / rows[r][PAPER][s][2] for r in rows for s in (0, 1)
+                    if np.isfinite(rows[r][PAPER][s][2])]
             log(f"  {name:<24s}" + " ".join(f"{x:11.2f}" for x in rat)
-                + f"  {min(rat):5.2f}  {math.exp(float(np.mean(np.log(rat)))):6.2f}  {sum(sl) / sum(slb):5.3f}"
-                + f"  {float(np.mean(sig)):5.2f}")
+                + f"  {min(rat):5.2f}  {math.exp(float(np.mean(np.log(rat)))):6.2f}  {scale:5.3f}"
+                + f"  {float(np.mean(sig)):15.2f}  {float(np.mean(calm)):11.2f}")
 
 
 def main(clips: list[Clip], quick: bool = False) -> None:
