@@ -77,12 +77,12 @@ POSES = [(35, 0, 0), (-35, 0, 0), (0, 20, 0), (0, -20, 0), (0, 0, 30), (0, 0, -3
          (-25, -15, -20)]
 
 
-def pose_sweep(face: np.ndarray, rt: Retargeter) -> Iterator[tuple[int, tuple, int, Any]]:
+def pose_sweep(face: np.ndarray, rt: Retargeter, seed: int = 5) -> Iterator[tuple[int, tuple, int, Any]]:
     """The pose sweep: ``face`` through ``rt`` with 0.3 px jitter, 3 s frontal, then each of
     POSES reached over 1 s and held for 1 s, back to the front for 1 s after each, twice.
     Yields (sweep, pose, k, result) for the 60 frames k of each pose (the frontal ones are
-    not yielded)."""
-    rng = np.random.default_rng(5)
+    not yielded).  ``seed``: the jitter's noise draw (docs/fidelity.md round 19 runs 1-16)."""
+    rng = np.random.default_rng(seed)
     t = 0.0
     for _ in range(90):
         rt.update(Landmarks(shot(face, (0, 0, 0), rng, 0.3), 1.0, SIZE, t), t)
@@ -103,7 +103,9 @@ def test_a_turned_neutral_face_stays_neutral(mediapipe_face) -> None:
     """The MediaPipe canonical face, neutral, 0.3 px tracker jitter: 3 s frontal (the
     adaptive neutral, no calibration), then each pose reached over 1 s and held for 1 s,
     twice.  Both sweeps meet issue 9's target, every channel <= 0.1 while a pose is held
-    (measured: first sweep <= 0.08, mouthClose at a 35 degree turn; second <= 0.07).  On the
+    (measured on this draw, seed 5: first sweep 0.058, second 0.076, mouthClose at a 35
+    degree turn; over seeds 1-16 the second reads 0.073-0.102, seed 3 over the limit:
+    docs/fidelity.md round 19).  On the
     first sweep nothing is learned about this head yet: browDown and the jaw drop are held
     at a head pose the rest window has not seen (looking down 20 degrees read browDown
     0.13, a 35 degree turn mouthClose 0.13 before; docs/fidelity.md)."""
