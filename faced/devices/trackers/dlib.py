@@ -23,7 +23,9 @@ Tracking strategy (detection costs ~10x a fit):
   a found face re-boxes the fit and refreshes the confirmation.  A doubtful frame whose
   check fails keeps its landmarks at half confidence; ``max_misses`` failed checks in a
   row drop the face.  So a face whose previous fit was good is never dropped on one
-  frame (only a flat box, a fit outside the frame, or repeated failed checks drop it).
+  frame (only a fit outside the frame, repeated failed checks, or a box flat for more
+  than ``flat_frames`` frames drop it: over black frames the face is not there, and is
+  looked for where it was, so it comes back with the same fit as if never gone).
   ``verify_every`` (0, off) adds a timer on top for those who want one.
 * **A fit-quality cue** (``mirror_fit = "check"``, :mod:`.mirror_fit`): on one tracked
   frame in ``mirror_every`` (every frame once a mouth value is above ``spread_alert``,
@@ -63,6 +65,7 @@ from typing import Any, Literal
 import numpy as np
 
 from faced.devices.trackers.base import Tracker, TrackerError, eye_distance, nonrigid_change
+from faced.devices.trackers.dlib_doubt import Box, fit_doubt
 from faced.devices.trackers.dlib_models import (MODEL_FILE, compiled_fit, detector_cache_path, find_model,
                                                 frontal_face_detector, load_models, preload)
 from faced.devices.trackers.mirror_fit import MirrorSchedule, mirrored_fit, net_spread, staged_check
@@ -98,6 +101,8 @@ class DlibOptions:
     shift_scale: float = opt(0.25, "shift of the fitted face from the box it was fitted in (box "
                                    "sizes) that makes the fit doubtful", min=0.01, max=10.0)
     min_contrast: float = opt(4.0, "a box flatter than this grey-level deviation has no face", min=0.0, max=128.0)
+    flat_frames: int = opt(5, "frames in a row the face's box may be flat (black frames) before the face is lost; "
+                              "meanwhile it is looked for where it was (no detection, the same fit)", min=0, max=100)
     stability_scale: float = opt(0.08, "frame-to-frame non-rigid change (eye-distance units) that "
                                         "costs ~63% confidence", min=0.001, max=10.0)
     mirror_fit: Literal["off", "check", "average"] = opt(
@@ -121,9 +126,6 @@ class DlibOptions:
                                  min=0.0, max=10.0)
 
 
-Box = tuple[float, float, float, float]
-
-
 def grid_px(frame_width: int, options: DlibOptions) -> float:
     """The step (frame pixels) of the grid the tracker's points lie on: dlib's fit gives
     whole pixels of the image it fits, which is the frame upscaled to ``fit_min_width``
@@ -134,30 +136,6 @@ def grid_px(frame_width: int, options: DlibOptions) -> float:
     w = options.fit_min_width
     step = frame_width / w if w and frame_width < w else 1.0
     return step / math.sqrt(2.0) if options.mirror_fit == "average" else step
-
-
-def fit_doubt(jump: float, box: Box, fitted: Box,
-              look: np.ndarray | None, last_look: np.ndarray | None, confirmed_look: np.ndarray | None,
-              options: DlibOptions) -> float:
-    """How doubtful a fit is, from the fit itself: the largest of ``jump``, the non-rigid
-    change of the points since the previous frame (:func:`nonrigid_change`), over
-    ``jump_scale``, the shift of the box the
-    fitted points imply (``fitted``) from the ``box`` they were fitted in (box sizes) over
-    ``shift_scale``, and how far the box thumbnail ``look`` fell below ``cut_correlation``
-    against the previous frame's and below ``drift_correlation`` against the last
-    confirmed one (1 at the threshold).  >= 1: check the face with the detector."""
-    score = jump / options.jump_scale
-    size = max(box[2] - box[0], box[3] - box[1], 1.0)
-    shift = float(np.hypot(fitted[0] + fitted[2] - box[0] - box[2], fitted[1] + fitted[3] - box[1] - box[3]))
-    shift /= 2 * size
-    score = max(score, shift / options.shift_scale)
-    if look is None:
-        return float("inf")
-    for ref, threshold in ((last_look, options.cut_correlation), (confirmed_look, options.drift_correlation)):
-        if ref is not None:
-            corr = float(np.dot(look, ref))
-            score = max(score, (1.0 - corr) / max(1.0 - threshold, 1e-6))
-    return score
 
 
 class DlibTracker(Tracker):
@@ -205,6 +183,7 @@ class DlibTracker(Tracker):
     def _reset(self) -> None:
         self._prev: np.ndarray | None = None     # previous landmarks (frame pixels)
         self._prev_box: Box | None = None         # _box_from(self._prev), when already computed
+        self._flat = 0                            # flat (black) frames in a row over the face's box
         self._box_rel = (0.0, 0.1, 1.05, 1.05)   # detector box vs landmark bbox (dx, dy, sw, sh)
         self._score = 0.0
         self._since_verify = 0
@@ -255,9 +234,13 @@ class DlibTracker(Tracker):
             fitted = self._box_from(points)
             self._prev_box = fitted            # next frame's box, unless re-boxed below
             look = self._appearance(gray, fitted)
-            if look is None:                 # a flat image where the face was: it is gone
-                self._prev = None
+            if look is None:                 # a flat image where the face was (a black frame): none
+                self._flat += 1              # this frame; looked for where it was, flat_frames times
+                self._prev_box = box
+                if self._flat > o.flat_frames:
+                    self._prev, self._flat = None, 0
                 return None
+            back, self._flat = self._flat > 0, 0     # back after flat frames: a failed check drops it
             jump = nonrigid_change(self._prev, points)
             doubt = fit_doubt(jump, box, fitted, look, self._thumb, self._confirmed, o)
             self.last_doubt = doubt
@@ -271,7 +254,7 @@ class DlibTracker(Tracker):
                     detected = found is not None
                 if found is None:
                     self._misses += 1
-                    if self._misses >= o.max_misses:
+                    if self._misses >= o.max_misses or back:
                         self._prev = None
                         return None
                 else:

@@ -404,3 +404,32 @@ def test_without_numba_the_tracker_uses_dlibs_fit(tmp_path: Path) -> None:
     first, second = proc.stdout.strip().splitlines()
     assert first == "dlib"
     assert "the compiled fit is unavailable: ImportError" in second and "requirements/capture.txt" in second
+
+
+@pytest.mark.parametrize("n", [1, 5])
+def test_black_frames_have_no_face_and_it_comes_back_as_if_never_gone(carphone_frames, carphone_dlib, n) -> None:
+    """carphone with ``n`` black frames spliced in at frame 60 (a camera that blacks out):
+    no face on them, and after them the face is fitted where it was, the very points of
+    the run without the gap and no detection.  (It was dropped on the first black frame and
+    found afresh: the fresh fit differed from the tracked one by 0.07 eye distances on
+    the first frame back, a 0.5 dip in browInnerUp; docs/capture.md.)"""
+    black = [np.zeros_like(carphone_frames[0])] * n
+    frames = carphone_frames[:60] + black + carphone_frames[60:72]
+    with DlibTracker() as tr:
+        got = [tr.track(f, i / 30) for i, f in enumerate(frames[:60])]
+        detections = tr.stats.detections
+        got += [tr.track(f, (60 + i) / 30) for i, f in enumerate(frames[60:])]
+        assert tr.stats.detections == detections          # none over the gap nor on the way back
+    assert all(lm is None for lm in got[60:60 + n])
+    for j in range(60, 72):
+        lm, ref = got[j + n], carphone_dlib[j]
+        assert lm is not None and ref is not None
+        np.testing.assert_array_equal(lm.points, ref.points)
+
+
+def test_more_black_frames_than_flat_frames_lose_the_face(carphone_frames) -> None:
+    frames = carphone_frames[:60] + [np.zeros_like(carphone_frames[0])] * 6 + carphone_frames[60:62]
+    with DlibTracker(DlibOptions(flat_frames=5)) as tr:
+        got = [tr.track(f, i / 30) for i, f in enumerate(frames)]
+    assert all(lm is None for lm in got[60:66])
+    assert got[66] is not None and got[66].extra["detected"]          # found afresh
