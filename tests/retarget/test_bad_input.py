@@ -50,15 +50,16 @@ def _frames(path: Path) -> list[np.ndarray]:
     return out
 
 
-def process(tmp_path: Path, name: str, frames: list[np.ndarray]) -> tuple[list[dict], dict[str, int], str]:
-    """(records, the summary's counters, stderr) of ``faced process`` on ``frames``."""
-    video = _write(frames, tmp_path / f"{name}.avi")
+def process(tmp_path: Path, name: str, frames: list[np.ndarray] | Path) -> tuple[list[dict], dict[str, int], str]:
+    """(records, the summary's counters, stderr) of ``faced process`` on ``frames`` (or a
+    video file as it is)."""
+    video = frames if isinstance(frames, Path) else _write(frames, tmp_path / f"{name}.avi")
     out = tmp_path / f"{name}.jsonl"
     proc = subprocess.run([sys.executable, "-m", "faced", "process", str(video), "--out", str(out),
                            "--no-progress"], capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stderr
     recs = [json.loads(line) for line in out.read_text().splitlines()]
-    assert len(recs) == len(frames)
+    assert len(recs) == (len(_frames(frames)) if isinstance(frames, Path) else len(frames))
     summary = next(line for line in proc.stderr.splitlines() if " frames, " in line)
     return recs, {k: int(v) for k, v in re.findall(r"(\w+)=(\d+)", summary)}, proc.stderr
 
@@ -100,6 +101,19 @@ def test_a_face_that_leaves_and_comes_back(tmp_path: Path, carphone_bgr) -> None
     assert not any(face[GAP_AT + 2:GAP_AT + 20]) and all(face[GAP_AT + 25:])     # gone, then back
     assert counts["no_face"] >= 18
     assert_fades(recs)
+
+
+@pytest.mark.parametrize("name, face_frames", [("no_face.mp4", 0), ("face_noface.mov", 72), ("noface_face.mov", 72)])
+def test_py_feats_clips_without_a_face_and_with_one_that_goes_or_comes(tmp_path: Path, name, face_frames) -> None:
+    """py-feat's own test clips as they are: a clip with no face at all, a man smiling who
+    stops and is cut away from (face_noface), the same reversed (he appears)."""
+    recs, counts, _ = process(tmp_path, name.split(".")[0], feat_clip(name))
+    assert sum(r["face"] for r in recs) == face_frames
+    assert counts.get("no_face", 0) == len(recs) - face_frames
+    if not face_frames:
+        assert all(v == 0.0 for r in recs for v in r["weights"].values())
+    else:
+        assert_fades(recs)
 
 
 @pytest.mark.parametrize("n", [1, 5])
