@@ -257,8 +257,8 @@ def _process_video(args: argparse.Namespace, audio: list[dict] | None) -> int:
     bad = {k: v for k, v in c.items() if k not in ("frames", "faces") and v}
     if bad:
         msg += "; " + ", ".join(f"{k}={v}" for k, v in sorted(bad.items()))
-    if source.tracker_stats and source.tracker_stats.get("several_faces"):
-        msg += f"; several faces in {source.tracker_stats['several_faces']} frames (the largest was used)"
+    if c.get("several_faces"):    # (frames; the tracker's own stat counts dlib's detections)
+        msg += " (several faces: one was followed, the largest when it was found)"
     print(msg, file=sys.stderr)
     for e in source.errors[:5]:
         print(f"faced process: warning: {e}", file=sys.stderr)

@@ -187,3 +187,13 @@ def test_only_the_eyes_nose_and_mouth_leaving_the_frame_make_it_unusable(face) -
     w = int(np.floor(close[45, 0]))              # the subject's left eye corner just outside
     counter, message = validate(Landmarks(close, 1.0, (w, h), 0.0), 0.3)
     assert counter == "face_cut" and f"of the 41 eye, nose and mouth points outside the {w}x{h} frame" in message
+
+
+def test_several_faces_are_counted_per_frame(tmp_path: Path, two_faces_side_by_side) -> None:
+    """Two real faces side by side: the summary counts the frames that had several (not
+    dlib's detections: it said "several_faces=119; several faces in 1 frames") and says
+    one was followed."""
+    recs, counts, err = process(tmp_path, "two", two_faces_side_by_side)
+    assert counts["several_faces"] >= 110 and sum(r["face"] for r in recs) >= 115
+    assert "(several faces: one was followed, the largest when it was found)" in err
+    assert "several faces in" not in err
