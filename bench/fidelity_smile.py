@@ -13,6 +13,12 @@ dead zone of k sigma, a measure of higher SNR reads more of a weak smile and fir
 a still face.  carphone (no smile) reports its jitter only.  The summary adds, per unit of
 gain, the spread of each measure over the frames MediaPipe reads no smile on (talking,
 crying, the head moving): the non-smile motion that a lower dead zone lets through.
+
+Then (docs/fidelity.md, round 20) the same calm frames on the smile states *as the pipeline
+reads them* (:func:`pipeline_states`: less the head pose's share, plus the jaw closing's,
+in D_max units, reproducing ``AUComputer.last_raw``): what the talking jaw's opening side,
+the lip gap and the mouth width still explain there (:func:`calm_shares`, in-sample least
+squares per run and side), and what a population share of the lip gap taken off would do.
 """
 
 from __future__ import annotations
@@ -25,7 +31,8 @@ from bench._clips import Clip
 from faced.core.landmarks import MIRROR
 from faced.retarget.measures import RIGID
 
-__all__ = ["CALM_MIN", "CANDIDATES", "PAPER", "candidate", "main", "record", "snr_table", "summary"]
+__all__ = ["CALM_MIN", "CANDIDATES", "GAP_SHARES", "PAPER", "calm_shares", "candidate", "main", "pipeline_states",
+           "record", "snr_table", "summary"]
 
 _MAD = 1.4826 / math.sqrt(2.0)
 _SMILING = ("single_face", "wolfgang", "face_noface", "noface_face")
@@ -231,7 +238,153 @@ def summary(table: dict, log=print) -> None:
                 + f"  {float(np.mean(sig)):15.2f}  {float(np.mean(calm)):11.2f}")
 
 
+def pipeline_states(frames: list, options) -> dict[str, np.ndarray]:
+    """Replay ``frames`` ((t, Landmarks or None) pairs) through a Retargeter with ``options``
+    and keep, per frame with a face and an AU computer (NaN elsewhere), in D_max units of the
+    rest's MSN (AU12's): ``state`` (n, 2), the smile states as AUComputer.values reads them
+    (the head pose's share off, the jaw closing's on) less their rest; ``raw`` (n, 2), the
+    pipeline's own AU12L/R ``last_raw`` (equal to ``state``); ``jaw_open`` (n,), the chin-nose
+    distance above the window's mean (0 below: the closing side is SMILE_JAW's); ``gap`` and
+    ``width`` (n,), the lip gap and the mouth width less the pose's share; ``cue`` (n,) the
+    smile's absolute cue; ``dead_zone`` (n, 2); ``pose`` and ``jaw`` (n, 2), the head pose's
+    share taken off and the jaw closing's added (in the same units); ``angles`` (n, 3), the
+    head's yaw, pitch and roll (degrees) that share was read at."""
+    from faced.retarget import action_units as au
+    from faced.retarget.measures import MEASURE_INDEX as mi
+    from faced.retarget.pipeline import Retargeter
+
+    rt = Retargeter(options)
+    n = len(frames)
+    out = {k: np.full((n, 2), np.nan) for k in ("state", "raw", "dead_zone", "pose", "jaw")}
+    out.update({k: np.full(n, np.nan) for k in ("jaw_open", "gap", "width")})
+    out["angles"] = np.full((n, 3), np.nan)
+    out["cue"] = np.zeros(n, dtype=bool)
+    rows = [au.AU_INDEX["AU12L"], au.AU_INDEX["AU12R"]]
+    cols = [mi["smileL"], mi["smileR"]]
+    seen: dict = {}
+    for k, (t, lm) in enumerate(frames):
+        comp, ad = rt._aus, rt._rest.adaptive
+        before = None
+        if comp is not None:        # the rest, dead zone and shares values() reads on this frame
+            before = (comp.crosstalk, comp._base[rows].copy(), float(comp._rest[mi["MSN"]]), comp._dz_w[rows].copy())
+        if ad is not None and getattr(ad, "_calm_hook", None) is not seen:
+            inner = type(ad).correction.__get__(ad)
+            def correction(angles, inner=inner):
+                seen["a"] = angles
+                return seen.setdefault("c", inner(angles))
+            ad.correction = correction
+            ad._calm_hook = seen
+        seen.clear()
+        res = rt.update(lm, t)
+        if not res.face or before is None or rt._aus is not comp:
+            continue
+        (_, ref, s), base, msn, dz = before
+        pose = seen.get("c", np.zeros_like(comp.last_measures))
+        m = comp.last_measures - pose
+        jd = m[mi["jaw"]] - ref
+        unit = msn * comp._dm[rows[0]]
+        share = s * comp.coupling * min(jd, 0.0)
+        out["state"][k] = (m[cols] + share - base) / unit
+        out["pose"][k] = pose[cols] / unit
+        out["jaw"][k] = share / unit
+        out["angles"][k] = seen.get("a", (np.nan,) * 3)
+        out["raw"][k] = comp.last_raw[rows]
+        out["dead_zone"][k] = dz
+        out["jaw_open"][k] = max(jd, 0.0) / unit
+        out["gap"][k] = m[mi["mouth"]] / unit
+        out["width"][k] = m[mi["width"]] / unit
+        out["cue"][k] = rt._rest.adaptive.smiling(comp.last_measures)
+    return out
+
+
+#: population shares of the lip gap tried (D_max per D_max; the median of the gap-alone
+#: regressions over the calm frames of carphone and wolfgang, both trackers: 0.15)
+GAP_SHARES = (0.15, 0.25)
+
+
+def calm_shares(clips: list[Clip], configs: tuple[str, ...] = ("default", "mp-aus"), log=print) -> dict:
+    """Per config, run and side with CALM_MIN calm frames (MediaPipe's smile < 0.1): the
+    spread of the pipeline's smile state (:func:`pipeline_states`) there, and the in-sample
+    R^2 and coefficients of least squares on the jaw's opening, the lip gap, the width and
+    the head's three angles (what the window's pose correction left);
+    then, per share of :data:`GAP_SHARES`, the calm spread and the smiling runs' slope with
+    that share of the lip gap (less its running mean) added to the state, over the state's.
+    Returns {config: {run: [per side (spread, {features: (r2, coefs)})]}}."""
+    from bench.fidelity import _options, _variant
+    from faced import channels
+
+    names = list(channels.ARKIT_NAMES)
+    js = [names.index("mouthSmileLeft"), names.index("mouthSmileRight")]
+    combos = (("jaw_open",), ("gap",), ("width",), ("jaw_open", "gap"), ("jaw_open", "gap", "width"), ("pose",),
+              ("jaw_open", "gap", "width", "pose"))
+    out: dict = {}
+    for config in configs:
+        log(f"\n{config}: the pipeline's smile states on the calm frames (D_max units): spread; in-sample R^2 "
+            "[coefficients] of " + ", ".join("+".join(c) for c in combos))
+        rows: dict = {}
+        ratios: dict = {g: ([], []) for g in GAP_SHARES}
+        for clip in clips:
+            if np.isfinite(clip.blend[:, 0]).sum() < 10:
+                continue
+            for reverse in (False, True):
+                label = clip.name + (" rev" if reverse else "")
+                frames, ref = _variant(clip, reverse, "mediapipe" if config.startswith("mp-") else "dlib")
+                st = pipeline_states(frames, _options(config))
+                ok = np.isfinite(st["state"][:, 0]) & np.isfinite(ref[:, 0])
+                gap = st["gap"]
+                run_mean = _running_mean(gap)
+                per = []
+                for side in (0, 1):
+                    x, y = st["state"][:, side], ref[:, js[side]]
+                    calm = ok & (y < 0.1)
+                    for g in GAP_SHARES:
+                        xg = x + g * (gap - run_mean)
+                        if calm.sum() >= CALM_MIN:
+                            ratios[g][0].append(_robust(xg[calm]) / _robust(x[calm]))
+                        if clip.name in _SMILING and ok.sum() >= 5 and y[ok].std() > 0.05:
+                            ratios[g][1].append(_slope(xg[ok], y[ok]) / _slope(x[ok], y[ok]))
+                    if calm.sum() < CALM_MIN:
+                        continue
+                    fits = {}
+                    for c in combos:
+                        a = np.column_stack([st["angles"][calm] if f == "pose" else st[f][calm][:, None] for f in c]
+                                            + [np.ones((int(calm.sum()), 1))])
+                        b = np.linalg.lstsq(a, x[calm], rcond=None)[0]
+                        fits[c] = (1.0 - float(np.var(x[calm] - a @ b) / np.var(x[calm])), b[:-1])
+                    per.append((_robust(x[calm]), fits))
+                    log(f"  {label:<16s} {'LR'[side]}  spread {per[-1][0]:.3f}  " + "  ".join(
+                        f"{r2:.2f} {np.round(b, 2).tolist()}" for r2, b in fits.values()))
+                if per:
+                    rows[label] = per
+        for g, (calm_r, slope_r) in ratios.items():
+            gain = float(np.mean(slope_r))
+            log(f"  lip gap share {g:.2f}: smiling runs' slope x{gain:.3f} (min {min(slope_r):.2f}), calm spread "
+                f"per unit of that gain x{np.mean(calm_r) / gain:.2f} (per run and side "
+                f"{min(calm_r) / gain:.2f}-{max(calm_r) / gain:.2f})")
+        out[config] = rows
+    return out
+
+
+def _running_mean(v: np.ndarray, window: int = 600, least: int = 30) -> np.ndarray:
+    """Per frame the mean of the finite values of the ``window`` frames before it once
+    ``least`` are in (the frame's own value before: nothing taken off)."""
+    out = v.copy()
+    for k in range(len(v)):
+        prev = v[max(0, k - window):k]
+        prev = prev[np.isfinite(prev)]
+        if prev.size >= least:
+            out[k] = prev.mean()
+    return out
+
+
+def _robust(v: np.ndarray) -> float:
+    return float(1.4826 * np.median(np.abs(v - np.median(v))))
+
+
 def main(clips: list[Clip], quick: bool = False) -> None:
-    """``bench.fidelity --smile-snr``: the per-run lines, then the summary (``quick``: dlib only)."""
-    table = snr_table(clips, ("default",) if quick else ("default", "mp-aus"))
+    """``bench.fidelity --smile-snr``: the per-run lines, the summary, then the pipeline's
+    states on the calm frames (``quick``: dlib only)."""
+    configs = ("default",) if quick else ("default", "mp-aus")
+    table = snr_table(clips, configs)
     summary(table)
+    calm_shares(clips, configs)

@@ -42,3 +42,21 @@ def test_the_gated_candidates_rise_with_a_smile_on_its_own_side_only(face, geo, 
         assert candidate(name, w1, side)[0] > candidate(name, w0, side)[0] + 0.01 * msn, name   # a twentieth of it
     for name in CANDIDATES:                 # the other side reads none of it
         assert candidate(name, w1, other)[0] == pytest.approx(candidate(name, w0, other)[0], abs=1e-9), name
+
+
+def test_the_pipelines_smile_states_are_what_the_weights_read(carphone_dlib) -> None:
+    """bench.fidelity --smile-snr's pipeline_states (docs/fidelity.md, round 20) on carphone
+    tracked by dlib, today's defaults: the smile states it rebuilds from the measures, the
+    head pose's share and the jaw closing's are AU12L/R's raw values as the pipeline read
+    them, on every frame with weights; both shares act on this clip (he turns his head and
+    closes his jaw between words), so the equality is not that of an untouched measure."""
+    from bench.fidelity_smile import pipeline_states
+    from faced.retarget.options import NeutralOptions, RetargetOptions
+
+    frames = [(i / 30, lm) for i, lm in enumerate(carphone_dlib)]
+    st = pipeline_states(frames, RetargetOptions(neutral=NeutralOptions(load_at_start=False, save_on_capture=False)))
+    ok = np.isfinite(st["raw"][:, 0])
+    assert ok.sum() >= 80, ok.sum()
+    np.testing.assert_allclose(st["state"][ok], st["raw"][ok], atol=1e-9)
+    assert np.abs(st["pose"][ok]).max() > 0.05 and np.abs(st["jaw"][ok]).max() > 0.05
+    assert np.isfinite(st["gap"][ok]).all() and (st["jaw_open"][ok] >= 0).all()
