@@ -297,8 +297,8 @@ def pipeline_states(frames: list, options) -> dict[str, np.ndarray]:
     return out
 
 
-#: population shares of the lip gap tried (D_max per D_max; the median of the gap-alone
-#: regressions over the calm frames of carphone and wolfgang, both trackers: 0.15)
+#: population shares of the lip gap tried (D_max per D_max; the gap-alone regressions over
+#: the calm frames of carphone and wolfgang, both trackers and directions: median 0.16)
 GAP_SHARES = (0.15, 0.25)
 
 
