@@ -281,23 +281,26 @@ static int64_t faced_inspect(const double *pts, const double *prev, int64_t n, d
     return flags;
 }
 
-/* ResultBuilder's mapping: x (n_in) AUs times strength (when not 1), mapped (n_out) =
-   clip(M x + bias, lo, hi); arkit[idx[o]] = mapped[o]. */
+/* ResultBuilder's mapping: mapped (n_out) = clip(M x + bias, lo, hi), then (strength
+   not 1) faded linearly towards the rest, clip(bias, lo, hi): a weight clipped at 1 fades
+   from 1, not from the unclipped sum; arkit[idx[o]] = mapped[o]. */
 static void faced_output_map(const double *x, double strength, const double *M, int64_t n_out, int64_t n_in,
                       const double *bias, double lo, double hi, const int64_t *idx, double *mapped,
                       double *arkit)
 {
-    double xs[n_in > 0 ? n_in : 1];
-    for (int64_t j = 0; j < n_in; j++)
-        xs[j] = strength != 1.0 ? x[j] * strength : x[j];
     for (int64_t o = 0; o < n_out; o++) {
         const double *row = M + o * n_in;
         double v = 0.0;
         for (int64_t j = 0; j < n_in; j++)
-            v += row[j] * xs[j];
+            v += row[j] * x[j];
         v += bias[o];
         v = v < lo ? lo : v;             /* np.maximum, then np.minimum */
         v = v > hi ? hi : v;
+        if (strength != 1.0) {
+            double r = bias[o] < lo ? lo : bias[o];
+            r = r > hi ? hi : r;
+            v = r + strength * (v - r);
+        }
         mapped[o] = v;
         arkit[idx[o]] = v;
     }

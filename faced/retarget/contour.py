@@ -89,12 +89,14 @@ class ContourSmile:
         self._mm = 0.0
         self.gain = 0.0
 
-    def __call__(self, pts: np.ndarray) -> float:
+    def __call__(self, pts: np.ndarray, learn: bool = True) -> float:
         """``pts`` (68, 2) image points -> the contour's learned smile lift on this frame
         (eye distances down the eyes' frame: negative when a smile lifts it; 0 until
-        learned or when the eye corners coincide)."""
-        self._seen += 1
-        learn = self._seen % LEARN_EVERY == 1 or LEARN_EVERY == 1
+        learned or when the eye corners coincide).  ``learn`` False: the frame is only read
+        (a repeated frame teaches nothing)."""
+        if learn:
+            self._seen += 1
+        learn = learn and (self._seen % LEARN_EVERY == 1 or LEARN_EVERY == 1)
         v = pts.ravel()[_FLAT if learn else _FLAT[:12]].tolist()     # (68, 2) row-major
         ax, ay, bx, by, cx, cy, dx, dy, lx, ly, rx, ry = v[:12]
         ex = (cx + dx - ax - bx) / 2

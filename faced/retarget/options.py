@@ -147,6 +147,11 @@ class RobustOptions:
                                  min=1, max=100)
     fit_spread_release: float = opt(0.7, "a mouth held by its fit spread is released when the median falls "
                                          "below this fraction of fit_spread_limit", min=0.1, max=1.0)
+    freeze_ms: float = opt(2000.0, "the same points frame after frame (a camera or virtual camera that "
+                                   "repeats its last picture) for longer than this: the face is stale and "
+                                   "fades to rest as a lost face does (repeated frames never teach the "
+                                   "adaptive rest, the depths or the noise floor; 0: never stale)",
+                           min=0.0, max=600000.0)
 
 
 @dataclass(frozen=True)

@@ -89,7 +89,11 @@ class ResultBuilder:
                 arkit = self._karkit.copy()
                 weights = dict(zip(self._map.names, self._kmapped.tolist()))
             else:
-                mapped = self._map.apply(aus)
+                mapped = self._map.apply(last[:_N])
+                if strength != 1.0:     # faded towards the rest after the clip (the kernel's rule)
+                    lin = self._map.linear
+                    rest = np.clip(lin.bias, lin.lo, lin.hi)
+                    mapped = rest + strength * (mapped - rest)
                 arkit = self._nan.copy()
                 arkit[self._map_idx] = mapped
                 weights = dict(zip(self._map.names, mapped.tolist()))

@@ -107,6 +107,8 @@ class Retargeter:
         self._learned = LearnedChannels(o.method, o.learned_channels, o.filters) if o.method != "aus" else None
         self._output = ResultBuilder(o, self._map, self._learned)
         self._causes = InputCauses()          # keeps the previous frame's points
+        self._fresh_t: float | None = None    # media time of the last frame whose points changed
+        self._learn = True                    # the frame may teach the rest, depths, contour
         self._depth: DepthLearner | None = None
         self._turned = 0
         self._face_model: np.ndarray | None = None     # the tracker's own 3D face (depth.with_depth)
@@ -210,9 +212,20 @@ class Retargeter:
             self._neutral.recapture()
             self._contour.reset()
         note, measured = self._validate(lm)
+        stale = False
         if measured:
             assert lm is not None
-            self._check_input(lm, frame)
+            frozen = self._check_input(lm, frame)
+            self._learn = not frozen
+            if not frozen or self._fresh_t is None:
+                self._fresh_t = t
+            elif o.robust.freeze_ms > 0 and (t - self._fresh_t) * 1000.0 > o.robust.freeze_ms:
+                stale, measured = True, False
+                note = (f"frozen input: the same points for {t - self._fresh_t:.1f} s (longer than "
+                        f"robust.freeze_ms = {o.robust.freeze_ms:g}); fading to rest")
+                self._count("frozen_stale")
+        if measured:
+            assert lm is not None
             try:
                 note, vec = self._measure(lm, frame, t)
             except SourceError as err:         # degenerate geometry in this frame
@@ -240,7 +253,9 @@ class Retargeter:
                 self._pose.reset()
             if self._rest.noise is not None:
                 self._rest.noise.reset_pairs()
-            self._causes.reset()
+            if not stale:                     # (a stale face is still compared with its points)
+                self._causes.reset()
+                self._fresh_t = None
         if vec is None and strength <= 0.0:
             if self._guard is not None:
                 self._guard.reset()
@@ -258,10 +273,14 @@ class Retargeter:
             self._count(counter)
         return note, not counter
 
-    def _check_input(self, lm: Landmarks, frame: np.ndarray | None) -> None:
-        """Count what the input looks like (faced process and the status report causes)."""
+    def _check_input(self, lm: Landmarks, frame: np.ndarray | None) -> bool:
+        """Count what the input looks like (faced process and the status report causes);
+        True when the points are the previous frame's again (``frozen_frames``)."""
+        frozen = False
         for cause in self._causes(lm, frame):
             self._count(cause)
+            frozen = frozen or cause == "frozen_frames"
+        return frozen
 
     def _normalised(self, pts: np.ndarray, frame_size: tuple[int, int],
                     tracker_pose: tuple[float, float, float] | None) -> tuple[np.ndarray, tuple, bool]:
@@ -280,16 +299,16 @@ class Retargeter:
             if self._face_model is None:      # dlib's contour; MediaPipe's mesh is not lifted
                 if self._pitch_per_lift is None:
                     self._pitch_per_lift = generic_pitch_per_lift()
-                self._nod = self._contour(pts) * self._pitch_per_lift
+                self._nod = self._contour(pts, self._learn) * self._pitch_per_lift
         elif tracker_pose is not None:
             angles = tuple(float(v) for v in tracker_pose)
         else:
             angles = (0.0, 0.0, 0.0)
-        turned = est is not None and max(abs(est.angles[0]), abs(est.angles[1])) > _DEPTH_FROM_DEG
+        turned = est is not None and self._learn and max(abs(est.angles[0]), abs(est.angles[1])) > _DEPTH_FROM_DEG
         if turned:                                                # one turned frame in 3 is plenty
             self._turned += 1
             turned = self._turned % 3 == 0
-        if est is not None and turned and self._depth is not None and self._depth.add(
+        if est is not None and turned and self._learn and self._depth is not None and self._depth.add(
                 pts, est.r_cam, est.t, est.k, *self._rest.at_rest(self._last)):
             assert self._pose is not None
             self._pose.set_model(self._depth.model, keep_track=True)
@@ -339,9 +358,10 @@ class Retargeter:
             values = self._aus.values(shape, ad.correction(angles) if ad is not None else None)
             if ad is not None:
                 ad.hold(values, angles, near)
-            self._rest.feed(self._aus, angles, self._grid(lm, pts, shape))
+            self._rest.feed(self._aus, angles, self._grid(lm, pts, shape), learn=self._learn)
             if self._guard is not None:
-                values, bad = self._plausible(values, t, lm.extra.get("fit_spread") if lm.extra else None)
+                spread = lm.extra.get("fit_spread") if lm.extra and self._learn else None    # (repeated: not new)
+                values, bad = self._plausible(values, t, spread)
                 note = note or bad
             self._rest.cues = (self._implausible, self._aus.last_measures, values)    # for RestStage.at_rest
         else:

@@ -89,14 +89,16 @@ class RestStage:
         self._since = 10
         return comp
 
-    def feed(self, comp: au.AUComputer, angles: tuple, grid_px: float = 0.0) -> None:
+    def feed(self, comp: au.AUComputer, angles: tuple, grid_px: float = 0.0, learn: bool = True) -> None:
         """Feed the frame's measures to the adaptive rest and the noise floor (``grid_px``:
         the grid the tracker rounded the points to, in the measured shape's units,
-        NoiseFloor.add); refresh both."""
+        NoiseFloor.add); refresh both.  ``learn`` False (a repeated frame: the same points
+        again) keeps the frame out of both: the rest window would take a frozen picture for
+        the person's rest, and the floor would read the pose's settling as the jitter."""
         m = comp.last_measures
-        changed = self.adaptive.add(m, angles) if self.adaptive is not None else False
-        if self.noise is not None:
-            self.noise.add(m, comp._measurer.scale, grid_px)
+        changed = self.adaptive.add(m, angles) if self.adaptive is not None and learn else False
+        if self.noise is not None and learn:    # (a repeated frame's measures still move a little
+            self.noise.add(m, comp._measurer.scale, grid_px)    # with the pose's tracking: no jitter)
         self._since += 1
         if changed or self._since >= 10:
             self._since = 0

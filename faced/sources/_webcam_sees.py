@@ -17,6 +17,7 @@ __all__ = ["CAUSES", "Sees"]
 #: retargeter counters that name a cause of bad input, and how the text says each
 CAUSES: dict[str, str] = {
     "no_face": "", "dark_frames": "dark frames", "frozen_frames": "frozen frames: the same points again",
+    "frozen_stale": "frozen longer than robust.freeze_ms: fading to rest",
     "face_cut": "cut by the frame's edge", "face_at_edge": "at the frame's edge",
     "low_confidence": "low tracker confidence", "several_faces": "",
     "nonfinite": "bad landmarks", "bad_shape": "bad landmarks", "degenerate": "bad landmarks",

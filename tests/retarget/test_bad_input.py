@@ -127,18 +127,65 @@ def test_black_frames_are_counted_as_dark_and_fade(tmp_path: Path, carphone_bgr,
     assert_fades(recs)
 
 
-def test_a_frozen_camera_is_counted_and_comes_to_rest(tmp_path: Path, carphone_bgr) -> None:
-    """One frame repeated for a second (his mouth open, jawOpen ~0.47): counted as frozen
-    (the same points again, once the fit has settled on the repeated image), and the
-    weights come to rest on it (the mouth held as implausible fades; the adaptive rest
-    takes the frozen face for his rest).  The face stays present: a still face is a face."""
-    recs, counts, _ = process(tmp_path, "frozen", carphone_bgr[:GAP_AT] + [carphone_bgr[GAP_AT - 1]] * 30
+def test_a_frozen_camera_holds_then_fades_and_teaches_nothing(tmp_path: Path, carphone_bgr) -> None:
+    """One frame repeated for 3 s (a camera or virtual camera repeating its last picture;
+    his mouth open, jawOpen ~0.47), then the clip goes on.  Counted as frozen (the same
+    points again, once the fit has settled on the repeated image); the face is held for
+    ``robust.freeze_ms`` (2 s), then stale: it fades to rest as a lost face does (counted
+    ``frozen_stale``), never jumping.  After it the weights are those of the clip without the
+    freeze on the same frames: the repeated frames taught the adaptive rest, the noise floor
+    and the depths nothing.  Before, the rest took the frozen face for his rest within a
+    second and the face never went stale: after the freeze the weights differed from the
+    unfrozen run's by 0.06-0.08 on average and up to 0.9 (browDownRight) 0.5-2 s later;
+    now 0.003 and at most 0.17."""
+    n = 90
+    recs, counts, _ = process(tmp_path, "frozen", carphone_bgr[:GAP_AT] + [carphone_bgr[GAP_AT - 1]] * n
                               + carphone_bgr[GAP_AT:])
-    assert counts.get("frozen_frames", 0) >= 25
-    assert all(r["face"] for r in recs[GAP_AT:GAP_AT + 30])
-    start, end = recs[GAP_AT + 1]["weights"], recs[GAP_AT + 29]["weights"]
-    assert start["jawOpen"] > 0.3 and end["jawOpen"] < 0.05
-    assert sum(end.values()) < 0.5 * sum(start.values())
+    ref, _, _ = process(tmp_path, "unfrozen", carphone_bgr)
+    assert counts.get("frozen_frames", 0) >= n - 5 and 20 <= counts.get("frozen_stale", 0) <= 30
+    face = [r["face"] for r in recs[GAP_AT:GAP_AT + n]]
+    assert all(face[:55]) and not any(face[65:]), face
+    assert_fades(recs)
+    names = sorted(ref[0]["weights"])
+    after = np.array([[r["weights"].get(k, 0.0) for k in names] for r in recs[GAP_AT + n + 15:GAP_AT + n + 60]])
+    same = np.array([[r["weights"].get(k, 0.0) for k in names] for r in ref[GAP_AT + 15:GAP_AT + 60]])
+    diff = np.abs(after - same)
+    assert diff.mean() <= 0.01 and diff.max() <= 0.3, (diff.mean(), diff.max(), names[int(diff.max(axis=0).argmax())])
+
+
+def test_repeated_frames_leave_the_rest_and_the_floor_as_they_were(carphone_dlib) -> None:
+    """The same in the pipeline alone, with the stale fade off (``freeze_ms = 0``) and no
+    fit spreads (the mouth hold's timing is its own): 90 repeats of one real frame change
+    nothing that is learned.  Measured: the adaptive rest within 0.0004 template units of
+    the unfrozen run's (24 before), the jitter within 0.0003; every weight within 0.002 of
+    the unfrozen run's from 10 frames after (0.8 before)."""
+    import dataclasses
+
+    from faced.retarget.options import NeutralOptions, RetargetOptions
+    from faced.retarget.pipeline import Retargeter
+    from faced.retarget.types import Landmarks
+
+    o = RetargetOptions(neutral=NeutralOptions(load_at_start=False, save_on_capture=False))
+    o = dataclasses.replace(o, robust=dataclasses.replace(o.robust, freeze_ms=0.0))
+
+    def run(seq: list) -> tuple[np.ndarray, Retargeter]:
+        rt, out = Retargeter(o), []
+        for k, lm in enumerate(seq):
+            t = k / 30
+            lm = None if lm is None else Landmarks(lm.points, lm.confidence, lm.frame_size, t,
+                                                   extra={"grid_px": lm.extra["grid_px"]})
+            out.append(rt.update(lm, t).weights)
+        names = sorted(out[0])
+        return np.array([[w.get(k, 0.0) for k in names] for w in out]), rt
+
+    n = 90
+    a, ra = run(carphone_dlib)
+    b, rb = run(carphone_dlib[:GAP_AT] + [carphone_dlib[GAP_AT - 1]] * n + carphone_dlib[GAP_AT:])
+    assert rb.counters["frozen_frames"] == n
+    assert ra._rest.adaptive is not None and rb._rest.adaptive is not None and ra._rest.noise is not None
+    assert np.abs(ra._rest.adaptive.rest - rb._rest.adaptive.rest).max() <= 0.01
+    assert np.abs(ra._rest.noise.sigma - rb._rest.noise.sigma).max() <= 0.01
+    assert np.abs(b[GAP_AT + n + 10:] - a[GAP_AT + 10:]).max() <= 0.02
 
 
 def test_a_face_cut_by_the_frames_edge_fades_instead_of_reading_garbage(tmp_path: Path, carphone_bgr) -> None:

@@ -252,3 +252,25 @@ def test_an_argument_block_takes_only_contiguous_arrays() -> None:
     assert block.ints[1] == 7 and block.ints[0] == a.ctypes.data and block.ints[2] == a.ctypes.data + 32
     with pytest.raises(ValueError, match="C-contiguous"):
         _kernel.Block(a[:, 1])
+
+
+@pytest.mark.parametrize("kernel", [True, False])
+def test_a_saturated_weight_fades_linearly_from_its_clip(kernel) -> None:
+    """browInnerUp is half the inner brows' raise and half each outer brow's (the default
+    mapping): with AU1, AU2L and AU2R at 1 the sum is 1.5, published as 1.  Fading (a lost or stale face), the weight is
+    that 1 times the strength, towards the rest (the clipped bias), on both paths; before,
+    the strength scaled the AUs before the clip, so the weight stayed at 1 for the first
+    third of the fade and then fell faster than the fade (0.16 a frame at 30 fps against
+    0.11)."""
+    from faced.retarget import action_units as au
+    from faced.retarget.mapping import default_mapping
+    from faced.retarget.output import ResultBuilder
+    m = default_mapping().compile()
+    b = ResultBuilder(RetargetOptions(), m, None, kernel=kernel)
+    assert b.kernel == (kernel and _kernel.kernels() is not None)
+    last = np.zeros(au.N_AUS + 3)
+    last[[au.AU_INDEX["AU1"], au.AU_INDEX["AU2L"], au.AU_INDEX["AU2R"]]] = 1.0
+    row = m.linear.matrix[m.names.index("browInnerUp")]
+    assert row @ last[:au.N_AUS] > 1.2
+    for s in (1.0, 0.7, 0.3, 0.0):
+        assert b(last, None, s, 1.0, True, True, "").weights["browInnerUp"] == pytest.approx(s, abs=1e-12)

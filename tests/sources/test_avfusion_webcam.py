@@ -38,10 +38,11 @@ def occluded_replay(path, frames=150, occluded=range(60, 100)):
     crossed = pts.copy()
     msn = float(np.linalg.norm(pts[33] - pts[62]))
     crossed[[61, 62, 63], 1] = pts[[65, 66, 67], 1].mean() + 0.4 * msn
-    with open(path, "w") as f:
+    rng = np.random.default_rng(3)      # a tracker's sub-pixel jitter: never the same points twice
+    with open(path, "w") as f:           # (repeated points are a frozen camera: robust.freeze_ms)
         f.write(json.dumps({"format": "faced-landmarks", "version": 1}) + "\n")
         for i in range(frames):
-            p = crossed if i in occluded else pts
+            p = (crossed if i in occluded else pts) + rng.normal(0.0, 0.3, pts.shape)
             f.write(json.dumps({"i": i, "t": i / 30, "points": p.tolist(), "confidence": 1.0}) + "\n")
     return path
 
