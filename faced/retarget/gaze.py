@@ -12,7 +12,9 @@ vector from the subject's-right corner to the subject's-left corner, v = u turne
 degrees toward the image's down; the iris offset (h, v) is measured along u and v in
 units of half the corner distance.  The offsets of the neutral capture (the user
 looking at the camera) are subtracted, then yaw = h * yaw_range and pitch = -v *
-pitch_range (clamped to +-90).
+pitch_range (clamped to +-90).  With the adaptive neutral the rest offsets are
+:class:`GazeRest`'s: the median of the open-eyed frames' offsets over a long window (where
+the eyes look most of the time), not the first frames' (a start looking down is not rest).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import numpy as np
 
 from faced.retarget.options import GazeOptions
 
-__all__ = ["LOOK_NAMES", "eye_axes", "iris_offsets", "look_weights", "PupilFinder", "GazeEstimator"]
+__all__ = ["LOOK_NAMES", "eye_axes", "iris_offsets", "look_weights", "PupilFinder", "GazeEstimator", "GazeRest"]
 
 #: Per eye (rows [left, right]): the corner on the subject's right side, the corner on the
 #: subject's left side, and the six contour points.
@@ -188,3 +190,39 @@ class GazeEstimator:
         ky, kp = self.options.yaw_range, self.options.pitch_range
         return [min(max(v, -90.0), 90.0) for v in
                 ((hl - nhl) * ky, -(vl - nvl) * kp, (hr - nhr) * ky, -(vr - nvr) * kp)]
+
+
+class GazeRest:
+    """The adaptive neutral's gaze: where the eyes look most of the time.
+
+    ``add(offsets)`` takes one open-eyed face frame's offsets [(h, v) left, (h, v) right];
+    ``neutral`` is the (2, 2) median of the samples kept (None before ``start`` of them).
+    The window is the action units' adaptive rest's (baseline.AdaptiveRest): ``window``
+    samples, every frame until a quarter of it is in, then one frame in ``every``; the
+    median is refreshed every ``refresh`` samples (and on the ``start``-th).
+    """
+
+    def __init__(self, window: int = 600, every: int = 3, refresh: int = 10, start: int = 10) -> None:
+        self._win = np.empty((window, 4))
+        self._every, self._refresh, self._start = every, refresh, start
+        self._n = self._next = self._seen = self._since = 0
+        self.neutral: np.ndarray | None = None
+
+    def reset(self) -> None:
+        self._n = self._next = self._seen = self._since = 0
+        self.neutral = None
+
+    def add(self, offsets: list[tuple[float, float]]) -> None:
+        self._seen += 1
+        size = len(self._win)
+        if self._n >= size // 4 and self._seen % self._every:
+            return
+        (hl, vl), (hr, vr) = offsets
+        row = self._win[self._next]
+        row[0], row[1], row[2], row[3] = hl, vl, hr, vr
+        self._next = (self._next + 1) % size
+        self._n = min(self._n + 1, size)
+        self._since += 1
+        if self._n >= self._start and (self.neutral is None or self._since >= self._refresh):
+            self._since = 0
+            self.neutral = np.median(self._win[:self._n], axis=0).reshape(2, 2)

@@ -31,7 +31,7 @@ from faced import channels
 from faced.errors import DeviceError, SourceError
 from faced.retarget import action_units as au
 from faced.retarget.filters import OneEuro, Presence, SmallOneEuro
-from faced.retarget.gaze import GazeEstimator
+from faced.retarget.gaze import GazeEstimator, GazeRest
 from faced.retarget.pose_window import FAMILIAR
 from faced.retarget.checks import InputCauses, is_dark, mirror_landmarks, validate
 from faced.retarget.contour import ContourSmile, generic_pitch_per_lift
@@ -99,6 +99,7 @@ class Retargeter:
         self._gaze_filter = SmallOneEuro(4, g.min_cutoff, g.beta, g.d_cutoff)
         self._last_gaze = np.full(4, np.nan)
         self._gaze_in: list[float] | None = None
+        self._gaze_rest = GazeRest()          # the adaptive neutral's gaze (gaze.py)
         self._calibrate_requested = False
         self._rest = RestStage(o)         # warm-up, adaptive rest, noise floor
         r = o.robust
@@ -360,10 +361,17 @@ class Retargeter:
         self._gaze_in = None
         if offsets is not None and self._gaze is not None:
             ref = self._neutral.gaze if self._aus is not None else np.zeros((2, 2))
+            rest = self._gaze_rest
+            if self._rest.adaptive is not None and rest.neutral is not None:    # where they look most
+                ref = rest.neutral
             g = self._gaze.angles(offsets, ref)
+            open_eyes = True
             for e, idx in enumerate(_BLINK):        # pupil hidden by the lid: keep the last
                 if values[idx] > o.gaze.blink_hold:
                     g[2 * e] = g[2 * e + 1] = math.nan
+                    open_eyes = False
+            if open_eyes and self._rest.mode:
+                rest.add(offsets)
             self._gaze_in = g
         return note, vec
 
