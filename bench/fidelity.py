@@ -20,7 +20,7 @@ and lag (bench/fidelity_tune.py, docs/fidelity.md rounds 14, 15; ``--tune-head``
 ``--smile-snr``: candidate smile measures' slope against MediaPipe's smile over their jitter
 (bench/fidelity_smile.py, docs/fidelity.md round 18).
 ``--gaze``: eyeLook* against MediaPipe's (bench/fidelity_gaze.py, docs/fidelity.md round 22;
-with ``--channels`` per channel).
+with ``--channels`` per channel; ``--gaze --tune-filters``: the gaze's One Euro by round 14's rule).
 """
 
 from __future__ import annotations
@@ -234,6 +234,10 @@ def main(argv: list[str] | None = None) -> None:
     if "--gaze" in argv:
         from bench.fidelity_gaze import main as gaze
         print(f"\ngaze: eyeLook* against MediaPipe's, from {SKIP_S:g} s in (docs/fidelity.md, round 22)")
+        if "--tune-filters" in argv:
+            from bench.fidelity_gaze import tune_gaze
+            print(f"\n  chosen: {tune_gaze(clips)}")
+            return
         gaze(clips, verbose)
         return
     if "--tune-filters" in argv or "--tune-head" in argv:

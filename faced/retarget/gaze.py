@@ -15,6 +15,8 @@ looking at the camera) are subtracted, then yaw = h * yaw_range and pitch = -v *
 pitch_range (clamped to +-90).  With the adaptive neutral the rest offsets are
 :class:`GazeRest`'s: the median of the open-eyed frames' offsets over a long window (where
 the eyes look most of the time), not the first frames' (a start looking down is not rest).
+:class:`GazeJitter` measures each offset's jitter (the action units' noise-floor rule) for
+a dead zone of ``k`` jitter sds taken off each offset's distance from the rest.
 """
 
 from __future__ import annotations
@@ -25,7 +27,8 @@ import numpy as np
 
 from faced.retarget.options import GazeOptions
 
-__all__ = ["LOOK_NAMES", "eye_axes", "iris_offsets", "look_weights", "PupilFinder", "GazeEstimator", "GazeRest"]
+__all__ = ["LOOK_NAMES", "eye_axes", "iris_offsets", "look_weights", "PupilFinder", "GazeEstimator", "GazeJitter",
+           "GazeRest"]
 
 #: Per eye (rows [left, right]): the corner on the subject's right side, the corner on the
 #: subject's left side, and the six contour points.
@@ -168,10 +171,12 @@ class GazeEstimator:
     def __init__(self, options: GazeOptions) -> None:
         self.options = options
         self._finder: PupilFinder | None = None
+        self.found = False          # the last offsets came from pupils found in the frame
 
     def offsets(self, points: np.ndarray, iris: np.ndarray | None,
                 frame: np.ndarray | None) -> list[tuple[float, float]] | None:
         method = self.options.method
+        self.found = False
         if iris is not None and method in ("auto", "iris"):
             if not (isinstance(iris, np.ndarray) and iris.shape == (2, 2)):
                 iris = np.asarray(iris, dtype=float).reshape(2, 2)
@@ -179,17 +184,22 @@ class GazeEstimator:
             if self._finder is None:
                 self._finder = PupilFinder()
             iris = self._finder.find(frame, points)
+            self.found = True
         else:
             return None
         return _offsets_fast(points, iris)
 
-    def angles(self, offsets: np.ndarray | list[tuple[float, float]], neutral: np.ndarray) -> list[float]:
-        """[yaw_L, pitch_L, yaw_R, pitch_R] degrees, clamped to +-90."""
+    def angles(self, offsets: np.ndarray | list[tuple[float, float]], neutral: np.ndarray,
+               dead_zone: list[float] | None = None) -> list[float]:
+        """[yaw_L, pitch_L, yaw_R, pitch_R] degrees, clamped to +-90; ``dead_zone``: per
+        offset [h_L, v_L, h_R, v_R], taken off each offset's distance from the neutral."""
         (hl, vl), (hr, vr) = offsets if isinstance(offsets, list) else offsets.tolist()
         (nhl, nvl), (nhr, nvr) = neutral.tolist()
+        d = [hl - nhl, vl - nvl, hr - nhr, vr - nvr]
+        if dead_zone is not None:
+            d = [x - z if x > z else x + z if x < -z else 0.0 for x, z in zip(d, dead_zone)]
         ky, kp = self.options.yaw_range, self.options.pitch_range
-        return [min(max(v, -90.0), 90.0) for v in
-                ((hl - nhl) * ky, -(vl - nvl) * kp, (hr - nhr) * ky, -(vr - nvr) * kp)]
+        return [min(max(v, -90.0), 90.0) for v in (d[0] * ky, -d[1] * kp, d[2] * ky, -d[3] * kp)]
 
 
 class GazeRest:
@@ -226,3 +236,53 @@ class GazeRest:
         if self._n >= self._start and (self.neutral is None or self._since >= self._refresh):
             self._since = 0
             self.neutral = np.median(self._win[:self._n], axis=0).reshape(2, 2)
+
+
+_MAD = 1.4826 / math.sqrt(2.0)          # sigma of the jitter per median |frame difference|
+
+
+class GazeJitter:
+    """The offsets' noise floor, by the action units' rule (noise.NoiseFloor): per offset
+    [h_L, v_L, h_R, v_R], sigma = 1.4826 median |o(t) - o(t-1)| / sqrt 2 over the last
+    ``window`` pairs of consecutive open-eyed frames (a frozen frame is skipped; a change
+    beyond 6 typical changes counts as typical: that is motion, a saccade); ``dead_zone``
+    ``dead_zone(k)`` is ``k`` sigma per offset (None until ``min_samples`` pairs); sigma is
+    refreshed every ``refresh`` pairs.  ``reset_pairs()``: the next frame does not follow
+    the last one."""
+
+    def __init__(self, window: int = 300, min_samples: int = 15, refresh: int = 30) -> None:
+        self._diff = np.empty((window, 4))
+        self._min, self._refresh = min_samples, refresh
+        self._n = self._next = self._since = 0
+        self._prev: list[float] | None = None
+        self._cap = [math.inf] * 4
+        self._typical = [0.0] * 4
+        self.sigma: list[float] | None = None
+
+    def dead_zone(self, k: float) -> list[float] | None:
+        return None if self.sigma is None else [k * v for v in self.sigma]
+
+    def reset_pairs(self) -> None:
+        self._prev = None
+
+    def add(self, offsets: list[tuple[float, float]]) -> None:
+        (hl, vl), (hr, vr) = offsets
+        cur = [hl, vl, hr, vr]
+        prev, self._prev = self._prev, cur
+        if prev is None:
+            return
+        d = [abs(a - b) for a, b in zip(cur, prev)]
+        if not any(d):                   # a frozen frame measures no jitter
+            return
+        row = self._diff[self._next]
+        for i in range(4):
+            row[i] = self._typical[i] if d[i] > self._cap[i] else d[i]
+        self._next = (self._next + 1) % len(self._diff)
+        self._n = min(self._n + 1, len(self._diff))
+        self._since += 1
+        if self._n >= self._min and (self.sigma is None or self._since >= self._refresh):
+            self._since = 0
+            med = np.median(self._diff[:self._n], axis=0).tolist()
+            self._typical = med
+            self._cap = [6.0 * m for m in med]
+            self.sigma = [_MAD * m for m in med]

@@ -122,6 +122,9 @@ class GazeOptions:
     pitch_range: float = opt(20.0, "eye pitch (degrees) at an iris at the lid", min=1.0, max=90.0)
     look_max: float = opt(25.0, "angle (degrees) mapped to eyeLook* weight 1", min=1.0, max=90.0)
     blink_hold: float = opt(0.6, "AU43 above this: keep the last gaze (pupil hidden)", min=0.0, max=1.0)
+    noise_floor: float = opt(2.0, "pupils found in the frame: dead zone per offset in standard deviations "
+                                  "of its measured jitter (0: off; docs/fidelity.md round 22)", min=0.0, max=20.0)
+    iris_noise_floor: float = opt(0.0, "the same for the tracker's irises (MediaPipe's)", min=0.0, max=20.0)
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,7 @@ from faced import channels
 from faced.errors import DeviceError, SourceError
 from faced.retarget import action_units as au
 from faced.retarget.filters import OneEuro, Presence, SmallOneEuro
-from faced.retarget.gaze import GazeEstimator, GazeRest
+from faced.retarget.gaze import GazeEstimator, GazeJitter, GazeRest
 from faced.retarget.pose_window import FAMILIAR
 from faced.retarget.checks import InputCauses, is_dark, mirror_landmarks, validate
 from faced.retarget.contour import ContourSmile, generic_pitch_per_lift
@@ -100,6 +100,8 @@ class Retargeter:
         self._last_gaze = np.full(4, np.nan)
         self._gaze_in: list[float] | None = None
         self._gaze_rest = GazeRest()          # the adaptive neutral's gaze (gaze.py)
+        g_o = o.gaze
+        self._gaze_jitter = GazeJitter() if max(g_o.noise_floor, g_o.iris_noise_floor) > 0 else None
         self._calibrate_requested = False
         self._rest = RestStage(o)         # warm-up, adaptive rest, noise floor
         r = o.robust
@@ -241,6 +243,8 @@ class Retargeter:
                 self._pose.reset()
             if self._rest.noise is not None:
                 self._rest.noise.reset_pairs()
+            if self._gaze_jitter is not None:
+                self._gaze_jitter.reset_pairs()
             self._causes.reset()
         if vec is None and strength <= 0.0:
             if self._guard is not None:
@@ -364,7 +368,9 @@ class Retargeter:
             rest = self._gaze_rest
             if self._rest.adaptive is not None and rest.neutral is not None:    # where they look most
                 ref = rest.neutral
-            g = self._gaze.angles(offsets, ref)
+            jit = self._gaze_jitter
+            k = o.gaze.noise_floor if self._gaze.found else o.gaze.iris_noise_floor
+            g = self._gaze.angles(offsets, ref, jit.dead_zone(k) if jit is not None and k > 0 else None)
             open_eyes = True
             for e, idx in enumerate(_BLINK):        # pupil hidden by the lid: keep the last
                 if values[idx] > o.gaze.blink_hold:
@@ -372,7 +378,14 @@ class Retargeter:
                     open_eyes = False
             if open_eyes and self._rest.mode:
                 rest.add(offsets)
+            if jit is not None:                      # the source's jitter, when it has a dead zone
+                if open_eyes and k > 0:
+                    jit.add(offsets)
+                else:
+                    jit.reset_pairs()
             self._gaze_in = g
+        elif self._gaze_jitter is not None:
+            self._gaze_jitter.reset_pairs()
         return note, vec
 
     @staticmethod

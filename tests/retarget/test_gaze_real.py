@@ -1,12 +1,13 @@
-"""The adaptive neutral's gaze (GazeRest): where the eyes look most of the time, not the
-first frames' look (docs/fidelity.md round 22)."""
+"""The gaze on real faces (docs/fidelity.md round 22): the adaptive neutral's gaze
+(GazeRest: where the eyes look most of the time, not the first frames' look) and the
+pupils' noise floor (GazeJitter: a dead zone of k measured jitter sds)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from faced.retarget.gaze import GazeRest
+from faced.retarget.gaze import GazeJitter, GazeRest
 from faced.retarget.options import NeutralOptions, RetargetOptions
 from faced.retarget.pipeline import Retargeter
 
@@ -26,6 +27,60 @@ def test_rest_is_the_median_of_the_window_once_started() -> None:
     assert np.allclose(rest.neutral, [[0.0, -0.2], [0.1, -0.2]])
     rest.reset()
     assert rest.neutral is None
+
+
+def test_jitter_is_the_robust_sd_of_the_frame_changes() -> None:
+    rng = np.random.default_rng(5)
+    jit = GazeJitter(window=300, min_samples=15, refresh=10)
+    sd = np.array([0.02, 0.01, 0.04, 0.03])
+    base = np.zeros(4)
+    for i in range(400):
+        if i % 50 == 49:                 # a saccade: a change far beyond the jitter is motion
+            base = base + 0.5
+        o = base + rng.normal(0, sd)
+        jit.add([(o[0], o[1]), (o[2], o[3])])
+        if i % 7 == 0:                   # a frozen frame (the same offsets again) measures nothing
+            jit.add([(o[0], o[1]), (o[2], o[3])])
+    assert jit.sigma is not None
+    assert np.allclose(jit.sigma, sd, rtol=0.15), jit.sigma
+    dz = jit.dead_zone(2.0)
+    assert dz is not None and np.allclose(dz, 2.0 * np.array(jit.sigma))
+    fresh = GazeJitter(min_samples=15)
+    fresh.add([(0.0, 0.0), (0.0, 0.0)])
+    fresh.reset_pairs()
+    assert fresh.dead_zone(2.0) is None
+
+
+@pytest.mark.parametrize("seed", range(1, 9))
+def test_a_still_real_face_at_176x144_keeps_its_eyes_still(carphone, seed) -> None:
+    """carphone's first frame (176x144, his eyes 9 px wide) with fresh sensor noise (sigma 3
+    grey levels) each frame, tracked by dlib, the pupils found in each frame as live: after
+    1 s every eyeLook* stays <= 0.1 (issue 9's still face), for any draw of the noise
+    (0.16-0.21 on seeds 1-8 before the pupils' dead zone, round 22)."""
+    import cv2
+
+    from faced.devices import trackers
+    cap = cv2.VideoCapture(str(carphone))
+    ok, frame = cap.read()
+    cap.release()
+    assert ok and frame.shape[:2] == (144, 176)
+    rng = np.random.default_rng(seed)
+    tracker = trackers.create("dlib")
+    rt = Retargeter(_options())
+    worst, shown = 0.0, 0
+    try:
+        for i in range(120):
+            noisy = np.clip(frame + rng.normal(0, 3.0, frame.shape), 0, 255).astype(np.uint8)
+            lm = tracker.track(noisy, i / 30)
+            assert lm is not None and lm.iris is None        # the pupils come from the frame
+            res = rt.update(lm, i / 30, frame=noisy)
+            if i >= 30 and res.gaze is not None:
+                shown += 1
+                worst = max(worst, max(v for k, v in res.weights.items() if k.startswith("eyeLook")))
+    finally:
+        tracker.close()
+    assert shown >= 80
+    assert worst <= 0.1, worst
 
 
 def _options() -> RetargetOptions:
