@@ -68,12 +68,13 @@ _POSE_PAIRS = (("AU12L", "AU12R"), ("AU14L", "AU14R"), ("AU15L", "AU15R"), ("AU3
                ("AU43L", "AU43R"), ("AU5L", "AU5R"), ("AU4L", "AU4R"), ("AU2L", "AU2R"))
 _POSE_LEFT = np.array([au.AU_INDEX[a] for a, _ in _POSE_PAIRS])
 _POSE_RIGHT = np.array([au.AU_INDEX[b] for _, b in _POSE_PAIRS])
-#: the two-sided reads a head turn or pitch leaks into (the brows' distance to the eyes, the
-#: nose-chin distance with the chin's depth) are held whole, by a familiarity that needs
-#: this many samples: browDown 0.13 looking down 20 degrees, mouthClose 0.13 at a 35 degree
-#: turn, the first time, on a neutral face (tests/retarget/test_fidelity.py)
+#: the two-sided reads a head turn or pitch leaks into (the brows' distance to the eyes, the nose-chin distance
+#: with the chin's depth) are held whole, by a familiarity that needs this many samples (browDown 0.13 looking down
+#: 20 degrees, mouthClose 0.13 at a 35 degree turn, the first time, on a neutral face) and by _UNLEARNED over
+#: AdaptiveRest.unlearned when longer: the count alone let a pose sweep go at yaw -35 with 0.86 unlearned (round 21)
 _WHOLE = np.array([au.AU_INDEX[k] for k in ("AU4L", "AU4R", "AU26")])
-_FAMILIAR_WHOLE = 20.0
+_FAMILIAR_WHOLE, _UNLEARNED = 20.0, 0.6
+_DEG, _NO_ROLL = float(pose_features((1.0, 0.0, 0.0))[0]), np.array(FEATURES) != "roll"   # one degree; the roll out
 _LIDS = np.array([au.AU_INDEX[k] for k in ("AU43L", "AU43R", "AU5L", "AU5R")])
 #: the lids' absolute cue: an open lid's aperture (the mean of the two upper-lower lid point
 #: distances) over the eye's width (its corners, rigid points of the person's template) is
@@ -207,6 +208,7 @@ class AdaptiveRest:
         #: (k, jaw mean, s): the chin measure less k x (jaw - jaw mean), both smile states
         #: plus s x min(jaw - jaw mean, 0) (:data:`SMILE_JAW`), see _update
         self.crosstalk = (0.0, 0.0, 0.0)
+        self._unlearned = (np.diag(_NO_ROLL * 1.0), (0.0,) * len(FEATURES))     # _update, unlearned
 
     @property
     def samples(self) -> int:
@@ -228,6 +230,11 @@ class AdaptiveRest:
         turn adds to the one-sided AUs is held down by this factor (:meth:`hold`)."""
         return min(self.near(angles) / enough, 1.0)
 
+    def unlearned(self, angles: tuple[float, float, float]) -> float:
+        """What the ridge lacks here of a unit leak (hold): |x - (S + ridge I)^-1 S x|, x centred, roll at 0."""
+        r = self._unlearned[0] @ (pose_features(angles) - np.array(self._unlearned[1]))
+        return float(r @ r) ** 0.5
+
     def near(self, angles: tuple[float, float, float]) -> int:
         """The window samples within a few whole degrees of this yaw and pitch (PoseCounts.near)."""
         return self._counts.near(angles)
@@ -237,17 +244,15 @@ class AdaptiveRest:
         return min(self._counts.roll_near(roll) / FAMILIAR, 1.0)
 
     def hold(self, values: np.ndarray, angles: tuple[float, float, float], near: int | None = None) -> np.ndarray:
-        """``values`` (N_AUS,), in place: for each left/right pair a head turn contaminates
-        (smile AU12, AU14, frown AU15, jaw sideways AU30, mouth sideways MSL/MSR, lids
-        AU43/AU5, brows AU4/AU2) the part one side has beyond the other, scaled by
-        :meth:`familiarity`.  A two-sided smile or blink stays; a one-sided one at a head
-        pose not seen before waits for the leakage to be learned.  The lids (AU43, AU5, both
-        sides) are also scaled by :meth:`roll_familiarity`: dlib's lid points at a head
-        tilt not seen yet read a two-sided blink (docs/fidelity.md, round 3).  The brow
-        lowerer AU4 and the jaw drop AU26 are scaled whole by the familiarity at
-        ``_FAMILIAR_WHOLE`` samples: a real frown at a new head pose waits for about 20
-        window samples (~0.7 s while the window fills, ~2 s later).  ``near``: :meth:`near`
-        of these angles, when the caller has it already."""
+        """``values`` (N_AUS,), in place: for each left/right pair a head turn contaminates (smile AU12, AU14,
+        frown AU15, jaw sideways AU30, mouth sideways MSL/MSR, lids AU43/AU5, brows AU4/AU2) the part one side
+        has beyond the other, scaled by :meth:`familiarity`: a two-sided smile or blink stays, a one-sided one at
+        a head pose not seen before waits for the leakage to be learned.  The lids (AU43, AU5) are also scaled
+        by :meth:`roll_familiarity` (dlib's lids at a new tilt read a blink, round 3).  The brow lowerer AU4 and
+        the jaw drop AU26 are scaled whole by the familiarity at _FAMILIAR_WHOLE samples and by _UNLEARNED over
+        :meth:`unlearned` when longer: a real frown at a new pose waits ~20 window samples (~0.7 s while the
+        window fills, ~2 s later), past a ~30 degree turn at ~0.7-0.8 of itself until the ridge has learned the
+        pose (docs/fidelity.md, round 21).  ``near``: :meth:`near` of these angles, if the caller has it."""
         near = self.near(angles) if near is None else near
         f = min(near / FAMILIAR, 1.0)
         fr = self.roll_familiarity(angles[2])
@@ -258,8 +263,12 @@ class AdaptiveRest:
             values[_POSE_RIGHT] = both + (right - both) * f
             if fr < 1.0:
                 values[_LIDS] *= fr
-        if near < _FAMILIAR_WHOLE:
-            values[_WHOLE] *= near / _FAMILIAR_WHOLE
+        f = min(near / _FAMILIAR_WHOLE, 1.0)
+        y, p, m = angles[0] * _DEG, angles[1] * _DEG, self._unlearned[1]       # |x| bounds unlearned: past it only
+        if (y - m[0]) ** 2 + (p - m[1]) ** 2 + (y * y - m[3]) ** 2 + (p * p - m[4]) ** 2 > _UNLEARNED ** 2:
+            f = min(f, _UNLEARNED / self.unlearned(angles))
+        if f < 1.0:
+            values[_WHOLE] *= f
         return values
 
     def add(self, m: np.ndarray, angles: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> bool:
@@ -292,7 +301,9 @@ class AdaptiveRest:
             x = pose_features_many(self._pose[:n])
             xc = x - x.mean(axis=0)
             yc = win - win.mean(axis=0)
-            self.coef = np.linalg.solve(xc.T @ xc + self._ridge * np.eye(x.shape[1]), xc.T @ yc)
+            a = xc.T @ xc + self._ridge * np.eye(x.shape[1])
+            self.coef = np.linalg.solve(a, xc.T @ yc)
+            self._unlearned = (self._ridge * np.linalg.inv(a) * _NO_ROLL, tuple(x.mean(axis=0).tolist()))
             win = win - (x @ self.coef)
         if n >= 30:
             # the chin's sideways offset less what the jaw drop itself moves it (the chin's

@@ -10,10 +10,12 @@ smile, and the smile's rest stays at the prior (round 5, docs/fidelity.md)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from faced.retarget import action_units as au
 from faced.retarget.baseline import AdaptiveRest, prior_shape, template_from, unsmiled
 from faced.retarget.measures import MEASURE_INDEX, Measurer, as_complex
+from faced.retarget.pose_window import pose_features, pose_features_many
 
 from .conftest import down, fapu, left
 
@@ -196,3 +198,61 @@ def test_a_smiling_start_holds_the_smile_rest_at_the_prior_for_at_most_20_s(face
             held.append(float(np.abs(smile_rest(rest)).max()))
     assert max(held) < 0.01, max(held)
     assert (smile_rest(rest) > 0.1).all(), smile_rest(rest)
+
+
+def ridge_unlearned(poses: list, angles: tuple, ridge: float = 60.0) -> float:
+    """What a ridge regression on ``poses``' features leaves of a leak along ``angles``' own, worked
+    out here by least squares on the augmented rows [Xc; sqrt(ridge) I] B = [Xc; 0] (the centred
+    features regressed on themselves): the length of x - B^T x, x the pose's centred features but its roll."""
+    x = pose_features_many(np.asarray(poses, dtype=float))
+    xc = x - x.mean(axis=0)
+    k = x.shape[1]
+    b, *_ = np.linalg.lstsq(np.vstack([xc, np.sqrt(ridge) * np.eye(k)]), np.vstack([xc, np.zeros((k, k))]),
+                            rcond=None)
+    v = pose_features(angles) - x.mean(axis=0)
+    v[2] = 0.0                                               # the roll at the window's mean
+    return float(np.linalg.norm(v - b.T @ v))
+
+
+def test_the_whole_hold_waits_for_what_the_ridge_has_learned(face) -> None:
+    """browDown (AU4) and the jaw drop (AU26) are held whole at a head pose the window does not
+    know: by the count of samples near it (20) and, once that is reached, by 0.6 over what the
+    rest's ridge (60) still lacks of a leak at that pose (``unlearned``, pose-feature units of 30
+    degrees).  300 frontal samples, then yaw -35: at 25 samples there the count alone would let go,
+    but the ridge still lacks 0.74 of the pose's 1.65 and the jaw drop is held at 0.6 / 0.74 of
+    itself (round 19's seed 3 let go at this point: mouthClose 0.102, docs/fidelity.md round 21);
+    once the turn to both sides is familiar (another 60 samples at -35 and 60 at +35: 0.31 lacking)
+    nothing is held, and the frontal pose never is.  ``unlearned`` is checked against the ridge
+    worked out here by plain least squares."""
+    rng = np.random.default_rng(5)
+    tpl = template_from([as_complex(face)] * 3)
+    rest = AdaptiveRest(tpl.shape, np.array([s.d_max for s in au.AU_TABLE]), every=1, refresh=1)
+    m = Measurer(tpl.shape).measure(as_complex(tpl.shape))
+    poses: list = []
+
+    def feed(angles: tuple, n: int) -> None:
+        for _ in range(n):
+            a = tuple(np.asarray(angles) + rng.normal(0, 0.5, 3))
+            rest.add(m + rng.normal(0, 0.02, m.shape), a)
+            poses.append(a)
+
+    def held(angles: tuple) -> np.ndarray:
+        values = np.full(len(au.AU_TABLE), 0.5)
+        return rest.hold(values, angles)[[au.AU_INDEX[k] for k in ("AU4L", "AU4R", "AU26")]]
+
+    turned = (-35.0, 0.0, 0.0)
+    assert rest.unlearned(turned) == pytest.approx(np.linalg.norm(pose_features(turned)))    # nothing learned
+    feed((0, 0, 0), 300)
+    feed(turned, 25)
+    u = rest.unlearned(turned)
+    assert u == pytest.approx(ridge_unlearned(poses, turned), rel=1e-9)
+    assert rest.near(turned) >= 20 and 0.7 < u < 0.8, (rest.near(turned), u)
+    assert held(turned) == pytest.approx(0.5 * 0.6 / u)
+    assert held((0, 0, 0)) == pytest.approx(0.5)
+    for _ in range(4):
+        feed((35, 0, 0), 15)
+        feed(turned, 15)
+    u = rest.unlearned(turned)
+    assert u == pytest.approx(ridge_unlearned(poses, turned), rel=1e-9)
+    assert u < 0.35, u
+    assert held(turned) == pytest.approx(0.5) and held((35, 0, 0)) == pytest.approx(0.5)

@@ -99,18 +99,19 @@ def pose_sweep(face: np.ndarray, rt: Retargeter, seed: int = 5) -> Iterator[tupl
                 t += 1 / RATE
 
 
-def test_a_turned_neutral_face_stays_neutral(mediapipe_face) -> None:
+@pytest.mark.parametrize("seed", range(1, 7))
+def test_a_turned_neutral_face_stays_neutral(mediapipe_face, seed) -> None:
     """The MediaPipe canonical face, neutral, 0.3 px tracker jitter: 3 s frontal (the
     adaptive neutral, no calibration), then each pose reached over 1 s and held for 1 s,
-    twice.  Both sweeps meet issue 9's target, every channel <= 0.1 while a pose is held
-    (measured on this draw, seed 5: first sweep 0.058, second 0.076, mouthClose at a 35
-    degree turn; over seeds 1-16 the second reads 0.073-0.102, seed 3 over the limit:
-    docs/fidelity.md round 19).  On the
+    twice.  Both sweeps meet issue 9's target, every channel <= 0.1 while a pose is held, on
+    any noise draw: seeds 1-6 (over seeds 1-16 the first sweep reads 0.050-0.059, the second
+    0.059-0.072, mostly mouthClose at a 35 degree turn; seed 3 read 0.102 on the second before the
+    whole-AU hold waited for the ridge's correction too: docs/fidelity.md rounds 19, 21).  On the
     first sweep nothing is learned about this head yet: browDown and the jaw drop are held
     at a head pose the rest window has not seen (looking down 20 degrees read browDown
     0.13, a 35 degree turn mouthClose 0.13 before; docs/fidelity.md)."""
     worst: list[dict[tuple, tuple[str, float]]] = [{}, {}]
-    for sweep, target, k, res in pose_sweep(mediapipe_face, Retargeter(default_options())):
+    for sweep, target, k, res in pose_sweep(mediapipe_face, Retargeter(default_options()), seed):
         name = max(res.weights, key=res.weights.get)
         if k >= 30 and res.weights[name] > worst[sweep].get(target, ("", -1.0))[1]:
             worst[sweep][target] = (name, res.weights[name])
@@ -601,17 +602,21 @@ def test_a_smile_at_a_new_head_pose_still_reads(mediapipe_face, geo) -> None:
     assert np.mean([min(b) for b in both]) >= 0.15, both
 
 
-def test_a_frown_at_a_new_head_pose_reads_once_the_pose_is_familiar(mediapipe_face, geo) -> None:
+@pytest.mark.parametrize(("yaw", "reads"), [(25.0, 0.4), (35.0, 0.3)])
+def test_a_frown_at_a_new_head_pose_reads_once_the_pose_is_familiar(mediapipe_face, geo, yaw, reads) -> None:
     """browDown is held whole at a head pose the rest window has not seen (the first pose
     sweep read it on a neutral face looking down).  The cost, measured: the canonical face
     3 s frontal and neutral, then turned 25 degrees and frowning (brows 0.12 ES lower).
     Its first frames at the new pose read browDown <= 0.2 (measured 0.07; 0.68-0.72 without
-    the hold), and within 0.8 s the frown reads >= 0.4 on both brows (0.5-0.6).  (Held on
+    the hold), and within 0.8 s the frown reads >= 0.4 on both brows (0.5-0.6).  Turned 35
+    degrees the hold also waits for the rest's ridge to learn the pose (round 21: 0.6 over
+    what it lacks there, ~0.77 by the 20th frame), so within 0.8 s it reads >= 0.3 (0.33-0.37;
+    0.42-0.47 before round 21).  (Held on
     for a whole second at a pose never seen before, the frown is then learned as that pose's
     leakage and fades, with or without the hold: docs/fidelity.md, round 3.)"""
     rng = np.random.default_rng(4)
     rt, t = frontal_for_3s(mediapipe_face, rng)
-    turned = shot(mediapipe_face, (25, 0, 0))
+    turned = shot(mediapipe_face, (yaw, 0, 0))
     frown = turned.copy()
     frown[17:27] += 0.12 * geo.fapu(turned)["ES"] * geo.down(turned)
     seen = []
@@ -620,7 +625,7 @@ def test_a_frown_at_a_new_head_pose_reads_once_the_pose_is_familiar(mediapipe_fa
         t += 1 / RATE
         seen.append(min(res.weights["browDownLeft"], res.weights["browDownRight"]))
     assert max(seen[:3]) <= 0.2, seen
-    assert max(seen[-5:]) >= 0.4, seen
+    assert max(seen[-5:]) >= reads, seen
 
 
 @pytest.fixture(scope="module")
