@@ -610,7 +610,7 @@ def test_a_frown_at_a_new_head_pose_reads_once_the_pose_is_familiar(mediapipe_fa
     Its first frames at the new pose read browDown <= 0.2 (measured 0.07; 0.68-0.72 without
     the hold), and within 0.8 s the frown reads >= 0.4 on both brows (0.5-0.6).  Turned 35
     degrees the hold also waits for the rest's ridge to learn the pose (round 21: 0.6 over
-    what it lacks there, ~0.77 by the 20th frame), so within 0.8 s it reads >= 0.3 (0.33-0.37;
+    what it lacks there, 0.78 from the 20th frame), so within 0.8 s it reads >= 0.3 (0.33-0.37;
     0.42-0.47 before round 21).  (Held on
     for a whole second at a pose never seen before, the frown is then learned as that pose's
     leakage and fades, with or without the hold: docs/fidelity.md, round 3.)"""
