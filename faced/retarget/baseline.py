@@ -299,11 +299,11 @@ class AdaptiveRest:
             # over the window (expressions do not follow the head; the ridge keeps the
             # correction at 0 while the head has not moved much)
             x = pose_features_many(self._pose[:n])
-            xc = x - x.mean(axis=0)
-            yc = win - win.mean(axis=0)
-            a = xc.T @ xc + self._ridge * np.eye(x.shape[1])
-            self.coef = np.linalg.solve(a, xc.T @ yc)
-            self._unlearned = (self._ridge * np.linalg.inv(a) * _NO_ROLL, tuple(x.mean(axis=0).tolist()))
+            mean, k = x.mean(axis=0), x.shape[1]
+            xc, yc, r = x - mean, win - win.mean(axis=0), self._ridge * np.eye(k)
+            # one solve for both: the leakage and ridge (S + ridge I)^-1, its roll's column 0 (unlearned)
+            sol = np.linalg.solve(xc.T @ xc + r, np.hstack([xc.T @ yc, r]))
+            self.coef, self._unlearned = sol[:, :-k].copy(), (sol[:, -k:] * _NO_ROLL, tuple(mean.tolist()))
             win = win - (x @ self.coef)
         if n >= 30:
             # the chin's sideways offset less what the jaw drop itself moves it (the chin's
