@@ -31,7 +31,7 @@ from faced import channels
 from faced.errors import DeviceError, SourceError
 from faced.retarget import action_units as au
 from faced.retarget.filters import OneEuro, Presence, SmallOneEuro
-from faced.retarget.gaze import GazeEstimator
+from faced.retarget.gaze import GazeEstimator, GazeJitter, GazeRest
 from faced.retarget.pose_window import FAMILIAR
 from faced.retarget.checks import InputCauses, is_dark, mirror_landmarks, validate
 from faced.retarget.contour import ContourSmile, generic_pitch_per_lift
@@ -39,7 +39,7 @@ from faced.retarget.depth import DepthLearner, with_depth
 from faced.retarget.learned import LearnedChannels
 from faced.retarget.mapping import Mapping, load_mapping
 from faced.retarget.regions import RegionGuard, au_head_filter
-from faced.retarget.rest_stage import WARM_UP, RestStage
+from faced.retarget.rest_stage import WARM_UP, RestStage, shape_grid
 from faced.retarget.neutral import NeutralTracker
 from faced.retarget.output import ResultBuilder
 from faced.retarget.pose import PoseSolver, personal_model
@@ -99,6 +99,9 @@ class Retargeter:
         self._gaze_filter = SmallOneEuro(4, g.min_cutoff, g.beta, g.d_cutoff)
         self._last_gaze = np.full(4, np.nan)
         self._gaze_in: list[float] | None = None
+        self._gaze_rest = GazeRest()          # the adaptive neutral's gaze (gaze.py)
+        g_o = o.gaze
+        self._gaze_jitter = GazeJitter() if max(g_o.noise_floor, g_o.iris_noise_floor) > 0 else None
         self._calibrate_requested = False
         self._rest = RestStage(o)         # warm-up, adaptive rest, noise floor
         r = o.robust
@@ -253,6 +256,8 @@ class Retargeter:
                 self._pose.reset()
             if self._rest.noise is not None:
                 self._rest.noise.reset_pairs()
+            if self._gaze_jitter is not None:
+                self._gaze_jitter.reset_pairs()
             if not stale:                     # (a stale face is still compared with its points)
                 self._causes.reset()
                 self._fresh_t = None
@@ -358,7 +363,7 @@ class Retargeter:
             values = self._aus.values(shape, ad.correction(angles) if ad is not None else None)
             if ad is not None:
                 ad.hold(values, angles, near)
-            self._rest.feed(self._aus, angles, self._grid(lm, pts, shape), learn=self._learn)
+            self._rest.feed(self._aus, angles, shape_grid(lm, pts, shape), learn=self._learn)
             if self._guard is not None:
                 spread = lm.extra.get("fit_spread") if lm.extra and self._learn else None    # (repeated: not new)
                 values, bad = self._plausible(values, t, spread)
@@ -380,27 +385,29 @@ class Retargeter:
         self._gaze_in = None
         if offsets is not None and self._gaze is not None:
             ref = self._neutral.gaze if self._aus is not None else np.zeros((2, 2))
-            g = self._gaze.angles(offsets, ref)
+            rest = self._gaze_rest
+            if self._rest.adaptive is not None and rest.neutral is not None:    # where they look most
+                ref = rest.neutral
+            jit = self._gaze_jitter
+            k = o.gaze.noise_floor if self._gaze.found else o.gaze.iris_noise_floor
+            g = self._gaze.angles(offsets, ref, jit.dead_zone(k) if jit is not None and k > 0 else None)
+            open_eyes = True
             for e, idx in enumerate(_BLINK):        # pupil hidden by the lid: keep the last
                 if values[idx] > o.gaze.blink_hold:
                     g[2 * e] = g[2 * e + 1] = math.nan
+                    open_eyes = False
+            if open_eyes and self._rest.mode and self._learn:     # (a repeated frame teaches nothing)
+                rest.add(offsets)
+            if jit is not None:                      # the source's jitter, when it has a dead zone
+                if open_eyes and k > 0:
+                    if self._learn:
+                        jit.add(offsets)
+                else:
+                    jit.reset_pairs()
             self._gaze_in = g
+        elif self._gaze_jitter is not None:
+            self._gaze_jitter.reset_pairs()
         return note, vec
-
-    @staticmethod
-    def _grid(lm: Landmarks, pts: np.ndarray, shape: np.ndarray) -> float:
-        """The grid the tracker rounded the points to (``extra["grid_px"]``, frame pixels)
-        in the measured shape's units (the frontalised shape is in millimetres: scaled by
-        the eye-corner distance's ratio); 0 for unrounded points."""
-        g = lm.extra.get("grid_px") if lm.extra else None
-        if not g:
-            return 0.0
-        d_px = math.hypot(pts.item(90) - pts.item(72), pts.item(91) - pts.item(73))     # points 45 and 36
-        if shape.ndim == 1:
-            d = abs(shape.item(45) - shape.item(36))
-        else:
-            d = math.hypot(shape.item(90) - shape.item(72), shape.item(91) - shape.item(73))
-        return float(g) * d / d_px if d_px > 0 else 0.0
 
     def _warm_up(self, shape: np.ndarray, angles: tuple[float, ...],
                  offsets: np.ndarray | list[tuple[float, float]] | None) -> None:

@@ -14,7 +14,11 @@ Pure module: numpy only.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from faced.retarget.types import Landmarks
 
 from faced.retarget import action_units as au
 from faced.retarget.baseline import AdaptiveRest, template_from
@@ -22,12 +26,27 @@ from faced.retarget.noise import NoiseFloor
 from faced.retarget.options import RetargetOptions
 from faced.retarget.regions import region_of
 
-__all__ = ["RestStage", "WARM_UP"]
+__all__ = ["RestStage", "WARM_UP", "shape_grid"]
 
 WARM_UP = 10            # adaptive neutral: face frames before the first weights
 _MOUTH = np.array([i for i, k in enumerate(au.AU_KEYS) if region_of(k) == "mouth"])
 _LID_AUS = np.array([au.AU_INDEX[k] for k in ("AU43L", "AU43R", "AU5L", "AU5R")])
 _JAW = np.array([au.AU_INDEX["AU27"]])     # lips apart: the jaw is open (AU26 alone reads the chin's depth error)
+
+
+def shape_grid(lm: Landmarks, pts: np.ndarray, shape: np.ndarray) -> float:
+    """The grid the tracker rounded the points to (``extra["grid_px"]``, frame pixels) in
+    the measured shape's units (the frontalised shape is in millimetres: scaled by the
+    eye-corner distance's ratio); 0 for unrounded points.  For :meth:`RestStage.feed`."""
+    g = lm.extra.get("grid_px") if lm.extra else None
+    if not g:
+        return 0.0
+    d_px = math.hypot(pts.item(90) - pts.item(72), pts.item(91) - pts.item(73))     # points 45 and 36
+    if shape.ndim == 1:
+        d = abs(shape.item(45) - shape.item(36))
+    else:
+        d = math.hypot(shape.item(90) - shape.item(72), shape.item(91) - shape.item(73))
+    return float(g) * d / d_px if d_px > 0 else 0.0
 
 
 class RestStage:

@@ -1,0 +1,123 @@
+"""The gaze on real faces (docs/fidelity.md round 22): the adaptive neutral's gaze
+(GazeRest: where the eyes look most of the time, not the first frames' look) and the
+pupils' noise floor (GazeJitter: a dead zone of k measured jitter sds)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from faced.retarget.gaze import GazeJitter, GazeRest
+from faced.retarget.options import NeutralOptions, RetargetOptions
+from faced.retarget.pipeline import Retargeter
+
+WOLFGANG = "WolfgangLanger_Pexels.mp4"
+
+
+def test_rest_is_the_median_of_the_window_once_started() -> None:
+    rest = GazeRest(window=40, every=3, refresh=5, start=10)
+    down, straight = [(0.0, 0.2), (0.1, 0.2)], [(0.0, -0.2), (0.1, -0.2)]
+    for _ in range(9):
+        rest.add(down)
+    assert rest.neutral is None
+    rest.add(down)
+    assert rest.neutral is not None and np.allclose(rest.neutral, [[0.0, 0.2], [0.1, 0.2]])
+    for _ in range(200):                 # the window (40 samples, one frame in 3 once 10 are in) fills
+        rest.add(straight)
+    assert np.allclose(rest.neutral, [[0.0, -0.2], [0.1, -0.2]])
+    rest.reset()
+    assert rest.neutral is None
+
+
+def test_jitter_is_the_robust_sd_of_the_frame_changes() -> None:
+    rng = np.random.default_rng(5)
+    jit = GazeJitter(window=300, min_samples=15, refresh=10)
+    sd = np.array([0.02, 0.01, 0.04, 0.03])
+    base = np.zeros(4)
+    for i in range(400):
+        if i % 50 == 49:                 # a saccade: a change far beyond the jitter is motion
+            base = base + 0.5
+        o = base + rng.normal(0, sd)
+        jit.add([(o[0], o[1]), (o[2], o[3])])
+        if i % 7 == 0:                   # a frozen frame (the same offsets again) measures nothing
+            jit.add([(o[0], o[1]), (o[2], o[3])])
+    assert jit.sigma is not None
+    assert np.allclose(jit.sigma, sd, rtol=0.15), jit.sigma
+    dz = jit.dead_zone(2.0)
+    assert dz is not None and np.allclose(dz, 2.0 * np.array(jit.sigma))
+    fresh = GazeJitter(min_samples=15)
+    fresh.add([(0.0, 0.0), (0.0, 0.0)])
+    fresh.reset_pairs()
+    assert fresh.dead_zone(2.0) is None
+
+
+@pytest.mark.parametrize("seed", range(1, 9))
+def test_a_still_real_face_at_176x144_keeps_its_eyes_still(carphone, seed) -> None:
+    """carphone's first frame (176x144, his eyes 9 px wide) with fresh sensor noise (sigma 3
+    grey levels) each frame, tracked by dlib, the pupils found in each frame as live: after
+    1 s every eyeLook* stays <= 0.1 (issue 9's still face), for any draw of the noise
+    (0.16-0.21 on seeds 1-8 before the pupils' dead zone, round 22)."""
+    import cv2
+
+    from faced.devices import trackers
+    cap = cv2.VideoCapture(str(carphone))
+    ok, frame = cap.read()
+    cap.release()
+    assert ok and frame.shape[:2] == (144, 176)
+    rng = np.random.default_rng(seed)
+    tracker = trackers.create("dlib")
+    rt = Retargeter(_options())
+    worst, shown = 0.0, 0
+    try:
+        for i in range(120):
+            noisy = np.clip(frame + rng.normal(0, 3.0, frame.shape), 0, 255).astype(np.uint8)
+            lm = tracker.track(noisy, i / 30)
+            assert lm is not None and lm.iris is None        # the pupils come from the frame
+            res = rt.update(lm, i / 30, frame=noisy)
+            if i >= 30 and res.gaze is not None:
+                shown += 1
+                worst = max(worst, max(v for k, v in res.weights.items() if k.startswith("eyeLook")))
+    finally:
+        tracker.close()
+    assert shown >= 80
+    assert worst <= 0.1, worst
+
+
+def _options() -> RetargetOptions:
+    return RetargetOptions(neutral=NeutralOptions(load_at_start=False, save_on_capture=False))
+
+
+def _mp_looks(tracked: list) -> tuple[np.ndarray, np.ndarray]:
+    up = np.array([np.nan if lm is None else (lm.blendshapes["eyeLookUpLeft"] + lm.blendshapes["eyeLookUpRight"]) / 2
+                   for lm in tracked])
+    down = np.array([np.nan if lm is None else
+                     (lm.blendshapes["eyeLookDownLeft"] + lm.blendshapes["eyeLookDownRight"]) / 2 for lm in tracked])
+    return up, down
+
+
+@pytest.mark.parametrize("tracker, limit", [("dlib", 0.1), ("mediapipe", 0.05)])
+def test_a_start_looking_down_is_not_the_gazes_rest(tracker: str, limit: float) -> None:
+    """py-feat's wolfgang clip: the woman looks down while she cries (MediaPipe's own
+    eyeLookDown > 0.5 on frames 20-130), then at the camera.  Where MediaPipe reads her
+    looking ahead from frame 200 on (eyeLookUp < 0.1, eyeLookDown < 0.3), our eyeLookUp
+    stays low: the rest is where she looks most, not her first frames' downward look (which
+    read 0.28 with dlib's pupils and 0.15 with MediaPipe's irises before round 22)."""
+    from support.data import feat_clip, feat_dlib, feat_mediapipe
+
+    from faced.devices.camera import open_input
+    mp = feat_mediapipe(WOLFGANG)[0]
+    tracked = mp if tracker == "mediapipe" else feat_dlib(WOLFGANG)[0]
+    frames = [f.image for f in open_input(feat_clip(WOLFGANG)).frames()]
+    assert len(frames) == len(tracked) == len(mp)
+    mp_up, mp_down = _mp_looks(mp)
+    assert (mp_down[20:130] > 0.5).mean() > 0.9          # she does look down at the start
+    rt = Retargeter(_options())
+    ours = np.zeros(len(frames))
+    for i, (lm, frame) in enumerate(zip(tracked, frames)):
+        w = rt.update(lm, i / 30, frame=frame).weights
+        ours[i] = (w.get("eyeLookUpLeft", 0.0) + w.get("eyeLookUpRight", 0.0)) / 2
+    ahead = np.zeros(len(frames), dtype=bool)
+    ahead[200:] = True
+    ahead &= (mp_up < 0.1) & (mp_down < 0.3)
+    assert ahead.sum() >= 100
+    assert ours[ahead].mean() <= limit, ours[ahead].mean()
