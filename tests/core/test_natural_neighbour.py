@@ -135,19 +135,25 @@ def test_a_query_on_a_site_gives_one_for_that_site(sites):
 
 @pytest.mark.parametrize("sites", [EMOTION_SITES, RANDOM_SITES], ids=["emotions", "random"])
 def test_linear_precision_where_the_cell_lies_inside_the_domain(sites):
+    """Sibson's coordinates reproduce the query (sum w_i s_i = q) wherever its new cell lies
+    inside the domain (the box clips nothing).  Queries are drawn 400 at a time until at
+    least 40 such points are checked, so the coverage does not depend on where random
+    sites fall (one batch of 400 checked 11-105 of them over 119 site draws)."""
     nn = NaturalNeighbours(sites, BOX)
-    pts = _query_points(400)
-    pts = pts[_inside_hull(sites, pts)]
-    checked = 0
-    for q in pts:
-        vor = Voronoi(np.vstack([sites, [q]]))
-        region = vor.regions[vor.point_region[len(sites)]]
-        if -1 in region or np.abs(vor.vertices[region]).max() > 1.0:
-            continue  # the query's cell is cut by the domain: clipped shares, not linear
-        w = nn.weights(*q)
-        np.testing.assert_allclose(w @ sites, q, atol=1e-10)
-        checked += 1
-    assert checked >= 20
+    rng = np.random.default_rng(7)
+    checked = drawn = 0
+    while checked < 40 and drawn < 20000:
+        pts = rng.uniform(-1, 1, size=(400, 2))
+        drawn += len(pts)
+        for q in pts[_inside_hull(sites, pts)]:
+            vor = Voronoi(np.vstack([sites, [q]]))
+            region = vor.regions[vor.point_region[len(sites)]]
+            if -1 in region or np.abs(vor.vertices[region]).max() > 1.0:
+                continue  # the query's cell is cut by the domain: clipped shares, not linear
+            w = nn.weights(*q)
+            np.testing.assert_allclose(w @ sites, q, atol=1e-10)
+            checked += 1
+    assert checked >= 40, f"only {checked} of {drawn} queries have a cell inside the domain"
 
 
 @pytest.mark.parametrize("sites", [EMOTION_SITES, RANDOM_SITES], ids=["emotions", "random"])

@@ -53,10 +53,26 @@ def test_step_response_is_monotonic_and_converges() -> None:
 
 
 def test_lower_min_cutoff_smooths_more_and_beta_cuts_lag() -> None:
-    rng = np.random.default_rng(1)
-    noise = rng.normal(0, 0.05, (600, 1))
-    jitter = {mc: run(OneEuro(1, mc, 0.0), noise).std() for mc in (0.3, 1.0, 5.0)}
-    assert jitter[0.3] < jitter[1.0] < jitter[5.0] < noise.std()
+    """With beta 0 the filter is a first-order low-pass at min_cutoff: on white noise of
+    sigma 0.05 its output settles to sigma sqrt(a / (2 - a)), a = 1 / (1 + tau / dt),
+    tau = 1 / (2 pi fc) (0.0062, 0.0112, 0.0228 at 0.3, 1, 5 Hz; 60 Hz).  Measured after
+    the start-up (the first sample passes unfiltered and decays with tau, 0.53 s at 0.3 Hz;
+    from the whole run a large first sample flipped the order on 2 of 18 draws): 17 s after
+    3 s (5.7 tau), on 12 draws.  Each draw strictly ordered (the same noise through all
+    three; theory's ratios 1.8 and 2.0, 480 draws never below 1.48), and the output's RMS
+    over the 12 draws within 25 % of that level (worst of 40 groups of 12: 10.7 %, at
+    0.3 Hz).  Then a fast move: more beta, less lag."""
+    level = {mc: 0.05 * math.sqrt(a / (2 - a)) for mc in (0.3, 1.0, 5.0)
+             for a in [1 / (1 + RATE / (2 * math.pi * mc))]}
+    power: dict[float, list[float]] = {mc: [] for mc in level}
+    for seed in range(1, 13):
+        noise = np.random.default_rng(seed).normal(0, 0.05, (1200, 1))
+        jitter = {mc: run(OneEuro(1, mc, 0.0), noise)[180:].std() for mc in level}
+        assert jitter[0.3] < jitter[1.0] < jitter[5.0] < noise.std(), (seed, jitter)
+        for mc, j in jitter.items():
+            power[mc].append(j * j)
+    for mc, want in level.items():
+        assert math.sqrt(np.mean(power[mc])) == pytest.approx(want, rel=0.25), mc
     ramp = np.linspace(0, 10, 120)[:, None]            # a fast move
     lag = {b: float(ramp[-1, 0] - run(OneEuro(1, 0.5, b), ramp)[-1, 0]) for b in (0.0, 0.1, 1.0)}
     assert lag[1.0] < lag[0.1] < lag[0.0]

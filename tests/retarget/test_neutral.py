@@ -30,8 +30,14 @@ def test_first_mode_is_the_mean_of_the_first_20_frames(face, geo) -> None:
     # same shape as the aligned mean of the first 20 (up to the canonical similarity)
     want = au.canonical(np.mean([au.align_to(au.canonical(s), au.canonical(shapes[0])) for s in shapes[:20]], axis=0))
     assert np.allclose(tr.face.shape, want, atol=1e-9)
-    # close to the face itself (noise averaged down)
-    assert np.abs(au.align_to(tr.face.shape, au.canonical(face)) - au.canonical(face)).max() < 1.0
+    # close to the face itself: the noise (0.5 px per coordinate, 100 / eye distance
+    # canonical units a pixel) averaged over 20 frames leaves an RMS of sigma / sqrt(20)
+    # per coordinate; measured 0.84-1.32 of that over 900 draws (mean 1.03, sd 0.07) and
+    # >= 3.7 for one frame, so the bound 1.6 (the noise of fewer than 8 frames) fails any
+    # capture that averaged too few of them
+    sigma = 0.5 * 100.0 / np.linalg.norm(face[42:48].mean(axis=0) - face[36:42].mean(axis=0))
+    err = au.align_to(tr.face.shape, au.canonical(face)) - au.canonical(face)
+    assert np.sqrt(np.mean(err ** 2)) < 1.6 * sigma / np.sqrt(20), np.sqrt(np.mean(err ** 2)) / sigma * np.sqrt(20)
 
 
 def test_recapture_replaces_the_neutral_after_n_new_frames(face, geo) -> None:
