@@ -209,10 +209,10 @@ class GazeRest:
     ``neutral`` is the (2, 2) median of the samples kept (None before ``start`` of them).
     The window is the action units' adaptive rest's (baseline.AdaptiveRest): ``window``
     samples, every frame until a quarter of it is in, then one frame in ``every``; the
-    median is refreshed every ``refresh`` samples (and on the ``start``-th).
+    median is refreshed on each of the first ``refresh`` samples, then every ``refresh``.
     """
 
-    def __init__(self, window: int = 600, every: int = 3, refresh: int = 10, start: int = 10) -> None:
+    def __init__(self, window: int = 600, every: int = 3, refresh: int = 10, start: int = 1) -> None:
         self._win = np.empty((window, 4))
         self._every, self._refresh, self._start = every, refresh, start
         self._n = self._next = self._seen = self._since = 0
@@ -233,7 +233,7 @@ class GazeRest:
         self._next = (self._next + 1) % size
         self._n = min(self._n + 1, size)
         self._since += 1
-        if self._n >= self._start and (self.neutral is None or self._since >= self._refresh):
+        if self._n >= self._start and (self._n <= self._refresh or self._since >= self._refresh):
             self._since = 0
             self.neutral = np.median(self._win[:self._n], axis=0).reshape(2, 2)
 

@@ -364,20 +364,22 @@ class Retargeter:
         vec[_N:] = angles
         self._gaze_in = None
         if offsets is not None and self._gaze is not None:
-            ref = self._neutral.gaze if self._aus is not None else np.zeros((2, 2))
+            held = [values[idx] > o.gaze.blink_hold for idx in _BLINK]     # pupil hidden by the lid
+            open_eyes = not (held[0] or held[1])
             rest = self._gaze_rest
-            if self._rest.adaptive is not None and rest.neutral is not None:    # where they look most
-                ref = rest.neutral
+            if open_eyes:
+                rest.add(offsets)
+            ref = self._neutral.gaze
+            if rest.neutral is not None and (self._aus is None or self._rest.adaptive is not None):
+                ref = rest.neutral          # where they look most (and before any neutral: so far)
+            elif self._aus is None:
+                ref = np.zeros((2, 2))
             jit = self._gaze_jitter
             k = o.gaze.noise_floor if self._gaze.found else o.gaze.iris_noise_floor
             g = self._gaze.angles(offsets, ref, jit.dead_zone(k) if jit is not None and k > 0 else None)
-            open_eyes = True
-            for e, idx in enumerate(_BLINK):        # pupil hidden by the lid: keep the last
-                if values[idx] > o.gaze.blink_hold:
+            for e in (0, 1):                # a hidden pupil: keep the last
+                if held[e]:
                     g[2 * e] = g[2 * e + 1] = math.nan
-                    open_eyes = False
-            if open_eyes and self._rest.mode:
-                rest.add(offsets)
             if jit is not None:                      # the source's jitter, when it has a dead zone
                 if open_eyes and k > 0:
                     jit.add(offsets)

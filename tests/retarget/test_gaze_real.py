@@ -101,7 +101,9 @@ def test_a_start_looking_down_is_not_the_gazes_rest(tracker: str, limit: float) 
     eyeLookDown > 0.5 on frames 20-130), then at the camera.  Where MediaPipe reads her
     looking ahead from frame 200 on (eyeLookUp < 0.1, eyeLookDown < 0.3), our eyeLookUp
     stays low: the rest is where she looks most, not her first frames' downward look (which
-    read 0.28 with dlib's pupils and 0.15 with MediaPipe's irises before round 22)."""
+    read 0.28 with dlib's pupils and 0.15 with MediaPipe's irises before round 22).  Her
+    first frames, before any neutral, read no look either (the rest so far: 0.60 and 0.27
+    before, the offsets from the eye corners' midpoint)."""
     from support.data import feat_clip, feat_dlib, feat_mediapipe
 
     from faced.devices.camera import open_input
@@ -113,9 +115,14 @@ def test_a_start_looking_down_is_not_the_gazes_rest(tracker: str, limit: float) 
     assert (mp_down[20:130] > 0.5).mean() > 0.9          # she does look down at the start
     rt = Retargeter(_options())
     ours = np.zeros(len(frames))
+    first: list[float] = []              # the largest eyeLook* of the first 15 frames with a gaze
     for i, (lm, frame) in enumerate(zip(tracked, frames)):
-        w = rt.update(lm, i / 30, frame=frame).weights
+        res = rt.update(lm, i / 30, frame=frame)
+        w = res.weights
         ours[i] = (w.get("eyeLookUpLeft", 0.0) + w.get("eyeLookUpRight", 0.0)) / 2
+        if res.gaze is not None and len(first) < 15:
+            first.append(max(v for k, v in w.items() if k.startswith("eyeLook")))
+    assert len(first) == 15 and max(first) <= 0.1, first
     ahead = np.zeros(len(frames), dtype=bool)
     ahead[200:] = True
     ahead &= (mp_up < 0.1) & (mp_down < 0.3)
