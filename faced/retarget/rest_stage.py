@@ -14,7 +14,11 @@ Pure module: numpy only.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from faced.retarget.types import Landmarks
 
 from faced.retarget import action_units as au
 from faced.retarget.baseline import AdaptiveRest, template_from
@@ -22,12 +26,27 @@ from faced.retarget.noise import NoiseFloor
 from faced.retarget.options import RetargetOptions
 from faced.retarget.regions import region_of
 
-__all__ = ["RestStage", "WARM_UP"]
+__all__ = ["RestStage", "WARM_UP", "shape_grid"]
 
 WARM_UP = 10            # adaptive neutral: face frames before the first weights
 _MOUTH = np.array([i for i, k in enumerate(au.AU_KEYS) if region_of(k) == "mouth"])
 _LID_AUS = np.array([au.AU_INDEX[k] for k in ("AU43L", "AU43R", "AU5L", "AU5R")])
 _JAW = np.array([au.AU_INDEX["AU27"]])     # lips apart: the jaw is open (AU26 alone reads the chin's depth error)
+
+
+def shape_grid(lm: Landmarks, pts: np.ndarray, shape: np.ndarray) -> float:
+    """The grid the tracker rounded the points to (``extra["grid_px"]``, frame pixels) in
+    the measured shape's units (the frontalised shape is in millimetres: scaled by the
+    eye-corner distance's ratio); 0 for unrounded points.  For :meth:`RestStage.feed`."""
+    g = lm.extra.get("grid_px") if lm.extra else None
+    if not g:
+        return 0.0
+    d_px = math.hypot(pts.item(90) - pts.item(72), pts.item(91) - pts.item(73))     # points 45 and 36
+    if shape.ndim == 1:
+        d = abs(shape.item(45) - shape.item(36))
+    else:
+        d = math.hypot(shape.item(90) - shape.item(72), shape.item(91) - shape.item(73))
+    return float(g) * d / d_px if d_px > 0 else 0.0
 
 
 class RestStage:
@@ -89,14 +108,16 @@ class RestStage:
         self._since = 10
         return comp
 
-    def feed(self, comp: au.AUComputer, angles: tuple, grid_px: float = 0.0) -> None:
+    def feed(self, comp: au.AUComputer, angles: tuple, grid_px: float = 0.0, learn: bool = True) -> None:
         """Feed the frame's measures to the adaptive rest and the noise floor (``grid_px``:
         the grid the tracker rounded the points to, in the measured shape's units,
-        NoiseFloor.add); refresh both."""
+        NoiseFloor.add); refresh both.  ``learn`` False (a repeated frame: the same points
+        again) keeps the frame out of both: the rest window would take a frozen picture for
+        the person's rest, and the floor would read the pose's settling as the jitter."""
         m = comp.last_measures
-        changed = self.adaptive.add(m, angles) if self.adaptive is not None else False
-        if self.noise is not None:
-            self.noise.add(m, comp._measurer.scale, grid_px)
+        changed = self.adaptive.add(m, angles) if self.adaptive is not None and learn else False
+        if self.noise is not None and learn:    # (a repeated frame's measures still move a little
+            self.noise.add(m, comp._measurer.scale, grid_px)    # with the pose's tracking: no jitter)
         self._since += 1
         if changed or self._since >= 10:
             self._since = 0
