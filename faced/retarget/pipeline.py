@@ -112,6 +112,7 @@ class Retargeter:
         self._causes = InputCauses()          # keeps the previous frame's points
         self._fresh_t: float | None = None    # media time of the last frame whose points changed
         self._learn = True                    # the frame may teach the rest, depths, contour
+        self._was_stale = False               # the face was stale when last measured (kept over a loss)
         self._depth: DepthLearner | None = None
         self._turned = 0
         self._face_model: np.ndarray | None = None     # the tracker's own 3D face (depth.with_depth)
@@ -220,10 +221,11 @@ class Retargeter:
             assert lm is not None
             frozen = self._check_input(lm, frame)
             self._learn = not frozen
-            if not frozen or self._fresh_t is None:
+            if not frozen or self._fresh_t is None or t < self._fresh_t:     # (media time restarted)
                 self._fresh_t = t
+                self._was_stale = self._was_stale and frozen
             elif o.robust.freeze_ms > 0 and (t - self._fresh_t) * 1000.0 > o.robust.freeze_ms:
-                stale, measured = True, False
+                stale, measured, self._was_stale = True, False, True
                 note = (f"frozen input: the same points for {t - self._fresh_t:.1f} s (longer than "
                         f"robust.freeze_ms = {o.robust.freeze_ms:g}); fading to rest")
                 self._count("frozen_stale")
@@ -258,8 +260,8 @@ class Retargeter:
                 self._rest.noise.reset_pairs()
             if self._gaze_jitter is not None:
                 self._gaze_jitter.reset_pairs()
-            if not stale:                     # (a stale face is still compared with its points)
-                self._causes.reset()
+            if not (stale or self._was_stale):    # (a stale face is still compared with its points,
+                self._causes.reset()              # also over a loss: the same points are still frozen)
                 self._fresh_t = None
         if vec is None and strength <= 0.0:
             if self._guard is not None:

@@ -15,6 +15,7 @@ import re
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -153,12 +154,10 @@ def test_a_frozen_camera_holds_then_fades_and_teaches_nothing(tmp_path: Path, ca
     assert diff.mean() <= 0.01 and diff.max() <= 0.3, (diff.mean(), diff.max(), names[int(diff.max(axis=0).argmax())])
 
 
-def test_repeated_frames_leave_the_rest_and_the_floor_as_they_were(carphone_dlib) -> None:
-    """The same in the pipeline alone, with the stale fade off (``freeze_ms = 0``) and no
-    fit spreads (the mouth hold's timing is its own): 90 repeats of one real frame change
-    nothing that is learned.  Measured: the adaptive rest within 0.0004 template units of
-    the unfrozen run's (24 before), the jitter within 0.0003; every weight within 0.002 of
-    the unfrozen run's from 10 frames after (0.8 before)."""
+def replay(seq: list, freeze_ms: float = 2000.0, times: list[float] | None = None) -> tuple[np.ndarray, Any, list]:
+    """(weights per frame, the Retargeter, the results) of the pipeline alone (no saved
+    neutral) over ``seq`` (carphone_dlib's Landmarks or None, without their fit spreads:
+    the mouth hold's timing is its own) at 30 fps, or at media ``times``."""
     import dataclasses
 
     from faced.retarget.options import NeutralOptions, RetargetOptions
@@ -166,26 +165,56 @@ def test_repeated_frames_leave_the_rest_and_the_floor_as_they_were(carphone_dlib
     from faced.retarget.types import Landmarks
 
     o = RetargetOptions(neutral=NeutralOptions(load_at_start=False, save_on_capture=False))
-    o = dataclasses.replace(o, robust=dataclasses.replace(o.robust, freeze_ms=0.0))
+    rt = Retargeter(dataclasses.replace(o, robust=dataclasses.replace(o.robust, freeze_ms=freeze_ms)))
+    res = []
+    for k, lm in enumerate(seq):
+        t = k / 30 if times is None else times[k]
+        lm = None if lm is None else Landmarks(lm.points, lm.confidence, lm.frame_size, t,
+                                               extra={"grid_px": lm.extra["grid_px"]})
+        res.append(rt.update(lm, t))
+    names = sorted(res[0].weights)
+    return np.array([[r.weights.get(k, 0.0) for k in names] for r in res]), rt, res
 
-    def run(seq: list) -> tuple[np.ndarray, Retargeter]:
-        rt, out = Retargeter(o), []
-        for k, lm in enumerate(seq):
-            t = k / 30
-            lm = None if lm is None else Landmarks(lm.points, lm.confidence, lm.frame_size, t,
-                                                   extra={"grid_px": lm.extra["grid_px"]})
-            out.append(rt.update(lm, t).weights)
-        names = sorted(out[0])
-        return np.array([[w.get(k, 0.0) for k in names] for w in out]), rt
 
+def test_repeated_frames_leave_the_rest_and_the_floor_as_they_were(carphone_dlib) -> None:
+    """The same in the pipeline alone, with the stale fade off (``freeze_ms = 0``): 90
+    repeats of one real frame change nothing that is learned.  Measured: the adaptive rest
+    within 0.0004 template units of the unfrozen run's (24 before), the jitter within
+    0.0003; every weight within 0.002 of the unfrozen run's from 10 frames after (0.8
+    before)."""
     n = 90
-    a, ra = run(carphone_dlib)
-    b, rb = run(carphone_dlib[:GAP_AT] + [carphone_dlib[GAP_AT - 1]] * n + carphone_dlib[GAP_AT:])
+    a, ra, _ = replay(carphone_dlib, 0.0)
+    b, rb, _ = replay(carphone_dlib[:GAP_AT] + [carphone_dlib[GAP_AT - 1]] * n + carphone_dlib[GAP_AT:], 0.0)
     assert rb.counters["frozen_frames"] == n
     assert ra._rest.adaptive is not None and rb._rest.adaptive is not None and ra._rest.noise is not None
     assert np.abs(ra._rest.adaptive.rest - rb._rest.adaptive.rest).max() <= 0.01
     assert np.abs(ra._rest.noise.sigma - rb._rest.noise.sigma).max() <= 0.01
     assert np.abs(b[GAP_AT + n + 10:] - a[GAP_AT + 10:]).max() <= 0.02
+
+
+def test_a_stale_face_lost_and_found_again_frozen_stays_stale(carphone_dlib) -> None:
+    """Frozen for 3 s (stale, faded), the face lost for 3 frames, then the same frozen
+    points again: the picture is still frozen, so the face stays faded (before, the lost
+    frames forgot the frozen points: the face came back at full strength for another
+    ``freeze_ms`` and its first frame taught the rest)."""
+    n = 90
+    frozen = carphone_dlib[GAP_AT - 1]
+    _, rt, res = replay(carphone_dlib[:GAP_AT] + [frozen] * n + [None] * 3 + [frozen] * 60)
+    assert not any(r.face for r in res[GAP_AT + 65:])
+    assert max(r.confidence for r in res[GAP_AT + n:]) == 0.0
+    assert rt.counters["frozen_stale"] >= 25 + 60
+
+
+def test_a_freeze_across_a_media_time_restart_still_goes_stale(carphone_dlib) -> None:
+    """Media time starts again at 0 (a clip played again, a stream whose clock restarts)
+    while the picture is frozen: the freeze is timed from the restart, so it goes stale
+    ``freeze_ms`` later (before, it waited for the clock to pass the old time as well: here
+    never stale in 4 s)."""
+    frozen = carphone_dlib[GAP_AT - 1]
+    times = [k / 30 for k in range(GAP_AT)] + [k / 30 for k in range(120)]
+    _, rt, res = replay(carphone_dlib[:GAP_AT] + [frozen] * 120, times=times)
+    assert rt.counters.get("frozen_stale", 0) >= 120 - 61
+    assert not any(r.face for r in res[GAP_AT + 75:])
 
 
 def test_a_face_cut_by_the_frames_edge_fades_instead_of_reading_garbage(tmp_path: Path, carphone_bgr) -> None:
