@@ -238,8 +238,8 @@ class Retargeter:
                 note, vec = str(err), None
         else:
             vec = None
-            if is_dark(frame):                 # why there is no face: counted by cause too
-                self._count("dark_frames")
+            if not stale and is_dark(frame):   # why there is no face: counted by cause too (a stale
+                self._count("dark_frames")    # face's frame was counted with its causes)
         conf = float(lm.confidence) if (vec is not None and lm is not None) else None
         strength = self._presence.update(conf, t)
         smooth = self.options.filters.enabled

@@ -273,3 +273,21 @@ def test_several_faces_are_counted_per_frame(tmp_path: Path, two_faces_side_by_s
     assert counts["several_faces"] >= 110 and sum(r["face"] for r in recs) >= 115
     assert "(several faces: one was followed, the largest when it was found)" in err
     assert "several faces in" not in err
+
+
+def test_a_frozen_dark_frame_is_counted_dark_once_a_frame(carphone_dlib, carphone_frames) -> None:
+    """A frozen picture that is also dark (mean below 12 of 255, his face still found in
+    it): each frame counts once as ``dark_frames``, also once it is stale (before, a stale
+    frame counted twice: as the measured face's cause and as the reason there is no face)."""
+    from faced.retarget.options import NeutralOptions, RetargetOptions
+    from faced.retarget.pipeline import Retargeter
+    from faced.retarget.types import Landmarks
+
+    dark = (carphone_frames[GAP_AT - 1] // 24).astype(np.uint8)
+    lm = carphone_dlib[GAP_AT - 1]
+    rt = Retargeter(RetargetOptions(neutral=NeutralOptions(load_at_start=False, save_on_capture=False)))
+    n = 90
+    for k in range(n):
+        rt.update(Landmarks(lm.points, lm.confidence, lm.frame_size, k / 30), k / 30, frame=dark)
+    assert rt.counters["frozen_stale"] >= 20
+    assert rt.counters["dark_frames"] == n
