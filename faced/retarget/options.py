@@ -152,8 +152,9 @@ class RobustOptions:
                                          "below this fraction of fit_spread_limit", min=0.1, max=1.0)
     freeze_ms: float = opt(2000.0, "the same points frame after frame (a camera or virtual camera that "
                                    "repeats its last picture) for longer than this: the face is stale and "
-                                   "fades to rest as a lost face does (repeated frames never teach the "
-                                   "adaptive rest, the depths or the noise floor; 0: never stale)",
+                                   "fades to rest as a lost face does (after the warm-up, repeated frames "
+                                   "never teach the adaptive rest, the depths or the noise floor; 0: never "
+                                   "stale)",
                            min=0.0, max=600000.0)
 
 
