@@ -234,16 +234,13 @@ def _still_gaze(seed: int, n: int = 120) -> list:
 
 
 def _play_looks(opts, frames) -> tuple[np.ndarray, np.ndarray]:
-    from faced.retarget.pipeline import Retargeter
-    rt = Retargeter(opts)
-    out = np.zeros((len(frames), 8))
-    shown = np.zeros(len(frames), dtype=bool)
-    for k, (t, lm) in enumerate(frames):
-        res = rt.update(lm, t)
-        if res.gaze is not None:
-            shown[k] = True
-            out[k] = [res.weights[c] for c in LOOKS]
-    return out, shown
+    """eyeLook* (n, 8) and whether a gaze was published, over one pass (bench.fidelity_tune.play)."""
+    from bench.fidelity_tune import play
+
+    def looks(res):
+        shown = res.gaze is not None
+        return ([res.weights[c] for c in LOOKS] if shown else None), shown
+    return play(opts, frames, looks, len(LOOKS))
 
 
 def tune_gaze(clips: list[Clip], log=print) -> tuple[float, float] | None:

@@ -45,15 +45,8 @@ HEAD_BETAS = (0.0, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0)
 
 def play_head(opts, frames) -> tuple[np.ndarray, np.ndarray]:
     """Head angles (n, 3) and face mask of one pass of a fresh Retargeter over ``frames``."""
-    from faced.retarget.pipeline import Retargeter
-    rt = Retargeter(opts)
-    out = np.zeros((len(frames), 3))
-    face = np.zeros(len(frames), dtype=bool)
-    for k, (t, lm) in enumerate(frames):
-        res = rt.update(lm, t)
-        face[k] = res.face
-        out[k] = res.head
-    return out, face
+    from bench.fidelity_tune import play
+    return play(opts, frames, lambda res: (res.head, res.face), 3)
 
 
 def mp_head(clip, reverse: bool) -> np.ndarray:

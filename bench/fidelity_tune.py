@@ -30,20 +30,31 @@ FAST = 0.1               # MediaPipe's fast moves: its channel moves >= 0.1 in o
 FLAT = 0.01              # its still stretches: < 0.01 a frame on three frames running
 
 
+def play(opts, frames, read, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """One pass of a fresh Retargeter over ``frames``: per frame ``read(result)`` gives
+    (``width`` values or None for zeros, a flag); returns the values (n, width) and the flags."""
+    from faced.retarget.pipeline import Retargeter
+    rt = Retargeter(opts)
+    out = np.zeros((len(frames), width))
+    flag = np.zeros(len(frames), dtype=bool)
+    for k, (t, lm) in enumerate(frames):
+        values, flag[k] = read(rt.update(lm, t))
+        if values is not None:
+            out[k] = values
+    return out, flag
+
+
 def _play(opts, frames) -> tuple[np.ndarray, np.ndarray]:
     """Weights (n, 52) and face mask of one pass of a fresh Retargeter over ``frames``."""
     from faced import channels
-    from faced.retarget.pipeline import Retargeter
-    names = list(channels.ARKIT_NAMES)
-    rt = Retargeter(opts)
-    out = np.zeros((len(frames), len(names)))
-    face = np.zeros(len(frames), dtype=bool)
-    for k, (t, lm) in enumerate(frames):
-        res = rt.update(lm, t)
-        face[k] = res.face
+    col = {n: j for j, n in enumerate(channels.ARKIT_NAMES)}
+
+    def weights(res):
+        row = np.zeros(len(col))
         for n, v in res.weights.items():
-            out[k, names.index(n)] = v
-    return out, face
+            row[col[n]] = v
+        return row, res.face
+    return play(opts, frames, weights, len(col))
 
 
 def still_face(seed: int, n: int = 120, pupils: bool = False) -> list:
