@@ -166,7 +166,7 @@ def test_talking_with_the_head_turned_is_not_jaw_sideways(mediapipe_face, yaw) -
 
 # ---- noise floor on a real still face at 176x144 ----------------------------------------------
 @pytest.mark.parametrize("seed", range(1, 9))
-def test_a_still_real_face_at_176x144_stays_at_rest(carphone, seed) -> None:
+def test_a_still_real_face_at_176x144_stays_at_rest(carphone_frames, seed) -> None:
     """carphone's first frame (a real face, 176x144) repeated with fresh sensor noise
     (sigma 3 grey levels) and tracked by dlib each time: real landmark jitter on a face
     that does not move.  After 1 s, every channel stays <= 0.1, for any draw of the noise:
@@ -174,13 +174,9 @@ def test_a_still_real_face_at_176x144_stays_at_rest(carphone, seed) -> None:
     read a blink of 0.13-0.20 where a lid 3 px tall flips between two whole-pixel heights
     on a quarter of the frames, which the median frame-to-frame change does not see; seed 1
     read 0.08)."""
-    import cv2
-
     from faced.devices import trackers
-    cap = cv2.VideoCapture(str(carphone))
-    ok, frame = cap.read()
-    cap.release()
-    assert ok and frame.shape[:2] == (144, 176)
+    frame = carphone_frames[0]
+    assert frame.shape[:2] == (144, 176)
     rng = np.random.default_rng(seed)
     tracker = trackers.create("dlib")
     rt = Retargeter(default_options(gaze=RetargetOptions().gaze.__class__(enabled=False)))

@@ -52,18 +52,14 @@ def test_jitter_is_the_robust_sd_of_the_frame_changes() -> None:
 
 
 @pytest.mark.parametrize("seed", range(1, 9))
-def test_a_still_real_face_at_176x144_keeps_its_eyes_still(carphone, seed) -> None:
+def test_a_still_real_face_at_176x144_keeps_its_eyes_still(carphone_frames, seed) -> None:
     """carphone's first frame (176x144, his eyes 9 px wide) with fresh sensor noise (sigma 3
     grey levels) each frame, tracked by dlib, the pupils found in each frame as live: after
     1 s every eyeLook* stays <= 0.1 (issue 9's still face), for any draw of the noise
     (0.16-0.21 on seeds 1-8 before the pupils' dead zone, round 22)."""
-    import cv2
-
     from faced.devices import trackers
-    cap = cv2.VideoCapture(str(carphone))
-    ok, frame = cap.read()
-    cap.release()
-    assert ok and frame.shape[:2] == (144, 176)
+    frame = carphone_frames[0]
+    assert frame.shape[:2] == (144, 176)
     rng = np.random.default_rng(seed)
     tracker = trackers.create("dlib")
     rt = Retargeter(_options())
