@@ -260,7 +260,7 @@ class Retargeter:
                 self._rest.noise.reset_pairs()
             if self._gaze_jitter is not None:
                 self._gaze_jitter.reset_pairs()
-            if not (stale or self._was_stale):    # (a stale face is still compared with its points,
+            if not self._was_stale:               # (a stale face is still compared with its points,
                 self._causes.reset()              # also over a loss: the same points are still frozen)
                 self._fresh_t = None
         if vec is None and strength <= 0.0:
