@@ -50,6 +50,7 @@ class ResultBuilder:
         self._look_max = options.gaze.look_max
         self._nan = np.full(channels.N_ARKIT, np.nan)
         lin = mapping.linear
+        self._rest_w = np.clip(lin.bias, lin.lo, lin.hi)     # the weights at rest (a fade's end)
         self._kern = _kernel.kernels() if kernel and lin.matrix.shape[1] == _N else None
         if self._kern is not None:      # the kernel's buffers (the mapping's arrays kept as they are)
             self._kx = np.zeros(_N + 3)
@@ -91,9 +92,7 @@ class ResultBuilder:
             else:
                 mapped = self._map.apply(last[:_N])
                 if strength != 1.0:     # faded towards the rest after the clip (the kernel's rule)
-                    lin = self._map.linear
-                    rest = np.clip(lin.bias, lin.lo, lin.hi)
-                    mapped = rest + strength * (mapped - rest)
+                    mapped = self._rest_w + strength * (mapped - self._rest_w)
                 arkit = self._nan.copy()
                 arkit[self._map_idx] = mapped
                 weights = dict(zip(self._map.names, mapped.tolist()))
