@@ -122,7 +122,7 @@ class ControlServer:
                     self.counters.count("control", "socket_errors")
                     self._rlog.warn("socket", f"control: socket error: {err}", time.monotonic())
         finally:
-            self._sock.close(0)
+            self._sock.close(linger=200)   # the reply to the request that stopped us (a reload) still goes out
             curve.release(self._domain)
 
     def _bad(self, kind: str, msg: str) -> None:

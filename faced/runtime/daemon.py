@@ -41,6 +41,10 @@ class Daemon:
         self._stop = threading.Event()
         self._reload = threading.Event()
         self._retry: dict[str, float] = {}
+        # endpoints a reload moved; restarted on the main thread (a reload asked for over the
+        # control endpoint or the OSC input runs on that endpoint's own thread, which cannot join itself)
+        self._moved: set[str] = set()
+        self._moved_lock = threading.Lock()
 
     # endpoints that may fail to bind are retried from the main thread
     def _start_control(self) -> None:
@@ -82,15 +86,28 @@ class Daemon:
         nd, od = new.daemon, old.daemon
         if (nd.rate_hz, nd.publish, nd.max_rate_hz) != (od.rate_hz, od.publish, od.max_rate_hz):
             self.loop.set_rate(nd.rate_hz, nd.publish, nd.max_rate_hz)
-        if new.control != old.control:
+        moved = {name for name, changed in (("control", new.control != old.control),
+                                            ("osc", new.osc_input != old.osc_input)) if changed}
+        if moved:
+            with self._moved_lock:
+                self._moved |= moved
+            if threading.current_thread() is threading.main_thread():
+                self._restart_moved()
+
+    def _restart_moved(self) -> None:
+        with self._moved_lock:
+            moved, self._moved = self._moved, set()
+        if "control" in moved:
             if self.control:
                 self.control.stop()
                 self.control = None
+            self._retry.pop("control", None)
             self._start_control()
-        if new.osc_input != old.osc_input:
+        if "osc" in moved:
             if self.osc_in:
                 self.osc_in.stop()
                 self.osc_in = None
+            self._retry.pop("osc", None)
             self._start_osc()
 
     def start(self) -> None:
@@ -138,6 +155,8 @@ class Daemon:
                     except FacedError as err:  # logged by the engine; the running config stays
                         log.warning("SIGHUP reload: %s", err)
                     self.notifier.ready("reloaded")
+                if self._moved:
+                    self._restart_moved()
                 now = time.monotonic()
                 if "control" in self._retry and now >= self._retry["control"]:
                     self._start_control()
