@@ -141,9 +141,13 @@ def parse_text(text: str, source: str = "<config>") -> dict:
 def read_file(path: str | Path) -> dict:
     p = Path(path)
     try:
-        text = p.read_text()
+        text = p.read_text(encoding="utf-8")
     except OSError as err:
         raise ConfigErrors([ConfigError("<file>", str(p), f"a readable file ({err.strerror})")]) from err
+    except UnicodeDecodeError as err:
+        line = err.object[:err.start].count(b"\n") + 1
+        raise ConfigErrors([ConfigError("<file>", str(p), f"UTF-8 text (TOML); line {line} has the byte "
+                                        f"{err.object[err.start:err.start + 1]!r}")]) from err
     return parse_text(text, str(p))
 
 

@@ -194,9 +194,12 @@ def _build(cls: type, data: dict, path: str, errors: list[ConfigError]) -> Any:
         if name not in kwargs and f.default is _MISSING and f.default_factory is _MISSING:
             errors.append(ConfigError(f"{prefix}{name}", None, describe(hints[name]) + " (required)"))
     if any(e.path.startswith(path) for e in errors):
-        # Fill the gaps with defaults so the caller can keep collecting problems.
+        # Fill the gaps (and the keys out of bounds) with defaults so the caller can keep
+        # collecting problems: the class's own checks (a layer's mask names) still run.
+        bad = {k for k in kwargs for e in errors
+               if e.path == f"{prefix}{k}" or e.path.startswith((f"{prefix}{k}.", f"{prefix}{k}["))}
         try:
-            return cls(**{k: v for k, v in kwargs.items() if v is not None})
+            return cls(**{k: v for k, v in kwargs.items() if v is not None and k not in bad})
         except ConfigError as err:  # a check of the class itself (a layer's mask names)
             errors.append(err)
             return None

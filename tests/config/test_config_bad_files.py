@@ -1,0 +1,53 @@
+"""Config files a user may really have: not UTF-8 (a Latin-1 comment, a binary file saved
+as .toml), several problems in one table.  check-config names each, a running daemon
+refuses the reload with the reason and keeps publishing."""
+
+import subprocess
+import sys
+
+import pytest
+
+from faced import config
+from faced.errors import ConfigErrors
+from faced.testing import DaemonProcess
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "faced", *args], capture_output=True, text=True, timeout=60)
+
+
+LATIN1 = "# caf\u00e9 config\n[daemon]\nrate_hz = 30\n".encode("latin-1")
+
+
+def test_check_config_names_a_file_that_is_not_utf8(tmp_path):
+    f = tmp_path / "latin1.toml"
+    f.write_bytes(LATIN1)
+    r = run_cli("check-config", str(f))
+    assert r.returncode == 1, r.stderr
+    assert "Traceback" not in r.stderr, r.stderr
+    assert f"<file>: got '{f}'; allowed: UTF-8 text (TOML); line 1 has the byte b'\\xe9'" in r.stdout, r.stdout
+
+
+def test_every_problem_of_one_layer_is_named():
+    with pytest.raises(ConfigErrors) as ei:
+        config.load(user={"sources": {"idle": {"weight": 2, "fade_ms": -1, "mask": ["eyes", "nope"]}}})
+    paths = sorted(e.path for e in ei.value.errors)
+    assert paths == ["sources.idle.fade_ms", "sources.idle.mask[1]", "sources.idle.weight"], paths
+
+
+def test_reload_of_a_file_that_is_not_utf8_is_refused_and_publishing_goes_on(seq_recorder):
+    with DaemonProcess() as d:
+        rec = seq_recorder(d.zmq_endpoint)
+        assert rec.wait_frames(5)
+        first = rec.seqs[0]
+        bad = d.dir / "latin1.toml"
+        bad.write_bytes(LATIN1)
+        reply = d.ctl("reload", path=str(bad))
+        assert not reply["ok"]
+        assert reply["error"].startswith("reload rejected, the running config stays: <file>: allowed: UTF-8 text"), \
+            reply
+        st = d.ctl("status")["status"]
+        assert st["counters"]["engine"]["reload_errors"] == 1, st["counters"]
+        assert st["counters"]["control"].get("internal_errors", 0) == 0, st["counters"]
+        assert rec.wait_frames(30, timeout=10)
+        assert [g for g in rec.gaps() if g[0] >= first] == []
