@@ -30,12 +30,20 @@ from typing import Any
 
 import zmq
 
-from faced.errors import FacedError, ProtocolError
+from faced.errors import DeviceError, FacedError, ProtocolError
 from faced.runtime.curve import ClientKeys, client_keys
 from faced.runtime.curve import connect as _curve_connect
 from faced.wire import frames
 
 __all__ = ["Subscriber", "Control", "ControlTimeout", "ClientKeys", "client_keys"]
+
+
+def _connect(sock: zmq.Socket[bytes], endpoint: str) -> None:
+    try:
+        sock.connect(endpoint)
+    except zmq.ZMQError as err:
+        sock.close(0)
+        raise DeviceError(f"cannot connect to {endpoint!r}: {err}; allowed: tcp://HOST:PORT or ipc://PATH") from err
 
 
 class ControlTimeout(FacedError):
@@ -54,7 +62,7 @@ class Subscriber:
         _curve_connect(self._sock, curve)
         for t in topics:
             self._sock.setsockopt(zmq.SUBSCRIBE, t.encode())
-        self._sock.connect(endpoint)
+        _connect(self._sock, endpoint)
         self.errors = 0
 
     def recv(self, timeout: float | None = None) -> tuple[str, dict[str, Any]] | None:
@@ -150,7 +158,7 @@ class Control:
             s: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.REQ)
             s.setsockopt(zmq.LINGER, 0)
             _curve_connect(s, self.curve)
-            s.connect(self.endpoint)
+            _connect(s, self.endpoint)
             self._sock = s
         return self._sock
 

@@ -52,6 +52,15 @@ def _kv(items: list[str]) -> dict[str, Any]:
     return out
 
 
+def _point(args: list[str]) -> dict[str, float]:
+    try:
+        x, y = (float(a) for a in args)
+    except ValueError:
+        raise SystemExit(f"faced ctl rig point: got {' '.join(args)!r}; allowed: two numbers X Y "
+                         "(valence, arousal), e.g. rig point 0.8 0.3") from None
+    return {"x": x, "y": y}
+
+
 def build_request(action: str, rest: list[str]) -> dict[str, Any]:
     if action in ("status", "sources", "help", "calibrate"):
         return {"cmd": action}
@@ -85,8 +94,8 @@ def build_request(action: str, rest: list[str]) -> dict[str, Any]:
         weights = _kv([r for r in rest if r != "--replace"])
         return {"cmd": "constant.set", "weights": weights, "replace": replace}
     if action == "rig":
-        if len(rest) == 3 and rest[0] == "point":
-            return {"cmd": "rig.point", "x": float(rest[1]), "y": float(rest[2])}
+        if rest[:1] == ["point"]:
+            return {"cmd": "rig.point", **_point(rest[1:])}
         if len(rest) == 2 and rest[0] == "switch":
             return {"cmd": "rig.switch", "name": rest[1]}
         if rest:
@@ -99,7 +108,11 @@ def build_request(action: str, rest: list[str]) -> dict[str, Any]:
     if action == "raw":
         if len(rest) != 1:
             raise SystemExit("faced ctl raw: give one JSON request")
-        raw: dict[str, Any] = json.loads(rest[0])
+        try:
+            raw: dict[str, Any] = json.loads(rest[0])
+        except json.JSONDecodeError as err:
+            raise SystemExit(f"faced ctl raw: {rest[0][:80]!r} is not JSON ({err}); "
+                             "allowed: a JSON map such as '{\"cmd\": \"status\"}'") from None
         return raw
     raise SystemExit(f"faced ctl: unknown action {action!r}; see faced ctl --help")
 

@@ -27,6 +27,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import zmq
+
     from faced.errors import ConfigError, DeviceError, FacedError
     from faced.export.recorder import record
 
@@ -60,6 +62,9 @@ def run(args: argparse.Namespace) -> int:
                          wait_first=args.wait, should_stop=lambda: stop["now"], on_wait=waiting, curve=keys)
         except OSError as err:  # the header itself could not be written
             raise DeviceError(f"cannot write the take {args.out!r}: {err.strerror or err}") from err
+        except zmq.ZMQError as err:  # --zmq is not an endpoint
+            raise DeviceError(f"--zmq: cannot connect to {args.zmq!r}: {err}; "
+                              "allowed: tcp://HOST:PORT or ipc://PATH") from err
     if res.error is not None:
         raise DeviceError(f"recording stopped: {res.error}; the take so far ({res.frames} frames, "
                           f"{res.seconds:.2f} s, {res.kept_bytes} bytes of whole lines) is kept in {args.out}")

@@ -28,7 +28,7 @@ from websockets.datastructures import Headers
 from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Request, Response
 
-from faced.errors import FacedError, ProtocolError
+from faced.errors import ConfigError, FacedError, ProtocolError
 from faced.schema import opt
 from faced.viewer import assets, messages
 from faced.wire import frames as wire
@@ -220,14 +220,22 @@ class ViewerServer:
             self.counters["status"] += 1
             self._broadcast(text, control=True)
 
-    async def _subscribe(self) -> None:
-        ctx = zmq.asyncio.Context.instance()
-        sock = ctx.socket(zmq.SUB)
+    def _subscriber(self) -> zmq.asyncio.Socket:
+        """The SUB socket, connected (at start, so a bad endpoint stops ``faced view`` with why)."""
+        sock = zmq.asyncio.Context.instance().socket(zmq.SUB)
         sock.setsockopt(zmq.RCVHWM, 100)
         sock.setsockopt(zmq.LINGER, 0)
         sock.setsockopt(zmq.SUBSCRIBE, wire.TOPIC_FRAME)
         sock.setsockopt(zmq.SUBSCRIBE, wire.TOPIC_STATUS)
-        sock.connect(self.options.zmq)
+        try:
+            sock.connect(self.options.zmq)
+        except zmq.ZMQError as err:
+            sock.close(0)
+            raise ConfigError("--zmq", self.options.zmq, f"a ZeroMQ endpoint, tcp://HOST:PORT or ipc://PATH ({err})"
+                              ) from err
+        return sock
+
+    async def _subscribe(self, sock: zmq.asyncio.Socket) -> None:
         try:
             while True:
                 parts = await sock.recv_multipart()
@@ -245,11 +253,16 @@ class ViewerServer:
 
     # ---- lifecycle ----------------------------------------------------------------------
     async def __aenter__(self) -> ViewerServer:
-        server = self._server = await serve(self._handle, self.options.host, self.options.port,
-                                   process_request=self.process_request, max_size=2 ** 16,
-                                   ping_interval=20, compression=None)
+        sock = self._subscriber()
+        try:
+            server = self._server = await serve(self._handle, self.options.host, self.options.port,
+                                       process_request=self.process_request, max_size=2 ** 16,
+                                       ping_interval=20, compression=None)
+        except BaseException:
+            sock.close(0)
+            raise
         self.port = server.sockets[0].getsockname()[1]
-        self._tasks = [asyncio.create_task(self._subscribe()), asyncio.create_task(self._watch())]
+        self._tasks = [asyncio.create_task(self._subscribe(sock)), asyncio.create_task(self._watch())]
         return self
 
     async def __aexit__(self, *exc: object) -> None:

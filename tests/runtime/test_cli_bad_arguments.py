@@ -1,0 +1,36 @@
+"""What a user mistypes on the command line of the clients (faced ctl, monitor, record,
+view): a one-line message naming the argument, the value and what is allowed, a non-zero
+exit, never a traceback.  None of these reach a daemon, so none is started."""
+
+import subprocess
+import sys
+
+import pytest
+
+
+def cli(*args, timeout=60):
+    return subprocess.run([sys.executable, "-m", "faced", *args], capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.mark.parametrize("args, message", [
+    (("rig", "point", "a", "b"), "faced ctl rig point: got 'a b'; allowed: two numbers X Y"),
+    (("rig", "point", "0.5"), "faced ctl rig point: got '0.5'; allowed: two numbers X Y"),
+    (("raw", "{cmd: status}"), "faced ctl raw: '{cmd: status}' is not JSON (Expecting property name"),
+])
+def test_ctl_arguments_that_are_not_a_request(args, message):
+    r = cli("ctl", "--endpoint", "tcp://127.0.0.1:9", *args)
+    assert r.returncode == 1 and "Traceback" not in r.stderr, r.stderr
+    assert message in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize("args, message", [
+    (("ctl", "--endpoint", "localhost:5571", "status"), "faced ctl: error: cannot connect to 'localhost:5571'"),
+    (("monitor", "--endpoint", "5570", "--once"), "faced monitor: error: cannot connect to '5570'"),
+    (("record", "--zmq", "127.0.0.1:5570", "--out", "{out}", "--frames", "1"),
+     "faced record: error: --zmq: cannot connect to '127.0.0.1:5570'"),
+    (("view", "--zmq", "tcp//127.0.0.1:5570", "--port", "0"), "faced view: error: --zmq: got 'tcp//127.0.0.1:5570'"),
+])
+def test_an_endpoint_that_is_not_one_is_named(args, message, tmp_path):
+    r = cli(*(a.format(out=tmp_path / "take.jsonl") for a in args))
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert message in r.stderr and "allowed:" in r.stderr and "tcp://HOST:PORT" in r.stderr, r.stderr
