@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import ipaddress
 import logging
+import math
 import socket
 import struct
 import threading
@@ -209,14 +210,23 @@ class OscInput:
             if m.typetags[:1] != "s" or m.typetags[1:2] not in ("f", "d", "i"):
                 raise ProtocolError(f"{a}: expected arguments (s name, f value), got type tags "
                                     f"',{m.typetags}' {list(m.args)!r}")
-            ops.append(["blend", m.args[0], float(m.args[1])])
+            value = float(m.args[1])
+            if not math.isfinite(value):
+                raise ProtocolError(f"{a}: {m.args[0]!r}: got {value}; allowed: a finite number (0..1; "
+                                    "others are clamped)")
+            ops.append(["blend", m.args[0], min(1.0, max(0.0, value))])
         elif a == "/VMC/Ext/Blend/Apply":
             ops.append(["apply"])
         elif a == "/VMC/Ext/Bone/Pos":
             if m.typetags[:8] != "sfffffff":   # surplus arguments after the 7 floats are ignored
                 raise ProtocolError(f"{a}: expected (s bone, 7 f px py pz qx qy qz qw), got ',{m.typetags}'")
             if m.args[0] == "Head":
-                ops.append(["bone", m.args[0], *(float(x) for x in m.args[4:8])])
+                q = [float(x) for x in m.args[4:8]]
+                norm = math.sqrt(sum(x * x for x in q)) if all(math.isfinite(x) for x in q) else math.nan
+                if not (math.isfinite(norm) and norm > 1e-6):
+                    raise ProtocolError(f"{a}: 'Head': got the quaternion {tuple(q)!r}; allowed: a finite "
+                                        "non-zero rotation quaternion (qx, qy, qz, qw)")
+                ops.append(["bone", m.args[0], *(x / norm for x in q)])
         elif a in _IGNORED_VMC or a.startswith("/VMC/"):
             return
         elif a.startswith("/faced/"):
