@@ -100,24 +100,27 @@ class ExternalSource(Source):
         ops = args.get("ops")
         if not isinstance(ops, list) or set(args) - {"ops"}:
             raise ControlError(f"{self.name}.vmc: takes {{ops: [...]}}, got keys {sorted(args)!r}")
-        t = self.context.clock()
-        unknown: list[str] = []
-        for i, op in enumerate(ops):
+        for i, op in enumerate(ops):   # all checked first: a refused request changes nothing
             ok = isinstance(op, list) and op and isinstance(op[0], str)
             kind = op[0] if ok else None
-            if kind == "blend" and len(op) == 3 and isinstance(op[1], str) and _number(op[2]):
-                if not self.blend(op[1], float(op[2]), t):
-                    unknown.append(op[1])
-            elif kind == "apply" and len(op) == 1:
-                self.apply(t)
-            elif kind == "bone" and len(op) == 6 and isinstance(op[1], str) and all(_number(x) for x in op[2:]):
+            if kind == "bone" and len(op) == 6 and isinstance(op[1], str) and all(_number(x) for x in op[2:]):
                 if sum(float(x) * float(x) for x in op[2:]) < 1e-12:
                     raise ControlError(f"{self.name}.vmc: ops[{i}]: bone {op[1]!r}: the quaternion (0, 0, 0, 0) is "
                                        "not a rotation; allowed: a non-zero quaternion (qx, qy, qz, qw)")
-                self.bone(op[1], (float(op[2]), float(op[3]), float(op[4]), float(op[5])), t)
-            else:
+            elif not ((kind == "blend" and len(op) == 3 and isinstance(op[1], str) and _number(op[2]))
+                      or (kind == "apply" and len(op) == 1)):
                 raise ControlError(f"{self.name}.vmc: ops[{i}]: got {op!r}; allowed: [\"blend\", name, value], "
                                    "[\"apply\"] or [\"bone\", name, qx, qy, qz, qw]")
+        t = self.context.clock()
+        unknown: list[str] = []
+        for op in ops:
+            if op[0] == "blend":
+                if not self.blend(op[1], float(op[2]), t):
+                    unknown.append(op[1])
+            elif op[0] == "apply":
+                self.apply(t)
+            else:
+                self.bone(op[1], (float(op[2]), float(op[3]), float(op[4]), float(op[5])), t)
         return {"unknown": unknown}
 
     def _health(self) -> dict:
