@@ -12,6 +12,7 @@ import sys
 import time
 from typing import Any
 
+from faced.commands._args import positive
 from faced.commands.keys import add_client_options, client_keys_from
 
 __all__ = ["register", "render", "bar", "run"]
@@ -22,8 +23,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--endpoint", default="tcp://127.0.0.1:5570", help="ZeroMQ endpoint (default %(default)s)")
     p.add_argument("--all", action="store_true", help="show all 52 channels, not only the moving ones")
     p.add_argument("--once", action="store_true", help="print one screen and exit")
-    p.add_argument("--fps", type=float, default=10.0, help="screen refreshes per second")
-    p.add_argument("--timeout", type=float, default=5.0, help="with --once: seconds to wait for a frame")
+    p.add_argument("--fps", type=positive, default=10.0, help="screen refreshes per second")
+    p.add_argument("--timeout", type=positive, default=5.0, help="with --once: seconds to wait for a frame")
     add_client_options(p)
     p.set_defaults(func=run)
 

@@ -6,6 +6,7 @@ import argparse
 import signal
 import sys
 
+from faced.commands._args import positive
 from faced.commands.keys import add_client_options, client_keys_from
 
 __all__ = ["register", "run"]
@@ -20,7 +21,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                    help="stop after this many seconds from the first frame (default: until Ctrl-C)")
     p.add_argument("--frames", type=int, default=None, help="stop after this many frames")
     p.add_argument("--zmq", default="tcp://127.0.0.1:5570", help="daemon PUB endpoint (default %(default)s)")
-    p.add_argument("--wait", type=float, default=None,
+    p.add_argument("--wait", type=positive, default=None,
                    help="give up if no frame arrives within this many seconds (default: wait)")
     add_client_options(p)
     p.set_defaults(func=run)

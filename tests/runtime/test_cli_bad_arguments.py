@@ -34,3 +34,17 @@ def test_an_endpoint_that_is_not_one_is_named(args, message, tmp_path):
     r = cli(*(a.format(out=tmp_path / "take.jsonl") for a in args))
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
     assert message in r.stderr and "allowed:" in r.stderr and "tcp://HOST:PORT" in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize("args, message", [
+    (("monitor", "--fps", "0"), "faced monitor: error: argument --fps: got '0'; allowed: a finite number > 0"),
+    (("monitor", "--once", "--timeout", "nan"), "argument --timeout: got 'nan'; allowed: a finite number > 0"),
+    (("ctl", "--timeout", "nan", "status"), "faced ctl: error: argument --timeout: got 'nan'; allowed:"),
+    (("ctl", "--timeout", "-1", "status"), "faced ctl: error: argument --timeout: got '-1'; allowed:"),
+    (("record", "--out", "{out}", "--wait", "-1"), "faced record: error: argument --wait: got '-1'; allowed:"),
+])
+def test_a_time_or_rate_that_is_not_positive_is_refused_at_once(args, message, tmp_path):
+    # each would have tracebacked (ZeroDivisionError, ValueError) or waited forever
+    r = cli(*(a.format(out=tmp_path / "take.jsonl") for a in args), timeout=30)
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert message in r.stderr, r.stderr

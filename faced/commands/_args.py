@@ -1,0 +1,20 @@
+"""Argument types shared by the commands: a bad value is argparse's one-line usage error
+naming the option, the value and what is allowed (never a traceback or a hang later)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+__all__ = ["positive"]
+
+
+def positive(text: str) -> float:
+    """A finite number > 0 (seconds, refreshes per second)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"got {text!r}; allowed: a number > 0") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"got {text!r}; allowed: a finite number > 0")
+    return v
