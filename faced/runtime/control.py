@@ -2,7 +2,8 @@
 
 Consumes requests as JSON text (a map with ``cmd``) or msgpack maps; emits the engine's
 reply in the same encoding.  A request that is not valid JSON/msgpack gets an error reply
-(never silence: a REQ client would hang).  Runs on its own thread.
+(never silence: a REQ client would hang); so does one larger than MAX_REQUEST_BYTES
+(1 MiB), unread.  Runs on its own thread.
 
 With ``control.curve_secret_key`` and ``control.curve_clients`` the endpoint is a CURVE
 server (faced.runtime.curve): only clients whose public key is in that directory get a
@@ -26,9 +27,12 @@ from faced.errors import DeviceError
 from faced.runtime import curve
 from faced.runtime.stats import Counters, RateLimitedLog
 
-__all__ = ["ControlServer", "decode_request", "encode_reply"]
+__all__ = ["ControlServer", "MAX_REQUEST_BYTES", "decode_request", "encode_reply"]
 
 log = logging.getLogger("faced.control")
+
+#: Larger requests are refused unread (the largest real one, a VMC datagram's ops, is < 64 KiB).
+MAX_REQUEST_BYTES = 1 << 20
 
 
 def decode_request(raw: bytes) -> tuple[object, str]:
@@ -136,6 +140,10 @@ class ControlServer:
             self._bad("undecodable", f"a request is one message part, got {len(parts)}")
             return encode_reply({"ok": False, "error": f"a request is one message part, got {len(parts)}"}, "json")
         raw = parts[0]
+        if len(raw) > MAX_REQUEST_BYTES:   # decoding megabytes holds the GIL: the tick would stall
+            self._bad("oversized", f"request of {len(raw)} bytes refused (at most {MAX_REQUEST_BYTES})")
+            return encode_reply({"ok": False, "error": f"request of {len(raw)} bytes; allowed: at most "
+                                 f"{MAX_REQUEST_BYTES} bytes"}, "json")
         try:
             req, enc = decode_request(raw)
         except (ValueError, UnicodeDecodeError, RecursionError, msgpack.exceptions.ExtraData,

@@ -1,0 +1,39 @@
+"""A control request of megabytes is refused unread with its size and the limit, counted,
+and the daemon keeps answering and publishing."""
+
+import json
+
+import zmq
+
+from faced.runtime.control import MAX_REQUEST_BYTES
+from faced.testing import DaemonProcess
+
+
+def test_an_oversized_request_is_refused_unread(seq_recorder):
+    with DaemonProcess() as d:
+        rec = seq_recorder(d.zmq_endpoint)
+        assert rec.wait_frames(5)
+        first = rec.seqs[0]
+        weights = {f"k{i}": 0.5 for i in range(120_000)}   # ~2 MB of JSON
+        payload = json.dumps({"cmd": "constant.set", "weights": weights}).encode()
+        assert len(payload) > MAX_REQUEST_BYTES
+        s = zmq.Context.instance().socket(zmq.REQ)
+        s.setsockopt(zmq.LINGER, 0)
+        s.connect(d.control_endpoint)
+        try:
+            s.send(payload)
+            assert s.poll(10_000), d.log()[-3000:]
+            reply = json.loads(s.recv())
+        finally:
+            s.close(0)
+        assert reply == {"ok": False, "error": f"request of {len(payload)} bytes; allowed: at most "
+                                               f"{MAX_REQUEST_BYTES} bytes"}, reply
+        st = d.ctl("status")["status"]
+        assert st["counters"]["control"]["oversized"] == 1, st["counters"]["control"]
+        # a request just under the limit is still read and answered on its own merits
+        near = json.dumps({"cmd": "help", "pad": "x" * (MAX_REQUEST_BYTES - 100)}).encode()
+        assert len(near) <= MAX_REQUEST_BYTES
+        with d.control() as c:
+            assert json.loads(c.send_raw(near))["error"] == "help: takes no fields; got 'pad'"
+        assert rec.wait_frames(30, timeout=10)
+        assert [g for g in rec.gaps() if g[0] >= first] == []
