@@ -30,6 +30,7 @@ Datagrams the kernel dropped because the socket buffer was full are counted too
 
 from __future__ import annotations
 
+import errno
 import ipaddress
 import logging
 import math
@@ -94,8 +95,11 @@ class OscInput:
             self._sock.bind((self.host, self.port))
         except OSError as err:
             self._sock.close()
-            raise DeviceError(f"osc_input: cannot listen on {self.host}:{self.port}: {err.strerror}"
-                              " (another VMC tool or faced running? change osc_input.port)") from err
+            hint = ("another VMC tool or faced running? change osc_input.port" if err.errno == errno.EADDRINUSE else
+                    "osc_input.host must be an address of this machine: 127.0.0.1, ::1, 0.0.0.0 (all) or "
+                    "one of its interfaces")
+            raise DeviceError(f"osc_input: cannot listen on {self.host}:{self.port}: {err.strerror} ({hint})"
+                              ) from err
         self._sock.settimeout(0.1)
         try:
             self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
