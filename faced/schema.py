@@ -51,8 +51,11 @@ def describe(tp: Any) -> str:
         if origin is tuple and args and args[-1] is not Ellipsis:
             return f"a list of {len(args)} items ({', '.join(describe(a) for a in args)})"
         return f"a list of {describe(args[0])}" if args else "a list"
+    if tp is Any:
+        return "any value"
     if origin is dict:
-        return f"a table of {describe(get_args(tp)[1])}"
+        val = get_args(tp)[1]
+        return "a table (name = value)" if val is Any else f"a table of {describe(val)}"
     if origin in (Union, types.UnionType):
         parts = [describe(a) for a in get_args(tp) if a is not type(None)]
         return " or ".join(parts)

@@ -68,7 +68,8 @@ class RigOptions:
             try:
                 check_rig(name, self.rig_dirs)   # parsed once per file version: no grid is built
             except ConfigError as err:
-                raise ConfigError(key, name, str(err)) from err
+                # a missing rig: its own 'allowed'; a problem inside a rig file: with its path there
+                raise ConfigError(key, name, err.allowed if err.path == "rig" else str(err)) from err
         for name, action in self.buttons.items():
             if not _check_button(name):
                 raise ConfigError(f"buttons.{name}", action, "a button name: " + ", ".join(sorted(_BUTTON_NAMES))

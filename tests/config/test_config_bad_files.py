@@ -51,3 +51,11 @@ def test_reload_of_a_file_that_is_not_utf8_is_refused_and_publishing_goes_on(seq
         assert st["counters"]["control"].get("internal_errors", 0) == 0, st["counters"]
         assert rec.wait_frames(30, timeout=10)
         assert [g for g in rec.gaps() if g[0] >= first] == []
+
+
+def test_an_unknown_rig_is_named_once():
+    with pytest.raises(ConfigErrors) as ei:
+        config.load(user={"sources": {"rig": {"rig": "nosuch"}}})
+    (err,) = ei.value.errors
+    assert str(err).startswith("sources.rig.rig: got 'nosuch'; allowed: a rig name (chewing, emotions)"), str(err)
+    assert "allowed: rig:" not in str(err)
