@@ -370,8 +370,8 @@ class IsolatedSource(Source):
             elif kind == "health":
                 self._child_health = msg[1]
                 st = msg[1].get("state", "ok")
-                if st != "stopped":
-                    self._set_state(st, msg[1].get("message", ""))
+                if st != "stopped":   # the child's process has logged the change already
+                    self._set_state(st, msg[1].get("message", ""), log_change=False)
             elif kind == "reply":
                 slot = self._replies.pop(msg[1], None)
                 if slot is not None:

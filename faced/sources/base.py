@@ -199,12 +199,13 @@ class Source:
         with self._lock:
             self._counters[counter] = self._counters.get(counter, 0) + n
 
-    def _set_state(self, state: State, message: str = "") -> None:
-        """Change the reported state; logs once per change, not per occurrence."""
+    def _set_state(self, state: State, message: str = "", log_change: bool = True) -> None:
+        """Change the reported state; logs once per change, not per occurrence (``log_change``
+        False: the state comes from where it was logged, an isolated source's process)."""
         with self._lock:
             changed = (state, message) != (self._state, self._message)
             self._state, self._message = state, message
-        if changed and state not in ("starting",):
+        if changed and log_change and state not in ("starting",):
             level = logging.WARNING if state in ("error", "waiting") else logging.INFO
             log.log(level, "source %s (%s): %s%s", self.name, self.kind, state,
                     f": {message}" if message else "")
