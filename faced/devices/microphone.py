@@ -65,7 +65,9 @@ def resolve_device(device: str | int | None, sd: Any = None) -> int | None:
     exactly first, then as a case-insensitive substring.  DeviceError lists the inputs."""
     sd = sd or _sd()
     inputs = _input_devices(sd)
-    listing = ", ".join(f"{d['index']}: {d['name']!r}" for d in inputs) or "none"
+    listing = (", ".join(f"{d['index']}: {d['name']!r}" for d in inputs)
+               or "the name or index of an input device, and none is present now (`faced devices` lists them"
+               + ("; is the sound server running?)" if str(device) in ("pulse", "pipewire") else ")"))
     if device is None or device == "" or device == "default":
         default = sd.default.device[0] if sd.default.device else -1
         if default is None or default < 0:

@@ -8,9 +8,11 @@ import threading
 import time
 
 import numpy as np
+import pytest
 
 from faced.core import lipsync as ls
 from faced.devices import audio
+from faced.errors import DeviceError
 from support.wait import until
 
 
@@ -107,3 +109,26 @@ def test_vanishing_sound_server_is_reconnected(pulse_env):
         assert rec.wait_for(lambda: len(rec.blocks) > n + 10, timeout=20), rec.states
     assert rec.error is None
     assert [s for s, _ in rec.states][-1] == "ok"
+
+
+class NoInputs:
+    """sounddevice's two queries on a machine with no input device (PortAudio's answers)."""
+
+    class default:
+        device = [-1, -1]
+
+    @staticmethod
+    def query_devices():
+        return [{"name": "HDMI 0", "max_input_channels": 0, "max_output_channels": 2}]
+
+
+@pytest.mark.parametrize("device, tail", [
+    ("usb mic", "none is present now (`faced devices` lists them)"),
+    ("3", "none is present now (`faced devices` lists them)"),
+    ("pulse", "none is present now (`faced devices` lists them; is the sound server running?)"),
+])
+def test_no_input_device_at_all_is_said_in_words(device, tail):
+    with pytest.raises(DeviceError) as ei:
+        audio.resolve_device(device, NoInputs)
+    msg = str(ei.value)
+    assert msg.endswith("allowed: the name or index of an input device, and " + tail), msg
