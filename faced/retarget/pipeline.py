@@ -99,7 +99,7 @@ class Retargeter:
         self._gaze_filter = SmallOneEuro(4, g.min_cutoff, g.beta, g.d_cutoff)
         self._last_gaze = np.full(4, np.nan)
         self._gaze_in: list[float] | None = None
-        self._gaze_rest = GazeRest()          # the adaptive neutral's gaze (gaze.py)
+        self._gaze_rest = GazeRest(source="iris")          # the adaptive neutral's gaze (gaze.py)
         g_o = o.gaze
         self._gaze_jitter = GazeJitter() if max(g_o.noise_floor, g_o.iris_noise_floor) > 0 else None
         self._calibrate_requested = False
@@ -389,6 +389,8 @@ class Retargeter:
             held = [values[idx] > o.gaze.blink_hold for idx in _BLINK]     # pupil hidden by the lid
             open_eyes = not (held[0] or held[1])
             rest = self._gaze_rest
+            pupils = self._gaze.found or bool(lm.extra and lm.extra.get("pupils"))    # (found pupils replayed)
+            rest.use_prior("pupil" if pupils else "iris")
             if open_eyes and self._learn:   # (a repeated frame teaches nothing)
                 rest.add(offsets)
             ref = self._neutral.gaze
@@ -397,7 +399,7 @@ class Retargeter:
             elif self._aus is None:
                 ref = np.zeros((2, 2))
             jit = self._gaze_jitter
-            k = o.gaze.noise_floor if self._gaze.found else o.gaze.iris_noise_floor
+            k = o.gaze.noise_floor if pupils else o.gaze.iris_noise_floor
             g = self._gaze.angles(offsets, ref, jit.dead_zone(k) if jit is not None and k > 0 else None)
             for e in (0, 1):                # a hidden pupil: keep the last
                 if held[e]:

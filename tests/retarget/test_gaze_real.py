@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from faced.retarget.gaze import GazeJitter, GazeRest
+from faced.retarget.gaze import GAZE_PRIOR, GAZE_RAMP, GAZE_TOLERANCE, GazeJitter, GazeRest
 from faced.retarget.options import NeutralOptions, RetargetOptions
 from faced.retarget.pipeline import Retargeter
 
@@ -27,6 +27,38 @@ def test_rest_is_the_median_of_the_window_once_started() -> None:
     assert np.allclose(rest.neutral, [[0.0, -0.2], [0.1, -0.2]])
     rest.reset()
     assert rest.neutral is None
+
+
+def test_the_prior_holds_the_rest_until_the_window_has_evidence() -> None:
+    """Round 24: with a source's prior the rest is the prior before any sample; its v moves
+    from the prior by at most GAZE_TOLERANCE[1] x the share of GAZE_RAMP samples in (a start
+    looking down is not rest), its h follows the median until GAZE_RAMP samples are in and
+    then stays within GAZE_TOLERANCE[0] (a long look aside is not rest either)."""
+    h0, v0 = GAZE_PRIOR["iris"]
+    th, tv = GAZE_TOLERANCE
+    rest = GazeRest(source="iris")
+    assert rest.neutral is not None and np.allclose(rest.neutral, [[h0, v0], [h0, v0]])
+    down = [(0.5, v0 + 0.4), (-0.5, v0 + 0.4)]      # looking down and aside
+    for _ in range(30):
+        rest.add(down)
+    nl = rest.neutral
+    assert nl is not None
+    assert np.allclose(nl[:, 1], v0 + tv * 30 / GAZE_RAMP), nl         # v: the prior, barely moved
+    assert np.allclose(nl[:, 0], [0.5, -0.5]), nl                      # h: the median's own
+    for _ in range(GAZE_RAMP):
+        rest.add(down)
+    nl = rest.neutral
+    assert nl is not None
+    assert np.allclose(nl, [[h0 + th, v0 + tv], [h0 - th, v0 + tv]]), nl
+    own = [(0.1, v0 - 0.1), (-0.05, v0 - 0.12)]     # a person's own straight look, within tolerance
+    for _ in range(3000):
+        rest.add(own)
+    assert rest.neutral is not None and np.allclose(rest.neutral, own), rest.neutral
+    rest.use_prior("pupil")                          # another source: its own prior, the same window
+    assert np.allclose(rest.neutral, [[0.1, max(v0 - 0.1, GAZE_PRIOR["pupil"][1] - tv)],
+                                      [-0.05, max(v0 - 0.12, GAZE_PRIOR["pupil"][1] - tv)]]), rest.neutral
+    rest.reset()
+    assert np.allclose(rest.neutral, [GAZE_PRIOR["pupil"]] * 2)
 
 
 def test_jitter_is_the_robust_sd_of_the_frame_changes() -> None:
@@ -91,15 +123,21 @@ def _mp_looks(tracked: list) -> tuple[np.ndarray, np.ndarray]:
     return up, down
 
 
-@pytest.mark.parametrize("tracker, limit", [("dlib", 0.1), ("mediapipe", 0.05)])
-def test_a_start_looking_down_is_not_the_gazes_rest(tracker: str, limit: float) -> None:
+@pytest.mark.parametrize("tracker, limit, after", [("dlib", 0.1, 0.2), ("mediapipe", 0.05, 0.035)])
+def test_a_start_looking_down_is_not_the_gazes_rest(tracker: str, limit: float, after: float) -> None:
     """py-feat's wolfgang clip: the woman looks down while she cries (MediaPipe's own
     eyeLookDown > 0.5 on frames 20-130), then at the camera.  Where MediaPipe reads her
     looking ahead from frame 200 on (eyeLookUp < 0.1, eyeLookDown < 0.3), our eyeLookUp
     stays low: the rest is where she looks most, not her first frames' downward look (which
-    read 0.28 with dlib's pupils and 0.15 with MediaPipe's irises before round 22).  Her
-    first frames, before any neutral, read no look either (the rest so far: 0.60 and 0.27
-    before, the offsets from the eye corners' midpoint)."""
+    read 0.28 with dlib's pupils and 0.15 with MediaPipe's irises before round 22).
+
+    Round 24, the gaze's prior (GAZE_PRIOR): her downward start reads down (eyeLookDown on
+    average >= 0.1 over frames 0-139 where MediaPipe reads > 0.5 (0.85): 0.19 dlib, 0.15
+    MediaPipe; 0.016 and 0.008 with round 22's rest, which took that look as rest), and her
+    first looks at the camera after it (frames 140-214, MediaPipe ahead) read eyeLookUp
+    <= ``after`` on average (0.16 and 0.021; 0.27 and 0.051 before); her first 15 frames with
+    a gaze read no look more than 0.1 above MediaPipe's own (0.60 / 0.27 before round 22,
+    the offsets from the eye corners' midpoint)."""
     from support.data import feat_clip, feat_dlib, feat_mediapipe
 
     from faced.devices.camera import open_input
@@ -110,17 +148,25 @@ def test_a_start_looking_down_is_not_the_gazes_rest(tracker: str, limit: float) 
     mp_up, mp_down = _mp_looks(mp)
     assert (mp_down[20:130] > 0.5).mean() > 0.9          # she does look down at the start
     rt = Retargeter(_options())
-    ours = np.zeros(len(frames))
-    first: list[float] = []              # the largest eyeLook* of the first 15 frames with a gaze
+    ours, down = np.full(len(frames), np.nan), np.full(len(frames), np.nan)
+    first: list[float] = []              # the largest excess over MediaPipe's, first 15 frames with a gaze
     for i, (lm, frame) in enumerate(zip(tracked, frames)):
         res = rt.update(lm, i / 30, frame=frame)
         w = res.weights
-        ours[i] = (w.get("eyeLookUpLeft", 0.0) + w.get("eyeLookUpRight", 0.0)) / 2
-        if res.gaze is not None and len(first) < 15:
-            first.append(max(v for k, v in w.items() if k.startswith("eyeLook")))
+        if res.gaze is not None:
+            ours[i] = (w["eyeLookUpLeft"] + w["eyeLookUpRight"]) / 2
+            down[i] = (w["eyeLookDownLeft"] + w["eyeLookDownRight"]) / 2
+            if len(first) < 15:
+                first.append(max(v - mp[i].blendshapes[k] for k, v in w.items() if k.startswith("eyeLook")))
     assert len(first) == 15 and max(first) <= 0.1, first
-    ahead = np.zeros(len(frames), dtype=bool)
-    ahead[200:] = True
-    ahead &= (mp_up < 0.1) & (mp_down < 0.3)
+    k = np.arange(len(frames))
+    start = (k < 140) & (mp_down > 0.5) & np.isfinite(down)
+    assert start.sum() >= 100
+    assert down[start].mean() >= 0.1, down[start].mean()
+    ahead = (mp_up < 0.1) & (mp_down < 0.3) & np.isfinite(ours)
+    soon = ahead & (k >= 140) & (k < 215)
+    assert soon.sum() >= 40
+    assert ours[soon].mean() <= after, ours[soon].mean()
+    ahead &= k >= 200
     assert ahead.sum() >= 100
     assert ours[ahead].mean() <= limit, ours[ahead].mean()
