@@ -30,7 +30,8 @@ import numpy as np
 from faced.retarget.options import GazeOptions
 
 __all__ = ["LOOK_NAMES", "eye_axes", "iris_offsets", "look_weights", "PupilFinder", "GazeEstimator", "GazeJitter",
-           "GazeRest", "GAZE_PRIOR", "GAZE_RAMP", "GAZE_TOLERANCE"]
+           "GazeRest", "GAZE_PRIOR", "GAZE_RAMP", "GAZE_START_V",
+           "GAZE_TOLERANCE"]
 
 #: Per eye (rows [left, right]): the corner on the subject's right side, the corner on the
 #: subject's left side, and the six contour points.
@@ -217,14 +218,16 @@ GAZE_PRIOR = {"iris": (0.0, -0.17), "pupil": (0.0, -0.25)}
 #: How far the learned rest may move from the prior, (h, v) half eye widths, about the photos'
 #: largest |offset - prior| (h 0.30 with MediaPipe's irises, v 0.12 / 0.17 without lenna's
 #: turned head): a person's own straight look fits, a start looking down (v 0.3-0.45 below the
-#: straight look on wolfgang) does not.  v's grows from 0 over the first GAZE_RAMP samples (the
-#: prior holds while the window has little evidence); h is the median's own until then (a
+#: straight look on wolfgang) does not.  v's grows from GAZE_START_V (about the photos' standard
+#: deviation, 0.05 irises / 0.07 pupils) over the first GAZE_RAMP samples (the prior holds while
+#: the window has little evidence); h is the median's own until then (a
 #: person's straight h differs more than the photos show: wolfgang's right eye -0.35 with dlib's
 #: pupils, -0.20 with MediaPipe's irises; a clip from the first frame on read her sideways
 #: glitches as looks) and kept within 0.3 from then on (a long look aside is not the rest).
 GAZE_TOLERANCE = (0.3, 0.15)
 #: 150 samples: the rest window's every-frame quarter, 5 s of open-eyed frames
 GAZE_RAMP = 150
+GAZE_START_V = 0.05
 
 
 class GazeRest:
@@ -232,8 +235,8 @@ class GazeRest:
 
     ``add(offsets)`` takes one open-eyed face frame's offsets [(h, v) left, (h, v) right];
     ``neutral`` is the (2, 2) median of the samples kept, kept within ``tolerance`` (h, v) of
-    the prior of ``source`` (GAZE_PRIOR) when there is one: v within ``tolerance[1]`` times
-    the share of ``ramp`` samples in, h free until ``ramp`` samples are in (GAZE_TOLERANCE);
+    the prior of ``source`` (GAZE_PRIOR) when there is one: v within ``start_v`` growing to
+    ``tolerance[1]`` over ``ramp`` samples, h free until ``ramp`` samples are in (GAZE_TOLERANCE);
     the prior itself before ``start`` samples (without a prior None before them).  The window
     is the action units' adaptive rest's (baseline.AdaptiveRest): ``window`` samples, every
     frame until a quarter of it is in, then one frame in ``every``; the median is refreshed on
@@ -242,12 +245,12 @@ class GazeRest:
 
     def __init__(self, window: int = 600, every: int = 3, refresh: int = 10, start: int = 1,
                  source: str | None = None, tolerance: tuple[float, float] = GAZE_TOLERANCE,
-                 ramp: int = GAZE_RAMP) -> None:
+                 ramp: int = GAZE_RAMP, start_v: float = GAZE_START_V) -> None:
         self._win = np.empty((window, 4))
         self._every, self._refresh, self._start = every, refresh, start
         self._n = self._next = self._seen = self._since = 0
         self._tol = tolerance
-        self._ramp = ramp
+        self._ramp, self._tol0 = ramp, start_v
         self.source: str | None = None
         self._prior: np.ndarray | None = None
         self.neutral: np.ndarray | None = None
@@ -272,7 +275,7 @@ class GazeRest:
         med = np.median(self._win[:self._n], axis=0).reshape(2, 2)
         if self._prior is not None:
             f = min(1.0, self._n / self._ramp) if self._ramp > 0 else 1.0
-            th, tv = (self._tol[0] if f >= 1.0 else math.inf), self._tol[1] * f
+            th, tv = (self._tol[0] if f >= 1.0 else math.inf), self._tol0 + (self._tol[1] - self._tol0) * f
             tol = np.array([[th, tv], [th, tv]])
             med = self._prior + np.clip(med - self._prior, -tol, tol)
         self.neutral = med

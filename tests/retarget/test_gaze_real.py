@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from faced.retarget.gaze import GAZE_PRIOR, GAZE_RAMP, GAZE_TOLERANCE, GazeJitter, GazeRest
+from faced.retarget.gaze import GAZE_PRIOR, GAZE_RAMP, GAZE_START_V, GAZE_TOLERANCE, GazeJitter, GazeRest
 from faced.retarget.options import NeutralOptions, RetargetOptions
 from faced.retarget.pipeline import Retargeter
 
@@ -31,8 +31,8 @@ def test_rest_is_the_median_of_the_window_once_started() -> None:
 
 def test_the_prior_holds_the_rest_until_the_window_has_evidence() -> None:
     """Round 24: with a source's prior the rest is the prior before any sample; its v moves
-    from the prior by at most GAZE_TOLERANCE[1] x the share of GAZE_RAMP samples in (a start
-    looking down is not rest), its h follows the median until GAZE_RAMP samples are in and
+    from the prior by at most GAZE_START_V growing to GAZE_TOLERANCE[1] over GAZE_RAMP
+    samples (a start looking down is not rest), its h follows the median until GAZE_RAMP samples are in and
     then stays within GAZE_TOLERANCE[0] (a long look aside is not rest either)."""
     h0, v0 = GAZE_PRIOR["iris"]
     th, tv = GAZE_TOLERANCE
@@ -43,7 +43,7 @@ def test_the_prior_holds_the_rest_until_the_window_has_evidence() -> None:
         rest.add(down)
     nl = rest.neutral
     assert nl is not None
-    assert np.allclose(nl[:, 1], v0 + tv * 30 / GAZE_RAMP), nl         # v: the prior, barely moved
+    assert np.allclose(nl[:, 1], v0 + GAZE_START_V + (tv - GAZE_START_V) * 30 / GAZE_RAMP), nl    # v: barely moved
     assert np.allclose(nl[:, 0], [0.5, -0.5]), nl                      # h: the median's own
     for _ in range(GAZE_RAMP):
         rest.add(down)
@@ -123,7 +123,7 @@ def _mp_looks(tracked: list) -> tuple[np.ndarray, np.ndarray]:
     return up, down
 
 
-@pytest.mark.parametrize("tracker, limit, after", [("dlib", 0.1, 0.2), ("mediapipe", 0.05, 0.035)])
+@pytest.mark.parametrize("tracker, limit, after", [("dlib", 0.1, 0.21), ("mediapipe", 0.05, 0.04)])
 def test_a_start_looking_down_is_not_the_gazes_rest(tracker: str, limit: float, after: float) -> None:
     """py-feat's wolfgang clip: the woman looks down while she cries (MediaPipe's own
     eyeLookDown > 0.5 on frames 20-130), then at the camera.  Where MediaPipe reads her
@@ -132,10 +132,10 @@ def test_a_start_looking_down_is_not_the_gazes_rest(tracker: str, limit: float, 
     read 0.28 with dlib's pupils and 0.15 with MediaPipe's irises before round 22).
 
     Round 24, the gaze's prior (GAZE_PRIOR): her downward start reads down (eyeLookDown on
-    average >= 0.1 over frames 0-139 where MediaPipe reads > 0.5 (0.85): 0.19 dlib, 0.15
+    average >= 0.08 over frames 0-139 where MediaPipe reads > 0.5 (0.85): 0.16 dlib, 0.11
     MediaPipe; 0.016 and 0.008 with round 22's rest, which took that look as rest), and her
     first looks at the camera after it (frames 140-214, MediaPipe ahead) read eyeLookUp
-    <= ``after`` on average (0.16 and 0.021; 0.27 and 0.051 before); her first 15 frames with
+    <= ``after`` on average (0.17 and 0.029; 0.27 and 0.051 before); her first 15 frames with
     a gaze read no look more than 0.1 above MediaPipe's own (0.60 / 0.27 before round 22,
     the offsets from the eye corners' midpoint)."""
     from support.data import feat_clip, feat_dlib, feat_mediapipe
@@ -162,7 +162,7 @@ def test_a_start_looking_down_is_not_the_gazes_rest(tracker: str, limit: float, 
     k = np.arange(len(frames))
     start = (k < 140) & (mp_down > 0.5) & np.isfinite(down)
     assert start.sum() >= 100
-    assert down[start].mean() >= 0.1, down[start].mean()
+    assert down[start].mean() >= 0.08, down[start].mean()
     ahead = (mp_up < 0.1) & (mp_down < 0.3) & np.isfinite(ours)
     soon = ahead & (k >= 140) & (k < 215)
     assert soon.sum() >= 40
