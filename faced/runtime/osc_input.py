@@ -30,8 +30,10 @@ Datagrams the kernel dropped because the socket buffer was full are counted too
 
 from __future__ import annotations
 
+import errno
 import ipaddress
 import logging
+import math
 import socket
 import struct
 import threading
@@ -93,8 +95,11 @@ class OscInput:
             self._sock.bind((self.host, self.port))
         except OSError as err:
             self._sock.close()
-            raise DeviceError(f"osc_input: cannot listen on {self.host}:{self.port}: {err.strerror}"
-                              " (another VMC tool or faced running? change osc_input.port)") from err
+            hint = ("another VMC tool or faced running? change osc_input.port" if err.errno == errno.EADDRINUSE else
+                    "osc_input.host must be an address of this machine: 127.0.0.1, ::1, 0.0.0.0 (all) or "
+                    "one of its interfaces")
+            raise DeviceError(f"osc_input: cannot listen on {self.host}:{self.port}: {err.strerror} ({hint})"
+                              ) from err
         self._sock.settimeout(0.1)
         try:
             self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
@@ -209,14 +214,23 @@ class OscInput:
             if m.typetags[:1] != "s" or m.typetags[1:2] not in ("f", "d", "i"):
                 raise ProtocolError(f"{a}: expected arguments (s name, f value), got type tags "
                                     f"',{m.typetags}' {list(m.args)!r}")
-            ops.append(["blend", m.args[0], float(m.args[1])])
+            value = float(m.args[1])
+            if not math.isfinite(value):
+                raise ProtocolError(f"{a}: {m.args[0]!r}: got {value}; allowed: a finite number (0..1; "
+                                    "others are clamped)")
+            ops.append(["blend", m.args[0], min(1.0, max(0.0, value))])
         elif a == "/VMC/Ext/Blend/Apply":
             ops.append(["apply"])
         elif a == "/VMC/Ext/Bone/Pos":
             if m.typetags[:8] != "sfffffff":   # surplus arguments after the 7 floats are ignored
                 raise ProtocolError(f"{a}: expected (s bone, 7 f px py pz qx qy qz qw), got ',{m.typetags}'")
             if m.args[0] == "Head":
-                ops.append(["bone", m.args[0], *(float(x) for x in m.args[4:8])])
+                q = [float(x) for x in m.args[4:8]]
+                norm = math.sqrt(sum(x * x for x in q)) if all(math.isfinite(x) for x in q) else math.nan
+                if not (math.isfinite(norm) and norm > 1e-6):
+                    raise ProtocolError(f"{a}: 'Head': got the quaternion {tuple(q)!r}; allowed: a finite "
+                                        "non-zero rotation quaternion (qx, qy, qz, qw)")
+                ops.append(["bone", m.args[0], *(x / norm for x in q)])
         elif a in _IGNORED_VMC or a.startswith("/VMC/"):
             return
         elif a.startswith("/faced/"):
