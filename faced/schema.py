@@ -51,8 +51,11 @@ def describe(tp: Any) -> str:
         if origin is tuple and args and args[-1] is not Ellipsis:
             return f"a list of {len(args)} items ({', '.join(describe(a) for a in args)})"
         return f"a list of {describe(args[0])}" if args else "a list"
+    if tp is Any:
+        return "any value"
     if origin is dict:
-        return f"a table of {describe(get_args(tp)[1])}"
+        val = get_args(tp)[1]
+        return "a table (name = value)" if val is Any else f"a table of {describe(val)}"
     if origin in (Union, types.UnionType):
         parts = [describe(a) for a in get_args(tp) if a is not type(None)]
         return " or ".join(parts)
@@ -194,9 +197,12 @@ def _build(cls: type, data: dict, path: str, errors: list[ConfigError]) -> Any:
         if name not in kwargs and f.default is _MISSING and f.default_factory is _MISSING:
             errors.append(ConfigError(f"{prefix}{name}", None, describe(hints[name]) + " (required)"))
     if any(e.path.startswith(path) for e in errors):
-        # Fill the gaps with defaults so the caller can keep collecting problems.
+        # Fill the gaps (and the keys out of bounds) with defaults so the caller can keep
+        # collecting problems: the class's own checks (a layer's mask names) still run.
+        bad = {k for k in kwargs for e in errors
+               if e.path == f"{prefix}{k}" or e.path.startswith((f"{prefix}{k}.", f"{prefix}{k}["))}
         try:
-            return cls(**{k: v for k, v in kwargs.items() if v is not None})
+            return cls(**{k: v for k, v in kwargs.items() if v is not None and k not in bad})
         except ConfigError as err:  # a check of the class itself (a layer's mask names)
             errors.append(err)
             return None

@@ -18,6 +18,7 @@ import json
 import sys
 from typing import Any
 
+from faced.commands._args import positive
 from faced.commands.keys import add_client_options, client_keys_from
 
 __all__ = ["register", "build_request", "run"]
@@ -27,7 +28,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("ctl", help="send a control request to a running daemon (prints JSON)",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--endpoint", default="tcp://127.0.0.1:5571", help="control endpoint (default %(default)s)")
-    p.add_argument("--timeout", type=float, default=3.0, help="seconds to wait for the reply")
+    p.add_argument("--timeout", type=positive, default=3.0, help="seconds to wait for the reply")
     add_client_options(p)
     p.add_argument("action", help="status, sources, help, reload, calibrate, enable, disable, set, constant, "
                                   "rig, send, raw")
@@ -50,6 +51,15 @@ def _kv(items: list[str]) -> dict[str, Any]:
         k, v = it.split("=", 1)
         out[k] = _value(v)
     return out
+
+
+def _point(args: list[str]) -> dict[str, float]:
+    try:
+        x, y = (float(a) for a in args)
+    except ValueError:
+        raise SystemExit(f"faced ctl rig point: got {' '.join(args)!r}; allowed: two numbers X Y "
+                         "(valence, arousal), e.g. rig point 0.8 0.3") from None
+    return {"x": x, "y": y}
 
 
 def build_request(action: str, rest: list[str]) -> dict[str, Any]:
@@ -85,8 +95,8 @@ def build_request(action: str, rest: list[str]) -> dict[str, Any]:
         weights = _kv([r for r in rest if r != "--replace"])
         return {"cmd": "constant.set", "weights": weights, "replace": replace}
     if action == "rig":
-        if len(rest) == 3 and rest[0] == "point":
-            return {"cmd": "rig.point", "x": float(rest[1]), "y": float(rest[2])}
+        if rest[:1] == ["point"]:
+            return {"cmd": "rig.point", **_point(rest[1:])}
         if len(rest) == 2 and rest[0] == "switch":
             return {"cmd": "rig.switch", "name": rest[1]}
         if rest:
@@ -99,7 +109,11 @@ def build_request(action: str, rest: list[str]) -> dict[str, Any]:
     if action == "raw":
         if len(rest) != 1:
             raise SystemExit("faced ctl raw: give one JSON request")
-        raw: dict[str, Any] = json.loads(rest[0])
+        try:
+            raw: dict[str, Any] = json.loads(rest[0])
+        except json.JSONDecodeError as err:
+            raise SystemExit(f"faced ctl raw: {rest[0][:80]!r} is not JSON ({err}); "
+                             "allowed: a JSON map such as '{\"cmd\": \"status\"}'") from None
         return raw
     raise SystemExit(f"faced ctl: unknown action {action!r}; see faced ctl --help")
 

@@ -6,6 +6,7 @@ import argparse
 import signal
 import sys
 
+from faced.commands._args import positive
 from faced.commands.keys import add_client_options, client_keys_from
 
 __all__ = ["register", "run"]
@@ -20,13 +21,15 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                    help="stop after this many seconds from the first frame (default: until Ctrl-C)")
     p.add_argument("--frames", type=int, default=None, help="stop after this many frames")
     p.add_argument("--zmq", default="tcp://127.0.0.1:5570", help="daemon PUB endpoint (default %(default)s)")
-    p.add_argument("--wait", type=float, default=None,
+    p.add_argument("--wait", type=positive, default=None,
                    help="give up if no frame arrives within this many seconds (default: wait)")
     add_client_options(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    import zmq
+
     from faced.errors import ConfigError, DeviceError, FacedError
     from faced.export.recorder import record
 
@@ -60,6 +63,9 @@ def run(args: argparse.Namespace) -> int:
                          wait_first=args.wait, should_stop=lambda: stop["now"], on_wait=waiting, curve=keys)
         except OSError as err:  # the header itself could not be written
             raise DeviceError(f"cannot write the take {args.out!r}: {err.strerror or err}") from err
+        except zmq.ZMQError as err:  # --zmq is not an endpoint
+            raise DeviceError(f"--zmq: cannot connect to {args.zmq!r}: {err}; "
+                              "allowed: tcp://HOST:PORT or ipc://PATH") from err
     if res.error is not None:
         raise DeviceError(f"recording stopped: {res.error}; the take so far ({res.frames} frames, "
                           f"{res.seconds:.2f} s, {res.kept_bytes} bytes of whole lines) is kept in {args.out}")
