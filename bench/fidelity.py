@@ -21,6 +21,7 @@ and lag (bench/fidelity_tune.py, docs/fidelity.md rounds 14, 15; ``--tune-head``
 (bench/fidelity_smile.py, docs/fidelity.md round 18).
 ``--gaze``: eyeLook* against MediaPipe's (bench/fidelity_gaze.py, docs/fidelity.md round 22;
 with ``--channels`` per channel; ``--gaze --tune-filters``: the gaze's One Euro by round 14's rule).
+``--gaze-prior``: the iris offsets on photos looking at the camera, the gaze's prior (round 24).
 """
 
 from __future__ import annotations

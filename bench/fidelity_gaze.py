@@ -8,7 +8,9 @@ channel Pearson r, MAE and FP (ours > 0.3 while MediaPipe < 0.1); per eye the si
 Up-Down) against MediaPipe's: r, the mean offset (ours less MediaPipe's) and the lag (the
 shift in frames, -5..5, that best correlates them; > 0: ours later); the rest jitter (RMS
 frame-to-frame change of our eyeLook* where MediaPipe's eyeLook* all move < FLAT a frame on
-three frames running) beside MediaPipe's own on the same frames.
+three frames running) beside MediaPipe's own on the same frames; and the first seconds (round 24):
+``MAE3s``, the MAE over the first EARLY_FRAMES frames with a face and a gaze (scored or not), and
+``first+``, the largest excess of ours over MediaPipe's on the first 15 of them.
 
 dlib (``default``) reads pupils from the frame (:class:`faced.retarget.gaze.PupilFinder`):
 the clips are decoded once more here and the finder's answer per frame cached beside the
