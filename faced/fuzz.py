@@ -33,7 +33,7 @@ COMMANDS: dict[str, tuple[str, ...]] = {
     "rig.point": ("x", "y"), "rig.switch": ("name",), "rig.neutral": (), "rig.hold": ("hold",),
     "rig.state": (), "rig.rigs": (), "rig.expression.add": ("name", "x", "y", "weights"),
     "rig.expression.move": ("name", "x", "y"), "rig.expression.remove": ("name",),
-    "rig.hid_report": ("report",),
+    "rig.hid_report": ("hex", "profile", "descriptor"),
     "lipsync.viseme": ("args",), "lipsync.visemes": ("args",), "lipsync.weights": ("args",),
     "lipsync.energies": ("args",), "lipsync.shapes": ("args",), "lipsync.release": ("args",),
     "lipsync.params": ("args",), "webcam.calibrate": (), "webcam.state": (), "webcam.reset": (),

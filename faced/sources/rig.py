@@ -66,7 +66,9 @@ class RigSource(Source):
         "hold": "{on?}: hold the current point", "state": "the rig's state", "rigs": "the rigs available",
         "expression.add": "{name, x, y, weights}: add an expression",
         "expression.move": "{name, x, y}: move an expression", "expression.remove": "{name}: remove one",
-        "hid_report": "{report (hex or bytes)}: feed one HID report as if from the gamepad",
+        "hid_report": "{hex, profile?, descriptor?}: feed one HID report (its bytes in hex) as if from the "
+                      "gamepad; profile: dualshock4, dualsense, switch-pro, xbox-bt or generic (with the "
+                      "descriptor in hex); without one, the attached pad's decoder",
     }
     LAYER_DEFAULTS = {"priority": -100, "mask": ["all", "!head", "!gaze"], "fade_ms": 250.0, "stale_ms": 1000.0}
 
