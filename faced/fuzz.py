@@ -30,7 +30,7 @@ COMMANDS: dict[str, tuple[str, ...]] = {
     "source.set": ("name", "priority", "weight", "mode", "mask", "fade_ms", "stale_ms", "enabled"),
     "source.command": ("name", "command", "args"),
     "constant.set": ("weights", "replace", "name"), "constant.clear": ("name",),
-    "rig.point": ("x", "y"), "rig.switch": ("name",), "rig.neutral": (), "rig.hold": ("hold",),
+    "rig.point": ("x", "y"), "rig.switch": ("name",), "rig.neutral": (), "rig.hold": ("expression",),
     "rig.state": (), "rig.rigs": (), "rig.expression.add": ("name", "x", "y", "weights"),
     "rig.expression.move": ("name", "x", "y"), "rig.expression.remove": ("name",),
     "rig.hid_report": ("hex", "profile", "descriptor"),

@@ -57,13 +57,22 @@ def _floats(args: dict, *keys: str) -> tuple[float, float]:
                            f"got {args!r}") from None
 
 
+#: The fields each command takes (besides OSC's ``args`` list).
+_FIELDS = {"point": {"x", "y", "point"}, "switch": {"name"}, "neutral": set(), "hold": {"expression"},
+           "state": set(), "rigs": set(), "expression.add": {"name", "position", "x", "y", "weights"},
+           "expression.move": {"name", "x", "y", "point", "position"}, "expression.remove": {"name"},
+           "hid_report": {"hex", "profile", "descriptor"}}
+
+
 class RigSource(Source):
     kind = "rig"
     Options = RigOptions
     COMMANDS = {
         "point": "{x, y} or [x, y]: steer to a point (valence, arousal)",
-        "switch": "{rig}: switch to another rig", "neutral": "back to the neutral point",
-        "hold": "{on?}: hold the current point", "state": "the rig's state", "rigs": "the rigs available",
+        "switch": "{name}: switch to another rig (a rig name, a rig file, next or prev)",
+        "neutral": "back to the neutral point",
+        "hold": "{expression?}: hold one of the rig's expressions (none or empty: release)",
+        "state": "the rig's state", "rigs": "the rigs available",
         "expression.add": "{name, x, y, weights}: add an expression",
         "expression.move": "{name, x, y}: move an expression", "expression.remove": "{name}: remove one",
         "hid_report": "{hex, profile?, descriptor?}: feed one HID report (its bytes in hex) as if from the "
@@ -260,6 +269,10 @@ class RigSource(Source):
             "expression.add": self._cmd_add, "expression.move": self._cmd_move,
             "expression.remove": self._cmd_remove, "hid_report": self._cmd_hid_report,
         }.get(cmd)
+        unknown = sorted(set(args) - _FIELDS.get(cmd, set()) - {"args"})   # "args": OSC's arguments
+        if handler is not None and unknown:
+            raise ControlError(f"rig.{cmd}: unknown field(s) {unknown}; allowed: "
+                               + (", ".join(sorted(_FIELDS[cmd])) or "none"))
         if handler is None:
             raise ControlError(f"source {self.name!r} (rig) has no command {name!r}; commands: rig.point, "
                                "rig.switch, rig.neutral, rig.hold, rig.state, rig.rigs, rig.expression.add, "

@@ -4,7 +4,9 @@ which the command refuses: it reads ``hex``)."""
 import re
 
 from faced.testing import DaemonProcess
+from faced.wire import osc
 from support.hid import ds4_usb
+from support.wait import until
 
 
 def test_the_fields_help_names_are_the_fields_it_takes():
@@ -16,3 +18,19 @@ def test_the_fields_help_names_are_the_fields_it_takes():
             assert p in text, text
         reply = d.ctl("rig.hid_report", hex=ds4_usb(lx=255).hex(), profile="dualshock4")
         assert reply["ok"] and reply["result"]["accepted"] and reply["result"]["point"][0] > 0.9, reply
+
+
+def test_rig_commands_refuse_fields_they_do_not_take():
+    """``rig.hold on=true`` (what help said) released the hold without a word."""
+    with DaemonProcess(disable=("idle",)) as d:
+        assert d.ctl("rig.hold", expression="happy")["result"]["hold"] is not None
+        reply = d.ctl("rig.hold", on=True)
+        assert reply == {"ok": False, "error": "rig.hold: unknown field(s) ['on']; allowed: expression"}, reply
+        assert d.ctl("rig.state")["result"]["hold"] is not None          # still held
+        reply = d.ctl("rig.switch", rig="chewing")
+        assert reply == {"ok": False, "error": "rig.switch: unknown field(s) ['rig']; allowed: name"}, reply
+        assert d.ctl("rig.neutral", now=1)["error"] == "rig.neutral: unknown field(s) ['now']; allowed: none"
+        # OSC's argument list is still taken by every command
+        d.send_osc(osc.message("/faced/rig/switch", "chewing"))
+        assert until(lambda: d.ctl("rig.state")["result"]["rig"] == "chewing", 5.0), d.log()[-2000:]
+        assert d.ctl("status")["status"]["counters"]["osc_input"].get("control_errors", 0) == 0
