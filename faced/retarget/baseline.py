@@ -29,6 +29,7 @@ import numpy as np
 from faced.retarget import action_units as au
 from faced.retarget.measures import MEASURE_INDEX, N_MEASURES, Measurer, as_complex
 from faced.retarget.pose_window import FAMILIAR, FEATURES, PoseCounts, pose_features, pose_features_many
+from faced.retarget.quantiles import frame_weighted, nearest_rank
 
 __all__ = ["AdaptiveRest", "SMILE_JAW", "prior_shape", "template_from", "unsmiled"]
 
@@ -75,6 +76,9 @@ _POSE_RIGHT = np.array([au.AU_INDEX[b] for _, b in _POSE_PAIRS])
 _WHOLE = np.array([au.AU_INDEX[k] for k in ("AU4L", "AU4R", "AU26")])
 _FAMILIAR_WHOLE, _UNLEARNED = 20.0, 0.6
 _DEG, _NO_ROLL = float(pose_features((1.0, 0.0, 0.0))[0]), np.array(FEATURES) != "roll"   # one degree; the roll out
+#: the brows' rests take each window sample at the frames it stands for (quantiles.py): with no prior to anchor
+#: them (real neutral brows sit -0.9..+1.85 D_max from it), a frowning start was their rest for 16 s, now 8 s
+_BROWS = [au.AU_INDEX[k] for k in ("AU1", "AU2L", "AU2R", "AU4L", "AU4R")]
 _LIDS = np.array([au.AU_INDEX[k] for k in ("AU43L", "AU43R", "AU5L", "AU5R")])
 #: the lids' absolute cue: an open lid's aperture (the mean of the two upper-lower lid point
 #: distances) over the eye's width (its corners, rigid points of the person's template) is
@@ -185,6 +189,7 @@ class AdaptiveRest:
         self._smile_q = float(au.SPEC_REST_Q[self._smile_rows[0]])
         self._tol = tolerance
         self._win = np.empty((window, N_MEASURES))
+        self._frames = np.ones(window)      # the frames each sample stands for (1 while dense, then every)
         self._pose = np.zeros((window, 3))
         #: the window's head poses as counts per whole degree (familiarity)
         self._counts = PoseCounts()
@@ -279,6 +284,7 @@ class AdaptiveRest:
         if self._n >= cap // 4 and self._seen % self._every:
             return False
         self._win[self._next] = m
+        self._frames[self._next] = 1.0 if self._n < cap // 4 else float(self._every)
         if self._n == cap:                                      # the sample overwritten leaves
             self._counts.add(self._pose[self._next], -1)
         self._pose[self._next] = angles
@@ -333,6 +339,9 @@ class AdaptiveRest:
         # per AU: its quantile, kept within tolerance * D_max (in the FAPU's units) of the prior
         rows = np.minimum((au.SPEC_REST_Q * (n - 1) + 0.5).astype(int), n - 1)
         q = srt[rows, au.SPEC_MEASURE]
+        if self._frames[0] != self._frames[n - 1] or n == len(self._win):      # both kinds of sample in
+            for i in _BROWS:
+                q[i] = frame_weighted(win[:, au.SPEC_MEASURE[i]], self._frames[:n], float(au.SPEC_REST_Q[i]))
         p = prior[au.SPEC_MEASURE]
         tol = self._tol * au.SPEC_REST_TOL * self._d_max * rest[au.SPEC_FAPU]
         # towards the AU's own direction the full tolerance (the person's own face), against
@@ -382,11 +391,7 @@ class AdaptiveRest:
         _NEUTRAL_MIN are in."""
         sc = win[narrow][:, self._smile_cols]
         n = len(sc)
-        if n < _NEUTRAL_MIN:
-            return None
-        k = min(int(self._smile_q * (n - 1) + 0.5), n - 1)
-        out: np.ndarray = np.partition(sc, k, axis=0)[k]
-        return out
+        return None if n < _NEUTRAL_MIN else nearest_rank(sc, self._smile_q)
 
     def _recent_neutral(self, win: np.ndarray, narrow: np.ndarray) -> np.ndarray | None:
         """The last _RECENT_NEUTRAL window samples with a clearly neutral (``narrow``) mouth,
@@ -429,10 +434,7 @@ class AdaptiveRest:
             return lo
         w = widths[~raised]
         n = len(w)
-        if n < _SMILE_MIN:
-            return min(lo, pw)
-        k = min(int(0.2 * (n - 1) + 0.5), n - 1)
-        return float(np.clip(np.partition(w, k)[k], pw - b, pw + b))
+        return min(lo, pw) if n < _SMILE_MIN else float(np.clip(nearest_rank(w, 0.2), pw - b, pw + b))
 
     def _smile_rest(self, win: np.ndarray, rise: np.ndarray) -> np.ndarray:
         """The smile states' rest quantile over the window samples that are not a smile by
@@ -443,8 +445,4 @@ class AdaptiveRest:
         if rise.any():
             sc = sc[~rise]
         n = len(sc)
-        if n < _SMILE_MIN:
-            return prior.copy()
-        k = min(int(self._smile_q * (n - 1) + 0.5), n - 1)
-        out: np.ndarray = np.partition(sc, k, axis=0)[k]
-        return out
+        return prior.copy() if n < _SMILE_MIN else nearest_rank(sc, self._smile_q)

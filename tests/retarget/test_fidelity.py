@@ -278,6 +278,35 @@ def test_a_sad_start_is_at_rest_within_3_s_of_the_neutral(mediapipe_face, geo) -
     assert rest_max[1] <= 0.1, rest_max
 
 
+@pytest.mark.parametrize("lower, opposite", [(0.12, ("browInnerUp", "browOuterUpLeft", "browOuterUpRight")),
+                                             (-0.12, ("browDownLeft", "browDownRight"))])
+def test_a_frowning_or_raised_brows_start_is_not_their_rest_for_long(mediapipe_face, geo, lower, opposite) -> None:
+    """No calibration: the user starts with the brows 0.12 ES lower (a frown) or higher, for 6 s,
+    then rests.  No prior anchors the brows (real neutral brows sit -0.9..+1.85 D_max from it),
+    so the start is their rest at first; but each window sample counts for the frames it
+    stands for, so the start weighs 6 s, not the 18 s its every-frame samples stood for before:
+    the relaxed brows read the opposite AU (browInnerUp 1.0 after a frown) for about as long
+    as the start lasted.  From 9 s after relaxing (after a raised start: from 3 s) those
+    weights are <= 0.1 (measured 0.00; before: browInnerUp 0.71-0.85 until 16 s after,
+    browDown 0.58-0.72 until 5 s after; docs/fidelity.md, "Session 17, the lead")."""
+    rng = np.random.default_rng(3)
+    neutral = shot(mediapipe_face, (5, -5, 0))
+    rt = Retargeter(default_options(filters=FilterOptions(enabled=False, fade_in_ms=0, fade_out_ms=0)))
+    after = 9 if lower > 0 else 3
+    worst = ("", 0.0)
+    for i in range(180 + 13 * 30):
+        shape = neutral.copy()
+        if i < 180:
+            shape[17:27] += lower * (1 + 0.3 * np.sin(2 * np.pi * i / 50)) * geo.fapu(neutral)["ES"] * geo.down(neutral)
+        t = i / RATE
+        w = rt.update(Landmarks(shape + rng.normal(0, 0.3, shape.shape), 1.0, SIZE, t), t).weights
+        if i >= 180 + after * RATE:
+            name = max(opposite, key=lambda k: w[k])
+            if w[name] > worst[1]:
+                worst = (name, w[name])
+    assert worst[1] <= 0.1, worst
+
+
 def pucker(face: np.ndarray, geo, share: float) -> np.ndarray:
     """The mouth narrowed by ``share`` of its points' distance from its centre, along the mouth line."""
     c, u = face[[48, 54]].mean(axis=0), geo.left(face)
