@@ -78,7 +78,7 @@ _FAMILIAR_WHOLE, _UNLEARNED = 20.0, 0.6
 _DEG, _NO_ROLL = float(pose_features((1.0, 0.0, 0.0))[0]), np.array(FEATURES) != "roll"   # one degree; the roll out
 #: the brows' rests take each window sample at the frames it stands for (quantiles.py): with no prior to anchor
 #: them (real neutral brows sit -0.9..+1.85 D_max from it), a frowning start was their rest for 16 s, now 8 s
-_BROWS = [au.AU_INDEX[k] for k in ("AU1", "AU2L", "AU2R", "AU4L", "AU4R")]
+_BROWS = np.array([au.AU_INDEX[k] for k in ("AU1", "AU2L", "AU2R", "AU4L", "AU4R")])
 _LIDS = np.array([au.AU_INDEX[k] for k in ("AU43L", "AU43R", "AU5L", "AU5R")])
 #: the lids' absolute cue: an open lid's aperture (the mean of the two upper-lower lid point
 #: distances) over the eye's width (its corners, rigid points of the person's template) is
@@ -340,8 +340,7 @@ class AdaptiveRest:
         rows = np.minimum((au.SPEC_REST_Q * (n - 1) + 0.5).astype(int), n - 1)
         q = srt[rows, au.SPEC_MEASURE]
         if self._frames[0] != self._frames[n - 1] or n == len(self._win):      # both kinds of sample in
-            for i in _BROWS:
-                q[i] = frame_weighted(win[:, au.SPEC_MEASURE[i]], self._frames[:n], float(au.SPEC_REST_Q[i]))
+            q[_BROWS] = frame_weighted(win[:, au.SPEC_MEASURE[_BROWS]], self._frames[:n], au.SPEC_REST_Q[_BROWS])
         p = prior[au.SPEC_MEASURE]
         tol = self._tol * au.SPEC_REST_TOL * self._d_max * rest[au.SPEC_FAPU]
         # towards the AU's own direction the full tolerance (the person's own face), against

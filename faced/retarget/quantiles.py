@@ -17,19 +17,25 @@ import numpy as np
 __all__ = ["frame_weighted", "nearest_rank"]
 
 
-def frame_weighted(values: np.ndarray, frames: np.ndarray, q: float) -> float:
-    """The ``q`` quantile of ``values`` (n,) when sample i stands for ``frames[i]`` (> 0)
-    frames: the sample whose middle frame, in sorted order, is nearest to the ``q`` point
-    between the first sample's middle and the last's.  With equal ``frames`` this is the
-    nearest-rank quantile the window uses elsewhere, ``sorted(values)[int(q (n - 1) + 0.5)]``."""
-    order = np.argsort(values, kind="stable")
+def frame_weighted(values: np.ndarray, frames: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Per column j of ``values`` (n, k), its ``q[j]`` quantile when sample i stands for
+    ``frames[i]`` (> 0) frames: the sample whose middle frame, in sorted order, is nearest to
+    the ``q[j]`` point between the first sample's middle and the last's (k,).  With equal
+    ``frames`` this is the nearest-rank quantile the window uses elsewhere,
+    ``sorted(values[:, j])[int(q[j] (n - 1) + 0.5)]``."""
+    order = np.argsort(values, axis=0, kind="stable")
     w = frames[order]
-    mid = np.cumsum(w) - 0.5 * w
-    target = q * (mid[-1] - mid[0]) + mid[0]
-    k = int(np.searchsorted(mid, target))
-    if k == len(mid) or (k > 0 and target - mid[k - 1] < mid[k] - target):
-        k -= 1
-    return float(values[order[k]])
+    mid = np.cumsum(w, axis=0) - 0.5 * w
+    target = np.asarray(q, dtype=float) * (mid[-1] - mid[0]) + mid[0]
+    out = np.empty(values.shape[1])
+    n = len(values)
+    for j in range(values.shape[1]):
+        m, t = mid[:, j], target.item(j)
+        k = int(np.searchsorted(m, t))
+        if k == n or (k > 0 and t - m.item(k - 1) < m.item(k) - t):
+            k -= 1
+        out[j] = values.item(order.item(k, j), j)
+    return out
 
 
 def nearest_rank(values: np.ndarray, q: float) -> np.ndarray:
