@@ -82,6 +82,10 @@ class ConstantSource(Source):
                 "clear": "clear every constant weight"}
 
     def _command(self, name: str, args: dict) -> object:
+        fields = {"set": {"weights", "replace", "name", "args"}, "clear": {"name", "args"}}.get(name.split(".")[-1])
+        if fields is not None and set(args) - fields:   # a typo ('replcae') must not be ignored
+            raise ControlError(f"constant.{name.split('.')[-1]}: unknown field(s) {sorted(set(args) - fields)}; "
+                               f"allowed: {', '.join(sorted(fields - {'args'}))}")
         if name in ("set", "constant.set"):
             w = args.get("weights")
             if w is None and "args" in args:  # OSC: /faced/constant/set s f [s f ...]
