@@ -51,10 +51,18 @@ class LipsyncCommands:
     count: Any                      # Source.count
 
     COMMANDS: ClassVar[dict[str, str]] = {
-        "viseme": "one viseme (name, strength)", "visemes": "several visemes",
-        "weights": "mouth weights", "energies": "band energies", "shapes": "the lip-sync shapes",
-        "release": "give the mouth back to the analysis", "params": "change the analysis parameters",
-        "text": "the text about to be spoken (aligned to the recognised phones)"}
+        "viseme": "{viseme, weight?}: one OVR viseme", "visemes": "{visemes: {viseme: weight}}: several visemes",
+        "weights": "{weights: {ARKit name: value}}: mouth weights",
+        "energies": "{energies: [3 or 4 band energies]}: Llorach's band energies",
+        "shapes": "{kiss?, lipsClosed?, jaw?}: the lip-sync shapes",
+        "release": "give the mouth back to the analysis",
+        "params": "{threshold?, smoothness?, vocal_tract?}: change the analysis parameters",
+        "text": "{text}: the text about to be spoken (aligned to the recognised phones)"}
+    #: The named fields of each command (OSC sends ``args``, a list, instead; ``name`` picks the source).
+    FIELDS: ClassVar[dict[str, frozenset[str]]] = {k: frozenset(v.split()) for k, v in {
+        "viseme": "viseme weight", "visemes": "visemes", "weights": "weights", "energies": "energies",
+        "shapes": "kiss lipsClosed jaw", "release": "", "params": "threshold smoothness vocal_tract",
+        "text": "text"}.items()}
 
     def _command(self, name: str, args: dict[str, Any]) -> Any:
         handlers = {"viseme": self._cmd_viseme, "visemes": self._cmd_visemes, "weights": self._cmd_weights,
@@ -66,6 +74,11 @@ class LipsyncCommands:
         if handler is None:
             return super()._command(name, args)  # type: ignore[misc]
         self.count("commands")
+        unknown = sorted(set(args) - self.FIELDS[short] - {"args", "name"})
+        if unknown and short != "params":   # a typo must not be ignored (params names its own)
+            self.count("bad_commands")
+            raise ControlError(f"{self.name}.{short}: unknown field(s) {unknown}; allowed: "
+                               + (", ".join(sorted(self.FIELDS[short])) or "none"))
         try:
             return handler(args.get("args", []) if isinstance(args, dict) else [], args)
         except (ControlError, ConfigError) as err:

@@ -294,3 +294,18 @@ def test_input_none_listens_to_nothing():
 def test_pcm_struct_sanity():
     # the stdin tests above rely on native int16 being little-endian here
     assert struct.pack("<h", 1) == np.array([1], dtype=np.int16).tobytes()
+
+
+@pytest.mark.parametrize("name, args, unknown, allowed", [
+    ("viseme", {"viseme": "aa", "wieght": 0.5}, "['wieght']", "viseme, weight"),
+    ("shapes", {"kiss": 0.2, "lips_closed": 0.5}, "['lips_closed']", "jaw, kiss, lipsClosed"),
+    ("release", {"now": True}, "['now']", "none"),
+])
+def test_a_mistyped_field_is_an_error_not_ignored(name, args, unknown, allowed):
+    # 'wieght' drove the viseme at full strength; 'lips_closed' left the lips open
+    src = make()
+    with pytest.raises(ControlError) as ei:
+        src.command(name, args)
+    assert str(ei.value) == f"lipsync.{name}: unknown field(s) {unknown}; allowed: {allowed}"
+    assert src.health()["counters"]["bad_commands"] == 1
+    assert src.command("viseme", {"viseme": "aa", "weight": 0.5, "name": "lipsync"})["weights"]["jawOpen"] > 0
