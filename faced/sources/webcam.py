@@ -376,6 +376,9 @@ class WebcamSource(Source):
                 "reset": "restart face detection"}
 
     def _command(self, name: str, args: dict[str, Any]) -> Any:
+        if name in self.COMMANDS and set(args) - {"args", "name"}:   # none takes a field: a typo is an error
+            raise ControlError(f"webcam.{name}: unknown field(s) {sorted(set(args) - {'args', 'name'})}; "
+                               "allowed: none")
         if name == "calibrate":
             if self._retargeter is None:
                 raise ControlError(f"source {self.name!r}: the face pipeline is not running "
