@@ -403,8 +403,12 @@ class RigSource(Source):
             decoder = self._replay_decoders.get(key)
             if decoder is None:
                 try:
-                    decoder = make_decoder(str(profile), bytes.fromhex(desc_hex) if desc_hex else None,
-                                           f"replayed {profile} pad")
+                    descriptor = bytes.fromhex(desc_hex) if desc_hex else None
+                except ValueError as err:
+                    raise ControlError(f"rig.hid_report: descriptor {desc_hex[:40]!r}: {err}; allowed: the "
+                                       "report descriptor's bytes in hex") from err
+                try:
+                    decoder = make_decoder(str(profile), descriptor, f"replayed {profile} pad")
                 except (ValueError, DeviceError) as err:
                     raise ControlError(f"rig.hid_report: {err}") from err
                 self._replay_decoders[key] = decoder

@@ -34,3 +34,10 @@ def test_rig_commands_refuse_fields_they_do_not_take():
         d.send_osc(osc.message("/faced/rig/switch", "chewing"))
         assert until(lambda: d.ctl("rig.state")["result"]["rig"] == "chewing", 5.0), d.log()[-2000:]
         assert d.ctl("status")["status"]["counters"]["osc_input"].get("control_errors", 0) == 0
+
+
+def test_a_descriptor_that_is_not_hex_is_named():
+    with DaemonProcess(disable=("idle",)) as d:
+        reply = d.ctl("rig.hid_report", hex="0180808080", profile="generic", descriptor="zz")
+        assert not reply["ok"] and reply["error"].startswith("rig.hid_report: descriptor 'zz': "), reply
+        assert reply["error"].endswith("allowed: the report descriptor's bytes in hex"), reply
