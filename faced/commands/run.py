@@ -14,7 +14,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--mic", action="store_true",
                    help="listen to the microphone for lip-sync (sources.lipsync.input = 'mic')")
     p.add_argument("--video", metavar="FILE", help="feed a video file to the webcam source instead of a camera")
-    p.add_argument("--loop", action="store_true", help="with --video: loop the file")
+    p.add_argument("--loop", action="store_true", help="loop the video (--video or sources.webcam.video)")
     p.add_argument("--log-level", choices=["debug", "info", "warning", "error"])
     p.set_defaults(func=run)
 
@@ -27,9 +27,10 @@ def overrides_from(args: argparse.Namespace) -> dict:
         o.setdefault("daemon", {})["log_level"] = args.log_level
     if args.mic:
         o.setdefault("sources", {}).setdefault("lipsync", {})["input"] = "mic"
-    if args.video:
+    if args.video or args.loop:   # --loop alone loops the video of the config file
         w = o.setdefault("sources", {}).setdefault("webcam", {})
-        w["video"] = args.video
+        if args.video:
+            w["video"] = args.video
         w["loop"] = bool(args.loop)
     return o
 
