@@ -194,6 +194,9 @@ def _split_table(kind_cls: Any, table: dict, path: str, errors: list[ConfigError
             errors.extend(err.errors)
         except ConfigError as err:  # the mask names an unknown region or channel
             errors.append(err)
+        if layer_data.get("mode") == "audiovisual" and kind_cls.kind != "lipsync":
+            errors.append(ConfigError(f"{path}.mode", "audiovisual", "'override' or 'additive' (audiovisual fuses "
+                                      "a lipsync source with the webcam)"))
     try:
         options = schema.build(kind_cls.Options, opt_data, path)
     except ConfigErrors as err:

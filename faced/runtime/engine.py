@@ -329,8 +329,11 @@ class Engine:
         name = fields.get("name")
         if name is None:
             raise ControlError("source.set: 'name' (a source name) is required")
-        self._source(name)
+        src = self._source(name)
         changes = {k: v for k, v in fields.items() if k != "name"}
+        if changes.get("mode") == "audiovisual" and src.kind != "lipsync":
+            raise ControlError(f"source.set.mode: got 'audiovisual' for {name!r} ({src.kind}); allowed: "
+                               "'override' or 'additive' (audiovisual fuses a lipsync source with the webcam)")
         if not changes:
             raise ControlError("source.set: nothing to change; give " + ", ".join(LAYER_KEYS))
         with self.lock:

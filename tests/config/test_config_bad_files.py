@@ -59,3 +59,18 @@ def test_an_unknown_rig_is_named_once():
     (err,) = ei.value.errors
     assert str(err).startswith("sources.rig.rig: got 'nosuch'; allowed: a rig name (chewing, emotions)"), str(err)
     assert "allowed: rig:" not in str(err)
+
+
+def test_audiovisual_is_the_lipsync_sources_mode():
+    # on another source it fused that source as if it were audio, with no camera to weigh it against
+    with pytest.raises(ConfigErrors) as ei:
+        config.load(user={"sources": {"webcam": {"mode": "audiovisual"}}})
+    assert [str(e) for e in ei.value.errors] == [
+        "sources.webcam.mode: got 'audiovisual'; allowed: 'override' or 'additive' (audiovisual fuses a lipsync "
+        "source with the webcam)"]
+    config.load(user={"sources": {"lipsync": {"mode": "audiovisual"}}})
+    with DaemonProcess() as d:
+        reply = d.ctl("source.set", name="idle", mode="audiovisual")
+        assert not reply["ok"] and reply["error"].startswith("source.set.mode: got 'audiovisual' for 'idle' (idle)")
+        assert d.ctl("source.set", name="lipsync", mode="audiovisual")["ok"]
+        assert {s["name"]: s["layer"]["mode"] for s in d.ctl("sources")["sources"]}["idle"] == "additive"
