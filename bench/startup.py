@@ -13,9 +13,9 @@ and the time from the relax until every weight stays <= 0.1 (``never``: still ab
 
 **The real clips** (bench/_clips.py, the cached dlib tracks; each forwards and reversed +
 mirrored as bench.fidelity plays them): where MediaPipe's learned blendshapes show a start
-expression (a channel of bench.fidelity's CHANNELS + jawOpen, squint and inner brow left out, with a median >= 0.3 over the
-first second with a face), the start ends at the first frame from which those channels stay
-< 0.1 for 10 frames; a phantom is ours where MediaPipe reads < 0.1 on that channel (the
+expression (a channel of bench.fidelity's CHANNELS + jawOpen, squint and inner brow left out,
+with a median >= 0.3 over the first second with a face), the start ends at the first frame
+from which those channels stay < 0.1 for 10 frames; a phantom is ours where MediaPipe reads < 0.1 on that channel (the
 trustworthy channels only), in the same windows.
 
 Docs: docs/fidelity.md "Round 26".
@@ -64,7 +64,7 @@ def _axes(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _fapu(p: np.ndarray) -> dict[str, float]:
-    d = lambda a, b: float(np.linalg.norm(p[a] - p[b]))  # noqa: E731
+    d = lambda a, b: float(np.linalg.norm(p[a] - p[b]))
     return {"MSN": d(33, 62), "ES": 0.5 * d(36, 39) + 0.5 * d(42, 45) + d(39, 42)}
 
 
