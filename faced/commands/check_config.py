@@ -10,7 +10,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Validate FILE merged over the embedded default. Each problem is printed "
                                    "with its key path, the value and what is allowed; unknown keys are errors.")
     p.add_argument("file")
-    p.add_argument("--dump", action="store_true", help="print the effective config as TOML-like JSON")
+    p.add_argument("--dump", action="store_true",
+                   help="print, as JSON, FILE merged over the embedded default (keys in neither take the "
+                        "defaults `faced config reference` lists)")
     p.set_defaults(func=run)
 
 
