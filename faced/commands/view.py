@@ -21,6 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     import asyncio    # here, not at the top: every faced command imports this module
+    import errno
 
     from faced.errors import ConfigError
     from faced.viewer.server import ViewerOptions, ViewerServer
@@ -39,7 +40,10 @@ def run(args: argparse.Namespace) -> int:
     try:
         asyncio.run(main())
     except OSError as err:
-        raise ConfigError("--port", args.port, f"a free port on {args.host} ({err.strerror})") from err
+        if err.errno == errno.EADDRINUSE:
+            raise ConfigError("--port", args.port, f"a free port on {args.host} ({err.strerror})") from err
+        raise ConfigError("--host", args.host, "an address of this machine: 127.0.0.1, ::1, 0.0.0.0 (all) or one "
+                          f"of its interfaces ({err.strerror or err})") from err
     return 0
 
 

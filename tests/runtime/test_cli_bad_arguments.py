@@ -2,6 +2,7 @@
 view): a one-line message naming the argument, the value and what is allowed, a non-zero
 exit, never a traceback.  None of these reach a daemon, so none is started."""
 
+import socket
 import subprocess
 import sys
 
@@ -48,3 +49,17 @@ def test_a_time_or_rate_that_is_not_positive_is_refused_at_once(args, message, t
     r = cli(*(a.format(out=tmp_path / "take.jsonl") for a in args), timeout=30)
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
     assert message in r.stderr, r.stderr
+
+
+def test_view_names_the_host_or_the_port_that_cannot_be_bound():
+    # a host not on this machine was reported as '--port: got 0; allowed: a free port on ...'
+    r = cli("view", "--host", "192.0.2.1", "--port", "0", timeout=30)
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert "faced view: error: --host: got '192.0.2.1'; allowed: an address of this machine" in r.stderr, r.stderr
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        r = cli("view", "--port", str(port), timeout=30)
+    assert r.returncode == 2 and f"faced view: error: --port: got {port}; allowed: a free port on 127.0.0.1" \
+        in r.stderr, r.stderr
