@@ -74,3 +74,28 @@ def test_audiovisual_is_the_lipsync_sources_mode():
         assert not reply["ok"] and reply["error"].startswith("source.set.mode: got 'audiovisual' for 'idle' (idle)")
         assert d.ctl("source.set", name="lipsync", mode="audiovisual")["ok"]
         assert {s["name"]: s["layer"]["mode"] for s in d.ctl("sources")["sources"]}["idle"] == "additive"
+
+
+@pytest.mark.parametrize("data, path, allowed", [
+    ({"control": {"endpoint": "tcp://127.0.0.1:5570"}}, "sinks.zmq.endpoints[0]",
+     "an endpoint nothing else binds (control.endpoint binds it)"),
+    ({"sinks": {"z2": {"kind": "zmq", "endpoints": ["tcp://127.0.0.1:5570"]}}}, "sinks.z2.endpoints[0]",
+     "an endpoint nothing else binds (sinks.zmq.endpoints[0] binds it)"),
+    ({"osc_input": {"port": 39539}}, "sinks.vmc.targets[0]",
+     "a receiver's address, not faced's own OSC input (osc_input.port = 39539): the daemon would take its own "
+     "frames back as input"),
+    ({"osc_input": {"host": "0.0.0.0", "port": 39541}, "sinks": {"vmc": {"targets": ["localhost:39541"]}}},
+     "sinks.vmc.targets[0]", "a receiver's address, not faced's own OSC input (osc_input.port = 39541)"),
+], ids=["control-and-zmq", "two-zmq-sinks", "vmc-to-own-osc-input", "localhost-to-wildcard"])
+def test_parts_that_would_collide_are_named(data, path, allowed):
+    # the second bind failed forever at run time; a VMC sink aimed at the OSC input fed the daemon its own
+    # frames, the external layer (priority 45) then over the rig, the idle motion and the webcam
+    with pytest.raises(ConfigErrors) as ei:
+        config.load(user=data)
+    (err,) = ei.value.errors
+    assert err.path == path and err.allowed.startswith(allowed), str(err)
+
+
+def test_a_vmc_receiver_on_another_host_or_port_is_fine():
+    config.load(user={"osc_input": {"port": 39540}, "sinks": {"vmc": {"targets": ["127.0.0.1:39539",
+                                                                                  "192.0.2.7:39540"]}}})
