@@ -14,7 +14,13 @@ from faced.devices.hid.state import POSITIONAL
 from faced.errors import ConfigError
 from faced.schema import opt
 
-__all__ = ["DEFAULT_BUTTONS", "RigOptions"]
+__all__ = ["COMMAND_FIELDS", "DEFAULT_BUTTONS", "RigOptions"]
+
+#: The fields each ``rig.*`` command takes (besides OSC's ``args`` list).
+COMMAND_FIELDS = {"point": {"x", "y", "point"}, "switch": {"name"}, "neutral": set(), "hold": {"expression"},
+                  "state": set(), "rigs": set(), "expression.add": {"name", "position", "x", "y", "weights"},
+                  "expression.move": {"name", "x", "y", "point", "position"}, "expression.remove": {"name"},
+                  "hid_report": {"hex", "profile", "descriptor"}}
 
 DEFAULT_BUTTONS = {
     "r1": {"cmd": "rig.switch", "name": "next"},
@@ -77,3 +83,11 @@ class RigOptions:
             if "cmd" not in action:
                 raise ConfigError(f"buttons.{name}", action,
                                   "a table with 'cmd' (e.g. { cmd = \"rig.switch\", name = \"next\" })")
+            cmd = str(action["cmd"])
+            if cmd.startswith("rig.") and cmd[4:] not in COMMAND_FIELDS:
+                raise ConfigError(f"buttons.{name}.cmd", cmd, "a rig command: " + ", ".join(
+                    f"rig.{c}" for c in COMMAND_FIELDS) + ", or another control command (faced ctl help)")
+            extra = sorted(set(action) - {"cmd"} - COMMAND_FIELDS.get(cmd[4:], set(action)))
+            if cmd.startswith("rig.") and extra:
+                raise ConfigError(f"buttons.{name}.{extra[0]}", action[extra[0]], f"a field of {cmd}: "
+                                  + (", ".join(sorted(COMMAND_FIELDS[cmd[4:]])) or "none"))

@@ -33,7 +33,7 @@ from faced.devices.hid.profiles import Decoder, ReportError, make_decoder
 from faced.devices.hid.state import GamepadState
 from faced.errors import ConfigError, ControlError, DeviceError, FacedError
 from faced.sources.base import Source
-from faced.sources._rig_options import DEFAULT_BUTTONS, RigOptions
+from faced.sources._rig_options import COMMAND_FIELDS, DEFAULT_BUTTONS, RigOptions
 
 __all__ = ["DEFAULT_BUTTONS", "SOURCE", "RigOptions", "RigSource"]
 
@@ -55,13 +55,6 @@ def _floats(args: dict, *keys: str) -> tuple[float, float]:
     except (TypeError, ValueError):
         raise ControlError("expected two numbers x, y (as x=, y=, point=[x, y] or args [x, y]); "
                            f"got {args!r}") from None
-
-
-#: The fields each command takes (besides OSC's ``args`` list).
-_FIELDS = {"point": {"x", "y", "point"}, "switch": {"name"}, "neutral": set(), "hold": {"expression"},
-           "state": set(), "rigs": set(), "expression.add": {"name", "position", "x", "y", "weights"},
-           "expression.move": {"name", "x", "y", "point", "position"}, "expression.remove": {"name"},
-           "hid_report": {"hex", "profile", "descriptor"}}
 
 
 class RigSource(Source):
@@ -269,10 +262,10 @@ class RigSource(Source):
             "expression.add": self._cmd_add, "expression.move": self._cmd_move,
             "expression.remove": self._cmd_remove, "hid_report": self._cmd_hid_report,
         }.get(cmd)
-        unknown = sorted(set(args) - _FIELDS.get(cmd, set()) - {"args"})   # "args": OSC's arguments
+        unknown = sorted(set(args) - COMMAND_FIELDS.get(cmd, set()) - {"args"})   # "args": OSC's arguments
         if handler is not None and unknown:
             raise ControlError(f"rig.{cmd}: unknown field(s) {unknown}; allowed: "
-                               + (", ".join(sorted(_FIELDS[cmd])) or "none"))
+                               + (", ".join(sorted(COMMAND_FIELDS[cmd])) or "none"))
         if handler is None:
             raise ControlError(f"source {self.name!r} (rig) has no command {name!r}; commands: rig.point, "
                                "rig.switch, rig.neutral, rig.hold, rig.state, rig.rigs, rig.expression.add, "

@@ -3,6 +3,10 @@ which the command refuses: it reads ``hex``)."""
 
 import re
 
+import pytest
+
+from faced import config
+from faced.errors import ConfigErrors
 from faced.testing import DaemonProcess
 from faced.wire import osc
 from support.hid import ds4_usb
@@ -41,3 +45,17 @@ def test_a_descriptor_that_is_not_hex_is_named():
         reply = d.ctl("rig.hid_report", hex="0180808080", profile="generic", descriptor="zz")
         assert not reply["ok"] and reply["error"].startswith("rig.hid_report: descriptor 'zz': "), reply
         assert reply["error"].endswith("allowed: the report descriptor's bytes in hex"), reply
+
+
+def test_a_button_bound_to_a_mistyped_rig_command_is_a_config_problem():
+    # it loaded, and the button only logged 'failed' each time it was pressed
+    for action, path, allowed in [
+        ({"cmd": "rig.swtich", "name": "next"}, "sources.rig.buttons.r1.cmd", "a rig command: rig.point, "),
+        ({"cmd": "rig.hold", "expresion": "happy"}, "sources.rig.buttons.r1.expresion",
+         "a field of rig.hold: expression"),
+    ]:
+        with pytest.raises(ConfigErrors) as ei:
+            config.load(user={"sources": {"rig": {"buttons": {"r1": action}}}})
+        (err,) = ei.value.errors
+        assert err.path == path and err.allowed.startswith(allowed), str(err)
+    config.load(user={"sources": {"rig": {"buttons": {"r1": {"cmd": "source.disable", "name": "idle"}}}}})
