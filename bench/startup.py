@@ -154,6 +154,8 @@ STARTS: tuple[Start, ...] = (
     Start("raised brows (0.12 ES up)", ("browInnerUp", "browOuterUpLeft", "browOuterUpRight"), _expr(_brows, -0.12)),
     Start("talking (jaw 0-12 deg, 3 Hz)", ("jawOpen",),
           lambda f3, t: project(_open_jaw(f3, 6.0 * (1 - np.cos(2 * np.pi * 3 * t))), POSE)),
+    Start("jaw held open (10 deg)", ("jawOpen",),
+          lambda f3, t: project(_open_jaw(f3, 10.0 * _wob(t)), POSE)),
     Start("talking, pauses (2 syllables, 1/3 s still)", ("jawOpen",),
           lambda f3, t: project(_open_jaw(f3, _words(t)), POSE)),
     Start("eyes half shut (lids 50 %)", ("eyeBlinkLeft", "eyeBlinkRight"), _expr(_lids, 0.5)),
