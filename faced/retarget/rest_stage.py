@@ -21,17 +21,25 @@ import numpy as np
 from faced.retarget.types import Landmarks
 
 from faced.retarget import action_units as au
-from faced.retarget.baseline import AdaptiveRest, template_from
+from faced.retarget.baseline import AdaptiveRest
 from faced.retarget.noise import NoiseFloor
 from faced.retarget.options import RetargetOptions
 from faced.retarget.regions import region_of
 
-__all__ = ["RestStage", "WARM_UP", "shape_grid"]
+__all__ = ["RestStage", "WARM_UP", "shape_grid", "template_from"]
 
 WARM_UP = 10            # adaptive neutral: face frames before the first weights
 _MOUTH = np.array([i for i, k in enumerate(au.AU_KEYS) if region_of(k) == "mouth"])
 _LID_AUS = np.array([au.AU_INDEX[k] for k in ("AU43L", "AU43R", "AU5L", "AU5R")])
 _JAW = np.array([au.AU_INDEX["AU27"]])     # lips apart: the jaw is open (AU26 alone reads the chin's depth error)
+
+
+def template_from(shapes: list[np.ndarray]) -> au.NeutralFace:
+    """The person's rigid template: the per-coordinate median of ``shapes`` ((68,) complex),
+    each put in the canonical frame and aligned to the first.  SourceError if degenerate."""
+    canon = [au.canonical(np.stack([z.real, z.imag], axis=1)) for z in shapes]
+    canon = [au.align_to(c, canon[0]) for c in canon]
+    return au.NeutralFace.from_shape(np.median(canon, axis=0))
 
 
 def shape_grid(lm: Landmarks, pts: np.ndarray, shape: np.ndarray) -> float:

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from faced.retarget import action_units as au
-from faced.retarget.baseline import AdaptiveRest, prior_shape, template_from, unsmiled
+from faced.retarget.baseline import AdaptiveRest, prior_shape, unsmiled
+from faced.retarget.rest_stage import template_from
 from faced.retarget.measures import MEASURE_INDEX, Measurer, as_complex
 from faced.retarget.pose_window import pose_features, pose_features_many
 

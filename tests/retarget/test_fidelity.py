@@ -332,6 +332,31 @@ def test_a_wide_eyed_start_is_not_the_lids_rest_for_long(mediapipe_face) -> None
     assert worst <= 0.1, worst
 
 
+def test_a_start_with_the_jaw_held_open_leaves_no_chin_raise(mediapipe_face) -> None:
+    """No calibration: the user starts with the jaw held open (10 degrees, wobbling) for 6 s, then
+    closes it.  The lip gap's rest is the open mouth at first, so the gate that keeps the lips'
+    own AUs (press, roll, chin raise) quiet while they are apart does not close; but their rests
+    come only from samples whose lips are about as closed as the gap's rest: from 3 s after the
+    jaw closes every weight is <= 0.1 (measured <= 0.1 from 1.9 s, <= 0.02 after 2 s; before, the
+    chin-lip distance's rest stayed on the open jaw and the closed mouth read mouthShrugLower
+    0.95-1.0 until 4.9 s after:
+    docs/fidelity.md, round 26, bench.startup)."""
+    rng = np.random.default_rng(3)
+    neutral = shot(mediapipe_face, (5, -5, 0))
+    rt = Retargeter(default_options(filters=FilterOptions(enabled=False, fade_in_ms=0, fade_out_ms=0)))
+    worst = ("", 0.0)
+    for i in range(180 + 8 * 30):
+        t = i / RATE
+        shape = shot(open_jaw(mediapipe_face, 10 * (1 + 0.3 * np.sin(2 * np.pi * i / 50))), (5, -5, 0)) \
+            if i < 180 else neutral
+        w = rt.update(Landmarks(shape + rng.normal(0, 0.3, shape.shape), 1.0, SIZE, t), t).weights
+        if i >= 180 + 3 * RATE:
+            name = max(w, key=w.get)
+            if w[name] > worst[1]:
+                worst = (name, w[name])
+    assert worst[1] <= 0.1, worst
+
+
 def pucker(face: np.ndarray, geo, share: float) -> np.ndarray:
     """The mouth narrowed by ``share`` of its points' distance from its centre, along the mouth line."""
     c, u = face[[48, 54]].mean(axis=0), geo.left(face)
