@@ -9,8 +9,9 @@ Up-Down) against MediaPipe's: r, the mean offset (ours less MediaPipe's) and the
 shift in frames, -5..5, that best correlates them; > 0: ours later); the rest jitter (RMS
 frame-to-frame change of our eyeLook* where MediaPipe's eyeLook* all move < FLAT a frame on
 three frames running) beside MediaPipe's own on the same frames; and the first seconds (round 24):
-``MAE3s``, the MAE over the first EARLY_FRAMES frames with a face and a gaze (scored or not), and
-``first+``, the largest excess of ours over MediaPipe's on the first 15 of them.
+``MAE3s``, the MAE over the EARLY_FRAMES frames from the first with a face and a gaze (those of
+them with both, scored or not), and ``first+``, the largest excess of ours over MediaPipe's on the
+first 15 frames with both.
 
 dlib (``default``) reads pupils from the frame (:class:`faced.retarget.gaze.PupilFinder`):
 the clips are decoded once more here and the finder's answer per frame cached beside the
@@ -201,8 +202,8 @@ def gaze_scores(ours, shown, face, ref, t0: int, eyes_open: np.ndarray | None = 
     out["still"] = int(pair.sum())
     out["mae"] = float(np.mean([v["mae"] for v in out["channels"].values()]))
     # the first seconds (round 24): from the first frame both see a face and a gaze is published,
-    # EARLY_S of frames: the MAE there, and the largest excess of ours over MediaPipe's on the
-    # first 15 such frames (a look MediaPipe does not see as the face appears)
+    # EARLY_FRAMES frames on (those of them with both): the MAE there, and the largest excess of
+    # ours over MediaPipe's on the first 15 such frames (a look MediaPipe does not see as the face appears)
     both = face & shown & np.isfinite(ref[:, 0])
     first = np.flatnonzero(both)
     if first.size:

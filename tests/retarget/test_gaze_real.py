@@ -50,13 +50,17 @@ def test_the_prior_holds_the_rest_until_the_window_has_evidence() -> None:
     nl = rest.neutral
     assert nl is not None
     assert np.allclose(nl, [[h0 + th, v0 + tv], [h0 - th, v0 + tv]]), nl
-    own = [(0.1, v0 - 0.1), (-0.05, v0 - 0.12)]     # a person's own straight look, within tolerance
+    own = [(0.1, v0 + 0.12), (-0.05, v0 - 0.12)]    # a person's own straight look, within tolerance
     for _ in range(3000):
         rest.add(own)
     assert rest.neutral is not None and np.allclose(rest.neutral, own), rest.neutral
-    rest.use_prior("pupil")                          # another source: its own prior, the same window
-    assert np.allclose(rest.neutral, [[0.1, max(v0 - 0.1, GAZE_PRIOR["pupil"][1] - tv)],
-                                      [-0.05, max(v0 - 0.12, GAZE_PRIOR["pupil"][1] - tv)]]), rest.neutral
+    vp = GAZE_PRIOR["pupil"][1]
+    assert v0 + 0.12 > vp + tv and v0 - 0.12 > vp - tv   # the left eye's v is outside the pupils' tolerance
+    rest.use_prior("pupil")                          # another source: its own prior, the same window, at once
+    assert np.allclose(rest.neutral, [[0.1, vp + tv], [-0.05, v0 - 0.12]]), rest.neutral
+    rest.use_prior("iris")
+    assert np.allclose(rest.neutral, own), rest.neutral
+    rest.use_prior("pupil")
     rest.reset()
     assert np.allclose(rest.neutral, [GAZE_PRIOR["pupil"]] * 2)
 
