@@ -3,6 +3,10 @@ which the command refuses: it reads ``hex``)."""
 
 import re
 
+import pytest
+
+from faced import config
+from faced.errors import ConfigErrors
 from faced.testing import DaemonProcess
 from faced.wire import osc
 from support.hid import ds4_usb
@@ -34,3 +38,24 @@ def test_rig_commands_refuse_fields_they_do_not_take():
         d.send_osc(osc.message("/faced/rig/switch", "chewing"))
         assert until(lambda: d.ctl("rig.state")["result"]["rig"] == "chewing", 5.0), d.log()[-2000:]
         assert d.ctl("status")["status"]["counters"]["osc_input"].get("control_errors", 0) == 0
+
+
+def test_a_descriptor_that_is_not_hex_is_named():
+    with DaemonProcess(disable=("idle",)) as d:
+        reply = d.ctl("rig.hid_report", hex="0180808080", profile="generic", descriptor="zz")
+        assert not reply["ok"] and reply["error"].startswith("rig.hid_report: descriptor 'zz': "), reply
+        assert reply["error"].endswith("allowed: the report descriptor's bytes in hex"), reply
+
+
+def test_a_button_bound_to_a_mistyped_rig_command_is_a_config_problem():
+    # it loaded, and the button only logged 'failed' each time it was pressed
+    for action, path, allowed in [
+        ({"cmd": "rig.swtich", "name": "next"}, "sources.rig.buttons.r1.cmd", "a rig command: rig.point, "),
+        ({"cmd": "rig.hold", "expresion": "happy"}, "sources.rig.buttons.r1.expresion",
+         "a field of rig.hold: expression"),
+    ]:
+        with pytest.raises(ConfigErrors) as ei:
+            config.load(user={"sources": {"rig": {"buttons": {"r1": action}}}})
+        (err,) = ei.value.errors
+        assert err.path == path and err.allowed.startswith(allowed), str(err)
+    config.load(user={"sources": {"rig": {"buttons": {"r1": {"cmd": "source.disable", "name": "idle"}}}}})
