@@ -156,6 +156,12 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("INPUT", None, "a video, image folder or landmark file, and/or --audio FILE")
     if not 1.0 <= args.rate <= 1000.0:
         raise ConfigError("--rate", args.rate, "frames per second in 1 .. 1000")
+    if args.plot:   # said before the work, not after it
+        import os
+
+        folder = os.path.dirname(os.path.abspath(args.plot))
+        if not (os.path.isdir(folder) and os.access(folder, os.W_OK)):
+            raise ConfigError("--plot", args.plot, f"a writable image path (no writable folder {folder!r})")
     audio = _audio_frames(args) if args.audio else None
     if args.input is None:
         records = audio or []

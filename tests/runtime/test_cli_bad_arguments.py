@@ -63,3 +63,14 @@ def test_view_names_the_host_or_the_port_that_cannot_be_bound():
         r = cli("view", "--port", str(port), timeout=30)
     assert r.returncode == 2 and f"faced view: error: --port: got {port}; allowed: a free port on 127.0.0.1" \
         in r.stderr, r.stderr
+
+
+def test_process_names_an_unwritable_plot_before_the_work(tmp_path, speech48):
+    # it processed the whole input and wrote --out, then failed on --plot
+    out = tmp_path / "out.jsonl"
+    r = cli("process", "--audio", str(speech48), "--out", str(out), "--plot", str(tmp_path / "no" / "p.png"),
+            timeout=120)
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert f"faced process: error: --plot: got '{tmp_path / 'no' / 'p.png'}'; allowed: a writable image path" \
+        in r.stderr, r.stderr
+    assert not out.exists()
