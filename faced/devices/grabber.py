@@ -131,6 +131,8 @@ class LatestFrameGrabber:
 
     @property
     def _retry_note(self) -> str:
+        if self.retry_min_s >= self.retry_max_s:   # no backoff: one delay ('every 30-30 s' read oddly)
+            return f"retrying every {self.retry_min_s:g} s"
         return f"retrying every {self.retry_min_s:g}-{self.retry_max_s:g} s"
 
     def _publish(self, frame: Frame) -> None:

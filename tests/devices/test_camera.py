@@ -250,3 +250,14 @@ def test_querycap_decoding_and_listing_does_not_hang(tmp_path: Path) -> None:
     assert "error" in cams[0]
     assert camera.first_camera(str(tmp_path / "video*")) is None
     assert isinstance(list_cameras(), list)
+
+
+@pytest.mark.parametrize("lo, hi, note", [(0.05, 0.2, "retrying every 0.05-0.2 s"), (0.1, 0.1, "retrying every 0.1 s")])
+def test_the_retry_note_names_the_delays(lo, hi, note) -> None:
+    g = LatestFrameGrabber(lambda: open_input("/dev/video-faced-missing"), retry_min_s=lo, retry_max_s=hi)
+    g.start()
+    try:
+        assert until(lambda: g.stats.errors >= 1, 30), g.stats
+        assert g.message.endswith(note), g.message
+    finally:
+        g.stop()
