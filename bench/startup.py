@@ -9,7 +9,8 @@ and no saved neutral: a start expression held for 6 s (``--quick``: 2 s only; el
 the neutral for 12 s.  Per start, during it (from 1 s in, past the warm-up and the fade-in):
 its own channels' median and 90th percentile (of their mean frame by frame: is it read at
 all?) and any other channel's max; after relaxing, the largest weight and its channel at 0-1,
-1-3, 3-6, 6-12 s, and the time from the relax until every weight stays <= 0.1 (``never``: still above at 12 s).
+1-3, 3-6, 6-12 s, and the time from the relax until every weight stays <= 0.1 (``never``: still above
+it in the last second of the 12).
 
 **The real clips** (bench/_clips.py, the cached dlib tracks; each forwards and reversed +
 mirrored as bench.fidelity plays them): where MediaPipe's learned blendshapes show a start

@@ -336,12 +336,12 @@ class AdaptiveRest:
         # per AU: its quantile, kept within tolerance * D_max (in the FAPU's units) of the prior
         rows = np.minimum((au.SPEC_REST_Q * (n - 1) + 0.5).astype(int), n - 1)
         q = srt[rows, au.SPEC_MEASURE]
-        if self._frames[0] != self._frames[n - 1] or n == len(self._win):      # both kinds of sample in
-            q[_WEIGHTED] = frame_weighted(win[:, au.SPEC_MEASURE[_WEIGHTED]], self._frames[:n],
-                                          au.SPEC_REST_Q[_WEIGHTED])
+        if self._frames[0] != self._frames[n - 1] or n == len(self._win):      # both kinds of sample in, or were
+            cols = au.SPEC_MEASURE[_WEIGHTED]       # (srt: once only one kind is left, no sort, review 4)
+            q[_WEIGHTED] = frame_weighted(win[:, cols], self._frames[:n], au.SPEC_REST_Q[_WEIGHTED], srt[:, cols])
         shut = win[:, MEASURE_INDEX["mouth"]] <= q[au.AU_INDEX["AU27"]] + _SHUT * rest[MEASURE_INDEX["MSN"]]
         if _SMILE_MIN <= shut.sum() < n:
-            cs = np.sort(win[shut][:, au.SPEC_MEASURE[_CLOSED]], axis=0)
+            cs = np.sort(win[:, au.SPEC_MEASURE[_CLOSED]][shut], axis=0)
             q[_CLOSED] = cs[(au.SPEC_REST_Q[_CLOSED] * (len(cs) - 1) + 0.5).astype(int), np.arange(len(_CLOSED))]
         p = prior[au.SPEC_MEASURE]
         tol = self._tol * au.SPEC_REST_TOL * self._d_max * rest[au.SPEC_FAPU]

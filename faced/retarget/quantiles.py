@@ -17,25 +17,47 @@ import numpy as np
 __all__ = ["frame_weighted", "nearest_rank"]
 
 
-def frame_weighted(values: np.ndarray, frames: np.ndarray, q: np.ndarray) -> np.ndarray:
+def frame_weighted(values: np.ndarray, frames: np.ndarray, q: np.ndarray,
+                   sorted_values: np.ndarray | None = None) -> np.ndarray:
     """Per column j of ``values`` (n, k), its ``q[j]`` quantile when sample i stands for
     ``frames[i]`` (> 0) frames: the sample whose middle frame, in sorted order, is nearest to
     the ``q[j]`` point between the first sample's middle and the last's (k,).  With equal
     ``frames`` this is the nearest-rank quantile the window uses elsewhere,
-    ``sorted(values[:, j])[int(q[j] (n - 1) + 0.5)]``."""
-    order = np.argsort(values, axis=0, kind="stable")
+    ``sorted(values[:, j])[int(q[j] (n - 1) + 0.5)]``, but for float rounding at a half rank
+    (n = 91, q = 0.35: 32, not 31).  ``sorted_values``: ``values`` sorted per column, if the caller has them;
+    with equal ``frames`` the rank is then taken from them, with no sort."""
+    n, k = values.shape
+    cols = np.arange(k)
+    if sorted_values is not None and frames.min() == frames.max():     # every sample's middle is the same
+        mid = np.cumsum(frames)
+        mid -= 0.5 * frames
+        out: np.ndarray = sorted_values[_nearest(np.broadcast_to(mid, (k, n)), q, n, cols), cols]
+        return out
+    # each column's stable order: (value, row) keys are unique, so the sort needs no stability, and
+    # numpy sorts complex numbers by their real part, then the imaginary (NaN real parts last, by row,
+    # as a stable argsort puts them): 0.48 M machine instructions per call on a (250, 9) window, 0.80 M
+    # with argsort(kind="stable") (docs/fidelity.md, "Session 17, review 4")
+    key = np.empty((k, n), dtype=complex)
+    key.real = values.T
+    key.imag = np.arange(n)
+    key.sort(axis=1)
+    order = key.imag.astype(np.intp)                  # (k, n)
     w = frames[order]
-    mid = np.cumsum(w, axis=0) - 0.5 * w
-    target = np.asarray(q, dtype=float) * (mid[-1] - mid[0]) + mid[0]
-    out = np.empty(values.shape[1])
-    n = len(values)
-    for j in range(values.shape[1]):
-        m, t = mid[:, j], target.item(j)
-        k = int(np.searchsorted(m, t))
-        if k == n or (k > 0 and t - m.item(k - 1) < m.item(k) - t):
-            k -= 1
-        out[j] = values.item(order.item(k, j), j)
+    mid = np.cumsum(w, axis=1)
+    mid -= 0.5 * w
+    out = values[order[cols, _nearest(mid, q, n, cols)], cols]
     return out
+
+
+def _nearest(mid: np.ndarray, q: np.ndarray, n: int, cols: np.ndarray) -> np.ndarray:
+    """Per row j of ``mid`` (k, n: the sorted samples' middle frames), the position of the middle
+    nearest to the ``q[j]`` point between the first and the last (a tie: the later) (k,)."""
+    first, last = mid[:, 0], mid[:, -1]
+    target = np.asarray(q, dtype=float) * (last - first) + first
+    pos = (mid < target[:, None]).sum(axis=1)          # np.searchsorted(mid[j], target[j]) per row
+    above, below = mid[cols, np.minimum(pos, n - 1)], mid[cols, np.maximum(pos - 1, 0)]
+    pos -= (pos == n) | ((pos > 0) & (target - below < above - target))      # the nearer middle, ties up
+    return pos
 
 
 def nearest_rank(values: np.ndarray, q: float) -> np.ndarray:

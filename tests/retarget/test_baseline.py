@@ -257,3 +257,51 @@ def test_the_whole_hold_waits_for_what_the_ridge_has_learned(face) -> None:
     assert u == pytest.approx(ridge_unlearned(poses, turned), rel=1e-9)
     assert u < 0.35, u
     assert held(turned) == pytest.approx(0.5) and held((35, 0, 0)) == pytest.approx(0.5)
+
+
+def test_the_lips_own_rests_come_from_closed_samples_and_fall_back_sanely(face) -> None:
+    """The lips' closure-gated AUs (press, roll, chin raise: _CLOSED) take their rests from the window
+    samples whose lip gap is within 0.15 MSN of the gap's rest (round 26).  160 samples with the lips
+    0.6 MSN apart (the chin-lip distance 0.3 MSN longer), then 40 closed: the chin raise's rest is the
+    closed chin-lip distance (the whole window's 0.2 quantile is the open one: a chin raise on every
+    closed frame).  Edges (review 4): lips that are never closed, their gap spread over 0.5-0.9 MSN,
+    rest on their own most closed samples, not on the prior and not NaN; a window with a NaN gap in
+    a third of its samples, or with fewer than 15 samples, still gives finite rests."""
+    tpl = template_from([as_complex(face)] * 3)
+    d_max = np.array([s.d_max for s in au.AU_TABLE])
+    m = Measurer(tpl.shape).measure(as_complex(tpl.shape))
+    gap, chin, msn = MEASURE_INDEX["mouth"], MEASURE_INDEX["chinLip"], float(m[MEASURE_INDEX["MSN"]])
+    k = au.AU_INDEX["AU17"]
+    closed = [au.AU_INDEX[s] for s in ("AU24L", "AU24R", "AU28T", "AU28B", "AU17")]
+    rng = np.random.default_rng(5)
+
+    def sample(apart: float) -> np.ndarray:
+        s = m + rng.normal(0, 0.002 * msn, m.shape)
+        s[gap] += apart * msn
+        s[chin] += 0.5 * apart * msn
+        return s
+
+    rest = AdaptiveRest(tpl.shape, d_max, every=1)
+    for i in range(200):
+        rest.add(sample(0.6 if i < 160 else 0.0))
+    assert abs(rest.per_au[k] - m[chin]) < 0.02 * msn, (rest.per_au[k] - m[chin]) / msn
+
+    rest = AdaptiveRest(tpl.shape, d_max, every=1)
+    aparts = rng.uniform(0.5, 0.9, 200)
+    for a in aparts:
+        rest.add(sample(a))
+    lowest = np.sort(aparts)[20]             # the gap's rest (its 0.1 quantile) ...
+    own = 0.5 * aparts[aparts <= lowest + 0.15]          # ... and the samples within 0.15 MSN of it
+    got = (rest.per_au[k] - m[chin]) / msn
+    assert np.isfinite(rest.per_au[closed]).all()
+    assert abs(got - np.sort(own)[int(0.2 * (len(own) - 1) + 0.5)]) < 0.01, got
+    assert abs(got - 0.5 * np.sort(aparts)[int(0.2 * 199 + 0.5)]) > 0.01         # not the whole window's
+
+    for n, nan_share in ((200, 1 / 3), (12, 0.0)):
+        rest = AdaptiveRest(tpl.shape, d_max, every=1)
+        for i in range(n):
+            s = sample(0.6 if i % 2 else 0.0)
+            if i % 3 == 0 and nan_share:
+                s[gap] = np.nan
+            rest.add(s)
+        assert np.isfinite(rest.per_au[closed]).all(), (n, rest.per_au[closed])

@@ -748,16 +748,20 @@ def test_half_shut_tearful_eyes_read_as_a_squint_too(wolfgang_full) -> None:
 
 def test_her_laugh_is_not_a_blink(wolfgang_full) -> None:
     """wolfgang reversed and mirrored: the daemon starts on her laugh.  Frames 140-240 (her
-    laugh's end and her neutral face, eyes open: MediaPipe's blink <= 0.16) read a blink only
-    where her lids narrow: 95th percentile <= 0.1, at most 0.5 (measured 0.01-0.02 and 0.45 at
-    frame 183, where MediaPipe's own blink is 0.46 / 0.66; 0.31 before the lids' rests took each
-    window sample at the frames it stands for, docs/fidelity.md round 26).
+    laugh's end and her neutral face, eyes open: MediaPipe's blink <= 0.2 but where she narrows
+    her lids, frames 182-183 and 222-223, 0.46 / 0.66 at 183 and 0.29 / 0.44 at 223) read a blink
+    only where her lids narrow: 95th percentile <= 0.1, at most 0.5 (measured 0.05 / 0.08 and
+    0.34 / 0.45 at frame 183; 0.37 before the lids' rests took each window sample at the frames it
+    stands for, docs/fidelity.md round 26), and away from the two narrowings and the filters' lag
+    (frames 182-185, 222-225) at most 0.15 (measured 0.08; review 4).
     Before, the personalised depths of the lid points, learned at a pitched head against a
     template with half-shut lids, shrank the frontalised aperture by up to half: 95th
     percentile 0.75 / 0.5, at most 0.94 (eyeBlinkLeft false positives 7.8 % in the benchmark)."""
     blink = _blinks(*wolfgang_full, reverse=True)[140:240]
     assert (np.percentile(blink, 95, axis=0) <= 0.1).all(), np.percentile(blink, 95, axis=0)
     assert blink.max() <= 0.5, blink.max(axis=0)
+    away = np.r_[blink[:42], blink[46:82], blink[86:]]            # not frames 182-185, 222-225
+    assert away.max() <= 0.15, away.max(axis=0)
 
 
 def test_the_frontalised_lids_follow_the_image(wolfgang_full) -> None:
