@@ -72,7 +72,10 @@ class ControlServer:
         self.bound: str | None = None
         self._rlog = RateLimitedLog(log)
 
-    def start(self) -> None:
+    def start(self, rebind_s: float = 0.0) -> None:
+        """Bind and serve.  ``rebind_s``: how long to retry a bind refused with 'address in
+        use' (a restart at the same address: the old listener closes in libzmq's I/O thread,
+        after its socket is closed)."""
         ctx: zmq.Context[zmq.Socket[bytes]] = zmq.Context.instance()
         self._sock: zmq.Socket[bytes] = ctx.socket(zmq.REP)
         self._sock.setsockopt(zmq.LINGER, 0)
@@ -86,8 +89,16 @@ class ControlServer:
             self._sock.close(0)
             curve.release(self._domain)
             raise
+        deadline = time.monotonic() + rebind_s
         try:
-            self._sock.bind(self.endpoint)
+            while True:
+                try:
+                    self._sock.bind(self.endpoint)
+                    break
+                except zmq.ZMQError as err:
+                    if err.errno != zmq.EADDRINUSE or time.monotonic() >= deadline:
+                        raise
+                    time.sleep(0.02)
         except zmq.ZMQError as err:
             self._sock.close(0)
             curve.release(self._domain)

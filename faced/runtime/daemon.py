@@ -47,13 +47,13 @@ class Daemon:
         self._moved_lock = threading.Lock()
 
     # endpoints that may fail to bind are retried from the main thread
-    def _start_control(self) -> None:
+    def _start_control(self, rebind_s: float = 0.0) -> None:
         c = self.config.control
         if not c.enabled:
             return
         srv = ControlServer(self.engine.handle, self.engine.counters, c.endpoint, c.curve_secret_key, c.curve_clients)
         try:
-            srv.start()
+            srv.start(rebind_s)
             self.control = srv
             self._retry.pop("control", None)
             log.info("control endpoint on %s", srv.bound)
@@ -98,11 +98,13 @@ class Daemon:
         with self._moved_lock:
             moved, self._moved = self._moved, set()
         if "control" in moved:
+            was = self.control.endpoint if self.control else None
             if self.control:
                 self.control.stop()
                 self.control = None
             self._retry.pop("control", None)
-            self._start_control()
+            # the same address again (CURVE switched on or off): its old listener may still be closing
+            self._start_control(rebind_s=1.0 if was == self.config.control.endpoint else 0.0)
         if "osc" in moved:
             if self.osc_in:
                 self.osc_in.stop()
