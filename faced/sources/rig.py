@@ -262,6 +262,8 @@ class RigSource(Source):
             "expression.add": self._cmd_add, "expression.move": self._cmd_move,
             "expression.remove": self._cmd_remove, "hid_report": self._cmd_hid_report,
         }.get(cmd)
+        if args.get("name") == self.name and "name" not in COMMAND_FIELDS.get(cmd, {"name"}):
+            args = {k: v for k, v in args.items() if k != "name"}   # 'name' picking this source (protocol/README)
         unknown = sorted(set(args) - COMMAND_FIELDS.get(cmd, set()) - {"args"})   # "args": OSC's arguments
         if handler is not None and unknown:
             raise ControlError(f"rig.{cmd}: unknown field(s) {unknown}; allowed: "

@@ -34,6 +34,12 @@ def test_rig_commands_refuse_fields_they_do_not_take():
         reply = d.ctl("rig.switch", rig="chewing")
         assert reply == {"ok": False, "error": "rig.switch: unknown field(s) ['rig']; allowed: name"}, reply
         assert d.ctl("rig.neutral", now=1)["error"] == "rig.neutral: unknown field(s) ['now']; allowed: none"
+        # 'name' picking the source itself (protocol/README: every source command takes it) is no unknown field
+        assert d.ctl("rig.hold", name="rig", expression="")["ok"]
+        reply = d.ctl("rig.point", name="rig", x=0.3, y=0.2)
+        assert reply["ok"] and reply["point"] == [0.3, 0.2], reply
+        assert d.ctl("rig.state", name="rig")["ok"]
+        assert d.ctl("rig.state", name="face")["error"] == "rig.state: unknown field(s) ['name']; allowed: none"
         # OSC's argument list is still taken by every command
         d.send_osc(osc.message("/faced/rig/switch", "chewing"))
         assert until(lambda: d.ctl("rig.state")["result"]["rig"] == "chewing", 5.0), d.log()[-2000:]
