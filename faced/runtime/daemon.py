@@ -3,6 +3,8 @@
 ``Daemon(config).run()`` blocks until SIGTERM/SIGINT; SIGHUP reloads the config file
 (an invalid reload keeps the running config and logs why).  Endpoints that cannot be
 bound (a port already in use) are reported and retried; the tick loop keeps publishing.
+A reload that moves the control endpoint or the OSC input to another port restarts it on
+the main thread; the old one keeps serving until the new one binds.
 """
 
 from __future__ import annotations
@@ -46,39 +48,53 @@ class Daemon:
         self._moved: set[str] = set()
         self._moved_lock = threading.Lock()
 
-    # endpoints that may fail to bind are retried from the main thread
+    # endpoints that may fail to bind are retried from the main thread; one a reload moved to
+    # another address keeps serving at the old one until the new one binds
     def _start_control(self, rebind_s: float = 0.0) -> None:
-        c = self.config.control
+        c, old = self.config.control, self.control
+        if old is not None and (not c.enabled or _port(old.endpoint) == _port(c.endpoint)):
+            old.stop()   # off, or the same address (CURVE switched on or off): the old one goes first
+            self.control = old = None
         if not c.enabled:
             return
         srv = ControlServer(self.engine.handle, self.engine.counters, c.endpoint, c.curve_secret_key, c.curve_clients)
         try:
             srv.start(rebind_s)
-            self.control = srv
-            self._retry.pop("control", None)
-            log.info("control endpoint on %s", srv.bound)
         except DeviceError as err:
             self.engine.count("engine", "control_bind_errors")
             if "control" not in self._retry:
-                log.error("%s; retrying every 2 s", err)
+                log.error("%s; retrying every 2 s%s", err, f" (serving at {old.bound} until then)" if old else "")
             self._retry["control"] = time.monotonic() + 2.0
+            return
+        if old is not None:
+            old.stop()
+        self.control = srv
+        self._retry.pop("control", None)
+        log.info("control endpoint on %s", srv.bound)
 
     def _start_osc(self) -> None:
-        o = self.config.osc_input
+        o, old = self.config.osc_input, self.osc_in
+        if old is not None and (not o.enabled or old.port == o.port):
+            old.stop()
+            self.osc_in = old = None
         if not o.enabled:
             return
         srv = OscInput(self.engine.handle, self.engine.counters, o.host, o.port, o.max_datagram, o.external_source,
                        o.control_from)
         try:
             srv.start()
-            self.osc_in = srv
-            self._retry.pop("osc", None)
-            log.info("OSC input on %s:%d", o.host, srv.bound_port)
         except DeviceError as err:
             self.engine.count("engine", "osc_bind_errors")
             if "osc" not in self._retry:
-                log.error("%s; retrying every 2 s", err)
+                log.error("%s; retrying every 2 s%s", err,
+                          f" (listening on {old.host}:{old.bound_port} until then)" if old else "")
             self._retry["osc"] = time.monotonic() + 2.0
+            return
+        if old is not None:
+            old.stop()
+        self.osc_in = srv
+        self._retry.pop("osc", None)
+        log.info("OSC input on %s:%d", o.host, srv.bound_port)
 
     def _on_reload(self, new: Config) -> None:
         old = self.config
@@ -99,16 +115,11 @@ class Daemon:
             moved, self._moved = self._moved, set()
         if "control" in moved:
             was = self.control.endpoint if self.control else None
-            if self.control:
-                self.control.stop()
-                self.control = None
             self._retry.pop("control", None)
-            # the same address again (CURVE switched on or off): its old listener may still be closing
-            self._start_control(rebind_s=1.0 if was == self.config.control.endpoint else 0.0)
+            # the same address again: the old listener may still be closing in libzmq's I/O thread
+            same = was is not None and _port(was) == _port(self.config.control.endpoint)
+            self._start_control(rebind_s=1.0 if same else 0.0)
         if "osc" in moved:
-            if self.osc_in:
-                self.osc_in.stop()
-                self.osc_in = None
             self._retry.pop("osc", None)
             self._start_osc()
 
@@ -170,6 +181,11 @@ class Daemon:
             log.info("stopping")
             self.stop()
         return 0
+
+
+def _port(endpoint: str) -> str:
+    """What two binds of one machine can collide on: a tcp endpoint's port, else the endpoint."""
+    return endpoint.rsplit(":", 1)[-1] if endpoint.startswith("tcp://") else endpoint
 
 
 __all__ = ["Daemon"]

@@ -74,3 +74,42 @@ def _answers(d: DaemonProcess) -> bool:
             return bool(c.request("help").get("ok"))
     except Exception:  # noqa: BLE001 - not bound yet
         return False
+
+
+def test_a_move_to_an_address_in_use_keeps_the_old_endpoints_serving(seq_recorder):
+    """The new address is taken by another program: the old control endpoint and OSC input
+    keep serving (the daemon stays reachable to fix it) until the new ones can bind."""
+    import zmq
+
+    ctx = zmq.Context.instance()
+    with DaemonProcess() as d, ctx.socket(zmq.REP) as taken_ctl, \
+            socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken_osc:
+        taken_ctl.setsockopt(zmq.LINGER, 0)
+        new_ctl = f"tcp://127.0.0.1:{free_port()}"
+        taken_ctl.bind(new_ctl)
+        taken_osc.bind(("127.0.0.1", 0))
+        new_osc = taken_osc.getsockname()[1]
+        old_ctl, old_osc = d.control_endpoint, d.osc_in_port
+        d.control_endpoint, d.osc_in_port = new_ctl, new_osc
+        moved = d.dir / "moved.toml"
+        moved.write_text(d.config_text())
+        d.control_endpoint, d.osc_in_port = old_ctl, old_osc
+        assert d.ctl("reload", path=str(moved))["ok"]
+        assert until(lambda: d.ctl("status")["status"]["counters"]["engine"].get("osc_bind_errors", 0) >= 1
+                     and d.ctl("status")["status"]["counters"]["engine"].get("control_bind_errors", 0) >= 1,
+                     10.0), d.log()[-3000:]
+        # the old ones still answer
+        assert _answers(d), d.log()[-3000:]
+        before = _osc_datagrams(d)
+        assert until(lambda: (_send(old_osc, osc.message("/faced/ping")), _osc_datagrams(d) > before)[1],
+                     10.0, 0.2), d.log()[-3000:]
+        # the addresses come free: the endpoints move there, the old ones stop
+        taken_ctl.close(0)
+        taken_osc.close()
+        d.control_endpoint = new_ctl
+        assert until(lambda: _answers(d), 15.0), d.log()[-3000:]
+        before = _osc_datagrams(d)
+        assert until(lambda: (_send(new_osc, osc.message("/faced/ping")), _osc_datagrams(d) > before)[1],
+                     15.0, 0.2), d.log()[-3000:]
+        d.control_endpoint = old_ctl
+        assert not _answers(d)

@@ -31,7 +31,7 @@ def test_toggling_curve_on_the_same_endpoint_rebinds_it_every_time(keys):
                 reply = c.request("reload")
             assert reply["ok"], reply
             curve = alice if curve is None else None
-            assert until(lambda: _answers(d.control_endpoint, curve), 10.0), (i, d.log()[-3000:])
+            assert until(lambda k=curve: _answers(d.control_endpoint, k), 10.0), (i, d.log()[-3000:])
         with Control(d.control_endpoint, timeout=5.0, curve=curve) as c:
             counters = c.request("status")["status"]["counters"]
         assert counters["engine"].get("control_bind_errors", 0) == 0, (counters["engine"], d.log()[-3000:])
