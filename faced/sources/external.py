@@ -98,7 +98,7 @@ class ExternalSource(Source):
 
     def _command(self, name: str, args: dict) -> object:
         ops = args.get("ops")
-        if not isinstance(ops, list) or set(args) - {"ops"}:
+        if not isinstance(ops, list) or set(args) - {"ops"} - ({"name"} if args.get("name") == self.name else set()):
             raise ControlError(f"{self.name}.vmc: takes {{ops: [...]}}, got keys {sorted(args)!r}")
         for i, op in enumerate(ops):   # all checked first: a refused request changes nothing
             ok = isinstance(op, list) and op and isinstance(op[0], str)
