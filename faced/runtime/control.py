@@ -153,8 +153,9 @@ class ControlServer:
         raw = parts[0]
         if len(raw) > MAX_REQUEST_BYTES:   # decoding megabytes holds the GIL: the tick would stall
             self._bad("oversized", f"request of {len(raw)} bytes refused (at most {MAX_REQUEST_BYTES})")
+            enc = "json" if raw[:64].lstrip()[:1] in (b"{", b"[") else "msgpack"   # as decode_request tells them
             return encode_reply({"ok": False, "error": f"request of {len(raw)} bytes; allowed: at most "
-                                 f"{MAX_REQUEST_BYTES} bytes"}, "json")
+                                 f"{MAX_REQUEST_BYTES} bytes"}, enc)
         try:
             req, enc = decode_request(raw)
         except (ValueError, UnicodeDecodeError, RecursionError, msgpack.exceptions.ExtraData,

@@ -37,3 +37,23 @@ def test_an_oversized_request_is_refused_unread(seq_recorder):
             assert json.loads(c.send_raw(near))["error"] == "help: takes no fields; got 'pad'"
         assert rec.wait_frames(30, timeout=10)
         assert [g for g in rec.gaps() if g[0] >= first] == []
+
+
+def test_an_oversized_msgpack_request_gets_a_msgpack_reply():
+    """A msgpack client decodes every reply as msgpack: the refusal comes in its encoding."""
+    import msgpack
+
+    with DaemonProcess() as d:
+        payload = msgpack.packb({"cmd": "constant.set", "weights": {f"k{i}": 0.5 for i in range(120_000)}})
+        assert len(payload) > MAX_REQUEST_BYTES
+        s = zmq.Context.instance().socket(zmq.REQ)
+        s.setsockopt(zmq.LINGER, 0)
+        s.connect(d.control_endpoint)
+        try:
+            s.send(payload)
+            assert s.poll(10_000), d.log()[-3000:]
+            reply = msgpack.unpackb(s.recv(), raw=False)
+        finally:
+            s.close(0)
+        assert reply == {"ok": False, "error": f"request of {len(payload)} bytes; allowed: at most "
+                                               f"{MAX_REQUEST_BYTES} bytes"}, reply
