@@ -154,6 +154,10 @@ class CommandRegistry:
         source of kind ``prefix`` (the request's ``name`` chooses among several)."""
         sources = self._sources()
         if prefix in sources:
+            name = fields.get("name")
+            other = sources.get(name) if isinstance(name, str) and name != prefix else None
+            if other is not None and other.kind == prefix:   # the kind's name is also its first source's
+                return other, {k: v for k, v in fields.items() if k != "name"}
             return sources[prefix], fields
         of_kind = [s for s in sources.values() if s.kind == prefix]
         if not of_kind:
