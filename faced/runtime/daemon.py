@@ -118,7 +118,7 @@ class Daemon:
             self._retry.pop("control", None)
             # the same address again: the old listener may still be closing in libzmq's I/O thread
             same = was is not None and _port(was) == _port(self.config.control.endpoint)
-            self._start_control(rebind_s=1.0 if same else 0.0)
+            self._start_control(rebind_s=2.0 if same else 0.0)
         if "osc" in moved:
             self._retry.pop("osc", None)
             self._start_osc()
