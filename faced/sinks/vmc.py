@@ -41,7 +41,8 @@ PRESETS: dict[str, tuple[str, bool]] = {
 
 @dataclass(frozen=True)
 class VmcOptions:
-    targets: list[str] = opt(["127.0.0.1:39539"], "host:port receivers (VMC Marionettes)")
+    targets: list[str] = opt(["127.0.0.1:39539"], "host:port receivers (VMC Marionettes; a broadcast "
+                             "address, e.g. 192.168.1.255:39539, reaches every one on that network)")
     preset: str = opt("", "receiver preset: evmc4u, vseeface, godot, vrm (empty: ARKit names, face bones)",
                       choices=tuple(PRESETS))
     profile: str = opt("", "character profile: arkit, vrm, vrm1, fuse, a name in faced/data/characters "
@@ -120,6 +121,8 @@ class VmcSink(Sink):
                 s = socket.socket(fam, socket.SOCK_DGRAM)
                 self._socks.append(s)
                 s.setblocking(False)
+                if fam == socket.AF_INET:       # a broadcast target (192.168.1.255: every receiver on the LAN)
+                    s.setsockopt(socket.SOL_SOCKET, socket.SO_BROADCAST, 1)
                 s.connect(addr)
         except OSError as err:
             self._close()
