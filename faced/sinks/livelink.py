@@ -123,8 +123,6 @@ class LiveLinkSink(Sink):
                 if sock is None:
                     sock = socket.socket(fam, socket.SOCK_DGRAM)
                     sock.setblocking(False)
-                    if fam == socket.AF_INET:   # a broadcast target (192.168.1.255: every receiver on the LAN)
-                        sock.setsockopt(socket.SOL_SOCKET, socket.SO_BROADCAST, 1)
                     self._sockets[fam] = sock
                 self._addresses.append((sock, sockaddr, text))
         except OSError as err:

@@ -1,4 +1,4 @@
-"""A UDP sink aimed at a broadcast address (192.168.1.255:39539 reaches every VMC receiver on
+"""The VMC sink aimed at a broadcast address (192.168.1.255:39539 reaches every VMC receiver on
 that LAN) may send there: the kernel refuses a broadcast datagram with "Permission denied"
 unless the socket asks for it (SO_BROADCAST).  On loopback 127.255.255.255 is the broadcast
 address of lo, and liblo's oscdump, listening on every address, receives what is sent there."""
@@ -12,7 +12,6 @@ import pytest
 
 from faced import channels
 from faced.core.frame import FusedFrame
-from faced.sinks.livelink import LiveLinkOptions, LiveLinkSink
 from faced.sinks.vmc import VmcOptions, VmcSink
 from faced.testing import OscdumpReceiver
 from support.wait import until
@@ -58,28 +57,3 @@ def test_a_vmc_sink_sends_to_a_broadcast_address(tmp_path, require_tool):
     finally:
         sink.close()
         dump.close()
-
-
-def test_a_livelink_sink_sends_to_a_broadcast_address():
-    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    rx.bind(("0.0.0.0", 0))
-    rx.settimeout(0.2)
-    port = rx.getsockname()[1]
-    sink = LiveLinkSink("livelink", LiveLinkOptions(targets=[f"{BROADCAST}:{port}"]))
-    got: list[bytes] = []
-
-    def received() -> bool:
-        sink.send(frame(len(got) + 1))
-        try:
-            got.append(rx.recv(65536))
-        except TimeoutError:
-            return False
-        return True
-
-    try:
-        sink.open()
-        assert until(received, 5.0, 0.05)
-        assert sink.health()["counters"].get("dropped", 0) == 0
-    finally:
-        sink.close()
-        rx.close()
