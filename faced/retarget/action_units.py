@@ -38,8 +38,8 @@ from faced.retarget.measures import DISTANCES, MEASURE_INDEX, N_MEASURES, RIGID,
 from faced.retarget.types import N_LANDMARKS, PAPER_AU_KEYS
 
 __all__ = ["AU_TABLE", "AU_KEYS", "AU_INDEX", "N_AUS", "EXTRA_KEYS", "RIGID", "MIRROR", "AUSpec",
-           "NeutralFace", "AUComputer", "states", "fapus", "similarity", "align_to", "canonical",
-           "apply_similarity"]
+           "NeutralFace", "AUComputer", "STRETCH_RISE", "smile_slopes", "states", "fapus", "similarity", "align_to",
+           "canonical", "apply_similarity"]
 
 # ---- landmark groups (iBUG 300-W, 0-based) ---------------------------------------------
 RIGHT_EYE = np.arange(36, 42)
@@ -126,9 +126,16 @@ assert tuple(s.key for s in AU_TABLE[:13]) == PAPER_AU_KEYS
 
 #: Extra AUs computed from the mouth width and openness (see ``AUComputer.values``).
 EXTRA_KEYS: tuple[str, ...] = ("AU18", "AU22", "AU20", "JAW")
-#: D_max of the width AUs: narrowing / widening as a fraction of MW (JAW has none: it is
+#: D_max of the width AUs: narrowing as a fraction of MW; the stretch (AU20) as the lip corners'
+#: sideways pull not explained by their rise, in MSN per corner (JAW has none: it is
 #: sqrt(AU27 x AU26), each by its own D_max).
-EXTRA_D_MAX: dict[str, float] = {"AU18": 0.25, "AU22": 0.25, "AU20": 0.2}
+EXTRA_D_MAX: dict[str, float] = {"AU18": 0.25, "AU22": 0.25, "AU20": 0.5}
+#: a lip corner's sideways pull (the lateral measure beyond its rest) is a stretch (AU20) for the
+#: part beyond STRETCH_RISE x its rise (the corner measure above the frown's rest): a smile pulls
+#: the corners up *and* out (real smiles: out 0.5-1.6 x up, docs/fidelity.md round 29), a stretch
+#: straight out; the paper's smile state d(54,33) - d(42,54) grows ~2-3 x faster with the sideways
+#: pull than with the rise, so that part is taken off it (its slope at the template, per side)
+STRETCH_RISE = 3.0
 FUNNEL_OPEN = 0.3
 #: the lip gap (AU27 units) a full smile (AU12 = 1) parts over closed teeth: a broad smile
 #: raises the upper lip off the teeth (AU10 + AU12 + AU25) with the jaw barely down, and
@@ -149,6 +156,23 @@ SPEC_REST_BACK = np.array([s.rest_back for s in AU_TABLE])
 _FAPU_IDX = np.array([MEASURE_INDEX[n] for n in FAPU_NAMES])
 _JAW, _CHIN = MEASURE_INDEX["jaw"], MEASURE_INDEX["chin"]
 _SMILES = np.array([MEASURE_INDEX["smileL"], MEASURE_INDEX["smileR"]])
+_LAT = (MEASURE_INDEX["lateralL"], MEASURE_INDEX["lateralR"])
+_CORNER_L, _CORNER_R = MEASURE_INDEX["cornerL"], MEASURE_INDEX["cornerR"]
+_NOSE = (MEASURE_INDEX["cornerNoseL"], MEASURE_INDEX["cornerNoseR"])
+_SMILE_L, _SMILE_R = MEASURE_INDEX["smileL"], MEASURE_INDEX["smileR"]
+
+
+def smile_slopes(shape: np.ndarray) -> tuple[float, float]:
+    """How fast each smile state (d(54,33) - d(42,54), R: d(48,33) - d(39,48)) grows as its lip
+    corner moves straight outward on ``shape`` ((68, 2) canonical, or (68,) complex): per unit of
+    the lateral measure, clamped to [0, 1]."""
+    z = as_complex(np.asarray(shape))
+    out = []
+    for corner, eye, side in ((54, 42, 1.0), (48, 39, -1.0)):
+        u_nose, u_eye = z[corner] - z[33], z[corner] - z[eye]
+        g = (u_nose / abs(u_nose) - u_eye / abs(u_eye)).real * side if abs(u_nose) and abs(u_eye) else 0.0
+        out.append(min(max(float(g), 0.0), 1.0))
+    return out[0], out[1]
 
 
 def states(points: np.ndarray) -> np.ndarray:
@@ -283,19 +307,24 @@ class AUComputer:
     def set_template(self, shape: np.ndarray) -> None:
         """The face whose rigid points every frame is aligned to (canonical frame)."""
         self._measurer = Measurer(shape)
+        self._slope = smile_slopes(shape)
 
     def set_rest(self, rest: np.ndarray, per_au: np.ndarray | None = None,
-                 dead_zone: np.ndarray | None = None, width: tuple[float, float] | None = None) -> None:
+                 dead_zone: np.ndarray | None = None, width: tuple[float, float] | None = None,
+                 lateral: tuple[float, ...] | None = None) -> None:
         """Rest values: ``rest`` (N_MEASURES,) for the FAPUs and the width AUs, ``per_au``
         (len(AU_TABLE),) the rest value of each table AU's measure (default: from
         ``rest``), ``dead_zone`` (len(AU_TABLE),) in D units, optionally followed by the
         mouth width's in MW units (default: unchanged),
-        ``width`` the rest mouth width for narrowing (AU18/AU22) and for widening (AU20)
-        (default: ``rest``'s)."""
+        ``width`` the rest mouth width for narrowing (AU18/AU22) (and a second value, unused:
+        the widening's rest before round 29) (default: ``rest``'s), ``lateral`` the rest of each
+        corner's sideways measure (lateralL, lateralR) the stretch (AU20) is read from (default:
+        ``rest``'s)."""
         rest = np.asarray(rest, dtype=float)
         self._rest = rest
         w0 = float(rest[MEASURE_INDEX["width"]])
         self._width = width if width is not None else (w0, w0)
+        lat = lateral if lateral is not None else tuple(float(rest[i]) for i in _LAT + _NOSE)
         self._base = rest[SPEC_MEASURE] if per_au is None else np.asarray(per_au, dtype=float)
         if dead_zone is not None:
             dz = np.asarray(dead_zone, dtype=float)
@@ -310,7 +339,16 @@ class AUComputer:
         self._mw = mw
         self._narrow_k = 1.0 / (mw * self._ex["AU18"])
         self._funnel_k = 1.0 / (mw * self._ex["AU22"])
-        self._wide_k = 1.0 / (mw * self._ex["AU20"])
+        self._wide_k = 1.0 / (2.0 * msn * self._ex["AU20"])
+        i15 = (AU_INDEX["AU15L"], AU_INDEX["AU15R"])
+        #: the corners' heights at rest (the frown's rests: cornerL/R, down): a corner above is a rise
+        #: less their noise floors (a rise within the jitter is none), in template units; and the
+        #: corners' sideways rests plus theirs (the dimple's, the same measures)
+        dz15 = self.dead_zone[list(i15)] * msn
+        self._corner = (float(self._base[i15[0]] - dz15[0]), float(self._base[i15[1]] - dz15[1]))
+        dz14 = self.dead_zone[[AU_INDEX["AU14DL"], AU_INDEX["AU14DR"]]] * mw
+        self._lat = (float(lat[0] + dz14[0]), float(lat[1] + dz14[1]))
+        self._nose = (float(lat[2] - dz15[0]), float(lat[3] - dz15[1]))
         self._open_k = 1.0 / (msn * FUNNEL_OPEN)
         self._rest_open = rest.item(self._im)
 
@@ -333,6 +371,17 @@ class AUComputer:
             m[_CHIN] = m.item(_CHIN) - k * jd
             if ks:
                 m[_SMILES] += ks * self.coupling * min(jd, 0.0)
+        # the corners' sideways pull beyond STRETCH_RISE x their rise: a stretch, off the smile states
+        lat_l, lat_r = m.item(_LAT[0]) - self._lat[0], m.item(_LAT[1]) - self._lat[1]
+        rise_l = max(self._corner[0] - m.item(_CORNER_L), self._nose[0] - m.item(_NOSE[0]), 0.0)
+        rise_r = max(self._corner[1] - m.item(_CORNER_R), self._nose[1] - m.item(_NOSE[1]), 0.0)
+        pull_l, pull_r = lat_l - STRETCH_RISE * rise_l, lat_r - STRETCH_RISE * rise_r
+        pull = min(pull_l, pull_r)              # a stretch pulls both corners (one alone: the dimple's, as before)
+        if pull > 0.0:
+            if m is self.last_measures:
+                m = m.copy()
+            m[_SMILE_L] -= self._slope[0] * pull
+            m[_SMILE_R] -= self._slope[1] * pull
         scaled = m[SPEC_MEASURE]
         scaled *= self._coef
         raw = scaled + self._off                # = (m - rest) * sign / (FAPU * D_max)
@@ -347,7 +396,6 @@ class AUComputer:
         mw_dz = self._dz_mw * self._mw
         width = m.item(self._iw)
         dw = min(width - self._width[0] + mw_dz, 0.0)          # narrowing: below the usual narrowest
-        dw_wide = max(width - self._width[1] - mw_dz, 0.0)     # widening: beyond the usual widest
         openness = min(max((m.item(self._im) - self._rest_open) * self._open_k, 0.0), 1.0)
         if openness > 0.0:
             d[self._closed] *= 1.0 - openness
@@ -358,7 +406,10 @@ class AUComputer:
         n = self._n
         out[n] = narrow * (1.0 - openness)
         out[n + 1] = min(max(-dw * self._funnel_k, 0.0), 1.0) * openness
-        out[n + 2] = min(max(dw_wide * self._wide_k - smile, 0.0), 1.0)
+        out[n + 2] = wide = min(max(2.0 * pull * self._wide_k - smile, 0.0), 1.0)
+        if wide > 0.0:                          # the dimple is the sideways pull the stretch does not explain
+            for i, _ in self._minus:
+                d[i] = max(d.item(i) - wide, 0.0)
         # the jaw opening: the lips apart *and* the chin dropped, their geometric mean (a smile
         # parts the lips over closed teeth; the chin-nose distance alone moves with the chin's
         # depth and the head's pitch)

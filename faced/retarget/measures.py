@@ -84,6 +84,9 @@ PROJECTIONS: dict[str, tuple[str, list[tuple[float, int]]]] = {
     "lidGapL": ("down", [(0.5, 46), (0.5, 47), (-0.5, 43), (-0.5, 44)]),
     "lidGapR": ("down", [(0.5, 40), (0.5, 41), (-0.5, 37), (-0.5, 38)]),
     "lipGap": ("down", [(1 / 3, 65), (1 / 3, 66), (1 / 3, 67), (-1 / 3, 61), (-1 / 3, 62), (-1 / 3, 63)]),
+    # the mouth corners below the nose base: their rise against the rigid face (the stretch, round 29)
+    "cornerNoseL": ("down", [(1.0, 54), (-1.0, 33)]),
+    "cornerNoseR": ("down", [(1.0, 48), (-1.0, 33)]),
 }
 
 MEASURE_NAMES: tuple[str, ...] = tuple(DISTANCES) + tuple(PROJECTIONS)

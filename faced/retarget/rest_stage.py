@@ -112,7 +112,8 @@ class RestStage:
         for w, a in zip(warm, angles):
             comp.values(w)
             self.adaptive.add(comp.last_measures, tuple(a))
-        comp.set_rest(self.adaptive.rest, self.adaptive.per_au, width=self.adaptive.width)
+        ad = self.adaptive
+        comp.set_rest(ad.rest, ad.per_au, width=ad.width, lateral=ad.lateral)
         self._since = 10
         return comp
 
@@ -132,7 +133,8 @@ class RestStage:
             ad = self.adaptive
             rest, per_au = (ad.rest, ad.per_au) if ad is not None else (comp.neutral.states, None)
             dz = self.noise.dead_zone(rest) if self.noise is not None else None
-            comp.set_rest(rest, per_au, dz, ad.width if ad is not None else None)
+            comp.set_rest(rest, per_au, dz, ad.width if ad is not None else None,
+                          ad.lateral if ad is not None else None)
             if ad is not None:
                 comp.crosstalk = ad.crosstalk
 
