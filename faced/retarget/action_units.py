@@ -129,13 +129,15 @@ EXTRA_KEYS: tuple[str, ...] = ("AU18", "AU22", "AU20", "JAW")
 #: D_max of the width AUs: narrowing as a fraction of MW; the stretch (AU20) as the lip corners'
 #: sideways pull not explained by their rise, in MSN per corner (JAW has none: it is
 #: sqrt(AU27 x AU26), each by its own D_max).
-EXTRA_D_MAX: dict[str, float] = {"AU18": 0.25, "AU22": 0.25, "AU20": 0.5}
+EXTRA_D_MAX: dict[str, float] = {"AU18": 0.25, "AU22": 0.25, "AU20": 0.4}
 #: a lip corner's sideways pull (the lateral measure beyond its rest) is a stretch (AU20) for the
 #: part beyond STRETCH_RISE x its rise (the corner measure above the frown's rest): a smile pulls
 #: the corners up *and* out (real smiles: out 0.5-1.6 x up, docs/fidelity.md round 29), a stretch
 #: straight out; the paper's smile state d(54,33) - d(42,54) grows ~2-3 x faster with the sideways
 #: pull than with the rise, so that part is taken off it (its slope at the template, per side)
 STRETCH_RISE = 3.0
+#: ... less this many MSN (a pull this small is a real smile's onset as often as a stretch: wolfgang's)
+STRETCH_BAND = 0.07
 FUNNEL_OPEN = 0.3
 #: the lip gap (AU27 units) a full smile (AU12 = 1) parts over closed teeth: a broad smile
 #: raises the upper lip off the teeth (AU10 + AU12 + AU25) with the jaw barely down, and
@@ -324,7 +326,7 @@ class AUComputer:
         self._rest = rest
         w0 = float(rest[MEASURE_INDEX["width"]])
         self._width = width if width is not None else (w0, w0)
-        lat = lateral if lateral is not None else tuple(float(rest[i]) for i in _LAT + _NOSE)
+        lat = lateral if lateral is not None else tuple(float(rest[i]) for i in _LAT + _NOSE + (_CORNER_L, _CORNER_R))
         self._base = rest[SPEC_MEASURE] if per_au is None else np.asarray(per_au, dtype=float)
         if dead_zone is not None:
             dz = np.asarray(dead_zone, dtype=float)
@@ -341,13 +343,14 @@ class AUComputer:
         self._funnel_k = 1.0 / (mw * self._ex["AU22"])
         self._wide_k = 1.0 / (2.0 * msn * self._ex["AU20"])
         i15 = (AU_INDEX["AU15L"], AU_INDEX["AU15R"])
-        #: the corners' heights at rest (the frown's rests: cornerL/R, down): a corner above is a rise
-        #: less their noise floors (a rise within the jitter is none), in template units; and the
-        #: corners' sideways rests plus theirs (the dimple's, the same measures)
+        #: the corners' heights at rest (cornerL/R below the lip line, cornerNoseL/R below the nose):
+        #: a corner above either is a rise, less the noise floor (the frown's, on cornerL/R), in
+        #: template units; and the corners' sideways rests plus theirs (the dimple's, the same measures)
         dz15 = self.dead_zone[list(i15)] * msn
-        self._corner = (float(self._base[i15[0]] - dz15[0]), float(self._base[i15[1]] - dz15[1]))
+        self._corner = (float(lat[4] - dz15[0]), float(lat[5] - dz15[1]))
         dz14 = self.dead_zone[[AU_INDEX["AU14DL"], AU_INDEX["AU14DR"]]] * mw
         self._lat = (float(lat[0] + dz14[0]), float(lat[1] + dz14[1]))
+        self._pull_band = STRETCH_BAND * msn
         self._nose = (float(lat[2] - dz15[0]), float(lat[3] - dz15[1]))
         self._open_k = 1.0 / (msn * FUNNEL_OPEN)
         self._rest_open = rest.item(self._im)
@@ -376,7 +379,7 @@ class AUComputer:
         rise_l = max(self._corner[0] - m.item(_CORNER_L), self._nose[0] - m.item(_NOSE[0]), 0.0)
         rise_r = max(self._corner[1] - m.item(_CORNER_R), self._nose[1] - m.item(_NOSE[1]), 0.0)
         pull_l, pull_r = lat_l - STRETCH_RISE * rise_l, lat_r - STRETCH_RISE * rise_r
-        pull = min(pull_l, pull_r)              # a stretch pulls both corners (one alone: the dimple's, as before)
+        pull = min(pull_l, pull_r) - self._pull_band        # a stretch pulls both corners (one alone: the dimple's)
         if pull > 0.0:
             if m is self.last_measures:
                 m = m.copy()

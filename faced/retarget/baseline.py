@@ -40,7 +40,7 @@ _FAPU_BOUND = 0.4      # a FAPU stays within +-40 % of the prior's
 _WIDTH_BOUND = 0.15    # the rest mouth width within +-15 % (a laughing start widens it)
 _JAW, _CHIN = MEASURE_INDEX["jaw"], MEASURE_INDEX["chin"]
 _LAT = np.array([MEASURE_INDEX["lateralL"], MEASURE_INDEX["lateralR"]])
-_NOSE = np.array([MEASURE_INDEX["cornerNoseL"], MEASURE_INDEX["cornerNoseR"]])
+_HEIGHTS = np.array([MEASURE_INDEX[k] for k in ("cornerNoseL", "cornerNoseR", "cornerL", "cornerR")])
 #: the left/right AU pairs a head turn contaminates (AdaptiveRest.hold)
 _POSE_PAIRS = (("AU12L", "AU12R"), ("AU14L", "AU14R"), ("AU15L", "AU15R"), ("AU30L", "AU30R"), ("MSL", "MSR"),
                ("AU43L", "AU43R"), ("AU5L", "AU5R"), ("AU4L", "AU4R"), ("AU2L", "AU2R"))
@@ -153,8 +153,8 @@ class AdaptiveRest:
         self.per_au = self.prior[au.SPEC_MEASURE].copy()
         w = float(self.prior[MEASURE_INDEX["width"]])
         self.width = (w, w)
-        #: the stretch's rests (_update): the corners' sideways measures (lateralL/R) and their height (cornerNoseL/R)
-        self.lateral = tuple(float(v) for v in self.prior[np.concatenate([_LAT, _NOSE])])
+        #: the stretch's rests (_update): the corners' sideways measures (lateralL/R), heights (cornerNoseL/R, cornerL/R)
+        self.lateral = tuple(float(v) for v in self.prior[np.concatenate([_LAT, _HEIGHTS])])
         self._mq = [(MEASURE_INDEX[k], q) for k, q in _MEASURE_Q.items()]
         self._bound = np.full(N_MEASURES, _FAPU_BOUND)
         self._bound[MEASURE_INDEX["width"]] = _WIDTH_BOUND
@@ -346,8 +346,11 @@ class AdaptiveRest:
         else:
             rl = np.maximum(nearest_rank(win[:, _LAT] if few else win[~wide][:, _LAT], 0.5), np.minimum(calm_l, pl + b))
             rl = pl + np.clip(rl - pl, -b, b) * blend
-        hn = srt[min(int(0.8 * (n - 1) + 0.5), n - 1), _NOSE]     # the corners' usual lowest below the nose
-        self.lateral = (float(rl[0]), float(rl[1]), float(hn[0]), float(hn[1]))
+        # the corners' usual lowest (nose, lip line); during a smiling start not above the prior's
+        hn = srt[min(int(0.8 * (n - 1) + 0.5), n - 1), _HEIGHTS]
+        if self._smile_start:
+            hn = np.maximum(hn, prior[_HEIGHTS])
+        self.lateral = (float(rl[0]), float(rl[1])) + tuple(float(v) for v in hn)
 
     def _neutral_smile(self, win: np.ndarray, narrow: np.ndarray) -> np.ndarray | None:
         """The smile states' rest quantile over the window samples with a clearly neutral

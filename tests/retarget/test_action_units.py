@@ -249,15 +249,33 @@ def test_implementation_matches_the_tables_on_random_expressions(face, geo) -> N
         "AU5L": ("EL", 1, "IRIS_L", 0.6), "AU5R": ("ER", 1, "IRIS_R", 0.6),
         "AU43L": ("EL", -1, "IRIS_L", 0.4), "AU43R": ("ER", -1, "IRIS_R", 0.4),
     }
+    # round 29: the smile states less the slope x the lip corners' shared sideways pull beyond 3 x their rise
+    lf, dn = geo.left(face), geo.down(face)
+
+    def corner_moves(p):    # per side (L, R): outward beside the lips' middle, below the lip line, below the nose
+        mid, line = (p[51] + p[57]) / 2, (p[62] + p[66]) / 2
+        return [((p[c] - mid) @ lf * s, (p[c] - line) @ dn, (p[c] - p[33]) @ dn) for c, s in ((54, 1), (48, -1))]
+
+    def slope(p, c, e, s):  # d(state) / d(corner outward)
+        u, v = p[c] - p[33], p[c] - p[e]
+        return s * (u / np.linalg.norm(u) - v / np.linalg.norm(v)) @ lf
+
+    slopes = {"AU12L": slope(face, 54, 42, 1), "AU12R": slope(face, 48, 39, -1)}
     rigid = au.RIGID
+    stretched = 0
     for _ in range(20):
         cur = face.copy()
         movable = np.setdiff1d(np.arange(68), rigid)
         cur[movable] += rng.normal(0, 0.04 * f["ES"], (movable.size, 2))
         w = measure(face, cur)
+        pulls = [(a - a0) - 3.0 * max(b0 - b, c0 - c, 0.0)
+                 for (a, b, c), (a0, b0, c0) in zip(corner_moves(cur), corner_moves(face))]
+        pull = max(min(pulls), 0.0)
+        stretched += pull > 0
         for key, (st, sign, norm, dmax) in spec.items():
-            dd = sign * (states[st](cur) - states[st](face)) / f[norm]
+            dd = sign * (states[st](cur) - states[st](face) - slopes.get(key, 0.0) * pull) / f[norm]
             assert w[key] == pytest.approx(min(max(dd / dmax, 0.0), 1.0), abs=1e-9), key
+    assert stretched < 20, stretched        # (einstein's draws include stretches: the correction is exercised)
 
 
 @pytest.mark.parametrize("scale,angle,shift", [(0.5, 0, (0, 0)), (2.3, 0, (40, -25)), (1.0, 25, (0, 0)),
