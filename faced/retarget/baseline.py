@@ -153,7 +153,7 @@ class AdaptiveRest:
         self.per_au = self.prior[au.SPEC_MEASURE].copy()
         w = float(self.prior[MEASURE_INDEX["width"]])
         self.width = (w, w)
-        #: the stretch's rests (_update): the corners' sideways measures (lateralL/R), heights (cornerNoseL/R, cornerL/R)
+        #: the stretch's rests (_update): the corners' sideways measures (lateralL/R), heights (cornerNoseL/R, L/R)
         self.lateral = tuple(float(v) for v in self.prior[np.concatenate([_LAT, _HEIGHTS])])
         self._mq = [(MEASURE_INDEX[k], q) for k, q in _MEASURE_Q.items()]
         self._bound = np.full(N_MEASURES, _FAPU_BOUND)
