@@ -129,14 +129,15 @@ EXTRA_KEYS: tuple[str, ...] = ("AU18", "AU22", "AU20", "JAW")
 #: D_max of the width AUs: narrowing as a fraction of MW; the stretch (AU20) as the lip corners'
 #: sideways pull not explained by their rise, in MSN per corner (JAW has none: it is
 #: sqrt(AU27 x AU26), each by its own D_max).
-EXTRA_D_MAX: dict[str, float] = {"AU18": 0.25, "AU22": 0.25, "AU20": 0.4}
+EXTRA_D_MAX: dict[str, float] = {"AU18": 0.25, "AU22": 0.25, "AU20": 0.5}
 #: a lip corner's sideways pull (the lateral measure beyond its rest) is a stretch (AU20) for the
 #: part beyond STRETCH_RISE x its rise (the corner measure above the frown's rest): a smile pulls
 #: the corners up *and* out (real smiles: out 0.5-1.6 x up, docs/fidelity.md round 29), a stretch
 #: straight out; the paper's smile state d(54,33) - d(42,54) grows ~2-3 x faster with the sideways
 #: pull than with the rise, so that part is taken off it (its slope at the template, per side)
 STRETCH_RISE = 3.0
-#: ... less this many MSN (a pull this small is a real smile's onset as often as a stretch: wolfgang's)
+#: ... from this many MSN on, whole from twice it (a pull this small is a real smile's onset as often as a
+#: stretch: wolfgang's)
 STRETCH_BAND = 0.07
 FUNNEL_OPEN = 0.3
 #: the lip gap (AU27 units) a full smile (AU12 = 1) parts over closed teeth: a broad smile
@@ -379,7 +380,8 @@ class AUComputer:
         rise_l = max(self._corner[0] - m.item(_CORNER_L), self._nose[0] - m.item(_NOSE[0]), 0.0)
         rise_r = max(self._corner[1] - m.item(_CORNER_R), self._nose[1] - m.item(_NOSE[1]), 0.0)
         pull_l, pull_r = lat_l - STRETCH_RISE * rise_l, lat_r - STRETCH_RISE * rise_r
-        pull = min(pull_l, pull_r) - self._pull_band        # a stretch pulls both corners (one alone: the dimple's)
+        pull = min(pull_l, pull_r)      # a stretch pulls both corners (one alone: the dimple's); from the band in
+        pull *= min(max(pull / self._pull_band - 1.0, 0.0), 1.0)     # (0 below it, whole from twice it)
         if pull > 0.0:
             if m is self.last_measures:
                 m = m.copy()

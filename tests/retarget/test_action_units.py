@@ -250,6 +250,7 @@ def test_implementation_matches_the_tables_on_random_expressions(face, geo) -> N
         "AU43L": ("EL", -1, "IRIS_L", 0.4), "AU43R": ("ER", -1, "IRIS_R", 0.4),
     }
     # round 29: the smile states less the slope x the lip corners' shared sideways pull beyond 3 x their rise
+    # (against the neutral's corner heights below the lip line and the nose)
     lf, dn = geo.left(face), geo.down(face)
 
     def corner_moves(p):    # per side (L, R): outward beside the lips' middle, below the lip line, below the nose
@@ -270,7 +271,8 @@ def test_implementation_matches_the_tables_on_random_expressions(face, geo) -> N
         w = measure(face, cur)
         pulls = [(a - a0) - 3.0 * max(b0 - b, c0 - c, 0.0)
                  for (a, b, c), (a0, b0, c0) in zip(corner_moves(cur), corner_moves(face))]
-        pull = max(min(pulls), 0.0)
+        pull = min(pulls)
+        pull *= min(max(pull / (0.07 * f["MSN"]) - 1.0, 0.0), 1.0)         # from 0.07 MSN, whole from 0.14
         stretched += pull > 0
         for key, (st, sign, norm, dmax) in spec.items():
             dd = sign * (states[st](cur) - states[st](face) - slopes.get(key, 0.0) * pull) / f[norm]
