@@ -325,7 +325,7 @@ class AdaptiveRest:
             up = _WIDENING
             qc = srt_calm[np.minimum((au.SPEC_REST_Q[up] * k + 0.5).astype(int), k), au.SPEC_MEASURE[up]]
             self.per_au[up] = np.maximum(self.per_au[up], np.minimum(qc, p[up] + tol[up] * blend))
-            calm_l = srt_calm[min(int(0.8 * k + 0.5), k), _LAT]
+            calm_l = srt_calm[min(int(0.65 * k + 0.5), k), _LAT]
         else:
             calm_l = np.full(2, -np.inf)
         idx, floor = self._lid_floor

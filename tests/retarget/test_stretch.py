@@ -73,8 +73,8 @@ def _held(face: np.ndarray, geo, out: float, up: float, seed: int = 1) -> tuple[
 def test_a_stretch_held_after_a_neutral_start_stays_a_stretch(face, geo) -> None:
     """A stretch (0.3 MSN out) held 10 s after 6 s of neutral: the stretch's rest is the corners'
     sideways median over the samples not wide by the smile's absolute cue, so it is not taken as
-    rest: mouthStretch median >= 0.2 over the hold (measured 0.27-0.64) and mouthSmile's 90th
-    percentile <= 0.1 on both sides (measured <= 0.06).  Before: the stretch's rest (the usual
+    rest: mouthStretch median >= 0.2 over the hold (measured 0.26-0.64) and mouthSmile's 90th
+    percentile <= 0.1 on both sides (measured <= 0.07).  Before: the stretch's rest (the usual
     widest width) took it within seconds, stretch median 0.00-0.12, smile median up to 0.32.
     Every weight <= 0.1 again from 1 s after it ends."""
     start, hold, after = _held(face, geo, 0.3, 0.0)
