@@ -376,12 +376,16 @@ class AUComputer:
             if ks:
                 m[_SMILES] += ks * self.coupling * min(jd, 0.0)
         # the corners' sideways pull beyond STRETCH_RISE x their rise: a stretch, off the smile states
-        lat_l, lat_r = m.item(_LAT[0]) - self._lat[0], m.item(_LAT[1]) - self._lat[1]
-        rise_l = max(self._corner[0] - m.item(_CORNER_L), self._nose[0] - m.item(_NOSE[0]), 0.0)
-        rise_r = max(self._corner[1] - m.item(_CORNER_R), self._nose[1] - m.item(_NOSE[1]), 0.0)
-        pull_l, pull_r = lat_l - STRETCH_RISE * rise_l, lat_r - STRETCH_RISE * rise_r
-        pull = min(pull_l, pull_r)      # a stretch pulls both corners (one alone: the dimple's); from the band in
-        pull *= min(max(pull / self._pull_band - 1.0, 0.0), 1.0)     # (0 below it, whole from twice it)
+        pull, band = 0.0, self._pull_band
+        lat_l = m.item(_LAT[0]) - self._lat[0]
+        if lat_l > band:                        # (below the band on both sides: no stretch, most frames)
+            lat_r = m.item(_LAT[1]) - self._lat[1]
+            if lat_r > band:
+                rise_l = max(self._corner[0] - m.item(_CORNER_L), self._nose[0] - m.item(_NOSE[0]), 0.0)
+                rise_r = max(self._corner[1] - m.item(_CORNER_R), self._nose[1] - m.item(_NOSE[1]), 0.0)
+                # a stretch pulls both corners (one alone: the dimple's); from the band in, whole from twice it
+                pull = min(lat_l - STRETCH_RISE * rise_l, lat_r - STRETCH_RISE * rise_r)
+                pull *= min(max(pull / band - 1.0, 0.0), 1.0)
         if pull > 0.0:
             if m is self.last_measures:
                 m = m.copy()

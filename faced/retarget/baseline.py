@@ -344,7 +344,8 @@ class AdaptiveRest:
         if few and n < _SMILE_START_MAX:
             rl = pl
         else:
-            rl = np.maximum(nearest_rank(win[:, _LAT] if few else win[~wide][:, _LAT], 0.5), np.minimum(calm_l, pl + b))
+            lat = win[:, _LAT]
+            rl = np.maximum(nearest_rank(lat if few else lat[~wide], 0.5), np.minimum(calm_l, pl + b))
             rl = pl + np.clip(rl - pl, -b, b) * blend
         # the corners' usual lowest (nose, lip line); during a smiling start not above the prior's
         hn = srt[min(int(0.8 * (n - 1) + 0.5), n - 1), _HEIGHTS]
