@@ -30,7 +30,7 @@ import numpy as np
 from faced.retarget.options import GazeOptions
 
 __all__ = ["LOOK_NAMES", "eye_axes", "iris_offsets", "look_weights", "PupilFinder", "GazeEstimator", "GazeJitter",
-           "GazeRest", "GAZE_PRIOR", "GAZE_RAMP", "GAZE_START_V",
+           "GazeRest", "GAZE_HOLD_S", "GAZE_LOOK_H", "GAZE_PRIOR", "GAZE_RAMP", "GAZE_START_V",
            "GAZE_TOLERANCE"]
 
 #: Per eye (rows [left, right]): the corner on the subject's right side, the corner on the
@@ -175,6 +175,7 @@ class GazeEstimator:
         self.options = options
         self._finder: PupilFinder | None = None
         self.found = False          # the last offsets came from pupils found in the frame
+        self._held_since: float | None = None      # both pupils hidden since (media time)
 
     def offsets(self, points: np.ndarray, iris: np.ndarray | None,
                 frame: np.ndarray | None) -> list[tuple[float, float]] | None:
@@ -193,16 +194,42 @@ class GazeEstimator:
         return _offsets_fast(points, iris)
 
     def angles(self, offsets: np.ndarray | list[tuple[float, float]], neutral: np.ndarray,
-               dead_zone: list[float] | None = None) -> list[float]:
-        """[yaw_L, pitch_L, yaw_R, pitch_R] degrees, clamped to +-90; ``dead_zone``: per
-        offset [h_L, v_L, h_R, v_R], taken off each offset's distance from the neutral."""
+               dead_zone: list[float] | None = None, held: tuple[bool, bool] = (False, False),
+               t: float = 0.0) -> list[float]:
+        """[yaw_L, pitch_L, yaw_R, pitch_R] degrees, clamped to +-90: one look for both eyes
+        (the eyes move together: the mean of the open eyes' distances from the neutral, the
+        other eye's alone when one is ``held``, hidden by its lid); ``dead_zone``: per offset
+        [h_L, v_L, h_R, v_R, h, v] (GazeJitter, the last two the mean's), taken off the look's
+        distance.  Both eyes held: NaN (keep the last) for GAZE_HOLD_S of media time ``t``, then
+        yaw 0 (the rest) with the pitch kept (GAZE_HOLD_S)."""
         (hl, vl), (hr, vr) = offsets if isinstance(offsets, list) else offsets.tolist()
         (nhl, nvl), (nhr, nvr) = neutral.tolist()
-        d = [hl - nhl, vl - nvl, hr - nhr, vr - nvr]
-        if dead_zone is not None:
-            d = [x - z if x > z else x + z if x < -z else 0.0 for x, z in zip(d, dead_zone)]
-        ky, kp = self.options.yaw_range, self.options.pitch_range
-        return [min(max(v, -90.0), 90.0) for v in (d[0] * ky, -d[1] * kp, d[2] * ky, -d[3] * kp)]
+        z = dead_zone if dead_zone is not None else _NO_ZONE
+        if not (held[0] or held[1]):
+            h, v, zh, zv = (hl - nhl + hr - nhr) / 2.0, (vl - nvl + vr - nvr) / 2.0, z[4], z[5]
+        elif not held[0]:
+            h, v, zh, zv = hl - nhl, vl - nvl, z[0], z[1]
+        elif not held[1]:
+            h, v, zh, zv = hr - nhr, vr - nvr, z[2], z[3]
+        else:
+            if self._held_since is None or t < self._held_since:
+                self._held_since = t
+            return [math.nan] * 4 if t - self._held_since < GAZE_HOLD_S else [0.0, math.nan, 0.0, math.nan]
+        self._held_since = None
+        h = h - zh if h > zh else h + zh if h < -zh else 0.0
+        v = v - zv if v > zv else v + zv if v < -zv else 0.0
+        yaw = min(max(h * self.options.yaw_range, -90.0), 90.0)
+        pitch = min(max(-v * self.options.pitch_range, -90.0), 90.0)
+        return [yaw, pitch, yaw, pitch]
+
+
+_NO_ZONE = (0.0,) * 6
+#: How long a look is kept whole while both pupils are hidden (s): the longest blink (0.1-0.4 s).
+#: Through a longer closure the yaw returns to rest and the pitch is kept: the upper lid follows
+#: the eye's pitch (lids lowered for long come with a look down, as MediaPipe reads them), nothing
+#: follows its yaw.  Before round 30 the whole look was kept: wolfgang reversed, a look aside held
+#: through her 4 s of lowered, closed eyes (eyeLookInRight FP 12.7 % with MediaPipe's irises).
+GAZE_HOLD_S = 0.4
 
 
 #: Where the iris sits in the eye's own frame when a person looks at the camera (rows [left,
@@ -228,6 +255,12 @@ GAZE_TOLERANCE = (0.3, 0.15)
 #: 150 samples: the rest window's every-frame quarter, 5 s of open-eyed frames
 GAZE_RAMP = 150
 GAZE_START_V = 0.05
+#: The two eyes' mean h (the look they share, all that GazeEstimator.angles reads with both eyes
+#: open) stays within this of the prior's from the first sample (round 30): about the photos'
+#: largest |mean h| (0.14 with dlib's pupils without lenna's turned head, 0.17 with MediaPipe's
+#: irises with it; 0.05 without), v's own GAZE_TOLERANCE.  Each eye's h less the mean (a person's
+#: own asymmetry: wolfgang's right eye -0.35) is not bounded by it: the window's median's.
+GAZE_LOOK_H = 0.15
 
 
 class GazeRest:
@@ -236,7 +269,8 @@ class GazeRest:
     ``add(offsets)`` takes one open-eyed face frame's offsets [(h, v) left, (h, v) right];
     ``neutral`` is the (2, 2) median of the samples kept, kept within ``tolerance`` (h, v) of
     the prior of ``source`` (GAZE_PRIOR) when there is one: v within ``start_v`` growing to
-    ``tolerance[1]`` over ``ramp`` samples, h free until ``ramp`` samples are in (GAZE_TOLERANCE);
+    ``tolerance[1]`` over ``ramp`` samples, each eye's h free until ``ramp`` samples are in
+    (GAZE_TOLERANCE), the two eyes' mean h within ``look_h`` from the start (GAZE_LOOK_H);
     the prior itself before ``start`` samples (without a prior None before them).  The window
     is the action units' adaptive rest's (baseline.AdaptiveRest): ``window`` samples, every
     frame until a quarter of it is in, then one frame in ``every``; the median is refreshed on
@@ -245,12 +279,12 @@ class GazeRest:
 
     def __init__(self, window: int = 600, every: int = 3, refresh: int = 10, start: int = 1,
                  source: str | None = None, tolerance: tuple[float, float] = GAZE_TOLERANCE,
-                 ramp: int = GAZE_RAMP, start_v: float = GAZE_START_V) -> None:
+                 ramp: int = GAZE_RAMP, start_v: float = GAZE_START_V, look_h: float = GAZE_LOOK_H) -> None:
         self._win = np.empty((window, 4))
         self._every, self._refresh, self._start = every, refresh, start
         self._n = self._next = self._seen = self._since = 0
         self._tol = tolerance
-        self._ramp, self._tol0 = ramp, start_v
+        self._ramp, self._tol0, self._look_h = ramp, start_v, look_h
         self.source: str | None = None
         self._prior: np.ndarray | None = None
         self.neutral: np.ndarray | None = None
@@ -278,6 +312,8 @@ class GazeRest:
             th, tv = (self._tol[0] if f >= 1.0 else math.inf), self._tol0 + (self._tol[1] - self._tol0) * f
             tol = np.array([[th, tv], [th, tv]])
             med = self._prior + np.clip(med - self._prior, -tol, tol)
+            c = (med[0, 0] - self._prior[0, 0] + med[1, 0] - self._prior[1, 0]) / 2.0   # the shared look's h
+            med[:, 0] += min(max(c, -self._look_h), self._look_h) - c
         self.neutral = med
 
     def add(self, offsets: list[tuple[float, float]]) -> None:
@@ -301,20 +337,21 @@ _MAD = 1.4826 / math.sqrt(2.0)          # sigma of the jitter per median |frame 
 
 class GazeJitter:
     """The offsets' noise floor, by the action units' rule (noise.NoiseFloor): per offset
-    [h_L, v_L, h_R, v_R], sigma = 1.4826 median |o(t) - o(t-1)| / sqrt 2 over the last
-    ``window`` pairs of consecutive open-eyed frames (a frozen frame is skipped; a change
-    beyond 6 typical changes counts as typical: that is motion, a saccade); ``dead_zone``
+    [h_L, v_L, h_R, v_R] and the two eyes' means [h, v] (the look both eyes share: their noise
+    is measured, not assumed independent), sigma = 1.4826 median |o(t) - o(t-1)| / sqrt 2 over
+    the last ``window`` pairs of consecutive open-eyed frames (a frozen frame is skipped; a
+    change beyond 6 typical changes counts as typical: that is motion, a saccade);
     ``dead_zone(k)`` is ``k`` sigma per offset (None until ``min_samples`` pairs); sigma is
     refreshed every ``refresh`` pairs.  ``reset_pairs()``: the next frame does not follow
     the last one."""
 
     def __init__(self, window: int = 300, min_samples: int = 15, refresh: int = 30) -> None:
-        self._diff = np.empty((window, 4))
+        self._diff = np.empty((window, 6))
         self._min, self._refresh = min_samples, refresh
         self._n = self._next = self._since = 0
         self._prev: list[float] | None = None
-        self._cap = [math.inf] * 4
-        self._typical = [0.0] * 4
+        self._cap = [math.inf] * 6
+        self._typical = [0.0] * 6
         self.sigma: list[float] | None = None
 
     def dead_zone(self, k: float) -> list[float] | None:
@@ -325,7 +362,7 @@ class GazeJitter:
 
     def add(self, offsets: list[tuple[float, float]]) -> None:
         (hl, vl), (hr, vr) = offsets
-        cur = [hl, vl, hr, vr]
+        cur = [hl, vl, hr, vr, (hl + hr) / 2.0, (vl + vr) / 2.0]
         prev, self._prev = self._prev, cur
         if prev is None:
             return
@@ -333,7 +370,7 @@ class GazeJitter:
         if not any(d):                   # a frozen frame measures no jitter
             return
         row = self._diff[self._next]
-        for i in range(4):
+        for i in range(6):
             row[i] = self._typical[i] if d[i] > self._cap[i] else d[i]
         self._next = (self._next + 1) % len(self._diff)
         self._n = min(self._n + 1, len(self._diff))

@@ -23,7 +23,6 @@ the last values and fades them out.  Not thread-safe: one thread owns a Retarget
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
@@ -386,7 +385,7 @@ class Retargeter:
         vec[_N:] = angles
         self._gaze_in = None
         if offsets is not None and self._gaze is not None:
-            held = [values[idx] > o.gaze.blink_hold for idx in _BLINK]     # pupil hidden by the lid
+            held = (values[_BLINK[0]] > o.gaze.blink_hold, values[_BLINK[1]] > o.gaze.blink_hold)   # lid over the pupil
             open_eyes = not (held[0] or held[1])
             rest = self._gaze_rest
             pupils = self._gaze.found or bool(lm.extra and lm.extra.get("pupils"))    # (found pupils replayed)
@@ -400,10 +399,7 @@ class Retargeter:
                 ref = np.zeros((2, 2))
             jit = self._gaze_jitter
             k = o.gaze.noise_floor if pupils else o.gaze.iris_noise_floor
-            g = self._gaze.angles(offsets, ref, jit.dead_zone(k) if jit is not None and k > 0 else None)
-            for e in (0, 1):                # a hidden pupil: keep the last
-                if held[e]:
-                    g[2 * e] = g[2 * e + 1] = math.nan
+            g = self._gaze.angles(offsets, ref, jit.dead_zone(k) if jit is not None and k > 0 else None, held, t)
             if jit is not None:                      # the source's jitter, when it has a dead zone
                 if open_eyes and k > 0:
                     if self._learn:

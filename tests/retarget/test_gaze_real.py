@@ -78,7 +78,8 @@ def test_jitter_is_the_robust_sd_of_the_frame_changes() -> None:
         if i % 7 == 0:                   # a frozen frame (the same offsets again) measures nothing
             jit.add([(o[0], o[1]), (o[2], o[3])])
     assert jit.sigma is not None
-    assert np.allclose(jit.sigma, sd, rtol=0.15), jit.sigma
+    both = np.hypot(sd[[0, 1]], sd[[2, 3]]) / 2       # the two eyes' means [h, v]: independent noise here
+    assert np.allclose(jit.sigma, np.concatenate([sd, both]), rtol=0.15), jit.sigma
     dz = jit.dead_zone(2.0)
     assert dz is not None and np.allclose(dz, 2.0 * np.array(jit.sigma))
     fresh = GazeJitter(min_samples=15)
