@@ -1,14 +1,18 @@
-"""The gaze on real faces (docs/fidelity.md round 22): the adaptive neutral's gaze
-(GazeRest: where the eyes look most of the time, not the first frames' look) and the
-pupils' noise floor (GazeJitter: a dead zone of k measured jitter sds)."""
+"""The gaze on real faces (docs/fidelity.md rounds 22, 24, 30): the adaptive neutral's gaze
+(GazeRest: where the eyes look most of the time, not the first frames' look, near a prior), the
+pupils' noise floor (GazeJitter: a dead zone of k measured jitter sds), one look for both eyes
+and no look held through a closure (GazeEstimator.angles)."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pytest
 
-from faced.retarget.gaze import GAZE_PRIOR, GAZE_RAMP, GAZE_START_V, GAZE_TOLERANCE, GazeJitter, GazeRest
-from faced.retarget.options import NeutralOptions, RetargetOptions
+from faced.retarget.gaze import (GAZE_HOLD_S, GAZE_PRIOR, GAZE_RAMP, GAZE_START_V, GAZE_TOLERANCE, GazeEstimator,
+                                 GazeJitter, GazeRest)
+from faced.retarget.options import GazeOptions, NeutralOptions, RetargetOptions
 from faced.retarget.pipeline import Retargeter
 
 WOLFGANG = "WolfgangLanger_Pexels.mp4"
@@ -88,12 +92,33 @@ def test_jitter_is_the_robust_sd_of_the_frame_changes() -> None:
     assert fresh.dead_zone(2.0) is None
 
 
+
+def test_one_look_for_both_eyes_and_no_look_held_through_a_closure() -> None:
+    """Round 30 (GazeEstimator.angles): both eyes open, each reads the mean of the two eyes'
+    distances from the rest, less the mean's own dead zone (GazeJitter's last two); one eye
+    hidden by its lid, both read the open eye's; both hidden, the last look is kept (NaN) for
+    GAZE_HOLD_S of media time, then the yaw is the rest's (0) and the pitch still kept."""
+    est = GazeEstimator(GazeOptions(yaw_range=30.0, pitch_range=20.0))
+    rest = np.array([[0.0, -0.2], [0.1, -0.2]])
+    offsets = [(0.3, -0.1), (0.1, -0.3)]             # left: 0.3 aside, 0.1 down; right: 0, 0.1 up
+    zone = [0.05, 0.05, 0.05, 0.05, 0.02, 0.01]
+    assert est.angles(offsets, rest, zone) == pytest.approx([(0.15 - 0.02) * 30, 0.0, (0.15 - 0.02) * 30, 0.0])
+    assert est.angles(offsets, rest, None, (False, True)) == pytest.approx([0.3 * 30, -0.1 * 20] * 2)
+    assert est.angles(offsets, rest, None, (True, False)) == pytest.approx([0.0, 0.1 * 20] * 2)
+    for t in (1.0, 1.0 + GAZE_HOLD_S / 2, 1.0 + GAZE_HOLD_S * 0.99):
+        assert all(math.isnan(a) for a in est.angles(offsets, rest, zone, (True, True), t))
+    late = est.angles(offsets, rest, zone, (True, True), 1.0 + GAZE_HOLD_S * 1.01)
+    assert late[0] == late[2] == 0.0 and math.isnan(late[1]) and math.isnan(late[3])
+    est.angles(offsets, rest, zone, (False, False), 2.0)             # open again: a new closure
+    assert all(math.isnan(a) for a in est.angles(offsets, rest, zone, (True, True), 2.1))
+
 @pytest.mark.parametrize("seed", range(1, 9))
 def test_a_still_real_face_at_176x144_keeps_its_eyes_still(carphone_frames, seed) -> None:
     """carphone's first frame (176x144, his eyes 9 px wide) with fresh sensor noise (sigma 3
     grey levels) each frame, tracked by dlib, the pupils found in each frame as live: after
     1 s every eyeLook* stays <= 0.1 (issue 9's still face), for any draw of the noise
-    (0.16-0.21 on seeds 1-8 before the pupils' dead zone, round 22)."""
+    (0.16-0.21 on seeds 1-8 before the pupils' dead zone, round 22; 0.009-0.059 after it, and
+    0.008-0.031 since round 30's one look for both eyes)."""
     from faced.devices import trackers
     frame = carphone_frames[0]
     assert frame.shape[:2] == (144, 176)
@@ -138,9 +163,10 @@ def test_a_start_looking_down_is_not_the_gazes_rest(tracker: str, limit: float, 
 
     Round 24, the gaze's prior (GAZE_PRIOR): her downward start reads down (eyeLookDown on
     average >= 0.08 over frames 0-139 where MediaPipe reads > 0.5 (0.85): 0.16 dlib, 0.11
-    MediaPipe; 0.016 and 0.008 with round 22's rest, which took that look as rest), and her
-    first looks at the camera after it (frames 140-214, MediaPipe ahead) read eyeLookUp
-    <= ``after`` on average (0.17 and 0.029; 0.27 and 0.051 before); her first 15 frames with
+    MediaPipe, 0.17 / 0.094 since round 30; 0.016 and 0.008 with round 22's rest, which took
+    that look as rest), and her first looks at the camera after it (frames 140-214, MediaPipe
+    ahead) read eyeLookUp <= ``after`` on average (0.17 and 0.029, round 30 0.18 / 0.029; 0.27
+    and 0.051 before); her first 15 frames with
     a gaze read no look more than 0.1 above MediaPipe's own (0.60 / 0.27 before round 22,
     the offsets from the eye corners' midpoint)."""
     from support.data import feat_clip, feat_dlib, feat_mediapipe
@@ -175,3 +201,87 @@ def test_a_start_looking_down_is_not_the_gazes_rest(tracker: str, limit: float, 
     ahead &= k >= 200
     assert ahead.sum() >= 100
     assert ours[ahead].mean() <= limit, ours[ahead].mean()
+
+
+
+_LOOKS = ("eyeLookInLeft", "eyeLookOutLeft", "eyeLookUpLeft", "eyeLookDownLeft",
+          "eyeLookInRight", "eyeLookOutRight", "eyeLookUpRight", "eyeLookDownRight")
+
+
+def _theirs(ref, ch: str, mirrored: bool) -> float:
+    """MediaPipe's ``ch`` on frames seen mirrored or not (mirrored, its Left is our Right)."""
+    if mirrored:
+        ch = ch[:-4] + "Right" if ch.endswith("Left") else ch[:-5] + "Left"
+    return ref.blendshapes[ch]
+
+
+def _replay(tracked: list, frames: list, mirrored: bool = False) -> list:
+    """The pipeline's result per frame (the tracker's irises if it has them, else the pupils
+    found in each frame), at 30 frames a second; ``mirrored``: the option (selfie view)."""
+    import dataclasses
+    rt = Retargeter(dataclasses.replace(_options(), mirrored=mirrored))
+    return [rt.update(lm, i / 30, frame=frame) for i, (lm, frame) in enumerate(zip(tracked, frames))]
+
+
+def _false_positives(results: list, mp: list, mirrored: bool = False) -> dict[str, float]:
+    """bench.fidelity --gaze's FP: from 2 s in, where both see a face and a gaze is published,
+    per eyeLook* the share of frames where ours reads > 0.3 while MediaPipe's reads < 0.1."""
+    fp = dict.fromkeys(_LOOKS, 0)
+    scored = 0
+    for i, (res, ref) in enumerate(zip(results, mp)):
+        if i < 60 or ref is None or res.gaze is None or not res.face:
+            continue
+        scored += 1
+        for ch in _LOOKS:
+            fp[ch] += res.weights[ch] > 0.3 and _theirs(ref, ch, mirrored) < 0.1
+    assert scored >= 50
+    return {ch: n / scored for ch, n in fp.items()}
+
+
+def test_carphones_small_eyes_read_no_look_mediapipe_does_not_see(carphone_frames, carphone_dlib) -> None:
+    """Round 30: carphone (176x144, eyes 9 px wide), dlib's points and the pupils found in his
+    frames.  Looking down (MediaPipe's eyeLookDown 0.5-0.65, its eyeLookInLeft < 0.1), his left
+    pupil is found in the inner corner's shadow and read eyeLookInLeft 0.3-0.5 (25 % of the
+    frames) while his right eye read no look; the gaze is now one look for both eyes (the mean of
+    the two, as the eyes move together and MediaPipe's own eyeLook* do): no channel reads a look
+    MediaPipe does not see on more than 5 % of the frames (3.3 %; issue 9's bound for the rest)."""
+    from faced.devices import trackers
+    tracker = trackers.create("mediapipe")
+    try:
+        mp = [tracker.track(f, i / 30) for i, f in enumerate(carphone_frames)]
+    finally:
+        tracker.close()
+    fp = _false_positives(_replay(carphone_dlib, carphone_frames), mp)
+    assert max(fp.values()) <= 0.05, fp
+
+
+@pytest.mark.parametrize("tracker", ["dlib", "mediapipe"])
+def test_a_look_aside_is_neither_the_rest_nor_held_through_a_closure(tracker: str) -> None:
+    """Round 30: py-feat's wolfgang reversed in time and mirrored: she starts laughing with her
+    eyes to one side most of the time and ends with 4 s of lowered, closed eyes (MediaPipe's
+    eyeBlink > 0.5 on both, frames 332-456), just after a look aside.  Before, the rest took her
+    sideways look (each eye's h free for 150 samples) and that last look was kept through the
+    whole closure (eyeLookIn/Out 0.47 with dlib's pupils, 0.52 with MediaPipe's irises):
+    eyeLookInRight read a look MediaPipe does not see on 7.3 % / 13.1 % of the frames.  Now a
+    closure longer than a blink (GAZE_HOLD_S) returns the yaw to rest: from 0.5 s into it no
+    eyeLookIn/Out above 0.15 (0.10 / 0.02); and the two eyes' shared h stays within GAZE_LOOK_H
+    of the prior: with dlib's pupils no channel over 5 % (2.4 %).  (With MediaPipe's irises 4.9 %:
+    half of it the first 0.4 s of the closure, where MediaPipe's closed eyes read ahead.)"""
+    from support.data import feat_clip, feat_dlib, feat_mediapipe
+
+    from faced.devices.camera import open_input
+    mp = feat_mediapipe(WOLFGANG)[0][::-1]
+    tracked = mp if tracker == "mediapipe" else feat_dlib(WOLFGANG)[0][::-1]
+    frames = [f.image for f in open_input(feat_clip(WOLFGANG)).frames()][::-1]
+    results = _replay(tracked, frames, mirrored=True)
+    closed = np.array([ref is not None and min(ref.blendshapes["eyeBlinkLeft"], ref.blendshapes["eyeBlinkRight"]) > 0.5
+                       for ref in mp])
+    runs = np.flatnonzero(np.diff(np.concatenate([[0], closed.astype(int), [0]]))).reshape(-1, 2)
+    start, end = max(runs.tolist(), key=lambda r: r[1] - r[0])          # her longest closure
+    assert end - start >= 90, (start, end)
+    sideways = [max(r.weights[c] for c in _LOOKS if "In" in c or "Out" in c)
+                for r in results[start + 15:end] if r.gaze is not None]
+    assert len(sideways) >= 60 and max(sideways) <= 0.15, max(sideways)
+    if tracker == "dlib":
+        fp = _false_positives(results, mp, mirrored=True)
+        assert max(fp.values()) <= 0.05, fp
