@@ -14,13 +14,19 @@ from faced.devices.hid.state import POSITIONAL
 from faced.errors import ConfigError
 from faced.schema import opt
 
-__all__ = ["COMMAND_FIELDS", "DEFAULT_BUTTONS", "RigOptions"]
+__all__ = ["COMMAND_FIELDS", "DEFAULT_BUTTONS", "NAME_ALIASES", "RigOptions"]
 
 #: The fields each ``rig.*`` command takes (besides OSC's ``args`` list).
-COMMAND_FIELDS = {"point": {"x", "y", "point"}, "switch": {"name"}, "neutral": set(), "hold": {"expression"},
-                  "state": set(), "rigs": set(), "expression.add": {"name", "position", "x", "y", "weights"},
-                  "expression.move": {"name", "x", "y", "point", "position"}, "expression.remove": {"name"},
-                  "hid_report": {"hex", "profile", "descriptor"}}
+COMMAND_FIELDS = {"point": {"x", "y", "point"}, "switch": {"name", "rig"}, "neutral": set(), "hold": {"expression"},
+                  "state": set(), "rigs": set(),
+                  "expression.add": {"name", "expression", "position", "x", "y", "weights"},
+                  "expression.move": {"name", "expression", "x", "y", "point", "position"},
+                  "expression.remove": {"name", "expression"}, "hid_report": {"hex", "profile", "descriptor"}}
+
+#: Commands whose ``name`` is their own (the rig, the expression): the same value may be given
+#: under this key instead, so that ``name`` can pick the rig source (protocol/README).
+NAME_ALIASES = {"switch": "rig", "expression.add": "expression", "expression.move": "expression",
+                "expression.remove": "expression"}
 
 DEFAULT_BUTTONS = {
     "r1": {"cmd": "rig.switch", "name": "next"},

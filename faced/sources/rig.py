@@ -33,7 +33,7 @@ from faced.devices.hid.profiles import Decoder, ReportError, make_decoder
 from faced.devices.hid.state import GamepadState
 from faced.errors import ConfigError, ControlError, DeviceError, FacedError
 from faced.sources.base import Source
-from faced.sources._rig_options import COMMAND_FIELDS, DEFAULT_BUTTONS, RigOptions
+from faced.sources._rig_options import COMMAND_FIELDS, DEFAULT_BUTTONS, NAME_ALIASES, RigOptions
 
 __all__ = ["DEFAULT_BUTTONS", "SOURCE", "RigOptions", "RigSource"]
 
@@ -62,12 +62,14 @@ class RigSource(Source):
     Options = RigOptions
     COMMANDS = {
         "point": "{x, y} or [x, y]: steer to a point (valence, arousal)",
-        "switch": "{name}: switch to another rig (a rig name, a rig file, next or prev)",
+        "switch": "{name or rig}: switch to another rig (a rig name, a rig file, next or prev; with rig, name "
+                  "may pick the rig source)",
         "neutral": "back to the neutral point",
         "hold": "{expression?}: hold one of the rig's expressions (none or empty: release)",
         "state": "the rig's state", "rigs": "the rigs available",
-        "expression.add": "{name, x, y, weights}: add an expression",
-        "expression.move": "{name, x, y}: move an expression", "expression.remove": "{name}: remove one",
+        "expression.add": "{name or expression, x, y, weights}: add an expression",
+        "expression.move": "{name or expression, x, y}: move an expression",
+        "expression.remove": "{name or expression}: remove one",
         "hid_report": "{hex, profile?, descriptor?}: feed one HID report (its bytes in hex) as if from the "
                       "gamepad; profile: dualshock4, dualsense, switch-pro, xbox-bt or generic (with the "
                       "descriptor in hex); without one, the attached pad's decoder",
@@ -262,7 +264,13 @@ class RigSource(Source):
             "expression.add": self._cmd_add, "expression.move": self._cmd_move,
             "expression.remove": self._cmd_remove, "hid_report": self._cmd_hid_report,
         }.get(cmd)
-        if args.get("name") == self.name and "name" not in COMMAND_FIELDS.get(cmd, {"name"}):
+        alias = NAME_ALIASES.get(cmd)
+        if alias is not None and alias in args:   # rig.switch {rig}: the rig, and 'name' may pick the source
+            if args.get("name", self.name) != self.name:
+                raise ControlError(f"rig.{cmd}: got name = {args['name']!r} and {alias} = {args[alias]!r}; allowed: "
+                                   f"one of them (the {alias}), or name = this source's name {self.name!r}")
+            args = {**{k: v for k, v in args.items() if k not in ("name", alias)}, "name": args[alias]}
+        elif args.get("name") == self.name and "name" not in COMMAND_FIELDS.get(cmd, {"name"}):
             args = {k: v for k, v in args.items() if k != "name"}   # 'name' picking this source (protocol/README)
         unknown = sorted(set(args) - COMMAND_FIELDS.get(cmd, set()) - {"args"})   # "args": OSC's arguments
         if handler is not None and unknown:

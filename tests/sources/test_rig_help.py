@@ -31,8 +31,8 @@ def test_rig_commands_refuse_fields_they_do_not_take():
         reply = d.ctl("rig.hold", on=True)
         assert reply == {"ok": False, "error": "rig.hold: unknown field(s) ['on']; allowed: expression"}, reply
         assert d.ctl("rig.state")["result"]["hold"] is not None          # still held
-        reply = d.ctl("rig.switch", rig="chewing")
-        assert reply == {"ok": False, "error": "rig.switch: unknown field(s) ['rig']; allowed: name"}, reply
+        reply = d.ctl("rig.switch", rgi="chewing")
+        assert reply == {"ok": False, "error": "rig.switch: unknown field(s) ['rgi']; allowed: name, rig"}, reply
         assert d.ctl("rig.neutral", now=1)["error"] == "rig.neutral: unknown field(s) ['now']; allowed: none"
         # 'name' picking the source itself (protocol/README: every source command takes it) is no unknown field
         assert d.ctl("rig.hold", name="rig", expression="")["ok"]
