@@ -251,6 +251,7 @@ class IsolatedSource(Source):
         # the status map asking is_alive() while the reader waited for the code). One
         # thread at a time asks.
         self._reap_lock = threading.Lock()
+        self._child_logged_stop = False
 
     # ---- lifecycle --------------------------------------------------------------------
     def _spawn(self) -> None:
@@ -282,7 +283,8 @@ class IsolatedSource(Source):
             except (OSError, ValueError):
                 pass
         if proc is not None:
-            self._wait_exit(proc, 10.0)
+            # a process that ends by itself (exit 0) stopped its source, which logged 'stopped'
+            self._child_logged_stop = self._wait_exit(proc, 10.0) == 0
             if self._alive(proc):
                 proc.terminate()
                 self._wait_exit(proc, 3.0)
@@ -295,6 +297,17 @@ class IsolatedSource(Source):
         if conn is not None:
             conn.close()
         self._proc = self._conn = None
+
+    def stop(self) -> None:
+        """As every source's, but 'stopped' is logged only when its process did not log it."""
+        if not self._started:
+            return
+        self._started = False
+        self._child_logged_stop = False
+        try:
+            self._close()
+        finally:
+            self._set_state("stopped", log_change=not self._child_logged_stop)
 
     def _alive(self, proc: multiprocessing.process.BaseProcess) -> bool:
         with self._reap_lock:
