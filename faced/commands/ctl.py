@@ -8,6 +8,8 @@ Forms::
     faced ctl constant jawOpen=0.5 mouthSmileLeft=0.3 [--replace] | faced ctl constant --clear
     faced ctl rig point X Y | faced ctl rig switch NAME
     faced ctl send CMD [key=JSON ...]          any command, e.g. send rig.point x=0.5 y=0.2
+                                               (a value that is not JSON goes as text; text that
+                                               is JSON goes quoted: name='"10"')
     faced ctl raw '{"cmd": "status"}'          a request as JSON text
 """
 

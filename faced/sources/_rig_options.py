@@ -6,15 +6,15 @@ action table, validated at construction (rigs are loaded once, cheaply, to check
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 from faced.core.rig import check_rig
 from faced.devices.hid.profiles import PROFILES
 from faced.devices.hid.state import POSITIONAL
-from faced.errors import ConfigError
+from faced.errors import ConfigError, ControlError
 from faced.schema import opt
 
-__all__ = ["COMMAND_FIELDS", "DEFAULT_BUTTONS", "NAME_ALIASES", "RigOptions"]
+__all__ = ["COMMAND_FIELDS", "DEFAULT_BUTTONS", "NAME_ALIASES", "RigOptions", "hex_text"]
 
 #: The fields each ``rig.*`` command takes (besides OSC's ``args`` list).
 COMMAND_FIELDS = {"point": {"x", "y", "point"}, "switch": {"name", "rig"}, "neutral": set(), "hold": {"expression"},
@@ -97,3 +97,14 @@ class RigOptions:
             if cmd.startswith("rig.") and extra:
                 raise ConfigError(f"buttons.{name}.{extra[0]}", action[extra[0]], f"a field of {cmd}: "
                                   + (", ".join(sorted(COMMAND_FIELDS[cmd[4:]])) or "none"))
+
+
+def hex_text(value: Any, field: str) -> str:
+    """A hex field's text; an integer is its digits (``faced ctl send rig.hid_report hex=10``
+    sends the JSON number 10, and JSON writes integers without leading zeros: the digits typed)."""
+    if isinstance(value, int) and not isinstance(value, bool) and value >= 0:
+        return str(value)
+    if not isinstance(value, str):
+        raise ControlError(f"rig.hid_report: {field} = {value!r}; allowed: the bytes in hex, as text "
+                           "('01 80 80 ...')")
+    return value

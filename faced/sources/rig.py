@@ -33,7 +33,7 @@ from faced.devices.hid.profiles import Decoder, ReportError, make_decoder
 from faced.devices.hid.state import GamepadState
 from faced.errors import ConfigError, ControlError, DeviceError, FacedError
 from faced.sources.base import Source
-from faced.sources._rig_options import COMMAND_FIELDS, DEFAULT_BUTTONS, NAME_ALIASES, RigOptions
+from faced.sources._rig_options import COMMAND_FIELDS, DEFAULT_BUTTONS, NAME_ALIASES, RigOptions, hex_text
 
 __all__ = ["DEFAULT_BUTTONS", "SOURCE", "RigOptions", "RigSource"]
 
@@ -391,9 +391,7 @@ class RigSource(Source):
         return self._cmd_state({})
 
     def _cmd_hid_report(self, args: dict) -> dict:
-        raw = args.get("hex") or (args.get("args") or [None])[0]
-        if not isinstance(raw, str):
-            raise ControlError(f"rig.hid_report: give hex = the report bytes in hex; got {args!r}")
+        raw = hex_text(args.get("hex") or (args.get("args") or [None])[0], "hex")
         try:
             report = bytes.fromhex(raw.replace(":", " "))
         except ValueError as err:
@@ -401,7 +399,7 @@ class RigSource(Source):
         profile = args.get("profile")
         decoder = None
         if profile is not None:
-            desc_hex = str(args.get("descriptor", ""))
+            desc_hex = hex_text(args.get("descriptor", ""), "descriptor")
             key = (str(profile), desc_hex)
             decoder = self._replay_decoders.get(key)
             if decoder is None:

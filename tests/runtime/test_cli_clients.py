@@ -102,3 +102,17 @@ def test_latest_frame_skips_what_a_slow_reader_left_queued():
         after = slow.next_frame(2)         # nothing older was left queued: the very next frame
         assert after is not None and after["seq"] == newest["seq"] + 1, (newest["seq"], after["seq"])
         assert slow.errors == 0
+
+
+def test_ctl_send_hex_digits_reach_rig_hid_report_as_hex():
+    """``faced ctl send rig.hid_report hex=10`` sends the JSON number 10 (key=JSON); the
+    command took only text and refused it ('give hex = ...'), while descriptor took numbers."""
+    with DaemonProcess(disable=("idle",)) as d:
+        ep = ["--endpoint", d.control_endpoint]
+        as_number = cli("ctl", *ep, "send", "rig.hid_report", "hex=10", "profile=dualshock4")
+        as_text = cli("ctl", *ep, "send", "rig.hid_report", 'hex="10"', "profile=dualshock4")
+        assert json.loads(as_text.stdout)["ok"], as_text.stdout
+        assert json.loads(as_number.stdout) == json.loads(as_text.stdout), as_number.stdout
+        r = cli("ctl", *ep, "send", "rig.hid_report", "hex=1.5")
+        assert r.returncode == 1 and json.loads(r.stdout)["error"] == (
+            "rig.hid_report: hex = 1.5; allowed: the bytes in hex, as text ('01 80 80 ...')"), r.stdout
