@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
+import os
 import sys
 from pathlib import Path
 
@@ -45,10 +48,14 @@ def run(args: argparse.Namespace) -> int:
               f"{take.n} frames before it (lines up to {take.last_line}, {take.duration:.2f} s)",
               file=sys.stderr)
     data, report = export_animation(take, character, profile)
-    Path(args.out).write_bytes(data)
+    table = None
     if args.csv:
-        with open(args.csv, "w", encoding="utf-8", newline="") as f:
-            write_csv(take, f)
+        buf = io.StringIO(newline="")
+        write_csv(take, buf)
+        table = buf.getvalue().encode("utf-8")
+    _write("--out", args.out, data, "the animation")
+    if table is not None:
+        _write("--csv", args.csv, table, "the table")
     for w in report.warnings:
         print(f"faced export: warning: {w}", file=sys.stderr)
     for mesh, names in report.unmatched.items():
@@ -57,10 +64,33 @@ def run(args: argparse.Namespace) -> int:
     if take.dropped_times:
         print(f"faced export: skipped {take.dropped_times} frame(s) whose time did not increase",
               file=sys.stderr)
-    print(f"faced export: {take.n} frames, {take.duration:.2f} s -> {args.out} "
-          f"(morph nodes: {', '.join(report.morph_nodes) or 'none'}; head: {report.head_node or 'none'}; "
-          f"eyes: {', '.join(report.eye_nodes) or 'none'})" + (f"; table -> {args.csv}" if args.csv else ""))
+    print(f"faced export: {take.n} frames, {take.duration:.2f} s -> {args.out} ({len(data)} bytes; "
+          f"morph nodes: {', '.join(report.morph_nodes) or 'none'}; head: {report.head_node or 'none'}; "
+          f"eyes: {', '.join(report.eye_nodes) or 'none'})"
+          + (f"; table -> {args.csv} ({len(table)} bytes)" if table is not None else ""))
     return 0
+
+
+def _write(option: str, path: str, data: bytes, what: str) -> None:
+    """Write the whole file or nothing: through a temporary file beside it, renamed over it
+    (a write that fails part-way, a full disk or a file size limit, leaves no half file and
+    keeps the file that was there)."""
+    from faced.errors import ConfigError
+
+    target = Path(path)
+    special = target.exists() and not target.is_file()   # /dev/stdout, a pipe: written as it is
+    tmp = target if special else target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+        if not special:
+            os.replace(tmp, target)
+    except OSError as err:
+        if not special:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+        raise ConfigError(option, path, f"a writable file with room for {what}'s {len(data)} bytes "
+                          f"({err.strerror or err}; {path} not written)") from err
 
 
 __all__ = ["register", "run"]

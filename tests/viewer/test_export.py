@@ -187,3 +187,36 @@ def test_vrm0_avatar_rotations_are_turned_into_its_frame():
     q = take.head_quat
     want = np.stack([-q[:, 0], q[:, 1], -q[:, 2], q[:, 3]], 1)   # pitch and roll axes flip, yaw stays
     assert np.abs(np.einsum("ij,ij->i", local, want)).min() > 1 - 1e-6
+
+
+def _limited(nbytes):
+    import resource
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (nbytes, nbytes))
+    return limit
+
+
+def test_export_past_a_file_size_limit_says_so_and_leaves_no_half_file(tmp_path):
+    """Past a file size limit (ulimit -f) the glb was cut at the limit, with a traceback
+    and exit 1; now the error names --out, the animation's size and why, and the file that
+    was there stays whole."""
+    take_path = tmp_path / "take.jsonl"
+    take_path.write_text("\n".join(make_take_lines(60)) + "\n")
+    out = tmp_path / "take.glb"
+    out.write_bytes(b"the previous export")
+    proc = subprocess.run([sys.executable, "-m", "faced", "export", str(take_path), "--out", str(out)],
+                          capture_output=True, text=True, timeout=120, preexec_fn=_limited(64 * 1024))
+    assert proc.returncode == 2, proc.stderr
+    line = proc.stderr.strip().splitlines()[-1]
+    assert line.startswith(f"faced export: error: --out: got {str(out)!r}; allowed: a writable file with room "
+                           "for the animation's "), line
+    size = int(line.split("animation's ")[1].split(" bytes")[0])
+    assert size > 64 * 1024 and "File too large" in line and "Traceback" not in proc.stderr, proc.stderr
+    assert out.read_bytes() == b"the previous export"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["take.glb", "take.jsonl"]
+    # without the limit: the whole file, of the size the message says
+    proc = subprocess.run([sys.executable, "-m", "faced", "export", str(take_path), "--out", str(out)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and f"({size} bytes; " in proc.stdout, proc.stdout + proc.stderr
+    assert out.stat().st_size == size and validate(out)["errors"] == 0
