@@ -51,12 +51,13 @@ class DaemonProcess:
     ``vmc_ports=[...]`` to choose them, default one free port), ``config_path``,
     ``proc``, ``log_path``.  ``extra`` is TOML text appended to the generated config
     (it may add sources, sinks or keys of any table the generated part does not set);
-    ``disable`` lists default sources to disable (e.g. ["idle"] for steady values).
+    ``disable`` lists default sources to disable (e.g. ["idle"] for steady values);
+    ``prefix`` is a command the daemon runs under (``("setpriv", ...)``).
     """
 
     def __init__(self, extra: str = "", rate_hz: float = 60.0, vmc_ports: list[int] | None = None,
                  disable: tuple[str, ...] = (), args: tuple[str, ...] = (), env: dict[str, str] | None = None,
-                 ready_timeout: float = 30.0, replace_defaults: bool = False) -> None:
+                 ready_timeout: float = 30.0, replace_defaults: bool = False, prefix: tuple[str, ...] = ()) -> None:
         self.extra = extra
         self.rate_hz = rate_hz
         self.vmc_ports = list(vmc_ports) if vmc_ports is not None else [free_udp_port()]
@@ -64,6 +65,7 @@ class DaemonProcess:
         self.args = args
         self.env = env
         self.ready_timeout = ready_timeout
+        self.prefix = prefix   # a command the daemon runs under (e.g. setpriv ...)
         self.proc: subprocess.Popen[bytes] | None = None
         self._tmp = tempfile.TemporaryDirectory(prefix="faced-test-")
         self.dir = Path(self._tmp.name)
@@ -100,7 +102,7 @@ class DaemonProcess:
         env.setdefault("PYTHONUNBUFFERED", "1")
         self._log = open(self.log_path, "wb")
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "faced", "run", "--config", str(self.config_path), *self.args],
+            [*self.prefix, sys.executable, "-m", "faced", "run", "--config", str(self.config_path), *self.args],
             stdout=self._log, stderr=subprocess.STDOUT, env=env, start_new_session=True,
             preexec_fn=die_with_parent())
         try:

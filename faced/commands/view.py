@@ -24,6 +24,7 @@ def run(args: argparse.Namespace) -> int:
     import errno
 
     from faced.errors import ConfigError
+    from faced.runtime.binds import permission_hint
     from faced.viewer.server import ViewerOptions, ViewerServer
 
     if not 0 <= args.port <= 65535:
@@ -42,6 +43,9 @@ def run(args: argparse.Namespace) -> int:
     except OSError as err:
         if err.errno == errno.EADDRINUSE:
             raise ConfigError("--port", args.port, f"a free port on {args.host} ({err.strerror})") from err
+        hint = permission_hint(err.errno, args.port, "--port")
+        if hint:
+            raise ConfigError("--port", args.port, f"a port faced may bind ({hint})") from err
         raise ConfigError("--host", args.host, "an address of this machine: 127.0.0.1, ::1, 0.0.0.0 (all) or one "
                           f"of its interfaces ({err.strerror or err})") from err
     return 0

@@ -25,6 +25,7 @@ import zmq
 
 from faced.errors import DeviceError
 from faced.runtime import curve
+from faced.runtime.binds import permission_hint
 from faced.runtime.stats import Counters, RateLimitedLog
 
 __all__ = ["ControlServer", "MAX_REQUEST_BYTES", "decode_request", "encode_reply"]
@@ -102,8 +103,10 @@ class ControlServer:
         except zmq.ZMQError as err:
             self._sock.close(0)
             curve.release(self._domain)
+            hint = "is another faced running?" if err.errno == zmq.EADDRINUSE else \
+                permission_hint(err.errno, self.endpoint.rsplit(":", 1)[-1], "control.endpoint")
             raise DeviceError(f"control.endpoint: cannot bind {self.endpoint!r}: {err}"
-                              + (" (is another faced running?)" if err.errno == zmq.EADDRINUSE else "")) from err
+                              + (f" ({hint})" if hint else "")) from err
         self.bound = self._sock.getsockopt_string(zmq.LAST_ENDPOINT)
         self._thread = threading.Thread(target=self._run, name="faced-control", daemon=True)
         self._thread.start()

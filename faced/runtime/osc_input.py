@@ -43,6 +43,7 @@ from collections.abc import Callable
 from typing import Any
 
 from faced.errors import DeviceError, ProtocolError
+from faced.runtime.binds import permission_hint
 from faced.runtime.stats import Counters, RateLimitedLog
 from faced.wire import osc
 
@@ -96,6 +97,7 @@ class OscInput:
         except OSError as err:
             self._sock.close()
             hint = ("another VMC tool or faced running? change osc_input.port" if err.errno == errno.EADDRINUSE else
+                    permission_hint(err.errno, self.port, "osc_input.port") or
                     "osc_input.host must be an address of this machine: 127.0.0.1, ::1, 0.0.0.0 (all) or "
                     "one of its interfaces")
             raise DeviceError(f"osc_input: cannot listen on {self.host}:{self.port}: {err.strerror} ({hint})"

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 from faced.core.frame import FusedFrame
 from faced.errors import DeviceError
 from faced.runtime import curve
+from faced.runtime.binds import permission_hint
 from faced.schema import opt
 from faced.sinks.base import Sink
 from faced.wire import frames
@@ -71,8 +72,10 @@ class ZmqSink(Sink):
             except zmq.ZMQError as err:
                 self._sock.close(0)
                 curve.release(self._domain)
-                hint = f" (is another faced running? change sinks.{self.name}.endpoints)" \
-                    if err.errno == zmq.EADDRINUSE else ""
+                why = f"is another faced running? change sinks.{self.name}.endpoints" \
+                    if err.errno == zmq.EADDRINUSE else \
+                    permission_hint(err.errno, ep.rsplit(":", 1)[-1], f"sinks.{self.name}.endpoints")
+                hint = f" ({why})" if why else ""
                 raise DeviceError(f"sinks.{self.name}.endpoints: cannot bind {ep!r}: {err}{hint}") from err
 
     def _close(self) -> None:

@@ -1,0 +1,38 @@
+"""Why a bind was refused, in words a user can act on (the OSC input, the control
+endpoint, the ZeroMQ sink, ``faced view``).
+
+A port below ``net.ipv4.ip_unprivileged_port_start`` (1024 unless changed) needs root or
+the CAP_NET_BIND_SERVICE capability: binding it otherwise fails with EACCES, which is not
+a wrong host or a port in use.
+"""
+
+from __future__ import annotations
+
+import errno
+from pathlib import Path
+
+__all__ = ["first_unprivileged_port", "permission_hint"]
+
+
+def first_unprivileged_port() -> int:
+    """The lowest port anyone may bind (Linux's sysctl; 1024 elsewhere)."""
+    try:
+        return int(Path("/proc/sys/net/ipv4/ip_unprivileged_port_start").read_text().strip())
+    except (OSError, ValueError):
+        return 1024
+
+
+def permission_hint(err_no: int | None, port: int | str | None, option: str) -> str | None:
+    """The hint for a bind refused with EACCES (None for any other error): a privileged
+    port, or a policy of the system."""
+    if err_no != errno.EACCES:
+        return None
+    try:
+        number = int(str(port))
+    except ValueError:
+        number = -1
+    low = first_unprivileged_port()
+    if 0 < number < low:
+        return (f"ports below {low} are privileged: give {option} a port of {low} or above, or run faced "
+                "with CAP_NET_BIND_SERVICE (AmbientCapabilities=CAP_NET_BIND_SERVICE in its systemd unit)")
+    return f"the system refuses this bind (a security policy?); change {option}"
