@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from faced import schema, sinks, sources
+from faced.config_clash import check_collisions
 from faced.core.fusion import LAYER_KEYS, Layer
 from faced.errors import ConfigError, ConfigErrors
 from faced.schema import opt
@@ -275,46 +276,12 @@ def build(data: dict, source_file: str | None = None) -> Config:
         errors.append(ConfigError("osc_input.external_source", osc.external_source,
                                   "the name of a configured source (" + ", ".join(data.get("sources") or {}) + ")"))
     _check_remote_access(top.get("control"), top.get("osc_input"), snks, errors)
-    _check_collisions(top.get("control"), top.get("osc_input"), snks, errors)
+    check_collisions(top.get("control"), top.get("osc_input"), snks, errors)
     if errors:
         for e in errors:
             e.source = e.source or source_file
         raise ConfigErrors(errors)
     return Config(top["daemon"], top["control"], top["osc_input"], srcs, snks, source_file, data)
-
-
-def _loopback(host: str) -> bool:
-    import ipaddress
-
-    try:
-        return host == "localhost" or ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
-
-
-def _check_collisions(control: ControlConfig | None, osc: OscInputConfig | None,
-                      snks: dict[str, SinkSpec], errors: list[ConfigError]) -> None:
-    """Two parts of the daemon binding one endpoint (the second could never bind), and a
-    sink sending to the daemon's own OSC input (it would take its frames back as VMC input,
-    the external layer over every other)."""
-    binds = {control.endpoint: "control.endpoint"} if control is not None and control.enabled else {}
-    for name, spec in snks.items():
-        for i, ep in enumerate(spec.options.endpoints if spec.kind == "zmq" else []):
-            if ep in binds:
-                errors.append(ConfigError(f"sinks.{name}.endpoints[{i}]", ep,
-                                          f"an endpoint nothing else binds ({binds[ep]} binds it)"))
-            binds.setdefault(ep, f"sinks.{name}.endpoints[{i}]")
-    if osc is None or not osc.enabled:
-        return
-    for name, spec in snks.items():
-        for i, target in enumerate(spec.options.targets if spec.kind in ("vmc", "livelink") else []):
-            host, _, port = str(target).rpartition(":")
-            host = host.strip("[]")
-            own = host == osc.host or (_loopback(host) and (_loopback(osc.host) or osc.host in ("0.0.0.0", "::")))
-            if own and port == str(osc.port):
-                errors.append(ConfigError(f"sinks.{name}.targets[{i}]", target,
-                                          f"a receiver's address, not faced's own OSC input (osc_input.port = "
-                                          f"{osc.port}): the daemon would take its own frames back as input"))
 
 
 def _check_remote_access(control: ControlConfig | None, osc: OscInputConfig | None,

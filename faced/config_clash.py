@@ -1,0 +1,126 @@
+"""Which parts of a config would collide at run time (``faced check-config``, ``load``).
+
+* Two ZeroMQ binds (the control endpoint, the zmq sinks' endpoints) on one TCP port clash
+  when their addresses overlap: the same address (``localhost`` is 127.0.0.1, as libzmq
+  resolves it) or a wildcard (``*``, ``0.0.0.0``, ``[::]``) beside any address of its
+  family; ``127.0.0.1`` and ``127.0.0.2`` do not, nor do ephemeral ports (``*``, ``0``).
+* A VMC or Live Link sink's target reaches faced's own OSC input (UDP) when its port is
+  the input's and the address is one the input's socket receives: the input's own address,
+  or, for an input on ``0.0.0.0`` / ``::``, any address of this machine (a loopback
+  address, an interface's, the host's own name).  A target in the other address family
+  than a specific input address does not.
+* TCP and UDP never clash: the OSC input and a ZeroMQ bind may share a number.
+
+Resolution follows what the daemon does: the sinks take ``getaddrinfo``'s first answer;
+names other than ``localhost`` and this host's own are not looked up (no DNS here), and
+are compared as written.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import socket
+from typing import Any
+
+from faced.errors import ConfigError
+
+__all__ = ["check_collisions", "reaches", "tcp_clash"]
+
+_Addr = tuple[int, str]   # (family, address) or (0, name as written)
+
+
+def _resolve(host: str) -> _Addr:
+    host = host.strip("[]")
+    try:
+        ip = ipaddress.ip_address(host.split("%", 1)[0])
+        return (socket.AF_INET6 if ip.version == 6 else socket.AF_INET, str(ip))
+    except ValueError:
+        pass
+    if host.lower() in ("localhost", socket.gethostname().lower()):
+        try:
+            fam, _, _, _, sa = socket.getaddrinfo(host, None, type=socket.SOCK_DGRAM)[0]
+            return (int(fam), str(sa[0]))
+        except OSError:
+            pass
+    return (0, host.lower())
+
+
+def _wildcard(addr: _Addr) -> bool:
+    return addr[1] in ("0.0.0.0", "::")
+
+
+def _local(addr: _Addr) -> bool:
+    """An address of this machine (a socket can bind it)."""
+    fam, a = addr
+    if fam == 0:
+        return False
+    if ipaddress.ip_address(a).is_loopback or _wildcard(addr):
+        return True
+    try:
+        with socket.socket(fam, socket.SOCK_DGRAM) as s:
+            s.bind((a, 0))
+        return True
+    except OSError:
+        return False
+
+
+def reaches(target_host: str, input_host: str) -> bool:
+    """Whether a datagram to ``target_host`` is received by a socket bound to
+    ``input_host`` (on the same port)."""
+    t, i = _resolve(target_host), _resolve(input_host)
+    if t == i:
+        return True
+    if not _wildcard(i) or t[0] == 0:
+        return False
+    if i[1] == "::":   # Linux's default dual stack: IPv4 reaches it too
+        return _local(t)
+    return t[0] == socket.AF_INET and _local(t)
+
+
+def _tcp(endpoint: str) -> tuple[_Addr, str] | None:
+    if not endpoint.startswith("tcp://"):
+        return None
+    host, _, port = endpoint[6:].rpartition(":")
+    if port in ("*", "!", "0", ""):
+        return None   # an ephemeral port: never the same twice
+    return ((socket.AF_INET, "0.0.0.0") if host == "*" else _resolve(host)), port
+
+
+def tcp_clash(a: str, b: str) -> bool:
+    """Whether two ZeroMQ bind endpoints cannot both be bound."""
+    if not (a.startswith("tcp://") and b.startswith("tcp://")):
+        return a == b   # ipc:// paths, inproc:// names: the same string
+    pa, pb = _tcp(a), _tcp(b)
+    if pa is None or pb is None or pa[1] != pb[1]:
+        return False
+    (fa, ha), (fb, hb) = pa[0], pb[0]
+    if (fa, ha) == (fb, hb):
+        return True
+    if "::" in (ha, hb):
+        return True   # dual stack
+    return ha == "0.0.0.0" and fb == socket.AF_INET or hb == "0.0.0.0" and fa == socket.AF_INET
+
+
+def check_collisions(control: Any, osc: Any, snks: dict[str, Any], errors: list[ConfigError]) -> None:
+    """Two parts of the daemon binding one endpoint (the second could never bind), and a
+    sink sending to the daemon's own OSC input (it would take its frames back as VMC input,
+    the external layer over every other)."""
+    binds: list[tuple[str, str]] = [(control.endpoint, "control.endpoint")] \
+        if control is not None and control.enabled else []
+    for name, spec in snks.items():
+        for i, ep in enumerate(spec.options.endpoints if spec.kind == "zmq" else []):
+            other = next(((e, where) for e, where in binds if tcp_clash(e, ep)), None)
+            if other is not None:
+                what = "it" if other[0] == ep else f"{other[0]!r}, the same port"
+                errors.append(ConfigError(f"sinks.{name}.endpoints[{i}]", ep,
+                                          f"an endpoint nothing else binds ({other[1]} binds {what})"))
+            binds.append((ep, f"sinks.{name}.endpoints[{i}]"))
+    if osc is None or not osc.enabled:
+        return
+    for name, spec in snks.items():
+        for i, target in enumerate(spec.options.targets if spec.kind in ("vmc", "livelink") else []):
+            host, _, port = str(target).rpartition(":")
+            if port == str(osc.port) and reaches(host, osc.host):
+                errors.append(ConfigError(f"sinks.{name}.targets[{i}]", target,
+                                          f"a receiver's address, not faced's own OSC input (osc_input.port = "
+                                          f"{osc.port}): the daemon would take its own frames back as input"))
