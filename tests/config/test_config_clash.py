@@ -45,7 +45,10 @@ def _received(input_host: str, target_host: str) -> bool:
     with socket.socket(fam, socket.SOCK_DGRAM) as rx:
         rx.bind((input_host, 0))
         port = rx.getsockname()[1]
-        info = socket.getaddrinfo(target_host, port, type=socket.SOCK_DGRAM)[0]   # as the vmc sink resolves
+        try:
+            info = socket.getaddrinfo(target_host, port, type=socket.SOCK_DGRAM)[0]   # as the vmc sink resolves
+        except OSError:
+            pytest.skip(f"{target_host} does not resolve here")
         with socket.socket(info[0], socket.SOCK_DGRAM) as tx:
             try:
                 tx.sendto(b"x", info[4])
