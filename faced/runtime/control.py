@@ -3,7 +3,9 @@
 Consumes requests as JSON text (a map with ``cmd``) or msgpack maps; emits the engine's
 reply in the same encoding.  A request that is not valid JSON/msgpack gets an error reply
 (never silence: a REQ client would hang); so does one larger than MAX_REQUEST_BYTES
-(1 MiB), unread.  Runs on its own thread.
+(1 MiB), undecoded.  One larger than MAX_MESSAGE_BYTES (4 MiB) is not received at all: libzmq
+closes that client's connection as the message's size arrives (the client gets no reply and
+times out), so no request can fill the daemon's memory.  Runs on its own thread.
 
 With ``control.curve_secret_key`` and ``control.curve_clients`` the endpoint is a CURVE
 server (faced.runtime.curve): only clients whose public key is in that directory get a
@@ -28,12 +30,18 @@ from faced.runtime import curve
 from faced.runtime.binds import permission_hint
 from faced.runtime.stats import Counters, RateLimitedLog
 
-__all__ = ["ControlServer", "MAX_REQUEST_BYTES", "decode_request", "encode_reply"]
+__all__ = ["ControlServer", "MAX_MESSAGE_BYTES", "MAX_REQUEST_BYTES", "decode_request", "encode_reply"]
 
 log = logging.getLogger("faced.control")
 
 #: Larger requests are refused unread (the largest real one, a VMC datagram's ops, is < 64 KiB).
 MAX_REQUEST_BYTES = 1 << 20
+#: Larger messages are not even received: libzmq drops the connection on reading the size in
+#: the frame header (ZMQ_MAXMSGSIZE), so no client makes the daemon hold a message it sends
+#: (one of 1 GB was received whole, into memory, before its refusal); no reply can go back.
+MAX_MESSAGE_BYTES = 4 * MAX_REQUEST_BYTES
+#: Requests a client may have waiting (a REQ client has one; more come from DEALER sockets).
+_RCVHWM = 16
 
 
 def decode_request(raw: bytes) -> tuple[object, str]:
@@ -80,6 +88,8 @@ class ControlServer:
         ctx: zmq.Context[zmq.Socket[bytes]] = zmq.Context.instance()
         self._sock: zmq.Socket[bytes] = ctx.socket(zmq.REP)
         self._sock.setsockopt(zmq.LINGER, 0)
+        self._sock.setsockopt(zmq.MAXMSGSIZE, MAX_MESSAGE_BYTES)
+        self._sock.setsockopt(zmq.RCVHWM, _RCVHWM)
         try:
             if self.curve_secret_key or self.curve_clients:
                 curve.serve(self._sock, self.curve_secret_key, self.curve_clients, self._domain, "control")

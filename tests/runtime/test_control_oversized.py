@@ -57,3 +57,40 @@ def test_an_oversized_msgpack_request_gets_a_msgpack_reply():
             s.close(0)
         assert reply == {"ok": False, "error": f"request of {len(payload)} bytes; allowed: at most "
                                                f"{MAX_REQUEST_BYTES} bytes"}, reply
+
+
+def _peak_rss_kib(pid: int) -> int:
+    with open(f"/proc/{pid}/status") as f:
+        return next(int(ln.split()[1]) for ln in f if ln.startswith("VmHWM:"))
+
+
+def test_a_huge_request_is_not_received_into_memory(seq_recorder):
+    """A 192 MiB request was received whole (the daemon's peak memory grew by it, twice over)
+    before being refused; now libzmq drops the connection at the size, the daemon's memory
+    stays where it was, and it keeps answering and publishing."""
+    from faced.runtime.control import MAX_MESSAGE_BYTES
+
+    with DaemonProcess() as d:
+        rec = seq_recorder(d.zmq_endpoint)
+        assert rec.wait_frames(5)
+        first = rec.seqs[0]
+        assert d.ctl("help")["ok"]
+        before = _peak_rss_kib(d.proc.pid)
+        payload = b'{"cmd": "help", "pad": "' + b"x" * (192 << 20) + b'"}'
+        assert len(payload) > MAX_MESSAGE_BYTES
+        s = zmq.Context.instance().socket(zmq.REQ)
+        s.setsockopt(zmq.LINGER, 0)
+        s.connect(d.control_endpoint)
+        try:
+            s.send(payload)
+            del payload
+            replied = s.poll(2_000)
+        finally:
+            s.close(0)
+        assert d.ctl("help")["ok"], d.log()[-3000:]
+        grew_mib = (_peak_rss_kib(d.proc.pid) - before) / 1024
+        assert grew_mib < 32, f"peak memory grew by {grew_mib:.0f} MiB"
+        assert not replied   # the connection was dropped: no reply (the client's timeout)
+        # one between the limits is still read and refused with its size (the test above: 2 MB)
+        assert rec.wait_frames(30, timeout=10)
+        assert [g for g in rec.gaps() if g[0] >= first] == []
