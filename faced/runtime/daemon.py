@@ -20,7 +20,7 @@ from faced.errors import DeviceError, FacedError
 from faced.runtime.control import ControlServer
 from faced.runtime.engine import Engine
 from faced.runtime.loop import TickLoop
-from faced.runtime.osc_input import OscInput
+from faced.runtime.osc_input import Carry, OscInput
 from faced.runtime.service import Notifier
 from faced.runtime.stats import LoopStats
 
@@ -40,6 +40,7 @@ class Daemon:
         self.engine.on_fresh = self.loop.notify  # fresh data is published on the source's thread
         self.control: ControlServer | None = None
         self.osc_in: OscInput | None = None
+        self._osc_carry: Carry | None = None   # a replaced OSC input's leftovers, while the new one cannot bind
         self._stop = threading.Event()
         self._reload = threading.Event()
         self._retry: dict[str, float] = {}
@@ -73,17 +74,26 @@ class Daemon:
         log.info("control endpoint on %s", srv.bound)
 
     def _start_osc(self) -> None:
+        """Start the OSC input, or replace it with one of new settings: the new one takes
+        the old one's socket (the same address) or the datagrams left in its buffer, and
+        its queued /faced/ requests, so a reload loses none of them."""
         o, old = self.config.osc_input, self.osc_in
-        if old is not None and (not o.enabled or old.port == o.port):
+        if old is not None and not o.enabled:
             old.stop()
             self.osc_in = old = None
         if not o.enabled:
+            self._osc_carry = None
             return
+        carry, self._osc_carry = self._osc_carry, None
+        if old is not None and old.port == o.port:   # the same port: the old one must let go first
+            carry = old.hand_over(keep_socket=old.host == o.host)
+            self.osc_in = old = None
         srv = OscInput(self.engine.handle, self.engine.counters, o.host, o.port, o.max_datagram, o.external_source,
                        o.control_from)
         try:
-            srv.start()
+            srv.start(carry)
         except DeviceError as err:
+            self._osc_carry = carry   # taken by the next try
             self.engine.count("engine", "osc_bind_errors")
             if "osc" not in self._retry:
                 log.error("%s; retrying every 2 s%s", err,
@@ -91,7 +101,7 @@ class Daemon:
             self._retry["osc"] = time.monotonic() + 2.0
             return
         if old is not None:
-            old.stop()
+            srv.adopt(old.hand_over(keep_socket=False))
         self.osc_in = srv
         self._retry.pop("osc", None)
         log.info("OSC input on %s:%d", o.host, srv.bound_port)

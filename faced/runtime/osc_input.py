@@ -25,7 +25,9 @@ what was wrong; nothing here can stop the tick loop.  Runs on its own thread; /f
 control requests go through a bounded queue (the oldest is dropped and counted when it is
 full) to a second thread, so a slow command never stops VMC data from being read.
 Datagrams the kernel dropped because the socket buffer was full are counted too
-(``kernel_drops``, from SO_RXQ_OVFL).
+(``kernel_drops``, from SO_RXQ_OVFL).  An input replaced by a reload hands over
+(:meth:`OscInput.hand_over`, :class:`Carry`): its socket when the address stays, else the
+datagrams left in its buffer, and its queued requests.
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
 from faced.errors import DeviceError, ProtocolError
@@ -53,7 +56,7 @@ _IGNORED_VMC = ("/VMC/Ext/OK", "/VMC/Ext/T", "/VMC/Ext/Root/Pos")
 _SO_RXQ_OVFL = getattr(socket, "SO_RXQ_OVFL", 40)   # Linux: cmsg with the socket's drop count
 _CONTROL_QUEUE = 64
 
-__all__ = ["OscInput", "sender_allowed"]
+__all__ = ["Carry", "OscInput", "sender_allowed"]
 
 _Network = ipaddress.IPv4Network | ipaddress.IPv6Network
 
@@ -68,6 +71,18 @@ def sender_allowed(host: str, networks: list[_Network]) -> bool:
     if isinstance(ip, ipaddress.IPv6Address) and ip.ipv4_mapped is not None:
         ip = ip.ipv4_mapped
     return any(ip.version == n.version and ip in n for n in networks)
+
+
+@dataclass
+class Carry:
+    """What an OSC input hands to the one replacing it (a reload that changes osc_input):
+    its socket when the address stays (nothing in its buffer is lost, no datagram meets a
+    closed port), else the datagrams left in its buffer; its queued /faced/ requests."""
+
+    sock: socket.socket | None = None
+    drops_seen: int = 0
+    datagrams: list[tuple[bytes, Any]] = field(default_factory=list)
+    requests: list[tuple[str, list[Any], dict[str, Any]]] = field(default_factory=list)
 
 
 class OscInput:
@@ -88,8 +103,33 @@ class OscInput:
         self._wake = threading.Event()
         self._worker: threading.Thread | None = None
         self._drops_seen = 0
+        self._carried: deque[tuple[bytes, Any]] = deque()
 
-    def start(self) -> None:
+    def start(self, carry: Carry | None = None) -> None:
+        """Bind (or take ``carry``'s socket) and read; ``carry``'s datagrams and requests
+        are handled first."""
+        if carry is not None and carry.sock is not None:
+            self._sock, self._drops_seen = carry.sock, carry.drops_seen
+            carry.sock = None
+        else:
+            self._bind()
+        self._sock.settimeout(0.1)
+        self.bound_port = self._sock.getsockname()[1]
+        if carry is not None:
+            self.adopt(carry)
+        self._thread = threading.Thread(target=self._run, name="faced-osc-in", daemon=True)
+        self._thread.start()
+        self._worker = threading.Thread(target=self._work, name="faced-osc-control", daemon=True)
+        self._worker.start()
+
+    def adopt(self, carry: Carry) -> None:
+        """Take over another input's leftovers (its datagrams are read before new ones)."""
+        self._carried.extend(carry.datagrams)
+        for r in carry.requests:
+            self._queue(*r)
+        carry.datagrams, carry.requests = [], []
+
+    def _bind(self) -> None:
         fam = socket.AF_INET6 if ":" in self.host else socket.AF_INET
         self._sock = socket.socket(fam, socket.SOCK_DGRAM)
         try:
@@ -102,25 +142,52 @@ class OscInput:
                     "one of its interfaces")
             raise DeviceError(f"osc_input: cannot listen on {self.host}:{self.port}: {err.strerror} ({hint})"
                               ) from err
-        self._sock.settimeout(0.1)
         try:
             self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
             self._sock.setsockopt(socket.SOL_SOCKET, _SO_RXQ_OVFL, 1)
         except OSError:
             pass  # not Linux: no drop count
-        self.bound_port = self._sock.getsockname()[1]
-        self._thread = threading.Thread(target=self._run, name="faced-osc-in", daemon=True)
-        self._thread.start()
-        self._worker = threading.Thread(target=self._work, name="faced-osc-control", daemon=True)
-        self._worker.start()
 
     def stop(self) -> None:
+        self._halt(2.0)
+        self._sock.close()
+
+    def _halt(self, worker_s: float) -> None:
         self._stop.set()
         self._wake.set()
-        for t in (self._thread, self._worker):
-            if t is not None:
-                t.join(2.0)
+        if self._thread is not None:
+            self._thread.join(2.0)
+        if self._worker is not None:
+            self._worker.join(worker_s)
+
+    def hand_over(self, keep_socket: bool) -> Carry:
+        """Stop reading and hand what this input holds to its replacement: the socket
+        (``keep_socket``: the same address) or the datagrams left in its buffer, and the
+        queued /faced/ requests (one running finishes on this input's worker)."""
+        self._halt(0.5)
+        carry = Carry(requests=self._take_requests())
+        carry.datagrams = list(self._carried)
+        if keep_socket:
+            carry.sock, carry.drops_seen = self._sock, self._drops_seen
+            return carry
+        self._sock.setblocking(False)
+        while True:
+            try:
+                data, anc, _flags, addr = self._sock.recvmsg(self.max_datagram + 1, 64)
+            except OSError:
+                break
+            self._count_kernel_drops(anc)
+            carry.datagrams.append((data, addr))
         self._sock.close()
+        return carry
+
+    def _take_requests(self) -> list[tuple[str, list[Any], dict[str, Any]]]:
+        out = []
+        while True:
+            try:
+                out.append(self._requests.popleft())
+            except IndexError:
+                return out
 
     def _bad(self, kind: str, msg: str) -> None:
         self.counters.count("osc_input", kind)
@@ -129,6 +196,8 @@ class OscInput:
 
     def _run(self) -> None:
         while not self._stop.is_set():
+            while self._carried and not self._stop.is_set():   # a replaced input's, first
+                self._take(*self._carried.popleft())
             try:
                 data, anc, _flags, addr = self._sock.recvmsg(self.max_datagram + 1, 64)
             except TimeoutError:
@@ -138,17 +207,20 @@ class OscInput:
                     return
                 self._bad("socket_errors", f"receive failed: {err}")
                 continue
-            self.counters.count("osc_input", "datagrams")
             self._count_kernel_drops(anc)
-            if len(data) > self.max_datagram:
-                self._bad("oversized", f"datagram from {addr[0]}:{addr[1]} is larger than "
-                          f"osc_input.max_datagram = {self.max_datagram} bytes; dropped")
-                continue
-            try:
-                self.handle_datagram(data, addr)
-            except Exception as err:  # the input keeps reading
-                log.exception("osc_input: datagram from %s failed", addr[0])
-                self._bad("internal_errors", f"datagram from {addr[0]}:{addr[1]}: {type(err).__name__}: {err}")
+            self._take(data, addr)
+
+    def _take(self, data: bytes, addr: Any) -> None:
+        self.counters.count("osc_input", "datagrams")
+        if len(data) > self.max_datagram:
+            self._bad("oversized", f"datagram from {addr[0]}:{addr[1]} is larger than "
+                      f"osc_input.max_datagram = {self.max_datagram} bytes; dropped")
+            return
+        try:
+            self.handle_datagram(data, addr)
+        except Exception as err:  # the input keeps reading
+            log.exception("osc_input: datagram from %s failed", addr[0])
+            self._bad("internal_errors", f"datagram from {addr[0]}:{addr[1]}: {type(err).__name__}: {err}")
 
     def _count_kernel_drops(self, anc: list[tuple[int, int, bytes]]) -> None:
         for level, kind, data in anc:
@@ -167,8 +239,11 @@ class OscInput:
         while not self._stop.is_set():
             self._wake.wait(0.2)
             self._wake.clear()
-            while self._requests and not self._stop.is_set():
-                address, args, req = self._requests.popleft()
+            while not self._stop.is_set():
+                try:
+                    address, args, req = self._requests.popleft()
+                except IndexError:   # empty (or a hand-over took the rest)
+                    break
                 try:
                     reply = self.handle(req)
                 except Exception as err:  # noqa: BLE001 - the worker keeps going
@@ -258,8 +333,11 @@ class OscInput:
             self._rlog.warn("unknown_address", f"osc_input: unknown address {m.address!r} "
                             "(allowed: /faced/<source>/<command>, /faced/source/enable, ...)", time.monotonic())
             return
+        self._queue(m.address, args, req)
+
+    def _queue(self, address: str, args: list[Any], req: dict[str, Any]) -> None:
         if len(self._requests) == _CONTROL_QUEUE:
-            self._bad("control_dropped", f"{m.address}: more than {_CONTROL_QUEUE} control requests waiting; "
+            self._bad("control_dropped", f"{address}: more than {_CONTROL_QUEUE} control requests waiting; "
                       "the oldest was dropped")
-        self._requests.append((m.address, args, req))
+        self._requests.append((address, args, req))
         self._wake.set()
