@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from faced import schema, sinks, sources
-from faced.config_clash import check_collisions
+from faced.config_clash import check_collisions, endpoint_problem
 from faced.core.fusion import LAYER_KEYS, Layer
 from faced.errors import ConfigError, ConfigErrors
 from faced.schema import opt
@@ -296,6 +296,12 @@ def _check_remote_access(control: ControlConfig | None, osc: OscInputConfig | No
     servers += [(f"sinks.{n}", list(s.options.endpoints), s.options) for n, s in snks.items()
                 if s.kind == "zmq" and s.options is not None]
     for path, endpoints, o in servers:
+        for i, ep in enumerate(endpoints):
+            problem = endpoint_problem(ep)
+            if problem:
+                errors.append(ConfigError("control.endpoint" if path == "control" else f"{path}.endpoints[{i}]",
+                                          ep, problem))
+        endpoints = [ep for ep in endpoints if not endpoint_problem(ep)]
         if o.curve_secret_key or o.curve_clients:
             if not (o.curve_secret_key and o.curve_clients):
                 missing = "curve_clients" if o.curve_secret_key else "curve_secret_key"

@@ -10,6 +10,8 @@
   address, an interface's, the host's own name).  A target in the other address family
   than a specific input address does not.
 * TCP and UDP never clash: the OSC input and a ZeroMQ bind may share a number.
+* An endpoint libzmq cannot parse (``tcp://127.0.0.1:xx``, ``bogus://x``) is refused as such
+  (:func:`endpoint_problem`), not as a remote address.
 
 Resolution follows what the daemon does: the sinks take ``getaddrinfo``'s first answer;
 names other than ``localhost`` and this host's own are not looked up (no DNS here), and
@@ -24,7 +26,7 @@ from typing import Any
 
 from faced.errors import ConfigError
 
-__all__ = ["check_collisions", "reaches", "tcp_clash"]
+__all__ = ["check_collisions", "endpoint_problem", "reaches", "tcp_clash"]
 
 _Addr = tuple[int, str]   # (family, address) or (0, name as written)
 
@@ -75,6 +77,24 @@ def reaches(target_host: str, input_host: str) -> bool:
     if i[1] == "::":   # Linux's default dual stack: IPv4 reaches it too
         return _local(t)
     return t[0] == socket.AF_INET and _local(t)
+
+
+def endpoint_problem(endpoint: str) -> str | None:
+    """What is allowed, when ``endpoint`` is no ZeroMQ bind endpoint libzmq could bind
+    (``tcp://127.0.0.1:xx`` passed check-config and then failed every bind); None if it is."""
+    allowed = ("a ZeroMQ endpoint: tcp://HOST:PORT (PORT 1..65535, or * for any free one; IPv6 as "
+               "tcp://[::1]:PORT) or ipc://PATH")
+    scheme, sep, rest = endpoint.partition("://")
+    if not sep or scheme not in ("tcp", "ipc", "inproc") or not rest:
+        return allowed
+    if scheme != "tcp":
+        return None
+    host, colon, port = rest.rpartition(":")
+    if not colon or not host:
+        return allowed
+    if port != "*" and not (port.isdigit() and 0 <= int(port) <= 65535):   # libzmq took 70000 as 4464
+        return allowed
+    return None
 
 
 def _tcp(endpoint: str) -> tuple[_Addr, str] | None:

@@ -123,3 +123,35 @@ def test_the_clashes_are_named_by_load():
     config.load(user={"control": {"endpoint": f"tcp://127.0.0.1:{port}"}, "osc_input": {"port": port},
                       "sinks": {"zmq": {"endpoints": [f"tcp://127.0.0.1:{port + 1}"]},
                                 "vmc": {"targets": [f"127.0.0.1:{port + 1}"]}}})
+
+
+_ENDPOINTS = ["tcp://127.0.0.1:xx", "bogus://x", "tcp://127.0.0.1:70000", "tcp://127.0.0.1", "tcp://::1:*",
+              "tcp://127.0.0.1:*", "tcp://[::1]:*", "ipc:///tmp/faced-test-clash.sock", "tcp://localhost:*"]
+
+
+@pytest.mark.parametrize("endpoint", _ENDPOINTS)
+def test_an_endpoint_libzmq_cannot_bind_is_refused_as_such(endpoint):
+    """``tcp://127.0.0.1:xx`` passed check-config (the daemon then failed every bind, and a
+    reload to it said ok); ``bogus://x`` was refused as 'reachable from other machines'."""
+    ctx = zmq.Context.instance()
+    with ctx.socket(zmq.REP) as s:
+        s.setsockopt(zmq.LINGER, 0)
+        s.setsockopt(zmq.IPV6, 1)
+        try:
+            s.bind(endpoint)
+            binds = True
+        except zmq.ZMQError:
+            binds = False
+    binds = binds and not endpoint.endswith(":70000")   # libzmq binds port 70000 - 65536 = 4464: refused
+    for user, path in [({"control": {"endpoint": endpoint}}, "control.endpoint"),
+                       ({"sinks": {"zmq": {"endpoints": [endpoint]}}}, "sinks.zmq.endpoints[0]")]:
+        try:
+            config.load(user=user)
+            problems = []
+        except ConfigErrors as err:
+            problems = [str(e) for e in err.errors]
+        if binds:
+            assert problems == [], problems
+        else:
+            assert problems == [f"{path}: got {endpoint!r}; allowed: a ZeroMQ endpoint: tcp://HOST:PORT (PORT "
+                                "1..65535, or * for any free one; IPv6 as tcp://[::1]:PORT) or ipc://PATH"], problems
