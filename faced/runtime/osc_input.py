@@ -325,6 +325,9 @@ class OscInput:
                 raise ProtocolError(f"{m.address}: expected (s source name), got ',{m.typetags}'")
             req = {"cmd": f"source.{parts[1]}", "name": args[0]}
         elif parts in (["calibrate"], ["reload"]):
+            if m.typetags:   # '/faced/reload s path' reloaded the daemon's own file, silently
+                raise ProtocolError(f"{m.address}: takes no arguments, got ',{m.typetags}' {args!r} (a reload "
+                                    "of another file: the control endpoint's reload {path})")
             req = {"cmd": parts[0]}
         elif len(parts) == 2:
             req = {"cmd": "source.command", "name": parts[0], "command": parts[1], "args": {"args": args}}

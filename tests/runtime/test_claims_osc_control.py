@@ -178,3 +178,22 @@ def test_wrong_faced_addresses_are_counted(daemon, sub, data, counter):
     st = wait_status(daemon, lambda s: s["counters"].get("osc_input", {}).get(counter, 0) > before)
     assert st is not None, (counter, daemon.log()[-2000:])
     assert sub.next_frame(timeout=2.0) is not None               # publishing goes on
+
+
+def test_osc_reload_and_calibrate_refuse_arguments():
+    """``/faced/reload s other.toml`` reloaded the daemon's own file (the argument dropped
+    without a word); now it is refused and counted, and nothing is reloaded."""
+    from faced.wire import osc as wire
+    from support.wait import until
+
+    with DaemonProcess(disable=("idle",)) as d:
+        (d.dir / "other.toml").write_text(d.config_text())
+        d.send_osc(wire.message("/faced/reload", "other.toml"))
+        d.send_osc(wire.message("/faced/calibrate", 1))
+        assert until(lambda: d.ctl("status")["status"]["counters"]["osc_input"].get("bad_arguments", 0) == 2,
+                     10.0), d.log()[-3000:]
+        assert "/faced/reload: takes no arguments, got ',s' ['other.toml']" in d.log()
+        st = d.ctl("status")["status"]
+        assert st["counters"]["engine"].get("reloads", 0) == 0 and st["config"] == str(d.config_path), st
+        d.send_osc(wire.message("/faced/reload"))
+        assert until(lambda: d.ctl("status")["status"]["counters"]["engine"].get("reloads", 0) == 1, 10.0)
