@@ -66,8 +66,12 @@ def _point(args: list[str]) -> dict[str, float]:
 
 def build_request(action: str, rest: list[str]) -> dict[str, Any]:
     if action in ("status", "sources", "help", "calibrate"):
+        if rest:   # 'faced ctl calibrate now' sent calibrate, the word dropped without a word
+            raise SystemExit(f"faced ctl {action}: takes no arguments; got {' '.join(rest)!r}")
         return {"cmd": action}
     if action == "reload":
+        if len(rest) > 1:
+            raise SystemExit(f"faced ctl reload: takes at most one PATH; got {' '.join(rest)!r}")
         return {"cmd": "reload", **({"path": rest[0]} if rest else {})}
     if action in ("enable", "disable"):
         if len(rest) != 1:

@@ -10,7 +10,7 @@ import sys
 import pytest
 
 from faced.client import Subscriber
-from faced.testing import DaemonProcess, die_with_parent
+from faced.testing import DaemonProcess, die_with_parent, free_port
 
 
 def cli(*args, timeout=30):
@@ -116,3 +116,14 @@ def test_ctl_send_hex_digits_reach_rig_hid_report_as_hex():
         r = cli("ctl", *ep, "send", "rig.hid_report", "hex=1.5")
         assert r.returncode == 1 and json.loads(r.stdout)["error"] == (
             "rig.hid_report: hex = 1.5; allowed: the bytes in hex, as text ('01 80 80 ...')"), r.stdout
+
+
+def test_ctl_actions_refuse_arguments_they_do_not_take():
+    """``faced ctl reload a.toml b.toml`` reloaded a.toml, ``faced ctl calibrate now`` and
+    ``status extra`` sent their command: the rest was dropped without a word."""
+    ep = ["--endpoint", f"tcp://127.0.0.1:{free_port()}", "--timeout", "0.2"]   # nothing listens: never sent
+    for args, says in [(["status", "extra"], "faced ctl status: takes no arguments; got 'extra'"),
+                       (["calibrate", "now"], "faced ctl calibrate: takes no arguments; got 'now'"),
+                       (["reload", "a.toml", "b.toml"], "faced ctl reload: takes at most one PATH; got 'a.toml b.toml'")]:
+        r = cli("ctl", *ep, *args)
+        assert r.returncode == 1 and r.stderr.strip() == says, (args, r.returncode, r.stderr)
