@@ -124,6 +124,7 @@ def test_ctl_actions_refuse_arguments_they_do_not_take():
     ep = ["--endpoint", f"tcp://127.0.0.1:{free_port()}", "--timeout", "0.2"]   # nothing listens: never sent
     for args, says in [(["status", "extra"], "faced ctl status: takes no arguments; got 'extra'"),
                        (["calibrate", "now"], "faced ctl calibrate: takes no arguments; got 'now'"),
-                       (["reload", "a.toml", "b.toml"], "faced ctl reload: takes at most one PATH; got 'a.toml b.toml'")]:
+                       (["reload", "a.toml", "b.toml"],
+                        "faced ctl reload: takes at most one PATH; got 'a.toml b.toml'")]:
         r = cli("ctl", *ep, *args)
         assert r.returncode == 1 and r.stderr.strip() == says, (args, r.returncode, r.stderr)
