@@ -355,7 +355,7 @@ class Retargeter:
                 self._count("neutral_rejected")
                 note = self._neutral.last_error
                 self._neutral.last_error = ""
-        if self._aus is None and self._rest.mode and self._neutral.face is None:
+        if (self._aus is None or self._rest.retaking) and self._rest.mode and self._neutral.face is None:
             self._warm_up(shape, angles, offsets)
         if self._aus is not None:
             ad = self._rest.adaptive
@@ -418,7 +418,8 @@ class Retargeter:
     def _warm_up(self, shape: np.ndarray, angles: tuple[float, ...],
                  offsets: np.ndarray | list[tuple[float, float]] | None) -> None:
         """Adaptive neutral: the first WARM_UP face frames give the person's rigid template
-        (their median), the personalised pose model and the first rest window (RestStage)."""
+        (their median), the personalised pose model and the first rest window (RestStage);
+        again nearer the front when the first were turned or pitched (RestStage.collect)."""
         try:
             got = self._rest.collect(shape, angles, offsets)
         except SourceError as err:

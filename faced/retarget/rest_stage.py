@@ -26,12 +26,28 @@ from faced.retarget.noise import NoiseFloor
 from faced.retarget.options import RetargetOptions
 from faced.retarget.regions import region_of
 
-__all__ = ["RestStage", "WARM_UP", "shape_grid", "template_from"]
+__all__ = ["RestStage", "WARM_UP", "OFF_FRONT", "NEARER", "RETAKE_FRAMES", "RETAKE_WITHIN", "shape_grid",
+           "template_from"]
 
 WARM_UP = 10            # adaptive neutral: face frames before the first weights
+#: A warm-up whose median head pose is more than OFF_FRONT degrees from the front (hypot(yaw,
+#: pitch) of the solved pose: at yaw = pitch = 0 the frontalisation needs no depths) is taken
+#: again (:meth:`RestStage.collect`) once the head is held, calm, for RETAKE_FRAMES frames in a row
+#: at a pose nearer the front than the template's by NEARER degrees, within RETAKE_WITHIN measured
+#: frames of the first weights.  Frontal faces read 4-6 deg on the real clips and the canonical
+#: face (the generic model's own offsets), looking down 15 deg 9.4.  NEARER is above a held head's
+#: wobble (+-2 deg) and below what looking down 15 deg and then up reads on the canonical face
+#: (9.4 -> 5.2); RETAKE_FRAMES above the smile's own-samples count (baseline._SMILE_MIN: with 10
+#: the new rest's smile is the prior's for half a second, 0.27-0.34 on the canonical face);
+#: docs/fidelity.md, round 27.
+OFF_FRONT = 8.0
+NEARER = 3.0
+RETAKE_FRAMES = 20
+RETAKE_WITHIN = 1800
 _MOUTH = np.array([i for i, k in enumerate(au.AU_KEYS) if region_of(k) == "mouth"])
 _LID_AUS = np.array([au.AU_INDEX[k] for k in ("AU43L", "AU43R", "AU5L", "AU5R")])
 _JAW = np.array([au.AU_INDEX["AU27"]])     # lips apart: the jaw is open (AU26 alone reads the chin's depth error)
+_LOWERED = np.array([au.AU_INDEX["AU4L"], au.AU_INDEX["AU4R"]])     # the brows lowered (a frown)
 
 
 def template_from(shapes: list[np.ndarray]) -> au.NeutralFace:
@@ -70,6 +86,10 @@ class RestStage:
         r = options.robust
         self.noise = NoiseFloor(r.noise_floor, r.noise_prior_px) if r.noise_floor > 0 else None
         self._since = 0
+        self._retake = 0         # measured frames left in which the warm-up may be taken again
+        self._off = 0.0          # the template's head pose's angle from the front (degrees)
+        #: warm-ups taken again nearer the front (:meth:`collect`)
+        self.retakes = 0
         #: the last measured frame's held regions, measures and AU values (:meth:`at_rest`)
         self.cues: tuple[tuple[str, ...], np.ndarray, np.ndarray] | None = None
 
@@ -78,11 +98,17 @@ class RestStage:
         """Warm-up frames collected so far."""
         return len(self._warm)
 
+    @property
+    def retaking(self) -> bool:
+        """The warm-up may still be taken again nearer the front (:meth:`collect`)."""
+        return self._retake > 0
+
     def use_neutral(self) -> None:
         """A captured or loaded neutral replaces the adaptive rest: dead zones from the first
         measured frame on."""
         self.adaptive = None
         self._since = 10
+        self._retake = 0
 
     def collect(self, shape: np.ndarray, angles: tuple[float, ...],
                 offsets: np.ndarray | list[tuple[float, float]] | None
@@ -90,18 +116,47 @@ class RestStage:
         """One warm-up frame; after :data:`WARM_UP` of them (the list starts again): the
         person's rigid template (their median), the median head pose and gaze offsets (people
         look at their screen and hold their head as usual most of the time), the frames and
-        their angles.  None before; SourceError when the template is degenerate."""
+        their angles.  None before; SourceError when the template is degenerate.
+
+        Once started (:attr:`retaking`), the same again from near-frontal frames in a row only: a
+        template frontalised from a turned or pitched head with the model's depths (not the
+        person's) is off by what those depths lack, and the rests learned on it with it."""
+        if self.adaptive is not None:
+            self._retake -= 1
+            if math.hypot(angles[0], angles[1]) > self._off - NEARER or self._retake <= 0 or not self._calm():
+                self._warm.clear()
+                self._extra.clear()
+                return None
         z = shape if shape.ndim == 1 else au.as_complex(shape)
         self._warm.append(np.array(z))
         self._extra.append((np.asarray(angles, dtype=float),
                             np.zeros((2, 2)) if offsets is None else np.asarray(offsets, dtype=float)))
-        if len(self._warm) < WARM_UP:
+        if len(self._warm) < (WARM_UP if self.adaptive is None else RETAKE_FRAMES):
             return None
         warm, self._warm = self._warm, []
         extra, self._extra = self._extra, []
         face = template_from(warm)
-        return (face, np.median([e[0] for e in extra], axis=0), np.median([e[1] for e in extra], axis=0),
+        pose = np.median([e[0] for e in extra], axis=0)
+        self._off = math.hypot(pose[0], pose[1])
+        if self.adaptive is None:
+            self._retake = RETAKE_WITHIN
+        else:
+            self.retakes += 1
+        if self._off <= OFF_FRONT:
+            self._retake = 0
+        return (face, pose, np.median([e[1] for e in extra], axis=0),
                 warm, [e[0] for e in extra])
+
+    def _calm(self) -> bool:
+        """The last measured frame looks calm enough to be taken as the template: no region held,
+        not a smile by the absolute cue (AdaptiveRest.smiling), the lips not apart, the brows not
+        lowered.  (The brows' raise is not looked at: it is what a pitched template reads.)"""
+        cues, ad = self.cues, self.adaptive
+        if cues is None or ad is None:
+            return True
+        held, m, values = cues
+        return (not held and not ad.smiling(m) and values.item(_JAW[0]) < 0.1
+                and bool((values[_LOWERED] < 0.1).all()))
 
     def start(self, face: au.NeutralFace, warm: list[np.ndarray], angles: list[np.ndarray],
               d_max: dict[str, float]) -> au.AUComputer:
