@@ -32,7 +32,8 @@ import numpy as np
 
 from bench._util import machine
 
-__all__ = ["STARTS", "WINDOWS", "Start", "canonical", "format_row", "main", "play_start", "real_rows", "start_shapes"]
+__all__ = ["STARTS", "WINDOWS", "Start", "brows", "canonical", "format_row", "main", "play_start", "project",
+           "real_rows", "start_shapes"]
 
 SIZE = (640, 480)
 RATE = 30.0
@@ -94,7 +95,7 @@ def _lids(p, share):    # the upper lids toward the lower by ``share`` of the ap
     return q
 
 
-def _brows(p, a):       # the brows lower by ``a`` ES (< 0: raised)
+def brows(p, a):       # the brows lower by ``a`` ES (< 0: raised)
     q = p.copy()
     q[17:27] += a * _fapu(p)["ES"] * _axes(p)[1]
     return q
@@ -151,8 +152,8 @@ STARTS: tuple[Start, ...] = (
     Start("laugh (corners 0.35 MSN up/out)", ("mouthSmileLeft", "mouthSmileRight"), _expr(_smile, 0.35)),
     Start("sad mouth (0.35 MSN down/in)", ("mouthFrownLeft", "mouthFrownRight"),
           _expr(lambda p, a: _corners(p, a, -1.0, -0.5), 0.35)),
-    Start("frown (brows 0.12 ES down)", ("browDownLeft", "browDownRight"), _expr(_brows, 0.12)),
-    Start("raised brows (0.12 ES up)", ("browInnerUp", "browOuterUpLeft", "browOuterUpRight"), _expr(_brows, -0.12)),
+    Start("frown (brows 0.12 ES down)", ("browDownLeft", "browDownRight"), _expr(brows, 0.12)),
+    Start("raised brows (0.12 ES up)", ("browInnerUp", "browOuterUpLeft", "browOuterUpRight"), _expr(brows, -0.12)),
     Start("talking (jaw 0-12 deg, 3 Hz)", ("jawOpen",),
           lambda f3, t: project(_open_jaw(f3, 6.0 * (1 - np.cos(2 * np.pi * 3 * t))), POSE)),
     Start("jaw held open (10 deg)", ("jawOpen",),
@@ -168,7 +169,7 @@ STARTS: tuple[Start, ...] = (
     Start("one-sided smile (left 0.35 MSN)", ("mouthSmileLeft",),
           _expr(lambda p, a: _corners(p, a, 1.0, 0.6, sides=(54,)), 0.35)),
     Start("sad mouth and a frown (brows 0.08 ES down)", ("mouthFrownLeft", "mouthFrownRight"),
-          lambda f3, t: _brows(_corners(project(f3, POSE), 0.35 * _wob(t), -1.0, -0.5), 0.08 * _wob(t))),
+          lambda f3, t: brows(_corners(project(f3, POSE), 0.35 * _wob(t), -1.0, -0.5), 0.08 * _wob(t))),
     Start("laugh, head turned 20 deg", ("mouthSmileLeft", "mouthSmileRight"),
           lambda f3, t: _smile(project(f3, (POSE[0] + 20, POSE[1], 0.0)), 0.35 * _wob(t))),
     Start("head turned 25 deg", (), lambda f3, t: project(f3, (POSE[0] + 25 + 2 * np.sin(t), POSE[1], 0))),
