@@ -2,7 +2,8 @@
 floor, fed once per measured frame.
 
 :class:`RestStage` collects the first :data:`WARM_UP` face frames of an adaptive start
-(:meth:`RestStage.collect`: the person's rigid template is their median), starts the
+(:meth:`RestStage.collect`: the person's rigid template is their median; a warm-up away from
+the front is taken again once the head is held calm nearer it), starts the
 :class:`~faced.retarget.baseline.AdaptiveRest` on them (:meth:`RestStage.start`), then
 feeds every measured frame to the rest and to the :class:`~faced.retarget.noise.NoiseFloor`
 and hands the refreshed rest values and dead zones to the AU computer
@@ -118,9 +119,10 @@ class RestStage:
         look at their screen and hold their head as usual most of the time), the frames and
         their angles.  None before; SourceError when the template is degenerate.
 
-        Once started (:attr:`retaking`), the same again from near-frontal frames in a row only: a
-        template frontalised from a turned or pitched head with the model's depths (not the
-        person's) is off by what those depths lack, and the rests learned on it with it."""
+        Once started (:attr:`retaking`), the same again from RETAKE_FRAMES frames in a row held
+        nearer the front (NEARER) and calm (:meth:`_calm`): a template frontalised from a turned or
+        pitched head with the model's depths (not the person's) is off by what those depths lack,
+        and the rests learned on it with it (docs/fidelity.md, round 27)."""
         if self.adaptive is not None:
             self._retake -= 1
             if math.hypot(angles[0], angles[1]) > self._off - NEARER or self._retake <= 0 or not self._calm():
