@@ -31,11 +31,13 @@ class Rolling:
 class RateLimitedLog:
     """Logs the first occurrence of each kind of problem at once, then at most one
     summary line per ``interval_s`` with how many more happened (nothing is swallowed
-    silently: every occurrence is counted)."""
+    silently: every occurrence is counted).  A line is cut at ``max_chars``: the values a
+    sender put in it (a 15,000-character blendshape name or address) would fill the log."""
 
-    def __init__(self, logger, interval_s: float = 10.0) -> None:
+    def __init__(self, logger, interval_s: float = 10.0, max_chars: int = 600) -> None:
         self.log = logger
         self.interval = interval_s
+        self.max_chars = max_chars
         self._last: dict[str, float] = {}
         self._suppressed: dict[str, int] = {}
         self._lock = threading.Lock()
@@ -48,6 +50,8 @@ class RateLimitedLog:
                 return
             more = self._suppressed.pop(kind, 0)
             self._last[kind] = now
+        if len(msg) > self.max_chars:
+            msg = f"{msg[:self.max_chars]}... ({len(msg)} characters, cut)"
         self.log.warning("%s%s", msg, f" (and {more} more like it in the last {self.interval:g} s)" if more else "")
 
 

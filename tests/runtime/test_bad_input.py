@@ -174,3 +174,28 @@ def test_port_in_use_is_reported_and_publishing_goes_on():
     finally:
         busy.close()
         ctl_busy.close(0)
+
+
+def test_a_sender_cannot_write_long_lines_into_the_log():
+    """A 15,000-character blendshape name, address or value went whole into one warning
+    line each (30 KB lines in the journal on demand); the lines are now cut, the datagrams
+    still counted."""
+    import socket as _socket
+
+    from faced.wire import osc as wire
+    from support.wait import until
+
+    with DaemonProcess(disable=("idle",)) as d:
+        with _socket.socket(_socket.AF_INET, _socket.SOCK_DGRAM) as s:
+            for data in (wire.message("/VMC/Ext/Blend/Val", "x" * 15000, 0.5),
+                         wire.message("/faced/" + "y" * 15000 + "/go"),
+                         wire.message("/nosuch" + "z" * 15000),
+                         wire.message("/VMC/Ext/Blend/Val", "jawOpen", "q" * 15000)):
+                s.sendto(data, ("127.0.0.1", d.osc_in_port))
+        c: dict = {}
+        assert until(lambda: (c.update(d.ctl("status")["status"]["counters"]["osc_input"]),
+                              c.get("datagrams", 0) == 4)[1], 10.0)
+        assert c.get("unknown_names") == 1 and c.get("unknown_address") == 1 and c.get("bad_arguments") == 1, c
+        assert until(lambda: sum("osc_input: " in ln for ln in d.log().splitlines()) >= 4, 10.0), d.log()[-2000:]
+        lines = [ln for ln in d.log().splitlines() if "osc_input: " in ln]
+        assert max(map(len, lines)) < 800 and all("characters, cut)" in ln for ln in lines), [ln[:200] for ln in lines]
