@@ -98,8 +98,11 @@ class ExternalSource(Source):
 
     def _command(self, name: str, args: dict) -> object:
         ops = args.get("ops")
-        if not isinstance(ops, list) or set(args) - {"ops"} - ({"name"} if args.get("name") == self.name else set()):
+        if set(args) - {"ops"} - ({"name"} if args.get("name") == self.name else set()):
             raise ControlError(f"{self.name}.vmc: takes {{ops: [...]}}, got keys {sorted(args)!r}")
+        if not isinstance(ops, list):   # it said 'got keys ['ops']' for ops = "x"
+            raise ControlError(f"{self.name}.vmc.ops: got {repr(ops)[:80]}; allowed: a list of ops "
+                               "([\"blend\", name, value], [\"apply\"], [\"bone\", name, qx, qy, qz, qw])")
         for i, op in enumerate(ops):   # all checked first: a refused request changes nothing
             ok = isinstance(op, list) and op and isinstance(op[0], str)
             kind = op[0] if ok else None

@@ -335,7 +335,8 @@ class RigSource(Source):
     def _cmd_switch(self, args: dict) -> dict:
         target = args.get("name") or (args.get("args") or [None])[0]
         if not isinstance(target, str) or not target:
-            raise ControlError(f"rig.switch: give name = a rig name, a rig file, 'next' or 'prev'; got {args!r}")
+            raise ControlError(f"rig.switch: give name (or rig) = a rig name, a rig file, 'next' or 'prev'; "
+                               f"got {args!r}")
         cycle = list(self.options.rigs) or [self._live_rig.name]
         if target in ("next", "prev"):
             i = cycle.index(self._live_rig.name) if self._live_rig.name in cycle else -1

@@ -199,3 +199,14 @@ def test_a_sender_cannot_write_long_lines_into_the_log():
         assert until(lambda: sum("osc_input: " in ln for ln in d.log().splitlines()) >= 4, 10.0), d.log()[-2000:]
         lines = [ln for ln in d.log().splitlines() if "osc_input: " in ln]
         assert max(map(len, lines)) < 800 and all("characters, cut)" in ln for ln in lines), [ln[:200] for ln in lines]
+
+
+def test_external_vmc_ops_that_are_no_list_are_named():
+    """``external.vmc {ops: "x"}`` was answered 'takes {ops: [...]}, got keys ['ops']'."""
+    with DaemonProcess(disable=("idle",)) as d:
+        reply = d.ctl("external.vmc", ops="x")
+        assert reply == {"ok": False, "error": "external.vmc.ops: got 'x'; allowed: a list of ops ([\"blend\", "
+                         "name, value], [\"apply\"], [\"bone\", name, qx, qy, qz, qw])"}, reply
+        assert d.ctl("external.vmc")["error"].startswith("external.vmc.ops: got None; allowed: a list of ops")
+        assert d.ctl("external.vmc", ops=[], extra=1)["error"] == \
+            "external.vmc: takes {ops: [...]}, got keys ['extra', 'ops']"
