@@ -263,21 +263,37 @@ def test_implementation_matches_the_tables_on_random_expressions(face, geo) -> N
 
     slopes = {"AU12L": slope(face, 54, 42, 1), "AU12R": slope(face, 48, 39, -1)}
     rigid = au.RIGID
-    stretched = 0
-    for _ in range(20):
+    movable = np.setdiff1d(np.arange(68), rigid)
+    msn = f["MSN"]
+    counts = {"none": 0, "ramped": 0, "whole": 0, "nose": 0, "wide": 0}
+    for i in range(60):
         cur = face.copy()
-        movable = np.setdiff1d(np.arange(68), rigid)
-        cur[movable] += rng.normal(0, 0.04 * f["ES"], (movable.size, 2))
+        if i < 20:      # anything
+            cur[movable] += rng.normal(0, 0.04 * f["ES"], (movable.size, 2))
+        else:           # the corners pulled outward 0.05-0.4 MSN (a stretch, or part of a smile), up to 0.1 up
+            cur[movable] += rng.normal(0, 0.01 * f["ES"], (movable.size, 2))
+            for c, s in ((54, 1), (48, -1)):
+                cur[c] += msn * (s * rng.uniform(0.05, 0.4) * lf - rng.uniform(-0.05, 0.1) * dn)
         w = measure(face, cur)
-        pulls = [(a - a0) - 3.0 * max(b0 - b, c0 - c, 0.0)
-                 for (a, b, c), (a0, b0, c0) in zip(corner_moves(cur), corner_moves(face))]
-        pull = min(pulls)
-        pull *= min(max(pull / (0.07 * f["MSN"]) - 1.0, 0.0), 1.0)         # from 0.07 MSN, whole from 0.14
-        stretched += pull > 0
+        moves = [(a - a0, b0 - b, c0 - c) for (a, b, c), (a0, b0, c0) in zip(corner_moves(cur), corner_moves(face))]
+        pull = min(out - 3.0 * max(rise_line, rise_nose, 0.0) for out, rise_line, rise_nose in moves)
+        ramp = min(max(pull / (0.07 * msn) - 1.0, 0.0), 1.0)         # from 0.07 MSN, whole from 0.14
+        pull *= ramp
+        counts["none" if ramp == 0 else "ramped" if ramp < 1 else "whole"] += 1
+        counts["nose"] += int(pull > 0 and any(rn > max(rl, 0.0) for _, rl, rn in moves))   # rise over the nose
         for key, (st, sign, norm, dmax) in spec.items():
             dd = sign * (states[st](cur) - states[st](face) - slopes.get(key, 0.0) * pull) / f[norm]
             assert w[key] == pytest.approx(min(max(dd / dmax, 0.0), 1.0), abs=1e-9), key
-    assert stretched < 20, stretched        # (einstein's draws include stretches: the correction is exercised)
+        # AU20: the pull by its D_max (0.5 MSN) less the smile; the dimple: the corner's sideways move by its
+        # D_max (0.15 MW) less that side's smile and the stretch
+        stretch = min(max(pull / (0.5 * msn) - max(w["AU12L"], w["AU12R"]), 0.0), 1.0)
+        assert w["AU20"] == pytest.approx(stretch, abs=1e-9), (i, pull / msn)
+        counts["wide"] += int(stretch > 0)
+        for key, (out, _, _) in zip(("AU14DL", "AU14DR"), moves):
+            dimple = max(min(max(out / f["MW"] / 0.15, 0.0), 1.0) - w["AU12" + key[-1]] - stretch, 0.0)
+            assert w[key] == pytest.approx(dimple, abs=1e-9), (i, key)
+    # every branch exercised: no stretch, one ramping in, a whole one, a rise above the nose base, AU20 read
+    assert min(counts.values()) >= 3, counts
 
 
 @pytest.mark.parametrize("scale,angle,shift", [(0.5, 0, (0, 0)), (2.3, 0, (40, -25)), (1.0, 25, (0, 0)),
