@@ -52,22 +52,23 @@ def test_corners_pulled_sideways_read_a_stretch_and_no_smile(face, geo) -> None:
     assert w["AU20"] == 0.0
 
 
-def _held(face: np.ndarray, geo, out: float, up: float, seed: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _held(face: np.ndarray, geo, out: float, up: float, seed: int = 1,
+          hold: float = 10.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Today's defaults (adaptive rest, filters, noise floor), no calibration: the neutral for 6 s,
-    the corners moved for 10 s, the neutral for 6 s, 0.3 px jitter.  (smile L, R, stretch) per frame
-    of the neutral start, of the hold from 1 s in, and from 1 s after it."""
+    the corners moved for ``hold`` s, the neutral for 6 s, 0.3 px jitter.  (smile L, R, stretch) per
+    frame of the neutral start, of the hold from 1 s in, and from 1 s after it."""
     rt = Retargeter(RetargetOptions(neutral=NeutralOptions(load_at_start=False, save_on_capture=False)))
     rng = np.random.default_rng(seed)
     moved = corners(face, geo, out, up)
     size = (int(face[:, 0].max() * 1.3), int(face[:, 1].max() * 1.3))
     rows = []
-    for i in range(int(22 * RATE)):
+    for i in range(int((12 + hold) * RATE)):
         t = i / RATE
-        p = moved if 6.0 <= t < 16.0 else face
+        p = moved if 6.0 <= t < 6.0 + hold else face
         res = rt.update(Landmarks(p + rng.normal(0.0, 0.3, p.shape), 1.0, size, t), t)
         rows.append([res.weights[k] for k in ("mouthSmileLeft", "mouthSmileRight", "mouthStretchLeft")])
     w = np.asarray(rows)
-    return w[int(RATE):int(6 * RATE)], w[int(7 * RATE):int(16 * RATE)], w[int(17 * RATE):]
+    return w[int(RATE):int(6 * RATE)], w[int(7 * RATE):int((6 + hold) * RATE)], w[int((7 + hold) * RATE):]
 
 
 def test_a_stretch_held_after_a_neutral_start_stays_a_stretch(face, geo) -> None:
@@ -91,4 +92,18 @@ def test_a_smile_held_after_a_neutral_start_keeps_its_reading(face, geo) -> None
     _, hold, after = _held(face, geo, 0.18, 0.3)
     assert np.median(hold[:, :2], axis=0).max() >= 0.25, np.median(hold[:, :2], axis=0)
     assert hold[:, 2].max() <= 0.05, hold[:, 2].max()
+    assert after.max() <= 0.1, after.max()
+
+
+def test_a_stretch_held_half_a_minute_stays_a_stretch(face, geo) -> None:
+    """The same stretch held 30 s: the sideways rests are the AU computer's on every refresh
+    (RestStage passes AdaptiveRest.lateral), so the stretch is no rest while the window still
+    holds the neutral start: every 10 s of the hold mouthStretch's median >= 0.2 (measured
+    0.23-0.65) and mouthSmile's 90th percentile <= 0.1 (measured <= 0.05).  With the rests'
+    refresh taking the sideways measures from the rest vector instead (the window's plain median),
+    the stretch was gone after 10-20 s and the smile back at 0.3-0.4, as before round 29."""
+    _, hold, after = _held(face, geo, 0.3, 0.0, hold=30.0)
+    for part in np.array_split(hold, 3):
+        assert np.median(part[:, 2]) >= 0.2, np.median(part[:, 2])
+        assert np.percentile(part[:, :2], 90, axis=0).max() <= 0.1, np.percentile(part[:, :2], 90, axis=0)
     assert after.max() <= 0.1, after.max()
