@@ -320,9 +320,9 @@ class AUComputer:
         ``rest``), ``dead_zone`` (len(AU_TABLE),) in D units, optionally followed by the
         mouth width's in MW units (default: unchanged),
         ``width`` the rest mouth width for narrowing (AU18/AU22) (and a second value, unused:
-        the widening's rest before round 29) (default: ``rest``'s), ``lateral`` the rest of each
-        corner's sideways measure (lateralL, lateralR) the stretch (AU20) is read from (default:
-        ``rest``'s)."""
+        the widening's rest before round 29) (default: ``rest``'s), ``lateral`` the stretch's (AU20)
+        rests, six values: the corners' sideways measures (lateralL, lateralR) and heights (cornerNoseL,
+        cornerNoseR, cornerL, cornerR; :attr:`AdaptiveRest.lateral`) (default: ``rest``'s)."""
         rest = np.asarray(rest, dtype=float)
         self._rest = rest
         w0 = float(rest[MEASURE_INDEX["width"]])
