@@ -55,3 +55,14 @@ def test_a_turned_start_that_meets_the_front_with_a_frown_waits_for_a_calm_face(
         row = startup.play_start(start, face3, 9.0, seed=seed)
         assert row["other"][0] > 0.3 and row["other"][1].startswith("browDown"), row["other"]   # the frown is read
         assert row["settled"] is not None and row["settled"] <= 3.0, (seed, row)
+
+
+def test_a_pucker_start_is_no_stretch_after_it(face3) -> None:
+    """A pucker held from the first frame (the mouth 15 % narrower, 6 s), then at rest: the warm-up's
+    narrow mouth puts the stretch's sideways rests (AU20, round 29) inside the neutral corners, and
+    the calm face after it lifts them (their 0.65 quantile over the last clearly neutral samples,
+    baseline.py): every weight <= 0.1 from 2 s after (measured 1.0 s on seeds 3 and 5).  Without that
+    lift the relaxed mouth read mouthStretch 0.21-0.28 for 6 s (at rest 6.7 s after)."""
+    for seed in (3, 5):
+        row = startup.play_start(_BY_NAME["pucker (mouth 15 % narrower)"], face3, 6.0, seed=seed)
+        assert row["settled"] is not None and row["settled"] <= 2.0, (seed, row)
