@@ -121,7 +121,8 @@ class GazeOptions:
     yaw_range: float = opt(30.0, "eye yaw (degrees) at an iris at the eye corner", min=1.0, max=90.0)
     pitch_range: float = opt(20.0, "eye pitch (degrees) at an iris at the lid", min=1.0, max=90.0)
     look_max: float = opt(25.0, "angle (degrees) mapped to eyeLook* weight 1", min=1.0, max=90.0)
-    blink_hold: float = opt(0.6, "AU43 above this: keep the last gaze (pupil hidden)", min=0.0, max=1.0)
+    blink_hold: float = opt(0.6, "AU43 above this: the pupil is hidden (the other eye's look is used; both "
+                            "hidden: the last look for 0.4 s, then the yaw at rest, the pitch kept)", min=0.0, max=1.0)
     noise_floor: float = opt(2.0, "pupils found in the frame: dead zone per offset in standard deviations "
                                   "of its measured jitter (0: off; docs/fidelity.md round 22)", min=0.0, max=20.0)
     iris_noise_floor: float = opt(0.0, "the same for the tracker's irises (MediaPipe's)", min=0.0, max=20.0)

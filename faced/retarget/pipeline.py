@@ -247,7 +247,8 @@ class Retargeter:
             self._last = self._filter(vec, t, finite=True) if smooth else vec
             g = self._gaze_in
             if g is not None:
-                self._last_gaze = self._gaze_filter(g, t) if smooth else np.array(g)
+                g_a = np.array(g)         # unfiltered, a NaN (a hidden pupil) keeps the last, as the filter does
+                self._last_gaze = self._gaze_filter(g, t) if smooth else np.where(np.isnan(g_a), self._last_gaze, g_a)
             if self._learned is not None and lm is not None and not self._learned.update(lm.blendshapes, t):
                 self._count("no_learned_blendshapes")
                 note = note or (f"method {o.method!r} needs a tracker with learned blendshapes "

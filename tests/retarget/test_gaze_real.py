@@ -215,11 +215,13 @@ def _theirs(ref, ch: str, mirrored: bool) -> float:
     return ref.blendshapes[ch]
 
 
-def _replay(tracked: list, frames: list, mirrored: bool = False) -> list:
+def _replay(tracked: list, frames: list, mirrored: bool = False, smooth: bool = True) -> list:
     """The pipeline's result per frame (the tracker's irises if it has them, else the pupils
-    found in each frame), at 30 frames a second; ``mirrored``: the option (selfie view)."""
+    found in each frame), at 30 frames a second; ``mirrored``: the option (selfie view);
+    ``smooth`` False: filters.enabled = false."""
     import dataclasses
-    rt = Retargeter(dataclasses.replace(_options(), mirrored=mirrored))
+    o = _options()
+    rt = Retargeter(dataclasses.replace(o, mirrored=mirrored, filters=dataclasses.replace(o.filters, enabled=smooth)))
     return [rt.update(lm, i / 30, frame=frame) for i, (lm, frame) in enumerate(zip(tracked, frames))]
 
 
@@ -255,8 +257,8 @@ def test_carphones_small_eyes_read_no_look_mediapipe_does_not_see(carphone_frame
     assert max(fp.values()) <= 0.05, fp
 
 
-@pytest.mark.parametrize("tracker", ["dlib", "mediapipe"])
-def test_a_look_aside_is_neither_the_rest_nor_held_through_a_closure(tracker: str) -> None:
+@pytest.mark.parametrize("tracker,smooth", [("dlib", True), ("mediapipe", True), ("mediapipe", False)])
+def test_a_look_aside_is_neither_the_rest_nor_held_through_a_closure(tracker: str, smooth: bool) -> None:
     """Round 30: py-feat's wolfgang reversed in time and mirrored: she starts laughing with her
     eyes to one side most of the time and ends with 4 s of lowered, closed eyes (MediaPipe's
     eyeBlink > 0.5 on both, frames 332-456), just after a look aside.  Before, the rest took her
@@ -266,14 +268,17 @@ def test_a_look_aside_is_neither_the_rest_nor_held_through_a_closure(tracker: st
     closure longer than a blink (GAZE_HOLD_S) returns the yaw to rest: from 0.5 s into it no
     eyeLookIn/Out above 0.15 (0.10 / 0.02); and the two eyes' shared h stays within GAZE_LOOK_H
     of the prior: with dlib's pupils no channel over 5 % (2.4 %).  (With MediaPipe's irises 4.9 %:
-    half of it the first 0.4 s of the closure, where MediaPipe's closed eyes read ahead.)"""
+    half of it the first 0.4 s of the closure, where MediaPipe's closed eyes read ahead.)  The same
+    without the filters (filters.enabled = false): the gaze published through the closure, its yaw
+    at rest (before, a hidden pupil's NaN went out unfiltered: no gaze at all from the first closed
+    frame, the look aside left on the avatar)."""
     from support.data import feat_clip, feat_dlib, feat_mediapipe
 
     from faced.devices.camera import open_input
     mp = feat_mediapipe(WOLFGANG)[0][::-1]
     tracked = mp if tracker == "mediapipe" else feat_dlib(WOLFGANG)[0][::-1]
     frames = [f.image for f in open_input(feat_clip(WOLFGANG)).frames()][::-1]
-    results = _replay(tracked, frames, mirrored=True)
+    results = _replay(tracked, frames, mirrored=True, smooth=smooth)
     closed = np.array([ref is not None and min(ref.blendshapes["eyeBlinkLeft"], ref.blendshapes["eyeBlinkRight"]) > 0.5
                        for ref in mp])
     runs = np.flatnonzero(np.diff(np.concatenate([[0], closed.astype(int), [0]]))).reshape(-1, 2)
@@ -281,7 +286,7 @@ def test_a_look_aside_is_neither_the_rest_nor_held_through_a_closure(tracker: st
     assert end - start >= 90, (start, end)
     sideways = [max(r.weights[c] for c in _LOOKS if "In" in c or "Out" in c)
                 for r in results[start + 15:end] if r.gaze is not None]
-    assert len(sideways) >= 60 and max(sideways) <= 0.15, max(sideways)
+    assert len(sideways) >= 60 and max(sideways) <= 0.15, (len(sideways), max(sideways, default=None))
     if tracker == "dlib":
         fp = _false_positives(results, mp, mirrored=True)
         assert max(fp.values()) <= 0.05, fp
