@@ -33,15 +33,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def read_targets(path: str) -> dict[int, dict[str, float]]:
-    """Per-frame target weights from a JSON-lines file: ``{frame index: {name: value}}``."""
+def read_targets(path: str, label: str = "TARGETS") -> dict[int, dict[str, float]]:
+    """Per-frame target weights from a JSON-lines file: ``{frame index: {name: value}}``
+    (``label`` names the argument in errors)."""
     from faced import jsonlines
     from faced.errors import ConfigError
     out: dict[int, dict[str, float]] = {}
     try:
         fh = open(path, encoding="utf-8")
     except OSError as err:
-        raise ConfigError("TARGETS", path, f"a readable JSON-lines file or 'mediapipe' ({err.strerror})") from err
+        raise ConfigError(label, path, f"a readable JSON-lines file or 'mediapipe' ({err.strerror})") from err
     with fh:
         n = 0
         for line_no, obj in jsonlines.records(fh):
@@ -59,7 +60,7 @@ def read_targets(path: str) -> dict[int, dict[str, float]]:
                 out[i] = {k: float(v) for k, v in w.items() if isinstance(v, (int, float))}
             n += 1
     if not out:
-        raise ConfigError("TARGETS", path, "lines with \"weights\" or \"blendshapes\" tables")
+        raise ConfigError(label, path, "lines with \"weights\" or \"blendshapes\" tables")
     return out
 
 

@@ -57,7 +57,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="retarget options: a TOML file with the keys of [sources.webcam.retarget] "
                         "(filters, pose, gaze, d_max, compensate_rotation ...)")
     p.add_argument("--neutral", default=None,
-                   help="neutral face file to use (default: the first 20 face frames of INPUT)")
+                   help="neutral face file to use (default: the rest face is estimated from INPUT as the "
+                        "daemon does, retarget.neutral.mode; never the user's saved neutral)")
     p.add_argument("--no-smooth", action="store_true",
                    help="raw per-frame values: no One Euro smoothing and no presence fades")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -156,6 +157,9 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("INPUT", None, "a video, image folder or landmark file, and/or --audio FILE")
     if not 1.0 <= args.rate <= 1000.0:
         raise ConfigError("--rate", args.rate, "frames per second in 1 .. 1000")
+    if args.reference and not args.plot:
+        raise ConfigError("--reference", args.reference, "given with --plot FILE.png (the reference is drawn "
+                                                        "beside ours in the plot)")
     if args.plot:   # said before the work, not after it
         import os
 
@@ -228,6 +232,7 @@ def _process_video(args: argparse.Namespace, audio: list[dict] | None) -> int:
         tracker_options = {"model": args.model}
     source = LandmarkSource(args.input, args.tracker, tracker_options, getattr(args, "decode", "auto"))
     try:
+        reference = _reference_file(args)     # a bad reference is said before the work
         rt = Retargeter(_options(args))
         if args.neutral and not rt.load_neutral(args.neutral):
             raise ConfigError("--neutral", args.neutral, "an existing neutral face file")
@@ -237,6 +242,7 @@ def _process_video(args: argparse.Namespace, audio: list[dict] | None) -> int:
     out, close = _open_out(args.out)
     progress = Progress(len(source), enabled=not args.no_progress)
     records: list[dict] = []
+    learned: dict[int, dict[str, float]] = {}      # --reference mediapipe with --tracker mediapipe
     encode = json.JSONEncoder(separators=(",", ":")).encode   # json.dumps' bytes, one encoder
     try:
         for fr in retarget(source, rt):
@@ -250,6 +256,8 @@ def _process_video(args: argparse.Namespace, audio: list[dict] | None) -> int:
             out.write(encode(rec) + "\n")
             if args.plot:
                 records.append(rec)
+                if reference == {} and fr.landmarks is not None and fr.landmarks.blendshapes:
+                    learned[fr.i] = dict(fr.landmarks.blendshapes)
             progress.update()
     finally:
         progress.close()
@@ -266,24 +274,51 @@ def _process_video(args: argparse.Namespace, audio: list[dict] | None) -> int:
     if c.get("several_faces"):    # (frames; the tracker's own stat counts dlib's detections)
         msg += " (several faces: one was followed, the largest when it was found)"
     print(msg, file=sys.stderr)
+    if c.get("no_learned_blendshapes"):
+        print(f"faced process: warning: retarget.method {rt.options.method!r} needs a tracker with learned "
+              f"blendshapes (--tracker mediapipe, or a landmark file recorded with it); "
+              f"{c['no_learned_blendshapes']} frames used the action units", file=sys.stderr)
     for e in source.errors[:5]:
         print(f"faced process: warning: {e}", file=sys.stderr)
     if args.plot:
         from faced.retarget.plot import plot_records
-        plot_records(records, args.plot, title=str(args.input), reference=_reference(args))
+        if reference == {}:
+            reference = learned if args.tracker == "mediapipe" else _mediapipe_reference(args)
+        plot_records(records, args.plot, title=str(args.input), reference=reference)
     return 0
 
 
-def _reference(args: argparse.Namespace) -> dict[int, dict[str, float]] | None:
-    """Per-frame reference weights for the plot (``--reference``), or None."""
+def _reference_file(args: argparse.Namespace) -> dict[int, dict[str, float]] | None:
+    """The reference series of ``--reference``, checked before any frame is processed: a
+    file's weights (read now), ``{}`` for 'mediapipe' (its library and model checked now,
+    its blendshapes gathered later), or None without a reference."""
+    from faced.errors import ConfigError
     if not args.reference:
         return None
     if args.reference != "mediapipe":
         from faced.commands.fit import read_targets
-        return read_targets(args.reference)
+        return read_targets(args.reference, label="--reference")
+    from faced.offline.video import is_landmark_file
+    if is_landmark_file(args.input):
+        raise ConfigError("--reference", args.reference, "a JSON-lines file of weights with a landmark "
+                          "file INPUT ('mediapipe' needs the video's frames)")
+    from faced.devices.trackers.mediapipe import find_model, import_mediapipe
+    import_mediapipe()
+    find_model(_mediapipe_model(args))
+    return {}
+
+
+def _mediapipe_model(args: argparse.Namespace) -> str:
+    """The MediaPipe model for --reference mediapipe: --model when MediaPipe is the tracker."""
+    return args.model if args.tracker == "mediapipe" else ""
+
+
+def _mediapipe_reference(args: argparse.Namespace) -> dict[int, dict[str, float]]:
+    """MediaPipe's learned blendshapes on INPUT's frames (a second pass, another tracker)."""
     from faced.offline.video import LandmarkSource
+    model = _mediapipe_model(args)
     out: dict[int, dict[str, float]] = {}
-    for i, _t, lm, _img in LandmarkSource(args.input, "mediapipe"):
+    for i, _t, lm, _img in LandmarkSource(args.input, "mediapipe", {"model": model} if model else None):
         if lm is not None and lm.blendshapes:
             out[i] = dict(lm.blendshapes)
     return out

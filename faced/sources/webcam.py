@@ -216,8 +216,9 @@ class WebcamSource(Source):
             found = False
         if not found:
             raise TrackerError(f"{o.tracker} tracker: the {lib} package is not installed "
-                               + ("(requirements/capture.txt)" if lib == "dlib" else
-                                  "(requirements/nodeps-capture.txt, an optional extra)"))
+                               + ("(pip install 'faced[webcam]'; in a checkout requirements/capture.txt)"
+                                  if lib == "dlib" else "(an optional extra: pip install 'faced[mediapipe]'; "
+                                  "in a checkout requirements/nodeps-capture.txt)"))
         find = getattr(module, "find_model", None)
         if find is not None:
             find(o.tracker_options().model)

@@ -125,7 +125,7 @@ def find_model(path: str = "") -> Path:
         p = Path(path).expanduser()
         if not p.is_file():
             raise TrackerError(f"mediapipe tracker: model file {p} does not exist "
-                               f"(tracker_options.model); fetch it with: curl -L -o {p} "
+                               f"(the mediapipe tracker's model option); fetch it with: curl -L -o {p} "
                                f"{OFFICIAL_MODEL_URL}")
         return p
     tried: list[str] = []
@@ -149,20 +149,23 @@ def find_model(path: str = "") -> Path:
     raise TrackerError(
         "mediapipe tracker: no face_landmarker.task model found (looked in: "
         + ", ".join(tried) + "). Fetch the official model: mkdir -p "
-        f"{local.parent} && curl -L -o {local} {OFFICIAL_MODEL_URL} (or set "
-        "tracker_options.model)")
+        f"{local.parent} && curl -L -o {local} {OFFICIAL_MODEL_URL} (or name the file: "
+        "FACED_MEDIAPIPE_MODEL=PATH, sources.webcam.mediapipe.model in a config, "
+        "faced process --tracker mediapipe --model PATH)")
 
 
-def _import_mediapipe() -> Any:
+def import_mediapipe() -> Any:
+    """``(mediapipe, BaseOptions, vision)``; TrackerError saying what to install."""
     try:
         import mediapipe as mp
         from mediapipe.tasks.python import BaseOptions, vision
     except ImportError as err:
         missing = err.name or str(err)
         raise TrackerError(
-            f"mediapipe tracker: cannot import mediapipe ({missing} is missing). Install it "
-            "with: pip install --no-deps -r requirements/nodeps-capture.txt && pip install "
-            "-r requirements/test-capture.txt (it needs certifi, matplotlib, absl-py, "
+            f"mediapipe tracker: cannot import mediapipe ({missing} is missing). Install the "
+            "mediapipe extra: pip install 'faced[mediapipe]' (in a checkout, as the tests do: "
+            "pip install --no-deps -r requirements/nodeps-capture.txt && pip install "
+            "-r requirements/test-capture.txt; it needs certifi, matplotlib, absl-py, "
             "flatbuffers and OpenCV)") from err
     return mp, BaseOptions, vision
 
@@ -227,7 +230,7 @@ class MediaPipeTracker(Tracker):
 
     def __init__(self, options: MediaPipeOptions | None = None) -> None:
         super().__init__(options)
-        mp, base_options, vision = _import_mediapipe()
+        mp, base_options, vision = import_mediapipe()
         self._mp = mp
         self.model_path = find_model(self.options.model)
         self._vision, self._base_options = vision, base_options
@@ -409,6 +412,7 @@ __all__ = ["MODEL_FILE",
            "IRIS_CENTRES",
            "MediaPipeOptions",
            "find_model",
+           "import_mediapipe",
            "transform_to_pose",
            "mesh_to_ibug68",
            "MediaPipeTracker"]
