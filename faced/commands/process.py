@@ -285,7 +285,22 @@ def _process_video(args: argparse.Namespace, audio: list[dict] | None) -> int:
         if reference == {}:
             reference = learned if args.tracker == "mediapipe" else _mediapipe_reference(args)
         plot_records(records, args.plot, title=str(args.input), reference=reference)
+        if reference is not None:
+            _say_comparison(records, reference)
     return 0
+
+
+def _say_comparison(records: list[dict], reference: dict[int, dict[str, float]]) -> None:
+    """One stderr line: the plotted channels' r and MAE against the reference."""
+    from faced.retarget.plot import compare
+    rows = compare(records, reference)
+    if not rows:
+        print("faced process: warning: the reference has no channel on the frames where we see a face "
+              "(nothing to compare)", file=sys.stderr)
+        return
+    text = "; ".join(f"{k} r {'-' if r != r else f'{r:.2f}'} MAE {mae:.3f}" for k, _n, r, mae in rows)
+    print(f"faced process: against the reference ({max(n for _k, n, _r, _m in rows)} frames, "
+          f"r '-' where one side is constant): {text}", file=sys.stderr)
 
 
 def _reference_file(args: argparse.Namespace) -> dict[int, dict[str, float]] | None:

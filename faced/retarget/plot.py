@@ -13,14 +13,39 @@ import numpy as np
 
 from faced.errors import ConfigError
 
-__all__ = ["plot_records"]
+__all__ = ["compare", "plot_records"]
+
+
+def compare(records: list[dict], reference: dict[int, dict[str, float]], top: int = 12
+            ) -> list[tuple[str, int, float, float]]:
+    """Our weights against a reference, per channel it has: ``(name, frames, r, MAE)``
+    over the frames where ours sees a face and the reference has the channel (r is NaN when
+    either side is constant there).  The ``top`` channels that move most on either side, so
+    a reference's expression we miss is listed as well as one we make up."""
+    from faced.channels import ARKIT_NAMES
+    index = [r.get("i", n) for n, r in enumerate(records)]
+    ours = {k for r in records for k in r.get("weights", {})}
+    names = sorted((ours | set(ARKIT_NAMES)) & {k for v in reference.values() for k in v})
+    rows = []
+    for k in names:       # an ARKit channel we do not drive is 0, as in the daemon's frames
+        pairs = [(r.get("weights", {}).get(k, 0.0), reference[i][k]) for i, r in zip(index, records)
+                 if r.get("face", True) and k in reference.get(i, {})]
+        if len(pairs) < 2:
+            continue
+        a = np.array(pairs, dtype=float)
+        sd = a.std(axis=0)
+        r = float(np.corrcoef(a.T)[0, 1]) if (sd > 1e-9).all() else float("nan")
+        rows.append((float(sd.max()), k, len(a), r, float(np.abs(a[:, 0] - a[:, 1]).mean())))
+    rows.sort(key=lambda row: (-row[0], row[1]))
+    return [(k, n, r, mae) for _sd, k, n, r, mae in rows[:top]]
 
 
 def plot_records(records: list[dict], path: str | os.PathLike, title: str = "", max_weights: int = 12,
                  reference: dict[int, dict[str, float]] | None = None) -> None:
     """Write the figure to ``path`` (PNG).  ConfigError if matplotlib is missing.
     ``reference``: per frame index ``{channel: value}`` (e.g. MediaPipe's learned
-    blendshapes), drawn dashed in the colour of the same channel of ours."""
+    blendshapes): the channels :func:`compare` picks get a panel each, ours solid and the
+    reference dashed, with r and MAE in the panel's title."""
     try:
         import matplotlib
         matplotlib.use("Agg")
@@ -34,7 +59,15 @@ def plot_records(records: list[dict], path: str | os.PathLike, title: str = "", 
     w = (np.array([[r.get("weights", {}).get(k, 0.0) for k in w_keys] for r in records]) if w_keys
          else np.zeros((len(records), 0)))
     busiest = [w_keys[j] for j in np.argsort(-w.std(axis=0))[:max_weights]] if w_keys else []
-    fig, axes = plt.subplots(3, 1, figsize=(12, 9), sharex=True)
+    rows = compare(records, reference, max_weights) if reference else []
+    if rows and reference:
+        fig = plt.figure(figsize=(12, 15))
+        grid = fig.add_gridspec(6, 4, height_ratios=[3, 3, 1.6, 1.6, 1.6, 3])
+        axes = [fig.add_subplot(grid[0, :])]
+        axes += [fig.add_subplot(grid[1, :], sharex=axes[0]), fig.add_subplot(grid[5, :], sharex=axes[0])]
+        _compare_panels(fig, grid, axes[0], t, records, reference, rows)
+    else:
+        fig, axes = plt.subplots(3, 1, figsize=(12, 9), sharex=True)
     ax = axes[0]
     for k in au_keys:
         v = np.array([r["aus"].get(k, 0.0) for r in records])
@@ -44,13 +77,8 @@ def plot_records(records: list[dict], path: str | os.PathLike, title: str = "", 
     ax.set_ylim(-0.02, 1.02)
     ax.legend(ncol=6, fontsize=7, loc="upper right")
     ax = axes[1]
-    index = [r.get("i", n) for n, r in enumerate(records)]
     for k in busiest:
-        (line,) = ax.plot(t, w[:, w_keys.index(k)], label=k, lw=1)
-        if reference:
-            ref = np.array([reference.get(i, {}).get(k, np.nan) for i in index], dtype=float)
-            if np.isfinite(ref).any():
-                ax.plot(t, ref, "--", color=line.get_color(), lw=0.8, label=f"{k} (reference)")
+        ax.plot(t, w[:, w_keys.index(k)], label=k, lw=1)
     ax.set_ylabel("ARKit weight")
     ax.set_ylim(-0.02, 1.02)
     if busiest:
@@ -61,7 +89,7 @@ def plot_records(records: list[dict], path: str | os.PathLike, title: str = "", 
     ax.set_ylabel("head (deg)")
     ax.set_xlabel("time (s)")
     ax.legend(fontsize=7, loc="upper right")
-    for a in axes:                                   # shade frames without a face
+    for a in fig.axes:                               # shade frames without a face
         for i in np.flatnonzero(~face):
             a.axvspan(t[i] - 0.5 / 30, t[i] + 0.5 / 30, color="0.9", lw=0)
     if title:
@@ -73,3 +101,21 @@ def plot_records(records: list[dict], path: str | os.PathLike, title: str = "", 
         raise ConfigError("--plot", str(path), f"a writable image path ({err.strerror})") from err
     finally:
         plt.close(fig)
+
+
+def _compare_panels(fig, grid, first, t: np.ndarray, records: list[dict],
+                    reference: dict[int, dict[str, float]], rows: list[tuple[str, int, float, float]]) -> None:
+    """One small panel per compared channel: ours solid, the reference dashed, r and MAE in
+    its title (from :func:`compare`)."""
+    index = [r.get("i", n) for n, r in enumerate(records)]
+    for j, (k, _n, r, mae) in enumerate(rows):
+        ax = fig.add_subplot(grid[2 + j // 4, j % 4], sharex=first)
+        ours = np.array([rec.get("weights", {}).get(k, 0.0) for rec in records], dtype=float)
+        ref = np.array([reference.get(i, {}).get(k, np.nan) for i in index], dtype=float)
+        ax.plot(t, ours, lw=1, label="ours")
+        ax.plot(t, ref, "--", color="k", lw=0.8, label="reference")
+        ax.set_ylim(-0.02, 1.02)
+        ax.set_title(f"{k}  r {'-' if not np.isfinite(r) else f'{r:.2f}'}  MAE {mae:.3f}", fontsize=8)
+        ax.tick_params(labelsize=7)
+        if j == 0:
+            ax.legend(fontsize=7, loc="upper right")

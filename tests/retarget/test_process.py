@@ -298,7 +298,7 @@ def test_plot_draws_a_reference_series(carphone_run, carphone, tmp_path) -> None
     assert proc.returncode == 0, proc.stderr
     import matplotlib.image as mpimg
     a, b = mpimg.imread(str(png)), mpimg.imread(str(png2))
-    assert a.shape == b.shape and np.abs(a - b).sum() > 100          # the reference was drawn
+    assert b.shape[0] > a.shape[0] and b.shape[1] == a.shape[1]       # the comparison panels were drawn
     assert lines(out) == recs                                          # and the records did not change
 
 
