@@ -194,8 +194,10 @@ class VideoFileInput(_CaptureInput):
         else:
             image = self._grab()
         if image is None:
-            # Containers whose count is an estimate can be off by a frame or two.
-            if self.expected_frames and self._index < self.expected_frames - 2:
+            # The header's count is its samples: containers whose count is an estimate are off by
+            # a frame or two, and an MP4's edit list hides a few it holds (py-feat's no_face.mp4:
+            # 98 samples, 95 frames shown).  A cut file misses far more.
+            if self.expected_frames and self._index < self.expected_frames - max(2, self.expected_frames // 20):
                 self.truncated = True
             return None
         # POS_MSEC is the timestamp of the frame just decoded; some containers lack it.

@@ -180,8 +180,8 @@ class LandmarkSource:
                 self.errors.append(f"{self.path}: {len(damaged)} frames were not decodable JPEG packets "
                                    f"(damaged MJPG; first: frame {damaged[0]}) and were processed as blank")
             if getattr(src, "truncated", False):
-                self.errors.append(f"{self.path}: the video ended before the frame count its header "
-                                   "announces (truncated)")
+                self.errors.append(f"{self.path}: ended after {src.frames_read} of the "
+                                   f"{src.expected_frames} frames its header announces (truncated?)")
 
     def close(self) -> None:
         if self._input is not None:

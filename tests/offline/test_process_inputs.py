@@ -1,0 +1,60 @@
+"""`faced process` on whole real files as a new user meets them: a complete MP4 whose
+header counts more samples than its edit list shows is not called truncated; a file cut
+in the middle is, with the counts."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+
+
+def faced(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "faced", *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_a_complete_video_is_not_called_truncated(tmp_path) -> None:
+    """py-feat's no_face.mp4 is whole: 98 samples in its header, 95 frames after its edit
+    list (FFmpeg shows those).  It was reported as "ended before the frame count its header
+    announces (truncated)"."""
+    from tests.support.data import feat_clip
+    clip = feat_clip("no_face.mp4")
+    cap = cv2.VideoCapture(str(clip))
+    header = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+    shown = 0
+    while cap.read()[0]:
+        shown += 1
+    cap.release()
+    assert (header, shown) == (98, 95)
+    out = tmp_path / "o.jsonl"
+    proc = faced("process", str(clip), "--out", str(out), "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    assert len(out.read_text().splitlines()) == 95
+    assert "truncated" not in proc.stderr and "warning" not in proc.stderr, proc.stderr
+
+
+def test_a_cut_video_is_said_with_its_counts(tmp_path: Path, carphone: Path) -> None:
+    """An MJPG AVI of carphone's 120 frames cut in half plays what it has and says so."""
+    cap = cv2.VideoCapture(str(carphone))
+    avi = tmp_path / "car.avi"
+    w = cv2.VideoWriter(str(avi), cv2.VideoWriter.fourcc(*"MJPG"), 30.0, (176, 144))
+    while True:
+        ok, im = cap.read()
+        if not ok:
+            break
+        w.write(im)
+    w.release()
+    cap.release()
+    half = tmp_path / "half.avi"
+    raw = avi.read_bytes()
+    half.write_bytes(raw[: len(raw) // 2])
+    out = tmp_path / "o.jsonl"
+    proc = faced("process", str(half), "--out", str(out), "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    n = len(out.read_text().splitlines())
+    assert 20 < n < 100
+    assert f"warning: {half}: ended after {n} of the 120 frames its header announces (truncated?)" \
+        in proc.stderr, proc.stderr
