@@ -179,7 +179,7 @@ class LandmarkSource:
             if damaged:
                 self.errors.append(f"{self.path}: {len(damaged)} frames were not decodable JPEG packets "
                                    f"(damaged MJPG; first: frame {damaged[0]}) and were processed as blank")
-            if getattr(src, "truncated", False):
+            if isinstance(src, VideoFileInput) and src.truncated:
                 self.errors.append(f"{self.path}: ended after {src.frames_read} of the "
                                    f"{src.expected_frames} frames its header announces (truncated?)")
 
