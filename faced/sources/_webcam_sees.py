@@ -37,6 +37,8 @@ class Sees:
         self._last = dict(counters)
         if face is None:
             return {"text": "nothing yet (no frame processed)", "face": False, "faces": 0, "note": "", "recent": {}}
+        if face:          # the followed face is one (dlib's count is its last detection's: 0 after a
+            faces = max(faces, 1)    # check that failed while the fit still holds the face)
         why = [CAUSES.get(k) or (f"{k[len('implausible_'):]} implausible, held" if k.startswith("implausible_")
                                  else "") for k in recent]
         why = list(dict.fromkeys(w for w in why if w))

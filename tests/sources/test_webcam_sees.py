@@ -20,3 +20,13 @@ def test_the_line_names_the_causes_counted_since_the_previous_report() -> None:
     dark = sees.report(False, 0, "no face", {"frames": 25, "faces": 18, "face_cut": 2, "several_faces": 8,
                                               "implausible_mouth": 3, "no_face": 5, "dark_frames": 5})
     assert dark["text"] == "no face (dark frames)" and not dark["face"] and dark["faces"] == 0
+
+
+def test_a_face_followed_counts_at_least_one() -> None:
+    """dlib's face count is its last detection's: a doubtful frame whose check found nothing
+    keeps the fitted face (at half confidence) with a count of 0; status said
+    ``{"face": true, "faces": 0}`` (seen on carphone through `faced run`)."""
+    seen = Sees().report(True, 0, "", {"frames": 5, "faces": 5})
+    assert seen["face"] and seen["faces"] == 1 and seen["text"] == "a face"
+    gone = Sees().report(False, 0, "no face", {"frames": 5, "faces": 4, "no_face": 1})
+    assert gone["faces"] == 0 and gone["text"] == "no face"
