@@ -55,7 +55,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--mapping", default=None, help="AU -> ARKit mapping name or .toml path (default: default)")
     p.add_argument("--retarget", default=None, metavar="FILE.toml",
                    help="retarget options: a TOML file with the keys of [sources.webcam.retarget] "
-                        "(filters, pose, gaze, d_max, compensate_rotation ...)")
+                        "(method, filters, pose, gaze, d_max, compensate_rotation ...) at its top level or "
+                        "in a [retarget] table, or a faced config file (its [sources.webcam.retarget])")
     p.add_argument("--neutral", default=None,
                    help="neutral face file to use (default: the rest face is estimated from INPUT as the "
                         "daemon does, retarget.neutral.mode; never the user's saved neutral)")
@@ -129,7 +130,12 @@ def _options(args: argparse.Namespace):
             raise ConfigError("--retarget", args.retarget, f"a readable TOML file ({err.strerror})") from err
         except tomllib.TOMLDecodeError as err:
             raise ConfigError("--retarget", args.retarget, f"valid TOML ({err})") from err
-        opts = schema.build(RetargetOptions, data, "retarget")
+        key = "retarget"
+        if isinstance(data.get("sources"), dict):            # a faced config file: its webcam's table
+            key, data = "sources.webcam.retarget", data["sources"].get("webcam", {}).get("retarget", {})
+        elif set(data) == {"retarget"} and isinstance(data["retarget"], dict):   # a [retarget] table
+            data = data["retarget"]
+        opts = schema.build(RetargetOptions, data, key)
     neutral = dataclasses.replace(opts.neutral, load_at_start=False, save_on_capture=False)
     changes: dict = {"neutral": neutral}
     if args.no_smooth:
