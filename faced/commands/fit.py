@@ -78,6 +78,8 @@ def run(args: argparse.Namespace) -> int:
     from faced.retarget.options import FilterOptions, NeutralOptions, RetargetOptions
     from faced.retarget.pipeline import Retargeter
 
+    from faced.commands.process import quiet_video_logs
+    quiet_video_logs()
     opts = {"model": args.model} if args.model else None
     # AUs as the live pipeline measures them, unsmoothed (targets are per-frame scores)
     rt = Retargeter(RetargetOptions(neutral=NeutralOptions(load_at_start=False, save_on_capture=False),

@@ -156,8 +156,22 @@ def _open_out(path: str):
         raise ConfigError("--out", path, f"a writable file path ({err.strerror})") from err
 
 
+#: OpenCV's and its FFmpeg's own log lines (a "moov atom not found", a per-frame decode error)
+#: would stand beside our one-line errors and warnings, which say the same; a user's own setting wins.
+QUIET_VIDEO_LOGS = {"OPENCV_LOG_LEVEL": "ERROR", "OPENCV_FFMPEG_LOGLEVEL": "-8"}
+
+
+def quiet_video_logs() -> None:
+    """Set :data:`QUIET_VIDEO_LOGS` in the environment where unset (before OpenCV loads)."""
+    import os
+    for k, v in QUIET_VIDEO_LOGS.items():
+        os.environ.setdefault(k, v)
+
+
 def run(args: argparse.Namespace) -> int:
     from faced.errors import ConfigError
+
+    quiet_video_logs()
 
     if args.input is None and args.audio is None:
         raise ConfigError("INPUT", None, "a video, image folder or landmark file, and/or --audio FILE")
@@ -361,4 +375,4 @@ def _plot_audio(records: list[dict], path: str) -> None:
                    "weights": r.get("weights", {})} for r in records], path, title="lip-sync")
 
 
-__all__ = ["register", "Progress", "run"]
+__all__ = ["register", "Progress", "QUIET_VIDEO_LOGS", "quiet_video_logs", "run"]

@@ -58,3 +58,16 @@ def test_a_cut_video_is_said_with_its_counts(tmp_path: Path, carphone: Path) -> 
     assert 20 < n < 100
     assert f"warning: {half}: ended after {n} of the 120 frames its header announces (truncated?)" \
         in proc.stderr, proc.stderr
+
+
+def test_a_bad_input_is_one_line(tmp_path) -> None:
+    """What a user sees for a file that is not a video is our one line: OpenCV's and its
+    FFmpeg's own lines ("moov atom not found", "[ WARN:0@...] global cap.cpp ...") came
+    before it."""
+    fake = tmp_path / "notes.mp4"
+    fake.write_text("not a video\n")
+    for bad in (fake, tmp_path / "missing.mp4"):
+        proc = faced("process", str(bad), "--out", str(tmp_path / "o.jsonl"), "--no-progress")
+        assert proc.returncode == 2
+        assert proc.stderr.splitlines() == [proc.stderr.strip()] and proc.stderr.startswith(
+            f"faced process: error: video file {bad} "), proc.stderr
