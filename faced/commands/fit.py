@@ -29,7 +29,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="comma-separated ARKit channels to fit (default: every target channel that "
                         "moves, except eyeLook*, which gaze drives)")
     p.add_argument("--no-bias", action="store_true", help="fit without the constant term")
-    p.add_argument("--neutral", default=None, help="neutral face file (default: the first 20 face frames)")
+    p.add_argument("--neutral", default=None,
+                   help="neutral face file (default: the rest face estimated from the recording, as live)")
     p.set_defaults(func=run)
 
 
@@ -80,6 +81,17 @@ def run(args: argparse.Namespace) -> int:
 
     from faced.commands.process import quiet_video_logs
     quiet_video_logs()
+    targets: dict[int, dict[str, float]] = {}
+    if args.targets != "mediapipe":       # read (and a bad file said) before the recording is tracked
+        targets = read_targets(args.targets)
+    else:
+        from faced.offline.video import is_landmark_file
+        if is_landmark_file(args.recording):
+            raise ConfigError("TARGETS", args.targets, "a JSON-lines file of weights with a landmark-file "
+                              "RECORDING ('mediapipe' needs the video's frames)")
+        from faced.devices.trackers.mediapipe import find_model, import_mediapipe
+        import_mediapipe()
+        find_model(args.model if args.tracker == "mediapipe" else "")
     opts = {"model": args.model} if args.model else None
     # AUs as the live pipeline measures them, unsmoothed (targets are per-frame scores)
     rt = Retargeter(RetargetOptions(neutral=NeutralOptions(load_at_start=False, save_on_capture=False),
@@ -91,12 +103,10 @@ def run(args: argparse.Namespace) -> int:
         if fr.result.face and fr.result.calibrated:
             aus[fr.i] = np.array([fr.result.aus[k] for k in AU_KEYS])
     if args.targets == "mediapipe":
-        targets = {}
-        for i, _t, lm, _img in LandmarkSource(args.recording, "mediapipe"):
+        mp_model = args.model if args.tracker == "mediapipe" else ""
+        for i, _t, lm, _img in LandmarkSource(args.recording, "mediapipe", {"model": mp_model} if mp_model else None):
             if lm is not None and lm.blendshapes:
                 targets[i] = dict(lm.blendshapes)
-    else:
-        targets = read_targets(args.targets)
     frames = sorted(set(aus) & set(targets))
     names: list[str] = []
     if args.channels:

@@ -135,3 +135,14 @@ def test_retarget_options_from_a_daemon_config(tmp_path, menpo_points) -> None:
     (tmp_path / "bad.toml").write_text('[sources.webcam.retarget]\nmethod = "guess"\n')
     proc = faced("process", str(take), "--out", str(plain), "--retarget", str(tmp_path / "bad.toml"))
     assert proc.returncode == 2 and "sources.webcam.retarget.method" in proc.stderr and "'aus'" in proc.stderr
+
+
+def test_fit_mediapipe_targets_need_frames(tmp_path, menpo_points) -> None:
+    """faced fit RECORDING mediapipe with a landmark file: MediaPipe has no frames to see.
+    Before, the file was replayed as MediaPipe's output (no blendshapes) and the fit failed
+    with "target channels that move" after the whole recording."""
+    take = landmark_file(tmp_path / "take.jsonl", menpo_points["einstein"])
+    out = tmp_path / "m.toml"
+    proc = faced("fit", str(take), "mediapipe", "--out", str(out))
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert "'mediapipe' needs the video's frames" in proc.stderr and not out.exists()
