@@ -8,6 +8,8 @@ Forms::
     faced ctl constant jawOpen=0.5 mouthSmileLeft=0.3 [--replace] | faced ctl constant --clear
     faced ctl rig point X Y | faced ctl rig switch NAME
     faced ctl send CMD [key=JSON ...]          any command, e.g. send rig.point x=0.5 y=0.2
+                                               (a value that is not JSON goes as text; text that
+                                               is JSON goes quoted: name='"10"')
     faced ctl raw '{"cmd": "status"}'          a request as JSON text
 """
 
@@ -64,8 +66,12 @@ def _point(args: list[str]) -> dict[str, float]:
 
 def build_request(action: str, rest: list[str]) -> dict[str, Any]:
     if action in ("status", "sources", "help", "calibrate"):
+        if rest:   # 'faced ctl calibrate now' sent calibrate, the word dropped without a word
+            raise SystemExit(f"faced ctl {action}: takes no arguments; got {' '.join(rest)!r}")
         return {"cmd": action}
     if action == "reload":
+        if len(rest) > 1:
+            raise SystemExit(f"faced ctl reload: takes at most one PATH; got {' '.join(rest)!r}")
         return {"cmd": "reload", **({"path": rest[0]} if rest else {})}
     if action in ("enable", "disable"):
         if len(rest) != 1:
