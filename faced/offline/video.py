@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from faced.core.landmarks import Landmarks
-from faced.devices.frames import VideoFileInput, _cv2
+from faced.devices.frames import ImageFolderInput, VideoFileInput, _cv2
 
 __all__ = ["DECODES", "LANDMARK_SUFFIXES", "LandmarkSource", "LumaVideoInput", "is_landmark_file"]
 
@@ -160,8 +160,12 @@ class LandmarkSource:
         src = self._input
         if src is None:
             return
+        options = self.tracker_options
+        if self.tracker_name == "dlib" and isinstance(src, ImageFolderInput) and \
+                (options is None or isinstance(options, dict)):
+            options = {"stills": True, **(options or {})}    # each image is a still: every width
         try:
-            tracker = trackers.create(self.tracker_name, self.tracker_options)
+            tracker = trackers.create(self.tracker_name, options)
         except Exception:
             src.close()
             raise

@@ -71,3 +71,16 @@ def test_a_bad_input_is_one_line(tmp_path) -> None:
         assert proc.returncode == 2
         assert proc.stderr.splitlines() == [proc.stderr.strip()] and proc.stderr.startswith(
             f"faced process: error: video file {bad} "), proc.stderr
+
+
+def test_a_photo_of_several_small_faces(tmp_path) -> None:
+    """py-feat's multi_face.jpg (1000 x 667, a group): dlib's detector finds no face at the
+    first detection width (320) and 3 at 640; a video tries the next width on the next frame,
+    a photo has no next frame: it read "1 frames, 0 with a face".  Now each image tries every
+    width."""
+    from tests.support.data import feat_clip
+    out = tmp_path / "o.jsonl"
+    proc = faced("process", str(feat_clip("multi_face.jpg")), "--out", str(out), "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    assert "1 frames, 1 with a face" in proc.stderr and "several faces" in proc.stderr, proc.stderr
+    assert len(out.read_text().splitlines()) == 1

@@ -86,6 +86,9 @@ class DlibOptions:
                 "same landmarks, faster), dlib (dlib's own), auto (compiled when a C compiler or numba is there)")
     detect_widths: tuple[int, ...] = opt((320, 640), "frame widths (px) detection runs at; "
                                          "consecutive misses cycle through them", min=64, max=4096)
+    stills: bool = opt(False, "every frame is a still of its own (photos): a frame without a followed face "
+                              "tries every detect_widths until one finds a face (faced process sets it for "
+                              "images and image folders)")
     fit_min_width: int = opt(320, "frames narrower than this are upscaled to it before fitting", min=0, max=4096)
     verify_every: int = opt(0, "also re-check the face every N frames (0: only when the fit is doubtful)",
                             min=0, max=10000)
@@ -220,6 +223,10 @@ class DlibTracker(Tracker):
         jump = 0.0
         if self._prev is None:
             found = self._detect(gray)
+            for _ in range(len(o.detect_widths) - 1 if o.stills else 0):
+                if found is not None:
+                    break
+                found = self._detect(gray)        # a miss moved to the next width
             if found is None:
                 return None
             detected = fresh = True
