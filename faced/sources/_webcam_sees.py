@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["CAUSES", "Sees"]
+__all__ = ["CAUSES", "Sees", "neutral_view"]
 
 #: retargeter counters that name a cause of bad input, and how the text says each
 CAUSES: dict[str, str] = {
@@ -51,3 +51,21 @@ class Sees:
         if why:
             text += f" ({'; '.join(why)})"
         return {"text": text, "face": bool(face), "faces": int(faces), "note": note, "recent": recent}
+
+
+def neutral_view(retargeter: Any, origin: str) -> dict[str, Any]:
+    """Where the rest face comes from, for ``status.sources.webcam.neutral``: ``text`` (one
+    line), ``mode``, ``file`` (the neutral file read at start and written after a capture)
+    and ``load_error``.  ``origin``: "saved" (the file was loaded at start), "calibrate" (a
+    capture was asked for since), or "" (neither)."""
+    n = retargeter.neutral
+    mode = n.options.mode
+    if n.capturing:
+        got, need = n.progress
+        text = f"capturing ({got} of {need} face frames)"
+    elif n.face is not None:
+        text = {"saved": "the saved neutral (loaded at start)", "calibrate": "captured by calibrate"}.get(
+            origin, f"captured ({mode} mode)")
+    else:
+        text = "estimated from the face's own rest (adaptive)" if mode == "adaptive" else f"none yet ({mode} mode)"
+    return {"text": text, "mode": mode, "file": str(n.path()), "load_error": retargeter.load_error}

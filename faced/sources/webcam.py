@@ -50,7 +50,7 @@ from faced.devices.trackers.base import median_p99 as exact_median_p99
 from faced.devices.trackers.replay import JsonlWriter
 from faced.errors import ControlError, FacedError
 from faced.sources._webcam_options import WebcamOptions
-from faced.sources._webcam_sees import Sees
+from faced.sources._webcam_sees import Sees, neutral_view
 from faced.sources.base import Source
 
 log = logging.getLogger("faced.webcam")
@@ -106,6 +106,7 @@ class WebcamSource(Source):
         self._writer: JsonlWriter | None = None
         self._seen: tuple[bool | None, int, str] = (None, 0, "")    # the last frame: face, faces, note
         self._sees = Sees()
+        self._neutral_from = ""        # "saved" (loaded at start) or "calibrate" (asked since): the status
 
     # ---- lifecycle ----------------------------------------------------------------------
     def _open(self) -> None:
@@ -183,6 +184,7 @@ class WebcamSource(Source):
         o: WebcamOptions = self.options
         try:
             self._retargeter = Retargeter(o.retarget)
+            self._neutral_from = "saved" if self._retargeter.neutral.face is not None else ""
             self._preflight()
             if self._replay_only or o.video or self._camera_present():
                 if not self._replay_only and (self.context.isolated or tracker_class(
@@ -385,6 +387,7 @@ class WebcamSource(Source):
                 raise ControlError(f"source {self.name!r}: the face pipeline is not running "
                                    f"({self.health()['message']})")
             self._retargeter.calibrate()
+            self._neutral_from = "calibrate"
             return {"calibrating": True, "frames": self.options.retarget.neutral.frames}
         if name == "state":
             return self.health()
@@ -419,6 +422,7 @@ class WebcamSource(Source):
             out["calibrated"] = bool(self._retargeter.calibrated)
             out["retarget"] = self._retargeter.counters
             out["sees"] = self._sees.report(*self._seen, out["retarget"])
+            out["neutral"] = neutral_view(self._retargeter, self._neutral_from)
         return out
 
 
