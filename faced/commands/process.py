@@ -331,8 +331,11 @@ def _reference_file(args: argparse.Namespace) -> dict[int, dict[str, float]] | N
     if not args.reference:
         return None
     if args.reference != "mediapipe":
+        from faced.channels import canonical
         from faced.commands.fit import read_targets
-        return read_targets(args.reference, label="--reference")
+        ref = read_targets(args.reference, label="--reference")
+        # names as other tools spell them (JawOpen, eyeBlink_L) are the same channels
+        return {i: {canonical(k) or k: v for k, v in w.items()} for i, w in ref.items()}
     from faced.offline.video import is_landmark_file
     if is_landmark_file(args.input):
         raise ConfigError("--reference", args.reference, "a JSON-lines file of weights with a landmark "

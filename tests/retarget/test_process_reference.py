@@ -91,15 +91,16 @@ def test_the_comparison_is_measured_and_said(tmp_path, carphone) -> None:
     """With a reference, the channels that move on either side are compared (r, MAE) in the
     plot's panels and on stderr: a reference equal to ours reads r 1.00 and MAE 0.000; an
     expression the reference shows and we never make (cheekPuff: 68 points cannot see it) is
-    listed too, with r '-' (ours is constant); a channel the reference lacks is not."""
+    listed too, with r '-' (ours is constant); a channel the reference lacks is not; names
+    spelled as other tools do (Live Link's JawOpen) are the same channels."""
     first = tmp_path / "first.jsonl"
     proc = faced("process", str(carphone), "--out", str(first), "--no-progress")
     assert proc.returncode == 0, proc.stderr
     recs = [json.loads(line) for line in first.read_text().splitlines()]
     assert all("cheekPuff" not in r["weights"] for r in recs)        # not driven: 0 in the frames
     ref = tmp_path / "ref.jsonl"
-    ref.write_text("".join(json.dumps({"i": r["i"], "weights": {
-        "jawOpen": r["weights"]["jawOpen"], "cheekPuff": 0.5 + 0.4 * np.sin(r["i"] / 5)}}) + "\n"
+    ref.write_text("".join(json.dumps({"i": r["i"], "weights": {          # Live Link's spelling too
+        "JawOpen": r["weights"]["jawOpen"], "cheekPuff": 0.5 + 0.4 * np.sin(r["i"] / 5)}}) + "\n"
         for r in recs))
     out, png = tmp_path / "out.jsonl", tmp_path / "cmp.png"
     proc = faced("process", str(carphone), "--out", str(out), "--plot", str(png), "--reference", str(ref),
