@@ -55,3 +55,22 @@ def test_a_turned_start_that_meets_the_front_with_a_frown_waits_for_a_calm_face(
         row = startup.play_start(start, face3, 9.0, seed=seed)
         assert row["other"][0] > 0.3 and row["other"][1].startswith("browDown"), row["other"]   # the frown is read
         assert row["settled"] is not None and row["settled"] <= 3.0, (seed, row)
+
+
+def test_a_turned_start_that_meets_the_front_with_the_jaw_open_waits_for_it_to_close(face3) -> None:
+    """Turned 25 deg for 6 s, then frontal with the jaw held open (10 deg, wobbling) for 3 s, then at
+    rest: the warm-up is not taken again with the lips apart (the calm test's AU27 term; without it
+    the open jaw is the template and the closed mouth reads mouthShrugLower 0.95-0.98 in the first
+    second after; with it 0.32-0.35, at rest 0.7 s after, seeds 3 and 5)."""
+    pose = startup.POSE
+
+    def shape(f3: np.ndarray, t: float) -> np.ndarray:
+        if t < 6.0:
+            return startup.project(f3, (pose[0] + 25 + 2 * np.sin(t), pose[1], 0.0))
+        return startup.project(startup._open_jaw(f3, 10.0 * (1 + 0.3 * np.sin(2 * np.pi * t * 30 / 50))), pose)
+
+    start = startup.Start("turned, then a frontal open jaw", (), shape)
+    for seed in (3, 5):
+        row = startup.play_start(start, face3, 9.0, seed=seed)
+        assert row["windows"][0][0] <= 0.6, (seed, row)
+        assert row["settled"] is not None and row["settled"] <= 3.0, (seed, row)
