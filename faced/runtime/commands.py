@@ -110,8 +110,9 @@ class CommandRegistry:
             cmd = req.get("cmd")
             if not isinstance(cmd, str) or not cmd:
                 raise ControlError(f"'cmd' must be a command name, got {cmd!r}; try 'help'")
-            check_numbers(req)
-            out = self._run(cmd, {k: v for k, v in req.items() if k != "cmd"})
+            fields = {k: v for k, v in req.items() if k != "cmd"}
+            check_numbers(fields, cmd)   # the path names the command: 'source.set.stale_ms: got 1e+20'
+            out = self._run(cmd, fields)
             self._counters.count("control", "ok")
             return {"ok": True, **(out if isinstance(out, dict) else {"result": out})}
         except (ControlError, ConfigError, ConfigErrors) as err:

@@ -230,3 +230,15 @@ def test_a_sample_reusing_checked_arrays_is_still_checked_after_a_bad_one(engine
         else:
             assert frame.alphas["reuse"] == 0.0       # dropped: the layer is off (fade 0)
     assert engine.counters.snapshot()["engine"]["bad_samples"] == bad + 2
+
+
+def test_a_huge_number_is_named_with_its_command():
+    """'stale_ms: got 1e+20' did not say which command's stale_ms."""
+    from faced.testing import DaemonProcess
+
+    with DaemonProcess(disable=("idle",)) as d:
+        reply = d.ctl("source.set", name="idle", stale_ms=1e20)
+        assert reply == {"ok": False, "error": "source.set.stale_ms: got 1e+20; allowed: a finite number of "
+                                               "magnitude <= 1e+12"}, reply
+        reply = d.ctl("constant.set", weights={"jawOpen": 1e300})
+        assert reply["error"].startswith("constant.set.weights.jawOpen: got 1e+300; allowed: a finite"), reply
