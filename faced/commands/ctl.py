@@ -103,7 +103,10 @@ def build_request(action: str, rest: list[str]) -> dict[str, Any]:
     if action == "rig":
         if rest[:1] == ["point"]:
             return {"cmd": "rig.point", **_point(rest[1:])}
-        if len(rest) == 2 and rest[0] == "switch":
+        if rest[:1] == ["switch"]:
+            if len(rest) != 2:   # 'rig switch a b' said 'expected key=value, got 'a''
+                raise SystemExit(f"faced ctl rig switch: give one NAME (a rig name, a rig file, next or prev); "
+                                 f"got {' '.join(rest[1:])!r}")
             return {"cmd": "rig.switch", "name": rest[1]}
         if rest:
             return {"cmd": f"rig.{rest[0]}", **_kv(rest[1:])}

@@ -120,11 +120,14 @@ def test_ctl_send_hex_digits_reach_rig_hid_report_as_hex():
 
 def test_ctl_actions_refuse_arguments_they_do_not_take():
     """``faced ctl reload a.toml b.toml`` reloaded a.toml, ``faced ctl calibrate now`` and
-    ``status extra`` sent their command: the rest was dropped without a word."""
+    ``status extra`` sent their command: the rest was dropped without a word (``rig switch a
+    b`` said 'expected key=value, got 'a'')."""
     ep = ["--endpoint", f"tcp://127.0.0.1:{free_port()}", "--timeout", "0.2"]   # nothing listens: never sent
     for args, says in [(["status", "extra"], "faced ctl status: takes no arguments; got 'extra'"),
                        (["calibrate", "now"], "faced ctl calibrate: takes no arguments; got 'now'"),
                        (["reload", "a.toml", "b.toml"],
-                        "faced ctl reload: takes at most one PATH; got 'a.toml b.toml'")]:
+                        "faced ctl reload: takes at most one PATH; got 'a.toml b.toml'"),
+                       (["rig", "switch", "a", "b"],
+                        "faced ctl rig switch: give one NAME (a rig name, a rig file, next or prev); got 'a b'")]:
         r = cli("ctl", *ep, *args)
         assert r.returncode == 1 and r.stderr.strip() == says, (args, r.returncode, r.stderr)
