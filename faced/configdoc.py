@@ -36,29 +36,72 @@ def _fmt(v: Any) -> str:
         return '""'
 
 
-def _fields(cls: type, defaults: dict | None = None, indent: str = "") -> list[str]:
+def _default(f: dataclasses.Field, defaults: dict | None) -> Any:
+    if f.default is not dataclasses.MISSING:
+        d = f.default
+    elif f.default_factory is not dataclasses.MISSING:
+        d = f.default_factory()
+    else:
+        d = None
+    if defaults and f.name in defaults:
+        d = defaults[f.name]
+    return d
+
+
+def _nested(f: dataclasses.Field) -> type | None:
+    """The options class of a field whose value is itself an options table (the retarget
+    pipeline's stages, a tracker's options), else None."""
+    base = f.default if f.default is not dataclasses.MISSING else (
+        f.default_factory() if f.default_factory is not dataclasses.MISSING else None)
+    return type(base) if dataclasses.is_dataclass(base) and not isinstance(base, type) else None
+
+
+def _doc_line(f: dataclasses.Field, indent: str = "") -> str:
+    doc = f.metadata.get("doc", "")
+    rng = ""
+    if "min" in f.metadata or "max" in f.metadata:
+        rng = f" [{f.metadata.get('min', '-inf')} .. {f.metadata.get('max', 'inf')}]"
+    elif f.metadata.get("choices"):
+        rng = " [" + " | ".join(str(c) for c in f.metadata["choices"]) + "]"
+    return f"{indent}# {doc}{rng}" if doc or rng else f"{indent}#"
+
+
+def _fields(cls: type, defaults: dict | None = None, indent: str = "",
+            subtables: list | None = None) -> list[str]:
+    """One line of doc and one ``key = default`` per field of ``cls``.  A field that is an
+    options table of its own goes to ``subtables`` (name, class, defaults, doc) when given,
+    to be written as a [table] of its own after the keys (every key documented); without
+    ``subtables`` it is written inline."""
     lines = []
     for f in dataclasses.fields(cls):
         if not f.init or (cls is Layer and f.name == "name"):
             continue
-        if f.default is not dataclasses.MISSING:
-            d = f.default
-        elif f.default_factory is not dataclasses.MISSING:
-            d = f.default_factory()
-        else:
-            d = None
-        if defaults and f.name in defaults:
-            d = defaults[f.name]
-        doc = f.metadata.get("doc", "")
-        rng = ""
-        if "min" in f.metadata or "max" in f.metadata:
-            rng = f" [{f.metadata.get('min', '-inf')} .. {f.metadata.get('max', 'inf')}]"
-        lines.append(f"{indent}# {doc}{rng}" if doc or rng else f"{indent}#")
+        d = _default(f, defaults)
+        sub = _nested(f)
+        if subtables is not None and sub is not None and (d is None or isinstance(d, dict)
+                                                          or dataclasses.is_dataclass(d)):
+            given = d if isinstance(d, dict) else None
+            subtables.append((f.name, sub, given, _doc_line(f)))
+            continue
+        lines.append(_doc_line(f, indent))
         if d is None and f.default is None:   # an optional key, unset by default
             lines.append(f"{indent}# {f.name} = (unset)")
             continue
         shown = _fmt(d) if d is not None else '""'
         lines.append(f"{indent}{f.name} = {shown}")
+    return lines
+
+
+def _table(name: str, parts: list[tuple[type, dict | None]]) -> list[str]:
+    """``[name]`` with the keys of every class in ``parts``, then each nested options
+    table as ``[name.key]``, recursively (TOML: a table's own keys come before its
+    sub-tables)."""
+    subs: list = []
+    lines = [f"[{name}]"]
+    for cls, defaults in parts:
+        lines += _fields(cls, defaults, subtables=subs)
+    for key, cls, defaults, doc in subs:
+        lines += ["", doc] + _table(f"{name}.{key}", [(cls, defaults)])
     return lines
 
 
@@ -77,8 +120,7 @@ def reference() -> str:
            "# default (faced/defaults.toml).  Validate with `faced check-config FILE`.", ""]
     for table, cls in (("daemon", config.DaemonConfig), ("control", config.ControlConfig),
                        ("osc_input", config.OscInputConfig)):
-        out.append(f"[{table}]")
-        out += _fields(cls, data.get(table))
+        out += _table(table, [(cls, data.get(table))])
         out.append("")
     out += ["# ---- sources -----------------------------------------------------------------",
             "# Every [sources.NAME] table has the layer keys below plus its kind's own keys.",
@@ -94,12 +136,10 @@ def reference() -> str:
         in_default = kind in default_sources
         out.append(f"# {_summary(src_cls)}")
         out.append(_DEFAULT_NOTE[in_default])
-        out.append(f"[sources.{kind}]")
         layer_defaults = {"kind": kind, **src_cls.LAYER_DEFAULTS, **default_sources.get(kind, {})}
-        out += _fields(config.SourceKeys, layer_defaults)
-        out += _fields(Layer, layer_defaults)
         opt_defaults = {k: v for k, v in default_sources.get(kind, {}).items()}
-        out += _fields(src_cls.Options, opt_defaults)
+        out += _table(f"sources.{kind}", [(config.SourceKeys, layer_defaults), (Layer, layer_defaults),
+                                          (src_cls.Options, opt_defaults)])
         out.append("")
     out += ["# ---- sinks -------------------------------------------------------------------", ""]
     default_sinks = data.get("sinks", {})
@@ -108,8 +148,7 @@ def reference() -> str:
         in_default = kind in default_sinks
         out.append(f"# {_summary(sink_cls)}")
         out.append(_DEFAULT_NOTE[in_default])
-        out.append(f"[sinks.{kind}]")
-        out += _fields(sink_cls.Options, default_sinks.get(kind, {}))
+        out += _table(f"sinks.{kind}", [(sink_cls.Options, default_sinks.get(kind, {}))])
         out.append("")
     return "\n".join(out).rstrip() + "\n"
 

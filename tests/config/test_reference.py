@@ -14,3 +14,42 @@ def test_reference_config_is_current():
 
 def test_reference_config_is_a_valid_config():
     assert config.check_file(REF) == []
+
+
+def _option_tables(cls: type, prefix: str):
+    """(header, options class) of every options table nested in ``cls``, recursively."""
+    import dataclasses
+
+    for f in dataclasses.fields(cls):
+        base = f.default if f.default is not dataclasses.MISSING else (
+            f.default_factory() if f.default_factory is not dataclasses.MISSING else None)
+        if dataclasses.is_dataclass(base) and not isinstance(base, type):
+            yield f"{prefix}.{f.name}", type(base)
+            yield from _option_tables(type(base), f"{prefix}.{f.name}")
+
+
+def test_every_key_is_documented_and_nested_options_are_tables_of_their_own():
+    """A user editing the reference finds each option of the retarget pipeline and the trackers
+    on its own line with its doc above it (they were one inline table of ~1,600 characters)."""
+    import dataclasses
+    import re
+
+    from faced import sources
+
+    lines = REF.read_text().splitlines()
+    for i, line in enumerate(lines):
+        if re.match(r"^[A-Za-z_]\w* = ", line):
+            assert lines[i - 1].startswith("#"), f"line {i + 1} has no doc above it: {line[:80]}"
+    webcam = sources.load("webcam").Options
+    tables = list(_option_tables(webcam, "sources.webcam"))
+    assert {"sources.webcam.retarget", "sources.webcam.retarget.neutral", "sources.webcam.retarget.gaze",
+            "sources.webcam.retarget.filters.brows", "sources.webcam.dlib"} <= {h for h, _ in tables}
+    for header, cls in tables:
+        assert f"[{header}]" in lines, f"[{header}] is not a table of its own"
+        start = lines.index(f"[{header}]")
+        end = next((j for j in range(start + 1, len(lines)) if lines[j].startswith("[")), len(lines))
+        keys = {ln.split(" = ", 1)[0] for ln in lines[start + 1:end] if re.match(r"^[A-Za-z_]\w* = ", ln)}
+        nested = {h.rsplit(".", 1)[1] for h, _ in tables if h.rsplit(".", 1)[0] == header}
+        want = {f.name for f in dataclasses.fields(cls) if f.init} - nested
+        assert want <= keys | {ln.split(" = ")[0][2:] for ln in lines[start + 1:end] if ln.startswith("# ") and
+                               ln.endswith(" = (unset)")}, (header, want - keys)
