@@ -256,8 +256,7 @@ class Retargeter:
         else:
             if self._pose is not None:
                 self._pose.reset()
-            if self._rest.noise is not None:
-                self._rest.noise.reset_pairs()
+            self._rest.lost()                     # (the noise floor's pairs, a retake's frames)
             if self._gaze_jitter is not None:
                 self._gaze_jitter.reset_pairs()
             if not self._was_stale:               # (a stale face is still compared with its points,

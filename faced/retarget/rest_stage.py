@@ -111,6 +111,17 @@ class RestStage:
         self._since = 10
         self._retake = 0
 
+    def lost(self) -> None:
+        """No face this frame: the noise floor's frame pairs end, and so do the retake's frames
+        "in a row" (the head comes back at a pose of its own, solved afresh).  The first warm-up
+        keeps its frames: a flickering start still has weights within its first second or so
+        (docs/fidelity.md, round 27)."""
+        if self.noise is not None:
+            self.noise.reset_pairs()
+        if self.adaptive is not None:
+            self._warm.clear()
+            self._extra.clear()
+
     def collect(self, shape: np.ndarray, angles: tuple[float, ...],
                 offsets: np.ndarray | list[tuple[float, float]] | None
                 ) -> tuple[au.NeutralFace, np.ndarray, np.ndarray, list[np.ndarray], list[np.ndarray]] | None:

@@ -85,3 +85,68 @@ def test_a_pucker_start_is_no_stretch_after_it(face3) -> None:
     for seed in (3, 5):
         row = startup.play_start(_BY_NAME["pucker (mouth 15 % narrower)"], face3, 6.0, seed=seed)
         assert row["settled"] is not None and row["settled"] <= 2.0, (seed, row)
+
+
+def _play(shape, face3: np.ndarray, seconds: float, seed: int, lost=range(0)) -> tuple[np.ndarray, np.ndarray]:
+    """bench.startup's way of playing a start (its jitter, size, rate and options) through one
+    Retargeter, no face on the frames in ``lost``: per frame, the weights and the retakes so far."""
+    from faced import channels
+    from faced.retarget.pipeline import Retargeter
+    from faced.retarget.types import Landmarks
+    names = list(channels.ARKIT_NAMES)
+    rt = Retargeter(startup._options())
+    rng = np.random.default_rng(seed)
+    ws, takes = [], []
+    for i in range(int(round(seconds * startup.RATE))):
+        t = i / startup.RATE
+        p = shape(face3, t)
+        p = p + rng.normal(0, startup.JITTER, p.shape)
+        res = rt.update(None if i in lost else Landmarks(p, 1.0, startup.SIZE, t), t)
+        ws.append([res.weights.get(n, 0.0) for n in names])
+        takes.append(rt._rest.retakes)
+    return np.asarray(ws), np.asarray(takes)
+
+
+def _turned(until: float, yaw: float = 25.0):
+    pose = startup.POSE
+    return lambda f3, t: startup.project(f3, (pose[0] + yaw + 2 * np.sin(t), pose[1], 0.0) if t < until else pose)
+
+
+def test_a_turned_head_is_not_retaken_on_its_own_wobble(face3) -> None:
+    """Turned 25 deg (+-2 deg) for 6 s, then frontal: the warm-up is taken again once, on the frontal
+    face, not while the head still wobbles about its first pose (rest_stage.NEARER: with 0 seed 3 is
+    retaken at 3.5, 4.2 and 4.8 s, on the wobble's near side, and once more at the front)."""
+    for seed in (3, 5):
+        _, takes = _play(_turned(6.0), face3, 8.0, seed)
+        assert takes[int(6.0 * startup.RATE) - 1] == 0 and takes[-1] == 1, (seed, np.nonzero(np.diff(takes))[0])
+
+
+def test_the_retake_is_past_the_new_rests_first_samples(face3) -> None:
+    """Turned 25 deg for 6 s, then frontal: the retake's frames (rest_stage.RETAKE_FRAMES) are more than
+    the smile's own-samples count, so the new rest's first second is not the smile's prior: every
+    weight <= 0.2 in the first second after (measured 0.09-0.11 jawLeft; with 10 frames mouthSmileLeft
+    0.27-0.28)."""
+    for seed in (3, 5):
+        row = startup.play_start(_BY_NAME["head turned 25 deg"], face3, 6.0, seed=seed)
+        assert row["windows"][0][0] <= 0.2, (seed, row["windows"])
+
+
+def test_no_retake_after_the_first_minute(face3) -> None:
+    """A head turned 25 deg for 61 s before it comes to the front is not retaken (rest_stage.RETAKE_WITHIN,
+    1800 measured frames from the first weights: by then the rests have learned the person's usual
+    pose); turned for 6 s, it is."""
+    for until, want in ((61.0, 0), (6.0, 1)):
+        _, takes = _play(_turned(until), face3, until + 2.0, 3)
+        assert takes[-1] == want, (until, takes[-1])
+
+
+def test_a_face_loss_ends_the_retakes_frames_in_a_row(face3) -> None:
+    """Turned 25 deg for 6 s, then frontal with the face lost for 1 s after 15 frames: the retake's 20
+    frames in a row are counted again from the face's return (it comes back at a pose of its own, solved
+    afresh), not 15 before the loss and 5 after (before: the retake 5 frames after the return)."""
+    start = int(6.0 * startup.RATE)
+    back = start + 15 + 30
+    for seed in (3, 5):
+        _, takes = _play(_turned(6.0), face3, 9.0, seed, lost=range(start + 15, back))
+        first = int(np.argmax(takes > 0))
+        assert takes[-1] == 1 and first >= back + 19, (seed, first - back)
