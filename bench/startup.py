@@ -32,8 +32,8 @@ import numpy as np
 
 from bench._util import machine
 
-__all__ = ["STARTS", "WINDOWS", "Start", "brows", "canonical", "format_row", "main", "play_start", "project",
-           "real_rows", "start_shapes"]
+__all__ = ["STARTS", "WINDOWS", "Start", "brows", "canonical", "format_row", "main", "open_jaw", "play_start",
+           "project", "real_rows", "start_shapes"]
 
 SIZE = (640, 480)
 RATE = 30.0
@@ -113,8 +113,10 @@ def _pucker(p, share):  # the mouth narrowed by ``share`` of each point's distan
 _LOWER_FACE = list(range(3, 14)) + [55, 56, 57, 58, 59, 65, 66, 67]
 
 
-def _open_jaw(face3: np.ndarray, deg: float) -> np.ndarray:
-    """The 3D face with the jaw rotated open by ``deg`` about the axis through points 0 and 16."""
+def open_jaw(face3: np.ndarray, deg: float) -> np.ndarray:
+    """The 3D face with the jaw opened by ``deg``: the lower jaw contour, chin and lower lip
+    rotated about the hinge axis (through the jaw contour's ends, 0 and 16), so the chin
+    moves down and back as a real jaw does."""
     p = face3.copy()
     pivot = np.array([0.0, face3[[0, 16], 1].mean(), face3[[0, 16], 2].mean()])
     a = -np.radians(deg)
@@ -155,11 +157,11 @@ STARTS: tuple[Start, ...] = (
     Start("frown (brows 0.12 ES down)", ("browDownLeft", "browDownRight"), _expr(brows, 0.12)),
     Start("raised brows (0.12 ES up)", ("browInnerUp", "browOuterUpLeft", "browOuterUpRight"), _expr(brows, -0.12)),
     Start("talking (jaw 0-12 deg, 3 Hz)", ("jawOpen",),
-          lambda f3, t: project(_open_jaw(f3, 6.0 * (1 - np.cos(2 * np.pi * 3 * t))), POSE)),
+          lambda f3, t: project(open_jaw(f3, 6.0 * (1 - np.cos(2 * np.pi * 3 * t))), POSE)),
     Start("jaw held open (10 deg)", ("jawOpen",),
-          lambda f3, t: project(_open_jaw(f3, 10.0 * _wob(t)), POSE)),
+          lambda f3, t: project(open_jaw(f3, 10.0 * _wob(t)), POSE)),
     Start("talking, pauses (2 syllables, 1/3 s still)", ("jawOpen",),
-          lambda f3, t: project(_open_jaw(f3, _words(t)), POSE)),
+          lambda f3, t: project(open_jaw(f3, _words(t)), POSE)),
     Start("eyes half shut (lids 50 %)", ("eyeBlinkLeft", "eyeBlinkRight"), _expr(_lids, 0.5)),
     Start("eyes shut (lids 90 %)", ("eyeBlinkLeft", "eyeBlinkRight"), _expr(_lids, 0.9)),
     Start("eyes wide (lids +40 %)", ("eyeWideLeft", "eyeWideRight"), _expr(_lids, -0.4)),

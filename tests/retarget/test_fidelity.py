@@ -25,6 +25,7 @@ from faced.retarget import pose
 from faced.retarget.options import FilterOptions, NeutralOptions, RetargetOptions
 from faced.retarget.pipeline import Retargeter
 from faced.retarget.types import Landmarks
+from bench.startup import open_jaw
 from support.data import feat_dlib
 
 SIZE = (640, 480)
@@ -120,22 +121,6 @@ def test_a_turned_neutral_face_stays_neutral(mediapipe_face, seed) -> None:
     for sweep, limit in enumerate((0.1, 0.1)):
         bad = {p: w for p, w in worst[sweep].items() if w[1] > limit}
         assert not bad, (sweep, bad)
-
-
-_LOWER_FACE = list(range(3, 14)) + [55, 56, 57, 58, 59, 65, 66, 67]
-
-
-def open_jaw(face: np.ndarray, deg: float) -> np.ndarray:
-    """The 3D face with the jaw opened by ``deg``: the lower jaw contour, chin and lower lip
-    rotated about the hinge axis (through the jaw contour's ends, 0 and 16), so the chin
-    moves down and back as a real jaw does."""
-    p = face.copy()
-    pivot = np.array([0.0, face[[0, 16], 1].mean(), face[[0, 16], 2].mean()])
-    a = -np.radians(deg)
-    c, s = np.cos(a), np.sin(a)
-    q = p[_LOWER_FACE] - pivot
-    p[_LOWER_FACE] = np.column_stack([q[:, 0], q[:, 1] * c + q[:, 2] * s, q[:, 2] * c - q[:, 1] * s]) + pivot
-    return p
 
 
 @pytest.mark.parametrize("yaw", [30.0, -25.0])

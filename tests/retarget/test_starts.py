@@ -67,7 +67,7 @@ def test_a_turned_start_that_meets_the_front_with_the_jaw_open_waits_for_it_to_c
     def shape(f3: np.ndarray, t: float) -> np.ndarray:
         if t < 6.0:
             return startup.project(f3, (pose[0] + 25 + 2 * np.sin(t), pose[1], 0.0))
-        return startup.project(startup._open_jaw(f3, 10.0 * (1 + 0.3 * np.sin(2 * np.pi * t * 30 / 50))), pose)
+        return startup.project(startup.open_jaw(f3, 10.0 * (1 + 0.3 * np.sin(2 * np.pi * t * 30 / 50))), pose)
 
     start = startup.Start("turned, then a frontal open jaw", (), shape)
     for seed in (3, 5):
