@@ -9,6 +9,18 @@ from faced.runtime.control import MAX_REQUEST_BYTES
 from faced.testing import DaemonProcess
 
 
+def _raw_request(endpoint: str, payload: bytes, timeout_ms: int) -> bytes | None:
+    """``payload`` on a fresh REQ socket: the reply, or None when none came within ``timeout_ms``."""
+    s = zmq.Context.instance().socket(zmq.REQ)
+    s.setsockopt(zmq.LINGER, 0)
+    s.connect(endpoint)
+    try:
+        s.send(payload)
+        return s.recv() if s.poll(timeout_ms) else None
+    finally:
+        s.close(0)
+
+
 def test_an_oversized_request_is_refused_unread(seq_recorder):
     with DaemonProcess() as d:
         rec = seq_recorder(d.zmq_endpoint)
@@ -17,15 +29,9 @@ def test_an_oversized_request_is_refused_unread(seq_recorder):
         weights = {f"k{i}": 0.5 for i in range(120_000)}   # ~2 MB of JSON
         payload = json.dumps({"cmd": "constant.set", "weights": weights}).encode()
         assert len(payload) > MAX_REQUEST_BYTES
-        s = zmq.Context.instance().socket(zmq.REQ)
-        s.setsockopt(zmq.LINGER, 0)
-        s.connect(d.control_endpoint)
-        try:
-            s.send(payload)
-            assert s.poll(10_000), d.log()[-3000:]
-            reply = json.loads(s.recv())
-        finally:
-            s.close(0)
+        raw = _raw_request(d.control_endpoint, payload, 10_000)
+        assert raw is not None, d.log()[-3000:]
+        reply = json.loads(raw)
         assert reply == {"ok": False, "error": f"request of {len(payload)} bytes; allowed: at most "
                                                f"{MAX_REQUEST_BYTES} bytes"}, reply
         st = d.ctl("status")["status"]
@@ -46,15 +52,9 @@ def test_an_oversized_msgpack_request_gets_a_msgpack_reply():
     with DaemonProcess() as d:
         payload = msgpack.packb({"cmd": "constant.set", "weights": {f"k{i}": 0.5 for i in range(120_000)}})
         assert len(payload) > MAX_REQUEST_BYTES
-        s = zmq.Context.instance().socket(zmq.REQ)
-        s.setsockopt(zmq.LINGER, 0)
-        s.connect(d.control_endpoint)
-        try:
-            s.send(payload)
-            assert s.poll(10_000), d.log()[-3000:]
-            reply = msgpack.unpackb(s.recv(), raw=False)
-        finally:
-            s.close(0)
+        raw = _raw_request(d.control_endpoint, payload, 10_000)
+        assert raw is not None, d.log()[-3000:]
+        reply = msgpack.unpackb(raw, raw=False)
         assert reply == {"ok": False, "error": f"request of {len(payload)} bytes; allowed: at most "
                                                f"{MAX_REQUEST_BYTES} bytes"}, reply
 
@@ -78,15 +78,8 @@ def test_a_huge_request_is_not_received_into_memory(seq_recorder):
         before = _peak_rss_kib(d.proc.pid)
         payload = b'{"cmd": "help", "pad": "' + b"x" * (192 << 20) + b'"}'
         assert len(payload) > MAX_MESSAGE_BYTES
-        s = zmq.Context.instance().socket(zmq.REQ)
-        s.setsockopt(zmq.LINGER, 0)
-        s.connect(d.control_endpoint)
-        try:
-            s.send(payload)
-            del payload
-            replied = s.poll(2_000)
-        finally:
-            s.close(0)
+        replied = _raw_request(d.control_endpoint, payload, 2_000) is not None
+        del payload
         assert d.ctl("help")["ok"], d.log()[-3000:]
         grew_mib = (_peak_rss_kib(d.proc.pid) - before) / 1024
         assert grew_mib < 32, f"peak memory grew by {grew_mib:.0f} MiB"

@@ -7,24 +7,14 @@ from __future__ import annotations
 
 import socket
 
-import numpy as np
 import pytest
 
-from faced import channels
-from faced.core.frame import FusedFrame
 from faced.sinks.vmc import VmcOptions, VmcSink
 from faced.testing import OscdumpReceiver
+from support.frames import jaw_frame as frame
 from support.wait import until
 
 BROADCAST = "127.255.255.255"
-
-
-def frame(seq: int) -> FusedFrame:
-    v = np.zeros(channels.N_CHANNELS)
-    covered = np.zeros(channels.N_CHANNELS, dtype=bool)
-    v[channels.INDEX["jawOpen"]] = 0.25
-    covered[channels.INDEX["jawOpen"]] = True
-    return FusedFrame(seq, 1.7e9 + seq, 100.0 + seq, v, covered, {}, {})
 
 
 def test_the_kernel_refuses_a_broadcast_without_asking():

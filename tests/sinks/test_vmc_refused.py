@@ -7,20 +7,10 @@ from __future__ import annotations
 import socket
 import time
 
-import numpy as np
 
-from faced import channels
-from faced.core.frame import FusedFrame
 from faced.sinks.vmc import VmcOptions, VmcSink
+from support.frames import jaw_frame as frame
 from support.wait import until
-
-
-def frame(seq: int) -> FusedFrame:
-    v = np.zeros(channels.N_CHANNELS)
-    covered = np.zeros(channels.N_CHANNELS, dtype=bool)
-    v[channels.INDEX["jawOpen"]] = 0.25
-    covered[channels.INDEX["jawOpen"]] = True
-    return FusedFrame(seq, 1.7e9 + seq, 100.0 + seq, v, covered, {}, {})
 
 
 def test_a_refused_send_is_counted_and_the_frame_still_reaches_a_late_receiver():
