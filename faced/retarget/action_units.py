@@ -313,20 +313,18 @@ class AUComputer:
         self._slope = smile_slopes(shape)
 
     def set_rest(self, rest: np.ndarray, per_au: np.ndarray | None = None,
-                 dead_zone: np.ndarray | None = None, width: tuple[float, float] | None = None,
+                 dead_zone: np.ndarray | None = None, width: float | None = None,
                  lateral: tuple[float, ...] | None = None) -> None:
         """Rest values: ``rest`` (N_MEASURES,) for the FAPUs and the width AUs, ``per_au``
         (len(AU_TABLE),) the rest value of each table AU's measure (default: from
         ``rest``), ``dead_zone`` (len(AU_TABLE),) in D units, optionally followed by the
         mouth width's in MW units (default: unchanged),
-        ``width`` the rest mouth width for narrowing (AU18/AU22) (and a second value, unused:
-        the widening's rest before round 29) (default: ``rest``'s), ``lateral`` the stretch's (AU20)
+        ``width`` the rest mouth width for narrowing (AU18/AU22) (default: ``rest``'s), ``lateral`` the stretch's (AU20)
         rests, six values: the corners' sideways measures (lateralL, lateralR) and heights (cornerNoseL,
         cornerNoseR, cornerL, cornerR; :attr:`AdaptiveRest.lateral`) (default: ``rest``'s)."""
         rest = np.asarray(rest, dtype=float)
         self._rest = rest
-        w0 = float(rest[MEASURE_INDEX["width"]])
-        self._width = width if width is not None else (w0, w0)
+        self._width = width if width is not None else float(rest[MEASURE_INDEX["width"]])
         lat = lateral if lateral is not None else tuple(float(rest[i]) for i in _LAT + _NOSE + (_CORNER_L, _CORNER_R))
         self._base = rest[SPEC_MEASURE] if per_au is None else np.asarray(per_au, dtype=float)
         if dead_zone is not None:
@@ -404,7 +402,7 @@ class AUComputer:
         np.minimum(d, 1.0, out=d)
         mw_dz = self._dz_mw * self._mw
         width = m.item(self._iw)
-        dw = min(width - self._width[0] + mw_dz, 0.0)          # narrowing: below the usual narrowest
+        dw = min(width - self._width + mw_dz, 0.0)          # narrowing: below the usual narrowest
         openness = min(max((m.item(self._im) - self._rest_open) * self._open_k, 0.0), 1.0)
         if openness > 0.0:
             d[self._closed] *= 1.0 - openness

@@ -151,8 +151,8 @@ class AdaptiveRest:
         self._seen = 0
         self.rest = self.prior.copy()
         self.per_au = self.prior[au.SPEC_MEASURE].copy()
-        w = float(self.prior[MEASURE_INDEX["width"]])
-        self.width = (w, w)
+        #: the mouth width's narrowing rest (pucker, funnel: _update)
+        self.width = float(self.prior[MEASURE_INDEX["width"]])
         #: the stretch's rests (_update): the corners' sideways measures (lateralL/R), heights (cornerNoseL/R, L/R)
         self.lateral = tuple(float(v) for v in self.prior[np.concatenate([_LAT, _HEIGHTS])])
         self._mq = [(MEASURE_INDEX[k], q) for k, q in _MEASURE_Q.items()]
@@ -338,7 +338,7 @@ class AdaptiveRest:
         pw, b = prior[j], _WIDTH_BOUND * abs(prior[j])
         lo = self._narrow_rest(win[:, j], raised, float(np.clip(srt[min(int(0.2 * (n - 1) + 0.5), n - 1), j],
                                                                    pw - b, pw + b)), pw, b)
-        self.width = (lo, lo)
+        self.width = lo
         wide, pl = win[:, j] > self._smile_width, prior[_LAT]      # the prior's while too few, as the smile's
         few = wide.sum() > n - _SMILE_MIN
         if few and n < _SMILE_START_MAX:
