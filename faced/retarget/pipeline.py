@@ -30,7 +30,7 @@ from faced import channels
 from faced.errors import DeviceError, SourceError
 from faced.retarget import action_units as au
 from faced.retarget.filters import OneEuro, Presence, SmallOneEuro
-from faced.retarget.gaze import GazeEstimator, GazeJitter, GazeRest
+from faced.retarget.gaze import GAZE_PARALLAX, GazeEstimator, GazeJitter, GazeRest, head_relative
 from faced.retarget.pose_window import FAMILIAR
 from faced.retarget.checks import InputCauses, is_dark, mirror_landmarks, validate
 from faced.retarget.contour import ContourSmile, generic_pitch_per_lift
@@ -339,6 +339,11 @@ class Retargeter:
                 frame = frame[:, ::-1]
         shape, angles, _ = self._normalised(pts, lm.frame_size, lm.pose)
         offsets = self._gaze.offsets(pts, iris, frame) if self._gaze is not None else None
+        pupils = offsets is not None and (self._gaze is not None and self._gaze.found
+                                          or bool(lm.extra and lm.extra.get("pupils")))    # (found pupils replayed)
+        if offsets is not None:     # the eye's rotation in the head, as ARKit's eyeLook* (round 34)
+            par = GAZE_PARALLAX["pupil" if pupils else "iris"]
+            offsets = head_relative(offsets, angles[0], angles[1] - self._nod, par)
         note = ""
         if self._neutral.capturing:
             shape2 = shape.view(np.float64).reshape(-1, 2) if shape.ndim == 1 else shape
@@ -388,7 +393,6 @@ class Retargeter:
             held = (values[_BLINK[0]] > o.gaze.blink_hold, values[_BLINK[1]] > o.gaze.blink_hold)   # lid over the pupil
             open_eyes = not (held[0] or held[1])
             rest = self._gaze_rest
-            pupils = self._gaze.found or bool(lm.extra and lm.extra.get("pupils"))    # (found pupils replayed)
             rest.use_prior("pupil" if pupils else "iris")
             if open_eyes and self._learn:   # (a repeated frame teaches nothing)
                 rest.add(offsets)

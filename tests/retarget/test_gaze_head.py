@@ -1,0 +1,137 @@
+"""The gaze relative to the head, as ARKit's eyeLook* are (docs/fidelity.md round 34): a head that
+turns while its eyes stay on the camera counter-rotates its eyes in the head; a head that turns
+with its eyes fixed in it reads no look.
+
+The face: MediaPipe's canonical mesh at the 68 points (independent of faced's pose model), with an
+eyeball per eye: 12 mm radius, its centre 6.4 mm behind the eye corners' midpoint (the sphere of that
+radius fitted to the mesh's 16 lid vertices per eye), the iris on its plane 10.4 mm from the centre
+(a 6 mm iris radius on the sphere), the straight look's iris 0.17 half eye widths above the corners'
+midpoint (MediaPipe's irises' prior, GAZE_PRIOR).  The irises are projected with the face and reach the
+pipeline as the tracker's irises (Landmarks.iris), at 30 frames a second with 0.3 px of jitter."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from faced.core.landmarks import Landmarks
+from faced.retarget import pose
+from faced.retarget.gaze import LOOK_NAMES
+from faced.retarget.options import NeutralOptions, RetargetOptions
+from faced.retarget.pipeline import Retargeter
+
+SIZE = (640, 480)
+DISTANCE = np.array([0.0, 0.0, 550.0])
+BEHIND, IRIS = 6.4, 10.4           # mm: the eyeball's centre behind the corners' midpoint; iris from centre
+
+
+@pytest.fixture(scope="module")
+def face(face_landmarker_task: Path) -> np.ndarray:
+    from faced.devices.trackers.mediapipe_face import canonical_face
+    return np.asarray(canonical_face(face_landmarker_task), dtype=float)
+
+
+def _eyes(face: np.ndarray) -> list[np.ndarray]:
+    """Eyeball centres, rows [subject's left, subject's right] (head frame, mm)."""
+    out = []
+    for a, b in ((42, 45), (36, 39)):
+        m = (face[a] + face[b]) / 2.0
+        half = np.linalg.norm(face[b] - face[a]) / 2.0
+        out.append(m + np.array([0.0, 0.17 * half, -BEHIND]))
+    return out
+
+
+def _rotation(angles) -> np.ndarray:
+    return pose.R0 @ pose.head_rotation(*angles)
+
+
+def _at_camera(face: np.ndarray, angles) -> list[np.ndarray]:
+    """Each eye's direction (head frame) when it looks at the camera with the head at ``angles``."""
+    cam = _rotation(angles).T @ -DISTANCE
+    return [(cam - c) / np.linalg.norm(cam - c) for c in _eyes(face)]
+
+
+def _frame(face: np.ndarray, angles, looks: list[np.ndarray], rng) -> tuple[np.ndarray, np.ndarray]:
+    irises = [c + IRIS * d / np.linalg.norm(d) for c, d in zip(_eyes(face), looks)]
+    uv = pose.project(np.vstack([face, irises]), _rotation(angles), DISTANCE, pose.camera_matrix(SIZE))
+    uv = uv + rng.normal(0.0, 0.3, uv.shape)
+    return uv[:68], uv[68:]
+
+
+def _play(face: np.ndarray, script, seed: int = 1) -> np.ndarray:
+    """eyeLook* (LOOK_NAMES) averaged over the last second of ``script`` [(angles, looks)]."""
+    rt = Retargeter(RetargetOptions(neutral=NeutralOptions(load_at_start=False, save_on_capture=False)))
+    rng = np.random.default_rng(seed)
+    out = []
+    for i, (angles, looks) in enumerate(script):
+        pts, iris = _frame(face, angles, looks, rng)
+        res = rt.update(Landmarks(pts, 1.0, SIZE, i / 30.0, iris=iris), i / 30.0)
+        out.append([res.weights.get(n, 0.0) for n in LOOK_NAMES])
+    return np.asarray(out)[-30:].mean(axis=0)
+
+
+def _ramp(i: int) -> float:
+    return min(1.0, i / 15.0)
+
+
+def _scripts(face: np.ndarray, turn):
+    """3 s at the front looking at the camera, then over 0.5 s to ``turn`` (yaw, pitch, roll), held 3.5 s:
+    (the head turned, its eyes on the camera), (the head at the front, its eyes turned in it as far as
+    the first's), (the head turned, its eyes fixed in it)."""
+    front = (0.0, 0.0, 0.0)
+    ahead = _at_camera(face, front)
+    start = [(front, ahead)] * 90
+    n = 105
+
+    def posed(i):
+        return tuple(_ramp(i) * a for a in turn)
+
+    at_camera = start + [(posed(i), _at_camera(face, posed(i))) for i in range(n)]
+    target = _at_camera(face, turn)
+    eyes_only = start + [(front, [a + _ramp(i) * (b - a) for a, b in zip(ahead, target)]) for i in range(n)]
+    fixed = start + [(posed(i), ahead) for i in range(n)]
+    return at_camera, eyes_only, fixed
+
+
+@pytest.mark.parametrize("yaw", [20.0, -20.0])
+def test_a_turned_head_looking_at_the_camera_counter_rotates_its_eyes(face, yaw: float) -> None:
+    """Turned 20 deg toward the subject's left (yaw > 0) with the eyes on the camera, the eyes turn
+    ~20 deg to the subject's right in the head: eyeLookInLeft and eyeLookOutRight, as large (within
+    0.06) as the same rotation of the eyes under a head at the front (0.37); turned with the eyes fixed
+    in the head, no look (<= 0.05).  Before round 34 the offsets were the image's: 0.19 for the first
+    (half the rotation: only the iris's own depth behind the turn) and 0.13 for the fixed eyes."""
+    at_camera, eyes_only, fixed = (_play(face, s) for s in _scripts(face, (yaw, 0.0, 0.0)))
+    inward, outward = ("eyeLookInLeft", "eyeLookOutRight") if yaw > 0 else ("eyeLookOutLeft", "eyeLookInRight")
+    names = list(LOOK_NAMES)
+    assert eyes_only[names.index(inward)] > 0.25 and eyes_only[names.index(outward)] > 0.25, eyes_only
+    assert np.abs(at_camera - eyes_only).max() <= 0.06, (at_camera.round(3), eyes_only.round(3))
+    sideways = [names.index(n) for n in names if "In" in n or "Out" in n]
+    assert fixed[sideways].max() <= 0.05, fixed.round(3)
+
+
+@pytest.mark.parametrize("pitch", [12.0, -12.0])
+def test_a_pitched_head_looking_at_the_camera_counter_rotates_its_eyes(face, pitch: float) -> None:
+    """The same for a head pitched 12 deg up (down) with the eyes on the camera: eyeLookDown (Up) as
+    for the eyes alone turned as far (0.12-0.13, within 0.03); pitched with the eyes fixed, the
+    vertical look <= 0.02.  Before round 34: 0.07 and 0.04."""
+    at_camera, eyes_only, fixed = (_play(face, s) for s in _scripts(face, (0.0, pitch, 0.0)))
+    names = list(LOOK_NAMES)
+    vertical = [names.index(n) for n in names if "Up" in n or "Down" in n]
+    look = [names.index(n) for n in (("eyeLookDownLeft", "eyeLookDownRight") if pitch > 0
+                                     else ("eyeLookUpLeft", "eyeLookUpRight"))]
+    assert eyes_only[look].min() > 0.1, eyes_only.round(3)
+    assert np.abs(at_camera - eyes_only)[vertical].max() <= 0.03, (at_camera.round(3), eyes_only.round(3))
+    assert fixed[vertical].max() <= 0.02, fixed.round(3)
+
+
+def test_head_relative_takes_the_heads_parallax_off() -> None:
+    """An iris k half widths in front of the corners: the head's yaw moves h by k tan(yaw), its pitch v
+    (image down) by -k sin(pitch); k = 0 (pupils found in the frame) leaves the offsets as they are."""
+    from faced.retarget.gaze import head_relative
+    offsets = [(0.1, -0.2), (-0.05, -0.15)]
+    got = head_relative(offsets, 30.0, -10.0, 0.4)
+    dh, dv = 0.4 * np.tan(np.radians(30.0)), 0.4 * np.sin(np.radians(10.0))
+    assert np.allclose(got, [(0.1 - dh, -0.2 - dv), (-0.05 - dh, -0.15 - dv)])
+    assert head_relative(offsets, 30.0, -10.0, 0.0) is offsets
