@@ -46,7 +46,9 @@ def test_pipeline_publishes_gaze_from_tracker_irises(face, geo) -> None:
     size = (int(face[:, 0].max() * 1.3), int(face[:, 1].max() * 1.3))
     for i in range(20):                                   # neutral, looking at the camera
         res = rt.update(Landmarks(face, 1.0, size, i / 30, iris=c), i / 30)
-    assert res.calibrated and res.gaze["left"] == pytest.approx((0.0, 0.0), abs=1e-9)
+    # (within 0.001 deg, not exactly: the offsets take off the head's parallax with the solved pose,
+    # which still converges by ~1e-4 deg over these first frames of the same points; round 34)
+    assert res.calibrated and res.gaze["left"] == pytest.approx((0.0, 0.0), abs=1e-3)
     half = np.array([np.linalg.norm(face[45] - face[42]), np.linalg.norm(face[39] - face[36])]) / 2
     look = c + 0.5 * half[:, None] * geo.left(face)       # both irises toward the subject's left
     res = rt.update(Landmarks(face, 1.0, size, 1.0, iris=look), 1.0)

@@ -290,3 +290,19 @@ def test_a_look_aside_is_neither_the_rest_nor_held_through_a_closure(tracker: st
     if tracker == "dlib":
         fp = _false_positives(results, mp, mirrored=True)
         assert max(fp.values()) <= 0.05, fp
+
+
+def test_her_turned_heads_looks_are_read_in_the_head() -> None:
+    """Round 34: wolfgang reversed in time and mirrored, MediaPipe's irises.  Her straight look with
+    the head turned 0-17 deg (frames 262-310) sat at h +0.09 where her rest read -0.13: the irises'
+    offsets in the image grow with the head's yaw (0.3-0.45 half widths per tan(yaw) at a fixed
+    MediaPipe look), so a turned head with the eyes fixed in it read a look aside (eyeLookInRight over
+    0.3 where MediaPipe reads < 0.1 on 4.9 % of the frames).  With the head's parallax taken off the
+    offsets (GAZE_PARALLAX) no channel reads such a look on more than 4 % (2.9 %, eyeLookOutLeft)."""
+    from support.data import feat_clip, feat_mediapipe
+
+    from faced.devices.camera import open_input
+    mp = feat_mediapipe(WOLFGANG)[0][::-1]
+    frames = [f.image for f in open_input(feat_clip(WOLFGANG)).frames()][::-1]
+    fp = _false_positives(_replay(mp, frames, mirrored=True), mp, mirrored=True)
+    assert max(fp.values()) <= 0.04, fp
