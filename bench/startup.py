@@ -33,7 +33,7 @@ import numpy as np
 from bench._util import machine
 
 __all__ = ["STARTS", "WINDOWS", "Start", "brows", "canonical", "format_row", "main", "open_jaw", "play_start",
-           "project", "real_rows", "start_shapes"]
+           "play_usual", "project", "real_rows", "start_shapes", "usual_shapes", "USUAL_DOWN", "USUAL_PHASES"]
 
 SIZE = (640, 480)
 RATE = 30.0
@@ -176,7 +176,18 @@ STARTS: tuple[Start, ...] = (
           lambda f3, t: _smile(project(f3, (POSE[0] + 20, POSE[1], 0.0)), 0.35 * _wob(t))),
     Start("head turned 25 deg", (), lambda f3, t: project(f3, (POSE[0] + 25 + 2 * np.sin(t), POSE[1], 0))),
     Start("looking down 15 deg (pitch)", (), lambda f3, t: project(f3, (POSE[0], POSE[1] - 15 + 2 * np.sin(t), 0))),
+    *(Start(f"looking down {d} deg (pitch)", (),
+            lambda f3, t, d=d: project(f3, (POSE[0], POSE[1] - d + 2 * np.sin(t), 0))) for d in (8, 10, 12)),
+    *(Start(f"head turned {d} deg", (), lambda f3, t, d=d: project(f3, (POSE[0] + d + 2 * np.sin(t), POSE[1], 0)))
+      for d in (10, 15)),
 )
+
+#: a person whose usual pose is away from the front (a laptop camera below the face): the head
+#: looks down USUAL_DOWN deg (+-2) for the whole run, at rest but for a frown and a smile
+USUAL_DOWN = 12.0
+USUAL_PHASES = (("rest", 6.0, None), ("frown", 3.0, "frown"), ("rest after the frown", 4.0, None),
+                ("smile", 3.0, "smile"), ("rest after the smile", 4.0, None))
+_USUAL_OWN = {"frown": ("browDownLeft", "browDownRight"), "smile": ("mouthSmileLeft", "mouthSmileRight")}
 
 
 def start_shapes(start: Start, face3: np.ndarray, hold_s: float, seed: int = 3):
@@ -250,6 +261,55 @@ def play_start(start: Start, face3: np.ndarray, hold_s: float, seed: int = 3, op
 _EXPRESSIVE = ("mouthSmileLeft", "mouthSmileRight", "mouthFrownLeft", "mouthFrownRight", "browDownLeft",
                "browDownRight", "jawOpen", "eyeBlinkLeft", "eyeBlinkRight", "jawLeft", "jawRight", "mouthLeft",
                "mouthRight")
+
+
+def usual_shapes(face3: np.ndarray, down: float, seed: int = 3):
+    """(t, 2D points with jitter, phase index) per frame of USUAL_PHASES, the head ``down`` deg down."""
+    rng = np.random.default_rng(seed)
+    t0, i = 0.0, 0
+    for k, (_, dur, expr) in enumerate(USUAL_PHASES):
+        for _ in range(int(round(dur * RATE))):
+            t = i / RATE
+            p = project(face3, (POSE[0], POSE[1] - down + 2 * np.sin(t), 0.0))
+            if expr == "frown":
+                p = brows(p, 0.12 * _wob(t - t0))
+            elif expr == "smile":
+                p = _smile(p, 0.35 * _wob(t - t0))
+            yield t, p + rng.normal(0, JITTER, p.shape), k
+            i += 1
+        t0 += dur
+
+
+def play_usual(face3: np.ndarray, down: float, seed: int = 3, options=None) -> list[dict]:
+    """USUAL_PHASES through a new Retargeter: per phase (from 0.5 s into it; the first rest from 1 s),
+    the expression's own channels' median / p90 and the largest other weight."""
+    from faced import channels
+    from faced.retarget.pipeline import Retargeter
+    from faced.retarget.types import Landmarks
+    names = list(channels.ARKIT_NAMES)
+    rt = Retargeter(options or _options())
+    ts, ws, ks = [], [], []
+    for t, pts, k in usual_shapes(face3, down, seed):
+        res = rt.update(Landmarks(pts, 1.0, SIZE, t), t)
+        ts.append(t)
+        ks.append(k)
+        ws.append([res.weights.get(n, 0.0) for n in names])
+    t_a, w, k_a = np.asarray(ts), np.asarray(ws), np.asarray(ks)
+    rows = []
+    for k, (label, _, expr) in enumerate(USUAL_PHASES):
+        sel = k_a == k
+        sel &= t_a >= t_a[sel][0] + (1.0 if k == 0 else 0.5)
+        own = [names.index(c) for c in _USUAL_OWN.get(expr or "", ())]
+        others = [j for j in range(len(names)) if j not in own]
+        row: dict = {"phase": label}
+        if own:
+            m = w[sel][:, own].mean(axis=1)
+            row["own"] = (float(np.median(m)), float(np.percentile(m, 90)))
+        flat = w[sel][:, others]
+        j = np.unravel_index(int(np.argmax(flat)), flat.shape)
+        row["other"] = (float(flat[j]), names[others[j[1]]])
+        rows.append(row)
+    return rows
 
 
 # ---- the real clips --------------------------------------------------------------------------
@@ -349,6 +409,13 @@ def main(argv: list[str] | None = None) -> None:
         print(HEADER)
         for start in STARTS:
             print(format_row(play_start(start, face3, hold)), flush=True)
+    print(f"\ncanonical face, a usual pose away from the front: the head down {USUAL_DOWN:g} deg (+-2) for the whole "
+          "run, against the same at the front")
+    print("| head | " + " | ".join(p[0] for p in USUAL_PHASES) + " |\n" + "|---" * (len(USUAL_PHASES) + 1) + "|")
+    for down in (USUAL_DOWN, 0.0):
+        cells = [(f"{r['own'][0]:.2f} / {r['own'][1]:.2f}, " if "own" in r else "") + f"other {_cell(r['other'])}"
+                 for r in play_usual(face3, down)]
+        print(f"| down {down:g} deg | " + " | ".join(cells) + " |", flush=True)
     if "--no-clips" in argv or "--quick" in argv:
         return
     print("\nreal clips (cached dlib tracks; the start as MediaPipe reads it; phantoms: ours where MediaPipe < 0.1)")

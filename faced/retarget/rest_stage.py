@@ -27,8 +27,8 @@ from faced.retarget.noise import NoiseFloor
 from faced.retarget.options import RetargetOptions
 from faced.retarget.regions import region_of
 
-__all__ = ["RestStage", "WARM_UP", "OFF_FRONT", "NEARER", "RETAKE_FRAMES", "RETAKE_WITHIN", "shape_grid",
-           "template_from"]
+__all__ = ["RestStage", "WARM_UP", "OFF_FRONT", "NEARER", "RETAKE_FRAMES", "RETAKE_WITHIN", "MOVED", "NEARER_MIN",
+           "shape_grid", "template_from"]
 
 WARM_UP = 10            # adaptive neutral: face frames before the first weights
 #: A warm-up whose median head pose is more than OFF_FRONT degrees from the front (hypot(yaw,
@@ -40,11 +40,18 @@ WARM_UP = 10            # adaptive neutral: face frames before the first weights
 #: wobble (+-2 deg) and below what looking down 15 deg and then up reads on the canonical face
 #: (9.4 -> 5.2); RETAKE_FRAMES above the smile's own-samples count (baseline._SMILE_MIN: with 10
 #: the new rest's smile is the prior's for half a second, 0.27-0.34 on the canonical face);
-#: docs/fidelity.md, round 27.
+#: docs/fidelity.md, round 27.  A first template within OFF_FRONT is taken again too where the
+#: head is held MOVED degrees from the template's own pose (yaw, pitch) and NEARER_MIN nearer the
+#: front (:meth:`RestStage._nearer`): on the canonical face the front reads (4.2, 3.1), 5.2 deg, and
+#: looking down 10-12 deg (6.2-7.5) is 7-9 deg from it, which hypot hides.  MOVED is above a held
+#: head's wobble (+-2 deg: 1 retakes a head held 12 deg down on it) and below looking down 10 deg and
+#: up (8 misses it); NEARER_MIN keeps a frontal template when the head looks down later; round 33.
 OFF_FRONT = 8.0
 NEARER = 3.0
 RETAKE_FRAMES = 20
 RETAKE_WITHIN = 1800
+MOVED = 6.0
+NEARER_MIN = 0.5
 _MOUTH = np.array([i for i, k in enumerate(au.AU_KEYS) if region_of(k) == "mouth"])
 _LID_AUS = np.array([au.AU_INDEX[k] for k in ("AU43L", "AU43R", "AU5L", "AU5R")])
 _JAW = np.array([au.AU_INDEX["AU27"]])     # lips apart: the jaw is open (AU26 alone reads the chin's depth error)
@@ -89,6 +96,7 @@ class RestStage:
         self._since = 0
         self._retake = 0         # measured frames left in which the warm-up may be taken again
         self._off = 0.0          # the template's head pose's angle from the front (degrees)
+        self._at = (0.0, 0.0)    # the template's head pose (yaw, pitch; degrees)
         #: warm-ups taken again nearer the front (:meth:`collect`)
         self.retakes = 0
         #: the last measured frame's held regions, measures and AU values (:meth:`at_rest`)
@@ -136,7 +144,7 @@ class RestStage:
         and the rests learned on it with it (docs/fidelity.md, round 27)."""
         if self.adaptive is not None:
             self._retake -= 1
-            if math.hypot(angles[0], angles[1]) > self._off - NEARER or self._retake <= 0 or not self._calm():
+            if self._retake <= 0 or not self._nearer(angles) or not self._calm():
                 self._warm.clear()
                 self._extra.clear()
                 return None
@@ -151,14 +159,26 @@ class RestStage:
         face = template_from(warm)
         pose = np.median([e[0] for e in extra], axis=0)
         self._off = math.hypot(pose[0], pose[1])
+        self._at = (pose.item(0), pose.item(1))
         if self.adaptive is None:
             self._retake = RETAKE_WITHIN
         else:
             self.retakes += 1
-        if self._off <= OFF_FRONT:
-            self._retake = 0
+            if self._off <= OFF_FRONT:
+                self._retake = 0
         return (face, pose, np.median([e[1] for e in extra], axis=0),
                 warm, [e[0] for e in extra])
+
+    def _nearer(self, angles: tuple[float, ...]) -> bool:
+        """The frame's head pose is one to take the template again at: NEARER degrees nearer the
+        front than the template's; or, for a first template within OFF_FRONT (where the generic
+        model's own offsets, 4-6 deg, hide a pitch of 10-12 deg in hypot), MOVED degrees away from
+        the template's pose and not farther from the front (NEARER_MIN)."""
+        near = math.hypot(angles[0], angles[1])
+        if near <= self._off - NEARER:
+            return True
+        return (self._off <= OFF_FRONT and near <= self._off - NEARER_MIN
+                and math.hypot(angles[0] - self._at[0], angles[1] - self._at[1]) >= MOVED)
 
     def _calm(self) -> bool:
         """The last measured frame looks calm enough to be taken as the template: no region held,

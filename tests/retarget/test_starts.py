@@ -1,7 +1,8 @@
 """Starts away from the front (issue 9 item 1, "within 3 s of the first face, weights must be usable
 whatever the start"): bench.startup's turned and looking-down starts on MediaPipe's canonical face
 (independent of faced's model), played as the bench plays them (today's defaults, filters on, no
-calibration), and a turned start that meets the front with a frown.  docs/fidelity.md, round 27.
+calibration), a turned start that meets the front with a frown, and a usual pose away from the front.
+docs/fidelity.md, rounds 27 and 33.
 """
 
 from __future__ import annotations
@@ -24,14 +25,19 @@ def face3(face_landmarker_task: Path) -> np.ndarray:
 
 
 @pytest.mark.parametrize("hold", [6.0, 2.0])
-@pytest.mark.parametrize("name", ["head turned 25 deg", "looking down 15 deg (pitch)"])
+@pytest.mark.parametrize("name", ["head turned 25 deg", "looking down 15 deg (pitch)", "looking down 10 deg (pitch)",
+                                  "looking down 12 deg (pitch)"])
 def test_a_start_away_from_the_front_is_at_rest_soon_after_the_head_comes_to_it(face3, name, hold) -> None:
     """The warm-up template of a turned or pitched start is frontalised with the model's depths,
     not the person's, and the rests learned on it hold that: before, looking down for 6 s read
     browInnerUp 0.29-0.36 for 6 s after the head came up, then mouthClose 0.10-0.14 for good, and
     the turned head jawLeft 0.15-0.17 and a late mouthSmileLeft 0.11 (at rest 9.3 s after).  The
     warm-up is taken again once the head is held calm nearer the front: every weight <= 0.1 from
-    3 s after (measured 0.0-0.7 s) on seeds 3 and 5."""
+    3 s after (measured 0.0-0.7 s) on seeds 3 and 5.  Looking down only 10-12 deg reads 6.2-7.5 deg
+    from the model's front against the front's own 5.2 (rest_stage.OFF_FRONT, NEARER: not retaken
+    before round 33, browInnerUp 0.15-0.26 and at rest 5.9-8.3 s after a 6 s start); since round 33
+    a template within OFF_FRONT is retaken where the head is held MOVED deg from it and no farther
+    from the front (measured 0.6-0.7 s)."""
     for seed in (3, 5):
         row = startup.play_start(_BY_NAME[name], face3, hold, seed=seed)
         assert row["settled"] is not None and row["settled"] <= 3.0, (seed, row)
@@ -150,3 +156,43 @@ def test_a_face_loss_ends_the_retakes_frames_in_a_row(face3) -> None:
         _, takes = _play(_turned(6.0), face3, 9.0, seed, lost=range(start + 15, back))
         first = int(np.argmax(takes > 0))
         assert takes[-1] == 1 and first >= back + 19, (seed, first - back)
+
+
+def test_a_usual_pose_away_from_the_front_is_kept_and_reads_its_expressions(face3) -> None:
+    """A person whose usual pose is 12 deg down (a laptop's camera below the face), +-2 deg, for the
+    whole run: the template taken there is their rest (it is never retaken on the head's own wobble:
+    rest_stage.MOVED, with 3 seed 3 is retaken 2.5 s in), their frown and smile read as at the front
+    (measured frown 0.69 / smile 0.53 median, at the front 0.62 / 0.62) and the rests between them stay
+    at rest (measured <= 0.01)."""
+    pose, down = startup.POSE, startup.USUAL_DOWN
+    for seed in (3, 5):
+        _, takes = _play(lambda f3, t: startup.project(f3, (pose[0], pose[1] - down + 2 * np.sin(t), 0.0)),
+                         face3, 20.0, seed)
+        assert takes[-1] == 0, (seed, np.nonzero(np.diff(takes))[0])
+        rows = startup.play_usual(face3, startup.USUAL_DOWN, seed=seed)
+        by = {r["phase"]: r for r in rows}
+        assert by["frown"]["own"][0] >= 0.4 and by["smile"]["own"][0] >= 0.35, (seed, rows)
+        for phase in ("rest", "rest after the frown", "rest after the smile"):
+            assert by[phase]["other"][0] <= 0.1, (seed, phase, by[phase])
+        assert by["frown"]["other"][0] <= 0.3 and by["smile"]["other"][0] <= 0.45, (seed, rows)
+
+
+def test_a_frontal_start_is_not_retaken_where_the_head_looks_down_later(face3) -> None:
+    """Frontal for 4 s, then 12 deg down (+-2) for 4 s, then frontal: the head is held far from the
+    template's pose (rest_stage.MOVED) but no nearer the front, so the frontal template is kept
+    (rest_stage.NEARER_MIN: without it the look down is taken as the template, and the frontal face
+    after it reads browInnerUp 0.29 for 3 s): browInnerUp <= 0.1 after the head comes up (measured
+    0.00; what is left there, mouthClose 0.11-0.12 for 8 s, is the pose ridge's first look down:
+    round 26, defect 4 (b), as before this round)."""
+    from faced import channels
+    inner = list(channels.ARKIT_NAMES).index("browInnerUp")
+    pose = startup.POSE
+
+    def shape(f3: np.ndarray, t: float) -> np.ndarray:
+        down = 12.0 + 2 * np.sin(t) if 4.0 <= t < 8.0 else 0.0
+        return startup.project(f3, (pose[0], pose[1] - down, 0.0))
+
+    for seed in (3, 5):
+        w, takes = _play(shape, face3, 16.0, seed)
+        assert takes[-1] == 0, (seed, np.nonzero(np.diff(takes))[0])
+        assert w[int(8.0 * startup.RATE):, inner].max() <= 0.1, (seed, w[int(8.0 * startup.RATE):, inner].max())
