@@ -102,9 +102,12 @@ def head_relative(offsets: list[tuple[float, float]], yaw: float, pitch: float,
     by k tan(yaw), v (image down) by -k sin(pitch)."""
     if k == 0.0:
         return offsets
-    dh = k * math.tan(math.radians(min(max(yaw, -80.0), 80.0)))
-    dv = -k * math.sin(math.radians(pitch))
-    return [(h - dh, v - dv) for h, v in offsets]
+    if not -80.0 < yaw < 80.0:          # (a pose at the limit; not finite: none)
+        yaw = 80.0 if yaw >= 80.0 else -80.0 if yaw <= -80.0 else 0.0
+    dh = k * math.tan(math.radians(yaw))
+    dv = k * math.sin(math.radians(pitch)) if math.isfinite(pitch) else 0.0
+    (hl, vl), (hr, vr) = offsets
+    return [(hl - dh, vl + dv), (hr - dh, vr + dv)]
 
 
 def _offsets_fast(points: np.ndarray, iris: np.ndarray) -> list[tuple[float, float]] | None:
