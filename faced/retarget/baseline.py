@@ -31,6 +31,7 @@ from faced.retarget.measures import MEASURE_INDEX, N_MEASURES, Measurer, as_comp
 from faced.retarget.pose_window import FAMILIAR, FEATURES, PoseCounts, pose_features, pose_features_many
 from faced.retarget.prior import SMILE_RISE, SMILE_WIDTH, prior_shape, unsmiled
 from faced.retarget.quantiles import frame_weighted, nearest_rank
+from faced.retarget.recent import NewestRests
 
 __all__ = ["AdaptiveRest", "SMILE_JAW", "prior_shape", "unsmiled"]
 
@@ -59,13 +60,6 @@ _BROWS = np.array([au.AU_INDEX[k] for k in ("AU1", "AU2L", "AU2R", "AU4L", "AU4R
 _LIDS = np.array([au.AU_INDEX[k] for k in ("AU43L", "AU43R", "AU5L", "AU5R")])
 #: the lids' too (their floors below bind from one side only): a wide-eyed start read a blink for 24 s, now 10 s
 _WEIGHTED = np.concatenate([_BROWS, _LIDS])
-#: a brows' rest away from the prior gives way to the newest _RECENT_FRAMES frames when they hold nearer it:
-#: their _RECENT_Q quantile on the prior's side (the 0.2 one below a rest under the prior, the 0.8 one above),
-#: never past the prior, and only a move of _MIN_MOVE x ES or more (wolfgang's brows wander 0.022 ES toward it
-#: for a second and read browDown after).  Real neutral brows sit -0.12..+0.24 ES from the prior (sd 0.12), so
-#: no band tells a 0.12 ES frown from a person's own low brows; the prior tells which way a rest is doubtful:
-#: a frown held 6 s from the start read browInnerUp for 7 s after it ended, now 1 s (docs/fidelity.md, round 32)
-_RECENT_FRAMES, _RECENT_Q, _MIN_MOVE = 30.0, 0.2, 0.05
 #: the AUs the lips' closure gates take their rests from the samples whose lips are no more apart than the lip gap's
 #: rest + _SHUT x MSN (half the gate's range): a jaw held open at the start read mouthShrugLower 1 for 5 s, now 2 s
 _CLOSED, _SHUT = np.array([i for i, s in enumerate(au.AU_TABLE) if s.gate == "closed"]), 0.15
@@ -134,6 +128,7 @@ class AdaptiveRest:
         self._lid_floor = (np.array([au.AU_INDEX[k] for k, *_ in _LID_FLOORS]),
                            np.array([f * _LID_OPEN * float(np.hypot(*(t[a] - t[b]))) for _, a, b, f in _LID_FLOORS]))
         self._d_max = np.asarray(d_max, dtype=float)
+        self._eye = self._lid_floor[1] / np.array([f for *_, f in _LID_FLOORS]) / _LID_OPEN     # each lid's eye width
         #: the smile cue's scales: ES of the template itself (rigid), and the prior's smile states
         self._es = float(Measurer(template).measure(as_complex(t))[MEASURE_INDEX["ES"]])
         self._smile_cols = np.array([MEASURE_INDEX["smileL"], MEASURE_INDEX["smileR"]])
@@ -156,7 +151,7 @@ class AdaptiveRest:
         self._refresh = refresh
         self._prior_frames = prior_frames
         self._seen = 0
-        self._toward = np.zeros(len(_BROWS), dtype=bool)     # per brow AU: its rest following the newest (_RECENT_FRAMES)
+        self._newest = NewestRests(len(_BROWS), len(_LIDS))
         self.rest = self.prior.copy()
         self.per_au = self.prior[au.SPEC_MEASURE].copy()
         #: the mouth width's narrowing rest (pucker, funnel: _update)
@@ -181,7 +176,7 @@ class AdaptiveRest:
     def clear(self) -> None:
         self._n = self._next = self._seen = self._kept = 0
         self._counts.clear()
-        self._toward[:] = False
+        self._newest.clear()
 
     def correction(self, angles: tuple[float, float, float]) -> np.ndarray:
         """What the head pose adds to each measure (subtract it before the weights)."""
@@ -307,7 +302,11 @@ class AdaptiveRest:
             cs = np.sort(win[:, au.SPEC_MEASURE[_CLOSED]][shut], axis=0)
             q[_CLOSED] = cs[(au.SPEC_REST_Q[_CLOSED] * (len(cs) - 1) + 0.5).astype(int), np.arange(len(_CLOSED))]
         p = prior[au.SPEC_MEASURE]
-        q[_BROWS] = self._toward_prior(win, q[_BROWS], p[_BROWS], float(rest[MEASURE_INDEX["ES"]]))
+        # the brows' and the lids' rests given way to the newest frames (recent.py)
+        q[_BROWS] = self._newest.brows(win[:, au.SPEC_MEASURE[_BROWS]], self._frames, self._next, len(self._win),
+                                       q[_BROWS], p[_BROWS], float(rest[MEASURE_INDEX["ES"]]))
+        q[_LIDS] = self._newest.lids(win[:, au.SPEC_MEASURE[_LIDS]], self._frames, self._next, len(self._win),
+                                     q[_LIDS], self._lid_floor[1], self._eye)
         tol = self._tol * au.SPEC_REST_TOL * self._d_max * rest[au.SPEC_FAPU]
         # towards the AU's own direction the full tolerance (the person's own face), against
         # it only its rest_back share: a rest taken from the opposite expression would read as
@@ -362,23 +361,6 @@ class AdaptiveRest:
         if self._smile_start:
             hn = np.maximum(hn, prior[_HEIGHTS])
         self.lateral = (float(rl[0]), float(rl[1])) + tuple(float(v) for v in hn)
-
-    def _toward_prior(self, win: np.ndarray, q: np.ndarray, p: np.ndarray, es: float) -> np.ndarray:
-        """The brows' rests ``q`` moved toward their prior ``p`` by as much as the window samples of the newest
-        _RECENT_FRAMES frames hold on its side of them (their _RECENT_Q quantile, or 1 - it), at most to ``p``,
-        when that is _MIN_MOVE x ``es`` or more (_RECENT_FRAMES)."""
-        n = len(win)
-        order = (self._next - n + np.arange(n)) % len(self._win)     # oldest first
-        k = int(np.searchsorted(np.cumsum(self._frames[order[::-1]]), _RECENT_FRAMES)) + 1
-        if k >= n:
-            return q
-        recent = win[order[n - k:]][:, au.SPEC_MEASURE[_BROWS]]
-        lo, hi = nearest_rank(recent, _RECENT_Q), nearest_rank(recent, 1.0 - _RECENT_Q)
-        d = p - q
-        move = np.where(d > 0, np.clip(lo - q, 0.0, np.maximum(d, 0.0)), np.clip(hi - q, np.minimum(d, 0.0), 0.0))
-        self._toward = (np.abs(move) >= _MIN_MOVE * es) | (self._toward & (move != 0.0))
-        out: np.ndarray = q + np.where(self._toward, move, 0.0)
-        return out
 
     def _neutral_smile(self, win: np.ndarray, narrow: np.ndarray) -> np.ndarray | None:
         """The smile states' rest quantile over the window samples with a clearly neutral

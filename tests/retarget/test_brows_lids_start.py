@@ -1,0 +1,118 @@
+"""The brows and the lids at start-up (issue 9 item 1, "within 3 s of the first face, weights must be usable
+whatever the start"): a frown held from the first frame is the brows' rest while it lasts (real neutral brows
+sit -0.12..+0.24 ES from the prior, so no band tells it from low brows), but once the face relaxes toward the
+prior the rest follows the newest frames, not the whole window; a brow movement away from the prior is never
+followed.  Wide eyes at the start likewise (open lids are 0.21-0.51 of the eye's width on photos): the lids'
+rest follows the newest 2 s when they hold narrower and open, never a held half-shut lid.  bench.startup's
+starts on MediaPipe's canonical face, as the bench plays them (today's defaults, filters on, no
+calibration).  docs/fidelity.md, round 32.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bench import startup
+
+_BY_NAME = {s.name: s for s in startup.STARTS}
+
+
+@pytest.fixture(scope="module")
+def face3(face_landmarker_task: Path) -> np.ndarray:
+    """(68, 3) mm: the task's canonical mesh at the 68 points (as bench.startup.canonical reads it)."""
+    from faced.devices.trackers.mediapipe_face import canonical_face
+    return canonical_face(face_landmarker_task)
+
+
+@pytest.mark.parametrize("hold", [6.0, 2.0])
+@pytest.mark.parametrize("name", ["frown (brows 0.12 ES down)", "sad mouth and a frown (brows 0.08 ES down)"])
+def test_a_frown_held_from_the_start_is_at_rest_soon_after_it_ends(face3, name, hold) -> None:
+    """Before, the relaxed brows read browInnerUp 0.6-1.0 for 7 s after a 6 s frown (the frame-weighted
+    window's median is the frown until the neutral outweighs it), 2.3-2.4 s after a 2 s one; now every
+    weight is <= 0.1 from 3 s after relaxing, and from no later than the frown lasted (measured 1.0 s,
+    seeds 3 and 5)."""
+    for seed in (3, 5):
+        row = startup.play_start(_BY_NAME[name], face3, hold, seed=seed)
+        assert row["settled"] is not None and row["settled"] <= min(3.0, hold), (seed, row)
+
+
+def _play(face3: np.ndarray, shape, seconds: float, seed: int) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """(t, weights (n, channels), channel names): ``shape(f3, t)`` through a new Retargeter, 0.3 px jitter."""
+    from faced import channels
+    from faced.retarget.pipeline import Retargeter
+    from faced.retarget.types import Landmarks
+    names = list(channels.ARKIT_NAMES)
+    rt = Retargeter(startup._options())
+    rng = np.random.default_rng(seed)
+    ts, ws = [], []
+    for i in range(int(round(seconds * startup.RATE))):
+        t = i / startup.RATE
+        p = shape(face3, t)
+        res = rt.update(Landmarks(p + rng.normal(0, startup.JITTER, p.shape), 1.0, startup.SIZE, t), t)
+        ts.append(t)
+        ws.append([res.weights.get(n, 0.0) for n in names])
+    return np.asarray(ts), np.asarray(ws), names
+
+
+def test_a_brow_raise_held_after_a_neutral_start_is_still_read(face3) -> None:
+    """8 s at rest, then the brows raised by 0.12 ES, wobbling, for 5 s: this face's neutral brows are no
+    doubtful start (inner 0.003, outer 0.065 ES from the prior, under recent.BROW_ARM), so the rest does
+    not follow the newest frames, and the raise's last 2 s still read browInnerUp (median >= 0.8; measured
+    0.95, as before round 32).  Following them from any start reads 0.59 (the outer brows' rest follows the
+    raise up to the prior); following them whichever way they hold, 0.02."""
+    lower, own = -0.12, ("browInnerUp",)
+    pose = startup.POSE
+
+    def shape(f3: np.ndarray, t: float) -> np.ndarray:
+        p = startup.project(f3, pose)
+        return p if t < 8.0 else startup.brows(p, lower * (1 + 0.3 * np.sin(2 * np.pi * t / 1.7)))
+
+    for seed in (3, 5):
+        ts, w, names = _play(face3, shape, 13.0, seed)
+        late = w[ts >= 11.0][:, [names.index(c) for c in own]].mean(axis=1)
+        assert np.median(late) >= 0.8, (seed, float(np.median(late)))
+
+
+@pytest.mark.parametrize("hold", [6.0, 2.0])
+def test_a_wide_eyed_start_is_at_rest_soon_after_it_ends(face3, hold) -> None:
+    """The upper lids 40 % wider for 6 s (2 s), then open as usual: before, the relaxed eyes read
+    eyeBlink 0.39-0.62 for 10 s after (0.22-0.59 for 4 s after the 2 s start); now every weight is
+    <= 0.1 from 3 s after, and from no later than the start lasted (measured 2.0 s and 1.7 s)."""
+    for seed in (3, 5):
+        row = startup.play_start(_BY_NAME["eyes wide (lids +40 %)"], face3, hold, seed=seed)
+        assert row["settled"] is not None and row["settled"] <= min(3.0, hold), (seed, row)
+
+
+def test_a_half_shut_lid_held_by_wide_eyes_is_still_a_blink(face3) -> None:
+    """A person whose open lids are wide (the canonical face's upper lids 40 % wider, 0.34 of the eye's
+    width, for good) at rest 8 s, then the lids half shut (0.17, under the floor of 0.2 the blink's rest
+    keeps) for 5 s: the lids' rest does not follow them (the newest samples are not all open), so the
+    last 2 s still read eyeBlink (their median >= 0.5; measured 0.97-0.98).  Following any narrower
+    newest frames down to the floor reads 0.03-0.04."""
+    pose = startup.POSE
+
+    def shape(f3: np.ndarray, t: float) -> np.ndarray:
+        p = startup._lids(startup.project(f3, pose), -0.4)
+        return p if t < 8.0 else startup._lids(p, 0.5)
+
+    for seed in (3, 5):
+        ts, w, names = _play(face3, shape, 13.0, seed)
+        late = w[ts >= 11.0][:, [names.index("eyeBlinkLeft"), names.index("eyeBlinkRight")]].mean(axis=1)
+        assert np.median(late) >= 0.5, (seed, float(np.median(late)))
+
+
+def test_follow_moves_toward_the_target_by_what_the_newest_hold_and_never_past_it() -> None:
+    """recent.follow on plain numbers: a rest below its target rises to the newest samples' low
+    quantile, at most to the target; above it, falls to their high one; a move under the step is not
+    taken unless the column moved at the last refresh; newest samples on the far side move nothing."""
+    from faced.retarget.recent import follow
+    q, target = np.array([0.0, 0.0, 1.0, 0.0, 0.0]), np.array([1.0, 1.0, 0.0, 1.0, 1.0])
+    lo, hi = np.array([0.5, 2.0, 0.9, 0.05, -0.5]), np.array([0.6, 2.5, 0.4, 0.1, -0.2])
+    engaged = np.array([False, False, False, True, False])
+    out = follow(q, lo, hi, target, 0.1, engaged)
+    assert out.tolist() == [0.5, 1.0, 0.4, 0.05, 0.0]
+    assert engaged.tolist() == [True, True, True, True, False]
+    assert follow(q, lo, hi, target, 0.1, np.zeros(5, dtype=bool))[3] == 0.0     # 0.05 < step, not engaged
