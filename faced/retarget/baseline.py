@@ -55,10 +55,12 @@ _WHOLE = np.array([au.AU_INDEX[k] for k in ("AU4L", "AU4R", "AU26")])
 _FAMILIAR_WHOLE, _UNLEARNED = 20.0, 0.6
 _DEG, _NO_ROLL = float(pose_features((1.0, 0.0, 0.0))[0]), np.array(FEATURES) != "roll"   # one degree; the roll out
 #: the brows' rests take each window sample at the frames it stands for (quantiles.py): with no prior to anchor
-#: them (real neutral brows sit -0.9..+1.85 D_max from it), a frowning start was their rest for 16 s, now 8 s
+#: them (real neutral brows sit -0.9..+1.85 D_max from it), a frowning start was their rest for 16 s, then 8 s
+#: (1 s since recent.py gives a doubtful start's rest way to the newest frames, round 32)
 _BROWS = np.array([au.AU_INDEX[k] for k in ("AU1", "AU2L", "AU2R", "AU4L", "AU4R")])
 _LIDS = np.array([au.AU_INDEX[k] for k in ("AU43L", "AU43R", "AU5L", "AU5R")])
-#: the lids' too (their floors below bind from one side only): a wide-eyed start read a blink for 24 s, now 10 s
+#: the lids' too (their floors below bind from one side only): a wide-eyed start read a blink for 24 s, then 10 s
+#: (2 s with recent.py)
 _WEIGHTED = np.concatenate([_BROWS, _LIDS])
 #: the AUs the lips' closure gates take their rests from the samples whose lips are no more apart than the lip gap's
 #: rest + _SHUT x MSN (half the gate's range): a jaw held open at the start read mouthShrugLower 1 for 5 s, now 2 s
