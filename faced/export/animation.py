@@ -24,12 +24,15 @@ import numpy as np
 from faced import channels
 from faced.character.glb import FLOAT, GltfError, read_glb, write_glb
 from faced.export.take import Take
+from faced.retarget.options import LOOK_MAX
 
 HEAD_EXACT = re.compile(r"^head$", re.IGNORECASE)
 HEAD_LOOSE = re.compile(r"(^|[:_.|])head$", re.IGNORECASE)
 EYE = {"left": re.compile(r"(^|[:_.|])(eye[_.\- ]?l(eft)?|left[_.\- ]?eye)$", re.IGNORECASE),
        "right": re.compile(r"(^|[:_.|])(eye[_.\- ]?r(ight)?|right[_.\- ]?eye)$", re.IGNORECASE)}
-EYE_YAW_DEG, EYE_PITCH_DEG = 30.0, 25.0
+#: A take without gaze angles (an ARKit source's eyeLook* alone): the eye angle of weight 1, the gaze's
+#: own convention (eyeLook* = angle / look_max, docs/fidelity.md round 35)
+EYE_YAW_DEG = EYE_PITCH_DEG = LOOK_MAX
 
 
 @dataclass

@@ -227,13 +227,14 @@ class GazeEstimator:
 
     def angles(self, offsets: np.ndarray | list[tuple[float, float]], neutral: np.ndarray,
                dead_zone: list[float] | None = None, held: tuple[bool, bool] = (False, False),
-               t: float = 0.0) -> list[float]:
+               t: float = 0.0, pupils: bool = False) -> list[float]:
         """[yaw_L, pitch_L, yaw_R, pitch_R] degrees, clamped to +-90: one look for both eyes
         (the eyes move together: the mean of the open eyes' distances from the neutral, the
         other eye's alone when one is ``held``, hidden by its lid); ``dead_zone``: per offset
         [h_L, v_L, h_R, v_R, h, v] (GazeJitter, the last two the mean's), taken off the look's
         distance.  Both eyes held: NaN (keep the last) for GAZE_HOLD_S of media time ``t``, then
-        yaw 0 (the rest) with the pitch kept (GAZE_HOLD_S)."""
+        yaw 0 (the rest) with the pitch kept (GAZE_HOLD_S).  ``pupils``: the offsets are pupils found in the
+        frame, whose gains are ``pupil_yaw_gain`` / ``pupil_pitch_gain`` times the irises' (options.py)."""
         (hl, vl), (hr, vr) = offsets if isinstance(offsets, list) else offsets.tolist()
         (nhl, nvl), (nhr, nvr) = neutral.tolist()
         z = dead_zone if dead_zone is not None else _NO_ZONE
@@ -250,8 +251,10 @@ class GazeEstimator:
         self._held_since = None
         h = h - zh if h > zh else h + zh if h < -zh else 0.0
         v = v - zv if v > zv else v + zv if v < -zv else 0.0
-        yaw = min(max(h * self.options.yaw_range, -90.0), 90.0)
-        pitch = min(max(-v * self.options.pitch_range, -90.0), 90.0)
+        o = self.options
+        gy, gp = (o.pupil_yaw_gain, o.pupil_pitch_gain) if pupils else (1.0, 1.0)
+        yaw = min(max(h * o.yaw_range * gy, -90.0), 90.0)
+        pitch = min(max(-v * o.pitch_range * gp, -90.0), 90.0)
         return [yaw, pitch, yaw, pitch]
 
 

@@ -13,8 +13,8 @@ from typing import TYPE_CHECKING, Literal
 from faced.schema import opt
 
 __all__ = ["NeutralOptions", "RegionFilter", "BrowsFilter", "EyesFilter", "MouthFilter", "HeadFilter",
-           "GazeFilter", "FilterOptions", "PoseOptions", "GazeOptions", "RobustOptions",
-           "RetargetOptions", "legacy_options"]
+           "GazeFilter", "FilterOptions", "PoseOptions", "GazeOptions", "YAW_RANGE", "PITCH_RANGE", "PUPIL_YAW_GAIN",
+           "PUPIL_PITCH_GAIN", "LOOK_MAX", "RobustOptions", "RetargetOptions", "legacy_options"]
 
 
 @dataclass(frozen=True)
@@ -110,6 +110,22 @@ class PoseOptions:
                                   "frontalisation then fit this head, not the generic one)")
 
 
+#: The gaze's gain (docs/fidelity.md round 35): the iris sits 0.78 half eye widths from the eyeball's centre
+#: (MediaPipe's canonical mesh, a 12 mm eyeball fitted to its lids, the iris plane 10.4 mm from the centre),
+#: so a known rotation of the eye in the head, projected, reads 76 degrees per half width of the offset
+#: (0.93-0.99 of the rotation, 12-31 deg; tests/retarget/test_gaze_head.py); MediaPipe's irises against its
+#: eyeLook* say the same (eyeLook 1 at 0.43 half widths: ~32 deg).  LOOK_MAX: eyeLook* weight 1 at 44 deg,
+#: not 32: wolfgang reversed's rest sits 0.2 half widths off her straight look, and 32-40 read her eyeLook*
+#: false positives over 4 % (5.1 % at 40).  Pupils found in the frame: PUPIL_*_GAIN times the irises' gain,
+#: the most their false positives allow (every run <= 5 %: 0.8 read carphone's 6.7 %; the pitch, pulled up by
+#: the lashes' shadow, wolfgang's eyeLookUp), so their angles are ~0.7 / 0.46 of the eye's rotation.
+YAW_RANGE = 76.0
+PITCH_RANGE = 76.0
+PUPIL_YAW_GAIN = 0.7
+PUPIL_PITCH_GAIN = 0.46
+LOOK_MAX = 44.0
+
+
 @dataclass(frozen=True)
 class GazeOptions:
     """Eye direction: from tracker irises, else from pupils found in the frame."""
@@ -118,9 +134,15 @@ class GazeOptions:
     method: Literal["auto", "iris", "pupil"] = opt(
         "auto", "auto: irises when the tracker gives them, else pupils from the frame",
         choices=("auto", "iris", "pupil"))
-    yaw_range: float = opt(30.0, "eye yaw (degrees) at an iris at the eye corner", min=1.0, max=90.0)
-    pitch_range: float = opt(20.0, "eye pitch (degrees) at an iris at the lid", min=1.0, max=90.0)
-    look_max: float = opt(25.0, "angle (degrees) mapped to eyeLook* weight 1", min=1.0, max=90.0)
+    yaw_range: float = opt(YAW_RANGE, "eye yaw (degrees) per half eye width the iris moves from its rest "
+                           "(the eye's rotation: a 12 mm eyeball; docs/fidelity.md round 35)", min=1.0, max=150.0)
+    pitch_range: float = opt(PITCH_RANGE, "eye pitch (degrees) per half eye width the iris moves from its rest",
+                             min=1.0, max=150.0)
+    pupil_yaw_gain: float = opt(PUPIL_YAW_GAIN, "pupils found in the frame: yaw_range times this (their jitter's "
+                                                "false looks; docs/fidelity.md round 35)", min=0.0, max=2.0)
+    pupil_pitch_gain: float = opt(PUPIL_PITCH_GAIN, "pupils found in the frame: pitch_range times this (the lashes' "
+                                                    "shadow pulls them up)", min=0.0, max=2.0)
+    look_max: float = opt(LOOK_MAX, "eye angle (degrees) mapped to eyeLook* weight 1", min=1.0, max=90.0)
     blink_hold: float = opt(0.6, "AU43 above this: the pupil is hidden (the other eye's look is used; both "
                             "hidden: the last look for 0.4 s, then the yaw at rest, the pitch kept)", min=0.0, max=1.0)
     noise_floor: float = opt(2.0, "pupils found in the frame: dead zone per offset in standard deviations "

@@ -403,7 +403,7 @@ class Retargeter:
                 ref = np.zeros((2, 2))
             jit = self._gaze_jitter
             k = o.gaze.noise_floor if pupils else o.gaze.iris_noise_floor
-            g = self._gaze.angles(offsets, ref, jit.dead_zone(k) if jit is not None and k > 0 else None, held, t)
+            g = self._gaze.angles(offsets, ref, jit.dead_zone(k) if jit and k > 0 else None, held, t, pupils)
             if jit is not None:                      # the source's jitter, when it has a dead zone
                 if open_eyes and k > 0:
                     if self._learn:

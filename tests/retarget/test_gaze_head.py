@@ -135,3 +135,37 @@ def test_head_relative_takes_the_heads_parallax_off() -> None:
     dh, dv = 0.4 * np.tan(np.radians(30.0)), 0.4 * np.sin(np.radians(10.0))
     assert np.allclose(got, [(0.1 - dh, -0.2 - dv), (-0.05 - dh, -0.15 - dv)])
     assert head_relative(offsets, 30.0, -10.0, 0.0) is offsets
+
+
+def _angles(face: np.ndarray, script, seed: int = 1) -> np.ndarray:
+    """The published gaze angles [yaw_L, pitch_L, yaw_R, pitch_R] averaged over the last second."""
+    rt = Retargeter(RetargetOptions(neutral=NeutralOptions(load_at_start=False, save_on_capture=False)))
+    rng = np.random.default_rng(seed)
+    out = []
+    for i, (angles, looks) in enumerate(script):
+        pts, iris = _frame(face, angles, looks, rng)
+        res = rt.update(Landmarks(pts, 1.0, SIZE, i / 30.0, iris=iris), i / 30.0)
+        out.append([*res.gaze["left"], *res.gaze["right"]] if res.gaze is not None else [np.nan] * 4)
+    return np.asarray(out)[-30:].mean(axis=0)
+
+
+@pytest.mark.parametrize("turn", [(20.0, 0.0, 0.0), (-20.0, 0.0, 0.0), (30.0, 0.0, 0.0), (0.0, 12.0, 0.0),
+                                  (0.0, -12.0, 0.0)])
+def test_the_published_angle_is_the_eyes_rotation_in_the_head(face, turn) -> None:
+    """The eyes turned in a head at the front as far as a head turned by ``turn`` needs to keep them on
+    the camera (20.8-30.9 deg of yaw, ~12.3 of pitch), and the head turned with its eyes on the
+    camera: the published angles (the VMC eye bones', the glTF export's, Live Link's) are that rotation,
+    within 10 % for the eyes alone and 15 % for the turned head (round 35: 0.93-0.99 and 0.92-1.14, the
+    head's parallax GAZE_PARALLAX 0.38 being the clips' where this mesh's is 0.30), the other axis within
+    2.5 deg.  Before round 35 the gain was 30 (yaw) and 20 (pitch) degrees per half eye width: 0.38 and
+    0.25 of the rotation."""
+    front = (0.0, 0.0, 0.0)
+    ahead, target = _at_camera(face, front), _at_camera(face, turn)
+    true = np.degrees(np.arccos(np.clip(np.dot(ahead[0], target[0]), -1.0, 1.0)))
+    axis, other = (0, 1) if turn[0] else (1, 0)
+    sign = -np.sign(turn[axis])          # a head turned (pitched) one way: the eyes counter-rotate
+    at_camera, eyes_only, _ = _scripts(face, turn)
+    for got, tol in ((_angles(face, eyes_only), 0.10), (_angles(face, at_camera), 0.15)):
+        for e in (0, 2):
+            assert abs(got[e + axis] * sign / true - 1.0) <= tol, (got.round(2), true)
+            assert abs(got[e + other]) <= 2.5, (got.round(2), true)

@@ -220,3 +220,26 @@ def test_export_past_a_file_size_limit_says_so_and_leaves_no_half_file(tmp_path)
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0 and f"({size} bytes; " in proc.stdout, proc.stdout + proc.stderr
     assert out.stat().st_size == size and validate(out)["errors"] == 0
+
+
+def test_eyes_without_gaze_angles_take_the_gazes_look_max(head):
+    """A take without gaze angles (eyeLook* alone): the eye nodes turn look_max degrees per eyeLook*
+    weight, the gaze stage's own convention (weight = angle / look_max; round 35: 44 deg for both axes,
+    before 30 for the yaw and 25 for the pitch)."""
+    from faced.retarget.options import GazeOptions
+    lines = make_take_lines(4)
+    for k in range(1, len(lines)):
+        d = json.loads(lines[k])
+        w = d["frame"]["weights"]
+        w["eyeLookOutLeft"], w["eyeLookUpLeft"] = 0.5, 0.25
+        lines[k] = json.dumps(d)
+    take, _ = read_take(lines)
+    data, report = export_animation(take, head)
+    assert "EyeLeft" in report.eye_nodes
+    doc, blob = read_glb(data)
+    anim = doc["animations"][0]
+    by_path = {(doc["nodes"][c["target"]["node"]]["name"], c["target"]["path"]): anim["samplers"][c["sampler"]]
+               for c in anim["channels"]}
+    e = read_accessor(doc, blob, by_path[("EyeLeft", "rotation")]["output"])[0]
+    lm = GazeOptions().look_max
+    assert abs(np.dot(e, euler_to_quat(0.5 * lm, 0.25 * lm, 0.0))) > 1 - 1e-6
