@@ -298,7 +298,8 @@ def test_her_turned_heads_looks_are_read_in_the_head() -> None:
     offsets in the image grow with the head's yaw (0.3-0.45 half widths per tan(yaw) at a fixed
     MediaPipe look), so a turned head with the eyes fixed in it read a look aside (eyeLookInRight over
     0.3 where MediaPipe reads < 0.1 on 4.9 % of the frames).  With the head's parallax taken off the
-    offsets (GAZE_PARALLAX) no channel reads such a look on more than 4 % (2.9 %, eyeLookOutLeft)."""
+    offsets (GAZE_PARALLAX) no channel reads such a look on more than 4 % (2.9 %, eyeLookOutLeft; 3.2 % with
+    round 35's gain, look_max 44: 5.1 % at 40)."""
     from support.data import feat_clip, feat_mediapipe
 
     from faced.devices.camera import open_input
