@@ -34,6 +34,7 @@ import numpy as np
 
 from faced.core.landmarks import MIRROR
 from faced.errors import SourceError
+from faced.retarget import smile_parts
 from faced.retarget.measures import DISTANCES, MEASURE_INDEX, N_MEASURES, RIGID, Measurer, as_complex, measure_shape
 from faced.retarget.types import N_LANDMARKS, PAPER_AU_KEYS
 
@@ -304,6 +305,8 @@ class AUComputer:
         self.coupling = 1.0
         self.dead_zone = np.zeros(self._n)
         self._dz_mw = 0.0
+        self._dz_parts = (0.0, 0.0)             # the smiles' shared and one-sided parts' (smile_parts.py)
+        self._hold = smile_parts.Hold()
         self.set_template(neutral.shape)
         self.set_rest(neutral.states)
 
@@ -318,7 +321,7 @@ class AUComputer:
         """Rest values: ``rest`` (N_MEASURES,) for the FAPUs and the width AUs, ``per_au``
         (len(AU_TABLE),) the rest value of each table AU's measure (default: from
         ``rest``), ``dead_zone`` (len(AU_TABLE),) in D units, optionally followed by the
-        mouth width's in MW units (default: unchanged),
+        mouth width's in MW units and the smiles' shared and one-sided parts' in MSN (default: unchanged),
         ``width`` the rest mouth width for narrowing (AU18/AU22) (default: ``rest``'s), ``lateral`` the stretch's (AU20)
         rests, six values: the corners' sideways measures (lateralL, lateralR) and heights (cornerNoseL,
         cornerNoseR, cornerL, cornerR; :attr:`AdaptiveRest.lateral`) (default: ``rest``'s)."""
@@ -329,13 +332,18 @@ class AUComputer:
         self._base = rest[SPEC_MEASURE] if per_au is None else np.asarray(per_au, dtype=float)
         if dead_zone is not None:
             dz = np.asarray(dead_zone, dtype=float)
-            if len(dz) > len(AU_TABLE):
-                self._dz_mw = float(dz[-1])             # the mouth width's, in MW units
+            n = len(AU_TABLE)
+            if len(dz) > n:
+                self._dz_mw = float(dz[n])              # the mouth width's, in MW units
+            if len(dz) > n + 2:
+                self._dz_parts = (float(dz[n + 1]), float(dz[n + 2]))
             self.dead_zone = dz[:len(AU_TABLE)]
         self._coef = SPEC_SIGN / (rest[SPEC_FAPU] * self._dm)
         self._off = -self._base * self._coef
         self._dev_off = -rest[SPEC_MEASURE] * self._coef
         self._dz_w = self.dead_zone / self._dm
+        dm12, (il, ir) = float(self._dm[list(self._i12)].mean()), self._i12
+        self._dz_parts_w = (self._dz_parts[0] / dm12, self._dz_parts[1] / dm12, 0.5 * float(self._dz_w[il] + self._dz_w[ir]))
         mw, msn = float(rest[MEASURE_INDEX["MW"]]), float(rest[MEASURE_INDEX["MSN"]])
         self._mw = mw
         self._narrow_k = 1.0 / (mw * self._ex["AU18"])
@@ -357,10 +365,11 @@ class AUComputer:
     def __call__(self, shape: np.ndarray) -> np.ndarray:
         return self.values(shape)
 
-    def values(self, shape: np.ndarray, correction: np.ndarray | None = None) -> np.ndarray:
+    def values(self, shape: np.ndarray, correction: np.ndarray | None = None, t: float | None = None) -> np.ndarray:
         """The AU weights (N_AUS,) in the order of :data:`AU_KEYS`.  ``shape``: (68, 2)
         real, or (68,) complex x + iy; ``correction`` (N_MEASURES,) is subtracted from the
-        measures (the head pose's share, :class:`faced.retarget.baseline.AdaptiveRest`)."""
+        measures (the head pose's share, :class:`faced.retarget.baseline.AdaptiveRest`); ``t``
+        the frame's time in seconds (the smile parts' hold, smile_parts.Hold)."""
         m = self._measurer.measure(as_complex(shape))
         self.last_measures = m
         if correction is not None:
@@ -374,7 +383,7 @@ class AUComputer:
             if ks:
                 m[_SMILES] += ks * self.coupling * min(jd, 0.0)
         # the corners' sideways pull beyond STRETCH_RISE x their rise: a stretch, off the smile states
-        pull, band = 0.0, self._pull_band
+        pull, band, stretch = 0.0, self._pull_band, 0.0
         lat_l = m.item(_LAT[0]) - self._lat[0]
         if lat_l > band:                        # (below the band on both sides: no stretch, most frames)
             lat_r = m.item(_LAT[1]) - self._lat[1]
@@ -383,7 +392,8 @@ class AUComputer:
                 rise_r = max(self._corner[1] - m.item(_CORNER_R), self._nose[1] - m.item(_NOSE[1]), 0.0)
                 # a stretch pulls both corners (one alone: the dimple's); from the band in, whole from twice it
                 pull = min(lat_l - STRETCH_RISE * rise_l, lat_r - STRETCH_RISE * rise_r)
-                pull *= min(max(pull / band - 1.0, 0.0), 1.0)
+                stretch = min(max(pull / band - 1.0, 0.0), 1.0)
+                pull *= stretch
         if pull > 0.0:
             if m is self.last_measures:
                 m = m.copy()
@@ -400,6 +410,10 @@ class AUComputer:
         np.subtract(raw, self._dz_w, out=d)
         np.maximum(d, 0.0, out=d)
         np.minimum(d, 1.0, out=d)
+        direct = max(d.item(self._i12[0]), d.item(self._i12[1]))     # the corners' own readings
+        zp = self._dz_parts_w                   # the corners' shared and one-sided parts (a stretch: its own)
+        if zp[0] > 0.0 and (self._hold.active or raw.item(self._i12[0]) + raw.item(self._i12[1]) > 2.0 * zp[0]):
+            smile_parts.apply(d, raw, self._i12, zp, self._hold, t, stretch)
         mw_dz = self._dz_mw * self._mw
         width = m.item(self._iw)
         dw = min(width - self._width + mw_dz, 0.0)          # narrowing: below the usual narrowest
@@ -413,7 +427,7 @@ class AUComputer:
         n = self._n
         out[n] = narrow * (1.0 - openness)
         out[n + 1] = min(max(-dw * self._funnel_k, 0.0), 1.0) * openness
-        out[n + 2] = wide = min(max(2.0 * pull * self._wide_k - smile, 0.0), 1.0)
+        out[n + 2] = wide = min(max(2.0 * pull * self._wide_k - direct, 0.0), 1.0)
         if wide > 0.0:                          # the dimple is the sideways pull the stretch does not explain
             for i, _ in self._minus:
                 d[i] = max(d.item(i) - wide, 0.0)

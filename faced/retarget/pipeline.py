@@ -361,7 +361,7 @@ class Retargeter:
             near = ad.near(angles) if ad is not None else None
             if near is not None:        # the smile's jaw share waits for a familiar head pose
                 self._aus.coupling = min(near / FAMILIAR, 1.0)
-            values = self._aus.values(shape, ad.correction(angles) if ad is not None else None)
+            values = self._aus.values(shape, ad.correction(angles) if ad is not None else None, t)
             if ad is not None:
                 ad.hold(values, angles, near)
             self._rest.feed(self._aus, angles, shape_grid(lm, pts, shape), learn=self._learn)
