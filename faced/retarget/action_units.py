@@ -342,8 +342,8 @@ class AUComputer:
         self._off = -self._base * self._coef
         self._dev_off = -rest[SPEC_MEASURE] * self._coef
         self._dz_w = self.dead_zone / self._dm
-        dm12, (il, ir) = float(self._dm[list(self._i12)].mean()), self._i12
-        self._dz_parts_w = (self._dz_parts[0] / dm12, self._dz_parts[1] / dm12, 0.5 * float(self._dz_w[il] + self._dz_w[ir]))
+        dm, zw = float(self._dm[list(self._i12)].mean()), float(self._dz_w[list(self._i12)].mean())
+        self._dz_parts_w = (self._dz_parts[0] / dm, self._dz_parts[1] / dm, zw)     # (smile_parts.apply's zones)
         mw, msn = float(rest[MEASURE_INDEX["MW"]]), float(rest[MEASURE_INDEX["MSN"]])
         self._mw = mw
         self._narrow_k = 1.0 / (mw * self._ex["AU18"])
