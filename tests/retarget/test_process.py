@@ -227,8 +227,11 @@ def test_faced_jsonl_recording_with_irises(tmp_path, menpo_points, geo) -> None:
     recs = lines(out)
     assert len(recs) == 30
     check_format(recs)
-    assert recs[25]["weights"]["eyeLookOutLeft"] == pytest.approx(0.6, abs=0.08)
-    assert recs[25]["weights"]["eyeLookInRight"] == pytest.approx(0.6, abs=0.08)
+    from faced.retarget.options import GazeOptions
+    g = GazeOptions()
+    expect = 0.5 * g.yaw_range / g.look_max           # 0.5 half widths: 0.86 since round 35 (0.6 before)
+    assert recs[25]["weights"]["eyeLookOutLeft"] == pytest.approx(expect, abs=0.08)
+    assert recs[25]["weights"]["eyeLookInRight"] == pytest.approx(expect, abs=0.08)
     assert recs[10]["weights"]["eyeLookOutLeft"] == pytest.approx(0.0, abs=2e-3)   # file rounding
 
 
