@@ -31,7 +31,7 @@ from faced.retarget.measures import MEASURE_INDEX, N_MEASURES, Measurer, as_comp
 from faced.retarget.pose_window import FAMILIAR, FEATURES, PoseCounts, pose_features, pose_features_many
 from faced.retarget.prior import SMILE_RISE, SMILE_WIDTH, prior_shape, unsmiled
 from faced.retarget.quantiles import frame_weighted, nearest_rank
-from faced.retarget.recent import NewestRests
+from faced.retarget.recent import FAST, NewestRests
 
 __all__ = ["AdaptiveRest", "SMILE_JAW", "prior_shape", "unsmiled"]
 
@@ -249,8 +249,8 @@ class AdaptiveRest:
         self._next = (self._next + 1) % cap
         self._n = min(self._n + 1, cap)
         self._kept += 1
-        if self._n > self._refresh and self._kept % self._refresh:
-            return False
+        if self._n > self._refresh and self._kept % (FAST if self._newest.pending else self._refresh):
+            return False        # (a rest's departure under way: refreshed every FAST samples, recent.py)
         self._update()
         return True
 
