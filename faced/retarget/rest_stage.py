@@ -41,11 +41,13 @@ WARM_UP = 10            # adaptive neutral: face frames before the first weights
 #: (9.4 -> 5.2); RETAKE_FRAMES above the smile's own-samples count (baseline._SMILE_MIN: with 10
 #: the new rest's smile is the prior's for half a second, 0.27-0.34 on the canonical face);
 #: docs/fidelity.md, round 27.  A first template within OFF_FRONT is taken again too where the
-#: head is held MOVED degrees from the template's own pose (yaw, pitch) and NEARER_MIN nearer the
+#: head is held MOVED degrees up (pitch) from the template's own pose and NEARER_MIN nearer the
 #: front (:meth:`RestStage._nearer`): on the canonical face the front reads (4.2, 3.1), 5.2 deg, and
-#: looking down 10-12 deg (6.2-7.5) is 7-9 deg from it, which hypot hides.  MOVED is above a held
+#: looking down 10-12 deg (6.2-7.5) is 7-9 deg below it, which hypot hides.  MOVED is above a held
 #: head's wobble (+-2 deg: 1 retakes a head held 12 deg down on it) and below looking down 10 deg and
-#: up (8 misses it); NEARER_MIN keeps a frontal template when the head looks down later; round 33.
+#: up (8 misses it); NEARER_MIN keeps a frontal template when the head looks up later; round 33.  Up
+#: only, and NEARER not for these (review 8): a glance at the desk or to the side from a frontal
+#: start is MOVED from it and 3 deg nearer the model's front too, on the side its offsets are not on.
 OFF_FRONT = 8.0
 NEARER = 3.0
 RETAKE_FRAMES = 20
@@ -172,13 +174,14 @@ class RestStage:
     def _nearer(self, angles: tuple[float, ...]) -> bool:
         """The frame's head pose is one to take the template again at: NEARER degrees nearer the
         front than the template's; or, for a first template within OFF_FRONT (where the generic
-        model's own offsets, 4-6 deg, hide a pitch of 10-12 deg in hypot), MOVED degrees away from
-        the template's pose and not farther from the front (NEARER_MIN)."""
+        model's own offsets, 4-6 deg, hide a pitch of 10-12 deg in hypot), MOVED degrees up (pitch)
+        from the template's pose and nearer the front (NEARER_MIN), and only that: the head that
+        looked down comes up.  A frontal start's glance down or to the side is neither, though it
+        can be MOVED from it and NEARER nearer the model's front (review 8)."""
         near = math.hypot(angles[0], angles[1])
-        if near <= self._off - NEARER:
-            return True
-        return (self._off <= OFF_FRONT and near <= self._off - NEARER_MIN
-                and math.hypot(angles[0] - self._at[0], angles[1] - self._at[1]) >= MOVED)
+        if self._off > OFF_FRONT:
+            return near <= self._off - NEARER
+        return near <= self._off - NEARER_MIN and angles[1] - self._at[1] >= MOVED
 
     def _calm(self) -> bool:
         """The last measured frame looks calm enough to be taken as the template: no region held,

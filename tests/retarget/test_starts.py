@@ -161,9 +161,9 @@ def test_a_face_loss_ends_the_retakes_frames_in_a_row(face3) -> None:
 def test_a_usual_pose_away_from_the_front_is_kept_and_reads_its_expressions(face3) -> None:
     """A person whose usual pose is 12 deg down (a laptop's camera below the face), +-2 deg, for the
     whole run: the template taken there is their rest (it is never retaken on the head's own wobble:
-    rest_stage.MOVED, with 3 seed 3 is retaken 2.5 s in), their frown and smile read as at the front
-    (measured frown 0.69 / smile 0.53 median, at the front 0.62 / 0.62) and the rests between them stay
-    at rest (measured <= 0.01)."""
+    rest_stage.MOVED, with 1 or 1.25 seed 3 is retaken 1.7 s in, with 1.5 not), their frown and smile
+    read as at the front (measured frown 0.69 / smile 0.53 median, at the front 0.62 / 0.62) and the
+    rests between them stay at rest (measured <= 0.01)."""
     pose, down = startup.POSE, startup.USUAL_DOWN
     for seed in (3, 5):
         _, takes = _play(lambda f3, t: startup.project(f3, (pose[0], pose[1] - down + 2 * np.sin(t), 0.0)),
@@ -179,9 +179,10 @@ def test_a_usual_pose_away_from_the_front_is_kept_and_reads_its_expressions(face
 
 def test_a_frontal_start_is_not_retaken_where_the_head_looks_down_later(face3) -> None:
     """Frontal for 4 s, then 12 deg down (+-2) for 4 s, then frontal: the head is held far from the
-    template's pose (rest_stage.MOVED) but no nearer the front, so the frontal template is kept
-    (rest_stage.NEARER_MIN: without it the look down is taken as the template, and the frontal face
-    after it reads browInnerUp 0.29 for 3 s): browInnerUp <= 0.1 after the head comes up (measured
+    template's pose (rest_stage.MOVED) but down, and no nearer the front, so the frontal template is
+    kept (since review 8 only a head come up is taken again; before, rest_stage.NEARER_MIN kept it:
+    without both the look down is taken as the template, and the frontal face after it reads
+    browInnerUp 0.29 for 3 s): browInnerUp <= 0.1 after the head comes up (measured
     0.00; what is left there, mouthClose 0.11-0.12 for 8 s, is the pose ridge's first look down:
     round 26, defect 4 (b), as before this round)."""
     from faced import channels
@@ -196,3 +197,43 @@ def test_a_frontal_start_is_not_retaken_where_the_head_looks_down_later(face3) -
         w, takes = _play(shape, face3, 16.0, seed)
         assert takes[-1] == 0, (seed, np.nonzero(np.diff(takes))[0])
         assert w[int(8.0 * startup.RATE):, inner].max() <= 0.1, (seed, w[int(8.0 * startup.RATE):, inner].max())
+
+
+@pytest.mark.parametrize("glance", [(-7.0, -7.0, 0.5), (-8.0, 0.0, 2.0)], ids=["down at the desk, left", "turned left"])
+def test_a_frontal_start_is_not_retaken_on_a_glance(face3, glance) -> None:
+    """Frontal for 4 s, then a glance held 2 s: 7 deg to the left and 7 down (notes on the desk, +-0.5 deg),
+    or 8 to the left (+-2); then frontal.  The front reads (4.2, 3.1) deg from the model's front on the
+    canonical face, and both glances are MOVED (6) deg from it and nearer the model's front (the left is
+    the side the yaw offset is not on): round 33's rule retook the frontal template on them (seeds 3 and
+    5, 0.6 s into the glance; the desk's template then read browInnerUp 0.11-0.12 at the front).  Since
+    review 8 only a head that comes *up* MOVED deg from the template is taken again (the looking-down
+    start the rule is for): no retake, every weight <= 0.1 after the glance (measured 0.05)."""
+    pose = startup.POSE
+    yaw, pitch, amp = glance
+
+    def shape(f3: np.ndarray, t: float) -> np.ndarray:
+        if 4.0 <= t < 6.0:
+            return startup.project(f3, (pose[0] + yaw + amp * np.cos(1.3 * t), pose[1] + pitch + amp * np.sin(t), 0.0))
+        return startup.project(f3, pose)
+
+    for seed in (3, 5):
+        w, takes = _play(shape, face3, 12.0, seed)
+        assert takes[-1] == 0, (seed, np.nonzero(np.diff(takes))[0])
+        assert w[int(6.0 * startup.RATE):].max() <= 0.1, (seed, w[int(6.0 * startup.RATE):].max())
+
+
+def test_a_frontal_start_is_not_retaken_where_the_head_looks_up_later(face3) -> None:
+    """Frontal for 4 s, then 12 deg up (+-2) for 4 s (a monitor above the camera), then frontal: the head
+    comes up far from the template's pose (rest_stage.MOVED) but farther from the model's front
+    (rest_stage.NEARER_MIN: without it the look up is taken as the template), so the frontal template is
+    kept."""
+    pose = startup.POSE
+
+    def shape(f3: np.ndarray, t: float) -> np.ndarray:
+        up = 12.0 + 2 * np.sin(t) if 4.0 <= t < 8.0 else 0.0
+        return startup.project(f3, (pose[0], pose[1] + up, 0.0))
+
+    for seed in (3, 5):
+        w, takes = _play(shape, face3, 12.0, seed)
+        assert takes[-1] == 0, (seed, np.nonzero(np.diff(takes))[0])
+        assert w[int(8.0 * startup.RATE):].max() <= 0.1, (seed, w[int(8.0 * startup.RATE):].max())
