@@ -31,6 +31,7 @@ from faced.retarget.measures import MEASURE_INDEX, N_MEASURES, Measurer, as_comp
 from faced.retarget.pose_window import FAMILIAR, FEATURES, PoseCounts, pose_features, pose_features_many
 from faced.retarget.prior import SMILE_RISE, SMILE_WIDTH, prior_shape, unsmiled
 from faced.retarget.quantiles import frame_weighted, nearest_rank
+from faced.retarget.recent import NewestRests
 
 __all__ = ["AdaptiveRest", "SMILE_JAW", "prior_shape", "unsmiled"]
 
@@ -54,10 +55,12 @@ _WHOLE = np.array([au.AU_INDEX[k] for k in ("AU4L", "AU4R", "AU26")])
 _FAMILIAR_WHOLE, _UNLEARNED = 20.0, 0.6
 _DEG, _NO_ROLL = float(pose_features((1.0, 0.0, 0.0))[0]), np.array(FEATURES) != "roll"   # one degree; the roll out
 #: the brows' rests take each window sample at the frames it stands for (quantiles.py): with no prior to anchor
-#: them (real neutral brows sit -0.9..+1.85 D_max from it), a frowning start was their rest for 16 s, now 8 s
+#: them (real neutral brows sit -0.9..+1.85 D_max from it), a frowning start was their rest for 16 s, then 8 s
+#: (1 s since recent.py gives a doubtful start's rest way to the newest frames, round 32)
 _BROWS = np.array([au.AU_INDEX[k] for k in ("AU1", "AU2L", "AU2R", "AU4L", "AU4R")])
 _LIDS = np.array([au.AU_INDEX[k] for k in ("AU43L", "AU43R", "AU5L", "AU5R")])
-#: the lids' too (their floors below bind from one side only): a wide-eyed start read a blink for 24 s, now 10 s
+#: the lids' too (their floors below bind from one side only): a wide-eyed start read a blink for 24 s, then 10 s
+#: (2 s with recent.py)
 _WEIGHTED = np.concatenate([_BROWS, _LIDS])
 #: the AUs the lips' closure gates take their rests from the samples whose lips are no more apart than the lip gap's
 #: rest + _SHUT x MSN (half the gate's range): a jaw held open at the start read mouthShrugLower 1 for 5 s, now 2 s
@@ -127,6 +130,7 @@ class AdaptiveRest:
         self._lid_floor = (np.array([au.AU_INDEX[k] for k, *_ in _LID_FLOORS]),
                            np.array([f * _LID_OPEN * float(np.hypot(*(t[a] - t[b]))) for _, a, b, f in _LID_FLOORS]))
         self._d_max = np.asarray(d_max, dtype=float)
+        self._eye = self._lid_floor[1] / np.array([f for *_, f in _LID_FLOORS]) / _LID_OPEN     # each lid's eye width
         #: the smile cue's scales: ES of the template itself (rigid), and the prior's smile states
         self._es = float(Measurer(template).measure(as_complex(t))[MEASURE_INDEX["ES"]])
         self._smile_cols = np.array([MEASURE_INDEX["smileL"], MEASURE_INDEX["smileR"]])
@@ -149,6 +153,7 @@ class AdaptiveRest:
         self._refresh = refresh
         self._prior_frames = prior_frames
         self._seen = 0
+        self._newest = NewestRests(len(_BROWS), len(_LIDS))
         self.rest = self.prior.copy()
         self.per_au = self.prior[au.SPEC_MEASURE].copy()
         #: the mouth width's narrowing rest (pucker, funnel: _update)
@@ -173,6 +178,7 @@ class AdaptiveRest:
     def clear(self) -> None:
         self._n = self._next = self._seen = self._kept = 0
         self._counts.clear()
+        self._newest.clear()
 
     def correction(self, angles: tuple[float, float, float]) -> np.ndarray:
         """What the head pose adds to each measure (subtract it before the weights)."""
@@ -298,6 +304,11 @@ class AdaptiveRest:
             cs = np.sort(win[:, au.SPEC_MEASURE[_CLOSED]][shut], axis=0)
             q[_CLOSED] = cs[(au.SPEC_REST_Q[_CLOSED] * (len(cs) - 1) + 0.5).astype(int), np.arange(len(_CLOSED))]
         p = prior[au.SPEC_MEASURE]
+        # the brows' and the lids' rests given way to the newest frames (recent.py)
+        q[_BROWS] = self._newest.brows(win[:, au.SPEC_MEASURE[_BROWS]], self._frames, self._next, len(self._win),
+                                       q[_BROWS], p[_BROWS], float(rest[MEASURE_INDEX["ES"]]))
+        q[_LIDS] = self._newest.lids(win[:, au.SPEC_MEASURE[_LIDS]], self._frames, self._next, len(self._win),
+                                     q[_LIDS], self._lid_floor[1], self._eye)
         tol = self._tol * au.SPEC_REST_TOL * self._d_max * rest[au.SPEC_FAPU]
         # towards the AU's own direction the full tolerance (the person's own face), against
         # it only its rest_back share: a rest taken from the opposite expression would read as
