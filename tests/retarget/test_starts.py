@@ -137,12 +137,18 @@ def test_the_retake_is_past_the_new_rests_first_samples(face3) -> None:
         assert row["windows"][0][0] <= 0.2, (seed, row["windows"])
 
 
-def test_no_retake_after_the_first_minute(face3) -> None:
-    """A head turned 25 deg for 61 s before it comes to the front is not retaken (rest_stage.RETAKE_WITHIN,
-    1800 measured frames from the first weights: by then the rests have learned the person's usual
-    pose); turned for 6 s, it is."""
+def _down(until: float, pitch: float = 12.0):
+    pose = startup.POSE
+    return lambda f3, t: startup.project(f3, (pose[0], pose[1] - pitch + 2 * np.sin(t), 0.0) if t < until else pose)
+
+
+@pytest.mark.parametrize("start", [_turned, _down], ids=["turned 25 deg", "looking down 12 deg"])
+def test_no_retake_after_the_first_minute(face3, start) -> None:
+    """A head turned 25 deg (round 27's rule) or looking down 12 deg (round 33's, within OFF_FRONT) for
+    61 s before it comes to the front is not retaken (rest_stage.RETAKE_WITHIN, 1800 measured frames
+    from the first weights: by then the rests have learned the person's usual pose); for 6 s, it is."""
     for until, want in ((61.0, 0), (6.0, 1)):
-        _, takes = _play(_turned(until), face3, until + 2.0, 3)
+        _, takes = _play(start(until), face3, until + 2.0, 3)
         assert takes[-1] == want, (until, takes[-1])
 
 
