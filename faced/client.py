@@ -31,6 +31,7 @@ from typing import Any
 import zmq
 
 from faced.errors import DeviceError, FacedError, ProtocolError
+from faced.runtime.control import MAX_REQUEST_BYTES
 from faced.runtime.curve import ClientKeys, client_keys
 from faced.runtime.curve import connect as _curve_connect
 from faced.wire import frames
@@ -163,6 +164,11 @@ class Control:
         return self._sock
 
     def send_raw(self, payload: bytes) -> bytes:
+        """The daemon's reply to ``payload``.  One over MAX_REQUEST_BYTES is refused here, in
+        the daemon's words: the daemon would refuse it, and one over 4 MiB it would not even
+        answer (libzmq drops the connection at the size, and this socket would time out)."""
+        if len(payload) > MAX_REQUEST_BYTES:
+            raise ProtocolError(f"request of {len(payload)} bytes; allowed: at most {MAX_REQUEST_BYTES} bytes")
         s = self._socket()
         s.send(payload)
         if not s.poll(int(self.timeout * 1000)):

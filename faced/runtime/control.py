@@ -5,7 +5,10 @@ reply in the same encoding.  A request that is not valid JSON/msgpack gets an er
 (never silence: a REQ client would hang); so does one larger than MAX_REQUEST_BYTES
 (1 MiB), undecoded.  One larger than MAX_MESSAGE_BYTES (4 MiB) is not received at all: libzmq
 closes that client's connection as the message's size arrives (the client gets no reply and
-times out), so no request can fill the daemon's memory.  Runs on its own thread.
+times out), so no request can fill the daemon's memory; a socket monitor sees the connection
+end with no request read from it and counts it (``control.dropped_connections``, with a
+warning naming the limit).  faced.client.Control refuses such a request itself, with the
+daemon's wording.  Runs on its own thread.
 
 With ``control.curve_secret_key`` and ``control.curve_clients`` the endpoint is a CURVE
 server (faced.runtime.curve): only clients whose public key is in that directory get a
@@ -30,7 +33,8 @@ from faced.runtime import curve
 from faced.runtime.binds import permission_hint
 from faced.runtime.stats import Counters, RateLimitedLog
 
-__all__ = ["ControlServer", "MAX_MESSAGE_BYTES", "MAX_REQUEST_BYTES", "decode_request", "encode_reply"]
+__all__ = ["ConnectionWatch", "ControlServer", "MAX_MESSAGE_BYTES", "MAX_REQUEST_BYTES", "decode_request",
+           "encode_reply"]
 
 log = logging.getLogger("faced.control")
 
@@ -40,6 +44,9 @@ MAX_REQUEST_BYTES = 1 << 20
 #: the frame header (ZMQ_MAXMSGSIZE), so no client makes the daemon hold a message it sends
 #: (one of 1 GB was received whole, into memory, before its refusal); no reply can go back.
 MAX_MESSAGE_BYTES = 4 * MAX_REQUEST_BYTES
+_WATCHED = zmq.EVENT_ACCEPTED | zmq.EVENT_DISCONNECTED | zmq.EVENT_HANDSHAKE_FAILED_NO_DETAIL \
+    | zmq.EVENT_HANDSHAKE_FAILED_PROTOCOL | zmq.EVENT_HANDSHAKE_FAILED_AUTH
+_FAILED = _WATCHED & ~(zmq.EVENT_ACCEPTED | zmq.EVENT_DISCONNECTED)
 #: Requests a client may have waiting (a REQ client has one; more come from DEALER sockets).
 _RCVHWM = 16
 
@@ -65,6 +72,35 @@ def _jsonable(obj: Any) -> Any:
     if isinstance(obj, (set, frozenset, tuple)):
         return list(obj)
     return str(obj)
+
+
+class ConnectionWatch:
+    """Which accepted connections ended with no request read from them (the daemon's
+    socket monitor events and each request's source fd).  libzmq ends a connection whose
+    message is over MAX_MESSAGE_BYTES at its size, with no event of its own: such a
+    connection ends having sent nothing we read.  A client that connects and closes without
+    asking counts too (a REQ client's automatic reconnect after the drop, never used, is
+    one); connections whose handshake failed (a port probe, a CURVE key refused) do not:
+    libzmq reports that failure just before their disconnect."""
+
+    def __init__(self) -> None:
+        self.requests: dict[int, int] = {}
+        self._failed = False
+
+    def event(self, event: int, fd: int) -> bool:
+        """Feed one monitor event; true when it ends a connection that sent no request."""
+        if event & _FAILED:
+            self._failed = True
+        elif event == zmq.EVENT_ACCEPTED:
+            self.requests[fd] = 0
+        elif event == zmq.EVENT_DISCONNECTED:
+            failed, self._failed = self._failed, False
+            return self.requests.pop(fd, 1) == 0 and not failed
+        return False
+
+    def request(self, fd: int) -> None:
+        if fd in self.requests:
+            self.requests[fd] += 1
 
 
 class ControlServer:
@@ -129,6 +165,9 @@ class ControlServer:
     def _run(self) -> None:
         poller = zmq.Poller()
         poller.register(self._sock, zmq.POLLIN)
+        monitor = self._sock.get_monitor_socket(_WATCHED)
+        poller.register(monitor, zmq.POLLIN)
+        watch = ConnectionWatch()
         next_refresh = time.monotonic() + 2.0
         try:
             while not self._stop.is_set():
@@ -137,21 +176,44 @@ class ControlServer:
                     curve.refresh()
                 if not poller.poll(100):
                     continue
-                try:
-                    parts = self._sock.recv_multipart()
-                    try:
-                        out = self.answer(parts)
-                    except Exception as err:  # one reply per request, always
-                        log.exception("control: answering a request failed")
-                        self.counters.count("control", "internal_errors")
-                        out = encode_reply({"ok": False, "error": f"internal error: {type(err).__name__}"}, "json")
-                    self._sock.send(out)
-                except zmq.ZMQError as err:  # a peer that went away mid-request
-                    self.counters.count("control", "socket_errors")
-                    self._rlog.warn("socket", f"control: socket error: {err}", time.monotonic())
+                while True:   # the events before each request: they name its connection (fds are reused)
+                    while monitor.poll(0):
+                        self._monitor_event(monitor, watch)
+                    if self._stop.is_set() or not self._sock.poll(0):
+                        break
+                    self._serve_one(watch)
         finally:
+            self._sock.disable_monitor()
+            monitor.close(0)
             self._sock.close(linger=200)   # the reply to the request that stopped us (a reload) still goes out
             curve.release(self._domain)
+
+    def _monitor_event(self, monitor: zmq.Socket[bytes], watch: ConnectionWatch) -> None:
+        parts = monitor.recv_multipart()
+        if len(parts) < 1 or len(parts[0]) < 6:
+            return
+        event, value = int.from_bytes(parts[0][:2], "little"), int.from_bytes(parts[0][2:6], "little")
+        if watch.event(event, value):
+            self.counters.count("control", "dropped_connections")
+            self._rlog.warn("dropped", "control: a client's connection ended before it sent a whole request "
+                            f"(one over {MAX_MESSAGE_BYTES} bytes is dropped at its size, unanswered: the "
+                            "client times out)", time.monotonic())
+
+    def _serve_one(self, watch: ConnectionWatch) -> None:
+        try:
+            frames_in = self._sock.recv_multipart(copy=False)
+            watch.request(frames_in[0].get(zmq.SRCFD))
+            parts = [f.bytes for f in frames_in]
+            try:
+                out = self.answer(parts)
+            except Exception as err:  # one reply per request, always
+                log.exception("control: answering a request failed")
+                self.counters.count("control", "internal_errors")
+                out = encode_reply({"ok": False, "error": f"internal error: {type(err).__name__}"}, "json")
+            self._sock.send(out)
+        except zmq.ZMQError as err:  # a peer that went away mid-request
+            self.counters.count("control", "socket_errors")
+            self._rlog.warn("socket", f"control: socket error: {err}", time.monotonic())
 
     def _bad(self, kind: str, msg: str) -> None:
         self.counters.count("control", "errors")
