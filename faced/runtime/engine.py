@@ -288,10 +288,10 @@ class Engine:
         add("reload", "{path?}: reload the daemon's config file (or a .toml in its folder); keeps subscribers; "
             "an invalid config keeps the running one", lambda a: self.reload(a.get("path"), remote=True), _Reload)
 
-    def _source(self, name: str) -> Source:
+    def _source(self, name: str, cmd: str) -> Source:
         src = self.sources.get(name)
         if src is None:
-            raise ControlError(f"unknown source {name!r}; sources: " + ", ".join(self.sources))
+            raise ControlError(f"{cmd}.name: got {name!r}; allowed: a configured source: " + ", ".join(self.sources))
         return src
 
     def _layer(self, name: str) -> Layer:
@@ -304,7 +304,7 @@ class Engine:
         return {"sources": [{"name": lay.name, "layer": lay.settings(), **st.get(lay.name, {})} for lay in layers]}
 
     def _cmd_enable(self, name: str, enable: bool) -> dict:
-        src = self._source(name)
+        src = self._source(name, "source.enable" if enable else "source.disable")
         with self.lock:
             self.fusion.update_layer(name, enabled=enable)
         if enable:
@@ -329,7 +329,7 @@ class Engine:
         name = fields.get("name")
         if name is None:
             raise ControlError("source.set: 'name' (a source name) is required")
-        src = self._source(name)
+        src = self._source(name, "source.set")
         changes = {k: v for k, v in fields.items() if k != "name"}
         if changes.get("mode") == "audiovisual" and src.kind != "lipsync":
             raise ControlError(f"source.set.mode: got 'audiovisual' for {name!r} ({src.kind}); allowed: "
@@ -344,7 +344,7 @@ class Engine:
         return {"name": name, "layer": layer.settings()}
 
     def _cmd_source_command(self, a: dict) -> dict:
-        src = self._source(a["name"])
+        src = self._source(a["name"], "source.command")
         return source_reply(src.name, src.command(a["command"], a.get("args") or {}))
 
     def _cmd_calibrate(self, _: dict) -> dict:

@@ -329,7 +329,7 @@ class OscInput:
                 raise ProtocolError(f"{m.address}: takes no arguments, got ',{m.typetags}' {args!r} (a reload "
                                     "of another file: the control endpoint's reload {path})")
             req = {"cmd": parts[0]}
-        elif len(parts) == 2:
+        elif len(parts) == 2 and parts[0] != "source":
             req = {"cmd": "source.command", "name": parts[0], "command": parts[1], "args": {"args": args}}
         else:
             self.counters.count("osc_input", "unknown_address")

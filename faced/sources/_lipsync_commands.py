@@ -81,7 +81,10 @@ class LipsyncCommands:
                                + (", ".join(sorted(self.FIELDS[short])) or "none"))
         try:
             return handler(args.get("args", []) if isinstance(args, dict) else [], args)
-        except (ControlError, ConfigError) as err:
+        except ConfigError as err:   # one form: the field's path, the value, what is allowed
+            self.count("bad_commands")
+            raise ControlError(f"{self.name}.{short}.{err.path}: got {err.value!r}; allowed: {err.allowed}") from err
+        except ControlError as err:
             self.count("bad_commands")
             raise ControlError(f"{self.name}.{short}: {err}") from err
 
@@ -99,7 +102,7 @@ class LipsyncCommands:
     def _cmd_viseme(self, pos: list[Any], named: dict[str, Any]) -> dict[str, Any]:
         if pos:
             if not 1 <= len(pos) <= 2:
-                raise ControlError(f"expected (s viseme, f weight), got {pos!r}")
+                raise ConfigError("args", pos, "(s viseme, f weight) or (s viseme)")
             vis, w = pos[0], (pos[1] if len(pos) == 2 else 1.0)
         else:
             vis, w = named.get("viseme"), named.get("weight", 1.0)
@@ -108,38 +111,38 @@ class LipsyncCommands:
     def _cmd_visemes(self, pos: list[Any], named: dict[str, Any]) -> dict[str, Any]:
         if pos:
             if len(pos) % 2 or not pos:
-                raise ControlError(f"expected pairs (s viseme, f weight)..., got {pos!r}")
-            mix = {ls.ovr_viseme(pos[i]): _unit(pos[i + 1], f"weight of {pos[i]}") for i in range(0, len(pos), 2)}
+                raise ConfigError("args", pos, "pairs (s viseme, f weight) ...")
+            mix = {ls.ovr_viseme(pos[i]): _unit(pos[i + 1], f"visemes.{pos[i]}") for i in range(0, len(pos), 2)}
         else:
             raw = named.get("visemes")
             if not isinstance(raw, dict) or not raw:
-                raise ControlError(f"expected visemes = {{name: weight}}, got {raw!r}")
-            mix = {ls.ovr_viseme(k): _unit(v, f"weight of {k}") for k, v in raw.items()}
+                raise ConfigError("visemes", raw, "a map {viseme: weight}, not empty")
+            mix = {ls.ovr_viseme(k): _unit(v, f"visemes.{k}") for k, v in raw.items()}
         return self._drive(ls.viseme_weights(mix), "visemes")
 
     def _cmd_weights(self, pos: list[Any], named: dict[str, Any]) -> dict[str, Any]:
         if pos:
             if len(pos) % 2 or not pos:
-                raise ControlError(f"expected pairs (s ARKit name, f value)..., got {pos!r}")
+                raise ConfigError("args", pos, "pairs (s ARKit name, f value) ...")
             items = [(pos[i], pos[i + 1]) for i in range(0, len(pos), 2)]
         else:
             raw = named.get("weights")
             if not isinstance(raw, dict) or not raw:
-                raise ControlError(f"expected weights = {{ARKit name: value}}, got {raw!r}")
+                raise ConfigError("weights", raw, "a map {ARKit name: value}, not empty")
             items = list(raw.items())
         out = {}
         for n, v in items:
             canon = channels.canonical(n) if isinstance(n, str) else None
             if canon is None or channels.INDEX[canon] >= channels.N_ARKIT:
-                raise ControlError(f"{n!r} is not an ARKit blendshape name (camelCase or _L/_R)")
-            out[canon] = _unit(v, n)
+                raise ConfigError("weights", n, "an ARKit blendshape name (camelCase or _L/_R)")
+            out[canon] = _unit(v, f"weights.{n}")
         return self._drive(out, "weights")
 
     def _cmd_energies(self, pos: list[Any], named: dict[str, Any]) -> dict[str, Any]:
         e = pos if pos else named.get("energies")
         if not isinstance(e, (list, tuple)) or len(e) not in (3, 4):
-            raise ControlError(f"expected 3 band energies (500-700, 700-3000, 3000-6000 Hz) or 4 "
-                               f"(with 0-500 Hz first), got {e!r}")
+            raise ConfigError("energies", e, "3 band energies (500-700, 700-3000, 3000-6000 Hz) or 4 "
+                              "(with 0-500 Hz first)")
         vals = [_finite(v, f"energy {i}") for i, v in enumerate(e)]
         if len(vals) == 3:
             vals = [0.0] + vals
@@ -150,7 +153,7 @@ class LipsyncCommands:
     def _cmd_shapes(self, pos: list[Any], named: dict[str, Any]) -> dict[str, Any]:
         if pos:
             if len(pos) != 3:
-                raise ControlError(f"expected (f kiss, f lipsClosed, f jaw), got {pos!r}")
+                raise ConfigError("args", pos, "(f kiss, f lipsClosed, f jaw)")
             k, c, j = pos
         else:
             k, c, j = named.get("kiss", 0.0), named.get("lipsClosed", 0.0), named.get("jaw", 0.0)
@@ -165,11 +168,12 @@ class LipsyncCommands:
 
     def _cmd_text(self, pos: list[Any], named: dict[str, Any]) -> dict[str, Any]:
         raw: list[Any] = pos if pos else [named.get("text")]
+        allowed = "the text about to be spoken: a string with words, at most 10000 characters (OSC: s ...)"
         if not raw or not all(isinstance(x, str) for x in raw):
-            raise ControlError(f"expected (s text ...), the text about to be spoken, got {raw!r}")
+            raise ConfigError("text", raw if pos else raw[0], allowed)
         text = " ".join(str(x) for x in raw).strip()
         if not any(ch.isalpha() for ch in text) or len(text) > 10000:
-            raise ControlError(f"text {text[:60]!r} must have words and at most 10000 characters")
+            raise ConfigError("text", text[:60] + ("..." if len(text) > 60 else ""), allowed)
         if self.options.method == "energy":
             raise ControlError("text needs method 'phonemes' or 'both' (the energy layer has no phones); "
                                f"method is {self.options.method!r}")
@@ -184,12 +188,12 @@ class LipsyncCommands:
         keys = ("threshold", "smoothness", "vocal_tract")
         if pos:
             if len(pos) > 3:
-                raise ControlError(f"expected up to (f threshold, f smoothness, f vocal_tract), got {pos!r}")
+                raise ConfigError("args", pos, "up to (f threshold, f smoothness, f vocal_tract)")
             vals = dict(zip(keys, pos))
         else:
             unknown = [k for k in named if k not in keys]
             if unknown:
-                raise ControlError(f"unknown parameter(s) {unknown}; allowed: {', '.join(keys)}")
+                raise ControlError(f"unknown field(s) {unknown}; allowed: {', '.join(keys)}")
             vals = {k: named[k] for k in keys if k in named}
         vals = {k: _finite(v, k) for k, v in vals.items()}
         self._params = ls.with_params(self._params, **vals)
@@ -201,12 +205,12 @@ class LipsyncCommands:
 
 def _finite(v: Any, what: str) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
-        raise ControlError(f"{what} must be a finite number, got {v!r}")
+        raise ConfigError(what, v, "a finite number")
     return float(v)
 
 
 def _unit(v: Any, what: str) -> float:
     f = _finite(v, what)
     if not 0.0 <= f <= 1.0:
-        raise ControlError(f"{what} must be in 0 .. 1, got {v!r}")
+        raise ConfigError(what, v, "a number in 0 .. 1")
     return f

@@ -70,7 +70,7 @@ class ConstantSource(Source):
         try:
             new = check_weights(weights, "weights")
         except ConfigError as err:
-            raise ControlError(str(err)) from err
+            raise ControlError(f"constant.set.{err.path}: got {err.value!r}; allowed: {err.allowed}") from err
         with self._weights_lock:
             self._weights = new if replace else {**self._weights, **new}
             self._rebuild()
@@ -91,10 +91,11 @@ class ConstantSource(Source):
             if w is None and "args" in args:  # OSC: /faced/constant/set s f [s f ...]
                 a = args["args"]
                 if len(a) % 2 or not all(isinstance(a[i], str) for i in range(0, len(a), 2)):
-                    raise ControlError(f"set takes name/value pairs, got {a!r}")
+                    raise ControlError(f"constant.set.args: got {a!r}; allowed: name/value pairs "
+                                       "(s channel, f value) ...")
                 w = {a[i]: a[i + 1] for i in range(0, len(a), 2)}
             if not isinstance(w, dict):
-                raise ControlError(f"constant.set needs 'weights': a map of channel -> value, got {w!r}")
+                raise ControlError(f"constant.set.weights: got {w!r}; allowed: a map of channel -> value")
             return {"weights": self.set_weights(w, bool(args.get("replace", False)))}
         if name in ("clear", "constant.clear"):
             return {"weights": self.set_weights({}, replace=True)}

@@ -39,7 +39,7 @@ __all__ = ["DEFAULT_BUTTONS", "SOURCE", "RigOptions", "RigSource"]
 
 log = logging.getLogger("faced.source.rig")
 
-def _floats(args: dict, *keys: str) -> tuple[float, float]:
+def _floats(args: dict, cmd: str, *keys: str) -> tuple[float, float]:
     """(x, y) from ``{"x", "y"}``, ``{"point": [x, y]}`` or OSC's ``{"args": [x, y]}``."""
     v: Any
     if "args" in args and isinstance(args["args"], list):
@@ -53,8 +53,8 @@ def _floats(args: dict, *keys: str) -> tuple[float, float]:
             raise TypeError
         return float(v[0]), float(v[1])
     except (TypeError, ValueError):
-        raise ControlError("expected two numbers x, y (as x=, y=, point=[x, y] or args [x, y]); "
-                           f"got {args!r}") from None
+        raise ControlError(f"{cmd}: got {args!r}; allowed: two numbers x, y (as x=, y=, point=[x, y] or "
+                           "args [x, y])") from None
 
 
 class RigSource(Source):
@@ -300,7 +300,7 @@ class RigSource(Source):
         return self._mapper
 
     def _cmd_point(self, args: dict) -> dict:
-        x, y = _floats(args, "x", "y")
+        x, y = _floats(args, "rig.point", "x", "y")
         with self._state_lock:
             self._live_mapper.reset(self._live_rig.clamp(x, y))
             self._driver = "command"
@@ -323,7 +323,7 @@ class RigSource(Source):
                 try:
                     self._live_rig.expression(str(expr))
                 except ConfigError as err:
-                    raise ControlError(f"rig.hold: {err}") from err
+                    raise ControlError(f"rig.hold.expression: got {expr!r}; allowed: {err.allowed}") from err
                 self._hold = ("command", str(expr))
             self._cache = None
         return self._cmd_state({})
@@ -335,8 +335,8 @@ class RigSource(Source):
     def _cmd_switch(self, args: dict) -> dict:
         target = args.get("name") or (args.get("args") or [None])[0]
         if not isinstance(target, str) or not target:
-            raise ControlError(f"rig.switch: give name (or rig) = a rig name, a rig file, 'next' or 'prev'; "
-                               f"got {args!r}")
+            raise ControlError(f"rig.switch.name: got {target!r}; allowed: a rig name, a rig file, 'next' or "
+                               "'prev' (as name or rig)")
         cycle = list(self.options.rigs) or [self._live_rig.name]
         if target in ("next", "prev"):
             i = cycle.index(self._live_rig.name) if self._live_rig.name in cycle else -1
@@ -344,7 +344,7 @@ class RigSource(Source):
         try:
             rig = load_rig(target, self.options.rig_dirs, self.options.method, self.options.resolution)
         except ConfigError as err:
-            raise ControlError(f"rig.switch: {err}") from err
+            raise ControlError(f"rig.switch.name: got {target!r}; allowed: {err.allowed}") from err
         with self._state_lock:
             self._install(rig)
             self._driver = "switch"
@@ -357,7 +357,7 @@ class RigSource(Source):
             raise ControlError(f"rig.expression.add: give name, position [x, y] and weights {{...}}; got {args!r}")
         table = {k: v for k, v in args.items() if k in ("position", "weights")}
         if "position" not in table and "x" in args:
-            table["position"] = list(_floats(args, "x", "y"))
+            table["position"] = list(_floats(args, "rig.expression.add", "x", "y"))
         table.setdefault("weights", {})
         try:
             expr = parse_expression(name, table, prefix="rig.expression.add")
@@ -370,7 +370,7 @@ class RigSource(Source):
 
     def _cmd_move(self, args: dict) -> dict:
         name = args.get("name")
-        x, y = _floats({k: v for k, v in args.items() if k != "name"}, "x", "y")
+        x, y = _floats({k: v for k, v in args.items() if k != "name"}, "rig.expression.move", "x", "y")
         try:
             with self._state_lock:
                 self._live_rig.move(str(name), x, y)

@@ -81,7 +81,7 @@ def test_vmc_input_drives_external_source_and_bad_packets_are_counted():
         log = d.log()
         assert "not OSC" in log and "expected arguments (s name, f value)" in log
         assert "larger than osc_input.max_datagram = 16384" in log
-        assert "unknown source 'nosuchsource'" in log
+        assert "source.command.name: got 'nosuchsource'; allowed: a configured source: " in log
 
 
 def test_invalid_control_requests_get_one_error_reply_each():
@@ -97,7 +97,8 @@ def test_invalid_control_requests_get_one_error_reply_each():
                 (json.dumps([1, 2]).encode(), "a request is a map"),
                 (json.dumps({"nocmd": 1}).encode(), "'cmd' must be a command name"),
                 (json.dumps({"cmd": "fly"}).encode(), "unknown command 'fly'"),
-                (json.dumps({"cmd": "source.enable", "name": "nope"}).encode(), "unknown source 'nope'"),
+                (json.dumps({"cmd": "source.enable", "name": "nope"}).encode(),
+                 "source.enable.name: got 'nope'; allowed: a configured source: "),
                 (json.dumps({"cmd": "source.set", "name": "constant", "priority": "high"}).encode(),
                  "priority: got 'high'; allowed: an integer"),
                 (json.dumps({"cmd": "source.set", "name": "constant", "mask": ["elbows"]}).encode(), "'elbows'"),

@@ -32,7 +32,8 @@ def test_ctl_cli_round_trip():
         st = json.loads(r.stdout)["status"]
         assert st["sources"]["constant"]["weight"] == 0.5 and st["rate_hz"] == 60.0
         r = cli("ctl", *ep, "disable", "nosuch")
-        assert r.returncode == 1 and "unknown source 'nosuch'" in json.loads(r.stdout)["error"]
+        assert r.returncode == 1 and json.loads(r.stdout)["error"].startswith(
+            "source.disable.name: got 'nosuch'; allowed: a configured source")
         r = cli("ctl", *ep, "raw", '{"cmd": "help"}')
         assert "source.set" in json.loads(r.stdout)["commands"]
         r = cli("ctl", *ep, "send", "source.command", "name=constant", "command=clear")

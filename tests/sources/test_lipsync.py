@@ -241,15 +241,15 @@ def test_params_command_changes_the_analysis_live():
     ("viseme", {"args": ["zz", 1.0]}, "OVRLipSync viseme"),
     ("viseme", {"args": ["aa", 1.5]}, "0 .. 1"),
     ("viseme", {"args": []}, "OVRLipSync viseme"),
-    ("viseme", {"args": ["aa", 1, 2]}, "expected"),
+    ("viseme", {"args": ["aa", 1, 2]}, r"lipsync.viseme.args: got \['aa', 1, 2\]; allowed: \(s viseme"),
     ("visemes", {"args": ["aa"]}, "pairs"),
-    ("weights", {"args": ["notAShape", 0.5]}, "not an ARKit"),
+    ("weights", {"args": ["notAShape", 0.5]}, "weights: got 'notAShape'; allowed: an ARKit"),
     ("weights", {"args": ["jawOpen", float("nan")]}, "finite"),
     ("weights", {"args": ["jawOpen", "x"]}, "finite"),
     ("energies", {"args": [0.1, 0.2]}, "3 band energies"),
     ("shapes", {"args": [0.1]}, "kiss"),
     ("params", {"args": [5.0]}, "threshold"),
-    ("params", {"pitch": 1.0}, "unknown parameter"),
+    ("params", {"pitch": 1.0}, r"unknown field\(s\) \['pitch'\]; allowed: threshold"),
 ])
 def test_bad_commands_are_clear_errors_and_counted(name, args, match):
     src = make()
