@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from faced import schema, sinks, sources
-from faced.config_clash import check_collisions, endpoint_problem
+from faced.config_clash import check_collisions, check_hosts, endpoint_problem
 from faced.core.fusion import LAYER_KEYS, Layer
 from faced.errors import ConfigError, ConfigErrors
 from faced.schema import opt
@@ -330,12 +330,16 @@ def _check_remote_access(control: ControlConfig | None, osc: OscInputConfig | No
 
 
 def check_file(path: str | Path) -> list[ConfigError]:
-    """Every problem in a config file (empty when it is valid)."""
+    """Every problem in a config file (empty when it is valid), its hosts looked up here
+    (config_clash.check_hosts: a target that does not resolve, an address not of this machine)."""
     try:
-        load(path)
+        cfg = load(path)
     except ConfigErrors as err:
         return err.errors
-    return []
+    errors = check_hosts(cfg.control, cfg.osc_input, cfg.sinks)
+    for e in errors:
+        e.source = str(path)
+    return errors
 
 
 __all__ = ["DaemonConfig",

@@ -12,6 +12,10 @@
 * TCP and UDP never clash: the OSC input and a ZeroMQ bind may share a number.
 * An endpoint libzmq cannot parse (``tcp://127.0.0.1:xx``, ``bogus://x``) is refused as such
   (:func:`endpoint_problem`), not as a remote address.
+* ``faced check-config`` also looks the hosts up (:func:`check_hosts`): a sink target whose
+  name does not resolve, an OSC input or ZeroMQ bind address this machine cannot bind
+  (``nohost.invalid`` passed, and the daemon then retried it every 2 s).  Loading a config
+  (the daemon's start, a reload) does not: a name may resolve later, and the daemon retries.
 
 Resolution follows what the daemon does: the sinks take ``getaddrinfo``'s first answer;
 names other than ``localhost`` and this host's own are not looked up (no DNS here), and
@@ -26,7 +30,7 @@ from typing import Any
 
 from faced.errors import ConfigError
 
-__all__ = ["check_collisions", "endpoint_problem", "reaches", "tcp_clash"]
+__all__ = ["check_collisions", "check_hosts", "endpoint_problem", "reaches", "tcp_clash"]
 
 _Addr = tuple[int, str]   # (family, address) or (0, name as written)
 
@@ -144,3 +148,69 @@ def check_collisions(control: Any, osc: Any, snks: dict[str, Any], errors: list[
                 errors.append(ConfigError(f"sinks.{name}.targets[{i}]", target,
                                           f"a receiver's address, not faced's own OSC input (osc_input.port = "
                                           f"{osc.port}): the daemon would take its own frames back as input"))
+
+
+_HERE = "an address of this machine: 127.0.0.1, ::1, 0.0.0.0 (all) or one of its interfaces"
+
+
+def _bind_problem(host: str) -> str | None:
+    """Why a UDP socket cannot bind ``host`` here, as the OSC input binds it; None if it can."""
+    try:
+        infos = socket.getaddrinfo(host.strip("[]"), 0, type=socket.SOCK_DGRAM)
+    except socket.gaierror as err:
+        return f"{_HERE} (the name does not resolve: {err.strerror})"
+    fam, _, _, _, sa = infos[0]
+    try:
+        with socket.socket(fam, socket.SOCK_DGRAM) as s:
+            s.bind(sa)
+    except OSError as err:
+        return f"{_HERE} ({err.strerror})"
+    return None
+
+
+def _zmq_bind_problem(endpoint: str) -> str | None:
+    """Why libzmq cannot bind ``endpoint``'s address (tried on a free port); None if it can."""
+    import zmq
+
+    if not endpoint.startswith("tcp://"):
+        return None
+    host = endpoint[6:].rpartition(":")[0]
+    if host == "*":
+        return None
+    sock: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.PUB)
+    try:
+        sock.setsockopt(zmq.LINGER, 0)
+        sock.bind(f"tcp://{host}:0")
+    except zmq.ZMQError as err:
+        return f"tcp://HOST:PORT with HOST {_HERE}, or * ({err.strerror})"
+    finally:
+        sock.close(0)
+    return None
+
+
+def check_hosts(control: Any, osc: Any, snks: dict[str, Any]) -> list[ConfigError]:
+    """The hosts of a valid config looked up here: sink targets that do not resolve, bind
+    addresses (the OSC input, the control endpoint, the zmq sinks' endpoints) this machine
+    cannot bind.  ``faced check-config`` reports them; the daemon would retry them."""
+    errors: list[ConfigError] = []
+    if osc is not None and osc.enabled:
+        problem = _bind_problem(osc.host)
+        if problem:
+            errors.append(ConfigError("osc_input.host", osc.host, problem))
+    binds = [("control.endpoint", control.endpoint)] if control is not None and control.enabled else []
+    for name, spec in snks.items():
+        binds += [(f"sinks.{name}.endpoints[{i}]", ep) for i, ep in
+                  enumerate(spec.options.endpoints if spec.kind == "zmq" else [])]
+    for path, ep in binds:
+        problem = _zmq_bind_problem(ep)
+        if problem:
+            errors.append(ConfigError(path, ep, problem))
+    for name, spec in snks.items():
+        for i, target in enumerate(spec.options.targets if spec.kind in ("vmc", "livelink") else []):
+            host, _, port = str(target).rpartition(":")
+            try:
+                socket.getaddrinfo(host.strip("[]"), int(port), type=socket.SOCK_DGRAM)
+            except socket.gaierror as err:
+                errors.append(ConfigError(f"sinks.{name}.targets[{i}]", target,
+                                          f"host:port whose host resolves (here: {err.strerror})"))
+    return errors

@@ -25,8 +25,14 @@ class ConfigError(FacedError):
         self.value = value
         self.allowed = allowed
         self.source = source
-        where = f"{source}: " if source else ""
-        super().__init__(f"{where}{path}: got {value!r}; allowed: {allowed}")
+        super().__init__(self.line())
+
+    def line(self) -> str:
+        """``path: got value; allowed: what`` (the form every config problem is printed in)."""
+        return f"{self.path}: got {self.value!r}; allowed: {self.allowed}"
+
+    def __str__(self) -> str:   # the file is named once it is known (build sets it after the check)
+        return f"{self.source}: {self.line()}" if self.source else self.line()
 
 
 class ConfigErrors(FacedError):
@@ -35,6 +41,9 @@ class ConfigErrors(FacedError):
     def __init__(self, errors: list[ConfigError]) -> None:
         self.errors = errors
         super().__init__("; ".join(str(e) for e in errors))
+
+    def __str__(self) -> str:
+        return "; ".join(str(e) for e in self.errors)
 
 
 class ProtocolError(FacedError):

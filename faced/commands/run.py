@@ -47,9 +47,10 @@ def run(args: argparse.Namespace) -> int:
     try:
         cfg = config.load(args.config, overrides=overrides)
     except ConfigErrors as err:
-        print(f"faced run: invalid configuration ({len(err.errors)} problem(s)):", file=sys.stderr)
+        # as check-config prints them: the file once, then each problem's path, value and what is allowed
+        print(f"faced run: {args.config or 'the configuration'}: {len(err.errors)} problem(s)", file=sys.stderr)
         for e in err.errors:
-            print(f"  {e}", file=sys.stderr)
+            print(f"  {e.line()}", file=sys.stderr)
         return 2
     setup_logging(cfg.daemon.log_level, cfg.daemon.log_format)
     return Daemon(cfg, overrides).run()
