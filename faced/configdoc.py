@@ -7,6 +7,7 @@ doc, so the reference never drifts from the code (tests/config/test_reference.py
 from __future__ import annotations
 
 import dataclasses
+import textwrap
 from typing import Any
 
 import tomli_w
@@ -15,14 +16,22 @@ from faced import config, schema, sinks, sources
 from faced.core.fusion import Layer
 
 
+#: The reference's lines are at most this wide where TOML allows (a doc wraps onto more
+#: comment lines, a long array onto more lines, a long table of tables becomes dotted keys;
+#: they were up to 2,000 characters).  One inline table or one string may still be longer.
+WIDTH = 100
+
 _DEFAULT_NOTE = {True: "# (in the embedded default)",
                  False: "# (not in the embedded default: add the table to use it)"}
 
 
+def _key(k: str) -> str:
+    return tomli_w.dumps({k: 0}).split("=", 1)[0].strip()
+
+
 def _toml(v: Any) -> str:
     if isinstance(v, dict):  # inline, so the reference keeps one line per key
-        return "{ " + ", ".join(f"{tomli_w.dumps({k: 0}).split('=', 1)[0].strip()} = {_toml(x)}"
-                                for k, x in v.items()) + " }" if v else "{}"
+        return "{ " + ", ".join(f"{_key(k)} = {_toml(x)}" for k, x in v.items()) + " }" if v else "{}"
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_toml(x) for x in v) + "]"
     return tomli_w.dumps({"k": v}).split("=", 1)[1].strip()
@@ -34,6 +43,25 @@ def _fmt(v: Any) -> str:
         return _toml(schema.to_data(v))
     except TypeError:
         return '""'
+
+
+def _assign(name: str, v: Any, indent: str = "") -> list[str]:
+    """``name = value`` in lines of at most WIDTH where TOML allows: a long array over
+    several lines, a long table of tables as one dotted key per entry."""
+    line = f"{indent}{name} = {_fmt(v)}"
+    if len(line) <= WIDTH:
+        return [line]
+    try:
+        data = schema.to_data(v)
+    except TypeError:
+        return [line]
+    if isinstance(data, (list, tuple)) and data:
+        items = textwrap.wrap(", ".join(_toml(x) for x in data) + ",", WIDTH - len(indent) - 4,
+                              break_long_words=False, break_on_hyphens=False)
+        return [f"{indent}{name} = ["] + [f"{indent}    {it}" for it in items] + [f"{indent}]"]
+    if isinstance(data, dict) and data and all(isinstance(x, dict) for x in data.values()):
+        return [f"{indent}{name}.{_key(k)} = {_toml(x)}" for k, x in data.items()]
+    return [line]
 
 
 def _default(f: dataclasses.Field, defaults: dict | None) -> Any:
@@ -63,7 +91,10 @@ def _doc_line(f: dataclasses.Field, indent: str = "") -> str:
         rng = f" [{f.metadata.get('min', '-inf')} .. {f.metadata.get('max', 'inf')}]"
     elif f.metadata.get("choices"):
         rng = " [" + " | ".join(str(c) for c in f.metadata["choices"]) + "]"
-    return f"{indent}# {doc}{rng}" if doc or rng else f"{indent}#"
+    if not (doc or rng):
+        return f"{indent}#"
+    return "\n".join(textwrap.wrap(f"{doc}{rng}", WIDTH, initial_indent=f"{indent}# ", subsequent_indent=f"{indent}# ",
+                                   break_long_words=False, break_on_hyphens=False))
 
 
 def _fields(cls: type, defaults: dict | None = None, indent: str = "",
@@ -87,8 +118,7 @@ def _fields(cls: type, defaults: dict | None = None, indent: str = "",
         if d is None and f.default is None:   # an optional key, unset by default
             lines.append(f"{indent}# {f.name} = (unset)")
             continue
-        shown = _fmt(d) if d is not None else '""'
-        lines.append(f"{indent}{f.name} = {shown}")
+        lines += _assign(f.name, d, indent) if d is not None else [f'{indent}{f.name} = ""']
     return lines
 
 

@@ -53,3 +53,20 @@ def test_every_key_is_documented_and_nested_options_are_tables_of_their_own():
         want = {f.name for f in dataclasses.fields(cls) if f.init} - nested
         assert want <= keys | {ln.split(" = ")[0][2:] for ln in lines[start + 1:end] if ln.startswith("# ") and
                                ln.endswith(" = (unset)")}, (header, want - keys)
+
+
+def test_the_reference_reads_in_a_terminal():
+    """Docs wrap, long arrays span lines, a table of tables is dotted keys: no line over 100
+    characters (lipsync's mapping was 219, learned_channels 286, docs up to 312), and a
+    table of tables as dotted keys parses to the option's default."""
+    from faced.configdoc import WIDTH
+
+    long = [(i + 1, len(ln)) for i, ln in enumerate(REF.read_text().splitlines()) if len(ln) > WIDTH]
+    assert WIDTH == 100 and long == [], long
+    import tomllib
+
+    from faced.sources import lipsync
+
+    ref = tomllib.loads(REF.read_text())
+
+    assert ref["sources"]["lipsync"]["mapping"] == lipsync.LipsyncOptions().mapping
