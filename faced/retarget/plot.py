@@ -8,12 +8,13 @@ emits an image file.  matplotlib is imported only when plotting.
 from __future__ import annotations
 
 import os
+from typing import Any
 
 import numpy as np
 
 from faced.errors import ConfigError
 
-__all__ = ["compare", "plot_records"]
+__all__ = ["compare", "figure", "plot_records", "styles"]
 
 
 def compare(records: list[dict], reference: dict[int, dict[str, float]], top: int = 12
@@ -40,6 +41,22 @@ def compare(records: list[dict], reference: dict[int, dict[str, float]], top: in
     return [(k, n, r, mae) for _sd, k, n, r, mae in rows[:top]]
 
 
+def styles(n: int) -> list[tuple[tuple[float, float, float, float], str]]:
+    """``n`` distinct (colour, line style) pairs: tab20's 20 colours, solid, then dashed,
+    dotted and dash-dotted (matplotlib's default cycle repeats its 10 colours, so the 11th
+    AU curve had the first one's colour and the legend could not tell them apart)."""
+    from matplotlib import colormaps
+
+    colours = [colormaps["tab20"](i) for i in (*range(0, 20, 2), *range(1, 20, 2))]   # dark hues first
+    dashes = ["-", "--", ":", "-."]
+    return [(colours[i % 20], dashes[(i // 20) % 4]) for i in range(n)]
+
+
+def _draw(ax, t: np.ndarray, curves: list[tuple[str, np.ndarray]]) -> None:
+    for (k, v), (colour, dash) in zip(curves, styles(len(curves))):
+        ax.plot(t, v, dash, color=colour, label=k, lw=1)
+
+
 def plot_records(records: list[dict], path: str | os.PathLike, title: str = "", max_weights: int = 12,
                  reference: dict[int, dict[str, float]] | None = None) -> None:
     """Write the figure to ``path`` (PNG).  ConfigError if matplotlib is missing.
@@ -52,6 +69,19 @@ def plot_records(records: list[dict], path: str | os.PathLike, title: str = "", 
         import matplotlib.pyplot as plt
     except ImportError as err:
         raise ConfigError("--plot", str(path), "matplotlib installed (pip install matplotlib)") from err
+    fig = figure(records, title, max_weights, reference)
+    try:
+        fig.savefig(os.fspath(path), dpi=100)
+    except OSError as err:
+        raise ConfigError("--plot", str(path), f"a writable image path ({err.strerror})") from err
+    finally:
+        plt.close(fig)
+
+
+def figure(records: list[dict], title: str = "", max_weights: int = 12,
+           reference: dict[int, dict[str, float]] | None = None) -> Any:   # a matplotlib Figure
+    """The figure :func:`plot_records` writes (matplotlib needed; the caller closes it)."""
+    import matplotlib.pyplot as plt
     t = np.array([r["t"] for r in records], dtype=float)
     face = np.array([r.get("face", False) for r in records], dtype=bool)
     au_keys = list(records[0].get("aus", {})) if records else []
@@ -69,16 +99,13 @@ def plot_records(records: list[dict], path: str | os.PathLike, title: str = "", 
     else:
         fig, axes = plt.subplots(3, 1, figsize=(12, 9), sharex=True)
     ax = axes[0]
-    for k in au_keys:
-        v = np.array([r["aus"].get(k, 0.0) for r in records])
-        if v.max() > 0.02:
-            ax.plot(t, v, label=k, lw=1)
+    au_curves = [(k, np.array([r["aus"].get(k, 0.0) for r in records])) for k in au_keys]
+    _draw(ax, t, [(k, v) for k, v in au_curves if v.max() > 0.02])
     ax.set_ylabel("AU weight")
     ax.set_ylim(-0.02, 1.02)
     ax.legend(ncol=6, fontsize=7, loc="upper right")
     ax = axes[1]
-    for k in busiest:
-        ax.plot(t, w[:, w_keys.index(k)], label=k, lw=1)
+    _draw(ax, t, [(k, w[:, w_keys.index(k)]) for k in busiest])
     ax.set_ylabel("ARKit weight")
     ax.set_ylim(-0.02, 1.02)
     if busiest:
@@ -95,12 +122,7 @@ def plot_records(records: list[dict], path: str | os.PathLike, title: str = "", 
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    try:
-        fig.savefig(os.fspath(path), dpi=100)
-    except OSError as err:
-        raise ConfigError("--plot", str(path), f"a writable image path ({err.strerror})") from err
-    finally:
-        plt.close(fig)
+    return fig
 
 
 def _compare_panels(fig, grid, first, t: np.ndarray, records: list[dict],
