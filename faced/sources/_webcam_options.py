@@ -23,7 +23,7 @@ class WebcamOptions:
     """Options of the webcam source (``[sources.webcam]``)."""
 
     device: int | str = opt("auto", "camera: 'auto' (the first V4L2 capture device), an index ('0') or a "
-                              "path ('/dev/video2'); ignored when video is set")
+                              "path ('/dev/video2'); ignored when video is set (a video file goes there)")
     video: str = opt("", "instead of a camera: a video file, an image folder or a stream URL "
                          "(rtsp://, http://...); faced run --video FILE sets it")
     loop: bool = opt(False, "video: start again at the end (faced run --loop)")
@@ -55,7 +55,9 @@ class WebcamOptions:
         if isinstance(self.device, int) and self.device < 0:
             raise ConfigError("device", self.device, "a camera index >= 0, 'auto' or a device path")
         if self.video == "" and not (d == "auto" or d.isdigit() or d.startswith("/")):
-            raise ConfigError("device", self.device, "'auto', a camera index ('0') or a device path ('/dev/video0')")
+            raise ConfigError("device", self.device, "'auto', a camera index ('0') or a device path ('/dev/video0'); "
+                              f"a video file, image folder or stream URL goes in video (video = {d!r}, or "
+                              "faced run --video FILE)")
 
     def tracker_options(self) -> Any:
         return {"dlib": self.dlib, "mediapipe": self.mediapipe, "replay": self.replay}[self.tracker]
