@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import math
 
-__all__ = ["positive"]
+__all__ = ["plain_help", "positive"]
 
 
 def positive(text: str) -> float:
@@ -18,3 +18,10 @@ def positive(text: str) -> float:
     if not (math.isfinite(v) and v > 0):
         raise argparse.ArgumentTypeError(f"got {text!r}; allowed: a finite number > 0")
     return v
+
+
+def plain_help(doc: str | None) -> str:
+    """A module docstring as ``--help`` shows it: reST's ``literal`` marks and ``::`` gone
+    (faced ctl --help printed "``faced ctl``: ..." and "Forms::")."""
+    text = (doc or "").replace("``", "")
+    return "\n".join(line[:-2] + ":" if line.endswith("::") else line for line in text.splitlines())

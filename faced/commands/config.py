@@ -6,7 +6,10 @@ import argparse
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("config", help="print the documented reference config or the embedded default")
+    p = sub.add_parser("config", help="print the documented reference config or the embedded default",
+                       description="Print a config to stdout: 'reference' is every key with its doc, default and "
+                                   "range (configs/faced.toml is this), 'defaults' the embedded default a config "
+                                   "file is merged over.")
     p.add_argument("what", choices=["reference", "defaults"],
                    help="reference: every key with docs; defaults: the embedded default")
     p.set_defaults(func=run)

@@ -20,7 +20,7 @@ import json
 import sys
 from typing import Any
 
-from faced.commands._args import positive
+from faced.commands._args import plain_help, positive
 from faced.commands.keys import add_client_options, client_keys_from
 
 __all__ = ["register", "build_request", "run"]
@@ -28,7 +28,7 @@ __all__ = ["register", "build_request", "run"]
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("ctl", help="send a control request to a running daemon (prints JSON)",
-                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+                       description=plain_help(__doc__), formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--endpoint", default="tcp://127.0.0.1:5571", help="control endpoint (default %(default)s)")
     p.add_argument("--timeout", type=positive, default=3.0, help="seconds to wait for the reply")
     add_client_options(p)

@@ -25,7 +25,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("devices", help="list the cameras, gamepads and audio inputs faced can see",
                        description="List the cameras (V4L2), gamepads (HID) and audio input devices "
                                    "(PortAudio, including PulseAudio/PipeWire) that faced can open. "
-                                   "Use a name or index from here in [sources.lipsync] device = ...")
+                                   "A camera's index or path goes in [sources.webcam] device, an audio input's "
+                                   "name or index in [sources.lipsync] device, a gamepad's VID:PID in [sources.rig] gamepad.")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.add_argument("--kind", choices=sorted(KINDS), action="append",
                    help="only this kind (repeatable; default: all)")

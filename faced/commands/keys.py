@@ -25,8 +25,10 @@ _NAME = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    from faced.commands._args import plain_help
+
     p = sub.add_parser("keys", help="make a CURVE key pair for authenticated remote control and frames",
-                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+                       description=plain_help(__doc__), formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("dir", help="directory to write NAME.key and NAME.key_secret into (made if missing)")
     p.add_argument("--name", default="faced", help="file name stem (default %(default)s)")
     p.set_defaults(func=run)

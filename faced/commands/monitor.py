@@ -19,7 +19,11 @@ __all__ = ["register", "render", "bar", "run"]
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    p = sub.add_parser("monitor", help="live terminal view of the frames a daemon publishes")
+    p = sub.add_parser("monitor", help="live terminal view of the frames a daemon publishes",
+                       description="Show the frames a running daemon publishes, live in the terminal: a bar "
+                                   "per moving channel (all with --all), the head angles, who drives each "
+                                   "region, the frame rate, drops and the daemon's tick timing. Plain ANSI, so "
+                                   "it works over ssh; --once prints one screen and exits.")
     p.add_argument("--endpoint", default="tcp://127.0.0.1:5570", help="ZeroMQ endpoint (default %(default)s)")
     p.add_argument("--all", action="store_true", help="show all 52 channels, not only the moving ones")
     p.add_argument("--once", action="store_true", help="print one screen and exit")
