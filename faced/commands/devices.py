@@ -26,7 +26,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="List the cameras (V4L2), gamepads (HID) and audio input devices "
                                    "(PortAudio, including PulseAudio/PipeWire) that faced can open. "
                                    "A camera's index or path goes in [sources.webcam] device, an audio input's "
-                                   "name or index in [sources.lipsync] device, a gamepad's VID:PID in [sources.rig] gamepad.")
+                                   "name or index in [sources.lipsync] device, a gamepad's VID:PID in "
+                                   "[sources.rig] gamepad.")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.add_argument("--kind", choices=sorted(KINDS), action="append",
                    help="only this kind (repeatable; default: all)")
