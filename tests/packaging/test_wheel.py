@@ -198,3 +198,18 @@ def test_a_missing_extra_is_named_in_one_line(installed, tmp_path):
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in out.stderr, out.stderr
     assert "faced[viewer]" in lines[0] and "websockets" in lines[0]
+
+
+def test_the_reference_config_of_the_wheel_is_the_repos_and_valid(installed):
+    """A wheel has no configs/: `faced config reference` is where its user gets the reference
+    (docs/service.md comments it out into /etc/faced/faced.toml); it must be the repository's
+    file and pass check-config, as written and commented out."""
+    ref = run(installed, "config", "reference")
+    assert ref.returncode == 0, ref.stderr
+    assert ref.stdout == (ROOT / "configs" / "faced.toml").read_text()
+    for name, text in (("ref.toml", ref.stdout),
+                       ("service.toml", "".join(f"# {ln}\n" for ln in ref.stdout.splitlines()))):
+        f = installed["cwd"] / name
+        f.write_text(text)
+        checked = run(installed, "check-config", str(f))
+        assert checked.returncode == 0 and checked.stdout == f"{f}: ok\n", checked.stdout + checked.stderr
