@@ -60,6 +60,7 @@ class Subscriber:
         self._sock: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.SUB)
         self._sock.setsockopt(zmq.RCVHWM, hwm)
         self._sock.setsockopt(zmq.LINGER, 0)
+        self._sock.setsockopt(zmq.IPV6, 1)   # tcp://[::1]:PORT too
         _curve_connect(self._sock, curve)
         for t in topics:
             self._sock.setsockopt(zmq.SUBSCRIBE, t.encode())
@@ -158,6 +159,7 @@ class Control:
         if self._sock is None:
             s: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.REQ)
             s.setsockopt(zmq.LINGER, 0)
+            s.setsockopt(zmq.IPV6, 1)
             _curve_connect(s, self.curve)
             _connect(s, self.endpoint)
             self._sock = s

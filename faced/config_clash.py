@@ -180,6 +180,7 @@ def _zmq_bind_problem(endpoint: str) -> str | None:
     sock: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.PUB)
     try:
         sock.setsockopt(zmq.LINGER, 0)
+        sock.setsockopt(zmq.IPV6, 1)   # as the daemon's sockets
         sock.bind(f"tcp://{host}:0")
     except zmq.ZMQError as err:
         return f"tcp://HOST:PORT with HOST {_HERE}, or * ({err.strerror})"

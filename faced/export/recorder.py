@@ -59,6 +59,7 @@ def record(out: TextIO, endpoint: str, seconds: float | None = None, max_frames:
     sock: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.SUB)
     sock.setsockopt(zmq.RCVHWM, 10000)
     sock.setsockopt(zmq.LINGER, 0)
+    sock.setsockopt(zmq.IPV6, 1)
     sock.setsockopt(zmq.SUBSCRIBE, wire.TOPIC_FRAME)
     curve_connect(sock, curve)
     sock.connect(endpoint)

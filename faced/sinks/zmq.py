@@ -50,6 +50,7 @@ class ZmqSink(Sink):
         self._sock: zmq.Socket[bytes] = ctx.socket(zmq.PUB)
         self._sock.setsockopt(zmq.SNDHWM, self.options.hwm)
         self._sock.setsockopt(zmq.LINGER, 0)
+        self._sock.setsockopt(zmq.IPV6, 1)  # tcp://[::1]:PORT too (libzmq is IPv4-only without it)
         self._raw_send = super(type(self._sock), self._sock).send
         self._domain = f"faced-sink-{self.name}-{id(self)}"
         o = self.options

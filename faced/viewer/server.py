@@ -225,6 +225,7 @@ class ViewerServer:
         sock = zmq.asyncio.Context.instance().socket(zmq.SUB)
         sock.setsockopt(zmq.RCVHWM, 100)
         sock.setsockopt(zmq.LINGER, 0)
+        sock.setsockopt(zmq.IPV6, 1)
         sock.setsockopt(zmq.SUBSCRIBE, wire.TOPIC_FRAME)
         sock.setsockopt(zmq.SUBSCRIBE, wire.TOPIC_STATUS)
         try:
