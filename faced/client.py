@@ -31,6 +31,7 @@ from typing import Any
 import zmq
 
 from faced.errors import DeviceError, FacedError, ProtocolError
+from faced.runtime.control import MAX_REQUEST_BYTES
 from faced.runtime.curve import ClientKeys, client_keys
 from faced.runtime.curve import connect as _curve_connect
 from faced.wire import frames
@@ -59,6 +60,7 @@ class Subscriber:
         self._sock: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.SUB)
         self._sock.setsockopt(zmq.RCVHWM, hwm)
         self._sock.setsockopt(zmq.LINGER, 0)
+        self._sock.setsockopt(zmq.IPV6, 1)   # tcp://[::1]:PORT too
         _curve_connect(self._sock, curve)
         for t in topics:
             self._sock.setsockopt(zmq.SUBSCRIBE, t.encode())
@@ -157,12 +159,18 @@ class Control:
         if self._sock is None:
             s: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.REQ)
             s.setsockopt(zmq.LINGER, 0)
+            s.setsockopt(zmq.IPV6, 1)
             _curve_connect(s, self.curve)
             _connect(s, self.endpoint)
             self._sock = s
         return self._sock
 
     def send_raw(self, payload: bytes) -> bytes:
+        """The daemon's reply to ``payload``.  One over MAX_REQUEST_BYTES is refused here, in
+        the daemon's words: the daemon would refuse it, and one over 4 MiB it would not even
+        answer (libzmq drops the connection at the size, and this socket would time out)."""
+        if len(payload) > MAX_REQUEST_BYTES:
+            raise ProtocolError(f"request of {len(payload)} bytes; allowed: at most {MAX_REQUEST_BYTES} bytes")
         s = self._socket()
         s.send(payload)
         if not s.poll(int(self.timeout * 1000)):
