@@ -169,3 +169,46 @@ def test_the_published_angle_is_the_eyes_rotation_in_the_head(face, turn) -> Non
         for e in (0, 2):
             assert abs(got[e + axis] * sign / true - 1.0) <= tol, (got.round(2), true)
             assert abs(got[e + other]) <= 2.5, (got.round(2), true)
+
+
+def test_head_relative_takes_no_correction_from_a_pose_it_cannot_trust() -> None:
+    """A pose that is not finite moves no offset on its axis (the tracker's pose of a lost face, a
+    failed solve); a yaw beyond 80 deg (tan's pole) corrects as 80 deg, no more."""
+    from faced.retarget.gaze import head_relative
+    offsets = [(0.1, -0.2), (-0.05, -0.15)]
+    k = 0.38
+    dv = k * np.sin(np.radians(10.0))
+    assert np.allclose(head_relative(offsets, float("nan"), 10.0, k), [(0.1, -0.2 + dv), (-0.05, -0.15 + dv)])
+    dh = k * np.tan(np.radians(20.0))
+    assert np.allclose(head_relative(offsets, 20.0, float("nan"), k), [(0.1 - dh, -0.2), (-0.05 - dh, -0.15)])
+    assert np.allclose(head_relative(offsets, float("nan"), float("nan"), k), offsets)
+    for wild, limit in ((89.9, 80.0), (-89.9, -80.0), (80.0, 80.0)):
+        assert np.allclose(head_relative(offsets, wild, 0.0, k), head_relative(offsets, limit, 0.0, k))
+    assert abs(head_relative(offsets, 89.9, 0.0, k)[0][0] - 0.1) < k * np.tan(np.radians(80.01))
+
+
+def test_found_pupils_take_no_parallax_correction(face) -> None:
+    """Pupils found in the frame (Landmarks.extra["pupils"]) take GAZE_PARALLAX["pupil"] = 0 (round 34):
+    the head turned 20 deg with its eyes on the camera, the same frames read as found pupils publish
+    pupil_yaw_gain times the irises' yaw less the irises' parallax correction, yaw_range x 0.38 tan(20
+    deg) = 10.5 deg (11.3 on main: the pupils' dead zone; 2.9 if the pupils took the irises' correction)."""
+    from faced.retarget.gaze import GAZE_PARALLAX
+    from faced.retarget.options import GazeOptions
+    at_camera, _, _ = _scripts(face, (20.0, 0.0, 0.0))
+    g = GazeOptions()
+
+    def run(pupils: bool) -> float:
+        rt = Retargeter(RetargetOptions(neutral=NeutralOptions(load_at_start=False, save_on_capture=False)))
+        rng = np.random.default_rng(3)
+        yaw = []
+        for i, (angles, looks) in enumerate(at_camera):
+            pts, iris = _frame(face, angles, looks, rng)
+            lm = Landmarks(pts, 1.0, SIZE, i / 30.0, iris=iris, extra={"pupils": True} if pupils else {})
+            res = rt.update(lm, i / 30.0)
+            yaw.append(res.gaze["left"][0] if res.gaze is not None else np.nan)
+        return float(np.mean(yaw[-30:]))
+
+    yaw_p, yaw_i = run(True), run(False)
+    assert GAZE_PARALLAX["pupil"] == 0.0 and yaw_i < -15.0, yaw_i      # the irises' corrected: ~-21 deg
+    correction = g.yaw_range * GAZE_PARALLAX["iris"] * np.tan(np.radians(20.0))
+    assert abs(yaw_p / g.pupil_yaw_gain - yaw_i - correction) <= 2.5, (yaw_p, yaw_i, correction)
