@@ -16,7 +16,8 @@ defaults), and with MediaPipe's own landmarks ``mp-aus`` (method "aus") and ``mp
 Speed: landmarks -> weights (``Retargeter.update``) median and p99 per frame, same run.
 The head pose against MediaPipe's: its own lines (bench/fidelity_head.py).
 ``--tune-filters``: One Euro (min_cutoff, beta) per region and for the head by rest jitter
-and lag (bench/fidelity_tune.py, docs/fidelity.md rounds 14, 15; ``--tune-head``: the head alone).
+and lag (bench/fidelity_tune.py, docs/fidelity.md rounds 14, 15; ``--tune-head``: the head alone;
+``--tune-filters --mediapipe``: on MediaPipe's points, round 36).
 ``--smile-snr``: candidate smile measures' slope against MediaPipe's smile over their jitter
 (bench/fidelity_smile.py, docs/fidelity.md round 18).
 ``--gaze``: eyeLook* against MediaPipe's (bench/fidelity_gaze.py, docs/fidelity.md round 22;
@@ -249,7 +250,8 @@ def main(argv: list[str] | None = None) -> None:
     if "--tune-filters" in argv or "--tune-head" in argv:
         from bench.fidelity_tune import tune_filters
         print("\nOne Euro per region: rest jitter and the lag at MediaPipe's fast moves (dlib, from 2 s in)")
-        tune_filters(clips, () if "--tune-head" in argv else ("brows", "eyes", "mouth"))
+        tune_filters(clips, () if "--tune-head" in argv else ("brows", "eyes", "mouth"),
+                     tracker="mediapipe" if "--mediapipe" in argv else "dlib")
         return
     from bench.fidelity_head import head_lines, head_score, mp_head
     from faced.channels import ARKIT_NAMES

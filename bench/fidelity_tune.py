@@ -5,6 +5,7 @@ and the lag at MediaPipe's fast moves (:func:`tune_filters`)."""
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import numpy as np
 
@@ -12,7 +13,8 @@ from bench._clips import Clip
 from bench.fidelity import _options, _variant, scored_runs
 
 __all__ = ["FAST", "FLAT", "JITTER_CUT", "REGION_CHANNELS", "STILL_LIMIT", "STILL_SEEDS", "TUNE_BETAS",
-           "TUNE_CUTOFFS", "channel_terms", "choose", "fed_by", "filter_measures", "still_face", "tune_filters"]
+           "TUNE_CUTOFFS", "TUNE_DCUTOFFS", "channel_terms", "choose", "fed_by", "filter_measures", "still_face",
+           "tune_filters"]
 
 REGION_CHANNELS = {
     "brows": ("browDownLeft", "browDownRight", "browInnerUp"),
@@ -23,6 +25,7 @@ REGION_CHANNELS = {
 #: the tuning grid (Hz, 1 / (weight / s)) and the rule's constants
 TUNE_CUTOFFS = (0.5, 1.0, 1.5, 2.0, 3.0, 5.0)
 TUNE_BETAS = (0.0, 0.3, 0.5, 1.0, 2.0, 3.0, 5.0, 10.0)
+TUNE_DCUTOFFS = (1.0, 2.0, 3.0)    # MediaPipe's points: d_cutoff too (round 31's finding)
 STILL_LIMIT = 0.08       # the issue's 0.1 for a still face at 176x144, less a 20 % margin
 STILL_SEEDS = (1, 2, 3)  # fresh sensor noise per seed (test_fidelity runs the still face on seeds 1-8)
 JITTER_CUT = 0.5         # the rest jitter at most this fraction of the unfiltered output's
@@ -57,11 +60,12 @@ def _play(opts, frames) -> tuple[np.ndarray, np.ndarray]:
     return play(opts, frames, weights, len(col))
 
 
-def still_face(seed: int, n: int = 120, pupils: bool = False) -> list:
+def still_face(seed: int, n: int = 120, pupils: bool = False, tracker: str = "dlib") -> list:
     """carphone's first frame (176x144) with fresh sensor noise (sigma 3 grey levels) each
-    frame, tracked by dlib: (t, Landmarks) of a real face that does not move (the still face
-    of tests/retarget/test_fidelity.py, which runs seeds 1-8).  ``pupils``: with the pupils
-    PupilFinder finds in each noisy frame as its irises (the gaze's jitter, bench.fidelity_gaze)."""
+    frame, tracked by ``tracker`` (dlib; or mediapipe): (t, Landmarks) of a real face that does
+    not move (the still face of tests/retarget/test_fidelity.py, which runs seeds 1-8).
+    ``pupils``: with the pupils PupilFinder finds in each noisy frame as its irises (the
+    gaze's jitter, bench.fidelity_gaze)."""
     import dataclasses
 
     import cv2
@@ -75,17 +79,17 @@ def still_face(seed: int, n: int = 120, pupils: bool = False) -> list:
     if not ok:
         raise SystemExit("bench: carphone's first frame does not decode")
     rng = np.random.default_rng(seed)
-    tracker, finder = trackers.create("dlib"), (PupilFinder() if pupils else None)
+    tracker_, finder = trackers.create(tracker), (PupilFinder() if pupils else None)
     out = []
     try:
         for i in range(n):
             img = np.clip(frame + rng.normal(0, 3.0, frame.shape), 0, 255).astype(np.uint8)
-            lm = tracker.track(img, i / 30)
+            lm = tracker_.track(img, i / 30)
             if lm is not None and finder is not None:
                 lm = dataclasses.replace(lm, iris=finder.find(img, lm.points))
             out.append((i / 30, lm))
     finally:
-        tracker.close()
+        tracker_.close()
     return out
 
 
@@ -183,12 +187,14 @@ def filter_measures(region: str, runs: list, raws: list, stills: list, opts) -> 
             "delay_mp": _delay(c, b, on), "mae": float(np.mean(mae)), "fast_steps": float(fast_n)}
 
 
-def choose(rows: list[tuple[float, float, dict[str, float]]]) -> tuple[float, float, dict[str, float]] | None:
+def choose(rows: list[tuple[Any, Any, dict[str, float]]],
+           jitter_at: float | None = None) -> tuple[Any, Any, dict[str, float]] | None:
     """The rule: among the settings whose still face stays <= STILL_LIMIT and whose rest
-    jitter is at most JITTER_CUT of the unfiltered output's, the least error at fast moves
-    (ties within 0.001: the lower rest jitter).  None when no setting qualifies."""
+    jitter is at most JITTER_CUT of the unfiltered output's (``jitter_at``: at most that
+    jitter instead), the least error at fast moves (ties within 0.001: the lower rest
+    jitter).  None when no setting qualifies."""
     ok = [row for row in rows if row[2]["still"] <= STILL_LIMIT
-          and row[2]["jitter"] <= JITTER_CUT * row[2]["jitter_raw"]]
+          and row[2]["jitter"] <= (JITTER_CUT * row[2]["jitter_raw"] if jitter_at is None else jitter_at)]
     if not ok:
         return None
     best = min(row[2]["fast_err"] for row in ok)
@@ -196,7 +202,7 @@ def choose(rows: list[tuple[float, float, dict[str, float]]]) -> tuple[float, fl
 
 
 def tune_filters(clips: list[Clip], regions: tuple[str, ...] = ("brows", "eyes", "mouth"),
-                 head: bool = True) -> dict:
+                 head: bool = True, tracker: str = "dlib") -> dict:
     """One Euro (min_cutoff, beta) per region, chosen by measurement (Casiez et al. 2012:
     the least lag at a reference amount of jitter reduction).  Per region and setting of
     the grid (the other regions at their defaults), on dlib's tracks of every clip with a
@@ -213,34 +219,50 @@ def tune_filters(clips: list[Clip], regions: tuple[str, ...] = ("brows", "eyes",
       cross-correlation of the two outputs' steps there (delay_mp: against MediaPipe's).
 
     The head (``head``) by the same rule in degrees (bench.fidelity_head.tune_head).
+    ``tracker`` "mediapipe": the same on MediaPipe's points (the runs of ``mp-aus``, the still
+    face tracked by MediaPipe, the tracker's own settings off so that the grid's are used),
+    with d_cutoff in TUNE_DCUTOFFS as a third axis and the jitter limit the jitter of the
+    region's current setting on these points (none halves it; docs/fidelity.md round 36).
     Returns {region or "head": (min_cutoff, beta) chosen by :func:`choose`, or None}."""
-    base = _options("default")
+    mp = tracker == "mediapipe"
+    base = _options("mp-aus" if mp else "default")
+    if mp:                                   # the grid's settings, not the tracker's own
+        base = dataclasses.replace(base, filters=dataclasses.replace(base.filters, per_tracker=False))
     raw_opts = dataclasses.replace(base, filters=dataclasses.replace(base.filters, enabled=False))
-    runs = [(*_variant(clip, reverse, "dlib"), t0) for clip, reverse, t0 in scored_runs(clips)]
+    runs = [(*_variant(clip, reverse, tracker), t0) for clip, reverse, t0 in scored_runs(clips)]
     raws = [_play(raw_opts, frames)[0] for frames, _, _ in runs] if regions else []
-    stills = [still_face(s) for s in STILL_SEEDS]
-    print(f"  grid min_cutoff {TUNE_CUTOFFS} Hz x beta {TUNE_BETAS}; {len(runs)} runs; rule: still <= "
+    stills = [still_face(s, tracker=tracker) for s in STILL_SEEDS]
+    dcs = TUNE_DCUTOFFS if mp else (None,)
+    print(f"  {tracker}: grid min_cutoff {TUNE_CUTOFFS} Hz x beta {TUNE_BETAS}"
+          + (f" x d_cutoff {TUNE_DCUTOFFS} Hz" if mp else "") + f"; {len(runs)} runs; rule: still <= "
           f"{STILL_LIMIT:g}, jitter <= {JITTER_CUT:g} x unfiltered, then the least fast_err")
     chosen: dict = {}
     for region in regions:
         cur = getattr(base.filters, region)
-        grid = [(cur.min_cutoff, cur.beta)] + [(mc, b) for mc in TUNE_CUTOFFS for b in TUNE_BETAS
-                                               if (mc, b) != (cur.min_cutoff, cur.beta)]
+        now = (cur.min_cutoff, cur.beta, None if not mp else cur.d_cutoff)
+        grid = [now] + [(mc, b, dc) for dc in dcs for mc in TUNE_CUTOFFS for b in TUNE_BETAS if (mc, b, dc) != now]
         rows = []
-        for mc, b in grid:
-            f = dataclasses.replace(base.filters, **{region: dataclasses.replace(cur, min_cutoff=mc, beta=b)})
-            rows.append((mc, b, filter_measures(region, runs, raws, stills, dataclasses.replace(base, filters=f))))
-        pick = choose(rows)
-        chosen[region] = None if pick is None else (pick[0], pick[1])
-        print(f"\n  {region}: min_cutoff/beta  still  jitter (x unfiltered)  fast_err  delay  delay_mp  MAE")
-        for mc, b, m in rows:
-            mark = ("  <- chosen" if pick is not None and (mc, b) == (pick[0], pick[1]) else "") + (
-                "  (default)" if (mc, b) == (cur.min_cutoff, cur.beta) else "")
-            ok = m["still"] <= STILL_LIMIT and m["jitter"] <= JITTER_CUT * m["jitter_raw"]
-            print(f"  {'+' if ok else ' '} {mc:4g}/{b:<4g} {m['still']:6.3f}  {m['jitter']:.4f} "
-                  f"({m['jitter'] / m['jitter_raw']:.2f})  {m['fast_err']:.4f}  {m['delay']:5.2f}  "
-                  f"{m['delay_mp']:5.2f}  {m['mae']:.4f}{mark}")
-    if head:
+        for mc, b, dc in grid:
+            kw = {"min_cutoff": mc, "beta": b} | ({} if dc is None else {"d_cutoff": dc})
+            f = dataclasses.replace(base.filters, **{region: dataclasses.replace(cur, **kw)})
+            m = filter_measures(region, runs, raws, stills, dataclasses.replace(base, filters=f))
+            rows.append(((mc, b) if dc is None else (mc, b, dc), m))
+        # MediaPipe's points: no setting halves their small rest jitter (the least is 0.57 of
+        # the unfiltered on the mouth), so the reference is the jitter today's setting gives
+        # on them: the least lag at no more rest jitter than now (Casiez et al.'s comparison)
+        pick = choose([(k, 0.0, m) for k, m in rows], rows[0][1]["jitter"] if mp else None)
+        chosen[region] = None if pick is None else pick[0]
+        print(f"\n  {region}: min_cutoff/beta{'/d_cutoff' if mp else ''}  still  jitter (x unfiltered)  "
+              "fast_err  delay  delay_mp  MAE")
+        for key, m in rows:
+            mark = ("  <- chosen" if pick is not None and key == pick[0] else "") + (
+                "  (default)" if key == tuple(v for v in now if v is not None) else "")
+            ok = m["still"] <= STILL_LIMIT and m["jitter"] <= (rows[0][1]["jitter"] if mp
+                                                               else JITTER_CUT * m["jitter_raw"])
+            print(f"  {'+' if ok else ' '} {'/'.join(f'{v:g}' for v in key):<11} {m['still']:6.3f}  "
+                  f"{m['jitter']:.4f} ({m['jitter'] / m['jitter_raw']:.2f})  {m['fast_err']:.4f}  "
+                  f"{m['delay']:5.2f}  {m['delay_mp']:5.2f}  {m['mae']:.4f}{mark}")
+    if head and not mp:
         from bench.fidelity_head import tune_head
         chosen["head"] = tune_head([(f, t0) for f, _, t0 in runs], clips, stills, base, TUNE_CUTOFFS, JITTER_CUT)
     print(f"\n  chosen: {chosen}")

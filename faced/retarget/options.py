@@ -7,13 +7,13 @@ them and is what ``[sources.webcam]`` (and ``faced process``) pass to
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Literal
 
 from faced.schema import opt
 
 __all__ = ["NeutralOptions", "RegionFilter", "BrowsFilter", "EyesFilter", "MouthFilter", "HeadFilter",
-           "GazeFilter", "FilterOptions", "PoseOptions", "GazeOptions", "RobustOptions",
+           "GazeFilter", "MediaPipeFilters", "FilterOptions", "PoseOptions", "GazeOptions", "RobustOptions",
            "RetargetOptions", "legacy_options"]
 
 
@@ -65,6 +65,9 @@ if TYPE_CHECKING:  # for the type checker, each region's filter is a RegionFilte
     BrowsFilter = RegionFilter
     EyesFilter = RegionFilter
     MouthFilter = RegionFilter
+    MpBrowsFilter = RegionFilter
+    MpEyesFilter = RegionFilter
+    MpMouthFilter = RegionFilter
     HeadFilter = RegionFilter
     GazeFilter = RegionFilter
 else:  # at run time each has its own defaults, which the config schema reads
@@ -73,6 +76,23 @@ else:  # at run time each has its own defaults, which the config schema reads
     MouthFilter = _region_filter("MouthFilter", 2.0, 0.8)
     HeadFilter = _region_filter("HeadFilter", 1.0, 0.05)
     GazeFilter = _region_filter("GazeFilter", 2.0, 0.05)
+    # MediaPipe's points: today's values (bench.fidelity --tune-filters --mediapipe's pick for
+    # the mouth, 0.5 Hz / 5 / d_cutoff 3 Hz, measured and not kept: docs/fidelity.md round 36)
+    MpBrowsFilter = _region_filter("MpBrowsFilter", 5.0, 0.3)
+    MpEyesFilter = _region_filter("MpEyesFilter", 3.0, 1.0)
+    MpMouthFilter = _region_filter("MpMouthFilter", 2.0, 0.8)
+
+#: the regions whose settings depend on the tracker (FilterOptions.for_tracker)
+_TRACKED = ("brows", "eyes", "mouth")
+
+
+@dataclass(frozen=True)
+class MediaPipeFilters:
+    """One Euro settings for MediaPipe's points (far less noisy than dlib's)."""
+
+    brows: MpBrowsFilter = opt(MpBrowsFilter(), "AU2/AU4/AU1 (brows) with MediaPipe's points")
+    eyes: MpEyesFilter = opt(MpEyesFilter(), "AU5/AU43 (eyelids) with MediaPipe's points")
+    mouth: MpMouthFilter = opt(MpMouthFilter(), "mouth and jaw AUs with MediaPipe's points")
 
 
 @dataclass(frozen=True)
@@ -89,6 +109,23 @@ class FilterOptions:
     full_confidence: float = opt(0.6, "tracker confidence at which the source is at full strength", min=0.0, max=1.0)
     fade_in_ms: float = opt(150.0, "presence fade-in when a face appears", min=0.0, max=10000.0)
     fade_out_ms: float = opt(300.0, "presence fade-out when the face is lost", min=0.0, max=10000.0)
+    per_tracker: bool = opt(True, "frames from MediaPipe (tracker = \"mediapipe\"): brows, eyes and mouth "
+                                  "use the `mediapipe` settings, tuned for its points (docs/fidelity.md "
+                                  "round 36), except a region whose table above is set to other than its "
+                                  "default (an explicit table wins); false: the tables above for every "
+                                  "tracker")
+    mediapipe: MediaPipeFilters = opt(MediaPipeFilters(), "One Euro for MediaPipe's points (see per_tracker)")
+
+    def for_tracker(self, tracker: str) -> FilterOptions:
+        """These options as used on ``tracker``'s points (Landmarks.extra["tracker"]): with
+        ``per_tracker`` and MediaPipe, each region left at its default takes ``mediapipe``'s."""
+        if not self.per_tracker or tracker != "mediapipe":
+            return self
+        own = {r: getattr(self.mediapipe, r) for r in _TRACKED if getattr(self, r) == _DEFAULT_REGIONS[r]}
+        return replace(self, **own) if own else self
+
+
+_DEFAULT_REGIONS = {r: getattr(FilterOptions(), r) for r in _TRACKED}
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,7 @@ import numpy as np
 from faced import channels
 from faced.errors import DeviceError, SourceError
 from faced.retarget import action_units as au
-from faced.retarget.filters import OneEuro, Presence, SmallOneEuro
+from faced.retarget.filters import Presence, SmallOneEuro
 from faced.retarget.gaze import GAZE_PARALLAX, GazeEstimator, GazeJitter, GazeRest, head_relative
 from faced.retarget.pose_window import FAMILIAR
 from faced.retarget.checks import InputCauses, is_dark, mirror_landmarks, validate
@@ -37,7 +37,7 @@ from faced.retarget.contour import ContourSmile, generic_pitch_per_lift
 from faced.retarget.depth import DepthLearner, with_depth
 from faced.retarget.learned import LearnedChannels
 from faced.retarget.mapping import Mapping, load_mapping
-from faced.retarget.regions import RegionGuard, au_head_filter
+from faced.retarget.regions import RegionGuard, TrackerFilter
 from faced.retarget.rest_stage import WARM_UP, RestStage, shape_grid
 from faced.retarget.neutral import NeutralTracker
 from faced.retarget.output import ResultBuilder
@@ -90,7 +90,7 @@ class Retargeter:
         self._neutral = NeutralTracker(o.neutral, frontal=o.compensate_rotation and self._pose is not None)
         self._aus: au.AUComputer | None = None
         self._personalised = False
-        self._filter = self._make_filter()
+        self._filter = TrackerFilter(o.filters)       # (the frame's tracker picks the settings)
         f = o.filters
         self._presence = Presence(f.min_confidence, f.full_confidence, f.fade_in_ms / 1000.0, f.fade_out_ms / 1000.0)
         self._last = np.zeros(_NV)
@@ -127,9 +127,6 @@ class Retargeter:
                 self._note_load = str(err)
 
     # ---- construction helpers -----------------------------------------------------------
-    def _make_filter(self) -> OneEuro:
-        return au_head_filter(self.options.filters)
-
     def _set_neutral_computer(self) -> None:
         face = self._neutral.face
         assert face is not None
@@ -244,7 +241,8 @@ class Retargeter:
         smooth = self.options.filters.enabled
         if vec is not None:
             self._count("faces")
-            self._last = self._filter(vec, t, finite=True) if smooth else vec
+            tracker = lm.extra.get("tracker", "") if lm is not None and lm.extra else ""
+            self._last = self._filter(vec, t, finite=True, tracker=tracker) if smooth else vec
             g = self._gaze_in
             if g is not None:
                 g_a = np.array(g)         # unfiltered, a NaN (a hidden pupil) keeps the last, as the filter does

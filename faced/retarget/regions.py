@@ -34,7 +34,7 @@ from faced.retarget.filters import OneEuro
 from faced.retarget.options import FilterOptions, RegionFilter
 from faced.retarget.measures import MEASURE_INDEX as _MI
 
-__all__ = ["REGIONS", "RegionGuard", "region_of", "au_head_filter"]
+__all__ = ["REGIONS", "RegionGuard", "TrackerFilter", "region_of", "au_head_filter"]
 
 REGIONS: tuple[str, ...] = ("brows", "eyeL", "eyeR", "mouth")
 
@@ -199,9 +199,11 @@ def _weighted_median(values: np.ndarray, weights: np.ndarray) -> float:
     return float(v[order][np.searchsorted(cum, 0.5 * cum[-1])])
 
 
-def au_head_filter(f: FilterOptions) -> OneEuro:
+def au_head_filter(f: FilterOptions, tracker: str = "") -> OneEuro:
     """One Euro over the AU vector then (yaw, pitch, roll), with each AU's region's
-    parameters (brows; eyes for both eye regions; mouth) and the head's."""
+    parameters (brows; eyes for both eye regions; mouth; as used on ``tracker``'s points,
+    FilterOptions.for_tracker) and the head's."""
+    f = f.for_tracker(tracker)
     n = au.N_AUS + 3
     mc, beta, dc = np.empty(n), np.empty(n), np.empty(n)
     for i, key in enumerate(au.AU_KEYS):
@@ -211,3 +213,33 @@ def au_head_filter(f: FilterOptions) -> OneEuro:
     head: RegionFilter = f.head
     mc[-3:], beta[-3:], dc[-3:] = head.min_cutoff, head.beta, head.d_cutoff
     return OneEuro(n, mc, beta, dc)
+
+
+class TrackerFilter:
+    """:func:`au_head_filter` for each frame's tracker (``Landmarks.extra["tracker"]``): the
+    filter is rebuilt (its state starts afresh) when a frame's tracker uses other settings
+    than the current filter's.  ``kernel`` and ``reset`` as :class:`OneEuro`'s."""
+
+    def __init__(self, f: FilterOptions) -> None:
+        self._f = f
+        self._by_name: dict[str, FilterOptions] = {"": f}
+        self._used = f
+        self._filter = au_head_filter(f)
+
+    @property
+    def kernel(self) -> bool:
+        return self._filter.kernel
+
+    def reset(self) -> None:
+        self._filter.reset()
+
+    def __call__(self, x: np.ndarray, t: float, finite: bool = False, tracker: object = "") -> np.ndarray:
+        name = tracker if isinstance(tracker, str) else ""
+        f = self._by_name.get(name)
+        if f is None:
+            f = self._by_name[name] = self._f.for_tracker(name)
+        if f is not self._used:
+            if f != self._used:
+                self._filter = au_head_filter(f)
+            self._used = f
+        return self._filter(x, t, finite)
