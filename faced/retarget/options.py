@@ -110,10 +110,10 @@ class FilterOptions:
     fade_in_ms: float = opt(150.0, "presence fade-in when a face appears", min=0.0, max=10000.0)
     fade_out_ms: float = opt(300.0, "presence fade-out when the face is lost", min=0.0, max=10000.0)
     per_tracker: bool = opt(True, "frames from MediaPipe (tracker = \"mediapipe\"): brows, eyes and mouth "
-                                  "use the `mediapipe` settings, tuned for its points (docs/fidelity.md "
-                                  "round 36), except a region whose table above is set to other than its "
-                                  "default (an explicit table wins); false: the tables above for every "
-                                  "tracker")
+                                  "use the `mediapipe` settings (by default today's values above: "
+                                  "docs/fidelity.md round 36), except a region whose table above is set "
+                                  "to other than its default (an explicit table wins); false: the tables "
+                                  "above for every tracker")
     mediapipe: MediaPipeFilters = opt(MediaPipeFilters(), "One Euro for MediaPipe's points (see per_tracker)")
 
     def for_tracker(self, tracker: str) -> FilterOptions:
