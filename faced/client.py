@@ -31,6 +31,7 @@ from typing import Any
 import zmq
 
 from faced.errors import DeviceError, FacedError, ProtocolError
+from faced.runtime.binds import ipv6
 from faced.runtime.control import MAX_REQUEST_BYTES
 from faced.runtime.curve import ClientKeys, client_keys
 from faced.runtime.curve import connect as _curve_connect
@@ -60,7 +61,7 @@ class Subscriber:
         self._sock: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.SUB)
         self._sock.setsockopt(zmq.RCVHWM, hwm)
         self._sock.setsockopt(zmq.LINGER, 0)
-        self._sock.setsockopt(zmq.IPV6, 1)   # tcp://[::1]:PORT too
+        self._sock.setsockopt(zmq.IPV6, ipv6(endpoint))   # tcp://[::1]:PORT only (binds.ipv6)
         _curve_connect(self._sock, curve)
         for t in topics:
             self._sock.setsockopt(zmq.SUBSCRIBE, t.encode())
@@ -159,7 +160,7 @@ class Control:
         if self._sock is None:
             s: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.REQ)
             s.setsockopt(zmq.LINGER, 0)
-            s.setsockopt(zmq.IPV6, 1)
+            s.setsockopt(zmq.IPV6, ipv6(self.endpoint))
             _curve_connect(s, self.curve)
             _connect(s, self.endpoint)
             self._sock = s

@@ -172,6 +172,8 @@ def _zmq_bind_problem(endpoint: str) -> str | None:
     """Why libzmq cannot bind ``endpoint``'s address (tried on a free port); None if it can."""
     import zmq
 
+    from faced.runtime.binds import ipv6
+
     if not endpoint.startswith("tcp://"):
         return None
     host = endpoint[6:].rpartition(":")[0]
@@ -180,7 +182,7 @@ def _zmq_bind_problem(endpoint: str) -> str | None:
     sock: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.PUB)
     try:
         sock.setsockopt(zmq.LINGER, 0)
-        sock.setsockopt(zmq.IPV6, 1)   # as the daemon's sockets
+        sock.setsockopt(zmq.IPV6, ipv6(endpoint))   # as the daemon's sockets
         sock.bind(f"tcp://{host}:0")
     except zmq.ZMQError as err:
         return f"tcp://HOST:PORT with HOST {_HERE}, or * ({err.strerror})"

@@ -146,10 +146,12 @@ class ZmqReceiver(Receiver):
     def __init__(self, endpoint: str | None = None) -> None:
         import zmq
 
+        from faced.runtime.binds import ipv6
+
         self.endpoint = endpoint or f"tcp://127.0.0.1:{free_port()}"
         self._sock: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.SUB)
         self._sock.setsockopt(zmq.LINGER, 0)
-        self._sock.setsockopt(zmq.IPV6, 1)
+        self._sock.setsockopt(zmq.IPV6, ipv6(self.endpoint))
         self._sock.setsockopt(zmq.SUBSCRIBE, b"frame")
         self._sock.connect(self.endpoint)
 

@@ -23,6 +23,7 @@ import zmq
 from faced._version import PROTOCOL_VERSION, __version__
 from faced.errors import ProtocolError
 from faced.export.take import header
+from faced.runtime.binds import ipv6
 from faced.runtime.curve import ClientKeys
 from faced.runtime.curve import connect as curve_connect
 from faced.wire import frames as wire
@@ -59,7 +60,7 @@ def record(out: TextIO, endpoint: str, seconds: float | None = None, max_frames:
     sock: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.SUB)
     sock.setsockopt(zmq.RCVHWM, 10000)
     sock.setsockopt(zmq.LINGER, 0)
-    sock.setsockopt(zmq.IPV6, 1)
+    sock.setsockopt(zmq.IPV6, ipv6(endpoint))
     sock.setsockopt(zmq.SUBSCRIBE, wire.TOPIC_FRAME)
     curve_connect(sock, curve)
     sock.connect(endpoint)

@@ -30,7 +30,7 @@ import zmq
 
 from faced.errors import DeviceError
 from faced.runtime import curve
-from faced.runtime.binds import permission_hint
+from faced.runtime.binds import ipv6, permission_hint
 from faced.runtime.stats import Counters, RateLimitedLog
 
 __all__ = ["ConnectionWatch", "ControlServer", "MAX_MESSAGE_BYTES", "MAX_REQUEST_BYTES", "decode_request",
@@ -124,7 +124,7 @@ class ControlServer:
         ctx: zmq.Context[zmq.Socket[bytes]] = zmq.Context.instance()
         self._sock: zmq.Socket[bytes] = ctx.socket(zmq.REP)
         self._sock.setsockopt(zmq.LINGER, 0)
-        self._sock.setsockopt(zmq.IPV6, 1)  # tcp://[::1]:PORT too (libzmq is IPv4-only without it)
+        self._sock.setsockopt(zmq.IPV6, ipv6(self.endpoint))  # tcp://[::1]:PORT only (binds.ipv6)
         self._sock.setsockopt(zmq.MAXMSGSIZE, MAX_MESSAGE_BYTES)
         self._sock.setsockopt(zmq.RCVHWM, _RCVHWM)
         try:

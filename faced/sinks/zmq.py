@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 from faced.core.frame import FusedFrame
 from faced.errors import DeviceError
 from faced.runtime import curve
-from faced.runtime.binds import permission_hint
+from faced.runtime.binds import ipv6, permission_hint
 from faced.schema import opt
 from faced.sinks.base import Sink
 from faced.wire import frames
@@ -50,7 +50,6 @@ class ZmqSink(Sink):
         self._sock: zmq.Socket[bytes] = ctx.socket(zmq.PUB)
         self._sock.setsockopt(zmq.SNDHWM, self.options.hwm)
         self._sock.setsockopt(zmq.LINGER, 0)
-        self._sock.setsockopt(zmq.IPV6, 1)  # tcp://[::1]:PORT too (libzmq is IPv4-only without it)
         self._raw_send = super(type(self._sock), self._sock).send
         self._domain = f"faced-sink-{self.name}-{id(self)}"
         o = self.options
@@ -69,6 +68,7 @@ class ZmqSink(Sink):
             raise
         for ep in o.endpoints:
             try:
+                self._sock.setsockopt(zmq.IPV6, ipv6(ep))   # tcp://[::1]:PORT only (binds.ipv6)
                 self._sock.bind(ep)
             except zmq.ZMQError as err:
                 self._sock.close(0)

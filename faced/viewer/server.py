@@ -29,6 +29,7 @@ from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Request, Response
 
 from faced.errors import ConfigError, FacedError, ProtocolError
+from faced.runtime.binds import ipv6
 from faced.schema import opt
 from faced.viewer import assets, messages
 from faced.wire import frames as wire
@@ -225,7 +226,7 @@ class ViewerServer:
         sock = zmq.asyncio.Context.instance().socket(zmq.SUB)
         sock.setsockopt(zmq.RCVHWM, 100)
         sock.setsockopt(zmq.LINGER, 0)
-        sock.setsockopt(zmq.IPV6, 1)
+        sock.setsockopt(zmq.IPV6, ipv6(self.options.zmq))
         sock.setsockopt(zmq.SUBSCRIBE, wire.TOPIC_FRAME)
         sock.setsockopt(zmq.SUBSCRIBE, wire.TOPIC_STATUS)
         try:
