@@ -16,6 +16,8 @@
   name does not resolve, an OSC input or ZeroMQ bind address this machine cannot bind
   (``nohost.invalid`` passed, and the daemon then retried it every 2 s).  Loading a config
   (the daemon's start, a reload) does not: a name may resolve later, and the daemon retries.
+  Only a name the resolver says does not exist is a problem: the lookups run at once and
+  wait LOOKUP_S (3 s) in all, and one failing for now or unanswered (no network) passes.
 
 Resolution follows what the daemon does: the sinks take ``getaddrinfo``'s first answer;
 names other than ``localhost`` and this host's own are not looked up (no DNS here), and
@@ -26,11 +28,13 @@ from __future__ import annotations
 
 import ipaddress
 import socket
+import threading
+import time
 from typing import Any
 
 from faced.errors import ConfigError
 
-__all__ = ["check_collisions", "check_hosts", "endpoint_problem", "reaches", "tcp_clash"]
+__all__ = ["LOOKUP_S", "check_collisions", "check_hosts", "endpoint_problem", "reaches", "tcp_clash"]
 
 _Addr = tuple[int, str]   # (family, address) or (0, name as written)
 
@@ -153,13 +157,51 @@ def check_collisions(control: Any, osc: Any, snks: dict[str, Any], errors: list[
 _HERE = "an address of this machine: 127.0.0.1, ::1, 0.0.0.0 (all) or one of its interfaces"
 
 
-def _bind_problem(host: str) -> str | None:
-    """Why a UDP socket cannot bind ``host`` here, as the OSC input binds it; None if it can."""
-    try:
-        infos = socket.getaddrinfo(host.strip("[]"), 0, type=socket.SOCK_DGRAM)
-    except socket.gaierror as err:
-        return f"{_HERE} (the name does not resolve: {err.strerror})"
-    fam, _, _, _, sa = infos[0]
+#: How long check-config waits for all its name lookups together.  A resolver that does not
+#: answer (no network, a DNS server down) took glibc's 10 s per name, one name after another,
+#: and its "Temporary failure" refused a config the daemon runs (it retries the name).
+LOOKUP_S = 3.0
+#: The answers that say a name does not exist (others say the lookup could not be made).
+_NO_SUCH_NAME = {socket.EAI_NONAME, getattr(socket, "EAI_NODATA", socket.EAI_NONAME)}
+
+
+def _lookup_all(hosts: set[str], timeout: float = LOOKUP_S) -> dict[str, Any]:
+    """getaddrinfo (UDP) for every host at once, each on a daemon thread: its answers, its
+    socket.gaierror, or None when it did not answer within ``timeout`` (all together)."""
+    out: dict[str, Any] = {}
+
+    def one(host: str) -> None:
+        try:
+            out[host] = socket.getaddrinfo(host, 0, type=socket.SOCK_DGRAM)
+        except socket.gaierror as err:
+            out[host] = err
+
+    threads = [threading.Thread(target=one, args=(h,), name="faced-lookup", daemon=True) for h in sorted(hosts)]
+    for t in threads:
+        t.start()
+    deadline = time.monotonic() + timeout
+    for t in threads:
+        t.join(max(0.0, deadline - time.monotonic()))
+    return {h: out.get(h) for h in hosts}
+
+
+def _no_such_name(answer: Any) -> str | None:
+    """The resolver's words when ``answer`` says the name does not exist; None otherwise (it
+    resolved, or the lookup failed for now or got no answer in time: the daemon retries it)."""
+    if isinstance(answer, socket.gaierror) and answer.errno in _NO_SUCH_NAME:
+        return str(answer.strerror)
+    return None
+
+
+def _bind_problem(host: str, answer: Any) -> str | None:
+    """Why a UDP socket cannot bind ``host`` here, as the OSC input binds it (``answer``: its
+    lookup's); None if it can or the lookup got no answer."""
+    gone = _no_such_name(answer)
+    if gone:
+        return f"{_HERE} (the name does not resolve: {gone})"
+    if not isinstance(answer, list) or not answer:
+        return None
+    fam, _, _, _, sa = answer[0]
     try:
         with socket.socket(fam, socket.SOCK_DGRAM) as s:
             s.bind(sa)
@@ -194,10 +236,16 @@ def _zmq_bind_problem(endpoint: str) -> str | None:
 def check_hosts(control: Any, osc: Any, snks: dict[str, Any]) -> list[ConfigError]:
     """The hosts of a valid config looked up here: sink targets that do not resolve, bind
     addresses (the OSC input, the control endpoint, the zmq sinks' endpoints) this machine
-    cannot bind.  ``faced check-config`` reports them; the daemon would retry them."""
+    cannot bind.  ``faced check-config`` reports them; the daemon would retry them.  A name
+    whose lookup fails for now or is not answered within LOOKUP_S is not a problem."""
     errors: list[ConfigError] = []
-    if osc is not None and osc.enabled:
-        problem = _bind_problem(osc.host)
+    targets = [(f"sinks.{name}.targets[{i}]", str(target)) for name, spec in snks.items()
+               for i, target in enumerate(spec.options.targets if spec.kind in ("vmc", "livelink") else [])]
+    use_osc = osc is not None and osc.enabled
+    answers = _lookup_all({t.rpartition(":")[0].strip("[]") for _, t in targets}
+                          | ({osc.host.strip("[]")} if use_osc else set()))
+    if use_osc:
+        problem = _bind_problem(osc.host, answers[osc.host.strip("[]")])
         if problem:
             errors.append(ConfigError("osc_input.host", osc.host, problem))
     binds = [("control.endpoint", control.endpoint)] if control is not None and control.enabled else []
@@ -208,12 +256,8 @@ def check_hosts(control: Any, osc: Any, snks: dict[str, Any]) -> list[ConfigErro
         problem = _zmq_bind_problem(ep)
         if problem:
             errors.append(ConfigError(path, ep, problem))
-    for name, spec in snks.items():
-        for i, target in enumerate(spec.options.targets if spec.kind in ("vmc", "livelink") else []):
-            host, _, port = str(target).rpartition(":")
-            try:
-                socket.getaddrinfo(host.strip("[]"), int(port), type=socket.SOCK_DGRAM)
-            except socket.gaierror as err:
-                errors.append(ConfigError(f"sinks.{name}.targets[{i}]", target,
-                                          f"host:port whose host resolves (here: {err.strerror})"))
+    for path, target in targets:
+        gone = _no_such_name(answers[target.rpartition(":")[0].strip("[]")])
+        if gone:
+            errors.append(ConfigError(path, target, f"host:port whose host resolves (here: {gone})"))
     return errors

@@ -3,13 +3,18 @@ resolve and an OSC input address this machine cannot bind are problems (both pas
 'ok', and the daemon then retried them every 2 s); names that resolve pass, and loading
 the same file (the daemon's start, a reload) does not look anything up."""
 
+import os
+import shutil
 import socket
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
 from faced import config
+
+_ROOT = str(Path(config.__file__).resolve().parents[1])   # the faced under test
 
 
 def run_cli(*args):
@@ -54,3 +59,40 @@ def test_an_input_address_of_another_machine_is_a_problem_and_local_ones_pass(tm
         good.write_text(f'[osc_input]\nhost = "{host}"\n[sinks.vmc]\ntargets = ["localhost:39541"]\n')
         r = run_cli("check-config", str(good))
         assert r.returncode == 0 and r.stdout == f"{good}: ok\n", (host, r.stdout)
+
+
+_SILENT_DNS = """
+import socket, subprocess, sys
+dns = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+dns.bind(("127.0.0.1", 53))   # a DNS server that never answers
+r = subprocess.run([sys.executable, "-m", "faced", "check-config", sys.argv[1]], capture_output=True, text=True)
+print(r.returncode)
+print(r.stdout, r.stderr)
+"""
+
+
+def _namespaces() -> bool:
+    if not (shutil.which("unshare") and shutil.which("ip") and shutil.which("mount")):
+        return False
+    return subprocess.run(["unshare", "-rmn", "true"], capture_output=True, timeout=30).returncode == 0
+
+
+@pytest.mark.skipif(not _namespaces(), reason="no user, mount and network namespaces here")
+def test_a_resolver_that_does_not_answer_refuses_nothing(tmp_path):
+    """check-config where the DNS server does not answer (a network namespace whose resolv.conf
+    names a loopback server that never replies, as on a machine without its network): glibc's
+    lookups failed after 10 s each, one name after another, and 'Temporary failure in name
+    resolution' refused two targets the daemon runs with (it retries a name)."""
+    resolv = tmp_path / "resolv.conf"
+    resolv.write_text("nameserver 127.0.0.1\n")
+    f = tmp_path / "dns.toml"
+    f.write_text('[sinks.vmc]\ntargets = ["studio.example.com:39539", "rig.example.org:39540"]\n')
+    script = tmp_path / "silent_dns.py"
+    script.write_text(_SILENT_DNS)
+    r = subprocess.run(["unshare", "-rmn", "sh", "-c",
+                        f'ip link set lo up && mount --bind "{resolv}" /etc/resolv.conf && '
+                        f'exec "{sys.executable}" "{script}" "{f}"'],
+                       capture_output=True, text=True, timeout=120, env={**os.environ, "PYTHONPATH": _ROOT})
+    assert r.returncode == 0, r.stderr
+    rc, out = r.stdout.split("\n", 1)
+    assert rc == "0" and out.startswith(f"{f}: ok\n"), r.stdout
