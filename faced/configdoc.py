@@ -45,6 +45,18 @@ def _fmt(v: Any) -> str:
         return '""'
 
 
+def _pack(items: list[str], width: int) -> list[str]:
+    """Items (each whole: a string or an inline table may hold spaces, and TOML lets
+    neither span lines; textwrap broke them there) joined by spaces in lines of about width."""
+    lines: list[str] = []
+    for it in items:
+        if lines and len(lines[-1]) + 1 + len(it) <= width:
+            lines[-1] += " " + it
+        else:
+            lines.append(it)
+    return lines
+
+
 def _assign(name: str, v: Any, indent: str = "") -> list[str]:
     """``name = value`` in lines of at most WIDTH where TOML allows: a long array over
     several lines, a long table of tables as one dotted key per entry."""
@@ -56,8 +68,7 @@ def _assign(name: str, v: Any, indent: str = "") -> list[str]:
     except TypeError:
         return [line]
     if isinstance(data, (list, tuple)) and data:
-        items = textwrap.wrap(", ".join(_toml(x) for x in data) + ",", WIDTH - len(indent) - 4,
-                              break_long_words=False, break_on_hyphens=False)
+        items = _pack([_toml(x) + "," for x in data], WIDTH - len(indent) - 4)
         return [f"{indent}{name} = ["] + [f"{indent}    {it}" for it in items] + [f"{indent}]"]
     if isinstance(data, dict) and data and all(isinstance(x, dict) for x in data.values()):
         return [f"{indent}{name}.{_key(k)} = {_toml(x)}" for k, x in data.items()]

@@ -70,3 +70,24 @@ def test_the_reference_reads_in_a_terminal():
     ref = tomllib.loads(REF.read_text())
 
     assert ref["sources"]["lipsync"]["mapping"] == lipsync.LipsyncOptions().mapping
+
+
+def test_a_long_array_spans_lines_between_its_items():
+    """A long array is broken between items only: textwrap broke it at any space, inside a
+    string (TOML's basic strings end at the line) or an inline table (one line in TOML)."""
+    import tomllib
+    from dataclasses import dataclass, field
+
+    from faced.configdoc import WIDTH, _fields
+
+    words = ["the text about to be spoken, " * 2, "a b", "c  d"] * 4
+    tables = [{"name": "smile left and right", "position": [0.25, -0.5]}] * 6
+
+    @dataclass
+    class Opts:
+        words: list = field(default_factory=lambda: list(words), metadata={"doc": "strings with spaces"})
+        tables: list = field(default_factory=lambda: list(tables), metadata={"doc": "inline tables"})
+
+    lines = _fields(Opts)
+    assert max(len(ln) for ln in lines) <= WIDTH and len(lines) > 6, lines
+    assert tomllib.loads("\n".join(lines)) == {"words": words, "tables": tables}
