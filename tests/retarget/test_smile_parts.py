@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from faced.retarget import action_units as au
+from faced.retarget import action_units as au, smile_parts
 from faced.retarget.measures import MEASURE_INDEX, N_MEASURES
 from faced.retarget.noise import NoiseFloor
 from faced.retarget.options import NeutralOptions, RetargetOptions
@@ -129,3 +129,48 @@ def test_a_one_sided_smile_stays_one_sided(face, geo, up) -> None:
     one = _held(face, geo, up, 0.0)
     assert one[:, 1].max() <= 0.05, one[:, 1].max()
     assert np.median(one[60:, 0]) >= 0.2, np.median(one[60:, 0])
+
+
+def test_the_parts_reading_keeps_the_stronger_corner_and_a_full_smile_at_one() -> None:
+    """smile_parts.read over a grid of raw corner pairs (weight units), zones in the measured ratio
+    (shared 0.85, one-sided 0.55 of a corner's): the stronger corner never reads below its own
+    reading (a one-sided 0.5: own 0.30, shared ± one-sided alone 0.23), the weaker corner of a
+    one-sided smile reads 0, every reading is in [0, 1], and a two-sided smile reads 1 only where
+    the corners' own readings do (the shared part scaled by 1 / (1 + z - z_shared); unscaled, a
+    raw 1 + z - 0.02 would read 1 against its own 0.98).  Fails with either rule taken out."""
+    z, z_mid, z_side = 0.2, 0.17, 0.11
+    own = lambda r: min(max(r - z, 0.0), 1.0)
+    grid = np.linspace(0.0, 1.4, 57)
+    for rl in grid:
+        for rr in grid:
+            lw, rw, _ = smile_parts.read(rl, rr, own(rl), own(rr), z_mid, z_side, z)
+            assert 0.0 <= lw <= 1.0 and 0.0 <= rw <= 1.0, (rl, rr, lw, rw)
+            strong, mine = (lw, own(rl)) if rl >= rr else (rw, own(rr))
+            assert strong >= mine - 1e-12, (rl, rr, lw, rw)
+            if rr == 0.0:
+                assert rw == 0.0, (rl, lw, rw)
+    for r in np.linspace(z_mid + 0.01, 1.0 + z - 0.02, 40):
+        lw, rw, on = smile_parts.read(r, r, own(r), own(r), z_mid, z_side, z)
+        assert on and lw == rw and own(r) <= lw < 1.0, (r, lw, own(r))
+    assert smile_parts.read(1.0 + z, 1.0 + z, 1.0, 1.0, z_mid, z_side, z)[:2] == (1.0, 1.0)
+
+
+def test_the_hold_starts_again_on_a_pause_a_step_back_in_time_or_the_smile_falling() -> None:
+    """smile_parts.Hold at 30 fps, the shared part 0.3 above a zone of 0.1: its weight rises from 0
+    to 1 over HOLD (0.5 s); it starts again from 0 when time steps back (a `faced process` replay
+    looping, a restarted stream), after a pause longer than GAP (0.25 s: a face lost and back),
+    and when the shared part falls by more than FALL (0.625) of its zone in one frame, not by
+    less.  Fails with any of the three restarts taken out."""
+    def ramp(h: smile_parts.Hold, t0: float, mid: float = 0.3) -> list[float]:
+        return [h.weight(t0 + i / RATE, True, mid, 0.1) for i in range(int(0.6 * RATE))]
+
+    h = smile_parts.Hold()
+    w = ramp(h, 10.0)
+    assert w[0] == 0.0 and w[int(0.2 * RATE)] == pytest.approx(0.4) and w[-1] == 1.0, w
+    assert h.active
+    assert ramp(h, 5.0)[0] == 0.0                                # time stepped back
+    assert ramp(h, 5.6 + 0.3)[0] == 0.0                          # a pause of 0.3 s
+    assert h.weight(5.9 + 0.6 + 0.2, True, 0.3, 0.1) > 0.9      # a pause of 0.2 s: held
+    assert h.weight(6.7 + 1 / RATE, True, 0.3 - 0.05, 0.1) > 0.9    # a fall of 0.5 of the zone: held
+    assert h.weight(6.7 + 2 / RATE, True, 0.25 - 0.07, 0.1) == 0.0  # 0.7 of the zone: the smile ending
+    assert h.weight(6.7 + 3 / RATE, False, 0.05, 0.1) == 0.0 and not h.active
