@@ -21,6 +21,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--csv", default=None, help="also write a CSV table of the take")
     p.add_argument("--profile", default="arkit",
                    help="character profile for morph target names: arkit, vrm, fuse or a TOML file")
+    p.add_argument("--config", "-c", metavar="FILE", default=None,
+                   help="the daemon's TOML config: a take without gaze angles turns its eyes by the webcam "
+                        "source's gaze look_max degrees per eyeLook* weight (default: the embedded default's)")
     p.set_defaults(func=run)
 
 
@@ -47,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"faced export: warning: {args.take}: {stop}; the take stops there: exporting the "
               f"{take.n} frames before it (lines up to {take.last_line}, {take.duration:.2f} s)",
               file=sys.stderr)
-    data, report = export_animation(take, character, profile)
+    data, report = export_animation(take, character, profile, look_max=_look_max(args.config))
     table = None
     if args.csv:
         buf = io.StringIO(newline="")
@@ -69,6 +72,17 @@ def run(args: argparse.Namespace) -> int:
           f"eyes: {', '.join(report.eye_nodes) or 'none'})"
           + (f"; table -> {args.csv} ({len(table)} bytes)" if table is not None else ""))
     return 0
+
+
+def _look_max(path: str | None) -> float:
+    """The first webcam source's gaze look_max in the config at ``path`` (None: the embedded default)."""
+    from faced import config
+    from faced.retarget.options import LOOK_MAX
+
+    for spec in config.load(path).sources.values():
+        if spec.kind == "webcam":
+            return float(spec.options.retarget.gaze.look_max)
+    return LOOK_MAX
 
 
 def _write(option: str, path: str, data: bytes, what: str) -> None:

@@ -31,7 +31,8 @@ HEAD_LOOSE = re.compile(r"(^|[:_.|])head$", re.IGNORECASE)
 EYE = {"left": re.compile(r"(^|[:_.|])(eye[_.\- ]?l(eft)?|left[_.\- ]?eye)$", re.IGNORECASE),
        "right": re.compile(r"(^|[:_.|])(eye[_.\- ]?r(ight)?|right[_.\- ]?eye)$", re.IGNORECASE)}
 #: A take without gaze angles (an ARKit source's eyeLook* alone): the eye angle of weight 1, the gaze's
-#: own convention (eyeLook* = angle / look_max, docs/fidelity.md round 35)
+#: own convention (eyeLook* = angle / look_max, docs/fidelity.md round 35): the default of
+#: :func:`export_animation`'s ``look_max`` (``faced export --config``: the config's gaze look_max)
 EYE_YAW_DEG = EYE_PITCH_DEG = LOOK_MAX
 
 
@@ -144,7 +145,9 @@ def _drive_rotation(doc: dict, parents: dict[int, int], index: int, q: np.ndarra
 
 
 def export_animation(take: Take, character: bytes, profile: Any | None = None,
-                     name: str = "faced take") -> tuple[bytes, ExportReport]:
+                     name: str = "faced take", look_max: float = LOOK_MAX) -> tuple[bytes, ExportReport]:
+    """The take as a glTF animation on ``character``; eye angles from the take's gaze, or (a take
+    without them) ``look_max`` degrees per eyeLook* weight, the gaze stage's look_max."""
     doc, blob = read_glb(character)
     report = ExportReport(frames=take.n, duration=take.duration)
     buffers = doc.get("buffers") or []
@@ -218,8 +221,8 @@ def export_animation(take: Take, character: bytes, profile: Any | None = None,
             continue
         s = "Left" if side == "left" else "Right"
         sign = 1.0 if side == "left" else -1.0
-        yaw = sign * EYE_YAW_DEG * (w[:, ix[f"eyeLookOut{s}"]] - w[:, ix[f"eyeLookIn{s}"]])
-        pitch = EYE_PITCH_DEG * (w[:, ix[f"eyeLookUp{s}"]] - w[:, ix[f"eyeLookDown{s}"]])
+        yaw = sign * look_max * (w[:, ix[f"eyeLookOut{s}"]] - w[:, ix[f"eyeLookIn{s}"]])
+        pitch = look_max * (w[:, ix[f"eyeLookUp{s}"]] - w[:, ix[f"eyeLookDown{s}"]])
         known = take.gaze_known
         yaw = np.where(known, take.gaze[:, 2 * k], yaw)
         pitch = np.where(known, take.gaze[:, 2 * k + 1], pitch)

@@ -35,7 +35,7 @@ from faced.retarget.options import GazeOptions
 
 __all__ = ["LOOK_NAMES", "eye_axes", "iris_offsets", "look_weights", "PupilFinder", "GazeEstimator", "GazeJitter",
            "GazeRest", "GAZE_HOLD_S", "GAZE_LOOK_H", "GAZE_PARALLAX", "GAZE_PRIOR", "GAZE_RAMP", "GAZE_START_V",
-           "GAZE_TOLERANCE", "head_relative"]
+           "GAZE_SEEN_YAW", "GAZE_TOLERANCE", "head_relative", "parallax"]
 
 #: Per eye (rows [left, right]): the corner on the subject's right side, the corner on the
 #: subject's left side, and the six contour points.
@@ -94,20 +94,37 @@ def look_weights(angles, look_max: float) -> dict[str, float]:
 GAZE_PARALLAX = {"iris": 0.38, "pupil": 0.0}
 
 
+#: The largest head yaw the parallax is corrected for (degrees; larger ones are corrected as this one):
+#: on the canonical mesh (half eye width 13.28 mm, the eyeball's centre 6.4 mm behind the corners'
+#: midpoint, an iris of 5.9 mm radius) an iris looking at the camera has its far edge at 6.4 sin(yaw) + 5.9
+#: mm from the midpoint and the far corner at 13.28 cos(yaw): 8.1 / 12.5 at 20 deg, 10.0 / 10.2 at 40, 10.4 /
+#: 9.4 at 45, 11.9 / 4.5 at 70.  Past 40 deg the iris goes behind the corner (and the nose), so the model
+#: (measured at |yaw| <= 20) has nothing left to correct: held at 40 (24 deg of eye rotation at 0.38 and
+#: 76 deg per half width; an unbounded tan gave 29 deg at 45, 79 at 70).  Review 12, docs/fidelity.md round 37.
+GAZE_SEEN_YAW = 40.0
+
+
+def parallax(yaw: float, pitch: float, k: float) -> tuple[float, float]:
+    """What :func:`head_relative` adds to each eye's (h, v): (-k tan(yaw), k sin(pitch)), the yaw
+    within GAZE_SEEN_YAW; an axis whose angle is not finite (no pose to trust) takes none."""
+    if k == 0.0:
+        return 0.0, 0.0
+    yaw = min(max(yaw, -GAZE_SEEN_YAW), GAZE_SEEN_YAW) if math.isfinite(yaw) else 0.0
+    dv = k * math.sin(math.radians(pitch)) if math.isfinite(pitch) else 0.0
+    return -k * math.tan(math.radians(yaw)), dv
+
+
 def head_relative(offsets: list[tuple[float, float]], yaw: float, pitch: float,
                   k: float) -> list[tuple[float, float]]:
     """The offsets of the eye's rotation in the head: ``offsets`` [(h, v) left, (h, v) right] less
     what the head's rotation (yaw, pitch degrees, faced's convention: yaw > 0 toward the subject's
     left, pitch > 0 up) moves an iris ``k`` half widths in front of the corners (GAZE_PARALLAX): h
-    by k tan(yaw), v (image down) by -k sin(pitch)."""
+    by k tan(yaw), v (image down) by -k sin(pitch) (:func:`parallax`)."""
     if k == 0.0:
         return offsets
-    if not -80.0 < yaw < 80.0:          # (a pose at the limit; not finite: none)
-        yaw = 80.0 if yaw >= 80.0 else -80.0 if yaw <= -80.0 else 0.0
-    dh = k * math.tan(math.radians(yaw))
-    dv = k * math.sin(math.radians(pitch)) if math.isfinite(pitch) else 0.0
+    dh, dv = parallax(yaw, pitch, k)
     (hl, vl), (hr, vr) = offsets
-    return [(hl - dh, vl + dv), (hr - dh, vr + dv)]
+    return [(hl + dh, vl + dv), (hr + dh, vr + dv)]
 
 
 def _offsets_fast(points: np.ndarray, iris: np.ndarray) -> list[tuple[float, float]] | None:
@@ -306,7 +323,9 @@ class GazeRest:
     the prior of ``source`` (GAZE_PRIOR) when there is one: v within ``start_v`` growing to
     ``tolerance[1]`` over ``ramp`` samples, each eye's h free until ``ramp`` samples are in
     (GAZE_TOLERANCE), the two eyes' mean h within ``look_h`` from the start (GAZE_LOOK_H);
-    the prior itself before ``start`` samples (without a prior None before them).  The window
+    the prior (measured in the image at the front) moved by the window's median parallax
+    correction (``add``'s ``shift``, :func:`parallax` at each sample's pose: the offsets' own usual
+    pose, review 12), the prior itself before ``start`` samples (without a prior None before them).  The window
     is the action units' adaptive rest's (baseline.AdaptiveRest): ``window`` samples, every
     frame until a quarter of it is in, then one frame in ``every``; the median is refreshed on
     each of the first ``refresh`` samples, then every ``refresh``.
@@ -315,7 +334,7 @@ class GazeRest:
     def __init__(self, window: int = 600, every: int = 3, refresh: int = 10, start: int = 1,
                  source: str | None = None, tolerance: tuple[float, float] = GAZE_TOLERANCE,
                  ramp: int = GAZE_RAMP, start_v: float = GAZE_START_V, look_h: float = GAZE_LOOK_H) -> None:
-        self._win = np.empty((window, 4))
+        self._win = np.empty((window, 6))
         self._every, self._refresh, self._start = every, refresh, start
         self._n = self._next = self._seen = self._since = 0
         self._tol = tolerance
@@ -341,24 +360,26 @@ class GazeRest:
         if self._n < self._start:
             self.neutral = None if self._prior is None else self._prior.copy()
             return
-        med = np.median(self._win[:self._n], axis=0).reshape(2, 2)
+        both = np.median(self._win[:self._n], axis=0)
+        med = both[:4].reshape(2, 2)
         if self._prior is not None:
+            prior = self._prior + both[4:]      # where the prior's straight look sits at the usual pose
             f = min(1.0, self._n / self._ramp) if self._ramp > 0 else 1.0
             th, tv = (self._tol[0] if f >= 1.0 else math.inf), self._tol0 + (self._tol[1] - self._tol0) * f
             tol = np.array([[th, tv], [th, tv]])
-            med = self._prior + np.clip(med - self._prior, -tol, tol)
-            c = (med[0, 0] - self._prior[0, 0] + med[1, 0] - self._prior[1, 0]) / 2.0   # the shared look's h
+            med = prior + np.clip(med - prior, -tol, tol)
+            c = (med[0, 0] - prior[0, 0] + med[1, 0] - prior[1, 0]) / 2.0   # the shared look's h
             med[:, 0] += min(max(c, -self._look_h), self._look_h) - c
         self.neutral = med
 
-    def add(self, offsets: list[tuple[float, float]]) -> None:
+    def add(self, offsets: list[tuple[float, float]], shift: tuple[float, float] = (0.0, 0.0)) -> None:
         self._seen += 1
         size = len(self._win)
         if self._n >= size // 4 and self._seen % self._every:
             return
         (hl, vl), (hr, vr) = offsets
         row = self._win[self._next]
-        row[0], row[1], row[2], row[3] = hl, vl, hr, vr
+        row[0], row[1], row[2], row[3], row[4], row[5] = hl, vl, hr, vr, shift[0], shift[1]
         self._next = (self._next + 1) % size
         self._n = min(self._n + 1, size)
         self._since += 1

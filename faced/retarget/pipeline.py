@@ -30,7 +30,7 @@ from faced import channels
 from faced.errors import DeviceError, SourceError
 from faced.retarget import action_units as au
 from faced.retarget.filters import Presence, SmallOneEuro
-from faced.retarget.gaze import GAZE_PARALLAX, GazeEstimator, GazeJitter, GazeRest, head_relative
+from faced.retarget.gaze import GAZE_PARALLAX, GazeEstimator, GazeJitter, GazeRest, parallax
 from faced.retarget.pose_window import FAMILIAR
 from faced.retarget.checks import InputCauses, is_dark, mirror_landmarks, validate
 from faced.retarget.contour import ContourSmile, generic_pitch_per_lift
@@ -57,15 +57,15 @@ _DEPTH_FROM_DEG = 8.0   # only turned views (|yaw| or |pitch| above this) teach 
 class Retargeter:
     """Landmarks -> action units -> ARKit weights, head pose and gaze.
 
-    ``options``: :class:`RetargetOptions`; ``mapping``: a :class:`Mapping` to use instead
-    of loading ``options.mapping``.  Raises ConfigError for an unknown mapping and
-    DeviceError when OpenCV (needed for head pose) is missing.
+    ``options``: :class:`RetargetOptions`; ``mapping``: a :class:`Mapping` to use instead of loading
+    ``options.mapping``.  Raises ConfigError for an unknown mapping, DeviceError without OpenCV (head pose).
     """
 
     def __init__(self, options: RetargetOptions | None = None, mapping: Mapping | None = None) -> None:
         o = self.options = options or RetargetOptions()
         self._contour = ContourSmile()        # the smile's share of the jaw contour (round 17)
         self._nod = 0.0                       # its pitch on this frame, taken off the published head
+        self._par_pose: tuple[float, float] | None = None     # the parallax's (yaw, pitch): the last good pose
         self._pitch_per_lift: float | None = None     # the solve's, once it solves (needs OpenCV)
         if mapping is None and o.mapping_table:
             mapping = Mapping("inline", {k: dict(v) for k, v in o.mapping_table.items()})
@@ -255,6 +255,7 @@ class Retargeter:
             if self._pose is not None:
                 self._pose.reset()
             self._rest.lost()                     # (the noise floor's pairs, a retake's frames)
+            self._par_pose = None
             if self._gaze_jitter is not None:
                 self._gaze_jitter.reset_pairs()
             if not self._was_stale:               # (a stale face is still compared with its points,
@@ -335,13 +336,15 @@ class Retargeter:
                 iris[:, 0] = (lm.frame_size[0] - 1) - iris[:, 0]
             if frame is not None:
                 frame = frame[:, ::-1]
-        shape, angles, _ = self._normalised(pts, lm.frame_size, lm.pose)
+        shape, angles, solved = self._normalised(pts, lm.frame_size, lm.pose)
         offsets = self._gaze.offsets(pts, iris, frame) if self._gaze is not None else None
         pupils = offsets is not None and (self._gaze is not None and self._gaze.found
                                           or bool(lm.extra and lm.extra.get("pupils")))    # (found pupils replayed)
         if offsets is not None:     # the eye's rotation in the head, as ARKit's eyeLook* (round 34)
-            par = GAZE_PARALLAX["pupil" if pupils else "iris"]
-            offsets = head_relative(offsets, angles[0], angles[1] - self._nod, par)
+            if solved or lm.pose is not None or self._par_pose is None:    # (a failed solve: the last pose)
+                self._par_pose = (angles[0], angles[1] - self._nod)
+            dh, dv = shift = parallax(*self._par_pose, GAZE_PARALLAX["pupil" if pupils else "iris"])
+            offsets = [(h + dh, v + dv) for h, v in offsets]
         note = ""
         if self._neutral.capturing:
             shape2 = shape.view(np.float64).reshape(-1, 2) if shape.ndim == 1 else shape
@@ -393,7 +396,7 @@ class Retargeter:
             rest = self._gaze_rest
             rest.use_prior("pupil" if pupils else "iris")
             if open_eyes and self._learn:   # (a repeated frame teaches nothing)
-                rest.add(offsets)
+                rest.add(offsets, shift)    # (the prior's place at the usual pose: review 12)
             ref = self._neutral.gaze
             if rest.neutral is not None and (self._aus is None or self._rest.adaptive is not None):
                 ref = rest.neutral          # where they look most (and before any neutral: so far)

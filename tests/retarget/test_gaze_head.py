@@ -173,8 +173,9 @@ def test_the_published_angle_is_the_eyes_rotation_in_the_head(face, turn) -> Non
 
 def test_head_relative_takes_no_correction_from_a_pose_it_cannot_trust() -> None:
     """A pose that is not finite moves no offset on its axis (the tracker's pose of a lost face, a
-    failed solve); a yaw beyond 80 deg (tan's pole) corrects as 80 deg, no more."""
-    from faced.retarget.gaze import head_relative
+    failed solve); a yaw beyond GAZE_SEEN_YAW (40 deg: the iris looking at the camera goes behind the
+    far corner) corrects as 40 deg, no more (review 12: 45-80 deg corrected 29-90 deg of eye rotation)."""
+    from faced.retarget.gaze import GAZE_SEEN_YAW, head_relative
     offsets = [(0.1, -0.2), (-0.05, -0.15)]
     k = 0.38
     dv = k * np.sin(np.radians(10.0))
@@ -182,9 +183,11 @@ def test_head_relative_takes_no_correction_from_a_pose_it_cannot_trust() -> None
     dh = k * np.tan(np.radians(20.0))
     assert np.allclose(head_relative(offsets, 20.0, float("nan"), k), [(0.1 - dh, -0.2), (-0.05 - dh, -0.15)])
     assert np.allclose(head_relative(offsets, float("nan"), float("nan"), k), offsets)
-    for wild, limit in ((89.9, 80.0), (-89.9, -80.0), (80.0, 80.0)):
+    assert GAZE_SEEN_YAW == 40.0
+    for wild, limit in ((89.9, 40.0), (-89.9, -40.0), (45.0, 40.0), (-70.0, -40.0), (40.0, 40.0)):
         assert np.allclose(head_relative(offsets, wild, 0.0, k), head_relative(offsets, limit, 0.0, k))
-    assert abs(head_relative(offsets, 89.9, 0.0, k)[0][0] - 0.1) < k * np.tan(np.radians(80.01))
+    assert abs(head_relative(offsets, 39.0, 0.0, k)[0][0] - 0.1 + k * np.tan(np.radians(39.0))) < 1e-12
+    assert abs(head_relative(offsets, 70.0, 0.0, k)[0][0] - 0.1) < k * np.tan(np.radians(40.01))
 
 
 def test_found_pupils_take_no_parallax_correction(face) -> None:
@@ -212,3 +215,34 @@ def test_found_pupils_take_no_parallax_correction(face) -> None:
     assert GAZE_PARALLAX["pupil"] == 0.0 and yaw_i < -15.0, yaw_i      # the irises' corrected: ~-21 deg
     correction = g.yaw_range * GAZE_PARALLAX["iris"] * np.tan(np.radians(20.0))
     assert abs(yaw_p / g.pupil_yaw_gain - yaw_i - correction) <= 2.5, (yaw_p, yaw_i, correction)
+
+
+def test_a_failed_pose_solve_keeps_the_last_pose_for_the_parallax(face) -> None:
+    """A replay without the tracker's pose whose solve fails on a frame (the face's outline mirrored
+    about its middle, the eyes' points and irises as they were): the pose falls back to (0, 0, 0), and
+    the parallax correction with it, so the eyes of a head turned 15 deg looking at the camera jumped
+    yaw_range x 0.38 tan(15 deg) = 7.7 deg on that frame (review 12).  The correction now takes the
+    last solved pose until the face is lost: the unfiltered yaw over the failed frames stays within 2 deg
+    of the 10 frames' before (1.2; 5.8 on main, the last pose a wrong solve; the jitter here ~1 deg)."""
+    from faced.retarget.options import FilterOptions
+    at_camera, _, _ = _scripts(face, (15.0, 0.0, 0.0))
+    rt = Retargeter(RetargetOptions(neutral=NeutralOptions(load_at_start=False, save_on_capture=False),
+                                    filters=FilterOptions(enabled=False)))
+    rng = np.random.default_rng(1)
+    outline = [j for j in range(68) if not 36 <= j < 48]
+    before, failed = [], []
+    for i, (angles, looks) in enumerate(at_camera[:160]):
+        pts, iris = _frame(face, angles, looks, rng)
+        if i >= 150:
+            pts[outline, 0] = 2 * pts[outline, 0].mean() - pts[outline, 0]
+        n = rt.counters.get("pose_failed", 0)
+        res = rt.update(Landmarks(pts, 1.0, SIZE, i / 30.0, iris=iris), i / 30.0)
+        assert res.face and res.gaze is not None
+        yaw = (res.gaze["left"][0] + res.gaze["right"][0]) / 2.0
+        if 140 <= i < 150:
+            before.append(yaw)
+        if rt.counters.get("pose_failed", 0) > n:
+            failed.append(yaw)
+    assert abs(np.mean(before) + 15.0) < 2.0, before      # the counter-rotation, once the rest is learned
+    assert len(failed) >= 5
+    assert abs(np.mean(failed) - np.mean(before)) < 2.0, (np.mean(failed), np.mean(before))

@@ -141,6 +141,34 @@ def test_a_still_real_face_at_176x144_keeps_its_eyes_still(carphone_frames, seed
     assert worst <= 0.1, worst
 
 
+@pytest.mark.parametrize("seed", range(1, 4))
+def test_a_still_face_tracked_by_mediapipe_reads_no_look_after_a_second(carphone_frames, seed) -> None:
+    """The same still frame tracked by MediaPipe (its irises, their parallax corrected at faced's
+    solved pose of his head, +9 deg of pitch; MediaPipe's own +4): the correction put his straight
+    look 0.06 half widths below the irises' prior, past the rest's starting tolerance (0.05), so he
+    read eyeLookDown 0.105-0.113 at 1 s on seeds 1-3, drifting to 0 by 4 s (review 12).  The prior now
+    sits at the usual pose's correction: every eyeLook* <= 0.1 from 1 s on (issue 9's still face)."""
+    from faced.devices import trackers
+    frame = carphone_frames[0]
+    rng = np.random.default_rng(seed)
+    tracker = trackers.create("mediapipe")
+    rt = Retargeter(_options())
+    worst, shown = 0.0, 0
+    try:
+        for i in range(90):
+            noisy = np.clip(frame + rng.normal(0, 3.0, frame.shape), 0, 255).astype(np.uint8)
+            lm = tracker.track(noisy, i / 30)
+            assert lm is not None and lm.iris is not None        # the tracker's irises
+            res = rt.update(lm, i / 30, frame=noisy)
+            if i >= 30 and res.gaze is not None:
+                shown += 1
+                worst = max(worst, max(v for k, v in res.weights.items() if k.startswith("eyeLook")))
+    finally:
+        tracker.close()
+    assert shown >= 55
+    assert worst <= 0.1, worst
+
+
 def _options() -> RetargetOptions:
     return RetargetOptions(neutral=NeutralOptions(load_at_start=False, save_on_capture=False))
 

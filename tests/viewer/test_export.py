@@ -243,3 +243,37 @@ def test_eyes_without_gaze_angles_take_the_gazes_look_max(head):
     e = read_accessor(doc, blob, by_path[("EyeLeft", "rotation")]["output"])[0]
     lm = GazeOptions().look_max
     assert abs(np.dot(e, euler_to_quat(0.5 * lm, 0.25 * lm, 0.0))) > 1 - 1e-6
+
+
+def _eye_left(path_or_bytes) -> np.ndarray:
+    data = path_or_bytes if isinstance(path_or_bytes, bytes) else path_or_bytes.read_bytes()
+    doc, blob = read_glb(data)
+    anim = doc["animations"][0]
+    by_path = {(doc["nodes"][c["target"]["node"]]["name"], c["target"]["path"]): anim["samplers"][c["sampler"]]
+               for c in anim["channels"]}
+    return read_accessor(doc, blob, by_path[("EyeLeft", "rotation")]["output"])[0]
+
+
+def test_eyes_without_gaze_angles_take_the_configs_look_max(tmp_path, head):
+    """The fallback's degrees per eyeLook* weight are the gaze stage's look_max as configured, not the
+    LOOK_MAX constant (review 12): export_animation's look_max, and `faced export --config FILE` takes
+    the config's webcam gaze look_max (25 here; the default 44 without --config)."""
+    lines = make_take_lines(4)
+    for k in range(1, len(lines)):
+        d = json.loads(lines[k])
+        w = d["frame"]["weights"]
+        w["eyeLookOutLeft"], w["eyeLookUpLeft"] = 0.5, 0.25
+        lines[k] = json.dumps(d)
+    take, _ = read_take(lines)
+    data, _ = export_animation(take, head, look_max=30.0)
+    assert abs(np.dot(_eye_left(data), euler_to_quat(15.0, 7.5, 0.0))) > 1 - 1e-6
+    take_path = tmp_path / "take.jsonl"
+    take_path.write_text("\n".join(lines) + "\n")
+    cfg = tmp_path / "faced.toml"
+    cfg.write_text("[sources.webcam.retarget.gaze]\nlook_max = 25.0\n")
+    for extra, lm in (([], 44.0), (["--config", str(cfg)], 25.0)):
+        out = tmp_path / f"take{lm:.0f}.glb"
+        proc = subprocess.run([sys.executable, "-m", "faced", "export", str(take_path), "--out", str(out), *extra],
+                              capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        assert abs(np.dot(_eye_left(out), euler_to_quat(0.5 * lm, 0.25 * lm, 0.0))) > 1 - 1e-6, lm
