@@ -106,7 +106,15 @@ GAZE_SEEN_YAW = 40.0
 
 def parallax(yaw: float, pitch: float, k: float) -> tuple[float, float]:
     """What :func:`head_relative` adds to each eye's (h, v): (-k tan(yaw), k sin(pitch)), the yaw
-    within GAZE_SEEN_YAW; an axis whose angle is not finite (no pose to trust) takes none."""
+    within GAZE_SEEN_YAW; an axis whose angle is not finite (no pose to trust) takes none.
+
+    The pipeline gives it faced's solved yaw (round 34's k was measured on it) and the tracker's own
+    pitch when the tracker has a pose (MediaPipe live), else the solved one: faced's solve reads
+    MediaPipe's points 0.5-11 deg further up than MediaPipe does (wolfgang's frames, median 3.9;
+    carphone's still frame +9.2 against +4.0), and the correction of that pitch put a still face's
+    straight look 0.06 below the irises' prior, past the gaze rest's starting tolerance (GAZE_START_V):
+    eyeLookDown 0.105-0.114 at 1 s, 0.045-0.053 with the tracker's pitch (review 12, round 37).  A
+    failed solve without a tracker pose keeps the last pose until the face is lost."""
     if k == 0.0:
         return 0.0, 0.0
     yaw = min(max(yaw, -GAZE_SEEN_YAW), GAZE_SEEN_YAW) if math.isfinite(yaw) else 0.0
@@ -323,9 +331,7 @@ class GazeRest:
     the prior of ``source`` (GAZE_PRIOR) when there is one: v within ``start_v`` growing to
     ``tolerance[1]`` over ``ramp`` samples, each eye's h free until ``ramp`` samples are in
     (GAZE_TOLERANCE), the two eyes' mean h within ``look_h`` from the start (GAZE_LOOK_H);
-    the prior (measured in the image at the front) moved by the window's median parallax
-    correction (``add``'s ``shift``, :func:`parallax` at each sample's pose: the offsets' own usual
-    pose, review 12), the prior itself before ``start`` samples (without a prior None before them).  The window
+    the prior itself before ``start`` samples (without a prior None before them).  The window
     is the action units' adaptive rest's (baseline.AdaptiveRest): ``window`` samples, every
     frame until a quarter of it is in, then one frame in ``every``; the median is refreshed on
     each of the first ``refresh`` samples, then every ``refresh``.
@@ -334,7 +340,7 @@ class GazeRest:
     def __init__(self, window: int = 600, every: int = 3, refresh: int = 10, start: int = 1,
                  source: str | None = None, tolerance: tuple[float, float] = GAZE_TOLERANCE,
                  ramp: int = GAZE_RAMP, start_v: float = GAZE_START_V, look_h: float = GAZE_LOOK_H) -> None:
-        self._win = np.empty((window, 6))
+        self._win = np.empty((window, 4))
         self._every, self._refresh, self._start = every, refresh, start
         self._n = self._next = self._seen = self._since = 0
         self._tol = tolerance
@@ -360,26 +366,24 @@ class GazeRest:
         if self._n < self._start:
             self.neutral = None if self._prior is None else self._prior.copy()
             return
-        both = np.median(self._win[:self._n], axis=0)
-        med = both[:4].reshape(2, 2)
+        med = np.median(self._win[:self._n], axis=0).reshape(2, 2)
         if self._prior is not None:
-            prior = self._prior + both[4:]      # where the prior's straight look sits at the usual pose
             f = min(1.0, self._n / self._ramp) if self._ramp > 0 else 1.0
             th, tv = (self._tol[0] if f >= 1.0 else math.inf), self._tol0 + (self._tol[1] - self._tol0) * f
             tol = np.array([[th, tv], [th, tv]])
-            med = prior + np.clip(med - prior, -tol, tol)
-            c = (med[0, 0] - prior[0, 0] + med[1, 0] - prior[1, 0]) / 2.0   # the shared look's h
+            med = self._prior + np.clip(med - self._prior, -tol, tol)
+            c = (med[0, 0] - self._prior[0, 0] + med[1, 0] - self._prior[1, 0]) / 2.0   # the shared look's h
             med[:, 0] += min(max(c, -self._look_h), self._look_h) - c
         self.neutral = med
 
-    def add(self, offsets: list[tuple[float, float]], shift: tuple[float, float] = (0.0, 0.0)) -> None:
+    def add(self, offsets: list[tuple[float, float]]) -> None:
         self._seen += 1
         size = len(self._win)
         if self._n >= size // 4 and self._seen % self._every:
             return
         (hl, vl), (hr, vr) = offsets
         row = self._win[self._next]
-        row[0], row[1], row[2], row[3], row[4], row[5] = hl, vl, hr, vr, shift[0], shift[1]
+        row[0], row[1], row[2], row[3] = hl, vl, hr, vr
         self._next = (self._next + 1) % size
         self._n = min(self._n + 1, size)
         self._since += 1

@@ -341,9 +341,9 @@ class Retargeter:
         pupils = offsets is not None and (self._gaze is not None and self._gaze.found
                                           or bool(lm.extra and lm.extra.get("pupils")))    # (found pupils replayed)
         if offsets is not None:     # the eye's rotation in the head, as ARKit's eyeLook* (round 34)
-            if solved or lm.pose is not None or self._par_pose is None:    # (a failed solve: the last pose)
-                self._par_pose = (angles[0], angles[1] - self._nod)
-            dh, dv = shift = parallax(*self._par_pose, GAZE_PARALLAX["pupil" if pupils else "iris"])
+            if solved or lm.pose is not None or self._par_pose is None:    # (failed: the last; gaze.parallax)
+                self._par_pose = (angles[0], angles[1] - self._nod if lm.pose is None else float(lm.pose[1]))
+            dh, dv = parallax(*self._par_pose, GAZE_PARALLAX["pupil" if pupils else "iris"])
             offsets = [(h + dh, v + dv) for h, v in offsets]
         note = ""
         if self._neutral.capturing:
@@ -396,7 +396,7 @@ class Retargeter:
             rest = self._gaze_rest
             rest.use_prior("pupil" if pupils else "iris")
             if open_eyes and self._learn:   # (a repeated frame teaches nothing)
-                rest.add(offsets, shift)    # (the prior's place at the usual pose: review 12)
+                rest.add(offsets)    # (the prior's place at the usual pose: review 12)
             ref = self._neutral.gaze
             if rest.neutral is not None and (self._aus is None or self._rest.adaptive is not None):
                 ref = rest.neutral          # where they look most (and before any neutral: so far)

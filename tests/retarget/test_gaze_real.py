@@ -144,10 +144,11 @@ def test_a_still_real_face_at_176x144_keeps_its_eyes_still(carphone_frames, seed
 @pytest.mark.parametrize("seed", range(1, 4))
 def test_a_still_face_tracked_by_mediapipe_reads_no_look_after_a_second(carphone_frames, seed) -> None:
     """The same still frame tracked by MediaPipe (its irises, their parallax corrected at faced's
-    solved pose of his head, +9 deg of pitch; MediaPipe's own +4): the correction put his straight
-    look 0.06 half widths below the irises' prior, past the rest's starting tolerance (0.05), so he
-    read eyeLookDown 0.105-0.113 at 1 s on seeds 1-3, drifting to 0 by 4 s (review 12).  The prior now
-    sits at the usual pose's correction: every eyeLook* <= 0.1 from 1 s on (issue 9's still face)."""
+    solved pitch of his head, +9.2 deg; MediaPipe's own +4.0): the correction put his straight look
+    0.06 half widths below the irises' prior, past the rest's starting tolerance (0.05), so he read
+    eyeLookDown 0.105-0.114 at 1 s on seeds 1-3, drifting to 0 by 4 s (review 12).  The pitch's
+    correction now takes the tracker's own pitch (gaze.parallax): every eyeLook* <= 0.1 from 1 s on
+    (issue 9's still face; 0.045-0.053)."""
     from faced.devices import trackers
     frame = carphone_frames[0]
     rng = np.random.default_rng(seed)
