@@ -22,7 +22,13 @@ import numpy as np
 
 from faced.retarget import _kernel
 
-__all__ = ["OneEuro", "SmallOneEuro", "Presence"]
+__all__ = ["OneEuro", "SmallOneEuro", "Presence", "BACK_S"]
+
+#: Time stepping back by more than this (seconds) starts the filter again at the new value: a
+#: replay restarted or media time looping.  Without it the filter returned its last estimate
+#: until the time caught up (a smile held for the whole replayed stretch).  A smaller step back
+#: (a late or duplicate timestamp) keeps returning the last estimate.
+BACK_S = 0.25
 
 
 class OneEuro:
@@ -78,13 +84,15 @@ class OneEuro:
         """Filter ``x`` at time ``t``; ``finite=True`` promises ``x`` has no NaN/inf
         (skips that check)."""
         x = np.asarray(x, dtype=float)
+        if self._x is not None and t < self._t - BACK_S:   # time went back: a new timeline (a replay
+            self.reset()                                  # restarted), not an old estimate held
         if self._x is None:
             self._x = x.copy()
             self._t = t
             self._finite = bool(np.isfinite(x).all())
             return x.copy()
         dt = t - self._t
-        if not dt > 0:
+        if not dt > 0:                            # the same time again (or NaN): the last output
             return self._x.copy()
         self._t = t
         prev = self._x
@@ -143,6 +151,8 @@ class SmallOneEuro:
 
     def __call__(self, x, t: float) -> np.ndarray:  # any sequence of n floats
         xs = [float(v) for v in x]
+        if self._x is not None and t < self._t - BACK_S:   # a new timeline, as OneEuro's
+            self.reset()
         if self._x is None:
             self._x, self._t = xs, t
             return np.array(xs)

@@ -106,6 +106,51 @@ def test_time_not_advancing_returns_the_last_estimate_and_reset_forgets() -> Non
     assert f(np.array([9.0]), 2.0)[0] == 9.0
 
 
+def test_time_going_back_starts_a_new_timeline() -> None:
+    """A replay restarted (time back by more than BACK_S): the filter starts again at the new
+    value instead of returning its old estimate until the time catches up; a step back within
+    BACK_S (a late timestamp) still returns the last estimate.  Both filters alike."""
+    from faced.retarget.filters import BACK_S, SmallOneEuro
+    for f in (OneEuro(2, 1.0, 0.0), SmallOneEuro(2, 1.0, 0.0)):
+        for i in range(60):
+            f(np.array([1.0, 2.0]), i / RATE)
+        last = np.asarray(f(np.array([1.0, 2.0]), 60 / RATE))
+        late = np.asarray(f(np.array([9.0, 9.0]), 60 / RATE - 0.5 * BACK_S))
+        assert np.array_equal(late, last)
+        again = np.asarray(f(np.array([0.0, 5.0]), 0.0))
+        assert again.tolist() == [0.0, 5.0]
+        nxt = np.asarray(f(np.array([0.0, 5.0]), 1 / RATE))
+        assert nxt.tolist() == [0.0, 5.0]                 # filtered from the new start, not the old
+
+
+def test_a_replayed_clip_is_read_again_from_its_start() -> None:
+    """py-feat's single_face (dlib) played to its broad smile (frame 69), then played again
+    from its first frame with the time starting at 0 again (a looping file, a library caller's
+    replay): its neutral first second reads no smile, as the first pass did (the old filter held
+    mouthSmile* at 1.0 for the whole replayed 1.5 s)."""
+    from faced.retarget.options import NeutralOptions, RetargetOptions
+    from faced.retarget.pipeline import Retargeter
+    from faced.retarget.types import Landmarks
+    from support.data import feat_dlib
+    tracked = feat_dlib("single_face.mp4")[0]
+    rt = Retargeter(RetargetOptions(neutral=NeutralOptions(load_at_start=False, save_on_capture=False)))
+
+    def play(frames: list) -> np.ndarray:
+        out = []
+        for k, lm in enumerate(frames):
+            t = k / 30.0
+            if lm is not None:
+                lm = Landmarks(lm.points, lm.confidence, lm.frame_size, t)
+            w = rt.update(lm, t).weights
+            out.append(max(w["mouthSmileLeft"], w["mouthSmileRight"]))
+        return np.array(out)
+
+    first = play(tracked[:70])
+    assert first[:15].max() <= 0.05 and first[60:].min() >= 0.9       # neutral, then her smile
+    again = play(tracked[:15])
+    assert again.max() <= 0.1, np.round(again, 2)
+
+
 def test_bad_parameters_are_refused() -> None:
     with pytest.raises(ValueError, match="min_cutoff"):
         OneEuro(2, 0.0, 0.0)
