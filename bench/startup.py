@@ -32,8 +32,9 @@ import numpy as np
 
 from bench._util import machine
 
-__all__ = ["STARTS", "WINDOWS", "Start", "brows", "canonical", "format_row", "main", "open_jaw", "play_start",
-           "play_usual", "project", "real_rows", "start_shapes", "usual_shapes", "USUAL_DOWN", "USUAL_PHASES"]
+__all__ = ["STARTS", "WINDOWS", "Start", "brows", "canonical", "format_row", "main", "open_jaw", "play",
+           "play_start", "play_usual", "project", "real_rows", "start_shapes", "usual_shapes",
+           "USUAL_DOWN", "USUAL_PHASES"]
 
 SIZE = (640, 480)
 RATE = 30.0
@@ -227,6 +228,27 @@ def _after(ts: np.ndarray, w: np.ndarray, names: list[str], mask: np.ndarray | N
     else:
         out["settled"] = float(ts[over[-1] + 1])
     return out
+
+
+def play(shape, face3: np.ndarray, seconds: float, seed: int = 3, lost=range(0)) -> tuple:
+    """``shape(face3, t)`` (68 image points) through a new Retargeter as the starts are played, no face on
+    the frames in ``lost``: (t, weights (frames, channels), retakes so far per frame, channel names)."""
+    from faced import channels
+    from faced.retarget.pipeline import Retargeter
+    from faced.retarget.types import Landmarks
+    names = list(channels.ARKIT_NAMES)
+    rt = Retargeter(_options())
+    rng = np.random.default_rng(seed)
+    ts, ws, takes = [], [], []
+    for i in range(int(round(seconds * RATE))):
+        t = i / RATE
+        p = shape(face3, t)
+        p = p + rng.normal(0, JITTER, p.shape)
+        res = rt.update(None if i in lost else Landmarks(p, 1.0, SIZE, t), t)
+        ts.append(t)
+        ws.append([res.weights.get(n, 0.0) for n in names])
+        takes.append(rt._rest.retakes)
+    return np.asarray(ts), np.asarray(ws), np.asarray(takes), names
 
 
 def play_start(start: Start, face3: np.ndarray, hold_s: float, seed: int = 3, options=None) -> dict:

@@ -40,21 +40,9 @@ def test_a_frown_held_from_the_start_is_at_rest_soon_after_it_ends(face3, name, 
 
 
 def _play(face3: np.ndarray, shape, seconds: float, seed: int) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """(t, weights (n, channels), channel names): ``shape(f3, t)`` through a new Retargeter, 0.3 px jitter."""
-    from faced import channels
-    from faced.retarget.pipeline import Retargeter
-    from faced.retarget.types import Landmarks
-    names = list(channels.ARKIT_NAMES)
-    rt = Retargeter(startup._options())
-    rng = np.random.default_rng(seed)
-    ts, ws = [], []
-    for i in range(int(round(seconds * startup.RATE))):
-        t = i / startup.RATE
-        p = shape(face3, t)
-        res = rt.update(Landmarks(p + rng.normal(0, startup.JITTER, p.shape), 1.0, startup.SIZE, t), t)
-        ts.append(t)
-        ws.append([res.weights.get(n, 0.0) for n in names])
-    return np.asarray(ts), np.asarray(ws), names
+    """(t, weights (n, channels), channel names): ``shape(f3, t)`` played as bench.startup plays a start."""
+    ts, ws, _, names = startup.play(shape, face3, seconds, seed)
+    return ts, ws, names
 
 
 def test_a_brow_raise_held_after_a_neutral_start_is_still_read(face3) -> None:

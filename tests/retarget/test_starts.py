@@ -94,23 +94,10 @@ def test_a_pucker_start_is_no_stretch_after_it(face3) -> None:
 
 
 def _play(shape, face3: np.ndarray, seconds: float, seed: int, lost=range(0)) -> tuple[np.ndarray, np.ndarray]:
-    """bench.startup's way of playing a start (its jitter, size, rate and options) through one
-    Retargeter, no face on the frames in ``lost``: per frame, the weights and the retakes so far."""
-    from faced import channels
-    from faced.retarget.pipeline import Retargeter
-    from faced.retarget.types import Landmarks
-    names = list(channels.ARKIT_NAMES)
-    rt = Retargeter(startup._options())
-    rng = np.random.default_rng(seed)
-    ws, takes = [], []
-    for i in range(int(round(seconds * startup.RATE))):
-        t = i / startup.RATE
-        p = shape(face3, t)
-        p = p + rng.normal(0, startup.JITTER, p.shape)
-        res = rt.update(None if i in lost else Landmarks(p, 1.0, startup.SIZE, t), t)
-        ws.append([res.weights.get(n, 0.0) for n in names])
-        takes.append(rt._rest.retakes)
-    return np.asarray(ws), np.asarray(takes)
+    """bench.startup's way of playing a start, no face on the frames in ``lost``: per frame, the
+    weights and the retakes so far."""
+    _, ws, takes, _ = startup.play(shape, face3, seconds, seed, lost)
+    return ws, takes
 
 
 def _turned(until: float, yaw: float = 25.0):
