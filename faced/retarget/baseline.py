@@ -10,7 +10,8 @@ against a rigid template of this person) and emits rest values per AU and per me
   its low end, the lids' "wide" side at a high quantile, most measures at the median),
   kept within ``tolerance`` x D_max of the prior (against the AU's own direction only
   ``AUSpec.rest_back`` of that: 0 for the lip corners), so a laugh, a sad face or a
-  downward gaze at start-up is not taken as rest, and blended in from the prior over the
+  downward gaze at start-up is not taken as rest (the brows: up to :data:`BROW_SPREAD` x ES
+  either way, toward the window's median brows), and blended in from the prior over the
   first ``prior_frames`` frames;
 * per measure, the **pose leakage** (a ridge regression on the head angles) and the chin's
   **cross-talk** with the jaw drop, learned over the same window, and the lip corners' fixed
@@ -33,7 +34,7 @@ from faced.retarget.prior import SMILE_RISE, SMILE_WIDTH, prior_shape, unsmiled
 from faced.retarget.quantiles import frame_weighted, nearest_rank
 from faced.retarget.recent import FAST, NewestRests
 
-__all__ = ["AdaptiveRest", "SMILE_JAW", "prior_shape", "unsmiled"]
+__all__ = ["AdaptiveRest", "BROW_SPREAD", "SMILE_JAW", "prior_shape", "unsmiled"]
 
 #: measures with their own rest quantile (the FAPUs and the width AUs' inputs)
 _MEASURE_Q = {"mouth": 0.1, "MSN": 0.1, "width": 0.5, "MW": 0.5}
@@ -58,6 +59,13 @@ _DEG, _NO_ROLL = float(pose_features((1.0, 0.0, 0.0))[0]), np.array(FEATURES) !=
 #: them (real neutral brows sit -0.9..+1.85 D_max from it), a frowning start was their rest for 16 s, then 8 s
 #: (1 s since recent.py gives a doubtful start's rest way to the newest frames, round 32)
 _BROWS = np.array([au.AU_INDEX[k] for k in ("AU1", "AU2L", "AU2R", "AU4L", "AU4R")])
+#: ... and their rests may sit up to BROW_SPREAD x ES from the prior either way, whatever rest_tol x D_max allows
+#: (the population's spread: neutral brows -0.12..+0.24 ES from the prior, sd 0.12; 1.5 D_max, 0.15 ES down, read
+#: a neutral 0.12 ES low browDown 0.16-0.19 for ever, 0.20 low 0.91-0.96; recent.py undoes a frowning start), but
+#: no further than the window's (frame-weighted) median brows + _BROW_MARGIN x ES: a young window's 0.2 quantile
+#: is a 2 s frown after 6 s at rest, which the old bound alone kept reading (bench.startup's usual pose, 12 deg down)
+BROW_SPREAD, _BROW_MARGIN = 0.4, 0.05
+_HALF = np.full(5, 0.5)
 _LIDS = np.array([au.AU_INDEX[k] for k in ("AU43L", "AU43R", "AU5L", "AU5R")])
 #: the lids' too (their floors below bind from one side only): a wide-eyed start read a blink for 24 s, then 10 s
 #: (2 s with recent.py)
@@ -310,6 +318,13 @@ class AdaptiveRest:
         q[_LIDS] = self._newest.lids(win[:, au.SPEC_MEASURE[_LIDS]], self._frames, self._next, len(self._win),
                                      q[_LIDS], self._lid_floor[1], self._eye)
         tol = self._tol * au.SPEC_REST_TOL * self._d_max * rest[au.SPEC_FAPU]
+        back = au.SPEC_REST_BACK * tol
+        es = float(rest[MEASURE_INDEX["ES"]])          # BROW_SPREAD: up to the window's median brows
+        cols = au.SPEC_MEASURE[_BROWS]
+        mid = au.SPEC_SIGN[_BROWS] * (frame_weighted(win[:, cols], self._frames[:n], _HALF, srt[:, cols]) - p[_BROWS])
+        wide = self._tol * np.minimum(BROW_SPREAD * es, np.abs(mid) + _BROW_MARGIN * es)
+        tol[_BROWS] = np.where(mid > 0, np.maximum(tol[_BROWS], wide), tol[_BROWS])
+        back[_BROWS] = np.where(mid < 0, np.maximum(back[_BROWS], wide), back[_BROWS])
         # towards the AU's own direction the full tolerance (the person's own face), against
         # it only its rest_back share: a rest taken from the opposite expression would read as
         # this AU on every neutral frame
@@ -324,7 +339,7 @@ class AdaptiveRest:
         if self._smile_start:           # a smiling start: the rest's samples are the smile's
             up = tol.copy()
             up[rows] = 0.0
-        self.per_au = p + au.SPEC_SIGN * np.clip(fwd, -au.SPEC_REST_BACK * tol, up) * blend
+        self.per_au = p + au.SPEC_SIGN * np.clip(fwd, -back, up) * blend
         low = self._neutral_smile(win, narrow)
         if low is not None:             # the person's own neutral corners, below the prior
             band = _NEUTRAL_DEADBAND * rest[MEASURE_INDEX["MSN"]]

@@ -142,8 +142,8 @@ def test_a_low_browed_persons_raises_in_the_first_fill_read_as_later(face3, low,
     ~50 s: each raise reads browInnerUp / browOuterUp (their mean over the raise) within 0.1 of the same
     raises after 55 s (measured 0.70-0.72 against 0.70-0.72; the first 3 s raise 0.64-0.65, the rest following
     it for its last 0.4 s), and no raise after the first leaves browDown more than 0.1 above the later raises'
-    (0.22-0.25 both at 0.12 ES, 0 at 0.08).  Round 32 (the newest 30 frames' 0.2 quantile followed) read
-    0.20-0.53 and browDown 1.0 after every raise."""
+    (0 at both; 0.22-0.25 at 0.12 ES while the rests were kept within 1.5 D_max, session 19).  Round 32 (the
+    newest 30 frames' 0.2 quantile followed) read 0.20-0.53 and browDown 1.0 after every raise."""
     early, late = _repeated(face3, lambda p: startup.brows(p, low), lambda p, a: startup.brows(p, -0.12 * a),
                             hold, _RAISED, ["browDownLeft", "browDownRight"])
     ref, ref_after = np.mean([r[1] for r in late]), max(r[2] for r in late)
@@ -198,3 +198,17 @@ def test_a_frown_begun_after_the_first_second_is_at_rest_soon_after_it_ends(face
     for seed in (3, 5):
         row = startup.play_start(start, face3, at + 6.0, seed=seed)
         assert row["settled"] is not None and row["settled"] <= 3.0, (seed, row)
+
+
+@pytest.mark.parametrize("low", [0.15, 0.2, 0.3, -0.25, -0.3])
+def test_a_low_or_high_browed_neutral_reads_no_brow_channel(face3, low) -> None:
+    """A person whose neutral brows sit ``low`` ES below (< 0: above) the canonical face's, held still for 40 s:
+    no brow channel reads over 0.1 from 1 s on (measured 0.00-0.01 from the first frame; the population's neutral
+    brows spread -0.12..+0.24 ES from the prior, sd 0.12, and the canonical face's outer brows already sit 0.065
+    below it).  The brows' rests kept within 1.5 D_max of the prior read (max) browDown 0.54 at 0.15 ES, 1.0 at 0.2
+    and 0.3, browInnerUp 0.16 at -0.25 and 0.35 at -0.3, for ever (baseline.BROW_SPREAD, session 19)."""
+    pose = startup.POSE
+    ts, w, names = _play(face3, lambda f3, t: startup.brows(startup.project(f3, pose), low), 40.0, 5)
+    cols = [names.index(c) for c in _RAISED + ["browDownLeft", "browDownRight"]]
+    late = w[ts >= 1.0][:, cols]
+    assert late.max() <= 0.1, {names[c]: float(v) for c, v in zip(cols, late.max(axis=0))}
