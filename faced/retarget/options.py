@@ -37,8 +37,9 @@ class NeutralOptions:
     save_on_capture: bool = opt(True, "save the neutral when a capture completes")
     adaptive_window: int = opt(600, "adaptive: samples in the rest window (every frame for the first "
                                     "quarter, then one in 3 frames: ~50 s at 30 fps)", min=30, max=100000)
-    adaptive_tolerance: float = opt(1.0, "adaptive: scales how far (x each AU's rest_tol x D_max) a rest "
-                                          "value may move from the population prior", min=0.0, max=100.0)
+    adaptive_tolerance: float = opt(1.0, "adaptive: scales how far (x each AU's rest_tol x D_max; the "
+                                          "brows' 0.4 x ES) a rest value may move from the population prior",
+                                    min=0.0, max=100.0)
 
 
 @dataclass(frozen=True)
