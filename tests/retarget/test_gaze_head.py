@@ -60,15 +60,18 @@ def _frame(face: np.ndarray, angles, looks: list[np.ndarray], rng) -> tuple[np.n
     return uv[:68], uv[68:]
 
 
-def _play(face: np.ndarray, script, seed: int = 1) -> np.ndarray:
-    """eyeLook* (LOOK_NAMES) averaged over the last second of ``script`` [(angles, looks)]."""
+def _results(face: np.ndarray, script, seed: int = 1):
+    """Each frame's RetargetResult for ``script`` [(angles, looks)], through one new Retargeter."""
     rt = Retargeter(RetargetOptions(neutral=NeutralOptions(load_at_start=False, save_on_capture=False)))
     rng = np.random.default_rng(seed)
-    out = []
     for i, (angles, looks) in enumerate(script):
         pts, iris = _frame(face, angles, looks, rng)
-        res = rt.update(Landmarks(pts, 1.0, SIZE, i / 30.0, iris=iris), i / 30.0)
-        out.append([res.weights.get(n, 0.0) for n in LOOK_NAMES])
+        yield rt.update(Landmarks(pts, 1.0, SIZE, i / 30.0, iris=iris), i / 30.0)
+
+
+def _play(face: np.ndarray, script, seed: int = 1) -> np.ndarray:
+    """eyeLook* (LOOK_NAMES) averaged over the last second of ``script`` [(angles, looks)]."""
+    out = [[res.weights.get(n, 0.0) for n in LOOK_NAMES] for res in _results(face, script, seed)]
     return np.asarray(out)[-30:].mean(axis=0)
 
 
@@ -139,13 +142,8 @@ def test_head_relative_takes_the_heads_parallax_off() -> None:
 
 def _angles(face: np.ndarray, script, seed: int = 1) -> np.ndarray:
     """The published gaze angles [yaw_L, pitch_L, yaw_R, pitch_R] averaged over the last second."""
-    rt = Retargeter(RetargetOptions(neutral=NeutralOptions(load_at_start=False, save_on_capture=False)))
-    rng = np.random.default_rng(seed)
-    out = []
-    for i, (angles, looks) in enumerate(script):
-        pts, iris = _frame(face, angles, looks, rng)
-        res = rt.update(Landmarks(pts, 1.0, SIZE, i / 30.0, iris=iris), i / 30.0)
-        out.append([*res.gaze["left"], *res.gaze["right"]] if res.gaze is not None else [np.nan] * 4)
+    out = [[*res.gaze["left"], *res.gaze["right"]] if res.gaze is not None else [np.nan] * 4
+           for res in _results(face, script, seed)]
     return np.asarray(out)[-30:].mean(axis=0)
 
 

@@ -119,26 +119,34 @@ def test_a_still_real_face_at_176x144_keeps_its_eyes_still(carphone_frames, seed
     1 s every eyeLook* stays <= 0.1 (issue 9's still face), for any draw of the noise
     (0.16-0.21 on seeds 1-8 before the pupils' dead zone, round 22; 0.009-0.059 after it, and
     0.008-0.031 since round 30's one look for both eyes)."""
-    from faced.devices import trackers
     frame = carphone_frames[0]
     assert frame.shape[:2] == (144, 176)
+    worst, shown = _still_face_looks(frame, "dlib", seed, 120)      # the pupils come from the frame
+    assert shown >= 80
+    assert worst <= 0.1, worst
+
+
+def _still_face_looks(frame: np.ndarray, tracker_name: str, seed: int, n: int) -> tuple[float, int]:
+    """``frame`` with fresh sensor noise (sigma 3 grey levels) ``n`` times, tracked by
+    ``tracker_name`` as live (dlib: the pupils found in the frame; MediaPipe: its irises): the
+    largest eyeLook* from 1 s on, and the frames with a gaze."""
+    from faced.devices import trackers
     rng = np.random.default_rng(seed)
-    tracker = trackers.create("dlib")
+    tracker = trackers.create(tracker_name)
     rt = Retargeter(_options())
     worst, shown = 0.0, 0
     try:
-        for i in range(120):
+        for i in range(n):
             noisy = np.clip(frame + rng.normal(0, 3.0, frame.shape), 0, 255).astype(np.uint8)
             lm = tracker.track(noisy, i / 30)
-            assert lm is not None and lm.iris is None        # the pupils come from the frame
+            assert lm is not None and (lm.iris is None) == (tracker_name == "dlib")
             res = rt.update(lm, i / 30, frame=noisy)
             if i >= 30 and res.gaze is not None:
                 shown += 1
                 worst = max(worst, max(v for k, v in res.weights.items() if k.startswith("eyeLook")))
     finally:
         tracker.close()
-    assert shown >= 80
-    assert worst <= 0.1, worst
+    return worst, shown
 
 
 @pytest.mark.parametrize("seed", range(1, 4))
@@ -149,23 +157,7 @@ def test_a_still_face_tracked_by_mediapipe_reads_no_look_after_a_second(carphone
     eyeLookDown 0.105-0.114 at 1 s on seeds 1-3, drifting to 0 by 4 s (review 12).  The pitch's
     correction now takes the tracker's own pitch (gaze.parallax): every eyeLook* <= 0.1 from 1 s on
     (issue 9's still face; 0.045-0.053)."""
-    from faced.devices import trackers
-    frame = carphone_frames[0]
-    rng = np.random.default_rng(seed)
-    tracker = trackers.create("mediapipe")
-    rt = Retargeter(_options())
-    worst, shown = 0.0, 0
-    try:
-        for i in range(90):
-            noisy = np.clip(frame + rng.normal(0, 3.0, frame.shape), 0, 255).astype(np.uint8)
-            lm = tracker.track(noisy, i / 30)
-            assert lm is not None and lm.iris is not None        # the tracker's irises
-            res = rt.update(lm, i / 30, frame=noisy)
-            if i >= 30 and res.gaze is not None:
-                shown += 1
-                worst = max(worst, max(v for k, v in res.weights.items() if k.startswith("eyeLook")))
-    finally:
-        tracker.close()
+    worst, shown = _still_face_looks(carphone_frames[0], "mediapipe", seed, 90)     # the tracker's irises
     assert shown >= 55
     assert worst <= 0.1, worst
 

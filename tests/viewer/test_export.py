@@ -227,22 +227,23 @@ def test_eyes_without_gaze_angles_take_the_gazes_look_max(head):
     weight, the gaze stage's own convention (weight = angle / look_max; round 35: 44 deg for both axes,
     before 30 for the yaw and 25 for the pitch)."""
     from faced.retarget.options import GazeOptions
+    lines = _looks_without_angles()
+    take, _ = read_take(lines)
+    data, report = export_animation(take, head)
+    assert "EyeLeft" in report.eye_nodes
+    lm = GazeOptions().look_max
+    assert abs(np.dot(_eye_left(data), euler_to_quat(0.5 * lm, 0.25 * lm, 0.0))) > 1 - 1e-6
+
+
+def _looks_without_angles() -> list[str]:
+    """A 4-frame take whose frames carry eyeLookOutLeft 0.5 and eyeLookUpLeft 0.25 and no gaze angles."""
     lines = make_take_lines(4)
     for k in range(1, len(lines)):
         d = json.loads(lines[k])
         w = d["frame"]["weights"]
         w["eyeLookOutLeft"], w["eyeLookUpLeft"] = 0.5, 0.25
         lines[k] = json.dumps(d)
-    take, _ = read_take(lines)
-    data, report = export_animation(take, head)
-    assert "EyeLeft" in report.eye_nodes
-    doc, blob = read_glb(data)
-    anim = doc["animations"][0]
-    by_path = {(doc["nodes"][c["target"]["node"]]["name"], c["target"]["path"]): anim["samplers"][c["sampler"]]
-               for c in anim["channels"]}
-    e = read_accessor(doc, blob, by_path[("EyeLeft", "rotation")]["output"])[0]
-    lm = GazeOptions().look_max
-    assert abs(np.dot(e, euler_to_quat(0.5 * lm, 0.25 * lm, 0.0))) > 1 - 1e-6
+    return lines
 
 
 def _eye_left(path_or_bytes) -> np.ndarray:
@@ -258,12 +259,7 @@ def test_eyes_without_gaze_angles_take_the_configs_look_max(tmp_path, head):
     """The fallback's degrees per eyeLook* weight are the gaze stage's look_max as configured, not the
     LOOK_MAX constant (review 12): export_animation's look_max, and `faced export --config FILE` takes
     the config's webcam gaze look_max (25 here; the default 44 without --config)."""
-    lines = make_take_lines(4)
-    for k in range(1, len(lines)):
-        d = json.loads(lines[k])
-        w = d["frame"]["weights"]
-        w["eyeLookOutLeft"], w["eyeLookUpLeft"] = 0.5, 0.25
-        lines[k] = json.dumps(d)
+    lines = _looks_without_angles()
     take, _ = read_take(lines)
     data, _ = export_animation(take, head, look_max=30.0)
     assert abs(np.dot(_eye_left(data), euler_to_quat(15.0, 7.5, 0.0))) > 1 - 1e-6
