@@ -21,17 +21,19 @@ def run_cli(*args):
     return subprocess.run([sys.executable, "-m", "faced", *args], capture_output=True, text=True, timeout=60)
 
 
-def _resolves(name: str) -> bool:
+def _says_no_such_name(name: str) -> bool:
+    """The resolver answers that ``name`` does not exist (a machine without DNS answers nothing:
+    EAI_AGAIN, which check-config rightly lets pass)."""
     try:
         socket.getaddrinfo(name, None)
-        return True
-    except socket.gaierror:
         return False
+    except socket.gaierror as err:
+        return err.errno in {socket.EAI_NONAME, getattr(socket, "EAI_NODATA", socket.EAI_NONAME)}
 
 
 def test_a_target_that_does_not_resolve_and_a_foreign_input_address_are_problems(tmp_path):
-    if _resolves("nohost.invalid"):
-        pytest.skip("this resolver answers for .invalid")
+    if not _says_no_such_name("nohost.invalid"):
+        pytest.skip("this resolver does not say that .invalid names do not exist")
     f = tmp_path / "hosts.toml"
     f.write_text('[osc_input]\nhost = "nohost.invalid"\n'
                  '[sinks.vmc]\ntargets = ["127.0.0.1:39541", "nohost.invalid:39539", "localhost:39542"]\n')
