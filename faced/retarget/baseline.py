@@ -65,7 +65,7 @@ _BROWS = np.array([au.AU_INDEX[k] for k in ("AU1", "AU2L", "AU2R", "AU4L", "AU4R
 #: no further than the window's (frame-weighted) median brows + _BROW_MARGIN x ES: a young window's 0.2 quantile
 #: is a 2 s frown after 6 s at rest, which the old bound alone kept reading (bench.startup's usual pose, 12 deg down)
 BROW_SPREAD, _BROW_MARGIN = 0.4, 0.05
-_HALF = np.full(5, 0.5)
+_HALF = np.full(len(_BROWS), 0.5)
 _LIDS = np.array([au.AU_INDEX[k] for k in ("AU43L", "AU43R", "AU5L", "AU5R")])
 #: the lids' too (their floors below bind from one side only): a wide-eyed start read a blink for 24 s, then 10 s
 #: (2 s with recent.py)
@@ -312,15 +312,15 @@ class AdaptiveRest:
             cs = np.sort(win[:, au.SPEC_MEASURE[_CLOSED]][shut], axis=0)
             q[_CLOSED] = cs[(au.SPEC_REST_Q[_CLOSED] * (len(cs) - 1) + 0.5).astype(int), np.arange(len(_CLOSED))]
         p = prior[au.SPEC_MEASURE]
+        es = float(rest[MEASURE_INDEX["ES"]])
         # the brows' and the lids' rests given way to the newest frames (recent.py)
-        q[_BROWS] = self._newest.brows(win[:, au.SPEC_MEASURE[_BROWS]], self._frames, self._next, len(self._win),
-                                       q[_BROWS], p[_BROWS], float(rest[MEASURE_INDEX["ES"]]))
+        cols = au.SPEC_MEASURE[_BROWS]
+        q[_BROWS] = self._newest.brows(win[:, cols], self._frames, self._next, len(self._win), q[_BROWS], p[_BROWS], es)
         q[_LIDS] = self._newest.lids(win[:, au.SPEC_MEASURE[_LIDS]], self._frames, self._next, len(self._win),
                                      q[_LIDS], self._lid_floor[1], self._eye)
         tol = self._tol * au.SPEC_REST_TOL * self._d_max * rest[au.SPEC_FAPU]
         back = au.SPEC_REST_BACK * tol
-        es = float(rest[MEASURE_INDEX["ES"]])          # BROW_SPREAD: up to the window's median brows
-        cols = au.SPEC_MEASURE[_BROWS]
+        # BROW_SPREAD: up to the window's median brows
         mid = au.SPEC_SIGN[_BROWS] * (frame_weighted(win[:, cols], self._frames[:n], _HALF, srt[:, cols]) - p[_BROWS])
         wide = self._tol * np.minimum(BROW_SPREAD * es, np.abs(mid) + _BROW_MARGIN * es)
         tol[_BROWS] = np.where(mid > 0, np.maximum(tol[_BROWS], wide), tol[_BROWS])

@@ -30,7 +30,7 @@ from faced import channels
 from faced.errors import DeviceError, SourceError
 from faced.retarget import action_units as au
 from faced.retarget.filters import Presence, SmallOneEuro
-from faced.retarget.gaze import GAZE_PARALLAX, GazeEstimator, GazeJitter, GazeRest, parallax
+from faced.retarget.gaze import GAZE_PARALLAX, GazeEstimator, GazeJitter, GazeRest, head_relative
 from faced.retarget.pose_window import FAMILIAR
 from faced.retarget.checks import InputCauses, is_dark, mirror_landmarks, validate
 from faced.retarget.contour import ContourSmile, generic_pitch_per_lift
@@ -343,8 +343,7 @@ class Retargeter:
         if offsets is not None:     # the eye's rotation in the head, as ARKit's eyeLook* (round 34)
             if solved or lm.pose is not None or self._par_pose is None:    # (failed: the last; gaze.parallax)
                 self._par_pose = (angles[0], angles[1] - self._nod if lm.pose is None else float(lm.pose[1]))
-            dh, dv = parallax(*self._par_pose, GAZE_PARALLAX["pupil" if pupils else "iris"])
-            offsets = [(h + dh, v + dv) for h, v in offsets]
+            offsets = head_relative(offsets, *self._par_pose, GAZE_PARALLAX["pupil" if pupils else "iris"])
         note = ""
         if self._neutral.capturing:
             shape2 = shape.view(np.float64).reshape(-1, 2) if shape.ndim == 1 else shape

@@ -35,7 +35,7 @@ import numpy as np
 from faced.retarget.quantiles import nearest_rank
 
 __all__ = ["ARM_SAMPLES", "BACK_FRAMES", "BROW_ARM", "BROW_STEP", "FAST", "HOLD", "LID_STEP", "NewestRests", "OPEN_Q",
-           "QUANT", "follow", "newest"]
+           "QUANT", "follow"]
 
 #: the rests follow what the newest 80 frames nine in ten hold (their 0.1 quantile on the side they hold): a level
 #: held 2.4 s, longer than an ordinary raise or squint lasts (review 9: the newest 30 frames' 0.2 quantile, round
@@ -66,14 +66,6 @@ def _rows(win: np.ndarray, frames: np.ndarray, head: int, span: float) -> np.nda
     order = (head - n + np.arange(n)) % len(frames)         # oldest first
     k = int(np.searchsorted(np.cumsum(frames[order[::-1]]), span)) + 1
     return None if k >= n else win[order[n - k:]]
-
-
-def newest(win: np.ndarray, frames: np.ndarray, head: int, span: float,
-           q: float) -> tuple[np.ndarray, np.ndarray] | None:
-    """The ``q`` and ``1 - q`` nearest-rank quantiles of the window rows that stand for the newest ``span``
-    frames (:func:`_rows`); None while they are the whole window."""
-    recent = _rows(win, frames, head, span)
-    return None if recent is None else (nearest_rank(recent, q), nearest_rank(recent, 1.0 - q))
 
 
 def follow(q: np.ndarray, lo: np.ndarray, hi: np.ndarray, target: np.ndarray, step: np.ndarray | float,
