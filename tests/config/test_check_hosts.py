@@ -13,12 +13,9 @@ from pathlib import Path
 import pytest
 
 from faced import config
+from support.cli import faced_cli as run_cli
 
 _ROOT = str(Path(config.__file__).resolve().parents[1])   # the faced under test
-
-
-def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "faced", *args], capture_output=True, text=True, timeout=60)
 
 
 def _says_no_such_name(name: str) -> bool:

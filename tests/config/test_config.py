@@ -1,8 +1,6 @@
 """Config loading: embedded defaults, precise errors with key paths, check-config, reload."""
 
 import signal
-import subprocess
-import sys
 import time
 
 import pytest
@@ -11,6 +9,7 @@ from faced import config
 from faced.errors import ConfigErrors
 from faced.testing import DaemonProcess
 from support.wait import until
+from support.cli import faced_cli as run_cli
 
 
 def test_embedded_default_needs_no_file():
@@ -58,10 +57,6 @@ def test_user_file_merges_over_defaults(tmp_path):
     assert c.daemon.rate_hz == 240.0 and c.control.enabled
     assert c.sources["idle"].options.sway is False and c.sources["idle"].options.blink is True
     assert c.sinks["vmc"].options.profile == "vrm"
-
-
-def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "faced", *args], capture_output=True, text=True, timeout=60)
 
 
 def test_check_config_cli(tmp_path):

@@ -2,18 +2,13 @@
 as .toml), several problems in one table.  check-config names each, a running daemon
 refuses the reload with the reason and keeps publishing."""
 
-import subprocess
-import sys
 
 import pytest
 
 from faced import config
 from faced.errors import ConfigErrors
 from faced.testing import DaemonProcess
-
-
-def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "faced", *args], capture_output=True, text=True, timeout=60)
+from support.cli import faced_cli as run_cli
 
 
 LATIN1 = "# caf\u00e9 config\n[daemon]\nrate_hz = 30\n".encode("latin-1")

@@ -17,15 +17,7 @@ from faced import config
 from faced.config_clash import reaches, tcp_clash
 from faced.errors import ConfigErrors
 from faced.testing import free_port
-
-
-def _has_ipv6_loopback() -> bool:
-    try:
-        with socket.socket(socket.AF_INET6, socket.SOCK_DGRAM) as s:
-            s.bind(("::1", 0))
-        return True
-    except OSError:
-        return False
+from support.net import has_ipv6_loopback
 
 
 def _interface_address() -> str | None:
@@ -67,7 +59,7 @@ _UDP = [("127.0.0.1", "127.0.0.1"), ("127.0.0.1", "localhost"), ("127.0.0.1", "1
 def test_a_target_reaches_the_osc_input_as_the_kernel_says(input_host, target_host):
     if target_host == "<interface>":
         target_host = _interface_address() or pytest.skip("no non-loopback address")
-    if ":" in input_host + target_host and not _has_ipv6_loopback():
+    if ":" in input_host + target_host and not has_ipv6_loopback():
         pytest.skip("no IPv6 loopback")
     truth = _received(input_host, target_host)
     assert reaches(target_host, input_host) == truth, (input_host, target_host, truth)

@@ -2,14 +2,9 @@
 file once, then ``path: got value; allowed: what`` for each (run named the file in some
 lines and not in others: 'syn.toml: <toml>: got ...' beside 'daemon.rate_hz: got ...')."""
 
-import subprocess
-import sys
 
 import pytest
-
-
-def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "faced", *args], capture_output=True, text=True, timeout=60)
+from support.cli import faced_cli as run_cli
 
 
 @pytest.mark.parametrize("text, first", [

@@ -1,12 +1,7 @@
 """A video file given as the webcam's ``device`` is refused naming ``video``, where a file
 goes (the refusal listed only camera forms; the file's place was documented nowhere)."""
 
-import subprocess
-import sys
-
-
-def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "faced", *args], capture_output=True, text=True, timeout=60)
+from support.cli import faced_cli as run_cli
 
 
 def test_a_video_file_as_device_is_pointed_to_video(tmp_path):

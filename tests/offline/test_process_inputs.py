@@ -4,16 +4,14 @@ in the middle is, with the counts."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
+import functools
 from pathlib import Path
 
 import cv2
+from support.cli import faced_cli
 
 
-def faced(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "faced", *args], capture_output=True, text=True,
-                          timeout=timeout)
+faced = functools.partial(faced_cli, timeout=240)
 
 
 def test_a_complete_video_is_not_called_truncated(tmp_path) -> None:

@@ -4,23 +4,22 @@ expressions, an image folder, --plot, --audio, and bad input."""
 
 from __future__ import annotations
 
+import functools
 import json
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from support.cli import faced_cli
 
 KEYS = {"i", "t", "face", "aus", "weights", "head"}
 PAPER_AUS = {"AU27", "AU2L", "AU2R", "AU4L", "AU4R", "AU5L", "AU5R", "AU43L", "AU43R",
              "AU12L", "AU12R", "AU14L", "AU14R"}
 
 
-def faced(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "faced", *args], capture_output=True, text=True,
-                          timeout=timeout)
+faced = functools.partial(faced_cli, timeout=240)
 
 
 def lines(path: Path) -> list[dict]:

@@ -5,18 +5,16 @@ method that needs learned blendshapes says so when the tracker has none."""
 
 from __future__ import annotations
 
+import functools
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from support.cli import faced_cli
 
 
-def faced(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "faced", *args], capture_output=True, text=True,
-                          timeout=timeout)
+faced = functools.partial(faced_cli, timeout=240)
 
 
 def landmark_file(path: Path, face: np.ndarray, n: int = 40) -> Path:

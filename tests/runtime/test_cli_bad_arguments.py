@@ -3,14 +3,9 @@ view): a one-line message naming the argument, the value and what is allowed, a 
 exit, never a traceback.  None of these reach a daemon, so none is started."""
 
 import socket
-import subprocess
-import sys
 
 import pytest
-
-
-def cli(*args, timeout=60):
-    return subprocess.run([sys.executable, "-m", "faced", *args], capture_output=True, text=True, timeout=timeout)
+from support.cli import faced_cli as cli
 
 
 @pytest.mark.parametrize("args, message", [

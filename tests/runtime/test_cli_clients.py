@@ -1,5 +1,6 @@
 """faced ctl and faced monitor against a real daemon; the embedded default on its real ports."""
 
+import functools
 import json
 import os
 import signal
@@ -11,10 +12,10 @@ import pytest
 
 from faced.client import Subscriber
 from faced.testing import DaemonProcess, die_with_parent, free_port
+from support.cli import faced_cli
 
 
-def cli(*args, timeout=30):
-    return subprocess.run([sys.executable, "-m", "faced", *args], capture_output=True, text=True, timeout=timeout)
+cli = functools.partial(faced_cli, timeout=30)
 
 
 def test_ctl_cli_round_trip():

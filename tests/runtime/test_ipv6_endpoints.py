@@ -12,18 +12,10 @@ from faced.client import Control
 from faced.runtime.control import ControlServer
 from faced.runtime.stats import Counters
 from faced.testing import DaemonProcess, free_port
+from support.net import has_ipv6_loopback
 
 
-def _has_ipv6_loopback() -> bool:
-    try:
-        with socket.socket(socket.AF_INET6, socket.SOCK_STREAM) as s:
-            s.bind(("::1", 0))
-        return True
-    except OSError:
-        return False
-
-
-@pytest.mark.skipif(not _has_ipv6_loopback(), reason="no IPv6 loopback here")
+@pytest.mark.skipif(not has_ipv6_loopback(), reason="no IPv6 loopback here")
 def test_the_daemon_serves_ipv6_loopback_endpoints():
     d = DaemonProcess()
     d.zmq_endpoint = f"tcp://[::1]:{free_port()}"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import signal
 import subprocess
@@ -10,11 +11,10 @@ import time
 
 from faced.testing import DaemonProcess
 from viewer_testlib import free_port, validate
+from support.cli import faced_cli
 
 
-def run(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "faced", *args], capture_output=True, text=True,
-                          timeout=timeout)
+run = functools.partial(faced_cli, timeout=120)
 
 
 def test_record_then_export(tmp_path):
